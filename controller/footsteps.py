@@ -1,0 +1,286 @@
+"""Pace-gait footsteps for the pair, ZMP references and support polygons (§8.1, §8.2.3).
+
+Robot 1 faces +x; robot 2 faces it (yaw π) and walks backward, so the pair moves along +x.
+In a pace gait the legs on the same side of the carried object step together: robot 1's left
+foot and robot 2's right foot (both on +y) swing at the same time, then the two −y feet. Both
+ZMPs therefore sway laterally in phase and the object is barely pulled sideways.
+
+A step length is the forward distance of the landing foot ahead of the stance foot; a walk
+starts and ends with the feet side by side. The ZMP reference sits at the centre of the sole of
+the stance foot during single support, and moves to the next one during double support
+(linearly, or in one jump at mid double support for the staircase style). The support polygon
+is the stance sole in single support and the convex hull of both soles in double support.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from controller.params import check_range
+
+# NAO sole in the ankle frame of the left foot (nao-facts.md); mirror y for the right foot.
+SOLE_X_M = (-0.047, 0.110)
+SOLE_Y_LEFT_M = (-0.038, 0.050)
+
+
+@dataclass(frozen=True)
+class GaitParams:
+    """Pace gait timing and geometry, NAO-realistic defaults (ALMotion: MaxStepX 0.04 m,
+    double support ≈ 1/3 of a step)."""
+
+    step_length_m: float = 0.04
+    step_width_m: float = 0.10
+    single_support_s: float = 0.40
+    double_support_ratio: float = 1.0 / 3.0
+    initial_hold_s: float = 0.6
+    final_hold_s: float = 1.2
+    zmp_style: str = "smooth"
+
+    def __post_init__(self) -> None:
+        check_range("GaitParams", "step_length_m", self.step_length_m, -0.08, 0.08)
+        check_range("GaitParams", "step_width_m", self.step_width_m, 0.05, 0.30)
+        check_range("GaitParams", "single_support_s", self.single_support_s, 0.05, 5.0)
+        check_range("GaitParams", "double_support_ratio", self.double_support_ratio, 0.0, 0.9,
+                    lo_open=True)
+        check_range("GaitParams", "initial_hold_s", self.initial_hold_s, 0.0, 60.0)
+        check_range("GaitParams", "final_hold_s", self.final_hold_s, 0.0, 60.0)
+        if self.zmp_style not in ("smooth", "staircase"):
+            raise ValueError(f"GaitParams.zmp_style must be 'smooth' or 'staircase'; "
+                             f"got {self.zmp_style!r}")
+
+    @property
+    def double_support_s(self) -> float:
+        return self.single_support_s * self.double_support_ratio / (1.0 - self.double_support_ratio)
+
+    @property
+    def step_period_s(self) -> float:
+        return self.single_support_s + self.double_support_s
+
+
+@dataclass(frozen=True)
+class Footstep:
+    """A foot placement: ankle pose in the world (m, rad) and its swing interval (s)."""
+
+    robot: int          # 0 or 1
+    side: str           # the robot's own 'left' / 'right'
+    x_m: float
+    y_m: float
+    yaw_rad: float
+    lift_s: float
+    land_s: float
+
+
+def sole_corners(x_m: float, y_m: float, yaw_rad: float, side: str) -> np.ndarray:
+    """World corners (4, 2) of a sole whose ankle is at (x, y, yaw)."""
+    ylo, yhi = SOLE_Y_LEFT_M if side == "left" else (-SOLE_Y_LEFT_M[1], -SOLE_Y_LEFT_M[0])
+    local = np.array([[SOLE_X_M[0], ylo], [SOLE_X_M[1], ylo], [SOLE_X_M[1], yhi],
+                      [SOLE_X_M[0], yhi]])
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    return local @ np.array([[c, s], [-s, c]]) + np.array([x_m, y_m])
+
+
+def sole_center(x_m: float, y_m: float, yaw_rad: float, side: str) -> np.ndarray:
+    return sole_corners(x_m, y_m, yaw_rad, side).mean(axis=0)
+
+
+def convex_hull(points: np.ndarray) -> np.ndarray:
+    """Counter-clockwise convex hull (Andrew's monotone chain) of (n, 2) points."""
+    pts = sorted(map(tuple, np.round(points, 12)))
+    if len(pts) <= 2:
+        return np.array(pts)
+
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list = []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    upper: list = []
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def chord(polygon: np.ndarray, point: np.ndarray, axis: int) -> tuple[float, float]:
+    """Extent of a convex CCW polygon along ``axis`` (0: x, 1: y) on the line through
+    ``point``: the interval its per-axis ZMP bound uses. Empty → (nan, nan)."""
+    lo, hi = -math.inf, math.inf
+    nv = len(polygon)
+    for i in range(nv):
+        p, q = polygon[i], polygon[(i + 1) % nv]
+        # Inside half-plane: cross(q − p, z − p) ≥ 0, linear in z[axis] = t.
+        ex, ey = q[0] - p[0], q[1] - p[1]
+        if axis == 0:
+            coef, const = -ey, ex * (point[1] - p[1]) + ey * p[0]
+        else:
+            coef, const = ex, -ey * (point[0] - p[0]) - ex * p[1]
+        # coef * t + const ≥ 0
+        if abs(coef) < 1e-15:
+            if const < -1e-12:
+                return (math.nan, math.nan)
+            continue
+        bound = -const / coef
+        if coef > 0:
+            lo = max(lo, bound)
+        else:
+            hi = min(hi, bound)
+    return (lo, hi) if lo <= hi else (math.nan, math.nan)
+
+
+@dataclass(frozen=True)
+class SupportPhase:
+    """An interval of one robot's walk: which soles touch and where its ZMP reference goes."""
+
+    t_start_s: float
+    t_end_s: float
+    double_support: bool
+    polygon: np.ndarray      # (k, 2) CCW support polygon in the world
+    zmp_start: np.ndarray    # (2,) reference at t_start
+    zmp_end: np.ndarray      # (2,) reference at t_end
+
+
+@dataclass(frozen=True)
+class WalkPlan:
+    """Both robots' footsteps and support phases for one walk."""
+
+    footsteps: tuple[Footstep, ...]
+    phases: tuple[tuple[SupportPhase, ...], tuple[SupportPhase, ...]]
+    duration_s: float
+
+
+def plan_pace_walk(gait: GaitParams, zmp_start: tuple[tuple[float, float], tuple[float, float]],
+                   step_lengths: tuple[list[float], list[float]]) -> WalkPlan:
+    """Plan a straight pace walk along +x for both robots.
+
+    ``zmp_start[i]`` is robot i's initial (x, y) ZMP, midway between its sole centres: the feet
+    are placed around it. ``step_lengths[i]`` are its forward step lengths (the same count for
+    both robots: they step together). A closing step brings the feet side by side at the end.
+    """
+    n = len(step_lengths[0])
+    if len(step_lengths[1]) != n:
+        raise ValueError("both robots need the same number of steps (pace gait)")
+    for i in (0, 1):
+        for j, l in enumerate(step_lengths[i]):
+            check_range("plan_pace_walk", f"step_lengths[{i}][{j}]", float(l), -0.08, 0.08)
+    t_ds, t_ss = gait.double_support_s, gait.single_support_s
+    half_w = gait.step_width_m / 2.0
+    footsteps: list[Footstep] = []
+    phases_all = []
+    for i in (0, 1):
+        yaw = 0.0 if i == 0 else math.pi
+        # Ankle midpoint such that the sole centres' midpoint is zmp_start[i].
+        mid = 0.5 * (sole_center(0.0, half_w, yaw, "left" if i == 0 else "right")
+                     + sole_center(0.0, -half_w, yaw, "right" if i == 0 else "left"))
+        cx, cy = zmp_start[i][0] - mid[0], zmp_start[i][1] - mid[1]
+        # Robot's own sides in the world: robot 1's left is +y, robot 2's left is −y.
+        side_y = {"left": cy + half_w, "right": cy - half_w} if i == 0 else \
+                 {"left": cy - half_w, "right": cy + half_w}
+        feet = {s: [cx, side_y[s]] for s in ("left", "right")}
+        # Pace gait: the +y feet (robot 1 left, robot 2 right) swing first.
+        order = ["left", "right"] if i == 0 else ["right", "left"]
+        lengths = list(step_lengths[i]) + [0.0]   # closing step
+        phases: list[SupportPhase] = []
+        t = 0.0
+
+        def poly(*sides: str) -> np.ndarray:
+            pts = np.vstack([sole_corners(feet[s][0], feet[s][1], yaw, s) for s in sides])
+            return convex_hull(pts)
+
+        def centre(s: str) -> np.ndarray:
+            return sole_center(feet[s][0], feet[s][1], yaw, s)
+
+        zmp = 0.5 * (centre("left") + centre("right"))
+        phases.append(SupportPhase(t, gait.initial_hold_s, True, poly("left", "right"),
+                                   zmp, zmp))
+        t = gait.initial_hold_s
+        lead_x = cx
+        for j, length in enumerate(lengths):
+            swing = order[j % 2]
+            stance = order[(j + 1) % 2]
+            target = centre(stance)
+            phases.append(SupportPhase(t, t + t_ds, True, poly("left", "right"), zmp, target))
+            t += t_ds
+            new_x = (lead_x + length) if j < n else lead_x
+            footsteps.append(Footstep(i, swing, new_x, side_y[swing], yaw, t, t + t_ss))
+            phases.append(SupportPhase(t, t + t_ss, False, poly(stance), target, target))
+            t += t_ss
+            feet[swing] = [new_x, side_y[swing]]
+            lead_x = new_x
+            zmp = target
+        final = 0.5 * (centre("left") + centre("right"))
+        phases.append(SupportPhase(t, t + t_ds, True, poly("left", "right"), zmp, final))
+        t += t_ds
+        phases.append(SupportPhase(t, t + gait.final_hold_s, True, poly("left", "right"),
+                                   final, final))
+        t += gait.final_hold_s
+        phases_all.append(tuple(phases))
+    duration = max(p[-1].t_end_s for p in phases_all)
+    return WalkPlan(tuple(footsteps), (phases_all[0], phases_all[1]), duration)
+
+
+@dataclass(frozen=True)
+class ReferenceTrack:
+    """A walk sampled on the controller grid t_k = k T (k = 0 … K−1).
+
+    zmp_ref_m[k, i, a]: robot i's ZMP reference on axis a (0: x, 1: y);
+    zmp_min_m / zmp_max_m: the support polygon's chord through that reference, per axis;
+    double_support[k, i]: robot i's phase.
+    """
+
+    period_s: float
+    zmp_ref_m: np.ndarray
+    zmp_min_m: np.ndarray
+    zmp_max_m: np.ndarray
+    double_support: np.ndarray
+
+    @property
+    def n_samples(self) -> int:
+        return self.zmp_ref_m.shape[0]
+
+    def window(self, k: int, horizon: int) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """Reference, min and max at steps k+1 … k+horizon per axis, holding the last sample."""
+        idx = np.minimum(np.arange(k + 1, k + 1 + horizon), self.n_samples - 1)
+        return {ax: (self.zmp_ref_m[idx, :, a], self.zmp_min_m[idx, :, a],
+                     self.zmp_max_m[idx, :, a]) for a, ax in enumerate(("x", "y"))}
+
+    def shifted(self, robot: int, dx_m: float, from_k: int) -> "ReferenceTrack":
+        """The same track with robot ``robot``'s x reference and bounds moved by ``dx_m`` from
+        sample ``from_k`` on (a re-planned foot position)."""
+        arrs = [a.copy() for a in (self.zmp_ref_m, self.zmp_min_m, self.zmp_max_m)]
+        for a in arrs:
+            a[from_k:, robot, 0] += dx_m
+        return ReferenceTrack(self.period_s, arrs[0], arrs[1], arrs[2], self.double_support)
+
+
+def sample_plan(plan: WalkPlan, period_s: float, style: str = "smooth",
+                extra_s: float = 0.0) -> ReferenceTrack:
+    """Sample both robots' ZMP references and support bounds every ``period_s``."""
+    k_total = int(math.ceil((plan.duration_s + extra_s) / period_s)) + 1
+    t = np.arange(k_total) * period_s
+    ref = np.empty((k_total, 2, 2))
+    lo = np.empty((k_total, 2, 2))
+    hi = np.empty((k_total, 2, 2))
+    ds = np.empty((k_total, 2), dtype=bool)
+    for i in (0, 1):
+        phases = plan.phases[i]
+        ends = np.array([p.t_end_s for p in phases])
+        idx = np.minimum(np.searchsorted(ends, t, side="right"), len(phases) - 1)
+        for k in range(k_total):
+            ph = phases[idx[k]]
+            span = ph.t_end_s - ph.t_start_s
+            s = 1.0 if span <= 0 else min(max((t[k] - ph.t_start_s) / span, 0.0), 1.0)
+            if style == "staircase":
+                s = 1.0 if s >= 0.5 else 0.0
+            z = (1.0 - s) * ph.zmp_start + s * ph.zmp_end
+            ref[k, i] = z
+            for a in (0, 1):
+                lo[k, i, a], hi[k, i, a] = chord(ph.polygon, z, a)
+            ds[k, i] = ph.double_support
+    return ReferenceTrack(period_s, ref, lo, hi, ds)

@@ -1,0 +1,262 @@
+"""Centralized controller of the pair (eq. 15–20): receding-horizon MPC solved by OSQP, its
+unconstrained closed form, and the preview LQR of §6.2.1, on both horizontal axes.
+
+Build once per parameter set (:class:`CentralizedController`), then call :meth:`step` each tick
+with the pair's state and the horizon reference. A tick only updates OSQP's vectors and warm
+starts it. When OSQP fails or exhausts its iteration/time budget the tick falls back to the
+precomputed unconstrained gain and says so in the result; a non-finite state or reference gives
+an error result with no command at all.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from controller.model import AXES, NU, NX, AxisModel, coupled_zmp_model
+from controller.params import MpcParams, PairParams
+from controller.prediction import NY, augmented_output, condense, output_weights, \
+    stage_state_cost
+from controller.qp import AxisQp
+from controller.riccati import dare, lqr_gain
+
+
+@dataclass(frozen=True)
+class AxisReference:
+    """What the planner wants over the horizon on one axis, at steps k+1 … k+N.
+
+    zmp_ref_m: (N, 2) physical ZMP reference of robots 1 and 2 (m).
+    zmp_min_m / zmp_max_m: (N, 2) support-polygon bounds of each ZMP (m), or None.
+    """
+
+    zmp_ref_m: np.ndarray
+    zmp_min_m: np.ndarray | None = None
+    zmp_max_m: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class AxisPlan:
+    """One axis of a tick's result."""
+
+    jerk_m_per_s3: np.ndarray        # (2,) u applied this tick
+    next_state: np.ndarray            # (6,) integrated CoM pos/vel/acc references at k+1
+    predicted_com_m: np.ndarray       # (N, 2)
+    predicted_zmp_m: np.ndarray       # (N, 2)
+    status: str
+    iterations: int
+    solver_time_s: float
+    fallback: str | None              # why the closed form was used instead of the QP
+    active_zmp_bounds: int
+    active_rel_disp_bounds: int
+
+
+@dataclass(frozen=True)
+class ControlResult:
+    """A tick's outcome: a command for both robots, or an error and no command."""
+
+    ok: bool
+    error: str | None = None
+    axes: dict[str, AxisPlan] = field(default_factory=dict)
+    zmp_ref_offset_m: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def fallback(self) -> bool:
+        return any(p.fallback is not None for p in self.axes.values())
+
+    @property
+    def solver_time_s(self) -> float:
+        return sum(p.solver_time_s for p in self.axes.values())
+
+    @property
+    def iterations(self) -> int:
+        return sum(p.iterations for p in self.axes.values())
+
+
+class AxisController:
+    """Controller of one axis: a fixed parameter set, matrices built once."""
+
+    def __init__(self, model: AxisModel, params: MpcParams):
+        self.model = model
+        self.params = params
+        self.n = params.horizon_steps
+        self._ca = augmented_output(model)
+        self._dist = model.distance_m
+        if params.controller == "lqr":
+            self._init_lqr()
+        else:
+            self._init_mpc()
+
+    # --- construction -------------------------------------------------------------------
+    def _init_mpc(self) -> None:
+        self.cond = condense(self.model, self.params)
+        h_inv = np.linalg.inv(self.cond.h)
+        # Unconstrained optimum U* = −H⁻¹ g = −K_x X − K_r Y^ref − K_s X_ss (the closed form).
+        self.k_x = h_inv @ self.cond.f_x
+        self.k_r = h_inv @ self.cond.f_r
+        self.k_s = h_inv @ self.cond.f_s
+        rel = self.params.constrain_rel_disp and self.model.axis == "x"
+        self.qp = AxisQp(self.cond, self.params, rel) if self._constrained else None
+
+    def _init_lqr(self) -> None:
+        a, b = self.model.a, self.model.b
+        r = self.params.r * np.eye(NU)
+        q = stage_state_cost(self.model, self.params)
+        p = dare(a, b, q, r)
+        self.k_fb = lqr_gain(a, b, p, r)
+        a_cl = a - b @ self.k_fb
+        s = np.linalg.inv(r + b.T @ p @ b) @ b.T
+        ctw = self._ca.T @ output_weights(self.params)
+        # Preview gains G_j = (R + BᵀPB)⁻¹ Bᵀ (A_clᵀ)^{j−1} C_augᵀ W, j = 1 … N.
+        gains, m = [], np.eye(NX)
+        for _ in range(self.n):
+            gains.append(s @ m @ ctw)
+            m = m @ a_cl.T
+        self.k_preview = np.hstack(gains)    # (2, 3N) acting on stacked Y^ref
+        self.qp = None
+
+    @property
+    def _constrained(self) -> bool:
+        return self.params.constrain_zmp or (self.params.constrain_rel_disp and self.model.axis == "x")
+
+    def feedback_gain(self) -> np.ndarray:
+        """K (2×6) of the first input: u_k = −K X_k + (reference terms)."""
+        if self.params.controller == "lqr":
+            return self.k_fb
+        return self.k_x[:NU].copy()  # X_ss and Y^ref enter as reference terms only
+
+    # --- per tick -----------------------------------------------------------------------
+    def _stacked_ref(self, zmp_ref: np.ndarray) -> np.ndarray:
+        """Y^ref (3N,): shifted ZMP references (eq. 10, 16) and L, per step."""
+        yref = np.empty((self.n, NY))
+        yref[:, :2] = zmp_ref - self.model.offset
+        yref[:, 2] = self._dist
+        return yref.reshape(-1)
+
+    def _steady_state(self, yref_last: np.ndarray) -> np.ndarray:
+        """Standing state whose weighted outputs best match the last reference (X_ss)."""
+        w = np.sqrt(np.diag(output_weights(self.params)))
+        cols = self._ca[:, [0, 3]]
+        pos = np.linalg.lstsq(w[:, None] * cols, w * yref_last, rcond=None)[0]
+        x_ss = np.zeros(NX)
+        x_ss[0], x_ss[3] = pos
+        return x_ss
+
+    def step(self, state: np.ndarray, ref: AxisReference) -> AxisPlan:
+        yref = self._stacked_ref(ref.zmp_ref_m)
+        if self.params.controller == "lqr":
+            u = -self.k_fb @ state + self.k_preview @ yref
+            return self._plan_from_lqr(state, u, yref)
+        x_ss = self._steady_state(yref[-NY:])
+        u_free = -(self.k_x @ state + self.k_r @ yref + self.k_s @ x_ss)
+        status, iters, t_s, fallback = "closed-form", 0, 0.0, None
+        u_all, act_zmp, act_rel = u_free, 0, 0
+        if self.qp is not None:
+            g = self.cond.f_x @ state + self.cond.f_r @ yref + self.cond.f_s @ x_ss
+            sol = self.qp.solve(state, g, ref, self.model.offset, self._dist, u_free)
+            status, iters, t_s = sol.status, sol.iterations, sol.solver_time_s
+            if sol.u is None:
+                fallback = f"osqp {sol.status}: unconstrained closed form applied"
+            else:
+                u_all, act_zmp, act_rel = sol.u, sol.active_zmp, sol.active_rel_disp
+        return self._plan(state, u_all, status, iters, t_s, fallback, act_zmp, act_rel)
+
+    def _plan(self, state, u_all, status, iters, t_s, fallback, act_zmp, act_rel) -> AxisPlan:
+        xs = (self.cond.sx @ state + self.cond.su @ u_all).reshape(self.n, NX)
+        return AxisPlan(
+            jerk_m_per_s3=u_all[:NU].copy(), next_state=xs[0].copy(),
+            predicted_com_m=xs[:, [0, 3]].copy(),
+            predicted_zmp_m=xs @ self.model.c.T + self.model.offset,
+            status=status, iterations=iters, solver_time_s=t_s, fallback=fallback,
+            active_zmp_bounds=act_zmp, active_rel_disp_bounds=act_rel)
+
+    def _plan_from_lqr(self, state, u, yref) -> AxisPlan:
+        a, b = self.model.a, self.model.b
+        xs = np.empty((self.n, NX))
+        x = a @ state + b @ u
+        xs[0] = x
+        yref_ext = np.concatenate([yref, np.tile(yref[-NY:], self.n)])
+        for j in range(1, self.n):
+            uj = -self.k_fb @ x + self.k_preview @ yref_ext[j * NY:(j + self.n) * NY]
+            x = a @ x + b @ uj
+            xs[j] = x
+        return AxisPlan(
+            jerk_m_per_s3=u, next_state=xs[0].copy(), predicted_com_m=xs[:, [0, 3]].copy(),
+            predicted_zmp_m=xs @ self.model.c.T + self.model.offset, status="lqr",
+            iterations=0, solver_time_s=0.0, fallback=None, active_zmp_bounds=0,
+            active_rel_disp_bounds=0)
+
+
+def _finite(name: str, arr: np.ndarray | None, shape: tuple[int, ...]) -> str | None:
+    if arr is None:
+        return None
+    a = np.asarray(arr)
+    if a.shape != shape:
+        return f"{name} has shape {a.shape}, expected {shape}"
+    if not np.all(np.isfinite(a)):
+        return f"{name} contains non-finite values"
+    return None
+
+
+class CentralizedController:
+    """Both axes of the centralized controller for one (pair, weights) parameter set.
+
+    Stateful only in what a receding-horizon controller must remember: OSQP's warm start,
+    the last predicted state (to detect a position error) and the ZMP-reference offset of
+    Fig. 14 when ``zmp_ref_offset_on_error`` is set.
+    """
+
+    def __init__(self, pair: PairParams, params: MpcParams):
+        self.pair = pair
+        self.params = params
+        self.models = {ax: coupled_zmp_model(pair, ax) for ax in AXES}
+        self.axes = {ax: AxisController(self.models[ax], params) for ax in AXES}
+        self._expected: dict[str, np.ndarray] | None = None
+        self._offset = {ax: np.zeros(2) for ax in AXES}
+
+    @property
+    def horizon_steps(self) -> int:
+        return self.params.horizon_steps
+
+    def reset(self) -> None:
+        self._expected = None
+        self._offset = {ax: np.zeros(2) for ax in AXES}
+        for c in self.axes.values():
+            if c.qp is not None:
+                c.qp.reset()
+
+    def step(self, state: dict[str, np.ndarray], ref: dict[str, AxisReference]) -> ControlResult:
+        """One tick: ``state[axis]`` (6,) and ``ref[axis]`` for axis in 'x', 'y'."""
+        n = self.params.horizon_steps
+        for ax in AXES:
+            if ax not in state or ax not in ref:
+                return ControlResult(ok=False, error=f"missing state or reference for axis {ax}")
+            r = ref[ax]
+            for name, arr, shape in ((f"state[{ax}]", state[ax], (NX,)),
+                                     (f"ref[{ax}].zmp_ref_m", r.zmp_ref_m, (n, 2)),
+                                     (f"ref[{ax}].zmp_min_m", r.zmp_min_m, (n, 2)),
+                                     (f"ref[{ax}].zmp_max_m", r.zmp_max_m, (n, 2))):
+                err = _finite(name, arr, shape)
+                if err is not None:
+                    return ControlResult(ok=False, error=err)
+        states = {ax: np.asarray(state[ax], dtype=float) for ax in AXES}
+        if self.params.zmp_ref_offset_on_error and self._expected is not None:
+            for ax in AXES:
+                err = (states[ax] - self._expected[ax])[[0, 3]]
+                self._offset[ax] = self._offset[ax] + np.where(
+                    np.abs(err) > self.params.error_detect_threshold_m, err, 0.0)
+        plans = {}
+        for ax in AXES:
+            r = ref[ax]
+            off = self._offset[ax]
+            if np.any(off):
+                r = AxisReference(r.zmp_ref_m + off,
+                                  None if r.zmp_min_m is None else r.zmp_min_m + off,
+                                  None if r.zmp_max_m is None else r.zmp_max_m + off)
+            plans[ax] = self.axes[ax].step(states[ax], r)
+        for ax, plan in plans.items():
+            if not (np.all(np.isfinite(plan.jerk_m_per_s3)) and np.all(np.isfinite(plan.next_state))):
+                return ControlResult(ok=False, error=f"axis {ax}: solver produced non-finite values")
+        self._expected = {ax: p.next_state for ax, p in plans.items()}
+        return ControlResult(ok=True, axes=plans,
+                             zmp_ref_offset_m={ax: o.copy() for ax, o in self._offset.items()})
