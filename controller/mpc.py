@@ -82,6 +82,8 @@ class AxisController:
         self.n = params.horizon_steps
         self._ca = augmented_output(model)
         self._dist = model.distance_m
+        w = np.sqrt(np.diag(output_weights(params)))
+        self._ss_map = np.linalg.pinv(w[:, None] * self._ca[:, [0, 3]]) * w[None, :]
         if params.controller == "lqr":
             self._init_lqr()
         else:
@@ -96,7 +98,8 @@ class AxisController:
         self.k_r = h_inv @ self.cond.f_r
         self.k_s = h_inv @ self.cond.f_s
         rel = self.params.constrain_rel_disp and self.model.axis == "x"
-        self.qp = AxisQp(self.cond, self.params, rel) if self._constrained else None
+        self.qp = AxisQp(self.model, self.params, self.cond.terminal, rel) \
+            if self._constrained else None
 
     def _init_lqr(self) -> None:
         a, b = self.model.a, self.model.b
@@ -135,11 +138,8 @@ class AxisController:
 
     def _steady_state(self, yref_last: np.ndarray) -> np.ndarray:
         """Standing state whose weighted outputs best match the last reference (X_ss)."""
-        w = np.sqrt(np.diag(output_weights(self.params)))
-        cols = self._ca[:, [0, 3]]
-        pos = np.linalg.lstsq(w[:, None] * cols, w * yref_last, rcond=None)[0]
         x_ss = np.zeros(NX)
-        x_ss[0], x_ss[3] = pos
+        x_ss[[0, 3]] = self._ss_map @ yref_last
         return x_ss
 
     def step(self, state: np.ndarray, ref: AxisReference) -> AxisPlan:
@@ -149,20 +149,25 @@ class AxisController:
             return self._plan_from_lqr(state, u, yref)
         x_ss = self._steady_state(yref[-NY:])
         u_free = -(self.k_x @ state + self.k_r @ yref + self.k_s @ x_ss)
+        # The closed form is the QP's exact optimum whenever it violates no bound (all KKT
+        # multipliers zero), so OSQP only runs when a bound would bind.
         status, iters, t_s, fallback = "closed-form", 0, 0.0, None
         u_all, act_zmp, act_rel = u_free, 0, 0
-        if self.qp is not None:
-            g = self.cond.f_x @ state + self.cond.f_r @ yref + self.cond.f_s @ x_ss
-            sol = self.qp.solve(state, g, ref, self.model.offset, self._dist, u_free)
+        xs = (self.cond.sx @ state + self.cond.su @ u_free).reshape(self.n, NX)
+        if self.qp is not None and self.qp.feasible(xs, ref, self.model.offset, self._dist):
+            self.qp.reset()          # next warm start from the closed form, not a stale plan
+        elif self.qp is not None:
+            sol = self.qp.solve(state, yref, x_ss, ref, self.model.offset, self._dist,
+                                u_free, xs)
             status, iters, t_s = sol.status, sol.iterations, sol.solver_time_s
             if sol.u is None:
                 fallback = f"osqp {sol.status}: unconstrained closed form applied"
             else:
-                u_all, act_zmp, act_rel = sol.u, sol.active_zmp, sol.active_rel_disp
-        return self._plan(state, u_all, status, iters, t_s, fallback, act_zmp, act_rel)
+                u_all, xs = sol.u, sol.states
+                act_zmp, act_rel = sol.active_zmp, sol.active_rel_disp
+        return self._plan(u_all, xs, status, iters, t_s, fallback, act_zmp, act_rel)
 
-    def _plan(self, state, u_all, status, iters, t_s, fallback, act_zmp, act_rel) -> AxisPlan:
-        xs = (self.cond.sx @ state + self.cond.su @ u_all).reshape(self.n, NX)
+    def _plan(self, u_all, xs, status, iters, t_s, fallback, act_zmp, act_rel) -> AxisPlan:
         return AxisPlan(
             jerk_m_per_s3=u_all[:NU].copy(), next_state=xs[0].copy(),
             predicted_com_m=xs[:, [0, 3]].copy(),

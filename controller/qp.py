@@ -1,12 +1,17 @@
 """The constrained MPC of one axis as an OSQP problem (eq. 18), built once, updated per tick.
 
-Decision: the stacked jerks U (2N). Constraints (each optional): every predicted ZMP inside its
-support-polygon bounds, and e⁻ ≤ Δx_c ≤ e⁺ (eq. 20, x axis only).
+OSQP gets the sparse (multiple-shooting) form of eq. 17/19: decision z = [X_1 … X_N, ũ_0 … ũ_{N−1}]
+with the dynamics X_{j+1} = A X_j + B u_j as equality rows. Its KKT system is banded, so one
+ADMM iteration costs O(N) instead of the O(N²) of the dense condensed Hessian, and the
+constraints are plain rows on single states: every predicted ZMP inside its support-polygon
+bounds, and e⁻ ≤ Δx_c ≤ e⁺ (eq. 20, x axis only). It is the same QP as the condensed one, so
+unconstrained it returns the closed form.
 
-Scaling. With R/Q_e = 1e-6 the Hessian's diagonal spans many decades and OSQP, unscaled,
-reports false infeasibility or needs thousands of iterations once a bound is active. We solve in
-Ũ = D⁻¹U with D = diag(H)^{-1/2} (unit Hessian diagonal) and every constraint row normalised to
-unit norm, then let OSQP's own equilibration refine that.
+Scaling. With R/Q_e = 1e-6 and jerks of hundreds of m/s³ the raw problem spans many decades,
+and OSQP reports false infeasibility or needs thousands of iterations once a bound is active.
+The jerk is solved for as ũ = T u (m/s², the acceleration change per step) and the state
+components as position / velocity·T / acceleration·T² (all metres), and every constraint row is
+normalised; OSQP's own equilibration then refines that.
 """
 
 from __future__ import annotations
@@ -17,17 +22,19 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from controller.model import NU
+from controller.model import NU, NX, AxisModel
 from controller.params import MpcParams
-from controller.prediction import NY, Condensed
+from controller.prediction import NY, augmented_output, output_weights, stage_state_cost
 
 _OK = {"solved", "solved inaccurate"}
-_ACTIVE_TOL = 1e-7
+_ACTIVE_TOL = 1e-9
+_BIG = 1e20
 
 
 @dataclass(frozen=True)
 class QpSolution:
     u: np.ndarray | None      # stacked jerks (2N), None when OSQP failed
+    states: np.ndarray | None  # (N, 6) predicted states
     status: str
     iterations: int
     solver_time_s: float
@@ -36,94 +43,138 @@ class QpSolution:
 
 
 class AxisQp:
-    def __init__(self, cond: Condensed, params: MpcParams, constrain_rel_disp: bool):
+    def __init__(self, model: AxisModel, params: MpcParams, terminal: np.ndarray,
+                 constrain_rel_disp: bool):
         self.params = params
-        n = params.horizon_steps
-        self.n = n
-        self.d = 1.0 / np.sqrt(np.diag(cond.h))
-        p_s = cond.h * self.d[:, None] * self.d[None, :]
-        rows, kinds = [], []
-        self._y_zmp = self._y_rel = None
-        if params.constrain_zmp:
-            idx = np.concatenate([np.arange(j * NY, j * NY + 2) for j in range(n)])
-            rows.append(cond.yu[idx])
-            kinds.append(np.zeros(len(idx), dtype=int))
-            self._y_zmp = idx
-        if constrain_rel_disp:
-            idx = np.arange(2, n * NY, NY)
-            rows.append(cond.yu[idx])
-            kinds.append(np.ones(len(idx), dtype=int))
-            self._y_rel = idx
-        a_c = np.vstack(rows) * self.d[None, :]
-        self.e = 1.0 / np.linalg.norm(a_c, axis=1)
-        a_s = a_c * self.e[:, None]
+        n = self.n = params.horizon_steps
+        t = model.a[0, 1]
+        self.model = model
+        # Variable scaling: z_phys = s ⊙ z_solver.
+        s_state = np.tile([1.0, 1.0 / t, 1.0 / t ** 2, 1.0, 1.0 / t, 1.0 / t ** 2], n)
+        s_input = np.full(NU * n, 1.0 / t)
+        self.s = np.concatenate([s_state, s_input])
+        self.nxs = NX * n
+        q_stage = stage_state_cost(model, params)
+        blocks = [q_stage] * (n - 1) + [q_stage + terminal]
+        p_phys = sp.block_diag(blocks + [params.r * sp.eye(NU * n)], format="csc")
+        sdiag = sp.diags(self.s)
+        p = (sdiag @ p_phys @ sdiag)
+        self.p_scale = 1.0 / float(np.max(np.abs(p.diagonal())))
+        p = sp.triu(p * self.p_scale, format="csc")
+        # Equality rows: X_1 − B u_0 = A X_k ; X_{j+1} − A X_j − B u_j = 0.
+        eye_x = sp.eye(self.nxs)
+        shift = sp.kron(sp.eye(n, k=-1), model.a)
+        a_dyn = sp.hstack([eye_x - shift, -sp.kron(sp.eye(n), model.b)])
+        rows = [a_dyn]
+        kinds = [np.full(self.nxs, -1)]
+        self._zmp = params.constrain_zmp
+        self._rel = constrain_rel_disp
+        if self._zmp:
+            rows.append(sp.hstack([sp.kron(sp.eye(n), model.c), sp.csc_matrix((2 * n, NU * n))]))
+            kinds.append(np.zeros(2 * n, dtype=int))
+        if self._rel:
+            d = np.zeros((1, NX))
+            d[0, 0], d[0, 3] = -1.0, 1.0
+            rows.append(sp.hstack([sp.kron(sp.eye(n), d), sp.csc_matrix((n, NU * n))]))
+            kinds.append(np.ones(n, dtype=int))
+        a_phys = sp.vstack(rows, format="csc") @ sdiag
+        norms = np.sqrt(np.asarray(a_phys.multiply(a_phys).sum(axis=1)).ravel())
+        self.e = 1.0 / norms
+        a = sp.diags(self.e) @ a_phys
         self.kinds = np.concatenate(kinds)
-        self.cond = cond
-        self.m = a_s.shape[0]
+        self.m = a.shape[0]
+        self._lo = np.zeros(self.m)
+        self._hi = np.zeros(self.m)
+        self._ctw = augmented_output(model).T @ output_weights(params)   # (6, 3)
+        self._terminal = terminal
         self.solver = osqp.OSQP()
-        big = 1e20
         self.solver.setup(
-            sp.triu(sp.csc_matrix(p_s), format="csc"), np.zeros(2 * n),
-            sp.csc_matrix(a_s), -big * np.ones(self.m), big * np.ones(self.m),
+            p, np.zeros(p.shape[0]), sp.csc_matrix(a), -_BIG * np.ones(self.m),
+            _BIG * np.ones(self.m),
             verbose=False, warm_starting=True, polishing=False, adaptive_rho=True,
             eps_abs=params.eps_abs, eps_rel=params.eps_rel, max_iter=params.max_iter,
             time_limit=params.time_limit_s, check_termination=5, scaling=10)
-        self._prev_x: np.ndarray | None = None
-        self._prev_y: np.ndarray | None = None
+        self._prev: tuple[np.ndarray, np.ndarray] | None = None
 
     def reset(self) -> None:
-        self._prev_x = self._prev_y = None
+        self._prev = None
 
-    def _bounds(self, state, ref, offset, dist) -> tuple[np.ndarray, np.ndarray]:
-        free = self.cond.yx @ state            # outputs with U = 0
-        lo, hi = [], []
-        if self._y_zmp is not None:
-            base = free[self._y_zmp].reshape(self.n, 2)
+    def feasible(self, xs: np.ndarray, ref, offset, dist, tol: float = 1e-9) -> bool:
+        """Whether predicted states (N, 6) satisfy every enabled bound."""
+        if self._zmp:
+            z = xs @ self.model.c.T + offset
             margin = self.params.zmp_margin_m
-            zmin = np.full((self.n, 2), -np.inf) if ref.zmp_min_m is None else ref.zmp_min_m + margin
-            zmax = np.full((self.n, 2), np.inf) if ref.zmp_max_m is None else ref.zmp_max_m - margin
-            lo.append((zmin - offset - base).reshape(-1))
-            hi.append((zmax - offset - base).reshape(-1))
-        if self._y_rel is not None:
-            base = free[self._y_rel]
-            lo.append(self.params.rel_disp_min_m + dist - base)
-            hi.append(self.params.rel_disp_max_m + dist - base)
-        lo_a, hi_a = np.concatenate(lo) * self.e, np.concatenate(hi) * self.e
-        return np.nan_to_num(lo_a, neginf=-1e20), np.nan_to_num(hi_a, posinf=1e20)
+            if ref.zmp_min_m is not None and np.any(z < ref.zmp_min_m + margin - tol):
+                return False
+            if ref.zmp_max_m is not None and np.any(z > ref.zmp_max_m - margin + tol):
+                return False
+        if self._rel:
+            d = xs[:, 3] - xs[:, 0] - dist
+            if np.any(d < self.params.rel_disp_min_m - tol) or \
+                    np.any(d > self.params.rel_disp_max_m + tol):
+                return False
+        return True
 
-    def solve(self, state, g, ref, offset, dist, u_free) -> QpSolution:
-        lo, hi = self._bounds(state, ref, offset, dist)
-        self.solver.update(q=g * self.d, l=lo, u=hi)
-        # Warm start: the unconstrained optimum is exact when no bound binds; otherwise the
-        # previous solution shifted by one step carries the active set over.
-        if self._prev_x is None:
-            x0, y0 = u_free / self.d, np.zeros(self.m)
+    def _vectors(self, state, yref, x_ss, ref, offset, dist):
+        n = self.n
+        q_x = -(yref.reshape(n, NY) @ self._ctw.T)          # (N, 6): −C_augᵀ W y^ref_j
+        q_x[-1] -= self._terminal @ x_ss
+        q = np.concatenate([q_x.reshape(-1), np.zeros(NU * n)]) * self.s * self.p_scale
+        lo, hi = self._lo, self._hi
+        lo[:NX] = hi[:NX] = self.model.a @ state
+        lo[NX:self.nxs] = hi[NX:self.nxs] = 0.0
+        i = self.nxs
+        if self._zmp:
+            margin = self.params.zmp_margin_m
+            zmin = -np.inf if ref.zmp_min_m is None else ref.zmp_min_m + margin
+            zmax = np.inf if ref.zmp_max_m is None else ref.zmp_max_m - margin
+            lo[i:i + 2 * n] = (zmin - offset + np.zeros((n, 2))).reshape(-1)
+            hi[i:i + 2 * n] = (zmax - offset + np.zeros((n, 2))).reshape(-1)
+            i += 2 * n
+        if self._rel:
+            lo[i:i + n] = self.params.rel_disp_min_m + dist
+            hi[i:i + n] = self.params.rel_disp_max_m + dist
+        return q, np.clip(lo * self.e, -_BIG, _BIG), np.clip(hi * self.e, -_BIG, _BIG)
+
+    def solve(self, state, yref, x_ss, ref, offset, dist, warm_u, warm_x) -> QpSolution:
+        q, lo, hi = self._vectors(state, yref, x_ss, ref, offset, dist)
+        self.solver.update(q=q, l=lo, u=hi)
+        if self._prev is None or not np.any(self._prev[1][self.nxs:]):
+            # The unconstrained optimum: exact when no bound binds.
+            z0 = np.concatenate([warm_x.reshape(-1), warm_u]) / self.s
+            self.solver.warm_start(x=z0, y=np.zeros(self.m))
         else:
-            x0 = np.concatenate([self._prev_x[NU:], self._prev_x[-NU:]])
-            y0 = self._shift_duals(self._prev_y)
-            if not np.any(y0):
-                x0 = u_free / self.d
-        self.solver.warm_start(x=x0, y=y0)
+            z_prev, y_prev = self._prev
+            self.solver.warm_start(x=self._shift(z_prev), y=self._shift_duals(y_prev))
         res = self.solver.solve(raise_error=False)
         info = res.info
-        if info.status not in _OK or res.x is None or not np.all(np.isfinite(res.x)):
+        z = res.x
+        if info.status not in _OK or z is None or not np.all(np.isfinite(z)):
             self.reset()
-            return QpSolution(None, info.status, int(info.iter), float(info.run_time), 0, 0)
-        self._prev_x, self._prev_y = res.x.copy(), res.y.copy()
-        active = np.abs(res.y) > _ACTIVE_TOL * max(1.0, np.max(np.abs(res.y)))
-        return QpSolution(res.x * self.d, info.status, int(info.iter), float(info.run_time),
-                          int(np.sum(active & (self.kinds == 0))),
-                          int(np.sum(active & (self.kinds == 1))))
+            return QpSolution(None, None, info.status, int(info.iter), float(info.run_time), 0, 0)
+        y = res.y[self.nxs:]
+        kinds = self.kinds[self.nxs:]
+        active = np.abs(y) > _ACTIVE_TOL
+        y_keep = res.y.copy()
+        y_keep[self.nxs:][~active] = 0.0
+        self._prev = (z.copy(), y_keep)
+        zp = z * self.s
+        return QpSolution(zp[self.nxs:], zp[:self.nxs].reshape(self.n, NX), info.status,
+                          int(info.iter), float(info.run_time),
+                          int(np.sum(active & (kinds == 0))), int(np.sum(active & (kinds == 1))))
+
+    def _shift(self, z: np.ndarray) -> np.ndarray:
+        xs, us = z[:self.nxs].reshape(self.n, NX), z[self.nxs:].reshape(self.n, NU)
+        return np.concatenate([np.vstack([xs[1:], xs[-1:]]).reshape(-1),
+                               np.vstack([us[1:], us[-1:]]).reshape(-1)])
 
     def _shift_duals(self, y: np.ndarray) -> np.ndarray:
-        out = np.empty_like(y)
+        out = y.copy()
         start = 0
-        for kind, per_step in ((0, 2), (1, 1)):
+        for kind, width in ((-1, NX), (0, 2), (1, 1)):
             cnt = int(np.sum(self.kinds == kind))
-            if cnt == 0:
-                continue
-            seg = y[start:start + cnt]
-            out[start:start + cnt - per_step] = seg[per_step:]
-            out[start + cnt - per_step:start + cnt] = 0.0
-            start += cnt
+            if cnt:
+                seg = y[start:start + cnt]
+                out[start:start + cnt - width] = seg[width:]
+                start += cnt
         return out
