@@ -1,0 +1,315 @@
+"""Versioned wire messages between the server, the robot side and the operator.
+
+Every message is a msgspec ``Struct`` with a ``v`` field equal to :data:`SCHEMA_VERSION`, encoded as
+msgpack. :func:`decode` validates on receipt — payload size, schema version, types, array sizes,
+ranges (every float field is bounded, so NaN and ±inf are rejected), robot id ∈ {1, 2} and a few
+cross-field rules — and raises one exception type, :class:`MessageRejected`. :func:`encode` runs
+the very same checks on what it produced, so nothing leaves a process that a receiver would reject.
+
+Units: SI throughout (m, s, rad, N); stamps are ``time.time()`` seconds of the sender. Joint arrays
+have 25 entries in LoLA order (:data:`LOLA_JOINTS`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Annotated, Any, Literal
+
+import msgspec
+
+SCHEMA_VERSION = 1
+MAX_PAYLOAD_BYTES = 16_384          # any message larger than this is rejected unread
+N_JOINTS = 25
+MAX_FOOTSTEPS = 16
+MAX_PARAMS = 64
+
+LOLA_JOINTS: tuple[str, ...] = (
+    "HeadYaw", "HeadPitch", "LShoulderPitch", "LShoulderRoll", "LElbowYaw", "LElbowRoll",
+    "LWristYaw", "LHipYawPitch", "LHipRoll", "LHipPitch", "LKneePitch", "LAnklePitch",
+    "LAnkleRoll", "RHipRoll", "RHipPitch", "RKneePitch", "RAnklePitch", "RAnkleRoll",
+    "RShoulderPitch", "RShoulderRoll", "RElbowYaw", "RElbowRoll", "RWristYaw", "LHand", "RHand")
+
+# (lower, upper) position limits in rad (hands: 0..1 open fraction), LoLA order (nao-facts.md).
+JOINT_LIMITS_RAD: tuple[tuple[float, float], ...] = (
+    (-2.08567, 2.08567), (-0.67195, 0.51487), (-2.08567, 2.08567), (-0.31416, 1.32645),
+    (-2.08567, 2.08567), (-1.54462, -0.03491), (-1.82387, 1.82387), (-1.14529, 0.74072),
+    (-0.37944, 0.79046), (-1.53589, 0.48398), (-0.09233, 2.11255), (-1.18944, 0.92258),
+    (-0.39776, 0.76899), (-0.79046, 0.37944), (-1.53589, 0.48398), (-0.09233, 2.11255),
+    (-1.1863, 0.93201), (-0.76899, 0.39776), (-2.08567, 2.08567), (-1.32645, 0.31416),
+    (-2.08567, 2.08567), (0.03491, 1.54462), (-1.82387, 1.82387), (0.0, 1.0), (0.0, 1.0))
+# joint velocity limits in rad/s, LoLA order
+JOINT_VEL_LIMITS_RAD_S: tuple[float, ...] = (
+    8.27, 7.19, 8.27, 7.19, 8.27, 7.19, 24.6, 4.16, 4.16, 6.40, 6.40, 6.40, 4.16,
+    4.16, 6.40, 6.40, 6.40, 4.16, 8.27, 7.19, 8.27, 7.19, 24.6, 8.33, 8.33)
+JOINT_LIMIT_MARGIN_RAD = 0.02       # commanded targets may exceed a limit by this much (then clamped)
+
+# --- bounded scalar types: a bound also rejects NaN and ±inf -------------------------------------
+Meters = Annotated[float, msgspec.Meta(ge=-1e3, le=1e3)]          # positions in a pair's world, m
+Speed = Annotated[float, msgspec.Meta(ge=-10.0, le=10.0)]         # m/s or rad/s
+Accel = Annotated[float, msgspec.Meta(ge=-100.0, le=100.0)]       # m/s²
+Angle = Annotated[float, msgspec.Meta(ge=-2 * math.pi, le=2 * math.pi)]   # rad
+Unit = Annotated[float, msgspec.Meta(ge=0.0, le=1.0)]             # stiffness, fractions
+Force = Annotated[float, msgspec.Meta(ge=-1e3, le=1e3)]           # N
+Stamp = Annotated[float, msgspec.Meta(ge=0.0, le=1e11)]           # s since the epoch
+Duration = Annotated[float, msgspec.Meta(ge=0.0, le=1e6)]         # s
+Seq = Annotated[int, msgspec.Meta(ge=0, le=2**63 - 1)]
+Count = Annotated[int, msgspec.Meta(ge=0, le=2**63 - 1)]
+Name = Annotated[str, msgspec.Meta(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.:-]+$")]
+Text = Annotated[str, msgspec.Meta(max_length=256)]
+RobotId = Literal[1, 2]
+Joints = Annotated[list[Angle], msgspec.Meta(min_length=N_JOINTS, max_length=N_JOINTS)]
+Stiffness = Annotated[list[Unit], msgspec.Meta(min_length=N_JOINTS, max_length=N_JOINTS)]
+SafetyName = Literal["DISCONNECTED", "IDLE", "WALKING", "STOPPING", "SAFE", "ESTOP"]
+CommandMode = Literal["hold", "joints", "walk", "com", "stop"]
+ServerState = Literal["STARTING", "RUNNING", "HALTED", "ESTOP"]
+
+_OPTS: dict[str, Any] = {"forbid_unknown_fields": True, "kw_only": True}
+
+
+class MessageRejected(Exception):
+    """A received (or about to be sent) message failed validation; it must change nothing.
+
+    ``code`` is a short category for counters (``size``, ``version``, ``decode``, ``nonfinite``,
+    ``invalid``, ``robot``, ``params``, ``kind``); ``reason`` is ``"code: detail"`` for logs.
+    """
+
+    def __init__(self, code: str, detail: str = "") -> None:
+        self.code = code
+        self.detail = detail
+        self.reason = f"{code}: {detail}" if detail else code
+        super().__init__(self.reason)
+
+
+class _Msg(msgspec.Struct, **_OPTS):
+    v: int = SCHEMA_VERSION
+
+
+class Footstep(msgspec.Struct, **_OPTS):
+    """One planned footprint in the pair's world frame; ``t_s`` is its landing time from now."""
+    side: Literal["L", "R"]
+    x_m: Meters
+    y_m: Meters
+    yaw_rad: Angle
+    t_s: Annotated[float, msgspec.Meta(ge=0.0, le=60.0)]
+
+
+class ComRef(msgspec.Struct, **_OPTS):
+    """CoM reference in the world frame: position m, velocity m/s, acceleration m/s² (x, y)."""
+    pos_m: tuple[Meters, Meters]
+    vel_m_s: tuple[Speed, Speed] = (0.0, 0.0)
+    acc_m_s2: tuple[Accel, Accel] = (0.0, 0.0)
+
+
+class RobotState(_Msg, **_OPTS):
+    """What one robot side (bridge or simulator) reports every sensor cycle."""
+    robot: RobotId
+    seq: Seq
+    stamp_s: Stamp
+    joint_pos_rad: Joints                              # measured, LoLA order
+    joint_stiffness: Stiffness
+    safety: SafetyName
+    backend: Name = "mock"
+    com_pos_m: tuple[Meters, Meters] | None = None     # world x, y (None: backend can't tell)
+    com_vel_m_s: tuple[Speed, Speed] | None = None
+    torso_xyz_m: tuple[Meters, Meters, Meters] | None = None
+    torso_rpy_rad: tuple[Angle, Angle, Angle] | None = None
+    imu_angles_rad: tuple[Angle, Angle] = (0.0, 0.0)   # AngleX (roll), AngleY (pitch)
+    gyro_rad_s: tuple[Speed, Speed, Speed] = (0.0, 0.0, 0.0)
+    cop_left_m: tuple[Meters, Meters] | None = None    # FSR CoP in the left ankle frame
+    cop_right_m: tuple[Meters, Meters] | None = None
+    foot_force_n: tuple[Force, Force] = (0.0, 0.0)     # FSR total per foot (left, right)
+    hand_force_n: tuple[Force, Force] | None = None    # estimated object force on the hands x, y
+    walking: bool = False
+    battery: Unit = 1.0
+    last_cmd_seq: int = -1
+    cmd_rejected: Count = 0
+    cmd_overflow: Count = 0
+    stop_reason: Text = ""
+
+
+class RobotCommand(_Msg, **_OPTS):
+    """One server command to one robot; it must not be executed after ``valid_until_s``.
+
+    Modes: ``hold`` (hold posture; re-arms a bridge from SAFE to IDLE), ``joints`` (track
+    ``joint_pos_rad``), ``walk`` (walk engine at ``walk_vel``), ``com`` (CoM refs and joint
+    targets), ``stop`` (safe stop now).
+    """
+    robot: RobotId
+    seq: Seq
+    stamp_s: Stamp
+    valid_until_s: Stamp
+    mode: CommandMode
+    joint_pos_rad: Joints | None = None
+    stiffness: Stiffness | None = None
+    com_ref: ComRef | None = None
+    footsteps: Annotated[list[Footstep], msgspec.Meta(max_length=MAX_FOOTSTEPS)] = []
+    walk_vel: tuple[Speed, Speed, Speed] | None = None     # vx m/s, vy m/s, wz rad/s
+
+
+class Params(_Msg, **_OPTS):
+    """Named float parameters from the operator; names and ranges are checked by the receiver."""
+    seq: Seq
+    stamp_s: Stamp
+    operator: Name
+    values: Annotated[dict[Name, Annotated[float, msgspec.Meta(ge=-1e9, le=1e9)]],
+                      msgspec.Meta(max_length=MAX_PARAMS)]
+
+
+class Goal(_Msg, **_OPTS):
+    """Operator goal: a pose (x m, y m, yaw rad) in the world, or a velocity (vx, vy, wz)."""
+    seq: Seq
+    stamp_s: Stamp
+    operator: Name
+    pose: tuple[Meters, Meters, Angle] | None = None
+    velocity: tuple[Speed, Speed, Speed] | None = None
+
+
+class EStop(_Msg, **_OPTS):
+    """Emergency stop: ``engage`` True stops, False releases; ``robot`` 0 means both."""
+    seq: Seq
+    stamp_s: Stamp
+    operator: Name
+    engage: bool
+    reason: Text = ""
+    robot: Literal[0, 1, 2] = 0
+
+
+class LinkInfo(msgspec.Struct, **_OPTS):
+    """The server's view of one robot link."""
+    robot: RobotId
+    alive: bool
+    state_age_s: Duration
+    last_seq: int = -1
+    safety: SafetyName | None = None
+    rejected: Count = 0
+
+
+class ServerStatus(_Msg, **_OPTS):
+    """Server health, published every tick."""
+    seq: Seq
+    stamp_s: Stamp
+    state: ServerState
+    period_s: Duration
+    jitter_s: Duration
+    overruns: Count
+    tick_p99_s: Duration = 0.0
+    links: Annotated[list[LinkInfo], msgspec.Meta(max_length=2)] = []
+    rejected: Annotated[dict[Name, Count], msgspec.Meta(max_length=64)] = {}
+    fsm_state: Annotated[int, msgspec.Meta(ge=0, le=5)] = 0      # §7 sync FSM state 1..5, 0 none
+    fallbacks: Annotated[list[Text], msgspec.Meta(max_length=32)] = []
+    message: Text = ""
+
+
+KINDS: dict[str, type[msgspec.Struct]] = {
+    "state": RobotState, "cmd": RobotCommand, "params": Params, "goal": Goal,
+    "estop": EStop, "status": ServerStatus}
+
+
+class _Version(msgspec.Struct):
+    v: Any = None
+
+
+_ENCODER = msgspec.msgpack.Encoder()
+_DECODERS = {k: msgspec.msgpack.Decoder(t) for k, t in KINDS.items()}
+_VERSION = msgspec.msgpack.Decoder(_Version)
+
+
+def kind_of(msg: msgspec.Struct) -> str:
+    """The kind name (key of :data:`KINDS`) of a message instance."""
+    for name, typ in KINDS.items():
+        if type(msg) is typ:
+            return name
+    raise MessageRejected("kind", f"not a wire message: {type(msg).__name__}")
+
+
+def _has_nonfinite(obj: Any) -> bool:
+    if isinstance(obj, float):
+        return not math.isfinite(obj)
+    if isinstance(obj, dict):
+        return any(_has_nonfinite(x) for x in obj.values())
+    if isinstance(obj, (list, tuple)):
+        return any(_has_nonfinite(x) for x in obj)
+    return False
+
+
+def _check_rules(msg: Any, expect_robot: int | None) -> None:
+    robot = getattr(msg, "robot", None)
+    if expect_robot is not None and robot not in (0, expect_robot):
+        raise MessageRejected("robot", f"robot {robot} on robot {expect_robot}'s topic")
+    if isinstance(msg, RobotCommand):
+        if msg.valid_until_s <= msg.stamp_s:
+            raise MessageRejected("invalid", "valid_until_s must be after stamp_s")
+        if msg.joint_pos_rad is not None:
+            for name, q, (lo, hi) in zip(LOLA_JOINTS, msg.joint_pos_rad, JOINT_LIMITS_RAD):
+                if not lo - JOINT_LIMIT_MARGIN_RAD <= q <= hi + JOINT_LIMIT_MARGIN_RAD:
+                    raise MessageRejected("invalid", f"{name} target {q:.4f} outside [{lo}, {hi}]")
+        if msg.mode == "walk" and msg.walk_vel is None and not msg.footsteps:
+            raise MessageRejected("invalid", "walk mode needs walk_vel or footsteps")
+        if msg.mode in ("joints", "com") and msg.joint_pos_rad is None:
+            raise MessageRejected("invalid", f"{msg.mode} mode needs joint_pos_rad")
+    elif isinstance(msg, Goal) and (msg.pose is None) == (msg.velocity is None):
+        raise MessageRejected("invalid", "a goal has exactly one of pose, velocity")
+
+
+def check_params(msg: Params, ranges: Mapping[str, tuple[float, float]]) -> None:
+    """Reject a :class:`Params` whose names are not in ``ranges`` or whose values fall outside."""
+    for name, value in msg.values.items():
+        if name not in ranges:
+            raise MessageRejected("params", f"unknown parameter {name!r}")
+        lo, hi = ranges[name]
+        if not lo <= value <= hi:
+            raise MessageRejected("params", f"{name}={value} outside [{lo}, {hi}]")
+
+
+def decode(kind: str, payload: bytes, *, expect_robot: int | None = None,
+           param_ranges: Mapping[str, tuple[float, float]] | None = None) -> Any:
+    """Decode and validate one message of ``kind`` or raise :class:`MessageRejected`.
+
+    ``expect_robot``: the robot id of the topic it came on (a message for another robot is
+    rejected; an e-stop for robot 0 = both passes). ``param_ranges``: allowed (lo, hi) per
+    parameter name for ``params`` messages (None: names not checked).
+    """
+    dec = _DECODERS.get(kind)
+    if dec is None:
+        raise MessageRejected("kind", f"unknown kind {kind!r}")
+    if len(payload) > MAX_PAYLOAD_BYTES:
+        raise MessageRejected("size", f"{len(payload)} bytes > {MAX_PAYLOAD_BYTES}")
+    try:
+        version = _VERSION.decode(payload).v
+    except (msgspec.DecodeError, msgspec.ValidationError) as exc:
+        raise MessageRejected("decode", str(exc)) from None
+    if version != SCHEMA_VERSION:
+        raise MessageRejected("version", f"v={version!r}, expected {SCHEMA_VERSION}")
+    try:
+        msg = dec.decode(payload)
+    except msgspec.ValidationError as exc:
+        try:
+            nonfinite = _has_nonfinite(msgspec.msgpack.decode(payload))
+        except Exception:      # noqa: BLE001 - only classifies an already rejected payload
+            nonfinite = False
+        raise MessageRejected("nonfinite" if nonfinite else "invalid", str(exc)) from None
+    except msgspec.DecodeError as exc:
+        raise MessageRejected("decode", str(exc)) from None
+    _check_rules(msg, expect_robot)
+    if param_ranges is not None and isinstance(msg, Params):
+        check_params(msg, param_ranges)
+    return msg
+
+
+def encode(msg: msgspec.Struct) -> bytes:
+    """Encode as msgpack after checking the result decodes and validates (else MessageRejected)."""
+    kind = kind_of(msg)
+    try:
+        data = _ENCODER.encode(msg)
+    except (TypeError, OverflowError, msgspec.EncodeError) as exc:
+        raise MessageRejected("invalid", f"cannot encode: {exc}") from None
+    decode(kind, data)
+    return data
+
+
+def json_schema(kind: str) -> dict[str, Any]:
+    """The JSON Schema of one message kind (for the recorder's MCAP channels)."""
+    if kind not in KINDS:
+        raise MessageRejected("kind", f"unknown kind {kind!r}")
+    return msgspec.json.schema(KINDS[kind])

@@ -1,0 +1,381 @@
+"""Zenoh transport for Tandem: configuration, key expressions and a session wrapper.
+
+The embedded default is peer-to-peer on loopback: multicast scouting off, explicit
+``tcp/127.0.0.1:PORT`` listen and connect endpoints, a short link lease (500 ms, 4 keep-alives)
+so a hung (SIGSTOPped) or killed peer is noticed fast. :class:`Node` owns one session and closes
+it on exit, even on exceptions (an open subscriber keeps Python from exiting).
+
+State topics are latest-wins (:class:`Latest`); commands go to a bounded FIFO
+(:class:`CommandQueue`) that counts every overflow. Every payload is validated with
+:func:`server.schemas.decode`; a rejected message is counted and logged by a
+:class:`RejectCounter` and changes nothing.
+"""
+
+from __future__ import annotations
+
+import collections
+import json
+import logging
+import re
+import threading
+import time
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import zenoh
+
+from server import schemas
+
+log = logging.getLogger("tandem.transport")
+
+DEFAULT_PORT = 7447                      # the server listens here; robot sides connect to it
+DEFAULT_LEASE_MS = 500
+DEFAULT_KEEP_ALIVE = 4
+_PAIR_RE = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
+_LOOPBACK_RE = re.compile(r"^(tcp|udp)/(127\.\d{1,3}\.\d{1,3}\.\d{1,3}|localhost|\[::1\]):\d{1,5}$")
+
+
+# --- configuration ---------------------------------------------------------------------------
+
+def _as_list(endpoints: str | Sequence[str] | None) -> list[str]:
+    if endpoints is None:
+        return []
+    return [endpoints] if isinstance(endpoints, str) else list(endpoints)
+
+
+def _check_loopback(endpoints: Sequence[str]) -> None:
+    for ep in endpoints:
+        if not _LOOPBACK_RE.match(ep):
+            raise ValueError(f"endpoint {ep!r} is not a loopback tcp/udp endpoint "
+                             "(pass allow_remote=True for a real deployment)")
+
+
+def default_config(listen: str | Sequence[str] | None = None,
+                   connect: str | Sequence[str] | None = None,
+                   config_file: str | None = None, *,
+                   lease_ms: int = DEFAULT_LEASE_MS, keep_alive: int = DEFAULT_KEEP_ALIVE,
+                   allow_remote: bool = False) -> zenoh.Config:
+    """A Zenoh config: ``config_file`` if given (then ``listen``/``connect`` override it), else the
+    embedded peer-mode loopback default listening on ``listen`` (default ``tcp/127.0.0.1:0``, an
+    ephemeral port) and connecting to ``connect`` (default none).
+
+    Endpoints must be loopback unless ``allow_remote``. ``lease_ms`` is the link lease in ms.
+    """
+    listen_l, connect_l = _as_list(listen), _as_list(connect)
+    if not allow_remote:
+        _check_loopback(listen_l + connect_l)
+    if config_file is not None:
+        cfg = zenoh.Config.from_file(config_file)
+        if listen_l:
+            cfg.insert_json5("listen/endpoints", json.dumps(listen_l))
+        if connect_l:
+            cfg.insert_json5("connect/endpoints", json.dumps(connect_l))
+        return cfg
+    cfg = zenoh.Config()
+    cfg.insert_json5("mode", '"peer"')
+    cfg.insert_json5("listen/endpoints", json.dumps(listen_l or ["tcp/127.0.0.1:0"]))
+    cfg.insert_json5("connect/endpoints", json.dumps(connect_l))
+    cfg.insert_json5("connect/retry",
+                     "{period_init_ms: 200, period_max_ms: 1000, period_increase_factor: 2}")
+    cfg.insert_json5("scouting/multicast/enabled", "false")
+    cfg.insert_json5("transport/link/tx/lease", str(int(lease_ms)))
+    cfg.insert_json5("transport/link/tx/keep_alive", str(int(keep_alive)))
+    return cfg
+
+
+# --- key expressions -------------------------------------------------------------------------
+
+def _pair(pair: str) -> str:
+    if not _PAIR_RE.match(pair):
+        raise ValueError(f"pair name {pair!r} must match {_PAIR_RE.pattern}")
+    return pair
+
+
+def _robot(robot: int) -> int:
+    if robot not in (1, 2):
+        raise ValueError(f"robot must be 1 or 2, not {robot!r}")
+    return robot
+
+
+def state_key(pair: str, robot: int) -> str:
+    """``tandem/<pair>/robot/<1|2>/state``: robot side → server, latest-wins."""
+    return f"tandem/{_pair(pair)}/robot/{_robot(robot)}/state"
+
+
+def cmd_key(pair: str, robot: int) -> str:
+    """``tandem/<pair>/robot/<1|2>/cmd``: server → robot side, never dropped silently."""
+    return f"tandem/{_pair(pair)}/robot/{_robot(robot)}/cmd"
+
+
+def status_key(pair: str) -> str:
+    """``tandem/<pair>/server/status``."""
+    return f"tandem/{_pair(pair)}/server/status"
+
+
+def params_key(pair: str) -> str:
+    """``tandem/<pair>/server/params``: operator → server."""
+    return f"tandem/{_pair(pair)}/server/params"
+
+
+def goal_key(pair: str) -> str:
+    """``tandem/<pair>/server/goal``: operator → server."""
+    return f"tandem/{_pair(pair)}/server/goal"
+
+
+def estop_key(pair: str) -> str:
+    """``tandem/<pair>/server/estop``: anyone → server and both robot sides."""
+    return f"tandem/{_pair(pair)}/server/estop"
+
+
+def alive_key(pair: str, role: str) -> str:
+    """``tandem/<pair>/alive/<role>``: one liveliness token per process."""
+    if not _PAIR_RE.match(role):
+        raise ValueError(f"role {role!r} must match {_PAIR_RE.pattern}")
+    return f"tandem/{_pair(pair)}/alive/{role}"
+
+
+# --- rejected messages -----------------------------------------------------------------------
+
+class RejectCounter:
+    """Thread-safe counts of rejected messages by ``topic`` and reason code; logs each reason
+    the first time per topic and then every 100th, so a flood cannot drown the log."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._counts: collections.Counter[tuple[str, str]] = collections.Counter()
+        self.last_reason: str = ""
+
+    def count(self, topic: str, exc: schemas.MessageRejected) -> None:
+        """Record one rejection of a message on ``topic``."""
+        with self._lock:
+            self._counts[(topic, exc.code)] += 1
+            n = self._counts[(topic, exc.code)]
+            self.last_reason = exc.reason
+        if n == 1 or n % 100 == 0:
+            log.warning("rejected message #%d on %s: %s", n, topic, exc.reason)
+
+    @property
+    def total(self) -> int:
+        with self._lock:
+            return sum(self._counts.values())
+
+    def by_code(self) -> dict[str, int]:
+        """Counts per reason code, summed over topics."""
+        out: collections.Counter[str] = collections.Counter()
+        with self._lock:
+            for (_, code), n in self._counts.items():
+                out[code] += n
+        return dict(out)
+
+    def by_topic(self) -> dict[str, int]:
+        """Counts per topic, summed over reason codes."""
+        out: collections.Counter[str] = collections.Counter()
+        with self._lock:
+            for (topic, _), n in self._counts.items():
+                out[topic] += n
+        return dict(out)
+
+
+# --- mailboxes -------------------------------------------------------------------------------
+
+class Latest:
+    """Latest-wins mailbox: keeps only the newest valid message and its receipt time."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._item: tuple[Any, float] | None = None
+        self.received = 0
+
+    def put(self, msg: Any) -> None:
+        with self._lock:
+            self._item = (msg, time.monotonic())
+            self.received += 1
+
+    def get(self) -> tuple[Any, float] | None:
+        """``(message, receipt time.monotonic() s)`` of the newest message, or None."""
+        with self._lock:
+            return self._item
+
+
+class CommandQueue:
+    """Bounded FIFO of valid commands. When full, the OLDEST is dropped and counted in
+    ``overflow`` (and logged): a newer command supersedes it, and nothing goes unaccounted."""
+
+    def __init__(self, maxsize: int = 64) -> None:
+        self._cond = threading.Condition()
+        self._items: collections.deque[tuple[Any, float]] = collections.deque()
+        self.maxsize = maxsize
+        self.overflow = 0
+        self.received = 0
+
+    def put(self, msg: Any) -> None:
+        with self._cond:
+            if len(self._items) >= self.maxsize:
+                self._items.popleft()
+                self.overflow += 1
+                log.warning("command queue full (%d): dropped the oldest, %d so far",
+                            self.maxsize, self.overflow)
+            self._items.append((msg, time.monotonic()))
+            self.received += 1
+            self._cond.notify()
+
+    def get(self, timeout_s: float | None = None) -> tuple[Any, float] | None:
+        """Pop the oldest ``(message, receipt monotonic s)``, waiting up to ``timeout_s``."""
+        with self._cond:
+            if not self._items and timeout_s:
+                self._cond.wait(timeout_s)
+            return self._items.popleft() if self._items else None
+
+    def drain(self) -> list[tuple[Any, float]]:
+        """Pop everything queued, oldest first."""
+        with self._cond:
+            items = list(self._items)
+            self._items.clear()
+            return items
+
+    def __len__(self) -> int:
+        with self._cond:
+            return len(self._items)
+
+
+class Liveliness:
+    """Roles currently alive under ``tandem/<pair>/alive/*`` with a log of join/leave events."""
+
+    def __init__(self, on_change: Callable[[str, bool], None] | None = None) -> None:
+        self._lock = threading.Lock()
+        self._alive: set[str] = set()
+        self.events: list[tuple[float, str, bool]] = []     # (monotonic s, role, alive)
+        self._on_change = on_change
+
+    def _sample(self, sample: zenoh.Sample) -> None:
+        role = str(sample.key_expr).rsplit("/", 1)[-1]
+        alive = sample.kind == zenoh.SampleKind.PUT
+        with self._lock:
+            (self._alive.add if alive else self._alive.discard)(role)
+            self.events.append((time.monotonic(), role, alive))
+        if self._on_change is not None:
+            try:
+                self._on_change(role, alive)
+            except Exception:      # noqa: BLE001 - a user callback must not kill zenoh's thread
+                log.exception("liveliness callback failed")
+
+    def alive(self) -> set[str]:
+        with self._lock:
+            return set(self._alive)
+
+    def is_alive(self, role: str) -> bool:
+        with self._lock:
+            return role in self._alive
+
+
+# --- the session wrapper ---------------------------------------------------------------------
+
+class Node:
+    """One process's Zenoh session for pair ``pair`` as ``role`` (a liveliness token
+    ``tandem/<pair>/alive/<role>`` is declared while open). Use as a context manager::
+
+        with Node("p", "server", default_config(listen=...)) as node:
+            cmds = node.command_queue(cmd_key("p", 1), expect_robot=1)
+    """
+
+    def __init__(self, pair: str, role: str, config: zenoh.Config | None = None, *,
+                 rejects: RejectCounter | None = None) -> None:
+        self.pair = _pair(pair)
+        self.role = role
+        self.rejects = rejects if rejects is not None else RejectCounter()
+        self._config = config if config is not None else default_config()
+        self._session: zenoh.Session | None = None
+        self._entities: list[Any] = []
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        alive_key(pair, role)          # validate the role early
+
+    def __enter__(self) -> Node:
+        self._session = zenoh.open(self._config)
+        try:
+            self._entities.append(
+                self._session.liveliness().declare_token(alive_key(self.pair, self.role)))
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @property
+    def session(self) -> zenoh.Session:
+        if self._session is None:
+            raise RuntimeError("Node is not open (use it as a context manager)")
+        return self._session
+
+    def close(self) -> None:
+        """Undeclare everything and close the session; never raises."""
+        for ent in reversed(self._entities + list(self._publishers.values())):
+            try:
+                ent.undeclare()
+            except Exception:      # noqa: BLE001 - closing must finish
+                log.debug("undeclare failed", exc_info=True)
+        self._entities.clear()
+        self._publishers.clear()
+        if self._session is not None:
+            try:
+                self._session.close()
+            except Exception:      # noqa: BLE001
+                log.exception("closing the zenoh session failed")
+            self._session = None
+
+    # publishing
+    def publish(self, key: str, msg: Any, *, reliable: bool = True) -> None:
+        """Validate-encode ``msg`` (:func:`schemas.encode`, raises MessageRejected) and put it on
+        ``key``. Reliable publishers block rather than drop under congestion (commands)."""
+        pub = self._publishers.get(key)
+        if pub is None:
+            cc = zenoh.CongestionControl.BLOCK if reliable else zenoh.CongestionControl.DROP
+            pub = self.session.declare_publisher(
+                key, congestion_control=cc, express=True,
+                reliability=zenoh.Reliability.RELIABLE if reliable else
+                zenoh.Reliability.BEST_EFFORT)
+            self._publishers[key] = pub
+        pub.put(schemas.encode(msg))
+
+    def put_raw(self, key: str, payload: bytes) -> None:
+        """Put raw bytes (tests and fuzzing: lets a caller send what ``publish`` would refuse)."""
+        self.session.put(key, payload)
+
+    # subscribing
+    def subscribe(self, key: str, kind: str, callback: Callable[[Any], None], *,
+                  expect_robot: int | None = None,
+                  param_ranges: Mapping[str, tuple[float, float]] | None = None) -> None:
+        """Call ``callback(msg)`` (on a Zenoh thread) for each message on ``key`` that validates
+        as ``kind``; count and log the others in :attr:`rejects`."""
+        def on_sample(sample: zenoh.Sample) -> None:
+            try:
+                msg = schemas.decode(kind, sample.payload.to_bytes(),
+                                     expect_robot=expect_robot, param_ranges=param_ranges)
+            except schemas.MessageRejected as exc:
+                self.rejects.count(str(sample.key_expr), exc)
+                return
+            try:
+                callback(msg)
+            except Exception:      # noqa: BLE001 - never kill zenoh's callback thread
+                log.exception("subscriber callback for %s failed", key)
+        self._entities.append(self.session.declare_subscriber(key, on_sample))
+
+    def latest(self, key: str, kind: str, **kw: Any) -> Latest:
+        """A latest-wins mailbox fed from ``key`` (state topics)."""
+        box = Latest()
+        self.subscribe(key, kind, box.put, **kw)
+        return box
+
+    def command_queue(self, key: str, *, maxsize: int = 64, **kw: Any) -> CommandQueue:
+        """A bounded FIFO of validated :class:`RobotCommand` from ``key``."""
+        queue = CommandQueue(maxsize)
+        self.subscribe(key, "cmd", queue.put, **kw)
+        return queue
+
+    def liveliness(self, on_change: Callable[[str, bool], None] | None = None) -> Liveliness:
+        """Watch ``tandem/<pair>/alive/*``; tokens already present are reported at once."""
+        watcher = Liveliness(on_change)
+        self._entities.append(self.session.liveliness().declare_subscriber(
+            f"tandem/{self.pair}/alive/*", watcher._sample, history=True))
+        return watcher
