@@ -39,6 +39,12 @@ def test_inverse_and_midpoint():
     mid = midpoint(make_transform(rot_z(0.2), [0.0, 0.0, 0.0]),
                    make_transform(rot_z(0.8), [0.2, 0.4, -0.2]))
     assert mid == pytest.approx(make_transform(rot_z(0.5), [0.1, 0.2, -0.1]), abs=1e-12)
+    # Non-commuting rotations: the midpoint splits the relative rotation into equal halves.
+    r0, r1 = rot_x(0.7), rot_z(1.0) @ rot_y(0.4)
+    r_mid = midpoint(make_transform(r0), make_transform(r1))[:3, :3]
+    assert r0.T @ r_mid == pytest.approx(r_mid.T @ r1, abs=1e-12)
+    assert np.linalg.norm(log_so3(r0.T @ r_mid)) == pytest.approx(
+        0.5 * np.linalg.norm(log_so3(r0.T @ r1)), abs=1e-12)
     with pytest.raises(ValueError):
         inverse(np.full((4, 4), np.nan))
 
