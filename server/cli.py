@@ -17,6 +17,7 @@ COMMAND_MODULES = (
     "server.cmd_scenario",
     "server.cmd_bench",
     "server.cmd_run",
+    "server.cmd_bridge",
 )
 
 

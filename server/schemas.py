@@ -60,7 +60,7 @@ Text = Annotated[str, msgspec.Meta(max_length=256)]
 RobotId = Literal[1, 2]
 Joints = Annotated[list[Angle], msgspec.Meta(min_length=N_JOINTS, max_length=N_JOINTS)]
 Stiffness = Annotated[list[Unit], msgspec.Meta(min_length=N_JOINTS, max_length=N_JOINTS)]
-SafetyName = Literal["DISCONNECTED", "IDLE", "WALKING", "STOPPING", "SAFE", "ESTOP"]
+SafetyName = Literal["DISCONNECTED", "IDLE", "WALKING", "STOPPING", "SAFE"]
 CommandMode = Literal["hold", "joints", "walk", "com", "stop"]
 ServerState = Literal["STARTING", "RUNNING", "HALTED", "ESTOP"]
 
@@ -121,6 +121,7 @@ class RobotState(_Msg, **_OPTS):
     foot_force_n: tuple[Force, Force] = (0.0, 0.0)     # FSR total per foot (left, right)
     hand_force_n: tuple[Force, Force] | None = None    # estimated object force on the hands x, y
     walking: bool = False
+    estop: bool = False                                # e-stop latched on this robot side
     battery: Unit = 1.0
     last_cmd_seq: int = -1
     cmd_rejected: Count = 0
@@ -210,7 +211,14 @@ class _Version(msgspec.Struct):
     v: Any = None
 
 
-_ENCODER = msgspec.msgpack.Encoder()
+def _enc_hook(obj: Any) -> Any:
+    """numpy scalars and arrays (anything with ``tolist``) encode as Python numbers/lists."""
+    if hasattr(obj, "tolist"):
+        return obj.tolist()
+    raise NotImplementedError(f"cannot encode {type(obj).__name__}")
+
+
+_ENCODER = msgspec.msgpack.Encoder(enc_hook=_enc_hook)
 _DECODERS = {k: msgspec.msgpack.Decoder(t) for k, t in KINDS.items()}
 _VERSION = msgspec.msgpack.Decoder(_Version)
 

@@ -1,0 +1,111 @@
+"""The one small interface every robot backend implements (mock, LoLA, NAOqi).
+
+A backend reads one :class:`SensorFrame` per robot cycle and sends 25 joint targets and
+stiffnesses in LoLA order. :meth:`Backend.send` checks sizes and finiteness right before the
+backend's own ``_write``, so no non-finite value can ever reach a robot.
+"""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+from collections.abc import Sequence
+
+import numpy as np
+
+from server.schemas import N_JOINTS
+
+# FSR positions (x, y) in m in each ankle frame, order FrontLeft, FrontRight, RearLeft, RearRight
+FSR_POS_LEFT_M = np.array([[0.07025, 0.0299], [0.07025, -0.0231],
+                           [-0.03025, 0.0299], [-0.02965, -0.0191]])
+FSR_POS_RIGHT_M = np.array([[0.07025, 0.0231], [0.07025, -0.0299],
+                            [-0.03025, 0.0191], [-0.02965, -0.0299]])
+MIN_FOOT_FORCE_N = 1.0       # below this total a foot's CoP is undefined
+
+
+class BackendError(Exception):
+    """The robot end failed (connection lost, timeout, bad frame, refused value)."""
+
+
+@dataclasses.dataclass
+class SensorFrame:
+    """One robot cycle of sensors. Arrays are float64 numpy; joints in LoLA order."""
+    stamp_s: float                         # time.monotonic() at receipt
+    joint_pos_rad: np.ndarray              # (25,)
+    joint_stiffness: np.ndarray            # (25,) 0..1
+    fsr_n: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(8))  # L FL FR RL RR, R …
+    imu_angles_rad: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(2))
+    gyro_rad_s: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    accel_m_s2: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    battery: float = 1.0                   # charge 0..1
+    com_pos_m: np.ndarray | None = None    # (2,) world x, y, if the backend knows it
+    com_vel_m_s: np.ndarray | None = None  # (2,)
+    torso_xyz_m: np.ndarray | None = None  # (3,) world
+    torso_rpy_rad: np.ndarray | None = None  # (3,)
+    walking: bool = False
+
+
+def cop_from_fsr(fsr_n: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None, float, float]:
+    """Centre of pressure of each foot in its ankle frame (m) from the 8 FSR forces (N).
+
+    Returns ``(cop_left, cop_right, force_left_n, force_right_n)``; a CoP is None when its foot
+    carries less than :data:`MIN_FOOT_FORCE_N`.
+    """
+    fl, fr = np.clip(fsr_n[:4], 0.0, None), np.clip(fsr_n[4:8], 0.0, None)
+    out: list[np.ndarray | None] = []
+    for f, pos in ((fl, FSR_POS_LEFT_M), (fr, FSR_POS_RIGHT_M)):
+        total = float(f.sum())
+        out.append(f @ pos / total if total >= MIN_FOOT_FORCE_N else None)
+    return out[0], out[1], float(fl.sum()), float(fr.sum())
+
+
+class Backend(abc.ABC):
+    """A robot end. Subclasses set ``name``, ``rate_hz``, ``has_walk_engine``."""
+
+    name: str = "base"
+    rate_hz: float = 83.3
+    has_walk_engine: bool = False
+
+    @abc.abstractmethod
+    def open(self) -> None:
+        """Connect to the robot end (raises BackendError)."""
+
+    @abc.abstractmethod
+    def close(self) -> None:
+        """Disconnect; never raises."""
+
+    @abc.abstractmethod
+    def read(self, timeout_s: float) -> SensorFrame:
+        """Block until the next robot cycle's sensors (at most ``timeout_s``; BackendError)."""
+
+    @abc.abstractmethod
+    def _write(self, positions: list[float], stiffness: list[float]) -> None:
+        """Send checked joint targets (rad) and stiffnesses (0..1), LoLA order."""
+
+    def send(self, positions: Sequence[float] | np.ndarray,
+             stiffness: Sequence[float] | np.ndarray) -> None:
+        """Check sizes and finiteness, then send. Raises BackendError and sends nothing if a
+        value is non-finite or a stiffness is outside 0..1."""
+        pos = np.asarray(positions, dtype=float)
+        stiff = np.asarray(stiffness, dtype=float)
+        if pos.shape != (N_JOINTS,) or stiff.shape != (N_JOINTS,):
+            raise BackendError(f"need {N_JOINTS} positions and stiffnesses")
+        if not (np.isfinite(pos).all() and np.isfinite(stiff).all()):
+            raise BackendError("refusing to send a non-finite value")
+        if (stiff < 0.0).any() or (stiff > 1.0).any():
+            raise BackendError("stiffness outside 0..1")
+        self._write(pos.tolist(), stiff.tolist())
+
+    def walk(self, vx_m_s: float, vy_m_s: float, wz_rad_s: float) -> None:
+        """Walk at a velocity with the robot's own engine (only if ``has_walk_engine``)."""
+        raise BackendError(f"backend {self.name} has no walk engine")
+
+    def stop_walk(self) -> None:
+        """Stop walking in place; a no-op without a walk engine. May raise BackendError."""
+
+    def footsteps(self, steps: Sequence[object]) -> None:
+        """Hand planned footsteps to the robot's walk engine (default: not supported)."""
+        raise BackendError(f"backend {self.name} does not take footsteps")
+
+    def set_com_ref(self, pos_m: Sequence[float], vel_m_s: Sequence[float]) -> None:
+        """A CoM reference (world x, y); only the mock uses it (it tracks it perfectly)."""

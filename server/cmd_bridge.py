@@ -1,0 +1,59 @@
+"""``tandem bridge``: the thin robot-side process for one real NAO (or the mock)."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import threading
+import time
+
+from server import transport
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``bridge`` sub-command."""
+    p = subparsers.add_parser(
+        "bridge", help="robot-side bridge: Zenoh commands → LoLA / NAOqi / mock, state back",
+        description="Subscribes to tandem/<pair>/robot/<N>/cmd, sends joint targets to the "
+                    "backend, publishes tandem/<pair>/robot/<N>/state; owns the safe stop.")
+    p.add_argument("--robot", type=int, choices=(1, 2), required=True)
+    p.add_argument("--backend", choices=("lola", "naoqi", "mock"), default="mock")
+    p.add_argument("--pair", default="default", help="pair name in the key expressions")
+    p.add_argument("--lola-socket", default="/tmp/robocup", help="LoLA UNIX socket path")
+    p.add_argument("--naoqi-url", default="tcp://127.0.0.1:9559", help="NAOqi address")
+    p.add_argument("--zenoh-config", default=None, help="a Zenoh JSON5 config file")
+    p.add_argument("--connect", action="append", default=None,
+                   help=f"endpoint to connect to (default tcp/127.0.0.1:{transport.DEFAULT_PORT})")
+    p.add_argument("--listen", action="append", default=None,
+                   help="endpoint to listen on (default tcp/127.0.0.1:0)")
+    p.add_argument("--allow-remote", action="store_true",
+                   help="allow non-loopback Zenoh endpoints (a real deployment)")
+    p.add_argument("--duration-s", type=float, default=None, help="stop after this many s")
+    p.add_argument("--log-level", default="INFO")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the bridge until SIGINT/SIGTERM (or ``--duration-s``); returns an exit code."""
+    from robots.backends import make_backend
+    from robots.bridge import Bridge, BridgeConfig
+
+    logging.basicConfig(level=args.log_level.upper(),
+                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    options = {"lola": {"socket_path": args.lola_socket},
+               "naoqi": {"url": args.naoqi_url}, "mock": {}}[args.backend]
+    backend = make_backend(args.backend, **options)
+    connect = args.connect or [f"tcp/127.0.0.1:{transport.DEFAULT_PORT}"]
+    config = transport.default_config(listen=args.listen, connect=connect,
+                                      config_file=args.zenoh_config,
+                                      allow_remote=args.allow_remote)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    with transport.Node(args.pair, f"bridge{args.robot}", config) as node:
+        bridge = Bridge(backend, BridgeConfig(robot=args.robot, pair=args.pair), node)
+        bridge.run(stop, duration_s=args.duration_s)
+    if args.backend == "naoqi":
+        time.sleep(0.2)         # let libqi's threads wind down (it can abort at a fast exit)
+    return 0
