@@ -108,30 +108,30 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
     return np.array(lower[:-1] + upper[:-1])
 
 
-def chord(polygon: np.ndarray, point: np.ndarray, axis: int) -> tuple[float, float]:
-    """Extent of a convex CCW polygon along ``axis`` (0: x, 1: y) on the line through
-    ``point``: the interval its per-axis ZMP bound uses. Empty → (nan, nan)."""
-    lo, hi = -math.inf, math.inf
-    nv = len(polygon)
-    for i in range(nv):
-        p, q = polygon[i], polygon[(i + 1) % nv]
-        # Inside half-plane: cross(q − p, z − p) ≥ 0, linear in z[axis] = t.
-        ex, ey = q[0] - p[0], q[1] - p[1]
-        if axis == 0:
-            coef, const = -ey, ex * (point[1] - p[1]) + ey * p[0]
-        else:
-            coef, const = ex, -ey * (point[0] - p[0]) - ex * p[1]
-        # coef * t + const ≥ 0
-        if abs(coef) < 1e-15:
-            if const < -1e-12:
-                return (math.nan, math.nan)
-            continue
+def chord(polygon: np.ndarray, points: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
+    """Extent of a convex CCW polygon along ``axis`` (0: x, 1: y) on the lines through each of
+    ``points`` (n, 2) parallel to that axis: the interval the per-axis ZMP bound uses.
+    A line missing the polygon gives (nan, nan)."""
+    pts = np.atleast_2d(points)
+    p = polygon
+    q = np.roll(polygon, -1, axis=0)
+    ex, ey = q[:, 0] - p[:, 0], q[:, 1] - p[:, 1]            # (m,)
+    # Inside: cross(q − p, z − p) ≥ 0, i.e. coef · t + const ≥ 0 with t = z[axis].
+    if axis == 0:
+        coef = np.broadcast_to(-ey, (len(pts), len(p)))
+        const = ex * (pts[:, 1:2] - p[:, 1]) + ey * p[:, 0]
+    else:
+        coef = np.broadcast_to(ex, (len(pts), len(p)))
+        const = -ey * (pts[:, 0:1] - p[:, 0]) - ex * p[:, 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
         bound = -const / coef
-        if coef > 0:
-            lo = max(lo, bound)
-        else:
-            hi = min(hi, bound)
-    return (lo, hi) if lo <= hi else (math.nan, math.nan)
+    lo = np.max(np.where(coef > 1e-15, bound, -np.inf), axis=1)
+    hi = np.min(np.where(coef < -1e-15, bound, np.inf), axis=1)
+    parallel_out = np.any((np.abs(coef) <= 1e-15) & (const < -1e-12), axis=1)
+    bad = parallel_out | (lo > hi)
+    lo = np.where(bad, np.nan, lo)
+    hi = np.where(bad, np.nan, hi)
+    return lo, hi
 
 
 @dataclass(frozen=True)
@@ -272,15 +272,17 @@ def sample_plan(plan: WalkPlan, period_s: float, style: str = "smooth",
         phases = plan.phases[i]
         ends = np.array([p.t_end_s for p in phases])
         idx = np.minimum(np.searchsorted(ends, t, side="right"), len(phases) - 1)
-        for k in range(k_total):
-            ph = phases[idx[k]]
+        for j, ph in enumerate(phases):
+            sel = np.nonzero(idx == j)[0]
+            if len(sel) == 0:
+                continue
             span = ph.t_end_s - ph.t_start_s
-            s = 1.0 if span <= 0 else min(max((t[k] - ph.t_start_s) / span, 0.0), 1.0)
+            s = np.ones(len(sel)) if span <= 0 else np.clip((t[sel] - ph.t_start_s) / span, 0, 1)
             if style == "staircase":
-                s = 1.0 if s >= 0.5 else 0.0
-            z = (1.0 - s) * ph.zmp_start + s * ph.zmp_end
-            ref[k, i] = z
+                s = (s >= 0.5).astype(float)
+            z = (1.0 - s)[:, None] * ph.zmp_start + s[:, None] * ph.zmp_end
+            ref[sel, i] = z
             for a in (0, 1):
-                lo[k, i, a], hi[k, i, a] = chord(ph.polygon, z, a)
-            ds[k, i] = ph.double_support
+                lo[sel, i, a], hi[sel, i, a] = chord(ph.polygon, z, a)
+            ds[sel, i] = ph.double_support
     return ReferenceTrack(period_s, ref, lo, hi, ds)

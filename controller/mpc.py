@@ -115,6 +115,9 @@ class AxisController:
         for _ in range(self.n):
             gains.append(s @ m @ ctw)
             m = m @ a_cl.T
+        # References beyond the horizon are held at the last one: Σ_{j>N} G_j = the tail.
+        tail = s @ m @ np.linalg.inv(np.eye(NX) - a_cl.T) @ ctw
+        gains[-1] = gains[-1] + tail
         self.k_preview = np.hstack(gains)    # (2, 3N) acting on stacked Y^ref
         self.qp = None
 
@@ -192,13 +195,13 @@ class AxisController:
             active_rel_disp_bounds=0)
 
 
-def _finite(name: str, arr: np.ndarray | None, shape: tuple[int, ...]) -> str | None:
+def _check(name: str, arr: np.ndarray | None, shape: tuple[int, ...]) -> str | None:
+    """Why ``arr`` is not a finite array of ``shape`` (None when it is, or is absent)."""
     if arr is None:
         return None
-    a = np.asarray(arr)
-    if a.shape != shape:
-        return f"{name} has shape {a.shape}, expected {shape}"
-    if not np.all(np.isfinite(a)):
+    if not isinstance(arr, np.ndarray) or arr.shape != shape:
+        return f"{name} must be an array of shape {shape}, got {np.shape(arr)}"
+    if not np.isfinite(arr).all():
         return f"{name} contains non-finite values"
     return None
 
@@ -241,7 +244,7 @@ class CentralizedController:
                                      (f"ref[{ax}].zmp_ref_m", r.zmp_ref_m, (n, 2)),
                                      (f"ref[{ax}].zmp_min_m", r.zmp_min_m, (n, 2)),
                                      (f"ref[{ax}].zmp_max_m", r.zmp_max_m, (n, 2))):
-                err = _finite(name, arr, shape)
+                err = _check(name, arr, shape)
                 if err is not None:
                     return ControlResult(ok=False, error=err)
         states = {ax: np.asarray(state[ax], dtype=float) for ax in AXES}

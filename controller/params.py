@@ -152,7 +152,8 @@ class MpcParams:
     ``constrain_rel_disp``; ``constrain_zmp`` keeps each ZMP inside its support polygon.
     ``zmp_ref_offset_on_error`` shifts a robot's ZMP reference by any jump larger than
     ``error_detect_threshold_m`` between its measured and predicted CoM position (Fig. 14).
-    OSQP runs at most ``max_iter`` iterations and ``time_limit_s`` seconds per tick.
+    OSQP runs at most ``max_iter`` iterations and ``time_limit_s`` seconds per tick, to
+    ``eps_abs``/``eps_rel``; ``polish`` refines its answer on the detected active set.
     """
 
     horizon_steps: int = 72
@@ -172,6 +173,7 @@ class MpcParams:
     time_limit_s: float = 0.004
     eps_abs: float = 1e-5
     eps_rel: float = 1e-5
+    polish: bool = False
 
     def __post_init__(self) -> None:
         if isinstance(self.horizon_steps, bool) or not isinstance(self.horizon_steps, int) \
@@ -185,7 +187,7 @@ class MpcParams:
                 or not 1 <= self.max_iter <= 100000:
             raise ValueError(f"MpcParams.max_iter must be an integer in [1, 100000]; "
                              f"got {self.max_iter!r}")
-        for name in ("constrain_rel_disp", "constrain_zmp", "zmp_ref_offset_on_error"):
+        for name in ("constrain_rel_disp", "constrain_zmp", "zmp_ref_offset_on_error", "polish"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"MpcParams.{name} must be a bool; got {getattr(self, name)!r}")
         _validate(self, {
@@ -198,8 +200,8 @@ class MpcParams:
             "zmp_margin_m": (0.0, 0.05, False),
             "error_detect_threshold_m": (0.0, 0.5, False),
             "time_limit_s": (1e-5, 1.0, False),
-            "eps_abs": (1e-10, 1e-2, False),
-            "eps_rel": (1e-10, 1e-2, False),
+            "eps_abs": (1e-14, 1e-2, False),
+            "eps_rel": (1e-14, 1e-2, False),
         })
 
     def replace(self, **changes: object) -> "MpcParams":

@@ -63,10 +63,11 @@ def condense(model: AxisModel, params: MpcParams) -> Condensed:
     for _ in range(n):
         powers.append(a @ powers[-1])
     sx = np.vstack([powers[j] for j in range(1, n + 1)])
+    impulse = [p @ b for p in powers[:n]]       # A^m B, m = 0 … N−1
     su = np.zeros((n * NX, n * NU))
-    for j in range(1, n + 1):          # state X_{k+j}
-        for i in range(j):              # input u_{k+i}
-            su[(j - 1) * NX:j * NX, i * NU:(i + 1) * NU] = powers[j - 1 - i] @ b
+    for m in range(n):                          # block diagonal m below the main one
+        for i in range(n - m):
+            su[(i + m) * NX:(i + m + 1) * NX, i * NU:(i + 1) * NU] = impulse[m]
     big_c = np.kron(np.eye(n), ca)
     yx, yu = big_c @ sx, big_c @ su
     w_big = np.kron(np.eye(n), output_weights(params))
