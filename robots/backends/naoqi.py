@@ -81,6 +81,7 @@ class NaoqiBackend(Backend):
                 session.close()
             except Exception:             # noqa: BLE001 - close never raises
                 pass
+            time.sleep(0.05)     # libqi can abort at interpreter exit while its threads wind down
 
     def read(self, timeout_s: float) -> SensorFrame:
         self._next += 1.0 / self.rate_hz

@@ -184,3 +184,4 @@ class FakeNaoqi:
                 session.close()
             except Exception:      # noqa: BLE001
                 pass
+            time.sleep(0.05)     # libqi can abort at interpreter exit while its threads wind down
