@@ -243,7 +243,7 @@ def _has_nonfinite(obj: Any) -> bool:
 
 def _check_rules(msg: Any, expect_robot: int | None) -> None:
     robot = getattr(msg, "robot", None)
-    if expect_robot is not None and robot not in (0, expect_robot):
+    if expect_robot is not None and robot is not None and robot not in (0, expect_robot):
         raise MessageRejected("robot", f"robot {robot} on robot {expect_robot}'s topic")
     if isinstance(msg, RobotCommand):
         if msg.valid_until_s <= msg.stamp_s:
