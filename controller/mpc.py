@@ -119,6 +119,19 @@ class AxisController:
         tail = s @ m @ np.linalg.inv(np.eye(NX) - a_cl.T) @ ctw
         gains[-1] = gains[-1] + tail
         self.k_preview = np.hstack(gains)    # (2, 3N) acting on stacked Y^ref
+        # Predicted closed-loop states X_{k+1…k+N} = Φ_x X_k + Φ_r Y^ref, the reference beyond
+        # the window held at its last value (Y_ext = E Y^ref).
+        n, ny = self.n, NY
+        ext = np.zeros((2 * n * ny, n * ny))
+        ext[:n * ny] = np.eye(n * ny)
+        ext[n * ny:] = np.tile(np.eye(ny), (n, 1)) @ np.eye(ny, n * ny, (n - 1) * ny)
+        phi_x, phi_r = np.empty((n * NX, NX)), np.empty((n * NX, n * ny))
+        sx, sr = np.eye(NX), np.zeros((NX, n * ny))
+        for j in range(n):
+            sr = a_cl @ sr + b @ (self.k_preview @ ext[j * ny:(j + n) * ny])
+            sx = a_cl @ sx
+            phi_x[j * NX:(j + 1) * NX], phi_r[j * NX:(j + 1) * NX] = sx, sr
+        self._phi_x, self._phi_r = phi_x, phi_r
         self.qp = None
 
     @property
@@ -157,7 +170,8 @@ class AxisController:
         status, iters, t_s, fallback = "closed-form", 0, 0.0, None
         u_all, act_zmp, act_rel = u_free, 0, 0
         xs = (self.cond.sx @ state + self.cond.su @ u_free).reshape(self.n, NX)
-        if self.qp is not None and self.qp.feasible(xs, ref, self.model.offset, self._dist):
+        if self.qp is not None and not self.params.osqp_every_tick and \
+                self.qp.feasible(xs, ref, self.model.offset, self._dist):
             self.qp.reset()          # next warm start from the closed form, not a stale plan
         elif self.qp is not None:
             sol = self.qp.solve(state, yref, x_ss, ref, self.model.offset, self._dist,
@@ -179,15 +193,7 @@ class AxisController:
             active_zmp_bounds=act_zmp, active_rel_disp_bounds=act_rel)
 
     def _plan_from_lqr(self, state, u, yref) -> AxisPlan:
-        a, b = self.model.a, self.model.b
-        xs = np.empty((self.n, NX))
-        x = a @ state + b @ u
-        xs[0] = x
-        yref_ext = np.concatenate([yref, np.tile(yref[-NY:], self.n)])
-        for j in range(1, self.n):
-            uj = -self.k_fb @ x + self.k_preview @ yref_ext[j * NY:(j + self.n) * NY]
-            x = a @ x + b @ uj
-            xs[j] = x
+        xs = (self._phi_x @ state + self._phi_r @ yref).reshape(self.n, NX)
         return AxisPlan(
             jerk_m_per_s3=u, next_state=xs[0].copy(), predicted_com_m=xs[:, [0, 3]].copy(),
             predicted_zmp_m=xs @ self.model.c.T + self.model.offset, status="lqr",

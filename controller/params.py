@@ -153,7 +153,9 @@ class MpcParams:
     ``zmp_ref_offset_on_error`` shifts a robot's ZMP reference by any jump larger than
     ``error_detect_threshold_m`` between its measured and predicted CoM position (Fig. 14).
     OSQP runs at most ``max_iter`` iterations and ``time_limit_s`` seconds per tick, to
-    ``eps_abs``/``eps_rel``; ``polish`` refines its answer on the detected active set.
+    ``eps_abs``/``eps_rel``; ``polish`` refines its answer on the detected active set. A tick whose
+    closed-form optimum violates no bound skips OSQP (it is then the QP's exact optimum) unless
+    ``osqp_every_tick`` is set (for benchmarks).
     """
 
     horizon_steps: int = 72
@@ -174,6 +176,7 @@ class MpcParams:
     eps_abs: float = 1e-5
     eps_rel: float = 1e-5
     polish: bool = False
+    osqp_every_tick: bool = False
 
     def __post_init__(self) -> None:
         if isinstance(self.horizon_steps, bool) or not isinstance(self.horizon_steps, int) \
@@ -187,7 +190,8 @@ class MpcParams:
                 or not 1 <= self.max_iter <= 100000:
             raise ValueError(f"MpcParams.max_iter must be an integer in [1, 100000]; "
                              f"got {self.max_iter!r}")
-        for name in ("constrain_rel_disp", "constrain_zmp", "zmp_ref_offset_on_error", "polish"):
+        for name in ("constrain_rel_disp", "constrain_zmp", "zmp_ref_offset_on_error", "polish",
+                     "osqp_every_tick"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"MpcParams.{name} must be a bool; got {getattr(self, name)!r}")
         _validate(self, {

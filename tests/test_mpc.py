@@ -177,3 +177,22 @@ def test_predicted_trajectories_are_consistent_with_the_model():
     assert plan.predicted_zmp_m.shape == (72, 2) and plan.predicted_com_m.shape == (72, 2)
     np.testing.assert_allclose(plan.predicted_com_m[0], plan.next_state[[0, 3]])
     np.testing.assert_allclose(plan.predicted_zmp_m[0], ctrl.models["x"].zmp(plan.next_state))
+
+
+def test_lqr_predicted_trajectory_is_its_own_closed_loop():
+    """The LQR's predicted states equal rolling its own policy forward step by step."""
+    spec = scenarios.apply_overrides(scenarios.scenario("planned-offset"), {"controller": "lqr"})
+    model = coupled_zmp_model(spec.pair, "x")
+    ctrl = AxisController(model, spec.mpc)
+    track = scenarios.reference_track(spec)
+    state = np.array([0.01, 0.02, 0.1, 0.2, 0.03, -0.1])
+    k = 100
+    plan = ctrl.step(state, AxisReference(track.window(k, 72)["x"][0]))
+    x = state
+    for j in range(72):
+        # the prediction holds the reference after step k+72: mimic that
+        idx = np.minimum(np.arange(k + j + 1, k + j + 73), k + 72)
+        w = track.zmp_ref_m[np.minimum(idx, track.n_samples - 1), :, 0]
+        u = -ctrl.k_fb @ x + ctrl.k_preview @ ctrl._stacked_ref(w)
+        x = model.a @ x + model.b @ u
+        np.testing.assert_allclose(plan.predicted_com_m[j], x[[0, 3]], atol=1e-9)
