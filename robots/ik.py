@@ -29,6 +29,7 @@ _ARM_JOINTS = ("ShoulderPitch", "ShoulderRoll", "ElbowYaw", "ElbowRoll", "WristY
 _LEG_JOINTS = ("HipYawPitch", "HipRoll", "HipPitch", "KneePitch", "AnklePitch", "AnkleRoll")
 _SOLVED = {s + j for s in "LR" for j in _ARM_JOINTS + _LEG_JOINTS}
 FREE_JOINTS = ("HeadYaw", "HeadPitch", "LHand", "RHand")
+_ELBOW_YAW_STEPS = (1.0, 0.85, 0.7, 0.55, 0.4, 0.25, 0.1, 0.0, 1.15, 1.3)
 _KNEE_MAX = 2.11255  # rad, KneePitch upper limit (nao-facts)
 
 
@@ -165,7 +166,7 @@ def _leg_given_yaw(Rq: np.ndarray, aq: np.ndarray, psi: float) -> tuple[float, f
     return roll, pitch, knee, atan2(z[0], z[2]), atan2(-z[1], hypot(z[0], z[2]))
 
 
-def _arm(target: np.ndarray, side: float, ey: float, wy: float, lo: np.ndarray, hi: np.ndarray) -> list[float]:
+def _arm_fixed_yaw(target: np.ndarray, side: float, ey: float, wy: float, lo: np.ndarray, hi: np.ndarray) -> list[float]:
     """ShoulderPitch, ShoulderRoll, ElbowYaw, ElbowRoll, WristYaw placing the hand point at
     ``target`` (torso frame); nearest direction when out of reach. ``lo``/``hi``: limits."""
     t = target - np.array([0.0, side * geo.SHOULDER_OFFSET_Y, geo.SHOULDER_OFFSET_Z])
@@ -184,6 +185,24 @@ def _arm(target: np.ndarray, side: float, ey: float, wy: float, lo: np.ndarray, 
     u = _rz(sr) @ v
     sp = _wrap(atan2(t[0], t[2]) - atan2(u[0], u[2]))
     return [sp, sr, ey, er, wy]
+
+
+def _violation(q: list[float], lo: np.ndarray, hi: np.ndarray) -> float:
+    return float(sum(max(a - b, 0.0, c - d) for a, b, c, d in zip(lo, q, q, hi)))
+
+
+def _arm(target: np.ndarray, side: float, ey: float, wy: float, lo: np.ndarray, hi: np.ndarray) -> list[float]:
+    """Arm angles for a hand point (torso frame): ElbowYaw ``ey`` (WristYaw ``wy``) when that is
+    within limits, else the first ElbowYaw towards 0 (WristYaw keeping ey + wy) that is."""
+    best, best_v = None, np.inf
+    for f in _ELBOW_YAW_STEPS:
+        q = _arm_fixed_yaw(target, side, ey * f, wy - ey * (1.0 - f), lo, hi)
+        v = _violation(q, lo, hi)
+        if v < best_v:
+            best, best_v = q, v
+        if v <= 1e-12:
+            break
+    return best
 
 
 def _wrap(a: float) -> float:
@@ -334,11 +353,13 @@ def _block(R: object) -> np.ndarray:
     return T
 
 
-def sample_walking_target(rng: np.random.Generator, com_height_m: tuple[float, float] = (0.26, 0.30)) -> IKTarget:
+def sample_walking_target(rng: np.random.Generator, com_height_m: tuple[float, float] = (0.26, 0.30),
+                          foot_yaw_spread_rad: float = 0.0, torso_pitch_max_rad: float = 0.0) -> IKTarget:
     """A random walking-like target: flat feet within +-5 cm of nominal (swing foot up to 3 cm
-    up), foot yaws symmetric about the torso yaw, CoM between the feet at the given height
-    above the floor, hands in front of the torso."""
-    yaw, spread = rng.uniform(-0.3, 0.3), rng.uniform(-0.1, 0.1)
+    up), foot yaws +-``foot_yaw_spread_rad`` about the torso yaw, torso pitch
+    +-``torso_pitch_max_rad`` (both make the shared hip yaw-pitch inexact), CoM between the feet at the
+    given height above the floor, hands in front of the shoulders within the arms' reach."""
+    yaw, spread = rng.uniform(-0.3, 0.3), rng.uniform(-1.0, 1.0) * foot_yaw_spread_rad
     soles = []
     for side in (1.0, -1.0):
         T = np.eye(4)
@@ -348,11 +369,14 @@ def sample_walking_target(rng: np.random.Generator, com_height_m: tuple[float, f
     soles[int(rng.integers(2))][2, 3] = rng.uniform(0.0, 0.03)
     mid = (soles[0][:3, 3] + soles[1][:3, 3]) / 2.0
     com = np.array([mid[0] + rng.uniform(-0.02, 0.02), mid[1] + rng.uniform(-0.02, 0.02), rng.uniform(*com_height_m)])
-    hands = [np.array([rng.uniform(0.10, 0.18), side * rng.uniform(0.05, 0.12), rng.uniform(-0.05, 0.05)])
-             for side in (1.0, -1.0)]
+    hands = []
+    for side in (1.0, -1.0):  # within the arm's reach shell, in front of the shoulder
+        az, el, reach = rng.uniform(-0.25, 0.15), rng.uniform(-0.9, 0.1), rng.uniform(0.17, 0.21)
+        u = np.array([cos(el) * cos(az), side * cos(el) * sin(az), sin(el)])
+        hands.append(np.array([0.0, side * geo.SHOULDER_OFFSET_Y, geo.SHOULDER_OFFSET_Z]) + reach * u)
     return IKTarget(l_sole_in_world=soles[0], r_sole_in_world=soles[1], l_hand_in_torso_m=hands[0],
                     r_hand_in_torso_m=hands[1], com_in_world_m=com,
-                    torso_rot_in_world=_rz(yaw) @ _ry(rng.uniform(-0.05, 0.1)))
+                    torso_rot_in_world=_rz(yaw) @ _ry(rng.uniform(-1.0, 1.0) * torso_pitch_max_rad))
 
 
 def bench(n_ticks: int = 2000, seed: int = 0) -> dict[str, float]:
