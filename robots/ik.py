@@ -20,6 +20,9 @@ import numpy as np
 
 from robots import nao_urdf as geo
 from robots.kinematics import Forward, NaoKinematics, default_kinematics
+from robots.kinematics import rot_x as _rx
+from robots.kinematics import rot_y as _ry
+from robots.kinematics import rot_z as _rz
 from robots.nao_model import JOINT_INDEX
 
 _C45 = sqrt(0.5)
@@ -115,21 +118,6 @@ def _inv(T: np.ndarray) -> np.ndarray:
 def _rot_angle(Ra: np.ndarray, Rb: np.ndarray) -> float:
     c = (np.trace(Ra.T @ Rb) - 1.0) / 2.0
     return float(acos(min(1.0, max(-1.0, c))))
-
-
-def _rx(a: float) -> np.ndarray:
-    c, s = cos(a), sin(a)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-
-
-def _ry(a: float) -> np.ndarray:
-    c, s = cos(a), sin(a)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
-def _rz(a: float) -> np.ndarray:
-    c, s = cos(a), sin(a)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def _leg_frame(T_torso_sole: np.ndarray, side: float) -> tuple[np.ndarray, np.ndarray]:

@@ -11,12 +11,31 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import lru_cache
+from math import cos, sin
 
 import numpy as np
 
 from robots.nao_model import COUPLED_JOINT, JOINT_INDEX, N_JOINTS, NaoModel, as_joint_vector, default_model
 
 END_FRAMES = ("torso", "l_hand", "r_hand", "l_sole", "r_sole", "l_ankle", "r_ankle", "Head")
+
+
+def rot_x(a: float) -> np.ndarray:
+    """3x3 rotation about x by ``a`` rad."""
+    c, s = cos(a), sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def rot_y(a: float) -> np.ndarray:
+    """3x3 rotation about y by ``a`` rad."""
+    c, s = cos(a), sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def rot_z(a: float) -> np.ndarray:
+    """3x3 rotation about z by ``a`` rad."""
+    c, s = cos(a), sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
