@@ -198,7 +198,8 @@ class Bridge:
         self.cmd_deadline = deadline
         if cmd.joint_pos_rad is not None and self._out_q is not None:
             target = np.clip(np.array(cmd.joint_pos_rad), _LO, _HI)
-            self._interp = (self._out_q.copy(), target, now, self._cmd_period)
+            start = self._interp[1] if self._interp is not None else self._out_q.copy()
+            self._interp = (start, target, recv_s, self._cmd_period)   # previous → new target
         if cmd.walk_vel is not None and self.backend.has_walk_engine:
             self.backend.walk(*cmd.walk_vel)
         if cmd.footsteps:

@@ -48,6 +48,8 @@ class NaoqiBackend(Backend):
         self._next = 0.0
         self._walking = False
         self._sent_stiffness: list[float] | None = None
+        self._stiffness: Any = None
+        self._cycle = 0
 
     def _call(self, service: Any, method: str, *args: Any) -> Any:
         if service is None:
@@ -71,7 +73,7 @@ class NaoqiBackend(Backend):
         except Exception as exc:
             raise BackendError(f"cannot reach NAOqi at {self.url}: {exc}") from None
         self._next = time.monotonic()
-        self._sent_stiffness = None
+        self._sent_stiffness = self._stiffness = None
 
     def close(self) -> None:
         session, self._session = self._session, None
@@ -94,7 +96,10 @@ class NaoqiBackend(Backend):
         mem = self._call(self._memory, "getListData", MEMORY_KEYS)
         com = self._call(self._motion, "getCOM", "Body", FRAME_WORLD, True)
         pose = self._call(self._motion, "getRobotPosition", True)
-        stiff = self._call(self._motion, "getStiffnesses", list(LOLA_JOINTS))
+        self._cycle += 1
+        if self._stiffness is None or self._cycle % 10 == 0:      # changes rarely: poll slower
+            self._stiffness = self._call(self._motion, "getStiffnesses", list(LOLA_JOINTS))
+        stiff = self._stiffness
         try:
             m = np.array(mem, dtype=float)
             frame = SensorFrame(
