@@ -202,9 +202,57 @@ class ServerStatus(_Msg, **_OPTS):
     message: Text = ""
 
 
+MAX_PREVIEW = 128                  # predicted trajectories are decimated to at most this many points
+XY = tuple[Meters, Meters]
+
+
+class RobotDiag(msgspec.Struct, **_OPTS):
+    """What the controller computed for one robot this tick (world frame, m)."""
+    robot: RobotId
+    com_ref_m: XY                                      # integrated MPC CoM reference
+    zmp_ref_m: XY                                      # planner's ZMP reference (after offsets)
+    zmp_model_m: XY                                    # ZMP of the coupled model (eq. 2)
+    zmp_measured_m: XY | None = None                   # from the robot side (FSR / simulator)
+    com_measured_m: XY | None = None
+    predicted_zmp_m: Annotated[list[XY], msgspec.Meta(max_length=MAX_PREVIEW)] = []
+    predicted_com_m: Annotated[list[XY], msgspec.Meta(max_length=MAX_PREVIEW)] = []
+    support_polygon_m: Annotated[list[XY], msgspec.Meta(max_length=16)] = []
+    double_support: bool = True
+    footsteps: Annotated[list[Footstep], msgspec.Meta(max_length=MAX_FOOTSTEPS)] = []
+    interaction_force_n: Force = 0.0                   # K_eq Δ along x on this robot's CoM
+
+
+class Diag(_Msg, **_OPTS):
+    """The controller's per-tick diagnostics (for the console and the recorder)."""
+    seq: Seq
+    stamp_s: Stamp
+    t_s: Duration                                      # controller time since start
+    tick_s: Duration                                   # compute time of this tick
+    controller: Name
+    solver_status: Annotated[list[Text], msgspec.Meta(max_length=2)] = []   # x, y
+    iterations: Count = 0
+    solver_time_s: Duration = 0.0
+    fallbacks: Annotated[list[Text], msgspec.Meta(max_length=8)] = []
+    rel_disp_m: Meters = 0.0                           # model x_c2 − x_c1 − L
+    rel_disp_measured_m: Meters | None = None          # from arm kinematics (eq. 21–24)
+    rel_disp_bounds_m: tuple[Meters, Meters] | None = None
+    fsm_state: Annotated[int, msgspec.Meta(ge=0, le=5)] = 0
+    k_eq_n_per_m: Annotated[float, msgspec.Meta(ge=0.0, le=1e6)] = 0.0
+    dominant_pole_abs: Annotated[float, msgspec.Meta(ge=0.0, le=10.0)] = 0.0
+    stable: bool = True
+    params: Annotated[dict[Name, Annotated[float, msgspec.Meta(ge=-1e9, le=1e9)]],
+                      msgspec.Meta(max_length=MAX_PARAMS)] = {}
+    goal_pose: tuple[Meters, Meters, Angle] | None = None
+    goal_velocity: tuple[Speed, Speed, Speed] | None = None
+    walking: bool = False
+    last_operator: Text = ""
+    last_command: Text = ""
+    robots: Annotated[list[RobotDiag], msgspec.Meta(max_length=2)] = []
+
+
 KINDS: dict[str, type[msgspec.Struct]] = {
     "state": RobotState, "cmd": RobotCommand, "params": Params, "goal": Goal,
-    "estop": EStop, "status": ServerStatus}
+    "estop": EStop, "status": ServerStatus, "diag": Diag}
 
 
 class _Version(msgspec.Struct):

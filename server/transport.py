@@ -112,6 +112,11 @@ def status_key(pair: str) -> str:
     return f"tandem/{_pair(pair)}/server/status"
 
 
+def diag_key(pair: str) -> str:
+    """``tandem/<pair>/server/diag``: the controller's per-tick diagnostics."""
+    return f"tandem/{_pair(pair)}/server/diag"
+
+
 def params_key(pair: str) -> str:
     """``tandem/<pair>/server/params``: operator → server."""
     return f"tandem/{_pair(pair)}/server/params"

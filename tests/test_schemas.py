@@ -36,6 +36,13 @@ def examples() -> dict[str, msgspec.Struct]:
             seq=1, stamp_s=t, state="RUNNING", period_s=1 / 60, jitter_s=1e-4, overruns=0,
             links=[schemas.LinkInfo(robot=1, alive=True, state_age_s=0.01)],
             rejected={"nonfinite": 2}, fsm_state=3),
+        "diag": schemas.Diag(
+            seq=4, stamp_s=t, t_s=1.5, tick_s=4e-4, controller="mpc-terminal",
+            solver_status=["closed-form", "solved"], rel_disp_m=0.01, fsm_state=2,
+            params={"q_d": 1e-4}, robots=[schemas.RobotDiag(
+                robot=1, com_ref_m=(0.0, 0.0), zmp_ref_m=(0.03, 0.05), zmp_model_m=(0.03, 0.04),
+                predicted_zmp_m=[(0.03, 0.05)] * 72, support_polygon_m=[(0, 0), (0.1, 0), (0, 0.1)],
+                footsteps=[schemas.Footstep(side="L", x_m=0.04, y_m=0.05, yaw_rad=0.0, t_s=0.4)])]),
     }
 
 
