@@ -202,6 +202,21 @@ class ServerStatus(_Msg, **_OPTS):
     message: Text = ""
 
 
+class SimControl(_Msg, **_OPTS):
+    """Operator request to the kinematic simulator (never reaches a real robot).
+
+    ``slip``: instantaneous position offset of ``robot`` by ``value`` m along x;
+    ``step_error``: per-landing step-length error of ``value`` m; ``noise``: sensor-noise scale
+    ``value`` (1 = nominal); ``reset``: back to the initial pose.
+    """
+    seq: Seq
+    stamp_s: Stamp
+    operator: Name
+    action: Literal["slip", "step_error", "noise", "reset"]
+    robot: Literal[0, 1, 2] = 0
+    value: Annotated[float, msgspec.Meta(ge=-0.2, le=10.0)] = 0.0
+
+
 MAX_PREVIEW = 128                  # predicted trajectories are decimated to at most this many points
 XY = tuple[Meters, Meters]
 
@@ -252,7 +267,7 @@ class Diag(_Msg, **_OPTS):
 
 KINDS: dict[str, type[msgspec.Struct]] = {
     "state": RobotState, "cmd": RobotCommand, "params": Params, "goal": Goal,
-    "estop": EStop, "status": ServerStatus, "diag": Diag}
+    "estop": EStop, "status": ServerStatus, "diag": Diag, "simctl": SimControl}
 
 
 class _Version(msgspec.Struct):

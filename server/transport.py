@@ -117,6 +117,11 @@ def diag_key(pair: str) -> str:
     return f"tandem/{_pair(pair)}/server/diag"
 
 
+def simctl_key(pair: str) -> str:
+    """``tandem/<pair>/sim/ctl``: disturbance injection and reset for the simulator only."""
+    return f"tandem/{_pair(pair)}/sim/ctl"
+
+
 def params_key(pair: str) -> str:
     """``tandem/<pair>/server/params``: operator → server."""
     return f"tandem/{_pair(pair)}/server/params"

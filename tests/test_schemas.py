@@ -36,6 +36,8 @@ def examples() -> dict[str, msgspec.Struct]:
             seq=1, stamp_s=t, state="RUNNING", period_s=1 / 60, jitter_s=1e-4, overruns=0,
             links=[schemas.LinkInfo(robot=1, alive=True, state_age_s=0.01)],
             rejected={"nonfinite": 2}, fsm_state=3),
+        "simctl": schemas.SimControl(seq=2, stamp_s=t, operator="op1", action="slip", robot=2,
+                                     value=0.02),
         "diag": schemas.Diag(
             seq=4, stamp_s=t, t_s=1.5, tick_s=4e-4, controller="mpc-terminal",
             solver_status=["closed-form", "solved"], rel_disp_m=0.01, fsm_state=2,
