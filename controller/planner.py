@@ -105,23 +105,17 @@ class PlannerParams:
         o = "PlannerParams"
         if not isinstance(self.gait, GaitParams):
             raise ValueError(f"{o}.gait must be a GaitParams")
-        check_range(o, "distance_m", self.distance_m, 0.0, 10.0, lo_open=True)
-        check_range(o, "preview_s", self.preview_s, 0.0, 10.0)
-        check_range(o, "step_x_min_m", self.step_x_min_m, -0.2, 0.0)
-        check_range(o, "step_x_max_m", self.step_x_max_m, 0.0, 0.2)
-        check_range(o, "max_advance_m", self.max_advance_m, 0.0,
-                    min(-self.step_x_min_m, self.step_x_max_m))
-        check_range(o, "step_y_max_m", self.step_y_max_m, 0.05, 0.5)
-        check_range(o, "min_foot_separation_m", self.min_foot_separation_m, 0.0,
-                    self.gait.step_width_m)
-        check_range(o, "max_lateral_m", self.max_lateral_m, 0.0,
-                    self.step_y_max_m - self.gait.step_width_m)
-        check_range(o, "step_yaw_max_rad", self.step_yaw_max_rad, 0.0, math.pi)
-        check_range(o, "max_turn_rad", self.max_turn_rad, 0.0, self.step_yaw_max_rad)
-        check_range(o, "goal_tolerance_m", self.goal_tolerance_m, 0.0, 1.0, lo_open=True)
-        check_range(o, "goal_tolerance_rad", self.goal_tolerance_rad, 0.0, 1.0, lo_open=True)
-        check_range(o, "object_along_m", self.object_along_m, 0.0, 10.0)
-        check_range(o, "object_across_m", self.object_across_m, 0.0, 10.0)
+        for name, lo, hi in (
+                ("distance_m", 1e-3, 10.0), ("preview_s", 0.0, 10.0),
+                ("step_x_min_m", -0.2, 0.0), ("step_x_max_m", 0.0, 0.2),
+                ("max_advance_m", 0.0, min(-self.step_x_min_m, self.step_x_max_m)),
+                ("step_y_max_m", 0.05, 0.5),
+                ("min_foot_separation_m", 0.0, self.gait.step_width_m),
+                ("max_lateral_m", 0.0, self.step_y_max_m - self.gait.step_width_m),
+                ("step_yaw_max_rad", 0.0, math.pi), ("max_turn_rad", 0.0, self.step_yaw_max_rad),
+                ("goal_tolerance_m", 1e-6, 1.0), ("goal_tolerance_rad", 1e-6, 1.0),
+                ("object_along_m", 0.0, 10.0), ("object_across_m", 0.0, 10.0)):
+            check_range(o, name, getattr(self, name), lo, hi)
         if isinstance(self.adjusted_steps, bool) or not isinstance(self.adjusted_steps, int) \
                 or not 0 <= self.adjusted_steps <= 20:
             raise ValueError(f"{o}.adjusted_steps must be an integer in [0, 20]; "
