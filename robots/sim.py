@@ -1,0 +1,381 @@
+"""Kinematic simulator of two NAOs carrying a rigid object (§5, §8): pure, deterministic, lockstep.
+
+``SimPair.step(dt)`` advances both robots: CoM lag tracking and swing feet (``sim_body``), the
+arms' springs and each robot's true ZMP from eq. 2 (``sim_physics``), whole-body IK to 25 joint
+angles, the NAO's sensors (``sim_sensors``) and the monitors (``sim_monitors``). No clock, no
+I/O, no transport: a real-time or networked front end calls ``apply_command`` and ``step`` and
+reads ``state()``. World frame: robot 1 at the origin facing +x, robot 2 facing it (yaw π) at
+x = span + h_1 − h_2 (the grip lines ``span_m`` apart, the hands h_i ahead of each CoM). The
+simulator cannot fall; ``SimSnapshot.falls_simulated`` is False and the monitors report
+``would_have_fallen`` instead.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from controller.footsteps import sole_center
+from controller.params import PairParams, _validate
+from robots.ik import NaoIK
+from robots.sim_body import SIDES, RobotBody, RobotCommand, validate_command
+from robots.sim_monitors import MonitorParams, MonitorState, update_monitor
+from robots.sim_physics import load_share_robot1, series_springs, signed_distance, true_zmp
+from robots.sim_sensors import SensorModel, SensorParams, foot_pressure
+
+
+@dataclass(frozen=True)
+class DisturbanceParams:
+    """Step-length error added at every landing: ``step_error_m`` fixed plus Gaussian
+    ``step_error_std_m`` (Fig. 12); commands delivered ``latency_ticks`` late and dropped with
+    probability ``drop_probability`` (the robot holds its last command)."""
+
+    step_error_m: tuple[float, float] = (0.0, 0.0)
+    step_error_std_m: float = 0.0
+    latency_ticks: int = 0
+    drop_probability: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        _validate(self, {"step_error_std_m": (0.0, 0.05, False),
+                         "drop_probability": (0.0, 1.0, False)})
+        if not (isinstance(self.latency_ticks, int) and 0 <= self.latency_ticks <= 1000):
+            raise ValueError(f"DisturbanceParams.latency_ticks must be an integer in "
+                             f"[0, 1000]; got {self.latency_ticks!r}")
+        e = np.asarray(self.step_error_m, dtype=float)
+        if e.shape != (2,) or not np.all(np.abs(e) <= 0.05):
+            raise ValueError("DisturbanceParams.step_error_m: one error per robot, |e| ≤ 0.05 m")
+
+
+@dataclass(frozen=True)
+class SimParams:
+    """The simulated pair. ``pair``: masses, CoM heights z_ci (used by eq. 2), hand references
+    h_i, arm stiffnesses K_i, table size; ``load_mass_kg`` (None: the pair's m0) sits at
+    ``load_x_on_table_m`` from the table centre towards robot 2 and sets the shares.
+    ``span_m``: distance of the grip lines (None: the table length). ``lag_s``: tracking time
+    constant τ. ``ik_com_height_m``: the posture's CoM height (the legs of our URDF reach
+    ≈ 0.28 m; z_c of eq. 2 is the pair's). ``rigid_stiffness_n_per_m``: an arm beyond its
+    operational space (§6.3). ``ik_every_ticks``: solve the IK (joints, encoders) every n-th
+    tick only; the truth (CoM, feet, springs, ZMP) is computed every tick."""
+
+    pair: PairParams = field(default_factory=PairParams)
+    load_mass_kg: float | None = None
+    load_x_on_table_m: float = 0.0
+    span_m: float | None = None
+    period_s: float | None = None
+    lag_s: float = 0.03
+    ik_com_height_m: float = 0.26
+    hand_height_rel_com_m: float = -0.01
+    step_height_m: float = 0.02
+    step_width_m: float = 0.10
+    ik_every_ticks: int = 1
+    rigid_stiffness_n_per_m: float = 5000.0
+    sensors: SensorParams = field(default_factory=SensorParams)
+    monitors: MonitorParams = field(default_factory=MonitorParams)
+    disturbances: DisturbanceParams = field(default_factory=DisturbanceParams)
+
+    def __post_init__(self) -> None:
+        _validate(self, {"load_x_on_table_m": (-5.0, 5.0, False), "lag_s": (0.0, 2.0, False),
+                         "ik_com_height_m": (0.15, 0.30, False),
+                         "hand_height_rel_com_m": (-0.1, 0.1, False),
+                         "step_height_m": (0.0, 0.05, False),
+                         "rigid_stiffness_n_per_m": (1.0, 1e7, False)})
+        if not (isinstance(self.ik_every_ticks, int) and 1 <= self.ik_every_ticks <= 100):
+            raise ValueError(f"SimParams.ik_every_ticks must be an integer in [1, 100]; "
+                             f"got {self.ik_every_ticks!r}")
+        _validate(self, {"step_width_m": (0.05, 0.3, False)})
+        for name in ("load_mass_kg", "span_m", "period_s"):
+            if getattr(self, name) is not None:
+                _validate(self, {name: (0.0, 100.0, name != "load_mass_kg")})
+
+    def replace(self, **changes: object) -> "SimParams":
+        return dataclasses.replace(self, **changes)
+
+    @property
+    def grip_span_m(self) -> float:
+        return self.pair.object_length_m if self.span_m is None else self.span_m
+
+    @property
+    def rest_distance_m(self) -> float:
+        """CoM spacing x_c2 − x_c1 at which the springs are at rest (world)."""
+        return self.grip_span_m + self.pair.robot1.hand_ref_x_m - self.pair.robot2.hand_ref_x_m
+
+
+@dataclass(frozen=True)
+class RobotSnapshot:
+    """One robot at one instant (world frame, SI units). Joint vectors: 25 in LoLA order."""
+
+    joint_angles_rad: np.ndarray
+    joint_angles_meas_rad: np.ndarray     # 12-bit encoders
+    torso_in_world: np.ndarray            # (4, 4)
+    com_pos_m: np.ndarray                 # (3,) the IK posture's CoM height in z
+    com_vel_m_per_s: np.ndarray           # (2,)
+    com_acc_m_per_s2: np.ndarray          # (2,)
+    feet_in_world: np.ndarray             # (2, 4, 4) left, right sole
+    feet_contact: tuple[bool, bool]
+    zmp_true_m: np.ndarray                # (2,) eq. 2
+    zmp_meas_m: np.ndarray                # (2,) from the FSRs
+    fsr_cop_m: np.ndarray                 # (2, 2) per foot, nan in the air
+    imu_rpy_rad: np.ndarray               # (3,)
+    hand_force_true_n: np.ndarray         # (3,) x, y on the hands, z the downward load
+    hand_force_est_n: np.ndarray          # (3,) force observer
+    hand_disp_m: np.ndarray               # (2,) compliant hand displacement x, y
+    carried_mass_kg: float
+    support_polygon_m: np.ndarray         # (k, 2) CCW
+    monitor: MonitorState
+    ik_reachable: bool
+    ik_failures: int
+    ik_message: str | None
+    world_offset_m: np.ndarray            # (2,) slips and landing errors so far (truth)
+    commands_dropped: int
+
+
+@dataclass(frozen=True)
+class SimSnapshot:
+    """The whole simulation: both robots, the object and the load."""
+
+    t_s: float
+    tick: int
+    robots: tuple[RobotSnapshot, RobotSnapshot]
+    object_in_world: np.ndarray           # (4, 4) table centre
+    load_position_m: np.ndarray           # (3,) world
+    load_mass_kg: float
+    load_share_robot1: float
+    spring_force_n: np.ndarray            # (2,) F on robot 1, x and y
+    rel_disp_m: np.ndarray                # (2,) Δ = x_c2 − x_c1 − rest distance, and y
+    would_have_fallen: bool
+    falls_simulated: bool = False
+
+
+class SimPair:
+    """Two robots and the object, stepped in lockstep (``step``) by the caller."""
+
+    def __init__(self, params: SimParams = SimParams(), ik: NaoIK | None = None,
+                 initial_zmp_m: np.ndarray | None = None) -> None:
+        """``initial_zmp_m`` (2, 2): where each robot's feet are centred (world, m); default
+        its standing ZMP. The CoMs start at rest distance, springs unloaded."""
+        self.params = params
+        pair = params.pair
+        self.period_s = params.period_s or pair.sample_period_s
+        self.t_s = 0.0
+        self.tick = 0
+        self._ik = ik or NaoIK()
+        self.load_mass_kg = pair.load_mass_kg if params.load_mass_kg is None else params.load_mass_kg
+        self.load_x_on_table_m = params.load_x_on_table_m
+        self._drop_rng = np.random.default_rng([params.disturbances.seed, 1])
+        self._step_rng = np.random.default_rng([params.disturbances.seed, 2])
+        self._queue: deque[tuple[int, int, RobotCommand]] = deque()
+        self._drop_on_demand = [0, 0]
+        self.dropped = [0, 0]
+        self.sensors = [SensorModel(params.sensors, i) for i in (0, 1)]
+        zmp0 = None if initial_zmp_m is None else np.asarray(initial_zmp_m, dtype=float)
+        if zmp0 is not None and (zmp0.shape != (2, 2) or not np.all(np.isfinite(zmp0))):
+            raise ValueError("initial_zmp_m must be a finite (2, 2) array")
+        self.bodies = [self._make_body(i, None if zmp0 is None else zmp0[i]) for i in (0, 1)]
+        self.monitors = [MonitorState(), MonitorState()]
+        self._update_truth(0.0)
+
+    # --- construction -------------------------------------------------------------------
+    def _make_body(self, i: int, zmp: np.ndarray | None) -> RobotBody:
+        p, pair = self.params, self.params.pair
+        com = np.array([0.0, 0.0]) if i == 0 else np.array([p.rest_distance_m, pair.distance_y_m])
+        if zmp is None:
+            m_i, r = self.load_mass_kg * self.share(i), pair.robots[i]
+            zmp = com + m_i / (r.mass_kg + m_i) * np.array([r.hand_ref_x_m, r.hand_ref_y_m])
+        yaw = 0.0 if i == 0 else math.pi
+        half_w = 0.5 * p.step_width_m
+        own = {"left": half_w, "right": -half_w} if i == 0 else {"left": -half_w, "right": half_w}
+        mid = 0.5 * sum(sole_center(0.0, own[s], yaw, s) for s in SIDES)
+        feet = {s: np.array([zmp[0] - mid[0], zmp[1] + own[s] - mid[1]]) for s in SIDES}
+        return RobotBody(i, yaw, com, feet, lag_s=p.lag_s, com_height_m=p.ik_com_height_m,
+                         step_height_m=p.step_height_m, ik=self._ik)
+
+    def share(self, i: int) -> float:
+        """Robot i's share of the load (lever rule on the load position, §5 note)."""
+        s1 = load_share_robot1(self.load_x_on_table_m, self.params.grip_span_m)
+        return s1 if i == 0 else 1.0 - s1
+
+    # --- commands and disturbances ------------------------------------------------------
+    def apply_command(self, robot: int, cmd: RobotCommand) -> bool:
+        """Queue a command for ``robot`` (0 or 1): validated first (ValueError and no state
+        change on bad input), then delivered after the latency, or dropped. True if queued."""
+        if robot not in (0, 1):
+            raise ValueError(f"robot must be 0 or 1; got {robot!r}")
+        checked, clamped = validate_command(cmd, robot)
+        self.last_clamped = clamped
+        d = self.params.disturbances
+        if self._drop_on_demand[robot] > 0 or (d.drop_probability > 0.0
+                                               and self._drop_rng.random() < d.drop_probability):
+            self._drop_on_demand[robot] = max(0, self._drop_on_demand[robot] - 1)
+            self.dropped[robot] += 1
+            return False
+        self._queue.append((self.tick + d.latency_ticks, robot, checked))
+        return True
+
+    def drop_commands(self, robot: int, count: int) -> None:
+        """Drop the next ``count`` commands to ``robot`` (on demand)."""
+        self._drop_on_demand[robot] += int(count)
+
+    def slip(self, robot: int, dx_m: float, dy_m: float = 0.0) -> None:
+        """Instantaneous position offset of one robot: CoM and feet (§8.1.2)."""
+        d = np.array([dx_m, dy_m], dtype=float)
+        if not np.all(np.isfinite(d)) or np.abs(d).max() > 1.0:
+            raise ValueError(f"slip must be finite and under 1 m; got {d.tolist()}")
+        self.bodies[robot].shift(d)
+        self._update_truth(0.0, advance=False)
+
+    def set_load(self, mass_kg: float, x_on_table_m: float = 0.0) -> None:
+        if not (math.isfinite(mass_kg) and 0.0 <= mass_kg <= 100.0 and math.isfinite(x_on_table_m)):
+            raise ValueError("load mass must be in [0, 100] kg and its position finite")
+        self.load_mass_kg, self.load_x_on_table_m = float(mass_kg), float(x_on_table_m)
+
+    def set_disturbances(self, disturbances: DisturbanceParams) -> None:
+        self.params = self.params.replace(disturbances=disturbances)
+
+    def set_sensor_params(self, sensors: SensorParams) -> None:
+        self.params = self.params.replace(sensors=sensors)
+        for s in self.sensors:
+            s.params = sensors
+
+    # --- stepping -----------------------------------------------------------------------
+    def _landing_error(self, robot: int):
+        d = self.params.disturbances
+
+        def draw() -> float:
+            e = d.step_error_m[robot]
+            return e + (self._step_rng.normal(0.0, d.step_error_std_m)
+                        if d.step_error_std_m > 0.0 else 0.0)
+        return draw
+
+    def step(self, dt_s: float | None = None) -> None:
+        """Advance by ``dt_s`` (default: the controller period); read it with ``state()``."""
+        dt = self.period_s if dt_s is None else float(dt_s)
+        if not (math.isfinite(dt) and 0.0 < dt <= 1.0):
+            raise ValueError(f"dt_s must be in (0, 1] s; got {dt_s!r}")
+        while self._queue and self._queue[0][0] <= self.tick:
+            _, robot, cmd = self._queue.popleft()
+            self.bodies[robot].apply(cmd)
+        for i, b in enumerate(self.bodies):
+            b.advance(self.t_s, dt, self._landing_error(i))
+        self.t_s += dt
+        self.tick += 1
+        self._update_truth(dt)
+
+    def _update_truth(self, dt: float, advance: bool = True) -> None:
+        p, pair = self.params, self.params.pair
+        g = pair.gravity_m_per_s2
+        lim = p.monitors.arm_limit_m
+        cw = [b.com_world for b in self.bodies]                 # (3, 2) each
+        h = np.array([[r.hand_ref_x_m, r.hand_ref_y_m] for r in pair.robots])
+        h = h + np.array([b.hand_offset_m[:2] for b in self.bodies])
+        rest = np.array([p.grip_span_m, pair.distance_y_m])
+        masses = np.array([r.mass_kg for r in pair.robots])
+        carried = self.load_mass_kg * np.array([self.share(0), self.share(1)])
+        z_c = np.array([r.com_height_m for r in pair.robots])
+        k = np.array([[r.stiffness_x_n_per_m, r.stiffness_y_n_per_m] for r in pair.robots])
+        self.spring_force = np.zeros(2)
+        self.rel_disp = np.zeros(2)
+        self.hand_disp = np.zeros((2, 2))
+        zmp = np.zeros((2, 2))
+        for a in (0, 1):
+            delta = cw[1][0, a] - cw[0][0, a] - (rest[a] + h[0, a] - h[1, a])
+            spr = series_springs(delta, k[0, a], k[1, a], lim, p.rigid_stiffness_n_per_m)
+            self.spring_force[a], self.rel_disp[a] = spr.force_n, delta
+            self.hand_disp[:, a] = spr.disp_m
+            acc = np.array([cw[0][2, a], cw[1][2, a]])
+            acc0 = acc[0] + spr.weight1 * (acc[1] - acc[0])
+            hand_rel = h[:, a] + np.array(spr.disp_m)
+            zmp[:, a] = true_zmp(np.array([cw[0][0, a], cw[1][0, a]]), acc, hand_rel,
+                                 spr.force_n, acc0, masses, carried, z_c, g)
+            if a == 0:
+                self.acc_object = acc0
+        self.zmp_true = zmp
+        self.carried = carried
+        z_hand = p.ik_com_height_m + p.hand_height_rel_com_m
+        half = 0.5 * pair.object_width_m
+        self.object_pos = np.array([cw[0][0, 0] + h[0, 0] + self.hand_disp[0, 0]
+                                    + 0.5 * p.grip_span_m,
+                                    cw[0][0, 1] + h[0, 1] + self.hand_disp[0, 1], z_hand])
+        self._hands = []
+        for i, b in enumerate(self.bodies):
+            centre = np.array([*(cw[i][0] + h[i] + self.hand_disp[i]),
+                               z_hand + b.hand_offset_m[2]])
+            left = np.array([-math.sin(b.yaw_rad), math.cos(b.yaw_rad), 0.0]) * half
+            self._hands.append(np.vstack([centre + left, centre - left]))
+        if not advance:
+            return
+        solve = (self.tick - 1) % p.ik_every_ticks == 0 or self.tick == 0
+        for i, b in enumerate(self.bodies):
+            if solve:
+                b.solve_ik(self._hands[i])
+            poly = b.support_polygon()
+            margin = signed_distance(poly, zmp[i]) if len(poly) >= 3 else -float("inf")
+            self.monitors[i] = update_monitor(self.monitors[i], p.monitors, margin,
+                                              float(np.max(np.abs(self.hand_disp[i]))),
+                                              self.t_s, dt)
+        self._measure()
+
+    def _measure(self) -> None:
+        g = self.params.pair.gravity_m_per_s2
+        self._meas = []
+        for i, b in enumerate(self.bodies):
+            s = self.sensors[i]
+            fp = foot_pressure(self.zmp_true[i], b.contact_geometry()[0])
+            cop, zmp_meas = s.fsr(fp)
+            sign = 1.0 if i == 0 else -1.0
+            f_true = np.array([-self.carried[i] * self.acc_object + sign * self.spring_force[0],
+                               sign * self.spring_force[1], self.carried[i] * g])
+            rpy = np.array([0.0, 0.0, b.yaw_rad])
+            self._meas.append(dict(q=s.encoders(b.q), cop=cop, zmp=zmp_meas,
+                                   imu=s.imu(rpy), f_true=f_true,
+                                   f_est=s.force_observer(f_true)))
+
+    # --- output -------------------------------------------------------------------------
+    def odometry_com(self, robot: int) -> np.ndarray:
+        """(3, 2) CoM position/velocity/acceleration the robot believes (its odometry frame,
+        without slips and landing errors): what a NAO's walking engine reports."""
+        return self.bodies[robot].com.copy()
+
+    def true_torso(self, robot: int) -> np.ndarray:
+        res = self.bodies[robot].ik_result
+        return res.torso_in_world.copy() if res is not None else np.eye(4)
+
+    def measured_joints(self, robot: int) -> np.ndarray:
+        return self._meas[robot]["q"].copy()
+
+    def force_estimate(self, robot: int) -> np.ndarray:
+        return self._meas[robot]["f_est"].copy()
+
+    def state(self) -> SimSnapshot:
+        """A snapshot (copies) of everything the simulator knows, true and measured."""
+        robots = []
+        for i, b in enumerate(self.bodies):
+            m, cw, res = self._meas[i], b.com_world, b.ik_result
+            robots.append(RobotSnapshot(
+                joint_angles_rad=b.q.copy(), joint_angles_meas_rad=m["q"].copy(),
+                torso_in_world=res.torso_in_world.copy() if res is not None else np.eye(4),
+                com_pos_m=np.array([*cw[0], b.com_height_m]), com_vel_m_per_s=cw[1].copy(),
+                com_acc_m_per_s2=cw[2].copy(),
+                feet_in_world=np.stack([b.foot_pose(s) for s in SIDES]),
+                feet_contact=(b.in_contact("left"), b.in_contact("right")),
+                zmp_true_m=self.zmp_true[i].copy(), zmp_meas_m=m["zmp"].copy(),
+                fsr_cop_m=m["cop"].copy(), imu_rpy_rad=m["imu"].copy(),
+                hand_force_true_n=m["f_true"].copy(), hand_force_est_n=m["f_est"].copy(),
+                hand_disp_m=self.hand_disp[i].copy(), carried_mass_kg=float(self.carried[i]),
+                support_polygon_m=b.support_polygon(), monitor=self.monitors[i],
+                ik_reachable=bool(res.reachable) if res is not None else False,
+                ik_failures=b.ik_failures, ik_message=b.ik_last_error,
+                world_offset_m=b.offset_m.copy(), commands_dropped=self.dropped[i]))
+        obj = np.eye(4)
+        obj[:3, 3] = self.object_pos
+        load = self.object_pos + np.array([self.load_x_on_table_m, 0.0, 0.0])
+        return SimSnapshot(
+            t_s=self.t_s, tick=self.tick, robots=(robots[0], robots[1]), object_in_world=obj,
+            load_position_m=load, load_mass_kg=self.load_mass_kg,
+            load_share_robot1=self.share(0), spring_force_n=self.spring_force.copy(),
+            rel_disp_m=self.rel_disp.copy(),
+            would_have_fallen=any(mo.would_have_fallen for mo in self.monitors))

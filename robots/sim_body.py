@@ -1,0 +1,263 @@
+"""One simulated NAO: first-order tracking of its CoM command, swing feet, whole-body IK.
+
+The robot tracks its commands in its own odometry frame; ``offset_m`` maps odometry to the
+world and accumulates what the robot does not know about (slips, landing errors). The CoM state
+(position, velocity, acceleration per axis) follows the commanded one through a first-order lag
+x⁺ = x + α (x_cmd − x), α = 1 − exp(−dt/τ); being linear and time-invariant the lag commutes
+with differentiation, so the three filtered components stay consistent derivatives.
+A foot swings from where it stands to its footstep target (+ offset) between the footstep's
+lift and land times: horizontal smoothstep, height h (1 − cos 2πs)/2.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from controller.footsteps import Footstep, convex_hull, sole_corners
+from robots.ik import FREE_JOINTS, IKResult, IKTarget, NaoIK
+from robots.nao_model import JOINT_INDEX, default_model
+
+SIDES = ("left", "right")
+_DEFAULT_COM_IN_TORSO_M = np.array([0.021, 0.0, -0.044])
+
+
+@dataclass(frozen=True)
+class RobotCommand:
+    """What a robot is told (world/odometry axes, SI units); ``None`` keeps the last value.
+
+    com_*: (2,) x/y CoM references (the MPC's ``AxisPlan.next_state``); footsteps: this
+    robot's planned steps (replaces the pending ones); hand_offset_m: (3,) shift of the hands'
+    reference w.r.t. the CoM (moves the springs' rest point); joint_targets_rad: the joints
+    the IK leaves free (HeadYaw, HeadPitch, LHand, RHand)."""
+
+    com_pos_m: np.ndarray | None = None
+    com_vel_m_per_s: np.ndarray | None = None
+    com_acc_m_per_s2: np.ndarray | None = None
+    footsteps: tuple[Footstep, ...] | None = None
+    hand_offset_m: np.ndarray | None = None
+    joint_targets_rad: Mapping[str, float] | None = None
+
+
+def _vec(name: str, value: object, n: int) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (n,):
+        raise ValueError(f"RobotCommand.{name} must have shape ({n},), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"RobotCommand.{name} contains NaN or inf: {arr.tolist()}")
+    return arr.copy()
+
+
+def validate_command(cmd: RobotCommand, robot: int) -> tuple[RobotCommand, tuple[str, ...]]:
+    """A checked copy of ``cmd`` with free-joint targets clamped to the limits, and the names
+    clamped. ValueError for non-finite values, bad shapes, unknown or IK-owned joints."""
+    out = {}
+    for name, n in (("com_pos_m", 2), ("com_vel_m_per_s", 2), ("com_acc_m_per_s2", 2),
+                    ("hand_offset_m", 3)):
+        v = getattr(cmd, name)
+        out[name] = None if v is None else _vec(name, v, n)
+    steps = None
+    if cmd.footsteps is not None:
+        steps = []
+        for fs in cmd.footsteps:
+            vals = (fs.x_m, fs.y_m, fs.yaw_rad, fs.lift_s, fs.land_s)
+            if not all(math.isfinite(v) for v in vals) or fs.land_s <= fs.lift_s \
+                    or fs.side not in SIDES:
+                raise ValueError(f"bad footstep {fs}")
+            if fs.robot == robot:
+                steps.append(fs)
+        steps = tuple(sorted(steps, key=lambda f: f.lift_s))
+    clamped: list[str] = []
+    joints = None
+    if cmd.joint_targets_rad is not None:
+        model = default_model()
+        joints = {}
+        for name, value in cmd.joint_targets_rad.items():
+            if name not in JOINT_INDEX:
+                raise ValueError(f"unknown NAO joint name {name!r}")
+            if name not in FREE_JOINTS:
+                raise ValueError(f"joint {name!r} is set by the IK from the CoM/feet/hand "
+                                 f"targets; only {FREE_JOINTS} take joint targets")
+            if not math.isfinite(float(value)):
+                raise ValueError(f"joint target {name!r} is not finite: {value!r}")
+            i = JOINT_INDEX[name]
+            v = min(max(float(value), model.limits.lower[i]), model.limits.upper[i])
+            if v != float(value):
+                clamped.append(name)
+            joints[name] = v
+    return RobotCommand(footsteps=steps, joint_targets_rad=joints, **out), tuple(clamped)
+
+
+def sole_pose(x_m: float, y_m: float, z_m: float, yaw_rad: float) -> np.ndarray:
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    return np.array([[c, -s, 0.0, x_m], [s, c, 0.0, y_m], [0.0, 0.0, 1.0, z_m],
+                     [0.0, 0.0, 0.0, 1.0]])
+
+
+@dataclass
+class _Swing:
+    step: Footstep
+    start: np.ndarray   # (3,) x, y, yaw in the world
+
+
+@dataclass
+class RobotBody:
+    """Kinematic state of one robot. ``yaw_rad``: heading (robot 2 faces robot 1: π)."""
+
+    robot: int
+    yaw_rad: float
+    com_xy_m: np.ndarray                 # initial CoM (2,) in the world
+    feet_xy_m: dict[str, np.ndarray]     # initial ankle (x, y) per side
+    lag_s: float = 0.03
+    com_height_m: float = 0.26
+    step_height_m: float = 0.02
+    ik: NaoIK = field(default_factory=NaoIK)
+
+    def __post_init__(self) -> None:
+        self.com = np.zeros((3, 2))                       # odometry frame
+        self.com[0] = self.com_xy_m
+        self.cmd = self.com.copy()
+        self.offset_m = np.zeros(2)
+        self.feet = {s: np.array([*self.feet_xy_m[s], self.yaw_rad], dtype=float) for s in SIDES}
+        self.swing: dict[str, _Swing | None] = {s: None for s in SIDES}
+        self.pending: list[Footstep] = []
+        self.hand_offset_m = np.zeros(3)
+        self.free_joints: dict[str, float] = {}
+        self.ik_result: IKResult | None = None
+        self.q = np.zeros(len(JOINT_INDEX))
+        self.ik_failures = 0
+        self.ik_last_error: str | None = None
+        self._t = 0.0
+        self._contact: tuple[list[np.ndarray | None], np.ndarray] | None = None
+
+    # --- commands and disturbances ------------------------------------------------------
+    def apply(self, cmd: RobotCommand) -> None:
+        """Take a validated command (see :func:`validate_command`)."""
+        for row, v in enumerate((cmd.com_pos_m, cmd.com_vel_m_per_s, cmd.com_acc_m_per_s2)):
+            if v is not None:
+                self.cmd[row] = v
+        if cmd.footsteps is not None:    # steps already lifted are not re-triggered
+            self.pending = [f for f in cmd.footsteps if f.lift_s > self._t]
+        if cmd.hand_offset_m is not None:
+            self.hand_offset_m = cmd.hand_offset_m.copy()
+        if cmd.joint_targets_rad is not None:
+            self.free_joints.update(cmd.joint_targets_rad)
+
+    def shift(self, d_xy_m: np.ndarray, feet: bool = True) -> None:
+        """Move the robot in the world by ``d_xy_m`` without it knowing (a slip)."""
+        self.offset_m = self.offset_m + d_xy_m
+        self._contact = None
+        if feet:
+            for s in SIDES:
+                self.feet[s][:2] += d_xy_m
+                if self.swing[s] is not None:
+                    self.swing[s].start[:2] += d_xy_m
+
+    # --- one tick -----------------------------------------------------------------------
+    def advance(self, t_s: float, dt_s: float, landing_error_m) -> list[tuple[str, float]]:
+        """Track the CoM command and move the feet over (t_s, t_s + dt_s]; returns the
+        landings (side, error in m). ``landing_error_m()`` draws a step-length error."""
+        alpha = 1.0 if self.lag_s <= 0.0 else 1.0 - math.exp(-dt_s / self.lag_s)
+        self.com += alpha * (self.cmd - self.com)
+        t_new = t_s + dt_s
+        landed = []
+        while self.pending and self.pending[0].lift_s <= t_new:
+            step = self.pending.pop(0)
+            self.swing[step.side] = _Swing(step, self.feet[step.side].copy())
+            self._contact = None
+        for s in SIDES:
+            sw = self.swing[s]
+            if sw is not None and sw.step.land_s <= t_new:
+                end = np.array([sw.step.x_m, sw.step.y_m]) + self.offset_m
+                move = end - sw.start[:2]
+                norm = float(np.hypot(*move))
+                err = float(landing_error_m()) if norm > 1e-6 else 0.0
+                d = err * move / norm if norm > 1e-6 else np.zeros(2)   # along the step
+                self.feet[s] = np.array([*(end + d), sw.step.yaw_rad])
+                self.offset_m = self.offset_m + d
+                self.swing[s] = None
+                self._contact = None
+                landed.append((s, err))
+        self._t = t_new
+        return landed
+
+    def foot_pose(self, side: str) -> np.ndarray:
+        """(4, 4) sole pose in the world now (swinging feet in the air)."""
+        sw = self.swing[side]
+        if sw is None:
+            x, y, yaw = self.feet[side]
+            return sole_pose(x, y, 0.0, yaw)
+        span = sw.step.land_s - sw.step.lift_s
+        s = min(max((self._t - sw.step.lift_s) / span, 0.0), 1.0)
+        h = s * s * (3.0 - 2.0 * s)
+        end = np.array([sw.step.x_m + self.offset_m[0], sw.step.y_m + self.offset_m[1],
+                        sw.step.yaw_rad])
+        x, y, yaw = sw.start + h * (end - sw.start)
+        return sole_pose(x, y, self.step_height_m * 0.5 * (1.0 - math.cos(2 * math.pi * s)), yaw)
+
+    def in_contact(self, side: str) -> bool:
+        return self.swing[side] is None
+
+    def contact_geometry(self) -> tuple[list[np.ndarray | None], np.ndarray]:
+        """Soles in contact (left, right; None in the air) and their CCW support polygon,
+        cached until the feet move."""
+        if self._contact is None:
+            soles = [sole_corners(*self.feet[s], s) if self.in_contact(s) else None
+                     for s in SIDES]
+            pts = [c for c in soles if c is not None]
+            hull = convex_hull(np.vstack(pts)) if pts else np.empty((0, 2))
+            self._contact = (soles, hull)
+        return self._contact
+
+    def support_polygon(self) -> np.ndarray:
+        return self.contact_geometry()[1]
+
+    @property
+    def com_world(self) -> np.ndarray:
+        """(3, 2): CoM position (world), velocity and acceleration per axis."""
+        out = self.com.copy()
+        out[0] += self.offset_m
+        return out
+
+    def solve_ik(self, hands_world_m: np.ndarray) -> IKResult:
+        """Joint angles realising the CoM, feet and the hands at ``hands_world_m`` (2, 3:
+        left, right). Failures keep the last finite joints and are counted."""
+        yaw = self.yaw_rad
+        c, s = math.cos(yaw), math.sin(yaw)
+        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        com = np.array([*self.com_world[0], self.com_height_m])
+        res = self.ik_result
+        com_in_torso = _DEFAULT_COM_IN_TORSO_M if res is None else res.com_offset_in_torso_m
+        hands = (hands_world_m - com) @ rot + com_in_torso      # Rᵀ (p − c) + c_torso
+        for _ in range(3):  # the torso frame the hands are given in depends on the solution
+            target = IKTarget(self.foot_pose("left"), self.foot_pose("right"), hands[0],
+                              hands[1], com_in_world_m=com, torso_rot_in_world=rot,
+                              other_joints_rad=self.free_joints)
+            try:
+                res = self.ik.solve(target, warm_start=res)
+            except ValueError as exc:
+                self.ik_failures += 1
+                self.ik_last_error = str(exc)
+                return self.ik_result
+            if not np.all(np.isfinite(res.q)):
+                self.ik_failures += 1
+                self.ik_last_error = "non-finite IK solution discarded"
+                return self.ik_result
+            t = res.torso_in_world
+            actual = np.stack([t[:3, :3] @ res.fk.pose(f)[:3, 3] + t[:3, 3]
+                               for f in ("l_hand", "r_hand")])
+            err = hands_world_m - actual
+            if np.abs(err).max() < 2e-4:
+                break
+            hands = hands + err @ t[:3, :3]
+        if not res.reachable:
+            self.ik_failures += 1
+            self.ik_last_error = (f"unreachable: foot {max(res.foot_pos_err_m):.4f} m, hand "
+                                  f"{max(res.hand_pos_err_m):.4f} m, CoM {res.com_err_m:.4f} m"
+                                  f", clamped {res.clamped}")
+        self.ik_result = res
+        self.q = res.q
+        return res

@@ -1,0 +1,98 @@
+"""What the server estimates from the simulated robots' sensors: relative pose (eq. 21–24) and
+the carried mass (eq. 29), with the estimators of ``controller.estimation``.
+
+Adapter (our own, not in ``robots.kinematics``): the NAO IK holds the hands pitched (~17° with
+the default elbow/wrist yaws), not level as the grasp of ``grasp_transforms`` assumes, so the
+hand frames enter eq. 21 with the measured positions from FK and the torso's orientation
+(the rigid grasp fixes the hands' orientation to the object's).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from controller.estimation import (MassFilterParams, MassFilterState, grasp_transforms,
+                                   mass_filter_step, object_in_torso, relative_pose, split_load,
+                                   tare)
+from robots.kinematics import NaoKinematics, default_kinematics
+
+
+@dataclass(frozen=True)
+class RelativeEstimate:
+    """T_r1_r2 (4, 4): robot 2's torso in robot 1's (eq. 22), and the CoM offset
+    CoM_2 − CoM_1 (3,) expressed in robot 1's torso frame (m)."""
+
+    t_r1_r2: np.ndarray
+    com_offset_m: np.ndarray
+
+
+class RelativePoseEstimator:
+    """Eq. 21–22 from two robots' measured joint angles and the known object geometry."""
+
+    def __init__(self, object_length_m: float, object_width_m: float, span_m: float,
+                 kinematics: NaoKinematics | None = None) -> None:
+        inset = 0.5 * (object_length_m - span_m)
+        self.grasps = [grasp_transforms(object_length_m, object_width_m, robot=r,
+                                        handle_inset_m=inset) for r in (1, 2)]
+        self.kin = kinematics or default_kinematics()
+
+    def object_in_torso(self, robot: int, q_meas_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(T_ri_ob, CoM in torso i) from robot ``robot``'s (0/1) measured joints."""
+        fk = self.kin.forward(q_meas_rad)
+        hands = []
+        for frame in ("l_hand", "r_hand"):
+            t = np.eye(4)
+            t[:3, 3] = fk.pose(frame)[:3, 3]
+            hands.append(t)
+        t_hl_ob, t_hr_ob = self.grasps[robot]
+        return object_in_torso(hands[0], hands[1], t_hl_ob, t_hr_ob), fk.com_in_torso_m
+
+    def estimate(self, q1_meas_rad: np.ndarray, q2_meas_rad: np.ndarray) -> RelativeEstimate:
+        t1_ob, com1 = self.object_in_torso(0, q1_meas_rad)
+        t2_ob, com2 = self.object_in_torso(1, q2_meas_rad)
+        t12 = relative_pose(t1_ob, t2_ob)
+        com2_in_1 = t12[:3, :3] @ com2 + t12[:3, 3]
+        return RelativeEstimate(t12, com2_in_1 - com1)
+
+
+@dataclass(frozen=True)
+class LoadWeighing:
+    """Per-robot tare (N) and mass (kg) from eq. 29, the total m0 and robot 1's share."""
+
+    tare_n: tuple[float, float]
+    mass_kg: tuple[float, float]
+    total_kg: float
+    share_robot1: float
+
+
+def weigh_load(sim_factory, mass_kg: float, x_on_table_m: float, tare_s: float = 0.5,
+               weigh_s: float = 1.0) -> LoadWeighing:
+    """§8.2.2 before the walk: the pair stands holding the empty table (the observer's bias is
+    tared), the load is put on, and each robot's F_z is averaged into eq. 29.
+    ``sim_factory()`` builds a standing ``SimPair``."""
+    sim = sim_factory()
+    sim.set_load(0.0, x_on_table_m)
+    n_tare = max(1, int(round(tare_s / sim.period_s)))
+    samples = [[], []]
+    for _ in range(n_tare):
+        sim.step()
+        for i in (0, 1):
+            samples[i].append(sim.force_estimate(i)[2])
+    tares = [tare(np.array(s)) for s in samples]
+    sim.set_load(mass_kg, x_on_table_m)
+    masses = []
+    for i in (0, 1):
+        masses.append(MassFilterParams(mode="mean", bias_n=tares[i],
+                                       gravity_m_per_s2=sim.params.pair.gravity_m_per_s2))
+    states = [MassFilterState(), MassFilterState()]
+    est = [0.0, 0.0]
+    for _ in range(max(1, int(round(weigh_s / sim.period_s)))):
+        sim.step()
+        for i in (0, 1):
+            states[i], est[i] = mass_filter_step(states[i], float(sim.force_estimate(i)[2]),
+                                                 masses[i], sim.period_s)
+    load = split_load(est[0], est[1])
+    return LoadWeighing((tares[0], tares[1]), (load.mass_robot1_kg, load.mass_robot2_kg),
+                        load.total_kg, load.share_robot1)

@@ -1,0 +1,128 @@
+"""The NAO's sensors in the simulator, from the truth and a seeded RNG.
+
+12-bit joint encoders (one count = 2π/4096 rad, §7), FSR centre of pressure per foot (eight
+FSRs, four per sole, give each foot's CoP), IMU torso angles, and the force observer of [13]
+(§8.2.1–8.2.2): the hand force with noise and a bias (the paper reads 6 N for 5.54 N).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from controller.params import _validate
+from robots.sim_physics import clip_to_polygon
+
+ENCODER_COUNT_RAD = 2.0 * math.pi / 4096.0
+
+
+@dataclass(frozen=True)
+class SensorParams:
+    """Noise levels (1σ) and biases. ``encoder_noise_counts``: extra Gaussian counts before
+    quantisation; ``fsr_noise_m``: per-foot CoP noise; ``imu_noise_rad`` / ``imu_bias_rad``;
+    ``force_noise_n`` and ``force_bias_n`` (x, y, z; z is the downward load, §8.2.2)."""
+
+    encoder_noise_counts: float = 0.0
+    fsr_noise_m: float = 0.003
+    imu_noise_rad: float = 0.005
+    imu_bias_rad: tuple[float, float] = (0.0, 0.0)
+    force_noise_n: float = 0.3
+    force_bias_n: tuple[float, float, float] = (0.2, 0.0, 0.46)
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        _validate(self, {"encoder_noise_counts": (0.0, 100.0, False),
+                         "fsr_noise_m": (0.0, 0.1, False),
+                         "imu_noise_rad": (0.0, 1.0, False),
+                         "force_noise_n": (0.0, 100.0, False)})
+        for name, n in (("imu_bias_rad", 2), ("force_bias_n", 3)):
+            v = np.asarray(getattr(self, name), dtype=float)
+            if v.shape != (n,) or not np.all(np.isfinite(v)):
+                raise ValueError(f"SensorParams.{name} must be {n} finite numbers")
+
+    def replace(self, **changes: object) -> "SensorParams":
+        return dataclasses.replace(self, **changes)
+
+    def noiseless(self) -> "SensorParams":
+        return self.replace(encoder_noise_counts=0.0, fsr_noise_m=0.0, imu_noise_rad=0.0,
+                            imu_bias_rad=(0.0, 0.0), force_noise_n=0.0,
+                            force_bias_n=(0.0, 0.0, 0.0))
+
+
+def quantize_encoder(q_rad: np.ndarray) -> np.ndarray:
+    """Round joint angles to whole 12-bit encoder counts (rad)."""
+    return np.round(np.asarray(q_rad, dtype=float) / ENCODER_COUNT_RAD) * ENCODER_COUNT_RAD
+
+
+@dataclass(frozen=True)
+class FootPressure:
+    """Per-foot weight fractions (left, right: the robot's own sides), CoPs (2, 2) in the world
+    (nan for a foot off the ground) and the total CoP (2,)."""
+
+    weight: tuple[float, float]
+    cop_m: np.ndarray
+    total_m: np.ndarray
+
+
+def foot_pressure(zmp: np.ndarray, soles: list[np.ndarray | None]) -> FootPressure:
+    """Split the ZMP over the soles in contact (lever rule between the sole centres) and clip
+    each foot's CoP to its sole: a CoP cannot leave the foot, the ZMP can (tipping)."""
+    cop = np.full((2, 2), np.nan)
+    centres = [None if s is None else s.mean(axis=0) for s in soles]
+    on = [i for i in (0, 1) if soles[i] is not None]
+    w = [0.0, 0.0]
+    if len(on) == 1:
+        w[on[0]] = 1.0
+    elif len(on) == 2:
+        axis = centres[1] - centres[0]
+        s = float(np.clip((zmp - centres[0]) @ axis / max(axis @ axis, 1e-12), 0.0, 1.0))
+        w = [1.0 - s, s]
+    mix = sum(w[i] * centres[i] for i in on) if on else zmp
+    for i in on:
+        cop[i] = clip_to_polygon(soles[i], centres[i] + (zmp - mix))
+    total = sum(w[i] * cop[i] for i in on) if on else np.full(2, np.nan)
+    return FootPressure((w[0], w[1]), cop, np.asarray(total, dtype=float))
+
+
+@dataclass
+class SensorModel:
+    """Draws every measurement from one seeded generator per robot (reproducible runs)."""
+
+    params: SensorParams = field(default_factory=SensorParams)
+    robot: int = 0
+
+    def __post_init__(self) -> None:
+        self.rng = np.random.default_rng([self.params.seed, self.robot])
+
+    def encoders(self, q_rad: np.ndarray) -> np.ndarray:
+        q = np.asarray(q_rad, dtype=float)
+        if self.params.encoder_noise_counts > 0.0:
+            q = q + self.rng.normal(0.0, self.params.encoder_noise_counts * ENCODER_COUNT_RAD,
+                                    q.shape)
+        return quantize_encoder(q)
+
+    def fsr(self, pressure: FootPressure) -> tuple[np.ndarray, np.ndarray]:
+        """Measured per-foot CoPs (2, 2) and the measured ZMP (2,) they imply."""
+        noise = self.rng.normal(0.0, self.params.fsr_noise_m, (2, 2)) \
+            if self.params.fsr_noise_m > 0.0 else np.zeros((2, 2))
+        cop = pressure.cop_m + noise
+        w = np.asarray(pressure.weight)
+        on = w > 0.0
+        zmp = (w[on, None] * cop[on]).sum(axis=0) if on.any() else np.full(2, np.nan)
+        return cop, zmp
+
+    def imu(self, roll_pitch_yaw_rad: np.ndarray) -> np.ndarray:
+        out = np.asarray(roll_pitch_yaw_rad, dtype=float).copy()
+        out[:2] += np.asarray(self.params.imu_bias_rad)
+        if self.params.imu_noise_rad > 0.0:
+            out += self.rng.normal(0.0, self.params.imu_noise_rad, 3)
+        return out
+
+    def force_observer(self, hand_force_n: np.ndarray) -> np.ndarray:
+        out = np.asarray(hand_force_n, dtype=float) + np.asarray(self.params.force_bias_n)
+        if self.params.force_noise_n > 0.0:
+            out = out + self.rng.normal(0.0, self.params.force_noise_n, 3)
+        return out
