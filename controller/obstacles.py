@@ -4,6 +4,7 @@
 collision using a map of the environment" (§7). The map is a set of convex polygons in the world
 (x, y in m); footprints are the sole rectangles of footsteps.sole_corners and the carried
 object's rectangle. Intersection uses the separating-axis test, with an optional clearance.
+Planar pose helpers (x, y, yaw) shared with the planner live here too.
 """
 
 from __future__ import annotations
@@ -14,6 +15,27 @@ from dataclasses import dataclass
 import numpy as np
 
 from controller.footsteps import convex_hull, sole_corners
+
+
+Pose = tuple[float, float, float]          # x (m), y (m), yaw (rad) in the world
+
+
+def wrap_angle(a_rad: float) -> float:
+    """The angle in (−π, π]."""
+    return math.atan2(math.sin(a_rad), math.cos(a_rad))
+
+
+def compose_pose(a: Pose, b: Pose) -> Pose:
+    """Planar pose ``b`` (given in ``a``'s frame) in the world; yaw wrapped."""
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return (a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], wrap_angle(a[2] + b[2]))
+
+
+def relative_pose(a: Pose, b: Pose) -> Pose:
+    """World pose ``b`` expressed in ``a``'s frame; yaw wrapped."""
+    c, s = math.cos(a[2]), math.sin(a[2])
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    return (c * dx + s * dy, -s * dx + c * dy, wrap_angle(b[2] - a[2]))
 
 
 def _finite_points(points: object, what: str) -> np.ndarray:

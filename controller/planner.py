@@ -16,24 +16,24 @@ ahead to cover the MPC preview; the FSM adjustment applies to the first not-yet-
 step(s) only. Every step is clipped to ALMotion's per-step limits relative to the stance foot
 (x ∈ [−0.04, 0.08] m, |y| ≤ 0.16 m, |θ| ≤ 0.5 rad, nao-facts.md) and checked against the
 obstacle map: a colliding adjusted step is refused (the original is kept), a colliding original
-step stops the pair with a closing step; both are reported.
+step stops the pair with a closing step; both are reported. The MPC's references (ZMP and
+support bounds on the control grid) come from controller.planner_refs.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from enum import Enum
 
 import numpy as np
 
-from controller.footsteps import (SOLE_X_M, Footstep, GaitParams, ReferenceTrack, SupportPhase,
-                                  WalkPlan, convex_hull, sample_plan, sole_center, sole_corners)
-from controller.obstacles import EMPTY_MAP, Collision, ObstacleMap
+from controller.footsteps import SOLE_X_M, GaitParams, sole_center
+from controller.obstacles import (EMPTY_MAP, Collision, ObstacleMap, Pose, compose_pose,
+                                  relative_pose)
 from controller.params import check_range
 from controller.sync_fsm import NO_ADJUSTMENT, StepAdjustment
 
-Pose = tuple[float, float, float]          # x (m), y (m), yaw (rad) in the world
 SIDES = ("left", "right")
 _ANKLE_BEHIND_CENTRE_M = 0.5 * (SOLE_X_M[0] + SOLE_X_M[1])
 
@@ -123,6 +123,8 @@ class PlannerParams:
 
 
 class PlannerStatus(Enum):
+    """What the pair is doing after a replan."""
+
     STANDING = "standing"
     WALKING = "walking"
     STOPPING = "stopping"          # the last planned step is the closing step
@@ -184,27 +186,10 @@ class LocalPlan:
 
 
 # --- geometry ---------------------------------------------------------------------------------
-def _compose(a: Pose, b: Pose) -> Pose:
-    c, s = math.cos(a[2]), math.sin(a[2])
-    return (a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], a[2] + b[2])
-
-
-def _relative(a: Pose, b: Pose) -> Pose:
-    """b expressed in a's frame."""
-    c, s = math.cos(a[2]), math.sin(a[2])
-    dx, dy = b[0] - a[0], b[1] - a[1]
-    return (c * dx + s * dy, -s * dx + c * dy, _wrap(b[2] - a[2]))
-
-
-def _wrap(a: float) -> float:
-    return math.atan2(math.sin(a), math.cos(a))
-
-
 def torso_target(pose: Pose, offset_m: float, robot: int, distance_m: float) -> Pose:
     """Robot ``robot``'s (0/1) torso target for the object pose ``pose``."""
     along = (-0.5 if robot == 0 else 0.5) * distance_m + offset_m
-    x, y, yaw = _compose(pose, (along, 0.0, 0.0))
-    return (x, y, yaw if robot == 0 else _wrap(yaw + math.pi))
+    return compose_pose(pose, (along, 0.0, 0.0 if robot == 0 else math.pi))
 
 
 def swing_side(robot: int, pair_side: int) -> str:
@@ -214,7 +199,7 @@ def swing_side(robot: int, pair_side: int) -> str:
 
 def _ankle(torso: Pose, side: str, width_m: float) -> Pose:
     lateral = 0.5 * width_m if side == "left" else -0.5 * width_m
-    return _compose(torso, (-_ANKLE_BEHIND_CENTRE_M, lateral, 0.0))
+    return compose_pose(torso, (-_ANKLE_BEHIND_CENTRE_M, lateral, 0.0))
 
 
 def _stand_feet(pose: Pose, offsets: tuple[float, float], params: PlannerParams):
@@ -232,26 +217,26 @@ def relative_step(step: PairStep, robot: int) -> Pose:
     """The landing foot of ``robot`` in its stance foot's frame (dx, dy, dθ): what ALMotion's
     limits bound."""
     k = SIDES.index(swing_side(robot, step.side))
-    return _relative(step.before.feet[robot][1 - k], step.after.feet[robot][k])
+    return relative_pose(step.before.feet[robot][1 - k], step.after.feet[robot][k])
+
+
+def _clamp(v: float, lo: float, hi: float) -> float:
+    return min(max(v, lo), hi)
 
 
 def _clip_landing(stance: Pose, landing: Pose, side: str, p: PlannerParams) -> Pose:
-    dx, dy, dth = _relative(stance, landing)
-    dx = min(max(dx, p.step_x_min_m), p.step_x_max_m)
-    lo, hi = (p.min_foot_separation_m, p.step_y_max_m) if side == "left" else \
-        (-p.step_y_max_m, -p.min_foot_separation_m)
-    dy = min(max(dy, lo), hi)
-    dth = min(max(dth, -p.step_yaw_max_rad), p.step_yaw_max_rad)
-    x, y, yaw = _compose(stance, (dx, dy, dth))
-    return (x, y, _wrap(yaw))
+    dx, dy, dth = relative_pose(stance, landing)
+    y_lo, y_hi = (p.min_foot_separation_m, p.step_y_max_m)
+    dy = _clamp(dy, y_lo, y_hi) if side == "left" else _clamp(dy, -y_hi, -y_lo)
+    return compose_pose(stance, (_clamp(dx, p.step_x_min_m, p.step_x_max_m), dy,
+                                 _clamp(dth, -p.step_yaw_max_rad, p.step_yaw_max_rad)))
 
 
 # --- one step ---------------------------------------------------------------------------------
 def _make_step(cfg: PairConfig, index: int, t0: float, side: int, advance: Pose, closing: bool,
                along_m: tuple[float, float], p: PlannerParams) -> PairStep:
     g = p.gait
-    pose = _compose(cfg.pose, advance)
-    pose = (pose[0], pose[1], _wrap(pose[2]))
+    pose = compose_pose(cfg.pose, advance)
     u = np.array([math.cos(pose[2]), math.sin(pose[2])])
     offsets = [cfg.offsets_m[0] + along_m[0], cfg.offsets_m[1] + along_m[1]]
     feet = [list(cfg.feet[0]), list(cfg.feet[1])]
@@ -262,11 +247,10 @@ def _make_step(cfg: PairConfig, index: int, t0: float, side: int, advance: Pose,
         landing = _clip_landing(cfg.feet[i][1 - k], wanted, name, p)
         offsets[i] += float(u @ (np.array(landing[:2]) - np.array(wanted[:2])))
         feet[i][k] = landing
-    after = PairConfig(pose, (offsets[0], offsets[1]), (tuple(feet[0]), tuple(feet[1])), side,
-                       closing)
+    after = PairConfig(pose, tuple(offsets), (tuple(feet[0]), tuple(feet[1])), side, closing)
     lift = t0 + g.double_support_s
     return PairStep(index, t0, lift, lift + g.single_support_s, side, closing, cfg, after,
-                    adjusted=any(along_m))
+                    any(along_m))
 
 
 def _collision(step: PairStep, obstacles: ObstacleMap, p: PlannerParams) -> Collision | None:
@@ -283,12 +267,8 @@ def _collision(step: PairStep, obstacles: ObstacleMap, p: PlannerParams) -> Coll
     return None
 
 
-def _goal_error(cfg: PairConfig, goal: GoalCommand) -> Pose:
-    return _relative(cfg.pose, (goal.x_m, goal.y_m, goal.yaw_rad))
-
-
 def _at_goal(cfg: PairConfig, goal: GoalCommand, p: PlannerParams) -> bool:
-    ex, ey, eth = _goal_error(cfg, goal)
+    ex, ey, eth = relative_pose(cfg.pose, (goal.x_m, goal.y_m, goal.yaw_rad))
     return math.hypot(ex, ey) <= p.goal_tolerance_m and abs(eth) <= p.goal_tolerance_rad
 
 
@@ -297,18 +277,18 @@ def _wanted(command: Command, cfg: PairConfig, p: PlannerParams) -> Pose | None:
     if isinstance(command, StopCommand):
         return None
     if isinstance(command, GoalCommand):
-        return None if _at_goal(cfg, command, p) else _goal_error(cfg, command)
+        return None if _at_goal(cfg, command, p) else \
+            relative_pose(cfg.pose, (command.x_m, command.y_m, command.yaw_rad))
     t = p.gait.step_period_s
     v = (command.vx_m_per_s * t, 2.0 * command.vy_m_per_s * t, command.wz_rad_per_s * t)
     return None if v == (0.0, 0.0, 0.0) else v
 
 
 def _advance(wanted: Pose, side: int, p: PlannerParams) -> Pose:
-    dx = min(max(wanted[0], -p.max_advance_m), p.max_advance_m)
-    dy = min(max(wanted[1], -p.max_lateral_m), p.max_lateral_m) \
-        if wanted[1] * side > 0 else 0.0
-    dth = min(max(wanted[2], -p.max_turn_rad), p.max_turn_rad)
-    return (dx, dy, dth)
+    """Per-step advance clipped to the planner's limits; lateral only toward ``side``."""
+    dy = _clamp(wanted[1], -p.max_lateral_m, p.max_lateral_m) if wanted[1] * side > 0 else 0.0
+    return (_clamp(wanted[0], -p.max_advance_m, p.max_advance_m), dy,
+            _clamp(wanted[2], -p.max_turn_rad, p.max_turn_rad))
 
 
 # --- planning ---------------------------------------------------------------------------------
@@ -390,64 +370,3 @@ def replan(plan: LocalPlan, t_s: float, command: Command, params: PlannerParams,
     else:
         status = PlannerStatus.WALKING
     return LocalPlan(t_s, start, start_zmp, t_ready, steps, status, tuple(refusals), index)
-
-
-# --- outputs for the MPC ----------------------------------------------------------------------
-def footsteps(plan: LocalPlan) -> tuple[Footstep, ...]:
-    """Every kept and planned landing of both robots, in time order."""
-    out = []
-    for s in plan.steps:
-        for i in (0, 1):
-            name = swing_side(i, s.side)
-            x, y, yaw = s.after.feet[i][SIDES.index(name)]
-            out.append(Footstep(i, name, x, y, yaw, s.lift_s, s.land_s))
-    return tuple(out)
-
-
-def support_phases(plan: LocalPlan, params: PlannerParams,
-                   t_end_s: float) -> tuple[tuple[SupportPhase, ...], ...]:
-    """Both robots' support phases from ``plan.t_s`` to at least ``t_end_s`` (world times)."""
-    t_ds = params.gait.double_support_s
-    out = []
-    for i in (0, 1):
-        feet = {s: plan.start.feet[i][k] for k, s in enumerate(SIDES)}
-
-        def hull(*sides: str) -> np.ndarray:
-            return convex_hull(np.vstack([sole_corners(*feet[s], s) for s in sides]))
-
-        def mid() -> np.ndarray:
-            return 0.5 * (sole_center(*feet["left"], "left") + sole_center(*feet["right"], "right"))
-
-        zmp, t, phases = plan.start_zmp_m[i], plan.t_s, []
-        for s in plan.steps:
-            if s.t_start_s > t:
-                phases.append(SupportPhase(t, s.t_start_s, True, hull(*SIDES), zmp, zmp))
-            swing = swing_side(i, s.side)
-            stance = SIDES[1 - SIDES.index(swing)]
-            target = sole_center(*feet[stance], stance)
-            phases.append(SupportPhase(s.t_start_s, s.lift_s, True, hull(*SIDES), zmp, target))
-            phases.append(SupportPhase(s.lift_s, s.land_s, False, hull(stance), target, target))
-            feet[swing] = s.after.feet[i][SIDES.index(swing)]
-            zmp, t = target, s.land_s
-            if s.closing or s is plan.steps[-1]:   # beyond the last planned step: feet together
-                phases.append(SupportPhase(t, t + t_ds, True, hull(*SIDES), zmp, mid()))
-                zmp, t = mid(), t + t_ds
-        phases.append(SupportPhase(t, max(t, t_end_s), True, hull(*SIDES), zmp, zmp))
-        out.append(tuple(phases))
-    return tuple(out)
-
-
-def reference_track(plan: LocalPlan, params: PlannerParams, period_s: float,
-                    horizon_steps: int) -> ReferenceTrack:
-    """ZMP references and support bounds at t_k = plan.t_s + k·period_s, k = 0 … horizon_steps
-    (``track.window(0, horizon_steps)`` is the MPC's preview), layout of ReferenceTrack."""
-    check_range("reference_track", "period_s", period_s, 1e-4, 1.0)
-    span = horizon_steps * period_s
-    phases = support_phases(plan, params, plan.t_s + span)
-    shifted = tuple(tuple(replace(ph, t_start_s=ph.t_start_s - plan.t_s,
-                                  t_end_s=ph.t_end_s - plan.t_s) for ph in robot)
-                    for robot in phases)
-    track = sample_plan(WalkPlan((), shifted, span), period_s, params.gait.zmp_style)
-    n = horizon_steps + 1
-    return ReferenceTrack(period_s, track.zmp_ref_m[:n], track.zmp_min_m[:n],
-                          track.zmp_max_m[:n], track.double_support[:n])

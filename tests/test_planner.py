@@ -11,8 +11,9 @@ from hypothesis import strategies as st
 from controller.footsteps import GaitParams, plan_pace_walk, sample_plan
 from controller.obstacles import ObstacleMap
 from controller.planner import (GoalCommand, PlannerParams, PlannerStatus, StopCommand,
-                                VelocityCommand, footsteps, initial_plan, reference_track,
-                                relative_step, replan, swing_side, torso_target)
+                                VelocityCommand, initial_plan, relative_step, replan, swing_side,
+                                torso_target)
+from controller.planner_refs import footsteps, reference_track
 from controller.sync_fsm import StepAdjustment, SyncParams, SyncState, update
 
 P = PlannerParams()
