@@ -213,3 +213,34 @@ def test_every_generated_step_respects_the_per_step_limits(script):
                 assert abs(dth) <= P.step_yaw_max_rad + 1e-9
         track = reference_track(plan, P, DT, 30)
         assert np.all(np.isfinite(track.zmp_ref_m))
+
+
+def test_fsm_stop_makes_the_robot_step_in_place_along_the_axis():
+    plan, _ = walk(VelocityCommand(0.04), 1.5)
+    t = plan.t_s + DT
+    _, adj = update(SyncState.NOMINAL, -0.03, SyncParams())    # state 3: robot 1 stops
+    new, step = _next_future(plan, t, adjustment=adj)
+    (b1, b2), (a1, a2) = targets(step.before), targets(step.after)
+    assert a1[0] == pytest.approx(b1[0])                         # robot 1 waits
+    assert a2[0] - b2[0] > P.max_advance_m - 1e-12               # robot 2 keeps going, farther
+
+
+def test_polygon_intersection_and_clearance():
+    from controller.obstacles import polygons_intersect, rectangle
+    a = rectangle(0.0, 0.0, 0.0, 1.0, 1.0)
+    assert polygons_intersect(a, rectangle(0.65, 0.65, 0.7, 0.5, 0.5))
+    assert not polygons_intersect(a, rectangle(1.2, 0.0, 0.0, 0.2, 0.2))
+    assert polygons_intersect(a, rectangle(1.2, 0.0, 0.0, 0.2, 0.2), clearance_m=0.15)
+    # Diagonal separation only visible along the rotated square's own edge normals.
+    assert not polygons_intersect(a, rectangle(1.15, 1.15, math.pi / 4, 0.5, 0.5))
+
+
+@pytest.mark.parametrize("bad", [
+    lambda: ObstacleMap.from_boxes([(1.0, 0.0, 0.0, 1.0)]),
+    lambda: ObstacleMap((np.array([[0, 0], [1, 0], [math.nan, 1]]),)),
+    lambda: ObstacleMap((np.zeros((2, 2)),)),
+    lambda: ObstacleMap(clearance_m=-0.1),
+])
+def test_invalid_obstacles_raise(bad):
+    with pytest.raises(ValueError):
+        bad()
