@@ -229,8 +229,8 @@ def test_polygon_intersection_and_clearance():
     from controller.obstacles import polygons_intersect, rectangle
     a = rectangle(0.0, 0.0, 0.0, 1.0, 1.0)
     assert polygons_intersect(a, rectangle(0.65, 0.65, 0.7, 0.5, 0.5))
-    assert not polygons_intersect(a, rectangle(1.2, 0.0, 0.0, 0.2, 0.2))
-    assert polygons_intersect(a, rectangle(1.2, 0.0, 0.0, 0.2, 0.2), clearance_m=0.15)
+    assert not polygons_intersect(a, rectangle(0.7, 0.0, 0.0, 0.2, 0.2))
+    assert polygons_intersect(a, rectangle(0.7, 0.0, 0.0, 0.2, 0.2), clearance_m=0.15)
     # Diagonal separation only visible along the rotated square's own edge normals.
     assert not polygons_intersect(a, rectangle(1.15, 1.15, math.pi / 4, 0.5, 0.5))
 
