@@ -19,6 +19,8 @@ COMMAND_MODULES = (
     "server.cmd_run",
     "server.cmd_bridge",
     "server.cmd_record",
+    "server.cmd_replay",
+    "server.cmd_demos",
 )
 
 

@@ -45,6 +45,13 @@ QUEUE_SIZE = 20_000                    # ≈ 2 min of the server's topics at 60 
 _STOP = object()
 
 
+def _enc_hook(obj: Any) -> Any:
+    """numpy scalars and arrays (anything with ``tolist``) encode as Python numbers/lists."""
+    if hasattr(obj, "tolist"):
+        return obj.tolist()
+    raise NotImplementedError(f"cannot encode {type(obj).__name__}")
+
+
 def _ns(seconds: float) -> int:
     return max(0, int(round(seconds * 1e9)))
 
@@ -64,6 +71,7 @@ class Recorder:
         self.dropped = 0                      # queue full: not written
         self.written = 0
         self.invalid = 0                      # record() given something that is not a `kind`
+        self.failed = 0                       # could not be encoded or written
         self.flushes = 0
         self.max_flush_gap_s = 0.0            # longest time between two flushes (measured)
         self.counts: Counter[str] = Counter()
@@ -81,14 +89,16 @@ class Recorder:
         self._writer.flush()
         self._schema_ids: dict[str, int] = {}
         self._channel_ids: dict[str, int] = {}
-        self._encoder = msgspec.json.Encoder()
+        self._encoder = msgspec.json.Encoder(enc_hook=_enc_hook)
         self._thread = threading.Thread(target=self._run, name="mcap-writer", daemon=True)
         self._thread.start()
 
     # --- caller side -----------------------------------------------------------------------
-    def record(self, topic: str, kind: str, msg: msgspec.Struct, recv_s: float | None = None) -> bool:
+    def record(self, topic: str, kind: str, msg: msgspec.Struct, recv_s: float | None = None, *,
+               block: bool = False) -> bool:
         """Queue ``msg`` (a validated ``kind`` message received on ``topic`` at ``recv_s``,
-        ``time.time()`` s; now if None). Returns False if it was dropped (queue full or closed)."""
+        ``time.time()`` s; now if None). Returns False if it was dropped (queue full or closed).
+        ``block``: wait for room instead of dropping (offline writers only, never a live loop)."""
         if self._closed:
             return False
         if schemas.KINDS.get(kind) is not type(msg):
@@ -96,7 +106,8 @@ class Recorder:
                 self.invalid += 1
             return False
         try:
-            self._queue.put_nowait((topic, kind, msg, time.time() if recv_s is None else recv_s))
+            self._queue.put((topic, kind, msg, time.time() if recv_s is None else recv_s),
+                            block=block)
         except queue.Full:
             with self._lock:
                 self.dropped += 1
@@ -110,6 +121,7 @@ class Recorder:
         """Counts so far: written, dropped, invalid, per-topic messages, flushes, bytes on disk."""
         with self._lock:
             return {"written": self.written, "dropped": self.dropped, "invalid": self.invalid,
+                    "failed": self.failed,
                     "queued": self._queue.qsize(), "flushes": self.flushes,
                     "max_flush_gap_s": self.max_flush_gap_s, "topics": dict(self.counts),
                     "bytes": self.path.stat().st_size if self.path.exists() else 0}
@@ -126,7 +138,7 @@ class Recorder:
             try:
                 with self._lock:
                     meta = {"written": str(self.written), "dropped": str(self.dropped),
-                            "invalid": str(self.invalid)}
+                            "invalid": str(self.invalid), "failed": str(self.failed)}
                 self._writer.add_metadata(STATS_NAME, meta)
                 self._writer.finish()
             finally:
@@ -180,7 +192,7 @@ class Recorder:
         last_flush = time.monotonic()
         pending = False
         while True:
-            wait = max(0.0, self.flush_interval_s - (time.monotonic() - last_flush))
+            wait = min(1.0, max(0.0, self.flush_interval_s - (time.monotonic() - last_flush)))
             try:
                 item = self._queue.get(timeout=wait if wait > 0 else 1e-3)
             except queue.Empty:
@@ -198,6 +210,8 @@ class Recorder:
                     else:
                         last_flush = time.monotonic()
             except Exception as exc:      # noqa: BLE001 - keep draining; report on close
+                with self._lock:
+                    self.failed += 1
                 if self.error is None:
                     log.exception("recorder writer failed")
                 self.error = exc
