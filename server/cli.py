@@ -18,6 +18,7 @@ COMMAND_MODULES = (
     "server.cmd_bench",
     "server.cmd_run",
     "server.cmd_bridge",
+    "server.cmd_console",
     "server.cmd_record",
     "server.cmd_replay",
     "server.cmd_demos",

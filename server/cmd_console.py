@@ -1,0 +1,76 @@
+"""``tandem console``: the operator console alone, connecting to a running server's Zenoh.
+
+    tandem console --pair P --connect tcp/127.0.0.1:7447 [--console-port 8080]
+                   [--console-host ADDR --console-origin https://proxy.example]
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import secrets
+import signal
+import threading
+
+from server import transport
+from server.console import security
+
+
+def add_console_args(parser: argparse.ArgumentParser) -> None:
+    """The console's web options (shared with ``tandem serve``)."""
+    parser.add_argument("--console-port", type=int, default=8080,
+                        help="web console port (default 8080; 0 picks a free one)")
+    parser.add_argument("--console-host", default=None, metavar="ADDR",
+                        help="listen on ADDR instead of 127.0.0.1 (no authentication: put an "
+                             "authenticating reverse proxy in front; advice is printed)")
+    parser.add_argument("--console-origin", action="append", default=[], metavar="URL",
+                        help="also accept WebSockets from pages served at URL (the proxy's "
+                             "public origin); repeatable")
+
+
+def console_host(args: argparse.Namespace) -> tuple[str, bool]:
+    """(host, allow_remote) from the parsed options; prints the proxy advice when remote."""
+    if args.console_host is None:
+        return "127.0.0.1", False
+    if not security.is_loopback(args.console_host):
+        print(security.PROXY_ADVICE.format(port=args.console_port or 8080), flush=True)
+    return args.console_host, True
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("console", help="run the web console against a running server",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--pair", required=True, help="pair name")
+    p.add_argument("--connect", default=f"tcp/127.0.0.1:{transport.DEFAULT_PORT}",
+                   help="the server's Zenoh endpoint")
+    p.add_argument("--zenoh-config", default=None, help="Zenoh JSON5 config file")
+    p.add_argument("--allow-remote-zenoh", action="store_true",
+                   help="allow a non-loopback Zenoh endpoint")
+    p.add_argument("--no-sim-controls", action="store_true",
+                   help="hide the simulation panel (real robots)")
+    add_console_args(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from server.console import Console
+
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
+    host, remote = console_host(args)
+    cfg = transport.default_config(connect=args.connect, config_file=args.zenoh_config,
+                                   allow_remote=args.allow_remote_zenoh)
+    role = f"console-{secrets.token_hex(3)}"
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    with transport.Node(args.pair, role, cfg) as node:
+        with Console(node, args.pair, host, args.console_port, allow_remote=remote,
+                     extra_origins=args.console_origin,
+                     simulation=not args.no_sim_controls) as console:
+            print(f"console: {console.url}  (pair {args.pair}, operator {role}; Ctrl-C stops)",
+                  flush=True)
+            try:
+                while not stop.wait(0.5):
+                    pass
+            except KeyboardInterrupt:
+                pass
+    return 0

@@ -1,0 +1,212 @@
+"""The operator console: a viser web app that is a *client* of the pair's state stream.
+
+``Console(node, pair)`` subscribes (latest-wins) to both robots' state, the server status and
+the diagnostics on ``node``; ``start()`` opens the web server (127.0.0.1 by default, same-origin
+WebSockets only, no share tunnel) and a draw thread that redraws the scene at ``rate_hz`` inside
+``server.atomic()``. GUI callbacks only validate and publish Goal / Params / EStop / SimControl;
+nothing here touches a controller object or waits on the control loop. ``close()`` stops both.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import viser
+
+from server import transport
+from server.console import security
+from server.console.commands import Commander, ControlArbiter
+from server.console.controls import ClientPanel
+from server.console.feed import Feed
+from server.console.plots import PlotPanel, add_status, status_markdown
+from server.console.scene import PairScene
+
+log = logging.getLogger("tandem.console")
+
+PLOT_PERIOD_S = 0.1
+STATUS_PERIOD_S = 0.2
+PARAM_SYNC_PERIOD_S = 0.5
+
+
+class Console:
+    """The web console of pair ``pair`` on ``node`` (a :class:`transport.Node` already open).
+
+    ``host``/``port``: where the web server listens (``port=0``: any free port; see
+    :attr:`port`). A non-loopback ``host`` needs ``allow_remote=True`` (the CLI's explicit
+    ``--console-host``); ``extra_origins`` are public origins of an authenticating reverse
+    proxy whose pages may open the WebSocket. ``simulation`` shows the disturbance panel.
+    """
+
+    def __init__(self, node: transport.Node, pair: str, host: str = "127.0.0.1",
+                 port: int = 8080, *, allow_remote: bool = False,
+                 extra_origins: Sequence[str] = (), rate_hz: float = 30.0,
+                 simulation: bool = True, distance_m: float = 0.20) -> None:
+        security.check_bind_host(host, allow_remote)
+        if node.pair != pair:
+            raise ValueError(f"node is for pair {node.pair!r}, not {pair!r}")
+        self.node, self.pair, self.host, self.requested_port = node, pair, host, port
+        self.rate_hz = float(rate_hz)
+        self.simulation = simulation
+        self.distance_m = distance_m
+        self.policy = security.OriginPolicy(bind_host=host, extra_origins=tuple(extra_origins))
+        self.feed = Feed(node, pair)
+        self.alive = node.liveliness()
+        self.arbiter = ControlArbiter(self._holder_changed)
+        self.commander = Commander(node, node.role, self.arbiter)
+        self.server: viser.ViserServer | None = None
+        self.scene: PairScene | None = None
+        self.panels: dict[int, ClientPanel] = {}
+        self._panels_lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.frames = 0
+        self.draw_s_max = 0.0
+
+    # --- lifecycle ---------------------------------------------------------------------------
+    @property
+    def port(self) -> int:
+        if self.server is None:
+            raise RuntimeError("console not started")
+        return self.server.get_port()
+
+    @property
+    def url(self) -> str:
+        host = "127.0.0.1" if self.host in ("0.0.0.0", "") else self.host
+        return f"http://{host}:{self.port}"
+
+    def start(self) -> Console:
+        """Open the web server and start the draw thread; returns self."""
+        if self.server is not None:
+            return self
+        with security.origin_guard(self.policy):
+            server = viser.ViserServer(host=self.host, port=self.requested_port, verbose=False,
+                                       label=f"Tandem console — {self.pair}")
+        self.server = server
+        try:
+            security.disable_share(server)
+            server.gui.configure_theme(show_share_button=False, control_width="large",
+                                       titlebar_content=None)
+            self.scene = PairScene(server, self.distance_m)
+            self.status_md = add_status(server.gui)
+            self.plots = PlotPanel(server.gui)
+            self.scene.gizmo.on_drag_end(self._gizmo_dropped)
+            server.on_client_connect(self._client_connected)
+            server.on_client_disconnect(self._client_disconnected)
+            self._thread = threading.Thread(target=self._draw_loop, name="console-draw",
+                                            daemon=True)
+            self._thread.start()
+        except BaseException:
+            self.close()
+            raise
+        log.info(security.describe(self.host, self.port, self.policy.extra_origins))
+        return self
+
+    def close(self) -> None:
+        """Stop drawing and the web server; never raises."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+            self._thread = None
+        if self.server is not None:
+            try:
+                self.server.stop()
+            except Exception:      # noqa: BLE001 - closing must finish
+                log.exception("stopping the viser server failed")
+            self.server = None
+
+    def __enter__(self) -> Console:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # --- clients -----------------------------------------------------------------------------
+    def _client_connected(self, client: viser.ClientHandle) -> None:
+        assert self.scene is not None
+        panel = ClientPanel(client, self.commander, simulation=self.simulation,
+                            goal_pose=self.scene.gizmo_pose)
+        with self._panels_lock:
+            self.panels[client.client_id] = panel
+
+    def _client_disconnected(self, client: viser.ClientHandle) -> None:
+        with self._panels_lock:
+            self.panels.pop(client.client_id, None)
+        self.arbiter.release(client.client_id)
+
+    def _gizmo_dropped(self, event: Any) -> None:
+        """Dropping the goal gizmo sends it as the goal pose (holder only)."""
+        assert self.scene is not None
+        sent = self.commander.pose(event.client_id, *self.scene.gizmo_pose())
+        with self._panels_lock:
+            panel = self.panels.get(event.client_id)
+        if panel is not None:
+            panel._report(sent)
+
+    def _holder_changed(self, holder: int | None) -> None:
+        with self._panels_lock:
+            panels = list(self.panels.values())
+        for panel in panels:
+            try:
+                panel.set_holder(holder)
+            except Exception:      # noqa: BLE001 - a closing client must not break the others
+                log.debug("could not update a panel", exc_info=True)
+        log.info("control: %s", "nobody" if holder is None else self.commander.operator(holder))
+
+    # --- drawing -----------------------------------------------------------------------------
+    def _draw_loop(self) -> None:
+        period = 1.0 / self.rate_hz
+        next_t = time.monotonic()
+        last_plot = last_status = last_sync = 0.0
+        while not self._stop.is_set():
+            now = time.monotonic()
+            try:
+                self._draw(now, now - last_plot >= PLOT_PERIOD_S,
+                           now - last_status >= STATUS_PERIOD_S,
+                           now - last_sync >= PARAM_SYNC_PERIOD_S)
+            except Exception:      # noqa: BLE001 - drawing must go on
+                log.exception("console draw failed")
+            if now - last_plot >= PLOT_PERIOD_S:
+                last_plot = now
+            if now - last_status >= STATUS_PERIOD_S:
+                last_status = now
+            if now - last_sync >= PARAM_SYNC_PERIOD_S:
+                last_sync = now
+            self.draw_s_max = max(self.draw_s_max, time.monotonic() - now)
+            self.frames += 1
+            next_t += period
+            delay = next_t - time.monotonic()
+            if delay < 0:                   # late: do not try to catch up
+                next_t = time.monotonic()
+                delay = 0.0
+            self._stop.wait(delay)
+
+    def _draw(self, now: float, plots: bool, status: bool, sync: bool) -> None:
+        server, scene = self.server, self.scene
+        if server is None or scene is None:
+            return
+        snap = self.feed.snapshot()
+        with server.atomic():
+            scene.update(snap)
+            if plots:
+                self.plots.update(self.feed.history)
+            if status:
+                self.status_md.content = status_markdown(
+                    snap, self.alive.alive(), list(self.commander.log), self.policy.refused)
+        if sync and snap.diag is not None and snap.diag.msg.params:
+            with self._panels_lock:
+                panels = list(self.panels.values())
+            for panel in panels:
+                panel.sync_params(snap.diag.msg.params)
+
+    # --- for tests and embedding ------------------------------------------------------------
+    def scene_node_names(self) -> list[str]:
+        """Names of the scene nodes the server holds (robots are under /robot1, /robot2)."""
+        if self.server is None:
+            return []
+        api: Any = self.server.scene
+        handles = getattr(api, "_handle_from_node_name", {})
+        return sorted(handles)

@@ -1,0 +1,165 @@
+"""Operator commands: who holds control, and the messages a click turns into.
+
+:class:`ControlArbiter` makes control explicit: at most one browser client holds it, any client
+can take it over (everyone sees who holds it), and commands from the others are refused here
+(their buttons are disabled too, but a disabled button is not a security boundary). E-STOP is
+the exception: every client may engage it.
+
+:class:`Commander` builds and publishes Goal / Params / EStop / SimControl messages with a
+per-console sequence number and the operator id ``<console role>.c<client id>``; it validates
+first (:func:`server.schemas.encode` inside :meth:`transport.Node.publish`) and never raises
+into a GUI callback: it returns a :class:`Sent` saying what happened.
+"""
+
+from __future__ import annotations
+
+import collections
+import itertools
+import logging
+import math
+import threading
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+
+from server import schemas, transport
+from server.tuning import BY_NAME
+
+log = logging.getLogger("tandem.console")
+
+MAX_SPEED_M_S = 0.2
+MAX_TURN_RAD_S = 1.0
+
+
+@dataclass(frozen=True)
+class Sent:
+    """Outcome of one command: ``ok``, the operator, a one-line description or the reason."""
+    ok: bool
+    operator: str
+    text: str
+    stamp_s: float
+
+
+class ControlArbiter:
+    """At most one client id holds control; ``on_change(holder)`` runs after each change."""
+
+    def __init__(self, on_change: Callable[[int | None], None] | None = None) -> None:
+        self._lock = threading.Lock()
+        self._holder: int | None = None
+        self._on_change = on_change
+
+    @property
+    def holder(self) -> int | None:
+        with self._lock:
+            return self._holder
+
+    def _set(self, holder: int | None) -> None:
+        with self._lock:
+            changed = holder != self._holder
+            self._holder = holder
+        if changed and self._on_change is not None:
+            self._on_change(holder)
+
+    def take(self, client_id: int) -> None:
+        """``client_id`` takes control (from whoever held it)."""
+        self._set(client_id)
+
+    def release(self, client_id: int) -> None:
+        """Give control up (only the holder can)."""
+        if self.holder == client_id:
+            self._set(None)
+
+    def may_command(self, client_id: int | None) -> bool:
+        return client_id is not None and client_id == self.holder
+
+
+class Commander:
+    """Publishes operator messages for pair ``node.pair``; keeps the last few for the page."""
+
+    def __init__(self, node: transport.Node, role: str, arbiter: ControlArbiter) -> None:
+        self.node = node
+        self.role = role
+        self.arbiter = arbiter
+        self._seq = itertools.count(1)
+        self._lock = threading.Lock()
+        self.log: collections.deque[Sent] = collections.deque(maxlen=8)
+
+    def operator(self, client_id: int | None) -> str:
+        """Operator id of a browser client (``None``: this process itself)."""
+        return self.role if client_id is None else f"{self.role}.c{client_id}"
+
+    def _publish(self, client_id: int | None, key: str, build: Callable[..., object],
+                 text: str, *, needs_control: bool = True) -> Sent:
+        op = self.operator(client_id)
+        now = time.time()
+        if needs_control and not self.arbiter.may_command(client_id):
+            sent = Sent(False, op, f"refused ({text}): {op} does not hold control", now)
+        else:
+            try:
+                with self._lock:
+                    seq = next(self._seq)
+                self.node.publish(key, build(seq=seq, stamp_s=now, operator=op))
+                sent = Sent(True, op, text, now)
+            except schemas.MessageRejected as exc:
+                sent = Sent(False, op, f"not sent ({text}): {exc.reason}", now)
+            except Exception as exc:          # noqa: BLE001 - a GUI callback must not die
+                log.exception("publishing %s failed", text)
+                sent = Sent(False, op, f"not sent ({text}): {exc}", now)
+        self.log.append(sent)
+        (log.info if sent.ok else log.warning)("%s: %s", op, sent.text)
+        return sent
+
+    # --- the messages ----------------------------------------------------------------------
+    def velocity(self, client_id: int | None, vx: float, vy: float, wz: float) -> Sent:
+        vx = max(-MAX_SPEED_M_S, min(MAX_SPEED_M_S, vx))
+        vy = max(-MAX_SPEED_M_S, min(MAX_SPEED_M_S, vy))
+        wz = max(-MAX_TURN_RAD_S, min(MAX_TURN_RAD_S, wz))
+        return self._publish(client_id, transport.goal_key(self.node.pair),
+                             lambda **kw: schemas.Goal(velocity=(vx, vy, wz), **kw),
+                             f"velocity ({vx:+.3f} m/s, {vy:+.3f} m/s, {wz:+.2f} rad/s)")
+
+    def pose(self, client_id: int | None, x: float, y: float, yaw: float) -> Sent:
+        yaw = math.remainder(yaw, 2 * math.pi)
+        return self._publish(client_id, transport.goal_key(self.node.pair),
+                             lambda **kw: schemas.Goal(pose=(x, y, yaw), **kw),
+                             f"goal pose ({x:+.2f} m, {y:+.2f} m, {math.degrees(yaw):+.0f}°)")
+
+    def params(self, client_id: int | None, values: Mapping[str, float]) -> Sent:
+        bad = validate_values(values)
+        if bad:
+            sent = Sent(False, self.operator(client_id), f"not sent: {bad}", time.time())
+            self.log.append(sent)
+            return sent
+        vals = {k: float(v) for k, v in values.items()}
+        text = "params " + ", ".join(f"{k}={v:g}" for k, v in sorted(vals.items()))
+        return self._publish(client_id, transport.params_key(self.node.pair),
+                             lambda **kw: schemas.Params(values=vals, **kw), text)
+
+    def estop(self, client_id: int | None, engage: bool) -> Sent:
+        """Engage is allowed for every client; release needs control."""
+        return self._publish(client_id, transport.estop_key(self.node.pair),
+                             lambda **kw: schemas.EStop(engage=engage, reason="console", **kw),
+                             "E-STOP engage" if engage else "E-STOP release",
+                             needs_control=not engage)
+
+    def sim(self, client_id: int | None, action: str, robot: int = 0, value: float = 0.0) -> Sent:
+        return self._publish(client_id, transport.simctl_key(self.node.pair),
+                             lambda **kw: schemas.SimControl(action=action, robot=robot,
+                                                             value=value, **kw),
+                             f"sim {action} robot {robot} value {value:g}")
+
+
+def validate_values(values: Mapping[str, float]) -> str:
+    """'' if every name is a tunable and every value finite, in range and integral where it
+    must be; else the first problem."""
+    for name, value in values.items():
+        t = BY_NAME.get(name)
+        if t is None:
+            return f"unknown parameter {name!r}"
+        if not isinstance(value, (int, float)) or not math.isfinite(value):
+            return f"{name} is not a finite number"
+        if not t.lo <= value <= t.hi:
+            return f"{name}={value:g} outside [{t.lo:g}, {t.hi:g}]"
+        if t.integer and value != int(value):
+            return f"{name} must be an integer"
+    return ""

@@ -1,0 +1,119 @@
+"""The console's inputs: latest-wins subscriptions to the pair's state stream and a short history.
+
+The console is a client of the state stream. :class:`Feed` subscribes to both robots' state, the
+server status and the controller diagnostics; each Zenoh callback only stores the message (and,
+for diagnostics, appends one row to :class:`History`), so the stream never waits on drawing.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from server import schemas, transport
+
+HISTORY_S = 10.0                 # plotted window, s
+HISTORY_ROWS = 1200              # ring-buffer length (20 s at 60 Hz)
+DEFAULT_REL_DISP_BOUNDS_M = (-0.05, 0.05)
+
+# one column per plotted quantity (t_s first)
+COLUMNS = ("t_s",
+           "zmp1_x", "zmp1_ref_x", "zmp1_y", "zmp1_ref_y",
+           "zmp2_x", "zmp2_ref_x", "zmp2_y", "zmp2_ref_y",
+           "rel_disp", "rel_disp_lo", "rel_disp_hi",
+           "force1", "force2", "solve_ms")
+
+
+@dataclass(frozen=True)
+class Received:
+    """A message and its age (s) when the snapshot was taken."""
+    msg: Any
+    age_s: float
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """What the console knows right now (any part may be None before its first message)."""
+    states: dict[int, Received | None]
+    status: Received | None
+    diag: Received | None
+
+
+def _row(d: schemas.Diag) -> tuple[float, ...]:
+    out: list[float] = [d.t_s]
+    by_robot = {r.robot: r for r in d.robots}
+    for rid in (1, 2):
+        r = by_robot.get(rid)
+        if r is None:
+            out += [math.nan] * 4
+            continue
+        zmp = r.zmp_measured_m if r.zmp_measured_m is not None else r.zmp_model_m
+        out += [zmp[0], r.zmp_ref_m[0], zmp[1], r.zmp_ref_m[1]]
+    lo, hi = d.rel_disp_bounds_m or (d.params.get("rel_disp_min_m", DEFAULT_REL_DISP_BOUNDS_M[0]),
+                                     d.params.get("rel_disp_max_m", DEFAULT_REL_DISP_BOUNDS_M[1]))
+    out += [d.rel_disp_m, lo, hi]
+    out += [by_robot[rid].interaction_force_n if rid in by_robot else math.nan for rid in (1, 2)]
+    out.append(d.solver_time_s * 1e3)
+    return tuple(out)
+
+
+class History:
+    """Thread-safe ring buffer of per-tick plot rows (columns :data:`COLUMNS`)."""
+
+    def __init__(self, maxlen: int = HISTORY_ROWS) -> None:
+        self._lock = threading.Lock()
+        self._rows: collections.deque[tuple[float, ...]] = collections.deque(maxlen=maxlen)
+        self.version = 0
+
+    def append(self, diag: schemas.Diag) -> None:
+        row = _row(diag)
+        with self._lock:
+            if self._rows and row[0] < self._rows[-1][0]:
+                self._rows.clear()           # controller restarted: start a new trace
+            self._rows.append(row)
+            self.version += 1
+
+    def window(self, seconds: float = HISTORY_S) -> dict[str, np.ndarray]:
+        """Columns of the rows within ``seconds`` of the newest one (empty arrays if none)."""
+        with self._lock:
+            rows = list(self._rows)
+        if not rows:
+            return {c: np.zeros(0) for c in COLUMNS}
+        arr = np.asarray(rows, dtype=float)
+        arr = arr[arr[:, 0] >= arr[-1, 0] - seconds]
+        return {c: arr[:, i] for i, c in enumerate(COLUMNS)}
+
+
+class Feed:
+    """Subscriptions of one console to pair ``pair`` on ``node`` (call once per node)."""
+
+    def __init__(self, node: transport.Node, pair: str) -> None:
+        self.node = node
+        self.pair = pair
+        self.states = {r: node.latest(transport.state_key(pair, r), "state", expect_robot=r)
+                       for r in (1, 2)}
+        self.status = node.latest(transport.status_key(pair), "status")
+        self.diag = transport.Latest()
+        self.history = History()
+        node.subscribe(transport.diag_key(pair), "diag", self._on_diag)
+
+    def _on_diag(self, msg: schemas.Diag) -> None:
+        self.diag.put(msg)
+        self.history.append(msg)
+
+    @staticmethod
+    def _received(box: transport.Latest, now: float) -> Received | None:
+        item = box.get()
+        return None if item is None else Received(item[0], now - item[1])
+
+    def snapshot(self) -> Snapshot:
+        now = time.monotonic()
+        return Snapshot(states={r: self._received(b, now) for r, b in self.states.items()},
+                        status=self._received(self.status, now),
+                        diag=self._received(self.diag, now))

@@ -1,0 +1,95 @@
+"""Client-side assessment of a slider setting before it is sent (no GUI, no I/O).
+
+:func:`assess` maps the tunables' values onto the controller's parameter dataclasses
+(:func:`server.tuning.apply_values`), checks the FSM thresholds with :class:`SyncParams`, and
+computes the closed-loop dominant pole with :func:`controller.stability.stability_report`.
+A setting that is not ``ok`` (unstable, or |λ| ≥ CRITICAL_BAND) must be confirmed before it is
+sent.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+from controller.params import MpcParams, PairParams
+from controller.stability import CRITICAL_BAND, StabilityReport, stability_report
+from controller.sync_fsm import SyncParams
+from server.tuning import apply_values, current_values
+
+DEFAULT_EXTRA: dict[str, float] = {
+    "fsm_eps1_m": SyncParams.eps1_m, "fsm_eps2_m": SyncParams.eps2_m,
+    "fsm_eps3_m": SyncParams.eps3_m, "fsm_eps4_m": SyncParams.eps4_m,
+    "step_length_m": 0.04,
+}
+
+
+def default_values() -> dict[str, float]:
+    """The tunables at the controller's defaults (what a fresh server runs)."""
+    return current_values(PairParams(), MpcParams(), DEFAULT_EXTRA)
+
+
+def k_eq(k1: float, k2: float) -> float:
+    """Springs in series, K_eq = K1 K2 / (K1 + K2) (eq. 6), N/m."""
+    return k1 * k2 / (k1 + k2)
+
+
+@dataclass(frozen=True)
+class Assessment:
+    """A slider setting judged: ``error`` (invalid, never sent) or a stability report."""
+    values: dict[str, float]
+    k_eq_n_per_m: float
+    report: StabilityReport | None
+    error: str = ""
+
+    @property
+    def valid(self) -> bool:
+        return not self.error and self.report is not None
+
+    @property
+    def ok(self) -> bool:
+        """Sendable without confirmation."""
+        return self.valid and self.report is not None and self.report.ok
+
+    @property
+    def verdict(self) -> str:
+        if self.error:
+            return "INVALID"
+        assert self.report is not None
+        if not self.report.stable:
+            return "UNSTABLE"
+        return "NEAR CRITICAL" if self.report.near_critical else "stable"
+
+    def markdown(self) -> str:
+        """The live pole read-out for the tuning panel."""
+        lines = [f"**K_eq = {self.k_eq_n_per_m:.1f} N/m** (K1 K2 / (K1 + K2))"]
+        if self.error:
+            lines.append(f"⛔ **INVALID** — {self.error}")
+            return "  \n".join(lines)
+        r = self.report
+        assert r is not None
+        crit = f"{r.k_eq_critical_n_per_m:.1f} N/m" if r.k_eq_critical_n_per_m else "none"
+        lines.append(f"dominant pole |λ| = **{r.magnitude:.5f}** (critical K_eq* = {crit})")
+        if r.ok:
+            lines.append("✅ stable")
+        else:
+            lines.append(f"⚠️ **{self.verdict}** (|λ| ≥ {CRITICAL_BAND} or ≥ 1): "
+                         "needs confirmation before it is applied")
+        return "  \n".join(lines)
+
+
+def assess(values: Mapping[str, float]) -> Assessment:
+    """Judge a complete or partial set of tunable values (missing ones take defaults)."""
+    full = default_values()
+    full.update({k: float(v) for k, v in values.items()})
+    keq = k_eq(full["k1_n_per_m"], full["k2_n_per_m"])
+    try:
+        pair, mpc, rest = apply_values(PairParams(), MpcParams(), full)
+        SyncParams(eps1_m=rest["fsm_eps1_m"], eps2_m=rest["fsm_eps2_m"],
+                   eps3_m=rest["fsm_eps3_m"], eps4_m=rest["fsm_eps4_m"])
+        if full["rel_disp_min_m"] >= full["rel_disp_max_m"]:
+            raise ValueError("e⁻ must be below e⁺")
+        report = stability_report(pair, mpc)
+    except (ValueError, KeyError) as exc:
+        return Assessment(full, keq, None, str(exc))
+    return Assessment(full, keq, report)

@@ -1,0 +1,129 @@
+"""Live uPlot charts (numeric x axis: controller time in s) and the status panel.
+
+Charts: ZMP vs reference (x and y) per robot, the CoM distance x_c2 − x_c1 − L with its eq. 20
+bounds, the interaction force per robot, and the MPC solve time. The status panel shows the
+server state, FSM state, loop rate and overruns, each robot's link (liveliness, state age),
+fallbacks, rejected messages and who sent the last commands. Both are shared by all clients.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import Any
+
+import numpy as np
+import viser
+import viser.uplot as uplot
+
+from server.console.commands import Sent
+from server.console.feed import History, Snapshot
+
+BLUE, RED, GREY = "rgb(60,120,230)", "rgb(220,70,60)", "rgb(120,120,120)"
+LIGHT_BLUE, LIGHT_RED = "rgba(60,120,230,0.45)", "rgba(220,70,60,0.45)"
+FSM_NAMES = {0: "none", 1: "1 nominal", 2: "2 too close", 3: "3 arms at limit (close)",
+             4: "4 too far", 5: "5 arms at limit (far)"}
+STATE_MARK = {"RUNNING": "🟢", "STARTING": "🟡", "HALTED": "🟠", "ESTOP": "🔴"}
+
+# chart title -> (y label, [(column, legend, colour, dashed)])
+CHARTS: dict[str, tuple[str, list[tuple[str, str, str, bool]]]] = {
+    "ZMP robot 1 [m]": ("m", [("zmp1_x", "x", BLUE, False), ("zmp1_ref_x", "x ref", BLUE, True),
+                              ("zmp1_y", "y", LIGHT_BLUE, False),
+                              ("zmp1_ref_y", "y ref", LIGHT_BLUE, True)]),
+    "ZMP robot 2 [m]": ("m", [("zmp2_x", "x", RED, False), ("zmp2_ref_x", "x ref", RED, True),
+                              ("zmp2_y", "y", LIGHT_RED, False),
+                              ("zmp2_ref_y", "y ref", LIGHT_RED, True)]),
+    "CoM distance x_c2 − x_c1 − L [m]": ("m", [("rel_disp", "Δ", "black", False),
+                                               ("rel_disp_lo", "e⁻", GREY, True),
+                                               ("rel_disp_hi", "e⁺", GREY, True)]),
+    "Interaction force [N]": ("N", [("force1", "robot 1", BLUE, False),
+                                    ("force2", "robot 2", RED, False)]),
+    "MPC solve time [ms]": ("ms", [("solve_ms", "solve", "purple", False)]),
+}
+
+
+class PlotPanel:
+    """The charts, in a folder of the shared GUI."""
+
+    def __init__(self, gui: Any, order: float = 10.0) -> None:
+        self.handles: dict[str, tuple[Any, list[str]]] = {}
+        self._version = -1
+        with gui.add_folder("Plots", order=order):
+            for title, (ylabel, series) in CHARTS.items():
+                cols = [c for c, *_ in series]
+                spec = [uplot.Series(label="t [s]")] + [
+                    uplot.Series(label=leg, stroke=col, width=1.5,
+                                 **({"dash": (6.0, 4.0)} if dashed else {}))
+                    for _, leg, col, dashed in series]
+                empty = tuple(np.zeros(2) for _ in range(len(series) + 1))
+                handle = gui.add_uplot(
+                    empty, tuple(spec), title=title, aspect=2.0,
+                    scales={"x": uplot.Scale(time=False, auto=True)},
+                    axes=(uplot.Axis(label="t [s]"), uplot.Axis(label=ylabel)),
+                    legend=uplot.Legend(show=True))
+                self.handles[title] = (handle, cols)
+
+    def update(self, history: History) -> None:
+        """Push the newest window of history to every chart (if anything arrived)."""
+        if history.version == self._version:
+            return
+        self._version = history.version
+        win = history.window()
+        if len(win["t_s"]) < 2:
+            return
+        t = win["t_s"]
+        for handle, cols in self.handles.values():
+            handle.data = (t,) + tuple(np.nan_to_num(win[c], nan=0.0) for c in cols)
+
+
+def status_markdown(snap: Snapshot, alive: set[str], sent: Iterable[Sent], refused_ws: int
+                    ) -> str:
+    """The status panel's text for one snapshot."""
+    lines: list[str] = []
+    st = snap.status
+    if st is None:
+        lines.append("**Server:** ⚪ no status received")
+    else:
+        s = st.msg
+        rate = 1.0 / s.period_s if s.period_s > 0 else 0.0
+        lines.append(f"**Server:** {STATE_MARK.get(s.state, '')} **{s.state}** "
+                     f"(status age {st.age_s:.2f} s) {s.message}")
+        lines.append(f"**FSM:** {FSM_NAMES.get(s.fsm_state, s.fsm_state)} · loop {rate:.1f} Hz, "
+                     f"jitter {s.jitter_s * 1e3:.2f} ms, tick p99 {s.tick_p99_s * 1e3:.2f} ms, "
+                     f"**overruns {s.overruns}**")
+        for link in s.links:
+            mark = "🟢" if link.alive else "🔴"
+            lines.append(f"**Link robot {link.robot}:** {mark} {'alive' if link.alive else 'DOWN'}"
+                         f", state age {link.state_age_s * 1e3:.0f} ms, safety {link.safety}, "
+                         f"rejected {link.rejected}")
+        lines.append(f"**Fallbacks:** {', '.join(s.fallbacks) or 'none'} · **rejected:** "
+                     + (", ".join(f"{k} {v}" for k, v in s.rejected.items()) or "none"))
+    for rid in (1, 2):
+        rec = snap.states.get(rid)
+        if rec is None:
+            lines.append(f"**Robot {rid} (console view):** no state received")
+        else:
+            m = rec.msg
+            lines.append(f"**Robot {rid} (console view):** {m.safety}, {m.backend}, state age "
+                         f"{rec.age_s * 1e3:.0f} ms{', E-STOP latched' if m.estop else ''}"
+                         f"{', walking' if m.walking else ''}")
+    if snap.diag is not None:
+        d = snap.diag.msg
+        lines.append(f"**Controller:** {d.controller}, K_eq {d.k_eq_n_per_m:.1f} N/m, |λ| "
+                     f"{d.dominant_pole_abs:.4f}{'' if d.stable else ' ⚠️ UNSTABLE'}, solve "
+                     f"{d.solver_time_s * 1e3:.2f} ms, Δ {d.rel_disp_m * 100:+.2f} cm")
+        if d.last_command:
+            lines.append(f"**Last command (server):** `{d.last_operator}`: {d.last_command}")
+    roles = sorted(alive)
+    lines.append(f"**Alive:** {', '.join(roles) or 'none'} · refused cross-origin WebSockets: "
+                 f"{refused_ws}")
+    recent = list(sent)[-4:]
+    if recent:
+        lines.append("**Sent from this console:**")
+        lines += [f"- {'✅' if s.ok else '⛔'} `{s.operator}`: {s.text}" for s in reversed(recent)]
+    return "  \n".join(lines)
+
+
+def add_status(gui: Any, order: float = 2.0) -> viser.GuiMarkdownHandle:
+    """The status folder's markdown handle."""
+    with gui.add_folder("Status", order=order):
+        return gui.add_markdown("**Server:** ⚪ waiting for data")

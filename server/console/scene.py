@@ -1,0 +1,229 @@
+"""The 3D scene: ground grid, both NAOs from our URDF, the table and load, and per robot (in its
+colour) measured and reference ZMP, CoM ground projection, support polygon, next footsteps,
+interaction-force arrow and the MPC's predicted ZMP and CoM over the horizon; the goal (marker
+and draggable gizmo).
+
+:class:`PairScene` is shared by every client (``server.scene``); :meth:`PairScene.update` is
+called by the console's draw thread inside ``server.atomic()`` and only redraws what changed.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import viser
+from viser.extras import ViserUrdf
+
+from robots.kinematics import hand_transforms
+from robots.nao_model import LOLA_JOINT_ORDER, URDF_PATH
+from server import schemas
+from server.console.feed import Snapshot
+
+COLORS = {1: (60, 120, 230), 2: (220, 70, 60)}                  # robot 1 blue, robot 2 red
+MESH_RGB = {1: (0.45, 0.6, 0.95), 2: (0.95, 0.5, 0.45)}
+TABLE_SIZE_M = (0.20, 0.60, 0.02)            # along the pair axis x, across y, thickness
+LOAD_SIZE_M = 0.08
+FOOT_SIZE_M = (0.16, 0.088)
+DEFAULT_TORSO_Z_M = 0.33
+FORCE_SCALE_M_PER_N = 0.02
+GROUND_Z_M = 0.002                           # markers sit just above the grid
+
+
+def rpy_to_wxyz(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """Quaternion (w, x, y, z) of R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+
+
+def wxyz_to_yaw(wxyz: Any) -> float:
+    w, x, y, z = (float(v) for v in wxyz)
+    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def polyline_segments(points: list[tuple[float, float]], z: float, closed: bool = False
+                      ) -> np.ndarray:
+    """(N, 2, 3) segments joining consecutive xy points at height z."""
+    pts = np.array([(x, y, z) for x, y in points], dtype=np.float32).reshape(-1, 3)
+    if closed and len(pts) > 2:
+        pts = np.vstack([pts, pts[:1]])
+    if len(pts) < 2:
+        return np.zeros((0, 2, 3), dtype=np.float32)
+    return np.stack([pts[:-1], pts[1:]], axis=1)
+
+
+def footstep_segments(steps: list[schemas.Footstep]) -> np.ndarray:
+    segs = []
+    lx, ly = FOOT_SIZE_M[0] / 2, FOOT_SIZE_M[1] / 2
+    for s in steps:
+        c, si = math.cos(s.yaw_rad), math.sin(s.yaw_rad)
+        corners = [(s.x_m + c * dx - si * dy, s.y_m + si * dx + c * dy)
+                   for dx, dy in ((lx, ly), (-lx, ly), (-lx, -ly), (lx, -ly))]
+        segs.append(polyline_segments(corners, GROUND_Z_M, closed=True))
+    return np.concatenate(segs) if segs else np.zeros((0, 2, 3), dtype=np.float32)
+
+
+def torso_pose(state: schemas.RobotState, robot: int, distance_m: float
+               ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """(xyz, rpy) of the torso; what the robot side cannot tell defaults to the start pose."""
+    if state.torso_xyz_m is not None:
+        xyz = tuple(state.torso_xyz_m)
+    elif state.com_pos_m is not None:
+        xyz = (state.com_pos_m[0], state.com_pos_m[1], DEFAULT_TORSO_Z_M)
+    else:
+        xyz = (0.0 if robot == 1 else distance_m, 0.0, DEFAULT_TORSO_Z_M)
+    rpy = tuple(state.torso_rpy_rad) if state.torso_rpy_rad is not None else (
+        0.0, 0.0, 0.0 if robot == 1 else math.pi)
+    return xyz, rpy  # type: ignore[return-value]
+
+
+class RobotLayer:
+    """One NAO and its markers, under ``/robot<r>``."""
+
+    def __init__(self, scene: Any, server: viser.ViserServer, robot: int) -> None:
+        self.robot = robot
+        rgb = COLORS[robot]
+        self.base = scene.add_frame(f"/robot{robot}", show_axes=False)
+        self.urdf = ViserUrdf(server, URDF_PATH, root_node_name=f"/robot{robot}",
+                              mesh_color_override=MESH_RGB[robot])
+        names = self.urdf.get_actuated_joint_names()
+        index = {n: i for i, n in enumerate(LOLA_JOINT_ORDER)}
+        self._order = np.array([index[n] for n in names])
+        self.label = scene.add_label(f"/robot{robot}/label", f"robot {robot}",
+                                     position=(0.0, 0.0, 0.28), anchor="bottom-center")
+        m = f"/markers{robot}"
+        self.zmp = scene.add_icosphere(f"{m}/zmp_measured", 0.012, rgb, visible=False)
+        self.zmp_ref = scene.add_icosphere(f"{m}/zmp_ref", 0.016, rgb, wireframe=True,
+                                           visible=False)
+        self.com = scene.add_cylinder(f"{m}/com_ground", 0.02, 0.003, rgb, opacity=0.6,
+                                      wxyz=(math.sqrt(0.5), math.sqrt(0.5), 0.0, 0.0),
+                                      visible=False)
+        empty = np.zeros((1, 2, 3), dtype=np.float32)
+        self.polygon = scene.add_line_segments(f"{m}/support", empty, rgb, thickness=0.004,
+                                               visible=False)
+        self.steps = scene.add_line_segments(f"{m}/footsteps", empty, rgb, thickness=0.003,
+                                             visible=False)
+        self.pred_zmp = scene.add_line_segments(f"{m}/predicted_zmp", empty, rgb,
+                                                thickness=0.003, visible=False)
+        self.pred_com = scene.add_line_segments(f"{m}/predicted_com", empty,
+                                                tuple(int(0.6 * c) for c in rgb),
+                                                thickness=0.003, visible=False)
+        self.force = scene.add_arrows(f"{m}/force", np.zeros((1, 2, 3), dtype=np.float32), rgb,
+                                      shaft_radius=0.006, head_radius=0.014, head_length=0.03,
+                                      visible=False)
+        self.hand_xyz = np.array([0.1, 0.0, 0.2])
+        self.yaw = 0.0
+        self.xyz = np.zeros(3)
+
+    def pose(self, state: schemas.RobotState, distance_m: float) -> None:
+        xyz, rpy = torso_pose(state, self.robot, distance_m)
+        self.base.position = xyz
+        self.base.wxyz = rpy_to_wxyz(*rpy)
+        q = np.asarray(state.joint_pos_rad, dtype=float)
+        self.urdf.update_cfg(q[self._order])
+        left, right = hand_transforms(q)
+        mid = 0.5 * (left[:3, 3] + right[:3, 3])
+        c, s = math.cos(rpy[2]), math.sin(rpy[2])
+        self.xyz = np.asarray(xyz, dtype=float)
+        self.yaw = rpy[2]
+        self.hand_xyz = self.xyz + np.array([c * mid[0] - s * mid[1], s * mid[0] + c * mid[1],
+                                             mid[2]])
+
+    def diag(self, d: schemas.RobotDiag) -> None:
+        zmp = d.zmp_measured_m if d.zmp_measured_m is not None else d.zmp_model_m
+        self.zmp.position = (zmp[0], zmp[1], GROUND_Z_M)
+        self.zmp_ref.position = (d.zmp_ref_m[0], d.zmp_ref_m[1], GROUND_Z_M)
+        com = d.com_measured_m if d.com_measured_m is not None else d.com_ref_m
+        self.com.position = (com[0], com[1], GROUND_Z_M)
+        for h in (self.zmp, self.zmp_ref, self.com):
+            h.visible = True
+        self._lines(self.polygon, polyline_segments(list(d.support_polygon_m), GROUND_Z_M, True))
+        self._lines(self.steps, footstep_segments(list(d.footsteps)))
+        self._lines(self.pred_zmp, polyline_segments(list(d.predicted_zmp_m), GROUND_Z_M + 0.002))
+        self._lines(self.pred_com, polyline_segments(list(d.predicted_com_m), GROUND_Z_M + 0.004))
+        f = float(d.interaction_force_n)
+        length = max(-0.3, min(0.3, f * FORCE_SCALE_M_PER_N))
+        if abs(length) > 1e-3:
+            start = self.hand_xyz
+            self.force.points = np.array([[start, start + (length, 0.0, 0.0)]], dtype=np.float32)
+            self.force.visible = True
+        else:
+            self.force.visible = False
+
+    @staticmethod
+    def _lines(handle: Any, segs: np.ndarray) -> None:
+        if len(segs):
+            handle.points = segs
+            handle.visible = True
+        else:
+            handle.visible = False
+
+
+class PairScene:
+    """Everything in the shared 3D scene and its per-frame update."""
+
+    def __init__(self, server: viser.ViserServer, distance_m: float = 0.20) -> None:
+        scene = server.scene
+        self.distance_m = distance_m
+        scene.set_up_direction("+z")
+        scene.add_grid("/ground", width=6.0, height=6.0, cell_size=0.1, section_size=1.0)
+        self.robots = {r: RobotLayer(scene, server, r) for r in (1, 2)}
+        self.table = scene.add_box("/table", (150, 110, 70), TABLE_SIZE_M,
+                                   position=(distance_m / 2, 0.0, 0.2))
+        self.load = scene.add_box("/table/load", (230, 180, 40), (LOAD_SIZE_M,) * 3,
+                                  position=(0.0, 0.0, (TABLE_SIZE_M[2] + LOAD_SIZE_M) / 2))
+        self.goal_marker = scene.add_frame("/goal", axes_length=0.12, axes_radius=0.006,
+                                           visible=False)
+        self.goal_label = scene.add_label("/goal/label", "goal", anchor="bottom-center")
+        self.gizmo = scene.add_transform_controls("/goal_gizmo", scale=0.25,
+                                                  position=(0.5, 0.0, 0.0), depth_test=False)
+        scene.add_label("/goal_gizmo/label", "drag: goal pose", anchor="bottom-center")
+        self._seen: dict[str, int] = {}
+
+    def gizmo_pose(self) -> tuple[float, float, float]:
+        """Goal (x m, y m, yaw rad) of the draggable gizmo."""
+        p = self.gizmo.position
+        return float(p[0]), float(p[1]), wxyz_to_yaw(self.gizmo.wxyz)
+
+    def _new(self, key: str, seq: int) -> bool:
+        if self._seen.get(key) == seq:
+            return False
+        self._seen[key] = seq
+        return True
+
+    def update(self, snap: Snapshot) -> None:
+        """Redraw from a snapshot (only parts whose message changed)."""
+        moved = False
+        for rid, rec in snap.states.items():
+            if rec is not None and self._new(f"state{rid}", rec.msg.seq):
+                self.robots[rid].pose(rec.msg, self.distance_m)
+                moved = True
+        if moved:
+            self._table(snap)
+        if snap.diag is not None and self._new("diag", snap.diag.msg.seq):
+            d: schemas.Diag = snap.diag.msg
+            for rd in d.robots:
+                self.robots[rd.robot].diag(rd)
+            if d.goal_pose is not None:
+                self.goal_marker.position = (d.goal_pose[0], d.goal_pose[1], GROUND_Z_M)
+                self.goal_marker.wxyz = rpy_to_wxyz(0.0, 0.0, d.goal_pose[2])
+                self.goal_marker.visible = True
+            m0 = d.params.get("m0_kg")
+            if m0 is not None:
+                side = LOAD_SIZE_M * max(0.3, min(2.0, (max(m0, 0.0) / 1.0) ** (1 / 3)))
+                self.load.dimensions = (side, side, side)
+                self.load.position = (0.0, 0.0, (TABLE_SIZE_M[2] + side) / 2)
+                self.load.visible = m0 > 0
+
+    def _table(self, snap: Snapshot) -> None:
+        r1, r2 = self.robots[1], self.robots[2]
+        if snap.states.get(1) is None or snap.states.get(2) is None:
+            return
+        centre = 0.5 * (r1.hand_xyz + r2.hand_xyz)
+        yaw = math.atan2(r2.xyz[1] - r1.xyz[1], r2.xyz[0] - r1.xyz[0])
+        self.table.position = tuple(centre - (0.0, 0.0, TABLE_SIZE_M[2] / 2))
+        self.table.wxyz = rpy_to_wxyz(0.0, 0.0, yaw)
