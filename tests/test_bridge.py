@@ -282,12 +282,12 @@ def test_naoqi_backend_against_a_qi_hosted_fake_robot() -> None:
                           timeout=30)
     assert proc.returncode == 0, proc.stderr[-2000:]
     out = json.loads(proc.stdout.strip().splitlines()[-1])
-    assert out["idle"] and out["tracked"] and out["first_names_in_lola_order"]
-    assert out["legs_left_to_walk_engine"]
-    assert out["move"] == [0.05, 0.0, 0.1]
-    assert out["safe_after_deadline_s"] is not None
-    assert out["safe_after_deadline_s"] <= SAFE_BUDGET_S
-    assert out["nonfinite"] == 0 and out["arm_stiffness"] <= 0.1 + 1e-6
+    assert out["idle"] and out["tracked"] and out["first_names_in_lola_order"], out
+    assert out["legs_left_to_walk_engine"], out
+    assert out["move"] == [0.05, 0.0, 0.1], out
+    assert out["safe_after_deadline_s"] is not None, out
+    assert out["safe_after_deadline_s"] <= SAFE_BUDGET_S, out
+    assert out["nonfinite"] == 0 and out["arm_stiffness"] <= 0.1 + 1e-6, out
 
 
 def test_tandem_bridge_command_publishes_state_and_exits() -> None:
