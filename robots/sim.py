@@ -335,6 +335,10 @@ class SimPair:
                                    f_est=s.force_observer(f_true)))
 
     # --- output -------------------------------------------------------------------------
+    def hand_targets(self, robot: int) -> np.ndarray:
+        """(2, 3) world positions of the robot's left and right hands on the object now."""
+        return self._hands[robot].copy()
+
     def odometry_com(self, robot: int) -> np.ndarray:
         """(3, 2) CoM position/velocity/acceleration the robot believes (its odometry frame,
         without slips and landing errors): what a NAO's walking engine reports."""

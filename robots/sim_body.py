@@ -250,7 +250,7 @@ class RobotBody:
             actual = np.stack([t[:3, :3] @ res.fk.pose(f)[:3, 3] + t[:3, 3]
                                for f in ("l_hand", "r_hand")])
             err = hands_world_m - actual
-            if np.abs(err).max() < 2e-4:
+            if np.abs(err).max() < 5e-4:
                 break
             hands = hands + err @ t[:3, :3]
         if not res.reachable:

@@ -18,6 +18,7 @@ COMMAND_MODULES = (
     "server.cmd_bench",
     "server.cmd_run",
     "server.cmd_bridge",
+    "server.cmd_sim",
     "server.cmd_console",
     "server.cmd_record",
     "server.cmd_replay",

@@ -28,8 +28,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a parameter (e.g. q_d=1e-3, load_mass_kg=2, "
                         "constrain_rel_disp=true); repeatable")
-    p.add_argument("--plant", choices=("model",), default="model",
-                   help="what the controller drives: the ideal coupled model")
+    p.add_argument("--plant", choices=("model", "sim"), default="model",
+                   help="what the controller drives: the ideal coupled model, or the "
+                        "kinematic simulator of the two NAOs (robots/sim.py)")
     p.add_argument("--json", type=Path, help="write the metrics as JSON")
     p.add_argument("--plot", type=Path, help="write the paper-style figure (PNG)")
     p.add_argument("--no-progress", action="store_true")
@@ -46,7 +47,11 @@ def run_scenario(args: argparse.Namespace) -> int:
         bar.refresh()
 
     wall0 = time.perf_counter()
-    result = scenarios.run(spec, clock=time.perf_counter, progress=progress)
+    if args.plant == "sim":
+        from robots.closed_loop import run_closed_loop
+        result = run_closed_loop(spec, clock=time.perf_counter, progress=progress)
+    else:
+        result = scenarios.run(spec, clock=time.perf_counter, progress=progress)
     wall = time.perf_counter() - wall0
     bar.close()
     m = dict(result.metrics)

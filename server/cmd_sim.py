@@ -1,0 +1,68 @@
+"""``tandem sim``: the kinematic simulator of the pair. For now ``--headless``: a lockstep run
+that walks the pair forward under the centralized controller (the symmetric §8.1 walk,
+repeated to fill ``--duration``) and prints a summary. The transport front end comes later
+and will drive the same ``robots.sim.SimPair`` API."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import time
+from pathlib import Path
+
+from tqdm import tqdm
+
+from controller import scenarios
+from server.cmd_scenario import parse_sets
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("sim", help="kinematic simulator of the two NAOs and the object")
+    p.add_argument("--headless", action="store_true", help="lockstep run, no transport")
+    p.add_argument("--duration", type=float, default=10.0, metavar="S",
+                   help="simulated seconds to walk (default 10)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="scenario parameter override, as for `tandem scenario`")
+    p.add_argument("--json", type=Path, help="write the summary as JSON")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=run_sim)
+
+
+def headless_spec(duration_s: float, overrides: dict[str, str]) -> scenarios.ScenarioSpec:
+    """The symmetric walk with as many steps as fit in ``duration_s``."""
+    if not (math.isfinite(duration_s) and 1.0 <= duration_s <= 3600.0):
+        raise ValueError(f"--duration must be in [1, 3600] s; got {duration_s!r}")
+    spec = scenarios.apply_overrides(scenarios.scenario("symmetric"), overrides)
+    g = spec.gait
+    fixed = g.initial_hold_s + g.final_hold_s + 2 * g.double_support_s + g.single_support_s
+    n = max(1, min(200, int((duration_s - fixed - spec.tail_s) / g.step_period_s)))
+    return dataclasses.replace(spec, n_steps=n)
+
+
+def run_sim(args: argparse.Namespace) -> int:
+    if not args.headless:
+        raise ValueError("only --headless is available yet (the transport comes later)")
+    from robots.closed_loop import run_closed_loop
+    spec = headless_spec(args.duration, parse_sets(args.set))
+    bar = tqdm(total=1, desc="sim", unit="tick", disable=args.no_progress, leave=False)
+
+    def progress(done: int, total: int) -> None:
+        bar.total, bar.n = total, done
+        bar.refresh()
+
+    result = run_closed_loop(spec, clock=time.perf_counter, progress=progress)
+    bar.close()
+    m = dict(result.metrics)
+    m["n_steps"] = spec.n_steps
+    print(f"sim: {m['duration_s']:.1f} s walked ({spec.n_steps} steps, "
+          f"{result.com_m[-1, 0, 0]:.3f} m), max|Δ| {m['max_rel_disp_m'] * 1000:.1f} mm, "
+          f"min ZMP margin {m['min_zmp_margin_m'] * 1000:.1f} mm, would have fallen: "
+          f"{m['would_have_fallen']}, arm-limit ticks {m['arm_limit_ticks']}, IK failures "
+          f"{m['ik_failures']}, rel. pose error max {m['rel_pose_err_max_m'] * 1000:.2f} mm, "
+          f"mass error {m['mass_err_kg'] * 1000:.0f} g, {m['realtime_factor']:.1f}× real time")
+    if args.json:
+        args.json.write_text(json.dumps(m, indent=1))
+        print(f"wrote {args.json}")
+    return 0
