@@ -14,6 +14,7 @@ is the stance sole in single support and the convex hull of both soles in double
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -132,6 +133,16 @@ def chord(polygon: np.ndarray, points: np.ndarray, axis: int) -> tuple[np.ndarra
     lo = np.where(bad, np.nan, lo)
     hi = np.where(bad, np.nan, hi)
     return lo, hi
+
+
+@functools.lru_cache(maxsize=4096)
+def soles_hull(*soles: tuple[float, float, float, str]) -> np.ndarray:
+    """Convex hull (CCW) of the soles given as (ankle x, y, yaw, side); cached, since a
+    receding planner asks for the same feet every tick. Do not modify the returned array."""
+    pts = np.vstack([sole_corners(x, y, yaw, side) for x, y, yaw, side in soles])
+    hull = convex_hull(pts)
+    hull.setflags(write=False)
+    return hull
 
 
 @dataclass(frozen=True)
@@ -260,8 +271,9 @@ class ReferenceTrack:
 
 
 def sample_plan(plan: WalkPlan, period_s: float, style: str = "smooth",
-                extra_s: float = 0.0) -> ReferenceTrack:
-    """Sample both robots' ZMP references and support bounds every ``period_s``."""
+                extra_s: float = 0.0, bounds: bool = True) -> ReferenceTrack:
+    """Sample both robots' ZMP references and support bounds every ``period_s``
+    (``bounds=False`` leaves the bounds at ∓inf, for a controller without ZMP constraints)."""
     k_total = int(math.ceil((plan.duration_s + extra_s) / period_s)) + 1
     t = np.arange(k_total) * period_s
     ref = np.empty((k_total, 2, 2))
@@ -283,6 +295,7 @@ def sample_plan(plan: WalkPlan, period_s: float, style: str = "smooth",
             z = (1.0 - s)[:, None] * ph.zmp_start + s[:, None] * ph.zmp_end
             ref[sel, i] = z
             for a in (0, 1):
-                lo[sel, i, a], hi[sel, i, a] = chord(ph.polygon, z, a)
+                lo[sel, i, a], hi[sel, i, a] = chord(ph.polygon, z, a) if bounds else \
+                    (-np.inf, np.inf)
             ds[sel, i] = ph.double_support
     return ReferenceTrack(period_s, ref, lo, hi, ds)

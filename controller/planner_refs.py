@@ -14,8 +14,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from controller.footsteps import (Footstep, ReferenceTrack, SupportPhase, WalkPlan, convex_hull,
-                                  sample_plan, sole_center, sole_corners)
+from controller.footsteps import (Footstep, ReferenceTrack, SupportPhase, WalkPlan,
+                                  sample_plan, sole_center, soles_hull)
 from controller.params import check_range
 from controller.planner import SIDES, LocalPlan, PlannerParams, swing_side
 
@@ -40,7 +40,7 @@ def support_phases(plan: LocalPlan, params: PlannerParams,
         feet = {s: plan.start.feet[i][k] for k, s in enumerate(SIDES)}
 
         def hull(*sides: str) -> np.ndarray:
-            return convex_hull(np.vstack([sole_corners(*feet[s], s) for s in sides]))
+            return soles_hull(*((*map(float, feet[s]), s) for s in sides))
 
         def mid() -> np.ndarray:
             return 0.5 * (sole_center(*feet["left"], "left") + sole_center(*feet["right"], "right"))
@@ -65,16 +65,21 @@ def support_phases(plan: LocalPlan, params: PlannerParams,
 
 
 def reference_track(plan: LocalPlan, params: PlannerParams, period_s: float,
-                    horizon_steps: int) -> ReferenceTrack:
+                    horizon_steps: int, bounds: bool = True,
+                    phases: tuple[tuple[SupportPhase, ...], ...] | None = None) -> ReferenceTrack:
     """ZMP references and support bounds at t_k = plan.t_s + k·period_s, k = 0 … horizon_steps
-    (``track.window(0, horizon_steps)`` is the MPC's preview), layout of ReferenceTrack."""
+    (``track.window(0, horizon_steps)`` is the MPC's preview), layout of ReferenceTrack.
+    ``bounds=False`` skips the support-polygon chords; ``phases`` reuses support_phases'
+    result for the same plan and span."""
     check_range("reference_track", "period_s", period_s, 1e-4, 1.0)
     span = horizon_steps * period_s
-    phases = support_phases(plan, params, plan.t_s + span)
+    if phases is None:
+        phases = support_phases(plan, params, plan.t_s + span)
     shifted = tuple(tuple(replace(ph, t_start_s=ph.t_start_s - plan.t_s,
                                   t_end_s=ph.t_end_s - plan.t_s) for ph in robot)
                     for robot in phases)
-    track = sample_plan(WalkPlan((), shifted, span), period_s, params.gait.zmp_style)
+    track = sample_plan(WalkPlan((), shifted, span), period_s, params.gait.zmp_style,
+                        bounds=bounds)
     n = horizon_steps + 1
     return ReferenceTrack(period_s, track.zmp_ref_m[:n], track.zmp_min_m[:n],
                           track.zmp_max_m[:n], track.double_support[:n])

@@ -202,8 +202,8 @@ class Bridge:
             self._interp = (start, target, recv_s, self._cmd_period)   # previous → new target
         if cmd.walk_vel is not None and self.backend.has_walk_engine:
             self.backend.walk(*cmd.walk_vel)
-        if cmd.footsteps:
-            self.backend.footsteps(cmd.footsteps)
+        if cmd.footsteps or (cmd.mode == "com" and self.backend.name == "sim"):
+            self.backend.footsteps(cmd.footsteps)     # com mode: the list replaces the plan
         if cmd.com_ref is not None:
             self.backend.set_com_ref(cmd.com_ref.pos_m, cmd.com_ref.vel_m_s)
         self._transition(Safety.WALKING, f"command {cmd.seq} ({cmd.mode})")

@@ -86,12 +86,14 @@ class _Msg(msgspec.Struct, **_OPTS):
 
 
 class Footstep(msgspec.Struct, **_OPTS):
-    """One planned footprint in the pair's world frame; ``t_s`` is its landing time from now."""
+    """One planned footprint in the pair's world frame (ankle x, y, yaw); ``t_s`` is its
+    landing time from now, ``lift_t_s`` its lift-off time from now (None: the robot decides)."""
     side: Literal["L", "R"]
     x_m: Meters
     y_m: Meters
     yaw_rad: Angle
     t_s: Annotated[float, msgspec.Meta(ge=0.0, le=60.0)]
+    lift_t_s: Annotated[float, msgspec.Meta(ge=0.0, le=60.0)] | None = None
 
 
 class ComRef(msgspec.Struct, **_OPTS):
@@ -133,8 +135,9 @@ class RobotCommand(_Msg, **_OPTS):
     """One server command to one robot; it must not be executed after ``valid_until_s``.
 
     Modes: ``hold`` (hold posture; re-arms a bridge from SAFE to IDLE), ``joints`` (track
-    ``joint_pos_rad``), ``walk`` (walk engine at ``walk_vel``), ``com`` (CoM refs and joint
-    targets), ``stop`` (safe stop now).
+    ``joint_pos_rad``), ``walk`` (walk engine at ``walk_vel``), ``com`` (CoM references and
+    footsteps, the robot side's whole-body IK turns them into joints; ``joint_pos_rad``
+    optional), ``stop`` (safe stop now).
     """
     robot: RobotId
     seq: Seq
@@ -317,8 +320,10 @@ def _check_rules(msg: Any, expect_robot: int | None) -> None:
                     raise MessageRejected("invalid", f"{name} target {q:.4f} outside [{lo}, {hi}]")
         if msg.mode == "walk" and msg.walk_vel is None and not msg.footsteps:
             raise MessageRejected("invalid", "walk mode needs walk_vel or footsteps")
-        if msg.mode in ("joints", "com") and msg.joint_pos_rad is None:
-            raise MessageRejected("invalid", f"{msg.mode} mode needs joint_pos_rad")
+        if msg.mode == "joints" and msg.joint_pos_rad is None:
+            raise MessageRejected("invalid", "joints mode needs joint_pos_rad")
+        if msg.mode == "com" and msg.com_ref is None:
+            raise MessageRejected("invalid", "com mode needs com_ref")
     elif isinstance(msg, Goal) and (msg.pose is None) == (msg.velocity is None):
         raise MessageRejected("invalid", "a goal has exactly one of pose, velocity")
 

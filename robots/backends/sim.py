@@ -1,0 +1,157 @@
+"""The kinematic simulator as a bridge backend: one :class:`SimClock` steps the shared
+:class:`~robots.sim.SimPair` in real time, and one :class:`SimBackend` per robot gives each
+:class:`~robots.bridge.Bridge` its view of it. `tandem sim` is therefore two ordinary bridges
+(same safety state machine, watchdog and e-stop as on a real NAO) over a simulated pair.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Sequence
+
+import numpy as np
+
+from controller.footsteps import Footstep
+from robots.backends.base import Backend, BackendError, SensorFrame
+from robots.backends.base import FSR_POS_LEFT_M, FSR_POS_RIGHT_M
+from robots.sim import SimPair, SimSnapshot
+from robots.sim_body import RobotCommand as SimCommand
+
+DEFAULT_SWING_S = 0.4
+
+
+class SimClock:
+    """Steps a SimPair at ``rate_hz`` on its own thread; thread-safe access via :attr:`lock`."""
+
+    def __init__(self, sim: SimPair, rate_hz: float = 60.0):
+        self.sim = sim
+        self.period_s = 1.0 / rate_hz
+        self.lock = threading.Lock()
+        self.cond = threading.Condition(self.lock)
+        self.snapshot: SimSnapshot = sim.state()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="sim-clock", daemon=True)
+        self.overruns = 0
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        with self.cond:
+            self.cond.notify_all()
+        self._thread.join(timeout=2.0)
+
+    def _run(self) -> None:
+        nxt = time.perf_counter()
+        while not self._stop.is_set():
+            with self.cond:
+                self.sim.step(self.period_s)
+                self.snapshot = self.sim.state()
+                self.cond.notify_all()
+            nxt += self.period_s
+            delay = nxt - time.perf_counter()
+            if delay > 0:
+                time.sleep(delay)
+            else:
+                self.overruns += 1
+                nxt = time.perf_counter()
+
+    def wait_tick(self, after: int, timeout_s: float) -> SimSnapshot:
+        with self.cond:
+            self.cond.wait_for(lambda: self.snapshot.tick > after or self._stop.is_set(),
+                               timeout=timeout_s)
+            return self.snapshot
+
+    def apply(self, robot: int, cmd: SimCommand) -> None:
+        with self.lock:
+            self.sim.apply_command(robot, cmd)
+
+
+def fsr_from_cop(cop: np.ndarray, force_n: float, pos: np.ndarray) -> np.ndarray:
+    """Four FSR forces (N) on one foot whose weighted centre is ``cop`` (ankle frame, m): a
+    least-squares split with the total ``force_n`` (0 for a foot in the air)."""
+    if force_n <= 0.0 or not np.all(np.isfinite(cop)):
+        return np.zeros(4)
+    a = np.vstack([pos.T, np.ones(4)])                      # rows: Σ f x, Σ f y, Σ f
+    f = np.linalg.lstsq(a, np.array([cop[0], cop[1], 1.0]) * force_n, rcond=None)[0]
+    return np.clip(f, 0.0, None)
+
+
+class SimBackend(Backend):
+    """Robot ``robot`` (1 or 2) of a clocked SimPair."""
+
+    name = "sim"
+    has_walk_engine = False
+
+    def __init__(self, clock: SimClock, robot: int):
+        if robot not in (1, 2):
+            raise ValueError(f"robot must be 1 or 2; got {robot!r}")
+        self.clock = clock
+        self.robot = robot
+        self.i = robot - 1
+        self.rate_hz = 1.0 / clock.period_s
+        self._tick = -1
+        self.is_open = False
+        self.last_written: tuple[list[float], list[float]] | None = None
+
+    def open(self) -> None:
+        self.is_open = True
+
+    def close(self) -> None:
+        self.is_open = False
+
+    def read(self, timeout_s: float) -> SensorFrame:
+        if not self.is_open:
+            raise BackendError("sim backend closed")
+        snap = self.clock.wait_tick(self._tick, timeout_s)
+        if snap.tick <= self._tick:
+            raise BackendError("simulator stalled")
+        self._tick = snap.tick
+        r = snap.robots[self.i]
+        total = float(r.carried_mass_kg + 5.3) * 9.81
+        fsr = np.zeros(8)
+        for k, pos in enumerate((FSR_POS_LEFT_M, FSR_POS_RIGHT_M)):
+            if r.feet_contact[k]:
+                share = 1.0 if sum(r.feet_contact) == 1 else 0.5
+                cop_world = r.fsr_cop_m[k]
+                foot = r.feet_in_world[k]
+                local = foot[:2, :2].T @ (cop_world - foot[:2, 3])
+                fsr[4 * k:4 * k + 4] = fsr_from_cop(local, share * total, pos)
+        torso = r.torso_in_world
+        yaw = float(np.arctan2(torso[1, 0], torso[0, 0]))
+        return SensorFrame(
+            stamp_s=time.monotonic(), joint_pos_rad=r.joint_angles_meas_rad.copy(),
+            joint_stiffness=np.full(25, 0.8), fsr_n=fsr,
+            imu_angles_rad=np.asarray(r.imu_rpy_rad[:2], dtype=float),
+            com_pos_m=np.asarray(r.com_pos_m[:2], dtype=float),
+            com_vel_m_s=np.asarray(r.com_vel_m_per_s, dtype=float),
+            torso_xyz_m=torso[:3, 3].copy(),
+            torso_rpy_rad=np.array([0.0, 0.0, yaw]),
+            walking=bool(np.linalg.norm(r.com_vel_m_per_s) > 1e-3))
+
+    def _write(self, positions: list[float], stiffness: list[float]) -> None:
+        self.last_written = (positions, stiffness)   # the simulated joints follow its own IK
+
+    def stop_walk(self) -> None:
+        """Stop in place: cancel the steps not yet lifted and hold the CoM where it is."""
+        with self.clock.lock:
+            r = self.clock.snapshot.robots[self.i]
+            self.clock.sim.apply_command(self.i, SimCommand(
+                com_pos_m=np.asarray(r.com_pos_m[:2]), com_vel_m_per_s=np.zeros(2),
+                com_acc_m_per_s2=np.zeros(2), footsteps=()))
+
+    def footsteps(self, steps: Sequence[object]) -> None:
+        with self.clock.lock:
+            t = self.clock.sim.t_s
+            out = []
+            for s in steps:
+                lift = s.lift_t_s if s.lift_t_s is not None else max(0.0, s.t_s - DEFAULT_SWING_S)
+                out.append(Footstep(self.i, "left" if s.side == "L" else "right", s.x_m, s.y_m,
+                                    s.yaw_rad, t + lift, t + s.t_s))
+            self.clock.sim.apply_command(self.i, SimCommand(footsteps=tuple(out)))
+
+    def set_com_ref(self, pos_m: Sequence[float], vel_m_s: Sequence[float]) -> None:
+        self.clock.apply(self.i, SimCommand(com_pos_m=np.asarray(pos_m, dtype=float),
+                                            com_vel_m_per_s=np.asarray(vel_m_s, dtype=float)))

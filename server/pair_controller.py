@@ -1,0 +1,210 @@
+"""One tick of the central modules of Fig. 2, without I/O: measured states in → relative-pose
+and mass estimation → local planner with the synchronization FSM → centralized MPC → arm
+compliance → one command per robot, plus the tick's diagnostics.
+
+The MPC runs on its own integrated state (the paper's scheme, §8.1); measurements enter through
+the FSM (the relative position error re-times the footsteps, §7), the mass estimate, the arm
+compliance and, when a slip is detected, the Fig. 14 reference offset.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from controller import planner as lp
+from controller import planner_refs as refs
+from controller.compliance import (ArmComplianceInputs, ArmComplianceParams, ArmComplianceState,
+                                   arm_compliance_step)
+from controller.model import AXES, coupled_zmp_model
+from controller.mpc import AxisReference, CentralizedController, ControlResult
+from controller.params import MpcParams, PairParams, RobotParams
+from controller.stability import StabilityReport, stability_report
+from controller.sync_fsm import NO_ADJUSTMENT, SyncParams, SyncState
+from controller.sync_fsm import update as fsm_update
+from server import schemas
+from server.schemas import MAX_PREVIEW
+
+L_SHOULDER, R_SHOULDER = 2, 18      # LoLA indices of the shoulder pitches
+
+
+def nao_pair() -> PairParams:
+    """The simulated/real NAO pair: a 0.60 × 0.20 m table held at its short edges, hands 0.1 m
+    ahead of each CoM (so L = 0.8 m between the CoMs), CoM at the height our URDF's legs reach
+    while walking (0.26 m), the paper's masses, stiffnesses and m0."""
+    return PairParams(robot1=RobotParams(com_height_m=0.26, hand_ref_x_m=0.1),
+                      robot2=RobotParams(com_height_m=0.26, hand_ref_x_m=-0.1),
+                      distance_m=0.80, object_length_m=0.60, object_width_m=0.20)
+
+
+@dataclass(frozen=True)
+class Setup:
+    """Everything the central modules are configured with."""
+
+    pair: PairParams = field(default_factory=nao_pair)
+    mpc: MpcParams = field(default_factory=lambda: MpcParams(q_d=1e-4))
+    sync: SyncParams = field(default_factory=SyncParams)
+    arm: ArmComplianceParams = field(default_factory=ArmComplianceParams)
+    start_pose: tuple[float, float, float] = (0.4, 0.0, 0.0)   # object centre (m, m, rad)
+
+    def planner_params(self) -> lp.PlannerParams:
+        """The planner centres each robot's feet on its static ZMP, which the carried load
+        shifts toward the object (eq. 8–9 at rest): their spacing is less than L."""
+        zmp = coupled_zmp_model(self.pair, "x").zmp(np.array([0, 0, 0, self.pair.distance_m, 0, 0]))
+        return lp.PlannerParams(distance_m=float(zmp[1] - zmp[0]),
+                                object_along_m=self.pair.object_length_m,
+                                object_across_m=self.pair.object_width_m)
+
+
+@dataclass(frozen=True)
+class RobotOutput:
+    com_pos_m: tuple[float, float]
+    com_vel_m_s: tuple[float, float]
+    com_acc_m_s2: tuple[float, float]
+    footsteps: list[schemas.Footstep]
+    hand_disp_m: float
+
+
+@dataclass(frozen=True)
+class TickOutput:
+    ok: bool
+    error: str | None
+    robots: tuple[RobotOutput, RobotOutput] | None
+    result: ControlResult
+    diag_robots: list[schemas.RobotDiag]
+    fsm_state: int
+    rel_disp_m: float
+    rel_disp_measured_m: float | None
+    planner_status: str
+
+
+def _xy(a) -> tuple[float, float]:
+    return (float(a[0]), float(a[1]))
+
+
+def _decimate(arr: np.ndarray) -> list:
+    """At most MAX_PREVIEW (x, y) points of a (N, 2) trajectory (lists encode as arrays)."""
+    step = max(1, math.ceil(len(arr) / MAX_PREVIEW))
+    return arr[::step].tolist()
+
+
+class PairController:
+    """The central modules for one parameter set; :meth:`swap` installs a rebuilt controller."""
+
+    def __init__(self, setup: Setup, t_s: float = 0.0):
+        self.setup = setup
+        self.command: lp.Command = lp.StopCommand()
+        self.ctrl = CentralizedController(setup.pair, setup.mpc)
+        self.stability = stability_report(setup.pair, setup.mpc)
+        self.reset(t_s)
+
+    @staticmethod
+    def build(pair: PairParams, mpc: MpcParams) -> tuple[CentralizedController, StabilityReport]:
+        """The expensive part of a parameter change (run it off the tick path)."""
+        return CentralizedController(pair, mpc), stability_report(pair, mpc)
+
+    def swap(self, setup: Setup, built: tuple[CentralizedController, StabilityReport]) -> None:
+        """Install a rebuilt controller at a tick boundary; the integrated state carries over."""
+        self.setup = setup
+        self.ctrl, self.stability = built
+        self.pparams = setup.planner_params()
+
+    def reset(self, t_s: float, pose: tuple[float, float, float] | None = None) -> None:
+        """Stand still at ``pose`` (object centre): planner, MPC state, FSM, arms."""
+        s = self.setup
+        pose = pose or s.start_pose
+        self.pparams = s.planner_params()
+        self.plan = lp.initial_plan(self.pparams, pose, t_s)
+        self.fsm = SyncState.NOMINAL
+        self.arms = [ArmComplianceState.initial(s.arm) for _ in (0, 1)]
+        c, sn = math.cos(pose[2]), math.sin(pose[2])
+        half = 0.5 * s.pair.distance_m
+        x1, y1 = pose[0] - half * c, pose[1] - half * sn
+        x2, y2 = pose[0] + half * c, pose[1] + half * sn
+        self.state = {"x": np.array([x1, 0, 0, x2, 0, 0.0]),
+                      "y": np.array([y1, 0, 0, y2, 0, 0.0])}
+        self.ctrl.reset()
+
+    def set_command(self, command: lp.Command) -> None:
+        self.command = command
+
+    # --- measurements ------------------------------------------------------------------------
+    def measured_rel_disp(self, states: tuple[schemas.RobotState | None, ...]) -> float | None:
+        """Measured x_c2 − x_c1 − L along the pair's axis, from the robots' CoM estimates."""
+        if any(st is None or st.com_pos_m is None for st in states):
+            return None
+        yaw = self.plan.start.pose[2]
+        d = np.array(states[1].com_pos_m) - np.array(states[0].com_pos_m)
+        return float(d @ [math.cos(yaw), math.sin(yaw)]) - self.setup.pair.distance_m
+
+    # --- the tick ------------------------------------------------------------------------------
+    def tick(self, t_s: float, dt_s: float,
+             states: tuple[schemas.RobotState | None, schemas.RobotState | None]) -> TickOutput:
+        s = self.setup
+        rel_meas = self.measured_rel_disp(states)
+        adjust = NO_ADJUSTMENT
+        if rel_meas is not None:
+            # the robot walking backward (ahead along the motion) leads: robot 2 for vx ≥ 0
+            back = isinstance(self.command, lp.VelocityCommand) and self.command.vx_m_per_s < 0
+            self.fsm, adjust = fsm_update(self.fsm, rel_meas, s.sync, 1 if back else 2)
+        self.plan = lp.replan(self.plan, t_s, self.command, self.pparams, adjust)
+        n = s.mpc.horizon_steps
+        phases = refs.support_phases(self.plan, self.pparams, t_s + n * s.pair.sample_period_s)
+        track = refs.reference_track(self.plan, self.pparams, s.pair.sample_period_s, n,
+                                     bounds=s.mpc.constrain_zmp, phases=phases)
+        window = track.window(0, n)
+        axis_refs = {ax: AxisReference(*window[ax]) if s.mpc.constrain_zmp
+                     else AxisReference(window[ax][0]) for ax in AXES}
+        result = self.ctrl.step(self.state, axis_refs)
+        if not result.ok:
+            return TickOutput(False, result.error, None, result, [], int(self.fsm), 0.0,
+                              rel_meas, self.plan.status.value)
+        self.state = {ax: result.axes[ax].next_state for ax in AXES}
+        steps = refs.footsteps(self.plan)
+        outputs, diags = [], []
+        delta = float(self.state["x"][3] - self.state["x"][0] - s.pair.distance_m)
+        k_eq = s.pair.k_eq_n_per_m("x")
+        for i in (0, 1):
+            st = states[i]
+            hand = 0.0
+            if st is not None:
+                q_sh = 0.5 * (st.joint_pos_rad[L_SHOULDER] + st.joint_pos_rad[R_SHOULDER])
+                f_x = st.hand_force_n[0] if st.hand_force_n is not None else 0.0
+                try:
+                    self.arms[i], arm = arm_compliance_step(
+                        self.arms[i], ArmComplianceInputs(q_sh, f_x), s.arm, dt_s)
+                    hand = arm.hand_disp_m
+                except ValueError:
+                    hand = 0.0
+            ix, iy = (0, 3)[i], (0, 3)[i]
+            px, py = self.state["x"], self.state["y"]
+            # steps not lifted yet: the robot side owns a swing once it has begun
+            mine = [f for f in steps if f.robot == i and f.lift_s > t_s][:schemas.MAX_FOOTSTEPS]
+            fsteps = [schemas.Footstep(side="L" if f.side == "left" else "R", x_m=f.x_m,
+                                       y_m=f.y_m, yaw_rad=math.remainder(f.yaw_rad, 2 * math.pi),
+                                       t_s=max(0.0, f.land_s - t_s),
+                                       lift_t_s=max(0.0, f.lift_s - t_s)) for f in mine]
+            outputs.append(RobotOutput(
+                (float(px[ix]), float(py[iy])), (float(px[ix + 1]), float(py[iy + 1])),
+                (float(px[ix + 2]), float(py[iy + 2])), fsteps, hand))
+            plan_x, plan_y = result.axes["x"], result.axes["y"]
+            zmp_model = (float(plan_x.predicted_zmp_m[0, i]), float(plan_y.predicted_zmp_m[0, i]))
+            poly = next((ph.polygon for ph in phases[i] if ph.t_start_s <= t_s < ph.t_end_s),
+                        phases[i][-1].polygon)
+            diags.append(schemas.RobotDiag(
+                robot=i + 1, com_ref_m=outputs[-1].com_pos_m,
+                zmp_ref_m=(float(window["x"][0][0, i]), float(window["y"][0][0, i])),
+                zmp_model_m=zmp_model,
+                com_measured_m=_xy(st.com_pos_m) if st is not None and st.com_pos_m else None,
+                predicted_zmp_m=_decimate(np.stack([plan_x.predicted_zmp_m[:, i],
+                                                    plan_y.predicted_zmp_m[:, i]], axis=1)),
+                predicted_com_m=_decimate(np.stack([plan_x.predicted_com_m[:, i],
+                                                    plan_y.predicted_com_m[:, i]], axis=1)),
+                support_polygon_m=np.asarray(poly)[:16].tolist(),
+                double_support=bool(track.double_support[0, i]), footsteps=fsteps,
+                interaction_force_n=float(np.clip((1 if i == 0 else -1) * k_eq * delta,
+                                                  -1e3, 1e3))))
+        return TickOutput(True, None, (outputs[0], outputs[1]), result, diags, int(self.fsm),
+                          delta, rel_meas, self.plan.status.value)

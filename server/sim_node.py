@@ -1,0 +1,83 @@
+"""`tandem sim` on Zenoh: the simulated pair behind two ordinary bridges, plus the simulator's
+own control topic (slip, step-length error, sensor noise, reset) for the console."""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+
+from robots.backends.sim import SimBackend, SimClock
+from robots.bridge import Bridge, BridgeConfig
+from robots.sim import DisturbanceParams, SimPair, SimParams
+from server import schemas, transport
+from server.pair_controller import nao_pair
+
+log = logging.getLogger("tandem.sim")
+
+
+class SimNode:
+    """Owns the SimPair, its clock and the two bridges on one Zenoh node (role ``sim``)."""
+
+    def __init__(self, node: transport.Node, params: SimParams | None = None,
+                 rate_hz: float = 60.0):
+        self.node = node
+        self.params = params or SimParams(pair=nao_pair())
+        self.rate_hz = rate_hz
+        self._build()
+        node.subscribe(transport.simctl_key(node.pair), "simctl", self.on_control)
+
+    def _build(self) -> None:
+        self.sim = SimPair(self.params)
+        self.clock = SimClock(self.sim, self.rate_hz)
+        self.bridges = [Bridge(SimBackend(self.clock, r), BridgeConfig(robot=r, pair=self.node.pair),
+                               self.node) for r in (1, 2)]
+
+    def on_control(self, msg: schemas.SimControl) -> None:
+        """Disturbances on demand (never reaches a real robot)."""
+        robots = (0, 1) if msg.robot == 0 else (msg.robot - 1,)
+        try:
+            with self.clock.lock:
+                if msg.action == "slip":
+                    for i in robots:
+                        self.sim.slip(i, msg.value)
+                elif msg.action == "step_error":
+                    err = tuple(msg.value if i in robots else 0.0 for i in (0, 1))
+                    self.sim.set_disturbances(DisturbanceParams(step_error_m=err))
+                elif msg.action == "noise":
+                    self.sim.set_sensor_params(self.sim.params.sensors.replace(
+                        **{k: v * msg.value for k, v in _noise_fields(self.params.sensors).items()}))
+                elif msg.action == "reset":
+                    self._reset_requested = True
+            log.info("sim control from %s: %s robot %d value %g", msg.operator, msg.action,
+                     msg.robot, msg.value)
+        except ValueError as exc:
+            log.warning("sim control refused: %s", exc)
+
+    def run(self, stop: threading.Event, duration_s: float | None = None) -> None:
+        self._reset_requested = False
+        self.clock.start()
+        threads = [threading.Thread(target=b.run, args=(stop,), name=f"bridge{i + 1}", daemon=True)
+                   for i, b in enumerate(self.bridges)]
+        for t in threads:
+            t.start()
+        end = None if duration_s is None else time.monotonic() + duration_s
+        try:
+            while not stop.is_set() and (end is None or time.monotonic() < end):
+                if self._reset_requested:
+                    self._reset_requested = False
+                    with self.clock.lock:
+                        fresh = SimPair(self.params)
+                        self.sim.__dict__.update(fresh.__dict__)
+                stop.wait(0.05)
+        finally:
+            stop.set()
+            for t in threads:
+                t.join(timeout=2.0)
+            self.clock.stop()
+
+
+def _noise_fields(sensors) -> dict[str, float]:
+    """The scalar noise levels of SensorParams (scaled together by a ``noise`` request)."""
+    return {name: getattr(sensors, name) for name in
+            ("encoder_noise_counts", "fsr_noise_m", "imu_noise_rad", "force_noise_n")}
