@@ -269,8 +269,11 @@ def naoqi_scenario() -> None:
             not legs & set(a[0]) for n, a in calls[walk_i + 1:stop_i] if n == "setAngles")
         out["move"] = [list(a) for n, a in calls if n == "move"][-1]
         out["nonfinite"] = fake.motion.nonfinite
-        out["arm_stiffness"] = max(fake.motion.getStiffnesses(
-            [LOLA_JOINTS[i] for i in ARM_JOINTS]))
+
+        def arm_stiffness() -> float:
+            return max(fake.motion.getStiffnesses([LOLA_JOINTS[i] for i in ARM_JOINTS]))
+        wait_until(lambda: arm_stiffness() <= 0.1 + 1e-6, 1.0)   # the fake applies with a lag
+        out["arm_stiffness"] = arm_stiffness()
     print(json.dumps(out), flush=True)
     os._exit(0)
 
