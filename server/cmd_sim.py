@@ -21,13 +21,39 @@ from server.cmd_scenario import parse_sets
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sim", help="kinematic simulator of the two NAOs and the object")
     p.add_argument("--headless", action="store_true", help="lockstep run, no transport")
-    p.add_argument("--duration", type=float, default=10.0, metavar="S",
-                   help="simulated seconds to walk (default 10)")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="--headless: simulated seconds to walk (default 10); "
+                        "otherwise stop after S wall-clock seconds (default: run until Ctrl-C)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="scenario parameter override, as for `tandem scenario`")
     p.add_argument("--json", type=Path, help="write the summary as JSON")
     p.add_argument("--no-progress", action="store_true")
+    from server.cmd_serve import add_zenoh_arguments
+    add_zenoh_arguments(p, None)
+    p.add_argument("--rate", type=float, default=60.0, help="simulation rate in real time (Hz)")
+    p.add_argument("--log-level", default="INFO")
     p.set_defaults(func=run_sim)
+
+
+def run_sim_node(args: argparse.Namespace) -> int:
+    """The simulated pair on Zenoh, standing in for the two bridges, in real time."""
+    import logging
+    import threading
+
+    from server import transport
+    from server.cmd_serve import install_stop_handlers, zenoh_config
+    from server.sim_node import SimNode
+    logging.basicConfig(level=args.log_level.upper(),
+                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    stop = threading.Event()
+    install_stop_handlers(stop)
+    connect = args.connect or [f"tcp/127.0.0.1:{transport.DEFAULT_PORT}"]
+    args.connect = connect
+    with transport.Node(args.pair, "sim", zenoh_config(args, None)) as node:
+        sim = SimNode(node, rate_hz=args.rate)
+        print(f"tandem sim: pair {args.pair!r}, connecting to {', '.join(connect)}", flush=True)
+        sim.run(stop, args.duration)
+    return 0
 
 
 def headless_spec(duration_s: float, overrides: dict[str, str]) -> scenarios.ScenarioSpec:
@@ -43,9 +69,9 @@ def headless_spec(duration_s: float, overrides: dict[str, str]) -> scenarios.Sce
 
 def run_sim(args: argparse.Namespace) -> int:
     if not args.headless:
-        raise ValueError("only --headless is available yet (the transport comes later)")
+        return run_sim_node(args)
     from robots.closed_loop import run_closed_loop
-    spec = headless_spec(args.duration, parse_sets(args.set))
+    spec = headless_spec(10.0 if args.duration is None else args.duration, parse_sets(args.set))
     bar = tqdm(total=1, desc="sim", unit="tick", disable=args.no_progress, leave=False)
 
     def progress(done: int, total: int) -> None:
