@@ -24,13 +24,11 @@ from pathlib import Path
 from typing import Any, BinaryIO
 
 import msgspec
-from mcap.exceptions import EndOfFile
-from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.records import Channel, Header, Message, Schema
 
 from server import schemas
 from server.mcap_io import (MCAP_MAGIC, MESSAGE_ENCODING, METADATA_NAME, PROFILE,
-                            SCHEMA_ENCODING, STATS_NAME, kind_of_key)
+                            SCHEMA_ENCODING, STATS_NAME, kind_of_key, scan_records)
 
 
 class ReplayError(Exception):
@@ -65,25 +63,13 @@ class RecordedMessage:
     msg: Any
 
 
-class _Counting:
-    """A read-only file wrapper that counts the bytes read (the offset of the next record)."""
-
-    def __init__(self, f: BinaryIO) -> None:
-        self._f = f
-        self.pos = 0
-
-    def read(self, n: int = -1) -> bytes:
-        data = self._f.read(n)
-        self.pos += len(data)
-        return data
-
-
 @dataclass
 class _Topic:
     kind: str
     log_ns: list[int] = field(default_factory=list)
     pub_ns: list[int] = field(default_factory=list)
     data: list[bytes] = field(default_factory=list)
+    file_order: list[int] = field(default_factory=list)      # index in the file (ties)
 
 
 class Recording:
@@ -97,9 +83,10 @@ class Recording:
         self.problem = problem               # None, or what `recover` skipped
         self._topics = topics
         self._decoders = {k: msgspec.json.Decoder(t) for k, t in schemas.KINDS.items()}
-        order = sorted((ns, name, i) for name, tp in topics.items() for i, ns in enumerate(tp.log_ns))
-        self._order = [(name, i) for _, name, i in order]
-        self._order_ns = [ns for ns, _, _ in order]
+        order = sorted((ns, tp.file_order[i], name, i) for name, tp in topics.items()
+                       for i, ns in enumerate(tp.log_ns))
+        self._order = [(name, i) for _, _, name, i in order]
+        self._order_ns = [ns for ns, _, _, _ in order]
 
     # --- opening -----------------------------------------------------------------------------
     @classmethod
@@ -118,63 +105,16 @@ class Recording:
                 raise ReplayError(path, f"not an MCAP file (starts with {head[:8]!r}, expected "
                                         f"{MCAP_MAGIC!r})", offset=0)
             f.seek(0)
-            return cls._read(path, _Counting(f), size, recover)
+            return cls._read(path, f, size, recover)
 
     @classmethod
-    def _read(cls, path: Path, f: _Counting, size: int, recover: bool) -> Recording:
-        reader = StreamReader(f, emit_chunks=True, validate_crcs=True,  # type: ignore[arg-type]
-                              record_size_limit=max(size, 1))
-        schemas_by_id: dict[int, Schema] = {}
-        channels: dict[int, Channel] = {}
-        messages: list[tuple[Message, int]] = []
-        meta: dict[str, dict[str, str]] = {}
-        header: Header | None = None
-        problem: str | None = None
-        offset = len(MCAP_MAGIC)
-        it = reader.records
-        while True:
-            try:
-                rec = next(it)
-            except StopIteration:
-                break
-            except Exception as exc:      # noqa: BLE001 - mcap raises many types on bad input
-                if isinstance(exc, EndOfFile):
-                    problem = (f"truncated at byte {offset} of {size}: the recording did not "
-                               f"finish (no footer: process killed?); {len(messages)} messages "
-                               "before it")
-                elif f.pos >= size:
-                    problem = (f"the record at byte {offset} runs past the end of the file "
-                               f"({size} bytes): truncated, or a corrupt length; "
-                               f"{len(messages)} messages before it")
-                else:
-                    problem = f"corrupt record: {type(exc).__name__}: {exc}"
-                break
-            here, offset = offset, f.pos
-            records: Iterable[Any] = (rec,)
-            if isinstance(rec, Chunk):
-                try:
-                    records = breakup_chunk(rec, validate_crc=True)
-                except Exception as exc:      # noqa: BLE001 - zstd, CRC and parse errors alike
-                    problem = f"corrupt chunk starting at byte {here}: {type(exc).__name__}: {exc}"
-                    offset = here
-                    break
-            for r in records:
-                if isinstance(r, Header):
-                    header = r
-                elif isinstance(r, Schema):
-                    schemas_by_id[r.id] = r
-                elif isinstance(r, Channel):
-                    channels[r.id] = r
-                elif isinstance(r, Message):
-                    messages.append((r, here))
-                elif isinstance(r, Metadata):
-                    meta[r.name] = dict(r.metadata)
-            if isinstance(rec, Footer):
-                break
-        if problem is not None and not recover:
-            raise ReplayError(path, problem + "; `tandem replay --recover` reads what precedes "
-                                               "it", offset=offset)
-        return cls._build(path, header, schemas_by_id, channels, messages, meta, problem)
+    def _read(cls, path: Path, f: BinaryIO, size: int, recover: bool) -> Recording:
+        scan = scan_records(f, size)
+        if scan.problem is not None and not recover:
+            raise ReplayError(path, scan.problem + "; `tandem replay --recover` reads what "
+                                                    "precedes it", offset=scan.offset)
+        return cls._build(path, scan.header, scan.schemas, scan.channels, scan.messages,
+                          scan.metadata, scan.problem)
 
     @classmethod
     def _build(cls, path: Path, header: Header | None, schema_recs: dict[int, Schema],
@@ -207,7 +147,7 @@ class Recording:
                                   channel=ch.topic)
             kinds[cid] = sch.name
         topics: dict[str, _Topic] = {}
-        for m, off in messages:
+        for j, (m, off) in enumerate(messages):
             ch = channels.get(m.channel_id)
             if ch is None:
                 raise ReplayError(path, f"message on unknown channel id {m.channel_id}", offset=off)
@@ -215,12 +155,13 @@ class Recording:
             tp.log_ns.append(m.log_time)
             tp.pub_ns.append(m.publish_time)
             tp.data.append(bytes(m.data))
+            tp.file_order.append(j)
         for tp in topics.values():       # chunks are in write order; keep each topic sorted
             if any(a > b for a, b in zip(tp.log_ns, tp.log_ns[1:])):
                 idx = sorted(range(len(tp.log_ns)), key=tp.log_ns.__getitem__)
-                tp.log_ns = [tp.log_ns[i] for i in idx]
-                tp.pub_ns = [tp.pub_ns[i] for i in idx]
-                tp.data = [tp.data[i] for i in idx]
+                for name in ("log_ns", "pub_ns", "data", "file_order"):
+                    vals = getattr(tp, name)
+                    setattr(tp, name, [vals[i] for i in idx])
         return cls(path, pair, meta, topics, problem)
 
     # --- contents ----------------------------------------------------------------------------
