@@ -238,6 +238,11 @@ class ServerLoop:
                 self.state, self.message = "RUNNING", "running"
             elif not any(v.fresh for v in views):
                 self._halt("HALTED", problems[0] if problems else "robots silent")
+            elif self.seq % 20 == 0:            # re-arm a robot side still in SAFE
+                for v in views:
+                    if v.state is not None and v.state.safety == "SAFE":
+                        self.node.publish(transport.cmd_key(self.pair, v.robot),
+                                          self._command(v.robot, "hold"))
         elif self.state == "RUNNING" and problems:
             self._halt("HALTED", problems[0])
         out = None
