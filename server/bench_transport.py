@@ -1,0 +1,143 @@
+"""``tandem bench transport``: server → robot-side command latency over Zenoh on loopback,
+against a raw loopback TCP socket measured in the same run, plus the server tick time.
+
+The bench process runs the server's real per-tick work (:class:`PairController` walking the
+pair, then one :class:`RobotCommand` per robot encoded and published) at 60 Hz. A receiver
+subprocess, standing in for the robot side, decodes and validates each command on arrival and
+records ``arrival − stamp`` (both processes read the same system clock). Every tick the same
+bytes also go over a plain TCP connection to the same receiver: the reference.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import socket
+import struct
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+
+from server import schemas, transport
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--messages", type=int, default=10_000, help="commands per robot link")
+    p.add_argument("--rate", type=float, default=60.0, help="Hz")
+    p.add_argument("--role", choices=("bench", "receiver"), default="bench",
+                   help=argparse.SUPPRESS)
+    p.add_argument("--zenoh-port", type=int, default=0, help=argparse.SUPPRESS)
+    p.add_argument("--tcp-port", type=int, default=0, help=argparse.SUPPRESS)
+    p.add_argument("--pair", default="bench", help=argparse.SUPPRESS)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _receiver(args: argparse.Namespace) -> dict:
+    zenoh_lat: list[float] = []
+    seqs: set[int] = set()
+    tcp_lat: list[float] = []
+    lock = threading.Lock()
+    srv = socket.create_server(("127.0.0.1", args.tcp_port))
+    cfg = transport.default_config(connect=[f"tcp/127.0.0.1:{args.zenoh_port}"])
+    with transport.Node(args.pair, "bench-receiver", cfg) as node:
+        def on_cmd(msg: schemas.RobotCommand) -> None:
+            now = time.time()
+            with lock:
+                zenoh_lat.append(now - msg.stamp_s)
+                seqs.add(msg.seq)
+        node.subscribe(transport.cmd_key(args.pair, 1), "cmd", on_cmd, expect_robot=1)
+        print("ready", flush=True)
+        conn, _ = srv.accept()
+        conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        buf = b""
+        while True:
+            chunk = conn.recv(65536)
+            if not chunk:
+                break
+            buf += chunk
+            while len(buf) >= 4:
+                (n,) = struct.unpack("!I", buf[:4])
+                if len(buf) < 4 + n:
+                    break
+                payload, buf = buf[4:4 + n], buf[4 + n:]
+                msg = schemas.decode("cmd", payload)
+                tcp_lat.append(time.time() - msg.stamp_s)
+        time.sleep(0.5)             # let the last Zenoh samples land
+    with lock:
+        return {"zenoh_s": zenoh_lat, "zenoh_seqs": len(seqs), "tcp_s": tcp_lat}
+
+
+def _stats_ms(x: list[float]) -> dict[str, float]:
+    a = np.array(x) * 1e3
+    return {"p50_ms": float(np.median(a)), "p99_ms": float(np.percentile(a, 99)),
+            "max_ms": float(a.max()), "count": int(len(a))}
+
+
+def run_bench_transport(args: argparse.Namespace) -> dict:
+    if args.role == "receiver":
+        print(json.dumps(_receiver(args)), flush=True)
+        return {}
+    from controller import planner as lp
+    from server.loop import ServerLoop
+    from server.pair_controller import PairController, Setup
+    from server.rate import RateLimiter
+    zport, tport = _free_port(), _free_port()
+    cfg = transport.default_config(listen=[f"tcp/127.0.0.1:{zport}"])
+    with transport.Node(args.pair, "server", cfg) as node:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "server.cli", "bench", "transport", "--role", "receiver",
+             "--zenoh-port", str(zport), "--tcp-port", str(tport), "--pair", args.pair],
+            stdout=subprocess.PIPE, text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+        assert proc.stdout.readline().strip() == "ready"
+        sock = socket.create_connection(("127.0.0.1", tport))
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        time.sleep(1.0)             # Zenoh subscription propagation
+        loop = ServerLoop.__new__(ServerLoop)     # only for its command builder
+        loop.seq = 0
+        ctrl = PairController(Setup())
+        ctrl.set_command(lp.VelocityCommand(0.03))
+        rate = RateLimiter(args.rate)
+        key = transport.cmd_key(args.pair, 1)
+        ticks: list[float] = []
+        t0 = time.monotonic()
+        for k in range(args.messages):
+            rate.tick_started()
+            start = time.perf_counter()
+            out = ctrl.tick(time.monotonic() - t0, rate.period_s, (None, None))
+            cmd1 = ServerLoop._command(loop, 1, "com", out.robots[0])
+            node.publish(key, cmd1)
+            ServerLoop._command(loop, 2, "com", out.robots[1])   # robot 2's is built too
+            ticks.append(time.perf_counter() - start)
+            sock.sendall(struct.pack("!I", len(b := schemas.encode(cmd1))) + b)
+            rate.sleep()
+            if k % 600 == 0:
+                print(f"  {k}/{args.messages} commands", file=sys.stderr, flush=True)
+        sock.close()
+        res = json.loads(proc.communicate(timeout=30)[0].strip().splitlines()[-1])
+    z, t = _stats_ms(res["zenoh_s"]), _stats_ms(res["tcp_s"])
+    tick = _stats_ms(ticks)
+    report = {
+        "messages": args.messages, "rate_hz": args.rate,
+        "zenoh": z, "raw_tcp": t, "lost": args.messages - res["zenoh_seqs"],
+        "server_tick": tick,
+        "ratio_p99_zenoh_over_tcp": z["p99_ms"] / t["p99_ms"],
+        "targets": {"p50_ms<=1": z["p50_ms"] <= 1.0,
+                    "p99_within_1.5x_tcp": z["p99_ms"] <= 1.5 * t["p99_ms"],
+                    "lost==0": args.messages == res["zenoh_seqs"],
+                    "tick_p99_ms<=2": tick["p99_ms"] <= 2.0},
+    }
+    print(f"zenoh   p50 {z['p50_ms']:.3f} ms  p99 {z['p99_ms']:.3f} ms  max {z['max_ms']:.3f} ms"
+          f"  ({z['count']} received, {report['lost']} lost)")
+    print(f"raw tcp p50 {t['p50_ms']:.3f} ms  p99 {t['p99_ms']:.3f} ms  max {t['max_ms']:.3f} ms")
+    print(f"server tick p50 {tick['p50_ms']:.3f} ms  p99 {tick['p99_ms']:.3f} ms  "
+          f"max {tick['max_ms']:.3f} ms; p99 ratio zenoh/tcp {report['ratio_p99_zenoh_over_tcp']:.2f}")
+    return report
