@@ -28,6 +28,9 @@ from server import schemas, transport
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--messages", type=int, default=10_000, help="commands per robot link")
     p.add_argument("--rate", type=float, default=60.0, help="Hz")
+    p.add_argument("--record", default=None, metavar="FILE.mcap",
+                   help="also record every message to this file during the run (to compare "
+                        "the server tick with and without recording)")
     p.add_argument("--role", choices=("bench", "receiver"), default="bench",
                    help=argparse.SUPPRESS)
     p.add_argument("--zenoh-port", type=int, default=0, help=argparse.SUPPRESS)
@@ -100,6 +103,10 @@ def run_bench_transport(args: argparse.Namespace) -> dict:
         assert proc.stdout.readline().strip() == "ready"
         sock = socket.create_connection(("127.0.0.1", tport))
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        recorder = None
+        if args.record:
+            from server.recorder import ZenohRecorder
+            recorder = ZenohRecorder(node, args.pair, args.record)
         time.sleep(1.0)             # Zenoh subscription propagation
         loop = ServerLoop.__new__(ServerLoop)     # only for its command builder
         loop.seq = 0
@@ -122,11 +129,13 @@ def run_bench_transport(args: argparse.Namespace) -> dict:
             if k % 600 == 0:
                 print(f"  {k}/{args.messages} commands", file=sys.stderr, flush=True)
         sock.close()
+        if recorder is not None:
+            recorder.close()
         res = json.loads(proc.communicate(timeout=30)[0].strip().splitlines()[-1])
     z, t = _stats_ms(res["zenoh_s"]), _stats_ms(res["tcp_s"])
     tick = _stats_ms(ticks)
     report = {
-        "messages": args.messages, "rate_hz": args.rate,
+        "messages": args.messages, "rate_hz": args.rate, "recording": bool(args.record),
         "zenoh": z, "raw_tcp": t, "lost": args.messages - res["zenoh_seqs"],
         "server_tick": tick,
         "ratio_p99_zenoh_over_tcp": z["p99_ms"] / t["p99_ms"],
