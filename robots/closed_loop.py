@@ -27,7 +27,7 @@ from controller.model import AXES, coupled_zmp_model
 from controller.mpc import AxisReference, CentralizedController
 from controller.scenarios import ScenarioResult, ScenarioSpec, initial_state, metrics
 from controller.se3 import inverse
-from robots.sim import SimPair, SimParams
+from robots.sim import SimPair, SimParams, SimSnapshot
 from robots.sim_body import RobotCommand
 from robots.sim_estimation import RelativePoseEstimator, weigh_load
 
@@ -53,9 +53,11 @@ def run_closed_loop(spec: ScenarioSpec, sim_params: SimParams | None = None,
                     clock: Callable[[], float] | None = None,
                     progress: Callable[[int, int], None] | None = None,
                     jump_m: float = 0.005, offset_time_constant_s: float = 0.5,
-                    nominal: bool = True) -> ScenarioResult:
+                    nominal: bool = True,
+                    on_tick: Callable[[int, SimSnapshot], None] | None = None) -> ScenarioResult:
     """Run ``spec`` through the simulator; metrics as ``controller.scenarios.run`` plus the
-    estimation errors and the monitors."""
+    estimation errors and the monitors. ``on_tick(k, snapshot)`` sees the simulator after each
+    tick k ≥ 1 (its world frame: robot 2 a table length further than the controller's)."""
     sp = sim_params or default_sim_params(spec)
     true_pair = sp.pair
     m0_true = true_pair.load_mass_kg if sp.load_mass_kg is None else sp.load_mass_kg
@@ -138,6 +140,8 @@ def run_closed_loop(spec: ScenarioSpec, sim_params: SimParams | None = None,
                                               com_acc_m_per_s2=s[cols[2]]))
         sim.step(period)
         record(k + 1)
+        if on_tick is not None:
+            on_tick(k + 1, sim.state())
         if progress and (k % 30 == 0 or k == k_total - 2):
             progress(k + 1, k_total - 1)
     sim_wall_s = (clock() - wall0) if clock else float("nan")
