@@ -77,7 +77,7 @@ class FakePair:
     # --- what the console sent -------------------------------------------------------------
     def _got(self, kind: str, msg: Any) -> None:
         with self._lock:
-            self.received[kind].append((time.monotonic(), msg))
+            self.received[kind].append((time.time(), msg))      # wall clock, as a page sees
             self.last_operator = msg.operator
             self.last_command = kind
             if kind == "estop":

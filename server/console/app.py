@@ -9,6 +9,7 @@ nothing here touches a controller object or waits on the control loop. ``close()
 
 from __future__ import annotations
 
+import collections
 import logging
 import threading
 import time
@@ -27,7 +28,7 @@ from server.console.scene import PairScene
 
 log = logging.getLogger("tandem.console")
 
-PLOT_PERIOD_S = 0.1
+PLOT_PERIOD_S = 0.2
 STATUS_PERIOD_S = 0.2
 PARAM_SYNC_PERIOD_S = 0.5
 
@@ -65,6 +66,7 @@ class Console:
         self._thread: threading.Thread | None = None
         self.frames = 0
         self.draw_s_max = 0.0
+        self.draw_times_s: collections.deque[float] = collections.deque(maxlen=600)
 
     # --- lifecycle ---------------------------------------------------------------------------
     @property
@@ -90,10 +92,12 @@ class Console:
             security.disable_share(server)
             server.gui.configure_theme(show_share_button=False, control_width="large",
                                        titlebar_content=None)
+            server.initial_camera.position = (-0.35, -1.5, 0.75)
+            server.initial_camera.look_at = (0.25, 0.2, 0.15)
             self.scene = PairScene(server, self.distance_m)
             self.status_md = add_status(server.gui)
             self.plots = PlotPanel(server.gui)
-            self.scene.gizmo.on_drag_end(self._gizmo_dropped)
+            self.scene.gizmo.on_update(self._gizmo_dropped)
             server.on_client_connect(self._client_connected)
             server.on_client_disconnect(self._client_disconnected)
             self._thread = threading.Thread(target=self._draw_loop, name="console-draw",
@@ -139,6 +143,8 @@ class Console:
 
     def _gizmo_dropped(self, event: Any) -> None:
         """Dropping the goal gizmo sends it as the goal pose (holder only)."""
+        if getattr(event, "phase", "end") != "end" or event.client_id is None:
+            return
         assert self.scene is not None
         sent = self.commander.pose(event.client_id, *self.scene.gizmo_pose())
         with self._panels_lock:
@@ -175,7 +181,9 @@ class Console:
                 last_status = now
             if now - last_sync >= PARAM_SYNC_PERIOD_S:
                 last_sync = now
-            self.draw_s_max = max(self.draw_s_max, time.monotonic() - now)
+            took = time.monotonic() - now
+            self.draw_times_s.append(took)
+            self.draw_s_max = max(self.draw_s_max, took)
             self.frames += 1
             next_t += period
             delay = next_t - time.monotonic()
@@ -190,7 +198,7 @@ class Console:
             return
         snap = self.feed.snapshot()
         with server.atomic():
-            scene.update(snap)
+            scene.update(snap, now)
             if plots:
                 self.plots.update(self.feed.history)
             if status:
@@ -203,6 +211,14 @@ class Console:
                 panel.sync_params(snap.diag.msg.params)
 
     # --- for tests and embedding ------------------------------------------------------------
+    def draw_stats(self) -> dict[str, float]:
+        """Frames drawn, and median / p95 / max draw time (s) over the last 600 frames."""
+        times = sorted(self.draw_times_s)
+        if not times:
+            return {"frames": 0, "median_s": 0.0, "p95_s": 0.0, "max_s": 0.0}
+        return {"frames": float(self.frames), "median_s": times[len(times) // 2],
+                "p95_s": times[int(0.95 * (len(times) - 1))], "max_s": times[-1]}
+
     def scene_node_names(self) -> list[str]:
         """Names of the scene nodes the server holds (robots are under /robot1, /robot2)."""
         if self.server is None:

@@ -182,7 +182,7 @@ class ClientPanel:
 
     # --- callbacks ---------------------------------------------------------------------------
     def _report(self, sent: Sent) -> None:
-        mark = "✅" if sent.ok else "⛔"
+        mark = "sent" if sent.ok else "**NOT SENT**"
         self.feedback.content = f"{mark} `{sent.operator}`: {sent.text}"
 
     def _velocity(self, client_id: int | None, mult: tuple[float, float, float]) -> None:

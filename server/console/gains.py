@@ -64,16 +64,16 @@ class Assessment:
         """The live pole read-out for the tuning panel."""
         lines = [f"**K_eq = {self.k_eq_n_per_m:.1f} N/m** (K1 K2 / (K1 + K2))"]
         if self.error:
-            lines.append(f"⛔ **INVALID** — {self.error}")
+            lines.append(f"**INVALID** — {self.error}")
             return "  \n".join(lines)
         r = self.report
         assert r is not None
         crit = f"{r.k_eq_critical_n_per_m:.1f} N/m" if r.k_eq_critical_n_per_m else "none"
         lines.append(f"dominant pole |λ| = **{r.magnitude:.5f}** (critical K_eq* = {crit})")
         if r.ok:
-            lines.append("✅ stable")
+            lines.append("stable")
         else:
-            lines.append(f"⚠️ **{self.verdict}** (|λ| ≥ {CRITICAL_BAND} or ≥ 1): "
+            lines.append(f"**{self.verdict}** (|λ| ≥ {CRITICAL_BAND} or ≥ 1): "
                          "needs confirmation before it is applied")
         return "  \n".join(lines)
 

@@ -22,7 +22,6 @@ BLUE, RED, GREY = "rgb(60,120,230)", "rgb(220,70,60)", "rgb(120,120,120)"
 LIGHT_BLUE, LIGHT_RED = "rgba(60,120,230,0.45)", "rgba(220,70,60,0.45)"
 FSM_NAMES = {0: "none", 1: "1 nominal", 2: "2 too close", 3: "3 arms at limit (close)",
              4: "4 too far", 5: "5 arms at limit (far)"}
-STATE_MARK = {"RUNNING": "🟢", "STARTING": "🟡", "HALTED": "🟠", "ESTOP": "🔴"}
 
 # chart title -> (y label, [(column, legend, colour, dashed)])
 CHARTS: dict[str, tuple[str, list[tuple[str, str, str, bool]]]] = {
@@ -42,12 +41,13 @@ CHARTS: dict[str, tuple[str, list[tuple[str, str, str, bool]]]] = {
 
 
 class PlotPanel:
-    """The charts, in a folder of the shared GUI."""
+    """The charts, in a panel of the shared GUI docked on the left."""
 
-    def __init__(self, gui: Any, order: float = 10.0) -> None:
+    def __init__(self, gui: Any) -> None:
         self.handles: dict[str, tuple[Any, list[str]]] = {}
         self._version = -1
-        with gui.add_folder("Plots", order=order):
+        self.panel = gui.add_panel()
+        with self.panel.add_tab("Plots"):
             for title, (ylabel, series) in CHARTS.items():
                 cols = [c for c, *_ in series]
                 spec = [uplot.Series(label="t [s]")] + [
@@ -61,6 +61,7 @@ class PlotPanel:
                     axes=(uplot.Axis(label="t [s]"), uplot.Axis(label=ylabel)),
                     legend=uplot.Legend(show=True))
                 self.handles[title] = (handle, cols)
+        self.panel.dock_left()
 
     def update(self, history: History) -> None:
         """Push the newest window of history to every chart (if anything arrived)."""
@@ -81,18 +82,17 @@ def status_markdown(snap: Snapshot, alive: set[str], sent: Iterable[Sent], refus
     lines: list[str] = []
     st = snap.status
     if st is None:
-        lines.append("**Server:** ⚪ no status received")
+        lines.append("**Server:** no status received")
     else:
         s = st.msg
         rate = 1.0 / s.period_s if s.period_s > 0 else 0.0
-        lines.append(f"**Server:** {STATE_MARK.get(s.state, '')} **{s.state}** "
+        lines.append(f"**Server: {s.state}** "
                      f"(status age {st.age_s:.2f} s) {s.message}")
         lines.append(f"**FSM:** {FSM_NAMES.get(s.fsm_state, s.fsm_state)} · loop {rate:.1f} Hz, "
                      f"jitter {s.jitter_s * 1e3:.2f} ms, tick p99 {s.tick_p99_s * 1e3:.2f} ms, "
                      f"**overruns {s.overruns}**")
         for link in s.links:
-            mark = "🟢" if link.alive else "🔴"
-            lines.append(f"**Link robot {link.robot}:** {mark} {'alive' if link.alive else 'DOWN'}"
+            lines.append(f"**Link robot {link.robot}:** {'alive' if link.alive else '**DOWN**'}"
                          f", state age {link.state_age_s * 1e3:.0f} ms, safety {link.safety}, "
                          f"rejected {link.rejected}")
         lines.append(f"**Fallbacks:** {', '.join(s.fallbacks) or 'none'} · **rejected:** "
@@ -109,7 +109,7 @@ def status_markdown(snap: Snapshot, alive: set[str], sent: Iterable[Sent], refus
     if snap.diag is not None:
         d = snap.diag.msg
         lines.append(f"**Controller:** {d.controller}, K_eq {d.k_eq_n_per_m:.1f} N/m, |λ| "
-                     f"{d.dominant_pole_abs:.4f}{'' if d.stable else ' ⚠️ UNSTABLE'}, solve "
+                     f"{d.dominant_pole_abs:.4f}{'' if d.stable else ' **UNSTABLE**'}, solve "
                      f"{d.solver_time_s * 1e3:.2f} ms, Δ {d.rel_disp_m * 100:+.2f} cm")
         if d.last_command:
             lines.append(f"**Last command (server):** `{d.last_operator}`: {d.last_command}")
@@ -119,11 +119,11 @@ def status_markdown(snap: Snapshot, alive: set[str], sent: Iterable[Sent], refus
     recent = list(sent)[-4:]
     if recent:
         lines.append("**Sent from this console:**")
-        lines += [f"- {'✅' if s.ok else '⛔'} `{s.operator}`: {s.text}" for s in reversed(recent)]
+        lines += [f"- {'sent' if s.ok else 'REFUSED'} `{s.operator}`: {s.text}" for s in reversed(recent)]
     return "  \n".join(lines)
 
 
 def add_status(gui: Any, order: float = 2.0) -> viser.GuiMarkdownHandle:
     """The status folder's markdown handle."""
     with gui.add_folder("Status", order=order):
-        return gui.add_markdown("**Server:** ⚪ waiting for data")
+        return gui.add_markdown("**Server:** waiting for data")

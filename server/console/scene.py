@@ -29,6 +29,24 @@ FOOT_SIZE_M = (0.16, 0.088)
 DEFAULT_TORSO_Z_M = 0.33
 FORCE_SCALE_M_PER_N = 0.02
 GROUND_Z_M = 0.002                           # markers sit just above the grid
+GEOMETRY_PERIOD_S = 0.2                      # polylines (polygon, footsteps, predictions)
+
+
+def set_if_changed(handle: Any, attr: str, value: Any, tol: float = 1e-5) -> None:
+    """Assign ``handle.attr = value`` only if it differs (each assignment is a message to every
+    browser; unchanged poses at 30 Hz would only load the clients)."""
+    cache = handle.__dict__.setdefault("_tandem_last", {})
+    old = cache.get(attr)
+    if old is not None:
+        if isinstance(value, (bool, str)) or value is None:
+            if old == value:
+                return
+        else:
+            a, b = np.asarray(old, dtype=float), np.asarray(value, dtype=float)
+            if a.shape == b.shape and np.allclose(a, b, atol=tol, rtol=0.0):
+                return
+    cache[attr] = value
+    setattr(handle, attr, value)
 
 
 def rpy_to_wxyz(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
@@ -115,16 +133,19 @@ class RobotLayer:
         self.force = scene.add_arrows(f"{m}/force", np.zeros((1, 2, 3), dtype=np.float32), rgb,
                                       shaft_radius=0.006, head_radius=0.014, head_length=0.03,
                                       visible=False)
+        self._q: np.ndarray | None = None
         self.hand_xyz = np.array([0.1, 0.0, 0.2])
         self.yaw = 0.0
         self.xyz = np.zeros(3)
 
     def pose(self, state: schemas.RobotState, distance_m: float) -> None:
         xyz, rpy = torso_pose(state, self.robot, distance_m)
-        self.base.position = xyz
-        self.base.wxyz = rpy_to_wxyz(*rpy)
+        set_if_changed(self.base, "position", xyz)
+        set_if_changed(self.base, "wxyz", rpy_to_wxyz(*rpy))
         q = np.asarray(state.joint_pos_rad, dtype=float)
-        self.urdf.update_cfg(q[self._order])
+        if self._q is None or not np.allclose(q, self._q, atol=1e-4, rtol=0.0):
+            self._q = q
+            self.urdf.update_cfg(q[self._order])
         left, right = hand_transforms(q)
         mid = 0.5 * (left[:3, 3] + right[:3, 3])
         c, s = math.cos(rpy[2]), math.sin(rpy[2])
@@ -133,34 +154,42 @@ class RobotLayer:
         self.hand_xyz = self.xyz + np.array([c * mid[0] - s * mid[1], s * mid[0] + c * mid[1],
                                              mid[2]])
 
-    def diag(self, d: schemas.RobotDiag) -> None:
+    def diag(self, d: schemas.RobotDiag, geometry: bool = True) -> None:
+        """Markers from one tick's diagnostics; ``geometry`` also redraws the polylines (costly
+        for a browser: the console does it at :data:`GEOMETRY_PERIOD_S`)."""
         zmp = d.zmp_measured_m if d.zmp_measured_m is not None else d.zmp_model_m
-        self.zmp.position = (zmp[0], zmp[1], GROUND_Z_M)
-        self.zmp_ref.position = (d.zmp_ref_m[0], d.zmp_ref_m[1], GROUND_Z_M)
+        set_if_changed(self.zmp, "position", (zmp[0], zmp[1], GROUND_Z_M))
+        set_if_changed(self.zmp_ref, "position", (d.zmp_ref_m[0], d.zmp_ref_m[1], GROUND_Z_M))
         com = d.com_measured_m if d.com_measured_m is not None else d.com_ref_m
-        self.com.position = (com[0], com[1], GROUND_Z_M)
+        set_if_changed(self.com, "position", (com[0], com[1], GROUND_Z_M))
         for h in (self.zmp, self.zmp_ref, self.com):
-            h.visible = True
-        self._lines(self.polygon, polyline_segments(list(d.support_polygon_m), GROUND_Z_M, True))
-        self._lines(self.steps, footstep_segments(list(d.footsteps)))
-        self._lines(self.pred_zmp, polyline_segments(list(d.predicted_zmp_m), GROUND_Z_M + 0.002))
-        self._lines(self.pred_com, polyline_segments(list(d.predicted_com_m), GROUND_Z_M + 0.004))
+            set_if_changed(h, "visible", True)
+        if geometry:
+            self._geometry(d)
         f = float(d.interaction_force_n)
         length = max(-0.3, min(0.3, f * FORCE_SCALE_M_PER_N))
         if abs(length) > 1e-3:
             start = self.hand_xyz
-            self.force.points = np.array([[start, start + (length, 0.0, 0.0)]], dtype=np.float32)
-            self.force.visible = True
+            set_if_changed(self.force, "points",
+                           np.array([[start, start + (length, 0.0, 0.0)]], dtype=np.float32),
+                           tol=2e-3)
+            set_if_changed(self.force, "visible", True)
         else:
-            self.force.visible = False
+            set_if_changed(self.force, "visible", False)
+
+    def _geometry(self, d: schemas.RobotDiag) -> None:
+        self._lines(self.polygon, polyline_segments(list(d.support_polygon_m), GROUND_Z_M, True))
+        self._lines(self.steps, footstep_segments(list(d.footsteps)))
+        self._lines(self.pred_zmp, polyline_segments(list(d.predicted_zmp_m), GROUND_Z_M + 0.002))
+        self._lines(self.pred_com, polyline_segments(list(d.predicted_com_m), GROUND_Z_M + 0.004))
 
     @staticmethod
     def _lines(handle: Any, segs: np.ndarray) -> None:
         if len(segs):
-            handle.points = segs
-            handle.visible = True
+            set_if_changed(handle, "points", segs, tol=1e-3)
+            set_if_changed(handle, "visible", True)
         else:
-            handle.visible = False
+            set_if_changed(handle, "visible", False)
 
 
 class PairScene:
@@ -170,6 +199,10 @@ class PairScene:
         scene = server.scene
         self.distance_m = distance_m
         scene.set_up_direction("+z")
+        # no shadows, no HDRI: cheap to render (a software-WebGL browser stays responsive)
+        scene.configure_default_lights(enabled=True, cast_shadow=False)
+        scene.configure_environment_map(None)
+        scene.add_light_hemisphere("/light", intensity=1.5)
         scene.add_grid("/ground", width=6.0, height=6.0, cell_size=0.1, section_size=1.0)
         self.robots = {r: RobotLayer(scene, server, r) for r in (1, 2)}
         self.table = scene.add_box("/table", (150, 110, 70), TABLE_SIZE_M,
@@ -183,6 +216,7 @@ class PairScene:
                                                   position=(0.5, 0.0, 0.0), depth_test=False)
         scene.add_label("/goal_gizmo/label", "drag: goal pose", anchor="bottom-center")
         self._seen: dict[str, int] = {}
+        self._geometry_t = -1e9
 
     def gizmo_pose(self) -> tuple[float, float, float]:
         """Goal (x m, y m, yaw rad) of the draggable gizmo."""
@@ -195,8 +229,9 @@ class PairScene:
         self._seen[key] = seq
         return True
 
-    def update(self, snap: Snapshot) -> None:
-        """Redraw from a snapshot (only parts whose message changed)."""
+    def update(self, snap: Snapshot, now: float = 0.0) -> None:
+        """Redraw from a snapshot (only parts whose message changed); ``now`` (monotonic s)
+        paces the polylines."""
         moved = False
         for rid, rec in snap.states.items():
             if rec is not None and self._new(f"state{rid}", rec.msg.seq):
@@ -206,18 +241,22 @@ class PairScene:
             self._table(snap)
         if snap.diag is not None and self._new("diag", snap.diag.msg.seq):
             d: schemas.Diag = snap.diag.msg
+            geometry = now - self._geometry_t >= GEOMETRY_PERIOD_S
+            if geometry:
+                self._geometry_t = now
             for rd in d.robots:
-                self.robots[rd.robot].diag(rd)
+                self.robots[rd.robot].diag(rd, geometry)
             if d.goal_pose is not None:
-                self.goal_marker.position = (d.goal_pose[0], d.goal_pose[1], GROUND_Z_M)
-                self.goal_marker.wxyz = rpy_to_wxyz(0.0, 0.0, d.goal_pose[2])
-                self.goal_marker.visible = True
+                set_if_changed(self.goal_marker, "position",
+                               (d.goal_pose[0], d.goal_pose[1], GROUND_Z_M))
+                set_if_changed(self.goal_marker, "wxyz", rpy_to_wxyz(0.0, 0.0, d.goal_pose[2]))
+                set_if_changed(self.goal_marker, "visible", True)
             m0 = d.params.get("m0_kg")
             if m0 is not None:
                 side = LOAD_SIZE_M * max(0.3, min(2.0, (max(m0, 0.0) / 1.0) ** (1 / 3)))
-                self.load.dimensions = (side, side, side)
-                self.load.position = (0.0, 0.0, (TABLE_SIZE_M[2] + side) / 2)
-                self.load.visible = m0 > 0
+                set_if_changed(self.load, "dimensions", (side, side, side))
+                set_if_changed(self.load, "position", (0.0, 0.0, (TABLE_SIZE_M[2] + side) / 2))
+                set_if_changed(self.load, "visible", bool(m0 > 0))
 
     def _table(self, snap: Snapshot) -> None:
         r1, r2 = self.robots[1], self.robots[2]
@@ -225,5 +264,5 @@ class PairScene:
             return
         centre = 0.5 * (r1.hand_xyz + r2.hand_xyz)
         yaw = math.atan2(r2.xyz[1] - r1.xyz[1], r2.xyz[0] - r1.xyz[0])
-        self.table.position = tuple(centre - (0.0, 0.0, TABLE_SIZE_M[2] / 2))
-        self.table.wxyz = rpy_to_wxyz(0.0, 0.0, yaw)
+        set_if_changed(self.table, "position", tuple(centre - (0.0, 0.0, TABLE_SIZE_M[2] / 2)))
+        set_if_changed(self.table, "wxyz", rpy_to_wxyz(0.0, 0.0, yaw))
