@@ -54,6 +54,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from server.console import Console
+    from server.pair_controller import nao_pair
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
     host, remote = console_host(args)
@@ -65,7 +66,8 @@ def run(args: argparse.Namespace) -> int:
     with transport.Node(args.pair, role, cfg) as node:
         with Console(node, args.pair, host, args.console_port, allow_remote=remote,
                      extra_origins=args.console_origin,
-                     simulation=not args.no_sim_controls) as console:
+                     simulation=not args.no_sim_controls,
+                     distance_m=nao_pair().distance_m) as console:
             print(f"console: {console.url}  (pair {args.pair}, operator {role}; Ctrl-C stops)",
                   flush=True)
             try:

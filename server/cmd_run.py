@@ -33,7 +33,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"tandem run: simulated pair started (pid {sim.pid})", flush=True)
     serve_args = argparse.Namespace(
         pair=args.pair, zenoh_config=None, listen=[endpoint], connect=None, allow_remote=False,
-        headless=False, console_host="127.0.0.1", console_port=args.console_port,
+        headless=False, console_host=None, console_origin=[], console_port=args.console_port,
         record=args.record, duration=args.duration, log_level=args.log_level)
     try:
         return cmd_serve.run(serve_args)

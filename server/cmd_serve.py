@@ -9,10 +9,14 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import signal
+import subprocess
+import sys
 import threading
 
 from server import transport
+from server.cmd_console import add_console_args
 
 
 def add_zenoh_arguments(p: argparse.ArgumentParser, listen_default: str | None) -> None:
@@ -44,9 +48,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("serve", help="the 60 Hz server (and the console unless --headless)")
     add_zenoh_arguments(p, f"tcp/127.0.0.1:{transport.DEFAULT_PORT}")
     p.add_argument("--headless", action="store_true", help="no console")
-    p.add_argument("--console-host", default="127.0.0.1",
-                   help="console address (default loopback only; see README before changing)")
-    p.add_argument("--console-port", type=int, default=8080)
+    add_console_args(p)
     p.add_argument("--record", default=None, metavar="FILE.mcap",
                    help="record every message of the pair to this MCAP file")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S s")
@@ -79,7 +81,10 @@ def run(args: argparse.Namespace) -> int:
 
 
 def start_extras(node: transport.Node, args: argparse.Namespace) -> list:
-    """Recorder and console, if asked for; returns their close functions."""
+    """Recorder and console, if asked for; returns their close functions.
+
+    The console runs as its own process (`tandem console`, a client of this server's Zenoh
+    stream, at a lower CPU priority): its drawing then never holds this loop's interpreter."""
     closers = []
     if args.record:
         from server.recorder import ZenohRecorder
@@ -87,9 +92,20 @@ def start_extras(node: transport.Node, args: argparse.Namespace) -> list:
         closers.append(rec.close)
         print(f"recording to {args.record}", flush=True)
     if not args.headless:
-        from server.console import Console
-        console = Console(node, args.pair, host=args.console_host, port=args.console_port)
-        console.start()
-        closers.append(console.close)
-        print(f"console: http://{args.console_host}:{console.port}", flush=True)
+        listen = (args.listen or [f"tcp/127.0.0.1:{transport.DEFAULT_PORT}"])[0]
+        cmd = [sys.executable, "-m", "server.cli", "console", "--pair", args.pair,
+               "--connect", listen, "--console-port", str(args.console_port)]
+        if args.console_host:
+            cmd += ["--console-host", args.console_host]
+        for origin in args.console_origin:
+            cmd += ["--console-origin", origin]
+        proc = subprocess.Popen(cmd, preexec_fn=lambda: os.nice(10))
+
+        def stop_console() -> None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+        closers.append(stop_console)
     return closers

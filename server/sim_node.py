@@ -22,7 +22,8 @@ class SimNode:
     def __init__(self, node: transport.Node, params: SimParams | None = None,
                  rate_hz: float = 60.0):
         self.node = node
-        self.params = params or SimParams(pair=nao_pair())
+        # Joint angles (IK) at 30 Hz; the truth (CoM, feet, springs, ZMP) every tick.
+        self.params = params or SimParams(pair=nao_pair(), ik_every_ticks=2)
         self.rate_hz = rate_hz
         self._build()
         node.subscribe(transport.simctl_key(node.pair), "simctl", self.on_control)
