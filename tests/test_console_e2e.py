@@ -1,0 +1,176 @@
+"""End to end: a real ``tandem serve`` (with its console) and ``tandem sim`` as subprocesses on
+loopback Zenoh, driven from headless Chromium. Observations are made on the Zenoh topics with
+an independent session, never in the page alone.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+from server import transport
+
+from console_harness import free_port
+from test_console import CHROMIUM, CHROMIUM_ARGS, field
+
+ROOT = Path(__file__).resolve().parents[1]
+TANDEM = [sys.executable, "-m", "server.cli"]
+PAIR = "e2e"
+
+
+def _position(box: transport.Latest) -> tuple[float, float] | None:
+    item = box.get()
+    if item is None:
+        return None
+    m = item[0]
+    if m.com_pos_m is not None:
+        return m.com_pos_m
+    return None if m.torso_xyz_m is None else m.torso_xyz_m[:2]
+
+
+def _debug(page, boxes) -> str:
+    d, st = boxes["diag"].get()[0], boxes["status"].get()[0]
+    return (f"diag: last {d.last_operator!r} {d.last_command!r} walking={d.walking} "
+            f"goal_v={d.goal_velocity} k1={d.params.get('k1_n_per_m')}; status {st.state} "
+            f"{st.message!r} rejected={st.rejected}; page: "
+            f"{page.get_by_text(re.compile('^(sent|.*NOT SENT)')).all_inner_texts()}")
+
+
+def _http_ok(url: str) -> bool:
+    try:
+        with urllib.request.urlopen(url, timeout=1.0) as resp:
+            return resp.status == 200
+    except OSError:
+        return False
+
+
+def _ensure_running(page, boxes) -> None:
+    """A starved machine (software WebGL on 2 CPUs) can make the server HALT on a stale state;
+    leaving HALTED takes an operator action, as on the real pair."""
+    if boxes["status"].get()[0].state != "RUNNING":
+        page.get_by_role("button", name="Release E-STOP / resume").click()
+        _wait(lambda: boxes["status"].get()[0].state == "RUNNING", 10.0, "RUNNING again")
+
+
+def _wait(pred, timeout_s: float, what: str):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        out = pred()
+        if out:
+            return out
+        time.sleep(0.02)
+    raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+
+
+@pytest.fixture(scope="module")
+def stack():
+    if not Path(CHROMIUM).exists():
+        pytest.skip("chromium not installed")
+    zport, cport = free_port(), free_port()
+    endpoint = f"tcp/127.0.0.1:{zport}"
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    procs = []
+    try:
+        procs.append(subprocess.Popen(
+            TANDEM + ["serve", "--pair", PAIR, "--listen", endpoint, "--console-port", str(cport)],
+            cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        procs.append(subprocess.Popen(
+            TANDEM + ["sim", "--pair", PAIR, "--connect", endpoint],
+            cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        with transport.Node(PAIR, "probe", transport.default_config(connect=endpoint)) as node:
+            boxes = {
+                "state1": node.latest(transport.state_key(PAIR, 1), "state", expect_robot=1),
+                "state2": node.latest(transport.state_key(PAIR, 2), "state", expect_robot=2),
+                "status": node.latest(transport.status_key(PAIR), "status"),
+                "diag": node.latest(transport.diag_key(PAIR), "diag"),
+            }
+            _wait(lambda: all(b.get() for b in boxes.values())
+                  and boxes["status"].get()[0].state == "RUNNING", 30.0, "a running pair")
+            url = f"http://127.0.0.1:{cport}"
+            _wait(lambda: _http_ok(url), 20.0, "the console's web server")
+            yield url, boxes
+    finally:
+        for p in procs:
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+
+
+@pytest.fixture(scope="module")
+def page(stack):
+    from playwright.sync_api import sync_playwright
+    url, _ = stack
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        try:
+            pg = browser.new_page(viewport={"width": 1100, "height": 700})
+            pg.goto(url)
+            pg.get_by_role("button", name="Take control").wait_for(timeout=30000)
+            pg.get_by_role("button", name="Take control").click()
+            pg.get_by_text("In control").wait_for(timeout=10000)
+            yield pg
+        finally:
+            browser.close()
+
+
+def test_forward_moves_both_robots_together(page, stack) -> None:
+    _, boxes = stack
+    failures = []
+    for _attempt in range(3):
+        _ensure_running(page, boxes)
+        start = [_position(boxes["state1"]), _position(boxes["state2"])]
+        assert None not in start
+        page.get_by_role("button", name="Forward").click()
+        try:
+            _wait(lambda: _position(boxes["state1"])[0] - start[0][0] > 0.03
+                  and _position(boxes["state2"])[0] - start[1][0] > 0.03, 15.0,
+                  "both robots to advance 3 cm")
+            break
+        except AssertionError as exc:
+            failures.append(f"{exc}; {_debug(page, boxes)}")
+            if boxes["status"].get()[0].state == "RUNNING":
+                raise AssertionError(failures[-1]) from None
+    else:
+        raise AssertionError(" | ".join(failures))
+    now = [_position(boxes["state1"]), _position(boxes["state2"])]
+    d1, d2 = now[0][0] - start[0][0], now[1][0] - start[1][0]
+    assert abs(d1 - d2) < 0.03, (d1, d2)
+    page.get_by_role("button", name="Stop", exact=True).click()
+
+
+def test_keq_slider_changes_the_server_parameter(page, stack) -> None:
+    _, boxes = stack
+    _ensure_running(page, boxes)
+    box = field(page, "K_eq [N/m] (sets K1 = K2 = 2 K_eq)")
+    box.fill("60")
+    box.press("Enter")
+    try:
+        _wait(lambda: boxes["diag"].get()[0].params.get("k1_n_per_m") == 120.0
+              and abs(boxes["diag"].get()[0].k_eq_n_per_m - 60.0) < 1e-6, 10.0,
+              "Diag.params k1 = 120 N/m and K_eq = 60 N/m")
+    except AssertionError as exc:
+        raise AssertionError(f"{exc}; {_debug(page, boxes)}") from None
+
+
+def test_estop_halts_the_pair_within_one_second(page, stack) -> None:
+    _, boxes = stack
+    _ensure_running(page, boxes)
+    page.evaluate("() => document.addEventListener('click', () => { window.__clickMs = "
+                  "Date.now(); }, {capture: true, once: true})")
+    page.get_by_role("button", name="E-STOP", exact=True).click()
+    msg = _wait(lambda: (lambda m: m if m.state in ("ESTOP", "HALTED") else None)(
+        boxes["status"].get()[0]), 5.0, "status ESTOP/HALTED")
+    clicked = page.evaluate("() => window.__clickMs") / 1000.0
+    assert msg.stamp_s - clicked < 1.0
+    page.get_by_text(re.compile(r"Server: (ESTOP|HALTED)")).wait_for(timeout=5000)
