@@ -63,11 +63,11 @@ def condense(model: AxisModel, params: MpcParams) -> Condensed:
     for _ in range(n):
         powers.append(a @ powers[-1])
     sx = np.vstack([powers[j] for j in range(1, n + 1)])
-    impulse = [p @ b for p in powers[:n]]       # A^m B, m = 0 … N−1
-    su = np.zeros((n * NX, n * NU))
-    for m in range(n):                          # block diagonal m below the main one
-        for i in range(n - m):
-            su[(i + m) * NX:(i + m + 1) * NX, i * NU:(i + 1) * NU] = impulse[m]
+    impulse = np.stack([p @ b for p in powers[:n]])     # A^m B, m = 0 … N−1
+    rows, cols = np.tril_indices(n)                        # block (j, i) = A^{j−i} B, j ≥ i
+    blocks = np.zeros((n, n, NX, NU))
+    blocks[rows, cols] = impulse[rows - cols]
+    su = blocks.transpose(0, 2, 1, 3).reshape(n * NX, n * NU)
     big_c = np.kron(np.eye(n), ca)
     yx, yu = big_c @ sx, big_c @ su
     w_big = np.kron(np.eye(n), output_weights(params))

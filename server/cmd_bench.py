@@ -9,7 +9,7 @@ from pathlib import Path
 
 # bench name → module exposing add_arguments(parser) and run_bench_<name>(args) -> dict
 BENCHES = {"mpc": "server.bench_mpc", "sim": "server.bench_sim",
-           "transport": "server.bench_transport"}
+           "transport": "server.bench_transport", "console": "server.bench_console"}
 
 
 def register(sub: argparse._SubParsersAction) -> None:

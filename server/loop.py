@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import queue
+import sys
 import threading
 import time
 from typing import Callable
@@ -307,6 +308,9 @@ class ServerLoop:
             self.on_tick({"t_s": t_s, "state": self.state, "out": out})
 
     def run(self, stop: threading.Event, duration_s: float | None = None) -> None:
+        # The loop shares the interpreter with the rebuild, publisher and Zenoh threads: a
+        # 1 ms switch interval (default 5 ms) bounds how long it can wait for the GIL.
+        sys.setswitchinterval(0.001)
         self._publisher.start()
         end = None if duration_s is None else time.monotonic() + duration_s
         try:

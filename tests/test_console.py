@@ -27,7 +27,7 @@ from server.console.security import OriginPolicy, check_bind_host
 from console_harness import FakePair
 
 ROOT = Path(__file__).resolve().parents[1]
-CHROMIUM = "/usr/bin/chromium"
+CHROMIUM = str(ROOT / "tests" / "nice_chromium.sh")   # Debian's chromium, niced
 CHROMIUM_ARGS = ["--no-sandbox", "--headless=new", "--disable-gpu",
                  "--disable-background-networking", "--disable-component-update",
                  "--disable-sync", "--no-first-run"]

@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from server.console.replay import ReplayConsole, ReplayFeed
+from test_console import CHROMIUM, CHROMIUM_ARGS
 from server.replay import Recording, ReplayPlayer
 
 DEMO = Path(__file__).resolve().parents[1] / "assets" / "demos" / "slip.mcap"
@@ -50,10 +51,7 @@ def test_replay_console_has_no_session_and_draws_in_chromium(tmp_path):
     try:
         assert "zenoh" not in type(console).__dict__ and not hasattr(console, "node")
         with playwright.sync_playwright() as p:
-            browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=[
-                "--no-sandbox", "--headless=new", "--disable-gpu",
-                "--disable-background-networking", "--disable-component-update",
-                "--disable-sync", "--no-first-run"])
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
             try:
                 page = browser.new_page()
                 page.goto(f"http://127.0.0.1:{console.port}")

@@ -22,6 +22,7 @@ from server import transport
 from server.console import security
 from server.console.commands import Commander, ControlArbiter
 from server.console.controls import ClientPanel
+from server.console.extras import DemoMenu, RecordPanel
 from server.console.feed import Feed
 from server.console.plots import PlotPanel, add_status, status_markdown
 from server.console.scene import PairScene
@@ -92,11 +93,14 @@ class Console:
             security.disable_share(server)
             server.gui.configure_theme(show_share_button=False, control_width="large",
                                        titlebar_content=None)
-            server.initial_camera.position = (-0.35, -1.5, 0.75)
-            server.initial_camera.look_at = (0.25, 0.2, 0.15)
+            mid = self.distance_m / 2
+            server.initial_camera.position = (mid - 0.6, -1.2 - self.distance_m, 0.9)
+            server.initial_camera.look_at = (mid, 0.0, 0.15)
             self.scene = PairScene(server, self.distance_m)
             self.status_md = add_status(server.gui)
             self.plots = PlotPanel(server.gui)
+            self.recording = RecordPanel(server.gui, self.node, self.pair)
+            self.demos = DemoMenu(server.gui)
             self.scene.gizmo.on_update(self._gizmo_dropped)
             server.on_client_connect(self._client_connected)
             server.on_client_disconnect(self._client_disconnected)
@@ -112,6 +116,12 @@ class Console:
     def close(self) -> None:
         """Stop drawing and the web server; never raises."""
         self._stop.set()
+        for extra in (getattr(self, "recording", None), getattr(self, "demos", None)):
+            if extra is not None:
+                try:
+                    extra.close()
+                except Exception:  # noqa: BLE001 - closing must finish
+                    log.exception("closing a console panel failed")
         if self._thread is not None:
             self._thread.join(timeout=2.0)
             self._thread = None
