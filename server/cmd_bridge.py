@@ -51,6 +51,8 @@ def run(args: argparse.Namespace) -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
+    from server.rate import raise_priority
+    logging.getLogger("tandem.bridge").info(raise_priority())
     with transport.Node(args.pair, f"bridge{args.robot}", config) as node:
         bridge = Bridge(backend, BridgeConfig(robot=args.robot, pair=args.pair), node)
         bridge.run(stop, duration_s=args.duration_s)

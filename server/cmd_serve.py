@@ -62,6 +62,8 @@ def run(args: argparse.Namespace) -> int:
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")
     stop = threading.Event()
     install_stop_handlers(stop)
+    from server.rate import raise_priority
+    logging.getLogger("tandem.server").info(raise_priority())
     cfg = zenoh_config(args, f"tcp/127.0.0.1:{transport.DEFAULT_PORT}")
     with transport.Node(args.pair, "server", cfg) as node:
         extras = start_extras(node, args)

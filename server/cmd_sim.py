@@ -47,6 +47,8 @@ def run_sim_node(args: argparse.Namespace) -> int:
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")
     stop = threading.Event()
     install_stop_handlers(stop)
+    from server.rate import raise_priority
+    logging.getLogger("tandem.sim").info(raise_priority())     # the robot side
     connect = args.connect or [f"tcp/127.0.0.1:{transport.DEFAULT_PORT}"]
     args.connect = connect
     with transport.Node(args.pair, "sim", zenoh_config(args, None)) as node:

@@ -45,7 +45,7 @@ class LinkMonitor:
     @staticmethod
     def roles_for(robot: int) -> tuple[str, ...]:
         """Liveliness roles that serve robot ``robot``: its bridge, or the simulator."""
-        return (f"bridge-{robot}", "sim")
+        return (f"bridge{robot}", "sim")
 
     def on_state(self, msg: schemas.RobotState, recv_s: float) -> None:
         with self._lock:

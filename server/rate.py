@@ -18,6 +18,18 @@ class LoopStats:
     tick_p99_s: float
 
 
+def raise_priority(niceness: int = -10) -> str:
+    """Ask the OS to favour this process (a control loop or a robot side) over best-effort
+    work such as a software-rendered browser; harmless when not permitted. Returns what
+    happened, for the log."""
+    import os
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, niceness)
+        return f"process priority raised (nice {niceness})"
+    except (PermissionError, OSError) as exc:
+        return f"process priority unchanged ({exc.strerror or exc})"
+
+
 class RateLimiter:
     """``sleep()`` until the next tick at ``rate_hz``; a late tick starts the schedule anew
     rather than firing a burst of catch-up ticks (loop-rate-limiters' behaviour)."""

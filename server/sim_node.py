@@ -4,6 +4,7 @@ own control topic (slip, step-length error, sensor noise, reset) for the console
 from __future__ import annotations
 
 import logging
+import sys
 import threading
 import time
 
@@ -56,6 +57,7 @@ class SimNode:
             log.warning("sim control refused: %s", exc)
 
     def run(self, stop: threading.Event, duration_s: float | None = None) -> None:
+        sys.setswitchinterval(0.001)    # clock, two bridges and Zenoh share the interpreter
         self._reset_requested = False
         self.clock.start()
         threads = [threading.Thread(target=b.run, args=(stop,), name=f"bridge{i + 1}", daemon=True)

@@ -1,4 +1,7 @@
 #!/bin/sh
-# Debian's chromium at a low CPU priority: its software WebGL must not starve the processes
-# under test on a 2-core machine (the robot side's 200 ms staleness rule would halt the pair).
-exec nice -n 15 /usr/bin/chromium "$@"
+# Debian's chromium for the browser tests, confined to the last CPU at a low priority: its
+# software WebGL (SwiftShader) must not starve the processes under test on a 2-core machine,
+# and chromium re-prioritises its own child processes (some to nice -8), so `nice` alone is
+# not enough.
+last=$(($(nproc) - 1))
+exec taskset -c "$last" nice -n 15 /usr/bin/chromium "$@"

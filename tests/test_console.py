@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 import re
-import shutil
 import time
 import urllib.request
 from pathlib import Path
@@ -247,10 +246,8 @@ def test_plots_and_screenshot(page, console, pair) -> None:
     time.sleep(1.5)
     out = ROOT / "artifacts" / "console.png"
     out.parent.mkdir(exist_ok=True)
-    page.screenshot(path=str(out))
-    figure = ROOT / "assets" / "figures" / "console.png"
-    figure.parent.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(out, figure)
+    page.screenshot(path=str(out))        # test artifact (README's picture: a live run)
+    assert out.stat().st_size > 10_000
     stats = console.draw_stats()
     print("draw", stats)
     assert stats["frames"] > 30 and stats["median_s"] < 1 / 30

@@ -17,8 +17,9 @@ import viser
 from viser.extras import ViserUrdf
 
 from robots.kinematics import hand_transforms
-from robots.nao_model import LOLA_JOINT_ORDER, URDF_PATH
+from robots.nao_model import URDF_PATH
 from server import schemas
+from server.console.urdf_pose import FastUrdfPose
 from server.console.feed import Snapshot
 
 COLORS = {1: (60, 120, 230), 2: (220, 70, 60)}                  # robot 1 blue, robot 2 red
@@ -108,9 +109,7 @@ class RobotLayer:
         self.base = scene.add_frame(f"/robot{robot}", show_axes=False)
         self.urdf = ViserUrdf(server, URDF_PATH, root_node_name=f"/robot{robot}",
                               mesh_color_override=MESH_RGB[robot])
-        names = self.urdf.get_actuated_joint_names()
-        index = {n: i for i, n in enumerate(LOLA_JOINT_ORDER)}
-        self._order = np.array([index[n] for n in names])
+        self._fast = FastUrdfPose(self.urdf)     # ViserUrdf.update_cfg costs ~10 ms a call
         self.label = scene.add_label(f"/robot{robot}/label", f"robot {robot}",
                                      position=(0.0, 0.0, 0.28), anchor="bottom-center")
         m = f"/markers{robot}"
@@ -145,7 +144,7 @@ class RobotLayer:
         q = np.asarray(state.joint_pos_rad, dtype=float)
         if self._q is None or not np.allclose(q, self._q, atol=1e-4, rtol=0.0):
             self._q = q
-            self.urdf.update_cfg(q[self._order])
+            self._fast.update(q)
         left, right = hand_transforms(q)
         mid = 0.5 * (left[:3, 3] + right[:3, 3])
         c, s = math.cos(rpy[2]), math.sin(rpy[2])
