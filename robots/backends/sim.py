@@ -33,6 +33,7 @@ class SimClock:
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="sim-clock", daemon=True)
         self.overruns = 0
+        self.step_s_max = 0.0
 
     def start(self) -> None:
         self._thread.start()
@@ -46,10 +47,12 @@ class SimClock:
     def _run(self) -> None:
         nxt = time.perf_counter()
         while not self._stop.is_set():
+            t0 = time.perf_counter()
             with self.cond:
                 self.sim.step(self.period_s)
                 self.snapshot = self.sim.state()
                 self.cond.notify_all()
+            self.step_s_max = max(self.step_s_max, time.perf_counter() - t0)
             nxt += self.period_s
             delay = nxt - time.perf_counter()
             if delay > 0:
