@@ -164,25 +164,38 @@ class AxisController:
             u = -self.k_fb @ state + self.k_preview @ yref
             return self._plan_from_lqr(state, u, yref)
         x_ss = self._steady_state(yref[-NY:])
-        u_free = -(self.k_x @ state + self.k_r @ yref + self.k_s @ x_ss)
-        # The closed form is the QP's exact optimum whenever it violates no bound (all KKT
-        # multipliers zero), so OSQP only runs when a bound would bind.
         status, iters, t_s, fallback = "closed-form", 0, 0.0, None
-        u_all, act_zmp, act_rel = u_free, 0, 0
-        xs = (self.cond.sx @ state + self.cond.su @ u_free).reshape(self.n, NX)
-        if self.qp is not None and not self.params.osqp_every_tick and \
-                self.qp.feasible(xs, ref, self.model.offset, self._dist):
-            self.qp.reset()          # next warm start from the closed form, not a stale plan
-        elif self.qp is not None:
-            sol = self.qp.solve(state, yref, x_ss, ref, self.model.offset, self._dist,
-                                u_free, xs)
+        act_zmp = act_rel = 0
+        qp = self.qp
+        # The closed form is the QP's exact optimum whenever it violates no bound (all KKT
+        # multipliers zero), so OSQP only runs when a bound would bind. While a bound binds
+        # (the last solve had active constraints) OSQP runs directly from its shifted plan.
+        if qp is not None and qp.was_active and not self.params.osqp_every_tick:
+            u_free = xs = None
+        else:
+            u_free = self._closed_form(state, yref, x_ss)
+            xs = (self.cond.sx @ state + self.cond.su @ u_free).reshape(self.n, NX)
+        u_all = u_free
+        if qp is not None and xs is not None and not self.params.osqp_every_tick and \
+                qp.feasible(xs, ref, self.model.offset, self._dist):
+            qp.reset()               # next warm start from the closed form, not a stale plan
+        elif qp is not None:
+            sol = qp.solve(state, yref, x_ss, ref, self.model.offset, self._dist, u_free, xs)
             status, iters, t_s = sol.status, sol.iterations, sol.solver_time_s
             if sol.u is None:
                 fallback = f"osqp {sol.status}: unconstrained closed form applied"
+                if u_free is None:
+                    u_free = self._closed_form(state, yref, x_ss)
+                u_all = u_free
+                xs = (self.cond.sx @ state + self.cond.su @ u_free).reshape(self.n, NX)
             else:
                 u_all, xs = sol.u, sol.states
                 act_zmp, act_rel = sol.active_zmp, sol.active_rel_disp
         return self._plan(u_all, xs, status, iters, t_s, fallback, act_zmp, act_rel)
+
+    def _closed_form(self, state: np.ndarray, yref: np.ndarray, x_ss: np.ndarray) -> np.ndarray:
+        """U* = −H⁻¹ g, the unconstrained optimum (precomputed gains)."""
+        return -(self.k_x @ state + self.k_r @ yref + self.k_s @ x_ss)
 
     def _plan(self, u_all, xs, status, iters, t_s, fallback, act_zmp, act_rel) -> AxisPlan:
         return AxisPlan(

@@ -173,8 +173,8 @@ class MpcParams:
     error_detect_threshold_m: float = 0.005
     max_iter: int = 400
     time_limit_s: float = 0.004
-    eps_abs: float = 1e-5
-    eps_rel: float = 1e-5
+    eps_abs: float = 1e-6
+    eps_rel: float = 1e-3
     polish: bool = False
     osqp_every_tick: bool = False
 

@@ -94,11 +94,17 @@ class AxisQp:
             _BIG * np.ones(self.m),
             verbose=False, warm_starting=True, polishing=params.polish, adaptive_rho=True,
             eps_abs=params.eps_abs, eps_rel=params.eps_rel, max_iter=params.max_iter,
-            time_limit=params.time_limit_s, check_termination=5, scaling=10)
+            time_limit=params.time_limit_s, check_termination=5, scaling=10,
+            adaptive_rho_interval=0)    # 0: OSQP times its rho updates from the setup cost
         self._prev: tuple[np.ndarray, np.ndarray] | None = None
 
     def reset(self) -> None:
         self._prev = None
+
+    @property
+    def was_active(self) -> bool:
+        """Whether the last solution had a binding bound (its duals are kept only for those)."""
+        return self._prev is not None and bool(np.any(self._prev[1][self.nxs:]))
 
     def feasible(self, xs: np.ndarray, ref, offset, dist, tol: float = 1e-9) -> bool:
         """Whether predicted states (N, 6) satisfy every enabled bound."""
@@ -140,7 +146,7 @@ class AxisQp:
     def solve(self, state, yref, x_ss, ref, offset, dist, warm_u, warm_x) -> QpSolution:
         q, lo, hi = self._vectors(state, yref, x_ss, ref, offset, dist)
         self.solver.update(q=q, l=lo, u=hi)
-        if self._prev is None or not np.any(self._prev[1][self.nxs:]):
+        if self._prev is None or not self.was_active:
             # The unconstrained optimum: exact when no bound binds.
             z0 = np.concatenate([warm_x.reshape(-1), warm_u]) / self.s
             self.solver.warm_start(x=z0, y=np.zeros(self.m))

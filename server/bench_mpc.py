@@ -110,7 +110,9 @@ def run_bench_mpc(args: argparse.Namespace) -> dict:
     for name, spec in variants.items():
         _time_controller(spec)                       # warm-up (imports, caches)
         gc.collect()
+        gc.freeze()        # as the server does: long-lived objects out of the collector's way
         ms, extra = _time_controller(spec)
+        gc.unfreeze()
         report["variants"][name] = {**_stats(ms), **extra}
     report["variants"]["naive"] = _stats(_time_naive(_spec(args.rel_bound_m), args.naive_ticks))
     v = report["variants"]

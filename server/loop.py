@@ -11,6 +11,7 @@ later tick; status and diagnostics are encoded and published by a publisher thre
 from __future__ import annotations
 
 import dataclasses
+import gc
 import logging
 import queue
 import sys
@@ -311,6 +312,8 @@ class ServerLoop:
         # The loop shares the interpreter with the rebuild, publisher and Zenoh threads: a
         # 1 ms switch interval (default 5 ms) bounds how long it can wait for the GIL.
         sys.setswitchinterval(0.001)
+        gc.collect()
+        gc.freeze()     # everything built so far is long-lived: keep it out of GC passes
         self._publisher.start()
         end = None if duration_s is None else time.monotonic() + duration_s
         try:
