@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import collections
+import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -66,7 +67,17 @@ class RateLimiter:
         else:
             self._next = now + self.period_s   # late: do not catch up
 
-    def stats(self) -> LoopStats:
+    def stats(self, every: int = 30) -> LoopStats:
+        """Loop statistics over the window, recomputed every ``every`` calls (a percentile over
+        600 samples costs ~0.5 ms: too much for every 16.7 ms tick)."""
+        self._calls = getattr(self, "_calls", 0) + 1
+        cached = getattr(self, "_stats", None)
+        if cached is not None and self._calls % every:
+            return dataclasses.replace(cached, overruns=self.overruns)
+        self._stats = self._compute()
+        return self._stats
+
+    def _compute(self) -> LoopStats:
         per = np.array(self._periods) if self._periods else np.array([self.period_s])
         work = np.array(self._work) if self._work else np.array([0.0])
         return LoopStats(float(per.mean()), float(per.std()), self.overruns,

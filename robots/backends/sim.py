@@ -6,6 +6,7 @@
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 from collections.abc import Sequence
@@ -19,6 +20,7 @@ from robots.sim import SimPair, SimSnapshot
 from robots.sim_body import RobotCommand as SimCommand
 
 DEFAULT_SWING_S = 0.4
+log = logging.getLogger("tandem.sim")
 
 
 class SimClock:
@@ -52,13 +54,18 @@ class SimClock:
                 self.sim.step(self.period_s)
                 self.snapshot = self.sim.state()
                 self.cond.notify_all()
-            self.step_s_max = max(self.step_s_max, time.perf_counter() - t0)
+            took = time.perf_counter() - t0
+            self.step_s_max = max(self.step_s_max, took)
+            if took > 0.05:
+                log.warning("simulator step took %.0f ms", took * 1e3)
             nxt += self.period_s
             delay = nxt - time.perf_counter()
             if delay > 0:
                 time.sleep(delay)
             else:
                 self.overruns += 1
+                if delay < -0.05:
+                    log.warning("simulator clock %.0f ms late", -delay * 1e3)
                 nxt = time.perf_counter()
 
     def wait_tick(self, after: int, timeout_s: float) -> SimSnapshot:
