@@ -84,6 +84,13 @@ def sole_corners(x_m: float, y_m: float, yaw_rad: float, side: str) -> np.ndarra
 
 
 def sole_center(x_m: float, y_m: float, yaw_rad: float, side: str) -> np.ndarray:
+    """World centre (2,) of a sole whose ankle is at (x, y, yaw): where the ZMP reference
+    sits in single support."""
+    return _sole_center(float(x_m), float(y_m), float(yaw_rad), side).copy()
+
+
+@functools.lru_cache(maxsize=8192)
+def _sole_center(x_m: float, y_m: float, yaw_rad: float, side: str) -> np.ndarray:
     return sole_corners(x_m, y_m, yaw_rad, side).mean(axis=0)
 
 
