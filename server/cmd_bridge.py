@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import gc
 import logging
 import signal
 import threading
@@ -55,6 +56,8 @@ def run(args: argparse.Namespace) -> int:
     logging.getLogger("tandem.bridge").info(raise_priority())
     with transport.Node(args.pair, f"bridge{args.robot}", config) as node:
         bridge = Bridge(backend, BridgeConfig(robot=args.robot, pair=args.pair), node)
+        gc.collect()
+        gc.freeze()     # no long full-heap collections in the robot-side cycle
         bridge.run(stop, duration_s=args.duration_s)
     if args.backend == "naoqi":
         time.sleep(0.2)         # let libqi's threads wind down (it can abort at a fast exit)

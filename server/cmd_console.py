@@ -70,6 +70,9 @@ def run(args: argparse.Namespace) -> int:
                      distance_m=nao_pair().distance_m) as console:
             print(f"console: {console.url}  (pair {args.pair}, operator {role}; Ctrl-C stops)",
                   flush=True)
+            import gc
+            gc.collect()
+            gc.freeze()     # URDF meshes and viser: keep them out of full collections
             try:
                 while not stop.wait(0.5):
                     pass

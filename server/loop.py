@@ -313,7 +313,7 @@ class ServerLoop:
         # 1 ms switch interval (default 5 ms) bounds how long it can wait for the GIL.
         sys.setswitchinterval(0.001)
         gc.collect()
-        gc.freeze()     # everything built so far is long-lived: keep it out of GC passes
+        gc.freeze()     # everything built so far is long-lived: a full pass over it takes ~50 ms
         self._publisher.start()
         end = None if duration_s is None else time.monotonic() + duration_s
         try:

@@ -3,6 +3,7 @@ own control topic (slip, step-length error, sensor noise, reset) for the console
 
 from __future__ import annotations
 
+import gc
 import logging
 import sys
 import threading
@@ -58,6 +59,8 @@ class SimNode:
 
     def run(self, stop: threading.Event, duration_s: float | None = None) -> None:
         sys.setswitchinterval(0.001)    # clock, two bridges and Zenoh share the interpreter
+        gc.collect()
+        gc.freeze()     # a full collection of the models and meshes loaded so far takes ~50 ms
         self._reset_requested = False
         self.clock.start()
         threads = [threading.Thread(target=b.run, args=(stop,), name=f"bridge{i + 1}", daemon=True)
