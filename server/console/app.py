@@ -94,8 +94,9 @@ class Console:
             server.gui.configure_theme(show_share_button=False, control_width="large",
                                        titlebar_content=None)
             mid = self.distance_m / 2
-            server.initial_camera.position = (mid - 0.6, -1.2 - self.distance_m, 0.9)
-            server.initial_camera.look_at = (mid, 0.0, 0.15)
+            # the pair left of centre: the control panel covers the right of the view
+            server.initial_camera.position = (mid - 0.1, -1.4 - self.distance_m, 0.95)
+            server.initial_camera.look_at = (mid + 0.35, 0.0, 0.15)
             self.scene = PairScene(server, self.distance_m)
             self.status_md = add_status(server.gui)
             self.plots = PlotPanel(server.gui)
