@@ -20,16 +20,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "backend, publishes tandem/<pair>/robot/<N>/state; owns the safe stop.")
     p.add_argument("--robot", type=int, choices=(1, 2), required=True)
     p.add_argument("--backend", choices=("lola", "naoqi", "mock"), default="mock")
-    p.add_argument("--pair", default="default", help="pair name in the key expressions")
     p.add_argument("--lola-socket", default="/tmp/robocup", help="LoLA UNIX socket path")
     p.add_argument("--naoqi-url", default="tcp://127.0.0.1:9559", help="NAOqi address")
-    p.add_argument("--zenoh-config", default=None, help="a Zenoh JSON5 config file")
-    p.add_argument("--connect", action="append", default=None,
-                   help=f"endpoint to connect to (default tcp/127.0.0.1:{transport.DEFAULT_PORT})")
-    p.add_argument("--listen", action="append", default=None,
-                   help="endpoint to listen on (default tcp/127.0.0.1:0)")
-    p.add_argument("--allow-remote", action="store_true",
-                   help="allow non-loopback Zenoh endpoints (a real deployment)")
+    from server.cmd_serve import add_zenoh_arguments
+    add_zenoh_arguments(p, None)     # connects to the server, tcp/127.0.0.1:7447 by default
     p.add_argument("--duration-s", type=float, default=None, help="stop after this many s")
     p.add_argument("--log-level", default="INFO")
     p.set_defaults(func=run)
