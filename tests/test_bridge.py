@@ -270,10 +270,8 @@ def naoqi_scenario() -> None:
         out["move"] = [list(a) for n, a in calls if n == "move"][-1]
         out["nonfinite"] = fake.motion.nonfinite
 
-        def arm_stiffness() -> float:
-            return max(fake.motion.getStiffnesses([LOLA_JOINTS[i] for i in ARM_JOINTS]))
-        wait_until(lambda: arm_stiffness() <= 0.1 + 1e-6, 1.0)   # the fake applies with a lag
-        out["arm_stiffness"] = arm_stiffness()
+        out["arm_stiffness"] = max(fake.motion.getStiffnesses(
+            [LOLA_JOINTS[i] for i in ARM_JOINTS]))
     print(json.dumps(out), flush=True)
     os._exit(0)
 
@@ -290,7 +288,8 @@ def test_naoqi_backend_against_a_qi_hosted_fake_robot() -> None:
     assert out["move"] == [0.05, 0.0, 0.1], out
     assert out["safe_after_deadline_s"] is not None, out
     assert out["safe_after_deadline_s"] <= SAFE_BUDGET_S, out
-    assert out["nonfinite"] == 0 and out["arm_stiffness"] <= 0.1 + 1e-6, out
+    # the NAOqi backend re-sends stiffness only on changes above 1e-3 (it rarely changes)
+    assert out["nonfinite"] == 0 and out["arm_stiffness"] <= 0.1 + 1e-3, out
 
 
 def test_tandem_bridge_command_publishes_state_and_exits() -> None:
