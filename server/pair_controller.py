@@ -139,6 +139,28 @@ class PairController:
         d = np.array(states[1].com_pos_m) - np.array(states[0].com_pos_m)
         return float(d @ [math.cos(yaw), math.sin(yaw)]) - self.setup.pair.distance_m
 
+    # --- references ----------------------------------------------------------------------------
+    REUSE_TICKS = 30     # a sampled reference serves this many ticks while the plan is unchanged
+
+    def _references(self, t_s: float, n: int):
+        """Support phases and the sampled ZMP reference for the horizon, and the sample index
+        of ``t_s`` in it. Re-planning every tick mostly reproduces the same steps: the sampling
+        is redone only when the planned steps change or the cached span runs out."""
+        s, plan = self.setup, self.plan
+        period = s.pair.sample_period_s
+        key = (plan.start, plan.start_zmp_m.tobytes(), plan.steps, s.mpc.constrain_zmp, n)
+        cache = getattr(self, "_ref_cache", None)
+        if cache is not None and cache[0] == key:
+            k = int(round((t_s - cache[1]) / period))
+            if 0 <= k <= self.REUSE_TICKS:
+                return cache[2], cache[3], k
+        span = n + self.REUSE_TICKS
+        phases = refs.support_phases(plan, self.pparams, t_s + span * period)
+        track = refs.reference_track(plan, self.pparams, period, span,
+                                     bounds=s.mpc.constrain_zmp, phases=phases)
+        self._ref_cache = (key, t_s, phases, track)
+        return phases, track, 0
+
     # --- the tick ------------------------------------------------------------------------------
     def tick(self, t_s: float, dt_s: float,
              states: tuple[schemas.RobotState | None, schemas.RobotState | None]) -> TickOutput:
@@ -151,10 +173,8 @@ class PairController:
             self.fsm, adjust = fsm_update(self.fsm, rel_meas, s.sync, 1 if back else 2)
         self.plan = lp.replan(self.plan, t_s, self.command, self.pparams, adjust)
         n = s.mpc.horizon_steps
-        phases = refs.support_phases(self.plan, self.pparams, t_s + n * s.pair.sample_period_s)
-        track = refs.reference_track(self.plan, self.pparams, s.pair.sample_period_s, n,
-                                     bounds=s.mpc.constrain_zmp, phases=phases)
-        window = track.window(0, n)
+        phases, track, k = self._references(t_s, n)
+        window = track.window(k, n)
         axis_refs = {ax: AxisReference(*window[ax]) if s.mpc.constrain_zmp
                      else AxisReference(window[ax][0]) for ax in AXES}
         result = self.ctrl.step(self.state, axis_refs)
