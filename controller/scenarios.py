@@ -15,7 +15,7 @@ import numpy as np
 
 from controller.footsteps import GaitParams, ReferenceTrack, plan_pace_walk, sample_plan
 from controller.model import AXES, coupled_zmp_model
-from controller.mpc import AxisReference, CentralizedController
+from controller.mpc import AxisReference, CentralizedController, ControlResult
 from controller.params import MpcParams, PairParams, RobotParams
 
 SCENARIOS = ("symmetric", "planned-offset", "planned-offset-qd", "slip", "slip-offset")
@@ -140,6 +140,34 @@ def reference_track(spec: ScenarioSpec) -> ReferenceTrack:
     return sample_plan(plan, spec.pair.sample_period_s, spec.gait.zmp_style, extra_s=spec.tail_s)
 
 
+class ControlLog:
+    """One controller tick per call on a sampled walk, with the bookkeeping every plant
+    (ideal model, simulator) reports: solve time per tick (with an injected clock),
+    iterations, fallbacks; a controller error raises with the time it happened."""
+
+    def __init__(self, ctrl: CentralizedController, track: ReferenceTrack,
+                 clock: Callable[[], float] | None = None):
+        self.ctrl, self.track, self.clock = ctrl, track, clock
+        ticks = track.n_samples - 1
+        self.solve_s = np.full(ticks, np.nan)
+        self.iterations = np.zeros(ticks, dtype=int)
+        self.fallbacks = 0
+
+    def step(self, k: int, state: dict[str, np.ndarray]) -> "ControlResult":
+        window = self.track.window(k, self.ctrl.horizon_steps)
+        refs = {ax: AxisReference(*window[ax]) for ax in AXES}
+        t0 = self.clock() if self.clock else 0.0
+        result = self.ctrl.step(state, refs)
+        if self.clock:
+            self.solve_s[k] = self.clock() - t0
+        if not result.ok:
+            period = self.track.period_s
+            raise RuntimeError(f"controller error at t = {k * period:.3f} s: {result.error}")
+        self.fallbacks += int(result.fallback)
+        self.iterations[k] = result.iterations
+        return result
+
+
 def run(spec: ScenarioSpec, clock: Callable[[], float] | None = None,
         progress: Callable[[int, int], None] | None = None) -> ScenarioResult:
     planned = reference_track(spec)
@@ -156,9 +184,7 @@ def run(spec: ScenarioSpec, clock: Callable[[], float] | None = None,
     com = np.empty((k_total, 2, 2))
     zmp = np.empty((k_total, 2, 2))
     zref = np.empty((k_total, 2, 2))
-    solve_s = np.full(k_total - 1, np.nan)
-    iters = np.zeros(k_total - 1, dtype=int)
-    fallbacks = 0
+    log = ControlLog(ctrl, track, clock)
     models = ctrl.models
     offset = {ax: np.zeros(2) for ax in AXES}
 
@@ -174,16 +200,7 @@ def run(spec: ScenarioSpec, clock: Callable[[], float] | None = None,
         if k == k_slip:
             state["x"] = state["x"].copy()
             state["x"][3] += spec.slip_m
-        window = track.window(k, n)
-        refs = {ax: AxisReference(*window[ax]) for ax in AXES}
-        t0 = clock() if clock else 0.0
-        result = ctrl.step(state, refs)
-        if clock:
-            solve_s[k] = clock() - t0
-        if not result.ok:
-            raise RuntimeError(f"controller error at t = {k * period:.3f} s: {result.error}")
-        fallbacks += int(result.fallback)
-        iters[k] = result.iterations
+        result = log.step(k, state)
         offset = result.zmp_ref_offset_m
         state = {ax: result.axes[ax].next_state for ax in AXES}
         record(k + 1)
@@ -192,8 +209,8 @@ def run(spec: ScenarioSpec, clock: Callable[[], float] | None = None,
     sim_wall_s = (clock() - wall0) if clock else float("nan")
     t = np.arange(k_total) * period
     rel = com[:, 1, 0] - com[:, 0, 0] - spec.pair.distance_m
-    res = ScenarioResult(spec, t, com, zmp, zref, planned.zmp_ref_m, rel, solve_s, iters,
-                         fallbacks, {})
+    res = ScenarioResult(spec, t, com, zmp, zref, planned.zmp_ref_m, rel, log.solve_s,
+                         log.iterations, log.fallbacks, {})
     nominal_x2 = None
     if spec.slip_m:
         nominal_x2 = run(dataclasses.replace(spec, slip_m=0.0)).com_m[:, 1, 0]

@@ -89,13 +89,12 @@ def unstable_intervals(k_eq_values: np.ndarray, magnitudes: np.ndarray,
     """Maximal runs of the sampled K_eq grid where |λ| ≥ ``threshold``."""
     runs: list[tuple[float, float]] = []
     start = None
-    for k, m in zip(k_eq_values, magnitudes):
+    for j, (k, m) in enumerate(zip(k_eq_values, magnitudes)):
         if m >= threshold and start is None:
             start = float(k)
         if m < threshold and start is not None:
-            runs.append((start, float(prev)))
+            runs.append((start, float(k_eq_values[j - 1])))
             start = None
-        prev = k
     if start is not None:
         runs.append((start, float(k_eq_values[-1])))
     return runs

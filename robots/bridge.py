@@ -27,7 +27,7 @@ import numpy as np
 
 from robots.backends.base import Backend, SensorFrame, cop_from_fsr
 from server import schemas, transport
-from server.schemas import JOINT_LIMITS_RAD, JOINT_VEL_LIMITS_RAD_S, N_JOINTS
+from server.schemas import JOINT_LIMITS_RAD, JOINT_VEL_LIMITS_RAD_S
 
 log = logging.getLogger("tandem.bridge")
 

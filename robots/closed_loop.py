@@ -24,8 +24,8 @@ import numpy as np
 
 from controller.footsteps import plan_pace_walk, sample_plan
 from controller.model import AXES, coupled_zmp_model
-from controller.mpc import AxisReference, CentralizedController
-from controller.scenarios import ScenarioResult, ScenarioSpec, initial_state, metrics
+from controller.mpc import CentralizedController
+from controller.scenarios import ControlLog, ScenarioResult, ScenarioSpec, initial_state, metrics
 from controller.se3 import inverse
 from robots.sim import SimPair, SimParams, SimSnapshot
 from robots.sim_body import RobotCommand
@@ -90,9 +90,7 @@ def run_closed_loop(spec: ScenarioSpec, sim_params: SimParams | None = None,
     zmp = np.empty((k_total, 2, 2))
     zref = np.empty((k_total, 2, 2))
     rel_err = np.zeros(k_total)
-    solve_s = np.full(k_total - 1, np.nan)
-    iters = np.zeros(k_total - 1, dtype=int)
-    fallbacks = 0
+    log = ControlLog(ctrl, track, clock)
     offset = {ax: np.zeros(2) for ax in AXES}
 
     def record(k: int) -> None:
@@ -120,16 +118,7 @@ def run_closed_loop(spec: ScenarioSpec, sim_params: SimParams | None = None,
         for a, ax in enumerate(AXES):       # the prediction, moved by what the robot lost
             state[ax][3] += new_offset2[a] - offset2[a]
         offset2 = new_offset2
-        window = track.window(k, n)
-        refs = {ax: AxisReference(*window[ax]) for ax in AXES}
-        t0 = clock() if clock else 0.0
-        result = ctrl.step(state, refs)
-        if clock:
-            solve_s[k] = clock() - t0
-        if not result.ok:
-            raise RuntimeError(f"controller error at t = {k * period:.3f} s: {result.error}")
-        fallbacks += int(result.fallback)
-        iters[k] = result.iterations
+        result = log.step(k, state)
         offset = result.zmp_ref_offset_m
         state = {ax: result.axes[ax].next_state for ax in AXES}
         for r in (0, 1):
@@ -150,8 +139,8 @@ def run_closed_loop(spec: ScenarioSpec, sim_params: SimParams | None = None,
     rel_err[-1] = float(np.linalg.norm(est.t_r1_r2[:3, 3] - truth[:3, 3]))
     t = np.arange(k_total) * period
     rel = com[:, 1, 0] - com[:, 0, 0] - spec.pair.distance_m
-    res = ScenarioResult(spec, t, com, zmp, zref, planned.zmp_ref_m, rel, solve_s, iters,
-                         fallbacks, {})
+    res = ScenarioResult(spec, t, com, zmp, zref, planned.zmp_ref_m, rel, log.solve_s,
+                         log.iterations, log.fallbacks, {})
     nominal_x2 = None
     if spec.slip_m and nominal:
         nominal_x2 = run_closed_loop(dataclasses.replace(spec, slip_m=0.0), sp,

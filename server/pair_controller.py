@@ -198,7 +198,7 @@ class PairController:
                     hand = arm.hand_disp_m
                 except ValueError:
                     hand = 0.0
-            ix, iy = (0, 3)[i], (0, 3)[i]
+            j = 3 * i                          # robot i's block in the axis state
             px, py = self.state["x"], self.state["y"]
             # steps not lifted yet: the robot side owns a swing once it has begun
             mine = [f for f in steps if f.robot == i and f.lift_s > t_s][:schemas.MAX_FOOTSTEPS]
@@ -207,8 +207,8 @@ class PairController:
                                        t_s=max(0.0, f.land_s - t_s),
                                        lift_t_s=max(0.0, f.lift_s - t_s)) for f in mine]
             outputs.append(RobotOutput(
-                (float(px[ix]), float(py[iy])), (float(px[ix + 1]), float(py[iy + 1])),
-                (float(px[ix + 2]), float(py[iy + 2])), fsteps, hand))
+                (float(px[j]), float(py[j])), (float(px[j + 1]), float(py[j + 1])),
+                (float(px[j + 2]), float(py[j + 2])), fsteps, hand))
             plan_x, plan_y = result.axes["x"], result.axes["y"]
             zmp_model = (float(plan_x.predicted_zmp_m[0, i]), float(plan_y.predicted_zmp_m[0, i]))
             poly = next((ph.polygon for ph in phases[i] if ph.t_start_s <= t_s < ph.t_end_s),
