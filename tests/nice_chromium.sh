@@ -1,7 +1,7 @@
 #!/bin/sh
-# Debian's chromium for the browser tests, as an idle-class process confined to the last CPU:
-# its software WebGL (SwiftShader) must not starve the processes under test on a 2-core
-# machine. Chromium re-prioritises its own children (some to nice -8), so `nice` is not
-# enough; SCHED_IDLE is inherited by every child and survives their setpriority calls.
+# Debian's chromium for the browser tests, confined to the last CPU at a low priority: its
+# software WebGL (SwiftShader) must not starve the processes under test on a 2-core machine.
+# (Chromium re-prioritises some of its children; SCHED_IDLE avoided that but once left a test
+# waiting on a starved renderer, so the tests use nice.)
 last=$(($(nproc) - 1))
-exec chrt --idle 0 taskset -c "$last" /usr/bin/chromium "$@"
+exec taskset -c "$last" nice -n 15 /usr/bin/chromium "$@"
