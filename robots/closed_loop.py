@@ -26,7 +26,6 @@ from controller.footsteps import plan_pace_walk, sample_plan
 from controller.model import AXES, coupled_zmp_model
 from controller.mpc import CentralizedController
 from controller.scenarios import ControlLog, ScenarioResult, ScenarioSpec, initial_state, metrics
-from controller.se3 import inverse
 from robots.sim import SimPair, SimParams, SimSnapshot
 from robots.sim_body import RobotCommand
 from robots.sim_estimation import RelativePoseEstimator, weigh_load
@@ -43,6 +42,14 @@ def _plan(spec: ScenarioSpec):
                           (lengths1, lengths2))
     track = sample_plan(plan, spec.pair.sample_period_s, spec.gait.zmp_style, extra_s=spec.tail_s)
     return plan, track, np.array([[z0[0][0], z0[1][0]], [z0[0][1], z0[1][1]]])
+
+
+def _rel_pose_error(t_r1_r2: np.ndarray, sim: SimPair) -> float:
+    """Distance (m) between the estimated and the true position of robot 2's torso in robot
+    1's torso frame (eq. 22's translation)."""
+    t1, t2 = sim.true_torso(0), sim.true_torso(1)
+    truth = t1[:3, :3].T @ (t2[:3, 3] - t1[:3, 3])
+    return float(np.linalg.norm(t_r1_r2[:3, 3] - truth))
 
 
 def default_sim_params(spec: ScenarioSpec) -> SimParams:
@@ -108,8 +115,7 @@ def run_closed_loop(spec: ScenarioSpec, sim_params: SimParams | None = None,
             sim.slip(1, spec.slip_m)
         # --- estimation: robot 2's position from the encoders (eq. 21–22)
         est = estimator.estimate(sim.measured_joints(0), sim.measured_joints(1))
-        truth = inverse(sim.true_torso(0)) @ sim.true_torso(1)
-        rel_err[k] = float(np.linalg.norm(est.t_r1_r2[:3, 3] - truth[:3, 3]))
+        rel_err[k] = _rel_pose_error(est.t_r1_r2, sim)
         # robot 2's odometry offset: its measured world CoM minus what it believes
         raw = sim.odometry_com(0)[0] + est.com_offset_m[:2] - sim.odometry_com(1)[0]
         jump = np.abs(raw - offset2) > jump_m
@@ -135,8 +141,7 @@ def run_closed_loop(spec: ScenarioSpec, sim_params: SimParams | None = None,
             progress(k + 1, k_total - 1)
     sim_wall_s = (clock() - wall0) if clock else float("nan")
     est = estimator.estimate(sim.measured_joints(0), sim.measured_joints(1))
-    truth = inverse(sim.true_torso(0)) @ sim.true_torso(1)
-    rel_err[-1] = float(np.linalg.norm(est.t_r1_r2[:3, 3] - truth[:3, 3]))
+    rel_err[-1] = _rel_pose_error(est.t_r1_r2, sim)
     t = np.arange(k_total) * period
     rel = com[:, 1, 0] - com[:, 0, 0] - spec.pair.distance_m
     res = ScenarioResult(spec, t, com, zmp, zref, planned.zmp_ref_m, rel, log.solve_s,

@@ -1,7 +1,7 @@
-"""Fast numpy forward kinematics, CoM and Jacobians of the NAO (torso frame is the base).
+"""Forward kinematics, CoM and Jacobians of the NAO (torso frame is the base).
 
-The kinematic tree is read from the URDF once (``NaoKinematics.__init__``); each call then
-costs a few batched numpy operations per tree level. Joint vectors are 25 angles (rad) in
+The kinematic tree is read from the URDF once (``NaoKinematics.__init__``); FK then runs as the
+compiled kernel ``robots.ik_kernels.forward`` (a few microseconds), Jacobians in numpy. Joint vectors are 25 angles (rad) in
 LoLA order; positions in m; poses as 4x4 homogeneous matrices. ``T_world_torso`` maps torso
 coordinates to world coordinates.
 """
@@ -15,6 +15,7 @@ from math import cos, sin
 
 import numpy as np
 
+from robots import ik_kernels as _kernels
 from robots.nao_model import COUPLED_JOINT, JOINT_INDEX, N_JOINTS, NaoModel, as_joint_vector, default_model
 
 END_FRAMES = ("torso", "l_hand", "r_hand", "l_sole", "r_sole", "l_ankle", "r_ankle", "Head")
@@ -129,11 +130,7 @@ class NaoKinematics:
         self._K = np.array([_skew(a) for a in self.axis])
         self._K2 = self._K @ self._K
         self._moving = self.q_index >= 0
-        self._qi = np.where(self._moving, self.q_index, 0)
-        levels = [np.flatnonzero(self.depth == d) for d in range(1, int(self.depth.max()) + 1)]
-        self._level_parents = [(idx, self.parent[idx]) for idx in levels]
-        self._origin_T = np.tile(np.eye(4), (n, 1, 1))
-        self._origin_T[:, :3, :3], self._origin_T[:, :3, 3] = self.origin_R, self.origin_p
+        assert all(self.parent[i] < i for i in range(1, n))  # breadth-first: parents first
         # subtree[j, i]: link i moves with joint j (i is j or a descendant of j)
         sub = np.eye(n, dtype=bool)
         for i in range(n - 1, 0, -1):
@@ -143,18 +140,19 @@ class NaoKinematics:
         self._select = np.zeros((n, N_JOINTS))
         self._select[np.flatnonzero(self._moving), self.q_index[self._moving]] = 1.0
         self._mass_sub = self._subtree @ self.mass
+        # packed constants of the compiled FK (robots.ik_kernels): Rodrigues about each joint
+        # axis premultiplied by the joint origin, R = rod[0] + sin(q) rod[1] + (1 - cos(q)) rod[2]
+        kin_i = np.stack([np.where(self._moving, self.q_index, -1), self.parent], axis=1)
+        rod = np.stack([self.origin_R, self.origin_R @ self._K, self.origin_R @ self._K2])
+        mass_mc = np.column_stack([self.mass, self.mass[:, None] * self.com_local])
+        self.packed = (np.ascontiguousarray(kin_i, dtype=np.int64), np.ascontiguousarray(rod),
+                       np.ascontiguousarray(self.origin_p), np.ascontiguousarray(mass_mc))
 
     def forward(self, q: np.ndarray) -> Forward:
         """Link poses (torso frame) and the CoM for joint angles ``q`` (rad, LoLA order)."""
         q = as_joint_vector(q)
-        ang = np.where(self._moving, q[self._qi], 0.0)
-        s, c = np.sin(ang)[:, None, None], np.cos(ang)[:, None, None]
-        T = self._origin_T.copy()
-        T[:, :3, :3] = self.origin_R @ (np.eye(3) + s * self._K + (1.0 - c) * self._K2)
-        for idx, par in self._level_parents:  # composes in place, parents first
-            T[idx] = T[par] @ T[idx]
-        R, p = T[:, :3, :3], T[:, :3, 3]
-        com = (self.mass @ (R @ self.com_local[:, :, None])[:, :, 0] + self.mass @ p) / self.total_mass
+        T = np.empty((len(self.link_names), 4, 4))
+        com = _kernels.forward(np.ascontiguousarray(q), *self.packed, T)
         return Forward(transforms=T, link_index=self.link_index, com_in_torso_m=com)
 
     def frame_pose(self, q: np.ndarray, frame: str, T_world_torso: np.ndarray | None = None) -> np.ndarray:

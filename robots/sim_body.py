@@ -22,7 +22,6 @@ from robots.ik import FREE_JOINTS, IKResult, IKTarget, NaoIK
 from robots.nao_model import JOINT_INDEX, default_model
 
 SIDES = ("left", "right")
-_DEFAULT_COM_IN_TORSO_M = np.array([0.021, 0.0, -0.044])
 
 
 @dataclass(frozen=True)
@@ -230,29 +229,19 @@ class RobotBody:
         rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         com = np.array([*self.com_world[0], self.com_height_m])
         res = self.ik_result
-        com_in_torso = _DEFAULT_COM_IN_TORSO_M if res is None else res.com_offset_in_torso_m
-        hands = (hands_world_m - com) @ rot + com_in_torso      # Rᵀ (p − c) + c_torso
-        for _ in range(3):  # the torso frame the hands are given in depends on the solution
-            target = IKTarget(self.foot_pose("left"), self.foot_pose("right"), hands[0],
-                              hands[1], com_in_world_m=com, torso_rot_in_world=rot,
-                              other_joints_rad=self.free_joints)
-            try:
-                res = self.ik.solve(target, warm_start=res)
-            except ValueError as exc:
-                self.ik_failures += 1
-                self.ik_last_error = str(exc)
-                return self.ik_result
-            if not np.all(np.isfinite(res.q)):
-                self.ik_failures += 1
-                self.ik_last_error = "non-finite IK solution discarded"
-                return self.ik_result
-            t = res.torso_in_world
-            actual = np.stack([t[:3, :3] @ res.fk.pose(f)[:3, 3] + t[:3, 3]
-                               for f in ("l_hand", "r_hand")])
-            err = hands_world_m - actual
-            if np.abs(err).max() < 5e-4:
-                break
-            hands = hands + err @ t[:3, :3]
+        target = IKTarget(self.foot_pose("left"), self.foot_pose("right"), None, None,
+                          com_in_world_m=com, torso_rot_in_world=rot,
+                          other_joints_rad=self.free_joints, hands_in_world_m=hands_world_m)
+        try:
+            res = self.ik.solve(target, warm_start=res)
+        except ValueError as exc:
+            self.ik_failures += 1
+            self.ik_last_error = str(exc)
+            return self.ik_result
+        if not np.all(np.isfinite(res.q)):
+            self.ik_failures += 1
+            self.ik_last_error = "non-finite IK solution discarded"
+            return self.ik_result
         if not res.reachable:
             self.ik_failures += 1
             self.ik_last_error = (f"unreachable: foot {max(res.foot_pos_err_m):.4f} m, hand "

@@ -14,6 +14,7 @@ z̈_c = 0), F_xi = −m_i ẍ_0 ± F, τ = m_i g x_i^h with x_i^h the true hand 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -80,20 +81,30 @@ def true_zmp(com: np.ndarray, acc: np.ndarray, hand_rel_com: np.ndarray, spring_
 # ---------------------------------------------------------------- support polygon
 
 
+def _edges(polygon: np.ndarray, point: np.ndarray):
+    """Per edge of a convex CCW polygon: signed distance of ``point`` to its line (positive
+    inside) and the nearest point of the segment. Plain floats: polygons have a handful of
+    vertices, where numpy's per-call cost dominates."""
+    pts = np.asarray(polygon, dtype=float).tolist()
+    px, py = float(point[0]), float(point[1])
+    out = []
+    for (ax, ay), (bx, by) in zip(pts, pts[1:] + pts[:1]):
+        ex, ey = bx - ax, by - ay
+        rx, ry = px - ax, py - ay
+        length2 = ex * ex + ey * ey
+        t = min(max((rx * ex + ry * ey) / length2, 0.0), 1.0) if length2 > 0.0 else 0.0
+        out.append(((ex * ry - ey * rx) / math.sqrt(length2) if length2 > 0.0 else 0.0,
+                    (ax + t * ex, ay + t * ey)))
+    return out, px, py
+
+
 def signed_distance(polygon: np.ndarray, point: np.ndarray) -> float:
     """Signed distance (m) from ``point`` (2,) to a convex CCW ``polygon`` (k, 2): positive
     inside (distance to the nearest edge), negative outside (distance to the polygon)."""
-    p = np.asarray(polygon, dtype=float)
-    q = np.roll(p, -1, axis=0)
-    e = q - p
-    length = np.hypot(e[:, 0], e[:, 1])
-    rel = point - p
-    cross = (e[:, 0] * rel[:, 1] - e[:, 1] * rel[:, 0]) / length
-    if np.all(cross >= 0.0):
-        return float(cross.min())
-    t = np.clip((rel * e).sum(axis=1) / (length * length), 0.0, 1.0)
-    nearest = p + t[:, None] * e
-    return -float(np.min(np.hypot(*(point - nearest).T)))
+    edges, px, py = _edges(polygon, point)
+    if all(d >= 0.0 for d, _ in edges):
+        return min(d for d, _ in edges)
+    return -min(math.hypot(px - x, py - y) for _, (x, y) in edges)
 
 
 def contains(polygon: np.ndarray, point: np.ndarray) -> bool:
@@ -102,10 +113,7 @@ def contains(polygon: np.ndarray, point: np.ndarray) -> bool:
 
 def clip_to_polygon(polygon: np.ndarray, point: np.ndarray) -> np.ndarray:
     """The nearest point of a convex polygon to ``point`` (the point itself when inside)."""
-    if contains(polygon, point):
-        return np.asarray(point, dtype=float).copy()
-    p = np.asarray(polygon, dtype=float)
-    e = np.roll(p, -1, axis=0) - p
-    t = np.clip(((point - p) * e).sum(axis=1) / (e * e).sum(axis=1), 0.0, 1.0)
-    nearest = p + t[:, None] * e
-    return nearest[int(np.argmin(np.hypot(*(point - nearest).T)))]
+    edges, px, py = _edges(polygon, point)
+    if all(d >= 0.0 for d, _ in edges):
+        return np.array([px, py])
+    return np.array(min((n for _, n in edges), key=lambda n: math.hypot(px - n[0], py - n[1])))

@@ -71,20 +71,26 @@ def foot_pressure(zmp: np.ndarray, soles: list[np.ndarray | None]) -> FootPressu
     """Split the ZMP over the soles in contact (lever rule between the sole centres) and clip
     each foot's CoP to its sole: a CoP cannot leave the foot, the ZMP can (tipping)."""
     cop = np.full((2, 2), np.nan)
-    centres = [None if s is None else s.mean(axis=0) for s in soles]
+    zx, zy = float(zmp[0]), float(zmp[1])
     on = [i for i in (0, 1) if soles[i] is not None]
+    centres = {i: soles[i].mean(axis=0).tolist() for i in on}
     w = [0.0, 0.0]
     if len(on) == 1:
         w[on[0]] = 1.0
     elif len(on) == 2:
-        axis = centres[1] - centres[0]
-        s = float(np.clip((zmp - centres[0]) @ axis / max(axis @ axis, 1e-12), 0.0, 1.0))
-        w = [1.0 - s, s]
-    mix = sum(w[i] * centres[i] for i in on) if on else zmp
+        (ax, ay), (bx, by) = centres[0], centres[1]
+        ex, ey = bx - ax, by - ay
+        t = ((zx - ax) * ex + (zy - ay) * ey) / max(ex * ex + ey * ey, 1e-12)
+        t = min(max(t, 0.0), 1.0)
+        w = [1.0 - t, t]
+    if not on:
+        return FootPressure((0.0, 0.0), cop, np.full(2, np.nan))
+    mx = sum(w[i] * centres[i][0] for i in on)
+    my = sum(w[i] * centres[i][1] for i in on)
     for i in on:
-        cop[i] = clip_to_polygon(soles[i], centres[i] + (zmp - mix))
-    total = sum(w[i] * cop[i] for i in on) if on else np.full(2, np.nan)
-    return FootPressure((w[0], w[1]), cop, np.asarray(total, dtype=float))
+        cop[i] = clip_to_polygon(soles[i], (centres[i][0] + zx - mx, centres[i][1] + zy - my))
+    total = w[on[0]] * cop[on[0]] if len(on) == 1 else w[0] * cop[0] + w[1] * cop[1]
+    return FootPressure((w[0], w[1]), cop, total)
 
 
 @dataclass
