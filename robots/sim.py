@@ -177,6 +177,7 @@ class SimPair:
             raise ValueError("initial_zmp_m must be a finite (2, 2) array")
         self.bodies = [self._make_body(i, None if zmp0 is None else zmp0[i]) for i in (0, 1)]
         self.monitors = [MonitorState(), MonitorState()]
+        self._consts: tuple | None = None
         self._update_truth(0.0)
 
     # --- construction -------------------------------------------------------------------
@@ -265,31 +266,40 @@ class SimPair:
         self.tick += 1
         self._update_truth(dt)
 
+    def _pair_constants(self) -> tuple:
+        """Per-robot constants of the truth (masses, heights, stiffnesses), built once."""
+        if self._consts is None:
+            pair = self.params.pair
+            self._consts = (
+                np.array([r.mass_kg for r in pair.robots]),
+                np.array([r.com_height_m for r in pair.robots]),
+                [(r.stiffness_x_n_per_m, r.stiffness_y_n_per_m) for r in pair.robots],
+                (self.params.grip_span_m, pair.distance_y_m),
+                [(r.hand_ref_x_m, r.hand_ref_y_m) for r in pair.robots])
+        return self._consts
+
     def _update_truth(self, dt: float, advance: bool = True) -> None:
         p, pair = self.params, self.params.pair
         g = pair.gravity_m_per_s2
         lim = p.monitors.arm_limit_m
+        masses, z_c, k, rest, h_ref = self._pair_constants()
         cw = [b.com_world for b in self.bodies]                 # (3, 2) each
-        h = np.array([[r.hand_ref_x_m, r.hand_ref_y_m] for r in pair.robots])
-        h = h + np.array([b.hand_offset_m[:2] for b in self.bodies])
-        rest = np.array([p.grip_span_m, pair.distance_y_m])
-        masses = np.array([r.mass_kg for r in pair.robots])
+        h = [[h_ref[i][a] + float(self.bodies[i].hand_offset_m[a]) for a in (0, 1)] for i in (0, 1)]
         carried = self.load_mass_kg * np.array([self.share(0), self.share(1)])
-        z_c = np.array([r.com_height_m for r in pair.robots])
-        k = np.array([[r.stiffness_x_n_per_m, r.stiffness_y_n_per_m] for r in pair.robots])
         self.spring_force = np.zeros(2)
         self.rel_disp = np.zeros(2)
         self.hand_disp = np.zeros((2, 2))
         zmp = np.zeros((2, 2))
         for a in (0, 1):
-            delta = cw[1][0, a] - cw[0][0, a] - (rest[a] + h[0, a] - h[1, a])
-            spr = series_springs(delta, k[0, a], k[1, a], lim, p.rigid_stiffness_n_per_m)
+            x1, x2 = float(cw[0][0, a]), float(cw[1][0, a])
+            a1, a2 = float(cw[0][2, a]), float(cw[1][2, a])
+            delta = x2 - x1 - (rest[a] + h[0][a] - h[1][a])
+            spr = series_springs(delta, k[0][a], k[1][a], lim, p.rigid_stiffness_n_per_m)
             self.spring_force[a], self.rel_disp[a] = spr.force_n, delta
             self.hand_disp[:, a] = spr.disp_m
-            acc = np.array([cw[0][2, a], cw[1][2, a]])
-            acc0 = acc[0] + spr.weight1 * (acc[1] - acc[0])
-            hand_rel = h[:, a] + np.array(spr.disp_m)
-            zmp[:, a] = true_zmp(np.array([cw[0][0, a], cw[1][0, a]]), acc, hand_rel,
+            acc0 = a1 + spr.weight1 * (a2 - a1)
+            hand_rel = np.array([h[0][a] + spr.disp_m[0], h[1][a] + spr.disp_m[1]])
+            zmp[:, a] = true_zmp(np.array([x1, x2]), np.array([a1, a2]), hand_rel,
                                  spr.force_n, acc0, masses, carried, z_c, g)
             if a == 0:
                 self.acc_object = acc0
@@ -297,15 +307,17 @@ class SimPair:
         self.carried = carried
         z_hand = p.ik_com_height_m + p.hand_height_rel_com_m
         half = 0.5 * pair.object_width_m
-        self.object_pos = np.array([cw[0][0, 0] + h[0, 0] + self.hand_disp[0, 0]
-                                    + 0.5 * p.grip_span_m,
-                                    cw[0][0, 1] + h[0, 1] + self.hand_disp[0, 1], z_hand])
+        d = self.hand_disp.tolist()
+        c1 = cw[0][0].tolist()
+        self.object_pos = np.array([c1[0] + h[0][0] + d[0][0] + 0.5 * p.grip_span_m,
+                                    c1[1] + h[0][1] + d[0][1], z_hand])
         self._hands = []
         for i, b in enumerate(self.bodies):
-            centre = np.array([*(cw[i][0] + h[i] + self.hand_disp[i]),
-                               z_hand + b.hand_offset_m[2]])
-            left = np.array([-math.sin(b.yaw_rad), math.cos(b.yaw_rad), 0.0]) * half
-            self._hands.append(np.vstack([centre + left, centre - left]))
+            ci = cw[i][0].tolist()
+            cx, cy = ci[0] + h[i][0] + d[i][0], ci[1] + h[i][1] + d[i][1]
+            cz = z_hand + float(b.hand_offset_m[2])
+            lx, ly = -math.sin(b.yaw_rad) * half, math.cos(b.yaw_rad) * half
+            self._hands.append(np.array([[cx + lx, cy + ly, cz], [cx - lx, cy - ly, cz]]))
         if not advance:
             return
         solve = (self.tick - 1) % p.ik_every_ticks == 0 or self.tick == 0
@@ -315,8 +327,7 @@ class SimPair:
             poly = b.support_polygon()
             margin = signed_distance(poly, zmp[i]) if len(poly) >= 3 else -float("inf")
             self.monitors[i] = update_monitor(self.monitors[i], p.monitors, margin,
-                                              float(np.max(np.abs(self.hand_disp[i]))),
-                                              self.t_s, dt)
+                                              max(abs(d[i][0]), abs(d[i][1])), self.t_s, dt)
         self._measure()
 
     def _measure(self) -> None:
