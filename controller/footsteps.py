@@ -119,18 +119,20 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
 def chord(polygon: np.ndarray, points: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
     """Extent of a convex CCW polygon along ``axis`` (0: x, 1: y) on the lines through each of
     ``points`` (n, 2) parallel to that axis: the interval the per-axis ZMP bound uses.
-    A line missing the polygon gives (nan, nan)."""
+    A line missing the polygon gives (nan, nan). ``polygon`` may also be one polygon per
+    point, (n, m, 2) (pad shorter ones by repeating a vertex: a zero edge constrains nothing)."""
     pts = np.atleast_2d(points)
-    p = polygon
-    q = np.roll(polygon, -1, axis=0)
-    ex, ey = q[:, 0] - p[:, 0], q[:, 1] - p[:, 1]            # (m,)
+    p = np.asarray(polygon, dtype=float)
+    q = np.roll(p, -1, axis=-2)
+    ex, ey = q[..., 0] - p[..., 0], q[..., 1] - p[..., 1]    # (m,) or (n, m)
+    px, py = p[..., 0], p[..., 1]
     # Inside: cross(q − p, z − p) ≥ 0, i.e. coef · t + const ≥ 0 with t = z[axis].
     if axis == 0:
-        coef = np.broadcast_to(-ey, (len(pts), len(p)))
-        const = ex * (pts[:, 1:2] - p[:, 1]) + ey * p[:, 0]
+        coef = np.broadcast_to(-ey, (len(pts), p.shape[-2]))
+        const = ex * (pts[:, 1:2] - py) + ey * px
     else:
-        coef = np.broadcast_to(ex, (len(pts), len(p)))
-        const = -ey * (pts[:, 0:1] - p[:, 0]) - ex * p[:, 1]
+        coef = np.broadcast_to(ex, (len(pts), p.shape[-2]))
+        const = -ey * (pts[:, 0:1] - px) - ex * py
     with np.errstate(divide="ignore", invalid="ignore"):
         bound = -const / coef
     lo = np.max(np.where(coef > 1e-15, bound, -np.inf), axis=1)
@@ -140,6 +142,18 @@ def chord(polygon: np.ndarray, points: np.ndarray, axis: int) -> tuple[np.ndarra
     lo = np.where(bad, np.nan, lo)
     hi = np.where(bad, np.nan, hi)
     return lo, hi
+
+
+def _padded_polygons(phases) -> np.ndarray:
+    """The phases' support polygons as one (n, m, 2) array, shorter ones padded by repeating
+    their last vertex."""
+    m = max(len(ph.polygon) for ph in phases)
+    out = np.empty((len(phases), m, 2))
+    for j, ph in enumerate(phases):
+        k = len(ph.polygon)
+        out[j, :k] = ph.polygon
+        out[j, k:] = ph.polygon[-1]
+    return out
 
 
 @functools.lru_cache(maxsize=4096)
@@ -278,31 +292,33 @@ class ReferenceTrack:
 
 
 def sample_plan(plan: WalkPlan, period_s: float, style: str = "smooth",
-                extra_s: float = 0.0, bounds: bool = True) -> ReferenceTrack:
-    """Sample both robots' ZMP references and support bounds every ``period_s``
-    (``bounds=False`` leaves the bounds at ∓inf, for a controller without ZMP constraints)."""
+                extra_s: float = 0.0, bounds: bool = True, t0_s: float = 0.0) -> ReferenceTrack:
+    """Sample both robots' ZMP references and support bounds at t0_s + k·period_s over the
+    plan's duration (phase times are absolute; ``bounds=False`` leaves the bounds at ∓inf,
+    for a controller without ZMP constraints)."""
     k_total = int(math.ceil((plan.duration_s + extra_s) / period_s)) + 1
-    t = np.arange(k_total) * period_s
+    t = t0_s + np.arange(k_total) * period_s
     ref = np.empty((k_total, 2, 2))
-    lo = np.empty((k_total, 2, 2))
-    hi = np.empty((k_total, 2, 2))
+    lo = np.full((k_total, 2, 2), -np.inf)
+    hi = np.full((k_total, 2, 2), np.inf)
     ds = np.empty((k_total, 2), dtype=bool)
     for i in (0, 1):
         phases = plan.phases[i]
+        starts = np.array([p.t_start_s for p in phases])
         ends = np.array([p.t_end_s for p in phases])
         idx = np.minimum(np.searchsorted(ends, t, side="right"), len(phases) - 1)
-        for j, ph in enumerate(phases):
-            sel = np.nonzero(idx == j)[0]
-            if len(sel) == 0:
-                continue
-            span = ph.t_end_s - ph.t_start_s
-            s = np.ones(len(sel)) if span <= 0 else np.clip((t[sel] - ph.t_start_s) / span, 0, 1)
-            if style == "staircase":
-                s = (s >= 0.5).astype(float)
-            z = (1.0 - s)[:, None] * ph.zmp_start + s[:, None] * ph.zmp_end
-            ref[sel, i] = z
+        span = (ends - starts)[idx]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = np.where(span > 0, np.clip((t - starts[idx]) / span, 0.0, 1.0), 1.0)
+        if style == "staircase":
+            s = (s >= 0.5).astype(float)
+        z0 = np.array([p.zmp_start for p in phases])[idx]
+        z1 = np.array([p.zmp_end for p in phases])[idx]
+        z = (1.0 - s)[:, None] * z0 + s[:, None] * z1
+        ref[:, i] = z
+        if bounds:
+            polys = _padded_polygons(phases)[idx]
             for a in (0, 1):
-                lo[sel, i, a], hi[sel, i, a] = chord(ph.polygon, z, a) if bounds else \
-                    (-np.inf, np.inf)
-            ds[sel, i] = ph.double_support
+                lo[:, i, a], hi[:, i, a] = chord(polys, z, a)
+        ds[:, i] = np.array([p.double_support for p in phases])[idx]
     return ReferenceTrack(period_s, ref, lo, hi, ds)

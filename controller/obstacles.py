@@ -116,12 +116,16 @@ class ObstacleMap:
     def sole_hit(self, robot: int, side: str, x_m: float, y_m: float,
                  yaw_rad: float) -> Collision | None:
         """Collision of a sole whose ankle is at (x, y, yaw); robot is 0 or 1."""
+        if not self.polygons:
+            return None
         return self.hit(sole_corners(x_m, y_m, yaw_rad, side),
                         f"robot {robot + 1} {side} sole at ({x_m:.3f}, {y_m:.3f})")
 
     def object_hit(self, x_m: float, y_m: float, yaw_rad: float, along_m: float,
                    across_m: float) -> Collision | None:
         """Collision of the carried object's footprint centred at (x, y), axis at yaw."""
+        if not self.polygons:
+            return None
         return self.hit(rectangle(x_m, y_m, yaw_rad, along_m, across_m),
                         f"object at ({x_m:.3f}, {y_m:.3f})")
 

@@ -22,6 +22,7 @@ support bounds on the control grid) come from controller.planner_refs.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from enum import Enum
@@ -233,8 +234,11 @@ def _clip_landing(stance: Pose, landing: Pose, side: str, p: PlannerParams) -> P
 
 
 # --- one step ---------------------------------------------------------------------------------
+@functools.lru_cache(maxsize=1024)
 def _make_step(cfg: PairConfig, index: int, t0: float, side: int, advance: Pose, closing: bool,
                along_m: tuple[float, float], p: PlannerParams) -> PairStep:
+    """One pair step from ``cfg`` (pure: cached, as a receding planner re-makes the same
+    future steps every tick)."""
     g = p.gait
     pose = compose_pose(cfg.pose, advance)
     u = np.array([math.cos(pose[2]), math.sin(pose[2])])

@@ -10,8 +10,6 @@ planned step the feet are taken to close (a safe assumption past the receding ho
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 
 from controller.footsteps import (Footstep, ReferenceTrack, SupportPhase, WalkPlan,
@@ -75,11 +73,8 @@ def reference_track(plan: LocalPlan, params: PlannerParams, period_s: float,
     span = horizon_steps * period_s
     if phases is None:
         phases = support_phases(plan, params, plan.t_s + span)
-    shifted = tuple(tuple(replace(ph, t_start_s=ph.t_start_s - plan.t_s,
-                                  t_end_s=ph.t_end_s - plan.t_s) for ph in robot)
-                    for robot in phases)
-    track = sample_plan(WalkPlan((), shifted, span), period_s, params.gait.zmp_style,
-                        bounds=bounds)
+    track = sample_plan(WalkPlan((), phases, span), period_s, params.gait.zmp_style,
+                        bounds=bounds, t0_s=plan.t_s)
     n = horizon_steps + 1
     return ReferenceTrack(period_s, track.zmp_ref_m[:n], track.zmp_min_m[:n],
                           track.zmp_max_m[:n], track.double_support[:n])
