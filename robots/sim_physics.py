@@ -14,9 +14,9 @@ z̈_c = 0), F_xi = −m_i ẍ_0 ± F, τ = m_i g x_i^h with x_i^h the true hand 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
 
@@ -81,30 +81,41 @@ def true_zmp(com: np.ndarray, acc: np.ndarray, hand_rel_com: np.ndarray, spring_
 # ---------------------------------------------------------------- support polygon
 
 
-def _edges(polygon: np.ndarray, point: np.ndarray):
-    """Per edge of a convex CCW polygon: signed distance of ``point`` to its line (positive
-    inside) and the nearest point of the segment. Plain floats: polygons have a handful of
-    vertices, where numpy's per-call cost dominates."""
-    pts = np.asarray(polygon, dtype=float).tolist()
-    px, py = float(point[0]), float(point[1])
-    out = []
-    for (ax, ay), (bx, by) in zip(pts, pts[1:] + pts[:1]):
+@nb.njit(cache=True, nogil=True)
+def _nearest(poly: np.ndarray, px: float, py: float) -> tuple[float, float, float]:
+    """Signed distance of (px, py) to a convex CCW polygon (k, 2) — positive inside: to the
+    nearest edge line; negative outside: to the polygon — and the polygon's nearest point
+    (the point itself when inside)."""
+    k = poly.shape[0]
+    inside, d_in = True, np.inf
+    d_out, nx, ny = np.inf, px, py
+    for j in range(k):
+        ax, ay = poly[j, 0], poly[j, 1]
+        bx, by = poly[(j + 1) % k, 0], poly[(j + 1) % k, 1]
         ex, ey = bx - ax, by - ay
         rx, ry = px - ax, py - ay
         length2 = ex * ex + ey * ey
-        t = min(max((rx * ex + ry * ey) / length2, 0.0), 1.0) if length2 > 0.0 else 0.0
-        out.append(((ex * ry - ey * rx) / math.sqrt(length2) if length2 > 0.0 else 0.0,
-                    (ax + t * ex, ay + t * ey)))
-    return out, px, py
+        if length2 <= 0.0:
+            continue
+        side = (ex * ry - ey * rx) / np.sqrt(length2)
+        if side < 0.0:
+            inside = False
+        d_in = min(d_in, side)
+        t = min(max((rx * ex + ry * ey) / length2, 0.0), 1.0)
+        cx, cy = ax + t * ex, ay + t * ey
+        d = np.hypot(px - cx, py - cy)
+        if d < d_out:
+            d_out, nx, ny = d, cx, cy
+    if inside:
+        return d_in, px, py
+    return -d_out, nx, ny
 
 
 def signed_distance(polygon: np.ndarray, point: np.ndarray) -> float:
     """Signed distance (m) from ``point`` (2,) to a convex CCW ``polygon`` (k, 2): positive
     inside (distance to the nearest edge), negative outside (distance to the polygon)."""
-    edges, px, py = _edges(polygon, point)
-    if all(d >= 0.0 for d, _ in edges):
-        return min(d for d, _ in edges)
-    return -min(math.hypot(px - x, py - y) for _, (x, y) in edges)
+    return float(_nearest(np.ascontiguousarray(polygon, dtype=float), float(point[0]),
+                          float(point[1]))[0])
 
 
 def contains(polygon: np.ndarray, point: np.ndarray) -> bool:
@@ -113,7 +124,5 @@ def contains(polygon: np.ndarray, point: np.ndarray) -> bool:
 
 def clip_to_polygon(polygon: np.ndarray, point: np.ndarray) -> np.ndarray:
     """The nearest point of a convex polygon to ``point`` (the point itself when inside)."""
-    edges, px, py = _edges(polygon, point)
-    if all(d >= 0.0 for d, _ in edges):
-        return np.array([px, py])
-    return np.array(min((n for _, n in edges), key=lambda n: math.hypot(px - n[0], py - n[1])))
+    _, x, y = _nearest(np.ascontiguousarray(polygon, dtype=float), float(point[0]), float(point[1]))
+    return np.array([x, y])
