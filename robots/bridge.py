@@ -12,6 +12,12 @@ stiffness) and make the arms compliant (stiffness ramped to ``arm_safe_stiffness
 ``stop_ramp_s``, targets following the measured arm angles). A command's deadline is
 ``receipt + (valid_until_s - stamp_s)`` on this process's monotonic clock (robust to clock
 offsets between machines), capped at ``max_validity_s``. The stop path cannot raise.
+
+Com mode (CoM reference + footsteps) on any backend but the simulator (which does its own IK):
+a :class:`~robots.com_walker.ComWalker`, anchored on the measured posture when com mode starts,
+turns the latest reference into joints at every cycle; they take the same path as joint
+targets (velocity clamp, limits, finite check). A safe stop or a 'hold' ends the walk: the feet
+stay where they are (targets held), the next com command anchors a new walker.
 """
 
 from __future__ import annotations
@@ -19,6 +25,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import logging
+import math
 import threading
 import time
 from typing import Any
@@ -26,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from robots.backends.base import Backend, SensorFrame, cop_from_fsr
+from robots.com_walker import ComReference, ComWalker, WalkerParams, warm_up
 from server import schemas, transport
 from server.schemas import JOINT_LIMITS_RAD, JOINT_VEL_LIMITS_RAD_S
 
@@ -56,6 +64,14 @@ class BridgeConfig:
     server_role: str = "server"          # its liveliness leaving triggers a safe stop
     read_timeout_s: float = 0.1
     reconnect_period_s: float = 0.5
+    heading_rad: float | None = None     # com mode: odometry heading (None: robot 1 0, robot 2 π)
+    walker: WalkerParams = WalkerParams()
+
+    @property
+    def heading(self) -> float:
+        if self.heading_rad is not None:
+            return self.heading_rad
+        return 0.0 if self.robot == 1 else math.pi
 
 
 class Bridge:
@@ -89,10 +105,14 @@ class Bridge:
         self.stop_reason = ""
         self.send_refused = 0
         self.sensor_nonfinite = 0
+        self._walker: ComWalker | None = None
+        self._walker_failures_done = 0
         self._frame: SensorFrame | None = None
         self._reconnect_at = 0.0
         self._stop_event = threading.Event()
         self._thread: threading.Thread | None = None
+        if backend.name != "sim":
+            warm_up()                            # the first IK solve is not in a robot cycle
         if node is not None:
             self.commands = node.command_queue(transport.cmd_key(config.pair, config.robot),
                                                expect_robot=config.robot)
@@ -137,6 +157,7 @@ class Bridge:
             self._stop_k0 = None if self._out_k is None else self._out_k.copy()
             self._cmd = None
             self._interp = None
+            self._end_walk()
             self._transition(Safety.STOPPING, reason)
             try:
                 self.backend.stop_walk()
@@ -183,30 +204,79 @@ class Bridge:
                 self.backend.stop_walk()
             if self._state in (Safety.SAFE, Safety.WALKING):
                 self._interp = None
+                self._end_walk()
                 self._cmd = None
                 self.stop_reason = ""
                 self._transition(Safety.IDLE, "hold command")
             return
         if self._state not in (Safety.IDLE, Safety.WALKING):
             raise schemas.MessageRejected("not_armed", f"{self._state}: send 'hold' to re-arm")
+        ref, walker = self._walk_reference(cmd, recv_s)
         self._last_cmd_seq = cmd.seq
         if self._last_cmd_recv is not None:
             self._cmd_period = float(np.clip(0.8 * self._cmd_period
                                              + 0.2 * (recv_s - self._last_cmd_recv), 0.005, 0.05))
         self._last_cmd_recv = recv_s
+        if walker is not None:                   # com mode starts: the walker takes the legs
+            if self._cmd is not None and self._cmd.mode == "walk":
+                self.backend.stop_walk()
+            self._walker, self._interp = walker, None
+        elif ref is not None and self._walker is not None:
+            self._walker.update(ref)
+        else:
+            self._end_walk()
         self._cmd = cmd
         self.cmd_deadline = deadline
-        if cmd.joint_pos_rad is not None and self._out_q is not None:
+        if ref is None and cmd.joint_pos_rad is not None and self._out_q is not None:
             target = np.clip(np.array(cmd.joint_pos_rad), _LO, _HI)
             start = self._interp[1] if self._interp is not None else self._out_q.copy()
             self._interp = (start, target, recv_s, self._cmd_period)   # previous → new target
         if cmd.walk_vel is not None and self.backend.has_walk_engine:
             self.backend.walk(*cmd.walk_vel)
-        if cmd.footsteps or (cmd.mode == "com" and self.backend.name == "sim"):
+        if ref is None and (cmd.footsteps or (cmd.mode == "com" and self.backend.name == "sim")):
             self.backend.footsteps(cmd.footsteps)     # com mode: the list replaces the plan
         if cmd.com_ref is not None:
             self.backend.set_com_ref(cmd.com_ref.pos_m, cmd.com_ref.vel_m_s)
         self._transition(Safety.WALKING, f"command {cmd.seq} ({cmd.mode})")
+
+    def _walk_reference(self, cmd: schemas.RobotCommand, recv_s: float
+                        ) -> tuple[ComReference | None, ComWalker | None]:
+        """A com command's checked reference (None if the walker does not take this command)
+        and, if com mode starts with it, a new walker anchored on the measured posture.
+        MessageRejected before anything changed."""
+        if cmd.mode != "com" or self.backend.name == "sim":      # the simulator does its own IK
+            return None, None
+        try:
+            ref = ComReference.from_command(cmd, recv_s)
+        except ValueError as exc:
+            raise schemas.MessageRejected("invalid", str(exc)) from None
+        if self._walker is not None or self._frame is None:
+            return ref, None
+        try:
+            return ref, ComWalker(self._frame.joint_pos_rad, ref, self.cfg.heading,
+                                  self.cfg.walker)
+        except ValueError as exc:
+            raise schemas.MessageRejected("not_standing", str(exc)) from None
+
+    def _end_walk(self) -> None:
+        walker, self._walker = self._walker, None
+        if walker is not None:
+            self._walker_failures_done += walker.failures
+
+    @property
+    def ik_failures(self) -> int:
+        """Com-mode IK solves whose joints were not used (the last finite ones were sent)."""
+        return self._walker_failures_done + (0 if self._walker is None else self._walker.failures)
+
+    def _walker_joints(self, now: float) -> np.ndarray:
+        walker = self._walker
+        assert walker is not None
+        before = walker.failures
+        q = walker.joints(now)
+        if walker.failures > before and walker.failures % 100 == 1:
+            log.warning("robot %d: com-mode IK failed %d times, holding the last joints: %s",
+                        self.cfg.robot, walker.failures, walker.last_error)
+        return q
 
     def _process_commands(self, now: float) -> None:
         for cmd, recv_s in self.commands.drain():
@@ -225,7 +295,9 @@ class Bridge:
             self._out_t = now
         q, k = self._out_q.copy(), self._out_k.copy()
         if self._state is Safety.WALKING and self._cmd is not None:
-            if self._interp is not None:
+            if self._walker is not None:
+                q = self._walker_joints(now)
+            elif self._interp is not None:
                 q0, q1, t0, period = self._interp
                 q = q0 + (q1 - q0) * min(1.0, (now - t0) / period)
             if self._cmd.stiffness is not None:

@@ -42,17 +42,19 @@ def command(seq: int, robot: int = 1, mode: str = "joints", **kw) -> schemas.Rob
 
 
 class Streamer:
-    """Publishes (or submits) a command at 60 Hz in a thread; ``last_s`` is the last send."""
+    """Publishes (or submits) a command at 60 Hz in a thread; ``last_s`` is the last send.
+    ``make(seq)`` builds each command (default: :func:`command` with ``kw``)."""
 
-    def __init__(self, send, **kw) -> None:
+    def __init__(self, send, make=None, **kw) -> None:
         self.send, self.kw, self.seq, self.last_s = send, kw, 0, 0.0
+        self.make = make or (lambda seq: command(seq, **self.kw))
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
 
     def _run(self) -> None:
         while not self._stop.is_set():
             self.seq += 1
-            self.send(command(self.seq, **self.kw))
+            self.send(self.make(self.seq))
             self.last_s = time.monotonic()
             time.sleep(1 / 60)
 
@@ -241,14 +243,21 @@ def test_lola_backend_against_the_fake_robot_end() -> None:
             bridge.stop()
 
 
+def naoqi_bridge(fake: FakeNaoqi, robot: int) -> Bridge:
+    """A started bridge on the NAOqi backend against ``fake``, IDLE once the wait succeeds."""
+    from robots.backends.naoqi import NaoqiBackend
+    bridge = Bridge(NaoqiBackend(fake.url), BridgeConfig(robot=robot))
+    bridge.start()
+    wait_until(lambda: bridge.state is Safety.IDLE)
+    return bridge
+
+
 def naoqi_scenario() -> None:
     """Run in a child process (libqi may abort at interpreter exit): prints a JSON result."""
-    from robots.backends.naoqi import LEG_JOINTS, NaoqiBackend
+    from robots.backends.naoqi import LEG_JOINTS
     out: dict = {}
     with FakeNaoqi() as fake:
-        bridge = Bridge(NaoqiBackend(fake.url), BridgeConfig(robot=2))
-        bridge.start()
-        wait_until(lambda: bridge.state is Safety.IDLE)
+        bridge = naoqi_bridge(fake, 2)
         out["idle"] = bridge.state is Safety.IDLE
         with Streamer(bridge.submit, robot=2, stiffness=[0.7] * 25) as s:
             out["tracked"] = wait_until(lambda: np.allclose(
@@ -268,21 +277,30 @@ def naoqi_scenario() -> None:
         out["legs_left_to_walk_engine"] = all(
             not legs & set(a[0]) for n, a in calls[walk_i + 1:stop_i] if n == "setAngles")
         out["move"] = [list(a) for n, a in calls if n == "move"][-1]
-        out["nonfinite"] = fake.motion.nonfinite
-
-        out["arm_stiffness"] = max(fake.motion.getStiffnesses(
-            [LOLA_JOINTS[i] for i in ARM_JOINTS]))
+        out.update(naoqi_outcome(fake))
     print(json.dumps(out), flush=True)
     os._exit(0)
 
 
-def test_naoqi_backend_against_a_qi_hosted_fake_robot() -> None:
+def naoqi_outcome(fake: FakeNaoqi) -> dict:
+    """What every NAOqi scenario reports of the fake: non-finite calls, the arms' stiffness."""
+    return {"nonfinite": fake.motion.nonfinite, "arm_stiffness": max(
+        fake.motion.getStiffnesses([LOLA_JOINTS[i] for i in ARM_JOINTS]))}
+
+
+def run_scenario(module: str, function: str, timeout_s: float = 30.0) -> dict:
+    """Run ``module.function()`` of tests/ in a child process (libqi may abort at interpreter
+    exit) and return the JSON result it printed last."""
     code = (f"import sys; sys.path[:0] = [{ROOT!r}, {HERE!r}]; "
-            "import test_bridge; test_bridge.naoqi_scenario()")
+            f"import {module}; {module}.{function}()")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          timeout=30)
+                          timeout=timeout_s)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def test_naoqi_backend_against_a_qi_hosted_fake_robot() -> None:
+    out = run_scenario("test_bridge", "naoqi_scenario")
     assert out["idle"] and out["tracked"] and out["first_names_in_lola_order"], out
     assert out["legs_left_to_walk_engine"], out
     assert out["move"] == [0.05, 0.0, 0.1], out

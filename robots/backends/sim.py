@@ -13,13 +13,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from controller.footsteps import Footstep
 from robots.backends.base import Backend, BackendError, SensorFrame
 from robots.backends.base import FSR_POS_LEFT_M, FSR_POS_RIGHT_M
 from robots.sim import SimPair, SimSnapshot
 from robots.sim_body import RobotCommand as SimCommand
+from robots.swing import absolute_footsteps
 
-DEFAULT_SWING_S = 0.4
 log = logging.getLogger("tandem.sim")
 
 
@@ -154,12 +153,7 @@ class SimBackend(Backend):
 
     def footsteps(self, steps: Sequence[object]) -> None:
         with self.clock.lock:
-            t = self.clock.sim.t_s
-            out = []
-            for s in steps:
-                lift = s.lift_t_s if s.lift_t_s is not None else max(0.0, s.t_s - DEFAULT_SWING_S)
-                out.append(Footstep(self.i, "left" if s.side == "L" else "right", s.x_m, s.y_m,
-                                    s.yaw_rad, t + lift, t + s.t_s))
+            out = absolute_footsteps(steps, self.i, self.clock.sim.t_s)
             self.clock.sim.apply_command(self.i, SimCommand(footsteps=tuple(out)))
 
     def set_com_ref(self, pos_m: Sequence[float], vel_m_s: Sequence[float]) -> None:

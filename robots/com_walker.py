@@ -1,0 +1,270 @@
+"""Com-mode walking on a real NAO: the server's CoM reference and footsteps → 25 joint targets.
+
+Pure (no clock, no I/O): the bridge passes the time. One :class:`ComWalker` keeps one robot's
+footstep plan and feet and, at any time t, solves the whole-body IK (:class:`robots.ik.NaoIK`)
+for the CoM extrapolated from the latest reference, c(t) = c + ċ (t − t_recv) (at most
+``max_extrapolation_s``), the stance soles flat on the floor, the swinging sole on the shared
+step-height profile (:func:`robots.swing.swing_sole_pose`), an upright torso turned to the mean
+yaw of the two soles, and the hands where they were. The IK places the torso so that the
+whole-body CoM — not the torso — is at c(t).
+
+Frames. Everything is in the robot's odometry frame: the frame the server gives ``com_ref`` and
+``footsteps`` in (the pair's world as this robot believes it, like the simulator's
+``RobotBody`` without the slips it does not know about). A walker is anchored when com mode
+starts: the measured posture (FK, soles on the floor z = 0) is placed with its CoM on the first
+reference's CoM and its feet's heading at ``heading_rad`` — 0 for robot 1, π for robot 2, which
+faces robot 1 (the simulator's convention). From then on it is open loop, as a walking engine's
+odometry is. The CoM height ramps from the measured one to ``com_height_m`` (the MPC's z_c).
+
+Feet. A command's footsteps replace the plan of steps not yet lifted; a swing once begun is
+the robot's own (its re-sent copy is dropped). A foot lifts only from double support.
+
+Hands: the hand points (torso frame) and ElbowYaw/WristYaw of the arm posture measured at the
+anchor, or of the command's ``joint_pos_rad`` when it has one (which also sets head and hands).
+Failures — the IK raising, a non-finite solution, or a solution farther than ``max_err_m`` /
+``max_rot_err_rad`` from its targets — keep the last finite joints and are counted in
+:attr:`ComWalker.failures` with :attr:`ComWalker.last_error`; the output is never non-finite.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from controller.footsteps import Footstep
+from robots.ik import FREE_JOINTS, IKParams, IKResult, IKTarget, NaoIK
+from robots.kinematics import Forward, NaoKinematics, default_kinematics, rot_z
+from robots.nao_model import JOINT_INDEX, N_JOINTS
+from robots.swing import absolute_footsteps, sole_pose, swing_sole_pose
+from server.schemas import JOINT_LIMITS_RAD, ComRef, RobotCommand
+
+SIDES = ("left", "right")
+LEG_JOINTS = np.arange(JOINT_INDEX["LHipYawPitch"], JOINT_INDEX["RAnkleRoll"] + 1)
+UPPER_JOINTS = np.setdiff1d(np.arange(N_JOINTS), LEG_JOINTS)   # head, arms, hands
+_LO = np.array([lo for lo, _ in JOINT_LIMITS_RAD])
+_HI = np.array([hi for _, hi in JOINT_LIMITS_RAD])
+MAX_ANCHOR_SOLE_DZ_M = 0.01        # a posture to start from has both soles on one floor …
+MAX_ANCHOR_SOLE_TILT_RAD = 0.15    # … and level with each other
+
+
+@dataclass(frozen=True)
+class WalkerParams:
+    """Walker settings (m, s, rad)."""
+    com_height_m: float = 0.26           # CoM above the floor (the pair's z_c, nao_pair())
+    height_ramp_s: float = 1.0           # measured → com_height_m, linearly, from the anchor
+    step_height_m: float = 0.02          # swing apex (the simulator's default)
+    max_extrapolation_s: float = 0.1     # a reference is extrapolated at most this long
+    max_err_m: float = 0.005             # an inexact IK solution within these is used …
+    max_rot_err_rad: float = 0.05        # … beyond them it is a failure
+
+
+@dataclass(frozen=True)
+class ComReference:
+    """One com-mode command, checked, on the walker's clock: CoM (x, y) and its velocity in
+    the odometry frame, footsteps with absolute times (sorted by lift-off), and the upper-body
+    joint targets (LoLA order, clamped to the limits; None keeps the posture)."""
+    t_s: float
+    com_pos_m: np.ndarray
+    com_vel_m_s: np.ndarray
+    footsteps: tuple[Footstep, ...]
+    upper_joints_rad: np.ndarray | None = None
+
+    @classmethod
+    def from_command(cls, cmd: RobotCommand, t_s: float) -> ComReference:
+        """The reference of ``cmd`` received at ``t_s``; ValueError if anything is missing
+        or non-finite (a command built in-process has not been through ``schemas.decode``)."""
+        if cmd.com_ref is None:
+            raise ValueError("com mode needs com_ref")
+        pos = np.asarray(cmd.com_ref.pos_m, dtype=float)
+        vel = np.asarray(cmd.com_ref.vel_m_s, dtype=float)
+        if pos.shape != (2,) or vel.shape != (2,) or not (np.isfinite(pos).all()
+                                                          and np.isfinite(vel).all()):
+            raise ValueError(f"com_ref not two finite (x, y): {cmd.com_ref}")
+        steps = absolute_footsteps(cmd.footsteps, cmd.robot - 1, t_s)
+        for f in steps:
+            if not all(math.isfinite(v) for v in (f.x_m, f.y_m, f.yaw_rad, f.lift_s, f.land_s)) \
+                    or f.land_s <= f.lift_s:
+                raise ValueError(f"bad footstep {f}")
+        upper = None
+        if cmd.joint_pos_rad is not None:
+            upper = np.asarray(cmd.joint_pos_rad, dtype=float)
+            if upper.shape != (N_JOINTS,) or not np.isfinite(upper).all():
+                raise ValueError("joint_pos_rad not 25 finite angles")
+            upper = np.clip(upper, _LO, _HI)
+        return cls(float(t_s), pos, vel, tuple(sorted(steps, key=lambda f: f.lift_s)), upper)
+
+
+@dataclass(frozen=True)
+class _Swing:
+    step: Footstep
+    start: np.ndarray       # (3,) x, y, yaw where the foot stood
+    lift_s: float           # actual lift-off (a lift waits for the other foot to land)
+
+
+def anchor_feet(fk: Forward, com_xy_m: np.ndarray, heading_rad: float
+                ) -> tuple[dict[str, np.ndarray], float]:
+    """The feet (x, y, yaw) in the odometry frame and the CoM height (m) of the posture
+    ``fk`` placed on the floor with its CoM above ``com_xy_m``, its feet heading ``heading_rad``.
+    The floor is the soles' mean plane; ValueError if the soles are not on one level floor."""
+    soles = [fk.pose("l_sole"), fk.pose("r_sole")]
+    z = soles[0][:3, 2] + soles[1][:3, 2]
+    z /= np.linalg.norm(z)
+    x = soles[0][:3, 0] + soles[1][:3, 0]
+    x -= (x @ z) * z
+    x /= np.linalg.norm(x)
+    floor = np.column_stack([x, np.cross(z, x), z])            # floor axes in the torso frame
+    origin = 0.5 * (soles[0][:3, 3] + soles[1][:3, 3])
+    tilt = math.acos(min(1.0, float(soles[0][:3, 2] @ soles[1][:3, 2])))
+    dz = abs(float((soles[0][:3, 3] - soles[1][:3, 3]) @ z))
+    if dz > MAX_ANCHOR_SOLE_DZ_M or tilt > MAX_ANCHOR_SOLE_TILT_RAD:
+        raise ValueError(f"not standing on both feet: soles {dz * 1e3:.1f} mm apart in "
+                         f"height, {tilt:.2f} rad apart in tilt")
+    com = floor.T @ (fk.com_in_torso_m - origin)
+    rot = rot_z(heading_rad)[:2, :2]
+    feet = {}
+    for side, T in zip(SIDES, soles):
+        p, ax = floor.T @ (T[:3, 3] - origin), floor.T @ T[:3, 0]
+        xy = np.asarray(com_xy_m, dtype=float) + rot @ (p[:2] - com[:2])
+        feet[side] = np.array([xy[0], xy[1], heading_rad + math.atan2(ax[1], ax[0])])
+    if not all(np.isfinite(f).all() for f in feet.values()) or not math.isfinite(com[2]):
+        raise ValueError("the measured posture gives no floor frame")
+    return feet, float(com[2])
+
+
+class ComWalker:
+    """One robot's walk in com mode, anchored at ``ref`` on the measured joints ``q_rad``."""
+
+    def __init__(self, q_rad: np.ndarray, ref: ComReference, heading_rad: float,
+                 params: WalkerParams = WalkerParams(),
+                 kinematics: NaoKinematics | None = None) -> None:
+        q = np.asarray(q_rad, dtype=float)
+        if q.shape != (N_JOINTS,) or not np.isfinite(q).all():
+            raise ValueError("the measured joints must be 25 finite angles")
+        self.params = params
+        self._kin = kinematics or default_kinematics()
+        self.feet, self._z0 = anchor_feet(self._kin.forward(q), ref.com_pos_m, heading_rad)
+        self.q = q.copy()                        # the last finite joints
+        self.failures = 0                        # solves whose joints were not used
+        self.inexact = 0                         # used, but not reachable to the IK's tolerance
+        self.last_error: str | None = None
+        self._t0 = self._t = ref.t_s
+        self._landed_s = -math.inf
+        self._swing: _Swing | None = None
+        self._pending: list[Footstep] = []
+        self._result: IKResult | None = None
+        self._upper: np.ndarray | None = None
+        self._set_upper(q)
+        self._ref = ref
+        self.update(ref)
+
+    # --- inputs ---------------------------------------------------------------------------
+    def update(self, ref: ComReference) -> None:
+        """Take a new reference: the CoM to extrapolate from, the steps not yet lifted."""
+        self._advance(ref.t_s)
+        if ref.upper_joints_rad is not None:
+            self._set_upper(ref.upper_joints_rad)
+        sw = self._swing
+        self._pending = [f for f in ref.footsteps if f.lift_s >= self._t and not (
+            sw is not None and f.side == sw.step.side and f.lift_s < sw.step.land_s)]
+        self._ref = ref
+
+    def _set_upper(self, q: np.ndarray) -> None:
+        if self._upper is not None and np.array_equal(q[UPPER_JOINTS], self._upper[UPPER_JOINTS]):
+            return
+        self._upper = q.copy()
+        fk = self._kin.forward(q)
+        self._hands = (fk.pose("l_hand")[:3, 3].copy(), fk.pose("r_hand")[:3, 3].copy())
+        self._free = {name: float(q[JOINT_INDEX[name]]) for name in FREE_JOINTS}
+        ey = 0.5 * (q[JOINT_INDEX["LElbowYaw"]] - q[JOINT_INDEX["RElbowYaw"]])   # right mirrors
+        wy = 0.5 * (q[JOINT_INDEX["LWristYaw"]] - q[JOINT_INDEX["RWristYaw"]])
+        self._ik = NaoIK(self._kin, IKParams(elbow_yaw_left_rad=float(ey),
+                                             wrist_yaw_left_rad=float(wy)))
+
+    # --- the plan ---------------------------------------------------------------------------
+    def _advance(self, t_s: float) -> None:
+        """Land and lift feet, in time order, up to ``t_s`` (the walker's time never goes back)."""
+        self._t = t = max(self._t, float(t_s))
+        while True:
+            sw = self._swing
+            if sw is not None:
+                if sw.step.land_s > t:
+                    return
+                self.feet[sw.step.side] = np.array([sw.step.x_m, sw.step.y_m, sw.step.yaw_rad])
+                self._landed_s, self._swing = sw.step.land_s, None
+            elif self._pending and self._pending[0].lift_s <= t:
+                step = self._pending.pop(0)
+                self._swing = _Swing(step, self.feet[step.side].copy(),
+                                     max(step.lift_s, self._landed_s))
+            else:
+                return
+
+    @property
+    def swinging(self) -> str | None:
+        """The side in the air ('left' / 'right'), or None in double support."""
+        return None if self._swing is None else self._swing.step.side
+
+    @property
+    def pending(self) -> tuple[Footstep, ...]:
+        return tuple(self._pending)
+
+    def sole_pose(self, side: str) -> np.ndarray:
+        """(4, 4) target pose of a sole now (odometry frame)."""
+        sw = self._swing
+        if sw is None or sw.step.side != side:
+            x, y, yaw = self.feet[side]
+            return sole_pose(x, y, 0.0, yaw)
+        end = (sw.step.x_m, sw.step.y_m, sw.step.yaw_rad)
+        s = (self._t - sw.lift_s) / (sw.step.land_s - sw.lift_s)
+        return swing_sole_pose(sw.start, end, s, self.params.step_height_m)
+
+    def com_target(self, t_s: float) -> np.ndarray:
+        """(3,) the CoM target at ``t_s``: the reference extrapolated, at the ramped height."""
+        p, ref = self.params, self._ref
+        dt = min(max(t_s - ref.t_s, 0.0), p.max_extrapolation_s)
+        a = 1.0 if p.height_ramp_s <= 0.0 else min(1.0, max(0.0, t_s - self._t0) / p.height_ramp_s)
+        return np.array([*(ref.com_pos_m + ref.com_vel_m_s * dt),
+                         self._z0 + a * (p.com_height_m - self._z0)])
+
+    # --- output -----------------------------------------------------------------------------
+    def joints(self, t_s: float) -> np.ndarray:
+        """The 25 joint targets (rad, LoLA order) at ``t_s``; never non-finite."""
+        self._advance(t_s)
+        left, right = self.sole_pose("left"), self.sole_pose("right")
+        yaw = math.atan2(left[1, 0] + right[1, 0], left[0, 0] + right[0, 0])
+        target = IKTarget(left, right, self._hands[0], self._hands[1],
+                          com_in_world_m=self.com_target(self._t),
+                          torso_rot_in_world=rot_z(yaw), other_joints_rad=self._free)
+        try:
+            res = self._ik.solve(target, warm_start=self._result)
+        except ValueError as exc:
+            return self._fail(str(exc))
+        if not np.isfinite(res.q).all():
+            return self._fail("non-finite IK solution")
+        if not res.reachable:
+            p = self.params
+            err = max(*res.foot_pos_err_m, *res.hand_pos_err_m, res.com_err_m)
+            if err > p.max_err_m or max(res.foot_rot_err_rad) > p.max_rot_err_rad:
+                return self._fail(f"unreachable: foot {max(res.foot_pos_err_m):.4f} m, hand "
+                                  f"{max(res.hand_pos_err_m):.4f} m, CoM {res.com_err_m:.4f} m")
+            self.inexact += 1
+        self._result = res
+        self.q = res.q.copy()
+        return self.q.copy()
+
+    def _fail(self, reason: str) -> np.ndarray:
+        self.failures += 1
+        self.last_error = reason
+        return self.q.copy()
+
+
+def warm_up() -> None:
+    """Run the walker's code once (a compiling IK costs its first call far more than a robot
+    cycle): call it before a robot loop starts."""
+    q = np.zeros(N_JOINTS)
+    q[[JOINT_INDEX[n] for n in ("LKneePitch", "RKneePitch")]] = 0.9
+    q[[JOINT_INDEX[n] for n in ("LHipPitch", "RHipPitch", "LAnklePitch", "RAnklePitch")]] = -0.45
+    cmd = RobotCommand(robot=1, seq=0, stamp_s=1.0, valid_until_s=2.0, mode="com",
+                       com_ref=ComRef(pos_m=(0.0, 0.0)))
+    ComWalker(q, ComReference.from_command(cmd, 0.0), 0.0).joints(0.0)

@@ -1,0 +1,54 @@
+"""Where a swinging foot is: the step-height profile shared by the simulator and the walker.
+
+A foot swings from its stance pose ``start`` (ankle x, y, yaw) to its footstep ``end`` over the
+swing phase s ∈ [0, 1] (lift → landing): x, y and yaw follow the smoothstep h = s²(3 − 2s)
+(zero velocity at lift-off and touch-down; yaw along the shorter arc), the sole's height is
+z = step_height · (1 − cos 2πs)/2 (zero at both ends, ``step_height`` at mid-swing). The sole
+stays level. Also here: turning the wire's footsteps (times relative to a command) into
+absolute swing intervals.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+
+from controller.footsteps import Footstep
+
+DEFAULT_SWING_S = 0.4          # lift-off this long before landing when a footstep has no lift time
+SIDE_NAMES = {"L": "left", "R": "right"}
+
+
+def sole_pose(x_m: float, y_m: float, z_m: float, yaw_rad: float) -> np.ndarray:
+    """(4, 4) pose of a level sole at (x, y, z) turned by ``yaw_rad`` about z."""
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    return np.array([[c, -s, 0.0, x_m], [s, c, 0.0, y_m], [0.0, 0.0, 1.0, z_m],
+                     [0.0, 0.0, 0.0, 1.0]])
+
+
+def swing_sole_pose(start_xyyaw: Sequence[float], end_xyyaw: Sequence[float], s: float,
+                    step_height_m: float) -> np.ndarray:
+    """(4, 4) sole pose at swing phase ``s`` (clamped to [0, 1]) between the stance poses
+    ``start_xyyaw`` and ``end_xyyaw`` (ankle x m, y m, yaw rad) with apex ``step_height_m``."""
+    s = min(max(float(s), 0.0), 1.0)
+    h = s * s * (3.0 - 2.0 * s)
+    x0, y0, yaw0 = (float(v) for v in start_xyyaw)
+    x1, y1, yaw1 = (float(v) for v in end_xyyaw)
+    turn = math.remainder(yaw1 - yaw0, 2.0 * math.pi)
+    z = step_height_m * 0.5 * (1.0 - math.cos(2.0 * math.pi * s))
+    return sole_pose(x0 + h * (x1 - x0), y0 + h * (y1 - y0), z, yaw0 + h * turn)
+
+
+def absolute_footsteps(steps: Iterable[object], robot: int, t_s: float) -> list[Footstep]:
+    """The wire's footsteps (``schemas.Footstep``: side 'L'/'R', landing ``t_s`` and lift-off
+    ``lift_t_s`` relative to the command) as absolute :class:`Footstep` s of robot index
+    ``robot`` (0 or 1) on a clock that reads ``t_s`` at the command's receipt. A missing lift
+    time is :data:`DEFAULT_SWING_S` before the landing (not before ``t_s``)."""
+    out = []
+    for s in steps:
+        lift = s.lift_t_s if s.lift_t_s is not None else max(0.0, s.t_s - DEFAULT_SWING_S)
+        out.append(Footstep(robot, SIDE_NAMES[s.side], float(s.x_m), float(s.y_m),
+                            float(s.yaw_rad), t_s + lift, t_s + s.t_s))
+    return out
