@@ -6,7 +6,10 @@ gives its own hip yaw-pitch; the single motor takes their weighted mean (clamped
 leg is re-solved with that value: ankle position and sole normal exactly, foot yaw as close
 as the coupling allows. Arms reach a hand position (torso frame) with ElbowYaw and WristYaw
 fixed by parameters (default: elbow bending in the arm's vertical plane, hand level).
-A CoM target is met by shifting the torso until FK's CoM equals it (quasi-Newton).
+A CoM target is met by shifting the torso until FK's CoM equals it (quasi-Newton, first step a
+first-order prediction from the previous solution). Hand targets may be given in the world:
+the arms are then re-solved with the torso at every CoM iteration. The arithmetic runs in the
+compiled kernels of ``robots.ik_kernels``; this module validates and packs.
 Units: m, rad. Joint vectors are 25 angles in LoLA order.
 """
 

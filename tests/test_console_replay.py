@@ -61,10 +61,13 @@ def test_replay_console_has_no_session_and_draws_in_chromium(tmp_path):
                 console.player.play()
                 before = console.player.position_s
                 page.get_by_role("button", name="Play / pause").click()   # → paused
-                time.sleep(0.5)
+                deadline = time.monotonic() + 15.0    # the click's callback, on a loaded machine
+                while console.player.playing and time.monotonic() < deadline:
+                    time.sleep(0.05)
+                assert not console.player.playing, "the Play / pause click did not pause"
                 paused_at = console.player.position_s
                 time.sleep(0.5)
-                assert not console.player.playing and console.player.position_s == paused_at
+                assert console.player.position_s == paused_at
                 assert paused_at >= before
                 page.screenshot(path=str(tmp_path / "replay.png"))
             finally:
