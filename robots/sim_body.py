@@ -20,6 +20,7 @@ import numpy as np
 from controller.footsteps import Footstep, convex_hull, sole_corners
 from robots.ik import FREE_JOINTS, IKResult, IKTarget, NaoIK
 from robots.nao_model import JOINT_INDEX, default_model
+from robots.swing import sole_pose, swing_sole_pose
 
 SIDES = ("left", "right")
 
@@ -88,12 +89,6 @@ def validate_command(cmd: RobotCommand, robot: int) -> tuple[RobotCommand, tuple
                 clamped.append(name)
             joints[name] = v
     return RobotCommand(footsteps=steps, joint_targets_rad=joints, **out), tuple(clamped)
-
-
-def sole_pose(x_m: float, y_m: float, z_m: float, yaw_rad: float) -> np.ndarray:
-    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
-    return np.array([[c, -s, 0.0, x_m], [s, c, 0.0, y_m], [0.0, 0.0, 1.0, z_m],
-                     [0.0, 0.0, 0.0, 1.0]])
 
 
 @dataclass
@@ -165,6 +160,8 @@ class RobotBody:
         landed = []
         while self.pending and self.pending[0].lift_s <= t_new:
             step = self.pending.pop(0)
+            if self.swing[step.side] is not None:
+                continue     # a foot in the air cannot lift (a re-sent copy of its swing)
             self.swing[step.side] = _Swing(step, self.feet[step.side].copy())
             self._contact = None
         for s in SIDES:
@@ -189,13 +186,9 @@ class RobotBody:
         if sw is None:
             x, y, yaw = self.feet[side]
             return sole_pose(x, y, 0.0, yaw)
-        span = sw.step.land_s - sw.step.lift_s
-        s = min(max((self._t - sw.step.lift_s) / span, 0.0), 1.0)
-        h = s * s * (3.0 - 2.0 * s)
-        end = np.array([sw.step.x_m + self.offset_m[0], sw.step.y_m + self.offset_m[1],
-                        sw.step.yaw_rad])
-        x, y, yaw = sw.start + h * (end - sw.start)
-        return sole_pose(x, y, self.step_height_m * 0.5 * (1.0 - math.cos(2 * math.pi * s)), yaw)
+        s = (self._t - sw.step.lift_s) / (sw.step.land_s - sw.step.lift_s)
+        end = (sw.step.x_m + self.offset_m[0], sw.step.y_m + self.offset_m[1], sw.step.yaw_rad)
+        return swing_sole_pose(sw.start, end, s, self.step_height_m)
 
     def in_contact(self, side: str) -> bool:
         return self.swing[side] is None

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -123,6 +124,28 @@ def test_landing_error_accumulates_as_staircase(params: SimParams) -> None:
     for j, t_land in zip(jumps, lands):
         assert abs(times[j + 1] - t_land) <= sim.period_s + 1e-9
     assert sim.state().robots[0].world_offset_m[0] == 0.0
+
+
+def test_resent_swing_does_not_restart_it(params: SimParams) -> None:
+    """A command re-sending a step whose swing has begun (its lift time jittered past the
+    simulator's clock) leaves the foot on its way: height keeps rising, no second lift."""
+    gait = GaitParams(single_support_s=0.4, initial_hold_s=0.1, final_hold_s=0.1)
+    sim = SimPair(params)
+    z = sim.state()
+    zmp0 = ((z.robots[0].zmp_true_m[0], 0.0), (z.robots[1].zmp_true_m[0], 0.0))
+    first = next(f for f in plan_pace_walk(gait, zmp0, ([0.04] * 2, [0.04] * 2)).footsteps
+                 if f.robot == 0)
+    sim.apply_command(0, RobotCommand(footsteps=(first,)))
+    side = 0 if first.side == "left" else 1
+    while sim.t_s < first.lift_s + 0.1:
+        sim.step()
+    up = sim.state().robots[0].feet_in_world[side][2, 3]
+    assert up > 0.005
+    late = dataclasses.replace(first, lift_s=sim.t_s + 0.01, land_s=sim.t_s + 0.41)
+    sim.apply_command(0, RobotCommand(footsteps=(late,)))
+    sim.step()
+    sim.step()
+    assert sim.state().robots[0].feet_in_world[side][2, 3] > up - 1e-9
 
 
 def test_dropped_commands_hold_the_last(params: SimParams) -> None:
