@@ -174,7 +174,7 @@ class AxisController:
             u_free = xs = None
         else:
             u_free = self._closed_form(state, yref, x_ss)
-            xs = (self.cond.sx @ state + self.cond.su @ u_free).reshape(self.n, NX)
+            xs = self.cond.rollout(state, u_free)
         u_all = u_free
         if qp is not None and xs is not None and not self.params.osqp_every_tick and \
                 qp.feasible(xs, ref, self.model.offset, self._dist):
@@ -187,7 +187,7 @@ class AxisController:
                 if u_free is None:
                     u_free = self._closed_form(state, yref, x_ss)
                 u_all = u_free
-                xs = (self.cond.sx @ state + self.cond.su @ u_free).reshape(self.n, NX)
+                xs = self.cond.rollout(state, u_free)
             else:
                 u_all, xs = sol.u, sol.states
                 act_zmp, act_rel = sol.active_zmp, sol.active_rel_disp

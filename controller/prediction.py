@@ -53,6 +53,30 @@ class Condensed:
     f_r: np.ndarray      # (2N, 3N)
     f_s: np.ndarray      # (2N, 6)
     terminal: np.ndarray  # (6, 6) terminal weight P̄ (zeros for eq. 17 as printed)
+    su_robot: np.ndarray  # (N·3, N): one robot's stacked (c, ċ, c̈) from its own jerks
+
+    def rollout(self, x0: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The predicted states X_{k+1} … X_{k+N} (N, 6) from X_k and the stacked jerks U,
+        i.e. sx X_k + su U. The robots' CoM dynamics (eq. 13) are independent and identical,
+        so su is ``su_robot`` once per robot: a quarter of its memory, which dominates a tick
+        that starts with cold caches."""
+        n = self.su_robot.shape[1]
+        per_robot = (self.su_robot @ u.reshape(n, NU)).reshape(n, 3, NU)   # [k, state, robot]
+        xs = (self.sx @ x0).reshape(n, NX)
+        xs[:, :3] += per_robot[:, :, 0]
+        xs[:, 3:] += per_robot[:, :, 1]
+        return xs
+
+
+def _robot_blocks(su: np.ndarray, n: int) -> np.ndarray:
+    """su's robot-1 block (N·3, N), checked to be su's only content: the same block for robot
+    2, nothing across robots (eq. 13's block-diagonal A and B)."""
+    blocks = su.reshape(n, NX, n, NU)
+    robot = blocks[:, :3, :, 0].reshape(3 * n, n)
+    if not (np.array_equal(blocks[:, 3:, :, 1].reshape(3 * n, n), robot)
+            and not blocks[:, 3:, :, 0].any() and not blocks[:, :3, :, 1].any()):
+        raise ValueError("condense: the robots' dynamics are not identical independent blocks")
+    return np.ascontiguousarray(robot)
 
 
 def condense(model: AxisModel, params: MpcParams) -> Condensed:
@@ -85,4 +109,4 @@ def condense(model: AxisModel, params: MpcParams) -> Condensed:
     f_r = -yu.T @ w_big
     f_s = -su_n.T @ terminal
     return Condensed(sx=sx, su=su, yx=yx, yu=yu, h=h, f_x=f_x, f_r=f_r, f_s=f_s,
-                     terminal=terminal)
+                     terminal=terminal, su_robot=_robot_blocks(su, n))

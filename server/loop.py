@@ -11,6 +11,7 @@ later tick; status and diagnostics are encoded and published by a publisher thre
 from __future__ import annotations
 
 import dataclasses
+import functools
 import gc
 import logging
 import queue
@@ -37,7 +38,8 @@ for _i in (2, 3, 4, 5, 6, 18, 19, 20, 21, 22, 23, 24):
 
 
 class _Publisher(threading.Thread):
-    """Encodes and publishes status/diag off the tick path; latest wins per key."""
+    """Builds (a message or a zero-argument callable making one), encodes and publishes
+    status/diag off the tick path."""
 
     def __init__(self, node: transport.Node):
         super().__init__(name="tandem-publisher", daemon=True)
@@ -58,7 +60,7 @@ class _Publisher(threading.Thread):
                 return
             key, msg = item
             try:
-                self.node.publish(key, msg, reliable=False)
+                self.node.publish(key, msg() if callable(msg) else msg, reliable=False)
             except Exception:      # noqa: BLE001 - a bad diagnostic must not stop the server
                 log.exception("publishing %s failed", key)
 
@@ -284,29 +286,33 @@ class ServerLoop:
             fallbacks=self.fallbacks, message=self.message[:256])
         self._publisher.put(transport.status_key(self.pair), status)
         if out is not None and out.ok:
-            res = out.result
-            rep = self.ctrl.stability
-            mpc = self.setup.mpc
-            diag = schemas.Diag(
-                seq=self.seq, stamp_s=now, t_s=t_s, tick_s=st.tick_p50_s,
-                controller=mpc.controller,
-                solver_status=[res.axes[a].status[:256] for a in ("x", "y")],
-                iterations=res.iterations, solver_time_s=res.solver_time_s,
-                fallbacks=[p.fallback[:256] for p in res.axes.values() if p.fallback],
-                rel_disp_m=out.rel_disp_m, rel_disp_measured_m=out.rel_disp_measured_m,
-                rel_disp_bounds_m=(mpc.rel_disp_min_m, mpc.rel_disp_max_m)
-                if mpc.constrain_rel_disp else None,
-                fsm_state=out.fsm_state, k_eq_n_per_m=self.setup.pair.k_eq_n_per_m("x"),
-                dominant_pole_abs=min(rep.magnitude, 10.0), stable=rep.stable,
-                params={k: float(v) for k, v in self.values.items()},
-                goal_pose=self.goal.pose if self.goal else None,
-                goal_velocity=self.goal.velocity if self.goal else None,
-                walking=out.planner_status in ("walking", "stopping"),
-                last_operator=self.last_operator[:256], last_command=self.last_command[:256],
-                robots=out.diag_robots)
-            self._publisher.put(transport.diag_key(self.pair), diag)
+            self._publisher.put(transport.diag_key(self.pair), functools.partial(
+                self._diag, out, self.seq, now, t_s, st.tick_p50_s, self.setup, self.ctrl.stability,
+                dict(self.values), self.goal, self.last_operator, self.last_command))
         if self.on_tick is not None:
             self.on_tick({"t_s": t_s, "state": self.state, "out": out})
+
+    @staticmethod
+    def _diag(out, seq, now, t_s, tick_s, setup, rep, values, goal, last_operator,
+              last_command) -> schemas.Diag:
+        """The Diag message of one tick (built on the publisher thread from captured values)."""
+        res, mpc = out.result, setup.mpc
+        return schemas.Diag(
+            seq=seq, stamp_s=now, t_s=t_s, tick_s=tick_s, controller=mpc.controller,
+            solver_status=[res.axes[a].status[:256] for a in ("x", "y")],
+            iterations=res.iterations, solver_time_s=res.solver_time_s,
+            fallbacks=[p.fallback[:256] for p in res.axes.values() if p.fallback],
+            rel_disp_m=out.rel_disp_m, rel_disp_measured_m=out.rel_disp_measured_m,
+            rel_disp_bounds_m=(mpc.rel_disp_min_m, mpc.rel_disp_max_m)
+            if mpc.constrain_rel_disp else None,
+            fsm_state=out.fsm_state, k_eq_n_per_m=setup.pair.k_eq_n_per_m("x"),
+            dominant_pole_abs=min(rep.magnitude, 10.0), stable=rep.stable,
+            params={k: float(v) for k, v in values.items()},
+            goal_pose=goal.pose if goal else None,
+            goal_velocity=goal.velocity if goal else None,
+            walking=out.planner_status in ("walking", "stopping"),
+            last_operator=last_operator[:256], last_command=last_command[:256],
+            robots=out.diag_robots)
 
     def run(self, stop: threading.Event, duration_s: float | None = None) -> None:
         # The loop shares the interpreter with the rebuild, publisher and Zenoh threads: a

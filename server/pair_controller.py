@@ -69,15 +69,50 @@ class RobotOutput:
 
 @dataclass(frozen=True)
 class TickOutput:
+    """One tick's commands and what its diagnostics are built from. ``diag_robots`` is built
+    on first use (by the publisher thread, off the tick path) from the tick's own data."""
+
     ok: bool
     error: str | None
     robots: tuple[RobotOutput, RobotOutput] | None
     result: ControlResult
-    diag_robots: list[schemas.RobotDiag]
     fsm_state: int
     rel_disp_m: float
     rel_disp_measured_m: float | None
     planner_status: str
+    _diag_inputs: tuple | None = field(default=None, repr=False, compare=False)
+    _diag: list = field(default_factory=list, repr=False, compare=False)
+
+    @property
+    def diag_robots(self) -> list[schemas.RobotDiag]:
+        if not self._diag and self._diag_inputs is not None:
+            self._diag.extend(_robot_diags(*self._diag_inputs))
+        return self._diag
+
+
+def _robot_diags(t_s, states, outputs, result, phases, track, window, delta, k_eq):
+    """Per-robot diagnostics of one tick (pure: the tick's references, plans and states)."""
+    diags = []
+    plan_x, plan_y = result.axes["x"], result.axes["y"]
+    for i in (0, 1):
+        st = states[i]
+        zmp_model = (float(plan_x.predicted_zmp_m[0, i]), float(plan_y.predicted_zmp_m[0, i]))
+        poly = next((ph.polygon for ph in phases[i] if ph.t_start_s <= t_s < ph.t_end_s),
+                    phases[i][-1].polygon)
+        diags.append(schemas.RobotDiag(
+            robot=i + 1, com_ref_m=outputs[i].com_pos_m,
+            zmp_ref_m=(float(window["x"][0][0, i]), float(window["y"][0][0, i])),
+            zmp_model_m=zmp_model,
+            com_measured_m=_xy(st.com_pos_m) if st is not None and st.com_pos_m else None,
+            predicted_zmp_m=_decimate(np.stack([plan_x.predicted_zmp_m[:, i],
+                                                plan_y.predicted_zmp_m[:, i]], axis=1)),
+            predicted_com_m=_decimate(np.stack([plan_x.predicted_com_m[:, i],
+                                                plan_y.predicted_com_m[:, i]], axis=1)),
+            support_polygon_m=np.asarray(poly)[:16].tolist(),
+            double_support=bool(track.double_support[0, i]), footsteps=outputs[i].footsteps,
+            interaction_force_n=float(np.clip((1 if i == 0 else -1) * k_eq * delta,
+                                              -1e3, 1e3))))
+    return diags
 
 
 def _xy(a) -> tuple[float, float]:
@@ -179,13 +214,14 @@ class PairController:
                      else AxisReference(window[ax][0]) for ax in AXES}
         result = self.ctrl.step(self.state, axis_refs)
         if not result.ok:
-            return TickOutput(False, result.error, None, result, [], int(self.fsm), 0.0,
+            return TickOutput(False, result.error, None, result, int(self.fsm), 0.0,
                               rel_meas, self.plan.status.value)
         self.state = {ax: result.axes[ax].next_state for ax in AXES}
         steps = refs.footsteps(self.plan)
-        outputs, diags = [], []
+        outputs = []
         delta = float(self.state["x"][3] - self.state["x"][0] - s.pair.distance_m)
         k_eq = s.pair.k_eq_n_per_m("x")
+        px, py = self.state["x"], self.state["y"]
         for i in (0, 1):
             st = states[i]
             hand = 0.0
@@ -199,7 +235,6 @@ class PairController:
                 except ValueError:
                     hand = 0.0
             j = 3 * i                          # robot i's block in the axis state
-            px, py = self.state["x"], self.state["y"]
             # steps not lifted yet: the robot side owns a swing once it has begun
             mine = [f for f in steps if f.robot == i and f.lift_s > t_s][:schemas.MAX_FOOTSTEPS]
             fsteps = [schemas.Footstep(side="L" if f.side == "left" else "R", x_m=f.x_m,
@@ -209,22 +244,6 @@ class PairController:
             outputs.append(RobotOutput(
                 (float(px[j]), float(py[j])), (float(px[j + 1]), float(py[j + 1])),
                 (float(px[j + 2]), float(py[j + 2])), fsteps, hand))
-            plan_x, plan_y = result.axes["x"], result.axes["y"]
-            zmp_model = (float(plan_x.predicted_zmp_m[0, i]), float(plan_y.predicted_zmp_m[0, i]))
-            poly = next((ph.polygon for ph in phases[i] if ph.t_start_s <= t_s < ph.t_end_s),
-                        phases[i][-1].polygon)
-            diags.append(schemas.RobotDiag(
-                robot=i + 1, com_ref_m=outputs[-1].com_pos_m,
-                zmp_ref_m=(float(window["x"][0][0, i]), float(window["y"][0][0, i])),
-                zmp_model_m=zmp_model,
-                com_measured_m=_xy(st.com_pos_m) if st is not None and st.com_pos_m else None,
-                predicted_zmp_m=_decimate(np.stack([plan_x.predicted_zmp_m[:, i],
-                                                    plan_y.predicted_zmp_m[:, i]], axis=1)),
-                predicted_com_m=_decimate(np.stack([plan_x.predicted_com_m[:, i],
-                                                    plan_y.predicted_com_m[:, i]], axis=1)),
-                support_polygon_m=np.asarray(poly)[:16].tolist(),
-                double_support=bool(track.double_support[0, i]), footsteps=fsteps,
-                interaction_force_n=float(np.clip((1 if i == 0 else -1) * k_eq * delta,
-                                                  -1e3, 1e3))))
-        return TickOutput(True, None, (outputs[0], outputs[1]), result, diags, int(self.fsm),
-                          delta, rel_meas, self.plan.status.value)
+        return TickOutput(True, None, (outputs[0], outputs[1]), result, int(self.fsm),
+                          delta, rel_meas, self.plan.status.value,
+                          (t_s, states, outputs, result, phases, track, window, delta, k_eq))
