@@ -116,22 +116,30 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
     return np.array(lower[:-1] + upper[:-1])
 
 
-def chord(polygon: np.ndarray, points: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
+def polygon_edges(polygon: np.ndarray) -> tuple[np.ndarray, ...]:
+    """(ex, ey, px, py) of a convex CCW polygon (m, 2), or of polygons (..., m, 2): each edge's
+    vector and start vertex."""
+    p = np.asarray(polygon, dtype=float)
+    q = np.roll(p, -1, axis=-2)
+    return q[..., 0] - p[..., 0], q[..., 1] - p[..., 1], p[..., 0], p[..., 1]
+
+
+def chord(polygon: np.ndarray, points: np.ndarray, axis: int,
+          edges: tuple[np.ndarray, ...] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Extent of a convex CCW polygon along ``axis`` (0: x, 1: y) on the lines through each of
     ``points`` (n, 2) parallel to that axis: the interval the per-axis ZMP bound uses.
     A line missing the polygon gives (nan, nan). ``polygon`` may also be one polygon per
-    point, (n, m, 2) (pad shorter ones by repeating a vertex: a zero edge constrains nothing)."""
+    point, (n, m, 2) (pad shorter ones by repeating a vertex: a zero edge constrains nothing);
+    ``edges`` is its ``polygon_edges``, when already known."""
     pts = np.atleast_2d(points)
-    p = np.asarray(polygon, dtype=float)
-    q = np.roll(p, -1, axis=-2)
-    ex, ey = q[..., 0] - p[..., 0], q[..., 1] - p[..., 1]    # (m,) or (n, m)
-    px, py = p[..., 0], p[..., 1]
+    ex, ey, px, py = polygon_edges(polygon) if edges is None else edges
+    m = ex.shape[-1]
     # Inside: cross(q − p, z − p) ≥ 0, i.e. coef · t + const ≥ 0 with t = z[axis].
     if axis == 0:
-        coef = np.broadcast_to(-ey, (len(pts), p.shape[-2]))
+        coef = np.broadcast_to(-ey, (len(pts), m))
         const = ex * (pts[:, 1:2] - py) + ey * px
     else:
-        coef = np.broadcast_to(ex, (len(pts), p.shape[-2]))
+        coef = np.broadcast_to(ex, (len(pts), m))
         const = -ey * (pts[:, 0:1] - px) - ex * py
     with np.errstate(divide="ignore", invalid="ignore"):
         bound = -const / coef
@@ -142,18 +150,6 @@ def chord(polygon: np.ndarray, points: np.ndarray, axis: int) -> tuple[np.ndarra
     lo = np.where(bad, np.nan, lo)
     hi = np.where(bad, np.nan, hi)
     return lo, hi
-
-
-def _padded_polygons(phases) -> np.ndarray:
-    """The phases' support polygons as one (n, m, 2) array, shorter ones padded by repeating
-    their last vertex."""
-    m = max(len(ph.polygon) for ph in phases)
-    out = np.empty((len(phases), m, 2))
-    for j, ph in enumerate(phases):
-        k = len(ph.polygon)
-        out[j, :k] = ph.polygon
-        out[j, k:] = ph.polygon[-1]
-    return out
 
 
 @functools.lru_cache(maxsize=4096)
@@ -295,13 +291,15 @@ def sample_plan(plan: WalkPlan, period_s: float, style: str = "smooth",
                 extra_s: float = 0.0, bounds: bool = True, t0_s: float = 0.0) -> ReferenceTrack:
     """Sample both robots' ZMP references and support bounds at t0_s + k·period_s over the
     plan's duration (phase times are absolute; ``bounds=False`` leaves the bounds at ∓inf,
-    for a controller without ZMP constraints)."""
+    for a controller without ZMP constraints). Vectorised over the samples of both robots."""
     k_total = int(math.ceil((plan.duration_s + extra_s) / period_s)) + 1
     t = t0_s + np.arange(k_total) * period_s
     ref = np.empty((k_total, 2, 2))
     lo = np.full((k_total, 2, 2), -np.inf)
     hi = np.full((k_total, 2, 2), np.inf)
     ds = np.empty((k_total, 2), dtype=bool)
+    phase_of = []                                  # per robot: each sample's phase, both robots
+    offset = 0
     for i in (0, 1):
         phases = plan.phases[i]
         starts = np.array([p.t_start_s for p in phases])
@@ -314,11 +312,20 @@ def sample_plan(plan: WalkPlan, period_s: float, style: str = "smooth",
             s = (s >= 0.5).astype(float)
         z0 = np.array([p.zmp_start for p in phases])[idx]
         z1 = np.array([p.zmp_end for p in phases])[idx]
-        z = (1.0 - s)[:, None] * z0 + s[:, None] * z1
-        ref[:, i] = z
-        if bounds:
-            polys = _padded_polygons(phases)[idx]
-            for a in (0, 1):
-                lo[:, i, a], hi[:, i, a] = chord(polys, z, a)
+        ref[:, i] = (1.0 - s)[:, None] * z0 + s[:, None] * z1
         ds[:, i] = np.array([p.double_support for p in phases])[idx]
+        phase_of.append(idx + offset)
+        offset += len(phases)
+    if bounds:    # every phase's polygon edges once, gathered per sample; one chord per axis
+        polys = [p.polygon for robot in plan.phases for p in robot]
+        m = max(len(p) for p in polys)
+        padded = np.empty((len(polys), m, 2))
+        for j, p in enumerate(polys):              # a repeated vertex: a zero edge, no bound
+            padded[j, :len(p)], padded[j, len(p):] = p, p[-1]
+        rows = np.concatenate(phase_of)
+        edges = tuple(e[rows] for e in polygon_edges(padded))
+        z = np.concatenate([ref[:, 0], ref[:, 1]])
+        for a in (0, 1):
+            lo_a, hi_a = chord(None, z, a, edges)
+            lo[:, :, a], hi[:, :, a] = lo_a.reshape(2, k_total).T, hi_a.reshape(2, k_total).T
     return ReferenceTrack(period_s, ref, lo, hi, ds)
