@@ -16,8 +16,11 @@ offsets between machines), capped at ``max_validity_s``. The stop path cannot ra
 Com mode (CoM reference + footsteps) on any backend but the simulator (which does its own IK):
 a :class:`~robots.com_walker.ComWalker`, anchored on the measured posture when com mode starts,
 turns the latest reference into joints at every cycle; they take the same path as joint
-targets (velocity clamp, limits, finite check). A safe stop or a 'hold' ends the walk: the feet
-stay where they are (targets held), the next com command anchors a new walker.
+targets (velocity clamp, limits, finite check). The command's ``hand_offset_m`` (the server's
+compliant hand displacement, torso frame) shifts the walker's hand targets. A safe stop or a
+'hold' ends the walk, and the offset with it: the feet stay where they are (targets held), the
+next com command anchors a new walker. The simulator ignores ``hand_offset_m`` (see
+:class:`~robots.backends.sim.SimBackend`).
 """
 
 from __future__ import annotations

@@ -20,7 +20,11 @@ Feet. A command's footsteps replace the plan of steps not yet lifted; a swing on
 the robot's own (its re-sent copy is dropped). A foot lifts only from double support.
 
 Hands: the hand points (torso frame) and ElbowYaw/WristYaw of the arm posture measured at the
-anchor, or of the command's ``joint_pos_rad`` when it has one (which also sets head and hands).
+anchor, or of the command's ``joint_pos_rad`` when it has one (which also sets head and hands),
+both points shifted by the latest command's ``hand_offset_m`` — the server's compliant hand
+displacement (Fig. 15) in the torso frame (upright here: x forward, y left, z up), held until
+the next command replaces it (a command without one is no displacement). It ends with the
+walker: a safe stop or a 'hold' drops the walker, and the next one starts without an offset.
 Failures — the IK raising, a non-finite solution, or a solution farther than ``max_err_m`` /
 ``max_rot_err_rad`` from its targets — keep the last finite joints and are counted in
 :attr:`ComWalker.failures` with :attr:`ComWalker.last_error`; the output is never non-finite.
@@ -29,7 +33,7 @@ Failures — the IK raising, a non-finite solution, or a solution farther than `
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -38,7 +42,7 @@ from robots.ik import FREE_JOINTS, IKParams, IKResult, IKTarget, NaoIK
 from robots.kinematics import Forward, NaoKinematics, default_kinematics, rot_z
 from robots.nao_model import JOINT_INDEX, N_JOINTS
 from robots.swing import absolute_footsteps, sole_pose, swing_sole_pose
-from server.schemas import JOINT_LIMITS_RAD, ComRef, RobotCommand
+from server.schemas import JOINT_LIMITS_RAD, MAX_HAND_OFFSET_M, ComRef, RobotCommand
 
 SIDES = ("left", "right")
 LEG_JOINTS = np.arange(JOINT_INDEX["LHipYawPitch"], JOINT_INDEX["RAnkleRoll"] + 1)
@@ -63,13 +67,15 @@ class WalkerParams:
 @dataclass(frozen=True)
 class ComReference:
     """One com-mode command, checked, on the walker's clock: CoM (x, y) and its velocity in
-    the odometry frame, footsteps with absolute times (sorted by lift-off), and the upper-body
-    joint targets (LoLA order, clamped to the limits; None keeps the posture)."""
+    the odometry frame, footsteps with absolute times (sorted by lift-off), the upper-body
+    joint targets (LoLA order, clamped to the limits; None keeps the posture) and the hand
+    offset (3,) in the torso frame (m, added to both hand targets)."""
     t_s: float
     com_pos_m: np.ndarray
     com_vel_m_s: np.ndarray
     footsteps: tuple[Footstep, ...]
     upper_joints_rad: np.ndarray | None = None
+    hand_offset_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     @classmethod
     def from_command(cls, cmd: RobotCommand, t_s: float) -> ComReference:
@@ -93,7 +99,15 @@ class ComReference:
             if upper.shape != (N_JOINTS,) or not np.isfinite(upper).all():
                 raise ValueError("joint_pos_rad not 25 finite angles")
             upper = np.clip(upper, _LO, _HI)
-        return cls(float(t_s), pos, vel, tuple(sorted(steps, key=lambda f: f.lift_s)), upper)
+        hand = np.zeros(3)
+        if cmd.hand_offset_m is not None:
+            hand = np.asarray(cmd.hand_offset_m, dtype=float)
+            if hand.shape != (3,) or not np.isfinite(hand).all() \
+                    or np.abs(hand).max() > MAX_HAND_OFFSET_M:
+                raise ValueError(f"hand_offset_m not 3 finite values within "
+                                 f"±{MAX_HAND_OFFSET_M} m: {cmd.hand_offset_m}")
+        return cls(float(t_s), pos, vel, tuple(sorted(steps, key=lambda f: f.lift_s)), upper,
+                   hand)
 
 
 @dataclass(frozen=True)
@@ -209,6 +223,16 @@ class ComWalker:
     def pending(self) -> tuple[Footstep, ...]:
         return tuple(self._pending)
 
+    @property
+    def hand_offset_m(self) -> np.ndarray:
+        """(3,) the offset (torso frame, m) the hand targets carry now."""
+        return self._ref.hand_offset_m.copy()
+
+    def hand_targets(self) -> tuple[np.ndarray, np.ndarray]:
+        """The left and right hand points (torso frame, m) the IK is given now."""
+        off = self._ref.hand_offset_m
+        return self._hands[0] + off, self._hands[1] + off
+
     def sole_pose(self, side: str) -> np.ndarray:
         """(4, 4) target pose of a sole now (odometry frame)."""
         sw = self._swing
@@ -233,7 +257,7 @@ class ComWalker:
         self._advance(t_s)
         left, right = self.sole_pose("left"), self.sole_pose("right")
         yaw = math.atan2(left[1, 0] + right[1, 0], left[0, 0] + right[0, 0])
-        target = IKTarget(left, right, self._hands[0], self._hands[1],
+        target = IKTarget(left, right, *self.hand_targets(),
                           com_in_world_m=self.com_target(self._t),
                           torso_rot_in_world=rot_z(yaw), other_joints_rad=self._free)
         try:

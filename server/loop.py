@@ -206,15 +206,17 @@ class ServerLoop:
     def _command(self, robot: int, mode: str, out=None) -> schemas.RobotCommand:
         self.seq += 1
         now = time.time()
-        com = None
+        com = hand = None
         steps: list = []
-        if out is not None:
+        if out is not None:     # com mode: references, steps and the compliant hands (Fig. 15)
             com = schemas.ComRef(pos_m=out.com_pos_m, vel_m_s=out.com_vel_m_s,
                                  acc_m_s2=tuple(max(-100.0, min(100.0, a)) for a in out.com_acc_m_s2))
             steps = out.footsteps
+            hand = out.hand_offset_in_torso_m     # the robot's own torso frame, see RobotOutput
         return schemas.RobotCommand(robot=robot, seq=self.seq, stamp_s=now,
                                     valid_until_s=now + COMMAND_VALIDITY_S, mode=mode,
-                                    com_ref=com, footsteps=steps, stiffness=_STIFFNESS)
+                                    com_ref=com, footsteps=steps, stiffness=_STIFFNESS,
+                                    hand_offset_m=hand)
 
     def _send_all(self, mode: str) -> None:
         for robot in (1, 2):

@@ -60,11 +60,27 @@ class Setup:
 
 @dataclass(frozen=True)
 class RobotOutput:
+    """One robot's command of one tick. CoM references and footsteps in the pair's world.
+
+    ``hand_disp_m``: the Fig. 15 hand displacement x^h − x^h_nom (m) along the robot's *own*
+    forward axis — positive moves the hands away from its chest, towards the partner. It is
+    in the robot's own frame because its inputs are: the robot's shoulder pitch and the
+    observer force ``RobotState.hand_force_n`` (own torso frame, +x pulls the hands forward).
+    In the world it is +x for robot 1 and −x for robot 2, which faces robot 1.
+    """
+
     com_pos_m: tuple[float, float]
     com_vel_m_s: tuple[float, float]
     com_acc_m_s2: tuple[float, float]
     footsteps: list[schemas.Footstep]
     hand_disp_m: float
+
+    @property
+    def hand_offset_in_torso_m(self) -> tuple[float, float, float]:
+        """``RobotCommand.hand_offset_m``: the displacement in the robot's torso frame (x
+        forward, y left, z up), all along x. The level-hand arc's height change (Fig. 15's
+        z^h) is not sent: the object stays at its height, the robot's arm IK picks the joints."""
+        return (float(self.hand_disp_m), 0.0, 0.0)
 
 
 @dataclass(frozen=True)

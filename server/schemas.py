@@ -23,6 +23,7 @@ MAX_PAYLOAD_BYTES = 16_384          # any message larger than this is rejected u
 N_JOINTS = 25
 MAX_FOOTSTEPS = 16
 MAX_PARAMS = 64
+MAX_HAND_OFFSET_M = 0.1             # |component| bound of RobotCommand.hand_offset_m
 
 LOLA_JOINTS: tuple[str, ...] = (
     "HeadYaw", "HeadPitch", "LShoulderPitch", "LShoulderRoll", "LElbowYaw", "LElbowRoll",
@@ -53,6 +54,7 @@ Unit = Annotated[float, msgspec.Meta(ge=0.0, le=1.0)]             # stiffness, f
 Force = Annotated[float, msgspec.Meta(ge=-1e3, le=1e3)]           # N
 Stamp = Annotated[float, msgspec.Meta(ge=0.0, le=1e11)]           # s since the epoch
 Duration = Annotated[float, msgspec.Meta(ge=0.0, le=1e6)]         # s
+HandOffset = Annotated[float, msgspec.Meta(ge=-MAX_HAND_OFFSET_M, le=MAX_HAND_OFFSET_M)]   # m
 Seq = Annotated[int, msgspec.Meta(ge=0, le=2**63 - 1)]
 Count = Annotated[int, msgspec.Meta(ge=0, le=2**63 - 1)]
 Name = Annotated[str, msgspec.Meta(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.:-]+$")]
@@ -121,7 +123,7 @@ class RobotState(_Msg, **_OPTS):
     cop_left_m: tuple[Meters, Meters] | None = None    # FSR CoP in the left ankle frame
     cop_right_m: tuple[Meters, Meters] | None = None
     foot_force_n: tuple[Force, Force] = (0.0, 0.0)     # FSR total per foot (left, right)
-    hand_force_n: tuple[Force, Force] | None = None    # estimated object force on the hands x, y
+    hand_force_n: tuple[Force, Force] | None = None    # object force on the hands, own torso x, y
     walking: bool = False
     estop: bool = False                                # e-stop latched on this robot side
     battery: Unit = 1.0
@@ -138,6 +140,11 @@ class RobotCommand(_Msg, **_OPTS):
     ``joint_pos_rad``), ``walk`` (walk engine at ``walk_vel``), ``com`` (CoM references and
     footsteps, the robot side's whole-body IK turns them into joints; ``joint_pos_rad``
     optional), ``stop`` (safe stop now).
+
+    ``hand_offset_m`` (com mode; other modes ignore it): the arm compliance's hand displacement
+    (Fig. 15) in the robot's own torso frame (x forward, y left, z up; m, each component within
+    ± :data:`MAX_HAND_OFFSET_M`), added by the robot side's IK to both hand targets until the
+    next command; None is no displacement.
     """
     robot: RobotId
     seq: Seq
@@ -149,6 +156,7 @@ class RobotCommand(_Msg, **_OPTS):
     com_ref: ComRef | None = None
     footsteps: Annotated[list[Footstep], msgspec.Meta(max_length=MAX_FOOTSTEPS)] = []
     walk_vel: tuple[Speed, Speed, Speed] | None = None     # vx m/s, vy m/s, wz rad/s
+    hand_offset_m: tuple[HandOffset, HandOffset, HandOffset] | None = None  # own torso x, y, z
 
 
 class Params(_Msg, **_OPTS):

@@ -16,11 +16,14 @@ import numpy as np
 
 from robots.backends.lola import LolaBackend
 from robots.backends.mock import STAND_POSE_RAD
+from robots.backends.sim import SimBackend, SimClock
 from robots.bridge import ARM_JOINTS, Bridge, BridgeConfig, Safety
 from robots.fakes import FakeLola, FakeNaoqi
 from robots.kinematics import default_kinematics
+from robots.sim import SimPair, SimParams
 from robots.swing import sole_pose
 from server import schemas
+from server.pair_controller import nao_pair
 from server.schemas import JOINT_LIMITS_RAD, LOLA_JOINTS
 from test_bridge import (SAFE_BUDGET_S, VALID_FOR_S, Streamer, naoqi_bridge, naoqi_outcome,
                          run_scenario, time_entered)
@@ -50,6 +53,8 @@ class ForwardWalk:
         self.start = {s: np.array([*(self.com0 + rot @ (fk.pose(f)[:2, 3] - fk.com_in_torso_m[:2])),
                                    yaw]) for s, f in (("L", "l_sole"), ("R", "r_sole"))}
         self.override: str | None = None              # "nan" / "far": the next commands are bad
+        self.hand: tuple[float, float, float] | None = None   # hand_offset_m of every command
+        self.bad_hand_every = 0                       # > 0: every n-th command's offset is NaN
 
     def foot(self, side: str, k: int) -> np.ndarray:
         return self.start[side] + [*(k * STEP_M * self.fwd), 0.0]
@@ -74,11 +79,14 @@ class ForwardWalk:
                  for side, lift, land, k in STEPS if lift > u
                  for x, y, yaw in [self.foot(side, k)]]
         t = time.time()
+        hand = self.hand
+        if self.bad_hand_every and seq % self.bad_hand_every == 0:
+            hand = (float("nan"), 0.0, 0.0)
         return schemas.RobotCommand(
             robot=self.robot, seq=seq, stamp_s=t, valid_until_s=t + VALID_FOR_S, mode="com",
             com_ref=schemas.ComRef(pos_m=(float(pos[0]), float(pos[1])),
                                    vel_m_s=(float(vel[0]), float(vel[1]))),
-            footsteps=steps, stiffness=[0.9] * 25)
+            footsteps=steps, stiffness=[0.9] * 25, hand_offset_m=hand)
 
     def feet_at(self, u: float) -> dict[str, np.ndarray]:
         """Where each foot stands ``u`` s after t0 (a swinging foot: where it lifted)."""
@@ -152,22 +160,29 @@ def lola_bridge() -> Iterator[tuple[FakeLola, Bridge]]:
             bridge.stop()
 
 
+def stream_walk(fake: FakeLola, bridge: Bridge, walk: ForwardWalk) -> tuple[list, list]:
+    """Stream the walk's commands to the bridge until END_S, then stop: the samples [(u s after
+    t0, the 25 joint targets the fake had received at u)] and all the fake had received."""
+    marks = []
+
+    def make(seq: int) -> schemas.RobotCommand:
+        marks.append((time.monotonic() - walk.t0, len(fake.received)))
+        return walk.command(seq)
+    with Streamer(bridge.submit, make=make):
+        assert wait_until(lambda: bridge.state is Safety.WALKING)
+        time.sleep(END_S - (time.monotonic() - walk.t0))
+    received = list(fake.received)
+    return [(u, received[n - 1]["Position"]) for u, n in marks if n > 0], received
+
+
 def test_com_mode_walks_the_lola_robot_and_stops_safe_when_commands_go_stale() -> None:
     with lola_bridge() as (fake, bridge):
-        walk, marks = ForwardWalk(1, com0=(0.1, 0.02)), []
-
-        def make(seq: int) -> schemas.RobotCommand:
-            marks.append((time.monotonic() - walk.t0, len(fake.received)))
-            return walk.command(seq)
-        with Streamer(bridge.submit, make=make):
-            assert wait_until(lambda: bridge.state is Safety.WALKING)
-            time.sleep(END_S - (time.monotonic() - walk.t0))
-        received = list(fake.received)
+        walk = ForwardWalk(1, com0=(0.1, 0.02))
+        samples, received = stream_walk(fake, bridge, walk)
         assert wait_until(lambda: bridge.state is Safety.SAFE, 2.0)
         assert time_entered(bridge, Safety.SAFE) - bridge.cmd_deadline <= SAFE_BUDGET_S
         assert "watchdog" in bridge.stop_reason
         time.sleep(0.15)
-        samples = [(u, received[n - 1]["Position"]) for u, n in marks if n > 0]
         assert_walked(walk.check(samples))
         assert bridge.ik_failures == 0 and bridge.rejects.total == 0
         last = fake.received[-1]                   # SAFE: the legs hold, the arms let go
@@ -203,6 +218,63 @@ def test_com_mode_refuses_non_finite_and_holds_through_unreachable_references() 
         assert len(far) >= 5 and all(np.allclose(m["Position"], held, atol=1e-5) for m in far)
         final = np.array(fake.received[-1]["Position"])
         assert np.isfinite(final).all() and np.allclose(final, held, atol=0.01)
+
+
+def lola_walk(hand=None, bad_hand_every: int = 0) -> tuple[ForwardWalk, list, Bridge]:
+    """Robot 1 walks forward on the LoLA fake until its commands stop: the walk, the samples
+    [(u s after t0, 25 joint targets the fake had received)] and the bridge."""
+    with lola_bridge() as (fake, bridge):
+        walk = ForwardWalk(1, com0=(0.1, 0.02))
+        walk.hand, walk.bad_hand_every = hand, bad_hand_every
+        samples, _ = stream_walk(fake, bridge, walk)
+    return walk, samples, bridge
+
+
+def test_com_mode_hand_offset_moves_both_hands_by_it_in_the_torso_frame() -> None:
+    offset = np.array([0.02, -0.01, 0.015])            # forward, right, up (the torso frame)
+    _, plain, _ = lola_walk()
+    walk, shifted, bridge = lola_walk(tuple(offset), bad_hand_every=15)
+    assert_walked(walk.check(shifted))                 # it walks as well with the hands moved
+    assert bridge.ik_failures == 0
+    assert bridge.rejects.by_code().get("invalid", 0) >= 5   # the NaN offsets: refused, …
+
+    def hands(samples: list) -> tuple[np.ndarray, np.ndarray]:
+        u = np.array([s[0] for s in samples])
+        fk = [KIN.forward(np.array(q)) for _, q in samples]
+        return u, np.array([[f.pose("l_hand")[:3, 3], f.pose("r_hand")[:3, 3]] for f in fk])
+    (u0, h0), (u1, h1) = hands(plain), hands(shifted)
+    keep = (u1 > 0.2) & (u1 < END_S)                   # the arms have got there (velocity limit)
+    assert keep.sum() > 100
+    nearest = np.abs(u1[keep, None] - u0[None, :]).argmin(axis=1)
+    moved = h1[keep] - h0[nearest]                     # (n, 2 hands, 3) same time, same walk
+    assert np.abs(moved - offset).max() < 1e-3, np.abs(moved - offset).max()   # … never applied
+    assert np.ptp(h0[(u0 > 0.2) & (u0 < END_S)], axis=0).max() < 1e-3       # plain: hands held
+
+
+def test_the_simulator_does_not_apply_the_hand_offset() -> None:
+    """Its arm springs are the compliant arms already: the offset would count twice."""
+    sim = SimPair(SimParams(pair=nao_pair()))
+    clock = SimClock(sim)
+    clock.start()
+    bridge = Bridge(SimBackend(clock, 1), BridgeConfig(robot=1))
+    bridge.start()
+    try:
+        assert wait_until(lambda: bridge.state is Safety.IDLE)
+        with clock.lock:
+            com, hands = sim.odometry_com(0)[0].copy(), sim.hand_targets(0)
+        t = time.time()
+        bridge.submit(schemas.RobotCommand(
+            robot=1, seq=1, stamp_s=t, valid_until_s=t + VALID_FOR_S, mode="com",
+            com_ref=schemas.ComRef(pos_m=(float(com[0]), float(com[1]))),
+            hand_offset_m=(0.05, 0.03, -0.02)))
+        assert wait_until(lambda: bridge.state is Safety.WALKING)
+        time.sleep(0.1)
+        with clock.lock:
+            assert np.allclose(sim.hand_targets(0), hands, atol=1e-6)
+            assert not sim.bodies[0].hand_offset_m.any()
+    finally:
+        bridge.stop()
+        clock.stop()
 
 
 def naoqi_com_scenario() -> None:

@@ -20,11 +20,12 @@ LO, HI = np.array(JOINT_LIMITS_RAD).T
 
 
 def com_command(pos, vel=(0.0, 0.0), steps=(), robot: int = 1,
-                joints=None) -> schemas.RobotCommand:
+                joints=None, hand=None) -> schemas.RobotCommand:
     return schemas.RobotCommand(
         robot=robot, seq=1, stamp_s=1.0, valid_until_s=1.1, mode="com",
         com_ref=schemas.ComRef(pos_m=tuple(pos), vel_m_s=tuple(vel)), footsteps=list(steps),
-        joint_pos_rad=None if joints is None else list(joints))
+        joint_pos_rad=None if joints is None else list(joints),
+        hand_offset_m=None if hand is None else tuple(hand))
 
 
 def ref(t_s: float, pos, **kw) -> ComReference:
@@ -208,3 +209,33 @@ def test_arm_joint_targets_in_the_command_set_the_arms_and_the_hands() -> None:
     world = in_world(q, "left", w.feet["left"])
     assert np.allclose(world["com"][:2], [0.3, -0.1], atol=5e-4)   # the arms' mass included
     assert np.all(q >= LO - 1e-9) and np.all(q <= HI + 1e-9) and w.failures == 0
+
+
+def hands_in_torso(q: np.ndarray) -> np.ndarray:
+    fk = KIN.forward(q)
+    return np.array([fk.pose("l_hand")[:3, 3], fk.pose("r_hand")[:3, 3]])
+
+
+@pytest.mark.parametrize("robot", [1, 2])
+def test_the_hand_offset_moves_both_hands_in_the_torso_frame_and_is_held(robot: int) -> None:
+    com = (0.3, -0.1) if robot == 1 else (0.8, 0.0)
+    w = standing(robot=robot, com=com)
+    home = hands_in_torso(w.joints(0.0))
+    offset = np.array([0.02, -0.01, 0.015])           # forward, to its right, up (own frame)
+    w.update(ref(0.1, com, robot=robot, hand=offset))
+    assert np.allclose(w.hand_offset_m, offset)
+    for t in (0.1, 0.2, 0.3):                         # held between commands
+        q = w.joints(t)
+        assert np.allclose(hands_in_torso(q) - home, offset, atol=2e-4), t
+        world = in_world(q, "left", w.feet["left"])
+        assert np.allclose(world["com"][:2], com, atol=5e-4)      # the CoM stays put
+    assert w.failures == 0
+    w.update(ref(0.4, com, robot=robot))              # a command without one: no displacement
+    assert np.allclose(hands_in_torso(w.joints(0.4)), home, atol=2e-4)
+    assert not w.hand_offset_m.any()
+
+
+def test_a_bad_hand_offset_is_refused() -> None:
+    for hand in ((float("nan"), 0.0, 0.0), (0.0, 0.0, 0.2), (0.0, float("inf"), 0.0)):
+        with pytest.raises(ValueError, match="hand_offset_m"):
+            ComReference.from_command(com_command((0.0, 0.0), hand=hand), 0.0)

@@ -28,7 +28,7 @@ def examples() -> dict[str, msgspec.Struct]:
             robot=2, seq=7, stamp_s=t, valid_until_s=t + 0.1, mode="com", joint_pos_rad=STAND,
             stiffness=[0.9] * 25, com_ref=schemas.ComRef(pos_m=(0.2, -0.1), vel_m_s=(0.1, 0.0)),
             footsteps=[schemas.Footstep(side="L", x_m=0.04, y_m=0.05, yaw_rad=0.0, t_s=0.4)],
-            walk_vel=(0.05, 0.0, 0.1)),
+            walk_vel=(0.05, 0.0, 0.1), hand_offset_m=(0.012, -0.003, 0.0)),
         "params": schemas.Params(seq=1, stamp_s=t, operator="op1", values={"k_eq": 120.0}),
         "goal": schemas.Goal(seq=1, stamp_s=t, operator="op1", pose=(1.0, 0.0, 0.0)),
         "estop": schemas.EStop(seq=1, stamp_s=t, operator="op1", engage=True, reason="test"),
@@ -180,6 +180,25 @@ def test_command_rules() -> None:
                                      "footsteps": []})) == "invalid"
     assert rejected_code("cmd", raw({**d, "mode": "dance"})) == "invalid"
     assert rejected_code("cmd", raw({**d, "footsteps": [d["footsteps"][0]] * 17})) == "invalid"
+
+
+def test_hand_offset_bounded_finite_three_components() -> None:
+    d = as_dict(examples()["cmd"])
+    assert decode("cmd", raw({**d, "hand_offset_m": [0.1, -0.1, 0.05]})).hand_offset_m == (
+        0.1, -0.1, 0.05)
+    old = {k: x for k, x in d.items() if k != "hand_offset_m"}      # a sender without it
+    assert decode("cmd", raw(old)).hand_offset_m is None
+    for bad, code, where in (([math.nan, 0.0, 0.0], "nonfinite", "hand_offset_m[0]"),
+                             ([0.0, 0.0, -math.inf], "nonfinite", "hand_offset_m[2]"),
+                             ([0.0, 0.11, 0.0], "invalid", "hand_offset_m[1]"),
+                             ([0.01, 0.0], "invalid", "hand_offset_m"),
+                             ([0.01, 0.0, 0.0, 0.0], "invalid", "hand_offset_m"),
+                             ("0.01", "invalid", "hand_offset_m")):
+        with pytest.raises(MessageRejected) as info:
+            decode("cmd", raw({**d, "hand_offset_m": bad}))
+        assert info.value.code == code and where in info.value.reason, (bad, info.value.reason)
+    with pytest.raises(MessageRejected):
+        encode(msgspec.structs.replace(examples()["cmd"], hand_offset_m=(0.2, 0.0, 0.0)))
 
 
 def test_goal_needs_exactly_one_target() -> None:

@@ -89,7 +89,14 @@ def fsr_from_cop(cop: np.ndarray, force_n: float, pos: np.ndarray) -> np.ndarray
 
 
 class SimBackend(Backend):
-    """Robot ``robot`` (1 or 2) of a clocked SimPair."""
+    """Robot ``robot`` (1 or 2) of a clocked SimPair.
+
+    A command's ``hand_offset_m`` (the server's Fig. 15 hand displacement) never reaches the
+    simulated hands: the simulator's arm springs (``robots.sim_physics.series_springs``) already
+    are the closed-loop compliant arms, so applying the server's displacement on top would count
+    the compliance twice. (``robots.sim_body.RobotCommand.hand_offset_m`` is another thing: a
+    shift of the springs' rest point, which no wire command sets.)
+    """
 
     name = "sim"
     has_walk_engine = False

@@ -1,0 +1,84 @@
+"""The server loop in process, on a stand-in for the Zenoh node: what its commands carry."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import pytest
+
+from controller.compliance import shoulder_from_hand
+from server import schemas, transport
+from server.loop import ServerLoop
+from server.pair_controller import L_SHOULDER, R_SHOULDER, Setup
+
+PAIR = "loop"
+
+
+class WireNode:
+    """A :class:`transport.Node` without Zenoh: each publish goes through the wire's encode
+    and decode (what a robot side would receive) into :attr:`sent`; nothing arrives."""
+
+    def __init__(self) -> None:
+        self.pair = PAIR
+        self.rejects = transport.RejectCounter()
+        self.sent: list[tuple[str, object]] = []
+
+    def subscribe(self, *args, **kw) -> None:
+        pass
+
+    def liveliness(self, on_change=None) -> None:
+        pass
+
+    def publish(self, key: str, msg, *, reliable: bool = True) -> None:
+        kind = schemas.kind_of(msg)
+        self.sent.append((key, schemas.decode(kind, schemas.encode(msg))))
+
+
+def robot_state(robot: int, seq: int, force_n: float, shoulder_rad: float) -> schemas.RobotState:
+    q = [0.0] * schemas.N_JOINTS
+    q[9], q[10], q[11], q[14], q[15], q[16] = -0.45, 0.9, -0.45, -0.45, 0.9, -0.45
+    q[L_SHOULDER] = q[R_SHOULDER] = shoulder_rad
+    return schemas.RobotState(robot=robot, seq=seq, stamp_s=time.time(), joint_pos_rad=q,
+                              joint_stiffness=[0.8] * 25, safety="WALKING", walking=True,
+                              hand_force_n=(force_n, 0.0))
+
+
+def test_com_commands_carry_the_compliant_hand_offset_in_each_robots_own_frame() -> None:
+    """The object pushes both robots' hands along the world's +x by 1.2 N (beyond the 1 N
+    deadband), while the pair walks. In its own frame that is +1.2 N for robot 1 (facing +x)
+    and −1.2 N for robot 2 (facing −x): the Fig. 15 feedforward K_p2 F (1/50 m/N) moves robot
+    1's hands forward and robot 2's back — both along the world's +x, yielding to the push.
+    The robots' arms follow the offsets they were sent (their shoulder pitch is the level-hand
+    arm's for it), so the shoulder-error loop sees no error and the offset stays K_p2 F."""
+    setup = Setup()
+    node = WireNode()
+    loop = ServerLoop(node, setup)
+    loop.links.on_liveliness("sim", True)
+    heading = {1: 0.0, 2: math.pi}
+    force_world_n = 1.2
+    own = {r: force_world_n * math.cos(heading[r]) for r in (1, 2)}
+    sent_x = {1: 0.0, 2: 0.0}                          # the last hand offset each robot got
+    loop.inbox.on_goal(schemas.Goal(seq=1, stamp_s=time.time(), operator="test",
+                                    velocity=(0.03, 0.0, 0.0)))
+    for k in range(1, 31):
+        for r in (1, 2):
+            shoulder = shoulder_from_hand(setup.arm.nominal_hand_x_m + sent_x[r])
+            loop.links.on_state(robot_state(r, k, own[r], shoulder), time.monotonic())
+        loop.tick()
+        for key, m in node.sent[-2:]:
+            if m.mode == "com":
+                sent_x[m.robot] = m.hand_offset_m[0]
+    assert loop.state == "RUNNING", loop.message
+    com = {r: [m for key, m in node.sent if key == transport.cmd_key(PAIR, r) and m.mode == "com"]
+           for r in (1, 2)}
+    assert all(len(c) >= 20 for c in com.values())
+    assert any(m.footsteps for m in com[1])                         # walking
+    for r in (1, 2):
+        for m in com[r]:
+            x, y, z = m.hand_offset_m
+            assert math.isfinite(x) and x != 0.0 and y == 0.0 and z == 0.0
+            assert x == pytest.approx(setup.arm.kp2_m_per_n * own[r])   # own frame: ±24 mm
+            assert x * math.cos(heading[r]) > 0.0                        # world: along the push
+    holds = [m for key, m in node.sent if m.mode == "hold"]
+    assert holds and all(m.hand_offset_m is None for m in holds)
