@@ -346,6 +346,8 @@ class Bridge:
             robot=self.cfg.robot, seq=self._seq, stamp_s=time.time(),
             joint_pos_rad=[float(x) for x in np.clip(frame.joint_pos_rad, -6.28, 6.28)],
             joint_stiffness=[float(x) for x in np.clip(frame.joint_stiffness, 0.0, 1.0)],
+            joint_target_rad=None if self._out_q is None or self.backend.name == "sim" else
+            [float(x) for x in np.clip(self._out_q, -6.28, 6.28)],
             safety=str(self._state), backend=self.backend.name, com_pos_m=tup(frame.com_pos_m),
             com_vel_m_s=tup(frame.com_vel_m_s), torso_xyz_m=tup(frame.torso_xyz_m),
             torso_rpy_rad=tup(frame.torso_rpy_rad), imu_angles_rad=tup(frame.imu_angles_rad),

@@ -243,6 +243,11 @@ class PairController:
             hand = 0.0
             if st is not None:
                 q_sh = 0.5 * (st.joint_pos_rad[L_SHOULDER] + st.joint_pos_rad[R_SHOULDER])
+                if st.joint_target_rad is not None:
+                    # Fig. 15's e is the shoulder motors' own error q_d − q: the robot's arm IK
+                    # is not this loop's arm model, so read it off the robot's own target
+                    q_d = 0.5 * (st.joint_target_rad[L_SHOULDER] + st.joint_target_rad[R_SHOULDER])
+                    q_sh = self.arms[i].shoulder_cmd_rad - (q_d - q_sh)
                 f_x = st.hand_force_n[0] if st.hand_force_n is not None else 0.0
                 try:
                     self.arms[i], arm = arm_compliance_step(

@@ -113,6 +113,9 @@ class RobotState(_Msg, **_OPTS):
     joint_pos_rad: Joints                              # measured, LoLA order
     joint_stiffness: Stiffness
     safety: SafetyName
+    # what the robot side last commanded its motors (LoLA order; None: no motors, e.g. the
+    # simulator): with joint_pos_rad each motor's position error, Fig. 15's force sensor
+    joint_target_rad: Joints | None = None
     backend: Name = "mock"
     com_pos_m: tuple[Meters, Meters] | None = None     # world x, y (None: backend can't tell)
     com_vel_m_s: tuple[Speed, Speed] | None = None

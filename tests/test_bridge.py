@@ -108,6 +108,9 @@ def test_watchdog_safe_stop_within_250ms_of_the_deadline() -> None:
             assert wait_until(lambda: states.get() is not None
                               and states.get()[0].safety == "SAFE")
             assert states.get()[0].walking is False
+            # the state reports what the motors were last told (Fig. 15 reads their error)
+            held = np.array(states.get()[0].joint_target_rad)
+            assert np.allclose(held[legs], np.array(TARGET)[legs], atol=1e-6)
         finally:
             bridge.stop()
         assert all_finite(mock.writes)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import time
 
+import msgspec
 import pytest
 
 from controller.compliance import shoulder_from_hand
@@ -82,3 +83,50 @@ def test_com_commands_carry_the_compliant_hand_offset_in_each_robots_own_frame()
             assert x * math.cos(heading[r]) > 0.0                        # world: along the push
     holds = [m for key, m in node.sent if m.mode == "hold"]
     assert holds and all(m.hand_offset_m is None for m in holds)
+
+
+def _walk_offsets(states_for) -> dict[int, list[float]]:
+    """Run the loop walking for 60 ticks with ``states_for(robot, tick)`` as the robots'
+    states; the hand offsets each robot's com commands carried."""
+    node = WireNode()
+    loop = ServerLoop(node, Setup())
+    loop.links.on_liveliness("sim", True)
+    loop.inbox.on_goal(schemas.Goal(seq=1, stamp_s=time.time(), operator="test",
+                                    velocity=(0.03, 0.0, 0.0)))
+    for k in range(1, 61):
+        for r in (1, 2):
+            loop.links.on_state(states_for(r, k), time.monotonic())
+        loop.tick()
+    assert loop.state == "RUNNING", loop.message
+    return {r: [m.hand_offset_m[0] for key, m in node.sent
+                if key == transport.cmd_key(PAIR, r) and m.mode == "com"] for r in (1, 2)}
+
+
+def test_no_force_and_motors_on_target_keep_the_hands_still() -> None:
+    """A NAO's arm holds a posture of its own IK (shoulder 1.40 rad), not the compliance
+    model's nominal 1.25 rad. With its motors on target (joint_target_rad = joint_pos_rad) and
+    no force, Fig. 15's error is zero: the hands stay put (the model's shoulder alone would read
+    a 0.15 rad error and drive the hands to the 25 mm limit)."""
+    def state(r, k):
+        st = robot_state(r, k, 0.0, 1.40)
+        return msgspec.structs.replace(st, joint_target_rad=list(st.joint_pos_rad))
+    offsets = _walk_offsets(state)
+    for r in (1, 2):
+        assert len(offsets[r]) >= 40 and all(x == 0.0 for x in offsets[r])
+
+
+def test_a_lagging_shoulder_motor_moves_the_hands() -> None:
+    """The object holds the arms up: both shoulder motors 0.1 rad short of their target
+    (measured 1.30 rad, commanded 1.40): the Fig. 15 loop yields, moving the hands steadily
+    one way (until the 25 mm limit), the same for both robots (their own frames)."""
+    def state(r, k):
+        st = robot_state(r, k, 0.0, 1.30)
+        q_d = list(st.joint_pos_rad)
+        q_d[L_SHOULDER] = q_d[R_SHOULDER] = 1.40
+        return msgspec.structs.replace(st, joint_target_rad=q_d)
+    offsets = _walk_offsets(state)
+    for r in (1, 2):
+        x = offsets[r]
+        assert abs(x[-1]) > 0.01 and abs(x[-1]) <= Setup().arm.max_displacement_m + 1e-12
+        assert all(abs(b) >= abs(a) - 1e-12 for a, b in zip(x, x[1:]))    # monotone
+        assert x[-1] * offsets[1][-1] > 0.0
