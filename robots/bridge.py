@@ -8,8 +8,9 @@ Safety is an explicit state machine owned here, not by the server::
     any --backend lost--> DISCONNECTED --reconnected--> SAFE
 
 Safe stop = stop walking in place, hold the posture (legs/head at their last targets, unchanged
-stiffness) and make the arms compliant (stiffness ramped to ``arm_safe_stiffness`` over
-``stop_ramp_s``, targets following the measured arm angles). A command's deadline is
+stiffness; in com mode a foot in the air is put down first, see below) and make the arms
+compliant (stiffness ramped to ``arm_safe_stiffness`` over ``stop_ramp_s``, targets following
+the measured arm angles). A command's deadline is
 ``receipt + (valid_until_s - stamp_s)`` on this process's monotonic clock (robust to clock
 offsets between machines), capped at ``max_validity_s``. The stop path cannot raise.
 
@@ -17,10 +18,15 @@ Com mode (CoM reference + footsteps) on any backend but the simulator (which doe
 a :class:`~robots.com_walker.ComWalker`, anchored on the measured posture when com mode starts,
 turns the latest reference into joints at every cycle; they take the same path as joint
 targets (velocity clamp, limits, finite check). The command's ``hand_offset_m`` (the server's
-compliant hand displacement, torso frame) shifts the walker's hand targets. A safe stop or a
-'hold' ends the walk, and the offset with it: the feet stay where they are (targets held), the
-next com command anchors a new walker. The simulator ignores ``hand_offset_m`` (see
-:class:`~robots.backends.sim.SimBackend`).
+compliant hand displacement, torso frame) shifts the walker's hand targets. A 'hold' ends the
+walk, and the offset with it: the feet stay where they are (targets held), the next com command
+anchors a new walker. A safe stop with a foot in the air keeps the walker through STOPPING on
+its stop plan (:meth:`~robots.com_walker.ComWalker.stop_in_place`: no more steps, CoM frozen,
+that foot lowered straight down over ``stop_lower_s``, shorter than ``stop_ramp_s`` so it is
+down before SAFE) — its joints take the same path, the arms still go compliant — and drops it
+at SAFE; a stop with both feet down drops it at once. If the walker fails during the stop
+(raises, an IK failure), the last targets are held and it is logged. The simulator ignores
+``hand_offset_m`` (see :class:`~robots.backends.sim.SimBackend`).
 """
 
 from __future__ import annotations
@@ -62,7 +68,8 @@ class BridgeConfig:
     robot: int
     pair: str = "default"
     max_validity_s: float = 0.5          # a command is never trusted longer than this
-    stop_ramp_s: float = 0.08            # STOPPING → SAFE (well within the 250 ms budget)
+    stop_ramp_s: float = 0.12            # STOPPING → SAFE (well within the 250 ms budget)
+    stop_lower_s: float = 0.09           # com mode: a foot in the air is lowered over this
     arm_safe_stiffness: float = 0.1
     server_role: str = "server"          # its liveliness leaving triggers a safe stop
     read_timeout_s: float = 0.1
@@ -160,7 +167,7 @@ class Bridge:
             self._stop_k0 = None if self._out_k is None else self._out_k.copy()
             self._cmd = None
             self._interp = None
-            self._end_walk()
+            self._stop_walker(self._stop_t0)
             self._transition(Safety.STOPPING, reason)
             try:
                 self.backend.stop_walk()
@@ -266,6 +273,41 @@ class Bridge:
         if walker is not None:
             self._walker_failures_done += walker.failures
 
+    def _stop_walker(self, t_s: float) -> None:
+        """A safe stop: keep the walker only to lower a foot in the air. Cannot raise."""
+        walker = self._walker
+        if walker is None:
+            return
+        try:
+            side = walker.stop_in_place(t_s, self.cfg.stop_lower_s)
+        except Exception:                # noqa: BLE001 - the stop path goes on regardless
+            log.exception("robot %d: stopping the walker in place failed", self.cfg.robot)
+            side = None
+        if side is None:
+            self._end_walk()
+        else:
+            log.info("robot %d: safe stop lowers the %s foot", self.cfg.robot, side)
+
+    def _lowering_joints(self, now: float, held: np.ndarray) -> np.ndarray:
+        """The stopped walker's joints (STOPPING), or ``held`` — and the walker dropped — if it
+        fails (raises, an IK failure, non-finite). Cannot raise."""
+        walker = self._walker
+        try:
+            if walker is None or not walker.stopped:
+                raise ValueError("no stopped walker")
+            before = walker.failures
+            q = walker.joints(now)
+            if walker.failures > before:
+                raise ValueError(walker.last_error)
+            if q.shape != held.shape or not np.isfinite(q).all():
+                raise ValueError("non-finite joints")
+            return q
+        except Exception as exc:         # noqa: BLE001 - the stop path goes on regardless
+            log.warning("robot %d: lowering the foot failed, holding the last targets: %s",
+                        self.cfg.robot, exc)
+            self._end_walk()
+            return held
+
     @property
     def ik_failures(self) -> int:
         """Com-mode IK solves whose joints were not used (the last finite ones were sent)."""
@@ -306,6 +348,8 @@ class Bridge:
             if self._cmd.stiffness is not None:
                 k = np.array(self._cmd.stiffness)
         elif self._state in (Safety.STOPPING, Safety.SAFE):
+            if self._walker is not None and self._state is Safety.STOPPING:
+                q = self._lowering_joints(now, q)                   # a foot comes down
             q[ARM_JOINTS] = frame.joint_pos_rad[ARM_JOINTS]         # arms follow: compliant
             k0 = self._stop_k0 if self._stop_k0 is not None else k
             a = min(1.0, (now - self._stop_t0) / self.cfg.stop_ramp_s)
@@ -396,6 +440,7 @@ class Bridge:
             self.safe_stop(f"send failed: {exc}")
         if self._state is Safety.STOPPING and now - self._stop_t0 >= self.cfg.stop_ramp_s:
             self._transition(Safety.SAFE, self.stop_reason)
+            self._end_walk()
         self._publish(frame)
 
     def _publish(self, frame: SensorFrame) -> None:
@@ -411,6 +456,7 @@ class Bridge:
         if self._state is not Safety.DISCONNECTED:
             log.warning("robot %d: backend lost: %s", self.cfg.robot, exc)
             self.safe_stop(f"backend lost: {exc}")
+            self._end_walk()
             self._transition(Safety.DISCONNECTED, f"backend lost: {exc}")
         self._frame = None
         self._reconnect_at = time.monotonic() + self.cfg.reconnect_period_s

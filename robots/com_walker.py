@@ -19,12 +19,17 @@ odometry is. The CoM height ramps from the measured one to ``com_height_m`` (the
 Feet. A command's footsteps replace the plan of steps not yet lifted; a swing once begun is
 the robot's own (its re-sent copy is dropped). A foot lifts only from double support.
 
+Stopping in place (:meth:`ComWalker.stop_in_place`, the bridge's safe stop): no further steps,
+the CoM target frozen where it is (velocity zero), a foot in the air lowered straight down —
+its x, y, yaw kept, its height to 0 along the smoothstep over the stop's duration — and then
+both soles flat, held. A stopped walker ignores later references.
+
 Hands: the hand points (torso frame) and ElbowYaw/WristYaw of the arm posture measured at the
 anchor, or of the command's ``joint_pos_rad`` when it has one (which also sets head and hands),
 both points shifted by the latest command's ``hand_offset_m`` — the server's compliant hand
 displacement (Fig. 15) in the torso frame (upright here: x forward, y left, z up), held until
 the next command replaces it (a command without one is no displacement). It ends with the
-walker: a safe stop or a 'hold' drops the walker, and the next one starts without an offset.
+walker: a 'hold' or the end of a safe stop drops the walker, the next starts without an offset.
 Failures — the IK raising, a non-finite solution, or a solution farther than ``max_err_m`` /
 ``max_rot_err_rad`` from its targets — keep the last finite joints and are counted in
 :attr:`ComWalker.failures` with :attr:`ComWalker.last_error`; the output is never non-finite.
@@ -171,11 +176,16 @@ class ComWalker:
         self._upper: np.ndarray | None = None
         self._set_upper(q)
         self._ref = ref
+        self._com_hold: np.ndarray | None = None     # stopped: the frozen CoM target
+        self._lowering: tuple[str, float, float, float] | None = None   # side, z0, t0, duration
         self.update(ref)
 
     # --- inputs ---------------------------------------------------------------------------
     def update(self, ref: ComReference) -> None:
-        """Take a new reference: the CoM to extrapolate from, the steps not yet lifted."""
+        """Take a new reference: the CoM to extrapolate from, the steps not yet lifted.
+        Ignored once stopped (:meth:`stop_in_place`)."""
+        if self.stopped:
+            return
         self._advance(ref.t_s)
         if ref.upper_joints_rad is not None:
             self._set_upper(ref.upper_joints_rad)
@@ -195,6 +205,34 @@ class ComWalker:
         wy = 0.5 * (q[JOINT_INDEX["LWristYaw"]] - q[JOINT_INDEX["RWristYaw"]])
         self._ik = NaoIK(self._kin, IKParams(elbow_yaw_left_rad=float(ey),
                                              wrist_yaw_left_rad=float(wy)))
+
+    def stop_in_place(self, t_s: float, duration_s: float) -> str | None:
+        """Stop walking in place at ``t_s``: no further steps, the CoM target frozen at its
+        value now, a foot still in the air then (a swing due to land by ``t_s`` lands first)
+        lowered straight down to the floor over ``duration_s`` (smoothstep in height, x, y and
+        yaw kept), then both soles flat. The side being lowered, or None (both feet down).
+        ValueError (nothing changed) for a non-finite time or a negative duration."""
+        t_s, duration_s = float(t_s), float(duration_s)
+        if not (math.isfinite(t_s) and math.isfinite(duration_s)) or duration_s < 0.0:
+            raise ValueError(f"bad stop: t {t_s} s, duration {duration_s} s")
+        if self.stopped:
+            return None if self._lowering is None else self._lowering[0]
+        self._pending = []
+        self._advance(t_s)
+        self._com_hold = self.com_target(self._t)
+        sw = self._swing
+        if sw is None:
+            return None
+        T = self.sole_pose(sw.step.side)
+        self.feet[sw.step.side] = np.array([T[0, 3], T[1, 3], math.atan2(T[1, 0], T[0, 0])])
+        self._lowering = (sw.step.side, float(T[2, 3]), self._t, duration_s)
+        self._swing = None
+        return sw.step.side
+
+    @property
+    def stopped(self) -> bool:
+        """True once :meth:`stop_in_place` was called."""
+        return self._com_hold is not None
 
     # --- the plan ---------------------------------------------------------------------------
     def _advance(self, t_s: float) -> None:
@@ -235,16 +273,24 @@ class ComWalker:
 
     def sole_pose(self, side: str) -> np.ndarray:
         """(4, 4) target pose of a sole now (odometry frame)."""
-        sw = self._swing
+        sw, low = self._swing, self._lowering
         if sw is None or sw.step.side != side:
             x, y, yaw = self.feet[side]
-            return sole_pose(x, y, 0.0, yaw)
+            z = 0.0
+            if low is not None and low[0] == side:          # stopped: coming straight down
+                _, z0, t0, duration = low
+                s = 1.0 if duration <= 0.0 else min(1.0, max(0.0, (self._t - t0) / duration))
+                z = z0 * (1.0 - s * s * (3.0 - 2.0 * s))
+            return sole_pose(x, y, z, yaw)
         end = (sw.step.x_m, sw.step.y_m, sw.step.yaw_rad)
         s = (self._t - sw.lift_s) / (sw.step.land_s - sw.lift_s)
         return swing_sole_pose(sw.start, end, s, self.params.step_height_m)
 
     def com_target(self, t_s: float) -> np.ndarray:
-        """(3,) the CoM target at ``t_s``: the reference extrapolated, at the ramped height."""
+        """(3,) the CoM target at ``t_s``: the reference extrapolated, at the ramped height
+        (stopped: the target frozen at the stop)."""
+        if self._com_hold is not None:
+            return self._com_hold.copy()
         p, ref = self.params, self._ref
         dt = min(max(t_s - ref.t_s, 0.0), p.max_extrapolation_s)
         a = 1.0 if p.height_ramp_s <= 0.0 else min(1.0, max(0.0, t_s - self._t0) / p.height_ramp_s)

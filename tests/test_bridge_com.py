@@ -193,6 +193,87 @@ def test_com_mode_walks_the_lola_robot_and_stops_safe_when_commands_go_stale() -
         assert arm_stiffness.max() <= bridge.cfg.arm_safe_stiffness + 1e-6
 
 
+def sole_height_m(q: np.ndarray, swing: str = "l_sole", stance: str = "r_sole") -> np.ndarray:
+    """(3,) the ``swing`` sole's position in the (flat, on the floor) ``stance`` sole's frame."""
+    fk = KIN.forward(np.asarray(q))
+    return (np.linalg.inv(fk.pose(stance)) @ fk.pose(swing))[:3, 3]
+
+
+def test_a_safe_stop_in_com_mode_puts_the_swinging_foot_down_before_safe() -> None:
+    with lola_bridge() as (fake, bridge):
+        sent: list[tuple[float, np.ndarray, np.ndarray]] = []   # (monotonic s, q, stiffness)
+        send = bridge.backend.send
+
+        def record(q: np.ndarray, k: np.ndarray) -> None:
+            sent.append((time.monotonic(), np.array(q), np.array(k)))
+            send(q, k)
+        bridge.backend.send = record                 # type: ignore[method-assign]
+        walk = ForwardWalk(1, com0=(0.1, 0.02))
+        with Streamer(bridge.submit, make=walk.command):
+            assert wait_until(lambda: bridge.state is Safety.WALKING)
+            time.sleep(0.6 - (time.monotonic() - walk.t0))   # the left foot lifts at 0.5 s
+        assert wait_until(lambda: bridge.state is Safety.SAFE, 2.0)
+        t_stop, t_safe = time_entered(bridge, Safety.STOPPING), time_entered(bridge, Safety.SAFE)
+        assert "watchdog" in bridge.stop_reason
+        assert t_safe - bridge.cmd_deadline <= SAFE_BUDGET_S
+        time.sleep(0.15)
+        stopping = [(q, k) for t, q, k in sent if t_stop <= t < t_safe]
+        assert len(stopping) >= 5 and all(np.isfinite(q).all() and np.isfinite(k).all()
+                                          for _, q, k in sent)
+        first, last = sole_height_m(stopping[0][0]), sole_height_m(stopping[-1][0])
+        assert first[2] > 0.01, first                # it was in the air when the stop began …
+        assert abs(last[2]) < 1e-3, last             # … and is on the floor before SAFE
+        assert np.linalg.norm(last[:2] - first[:2]) < 2e-3     # straight down
+        heights = [sole_height_m(q)[2] for q, _ in stopping]
+        assert all(b <= a + 2e-4 for a, b in zip(heights, heights[1:])), heights
+        final = np.array(fake.received[-1]["Position"])
+        assert abs(sole_height_m(final)[2]) < 1e-3 and np.isfinite(final).all()
+        arm_stiffness = np.array(fake.received[-1]["Stiffness"])[ARM_JOINTS]
+        assert arm_stiffness.max() <= bridge.cfg.arm_safe_stiffness + 1e-6
+        assert bridge.ik_failures == 0 and bridge._walker is None    # dropped at SAFE
+
+
+def test_a_walker_failing_during_the_stop_holds_the_last_targets(caplog) -> None:
+    with lola_bridge() as (fake, bridge):
+        sent: list[tuple[float, np.ndarray]] = []
+        send = bridge.backend.send
+
+        def record(q: np.ndarray, k: np.ndarray) -> None:
+            sent.append((time.monotonic(), np.array(q)))
+            send(q, k)
+        bridge.backend.send = record                 # type: ignore[method-assign]
+        walk = ForwardWalk(1, com0=(0.1, 0.02))
+        with Streamer(bridge.submit, make=walk.command):
+            assert wait_until(lambda: bridge.state is Safety.WALKING)
+            walker = bridge._walker
+            stop_in_place = walker.stop_in_place
+
+            def failing_stop(t_s: float, duration_s: float) -> str | None:
+                side = stop_in_place(t_s, duration_s)
+                calls = []
+
+                def joints(t: float) -> np.ndarray:   # the first stop cycle works, then raises
+                    calls.append(t)
+                    if len(calls) > 1:
+                        raise RuntimeError("walker broke")
+                    return type(walker).joints(walker, t)
+                walker.joints = joints                # type: ignore[method-assign]
+                return side
+            walker.stop_in_place = failing_stop       # type: ignore[method-assign]
+            time.sleep(0.6 - (time.monotonic() - walk.t0))
+        assert wait_until(lambda: bridge.state is Safety.SAFE, 2.0)
+        t_stop, t_safe = time_entered(bridge, Safety.STOPPING), time_entered(bridge, Safety.SAFE)
+        assert t_safe - bridge.cmd_deadline <= SAFE_BUDGET_S
+        time.sleep(0.05)
+        after = [q for t, q in sent if t >= t_stop]
+        assert len(after) >= 5 and all(np.isfinite(q).all() for q in after)
+        legs = slice(7, 18)
+        assert all(np.allclose(q[legs], after[1][legs], atol=1e-9) for q in after[1:])  # held
+        assert sole_height_m(after[-1])[2] > 0.01    # the foot stays up: nothing to lower with
+        assert bridge._walker is None
+        assert "lowering the foot failed" in caplog.text and "walker broke" in caplog.text
+
+
 def test_com_mode_refuses_non_finite_and_holds_through_unreachable_references() -> None:
     with lola_bridge() as (fake, bridge):
         walk = ForwardWalk(1)

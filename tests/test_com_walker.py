@@ -121,6 +121,44 @@ def test_a_footstep_lifts_the_swing_foot_on_the_step_height_profile(robot: int) 
     assert w.failures == 0
 
 
+def test_stop_in_place_lowers_the_swing_foot_straight_down_and_freezes_the_com() -> None:
+    w = standing(com=(0.0, 0.0))
+    left, right = w.feet["left"].copy(), w.feet["right"].copy()
+    w.update(ref(1.0, (0.0, 0.0), vel=(0.05, 0.0),
+                 steps=[step("L", left + [0.04, 0, 0], 0.1, 0.5),
+                        step("R", right + [0.04, 0, 0], 0.7, 1.1)]))
+    q = w.joints(1.25)                                   # s = 0.375: up and moving
+    at_stop = in_world(q, "right", right)
+    assert at_stop["left"][2, 3] > 0.015
+    com = w.com_target(1.25)
+    assert w.stop_in_place(1.25, 0.1) == "left"
+    assert w.stopped and w.swinging is None and w.pending == ()
+    for t, s in ((1.25, 0.0), (1.275, 0.25), (1.3, 0.5), (1.35, 1.0), (1.6, 1.0), (2.5, 1.0)):
+        world = in_world(w.joints(t), "right", right)
+        h = at_stop["left"][2, 3] * (1.0 - s * s * (3.0 - 2.0 * s))
+        assert np.allclose(world["left"][:3, 3], [*at_stop["left"][:2, 3], h], atol=5e-4), t
+        assert np.allclose(world["left"][:3, :3], at_stop["left"][:3, :3], atol=5e-3), t
+        assert np.allclose(world["com"], com, atol=5e-4), t      # frozen: no more velocity
+        assert np.allclose(w.com_target(t), com)
+        assert w.swinging is None, t                             # the right foot never lifts
+    assert abs(in_world(w.joints(2.5), "right", right)["left"][2, 3]) < 5e-4
+    w.update(ref(2.5, (0.1, 0.0), steps=[step("R", right + [0.04, 0, 0], 0.0, 0.4)]))
+    assert w.pending == () and np.allclose(w.com_target(2.6), com)   # stopped stays stopped
+    assert w.failures == 0
+    with pytest.raises(ValueError):
+        standing().stop_in_place(math.nan, 0.1)
+
+
+def test_stop_in_place_with_both_feet_down_lowers_nothing() -> None:
+    w = standing(com=(0.0, 0.0))
+    w.update(ref(1.0, (0.0, 0.0), vel=(0.05, 0.0),
+                 steps=[step("L", w.feet["left"] + [0.04, 0, 0], 0.3, 0.7)]))
+    com = w.com_target(1.05)
+    assert w.stop_in_place(1.05, 0.1) is None and w.pending == ()
+    w.joints(1.5)
+    assert w.swinging is None and np.allclose(w.com_target(1.5), com)
+
+
 def test_a_resent_swing_is_not_stepped_twice_and_a_new_plan_replaces_the_old() -> None:
     w = standing(com=(0.0, 0.0))
     left, right = w.feet["left"].copy(), w.feet["right"].copy()
