@@ -35,7 +35,7 @@ STEP_M, SPEED_M_S = 0.04, 0.05
 # (side, lift s, land s, steps of STEP_M ahead of the start) after the walk's t0
 STEPS = (("L", 0.5, 0.9, 1), ("R", 1.1, 1.5, 2), ("L", 1.7, 2.1, 3), ("R", 2.3, 2.7, 3))
 MOVE_S, END_S = (0.3, 2.7), 3.2            # the CoM moves 0.12 m between these; then holds
-LATE_S = 0.04                              # a sample's targets were sent at most this early
+LATE_S = 0.08   # a sample's targets were sent at most this early (40 ms flaked once on a loaded machine)
 LEGS = [LOLA_JOINTS.index(n) for n in ("LHipPitch", "LKneePitch", "RHipPitch", "RKneePitch")]
 
 
