@@ -10,6 +10,8 @@ an error result with no command at all.
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -220,9 +222,15 @@ def _check(name: str, arr: np.ndarray | None, shape: tuple[int, ...]) -> str | N
         return None
     if not isinstance(arr, np.ndarray) or arr.shape != shape:
         return f"{name} must be an array of shape {shape}, got {np.shape(arr)}"
-    if not np.isfinite(arr).all():
+    if not _finite_sum(arr):
         return f"{name} contains non-finite values"
     return None
+
+
+def _finite_sum(arr: np.ndarray) -> bool:
+    """All finite, in one reduction: a NaN or an infinity (or an overflow) makes the sum
+    non-finite. A tick checks a dozen arrays, and starts with cold caches."""
+    return math.isfinite(float(arr.sum()))
 
 
 class CentralizedController:
@@ -282,7 +290,7 @@ class CentralizedController:
                                   None if r.zmp_max_m is None else r.zmp_max_m + off)
             plans[ax] = self.axes[ax].step(states[ax], r)
         for ax, plan in plans.items():
-            if not (np.all(np.isfinite(plan.jerk_m_per_s3)) and np.all(np.isfinite(plan.next_state))):
+            if not (_finite_sum(plan.jerk_m_per_s3) and _finite_sum(plan.next_state)):
                 return ControlResult(ok=False, error=f"axis {ax}: solver produced non-finite values")
         self._expected = {ax: p.next_state for ax, p in plans.items()}
         return ControlResult(ok=True, axes=plans,
