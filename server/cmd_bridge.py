@@ -4,9 +4,6 @@ from __future__ import annotations
 
 import argparse
 import gc
-import logging
-import signal
-import threading
 import time
 
 from server import transport
@@ -34,8 +31,8 @@ def run(args: argparse.Namespace) -> int:
     from robots.backends import make_backend
     from robots.bridge import Bridge, BridgeConfig
 
-    logging.basicConfig(level=args.log_level.upper(),
-                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    from server.cmd_serve import start_process
+    stop = start_process(args.log_level, "tandem.bridge")
     options = {"lola": {"socket_path": args.lola_socket},
                "naoqi": {"url": args.naoqi_url}, "mock": {}}[args.backend]
     backend = make_backend(args.backend, **options)
@@ -43,11 +40,6 @@ def run(args: argparse.Namespace) -> int:
     config = transport.default_config(listen=args.listen, connect=connect,
                                       config_file=args.zenoh_config,
                                       allow_remote=args.allow_remote)
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    from server.rate import raise_priority
-    logging.getLogger("tandem.bridge").info(raise_priority())
     with transport.Node(args.pair, f"bridge{args.robot}", config) as node:
         bridge = Bridge(backend, BridgeConfig(robot=args.robot, pair=args.pair), node)
         gc.collect()

@@ -44,6 +44,18 @@ def install_stop_handlers(stop: threading.Event) -> None:
     signal.signal(signal.SIGTERM, handler)
 
 
+def start_process(log_level: str, logger: str) -> threading.Event:
+    """What every long-running tandem process does first: logging at ``log_level``, an event
+    set by SIGINT/SIGTERM (returned), and a raised priority (reported on ``logger``)."""
+    from server.rate import raise_priority
+    logging.basicConfig(level=log_level.upper(),
+                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    stop = threading.Event()
+    install_stop_handlers(stop)
+    logging.getLogger(logger).info(raise_priority())
+    return stop
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("serve", help="the 60 Hz server (and the console unless --headless)")
     add_zenoh_arguments(p, f"tcp/127.0.0.1:{transport.DEFAULT_PORT}")
@@ -58,12 +70,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from server.loop import ServerLoop
-    logging.basicConfig(level=args.log_level.upper(),
-                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
-    stop = threading.Event()
-    install_stop_handlers(stop)
-    from server.rate import raise_priority
-    logging.getLogger("tandem.server").info(raise_priority())
+    stop = start_process(args.log_level, "tandem.server")
     cfg = zenoh_config(args, f"tcp/127.0.0.1:{transport.DEFAULT_PORT}")
     with transport.Node(args.pair, "server", cfg) as node:
         extras = start_extras(node, args)

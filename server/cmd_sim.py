@@ -37,18 +37,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run_sim_node(args: argparse.Namespace) -> int:
     """The simulated pair on Zenoh, standing in for the two bridges, in real time."""
-    import logging
-    import threading
-
     from server import transport
-    from server.cmd_serve import install_stop_handlers, zenoh_config
+    from server.cmd_serve import start_process, zenoh_config
     from server.sim_node import SimNode
-    logging.basicConfig(level=args.log_level.upper(),
-                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
-    stop = threading.Event()
-    install_stop_handlers(stop)
-    from server.rate import raise_priority
-    logging.getLogger("tandem.sim").info(raise_priority())     # the robot side
+    stop = start_process(args.log_level, "tandem.sim")       # the robot side
     connect = args.connect or [f"tcp/127.0.0.1:{transport.DEFAULT_PORT}"]
     args.connect = connect
     with transport.Node(args.pair, "sim", zenoh_config(args, None)) as node:
