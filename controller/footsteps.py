@@ -124,15 +124,19 @@ def polygon_edges(polygon: np.ndarray) -> tuple[np.ndarray, ...]:
     return q[..., 0] - p[..., 0], q[..., 1] - p[..., 1], p[..., 0], p[..., 1]
 
 
-def chord(polygon: np.ndarray, points: np.ndarray, axis: int,
-          edges: tuple[np.ndarray, ...] | None = None) -> tuple[np.ndarray, np.ndarray]:
+def chord(polygon: np.ndarray, points: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
     """Extent of a convex CCW polygon along ``axis`` (0: x, 1: y) on the lines through each of
     ``points`` (n, 2) parallel to that axis: the interval the per-axis ZMP bound uses.
     A line missing the polygon gives (nan, nan). ``polygon`` may also be one polygon per
-    point, (n, m, 2) (pad shorter ones by repeating a vertex: a zero edge constrains nothing);
-    ``edges`` is its ``polygon_edges``, when already known."""
+    point, (n, m, 2) (pad shorter ones by repeating a vertex: a zero edge constrains nothing)."""
+    return chord_from_edges(polygon_edges(polygon), points, axis)
+
+
+def chord_from_edges(edges: tuple[np.ndarray, ...], points: np.ndarray,
+                     axis: int) -> tuple[np.ndarray, np.ndarray]:
+    """``chord`` for a polygon given by its ``polygon_edges`` (shared by several calls)."""
     pts = np.atleast_2d(points)
-    ex, ey, px, py = polygon_edges(polygon) if edges is None else edges
+    ex, ey, px, py = edges
     m = ex.shape[-1]
     # Inside: cross(q − p, z − p) ≥ 0, i.e. coef · t + const ≥ 0 with t = z[axis].
     if axis == 0:
@@ -326,6 +330,6 @@ def sample_plan(plan: WalkPlan, period_s: float, style: str = "smooth",
         edges = tuple(e[rows] for e in polygon_edges(padded))
         z = np.concatenate([ref[:, 0], ref[:, 1]])
         for a in (0, 1):
-            lo_a, hi_a = chord(None, z, a, edges)
+            lo_a, hi_a = chord_from_edges(edges, z, a)
             lo[:, :, a], hi[:, :, a] = lo_a.reshape(2, k_total).T, hi_a.reshape(2, k_total).T
     return ReferenceTrack(period_s, ref, lo, hi, ds)

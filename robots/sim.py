@@ -177,7 +177,11 @@ class SimPair:
             raise ValueError("initial_zmp_m must be a finite (2, 2) array")
         self.bodies = [self._make_body(i, None if zmp0 is None else zmp0[i]) for i in (0, 1)]
         self.monitors = [MonitorState(), MonitorState()]
-        self._consts: tuple | None = None
+        robots = pair.robots                 # the truth's per-robot constants (the pair is fixed)
+        self._masses = np.array([r.mass_kg for r in robots])
+        self._z_c = np.array([r.com_height_m for r in robots])
+        self._k = [(r.stiffness_x_n_per_m, r.stiffness_y_n_per_m) for r in robots]
+        self._h_ref = [(r.hand_ref_x_m, r.hand_ref_y_m) for r in robots]
         self._update_truth(0.0)
 
     # --- construction -------------------------------------------------------------------
@@ -266,23 +270,12 @@ class SimPair:
         self.tick += 1
         self._update_truth(dt)
 
-    def _pair_constants(self) -> tuple:
-        """Per-robot constants of the truth (masses, heights, stiffnesses), built once."""
-        if self._consts is None:
-            pair = self.params.pair
-            self._consts = (
-                np.array([r.mass_kg for r in pair.robots]),
-                np.array([r.com_height_m for r in pair.robots]),
-                [(r.stiffness_x_n_per_m, r.stiffness_y_n_per_m) for r in pair.robots],
-                (self.params.grip_span_m, pair.distance_y_m),
-                [(r.hand_ref_x_m, r.hand_ref_y_m) for r in pair.robots])
-        return self._consts
-
     def _update_truth(self, dt: float, advance: bool = True) -> None:
         p, pair = self.params, self.params.pair
         g = pair.gravity_m_per_s2
         lim = p.monitors.arm_limit_m
-        masses, z_c, k, rest, h_ref = self._pair_constants()
+        masses, z_c, k, h_ref = self._masses, self._z_c, self._k, self._h_ref
+        rest = (p.grip_span_m, pair.distance_y_m)
         cw = [b.com_world for b in self.bodies]                 # (3, 2) each
         h = [[h_ref[i][a] + float(self.bodies[i].hand_offset_m[a]) for a in (0, 1)] for i in (0, 1)]
         carried = self.load_mass_kg * np.array([self.share(0), self.share(1)])

@@ -9,6 +9,7 @@ compliance and, when a slip is detected, the Fig. 14 reference offset.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -97,13 +98,10 @@ class TickOutput:
     rel_disp_measured_m: float | None
     planner_status: str
     _diag_inputs: tuple | None = field(default=None, repr=False, compare=False)
-    _diag: list = field(default_factory=list, repr=False, compare=False)
 
-    @property
+    @functools.cached_property
     def diag_robots(self) -> list[schemas.RobotDiag]:
-        if not self._diag and self._diag_inputs is not None:
-            self._diag.extend(_robot_diags(*self._diag_inputs))
-        return self._diag
+        return [] if self._diag_inputs is None else _robot_diags(*self._diag_inputs)
 
 
 def _robot_diags(t_s, states, outputs, result, phases, track, window, delta, k_eq):
