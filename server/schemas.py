@@ -127,6 +127,9 @@ class RobotState(_Msg, **_OPTS):
     cop_right_m: tuple[Meters, Meters] | None = None
     foot_force_n: tuple[Force, Force] = (0.0, 0.0)     # FSR total per foot (left, right)
     hand_force_n: tuple[Force, Force] | None = None    # object force on the hands, own torso x, y
+    # downward force of the carried object on the hands (N, + down; eq. 29's F_z), from the
+    # robot side's force observer (§8.2.1); None: the robot side can't tell
+    hand_force_z_n: Force | None = None
     walking: bool = False
     estop: bool = False                                # e-stop latched on this robot side
     battery: Unit = 1.0
@@ -277,6 +280,11 @@ class Diag(_Msg, **_OPTS):
     last_operator: Text = ""
     last_command: Text = ""
     robots: Annotated[list[RobotDiag], msgspec.Meta(max_length=2)] = []
+    # eq. 29 from the robot sides' hand forces: m0 (kg) and robot 1's share m_1/m0; None until
+    # both robot sides report a vertical hand force
+    mass_est_kg: Annotated[float, msgspec.Meta(ge=0.0, le=1e3)] | None = None
+    load_share_est_robot1: Unit | None = None
+    slips_detected: Count = 0                          # measured-vs-predicted jumps so far
 
 
 KINDS: dict[str, type[msgspec.Struct]] = {
