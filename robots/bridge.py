@@ -43,6 +43,8 @@ import numpy as np
 
 from robots.backends.base import Backend, SensorFrame, cop_from_fsr
 from robots.com_walker import ComReference, ComWalker, WalkerParams, warm_up
+from robots.force_observer import hand_force_z_n
+from robots.nao_model import default_model
 from server import schemas, transport
 from server.schemas import JOINT_LIMITS_RAD, JOINT_VEL_LIMITS_RAD_S
 
@@ -118,6 +120,7 @@ class Bridge:
         self._walker: ComWalker | None = None
         self._walker_failures_done = 0
         self._frame: SensorFrame | None = None
+        self._robot_mass_kg = default_model().total_mass      # the force observer's tare
         self._reconnect_at = 0.0
         self._stop_event = threading.Event()
         self._thread: threading.Thread | None = None
@@ -397,6 +400,7 @@ class Bridge:
             torso_rpy_rad=tup(frame.torso_rpy_rad), imu_angles_rad=tup(frame.imu_angles_rad),
             gyro_rad_s=tup(frame.gyro_rad_s), cop_left_m=tup(cop_l), cop_right_m=tup(cop_r),
             foot_force_n=(f_l, f_r), walking=frame.walking, estop=self._estop_latched,
+            hand_force_z_n=hand_force_z_n(frame.fsr_n, self._robot_mass_kg),
             battery=frame.battery, last_cmd_seq=self._last_cmd_seq,
             cmd_rejected=self.rejects.total, cmd_overflow=self.commands.overflow,
             stop_reason=self.stop_reason[:256])

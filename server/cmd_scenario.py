@@ -24,7 +24,10 @@ def parse_sets(items: list[str] | None) -> dict[str, str]:
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("scenario", help="run a §8.1 validation scenario headless")
-    p.add_argument("name", choices=scenarios.SCENARIOS)
+    from server.pair_run import PAIR_SCENARIOS
+    p.add_argument("name", choices=scenarios.SCENARIOS + PAIR_SCENARIOS,
+                   help="a §8.1 scenario (the paper's runs, FSM off) or a recovery scenario "
+                        f"({', '.join(PAIR_SCENARIOS)}) through the server's own pair loop")
     p.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a parameter (e.g. q_d=1e-3, load_mass_kg=2, "
                         "constrain_rel_disp=true); repeatable")
@@ -38,6 +41,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run_scenario(args: argparse.Namespace) -> int:
+    from server.pair_run import PAIR_SCENARIOS
+    if args.name in PAIR_SCENARIOS:
+        return run_pair(args)
     spec = scenarios.apply_overrides(scenarios.scenario(args.name), parse_sets(args.set))
     bar = tqdm(total=1, desc=args.name, unit="tick", disable=args.no_progress, leave=False)
 
@@ -75,5 +81,37 @@ def run_scenario(args: argparse.Namespace) -> int:
         plot_scenario(result.t_s, result.com_m[:, :, 0], result.zmp_m[:, :, 0],
                       result.zmp_ref_m[:, :, 0], result.rel_disp_m, args.name, args.plot,
                       bounds, result.zmp_ref_planned_m[:, :, 0])
+        print(f"wrote {args.plot}")
+    return 0
+
+
+def run_pair(args: argparse.Namespace) -> int:
+    """A recovery scenario through the server's pair loop (server/pair_run.py)."""
+    from server import pair_run
+    if args.set:
+        raise ValueError(f"--set is not supported for {args.name}")
+    bar = tqdm(total=1, desc=args.name, unit="tick", disable=args.no_progress, leave=False)
+
+    def progress(done: int, total: int) -> None:
+        bar.total, bar.n = total, done
+        bar.refresh()
+
+    res = pair_run.run_pair_scenario(pair_run.pair_scenario(args.name), args.plant,
+                                     progress=progress)
+    bar.close()
+    m = res.metrics
+    settle = "never" if m["settle_s"] is None else f"{m['settle_s']:.2f} s"
+    margin = m["min_zmp_margin_m"]
+    print(f"{args.name} ({args.plant}): settle {settle}, max|Δ| true "
+          f"{m['max_abs_rel_disp_true_m'] * 100:.2f} cm, arm-limit ticks {m['arm_limit_ticks']}, "
+          f"FSM transitions {m['fsm_transitions']}, slips detected {m['slips_detected']}, "
+          f"would have fallen {m['would_have_fallen']}, min ZMP margin "
+          f"{'n/a' if margin is None else f'{margin * 1000:.1f} mm'}, mass est "
+          f"{m['mass_est_kg']:.3f} kg, {m['realtime_factor']:.1f}× real time")
+    if args.json:
+        args.json.write_text(json.dumps(m, indent=1))
+        print(f"wrote {args.json}")
+    if args.plot:
+        pair_run.plot_recovery(res, args.plot, f"{args.name} through the {args.plant} plant")
         print(f"wrote {args.plot}")
     return 0

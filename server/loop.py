@@ -24,12 +24,13 @@ from controller import planner as lp
 from server import schemas, transport, tuning
 from server.links import LinkMonitor
 from server.operator import OperatorInbox
-from server.pair_controller import PairController, Setup
+from server.pair_controller import PairController, Setup, make_command
 from server.rate import RateLimiter
 
 log = logging.getLogger("tandem.server")
 
 COMMAND_VALIDITY_S = 0.1
+MASS_REBUILD_KG = 0.1        # eq. 29's estimate rebuilds the model when it moves this far
 RATE_HZ = 60.0
 LEG_STIFFNESS, ARM_STIFFNESS = 0.9, 0.6
 _STIFFNESS = [LEG_STIFFNESS] * 25
@@ -151,6 +152,27 @@ class ServerLoop:
         if self._rebuild is None or not self._rebuild.is_alive():
             self._start_rebuild(setup)
 
+    def _reweigh(self, out) -> None:
+        """Rebuild the model (off the tick) when eq. 29's estimate of m0 moved more than
+        MASS_REBUILD_KG from the value in use: the deadband is the hysteresis, so a noisy
+        estimate near a value does not rebuild every tick."""
+        m0 = out.mass_est_kg
+        if m0 is None or not self.setup.mass_from_estimate:
+            return
+        hi = tuning.RANGES["m0_kg"][1]
+        m0 = min(max(m0, 0.0), hi)
+        pending = self._pending_setup or self.setup
+        if abs(m0 - pending.pair.load_mass_kg) <= MASS_REBUILD_KG:
+            return
+        pair = pending.pair.replace(load_mass_kg=m0,
+                                    load_share_robot1=float(out.load_share_est_robot1))
+        self.values = {**self.values, "m0_kg": m0}
+        self.message = f"carried mass estimated {m0:.2f} kg (eq. 29): model rebuilt"
+        log.info(self.message)
+        self._pending_setup = dataclasses.replace(pending, pair=pair)
+        if self._rebuild is None or not self._rebuild.is_alive():
+            self._start_rebuild(self._pending_setup)
+
     def _sync_from(self, rest: dict[str, float]):
         sync = self.setup.sync
         names = {"fsm_eps1_m": "eps1_m", "fsm_eps2_m": "eps2_m", "fsm_eps3_m": "eps3_m",
@@ -205,18 +227,7 @@ class ServerLoop:
     # --- commands --------------------------------------------------------------------------------
     def _command(self, robot: int, mode: str, out=None) -> schemas.RobotCommand:
         self.seq += 1
-        now = time.time()
-        com = hand = None
-        steps: list = []
-        if out is not None:     # com mode: references, steps and the compliant hands (Fig. 15)
-            com = schemas.ComRef(pos_m=out.com_pos_m, vel_m_s=out.com_vel_m_s,
-                                 acc_m_s2=tuple(max(-100.0, min(100.0, a)) for a in out.com_acc_m_s2))
-            steps = out.footsteps
-            hand = out.hand_offset_in_torso_m     # the robot's own torso frame, see RobotOutput
-        return schemas.RobotCommand(robot=robot, seq=self.seq, stamp_s=now,
-                                    valid_until_s=now + COMMAND_VALIDITY_S, mode=mode,
-                                    com_ref=com, footsteps=steps, stiffness=_STIFFNESS,
-                                    hand_offset_m=hand)
+        return make_command(robot, self.seq, mode, out, _STIFFNESS, COMMAND_VALIDITY_S)
 
     def _send_all(self, mode: str) -> None:
         for robot in (1, 2):
@@ -264,6 +275,7 @@ class ServerLoop:
                     except schemas.MessageRejected as exc:
                         self._halt("HALTED", f"command to robot {robot} invalid: {exc}")
                         break
+                self._reweigh(out)
                 if out.result.fallback:
                     self.fallbacks = ([f"t={t_s:.2f}s {p.fallback}" for p in out.result.axes.values()
                                        if p.fallback] + self.fallbacks)[:8]
@@ -314,7 +326,8 @@ class ServerLoop:
             goal_velocity=goal.velocity if goal else None,
             walking=out.planner_status in ("walking", "stopping"),
             last_operator=last_operator[:256], last_command=last_command[:256],
-            robots=out.diag_robots)
+            robots=out.diag_robots, mass_est_kg=out.mass_est_kg,
+            load_share_est_robot1=out.load_share_est_robot1, slips_detected=out.slips_detected)
 
     def run(self, stop: threading.Event, duration_s: float | None = None) -> None:
         # The loop shares the interpreter with the rebuild, publisher and Zenoh threads: a

@@ -2,21 +2,36 @@
 and mass estimation → local planner with the synchronization FSM → centralized MPC → arm
 compliance → one command per robot, plus the tick's diagnostics.
 
-The MPC runs on its own integrated state (the paper's scheme, §8.1); measurements enter through
-the FSM (the relative position error re-times the footsteps, §7), the mass estimate, the arm
-compliance and, when a slip is detected, the Fig. 14 reference offset.
+The loop is closed on what a NAO measures (§7, §8.2):
+
+* the relative displacement Δ_meas comes from both robots' arm encoders and the object's
+  geometry (eq. 21–24, :class:`~robots.sim_estimation.RelativePoseEstimator`); the robots'
+  self-reported CoM is not used (``Setup.rel_source = "com"`` is for the ideal model plant,
+  which has no arms);
+* the MPC's state is corrected from Δ_meas by the frame observer
+  (:mod:`controller.frame_observer`): a slip re-anchors it, small errors are filtered in;
+* robot 2 is commanded in its own frame (CoM references and footsteps minus the observed
+  offset ô), so its next footsteps land where the pair's plan wants them: the footstep
+  correction is sized by the measured error itself, and cannot wind up;
+* the synchronization FSM (Fig. 7) classifies Δ_meas with hysteresis; its step-length changes
+  (§7) apply only with ``SyncParams.step_gain`` > 0 (off by default: the frame correction does
+  their work exactly, and both together would count the error twice);
+* the carried mass and load share come from the robot sides' hand forces (eq. 29).
 """
 
 from __future__ import annotations
 
 import functools
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from controller import planner as lp
 from controller import planner_refs as refs
+from controller.estimation import MassFilterParams, MassFilterState, mass_filter_step, split_load
+from controller.frame_observer import FrameObserverParams, FrameObserverState, observe
 from controller.compliance import (ArmComplianceInputs, ArmComplianceParams, ArmComplianceState,
                                    arm_compliance_step)
 from controller.model import AXES, coupled_zmp_model
@@ -25,8 +40,11 @@ from controller.params import MpcParams, PairParams, RobotParams
 from controller.stability import StabilityReport, stability_report
 from controller.sync_fsm import NO_ADJUSTMENT, SyncParams, SyncState
 from controller.sync_fsm import update as fsm_update
+from robots.sim_estimation import RelativePoseEstimator
 from server import schemas
 from server.schemas import MAX_PREVIEW
+
+REL_SOURCES = ("arms", "com")
 
 L_SHOULDER, R_SHOULDER = 2, 18      # LoLA indices of the shoulder pitches
 
@@ -46,9 +64,19 @@ class Setup:
 
     pair: PairParams = field(default_factory=nao_pair)
     mpc: MpcParams = field(default_factory=lambda: MpcParams(q_d=1e-4))
-    sync: SyncParams = field(default_factory=SyncParams)
+    sync: SyncParams = field(default_factory=lambda: SyncParams(step_gain=0.0))
     arm: ArmComplianceParams = field(default_factory=ArmComplianceParams)
     start_pose: tuple[float, float, float] = (0.4, 0.0, 0.0)   # object centre (m, m, rad)
+    observer: FrameObserverParams = field(default_factory=FrameObserverParams)
+    mass_filter: MassFilterParams = field(default_factory=lambda: MassFilterParams(
+        time_constant_s=2.0, outlier_clip_n=20.0))
+    rel_source: str = "arms"       # Δ_meas from the arm encoders (eq. 21–24) or reported CoMs
+    mass_from_estimate: bool = True   # eq. 29's estimate of m0 rebuilds the model (server)
+
+    def __post_init__(self) -> None:
+        if self.rel_source not in REL_SOURCES:
+            raise ValueError(f"Setup.rel_source must be one of {REL_SOURCES}; "
+                             f"got {self.rel_source!r}")
 
     def planner_params(self) -> lp.PlannerParams:
         """The planner centres each robot's feet on its static ZMP, which the carried load
@@ -97,6 +125,10 @@ class TickOutput:
     rel_disp_m: float
     rel_disp_measured_m: float | None
     planner_status: str
+    mass_est_kg: float | None = None
+    load_share_est_robot1: float | None = None
+    slips_detected: int = 0
+    frame_offset_m: float = 0.0
     _diag_inputs: tuple | None = field(default=None, repr=False, compare=False)
 
     @functools.cached_property
@@ -139,6 +171,23 @@ def _decimate(arr: np.ndarray) -> list:
     return arr[::step].tolist()
 
 
+def make_command(robot: int, seq: int, mode: str, out=None,
+                 stiffness: list[float] | None = None,
+                 validity_s: float = 0.1) -> schemas.RobotCommand:
+    """The wire command of one robot for one tick (the server's, see server/loop.py)."""
+    now = time.time()
+    com = hand = None
+    steps: list = []
+    if out is not None:     # com mode: references, steps and the compliant hands (Fig. 15)
+        com = schemas.ComRef(pos_m=out.com_pos_m, vel_m_s=out.com_vel_m_s,
+                             acc_m_s2=tuple(max(-100.0, min(100.0, a)) for a in out.com_acc_m_s2))
+        steps = out.footsteps
+        hand = out.hand_offset_in_torso_m     # the robot's own torso frame, see RobotOutput
+    return schemas.RobotCommand(robot=robot, seq=seq, stamp_s=now, valid_until_s=now + validity_s,
+                                mode=mode, com_ref=com, footsteps=steps, stiffness=stiffness,
+                                hand_offset_m=hand)
+
+
 class PairController:
     """The central modules for one parameter set; :meth:`swap` installs a rebuilt controller."""
 
@@ -147,6 +196,7 @@ class PairController:
         self.command: lp.Command = lp.StopCommand()
         self.ctrl = CentralizedController(setup.pair, setup.mpc)
         self.stability = stability_report(setup.pair, setup.mpc)
+        self._estimator: RelativePoseEstimator | None = None
         self.reset(t_s)
 
     @staticmethod
@@ -156,12 +206,15 @@ class PairController:
 
     def swap(self, setup: Setup, built: tuple[CentralizedController, StabilityReport]) -> None:
         """Install a rebuilt controller at a tick boundary; the integrated state carries over."""
+        geometry = (self.setup.pair.object_length_m, self.setup.pair.object_width_m)
         self.setup = setup
         self.ctrl, self.stability = built
         self.pparams = setup.planner_params()
+        if (setup.pair.object_length_m, setup.pair.object_width_m) != geometry:
+            self._estimator = None
 
     def reset(self, t_s: float, pose: tuple[float, float, float] | None = None) -> None:
-        """Stand still at ``pose`` (object centre): planner, MPC state, FSM, arms."""
+        """Stand still at ``pose`` (object centre): planner, MPC state, FSM, arms, observer."""
         s = self.setup
         pose = pose or s.start_pose
         self.pparams = s.planner_params()
@@ -174,19 +227,74 @@ class PairController:
         x2, y2 = pose[0] + half * c, pose[1] + half * sn
         self.state = {"x": np.array([x1, 0, 0, x2, 0, 0.0]),
                       "y": np.array([y1, 0, 0, y2, 0, 0.0])}
+        self.observer = FrameObserverState()
+        self.mass = [MassFilterState(), MassFilterState()]
         self.ctrl.reset()
 
     def set_command(self, command: lp.Command) -> None:
         self.command = command
 
     # --- measurements ------------------------------------------------------------------------
-    def measured_rel_disp(self, states: tuple[schemas.RobotState | None, ...]) -> float | None:
-        """Measured x_c2 − x_c1 − L along the pair's axis, from the robots' CoM estimates."""
-        if any(st is None or st.com_pos_m is None for st in states):
-            return None
+    @property
+    def axis(self) -> np.ndarray:
+        """The pair's axis (robot 1 → robot 2) in the world, (2,)."""
         yaw = self.plan.start.pose[2]
-        d = np.array(states[1].com_pos_m) - np.array(states[0].com_pos_m)
-        return float(d @ [math.cos(yaw), math.sin(yaw)]) - self.setup.pair.distance_m
+        return np.array([math.cos(yaw), math.sin(yaw)])
+
+    def estimator(self) -> RelativePoseEstimator:
+        if self._estimator is None:
+            p = self.setup.pair
+            self._estimator = RelativePoseEstimator(p.object_length_m, p.object_width_m,
+                                                    p.object_length_m)
+        return self._estimator
+
+    def measured_rel_disp(self, states: tuple[schemas.RobotState | None, ...]) -> float | None:
+        """Measured Δ = x_c2 − x_c1 − L along the pair's axis (m), or None without both states.
+
+        ``rel_source = "arms"``: from both robots' arm encoders and the object's geometry
+        (eq. 21–22): robot 2's CoM in robot 1's torso frame, whose x axis is the pair's axis.
+        ``"com"``: from the robots' reported world CoMs (the ideal model plant)."""
+        if any(st is None for st in states):
+            return None
+        if self.setup.rel_source == "com":
+            if any(st.com_pos_m is None for st in states):
+                return None
+            d = np.array(states[1].com_pos_m) - np.array(states[0].com_pos_m)
+            return float(d @ self.axis) - self.setup.pair.distance_m
+        est = self.estimator().estimate(np.asarray(states[0].joint_pos_rad),
+                                        np.asarray(states[1].joint_pos_rad))
+        rel = float(est.com_offset_m[0]) - self.setup.pair.distance_m
+        return rel if math.isfinite(rel) else None
+
+    def predicted_rel_disp(self) -> float:
+        """The MPC state's Δ along the pair's axis (m)."""
+        d = np.array([self.state["x"][3] - self.state["x"][0],
+                      self.state["y"][3] - self.state["y"][0]])
+        return float(d @ self.axis) - self.setup.pair.distance_m
+
+    def _observe(self, rel_meas: float, dt_s: float) -> None:
+        """Correct robot 2's state and the frame offset ô from Δ_meas (frame_observer)."""
+        self.observer, corr, _ = observe(self.observer, rel_meas, self.predicted_rel_disp(),
+                                         self.setup.observer, dt_s)
+        if corr:
+            u = self.axis
+            self.state = {ax: self.state[ax].copy() for ax in AXES}
+            self.state["x"][3] += corr * u[0]
+            self.state["y"][3] += corr * u[1]
+
+    def _weigh(self, states, dt_s: float) -> tuple[float | None, float | None]:
+        """Eq. 29 on the robot sides' filtered vertical hand forces: (m0 kg, robot 1's share),
+        None until both robot sides report a force."""
+        forces = [None if st is None else st.hand_force_z_n for st in states]
+        if any(f is None for f in forces):
+            return None, None
+        masses = []
+        for i in (0, 1):
+            self.mass[i], m = mass_filter_step(self.mass[i], float(forces[i]),
+                                               self.setup.mass_filter, dt_s)
+            masses.append(m)
+        load = split_load(*masses)
+        return load.total_kg, load.share_robot1
 
     # --- references ----------------------------------------------------------------------------
     REUSE_TICKS = 30     # a sampled reference serves this many ticks while the plan is unchanged
@@ -217,9 +325,13 @@ class PairController:
         rel_meas = self.measured_rel_disp(states)
         adjust = NO_ADJUSTMENT
         if rel_meas is not None:
+            self._observe(rel_meas, dt_s)
             # the robot walking backward (ahead along the motion) leads: robot 2 for vx ≥ 0
             back = isinstance(self.command, lp.VelocityCommand) and self.command.vx_m_per_s < 0
             self.fsm, adjust = fsm_update(self.fsm, rel_meas, s.sync, 1 if back else 2)
+            if s.sync.step_gain == 0.0:
+                adjust = NO_ADJUSTMENT          # the frame correction re-places the feet
+        mass_kg, share = self._weigh(states, dt_s)
         self.plan = lp.replan(self.plan, t_s, self.command, self.pparams, adjust)
         n = s.mpc.horizon_steps
         phases, track, k = self._references(t_s, n)
@@ -227,42 +339,53 @@ class PairController:
         axis_refs = {ax: AxisReference(*window[ax]) if s.mpc.constrain_zmp
                      else AxisReference(window[ax][0]) for ax in AXES}
         result = self.ctrl.step(self.state, axis_refs)
+        extra = dict(mass_est_kg=mass_kg, load_share_est_robot1=share,
+                     slips_detected=self.observer.slips, frame_offset_m=self.observer.offset_m)
         if not result.ok:
             return TickOutput(False, result.error, None, result, int(self.fsm), 0.0,
-                              rel_meas, self.plan.status.value)
+                              rel_meas, self.plan.status.value, **extra)
         self.state = {ax: result.axes[ax].next_state for ax in AXES}
         steps = refs.footsteps(self.plan)
-        outputs = []
-        delta = float(self.state["x"][3] - self.state["x"][0] - s.pair.distance_m)
+        delta = self.predicted_rel_disp()
         k_eq = s.pair.k_eq_n_per_m("x")
         px, py = self.state["x"], self.state["y"]
+        # robot 2 is commanded in its own frame: the pair's world minus its observed offset
+        frames = (np.zeros(2), self.observer.offset_m * self.axis)
+        outputs, world = [], []
         for i in (0, 1):
-            st = states[i]
-            hand = 0.0
-            if st is not None:
-                q_sh = 0.5 * (st.joint_pos_rad[L_SHOULDER] + st.joint_pos_rad[R_SHOULDER])
-                if st.joint_target_rad is not None:
-                    # Fig. 15's e is the shoulder motors' own error q_d − q: the robot's arm IK
-                    # is not this loop's arm model, so read it off the robot's own target
-                    q_d = 0.5 * (st.joint_target_rad[L_SHOULDER] + st.joint_target_rad[R_SHOULDER])
-                    q_sh = self.arms[i].shoulder_cmd_rad - (q_d - q_sh)
-                f_x = st.hand_force_n[0] if st.hand_force_n is not None else 0.0
-                try:
-                    self.arms[i], arm = arm_compliance_step(
-                        self.arms[i], ArmComplianceInputs(q_sh, f_x), s.arm, dt_s)
-                    hand = arm.hand_disp_m
-                except ValueError:
-                    hand = 0.0
+            hand = self._hand_displacement(i, states[i], dt_s)
             j = 3 * i                          # robot i's block in the axis state
             # steps not lifted yet: the robot side owns a swing once it has begun
             mine = [f for f in steps if f.robot == i and f.lift_s > t_s][:schemas.MAX_FOOTSTEPS]
-            fsteps = [schemas.Footstep(side="L" if f.side == "left" else "R", x_m=f.x_m,
-                                       y_m=f.y_m, yaw_rad=math.remainder(f.yaw_rad, 2 * math.pi),
-                                       t_s=max(0.0, f.land_s - t_s),
-                                       lift_t_s=max(0.0, f.lift_s - t_s)) for f in mine]
-            outputs.append(RobotOutput(
-                (float(px[j]), float(py[j])), (float(px[j + 1]), float(py[j + 1])),
-                (float(px[j + 2]), float(py[j + 2])), fsteps, hand))
+            for out, (ox, oy) in ((world, (0.0, 0.0)), (outputs, frames[i])):
+                fsteps = [schemas.Footstep(side="L" if f.side == "left" else "R",
+                                           x_m=f.x_m - ox, y_m=f.y_m - oy,
+                                           yaw_rad=math.remainder(f.yaw_rad, 2 * math.pi),
+                                           t_s=max(0.0, f.land_s - t_s),
+                                           lift_t_s=max(0.0, f.lift_s - t_s)) for f in mine]
+                out.append(RobotOutput(
+                    (float(px[j] - ox), float(py[j] - oy)), (float(px[j + 1]), float(py[j + 1])),
+                    (float(px[j + 2]), float(py[j + 2])), fsteps, hand))
         return TickOutput(True, None, (outputs[0], outputs[1]), result, int(self.fsm),
-                          delta, rel_meas, self.plan.status.value,
-                          (t_s, states, outputs, result, phases, track, window, delta, k_eq))
+                          delta, rel_meas, self.plan.status.value, **extra,
+                          _diag_inputs=(t_s, states, world, result, phases, track, window,
+                                        delta, k_eq))
+
+    def _hand_displacement(self, i: int, st: schemas.RobotState | None, dt_s: float) -> float:
+        """Fig. 15's hand displacement of robot ``i`` (0/1) from its shoulder and hand force."""
+        if st is None:
+            return 0.0
+        s = self.setup
+        q_sh = 0.5 * (st.joint_pos_rad[L_SHOULDER] + st.joint_pos_rad[R_SHOULDER])
+        if st.joint_target_rad is not None:
+            # Fig. 15's e is the shoulder motors' own error q_d − q: the robot's arm IK
+            # is not this loop's arm model, so read it off the robot's own target
+            q_d = 0.5 * (st.joint_target_rad[L_SHOULDER] + st.joint_target_rad[R_SHOULDER])
+            q_sh = self.arms[i].shoulder_cmd_rad - (q_d - q_sh)
+        f_x = st.hand_force_n[0] if st.hand_force_n is not None else 0.0
+        try:
+            self.arms[i], arm = arm_compliance_step(
+                self.arms[i], ArmComplianceInputs(q_sh, f_x), s.arm, dt_s)
+        except ValueError:
+            return 0.0
+        return arm.hand_disp_m

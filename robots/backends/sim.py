@@ -15,11 +15,13 @@ import numpy as np
 
 from robots.backends.base import Backend, BackendError, SensorFrame
 from robots.backends.base import FSR_POS_LEFT_M, FSR_POS_RIGHT_M
+from robots.nao_model import default_model
 from robots.sim import SimPair, SimSnapshot
 from robots.sim_body import RobotCommand as SimCommand
 from robots.swing import absolute_footsteps
 
 log = logging.getLogger("tandem.sim")
+NAO_MASS_KG = default_model().total_mass      # the feet carry this plus the robot's load share
 
 
 class SimClock:
@@ -126,7 +128,7 @@ class SimBackend(Backend):
             raise BackendError("simulator stalled")
         self._tick = snap.tick
         r = snap.robots[self.i]
-        total = float(r.carried_mass_kg + 5.3) * 9.81
+        total = float(r.carried_mass_kg + NAO_MASS_KG) * 9.81
         fsr = np.zeros(8)
         for k, pos in enumerate((FSR_POS_LEFT_M, FSR_POS_RIGHT_M)):
             if r.feet_contact[k]:

@@ -1,0 +1,326 @@
+"""Recovery scenarios through the server's own pair loop, in-process and faster than real time.
+
+One loop: the :class:`~server.pair_controller.PairController` tick that `tandem serve` runs,
+over a small plant interface (:class:`Plant`): wire :class:`~server.schemas.RobotState` in,
+wire :class:`~server.schemas.RobotCommand` out, as over Zenoh. Plants:
+
+* ``sim``: the kinematic simulator of `tandem sim` (same :class:`~robots.sim.SimParams`)
+  behind two ordinary :class:`~robots.bridge.Bridge` objects (same safety state machine,
+  force observer and state messages as on a real NAO), stepped in lockstep;
+* ``model``: the ideal coupled model: each robot tracks its commands exactly in its own frame,
+  a slip or a landing error moves that frame in the world; Δ is measured from the reported
+  CoMs (there are no arms), the hand forces are the exact carried weights.
+
+`tandem serve` runs the same tick over the live robots (server/loop.py).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable, Protocol
+
+import numpy as np
+
+from controller import planner as lp
+from controller.sync_fsm import SyncState
+from server import schemas
+from server.pair_controller import PairController, Setup, make_command, nao_pair
+
+PAIR_SCENARIOS = ("slip-recover", "slip-recover-r1", "step-error")
+SETTLE_BAND_M = 0.005
+
+
+@dataclass(frozen=True)
+class PairScenario:
+    """A walk of ``n_steps`` pair steps at ``speed_m_s``, then standing for ``tail_s``.
+    ``slip_robot`` (1/2) is displaced ``slip_m`` along the pair's axis at ``slip_time_s``, as
+    the console's *Slip robot N* does (``SimControl`` slip); ``step_error_m`` is added to every
+    landing of each robot along its step (negative: short)."""
+
+    name: str
+    n_steps: int = 10
+    speed_m_s: float = 0.03
+    slip_robot: int = 0
+    slip_m: float = 0.0
+    slip_time_s: float = 2.0
+    step_error_m: tuple[float, float] = (0.0, 0.0)
+    tail_s: float = 5.0
+
+
+def pair_scenario(name: str) -> PairScenario:
+    if name == "slip-recover":
+        return PairScenario(name, slip_robot=2, slip_m=0.02)
+    if name == "slip-recover-r1":
+        return PairScenario(name, slip_robot=1, slip_m=-0.02)
+    if name == "step-error":
+        return PairScenario(name, step_error_m=(0.0, -0.005))
+    raise ValueError(f"unknown scenario {name!r}; choose one of {', '.join(PAIR_SCENARIOS)}")
+
+
+class Plant(Protocol):
+    """What the pair loop drives: wire states in, wire commands out, one tick per ``step``."""
+
+    period_s: float
+
+    def states(self) -> tuple[schemas.RobotState, schemas.RobotState]: ...
+    def command(self, robot: int, cmd: schemas.RobotCommand) -> None: ...
+    def step(self) -> None: ...
+    def slip(self, robot: int, dx_m: float) -> None: ...
+    def truth(self) -> dict[str, float | bool]: ...
+
+
+class SimPlant:
+    """`tandem sim` in-process: a SimPair behind two Bridges (node None), in lockstep."""
+
+    def __init__(self, setup: Setup, step_error_m: tuple[float, float] = (0.0, 0.0),
+                 rate_hz: float = 60.0):
+        from robots.backends.sim import SimBackend, SimClock
+        from robots.bridge import Bridge, BridgeConfig
+        from robots.sim import DisturbanceParams, SimPair, SimParams
+        from robots.sim_estimation import RelativePoseEstimator
+        self.period_s = 1.0 / rate_hz
+        params = SimParams(pair=setup.pair, ik_every_ticks=2, period_s=self.period_s,
+                           disturbances=DisturbanceParams(step_error_m=step_error_m))
+        self.sim = SimPair(params)
+        self.clock = SimClock(self.sim, rate_hz)
+        self.bridges = [Bridge(SimBackend(self.clock, r), BridgeConfig(robot=r)) for r in (1, 2)]
+        for b in self.bridges:
+            b.backend.open()
+        self._estimator = RelativePoseEstimator(setup.pair.object_length_m,
+                                                setup.pair.object_width_m, params.grip_span_m)
+        self._states: tuple | None = None
+        self.step()
+
+    def states(self):
+        return self._states
+
+    def command(self, robot: int, cmd: schemas.RobotCommand) -> None:
+        self.bridges[robot - 1].submit(cmd)
+
+    def step(self) -> None:
+        with self.clock.cond:
+            self.sim.step(self.period_s)
+            self.clock.snapshot = self.sim.state()
+        for b in self.bridges:
+            b.step()
+        self._states = tuple(b.make_state(b._frame) for b in self.bridges)
+
+    def slip(self, robot: int, dx_m: float) -> None:
+        self.sim.slip(robot - 1, dx_m)
+
+    def truth(self) -> dict[str, float | bool]:
+        snap = self.clock.snapshot
+        t1, t2 = self.sim.true_torso(0), self.sim.true_torso(1)
+        est = self._estimator.estimate(self.sim.measured_joints(0), self.sim.measured_joints(1))
+        true_12 = t1[:3, :3].T @ (t2[:3, 3] - t1[:3, 3])
+        return {"rel_disp_m": float(snap.rel_disp_m[0]),
+                "rel_pose_err_m": float(np.linalg.norm(est.t_r1_r2[:3, 3] - true_12)),
+                "zmp_margin_m": min(r.monitor.zmp_margin_m for r in snap.robots),
+                "min_zmp_margin_m": min(r.monitor.min_zmp_margin_m for r in snap.robots),
+                "arm_limit_ticks": sum(r.monitor.arm_limit_ticks for r in snap.robots),
+                "would_have_fallen": bool(snap.would_have_fallen),
+                "load_mass_kg": float(snap.load_mass_kg)}
+
+
+class ModelPlant:
+    """The ideal coupled model as a plant: each robot is exactly where its last command puts
+    it in its own frame; slips and landing errors move the frame in the world."""
+
+    def __init__(self, setup: Setup, step_error_m: tuple[float, float] = (0.0, 0.0),
+                 rate_hz: float = 60.0):
+        self.period_s = 1.0 / rate_hz
+        self.pair = setup.pair
+        self.step_error_m = step_error_m
+        ctrl = PairController(setup)             # the standing pair, in its world
+        self.com = [np.array([ctrl.state["x"][3 * i], ctrl.state["y"][3 * i]]) for i in (0, 1)]
+        self.frame = [np.zeros(2), np.zeros(2)]
+        self._landings: list[list[tuple[float, np.ndarray]]] = [[], []]
+        self._landed: list[set[int]] = [set(), set()]
+        self.t_s = 0.0
+        self.seq = 0
+        self.max_abs_rel = 0.0
+
+    def command(self, robot: int, cmd: schemas.RobotCommand) -> None:
+        i = robot - 1
+        if cmd.mode != "com" or cmd.com_ref is None:
+            return
+        self.com[i] = np.array(cmd.com_ref.pos_m)
+        self._landings[i] = [(self.t_s + f.t_s, np.array([f.x_m, f.y_m]))
+                             for f in cmd.footsteps]
+
+    def step(self) -> None:
+        self.t_s += self.period_s
+        for i in (0, 1):
+            for land_s, xy in self._landings[i]:
+                key = int(round(land_s * 100))
+                if land_s <= self.t_s and key not in self._landed[i] and self.step_error_m[i]:
+                    self._landed[i].add(key)
+                    step_dir = xy - self.com[i]
+                    norm = float(np.linalg.norm(step_dir))
+                    if norm > 1e-6:
+                        self.frame[i] = self.frame[i] + self.step_error_m[i] * step_dir / norm
+
+    def states(self):
+        self.seq += 1
+        out = []
+        for i in (0, 1):
+            c = self.com[i] + self.frame[i]
+            m_i = self.pair.carried_mass_kg(i)
+            out.append(schemas.RobotState(
+                robot=i + 1, seq=self.seq, stamp_s=time.time(), joint_pos_rad=[0.0] * 25,
+                joint_stiffness=[0.8] * 25, safety="WALKING", backend="model",
+                com_pos_m=(float(c[0]), float(c[1])),
+                hand_force_z_n=m_i * self.pair.gravity_m_per_s2))
+        return tuple(out)
+
+    def slip(self, robot: int, dx_m: float) -> None:
+        self.frame[robot - 1] = self.frame[robot - 1] + np.array([dx_m, 0.0])
+
+    def truth(self) -> dict[str, float | bool]:
+        c = [self.com[i] + self.frame[i] for i in (0, 1)]
+        rel = float(c[1][0] - c[0][0]) - self.pair.distance_m
+        arm_range = 0.05                           # two NAO arms, ±2.5 cm each
+        return {"rel_disp_m": rel, "rel_pose_err_m": 0.0, "zmp_margin_m": float("nan"),
+                "min_zmp_margin_m": float("nan"),
+                "arm_limit_ticks": int(abs(rel) >= arm_range), "would_have_fallen": False,
+                "load_mass_kg": self.pair.load_mass_kg}
+
+
+@dataclass(frozen=True)
+class PairRunResult:
+    t_s: np.ndarray                 # (K,)
+    rel_disp_true_m: np.ndarray     # (K,)
+    rel_disp_measured_m: np.ndarray  # (K,) nan when not measured
+    rel_disp_model_m: np.ndarray    # (K,)
+    fsm_state: np.ndarray           # (K,)
+    disturbance_s: float
+    metrics: dict[str, object]
+
+
+def scenario_setup(plant: str) -> Setup:
+    """The live server's setup; the model plant measures Δ from the reported CoMs."""
+    return Setup(pair=nao_pair(), rel_source="com" if plant == "model" else "arms")
+
+
+def run_pair_scenario(spec: PairScenario, plant: str = "sim", setup: Setup | None = None,
+                      clock: Callable[[], float] | None = None,
+                      progress: Callable[[int, int], None] | None = None) -> PairRunResult:
+    """Walk ``spec`` through ``plant`` ('sim' or 'model') with the server's pair loop."""
+    if plant not in ("sim", "model"):
+        raise ValueError(f"plant must be 'sim' or 'model'; got {plant!r}")
+    setup = setup or scenario_setup(plant)
+    p = (SimPlant if plant == "sim" else ModelPlant)(setup, spec.step_error_m)
+    period = p.period_s
+    ctrl = PairController(setup)
+    step_s = setup.planner_params().gait.step_period_s
+    walk_s = 1.0 + spec.n_steps * step_s
+    total_s = walk_s + spec.tail_s
+    k_total = int(round(total_s / period))
+    k_slip = int(round(spec.slip_time_s / period)) if spec.slip_m else -1
+    ctrl.set_command(lp.VelocityCommand(spec.speed_m_s))
+    seq = 0
+    rows = []
+    transitions = 0
+    last_fsm = int(SyncState.NOMINAL)
+    rel_err_max = 0.0
+    last_out = None
+    clock = clock or time.perf_counter
+    wall0 = clock()
+    for r in (1, 2):                               # arm the robot sides, as the server does
+        seq += 1
+        p.command(r, make_command(r, seq, "hold"))
+    p.step()
+    for k in range(k_total):
+        t = k * period
+        if k == k_slip:
+            p.slip(spec.slip_robot, spec.slip_m)
+        if t >= walk_s and isinstance(ctrl.command, lp.VelocityCommand):
+            ctrl.set_command(lp.StopCommand())
+        out = ctrl.tick(t, period, p.states())
+        if not out.ok:
+            raise RuntimeError(f"controller error at t = {t:.3f} s: {out.error}")
+        last_out = out
+        for r in (1, 2):
+            seq += 1
+            p.command(r, make_command(r, seq, "com", out.robots[r - 1]))
+        p.step()
+        truth = p.truth()
+        transitions += int(out.fsm_state != last_fsm)
+        last_fsm = out.fsm_state
+        rel_err_max = max(rel_err_max, float(truth["rel_pose_err_m"]))
+        rows.append((t + period, truth["rel_disp_m"],
+                     np.nan if out.rel_disp_measured_m is None else out.rel_disp_measured_m,
+                     out.rel_disp_m, out.fsm_state))
+        if progress and (k % 30 == 0 or k == k_total - 1):
+            progress(k + 1, k_total)
+    wall = clock() - wall0
+    arr = np.array(rows, dtype=float)
+    t_arr, rel = arr[:, 0], arr[:, 1]
+    t_dist = spec.slip_time_s if spec.slip_m else 0.0
+    truth = p.truth()
+    m: dict[str, object] = {
+        "scenario": spec.name, "plant": plant,
+        "settle_s": settle_time(t_arr, rel, t_dist, SETTLE_BAND_M),
+        "max_abs_rel_disp_true_m": float(np.max(np.abs(rel))),
+        "final_abs_rel_disp_true_m": float(abs(rel[-1])),
+        "arm_limit_ticks": int(truth["arm_limit_ticks"]),
+        "would_have_fallen": bool(truth["would_have_fallen"]),
+        "fsm_transitions": transitions,
+        "rel_pose_err_max_m": rel_err_max,
+        "mass_est_kg": None if last_out is None else last_out.mass_est_kg,
+        "load_mass_true_kg": float(truth["load_mass_kg"]),
+        "min_zmp_margin_m": _finite_or_none(truth["min_zmp_margin_m"]),
+        "slips_detected": 0 if last_out is None else last_out.slips_detected,
+        "duration_s": float(t_arr[-1]), "ticks": k_total,
+        "sim_wall_s": wall, "realtime_factor": float(t_arr[-1] / wall) if wall > 0 else None,
+    }
+    return PairRunResult(t_arr, rel, arr[:, 2], arr[:, 3], arr[:, 4].astype(int), t_dist, m)
+
+
+def settle_time(t_s: np.ndarray, rel_m: np.ndarray, t_from_s: float, band_m: float
+                ) -> float | None:
+    """Time (s) after ``t_from_s`` from which |rel| ≤ band for good; None if it never is."""
+    outside = np.nonzero((np.abs(rel_m) > band_m) & (t_s >= t_from_s))[0]
+    if len(outside) == 0:
+        return 0.0
+    last = outside[-1]
+    if last == len(t_s) - 1:
+        return None
+    return float(t_s[last + 1] - t_from_s)
+
+
+def _finite_or_none(v) -> float | None:
+    return float(v) if isinstance(v, (int, float)) and math.isfinite(v) else None
+
+
+def plot_recovery(res: PairRunResult, path, title: str) -> None:
+    """True and measured Δ and the FSM state against time (PNG)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5), sharex=True,
+                                 gridspec_kw={"height_ratios": [3, 1]})
+    a1.plot(res.t_s, res.rel_disp_true_m * 100, label="true Δ (simulator)")
+    a1.plot(res.t_s, res.rel_disp_measured_m * 100, "--", label="measured Δ (arms, eq. 21–24)")
+    a1.plot(res.t_s, res.rel_disp_model_m * 100, ":", label="MPC state Δ")
+    a1.axhspan(-SETTLE_BAND_M * 100, SETTLE_BAND_M * 100, color="g", alpha=0.1,
+               label="±5 mm settle band")
+    if res.disturbance_s:
+        a1.axvline(res.disturbance_s, color="r", lw=0.8)
+    a1.set_ylabel("Δ = x_c2 − x_c1 − L (cm)")
+    a1.legend(loc="upper right", fontsize=8)
+    a1.set_title(title)
+    a2.step(res.t_s, res.fsm_state, where="post")
+    a2.set_yticks([1, 2, 3, 4, 5])
+    a2.set_ylabel("FSM state")
+    a2.set_xlabel("t (s)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def replace_spec(spec: PairScenario, **changes) -> PairScenario:
+    return dataclasses.replace(spec, **changes)
