@@ -86,8 +86,10 @@ def fsr_from_cop(cop: np.ndarray, force_n: float, pos: np.ndarray) -> np.ndarray
     if force_n <= 0.0 or not np.all(np.isfinite(cop)):
         return np.zeros(4)
     a = np.vstack([pos.T, np.ones(4)])                      # rows: Σ f x, Σ f y, Σ f
-    f = np.linalg.lstsq(a, np.array([cop[0], cop[1], 1.0]) * force_n, rcond=None)[0]
-    return np.clip(f, 0.0, None)
+    f = np.clip(np.linalg.lstsq(a, np.array([cop[0], cop[1], 1.0]) * force_n, rcond=None)[0],
+                0.0, None)
+    return f * (force_n / f.sum()) if f.sum() > 0.0 else np.full(4, force_n / 4)   # the total
+    # is what a foot carries (the force observer reads it), the clip only moves the centre
 
 
 class SimBackend(Backend):
