@@ -31,17 +31,20 @@ from server.pair_controller import PairController, Setup, make_command, nao_pair
 
 PAIR_SCENARIOS = ("slip-recover", "slip-recover-r1", "step-error")
 SETTLE_BAND_M = 0.005
+OFFLINE_VALIDITY_S = 30.0     # command validity in-process (the loop is not in real time)
 
 
 @dataclass(frozen=True)
 class PairScenario:
-    """A walk of ``n_steps`` pair steps at ``speed_m_s``, then standing for ``tail_s``.
+    """Standing for ``stand_s``, a walk of ``n_steps`` pair steps at ``speed_m_s``, then
+    standing for ``tail_s``; ``slip_time_s`` counts from the start of the walk (s).
     ``slip_robot`` (1/2) is displaced ``slip_m`` along the pair's axis at ``slip_time_s``, as
     the console's *Slip robot N* does (``SimControl`` slip); ``step_error_m`` is added to every
     landing of each robot along its step (negative: short)."""
 
     name: str
     n_steps: int = 10
+    stand_s: float = 1.0
     speed_m_s: float = 0.03
     slip_robot: int = 0
     slip_m: float = 0.0
@@ -86,7 +89,10 @@ class SimPlant:
                            disturbances=DisturbanceParams(step_error_m=step_error_m))
         self.sim = SimPair(params)
         self.clock = SimClock(self.sim, rate_hz)
-        self.bridges = [Bridge(SimBackend(self.clock, r), BridgeConfig(robot=r)) for r in (1, 2)]
+        # faster than real time: the robot sides' watchdog (wall clock) must not fire
+        self.bridges = [Bridge(SimBackend(self.clock, r),
+                               BridgeConfig(robot=r, max_validity_s=OFFLINE_VALIDITY_S))
+                        for r in (1, 2)]
         for b in self.bridges:
             b.backend.open()
         self._estimator = RelativePoseEstimator(setup.pair.object_length_m,
@@ -216,11 +222,11 @@ def run_pair_scenario(spec: PairScenario, plant: str = "sim", setup: Setup | Non
     period = p.period_s
     ctrl = PairController(setup)
     step_s = setup.planner_params().gait.step_period_s
-    walk_s = 1.0 + spec.n_steps * step_s
+    walk_s = spec.stand_s + 1.0 + spec.n_steps * step_s
     total_s = walk_s + spec.tail_s
     k_total = int(round(total_s / period))
-    k_slip = int(round(spec.slip_time_s / period)) if spec.slip_m else -1
-    ctrl.set_command(lp.VelocityCommand(spec.speed_m_s))
+    t_dist = spec.stand_s + spec.slip_time_s if spec.slip_m else spec.stand_s
+    k_slip = int(round(t_dist / period)) if spec.slip_m else -1
     seq = 0
     rows = []
     transitions = 0
@@ -231,13 +237,15 @@ def run_pair_scenario(spec: PairScenario, plant: str = "sim", setup: Setup | Non
     wall0 = clock()
     for r in (1, 2):                               # arm the robot sides, as the server does
         seq += 1
-        p.command(r, make_command(r, seq, "hold"))
+        p.command(r, make_command(r, seq, "hold", validity_s=OFFLINE_VALIDITY_S))
     p.step()
     for k in range(k_total):
         t = k * period
         if k == k_slip:
             p.slip(spec.slip_robot, spec.slip_m)
-        if t >= walk_s and isinstance(ctrl.command, lp.VelocityCommand):
+        if spec.stand_s <= t < walk_s:
+            ctrl.set_command(lp.VelocityCommand(spec.speed_m_s))
+        elif t >= walk_s:
             ctrl.set_command(lp.StopCommand())
         out = ctrl.tick(t, period, p.states())
         if not out.ok:
@@ -245,8 +253,13 @@ def run_pair_scenario(spec: PairScenario, plant: str = "sim", setup: Setup | Non
         last_out = out
         for r in (1, 2):
             seq += 1
-            p.command(r, make_command(r, seq, "com", out.robots[r - 1]))
+            p.command(r, make_command(r, seq, "com", out.robots[r - 1],
+                                      validity_s=OFFLINE_VALIDITY_S))
         p.step()
+        stopped = [st for st in p.states() if st.safety not in ("IDLE", "WALKING")]
+        if stopped:
+            raise RuntimeError(f"robot {stopped[0].robot} side is {stopped[0].safety} at "
+                               f"t = {t:.3f} s: {stopped[0].stop_reason}")
         truth = p.truth()
         transitions += int(out.fsm_state != last_fsm)
         last_fsm = out.fsm_state
@@ -259,7 +272,6 @@ def run_pair_scenario(spec: PairScenario, plant: str = "sim", setup: Setup | Non
     wall = clock() - wall0
     arr = np.array(rows, dtype=float)
     t_arr, rel = arr[:, 0], arr[:, 1]
-    t_dist = spec.slip_time_s if spec.slip_m else 0.0
     truth = p.truth()
     m: dict[str, object] = {
         "scenario": spec.name, "plant": plant,

@@ -43,6 +43,7 @@ class FakeLola:
         self.malformed = 0
         self.connections = 0
         self.paused = False            # True: stop sending sensor maps (a hung robot end)
+        self.fsr = [6.5] * 8           # N per FSR: what the feet carry (the force observer's input)
         self._stop = threading.Event()
         self._lock = threading.Lock()
         self._server: socket.socket | None = None
@@ -94,7 +95,7 @@ class FakeLola:
             "Stiffness": stiff, "Position": pos, "Temperature": [35.0] * N_JOINTS,
             "Current": [0.05] * N_JOINTS, "Battery": [0.9, 0.0, -1.2, 30.0],
             "Accelerometer": [0.0, 0.0, -9.81], "Gyroscope": [0.0, 0.0, 0.0],
-            "Angles": [0.0, 0.0], "Sonar": [2.55, 2.55], "FSR": [6.5] * 8,
+            "Angles": [0.0, 0.0], "Sonar": [2.55, 2.55], "FSR": list(self.fsr),
             "Touch": [0.0] * 14, "Status": [0] * N_JOINTS,
             "RobotConfig": ["P0000074A04S8C700011", "6.0.0", "P0000074A07S96Y00019", "6.0.0"]}
 

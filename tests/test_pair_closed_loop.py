@@ -1,0 +1,132 @@
+"""The paper's loop closed on measurements (§7, §8.2): the frame observer, the FSR force
+observer behind real backends, and the recovery scenarios through the server's own tick."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import msgspec
+import numpy as np
+import pytest
+
+from controller.frame_observer import FrameObserverParams, FrameObserverState, observe
+from robots.backends.lola import LolaBackend
+from robots.bridge import Bridge, BridgeConfig, Safety
+from robots.fakes.lola_server import FakeLola
+from robots.force_observer import hand_force_z_n
+from robots.nao_model import default_model
+from server import pair_run
+from server.pair_controller import Setup, nao_pair
+
+G = 9.81
+
+
+# --- frame observer --------------------------------------------------------------------------
+def test_observer_takes_a_jump_whole_and_filters_small_errors():
+    p = FrameObserverParams(jump_threshold_m=0.005, time_constant_s=0.3)
+    s, corr, slip = observe(FrameObserverState(), 0.02, 0.0, p, 1 / 60)
+    assert slip and corr == pytest.approx(0.02) and s.offset_m == pytest.approx(0.02)
+    assert s.slips == 1
+    s2, corr2, slip2 = observe(s, 0.003, 0.0, p, 1 / 60)
+    assert not slip2 and 0.0 < corr2 < 0.003 * (1 / 60) / 0.3 * 1.01
+    assert s2.slips == 1 and s2.offset_m == pytest.approx(0.02 + corr2)
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf])
+def test_observer_refuses_non_finite_input(bad):
+    with pytest.raises(ValueError, match="finite"):
+        observe(FrameObserverState(), bad, 0.0, FrameObserverParams(), 1 / 60)
+
+
+# --- force observer --------------------------------------------------------------------------
+def test_force_observer_reads_the_load_off_the_feet_and_refuses_a_lifted_robot():
+    m = default_model().total_mass
+    assert hand_force_z_n(np.full(8, (m + 0.5) * G / 8), m) == pytest.approx(0.5 * G)
+    assert hand_force_z_n(np.full(8, 0.3 * m * G / 8), m) is None      # feet barely loaded
+    assert hand_force_z_n(np.array([math.nan] + [1.0] * 7), m) is None
+
+
+def test_force_observer_behind_the_lola_backend_gives_the_known_load():
+    """A 0.6 kg share of the load on the hands: the fake robot end's feet carry the robot's
+    weight plus 5.9 N; the bridge's RobotState says so within 15 %."""
+    load_kg = 0.6
+    with FakeLola() as fake:
+        fake.fsr = [(default_model().total_mass + load_kg) * G / 8] * 8
+        bridge = Bridge(LolaBackend(fake.socket_path), BridgeConfig(robot=1, read_timeout_s=0.1))
+        bridge.start()
+        try:
+            deadline = time.monotonic() + 5.0
+            while bridge.state is not Safety.IDLE and time.monotonic() < deadline:
+                time.sleep(0.01)
+            state = bridge.make_state(bridge._frame)
+        finally:
+            bridge.stop()
+    assert state.hand_force_z_n == pytest.approx(load_kg * G, rel=0.15)
+
+
+def test_simulated_pair_weighs_its_load_within_15_percent():
+    setup = Setup(pair=nao_pair().replace(load_mass_kg=1.6, load_share_robot1=0.5))
+    plant = pair_run.SimPlant(setup)
+    for _ in range(30):
+        plant.step()
+    forces = [st.hand_force_z_n for st in plant.states()]
+    for f in forces:
+        assert f == pytest.approx(0.8 * G, rel=0.15)
+
+
+# --- recovery through the server's tick -------------------------------------------------------
+def _metrics(name: str, plant: str = "sim", setup: Setup | None = None, **changes) -> dict:
+    spec = pair_run.replace_spec(pair_run.pair_scenario(name), **changes)
+    return pair_run.run_pair_scenario(spec, plant, setup=setup).metrics
+
+
+@pytest.mark.parametrize("name", ["slip-recover", "slip-recover-r1"])
+def test_a_2cm_slip_settles_within_4s_without_arm_limit_or_fall(name):
+    m = _metrics(name)
+    assert m["settle_s"] is not None and m["settle_s"] <= 4.0, m
+    assert m["max_abs_rel_disp_true_m"] <= 0.035, m
+    assert m["arm_limit_ticks"] == 0 and not m["would_have_fallen"], m
+    assert m["fsm_transitions"] <= 6 and m["slips_detected"] >= 1, m
+    assert m["min_zmp_margin_m"] > 0.0, m
+    assert m["mass_est_kg"] == pytest.approx(1.0, rel=0.15)
+
+
+def test_persistent_short_landings_stay_within_15mm():
+    m = _metrics("step-error")
+    assert m["max_abs_rel_disp_true_m"] <= 0.015, m
+    assert m["arm_limit_ticks"] == 0 and not m["would_have_fallen"], m
+    assert m["fsm_transitions"] <= 6 and m["min_zmp_margin_m"] > 0.0, m
+
+
+def test_the_loop_needs_no_reported_com():
+    """Δ comes from the arms: a plant whose robots report no CoM recovers the same way."""
+    class NoCom(pair_run.SimPlant):
+        def states(self):
+            return tuple(msgspec.structs.replace(s, com_pos_m=None, com_vel_m_s=None)
+                         for s in super().states())
+    spec = pair_run.pair_scenario("slip-recover")
+    setup = pair_run.scenario_setup("sim")
+    with_com = pair_run.run_pair_scenario(spec, "sim", setup=setup)
+    original = pair_run.SimPlant
+    pair_run.SimPlant = NoCom
+    try:
+        without = pair_run.run_pair_scenario(spec, "sim", setup=setup)
+    finally:
+        pair_run.SimPlant = original
+    np.testing.assert_allclose(without.rel_disp_true_m, with_com.rel_disp_true_m, atol=1e-9)
+    assert without.metrics["settle_s"] is not None and without.metrics["settle_s"] <= 4.0
+
+
+def test_without_state_feedback_the_slip_does_not_settle():
+    """The detector can fail: with the observer made blind (threshold 0.5 m, τ 100 s) the MPC
+    runs open loop and the 2 cm slip stays (the old server's behaviour)."""
+    blind = Setup(pair=nao_pair(), observer=FrameObserverParams(0.5, 100.0))
+    m = _metrics("slip-recover", setup=blind)
+    assert m["settle_s"] is None or m["settle_s"] > 4.0, m
+
+
+def test_model_plant_recovers_like_the_paper_model():
+    m = _metrics("slip-recover", plant="model")
+    assert m["settle_s"] is not None and m["settle_s"] <= 4.0, m
+    assert m["mass_est_kg"] == pytest.approx(1.0, abs=1e-6)
