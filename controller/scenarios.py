@@ -13,7 +13,7 @@ from typing import Callable
 
 import numpy as np
 
-from controller.footsteps import GaitParams, ReferenceTrack, plan_pace_walk, sample_plan
+from controller.footsteps import GaitParams, ReferenceTrack, WalkPlan, plan_pace_walk, sample_plan
 from controller.model import AXES, coupled_zmp_model
 from controller.mpc import AxisReference, CentralizedController, ControlResult
 from controller.params import MpcParams, PairParams, RobotParams
@@ -129,7 +129,9 @@ def initial_state(pair: PairParams) -> dict[str, np.ndarray]:
             "y": np.array([0.0, 0, 0, pair.distance_y_m, 0, 0])}
 
 
-def reference_track(spec: ScenarioSpec) -> ReferenceTrack:
+def walk_plan(spec: ScenarioSpec) -> tuple[WalkPlan, ReferenceTrack]:
+    """The scenario's pace walk (footsteps and support phases) around the pair's standing ZMPs,
+    and its ZMP reference sampled on the controller grid."""
     state = initial_state(spec.pair)
     zx = coupled_zmp_model(spec.pair, "x").zmp(state["x"])
     zy = coupled_zmp_model(spec.pair, "y").zmp(state["y"])
@@ -137,7 +139,21 @@ def reference_track(spec: ScenarioSpec) -> ReferenceTrack:
     lengths2 = [spec.gait.step_length_m + (spec.robot2_extra_step_m if j in spec.robot2_extra_steps
                                            else 0.0) for j in range(spec.n_steps)]
     plan = plan_pace_walk(spec.gait, ((zx[0], zy[0]), (zx[1], zy[1])), (lengths1, lengths2))
-    return sample_plan(plan, spec.pair.sample_period_s, spec.gait.zmp_style, extra_s=spec.tail_s)
+    return plan, sample_plan(plan, spec.pair.sample_period_s, spec.gait.zmp_style,
+                             extra_s=spec.tail_s)
+
+
+def reference_track(spec: ScenarioSpec) -> ReferenceTrack:
+    return walk_plan(spec)[1]
+
+
+def disturbed_track(spec: ScenarioSpec, track: ReferenceTrack) -> ReferenceTrack:
+    """Fig. 13: after a slip without the Fig. 14 offset, the re-planned foot positions enter
+    the reference only beyond the preview window."""
+    if spec.slip_m and not spec.mpc.zmp_ref_offset_on_error:
+        k_slip = int(round(spec.slip_time_s / spec.pair.sample_period_s))
+        return track.shifted(1, spec.slip_m, k_slip + spec.mpc.horizon_steps)
+    return track
 
 
 class ControlLog:
@@ -176,10 +192,7 @@ def run(spec: ScenarioSpec, clock: Callable[[], float] | None = None,
     period = spec.pair.sample_period_s
     k_total = planned.n_samples
     k_slip = int(round(spec.slip_time_s / period)) if spec.slip_m else -1
-    track = planned
-    if spec.slip_m and not spec.mpc.zmp_ref_offset_on_error:
-        # Fig. 13: the re-planned foot positions enter only beyond the preview window.
-        track = planned.shifted(1, spec.slip_m, k_slip + n)
+    track = disturbed_track(spec, planned)
     state = initial_state(spec.pair)
     com = np.empty((k_total, 2, 2))
     zmp = np.empty((k_total, 2, 2))

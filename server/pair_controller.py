@@ -34,6 +34,7 @@ from controller.estimation import MassFilterParams, MassFilterState, mass_filter
 from controller.frame_observer import FrameObserverParams, FrameObserverState, observe
 from controller.compliance import (ArmComplianceInputs, ArmComplianceParams, ArmComplianceState,
                                    arm_compliance_step)
+from controller.footsteps import ReferenceTrack, WalkPlan
 from controller.model import AXES, coupled_zmp_model
 from controller.mpc import AxisReference, CentralizedController, ControlResult
 from controller.params import MpcParams, PairParams, RobotParams
@@ -188,11 +189,25 @@ def make_command(robot: int, seq: int, mode: str, out=None,
                                 hand_offset_m=hand)
 
 
-class PairController:
-    """The central modules for one parameter set; :meth:`swap` installs a rebuilt controller."""
+@dataclass(frozen=True)
+class FixedWalk:
+    """A walk planned in advance (the §8.1 scenarios' pace walk, ``controller.scenarios``):
+    its footsteps and support phases, and its ZMP reference sampled from t = 0 on the
+    controller grid. It replaces the receding planner and the FSM's step changes (the paper
+    ran §8.1 without them); the footsteps go to each robot as planned, in its own frame."""
 
-    def __init__(self, setup: Setup, t_s: float = 0.0):
+    plan: WalkPlan
+    track: ReferenceTrack
+    start_state: dict[str, np.ndarray]      # the pair at t = 0 (eq. 12 state per axis)
+
+
+class PairController:
+    """The central modules for one parameter set; :meth:`swap` installs a rebuilt controller.
+    ``walk``: follow a walk planned in advance instead of the receding planner."""
+
+    def __init__(self, setup: Setup, t_s: float = 0.0, walk: FixedWalk | None = None):
         self.setup = setup
+        self.walk = walk
         self.command: lp.Command = lp.StopCommand()
         self.ctrl = CentralizedController(setup.pair, setup.mpc)
         self.stability = stability_report(setup.pair, setup.mpc)
@@ -227,6 +242,8 @@ class PairController:
         x2, y2 = pose[0] + half * c, pose[1] + half * sn
         self.state = {"x": np.array([x1, 0, 0, x2, 0, 0.0]),
                       "y": np.array([y1, 0, 0, y2, 0, 0.0])}
+        if self.walk is not None:
+            self.state = {ax: np.array(v, dtype=float) for ax, v in self.walk.start_state.items()}
         self.observer = FrameObserverState()
         self.mass = [MassFilterState(), MassFilterState()]
         self.ctrl.reset()
@@ -332,9 +349,18 @@ class PairController:
             if s.sync.step_gain == 0.0:
                 adjust = NO_ADJUSTMENT          # the frame correction re-places the feet
         mass_kg, share = self._weigh(states, dt_s)
-        self.plan = lp.replan(self.plan, t_s, self.command, self.pparams, adjust)
         n = s.mpc.horizon_steps
-        phases, track, k = self._references(t_s, n)
+        if self.walk is None:
+            self.plan = lp.replan(self.plan, t_s, self.command, self.pparams, adjust)
+            phases, track, k = self._references(t_s, n)
+            steps, status = refs.footsteps(self.plan), self.plan.status.value
+            step_frames = True
+        else:
+            phases, track = self.walk.plan.phases, self.walk.track
+            k = min(int(round(t_s / s.pair.sample_period_s)), track.n_samples - 1)
+            steps = self.walk.plan.footsteps
+            status = "walking" if t_s < self.walk.plan.duration_s else "standing"
+            step_frames = False
         window = track.window(k, n)
         axis_refs = {ax: AxisReference(*window[ax]) if s.mpc.constrain_zmp
                      else AxisReference(window[ax][0]) for ax in AXES}
@@ -343,9 +369,8 @@ class PairController:
                      slips_detected=self.observer.slips, frame_offset_m=self.observer.offset_m)
         if not result.ok:
             return TickOutput(False, result.error, None, result, int(self.fsm), 0.0,
-                              rel_meas, self.plan.status.value, **extra)
+                              rel_meas, status, **extra)
         self.state = {ax: result.axes[ax].next_state for ax in AXES}
-        steps = refs.footsteps(self.plan)
         delta = self.predicted_rel_disp()
         k_eq = s.pair.k_eq_n_per_m("x")
         px, py = self.state["x"], self.state["y"]
@@ -358,8 +383,9 @@ class PairController:
             # steps not lifted yet: the robot side owns a swing once it has begun
             mine = [f for f in steps if f.robot == i and f.lift_s > t_s][:schemas.MAX_FOOTSTEPS]
             for out, (ox, oy) in ((world, (0.0, 0.0)), (outputs, frames[i])):
+                fx, fy = (ox, oy) if step_frames else (0.0, 0.0)
                 fsteps = [schemas.Footstep(side="L" if f.side == "left" else "R",
-                                           x_m=f.x_m - ox, y_m=f.y_m - oy,
+                                           x_m=f.x_m - fx, y_m=f.y_m - fy,
                                            yaw_rad=math.remainder(f.yaw_rad, 2 * math.pi),
                                            t_s=max(0.0, f.land_s - t_s),
                                            lift_t_s=max(0.0, f.lift_s - t_s)) for f in mine]
@@ -367,7 +393,7 @@ class PairController:
                     (float(px[j] - ox), float(py[j] - oy)), (float(px[j + 1]), float(py[j + 1])),
                     (float(px[j + 2]), float(py[j + 2])), fsteps, hand))
         return TickOutput(True, None, (outputs[0], outputs[1]), result, int(self.fsm),
-                          delta, rel_meas, self.plan.status.value, **extra,
+                          delta, rel_meas, status, **extra,
                           _diag_inputs=(t_s, states, world, result, phases, track, window,
                                         delta, k_eq))
 

@@ -25,9 +25,11 @@ from typing import Callable, Protocol
 import numpy as np
 
 from controller import planner as lp
+from controller import scenarios
+from controller.model import AXES, coupled_zmp_model
 from controller.sync_fsm import SyncState
 from server import schemas
-from server.pair_controller import PairController, Setup, make_command, nao_pair
+from server.pair_controller import FixedWalk, PairController, Setup, make_command, nao_pair
 
 PAIR_SCENARIOS = ("slip-recover", "slip-recover-r1", "step-error")
 SETTLE_BAND_M = 0.005
@@ -79,15 +81,19 @@ class SimPlant:
     """`tandem sim` in-process: a SimPair behind two Bridges (node None), in lockstep."""
 
     def __init__(self, setup: Setup, step_error_m: tuple[float, float] = (0.0, 0.0),
-                 rate_hz: float = 60.0):
+                 rate_hz: float = 60.0, initial_zmp_m: np.ndarray | None = None,
+                 step_width_m: float | None = None, ik_every_ticks: int = 2):
         from robots.backends.sim import SimBackend, SimClock
         from robots.bridge import Bridge, BridgeConfig
         from robots.sim import DisturbanceParams, SimPair, SimParams
         from robots.sim_estimation import RelativePoseEstimator
         self.period_s = 1.0 / rate_hz
-        params = SimParams(pair=setup.pair, ik_every_ticks=2, period_s=self.period_s,
+        params = SimParams(pair=setup.pair, ik_every_ticks=ik_every_ticks, period_s=self.period_s,
                            disturbances=DisturbanceParams(step_error_m=step_error_m))
-        self.sim = SimPair(params)
+        if step_width_m is not None:
+            params = params.replace(step_width_m=step_width_m)
+        self.params = params
+        self.sim = SimPair(params, initial_zmp_m=initial_zmp_m)
         self.clock = SimClock(self.sim, rate_hz)
         # faster than real time: the robot sides' watchdog (wall clock) must not fire
         self.bridges = [Bridge(SimBackend(self.clock, r),
@@ -128,7 +134,13 @@ class SimPlant:
                 "min_zmp_margin_m": min(r.monitor.min_zmp_margin_m for r in snap.robots),
                 "arm_limit_ticks": sum(r.monitor.arm_limit_ticks for r in snap.robots),
                 "would_have_fallen": bool(snap.would_have_fallen),
-                "load_mass_kg": float(snap.load_mass_kg)}
+                "load_mass_kg": float(snap.load_mass_kg),
+                "ik_failures": sum(r.ik_failures for r in snap.robots),
+                "commands_dropped": sum(r.commands_dropped for r in snap.robots),
+                "com_m": np.array([r.com_pos_m[:2] for r in snap.robots]),
+                "zmp_m": np.array([r.zmp_true_m for r in snap.robots]),
+                "robots": [(r.monitor.min_zmp_margin_m, r.monitor.would_have_fallen)
+                           for r in snap.robots]}
 
 
 class ModelPlant:
@@ -136,24 +148,30 @@ class ModelPlant:
     it in its own frame; slips and landing errors move the frame in the world."""
 
     def __init__(self, setup: Setup, step_error_m: tuple[float, float] = (0.0, 0.0),
-                 rate_hz: float = 60.0):
+                 rate_hz: float = 60.0, start_state: dict[str, np.ndarray] | None = None):
         self.period_s = 1.0 / rate_hz
         self.pair = setup.pair
         self.step_error_m = step_error_m
-        ctrl = PairController(setup)             # the standing pair, in its world
-        self.com = [np.array([ctrl.state["x"][3 * i], ctrl.state["y"][3 * i]]) for i in (0, 1)]
+        self.models = {ax: coupled_zmp_model(setup.pair, ax) for ax in AXES}
+        start = start_state or PairController(setup).state     # the standing pair
+        self.x = {ax: np.array(start[ax], dtype=float) for ax in AXES}   # own frames
+        self.com = [np.array([self.x["x"][3 * i], self.x["y"][3 * i]]) for i in (0, 1)]
         self.frame = [np.zeros(2), np.zeros(2)]
         self._landings: list[list[tuple[float, np.ndarray]]] = [[], []]
         self._landed: list[set[int]] = [set(), set()]
         self.t_s = 0.0
         self.seq = 0
-        self.max_abs_rel = 0.0
+        self.arm_limit_ticks = 0
+        self._counted_s = -1.0
 
     def command(self, robot: int, cmd: schemas.RobotCommand) -> None:
         i = robot - 1
         if cmd.mode != "com" or cmd.com_ref is None:
             return
         self.com[i] = np.array(cmd.com_ref.pos_m)
+        ref = cmd.com_ref
+        for a, ax in enumerate(AXES):
+            self.x[ax][3 * i:3 * i + 3] = (ref.pos_m[a], ref.vel_m_s[a], ref.acc_m_s2[a])
         self._landings[i] = [(self.t_s + f.t_s, np.array([f.x_m, f.y_m]))
                              for f in cmd.footsteps]
 
@@ -185,14 +203,29 @@ class ModelPlant:
     def slip(self, robot: int, dx_m: float) -> None:
         self.frame[robot - 1] = self.frame[robot - 1] + np.array([dx_m, 0.0])
 
+    def true_state(self) -> dict[str, np.ndarray]:
+        """The pair's eq. 12 state per axis in the world (commands plus the frames' offsets)."""
+        out = {ax: v.copy() for ax, v in self.x.items()}
+        for a, ax in enumerate(AXES):
+            out[ax][0] += self.frame[0][a]
+            out[ax][3] += self.frame[1][a]
+        return out
+
     def truth(self) -> dict[str, float | bool]:
+        x = self.true_state()
         c = [self.com[i] + self.frame[i] for i in (0, 1)]
         rel = float(c[1][0] - c[0][0]) - self.pair.distance_m
         arm_range = 0.05                           # two NAO arms, ±2.5 cm each
+        if self._counted_s != self.t_s:
+            self._counted_s = self.t_s
+            self.arm_limit_ticks += int(abs(rel) >= arm_range)
         return {"rel_disp_m": rel, "rel_pose_err_m": 0.0, "zmp_margin_m": float("nan"),
                 "min_zmp_margin_m": float("nan"),
-                "arm_limit_ticks": int(abs(rel) >= arm_range), "would_have_fallen": False,
-                "load_mass_kg": self.pair.load_mass_kg}
+                "arm_limit_ticks": self.arm_limit_ticks,
+                "would_have_fallen": False, "load_mass_kg": self.pair.load_mass_kg,
+                "ik_failures": 0, "commands_dropped": 0, "com_m": np.array(c),
+                "zmp_m": np.stack([self.models[ax].zmp(x[ax]) for ax in AXES], axis=1),
+                "robots": [(float("nan"), False)] * 2}
 
 
 @dataclass(frozen=True)
@@ -336,3 +369,133 @@ def plot_recovery(res: PairRunResult, path, title: str) -> None:
 
 def replace_spec(spec: PairScenario, **changes) -> PairScenario:
     return dataclasses.replace(spec, **changes)
+
+
+# --- the §8.1 scenarios through the same loop ---------------------------------------------------
+def run_paper_scenario(spec: scenarios.ScenarioSpec, plant: str = "model",
+                       clock: Callable[[], float] | None = None,
+                       progress: Callable[[int, int], None] | None = None,
+                       on_tick: Callable[[int, object], None] | None = None,
+                       nominal: bool = True, ik_every_ticks: int = 1
+                       ) -> scenarios.ScenarioResult:
+    """A §8.1 scenario (Fig. 9–14) through the server's pair loop, FSM off (the walk planned in
+    advance, :class:`~server.pair_controller.FixedWalk`), as the paper ran it.
+
+    ``model``: the ideal coupled model (the same numbers as ``controller.scenarios.run``, its
+    pure reference). ``sim``: the kinematic simulator behind two bridges; the simulated robots
+    stand a table apart, so the model's L becomes the springs' rest spacing (the model's
+    dynamics depend on x_c2 − x_c1 − L only) and the results are reported in the paper's frame
+    (robot 2 moved back by the difference). ``on_tick(k, snapshot)``: the simulator after each
+    tick k ≥ 1. Metrics as ``controller.scenarios.metrics`` plus, for ``sim``, the monitors and
+    the estimates."""
+    if plant not in ("sim", "model"):
+        raise ValueError(f"plant must be 'sim' or 'model'; got {plant!r}")
+    period = spec.pair.sample_period_s
+    shift = 0.0
+    run_spec = spec
+    if plant == "sim":
+        from robots.sim import SimParams
+        rest = SimParams(pair=spec.pair).rest_distance_m
+        shift = rest - spec.pair.distance_m
+        run_spec = dataclasses.replace(spec, pair=spec.pair.replace(distance_m=rest))
+    plan, planned = scenarios.walk_plan(run_spec)
+    track = scenarios.disturbed_track(run_spec, planned)
+    start = scenarios.initial_state(run_spec.pair)
+    setup = Setup(pair=run_spec.pair, mpc=spec.mpc,
+                  rel_source="com" if plant == "model" else "arms")
+    walk = FixedWalk(plan, track, start)
+    ctrl = PairController(setup, walk=walk)
+    rate = 1.0 / period
+    if plant == "model":
+        p = ModelPlant(setup, rate_hz=rate, start_state=start)
+    else:
+        zmp0 = np.stack([coupled_zmp_model(run_spec.pair, ax).zmp(start[ax]) for ax in AXES],
+                        axis=1)
+        p = SimPlant(setup, rate_hz=rate, initial_zmp_m=zmp0,
+                     step_width_m=spec.gait.step_width_m, ik_every_ticks=ik_every_ticks)
+    k_total = planned.n_samples
+    k_slip = int(round(spec.slip_time_s / period)) if spec.slip_m else -1
+    com = np.empty((k_total, 2, 2))
+    zmp = np.empty((k_total, 2, 2))
+    zref = np.empty((k_total, 2, 2))
+    solve_s = np.full(k_total - 1, np.nan)
+    iterations = np.zeros(k_total - 1, dtype=int)
+    rel_err = np.zeros(k_total)
+    back = np.array([[0.0, 0.0], [shift, 0.0]])      # simulator frame → the paper's
+    fallbacks = 0
+    offset = {ax: np.zeros(2) for ax in AXES}
+    last_out = None
+
+    def record(k: int) -> None:
+        truth = p.truth()
+        com[k] = truth["com_m"] - back
+        zmp[k] = truth["zmp_m"] - back
+        rel_err[k] = truth["rel_pose_err_m"]
+        for a, ax in enumerate(AXES):
+            zref[k, :, a] = track.zmp_ref_m[k, :, a] + offset[ax] - back[:, a]
+
+    seq = 0
+    for r in (1, 2):
+        seq += 1
+        p.command(r, make_command(r, seq, "hold", validity_s=OFFLINE_VALIDITY_S))
+    if plant == "sim":
+        p.step()
+    record(0)
+    wall0 = clock() if clock else 0.0
+    for k in range(k_total - 1):
+        t = k * period
+        if k == k_slip:
+            p.slip(2, spec.slip_m)
+        t0 = clock() if clock else 0.0
+        out = ctrl.tick(t, period, p.states())
+        if clock:
+            solve_s[k] = clock() - t0
+        if not out.ok:
+            raise RuntimeError(f"controller error at t = {t:.3f} s: {out.error}")
+        last_out = out
+        fallbacks += int(out.result.fallback)
+        iterations[k] = out.result.iterations
+        offset = out.result.zmp_ref_offset_m
+        for r in (1, 2):
+            seq += 1
+            p.command(r, make_command(r, seq, "com", out.robots[r - 1],
+                                      validity_s=OFFLINE_VALIDITY_S))
+        p.step()
+        record(k + 1)
+        if on_tick is not None and plant == "sim":
+            on_tick(k + 1, p.clock.snapshot)
+        if progress and (k % 30 == 0 or k == k_total - 2):
+            progress(k + 1, k_total - 1)
+    wall = (clock() - wall0) if clock else float("nan")
+    t_arr = np.arange(k_total) * period
+    rel = com[:, 1, 0] - com[:, 0, 0] - spec.pair.distance_m
+    res = scenarios.ScenarioResult(spec, t_arr, com, zmp, zref, planned.zmp_ref_m - back[None],
+                                   rel, solve_s, iterations, fallbacks, {})
+    nominal_x2 = None
+    if spec.slip_m and nominal:
+        nominal_x2 = run_paper_scenario(dataclasses.replace(spec, slip_m=0.0), plant,
+                                        nominal=False, ik_every_ticks=ik_every_ticks
+                                        ).com_m[:, 1, 0]
+    m = scenarios.metrics(res, k_slip, nominal_x2)
+    m["sim_wall_s"] = wall
+    m["realtime_factor"] = m["duration_s"] / wall if wall > 0 else float("nan")
+    if plant == "sim":
+        truth = p.truth()
+        m0 = spec.pair.load_mass_kg
+        est = last_out.mass_est_kg if last_out is not None else None
+        m.update({
+            "rel_pose_err_max_m": float(rel_err.max()),
+            "rel_pose_err_median_m": float(np.median(rel_err)),
+            "mass_est_kg": est, "mass_err_kg": None if est is None else abs(est - m0),
+            "share_est_robot1": None if last_out is None else last_out.load_share_est_robot1,
+            "min_zmp_margin_m": truth["min_zmp_margin_m"],
+            "would_have_fallen": truth["would_have_fallen"],
+            "arm_limit_ticks": int(truth["arm_limit_ticks"]),
+            "ik_failures": int(truth["ik_failures"]),
+            "commands_dropped": int(truth["commands_dropped"]),
+            "ik_every_ticks": ik_every_ticks,
+            "slips_detected": 0 if last_out is None else last_out.slips_detected})
+        for i, (margin, fell) in enumerate(truth["robots"]):
+            m[f"robot{i + 1}"]["min_zmp_margin_m"] = margin
+            m[f"robot{i + 1}"]["would_have_fallen"] = fell
+    return dataclasses.replace(res, metrics=m)
