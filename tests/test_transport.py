@@ -31,6 +31,16 @@ def wait_until(cond: Callable[[], bool], timeout_s: float = 5.0) -> bool:
     return cond()
 
 
+def wait_subscribed(node: Node, key: str, timeout_s: float = 5.0) -> bool:
+    """Wait until ``node`` knows a subscriber on ``key`` (Zenoh's matching status), so a
+    reliable put is not lost to a subscription declaration still in flight."""
+    probe = node.session.declare_publisher(key)
+    try:
+        return wait_until(lambda: probe.matching_status.matching, timeout_s)
+    finally:
+        probe.undeclare()
+
+
 @contextlib.contextmanager
 def node_pair(pair: str, role_a: str = "server", role_b: str = "peer") -> Iterator[tuple]:
     """Two connected Nodes: ``a`` listens on a free loopback port, ``b`` connects to it."""
@@ -90,10 +100,12 @@ def test_state_is_latest_wins_and_commands_are_fifo_and_counted() -> None:
     with node_pair("tl") as (a, b, _):
         box = a.latest(transport.state_key("tl", 1), "state", expect_robot=1)
         queue = b.command_queue(transport.cmd_key("tl", 1), maxsize=16, expect_robot=1)
-        time.sleep(0.2)                        # let the subscriptions propagate
-        for i in range(1, 51):
-            b.publish(transport.state_key("tl", 1), _state(i), reliable=False)
-        assert wait_until(lambda: box.get() is not None and box.get()[0].seq == 50)
+        assert wait_subscribed(b, transport.state_key("tl", 1))
+        assert wait_subscribed(a, transport.cmd_key("tl", 1))
+        for i in range(1, 51):       # reliable: the test must not depend on a best-effort one
+            b.publish(transport.state_key("tl", 1), _state(i))
+        assert wait_until(lambda: box.received == 50)
+        assert box.get()[0].seq == 50                            # only the newest is kept
         for i in range(1, 101):
             a.publish(transport.cmd_key("tl", 1), _cmd(i))
         assert wait_until(lambda: queue.received == 100)
@@ -129,7 +141,7 @@ def test_bad_messages_on_every_input_topic_rejected_and_counted(kind: str, key_o
     with node_pair(pair) as (a, b, _):
         got: list[object] = []
         a.subscribe(key_of(pair), kind, got.append, expect_robot=1)
-        time.sleep(0.2)
+        assert wait_subscribed(b, key_of(pair))
         bad = _bad_payloads(kind, good)
         for payload in bad.values():
             b.put_raw(key_of(pair), payload)
