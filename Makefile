@@ -8,7 +8,7 @@ STAMP_TEST := $(VENV)/.installed-test
 RUN_ARGS ?=
 PYTEST_ARGS ?=
 
-.PHONY: run test venv clean
+.PHONY: run test venv clean chromium
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -30,7 +30,18 @@ venv: $(STAMP_RUN)
 run: $(STAMP_RUN)
 	$(BIN)/tandem run $(RUN_ARGS)
 
-test: $(STAMP_TEST)
+# Debian's chromium for the browser tests: installed when missing and run as root (as CI is);
+# otherwise those tests skip with one line saying how to install it. A TANDEM_CHROMIUM binary
+# (tests/conftest.py) is used as it is.
+DEBIAN_CHROMIUM := /usr/bin/chromium
+chromium:
+	@if [ -z "$$TANDEM_CHROMIUM" ] && [ ! -x $(DEBIAN_CHROMIUM) ] && [ "$$(id -u)" = 0 ]; then \
+	  echo "installing Debian's chromium for the browser tests (apt-get)"; \
+	  export DEBIAN_FRONTEND=noninteractive; \
+	  apt-get update -qq && apt-get install -y -qq chromium >/dev/null; \
+	fi
+
+test: $(STAMP_TEST) chromium
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
 
 clean:

@@ -1,10 +1,33 @@
+import os
+from pathlib import Path
+
 import numpy as np
 import pytest
+
+# Debian's chromium for the browser tests (`make test` installs it when missing and run as
+# root); TANDEM_CHROMIUM names another binary. tests/nice_chromium.sh runs it niced.
+CHROMIUM_BIN = os.environ.get("TANDEM_CHROMIUM", "/usr/bin/chromium")
+NICE_CHROMIUM = str(Path(__file__).with_name("nice_chromium.sh"))
 
 
 @pytest.fixture
 def rng():
     return np.random.default_rng(20190225)
+
+
+@pytest.fixture(scope="session")
+def chromium() -> str:
+    """The browser executable for Playwright: :data:`NICE_CHROMIUM` around :data:`CHROMIUM_BIN`
+    (the tests using it skip when that is missing: :func:`pytest_runtest_setup`)."""
+    return NICE_CHROMIUM
+
+
+def pytest_runtest_setup(item):
+    """Skip every test that needs the browser when :data:`CHROMIUM_BIN` is missing, from this
+    one place, so the summary shows one line (with the command to run) for all of them."""
+    if "chromium" in item.fixturenames and not os.access(CHROMIUM_BIN, os.X_OK):
+        pytest.skip(f"browser tests: no chromium at {CHROMIUM_BIN}; install it with "
+                    "`sudo apt-get install chromium` (or set TANDEM_CHROMIUM)")
 
 
 def pytest_configure(config):

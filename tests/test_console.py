@@ -26,7 +26,6 @@ from server.console.security import OriginPolicy, check_bind_host
 from console_harness import FakePair
 
 ROOT = Path(__file__).resolve().parents[1]
-CHROMIUM = str(ROOT / "tests" / "nice_chromium.sh")   # Debian's chromium, niced
 CHROMIUM_ARGS = ["--no-sandbox", "--headless=new", "--disable-gpu",
                  "--disable-background-networking", "--disable-component-update",
                  "--disable-sync", "--no-first-run"]
@@ -104,12 +103,10 @@ def console(pair):
 
 
 @pytest.fixture(scope="module")
-def browser():
-    if not Path(CHROMIUM).exists():
-        pytest.skip("chromium not installed (apt-get install chromium; .ci/run does it)")
+def browser(chromium):
     from playwright.sync_api import sync_playwright
     with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        b = p.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
         try:
             yield b
         finally:

@@ -18,7 +18,7 @@ import pytest
 from server import transport
 
 from console_harness import free_port
-from test_console import CHROMIUM, CHROMIUM_ARGS, field
+from test_console import CHROMIUM_ARGS, field
 
 ROOT = Path(__file__).resolve().parents[1]
 TANDEM = [sys.executable, "-m", "server.cli"]
@@ -70,9 +70,7 @@ def _wait(pred, timeout_s: float, what: str):
 
 
 @pytest.fixture(scope="module")
-def stack():
-    if not Path(CHROMIUM).exists():
-        pytest.skip("chromium not installed")
+def stack(chromium):
     zport, cport = free_port(), free_port()
     endpoint = f"tcp/127.0.0.1:{zport}"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
@@ -108,11 +106,11 @@ def stack():
 
 
 @pytest.fixture(scope="module")
-def page(stack):
+def page(stack, chromium):
     from playwright.sync_api import sync_playwright
     url, _ = stack
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        browser = p.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
         try:
             pg = browser.new_page(viewport={"width": 1100, "height": 700})
             pg.goto(url)

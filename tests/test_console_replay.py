@@ -6,10 +6,8 @@ import sys
 import time
 from pathlib import Path
 
-import pytest
-
 from server.console.replay import ReplayConsole, ReplayFeed
-from test_console import CHROMIUM, CHROMIUM_ARGS
+from test_console import CHROMIUM_ARGS
 from server.replay import Recording, ReplayPlayer
 
 DEMO = Path(__file__).resolve().parents[1] / "assets" / "demos" / "slip.mcap"
@@ -44,14 +42,14 @@ def test_feed_follows_the_play_head_and_seeks_back():
     assert snap.diag.msg.t_s <= 1.0 + 1e-6
 
 
-def test_replay_console_has_no_session_and_draws_in_chromium(tmp_path):
-    playwright = pytest.importorskip("playwright.sync_api")
+def test_replay_console_has_no_session_and_draws_in_chromium(tmp_path, chromium):
+    from playwright import sync_api as playwright
     rec = Recording.open(DEMO)
     console = ReplayConsole(rec, port=0, speed=2.0).start()
     try:
         assert "zenoh" not in type(console).__dict__ and not hasattr(console, "node")
         with playwright.sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+            browser = p.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
             try:
                 page = browser.new_page()
                 page.goto(f"http://127.0.0.1:{console.port}")
