@@ -133,8 +133,10 @@ class RobotBody:
         for row, v in enumerate((cmd.com_pos_m, cmd.com_vel_m_per_s, cmd.com_acc_m_per_s2)):
             if v is not None:
                 self.cmd[row] = v
-        if cmd.footsteps is not None:    # steps already lifted are not re-triggered
-            self.pending = [f for f in cmd.footsteps if f.lift_s > self._t]
+        if cmd.footsteps is not None:    # steps already lifted are not re-triggered; one due
+            # now (a late robot side) lifts, a re-sent copy of a swing in the air is dropped
+            self.pending = sorted((f for f in cmd.footsteps if f.lift_s >= self._t),
+                                  key=lambda f: f.lift_s)
         if cmd.hand_offset_m is not None:
             self.hand_offset_m = cmd.hand_offset_m.copy()
         if cmd.joint_targets_rad is not None:

@@ -46,6 +46,7 @@ from server import schemas
 from server.schemas import MAX_PREVIEW
 
 REL_SOURCES = ("arms", "com")
+RESEND_AFTER_LIFT_S = 0.1      # shorter than a swing (GaitParams.single_support_s)
 
 L_SHOULDER, R_SHOULDER = 2, 18      # LoLA indices of the shoulder pitches
 
@@ -360,7 +361,7 @@ class PairController:
             k = min(int(round(t_s / s.pair.sample_period_s)), track.n_samples - 1)
             steps = self.walk.plan.footsteps
             status = "walking" if t_s < self.walk.plan.duration_s else "standing"
-            step_frames = False
+            step_frames = True
         window = track.window(k, n)
         axis_refs = {ax: AxisReference(*window[ax]) if s.mpc.constrain_zmp
                      else AxisReference(window[ax][0]) for ax in AXES}
@@ -380,8 +381,11 @@ class PairController:
         for i in (0, 1):
             hand = self._hand_displacement(i, states[i], dt_s)
             j = 3 * i                          # robot i's block in the axis state
-            # steps not lifted yet: the robot side owns a swing once it has begun
-            mine = [f for f in steps if f.robot == i and f.lift_s > t_s][:schemas.MAX_FOOTSTEPS]
+            # steps not lifted yet, and those lifted within RESEND_AFTER_LIFT_S: a robot side
+            # whose clock runs behind ours still lifts them (lift time 0 = now); one that has
+            # begun the swing drops the copy (it owns a swing once begun)
+            mine = [f for f in steps if f.robot == i and f.lift_s > t_s - RESEND_AFTER_LIFT_S
+                    ][:schemas.MAX_FOOTSTEPS]
             for out, (ox, oy) in ((world, (0.0, 0.0)), (outputs, frames[i])):
                 fx, fy = (ox, oy) if step_frames else (0.0, 0.0)
                 fsteps = [schemas.Footstep(side="L" if f.side == "left" else "R",
