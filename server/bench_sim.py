@@ -32,12 +32,14 @@ def _stats_ms(samples: list[float]) -> dict[str, float]:
 def _walking_sim():
     """A SimPair walking the symmetric plan open loop (commands from the model plant)."""
     from controller import scenarios
-    from robots.closed_loop import _plan
+    from controller.model import AXES, coupled_zmp_model
     from robots.sim import SimPair, SimParams
     from robots.sim_body import RobotCommand
     spec = scenarios.scenario("symmetric")
     model = scenarios.run(spec)
-    plan, _, zmp0 = _plan(spec)
+    plan, _ = scenarios.walk_plan(spec)
+    start = scenarios.initial_state(spec.pair)
+    zmp0 = np.stack([coupled_zmp_model(spec.pair, ax).zmp(start[ax]) for ax in AXES], axis=1)
     sp = SimParams(pair=spec.pair)
     off = np.array([sp.rest_distance_m - spec.pair.distance_m, 0.0])
     sim = SimPair(sp, initial_zmp_m=zmp0 + np.vstack([0 * off, off]))
@@ -49,8 +51,8 @@ def _walking_sim():
 
 
 def run_bench_sim(args: argparse.Namespace) -> dict:
-    from robots.closed_loop import default_sim_params, run_closed_loop
     from robots.sim_body import RobotCommand
+    from server.pair_run import run_paper_scenario
     from server.cmd_sim import headless_spec
     ticks = int(getattr(args, "sim_ticks", 600))
     sim, model, off = _walking_sim()
@@ -70,9 +72,9 @@ def run_bench_sim(args: argparse.Namespace) -> dict:
             ik_t.append(time.perf_counter() - t0)
     duration = float(getattr(args, "sim_duration", 60.0))
     spec = headless_spec(duration, {})
-    sp = default_sim_params(spec).replace(ik_every_ticks=int(getattr(args, "ik_every", 1)))
+    ik_every = int(getattr(args, "ik_every", 1))
     wall0 = time.perf_counter()
-    res = run_closed_loop(spec, sp, clock=time.perf_counter)
+    res = run_paper_scenario(spec, "sim", clock=time.perf_counter, ik_every_ticks=ik_every)
     wall = time.perf_counter() - wall0
     m = res.metrics
     out = {
@@ -84,7 +86,7 @@ def run_bench_sim(args: argparse.Namespace) -> dict:
             "total_wall_s": wall, "realtime_factor": m["realtime_factor"],
             "realtime_factor_total": m["duration_s"] / wall,
             "meets_20x": bool(m["realtime_factor"] >= 20.0),
-            "ik_every_ticks": sp.ik_every_ticks,
+            "ik_every_ticks": ik_every,
             "max_rel_disp_m": m["max_rel_disp_m"], "rel_pose_err_max_m": m["rel_pose_err_max_m"],
             "would_have_fallen": m["would_have_fallen"],
         },

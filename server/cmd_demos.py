@@ -44,10 +44,10 @@ def demo_messages(name: str, plant: str = "sim") -> Iterator[tuple[str, str, Any
     spec = scenarios.scenario(name)
     snaps: dict[int, Any] = {}
     if plant == "sim":
-        from robots.closed_loop import default_sim_params, run_closed_loop
-        res = run_closed_loop(spec, on_tick=lambda k, snap: snaps.__setitem__(k, snap))
-        sp = default_sim_params(spec)
-        off = np.array([sp.rest_distance_m - spec.pair.distance_m, 0.0])
+        from robots.sim import SimParams
+        from server.pair_run import run_paper_scenario
+        res = run_paper_scenario(spec, "sim", on_tick=lambda k, snap: snaps.__setitem__(k, snap))
+        off = np.array([SimParams(pair=spec.pair).rest_distance_m - spec.pair.distance_m, 0.0])
     else:
         res = scenarios.run(spec)
         off = np.zeros(2)

@@ -52,12 +52,9 @@ def run_scenario(args: argparse.Namespace) -> int:
         bar.n = done
         bar.refresh()
 
+    from server.pair_run import run_paper_scenario
     wall0 = time.perf_counter()
-    if args.plant == "sim":
-        from robots.closed_loop import run_closed_loop
-        result = run_closed_loop(spec, clock=time.perf_counter, progress=progress)
-    else:
-        result = scenarios.run(spec, clock=time.perf_counter, progress=progress)
+    result = run_paper_scenario(spec, args.plant, clock=time.perf_counter, progress=progress)
     wall = time.perf_counter() - wall0
     bar.close()
     m = dict(result.metrics)

@@ -64,7 +64,7 @@ def headless_spec(duration_s: float, overrides: dict[str, str]) -> scenarios.Sce
 def run_sim(args: argparse.Namespace) -> int:
     if not args.headless:
         return run_sim_node(args)
-    from robots.closed_loop import run_closed_loop
+    from server.pair_run import run_paper_scenario
     spec = headless_spec(10.0 if args.duration is None else args.duration, parse_sets(args.set))
     bar = tqdm(total=1, desc="sim", unit="tick", disable=args.no_progress, leave=False)
 
@@ -72,7 +72,7 @@ def run_sim(args: argparse.Namespace) -> int:
         bar.total, bar.n = total, done
         bar.refresh()
 
-    result = run_closed_loop(spec, clock=time.perf_counter, progress=progress)
+    result = run_paper_scenario(spec, "sim", clock=time.perf_counter, progress=progress)
     bar.close()
     m = dict(result.metrics)
     m["n_steps"] = spec.n_steps
@@ -81,7 +81,7 @@ def run_sim(args: argparse.Namespace) -> int:
           f"min ZMP margin {m['min_zmp_margin_m'] * 1000:.1f} mm, would have fallen: "
           f"{m['would_have_fallen']}, arm-limit ticks {m['arm_limit_ticks']}, IK failures "
           f"{m['ik_failures']}, rel. pose error max {m['rel_pose_err_max_m'] * 1000:.2f} mm, "
-          f"mass error {m['mass_err_kg'] * 1000:.0f} g, {m['realtime_factor']:.1f}× real time")
+          f"mass error {(m['mass_err_kg'] if m['mass_err_kg'] is not None else math.nan) * 1000:.0f} g, {m['realtime_factor']:.1f}× real time")
     if args.json:
         args.json.write_text(json.dumps(m, indent=1))
         print(f"wrote {args.json}")

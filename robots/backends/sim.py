@@ -80,16 +80,27 @@ class SimClock:
             self.sim.apply_command(robot, cmd)
 
 
+def _split_matrix(pos: np.ndarray) -> np.ndarray:
+    """(4, 3) least-squares map from (Σ f x, Σ f y, Σ f) to the four FSR forces."""
+    return np.linalg.pinv(np.vstack([pos.T, np.ones(4)]))
+
+
+_SPLIT = {id(FSR_POS_LEFT_M): _split_matrix(FSR_POS_LEFT_M),
+          id(FSR_POS_RIGHT_M): _split_matrix(FSR_POS_RIGHT_M)}
+
+
 def fsr_from_cop(cop: np.ndarray, force_n: float, pos: np.ndarray) -> np.ndarray:
     """Four FSR forces (N) on one foot whose weighted centre is ``cop`` (ankle frame, m): a
     least-squares split with the total ``force_n`` (0 for a foot in the air)."""
     if force_n <= 0.0 or not np.all(np.isfinite(cop)):
         return np.zeros(4)
-    a = np.vstack([pos.T, np.ones(4)])                      # rows: Σ f x, Σ f y, Σ f
-    f = np.clip(np.linalg.lstsq(a, np.array([cop[0], cop[1], 1.0]) * force_n, rcond=None)[0],
-                0.0, None)
-    return f * (force_n / f.sum()) if f.sum() > 0.0 else np.full(4, force_n / 4)   # the total
-    # is what a foot carries (the force observer reads it), the clip only moves the centre
+    split = _SPLIT.get(id(pos))
+    if split is None:
+        split = _split_matrix(pos)
+    f = np.clip(split @ (np.array([cop[0], cop[1], 1.0]) * force_n), 0.0, None)
+    total = float(f.sum())
+    # the total is what a foot carries (the force observer reads it); the clip moves the centre
+    return f * (force_n / total) if total > 0.0 else np.full(4, force_n / 4)
 
 
 class SimBackend(Backend):
