@@ -157,8 +157,9 @@ class ModelPlant:
         self.x = {ax: np.array(start[ax], dtype=float) for ax in AXES}   # own frames
         self.com = [np.array([self.x["x"][3 * i], self.x["y"][3 * i]]) for i in (0, 1)]
         self.frame = [np.zeros(2), np.zeros(2)]
-        self._landings: list[list[tuple[float, np.ndarray]]] = [[], []]
-        self._landed: list[set[int]] = [set(), set()]
+        # (side, landing time in cs) → (landing time s, the walking direction when announced)
+        self._landings: list[dict] = [{}, {}]
+        self._landed: list[set] = [set(), set()]
         self.t_s = 0.0
         self.seq = 0
         self.arm_limit_ticks = 0
@@ -172,20 +173,22 @@ class ModelPlant:
         ref = cmd.com_ref
         for a, ax in enumerate(AXES):
             self.x[ax][3 * i:3 * i + 3] = (ref.pos_m[a], ref.vel_m_s[a], ref.acc_m_s2[a])
-        self._landings[i] = [(self.t_s + f.t_s, np.array([f.x_m, f.y_m]))
-                             for f in cmd.footsteps]
+        for f in cmd.footsteps:          # every landing announced, until it happens
+            key = (f.side, int(round((self.t_s + f.t_s) * 100)))
+            if key not in self._landed[i]:
+                self._landings[i][key] = (self.t_s + f.t_s, np.array(cmd.com_ref.vel_m_s))
 
     def step(self) -> None:
         self.t_s += self.period_s
         for i in (0, 1):
-            for land_s, xy in self._landings[i]:
-                key = int(round(land_s * 100))
-                if land_s <= self.t_s and key not in self._landed[i] and self.step_error_m[i]:
-                    self._landed[i].add(key)
-                    step_dir = xy - self.com[i]
-                    norm = float(np.linalg.norm(step_dir))
-                    if norm > 1e-6:
-                        self.frame[i] = self.frame[i] + self.step_error_m[i] * step_dir / norm
+            for key, (land_s, step_dir) in list(self._landings[i].items()):
+                if land_s > self.t_s:
+                    continue
+                del self._landings[i][key]
+                self._landed[i].add(key)
+                norm = float(np.linalg.norm(step_dir))
+                if self.step_error_m[i] and norm > 1e-6:   # a landing error, along the step
+                    self.frame[i] = self.frame[i] + self.step_error_m[i] * step_dir / norm
 
     def states(self):
         self.seq += 1
