@@ -12,7 +12,10 @@ The loop is closed on what a NAO measures (§7, §8.2):
   (:mod:`controller.frame_observer`): a slip re-anchors it, small errors are filtered in;
 * robot 2 is commanded in its own frame (CoM references and footsteps minus the observed
   offset ô), so its next footsteps land where the pair's plan wants them: the footstep
-  correction is sized by the measured error itself, and cannot wind up;
+  correction is sized by the measured error itself, and cannot wind up. With
+  ``MpcParams.zmp_ref_offset_on_error`` (Fig. 14) the detected jump moves robot 2's ZMP
+  reference instead and its footsteps stay where the slip put them; a walk planned in advance
+  (§8.1, :class:`FixedWalk`) keeps its footsteps in each robot's frame as the paper did;
 * the synchronization FSM (Fig. 7) classifies Δ_meas with hysteresis; its step-length changes
   (§7) apply only with ``SyncParams.step_gain`` > 0 (off by default: the frame correction does
   their work exactly, and both together would count the error twice);
@@ -355,13 +358,14 @@ class PairController:
             self.plan = lp.replan(self.plan, t_s, self.command, self.pparams, adjust)
             phases, track, k = self._references(t_s, n)
             steps, status = refs.footsteps(self.plan), self.plan.status.value
-            step_frames = True
+            # Fig. 14: the ZMP reference follows the slipped feet, so they stay where they are
+            step_frames = not s.mpc.zmp_ref_offset_on_error
         else:
             phases, track = self.walk.plan.phases, self.walk.track
             k = min(int(round(t_s / s.pair.sample_period_s)), track.n_samples - 1)
             steps = self.walk.plan.footsteps
             status = "walking" if t_s < self.walk.plan.duration_s else "standing"
-            step_frames = True
+            step_frames = False     # the pre-planned steps, in each robot's own frame
         window = track.window(k, n)
         axis_refs = {ax: AxisReference(*window[ax]) if s.mpc.constrain_zmp
                      else AxisReference(window[ax][0]) for ax in AXES}
