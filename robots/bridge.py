@@ -43,7 +43,8 @@ import numpy as np
 
 from robots.backends.base import Backend, SensorFrame, cop_from_fsr
 from robots.com_walker import ComReference, ComWalker, WalkerParams, warm_up
-from robots.force_observer import hand_force_z_n
+from robots.force_observer import hand_force_xy_n, hand_force_z_n
+from robots.kinematics import default_kinematics
 from robots.nao_model import default_model
 from server import schemas, transport
 from server.schemas import JOINT_LIMITS_RAD, JOINT_VEL_LIMITS_RAD_S
@@ -401,9 +402,18 @@ class Bridge:
             gyro_rad_s=tup(frame.gyro_rad_s), cop_left_m=tup(cop_l), cop_right_m=tup(cop_r),
             foot_force_n=(f_l, f_r), walking=frame.walking, estop=self._estop_latched,
             hand_force_z_n=hand_force_z_n(frame.fsr_n, self._robot_mass_kg),
+            hand_force_n=self._hand_force_xy(frame),
             battery=frame.battery, last_cmd_seq=self._last_cmd_seq,
             cmd_rejected=self.rejects.total, cmd_overflow=self.commands.overflow,
             stop_reason=self.stop_reason[:256])
+
+    def _hand_force_xy(self, frame: SensorFrame) -> tuple[float, float] | None:
+        """The force observer's horizontal hand force (§8.2.1), only while standing: walking,
+        the CoM's acceleration and the swing foot's contact make the CoP unreliable."""
+        if frame.walking or self._state is Safety.WALKING and self._walker is not None:
+            return None
+        fk = default_kinematics().forward(frame.joint_pos_rad)
+        return hand_force_xy_n(frame.fsr_n, fk, self._robot_mass_kg)
 
     # --- the cycle -----------------------------------------------------------------------------
     def step(self) -> None:

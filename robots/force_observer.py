@@ -35,3 +35,45 @@ def hand_force_z_n(fsr_n: np.ndarray, robot_mass_kg: float,
     if not math.isfinite(total) or total < MIN_WEIGHT_SHARE * weight:
         return None
     return float(np.clip(total - weight, -MAX_HAND_FORCE_N, MAX_HAND_FORCE_N))
+
+
+def hand_force_xy_n(fsr_n: np.ndarray, fk, robot_mass_kg: float,
+                    gravity_m_per_s2: float = GRAVITY_M_PER_S2) -> tuple[float, float] | None:
+    """The object's horizontal force on the hands (N, own torso x forward, y left) from the
+    feet's centre of pressure, inverting eq. 2 quasi-statically (§8.2.1):
+
+        p = c + z F_h / (M̂ g) + m h / M̂   ⇒   F_h = (M̂ g (p − c) − m g h) / z
+
+    with p the CoP of both feet and c the CoM (both from the encoders' FK, torso frame), h the
+    hands' mean position relative to the CoM, z the CoM's height above the soles, M̂ g the FSR
+    total and m g = M̂ g − M g the carried weight. ``fk``: :class:`robots.kinematics.Forward`
+    of the measured joints. None when a foot reading is missing, the feet carry less than
+    :data:`MIN_WEIGHT_SHARE` of the robot's weight, or the geometry is degenerate. The CoM's
+    acceleration is neglected: the value is only trusted standing (the bridge reports it only
+    while its robot is not walking)."""
+    from robots.backends.base import cop_from_fsr
+    f = np.asarray(fsr_n, dtype=float)
+    if f.shape != (8,) or not np.all(np.isfinite(f)):
+        return None
+    cop_l, cop_r, f_l, f_r = cop_from_fsr(f)
+    total = f_l + f_r
+    weight = robot_mass_kg * gravity_m_per_s2
+    if total < MIN_WEIGHT_SHARE * weight:
+        return None
+    p = np.zeros(3)
+    for cop, force, sole in ((cop_l, f_l, "l_sole"), (cop_r, f_r, "r_sole")):
+        if cop is None:
+            continue
+        t = fk.pose(sole)
+        p += force / total * (t[:3, :3] @ np.array([cop[0], cop[1], 0.0]) + t[:3, 3])
+    c = fk.com_in_torso_m
+    hands = 0.5 * (fk.pose("l_hand")[:3, 3] + fk.pose("r_hand")[:3, 3]) - c
+    z = float(c[2] - p[2])
+    if not z > 0.05:
+        return None
+    carried_n = max(0.0, total - weight)
+    force = (total * (p[:2] - c[:2]) - carried_n * hands[:2]) / z
+    if not np.all(np.isfinite(force)):
+        return None
+    fx, fy = np.clip(force, -MAX_HAND_FORCE_N, MAX_HAND_FORCE_N)
+    return float(fx), float(fy)

@@ -17,7 +17,8 @@ from robots.fakes.lola_server import FakeLola
 from robots.force_observer import hand_force_z_n
 from robots.nao_model import default_model
 from server import pair_run
-from server.pair_controller import Setup, nao_pair
+from controller import planner as lp
+from server.pair_controller import PairController, Setup, make_command, nao_pair
 
 G = 9.81
 
@@ -130,3 +131,41 @@ def test_model_plant_recovers_like_the_paper_model():
     m = _metrics("slip-recover", plant="model")
     assert m["settle_s"] is not None and m["settle_s"] <= 4.0, m
     assert m["mass_est_kg"] == pytest.approx(1.0, abs=1e-6)
+
+
+def test_force_observer_reads_the_spring_off_the_centre_of_pressure():
+    """Standing pair, robot 2 slipped 2 cm away: the arm springs pull each robot towards the
+    other with K_eq Δ = 1 N (+x in each robot's own frame). The bridges' horizontal force
+    observer (CoP against eq. 2, FK of the encoders) reads the change within 0.35 N over a bias
+    under 0.5 N (the simulator's eq. 2 uses the model's 5.1 kg robot, the FSRs the URDF's
+    5.3 kg); walking it reports nothing."""
+    plant = pair_run.SimPlant(Setup(pair=nao_pair()))
+
+    def mean_force(ticks: int = 60) -> list[float]:
+        """Each robot's observed F_x averaged over ``ticks`` (the readings are noisy)."""
+        seen = [[], []]
+        for _ in range(ticks):
+            plant.step()
+            for i, st in enumerate(plant.states()):
+                assert st.hand_force_n is not None
+                seen[i].append(st.hand_force_n[0])
+        return [float(np.mean(v[ticks // 2:])) for v in seen]
+    before = mean_force()
+    plant.slip(2, 0.02)
+    after = mean_force()
+    spring = float(plant.clock.snapshot.spring_force_n[0])
+    assert spring == pytest.approx(1.0, abs=0.05)
+    for b, a in zip(before, after):
+        assert abs(b) < 0.5
+        assert a - b == pytest.approx(spring, abs=0.35)
+    ctrl = PairController(Setup(pair=nao_pair()))
+    ctrl.set_command(lp.VelocityCommand(0.03))
+    walking = []
+    for k in range(120):
+        out = ctrl.tick(k / 60, 1 / 60, plant.states())
+        for r in (1, 2):
+            plant.command(r, make_command(r, 10_000 + 2 * k + r, "com", out.robots[r - 1],
+                                          validity_s=30.0))
+        plant.step()
+        walking += [st.hand_force_n for st in plant.states() if st.walking]
+    assert len(walking) > 50 and all(f is None for f in walking)
