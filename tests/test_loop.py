@@ -130,3 +130,40 @@ def test_a_lagging_shoulder_motor_moves_the_hands() -> None:
         assert abs(x[-1]) > 0.01 and abs(x[-1]) <= Setup().arm.max_displacement_m + 1e-12
         assert all(abs(b) >= abs(a) - 1e-12 for a, b in zip(x, x[1:]))    # monotone
         assert x[-1] * offsets[1][-1] > 0.0
+
+
+def test_the_carried_mass_estimate_rebuilds_the_model_once_past_its_deadband() -> None:
+    """Both robot sides report 7.36 N each on the hands (a 1.5 kg table, centred): eq. 29 moves
+    the server's m0 from 1.0 kg to ≈ 1.5 kg by one rebuild off the tick; the same readings then
+    rebuild nothing more (the 0.1 kg deadband), and Diag carries the estimate."""
+    from server.loop import MASS_REBUILD_KG
+    node = WireNode()
+    loop = ServerLoop(node, Setup())
+    assert loop.setup.pair.load_mass_kg == pytest.approx(1.0)
+    loop.links.on_liveliness("sim", True)
+    force = 0.75 * 9.81
+
+    def run(ticks: int) -> None:
+        for k in range(ticks):
+            for r in (1, 2):
+                st = msgspec.structs.replace(robot_state(r, loop.seq + k, 0.0, 1.25),
+                                             hand_force_z_n=force)
+                loop.links.on_state(st, time.monotonic())
+            loop.tick()
+            time.sleep(0.002)
+    run(300)
+    while loop._rebuild is not None and loop._rebuild.is_alive():
+        time.sleep(0.01)
+    run(2)
+    assert loop.state == "RUNNING", loop.message
+    assert loop.setup.pair.load_mass_kg == pytest.approx(1.5, abs=MASS_REBUILD_KG)
+    assert loop.setup.pair.load_share_robot1 == pytest.approx(0.5, abs=0.01)
+    assert loop.values["m0_kg"] == loop.setup.pair.load_mass_kg
+    rebuilt = loop.setup
+    run(100)
+    assert loop.setup is rebuilt                       # inside the deadband: no more rebuilds
+    diag = loop._diag(loop.ctrl.tick(10.0, 1 / 60, tuple(
+        msgspec.structs.replace(robot_state(r, 9999, 0.0, 1.25), hand_force_z_n=force)
+        for r in (1, 2))), 1, time.time(), 10.0, 0.0, loop.setup, loop.ctrl.stability, {},
+        None, "", "")
+    assert diag.mass_est_kg == pytest.approx(1.5, abs=0.02)
