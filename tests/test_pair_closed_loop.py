@@ -169,3 +169,26 @@ def test_force_observer_reads_the_spring_off_the_centre_of_pressure():
         plant.step()
         walking += [st.hand_force_n for st in plant.states() if st.walking]
     assert len(walking) > 50 and all(f is None for f in walking)
+
+
+def test_fig14_offset_fires_in_the_live_tick_on_a_detected_slip():
+    """With zmp_ref_offset_on_error the re-anchored state is a measured-vs-predicted jump for
+    the MPC too: robot 2's ZMP reference moves by the slip (Fig. 14), as in §8.1."""
+    from controller.params import MpcParams
+    setup = Setup(pair=nao_pair(), rel_source="com",
+                  mpc=MpcParams(q_d=1e-4, zmp_ref_offset_on_error=True))
+    plant = pair_run.ModelPlant(setup)
+    ctrl = PairController(setup)
+    ctrl.set_command(lp.VelocityCommand(0.03))
+    offsets = []
+    for k in range(180):
+        if k == 90:
+            plant.slip(2, 0.02)
+        out = ctrl.tick(k / 60, 1 / 60, plant.states())
+        offsets.append(out.result.zmp_ref_offset_m["x"].copy())
+        for r in (1, 2):
+            plant.command(r, make_command(r, k * 2 + r, "com", out.robots[r - 1]))
+        plant.step()
+    assert np.allclose(offsets[89], 0.0)
+    assert offsets[-1][1] == pytest.approx(0.02, abs=1e-6) and offsets[-1][0] == 0.0
+    assert out.slips_detected == 1
