@@ -24,6 +24,8 @@ COMMAND_MODULES = (
     "server.cmd_record",
     "server.cmd_replay",
     "server.cmd_demos",
+    "server.cmd_router",
+    "server.cmd_keys",
 )
 
 

@@ -31,15 +31,12 @@ def run(args: argparse.Namespace) -> int:
     from robots.backends import make_backend
     from robots.bridge import Bridge, BridgeConfig
 
-    from server.cmd_serve import start_process
+    from server.cmd_serve import start_process, zenoh_config
     stop = start_process(args.log_level, "tandem.bridge")
     options = {"lola": {"socket_path": args.lola_socket},
                "naoqi": {"url": args.naoqi_url}, "mock": {}}[args.backend]
     backend = make_backend(args.backend, **options)
-    connect = args.connect or [f"tcp/127.0.0.1:{transport.DEFAULT_PORT}"]
-    config = transport.default_config(listen=args.listen, connect=connect,
-                                      config_file=args.zenoh_config,
-                                      allow_remote=args.allow_remote)
+    config = zenoh_config(args, None, f"bridge-{args.robot}", robot_side=True)
     with transport.Node(args.pair, f"bridge{args.robot}", config) as node:
         bridge = Bridge(backend, BridgeConfig(robot=args.robot, pair=args.pair), node)
         gc.collect()

@@ -2,6 +2,9 @@
 
     tandem console --pair P --connect tcp/127.0.0.1:7447 [--console-port 8080]
                    [--console-host ADDR --console-origin https://proxy.example]
+                   [--mode client | --secure DIR --connect tls/ROUTER:7447]
+
+One console shows one pair (``--pair``); run one console per pair to watch several.
 """
 
 from __future__ import annotations
@@ -41,14 +44,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("console", help="run the web console against a running server",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--pair", required=True, help="pair name")
-    p.add_argument("--connect", default=f"tcp/127.0.0.1:{transport.DEFAULT_PORT}",
-                   help="the server's Zenoh endpoint")
+    p.add_argument("--connect", default=None,
+                   help=f"the server's (or router's) Zenoh endpoint (default "
+                        f"tcp/127.0.0.1:{transport.DEFAULT_PORT}, tls/… with --secure)")
     p.add_argument("--zenoh-config", default=None, help="Zenoh JSON5 config file")
     p.add_argument("--allow-remote-zenoh", action="store_true",
                    help="allow a non-loopback Zenoh endpoint")
     p.add_argument("--no-sim-controls", action="store_true",
                    help="hide the simulation panel (real robots)")
     add_console_args(p)
+    from server.cmd_serve import add_secure_arguments
+    add_secure_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -58,8 +64,13 @@ def run(args: argparse.Namespace) -> int:
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
     host, remote = console_host(args)
-    cfg = transport.default_config(connect=args.connect, config_file=args.zenoh_config,
-                                   allow_remote=args.allow_remote_zenoh)
+    from server.cmd_serve import identity_of, zenoh_mode
+    mode = zenoh_mode(args)
+    connect = args.connect or (None if mode == "client" else
+                               f"tcp/127.0.0.1:{transport.DEFAULT_PORT}")
+    cfg = transport.default_config(
+        connect=connect, config_file=args.zenoh_config, allow_remote=args.allow_remote_zenoh,
+        mode=mode, identity=identity_of(args, "console"))
     role = f"console-{secrets.token_hex(3)}"
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())

@@ -24,6 +24,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="Zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable)")
     p.add_argument("--listen", metavar="ENDPOINT", help="Zenoh endpoint to listen on "
                    "(default an ephemeral loopback port)")
+    p.add_argument("--allow-remote", action="store_true",
+                   help="allow non-loopback Zenoh endpoints (a real deployment)")
+    from server.cmd_serve import add_secure_arguments
+    add_secure_arguments(p)
     p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
     p.add_argument("--flush-interval", type=float, default=0.5, metavar="S",
                    help="flush to disk at least every S seconds (default 0.5)")
@@ -43,7 +47,10 @@ def run_record(args: argparse.Namespace) -> int:
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     deadline = time.monotonic() + args.duration if args.duration else None
     try:
-        cfg = default_config(listen=args.listen, connect=args.connect)
+        from server.cmd_serve import identity_of, zenoh_mode
+        cfg = default_config(listen=args.listen, connect=args.connect, mode=zenoh_mode(args),
+                             identity=identity_of(args, "recorder"),
+                             allow_remote=args.allow_remote)
         with Node(args.pair, f"recorder-{os.getpid()}", cfg) as node, \
                 ZenohRecorder(node, args.pair, args.file,
                               flush_interval_s=args.flush_interval) as rec:

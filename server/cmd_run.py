@@ -20,27 +20,43 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--console-port", type=int, default=8080)
     p.add_argument("--record", default=None, metavar="FILE.mcap")
     p.add_argument("--duration", type=float, default=None, metavar="S")
+    p.add_argument("--secure", default=None, metavar="DIR",
+                   help="also start a secured `tandem router` on 127.0.0.1:--port; every process "
+                        "its client with DIR's certificates (mutual TLS, access control)")
     p.add_argument("--log-level", default="WARNING")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from server import cmd_serve
-    endpoint = f"tcp/127.0.0.1:{args.port}"
-    sim_cmd = [sys.executable, "-m", "server.cli", "sim", "--pair", args.pair,
-               "--connect", endpoint, "--log-level", args.log_level]
-    sim = subprocess.Popen(sim_cmd, start_new_session=True)
-    print(f"tandem run: simulated pair started (pid {sim.pid})", flush=True)
+    endpoint = f"{'tls' if args.secure else 'tcp'}/127.0.0.1:{args.port}"
+    secure = ["--secure", args.secure] if args.secure else []
+    helpers = []
+    if args.secure:             # the router: the others are its clients (they wait for it)
+        helpers.append(_start(["router", "--listen", endpoint, "--pair", args.pair, *secure,
+                               "--log-level", args.log_level], "secured router"))
+    helpers.append(_start(["sim", "--pair", args.pair, "--connect", endpoint, *secure,
+                           "--log-level", args.log_level], "simulated pair"))
     serve_args = argparse.Namespace(
-        pair=args.pair, zenoh_config=None, listen=[endpoint], connect=None, allow_remote=False,
-        headless=False, console_host=None, console_origin=[], console_port=args.console_port,
-        record=args.record, duration=args.duration, log_level=args.log_level)
+        pair=args.pair, zenoh_config=None, listen=None if args.secure else [endpoint],
+        connect=[endpoint] if args.secure else None, allow_remote=False, mode=None,
+        secure=args.secure, headless=False, console_host=None, console_origin=[],
+        console_port=args.console_port, record=args.record, duration=args.duration,
+        log_level=args.log_level)
     try:
         return cmd_serve.run(serve_args)
     finally:
-        try:
-            os.killpg(sim.pid, signal.SIGTERM)
-            sim.wait(timeout=5)
-        except (ProcessLookupError, subprocess.TimeoutExpired):
-            sim.kill()
+        for proc in reversed(helpers):
+            try:
+                os.killpg(proc.pid, signal.SIGTERM)
+                proc.wait(timeout=5)
+            except (ProcessLookupError, subprocess.TimeoutExpired):
+                proc.kill()
         print("tandem run: stopped", flush=True)
+
+
+def _start(tandem_args: list[str], what: str) -> subprocess.Popen:
+    proc = subprocess.Popen([sys.executable, "-m", "server.cli", *tandem_args],
+                            start_new_session=True)
+    print(f"tandem run: {what} started (pid {proc.pid})", flush=True)
+    return proc

@@ -23,18 +23,60 @@ def add_zenoh_arguments(p: argparse.ArgumentParser, listen_default: str | None) 
     p.add_argument("--pair", default="default", help="pair name in the key expressions")
     p.add_argument("--zenoh-config", default=None, help="a Zenoh JSON5 config file")
     p.add_argument("--listen", action="append", default=None,
-                   help=f"Zenoh endpoint to listen on (default {listen_default or 'ephemeral'})")
+                   help=f"Zenoh endpoint to listen on (default {listen_default or 'ephemeral'}; "
+                        "none as a client)")
     p.add_argument("--connect", action="append", default=None,
                    help="Zenoh endpoint to connect to (a router or the server)")
     p.add_argument("--allow-remote", action="store_true",
                    help="allow non-loopback Zenoh endpoints (a real deployment)")
+    add_secure_arguments(p)
 
 
-def zenoh_config(args: argparse.Namespace, listen_default: str | None):
-    listen = args.listen or ([listen_default] if listen_default else None)
+def add_secure_arguments(p: argparse.ArgumentParser) -> None:
+    """``--mode`` and ``--secure DIR`` (every process that opens a Zenoh session)."""
+    p.add_argument("--mode", choices=("peer", "client"), default=None,
+                   help="Zenoh mode: peer (default) or client of a `tandem router` at --connect")
+    p.add_argument("--secure", default=None, metavar="DIR",
+                   help="mutual TLS with this role's certificate in DIR (`tandem keys init`): a "
+                        "client of a secured `tandem router`, endpoints tls/host:port")
+
+
+def zenoh_mode(args: argparse.Namespace) -> str:
+    """``client`` when secured or asked for, else ``peer``."""
+    if args.secure and args.mode == "peer":
+        raise ValueError("--secure runs as a client of the router; drop --mode peer")
+    return "client" if args.secure else (args.mode or "peer")
+
+
+def identity_of(args: argparse.Namespace, role: str):
+    """``role``'s :class:`server.keys.Identity` in ``args.pair`` under ``--secure``, or None."""
+    from server.keys import Identity
+    return Identity.of(args.secure, args.pair, role) if args.secure else None
+
+
+def zenoh_config(args: argparse.Namespace, listen_default: str | None, role: str, *,
+                 robot_side: bool = False):
+    """The Zenoh config of a process with ``add_zenoh_arguments`` options, as ``role`` (its
+    identity under ``--secure``, one of :data:`server.keys.ROLES`). A ``robot_side`` peer
+    connects to the server at tcp/127.0.0.1:7447 unless told otherwise (sets ``args.connect``)."""
+    mode = zenoh_mode(args)
+    if robot_side and mode == "peer":
+        args.connect = args.connect or [f"tcp/127.0.0.1:{transport.DEFAULT_PORT}"]
+    listen = args.listen or ([listen_default] if listen_default and mode == "peer" else None)
     return transport.default_config(listen=listen, connect=args.connect,
-                                    config_file=args.zenoh_config,
-                                    allow_remote=args.allow_remote)
+                                    config_file=args.zenoh_config, allow_remote=args.allow_remote,
+                                    mode=mode, identity=identity_of(args, role))
+
+
+def describe_links(args: argparse.Namespace, listen_default: str | None = None) -> str:
+    """Where a process's Zenoh session listens and connects, for its start-up line."""
+    if zenoh_mode(args) == "client":
+        secured = f", secured by {args.secure}" if args.secure else ""
+        return f"client of {', '.join(args.connect or ['the local router'])}{secured}"
+    listen = args.listen or ([listen_default] if listen_default else [])
+    parts = ([f"on {', '.join(listen)}"] if listen else []) + (
+        [f"connecting to {', '.join(args.connect)}"] if args.connect else [])
+    return ", ".join(parts) or "on an ephemeral port"
 
 
 def install_stop_handlers(stop: threading.Event) -> None:
@@ -71,14 +113,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from server.loop import ServerLoop
     stop = start_process(args.log_level, "tandem.server")
-    cfg = zenoh_config(args, f"tcp/127.0.0.1:{transport.DEFAULT_PORT}")
+    cfg = zenoh_config(args, f"tcp/127.0.0.1:{transport.DEFAULT_PORT}", "server")
     with transport.Node(args.pair, "server", cfg) as node:
         extras = start_extras(node, args)
         try:
             loop = ServerLoop(node)
-            print(f"tandem serve: pair {args.pair!r}, Zenoh on "
-                  f"{', '.join(args.listen or [f'tcp/127.0.0.1:{transport.DEFAULT_PORT}'])}",
-                  flush=True)
+            print(f"tandem serve: pair {args.pair!r}, Zenoh "
+                  f"{describe_links(args, f'tcp/127.0.0.1:{transport.DEFAULT_PORT}')}", flush=True)
             loop.run(stop, args.duration)
         finally:
             for close in reversed(extras):
@@ -101,9 +142,18 @@ def start_extras(node: transport.Node, args: argparse.Namespace) -> list:
         closers.append(rec.close)
         print(f"recording to {args.record}", flush=True)
     if not args.headless:
-        listen = (args.listen or [f"tcp/127.0.0.1:{transport.DEFAULT_PORT}"])[0]
+        mode = zenoh_mode(args)
+        if mode == "client":      # the console joins the same router
+            connect = (args.connect or [
+                f"{'tls' if args.secure else 'tcp'}/127.0.0.1:{transport.DEFAULT_PORT}"])[0]
+        else:
+            connect = (args.listen or [f"tcp/127.0.0.1:{transport.DEFAULT_PORT}"])[0]
         cmd = [sys.executable, "-m", "server.cli", "console", "--pair", args.pair,
-               "--connect", listen, "--console-port", str(args.console_port)]
+               "--connect", connect, "--console-port", str(args.console_port)]
+        if mode == "client":
+            cmd += ["--mode", "client"] + (["--secure", args.secure] if args.secure else [])
+        if args.allow_remote:
+            cmd += ["--allow-remote-zenoh"]
         if args.console_host:
             cmd += ["--console-host", args.console_host]
         for origin in args.console_origin:

@@ -38,14 +38,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run_sim_node(args: argparse.Namespace) -> int:
     """The simulated pair on Zenoh, standing in for the two bridges, in real time."""
     from server import transport
-    from server.cmd_serve import start_process, zenoh_config
+    from server.cmd_serve import describe_links, start_process, zenoh_config
     from server.sim_node import SimNode
     stop = start_process(args.log_level, "tandem.sim")       # the robot side
-    connect = args.connect or [f"tcp/127.0.0.1:{transport.DEFAULT_PORT}"]
-    args.connect = connect
-    with transport.Node(args.pair, "sim", zenoh_config(args, None)) as node:
+    cfg = zenoh_config(args, None, "sim", robot_side=True)
+    with transport.Node(args.pair, "sim", cfg) as node:
         sim = SimNode(node, rate_hz=args.rate)
-        print(f"tandem sim: pair {args.pair!r}, connecting to {', '.join(connect)}", flush=True)
+        print(f"tandem sim: pair {args.pair!r}, Zenoh {describe_links(args)}", flush=True)
         sim.run(stop, args.duration)
     return 0
 

@@ -2,7 +2,10 @@
 
 The embedded default is peer-to-peer on loopback: multicast scouting off, explicit
 ``tcp/127.0.0.1:PORT`` listen and connect endpoints, a short link lease (500 ms, 4 keep-alives)
-so a hung (SIGSTOPped) or killed peer is noticed fast. :class:`Node` owns one session and closes
+so a hung (SIGSTOPped) or killed peer is noticed fast. Through a router (``tandem router``) a
+process is a Zenoh client; secured (``--secure``, :mod:`server.keys`) it is a client on a
+mutual-TLS link whose certificate the router's access control (:mod:`server.acl`) checks.
+:class:`Node` owns one session and closes
 it on exit, even on exceptions (an open subscriber keeps Python from exiting).
 
 State topics are latest-wins (:class:`Latest`); commands go to a bounded FIFO
@@ -20,19 +23,24 @@ import re
 import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import zenoh
 
 from server import schemas
+
+if TYPE_CHECKING:
+    from server.keys import Identity
 
 log = logging.getLogger("tandem.transport")
 
 DEFAULT_PORT = 7447                      # the server listens here; robot sides connect to it
 DEFAULT_LEASE_MS = 500
 DEFAULT_KEEP_ALIVE = 4
+MODES = ("peer", "client", "router")
+CLIENT_CONNECT_TIMEOUT_MS = 10_000       # a client waits this long for its router at start-up
 _PAIR_RE = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
-_LOOPBACK_RE = re.compile(r"^(tcp|udp)/(127\.\d{1,3}\.\d{1,3}\.\d{1,3}|localhost|\[::1\]):\d{1,5}$")
+_LOOPBACK_RE = re.compile(r"^(tcp|udp|tls)/(127\.\d{1,3}\.\d{1,3}\.\d{1,3}|localhost|\[::1\]):\d{1,5}$")
 
 
 # --- configuration ---------------------------------------------------------------------------
@@ -46,7 +54,7 @@ def _as_list(endpoints: str | Sequence[str] | None) -> list[str]:
 def _check_loopback(endpoints: Sequence[str]) -> None:
     for ep in endpoints:
         if not _LOOPBACK_RE.match(ep):
-            raise ValueError(f"endpoint {ep!r} is not a loopback tcp/udp endpoint "
+            raise ValueError(f"endpoint {ep!r} is not a loopback tcp/udp/tls endpoint "
                              "(pass allow_remote=True for a real deployment)")
 
 
@@ -54,38 +62,65 @@ def default_config(listen: str | Sequence[str] | None = None,
                    connect: str | Sequence[str] | None = None,
                    config_file: str | None = None, *,
                    lease_ms: int = DEFAULT_LEASE_MS, keep_alive: int = DEFAULT_KEEP_ALIVE,
-                   allow_remote: bool = False) -> zenoh.Config:
-    """A Zenoh config: ``config_file`` if given (then ``listen``/``connect`` override it), else the
-    embedded peer-mode loopback default listening on ``listen`` (default ``tcp/127.0.0.1:0``, an
-    ephemeral port) and connecting to ``connect`` (default none).
+                   allow_remote: bool = False, mode: str | None = None,
+                   identity: Identity | None = None) -> zenoh.Config:
+    """A Zenoh config: ``config_file`` if given (then ``listen``/``connect``/``mode`` override
+    it), else the embedded loopback default in ``mode`` (default ``peer``) listening on
+    ``listen`` (default ``tcp/127.0.0.1:0``, an ephemeral port) and connecting to ``connect``.
 
-    Endpoints must be loopback unless ``allow_remote``. ``lease_ms`` is the link lease in ms.
+    ``mode="client"``: no listening; everything goes through the router at ``connect``
+    (default ``tcp/127.0.0.1:7447``, ``tls/…`` with an identity), waited for up to
+    :data:`CLIENT_CONNECT_TIMEOUT_MS` at start-up and reconnected to if it restarts. ``identity`` (a
+    :class:`server.keys.Identity`): mutual TLS with that certificate, every endpoint ``tls/``;
+    only a client or a router may have one (a router's access control covers only the traffic
+    through it, so a secured process must not accept direct links). Endpoints must be loopback
+    unless ``allow_remote``. ``lease_ms`` is the link lease in ms.
     """
     listen_l, connect_l = _as_list(listen), _as_list(connect)
+    if mode is not None and mode not in MODES:
+        raise ValueError(f"mode must be one of {', '.join(MODES)}, not {mode!r}")
+    if identity is not None and mode not in ("client", "router"):
+        raise ValueError("a secured process is a Zenoh client of the router (or the router)")
+    if mode == "client":
+        if listen_l:
+            raise ValueError("a Zenoh client does not listen: drop --listen (or use peer mode)")
+        scheme = "tls" if identity is not None else "tcp"
+        connect_l = connect_l or [f"{scheme}/127.0.0.1:{DEFAULT_PORT}"]
+    if identity is not None:
+        plain = [ep for ep in listen_l + connect_l if not ep.startswith("tls/")]
+        if plain:
+            raise ValueError(f"with --secure every endpoint is tls/host:port, not {plain}")
     if not allow_remote:
         _check_loopback(listen_l + connect_l)
     if config_file is not None:
         cfg = zenoh.Config.from_file(config_file)
-        if listen_l:
-            cfg.insert_json5("listen/endpoints", json.dumps(listen_l))
-        if connect_l:
-            cfg.insert_json5("connect/endpoints", json.dumps(connect_l))
-        return cfg
-    cfg = zenoh.Config()
-    cfg.insert_json5("mode", '"peer"')
-    cfg.insert_json5("listen/endpoints", json.dumps(listen_l or ["tcp/127.0.0.1:0"]))
-    cfg.insert_json5("connect/endpoints", json.dumps(connect_l))
-    cfg.insert_json5("connect/retry",
-                     "{period_init_ms: 200, period_max_ms: 1000, period_increase_factor: 2}")
-    cfg.insert_json5("scouting/multicast/enabled", "false")
-    cfg.insert_json5("transport/link/tx/lease", str(int(lease_ms)))
-    cfg.insert_json5("transport/link/tx/keep_alive", str(int(keep_alive)))
+    else:
+        cfg = zenoh.Config()
+        mode = mode or "peer"
+        if mode != "client":
+            listen_l = listen_l or ["tcp/127.0.0.1:0"]
+        cfg.insert_json5("connect/retry",
+                         "{period_init_ms: 200, period_max_ms: 1000, period_increase_factor: 2}")
+        cfg.insert_json5("scouting/multicast/enabled", "false")
+        cfg.insert_json5("transport/link/tx/lease", str(int(lease_ms)))
+        cfg.insert_json5("transport/link/tx/keep_alive", str(int(keep_alive)))
+        if mode == "client":    # wait for a router that is starting, then fail clearly
+            cfg.insert_json5("connect/timeout_ms", str(CLIENT_CONNECT_TIMEOUT_MS))
+            cfg.insert_json5("connect/exit_on_failure", "true")
+    if mode is not None:
+        cfg.insert_json5("mode", json.dumps(mode))
+    if listen_l or (config_file is None and mode == "client"):
+        cfg.insert_json5("listen/endpoints", json.dumps(listen_l))
+    if connect_l or config_file is None:
+        cfg.insert_json5("connect/endpoints", json.dumps(connect_l))
+    if identity is not None:
+        cfg.insert_json5("transport/link/tls", json.dumps(identity.tls_json()))
     return cfg
 
 
 # --- key expressions -------------------------------------------------------------------------
 
-def _pair(pair: str) -> str:
+def check_pair(pair: str) -> str:
     if not _PAIR_RE.match(pair):
         raise ValueError(f"pair name {pair!r} must match {_PAIR_RE.pattern}")
     return pair
@@ -99,49 +134,49 @@ def _robot(robot: int) -> int:
 
 def state_key(pair: str, robot: int) -> str:
     """``tandem/<pair>/robot/<1|2>/state``: robot side → server, latest-wins."""
-    return f"tandem/{_pair(pair)}/robot/{_robot(robot)}/state"
+    return f"tandem/{check_pair(pair)}/robot/{_robot(robot)}/state"
 
 
 def cmd_key(pair: str, robot: int) -> str:
     """``tandem/<pair>/robot/<1|2>/cmd``: server → robot side, never dropped silently."""
-    return f"tandem/{_pair(pair)}/robot/{_robot(robot)}/cmd"
+    return f"tandem/{check_pair(pair)}/robot/{_robot(robot)}/cmd"
 
 
 def status_key(pair: str) -> str:
     """``tandem/<pair>/server/status``."""
-    return f"tandem/{_pair(pair)}/server/status"
+    return f"tandem/{check_pair(pair)}/server/status"
 
 
 def diag_key(pair: str) -> str:
     """``tandem/<pair>/server/diag``: the controller's per-tick diagnostics."""
-    return f"tandem/{_pair(pair)}/server/diag"
+    return f"tandem/{check_pair(pair)}/server/diag"
 
 
 def simctl_key(pair: str) -> str:
     """``tandem/<pair>/sim/ctl``: disturbance injection and reset for the simulator only."""
-    return f"tandem/{_pair(pair)}/sim/ctl"
+    return f"tandem/{check_pair(pair)}/sim/ctl"
 
 
 def params_key(pair: str) -> str:
     """``tandem/<pair>/server/params``: operator → server."""
-    return f"tandem/{_pair(pair)}/server/params"
+    return f"tandem/{check_pair(pair)}/server/params"
 
 
 def goal_key(pair: str) -> str:
     """``tandem/<pair>/server/goal``: operator → server."""
-    return f"tandem/{_pair(pair)}/server/goal"
+    return f"tandem/{check_pair(pair)}/server/goal"
 
 
 def estop_key(pair: str) -> str:
     """``tandem/<pair>/server/estop``: anyone → server and both robot sides."""
-    return f"tandem/{_pair(pair)}/server/estop"
+    return f"tandem/{check_pair(pair)}/server/estop"
 
 
 def alive_key(pair: str, role: str) -> str:
     """``tandem/<pair>/alive/<role>``: one liveliness token per process."""
     if not _PAIR_RE.match(role):
         raise ValueError(f"role {role!r} must match {_PAIR_RE.pattern}")
-    return f"tandem/{_pair(pair)}/alive/{role}"
+    return f"tandem/{check_pair(pair)}/alive/{role}"
 
 
 # --- rejected messages -----------------------------------------------------------------------
@@ -290,7 +325,7 @@ class Node:
 
     def __init__(self, pair: str, role: str, config: zenoh.Config | None = None, *,
                  rejects: RejectCounter | None = None) -> None:
-        self.pair = _pair(pair)
+        self.pair = check_pair(pair)
         self.role = role
         self.rejects = rejects if rejects is not None else RejectCounter()
         self._config = config if config is not None else default_config()

@@ -1,0 +1,194 @@
+"""Identities for a secured deployment: one CA, a router certificate and a certificate + key per
+role and pair, all X.509 (EC P-256) made with the ``cryptography`` library.
+
+Layout of a keys directory (``tandem keys init DIR --pair P``)::
+
+    DIR/ca.crt                 the CA every process trusts (public)
+    DIR/ca.key                 the CA's private key: only needed to issue certificates
+    DIR/router.crt, .key       the router's (TLS server) certificate, SAN = the --host names
+    DIR/<pair>/<role>.crt, .key  one per role of ROLES, common name ``<pair>/<role>``
+
+The common name is the identity Zenoh's access control matches (``cert_common_names``); the
+pair in it scopes every role to its own pair. Role certificates are for TLS clients only
+(extended key usage clientAuth, no subject alternative name), so none can pose as the router.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import ipaddress
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+ROLES = ("server", "bridge-1", "bridge-2", "sim", "console", "recorder")
+ROUTER = "router"
+CA_CERT, CA_KEY = "ca.crt", "ca.key"
+DEFAULT_HOSTS = ("127.0.0.1", "localhost")
+CA_DAYS = 5 * 365
+CERT_DAYS = 365
+
+
+def common_name(pair: str, role: str) -> str:
+    """The identity of ``role`` in ``pair``: its certificate's common name ``<pair>/<role>``."""
+    from server.transport import check_pair
+    if role not in ROLES:
+        raise ValueError(f"role {role!r} is not one of {', '.join(ROLES)}")
+    return f"{check_pair(pair)}/{role}"
+
+
+@dataclasses.dataclass(frozen=True)
+class Identity:
+    """The files one process needs for mutual TLS: the CA to trust, its certificate, its key."""
+    ca: Path
+    cert: Path
+    key: Path
+
+    @classmethod
+    def of(cls, keys_dir: str | Path, pair: str, role: str) -> Identity:
+        """``role``'s identity in ``pair`` under ``keys_dir``; ValueError if a file is missing."""
+        d = Path(keys_dir)
+        common_name(pair, role)
+        return cls(d / CA_CERT, d / pair / f"{role}.crt", d / pair / f"{role}.key").checked()
+
+    @classmethod
+    def router(cls, keys_dir: str | Path) -> Identity:
+        d = Path(keys_dir)
+        return cls(d / CA_CERT, d / f"{ROUTER}.crt", d / f"{ROUTER}.key").checked()
+
+    def checked(self) -> Identity:
+        for path in (self.ca, self.cert, self.key):
+            if not path.is_file():
+                raise ValueError(f"{path} is missing (create it with `tandem keys init`)")
+        return self
+
+    def tls_json(self) -> dict[str, Any]:
+        """Zenoh's ``transport/link/tls`` block: mutual TLS, this identity both ways."""
+        return {"root_ca_certificate": str(self.ca), "enable_mtls": True,
+                "listen_certificate": str(self.cert), "listen_private_key": str(self.key),
+                "connect_certificate": str(self.cert), "connect_private_key": str(self.key),
+                "verify_name_on_connect": True, "close_link_on_expiration": True}
+
+
+# --- issuing (imports cryptography only here) ------------------------------------------------
+
+def _now() -> datetime.datetime:
+    return datetime.datetime.now(datetime.timezone.utc)
+
+
+def _write(path: Path, key: Any, cert: Any) -> None:
+    from cryptography.hazmat.primitives import serialization
+    path.parent.mkdir(parents=True, exist_ok=True)
+    key_path = path.with_suffix(".key")
+    fd = os.open(key_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(fd, "wb") as f:
+        f.write(key.private_bytes(serialization.Encoding.PEM, serialization.PrivateFormat.PKCS8,
+                                  serialization.NoEncryption()))
+    path.with_suffix(".crt").write_bytes(cert.public_bytes(serialization.Encoding.PEM))
+
+
+def _load_ca(keys_dir: Path) -> tuple[Any, Any]:
+    from cryptography import x509
+    from cryptography.hazmat.primitives import serialization
+    key = serialization.load_pem_private_key((keys_dir / CA_KEY).read_bytes(), password=None)
+    return key, x509.load_pem_x509_certificate((keys_dir / CA_CERT).read_bytes())
+
+
+def _make_ca(keys_dir: Path, name: str) -> tuple[Any, Any]:
+    from cryptography import x509
+    from cryptography.hazmat.primitives import hashes
+    from cryptography.hazmat.primitives.asymmetric import ec
+    from cryptography.x509.oid import NameOID
+    key = ec.generate_private_key(ec.SECP256R1())
+    subject = x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, name)])
+    now = _now()
+    cert = (x509.CertificateBuilder().subject_name(subject).issuer_name(subject)
+            .public_key(key.public_key()).serial_number(x509.random_serial_number())
+            .not_valid_before(now - datetime.timedelta(minutes=5))
+            .not_valid_after(now + datetime.timedelta(days=CA_DAYS))
+            .add_extension(x509.BasicConstraints(ca=True, path_length=0), critical=True)
+            .add_extension(x509.KeyUsage(digital_signature=True, key_cert_sign=True,
+                                         crl_sign=True, content_commitment=False,
+                                         key_encipherment=False, data_encipherment=False,
+                                         key_agreement=False, encipher_only=False,
+                                         decipher_only=False), critical=True)
+            .add_extension(x509.SubjectKeyIdentifier.from_public_key(key.public_key()),
+                           critical=False)
+            .sign(key, hashes.SHA256()))
+    _write(keys_dir / CA_CERT, key, cert)
+    return key, cert
+
+
+def issue(keys_dir: str | Path, path: str | Path, cn: str, *, hosts: Sequence[str] = (),
+          days: float = CERT_DAYS, not_before: datetime.datetime | None = None) -> Path:
+    """Issue ``path``.crt/.key for common name ``cn``, signed by ``keys_dir``'s CA, valid from
+    ``not_before`` (default 5 min ago) for ``days``. With ``hosts`` (IP addresses or DNS
+    names) it is a TLS server certificate for them (the router), else a client one."""
+    from cryptography import x509
+    from cryptography.hazmat.primitives import hashes
+    from cryptography.hazmat.primitives.asymmetric import ec
+    from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
+    ca_key, ca_cert = _load_ca(Path(keys_dir))
+    key = ec.generate_private_key(ec.SECP256R1())
+    start = not_before or _now() - datetime.timedelta(minutes=5)
+    builder = (x509.CertificateBuilder()
+               .subject_name(x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, cn)]))
+               .issuer_name(ca_cert.subject).public_key(key.public_key())
+               .serial_number(x509.random_serial_number())
+               .not_valid_before(start).not_valid_after(start + datetime.timedelta(days=days))
+               .add_extension(x509.BasicConstraints(ca=False, path_length=None), critical=True)
+               .add_extension(x509.AuthorityKeyIdentifier.from_issuer_public_key(
+                   ca_key.public_key()), critical=False))
+    if hosts:
+        sans: list[x509.GeneralName] = []
+        for h in hosts:
+            try:
+                sans.append(x509.IPAddress(ipaddress.ip_address(h)))
+            except ValueError:
+                sans.append(x509.DNSName(h))
+        builder = builder.add_extension(x509.SubjectAlternativeName(sans), critical=False)
+    usage = ExtendedKeyUsageOID.SERVER_AUTH if hosts else ExtendedKeyUsageOID.CLIENT_AUTH
+    builder = builder.add_extension(x509.ExtendedKeyUsage([usage]), critical=False)
+    out = Path(path)
+    _write(out, key, builder.sign(ca_key, hashes.SHA256()))
+    return out.with_suffix(".crt")
+
+
+def init_keys(keys_dir: str | Path, pairs: Sequence[str] = ("default",), *,
+              hosts: Sequence[str] = DEFAULT_HOSTS, days: float = CERT_DAYS,
+              renew: bool = False) -> list[Path]:
+    """Create ``keys_dir``'s CA (unless it exists), the router's certificate for ``hosts`` and
+    every role's certificate for each of ``pairs``. Existing certificates are kept unless
+    ``renew`` (then re-issued by the same CA). Returns the certificates written."""
+    from server.transport import check_pair
+    d = Path(keys_dir)
+    for pair in pairs:
+        check_pair(pair)
+    if not hosts:
+        raise ValueError("the router needs at least one host name or address (--host)")
+    d.mkdir(parents=True, exist_ok=True)
+    if (d / CA_CERT).exists() != (d / CA_KEY).exists():
+        raise ValueError(f"{d} has only one of {CA_CERT}, {CA_KEY}: cannot issue certificates")
+    if not (d / CA_KEY).exists():
+        _make_ca(d, "tandem-ca")
+    wanted = [(d / ROUTER, ROUTER, tuple(hosts))]
+    wanted += [(d / p / role, common_name(p, role), ()) for p in pairs for role in ROLES]
+    written = []
+    for path, cn, h in wanted:
+        if renew or not path.with_suffix(".crt").exists():
+            written.append(issue(d, path, cn, hosts=h, days=days))
+    return written
+
+
+def describe(cert_path: str | Path) -> str:
+    """One line: common name, validity and issuer of a certificate."""
+    from cryptography import x509
+    from cryptography.x509.oid import NameOID
+    c = x509.load_pem_x509_certificate(Path(cert_path).read_bytes())
+    cn = c.subject.get_attributes_for_oid(NameOID.COMMON_NAME)[0].value
+    issuer = c.issuer.get_attributes_for_oid(NameOID.COMMON_NAME)[0].value
+    left = (c.not_valid_after_utc - _now()).days
+    return (f"{cn}: valid {c.not_valid_before_utc:%Y-%m-%d} to {c.not_valid_after_utc:%Y-%m-%d}"
+            f" ({left} days left), issued by {issuer}")

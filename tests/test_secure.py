@@ -1,0 +1,227 @@
+"""A secured deployment on 127.0.0.1: `tandem router --secure` (mutual TLS, Zenoh access control
+from server.acl), every process its client with a certificate made in the test."""
+
+from __future__ import annotations
+
+import contextlib
+import datetime
+import json
+import os
+import subprocess
+import time
+import uuid
+from pathlib import Path
+from typing import Iterator
+
+import pytest
+import zenoh
+
+from procs import ROOT, TANDEM, free_port, spawn, wait_for
+from server import acl, keys, schemas, transport
+
+STARTUP_S = 40.0
+MID_JOINTS_RAD = [(lo + hi) / 2 for lo, hi in schemas.JOINT_LIMITS_RAD]
+
+
+@pytest.fixture
+def lab(tmp_path: Path) -> dict:
+    """A pair name, its keys (made here) and a free router endpoint."""
+    pair = "s" + uuid.uuid4().hex[:8]
+    keys.init_keys(tmp_path / "keys", [pair])
+    return {"pair": pair, "keys": tmp_path / "keys", "tmp": tmp_path,
+            "endpoint": f"tls/127.0.0.1:{free_port()}"}
+
+
+@contextlib.contextmanager
+def processes(lab: dict, *commands: tuple[str, list[str]]) -> Iterator[dict]:
+    """``tandem`` sub-processes (name, args), secured with the lab's keys; terminated at exit."""
+    procs: dict[str, subprocess.Popen] = {}
+    try:
+        for name, args in commands:
+            procs[name] = spawn([*args, "--secure", str(lab["keys"])], lab["tmp"] / f"{name}.log")
+        yield procs
+    finally:
+        for p in procs.values():
+            with contextlib.suppress(ProcessLookupError):
+                p.terminate()
+        for p in procs.values():
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait(timeout=5)
+
+
+def router(lab: dict) -> tuple[str, list[str]]:
+    return "router", ["router", "--pair", lab["pair"], "--listen", lab["endpoint"]]
+
+
+def log(lab: dict, name: str) -> str:
+    return (lab["tmp"] / f"{name}.log").read_text(errors="replace")[-3000:]
+
+
+def client(lab: dict, role: str, name: str, identity: keys.Identity | None = None,
+           timeout_ms: int = 10_000) -> transport.Node:
+    """An unopened Node of the lab's pair, a client of its router as ``role``'s identity."""
+    identity = identity or keys.Identity.of(lab["keys"], lab["pair"], role)
+    cfg = transport.default_config(connect=lab["endpoint"], mode="client", identity=identity)
+    cfg.insert_json5("connect/timeout_ms", str(int(timeout_ms)))
+    return transport.Node(lab["pair"], name, cfg)
+
+
+def test_acl_is_default_deny_and_scopes_cmd_to_the_server() -> None:
+    block = acl.access_control(["a", "b"])
+    assert block["enabled"] and block["default_permission"] == "deny"
+    assert all(r["permission"] == "allow" and len(r["flows"]) == 1 for r in block["rules"])
+    rules = {r["id"]: r for r in block["rules"]}
+
+    def who_may(message: str, flow: str, key: str) -> set[str]:
+        return {pol["id"] for pol in block["policies"] for rid in pol["rules"]
+                if message in rules[rid]["messages"] and flow in rules[rid]["flows"]
+                and key in rules[rid]["key_exprs"]}
+    assert who_may("put", "ingress", "tandem/a/robot/1/cmd") == {"a/server"}
+    assert who_may("put", "ingress", "tandem/a/robot/2/state") == {"a/bridge-2", "a/sim"}
+    for key in ("server/goal", "server/params", "server/estop", "sim/ctl"):
+        assert who_may("put", "ingress", f"tandem/b/{key}") == {"b/console"}
+    everyone = {pol["id"] for pol in block["policies"]}
+    assert len(everyone) == 2 * len(keys.ROLES)
+    assert who_may("declare_subscriber", "ingress", "tandem/a/server/diag") == everyone
+    with pytest.raises(ValueError):
+        acl.access_control([])
+    with pytest.raises(ValueError):
+        acl.access_control(["a/b"])
+
+
+def test_secured_config_refuses_plain_endpoints_and_peer_mode(lab) -> None:
+    ident = keys.Identity.of(lab["keys"], lab["pair"], "console")
+    with pytest.raises(ValueError, match="tls"):
+        transport.default_config(connect="tcp/127.0.0.1:7447", mode="client", identity=ident)
+    with pytest.raises(ValueError, match="client"):
+        transport.default_config(listen="tls/127.0.0.1:7447", identity=ident)
+    with pytest.raises(ValueError, match="missing"):
+        keys.Identity.of(lab["keys"], "otherpair", "console")
+
+
+def test_pair_runs_over_the_tls_router_and_estop_works(lab) -> None:
+    p, ep = lab["pair"], lab["endpoint"]
+    with processes(lab, router(lab),
+                   ("server", ["serve", "--headless", "--pair", p, "--connect", ep]),
+                   ("sim", ["sim", "--pair", p, "--connect", ep]),
+                   ("console", ["console", "--pair", p, "--connect", ep,
+                                "--console-port", "0"])), \
+            client(lab, "console", "console-tester") as node:
+        status: list[schemas.ServerStatus] = []
+        states: dict[int, list[schemas.RobotState]] = {1: [], 2: []}
+        cmds: list[bytes] = []
+        node.subscribe(transport.status_key(p), "status", status.append)
+        for r in (1, 2):
+            node.subscribe(transport.state_key(p, r), "state", states[r].append, expect_robot=r)
+        # a console may not read the commands: the router never forwards them to it
+        node.session.declare_subscriber(transport.cmd_key(p, 1),
+                                        lambda s: cmds.append(s.payload.to_bytes()))
+        alive = node.liveliness()
+        ok = wait_for(lambda: status and status[-1].state == "RUNNING", STARTUP_S, 0.05)
+        assert ok, f"not RUNNING\n{log(lab, 'router')}\n{log(lab, 'server')}\n{log(lab, 'sim')}"
+        assert wait_for(lambda: any(r.startswith("console-") and r != "console-tester"
+                                    for r in alive.alive()), STARTUP_S, 0.1), log(lab, "console")
+        assert {"server", "sim"} <= alive.alive()
+        node.publish(transport.goal_key(p), schemas.Goal(
+            seq=1, stamp_s=time.time(), operator="tester", velocity=(0.03, 0.0, 0.0)))
+        assert wait_for(lambda: states[1] and states[1][-1].walking, 10.0, 0.05), status[-1]
+        t_estop = len(status)
+        node.publish(transport.estop_key(p), schemas.EStop(
+            seq=1, stamp_s=time.time(), operator="tester", engage=True, reason="test"))
+        assert wait_for(lambda: any(s.state == "ESTOP" for s in status[t_estop:]), 5.0, 0.02)
+        for r in (1, 2):
+            assert wait_for(lambda r=r: states[r][-1].safety == "SAFE", 5.0, 0.02)
+        node.publish(transport.estop_key(p), schemas.EStop(
+            seq=2, stamp_s=time.time(), operator="tester", engage=False))
+        assert wait_for(lambda: status[-1].state == "RUNNING", 10.0, 0.05), status[-1].message
+        assert cmds == [] and node.rejects.total == 0
+
+
+def _refused(lab: dict, identity: keys.Identity | None, tls: dict | None = None) -> bool:
+    """True if a client with ``identity`` (or the raw ``tls`` block) cannot open a session."""
+    cfg = transport.default_config(connect=lab["endpoint"], mode="client")
+    cfg.insert_json5("transport/link/tls", json.dumps(tls or identity.tls_json()))
+    cfg.insert_json5("connect/timeout_ms", "2000")
+    try:
+        session = zenoh.open(cfg)
+    except zenoh.ZError:
+        return True
+    session.close()
+    return False
+
+
+def test_rogue_without_a_valid_certificate_cannot_connect(lab) -> None:
+    d = lab["keys"]
+    console = keys.Identity.of(d, lab["pair"], "console")
+    past = datetime.datetime.now(datetime.timezone.utc) - datetime.timedelta(days=10)
+    expired = keys.issue(d, lab["tmp"] / "expired", f"{lab['pair']}/console",
+                         days=1, not_before=past)
+    keys.init_keys(lab["tmp"] / "other", [lab["pair"]])           # another CA, same names
+    other = keys.Identity.of(lab["tmp"] / "other", lab["pair"], "console")
+    with processes(lab, router(lab)):
+        with client(lab, "console", "console-probe", timeout_ms=STARTUP_S * 1000) as node:
+            assert node.session.info.routers_zid()                # the router admits a console
+        assert _refused(lab, None, {"root_ca_certificate": str(console.ca)})   # no certificate
+        assert _refused(lab, keys.Identity(console.ca, expired, expired.with_suffix(".key")))
+        assert _refused(lab, keys.Identity(console.ca, other.cert, other.key))  # other CA
+        plain = transport.default_config(connect=lab["endpoint"].replace("tls/", "tcp/"),
+                                         mode="client")
+        plain.insert_json5("connect/timeout_ms", "2000")
+        with pytest.raises(zenoh.ZError):
+            zenoh.open(plain).close()                              # no TLS at all
+
+
+def test_rogue_console_putting_robot_cmd_reaches_no_bridge(lab) -> None:
+    p = lab["pair"]
+    with processes(lab, router(lab), ("bridge", ["bridge", "--robot", "1", "--backend", "mock",
+                                                 "--pair", p, "--connect", lab["endpoint"]])), \
+            client(lab, "console", "console-rogue") as rogue:
+        states: list[schemas.RobotState] = []
+        rogue.subscribe(transport.state_key(p, 1), "state", states.append, expect_robot=1)
+        assert wait_for(lambda: states and states[-1].safety == "IDLE", STARTUP_S, 0.05), \
+            log(lab, "bridge")
+        key = transport.cmd_key(p, 1)
+        for seq in range(100, 160):           # stops, holds and joints, all fresh and valid
+            t = time.time()
+            mode = ("stop", "hold", "joints")[seq % 3]
+            rogue.publish(key, schemas.RobotCommand(
+                robot=1, seq=seq, stamp_s=t, valid_until_s=t + 0.1, mode=mode,
+                joint_pos_rad=MID_JOINTS_RAD if mode == "joints" else None))
+            rogue.put_raw(key, b"\xc1garbage")
+            time.sleep(0.005)
+        time.sleep(0.5)
+        n = len(states)
+        assert wait_for(lambda: len(states) > n + 10, 5.0, 0.02)
+        s = states[-1]
+        assert (s.last_cmd_seq, s.cmd_rejected, s.safety) == (-1, 0, "IDLE"), s
+        # the same path works for the server's identity: its counters would have shown them
+        with client(lab, "server", "server") as server:
+            time.sleep(0.5)
+            server.put_raw(key, b"\xc1garbage")
+            t = time.time()
+            server.publish(key, schemas.RobotCommand(robot=1, seq=7, stamp_s=t,
+                                                     valid_until_s=t + 0.1, mode="hold"))
+            assert wait_for(lambda: states[-1].last_cmd_seq == 7, 5.0, 0.02), states[-1]
+            assert wait_for(lambda: states[-1].cmd_rejected == 1, 5.0, 0.02), states[-1]
+
+
+def test_router_print_acl_and_keys_cli(tmp_path: Path) -> None:
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    run, root = TANDEM, ROOT
+    out = subprocess.run([*run, "keys", "init", str(tmp_path / "k"), "--pair", "a", "--pair",
+                          "b"], capture_output=True, text=True, cwd=root, env=env, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert (tmp_path / "k" / "b" / "bridge-2.crt").is_file()
+    assert oct((tmp_path / "k" / "a" / "server.key").stat().st_mode & 0o777) == "0o600"
+    out = subprocess.run([*run, "router", "--secure", str(tmp_path / "k"), "--pair", "a",
+                          "--pair", "b", "--print-acl"], capture_output=True, text=True,
+                         cwd=root, env=env, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout) == acl.access_control(["a", "b"])
+    bad = subprocess.run([*run, "serve", "--secure", str(tmp_path / "k"), "--pair", "a",
+                          "--connect", "tcp/127.0.0.1:7447"], capture_output=True, text=True,
+                         cwd=root, env=env, timeout=60)
+    assert bad.returncode == 2 and "tls" in bad.stderr
