@@ -6,19 +6,27 @@ pair, then one :class:`RobotCommand` per robot encoded and published) at 60 Hz. 
 subprocess, standing in for the robot side, decodes and validates each command on arrival and
 records ``arrival − stamp`` (both processes read the same system clock). Every tick the same
 bytes also go over a plain TCP connection to the same receiver: the reference.
+
+``--secure`` adds a third path in the same run: the same command from a client with the
+server's certificate, over mutual TLS through a secured ``tandem router`` (keys made for the
+run, the access control of :mod:`server.acl`), to a client with bridge-1's certificate; it is
+compared with the plain Zenoh TCP peer-to-peer path.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import socket
 import struct
 import subprocess
 import sys
+import tempfile
 import threading
 import time
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -31,6 +39,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--record", default=None, metavar="FILE.mcap",
                    help="also record every message to this file during the run (to compare "
                         "the server tick with and without recording)")
+    p.add_argument("--secure", action="store_true",
+                   help="also send each command over mutual TLS through a secured router")
+    p.add_argument("--keys", default=None, help=argparse.SUPPRESS)
+    p.add_argument("--router", default=None, help=argparse.SUPPRESS)
     p.add_argument("--role", choices=("bench", "receiver"), default="bench",
                    help=argparse.SUPPRESS)
     p.add_argument("--zenoh-port", type=int, default=0, help=argparse.SUPPRESS)
@@ -44,20 +56,31 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+def _secure_config(args: argparse.Namespace, role: str):
+    from server.keys import Identity
+    return transport.default_config(connect=[args.router], mode="client",
+                                    identity=Identity.of(args.keys, args.pair, role))
+
+
 def _receiver(args: argparse.Namespace) -> dict:
-    zenoh_lat: list[float] = []
-    seqs: set[int] = set()
+    lat: dict[str, list[float]] = {"zenoh": [], "tls": []}
+    seqs: dict[str, set[int]] = {"zenoh": set(), "tls": set()}
     tcp_lat: list[float] = []
     lock = threading.Lock()
     srv = socket.create_server(("127.0.0.1", args.tcp_port))
     cfg = transport.default_config(connect=[f"tcp/127.0.0.1:{args.zenoh_port}"])
-    with transport.Node(args.pair, "bench-receiver", cfg) as node:
-        def on_cmd(msg: schemas.RobotCommand) -> None:
-            now = time.time()
-            with lock:
-                zenoh_lat.append(now - msg.stamp_s)
-                seqs.add(msg.seq)
-        node.subscribe(transport.cmd_key(args.pair, 1), "cmd", on_cmd, expect_robot=1)
+    with contextlib.ExitStack() as stack:
+        nodes = {"zenoh": stack.enter_context(transport.Node(args.pair, "bench-receiver", cfg))}
+        if args.router:
+            nodes["tls"] = stack.enter_context(
+                transport.Node(args.pair, "bridge1", _secure_config(args, "bridge-1")))
+        for path, node in nodes.items():
+            def on_cmd(msg: schemas.RobotCommand, path: str = path) -> None:
+                now = time.time()
+                with lock:
+                    lat[path].append(now - msg.stamp_s)
+                    seqs[path].add(msg.seq)
+            node.subscribe(transport.cmd_key(args.pair, 1), "cmd", on_cmd, expect_robot=1)
         print("ready", flush=True)
         conn, _ = srv.accept()
         conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
@@ -76,13 +99,38 @@ def _receiver(args: argparse.Namespace) -> dict:
                 tcp_lat.append(time.time() - msg.stamp_s)
         time.sleep(0.5)             # let the last Zenoh samples land
     with lock:
-        return {"zenoh_s": zenoh_lat, "zenoh_seqs": len(seqs), "tcp_s": tcp_lat}
+        return {"zenoh_s": lat["zenoh"], "zenoh_seqs": len(seqs["zenoh"]), "tcp_s": tcp_lat,
+                "tls_s": lat["tls"], "tls_seqs": len(seqs["tls"])}
+
+
+@contextlib.contextmanager
+def _secured_router(pair: str) -> Iterator[tuple[str, str]]:
+    """A secured ``tandem router`` on a free loopback port with keys made for this run;
+    yields (keys dir, endpoint)."""
+    from server.keys import init_keys
+    with tempfile.TemporaryDirectory(prefix="tandem-bench-keys-") as keys_dir:
+        init_keys(keys_dir, [pair])
+        endpoint = f"tls/127.0.0.1:{_free_port()}"
+        proc = subprocess.Popen([sys.executable, "-m", "server.cli", "router", "--secure",
+                                 keys_dir, "--pair", pair, "--listen", endpoint,
+                                 "--log-level", "WARNING"], stdout=subprocess.DEVNULL)
+        try:
+            yield keys_dir, endpoint
+        finally:
+            proc.terminate()
+            proc.wait(timeout=10)
 
 
 def _stats_ms(x: list[float]) -> dict[str, float]:
     a = np.array(x) * 1e3
     return {"p50_ms": float(np.median(a)), "p99_ms": float(np.percentile(a, 99)),
             "max_ms": float(a.max()), "count": int(len(a))}
+
+
+def _timed_publish(node: transport.Node, key: str, msg: schemas.RobotCommand) -> float:
+    start = time.perf_counter()
+    node.publish(key, msg)
+    return time.perf_counter() - start
 
 
 def run_bench_transport(args: argparse.Namespace) -> dict:
@@ -95,10 +143,18 @@ def run_bench_transport(args: argparse.Namespace) -> dict:
     from server.rate import RateLimiter
     zport, tport = _free_port(), _free_port()
     cfg = transport.default_config(listen=[f"tcp/127.0.0.1:{zport}"])
-    with transport.Node(args.pair, "server", cfg) as node:
+    with contextlib.ExitStack() as stack:
+        node = stack.enter_context(transport.Node(args.pair, "server", cfg))
+        receiver = ["--zenoh-port", str(zport), "--tcp-port", str(tport), "--pair", args.pair]
+        secure_node = None
+        if args.secure:
+            args.keys, args.router = stack.enter_context(_secured_router(args.pair))
+            secure_node = stack.enter_context(
+                transport.Node(args.pair, "server", _secure_config(args, "server")))
+            receiver += ["--keys", args.keys, "--router", args.router]
         proc = subprocess.Popen(
             [sys.executable, "-m", "server.cli", "bench", "transport", "--role", "receiver",
-             "--zenoh-port", str(zport), "--tcp-port", str(tport), "--pair", args.pair],
+             *receiver],
             stdout=subprocess.PIPE, text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
         assert proc.stdout.readline().strip() == "ready"
         sock = socket.create_connection(("127.0.0.1", tport))
@@ -121,9 +177,14 @@ def run_bench_transport(args: argparse.Namespace) -> dict:
             start = time.perf_counter()
             out = ctrl.tick(time.monotonic() - t0, rate.period_s, (None, None))
             cmd1 = ServerLoop._command(loop, 1, "com", out.robots[0])
+            extra = 0.0             # the TLS path's publish, not part of a server tick
+            if secure_node is not None and k % 2:       # alternate which path goes first
+                extra = _timed_publish(secure_node, key, cmd1)
             node.publish(key, cmd1)
+            if secure_node is not None and not k % 2:
+                extra = _timed_publish(secure_node, key, cmd1)
             ServerLoop._command(loop, 2, "com", out.robots[1])   # robot 2's is built too
-            ticks.append(time.perf_counter() - start)
+            ticks.append(time.perf_counter() - start - extra)
             sock.sendall(struct.pack("!I", len(b := schemas.encode(cmd1))) + b)
             rate.sleep()
             if k % 600 == 0:
@@ -144,9 +205,21 @@ def run_bench_transport(args: argparse.Namespace) -> dict:
                     "lost==0": args.messages == res["zenoh_seqs"],
                     "tick_p99_ms<=2": tick["p99_ms"] <= 2.0},
     }
+    if args.secure:
+        s_ = _stats_ms(res["tls_s"]) if res["tls_s"] else {"p99_ms": float("nan"), "count": 0}
+        report["zenoh_tls_router"] = s_
+        report["lost_tls"] = args.messages - res["tls_seqs"]
+        report["ratio_p99_tls_router_over_plain"] = s_["p99_ms"] / z["p99_ms"]
+        report["targets"]["tls_p99_within_1.5x_plain"] = s_["p99_ms"] <= 1.5 * z["p99_ms"]
+        report["targets"]["tls_lost==0"] = report["lost_tls"] == 0
     print(f"zenoh   p50 {z['p50_ms']:.3f} ms  p99 {z['p99_ms']:.3f} ms  max {z['max_ms']:.3f} ms"
           f"  ({z['count']} received, {report['lost']} lost)")
     print(f"raw tcp p50 {t['p50_ms']:.3f} ms  p99 {t['p99_ms']:.3f} ms  max {t['max_ms']:.3f} ms")
     print(f"server tick p50 {tick['p50_ms']:.3f} ms  p99 {tick['p99_ms']:.3f} ms  "
           f"max {tick['max_ms']:.3f} ms; p99 ratio zenoh/tcp {report['ratio_p99_zenoh_over_tcp']:.2f}")
+    if args.secure:
+        s_ = report["zenoh_tls_router"]
+        print(f"tls via router p50 {s_.get('p50_ms', float('nan')):.3f} ms  p99 "
+              f"{s_['p99_ms']:.3f} ms  ({s_['count']} received, {report['lost_tls']} lost); "
+              f"p99 ratio tls-router/plain {report['ratio_p99_tls_router_over_plain']:.2f}")
     return report

@@ -225,3 +225,39 @@ def test_router_print_acl_and_keys_cli(tmp_path: Path) -> None:
                           "--connect", "tcp/127.0.0.1:7447"], capture_output=True, text=True,
                          cwd=root, env=env, timeout=60)
     assert bad.returncode == 2 and "tls" in bad.stderr
+
+
+def _hold(node: transport.Node, pair: str, seq: int) -> None:
+    t = time.time()
+    node.publish(transport.cmd_key(pair, 1), schemas.RobotCommand(
+        robot=1, seq=seq, stamp_s=t, valid_until_s=t + 0.1, mode="hold"))
+
+
+def test_two_pairs_share_the_router_and_each_server_commands_only_its_own(lab) -> None:
+    a, b = lab["pair"], lab["pair"] + "b"
+    keys.init_keys(lab["keys"], [b])                       # the same CA issues pair b
+    ep = lab["endpoint"]
+    bridge = ["bridge", "--robot", "1", "--backend", "mock", "--connect", ep]
+    with processes(lab, ("router", ["router", "--pair", a, "--pair", b, "--listen", ep]),
+                   ("bridge-a", [*bridge, "--pair", a]), ("bridge-b", [*bridge, "--pair", b])), \
+            client(lab, "console", "console-a") as watch_a, \
+            client({**lab, "pair": b}, "console", "console-b") as watch_b:
+        states: dict[str, list[schemas.RobotState]] = {a: [], b: []}
+        for pair, node in ((a, watch_a), (b, watch_b)):
+            node.subscribe(transport.state_key(pair, 1), "state", states[pair].append,
+                           expect_robot=1)
+        for pair in (a, b):
+            assert wait_for(lambda pair=pair: states[pair] and states[pair][-1].safety == "IDLE",
+                            STARTUP_S, 0.05), log(lab, f"bridge-{'a' if pair == a else 'b'}")
+        with client(lab, "server", "server") as server_a:
+            time.sleep(0.5)
+            _hold(server_a, b, 9)                           # pair a's server, pair b's robot
+            _hold(server_a, a, 5)
+            assert wait_for(lambda: states[a][-1].last_cmd_seq == 5, 5.0, 0.02), states[a][-1]
+            time.sleep(0.5)
+            with client({**lab, "pair": b}, "server", "server") as server_b:
+                time.sleep(0.5)
+                _hold(server_b, b, 3)     # stale (rejected) had seq 9 reached pair b's bridge
+                assert wait_for(lambda: states[b][-1].last_cmd_seq == 3, 5.0, 0.02), \
+                    states[b][-1]
+        assert states[b][-1].cmd_rejected == 0 and states[a][-1].cmd_rejected == 0
