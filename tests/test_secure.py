@@ -261,3 +261,78 @@ def test_two_pairs_share_the_router_and_each_server_commands_only_its_own(lab) -
                 assert wait_for(lambda: states[b][-1].last_cmd_seq == 3, 5.0, 0.02), \
                     states[b][-1]
         assert states[b][-1].cmd_rejected == 0 and states[a][-1].cmd_rejected == 0
+
+
+def _transitions(text: str, to: str) -> dict[int, float]:
+    """First wall-clock time (s) each robot's bridge logged ``robot N: <to>`` in ``text``."""
+    out: dict[int, float] = {}
+    for line in text.splitlines():
+        for r in (1, 2):
+            if f"robot {r}: {to} " in line and r not in out:
+                stamp = datetime.datetime.strptime(line[:23], "%Y-%m-%d %H:%M:%S,%f")
+                out[r] = stamp.timestamp()
+    return out
+
+
+def test_killing_the_router_halts_the_pair_safely_and_a_restart_lets_the_operator_resume(lab):
+    p, ep = lab["pair"], lab["endpoint"]
+    with processes(lab, router(lab),
+                   ("server", ["serve", "--headless", "--pair", p, "--connect", ep]),
+                   ("sim", ["sim", "--pair", p, "--connect", ep])) as procs, \
+            client(lab, "console", "console-tester") as node:
+        status: list[schemas.ServerStatus] = []
+        states: dict[int, list[schemas.RobotState]] = {1: [], 2: []}
+        node.subscribe(transport.status_key(p), "status", status.append)
+        for r in (1, 2):
+            node.subscribe(transport.state_key(p, r), "state", states[r].append, expect_robot=r)
+        assert wait_for(lambda: status and status[-1].state == "RUNNING", STARTUP_S, 0.05), \
+            f"{log(lab, 'server')}\n{log(lab, 'sim')}"
+        node.publish(transport.goal_key(p), schemas.Goal(
+            seq=1, stamp_s=time.time(), operator="tester", velocity=(0.03, 0.0, 0.0)))
+        assert wait_for(lambda: all(states[r][-1].safety == "WALKING" for r in (1, 2)), 10.0,
+                        0.02)
+        sim_log_before = (lab["tmp"] / "sim.log").read_text()
+        t_kill = time.time()
+        procs["router"].kill()
+        procs["router"].wait(timeout=5)
+        time.sleep(1.0)
+        procs["router-again"] = spawn([*router(lab)[1], "--secure", str(lab["keys"])],
+                                      lab["tmp"] / "router-again.log")
+        n = {r: len(states[r]) for r in (1, 2)}
+        assert wait_for(lambda: all(len(states[r]) > n[r] for r in (1, 2)), STARTUP_S, 0.05), \
+            log(lab, "sim")                     # every client reconnected to the new router
+        assert all(states[r][-1].safety == "SAFE" for r in (1, 2)), [states[r][-1] for r in (1, 2)]
+        safe = _transitions((lab["tmp"] / "sim.log").read_text()[len(sim_log_before):], "SAFE")
+        assert set(safe) == {1, 2}, log(lab, "sim")
+        for r in (1, 2):          # measured from the kill, as in tests/test_server_e2e.py
+            assert safe[r] - t_kill <= 0.25, (r, safe[r] - t_kill)
+        assert wait_for(lambda: status[-1].state == "HALTED", 10.0, 0.05), status[-1]
+        node.publish(transport.estop_key(p), schemas.EStop(
+            seq=1, stamp_s=time.time(), operator="tester", engage=False))   # the operator resumes
+        assert wait_for(lambda: status[-1].state == "RUNNING", 10.0, 0.05), status[-1].message
+        assert wait_for(lambda: all(states[r][-1].safety in ("IDLE", "WALKING") for r in (1, 2)),
+                        10.0, 0.05)
+
+
+def test_plain_router_joins_clients_of_several_pairs(tmp_path: Path) -> None:
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    log_path = tmp_path / "router.log"
+    proc = spawn(["router", "--listen", ep], log_path)
+    try:
+        def node(pair: str, role: str) -> transport.Node:
+            return transport.Node(pair, role, transport.default_config(connect=ep, mode="client"))
+        with node("pa", "server") as a, node("pa", "sim") as b, node("pb", "sim") as c:
+            got: dict[str, list[schemas.RobotState]] = {"pa": [], "pb": []}
+            a.subscribe(transport.state_key("pa", 1), "state", got["pa"].append)
+            a.subscribe(transport.state_key("pb", 1), "state", got["pb"].append)
+            alive = a.liveliness()
+            assert wait_for(lambda: "sim" in alive.alive(), STARTUP_S, 0.05), log_path.read_text()
+            time.sleep(0.3)
+            for sender, pair in ((b, "pa"), (c, "pb")):
+                sender.publish(transport.state_key(pair, 1), schemas.RobotState(
+                    robot=1, seq=1, stamp_s=time.time(), joint_pos_rad=MID_JOINTS_RAD,
+                    joint_stiffness=[0.5] * 25, safety="IDLE"))
+            assert wait_for(lambda: len(got["pa"]) == 1 and len(got["pb"]) == 1, 5.0, 0.01), got
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
