@@ -5,8 +5,8 @@ The embedded default is peer-to-peer on loopback: multicast scouting off, explic
 so a hung (SIGSTOPped) or killed peer is noticed fast. Through a router (``tandem router``) a
 process is a Zenoh client; secured (``--secure``, :mod:`server.keys`) it is a client on a
 mutual-TLS link whose certificate the router's access control (:mod:`server.acl`) checks.
-:class:`Node` owns one session and closes
-it on exit, even on exceptions (an open subscriber keeps Python from exiting).
+:class:`Node` owns one session and closes it on exit, even on exceptions (an open subscriber
+keeps Python from exiting).
 
 State topics are latest-wins (:class:`Latest`); commands go to a bounded FIFO
 (:class:`CommandQueue`) that counts every overflow. Every payload is validated with
@@ -40,7 +40,8 @@ DEFAULT_KEEP_ALIVE = 4
 MODES = ("peer", "client", "router")
 CLIENT_CONNECT_TIMEOUT_MS = 10_000       # a client waits this long for its router at start-up
 _PAIR_RE = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
-_LOOPBACK_RE = re.compile(r"^(tcp|udp|tls)/(127\.\d{1,3}\.\d{1,3}\.\d{1,3}|localhost|\[::1\]):\d{1,5}$")
+_LOOPBACK_RE = re.compile(
+    r"^(tcp|udp|tls)/(127\.\d{1,3}\.\d{1,3}\.\d{1,3}|localhost|\[::1\]):\d{1,5}$")
 
 
 # --- configuration ---------------------------------------------------------------------------
@@ -70,11 +71,11 @@ def default_config(listen: str | Sequence[str] | None = None,
 
     ``mode="client"``: no listening; everything goes through the router at ``connect``
     (default ``tcp/127.0.0.1:7447``, ``tls/…`` with an identity), waited for up to
-    :data:`CLIENT_CONNECT_TIMEOUT_MS` at start-up and reconnected to if it restarts. ``identity`` (a
-    :class:`server.keys.Identity`): mutual TLS with that certificate, every endpoint ``tls/``;
-    only a client or a router may have one (a router's access control covers only the traffic
-    through it, so a secured process must not accept direct links). Endpoints must be loopback
-    unless ``allow_remote``. ``lease_ms`` is the link lease in ms.
+    :data:`CLIENT_CONNECT_TIMEOUT_MS` at start-up and reconnected to if it restarts.
+    ``identity`` (a :class:`server.keys.Identity`): mutual TLS with that certificate, every
+    endpoint ``tls/``; only a client or a router may have one (a router's access control covers
+    only the traffic through it, so a secured process must not accept direct links). Endpoints
+    must be loopback unless ``allow_remote``. ``lease_ms`` is the link lease in ms.
     """
     listen_l, connect_l = _as_list(listen), _as_list(connect)
     if mode is not None and mode not in MODES:

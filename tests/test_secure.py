@@ -108,7 +108,9 @@ def test_pair_runs_over_the_tls_router_and_estop_works(lab) -> None:
                    ("server", ["serve", "--headless", "--pair", p, "--connect", ep]),
                    ("sim", ["sim", "--pair", p, "--connect", ep]),
                    ("console", ["console", "--pair", p, "--connect", ep,
-                                "--console-port", "0"])), \
+                                "--console-port", "0"]),
+                   ("recorder", ["record", str(lab["tmp"] / "run.mcap"), "--pair", p,
+                                 "--connect", ep, "--quiet"])), \
             client(lab, "console", "console-tester") as node:
         status: list[schemas.ServerStatus] = []
         states: dict[int, list[schemas.RobotState]] = {1: [], 2: []}
@@ -138,6 +140,11 @@ def test_pair_runs_over_the_tls_router_and_estop_works(lab) -> None:
             seq=2, stamp_s=time.time(), operator="tester", engage=False))
         assert wait_for(lambda: status[-1].state == "RUNNING", 10.0, 0.05), status[-1].message
         assert cmds == [] and node.rejects.total == 0
+    from mcap.reader import make_reader
+    with (lab["tmp"] / "run.mcap").open("rb") as f:   # the recorder's identity reads it all
+        topics = {c.topic for c in make_reader(f).get_summary().channels.values()}
+    assert {transport.cmd_key(p, 1), transport.cmd_key(p, 2), transport.estop_key(p),
+            transport.goal_key(p), transport.state_key(p, 1), transport.status_key(p)} <= topics
 
 
 def _refused(lab: dict, identity: keys.Identity | None, tls: dict | None = None) -> bool:
