@@ -4,10 +4,12 @@ pair, on loopback, no robot needed. Prints the console URL; Ctrl-C stops everyth
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import signal
 import subprocess
 import sys
+from collections.abc import Iterable
 
 from server import transport
 
@@ -46,13 +48,24 @@ def run(args: argparse.Namespace) -> int:
     try:
         return cmd_serve.run(serve_args)
     finally:
-        for proc in reversed(helpers):
-            try:
-                os.killpg(proc.pid, signal.SIGTERM)
-                proc.wait(timeout=5)
-            except (ProcessLookupError, subprocess.TimeoutExpired):
-                proc.kill()
+        stop_processes(reversed(helpers), timeout_s=5.0)
         print("tandem run: stopped", flush=True)
+
+
+def stop_processes(procs: Iterable[subprocess.Popen], timeout_s: float = 10.0) -> None:
+    """SIGCONT and SIGTERM each process (a stopped one too), then wait up to ``timeout_s``
+    each; SIGKILL those still running."""
+    procs = list(procs)
+    for proc in procs:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(proc.pid, signal.SIGCONT)
+            proc.terminate()
+    for proc in procs:
+        try:
+            proc.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=5)
 
 
 def _start(tandem_args: list[str], what: str) -> subprocess.Popen:

@@ -38,7 +38,7 @@ DEFAULT_PORT = 7447                      # the server listens here; robot sides 
 DEFAULT_LEASE_MS = 500
 DEFAULT_KEEP_ALIVE = 4
 MODES = ("peer", "client", "router")
-CLIENT_CONNECT_TIMEOUT_MS = 10_000       # a client waits this long for its router at start-up
+CLIENT_CONNECT_TIMEOUT_MS = 30_000       # a client waits this long for its router at start-up
 _PAIR_RE = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 _LOOPBACK_RE = re.compile(
     r"^(tcp|udp|tls)/(127\.\d{1,3}\.\d{1,3}\.\d{1,3}|localhost|\[::1\]):\d{1,5}$")

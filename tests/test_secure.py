@@ -18,6 +18,8 @@ import zenoh
 
 from procs import ROOT, TANDEM, free_port, spawn, wait_for
 from server import acl, keys, schemas, transport
+from server.bench_cut import log_transitions
+from server.cmd_run import stop_processes
 
 STARTUP_S = 40.0
 MID_JOINTS_RAD = [(lo + hi) / 2 for lo, hi in schemas.JOINT_LIMITS_RAD]
@@ -39,17 +41,12 @@ def processes(lab: dict, *commands: tuple[str, list[str]]) -> Iterator[dict]:
     try:
         for name, args in commands:
             procs[name] = spawn([*args, "--secure", str(lab["keys"])], lab["tmp"] / f"{name}.log")
+            if name == "router":       # its clients wait for it, but only so long
+                assert wait_for(lambda: "tandem router:" in log(lab, "router"), STARTUP_S, 0.05), \
+                    log(lab, "router")
         yield procs
     finally:
-        for p in procs.values():
-            with contextlib.suppress(ProcessLookupError):
-                p.terminate()
-        for p in procs.values():
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait(timeout=5)
+        stop_processes(procs.values())
 
 
 def router(lab: dict) -> tuple[str, list[str]]:
@@ -270,17 +267,6 @@ def test_two_pairs_share_the_router_and_each_server_commands_only_its_own(lab) -
         assert states[b][-1].cmd_rejected == 0 and states[a][-1].cmd_rejected == 0
 
 
-def _transitions(text: str, to: str) -> dict[int, float]:
-    """First wall-clock time (s) each robot's bridge logged ``robot N: <to>`` in ``text``."""
-    out: dict[int, float] = {}
-    for line in text.splitlines():
-        for r in (1, 2):
-            if f"robot {r}: {to} " in line and r not in out:
-                stamp = datetime.datetime.strptime(line[:23], "%Y-%m-%d %H:%M:%S,%f")
-                out[r] = stamp.timestamp()
-    return out
-
-
 def test_killing_the_router_halts_the_pair_safely_and_a_restart_lets_the_operator_resume(lab):
     p, ep = lab["pair"], lab["endpoint"]
     with processes(lab, router(lab),
@@ -309,10 +295,10 @@ def test_killing_the_router_halts_the_pair_safely_and_a_restart_lets_the_operato
         assert wait_for(lambda: all(len(states[r]) > n[r] for r in (1, 2)), STARTUP_S, 0.05), \
             log(lab, "sim")                     # every client reconnected to the new router
         assert all(states[r][-1].safety == "SAFE" for r in (1, 2)), [states[r][-1] for r in (1, 2)]
-        safe = _transitions((lab["tmp"] / "sim.log").read_text()[len(sim_log_before):], "SAFE")
-        assert set(safe) == {1, 2}, log(lab, "sim")
+        seen = log_transitions((lab["tmp"] / "sim.log").read_text()[len(sim_log_before):])
         for r in (1, 2):          # measured from the kill, as in tests/test_server_e2e.py
-            assert safe[r] - t_kill <= 0.25, (r, safe[r] - t_kill)
+            assert (r, "SAFE") in seen, log(lab, "sim")
+            assert seen[(r, "SAFE")] - t_kill <= 0.25, (r, seen[(r, "SAFE")] - t_kill)
         assert wait_for(lambda: status[-1].state == "HALTED", 10.0, 0.05), status[-1]
         node.publish(transport.estop_key(p), schemas.EStop(
             seq=1, stamp_s=time.time(), operator="tester", engage=False))   # the operator resumes
@@ -341,5 +327,4 @@ def test_plain_router_joins_clients_of_several_pairs(tmp_path: Path) -> None:
                     joint_stiffness=[0.5] * 25, safety="IDLE"))
             assert wait_for(lambda: len(got["pa"]) == 1 and len(got["pb"]) == 1, 5.0, 0.01), got
     finally:
-        proc.terminate()
-        proc.wait(timeout=10)
+        stop_processes([proc])
