@@ -182,9 +182,12 @@ def test_rogue_console_putting_robot_cmd_reaches_no_bridge(lab) -> None:
     p = lab["pair"]
     with processes(lab, router(lab), ("bridge", ["bridge", "--robot", "1", "--backend", "mock",
                                                  "--pair", p, "--connect", lab["endpoint"]])), \
-            client(lab, "console", "console-rogue") as rogue:
+            client(lab, "console", "console-rogue") as rogue, \
+            client(lab, "console", "console-spy") as spy:
         states: list[schemas.RobotState] = []
         rogue.subscribe(transport.state_key(p, 1), "state", states.append, expect_robot=1)
+        spied: list[str] = []         # wider than a console's grant: refused whole
+        spy.session.declare_subscriber("tandem/**", lambda s: spied.append(str(s.key_expr)))
         assert wait_for(lambda: states and states[-1].safety == "IDLE", STARTUP_S, 0.05), \
             log(lab, "bridge")
         key = transport.cmd_key(p, 1)
@@ -210,6 +213,7 @@ def test_rogue_console_putting_robot_cmd_reaches_no_bridge(lab) -> None:
                                                      valid_until_s=t + 0.1, mode="hold"))
             assert wait_for(lambda: states[-1].last_cmd_seq == 7, 5.0, 0.02), states[-1]
             assert wait_for(lambda: states[-1].cmd_rejected == 1, 5.0, 0.02), states[-1]
+        assert spied == []            # while the exact subscription heard every state
 
 
 def test_router_print_acl_and_keys_cli(tmp_path: Path) -> None:
