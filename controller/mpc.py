@@ -1,11 +1,11 @@
-"""Centralized controller of the pair (eq. 15–20): receding-horizon MPC solved by OSQP, its
-unconstrained closed form, and the preview LQR of §6.2.1, on both horizontal axes.
+"""Centralized controller of the pair (eq. 15–20): receding-horizon MPC solved by DAQP (or
+OSQP), its unconstrained closed form, and the preview LQR of §6.2.1, on both horizontal axes.
 
 Build once per parameter set (:class:`CentralizedController`), then call :meth:`step` each tick
-with the pair's state and the horizon reference. A tick only updates OSQP's vectors and warm
-starts it. When OSQP fails or exhausts its iteration/time budget the tick falls back to the
-precomputed unconstrained gain and says so in the result; a non-finite state or reference gives
-an error result with no command at all.
+with the pair's state and the horizon reference. A tick only updates the solver's vectors and
+warm starts it. When the solver fails or exhausts its iteration/time budget the tick falls back
+to the precomputed unconstrained gain and says so in the result; a non-finite state or reference
+gives an error result with no command at all.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from controller.params import MpcParams, PairParams
 from controller.prediction import NY, augmented_output, condense, output_weights, \
     stage_state_cost
 from controller.qp import AxisQp
+from controller.qp_daqp import DaqpAxisQp
 from controller.riccati import dare, lqr_gain
 
 
@@ -100,8 +101,12 @@ class AxisController:
         self.k_r = h_inv @ self.cond.f_r
         self.k_s = h_inv @ self.cond.f_s
         rel = self.params.constrain_rel_disp and self.model.axis == "x"
-        self.qp = AxisQp(self.model, self.params, self.cond.terminal, rel) \
-            if self._constrained else None
+        if not self._constrained:
+            self.qp = None
+        elif self.params.solver == "daqp":
+            self.qp = DaqpAxisQp(self.model, self.params, self.cond, rel)
+        else:
+            self.qp = AxisQp(self.model, self.params, self.cond.terminal, rel)
 
     def _init_lqr(self) -> None:
         a, b = self.model.a, self.model.b
@@ -170,8 +175,8 @@ class AxisController:
         act_zmp = act_rel = 0
         qp = self.qp
         # The closed form is the QP's exact optimum whenever it violates no bound (all KKT
-        # multipliers zero), so OSQP only runs when a bound would bind. While a bound binds
-        # (the last solve had active constraints) OSQP runs directly from its shifted plan.
+        # multipliers zero), so the solver only runs when a bound would bind. While a bound
+        # binds (the last solve had active constraints) it runs directly from its warm start.
         if qp is not None and qp.was_active and not self.params.osqp_every_tick:
             u_free = xs = None
         else:
@@ -185,7 +190,7 @@ class AxisController:
             sol = qp.solve(state, yref, x_ss, ref, self.model.offset, self._dist, u_free, xs)
             status, iters, t_s = sol.status, sol.iterations, sol.solver_time_s
             if sol.u is None:
-                fallback = f"osqp {sol.status}: unconstrained closed form applied"
+                fallback = f"{self.params.solver} {sol.status}: unconstrained closed form applied"
                 if u_free is None:
                     u_free = self._closed_form(state, yref, x_ss)
                 u_all = u_free
@@ -236,7 +241,7 @@ def _finite_sum(arr: np.ndarray) -> bool:
 class CentralizedController:
     """Both axes of the centralized controller for one (pair, weights) parameter set.
 
-    Stateful only in what a receding-horizon controller must remember: OSQP's warm start,
+    Stateful only in what a receding-horizon controller must remember: the solver's warm start,
     the last predicted state (to detect a position error) and the ZMP-reference offset of
     Fig. 14 when ``zmp_ref_offset_on_error`` is set.
     """

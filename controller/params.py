@@ -137,6 +137,7 @@ class PairParams:
 
 
 CONTROLLERS = ("mpc", "mpc-terminal", "lqr")
+SOLVERS = ("daqp", "osqp")
 
 
 @dataclass(frozen=True)
@@ -152,10 +153,13 @@ class MpcParams:
     ``constrain_rel_disp``; ``constrain_zmp`` keeps each ZMP inside its support polygon.
     ``zmp_ref_offset_on_error`` shifts a robot's ZMP reference by any jump larger than
     ``error_detect_threshold_m`` between its measured and predicted CoM position (Fig. 14).
-    OSQP runs at most ``max_iter`` iterations and ``time_limit_s`` seconds per tick, to
-    ``eps_abs``/``eps_rel``; ``polish`` refines its answer on the detected active set. A tick whose
-    closed-form optimum violates no bound skips OSQP (it is then the QP's exact optimum) unless
-    ``osqp_every_tick`` is set (for benchmarks).
+    ``solver`` solves the constrained QP (eq. 18): ``daqp`` (default: the dual active-set solver
+    on the condensed form, exact on its working set) or ``osqp`` (ADMM on the sparse
+    multiple-shooting form). Either runs at most ``max_iter`` iterations and ``time_limit_s``
+    seconds per tick; ``daqp_primal_tol_m`` is DAQP's bound tolerance (m), OSQP stops at
+    ``eps_abs``/``eps_rel`` and ``polish`` refines its answer on the detected active set. A tick
+    whose closed-form optimum violates no bound skips the solver (it is then the QP's exact
+    optimum) unless ``osqp_every_tick`` is set (for benchmarks; it applies to either solver).
     """
 
     horizon_steps: int = 72
@@ -177,6 +181,8 @@ class MpcParams:
     eps_rel: float = 1e-3
     polish: bool = False
     osqp_every_tick: bool = False
+    solver: str = "daqp"
+    daqp_primal_tol_m: float = 1e-9
 
     def __post_init__(self) -> None:
         if isinstance(self.horizon_steps, bool) or not isinstance(self.horizon_steps, int) \
@@ -186,6 +192,8 @@ class MpcParams:
         if self.controller not in CONTROLLERS:
             raise ValueError(f"MpcParams.controller must be one of {CONTROLLERS}; "
                              f"got {self.controller!r}")
+        if self.solver not in SOLVERS:
+            raise ValueError(f"MpcParams.solver must be one of {SOLVERS}; got {self.solver!r}")
         if isinstance(self.max_iter, bool) or not isinstance(self.max_iter, int) \
                 or not 1 <= self.max_iter <= 100000:
             raise ValueError(f"MpcParams.max_iter must be an integer in [1, 100000]; "
@@ -206,6 +214,7 @@ class MpcParams:
             "time_limit_s": (1e-5, 1.0, False),
             "eps_abs": (1e-14, 1e-2, False),
             "eps_rel": (1e-14, 1e-2, False),
+            "daqp_primal_tol_m": (1e-14, 1e-3, False),
         })
 
     def replace(self, **changes: object) -> "MpcParams":

@@ -35,7 +35,7 @@ _BIG = 1e20
 
 @dataclass(frozen=True)
 class QpSolution:
-    u: np.ndarray | None      # stacked jerks (2N), None when OSQP failed
+    u: np.ndarray | None      # stacked jerks (2N), None when the solver failed
     states: np.ndarray | None  # (N, 6) predicted states
     status: str
     iterations: int
@@ -44,13 +44,50 @@ class QpSolution:
     active_rel_disp: int
 
 
-class AxisQp:
+def bound_violation_m(zmp_m: np.ndarray | None, rel_disp_m: np.ndarray | None, ref,
+                      params: MpcParams) -> float:
+    """Largest violation (m, 0 when feasible) of the support-polygon bounds by predicted
+    physical ZMPs ``zmp_m`` (N, 2) and of eq. 20 by predicted Δx_c ``rel_disp_m`` (N,); a None
+    trajectory is not checked."""
+    worst = 0.0
+    if zmp_m is not None:
+        margin = params.zmp_margin_m
+        if ref.zmp_min_m is not None:
+            worst = max(worst, float(np.max(ref.zmp_min_m + margin - zmp_m)))
+        if ref.zmp_max_m is not None:
+            worst = max(worst, float(np.max(zmp_m - ref.zmp_max_m + margin)))
+    if rel_disp_m is not None:
+        worst = max(worst, float(np.max(params.rel_disp_min_m - rel_disp_m)),
+                    float(np.max(rel_disp_m - params.rel_disp_max_m)))
+    return worst
+
+
+class BoundedAxisQp:
+    """What every QP solver of one axis shares: which bounds are on, and the check of a
+    predicted trajectory against them (the closed form needs no solver when it passes)."""
+
+    def __init__(self, model: AxisModel, params: MpcParams, constrain_rel_disp: bool):
+        self.model = model
+        self.params = params
+        self.n = params.horizon_steps
+        self._zmp = params.constrain_zmp
+        self._rel = constrain_rel_disp
+
+    def feasible(self, xs: np.ndarray, ref, offset, dist, tol: float = 1e-9) -> bool:
+        """Whether predicted states (N, 6) satisfy every enabled bound."""
+        zmp = xs @ self.model.c.T + offset if self._zmp else None
+        rel = xs[:, 3] - xs[:, 0] - dist if self._rel else None
+        return bound_violation_m(zmp, rel, ref, self.params) <= tol
+
+
+class AxisQp(BoundedAxisQp):
+    """OSQP on the sparse multiple-shooting form (``MpcParams.solver = "osqp"``)."""
+
     def __init__(self, model: AxisModel, params: MpcParams, terminal: np.ndarray,
                  constrain_rel_disp: bool):
-        self.params = params
-        n = self.n = params.horizon_steps
+        super().__init__(model, params, constrain_rel_disp)
+        n = self.n
         t = model.a[0, 1]
-        self.model = model
         # Variable scaling: z_phys = s ⊙ z_solver.
         s_state = np.tile([1.0, 1.0 / t, 1.0 / t ** 2, 1.0, 1.0 / t, 1.0 / t ** 2], n)
         s_input = np.full(NU * n, 1.0 / t)
@@ -69,8 +106,6 @@ class AxisQp:
         a_dyn = sp.hstack([eye_x - shift, -sp.kron(sp.eye(n), model.b)])
         rows = [a_dyn]
         kinds = [np.full(self.nxs, -1)]
-        self._zmp = params.constrain_zmp
-        self._rel = constrain_rel_disp
         if self._zmp:
             rows.append(sp.hstack([sp.kron(sp.eye(n), model.c), sp.csc_matrix((2 * n, NU * n))]))
             kinds.append(np.zeros(2 * n, dtype=int))
@@ -105,22 +140,6 @@ class AxisQp:
     def was_active(self) -> bool:
         """Whether the last solution had a binding bound (its duals are kept only for those)."""
         return self._prev is not None and bool(np.any(self._prev[1][self.nxs:]))
-
-    def feasible(self, xs: np.ndarray, ref, offset, dist, tol: float = 1e-9) -> bool:
-        """Whether predicted states (N, 6) satisfy every enabled bound."""
-        if self._zmp:
-            z = xs @ self.model.c.T + offset
-            margin = self.params.zmp_margin_m
-            if ref.zmp_min_m is not None and np.any(z < ref.zmp_min_m + margin - tol):
-                return False
-            if ref.zmp_max_m is not None and np.any(z > ref.zmp_max_m - margin + tol):
-                return False
-        if self._rel:
-            d = xs[:, 3] - xs[:, 0] - dist
-            if np.any(d < self.params.rel_disp_min_m - tol) or \
-                    np.any(d > self.params.rel_disp_max_m + tol):
-                return False
-        return True
 
     def _vectors(self, state, yref, x_ss, ref, offset, dist):
         n = self.n

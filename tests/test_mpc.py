@@ -1,4 +1,4 @@
-"""Centralized MPC (eq. 15–20): closed form, OSQP, Riccati, constraints, bad input."""
+"""Centralized MPC (eq. 15–20): closed form, DAQP and OSQP, Riccati, constraints, bad input."""
 
 import dataclasses
 
@@ -11,6 +11,7 @@ from controller.mpc import AxisController, AxisReference, CentralizedController
 from controller.params import MpcParams, PairParams
 from controller.prediction import stage_state_cost
 from controller.qp import AxisQp
+from controller.qp_reference import ReferenceSolver, kkt_residuals, quadprog_solve
 from controller.riccati import dare, lqr_gain, riccati_recursion
 from controller import scenarios
 
@@ -114,25 +115,141 @@ def test_zmp_bounds_hold_in_closed_loop_after_a_slip():
     assert np.any(zf < lo - 1e-3) or np.any(zf > hi + 1e-3)   # without bounds it leaves
 
 
-def test_fallback_to_closed_form_is_reported():
+@pytest.mark.parametrize("solver", ["daqp", "osqp"])
+def test_fallback_to_closed_form_is_reported(solver):
     spec = scenarios.apply_overrides(scenarios.scenario("planned-offset"), {
         "constrain_rel_disp": "true", "rel_disp_min_m": "-0.02", "rel_disp_max_m": "0.02",
-        "max_iter": "1"})
+        "max_iter": "1", "solver": solver})
     res = scenarios.run(spec)
     assert res.metrics["fallbacks"] > 0
     assert np.all(np.isfinite(res.com_m))
 
 
-def test_fallback_reason_in_tick_result():
+@pytest.mark.parametrize("solver", ["daqp", "osqp"])
+def test_fallback_reason_in_tick_result(solver):
+    """An over-budget solve applies the closed form, and the result names the solver and why."""
     spec = scenarios.scenario("planned-offset")
     params = spec.mpc.replace(constrain_rel_disp=True, rel_disp_min_m=-1e-4,
-                              rel_disp_max_m=1e-4, max_iter=1)
+                              rel_disp_max_m=1e-4, max_iter=1, solver=solver)
     ctrl = CentralizedController(spec.pair, params)
     state = {"x": np.array([0.0, 0.05, 0.0, 0.23, 0.0, 0.0]), "y": np.zeros(6)}
-    res = ctrl.step(state, walking_refs(spec, 100))
+    refs = walking_refs(spec, 100)
+    res = ctrl.step(state, refs)
     assert res.ok and res.fallback
-    assert "osqp" in res.axes["x"].fallback
-    assert np.all(np.isfinite(res.axes["x"].jerk_m_per_s3))
+    plan = res.axes["x"]
+    assert plan.fallback.startswith(solver) and "closed form" in plan.fallback
+    ax = ctrl.axes["x"]
+    yref = ax._stacked_ref(refs["x"].zmp_ref_m)
+    u_closed = ax._closed_form(state["x"], yref, ax._steady_state(yref[-3:]))
+    np.testing.assert_array_equal(plan.jerk_m_per_s3, u_closed[:2])
+
+
+def test_bad_solver_name_is_a_clear_error():
+    with pytest.raises(ValueError, match=r"MpcParams.solver must be one of \('daqp', 'osqp'\)"):
+        MpcParams(solver="qpoases")
+    assert MpcParams().solver == "daqp"
+
+
+def bench_spec(**changes):
+    """The bench's walk: planned offset, eq. 20 at ±3 cm (binding), ZMP bounds on."""
+    spec = scenarios.scenario("planned-offset")
+    return dataclasses.replace(spec, mpc=spec.mpc.replace(**{
+        "q_d": 1e-4, "constrain_rel_disp": True, "rel_disp_min_m": -0.03, "rel_disp_max_m": 0.03,
+        "constrain_zmp": True, "time_limit_s": 1.0, **changes}))
+
+
+def constrained_ticks(spec, every=1):
+    """(state, refs, result) of the walk's ticks where an x bound binds (closed loop)."""
+    ctrl = CentralizedController(spec.pair, spec.mpc)
+    track = scenarios.reference_track(spec)
+    state = scenarios.initial_state(spec.pair)
+    out = []
+    for k in range(track.n_samples - 1):
+        w = track.window(k, spec.mpc.horizon_steps)
+        refs = {ax: AxisReference(*w[ax]) for ax in AXES}
+        res = ctrl.step(state, refs)
+        assert res.ok and not res.fallback
+        if res.axes["x"].active_rel_disp_bounds + res.axes["x"].active_zmp_bounds and k % every == 0:
+            out.append((state, refs, res))
+        state = {ax: res.axes[ax].next_state for ax in AXES}
+    return ctrl, out
+
+
+def test_reference_solve_is_a_certified_optimum():
+    """The bench's reference satisfies the KKT conditions and agrees with quadprog."""
+    spec = bench_spec()
+    ctrl, ticks = constrained_ticks(spec, every=40)
+    ref = ReferenceSolver(ctrl.axes["x"])
+    assert len(ticks) >= 5
+    for state, refs, _ in ticks:
+        qp = ref.qp(state["x"], refs["x"])
+        u, mult = ref.solve(qp)
+        assert np.any(mult)                                     # a bound binds
+        r = kkt_residuals(qp, u, mult)
+        assert r["stationarity"] < 1e-9 and r["primal_violation_m"] < 1e-9
+        u_qp, _ = quadprog_solve(qp)
+        assert np.max(np.abs(u - u_qp)) < 1e-6 * np.max(np.abs(u))
+
+
+def test_daqp_matches_the_reference_and_tight_osqp_on_constrained_ticks():
+    """Where eq. 20 binds, DAQP's first jerk equals the certified optimum to 1e-3 m/s³ and its
+    plan keeps every bound to 1e-8 m; OSQP at tight tolerances lands on the same answer."""
+    spec = bench_spec()
+    ctrl, ticks = constrained_ticks(spec)
+    assert len(ticks) > 200                                     # the bound binds most of the walk
+    tight = CentralizedController(spec.pair, spec.mpc.replace(
+        solver="osqp", eps_abs=1e-10, eps_rel=1e-10, max_iter=100000, polish=True,
+        osqp_every_tick=True))
+    ref = ReferenceSolver(ctrl.axes["x"])
+    l = spec.pair.distance_m
+    for i, (state, refs, res) in enumerate(ticks):
+        plan = res.axes["x"]
+        assert plan.status == "solved" and plan.active_rel_disp_bounds > 0
+        u_ref = ref.u0(state["x"], refs["x"])
+        assert np.max(np.abs(plan.jerk_m_per_s3 - u_ref)) < 1e-3
+        rel = plan.predicted_com_m[:, 1] - plan.predicted_com_m[:, 0] - l
+        assert np.all(np.abs(rel) <= 0.03 + 1e-8)
+        if i % 25 == 0:
+            tight.reset()
+            u_osqp = tight.step(state, refs).axes["x"].jerk_m_per_s3
+            assert np.max(np.abs(u_osqp - u_ref)) < 1e-2
+
+
+def test_daqp_warm_start_keeps_the_working_set_across_ticks():
+    """Kept across ticks, the working set makes DAQP's solves far shorter than cold ones, with
+    the same answers."""
+    spec = bench_spec()
+    ctrl, ticks = constrained_ticks(spec)
+    cold = CentralizedController(spec.pair, spec.mpc)
+    warm_iters = cold_iters = 0
+    for state, refs, res in ticks:
+        cold.reset()                                            # empty working set every tick
+        cres = cold.step(state, refs)
+        cold.axes["x"].qp.reset()
+        warm_iters += res.axes["x"].iterations
+        cold_iters += cres.axes["x"].iterations
+        np.testing.assert_allclose(res.axes["x"].jerk_m_per_s3, cres.axes["x"].jerk_m_per_s3,
+                                   atol=1e-3)    # they differ by rows within 1e-9 m of a bound
+    assert warm_iters < 0.25 * cold_iters
+
+
+def test_daqp_unconstrained_equals_closed_form(rng):
+    """With bounds far away DAQP lands on the precomputed unconstrained optimum."""
+    spec = bench_spec(rel_disp_min_m=-1.0, rel_disp_max_m=1.0, osqp_every_tick=True)
+    ctrl = CentralizedController(spec.pair, spec.mpc)
+    refs = walking_refs(spec, 150)
+    wide = {ax: AxisReference(r.zmp_ref_m, r.zmp_ref_m - 1.0, r.zmp_ref_m + 1.0)
+            for ax, r in refs.items()}
+    state = {"x": np.array([0.1, 0.05, 0.2, 0.31, 0.06, -0.1]), "y": rng.normal(0, 0.02, 6)}
+    res = ctrl.step(state, wide)
+    for ax in AXES:
+        a = ctrl.axes[ax]
+        yref = a._stacked_ref(wide[ax].zmp_ref_m)
+        u_closed = a._closed_form(state[ax], yref, a._steady_state(yref[-3:]))
+        plan = res.axes[ax]
+        assert plan.status == "solved" and plan.active_zmp_bounds == plan.active_rel_disp_bounds == 0
+        np.testing.assert_allclose(plan.jerk_m_per_s3, u_closed[:2],
+                                   atol=1e-9 * np.max(np.abs(u_closed)))
 
 
 @pytest.mark.parametrize("bad", ["nan_state", "inf_ref", "shape"])

@@ -22,6 +22,9 @@ from controller.params import MpcParams, PairParams, RobotParams
     (MpcParams, "horizon_steps", 1),
     (MpcParams, "horizon_steps", 72.0),
     (MpcParams, "controller", "pid"),
+    (MpcParams, "solver", "quadprog"),
+    (MpcParams, "solver", "DAQP"),
+    (MpcParams, "daqp_primal_tol_m", 0.0),
     (GaitParams, "step_length_m", 0.5),
     (GaitParams, "zmp_style", "wavy"),
 ])
