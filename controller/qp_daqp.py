@@ -28,6 +28,7 @@ next solve starts from the empty working set.
 
 from __future__ import annotations
 
+import math
 import time
 
 import daqp
@@ -56,8 +57,8 @@ class DaqpAxisQp(BoundedAxisQp):
         zmp_rows = [j * NY + i for j in range(n) for i in range(2)] if self._zmp else []
         rel_rows = [j * NY + 2 for j in range(n)] if self._rel else []
         rows = np.array(zmp_rows + rel_rows, dtype=int)
-        self.kinds = np.array([0] * len(zmp_rows) + [1] * len(rel_rows))
         self.m = len(rows)
+        self._nz = nz = len(zmp_rows)
         self.a = cond.yu[rows] * self.u_scale                       # (m, 2N) on ũ
         self._yx = np.ascontiguousarray(cond.yx[rows])              # free response rows
         h = cond.h * self.u_scale ** 2
@@ -69,10 +70,8 @@ class DaqpAxisQp(BoundedAxisQp):
         # Constant parts of the bounds: eq. 20 on c2 − c1 (Δx_c + L) and the ZMP placeholders.
         self._lo0 = np.full(self.m, -_INF)
         self._hi0 = np.full(self.m, _INF)
-        nz = len(zmp_rows)
         self._lo0[nz:] = params.rel_disp_min_m + model.distance_m
         self._hi0[nz:] = params.rel_disp_max_m + model.distance_m
-        self._nz = nz
         self.solver = daqp.Model()
         flag, _ = self.solver.setup(self.h, np.zeros(NU * n), self.a, self._hi0.copy(),
                                     self._lo0.copy())
@@ -127,12 +126,12 @@ class DaqpAxisQp(BoundedAxisQp):
         elapsed = time.perf_counter() - t0
         iters = int(info["iterations"])
         status = _STATUS.get(flag, f"exit flag {flag}")
-        if flag not in (1, 2) or not np.all(np.isfinite(x)):
+        if flag not in (1, 2) or not math.isfinite(float(x.sum())):
             self.reset()
             return QpSolution(None, None, status, iters, elapsed, 0, 0)
-        active = info["lam"] != 0.0
-        self._active = bool(np.any(active))
+        active = np.flatnonzero(info["lam"])
+        n_zmp = int(np.count_nonzero(active < self._nz))
+        self._active = len(active) > 0
         u = x * self.u_scale
         return QpSolution(u, self.cond.rollout(state, u), status, iters, elapsed,
-                          int(np.sum(active & (self.kinds == 0))),
-                          int(np.sum(active & (self.kinds == 1))))
+                          n_zmp, len(active) - n_zmp)

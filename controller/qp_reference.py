@@ -4,9 +4,10 @@ solvers' accuracy against (``tandem bench mpc``, tests). Not on the control path
 The QP is rebuilt from the stacked state prediction X = S_x X_k + S_u U of
 :func:`controller.prediction.condense` and the model's C (not from the solvers' own rows), the
 variables scaled as ũ = T u. Its optimum is *certified*: a cold DAQP solve only proposes the
-active set W; the equality-constrained problem on W is solved directly (Schur complement on the
-fixed H⁻¹), and the result is accepted only if it satisfies every optimality condition
-(feasible to 1e-9 m, multipliers of the right sign, stationarity to 1e-9 of ‖g‖). Otherwise
+active set W; the equality-constrained problem on W is solved directly (Cholesky of H, QR of
+the active rows), rows found violated join W and wrong-signed multipliers leave it, and the
+result is accepted only if it satisfies every optimality condition (feasible to 1e-10 m,
+multipliers of the right sign, stationarity to 1e-9 of ‖g‖). Otherwise
 quadprog (Goldfarb–Idnani, direct linear algebra, no tolerances, but ~30 ms at N = 72) solves
 it. The QP is strictly convex, so a point that passes the KKT check is the unique optimum,
 whichever solver proposed it.
@@ -19,11 +20,12 @@ from dataclasses import dataclass
 import daqp
 import numpy as np
 import quadprog
+import scipy.linalg
 
 from controller.model import NU, NX
 from controller.mpc import AxisController, AxisReference
 
-_CERT_PRIMAL_TOL_M = 1e-9
+_CERT_PRIMAL_TOL_M = 1e-10
 _CERT_STATIONARITY = 1e-9
 
 
@@ -56,7 +58,7 @@ class ReferenceSolver:
         h = cond.h * s * s
         self._c = c = 1.0 / np.max(np.diag(h))
         self.h = h * c
-        self.h_inv = np.linalg.inv(self.h)
+        self.r = np.linalg.cholesky(self.h).T                           # H = RᵀR
         su = cond.su.reshape(n, NX, NU * n) * s
         rows = []
         if p.constrain_zmp:
@@ -64,6 +66,7 @@ class ReferenceSolver:
         if p.constrain_rel_disp and model.axis == "x":
             rows.append(su[:, 3] - su[:, 0])
         self.a = np.vstack(rows) if rows else np.zeros((0, NU * n))
+        self.m = scipy.linalg.solve_triangular(self.r, self.a.T, trans="T").T  # A R⁻¹
 
     def qp(self, state: np.ndarray, ref: AxisReference) -> ReferenceQp:
         """The tick's QP from ``state`` (6,) and ``ref``."""
@@ -96,7 +99,7 @@ class ReferenceSolver:
         if len(qp.a):
             lo = np.where(np.isfinite(qp.lo), qp.lo, -1e30)
             hi = np.where(np.isfinite(qp.hi), qp.hi, 1e30)
-            _, _, _, info = daqp.solve(qp.h, qp.g, qp.a, hi, lo, primal_tol=1e-12)
+            _, _, _, info = daqp.solve(qp.h, qp.g, qp.a, hi, lo, primal_tol=1e-9)
             lam = info["lam"]
         else:
             lam = np.zeros(0)
@@ -111,31 +114,42 @@ class ReferenceSolver:
             return None
         return u[:NU]
 
-    def _on_working_set(self, qp: ReferenceQp, lam: np.ndarray):
-        """ũ = −H⁻¹(g + A_Wᵀ λ_W) with (A_W H⁻¹ A_Wᵀ) λ_W = −(b_W + A_W H⁻¹ g) on the proposed
-        working set W; None unless the result satisfies every KKT condition."""
+    def _on_working_set(self, qp: ReferenceQp, lam: np.ndarray, rounds: int = 8):
+        """The exact optimum on the proposed working set W (signs from ``lam``), refined: rows
+        violated by more than the certificate's tolerance join W, wrong-signed multipliers
+        leave it. None unless the result satisfies every KKT condition."""
+        upper = lam > 0
         w = np.flatnonzero(lam)
-        x_free = -self.h_inv @ qp.g
+        for _ in range(rounds):
+            if len(w) > len(qp.g):              # more active rows than unknowns: dependent
+                return None
+            u, mult = self._equality_solve(qp, w, upper)
+            r = kkt_residuals(qp, u, mult)
+            wrong = np.flatnonzero(np.where(upper[w], mult[w] < 0, mult[w] > 0))
+            if r["primal_violation_m"] <= _CERT_PRIMAL_TOL_M and not len(wrong):
+                return (u, mult) if r["stationarity"] <= _CERT_STATIONARITY else None
+            ax = qp.a @ (u / qp.u_scale)
+            over, under = ax - qp.hi > _CERT_PRIMAL_TOL_M, qp.lo - ax > _CERT_PRIMAL_TOL_M
+            upper = np.where(over, True, np.where(under, False, upper))
+            keep = np.setdiff1d(w, w[wrong])
+            w = np.union1d(keep, np.flatnonzero(over | under))
+        return None
+
+    def _equality_solve(self, qp: ReferenceQp, w: np.ndarray, upper: np.ndarray):
+        """min ½ ũᵀHũ + gᵀũ s.t. the rows W at their bounds, via H = RᵀR (y = Rũ, M = A R⁻¹) and
+        a QR factorisation of M_Wᵀ (no normal equations: cond(R) = √cond(H))."""
+        v = scipy.linalg.solve_triangular(self.r, qp.g, trans="T")        # R⁻ᵀ g
+        y = -v
         mult = np.zeros(len(qp.a))
         if len(w):
-            a_w = qp.a[w]
-            b_w = np.where(lam[w] > 0, qp.hi[w], qp.lo[w])
-            ah = a_w @ self.h_inv
-            try:
-                lam_w = np.linalg.solve(ah @ a_w.T, a_w @ x_free - b_w)
-            except np.linalg.LinAlgError:
-                return None
-            if not np.all(np.where(lam[w] > 0, lam_w >= 0, lam_w <= 0)):
-                return None
-            mult[w] = lam_w
-            x = x_free - ah.T @ lam_w
-        else:
-            x = x_free
-        u = x * qp.u_scale
-        r = kkt_residuals(qp, u, mult)
-        if r["primal_violation_m"] <= _CERT_PRIMAL_TOL_M and r["stationarity"] <= _CERT_STATIONARITY:
-            return u, mult
-        return None
+            m_w = self.m[w]
+            b_w = np.where(upper[w], qp.hi[w], qp.lo[w])
+            q, rr = np.linalg.qr(m_w.T)
+            # y = −v + M_Wᵀ μ with M_W y = b_W: (M_W M_Wᵀ) μ = b_W + M_W v; λ_W = −μ
+            z = scipy.linalg.solve_triangular(rr, b_w + m_w @ v, trans="T")
+            y = y + q @ z
+            mult[w] = -scipy.linalg.solve_triangular(rr, z)
+        return scipy.linalg.solve_triangular(self.r, y) * qp.u_scale, mult
 
 
 def quadprog_solve(qp: ReferenceQp) -> tuple[np.ndarray, np.ndarray]:

@@ -40,6 +40,7 @@ from controller.mpc import AxisReference, CentralizedController, ControlResult
 from controller.prediction import NY, condense
 from controller.qp import bound_violation_m
 from controller.qp_reference import ReferenceSolver
+from server.rate import raise_priority
 
 TARGET_P99_RATIO = 2.5
 TARGET_MAX_MS = 1.0
@@ -219,12 +220,15 @@ def _time_naive(spec: scenarios.ScenarioSpec, ticks: int, reference: Reference) 
 
 
 def _run_horizon(bound: float, n: int, naive_ticks: int) -> dict[str, dict]:
+    """Every variant at horizon N (``naive`` only when ``naive_ticks`` > 0)."""
     reference = Reference(_spec(bound, horizon_steps=n))
     out: dict[str, dict] = {}
     for name, spec in _variants(bound, n).items():
         ms, ticks = _timed(spec)
-        out[name] = {**_stats(ms), **_accuracy(reference, ticks), **_controller_extra(ticks, spec.pair.distance_m)}
-    out["naive"] = _time_naive(_spec(bound, horizon_steps=n), naive_ticks, reference)
+        out[name] = {**_stats(ms), **_accuracy(reference, ticks),
+                     **_controller_extra(ticks, spec.pair.distance_m)}
+    if naive_ticks > 0:
+        out["naive"] = _time_naive(_spec(bound, horizon_steps=n), naive_ticks, reference)
     return out
 
 
@@ -233,7 +237,8 @@ def _ratios(v: dict[str, dict]) -> dict[str, float]:
             "daqp_over_closed_form_p99": v["daqp"]["p99_ms"] / v["closed-form"]["p99_ms"],
             "osqp_over_daqp_median": v["osqp"]["median_ms"] / v["daqp"]["median_ms"],
             "osqp_over_daqp_p99": v["osqp"]["p99_ms"] / v["daqp"]["p99_ms"],
-            "naive_over_daqp_median": v["naive"]["median_ms"] / v["daqp"]["median_ms"]}
+            **({"naive_over_daqp_median": v["naive"]["median_ms"] / v["daqp"]["median_ms"]}
+               if "naive" in v else {})}
 
 
 def _targets(v: dict[str, dict], ratios: dict[str, float]) -> dict[str, bool]:
@@ -260,18 +265,22 @@ def run_bench_mpc(args: argparse.Namespace) -> dict:
     for n in horizons:
         if not 2 <= n <= 600:
             raise ValueError(f"--horizon values must be in [2, 600]; got {n}")
-    report: dict = {"machine": {"python": platform.python_version(), "osqp": osqp.__version__,
+    priority = raise_priority()     # the server's control loop runs at this priority too
+    print(priority)
+    report: dict = {"priority": priority, "machine": {"python": platform.python_version(), "osqp": osqp.__version__,
                                 "daqp": importlib.metadata.version("daqp"),
                                 "cpu_count": os.cpu_count()},
                     "scenario": "planned-offset, eq. 20 bound ±%g m, ZMP bounds on" % args.rel_bound_m,
                     "units": {"*_ms": "ms per tick (both axes)", "max_u0_err": "m/s^3",
                               "max_bound_violation_m": "m"},
                     "horizons": {}}
+    main = 72 if 72 in horizons else horizons[0]
     for n in horizons:
-        v = _run_horizon(args.rel_bound_m, n, args.naive_ticks)
+        # naive rebuilds the O(N³) condensed QP every tick: timed at the main horizon only
+        v = _run_horizon(args.rel_bound_m, n, args.naive_ticks if n == main else 0)
         report["horizons"][str(n)] = {"variants": v, "ratios": _ratios(v)}
         _print_horizon(n, v)
-    main = str(72 if 72 in horizons else horizons[0])
+    main = str(main)
     report["horizon_steps"] = int(main)
     report["variants"] = report["horizons"][main]["variants"]
     report["ratios"] = report["horizons"][main]["ratios"]
@@ -280,7 +289,9 @@ def run_bench_mpc(args: argparse.Namespace) -> dict:
     print(f"N = {main}: DAQP / closed form: median ×{r['daqp_over_closed_form_median']:.2f}, "
           f"p99 ×{r['daqp_over_closed_form_p99']:.2f} (target ≤ ×{TARGET_P99_RATIO:g}); "
           f"OSQP / DAQP: median ×{r['osqp_over_daqp_median']:.2f}, "
-          f"p99 ×{r['osqp_over_daqp_p99']:.2f}; naive / DAQP median ×{r['naive_over_daqp_median']:.0f}")
+          f"p99 ×{r['osqp_over_daqp_p99']:.2f}"
+          + (f"; naive / DAQP median ×{r['naive_over_daqp_median']:.0f}"
+             if "naive_over_daqp_median" in r else ""))
     if len(horizons) > 1:
         print("cost with N (median / p99 ms): " + "; ".join(
             f"{name} " + ", ".join(f"N={n}: {report['horizons'][str(n)]['variants'][name]['median_ms']:.3f}"
