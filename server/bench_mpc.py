@@ -84,27 +84,29 @@ def _stats(ms: np.ndarray) -> dict[str, float]:
 Tick = tuple[dict[str, np.ndarray], dict[str, AxisReference], ControlResult]
 
 
-def _closed_loop(spec: scenarios.ScenarioSpec) -> tuple[np.ndarray, list[Tick]]:
-    """The walk on the ideal model, timing each ``step``; returns ms per tick and the ticks."""
+def _closed_loop(spec: scenarios.ScenarioSpec) -> tuple[np.ndarray, np.ndarray, list[Tick]]:
+    """The walk on the ideal model, timing each ``step``: wall and process CPU ms per tick (the
+    CPU time leaves out what the OS gave other processes meanwhile), and the ticks."""
     ctrl = CentralizedController(spec.pair, spec.mpc)
     track = scenarios.reference_track(spec)
     state = scenarios.initial_state(spec.pair)
     n = spec.mpc.horizon_steps
-    ms, ticks = [], []
+    ms, cpu, ticks = [], [], []
     for k in range(track.n_samples - 1):
         w = track.window(k, n)
         refs = {ax: AxisReference(*w[ax]) for ax in AXES}
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         res = ctrl.step(state, refs)
         ms.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
         if not res.ok:
             raise RuntimeError(f"{spec.mpc.solver} tick {k}: {res.error}")
         ticks.append((state, refs, res))
         state = {ax: res.axes[ax].next_state for ax in AXES}
-    return np.array(ms) * 1e3, ticks
+    return np.array(ms) * 1e3, np.array(cpu) * 1e3, ticks
 
 
-def _timed(spec: scenarios.ScenarioSpec) -> tuple[np.ndarray, list[Tick]]:
+def _timed(spec: scenarios.ScenarioSpec) -> tuple[np.ndarray, np.ndarray, list[Tick]]:
     _closed_loop(spec)                           # warm-up (imports, caches)
     gc.collect()
     gc.freeze()        # as the server does: long-lived objects out of the collector's way
@@ -224,8 +226,9 @@ def _run_horizon(bound: float, n: int, naive_ticks: int) -> dict[str, dict]:
     reference = Reference(_spec(bound, horizon_steps=n))
     out: dict[str, dict] = {}
     for name, spec in _variants(bound, n).items():
-        ms, ticks = _timed(spec)
-        out[name] = {**_stats(ms), **_accuracy(reference, ticks),
+        ms, cpu, ticks = _timed(spec)
+        out[name] = {**_stats(ms), **{f"cpu_{k}": x for k, x in _stats(cpu).items() if k != "ticks"},
+                     **_accuracy(reference, ticks),
                      **_controller_extra(ticks, spec.pair.distance_m)}
     if naive_ticks > 0:
         out["naive"] = _time_naive(_spec(bound, horizon_steps=n), naive_ticks, reference)
@@ -235,6 +238,8 @@ def _run_horizon(bound: float, n: int, naive_ticks: int) -> dict[str, dict]:
 def _ratios(v: dict[str, dict]) -> dict[str, float]:
     return {"daqp_over_closed_form_median": v["daqp"]["median_ms"] / v["closed-form"]["median_ms"],
             "daqp_over_closed_form_p99": v["daqp"]["p99_ms"] / v["closed-form"]["p99_ms"],
+            "daqp_over_closed_form_cpu_p99":
+            v["daqp"]["cpu_p99_ms"] / v["closed-form"]["cpu_p99_ms"],
             "osqp_over_daqp_median": v["osqp"]["median_ms"] / v["daqp"]["median_ms"],
             "osqp_over_daqp_p99": v["osqp"]["p99_ms"] / v["daqp"]["p99_ms"],
             **({"naive_over_daqp_median": v["naive"]["median_ms"] / v["daqp"]["median_ms"]}
@@ -252,11 +257,13 @@ def _targets(v: dict[str, dict], ratios: dict[str, float]) -> dict[str, bool]:
 
 
 def _print_horizon(n: int, v: dict[str, dict]) -> None:
-    print(f"N = {n}: {'variant':16s} {'median':>8s} {'p99':>8s} {'max':>8s}  "
-          f"{'bound viol m':>12s} {'|u0-u0*|':>9s}  fallbacks")
+    print(f"N = {n}: {'variant':16s} {'median':>8s} {'p99':>8s} {'max':>8s}  {'cpu p99':>8s} "
+          f"{'cpu max':>8s}  {'bound viol m':>12s} {'|u0-u0*|':>9s}  fallbacks  (ms, m, m/s³)")
     for name, s in v.items():
+        cpu = (f"{s['cpu_p99_ms']:8.3f} {s['cpu_max_ms']:8.3f}" if "cpu_p99_ms" in s
+               else f"{'-':>8s} {'-':>8s}")
         print(f"{'':7s}{name:16s} {s['median_ms']:8.3f} {s['p99_ms']:8.3f} {s['max_ms']:8.3f}  "
-              f"{s['max_bound_violation_m']:12.2e} {s['max_u0_err']:9.2e}  "
+              f"{cpu}  {s['max_bound_violation_m']:12.2e} {s['max_u0_err']:9.2e}  "
               f"{s.get('fallbacks', '-')}")
 
 
@@ -287,7 +294,8 @@ def run_bench_mpc(args: argparse.Namespace) -> dict:
     report["targets"] = _targets(report["variants"], report["ratios"])
     r = report["ratios"]
     print(f"N = {main}: DAQP / closed form: median ×{r['daqp_over_closed_form_median']:.2f}, "
-          f"p99 ×{r['daqp_over_closed_form_p99']:.2f} (target ≤ ×{TARGET_P99_RATIO:g}); "
+          f"p99 ×{r['daqp_over_closed_form_p99']:.2f} (target ≤ ×{TARGET_P99_RATIO:g}), "
+          f"CPU p99 ×{r['daqp_over_closed_form_cpu_p99']:.2f}; "
           f"OSQP / DAQP: median ×{r['osqp_over_daqp_median']:.2f}, "
           f"p99 ×{r['osqp_over_daqp_p99']:.2f}"
           + (f"; naive / DAQP median ×{r['naive_over_daqp_median']:.0f}"
