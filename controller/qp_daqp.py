@@ -34,7 +34,7 @@ import time
 import daqp
 import numpy as np
 
-from controller.model import NU, NX, AxisModel
+from controller.model import NU, AxisModel
 from controller.params import MpcParams
 from controller.prediction import NY, Condensed
 from controller.qp import BoundedAxisQp, QpSolution

@@ -227,8 +227,8 @@ def _run_horizon(bound: float, n: int, naive_ticks: int) -> dict[str, dict]:
     out: dict[str, dict] = {}
     for name, spec in _variants(bound, n).items():
         ms, cpu, ticks = _timed(spec)
-        out[name] = {**_stats(ms), **{f"cpu_{k}": x for k, x in _stats(cpu).items() if k != "ticks"},
-                     **_accuracy(reference, ticks),
+        cpu_stats = {f"cpu_{k}": x for k, x in _stats(cpu).items() if k != "ticks"}
+        out[name] = {**_stats(ms), **cpu_stats, **_accuracy(reference, ticks),
                      **_controller_extra(ticks, spec.pair.distance_m)}
     if naive_ticks > 0:
         out["naive"] = _time_naive(_spec(bound, horizon_steps=n), naive_ticks, reference)
@@ -274,10 +274,12 @@ def run_bench_mpc(args: argparse.Namespace) -> dict:
             raise ValueError(f"--horizon values must be in [2, 600]; got {n}")
     priority = raise_priority()     # the server's control loop runs at this priority too
     print(priority)
-    report: dict = {"priority": priority, "machine": {"python": platform.python_version(), "osqp": osqp.__version__,
+    report: dict = {"priority": priority,
+                    "machine": {"python": platform.python_version(), "osqp": osqp.__version__,
                                 "daqp": importlib.metadata.version("daqp"),
                                 "cpu_count": os.cpu_count()},
-                    "scenario": "planned-offset, eq. 20 bound ±%g m, ZMP bounds on" % args.rel_bound_m,
+                    "scenario": f"planned-offset, eq. 20 bound ±{args.rel_bound_m:g} m, "
+                                "ZMP bounds on",
                     "units": {"*_ms": "ms per tick (both axes)", "max_u0_err": "m/s^3",
                               "max_bound_violation_m": "m"},
                     "horizons": {}}
@@ -301,10 +303,14 @@ def run_bench_mpc(args: argparse.Namespace) -> dict:
           + (f"; naive / DAQP median ×{r['naive_over_daqp_median']:.0f}"
              if "naive_over_daqp_median" in r else ""))
     if len(horizons) > 1:
-        print("cost with N (median / p99 ms): " + "; ".join(
-            f"{name} " + ", ".join(f"N={n}: {report['horizons'][str(n)]['variants'][name]['median_ms']:.3f}"
-                                   f"/{report['horizons'][str(n)]['variants'][name]['p99_ms']:.3f}"
-                                   for n in horizons) for name in ("daqp", "osqp", "closed-form")))
+        print("cost with N, median / p99 / CPU p99 ms (fallbacks):")
+        for name in ("daqp", "osqp", "closed-form"):
+            cells = []
+            for n in horizons:
+                s = report["horizons"][str(n)]["variants"][name]
+                cells.append(f"N={n} {s['median_ms']:.3f}/{s['p99_ms']:.3f}/"
+                             f"{s['cpu_p99_ms']:.3f} ({s['fallbacks']})")
+            print(f"  {name:12s} " + "; ".join(cells))
     print("targets: " + ", ".join(f"{k} {'met' if ok else 'MISSED'}"
                                  for k, ok in report["targets"].items()))
     return report
