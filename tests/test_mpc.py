@@ -197,8 +197,8 @@ def test_daqp_matches_the_reference_and_tight_osqp_on_constrained_ticks():
     spec = bench_spec()
     ctrl, ticks = constrained_ticks(spec)
     assert len(ticks) > 200                                     # the bound binds most of the walk
-    tight = CentralizedController(spec.pair, spec.mpc.replace(
-        solver="osqp", eps_abs=1e-10, eps_rel=1e-10, max_iter=100000, polish=True,
+    tight = CentralizedController(spec.pair, spec.mpc.replace(     # polished: ~30 ms a tick
+        solver="osqp", eps_abs=1e-7, eps_rel=1e-7, max_iter=100000, polish=True,
         osqp_every_tick=True))
     ref = ReferenceSolver(ctrl.axes["x"])
     l = spec.pair.distance_m
@@ -211,8 +211,9 @@ def test_daqp_matches_the_reference_and_tight_osqp_on_constrained_ticks():
         assert np.all(np.abs(rel) <= 0.03 + 1e-8)
         if i % 25 == 0:
             tight.reset()
-            u_osqp = tight.step(state, refs).axes["x"].jerk_m_per_s3
-            assert np.max(np.abs(u_osqp - u_ref)) < 1e-2
+            p_osqp = tight.step(state, refs).axes["x"]
+            assert p_osqp.fallback is None and p_osqp.status == "solved"
+            assert np.max(np.abs(p_osqp.jerk_m_per_s3 - u_ref)) < 1e-2
 
 
 def test_daqp_warm_start_keeps_the_working_set_across_ticks():
