@@ -42,7 +42,6 @@ TUNABLES: tuple[Tunable, ...] = (
     Tunable("fsm_eps2_m", -0.2, -0.002, 0.001, "m", "ε2 arms at limit (close)"),
     Tunable("fsm_eps3_m", 0.001, 0.1, 0.001, "m", "ε3 too far"),
     Tunable("fsm_eps4_m", 0.002, 0.2, 0.001, "m", "ε4 arms at limit (far)"),
-    Tunable("step_length_m", 0.005, 0.08, 0.001, "m", "nominal step length"),
 )
 BY_NAME = {t.name: t for t in TUNABLES}
 RANGES: dict[str, tuple[float, float]] = {t.name: (float(t.lo), float(t.hi)) for t in TUNABLES}

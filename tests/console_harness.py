@@ -4,7 +4,9 @@
 publishes real RobotState (both robots), ServerStatus and Diag messages at ``rate_hz`` and
 records every Goal / Params / EStop / SimControl message the console publishes (validated by
 the real decoder). It reacts like a server would: an engaged e-stop turns the status to ESTOP,
-a velocity goal moves both robots, Params values show up in Diag.params.
+a velocity goal moves both robots, Params values show up in Diag.params. ``halt(reason)`` makes
+it behave like a halted server (status HALTED with the reason, no Diag) until an e-stop
+release, as the real one does.
 """
 
 from __future__ import annotations
@@ -56,6 +58,7 @@ class FakePair:
         self.x = [0.0, 0.20]
         self.velocity = (0.0, 0.0, 0.0)
         self.estop = False
+        self.halted = ""                 # the reason while halted
         self.last_operator = ""
         self.last_command = ""
 
@@ -82,12 +85,18 @@ class FakePair:
             self.last_command = kind
             if kind == "estop":
                 self.estop = msg.engage
+                self.halted = ""
                 if msg.engage:
                     self.velocity = (0.0, 0.0, 0.0)
             elif kind == "goal" and msg.velocity is not None and not self.estop:
                 self.velocity = msg.velocity
             elif kind == "params":
                 self.params.update(msg.values)
+
+    def halt(self, reason: str) -> None:
+        with self._lock:
+            self.halted = reason
+            self.velocity = (0.0, 0.0, 0.0)
 
     def messages(self, kind: str) -> list[Any]:
         with self._lock:
@@ -115,14 +124,16 @@ class FakePair:
                 self.x = [x + vx * dt for x in self.x]
                 x, estop, params = list(self.x), self.estop, dict(self.params)
                 last = (self.last_operator, self.last_command)
+                halted, walking = self.halted, any(self.velocity)
             try:
-                self._publish(seq, t, x, estop, params, last)
+                self._publish(seq, t, x, estop, params, last, halted, walking)
             except Exception:      # noqa: BLE001 - the session may be closing
                 if not self._stop.is_set():
                     raise
 
     def _publish(self, seq: int, t: float, x: list[float], estop: bool,
-                 params: dict[str, float], last: tuple[str, str]) -> None:
+                 params: dict[str, float], last: tuple[str, str], halted: str,
+                 walking: bool) -> None:
         now = time.time()
         sway = 0.02 * math.sin(2 * math.pi * 0.8 * t)
         for rid in (1, 2):
@@ -135,9 +146,11 @@ class FakePair:
         links = [schemas.LinkInfo(robot=r, alive=True, state_age_s=0.01, last_seq=seq,
                                   safety="WALKING") for r in (1, 2)]
         self.node.publish(transport.status_key(self.pair), schemas.ServerStatus(
-            seq=seq, stamp_s=now, state="ESTOP" if estop else "RUNNING", period_s=1 / 60,
-            jitter_s=1e-4, overruns=0, tick_p99_s=0.002, links=links, fsm_state=1),
-            reliable=False)
+            seq=seq, stamp_s=now, state="ESTOP" if estop else "HALTED" if halted else "RUNNING",
+            period_s=1 / 60, jitter_s=1e-4, overruns=0, tick_p99_s=0.002, links=links,
+            fsm_state=1, message=halted or ("e-stop" if estop else "running")), reliable=False)
+        if halted or estop:
+            return                       # like the server: no diagnostics unless running
         robots = []
         for rid in (1, 2):
             xi, side = x[rid - 1], (1 if rid == 1 else -1)
@@ -153,8 +166,11 @@ class FakePair:
                 interaction_force_n=3.0 * side * sway / 0.02))
         self.node.publish(transport.diag_key(self.pair), schemas.Diag(
             seq=seq, stamp_s=now, t_s=t, tick_s=0.001, controller="mpc-terminal",
+            solver_status=["solved", "solved"], iterations=12,
             solver_time_s=0.0005 + 0.0002 * abs(sway) / 0.02, rel_disp_m=x[1] - x[0] - 0.2,
             rel_disp_bounds_m=(params["rel_disp_min_m"], params["rel_disp_max_m"]),
             fsm_state=1, k_eq_n_per_m=params["k1_n_per_m"] * params["k2_n_per_m"]
             / (params["k1_n_per_m"] + params["k2_n_per_m"]), params=params,
-            last_operator=last[0], last_command=last[1], robots=robots), reliable=False)
+            last_operator=last[0], last_command=last[1], robots=robots, walking=walking,
+            rel_disp_measured_m=x[1] - x[0] - 0.2 + 0.001, mass_est_kg=params["m0_kg"] + 0.05,
+            load_share_est_robot1=0.5, slips_detected=2), reliable=False)

@@ -14,6 +14,7 @@ import time
 import urllib.request
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import viser
@@ -55,14 +56,26 @@ def test_bind_host_needs_explicit_flag() -> None:
 
 def test_unstable_settings_are_flagged() -> None:
     assert assess({}).ok
-    near = assess({"k1_n_per_m": 159.0, "k2_n_per_m": 159.0})        # K_eq ≈ K_eq* = 79.4
+    crit = assess({}).report.k_eq_critical_n_per_m                    # ≈ 96.2 N/m (NAO pair)
+    near = assess({"k1_n_per_m": 2 * crit, "k2_n_per_m": 2 * crit, "q_d": 0.0})   # K_eq = K_eq*
     assert not near.ok and near.valid and near.verdict in ("NEAR CRITICAL", "UNSTABLE")
-    unstable = assess({"k1_n_per_m": 140.0, "k2_n_per_m": 140.0, "controller": 0.0})
-    assert unstable.verdict == "UNSTABLE"
+    unstable = assess({"k1_n_per_m": 1.8 * crit, "k2_n_per_m": 1.8 * crit, "controller": 0.0})
+    assert unstable.verdict == "UNSTABLE", unstable.report
     assert not assess({"fsm_eps1_m": -0.05}).valid                    # ε2 < ε1 violated
     assert validate_values({"k1_n_per_m": 5.0}) and validate_values({"nope": 1.0})
     assert validate_values({"k1_n_per_m": math.nan})
     assert not validate_values({"k1_n_per_m": 120.0, "horizon_steps": 60.0})
+
+
+def test_the_panel_judges_the_plant_the_server_runs() -> None:
+    """One truth: the panel's pole for the server's defaults is what the server computes."""
+    from controller.stability import stability_report
+    from server.console.gains import default_values
+    from server.pair_controller import Setup
+    rep = stability_report(Setup().pair, Setup().mpc)       # what ServerLoop() starts with
+    a = assess(default_values())
+    assert a.report.magnitude == pytest.approx(rep.magnitude, abs=1e-12)
+    assert a.k_eq_n_per_m == pytest.approx(Setup().pair.k_eq_n_per_m("x"))
 
 
 def test_only_the_holder_commands() -> None:
@@ -153,6 +166,8 @@ def test_page_connects_and_shows_both_robots(page, console) -> None:
     page.get_by_text("robot 1", exact=True).first.wait_for(state="attached", timeout=5000)
     page.get_by_text("robot 2", exact=True).first.wait_for(state="attached", timeout=5000)
     assert page.get_by_role("button", name="Forward").is_disabled()       # not in control yet
+    page.get_by_text("RUNNING", exact=True).wait_for(timeout=5000)        # the banner
+    assert page.get_by_role("button", name="Release E-STOP / resume").is_disabled()
 
 
 def test_forward_publishes_a_velocity_goal(page, console, pair) -> None:
@@ -179,20 +194,36 @@ def test_keq_slider_publishes_params(page, pair) -> None:
 
 def test_near_critical_keq_needs_confirmation(page, pair) -> None:
     box = field(page, "K_eq [N/m] (sets K1 = K2 = 2 K_eq)")
-    box.fill("79.5")
+    box.fill("100")                          # NAO pair, Q_d 1e-4: |λ| ≈ 0.996
     box.press("Enter")
     page.get_by_text(re.compile(r"NEAR CRITICAL|UNSTABLE")).first.wait_for(timeout=5000)
     confirm = page.get_by_role("button", name="Confirm and apply")
     confirm.wait_for(timeout=5000)
-    time.sleep(1.0)
-    assert not [m for m in pair.messages("params") if m.values.get("k1_n_per_m") == 159.0]
+    assert not [m for m in pair.messages("params") if m.values.get("k1_n_per_m") == 200.0]
     confirm.click()
-    msg = pair.wait_for("params", lambda m: m.values.get("k1_n_per_m") == 159.0)
-    assert msg.values["k2_n_per_m"] == 159.0
+    msg = pair.wait_for("params", lambda m: m.values.get("k1_n_per_m") == 200.0)
+    assert msg.values["k2_n_per_m"] == 200.0
+    page.get_by_text(re.compile("confirmed and sent")).wait_for(timeout=5000)
+    page.get_by_text(re.compile("needs confirmation")).wait_for(state="detached", timeout=5000)
+    box.fill("50")                           # back to the server's default (stable)
+    box.press("Enter")
+    pair.wait_for("params", lambda m: m.values.get("k1_n_per_m") == 100.0)
+
+
+def _updates(console, n: int, timeout_s: float = 15.0) -> None:
+    """Wait until every panel has shown ``n`` more snapshots (no fixed sleep)."""
+    start = {c: p.updates for c, p in console.panels.items()}
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if all(console.panels[c].updates >= u + n for c, u in start.items() if c in console.panels):
+            return
+        time.sleep(0.02)
+    raise AssertionError(f"the panels did not update {n} times in {timeout_s} s")
 
 
 def test_estop_within_one_second(page, pair) -> None:
-    """From the browser's click event (page clock = wall clock) to the EStop on Zenoh."""
+    """From the browser's click event (page clock = wall clock) to the EStop on Zenoh; then
+    the latched look, the banner's next action, resume, and "press Forward"."""
     page.evaluate("() => document.addEventListener('click', () => { window.__clickMs = "
                   "Date.now(); }, {capture: true, once: true})")
     t0 = time.time()
@@ -203,8 +234,52 @@ def test_estop_within_one_second(page, pair) -> None:
     assert t0 - 0.05 <= clicked <= received
     assert received - clicked < 1.0
     page.get_by_text(re.compile(r"Server: ESTOP")).wait_for(timeout=5000)
-    page.get_by_role("button", name="Release E-STOP / resume").click()
+    page.get_by_role("button", name="E-STOP LATCHED").wait_for(timeout=5000)
+    page.get_by_text(re.compile(r"Next:.*Release E-STOP / resume")).wait_for(timeout=5000)
+    resume = page.get_by_role("button", name="Release E-STOP / resume")
+    page.wait_for_function("b => !b.disabled", arg=resume.element_handle(), timeout=5000)
+    resume.click()
     pair.wait_for("estop", lambda m: not m.engage)
+    page.get_by_text(re.compile("press Forward")).wait_for(timeout=5000)
+    page.get_by_role("button", name="E-STOP", exact=True).wait_for(timeout=5000)
+    page.wait_for_function("b => b.disabled", arg=resume.element_handle(), timeout=5000)
+
+
+def test_halted_slider_is_applied_not_reverted(page, console, pair) -> None:
+    pair.halt("robot 1: state stale (214 ms)")
+    page.get_by_text(re.compile(r"Reason: robot 1: state stale")).wait_for(timeout=5000)
+    box = field(page, "carried mass m0 [kg]")
+    box.fill("0.7")
+    box.press("Enter")
+    pair.wait_for("params", lambda m: m.values.get("m0_kg") == 0.7)
+    page.get_by_text(re.compile("the pair is HALTED: the server applies it now")).wait_for(
+        timeout=5000)
+    _updates(console, 10)                    # 2 s of the panel following an old Diag
+    assert float(box.input_value()) == 0.7
+    resume = page.get_by_role("button", name="Release E-STOP / resume")
+    page.wait_for_function("b => !b.disabled", arg=resume.element_handle(), timeout=5000)
+    resume.click()
+    page.get_by_text("RUNNING", exact=True).wait_for(timeout=5000)
+    _updates(console, 10)
+    assert float(box.input_value()) == 0.7
+    assert console.panels[client_id(console)].tuning.awaiting == {}   # the Diag confirmed it
+
+
+def test_camera_follows_the_pair(page, console, pair) -> None:
+    panel = console.panels[client_id(console)]
+    page.get_by_role("button", name="Forward").click()
+    x0 = float(panel.client.camera.look_at[0])
+    deadline = time.monotonic() + 15.0
+    while float(panel.client.camera.look_at[0]) < x0 + 0.03:
+        assert time.monotonic() < deadline, "the camera did not follow the walking pair"
+        time.sleep(0.05)
+    page.get_by_label("Camera follows the pair").uncheck()
+    _updates(console, 2)
+    held, walked = float(panel.client.camera.look_at[0]), pair.x[0]
+    _updates(console, 10)
+    assert pair.x[0] - walked > 0.02 and abs(float(panel.client.camera.look_at[0]) - held) < 1e-9
+    page.get_by_role("button", name="Stop", exact=True).click()
+    page.get_by_label("Camera follows the pair").check()
 
 
 def test_second_browser_views_only(browser, console, pair) -> None:
@@ -215,6 +290,13 @@ def test_second_browser_views_only(browser, console, pair) -> None:
         other.get_by_text(re.compile("control held by")).wait_for(timeout=30000)
         assert other.get_by_role("button", name="Forward").is_disabled()
         assert other.get_by_role("button", name="E-STOP", exact=True).is_enabled()
+        box = field(other, "carried mass m0 [kg]")
+        box.fill("2.5")
+        box.press("Enter")
+        other.get_by_text(re.compile("view only: take control")).wait_for(timeout=5000)
+        other.wait_for_function("e => parseFloat(e.value) === 0.7", arg=box.element_handle(),
+                                timeout=5000)
+        assert not [m for m in pair.messages("params") if m.values.get("m0_kg") == 2.5]
     finally:
         ctx.close()
 
@@ -240,6 +322,13 @@ def test_cross_origin_websocket_refused(console) -> None:
 def test_plots_and_screenshot(page, console, pair) -> None:
     assert len(console.plots.handles) == 5
     assert all(len(h.data[0]) > 10 for h, _ in console.plots.handles.values())
+    compute, cols = console.plots.handles["Compute per tick [ms]"]
+    assert np.allclose(compute.data[1 + cols.index("tick_ms")], 1.0)      # Diag.tick_s 1 ms
+    zmp, cols = console.plots.handles["ZMP − CoM ref, robot 1 [cm]"]
+    assert np.allclose(zmp.data[1 + cols.index("zmp1_x")], 0.4)           # 4 mm ahead, in cm
+    page.get_by_text(re.compile(r"slips detected 2")).wait_for(timeout=5000)
+    page.get_by_text(re.compile(r"m0 est 0\.75 kg")).wait_for(timeout=5000)
+    page.get_by_text(re.compile(r"OSQP 0\.\d\d ms")).wait_for(timeout=5000)
     close = page.locator("button.mantine-Notification-closeButton")
     if close.count():
         close.first.click()

@@ -20,6 +20,7 @@ import viser
 
 from server import transport
 from server.console import security
+from server.console.banner import pair_condition
 from server.console.commands import Commander, ControlArbiter
 from server.console.controls import ClientPanel
 from server.console.extras import DemoMenu, RecordPanel
@@ -31,7 +32,6 @@ log = logging.getLogger("tandem.console")
 
 PLOT_PERIOD_S = 0.2
 STATUS_PERIOD_S = 0.2
-PARAM_SYNC_PERIOD_S = 0.5
 
 
 class Console:
@@ -163,12 +163,12 @@ class Console:
         if panel is not None:
             panel._report(sent)
 
-    def _holder_changed(self, holder: int | None) -> None:
+    def _holder_changed(self, holder: int | None, previous: int | None) -> None:
         with self._panels_lock:
             panels = list(self.panels.values())
         for panel in panels:
             try:
-                panel.set_holder(holder)
+                panel.set_holder(holder, previous)
             except Exception:      # noqa: BLE001 - a closing client must not break the others
                 log.debug("could not update a panel", exc_info=True)
         log.info("control: %s", "nobody" if holder is None else self.commander.operator(holder))
@@ -177,21 +177,18 @@ class Console:
     def _draw_loop(self) -> None:
         period = 1.0 / self.rate_hz
         next_t = time.monotonic()
-        last_plot = last_status = last_sync = 0.0
+        last_plot = last_status = 0.0
         while not self._stop.is_set():
             now = time.monotonic()
             try:
                 self._draw(now, now - last_plot >= PLOT_PERIOD_S,
-                           now - last_status >= STATUS_PERIOD_S,
-                           now - last_sync >= PARAM_SYNC_PERIOD_S)
+                           now - last_status >= STATUS_PERIOD_S)
             except Exception:      # noqa: BLE001 - drawing must go on
                 log.exception("console draw failed")
             if now - last_plot >= PLOT_PERIOD_S:
                 last_plot = now
             if now - last_status >= STATUS_PERIOD_S:
                 last_status = now
-            if now - last_sync >= PARAM_SYNC_PERIOD_S:
-                last_sync = now
             took = time.monotonic() - now
             self.draw_times_s.append(took)
             self.draw_s_max = max(self.draw_s_max, took)
@@ -203,7 +200,7 @@ class Console:
                 delay = 0.0
             self._stop.wait(delay)
 
-    def _draw(self, now: float, plots: bool, status: bool, sync: bool) -> None:
+    def _draw(self, now: float, plots: bool, status: bool) -> None:
         server, scene = self.server, self.scene
         if server is None or scene is None:
             return
@@ -215,11 +212,15 @@ class Console:
             if status:
                 self.status_md.content = status_markdown(
                     snap, self.alive.alive(), list(self.commander.log), self.policy.refused)
-        if sync and snap.diag is not None and snap.diag.msg.params:
+        if status:
+            cond = pair_condition(snap, self.alive.alive())
             with self._panels_lock:
                 panels = list(self.panels.values())
             for panel in panels:
-                panel.sync_params(snap.diag.msg.params)
+                try:
+                    panel.update(cond, snap, now)
+                except Exception:      # noqa: BLE001 - a closing client must not break the others
+                    log.debug("could not update a panel", exc_info=True)
 
     # --- for tests and embedding ------------------------------------------------------------
     def draw_stats(self) -> dict[str, float]:

@@ -41,9 +41,11 @@ class Sent:
 
 
 class ControlArbiter:
-    """At most one client id holds control; ``on_change(holder)`` runs after each change."""
+    """At most one client id holds control; ``on_change(holder, previous)`` runs after each
+    change."""
 
-    def __init__(self, on_change: Callable[[int | None], None] | None = None) -> None:
+    def __init__(self, on_change: Callable[[int | None, int | None], None] | None = None
+                 ) -> None:
         self._lock = threading.Lock()
         self._holder: int | None = None
         self._on_change = on_change
@@ -55,10 +57,10 @@ class ControlArbiter:
 
     def _set(self, holder: int | None) -> None:
         with self._lock:
-            changed = holder != self._holder
+            previous = self._holder
             self._holder = holder
-        if changed and self._on_change is not None:
-            self._on_change(holder)
+        if holder != previous and self._on_change is not None:
+            self._on_change(holder, previous)
 
     def take(self, client_id: int) -> None:
         """``client_id`` takes control (from whoever held it)."""

@@ -1,38 +1,40 @@
-"""One browser client's control panel: E-STOP, control hand-over, teleoperation, tuning, sim.
+"""One browser client's control panel: the state banner, E-STOP, control hand-over,
+teleoperation, tuning (:mod:`tuning_panel`), the camera and the simulation.
 
 Built per client (``client.gui``) so a viewer's command widgets can be disabled while another
 client holds control. Callbacks only validate and publish through :class:`Commander`; they never
-touch controller objects and never wait for the server. A tuning change is judged first
-(:func:`gains.assess`); one that is invalid is never sent, one that is unstable or near critical
-waits for the "Confirm" button.
+touch controller objects and never wait for the server. :meth:`ClientPanel.update` (from the
+console's draw thread) shows the pair's :class:`~server.console.banner.Condition`: a loud banner
+with the reason and the next action, a latched-looking E-STOP, *Release E-STOP / resume*
+enabled only when something is stopped, and "press Forward" after a resume.
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable, Mapping
+import time
+from collections.abc import Callable
 from typing import Any
 
+import numpy as np
 import viser
 
-from controller.params import CONTROLLERS
+from server.console.banner import Condition, banner_markdown
+from server.console.camera import CameraFollow, pair_centre
 from server.console.commands import MAX_SPEED_M_S, MAX_TURN_RAD_S, Commander, Sent
-from server.console.gains import Assessment, assess, default_values
-from server.tuning import TUNABLES, Tunable
+from server.console.feed import Snapshot
+from server.console.tuning_panel import KEQ_LABEL, TuningPanel
 
-LOG_SLIDERS = ("q_e", "r")                     # shown as log10 sliders
-KEQ_LABEL = "K_eq [N/m] (sets K1 = K2 = 2 K_eq)"
+__all__ = ["ClientPanel", "KEQ_LABEL"]
+
 TELEOP = {  # label -> (vx, vy, wz) as multiples of (speed, speed, turn rate); hotkey
     "Forward": ((1, 0, 0), "arrowup"), "Back": ((-1, 0, 0), "arrowdown"),
     "Left": ((0, 1, 0), "A"), "Right": ((0, -1, 0), "D"),
     "Turn left": ((0, 0, 1), "arrowleft"), "Turn right": ((0, 0, -1), "arrowright"),
     "Stop": ((0, 0, 0), "space"),
 }
-
-
-def slider_label(t: Tunable) -> str:
-    base = f"log10 {t.label}" if t.name in LOG_SLIDERS else t.label
-    return f"{base} [{t.unit}]" if t.unit else base
+RESUME_HINT_S = 30.0
+RESUME_HINT = ("the robots stand still after a resume: press <i>Forward</i> (↑) or "
+               "<i>Start walking to goal</i>")
 
 
 class ClientPanel:
@@ -44,17 +46,20 @@ class ClientPanel:
         self.cid = client.client_id
         self.cmd = commander
         self._goal_pose = goal_pose
-        self.applied: dict[str, float] = default_values()
-        self.pending: dict[str, float] = {}
-        self.assessment: Assessment = assess(self.applied)
         self._commands: list[Any] = []          # disabled unless this client holds control
-        self._inputs: dict[str, Any] = {}
+        self.mine = False
+        self.condition: Condition | None = None
+        self._hint_until = 0.0
+        self._centre: np.ndarray | None = None
+        self.updates = 0                        # calls of update(), for tests
         gui = client.gui
+        self.banner = gui.add_html(banner_markdown(Condition("warn", "CONNECTING")), order=-1.0)
         # always visible, always enabled: E-STOP
         self.estop = gui.add_button("E-STOP", color="red", icon=viser.Icon.HAND_STOP, order=0.0,
                                     hint="Stop both robots now (any client may press it)")
         self.estop.on_click(lambda ev: self._report(self.cmd.estop(ev.client_id, True)))
-        self.resume = self._button(gui, "Release E-STOP / resume", order=0.1, color="green")
+        self.resume = gui.add_button("Release E-STOP / resume", order=0.1, color="green",
+                                     disabled=True)
         self.resume.on_click(lambda ev: self._report(self.cmd.estop(ev.client_id, False)))
         self.control_md = gui.add_markdown("", order=1.0)
         self.take = gui.add_button("Take control", order=1.1, color="blue")
@@ -63,16 +68,25 @@ class ClientPanel:
         self.give.on_click(lambda ev: self.cmd.arbiter.release(self.cid))
         self.feedback = gui.add_markdown("_no command sent yet_", order=1.3)
         self._teleop(gui)
-        self._tuning(gui)
+        self.tuning = TuningPanel(gui, self.cid, commander, self._report, self._register)
+        self.camera = CameraFollow(client.camera)
+        with gui.add_folder("View", order=4.5):
+            self.follow = gui.add_checkbox("Camera follows the pair", True)
+            self.follow.on_update(lambda ev: setattr(self.camera, "enabled",
+                                                     bool(self.follow.value)))
+            gui.add_button("Recentre view").on_click(
+                lambda ev: self.camera.recentre(self._centre))
         if simulation:
             self._simulation(gui)
         self.set_holder(commander.arbiter.holder)
 
     # --- building ----------------------------------------------------------------------------
-    def _button(self, gui: Any, label: str, **kw: Any) -> Any:
-        handle = gui.add_button(label, **kw)
+    def _register(self, handle: Any) -> Any:
         self._commands.append(handle)
         return handle
+
+    def _button(self, gui: Any, label: str, **kw: Any) -> Any:
+        return self._register(gui.add_button(label, **kw))
 
     def _teleop(self, gui: Any) -> None:
         with gui.add_folder("Teleoperation", order=3.0):
@@ -91,36 +105,6 @@ class ClientPanel:
             gui.add_markdown("Keys: ↑/↓ forward/back, A/D left/right, ←/→ turn, space stop. "
                              "Drag the gizmo to set the goal pose.")
 
-    def _tuning(self, gui: Any) -> None:
-        with gui.add_folder("Tuning", order=4.0):
-            self.pole_md = gui.add_markdown(self.assessment.markdown())
-            self.confirm = self._button(gui, "Confirm and apply", color="orange", visible=False)
-            self.confirm.on_click(lambda ev: self._confirm(ev.client_id))
-            self.revert = self._button(gui, "Revert to applied values")
-            self.revert.on_click(lambda ev: self._revert())
-            keq = self.applied["k1_n_per_m"] * self.applied["k2_n_per_m"] / (
-                self.applied["k1_n_per_m"] + self.applied["k2_n_per_m"])
-            self.keq = gui.add_slider(KEQ_LABEL, 5.0, 500.0, 0.1, round(keq, 1))
-            self._commands.append(self.keq)
-            self.keq.on_update(lambda ev: self._keq_changed(ev.client_id))
-            for t in TUNABLES:
-                handle = self._input(gui, t, self.applied[t.name])
-                self._inputs[t.name] = handle
-                self._commands.append(handle)
-                handle.on_update(lambda ev, t=t: self._changed(ev.client_id, t, ev.target.value))
-
-    @staticmethod
-    def _input(gui: Any, t: Tunable, value: float) -> Any:
-        label = slider_label(t)
-        if t.name == "controller":
-            return gui.add_dropdown(label, CONTROLLERS, initial_value=CONTROLLERS[int(value)])
-        if t.integer and t.hi - t.lo == 1:
-            return gui.add_checkbox(label, bool(value))
-        if t.name in LOG_SLIDERS:
-            return gui.add_slider(label, math.log10(t.lo), math.log10(t.hi), 0.1,
-                                  round(math.log10(value), 1))
-        return gui.add_slider(label, t.lo, t.hi, t.step, value)
-
     def _simulation(self, gui: Any) -> None:
         with gui.add_folder("Simulation", order=5.0):
             self.slip_cm = gui.add_slider("Slip size [cm]", -5.0, 5.0, 0.5, 2.0)
@@ -138,11 +122,13 @@ class ClientPanel:
                 lambda ev: self._report(self.cmd.sim(ev.client_id, "reset")))
 
     # --- state from the app ------------------------------------------------------------------
-    def set_holder(self, holder: int | None) -> None:
-        """Enable the command widgets only for the client holding control."""
-        mine = holder == self.cid
+    def set_holder(self, holder: int | None, previous: int | None = None) -> None:
+        """Enable the command widgets only for the client holding control; tell a client that
+        lost control who took it."""
+        self.mine = mine = holder == self.cid
         for handle in self._commands:
             handle.disabled = not mine
+        self._enable_resume()
         me = self.cmd.operator(self.cid)
         if mine:
             self.control_md.content = f"**In control** as `{me}`"
@@ -151,34 +137,39 @@ class ClientPanel:
         else:
             self.control_md.content = (f"Viewing as `{me}` — control held by "
                                        f"`{self.cmd.operator(holder)}`")
+            if previous == self.cid:
+                self.client.add_notification(
+                    "Control taken", f"`{self.cmd.operator(holder)}` took control from you.",
+                    color="orange", auto_close_seconds=10.0)
 
-    def sync_params(self, server_values: Mapping[str, float]) -> None:
-        """Show the server's parameter values when this client has nothing pending."""
-        if self.pending:
-            return
-        changed = {k: float(v) for k, v in server_values.items()
-                   if k in self._inputs and abs(self.applied.get(k, math.nan) - v) > 1e-12}
-        if not changed:
-            return
-        self.applied.update(changed)
-        self._show(self.applied)
-        self.assessment = assess(self.applied)
-        self.pole_md.content = self.assessment.markdown()
+    def _enable_resume(self) -> None:
+        stopped = self.condition is not None and self.condition.stopped
+        self.resume.disabled = not (self.mine and stopped)
 
-    def _show(self, values: Mapping[str, float]) -> None:
-        """Set the widgets (programmatic sets call callbacks with client None: ignored)."""
-        for t in TUNABLES:
-            handle, v = self._inputs[t.name], values[t.name]
-            if t.name == "controller":
-                handle.value = CONTROLLERS[int(v)]
-            elif t.integer and t.hi - t.lo == 1:
-                handle.value = bool(v)
-            elif t.name in LOG_SLIDERS:
-                handle.value = round(math.log10(v), 1)
-            else:
-                handle.value = v
-        self.keq.value = round(values["k1_n_per_m"] * values["k2_n_per_m"]
-                               / (values["k1_n_per_m"] + values["k2_n_per_m"]), 1)
+    def update(self, cond: Condition, snap: Snapshot, now: float) -> None:
+        """Show ``cond`` (banner, E-STOP look, resume) and the server's parameters; follow the
+        pair with the camera."""
+        before = self.condition
+        self.condition = cond
+        if before is not None and before.stopped and cond.state == "RUNNING" and not cond.stopped:
+            self._hint_until = now + RESUME_HINT_S
+        diag = snap.diag.msg if snap.diag is not None else None
+        if diag is not None and diag.walking:
+            self._hint_until = 0.0
+        hint = RESUME_HINT if cond.level == "ok" and now < self._hint_until else ""
+        _set(self.banner, "content", banner_markdown(cond, hint))
+        _set(self.estop, "label", "E-STOP LATCHED" if cond.latched else "E-STOP")
+        _set(self.estop, "icon", viser.Icon.LOCK if cond.latched else viser.Icon.HAND_STOP)
+        _set(self.estop, "color", "dark" if cond.latched else "red")
+        if before is None or before.stopped != cond.stopped:
+            self._enable_resume()
+        self.tuning.server_state = cond.state
+        if snap.diag is not None:
+            status = snap.status.msg.message if snap.status is not None else ""
+            self.tuning.sync(snap.diag.msg, snap.diag.age_s, status)
+        self._centre = _centre(snap)
+        self.camera.update(self._centre)
+        self.updates += 1
 
     # --- callbacks ---------------------------------------------------------------------------
     def _report(self, sent: Sent) -> None:
@@ -189,62 +180,21 @@ class ClientPanel:
         v, w = float(self.speed.value), float(self.turn.value)
         self._report(self.cmd.velocity(client_id, mult[0] * v, mult[1] * v, mult[2] * w))
 
-    @staticmethod
-    def _to_value(t: Tunable, shown: Any) -> float:
-        if t.name == "controller":
-            return float(CONTROLLERS.index(shown))
-        if t.name in LOG_SLIDERS:
-            return min(t.hi, max(t.lo, 10.0 ** float(shown)))
-        return float(shown)
 
-    def _keq_changed(self, client_id: int | None) -> None:
-        if client_id is None:
-            return
-        k = 2.0 * float(self.keq.value)
-        self.pending.update(k1_n_per_m=k, k2_n_per_m=k)
-        for name in ("k1_n_per_m", "k2_n_per_m"):
-            self._inputs[name].value = k
-        self._evaluate(client_id)
+def _set(handle: Any, attr: str, value: Any) -> None:
+    """Assign only a change (each assignment is a message to the browser)."""
+    if getattr(handle, attr) != value:
+        setattr(handle, attr, value)
 
-    def _changed(self, client_id: int | None, t: Tunable, shown: Any) -> None:
-        if client_id is None:
-            return
-        self.pending[t.name] = self._to_value(t, shown)
-        self._evaluate(client_id)
 
-    def _evaluate(self, client_id: int) -> None:
-        values = {**self.applied, **self.pending}
-        self.assessment = a = assess(values)
-        self.pole_md.content = a.markdown()
-        if not a.valid:
-            self.confirm.visible = False
-            self._report(Sent(False, self.cmd.operator(client_id), f"not sent: {a.error}", 0.0))
-        elif a.ok:
-            self.confirm.visible = False
-            self._send(client_id)
-        else:
-            self.confirm.visible = True
-            self._report(Sent(False, self.cmd.operator(client_id),
-                              f"not sent: {a.verdict} setting needs confirmation", 0.0))
-
-    def _send(self, client_id: int | None) -> None:
-        if not self.pending:
-            return
-        sent = self.cmd.params(client_id, self.pending)
-        self._report(sent)
-        if sent.ok:
-            self.applied.update(self.pending)
-            self.pending.clear()
-
-    def _confirm(self, client_id: int | None) -> None:
-        a = assess({**self.applied, **self.pending})
-        if a.valid:
-            self.confirm.visible = False
-            self._send(client_id)
-
-    def _revert(self) -> None:
-        self.pending.clear()
-        self.confirm.visible = False
-        self._show(self.applied)
-        self.assessment = assess(self.applied)
-        self.pole_md.content = self.assessment.markdown()
+def _centre(snap: Snapshot) -> np.ndarray | None:
+    """The pair's centre from both robots' reported torso (or CoM) positions."""
+    xy = []
+    for rid in (1, 2):
+        rec = snap.states.get(rid)
+        p = None if rec is None else (rec.msg.torso_xyz_m if rec.msg.torso_xyz_m is not None
+                                      else rec.msg.com_pos_m)
+        if p is None:
+            return None
+        xy.append(p)
+    return pair_centre(*xy)

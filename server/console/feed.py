@@ -22,12 +22,15 @@ HISTORY_S = 10.0                 # plotted window, s
 HISTORY_ROWS = 1200              # ring-buffer length (20 s at 60 Hz)
 DEFAULT_REL_DISP_BOUNDS_M = (-0.05, 0.05)
 
-# one column per plotted quantity (t_s first)
+# one column per plotted quantity (t_s first). ZMPs are in cm relative to the robot's CoM
+# reference (eq. 2: z = x_c − (h/g) ẍ_c): the pair's frame, so sway and error read after metres
+# of walking; Δ in cm; times in ms.
 COLUMNS = ("t_s",
            "zmp1_x", "zmp1_ref_x", "zmp1_y", "zmp1_ref_y",
            "zmp2_x", "zmp2_ref_x", "zmp2_y", "zmp2_ref_y",
-           "rel_disp", "rel_disp_lo", "rel_disp_hi",
-           "force1", "force2", "solve_ms")
+           "rel_disp", "rel_disp_measured", "rel_disp_lo", "rel_disp_hi",
+           "force1", "force2", "solve_ms", "tick_ms")
+CM_PER_M = 100.0
 
 
 @dataclass(frozen=True)
@@ -54,12 +57,15 @@ def _row(d: schemas.Diag) -> tuple[float, ...]:
             out += [math.nan] * 4
             continue
         zmp = r.zmp_measured_m if r.zmp_measured_m is not None else r.zmp_model_m
-        out += [zmp[0], r.zmp_ref_m[0], zmp[1], r.zmp_ref_m[1]]
+        cx, cy = r.com_ref_m
+        out += [CM_PER_M * (zmp[0] - cx), CM_PER_M * (r.zmp_ref_m[0] - cx),
+                CM_PER_M * (zmp[1] - cy), CM_PER_M * (r.zmp_ref_m[1] - cy)]
     lo, hi = d.rel_disp_bounds_m or (d.params.get("rel_disp_min_m", DEFAULT_REL_DISP_BOUNDS_M[0]),
                                      d.params.get("rel_disp_max_m", DEFAULT_REL_DISP_BOUNDS_M[1]))
-    out += [d.rel_disp_m, lo, hi]
+    measured = math.nan if d.rel_disp_measured_m is None else d.rel_disp_measured_m
+    out += [CM_PER_M * v for v in (d.rel_disp_m, measured, lo, hi)]
     out += [by_robot[rid].interaction_force_n if rid in by_robot else math.nan for rid in (1, 2)]
-    out.append(d.solver_time_s * 1e3)
+    out += [d.solver_time_s * 1e3, d.tick_s * 1e3]
     return tuple(out)
 
 

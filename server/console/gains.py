@@ -1,32 +1,40 @@
 """Client-side assessment of a slider setting before it is sent (no GUI, no I/O).
 
-:func:`assess` maps the tunables' values onto the controller's parameter dataclasses
-(:func:`server.tuning.apply_values`), checks the FSM thresholds with :class:`SyncParams`, and
-computes the closed-loop dominant pole with :func:`controller.stability.stability_report`.
+:func:`assess` maps the tunables' values onto the parameter dataclasses of the plant the server
+runs (:func:`server_setup`, the :class:`~server.pair_controller.Setup` that ``tandem serve``
+starts with; :func:`server.tuning.apply_values` as in the server), checks the FSM thresholds
+with :class:`SyncParams`, and computes the closed-loop dominant pole with
+:func:`controller.stability.stability_report` — the same call the server makes for
+``Diag.dominant_pole_abs``, so the tuning panel and the status show one number.
 A setting that is not ``ok`` (unstable, or |λ| ≥ CRITICAL_BAND) must be confirmed before it is
 sent.
 """
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from controller.params import MpcParams, PairParams
 from controller.stability import CRITICAL_BAND, StabilityReport, stability_report
 from controller.sync_fsm import SyncParams
+from server.pair_controller import Setup
 from server.tuning import apply_values, current_values
 
-DEFAULT_EXTRA: dict[str, float] = {
-    "fsm_eps1_m": SyncParams.eps1_m, "fsm_eps2_m": SyncParams.eps2_m,
-    "fsm_eps3_m": SyncParams.eps3_m, "fsm_eps4_m": SyncParams.eps4_m,
-    "step_length_m": 0.04,
-}
+
+@functools.cache
+def server_setup() -> Setup:
+    """The set-up a fresh ``tandem serve`` runs (``ServerLoop``'s default: NAO pair geometry,
+    its MPC weights and FSM thresholds)."""
+    return Setup()
 
 
 def default_values() -> dict[str, float]:
-    """The tunables at the controller's defaults (what a fresh server runs)."""
-    return current_values(PairParams(), MpcParams(), DEFAULT_EXTRA)
+    """The tunables as a fresh server runs them."""
+    s = server_setup()
+    return current_values(s.pair, s.mpc, {
+        "fsm_eps1_m": s.sync.eps1_m, "fsm_eps2_m": s.sync.eps2_m,
+        "fsm_eps3_m": s.sync.eps3_m, "fsm_eps4_m": s.sync.eps4_m})
 
 
 def k_eq(k1: float, k2: float) -> float:
@@ -60,8 +68,9 @@ class Assessment:
             return "UNSTABLE"
         return "NEAR CRITICAL" if self.report.near_critical else "stable"
 
-    def markdown(self) -> str:
-        """The live pole read-out for the tuning panel."""
+    def markdown(self, applied: bool = False) -> str:
+        """The pole read-out for the tuning panel (``applied``: this setting was sent, so no
+        confirmation is pending)."""
         lines = [f"**K_eq = {self.k_eq_n_per_m:.1f} N/m** (K1 K2 / (K1 + K2))"]
         if self.error:
             lines.append(f"**INVALID** — {self.error}")
@@ -72,6 +81,8 @@ class Assessment:
         lines.append(f"dominant pole |λ| = **{r.magnitude:.5f}** (critical K_eq* = {crit})")
         if r.ok:
             lines.append("stable")
+        elif applied:
+            lines.append(f"**{self.verdict}** (|λ| ≥ {CRITICAL_BAND} or ≥ 1): confirmed and sent")
         else:
             lines.append(f"**{self.verdict}** (|λ| ≥ {CRITICAL_BAND} or ≥ 1): "
                          "needs confirmation before it is applied")
@@ -83,8 +94,9 @@ def assess(values: Mapping[str, float]) -> Assessment:
     full = default_values()
     full.update({k: float(v) for k, v in values.items()})
     keq = k_eq(full["k1_n_per_m"], full["k2_n_per_m"])
+    base = server_setup()
     try:
-        pair, mpc, rest = apply_values(PairParams(), MpcParams(), full)
+        pair, mpc, rest = apply_values(base.pair, base.mpc, full)
         SyncParams(eps1_m=rest["fsm_eps1_m"], eps2_m=rest["fsm_eps2_m"],
                    eps3_m=rest["fsm_eps3_m"], eps4_m=rest["fsm_eps4_m"])
         if full["rel_disp_min_m"] >= full["rel_disp_max_m"]:

@@ -1,7 +1,9 @@
 """Live uPlot charts (numeric x axis: controller time in s) and the status panel.
 
-Charts: ZMP vs reference (x and y) per robot, the CoM distance x_c2 − x_c1 − L with its eq. 20
-bounds, the interaction force per robot, and the MPC solve time. The status panel shows the
+Charts: ZMP and its reference per robot (x and y, cm, relative to the robot's CoM reference so
+they read after metres of walking), the CoM distance x_c2 − x_c1 − L (model and measured) with
+its eq. 20 bounds, the interaction force per robot, and the compute per tick (the tick's time
+and OSQP's, auto-scaled). The status panel shows the
 server state, FSM state, loop rate and overruns, each robot's link (liveliness, state age),
 fallbacks, rejected messages and who sent the last commands. Both are shared by all clients.
 """
@@ -15,29 +17,56 @@ import numpy as np
 import viser
 import viser.uplot as uplot
 
+from server import schemas
 from server.console.commands import Sent
 from server.console.feed import History, Snapshot
 
 BLUE, RED, GREY = "rgb(60,120,230)", "rgb(220,70,60)", "rgb(120,120,120)"
 LIGHT_BLUE, LIGHT_RED = "rgba(60,120,230,0.45)", "rgba(220,70,60,0.45)"
-FSM_NAMES = {0: "none", 1: "1 nominal", 2: "2 too close", 3: "3 arms at limit (close)",
+REL_DISP_CHART = "CoM distance x_c2 − x_c1 − L [cm]"
+FSM_NAMES = {0: "0 (controller not running)", 1: "1 nominal", 2: "2 too close", 3: "3 arms at limit (close)",
              4: "4 too far", 5: "5 arms at limit (far)"}
 
 # chart title -> (y label, [(column, legend, colour, dashed)])
 CHARTS: dict[str, tuple[str, list[tuple[str, str, str, bool]]]] = {
-    "ZMP robot 1 [m]": ("m", [("zmp1_x", "x", BLUE, False), ("zmp1_ref_x", "x ref", BLUE, True),
-                              ("zmp1_y", "y", LIGHT_BLUE, False),
-                              ("zmp1_ref_y", "y ref", LIGHT_BLUE, True)]),
-    "ZMP robot 2 [m]": ("m", [("zmp2_x", "x", RED, False), ("zmp2_ref_x", "x ref", RED, True),
-                              ("zmp2_y", "y", LIGHT_RED, False),
-                              ("zmp2_ref_y", "y ref", LIGHT_RED, True)]),
-    "CoM distance x_c2 − x_c1 − L [m]": ("m", [("rel_disp", "Δ", "black", False),
-                                               ("rel_disp_lo", "e⁻", GREY, True),
-                                               ("rel_disp_hi", "e⁺", GREY, True)]),
+    "ZMP − CoM ref, robot 1 [cm]": ("cm", [
+        ("zmp1_x", "x", BLUE, False), ("zmp1_ref_x", "x ref", BLUE, True),
+        ("zmp1_y", "y", LIGHT_BLUE, False), ("zmp1_ref_y", "y ref", LIGHT_BLUE, True)]),
+    "ZMP − CoM ref, robot 2 [cm]": ("cm", [
+        ("zmp2_x", "x", RED, False), ("zmp2_ref_x", "x ref", RED, True),
+        ("zmp2_y", "y", LIGHT_RED, False), ("zmp2_ref_y", "y ref", LIGHT_RED, True)]),
+    REL_DISP_CHART: ("cm", [("rel_disp", "Δ model", "black", False),
+                            ("rel_disp_measured", "Δ measured", "darkorange", False),
+                            ("rel_disp_lo", "e⁻", GREY, True),
+                            ("rel_disp_hi", "e⁺", GREY, True)]),
     "Interaction force [N]": ("N", [("force1", "robot 1", BLUE, False),
                                     ("force2", "robot 2", RED, False)]),
-    "MPC solve time [ms]": ("ms", [("solve_ms", "solve", "purple", False)]),
+    "Compute per tick [ms]": ("ms", [("tick_ms", "tick (p50)", "teal", False),
+                                     ("solve_ms", "OSQP (0: closed form)", "purple", False)]),
 }
+
+
+def solver_text(d: schemas.Diag) -> str:
+    """What the MPC did this tick: OSQP's time, or that the closed form sufficed (OSQP is only
+    called when a bound would bind, so 0 ms is then the true solver time)."""
+    statuses = set(d.solver_status)
+    if d.controller == "lqr" or statuses == {"lqr"}:
+        how = "LQR preview (no QP)"
+    elif statuses <= {"closed-form"}:
+        how = "closed form (no bound active, OSQP not called)"
+    else:
+        how = f"OSQP {d.solver_time_s * 1e3:.2f} ms, {d.iterations} it ({', '.join(d.solver_status)})"
+    return f"{how}; tick {d.tick_s * 1e3:.2f} ms (p50)"
+
+
+def estimates_text(d: schemas.Diag) -> str:
+    """The estimators of §8.2 (eq. 21–24 Δ, eq. 29 mass) and the slip detector."""
+    meas = "not reported" if d.rel_disp_measured_m is None else \
+        f"{d.rel_disp_measured_m * 100:+.2f} cm (model {d.rel_disp_m * 100:+.2f} cm)"
+    mass = "not reported" if d.mass_est_kg is None else f"{d.mass_est_kg:.2f} kg"
+    share = "—" if d.load_share_est_robot1 is None else f"{d.load_share_est_robot1:.2f}"
+    return (f"**Estimates:** Δ measured {meas} · m0 est {mass} (robot 1 share {share}) · "
+            f"**slips detected {d.slips_detected}**")
 
 
 class PlotPanel:
@@ -57,7 +86,8 @@ class PlotPanel:
                 empty = tuple(np.zeros(2) for _ in range(len(series) + 1))
                 handle = gui.add_uplot(
                     empty, tuple(spec), title=title, aspect=2.0,
-                    scales={"x": uplot.Scale(time=False, auto=True)},
+                    scales={"x": uplot.Scale(time=False, auto=True),
+                            "y": uplot.Scale(auto=True)},
                     axes=(uplot.Axis(label="t [s]"), uplot.Axis(label=ylabel)),
                     legend=uplot.Legend(show=True))
                 self.handles[title] = (handle, cols)
@@ -72,8 +102,15 @@ class PlotPanel:
         if len(win["t_s"]) < 2:
             return
         t = win["t_s"]
-        for handle, cols in self.handles.values():
+        measured = win["rel_disp_measured"]
+        if not np.isfinite(measured).any():    # the robot sides report no arm kinematics
+            win["rel_disp_measured"] = win["rel_disp"]
+        title = REL_DISP_CHART + ("" if np.isfinite(measured).any() else
+                                  " (Δ measured: not reported)")
+        for name, (handle, cols) in self.handles.items():
             handle.data = (t,) + tuple(np.nan_to_num(win[c], nan=0.0) for c in cols)
+            if name == REL_DISP_CHART and handle.title != title:
+                handle.title = title
 
 
 def status_markdown(snap: Snapshot, alive: set[str], sent: Iterable[Sent], refused_ws: int
@@ -109,8 +146,10 @@ def status_markdown(snap: Snapshot, alive: set[str], sent: Iterable[Sent], refus
     if snap.diag is not None:
         d = snap.diag.msg
         lines.append(f"**Controller:** {d.controller}, K_eq {d.k_eq_n_per_m:.1f} N/m, |λ| "
-                     f"{d.dominant_pole_abs:.4f}{'' if d.stable else ' **UNSTABLE**'}, solve "
-                     f"{d.solver_time_s * 1e3:.2f} ms, Δ {d.rel_disp_m * 100:+.2f} cm")
+                     f"{d.dominant_pole_abs:.4f}{'' if d.stable else ' **UNSTABLE**'}, "
+                     f"Δ {d.rel_disp_m * 100:+.2f} cm, FSM {FSM_NAMES.get(d.fsm_state, d.fsm_state)}")
+        lines.append(f"**MPC:** {solver_text(d)}")
+        lines.append(estimates_text(d))
         if d.last_command:
             lines.append(f"**Last command (server):** `{d.last_operator}`: {d.last_command}")
     roles = sorted(alive)

@@ -19,7 +19,7 @@ import viser
 from server import schemas
 from server.console import security
 from server.console.feed import History, Received, Snapshot
-from server.console.plots import PlotPanel
+from server.console.plots import FSM_NAMES, PlotPanel
 from server.console.scene import PairScene
 from server.replay import Recording, ReplayPlayer
 
@@ -73,7 +73,7 @@ def replay_markdown(rec: Recording, player: ReplayPlayer, snap: Snapshot) -> str
              "", "_Replay mode: nothing is sent to any robot._"]
     if snap.diag is not None:
         d: schemas.Diag = snap.diag.msg
-        lines += ["", f"controller `{d.controller}` · FSM state {d.fsm_state} · "
+        lines += ["", f"controller `{d.controller}` · FSM {FSM_NAMES.get(d.fsm_state, d.fsm_state)} · "
                       f"Δ = {d.rel_disp_m * 100:.2f} cm · K_eq {d.k_eq_n_per_m:.0f} N/m",
                   "parameters: " + ", ".join(f"`{k}={v:g}`" for k, v in sorted(d.params.items())),
                   f"last command: {d.last_command or '—'}" +
