@@ -78,4 +78,5 @@ def run(args: argparse.Namespace) -> int:
                     pass
             except KeyboardInterrupt:
                 pass
+            console.announce_stopped()
     return 0

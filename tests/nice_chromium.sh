@@ -1,7 +1,9 @@
 #!/bin/sh
-# Debian's chromium for the browser tests, confined to the last CPU at a low priority: its
-# software WebGL (SwiftShader) must not starve the processes under test on a 2-core machine.
-# (Chromium re-prioritises some of its children; SCHED_IDLE avoided that but once left a test
-# waiting on a starved renderer, so the tests use nice.)
+# Debian's chromium for the browser tests and `tandem bench console`, confined to the last CPU
+# at a low priority: its software WebGL (SwiftShader) must not starve the processes under test
+# on a 2-core machine. Run as root, Chromium raises its GPU process's display threads to nice -8
+# and its foreground renderers to nice 0 (measured: the GPU process at -8 next to the simulator
+# at -10 made the simulator's clock 100-190 ms late and the pair HALT when a page opened), so
+# CAP_SYS_NICE is dropped from its bounding set: it cannot raise any priority above nice 15.
 last=$(($(nproc) - 1))
-exec taskset -c "$last" nice -n 15 /usr/bin/chromium "$@"
+exec setpriv --bounding-set=-sys_nice taskset -c "$last" nice -n 15 /usr/bin/chromium "$@"

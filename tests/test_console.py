@@ -282,7 +282,7 @@ def test_camera_follows_the_pair(page, console, pair) -> None:
     page.get_by_label("Camera follows the pair").check()
 
 
-def test_second_browser_views_only(browser, console, pair) -> None:
+def test_second_browser_views_only(browser, page, console, pair) -> None:
     ctx = browser.new_context()
     try:
         other = ctx.new_page()
@@ -297,6 +297,10 @@ def test_second_browser_views_only(browser, console, pair) -> None:
         other.wait_for_function("e => parseFloat(e.value) === 0.7", arg=box.element_handle(),
                                 timeout=5000)
         assert not [m for m in pair.messages("params") if m.values.get("m0_kg") == 2.5]
+        other.get_by_role("button", name="Take control").click()        # handover is told
+        page.get_by_text(re.compile(r"took control from you")).wait_for(timeout=10000)
+        page.get_by_role("button", name="Take control").click()
+        other.get_by_text(re.compile("control held by")).wait_for(timeout=10000)
     finally:
         ctx.close()
 
@@ -340,3 +344,10 @@ def test_plots_and_screenshot(page, console, pair) -> None:
     stats = console.draw_stats()
     print("draw", stats)
     assert stats["frames"] > 30 and stats["median_s"] < 1 / 30
+
+
+def test_server_stop_is_announced(page, console) -> None:
+    """Last in the file: stops the console's drawing."""
+    console.announce_stopped(linger_s=0.1)
+    page.get_by_text("SERVER STOPPED", exact=True).wait_for(timeout=5000)
+    page.get_by_text(re.compile(r"Next:.*make run")).wait_for(timeout=5000)

@@ -55,7 +55,11 @@ def _ensure_running(page, boxes) -> None:
     """A starved machine (software WebGL on 2 CPUs) can make the server HALT on a stale state;
     leaving HALTED takes an operator action, as on the real pair."""
     if boxes["status"].get()[0].state != "RUNNING":
-        page.get_by_role("button", name="Release E-STOP / resume").click()
+        resume = page.get_by_role("button", name="Release E-STOP / resume")
+        _wait(lambda: boxes["status"].get()[0].state == "RUNNING" or resume.is_enabled(), 10.0,
+              "RUNNING or resume enabled")
+        if boxes["status"].get()[0].state != "RUNNING":
+            resume.click()
         _wait(lambda: boxes["status"].get()[0].state == "RUNNING", 10.0, "RUNNING again")
 
 
@@ -161,6 +165,10 @@ def test_keq_slider_changes_the_server_parameter(page, stack) -> None:
               "Diag.params k1 = 120 N/m and K_eq = 60 N/m")
     except AssertionError as exc:
         raise AssertionError(f"{exc}; {_debug(page, boxes)}") from None
+    # one truth: the tuning panel's pole (its own computation) is the server's Diag value
+    pole = f"{boxes['diag'].get()[0].dominant_pole_abs:.5f}"
+    page.get_by_text(re.compile(rf"dominant pole \|λ\| = {pole}")).wait_for(timeout=10000)
+    page.get_by_text(re.compile(rf"Server runs:.*\|λ\| {pole}")).wait_for(timeout=10000)
 
 
 def test_estop_halts_the_pair_within_one_second(page, stack) -> None:
@@ -174,3 +182,5 @@ def test_estop_halts_the_pair_within_one_second(page, stack) -> None:
     clicked = page.evaluate("() => window.__clickMs") / 1000.0
     assert msg.stamp_s - clicked < 1.0
     page.get_by_text(re.compile(r"Server: (ESTOP|HALTED)")).wait_for(timeout=5000)
+    page.get_by_role("button", name="E-STOP LATCHED").wait_for(timeout=5000)
+    page.get_by_text(re.compile(r"Next:.*Release E-STOP / resume")).wait_for(timeout=5000)

@@ -20,7 +20,7 @@ import viser
 
 from server import transport
 from server.console import security
-from server.console.banner import pair_condition
+from server.console.banner import Condition, banner_markdown, pair_condition
 from server.console.commands import Commander, ControlArbiter
 from server.console.controls import ClientPanel
 from server.console.extras import DemoMenu, RecordPanel
@@ -30,8 +30,12 @@ from server.console.scene import PairScene
 
 log = logging.getLogger("tandem.console")
 
+# Every scene update is a WebSocket message to each browser and (viser renders on demand) one
+# frame of its WebGL renderer: 20 Hz keeps motion smooth at two thirds of 30 Hz's browser load.
+SCENE_RATE_HZ = 20.0
 PLOT_PERIOD_S = 0.2
-STATUS_PERIOD_S = 0.2
+STATUS_PERIOD_S = 0.2        # banner, E-STOP look, tuning sync, camera
+STATUS_TEXT_PERIOD_S = 0.5   # the long status markdown (re-rendered whole by each browser)
 
 
 class Console:
@@ -45,7 +49,7 @@ class Console:
 
     def __init__(self, node: transport.Node, pair: str, host: str = "127.0.0.1",
                  port: int = 8080, *, allow_remote: bool = False,
-                 extra_origins: Sequence[str] = (), rate_hz: float = 30.0,
+                 extra_origins: Sequence[str] = (), rate_hz: float = SCENE_RATE_HZ,
                  simulation: bool = True, distance_m: float = 0.20) -> None:
         security.check_bind_host(host, allow_remote)
         if node.pair != pair:
@@ -177,18 +181,16 @@ class Console:
     def _draw_loop(self) -> None:
         period = 1.0 / self.rate_hz
         next_t = time.monotonic()
-        last_plot = last_status = 0.0
+        last = {"plot": 0.0, "status": 0.0, "text": 0.0}
+        periods = {"plot": PLOT_PERIOD_S, "status": STATUS_PERIOD_S, "text": STATUS_TEXT_PERIOD_S}
         while not self._stop.is_set():
             now = time.monotonic()
+            due = {k: now - last[k] >= p for k, p in periods.items()}
             try:
-                self._draw(now, now - last_plot >= PLOT_PERIOD_S,
-                           now - last_status >= STATUS_PERIOD_S)
+                self._draw(now, due["plot"], due["status"], due["text"])
             except Exception:      # noqa: BLE001 - drawing must go on
                 log.exception("console draw failed")
-            if now - last_plot >= PLOT_PERIOD_S:
-                last_plot = now
-            if now - last_status >= STATUS_PERIOD_S:
-                last_status = now
+            last.update({k: now for k, d in due.items() if d})
             took = time.monotonic() - now
             self.draw_times_s.append(took)
             self.draw_s_max = max(self.draw_s_max, took)
@@ -200,7 +202,7 @@ class Console:
                 delay = 0.0
             self._stop.wait(delay)
 
-    def _draw(self, now: float, plots: bool, status: bool) -> None:
+    def _draw(self, now: float, plots: bool, status: bool, text: bool) -> None:
         server, scene = self.server, self.scene
         if server is None or scene is None:
             return
@@ -209,7 +211,7 @@ class Console:
             scene.update(snap, now)
             if plots:
                 self.plots.update(self.feed.history)
-            if status:
+            if text:
                 self.status_md.content = status_markdown(
                     snap, self.alive.alive(), list(self.commander.log), self.policy.refused)
         if status:
@@ -221,6 +223,28 @@ class Console:
                     panel.update(cond, snap, now)
                 except Exception:      # noqa: BLE001 - a closing client must not break the others
                     log.debug("could not update a panel", exc_info=True)
+
+    def announce_stopped(self, linger_s: float = 0.5) -> None:
+        """Say on every page that the server and this console are stopping (a closed page
+        keeps the last banner under its "disconnected" veil), then let it reach the browsers."""
+        cond = Condition("stop", "SERVER STOPPED", "tandem serve (or this console) is shutting "
+                         "down; this page has lost its connection",
+                         "restart it: <code>make run</code> (or <code>tandem serve</code>), "
+                         "then reload this page")
+        self._stop.set()                                 # the draw thread would overwrite it
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+            self._thread = None
+        with self._panels_lock:
+            panels = list(self.panels.values())
+        for panel in panels:
+            try:
+                panel.banner.content = banner_markdown(cond)
+            except Exception:      # noqa: BLE001 - stopping must finish
+                log.debug("could not update a panel", exc_info=True)
+        if self.server is not None:
+            self.server.flush()
+        time.sleep(linger_s)
 
     # --- for tests and embedding ------------------------------------------------------------
     def draw_stats(self) -> dict[str, float]:

@@ -22,6 +22,7 @@ from server.console.banner import Condition, banner_markdown
 from server.console.camera import CameraFollow, pair_centre
 from server.console.commands import MAX_SPEED_M_S, MAX_TURN_RAD_S, Commander, Sent
 from server.console.feed import Snapshot
+from server.console.scene import set_if_changed
 from server.console.tuning_panel import KEQ_LABEL, TuningPanel
 
 __all__ = ["ClientPanel", "KEQ_LABEL"]
@@ -157,10 +158,11 @@ class ClientPanel:
         if diag is not None and diag.walking:
             self._hint_until = 0.0
         hint = RESUME_HINT if cond.level == "ok" and now < self._hint_until else ""
-        _set(self.banner, "content", banner_markdown(cond, hint))
-        _set(self.estop, "label", "E-STOP LATCHED" if cond.latched else "E-STOP")
-        _set(self.estop, "icon", viser.Icon.LOCK if cond.latched else viser.Icon.HAND_STOP)
-        _set(self.estop, "color", "dark" if cond.latched else "red")
+        set_if_changed(self.banner, "content", banner_markdown(cond, hint))
+        set_if_changed(self.estop, "label", "E-STOP LATCHED" if cond.latched else "E-STOP")
+        set_if_changed(self.estop, "icon",
+                       viser.Icon.LOCK if cond.latched else viser.Icon.HAND_STOP)
+        set_if_changed(self.estop, "color", "dark" if cond.latched else "red")
         if before is None or before.stopped != cond.stopped:
             self._enable_resume()
         self.tuning.server_state = cond.state
@@ -179,12 +181,6 @@ class ClientPanel:
     def _velocity(self, client_id: int | None, mult: tuple[float, float, float]) -> None:
         v, w = float(self.speed.value), float(self.turn.value)
         self._report(self.cmd.velocity(client_id, mult[0] * v, mult[1] * v, mult[2] * w))
-
-
-def _set(handle: Any, attr: str, value: Any) -> None:
-    """Assign only a change (each assignment is a message to the browser)."""
-    if getattr(handle, attr) != value:
-        setattr(handle, attr, value)
 
 
 def _centre(snap: Snapshot) -> np.ndarray | None:

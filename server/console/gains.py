@@ -82,7 +82,8 @@ class Assessment:
         if r.ok:
             lines.append("stable")
         elif applied:
-            lines.append(f"**{self.verdict}** (|λ| ≥ {CRITICAL_BAND} or ≥ 1): confirmed and sent")
+            lines.append(f"**{self.verdict}** (|λ| ≥ {CRITICAL_BAND} or ≥ 1): "
+                         "confirmed and sent")
         else:
             lines.append(f"**{self.verdict}** (|λ| ≥ {CRITICAL_BAND} or ≥ 1): "
                          "needs confirmation before it is applied")

@@ -23,8 +23,10 @@ from server.console.feed import History, Snapshot
 
 BLUE, RED, GREY = "rgb(60,120,230)", "rgb(220,70,60)", "rgb(120,120,120)"
 LIGHT_BLUE, LIGHT_RED = "rgba(60,120,230,0.45)", "rgba(220,70,60,0.45)"
+MAX_POINTS = 300            # per series and update (10 s at 60 Hz decimated to 30 Hz)
 REL_DISP_CHART = "CoM distance x_c2 − x_c1 − L [cm]"
-FSM_NAMES = {0: "0 (controller not running)", 1: "1 nominal", 2: "2 too close", 3: "3 arms at limit (close)",
+FSM_NAMES = {0: "0 (controller not running)", 1: "1 nominal", 2: "2 too close",
+             3: "3 arms at limit (close)",
              4: "4 too far", 5: "5 arms at limit (far)"}
 
 # chart title -> (y label, [(column, legend, colour, dashed)])
@@ -55,7 +57,8 @@ def solver_text(d: schemas.Diag) -> str:
     elif statuses <= {"closed-form"}:
         how = "closed form (no bound active, OSQP not called)"
     else:
-        how = f"OSQP {d.solver_time_s * 1e3:.2f} ms, {d.iterations} it ({', '.join(d.solver_status)})"
+        how = (f"OSQP {d.solver_time_s * 1e3:.2f} ms, {d.iterations} it "
+               f"({', '.join(d.solver_status)})")
     return f"{how}; tick {d.tick_s * 1e3:.2f} ms (p50)"
 
 
@@ -101,6 +104,8 @@ class PlotPanel:
         win = history.window()
         if len(win["t_s"]) < 2:
             return
+        step = -(-len(win["t_s"]) // MAX_POINTS)            # ceil: at most MAX_POINTS a series
+        win = {k: v[::step] for k, v in win.items()}
         t = win["t_s"]
         measured = win["rel_disp_measured"]
         if not np.isfinite(measured).any():    # the robot sides report no arm kinematics
@@ -147,7 +152,8 @@ def status_markdown(snap: Snapshot, alive: set[str], sent: Iterable[Sent], refus
         d = snap.diag.msg
         lines.append(f"**Controller:** {d.controller}, K_eq {d.k_eq_n_per_m:.1f} N/m, |λ| "
                      f"{d.dominant_pole_abs:.4f}{'' if d.stable else ' **UNSTABLE**'}, "
-                     f"Δ {d.rel_disp_m * 100:+.2f} cm, FSM {FSM_NAMES.get(d.fsm_state, d.fsm_state)}")
+                     f"Δ {d.rel_disp_m * 100:+.2f} cm, "
+                     f"FSM {FSM_NAMES.get(d.fsm_state, d.fsm_state)}")
         lines.append(f"**MPC:** {solver_text(d)}")
         lines.append(estimates_text(d))
         if d.last_command:

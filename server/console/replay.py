@@ -73,7 +73,8 @@ def replay_markdown(rec: Recording, player: ReplayPlayer, snap: Snapshot) -> str
              "", "_Replay mode: nothing is sent to any robot._"]
     if snap.diag is not None:
         d: schemas.Diag = snap.diag.msg
-        lines += ["", f"controller `{d.controller}` · FSM {FSM_NAMES.get(d.fsm_state, d.fsm_state)} · "
+        lines += ["", f"controller `{d.controller}` · "
+                      f"FSM {FSM_NAMES.get(d.fsm_state, d.fsm_state)} · "
                       f"Δ = {d.rel_disp_m * 100:.2f} cm · K_eq {d.k_eq_n_per_m:.0f} N/m",
                   "parameters: " + ", ".join(f"`{k}={v:g}`" for k, v in sorted(d.params.items())),
                   f"last command: {d.last_command or '—'}" +

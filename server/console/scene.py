@@ -31,6 +31,7 @@ DEFAULT_TORSO_Z_M = 0.33
 FORCE_SCALE_M_PER_N = 0.02
 GROUND_Z_M = 0.002                           # markers sit just above the grid
 GEOMETRY_PERIOD_S = 0.2                      # polylines (polygon, footsteps, predictions)
+JOINT_TOL_RAD = 1e-3                         # a joint frame is re-sent when it moved more
 
 
 def set_if_changed(handle: Any, attr: str, value: Any, tol: float = 1e-5) -> None:
@@ -142,9 +143,9 @@ class RobotLayer:
         set_if_changed(self.base, "position", xyz)
         set_if_changed(self.base, "wxyz", rpy_to_wxyz(*rpy))
         q = np.asarray(state.joint_pos_rad, dtype=float)
-        if self._q is None or not np.allclose(q, self._q, atol=1e-4, rtol=0.0):
+        if self._q is None or not np.allclose(q, self._q, atol=JOINT_TOL_RAD, rtol=0.0):
             self._q = q
-            self._fast.update(q)
+            self._fast.update(q, JOINT_TOL_RAD)
         left, right = hand_transforms(q)
         mid = 0.5 * (left[:3, 3] + right[:3, 3])
         c, s = math.cos(rpy[2]), math.sin(rpy[2])

@@ -21,6 +21,7 @@ from controller.params import CONTROLLERS
 from server import schemas
 from server.console.commands import Commander, Sent
 from server.console.gains import Assessment, assess, default_values, k_eq
+from server.console.scene import set_if_changed
 from server.tuning import TUNABLES, Tunable
 
 LOG_SLIDERS = ("q_e", "r")                     # shown as log10 sliders
@@ -88,11 +89,11 @@ class TuningPanel:
         """Follow the server's parameters and stability from a Diag (``age_s`` old)."""
         if diag is None:
             return
-        self.server_md.content = (
+        set_if_changed(self.server_md, "content", (
             f"**Server runs:** K_eq {diag.k_eq_n_per_m:.1f} N/m, |λ| "
             f"**{diag.dominant_pole_abs:.5f}** "
             f"({'stable' if diag.stable else '**UNSTABLE**'}), controller `{diag.controller}`"
-            + ("" if age_s <= FRESH_DIAG_S else f" — _as of {age_s:.0f} s ago_"))
+            + ("" if age_s <= FRESH_DIAG_S else f" — _as of {age_s:.0f} s ago_")))
         if age_s > FRESH_DIAG_S or not diag.params:
             return      # an old Diag is not what the server runs now: keep what is shown
         server = {k: float(v) for k, v in diag.params.items() if k in self._inputs}
