@@ -118,6 +118,7 @@ class Observer:
     def __init__(self, node: transport.Node, pair: str) -> None:
         self.node, self.pair = node, pair
         self._lock = threading.Lock()
+        self.state = ""
         self.reset()
         node.subscribe(transport.status_key(pair), "status", self._status)
         for r in (1, 2):
@@ -133,7 +134,6 @@ class Observer:
             self.overruns: list[int] = []
             self.halts: list[str] = []
             self.safe_stops: list[str] = []
-            self.state = ""
             self._safety: dict[int, str] = {}
 
     def _status(self, m: schemas.ServerStatus) -> None:
@@ -195,12 +195,15 @@ class Observer:
 
 
 def _phase(obs: Observer, cpu: CpuMeter, seconds: float, pages: list | None = None,
-           frames: list[int] | None = None) -> dict:
-    """One phase; ``frames[i]``: WebSocket messages page i received so far (viser sends one
+           frames: list[int] | None = None, opening=None) -> dict:
+    """One phase, from ``opening()`` (the pages' opening: a halt then counts) to ``seconds``
+    after it; ``frames[i]``: WebSocket messages page i received so far (viser sends one
     message per flushed batch of scene/GUI updates)."""
     obs.reset()
-    n0 = sum(frames or [])
     cpu.start()
+    if opening is not None:
+        opening()
+    n0 = sum(frames or [])
     t0 = time.monotonic()
     obs.run(seconds, (lambda s: pages[0].wait_for_timeout(1e3 * s)) if pages else time.sleep)
     out = obs.report()
@@ -242,16 +245,20 @@ def run_bench_console(args: argparse.Namespace) -> dict:
                 browser = p.chromium.launch(executable_path=args.chromium, args=CHROMIUM_ARGS)
                 pages = [browser.new_page() for _ in range(args.pages)]
                 frames = [0] * args.pages
-                for i, page in enumerate(pages):
-                    page.on("websocket", lambda ws, i=i: ws.on(
-                        "framereceived", lambda _f, i=i: frames.__setitem__(i, frames[i] + 1)))
-                    page.goto(f"http://127.0.0.1:{wport}")
-                for page in pages:
-                    page.get_by_role("button", name="Take control").wait_for(timeout=60000)
                 browser_pid = _browser_pid(procs)
                 if browser_pid is not None:
                     roots["browser"] = browser_pid
-                report["with_pages"] = _phase(obs, CpuMeter(roots), args.seconds, pages, frames)
+
+                def opening() -> None:
+                    for i, page in enumerate(pages):
+                        page.on("websocket", lambda ws, i=i: ws.on(
+                            "framereceived",
+                            lambda _f, i=i: frames.__setitem__(i, frames[i] + 1)))
+                        page.goto(f"http://127.0.0.1:{wport}")
+                    for page in pages:
+                        page.get_by_role("button", name="Take control").wait_for(timeout=60000)
+                report["with_pages"] = _phase(obs, CpuMeter(roots), args.seconds, pages, frames,
+                                              opening)
                 browser.close()
     finally:
         for proc in procs.values():

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import secrets
 import signal
 import threading
@@ -52,7 +53,22 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+CONSOLE_NICENESS = 10
+
+
+def lower_priority(niceness: int = CONSOLE_NICENESS) -> int:
+    """Run this process at (at least) ``niceness``, absolute: `tandem serve` starts the console
+    from its raised priority (nice −10), so a relative ``nice(10)`` only brought it back to 0,
+    level with everything else. Called before any thread starts (Linux niceness is per thread
+    and inherited by the threads created later). Returns the niceness now."""
+    current = os.getpriority(os.PRIO_PROCESS, 0)
+    if current < niceness:
+        os.setpriority(os.PRIO_PROCESS, 0, niceness)
+    return os.getpriority(os.PRIO_PROCESS, 0)
+
+
 def run(args: argparse.Namespace) -> int:
+    lower_priority()
     from server.console import Console
     from server.pair_controller import nao_pair
 

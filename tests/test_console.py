@@ -78,6 +78,35 @@ def test_the_panel_judges_the_plant_the_server_runs() -> None:
     assert a.k_eq_n_per_m == pytest.approx(Setup().pair.k_eq_n_per_m("x"))
 
 
+def test_pair_condition_says_state_reason_and_next_action() -> None:
+    from server import schemas
+    from server.console.banner import pair_condition
+    from server.console.feed import Received, Snapshot
+
+    def snap(state: str, message: str, age_s: float = 0.05, estop: bool = False) -> Snapshot:
+        st = schemas.ServerStatus(seq=1, stamp_s=1.0, state=state, period_s=1 / 60,
+                                  jitter_s=0.0, overruns=0, message=message)
+        robot = schemas.RobotState(robot=1, seq=1, stamp_s=1.0, joint_pos_rad=[0.0] * 25,
+                                   joint_stiffness=[1.0] * 25, safety="IDLE", estop=estop)
+        return Snapshot(states={1: Received(robot, 0.01), 2: None},
+                        status=Received(st, age_s), diag=None)
+    alive = {"server", "console-x"}
+    run = pair_condition(snap("RUNNING", "running"), alive)
+    assert run.level == "ok" and not run.stopped and not run.latched
+    halt = pair_condition(snap("HALTED", "robot 1: state stale (214 ms)"), alive)
+    assert halt.headline == "HALTED" and halt.stopped and "state stale" in halt.reason
+    assert "Release E-STOP / resume" in halt.action and "Forward" in halt.action
+    est = pair_condition(snap("ESTOP", "e-stop by console.c1"), alive)
+    assert est.latched and est.stopped and est.headline == "E-STOP LATCHED"
+    side = pair_condition(snap("RUNNING", "running", estop=True), alive)
+    assert side.latched and side.stopped
+    lost = pair_condition(snap("RUNNING", "running", age_s=2.5), alive)
+    assert lost.headline.startswith("SERVER STOPPED") and "2.5 s" in lost.reason
+    gone = pair_condition(snap("RUNNING", "running"), {"console-x"})
+    assert gone.headline.startswith("SERVER STOPPED") and "Zenoh session is gone" in gone.reason
+    assert pair_condition(Snapshot({1: None, 2: None}, None, None), alive).level == "warn"
+
+
 def test_only_the_holder_commands() -> None:
     with FakePair("cmd") as pair, transport.Node(
             "cmd", "console-u", transport.default_config(connect=pair.endpoint)) as node:
@@ -161,6 +190,7 @@ def test_page_connects_and_shows_both_robots(page, console) -> None:
         assert f"/robot{r}" in names
         assert any(n.startswith(f"/robot{r}/") and "torso" in n.lower() for n in names), names
         assert f"/markers{r}/zmp_measured" in names and f"/markers{r}/predicted_zmp" in names
+        assert f"/markers{r}/zmp_measured/label" in names      # visible through the feet
     assert "/table" in names and "/table/load" in names and "/goal_gizmo" in names
     page.get_by_text(re.compile(r"Server: RUNNING")).wait_for(timeout=5000)
     page.get_by_text("robot 1", exact=True).first.wait_for(state="attached", timeout=5000)
@@ -280,6 +310,12 @@ def test_camera_follows_the_pair(page, console, pair) -> None:
     assert pair.x[0] - walked > 0.02 and abs(float(panel.client.camera.look_at[0]) - held) < 1e-9
     page.get_by_role("button", name="Stop", exact=True).click()
     page.get_by_label("Camera follows the pair").check()
+    page.get_by_role("button", name="Recentre view").click()
+    centre_x = (pair.x[0] + pair.x[1]) / 2
+    deadline = time.monotonic() + 10.0
+    while abs(float(panel.client.camera.look_at[0]) - centre_x) > 0.05:
+        assert time.monotonic() < deadline, "Recentre view did not look at the pair"
+        time.sleep(0.05)
 
 
 def test_second_browser_views_only(browser, page, console, pair) -> None:

@@ -184,3 +184,21 @@ def test_estop_halts_the_pair_within_one_second(page, stack) -> None:
     page.get_by_text(re.compile(r"Server: (ESTOP|HALTED)")).wait_for(timeout=5000)
     page.get_by_role("button", name="E-STOP LATCHED").wait_for(timeout=5000)
     page.get_by_text(re.compile(r"Next:.*Release E-STOP / resume")).wait_for(timeout=5000)
+
+
+def test_console_process_runs_below_the_loop(stack) -> None:
+    """`tandem serve` raises its own priority; the console it starts must be niced (≥ 10,
+    absolute), not back at 0 next to the loop and the simulator."""
+    nice = {}
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            cmd = (d / "cmdline").read_bytes().split(b"\0")
+            stat = (d / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if b"server.cli" in cmd and PAIR.encode() in cmd and len(cmd) > 3:
+            nice[cmd[cmd.index(b"server.cli") + 1].decode()] = int(stat[16])
+    assert nice.get("console", -99) >= 10, nice
+    assert nice["console"] > nice["serve"], nice

@@ -117,6 +117,9 @@ class RobotLayer:
         self.zmp = scene.add_icosphere(f"{m}/zmp_measured", 0.012, rgb, visible=False)
         self.zmp_ref = scene.add_icosphere(f"{m}/zmp_ref", 0.016, rgb, wireframe=True,
                                            visible=False)
+        # the feet hide the ground markers: a label (drawn without depth test) marks the ZMP
+        scene.add_label(f"{m}/zmp_measured/label", f"ZMP {robot}", font_screen_scale=0.6,
+                        anchor="top-center")
         self.com = scene.add_cylinder(f"{m}/com_ground", 0.02, 0.003, rgb, opacity=0.6,
                                       wxyz=(math.sqrt(0.5), math.sqrt(0.5), 0.0, 0.0),
                                       visible=False)
