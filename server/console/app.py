@@ -204,8 +204,8 @@ class Console:
 
     def _draw(self, now: float, plots: bool, status: bool, text: bool) -> None:
         server, scene = self.server, self.scene
-        if server is None or scene is None:
-            return
+        if server is None or scene is None or not self.panels:
+            return          # nobody looks: a page that connects gets the state as it is then
         snap = self.feed.snapshot()
         with server.atomic():
             scene.update(snap, now)

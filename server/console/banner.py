@@ -62,7 +62,8 @@ def pair_condition(snap: Snapshot, alive: set[str], server_role: str = "server")
     if s.state == "STARTING":
         return Condition("info", "STARTING", s.message, "wait for both robots to stand",
                          state=s.state)
-    return Condition("ok", "RUNNING", s.message, state=s.state)
+    return Condition("ok", "RUNNING", "" if s.message == "running" else s.message,
+                     state=s.state)
 
 
 def banner_markdown(c: Condition, hint: str = "") -> str:
