@@ -1,0 +1,274 @@
+r"""The pair as a MuJoCo model: two copies of our URDF, the floor, the table and the grasp.
+
+Built with ``mujoco.MjSpec`` from ``assets/nao/nao.urdf`` (written by ``robots.nao_urdf``): the
+published masses, CoMs and joint limits come in unchanged; the URDF's ``RHipYawPitch`` mimic
+becomes MuJoCo's joint equality (one motor). Added here:
+
+- a free joint on each torso, placed on the kinematic simulator's standing posture
+  (``robots.sim.SimPair``: CoM at z_c, hands on the table, both soles flat);
+- position actuators (one per LoLA joint, 25, in LoLA order) with NAO-like gains and torque
+  limits, and the motors' reflected rotor inertia as joint armature (:data:`MOTORS`);
+- foot–floor contact: a sole box per foot, x ∈ [−0.047, 0.110], y ∈ [−0.038, 0.050] in the
+  ankle frame (nao-facts.md), Coulomb friction ``friction``; a torso box touches the floor
+  only when a robot has fallen; nothing else collides;
+- the table: a free body of mass m0 (its CoM ``load_x_on_table_m`` from the centre towards
+  robot 2, which sets the load shares by the lever rule), ``object_length_m`` ×
+  ``object_width_m`` × 2 cm;
+- the grasp: each hand carries a small grip body on two slide joints (the robot's torso x and
+  y at the start posture) whose springs are the arm compliance of eq. 1: K_i/2 per hand, the
+  two hands in parallel giving K_i (``RobotParams.stiffness_x/y_n_per_m``). Each grip is tied
+  to the table by a ``connect`` equality (a ball joint: position only, so four hands do not
+  over-constrain the table's rotation). Vertically and in rotation the grasp is rigid, as in
+  the paper's model (§5: the arms are compliant in the horizontal plane).
+
+Motor figures (:data:`MOTORS`). Legs: Aldebaran's H25 motor table gives the leg motor (type 1)
+a stall torque of 68 mN m and an 8300 rpm no-load speed, with reduction ratios 201.3 (hip
+yaw-pitch, hip roll, ankle roll) and 130.85 (hip, knee, ankle pitch) — these reproduce the
+4.16 and 6.40 rad/s velocity limits of nao-facts.md, so the peak joint torques are 13.7 and
+8.9 N m. Arms and head use smaller motors; 1.5 N m (wrist, hands 0.4 N m) is our estimate.
+Armature: an assumed 1.3 g cm² rotor times the reduction squared. Gains: NAO's motor boards
+run a P position loop whose torque saturates at stiffness × the peak torque; we take full
+torque at 0.1 rad of error (``kp = 10 τ_max``), critically damped (MuJoCo's ``dampratio``).
+A command's stiffness 0..1 scales the torque limit, as on the robot.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import mujoco
+import numpy as np
+
+from controller.params import PairParams, _validate
+from robots.nao_model import LOLA_JOINT_ORDER, URDF_PATH
+
+ROBOTS = ("r1_", "r2_")
+SIDES = ("l", "r")
+FOOT_BOX_M = ((-0.047, 0.110), (-0.038, 0.050))      # left sole x, y range in the ankle frame
+FOOT_HEIGHT_M = 0.04519
+SOLE_THICKNESS_M = 0.01
+TABLE_THICKNESS_M = 0.02
+GRIP_MASS_KG = 0.005
+FINGER_MASS_KG = 0.001     # the URDF's l/r_fingers have no inertial; MuJoCo needs one to move
+
+# joint name suffix → (peak torque N m, armature kg m²); see the module docstring
+MOTORS: dict[str, tuple[float, float]] = {
+    "HipYawPitch": (13.7, 0.0053), "HipRoll": (13.7, 0.0053), "AnkleRoll": (13.7, 0.0053),
+    "HipPitch": (8.9, 0.0022), "KneePitch": (8.9, 0.0022), "AnklePitch": (8.9, 0.0022),
+    "ShoulderPitch": (1.5, 0.0005), "ShoulderRoll": (1.5, 0.0005), "ElbowYaw": (1.5, 0.0005),
+    "ElbowRoll": (1.5, 0.0005), "HeadYaw": (1.5, 0.0005), "HeadPitch": (1.5, 0.0005),
+    "WristYaw": (0.4, 0.0001), "Hand": (0.4, 0.0001),
+}
+FULL_TORQUE_ERROR_RAD = 0.1
+
+
+def motor(joint: str) -> tuple[float, float]:
+    """(peak torque N m, armature kg m²) of a LoLA joint."""
+    for suffix, value in MOTORS.items():
+        if joint.endswith(suffix):
+            return value
+    raise ValueError(f"no motor for joint {joint!r}")
+
+
+@dataclass(frozen=True)
+class PhysicsParams:
+    """The physics pair. ``pair``: masses of the model (m0), stiffnesses K_i, table size;
+    ``timestep_s``: MuJoCo's step; ``friction``: foot–floor Coulomb coefficient;
+    ``grip_damping_n_s_per_m``: damping of each hand's grip springs; ``kp_scale`` /
+    ``leg_kp_scale``: multiply every / the leg gains (1 = NAO-like; the tests' wrong gain);
+    ``load_x_on_table_m``: the table's CoM from its centre towards robot 2."""
+
+    pair: PairParams = field(default_factory=lambda: _nao_pair())
+    timestep_s: float = 1.0 / 600.0
+    friction: float = 1.0
+    grip_damping_n_s_per_m: float = 3.0
+    kp_scale: float = 1.0
+    leg_kp_scale: float = 1.0
+    load_x_on_table_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        _validate(self, {"timestep_s": (1e-4, 0.01, False), "friction": (0.05, 5.0, False),
+                         "grip_damping_n_s_per_m": (0.0, 1e3, False),
+                         "kp_scale": (1e-3, 100.0, False), "leg_kp_scale": (1e-3, 100.0, False),
+                         "load_x_on_table_m": (-1.0, 1.0, False)})
+
+
+def _nao_pair() -> PairParams:
+    from server.pair_controller import nao_pair
+    return nao_pair()
+
+
+@dataclass(frozen=True)
+class StartPose:
+    """The standing posture both robots start from (world frame): torso poses (2, 4, 4),
+    joint angles (2, 25) LoLA order, the table centre (3,)."""
+    torso_in_world: np.ndarray
+    joints_rad: np.ndarray
+    table_xyz_m: np.ndarray
+
+
+@lru_cache(maxsize=4)
+def start_pose(pair: PairParams) -> StartPose:
+    """The kinematic simulator's initial posture for ``pair`` (its IK: CoM at the posture's
+    height, feet flat, hands on the table's short edges)."""
+    from robots.sim import SimPair, SimParams
+    snap = SimPair(SimParams(pair=pair)).state()
+    return StartPose(np.stack([r.torso_in_world for r in snap.robots]),
+                     np.stack([r.joint_angles_rad for r in snap.robots]),
+                     snap.object_in_world[:3, 3].copy())
+
+
+def _quat(rot: np.ndarray) -> np.ndarray:
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(rot, dtype=float).ravel())
+    return q
+
+
+def _robot_spec(params: PhysicsParams, robot: int, q0: np.ndarray) -> mujoco.MjSpec:
+    """One NAO from the URDF with actuators, feet, grips (not yet placed)."""
+    spec = mujoco.MjSpec.from_file(str(URDF_PATH))
+    spec.compiler.fusestatic = False
+    spec.compiler.discardvisual = True
+    r = params.pair.robots[robot]
+    for side in SIDES:
+        fingers = spec.body(f"{side}_fingers")
+        fingers.mass, fingers.inertia = FINGER_MASS_KG, [1e-7, 1e-7, 1e-7]
+        fingers.explicitinertial = True
+    torso = spec.body("torso")
+    torso.add_freejoint(name="root")
+    torso.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.05, 0.07, 0.08], pos=[0, 0, 0.03],
+                   contype=2, conaffinity=1, friction=[params.friction, 0.005, 0.0001],
+                   group=1, rgba=[0.8, 0.8, 0.8, 0.3], density=0.0)
+    torso.add_site(name="imu")
+    for side, sgn in zip(SIDES, (1.0, -1.0)):
+        ankle = spec.body(f"{side}_ankle")
+        (x0, x1), (y0, y1) = FOOT_BOX_M
+        ys = (y0, y1) if sgn > 0 else (-y1, -y0)
+        ankle.add_geom(name=f"{side}_sole", type=mujoco.mjtGeom.mjGEOM_BOX,
+                       size=[(x1 - x0) / 2, (ys[1] - ys[0]) / 2, SOLE_THICKNESS_M / 2],
+                       pos=[(x0 + x1) / 2, (ys[0] + ys[1]) / 2,
+                            -FOOT_HEIGHT_M + SOLE_THICKNESS_M / 2],
+                       contype=2, conaffinity=1, friction=[params.friction, 0.005, 0.0001],
+                       density=0.0, rgba=[0.3, 0.3, 0.3, 1.0])
+        ankle.add_site(name=f"{side}_sole_site", pos=[0, 0, -FOOT_HEIGHT_M])
+    # the grips: springs along the torso's x and y at the start posture, in the hand frame
+    from robots.kinematics import default_kinematics
+    fk = default_kinematics().forward(q0)
+    for side in SIDES:
+        rot = fk.pose(f"{side}_hand")[:3, :3]              # hand in the torso frame
+        grip = spec.body(f"{side}_hand").add_body(name=f"{side}_grip")
+        grip.mass, grip.inertia, grip.explicitinertial = GRIP_MASS_KG, [1e-7] * 3, True
+        for axis, k in (("x", r.stiffness_x_n_per_m), ("y", r.stiffness_y_n_per_m)):
+            e = np.eye(3)[0 if axis == "x" else 1]
+            grip.add_joint(name=f"{side}_grip_{axis}", type=mujoco.mjtJoint.mjJNT_SLIDE,
+                           axis=rot.T @ e, stiffness=[0.5 * k, 0.0, 0.0],
+                           damping=params.grip_damping_n_s_per_m)
+        grip.add_site(name=f"{side}_grip_site")
+    lo = _joint_limits(spec)
+    for name in LOLA_JOINT_ORDER:
+        tau, armature = motor(name)
+        j = spec.joint(name)
+        j.armature = armature
+        leg = any(name.endswith(s) for s in ("HipYawPitch", "HipRoll", "HipPitch", "KneePitch",
+                                             "AnklePitch", "AnkleRoll"))
+        kp = tau / FULL_TORQUE_ERROR_RAD * params.kp_scale * (params.leg_kp_scale if leg else 1.0)
+        a = spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        a.set_to_position(kp=kp, dampratio=1.0)
+        a.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        a.forcerange = [-tau, tau]
+        a.ctrlrange = list(lo[name])
+        a.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    spec.joint("RHipYawPitch").armature = 0.0          # one motor, carried by the left joint
+    return spec
+
+
+def _joint_limits(spec: mujoco.MjSpec) -> dict[str, tuple[float, float]]:
+    return {j.name: (float(j.range[0]), float(j.range[1])) for j in spec.joints
+            if j.type == mujoco.mjtJoint.mjJNT_HINGE}
+
+
+def build_spec(params: PhysicsParams, pose: StartPose) -> mujoco.MjSpec:
+    """The world: floor, both robots at ``pose``, the table, the grasp equalities."""
+    pair = params.pair
+    world = mujoco.MjSpec()
+    world.modelname = "tandem_pair"
+    world.option.timestep = params.timestep_s
+    world.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    world.compiler.autolimits = True
+    world.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05],
+                             contype=1, conaffinity=2, friction=[params.friction, 0.005, 0.0001],
+                             rgba=[0.7, 0.7, 0.7, 1.0])
+    world.worldbody.add_light(pos=[0.4, 0, 3.0], dir=[0, 0, -1])
+    for i, prefix in enumerate(ROBOTS):
+        t = pose.torso_in_world[i]
+        frame = world.worldbody.add_frame(pos=t[:3, 3], quat=_quat(t[:3, :3]))
+        world.attach(_robot_spec(params, i, pose.joints_rad[i]), prefix=prefix, frame=frame)
+    table = world.worldbody.add_body(name="table", pos=pose.table_xyz_m)
+    table.add_freejoint(name="table_root")
+    length, width, m0 = pair.object_length_m, pair.object_width_m, pair.load_mass_kg
+    table.add_geom(name="table_top", type=mujoco.mjtGeom.mjGEOM_BOX,
+                   size=[length / 2, width / 2, TABLE_THICKNESS_M / 2], contype=2,
+                   conaffinity=1, density=0.0, rgba=[0.6, 0.43, 0.27, 1.0])
+    table.mass = max(m0, 1e-3)
+    table.ipos = [params.load_x_on_table_m, 0.0, 0.0]
+    table.inertia = [table.mass / 12.0 * (width ** 2 + TABLE_THICKNESS_M ** 2),
+                     table.mass / 12.0 * (length ** 2 + TABLE_THICKNESS_M ** 2),
+                     table.mass / 12.0 * (length ** 2 + width ** 2)]
+    table.explicitinertial = True
+    for prefix in ROBOTS:
+        for side in SIDES:
+            world.add_equality(name=f"{prefix}{side}_grasp", type=mujoco.mjtEq.mjEQ_CONNECT,
+                               objtype=mujoco.mjtObj.mjOBJ_BODY, name1=f"{prefix}{side}_grip",
+                               name2="table", data=np.zeros(12))
+    return world
+
+
+@dataclass
+class PairModel:
+    """The compiled model and the indices the pair reads and writes."""
+
+    model: mujoco.MjModel
+    pose: StartPose
+    qpos0: np.ndarray
+    qpos_adr: np.ndarray        # (2, 25) qpos address of each LoLA joint
+    dof_adr: np.ndarray         # (2, 25)
+    act: np.ndarray             # (2, 25) actuator ids
+    tau_max: np.ndarray         # (25,) N m
+    root_qpos: np.ndarray       # (2,) qpos address of each robot's free joint
+    root_body: np.ndarray       # (2,) torso body ids
+    sole_geom: np.ndarray       # (2, 2) robot, side (left, right)
+    sole_site: np.ndarray       # (2, 2)
+    grip_site: np.ndarray       # (2, 2)
+    grip_dof: np.ndarray        # (2, 2, 2) robot, side, axis (x, y)
+    hand_site_body: np.ndarray  # (2, 2) grip body ids
+    table_body: int
+    table_qpos: int
+    floor_geom: int
+    robot_bodies: list[np.ndarray]   # body ids of each robot's subtree
+
+
+def build(params: PhysicsParams = PhysicsParams()) -> PairModel:
+    """Compile the pair and place it on the start posture (``qpos0`` is that posture)."""
+    pose = start_pose(params.pair)
+    spec = build_spec(params, pose)
+    model = spec.compile()
+    name = lambda kind, n: mujoco.mj_name2id(model, kind, n)   # noqa: E731
+    J, B, G, S, A = (mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_GEOM,
+                     mujoco.mjtObj.mjOBJ_SITE, mujoco.mjtObj.mjOBJ_ACTUATOR)
+    jid = np.array([[name(J, p + n) for n in LOLA_JOINT_ORDER] for p in ROBOTS])
+    pm = PairModel(
+        model=model, pose=pose, qpos0=model.qpos0.copy(),
+        qpos_adr=model.jnt_qposadr[jid], dof_adr=model.jnt_dofadr[jid],
+        act=np.array([[name(A, p + n) for n in LOLA_JOINT_ORDER] for p in ROBOTS]),
+        tau_max=np.array([motor(n)[0] for n in LOLA_JOINT_ORDER]),
+        root_qpos=np.array([model.jnt_qposadr[name(J, p + "root")] for p in ROBOTS]),
+        root_body=np.array([name(B, p + "torso") for p in ROBOTS]),
+        sole_geom=np.array([[name(G, f"{p}{s}_sole") for s in SIDES] for p in ROBOTS]),
+        sole_site=np.array([[name(S, f"{p}{s}_sole_site") for s in SIDES] for p in ROBOTS]),
+        grip_site=np.array([[name(S, f"{p}{s}_grip_site") for s in SIDES] for p in ROBOTS]),
+        grip_dof=np.zeros((2, 2, 2), dtype=int), hand_site_body=np.zeros((2, 2), dtype=int),
+        table_body=name(B, "table"), table_qpos=int(model.jnt_qposadr[name(J, "table_root")]),
+        floor_geom=name(G, "floor"), robot_bodies=[])
+    return pm

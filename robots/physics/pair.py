@@ -1,0 +1,233 @@
+r"""The physics pair stepped in MuJoCo: joint targets in, sensors and truth out.
+
+:class:`PhysicsPair` is pure (no clock, no I/O, no threads): ``set_targets`` per robot,
+``step(dt)`` and :meth:`PhysicsPair.snapshot`. Robots are 0 and 1 as in ``robots.sim``.
+
+Sensors come from the physics, as a NAO's would: 12-bit encoders (the joints' positions),
+FSR-like foot forces — each foot's contact normal forces and their centre of pressure, split
+over the NAO's four FSR positions — IMU roll and pitch of the torso and its gyro, and the
+forces at the hands (the grasp constraints' forces). The truth is what no NAO can measure:
+each robot's whole-body CoM, its ZMP from the contact forces (on a flat floor the centre of
+pressure of all foot contacts), the support polygon of the soles carrying weight, the table
+pose and Δ = x_c2 − x_c1 − L, and whether a robot fell (torso below ``fall_height_m`` or tilted
+beyond ``fall_tilt_rad``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from controller.footsteps import convex_hull, sole_corners
+from robots.physics.model import PairModel, PhysicsParams, build
+from robots.sim_physics import signed_distance
+from robots.sim_sensors import quantize_encoder
+
+SIDE_NAMES = ("left", "right")
+MIN_FOOT_FORCE_N = 1.0          # a sole carrying less is not part of the support polygon
+FALL_HEIGHT_M = 0.20            # standing, the torso origin is ≈ 0.31 m above the floor
+FALL_TILT_RAD = 0.5
+
+
+@dataclass(frozen=True)
+class RobotPhysics:
+    """One robot at one instant (world frame, SI units; joints in LoLA order)."""
+
+    joint_pos_rad: np.ndarray        # (25,) true
+    encoders_rad: np.ndarray         # (25,) 12-bit
+    torso_in_world: np.ndarray       # (4, 4)
+    rpy_rad: np.ndarray              # (3,) torso roll, pitch, yaw
+    gyro_rad_s: np.ndarray           # (3,) torso angular velocity, torso frame
+    com_m: np.ndarray                # (3,) whole-body CoM
+    com_vel_m_s: np.ndarray          # (3,)
+    foot_force_n: np.ndarray         # (2,) normal force per sole (left, right)
+    foot_cop_m: np.ndarray           # (2, 2) world CoP per sole, nan when unloaded
+    sole_pose: np.ndarray            # (2, 3) world x, y, yaw of each ankle
+    zmp_m: np.ndarray                # (2,) CoP of all contacts (nan in the air)
+    support_polygon_m: np.ndarray    # (k, 2) CCW, soles carrying ≥ MIN_FOOT_FORCE_N
+    zmp_margin_m: float              # signed distance ZMP → polygon (> 0 inside; -inf: none)
+    hand_force_n: np.ndarray         # (3,) the table's force on both hands, world frame
+    hand_disp_m: np.ndarray          # (2, 2) grip springs' extension (side, x/y), m
+    fallen: bool
+
+
+@dataclass(frozen=True)
+class PhysicsSnapshot:
+    t_s: float
+    tick: int
+    robots: tuple[RobotPhysics, RobotPhysics]
+    table_in_world: np.ndarray       # (4, 4) table centre
+    rel_disp_m: float                # Δ = x_c2 − x_c1 − L (pair axis x)
+    fell: bool                       # latched: a robot fell at some time
+    fell_at_s: float | None
+
+
+def rpy_from_matrix(r: np.ndarray) -> np.ndarray:
+    """Roll, pitch, yaw (rad) of R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    return np.array([math.atan2(r[2, 1], r[2, 2]), math.asin(max(-1.0, min(1.0, -r[2, 0]))),
+                     math.atan2(r[1, 0], r[0, 0])])
+
+
+class PhysicsPair:
+    """Two NAOs and the table in MuJoCo, stepped by the caller."""
+
+    def __init__(self, params: PhysicsParams = PhysicsParams(), pm: PairModel | None = None):
+        self.params = params
+        self.pm = pm or build(params)
+        self.model = self.pm.model
+        self.data = mujoco.MjData(self.model)
+        m, pm = self.model, self.pm
+        self._eq = np.arange(m.neq)[m.eq_type == mujoco.mjtEq.mjEQ_CONNECT].reshape(2, 2)
+        self._grip_body = m.eq_obj1id[self._eq]
+        self._grip_qpos = np.array([[[m.jnt_qposadr[j] for j in np.flatnonzero(
+            m.jnt_bodyid == b)] for b in row] for row in self._grip_body])      # (2, 2, 2)
+        self._grip_k = np.array([[[m.jnt_stiffness[j] for j in np.flatnonzero(
+            m.jnt_bodyid == b)] for b in row] for row in self._grip_body])
+        self._k_rest = self.model.actuator_forcerange.copy()
+        self.distance_m = params.pair.distance_m
+        self.reset()
+
+    # --- set-up -------------------------------------------------------------------------
+    def reset(self) -> None:
+        """The start posture, at rest, springs unloaded; the grasp anchored where the hands are."""
+        m, d, pm = self.model, self.data, self.pm
+        mujoco.mj_resetData(m, d)
+        for i in (0, 1):
+            d.qpos[pm.qpos_adr[i]] = pm.pose.joints_rad[i]
+            d.ctrl[pm.act[i]] = np.clip(pm.pose.joints_rad[i], *m.actuator_ctrlrange[pm.act[i]].T)
+        # RHipYawPitch follows LHipYawPitch (equality 0/1 are the mimics)
+        mujoco.mj_kinematics(m, d)
+        tb = pm.table_body
+        for eq, grip in zip(self._eq.ravel(), self._grip_body.ravel()):
+            local = d.xmat[tb].reshape(3, 3).T @ (d.xpos[grip] - d.xpos[tb])
+            m.eq_data[eq, :3] = 0.0
+            m.eq_data[eq, 3:6] = local
+        m.actuator_forcerange[:] = self._k_rest
+        mujoco.mj_forward(m, d)
+        self.t_s = 0.0
+        self.tick = 0
+        self.fell_at_s: float | None = None
+        self._snap = self._measure()
+
+    # --- inputs -------------------------------------------------------------------------
+    def set_targets(self, robot: int, q_rad: np.ndarray, stiffness: np.ndarray) -> None:
+        """Joint position targets (rad, LoLA order; clamped to the limits) and stiffnesses 0..1
+        (each motor's torque limit is stiffness × its peak torque). ValueError if not finite."""
+        if robot not in (0, 1):
+            raise ValueError(f"robot must be 0 or 1; got {robot!r}")
+        q = np.asarray(q_rad, dtype=float)
+        k = np.asarray(stiffness, dtype=float)
+        if q.shape != (25,) or k.shape != (25,) or not (np.isfinite(q).all() and
+                                                        np.isfinite(k).all()):
+            raise ValueError("need 25 finite joint targets and stiffnesses")
+        act = self.pm.act[robot]
+        self.data.ctrl[act] = np.clip(q, *self.model.actuator_ctrlrange[act].T)
+        tau = np.clip(k, 0.0, 1.0) * self.pm.tau_max
+        self.model.actuator_forcerange[act] = np.column_stack([-tau, tau])
+
+    def slip(self, robot: int, dx_m: float, dy_m: float = 0.0) -> None:
+        """Move one robot by (dx, dy) instantly (§8.1.2's slip): feet and all; the grasp
+        springs take the displacement."""
+        d = np.array([dx_m, dy_m], dtype=float)
+        if not np.all(np.isfinite(d)) or np.abs(d).max() > 1.0:
+            raise ValueError(f"slip must be finite and under 1 m; got {d.tolist()}")
+        a = self.pm.root_qpos[robot]
+        self.data.qpos[a:a + 2] += d
+        mujoco.mj_forward(self.model, self.data)
+        self._snap = self._measure()
+
+    # --- stepping -----------------------------------------------------------------------
+    def step(self, dt_s: float) -> None:
+        """Advance by ``dt_s`` (whole MuJoCo steps, at least one)."""
+        if not (math.isfinite(dt_s) and 0.0 < dt_s <= 1.0):
+            raise ValueError(f"dt_s must be in (0, 1] s; got {dt_s!r}")
+        n = max(1, int(round(dt_s / self.model.opt.timestep)))
+        mujoco.mj_step(self.model, self.data, nstep=n)
+        self.t_s += n * self.model.opt.timestep
+        self.tick += 1
+        self._snap = self._measure()
+
+    def snapshot(self) -> PhysicsSnapshot:
+        return self._snap
+
+    # --- measurements -------------------------------------------------------------------
+    def _contacts(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per robot and sole: normal force (2, 2) and Σ p f_z (2, 2, 2)."""
+        m, d, pm = self.model, self.data, self.pm
+        force = np.zeros((2, 2))
+        moment = np.zeros((2, 2, 2))
+        soles = {int(g): (i, s) for i in (0, 1) for s, g in enumerate(pm.sole_geom[i])}
+        f6 = np.zeros(6)
+        for c in range(d.ncon):
+            con = d.contact[c]
+            key = soles.get(int(con.geom1)) or soles.get(int(con.geom2))
+            if key is None or pm.floor_geom not in (con.geom1, con.geom2):
+                continue
+            mujoco.mj_contactForce(m, d, c, f6)
+            fz = abs(float(f6[0] * con.frame[2]))     # the normal force's world z (frame row 0)
+            if fz <= 0.0:
+                continue
+            force[key] += fz
+            moment[key] += fz * con.pos[:2]
+        return force, moment
+
+    def _hand_forces(self) -> np.ndarray:
+        """(2, 3): the table's force on each robot's hands (world; z < 0 pulls them down)."""
+        d = self.data
+        out = np.zeros((2, 3))
+        rows = np.flatnonzero(d.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
+        ids = d.efc_id[rows]
+        for i in (0, 1):
+            for eq in self._eq[i]:
+                r = rows[ids == eq]
+                if len(r) == 3:
+                    out[i] += d.efc_force[r]
+        return out
+
+    def _measure(self) -> PhysicsSnapshot:
+        m, d, pm = self.model, self.data, self.pm
+        mujoco.mj_subtreeVel(m, d)
+        force, moment = self._contacts()
+        hands = self._hand_forces()
+        robots = []
+        for i in (0, 1):
+            b = pm.root_body[i]
+            rot = d.xmat[b].reshape(3, 3)
+            torso = np.eye(4)
+            torso[:3, :3], torso[:3, 3] = rot, d.xpos[b]
+            q = d.qpos[pm.qpos_adr[i]].copy()
+            sole = np.zeros((2, 3))
+            cop = np.full((2, 2), np.nan)
+            corners = []
+            for s in (0, 1):
+                site = pm.sole_site[i, s]
+                sr = d.site_xmat[site].reshape(3, 3)
+                sole[s] = (*d.site_xpos[site][:2], math.atan2(sr[1, 0], sr[0, 0]))
+                if force[i, s] >= MIN_FOOT_FORCE_N:
+                    cop[s] = moment[i, s] / force[i, s]
+                    corners.append(sole_corners(*sole[s], SIDE_NAMES[s]))
+            total = float(force[i].sum())
+            zmp = moment[i].sum(axis=0) / total if total > 0.0 else np.full(2, np.nan)
+            poly = convex_hull(np.vstack(corners)) if corners else np.empty((0, 2))
+            margin = signed_distance(poly, zmp) if len(poly) >= 3 and total > 0 else -math.inf
+            tilt = math.acos(max(-1.0, min(1.0, float(rot[2, 2]))))
+            fallen = bool(d.xpos[b][2] < FALL_HEIGHT_M or tilt > FALL_TILT_RAD)
+            disp = d.qpos[self._grip_qpos[i]].copy()
+            robots.append(RobotPhysics(
+                joint_pos_rad=q, encoders_rad=quantize_encoder(q), torso_in_world=torso,
+                rpy_rad=rpy_from_matrix(rot), gyro_rad_s=rot.T @ d.cvel[b][:3],
+                com_m=d.subtree_com[b].copy(), com_vel_m_s=d.subtree_linvel[b].copy(),
+                foot_force_n=force[i].copy(), foot_cop_m=cop, sole_pose=sole, zmp_m=zmp,
+                support_polygon_m=poly, zmp_margin_m=float(margin), hand_force_n=hands[i],
+                hand_disp_m=disp, fallen=fallen))
+        if self.fell_at_s is None and any(r.fallen for r in robots):
+            self.fell_at_s = self.t_s
+        tb = pm.table_body
+        table = np.eye(4)
+        table[:3, :3], table[:3, 3] = d.xmat[tb].reshape(3, 3), d.xpos[tb]
+        rel = float(robots[1].com_m[0] - robots[0].com_m[0] - self.distance_m)
+        return PhysicsSnapshot(self.t_s, self.tick, (robots[0], robots[1]), table, rel,
+                               self.fell_at_s is not None, self.fell_at_s)
