@@ -37,7 +37,7 @@ import logging
 import math
 import threading
 import time
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -88,12 +88,16 @@ class Bridge:
     """One robot's bridge around a ``backend``; ``node`` (optional) connects it to Zenoh."""
 
     def __init__(self, backend: Backend, config: BridgeConfig,
-                 node: transport.Node | None = None) -> None:
+                 node: transport.Node | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        """``clock``: the monotonic time (s) of deadlines, receipts and the walker (a lockstep
+        plant passes its simulated time; never set together with ``node``)."""
         self.backend = backend
         self.cfg = config
         self.node = node
+        self.clock = clock
         self.rejects = node.rejects if node is not None else transport.RejectCounter()
-        self.commands = transport.CommandQueue()
+        self.commands = transport.CommandQueue(clock=clock)
         self.transitions: list[tuple[float, Safety, str]] = []   # (monotonic s, state, reason)
         self._state = Safety.DISCONNECTED
         self._lock = threading.Lock()
@@ -152,7 +156,7 @@ class Bridge:
     def _transition(self, new: Safety, reason: str) -> None:
         if new is not self._state:
             self._state = new
-            self.transitions.append((time.monotonic(), new, reason))
+            self.transitions.append((self.clock(), new, reason))
             log.info("robot %d: %s (%s)", self.cfg.robot, new, reason)
 
     def safe_stop(self, reason: str) -> None:
@@ -163,7 +167,7 @@ class Bridge:
                     self.stop_reason = self.stop_reason or reason
                 return
             self.stop_reason = reason
-            self._stop_t0 = time.monotonic()
+            self._stop_t0 = self.clock()
             self._stop_k0 = None if self._out_k is None else self._out_k.copy()
             self._cmd = None
             self._interp = None
@@ -260,6 +264,8 @@ class Bridge:
             ref = ComReference.from_command(cmd, recv_s)
         except ValueError as exc:
             raise schemas.MessageRejected("invalid", str(exc)) from None
+        if self.backend.compliant_grasp:        # its springs are the compliant arms
+            ref = dataclasses.replace(ref, hand_offset_m=np.zeros(3))
         if self._walker is not None or self._frame is None:
             return ref, None
         try:
@@ -385,6 +391,7 @@ class Bridge:
 
         def tup(a: np.ndarray | None) -> Any:
             return None if a is None else tuple(float(x) for x in a)
+        hand = None if frame.hand_force_n is None else np.clip(frame.hand_force_n, -1e3, 1e3)
         self._seq += 1
         return schemas.RobotState(
             robot=self.cfg.robot, seq=self._seq, stamp_s=time.time(),
@@ -397,6 +404,8 @@ class Bridge:
             torso_rpy_rad=tup(frame.torso_rpy_rad), imu_angles_rad=tup(frame.imu_angles_rad),
             gyro_rad_s=tup(frame.gyro_rad_s), cop_left_m=tup(cop_l), cop_right_m=tup(cop_r),
             foot_force_n=(f_l, f_r), walking=frame.walking, estop=self._estop_latched,
+            hand_force_n=None if hand is None else tup(hand[:2]),
+            hand_force_z_n=None if hand is None else -float(hand[2]),
             battery=frame.battery, last_cmd_seq=self._last_cmd_seq,
             cmd_rejected=self.rejects.total, cmd_overflow=self.commands.overflow,
             stop_reason=self.stop_reason[:256])
@@ -404,7 +413,7 @@ class Bridge:
     # --- the cycle -----------------------------------------------------------------------------
     def step(self) -> None:
         """One robot cycle: read sensors, apply inputs and watchdog, send targets, publish."""
-        now = time.monotonic()
+        now = self.clock()
         if self._state is Safety.DISCONNECTED and self._frame is None and now < self._reconnect_at:
             time.sleep(min(0.01, self._reconnect_at - now))
             return
@@ -415,7 +424,7 @@ class Bridge:
         except Exception as exc:         # noqa: BLE001 - any backend failure: disconnected
             self._lost(exc)
             return
-        now = time.monotonic()
+        now = self.clock()
         first = self._frame is None
         self._frame = frame
         if first:
@@ -459,7 +468,7 @@ class Bridge:
             self._end_walk()
             self._transition(Safety.DISCONNECTED, f"backend lost: {exc}")
         self._frame = None
-        self._reconnect_at = time.monotonic() + self.cfg.reconnect_period_s
+        self._reconnect_at = self.clock() + self.cfg.reconnect_period_s
         try:
             self.backend.close()
         except BaseException:            # noqa: BLE001
@@ -468,9 +477,9 @@ class Bridge:
     def run(self, stop: threading.Event | None = None, duration_s: float | None = None) -> None:
         """Cycle until ``stop`` is set or ``duration_s`` passed, then :meth:`shutdown`."""
         stop = stop or self._stop_event
-        end = None if duration_s is None else time.monotonic() + duration_s
+        end = None if duration_s is None else self.clock() + duration_s
         try:
-            while not stop.is_set() and (end is None or time.monotonic() < end):
+            while not stop.is_set() and (end is None or self.clock() < end):
                 self.step()
         finally:
             self.shutdown()
@@ -498,8 +507,8 @@ class Bridge:
                     frame = self.backend.read(self.cfg.read_timeout_s)
                 except Exception:        # noqa: BLE001
                     pass
-                q, k = self._targets(time.monotonic(), frame)
-                self._send(q, k, time.monotonic())
+                q, k = self._targets(self.clock(), frame)
+                self._send(q, k, self.clock())
         except BaseException:            # noqa: BLE001
             log.exception("shutdown stop cycles failed")
         try:

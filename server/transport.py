@@ -20,7 +20,7 @@ import re
 import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
-from typing import Any
+from typing import Any, Callable
 
 import zenoh
 
@@ -211,10 +211,11 @@ class CommandQueue:
     """Bounded FIFO of valid commands. When full, the OLDEST is dropped and counted in
     ``overflow`` (and logged): a newer command supersedes it, and nothing goes unaccounted."""
 
-    def __init__(self, maxsize: int = 64) -> None:
+    def __init__(self, maxsize: int = 64, clock: Callable[[], float] = time.monotonic) -> None:
         self._cond = threading.Condition()
         self._items: collections.deque[tuple[Any, float]] = collections.deque()
         self.maxsize = maxsize
+        self.clock = clock                  # receipt stamps (a lockstep plant's time)
         self.overflow = 0
         self.received = 0
 
@@ -225,7 +226,7 @@ class CommandQueue:
                 self.overflow += 1
                 log.warning("command queue full (%d): dropped the oldest, %d so far",
                             self.maxsize, self.overflow)
-            self._items.append((msg, time.monotonic()))
+            self._items.append((msg, self.clock()))
             self.received += 1
             self._cond.notify()
 

@@ -43,6 +43,8 @@ class SensorFrame:
     torso_xyz_m: np.ndarray | None = None  # (3,) world
     torso_rpy_rad: np.ndarray | None = None  # (3,)
     walking: bool = False
+    hand_force_n: np.ndarray | None = None  # (3,) the object's force on the hands, own torso
+    #                                         frame (x forward, z up), if the backend measures it
 
 
 def cop_from_fsr(fsr_n: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None, float, float]:
@@ -60,11 +62,15 @@ def cop_from_fsr(fsr_n: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | Non
 
 
 class Backend(abc.ABC):
-    """A robot end. Subclasses set ``name``, ``rate_hz``, ``has_walk_engine``."""
+    """A robot end. Subclasses set ``name``, ``rate_hz``, ``has_walk_engine`` and
+    ``compliant_grasp`` (True: the hands hold the object through springs that already are the
+    arm compliance of eq. 1 — a com command's ``hand_offset_m`` is then not applied, it would
+    count the compliance twice)."""
 
     name: str = "base"
     rate_hz: float = 83.3
     has_walk_engine: bool = False
+    compliant_grasp: bool = False
 
     @abc.abstractmethod
     def open(self) -> None:

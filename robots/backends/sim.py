@@ -23,7 +23,10 @@ log = logging.getLogger("tandem.sim")
 
 
 class SimClock:
-    """Steps a SimPair at ``rate_hz`` on its own thread; thread-safe access via :attr:`lock`."""
+    """Steps a pair at ``rate_hz`` on its own thread (:meth:`start`), or once per
+    :meth:`step_once` (a lockstep caller); thread-safe access via :attr:`lock`. The pair is a
+    :class:`~robots.sim.SimPair` or anything with its ``step(dt)`` and ``state()`` (whose
+    snapshot has a ``tick``), e.g. :class:`~robots.physics.pair.PhysicsPair`."""
 
     def __init__(self, sim: SimPair, rate_hz: float = 60.0):
         self.sim = sim
@@ -49,10 +52,7 @@ class SimClock:
         nxt = time.perf_counter()
         while not self._stop.is_set():
             t0 = time.perf_counter()
-            with self.cond:
-                self.sim.step(self.period_s)
-                self.snapshot = self.sim.state()
-                self.cond.notify_all()
+            self.step_once()
             took = time.perf_counter() - t0
             self.step_s_max = max(self.step_s_max, took)
             if took > 0.05:
@@ -66,6 +66,13 @@ class SimClock:
                 if delay < -0.05:
                     log.warning("simulator clock %.0f ms late", -delay * 1e3)
                 nxt = time.perf_counter()
+
+    def step_once(self) -> None:
+        """Advance the pair by one period and wake the readers."""
+        with self.cond:
+            self.sim.step(self.period_s)
+            self.snapshot = self.sim.state()
+            self.cond.notify_all()
 
     def wait_tick(self, after: int, timeout_s: float) -> SimSnapshot:
         with self.cond:
@@ -88,7 +95,38 @@ def fsr_from_cop(cop: np.ndarray, force_n: float, pos: np.ndarray) -> np.ndarray
     return np.clip(f, 0.0, None)
 
 
-class SimBackend(Backend):
+class ClockedBackend(Backend):
+    """Robot ``robot`` (1 or 2) of a pair stepped by a :class:`SimClock`: each read waits for
+    the clock's next tick."""
+
+    def __init__(self, clock: SimClock, robot: int):
+        if robot not in (1, 2):
+            raise ValueError(f"robot must be 1 or 2; got {robot!r}")
+        self.clock = clock
+        self.robot = robot
+        self.i = robot - 1
+        self.rate_hz = 1.0 / clock.period_s
+        self._tick = -1
+        self.is_open = False
+
+    def open(self) -> None:
+        self.is_open = True
+
+    def close(self) -> None:
+        self.is_open = False
+
+    def _next_snapshot(self, timeout_s: float):
+        """The clock's snapshot after the last one read (BackendError if none comes)."""
+        if not self.is_open:
+            raise BackendError(f"{self.name} backend closed")
+        snap = self.clock.wait_tick(self._tick, timeout_s)
+        if snap.tick <= self._tick:
+            raise BackendError(f"{self.name} stalled")
+        self._tick = snap.tick
+        return snap
+
+
+class SimBackend(ClockedBackend):
     """Robot ``robot`` (1 or 2) of a clocked SimPair.
 
     A command's ``hand_offset_m`` (the server's Fig. 15 hand displacement) never reaches the
@@ -102,29 +140,11 @@ class SimBackend(Backend):
     has_walk_engine = False
 
     def __init__(self, clock: SimClock, robot: int):
-        if robot not in (1, 2):
-            raise ValueError(f"robot must be 1 or 2; got {robot!r}")
-        self.clock = clock
-        self.robot = robot
-        self.i = robot - 1
-        self.rate_hz = 1.0 / clock.period_s
-        self._tick = -1
-        self.is_open = False
+        super().__init__(clock, robot)
         self.last_written: tuple[list[float], list[float]] | None = None
 
-    def open(self) -> None:
-        self.is_open = True
-
-    def close(self) -> None:
-        self.is_open = False
-
     def read(self, timeout_s: float) -> SensorFrame:
-        if not self.is_open:
-            raise BackendError("sim backend closed")
-        snap = self.clock.wait_tick(self._tick, timeout_s)
-        if snap.tick <= self._tick:
-            raise BackendError("simulator stalled")
-        self._tick = snap.tick
+        snap = self._next_snapshot(timeout_s)
         r = snap.robots[self.i]
         total = float(r.carried_mass_kg + 5.3) * 9.81
         fsr = np.zeros(8)

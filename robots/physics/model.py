@@ -81,17 +81,21 @@ class PhysicsParams:
     ``load_x_on_table_m``: the table's CoM from its centre towards robot 2."""
 
     pair: PairParams = field(default_factory=lambda: _nao_pair())
-    timestep_s: float = 1.0 / 600.0
+    timestep_s: float = 1.0 / 720.0
     friction: float = 1.0
     grip_damping_n_s_per_m: float = 3.0
     kp_scale: float = 1.0
     leg_kp_scale: float = 1.0
+    torque_scale: float = 1.0
+    damp_ratio: float = 1.0
     load_x_on_table_m: float = 0.0
 
     def __post_init__(self) -> None:
         _validate(self, {"timestep_s": (1e-4, 0.01, False), "friction": (0.05, 5.0, False),
                          "grip_damping_n_s_per_m": (0.0, 1e3, False),
                          "kp_scale": (1e-3, 100.0, False), "leg_kp_scale": (1e-3, 100.0, False),
+                         "torque_scale": (1e-3, 100.0, False),
+                         "damp_ratio": (0.0, 100.0, False),
                          "load_x_on_table_m": (-1.0, 1.0, False)})
 
 
@@ -169,13 +173,15 @@ def _robot_spec(params: PhysicsParams, robot: int, q0: np.ndarray) -> mujoco.MjS
     lo = _joint_limits(spec)
     for name in LOLA_JOINT_ORDER:
         tau, armature = motor(name)
+        tau *= params.torque_scale
         j = spec.joint(name)
         j.armature = armature
+        j.actfrclimited = mujoco.mjtLimited.mjLIMITED_FALSE   # the URDF's effort is a placeholder
         leg = any(name.endswith(s) for s in ("HipYawPitch", "HipRoll", "HipPitch", "KneePitch",
                                              "AnklePitch", "AnkleRoll"))
         kp = tau / FULL_TORQUE_ERROR_RAD * params.kp_scale * (params.leg_kp_scale if leg else 1.0)
         a = spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        a.set_to_position(kp=kp, dampratio=1.0)
+        a.set_to_position(kp=kp, dampratio=params.damp_ratio)
         a.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
         a.forcerange = [-tau, tau]
         a.ctrlrange = list(lo[name])
@@ -254,6 +260,9 @@ def build(params: PhysicsParams = PhysicsParams()) -> PairModel:
     pose = start_pose(params.pair)
     spec = build_spec(params, pose)
     model = spec.compile()
+    # the shared hip yaw-pitch motor: a stiff coupling (MuJoCo's default 20 ms is a spring)
+    joint_eq = model.eq_type == mujoco.mjtEq.mjEQ_JOINT
+    model.eq_solref[joint_eq] = (4.0 * params.timestep_s, 1.0)
     name = lambda kind, n: mujoco.mj_name2id(model, kind, n)   # noqa: E731
     J, B, G, S, A = (mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_GEOM,
                      mujoco.mjtObj.mjOBJ_SITE, mujoco.mjtObj.mjOBJ_ACTUATOR)
@@ -262,7 +271,7 @@ def build(params: PhysicsParams = PhysicsParams()) -> PairModel:
         model=model, pose=pose, qpos0=model.qpos0.copy(),
         qpos_adr=model.jnt_qposadr[jid], dof_adr=model.jnt_dofadr[jid],
         act=np.array([[name(A, p + n) for n in LOLA_JOINT_ORDER] for p in ROBOTS]),
-        tau_max=np.array([motor(n)[0] for n in LOLA_JOINT_ORDER]),
+        tau_max=np.array([motor(n)[0] for n in LOLA_JOINT_ORDER]) * params.torque_scale,
         root_qpos=np.array([model.jnt_qposadr[name(J, p + "root")] for p in ROBOTS]),
         root_body=np.array([name(B, p + "torso") for p in ROBOTS]),
         sole_geom=np.array([[name(G, f"{p}{s}_sole") for s in SIDES] for p in ROBOTS]),

@@ -153,6 +153,8 @@ class PhysicsPair:
     def snapshot(self) -> PhysicsSnapshot:
         return self._snap
 
+    state = snapshot          # the name ``robots.backends.sim.SimClock`` steps pairs by
+
     # --- measurements -------------------------------------------------------------------
     def _contacts(self) -> tuple[np.ndarray, np.ndarray]:
         """Per robot and sole: normal force (2, 2) and Σ p f_z (2, 2, 2)."""

@@ -1,0 +1,68 @@
+"""The physics pair as a bridge backend, exactly like a real NAO: it has joints, the bridge's
+:class:`~robots.com_walker.ComWalker` turns com commands into joint targets, and
+:meth:`MujocoBackend._write` sets the actuators' targets and torque limits. One
+:class:`~robots.backends.sim.SimClock` steps the shared :class:`~robots.physics.pair.PhysicsPair`
+(in real time on its thread, or in lockstep by ``step_once``), one backend per robot reads it.
+
+Sensors: 12-bit encoders, the eight FSRs (each sole's contact force split over the NAO's FSR
+positions so that their centre is the sole's contact CoP), IMU roll/pitch and gyro, the hands'
+force. The CoM and torso pose are the physics' truth (as the kinematic simulator's backend
+reports its own), which no real NAO gives.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from robots.backends.base import FSR_POS_LEFT_M, FSR_POS_RIGHT_M, SensorFrame
+from robots.backends.sim import ClockedBackend, SimClock, fsr_from_cop
+from robots.physics.pair import PhysicsPair, PhysicsSnapshot
+
+
+def robot_frame(snap: PhysicsSnapshot, i: int, stiffness: np.ndarray,
+                stamp_s: float) -> SensorFrame:
+    """Robot ``i``'s (0 or 1) sensor frame from a physics snapshot."""
+    r = snap.robots[i]
+    fsr = np.zeros(8)
+    for s, pos in enumerate((FSR_POS_LEFT_M, FSR_POS_RIGHT_M)):
+        if np.isfinite(r.foot_cop_m[s]).all():
+            x, y, yaw = r.sole_pose[s]
+            c, sn = np.cos(yaw), np.sin(yaw)
+            d = r.foot_cop_m[s] - (x, y)
+            local = np.array([c * d[0] + sn * d[1], -sn * d[0] + c * d[1]])
+            fsr[4 * s:4 * s + 4] = fsr_from_cop(local, float(r.foot_force_n[s]), pos)
+    rot = r.torso_in_world[:3, :3]
+    return SensorFrame(
+        stamp_s=stamp_s, joint_pos_rad=r.encoders_rad.copy(), joint_stiffness=stiffness.copy(),
+        fsr_n=fsr, imu_angles_rad=r.rpy_rad[:2].copy(), gyro_rad_s=r.gyro_rad_s.copy(),
+        com_pos_m=r.com_m[:2].copy(), com_vel_m_s=r.com_vel_m_s[:2].copy(),
+        torso_xyz_m=r.torso_in_world[:3, 3].copy(), torso_rpy_rad=r.rpy_rad.copy(),
+        walking=bool(np.linalg.norm(r.com_vel_m_s[:2]) > 1e-3),
+        hand_force_n=rot.T @ r.hand_force_n)
+
+
+class MujocoBackend(ClockedBackend):
+    """Robot ``robot`` (1 or 2) of a clocked :class:`PhysicsPair`."""
+
+    name = "mujoco"
+    has_walk_engine = False
+    compliant_grasp = True          # the grip springs are the arms' K_i
+
+    def __init__(self, clock: SimClock, robot: int):
+        if not isinstance(clock.sim, PhysicsPair):
+            raise ValueError("a MujocoBackend needs a clock stepping a PhysicsPair")
+        super().__init__(clock, robot)
+        self._stiffness = np.full(25, 0.9)
+        self.last_frame: SensorFrame | None = None
+
+    def read(self, timeout_s: float) -> SensorFrame:
+        snap = self._next_snapshot(timeout_s)
+        self.last_frame = robot_frame(snap, self.i, self._stiffness, time.monotonic())
+        return self.last_frame
+
+    def _write(self, positions: list[float], stiffness: list[float]) -> None:
+        with self.clock.lock:
+            self.clock.sim.set_targets(self.i, np.asarray(positions), np.asarray(stiffness))
+        self._stiffness = np.asarray(stiffness, dtype=float)
