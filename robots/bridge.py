@@ -139,6 +139,11 @@ class Bridge:
     def state(self) -> Safety:
         return self._state
 
+    @property
+    def last_frame(self) -> SensorFrame | None:
+        """The sensor frame of the last cycle (None before the first, or when lost)."""
+        return self._frame
+
     def submit(self, cmd: schemas.RobotCommand) -> None:
         """Queue a command as if it came from Zenoh (already validated)."""
         self.commands.put(cmd)

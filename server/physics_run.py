@@ -2,11 +2,12 @@
 tick the robots' states go into :class:`~server.pair_controller.PairController`, its com
 commands (as the server loop builds them) go to the two bridges, and the physics steps.
 
-Used by ``tandem bench physics`` and the tests until the unified scenario loop takes the plant
-(``robots.physics.plant.MujocoPlant`` has its interface). Scenarios (:data:`PHYSICS_SCENARIOS`):
-``stand`` (hold still), ``symmetric`` (walk forward 10 steps at the planner's longest advance
-and stop), ``slip-recover`` (stand, robot 2 slips 2 cm along x, recover: ``settle_s`` is the
-time from the slip until |Δ| stays below :data:`SETTLE_BAND_M`).
+Used by ``tandem bench physics`` and the tests until the unified scenario loop takes the plants
+(``robots.physics.plant``: ``mujoco`` the physics, ``sim`` the kinematic simulator, both behind
+the same bridges). Scenarios (:data:`PHYSICS_SCENARIOS`): ``stand`` (hold still),
+``symmetric`` (walk forward 10 steps at the planner's longest advance and stop),
+``slip-recover`` (the same walk; robot 2 slips 2 cm along x at :data:`SLIP_TIME_S`;
+``settle_s`` is the time from the slip until |Δ| stays within :data:`SETTLE_BAND_M`).
 """
 
 from __future__ import annotations
@@ -20,15 +21,16 @@ import numpy as np
 
 from controller import planner as lp
 from robots.physics.model import PhysicsParams
-from robots.physics.plant import ROBOT_CYCLES, MujocoPlant
+from robots.physics.plant import ROBOT_CYCLES, KinematicPlant, LockstepPlant, MujocoPlant
 from server import schemas
 from server.loop import _STIFFNESS, COMMAND_VALIDITY_S
 from server.pair_controller import PairController, RobotOutput, Setup
 
 PHYSICS_SCENARIOS = ("stand", "symmetric", "slip-recover")
-SETTLE_BAND_M = 0.002
+SETTLE_BAND_M = 0.005        # a quarter of the slip
 SLIP_M = 0.02
-SLIP_TIME_S = 1.5
+SLIP_TIME_S = 2.5
+PLANTS = ("mujoco", "sim")
 
 
 @dataclass(frozen=True)
@@ -57,14 +59,12 @@ def _schedule(name: str, setup: Setup) -> tuple[float, Callable[[float], lp.Comm
     gait = setup.planner_params().gait
     if name == "stand":
         return 3.0, lambda t: lp.StopCommand(), math.nan
-    if name == "symmetric":
+    if name in ("symmetric", "slip-recover"):
         walk_s = 10 * gait.step_period_s
         vx = lp.PlannerParams().max_advance_m / gait.step_period_s
         t0 = 0.5
         return (t0 + walk_s + 3.0, lambda t: lp.VelocityCommand(vx) if t0 <= t < t0 + walk_s
-                else lp.StopCommand(), math.nan)
-    if name == "slip-recover":
-        return SLIP_TIME_S + 4.0, lambda t: lp.StopCommand(), SLIP_TIME_S
+                else lp.StopCommand(), SLIP_TIME_S if name == "slip-recover" else math.nan)
     raise ValueError(f"unknown physics scenario {name!r}; choose one of "
                      f"{', '.join(PHYSICS_SCENARIOS)}")
 
@@ -80,12 +80,23 @@ def settle_time(t_s: np.ndarray, rel_disp_m: np.ndarray, t_event_s: float,
     return math.inf if last == len(t_s) - 1 else float(t_s[last + 1] - t_event_s)
 
 
+def make_plant(plant: str, setup: Setup, params: PhysicsParams | None = None,
+               robot_cycles: int = ROBOT_CYCLES) -> LockstepPlant:
+    """The ``mujoco`` (physics, ``params``) or ``sim`` (kinematic) plant of ``setup.pair``."""
+    if plant == "mujoco":
+        return MujocoPlant(params or PhysicsParams(pair=setup.pair), robot_cycles=robot_cycles)
+    if plant == "sim":
+        return KinematicPlant(setup.pair)
+    raise ValueError(f"unknown plant {plant!r}; choose one of {', '.join(PLANTS)}")
+
+
 def run_physics(name: str, params: PhysicsParams | None = None,
                 setup: Setup | None = None, duration_s: float | None = None,
-                robot_cycles: int = ROBOT_CYCLES) -> PhysicsRun:
-    """Run scenario ``name`` closed loop through the physics; stops early once a robot fell."""
+                robot_cycles: int = ROBOT_CYCLES, plant: str = "mujoco") -> PhysicsRun:
+    """Run scenario ``name`` closed loop through a plant; stops early once a robot fell."""
     setup = setup or Setup()
-    plant = MujocoPlant(params or PhysicsParams(pair=setup.pair), robot_cycles=robot_cycles)
+    kind = plant
+    plant = make_plant(kind, setup, params, robot_cycles)
     ctrl = PairController(setup, 0.0)
     total, command, t_slip = _schedule(name, setup)
     total = total if duration_s is None else duration_s
@@ -115,7 +126,8 @@ def run_physics(name: str, params: PhysicsParams | None = None,
     wall = time.perf_counter() - wall0
     m = plant.metrics()
     t_arr, rel = np.array(trace_t), np.array(trace_rel)
-    m.update({"scenario": name, "plant": "mujoco", "duration_s": float(t_arr[-1]),
+    m.update({"scenario": name, "duration_s": float(t_arr[-1]),
+              "fell_at_s": float(t_arr[-1]) if m["fell"] else None,
               "loop_wall_s": wall, "loop_realtime_factor": float(t_arr[-1]) / wall,
               "final_abs_rel_disp_true_m": float(abs(rel[-1]))})
     if math.isfinite(t_slip):

@@ -55,12 +55,10 @@ class MujocoBackend(ClockedBackend):
             raise ValueError("a MujocoBackend needs a clock stepping a PhysicsPair")
         super().__init__(clock, robot)
         self._stiffness = np.full(25, 0.9)
-        self.last_frame: SensorFrame | None = None
 
     def read(self, timeout_s: float) -> SensorFrame:
         snap = self._next_snapshot(timeout_s)
-        self.last_frame = robot_frame(snap, self.i, self._stiffness, time.monotonic())
-        return self.last_frame
+        return robot_frame(snap, self.i, self._stiffness, time.monotonic())
 
     def _write(self, positions: list[float], stiffness: list[float]) -> None:
         with self.clock.lock:

@@ -28,7 +28,11 @@ yaw-pitch, hip roll, ankle roll) and 130.85 (hip, knee, ankle pitch) — these r
 8.9 N m. Arms and head use smaller motors; 1.5 N m (wrist, hands 0.4 N m) is our estimate.
 Armature: an assumed 1.3 g cm² rotor times the reduction squared. Gains: NAO's motor boards
 run a P position loop whose torque saturates at stiffness × the peak torque; we take full
-torque at 0.1 rad of error (``kp = 10 τ_max``), critically damped (MuJoCo's ``dampratio``).
+torque at 1/15 rad (3.8°) of error (``kp = 15 τ_max``: 205 / 134 N m/rad at the hip roll /
+knee). Damping: MuJoCo's ``dampratio`` 3 of the joint's inertia in the free-floating zero pose,
+which is critical damping for the ≈ 10× larger inertia a stance leg's joint moves (the body);
+critical at the zero pose leaves the stance legs ringing at ≈ 4 Hz, and the contact ZMP with
+them (the gear train's friction and back-EMF damp a real NAO's joints).
 A command's stiffness 0..1 scales the torque limit, as on the robot.
 """
 
@@ -61,7 +65,7 @@ MOTORS: dict[str, tuple[float, float]] = {
     "ElbowRoll": (1.5, 0.0005), "HeadYaw": (1.5, 0.0005), "HeadPitch": (1.5, 0.0005),
     "WristYaw": (0.4, 0.0001), "Hand": (0.4, 0.0001),
 }
-FULL_TORQUE_ERROR_RAD = 0.1
+FULL_TORQUE_ERROR_RAD = 1.0 / 15.0
 
 
 def motor(joint: str) -> tuple[float, float]:
@@ -87,7 +91,7 @@ class PhysicsParams:
     kp_scale: float = 1.0
     leg_kp_scale: float = 1.0
     torque_scale: float = 1.0
-    damp_ratio: float = 1.0
+    damp_ratio: float = 3.0
     load_x_on_table_m: float = 0.0
 
     def __post_init__(self) -> None:

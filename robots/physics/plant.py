@@ -1,30 +1,35 @@
-"""The physics pair as a lockstep plant: two ordinary bridges (no transport) over the
-:class:`~robots.physics.pair.PhysicsPair`, wire commands in, wire states out.
+"""A simulated pair as a lockstep plant: two ordinary bridges (no transport) over a clocked
+pair, wire commands in, wire states out — :class:`MujocoPlant` (the physics) and
+:class:`KinematicPlant` (``robots.sim``), the same loop around either.
 
-``MujocoPlant`` mirrors the kinematic simulator's plant of the unified scenario loop:
-``period_s``, ``command(robot 1|2, RobotCommand)``, ``step()``, ``states() -> (RobotState,
-RobotState)``, ``slip(robot 1|2, dx_m)``, ``truth()`` and ``metrics()``. Each ``step`` advances
-the physics by one period and then runs one cycle of each bridge on the plant's own clock
-(simulated seconds: a command's deadline, the walker's swing timing), so the run is as fast as
+The interface of the unified scenario loop: ``period_s``, ``command(robot 1|2,
+RobotCommand)``, ``step()``, ``states() -> (RobotState, RobotState)``, ``slip(robot 1|2,
+dx_m)``, ``truth()`` and ``metrics()``. Each ``step`` runs ``robot_cycles`` robot cycles: the
+pair advances by one cycle, then each bridge runs one cycle on the plant's own clock
+(simulated seconds: a command's deadline, the walker's swing timing), so a run is as fast as
 the computer allows and repeatable. The bridges are the robots' real ones: safety state
-machine, watchdog, the ComWalker's whole-body IK, velocity clamps.
+machine, watchdog, the ComWalker's whole-body IK (physics) or the simulator's own IK.
 
-Acceptance figures (:meth:`MujocoPlant.metrics`): ``fell`` (a torso below 0.20 m or tilted by
-more than 0.5 rad, latched), ``zmp_inside_support_ratio`` (the fraction of robot-ticks whose
-contact ZMP is at least :data:`ZMP_EDGE_M` inside the support polygon: on the edge the sole
-is rotating about it), ``max_abs_rel_disp_true_m`` (max |x_c2 − x_c1 − L| of the true CoMs)
-and ``realtime_factor`` (simulated / wall time of the steps).
+Acceptance figures (:meth:`LockstepPlant.metrics`): ``fell`` (physics: a torso below 0.20 m
+or tilted by more than 0.5 rad; kinematic: its monitors' ``would_have_fallen``; latched),
+``zmp_inside_support_ratio`` (the fraction of robot-ticks whose ZMP is at least
+:data:`ZMP_EDGE_M` inside the support polygon — physics: the contact ZMP, which cannot leave
+the polygon, so on its edge means the sole is rotating about it; kinematic: eq. 2's ZMP),
+``max_abs_rel_disp_true_m`` (max |x_c2 − x_c1 − L| of the true CoMs) and ``realtime_factor``
+(simulated / wall time of the steps).
 """
 
 from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
+from robots.backends.base import Backend
 from robots.backends.mujoco import MujocoBackend
-from robots.backends.sim import SimClock
+from robots.backends.sim import SimBackend, SimClock
 from robots.bridge import Bridge, BridgeConfig
 from robots.physics.model import PhysicsParams
 from robots.physics.pair import PhysicsPair
@@ -35,10 +40,28 @@ RECEIPT_LEAD_S = 1e-6
 ROBOT_CYCLES = 4          # bridge cycles per plant period: 240 Hz under a 60 Hz server
 
 
-class MujocoPlant:
-    """Two NAOs and the table in MuJoCo behind two bridges, stepped in lockstep."""
+@dataclass(frozen=True)
+class Truth:
+    """What only the simulation knows, at one instant (world frame, SI units)."""
+    t_s: float
+    com_m: np.ndarray            # (2, 2) robots' CoM x, y
+    rel_disp_m: float            # Δ = x_c2 − x_c1 − L
+    zmp_m: np.ndarray            # (2, 2)
+    zmp_margin_m: np.ndarray     # (2,) signed distance to the support polygon (> 0 inside)
+    fell: bool
 
-    def __init__(self, params: PhysicsParams | None = None, period_s: float = 1.0 / 60.0,
+    def as_dict(self) -> dict:
+        return {"t_s": self.t_s, "com_m": self.com_m.tolist(),
+                "rel_disp_true_m": self.rel_disp_m, "zmp_m": self.zmp_m.tolist(),
+                "zmp_margin_m": self.zmp_margin_m.tolist(), "fell": self.fell}
+
+
+class LockstepPlant:
+    """Two bridges over ``pair`` (stepped by a :class:`SimClock`), in lockstep."""
+
+    name = "lockstep"
+
+    def __init__(self, pair, backend_type: type[Backend], period_s: float = 1.0 / 60.0,
                  robot_cycles: int = ROBOT_CYCLES):
         """``period_s``: the plant's (the server's) period; the bridges cycle ``robot_cycles``
         times per period (a robot's own loop runs faster than the server's, as LoLA's)."""
@@ -46,17 +69,17 @@ class MujocoPlant:
             raise ValueError(f"period_s must be in [0.001, 0.1] s; got {period_s!r}")
         if not (isinstance(robot_cycles, int) and 1 <= robot_cycles <= 20):
             raise ValueError(f"robot_cycles must be an integer in [1, 20]; got {robot_cycles!r}")
-        self.params = params or PhysicsParams()
-        self.pair = PhysicsPair(self.params)
+        self.pair = pair
         self.period_s = float(period_s)
         self.robot_cycles = robot_cycles
-        self.clock = SimClock(self.pair, robot_cycles / period_s)
+        self.clock = SimClock(pair, robot_cycles / period_s)
         self.clock.period_s = self.period_s / robot_cycles     # exact: cycles land on ticks
         self.t_s = 0.0
-        self.backends = [MujocoBackend(self.clock, r) for r in (1, 2)]
-        self.bridges = [Bridge(b, BridgeConfig(robot=b.robot), None, clock=self._now)
-                        for b in self.backends]
+        self.backends = [backend_type(self.clock, r) for r in (1, 2)]
+        self.bridges = [Bridge(b, BridgeConfig(robot=r), None, clock=self._now)
+                        for r, b in zip((1, 2), self.backends)]
         self._receiving = False
+        self._frames: list = [None, None]
         self._cycles = 0
         self._ticks = 0
         self._inside = 0
@@ -64,8 +87,7 @@ class MujocoPlant:
         self._max_rel = 0.0
         self._min_margin = math.inf
         self._wall_s = 0.0
-        for b in self.bridges:            # first frame: DISCONNECTED → IDLE
-            b.step()
+        self._cycle_bridges()             # first frame: DISCONNECTED → IDLE
 
     def _now(self) -> float:
         """The robot side's clock. A command is received :data:`RECEIPT_LEAD_S` before the
@@ -74,6 +96,11 @@ class MujocoPlant:
         which no longer lists it, replaces the plan (on real robots the two clocks' phases
         differ and such ties do not recur)."""
         return self.t_s - RECEIPT_LEAD_S if self._receiving else self.t_s
+
+    def _cycle_bridges(self) -> None:
+        for i, b in enumerate(self.bridges):
+            b.step()
+            self._frames[i] = b.last_frame
 
     # --- the plant interface ------------------------------------------------------------
     def command(self, robot: int, cmd: schemas.RobotCommand) -> None:
@@ -87,20 +114,19 @@ class MujocoPlant:
             self._receiving = False
 
     def step(self) -> None:
-        """One period: the physics, then each bridge's cycle (sensors → targets)."""
+        """One period: ``robot_cycles`` times the pair, then each bridge's cycle."""
         w0 = time.perf_counter()
         for _ in range(self.robot_cycles):
             self.clock.step_once()
             self._cycles += 1
             self.t_s = self._cycles * self.clock.period_s      # exact, not accumulated
-            for b in self.bridges:
-                b.step()
+            self._cycle_bridges()
         self._wall_s += time.perf_counter() - w0
-        self._account()
+        self._account(self._truth())
 
     def states(self) -> tuple[schemas.RobotState, schemas.RobotState]:
         """Each robot's RobotState as its bridge would publish it now."""
-        out = [b.make_state(be.last_frame) for b, be in zip(self.bridges, self.backends)]
+        out = [b.make_state(f) for b, f in zip(self.bridges, self._frames)]
         return out[0], out[1]
 
     def slip(self, robot: int, dx_m: float) -> None:
@@ -112,20 +138,13 @@ class MujocoPlant:
             self.clock.snapshot = self.pair.state()
 
     def truth(self) -> dict:
-        """What only the physics knows, now: true CoMs, Δ, ZMP margins, fell."""
-        snap = self.pair.state()
-        return {"t_s": snap.t_s,
-                "com_m": [r.com_m[:2].tolist() for r in snap.robots],
-                "rel_disp_true_m": snap.rel_disp_m,
-                "zmp_m": [r.zmp_m.tolist() for r in snap.robots],
-                "zmp_margin_m": [r.zmp_margin_m for r in snap.robots],
-                "fell": snap.fell}
+        """What only the simulation knows, now (:class:`Truth` as a dict)."""
+        return self._truth().as_dict()
 
     def metrics(self) -> dict:
         """The run's acceptance figures so far (see the module docstring)."""
-        snap = self.pair.state()
         sim_s = self._ticks * self.period_s
-        return {"fell": snap.fell, "fell_at_s": snap.fell_at_s,
+        return {"plant": self.name, "fell": self._truth().fell,
                 "zmp_inside_support_ratio": self._inside / self._counted if self._counted
                 else float("nan"),
                 "max_abs_rel_disp_true_m": self._max_rel,
@@ -135,11 +154,55 @@ class MujocoPlant:
                 "ik_failures": sum(b.ik_failures for b in self.bridges),
                 "safety": [str(b.state) for b in self.bridges]}
 
-    def _account(self) -> None:
-        snap = self.pair.state()
+    def _truth(self) -> Truth:
+        raise NotImplementedError
+
+    def _account(self, truth: Truth) -> None:
         self._ticks += 1
-        self._max_rel = max(self._max_rel, abs(snap.rel_disp_m))
-        for r in snap.robots:
-            self._counted += 1
-            self._inside += int(r.zmp_margin_m >= ZMP_EDGE_M)
-            self._min_margin = min(self._min_margin, r.zmp_margin_m)
+        self._max_rel = max(self._max_rel, abs(truth.rel_disp_m))
+        self._counted += 2
+        self._inside += int(np.sum(truth.zmp_margin_m >= ZMP_EDGE_M))
+        self._min_margin = min(self._min_margin, float(truth.zmp_margin_m.min()))
+
+
+class MujocoPlant(LockstepPlant):
+    """Two NAOs and the table in MuJoCo (``robots.physics``) behind two bridges."""
+
+    name = "mujoco"
+
+    def __init__(self, params: PhysicsParams | None = None, period_s: float = 1.0 / 60.0,
+                 robot_cycles: int = ROBOT_CYCLES):
+        self.params = params or PhysicsParams()
+        super().__init__(PhysicsPair(self.params), MujocoBackend, period_s, robot_cycles)
+
+    def _truth(self) -> Truth:
+        s = self.pair.state()
+        return Truth(s.t_s, np.array([r.com_m[:2] for r in s.robots]), s.rel_disp_m,
+                     np.array([r.zmp_m for r in s.robots]),
+                     np.array([r.zmp_margin_m for r in s.robots]), s.fell)
+
+    @property
+    def fell_at_s(self) -> float | None:
+        return self.pair.state().fell_at_s
+
+
+class KinematicPlant(LockstepPlant):
+    """The kinematic simulator (``robots.sim.SimPair``) behind two bridges."""
+
+    name = "sim"
+
+    def __init__(self, pair_params=None, period_s: float = 1.0 / 60.0,
+                 robot_cycles: int = 1):
+        from robots.sim import SimPair, SimParams
+        from server.pair_controller import nao_pair
+        super().__init__(SimPair(SimParams(pair=pair_params or nao_pair())), SimBackend,
+                         period_s, robot_cycles)
+        self._distance_m = self.pair.params.rest_distance_m
+
+    def _truth(self) -> Truth:
+        s = self.pair.state()
+        com = np.array([r.com_pos_m[:2] for r in s.robots])
+        return Truth(s.t_s, com, float(com[1, 0] - com[0, 0] - self._distance_m),
+                     np.array([r.zmp_true_m for r in s.robots]),
+                     np.array([r.monitor.zmp_margin_m for r in s.robots]),
+                     bool(s.would_have_fallen))
