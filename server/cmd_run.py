@@ -20,6 +20,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--console-port", type=int, default=8080)
     p.add_argument("--record", default=None, metavar="FILE.mcap")
     p.add_argument("--duration", type=float, default=None, metavar="S")
+    p.add_argument("--physics", choices=("kinematic", "mujoco"), default="kinematic",
+                   help="the simulated pair: kinematic simulator or MuJoCo rigid-body physics")
     p.add_argument("--log-level", default="WARNING")
     p.set_defaults(func=run)
 
@@ -28,9 +30,9 @@ def run(args: argparse.Namespace) -> int:
     from server import cmd_serve
     endpoint = f"tcp/127.0.0.1:{args.port}"
     sim_cmd = [sys.executable, "-m", "server.cli", "sim", "--pair", args.pair,
-               "--connect", endpoint, "--log-level", args.log_level]
+               "--connect", endpoint, "--log-level", args.log_level, "--physics", args.physics]
     sim = subprocess.Popen(sim_cmd, start_new_session=True)
-    print(f"tandem run: simulated pair started (pid {sim.pid})", flush=True)
+    print(f"tandem run: simulated pair ({args.physics}) started (pid {sim.pid})", flush=True)
     serve_args = argparse.Namespace(
         pair=args.pair, zenoh_config=None, listen=[endpoint], connect=None, allow_remote=False,
         headless=False, console_host=None, console_origin=[], console_port=args.console_port,

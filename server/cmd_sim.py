@@ -30,7 +30,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-progress", action="store_true")
     from server.cmd_serve import add_zenoh_arguments
     add_zenoh_arguments(p, None)
-    p.add_argument("--rate", type=float, default=60.0, help="simulation rate in real time (Hz)")
+    p.add_argument("--rate", type=float, default=None,
+                   help="simulation rate in real time (Hz; default 60, physics 240)")
+    p.add_argument("--physics", choices=("kinematic", "mujoco"), default="kinematic",
+                   help="the kinematic simulator (robots/sim.py) or rigid-body physics in "
+                        "MuJoCo (robots/physics/), both behind the same bridges")
     p.add_argument("--log-level", default="INFO")
     p.set_defaults(func=run_sim)
 
@@ -44,8 +48,11 @@ def run_sim_node(args: argparse.Namespace) -> int:
     connect = args.connect or [f"tcp/127.0.0.1:{transport.DEFAULT_PORT}"]
     args.connect = connect
     with transport.Node(args.pair, "sim", zenoh_config(args, None)) as node:
-        sim = SimNode(node, rate_hz=args.rate)
-        print(f"tandem sim: pair {args.pair!r}, connecting to {', '.join(connect)}", flush=True)
+        from server.sim_node import PHYSICS_RATE_HZ
+        rate = args.rate or (PHYSICS_RATE_HZ if args.physics == "mujoco" else 60.0)
+        sim = SimNode(node, rate_hz=rate, physics=args.physics)
+        print(f"tandem sim: pair {args.pair!r} ({args.physics}, {rate:g} Hz), connecting to "
+              f"{', '.join(connect)}", flush=True)
         sim.run(stop, args.duration)
     return 0
 
@@ -64,6 +71,9 @@ def headless_spec(duration_s: float, overrides: dict[str, str]) -> scenarios.Sce
 def run_sim(args: argparse.Namespace) -> int:
     if not args.headless:
         return run_sim_node(args)
+    if args.physics != "kinematic":
+        raise ValueError("--headless runs the kinematic simulator; for physics use "
+                         "`tandem bench physics`")
     from robots.closed_loop import run_closed_loop
     spec = headless_spec(10.0 if args.duration is None else args.duration, parse_sets(args.set))
     bar = tqdm(total=1, desc="sim", unit="tick", disable=args.no_progress, leave=False)

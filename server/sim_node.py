@@ -1,5 +1,10 @@
 """`tandem sim` on Zenoh: the simulated pair behind two ordinary bridges, plus the simulator's
-own control topic (slip, step-length error, sensor noise, reset) for the console."""
+own control topic (slip, step-length error, sensor noise, reset) for the console.
+
+``physics="mujoco"``: the rigid-body pair (``robots.physics``) instead of the kinematic
+simulator, behind the same bridges (:class:`~robots.backends.mujoco.MujocoBackend`: the bridge's
+ComWalker makes the joints) and the same control topic (slip and reset; step-length error and
+sensor noise are the kinematic simulator's own disturbances and are refused)."""
 
 from __future__ import annotations
 
@@ -16,24 +21,37 @@ from server import schemas, transport
 from server.pair_controller import nao_pair
 
 log = logging.getLogger("tandem.sim")
+PHYSICS = ("kinematic", "mujoco")
+PHYSICS_RATE_HZ = 240.0      # the physics' bridges cycle faster than the 60 Hz server (LoLA: 83)
 
 
 class SimNode:
     """Owns the SimPair, its clock and the two bridges on one Zenoh node (role ``sim``)."""
 
     def __init__(self, node: transport.Node, params: SimParams | None = None,
-                 rate_hz: float = 60.0):
+                 rate_hz: float = 60.0, physics: str = "kinematic"):
+        if physics not in PHYSICS:
+            raise ValueError(f"physics must be one of {', '.join(PHYSICS)}; got {physics!r}")
         self.node = node
         # Joint angles (IK) at 30 Hz; the truth (CoM, feet, springs, ZMP) every tick.
         self.params = params or SimParams(pair=nao_pair(), ik_every_ticks=2)
         self.rate_hz = rate_hz
+        self.physics = physics
         self._build()
         node.subscribe(transport.simctl_key(node.pair), "simctl", self.on_control)
 
     def _build(self) -> None:
-        self.sim = SimPair(self.params)
+        if self.physics == "mujoco":
+            from robots.backends.mujoco import MujocoBackend
+            from robots.physics.model import PhysicsParams
+            from robots.physics.pair import PhysicsPair
+            self.sim = PhysicsPair(PhysicsParams(pair=self.params.pair))
+            backend = MujocoBackend
+        else:
+            self.sim = SimPair(self.params)
+            backend = SimBackend
         self.clock = SimClock(self.sim, self.rate_hz)
-        self.bridges = [Bridge(SimBackend(self.clock, r), BridgeConfig(robot=r, pair=self.node.pair),
+        self.bridges = [Bridge(backend(self.clock, r), BridgeConfig(robot=r, pair=self.node.pair),
                                self.node) for r in (1, 2)]
 
     def on_control(self, msg: schemas.SimControl) -> None:
@@ -44,6 +62,8 @@ class SimNode:
                 if msg.action == "slip":
                     for i in robots:
                         self.sim.slip(i, msg.value)
+                elif self.physics == "mujoco" and msg.action in ("step_error", "noise"):
+                    raise ValueError(f"{msg.action} is a kinematic-simulator disturbance")
                 elif msg.action == "step_error":
                     err = tuple(msg.value if i in robots else 0.0 for i in (0, 1))
                     self.sim.set_disturbances(DisturbanceParams(step_error_m=err))
@@ -73,8 +93,11 @@ class SimNode:
                 if self._reset_requested:
                     self._reset_requested = False
                     with self.clock.lock:
-                        fresh = SimPair(self.params)
-                        self.sim.__dict__.update(fresh.__dict__)
+                        if self.physics == "mujoco":
+                            self.sim.reset()
+                        else:
+                            fresh = SimPair(self.params)
+                            self.sim.__dict__.update(fresh.__dict__)
                 stop.wait(0.05)
         finally:
             stop.set()

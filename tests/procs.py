@@ -66,7 +66,7 @@ def spawn(args: list[str], log: Path) -> subprocess.Popen:
 
 @contextlib.contextmanager
 def running_pair(tmp: Path, server_args: tuple[str, ...] = ("--headless",),
-                 with_sim: bool = True) -> Iterator[Pair]:
+                 with_sim: bool = True, sim_args: tuple[str, ...] = ()) -> Iterator[Pair]:
     name = "t" + uuid.uuid4().hex[:8]
     tp, sp = free_port(), free_port()
     cfg = transport.default_config(listen=[f"tcp/127.0.0.1:{tp}"])
@@ -80,7 +80,7 @@ def running_pair(tmp: Path, server_args: tuple[str, ...] = ("--headless",),
             if with_sim:
                 pair.logs["sim"] = tmp / "sim.log"
                 pair.procs["sim"] = spawn(
-                    ["sim", "--pair", name, "--connect", f"tcp/127.0.0.1:{sp}",
+                    ["sim", *sim_args, "--pair", name, "--connect", f"tcp/127.0.0.1:{sp}",
                      "--connect", f"tcp/127.0.0.1:{tp}"], pair.logs["sim"])
             yield pair
         finally:
