@@ -14,12 +14,13 @@ becomes MuJoCo's joint equality (one motor). Added here:
 - the table: a free body of mass m0 (its CoM ``load_x_on_table_m`` from the centre towards
   robot 2, which sets the load shares by the lever rule), ``object_length_m`` ×
   ``object_width_m`` × 2 cm;
-- the grasp: each hand carries a small grip body on two slide joints (the robot's torso x and
-  y at the start posture) whose springs are the arm compliance of eq. 1: K_i/2 per hand, the
-  two hands in parallel giving K_i (``RobotParams.stiffness_x/y_n_per_m``). Each grip is tied
-  to the table by a ``connect`` equality (a ball joint: position only, so four hands do not
-  over-constrain the table's rotation). Vertically and in rotation the grasp is rigid, as in
-  the paper's model (§5: the arms are compliant in the horizontal plane).
+- the grasp: at each hand the table carries a small grip body on two slide joints (the
+  table's x — the pair's axis — and y) whose springs are the arm compliance of eq. 1: K_i/2
+  per hand, the two hands in parallel giving K_i (``RobotParams.stiffness_x/y_n_per_m``); the
+  springs stay horizontal however the hands pitch. Each hand is tied to its grip by a
+  ``connect`` equality (a ball joint: position only, so four hands do not over-constrain the
+  table's rotation). Vertically and in rotation the grasp is rigid, as in the paper's model
+  (§5: the arms are compliant in the horizontal plane).
 
 Motor figures (:data:`MOTORS`). Legs: Aldebaran's H25 motor table gives the leg motor (type 1)
 a stall torque of 68 mN m and an 8300 rpm no-load speed, with reduction ratios 201.3 (hip
@@ -135,7 +136,7 @@ def _quat(rot: np.ndarray) -> np.ndarray:
 
 
 def _robot_spec(params: PhysicsParams, robot: int, q0: np.ndarray) -> mujoco.MjSpec:
-    """One NAO from the URDF with actuators, feet, grips (not yet placed)."""
+    """One NAO from the URDF with actuators and feet (not yet placed)."""
     spec = mujoco.MjSpec.from_file(str(URDF_PATH))
     spec.compiler.fusestatic = False
     spec.compiler.discardvisual = True
@@ -161,19 +162,6 @@ def _robot_spec(params: PhysicsParams, robot: int, q0: np.ndarray) -> mujoco.MjS
                        contype=2, conaffinity=1, friction=[params.friction, 0.005, 0.0001],
                        density=0.0, rgba=[0.3, 0.3, 0.3, 1.0])
         ankle.add_site(name=f"{side}_sole_site", pos=[0, 0, -FOOT_HEIGHT_M])
-    # the grips: springs along the torso's x and y at the start posture, in the hand frame
-    from robots.kinematics import default_kinematics
-    fk = default_kinematics().forward(q0)
-    for side in SIDES:
-        rot = fk.pose(f"{side}_hand")[:3, :3]              # hand in the torso frame
-        grip = spec.body(f"{side}_hand").add_body(name=f"{side}_grip")
-        grip.mass, grip.inertia, grip.explicitinertial = GRIP_MASS_KG, [1e-7] * 3, True
-        for axis, k in (("x", r.stiffness_x_n_per_m), ("y", r.stiffness_y_n_per_m)):
-            e = np.eye(3)[0 if axis == "x" else 1]
-            grip.add_joint(name=f"{side}_grip_{axis}", type=mujoco.mjtJoint.mjJNT_SLIDE,
-                           axis=rot.T @ e, stiffness=[0.5 * k, 0.0, 0.0],
-                           damping=params.grip_damping_n_s_per_m)
-        grip.add_site(name=f"{side}_grip_site")
     lo = _joint_limits(spec)
     for name in LOLA_JOINT_ORDER:
         tau, armature = motor(name)
@@ -221,17 +209,30 @@ def build_spec(params: PhysicsParams, pose: StartPose) -> mujoco.MjSpec:
     table.add_geom(name="table_top", type=mujoco.mjtGeom.mjGEOM_BOX,
                    size=[length / 2, width / 2, TABLE_THICKNESS_M / 2], contype=2,
                    conaffinity=1, density=0.0, rgba=[0.6, 0.43, 0.27, 1.0])
-    table.mass = max(m0, 1e-3)
+    table.mass = max(m0 - 4 * GRIP_MASS_KG, 1e-3)     # the four grips ride on it: m0 in all
     table.ipos = [params.load_x_on_table_m, 0.0, 0.0]
     table.inertia = [table.mass / 12.0 * (width ** 2 + TABLE_THICKNESS_M ** 2),
                      table.mass / 12.0 * (length ** 2 + TABLE_THICKNESS_M ** 2),
                      table.mass / 12.0 * (length ** 2 + width ** 2)]
     table.explicitinertial = True
-    for prefix in ROBOTS:
+    # the grips: on the table where the hands are, springs along the table's x and y
+    from robots.kinematics import default_kinematics
+    kin = default_kinematics()
+    for i, prefix in enumerate(ROBOTS):
+        fk = kin.forward(pose.joints_rad[i])
+        k = (pair.robots[i].stiffness_x_n_per_m, pair.robots[i].stiffness_y_n_per_m)
         for side in SIDES:
+            hand = pose.torso_in_world[i] @ fk.pose(f"{side}_hand")
+            grip = table.add_body(name=f"{prefix}{side}_grip", pos=hand[:3, 3] - pose.table_xyz_m)
+            grip.mass, grip.inertia, grip.explicitinertial = GRIP_MASS_KG, [1e-7] * 3, True
+            for a, axis in enumerate("xy"):
+                grip.add_joint(name=f"{prefix}{side}_grip_{axis}", type=mujoco.mjtJoint.mjJNT_SLIDE,
+                               axis=np.eye(3)[a], stiffness=[0.5 * k[a], 0.0, 0.0],
+                               damping=params.grip_damping_n_s_per_m)
+            grip.add_site(name=f"{prefix}{side}_grip_site")
             world.add_equality(name=f"{prefix}{side}_grasp", type=mujoco.mjtEq.mjEQ_CONNECT,
-                               objtype=mujoco.mjtObj.mjOBJ_BODY, name1=f"{prefix}{side}_grip",
-                               name2="table", data=np.zeros(12))
+                               objtype=mujoco.mjtObj.mjOBJ_BODY, name1=f"{prefix}{side}_hand",
+                               name2=f"{prefix}{side}_grip", data=np.zeros(12))
     return world
 
 
@@ -251,12 +252,9 @@ class PairModel:
     sole_geom: np.ndarray       # (2, 2) robot, side (left, right)
     sole_site: np.ndarray       # (2, 2)
     grip_site: np.ndarray       # (2, 2)
-    grip_dof: np.ndarray        # (2, 2, 2) robot, side, axis (x, y)
-    hand_site_body: np.ndarray  # (2, 2) grip body ids
     table_body: int
     table_qpos: int
     floor_geom: int
-    robot_bodies: list[np.ndarray]   # body ids of each robot's subtree
 
 
 def build(params: PhysicsParams = PhysicsParams()) -> PairModel:
@@ -281,7 +279,6 @@ def build(params: PhysicsParams = PhysicsParams()) -> PairModel:
         sole_geom=np.array([[name(G, f"{p}{s}_sole") for s in SIDES] for p in ROBOTS]),
         sole_site=np.array([[name(S, f"{p}{s}_sole_site") for s in SIDES] for p in ROBOTS]),
         grip_site=np.array([[name(S, f"{p}{s}_grip_site") for s in SIDES] for p in ROBOTS]),
-        grip_dof=np.zeros((2, 2, 2), dtype=int), hand_site_body=np.zeros((2, 2), dtype=int),
         table_body=name(B, "table"), table_qpos=int(model.jnt_qposadr[name(J, "table_root")]),
-        floor_geom=name(G, "floor"), robot_bodies=[])
+        floor_geom=name(G, "floor"))
     return pm

@@ -81,11 +81,10 @@ class PhysicsPair:
         self.data = mujoco.MjData(self.model)
         m, pm = self.model, self.pm
         self._eq = np.arange(m.neq)[m.eq_type == mujoco.mjtEq.mjEQ_CONNECT].reshape(2, 2)
-        self._grip_body = m.eq_obj1id[self._eq]
+        self._hand_body = m.eq_obj1id[self._eq]
+        self._grip_body = m.eq_obj2id[self._eq]
         self._grip_qpos = np.array([[[m.jnt_qposadr[j] for j in np.flatnonzero(
             m.jnt_bodyid == b)] for b in row] for row in self._grip_body])      # (2, 2, 2)
-        self._grip_k = np.array([[[m.jnt_stiffness[j] for j in np.flatnonzero(
-            m.jnt_bodyid == b)] for b in row] for row in self._grip_body])
         self._k_rest = self.model.actuator_forcerange.copy()
         self.distance_m = params.pair.distance_m
         self.reset()
@@ -100,11 +99,10 @@ class PhysicsPair:
             d.ctrl[pm.act[i]] = np.clip(pm.pose.joints_rad[i], *m.actuator_ctrlrange[pm.act[i]].T)
         # RHipYawPitch follows LHipYawPitch (equality 0/1 are the mimics)
         mujoco.mj_kinematics(m, d)
-        tb = pm.table_body
-        for eq, grip in zip(self._eq.ravel(), self._grip_body.ravel()):
-            local = d.xmat[tb].reshape(3, 3).T @ (d.xpos[grip] - d.xpos[tb])
+        for eq, hand, grip in zip(self._eq.ravel(), self._hand_body.ravel(),
+                                  self._grip_body.ravel()):     # the grasp where the hands are
             m.eq_data[eq, :3] = 0.0
-            m.eq_data[eq, 3:6] = local
+            m.eq_data[eq, 3:6] = d.xmat[grip].reshape(3, 3).T @ (d.xpos[hand] - d.xpos[grip])
         m.actuator_forcerange[:] = self._k_rest
         mujoco.mj_forward(m, d)
         self.t_s = 0.0

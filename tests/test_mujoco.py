@@ -1,0 +1,151 @@
+"""The rigid-body physics plant (robots/physics, robots/backends/mujoco.py): it can fall and says
+so, its statics agree with the coupled ZMP model (eq. 8–9), the table's weight is shared by the
+lever rule, and it runs behind the ordinary bridges, in lockstep and live on Zenoh."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from controller.model import coupled_zmp_model
+from controller.params import RobotParams
+from procs import running_pair, wait_for
+from robots.backends.base import BackendError
+from robots.backends.mujoco import MujocoBackend
+from robots.backends.sim import SimClock
+from robots.physics.model import PhysicsParams
+from robots.physics.pair import PhysicsPair
+from robots.physics.plant import MujocoPlant
+from robots.sim_physics import load_share_robot1
+from server.pair_controller import nao_pair
+from server.physics_run import run_physics
+from test_server_e2e import goal, start
+
+
+def stand(plant: MujocoPlant, seconds: float) -> None:
+    """No commands: each bridge holds the posture it first measured."""
+    for _ in range(int(round(seconds / plant.period_s))):
+        plant.step()
+
+
+@pytest.mark.parametrize("wrong", [{"leg_kp_scale": 0.02}, {"torque_scale": 0.05}])
+def test_wrong_gain_or_motor_falls_and_is_reported(wrong):
+    good = MujocoPlant(PhysicsParams(), robot_cycles=1)
+    bad = MujocoPlant(PhysicsParams(**wrong), robot_cycles=1)
+    stand(good, 2.0)
+    stand(bad, 2.0)
+    assert not good.metrics()["fell"]
+    assert not good.truth()["fell"]
+    m = bad.metrics()
+    assert m["fell"] and bad.truth()["fell"], m
+    assert bad.fell_at_s is not None and 0.0 < bad.fell_at_s <= 2.0
+    z = [s.torso_xyz_m[2] for s in bad.states()]
+    assert min(z) < 0.25, z                    # the wire state shows the collapse too
+
+
+def test_static_contact_zmp_matches_the_coupled_model():
+    """Robot 2 displaced 1 cm (springs stretched), held still: each robot's ZMP from its foot
+    contact forces equals eq. 8–9 with the physics' masses, CoMs and hand positions, ±5 mm."""
+    pair = PhysicsPair(PhysicsParams())
+    snap = pair.state()
+    q0 = pair.pm.pose.joints_rad
+    grip_x = lambda s: [np.mean([pair.data.site_xpos[g][0] for g in pair.pm.grip_site[i]])  # noqa: E731
+                        for i in (0, 1)]
+    c0 = [r.com_m[0] for r in snap.robots]
+    h0 = [h - c for h, c in zip(grip_x(snap), c0)]        # x^{h,ref}: the hands w.r.t. the CoM
+    dist = c0[1] - c0[0]                                  # L: the springs' rest spacing
+    pair.slip(1, 0.01)
+    for _ in range(90):                                   # 1.5 s at 60 Hz, joints held
+        for i in (0, 1):
+            pair.set_targets(i, q0[i], np.full(25, 0.9))
+        pair.step(1.0 / 60.0)
+    snap = pair.state()
+    assert not snap.fell
+    r = snap.robots
+    base = nao_pair()
+    robots = [RobotParams(mass_kg=float(pair.model.body_subtreemass[pair.pm.root_body[i]]),
+                          com_height_m=float(r[i].com_m[2]), hand_ref_x_m=float(h0[i]),
+                          stiffness_x_n_per_m=base.robots[i].stiffness_x_n_per_m,
+                          stiffness_y_n_per_m=base.robots[i].stiffness_y_n_per_m)
+              for i in (0, 1)]
+    model = coupled_zmp_model(base.replace(robot1=robots[0], robot2=robots[1],
+                                           distance_m=float(dist)), "x")
+    zmp = model.zmp(np.array([r[0].com_m[0], 0.0, 0.0, r[1].com_m[0], 0.0, 0.0]))
+    assert abs(snap.rel_disp_m - 0.01 - (dist - base.distance_m)) < 0.005   # stretched
+    for i in (0, 1):
+        assert abs(r[i].zmp_m[0] - zmp[i]) < 0.005, (i, r[i].zmp_m, zmp)
+    # the spring pulls: each ZMP moved towards the partner from where the load alone puts it
+    no_spring = coupled_zmp_model(base.replace(robot1=robots[0], robot2=robots[1],
+                                               distance_m=float(r[1].com_m[0] - r[0].com_m[0])),
+                                  "x").zmp(np.array([r[0].com_m[0], 0, 0, r[1].com_m[0], 0, 0]))
+    assert zmp[0] > no_spring[0] and zmp[1] < no_spring[1]
+
+
+@pytest.mark.parametrize("load_x", [0.1, -0.15])
+def test_table_weight_shared_as_load_share_robot1_says(load_x):
+    """The table's CoM ``load_x`` towards robot 2: the hands' measured vertical forces, on the
+    wire (RobotState.hand_force_z_n), split m0 g by the lever rule."""
+    params = PhysicsParams(load_x_on_table_m=load_x)
+    plant = MujocoPlant(params, robot_cycles=1)
+    stand(plant, 1.0)
+    f = [s.hand_force_z_n for s in plant.states()]
+    m0g = params.pair.load_mass_kg * params.pair.gravity_m_per_s2
+    assert abs(sum(f) - m0g) < 0.02 * m0g, f
+    share = load_share_robot1(load_x, params.pair.object_length_m)
+    assert abs(f[0] / sum(f) - share) < 0.02, (f, share)
+    assert not plant.metrics()["fell"]
+
+
+def test_pair_walks_behind_the_bridges_without_falling():
+    """The server's controller, the bridges' ComWalker and the physics, lockstep: 4 s of the
+    symmetric walk (five steps)."""
+    run = run_physics("symmetric", duration_s=4.0)
+    m = run.metrics
+    assert not m["fell"], m
+    assert m["zmp_inside_support_ratio"] >= 0.95, m
+    assert m["max_abs_rel_disp_true_m"] <= 0.01, m
+    assert m["ik_failures"] == 0 and m["safety"] == ["WALKING", "WALKING"], m
+    assert run.torso_z_m.min() > 0.28
+
+
+def test_bad_targets_are_refused_and_change_nothing():
+    pair = PhysicsPair(PhysicsParams())
+    clock = SimClock(pair, 240.0)
+    backend = MujocoBackend(clock, 1)
+    ctrl = pair.data.ctrl.copy()
+    q = pair.pm.pose.joints_rad[0].copy()
+    q[3] = np.nan
+    with pytest.raises(BackendError):
+        backend.send(q, np.full(25, 0.9))
+    with pytest.raises(ValueError):
+        pair.set_targets(0, np.full(25, np.inf), np.full(25, 0.9))
+    with pytest.raises(ValueError):
+        pair.slip(1, float("nan"))
+    assert np.array_equal(pair.data.ctrl, ctrl)
+    with pytest.raises(ValueError):
+        PhysicsParams(timestep_s=0.0)
+    with pytest.raises(ValueError):
+        MujocoPlant(PhysicsParams(), period_s=float("nan"))
+
+
+def test_live_physics_pair_walks_to_a_goal(tmp_path):
+    """`tandem sim --physics mujoco` with `tandem serve` on loopback: a goal 9 cm ahead."""
+    with running_pair(tmp_path, sim_args=("--physics", "mujoco")) as pair:
+        w = start(pair)
+        assert [w.last_state(r).backend for r in (1, 2)] == ["mujoco", "mujoco"]
+        x0 = [w.last_state(r).com_pos_m[0] for r in (1, 2)]
+        goal(pair, 1, pose=(0.4 + 0.09, 0.0, 0.0))
+
+        def arrived():
+            s = [w.last_state(r) for r in (1, 2)]
+            return all(abs(s[i].com_pos_m[0] - x0[i] - 0.09) < 0.02 for i in (0, 1)) and \
+                not any(st.walking for st in s)
+        t0 = time.monotonic()
+        assert wait_for(arrived, 30.0, 0.1), \
+            f"{[w.last_state(r).com_pos_m for r in (1, 2)]}\n{pair.log('sim')}"
+        with w.lock:
+            z = [m.torso_xyz_m[2] for r in (1, 2) for t, m in w.states[r] if t >= t0]
+        assert min(z) > 0.28, min(z)               # upright all along (physics' torso pose)
+        assert w.last_status().state == "RUNNING"
