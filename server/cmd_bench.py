@@ -1,4 +1,5 @@
-"""``tandem bench mpc|sim|transport --json F``: benchmarks that print numbers (no assertions)."""
+"""``tandem bench mpc|sim|transport|console|physics --json F``: benchmarks that print numbers
+(no assertions)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,8 @@ from pathlib import Path
 
 # bench name → module exposing add_arguments(parser) and run_bench_<name>(args) -> dict
 BENCHES = {"mpc": "server.bench_mpc", "sim": "server.bench_sim",
-           "transport": "server.bench_transport", "console": "server.bench_console"}
+           "transport": "server.bench_transport", "console": "server.bench_console",
+           "physics": "server.bench_physics"}
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -22,7 +22,7 @@ from server.pair_controller import nao_pair
 
 log = logging.getLogger("tandem.sim")
 PHYSICS = ("kinematic", "mujoco")
-PHYSICS_RATE_HZ = 240.0      # the physics' bridges cycle faster than the 60 Hz server (LoLA: 83)
+PHYSICS_RATE_HZ = 180.0      # the physics' bridges cycle faster than the 60 Hz server (LoLA: 83)
 
 
 class SimNode:

@@ -6,6 +6,7 @@
 
 from __future__ import annotations
 
+import functools
 import logging
 import threading
 import time
@@ -90,9 +91,15 @@ def fsr_from_cop(cop: np.ndarray, force_n: float, pos: np.ndarray) -> np.ndarray
     least-squares split with the total ``force_n`` (0 for a foot in the air)."""
     if force_n <= 0.0 or not np.all(np.isfinite(cop)):
         return np.zeros(4)
-    a = np.vstack([pos.T, np.ones(4)])                      # rows: Σ f x, Σ f y, Σ f
-    f = np.linalg.lstsq(a, np.array([cop[0], cop[1], 1.0]) * force_n, rcond=None)[0]
+    f = _split_matrix(pos.tobytes()) @ (np.array([cop[0], cop[1], 1.0]) * force_n)
     return np.clip(f, 0.0, None)
+
+
+@functools.lru_cache(maxsize=8)
+def _split_matrix(pos_bytes: bytes) -> np.ndarray:
+    """(4, 3) minimum-norm least-squares inverse of the rows Σ f x, Σ f y, Σ f of four FSRs."""
+    pos = np.frombuffer(pos_bytes).reshape(4, 2)
+    return np.linalg.pinv(np.vstack([pos.T, np.ones(4)]))
 
 
 class ClockedBackend(Backend):

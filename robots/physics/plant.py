@@ -37,7 +37,7 @@ from server import schemas
 
 ZMP_EDGE_M = 0.001
 RECEIPT_LEAD_S = 1e-6
-ROBOT_CYCLES = 4          # bridge cycles per plant period: 240 Hz under a 60 Hz server
+ROBOT_CYCLES = 3          # bridge cycles per plant period: 180 Hz under a 60 Hz server
 
 
 @dataclass(frozen=True)
