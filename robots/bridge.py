@@ -26,7 +26,11 @@ that foot lowered straight down over ``stop_lower_s``, shorter than ``stop_ramp_
 down before SAFE) — its joints take the same path, the arms still go compliant — and drops it
 at SAFE; a stop with both feet down drops it at once. If the walker fails during the stop
 (raises, an IK failure), the last targets are held and it is logged. The simulator ignores
-``hand_offset_m`` (see :class:`~robots.backends.sim.SimBackend`).
+``hand_offset_m`` (see :class:`~robots.backends.sim.SimBackend`), and so does the walker on a
+backend with ``compliant_grasp`` (the physics: its grip springs are the compliant arms).
+
+``clock`` (default ``time.monotonic``) is the time of deadlines, receipts and the walker; a
+lockstep plant (``robots.physics.plant``) passes its simulated time.
 """
 
 from __future__ import annotations
