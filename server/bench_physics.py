@@ -16,7 +16,7 @@ from server.physics_run import PHYSICS_SCENARIOS, PLANTS, run_physics
 
 KEYS = ("fell", "zmp_inside_support_ratio", "max_abs_rel_disp_true_m", "min_zmp_margin_m",
         "final_abs_rel_disp_true_m", "settle_s", "realtime_factor", "loop_realtime_factor",
-        "ik_failures")
+        "cpu_realtime_factor", "loop_cpu_realtime_factor", "ik_failures")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -28,19 +28,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def physics_step_cost(seconds: float = 2.0) -> dict:
-    """Wall time of the bare physics pair (both robots standing, sensors read every 1/240 s)."""
+    """Wall and CPU time of the bare physics pair (both robots standing, sensors read every
+    1/180 s, the robot cycle)."""
     from robots.physics.pair import PhysicsPair
     pair = PhysicsPair()
     q0 = pair.pm.pose.joints_rad
-    n = int(seconds * 240)
-    t0 = time.perf_counter()
+    n = int(seconds * 180)
+    t0, c0 = time.perf_counter(), time.thread_time()
     for _ in range(n):
         for i in (0, 1):
             pair.set_targets(i, q0[i], np.full(25, 0.9))
-        pair.step(1.0 / 240.0)
-    wall = time.perf_counter() - t0
+        pair.step(1.0 / 180.0)
+    wall, cpu = time.perf_counter() - t0, time.thread_time() - c0
     return {"sim_s": seconds, "wall_s": wall, "realtime_factor": seconds / wall,
-            "cycle_ms": wall / n * 1e3}
+            "cpu_realtime_factor": seconds / cpu, "cycle_ms": wall / n * 1e3,
+            "cycle_cpu_ms": cpu / n * 1e3}
 
 
 def run_bench_physics(args: argparse.Namespace) -> dict:
@@ -49,8 +51,10 @@ def run_bench_physics(args: argparse.Namespace) -> dict:
     if not 1 <= args.repeat <= 20:
         raise ValueError("--repeat must be in [1, 20]")
     report: dict = {"physics_step": physics_step_cost()}
-    print(f"physics pair alone: {report['physics_step']['realtime_factor']:.1f}× real time "
-          f"({report['physics_step']['cycle_ms']:.2f} ms per 1/240 s cycle)")
+    ps = report["physics_step"]
+    print(f"physics pair alone: {ps['realtime_factor']:.1f}× real time (CPU "
+          f"{ps['cpu_realtime_factor']:.1f}×; {ps['cycle_ms']:.2f} ms wall, "
+          f"{ps['cycle_cpu_ms']:.2f} ms CPU per 1/180 s cycle)")
     for name in scenarios:
         for plant in plants:
             runs = [run_physics(name, plant=plant).metrics for _ in range(args.repeat)]
@@ -71,5 +75,6 @@ def run_bench_physics(args: argparse.Namespace) -> dict:
                   + ("" if settle is None else f" settle {settle:.2f} s" if
                      isinstance(settle, float) and math.isfinite(settle) else " settle —")
                   + f", plant {row['realtime_factor']:.1f}× / loop "
-                  f"{row['loop_realtime_factor']:.1f}× real time")
+                  f"{row['loop_realtime_factor']:.1f}× real time (CPU: plant "
+                  f"{row['cpu_realtime_factor']:.1f}× / loop {row['loop_cpu_realtime_factor']:.1f}×)")
     return report

@@ -103,7 +103,7 @@ def run_physics(name: str, params: PhysicsParams | None = None,
     n = int(round(total / plant.period_s))
     seq = 0
     trace_t, trace_rel, trace_margin, trace_z = [], [], [], []
-    wall0 = time.perf_counter()
+    wall0, cpu0 = time.perf_counter(), time.thread_time()
     for k in range(n):
         t = k * plant.period_s
         if math.isfinite(t_slip) and abs(t - t_slip) < 0.5 * plant.period_s:
@@ -123,12 +123,13 @@ def run_physics(name: str, params: PhysicsParams | None = None,
         trace_z.append([r.torso_in_world[2, 3] for r in plant.pair.state().robots])
         if tr["fell"]:
             break
-    wall = time.perf_counter() - wall0
+    wall, cpu = time.perf_counter() - wall0, time.thread_time() - cpu0
     m = plant.metrics()
     t_arr, rel = np.array(trace_t), np.array(trace_rel)
     m.update({"scenario": name, "duration_s": float(t_arr[-1]),
               "fell_at_s": float(t_arr[-1]) if m["fell"] else None,
               "loop_wall_s": wall, "loop_realtime_factor": float(t_arr[-1]) / wall,
+              "loop_cpu_realtime_factor": float(t_arr[-1]) / cpu,
               "final_abs_rel_disp_true_m": float(abs(rel[-1]))})
     if math.isfinite(t_slip):
         m["slip_m"] = SLIP_M

@@ -86,7 +86,7 @@ class PhysicsParams:
     ``load_x_on_table_m``: the table's CoM from its centre towards robot 2."""
 
     pair: PairParams = field(default_factory=lambda: _nao_pair())
-    timestep_s: float = 1.0 / 720.0
+    timestep_s: float = 1.0 / 540.0
     friction: float = 1.0
     grip_damping_n_s_per_m: float = 3.0
     kp_scale: float = 1.0

@@ -15,6 +15,7 @@ beyond ``fall_tilt_rad``).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -47,11 +48,24 @@ class RobotPhysics:
     foot_cop_m: np.ndarray           # (2, 2) world CoP per sole, nan when unloaded
     sole_pose: np.ndarray            # (2, 3) world x, y, yaw of each ankle
     zmp_m: np.ndarray                # (2,) CoP of all contacts (nan in the air)
-    support_polygon_m: np.ndarray    # (k, 2) CCW, soles carrying ≥ MIN_FOOT_FORCE_N
-    zmp_margin_m: float              # signed distance ZMP → polygon (> 0 inside; -inf: none)
     hand_force_n: np.ndarray         # (3,) the table's force on both hands, world frame
     hand_disp_m: np.ndarray          # (2, 2) grip springs' extension (side, x/y), m
     fallen: bool
+
+    @functools.cached_property
+    def support_polygon_m(self) -> np.ndarray:
+        """(k, 2) CCW hull of the soles carrying ≥ MIN_FOOT_FORCE_N (computed when asked)."""
+        corners = [sole_corners(*self.sole_pose[s], SIDE_NAMES[s]) for s in (0, 1)
+                   if self.foot_force_n[s] >= MIN_FOOT_FORCE_N]
+        return convex_hull(np.vstack(corners)) if corners else np.empty((0, 2))
+
+    @functools.cached_property
+    def zmp_margin_m(self) -> float:
+        """Signed distance ZMP → support polygon (> 0 inside; -inf without one)."""
+        poly = self.support_polygon_m
+        if len(poly) < 3 or not np.isfinite(self.zmp_m).all():
+            return -math.inf
+        return signed_distance(poly, self.zmp_m)
 
 
 @dataclass(frozen=True)
@@ -86,6 +100,10 @@ class PhysicsPair:
         self._grip_qpos = np.array([[[m.jnt_qposadr[j] for j in np.flatnonzero(
             m.jnt_bodyid == b)] for b in row] for row in self._grip_body])      # (2, 2, 2)
         self._k_rest = self.model.actuator_forcerange.copy()
+        self._ankles = m.geom_bodyid[pm.sole_geom.ravel()]     # robot 1 l, r, robot 2 l, r
+        self._ankle_roots = m.body_rootid[self._ankles]
+        self._robot_of_eq = np.full(m.neq, -1)               # equality → robot of its grasp
+        self._robot_of_eq[self._eq.ravel()] = np.repeat([0, 1], 2)
         self.distance_m = params.pair.distance_m
         self.reset()
 
@@ -155,37 +173,27 @@ class PhysicsPair:
 
     # --- measurements -------------------------------------------------------------------
     def _contacts(self) -> tuple[np.ndarray, np.ndarray]:
-        """Per robot and sole: normal force (2, 2) and Σ p f_z (2, 2, 2)."""
-        m, d, pm = self.model, self.data, self.pm
-        force = np.zeros((2, 2))
-        moment = np.zeros((2, 2, 2))
-        soles = {int(g): (i, s) for i in (0, 1) for s, g in enumerate(pm.sole_geom[i])}
-        f6 = np.zeros(6)
-        for c in range(d.ncon):
-            con = d.contact[c]
-            key = soles.get(int(con.geom1)) or soles.get(int(con.geom2))
-            if key is None or pm.floor_geom not in (con.geom1, con.geom2):
-                continue
-            mujoco.mj_contactForce(m, d, c, f6)
-            fz = abs(float(f6[0] * con.frame[2]))     # the normal force's world z (frame row 0)
-            if fz <= 0.0:
-                continue
-            force[key] += fz
-            moment[key] += fz * con.pos[:2]
-        return force, moment
+        """Per robot and sole: normal force (2, 2) and Σ p f_z (2, 2, 2), from the floor's
+        wrench on each foot (``cfrc_ext``: torque and force at the robot's CoM) moved to the
+        floor plane z = 0 — the centre of pressure of its contacts."""
+        m, d = self.model, self.data
+        mujoco.mj_rnePostConstraint(m, d)
+        w = d.cfrc_ext[self._ankles]
+        p = d.subtree_com[self._ankle_roots]
+        tau, f = w[:, :3], w[:, 3:]
+        fz = np.maximum(f[:, 2], 0.0)
+        moment = np.column_stack([p[:, 0] * f[:, 2] - tau[:, 1] - p[:, 2] * f[:, 0],
+                                  p[:, 1] * f[:, 2] + tau[:, 0] - p[:, 2] * f[:, 1]])
+        moment[fz <= 0.0] = 0.0
+        return fz.reshape(2, 2), moment.reshape(2, 2, 2)
 
     def _hand_forces(self) -> np.ndarray:
         """(2, 3): the table's force on each robot's hands (world; z < 0 pulls them down)."""
         d = self.data
-        out = np.zeros((2, 3))
-        rows = np.flatnonzero(d.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
-        ids = d.efc_id[rows]
-        for i in (0, 1):
-            for eq in self._eq[i]:
-                r = rows[ids == eq]
-                if len(r) == 3:
-                    out[i] += d.efc_force[r]
-        return out
+        ne = d.ne                                      # equality rows come first in efc
+        robot = self._robot_of_eq[d.efc_id[:ne]]
+        force = d.efc_force[:ne]
+        return np.array([force[robot == i].reshape(-1, 3).sum(axis=0) for i in (0, 1)])
 
     def _measure(self) -> PhysicsSnapshot:
         m, d, pm = self.model, self.data, self.pm
@@ -201,18 +209,14 @@ class PhysicsPair:
             q = d.qpos[pm.qpos_adr[i]].copy()
             sole = np.zeros((2, 3))
             cop = np.full((2, 2), np.nan)
-            corners = []
             for s in (0, 1):
                 site = pm.sole_site[i, s]
                 sr = d.site_xmat[site].reshape(3, 3)
                 sole[s] = (*d.site_xpos[site][:2], math.atan2(sr[1, 0], sr[0, 0]))
                 if force[i, s] >= MIN_FOOT_FORCE_N:
                     cop[s] = moment[i, s] / force[i, s]
-                    corners.append(sole_corners(*sole[s], SIDE_NAMES[s]))
             total = float(force[i].sum())
             zmp = moment[i].sum(axis=0) / total if total > 0.0 else np.full(2, np.nan)
-            poly = convex_hull(np.vstack(corners)) if corners else np.empty((0, 2))
-            margin = signed_distance(poly, zmp) if len(poly) >= 3 and total > 0 else -math.inf
             tilt = math.acos(max(-1.0, min(1.0, float(rot[2, 2]))))
             fallen = bool(d.xpos[b][2] < FALL_HEIGHT_M or tilt > FALL_TILT_RAD)
             disp = d.qpos[self._grip_qpos[i]].copy()
@@ -221,7 +225,7 @@ class PhysicsPair:
                 rpy_rad=rpy_from_matrix(rot), gyro_rad_s=rot.T @ d.cvel[b][:3],
                 com_m=d.subtree_com[b].copy(), com_vel_m_s=d.subtree_linvel[b].copy(),
                 foot_force_n=force[i].copy(), foot_cop_m=cop, sole_pose=sole, zmp_m=zmp,
-                support_polygon_m=poly, zmp_margin_m=float(margin), hand_force_n=hands[i],
+                hand_force_n=hands[i],
                 hand_disp_m=disp, fallen=fallen))
         if self.fell_at_s is None and any(r.fallen for r in robots):
             self.fell_at_s = self.t_s

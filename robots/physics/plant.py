@@ -16,7 +16,8 @@ or tilted by more than 0.5 rad; kinematic: its monitors' ``would_have_fallen``; 
 :data:`ZMP_EDGE_M` inside the support polygon — physics: the contact ZMP, which cannot leave
 the polygon, so on its edge means the sole is rotating about it; kinematic: eq. 2's ZMP),
 ``max_abs_rel_disp_true_m`` (max |x_c2 − x_c1 − L| of the true CoMs) and ``realtime_factor``
-(simulated / wall time of the steps).
+(simulated / wall time of the steps; ``cpu_realtime_factor``: / the thread's CPU time, what a
+machine shared with other jobs would give alone).
 """
 
 from __future__ import annotations
@@ -87,6 +88,7 @@ class LockstepPlant:
         self._max_rel = 0.0
         self._min_margin = math.inf
         self._wall_s = 0.0
+        self._cpu_s = 0.0
         self._cycle_bridges()             # first frame: DISCONNECTED → IDLE
 
     def _now(self) -> float:
@@ -115,13 +117,14 @@ class LockstepPlant:
 
     def step(self) -> None:
         """One period: ``robot_cycles`` times the pair, then each bridge's cycle."""
-        w0 = time.perf_counter()
+        w0, c0 = time.perf_counter(), time.thread_time()
         for _ in range(self.robot_cycles):
             self.clock.step_once()
             self._cycles += 1
             self.t_s = self._cycles * self.clock.period_s      # exact, not accumulated
             self._cycle_bridges()
         self._wall_s += time.perf_counter() - w0
+        self._cpu_s += time.thread_time() - c0
         self._account(self._truth())
 
     def states(self) -> tuple[schemas.RobotState, schemas.RobotState]:
@@ -150,7 +153,8 @@ class LockstepPlant:
                 "max_abs_rel_disp_true_m": self._max_rel,
                 "min_zmp_margin_m": self._min_margin,
                 "realtime_factor": sim_s / self._wall_s if self._wall_s > 0 else float("nan"),
-                "sim_s": sim_s, "wall_s": self._wall_s,
+                "cpu_realtime_factor": sim_s / self._cpu_s if self._cpu_s > 0 else float("nan"),
+                "sim_s": sim_s, "wall_s": self._wall_s, "cpu_s": self._cpu_s,
                 "ik_failures": sum(b.ik_failures for b in self.bridges),
                 "safety": [str(b.state) for b in self.bridges]}
 
