@@ -28,13 +28,15 @@ yaw-pitch, hip roll, ankle roll) and 130.85 (hip, knee, ankle pitch) — these r
 4.16 and 6.40 rad/s velocity limits of nao-facts.md, so the peak joint torques are 13.7 and
 8.9 N m. Arms and head use smaller motors; 1.5 N m (wrist, hands 0.4 N m) is our estimate.
 Armature: an assumed 1.3 g cm² rotor times the reduction squared. Gains: NAO's motor boards
-run a P position loop whose torque saturates at stiffness × the peak torque; we take full
+run a position loop whose torque saturates at stiffness × the peak torque; we take full
 torque at 1/15 rad (3.8°) of error (``kp = 15 τ_max``: 205 / 134 N m/rad at the hip roll /
-knee). Damping: MuJoCo's ``dampratio`` 3 of the joint's inertia in the free-floating zero pose,
-which is critical damping for the ≈ 10× larger inertia a stance leg's joint moves (the body);
-critical at the zero pose leaves the stance legs ringing at ≈ 4 Hz, and the contact ZMP with
-them (the gear train's friction and back-EMF damp a real NAO's joints).
-A command's stiffness 0..1 scales the torque limit, as on the robot.
+knee) and damping on the velocity error, k_v (q̇* − q̇), the target's velocity q̇* taken from
+consecutive targets (an actuator per joint adds k_v q̇* to the position actuator's
+kp (q* − q) − k_v q̇), k_v at MuJoCo's ``dampratio`` 1.5 of the joint's inertia in the
+free-floating zero pose. The joint's total actuator torque is limited (``actfrcrange``) to
+stiffness × the peak torque: a command's stiffness 0..1 scales it, as on the robot. (With
+damping on q̇ alone the servos lag a moving target; critically damped at the zero pose the
+stance legs, moving ≈ 10× that inertia, ring at ≈ 4 Hz, and the contact ZMP with them.)
 """
 
 from __future__ import annotations
@@ -92,7 +94,7 @@ class PhysicsParams:
     kp_scale: float = 1.0
     leg_kp_scale: float = 1.0
     torque_scale: float = 1.0
-    damp_ratio: float = 3.0
+    damp_ratio: float = 1.5
     load_x_on_table_m: float = 0.0
 
     def __post_init__(self) -> None:
@@ -168,16 +170,17 @@ def _robot_spec(params: PhysicsParams, robot: int, q0: np.ndarray) -> mujoco.MjS
         tau *= params.torque_scale
         j = spec.joint(name)
         j.armature = armature
-        j.actfrclimited = mujoco.mjtLimited.mjLIMITED_FALSE   # the URDF's effort is a placeholder
         leg = any(name.endswith(s) for s in ("HipYawPitch", "HipRoll", "HipPitch", "KneePitch",
                                              "AnklePitch", "AnkleRoll"))
         kp = tau / FULL_TORQUE_ERROR_RAD * params.kp_scale * (params.leg_kp_scale if leg else 1.0)
         a = spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
         a.set_to_position(kp=kp, dampratio=params.damp_ratio)
-        a.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
-        a.forcerange = [-tau, tau]
         a.ctrlrange = list(lo[name])
         a.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        ff = spec.add_actuator(name=name + "_ff", target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        ff.set_to_motor()                                 # k_v × the target's velocity
+        j.actfrclimited = mujoco.mjtLimited.mjLIMITED_TRUE  # both together: the motor's torque
+        j.actfrcrange = [-tau, tau]
     spec.joint("RHipYawPitch").armature = 0.0          # one motor, carried by the left joint
     return spec
 
@@ -246,6 +249,8 @@ class PairModel:
     qpos_adr: np.ndarray        # (2, 25) qpos address of each LoLA joint
     dof_adr: np.ndarray         # (2, 25)
     act: np.ndarray             # (2, 25) actuator ids
+    ff_act: np.ndarray          # (2, 25) the servos' velocity feedforward (torque actuators)
+    jnt: np.ndarray             # (2, 25) joint ids
     tau_max: np.ndarray         # (25,) N m
     root_qpos: np.ndarray       # (2,) qpos address of each robot's free joint
     root_body: np.ndarray       # (2,) torso body ids
@@ -273,6 +278,8 @@ def build(params: PhysicsParams = PhysicsParams()) -> PairModel:
         model=model, pose=pose, qpos0=model.qpos0.copy(),
         qpos_adr=model.jnt_qposadr[jid], dof_adr=model.jnt_dofadr[jid],
         act=np.array([[name(A, p + n) for n in LOLA_JOINT_ORDER] for p in ROBOTS]),
+        ff_act=np.array([[name(A, p + n + "_ff") for n in LOLA_JOINT_ORDER] for p in ROBOTS]),
+        jnt=jid,
         tau_max=np.array([motor(n)[0] for n in LOLA_JOINT_ORDER]) * params.torque_scale,
         root_qpos=np.array([model.jnt_qposadr[name(J, p + "root")] for p in ROBOTS]),
         root_body=np.array([name(B, p + "torso") for p in ROBOTS]),

@@ -99,7 +99,8 @@ class PhysicsPair:
         self._grip_body = m.eq_obj2id[self._eq]
         self._grip_qpos = np.array([[[m.jnt_qposadr[j] for j in np.flatnonzero(
             m.jnt_bodyid == b)] for b in row] for row in self._grip_body])      # (2, 2, 2)
-        self._k_rest = self.model.actuator_forcerange.copy()
+        self._tau_rest = self.model.jnt_actfrcrange.copy()
+        self._kv = -self.model.actuator_biasprm[pm.act, 2]          # (2, 25) servo damping
         self._ankles = m.geom_bodyid[pm.sole_geom.ravel()]     # robot 1 l, r, robot 2 l, r
         self._ankle_roots = m.body_rootid[self._ankles]
         self._robot_of_eq = np.full(m.neq, -1)               # equality → robot of its grasp
@@ -121,7 +122,8 @@ class PhysicsPair:
                                   self._grip_body.ravel()):     # the grasp where the hands are
             m.eq_data[eq, :3] = 0.0
             m.eq_data[eq, 3:6] = d.xmat[grip].reshape(3, 3).T @ (d.xpos[hand] - d.xpos[grip])
-        m.actuator_forcerange[:] = self._k_rest
+        m.jnt_actfrcrange[:] = self._tau_rest
+        self._last_target: list = [(None, 0.0), (None, 0.0)]    # per robot: (q*, t)
         mujoco.mj_forward(m, d)
         self.t_s = 0.0
         self.tick = 0
@@ -131,7 +133,8 @@ class PhysicsPair:
     # --- inputs -------------------------------------------------------------------------
     def set_targets(self, robot: int, q_rad: np.ndarray, stiffness: np.ndarray) -> None:
         """Joint position targets (rad, LoLA order; clamped to the limits) and stiffnesses 0..1
-        (each motor's torque limit is stiffness × its peak torque). ValueError if not finite."""
+        (each motor's torque limit is stiffness × its peak torque); the servos' velocity
+        target is the change since the previous targets. ValueError if not finite."""
         if robot not in (0, 1):
             raise ValueError(f"robot must be 0 or 1; got {robot!r}")
         q = np.asarray(q_rad, dtype=float)
@@ -139,10 +142,16 @@ class PhysicsPair:
         if q.shape != (25,) or k.shape != (25,) or not (np.isfinite(q).all() and
                                                         np.isfinite(k).all()):
             raise ValueError("need 25 finite joint targets and stiffnesses")
-        act = self.pm.act[robot]
-        self.data.ctrl[act] = np.clip(q, *self.model.actuator_ctrlrange[act].T)
-        tau = np.clip(k, 0.0, 1.0) * self.pm.tau_max
-        self.model.actuator_forcerange[act] = np.column_stack([-tau, tau])
+        pm = self.pm
+        q = np.clip(q, *self.model.actuator_ctrlrange[pm.act[robot]].T)
+        prev_q, prev_t = self._last_target[robot]
+        dt = self.t_s - prev_t
+        velocity = (q - prev_q) / dt if prev_q is not None and dt > 1e-6 else np.zeros(25)
+        self._last_target[robot] = (q, self.t_s)
+        self.data.ctrl[pm.act[robot]] = q
+        self.data.ctrl[pm.ff_act[robot]] = self._kv[robot] * velocity
+        tau = np.clip(k, 0.0, 1.0) * pm.tau_max
+        self.model.jnt_actfrcrange[pm.jnt[robot]] = np.column_stack([-tau, tau])
 
     def slip(self, robot: int, dx_m: float, dy_m: float = 0.0) -> None:
         """Move one robot by (dx, dy) instantly (§8.1.2's slip): feet and all; the grasp
