@@ -110,6 +110,16 @@ def test_pair_walks_behind_the_bridges_without_falling():
     assert run.torso_z_m.min() > 0.28
 
 
+def test_kinematic_plant_runs_the_same_loop():
+    """The kinematic simulator behind the same bridges and loop: its CoMs follow the same
+    references exactly, so Δ stays 0; it cannot fall, its monitors would say so."""
+    run = run_physics("symmetric", duration_s=3.0, plant="sim")
+    m = run.metrics
+    assert m["plant"] == "sim" and not m["fell"], m
+    assert m["max_abs_rel_disp_true_m"] < 1e-9 and m["zmp_inside_support_ratio"] == 1.0, m
+    assert run.torso_z_m.min() > 0.28
+
+
 def test_bad_targets_are_refused_and_change_nothing():
     pair = PhysicsPair(PhysicsParams())
     clock = SimClock(pair, 240.0)
