@@ -29,8 +29,9 @@ at SAFE; a stop with both feet down drops it at once. If the walker fails during
 ``hand_offset_m`` (see :class:`~robots.backends.sim.SimBackend`), and so does the walker on a
 backend with ``compliant_grasp`` (the physics: its grip springs are the compliant arms).
 
-``clock`` (default ``time.monotonic``) is the time of deadlines, receipts and the walker; a
-lockstep plant (``robots.physics.plant``) passes its simulated time.
+``clock`` (default ``time.monotonic``) is the time of deadlines, receipts and the walker; the
+physics passes its simulated time (``robots.physics.plant``, ``server.sim_node``), so the robot
+side's motion stays consistent with the physics even when the computer falls behind.
 """
 
 from __future__ import annotations
@@ -94,8 +95,8 @@ class Bridge:
     def __init__(self, backend: Backend, config: BridgeConfig,
                  node: transport.Node | None = None,
                  clock: Callable[[], float] = time.monotonic) -> None:
-        """``clock``: the monotonic time (s) of deadlines, receipts and the walker (a lockstep
-        plant passes its simulated time; never set together with ``node``)."""
+        """``clock``: the monotonic time (s) of deadlines, receipts and the walker (a
+        simulated pair passes its simulated time)."""
         self.backend = backend
         self.cfg = config
         self.node = node
@@ -133,7 +134,7 @@ class Bridge:
             warm_up()                            # the first IK solve is not in a robot cycle
         if node is not None:
             self.commands = node.command_queue(transport.cmd_key(config.pair, config.robot),
-                                               expect_robot=config.robot)
+                                               expect_robot=config.robot, clock=clock)
             node.subscribe(transport.estop_key(config.pair), "estop", self.estop,
                            expect_robot=config.robot)
             node.liveliness(self._on_liveliness)

@@ -46,12 +46,17 @@ class SimNode:
             from robots.physics.model import PhysicsParams
             from robots.physics.pair import PhysicsPair
             self.sim = PhysicsPair(PhysicsParams(pair=self.params.pair))
-            backend = MujocoBackend
-        else:
-            self.sim = SimPair(self.params)
-            backend = SimBackend
+            self.clock = SimClock(self.sim, self.rate_hz)
+            # the robot side runs on the physics' time: late steps delay the robots' motion
+            # instead of making it faster than the physics can follow
+            now = lambda: self.clock.snapshot.t_s   # noqa: E731
+            self.bridges = [Bridge(MujocoBackend(self.clock, r, now),
+                                   BridgeConfig(robot=r, pair=self.node.pair), self.node, now)
+                            for r in (1, 2)]
+            return
+        self.sim = SimPair(self.params)
         self.clock = SimClock(self.sim, self.rate_hz)
-        self.bridges = [Bridge(backend(self.clock, r), BridgeConfig(robot=r, pair=self.node.pair),
+        self.bridges = [Bridge(SimBackend(self.clock, r), BridgeConfig(robot=r, pair=self.node.pair),
                                self.node) for r in (1, 2)]
 
     def on_control(self, msg: schemas.SimControl) -> None:

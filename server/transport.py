@@ -378,9 +378,11 @@ class Node:
         self.subscribe(key, kind, box.put, **kw)
         return box
 
-    def command_queue(self, key: str, *, maxsize: int = 64, **kw: Any) -> CommandQueue:
-        """A bounded FIFO of validated :class:`RobotCommand` from ``key``."""
-        queue = CommandQueue(maxsize)
+    def command_queue(self, key: str, *, maxsize: int = 64,
+                      clock: Callable[[], float] = time.monotonic, **kw: Any) -> CommandQueue:
+        """A bounded FIFO of validated :class:`RobotCommand` from ``key``, stamped on receipt
+        by ``clock``."""
+        queue = CommandQueue(maxsize, clock)
         self.subscribe(key, "cmd", queue.put, **kw)
         return queue
 

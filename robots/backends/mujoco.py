@@ -13,6 +13,7 @@ reports its own), which no real NAO gives.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -50,11 +51,15 @@ class MujocoBackend(ClockedBackend):
     has_walk_engine = False
     compliant_grasp = True          # the grip springs are the arms' K_i
 
-    def __init__(self, clock: SimClock, robot: int):
+    def __init__(self, clock: SimClock, robot: int,
+                 now: Callable[[], float] = time.monotonic):
+        """``now``: the robot side's clock (the bridge's), the time base of the servos'
+        target velocities — not the physics', which lags when the computer is late."""
         if not isinstance(clock.sim, PhysicsPair):
             raise ValueError("a MujocoBackend needs a clock stepping a PhysicsPair")
         super().__init__(clock, robot)
         self._stiffness = np.full(25, 0.9)
+        self._now = now
 
     def read(self, timeout_s: float) -> SensorFrame:
         snap = self._next_snapshot(timeout_s)
@@ -62,5 +67,6 @@ class MujocoBackend(ClockedBackend):
 
     def _write(self, positions: list[float], stiffness: list[float]) -> None:
         with self.clock.lock:
-            self.clock.sim.set_targets(self.i, np.asarray(positions), np.asarray(stiffness))
+            self.clock.sim.set_targets(self.i, np.asarray(positions), np.asarray(stiffness),
+                                       self._now())
         self._stiffness = np.asarray(stiffness, dtype=float)

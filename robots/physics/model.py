@@ -50,6 +50,7 @@ import numpy as np
 
 from controller.params import PairParams, _validate
 from robots.nao_model import LOLA_JOINT_ORDER, URDF_PATH
+from server.schemas import JOINT_VEL_LIMITS_RAD_S
 
 ROBOTS = ("r1_", "r2_")
 SIDES = ("l", "r")
@@ -252,6 +253,7 @@ class PairModel:
     ff_act: np.ndarray          # (2, 25) the servos' velocity feedforward (torque actuators)
     jnt: np.ndarray             # (2, 25) joint ids
     tau_max: np.ndarray         # (25,) N m
+    vel_max: np.ndarray         # (25,) rad/s
     root_qpos: np.ndarray       # (2,) qpos address of each robot's free joint
     root_body: np.ndarray       # (2,) torso body ids
     sole_geom: np.ndarray       # (2, 2) robot, side (left, right)
@@ -281,6 +283,7 @@ def build(params: PhysicsParams = PhysicsParams()) -> PairModel:
         ff_act=np.array([[name(A, p + n + "_ff") for n in LOLA_JOINT_ORDER] for p in ROBOTS]),
         jnt=jid,
         tau_max=np.array([motor(n)[0] for n in LOLA_JOINT_ORDER]) * params.torque_scale,
+        vel_max=np.array(JOINT_VEL_LIMITS_RAD_S),
         root_qpos=np.array([model.jnt_qposadr[name(J, p + "root")] for p in ROBOTS]),
         root_body=np.array([name(B, p + "torso") for p in ROBOTS]),
         sole_geom=np.array([[name(G, f"{p}{s}_sole") for s in SIDES] for p in ROBOTS]),

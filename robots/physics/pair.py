@@ -131,10 +131,13 @@ class PhysicsPair:
         self._snap = self._measure()
 
     # --- inputs -------------------------------------------------------------------------
-    def set_targets(self, robot: int, q_rad: np.ndarray, stiffness: np.ndarray) -> None:
+    def set_targets(self, robot: int, q_rad: np.ndarray, stiffness: np.ndarray,
+                    t_s: float | None = None) -> None:
         """Joint position targets (rad, LoLA order; clamped to the limits) and stiffnesses 0..1
         (each motor's torque limit is stiffness × its peak torque); the servos' velocity
-        target is the change since the previous targets. ValueError if not finite."""
+        target is the change since the previous targets over ``t_s`` (the robot side's clock,
+        s; default the physics' time), within the joints' velocity limits. ValueError if not
+        finite."""
         if robot not in (0, 1):
             raise ValueError(f"robot must be 0 or 1; got {robot!r}")
         q = np.asarray(q_rad, dtype=float)
@@ -144,10 +147,13 @@ class PhysicsPair:
             raise ValueError("need 25 finite joint targets and stiffnesses")
         pm = self.pm
         q = np.clip(q, *self.model.actuator_ctrlrange[pm.act[robot]].T)
+        t = self.t_s if t_s is None else float(t_s)
         prev_q, prev_t = self._last_target[robot]
-        dt = self.t_s - prev_t
-        velocity = (q - prev_q) / dt if prev_q is not None and dt > 1e-6 else np.zeros(25)
-        self._last_target[robot] = (q, self.t_s)
+        dt = t - prev_t
+        velocity = np.zeros(25)
+        if prev_q is not None and dt > 1e-6:
+            velocity = np.clip((q - prev_q) / dt, -pm.vel_max, pm.vel_max)
+        self._last_target[robot] = (q, t)
         self.data.ctrl[pm.act[robot]] = q
         self.data.ctrl[pm.ff_act[robot]] = self._kv[robot] * velocity
         tau = np.clip(k, 0.0, 1.0) * pm.tau_max

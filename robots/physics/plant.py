@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,9 +63,10 @@ class LockstepPlant:
 
     name = "lockstep"
 
-    def __init__(self, pair, backend_type: type[Backend], period_s: float = 1.0 / 60.0,
-                 robot_cycles: int = ROBOT_CYCLES):
-        """``period_s``: the plant's (the server's) period; the bridges cycle ``robot_cycles``
+    def __init__(self, pair, backend: Callable[[SimClock, int, Callable[[], float]], Backend],
+                 period_s: float = 1.0 / 60.0, robot_cycles: int = ROBOT_CYCLES):
+        """``backend(clock, robot, now)``: one robot's backend (``now``: the plant's clock);
+        ``period_s``: the plant's (the server's) period; the bridges cycle ``robot_cycles``
         times per period (a robot's own loop runs faster than the server's, as LoLA's)."""
         if not (math.isfinite(period_s) and 0.001 <= period_s <= 0.1):
             raise ValueError(f"period_s must be in [0.001, 0.1] s; got {period_s!r}")
@@ -76,7 +78,7 @@ class LockstepPlant:
         self.clock = SimClock(pair, robot_cycles / period_s)
         self.clock.period_s = self.period_s / robot_cycles     # exact: cycles land on ticks
         self.t_s = 0.0
-        self.backends = [backend_type(self.clock, r) for r in (1, 2)]
+        self.backends = [backend(self.clock, r, self._now) for r in (1, 2)]
         self.bridges = [Bridge(b, BridgeConfig(robot=r), None, clock=self._now)
                         for r, b in zip((1, 2), self.backends)]
         self._receiving = False
@@ -199,8 +201,9 @@ class KinematicPlant(LockstepPlant):
                  robot_cycles: int = 1):
         from robots.sim import SimPair, SimParams
         from server.pair_controller import nao_pair
-        super().__init__(SimPair(SimParams(pair=pair_params or nao_pair())), SimBackend,
-                         period_s, robot_cycles)
+        super().__init__(SimPair(SimParams(pair=pair_params or nao_pair())),
+                         lambda clock, robot, now: SimBackend(clock, robot), period_s,
+                         robot_cycles)
         self._distance_m = self.pair.params.rest_distance_m
 
     def _truth(self) -> Truth:
