@@ -1,5 +1,6 @@
 """``tandem run``: the main job of ``make run`` — the server with its console and the simulated
-pair, on loopback, no robot needed. Prints the console URL; Ctrl-C stops everything."""
+pair (``--physics mujoco``: the rigid-body one), on loopback, no robot needed. Prints the
+console URL; Ctrl-C stops everything."""
 
 from __future__ import annotations
 

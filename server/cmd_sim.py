@@ -1,7 +1,8 @@
-"""``tandem sim``: the kinematic simulator of the pair. For now ``--headless``: a lockstep run
-that walks the pair forward under the centralized controller (the symmetric §8.1 walk,
-repeated to fill ``--duration``) and prints a summary. The transport front end comes later
-and will drive the same ``robots.sim.SimPair`` API."""
+"""``tandem sim``: the simulated pair on Zenoh behind two ordinary bridges (``server.sim_node``):
+the kinematic simulator, or with ``--physics mujoco`` the rigid-body physics (``robots/physics``).
+``--headless``: a lockstep run of the kinematic simulator that walks the pair forward under the
+centralized controller (the symmetric §8.1 walk, repeated to fill ``--duration``) and prints
+a summary."""
 
 from __future__ import annotations
 
@@ -31,7 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     from server.cmd_serve import add_zenoh_arguments
     add_zenoh_arguments(p, None)
     p.add_argument("--rate", type=float, default=None,
-                   help="simulation rate in real time (Hz; default 60, physics 240)")
+                   help="simulation rate in real time (Hz; default 60, physics 180)")
     p.add_argument("--physics", choices=("kinematic", "mujoco"), default="kinematic",
                    help="the kinematic simulator (robots/sim.py) or rigid-body physics in "
                         "MuJoCo (robots/physics/), both behind the same bridges")
