@@ -85,8 +85,10 @@ class PhysicsParams:
     """The physics pair. ``pair``: masses of the model (m0), stiffnesses K_i, table size;
     ``timestep_s``: MuJoCo's step; ``friction``: foot–floor Coulomb coefficient;
     ``grip_damping_n_s_per_m``: damping of each hand's grip springs; ``kp_scale`` /
-    ``leg_kp_scale``: multiply every / the leg gains (1 = NAO-like; the tests' wrong gain);
-    ``load_x_on_table_m``: the table's CoM from its centre towards robot 2."""
+    ``leg_kp_scale`` / ``torque_scale``: multiply every gain / the leg gains / the peak
+    torques (1 = NAO-like; the tests' wrong gain and weak motors); ``damp_ratio``: the servos'
+    damping (MuJoCo's ``dampratio`` at the zero pose); ``load_x_on_table_m``: the table's CoM
+    from its centre towards robot 2."""
 
     pair: PairParams = field(default_factory=lambda: _nao_pair())
     timestep_s: float = 1.0 / 540.0
