@@ -48,6 +48,9 @@ import numpy as np
 
 from robots.backends.base import Backend, SensorFrame, cop_from_fsr
 from robots.com_walker import ComReference, ComWalker, WalkerParams, warm_up
+from robots.force_observer import hand_force_xy_n, hand_force_z_n
+from robots.kinematics import default_kinematics
+from robots.nao_model import default_model
 from server import schemas, transport
 from server.schemas import JOINT_LIMITS_RAD, JOINT_VEL_LIMITS_RAD_S
 
@@ -127,6 +130,7 @@ class Bridge:
         self._walker: ComWalker | None = None
         self._walker_failures_done = 0
         self._frame: SensorFrame | None = None
+        self._robot_mass_kg = default_model().total_mass      # the force observer's tare
         self._reconnect_at = 0.0
         self._stop_event = threading.Event()
         self._thread: threading.Thread | None = None
@@ -414,11 +418,22 @@ class Bridge:
             torso_rpy_rad=tup(frame.torso_rpy_rad), imu_angles_rad=tup(frame.imu_angles_rad),
             gyro_rad_s=tup(frame.gyro_rad_s), cop_left_m=tup(cop_l), cop_right_m=tup(cop_r),
             foot_force_n=(f_l, f_r), walking=frame.walking, estop=self._estop_latched,
-            hand_force_n=None if hand is None else tup(hand[:2]),
-            hand_force_z_n=None if hand is None else -float(hand[2]),
+            # a backend that measures the hands' force (the physics) reports it; otherwise
+            # the force observer estimates it from the FSRs (§8.2.1)
+            hand_force_z_n=hand_force_z_n(frame.fsr_n, self._robot_mass_kg) if hand is None
+            else -float(hand[2]),
+            hand_force_n=self._hand_force_xy(frame) if hand is None else tup(hand[:2]),
             battery=frame.battery, last_cmd_seq=self._last_cmd_seq,
             cmd_rejected=self.rejects.total, cmd_overflow=self.commands.overflow,
             stop_reason=self.stop_reason[:256])
+
+    def _hand_force_xy(self, frame: SensorFrame) -> tuple[float, float] | None:
+        """The force observer's horizontal hand force (§8.2.1), only while standing: walking,
+        the CoM's acceleration and the swing foot's contact make the CoP unreliable."""
+        if frame.walking or self._state is Safety.WALKING and self._walker is not None:
+            return None
+        fk = default_kinematics().forward(frame.joint_pos_rad)
+        return hand_force_xy_n(frame.fsr_n, fk, self._robot_mass_kg)
 
     # --- the cycle -----------------------------------------------------------------------------
     def step(self) -> None:

@@ -43,17 +43,16 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run_sim_node(args: argparse.Namespace) -> int:
     """The simulated pair on Zenoh, standing in for the two bridges, in real time."""
     from server import transport
-    from server.cmd_serve import start_process, zenoh_config
+    from server.cmd_serve import describe_links, start_process, zenoh_config
     from server.sim_node import SimNode
     stop = start_process(args.log_level, "tandem.sim")       # the robot side
-    connect = args.connect or [f"tcp/127.0.0.1:{transport.DEFAULT_PORT}"]
-    args.connect = connect
-    with transport.Node(args.pair, "sim", zenoh_config(args, None)) as node:
+    cfg = zenoh_config(args, None, "sim", robot_side=True)
+    with transport.Node(args.pair, "sim", cfg) as node:
         from server.sim_node import PHYSICS_RATE_HZ
         rate = args.rate or (PHYSICS_RATE_HZ if args.physics == "mujoco" else 60.0)
         sim = SimNode(node, rate_hz=rate, physics=args.physics)
-        print(f"tandem sim: pair {args.pair!r} ({args.physics}, {rate:g} Hz), connecting to "
-              f"{', '.join(connect)}", flush=True)
+        print(f"tandem sim: pair {args.pair!r} ({args.physics}, {rate:g} Hz), Zenoh "
+              f"{describe_links(args)}", flush=True)
         sim.run(stop, args.duration)
     return 0
 
@@ -75,7 +74,7 @@ def run_sim(args: argparse.Namespace) -> int:
     if args.physics != "kinematic":
         raise ValueError("--headless runs the kinematic simulator; for physics use "
                          "`tandem bench physics`")
-    from robots.closed_loop import run_closed_loop
+    from server.pair_run import run_paper_scenario
     spec = headless_spec(10.0 if args.duration is None else args.duration, parse_sets(args.set))
     bar = tqdm(total=1, desc="sim", unit="tick", disable=args.no_progress, leave=False)
 
@@ -83,7 +82,7 @@ def run_sim(args: argparse.Namespace) -> int:
         bar.total, bar.n = total, done
         bar.refresh()
 
-    result = run_closed_loop(spec, clock=time.perf_counter, progress=progress)
+    result = run_paper_scenario(spec, "sim", clock=time.perf_counter, progress=progress)
     bar.close()
     m = dict(result.metrics)
     m["n_steps"] = spec.n_steps
@@ -92,7 +91,7 @@ def run_sim(args: argparse.Namespace) -> int:
           f"min ZMP margin {m['min_zmp_margin_m'] * 1000:.1f} mm, would have fallen: "
           f"{m['would_have_fallen']}, arm-limit ticks {m['arm_limit_ticks']}, IK failures "
           f"{m['ik_failures']}, rel. pose error max {m['rel_pose_err_max_m'] * 1000:.2f} mm, "
-          f"mass error {m['mass_err_kg'] * 1000:.0f} g, {m['realtime_factor']:.1f}× real time")
+          f"mass error {(m['mass_err_kg'] if m['mass_err_kg'] is not None else math.nan) * 1000:.0f} g, {m['realtime_factor']:.1f}× real time")
     if args.json:
         args.json.write_text(json.dumps(m, indent=1))
         print(f"wrote {args.json}")

@@ -24,7 +24,7 @@ from robots.physics.model import PhysicsParams
 from robots.physics.plant import ROBOT_CYCLES, KinematicPlant, LockstepPlant, MujocoPlant
 from server import schemas
 from server.loop import _STIFFNESS, COMMAND_VALIDITY_S
-from server.pair_controller import PairController, RobotOutput, Setup
+from server.pair_controller import PairController, RobotOutput, Setup, make_command
 
 PHYSICS_SCENARIOS = ("stand", "symmetric", "slip-recover")
 SETTLE_BAND_M = 0.005        # a quarter of the slip
@@ -45,13 +45,7 @@ class PhysicsRun:
 
 def com_command(robot: int, seq: int, out: RobotOutput) -> schemas.RobotCommand:
     """The server loop's com command for one robot's tick output."""
-    now = time.time()
-    return schemas.RobotCommand(
-        robot=robot, seq=seq, stamp_s=now, valid_until_s=now + COMMAND_VALIDITY_S, mode="com",
-        com_ref=schemas.ComRef(pos_m=out.com_pos_m, vel_m_s=out.com_vel_m_s,
-                               acc_m_s2=tuple(max(-100.0, min(100.0, a))
-                                              for a in out.com_acc_m_s2)),
-        footsteps=out.footsteps, stiffness=_STIFFNESS, hand_offset_m=out.hand_offset_in_torso_m)
+    return make_command(robot, seq, "com", out, _STIFFNESS, COMMAND_VALIDITY_S)
 
 
 def _schedule(name: str, setup: Setup) -> tuple[float, Callable[[float], lp.Command], float]:
@@ -93,8 +87,11 @@ def make_plant(plant: str, setup: Setup, params: PhysicsParams | None = None,
 def run_physics(name: str, params: PhysicsParams | None = None,
                 setup: Setup | None = None, duration_s: float | None = None,
                 robot_cycles: int = ROBOT_CYCLES, plant: str = "mujoco") -> PhysicsRun:
-    """Run scenario ``name`` closed loop through a plant; stops early once a robot fell."""
-    setup = setup or Setup()
+    """Run scenario ``name`` closed loop through a plant; stops early once a robot fell.
+    The default ``setup`` measures Δ as the server does for that plant: from the arm encoders
+    (eq. 21–24) for the kinematic simulator, from the reported CoMs for the physics — whose
+    arm compliance sits in the grasp springs on the table, which the encoders cannot see."""
+    setup = setup or Setup(rel_source="com" if plant == "mujoco" else "arms")
     kind = plant
     plant = make_plant(kind, setup, params, robot_cycles)
     ctrl = PairController(setup, 0.0)

@@ -6,7 +6,6 @@
 
 from __future__ import annotations
 
-import functools
 import logging
 import threading
 import time
@@ -16,11 +15,13 @@ import numpy as np
 
 from robots.backends.base import Backend, BackendError, SensorFrame
 from robots.backends.base import FSR_POS_LEFT_M, FSR_POS_RIGHT_M
+from robots.nao_model import default_model
 from robots.sim import SimPair, SimSnapshot
 from robots.sim_body import RobotCommand as SimCommand
 from robots.swing import absolute_footsteps
 
 log = logging.getLogger("tandem.sim")
+NAO_MASS_KG = default_model().total_mass      # the feet carry this plus the robot's load share
 
 
 class SimClock:
@@ -86,20 +87,27 @@ class SimClock:
             self.sim.apply_command(robot, cmd)
 
 
+def _split_matrix(pos: np.ndarray) -> np.ndarray:
+    """(4, 3) least-squares map from (Σ f x, Σ f y, Σ f) to the four FSR forces."""
+    return np.linalg.pinv(np.vstack([pos.T, np.ones(4)]))
+
+
+_SPLIT = {id(FSR_POS_LEFT_M): _split_matrix(FSR_POS_LEFT_M),
+          id(FSR_POS_RIGHT_M): _split_matrix(FSR_POS_RIGHT_M)}
+
+
 def fsr_from_cop(cop: np.ndarray, force_n: float, pos: np.ndarray) -> np.ndarray:
     """Four FSR forces (N) on one foot whose weighted centre is ``cop`` (ankle frame, m): a
     least-squares split with the total ``force_n`` (0 for a foot in the air)."""
     if force_n <= 0.0 or not np.all(np.isfinite(cop)):
         return np.zeros(4)
-    f = _split_matrix(pos.tobytes()) @ (np.array([cop[0], cop[1], 1.0]) * force_n)
-    return np.clip(f, 0.0, None)
-
-
-@functools.lru_cache(maxsize=8)
-def _split_matrix(pos_bytes: bytes) -> np.ndarray:
-    """(4, 3) minimum-norm least-squares inverse of the rows Σ f x, Σ f y, Σ f of four FSRs."""
-    pos = np.frombuffer(pos_bytes).reshape(4, 2)
-    return np.linalg.pinv(np.vstack([pos.T, np.ones(4)]))
+    split = _SPLIT.get(id(pos))
+    if split is None:
+        split = _split_matrix(pos)
+    f = np.clip(split @ (np.array([cop[0], cop[1], 1.0]) * force_n), 0.0, None)
+    total = float(f.sum())
+    # the total is what a foot carries (the force observer reads it); the clip moves the centre
+    return f * (force_n / total) if total > 0.0 else np.full(4, force_n / 4)
 
 
 class ClockedBackend(Backend):
@@ -153,7 +161,7 @@ class SimBackend(ClockedBackend):
     def read(self, timeout_s: float) -> SensorFrame:
         snap = self._next_snapshot(timeout_s)
         r = snap.robots[self.i]
-        total = float(r.carried_mass_kg + 5.3) * 9.81
+        total = float(r.carried_mass_kg + NAO_MASS_KG) * 9.81
         fsr = np.zeros(8)
         for k, pos in enumerate((FSR_POS_LEFT_M, FSR_POS_RIGHT_M)):
             if r.feet_contact[k]:

@@ -143,8 +143,24 @@ class LockstepPlant:
             self.clock.snapshot = self.pair.state()
 
     def truth(self) -> dict:
-        """What only the simulation knows, now (:class:`Truth` as a dict)."""
-        return self._truth().as_dict()
+        """What only the simulation knows, now: :class:`Truth` as a dict, plus the keys of
+        ``server.pair_run``'s plants (``rel_disp_m``, ``zmp_margin_m``, ``min_zmp_margin_m``,
+        ``would_have_fallen``, ``rel_pose_err_m``, …)."""
+        tr = self._truth()
+        out = tr.as_dict()
+        out.update({
+            "rel_disp_m": tr.rel_disp_m, "rel_pose_err_m": self._rel_pose_err(),
+            "zmp_margin_m": float(tr.zmp_margin_m.min()),
+            "min_zmp_margin_m": self._min_margin, "arm_limit_ticks": 0,
+            "would_have_fallen": tr.fell, "load_mass_kg": self._load_mass_kg,
+            "ik_failures": sum(b.ik_failures for b in self.bridges), "commands_dropped": 0,
+            "com_m": tr.com_m, "zmp_m": tr.zmp_m,
+            "robots": [(float(m), tr.fell) for m in tr.zmp_margin_m]})
+        return out
+
+    def _rel_pose_err(self) -> float:
+        """Eq. 21–22 from the encoders against the true torsos (m; nan if not known)."""
+        return float("nan")
 
     def metrics(self) -> dict:
         """The run's acceptance figures so far (see the module docstring)."""
@@ -179,7 +195,28 @@ class MujocoPlant(LockstepPlant):
     def __init__(self, params: PhysicsParams | None = None, period_s: float = 1.0 / 60.0,
                  robot_cycles: int = ROBOT_CYCLES):
         self.params = params or PhysicsParams()
+        self._load_mass_kg = self.params.pair.load_mass_kg
         super().__init__(PhysicsPair(self.params), MujocoBackend, period_s, robot_cycles)
+        from robots.sim_estimation import RelativePoseEstimator
+        pair = self.params.pair
+        self._estimator = RelativePoseEstimator(pair.object_length_m, pair.object_width_m,
+                                                pair.object_length_m)
+
+    @classmethod
+    def for_setup(cls, setup, step_error_m: tuple[float, float] = (0.0, 0.0)) -> "MujocoPlant":
+        """``server.pair_run``'s plant constructor: the physics of ``setup.pair``. Landing
+        errors are the kinematic simulator's disturbance (ValueError unless zero)."""
+        if any(step_error_m):
+            raise ValueError("the physics has no imposed landing errors (its feet land where "
+                             "they land)")
+        return cls(PhysicsParams(pair=setup.pair), period_s=setup.pair.sample_period_s)
+
+    def _rel_pose_err(self) -> float:
+        s = self.pair.state()
+        est = self._estimator.estimate(s.robots[0].encoders_rad, s.robots[1].encoders_rad)
+        t1, t2 = (r.torso_in_world for r in s.robots)
+        true_12 = t1[:3, :3].T @ (t2[:3, 3] - t1[:3, 3])
+        return float(np.linalg.norm(est.t_r1_r2[:3, 3] - true_12))
 
     def _truth(self) -> Truth:
         s = self.pair.state()
@@ -205,6 +242,7 @@ class KinematicPlant(LockstepPlant):
                          lambda clock, robot, now: SimBackend(clock, robot), period_s,
                          robot_cycles)
         self._distance_m = self.pair.params.rest_distance_m
+        self._load_mass_kg = self.pair.load_mass_kg
 
     def _truth(self) -> Truth:
         s = self.pair.state()
