@@ -106,6 +106,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--record", default=None, metavar="FILE.mcap",
                    help="record every message of the pair to this MCAP file")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S s")
+    p.add_argument("--rel-source", choices=("arms", "com"), default="arms",
+                   help="Δ measured from the arm encoders (eq. 21–24, real robots) or from the "
+                        "reported CoMs (the MuJoCo physics: its grasp springs sit on the table, "
+                        "where the encoders cannot see them)")
     p.add_argument("--log-level", default="INFO")
     p.set_defaults(func=run)
 
@@ -117,7 +121,8 @@ def run(args: argparse.Namespace) -> int:
     with transport.Node(args.pair, "server", cfg) as node:
         extras = start_extras(node, args)
         try:
-            loop = ServerLoop(node)
+            from server.pair_controller import Setup
+            loop = ServerLoop(node, Setup(rel_source=getattr(args, "rel_source", "arms")))
             print(f"tandem serve: pair {args.pair!r}, Zenoh "
                   f"{describe_links(args, f'tcp/127.0.0.1:{transport.DEFAULT_PORT}')}", flush=True)
             loop.run(stop, args.duration)

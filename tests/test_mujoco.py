@@ -142,7 +142,8 @@ def test_bad_targets_are_refused_and_change_nothing():
 
 def test_live_physics_pair_walks_to_a_goal(tmp_path):
     """`tandem sim --physics mujoco` with `tandem serve` on loopback: a goal 9 cm ahead."""
-    with running_pair(tmp_path, sim_args=("--physics", "mujoco")) as pair:
+    with running_pair(tmp_path, server_args=("--headless", "--rel-source", "com"),
+                      sim_args=("--physics", "mujoco")) as pair:
         w = start(pair)
         assert [w.last_state(r).backend for r in (1, 2)] == ["mujoco", "mujoco"]
         x0 = [w.last_state(r).com_pos_m[0] for r in (1, 2)]
