@@ -159,4 +159,4 @@ def test_live_physics_pair_walks_to_a_goal(tmp_path):
         with w.lock:
             z = [m.torso_xyz_m[2] for r in (1, 2) for t, m in w.states[r] if t >= t0]
         assert min(z) > 0.28, min(z)               # upright all along (physics' torso pose)
-        assert w.last_status().state == "RUNNING"
+        assert w.last_status().state == "RUNNING", f"{pair.log('server')}\n{pair.log('sim')}"
