@@ -26,7 +26,12 @@ that foot lowered straight down over ``stop_lower_s``, shorter than ``stop_ramp_
 down before SAFE) — its joints take the same path, the arms still go compliant — and drops it
 at SAFE; a stop with both feet down drops it at once. If the walker fails during the stop
 (raises, an IK failure), the last targets are held and it is logged. The simulator ignores
-``hand_offset_m`` (see :class:`~robots.backends.sim.SimBackend`).
+``hand_offset_m`` (see :class:`~robots.backends.sim.SimBackend`), and so does the walker on a
+backend with ``compliant_grasp`` (the physics: its grip springs are the compliant arms).
+
+``clock`` (default ``time.monotonic``) is the time of deadlines, receipts and the walker; the
+physics passes its simulated time (``robots.physics.plant``, ``server.sim_node``), so the robot
+side's motion stays consistent with the physics even when the computer falls behind.
 """
 
 from __future__ import annotations
@@ -37,7 +42,7 @@ import logging
 import math
 import threading
 import time
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -91,12 +96,16 @@ class Bridge:
     """One robot's bridge around a ``backend``; ``node`` (optional) connects it to Zenoh."""
 
     def __init__(self, backend: Backend, config: BridgeConfig,
-                 node: transport.Node | None = None) -> None:
+                 node: transport.Node | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        """``clock``: the monotonic time (s) of deadlines, receipts and the walker (a
+        simulated pair passes its simulated time)."""
         self.backend = backend
         self.cfg = config
         self.node = node
+        self.clock = clock
         self.rejects = node.rejects if node is not None else transport.RejectCounter()
-        self.commands = transport.CommandQueue()
+        self.commands = transport.CommandQueue(clock=clock)
         self.transitions: list[tuple[float, Safety, str]] = []   # (monotonic s, state, reason)
         self._state = Safety.DISCONNECTED
         self._lock = threading.Lock()
@@ -129,7 +138,7 @@ class Bridge:
             warm_up()                            # the first IK solve is not in a robot cycle
         if node is not None:
             self.commands = node.command_queue(transport.cmd_key(config.pair, config.robot),
-                                               expect_robot=config.robot)
+                                               expect_robot=config.robot, clock=clock)
             node.subscribe(transport.estop_key(config.pair), "estop", self.estop,
                            expect_robot=config.robot)
             node.liveliness(self._on_liveliness)
@@ -138,6 +147,11 @@ class Bridge:
     @property
     def state(self) -> Safety:
         return self._state
+
+    @property
+    def last_frame(self) -> SensorFrame | None:
+        """The sensor frame of the last cycle (None before the first, or when lost)."""
+        return self._frame
 
     def submit(self, cmd: schemas.RobotCommand) -> None:
         """Queue a command as if it came from Zenoh (already validated)."""
@@ -156,7 +170,7 @@ class Bridge:
     def _transition(self, new: Safety, reason: str) -> None:
         if new is not self._state:
             self._state = new
-            self.transitions.append((time.monotonic(), new, reason))
+            self.transitions.append((self.clock(), new, reason))
             log.info("robot %d: %s (%s)", self.cfg.robot, new, reason)
 
     def safe_stop(self, reason: str) -> None:
@@ -167,7 +181,7 @@ class Bridge:
                     self.stop_reason = self.stop_reason or reason
                 return
             self.stop_reason = reason
-            self._stop_t0 = time.monotonic()
+            self._stop_t0 = self.clock()
             self._stop_k0 = None if self._out_k is None else self._out_k.copy()
             self._cmd = None
             self._interp = None
@@ -264,6 +278,8 @@ class Bridge:
             ref = ComReference.from_command(cmd, recv_s)
         except ValueError as exc:
             raise schemas.MessageRejected("invalid", str(exc)) from None
+        if self.backend.compliant_grasp:        # its springs are the compliant arms
+            ref = dataclasses.replace(ref, hand_offset_m=np.zeros(3))
         if self._walker is not None or self._frame is None:
             return ref, None
         try:
@@ -389,6 +405,7 @@ class Bridge:
 
         def tup(a: np.ndarray | None) -> Any:
             return None if a is None else tuple(float(x) for x in a)
+        hand = None if frame.hand_force_n is None else np.clip(frame.hand_force_n, -1e3, 1e3)
         self._seq += 1
         return schemas.RobotState(
             robot=self.cfg.robot, seq=self._seq, stamp_s=time.time(),
@@ -401,8 +418,11 @@ class Bridge:
             torso_rpy_rad=tup(frame.torso_rpy_rad), imu_angles_rad=tup(frame.imu_angles_rad),
             gyro_rad_s=tup(frame.gyro_rad_s), cop_left_m=tup(cop_l), cop_right_m=tup(cop_r),
             foot_force_n=(f_l, f_r), walking=frame.walking, estop=self._estop_latched,
-            hand_force_z_n=hand_force_z_n(frame.fsr_n, self._robot_mass_kg),
-            hand_force_n=self._hand_force_xy(frame),
+            # a backend that measures the hands' force (the physics) reports it; otherwise
+            # the force observer estimates it from the FSRs (§8.2.1)
+            hand_force_z_n=hand_force_z_n(frame.fsr_n, self._robot_mass_kg) if hand is None
+            else -float(hand[2]),
+            hand_force_n=self._hand_force_xy(frame) if hand is None else tup(hand[:2]),
             battery=frame.battery, last_cmd_seq=self._last_cmd_seq,
             cmd_rejected=self.rejects.total, cmd_overflow=self.commands.overflow,
             stop_reason=self.stop_reason[:256])
@@ -418,7 +438,7 @@ class Bridge:
     # --- the cycle -----------------------------------------------------------------------------
     def step(self) -> None:
         """One robot cycle: read sensors, apply inputs and watchdog, send targets, publish."""
-        now = time.monotonic()
+        now = self.clock()
         if self._state is Safety.DISCONNECTED and self._frame is None and now < self._reconnect_at:
             time.sleep(min(0.01, self._reconnect_at - now))
             return
@@ -429,7 +449,7 @@ class Bridge:
         except Exception as exc:         # noqa: BLE001 - any backend failure: disconnected
             self._lost(exc)
             return
-        now = time.monotonic()
+        now = self.clock()
         first = self._frame is None
         self._frame = frame
         if first:
@@ -473,7 +493,7 @@ class Bridge:
             self._end_walk()
             self._transition(Safety.DISCONNECTED, f"backend lost: {exc}")
         self._frame = None
-        self._reconnect_at = time.monotonic() + self.cfg.reconnect_period_s
+        self._reconnect_at = self.clock() + self.cfg.reconnect_period_s
         try:
             self.backend.close()
         except BaseException:            # noqa: BLE001
@@ -482,9 +502,9 @@ class Bridge:
     def run(self, stop: threading.Event | None = None, duration_s: float | None = None) -> None:
         """Cycle until ``stop`` is set or ``duration_s`` passed, then :meth:`shutdown`."""
         stop = stop or self._stop_event
-        end = None if duration_s is None else time.monotonic() + duration_s
+        end = None if duration_s is None else self.clock() + duration_s
         try:
-            while not stop.is_set() and (end is None or time.monotonic() < end):
+            while not stop.is_set() and (end is None or self.clock() < end):
                 self.step()
         finally:
             self.shutdown()
@@ -512,8 +532,8 @@ class Bridge:
                     frame = self.backend.read(self.cfg.read_timeout_s)
                 except Exception:        # noqa: BLE001
                     pass
-                q, k = self._targets(time.monotonic(), frame)
-                self._send(q, k, time.monotonic())
+                q, k = self._targets(self.clock(), frame)
+                self._send(q, k, self.clock())
         except BaseException:            # noqa: BLE001
             log.exception("shutdown stop cycles failed")
         try:

@@ -1,5 +1,6 @@
 """``tandem run``: the main job of ``make run`` — the server with its console and the simulated
-pair, on loopback, no robot needed. Prints the console URL; Ctrl-C stops everything."""
+pair (``--physics mujoco``: the rigid-body one), on loopback, no robot needed. Prints the
+console URL; Ctrl-C stops everything."""
 
 from __future__ import annotations
 
@@ -22,6 +23,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--console-port", type=int, default=8080)
     p.add_argument("--record", default=None, metavar="FILE.mcap")
     p.add_argument("--duration", type=float, default=None, metavar="S")
+    p.add_argument("--physics", choices=("kinematic", "mujoco"), default="kinematic",
+                   help="the simulated pair: kinematic simulator or MuJoCo rigid-body physics")
     p.add_argument("--secure", default=None, metavar="DIR",
                    help="also start a secured `tandem router` on 127.0.0.1:--port; every process "
                         "its client with DIR's certificates (mutual TLS, access control)")
@@ -38,13 +41,14 @@ def run(args: argparse.Namespace) -> int:
         helpers.append(_start(["router", "--listen", endpoint, "--pair", args.pair, *secure,
                                "--log-level", args.log_level], "secured router"))
     helpers.append(_start(["sim", "--pair", args.pair, "--connect", endpoint, *secure,
-                           "--log-level", args.log_level], "simulated pair"))
+                           "--log-level", args.log_level, "--physics", args.physics],
+                          f"simulated pair ({args.physics})"))
     serve_args = argparse.Namespace(
         pair=args.pair, zenoh_config=None, listen=None if args.secure else [endpoint],
         connect=[endpoint] if args.secure else None, allow_remote=False, mode=None,
         secure=args.secure, headless=False, console_host=None, console_origin=[],
         console_port=args.console_port, record=args.record, duration=args.duration,
-        log_level=args.log_level)
+        log_level=args.log_level, rel_source="com" if args.physics == "mujoco" else "arms")
     try:
         return cmd_serve.run(serve_args)
     finally:

@@ -1,7 +1,8 @@
-"""``tandem sim``: the kinematic simulator of the pair. For now ``--headless``: a lockstep run
-that walks the pair forward under the centralized controller (the symmetric §8.1 walk,
-repeated to fill ``--duration``) and prints a summary. The transport front end comes later
-and will drive the same ``robots.sim.SimPair`` API."""
+"""``tandem sim``: the simulated pair on Zenoh behind two ordinary bridges (``server.sim_node``):
+the kinematic simulator, or with ``--physics mujoco`` the rigid-body physics (``robots/physics``).
+``--headless``: a lockstep run of the kinematic simulator that walks the pair forward under the
+centralized controller (the symmetric §8.1 walk, repeated to fill ``--duration``) and prints
+a summary."""
 
 from __future__ import annotations
 
@@ -30,7 +31,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-progress", action="store_true")
     from server.cmd_serve import add_zenoh_arguments
     add_zenoh_arguments(p, None)
-    p.add_argument("--rate", type=float, default=60.0, help="simulation rate in real time (Hz)")
+    p.add_argument("--rate", type=float, default=None,
+                   help="simulation rate in real time (Hz; default 60, physics 180)")
+    p.add_argument("--physics", choices=("kinematic", "mujoco"), default="kinematic",
+                   help="the kinematic simulator (robots/sim.py) or rigid-body physics in "
+                        "MuJoCo (robots/physics/), both behind the same bridges")
     p.add_argument("--log-level", default="INFO")
     p.set_defaults(func=run_sim)
 
@@ -43,8 +48,11 @@ def run_sim_node(args: argparse.Namespace) -> int:
     stop = start_process(args.log_level, "tandem.sim")       # the robot side
     cfg = zenoh_config(args, None, "sim", robot_side=True)
     with transport.Node(args.pair, "sim", cfg) as node:
-        sim = SimNode(node, rate_hz=args.rate)
-        print(f"tandem sim: pair {args.pair!r}, Zenoh {describe_links(args)}", flush=True)
+        from server.sim_node import PHYSICS_RATE_HZ
+        rate = args.rate or (PHYSICS_RATE_HZ if args.physics == "mujoco" else 60.0)
+        sim = SimNode(node, rate_hz=rate, physics=args.physics)
+        print(f"tandem sim: pair {args.pair!r} ({args.physics}, {rate:g} Hz), Zenoh "
+              f"{describe_links(args)}", flush=True)
         sim.run(stop, args.duration)
     return 0
 
@@ -63,6 +71,9 @@ def headless_spec(duration_s: float, overrides: dict[str, str]) -> scenarios.Sce
 def run_sim(args: argparse.Namespace) -> int:
     if not args.headless:
         return run_sim_node(args)
+    if args.physics != "kinematic":
+        raise ValueError("--headless runs the kinematic simulator; for physics use "
+                         "`tandem bench physics`")
     from server.pair_run import run_paper_scenario
     spec = headless_spec(10.0 if args.duration is None else args.duration, parse_sets(args.set))
     bar = tqdm(total=1, desc="sim", unit="tick", disable=args.no_progress, leave=False)

@@ -247,10 +247,11 @@ class CommandQueue:
     """Bounded FIFO of valid commands. When full, the OLDEST is dropped and counted in
     ``overflow`` (and logged): a newer command supersedes it, and nothing goes unaccounted."""
 
-    def __init__(self, maxsize: int = 64) -> None:
+    def __init__(self, maxsize: int = 64, clock: Callable[[], float] = time.monotonic) -> None:
         self._cond = threading.Condition()
         self._items: collections.deque[tuple[Any, float]] = collections.deque()
         self.maxsize = maxsize
+        self.clock = clock                  # receipt stamps (a lockstep plant's time)
         self.overflow = 0
         self.received = 0
 
@@ -261,7 +262,7 @@ class CommandQueue:
                 self.overflow += 1
                 log.warning("command queue full (%d): dropped the oldest, %d so far",
                             self.maxsize, self.overflow)
-            self._items.append((msg, time.monotonic()))
+            self._items.append((msg, self.clock()))
             self.received += 1
             self._cond.notify()
 
@@ -413,9 +414,11 @@ class Node:
         self.subscribe(key, kind, box.put, **kw)
         return box
 
-    def command_queue(self, key: str, *, maxsize: int = 64, **kw: Any) -> CommandQueue:
-        """A bounded FIFO of validated :class:`RobotCommand` from ``key``."""
-        queue = CommandQueue(maxsize)
+    def command_queue(self, key: str, *, maxsize: int = 64,
+                      clock: Callable[[], float] = time.monotonic, **kw: Any) -> CommandQueue:
+        """A bounded FIFO of validated :class:`RobotCommand` from ``key``, stamped on receipt
+        by ``clock``."""
+        queue = CommandQueue(maxsize, clock)
         self.subscribe(key, "cmd", queue.put, **kw)
         return queue
 
