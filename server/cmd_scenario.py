@@ -31,9 +31,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a parameter (e.g. q_d=1e-3, load_mass_kg=2, "
                         "constrain_rel_disp=true); repeatable")
-    p.add_argument("--plant", choices=("model", "sim"), default="model",
-                   help="what the controller drives: the ideal coupled model, or the "
-                        "kinematic simulator of the two NAOs (robots/sim.py)")
+    p.add_argument("--plant", choices=("model", "sim", "mujoco"), default="model",
+                   help="what the controller drives: the ideal coupled model, the kinematic "
+                        "simulator of the two NAOs (robots/sim.py), or their rigid-body physics "
+                        "(MuJoCo, robots/physics; the recovery scenarios and symmetric)")
     p.add_argument("--json", type=Path, help="write the metrics as JSON")
     p.add_argument("--plot", type=Path, help="write the paper-style figure (PNG)")
     p.add_argument("--no-progress", action="store_true")
@@ -43,6 +44,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run_scenario(args: argparse.Namespace) -> int:
     from server.pair_run import PAIR_SCENARIOS
     if args.name in PAIR_SCENARIOS:
+        return run_pair(args)
+    if args.plant == "mujoco":
+        if args.name != "symmetric":
+            raise ValueError(f"--plant mujoco runs symmetric and {', '.join(PAIR_SCENARIOS)}; "
+                             f"the other §8.1 scenarios need the model or sim plant")
         return run_pair(args)
     spec = scenarios.apply_overrides(scenarios.scenario(args.name), parse_sets(args.set))
     bar = tqdm(total=1, desc=args.name, unit="tick", disable=args.no_progress, leave=False)
@@ -93,8 +99,9 @@ def run_pair(args: argparse.Namespace) -> int:
         bar.total, bar.n = total, done
         bar.refresh()
 
-    res = pair_run.run_pair_scenario(pair_run.pair_scenario(args.name), args.plant,
-                                     progress=progress)
+    spec = pair_run.PairScenario("symmetric") if args.name == "symmetric" \
+        else pair_run.pair_scenario(args.name)          # symmetric: the 10-step walk, undisturbed
+    res = pair_run.run_pair_scenario(spec, args.plant, progress=progress)
     bar.close()
     m = res.metrics
     settle = "never" if m["settle_s"] is None else f"{m['settle_s']:.2f} s"
@@ -104,7 +111,9 @@ def run_pair(args: argparse.Namespace) -> int:
           f"FSM transitions {m['fsm_transitions']}, slips detected {m['slips_detected']}, "
           f"would have fallen {m['would_have_fallen']}, min ZMP margin "
           f"{'n/a' if margin is None else f'{margin * 1000:.1f} mm'}, mass est "
-          f"{m['mass_est_kg']:.3f} kg, {m['realtime_factor']:.1f}× real time")
+          f"{m['mass_est_kg']:.3f} kg, {m['realtime_factor']:.1f}× real time"
+          + (f", fell {m['fell']}, ZMP inside {m['zmp_inside_support_ratio']:.3f}"
+             if "fell" in m else ""))
     if args.json:
         args.json.write_text(json.dumps(m, indent=1))
         print(f"wrote {args.json}")

@@ -242,19 +242,33 @@ class PairRunResult:
     metrics: dict[str, object]
 
 
+PLANTS = ("model", "sim", "mujoco")
+
+
 def scenario_setup(plant: str) -> Setup:
-    """The live server's setup; the model plant measures Δ from the reported CoMs."""
-    return Setup(pair=nao_pair(), rel_source="com" if plant == "model" else "arms")
+    """The live server's setup. The model plant measures Δ from the reported CoMs (it has no
+    arms), and so does the physics: its arm compliance sits in grasp springs on the table,
+    which the arm encoders cannot see (README, *Rigid-body physics*)."""
+    return Setup(pair=nao_pair(), rel_source="arms" if plant == "sim" else "com")
+
+
+def make_plant(plant: str, setup: Setup, step_error_m: tuple[float, float]) -> Plant:
+    if plant == "sim":
+        return SimPlant(setup, step_error_m)
+    if plant == "model":
+        return ModelPlant(setup, step_error_m)
+    if plant == "mujoco":
+        from robots.physics.plant import MujocoPlant
+        return MujocoPlant.for_setup(setup, step_error_m)
+    raise ValueError(f"plant must be one of {', '.join(PLANTS)}; got {plant!r}")
 
 
 def run_pair_scenario(spec: PairScenario, plant: str = "sim", setup: Setup | None = None,
                       clock: Callable[[], float] | None = None,
                       progress: Callable[[int, int], None] | None = None) -> PairRunResult:
     """Walk ``spec`` through ``plant`` ('sim' or 'model') with the server's pair loop."""
-    if plant not in ("sim", "model"):
-        raise ValueError(f"plant must be 'sim' or 'model'; got {plant!r}")
     setup = setup or scenario_setup(plant)
-    p = (SimPlant if plant == "sim" else ModelPlant)(setup, spec.step_error_m)
+    p = make_plant(plant, setup, spec.step_error_m)
     period = p.period_s
     ctrl = PairController(setup)
     step_s = setup.planner_params().gait.step_period_s
@@ -325,6 +339,10 @@ def run_pair_scenario(spec: PairScenario, plant: str = "sim", setup: Setup | Non
         "duration_s": float(t_arr[-1]), "ticks": k_total,
         "sim_wall_s": wall, "realtime_factor": float(t_arr[-1] / wall) if wall > 0 else None,
     }
+    if hasattr(p, "metrics"):                  # the physics: fell, ZMP inside the polygon, …
+        m.update({k: v for k, v in p.metrics().items()
+                  if k in ("fell", "zmp_inside_support_ratio")})
+        m["plant_realtime_factor"] = p.metrics()["realtime_factor"]
     return PairRunResult(t_arr, rel, arr[:, 2], arr[:, 3], arr[:, 4].astype(int), t_dist, m)
 
 

@@ -192,3 +192,14 @@ def test_fig14_offset_fires_in_the_live_tick_on_a_detected_slip():
     assert np.allclose(offsets[89], 0.0)
     assert offsets[-1][1] == pytest.approx(0.02, abs=1e-6) and offsets[-1][0] == 0.0
     assert out.slips_detected == 1
+
+
+def test_the_same_loop_drives_the_physics_through_a_slip():
+    """`tandem scenario slip-recover --plant mujoco`: the server's tick over the MuJoCo pair
+    (issue 13's plant) recovers from the 2 cm slip without falling."""
+    pytest.importorskip("mujoco")
+    m = _metrics("slip-recover", plant="mujoco")
+    assert m["fell"] is False and not m["would_have_fallen"], m
+    assert m["zmp_inside_support_ratio"] >= 0.99, m
+    assert m["settle_s"] is not None and m["settle_s"] <= 4.0, m
+    assert m["max_abs_rel_disp_true_m"] <= 0.035 and m["slips_detected"] >= 1, m
