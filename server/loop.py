@@ -24,7 +24,7 @@ from controller import planner as lp
 from server import schemas, transport, tuning
 from server.links import LinkMonitor
 from server.operator import OperatorInbox
-from server.pair_controller import PairController, Setup, make_command
+from server.pair_controller import COMMAND_STIFFNESS, PairController, Setup, make_command
 from server.rate import RateLimiter
 
 log = logging.getLogger("tandem.server")
@@ -32,10 +32,7 @@ log = logging.getLogger("tandem.server")
 COMMAND_VALIDITY_S = 0.1
 MASS_REBUILD_KG = 0.1        # eq. 29's estimate rebuilds the model when it moves this far
 RATE_HZ = 60.0
-LEG_STIFFNESS, ARM_STIFFNESS = 0.9, 0.6
-_STIFFNESS = [LEG_STIFFNESS] * 25
-for _i in (2, 3, 4, 5, 6, 18, 19, 20, 21, 22, 23, 24):
-    _STIFFNESS[_i] = ARM_STIFFNESS
+_STIFFNESS = COMMAND_STIFFNESS
 
 
 class _Publisher(threading.Thread):

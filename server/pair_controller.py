@@ -176,8 +176,13 @@ def _decimate(arr: np.ndarray) -> list:
     return arr[::step].tolist()
 
 
+LEG_STIFFNESS, ARM_STIFFNESS = 0.9, 0.6
+COMMAND_STIFFNESS = [ARM_STIFFNESS if i in (2, 3, 4, 5, 6, 18, 19, 20, 21, 22, 23, 24)
+                     else LEG_STIFFNESS for i in range(schemas.N_JOINTS)]
+
+
 def make_command(robot: int, seq: int, mode: str, out=None,
-                 stiffness: list[float] | None = None,
+                 stiffness: list[float] | None = COMMAND_STIFFNESS,
                  validity_s: float = 0.1) -> schemas.RobotCommand:
     """The wire command of one robot for one tick (the server's, see server/loop.py)."""
     now = time.time()

@@ -53,6 +53,7 @@ class PairScenario:
     slip_time_s: float = 2.0
     step_error_m: tuple[float, float] = (0.0, 0.0)
     tail_s: float = 5.0
+    walk_s: float | None = None    # walking time (s); None: 1 s plus n_steps step periods
 
 
 def pair_scenario(name: str) -> PairScenario:
@@ -263,17 +264,24 @@ def make_plant(plant: str, setup: Setup, step_error_m: tuple[float, float]) -> P
     raise ValueError(f"plant must be one of {', '.join(PLANTS)}; got {plant!r}")
 
 
-def run_pair_scenario(spec: PairScenario, plant: str = "sim", setup: Setup | None = None,
+def run_pair_scenario(spec: PairScenario, plant: "str | Plant" = "sim",
+                      setup: Setup | None = None,
                       clock: Callable[[], float] | None = None,
-                      progress: Callable[[int, int], None] | None = None) -> PairRunResult:
-    """Walk ``spec`` through ``plant`` ('sim' or 'model') with the server's pair loop."""
-    setup = setup or scenario_setup(plant)
-    p = make_plant(plant, setup, spec.step_error_m)
+                      progress: Callable[[int, int], None] | None = None,
+                      observe: Callable[[Plant], bool] | None = None,
+                      duration_s: float | None = None) -> PairRunResult:
+    """Walk ``spec`` through ``plant`` (a name of :data:`PLANTS`, or a plant) with the server's
+    pair loop. ``observe(plant)`` sees the plant after every tick; True ends the run (a fall).
+    ``duration_s`` cuts the run short."""
+    name = plant if isinstance(plant, str) else getattr(plant, "name", "plant")
+    setup = setup or scenario_setup(name)
+    p = make_plant(plant, setup, spec.step_error_m) if isinstance(plant, str) else plant
     period = p.period_s
     ctrl = PairController(setup)
     step_s = setup.planner_params().gait.step_period_s
-    walk_s = spec.stand_s + 1.0 + spec.n_steps * step_s
-    total_s = walk_s + spec.tail_s
+    walking_s = 1.0 + spec.n_steps * step_s if spec.walk_s is None else spec.walk_s
+    walk_s = spec.stand_s + walking_s
+    total_s = walk_s + spec.tail_s if duration_s is None else duration_s
     k_total = int(round(total_s / period))
     t_dist = spec.stand_s + spec.slip_time_s if spec.slip_m else spec.stand_s
     k_slip = int(round(t_dist / period)) if spec.slip_m else -1
@@ -306,6 +314,8 @@ def run_pair_scenario(spec: PairScenario, plant: str = "sim", setup: Setup | Non
             p.command(r, make_command(r, seq, "com", out.robots[r - 1],
                                       validity_s=OFFLINE_VALIDITY_S))
         p.step()
+        if observe is not None and observe(p):
+            break
         stopped = [st for st in p.states() if st.safety not in ("IDLE", "WALKING")]
         if stopped:
             raise RuntimeError(f"robot {stopped[0].robot} side is {stopped[0].safety} at "
@@ -324,7 +334,7 @@ def run_pair_scenario(spec: PairScenario, plant: str = "sim", setup: Setup | Non
     t_arr, rel = arr[:, 0], arr[:, 1]
     truth = p.truth()
     m: dict[str, object] = {
-        "scenario": spec.name, "plant": plant,
+        "scenario": spec.name, "plant": name,
         "settle_s": settle_time(t_arr, rel, t_dist, SETTLE_BAND_M),
         "max_abs_rel_disp_true_m": float(np.max(np.abs(rel))),
         "final_abs_rel_disp_true_m": float(abs(rel[-1])),
@@ -336,7 +346,7 @@ def run_pair_scenario(spec: PairScenario, plant: str = "sim", setup: Setup | Non
         "load_mass_true_kg": float(truth["load_mass_kg"]),
         "min_zmp_margin_m": _finite_or_none(truth["min_zmp_margin_m"]),
         "slips_detected": 0 if last_out is None else last_out.slips_detected,
-        "duration_s": float(t_arr[-1]), "ticks": k_total,
+        "duration_s": float(t_arr[-1]), "ticks": len(rows),
         "sim_wall_s": wall, "realtime_factor": float(t_arr[-1] / wall) if wall > 0 else None,
     }
     if hasattr(p, "metrics"):                  # the physics: fell, ZMP inside the polygon, …
