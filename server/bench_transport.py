@@ -138,7 +138,8 @@ def run_bench_transport(args: argparse.Namespace) -> dict:
         print(json.dumps(_receiver(args)), flush=True)
         return {}
     from controller import planner as lp
-    from server.loop import ServerLoop
+    from server.loop import COMMAND_VALIDITY_S
+    from server.pair_controller import make_command
     from server.pair_controller import PairController, Setup
     from server.rate import RateLimiter
     zport, tport = _free_port(), _free_port()
@@ -164,8 +165,7 @@ def run_bench_transport(args: argparse.Namespace) -> dict:
             from server.recorder import ZenohRecorder
             recorder = ZenohRecorder(node, args.pair, args.record)
         time.sleep(1.0)             # Zenoh subscription propagation
-        loop = ServerLoop.__new__(ServerLoop)     # only for its command builder
-        loop.seq = 0
+        seq = 0
         ctrl = PairController(Setup())
         ctrl.set_command(lp.VelocityCommand(0.03))
         rate = RateLimiter(args.rate)
@@ -176,14 +176,15 @@ def run_bench_transport(args: argparse.Namespace) -> dict:
             rate.tick_started()
             start = time.perf_counter()
             out = ctrl.tick(time.monotonic() - t0, rate.period_s, (None, None))
-            cmd1 = ServerLoop._command(loop, 1, "com", out.robots[0])
+            seq += 2
+            cmd1 = make_command(1, seq - 1, "com", out.robots[0], validity_s=COMMAND_VALIDITY_S)
             extra = 0.0             # the TLS path's publish, not part of a server tick
             if secure_node is not None and k % 2:       # alternate which path goes first
                 extra = _timed_publish(secure_node, key, cmd1)
             node.publish(key, cmd1)
             if secure_node is not None and not k % 2:
                 extra = _timed_publish(secure_node, key, cmd1)
-            ServerLoop._command(loop, 2, "com", out.robots[1])   # robot 2's is built too
+            make_command(2, seq, "com", out.robots[1], validity_s=COMMAND_VALIDITY_S)  # robot 2's too
             ticks.append(time.perf_counter() - start - extra)
             sock.sendall(struct.pack("!I", len(b := schemas.encode(cmd1))) + b)
             rate.sleep()

@@ -235,6 +235,7 @@ class ServerLoop:
 
     # --- the tick --------------------------------------------------------------------------------
     def tick(self) -> None:
+        self._tick_t0 = time.perf_counter()      # Diag.tick_s: this tick's compute time
         now = time.monotonic()
         t_s = now - self.t0
         self._handle_operator(t_s)
@@ -298,7 +299,8 @@ class ServerLoop:
         self._publisher.put(transport.status_key(self.pair), status)
         if out is not None and out.ok:
             self._publisher.put(transport.diag_key(self.pair), functools.partial(
-                self._diag, out, self.seq, now, t_s, st.tick_p50_s, self.setup, self.ctrl.stability,
+                self._diag, out, self.seq, now, t_s, time.perf_counter() - self._tick_t0,
+                self.setup, self.ctrl.stability,
                 dict(self.values), self.goal, self.last_operator, self.last_command))
         if self.on_tick is not None:
             self.on_tick({"t_s": t_s, "state": self.state, "out": out})

@@ -365,7 +365,7 @@ def test_plots_and_screenshot(page, console, pair) -> None:
     assert np.allclose(zmp.data[1 + cols.index("zmp1_x")], 0.4)           # 4 mm ahead, in cm
     page.get_by_text(re.compile(r"slips detected 2")).wait_for(timeout=5000)
     page.get_by_text(re.compile(r"m0 est 0\.75 kg")).wait_for(timeout=5000)
-    page.get_by_text(re.compile(r"OSQP 0\.\d\d ms")).wait_for(timeout=5000)
+    page.get_by_text(re.compile(r"QP 0\.\d\d ms")).wait_for(timeout=5000)
     close = page.locator("button.mantine-Notification-closeButton")
     if close.count():
         close.first.click()

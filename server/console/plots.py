@@ -43,7 +43,7 @@ CHARTS: dict[str, tuple[str, list[tuple[str, str, str, bool]]]] = {
                             ("rel_disp_hi", "e⁺", GREY, True)]),
     "Interaction force [N]": ("N", [("force1", "robot 1", BLUE, False),
                                     ("force2", "robot 2", RED, False)]),
-    "Compute per tick [ms]": ("ms", [("tick_ms", "tick (p50)", "teal", False),
+    "Compute per tick [ms]": ("ms", [("tick_ms", "tick", "teal", False),
                                      ("solve_ms", "OSQP (0: closed form)", "purple", False)]),
 }
 
@@ -55,11 +55,11 @@ def solver_text(d: schemas.Diag) -> str:
     if d.controller == "lqr" or statuses == {"lqr"}:
         how = "LQR preview (no QP)"
     elif statuses <= {"closed-form"}:
-        how = "closed form (no bound active, OSQP not called)"
+        how = "closed form (no bound active, QP solver not called)"
     else:
-        how = (f"OSQP {d.solver_time_s * 1e3:.2f} ms, {d.iterations} it "
+        how = (f"QP {d.solver_time_s * 1e3:.2f} ms, {d.iterations} it "
                f"({', '.join(d.solver_status)})")
-    return f"{how}; tick {d.tick_s * 1e3:.2f} ms (p50)"
+    return f"{how}; tick {d.tick_s * 1e3:.2f} ms"
 
 
 def estimates_text(d: schemas.Diag) -> str:
