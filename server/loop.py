@@ -326,7 +326,8 @@ class ServerLoop:
             walking=out.planner_status in ("walking", "stopping"),
             last_operator=last_operator[:256], last_command=last_command[:256],
             robots=out.diag_robots, mass_est_kg=out.mass_est_kg,
-            load_share_est_robot1=out.load_share_est_robot1, slips_detected=out.slips_detected)
+            load_share_est_robot1=out.load_share_est_robot1, slips_detected=out.slips_detected,
+            stage_s={k: min(max(v, 0.0), 10.0) for k, v in out.stage_s.items()})
 
     def run(self, stop: threading.Event, duration_s: float | None = None) -> None:
         # The loop shares the interpreter with the rebuild, publisher and Zenoh threads: a

@@ -134,6 +134,7 @@ class TickOutput:
     load_share_est_robot1: float | None = None
     slips_detected: int = 0
     frame_offset_m: float = 0.0
+    stage_s: dict[str, float] = field(default_factory=dict)   # compute time per stage (s)
     _diag_inputs: tuple | None = field(default=None, repr=False, compare=False)
 
     @functools.cached_property
@@ -348,6 +349,8 @@ class PairController:
     def tick(self, t_s: float, dt_s: float,
              states: tuple[schemas.RobotState | None, schemas.RobotState | None]) -> TickOutput:
         s = self.setup
+        clock = time.perf_counter
+        t0 = clock()
         rel_meas = self.measured_rel_disp(states)
         adjust = NO_ADJUSTMENT
         if rel_meas is not None:
@@ -358,6 +361,7 @@ class PairController:
             if s.sync.step_gain == 0.0:
                 adjust = NO_ADJUSTMENT          # the frame correction re-places the feet
         mass_kg, share = self._weigh(states, dt_s)
+        t1 = clock()
         n = s.mpc.horizon_steps
         if self.walk is None:
             self.plan = lp.replan(self.plan, t_s, self.command, self.pparams, adjust)
@@ -374,9 +378,13 @@ class PairController:
         window = track.window(k, n)
         axis_refs = {ax: AxisReference(*window[ax]) if s.mpc.constrain_zmp
                      else AxisReference(window[ax][0]) for ax in AXES}
+        t2 = clock()
         result = self.ctrl.step(self.state, axis_refs)
+        t3 = clock()
+        stage = {"estimation": t1 - t0, "plan": t2 - t1, "mpc": t3 - t2}
         extra = dict(mass_est_kg=mass_kg, load_share_est_robot1=share,
-                     slips_detected=self.observer.slips, frame_offset_m=self.observer.offset_m)
+                     slips_detected=self.observer.slips, frame_offset_m=self.observer.offset_m,
+                     stage_s=stage)
         if not result.ok:
             return TickOutput(False, result.error, None, result, int(self.fsm), 0.0,
                               rel_meas, status, **extra)
@@ -405,6 +413,7 @@ class PairController:
                 out.append(RobotOutput(
                     (float(px[j] - ox), float(py[j] - oy)), (float(px[j + 1]), float(py[j + 1])),
                     (float(px[j + 2]), float(py[j + 2])), fsteps, hand))
+        stage["compliance"] = clock() - t3          # the arms and the per-robot outputs
         return TickOutput(True, None, (outputs[0], outputs[1]), result, int(self.fsm),
                           delta, rel_meas, status, **extra,
                           _diag_inputs=(t_s, states, world, result, phases, track, window,

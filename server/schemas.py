@@ -285,6 +285,8 @@ class Diag(_Msg, **_OPTS):
     mass_est_kg: Annotated[float, msgspec.Meta(ge=0.0, le=1e3)] | None = None
     load_share_est_robot1: Unit | None = None
     slips_detected: Count = 0                          # measured-vs-predicted jumps so far
+    # this tick's compute time per stage (s): estimation, plan, mpc, compliance
+    stage_s: Annotated[dict[Name, Duration], msgspec.Meta(max_length=8)] = {}
 
 
 KINDS: dict[str, type[msgspec.Struct]] = {

@@ -35,3 +35,11 @@ def test_velocity_command_walks_both_robots_in_sync():
     advanced = x[-1] - x[0]
     assert 0.2 < advanced[0] < 0.35 and abs(advanced[0] - advanced[1]) < 1e-6
     assert max(abs(o.rel_disp_m) for o in outs) < 1e-6
+
+
+def test_each_tick_reports_its_stage_costs():
+    """Diag's stage costs (estimation, plan, MPC, compliance) come from the tick itself."""
+    outs = walk(PairController(Setup()), 5, lp.VelocityCommand(0.03))
+    for o in outs:
+        assert set(o.stage_s) == {"estimation", "plan", "mpc", "compliance"}
+        assert all(v >= 0.0 for v in o.stage_s.values())

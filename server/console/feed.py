@@ -29,7 +29,9 @@ COLUMNS = ("t_s",
            "zmp1_x", "zmp1_ref_x", "zmp1_y", "zmp1_ref_y",
            "zmp2_x", "zmp2_ref_x", "zmp2_y", "zmp2_ref_y",
            "rel_disp", "rel_disp_measured", "rel_disp_lo", "rel_disp_hi",
-           "force1", "force2", "solve_ms", "tick_ms")
+           "force1", "force2", "solve_ms", "tick_ms",
+           "estimation_ms", "plan_ms", "mpc_ms", "compliance_ms")
+STAGES = ("estimation", "plan", "mpc", "compliance")      # Diag.stage_s keys
 CM_PER_M = 100.0
 
 
@@ -66,6 +68,7 @@ def _row(d: schemas.Diag) -> tuple[float, ...]:
     out += [CM_PER_M * v for v in (d.rel_disp_m, measured, lo, hi)]
     out += [by_robot[rid].interaction_force_n if rid in by_robot else math.nan for rid in (1, 2)]
     out += [d.solver_time_s * 1e3, d.tick_s * 1e3]
+    out += [d.stage_s[k] * 1e3 if k in d.stage_s else math.nan for k in STAGES]
     return tuple(out)
 
 

@@ -44,7 +44,11 @@ CHARTS: dict[str, tuple[str, list[tuple[str, str, str, bool]]]] = {
     "Interaction force [N]": ("N", [("force1", "robot 1", BLUE, False),
                                     ("force2", "robot 2", RED, False)]),
     "Compute per tick [ms]": ("ms", [("tick_ms", "tick", "teal", False),
-                                     ("solve_ms", "OSQP (0: closed form)", "purple", False)]),
+                                     ("solve_ms", "QP solver (0: closed form)", "purple", False),
+                                     ("estimation_ms", "estimation", "olive", True),
+                                     ("plan_ms", "plan", "orange", True),
+                                     ("mpc_ms", "MPC", "brown", True),
+                                     ("compliance_ms", "arms + outputs", "grey", True)]),
 }
 
 
