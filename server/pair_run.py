@@ -1,4 +1,5 @@
-"""Recovery scenarios through the server's own pair loop, in-process and faster than real time.
+"""Scenarios through the server's own pair loop, in-process and faster than real time: the
+recovery scenarios (:func:`run_pair_scenario`) and the §8.1 walks (:func:`run_paper_scenario`).
 
 One loop: the :class:`~server.pair_controller.PairController` tick that `tandem serve` runs,
 over a small plant interface (:class:`Plant`): wire :class:`~server.schemas.RobotState` in,
@@ -9,7 +10,10 @@ wire :class:`~server.schemas.RobotCommand` out, as over Zenoh. Plants:
   force observer and state messages as on a real NAO), stepped in lockstep;
 * ``model``: the ideal coupled model: each robot tracks its commands exactly in its own frame,
   a slip or a landing error moves that frame in the world; Δ is measured from the reported
-  CoMs (there are no arms), the hand forces are the exact carried weights.
+  CoMs (there are no arms), the hand forces are the exact carried weights;
+* ``mujoco``: the rigid-body physics of the pair behind the same bridges
+  (:class:`robots.physics.plant.MujocoPlant`); Δ from the reported CoMs (its arm compliance
+  sits in grasp springs the encoders cannot see).
 
 `tandem serve` runs the same tick over the live robots (server/loop.py).
 """
