@@ -17,6 +17,7 @@ import math
 import numpy as np
 
 from controller.params import GRAVITY_M_PER_S2
+from robots.backends.base import cop_from_fsr
 
 # below this share of its own weight on the FSRs, a robot is not standing on them
 MIN_WEIGHT_SHARE = 0.5
@@ -51,7 +52,6 @@ def hand_force_xy_n(fsr_n: np.ndarray, fk, robot_mass_kg: float,
     :data:`MIN_WEIGHT_SHARE` of the robot's weight, or the geometry is degenerate. The CoM's
     acceleration is neglected: the value is only trusted standing (the bridge reports it only
     while its robot is not walking)."""
-    from robots.backends.base import cop_from_fsr
     f = np.asarray(fsr_n, dtype=float)
     if f.shape != (8,) or not np.all(np.isfinite(f)):
         return None

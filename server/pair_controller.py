@@ -29,6 +29,7 @@ import math
 import time
 from dataclasses import dataclass, field
 
+import msgspec
 import numpy as np
 
 from controller import planner as lp
@@ -133,7 +134,6 @@ class TickOutput:
     mass_est_kg: float | None = None
     load_share_est_robot1: float | None = None
     slips_detected: int = 0
-    frame_offset_m: float = 0.0
     stage_s: dict[str, float] = field(default_factory=dict)   # compute time per stage (s)
     _diag_inputs: tuple | None = field(default=None, repr=False, compare=False)
 
@@ -142,17 +142,25 @@ class TickOutput:
         return [] if self._diag_inputs is None else _robot_diags(*self._diag_inputs)
 
 
-def _robot_diags(t_s, states, outputs, result, phases, track, window, delta, k_eq):
-    """Per-robot diagnostics of one tick (pure: the tick's references, plans and states)."""
+def _robot_diags(t_s, states, outputs, frames, step_frames, result, phases, track, window,
+                 delta, k_eq):
+    """Per-robot diagnostics of one tick (pure: the tick's references, plans and states), in
+    the pair's world: each robot's commands plus its frame offset (``frames``; footsteps only
+    if they were sent in the robot's frame, ``step_frames``)."""
     diags = []
     plan_x, plan_y = result.axes["x"], result.axes["y"]
     for i in (0, 1):
         st = states[i]
+        ox, oy = frames[i]
+        com_ref = (outputs[i].com_pos_m[0] + ox, outputs[i].com_pos_m[1] + oy)
+        steps = outputs[i].footsteps
+        if step_frames and (ox or oy):
+            steps = [msgspec.structs.replace(f, x_m=f.x_m + ox, y_m=f.y_m + oy) for f in steps]
         zmp_model = (float(plan_x.predicted_zmp_m[0, i]), float(plan_y.predicted_zmp_m[0, i]))
         poly = next((ph.polygon for ph in phases[i] if ph.t_start_s <= t_s < ph.t_end_s),
                     phases[i][-1].polygon)
         diags.append(schemas.RobotDiag(
-            robot=i + 1, com_ref_m=outputs[i].com_pos_m,
+            robot=i + 1, com_ref_m=com_ref,
             zmp_ref_m=(float(window["x"][0][0, i]), float(window["y"][0][0, i])),
             zmp_model_m=zmp_model,
             com_measured_m=_xy(st.com_pos_m) if st is not None and st.com_pos_m else None,
@@ -161,7 +169,7 @@ def _robot_diags(t_s, states, outputs, result, phases, track, window, delta, k_e
             predicted_com_m=_decimate(np.stack([plan_x.predicted_com_m[:, i],
                                                 plan_y.predicted_com_m[:, i]], axis=1)),
             support_polygon_m=np.asarray(poly)[:16].tolist(),
-            double_support=bool(track.double_support[0, i]), footsteps=outputs[i].footsteps,
+            double_support=bool(track.double_support[0, i]), footsteps=steps,
             interaction_force_n=float(np.clip((1 if i == 0 else -1) * k_eq * delta,
                                               -1e3, 1e3))))
     return diags
@@ -383,7 +391,7 @@ class PairController:
         t3 = clock()
         stage = {"estimation": t1 - t0, "plan": t2 - t1, "mpc": t3 - t2}
         extra = dict(mass_est_kg=mass_kg, load_share_est_robot1=share,
-                     slips_detected=self.observer.slips, frame_offset_m=self.observer.offset_m,
+                     slips_detected=self.observer.slips,
                      stage_s=stage)
         if not result.ok:
             return TickOutput(False, result.error, None, result, int(self.fsm), 0.0,
@@ -393,31 +401,32 @@ class PairController:
         k_eq = s.pair.k_eq_n_per_m("x")
         px, py = self.state["x"], self.state["y"]
         # robot 2 is commanded in its own frame: the pair's world minus its observed offset
-        frames = (np.zeros(2), self.observer.offset_m * self.axis)
-        outputs, world = [], []
+        off = self.observer.offset_m * self.axis
+        frames = ((0.0, 0.0), (float(off[0]), float(off[1])))
+        outputs = []
         for i in (0, 1):
             hand = self._hand_displacement(i, states[i], dt_s)
             j = 3 * i                          # robot i's block in the axis state
+            ox, oy = frames[i]
+            fx, fy = frames[i] if step_frames else (0.0, 0.0)
             # steps not lifted yet, and those lifted within RESEND_AFTER_LIFT_S: a robot side
             # whose clock runs behind ours still lifts them (lift time 0 = now); one that has
             # begun the swing drops the copy (it owns a swing once begun)
-            mine = [f for f in steps if f.robot == i and f.lift_s > t_s - RESEND_AFTER_LIFT_S
-                    ][:schemas.MAX_FOOTSTEPS]
-            for out, (ox, oy) in ((world, (0.0, 0.0)), (outputs, frames[i])):
-                fx, fy = (ox, oy) if step_frames else (0.0, 0.0)
-                fsteps = [schemas.Footstep(side="L" if f.side == "left" else "R",
-                                           x_m=f.x_m - fx, y_m=f.y_m - fy,
-                                           yaw_rad=math.remainder(f.yaw_rad, 2 * math.pi),
-                                           t_s=max(0.0, f.land_s - t_s),
-                                           lift_t_s=max(0.0, f.lift_s - t_s)) for f in mine]
-                out.append(RobotOutput(
-                    (float(px[j] - ox), float(py[j] - oy)), (float(px[j + 1]), float(py[j + 1])),
-                    (float(px[j + 2]), float(py[j + 2])), fsteps, hand))
+            fsteps = [schemas.Footstep(side="L" if f.side == "left" else "R",
+                                       x_m=f.x_m - fx, y_m=f.y_m - fy,
+                                       yaw_rad=math.remainder(f.yaw_rad, 2 * math.pi),
+                                       t_s=max(0.0, f.land_s - t_s),
+                                       lift_t_s=max(0.0, f.lift_s - t_s))
+                      for f in steps if f.robot == i and f.lift_s > t_s - RESEND_AFTER_LIFT_S
+                      ][:schemas.MAX_FOOTSTEPS]
+            outputs.append(RobotOutput(
+                (float(px[j] - ox), float(py[j] - oy)), (float(px[j + 1]), float(py[j + 1])),
+                (float(px[j + 2]), float(py[j + 2])), fsteps, hand))
         stage["compliance"] = clock() - t3          # the arms and the per-robot outputs
         return TickOutput(True, None, (outputs[0], outputs[1]), result, int(self.fsm),
                           delta, rel_meas, status, **extra,
-                          _diag_inputs=(t_s, states, world, result, phases, track, window,
-                                        delta, k_eq))
+                          _diag_inputs=(t_s, states, outputs, frames, step_frames, result,
+                                        phases, track, window, delta, k_eq))
 
     def _hand_displacement(self, i: int, st: schemas.RobotState | None, dt_s: float) -> float:
         """Fig. 15's hand displacement of robot ``i`` (0/1) from its shoulder and hand force."""

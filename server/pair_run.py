@@ -160,7 +160,6 @@ class ModelPlant:
         self.models = {ax: coupled_zmp_model(setup.pair, ax) for ax in AXES}
         start = start_state or PairController(setup).state     # the standing pair
         self.x = {ax: np.array(start[ax], dtype=float) for ax in AXES}   # own frames
-        self.com = [np.array([self.x["x"][3 * i], self.x["y"][3 * i]]) for i in (0, 1)]
         self.frame = [np.zeros(2), np.zeros(2)]
         # (side, landing time in cs) → (landing time s, the walking direction when announced)
         self._landings: list[dict] = [{}, {}]
@@ -174,7 +173,6 @@ class ModelPlant:
         i = robot - 1
         if cmd.mode != "com" or cmd.com_ref is None:
             return
-        self.com[i] = np.array(cmd.com_ref.pos_m)
         ref = cmd.com_ref
         for a, ax in enumerate(AXES):
             self.x[ax][3 * i:3 * i + 3] = (ref.pos_m[a], ref.vel_m_s[a], ref.acc_m_s2[a])
@@ -195,11 +193,15 @@ class ModelPlant:
                 if self.step_error_m[i] and norm > 1e-6:   # a landing error, along the step
                     self.frame[i] = self.frame[i] + self.step_error_m[i] * step_dir / norm
 
+    def _com_world(self, i: int) -> np.ndarray:
+        """Robot ``i``'s (0/1) CoM in the world (its command plus its frame's offset)."""
+        return np.array([self.x["x"][3 * i], self.x["y"][3 * i]]) + self.frame[i]
+
     def states(self):
         self.seq += 1
         out = []
         for i in (0, 1):
-            c = self.com[i] + self.frame[i]
+            c = self._com_world(i)
             m_i = self.pair.carried_mass_kg(i)
             out.append(schemas.RobotState(
                 robot=i + 1, seq=self.seq, stamp_s=time.time(), joint_pos_rad=[0.0] * 25,
@@ -221,7 +223,7 @@ class ModelPlant:
 
     def truth(self) -> dict[str, float | bool]:
         x = self.true_state()
-        c = [self.com[i] + self.frame[i] for i in (0, 1)]
+        c = [self._com_world(i) for i in (0, 1)]
         rel = float(c[1][0] - c[0][0]) - self.pair.distance_m
         arm_range = 0.05                           # two NAO arms, ±2.5 cm each
         if self._counted_s != self.t_s:
@@ -272,10 +274,11 @@ def run_pair_scenario(spec: PairScenario, plant: "str | Plant" = "sim",
                       setup: Setup | None = None,
                       clock: Callable[[], float] | None = None,
                       progress: Callable[[int, int], None] | None = None,
-                      observe: Callable[[Plant], bool] | None = None,
+                      observe: Callable[[Plant, dict], bool] | None = None,
                       duration_s: float | None = None) -> PairRunResult:
     """Walk ``spec`` through ``plant`` (a name of :data:`PLANTS`, or a plant) with the server's
-    pair loop. ``observe(plant)`` sees the plant after every tick; True ends the run (a fall).
+    pair loop. ``observe(plant, truth)`` sees the plant and its ``truth()`` after every tick;
+    True ends the run (a fall).
     ``duration_s`` cuts the run short."""
     name = plant if isinstance(plant, str) else getattr(plant, "name", "plant")
     setup = setup or scenario_setup(name)
@@ -301,15 +304,17 @@ def run_pair_scenario(spec: PairScenario, plant: "str | Plant" = "sim",
         seq += 1
         p.command(r, make_command(r, seq, "hold", validity_s=OFFLINE_VALIDITY_S))
     p.step()
+    states = p.states()
     for k in range(k_total):
         t = k * period
         if k == k_slip:
             p.slip(spec.slip_robot, spec.slip_m)
+            states = p.states()        # what the robots report once slipped
         if spec.stand_s <= t < walk_s:
             ctrl.set_command(lp.VelocityCommand(spec.speed_m_s))
         elif t >= walk_s:
             ctrl.set_command(lp.StopCommand())
-        out = ctrl.tick(t, period, p.states())
+        out = ctrl.tick(t, period, states)
         if not out.ok:
             raise RuntimeError(f"controller error at t = {t:.3f} s: {out.error}")
         last_out = out
@@ -318,13 +323,14 @@ def run_pair_scenario(spec: PairScenario, plant: "str | Plant" = "sim",
             p.command(r, make_command(r, seq, "com", out.robots[r - 1],
                                       validity_s=OFFLINE_VALIDITY_S))
         p.step()
-        if observe is not None and observe(p):
+        truth = p.truth()
+        if observe is not None and observe(p, truth):
             break
-        stopped = [st for st in p.states() if st.safety not in ("IDLE", "WALKING")]
+        states = p.states()
+        stopped = [st for st in states if st.safety not in ("IDLE", "WALKING")]
         if stopped:
             raise RuntimeError(f"robot {stopped[0].robot} side is {stopped[0].safety} at "
                                f"t = {t:.3f} s: {stopped[0].stop_reason}")
-        truth = p.truth()
         transitions += int(out.fsm_state != last_fsm)
         last_fsm = out.fsm_state
         rel_err_max = max(rel_err_max, float(truth["rel_pose_err_m"]))
@@ -401,9 +407,6 @@ def plot_recovery(res: PairRunResult, path, title: str) -> None:
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
-
-def replace_spec(spec: PairScenario, **changes) -> PairScenario:
-    return dataclasses.replace(spec, **changes)
 
 
 # --- the §8.1 scenarios through the same loop ---------------------------------------------------

@@ -77,8 +77,7 @@ def run_physics(name: str, params: PhysicsParams | None = None,
     spec = physics_scenario(name, setup)
     margins, torso_z = [], []
 
-    def observe(p: LockstepPlant) -> bool:
-        tr = p.truth()
+    def observe(p: LockstepPlant, tr: dict) -> bool:
         margins.append(tr["zmp_margin_m"])
         torso_z.append([r.torso_in_world[2, 3] for r in p.pair.state().robots])
         return bool(tr["fell"])

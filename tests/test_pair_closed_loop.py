@@ -3,6 +3,7 @@ observer behind real backends, and the recovery scenarios through the server's o
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
@@ -78,7 +79,7 @@ def test_simulated_pair_weighs_its_load_within_15_percent():
 
 # --- recovery through the server's tick -------------------------------------------------------
 def _metrics(name: str, plant: str = "sim", setup: Setup | None = None, **changes) -> dict:
-    spec = pair_run.replace_spec(pair_run.pair_scenario(name), **changes)
+    spec = dataclasses.replace(pair_run.pair_scenario(name), **changes)
     return pair_run.run_pair_scenario(spec, plant, setup=setup).metrics
 
 
