@@ -430,7 +430,7 @@ class Bridge:
     def _hand_force_xy(self, frame: SensorFrame) -> tuple[float, float] | None:
         """The force observer's horizontal hand force (§8.2.1), only while standing: walking,
         the CoM's acceleration and the swing foot's contact make the CoP unreliable."""
-        if frame.walking or self._state is Safety.WALKING and self._walker is not None:
+        if frame.walking or (self._state is Safety.WALKING and self._walker is not None):
             return None
         fk = default_kinematics().forward(frame.joint_pos_rad)
         return hand_force_xy_n(frame.fsr_n, fk, self._robot_mass_kg)

@@ -24,7 +24,7 @@ from controller import planner as lp
 from server import schemas, transport, tuning
 from server.links import LinkMonitor
 from server.operator import OperatorInbox
-from server.pair_controller import COMMAND_STIFFNESS, PairController, Setup, make_command
+from server.pair_controller import PairController, Setup, make_command
 from server.rate import RateLimiter
 
 log = logging.getLogger("tandem.server")
@@ -32,7 +32,6 @@ log = logging.getLogger("tandem.server")
 COMMAND_VALIDITY_S = 0.1
 MASS_REBUILD_KG = 0.1        # eq. 29's estimate rebuilds the model when it moves this far
 RATE_HZ = 60.0
-_STIFFNESS = COMMAND_STIFFNESS
 
 
 class _Publisher(threading.Thread):
@@ -224,7 +223,7 @@ class ServerLoop:
     # --- commands --------------------------------------------------------------------------------
     def _command(self, robot: int, mode: str, out=None) -> schemas.RobotCommand:
         self.seq += 1
-        return make_command(robot, self.seq, mode, out, _STIFFNESS, COMMAND_VALIDITY_S)
+        return make_command(robot, self.seq, mode, out, validity_s=COMMAND_VALIDITY_S)
 
     def _send_all(self, mode: str) -> None:
         for robot in (1, 2):
