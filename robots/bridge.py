@@ -50,13 +50,13 @@ from robots.backends.base import Backend, SensorFrame, cop_from_fsr
 from robots.com_walker import ComReference, ComWalker, WalkerParams, warm_up
 from robots.force_observer import hand_force_xy_n, hand_force_z_n
 from robots.kinematics import default_kinematics
+from robots.nao_joints import ARM_JOINT_INDICES, JOINT_LIMITS_RAD, JOINT_VEL_LIMITS_RAD_S
 from robots.nao_model import default_model
 from server import schemas, transport
-from server.schemas import JOINT_LIMITS_RAD, JOINT_VEL_LIMITS_RAD_S
 
 log = logging.getLogger("tandem.bridge")
 
-ARM_JOINTS = np.array([2, 3, 4, 5, 6, 18, 19, 20, 21, 22, 23, 24])
+ARM_JOINTS = np.array(ARM_JOINT_INDICES)
 _LO = np.array([lo for lo, _ in JOINT_LIMITS_RAD])
 _HI = np.array([hi for _, hi in JOINT_LIMITS_RAD])
 _VMAX = np.array(JOINT_VEL_LIMITS_RAD_S)

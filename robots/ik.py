@@ -26,7 +26,7 @@ from robots import nao_urdf as geo
 from robots.kinematics import Forward, NaoKinematics, default_kinematics
 from robots.kinematics import rot_y as _ry
 from robots.kinematics import rot_z as _rz
-from robots.nao_model import JOINT_INDEX, LOLA_JOINT_ORDER
+from robots.nao_joints import JOINT_INDEX, LOLA_JOINTS
 
 _I3 = np.eye(3)
 _ARM_JOINTS = ("ShoulderPitch", "ShoulderRoll", "ElbowYaw", "ElbowRoll", "WristYaw")
@@ -225,7 +225,7 @@ class NaoIK:
         com_err = e[6]
         reachable = (max(e[0], e[1], e[4], e[5]) <= p.reach_tol_m and max(e[2], e[3]) <= p.reach_tol_rad
                      and com_err <= max(p.reach_tol_m, p.com_tol_m))
-        names = tuple(LOLA_JOINT_ORDER[j] for j in np.flatnonzero(clamped)) if clamped.any() else ()
+        names = tuple(LOLA_JOINTS[j] for j in np.flatnonzero(clamped)) if clamped.any() else ()
         return IKResult(q=q, torso_in_world=T, reachable=bool(reachable), clamped=names,
                         foot_pos_err_m=(e[0], e[1]), foot_rot_err_rad=(e[2], e[3]),
                         hand_pos_err_m=(e[4], e[5]), com_err_m=com_err, com_iterations=int(iters),

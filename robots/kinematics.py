@@ -16,7 +16,8 @@ from math import cos, sin
 import numpy as np
 
 from robots import ik_kernels as _kernels
-from robots.nao_model import COUPLED_JOINT, JOINT_INDEX, N_JOINTS, NaoModel, as_joint_vector, default_model
+from robots.nao_joints import COUPLED_JOINT, JOINT_INDEX, N_JOINTS
+from robots.nao_model import NaoModel, as_joint_vector, default_model
 
 END_FRAMES = ("torso", "l_hand", "r_hand", "l_sole", "r_sole", "l_ankle", "r_ankle", "Head")
 

@@ -1,6 +1,6 @@
 """The NAO H25 model loaded from ``assets/nao/nao.urdf`` (written by ``robots.nao_urdf``).
 
-All 25-vectors of joint angles (rad) are in LoLA order, ``LOLA_JOINT_ORDER``. The URDF has
+All 25-vectors of joint angles (rad) are in LoLA order, ``robots.nao_joints.LOLA_JOINTS``. The URDF has
 26 revolute joints: ``RHipYawPitch`` mimics ``LHipYawPitch`` (one motor; the left wins).
 """
 
@@ -14,19 +14,10 @@ from pathlib import Path
 import numpy as np
 import yourdfpy
 
+from robots.nao_joints import COUPLED_JOINT, JOINT_INDEX, LOLA_JOINTS, N_JOINTS
+
 URDF_PATH = Path(__file__).resolve().parents[1] / "assets" / "nao" / "nao.urdf"
 
-LOLA_JOINT_ORDER: tuple[str, ...] = (
-    "HeadYaw", "HeadPitch",
-    "LShoulderPitch", "LShoulderRoll", "LElbowYaw", "LElbowRoll", "LWristYaw",
-    "LHipYawPitch", "LHipRoll", "LHipPitch", "LKneePitch", "LAnklePitch", "LAnkleRoll",
-    "RHipRoll", "RHipPitch", "RKneePitch", "RAnklePitch", "RAnkleRoll",
-    "RShoulderPitch", "RShoulderRoll", "RElbowYaw", "RElbowRoll", "RWristYaw",
-    "LHand", "RHand",
-)
-N_JOINTS = len(LOLA_JOINT_ORDER)
-COUPLED_JOINT = "RHipYawPitch"  # follows LHipYawPitch
-JOINT_INDEX: dict[str, int] = {name: i for i, name in enumerate(LOLA_JOINT_ORDER)}
 
 
 @dataclass(frozen=True)
@@ -53,11 +44,11 @@ class NaoModel:
         self.urdf_path = Path(urdf_path)
         self.urdf = yourdfpy.URDF.load(str(self.urdf_path), load_meshes=False, build_scene_graph=False)
         joints = self.urdf.joint_map
-        missing = [n for n in LOLA_JOINT_ORDER + (COUPLED_JOINT,) if n not in joints]
+        missing = [n for n in LOLA_JOINTS + (COUPLED_JOINT,) if n not in joints]
         if missing:
             raise ValueError(f"URDF {self.urdf_path} lacks joints {missing}")
-        self.joint_names: tuple[str, ...] = LOLA_JOINT_ORDER
-        lims = [joints[n].limit for n in LOLA_JOINT_ORDER]
+        self.joint_names: tuple[str, ...] = LOLA_JOINTS
+        lims = [joints[n].limit for n in LOLA_JOINTS]
         self.limits = JointLimits(
             lower=np.array([lim.lower for lim in lims], dtype=float),
             upper=np.array([lim.upper for lim in lims], dtype=float),
@@ -76,7 +67,7 @@ class NaoModel:
         try:
             return JOINT_INDEX[name]
         except KeyError:
-            raise ValueError(f"unknown NAO joint name {name!r}; known: {', '.join(LOLA_JOINT_ORDER)}") from None
+            raise ValueError(f"unknown NAO joint name {name!r}; known: {', '.join(LOLA_JOINTS)}") from None
 
     def to_vector(self, angles: Mapping[str, float], default: np.ndarray | None = None) -> np.ndarray:
         """Name -> angle (rad) mapping to a LoLA-order vector; unnamed joints keep ``default``
@@ -92,7 +83,7 @@ class NaoModel:
     def to_mapping(self, q: np.ndarray) -> dict[str, float]:
         """LoLA-order vector to name -> angle, including ``RHipYawPitch`` (= LHipYawPitch)."""
         q = as_joint_vector(q)
-        out = {name: float(v) for name, v in zip(LOLA_JOINT_ORDER, q)}
+        out = {name: float(v) for name, v in zip(LOLA_JOINTS, q)}
         out[COUPLED_JOINT] = out["LHipYawPitch"]
         return out
 
@@ -100,7 +91,7 @@ class NaoModel:
         """Clamp angles (rad) to the position limits; reports the clamped joint names."""
         q = as_joint_vector(q)
         out = np.clip(q, self.limits.lower, self.limits.upper)
-        clamped = tuple(n for n, a, b in zip(LOLA_JOINT_ORDER, q, out) if a != b)
+        clamped = tuple(n for n, a, b in zip(LOLA_JOINTS, q, out) if a != b)
         return ClampResult(q=out, clamped=clamped)
 
     def within_limits(self, q: np.ndarray, tol: float = 1e-9) -> bool:
@@ -126,7 +117,7 @@ def as_joint_vector(q: np.ndarray) -> np.ndarray:
     if arr.shape != (N_JOINTS,):
         raise ValueError(f"expected {N_JOINTS} joint angles in LoLA order, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
-        bad = [LOLA_JOINT_ORDER[i] for i in np.flatnonzero(~np.isfinite(arr))]
+        bad = [LOLA_JOINTS[i] for i in np.flatnonzero(~np.isfinite(arr))]
         raise ValueError(f"non-finite joint angles for {bad}")
     return arr
 

@@ -2,7 +2,7 @@
 
 Run ``python -m robots.nao_urdf [--accent R G B A] [--out DIR]``. Numbers come from
 ``shared/reference/nao-facts.md`` (link offsets in m, masses in kg, CoMs in m in the
-link's joint frame, limits in rad and rad/s). Geometry is our own (trimesh boxes,
+link's joint frame); joint limits come from ``robots.nao_joints``. Geometry is our own (trimesh boxes,
 capsules, spheres), each mesh expressed in its link frame. Left side is given; the right
 side mirrors y. ``RHipYawPitch`` is a URDF mimic of ``LHipYawPitch`` (one motor).
 """
@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
+
+from robots.nao_joints import JOINT_BY_NAME, MIMICKED_JOINT
 
 ASSET_DIR = Path(__file__).resolve().parents[1] / "assets" / "nao"
 
@@ -68,21 +70,25 @@ class JointSpec:
     mimic: str | None = None
 
 
+def _motor(name: str, parent: str, child: str, xyz: tuple[float, float, float],
+           axis: tuple[float, float, float], mimic: str | None = None) -> JointSpec:
+    """A revolute joint whose limits are the motor's in ``robots.nao_joints`` (a mimic joint
+    takes the limits of the joint it follows)."""
+    j = JOINT_BY_NAME[mimic or name]
+    return JointSpec(name, parent, child, xyz, axis, j.lower, j.upper, j.velocity, mimic)
+
+
 def _arm(side: str) -> list[JointSpec]:
     s, p = (1.0, "L") if side == "L" else (-1.0, "R")
     lo = side.lower()
-    roll = (-0.31416, 1.32645) if side == "L" else (-1.32645, 0.31416)
-    elbow = (-1.54462, -0.03491) if side == "L" else (0.03491, 1.54462)
     return [
-        JointSpec(f"{p}ShoulderPitch", "torso", f"{p}Shoulder", (0, s * SHOULDER_OFFSET_Y, SHOULDER_OFFSET_Z),
-                  (0, 1, 0), -2.08567, 2.08567, 8.27),
-        JointSpec(f"{p}ShoulderRoll", f"{p}Shoulder", f"{p}Bicep", (0, 0, 0), (0, 0, 1), *roll, 7.19),
-        JointSpec(f"{p}ElbowYaw", f"{p}Bicep", f"{p}Elbow", (UPPER_ARM_LENGTH, s * ELBOW_OFFSET_Y, 0),
-                  (1, 0, 0), -2.08567, 2.08567, 8.27),
-        JointSpec(f"{p}ElbowRoll", f"{p}Elbow", f"{p}ForeArm", (0, 0, 0), (0, 0, 1), *elbow, 7.19),
-        JointSpec(f"{p}WristYaw", f"{p}ForeArm", f"{lo}_wrist", (LOWER_ARM_LENGTH, 0, 0), (1, 0, 0),
-                  -1.82387, 1.82387, 24.6),
-        JointSpec(f"{p}Hand", f"{lo}_wrist", f"{lo}_fingers", (0, 0, 0), (1, 0, 0), 0.0, 1.0, 8.33),
+        _motor(f"{p}ShoulderPitch", "torso", f"{p}Shoulder", (0, s * SHOULDER_OFFSET_Y, SHOULDER_OFFSET_Z),
+               (0, 1, 0)),
+        _motor(f"{p}ShoulderRoll", f"{p}Shoulder", f"{p}Bicep", (0, 0, 0), (0, 0, 1)),
+        _motor(f"{p}ElbowYaw", f"{p}Bicep", f"{p}Elbow", (UPPER_ARM_LENGTH, s * ELBOW_OFFSET_Y, 0), (1, 0, 0)),
+        _motor(f"{p}ElbowRoll", f"{p}Elbow", f"{p}ForeArm", (0, 0, 0), (0, 0, 1)),
+        _motor(f"{p}WristYaw", f"{p}ForeArm", f"{lo}_wrist", (LOWER_ARM_LENGTH, 0, 0), (1, 0, 0)),
+        _motor(f"{p}Hand", f"{lo}_wrist", f"{lo}_fingers", (0, 0, 0), (1, 0, 0)),
         JointSpec(f"{lo}_hand_fixed", f"{lo}_wrist", f"{lo}_hand", (HAND_OFFSET_X, 0, -HAND_OFFSET_Z), None),
     ]
 
@@ -90,20 +96,14 @@ def _arm(side: str) -> list[JointSpec]:
 def _leg(side: str) -> list[JointSpec]:
     s, p = (1.0, "L") if side == "L" else (-1.0, "R")
     lo = side.lower()
-    roll = (-0.37944, 0.79046) if side == "L" else (-0.79046, 0.37944)
-    ankle_pitch = (-1.18944, 0.92258) if side == "L" else (-1.1863, 0.93201)
-    ankle_roll = (-0.39776, 0.76899) if side == "L" else (-0.76899, 0.39776)
     return [
-        JointSpec(f"{p}HipYawPitch", "torso", f"{p}Pelvis", (0, s * HIP_OFFSET_Y, -HIP_OFFSET_Z),
-                  (0, SQRT_HALF, -s * SQRT_HALF), -1.14529, 0.74072, 4.16,
-                  mimic=None if side == "L" else "LHipYawPitch"),
-        JointSpec(f"{p}HipRoll", f"{p}Pelvis", f"{p}Hip", (0, 0, 0), (1, 0, 0), *roll, 4.16),
-        JointSpec(f"{p}HipPitch", f"{p}Hip", f"{p}Thigh", (0, 0, 0), (0, 1, 0), -1.53589, 0.48398, 6.40),
-        JointSpec(f"{p}KneePitch", f"{p}Thigh", f"{p}Tibia", (0, 0, -THIGH_LENGTH), (0, 1, 0),
-                  -0.09233, 2.11255, 6.40),
-        JointSpec(f"{p}AnklePitch", f"{p}Tibia", f"{p}AnklePitch", (0, 0, -TIBIA_LENGTH), (0, 1, 0),
-                  *ankle_pitch, 6.40),
-        JointSpec(f"{p}AnkleRoll", f"{p}AnklePitch", f"{lo}_ankle", (0, 0, 0), (1, 0, 0), *ankle_roll, 4.16),
+        _motor(f"{p}HipYawPitch", "torso", f"{p}Pelvis", (0, s * HIP_OFFSET_Y, -HIP_OFFSET_Z),
+               (0, SQRT_HALF, -s * SQRT_HALF), mimic=None if side == "L" else MIMICKED_JOINT),
+        _motor(f"{p}HipRoll", f"{p}Pelvis", f"{p}Hip", (0, 0, 0), (1, 0, 0)),
+        _motor(f"{p}HipPitch", f"{p}Hip", f"{p}Thigh", (0, 0, 0), (0, 1, 0)),
+        _motor(f"{p}KneePitch", f"{p}Thigh", f"{p}Tibia", (0, 0, -THIGH_LENGTH), (0, 1, 0)),
+        _motor(f"{p}AnklePitch", f"{p}Tibia", f"{p}AnklePitch", (0, 0, -TIBIA_LENGTH), (0, 1, 0)),
+        _motor(f"{p}AnkleRoll", f"{p}AnklePitch", f"{lo}_ankle", (0, 0, 0), (1, 0, 0)),
         JointSpec(f"{lo}_sole_fixed", f"{lo}_ankle", f"{lo}_sole", (0, 0, -FOOT_HEIGHT), None),
     ]
 
@@ -111,8 +111,8 @@ def _leg(side: str) -> list[JointSpec]:
 def joint_specs() -> list[JointSpec]:
     """All joints, parents before children (head, arms, legs; left before right)."""
     head = [
-        JointSpec("HeadYaw", "torso", "Neck", (0, 0, NECK_OFFSET_Z), (0, 0, 1), -2.08567, 2.08567, 8.27),
-        JointSpec("HeadPitch", "Neck", "Head", (0, 0, 0), (0, 1, 0), -0.67195, 0.51487, 7.19),
+        _motor("HeadYaw", "torso", "Neck", (0, 0, NECK_OFFSET_Z), (0, 0, 1)),
+        _motor("HeadPitch", "Neck", "Head", (0, 0, 0), (0, 1, 0)),
     ]
     return head + _arm("L") + _arm("R") + _leg("L") + _leg("R")
 

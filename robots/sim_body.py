@@ -19,7 +19,8 @@ import numpy as np
 
 from controller.footsteps import Footstep, convex_hull, sole_corners
 from robots.ik import FREE_JOINTS, IKResult, IKTarget, NaoIK
-from robots.nao_model import JOINT_INDEX, default_model
+from robots.nao_joints import JOINT_INDEX
+from robots.nao_model import default_model
 from robots.swing import sole_pose, swing_sole_pose
 
 SIDES = ("left", "right")

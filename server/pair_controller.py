@@ -34,17 +34,22 @@ import numpy as np
 
 from controller import planner as lp
 from controller import planner_refs as refs
+from controller.compliance import (
+    ArmComplianceInputs,
+    ArmComplianceParams,
+    ArmComplianceState,
+    arm_compliance_step,
+)
 from controller.estimation import MassFilterParams, MassFilterState, mass_filter_step, split_load
-from controller.frame_observer import FrameObserverParams, FrameObserverState, observe
-from controller.compliance import (ArmComplianceInputs, ArmComplianceParams, ArmComplianceState,
-                                   arm_compliance_step)
 from controller.footsteps import ReferenceTrack, WalkPlan
+from controller.frame_observer import FrameObserverParams, FrameObserverState, observe
 from controller.model import AXES, coupled_zmp_model
 from controller.mpc import AxisReference, CentralizedController, ControlResult
 from controller.params import MpcParams, PairParams, RobotParams
 from controller.stability import StabilityReport, stability_report
 from controller.sync_fsm import NO_ADJUSTMENT, SyncParams, SyncState
 from controller.sync_fsm import update as fsm_update
+from robots.nao_joints import L_SHOULDER_PITCH, R_SHOULDER_PITCH
 from robots.sim_estimation import RelativePoseEstimator
 from server import schemas
 from server.schemas import MAX_PREVIEW
@@ -52,7 +57,6 @@ from server.schemas import MAX_PREVIEW
 REL_SOURCES = ("arms", "com")
 RESEND_AFTER_LIFT_S = 0.1      # shorter than a swing (GaitParams.single_support_s)
 
-L_SHOULDER, R_SHOULDER = 2, 18      # LoLA indices of the shoulder pitches
 
 
 def nao_pair() -> PairParams:
@@ -433,11 +437,11 @@ class PairController:
         if st is None:
             return 0.0
         s = self.setup
-        q_sh = 0.5 * (st.joint_pos_rad[L_SHOULDER] + st.joint_pos_rad[R_SHOULDER])
+        q_sh = 0.5 * (st.joint_pos_rad[L_SHOULDER_PITCH] + st.joint_pos_rad[R_SHOULDER_PITCH])
         if st.joint_target_rad is not None:
             # Fig. 15's e is the shoulder motors' own error q_d − q: the robot's arm IK
             # is not this loop's arm model, so read it off the robot's own target
-            q_d = 0.5 * (st.joint_target_rad[L_SHOULDER] + st.joint_target_rad[R_SHOULDER])
+            q_d = 0.5 * (st.joint_target_rad[L_SHOULDER_PITCH] + st.joint_target_rad[R_SHOULDER_PITCH])
             q_sh = self.arms[i].shoulder_cmd_rad - (q_d - q_sh)
         f_x = st.hand_force_n[0] if st.hand_force_n is not None else 0.0
         try:

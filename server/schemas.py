@@ -7,7 +7,7 @@ cross-field rules — and raises one exception type, :class:`MessageRejected`. :
 the very same checks on what it produced, so nothing leaves a process that a receiver would reject.
 
 Units: SI throughout (m, s, rad, N); stamps are ``time.time()`` seconds of the sender. Joint arrays
-have 25 entries in LoLA order (:data:`LOLA_JOINTS`).
+have 25 entries in LoLA order (``robots.nao_joints.LOLA_JOINTS``).
 """
 
 from __future__ import annotations
@@ -18,31 +18,14 @@ from typing import Annotated, Any, Literal
 
 import msgspec
 
+from robots.nao_joints import JOINT_LIMITS_RAD, LOLA_JOINTS, N_JOINTS
+
 SCHEMA_VERSION = 1
 MAX_PAYLOAD_BYTES = 16_384          # any message larger than this is rejected unread
-N_JOINTS = 25
 MAX_FOOTSTEPS = 16
 MAX_PARAMS = 64
 MAX_HAND_OFFSET_M = 0.1             # |component| bound of RobotCommand.hand_offset_m
 
-LOLA_JOINTS: tuple[str, ...] = (
-    "HeadYaw", "HeadPitch", "LShoulderPitch", "LShoulderRoll", "LElbowYaw", "LElbowRoll",
-    "LWristYaw", "LHipYawPitch", "LHipRoll", "LHipPitch", "LKneePitch", "LAnklePitch",
-    "LAnkleRoll", "RHipRoll", "RHipPitch", "RKneePitch", "RAnklePitch", "RAnkleRoll",
-    "RShoulderPitch", "RShoulderRoll", "RElbowYaw", "RElbowRoll", "RWristYaw", "LHand", "RHand")
-
-# (lower, upper) position limits in rad (hands: 0..1 open fraction), LoLA order (nao-facts.md).
-JOINT_LIMITS_RAD: tuple[tuple[float, float], ...] = (
-    (-2.08567, 2.08567), (-0.67195, 0.51487), (-2.08567, 2.08567), (-0.31416, 1.32645),
-    (-2.08567, 2.08567), (-1.54462, -0.03491), (-1.82387, 1.82387), (-1.14529, 0.74072),
-    (-0.37944, 0.79046), (-1.53589, 0.48398), (-0.09233, 2.11255), (-1.18944, 0.92258),
-    (-0.39776, 0.76899), (-0.79046, 0.37944), (-1.53589, 0.48398), (-0.09233, 2.11255),
-    (-1.1863, 0.93201), (-0.76899, 0.39776), (-2.08567, 2.08567), (-1.32645, 0.31416),
-    (-2.08567, 2.08567), (0.03491, 1.54462), (-1.82387, 1.82387), (0.0, 1.0), (0.0, 1.0))
-# joint velocity limits in rad/s, LoLA order
-JOINT_VEL_LIMITS_RAD_S: tuple[float, ...] = (
-    8.27, 7.19, 8.27, 7.19, 8.27, 7.19, 24.6, 4.16, 4.16, 6.40, 6.40, 6.40, 4.16,
-    4.16, 6.40, 6.40, 6.40, 4.16, 8.27, 7.19, 8.27, 7.19, 24.6, 8.33, 8.33)
 JOINT_LIMIT_MARGIN_RAD = 0.02       # commanded targets may exceed a limit by this much (then clamped)
 
 # --- bounded scalar types: a bound also rejects NaN and ±inf -------------------------------------

@@ -15,15 +15,15 @@ import time
 
 import msgspec
 import numpy as np
+from test_transport import node_pair, wait_until
 
 from robots.backends.lola import LolaBackend
 from robots.backends.mock import STAND_POSE_RAD, MockBackend
 from robots.bridge import ARM_JOINTS, Bridge, BridgeConfig, Safety
 from robots.fakes import FakeLola, FakeNaoqi, free_port
+from robots.nao_joints import JOINT_LIMITS_RAD, LOLA_JOINTS
 from server import schemas, transport
-from server.schemas import JOINT_LIMITS_RAD, LOLA_JOINTS
 from server.transport import Node, default_config
-from test_transport import node_pair, wait_until
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 HERE = os.path.dirname(os.path.abspath(__file__))

@@ -13,6 +13,16 @@ import time
 from collections.abc import Iterator
 
 import numpy as np
+from test_bridge import (
+    SAFE_BUDGET_S,
+    VALID_FOR_S,
+    Streamer,
+    naoqi_bridge,
+    naoqi_outcome,
+    run_scenario,
+    time_entered,
+)
+from test_transport import wait_until
 
 from robots.backends.lola import LolaBackend
 from robots.backends.mock import STAND_POSE_RAD
@@ -20,14 +30,11 @@ from robots.backends.sim import SimBackend, SimClock
 from robots.bridge import ARM_JOINTS, Bridge, BridgeConfig, Safety
 from robots.fakes import FakeLola, FakeNaoqi
 from robots.kinematics import default_kinematics
+from robots.nao_joints import JOINT_LIMITS_RAD, LOLA_JOINTS
 from robots.sim import SimPair, SimParams
 from robots.swing import sole_pose
 from server import schemas
 from server.pair_controller import nao_pair
-from server.schemas import JOINT_LIMITS_RAD, LOLA_JOINTS
-from test_bridge import (SAFE_BUDGET_S, VALID_FOR_S, Streamer, naoqi_bridge, naoqi_outcome,
-                         run_scenario, time_entered)
-from test_transport import wait_until
 
 KIN = default_kinematics()
 LO, HI = np.array(JOINT_LIMITS_RAD).T

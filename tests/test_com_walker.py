@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 from robots.backends.mock import STAND_POSE_RAD
-from robots.com_walker import ComReference, ComWalker, LEG_JOINTS, UPPER_JOINTS, anchor_feet
+from robots.com_walker import LEG_JOINTS, UPPER_JOINTS, ComReference, ComWalker, anchor_feet
 from robots.kinematics import default_kinematics
+from robots.nao_joints import JOINT_LIMITS_RAD
 from robots.swing import sole_pose
 from server import schemas
-from server.schemas import JOINT_LIMITS_RAD
 
 KIN = default_kinematics()
 LO, HI = np.array(JOINT_LIMITS_RAD).T

@@ -4,7 +4,8 @@ import numpy as np
 import viser
 from viser.extras import ViserUrdf
 
-from robots.nao_model import LOLA_JOINT_ORDER, URDF_PATH, default_model
+from robots.nao_joints import LOLA_JOINTS
+from robots.nao_model import URDF_PATH, default_model
 from server.console.urdf_pose import FastUrdfPose
 
 
@@ -15,7 +16,7 @@ def test_fast_pose_matches_viser_urdf_update_cfg():
         fast = FastUrdfPose(urdf)
         limits = default_model().limits
         names = urdf.get_actuated_joint_names()
-        index = {n: i for i, n in enumerate(LOLA_JOINT_ORDER)}
+        index = {n: i for i, n in enumerate(LOLA_JOINTS)}
         order = np.array([index[n] for n in names])
         rng = np.random.default_rng(3)
         for _ in range(5):

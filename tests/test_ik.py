@@ -9,7 +9,7 @@ import pytest
 
 from robots.ik import IKParams, IKResult, IKTarget, NaoIK, sample_walking_target
 from robots.kinematics import NaoKinematics, default_kinematics
-from robots.nao_model import JOINT_INDEX
+from robots.nao_joints import JOINT_INDEX
 
 POS_TOL_M, ROT_TOL_RAD = 1e-3, 0.01
 

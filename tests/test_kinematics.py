@@ -8,7 +8,7 @@ import yourdfpy
 
 from robots import nao_urdf as geo
 from robots.kinematics import END_FRAMES, NaoKinematics, default_kinematics, hand_transforms
-from robots.nao_model import JOINT_INDEX, LOLA_JOINT_ORDER
+from robots.nao_joints import JOINT_INDEX, LOLA_JOINTS
 
 
 @pytest.fixture(scope="module")
@@ -44,7 +44,7 @@ def test_fk_matches_yourdfpy(kin: NaoKinematics) -> None:
     rng = np.random.default_rng(1)
     for _ in range(5):
         q = _random_q(kin, rng)
-        cfg = dict(zip(LOLA_JOINT_ORDER, q))
+        cfg = dict(zip(LOLA_JOINTS, q))
         urdf.update_cfg([cfg[n] for n in urdf.actuated_joint_names])
         fk = kin.forward(q)
         for frame in ("l_hand", "r_hand", "l_sole", "r_sole", "Head", "RTibia"):
@@ -67,7 +67,7 @@ def test_world_frame_composes_torso_pose(kin: NaoKinematics) -> None:
 def test_com_is_mass_weighted_mean(kin: NaoKinematics) -> None:
     q = _random_q(kin, np.random.default_rng(3))
     urdf = yourdfpy.URDF.load(str(kin.model.urdf_path), load_meshes=False)
-    cfg = dict(zip(LOLA_JOINT_ORDER, q))
+    cfg = dict(zip(LOLA_JOINTS, q))
     urdf.update_cfg([cfg[n] for n in urdf.actuated_joint_names])
     total, moment = 0.0, np.zeros(3)
     for link in urdf.robot.links:
@@ -127,7 +127,7 @@ def test_hand_transforms_from_arm_joints(kin: NaoKinematics) -> None:
     legs_changed = q.copy()
     legs_changed[JOINT_INDEX["LKneePitch"]] += 0.3
     np.testing.assert_allclose(hand_transforms(legs_changed)[0], T_l)  # arms only
-    arm = {n: q[JOINT_INDEX[n]] for n in LOLA_JOINT_ORDER if "Shoulder" in n or "Elbow" in n or "Wrist" in n}
+    arm = {n: q[JOINT_INDEX[n]] for n in LOLA_JOINTS if "Shoulder" in n or "Elbow" in n or "Wrist" in n}
     np.testing.assert_allclose(hand_transforms(arm)[1], T_r, atol=1e-12)
     with pytest.raises(ValueError, match="unknown NAO joint"):
         hand_transforms({"LElbow": 0.0})

@@ -7,7 +7,8 @@ import pytest
 import yourdfpy
 
 from robots import nao_urdf
-from robots.nao_model import LOLA_JOINT_ORDER, NaoModel, couple_hip_yaw_pitch, default_model
+from robots.nao_joints import LOLA_JOINTS
+from robots.nao_model import NaoModel, couple_hip_yaw_pitch, default_model
 
 # (lower, upper, velocity) in rad, rad/s, transcribed from the facts table.
 FACTS_LIMITS = {
@@ -35,8 +36,8 @@ def model() -> NaoModel:
 
 
 def test_lola_order_is_25_known_joints(model: NaoModel) -> None:
-    assert len(LOLA_JOINT_ORDER) == 25 == len(set(LOLA_JOINT_ORDER))
-    assert set(LOLA_JOINT_ORDER) == set(FACTS_LIMITS)
+    assert len(LOLA_JOINTS) == 25 == len(set(LOLA_JOINTS))
+    assert set(LOLA_JOINTS) == set(FACTS_LIMITS)
     assert model.urdf.joint_map["RHipYawPitch"].mimic.joint == "LHipYawPitch"
 
 

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from server.schemas import N_JOINTS
+from robots.nao_joints import N_JOINTS
 
 # FSR positions (x, y) in m in each ankle frame, order FrontLeft, FrontRight, RearLeft, RearRight
 FSR_POS_LEFT_M = np.array([[0.07025, 0.0299], [0.07025, -0.0231],

@@ -16,7 +16,7 @@ import msgpack
 import numpy as np
 
 from robots.backends.base import Backend, BackendError, SensorFrame
-from server.schemas import N_JOINTS
+from robots.nao_joints import N_JOINTS
 
 DEFAULT_SOCKET = "/tmp/robocup"
 _SIZES = {"Position": N_JOINTS, "Stiffness": N_JOINTS, "FSR": 8, "Angles": 2,

@@ -15,7 +15,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from robots.backends.base import Backend, BackendError, SensorFrame
-from server.schemas import N_JOINTS
+from robots.nao_joints import N_JOINTS
 
 NAO_MASS_KG = 5.3
 STAND_POSE_RAD = np.array([

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from robots.backends.base import Backend, BackendError, SensorFrame
-from server.schemas import LOLA_JOINTS
+from robots.nao_joints import LOLA_JOINTS
 
 DEFAULT_URL = "tcp://127.0.0.1:9559"
 FRAME_WORLD = 1
@@ -62,7 +62,7 @@ class NaoqiBackend(Backend):
             raise BackendError(f"ALMotion/ALMemory {method}: {exc}") from None
 
     def open(self) -> None:
-        import qi                          # optional dependency: only this backend needs it
+        import qi  # optional dependency: only this backend needs it
         self.close()
         try:
             session = qi.Session()

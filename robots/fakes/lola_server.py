@@ -21,7 +21,7 @@ from typing import Any
 import msgpack
 
 from robots.backends.mock import STAND_POSE_RAD
-from server.schemas import N_JOINTS
+from robots.nao_joints import N_JOINTS
 
 PERIOD_S = 0.012
 

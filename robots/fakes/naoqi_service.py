@@ -15,7 +15,7 @@ from typing import Any
 
 from robots.backends.mock import STAND_POSE_RAD
 from robots.backends.naoqi import BATTERY_KEY, FSR_KEYS, IMU_KEYS
-from server.schemas import LOLA_JOINTS
+from robots.nao_joints import LOLA_JOINTS
 
 
 def _floats(values: Any) -> list[float]:

@@ -41,7 +41,6 @@ stance legs, moving ≈ 10× that inertia, ring at ≈ 4 Hz, and the contact ZMP
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -49,8 +48,8 @@ import mujoco
 import numpy as np
 
 from controller.params import PairParams, _validate
-from robots.nao_model import LOLA_JOINT_ORDER, URDF_PATH
-from server.schemas import JOINT_VEL_LIMITS_RAD_S
+from robots.nao_joints import JOINT_VEL_LIMITS_RAD_S, LOLA_JOINTS
+from robots.nao_model import URDF_PATH
 
 ROBOTS = ("r1_", "r2_")
 SIDES = ("l", "r")
@@ -168,7 +167,7 @@ def _robot_spec(params: PhysicsParams, robot: int, q0: np.ndarray) -> mujoco.MjS
                        density=0.0, rgba=[0.3, 0.3, 0.3, 1.0])
         ankle.add_site(name=f"{side}_sole_site", pos=[0, 0, -FOOT_HEIGHT_M])
     lo = _joint_limits(spec)
-    for name in LOLA_JOINT_ORDER:
+    for name in LOLA_JOINTS:
         tau, armature = motor(name)
         tau *= params.torque_scale
         j = spec.joint(name)
@@ -277,14 +276,14 @@ def build(params: PhysicsParams = PhysicsParams()) -> PairModel:
     name = lambda kind, n: mujoco.mj_name2id(model, kind, n)   # noqa: E731
     J, B, G, S, A = (mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_GEOM,
                      mujoco.mjtObj.mjOBJ_SITE, mujoco.mjtObj.mjOBJ_ACTUATOR)
-    jid = np.array([[name(J, p + n) for n in LOLA_JOINT_ORDER] for p in ROBOTS])
+    jid = np.array([[name(J, p + n) for n in LOLA_JOINTS] for p in ROBOTS])
     pm = PairModel(
         model=model, pose=pose, qpos0=model.qpos0.copy(),
         qpos_adr=model.jnt_qposadr[jid], dof_adr=model.jnt_dofadr[jid],
-        act=np.array([[name(A, p + n) for n in LOLA_JOINT_ORDER] for p in ROBOTS]),
-        ff_act=np.array([[name(A, p + n + "_ff") for n in LOLA_JOINT_ORDER] for p in ROBOTS]),
+        act=np.array([[name(A, p + n) for n in LOLA_JOINTS] for p in ROBOTS]),
+        ff_act=np.array([[name(A, p + n + "_ff") for n in LOLA_JOINTS] for p in ROBOTS]),
         jnt=jid,
-        tau_max=np.array([motor(n)[0] for n in LOLA_JOINT_ORDER]) * params.torque_scale,
+        tau_max=np.array([motor(n)[0] for n in LOLA_JOINTS]) * params.torque_scale,
         vel_max=np.array(JOINT_VEL_LIMITS_RAD_S),
         root_qpos=np.array([model.jnt_qposadr[name(J, p + "root")] for p in ROBOTS]),
         root_body=np.array([name(B, p + "torso") for p in ROBOTS]),

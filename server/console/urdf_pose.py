@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from robots.nao_model import LOLA_JOINT_ORDER
+from robots.nao_joints import LOLA_JOINTS
 
 
 def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -45,7 +45,7 @@ class FastUrdfPose:
     """Sets the joint frames of one ViserUrdf from a 25-vector of angles in LoLA order."""
 
     def __init__(self, viser_urdf: object, scale: float = 1.0):
-        index = {n: i for i, n in enumerate(LOLA_JOINT_ORDER)}
+        index = {n: i for i, n in enumerate(LOLA_JOINTS)}
         self.frames = list(viser_urdf._joint_frames)             # noqa: SLF001 - see module doc
         joints = list(viser_urdf._joint_map_values)              # noqa: SLF001
         n = len(joints)
