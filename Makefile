@@ -17,12 +17,12 @@ $(BIN)/python:
 # after installing, compile the numba kinematics kernels once (cached on disk, ~20 s)
 $(STAMP_RUN): pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e .
-	$(BIN)/python -m robots.ik_kernels
+	$(BIN)/python -m robots.warm_up
 	touch $@
 
 $(STAMP_TEST): pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[test]'
-	$(BIN)/python -m robots.ik_kernels
+	$(BIN)/python -m robots.warm_up
 	touch $@ $(STAMP_RUN)
 
 venv: $(STAMP_RUN)

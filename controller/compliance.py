@@ -92,7 +92,7 @@ class ImpedanceState:
     """x_m (m) and ẋ_m (m/s) per axis, and which axes sit at the operational-space limit."""
 
     displacement_m: tuple[float, ...]
-    velocity_m_per_s: tuple[float, ...]
+    velocity_m_s: tuple[float, ...]
     at_limit: tuple[bool, ...]
 
     @classmethod
@@ -132,7 +132,7 @@ def impedance_step(state: ImpedanceState, force_n: object, params: ImpedancePara
     f = _vector("force_n", force_n, n)
     x_r = np.zeros(n) if hand_ref_m is None else _vector("hand_ref_m", hand_ref_m, n)
     x = _vector("state.displacement_m", state.displacement_m, n)
-    v = _vector("state.velocity_m_per_s", state.velocity_m_per_s, n)
+    v = _vector("state.velocity_m_s", state.velocity_m_s, n)
     k, b, d = params.stiffness_n_per_m, params.damping_n_s_per_m, params.inertia_kg
     if d > 0.0:
         steps = max(1, math.ceil(dt * math.sqrt(k / d)))

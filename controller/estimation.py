@@ -31,13 +31,13 @@ from controller.se3 import check_transform, inverse, make_transform, midpoint, r
 FILTER_MODES = ("lowpass", "mean")
 
 
-def mass_from_vertical_force(force_z_n: float, gravity_m_per_s2: float = GRAVITY_M_PER_S2
+def mass_from_vertical_force(force_z_n: float, gravity_m_s2: float = GRAVITY_M_PER_S2
                              ) -> float:
     """Eq. 29: m = F_z / g (kg) from the downward hand force F_z (N)."""
     check_range("mass_from_vertical_force", "force_z_n", force_z_n, -1e4, 1e4)
-    check_range("mass_from_vertical_force", "gravity_m_per_s2", gravity_m_per_s2, 0.0, 100.0,
+    check_range("mass_from_vertical_force", "gravity_m_s2", gravity_m_s2, 0.0, 100.0,
                 lo_open=True)
-    return float(force_z_n) / gravity_m_per_s2
+    return float(force_z_n) / gravity_m_s2
 
 
 @dataclass(frozen=True)
@@ -53,7 +53,7 @@ class MassFilterParams:
     time_constant_s: float = 1.0
     bias_n: float = 0.0
     outlier_clip_n: float = 0.0
-    gravity_m_per_s2: float = GRAVITY_M_PER_S2
+    gravity_m_s2: float = GRAVITY_M_PER_S2
 
     def __post_init__(self) -> None:
         if self.mode not in FILTER_MODES:
@@ -63,7 +63,7 @@ class MassFilterParams:
             "time_constant_s": (0.0, 1e3, True),
             "bias_n": (-1e3, 1e3, False),
             "outlier_clip_n": (0.0, 1e4, False),
-            "gravity_m_per_s2": (0.0, 100.0, True),
+            "gravity_m_s2": (0.0, 100.0, True),
         })
 
     def replace(self, **changes: object) -> "MassFilterParams":
@@ -79,7 +79,7 @@ class MassFilterState:
 
     def mass_kg(self, params: MassFilterParams) -> float:
         """Eq. 29 on the filtered force, floored at 0 kg (a negative mass is only noise)."""
-        return max(0.0, self.force_z_n / params.gravity_m_per_s2)
+        return max(0.0, self.force_z_n / params.gravity_m_s2)
 
 
 def mass_filter_step(state: MassFilterState, force_z_n: float, params: MassFilterParams,

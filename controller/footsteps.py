@@ -28,6 +28,25 @@ SOLE_Y_LEFT_M = (-0.038, 0.050)
 
 
 @dataclass(frozen=True)
+class StepLimits:
+    """ALMotion's clip on one step, in its stance foot's frame (nao-facts.md): forward
+    x ∈ [``x_min_m``, ``x_max_m``] m, lateral |y| ≤ ``y_max_m`` m, turn |θ| ≤ ``yaw_max_rad``.
+    The planner and the sync FSM both clip to these."""
+
+    x_min_m: float = -0.04
+    x_max_m: float = 0.08
+    y_max_m: float = 0.16
+    yaw_max_rad: float = 0.5
+
+    def __post_init__(self) -> None:
+        o = "StepLimits"
+        check_range(o, "x_min_m", self.x_min_m, -0.2, 0.0)
+        check_range(o, "x_max_m", self.x_max_m, 0.0, 0.2, lo_open=True)
+        check_range(o, "y_max_m", self.y_max_m, 0.05, 0.5)
+        check_range(o, "yaw_max_rad", self.yaw_max_rad, 0.0, math.pi)
+
+
+@dataclass(frozen=True)
 class GaitParams:
     """Pace gait timing and geometry, NAO-realistic defaults (ALMotion: MaxStepX 0.04 m,
     double support ≈ 1/3 of a step)."""

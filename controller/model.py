@@ -101,7 +101,7 @@ def _axis_terms(pair: PairParams, axis: str) -> tuple[float, float, float, float
 def coupled_zmp_model(pair: PairParams, axis: str = "x") -> AxisModel:
     """Build A, B, C and the eq. 10 offsets for ``axis`` ('x' or 'y')."""
     k1, k2, h1, h2, dist = _axis_terms(pair, axis)
-    g = pair.gravity_m_per_s2
+    g = pair.gravity_m_s2
     k_eq = k1 * k2 / (k1 + k2)
     r1, r2 = pair.robots
     m1, m2 = pair.carried_mass_kg(0), pair.carried_mass_kg(1)
@@ -130,7 +130,7 @@ def zmp_first_principles(pair: PairParams, state: np.ndarray, axis: str = "x") -
     normal force, then applies eq. 2 (A.7 for y). Used to check ``C X + offset``.
     """
     k1, k2, h1, h2, dist = _axis_terms(pair, axis)
-    g = pair.gravity_m_per_s2
+    g = pair.gravity_m_s2
     s = np.asarray(state, dtype=float)
     c1, _, acc1, c2, _, acc2 = s
     k_eq = k1 * k2 / (k1 + k2)

@@ -11,15 +11,13 @@ gives an error result with no command at all.
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from controller.model import AXES, NU, NX, AxisModel, coupled_zmp_model
 from controller.params import MpcParams, PairParams
-from controller.prediction import NY, augmented_output, condense, output_weights, \
-    stage_state_cost
+from controller.prediction import NY, augmented_output, condense, output_weights, stage_state_cost
 from controller.qp import AxisQp
 from controller.qp_daqp import DaqpAxisQp
 from controller.riccati import dare, lqr_gain
@@ -42,7 +40,7 @@ class AxisReference:
 class AxisPlan:
     """One axis of a tick's result."""
 
-    jerk_m_per_s3: np.ndarray        # (2,) u applied this tick
+    jerk_m_s3: np.ndarray        # (2,) u applied this tick
     next_state: np.ndarray            # (6,) integrated CoM pos/vel/acc references at k+1
     predicted_com_m: np.ndarray       # (N, 2)
     predicted_zmp_m: np.ndarray       # (N, 2)
@@ -206,7 +204,7 @@ class AxisController:
 
     def _plan(self, u_all, xs, status, iters, t_s, fallback, act_zmp, act_rel) -> AxisPlan:
         return AxisPlan(
-            jerk_m_per_s3=u_all[:NU].copy(), next_state=xs[0].copy(),
+            jerk_m_s3=u_all[:NU].copy(), next_state=xs[0].copy(),
             predicted_com_m=xs[:, [0, 3]].copy(),
             predicted_zmp_m=xs @ self.model.c.T + self.model.offset,
             status=status, iterations=iters, solver_time_s=t_s, fallback=fallback,
@@ -215,7 +213,7 @@ class AxisController:
     def _plan_from_lqr(self, state, u, yref) -> AxisPlan:
         xs = (self._phi_x @ state + self._phi_r @ yref).reshape(self.n, NX)
         return AxisPlan(
-            jerk_m_per_s3=u, next_state=xs[0].copy(), predicted_com_m=xs[:, [0, 3]].copy(),
+            jerk_m_s3=u, next_state=xs[0].copy(), predicted_com_m=xs[:, [0, 3]].copy(),
             predicted_zmp_m=xs @ self.model.c.T + self.model.offset, status="lqr",
             iterations=0, solver_time_s=0.0, fallback=None, active_zmp_bounds=0,
             active_rel_disp_bounds=0)
@@ -295,7 +293,7 @@ class CentralizedController:
                                   None if r.zmp_max_m is None else r.zmp_max_m + off)
             plans[ax] = self.axes[ax].step(states[ax], r)
         for ax, plan in plans.items():
-            if not (_finite_sum(plan.jerk_m_per_s3) and _finite_sum(plan.next_state)):
+            if not (_finite_sum(plan.jerk_m_s3) and _finite_sum(plan.next_state)):
                 return ControlResult(ok=False, error=f"axis {ax}: solver produced non-finite values")
         self._expected = {ax: p.next_state for ax, p in plans.items()}
         return ControlResult(ok=True, axes=plans,

@@ -87,7 +87,7 @@ class PairParams:
     object_length_m: float = 0.60
     object_width_m: float = 0.20
     sample_period_s: float = 1.0 / 60.0
-    gravity_m_per_s2: float = GRAVITY_M_PER_S2
+    gravity_m_s2: float = GRAVITY_M_PER_S2
 
     def __post_init__(self) -> None:
         for name in ("robot1", "robot2"):
@@ -101,7 +101,7 @@ class PairParams:
             "object_length_m": (0.0, 10.0, True),
             "object_width_m": (0.0, 10.0, True),
             "sample_period_s": (1e-4, 1.0, False),
-            "gravity_m_per_s2": (0.0, 100.0, True),
+            "gravity_m_s2": (0.0, 100.0, True),
         })
 
     # Derived quantities (eq. 4, 6).

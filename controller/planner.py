@@ -29,9 +29,8 @@ from enum import Enum
 
 import numpy as np
 
-from controller.footsteps import SOLE_X_M, GaitParams, sole_center
-from controller.obstacles import (EMPTY_MAP, Collision, ObstacleMap, Pose, compose_pose,
-                                  relative_pose)
+from controller.footsteps import SOLE_X_M, GaitParams, StepLimits, sole_center
+from controller.obstacles import EMPTY_MAP, Collision, ObstacleMap, Pose, compose_pose, relative_pose
 from controller.params import check_range
 from controller.sync_fsm import NO_ADJUSTMENT, StepAdjustment
 
@@ -61,12 +60,12 @@ class GoalCommand:
 class VelocityCommand:
     """Pair velocity in the pair frame (x along robot 1 → robot 2), m/s and rad/s."""
 
-    vx_m_per_s: float
-    vy_m_per_s: float = 0.0
+    vx_m_s: float
+    vy_m_s: float = 0.0
     wz_rad_per_s: float = 0.0
 
     def __post_init__(self) -> None:
-        _finite("VelocityCommand", vx_m_per_s=self.vx_m_per_s, vy_m_per_s=self.vy_m_per_s,
+        _finite("VelocityCommand", vx_m_s=self.vx_m_s, vy_m_s=self.vy_m_s,
                 wz_rad_per_s=self.wz_rad_per_s)
 
 
@@ -93,10 +92,7 @@ class PlannerParams:
     goal_tolerance_m: float = 0.002
     goal_tolerance_rad: float = 0.01
     adjusted_steps: int = 1
-    step_x_min_m: float = -0.04
-    step_x_max_m: float = 0.08
-    step_y_max_m: float = 0.16
-    step_yaw_max_rad: float = 0.5
+    step_limits: StepLimits = field(default_factory=StepLimits)
     min_foot_separation_m: float = 0.08
     object_along_m: float = 0.10
     object_across_m: float = 0.60
@@ -106,14 +102,15 @@ class PlannerParams:
         o = "PlannerParams"
         if not isinstance(self.gait, GaitParams):
             raise ValueError(f"{o}.gait must be a GaitParams")
+        if not isinstance(self.step_limits, StepLimits):
+            raise ValueError(f"{o}.step_limits must be a StepLimits")
+        lim = self.step_limits
         for name, lo, hi in (
                 ("distance_m", 1e-3, 10.0), ("preview_s", 0.0, 10.0),
-                ("step_x_min_m", -0.2, 0.0), ("step_x_max_m", 0.0, 0.2),
-                ("max_advance_m", 0.0, min(-self.step_x_min_m, self.step_x_max_m)),
-                ("step_y_max_m", 0.05, 0.5),
+                ("max_advance_m", 0.0, min(-lim.x_min_m, lim.x_max_m)),
                 ("min_foot_separation_m", 0.0, self.gait.step_width_m),
-                ("max_lateral_m", 0.0, self.step_y_max_m - self.gait.step_width_m),
-                ("step_yaw_max_rad", 0.0, math.pi), ("max_turn_rad", 0.0, self.step_yaw_max_rad),
+                ("max_lateral_m", 0.0, lim.y_max_m - self.gait.step_width_m),
+                ("max_turn_rad", 0.0, lim.yaw_max_rad),
                 ("goal_tolerance_m", 1e-6, 1.0), ("goal_tolerance_rad", 1e-6, 1.0),
                 ("object_along_m", 0.0, 10.0), ("object_across_m", 0.0, 10.0)):
             check_range(o, name, getattr(self, name), lo, hi)
@@ -227,10 +224,11 @@ def _clamp(v: float, lo: float, hi: float) -> float:
 
 def _clip_landing(stance: Pose, landing: Pose, side: str, p: PlannerParams) -> Pose:
     dx, dy, dth = relative_pose(stance, landing)
-    y_lo, y_hi = (p.min_foot_separation_m, p.step_y_max_m)
+    lim = p.step_limits
+    y_lo, y_hi = (p.min_foot_separation_m, lim.y_max_m)
     dy = _clamp(dy, y_lo, y_hi) if side == "left" else _clamp(dy, -y_hi, -y_lo)
-    return compose_pose(stance, (_clamp(dx, p.step_x_min_m, p.step_x_max_m), dy,
-                                 _clamp(dth, -p.step_yaw_max_rad, p.step_yaw_max_rad)))
+    return compose_pose(stance, (_clamp(dx, lim.x_min_m, lim.x_max_m), dy,
+                                 _clamp(dth, -lim.yaw_max_rad, lim.yaw_max_rad)))
 
 
 # --- one step ---------------------------------------------------------------------------------
@@ -284,7 +282,7 @@ def _wanted(command: Command, cfg: PairConfig, p: PlannerParams) -> Pose | None:
         return None if _at_goal(cfg, command, p) else \
             relative_pose(cfg.pose, (command.x_m, command.y_m, command.yaw_rad))
     t = p.gait.step_period_s
-    v = (command.vx_m_per_s * t, 2.0 * command.vy_m_per_s * t, command.wz_rad_per_s * t)
+    v = (command.vx_m_s * t, 2.0 * command.vy_m_s * t, command.wz_rad_per_s * t)
     return None if v == (0.0, 0.0, 0.0) else v
 
 

@@ -60,7 +60,7 @@ def critical_k_eq(pair: PairParams, axis: str = "x") -> float | None:
         rho = ks[i] / k_eq
         mh = pair.m_hat_kg(i)
         num -= pair.carried_mass_kg(i) / (mh * rho)
-        den += robot.com_height_m / (pair.gravity_m_per_s2 * mh)
+        den += robot.com_height_m / (pair.gravity_m_s2 * mh)
     value = num / den
     return value if value > 0 else None
 

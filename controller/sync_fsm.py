@@ -24,9 +24,10 @@ back by ``hysteresis_m`` past the threshold, so noise at a threshold cannot chat
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import IntEnum
 
+from controller.footsteps import StepLimits
 from controller.params import check_range
 
 
@@ -51,8 +52,8 @@ class SyncParams:
     """Thresholds (m, on RP_err), hysteresis and step changes of the FSM (§7).
 
     ``step_gain`` converts |RP_err| into a step-length change δ = gain·|RP_err| (m per m of
-    error), capped at ``max_step_change_m``. ``step_x_min_m`` / ``step_x_max_m`` are ALMotion's
-    clip on a step's forward length in the robot's own frame (nao-facts.md).
+    error), capped at ``max_step_change_m``. ``step_limits`` is ALMotion's clip on a step (its forward
+    length in the robot's own frame is what the FSM changes), the planner's too.
     """
 
     eps1_m: float = -0.01
@@ -62,8 +63,7 @@ class SyncParams:
     hysteresis_m: float = 0.002
     step_gain: float = 0.5
     max_step_change_m: float = 0.01
-    step_x_min_m: float = -0.04
-    step_x_max_m: float = 0.08
+    step_limits: StepLimits = field(default_factory=StepLimits)
 
     def __post_init__(self) -> None:
         o = "SyncParams"
@@ -83,8 +83,8 @@ class SyncParams:
                              f"between thresholds ({gap:g} m); got {self.hysteresis_m}")
         check_range(o, "step_gain", self.step_gain, 0.0, 10.0)
         check_range(o, "max_step_change_m", self.max_step_change_m, 0.0, 0.1)
-        check_range(o, "step_x_min_m", self.step_x_min_m, -0.2, 0.0)
-        check_range(o, "step_x_max_m", self.step_x_max_m, 0.0, 0.2, lo_open=True)
+        if not isinstance(self.step_limits, StepLimits):
+            raise ValueError(f"{o}.step_limits must be a StepLimits")
 
 
 @dataclass(frozen=True)
@@ -115,7 +115,8 @@ class StepAdjustment:
         its own frame (robot 2 faces −axis, so its own x is minus the along-axis step)."""
         along = 0.0 if self.stops(robot) else nominal_m + self.delta_m(robot)
         own = along if robot == 0 else -along
-        own = min(max(own, params.step_x_min_m), params.step_x_max_m)
+        lim = params.step_limits
+        own = min(max(own, lim.x_min_m), lim.x_max_m)
         return own if robot == 0 else -own
 
 

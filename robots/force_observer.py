@@ -25,21 +25,21 @@ MAX_HAND_FORCE_N = 1e3
 
 
 def hand_force_z_n(fsr_n: np.ndarray, robot_mass_kg: float,
-                   gravity_m_per_s2: float = GRAVITY_M_PER_S2) -> float | None:
+                   gravity_m_s2: float = GRAVITY_M_PER_S2) -> float | None:
     """F_z (N, + down) on the hands from the 8 FSR forces (N), or None when the feet carry less
     than :data:`MIN_WEIGHT_SHARE` of the robot's weight or a reading is not finite."""
     f = np.asarray(fsr_n, dtype=float)
     if f.shape != (8,) or not np.all(np.isfinite(f)):
         return None
     total = float(np.clip(f, 0.0, None).sum())
-    weight = robot_mass_kg * gravity_m_per_s2
+    weight = robot_mass_kg * gravity_m_s2
     if not math.isfinite(total) or total < MIN_WEIGHT_SHARE * weight:
         return None
     return float(np.clip(total - weight, -MAX_HAND_FORCE_N, MAX_HAND_FORCE_N))
 
 
 def hand_force_xy_n(fsr_n: np.ndarray, fk, robot_mass_kg: float,
-                    gravity_m_per_s2: float = GRAVITY_M_PER_S2) -> tuple[float, float] | None:
+                    gravity_m_s2: float = GRAVITY_M_PER_S2) -> tuple[float, float] | None:
     """The object's horizontal force on the hands (N, own torso x forward, y left) from the
     feet's centre of pressure, inverting eq. 2 quasi-statically (§8.2.1):
 
@@ -57,7 +57,7 @@ def hand_force_xy_n(fsr_n: np.ndarray, fk, robot_mass_kg: float,
         return None
     cop_l, cop_r, f_l, f_r = cop_from_fsr(f)
     total = f_l + f_r
-    weight = robot_mass_kg * gravity_m_per_s2
+    weight = robot_mass_kg * gravity_m_s2
     if total < MIN_WEIGHT_SHARE * weight:
         return None
     p = np.zeros(3)

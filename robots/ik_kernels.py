@@ -439,25 +439,3 @@ def solve(soles, hands, com_target, R, T0, flags, warm_T, warm_c, warm_soles_t, 
         errs[4 + k] = sqrt(dh2)
     errs[6] = com_err
     return iters
-
-
-def warm_up() -> float:
-    """Compile (or load from the on-disk cache) every numba kernel of ``robots`` (these and
-    the simulator's polygon distance); returns the seconds it took."""
-    import time
-
-    from robots.ik import NaoIK, sample_walking_target
-    from robots.sim_physics import signed_distance
-
-    t0 = time.perf_counter()
-    ik = NaoIK()                       # its calibration runs the solve kernel
-    target = sample_walking_target(np.random.default_rng(0))
-    ik.solve(target, warm_start=ik.solve(target))
-    ik.kin.forward(np.zeros(25))
-    signed_distance(np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]), np.zeros(2))
-    return time.perf_counter() - t0
-
-
-if __name__ == "__main__":
-    print(f"robots.ik_kernels: kinematics kernels ready in {warm_up():.1f} s "
-          f"(compiled once, then cached)")

@@ -22,7 +22,7 @@ import numpy as np
 from controller.footsteps import sole_center
 from controller.params import PairParams, _validate
 from robots.ik import NaoIK
-from robots.sim_body import SIDES, RobotBody, RobotCommand, validate_command
+from robots.sim_body import SIDES, BodyCommand, RobotBody, validate_command
 from robots.sim_monitors import MonitorParams, MonitorState, update_monitor
 from robots.sim_physics import load_share_robot1, series_springs, signed_distance, true_zmp
 from robots.sim_sensors import SensorModel, SensorParams, foot_pressure
@@ -113,8 +113,8 @@ class RobotSnapshot:
     joint_angles_meas_rad: np.ndarray     # 12-bit encoders
     torso_in_world: np.ndarray            # (4, 4)
     com_pos_m: np.ndarray                 # (3,) the IK posture's CoM height in z
-    com_vel_m_per_s: np.ndarray           # (2,)
-    com_acc_m_per_s2: np.ndarray          # (2,)
+    com_vel_m_s: np.ndarray           # (2,)
+    com_acc_m_s2: np.ndarray          # (2,)
     feet_in_world: np.ndarray             # (2, 4, 4) left, right sole
     feet_contact: tuple[bool, bool]
     zmp_true_m: np.ndarray                # (2,) eq. 2
@@ -168,7 +168,7 @@ class SimPair:
         self.load_x_on_table_m = params.load_x_on_table_m
         self._drop_rng = np.random.default_rng([params.disturbances.seed, 1])
         self._step_rng = np.random.default_rng([params.disturbances.seed, 2])
-        self._queue: deque[tuple[int, int, RobotCommand]] = deque()
+        self._queue: deque[tuple[int, int, BodyCommand]] = deque()
         self._drop_on_demand = [0, 0]
         self.dropped = [0, 0]
         self.sensors = [SensorModel(params.sensors, i) for i in (0, 1)]
@@ -205,7 +205,7 @@ class SimPair:
         return s1 if i == 0 else 1.0 - s1
 
     # --- commands and disturbances ------------------------------------------------------
-    def apply_command(self, robot: int, cmd: RobotCommand) -> bool:
+    def apply_command(self, robot: int, cmd: BodyCommand) -> bool:
         """Queue a command for ``robot`` (0 or 1): validated first (ValueError and no state
         change on bad input), then delivered after the latency, or dropped. True if queued."""
         if robot not in (0, 1):
@@ -272,7 +272,7 @@ class SimPair:
 
     def _update_truth(self, dt: float, advance: bool = True) -> None:
         p, pair = self.params, self.params.pair
-        g = pair.gravity_m_per_s2
+        g = pair.gravity_m_s2
         lim = p.monitors.arm_limit_m
         masses, z_c, k, h_ref = self._masses, self._z_c, self._k, self._h_ref
         rest = (p.grip_span_m, pair.distance_y_m)
@@ -324,7 +324,7 @@ class SimPair:
         self._measure()
 
     def _measure(self) -> None:
-        g = self.params.pair.gravity_m_per_s2
+        g = self.params.pair.gravity_m_s2
         self._meas = []
         for i, b in enumerate(self.bodies):
             s = self.sensors[i]
@@ -366,8 +366,8 @@ class SimPair:
             robots.append(RobotSnapshot(
                 joint_angles_rad=b.q.copy(), joint_angles_meas_rad=m["q"].copy(),
                 torso_in_world=res.torso_in_world.copy() if res is not None else np.eye(4),
-                com_pos_m=np.array([*cw[0], b.com_height_m]), com_vel_m_per_s=cw[1].copy(),
-                com_acc_m_per_s2=cw[2].copy(),
+                com_pos_m=np.array([*cw[0], b.com_height_m]), com_vel_m_s=cw[1].copy(),
+                com_acc_m_s2=cw[2].copy(),
                 feet_in_world=np.stack([b.foot_pose(s) for s in SIDES]),
                 feet_contact=(b.in_contact("left"), b.in_contact("right")),
                 zmp_true_m=self.zmp_true[i].copy(), zmp_meas_m=m["zmp"].copy(),

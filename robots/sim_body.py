@@ -27,7 +27,7 @@ SIDES = ("left", "right")
 
 
 @dataclass(frozen=True)
-class RobotCommand:
+class BodyCommand:
     """What a robot is told (world/odometry axes, SI units); ``None`` keeps the last value.
 
     com_*: (2,) x/y CoM references (the MPC's ``AxisPlan.next_state``); footsteps: this
@@ -36,8 +36,8 @@ class RobotCommand:
     the IK leaves free (HeadYaw, HeadPitch, LHand, RHand)."""
 
     com_pos_m: np.ndarray | None = None
-    com_vel_m_per_s: np.ndarray | None = None
-    com_acc_m_per_s2: np.ndarray | None = None
+    com_vel_m_s: np.ndarray | None = None
+    com_acc_m_s2: np.ndarray | None = None
     footsteps: tuple[Footstep, ...] | None = None
     hand_offset_m: np.ndarray | None = None
     joint_targets_rad: Mapping[str, float] | None = None
@@ -46,17 +46,17 @@ class RobotCommand:
 def _vec(name: str, value: object, n: int) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
     if arr.shape != (n,):
-        raise ValueError(f"RobotCommand.{name} must have shape ({n},), got {arr.shape}")
+        raise ValueError(f"BodyCommand.{name} must have shape ({n},), got {arr.shape}")
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"RobotCommand.{name} contains NaN or inf: {arr.tolist()}")
+        raise ValueError(f"BodyCommand.{name} contains NaN or inf: {arr.tolist()}")
     return arr.copy()
 
 
-def validate_command(cmd: RobotCommand, robot: int) -> tuple[RobotCommand, tuple[str, ...]]:
+def validate_command(cmd: BodyCommand, robot: int) -> tuple[BodyCommand, tuple[str, ...]]:
     """A checked copy of ``cmd`` with free-joint targets clamped to the limits, and the names
     clamped. ValueError for non-finite values, bad shapes, unknown or IK-owned joints."""
     out = {}
-    for name, n in (("com_pos_m", 2), ("com_vel_m_per_s", 2), ("com_acc_m_per_s2", 2),
+    for name, n in (("com_pos_m", 2), ("com_vel_m_s", 2), ("com_acc_m_s2", 2),
                     ("hand_offset_m", 3)):
         v = getattr(cmd, name)
         out[name] = None if v is None else _vec(name, v, n)
@@ -89,7 +89,7 @@ def validate_command(cmd: RobotCommand, robot: int) -> tuple[RobotCommand, tuple
             if v != float(value):
                 clamped.append(name)
             joints[name] = v
-    return RobotCommand(footsteps=steps, joint_targets_rad=joints, **out), tuple(clamped)
+    return BodyCommand(footsteps=steps, joint_targets_rad=joints, **out), tuple(clamped)
 
 
 @dataclass
@@ -129,9 +129,9 @@ class RobotBody:
         self._contact: tuple[list[np.ndarray | None], np.ndarray] | None = None
 
     # --- commands and disturbances ------------------------------------------------------
-    def apply(self, cmd: RobotCommand) -> None:
+    def apply(self, cmd: BodyCommand) -> None:
         """Take a validated command (see :func:`validate_command`)."""
-        for row, v in enumerate((cmd.com_pos_m, cmd.com_vel_m_per_s, cmd.com_acc_m_per_s2)):
+        for row, v in enumerate((cmd.com_pos_m, cmd.com_vel_m_s, cmd.com_acc_m_s2)):
             if v is not None:
                 self.cmd[row] = v
         if cmd.footsteps is not None:    # steps already lifted are not re-triggered; one due

@@ -13,9 +13,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller.estimation import (MassFilterParams, MassFilterState, grasp_transforms,
-                                   mass_filter_step, object_in_torso, relative_pose, split_load,
-                                   tare)
+from controller.estimation import (
+    MassFilterParams,
+    MassFilterState,
+    grasp_transforms,
+    mass_filter_step,
+    object_in_torso,
+    relative_pose,
+    split_load,
+    tare,
+)
 from robots.kinematics import NaoKinematics, default_kinematics
 
 
@@ -107,7 +114,7 @@ def weigh_load(sim_factory, mass_kg: float, x_on_table_m: float, tare_s: float =
     masses = []
     for i in (0, 1):
         masses.append(MassFilterParams(mode="mean", bias_n=tares[i],
-                                       gravity_m_per_s2=sim.params.pair.gravity_m_per_s2))
+                                       gravity_m_s2=sim.params.pair.gravity_m_s2))
     states = [MassFilterState(), MassFilterState()]
     est = [0.0, 0.0]
     for _ in range(max(1, int(round(weigh_s / sim.period_s)))):

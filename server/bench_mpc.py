@@ -152,7 +152,7 @@ def _accuracy(reference: Reference, ticks: list[Tick]) -> dict[str, float]:
             if u0 is None:
                 infeasible += 1
                 continue
-            err = max(err, float(np.max(np.abs(plan.jerk_m_per_s3 - u0))))
+            err = max(err, float(np.max(np.abs(plan.jerk_m_s3 - u0))))
     return {"max_bound_violation_m": viol, "max_u0_err": err,
             "reference_infeasible_axis_ticks": infeasible}
 

@@ -34,7 +34,7 @@ def _walking_sim():
     from controller import scenarios
     from controller.model import AXES, coupled_zmp_model
     from robots.sim import SimPair, SimParams
-    from robots.sim_body import RobotCommand
+    from robots.sim_body import BodyCommand
     spec = scenarios.scenario("symmetric")
     model = scenarios.run(spec)
     plan, _ = scenarios.walk_plan(spec)
@@ -46,14 +46,14 @@ def _walking_sim():
     for r in (0, 1):
         steps = [dataclasses.replace(f, x_m=f.x_m + off[0] * r) for f in plan.footsteps
                  if f.robot == r]
-        sim.apply_command(r, RobotCommand(footsteps=tuple(steps)))
+        sim.apply_command(r, BodyCommand(footsteps=tuple(steps)))
     return sim, model, off
 
 
 def run_bench_sim(args: argparse.Namespace) -> dict:
-    from robots.sim_body import RobotCommand
-    from server.pair_run import run_paper_scenario
+    from robots.sim_body import BodyCommand
     from server.cmd_sim import headless_spec
+    from server.pair_run import run_paper_scenario
     ticks = int(getattr(args, "sim_ticks", 600))
     sim, model, off = _walking_sim()
     step_t, ik_t = [], []
@@ -62,7 +62,7 @@ def run_bench_sim(args: argparse.Namespace) -> dict:
         j = min(k, k_max)
         for r in (0, 1):
             pos = model.com_m[j, r] + (off if r == 1 else 0.0)
-            sim.apply_command(r, RobotCommand(com_pos_m=pos))
+            sim.apply_command(r, BodyCommand(com_pos_m=pos))
         t0 = time.perf_counter()
         sim.step()
         step_t.append(time.perf_counter() - t0)

@@ -368,7 +368,7 @@ class PairController:
         if rel_meas is not None:
             self._observe(rel_meas, dt_s)
             # the robot walking backward (ahead along the motion) leads: robot 2 for vx ≥ 0
-            back = isinstance(self.command, lp.VelocityCommand) and self.command.vx_m_per_s < 0
+            back = isinstance(self.command, lp.VelocityCommand) and self.command.vx_m_s < 0
             self.fsm, adjust = fsm_update(self.fsm, rel_meas, s.sync, 1 if back else 2)
             if s.sync.step_gain == 0.0:
                 adjust = NO_ADJUSTMENT          # the frame correction re-places the feet

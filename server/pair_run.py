@@ -207,7 +207,7 @@ class ModelPlant:
                 robot=i + 1, seq=self.seq, stamp_s=time.time(), joint_pos_rad=[0.0] * 25,
                 joint_stiffness=[0.8] * 25, safety="WALKING", backend="model",
                 com_pos_m=(float(c[0]), float(c[1])),
-                hand_force_z_n=m_i * self.pair.gravity_m_per_s2))
+                hand_force_z_n=m_i * self.pair.gravity_m_s2))
         return tuple(out)
 
     def slip(self, robot: int, dx_m: float) -> None:

@@ -30,8 +30,7 @@ import msgspec
 from mcap.writer import CompressionType, Writer
 
 from server import schemas
-from server.mcap_io import (MESSAGE_ENCODING, METADATA_NAME, PROFILE, SCHEMA_ENCODING,
-                             STATS_NAME, kind_of_key)
+from server.mcap_io import MESSAGE_ENCODING, METADATA_NAME, PROFILE, SCHEMA_ENCODING, STATS_NAME, kind_of_key
 
 if TYPE_CHECKING:                      # only annotations: recording offline needs no Zenoh
     import zenoh
@@ -43,13 +42,6 @@ log = logging.getLogger("tandem.recorder")
 FLUSH_INTERVAL_S = 0.5
 QUEUE_SIZE = 20_000                    # ≈ 2 min of the server's topics at 60 Hz
 _STOP = object()
-
-
-def _enc_hook(obj: Any) -> Any:
-    """numpy scalars and arrays (anything with ``tolist``) encode as Python numbers/lists."""
-    if hasattr(obj, "tolist"):
-        return obj.tolist()
-    raise NotImplementedError(f"cannot encode {type(obj).__name__}")
 
 
 def _ns(seconds: float) -> int:
@@ -89,7 +81,7 @@ class Recorder:
         self._writer.flush()
         self._schema_ids: dict[str, int] = {}
         self._channel_ids: dict[str, int] = {}
-        self._encoder = msgspec.json.Encoder(enc_hook=_enc_hook)
+        self._encoder = msgspec.json.Encoder(enc_hook=schemas.enc_hook)
         self._thread = threading.Thread(target=self._run, name="mcap-writer", daemon=True)
         self._thread.start()
 

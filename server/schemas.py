@@ -281,14 +281,14 @@ class _Version(msgspec.Struct):
     v: Any = None
 
 
-def _enc_hook(obj: Any) -> Any:
+def enc_hook(obj: Any) -> Any:
     """numpy scalars and arrays (anything with ``tolist``) encode as Python numbers/lists."""
     if hasattr(obj, "tolist"):
         return obj.tolist()
     raise NotImplementedError(f"cannot encode {type(obj).__name__}")
 
 
-_ENCODER = msgspec.msgpack.Encoder(enc_hook=_enc_hook)
+_ENCODER = msgspec.msgpack.Encoder(enc_hook=enc_hook)
 _DECODERS = {k: msgspec.msgpack.Decoder(t) for k, t in KINDS.items()}
 _VERSION = msgspec.msgpack.Decoder(_Version)
 

@@ -33,5 +33,5 @@ def pytest_runtest_setup(item):
 def pytest_configure(config):
     """Compile the numba kinematics kernels before any test (a no-op when cached): the first
     compile takes ~20 s, which must not land inside a test's timeouts or a subprocess's start."""
-    from robots.ik_kernels import warm_up
+    from robots.warm_up import warm_up
     warm_up()

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
+from controller import scenarios
 from controller.model import AXES, coupled_zmp_model
 from controller.mpc import AxisController, AxisReference, CentralizedController
 from controller.params import MpcParams, PairParams
@@ -13,7 +14,6 @@ from controller.prediction import stage_state_cost
 from controller.qp import AxisQp
 from controller.qp_reference import ReferenceSolver, kkt_residuals, quadprog_solve
 from controller.riccati import dare, lqr_gain, riccati_recursion
-from controller import scenarios
 
 
 def walking_refs(spec, k):
@@ -141,7 +141,7 @@ def test_fallback_reason_in_tick_result(solver):
     ax = ctrl.axes["x"]
     yref = ax._stacked_ref(refs["x"].zmp_ref_m)
     u_closed = ax._closed_form(state["x"], yref, ax._steady_state(yref[-3:]))
-    np.testing.assert_array_equal(plan.jerk_m_per_s3, u_closed[:2])
+    np.testing.assert_array_equal(plan.jerk_m_s3, u_closed[:2])
 
 
 def test_bad_solver_name_is_a_clear_error():
@@ -206,14 +206,14 @@ def test_daqp_matches_the_reference_and_tight_osqp_on_constrained_ticks():
         plan = res.axes["x"]
         assert plan.status == "solved" and plan.active_rel_disp_bounds > 0
         u_ref = ref.u0(state["x"], refs["x"])
-        assert np.max(np.abs(plan.jerk_m_per_s3 - u_ref)) < 1e-3
+        assert np.max(np.abs(plan.jerk_m_s3 - u_ref)) < 1e-3
         rel = plan.predicted_com_m[:, 1] - plan.predicted_com_m[:, 0] - l
         assert np.all(np.abs(rel) <= 0.03 + 1e-8)
         if i % 25 == 0:
             tight.reset()
             p_osqp = tight.step(state, refs).axes["x"]
             assert p_osqp.fallback is None and p_osqp.status == "solved"
-            assert np.max(np.abs(p_osqp.jerk_m_per_s3 - u_ref)) < 1e-2
+            assert np.max(np.abs(p_osqp.jerk_m_s3 - u_ref)) < 1e-2
 
 
 def test_daqp_warm_start_keeps_the_working_set_across_ticks():
@@ -229,7 +229,7 @@ def test_daqp_warm_start_keeps_the_working_set_across_ticks():
         cold.axes["x"].qp.reset()
         warm_iters += res.axes["x"].iterations
         cold_iters += cres.axes["x"].iterations
-        np.testing.assert_allclose(res.axes["x"].jerk_m_per_s3, cres.axes["x"].jerk_m_per_s3,
+        np.testing.assert_allclose(res.axes["x"].jerk_m_s3, cres.axes["x"].jerk_m_s3,
                                    atol=1e-3)    # they differ by rows within 1e-9 m of a bound
     assert warm_iters < 0.25 * cold_iters
 
@@ -249,7 +249,7 @@ def test_daqp_unconstrained_equals_closed_form(rng):
         u_closed = a._closed_form(state[ax], yref, a._steady_state(yref[-3:]))
         plan = res.axes[ax]
         assert plan.status == "solved" and plan.active_zmp_bounds == plan.active_rel_disp_bounds == 0
-        np.testing.assert_allclose(plan.jerk_m_per_s3, u_closed[:2],
+        np.testing.assert_allclose(plan.jerk_m_s3, u_closed[:2],
                                    atol=1e-9 * np.max(np.abs(u_closed)))
 
 

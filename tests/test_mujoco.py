@@ -8,10 +8,11 @@ import time
 
 import numpy as np
 import pytest
+from procs import running_pair, wait_for
+from test_server_e2e import goal, start
 
 from controller.model import coupled_zmp_model
 from controller.params import RobotParams
-from procs import running_pair, wait_for
 from robots.backends.base import BackendError
 from robots.backends.mujoco import MujocoBackend
 from robots.backends.sim import SimClock
@@ -21,7 +22,6 @@ from robots.physics.plant import MujocoPlant
 from robots.sim_physics import load_share_robot1
 from server.pair_controller import nao_pair
 from server.physics_run import run_physics
-from test_server_e2e import goal, start
 
 
 def stand(plant: MujocoPlant, seconds: float) -> None:
@@ -91,7 +91,7 @@ def test_table_weight_shared_as_load_share_robot1_says(load_x):
     plant = MujocoPlant(params, robot_cycles=1)
     stand(plant, 1.0)
     f = [s.hand_force_z_n for s in plant.states()]
-    m0g = params.pair.load_mass_kg * params.pair.gravity_m_per_s2
+    m0g = params.pair.load_mass_kg * params.pair.gravity_m_s2
     assert abs(sum(f) - m0g) < 0.02 * m0g, f
     share = load_share_robot1(load_x, params.pair.object_length_m)
     assert abs(f[0] / sum(f) - share) < 0.02, (f, share)

@@ -10,9 +10,18 @@ from hypothesis import strategies as st
 
 from controller.footsteps import GaitParams, plan_pace_walk, sample_plan
 from controller.obstacles import ObstacleMap
-from controller.planner import (GoalCommand, PlannerParams, PlannerStatus, StopCommand,
-                                VelocityCommand, initial_plan, relative_step, replan, swing_side,
-                                torso_target)
+from controller.planner import (
+    GoalCommand,
+    PlannerParams,
+    PlannerStatus,
+    StopCommand,
+    VelocityCommand,
+    initial_plan,
+    relative_step,
+    replan,
+    swing_side,
+    torso_target,
+)
 from controller.planner_refs import footsteps, reference_track
 from controller.sync_fsm import StepAdjustment, SyncParams, SyncState, update
 
@@ -208,9 +217,9 @@ def test_every_generated_step_respects_the_per_step_limits(script):
         for s in plan.steps:
             for i in (0, 1):
                 dx, dy, dth = relative_step(s, i)
-                assert P.step_x_min_m - 1e-9 <= dx <= P.step_x_max_m + 1e-9
-                assert P.min_foot_separation_m - 1e-9 <= abs(dy) <= P.step_y_max_m + 1e-9
-                assert abs(dth) <= P.step_yaw_max_rad + 1e-9
+                assert P.step_limits.x_min_m - 1e-9 <= dx <= P.step_limits.x_max_m + 1e-9
+                assert P.min_foot_separation_m - 1e-9 <= abs(dy) <= P.step_limits.y_max_m + 1e-9
+                assert abs(dth) <= P.step_limits.yaw_max_rad + 1e-9
         track = reference_track(plan, P, DT, 30)
         assert np.all(np.isfinite(track.zmp_ref_m))
 

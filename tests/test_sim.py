@@ -11,7 +11,7 @@ import pytest
 from controller.footsteps import GaitParams, plan_pace_walk
 from controller.model import coupled_zmp_model
 from robots.sim import DisturbanceParams, SimPair, SimParams
-from robots.sim_body import RobotCommand
+from robots.sim_body import BodyCommand
 from robots.sim_estimation import RelativePoseEstimator
 from robots.sim_physics import series_springs, signed_distance
 from robots.sim_sensors import ENCODER_COUNT_RAD
@@ -28,7 +28,7 @@ def _offset(p: SimParams) -> float:
 
 def test_lag_tracking_converges(params: SimParams) -> None:
     sim = SimPair(params)
-    sim.apply_command(0, RobotCommand(com_pos_m=np.array([0.01, 0.0])))
+    sim.apply_command(0, BodyCommand(com_pos_m=np.array([0.01, 0.0])))
     n_tau = int(round(params.lag_s / sim.period_s * 3))      # ~3 τ
     for _ in range(n_tau):
         sim.step()
@@ -109,7 +109,7 @@ def test_landing_error_accumulates_as_staircase(params: SimParams) -> None:
     zmp0 = ((z.robots[0].zmp_true_m[0], 0.0), (z.robots[1].zmp_true_m[0], 0.0))
     plan = plan_pace_walk(gait, zmp0, ([0.04] * 4, [0.04] * 4))
     steps = tuple(f for f in plan.footsteps if f.robot == 1)
-    sim.apply_command(1, RobotCommand(footsteps=steps))
+    sim.apply_command(1, BodyCommand(footsteps=steps))
     offsets, times = [], []
     while sim.t_s < plan.duration_s:
         sim.step()
@@ -135,14 +135,14 @@ def test_resent_swing_does_not_restart_it(params: SimParams) -> None:
     zmp0 = ((z.robots[0].zmp_true_m[0], 0.0), (z.robots[1].zmp_true_m[0], 0.0))
     first = next(f for f in plan_pace_walk(gait, zmp0, ([0.04] * 2, [0.04] * 2)).footsteps
                  if f.robot == 0)
-    sim.apply_command(0, RobotCommand(footsteps=(first,)))
+    sim.apply_command(0, BodyCommand(footsteps=(first,)))
     side = 0 if first.side == "left" else 1
     while sim.t_s < first.lift_s + 0.1:
         sim.step()
     up = sim.state().robots[0].feet_in_world[side][2, 3]
     assert up > 0.005
     late = dataclasses.replace(first, lift_s=sim.t_s + 0.01, land_s=sim.t_s + 0.41)
-    sim.apply_command(0, RobotCommand(footsteps=(late,)))
+    sim.apply_command(0, BodyCommand(footsteps=(late,)))
     sim.step()
     sim.step()
     assert sim.state().robots[0].feet_in_world[side][2, 3] > up - 1e-9
@@ -150,10 +150,10 @@ def test_resent_swing_does_not_restart_it(params: SimParams) -> None:
 
 def test_dropped_commands_hold_the_last(params: SimParams) -> None:
     sim = SimPair(params)
-    assert sim.apply_command(0, RobotCommand(com_pos_m=np.array([0.005, 0.0])))
+    assert sim.apply_command(0, BodyCommand(com_pos_m=np.array([0.005, 0.0])))
     sim.drop_commands(0, 3)
     for _ in range(3):
-        assert not sim.apply_command(0, RobotCommand(com_pos_m=np.array([0.03, 0.0])))
+        assert not sim.apply_command(0, BodyCommand(com_pos_m=np.array([0.03, 0.0])))
     for _ in range(60):
         sim.step()
     s = sim.state().robots[0]
@@ -163,7 +163,7 @@ def test_dropped_commands_hold_the_last(params: SimParams) -> None:
 
 def test_latency_delays_commands(params: SimParams) -> None:
     sim = SimPair(params.replace(disturbances=DisturbanceParams(latency_ticks=3)))
-    sim.apply_command(0, RobotCommand(com_pos_m=np.array([0.01, 0.0])))
+    sim.apply_command(0, BodyCommand(com_pos_m=np.array([0.01, 0.0])))
     for _ in range(3):
         sim.step()
         assert sim.state().robots[0].com_pos_m[0] == 0.0
@@ -173,7 +173,7 @@ def test_latency_delays_commands(params: SimParams) -> None:
 
 def test_zmp_outside_longer_than_fall_time_would_have_fallen(params: SimParams) -> None:
     sim = SimPair(params.replace(lag_s=0.0))
-    sim.apply_command(0, RobotCommand(com_pos_m=np.array([0.2, 0.0])))
+    sim.apply_command(0, BodyCommand(com_pos_m=np.array([0.2, 0.0])))
     sim.step()
     m = sim.state().robots[0].monitor
     assert m.zmp_margin_m < 0.0 and not m.would_have_fallen
@@ -196,14 +196,14 @@ def test_signed_distance() -> None:
 
 
 @pytest.mark.parametrize("cmd", [
-    RobotCommand(com_pos_m=np.array([np.nan, 0.0])),
-    RobotCommand(com_vel_m_per_s=np.array([0.0, np.inf])),
-    RobotCommand(hand_offset_m=np.array([0.0, 0.0])),
-    RobotCommand(joint_targets_rad={"NoSuchJoint": 0.0}),
-    RobotCommand(joint_targets_rad={"LKneePitch": 0.3}),
-    RobotCommand(joint_targets_rad={"HeadYaw": float("nan")}),
+    BodyCommand(com_pos_m=np.array([np.nan, 0.0])),
+    BodyCommand(com_vel_m_s=np.array([0.0, np.inf])),
+    BodyCommand(hand_offset_m=np.array([0.0, 0.0])),
+    BodyCommand(joint_targets_rad={"NoSuchJoint": 0.0}),
+    BodyCommand(joint_targets_rad={"LKneePitch": 0.3}),
+    BodyCommand(joint_targets_rad={"HeadYaw": float("nan")}),
 ])
-def test_bad_command_raises_and_changes_nothing(params: SimParams, cmd: RobotCommand) -> None:
+def test_bad_command_raises_and_changes_nothing(params: SimParams, cmd: BodyCommand) -> None:
     sim = SimPair(params)
     before = sim.state()
     with pytest.raises(ValueError):
@@ -219,9 +219,9 @@ def test_bad_command_raises_and_changes_nothing(params: SimParams, cmd: RobotCom
 
 def test_out_of_limits_and_out_of_reach_are_clamped_and_reported(params: SimParams) -> None:
     sim = SimPair(params)
-    sim.apply_command(0, RobotCommand(joint_targets_rad={"HeadYaw": 9.0}))
+    sim.apply_command(0, BodyCommand(joint_targets_rad={"HeadYaw": 9.0}))
     assert sim.last_clamped == ("HeadYaw",)
-    sim.apply_command(1, RobotCommand(com_pos_m=np.array([5.0, 3.0])))
+    sim.apply_command(1, BodyCommand(com_pos_m=np.array([5.0, 3.0])))
     for _ in range(5):
         sim.step()
     s = sim.state()

@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 
 from controller.footsteps import Footstep
-from robots.sim_body import RobotBody
-from robots.sim_body import RobotCommand as SimCommand
+from robots.sim_body import BodyCommand, RobotBody
 from robots.swing import DEFAULT_SWING_S, absolute_footsteps, swing_sole_pose
 from server import schemas
 
@@ -42,7 +41,7 @@ def test_swing_is_the_simulator_foot_trajectory() -> None:
     body = RobotBody(0, 0.0, np.zeros(2), {"left": np.array([0.0, 0.05]),
                                            "right": np.array([0.0, -0.05])})
     step = Footstep(0, "left", 0.04, 0.06, 0.1, lift_s=0.1, land_s=0.5)
-    body.apply(SimCommand(footsteps=(step,)))
+    body.apply(BodyCommand(footsteps=(step,)))
     t, dt = 0.0, 0.01
     for _ in range(45):
         body.advance(t, dt, lambda: 0.0)

@@ -4,8 +4,7 @@ import math
 
 import pytest
 
-from controller.sync_fsm import (NO_ADJUSTMENT, StepAdjustment, SyncParams, SyncState,
-                                 classify, update)
+from controller.sync_fsm import NO_ADJUSTMENT, StepAdjustment, SyncParams, SyncState, classify, update
 
 P = SyncParams()   # ε2 = −2 cm, ε1 = −1 cm, ε3 = +1 cm, ε4 = +2 cm
 
@@ -71,9 +70,9 @@ def test_robot1_leading_flips_who_speeds_up():
 
 def test_step_clip_uses_own_frame_limits():
     adj = StepAdjustment(robot1_delta_m=0.2, robot2_delta_m=0.2)
-    assert adj.step_along_axis_m(0, 0.04, P) == pytest.approx(P.step_x_max_m)
+    assert adj.step_along_axis_m(0, 0.04, P) == pytest.approx(P.step_limits.x_max_m)
     # Robot 2 walks backward in its own frame: +axis is its own −x, clipped at −4 cm.
-    assert adj.step_along_axis_m(1, 0.04, P) == pytest.approx(-P.step_x_min_m)
+    assert adj.step_along_axis_m(1, 0.04, P) == pytest.approx(-P.step_limits.x_min_m)
 
 
 def test_hysteresis_prevents_chattering_at_a_threshold():

@@ -13,11 +13,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from robots.backends.base import Backend, BackendError, SensorFrame
-from robots.backends.base import FSR_POS_LEFT_M, FSR_POS_RIGHT_M
+from robots.backends.base import FSR_POS_LEFT_M, FSR_POS_RIGHT_M, Backend, BackendError, SensorFrame
 from robots.nao_model import default_model
 from robots.sim import SimPair, SimSnapshot
-from robots.sim_body import RobotCommand as SimCommand
+from robots.sim_body import BodyCommand
 from robots.swing import absolute_footsteps
 
 log = logging.getLogger("tandem.sim")
@@ -82,7 +81,7 @@ class SimClock:
                                timeout=timeout_s)
             return self.snapshot
 
-    def apply(self, robot: int, cmd: SimCommand) -> None:
+    def apply(self, robot: int, cmd: BodyCommand) -> None:
         with self.lock:
             self.sim.apply_command(robot, cmd)
 
@@ -147,7 +146,7 @@ class SimBackend(ClockedBackend):
     A command's ``hand_offset_m`` (the server's Fig. 15 hand displacement) never reaches the
     simulated hands: the simulator's arm springs (``robots.sim_physics.series_springs``) already
     are the closed-loop compliant arms, so applying the server's displacement on top would count
-    the compliance twice. (``robots.sim_body.RobotCommand.hand_offset_m`` is another thing: a
+    the compliance twice. (``robots.sim_body.BodyCommand.hand_offset_m`` is another thing: a
     shift of the springs' rest point, which no wire command sets.)
     """
 
@@ -177,10 +176,10 @@ class SimBackend(ClockedBackend):
             joint_stiffness=np.full(25, 0.8), fsr_n=fsr,
             imu_angles_rad=np.asarray(r.imu_rpy_rad[:2], dtype=float),
             com_pos_m=np.asarray(r.com_pos_m[:2], dtype=float),
-            com_vel_m_s=np.asarray(r.com_vel_m_per_s, dtype=float),
+            com_vel_m_s=np.asarray(r.com_vel_m_s, dtype=float),
             torso_xyz_m=torso[:3, 3].copy(),
             torso_rpy_rad=np.array([0.0, 0.0, yaw]),
-            walking=bool(np.linalg.norm(r.com_vel_m_per_s) > 1e-3))
+            walking=bool(np.linalg.norm(r.com_vel_m_s) > 1e-3))
 
     def _write(self, positions: list[float], stiffness: list[float]) -> None:
         self.last_written = (positions, stiffness)   # the simulated joints follow its own IK
@@ -189,15 +188,15 @@ class SimBackend(ClockedBackend):
         """Stop in place: cancel the steps not yet lifted and hold the CoM where it is."""
         with self.clock.lock:
             r = self.clock.snapshot.robots[self.i]
-            self.clock.sim.apply_command(self.i, SimCommand(
-                com_pos_m=np.asarray(r.com_pos_m[:2]), com_vel_m_per_s=np.zeros(2),
-                com_acc_m_per_s2=np.zeros(2), footsteps=()))
+            self.clock.sim.apply_command(self.i, BodyCommand(
+                com_pos_m=np.asarray(r.com_pos_m[:2]), com_vel_m_s=np.zeros(2),
+                com_acc_m_s2=np.zeros(2), footsteps=()))
 
     def footsteps(self, steps: Sequence[object]) -> None:
         with self.clock.lock:
             out = absolute_footsteps(steps, self.i, self.clock.sim.t_s)
-            self.clock.sim.apply_command(self.i, SimCommand(footsteps=tuple(out)))
+            self.clock.sim.apply_command(self.i, BodyCommand(footsteps=tuple(out)))
 
     def set_com_ref(self, pos_m: Sequence[float], vel_m_s: Sequence[float]) -> None:
-        self.clock.apply(self.i, SimCommand(com_pos_m=np.asarray(pos_m, dtype=float),
-                                            com_vel_m_per_s=np.asarray(vel_m_s, dtype=float)))
+        self.clock.apply(self.i, BodyCommand(com_pos_m=np.asarray(pos_m, dtype=float),
+                                            com_vel_m_s=np.asarray(vel_m_s, dtype=float)))

@@ -1,0 +1,31 @@
+"""Compile (or load from numba's on-disk cache) every numba kernel of ``robots`` once.
+
+``python -m robots.warm_up`` runs it; ``make run`` / ``make test`` do so after installing, and
+``tests/conftest.py`` before any test, so that no process compiles inside a deadline or a test's
+timeout. It sits above the kernels it warms (``robots.ik_kernels``, the simulator's polygon
+distance), so the kernels import nothing of the modules that use them.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from robots.ik import NaoIK, sample_walking_target
+from robots.sim_physics import signed_distance
+
+
+def warm_up() -> float:
+    """Run each kernel once; returns the seconds it took (~20 s cold, ~1 s from the cache)."""
+    t0 = time.perf_counter()
+    ik = NaoIK()                       # its calibration runs the solve kernel
+    target = sample_walking_target(np.random.default_rng(0))
+    ik.solve(target, warm_start=ik.solve(target))
+    ik.kin.forward(np.zeros(25))
+    signed_distance(np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]), np.zeros(2))
+    return time.perf_counter() - t0
+
+
+if __name__ == "__main__":
+    print(f"robots.warm_up: kinematics kernels ready in {warm_up():.1f} s (compiled once, then cached)")
