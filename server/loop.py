@@ -180,7 +180,7 @@ class ServerLoop:
         def work() -> None:
             try:
                 self._built = (setup, PairController.build(setup.pair, setup.mpc))
-            except Exception as exc:   # noqa: BLE001
+            except Exception as exc:   # noqa: BLE001 - ours raise ValueError, the solvers other types: report, keep the old model
                 self.message = f"rebuild failed: {exc}"
                 log.exception("rebuild failed")
         self._built = None

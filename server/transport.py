@@ -367,7 +367,7 @@ class Node:
         if self._session is not None:
             try:
                 self._session.close()
-            except Exception:      # noqa: BLE001
+            except Exception:      # noqa: BLE001 - zenoh's close raises ZError or others; closing must finish
                 log.exception("closing the zenoh session failed")
             self._session = None
 

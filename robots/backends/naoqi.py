@@ -70,7 +70,7 @@ class NaoqiBackend(Backend):
             self._motion = session.service("ALMotion")
             self._memory = session.service("ALMemory")
             self._session = session
-        except Exception as exc:
+        except Exception as exc:          # noqa: BLE001 - qi raises RuntimeError and others: all mean unreachable
             raise BackendError(f"cannot reach NAOqi at {self.url}: {exc}") from None
         self._next = time.monotonic()
         self._sent_stiffness = self._stiffness = None

@@ -182,6 +182,6 @@ class FakeNaoqi:
         if session is not None:
             try:
                 session.close()
-            except Exception:      # noqa: BLE001
+            except Exception:      # noqa: BLE001 - libqi raises bare RuntimeError and others; closing must finish
                 pass
             time.sleep(0.05)     # libqi can abort at interpreter exit while its threads wind down
