@@ -30,8 +30,8 @@ import dataclasses
 from collections.abc import Sequence
 from typing import Any
 
+from robots.wire.topics import check_pair, relative
 from server.keys import ROLES, common_name
-from server.transport import check_pair
 
 
 @dataclasses.dataclass(frozen=True)
@@ -42,21 +42,21 @@ class Grant:
     alive: str = ""                      # its liveliness token
 
 
-_STATES = ("robot/1/state", "robot/2/state")
-_CMDS = ("robot/1/cmd", "robot/2/cmd")
+_STATES = (relative("state", 1), relative("state", 2))
+_CMDS = (relative("cmd", 1), relative("cmd", 2))
+_OPERATOR = (relative("goal"), relative("params"), relative("estop"), relative("simctl"))
 POLICY: dict[str, Grant] = {
-    "server": Grant(put=(*_CMDS, "server/status", "server/diag"),
-                    subscribe=(*_STATES, "server/goal", "server/params", "server/estop"),
-                    alive="alive/server"),
-    **{f"bridge-{i}": Grant(put=(f"robot/{i}/state",),
-                            subscribe=(f"robot/{i}/cmd", "server/estop"), alive=f"alive/bridge{i}")
+    "server": Grant(put=(*_CMDS, relative("status"), relative("diag")),
+                    subscribe=(*_STATES, *_OPERATOR[:3]), alive="alive/server"),
+    **{f"bridge-{i}": Grant(put=(relative("state", i),),
+                            subscribe=(relative("cmd", i), relative("estop")), alive=f"alive/bridge{i}")
        for i in (1, 2)},
-    "sim": Grant(put=_STATES, subscribe=(*_CMDS, "server/estop", "sim/ctl"), alive="alive/sim"),
-    "console": Grant(put=("server/goal", "server/params", "server/estop", "sim/ctl"),
-                     subscribe=_STATES, alive="alive/console-$*"),
+    "sim": Grant(put=_STATES, subscribe=(*_CMDS, relative("estop"), relative("simctl")),
+                 alive="alive/sim"),
+    "console": Grant(put=_OPERATOR, subscribe=_STATES, alive="alive/console-$*"),
     "recorder": Grant(subscribe=("**",), alive="alive/recorder-$*"),
 }
-EVERYONE_SUBSCRIBE = ("server/status", "server/diag")
+EVERYONE_SUBSCRIBE = (relative("status"), relative("diag"))
 assert set(POLICY) == set(ROLES)
 
 _IN, _OUT = "ingress", "egress"

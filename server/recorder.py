@@ -29,8 +29,9 @@ from typing import TYPE_CHECKING, Any
 import msgspec
 from mcap.writer import CompressionType, Writer
 
+from robots.wire.topics import parse as parse_key
 from server import schemas
-from server.mcap_io import MESSAGE_ENCODING, METADATA_NAME, PROFILE, SCHEMA_ENCODING, STATS_NAME, kind_of_key
+from server.mcap_io import MESSAGE_ENCODING, METADATA_NAME, PROFILE, SCHEMA_ENCODING, STATS_NAME
 
 if TYPE_CHECKING:                      # only annotations: recording offline needs no Zenoh
     import zenoh
@@ -235,7 +236,7 @@ class ZenohRecorder:
     def _on_sample(self, sample: zenoh.Sample) -> None:
         recv_s = time.time()
         key = str(sample.key_expr)
-        what = kind_of_key(self.pair, key)
+        what = parse_key(self.pair, key)
         if what is None:
             with self._lock:
                 self.unknown[key] += 1

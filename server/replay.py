@@ -26,9 +26,17 @@ from typing import Any, BinaryIO
 import msgspec
 from mcap.records import Channel, Header, Message, Schema
 
+from robots.wire.topics import parse as parse_key
 from server import schemas
-from server.mcap_io import (MCAP_MAGIC, MESSAGE_ENCODING, METADATA_NAME, PROFILE,
-                            SCHEMA_ENCODING, STATS_NAME, kind_of_key, scan_records)
+from server.mcap_io import (
+    MCAP_MAGIC,
+    MESSAGE_ENCODING,
+    METADATA_NAME,
+    PROFILE,
+    SCHEMA_ENCODING,
+    STATS_NAME,
+    scan_records,
+)
 
 
 class ReplayError(Exception):
@@ -141,7 +149,7 @@ class Recording:
             if ch.message_encoding != MESSAGE_ENCODING:
                 raise ReplayError(path, f"message encoding {ch.message_encoding!r}, expected "
                                         f"{MESSAGE_ENCODING!r}", channel=ch.topic)
-            key_kind = kind_of_key(pair, ch.topic)
+            key_kind = parse_key(pair, ch.topic)
             if key_kind is None or key_kind[0] != sch.name:
                 raise ReplayError(path, f"topic is not a {sch.name!r} topic of pair {pair!r}",
                                   channel=ch.topic)

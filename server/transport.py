@@ -27,6 +27,18 @@ from typing import TYPE_CHECKING, Any
 
 import zenoh
 
+from robots.wire.topics import (  # noqa: F401 - re-exported for callers not yet moved to topics
+    alive_key,
+    check_pair,
+    cmd_key,
+    diag_key,
+    estop_key,
+    goal_key,
+    params_key,
+    simctl_key,
+    state_key,
+    status_key,
+)
 from server import schemas
 
 if TYPE_CHECKING:
@@ -39,7 +51,6 @@ DEFAULT_LEASE_MS = 500
 DEFAULT_KEEP_ALIVE = 4
 MODES = ("peer", "client", "router")
 CLIENT_CONNECT_TIMEOUT_MS = 30_000       # a client waits this long for its router at start-up
-_PAIR_RE = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 _LOOPBACK_RE = re.compile(
     r"^(tcp|udp|tls)/(127\.\d{1,3}\.\d{1,3}\.\d{1,3}|localhost|\[::1\]):\d{1,5}$")
 
@@ -117,67 +128,6 @@ def default_config(listen: str | Sequence[str] | None = None,
     if identity is not None:
         cfg.insert_json5("transport/link/tls", json.dumps(identity.tls_json()))
     return cfg
-
-
-# --- key expressions -------------------------------------------------------------------------
-
-def check_pair(pair: str) -> str:
-    if not _PAIR_RE.match(pair):
-        raise ValueError(f"pair name {pair!r} must match {_PAIR_RE.pattern}")
-    return pair
-
-
-def _robot(robot: int) -> int:
-    if robot not in (1, 2):
-        raise ValueError(f"robot must be 1 or 2, not {robot!r}")
-    return robot
-
-
-def state_key(pair: str, robot: int) -> str:
-    """``tandem/<pair>/robot/<1|2>/state``: robot side → server, latest-wins."""
-    return f"tandem/{check_pair(pair)}/robot/{_robot(robot)}/state"
-
-
-def cmd_key(pair: str, robot: int) -> str:
-    """``tandem/<pair>/robot/<1|2>/cmd``: server → robot side, never dropped silently."""
-    return f"tandem/{check_pair(pair)}/robot/{_robot(robot)}/cmd"
-
-
-def status_key(pair: str) -> str:
-    """``tandem/<pair>/server/status``."""
-    return f"tandem/{check_pair(pair)}/server/status"
-
-
-def diag_key(pair: str) -> str:
-    """``tandem/<pair>/server/diag``: the controller's per-tick diagnostics."""
-    return f"tandem/{check_pair(pair)}/server/diag"
-
-
-def simctl_key(pair: str) -> str:
-    """``tandem/<pair>/sim/ctl``: disturbance injection and reset for the simulator only."""
-    return f"tandem/{check_pair(pair)}/sim/ctl"
-
-
-def params_key(pair: str) -> str:
-    """``tandem/<pair>/server/params``: operator → server."""
-    return f"tandem/{check_pair(pair)}/server/params"
-
-
-def goal_key(pair: str) -> str:
-    """``tandem/<pair>/server/goal``: operator → server."""
-    return f"tandem/{check_pair(pair)}/server/goal"
-
-
-def estop_key(pair: str) -> str:
-    """``tandem/<pair>/server/estop``: anyone → server and both robot sides."""
-    return f"tandem/{check_pair(pair)}/server/estop"
-
-
-def alive_key(pair: str, role: str) -> str:
-    """``tandem/<pair>/alive/<role>``: one liveliness token per process."""
-    if not _PAIR_RE.match(role):
-        raise ValueError(f"role {role!r} must match {_PAIR_RE.pattern}")
-    return f"tandem/{check_pair(pair)}/alive/{role}"
 
 
 # --- rejected messages -----------------------------------------------------------------------
