@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller.params import _validate, check_range
+from controller.params import check_range, check_ranges
 
 UPPER_ARM_LENGTH_M = 0.105                # nao-facts: UpperArmLength
 FOREARM_HAND_LENGTH_M = 0.05595 + 0.05775  # LowerArmLength + HandOffsetX
@@ -76,7 +76,7 @@ class ImpedanceParams:
     max_displacement_m: float = 0.025
 
     def __post_init__(self) -> None:
-        _validate(self, {
+        check_ranges(self, {
             "stiffness_n_per_m": (0.0, 1e6, True),
             "damping_n_s_per_m": (0.0, 1e6, False),
             "inertia_kg": (0.0, 1e3, False),
@@ -194,7 +194,7 @@ class ArmComplianceParams:
     max_displacement_m: float = 0.025
 
     def __post_init__(self) -> None:
-        _validate(self, {
+        check_ranges(self, {
             "kp1_per_s": (0.0, 1e3, False),
             "kp2_m_per_n": (0.0, 1.0, False),
             "shoulder_error_deadband_rad": (0.0, 0.5, False),

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller.params import GRAVITY_M_PER_S2, _validate, check_range
+from controller.params import GRAVITY_M_S2, check_range, check_ranges
 from controller.se3 import check_transform, inverse, make_transform, midpoint, rot_z
 
 # ---------------------------------------------------------------- mass, eq. 29
@@ -31,7 +31,7 @@ from controller.se3 import check_transform, inverse, make_transform, midpoint, r
 FILTER_MODES = ("lowpass", "mean")
 
 
-def mass_from_vertical_force(force_z_n: float, gravity_m_s2: float = GRAVITY_M_PER_S2
+def mass_from_vertical_force(force_z_n: float, gravity_m_s2: float = GRAVITY_M_S2
                              ) -> float:
     """Eq. 29: m = F_z / g (kg) from the downward hand force F_z (N)."""
     check_range("mass_from_vertical_force", "force_z_n", force_z_n, -1e4, 1e4)
@@ -53,13 +53,13 @@ class MassFilterParams:
     time_constant_s: float = 1.0
     bias_n: float = 0.0
     outlier_clip_n: float = 0.0
-    gravity_m_s2: float = GRAVITY_M_PER_S2
+    gravity_m_s2: float = GRAVITY_M_S2
 
     def __post_init__(self) -> None:
         if self.mode not in FILTER_MODES:
             raise ValueError(f"MassFilterParams.mode must be one of {FILTER_MODES}; "
                              f"got {self.mode!r}")
-        _validate(self, {
+        check_ranges(self, {
             "time_constant_s": (0.0, 1e3, True),
             "bias_n": (-1e3, 1e3, False),
             "outlier_clip_n": (0.0, 1e4, False),

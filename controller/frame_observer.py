@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from controller.params import _validate
+from controller.params import check_ranges
 
 
 @dataclass(frozen=True)
@@ -38,7 +38,7 @@ class FrameObserverParams:
     time_constant_s: float = 0.3
 
     def __post_init__(self) -> None:
-        _validate(self, {"jump_threshold_m": (1e-4, 0.5, False),
+        check_ranges(self, {"jump_threshold_m": (1e-4, 0.5, False),
                          "time_constant_s": (1e-3, 100.0, False)})
 
 

@@ -12,7 +12,7 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
-GRAVITY_M_PER_S2 = 9.81
+GRAVITY_M_S2 = 9.81
 
 
 def check_range(owner: str, name: str, value: float, lo: float, hi: float,
@@ -28,7 +28,8 @@ def check_range(owner: str, name: str, value: float, lo: float, hi: float,
         raise ValueError(f"{text}; got {value!r}")
 
 
-def _validate(obj: object, ranges: dict[str, tuple[float, float, bool]]) -> None:
+def check_ranges(obj: object, ranges: dict[str, tuple[float, float, bool]]) -> None:
+    """check_range for each named field of a parameter dataclass: name → (lo, hi, lo_open)."""
     owner = type(obj).__name__
     for name, (lo, hi, lo_open) in ranges.items():
         check_range(owner, name, getattr(obj, name), lo, hi, lo_open)
@@ -51,7 +52,7 @@ class RobotParams:
     stiffness_y_n_per_m: float = 100.0
 
     def __post_init__(self) -> None:
-        _validate(self, {
+        check_ranges(self, {
             "mass_kg": (0.0, 500.0, True),
             "com_height_m": (0.0, 3.0, True),
             "hand_ref_x_m": (-2.0, 2.0, False),
@@ -87,13 +88,13 @@ class PairParams:
     object_length_m: float = 0.60
     object_width_m: float = 0.20
     sample_period_s: float = 1.0 / 60.0
-    gravity_m_s2: float = GRAVITY_M_PER_S2
+    gravity_m_s2: float = GRAVITY_M_S2
 
     def __post_init__(self) -> None:
         for name in ("robot1", "robot2"):
             if not isinstance(getattr(self, name), RobotParams):
                 raise ValueError(f"PairParams.{name} must be a RobotParams")
-        _validate(self, {
+        check_ranges(self, {
             "load_mass_kg": (0.0, 100.0, False),
             "load_share_robot1": (0.0, 1.0, False),
             "distance_m": (0.0, 10.0, True),
@@ -202,7 +203,7 @@ class MpcParams:
                      "osqp_every_tick"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"MpcParams.{name} must be a bool; got {getattr(self, name)!r}")
-        _validate(self, {
+        check_ranges(self, {
             "q_e": (0.0, 1e6, True),
             "q_x": (0.0, 1e6, False),
             "r": (1e-12, 1e3, False),

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from controller.params import GRAVITY_M_PER_S2
+from controller.params import GRAVITY_M_S2
 from robots.backends.base import cop_from_fsr
 
 # below this share of its own weight on the FSRs, a robot is not standing on them
@@ -25,7 +25,7 @@ MAX_HAND_FORCE_N = 1e3
 
 
 def hand_force_z_n(fsr_n: np.ndarray, robot_mass_kg: float,
-                   gravity_m_s2: float = GRAVITY_M_PER_S2) -> float | None:
+                   gravity_m_s2: float = GRAVITY_M_S2) -> float | None:
     """F_z (N, + down) on the hands from the 8 FSR forces (N), or None when the feet carry less
     than :data:`MIN_WEIGHT_SHARE` of the robot's weight or a reading is not finite."""
     f = np.asarray(fsr_n, dtype=float)
@@ -39,7 +39,7 @@ def hand_force_z_n(fsr_n: np.ndarray, robot_mass_kg: float,
 
 
 def hand_force_xy_n(fsr_n: np.ndarray, fk, robot_mass_kg: float,
-                    gravity_m_s2: float = GRAVITY_M_PER_S2) -> tuple[float, float] | None:
+                    gravity_m_s2: float = GRAVITY_M_S2) -> tuple[float, float] | None:
     """The object's horizontal force on the hands (N, own torso x forward, y left) from the
     feet's centre of pressure, inverting eq. 2 quasi-statically (§8.2.1):
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controller.footsteps import sole_center
-from controller.params import PairParams, _validate
+from controller.params import PairParams, check_ranges
 from robots.ik import NaoIK
 from robots.sim_body import SIDES, BodyCommand, RobotBody, validate_command
 from robots.sim_monitors import MonitorParams, MonitorState, update_monitor
@@ -41,7 +41,7 @@ class DisturbanceParams:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        _validate(self, {"step_error_std_m": (0.0, 0.05, False),
+        check_ranges(self, {"step_error_std_m": (0.0, 0.05, False),
                          "drop_probability": (0.0, 1.0, False)})
         if not (isinstance(self.latency_ticks, int) and 0 <= self.latency_ticks <= 1000):
             raise ValueError(f"DisturbanceParams.latency_ticks must be an integer in "
@@ -79,7 +79,7 @@ class SimParams:
     disturbances: DisturbanceParams = field(default_factory=DisturbanceParams)
 
     def __post_init__(self) -> None:
-        _validate(self, {"load_x_on_table_m": (-5.0, 5.0, False), "lag_s": (0.0, 2.0, False),
+        check_ranges(self, {"load_x_on_table_m": (-5.0, 5.0, False), "lag_s": (0.0, 2.0, False),
                          "ik_com_height_m": (0.15, 0.30, False),
                          "hand_height_rel_com_m": (-0.1, 0.1, False),
                          "step_height_m": (0.0, 0.05, False),
@@ -87,10 +87,10 @@ class SimParams:
         if not (isinstance(self.ik_every_ticks, int) and 1 <= self.ik_every_ticks <= 100):
             raise ValueError(f"SimParams.ik_every_ticks must be an integer in [1, 100]; "
                              f"got {self.ik_every_ticks!r}")
-        _validate(self, {"step_width_m": (0.05, 0.3, False)})
+        check_ranges(self, {"step_width_m": (0.05, 0.3, False)})
         for name in ("load_mass_kg", "span_m", "period_s"):
             if getattr(self, name) is not None:
-                _validate(self, {name: (0.0, 100.0, name != "load_mass_kg")})
+                check_ranges(self, {name: (0.0, 100.0, name != "load_mass_kg")})
 
     def replace(self, **changes: object) -> "SimParams":
         return dataclasses.replace(self, **changes)

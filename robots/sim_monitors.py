@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from controller.params import _validate
+from controller.params import check_ranges
 
 
 @dataclass(frozen=True)
@@ -20,7 +20,7 @@ class MonitorParams:
     arm_limit_m: float = 0.025
 
     def __post_init__(self) -> None:
-        _validate(self, {"fall_time_s": (0.0, 60.0, False), "arm_limit_m": (0.0, 1.0, True)})
+        check_ranges(self, {"fall_time_s": (0.0, 60.0, False), "arm_limit_m": (0.0, 1.0, True)})
 
     def replace(self, **changes: float) -> "MonitorParams":
         return dataclasses.replace(self, **changes)

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controller.params import _validate
+from controller.params import check_ranges
 from robots.sim_physics import clip_to_polygon
 
 ENCODER_COUNT_RAD = 2.0 * math.pi / 4096.0
@@ -34,7 +34,7 @@ class SensorParams:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        _validate(self, {"encoder_noise_counts": (0.0, 100.0, False),
+        check_ranges(self, {"encoder_noise_counts": (0.0, 100.0, False),
                          "fsr_noise_m": (0.0, 0.1, False),
                          "imu_noise_rad": (0.0, 1.0, False),
                          "force_noise_n": (0.0, 100.0, False)})

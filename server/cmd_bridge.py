@@ -19,7 +19,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--backend", choices=("lola", "naoqi", "mock"), default="mock")
     p.add_argument("--lola-socket", default="/tmp/robocup", help="LoLA UNIX socket path")
     p.add_argument("--naoqi-url", default="tcp://127.0.0.1:9559", help="NAOqi address")
-    from server.cmd_serve import add_zenoh_arguments
+    from server.process import add_zenoh_arguments
     add_zenoh_arguments(p, None)     # connects to the server, tcp/127.0.0.1:7447 by default
     p.add_argument("--duration-s", type=float, default=None, help="stop after this many s")
     p.add_argument("--log-level", default="INFO")
@@ -30,8 +30,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the bridge until SIGINT/SIGTERM (or ``--duration-s``); returns an exit code."""
     from robots.backends import make_backend
     from robots.bridge import Bridge, BridgeConfig
-
-    from server.cmd_serve import start_process, zenoh_config
+    from server.process import start_process, zenoh_config
     stop = start_process(args.log_level, "tandem.bridge")
     options = {"lola": {"socket_path": args.lola_socket},
                "naoqi": {"url": args.naoqi_url}, "mock": {}}[args.backend]

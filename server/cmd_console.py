@@ -54,7 +54,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-sim-controls", action="store_true",
                    help="hide the simulation panel (real robots)")
     add_console_args(p)
-    from server.cmd_serve import add_secure_arguments
+    from server.process import add_secure_arguments
     add_secure_arguments(p)
     p.set_defaults(func=run)
 
@@ -75,12 +75,12 @@ def lower_priority(niceness: int = CONSOLE_NICENESS) -> int:
 
 def run(args: argparse.Namespace) -> int:
     lower_priority()
+    from robots.nao_pair import nao_pair
     from server.console import Console
-    from server.pair_controller import nao_pair
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
     host, remote = console_host(args)
-    from server.cmd_serve import identity_of, zenoh_mode
+    from server.process import identity_of, zenoh_mode
     mode = zenoh_mode(args)
     connect = args.connect or (None if mode == "client" else
                                f"tcp/127.0.0.1:{transport.DEFAULT_PORT}")

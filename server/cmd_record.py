@@ -26,7 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "(default an ephemeral loopback port)")
     p.add_argument("--allow-remote", action="store_true",
                    help="allow non-loopback Zenoh endpoints (a real deployment)")
-    from server.cmd_serve import add_secure_arguments
+    from server.process import add_secure_arguments
     add_secure_arguments(p)
     p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
     p.add_argument("--flush-interval", type=float, default=0.5, metavar="S",
@@ -47,7 +47,7 @@ def run_record(args: argparse.Namespace) -> int:
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     deadline = time.monotonic() + args.duration if args.duration else None
     try:
-        from server.cmd_serve import identity_of, zenoh_mode
+        from server.process import identity_of, zenoh_mode
         cfg = default_config(listen=args.listen, connect=args.connect, mode=zenoh_mode(args),
                              identity=identity_of(args, "recorder"),
                              allow_remote=args.allow_remote)

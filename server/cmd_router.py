@@ -52,7 +52,7 @@ def router_config(args: argparse.Namespace):
 
 
 def run(args: argparse.Namespace) -> int:
-    from server.cmd_serve import start_process
+    from server.process import start_process
     if args.pair and not args.secure:
         raise ValueError("--pair only matters with --secure (a plain router serves any pair)")
     cfg, listen, access = router_config(args)

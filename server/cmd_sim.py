@@ -29,7 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="scenario parameter override, as for `tandem scenario`")
     p.add_argument("--json", type=Path, help="write the summary as JSON")
     p.add_argument("--no-progress", action="store_true")
-    from server.cmd_serve import add_zenoh_arguments
+    from server.process import add_zenoh_arguments
     add_zenoh_arguments(p, None)
     p.add_argument("--rate", type=float, default=None,
                    help="simulation rate in real time (Hz; default 60, physics 180)")
@@ -43,7 +43,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run_sim_node(args: argparse.Namespace) -> int:
     """The simulated pair on Zenoh, standing in for the two bridges, in real time."""
     from server import transport
-    from server.cmd_serve import describe_links, start_process, zenoh_config
+    from server.process import describe_links, start_process, zenoh_config
     from server.sim_node import SimNode
     stop = start_process(args.log_level, "tandem.sim")       # the robot side
     cfg = zenoh_config(args, None, "sim", robot_side=True)

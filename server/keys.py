@@ -33,7 +33,7 @@ CERT_DAYS = 365
 
 def common_name(pair: str, role: str) -> str:
     """The identity of ``role`` in ``pair``: its certificate's common name ``<pair>/<role>``."""
-    from server.transport import check_pair
+    from robots.wire.topics import check_pair
     if role not in ROLES:
         raise ValueError(f"role {role!r} is not one of {', '.join(ROLES)}")
     return f"{check_pair(pair)}/{role}"
@@ -162,7 +162,7 @@ def init_keys(keys_dir: str | Path, pairs: Sequence[str] = ("default",), *,
     """Create ``keys_dir``'s CA (unless it exists), the router's certificate for ``hosts`` and
     every role's certificate for each of ``pairs``. Existing certificates are kept unless
     ``renew`` (then re-issued by the same CA). Returns the certificates written."""
-    from server.transport import check_pair
+    from robots.wire.topics import check_pair
     d = Path(keys_dir)
     for pair in pairs:
         check_pair(pair)

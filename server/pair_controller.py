@@ -45,11 +45,12 @@ from controller.footsteps import ReferenceTrack, WalkPlan
 from controller.frame_observer import FrameObserverParams, FrameObserverState, observe
 from controller.model import AXES, coupled_zmp_model
 from controller.mpc import AxisReference, CentralizedController, ControlResult
-from controller.params import MpcParams, PairParams, RobotParams
+from controller.params import MpcParams, PairParams
 from controller.stability import StabilityReport, stability_report
 from controller.sync_fsm import NO_ADJUSTMENT, SyncParams, SyncState
 from controller.sync_fsm import update as fsm_update
 from robots.nao_joints import L_SHOULDER_PITCH, R_SHOULDER_PITCH
+from robots.nao_pair import nao_pair
 from robots.sim_estimation import RelativePoseEstimator
 from server import schemas
 from server.schemas import MAX_PREVIEW
@@ -57,15 +58,6 @@ from server.schemas import MAX_PREVIEW
 REL_SOURCES = ("arms", "com")
 RESEND_AFTER_LIFT_S = 0.1      # shorter than a swing (GaitParams.single_support_s)
 
-
-
-def nao_pair() -> PairParams:
-    """The simulated/real NAO pair: a 0.60 × 0.20 m table held at its short edges, hands 0.1 m
-    ahead of each CoM (so L = 0.8 m between the CoMs), CoM at the height our URDF's legs reach
-    while walking (0.26 m), the paper's masses, stiffnesses and m0."""
-    return PairParams(robot1=RobotParams(com_height_m=0.26, hand_ref_x_m=0.1),
-                      robot2=RobotParams(com_height_m=0.26, hand_ref_x_m=-0.1),
-                      distance_m=0.80, object_length_m=0.60, object_width_m=0.20)
 
 
 @dataclass(frozen=True)

@@ -32,8 +32,9 @@ from controller import planner as lp
 from controller import scenarios
 from controller.model import AXES, coupled_zmp_model
 from controller.sync_fsm import SyncState
+from robots.nao_pair import nao_pair
 from server import schemas
-from server.pair_controller import FixedWalk, PairController, Setup, make_command, nao_pair
+from server.pair_controller import FixedWalk, PairController, Setup, make_command
 
 PAIR_SCENARIOS = ("slip-recover", "slip-recover-r1", "step-error")
 SETTLE_BAND_M = 0.005

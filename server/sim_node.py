@@ -16,9 +16,9 @@ import time
 
 from robots.backends.sim import SimBackend, SimClock
 from robots.bridge import Bridge, BridgeConfig
+from robots.nao_pair import nao_pair
 from robots.sim import DisturbanceParams, SimPair, SimParams
 from server import schemas, transport
-from server.pair_controller import nao_pair
 
 log = logging.getLogger("tandem.sim")
 PHYSICS = ("kinematic", "mujoco")

@@ -31,10 +31,10 @@ from robots.bridge import ARM_JOINTS, Bridge, BridgeConfig, Safety
 from robots.fakes import FakeLola, FakeNaoqi
 from robots.kinematics import default_kinematics
 from robots.nao_joints import JOINT_LIMITS_RAD, LOLA_JOINTS
+from robots.nao_pair import nao_pair
 from robots.sim import SimPair, SimParams
 from robots.swing import sole_pose
 from server import schemas
-from server.pair_controller import nao_pair
 
 KIN = default_kinematics()
 LO, HI = np.array(JOINT_LIMITS_RAD).T

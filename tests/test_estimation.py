@@ -8,11 +8,20 @@ import numpy as np
 import pytest
 
 from controller.estimation import (
-    MassFilterParams, MassFilterState, grasp_transforms, hand_errors, hands_midpoint,
-    mass_filter_step, mass_from_vertical_force, object_in_torso, relative_pose, split_load, tare)
-from controller.params import GRAVITY_M_PER_S2 as G
-from controller.se3 import (
-    exp_so3, inverse, log_so3, make_transform, midpoint, rot_x, rot_y, rot_z)
+    MassFilterParams,
+    MassFilterState,
+    grasp_transforms,
+    hand_errors,
+    hands_midpoint,
+    mass_filter_step,
+    mass_from_vertical_force,
+    object_in_torso,
+    relative_pose,
+    split_load,
+    tare,
+)
+from controller.params import GRAVITY_M_S2 as G
+from controller.se3 import exp_so3, inverse, log_so3, make_transform, midpoint, rot_x, rot_y, rot_z
 
 DT_S = 0.012  # LoLA's 83 Hz
 TABLE_LENGTH_M, TABLE_WIDTH_M = 0.60, 0.20

@@ -9,9 +9,10 @@ import msgspec
 import pytest
 
 from controller.compliance import shoulder_from_hand
+from robots.nao_joints import L_SHOULDER_PITCH, R_SHOULDER_PITCH
 from server import schemas, transport
 from server.loop import ServerLoop
-from server.pair_controller import L_SHOULDER, R_SHOULDER, Setup
+from server.pair_controller import Setup
 
 PAIR = "loop"
 
@@ -39,7 +40,7 @@ class WireNode:
 def robot_state(robot: int, seq: int, force_n: float, shoulder_rad: float) -> schemas.RobotState:
     q = [0.0] * schemas.N_JOINTS
     q[9], q[10], q[11], q[14], q[15], q[16] = -0.45, 0.9, -0.45, -0.45, 0.9, -0.45
-    q[L_SHOULDER] = q[R_SHOULDER] = shoulder_rad
+    q[L_SHOULDER_PITCH] = q[R_SHOULDER_PITCH] = shoulder_rad
     return schemas.RobotState(robot=robot, seq=seq, stamp_s=time.time(), joint_pos_rad=q,
                               joint_stiffness=[0.8] * 25, safety="WALKING", walking=True,
                               hand_force_n=(force_n, 0.0))
@@ -122,7 +123,7 @@ def test_a_lagging_shoulder_motor_moves_the_hands() -> None:
     def state(r, k):
         st = robot_state(r, k, 0.0, 1.30)
         q_d = list(st.joint_pos_rad)
-        q_d[L_SHOULDER] = q_d[R_SHOULDER] = 1.40
+        q_d[L_SHOULDER_PITCH] = q_d[R_SHOULDER_PITCH] = 1.40
         return msgspec.structs.replace(st, joint_target_rad=q_d)
     offsets = _walk_offsets(state)
     for r in (1, 2):

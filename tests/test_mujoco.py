@@ -16,11 +16,11 @@ from controller.params import RobotParams
 from robots.backends.base import BackendError
 from robots.backends.mujoco import MujocoBackend
 from robots.backends.sim import SimClock
+from robots.nao_pair import nao_pair
 from robots.physics.model import PhysicsParams
 from robots.physics.pair import PhysicsPair
 from robots.physics.plant import MujocoPlant
 from robots.sim_physics import load_share_robot1
-from server.pair_controller import nao_pair
 from server.physics_run import run_physics
 
 

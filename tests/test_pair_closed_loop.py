@@ -11,15 +11,16 @@ import msgspec
 import numpy as np
 import pytest
 
+from controller import planner as lp
 from controller.frame_observer import FrameObserverParams, FrameObserverState, observe
 from robots.backends.lola import LolaBackend
 from robots.bridge import Bridge, BridgeConfig, Safety
 from robots.fakes.lola_server import FakeLola
 from robots.force_observer import hand_force_z_n
 from robots.nao_model import default_model
+from robots.nao_pair import nao_pair
 from server import pair_run
-from controller import planner as lp
-from server.pair_controller import PairController, Setup, make_command, nao_pair
+from server.pair_controller import PairController, Setup, make_command
 
 G = 9.81
 

@@ -47,7 +47,7 @@ from functools import lru_cache
 import mujoco
 import numpy as np
 
-from controller.params import PairParams, _validate
+from controller.params import PairParams, check_ranges
 from robots.nao_joints import JOINT_VEL_LIMITS_RAD_S, LOLA_JOINTS
 from robots.nao_model import URDF_PATH
 
@@ -100,7 +100,7 @@ class PhysicsParams:
     load_x_on_table_m: float = 0.0
 
     def __post_init__(self) -> None:
-        _validate(self, {"timestep_s": (1e-4, 0.01, False), "friction": (0.05, 5.0, False),
+        check_ranges(self, {"timestep_s": (1e-4, 0.01, False), "friction": (0.05, 5.0, False),
                          "grip_damping_n_s_per_m": (0.0, 1e3, False),
                          "kp_scale": (1e-3, 100.0, False), "leg_kp_scale": (1e-3, 100.0, False),
                          "torque_scale": (1e-3, 100.0, False),
@@ -109,7 +109,7 @@ class PhysicsParams:
 
 
 def _nao_pair() -> PairParams:
-    from server.pair_controller import nao_pair
+    from robots.nao_pair import nao_pair
     return nao_pair()
 
 

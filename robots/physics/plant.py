@@ -236,8 +236,8 @@ class KinematicPlant(LockstepPlant):
 
     def __init__(self, pair_params=None, period_s: float = 1.0 / 60.0,
                  robot_cycles: int = 1):
+        from robots.nao_pair import nao_pair
         from robots.sim import SimPair, SimParams
-        from server.pair_controller import nao_pair
         super().__init__(SimPair(SimParams(pair=pair_params or nao_pair())),
                          lambda clock, robot, now: SimBackend(clock, robot), period_s,
                          robot_cycles)
