@@ -23,6 +23,7 @@ import numpy as np
 
 from robots import ik_kernels as K
 from robots import nao_urdf as geo
+from robots.fk_kernels import all_finite, is_rotation
 from robots.kinematics import Forward, NaoKinematics, default_kinematics
 from robots.kinematics import rot_y as _ry
 from robots.kinematics import rot_z as _rz
@@ -93,14 +94,14 @@ def _finite(name: str, value: object, shape: tuple[int, ...]) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
     if arr.shape != shape:
         raise ValueError(f"IK target {name}: expected shape {shape}, got {arr.shape}")
-    if not K.all_finite(arr):
+    if not all_finite(arr):
         raise ValueError(f"IK target {name} contains NaN or inf: {arr.tolist()}")
     return arr
 
 
 def _pose(name: str, value: object) -> np.ndarray:
     T = _finite(name, value, (4, 4))
-    if not K.is_rotation(T, 1e-6):
+    if not is_rotation(T, 1e-6):
         raise ValueError(f"IK target {name}: the 3x3 block is not a rotation matrix")
     return T
 
@@ -190,7 +191,7 @@ class NaoIK:
             raise ValueError("IK target needs torso_in_world or com_in_world_m")
         com_target = _finite("com_in_world_m", target.com_in_world_m, (3,))
         R = _finite("torso_rot_in_world", target.torso_rot_in_world, (3, 3))
-        if not K.is_rotation(R, 1e-6):
+        if not is_rotation(R, 1e-6):
             raise ValueError("IK target torso_rot_in_world is not a rotation matrix")
         return self._kernel(soles, hands, com_target, R, None, world, warm_start, q_free)
 

@@ -1,4 +1,4 @@
-"""Compiled (numba) kernels of the NAO's forward and inverse kinematics.
+"""Compiled (numba) kernels of the NAO's inverse kinematics (the forward ones: ``robots.fk_kernels``).
 
 The math of ``robots.kinematics`` and ``robots.ik`` lives here as plain loops over floats and
 small arrays, compiled once (and cached on disk) by numba: a whole-body IK solve costs tens of
@@ -21,6 +21,8 @@ import numba as nb
 import numpy as np
 
 from robots import nao_urdf as geo
+from robots.fk_kernels import dot3, forward, mm, mtv, mv
+from robots.nao_joints import JOINT_BY_NAME
 
 _JIT = dict(cache=True, nogil=True)
 
@@ -31,7 +33,7 @@ HIP_Y, HIP_Z = geo.HIP_OFFSET_Y, geo.HIP_OFFSET_Z
 SHOULDER_Y, SHOULDER_Z = geo.SHOULDER_OFFSET_Y, geo.SHOULDER_OFFSET_Z
 UPPER_ARM, ELBOW_Y = geo.UPPER_ARM_LENGTH, geo.ELBOW_OFFSET_Y
 LOWER_ARM, HAND_X, HAND_Z = geo.LOWER_ARM_LENGTH, geo.HAND_OFFSET_X, geo.HAND_OFFSET_Z
-KNEE_MAX = 2.11255  # rad, KneePitch upper limit (nao-facts)
+KNEE_MAX = JOINT_BY_NAME["LKneePitch"].upper  # rad
 ELBOW_YAW_STEPS = np.array([1.0, 0.85, 0.7, 0.55, 0.4, 0.25, 0.1, 0.0, 1.15, 1.3])
 
 # layout of the packed index vector ``idx`` of NaoIK
@@ -40,100 +42,6 @@ I_ARM, I_LEG, I_HYP, I_SOLE, I_HAND, N_IDX = 0, 10, 20, 21, 23, 25
 F_HANDS_WORLD, F_COM, F_WARM, F_WARM_HANDS = 0, 1, 2, 3
 # errs of ``solve``: foot position l, r; foot rotation l, r; hand l, r; CoM
 N_ERRS = 7
-
-
-@nb.njit(**_JIT)
-def mv(A, x):
-    """A x for a 3x3 (or 3xk leading block) A and a 3-vector x."""
-    out = np.empty(3)
-    for r in range(3):
-        out[r] = A[r, 0] * x[0] + A[r, 1] * x[1] + A[r, 2] * x[2]
-    return out
-
-
-@nb.njit(**_JIT)
-def mtv(A, x):
-    """A^T x for a 3x3 A."""
-    out = np.empty(3)
-    for r in range(3):
-        out[r] = A[0, r] * x[0] + A[1, r] * x[1] + A[2, r] * x[2]
-    return out
-
-
-@nb.njit(**_JIT)
-def mm(A, B):
-    """A B for a 3x3 A and a 3xk B."""
-    out = np.empty((3, B.shape[1]))
-    for r in range(3):
-        for c in range(B.shape[1]):
-            out[r, c] = A[r, 0] * B[0, c] + A[r, 1] * B[1, c] + A[r, 2] * B[2, c]
-    return out
-
-
-@nb.njit(**_JIT)
-def dot3(a, b):
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-@nb.njit(**_JIT)
-def all_finite(a):
-    for x in a.flat:
-        if not isfinite(x):
-            return False
-    return True
-
-
-@nb.njit(**_JIT)
-def is_rotation(T, tol):
-    """True when the leading 3x3 block of ``T`` is orthonormal (within ``tol``) and proper."""
-    for r in range(3):
-        for c in range(3):
-            d = T[r, 0] * T[c, 0] + T[r, 1] * T[c, 1] + T[r, 2] * T[c, 2] - (1.0 if r == c else 0.0)
-            if abs(d) > tol:
-                return False
-    det = (T[0, 0] * (T[1, 1] * T[2, 2] - T[1, 2] * T[2, 1]) - T[0, 1] * (T[1, 0] * T[2, 2] - T[1, 2] * T[2, 0])
-           + T[0, 2] * (T[1, 0] * T[2, 1] - T[1, 1] * T[2, 0]))
-    return det > 0.0
-
-
-@nb.njit(**_JIT)
-def forward(q, kin_i, rod, origin_p, mass_mc, T):
-    """Link poses (n, 4, 4) into ``T`` (torso frame, parents before children) and the CoM."""
-    n = kin_i.shape[0]
-    com = np.zeros(3)
-    total = 0.0
-    L = np.empty((3, 3))
-    for i in range(n):
-        j = kin_i[i, 0]
-        a = q[j] if j >= 0 else 0.0
-        s, c1 = sin(a), 1.0 - cos(a)
-        for r in range(3):
-            for c in range(3):
-                L[r, c] = rod[0, i, r, c] + s * rod[1, i, r, c] + c1 * rod[2, i, r, c]
-        p = kin_i[i, 1]
-        if p < 0:
-            for r in range(3):
-                for c in range(3):
-                    T[i, r, c] = L[r, c]
-                T[i, r, 3] = origin_p[i, r]
-        else:
-            for r in range(3):
-                for c in range(3):
-                    T[i, r, c] = T[p, r, 0] * L[0, c] + T[p, r, 1] * L[1, c] + T[p, r, 2] * L[2, c]
-                T[i, r, 3] = (T[p, r, 3] + T[p, r, 0] * origin_p[i, 0] + T[p, r, 1] * origin_p[i, 1]
-                              + T[p, r, 2] * origin_p[i, 2])
-        T[i, 3, 0], T[i, 3, 1], T[i, 3, 2], T[i, 3, 3] = 0.0, 0.0, 0.0, 1.0
-        m = mass_mc[i, 0]
-        total += m
-        for r in range(3):
-            com[r] += (m * T[i, r, 3] + T[i, r, 0] * mass_mc[i, 1] + T[i, r, 1] * mass_mc[i, 2]
-                       + T[i, r, 2] * mass_mc[i, 3])
-    for r in range(3):
-        com[r] /= total
-    return com
-
-
-# ----------------------------------------------------------------------------- legs
 
 
 @nb.njit(**_JIT)

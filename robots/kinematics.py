@@ -1,7 +1,7 @@
 """Forward kinematics, CoM and Jacobians of the NAO (torso frame is the base).
 
 The kinematic tree is read from the URDF once (``NaoKinematics.__init__``); FK then runs as the
-compiled kernel ``robots.ik_kernels.forward`` (a few microseconds), Jacobians in numpy. Joint vectors are 25 angles (rad) in
+compiled kernel ``robots.fk_kernels.forward`` (a few microseconds), Jacobians in numpy. Joint vectors are 25 angles (rad) in
 LoLA order; positions in m; poses as 4x4 homogeneous matrices. ``T_world_torso`` maps torso
 coordinates to world coordinates.
 """
@@ -15,7 +15,7 @@ from math import cos, sin
 
 import numpy as np
 
-from robots import ik_kernels as _kernels
+from robots import fk_kernels as _kernels
 from robots.nao_joints import COUPLED_JOINT, JOINT_INDEX, N_JOINTS
 from robots.nao_model import NaoModel, as_joint_vector, default_model
 
