@@ -48,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
         connect=[endpoint] if args.secure else None, allow_remote=False, mode=None,
         secure=args.secure, headless=False, console_host=None, console_origin=[],
         console_port=args.console_port, record=args.record, duration=args.duration,
-        log_level=args.log_level, rel_source="com" if args.physics == "mujoco" else "arms")
+        log_level=args.log_level, rel_source="arms")
     try:
         return cmd_serve.run(serve_args)
     finally:

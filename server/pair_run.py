@@ -256,7 +256,7 @@ def scenario_setup(plant: str) -> Setup:
     """The live server's setup. The model plant measures Δ from the reported CoMs (it has no
     arms), and so does the physics: its arm compliance sits in grasp springs on the table,
     which the arm encoders cannot see (README, *Rigid-body physics*)."""
-    return Setup(pair=nao_pair(), rel_source="arms" if plant == "sim" else "com")
+    return Setup(pair=nao_pair(), rel_source="com" if plant == "model" else "arms")
 
 
 def make_plant(plant: str, setup: Setup, step_error_m: tuple[float, float]) -> Plant:

@@ -72,7 +72,7 @@ def run_physics(name: str, params: PhysicsParams | None = None,
     ``setup`` measures Δ as the server does for that plant: from the arm encoders
     (eq. 21–24) for the kinematic simulator, from the reported CoMs for the physics — whose
     arm compliance sits in the grasp springs on the table, which the encoders cannot see."""
-    setup = setup or Setup(rel_source="com" if plant == "mujoco" else "arms")
+    setup = setup or Setup(rel_source="arms")
     lock = make_plant(plant, setup, params, robot_cycles)
     spec = physics_scenario(name, setup)
     margins, torso_z = [], []

@@ -46,12 +46,13 @@ def test_wrong_gain_or_motor_falls_and_is_reported(wrong):
 
 
 def test_static_contact_zmp_matches_the_coupled_model():
-    """Robot 2 displaced 1 cm (springs stretched), held still: each robot's ZMP from its foot
-    contact forces equals eq. 8–9 with the physics' masses, CoMs and hand positions, ±5 mm."""
+    """Robot 2 displaced 1 cm (its arms yield, the hands stay on the table), held still: each
+    robot's ZMP from its foot contact forces equals eq. 8–9 with the physics' masses, CoMs and
+    hand positions, ±5 mm."""
     pair = PhysicsPair(PhysicsParams())
     snap = pair.state()
     q0 = pair.pm.pose.joints_rad
-    grip_x = lambda s: [np.mean([pair.data.site_xpos[g][0] for g in pair.pm.grip_site[i]])  # noqa: E731
+    grip_x = lambda s: [np.mean([pair.data.xpos[h][0] for h in pair._hand_body[i]])  # noqa: E731
                         for i in (0, 1)]
     c0 = [r.com_m[0] for r in snap.robots]
     h0 = [h - c for h, c in zip(grip_x(snap), c0)]        # x^{h,ref}: the hands w.r.t. the CoM
@@ -73,7 +74,9 @@ def test_static_contact_zmp_matches_the_coupled_model():
     model = coupled_zmp_model(base.replace(robot1=robots[0], robot2=robots[1],
                                            distance_m=float(dist)), "x")
     zmp = model.zmp(np.array([r[0].com_m[0], 0.0, 0.0, r[1].com_m[0], 0.0, 0.0]))
-    assert abs(snap.rel_disp_m - 0.01 - (dist - base.distance_m)) < 0.005   # stretched
+    # stretched: the arms pull the robots together, as eq. 1's K_i/2 per hand says
+    pull = [float(rr.hand_force_n[0]) for rr in r]
+    assert snap.rel_disp_m - (dist - base.distance_m) > 0.003 and min(pull[0], -pull[1]) > 0.2, pull
     for i in (0, 1):
         assert abs(r[i].zmp_m[0] - zmp[i]) < 0.005, (i, r[i].zmp_m, zmp)
     # the spring pulls: each ZMP moved towards the partner from where the load alone puts it

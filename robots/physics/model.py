@@ -14,20 +14,22 @@ becomes MuJoCo's joint equality (one motor). Added here:
 - the table: a free body of mass m0 (its CoM ``load_x_on_table_m`` from the centre towards
   robot 2, which sets the load shares by the lever rule), ``object_length_m`` ×
   ``object_width_m`` × 2 cm;
-- the grasp: at each hand the table carries a small grip body on two slide joints (the
-  table's x — the pair's axis — and y) whose springs are the arm compliance of eq. 1: K_i/2
-  per hand, the two hands in parallel giving K_i (``RobotParams.stiffness_x/y_n_per_m``); the
-  springs stay horizontal however the hands pitch. Each hand is tied to its grip by a
-  ``connect`` equality (a ball joint: position only, so four hands do not over-constrain the
-  table's rotation). Vertically and in rotation the grasp is rigid, as in the paper's model
-  (§5: the arms are compliant in the horizontal plane).
+- the grasp: the arm compliance of eq. 1 sits in the arms' joints (Fig. 15's joint-level
+  scheme, :mod:`robots.physics.arms`): each arm's five joints are driven through a joint
+  stiffness matrix that makes the hand yield K_i/2 along the torso's x and y (the two hands in
+  parallel: K_i, ``RobotParams.stiffness_x/y_n_per_m``) and as stiffly as the servos
+  vertically; each hand is tied rigidly to the table by a ``connect`` equality (position:
+  the wrists free, so four hands do not over-constrain the table's rotation). The encoders see
+  the hands yield, so eq. 21–24 measure Δ from them as on the NAO.
 
-Motor figures (:data:`MOTORS`). Legs: Aldebaran's H25 motor table gives the leg motor (type 1)
-a stall torque of 68 mN m and an 8300 rpm no-load speed, with reduction ratios 201.3 (hip
-yaw-pitch, hip roll, ankle roll) and 130.85 (hip, knee, ankle pitch) — these reproduce the
-4.16 and 6.40 rad/s velocity limits of nao-facts.md, so the peak joint torques are 13.7 and
-8.9 N m. Arms and head use smaller motors; 1.5 N m (wrist, hands 0.4 N m) is our estimate.
-Armature: an assumed 1.3 g cm² rotor times the reduction squared. Gains: NAO's motor boards
+Motor figures (:data:`MOTORS`) are ESTIMATES, not sourced: nao-facts.md (our reference) has
+no motor or torque data. Legs: a stall torque of 68 mN m and an 8300 rpm no-load speed for the
+H25 leg motor with reductions 201.3 (hip yaw-pitch, hip roll, ankle roll) and 130.85 (hip,
+knee, ankle pitch) are recalled from Aldebaran's motor table, not checked against it; they are
+consistent with nao-facts' 4.16 and 6.40 rad/s velocity limits (8300 rpm / 201.3 = 4.3 rad/s,
+/ 130.85 = 6.6 rad/s), and give peak joint torques of 13.7 and 8.9 N m. Arms and head: 1.5 N m
+(wrists, hands 0.4 N m), our guess for the smaller motors. Armature: an assumed 1.3 g cm² rotor
+times the reduction squared. Gains: NAO's motor boards
 run a position loop whose torque saturates at stiffness × the peak torque; we take full
 torque at 1/15 rad (3.8°) of error (``kp = 15 τ_max``: 205 / 134 N m/rad at the hip roll /
 knee) and damping on the velocity error, k_v (q̇* − q̇), the target's velocity q̇* taken from
@@ -50,6 +52,7 @@ import numpy as np
 
 from controller.params import PairParams, _validate
 from robots.nao_model import LOLA_JOINT_ORDER, URDF_PATH
+from robots.physics.arms import ArmServo, arm_indices, arm_servo, servo_map
 from server.schemas import JOINT_VEL_LIMITS_RAD_S
 
 ROBOTS = ("r1_", "r2_")
@@ -58,7 +61,6 @@ FOOT_BOX_M = ((-0.047, 0.110), (-0.038, 0.050))      # left sole x, y range in t
 FOOT_HEIGHT_M = 0.04519
 SOLE_THICKNESS_M = 0.01
 TABLE_THICKNESS_M = 0.02
-GRIP_MASS_KG = 0.005
 FINGER_MASS_KG = 0.001     # the URDF's l/r_fingers have no inertial; MuJoCo needs one to move
 
 # joint name suffix → (peak torque N m, armature kg m²); see the module docstring
@@ -84,7 +86,7 @@ def motor(joint: str) -> tuple[float, float]:
 class PhysicsParams:
     """The physics pair. ``pair``: masses of the model (m0), stiffnesses K_i, table size;
     ``timestep_s``: MuJoCo's step; ``friction``: foot–floor Coulomb coefficient;
-    ``grip_damping_n_s_per_m``: damping of each hand's grip springs; ``kp_scale`` /
+    ``kp_scale`` /
     ``leg_kp_scale`` / ``torque_scale``: multiply every gain / the leg gains / the peak
     torques (1 = NAO-like; the tests' wrong gain and weak motors); ``damp_ratio``: the servos'
     damping (MuJoCo's ``dampratio`` at the zero pose); ``load_x_on_table_m``: the table's CoM
@@ -93,7 +95,6 @@ class PhysicsParams:
     pair: PairParams = field(default_factory=lambda: _nao_pair())
     timestep_s: float = 1.0 / 540.0
     friction: float = 1.0
-    grip_damping_n_s_per_m: float = 3.0
     kp_scale: float = 1.0
     leg_kp_scale: float = 1.0
     torque_scale: float = 1.0
@@ -102,7 +103,6 @@ class PhysicsParams:
 
     def __post_init__(self) -> None:
         _validate(self, {"timestep_s": (1e-4, 0.01, False), "friction": (0.05, 5.0, False),
-                         "grip_damping_n_s_per_m": (0.0, 1e3, False),
                          "kp_scale": (1e-3, 100.0, False), "leg_kp_scale": (1e-3, 100.0, False),
                          "torque_scale": (1e-3, 100.0, False),
                          "damp_ratio": (0.0, 100.0, False),
@@ -168,22 +168,25 @@ def _robot_spec(params: PhysicsParams, robot: int, q0: np.ndarray) -> mujoco.MjS
                        density=0.0, rgba=[0.3, 0.3, 0.3, 1.0])
         ankle.add_site(name=f"{side}_sole_site", pos=[0, 0, -FOOT_HEIGHT_M])
     lo = _joint_limits(spec)
-    for name in LOLA_JOINT_ORDER:
-        tau, armature = motor(name)
-        tau *= params.torque_scale
+    servos = arm_servos(params, robot, q0)
+    in_arm = {int(j) for sv in servos for j in sv.joints}
+    for n, name in enumerate(LOLA_JOINT_ORDER):
+        tau = motor(name)[0] * params.torque_scale
         j = spec.joint(name)
-        j.armature = armature
-        leg = any(name.endswith(s) for s in ("HipYawPitch", "HipRoll", "HipPitch", "KneePitch",
-                                             "AnklePitch", "AnkleRoll"))
-        kp = tau / FULL_TORQUE_ERROR_RAD * params.kp_scale * (params.leg_kp_scale if leg else 1.0)
-        a = spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        a.set_to_position(kp=kp, dampratio=params.damp_ratio)
-        a.ctrlrange = list(lo[name])
-        a.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
-        ff = spec.add_actuator(name=name + "_ff", target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        ff.set_to_motor()                                 # k_v × the target's velocity
-        j.actfrclimited = mujoco.mjtLimited.mjLIMITED_TRUE  # both together: the motor's torque
+        j.armature = motor(name)[1]
+        j.actfrclimited = mujoco.mjtLimited.mjLIMITED_TRUE  # all actuators together: the motor
         j.actfrcrange = [-tau, tau]
+        if n in in_arm:
+            continue
+        _add_servo(spec, name, name, mujoco.mjtTrn.mjTRN_JOINT, _kp(params, name),
+                   params.damp_ratio, lo[name])
+    for side, sv in zip(SIDES, servos):                # the arms: tendons along K_q's axes
+        for k in range(len(sv.joints)):
+            tendon = spec.add_tendon(name=f"{side}_arm{k}")
+            for j, coef in zip(sv.joints, sv.directions[:, k]):
+                tendon.wrap_joint(LOLA_JOINT_ORDER[j], float(coef))
+            _add_servo(spec, f"{side}_arm{k}", tendon.name, mujoco.mjtTrn.mjTRN_TENDON,
+                       float(sv.gains[k]), params.damp_ratio, None)
     spec.joint("RHipYawPitch").armature = 0.0          # one motor, carried by the left joint
     return spec
 
@@ -191,6 +194,38 @@ def _robot_spec(params: PhysicsParams, robot: int, q0: np.ndarray) -> mujoco.MjS
 def _joint_limits(spec: mujoco.MjSpec) -> dict[str, tuple[float, float]]:
     return {j.name: (float(j.range[0]), float(j.range[1])) for j in spec.joints
             if j.type == mujoco.mjtJoint.mjJNT_HINGE}
+
+
+def _kp(params: PhysicsParams, name: str) -> float:
+    """The position gain (N m/rad) of joint ``name``'s servo: full torque at
+    :data:`FULL_TORQUE_ERROR_RAD`."""
+    leg = any(name.endswith(s) for s in ("HipYawPitch", "HipRoll", "HipPitch", "KneePitch",
+                                         "AnklePitch", "AnkleRoll"))
+    return (motor(name)[0] * params.torque_scale / FULL_TORQUE_ERROR_RAD * params.kp_scale
+            * (params.leg_kp_scale if leg else 1.0))
+
+
+def arm_servos(params: PhysicsParams, robot: int, q0: np.ndarray) -> list[ArmServo]:
+    """Robot ``robot``'s (0/1) left and right arm stiffness matrices at the posture ``q0``."""
+    r = params.pair.robots[robot]
+    out = []
+    for side in SIDES:
+        idx = [LOLA_JOINT_ORDER[j] for j in arm_indices(side)]
+        out.append(arm_servo(q0, side, np.array([_kp(params, n) for n in idx]),
+                             (0.5 * r.stiffness_x_n_per_m, 0.5 * r.stiffness_y_n_per_m)))
+    return out
+
+
+def _add_servo(spec: mujoco.MjSpec, name: str, target: str, trn: mujoco.mjtTrn, kp: float,
+               damp_ratio: float, ctrlrange: tuple[float, float] | None) -> None:
+    """A position servo on ``target`` (a joint or a tendon) and its velocity feedforward."""
+    a = spec.add_actuator(name=name, target=target, trntype=trn)
+    a.set_to_position(kp=kp, dampratio=damp_ratio)
+    if ctrlrange is not None:
+        a.ctrlrange = list(ctrlrange)
+        a.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    ff = spec.add_actuator(name=name + "_ff", target=target, trntype=trn)
+    ff.set_to_motor()                                 # k_v × the target's velocity
 
 
 def build_spec(params: PhysicsParams, pose: StartPose) -> mujoco.MjSpec:
@@ -215,30 +250,17 @@ def build_spec(params: PhysicsParams, pose: StartPose) -> mujoco.MjSpec:
     table.add_geom(name="table_top", type=mujoco.mjtGeom.mjGEOM_BOX,
                    size=[length / 2, width / 2, TABLE_THICKNESS_M / 2], contype=2,
                    conaffinity=1, density=0.0, rgba=[0.6, 0.43, 0.27, 1.0])
-    table.mass = max(m0 - 4 * GRIP_MASS_KG, 1e-3)     # the four grips ride on it: m0 in all
+    table.mass = m0
     table.ipos = [params.load_x_on_table_m, 0.0, 0.0]
     table.inertia = [table.mass / 12.0 * (width ** 2 + TABLE_THICKNESS_M ** 2),
                      table.mass / 12.0 * (length ** 2 + TABLE_THICKNESS_M ** 2),
                      table.mass / 12.0 * (length ** 2 + width ** 2)]
     table.explicitinertial = True
-    # the grips: on the table where the hands are, springs along the table's x and y
-    from robots.kinematics import default_kinematics
-    kin = default_kinematics()
-    for i, prefix in enumerate(ROBOTS):
-        fk = kin.forward(pose.joints_rad[i])
-        k = (pair.robots[i].stiffness_x_n_per_m, pair.robots[i].stiffness_y_n_per_m)
+    for prefix in ROBOTS:             # the grasp: each hand held on the table where it is
         for side in SIDES:
-            hand = pose.torso_in_world[i] @ fk.pose(f"{side}_hand")
-            grip = table.add_body(name=f"{prefix}{side}_grip", pos=hand[:3, 3] - pose.table_xyz_m)
-            grip.mass, grip.inertia, grip.explicitinertial = GRIP_MASS_KG, [1e-7] * 3, True
-            for a, axis in enumerate("xy"):
-                grip.add_joint(name=f"{prefix}{side}_grip_{axis}", type=mujoco.mjtJoint.mjJNT_SLIDE,
-                               axis=np.eye(3)[a], stiffness=[0.5 * k[a], 0.0, 0.0],
-                               damping=params.grip_damping_n_s_per_m)
-            grip.add_site(name=f"{prefix}{side}_grip_site")
             world.add_equality(name=f"{prefix}{side}_grasp", type=mujoco.mjtEq.mjEQ_CONNECT,
                                objtype=mujoco.mjtObj.mjOBJ_BODY, name1=f"{prefix}{side}_hand",
-                               name2=f"{prefix}{side}_grip", data=np.zeros(12))
+                               name2="table", data=np.zeros(12))
     return world
 
 
@@ -251,8 +273,11 @@ class PairModel:
     qpos0: np.ndarray
     qpos_adr: np.ndarray        # (2, 25) qpos address of each LoLA joint
     dof_adr: np.ndarray         # (2, 25)
-    act: np.ndarray             # (2, 25) actuator ids
+    act: np.ndarray             # (2, 25) actuator id of each channel (arms: the tendons)
     ff_act: np.ndarray          # (2, 25) the servos' velocity feedforward (torque actuators)
+    servo_map: np.ndarray       # (2, 25, 25) channel targets = servo_map @ joint targets
+    jnt_range: np.ndarray       # (2, 25, 2) joint limits, rad
+    arms: tuple                 # per robot: (left, right) ArmServo (the arms' compliance)
     jnt: np.ndarray             # (2, 25) joint ids
     tau_max: np.ndarray         # (25,) N m
     vel_max: np.ndarray         # (25,) rad/s
@@ -260,7 +285,6 @@ class PairModel:
     root_body: np.ndarray       # (2,) torso body ids
     sole_geom: np.ndarray       # (2, 2) robot, side (left, right)
     sole_site: np.ndarray       # (2, 2)
-    grip_site: np.ndarray       # (2, 2)
     table_body: int
     table_qpos: int
     floor_geom: int
@@ -278,11 +302,18 @@ def build(params: PhysicsParams = PhysicsParams()) -> PairModel:
     J, B, G, S, A = (mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_GEOM,
                      mujoco.mjtObj.mjOBJ_SITE, mujoco.mjtObj.mjOBJ_ACTUATOR)
     jid = np.array([[name(J, p + n) for n in LOLA_JOINT_ORDER] for p in ROBOTS])
+    arms = [tuple(arm_servos(params, i, pose.joints_rad[i])) for i in (0, 1)]
+    channels = list(LOLA_JOINT_ORDER)                 # the arm joints' channels: their tendons
+    for side in SIDES:
+        for k, j in enumerate(arm_indices(side)):
+            channels[j] = f"{side}_arm{k}"
     pm = PairModel(
         model=model, pose=pose, qpos0=model.qpos0.copy(),
         qpos_adr=model.jnt_qposadr[jid], dof_adr=model.jnt_dofadr[jid],
-        act=np.array([[name(A, p + n) for n in LOLA_JOINT_ORDER] for p in ROBOTS]),
-        ff_act=np.array([[name(A, p + n + "_ff") for n in LOLA_JOINT_ORDER] for p in ROBOTS]),
+        act=np.array([[name(A, p + c) for c in channels] for p in ROBOTS]),
+        ff_act=np.array([[name(A, p + c + "_ff") for c in channels] for p in ROBOTS]),
+        servo_map=np.stack([servo_map(arms[i]) for i in (0, 1)]), arms=tuple(arms),
+        jnt_range=model.jnt_range[jid].copy(),
         jnt=jid,
         tau_max=np.array([motor(n)[0] for n in LOLA_JOINT_ORDER]) * params.torque_scale,
         vel_max=np.array(JOINT_VEL_LIMITS_RAD_S),
@@ -290,7 +321,6 @@ def build(params: PhysicsParams = PhysicsParams()) -> PairModel:
         root_body=np.array([name(B, p + "torso") for p in ROBOTS]),
         sole_geom=np.array([[name(G, f"{p}{s}_sole") for s in SIDES] for p in ROBOTS]),
         sole_site=np.array([[name(S, f"{p}{s}_sole_site") for s in SIDES] for p in ROBOTS]),
-        grip_site=np.array([[name(S, f"{p}{s}_grip_site") for s in SIDES] for p in ROBOTS]),
         table_body=name(B, "table"), table_qpos=int(model.jnt_qposadr[name(J, "table_root")]),
         floor_geom=name(G, "floor"))
     return pm

@@ -23,6 +23,7 @@ import mujoco
 import numpy as np
 
 from controller.footsteps import convex_hull, sole_corners
+from robots.physics.arms import yield_arm
 from robots.physics.model import PairModel, PhysicsParams, build
 from robots.sim_physics import signed_distance
 from robots.sim_sensors import quantize_encoder
@@ -49,7 +50,6 @@ class RobotPhysics:
     sole_pose: np.ndarray            # (2, 3) world x, y, yaw of each ankle
     zmp_m: np.ndarray                # (2,) CoP of all contacts (nan in the air)
     hand_force_n: np.ndarray         # (3,) the table's force on both hands, world frame
-    hand_disp_m: np.ndarray          # (2, 2) grip springs' extension (side, x/y), m
     fallen: bool
 
     @functools.cached_property
@@ -96,11 +96,13 @@ class PhysicsPair:
         m, pm = self.model, self.pm
         self._eq = np.arange(m.neq)[m.eq_type == mujoco.mjtEq.mjEQ_CONNECT].reshape(2, 2)
         self._hand_body = m.eq_obj1id[self._eq]
-        self._grip_body = m.eq_obj2id[self._eq]
-        self._grip_qpos = np.array([[[m.jnt_qposadr[j] for j in np.flatnonzero(
-            m.jnt_bodyid == b)] for b in row] for row in self._grip_body])      # (2, 2, 2)
+        self._table_body = m.eq_obj2id[self._eq]
         self._tau_rest = self.model.jnt_actfrcrange.copy()
         self._kv = -self.model.actuator_biasprm[pm.act, 2]          # (2, 25) servo damping
+        arm = np.zeros(25, dtype=bool)
+        arm[np.concatenate([sv.joints for sv in pm.arms[0]])] = True
+        self._arm_dof = pm.dof_adr[:, arm]                           # (2, 10)
+        self._arm = arm
         self._ankles = m.geom_bodyid[pm.sole_geom.ravel()]     # robot 1 l, r, robot 2 l, r
         self._ankle_roots = m.body_rootid[self._ankles]
         self._robot_of_eq = np.full(m.neq, -1)               # equality → robot of its grasp
@@ -115,16 +117,19 @@ class PhysicsPair:
         mujoco.mj_resetData(m, d)
         for i in (0, 1):
             d.qpos[pm.qpos_adr[i]] = pm.pose.joints_rad[i]
-            d.ctrl[pm.act[i]] = np.clip(pm.pose.joints_rad[i], *m.actuator_ctrlrange[pm.act[i]].T)
+            d.ctrl[pm.act[i]] = pm.servo_map[i] @ np.clip(pm.pose.joints_rad[i],
+                                                          *pm.jnt_range[i].T)
         # RHipYawPitch follows LHipYawPitch (equality 0/1 are the mimics)
         mujoco.mj_kinematics(m, d)
-        for eq, hand, grip in zip(self._eq.ravel(), self._hand_body.ravel(),
-                                  self._grip_body.ravel()):     # the grasp where the hands are
+        for eq, hand, table in zip(self._eq.ravel(), self._hand_body.ravel(),
+                                   self._table_body.ravel()):   # the grasp where the hands are
             m.eq_data[eq, :3] = 0.0
-            m.eq_data[eq, 3:6] = d.xmat[grip].reshape(3, 3).T @ (d.xpos[hand] - d.xpos[grip])
+            m.eq_data[eq, 3:6] = d.xmat[table].reshape(3, 3).T @ (d.xpos[hand] - d.xpos[table])
         m.jnt_actfrcrange[:] = self._tau_rest
         self._last_target: list = [(None, 0.0), (None, 0.0)]    # per robot: (q*, t)
         mujoco.mj_forward(m, d)
+        for i in (0, 1):                               # the arms hold their own weight
+            d.ctrl[pm.ff_act[i]] = pm.servo_map[i] @ self._hold(i)
         self.t_s = 0.0
         self.tick = 0
         self.fell_at_s: float | None = None
@@ -146,7 +151,7 @@ class PhysicsPair:
                                                         np.isfinite(k).all()):
             raise ValueError("need 25 finite joint targets and stiffnesses")
         pm = self.pm
-        q = np.clip(q, *self.model.actuator_ctrlrange[pm.act[robot]].T)
+        q = np.clip(q, *pm.jnt_range[robot].T)
         t = self.t_s if t_s is None else float(t_s)
         prev_q, prev_t = self._last_target[robot]
         dt = t - prev_t
@@ -154,19 +159,36 @@ class PhysicsPair:
         if prev_q is not None and dt > 1e-6:
             velocity = np.clip((q - prev_q) / dt, -pm.vel_max, pm.vel_max)
         self._last_target[robot] = (q, t)
-        self.data.ctrl[pm.act[robot]] = q
-        self.data.ctrl[pm.ff_act[robot]] = self._kv[robot] * velocity
+        a = pm.servo_map[robot]
+        self.data.ctrl[pm.act[robot]] = a @ q
+        self.data.ctrl[pm.ff_act[robot]] = self._kv[robot] * (a @ velocity) + a @ self._hold(robot)
         tau = np.clip(k, 0.0, 1.0) * pm.tau_max
         self.model.jnt_actfrcrange[pm.jnt[robot]] = np.column_stack([-tau, tau])
 
+    def _hold(self, robot: int) -> np.ndarray:
+        """(25,) joint torques holding the arms' own weight at the present posture (gravity
+        and velocity terms of the arm joints, MuJoCo's ``qfrc_bias``); zero off the arms. The
+        Fig. 15 loop regulates the shoulder's position error about a reference q_e^ref — the
+        error the arm's own weight makes — so only forces at the hands move them."""
+        tau = np.zeros(25)
+        tau[self._arm] = self.data.qfrc_bias[self._arm_dof[robot]]
+        return tau
+
     def slip(self, robot: int, dx_m: float, dy_m: float = 0.0) -> None:
-        """Move one robot by (dx, dy) instantly (§8.1.2's slip): feet and all; the grasp
-        springs take the displacement."""
+        """Move one robot by (dx, dy) instantly (§8.1.2's slip): feet and all, while its hands
+        stay on the table — the compliant arms take the displacement, yielding as they would to
+        the force (:func:`~robots.physics.arms.yield_arm`), so the grasp stays closed."""
         d = np.array([dx_m, dy_m], dtype=float)
-        if not np.all(np.isfinite(d)) or np.abs(d).max() > 1.0:
-            raise ValueError(f"slip must be finite and under 1 m; got {d.tolist()}")
-        a = self.pm.root_qpos[robot]
-        self.data.qpos[a:a + 2] += d
+        if not np.all(np.isfinite(d)) or np.abs(d).max() > 0.1:
+            raise ValueError(f"slip must be finite and under 0.1 m; got {d.tolist()}")
+        pm, qpos = self.pm, self.data.qpos
+        a = pm.root_qpos[robot]
+        rot = self.data.xmat[pm.root_body[robot]].reshape(3, 3)
+        q = qpos[pm.qpos_adr[robot]].copy()
+        for side, servo in zip(("l", "r"), pm.arms[robot]):
+            q = yield_arm(servo, q, side, rot.T @ np.array([-d[0], -d[1], 0.0]))
+        qpos[pm.qpos_adr[robot]] = np.clip(q, *pm.jnt_range[robot].T)
+        qpos[a:a + 2] += d
         mujoco.mj_forward(self.model, self.data)
         self._snap = self._measure()
 
@@ -234,14 +256,12 @@ class PhysicsPair:
             zmp = moment[i].sum(axis=0) / total if total > 0.0 else np.full(2, np.nan)
             tilt = math.acos(max(-1.0, min(1.0, float(rot[2, 2]))))
             fallen = bool(d.xpos[b][2] < FALL_HEIGHT_M or tilt > FALL_TILT_RAD)
-            disp = d.qpos[self._grip_qpos[i]].copy()
             robots.append(RobotPhysics(
                 joint_pos_rad=q, encoders_rad=quantize_encoder(q), torso_in_world=torso,
                 rpy_rad=rpy_from_matrix(rot), gyro_rad_s=rot.T @ d.cvel[b][:3],
                 com_m=d.subtree_com[b].copy(), com_vel_m_s=d.subtree_linvel[b].copy(),
                 foot_force_n=force[i].copy(), foot_cop_m=cop, sole_pose=sole, zmp_m=zmp,
-                hand_force_n=hands[i],
-                hand_disp_m=disp, fallen=fallen))
+                hand_force_n=hands[i], fallen=fallen))
         if self.fell_at_s is None and any(r.fallen for r in robots):
             self.fell_at_s = self.t_s
         tb = pm.table_body
