@@ -69,9 +69,8 @@ def run_physics(name: str, params: PhysicsParams | None = None,
                 robot_cycles: int = ROBOT_CYCLES, plant: str = "mujoco") -> PhysicsRun:
     """Run scenario ``name`` closed loop through a plant with the server's pair loop
     (:func:`server.pair_run.run_pair_scenario`); stops early once a robot fell. The default
-    ``setup`` measures Δ as the server does for that plant: from the arm encoders
-    (eq. 21–24) for the kinematic simulator, from the reported CoMs for the physics — whose
-    arm compliance sits in the grasp springs on the table, which the encoders cannot see."""
+    ``setup`` measures Δ as the server does: from the arm encoders (eq. 21–24), for both
+    plants (the physics' arm compliance is in the arms' joints, which the encoders see)."""
     setup = setup or Setup(rel_source="arms")
     lock = make_plant(plant, setup, params, robot_cycles)
     spec = physics_scenario(name, setup)

@@ -29,10 +29,15 @@ knee, ankle pitch) are recalled from Aldebaran's motor table, not checked agains
 consistent with nao-facts' 4.16 and 6.40 rad/s velocity limits (8300 rpm / 201.3 = 4.3 rad/s,
 / 130.85 = 6.6 rad/s), and give peak joint torques of 13.7 and 8.9 N m. Arms and head: 1.5 N m
 (wrists, hands 0.4 N m), our guess for the smaller motors. Armature: an assumed 1.3 g cm² rotor
-times the reduction squared. Gains: NAO's motor boards
-run a position loop whose torque saturates at stiffness × the peak torque; we take full
-torque at 1/15 rad (3.8°) of error (``kp = 15 τ_max``: 205 / 134 N m/rad at the hip roll /
-knee) and damping on the velocity error, k_v (q̇* − q̇), the target's velocity q̇* taken from
+times the reduction squared. Gains (also estimates: the motor boards' position-loop gains are
+not published): NAO's motor boards run a position loop whose torque saturates at stiffness ×
+the peak torque; we take full torque at 1/30 rad (1.9°) of error in the legs (``kp = 30
+τ_max``: 411 / 267 N m/rad at the hip roll / knee) and at 1/15 rad (3.8°) in the arms and
+head. (The legs' gain sets how far the stance leg yields under the body's weight, which
+changes between double and single support: at 15 τ_max each CoM sways ±2.5 mm about its
+reference at the step frequency and the pair's Δ with it, and a slip takes 1.8 s to settle
+within 5 mm, 2.5× the kinematic simulator's; at 30 τ_max 1.2 s; README, *Rigid-body
+physics*.) Damping on the velocity error, k_v (q̇* − q̇), the target's velocity q̇* taken from
 consecutive targets (an actuator per joint adds k_v q̇* to the position actuator's
 kp (q* − q) − k_v q̇), k_v at MuJoCo's ``dampratio`` 1.5 of the joint's inertia in the
 free-floating zero pose. The joint's total actuator torque is limited (``actfrcrange``) to
@@ -71,7 +76,8 @@ MOTORS: dict[str, tuple[float, float]] = {
     "ElbowRoll": (1.5, 0.0005), "HeadYaw": (1.5, 0.0005), "HeadPitch": (1.5, 0.0005),
     "WristYaw": (0.4, 0.0001), "Hand": (0.4, 0.0001),
 }
-FULL_TORQUE_ERROR_RAD = 1.0 / 15.0
+FULL_TORQUE_ERROR_RAD = 1.0 / 15.0        # arms, head: a servo's full torque at this error
+LEG_FULL_TORQUE_ERROR_RAD = 1.0 / 30.0    # legs
 
 
 def motor(joint: str) -> tuple[float, float]:
@@ -198,11 +204,13 @@ def _joint_limits(spec: mujoco.MjSpec) -> dict[str, tuple[float, float]]:
 
 def _kp(params: PhysicsParams, name: str) -> float:
     """The position gain (N m/rad) of joint ``name``'s servo: full torque at
-    :data:`FULL_TORQUE_ERROR_RAD`."""
+    :data:`FULL_TORQUE_ERROR_RAD` (legs: :data:`LEG_FULL_TORQUE_ERROR_RAD`)."""
     leg = any(name.endswith(s) for s in ("HipYawPitch", "HipRoll", "HipPitch", "KneePitch",
                                          "AnklePitch", "AnkleRoll"))
-    return (motor(name)[0] * params.torque_scale / FULL_TORQUE_ERROR_RAD * params.kp_scale
-            * (params.leg_kp_scale if leg else 1.0))
+    if leg:
+        return (motor(name)[0] * params.torque_scale / LEG_FULL_TORQUE_ERROR_RAD
+                * params.kp_scale * params.leg_kp_scale)
+    return motor(name)[0] * params.torque_scale / FULL_TORQUE_ERROR_RAD * params.kp_scale
 
 
 def arm_servos(params: PhysicsParams, robot: int, q0: np.ndarray) -> list[ArmServo]:

@@ -103,6 +103,7 @@ class PhysicsPair:
         arm[np.concatenate([sv.joints for sv in pm.arms[0]])] = True
         self._arm_dof = pm.dof_adr[:, arm]                           # (2, 10)
         self._arm = arm
+        self._q_lo, self._q_hi = pm.jnt_range[..., 0], pm.jnt_range[..., 1]
         self._ankles = m.geom_bodyid[pm.sole_geom.ravel()]     # robot 1 l, r, robot 2 l, r
         self._ankle_roots = m.body_rootid[self._ankles]
         self._robot_of_eq = np.full(m.neq, -1)               # equality → robot of its grasp
@@ -126,6 +127,7 @@ class PhysicsPair:
             m.eq_data[eq, :3] = 0.0
             m.eq_data[eq, 3:6] = d.xmat[table].reshape(3, 3).T @ (d.xpos[hand] - d.xpos[table])
         m.jnt_actfrcrange[:] = self._tau_rest
+        self._stiffness = [np.full(25, np.nan), np.full(25, np.nan)]   # none set yet
         self._last_target: list = [(None, 0.0), (None, 0.0)]    # per robot: (q*, t)
         mujoco.mj_forward(m, d)
         for i in (0, 1):                               # the arms hold their own weight
@@ -151,19 +153,21 @@ class PhysicsPair:
                                                         np.isfinite(k).all()):
             raise ValueError("need 25 finite joint targets and stiffnesses")
         pm = self.pm
-        q = np.clip(q, *pm.jnt_range[robot].T)
+        q = np.minimum(np.maximum(q, self._q_lo[robot]), self._q_hi[robot])
         t = self.t_s if t_s is None else float(t_s)
         prev_q, prev_t = self._last_target[robot]
         dt = t - prev_t
         velocity = np.zeros(25)
         if prev_q is not None and dt > 1e-6:
-            velocity = np.clip((q - prev_q) / dt, -pm.vel_max, pm.vel_max)
+            velocity = np.minimum(np.maximum((q - prev_q) / dt, -pm.vel_max), pm.vel_max)
         self._last_target[robot] = (q, t)
         a = pm.servo_map[robot]
         self.data.ctrl[pm.act[robot]] = a @ q
         self.data.ctrl[pm.ff_act[robot]] = self._kv[robot] * (a @ velocity) + a @ self._hold(robot)
-        tau = np.clip(k, 0.0, 1.0) * pm.tau_max
-        self.model.jnt_actfrcrange[pm.jnt[robot]] = np.column_stack([-tau, tau])
+        if not np.array_equal(k, self._stiffness[robot]):      # the torque limits: on change
+            self._stiffness[robot] = k.copy()
+            tau = np.minimum(np.maximum(k, 0.0), 1.0) * pm.tau_max
+            self.model.jnt_actfrcrange[pm.jnt[robot]] = np.column_stack([-tau, tau])
 
     def _hold(self, robot: int) -> np.ndarray:
         """(25,) joint torques holding the arms' own weight at the present posture (gravity
@@ -230,38 +234,48 @@ class PhysicsPair:
         ne = d.ne                                      # equality rows come first in efc
         robot = self._robot_of_eq[d.efc_id[:ne]]
         force = d.efc_force[:ne]
-        return np.array([force[robot == i].reshape(-1, 3).sum(axis=0) for i in (0, 1)])
+        out = np.zeros((2, 3))
+        for i in (0, 1):
+            out[i] = force[robot == i].reshape(-1, 3).sum(axis=0)
+        return out
 
     def _measure(self) -> PhysicsSnapshot:
+        """Both robots at once (one array operation per quantity, not one per robot)."""
         m, d, pm = self.model, self.data, self.pm
         mujoco.mj_subtreeVel(m, d)
         force, moment = self._contacts()
         hands = self._hand_forces()
+        b = pm.root_body
+        rot = d.xmat[b].reshape(2, 3, 3)
+        pos = d.xpos[b]
+        q = d.qpos[pm.qpos_adr]                                       # (2, 25)
+        enc = quantize_encoder(q)
+        site_rot = d.site_xmat[pm.sole_site]                          # (2, 2, 9)
+        sole = np.concatenate([d.site_xpos[pm.sole_site][..., :2],
+                               np.arctan2(site_rot[..., 3], site_rot[..., 0])[..., None]], axis=2)
+        loaded = force >= MIN_FOOT_FORCE_N
+        cop = np.where(loaded[..., None], moment / np.where(loaded, force, 1.0)[..., None],
+                       np.nan)
+        total = force.sum(axis=1)
+        zmp = np.where((total > 0.0)[:, None],
+                       moment.sum(axis=1) / np.where(total > 0.0, total, 1.0)[:, None], np.nan)
+        tilt = np.arccos(np.clip(rot[:, 2, 2], -1.0, 1.0))
+        fallen = (pos[:, 2] < FALL_HEIGHT_M) | (tilt > FALL_TILT_RAD)
+        roll = np.arctan2(rot[:, 2, 1], rot[:, 2, 2])
+        pitch = np.arcsin(np.clip(-rot[:, 2, 0], -1.0, 1.0))
+        yaw = np.arctan2(rot[:, 1, 0], rot[:, 0, 0])
+        gyro = np.einsum("nji,nj->ni", rot, d.cvel[b][:, :3])
+        com, com_vel = d.subtree_com[b], d.subtree_linvel[b]
         robots = []
         for i in (0, 1):
-            b = pm.root_body[i]
-            rot = d.xmat[b].reshape(3, 3)
             torso = np.eye(4)
-            torso[:3, :3], torso[:3, 3] = rot, d.xpos[b]
-            q = d.qpos[pm.qpos_adr[i]].copy()
-            sole = np.zeros((2, 3))
-            cop = np.full((2, 2), np.nan)
-            for s in (0, 1):
-                site = pm.sole_site[i, s]
-                sr = d.site_xmat[site].reshape(3, 3)
-                sole[s] = (*d.site_xpos[site][:2], math.atan2(sr[1, 0], sr[0, 0]))
-                if force[i, s] >= MIN_FOOT_FORCE_N:
-                    cop[s] = moment[i, s] / force[i, s]
-            total = float(force[i].sum())
-            zmp = moment[i].sum(axis=0) / total if total > 0.0 else np.full(2, np.nan)
-            tilt = math.acos(max(-1.0, min(1.0, float(rot[2, 2]))))
-            fallen = bool(d.xpos[b][2] < FALL_HEIGHT_M or tilt > FALL_TILT_RAD)
+            torso[:3, :3], torso[:3, 3] = rot[i], pos[i]
             robots.append(RobotPhysics(
-                joint_pos_rad=q, encoders_rad=quantize_encoder(q), torso_in_world=torso,
-                rpy_rad=rpy_from_matrix(rot), gyro_rad_s=rot.T @ d.cvel[b][:3],
-                com_m=d.subtree_com[b].copy(), com_vel_m_s=d.subtree_linvel[b].copy(),
-                foot_force_n=force[i].copy(), foot_cop_m=cop, sole_pose=sole, zmp_m=zmp,
-                hand_force_n=hands[i], fallen=fallen))
+                joint_pos_rad=q[i], encoders_rad=enc[i], torso_in_world=torso,
+                rpy_rad=np.array([roll[i], pitch[i], yaw[i]]), gyro_rad_s=gyro[i],
+                com_m=com[i], com_vel_m_s=com_vel[i], foot_force_n=force[i],
+                foot_cop_m=cop[i], sole_pose=sole[i], zmp_m=zmp[i], hand_force_n=hands[i],
+                fallen=bool(fallen[i])))
         if self.fell_at_s is None and any(r.fallen for r in robots):
             self.fell_at_s = self.t_s
         tb = pm.table_body
