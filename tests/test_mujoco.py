@@ -8,20 +8,21 @@ import time
 
 import numpy as np
 import pytest
+from procs import running_pair, wait_for
+from test_server_e2e import goal, start
 
 from controller.model import coupled_zmp_model
 from controller.params import RobotParams
-from procs import running_pair, wait_for
 from robots.backends.base import BackendError
 from robots.backends.mujoco import MujocoBackend
 from robots.backends.sim import SimClock
 from robots.physics.model import PhysicsParams
 from robots.physics.pair import PhysicsPair
 from robots.physics.plant import MujocoPlant
+from robots.sim_estimation import RelativePoseEstimator
 from robots.sim_physics import load_share_robot1
 from server.pair_controller import nao_pair
 from server.physics_run import run_physics
-from test_server_e2e import goal, start
 
 
 def stand(plant: MujocoPlant, seconds: float) -> None:
@@ -113,6 +114,32 @@ def test_pair_walks_behind_the_bridges_without_falling():
     assert run.torso_z_m.min() > 0.28
 
 
+def test_arm_encoders_measure_delta_in_physics():
+    """The compliance is in the arms' joints (Fig. 15), so Δ from the arm encoders on the wire
+    (eq. 21–24, the server's ``rel_source="arms"``) agrees with the true Δ within 2 mm while
+    the pair walks, through robot 2's 2 cm slip and back (max error measured: 1.1 mm)."""
+    from server.pair_run import pair_scenario, run_pair_scenario, scenario_setup
+    setup = scenario_setup("mujoco")
+    assert setup.rel_source == "arms"
+    pair = setup.pair
+    est = RelativePoseEstimator(pair.object_length_m, pair.object_width_m, pair.object_length_m)
+    err, true = [], []
+
+    def observe(plant, truth):
+        states = plant.states()
+        e = est.estimate(np.asarray(states[0].joint_pos_rad), np.asarray(states[1].joint_pos_rad))
+        err.append(float(e.com_offset_m[0]) - pair.distance_m - truth["rel_disp_m"])
+        true.append(truth["rel_disp_m"])
+        return False
+    res = run_pair_scenario(pair_scenario("slip-recover"), "mujoco", setup, observe=observe,
+                            duration_s=4.0)
+    assert not res.metrics["fell"] and max(true) > 0.015, max(true)   # walked, slipped
+    assert max(abs(e) for e in err) < 0.002, max(abs(e) for e in err)
+    # the server measured the same: its Δ_meas (one tick earlier) follows the true Δ
+    meas = res.rel_disp_measured_m[1:]
+    assert np.nanmax(np.abs(meas - res.rel_disp_true_m[:-1])) < 0.003
+
+
 def test_kinematic_plant_runs_the_same_loop():
     """The kinematic simulator behind the same bridges and loop: its CoMs follow their
     references, so Δ stays within a millimetre; it cannot fall, its monitors would say so."""
@@ -144,21 +171,34 @@ def test_bad_targets_are_refused_and_change_nothing():
 
 
 def test_live_physics_pair_walks_to_a_goal(tmp_path):
-    """`tandem sim --physics mujoco` with `tandem serve` on loopback: a goal 9 cm ahead."""
-    with running_pair(tmp_path, server_args=("--headless", "--rel-source", "com"),
+    """`tandem sim --physics mujoco` with `tandem serve` on loopback (Δ from the arm encoders,
+    the default): a goal 9 cm ahead. The robot side runs on the physics' time, so on a loaded
+    machine the walk takes longer in wall time; the test waits on the robots' states — walked
+    more than halfway, then standing — with a deadline only against a hang, and then checks
+    where they stopped."""
+    with running_pair(tmp_path, server_args=("--headless",),
                       sim_args=("--physics", "mujoco")) as pair:
         w = start(pair)
         assert [w.last_state(r).backend for r in (1, 2)] == ["mujoco", "mujoco"]
         x0 = [w.last_state(r).com_pos_m[0] for r in (1, 2)]
+        t0 = time.monotonic()
         goal(pair, 1, pose=(0.4 + 0.09, 0.0, 0.0))
 
-        def arrived():
+        def moved(frac: float) -> bool:
             s = [w.last_state(r) for r in (1, 2)]
-            return all(abs(s[i].com_pos_m[0] - x0[i] - 0.09) < 0.02 for i in (0, 1)) and \
-                not any(st.walking for st in s)
-        t0 = time.monotonic()
-        assert wait_for(arrived, 30.0, 0.1), \
+            return all(s[i].com_pos_m[0] - x0[i] > frac * 0.09 for i in (0, 1))
+
+        def stopped() -> bool:
+            s = [w.last_state(r) for r in (1, 2)]
+            halted = any(st.safety not in ("IDLE", "WALKING") for st in s)
+            return halted or (moved(0.5) and not any(st.walking for st in s))
+        assert wait_for(stopped, 300.0, 0.1), \
             f"{[w.last_state(r).com_pos_m for r in (1, 2)]}\n{pair.log('sim')}"
+        s = [w.last_state(r) for r in (1, 2)]
+        assert all(st.safety in ("IDLE", "WALKING") for st in s), \
+            f"{[st.safety for st in s]}\n{pair.log('server')}\n{pair.log('sim')}"
+        assert all(abs(s[i].com_pos_m[0] - x0[i] - 0.09) < 0.02 for i in (0, 1)), \
+            [st.com_pos_m for st in s]
         with w.lock:
             z = [m.torso_xyz_m[2] for r in (1, 2) for t, m in w.states[r] if t >= t0]
         assert min(z) > 0.28, min(z)               # upright all along (physics' torso pose)

@@ -110,12 +110,7 @@ def test_the_loop_needs_no_reported_com():
     spec = pair_run.pair_scenario("slip-recover")
     setup = pair_run.scenario_setup("sim")
     with_com = pair_run.run_pair_scenario(spec, "sim", setup=setup)
-    original = pair_run.SimPlant
-    pair_run.SimPlant = NoCom
-    try:
-        without = pair_run.run_pair_scenario(spec, "sim", setup=setup)
-    finally:
-        pair_run.SimPlant = original
+    without = pair_run.run_pair_scenario(spec, NoCom(setup), setup=setup)
     np.testing.assert_allclose(without.rel_disp_true_m, with_com.rel_disp_true_m, atol=1e-9)
     assert without.metrics["settle_s"] is not None and without.metrics["settle_s"] <= 4.0
 

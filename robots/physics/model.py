@@ -48,7 +48,6 @@ stance legs, moving ≈ 10× that inertia, ring at ≈ 4 Hz, and the contact ZMP
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from functools import lru_cache
 
