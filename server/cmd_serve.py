@@ -107,9 +107,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="record every message of the pair to this MCAP file")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S s")
     p.add_argument("--rel-source", choices=("arms", "com"), default="arms",
-                   help="Δ measured from the arm encoders (eq. 21–24, real robots) or from the "
-                        "reported CoMs (the MuJoCo physics: its grasp springs sit on the table, "
-                        "where the encoders cannot see them)")
+                   help="Δ measured from the arm encoders (eq. 21–24: real robots, the "
+                        "kinematic simulator, the MuJoCo physics) or from the reported CoMs "
+                        "(what only a simulator knows)")
     p.add_argument("--log-level", default="INFO")
     p.set_defaults(func=run)
 

@@ -49,7 +49,7 @@ class MujocoBackend(ClockedBackend):
 
     name = "mujoco"
     has_walk_engine = False
-    compliant_grasp = True          # the grip springs are the arms' K_i
+    compliant_grasp = True          # its arm joints are compliant (K_i, Fig. 15)
 
     def __init__(self, clock: SimClock, robot: int,
                  now: Callable[[], float] = time.monotonic):

@@ -113,7 +113,7 @@ class PhysicsPair:
 
     # --- set-up -------------------------------------------------------------------------
     def reset(self) -> None:
-        """The start posture, at rest, springs unloaded; the grasp anchored where the hands are."""
+        """The start posture, at rest, arms unloaded; the grasp anchored where the hands are."""
         m, d, pm = self.model, self.data, self.pm
         mujoco.mj_resetData(m, d)
         for i in (0, 1):
