@@ -108,6 +108,7 @@ class PhysicsPair:
         self._ankle_roots = m.body_rootid[self._ankles]
         self._robot_of_eq = np.full(m.neq, -1)               # equality → robot of its grasp
         self._robot_of_eq[self._eq.ravel()] = np.repeat([0, 1], 2)
+        self._eq_rows = np.empty(0, dtype=int)
         self.distance_m = params.pair.distance_m
         self.reset()
 
@@ -231,12 +232,19 @@ class PhysicsPair:
     def _hand_forces(self) -> np.ndarray:
         """(2, 3): the table's force on each robot's hands (world; z < 0 pulls them down)."""
         d = self.data
-        ne = d.ne                                      # equality rows come first in efc
-        robot = self._robot_of_eq[d.efc_id[:ne]]
-        force = d.efc_force[:ne]
-        out = np.zeros((2, 3))
-        for i in (0, 1):
-            out[i] = force[robot == i].reshape(-1, 3).sum(axis=0)
+        ids = d.efc_id[:d.ne]                          # equality rows come first in efc
+        if not np.array_equal(ids, self._eq_rows):     # (re)build the rows → robot sums
+            self._eq_rows = ids.copy()
+            robot = self._robot_of_eq[ids]
+            self._eq_sum = np.stack([self._rows_of(robot, i) for i in (0, 1)])
+        return self._eq_sum @ d.efc_force[:d.ne]
+
+    @staticmethod
+    def _rows_of(robot: np.ndarray, i: int) -> np.ndarray:
+        """(3, n): sums robot ``i``'s connect rows (x, y, z in turn) of ``n`` equality rows."""
+        rows = np.flatnonzero(robot == i)
+        out = np.zeros((3, len(robot)))
+        out[np.arange(len(rows)) % 3, rows] = 1.0
         return out
 
     def _measure(self) -> PhysicsSnapshot:
@@ -264,7 +272,7 @@ class PhysicsPair:
         roll = np.arctan2(rot[:, 2, 1], rot[:, 2, 2])
         pitch = np.arcsin(np.clip(-rot[:, 2, 0], -1.0, 1.0))
         yaw = np.arctan2(rot[:, 1, 0], rot[:, 0, 0])
-        gyro = np.einsum("nji,nj->ni", rot, d.cvel[b][:, :3])
+        gyro = (rot.transpose(0, 2, 1) @ d.cvel[b][:, :3, None])[..., 0]
         com, com_vel = d.subtree_com[b], d.subtree_linvel[b]
         robots = []
         for i in (0, 1):
