@@ -6,8 +6,9 @@ becomes MuJoCo's joint equality (one motor). Added here:
 
 - a free joint on each torso, placed on the kinematic simulator's standing posture
   (``robots.sim.SimPair``: CoM at z_c, hands on the table, both soles flat);
-- position actuators (one per LoLA joint, 25, in LoLA order) with NAO-like gains and torque
-  limits, and the motors' reflected rotor inertia as joint armature (:data:`MOTORS`);
+- position servos (25 channels in LoLA order: one actuator per joint, the arms' ten joints
+  through tendons, below) with NAO-like gains and torque limits, and the motors' reflected
+  rotor inertia as joint armature (:data:`MOTORS`);
 - foot–floor contact: a sole box per foot, x ∈ [−0.047, 0.110], y ∈ [−0.038, 0.050] in the
   ankle frame (nao-facts.md), Coulomb friction ``friction``; a torso box touches the floor
   only when a robot has fallen; nothing else collides;
