@@ -151,7 +151,6 @@ def _robot_spec(params: PhysicsParams, robot: int, q0: np.ndarray) -> mujoco.MjS
     spec = mujoco.MjSpec.from_file(str(URDF_PATH))
     spec.compiler.fusestatic = False
     spec.compiler.discardvisual = True
-    r = params.pair.robots[robot]
     for side in SIDES:
         fingers = spec.body(f"{side}_fingers")
         fingers.mass, fingers.inertia = FINGER_MASS_KG, [1e-7, 1e-7, 1e-7]
