@@ -286,11 +286,19 @@ def _wanted(command: Command, cfg: PairConfig, p: PlannerParams) -> Pose | None:
     return None if v == (0.0, 0.0, 0.0) else v
 
 
+def max_pair_turn_rad(p: PlannerParams) -> float:
+    """The pair's turn per step (rad): ``max_turn_rad``, and no more than moves each robot,
+    L/2 from the object's centre, sideways by half the lateral step budget (a turn of dθ moves
+    them (L/2)·dθ each way, beyond what one step's clip keeps in formation)."""
+    return min(p.max_turn_rad, p.max_lateral_m / p.distance_m)
+
+
 def _advance(wanted: Pose, side: int, p: PlannerParams) -> Pose:
     """Per-step advance clipped to the planner's limits; lateral only toward ``side``."""
     dy = _clamp(wanted[1], -p.max_lateral_m, p.max_lateral_m) if wanted[1] * side > 0 else 0.0
+    turn = max_pair_turn_rad(p)
     return (_clamp(wanted[0], -p.max_advance_m, p.max_advance_m), dy,
-            _clamp(wanted[2], -p.max_turn_rad, p.max_turn_rad))
+            _clamp(wanted[2], -turn, turn))
 
 
 # --- planning ---------------------------------------------------------------------------------

@@ -276,7 +276,13 @@ class SimPair:
         lim = p.monitors.arm_limit_m
         masses, z_c, k, h_ref = self._masses, self._z_c, self._k, self._h_ref
         rest = (p.grip_span_m, pair.distance_y_m)
-        cw = [b.com_world for b in self.bodies]                 # (3, 2) each
+        # the springs act along the object: work in its frame (x along robot 1 → robot 2)
+        y1, y2 = self.bodies[0].yaw_rad, self.bodies[1].yaw_rad - math.pi
+        yaw_o = math.atan2(math.sin(y1) + math.sin(y2), math.cos(y1) + math.cos(y2))
+        c_o, s_o = math.cos(yaw_o), math.sin(yaw_o)
+        rot = np.array([[c_o, -s_o], [s_o, c_o]])              # object frame → world
+        self.object_yaw_rad = yaw_o
+        cw = [b.com_world @ rot for b in self.bodies]          # (3, 2) each, object frame
         h = [[h_ref[i][a] + float(self.bodies[i].hand_offset_m[a]) for a in (0, 1)] for i in (0, 1)]
         carried = self.load_mass_kg * np.array([self.share(0), self.share(1)])
         self.spring_force = np.zeros(2)
@@ -296,18 +302,19 @@ class SimPair:
                                  spr.force_n, acc0, masses, carried, z_c, g)
             if a == 0:
                 self.acc_object = acc0
-        self.zmp_true = zmp
+        self.zmp_true = zmp @ rot.T                             # back in the world
         self.carried = carried
         z_hand = p.ik_com_height_m + p.hand_height_rel_com_m
         half = 0.5 * pair.object_width_m
         d = self.hand_disp.tolist()
         c1 = cw[0][0].tolist()
-        self.object_pos = np.array([c1[0] + h[0][0] + d[0][0] + 0.5 * p.grip_span_m,
-                                    c1[1] + h[0][1] + d[0][1], z_hand])
+        obj = rot @ np.array([c1[0] + h[0][0] + d[0][0] + 0.5 * p.grip_span_m,
+                              c1[1] + h[0][1] + d[0][1]])
+        self.object_pos = np.array([obj[0], obj[1], z_hand])
         self._hands = []
         for i, b in enumerate(self.bodies):
             ci = cw[i][0].tolist()
-            cx, cy = ci[0] + h[i][0] + d[i][0], ci[1] + h[i][1] + d[i][1]
+            cx, cy = rot @ np.array([ci[0] + h[i][0] + d[i][0], ci[1] + h[i][1] + d[i][1]])
             cz = z_hand + float(b.hand_offset_m[2])
             lx, ly = -math.sin(b.yaw_rad) * half, math.cos(b.yaw_rad) * half
             self._hands.append(np.array([[cx + lx, cy + ly, cz], [cx - lx, cy - ly, cz]]))
@@ -318,7 +325,7 @@ class SimPair:
             if solve:
                 b.solve_ik(self._hands[i])
             poly = b.support_polygon()
-            margin = signed_distance(poly, zmp[i]) if len(poly) >= 3 else -float("inf")
+            margin = signed_distance(poly, self.zmp_true[i]) if len(poly) >= 3 else -float("inf")
             self.monitors[i] = update_monitor(self.monitors[i], p.monitors, margin,
                                               max(abs(d[i][0]), abs(d[i][1])), self.t_s, dt)
         self._measure()
@@ -379,8 +386,10 @@ class SimPair:
                 ik_failures=b.ik_failures, ik_message=b.ik_last_error,
                 world_offset_m=b.offset_m.copy(), commands_dropped=self.dropped[i]))
         obj = np.eye(4)
+        c, s = math.cos(self.object_yaw_rad), math.sin(self.object_yaw_rad)
+        obj[:2, :2] = [[c, -s], [s, c]]
         obj[:3, 3] = self.object_pos
-        load = self.object_pos + np.array([self.load_x_on_table_m, 0.0, 0.0])
+        load = self.object_pos + self.load_x_on_table_m * np.array([c, s, 0.0])
         return SimSnapshot(
             t_s=self.t_s, tick=self.tick, robots=(robots[0], robots[1]), object_in_world=obj,
             load_position_m=load, load_mass_kg=self.load_mass_kg,

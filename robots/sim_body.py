@@ -181,7 +181,22 @@ class RobotBody:
                 self._contact = None
                 landed.append((s, err))
         self._t = t_new
+        self.yaw_rad = self.heading_rad()
         return landed
+
+    def heading_rad(self) -> float:
+        """The torso's heading (rad): the circular mean of both soles' yaws now (a swinging
+        sole's yaw turning with its swing), so the torso turns as the feet do."""
+        yaws = []
+        for side in SIDES:
+            sw = self.swing[side]
+            if sw is None:
+                yaws.append(float(self.feet[side][2]))
+                continue
+            s = min(1.0, max(0.0, (self._t - sw.step.lift_s) / (sw.step.land_s - sw.step.lift_s)))
+            yaws.append(float(sw.start[2]) + s * math.remainder(sw.step.yaw_rad - sw.start[2],
+                                                                2.0 * math.pi))
+        return math.atan2(sum(math.sin(y) for y in yaws), sum(math.cos(y) for y in yaws))
 
     def foot_pose(self, side: str) -> np.ndarray:
         """(4, 4) sole pose in the world now (swinging feet in the air)."""

@@ -45,6 +45,13 @@ from controller.footsteps import ReferenceTrack, WalkPlan
 from controller.frame_observer import FrameObserverParams, FrameObserverState, observe
 from controller.model import AXES, coupled_zmp_model
 from controller.mpc import AxisReference, CentralizedController, ControlResult
+from controller.pair_frame import (
+    pair_frame,
+    planned_yaw,
+    references_to_frame,
+    result_to_world,
+    state_to_frame,
+)
 from controller.params import MpcParams, PairParams
 from controller.stability import StabilityReport, stability_report
 from controller.sync_fsm import NO_ADJUSTMENT, SyncParams, SyncState
@@ -215,6 +222,11 @@ class FixedWalk:
     start_state: dict[str, np.ndarray]      # the pair at t = 0 (eq. 12 state per axis)
 
 
+def _turned(plan: lp.LocalPlan) -> bool:
+    """Whether the plan's heading is anything but 0 (then the tick runs in the pair frame)."""
+    return plan.start.pose[2] != 0.0 or any(st.after.pose[2] != 0.0 for st in plan.steps)
+
+
 class PairController:
     """The central modules for one parameter set; :meth:`swap` installs a rebuilt controller.
     ``walk``: follow a walk planned in advance instead of the receding planner."""
@@ -259,6 +271,7 @@ class PairController:
         if self.walk is not None:
             self.state = {ax: np.array(v, dtype=float) for ax, v in self.walk.start_state.items()}
         self.observer = FrameObserverState()
+        self._t_s = t_s
         self.mass = [MassFilterState(), MassFilterState()]
         self.ctrl.reset()
 
@@ -268,9 +281,15 @@ class PairController:
     # --- measurements ------------------------------------------------------------------------
     @property
     def axis(self) -> np.ndarray:
-        """The pair's axis (robot 1 → robot 2) in the world, (2,)."""
-        yaw = self.plan.start.pose[2]
-        return np.array([math.cos(yaw), math.sin(yaw)])
+        """The pair's axis (robot 1 → robot 2) in the world now, (2,)."""
+        return np.array([math.cos(self.yaw_rad), math.sin(self.yaw_rad)])
+
+    @property
+    def yaw_rad(self) -> float:
+        """The pair's heading now (rad): the plan's, turning through its steps."""
+        if self.walk is not None:
+            return 0.0                  # the §8.1 walks are straight along x
+        return float(planned_yaw(self.plan, np.array([self._t_s]))[0])
 
     def estimator(self) -> RelativePoseEstimator:
         if self._estimator is None:
@@ -355,6 +374,7 @@ class PairController:
         s = self.setup
         clock = time.perf_counter
         t0 = clock()
+        self._t_s = t_s
         rel_meas = self.measured_rel_disp(states)
         adjust = NO_ADJUSTMENT
         if rel_meas is not None:
@@ -382,8 +402,20 @@ class PairController:
         window = track.window(k, n)
         axis_refs = {ax: AxisReference(*window[ax]) if s.mpc.constrain_zmp
                      else AxisReference(window[ax][0]) for ax in AXES}
+        state = self.state
+        frame = None
+        if self.walk is None and _turned(self.plan):   # the model holds with the pair along x
+            period = s.pair.sample_period_s
+            yaws = planned_yaw(self.plan, t_s + period * np.arange(0, n + 1))
+            if np.ptp(yaws) > 0.0 or yaws[0] != 0.0:     # (feet still turning to 0: too)
+                centre = 0.5 * np.array([state["x"][0] + state["x"][3], state["y"][0] + state["y"][3]])
+                frame = pair_frame(yaws[0], yaws[1:], s.pair.distance_m, period, centre)
+                state = state_to_frame(state, frame)
+                axis_refs = references_to_frame(axis_refs, frame)
         t2 = clock()
-        result = self.ctrl.step(self.state, axis_refs)
+        result = self.ctrl.step(state, axis_refs)
+        if frame is not None:
+            result = result_to_world(result, frame)
         t3 = clock()
         stage = {"estimation": t1 - t0, "plan": t2 - t1, "mpc": t3 - t2}
         extra = dict(mass_est_kg=mass_kg, load_share_est_robot1=share,

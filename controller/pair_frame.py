@@ -1,0 +1,213 @@
+"""The frame the coupled model holds in: the pair along x, even while it turns.
+
+The coupled ZMP model (eq. 2–14) and the MPC (eq. 15–20) take the pair's axis as x: the
+object's rest length L lies along x and the eq. 20 bound is on Δ along it. A turning pair
+breaks that in the world's axes: at heading θ the rest separation is L·(cos θ, sin θ), and a
+model with L along world x pulls the robots back into line with x. Each tick therefore runs in
+the *pair frame*:
+
+- rotated by the pair's heading now, θ₀, about the pair's centre now, so that x is the pair's
+  axis at this tick (about the centre, not the world's origin, so that the frames of two
+  ticks differ by millimetres, not by the pair's distance from the origin times ω·dt);
+- with robot 2 in *rest coordinates*: minus its rest offset o(δ) = L·(cos δ − 1, sin δ) for the
+  heading change δ = θ − θ₀ the plan makes by then (zero now, growing over the horizon), so
+  that the model's coupling K(p₂ − p₁ − L·eₓ) is the true K(p₂ − p₁ − L·u(θ)) at every sample.
+  Robot 2's velocity and acceleration lose ȯ and ö, the offset's own motion at the heading rate.
+
+The transform is exact for an isotropic arm stiffness (the paper's K_x = K_y); with different
+K_x, K_y the gains are those of the frame at θ₀. The remaining approximation, the fictitious
+(Coriolis) terms of a frame turning at ω, is of order (z/g)·L·ω² (0.2 mm at 0.1 rad/s).
+Pure functions; angles in rad, positions in m; state blocks are eq. 12's (pos, vel, acc) per
+robot, robot 1 in ``[0:3]`` and robot 2 in ``[3:6]`` of each axis.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from controller.mpc import AxisReference, ControlResult
+from controller.planner import LocalPlan
+
+
+@dataclass(frozen=True)
+class PairFrame:
+    """One tick's pair frame: heading ``yaw_rad`` (θ₀), origin, and robot 2's rest offsets.
+
+    ``rest_m`` (N + 1, 2): o at now and at each horizon sample k = 1 … N (o[0] = 0);
+    ``rest_vel_m_s``, ``rest_acc_m_s2`` (2,): ȯ and ö now; ``next_*``: o, ȯ, ö at k = 1, where the
+    tick's integrated state lands."""
+
+    yaw_rad: float
+    origin_m: np.ndarray          # (2,) the frame's origin in the world (the pair's centre)
+    rest_m: np.ndarray
+    rest_vel_m_s: np.ndarray
+    rest_acc_m_s2: np.ndarray
+    next_rest_m: np.ndarray
+    next_rest_vel_m_s: np.ndarray
+    next_rest_acc_m_s2: np.ndarray
+
+    @property
+    def identity(self) -> bool:
+        """True when the frame is the world's (heading 0, no turn over the horizon)."""
+        return self.yaw_rad == 0.0 and not self.rest_m.any() and not self.rest_vel_m_s.any()
+
+
+def _circular_mean(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.arctan2(np.sin(a) + np.sin(b), np.cos(a) + np.cos(b))
+
+
+def _feet_yaw(feet) -> np.ndarray:
+    """(2 robots, 2 sides) sole yaws of a configuration's ``feet``."""
+    return np.array([[float(feet[r][k][2]) for k in (0, 1)] for r in (0, 1)])
+
+
+def planned_yaw(plan: LocalPlan, times_s: np.ndarray) -> np.ndarray:
+    """The pair's heading (rad, unwrapped) the plan makes at ``times_s``: where its robots'
+    torsos point, each the mean of its soles' yaws (a swinging sole turning linearly from lift
+    to landing), robot 2's less π; the pair's, their circular mean. That is where a NAO's torso
+    points and so where the object is carried, half a step behind the planner's object pose."""
+    times = np.asarray(times_s, dtype=float)
+    yaws = np.broadcast_to(_feet_yaw(plan.start.feet)[..., None], (2, 2, len(times))).copy()
+    for step in plan.steps:
+        y0, y1 = _feet_yaw(step.before.feet), _feet_yaw(step.after.feet)
+        y1 = y0 + np.remainder(y1 - y0 + np.pi, 2.0 * np.pi) - np.pi
+        span = max(step.land_s - step.lift_s, 1e-9)
+        w = np.clip((times - step.lift_s) / span, 0.0, 1.0)
+        live = times >= step.lift_s
+        yaws[..., live] = (y0[..., None] + w[None, None, :] * (y1 - y0)[..., None])[..., live]
+    torso = _circular_mean(yaws[:, 0], yaws[:, 1])                  # (2 robots, T)
+    return np.unwrap(_circular_mean(torso[0], torso[1] - np.pi))
+
+
+def _offset(distance_m: float, delta: np.ndarray, rate: float, accel: float):
+    """o, ȯ, ö of the rest offset L·(u(δ) − eₓ) for heading changes δ, at rate ω and ω̇."""
+    c, s = np.cos(delta), np.sin(delta)
+    rate, accel = np.asarray(rate)[..., None], np.asarray(accel)[..., None]
+    pos = distance_m * np.stack([c - 1.0, s], axis=-1)
+    vel = distance_m * rate * np.stack([-s, c], axis=-1)
+    acc = distance_m * (accel * np.stack([-s, c], axis=-1) - rate**2 * np.stack([c, s], axis=-1))
+    return pos, vel, acc
+
+
+def pair_frame(yaw_now_rad: float, horizon_yaw_rad: np.ndarray, distance_m: float,
+               sample_period_s: float, origin_m: np.ndarray) -> PairFrame:
+    """The frame of a tick from the plan's heading now and at the N horizon samples (rad),
+    about ``origin_m`` (2,) in the world.
+
+    The heading rate and its change come from the samples' differences (ω at now from the
+    first sample, ω̇ from the first two)."""
+    yaws = np.unwrap(np.concatenate([[yaw_now_rad], np.asarray(horizon_yaw_rad, dtype=float)]))
+    delta = yaws - yaws[0]
+    rate = np.gradient(delta, sample_period_s) if len(delta) > 1 else np.zeros(1)
+    accel = np.gradient(rate, sample_period_s) if len(delta) > 2 else np.zeros_like(rate)
+    pos, vel, acc = _offset(distance_m, delta, rate, accel)
+    return PairFrame(float(yaws[0]), np.asarray(origin_m, dtype=float).copy(), pos, vel[0], acc[0],
+                     pos[min(1, len(pos) - 1)], vel[min(1, len(vel) - 1)],
+                     acc[min(1, len(acc) - 1)])
+
+
+def _rotate_blocks(state: dict[str, np.ndarray], yaw: float) -> dict[str, np.ndarray]:
+    """Each (pos, vel, acc) component of both robots rotated by ``yaw`` (x, y axes)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    x, y = np.asarray(state["x"], dtype=float), np.asarray(state["y"], dtype=float)
+    return {"x": c * x - s * y, "y": s * x + c * y}
+
+
+def _shift_positions(state: dict[str, np.ndarray], by: np.ndarray) -> dict[str, np.ndarray]:
+    out = {ax: np.array(v, dtype=float) for ax, v in state.items()}
+    for a, ax in enumerate(("x", "y")):
+        out[ax][[0, 3]] += by[a]
+    return out
+
+
+def state_to_frame(state: dict[str, np.ndarray], frame: PairFrame) -> dict[str, np.ndarray]:
+    """A world state (eq. 12 per axis) in ``frame``: about its origin, rotated by −θ₀, robot 2
+    at rest."""
+    out = _rotate_blocks(_shift_positions(state, -frame.origin_m), -frame.yaw_rad)
+    for a, ax in enumerate(("x", "y")):
+        out[ax][4] -= frame.rest_vel_m_s[a]
+        out[ax][5] -= frame.rest_acc_m_s2[a]
+    return out
+
+
+def next_state_to_world(state: dict[str, np.ndarray], frame: PairFrame) -> dict[str, np.ndarray]:
+    """The tick's integrated state (at k = 1, in ``frame``) back in the world."""
+    out = {ax: np.array(v, dtype=float) for ax, v in state.items()}
+    for a, ax in enumerate(("x", "y")):
+        out[ax][3] += frame.next_rest_m[a]
+        out[ax][4] += frame.next_rest_vel_m_s[a]
+        out[ax][5] += frame.next_rest_acc_m_s2[a]
+    return _shift_positions(_rotate_blocks(out, frame.yaw_rad), frame.origin_m)
+
+
+def _rotate_xy(x: np.ndarray, y: np.ndarray, yaw: float) -> tuple[np.ndarray, np.ndarray]:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return c * x - s * y, s * x + c * y
+
+
+def references_to_frame(refs: dict[str, AxisReference], frame: PairFrame) -> dict[str, AxisReference]:
+    """The horizon's ZMP references in ``frame``: rotated by −θ₀, robot 2's less its rest
+    offset at each sample. Support-polygon bounds become the bounding box of each rotated box
+    (exact at θ₀ = 0 and for feet aligned with the pair, looser in between)."""
+    ox, oy = frame.origin_m
+    rx, ry = _rotate_xy(refs["x"].zmp_ref_m - ox, refs["y"].zmp_ref_m - oy, -frame.yaw_rad)
+    n = rx.shape[0]
+    rest = frame.rest_m[1:n + 1]
+    rx, ry = rx.copy(), ry.copy()
+    rx[:, 1] -= rest[:, 0]
+    ry[:, 1] -= rest[:, 1]
+    lo_x, lo_y, hi_x, hi_y = (refs["x"].zmp_min_m, refs["y"].zmp_min_m,
+                              refs["x"].zmp_max_m, refs["y"].zmp_max_m)
+    if lo_x is None or lo_y is None or hi_x is None or hi_y is None:
+        return {"x": AxisReference(rx), "y": AxisReference(ry)}
+    corners = [_rotate_xy(cx - ox, cy - oy, -frame.yaw_rad)
+               for cx in (lo_x, hi_x) for cy in (lo_y, hi_y)]
+    bx = np.stack([c[0] for c in corners])
+    by = np.stack([c[1] for c in corners])
+    lo = [bx.min(axis=0), by.min(axis=0)]
+    hi = [bx.max(axis=0), by.max(axis=0)]
+    for a in (0, 1):
+        lo[a] = lo[a].copy()
+        hi[a] = hi[a].copy()
+        lo[a][:, 1] -= rest[:, a]
+        hi[a][:, 1] -= rest[:, a]
+    return {"x": AxisReference(rx, lo[0], hi[0]), "y": AxisReference(ry, lo[1], hi[1])}
+
+
+def result_to_world(result: ControlResult, frame: PairFrame) -> ControlResult:
+    """A tick's result (predictions, inputs, Fig. 14 offsets) back in the world; its
+    ``next_state`` too (see :func:`next_state_to_world`)."""
+    if not result.ok or not result.axes:
+        return result
+    px, py = result.axes["x"], result.axes["y"]
+    n = px.predicted_com_m.shape[0]
+    rest = frame.rest_m[1:n + 1]
+
+    def back(ax_arr: np.ndarray, ay_arr: np.ndarray, shift: bool):
+        x, y = ax_arr.copy(), ay_arr.copy()
+        if shift:
+            x[:, 1] += rest[:, 0]
+            y[:, 1] += rest[:, 1]
+        x, y = _rotate_xy(x, y, frame.yaw_rad)
+        return x + frame.origin_m[0], y + frame.origin_m[1]
+
+    com_x, com_y = back(px.predicted_com_m, py.predicted_com_m, True)
+    zmp_x, zmp_y = back(px.predicted_zmp_m, py.predicted_zmp_m, True)
+    jerk_x, jerk_y = _rotate_xy(px.jerk_m_s3, py.jerk_m_s3, frame.yaw_rad)
+    nxt = next_state_to_world({"x": px.next_state, "y": py.next_state}, frame)
+    axes = {
+        "x": dataclasses.replace(px, jerk_m_s3=jerk_x, next_state=nxt["x"],
+                                 predicted_com_m=com_x, predicted_zmp_m=zmp_x),
+        "y": dataclasses.replace(py, jerk_m_s3=jerk_y, next_state=nxt["y"],
+                                 predicted_com_m=com_y, predicted_zmp_m=zmp_y),
+    }
+    offsets = result.zmp_ref_offset_m
+    if offsets:
+        ox, oy = _rotate_xy(np.asarray(offsets["x"], dtype=float),
+                            np.asarray(offsets["y"], dtype=float), frame.yaw_rad)
+        offsets = {"x": ox, "y": oy}
+    return dataclasses.replace(result, axes=axes, zmp_ref_offset_m=offsets)

@@ -1,0 +1,112 @@
+"""The pair frame (controller/pair_frame.py): the MPC of a pair along x serves a pair at any
+heading, and a turning pair's rest geometry holds over the horizon."""
+
+import math
+
+import numpy as np
+import pytest
+
+from controller import planner as lp
+from controller import scenarios
+from controller.model import AXES
+from controller.mpc import AxisReference, CentralizedController
+from controller.pair_frame import (
+    pair_frame,
+    planned_yaw,
+    references_to_frame,
+    result_to_world,
+    state_to_frame,
+)
+from controller.params import MpcParams
+
+
+def _rot(x, y, yaw):
+    c, s = math.cos(yaw), math.sin(yaw)
+    return c * x - s * y, s * x + c * y
+
+
+def _rotate_state(state, yaw):
+    x, y = _rot(state["x"], state["y"], yaw)
+    return {"x": x, "y": y}
+
+
+def _straight_tick():
+    spec = scenarios.scenario("symmetric")
+    _, track = scenarios.walk_plan(spec)
+    mpc = MpcParams()
+    window = track.window(40, mpc.horizon_steps)
+    refs = {ax: AxisReference(window[ax][0]) for ax in AXES}
+    return spec, mpc, scenarios.initial_state(spec.pair), refs
+
+
+@pytest.mark.parametrize("yaw", [0.7, -2.5, math.pi])
+def test_a_rotated_pair_gets_the_rotated_plan(yaw: float) -> None:
+    spec, mpc, state, refs = _straight_tick()
+    straight = CentralizedController(spec.pair, mpc).step(state, refs)
+    assert straight.ok
+    # the same pair and references, turned by yaw about the world's origin
+    state_w = _rotate_state(state, yaw)
+    rx, ry = _rot(refs["x"].zmp_ref_m, refs["y"].zmp_ref_m, yaw)
+    refs_w = {"x": AxisReference(rx), "y": AxisReference(ry)}
+    n = mpc.horizon_steps
+    centre = 0.5 * np.array([state_w["x"][0] + state_w["x"][3], state_w["y"][0] + state_w["y"][3]])
+    frame = pair_frame(yaw, np.full(n, yaw), spec.pair.distance_m, spec.pair.sample_period_s, centre)
+    turned = result_to_world(CentralizedController(spec.pair, mpc).step(
+        state_to_frame(state_w, frame), references_to_frame(refs_w, frame)), frame)
+    assert turned.ok
+    want_next = _rotate_state({ax: straight.axes[ax].next_state for ax in AXES}, yaw)
+    for ax in AXES:
+        np.testing.assert_allclose(turned.axes[ax].next_state, want_next[ax], atol=1e-7)
+    cx, cy = _rot(straight.axes["x"].predicted_com_m, straight.axes["y"].predicted_com_m, yaw)
+    np.testing.assert_allclose(turned.axes["x"].predicted_com_m, cx, atol=1e-7)
+    np.testing.assert_allclose(turned.axes["y"].predicted_com_m, cy, atol=1e-7)
+
+
+def test_a_turning_pair_is_at_rest_in_its_frame() -> None:
+    """Two robots L apart turning rigidly about their centre: in the pair frame robot 2 is
+    robot 1 moved by L along x, at every horizon sample and in velocity."""
+    L, period, omega, n = 0.8, 1 / 60, 0.3, 72
+    centre = np.array([1.0, -2.0])
+    yaw = 0.4 + omega * period * np.arange(n + 1)
+    u = np.stack([np.cos(yaw), np.sin(yaw)], axis=1)
+    v = np.stack([-np.sin(yaw), np.cos(yaw)], axis=1)
+    z1, z2 = centre - 0.5 * L * u, centre + 0.5 * L * u
+    refs = {ax: AxisReference(np.stack([z1[1:, a], z2[1:, a]], axis=1)) for a, ax in enumerate(AXES)}
+    frame = pair_frame(yaw[0], yaw[1:], L, period, centre)
+    local = references_to_frame(refs, frame)
+    np.testing.assert_allclose(local["x"].zmp_ref_m[:, 1] - local["x"].zmp_ref_m[:, 0], L, atol=1e-12)
+    np.testing.assert_allclose(local["y"].zmp_ref_m[:, 1] - local["y"].zmp_ref_m[:, 0], 0.0, atol=1e-12)
+    vel1, vel2 = -0.5 * L * omega * v[0], 0.5 * L * omega * v[0]
+    state = {ax: np.array([z1[0, a], vel1[a], 0.0, z2[0, a], vel2[a], 0.0]) for a, ax in enumerate(AXES)}
+    s = state_to_frame(state, frame)
+    for ax in AXES:                         # robot 2's position less L, velocity equal
+        assert s[ax][4] == pytest.approx(s[ax][1], abs=1e-9)
+    assert s["x"][3] - s["x"][0] == pytest.approx(L, abs=1e-12)
+
+
+def test_planned_heading_turns_with_the_feet() -> None:
+    params = lp.PlannerParams(distance_m=0.8)
+    plan = lp.initial_plan(params, (0.4, 0.0, 0.0))
+    plan = lp.replan(plan, 0.0, lp.VelocityCommand(0.02, 0.0, 0.1), params)
+    t = np.linspace(0.0, 3.0, 200)
+    yaw = planned_yaw(plan, t)
+    assert yaw[0] == pytest.approx(0.0)
+    assert np.all(np.diff(yaw) >= -1e-12)               # turning one way, never back
+    assert yaw[-1] > 0.05
+    last = plan.steps[-1].after
+    torso = [math.atan2(sum(math.sin(f[2]) for f in last.feet[r]),
+                        sum(math.cos(f[2]) for f in last.feet[r])) for r in (0, 1)]
+    end = planned_yaw(plan, np.array([plan.steps[-1].land_s + 1.0]))[0]
+    assert end == pytest.approx(math.remainder(torso[0], 2 * math.pi), abs=1e-9)
+    assert math.remainder(end - (torso[1] - math.pi), 2 * math.pi) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_the_pair_turns_no_faster_than_its_steps_can_follow() -> None:
+    params = lp.PlannerParams(distance_m=0.8)
+    cap = lp.max_pair_turn_rad(params)
+    assert cap == pytest.approx(min(params.max_turn_rad, params.max_lateral_m / 0.8))
+    plan = lp.replan(lp.initial_plan(params, (0.0, 0.0, 0.0)), 0.0,
+                     lp.VelocityCommand(0.0, 0.0, 5.0), params)
+    turns = [abs(math.remainder(st.after.pose[2] - st.before.pose[2], 2 * math.pi))
+             for st in plan.steps]
+    assert max(turns) <= cap + 1e-12
