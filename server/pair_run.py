@@ -45,7 +45,7 @@ from server.plants import (  # noqa: F401
     make_plant,
 )
 
-PAIR_SCENARIOS = ("slip-recover", "slip-recover-r1", "step-error")
+PAIR_SCENARIOS = ("slip-recover", "slip-recover-r1", "step-error", "turn")
 SETTLE_BAND_M = 0.005
 
 
@@ -55,7 +55,8 @@ class PairScenario:
     standing for ``tail_s``; ``slip_time_s`` counts from the start of the walk (s).
     ``slip_robot`` (1/2) is displaced ``slip_m`` along the pair's axis at ``slip_time_s``, as
     the console's *Slip robot N* does (``SimControl`` slip); ``step_error_m`` is added to every
-    landing of each robot along its step (negative: short)."""
+    landing of each robot along its step (negative: short); ``turn_rad_s`` turns the pair
+    while it walks (the planner caps it per step, ``max_pair_turn_rad``)."""
 
     name: str
     n_steps: int = 10
@@ -67,6 +68,7 @@ class PairScenario:
     step_error_m: tuple[float, float] = (0.0, 0.0)
     tail_s: float = 5.0
     walk_s: float | None = None    # walking time (s); None: 1 s plus n_steps step periods
+    turn_rad_s: float = 0.0
 
 
 def pair_scenario(name: str) -> PairScenario:
@@ -76,6 +78,8 @@ def pair_scenario(name: str) -> PairScenario:
         return PairScenario(name, slip_robot=1, slip_m=-0.02)
     if name == "step-error":
         return PairScenario(name, step_error_m=(0.0, -0.005))
+    if name == "turn":            # a quarter turn while walking forward slowly
+        return PairScenario(name, n_steps=28, speed_m_s=0.01, turn_rad_s=0.15)
     raise ValueError(f"unknown scenario {name!r}; choose one of {', '.join(PAIR_SCENARIOS)}")
 
 
@@ -138,7 +142,7 @@ def run_pair_scenario(spec: PairScenario, plant: "str | Plant" = "sim",
             p.slip(spec.slip_robot, spec.slip_m)
             states = p.states()        # what the robots report once slipped
         if spec.stand_s <= t < walk_s:
-            ctrl.set_command(lp.VelocityCommand(spec.speed_m_s))
+            ctrl.set_command(lp.VelocityCommand(spec.speed_m_s, 0.0, spec.turn_rad_s))
         elif t >= walk_s:
             ctrl.set_command(lp.StopCommand())
         out = ctrl.tick(t, period, states)
@@ -183,6 +187,7 @@ def run_pair_scenario(spec: PairScenario, plant: "str | Plant" = "sim",
         "load_mass_true_kg": float(truth["load_mass_kg"]),
         "min_zmp_margin_m": _finite_or_none(truth["min_zmp_margin_m"]),
         "slips_detected": 0 if last_out is None else last_out.slips_detected,
+        "heading_rad": ctrl.yaw_rad,
         "duration_s": float(t_arr[-1]), "ticks": len(rows),
         "sim_wall_s": wall, "realtime_factor": float(t_arr[-1] / wall) if wall > 0 else None,
     }

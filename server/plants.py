@@ -173,7 +173,7 @@ class ModelPlant:
     def truth(self) -> dict[str, float | bool]:
         x = self.true_state()
         c = [self._com_world(i) for i in (0, 1)]
-        rel = float(c[1][0] - c[0][0]) - self.pair.distance_m
+        rel = float(np.linalg.norm(c[1] - c[0])) - self.pair.distance_m   # at any heading
         arm_range = 0.05                           # two NAO arms, ±2.5 cm each
         if self._counted_s != self.t_s:
             self._counted_s = self.t_s

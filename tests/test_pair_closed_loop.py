@@ -200,3 +200,14 @@ def test_the_same_loop_drives_the_physics_through_a_slip():
     assert m["zmp_inside_support_ratio"] >= 0.99, m
     assert m["settle_s"] is not None and m["settle_s"] <= 4.0, m
     assert m["max_abs_rel_disp_true_m"] <= 0.035 and m["slips_detected"] >= 1, m
+
+
+def test_the_pair_turns_a_quarter_together() -> None:
+    """The `turn` scenario on the kinematic simulator: walking and turning at the planner's
+    cap, the pair turns by ~90° and stays within a centimetre of its rest distance (a tick that
+    held the model in the world's axes pulled the robots apart by metres)."""
+    m = pair_run.run_pair_scenario(pair_run.pair_scenario("turn"), "sim").metrics
+    assert m["heading_rad"] > 1.4
+    assert m["max_abs_rel_disp_true_m"] < 0.01
+    assert m["arm_limit_ticks"] == 0
+    assert not m["would_have_fallen"]
