@@ -62,11 +62,11 @@ class VelocityCommand:
 
     vx_m_s: float
     vy_m_s: float = 0.0
-    wz_rad_per_s: float = 0.0
+    wz_rad_s: float = 0.0
 
     def __post_init__(self) -> None:
         _finite("VelocityCommand", vx_m_s=self.vx_m_s, vy_m_s=self.vy_m_s,
-                wz_rad_per_s=self.wz_rad_per_s)
+                wz_rad_s=self.wz_rad_s)
 
 
 @dataclass(frozen=True)
@@ -282,7 +282,7 @@ def _wanted(command: Command, cfg: PairConfig, p: PlannerParams) -> Pose | None:
         return None if _at_goal(cfg, command, p) else \
             relative_pose(cfg.pose, (command.x_m, command.y_m, command.yaw_rad))
     t = p.gait.step_period_s
-    v = (command.vx_m_s * t, 2.0 * command.vy_m_s * t, command.wz_rad_per_s * t)
+    v = (command.vx_m_s * t, 2.0 * command.vy_m_s * t, command.wz_rad_s * t)
     return None if v == (0.0, 0.0, 0.0) else v
 
 
