@@ -74,7 +74,7 @@ class PhysicsSnapshot:
     tick: int
     robots: tuple[RobotPhysics, RobotPhysics]
     table_in_world: np.ndarray       # (4, 4) table centre
-    rel_disp_m: float                # Δ = x_c2 − x_c1 − L (pair axis x)
+    rel_disp_m: float                # Δ = |c2 − c1| − L (the CoMs, at any heading)
     fell: bool                       # latched: a robot fell at some time
     fell_at_s: float | None
 
@@ -289,6 +289,6 @@ class PhysicsPair:
         tb = pm.table_body
         table = np.eye(4)
         table[:3, :3], table[:3, 3] = d.xmat[tb].reshape(3, 3), d.xpos[tb]
-        rel = float(robots[1].com_m[0] - robots[0].com_m[0] - self.distance_m)
+        rel = float(np.hypot(*(robots[1].com_m[:2] - robots[0].com_m[:2]))) - self.distance_m  # any heading
         return PhysicsSnapshot(self.t_s, self.tick, (robots[0], robots[1]), table, rel,
                                self.fell_at_s is not None, self.fell_at_s)
