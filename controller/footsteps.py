@@ -277,8 +277,12 @@ class ReferenceTrack:
         return self.zmp_ref_m.shape[0]
 
     def window(self, k: int, horizon: int) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
-        """Reference, min and max at steps k+1 … k+horizon per axis, holding the last sample."""
-        idx = np.minimum(np.arange(k + 1, k + 1 + horizon), self.n_samples - 1)
+        """Reference, min and max at steps k+1 … k+horizon per axis, holding the last sample
+        (views of the track when the window lies inside it)."""
+        if 0 <= k and k + 1 + horizon <= self.n_samples:
+            idx = slice(k + 1, k + 1 + horizon)
+        else:
+            idx = np.minimum(np.arange(k + 1, k + 1 + horizon), self.n_samples - 1)
         return {ax: (self.zmp_ref_m[idx, :, a], self.zmp_min_m[idx, :, a],
                      self.zmp_max_m[idx, :, a]) for a, ax in enumerate(("x", "y"))}
 
@@ -289,6 +293,20 @@ class ReferenceTrack:
         for a in arrs:
             a[from_k:, robot, 0] += dx_m
         return ReferenceTrack(self.period_s, arrs[0], arrs[1], arrs[2], self.double_support)
+
+
+def interpolate_zmp(starts: np.ndarray, ends: np.ndarray, z0: np.ndarray, z1: np.ndarray,
+                    t: np.ndarray, style: str = "smooth") -> tuple[np.ndarray, np.ndarray]:
+    """One robot's ZMP reference (len(t), 2) at times ``t`` from its consecutive phases
+    [starts, ends) moving it from z0 to z1 (linearly, or in one jump at mid-phase for the
+    staircase style; held after the last phase), and each sample's phase index."""
+    idx = np.minimum(np.searchsorted(ends, t, side="right"), len(ends) - 1)
+    span = (ends - starts)[idx]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where(span > 0, np.clip((t - starts[idx]) / span, 0.0, 1.0), 1.0)
+    if style == "staircase":
+        s = (s >= 0.5).astype(float)
+    return (1.0 - s)[:, None] * z0[idx] + s[:, None] * z1[idx], idx
 
 
 def sample_plan(plan: WalkPlan, period_s: float, style: str = "smooth",
@@ -306,17 +324,10 @@ def sample_plan(plan: WalkPlan, period_s: float, style: str = "smooth",
     offset = 0
     for i in (0, 1):
         phases = plan.phases[i]
-        starts = np.array([p.t_start_s for p in phases])
-        ends = np.array([p.t_end_s for p in phases])
-        idx = np.minimum(np.searchsorted(ends, t, side="right"), len(phases) - 1)
-        span = (ends - starts)[idx]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s = np.where(span > 0, np.clip((t - starts[idx]) / span, 0.0, 1.0), 1.0)
-        if style == "staircase":
-            s = (s >= 0.5).astype(float)
-        z0 = np.array([p.zmp_start for p in phases])[idx]
-        z1 = np.array([p.zmp_end for p in phases])[idx]
-        ref[:, i] = (1.0 - s)[:, None] * z0 + s[:, None] * z1
+        ref[:, i], idx = interpolate_zmp(
+            np.array([p.t_start_s for p in phases]), np.array([p.t_end_s for p in phases]),
+            np.array([p.zmp_start for p in phases]), np.array([p.zmp_end for p in phases]),
+            t, style)
         ds[:, i] = np.array([p.double_support for p in phases])[idx]
         phase_of.append(idx + offset)
         offset += len(phases)

@@ -10,8 +10,9 @@ gives an error result with no command at all.
 
 from __future__ import annotations
 
+import functools
 import math
-
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -40,18 +41,34 @@ class AxisReference:
 
 @dataclass(frozen=True)
 class AxisPlan:
-    """One axis of a tick's result."""
+    """One axis of a tick's result. ``trajectories()`` gives the predicted CoMs and physical
+    ZMPs (N, 2) of the horizon; they are made on first use (``predicted_com_m``,
+    ``predicted_zmp_m``): a tick that applies the closed form needs only u_0 and X_{k+1}."""
 
     jerk_m_per_s3: np.ndarray        # (2,) u applied this tick
     next_state: np.ndarray            # (6,) integrated CoM pos/vel/acc references at k+1
-    predicted_com_m: np.ndarray       # (N, 2)
-    predicted_zmp_m: np.ndarray       # (N, 2)
     status: str
     iterations: int
     solver_time_s: float
     fallback: str | None              # why the closed form was used instead of the QP
     active_zmp_bounds: int
     active_rel_disp_bounds: int
+    trajectories: Callable[[], tuple[np.ndarray, np.ndarray]] = field(repr=False,
+                                                                       compare=False)
+
+    @functools.cached_property
+    def _predicted(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.trajectories()
+
+    @property
+    def predicted_com_m(self) -> np.ndarray:
+        """(N, 2) CoM positions of both robots at k+1 … k+N."""
+        return self._predicted[0]
+
+    @property
+    def predicted_zmp_m(self) -> np.ndarray:
+        """(N, 2) physical ZMPs of both robots at k+1 … k+N."""
+        return self._predicted[1]
 
 
 @dataclass(frozen=True)
@@ -100,6 +117,7 @@ class AxisController:
         self.k_x = h_inv @ self.cond.f_x
         self.k_r = h_inv @ self.cond.f_r
         self.k_s = h_inv @ self.cond.f_s
+        self._init_free_response()
         rel = self.params.constrain_rel_disp and self.model.axis == "x"
         if not self._constrained:
             self.qp = None
@@ -107,6 +125,35 @@ class AxisController:
             self.qp = DaqpAxisQp(self.model, self.params, self.cond, rel)
         else:
             self.qp = AxisQp(self.model, self.params, self.cond.terminal, rel)
+
+    def _init_free_response(self) -> None:
+        """The closed form's outputs as affine maps of z = [X_k, zmp_ref (N, 2)]: u_0 and X_{k+1}
+        (``_next``, 8 rows: all a tick applies) and the predicted CoMs and physical ZMPs (N, 2)
+        each (``_pred``). Y^ref, X_ss, U* and the rollout are all affine in the state and the
+        ZMP reference (eq. 10, 16), so a tick is one small matrix-vector product instead of a
+        dozen array operations, and the 4N prediction rows are read only when a bound is
+        checked or the diagnostics want them."""
+        n, m = self.n, self.model
+        nr = NY * n
+        place = np.zeros((nr, 2 * n))                      # zmp_ref.ravel() → Y^ref's ZMP rows
+        rows = (NY * np.arange(n)[:, None] + np.arange(2)).reshape(-1)
+        place[rows, np.arange(2 * n)] = 1.0
+        y_c = np.tile(np.concatenate([-m.offset, [self._dist]]), n)
+        steady = np.zeros((NX, nr))                         # X_ss = steady · Y^ref
+        steady[[0, 3], nr - NY:] = self._ss_map
+        k_y = self.k_r + self.k_s @ steady                  # U* = −K_x X − k_y Y^ref
+        u_z = np.hstack([-self.k_x, -(k_y @ place)])
+        u_c = -(k_y @ y_c)
+        cond = self.cond
+        xs_z = cond.su @ u_z
+        xs_z[:, :NX] += cond.sx
+        xs_c = cond.su @ u_c
+        com = (NX * np.arange(n)[:, None] + np.array([0, 3])).reshape(-1)
+        big_c = np.kron(np.eye(n), m.c)
+        self._next = np.ascontiguousarray(np.vstack([u_z[:NU], xs_z[:NX]]))
+        self._next0 = np.concatenate([u_c[:NU], xs_c[:NX]])
+        self._pred = np.ascontiguousarray(np.vstack([xs_z[com], big_c @ xs_z]))
+        self._pred0 = np.concatenate([xs_c[com], big_c @ xs_c + np.tile(m.offset, n)])
 
     def _init_lqr(self) -> None:
         a, b = self.model.a, self.model.b
@@ -166,39 +213,56 @@ class AxisController:
         return x_ss
 
     def step(self, state: np.ndarray, ref: AxisReference) -> AxisPlan:
-        yref = self._stacked_ref(ref.zmp_ref_m)
         if self.params.controller == "lqr":
+            yref = self._stacked_ref(ref.zmp_ref_m)
             u = -self.k_fb @ state + self.k_preview @ yref
             return self._plan_from_lqr(state, u, yref)
-        x_ss = self._steady_state(yref[-NY:])
-        status, iters, t_s, fallback = "closed-form", 0, 0.0, None
-        act_zmp = act_rel = 0
         qp = self.qp
         # The closed form is the QP's exact optimum whenever it violates no bound (all KKT
         # multipliers zero), so the solver only runs when a bound would bind. While a bound
         # binds (the last solve had active constraints) it runs directly from its warm start.
-        if qp is not None and qp.was_active and not self.params.osqp_every_tick:
-            u_free = xs = None
+        if qp is not None and (qp.was_active or self.params.osqp_every_tick):
+            return self._solve(state, ref, free=self.params.osqp_every_tick)
+        z = np.concatenate((state, ref.zmp_ref_m.reshape(-1)))
+        if qp is None:
+            trajectories = functools.partial(self._free_trajectories, z)
         else:
+            com, zmp = trajectories = self._free_trajectories(z)
+            if not qp.feasible_outputs(zmp, com[:, 1] - com[:, 0] - self._dist, ref):
+                return self._solve(state, ref, free=True)
+            qp.reset()               # next warm start from the closed form, not a stale plan
+            trajectories = _given(trajectories)
+        out = self._next @ z
+        out += self._next0
+        return AxisPlan(jerk_m_per_s3=out[:NU], next_state=out[NU:], status="closed-form",
+                        iterations=0, solver_time_s=0.0, fallback=None, active_zmp_bounds=0,
+                        active_rel_disp_bounds=0, trajectories=trajectories)
+
+    def _free_trajectories(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The closed form's predicted CoMs and physical ZMPs (N, 2) for z = [X_k, zmp_ref]."""
+        pred = self._pred @ z
+        pred += self._pred0
+        n = self.n
+        return pred[:2 * n].reshape(n, 2), pred[2 * n:].reshape(n, 2)
+
+    def _solve(self, state: np.ndarray, ref: AxisReference, free: bool) -> AxisPlan:
+        """A tick the QP solves (``free``: the closed form, passed as the warm start, violates
+        a bound), or the closed form with the reason when the solver gives no answer."""
+        yref = self._stacked_ref(ref.zmp_ref_m)
+        x_ss = self._steady_state(yref[-NY:])
+        u_free = xs = None
+        if free:
             u_free = self._closed_form(state, yref, x_ss)
             xs = self.cond.rollout(state, u_free)
-        u_all = u_free
-        if qp is not None and xs is not None and not self.params.osqp_every_tick and \
-                qp.feasible(xs, ref, self.model.offset, self._dist):
-            qp.reset()               # next warm start from the closed form, not a stale plan
-        elif qp is not None:
-            sol = qp.solve(state, yref, x_ss, ref, self.model.offset, self._dist, u_free, xs)
-            status, iters, t_s = sol.status, sol.iterations, sol.solver_time_s
-            if sol.u is None:
-                fallback = f"{self.params.solver} {sol.status}: unconstrained closed form applied"
-                if u_free is None:
-                    u_free = self._closed_form(state, yref, x_ss)
-                u_all = u_free
-                xs = self.cond.rollout(state, u_free)
-            else:
-                u_all, xs = sol.u, sol.states
-                act_zmp, act_rel = sol.active_zmp, sol.active_rel_disp
-        return self._plan(u_all, xs, status, iters, t_s, fallback, act_zmp, act_rel)
+        sol = self.qp.solve(state, yref, x_ss, ref, self.model.offset, self._dist, u_free, xs)
+        if sol.u is not None:
+            return self._plan(sol.u, sol.states, sol.status, sol.iterations, sol.solver_time_s,
+                              None, sol.active_zmp, sol.active_rel_disp)
+        if u_free is None:
+            u_free = self._closed_form(state, yref, x_ss)
+        fallback = f"{self.params.solver} {sol.status}: unconstrained closed form applied"
+        return self._plan(u_free, self.cond.rollout(state, u_free), sol.status, sol.iterations,
+                          sol.solver_time_s, fallback, 0, 0)
 
     def _closed_form(self, state: np.ndarray, yref: np.ndarray, x_ss: np.ndarray) -> np.ndarray:
         """U* = −H⁻¹ g, the unconstrained optimum (precomputed gains)."""
@@ -207,18 +271,21 @@ class AxisController:
     def _plan(self, u_all, xs, status, iters, t_s, fallback, act_zmp, act_rel) -> AxisPlan:
         return AxisPlan(
             jerk_m_per_s3=u_all[:NU].copy(), next_state=xs[0].copy(),
-            predicted_com_m=xs[:, [0, 3]].copy(),
-            predicted_zmp_m=xs @ self.model.c.T + self.model.offset,
             status=status, iterations=iters, solver_time_s=t_s, fallback=fallback,
-            active_zmp_bounds=act_zmp, active_rel_disp_bounds=act_rel)
+            active_zmp_bounds=act_zmp, active_rel_disp_bounds=act_rel,
+            trajectories=_given((xs[:, [0, 3]].copy(), xs @ self.model.c.T + self.model.offset)))
 
     def _plan_from_lqr(self, state, u, yref) -> AxisPlan:
         xs = (self._phi_x @ state + self._phi_r @ yref).reshape(self.n, NX)
         return AxisPlan(
-            jerk_m_per_s3=u, next_state=xs[0].copy(), predicted_com_m=xs[:, [0, 3]].copy(),
-            predicted_zmp_m=xs @ self.model.c.T + self.model.offset, status="lqr",
-            iterations=0, solver_time_s=0.0, fallback=None, active_zmp_bounds=0,
-            active_rel_disp_bounds=0)
+            jerk_m_per_s3=u, next_state=xs[0].copy(), status="lqr", iterations=0,
+            solver_time_s=0.0, fallback=None, active_zmp_bounds=0, active_rel_disp_bounds=0,
+            trajectories=_given((xs[:, [0, 3]].copy(), xs @ self.model.c.T + self.model.offset)))
+
+
+def _given(value):
+    """A zero-argument callable returning ``value``."""
+    return lambda: value
 
 
 def _check(name: str, arr: np.ndarray | None, shape: tuple[int, ...]) -> str | None:
@@ -267,18 +334,9 @@ class CentralizedController:
 
     def step(self, state: dict[str, np.ndarray], ref: dict[str, AxisReference]) -> ControlResult:
         """One tick: ``state[axis]`` (6,) and ``ref[axis]`` for axis in 'x', 'y'."""
-        n = self.params.horizon_steps
-        for ax in AXES:
-            if ax not in state or ax not in ref:
-                return ControlResult(ok=False, error=f"missing state or reference for axis {ax}")
-            r = ref[ax]
-            for name, arr, shape in ((f"state[{ax}]", state[ax], (NX,)),
-                                     (f"ref[{ax}].zmp_ref_m", r.zmp_ref_m, (n, 2)),
-                                     (f"ref[{ax}].zmp_min_m", r.zmp_min_m, (n, 2)),
-                                     (f"ref[{ax}].zmp_max_m", r.zmp_max_m, (n, 2))):
-                err = _check(name, arr, shape)
-                if err is not None:
-                    return ControlResult(ok=False, error=err)
+        err = _inputs_error(state, ref, self.params.horizon_steps)
+        if err is not None:
+            return ControlResult(ok=False, error=err)
         states = {ax: np.asarray(state[ax], dtype=float) for ax in AXES}
         if self.params.zmp_ref_offset_on_error and self._expected is not None:
             for ax in AXES:
@@ -289,7 +347,7 @@ class CentralizedController:
         for ax in AXES:
             r = ref[ax]
             off = self._offset[ax]
-            if np.any(off):
+            if off.any():
                 r = AxisReference(r.zmp_ref_m + off,
                                   None if r.zmp_min_m is None else r.zmp_min_m + off,
                                   None if r.zmp_max_m is None else r.zmp_max_m + off)
@@ -298,5 +356,36 @@ class CentralizedController:
             if not (_finite_sum(plan.jerk_m_per_s3) and _finite_sum(plan.next_state)):
                 return ControlResult(ok=False, error=f"axis {ax}: solver produced non-finite values")
         self._expected = {ax: p.next_state for ax, p in plans.items()}
-        return ControlResult(ok=True, axes=plans,
-                             zmp_ref_offset_m={ax: o.copy() for ax, o in self._offset.items()})
+        # the offsets are replaced, never changed in place: the result can share them
+        return ControlResult(ok=True, axes=plans, zmp_ref_offset_m=dict(self._offset))
+
+
+def _inputs_error(state: dict, ref: dict, n: int) -> str | None:
+    """Why the tick's states and references are unusable (None when they are fine): one
+    finiteness reduction over all of them, the array-by-array check only when it fails."""
+    total = 0.0
+    for ax in AXES:
+        if ax not in state or ax not in ref:
+            return f"missing state or reference for axis {ax}"
+        r = ref[ax]
+        for arr, shape in ((state[ax], (NX,)), (r.zmp_ref_m, (n, 2)), (r.zmp_min_m, (n, 2)),
+                           (r.zmp_max_m, (n, 2))):
+            if arr is None:
+                continue
+            if not isinstance(arr, np.ndarray) or arr.shape != shape:
+                return _first_error(state, ref, n)
+            total += float(arr.sum())
+    return None if math.isfinite(total) else _first_error(state, ref, n)
+
+
+def _first_error(state: dict, ref: dict, n: int) -> str | None:
+    for ax in AXES:
+        r = ref[ax]
+        for name, arr, shape in ((f"state[{ax}]", state[ax], (NX,)),
+                                 (f"ref[{ax}].zmp_ref_m", r.zmp_ref_m, (n, 2)),
+                                 (f"ref[{ax}].zmp_min_m", r.zmp_min_m, (n, 2)),
+                                 (f"ref[{ax}].zmp_max_m", r.zmp_max_m, (n, 2))):
+            err = _check(name, arr, shape)
+            if err is not None:
+                return err
+    return None

@@ -258,6 +258,8 @@ def _make_step(cfg: PairConfig, index: int, t0: float, side: int, advance: Pose,
 
 
 def _collision(step: PairStep, obstacles: ObstacleMap, p: PlannerParams) -> Collision | None:
+    if not obstacles.polygons:          # nothing to hit (the common case, checked every tick)
+        return None
     for i in (0, 1):
         name = swing_side(i, step.side)
         hit = obstacles.sole_hit(i, name, *step.after.feet[i][SIDES.index(name)])

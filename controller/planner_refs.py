@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from controller.footsteps import (Footstep, ReferenceTrack, SupportPhase, WalkPlan,
-                                  sample_plan, sole_center, soles_hull)
+                                  interpolate_zmp, sample_plan, sole_center, soles_hull)
 from controller.params import check_range
 from controller.planner import SIDES, LocalPlan, PlannerParams, swing_side
 
@@ -29,37 +29,63 @@ def footsteps(plan: LocalPlan) -> tuple[Footstep, ...]:
     return tuple(out)
 
 
+def _phase_knots(plan: LocalPlan, params: PlannerParams, t_end_s: float, i: int) -> list:
+    """Robot ``i``'s support phases from ``plan.t_s`` to at least ``t_end_s`` as tuples
+    (t_start, t_end, double support, soles, zmp_start, zmp_end), ``soles`` the (ankle x, y, yaw,
+    side) of the touching soles: :func:`support_phases` without building the polygons."""
+    t_ds = params.gait.double_support_s
+    feet = {s: plan.start.feet[i][k] for k, s in enumerate(SIDES)}
+
+    def soles(*sides: str) -> tuple:
+        return tuple((*map(float, feet[s]), s) for s in sides)
+
+    def mid() -> np.ndarray:
+        return 0.5 * (sole_center(*feet["left"], "left") + sole_center(*feet["right"], "right"))
+
+    zmp, t, knots = plan.start_zmp_m[i], plan.t_s, []
+    for s in plan.steps:
+        if s.t_start_s > t:
+            knots.append((t, s.t_start_s, True, soles(*SIDES), zmp, zmp))
+        swing = swing_side(i, s.side)
+        stance = SIDES[1 - SIDES.index(swing)]
+        target = sole_center(*feet[stance], stance)
+        knots.append((s.t_start_s, s.lift_s, True, soles(*SIDES), zmp, target))
+        knots.append((s.lift_s, s.land_s, False, soles(stance), target, target))
+        feet[swing] = s.after.feet[i][SIDES.index(swing)]
+        zmp, t = target, s.land_s
+        if s.closing or s is plan.steps[-1]:   # beyond the last planned step: feet together
+            knots.append((t, t + t_ds, True, soles(*SIDES), zmp, mid()))
+            zmp, t = mid(), t + t_ds
+    knots.append((t, max(t, t_end_s), True, soles(*SIDES), zmp, zmp))
+    return knots
+
+
 def support_phases(plan: LocalPlan, params: PlannerParams,
                    t_end_s: float) -> tuple[tuple[SupportPhase, ...], ...]:
     """Both robots' support phases from ``plan.t_s`` to at least ``t_end_s`` (world times)."""
-    t_ds = params.gait.double_support_s
-    out = []
+    return tuple(tuple(SupportPhase(t0, t1, ds, soles_hull(*soles), z0, z1)
+                       for t0, t1, ds, soles, z0, z1 in _phase_knots(plan, params, t_end_s, i))
+                 for i in (0, 1))
+
+
+def zmp_reference(plan: LocalPlan, params: PlannerParams, period_s: float,
+                  horizon_steps: int) -> ReferenceTrack:
+    """``reference_track(..., bounds=False)`` from the phases' knots alone, without the support
+    polygons: the ZMP references and support phases a tick needs when the ZMP is not
+    constrained (the bounds are ∓inf)."""
+    check_range("zmp_reference", "period_s", period_s, 1e-4, 1.0)
+    n = horizon_steps + 1
+    t = plan.t_s + np.arange(n) * period_s
+    ref = np.empty((n, 2, 2))
+    ds = np.empty((n, 2), dtype=bool)
     for i in (0, 1):
-        feet = {s: plan.start.feet[i][k] for k, s in enumerate(SIDES)}
-
-        def hull(*sides: str) -> np.ndarray:
-            return soles_hull(*((*map(float, feet[s]), s) for s in sides))
-
-        def mid() -> np.ndarray:
-            return 0.5 * (sole_center(*feet["left"], "left") + sole_center(*feet["right"], "right"))
-
-        zmp, t, phases = plan.start_zmp_m[i], plan.t_s, []
-        for s in plan.steps:
-            if s.t_start_s > t:
-                phases.append(SupportPhase(t, s.t_start_s, True, hull(*SIDES), zmp, zmp))
-            swing = swing_side(i, s.side)
-            stance = SIDES[1 - SIDES.index(swing)]
-            target = sole_center(*feet[stance], stance)
-            phases.append(SupportPhase(s.t_start_s, s.lift_s, True, hull(*SIDES), zmp, target))
-            phases.append(SupportPhase(s.lift_s, s.land_s, False, hull(stance), target, target))
-            feet[swing] = s.after.feet[i][SIDES.index(swing)]
-            zmp, t = target, s.land_s
-            if s.closing or s is plan.steps[-1]:   # beyond the last planned step: feet together
-                phases.append(SupportPhase(t, t + t_ds, True, hull(*SIDES), zmp, mid()))
-                zmp, t = mid(), t + t_ds
-        phases.append(SupportPhase(t, max(t, t_end_s), True, hull(*SIDES), zmp, zmp))
-        out.append(tuple(phases))
-    return tuple(out)
+        knots = _phase_knots(plan, params, plan.t_s + horizon_steps * period_s, i)
+        t0, t1, dbl, _, z0, z1 = zip(*knots)
+        ref[:, i], idx = interpolate_zmp(np.array(t0), np.array(t1), np.array(z0),
+                                         np.array(z1), t, params.gait.zmp_style)
+        ds[:, i] = np.array(dbl)[idx]
+    return ReferenceTrack(period_s, ref, np.full((n, 2, 2), -np.inf),
+                          np.full((n, 2, 2), np.inf), ds)
 
 
 def reference_track(plan: LocalPlan, params: PlannerParams, period_s: float,

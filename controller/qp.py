@@ -75,9 +75,14 @@ class BoundedAxisQp:
 
     def feasible(self, xs: np.ndarray, ref, offset, dist, tol: float = 1e-9) -> bool:
         """Whether predicted states (N, 6) satisfy every enabled bound."""
-        zmp = xs @ self.model.c.T + offset if self._zmp else None
-        rel = xs[:, 3] - xs[:, 0] - dist if self._rel else None
-        return bound_violation_m(zmp, rel, ref, self.params) <= tol
+        return self.feasible_outputs(xs @ self.model.c.T + offset, xs[:, 3] - xs[:, 0] - dist,
+                                     ref, tol)
+
+    def feasible_outputs(self, zmp_m: np.ndarray, rel_disp_m: np.ndarray, ref,
+                         tol: float = 1e-9) -> bool:
+        """Whether predicted physical ZMPs (N, 2) and Δx_c (N,) satisfy every enabled bound."""
+        return bound_violation_m(zmp_m if self._zmp else None, rel_disp_m if self._rel else None,
+                                 ref, self.params) <= tol
 
 
 class AxisQp(BoundedAxisQp):

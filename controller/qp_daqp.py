@@ -18,6 +18,16 @@ diagonal, so H̃ has entries of order one instead of 1e-6 … 1e-3 and DAQP's du
 the same thing for every weight set. Rows stay in metres: ``daqp_primal_tol_m`` is then a
 tolerance on the ZMP and Δx_c themselves.
 
+Eq. 20 as an exact-penalty soft constraint. A hard eq. 20 can leave the QP infeasible: after
+ticks that applied the closed form (an over-budget solve), Δx_c may be where no jerk keeps it
+inside the bound at k+1 while the ZMPs stay in their polygons, and every later tick falls back.
+So the eq. 20 rows carry two slacks σ⁺, σ⁻ ≥ 0 (m), one per side for the whole horizon:
+e⁻ − σ⁻ ≤ Δx_c ≤ e⁺ + σ⁺, priced ``REL_DISP_PENALTY`` (ρ) per metre in the cost (plus ½σ²,
+which keeps the Hessian positive definite). ρ is far above any multiplier of the hard bound
+(≤ 0.013 on the bench walk, in the normalised cost), so whenever the bound can be kept the
+slacks are zero and the answer is the hard QP's (the exact-penalty property); when it cannot,
+the plan brings Δx_c back as fast as the ZMP bounds allow instead of giving up.
+
 Warm start. DAQP keeps its working set when only g and the bounds are updated. On the bench walk
 (N = 72, ±3 cm eq. 20 bound, x axis) that takes a median of 1 iteration per constrained tick,
 against 18 with the working set shifted by one step and 29 from an empty one: the binding rows
@@ -40,6 +50,7 @@ from controller.prediction import NY, Condensed
 from controller.qp import BoundedAxisQp, QpSolution
 
 _INF = 1e30            # DAQP's infinity (DAQP_INF): such a bound is never activated
+REL_DISP_PENALTY = 1e4  # ρ of the eq. 20 slacks, per metre of the normalised cost
 _STATUS = {1: "solved", 2: "solved", -1: "infeasible", -2: "cycling", -3: "unbounded",
            -4: "iteration limit", -5: "nonconvex", -6: "overdetermined initial working set",
            -7: "time limit"}
@@ -57,23 +68,36 @@ class DaqpAxisQp(BoundedAxisQp):
         zmp_rows = [j * NY + i for j in range(n) for i in range(2)] if self._zmp else []
         rel_rows = [j * NY + 2 for j in range(n)] if self._rel else []
         rows = np.array(zmp_rows + rel_rows, dtype=int)
-        self.m = len(rows)
         self._nz = nz = len(zmp_rows)
-        self.a = cond.yu[rows] * self.u_scale                       # (m, 2N) on ũ
-        self._yx = np.ascontiguousarray(cond.yx[rows])              # free response rows
+        self._nr = nr = len(rel_rows)
+        self._ns = ns = 2 if nr else 0                              # σ⁺, σ⁻ (m)
+        self.m = nz + nr + ns
+        nu = NU * n
         h = cond.h * self.u_scale ** 2
         self.cost_scale = 1.0 / float(np.max(np.diag(h)))
-        self.h = h * self.cost_scale
+        self.h = np.eye(nu + ns)
+        self.h[:nu, :nu] = h * self.cost_scale
+        # rows on [ũ, σ⁺, σ⁻]: the ZMPs, Δx_c + L − σ⁺ + σ⁻ (eq. 20), σ⁺ ≥ 0, σ⁻ ≥ 0
+        self.a = np.zeros((self.m, nu + ns))
+        self.a[:nz + nr, :nu] = cond.yu[rows] * self.u_scale
+        if ns:
+            self.a[nz:nz + nr, nu] = -1.0
+            self.a[nz:nz + nr, nu + 1] = 1.0
+            self.a[nz + nr:, nu:] = np.eye(ns)
+        self._yx = np.zeros((self.m, cond.yx.shape[1]))           # free response rows
+        self._yx[:nz + nr] = cond.yx[rows]
         # g̃ = c·T⁻¹·(F_x X + F_r Y^ref + F_s X_ss), one product on [X, Y^ref, X_ss].
         self._g = np.ascontiguousarray(
             np.hstack([cond.f_x, cond.f_r, cond.f_s]) * (self.u_scale * self.cost_scale))
+        self._f = np.full(nu + ns, REL_DISP_PENALTY)
         # Constant parts of the bounds: eq. 20 on c2 − c1 (Δx_c + L) and the ZMP placeholders.
         self._lo0 = np.full(self.m, -_INF)
         self._hi0 = np.full(self.m, _INF)
-        self._lo0[nz:] = params.rel_disp_min_m + model.distance_m
-        self._hi0[nz:] = params.rel_disp_max_m + model.distance_m
+        self._lo0[nz:nz + nr] = params.rel_disp_min_m + model.distance_m
+        self._hi0[nz:nz + nr] = params.rel_disp_max_m + model.distance_m
+        self._lo0[nz + nr:] = 0.0
         self.solver = daqp.Model()
-        flag, _ = self.solver.setup(self.h, np.zeros(NU * n), self.a, self._hi0.copy(),
+        flag, _ = self.solver.setup(self.h, self._f.copy(), self.a, self._hi0.copy(),
                                     self._lo0.copy())
         if flag < 0:
             raise ValueError(f"DAQP setup failed (exit flag {flag}): the condensed Hessian is "
@@ -108,8 +132,10 @@ class DaqpAxisQp(BoundedAxisQp):
         return lo, hi
 
     def linear_term(self, state: np.ndarray, yref: np.ndarray, x_ss: np.ndarray) -> np.ndarray:
-        """g̃ of this tick in the solver's scaled variables."""
-        return self._g @ np.concatenate([state, yref, x_ss])
+        """g̃ of this tick in the solver's scaled variables (and ρ on the slacks)."""
+        f = self._f.copy()
+        f[:self._g.shape[0]] = self._g @ np.concatenate([state, yref, x_ss])
+        return f
 
     def solve(self, state, yref, x_ss, ref, offset, dist, warm_u=None, warm_x=None) -> QpSolution:
         """One tick (``dist`` and the warm primal guesses are not needed: the eq. 20 rows are
@@ -129,9 +155,9 @@ class DaqpAxisQp(BoundedAxisQp):
         if flag not in (1, 2) or not math.isfinite(float(x.sum())):
             self.reset()
             return QpSolution(None, None, status, iters, elapsed, 0, 0)
-        active = np.flatnonzero(info["lam"])
+        active = np.flatnonzero(info["lam"][:self._nz + self._nr])   # the slacks' rows aside
         n_zmp = int(np.count_nonzero(active < self._nz))
         self._active = len(active) > 0
-        u = x * self.u_scale
+        u = x[:NU * self.n] * self.u_scale
         return QpSolution(u, self.cond.rollout(state, u), status, iters, elapsed,
                           n_zmp, len(active) - n_zmp)

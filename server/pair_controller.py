@@ -29,28 +29,30 @@ import math
 import time
 from dataclasses import dataclass, field
 
-import msgspec
 import numpy as np
 
 from controller import planner as lp
 from controller import planner_refs as refs
-from controller.estimation import MassFilterParams, MassFilterState, mass_filter_step, split_load
-from controller.frame_observer import FrameObserverParams, FrameObserverState, observe
 from controller.compliance import (ArmComplianceInputs, ArmComplianceParams, ArmComplianceState,
                                    arm_compliance_step)
+from controller.estimation import MassFilterParams, MassFilterState, mass_filter_step, split_load
 from controller.footsteps import ReferenceTrack, WalkPlan
+from controller.frame_observer import FrameObserverParams, FrameObserverState, observe
 from controller.model import AXES, coupled_zmp_model
-from controller.mpc import AxisReference, CentralizedController, ControlResult
+from controller.mpc import AxisReference, CentralizedController
 from controller.params import MpcParams, PairParams, RobotParams
 from controller.stability import StabilityReport, stability_report
 from controller.sync_fsm import NO_ADJUSTMENT, SyncParams, SyncState
 from controller.sync_fsm import update as fsm_update
 from robots.sim_estimation import RelativePoseEstimator
 from server import schemas
-from server.schemas import MAX_PREVIEW
+from server.pair_outputs import (COMMAND_STIFFNESS, RobotOutput, TickOutput, make_command,
+                                 wire_footsteps)
+
+__all__ = ["COMMAND_STIFFNESS", "FixedWalk", "PairController", "RobotOutput", "Setup",
+           "TickOutput", "make_command", "nao_pair"]
 
 REL_SOURCES = ("arms", "com")
-RESEND_AFTER_LIFT_S = 0.1      # shorter than a swing (GaitParams.single_support_s)
 
 L_SHOULDER, R_SHOULDER = 2, 18      # LoLA indices of the shoulder pitches
 
@@ -94,120 +96,6 @@ class Setup:
 
 
 @dataclass(frozen=True)
-class RobotOutput:
-    """One robot's command of one tick. CoM references and footsteps in the pair's world.
-
-    ``hand_disp_m``: the Fig. 15 hand displacement x^h − x^h_nom (m) along the robot's *own*
-    forward axis — positive moves the hands away from its chest, towards the partner. It is
-    in the robot's own frame because its inputs are: the robot's shoulder pitch and the
-    observer force ``RobotState.hand_force_n`` (own torso frame, +x pulls the hands forward).
-    In the world it is +x for robot 1 and −x for robot 2, which faces robot 1.
-    """
-
-    com_pos_m: tuple[float, float]
-    com_vel_m_s: tuple[float, float]
-    com_acc_m_s2: tuple[float, float]
-    footsteps: list[schemas.Footstep]
-    hand_disp_m: float
-
-    @property
-    def hand_offset_in_torso_m(self) -> tuple[float, float, float]:
-        """``RobotCommand.hand_offset_m``: the displacement in the robot's torso frame (x
-        forward, y left, z up), all along x. The level-hand arc's height change (Fig. 15's
-        z^h) is not sent: the object stays at its height, the robot's arm IK picks the joints."""
-        return (float(self.hand_disp_m), 0.0, 0.0)
-
-
-@dataclass(frozen=True)
-class TickOutput:
-    """One tick's commands and what its diagnostics are built from. ``diag_robots`` is built
-    on first use (by the publisher thread, off the tick path) from the tick's own data."""
-
-    ok: bool
-    error: str | None
-    robots: tuple[RobotOutput, RobotOutput] | None
-    result: ControlResult
-    fsm_state: int
-    rel_disp_m: float
-    rel_disp_measured_m: float | None
-    planner_status: str
-    mass_est_kg: float | None = None
-    load_share_est_robot1: float | None = None
-    slips_detected: int = 0
-    stage_s: dict[str, float] = field(default_factory=dict)   # compute time per stage (s)
-    _diag_inputs: tuple | None = field(default=None, repr=False, compare=False)
-
-    @functools.cached_property
-    def diag_robots(self) -> list[schemas.RobotDiag]:
-        return [] if self._diag_inputs is None else _robot_diags(*self._diag_inputs)
-
-
-def _robot_diags(t_s, states, outputs, frames, step_frames, result, phases, track, window,
-                 delta, k_eq):
-    """Per-robot diagnostics of one tick (pure: the tick's references, plans and states), in
-    the pair's world: each robot's commands plus its frame offset (``frames``; footsteps only
-    if they were sent in the robot's frame, ``step_frames``)."""
-    diags = []
-    plan_x, plan_y = result.axes["x"], result.axes["y"]
-    for i in (0, 1):
-        st = states[i]
-        ox, oy = frames[i]
-        com_ref = (outputs[i].com_pos_m[0] + ox, outputs[i].com_pos_m[1] + oy)
-        steps = outputs[i].footsteps
-        if step_frames and (ox or oy):
-            steps = [msgspec.structs.replace(f, x_m=f.x_m + ox, y_m=f.y_m + oy) for f in steps]
-        zmp_model = (float(plan_x.predicted_zmp_m[0, i]), float(plan_y.predicted_zmp_m[0, i]))
-        poly = next((ph.polygon for ph in phases[i] if ph.t_start_s <= t_s < ph.t_end_s),
-                    phases[i][-1].polygon)
-        diags.append(schemas.RobotDiag(
-            robot=i + 1, com_ref_m=com_ref,
-            zmp_ref_m=(float(window["x"][0][0, i]), float(window["y"][0][0, i])),
-            zmp_model_m=zmp_model,
-            com_measured_m=_xy(st.com_pos_m) if st is not None and st.com_pos_m else None,
-            predicted_zmp_m=_decimate(np.stack([plan_x.predicted_zmp_m[:, i],
-                                                plan_y.predicted_zmp_m[:, i]], axis=1)),
-            predicted_com_m=_decimate(np.stack([plan_x.predicted_com_m[:, i],
-                                                plan_y.predicted_com_m[:, i]], axis=1)),
-            support_polygon_m=np.asarray(poly)[:16].tolist(),
-            double_support=bool(track.double_support[0, i]), footsteps=steps,
-            interaction_force_n=float(np.clip((1 if i == 0 else -1) * k_eq * delta,
-                                              -1e3, 1e3))))
-    return diags
-
-
-def _xy(a) -> tuple[float, float]:
-    return (float(a[0]), float(a[1]))
-
-
-def _decimate(arr: np.ndarray) -> list:
-    """At most MAX_PREVIEW (x, y) points of a (N, 2) trajectory (lists encode as arrays)."""
-    step = max(1, math.ceil(len(arr) / MAX_PREVIEW))
-    return arr[::step].tolist()
-
-
-LEG_STIFFNESS, ARM_STIFFNESS = 0.9, 0.6
-COMMAND_STIFFNESS = [ARM_STIFFNESS if i in (2, 3, 4, 5, 6, 18, 19, 20, 21, 22, 23, 24)
-                     else LEG_STIFFNESS for i in range(schemas.N_JOINTS)]
-
-
-def make_command(robot: int, seq: int, mode: str, out=None,
-                 stiffness: list[float] | None = COMMAND_STIFFNESS,
-                 validity_s: float = 0.1) -> schemas.RobotCommand:
-    """The wire command of one robot for one tick (the server's, see server/loop.py)."""
-    now = time.time()
-    com = hand = None
-    steps: list = []
-    if out is not None:     # com mode: references, steps and the compliant hands (Fig. 15)
-        com = schemas.ComRef(pos_m=out.com_pos_m, vel_m_s=out.com_vel_m_s,
-                             acc_m_s2=tuple(max(-100.0, min(100.0, a)) for a in out.com_acc_m_s2))
-        steps = out.footsteps
-        hand = out.hand_offset_in_torso_m     # the robot's own torso frame, see RobotOutput
-    return schemas.RobotCommand(robot=robot, seq=seq, stamp_s=now, valid_until_s=now + validity_s,
-                                mode=mode, com_ref=com, footsteps=steps, stiffness=stiffness,
-                                hand_offset_m=hand)
-
-
-@dataclass(frozen=True)
 class FixedWalk:
     """A walk planned in advance (the §8.1 scenarios' pace walk, ``controller.scenarios``):
     its footsteps and support phases, and its ZMP reference sampled from t = 0 on the
@@ -230,6 +118,8 @@ class PairController:
         self.ctrl = CentralizedController(setup.pair, setup.mpc)
         self.stability = stability_report(setup.pair, setup.mpc)
         self._estimator: RelativePoseEstimator | None = None
+        self._k_eq = setup.pair.k_eq_n_per_m("x")
+        self._steps: tuple = ((), ())        # the plan's steps and their landings (footsteps)
         self.reset(t_s)
 
     @staticmethod
@@ -242,6 +132,7 @@ class PairController:
         geometry = (self.setup.pair.object_length_m, self.setup.pair.object_width_m)
         self.setup = setup
         self.ctrl, self.stability = built
+        self._k_eq = setup.pair.k_eq_n_per_m("x")
         self.pparams = setup.planner_params()
         if (setup.pair.object_length_m, setup.pair.object_width_m) != geometry:
             self._estimator = None
@@ -273,8 +164,11 @@ class PairController:
     @property
     def axis(self) -> np.ndarray:
         """The pair's axis (robot 1 → robot 2) in the world, (2,)."""
+        return np.array(self._axis_xy())
+
+    def _axis_xy(self) -> tuple[float, float]:
         yaw = self.plan.start.pose[2]
-        return np.array([math.cos(yaw), math.sin(yaw)])
+        return math.cos(yaw), math.sin(yaw)
 
     def estimator(self) -> RelativePoseEstimator:
         if self._estimator is None:
@@ -294,8 +188,9 @@ class PairController:
         if self.setup.rel_source == "com":
             if any(st.com_pos_m is None for st in states):
                 return None
-            d = np.array(states[1].com_pos_m) - np.array(states[0].com_pos_m)
-            return float(d @ self.axis) - self.setup.pair.distance_m
+            (x1, y1), (x2, y2) = states[0].com_pos_m[:2], states[1].com_pos_m[:2]
+            ux, uy = self._axis_xy()
+            return (x2 - x1) * ux + (y2 - y1) * uy - self.setup.pair.distance_m
         est = self.estimator().estimate(np.asarray(states[0].joint_pos_rad),
                                         np.asarray(states[1].joint_pos_rad))
         rel = float(est.com_offset_m[0]) - self.setup.pair.distance_m
@@ -303,19 +198,19 @@ class PairController:
 
     def predicted_rel_disp(self) -> float:
         """The MPC state's Δ along the pair's axis (m)."""
-        d = np.array([self.state["x"][3] - self.state["x"][0],
-                      self.state["y"][3] - self.state["y"][0]])
-        return float(d @ self.axis) - self.setup.pair.distance_m
+        x, y = self.state["x"], self.state["y"]
+        ux, uy = self._axis_xy()
+        return float((x[3] - x[0]) * ux + (y[3] - y[0]) * uy) - self.setup.pair.distance_m
 
     def _observe(self, rel_meas: float, dt_s: float) -> None:
         """Correct robot 2's state and the frame offset ô from Δ_meas (frame_observer)."""
         self.observer, corr, _ = observe(self.observer, rel_meas, self.predicted_rel_disp(),
                                          self.setup.observer, dt_s)
         if corr:
-            u = self.axis
+            ux, uy = self._axis_xy()
             self.state = {ax: self.state[ax].copy() for ax in AXES}
-            self.state["x"][3] += corr * u[0]
-            self.state["y"][3] += corr * u[1]
+            self.state["x"][3] += corr * ux
+            self.state["y"][3] += corr * uy
 
     def _weigh(self, states, dt_s: float) -> tuple[float | None, float | None]:
         """Eq. 29 on the robot sides' filtered vertical hand forces: (m0 kg, robot 1's share),
@@ -335,9 +230,10 @@ class PairController:
     REUSE_TICKS = 30     # a sampled reference serves this many ticks while the plan is unchanged
 
     def _references(self, t_s: float, n: int):
-        """Support phases and the sampled ZMP reference for the horizon, and the sample index
-        of ``t_s`` in it. Re-planning every tick mostly reproduces the same steps: the sampling
-        is redone only when the planned steps change or the cached span runs out."""
+        """The sampled ZMP reference for the horizon, the sample index of ``t_s`` in it, and
+        the support phases (a zero-argument callable: only the diagnostics want the polygons
+        of an unconstrained ZMP). Re-planning every tick mostly reproduces the same steps: the
+        sampling is redone only when the planned steps change or the cached span runs out."""
         s, plan = self.setup, self.plan
         period = s.pair.sample_period_s
         key = (plan.start, plan.start_zmp_m.tobytes(), plan.steps, s.mpc.constrain_zmp, n)
@@ -347,9 +243,14 @@ class PairController:
             if 0 <= k <= self.REUSE_TICKS:
                 return cache[2], cache[3], k
         span = n + self.REUSE_TICKS
-        phases = refs.support_phases(plan, self.pparams, t_s + span * period)
-        track = refs.reference_track(plan, self.pparams, period, span,
-                                     bounds=s.mpc.constrain_zmp, phases=phases)
+        pparams, t_end = self.pparams, t_s + span * period
+        if s.mpc.constrain_zmp:
+            ph = refs.support_phases(plan, pparams, t_end)
+            track = refs.reference_track(plan, pparams, period, span, bounds=True, phases=ph)
+            phases = lambda: ph          # noqa: E731 - the polygons are made already
+        else:       # no polygons on the tick path (they are most of a re-sampling's cost)
+            track = refs.zmp_reference(plan, pparams, period, span)
+            phases = functools.cache(functools.partial(refs.support_phases, plan, pparams, t_end))
         self._ref_cache = (key, t_s, phases, track)
         return phases, track, 0
 
@@ -374,11 +275,12 @@ class PairController:
         if self.walk is None:
             self.plan = lp.replan(self.plan, t_s, self.command, self.pparams, adjust)
             phases, track, k = self._references(t_s, n)
-            steps, status = refs.footsteps(self.plan), self.plan.status.value
+            steps, status = self._footsteps(), self.plan.status.value
             # Fig. 14: the ZMP reference follows the slipped feet, so they stay where they are
             step_frames = not s.mpc.zmp_ref_offset_on_error
         else:
-            phases, track = self.walk.plan.phases, self.walk.track
+            walk = self.walk
+            phases, track = (lambda: walk.plan.phases), walk.track
             k = min(int(round(t_s / s.pair.sample_period_s)), track.n_samples - 1)
             steps = self.walk.plan.footsteps
             status = "walking" if t_s < self.walk.plan.duration_s else "standing"
@@ -398,27 +300,17 @@ class PairController:
                               rel_meas, status, **extra)
         self.state = {ax: result.axes[ax].next_state for ax in AXES}
         delta = self.predicted_rel_disp()
-        k_eq = s.pair.k_eq_n_per_m("x")
         px, py = self.state["x"], self.state["y"]
         # robot 2 is commanded in its own frame: the pair's world minus its observed offset
-        off = self.observer.offset_m * self.axis
-        frames = ((0.0, 0.0), (float(off[0]), float(off[1])))
+        ux, uy = self._axis_xy()
+        off = self.observer.offset_m
+        frames = ((0.0, 0.0), (float(off * ux), float(off * uy)))
         outputs = []
         for i in (0, 1):
             hand = self._hand_displacement(i, states[i], dt_s)
             j = 3 * i                          # robot i's block in the axis state
             ox, oy = frames[i]
-            fx, fy = frames[i] if step_frames else (0.0, 0.0)
-            # steps not lifted yet, and those lifted within RESEND_AFTER_LIFT_S: a robot side
-            # whose clock runs behind ours still lifts them (lift time 0 = now); one that has
-            # begun the swing drops the copy (it owns a swing once begun)
-            fsteps = [schemas.Footstep(side="L" if f.side == "left" else "R",
-                                       x_m=f.x_m - fx, y_m=f.y_m - fy,
-                                       yaw_rad=math.remainder(f.yaw_rad, 2 * math.pi),
-                                       t_s=max(0.0, f.land_s - t_s),
-                                       lift_t_s=max(0.0, f.lift_s - t_s))
-                      for f in steps if f.robot == i and f.lift_s > t_s - RESEND_AFTER_LIFT_S
-                      ][:schemas.MAX_FOOTSTEPS]
+            fsteps = wire_footsteps(steps, i, t_s, frames[i] if step_frames else (0.0, 0.0))
             outputs.append(RobotOutput(
                 (float(px[j] - ox), float(py[j] - oy)), (float(px[j + 1]), float(py[j + 1])),
                 (float(px[j + 2]), float(py[j + 2])), fsteps, hand))
@@ -426,7 +318,13 @@ class PairController:
         return TickOutput(True, None, (outputs[0], outputs[1]), result, int(self.fsm),
                           delta, rel_meas, status, **extra,
                           _diag_inputs=(t_s, states, outputs, frames, step_frames, result,
-                                        phases, track, window, delta, k_eq))
+                                        phases, track, window, delta, self._k_eq))
+
+    def _footsteps(self) -> tuple:
+        """The plan's landings (planner_refs.footsteps), remade only when its steps change."""
+        if self._steps[0] != self.plan.steps:
+            self._steps = (self.plan.steps, refs.footsteps(self.plan))
+        return self._steps[1]
 
     def _hand_displacement(self, i: int, st: schemas.RobotState | None, dt_s: float) -> float:
         """Fig. 15's hand displacement of robot ``i`` (0/1) from its shoulder and hand force."""

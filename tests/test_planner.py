@@ -13,7 +13,7 @@ from controller.obstacles import ObstacleMap
 from controller.planner import (GoalCommand, PlannerParams, PlannerStatus, StopCommand,
                                 VelocityCommand, initial_plan, relative_step, replan, swing_side,
                                 torso_target)
-from controller.planner_refs import footsteps, reference_track
+from controller.planner_refs import footsteps, reference_track, zmp_reference
 from controller.sync_fsm import StepAdjustment, SyncParams, SyncState, update
 
 P = PlannerParams()
@@ -188,6 +188,23 @@ def test_reference_track_matches_plan_pace_walk_for_a_straight_walk():
         # Samples may fall on either side of a phase boundary (float times): only there.
         for j in np.argwhere(track.double_support != ds[:73])[:, 0]:
             assert (ds[j] != ds[j + 1]).any() or (j > 0 and (ds[j] != ds[j - 1]).any())
+
+
+@pytest.mark.parametrize("command", [VelocityCommand(0.03), VelocityCommand(0.02, 0.02, 0.2),
+                                     GoalCommand(0.5, 0.1, 0.3)])
+@pytest.mark.parametrize("style", ["smooth", "staircase"])
+def test_zmp_reference_without_polygons_is_the_sampled_support_phases(command, style):
+    """The tick's sampler (knots only) gives reference_track's references and phases, at
+    every stage of a walk: starting, turning, stepping sideways, closing."""
+    params = PlannerParams(gait=GaitParams(zmp_style=style))
+    plan = initial_plan(params, START)
+    for t in np.arange(0.0, 6.0, 0.37):
+        plan = replan(plan, t, command, params)
+        fast = zmp_reference(plan, params, DT, 100)
+        full = reference_track(plan, params, DT, 100, bounds=False)
+        np.testing.assert_array_equal(fast.zmp_ref_m, full.zmp_ref_m)
+        np.testing.assert_array_equal(fast.double_support, full.double_support)
+        assert np.all(fast.zmp_min_m == -np.inf) and np.all(fast.zmp_max_m == np.inf)
 
 
 commands = st.builds(VelocityCommand, st.floats(-0.3, 0.3), st.floats(-0.3, 0.3),
