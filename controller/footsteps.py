@@ -300,13 +300,16 @@ def interpolate_zmp(starts: np.ndarray, ends: np.ndarray, z0: np.ndarray, z1: np
     """One robot's ZMP reference (len(t), 2) at times ``t`` from its consecutive phases
     [starts, ends) moving it from z0 to z1 (linearly, or in one jump at mid-phase for the
     staircase style; held after the last phase), and each sample's phase index."""
-    idx = np.minimum(np.searchsorted(ends, t, side="right"), len(ends) - 1)
-    span = (ends - starts)[idx]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = np.where(span > 0, np.clip((t - starts[idx]) / span, 0.0, 1.0), 1.0)
+    idx = np.searchsorted(ends, t, side="right")
+    np.minimum(idx, len(ends) - 1, out=idx)
+    begin = starts[idx]
+    span = ends[idx] - begin
+    s = np.divide(t - begin, span, out=np.ones(len(t)), where=span > 0)   # 1 in a zero phase
+    np.clip(s, 0.0, 1.0, out=s)
     if style == "staircase":
         s = (s >= 0.5).astype(float)
-    return (1.0 - s)[:, None] * z0[idx] + s[:, None] * z1[idx], idx
+    s = s[:, None]
+    return (1.0 - s) * z0[idx] + s * z1[idx], idx
 
 
 def sample_plan(plan: WalkPlan, period_s: float, style: str = "smooth",

@@ -31,13 +31,13 @@ def footsteps(plan: LocalPlan) -> tuple[Footstep, ...]:
 
 def _phase_knots(plan: LocalPlan, params: PlannerParams, t_end_s: float, i: int) -> list:
     """Robot ``i``'s support phases from ``plan.t_s`` to at least ``t_end_s`` as tuples
-    (t_start, t_end, double support, soles, zmp_start, zmp_end), ``soles`` the (ankle x, y, yaw,
-    side) of the touching soles: :func:`support_phases` without building the polygons."""
+    (t_start, t_end, double support, soles, zmp_start, zmp_end), ``soles`` the ((ankle x, y,
+    yaw), side) of the touching soles: :func:`support_phases` without making the polygons."""
     t_ds = params.gait.double_support_s
     feet = {s: plan.start.feet[i][k] for k, s in enumerate(SIDES)}
 
-    def soles(*sides: str) -> tuple:
-        return tuple((*map(float, feet[s]), s) for s in sides)
+    def both() -> tuple:
+        return (feet["left"], "left"), (feet["right"], "right")
 
     def mid() -> np.ndarray:
         return 0.5 * (sole_center(*feet["left"], "left") + sole_center(*feet["right"], "right"))
@@ -45,25 +45,29 @@ def _phase_knots(plan: LocalPlan, params: PlannerParams, t_end_s: float, i: int)
     zmp, t, knots = plan.start_zmp_m[i], plan.t_s, []
     for s in plan.steps:
         if s.t_start_s > t:
-            knots.append((t, s.t_start_s, True, soles(*SIDES), zmp, zmp))
+            knots.append((t, s.t_start_s, True, both(), zmp, zmp))
         swing = swing_side(i, s.side)
         stance = SIDES[1 - SIDES.index(swing)]
         target = sole_center(*feet[stance], stance)
-        knots.append((s.t_start_s, s.lift_s, True, soles(*SIDES), zmp, target))
-        knots.append((s.lift_s, s.land_s, False, soles(stance), target, target))
+        knots.append((s.t_start_s, s.lift_s, True, both(), zmp, target))
+        knots.append((s.lift_s, s.land_s, False, ((feet[stance], stance),), target, target))
         feet[swing] = s.after.feet[i][SIDES.index(swing)]
         zmp, t = target, s.land_s
         if s.closing or s is plan.steps[-1]:   # beyond the last planned step: feet together
-            knots.append((t, t + t_ds, True, soles(*SIDES), zmp, mid()))
-            zmp, t = mid(), t + t_ds
-    knots.append((t, max(t, t_end_s), True, soles(*SIDES), zmp, zmp))
+            together = mid()
+            knots.append((t, t + t_ds, True, both(), zmp, together))
+            zmp, t = together, t + t_ds
+    knots.append((t, max(t, t_end_s), True, both(), zmp, zmp))
     return knots
 
 
 def support_phases(plan: LocalPlan, params: PlannerParams,
                    t_end_s: float) -> tuple[tuple[SupportPhase, ...], ...]:
     """Both robots' support phases from ``plan.t_s`` to at least ``t_end_s`` (world times)."""
-    return tuple(tuple(SupportPhase(t0, t1, ds, soles_hull(*soles), z0, z1)
+    def hull(soles) -> np.ndarray:
+        return soles_hull(*((*map(float, pose), side) for pose, side in soles))
+
+    return tuple(tuple(SupportPhase(t0, t1, ds, hull(soles), z0, z1)
                        for t0, t1, ds, soles, z0, z1 in _phase_knots(plan, params, t_end_s, i))
                  for i in (0, 1))
 

@@ -10,7 +10,8 @@ Condensed form. The decision is the stacked jerks U (2N) of eq. 17; H and g = F_
 F_r Y^ref + F_s X_ss are :func:`controller.prediction.condense`'s. The constraint rows are the
 condensed output map: the predicted shifted ZMPs p̃_{k+j} = Y_x X_k + Y_u U inside the support
 polygon minus the offset (eq. 10), and Δx_c + L = c2 − c1 inside [L + e⁻, L + e⁺] (eq. 20,
-x axis only). A (≤ 3N × 2N) and H are fixed per parameter set; a tick changes g and the bounds.
+x axis only, softened: below). A (≤ (3N + 2) × (2N + 2)) and H are fixed per parameter set; a tick
+changes g and the bounds.
 
 Diagonal scaling, as in the OSQP form (:mod:`controller.qp`): the solver's variable is ũ = T u
 (m/s², the acceleration change per step) and the cost is normalised to a unit largest Hessian

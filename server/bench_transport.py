@@ -5,7 +5,10 @@ The bench process runs the server's real per-tick work (:class:`PairController` 
 pair, then one :class:`RobotCommand` per robot encoded and published) at 60 Hz. A receiver
 subprocess, standing in for the robot side, decodes and validates each command on arrival and
 records ``arrival − stamp`` (both processes read the same system clock). Every tick the same
-bytes also go over a plain TCP connection to the same receiver: the reference.
+bytes also go over a plain TCP connection to the same receiver: the reference. The server tick
+is reported as wall time, as its thread's CPU time (what the OS gave other processes left out)
+and per stage (``Diag.stage_s``'s estimation, plan, MPC and compliance, and ``commands``: the
+two commands built and robot 1's published).
 
 ``--secure`` adds a third path in the same run: the same command from a client with the
 server's certificate, over mutual TLS through a secured ``tandem router`` (keys made for the
@@ -17,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import gc
 import json
 import os
 import socket
@@ -127,10 +131,12 @@ def _stats_ms(x: list[float]) -> dict[str, float]:
             "max_ms": float(a.max()), "count": int(len(a))}
 
 
-def _timed_publish(node: transport.Node, key: str, msg: schemas.RobotCommand) -> float:
-    start = time.perf_counter()
+def _timed_publish(node: transport.Node, key: str, msg: schemas.RobotCommand
+                   ) -> tuple[float, float]:
+    """(wall s, thread CPU s) of one publish."""
+    start, c_start = time.perf_counter(), time.thread_time()
     node.publish(key, msg)
-    return time.perf_counter() - start
+    return time.perf_counter() - start, time.thread_time() - c_start
 
 
 def run_bench_transport(args: argparse.Namespace) -> dict:
@@ -170,22 +176,33 @@ def run_bench_transport(args: argparse.Namespace) -> dict:
         ctrl.set_command(lp.VelocityCommand(0.03))
         rate = RateLimiter(args.rate)
         key = transport.cmd_key(args.pair, 1)
+        # as ServerLoop.run does: a 1 ms GIL switch interval, and what is built so far frozen
+        # out of the collector's way (a full pass over it takes ~50 ms)
+        sys.setswitchinterval(0.001)
+        gc.collect()
+        gc.freeze()
         ticks: list[float] = []
+        cpu: list[float] = []       # the tick thread's CPU time: leaves out what the OS gave others
+        stages: dict[str, list[float]] = {}     # Diag.stage_s of each tick, and the rest
         t0 = time.monotonic()
         for k in range(args.messages):
             rate.tick_started()
-            start = time.perf_counter()
+            start, c_start = time.perf_counter(), time.thread_time()
             out = ctrl.tick(time.monotonic() - t0, rate.period_s, (None, None))
             seq += 2
             cmd1 = make_command(1, seq - 1, "com", out.robots[0], validity_s=COMMAND_VALIDITY_S)
-            extra = 0.0             # the TLS path's publish, not part of a server tick
+            extra = extra_cpu = 0.0     # the TLS path's publish, not part of a server tick
             if secure_node is not None and k % 2:       # alternate which path goes first
-                extra = _timed_publish(secure_node, key, cmd1)
+                extra, extra_cpu = _timed_publish(secure_node, key, cmd1)
             node.publish(key, cmd1)
             if secure_node is not None and not k % 2:
-                extra = _timed_publish(secure_node, key, cmd1)
+                extra, extra_cpu = _timed_publish(secure_node, key, cmd1)
             make_command(2, seq, "com", out.robots[1], validity_s=COMMAND_VALIDITY_S)  # robot 2's too
             ticks.append(time.perf_counter() - start - extra)
+            cpu.append(time.thread_time() - c_start - extra_cpu)
+            for name, v in (*out.stage_s.items(),
+                            ("commands", ticks[-1] - sum(out.stage_s.values()))):
+                stages.setdefault(name, []).append(v)
             sock.sendall(struct.pack("!I", len(b := schemas.encode(cmd1))) + b)
             rate.sleep()
             if k % 600 == 0:
@@ -196,15 +213,17 @@ def run_bench_transport(args: argparse.Namespace) -> dict:
         res = json.loads(proc.communicate(timeout=30)[0].strip().splitlines()[-1])
     z, t = _stats_ms(res["zenoh_s"]), _stats_ms(res["tcp_s"])
     tick = _stats_ms(ticks)
+    tick_cpu = _stats_ms(cpu)
     report = {
         "messages": args.messages, "rate_hz": args.rate, "recording": bool(args.record),
         "zenoh": z, "raw_tcp": t, "lost": args.messages - res["zenoh_seqs"],
-        "server_tick": tick,
+        "server_tick": tick, "server_tick_cpu": tick_cpu,
+        "server_tick_stages": {name: _stats_ms(v) for name, v in stages.items()},
         "ratio_p99_zenoh_over_tcp": z["p99_ms"] / t["p99_ms"],
         "targets": {"p50_ms<=1": z["p50_ms"] <= 1.0,
                     "p99_within_1.5x_tcp": z["p99_ms"] <= 1.5 * t["p99_ms"],
                     "lost==0": args.messages == res["zenoh_seqs"],
-                    "tick_p99_ms<=2": tick["p99_ms"] <= 2.0},
+                    "tick_p99_ms<=1": tick["p99_ms"] <= 1.0},
     }
     if args.secure:
         s_ = _stats_ms(res["tls_s"]) if res["tls_s"] else {"p99_ms": float("nan"), "count": 0}
@@ -218,6 +237,11 @@ def run_bench_transport(args: argparse.Namespace) -> dict:
     print(f"raw tcp p50 {t['p50_ms']:.3f} ms  p99 {t['p99_ms']:.3f} ms  max {t['max_ms']:.3f} ms")
     print(f"server tick p50 {tick['p50_ms']:.3f} ms  p99 {tick['p99_ms']:.3f} ms  "
           f"max {tick['max_ms']:.3f} ms; p99 ratio zenoh/tcp {report['ratio_p99_zenoh_over_tcp']:.2f}")
+    print(f"server tick CPU (its thread) p50 {tick_cpu['p50_ms']:.3f} ms  p99 "
+          f"{tick_cpu['p99_ms']:.3f} ms  max {tick_cpu['max_ms']:.3f} ms")
+    print("server tick stages p50 / p99 ms: " + ", ".join(
+        f"{name} {st['p50_ms']:.3f} / {st['p99_ms']:.3f}"
+        for name, st in report["server_tick_stages"].items()))
     if args.secure:
         s_ = report["zenoh_tls_router"]
         print(f"tls via router p50 {s_.get('p50_ms', float('nan')):.3f} ms  p99 "
