@@ -107,6 +107,16 @@ class FixedWalk:
     start_state: dict[str, np.ndarray]      # the pair at t = 0 (eq. 12 state per axis)
 
 
+def _only_landed_steps_left(old: tuple, new: tuple) -> bool:
+    """Whether the plan keyed ``new`` is the one keyed ``old`` minus its first steps, those
+    the planner drops once landed (its start is then the last dropped step's outcome): both
+    give the same references from the new plan's time on."""
+    old_steps, new_steps = old[2], new[2]
+    j = len(old_steps) - len(new_steps)
+    return (j > 0 and old[3:] == new[3:] and new[0] is old_steps[j - 1].after
+            and old_steps[j:] == new_steps)
+
+
 class PairController:
     """The central modules for one parameter set; :meth:`swap` installs a rebuilt controller.
     ``walk``: follow a walk planned in advance instead of the receding planner."""
@@ -227,17 +237,21 @@ class PairController:
         return load.total_kg, load.share_robot1
 
     # --- references ----------------------------------------------------------------------------
-    REUSE_TICKS = 30     # a sampled reference serves this many ticks while the plan is unchanged
+    REUSE_TICKS = 60     # a sampled reference serves this many ticks (> a step: 36) while unchanged
 
     def _references(self, t_s: float, n: int):
         """The sampled ZMP reference for the horizon, the sample index of ``t_s`` in it, and
         the support phases (a zero-argument callable: only the diagnostics want the polygons
         of an unconstrained ZMP). Re-planning every tick mostly reproduces the same steps: the
-        sampling is redone only when the planned steps change or the cached span runs out."""
+        sampling is redone only when the planned steps change or the cached span runs out. A
+        step leaving the plan once landed (:func:`~controller.planner.replan`) changes nothing
+        from now on: the samples are kept."""
         s, plan = self.setup, self.plan
         period = s.pair.sample_period_s
         key = (plan.start, plan.start_zmp_m.tobytes(), plan.steps, s.mpc.constrain_zmp, n)
         cache = getattr(self, "_ref_cache", None)
+        if cache is not None and cache[0] != key and _only_landed_steps_left(cache[0], key):
+            cache = self._ref_cache = (key, *cache[1:])
         if cache is not None and cache[0] == key:
             k = int(round((t_s - cache[1]) / period))
             if 0 <= k <= self.REUSE_TICKS:
