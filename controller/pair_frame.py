@@ -24,6 +24,7 @@ robot, robot 1 in ``[0:3]`` and robot 2 in ``[3:6]`` of each axis.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 
@@ -179,31 +180,33 @@ def references_to_frame(refs: dict[str, AxisReference], frame: PairFrame) -> dic
 
 
 def result_to_world(result: ControlResult, frame: PairFrame) -> ControlResult:
-    """A tick's result (predictions, inputs, Fig. 14 offsets) back in the world; its
-    ``next_state`` too (see :func:`next_state_to_world`)."""
+    """A tick's result (inputs, next state, Fig. 14 offsets, and the predictions, converted on
+    first use like the MPC's own) back in the world."""
     if not result.ok or not result.axes:
         return result
     px, py = result.axes["x"], result.axes["y"]
-    n = px.predicted_com_m.shape[0]
-    rest = frame.rest_m[1:n + 1]
 
-    def back(ax_arr: np.ndarray, ay_arr: np.ndarray, shift: bool):
-        x, y = ax_arr.copy(), ay_arr.copy()
-        if shift:
+    @functools.cache
+    def world() -> tuple[np.ndarray, ...]:
+        n = px.predicted_com_m.shape[0]
+        rest = frame.rest_m[1:n + 1]
+        out = []
+        for ax_arr, ay_arr in ((px.predicted_com_m, py.predicted_com_m),
+                               (px.predicted_zmp_m, py.predicted_zmp_m)):
+            x, y = ax_arr.copy(), ay_arr.copy()
             x[:, 1] += rest[:, 0]
             y[:, 1] += rest[:, 1]
-        x, y = _rotate_xy(x, y, frame.yaw_rad)
-        return x + frame.origin_m[0], y + frame.origin_m[1]
+            x, y = _rotate_xy(x, y, frame.yaw_rad)
+            out += [x + frame.origin_m[0], y + frame.origin_m[1]]
+        return tuple(out)           # com x, com y, zmp x, zmp y
 
-    com_x, com_y = back(px.predicted_com_m, py.predicted_com_m, True)
-    zmp_x, zmp_y = back(px.predicted_zmp_m, py.predicted_zmp_m, True)
     jerk_x, jerk_y = _rotate_xy(px.jerk_m_s3, py.jerk_m_s3, frame.yaw_rad)
     nxt = next_state_to_world({"x": px.next_state, "y": py.next_state}, frame)
     axes = {
         "x": dataclasses.replace(px, jerk_m_s3=jerk_x, next_state=nxt["x"],
-                                 predicted_com_m=com_x, predicted_zmp_m=zmp_x),
+                                 trajectories=lambda: (world()[0], world()[2])),
         "y": dataclasses.replace(py, jerk_m_s3=jerk_y, next_state=nxt["y"],
-                                 predicted_com_m=com_y, predicted_zmp_m=zmp_y),
+                                 trajectories=lambda: (world()[1], world()[3])),
     }
     offsets = result.zmp_ref_offset_m
     if offsets:
