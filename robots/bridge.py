@@ -1,33 +1,30 @@
 """The thin robot-side process: commands in, joint targets to a backend, state out — and safety.
 
-Safety is an explicit state machine owned here, not by the server::
+One :class:`Bridge` per robot composes four concerns, each its own module:
+:mod:`robots.safety` (the state machine DISCONNECTED → IDLE → WALKING → STOPPING → SAFE, the
+e-stop latch), :mod:`robots.command_intake` (seq, deadlines), :mod:`robots.bridge_walker` (com
+mode: the walker that makes the joints, its brace) and :mod:`robots.safe_stop` (the stop's
+arm compliance). The backend says what it can do (:class:`~robots.backends.base.
+BackendCapabilities`); nothing here looks at its name.
 
-    DISCONNECTED --first sensor frame--> IDLE --active command--> WALKING
-    WALKING --deadline missed | 'stop' | server liveliness lost | e-stop--> STOPPING --ramp--> SAFE
-    SAFE --'hold' command (re-arm, refused while e-stop is latched)--> IDLE
-    any --backend lost--> DISCONNECTED --reconnected--> SAFE
+Timing of a stop (issue 12: SAFE ≤ 200 ms after the last valid command, the 100 ms command
+deadline and the foot's descent speed unchanged). With a cycle period P ≤ 1/60 s, the worst case
+is a foot at the top of its swing:
 
-Safe stop = stop walking in place, hold the posture (legs/head at their last targets, unchanged
-stiffness; in com mode a foot in the air is put down first, see below) and make the arms
-compliant (stiffness ramped to ``arm_safe_stiffness`` over ``stop_ramp_s``, targets following
-the measured arm angles). A command's deadline is
-``receipt + (valid_until_s - stamp_s)`` on this process's monotonic clock (robust to clock
-offsets between machines), capped at ``max_validity_s``. The stop path cannot raise.
+* brace: commands late by ``brace_after_s`` (50 ms, three missed 60 Hz commands, half the
+  deadline) — the walker stops lifting feet, holds the CoM target and starts lowering the swing
+  foot on the stop's own smoothstep over ``stop_lower_s`` (90 ms, the same peak speed as
+  before). Reversible: a fresh valid command before the deadline resumes the swing from where it
+  paused, the dip fading over ``stop_lower_s`` (a false alarm costs a slower step, not a stop);
+* deadline (100 ms, seen within P): STOPPING — the brace becomes the stop (the descent under way
+  goes on, nothing restarts) and the arms' stiffness ramps over ``stop_ramp_s`` (60 ms), run
+  concurrently with the rest of the foot's descent, which was begun up to 50 ms earlier;
+* SAFE at the first cycle when the ramp is over and the foot is down: at most
+  max(50 + P + 90, 100 + P + 60) + P ≈ 193 ms after the last valid command for P = 1/60 s.
 
-Com mode (CoM reference + footsteps) on any backend but the simulator (which does its own IK):
-a :class:`~robots.com_walker.ComWalker`, anchored on the measured posture when com mode starts,
-turns the latest reference into joints at every cycle; they take the same path as joint
-targets (velocity clamp, limits, finite check). The command's ``hand_offset_m`` (the server's
-compliant hand displacement, torso frame) shifts the walker's hand targets. A 'hold' ends the
-walk, and the offset with it: the feet stay where they are (targets held), the next com command
-anchors a new walker. A safe stop with a foot in the air keeps the walker through STOPPING on
-its stop plan (:meth:`~robots.com_walker.ComWalker.stop_in_place`: no more steps, CoM frozen,
-that foot lowered straight down over ``stop_lower_s``, shorter than ``stop_ramp_s`` so it is
-down before SAFE) — its joints take the same path, the arms still go compliant — and drops it
-at SAFE; a stop with both feet down drops it at once. If the walker fails during the stop
-(raises, an IK failure), the last targets are held and it is logged. The simulator ignores
-``hand_offset_m`` (see :class:`~robots.backends.sim.SimBackend`), and so does the walker on a
-backend with ``compliant_grasp`` (the physics: its grip springs are the compliant arms).
+A foot already down needs no descent; a stop with no brace before it (an e-stop, 'stop', the
+server's liveliness lost) lowers the foot over ``stop_lower_s`` from the stop, SAFE after 90 ms.
+The stop path cannot raise.
 
 ``clock`` (default ``time.monotonic``) is the time of deadlines, receipts and the walker; the
 physics passes its simulated time (``robots.physics.plant``, ``server.sim_node``), so the robot
@@ -37,7 +34,6 @@ side's motion stays consistent with the physics even when the computer falls beh
 from __future__ import annotations
 
 import dataclasses
-import enum
 import logging
 import math
 import threading
@@ -47,27 +43,23 @@ from typing import Any, Callable
 import numpy as np
 
 from robots.backends.base import Backend, SensorFrame, cop_from_fsr
-from robots.com_walker import ComReference, ComWalker, WalkerParams, warm_up
+from robots.bridge_walker import WalkerDrive
+from robots.com_walker import ComWalker, WalkerParams, warm_up
+from robots.command_intake import CommandIntake
 from robots.force_observer import hand_force_xy_n, hand_force_z_n
 from robots.kinematics import default_kinematics
 from robots.nao_model import default_model
+from robots.safe_stop import ARM_JOINTS, StopRamp, compliant_arms
+from robots.safety import Safety, SafetyMachine
 from server import schemas, transport
 from server.schemas import JOINT_LIMITS_RAD, JOINT_VEL_LIMITS_RAD_S
 
 log = logging.getLogger("tandem.bridge")
 
-ARM_JOINTS = np.array([2, 3, 4, 5, 6, 18, 19, 20, 21, 22, 23, 24])
+__all__ = ["ARM_JOINTS", "Bridge", "BridgeConfig", "Safety"]
 _LO = np.array([lo for lo, _ in JOINT_LIMITS_RAD])
 _HI = np.array([hi for _, hi in JOINT_LIMITS_RAD])
 _VMAX = np.array(JOINT_VEL_LIMITS_RAD_S)
-
-
-class Safety(enum.StrEnum):
-    DISCONNECTED = "DISCONNECTED"
-    IDLE = "IDLE"
-    WALKING = "WALKING"
-    STOPPING = "STOPPING"
-    SAFE = "SAFE"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -76,8 +68,9 @@ class BridgeConfig:
     robot: int
     pair: str = "default"
     max_validity_s: float = 0.5          # a command is never trusted longer than this
-    stop_ramp_s: float = 0.12            # STOPPING → SAFE (well within the 250 ms budget)
+    stop_ramp_s: float = 0.06            # the arms' stiffness ramp from STOPPING
     stop_lower_s: float = 0.09           # com mode: a foot in the air is lowered over this
+    brace_after_s: float = 0.05          # com mode: commands this late brace the walker
     arm_safe_stiffness: float = 0.1
     server_role: str = "server"          # its liveliness leaving triggers a safe stop
     read_timeout_s: float = 0.1
@@ -92,6 +85,7 @@ class BridgeConfig:
         return 0.0 if self.robot == 1 else math.pi
 
 
+
 class Bridge:
     """One robot's bridge around a ``backend``; ``node`` (optional) connects it to Zenoh."""
 
@@ -101,40 +95,30 @@ class Bridge:
         """``clock``: the monotonic time (s) of deadlines, receipts and the walker (a
         simulated pair passes its simulated time)."""
         self.backend = backend
+        self.caps = backend.capabilities
         self.cfg = config
         self.node = node
         self.clock = clock
         self.rejects = node.rejects if node is not None else transport.RejectCounter()
         self.commands = transport.CommandQueue(clock=clock)
-        self.transitions: list[tuple[float, Safety, str]] = []   # (monotonic s, state, reason)
-        self._state = Safety.DISCONNECTED
-        self._lock = threading.Lock()
-        self._estop_latched = False
-        self._estop_pending: schemas.EStop | None = None
-        self._server_lost = False
+        self.safety = SafetyMachine(config.robot, clock)
+        self.intake = CommandIntake(config.max_validity_s)
+        self.drive = WalkerDrive(config.robot, config.heading, config.walker, config.stop_lower_s)
+        self.stop_ramp = StopRamp()
         self._seq = 0
-        self._last_cmd_seq = -1
         self._cmd: schemas.RobotCommand | None = None
-        self.cmd_deadline = 0.0              # monotonic s; the active command's deadline
         self._interp: tuple[np.ndarray, np.ndarray, float, float] | None = None
-        self._cmd_period = 1.0 / 60.0
-        self._last_cmd_recv: float | None = None
         self._out_q: np.ndarray | None = None
         self._out_k: np.ndarray | None = None
         self._out_t = 0.0
-        self._stop_t0 = 0.0
-        self._stop_k0: np.ndarray | None = None
-        self.stop_reason = ""
         self.send_refused = 0
         self.sensor_nonfinite = 0
-        self._walker: ComWalker | None = None
-        self._walker_failures_done = 0
         self._frame: SensorFrame | None = None
         self._robot_mass_kg = default_model().total_mass      # the force observer's tare
         self._reconnect_at = 0.0
         self._stop_event = threading.Event()
         self._thread: threading.Thread | None = None
-        if backend.name != "sim":
+        if not self.caps.own_motion:
             warm_up()                            # the first IK solve is not in a robot cycle
         if node is not None:
             self.commands = node.command_queue(transport.cmd_key(config.pair, config.robot),
@@ -143,212 +127,145 @@ class Bridge:
                            expect_robot=config.robot)
             node.liveliness(self._on_liveliness)
 
-    # --- inputs (any thread) ----------------------------------------------------------------
+    # --- views -----------------------------------------------------------------------------
     @property
     def state(self) -> Safety:
-        return self._state
+        return self.safety.state
+
+    @property
+    def transitions(self) -> list[tuple[float, Safety, str]]:
+        """(clock s, state, reason) of every state entered."""
+        return self.safety.transitions
+
+    @property
+    def stop_reason(self) -> str:
+        return self.safety.stop_reason
+
+    @property
+    def cmd_deadline(self) -> float:
+        """The active command's deadline (clock s)."""
+        return self.intake.deadline_s
 
     @property
     def last_frame(self) -> SensorFrame | None:
         """The sensor frame of the last cycle (None before the first, or when lost)."""
         return self._frame
 
+    @property
+    def _walker(self) -> ComWalker | None:
+        return self.drive.walker
+
+    @property
+    def ik_failures(self) -> int:
+        """Com-mode IK solves whose joints were not used (the last finite ones were sent)."""
+        return self.drive.ik_failures
+
+    # --- inputs (any thread) ----------------------------------------------------------------
     def submit(self, cmd: schemas.RobotCommand) -> None:
         """Queue a command as if it came from Zenoh (already validated)."""
         self.commands.put(cmd)
 
     def estop(self, msg: schemas.EStop) -> None:
         """Engage or release the e-stop (applied at the next cycle)."""
-        with self._lock:
-            self._estop_pending = msg
+        self.safety.post_estop(msg)
 
     def _on_liveliness(self, role: str, alive: bool) -> None:
         if role == self.cfg.server_role and not alive:
-            self._server_lost = True
+            self.safety.post_server_lost()
 
-    # --- state machine -----------------------------------------------------------------------
-    def _transition(self, new: Safety, reason: str) -> None:
-        if new is not self._state:
-            self._state = new
-            self.transitions.append((self.clock(), new, reason))
-            log.info("robot %d: %s (%s)", self.cfg.robot, new, reason)
-
+    # --- the stop -------------------------------------------------------------------------------
     def safe_stop(self, reason: str) -> None:
         """Begin a safe stop now. Cannot raise."""
+        sm = self.safety
         try:
-            if self._state in (Safety.STOPPING, Safety.SAFE, Safety.DISCONNECTED):
-                if self._state is not Safety.DISCONNECTED:
-                    self.stop_reason = self.stop_reason or reason
+            if sm.state in (Safety.STOPPING, Safety.SAFE, Safety.DISCONNECTED):
+                if sm.state is not Safety.DISCONNECTED:
+                    sm.stop_reason = sm.stop_reason or reason
                 return
-            self.stop_reason = reason
-            self._stop_t0 = self.clock()
-            self._stop_k0 = None if self._out_k is None else self._out_k.copy()
+            sm.stop_reason = reason
+            now = self.clock()
+            self.stop_ramp = StopRamp(now, None if self._out_k is None else self._out_k.copy())
             self._cmd = None
             self._interp = None
-            self._stop_walker(self._stop_t0)
-            self._transition(Safety.STOPPING, reason)
+            self.drive.stop(now)
+            sm.to(Safety.STOPPING, reason)
             try:
                 self.backend.stop_walk()
             except BaseException:        # noqa: BLE001 - the stop path goes on regardless
                 log.exception("stop_walk failed during safe stop")
         except BaseException:            # noqa: BLE001
             log.exception("safe stop bookkeeping failed")
-            self._state = Safety.STOPPING
+            sm.state = Safety.STOPPING
 
-    def _reject(self, exc: schemas.MessageRejected) -> None:
-        self.rejects.count(transport.cmd_key(self.cfg.pair, self.cfg.robot), exc)
+    def _stop_done(self, now: float) -> bool:
+        return self.stop_ramp.done(now, self.cfg.stop_ramp_s, self.drive.down_at_s())
 
+    # --- command intake ---------------------------------------------------------------------
     def _handle_estop(self) -> None:
-        with self._lock:
-            msg, self._estop_pending = self._estop_pending, None
+        msg = self.safety.take_estop()
         if msg is None:
             return
         if msg.engage:
-            self._estop_latched = True
             self.safe_stop(f"estop by {msg.operator}: {msg.reason}")
         else:
-            self._estop_latched = False
             log.info("robot %d: e-stop released by %s", self.cfg.robot, msg.operator)
 
     def _accept(self, cmd: schemas.RobotCommand, recv_s: float, now: float) -> None:
-        if cmd.seq <= self._last_cmd_seq:
-            raise schemas.MessageRejected("stale", f"seq {cmd.seq} <= {self._last_cmd_seq}")
-        deadline = recv_s + min(cmd.valid_until_s - cmd.stamp_s, self.cfg.max_validity_s)
-        if deadline <= now:
-            raise schemas.MessageRejected("expired", f"seq {cmd.seq} arrived past its deadline")
-        if cmd.mode == "walk" and cmd.walk_vel is not None and not self.backend.has_walk_engine:
+        sm = self.safety
+        deadline = self.intake.deadline_of(cmd, recv_s, now)
+        if cmd.mode == "walk" and cmd.walk_vel is not None and not self.caps.walk_engine:
             raise schemas.MessageRejected("unsupported", f"{self.backend.name} cannot walk")
         if cmd.mode == "stop":
-            self._last_cmd_seq = cmd.seq
+            self.intake.take_seq(cmd)
             self.safe_stop("stop command")
             return
         if cmd.mode == "hold":
-            if self._estop_latched:
+            if sm.estop_latched:
                 raise schemas.MessageRejected("estop", "e-stop latched: release it first")
-            if self._state is Safety.STOPPING:
+            if sm.state is Safety.STOPPING:
                 raise schemas.MessageRejected("not_armed", "still stopping")
-            self._last_cmd_seq = cmd.seq
-            if self._state is Safety.WALKING:
+            self.intake.take_seq(cmd)
+            if sm.state is Safety.WALKING:
                 self.backend.stop_walk()
-            if self._state in (Safety.SAFE, Safety.WALKING):
+            if sm.state in (Safety.SAFE, Safety.WALKING):
                 self._interp = None
-                self._end_walk()
+                self.drive.end()
                 self._cmd = None
-                self.stop_reason = ""
-                self._transition(Safety.IDLE, "hold command")
+                sm.stop_reason = ""
+                sm.to(Safety.IDLE, "hold command")
             return
-        if self._state not in (Safety.IDLE, Safety.WALKING):
-            raise schemas.MessageRejected("not_armed", f"{self._state}: send 'hold' to re-arm")
-        ref, walker = self._walk_reference(cmd, recv_s)
-        self._last_cmd_seq = cmd.seq
-        if self._last_cmd_recv is not None:
-            self._cmd_period = float(np.clip(0.8 * self._cmd_period
-                                             + 0.2 * (recv_s - self._last_cmd_recv), 0.005, 0.05))
-        self._last_cmd_recv = recv_s
-        if walker is not None:                   # com mode starts: the walker takes the legs
-            if self._cmd is not None and self._cmd.mode == "walk":
-                self.backend.stop_walk()
-            self._walker, self._interp = walker, None
-        elif ref is not None and self._walker is not None:
-            self._walker.update(ref)
+        if sm.state not in (Safety.IDLE, Safety.WALKING):
+            raise schemas.MessageRejected("not_armed", f"{sm.state}: send 'hold' to re-arm")
+        walks = cmd.mode == "com" and not self.caps.own_motion    # the walker makes the joints
+        ref, walker = (self.drive.reference(cmd, recv_s, self._frame, self.caps.compliant_grasp)
+                       if walks else (None, None))
+        self.intake.take(cmd, recv_s, deadline)
+        if walker is not None and self._cmd is not None and self._cmd.mode == "walk":
+            self.backend.stop_walk()             # com mode starts: the walker takes the legs
+        if ref is not None and (walker is not None or self.drive.walker is not None):
+            self.drive.take(ref, walker)
+            self._interp = None
         else:
-            self._end_walk()
+            self.drive.end()
         self._cmd = cmd
-        self.cmd_deadline = deadline
         if ref is None and cmd.joint_pos_rad is not None and self._out_q is not None:
             target = np.clip(np.array(cmd.joint_pos_rad), _LO, _HI)
             start = self._interp[1] if self._interp is not None else self._out_q.copy()
-            self._interp = (start, target, recv_s, self._cmd_period)   # previous → new target
-        if cmd.walk_vel is not None and self.backend.has_walk_engine:
+            self._interp = (start, target, recv_s, self.intake.period_s)   # previous → new
+        if cmd.walk_vel is not None and self.caps.walk_engine:
             self.backend.walk(*cmd.walk_vel)
-        if ref is None and (cmd.footsteps or (cmd.mode == "com" and self.backend.name == "sim")):
+        if ref is None and (cmd.footsteps or (cmd.mode == "com" and self.caps.own_motion)):
             self.backend.footsteps(cmd.footsteps)     # com mode: the list replaces the plan
         if cmd.com_ref is not None:
             self.backend.set_com_ref(cmd.com_ref.pos_m, cmd.com_ref.vel_m_s)
-        self._transition(Safety.WALKING, f"command {cmd.seq} ({cmd.mode})")
-
-    def _walk_reference(self, cmd: schemas.RobotCommand, recv_s: float
-                        ) -> tuple[ComReference | None, ComWalker | None]:
-        """A com command's checked reference (None if the walker does not take this command)
-        and, if com mode starts with it, a new walker anchored on the measured posture.
-        MessageRejected before anything changed."""
-        if cmd.mode != "com" or self.backend.name == "sim":      # the simulator does its own IK
-            return None, None
-        try:
-            ref = ComReference.from_command(cmd, recv_s)
-        except ValueError as exc:
-            raise schemas.MessageRejected("invalid", str(exc)) from None
-        if self.backend.compliant_grasp:        # its springs are the compliant arms
-            ref = dataclasses.replace(ref, hand_offset_m=np.zeros(3))
-        if self._walker is not None or self._frame is None:
-            return ref, None
-        try:
-            return ref, ComWalker(self._frame.joint_pos_rad, ref, self.cfg.heading,
-                                  self.cfg.walker)
-        except ValueError as exc:
-            raise schemas.MessageRejected("not_standing", str(exc)) from None
-
-    def _end_walk(self) -> None:
-        walker, self._walker = self._walker, None
-        if walker is not None:
-            self._walker_failures_done += walker.failures
-
-    def _stop_walker(self, t_s: float) -> None:
-        """A safe stop: keep the walker only to lower a foot in the air. Cannot raise."""
-        walker = self._walker
-        if walker is None:
-            return
-        try:
-            side = walker.stop_in_place(t_s, self.cfg.stop_lower_s)
-        except Exception:                # noqa: BLE001 - the stop path goes on regardless
-            log.exception("robot %d: stopping the walker in place failed", self.cfg.robot)
-            side = None
-        if side is None:
-            self._end_walk()
-        else:
-            log.info("robot %d: safe stop lowers the %s foot", self.cfg.robot, side)
-
-    def _lowering_joints(self, now: float, held: np.ndarray) -> np.ndarray:
-        """The stopped walker's joints (STOPPING), or ``held`` — and the walker dropped — if it
-        fails (raises, an IK failure, non-finite). Cannot raise."""
-        walker = self._walker
-        try:
-            if walker is None or not walker.stopped:
-                raise ValueError("no stopped walker")
-            before = walker.failures
-            q = walker.joints(now)
-            if walker.failures > before:
-                raise ValueError(walker.last_error)
-            if q.shape != held.shape or not np.isfinite(q).all():
-                raise ValueError("non-finite joints")
-            return q
-        except Exception as exc:         # noqa: BLE001 - the stop path goes on regardless
-            log.warning("robot %d: lowering the foot failed, holding the last targets: %s",
-                        self.cfg.robot, exc)
-            self._end_walk()
-            return held
-
-    @property
-    def ik_failures(self) -> int:
-        """Com-mode IK solves whose joints were not used (the last finite ones were sent)."""
-        return self._walker_failures_done + (0 if self._walker is None else self._walker.failures)
-
-    def _walker_joints(self, now: float) -> np.ndarray:
-        walker = self._walker
-        assert walker is not None
-        before = walker.failures
-        q = walker.joints(now)
-        if walker.failures > before and walker.failures % 100 == 1:
-            log.warning("robot %d: com-mode IK failed %d times, holding the last joints: %s",
-                        self.cfg.robot, walker.failures, walker.last_error)
-        return q
+        sm.to(Safety.WALKING, f"command {cmd.seq} ({cmd.mode})")
 
     def _process_commands(self, now: float) -> None:
         for cmd, recv_s in self.commands.drain():
             try:
                 self._accept(cmd, recv_s, now)
             except schemas.MessageRejected as exc:
-                self._reject(exc)
+                self.rejects.count(transport.cmd_key(self.cfg.pair, self.cfg.robot), exc)
             except Exception as exc:     # noqa: BLE001 - a backend refusing a command → stop
                 log.exception("command %d failed", cmd.seq)
                 self.safe_stop(f"command failed: {exc}")
@@ -359,22 +276,22 @@ class Bridge:
             self._out_q, self._out_k = frame.joint_pos_rad.copy(), frame.joint_stiffness.copy()
             self._out_t = now
         q, k = self._out_q.copy(), self._out_k.copy()
-        if self._state is Safety.WALKING and self._cmd is not None:
-            if self._walker is not None:
-                q = self._walker_joints(now)
+        state = self.safety.state
+        if state is Safety.WALKING and self._cmd is not None:
+            if self.drive.walker is not None:
+                q = self.drive.joints(now)
             elif self._interp is not None:
                 q0, q1, t0, period = self._interp
                 q = q0 + (q1 - q0) * min(1.0, (now - t0) / period)
             if self._cmd.stiffness is not None:
                 k = np.array(self._cmd.stiffness)
-        elif self._state in (Safety.STOPPING, Safety.SAFE):
-            if self._walker is not None and self._state is Safety.STOPPING:
-                q = self._lowering_joints(now, q)                   # a foot comes down
-            q[ARM_JOINTS] = frame.joint_pos_rad[ARM_JOINTS]         # arms follow: compliant
-            k0 = self._stop_k0 if self._stop_k0 is not None else k
-            a = min(1.0, (now - self._stop_t0) / self.cfg.stop_ramp_s)
-            k[ARM_JOINTS] = k0[ARM_JOINTS] + a * (
-                np.minimum(k0[ARM_JOINTS], self.cfg.arm_safe_stiffness) - k0[ARM_JOINTS])
+        elif state in (Safety.STOPPING, Safety.SAFE):
+            if self.drive.walker is not None and state is Safety.STOPPING:
+                q = self.drive.lowering_joints(now, q)              # a foot comes down
+            ramp = self.stop_ramp
+            q, k = compliant_arms(q, k, frame.joint_pos_rad, ramp.k0 if ramp.k0 is not None
+                                  else k, ramp.fraction(now, self.cfg.stop_ramp_s),
+                                  self.cfg.arm_safe_stiffness)
         dt = float(np.clip(now - self._out_t, 1e-3, 0.05))
         step = _VMAX * dt
         q = np.clip(np.clip(q, self._out_q - step, self._out_q + step), _LO, _HI)
@@ -411,26 +328,27 @@ class Bridge:
             robot=self.cfg.robot, seq=self._seq, stamp_s=time.time(),
             joint_pos_rad=[float(x) for x in np.clip(frame.joint_pos_rad, -6.28, 6.28)],
             joint_stiffness=[float(x) for x in np.clip(frame.joint_stiffness, 0.0, 1.0)],
-            joint_target_rad=None if self._out_q is None or self.backend.name == "sim" else
+            joint_target_rad=None if self._out_q is None or self.caps.own_motion else
             [float(x) for x in np.clip(self._out_q, -6.28, 6.28)],
-            safety=str(self._state), backend=self.backend.name, com_pos_m=tup(frame.com_pos_m),
+            safety=str(self.safety.state), backend=self.backend.name, com_pos_m=tup(frame.com_pos_m),
             com_vel_m_s=tup(frame.com_vel_m_s), torso_xyz_m=tup(frame.torso_xyz_m),
             torso_rpy_rad=tup(frame.torso_rpy_rad), imu_angles_rad=tup(frame.imu_angles_rad),
             gyro_rad_s=tup(frame.gyro_rad_s), cop_left_m=tup(cop_l), cop_right_m=tup(cop_r),
-            foot_force_n=(f_l, f_r), walking=frame.walking, estop=self._estop_latched,
+            foot_force_n=(f_l, f_r), walking=frame.walking, estop=self.safety.estop_latched,
             # a backend that measures the hands' force (the physics) reports it; otherwise
             # the force observer estimates it from the FSRs (§8.2.1)
             hand_force_z_n=hand_force_z_n(frame.fsr_n, self._robot_mass_kg) if hand is None
             else -float(hand[2]),
             hand_force_n=self._hand_force_xy(frame) if hand is None else tup(hand[:2]),
-            battery=frame.battery, last_cmd_seq=self._last_cmd_seq,
+            battery=frame.battery, last_cmd_seq=self.intake.last_seq,
             cmd_rejected=self.rejects.total, cmd_overflow=self.commands.overflow,
-            stop_reason=self.stop_reason[:256])
+            stop_reason=self.safety.stop_reason[:256])
 
     def _hand_force_xy(self, frame: SensorFrame) -> tuple[float, float] | None:
         """The force observer's horizontal hand force (§8.2.1), only while standing: walking,
         the CoM's acceleration and the swing foot's contact make the CoP unreliable."""
-        if frame.walking or (self._state is Safety.WALKING and self._walker is not None):
+        walker = self.drive.walker
+        if frame.walking or (self.safety.state is Safety.WALKING and walker is not None):
             return None
         fk = default_kinematics().forward(frame.joint_pos_rad)
         return hand_force_xy_n(frame.fsr_n, fk, self._robot_mass_kg)
@@ -438,12 +356,13 @@ class Bridge:
     # --- the cycle -----------------------------------------------------------------------------
     def step(self) -> None:
         """One robot cycle: read sensors, apply inputs and watchdog, send targets, publish."""
+        sm = self.safety
         now = self.clock()
-        if self._state is Safety.DISCONNECTED and self._frame is None and now < self._reconnect_at:
+        if sm.state is Safety.DISCONNECTED and self._frame is None and now < self._reconnect_at:
             time.sleep(min(0.01, self._reconnect_at - now))
             return
         try:
-            if self._state is Safety.DISCONNECTED and self._frame is None:
+            if sm.state is Safety.DISCONNECTED and self._frame is None:
                 self.backend.open()
             frame = self._sanitize(self.backend.read(self.cfg.read_timeout_s))
         except Exception as exc:         # noqa: BLE001 - any backend failure: disconnected
@@ -454,27 +373,27 @@ class Bridge:
         self._frame = frame
         if first:
             self._out_q = self._out_k = None
-            was_connected = any(s is not Safety.DISCONNECTED for _, s, _ in self.transitions)
+            was_connected = sm.was_connected
             if was_connected:                # a reconnect: keep holding, stay safe
-                self._stop_t0, self._stop_k0 = now, frame.joint_stiffness.copy()
-            self._transition(Safety.SAFE if was_connected else Safety.IDLE, "sensors")
+                self.stop_ramp = StopRamp(now, frame.joint_stiffness.copy())
+            sm.to(Safety.SAFE if was_connected else Safety.IDLE, "sensors")
         self._handle_estop()
         self._process_commands(now)
-        if self._server_lost:
-            self._server_lost = False
-            if self._state is Safety.WALKING:
-                self.safe_stop("server liveliness lost")
-        if self._state is Safety.WALKING and now > self.cmd_deadline:
+        if sm.take_server_lost() and sm.state is Safety.WALKING:
+            self.safe_stop("server liveliness lost")
+        if sm.state is Safety.WALKING and self.intake.expired(now):
             self.safe_stop("watchdog: no valid command within its deadline")
+        elif sm.state is Safety.WALKING and self.intake.late_s(now) >= self.cfg.brace_after_s:
+            self.drive.brace(now)           # late: brace, reversibly, for the stop to come
         try:
             q, k = self._targets(now, frame)
             self._send(q, k, now)
         except Exception as exc:         # noqa: BLE001
             log.exception("sending targets failed")
             self.safe_stop(f"send failed: {exc}")
-        if self._state is Safety.STOPPING and now - self._stop_t0 >= self.cfg.stop_ramp_s:
-            self._transition(Safety.SAFE, self.stop_reason)
-            self._end_walk()
+        if sm.state is Safety.STOPPING and self._stop_done(now):
+            sm.to(Safety.SAFE, sm.stop_reason)
+            self.drive.end()
         self._publish(frame)
 
     def _publish(self, frame: SensorFrame) -> None:
@@ -487,11 +406,11 @@ class Bridge:
             log.exception("publishing state failed")
 
     def _lost(self, exc: Exception) -> None:
-        if self._state is not Safety.DISCONNECTED:
+        if self.safety.state is not Safety.DISCONNECTED:
             log.warning("robot %d: backend lost: %s", self.cfg.robot, exc)
             self.safe_stop(f"backend lost: {exc}")
-            self._end_walk()
-            self._transition(Safety.DISCONNECTED, f"backend lost: {exc}")
+            self.drive.end()
+            self.safety.to(Safety.DISCONNECTED, f"backend lost: {exc}")
         self._frame = None
         self._reconnect_at = self.clock() + self.cfg.reconnect_period_s
         try:

@@ -24,6 +24,14 @@ the CoM target frozen where it is (velocity zero), a foot in the air lowered str
 its x, y, yaw kept, its height to 0 along the smoothstep over the stop's duration — and then
 both soles flat, held. A stopped walker ignores later references.
 
+Bracing (:meth:`ComWalker.brace`, the bridge's reaction to a late command stream) is the same
+stop made reversible: no lift-offs, the CoM target held, a foot in the air lowered straight
+down on the same smoothstep at the same speed. :meth:`ComWalker.release` (fresh commands before
+the deadline) resumes the walk: the swing's times shift by the braced time (it goes on from the
+phase where it paused) and the braced dip of the foot and of the CoM target fade out along a
+smoothstep over ``blend_s``. :meth:`ComWalker.stop_in_place` while braced keeps the descent that
+is under way (its start, height and duration), so a stop after a brace lowers no faster.
+
 Hands: the hand points (torso frame) and ElbowYaw/WristYaw of the arm posture measured at the
 anchor, or of the command's ``joint_pos_rad`` when it has one (which also sets head and hands),
 both points shifted by the latest command's ``hand_offset_m`` — the server's compliant hand
@@ -37,6 +45,7 @@ Failures — the IK raising, a non-finite solution, or a solution farther than `
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -122,6 +131,21 @@ class _Swing:
     lift_s: float           # actual lift-off (a lift waits for the other foot to land)
 
 
+@dataclass(frozen=True)
+class _Brace:
+    t_s: float                                          # when it began
+    com_m: np.ndarray                                   # (3,) the held CoM target
+    lowering: tuple[str, float, float, float] | None    # side, z0 m, t0 s, duration s
+
+
+@dataclass(frozen=True)
+class _Blend:
+    t_s: float                  # the release
+    duration_s: float
+    dip_m: float                # braced sole height minus the resumed swing's, at the release
+    com_offset_m: np.ndarray    # (3,) held CoM target minus the reference's, at the release
+
+
 def anchor_feet(fk: Forward, com_xy_m: np.ndarray, heading_rad: float
                 ) -> tuple[dict[str, np.ndarray], float]:
     """The feet (x, y, yaw) in the odometry frame and the CoM height (m) of the posture
@@ -178,6 +202,8 @@ class ComWalker:
         self._ref = ref
         self._com_hold: np.ndarray | None = None     # stopped: the frozen CoM target
         self._lowering: tuple[str, float, float, float] | None = None   # side, z0, t0, duration
+        self._brace: _Brace | None = None
+        self._blend: _Blend | None = None
         self.update(ref)
 
     # --- inputs ---------------------------------------------------------------------------
@@ -218,12 +244,28 @@ class ComWalker:
         if self.stopped:
             return None if self._lowering is None else self._lowering[0]
         self._pending = []
+        b = self._brace
+        if b is not None:                       # braced: the descent under way goes on
+            self._t = max(self._t, t_s)
+            self._com_hold = b.com_m.copy()
+            self._brace = None
+            if b.lowering is None:
+                return None
+            side = b.lowering[0]
+            self._brace = b
+            T = self.sole_pose(side)
+            self._brace = None
+            self.feet[side] = np.array([T[0, 3], T[1, 3], math.atan2(T[1, 0], T[0, 0])])
+            self._lowering, self._swing = b.lowering, None
+            return side
         self._advance(t_s)
         self._com_hold = self.com_target(self._t)
         sw = self._swing
         if sw is None:
+            self._blend = None
             return None
         T = self.sole_pose(sw.step.side)
+        self._blend = None
         self.feet[sw.step.side] = np.array([T[0, 3], T[1, 3], math.atan2(T[1, 0], T[0, 0])])
         self._lowering = (sw.step.side, float(T[2, 3]), self._t, duration_s)
         self._swing = None
@@ -234,11 +276,83 @@ class ComWalker:
         """True once :meth:`stop_in_place` was called."""
         return self._com_hold is not None
 
+    @property
+    def lowering(self) -> tuple[str, float, float, float] | None:
+        """The foot coming down, braced or stopped: (side, height m, start s, duration s)."""
+        if self._brace is not None:
+            return self._brace.lowering
+        return self._lowering
+
+    @property
+    def braced(self) -> bool:
+        """True between :meth:`brace` and :meth:`release` (or a stop)."""
+        return self._brace is not None
+
+    def brace(self, t_s: float, duration_s: float) -> str | None:
+        """Brace at ``t_s``, reversibly: no lift-offs, the CoM target held at its value now, a
+        foot in the air lowered straight down over ``duration_s`` (the profile of
+        :meth:`stop_in_place`). The side being lowered, or None. ValueError (nothing changed)
+        for a non-finite time or a negative duration; a no-op when braced or stopped."""
+        t_s, duration_s = float(t_s), float(duration_s)
+        if not (math.isfinite(t_s) and math.isfinite(duration_s)) or duration_s < 0.0:
+            raise ValueError(f"bad brace: t {t_s} s, duration {duration_s} s")
+        if self.stopped or self.braced:
+            return None if self._brace is None or self._brace.lowering is None \
+                else self._brace.lowering[0]
+        self._advance(t_s)
+        com = self.com_target(self._t)
+        sw, lowering = self._swing, None
+        if sw is not None:
+            lowering = (sw.step.side, float(self.sole_pose(sw.step.side)[2, 3]), self._t,
+                        duration_s)
+        self._blend = None
+        self._brace = _Brace(self._t, com, lowering)
+        return None if lowering is None else lowering[0]
+
+    def release(self, t_s: float, blend_s: float, ref: ComReference | None = None) -> None:
+        """End a brace at ``t_s`` (fresh commands, ``ref`` the first of them): the swing and the
+        pending steps shift by the braced time, then ``ref`` is taken (:meth:`update`), and the
+        dips of the foot and of the CoM target fade over ``blend_s``."""
+        b = self._brace
+        if b is None or self.stopped:
+            return
+        self._t = max(self._t, float(t_s))
+        dip = 0.0
+        if b.lowering is not None:
+            side = b.lowering[0]
+            dip = float(self.sole_pose(side)[2, 3])        # braced height, still lowering
+        self._brace = None
+        shift = self._t - b.t_s
+        sw = self._swing
+        if sw is not None:
+            step = dataclasses.replace(sw.step, lift_s=sw.step.lift_s + shift,
+                                       land_s=sw.step.land_s + shift)
+            self._swing = _Swing(step, sw.start, sw.lift_s + shift)
+            dip -= float(self.sole_pose(sw.step.side)[2, 3])   # minus the swing's height there
+        self._pending = [dataclasses.replace(f, lift_s=f.lift_s + shift, land_s=f.land_s + shift)
+                         for f in self._pending]
+        self._landed_s += shift
+        if ref is not None:
+            self.update(ref)
+        self._blend = _Blend(self._t, max(float(blend_s), 0.0), dip,
+                             b.com_m - self.com_target(self._t, blend=False))
+
+    def _blend_weight(self) -> float:
+        """1 → 0 along a smoothstep over the blend after a release (0 without one)."""
+        bl = self._blend
+        if bl is None:
+            return 0.0
+        s = 1.0 if bl.duration_s <= 0.0 else min(1.0, max(0.0, (self._t - bl.t_s) / bl.duration_s))
+        return 1.0 - s * s * (3.0 - 2.0 * s)
+
     # --- the plan ---------------------------------------------------------------------------
     def _advance(self, t_s: float) -> None:
-        """Land and lift feet, in time order, up to ``t_s`` (the walker's time never goes back)."""
+        """Land and lift feet, in time order, up to ``t_s`` (the walker's time never goes back;
+        braced, the feet stay as they are)."""
         self._t = t = max(self._t, float(t_s))
-        while True:
+        if self._blend is not None and self._blend_weight() == 0.0:
+            self._blend = None
+        while self._brace is None:
             sw = self._swing
             if sw is not None:
                 if sw.step.land_s > t:
@@ -274,6 +388,17 @@ class ComWalker:
     def sole_pose(self, side: str) -> np.ndarray:
         """(4, 4) target pose of a sole now (odometry frame)."""
         sw, low = self._swing, self._lowering
+        if self._brace is not None and self._brace.lowering is not None:
+            low = self._brace.lowering if self._brace.lowering[0] == side else None
+            if low is not None:                             # braced: coming straight down
+                T = swing_sole_pose(sw.start, (sw.step.x_m, sw.step.y_m, sw.step.yaw_rad),
+                                    (low[2] - sw.lift_s) / (sw.step.land_s - sw.lift_s),
+                                    self.params.step_height_m)
+                _, z0, t0, duration = low
+                s = 1.0 if duration <= 0.0 else min(1.0, max(0.0, (self._t - t0) / duration))
+                T = T.copy()
+                T[2, 3] = z0 * (1.0 - s * s * (3.0 - 2.0 * s))
+                return T
         if sw is None or sw.step.side != side:
             x, y, yaw = self.feet[side]
             z = 0.0
@@ -284,18 +409,27 @@ class ComWalker:
             return sole_pose(x, y, z, yaw)
         end = (sw.step.x_m, sw.step.y_m, sw.step.yaw_rad)
         s = (self._t - sw.lift_s) / (sw.step.land_s - sw.lift_s)
-        return swing_sole_pose(sw.start, end, s, self.params.step_height_m)
+        T = swing_sole_pose(sw.start, end, s, self.params.step_height_m)
+        if self._blend is not None and self._blend.dip_m != 0.0:   # released: the dip fades
+            T = T.copy()
+            T[2, 3] = max(0.0, T[2, 3] + self._blend.dip_m * self._blend_weight())
+        return T
 
-    def com_target(self, t_s: float) -> np.ndarray:
+    def com_target(self, t_s: float, blend: bool = True) -> np.ndarray:
         """(3,) the CoM target at ``t_s``: the reference extrapolated, at the ramped height
-        (stopped: the target frozen at the stop)."""
+        (stopped or braced: the target held; just released: the held offset fading)."""
         if self._com_hold is not None:
             return self._com_hold.copy()
+        if self._brace is not None:
+            return self._brace.com_m.copy()
         p, ref = self.params, self._ref
         dt = min(max(t_s - ref.t_s, 0.0), p.max_extrapolation_s)
         a = 1.0 if p.height_ramp_s <= 0.0 else min(1.0, max(0.0, t_s - self._t0) / p.height_ramp_s)
-        return np.array([*(ref.com_pos_m + ref.com_vel_m_s * dt),
-                         self._z0 + a * (p.com_height_m - self._z0)])
+        c = np.array([*(ref.com_pos_m + ref.com_vel_m_s * dt),
+                      self._z0 + a * (p.com_height_m - self._z0)])
+        if blend and self._blend is not None:
+            c = c + self._blend.com_offset_m * self._blend_weight()
+        return c
 
     # --- output -----------------------------------------------------------------------------
     def joints(self, t_s: float) -> np.ndarray:

@@ -217,11 +217,15 @@ def test_a_safe_stop_in_com_mode_puts_the_swinging_foot_down_before_safe() -> No
         assert "watchdog" in bridge.stop_reason
         assert t_safe - bridge.cmd_deadline <= SAFE_BUDGET_S
         time.sleep(0.15)
-        stopping = [(q, k) for t, q, k in sent if t_stop <= t < t_safe]
+        # the late stream braced the walker before the deadline: the descent began there
+        assert bridge.drive.braces == 1 and bridge.drive.releases == 0
+        t_brace = bridge.drive.brace_times_s[0]
+        assert t_brace < t_stop
+        stopping = [(q, k) for t, q, k in sent if t_brace <= t < t_safe]
         assert len(stopping) >= 5 and all(np.isfinite(q).all() and np.isfinite(k).all()
                                           for _, q, k in sent)
         first, last = sole_height_m(stopping[0][0]), sole_height_m(stopping[-1][0])
-        assert first[2] > 0.01, first                # it was in the air when the stop began …
+        assert first[2] > 0.01, first                # it was in the air when the brace began …
         assert abs(last[2]) < 1e-3, last             # … and is on the floor before SAFE
         assert np.linalg.norm(last[:2] - first[:2]) < 2e-3     # straight down
         heights = [sole_height_m(q)[2] for q, _ in stopping]
@@ -269,7 +273,9 @@ def test_a_walker_failing_during_the_stop_holds_the_last_targets(caplog) -> None
         assert len(after) >= 5 and all(np.isfinite(q).all() for q in after)
         legs = slice(7, 18)
         assert all(np.allclose(q[legs], after[1][legs], atol=1e-9) for q in after[1:])  # held
-        assert sole_height_m(after[-1])[2] > 0.01    # the foot stays up: nothing to lower with
+        # the brace had begun lowering it; from the failure on it stays up (a working walker
+        # puts it within 1 mm of the floor, see above): nothing to lower with
+        assert sole_height_m(after[-1])[2] > 2e-3
         assert bridge._walker is None
         assert "lowering the foot failed" in caplog.text and "walker broke" in caplog.text
 

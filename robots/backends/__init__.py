@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from robots.backends.base import Backend, BackendError, SensorFrame, cop_from_fsr
+from robots.backends.base import (Backend, BackendCapabilities, BackendError, SensorFrame,
+                                  cop_from_fsr)
 
 BACKENDS = ("mock", "lola", "naoqi")
 
@@ -24,4 +25,5 @@ def make_backend(name: str, **options: Any) -> Backend:
     raise ValueError(f"unknown backend {name!r}; choose one of {', '.join(BACKENDS)}")
 
 
-__all__ = ["BACKENDS", "Backend", "BackendError", "SensorFrame", "cop_from_fsr", "make_backend"]
+__all__ = ["BACKENDS", "Backend", "BackendCapabilities", "BackendError", "SensorFrame",
+           "cop_from_fsr", "make_backend"]

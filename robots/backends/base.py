@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import abc
 import dataclasses
+import time
 from collections.abc import Sequence
 
 import numpy as np
@@ -61,16 +62,51 @@ def cop_from_fsr(fsr_n: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | Non
     return out[0], out[1], float(fl.sum()), float(fr.sum())
 
 
+@dataclasses.dataclass(frozen=True)
+class BackendCapabilities:
+    """What a robot end can do, for the bridge to choose its path by (never by name).
+
+    ``walk_engine``: it walks itself at a velocity or along footsteps (ALMotion, the mock).
+    ``compliant_grasp``: the hands hold the object through springs that already are the arm
+    compliance of eq. 1 — a com command's ``hand_offset_m`` is then not applied (it would count
+    the compliance twice). ``own_motion``: it turns a com command's CoM reference and footsteps
+    into the robot's motion itself (the kinematic simulator's own IK): no walker, its joint
+    targets are not reported (they are not what moves it)."""
+    walk_engine: bool = False
+    compliant_grasp: bool = False
+    own_motion: bool = False
+
+
+class CyclePacer:
+    """Paces a backend's reads at ``rate_hz`` on the monotonic clock: :meth:`wait` sleeps until
+    the next cycle (at most ``timeout_s``); a late cycle starts the schedule anew (no catching
+    up with a burst of reads)."""
+
+    def __init__(self, rate_hz: float) -> None:
+        if not rate_hz > 0:
+            raise ValueError(f"rate_hz must be > 0; got {rate_hz!r}")
+        self.period_s = 1.0 / rate_hz
+        self._next = time.monotonic()
+
+    def reset(self) -> None:
+        """Start the schedule now (at open)."""
+        self._next = time.monotonic()
+
+    def wait(self, timeout_s: float) -> None:
+        self._next += self.period_s
+        now = time.monotonic()
+        if self._next > now:
+            time.sleep(min(self._next - now, timeout_s))
+        else:
+            self._next = now
+
+
 class Backend(abc.ABC):
-    """A robot end. Subclasses set ``name``, ``rate_hz``, ``has_walk_engine`` and
-    ``compliant_grasp`` (True: the hands hold the object through springs that already are the
-    arm compliance of eq. 1 — a com command's ``hand_offset_m`` is then not applied, it would
-    count the compliance twice)."""
+    """A robot end. Subclasses set ``name``, ``rate_hz`` and ``capabilities``."""
 
     name: str = "base"
     rate_hz: float = 83.3
-    has_walk_engine: bool = False
-    compliant_grasp: bool = False
+    capabilities: BackendCapabilities = BackendCapabilities()
 
     @abc.abstractmethod
     def open(self) -> None:
@@ -103,7 +139,7 @@ class Backend(abc.ABC):
         self._write(pos.tolist(), stiff.tolist())
 
     def walk(self, vx_m_s: float, vy_m_s: float, wz_rad_s: float) -> None:
-        """Walk at a velocity with the robot's own engine (only if ``has_walk_engine``)."""
+        """Walk at a velocity with the robot's own engine (only with ``walk_engine``)."""
         raise BackendError(f"backend {self.name} has no walk engine")
 
     def stop_walk(self) -> None:

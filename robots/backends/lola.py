@@ -38,7 +38,6 @@ class LolaBackend(Backend):
 
     name = "lola"
     rate_hz = 1.0 / 0.012
-    has_walk_engine = False
 
     def __init__(self, socket_path: str = DEFAULT_SOCKET, connect_timeout_s: float = 2.0) -> None:
         self.socket_path = socket_path

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from robots.backends.base import Backend, BackendError, SensorFrame
+from robots.backends.base import Backend, BackendCapabilities, BackendError, CyclePacer, SensorFrame
 from server.schemas import N_JOINTS
 
 NAO_MASS_KG = 5.3
@@ -28,7 +28,7 @@ class MockBackend(Backend):
     stiffness) for tests. ``fail_reads`` set True makes :meth:`read` raise (lost robot)."""
 
     name = "mock"
-    has_walk_engine = True
+    capabilities = BackendCapabilities(walk_engine=True)
 
     def __init__(self, rate_hz: float = 83.3, start_pose: Sequence[float] | None = None) -> None:
         self.rate_hz = rate_hz
@@ -38,7 +38,7 @@ class MockBackend(Backend):
         self._pose = np.zeros(3)            # torso x m, y m, yaw rad in the world
         self._vel = np.zeros(3)             # commanded vx, vy (robot frame, m/s), wz rad/s
         self._com_ref: tuple[np.ndarray, np.ndarray] | None = None
-        self._next = 0.0
+        self._pacer = CyclePacer(rate_hz)
         self._last_t: float | None = None
         self.writes: deque[tuple[list[float], list[float]]] = deque(maxlen=10_000)
         self.walk_calls: list[tuple[float, float, float]] = []
@@ -49,7 +49,7 @@ class MockBackend(Backend):
 
     def open(self) -> None:
         self.is_open = True
-        self._next = time.monotonic()
+        self._pacer.reset()
 
     def close(self) -> None:
         self.is_open = False
@@ -57,12 +57,7 @@ class MockBackend(Backend):
     def read(self, timeout_s: float) -> SensorFrame:
         if not self.is_open or self.fail_reads:
             raise BackendError("mock robot is not connected")
-        self._next += 1.0 / self.rate_hz
-        now = time.monotonic()
-        if self._next > now:
-            time.sleep(min(self._next - now, timeout_s))
-        else:
-            self._next = now                  # late: do not try to catch up
+        self._pacer.wait(timeout_s)
         now = time.monotonic()
         with self._lock:
             dt = 0.0 if self._last_t is None else now - self._last_t

@@ -17,7 +17,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from robots.backends.base import FSR_POS_LEFT_M, FSR_POS_RIGHT_M, SensorFrame
+from robots.backends.base import (FSR_POS_LEFT_M, FSR_POS_RIGHT_M, BackendCapabilities,
+                                  SensorFrame)
 from robots.backends.sim import ClockedBackend, SimClock, fsr_from_cop
 from robots.physics.pair import PhysicsPair, PhysicsSnapshot
 
@@ -48,8 +49,7 @@ class MujocoBackend(ClockedBackend):
     """Robot ``robot`` (1 or 2) of a clocked :class:`PhysicsPair`."""
 
     name = "mujoco"
-    has_walk_engine = False
-    compliant_grasp = True          # the grip springs are the arms' K_i
+    capabilities = BackendCapabilities(compliant_grasp=True)   # the grip springs are the K_i
 
     def __init__(self, clock: SimClock, robot: int,
                  now: Callable[[], float] = time.monotonic):

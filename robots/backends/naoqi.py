@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from robots.backends.base import Backend, BackendError, SensorFrame
+from robots.backends.base import Backend, BackendCapabilities, BackendError, CyclePacer, SensorFrame
 from server.schemas import LOLA_JOINTS
 
 DEFAULT_URL = "tcp://127.0.0.1:9559"
@@ -34,7 +34,7 @@ class NaoqiBackend(Backend):
     """Client of NAOqi at ``url``; sensor cycle ``rate_hz`` (ALMotion's own cycle is 10 ms)."""
 
     name = "naoqi"
-    has_walk_engine = True
+    capabilities = BackendCapabilities(walk_engine=True)
 
     def __init__(self, url: str = DEFAULT_URL, rate_hz: float = 50.0,
                  fraction_max_speed: float = 0.5, call_timeout_s: float = 0.2) -> None:
@@ -45,7 +45,7 @@ class NaoqiBackend(Backend):
         self._session: Any = None
         self._motion: Any = None
         self._memory: Any = None
-        self._next = 0.0
+        self._pacer = CyclePacer(rate_hz)
         self._walking = False
         self._sent_stiffness: list[float] | None = None
         self._stiffness: Any = None
@@ -72,7 +72,7 @@ class NaoqiBackend(Backend):
             self._session = session
         except Exception as exc:
             raise BackendError(f"cannot reach NAOqi at {self.url}: {exc}") from None
-        self._next = time.monotonic()
+        self._pacer.reset()
         self._sent_stiffness = self._stiffness = None
 
     def close(self) -> None:
@@ -86,12 +86,7 @@ class NaoqiBackend(Backend):
             time.sleep(0.05)     # libqi can abort at interpreter exit while its threads wind down
 
     def read(self, timeout_s: float) -> SensorFrame:
-        self._next += 1.0 / self.rate_hz
-        now = time.monotonic()
-        if self._next > now:
-            time.sleep(min(self._next - now, timeout_s))
-        else:
-            self._next = now
+        self._pacer.wait(timeout_s)
         q = self._call(self._motion, "getAngles", list(LOLA_JOINTS), True)
         mem = self._call(self._memory, "getListData", MEMORY_KEYS)
         com = self._call(self._motion, "getCOM", "Body", FRAME_WORLD, True)

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from robots.backends.base import Backend, BackendError, SensorFrame
+from robots.backends.base import Backend, BackendCapabilities, BackendError, SensorFrame
 from robots.backends.base import FSR_POS_LEFT_M, FSR_POS_RIGHT_M
 from robots.nao_model import default_model
 from robots.sim import SimPair, SimSnapshot
@@ -152,7 +152,7 @@ class SimBackend(ClockedBackend):
     """
 
     name = "sim"
-    has_walk_engine = False
+    capabilities = BackendCapabilities(own_motion=True)    # its own IK moves the joints
 
     def __init__(self, clock: SimClock, robot: int):
         super().__init__(clock, robot)

@@ -1,0 +1,41 @@
+"""The bridge's safe stop: stop walking in place, hold the posture, make the arms compliant.
+
+Legs and head keep their last targets and stiffness (in com mode a foot in the air is put down
+first: :mod:`robots.bridge_walker`); the arms' targets follow their measured angles and their
+stiffness ramps linearly from its value at the stop to at most ``arm_safe_stiffness`` over
+``ramp_s``. The stop is done (SAFE) when the ramp is over and no foot is still coming down.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+ARM_JOINTS = np.array([2, 3, 4, 5, 6, 18, 19, 20, 21, 22, 23, 24])
+
+
+@dataclasses.dataclass
+class StopRamp:
+    """One stop's start ``t0_s`` and the stiffness ``k0`` then (None: the first targets')."""
+    t0_s: float = 0.0
+    k0: np.ndarray | None = None
+
+    def fraction(self, now_s: float, ramp_s: float) -> float:
+        """0 → 1 over ``ramp_s`` from the start."""
+        return 1.0 if ramp_s <= 0.0 else min(1.0, max(0.0, (now_s - self.t0_s) / ramp_s))
+
+    def done(self, now_s: float, ramp_s: float, foot_down_s: float) -> bool:
+        """The arms' ramp is over and the foot being lowered (if any) is down."""
+        return now_s - self.t0_s >= ramp_s and now_s >= foot_down_s
+
+
+def compliant_arms(q: np.ndarray, k: np.ndarray, measured_q: np.ndarray, k0: np.ndarray,
+                   a: float, arm_safe_stiffness: float) -> tuple[np.ndarray, np.ndarray]:
+    """Targets ``q`` and stiffness ``k`` with the arms following ``measured_q`` and their
+    stiffness a fraction ``a`` of the way from ``k0`` to at most ``arm_safe_stiffness``."""
+    q, k = q.copy(), k.copy()
+    q[ARM_JOINTS] = measured_q[ARM_JOINTS]
+    k0a = k0[ARM_JOINTS]
+    k[ARM_JOINTS] = k0a + a * (np.minimum(k0a, arm_safe_stiffness) - k0a)
+    return q, k
