@@ -406,3 +406,47 @@ def test_com_mode_walks_the_naoqi_robot_with_joint_targets_not_its_walk_engine()
     assert out["safe_after_deadline_s"] is not None, out
     assert out["safe_after_deadline_s"] <= SAFE_BUDGET_S, out
     assert out["arm_stiffness"] <= 0.1 + 1e-3, out
+
+
+def test_a_brace_that_fresh_commands_release_resumes_the_walk_without_a_jump() -> None:
+    """Commands late by more than ``brace_after_s`` but fresh again before the deadline: the
+    walker braced (the swing foot began coming down) and was released — no stop, the swing
+    resumes and lands, the walk ends where it should, and the swing sole never moves faster
+    than the stop's own descent (a smoothstep of the step height over ``stop_lower_s``)."""
+    with lola_bridge() as (fake, bridge):
+        sent: list[tuple[float, np.ndarray]] = []
+        send = bridge.backend.send
+
+        def record(q: np.ndarray, k: np.ndarray) -> None:
+            sent.append((time.monotonic(), np.array(q)))
+            send(q, k)
+        bridge.backend.send = record                 # type: ignore[method-assign]
+        walk, marks, paused = ForwardWalk(1, com0=(0.1, 0.02)), [], []
+
+        def make(seq: int) -> schemas.RobotCommand:
+            u = time.monotonic() - walk.t0
+            if u > 0.6 and not paused:               # mid-swing of the first (left) step
+                paused.append(u)
+                time.sleep(bridge.cfg.brace_after_s + 0.005)   # + the stream's 1/60 s
+            marks.append((time.monotonic() - walk.t0, len(fake.received)))
+            return walk.command(seq)
+        with Streamer(bridge.submit, make=make):
+            assert wait_until(lambda: bridge.state is Safety.WALKING)
+            time.sleep(END_S - (time.monotonic() - walk.t0))
+            assert [s for _, s, _ in bridge.transitions][-1] is Safety.WALKING
+        received = list(fake.received)
+        assert wait_until(lambda: bridge.state is Safety.SAFE, 2.0)
+        assert Safety.STOPPING not in [s for _, s, _ in bridge.transitions[:-2]]
+        assert bridge.drive.braces >= 1 and bridge.drive.releases >= 1
+        assert bridge.ik_failures == 0 and bridge.rejects.total == 0
+        m = walk.check([(u, received[n - 1]["Position"]) for u, n in marks if n > 0])
+        assert m["finite"] and m["in_limits"] and m["leg_range_rad"] > 0.05, m
+        assert all(abs(a - 0.02) < 0.003 for a in m["apex_m"][1:]), m   # later steps as planned
+        assert m["apex_m"][0] > 0.012, m             # the braced step still swung up
+        assert m["com_err_final_m"] < 0.0015 and abs(m["com_z_final_m"] - 0.26) < 0.002, m
+        swing = [(t, sole_height_m(q)[2]) for t, q in sent
+                 if 0.5 < t - walk.t0 < 1.0]         # the braced left swing, all cycles
+        speed = max(abs(z1 - z0) / (t1 - t0) for (t0, z0), (t1, z1) in zip(swing, swing[1:]))
+        stop_peak = 1.5 * bridge.cfg.walker.step_height_m / bridge.cfg.stop_lower_s
+        assert speed <= 1.1 * stop_peak, (speed, stop_peak)
+        assert all(np.isfinite(q).all() for _, q in sent)
