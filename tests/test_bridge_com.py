@@ -199,15 +199,21 @@ def sole_height_m(q: np.ndarray, swing: str = "l_sole", stance: str = "r_sole") 
     return (np.linalg.inv(fk.pose(stance)) @ fk.pose(swing))[:3, 3]
 
 
+def recorded_sends(bridge: Bridge) -> list[tuple[float, np.ndarray, np.ndarray]]:
+    """Every (monotonic s, 25 targets, 25 stiffnesses) ``bridge`` sends from now on."""
+    sent: list[tuple[float, np.ndarray, np.ndarray]] = []
+    send = bridge.backend.send
+
+    def record(q: np.ndarray, k: np.ndarray) -> None:
+        sent.append((time.monotonic(), np.array(q), np.array(k)))
+        send(q, k)
+    bridge.backend.send = record                 # type: ignore[method-assign]
+    return sent
+
+
 def test_a_safe_stop_in_com_mode_puts_the_swinging_foot_down_before_safe() -> None:
     with lola_bridge() as (fake, bridge):
-        sent: list[tuple[float, np.ndarray, np.ndarray]] = []   # (monotonic s, q, stiffness)
-        send = bridge.backend.send
-
-        def record(q: np.ndarray, k: np.ndarray) -> None:
-            sent.append((time.monotonic(), np.array(q), np.array(k)))
-            send(q, k)
-        bridge.backend.send = record                 # type: ignore[method-assign]
+        sent = recorded_sends(bridge)
         walk = ForwardWalk(1, com0=(0.1, 0.02))
         with Streamer(bridge.submit, make=walk.command):
             assert wait_until(lambda: bridge.state is Safety.WALKING)
@@ -239,13 +245,7 @@ def test_a_safe_stop_in_com_mode_puts_the_swinging_foot_down_before_safe() -> No
 
 def test_a_walker_failing_during_the_stop_holds_the_last_targets(caplog) -> None:
     with lola_bridge() as (fake, bridge):
-        sent: list[tuple[float, np.ndarray]] = []
-        send = bridge.backend.send
-
-        def record(q: np.ndarray, k: np.ndarray) -> None:
-            sent.append((time.monotonic(), np.array(q)))
-            send(q, k)
-        bridge.backend.send = record                 # type: ignore[method-assign]
+        sent = recorded_sends(bridge)
         walk = ForwardWalk(1, com0=(0.1, 0.02))
         with Streamer(bridge.submit, make=walk.command):
             assert wait_until(lambda: bridge.state is Safety.WALKING)
@@ -269,7 +269,7 @@ def test_a_walker_failing_during_the_stop_holds_the_last_targets(caplog) -> None
         t_stop, t_safe = time_entered(bridge, Safety.STOPPING), time_entered(bridge, Safety.SAFE)
         assert t_safe - bridge.cmd_deadline <= SAFE_BUDGET_S
         time.sleep(0.05)
-        after = [q for t, q in sent if t >= t_stop]
+        after = [q for t, q, _ in sent if t >= t_stop]
         assert len(after) >= 5 and all(np.isfinite(q).all() for q in after)
         legs = slice(7, 18)
         assert all(np.allclose(q[legs], after[1][legs], atol=1e-9) for q in after[1:])  # held
@@ -414,13 +414,7 @@ def test_a_brace_that_fresh_commands_release_resumes_the_walk_without_a_jump() -
     resumes and lands, the walk ends where it should, and the swing sole never moves faster
     than the stop's own descent (a smoothstep of the step height over ``stop_lower_s``)."""
     with lola_bridge() as (fake, bridge):
-        sent: list[tuple[float, np.ndarray]] = []
-        send = bridge.backend.send
-
-        def record(q: np.ndarray, k: np.ndarray) -> None:
-            sent.append((time.monotonic(), np.array(q)))
-            send(q, k)
-        bridge.backend.send = record                 # type: ignore[method-assign]
+        sent = recorded_sends(bridge)
         walk, marks, paused = ForwardWalk(1, com0=(0.1, 0.02)), [], []
 
         def make(seq: int) -> schemas.RobotCommand:
@@ -444,9 +438,9 @@ def test_a_brace_that_fresh_commands_release_resumes_the_walk_without_a_jump() -
         assert all(abs(a - 0.02) < 0.003 for a in m["apex_m"][1:]), m   # later steps as planned
         assert m["apex_m"][0] > 0.012, m             # the braced step still swung up
         assert m["com_err_final_m"] < 0.0015 and abs(m["com_z_final_m"] - 0.26) < 0.002, m
-        swing = [(t, sole_height_m(q)[2]) for t, q in sent
+        swing = [(t, sole_height_m(q)[2]) for t, q, _ in sent
                  if 0.5 < t - walk.t0 < 1.0]         # the braced left swing, all cycles
         speed = max(abs(z1 - z0) / (t1 - t0) for (t0, z0), (t1, z1) in zip(swing, swing[1:]))
         stop_peak = 1.5 * bridge.cfg.walker.step_height_m / bridge.cfg.stop_lower_s
         assert speed <= 1.1 * stop_peak, (speed, stop_peak)
-        assert all(np.isfinite(q).all() for _, q in sent)
+        assert all(np.isfinite(q).all() for _, q, _ in sent)

@@ -133,9 +133,16 @@ def test_pair_runs_over_the_tls_router_and_estop_works(lab) -> None:
         assert wait_for(lambda: any(s.state == "ESTOP" for s in status[t_estop:]), 5.0, 0.02)
         for r in (1, 2):
             assert wait_for(lambda r=r: states[r][-1].safety == "SAFE", 5.0, 0.02)
+        n_release = {r: len(states[r]) for r in (1, 2)}, len(status)
         node.publish(transport.estop_key(p), schemas.EStop(
             seq=2, stamp_s=time.time(), operator="tester", engage=False))
-        assert wait_for(lambda: status[-1].state == "RUNNING", 10.0, 0.05), status[-1].message
+        # the release re-arms both robot sides and the server runs again. Seen in the history,
+        # not in the latest status alone: under load a late command can halt the pair again
+        # (a robot-side watchdog, as it should) before a poll saw RUNNING
+        assert wait_for(lambda: any(s.state == "RUNNING" for s in status[n_release[1]:]),
+                        10.0, 0.05), [s.message for s in status[n_release[1]:]][-5:]
+        for r in (1, 2):
+            assert any(s.safety in ("IDLE", "WALKING") for s in states[r][n_release[0][r]:]), r
         assert cmds == [] and node.rejects.total == 0
     from mcap.reader import make_reader
     with (lab["tmp"] / "run.mcap").open("rb") as f:   # the recorder's identity reads it all
