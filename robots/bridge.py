@@ -38,16 +38,15 @@ import logging
 import math
 import threading
 import time
-from typing import Any, Callable
+from typing import Callable
 
 import numpy as np
 
-from robots.backends.base import Backend, SensorFrame, cop_from_fsr
+from robots.backends.base import Backend, SensorFrame
+from robots.bridge_state import robot_state
 from robots.bridge_walker import WalkerDrive
 from robots.com_walker import ComWalker, WalkerParams, warm_up
 from robots.command_intake import CommandIntake
-from robots.force_observer import hand_force_xy_n, hand_force_z_n
-from robots.kinematics import default_kinematics
 from robots.nao_model import default_model
 from robots.safe_stop import ARM_JOINTS, StopRamp, compliant_arms
 from robots.safety import Safety, SafetyMachine
@@ -318,40 +317,15 @@ class Bridge:
 
     def make_state(self, frame: SensorFrame) -> schemas.RobotState:
         """The RobotState message for one sensor frame."""
-        cop_l, cop_r, f_l, f_r = cop_from_fsr(frame.fsr_n)
-
-        def tup(a: np.ndarray | None) -> Any:
-            return None if a is None else tuple(float(x) for x in a)
-        hand = None if frame.hand_force_n is None else np.clip(frame.hand_force_n, -1e3, 1e3)
         self._seq += 1
-        return schemas.RobotState(
-            robot=self.cfg.robot, seq=self._seq, stamp_s=time.time(),
-            joint_pos_rad=[float(x) for x in np.clip(frame.joint_pos_rad, -6.28, 6.28)],
-            joint_stiffness=[float(x) for x in np.clip(frame.joint_stiffness, 0.0, 1.0)],
-            joint_target_rad=None if self._out_q is None or self.caps.own_motion else
-            [float(x) for x in np.clip(self._out_q, -6.28, 6.28)],
-            safety=str(self.safety.state), backend=self.backend.name, com_pos_m=tup(frame.com_pos_m),
-            com_vel_m_s=tup(frame.com_vel_m_s), torso_xyz_m=tup(frame.torso_xyz_m),
-            torso_rpy_rad=tup(frame.torso_rpy_rad), imu_angles_rad=tup(frame.imu_angles_rad),
-            gyro_rad_s=tup(frame.gyro_rad_s), cop_left_m=tup(cop_l), cop_right_m=tup(cop_r),
-            foot_force_n=(f_l, f_r), walking=frame.walking, estop=self.safety.estop_latched,
-            # a backend that measures the hands' force (the physics) reports it; otherwise
-            # the force observer estimates it from the FSRs (§8.2.1)
-            hand_force_z_n=hand_force_z_n(frame.fsr_n, self._robot_mass_kg) if hand is None
-            else -float(hand[2]),
-            hand_force_n=self._hand_force_xy(frame) if hand is None else tup(hand[:2]),
-            battery=frame.battery, last_cmd_seq=self.intake.last_seq,
+        walker_walks = self.safety.state is Safety.WALKING and self.drive.walker is not None
+        return robot_state(
+            frame, robot=self.cfg.robot, seq=self._seq, backend=self.backend.name,
+            safety=str(self.safety.state), estop=self.safety.estop_latched,
+            targets=None if self.caps.own_motion else self._out_q, standing=not walker_walks,
+            mass_kg=self._robot_mass_kg, last_cmd_seq=self.intake.last_seq,
             cmd_rejected=self.rejects.total, cmd_overflow=self.commands.overflow,
-            stop_reason=self.safety.stop_reason[:256])
-
-    def _hand_force_xy(self, frame: SensorFrame) -> tuple[float, float] | None:
-        """The force observer's horizontal hand force (§8.2.1), only while standing: walking,
-        the CoM's acceleration and the swing foot's contact make the CoP unreliable."""
-        walker = self.drive.walker
-        if frame.walking or (self.safety.state is Safety.WALKING and walker is not None):
-            return None
-        fk = default_kinematics().forward(frame.joint_pos_rad)
-        return hand_force_xy_n(frame.fsr_n, fk, self._robot_mass_kg)
+            stop_reason=self.safety.stop_reason)
 
     # --- the cycle -----------------------------------------------------------------------------
     def step(self) -> None:

@@ -1,0 +1,52 @@
+"""The bridge's outgoing state: one :class:`~server.schemas.RobotState` per sensor frame.
+
+Values are clipped to their physical ranges so a bad sensor value cannot make the message
+invalid. The hands' force is the backend's measurement when it has one (the physics); otherwise
+the force observer's estimate from the FSRs (§8.2.1): vertically always, horizontally only while
+``standing`` (walking, the CoM's acceleration and the swing foot's contact make the CoP
+unreliable).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from robots.backends.base import SensorFrame, cop_from_fsr
+from robots.force_observer import hand_force_xy_n, hand_force_z_n
+from robots.kinematics import default_kinematics
+from server import schemas
+
+
+def _tup(a: np.ndarray | None) -> Any:
+    return None if a is None else tuple(float(x) for x in a)
+
+
+def robot_state(frame: SensorFrame, *, robot: int, seq: int, backend: str, safety: str,
+                estop: bool, targets: np.ndarray | None, standing: bool, mass_kg: float,
+                last_cmd_seq: int, cmd_rejected: int, cmd_overflow: int,
+                stop_reason: str) -> schemas.RobotState:
+    """The state of ``frame``; ``targets``: the joint targets last sent (None: not reported)."""
+    cop_l, cop_r, f_l, f_r = cop_from_fsr(frame.fsr_n)
+    hand = None if frame.hand_force_n is None else np.clip(frame.hand_force_n, -1e3, 1e3)
+    hand_xy = _tup(hand[:2]) if hand is not None else None
+    if hand is None and standing and not frame.walking:
+        fk = default_kinematics().forward(frame.joint_pos_rad)
+        hand_xy = hand_force_xy_n(frame.fsr_n, fk, mass_kg)
+    return schemas.RobotState(
+        robot=robot, seq=seq, stamp_s=time.time(),
+        joint_pos_rad=[float(x) for x in np.clip(frame.joint_pos_rad, -6.28, 6.28)],
+        joint_stiffness=[float(x) for x in np.clip(frame.joint_stiffness, 0.0, 1.0)],
+        joint_target_rad=None if targets is None else
+        [float(x) for x in np.clip(targets, -6.28, 6.28)],
+        safety=safety, backend=backend, com_pos_m=_tup(frame.com_pos_m),
+        com_vel_m_s=_tup(frame.com_vel_m_s), torso_xyz_m=_tup(frame.torso_xyz_m),
+        torso_rpy_rad=_tup(frame.torso_rpy_rad), imu_angles_rad=_tup(frame.imu_angles_rad),
+        gyro_rad_s=_tup(frame.gyro_rad_s), cop_left_m=_tup(cop_l), cop_right_m=_tup(cop_r),
+        foot_force_n=(f_l, f_r), walking=frame.walking, estop=estop,
+        hand_force_z_n=hand_force_z_n(frame.fsr_n, mass_kg) if hand is None
+        else -float(hand[2]),
+        hand_force_n=hand_xy, battery=frame.battery, last_cmd_seq=last_cmd_seq,
+        cmd_rejected=cmd_rejected, cmd_overflow=cmd_overflow, stop_reason=stop_reason[:256])
