@@ -421,17 +421,19 @@ def test_a_brace_that_fresh_commands_release_resumes_the_walk_without_a_jump() -
             u = time.monotonic() - walk.t0
             if u > 0.6 and not paused:               # mid-swing of the first (left) step
                 paused.append(u)
-                time.sleep(bridge.cfg.brace_after_s + 0.005)   # + the stream's 1/60 s
+                # + the stream's 1/60 s: a gap of 67 ms, braced at 50 ms (a 12 ms LoLA cycle
+                # falls in between), released 33 ms before the 100 ms deadline
+                time.sleep(bridge.cfg.brace_after_s)
             marks.append((time.monotonic() - walk.t0, len(fake.received)))
             return walk.command(seq)
         with Streamer(bridge.submit, make=make):
             assert wait_until(lambda: bridge.state is Safety.WALKING)
             time.sleep(END_S - (time.monotonic() - walk.t0))
-            assert [s for _, s, _ in bridge.transitions][-1] is Safety.WALKING
+            assert bridge.transitions[-1][1] is Safety.WALKING, bridge.transitions
         received = list(fake.received)
         assert wait_until(lambda: bridge.state is Safety.SAFE, 2.0)
         assert Safety.STOPPING not in [s for _, s, _ in bridge.transitions[:-2]]
-        assert bridge.drive.braces >= 1 and bridge.drive.releases >= 1
+        assert bridge.drive.braces >= 1 and bridge.drive.releases >= 1, bridge.drive.brace_times_s
         assert bridge.ik_failures == 0 and bridge.rejects.total == 0
         m = walk.check([(u, received[n - 1]["Position"]) for u, n in marks if n > 0])
         assert m["finite"] and m["in_limits"] and m["leg_range_rad"] > 0.05, m
