@@ -105,6 +105,10 @@ class Relay:
                 self._drop(s)
 
 
+class StoppedBeforeCut(RuntimeError):
+    """The pair was no longer walking when the cut came (a late command under load)."""
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--trials", type=int, default=3, help="cuts, each on a fresh deployment")
     p.add_argument("--walk-s", type=float, default=1.5, help="walking time before the cut (s)")
@@ -147,6 +151,44 @@ def peak_descent_m_s(states: list[schemas.RobotState], t0_s: float, t1_s: float)
             samples.append((s.stamp_s, abs(float(rel[2, 3]))))
     return max([(h0 - h1) / (u1 - u0) for (u0, h0), (u1, h1) in zip(samples, samples[1:])
                 if u1 > u0] + [0.0])
+
+
+def apex_stop_descent_m_s(brace_s: float = 0.05, lower_s: float = 0.09,
+                          rate_hz: float = 1.0 / 0.012) -> tuple[float, float]:
+    """The worst case in-process: a bridge-side walker (robot 1 standing in the mock's pose)
+    swings its left foot 4 cm forward (0.4 s, 2 cm apex), is braced at the apex, stopped
+    ``brace_s`` later, sampled at ``rate_hz``. (Height at the brace m, peak descent m/s of the
+    swing sole above the stance sole, by forward kinematics of the walker's joints.)"""
+    from robots.backends.mock import STAND_POSE_RAD
+    from robots.com_walker import ComReference, ComWalker
+    from robots.kinematics import default_kinematics
+    kin = default_kinematics()
+
+    def ref(steps: list[schemas.Footstep]) -> ComReference:
+        return ComReference.from_command(schemas.RobotCommand(
+            robot=1, seq=1, stamp_s=0.0, valid_until_s=0.1, mode="com",
+            com_ref=schemas.ComRef(pos_m=(0.0, 0.0)), footsteps=steps), 0.0)
+
+    def height(q: np.ndarray) -> float:
+        fk = kin.forward(q)
+        return float((np.linalg.inv(fk.pose("r_sole")) @ fk.pose("l_sole"))[2, 3])
+    walker = ComWalker(STAND_POSE_RAD, ref([]), 0.0)
+    x, y, yaw = walker.feet["left"]
+    walker.update(ref([schemas.Footstep(side="L", x_m=float(x) + 0.04, y_m=float(y),
+                                        yaw_rad=float(yaw), t_s=0.45, lift_t_s=0.05)]))
+    period, t = 1.0 / rate_hz, 0.0
+    while t < 0.25:                                   # the apex: mid-swing
+        walker.joints(t)
+        t += period
+    walker.brace(t, lower_s)
+    t_stop, samples = t + brace_s, []
+    while t < 0.25 + brace_s + lower_s + 0.1:
+        if t >= t_stop and not walker.stopped:
+            walker.stop_in_place(t, lower_s)
+        samples.append((t, height(walker.joints(t))))
+        t += period
+    speed = max((h0 - h1) / (u1 - u0) for (u0, h0), (u1, h1) in zip(samples, samples[1:]))
+    return samples[0][1], speed
 
 
 def _trial(tmp: Path, walk_s: float, method: str, physics: str) -> dict[str, float]:
@@ -193,6 +235,8 @@ def _trial(tmp: Path, walk_s: float, method: str, physics: str) -> dict[str, flo
                                      and states[r][-1].walking for r in (1, 2)), 30.0):
                 raise RuntimeError("the pair never walked")
             time.sleep(walk_s)
+            if not all(states[r][-1].safety == "WALKING" for r in (1, 2)):
+                raise StoppedBeforeCut(str([states[r][-1].stop_reason for r in (1, 2)]))
             skip = len(sim_log.read_text())
             t_cut = time.time()
             if relay is None:
@@ -201,7 +245,8 @@ def _trial(tmp: Path, walk_s: float, method: str, physics: str) -> dict[str, flo
                 relay.cut()
             time.sleep(0.02)
             last_cmd = max(t for t in cmd_t if t <= t_cut + (0.02 if relay is None else 0.0))
-            time.sleep(1.0)
+            _wait(lambda: len(log_transitions(sim_log.read_text()[skip:])) == 4, 3.0)
+            time.sleep(0.2)                                  # the states up to SAFE
             tr = log_transitions(sim_log.read_text()[skip:])
             if relay is None:
                 os.kill(procs[0].pid, signal.SIGCONT)
@@ -225,9 +270,19 @@ def run_bench_cut(args: argparse.Namespace) -> dict:
     trials = []
     with tempfile.TemporaryDirectory(prefix="tandem-bench-cut-") as tmp:
         keys.init_keys(tmp, [PAIR])
-        for k in range(args.trials):
-            t = _trial(Path(tmp), args.walk_s, args.method, args.physics)
+        attempts = 0
+        while len(trials) < args.trials:
+            attempts += 1
+            try:
+                t = _trial(Path(tmp), args.walk_s, args.method, args.physics)
+            except StoppedBeforeCut as exc:
+                print(f"attempt {attempts}: the pair stopped before the cut, repeated: {exc}",
+                      flush=True)
+                if attempts >= 2 * args.trials:
+                    raise
+                continue
             trials.append(t)
+            k = len(trials) - 1
             print(f"cut {k + 1} ({args.method}, {args.physics}): last command → STOPPING "
                   f"{max(t['robot1_stopping_ms'], t['robot2_stopping_ms']):.0f} ms, → SAFE "
                   f"{t['robot1_safe_ms']:.0f} / {t['robot2_safe_ms']:.0f} ms (robot 1 / 2); "
@@ -236,8 +291,13 @@ def run_bench_cut(args: argparse.Namespace) -> dict:
     safe = [max(t["robot1_safe_ms"], t["robot2_safe_ms"]) for t in trials]
     descent = max(max(t["robot1_descent_m_s"], t["robot2_descent_m_s"]) for t in trials)
     report = {"method": args.method, "physics": args.physics, "trials": trials,
+              "repeated": attempts - len(trials),
               "safe_ms_median": float(np.median(safe)), "safe_ms_max": float(max(safe)),
               "descent_m_s_max": descent, "targets": {"safe<=200ms": max(safe) <= 200.0}}
+    h, v = apex_stop_descent_m_s()
+    report["apex_stop"] = {"height_m": h, "descent_m_s": v}
+    print(f"worst case in-process (braced at the apex, {h * 1e3:.0f} mm, stopped 50 ms later, "
+          f"83 Hz): peak swing-sole descent {v:.3f} m/s")
     print(f"SAFE after the last command: median {report['safe_ms_median']:.0f} ms, "
           f"max {report['safe_ms_max']:.0f} ms (budget 200 ms); peak swing-sole descent "
           f"{descent:.3f} m/s")
