@@ -226,8 +226,11 @@ def _trial(tmp: Path, walk_s: float, method: str, physics: str) -> dict[str, flo
                 rec.session.declare_subscriber(transport.cmd_key(PAIR, r),
                                                lambda s: cmd_t.append(time.time()))
                 rec.subscribe(transport.state_key(PAIR, r), "state", states[r].append)
-            if not _wait(lambda: all(states[r] and states[r][-1].safety in ("IDLE", "WALKING")
-                                     for r in (1, 2)), 120.0):
+            status: list[schemas.ServerStatus] = []
+            console.subscribe(transport.status_key(PAIR), "status", status.append)
+            if not _wait(lambda: status and status[-1].state == "RUNNING" and all(
+                    states[r] and states[r][-1].safety in ("IDLE", "WALKING") for r in (1, 2)),
+                    120.0):
                 raise RuntimeError(f"the pair never came up:\n{sim_log.read_text()[-2000:]}")
             console.publish(transport.goal_key(PAIR), schemas.Goal(
                 seq=1, stamp_s=time.time(), operator="bench", velocity=(0.03, 0.0, 0.0)))
