@@ -13,7 +13,14 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from robots.backends.base import FSR_POS_LEFT_M, FSR_POS_RIGHT_M, Backend, BackendError, SensorFrame
+from robots.backends.base import (
+    FSR_POS_LEFT_M,
+    FSR_POS_RIGHT_M,
+    Backend,
+    BackendCapabilities,
+    BackendError,
+    SensorFrame,
+)
 from robots.nao_model import default_model
 from robots.sim import SimPair, SimSnapshot
 from robots.sim_body import BodyCommand
@@ -151,7 +158,7 @@ class SimBackend(ClockedBackend):
     """
 
     name = "sim"
-    has_walk_engine = False
+    capabilities = BackendCapabilities(own_motion=True)    # its own IK moves the joints
 
     def __init__(self, clock: SimClock, robot: int):
         super().__init__(clock, robot)
