@@ -51,7 +51,10 @@ from robots.nao_joints import JOINT_LIMITS_RAD, JOINT_VEL_LIMITS_RAD_S
 from robots.nao_model import default_model
 from robots.safe_stop import ARM_JOINTS, StopRamp, compliant_arms
 from robots.safety import Safety, SafetyMachine
-from server import schemas, transport
+from robots.wire import topics
+from robots.wire.link import RobotLink
+from robots.wire.mailboxes import CommandQueue, RejectCounter
+from server import schemas
 
 log = logging.getLogger("tandem.bridge")
 
@@ -89,7 +92,7 @@ class Bridge:
     """One robot's bridge around a ``backend``; ``node`` (optional) connects it to Zenoh."""
 
     def __init__(self, backend: Backend, config: BridgeConfig,
-                 node: transport.Node | None = None,
+                 node: RobotLink | None = None,
                  clock: Callable[[], float] = time.monotonic) -> None:
         """``clock``: the monotonic time (s) of deadlines, receipts and the walker (a
         simulated pair passes its simulated time)."""
@@ -98,8 +101,8 @@ class Bridge:
         self.cfg = config
         self.node = node
         self.clock = clock
-        self.rejects = node.rejects if node is not None else transport.RejectCounter()
-        self.commands = transport.CommandQueue(clock=clock)
+        self.rejects = node.rejects if node is not None else RejectCounter()
+        self.commands = CommandQueue(clock=clock)
         self.safety = SafetyMachine(config.robot, clock)
         self.intake = CommandIntake(config.max_validity_s)
         self.drive = WalkerDrive(config.robot, config.heading, config.walker, config.stop_lower_s)
@@ -120,9 +123,9 @@ class Bridge:
         if not self.caps.own_motion:
             warm_up()                            # the first IK solve is not in a robot cycle
         if node is not None:
-            self.commands = node.command_queue(transport.cmd_key(config.pair, config.robot),
+            self.commands = node.command_queue(topics.cmd_key(config.pair, config.robot),
                                                expect_robot=config.robot, clock=clock)
-            node.subscribe(transport.estop_key(config.pair), "estop", self.estop,
+            node.subscribe(topics.estop_key(config.pair), "estop", self.estop,
                            expect_robot=config.robot)
             node.liveliness(self._on_liveliness)
 
@@ -264,7 +267,7 @@ class Bridge:
             try:
                 self._accept(cmd, recv_s, now)
             except schemas.MessageRejected as exc:
-                self.rejects.count(transport.cmd_key(self.cfg.pair, self.cfg.robot), exc)
+                self.rejects.count(topics.cmd_key(self.cfg.pair, self.cfg.robot), exc)
             except Exception as exc:     # noqa: BLE001 - a backend refusing a command → stop
                 log.exception("command %d failed", cmd.seq)
                 self.safe_stop(f"command failed: {exc}")
@@ -374,7 +377,7 @@ class Bridge:
         if self.node is None:
             return
         try:
-            self.node.publish(transport.state_key(self.cfg.pair, self.cfg.robot),
+            self.node.publish(topics.state_key(self.cfg.pair, self.cfg.robot),
                               self.make_state(frame), reliable=False)
         except Exception:                # noqa: BLE001 - a bad state message must not stop us
             log.exception("publishing state failed")
