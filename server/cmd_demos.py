@@ -18,9 +18,9 @@ from typing import Any
 import numpy as np
 
 from controller import scenarios
-from server import schemas
+from server import ASSETS_DIR, schemas
 
-DEMO_DIR = Path(__file__).resolve().parents[1] / "assets" / "demos"
+DEMO_DIR = ASSETS_DIR / "demos"
 DEMO_PAIR = "demo"
 DEMO_EPOCH_S = 1_700_000_000.0          # stamps of the first tick (fixed: reproducible files)
 MAX_DEMO_BYTES = 5_000_000

@@ -11,12 +11,12 @@ import time
 from pathlib import Path
 from typing import Any
 
-from server import transport
+from server import ASSETS_DIR, ROOT_DIR, transport
 
 log = logging.getLogger("tandem.console")
 
-ROOT = Path(__file__).resolve().parents[2]
-DEMO_DIR = ROOT / "assets" / "demos"
+ROOT = ROOT_DIR
+DEMO_DIR = ASSETS_DIR / "demos"
 RECORD_DIR = Path("recordings")
 
 
