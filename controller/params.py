@@ -28,6 +28,11 @@ def check_range(owner: str, name: str, value: float, lo: float, hi: float,
         raise ValueError(f"{text}; got {value!r}")
 
 
+def k_eq(k1_n_per_m: float, k2_n_per_m: float) -> float:
+    """Two arm springs in series, K_eq = K1 K2 / (K1 + K2) (eq. 6), N/m."""
+    return k1_n_per_m * k2_n_per_m / (k1_n_per_m + k2_n_per_m)
+
+
 def _validate(obj: object, ranges: dict[str, tuple[float, float, bool]]) -> None:
     owner = type(obj).__name__
     for name, (lo, hi, lo_open) in ranges.items():
@@ -122,7 +127,7 @@ class PairParams:
         """K_eq = K1 K2 / (K1 + K2), the springs in series (eq. 6)."""
         k1, k2 = (r.stiffness_x_n_per_m if axis == "x" else r.stiffness_y_n_per_m
                   for r in self.robots)
-        return k1 * k2 / (k1 + k2)
+        return k_eq(k1, k2)
 
     def replace(self, **changes: object) -> "PairParams":
         return dataclasses.replace(self, **changes)

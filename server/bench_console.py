@@ -6,8 +6,8 @@ pair; phase 1 has no browser, phase 2 has ``--pages`` headless Chromium pages op
 console. Each phase reports (``--json``): halts (server entering HALTED/ESTOP, with reasons —
 the bench then resumes and walks on, as an operator would), robot-side safe-stops, the server's
 tick p50 / p99 (its own rolling statistics), console scene updates per second (WebSocket
-messages each page received), and CPU per process (server, simulator, console, browser, % of
-one core from /proc).
+messages each page received), CPU per process (server, simulator, console, browser: % of one
+core and CPU seconds, from /proc) and the load averages at the phase's start and end.
 """
 
 from __future__ import annotations
@@ -30,6 +30,11 @@ CHROMIUM_ARGS = ["--no-sandbox", "--headless=new", "--disable-gpu",
                  "--disable-background-networking", "--disable-component-update",
                  "--disable-sync", "--no-first-run"]
 WALK_VELOCITY = (0.03, 0.0, 0.0)
+# animation frames the page renders in 3 s (viser renders a frame per requestAnimationFrame)
+FRAME_RATE_JS = """() => new Promise(done => { let n = 0; const t0 = performance.now();
+  const f = () => { n += 1; if (performance.now() - t0 < 3000) requestAnimationFrame(f);
+                    else done(n / ((performance.now() - t0) / 1000)); };
+  requestAnimationFrame(f); })"""
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 
 
@@ -83,6 +88,7 @@ class CpuMeter:
         self.roots = roots
         self._t0 = 0.0
         self._c0: dict[str, float] = {}
+        self.seconds: dict[str, float] = {}
 
     def _sample(self) -> dict[str, float]:
         table = _proc_table()
@@ -93,9 +99,11 @@ class CpuMeter:
         self._t0, self._c0 = time.monotonic(), self._sample()
 
     def stop(self) -> dict[str, float]:
+        """% of one core per process tree since :meth:`start` (the CPU seconds themselves in
+        :attr:`seconds`: less sensitive to a shared machine's load than the %)."""
         dt, c1 = time.monotonic() - self._t0, self._sample()
-        return {name: round(100.0 * (c1[name] - self._c0.get(name, 0.0)) / dt, 1)
-                for name in self.roots}
+        self.seconds = {name: round(c1[name] - self._c0.get(name, 0.0), 2) for name in self.roots}
+        return {name: round(100.0 * s / dt, 1) for name, s in self.seconds.items()}
 
 
 def _console_pid(server_pid: int) -> int | None:
@@ -153,6 +161,8 @@ class Observer:
             self._safety[m.robot] = m.safety
 
     def _diag(self, m: schemas.Diag) -> None:
+        if not m.robots:              # a halted server's Diag: no controller tick
+            return
         with self._lock:
             self.tick_p50_s.append(m.tick_s)
 
@@ -200,6 +210,7 @@ def _phase(obs: Observer, cpu: CpuMeter, seconds: float, pages: list | None = No
     after it; ``frames[i]``: WebSocket messages page i received so far (viser sends one
     message per flushed batch of scene/GUI updates)."""
     obs.reset()
+    load0 = os.getloadavg()
     cpu.start()
     if opening is not None:
         opening()
@@ -208,9 +219,13 @@ def _phase(obs: Observer, cpu: CpuMeter, seconds: float, pages: list | None = No
     obs.run(seconds, (lambda s: pages[0].wait_for_timeout(1e3 * s)) if pages else time.sleep)
     out = obs.report()
     out["cpu_percent"] = cpu.stop()
+    out["cpu_seconds"] = cpu.seconds
+    out["load_average"] = {"start": [round(v, 2) for v in load0],
+                           "end": [round(v, 2) for v in os.getloadavg()]}
     if pages and frames is not None:
         out["scene_updates_per_s_per_page"] = round(
             (sum(frames) - n0) / (time.monotonic() - t0) / len(pages), 1)
+        out["browser_frames_per_s"] = round(pages[0].evaluate(FRAME_RATE_JS), 1)
     return out
 
 
@@ -308,6 +323,11 @@ def _print(report: dict) -> None:
               + (f", scene {r['scene_updates_per_s_per_page']:.1f} updates/s/page"
                  if "scene_updates_per_s_per_page" in r else ""))
         print(f"{'':11s} CPU % of a core: " + ", ".join(f"{k} {v:.0f}"
-                                                      for k, v in r["cpu_percent"].items()))
+                                                      for k, v in r["cpu_percent"].items())
+              + " · CPU s: " + ", ".join(f"{k} {v:.1f}" for k, v in r["cpu_seconds"].items())
+              + f" · load {r['load_average']['start'][0]:.2f} → "
+              f"{r['load_average']['end'][0]:.2f}"
+              + (f" · browser {r['browser_frames_per_s']:.0f} frames/s"
+                 if "browser_frames_per_s" in r else ""))
         for why in r["halt_reasons"] + r["safe_stop_reasons"]:
             print(f"{'':11s}   {why}")

@@ -5,7 +5,9 @@ lost, state stale > 200 ms, robot side stopped) → HALTED and a stop command to
 operator e-stop → ESTOP. Leaving HALTED or ESTOP takes an operator action (an EStop release).
 The loop never waits on the network or a UI: operator inputs are collected by callbacks and
 taken at a tick boundary; a parameter change is rebuilt on a worker thread and swapped in at a
-later tick; status and diagnostics are encoded and published by a publisher thread.
+later tick; status and diagnostics are encoded and published by a publisher thread. A Diag goes
+out every tick while RUNNING and at 10 Hz otherwise (parameters and dominant pole only, no
+robots), so a halted console still sees what the server applied.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ log = logging.getLogger("tandem.server")
 COMMAND_VALIDITY_S = 0.1
 MASS_REBUILD_KG = 0.1        # eq. 29's estimate rebuilds the model when it moves this far
 RATE_HZ = 60.0
+IDLE_DIAG_PERIOD_S = 0.1     # Diag while the controller is not running (parameters, |λ|)
 
 
 class _Publisher(threading.Thread):
@@ -81,7 +84,7 @@ class ServerLoop:
         self.seq = 0
         self.t0 = time.monotonic()
         self.ctrl = PairController(self.setup, 0.0)
-        self.values = tuning.current_values(self.setup.pair, self.setup.mpc, {})
+        self.values = tuning.current_values(self.setup.pair, self.setup.mpc, self.setup.sync)
         self.fallbacks: list[str] = []
         self.last_operator = ""
         self.last_command = ""
@@ -89,6 +92,7 @@ class ServerLoop:
         self._rebuild: threading.Thread | None = None
         self._built: tuple | None = None
         self._pending_setup: Setup | None = None
+        self._idle_diag_s = -1e9
         self._publisher = _Publisher(node)
         self._wire()
 
@@ -134,8 +138,8 @@ class ServerLoop:
     def _request_params(self, values: dict[str, float], who: str) -> None:
         try:
             merged = {**self.values, **values}
-            pair, mpc, rest = tuning.apply_values(self.setup.pair, self.setup.mpc, merged)
-            sync = self._sync_from(rest)
+            pair, mpc, sync = tuning.apply_values(self.setup.pair, self.setup.mpc,
+                                                  self.setup.sync, merged)
         except ValueError as exc:
             self.message = f"parameters from {who} refused: {exc}"
             log.warning(self.message)
@@ -155,7 +159,7 @@ class ServerLoop:
         m0 = out.mass_est_kg
         if m0 is None or not self.setup.mass_from_estimate:
             return
-        hi = tuning.RANGES["m0_kg"][1]
+        hi = tuning.BY_NAME["m0_kg"].hi
         m0 = min(max(m0, 0.0), hi)
         pending = self._pending_setup or self.setup
         if abs(m0 - pending.pair.load_mass_kg) <= MASS_REBUILD_KG:
@@ -168,13 +172,6 @@ class ServerLoop:
         self._pending_setup = dataclasses.replace(pending, pair=pair)
         if self._rebuild is None or not self._rebuild.is_alive():
             self._start_rebuild(self._pending_setup)
-
-    def _sync_from(self, rest: dict[str, float]):
-        sync = self.setup.sync
-        names = {"fsm_eps1_m": "eps1_m", "fsm_eps2_m": "eps2_m", "fsm_eps3_m": "eps3_m",
-                 "fsm_eps4_m": "eps4_m"}
-        changes = {names[k]: v for k, v in rest.items() if k in names}
-        return dataclasses.replace(sync, **changes) if changes else sync
 
     def _start_rebuild(self, setup: Setup) -> None:
         def work() -> None:
@@ -296,10 +293,13 @@ class ServerLoop:
             fsm_state=out.fsm_state if out is not None and out.ok else 0,
             fallbacks=self.fallbacks, message=self.message[:256])
         self._publisher.put(transport.status_key(self.pair), status)
-        if out is not None and out.ok:
+        ok = out is not None and out.ok
+        if ok or t_s - self._idle_diag_s >= IDLE_DIAG_PERIOD_S:
+            if not ok:
+                self._idle_diag_s = t_s
             self._publisher.put(transport.diag_key(self.pair), functools.partial(
-                self._diag, out, self.seq, now, t_s, time.perf_counter() - self._tick_t0,
-                self.setup, self.ctrl.stability,
+                self._diag, out if ok else None, self.seq, now, t_s,
+                time.perf_counter() - self._tick_t0, self.setup, self.ctrl.stability,
                 dict(self.values), self.goal, self.last_operator, self.last_command))
         if self.on_tick is not None:
             self.on_tick({"t_s": t_s, "state": self.state, "out": out})
@@ -307,23 +307,29 @@ class ServerLoop:
     @staticmethod
     def _diag(out, seq, now, t_s, tick_s, setup, rep, values, goal, last_operator,
               last_command) -> schemas.Diag:
-        """The Diag message of one tick (built on the publisher thread from captured values)."""
-        res, mpc = out.result, setup.mpc
-        return schemas.Diag(
+        """The Diag message of one tick (built on the publisher thread from captured values);
+        ``out`` None (the controller is not running: HALTED, ESTOP, STARTING): the parameters,
+        the stability and the last command only, with no robots."""
+        mpc = setup.mpc
+        common = dict(
             seq=seq, stamp_s=now, t_s=t_s, tick_s=tick_s, controller=mpc.controller,
-            solver_status=[res.axes[a].status[:256] for a in ("x", "y")],
+            k_eq_n_per_m=setup.pair.k_eq_n_per_m("x"),
+            dominant_pole_abs=min(rep.magnitude, 10.0), stable=rep.stable,
+            params={k: float(v) for k, v in values.items()},
+            goal_pose=goal.pose if goal else None,
+            goal_velocity=goal.velocity if goal else None,
+            last_operator=last_operator[:256], last_command=last_command[:256])
+        if out is None:
+            return schemas.Diag(**common)
+        res = out.result
+        return schemas.Diag(
+            **common, solver_status=[res.axes[a].status[:256] for a in ("x", "y")],
             iterations=res.iterations, solver_time_s=res.solver_time_s,
             fallbacks=[p.fallback[:256] for p in res.axes.values() if p.fallback],
             rel_disp_m=out.rel_disp_m, rel_disp_measured_m=out.rel_disp_measured_m,
             rel_disp_bounds_m=(mpc.rel_disp_min_m, mpc.rel_disp_max_m)
             if mpc.constrain_rel_disp else None,
-            fsm_state=out.fsm_state, k_eq_n_per_m=setup.pair.k_eq_n_per_m("x"),
-            dominant_pole_abs=min(rep.magnitude, 10.0), stable=rep.stable,
-            params={k: float(v) for k, v in values.items()},
-            goal_pose=goal.pose if goal else None,
-            goal_velocity=goal.velocity if goal else None,
-            walking=out.planner_status in ("walking", "stopping"),
-            last_operator=last_operator[:256], last_command=last_command[:256],
+            fsm_state=out.fsm_state, walking=out.planner_status in ("walking", "stopping"),
             robots=out.diag_robots, mass_est_kg=out.mass_est_kg,
             load_share_est_robot1=out.load_share_est_robot1, slips_detected=out.slips_detected,
             stage_s={k: min(max(v, 0.0), 10.0) for k, v in out.stage_s.items()})

@@ -82,6 +82,21 @@ class SimNode:
         except ValueError as exc:
             log.warning("sim control refused: %s", exc)
 
+    def _reset(self) -> None:
+        """Back to the start posture; the clock goes on (:func:`_continue_clock`). The fresh
+        kinematic pair is built outside the clock's lock, so the clock never waits on it."""
+        t0 = time.perf_counter()
+        fresh = None if self.physics == "mujoco" else SimPair(self.params)
+        with self.clock.lock:
+            t_s, tick = self.sim.t_s, self.sim.tick
+            if fresh is None:
+                self.sim.reset()
+            else:
+                self.sim.__dict__.update(fresh.__dict__)
+            _continue_clock(self.sim, t_s, tick)
+        log.info("simulation reset in %.0f ms (clock at tick %d)",
+                 (time.perf_counter() - t0) * 1e3, tick)
+
     def run(self, stop: threading.Event, duration_s: float | None = None) -> None:
         sys.setswitchinterval(0.001)    # clock, two bridges and Zenoh share the interpreter
         gc.collect()
@@ -97,18 +112,20 @@ class SimNode:
             while not stop.is_set() and (end is None or time.monotonic() < end):
                 if self._reset_requested:
                     self._reset_requested = False
-                    with self.clock.lock:
-                        if self.physics == "mujoco":
-                            self.sim.reset()
-                        else:
-                            fresh = SimPair(self.params)
-                            self.sim.__dict__.update(fresh.__dict__)
+                    self._reset()
                 stop.wait(0.05)
         finally:
             stop.set()
             for t in threads:
                 t.join(timeout=2.0)
             self.clock.stop()
+
+
+def _continue_clock(sim, t_s: float, tick: int) -> None:
+    """Keep a reset pair's clock running on: the backends read the snapshot after the last
+    tick they read (a tick counter back at 0 looks like a stalled simulator until it passes
+    the old count), and the physics' robot sides run on its time."""
+    sim.t_s, sim.tick = t_s, tick
 
 
 def _noise_fields(sensors) -> dict[str, float]:

@@ -5,8 +5,8 @@ publishes real RobotState (both robots), ServerStatus and Diag messages at ``rat
 records every Goal / Params / EStop / SimControl message the console publishes (validated by
 the real decoder). It reacts like a server would: an engaged e-stop turns the status to ESTOP,
 a velocity goal moves both robots, Params values show up in Diag.params. ``halt(reason)`` makes
-it behave like a halted server (status HALTED with the reason, no Diag) until an e-stop
-release, as the real one does.
+it behave like a halted server (status HALTED with the reason; a Diag with the parameters and
+no robots) until an e-stop release, as the real one does.
 """
 
 from __future__ import annotations
@@ -149,8 +149,14 @@ class FakePair:
             seq=seq, stamp_s=now, state="ESTOP" if estop else "HALTED" if halted else "RUNNING",
             period_s=1 / 60, jitter_s=1e-4, overruns=0, tick_p99_s=0.002, links=links,
             fsm_state=1, message=halted or ("e-stop" if estop else "running")), reliable=False)
-        if halted or estop:
-            return                       # like the server: no diagnostics unless running
+        keq = params["k1_n_per_m"] * params["k2_n_per_m"] / (params["k1_n_per_m"]
+                                                            + params["k2_n_per_m"])
+        if halted or estop:              # like the server: parameters only, no robots
+            self.node.publish(transport.diag_key(self.pair), schemas.Diag(
+                seq=seq, stamp_s=now, t_s=t, tick_s=0.0, controller="mpc-terminal",
+                k_eq_n_per_m=keq, params=params, last_operator=last[0],
+                last_command=last[1]), reliable=False)
+            return
         robots = []
         for rid in (1, 2):
             xi, side = x[rid - 1], (1 if rid == 1 else -1)
@@ -169,8 +175,7 @@ class FakePair:
             solver_status=["solved", "solved"], iterations=12,
             solver_time_s=0.0005 + 0.0002 * abs(sway) / 0.02, rel_disp_m=x[1] - x[0] - 0.2,
             rel_disp_bounds_m=(params["rel_disp_min_m"], params["rel_disp_max_m"]),
-            fsm_state=1, k_eq_n_per_m=params["k1_n_per_m"] * params["k2_n_per_m"]
-            / (params["k1_n_per_m"] + params["k2_n_per_m"]), params=params,
+            fsm_state=1, k_eq_n_per_m=keq, params=params,
             last_operator=last[0], last_command=last[1], robots=robots, walking=walking,
             rel_disp_measured_m=x[1] - x[0] - 0.2 + 0.001, mass_est_kg=params["m0_kg"] + 0.05,
             load_share_est_robot1=0.5, slips_detected=2), reliable=False)

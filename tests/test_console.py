@@ -124,6 +124,19 @@ def test_only_the_holder_commands() -> None:
         assert len(pair.messages("goal")) == 1
 
 
+def test_operator_names_are_readable_and_fit_the_wire() -> None:
+    from server import schemas
+    cmd = Commander(None, "console-u", ControlArbiter())
+    assert cmd.operator(3) == "console-u.c3"                              # default: the tab id
+    assert cmd.set_name(3, "  Alice Smith ") == "Alice_Smith:console-u.c3"
+    assert cmd.set_name(4, "Zoë <script>") == "Zo___script:console-u.c4"
+    for op in (cmd.operator(3), cmd.operator(4)):                         # valid operator ids
+        schemas.decode("goal", schemas.encode(schemas.Goal(seq=1, stamp_s=1.0, operator=op,
+                                                           velocity=(0.0, 0.0, 0.0))))
+    assert cmd.set_name(3, "") == "console-u.c3" and cmd.set_name(4, "console-u.c4") == \
+        "console-u.c4"
+
+
 # --- the live console -----------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
@@ -175,6 +188,13 @@ def field(page, label: str):
         "input[type=text]").first
 
 
+def text_field(page, label: str):
+    """The text input labelled ``label`` (exact text)."""
+    lab = page.locator("label").filter(has_text=re.compile(f"^{re.escape(label)}$")).first
+    fid = lab.get_attribute("for")
+    return page.locator(f"xpath=//label[@for='{fid}']/ancestor::div[3]").locator("input").first
+
+
 def client_id(console) -> int:
     ids = list(console.panels)
     assert len(ids) == 1, ids
@@ -195,6 +215,39 @@ def test_page_connects_and_shows_both_robots(page, console) -> None:
     assert page.get_by_role("button", name="Forward").is_disabled()       # not in control yet
     page.get_by_text("RUNNING", exact=True).wait_for(timeout=5000)        # the banner
     assert page.get_by_role("button", name="Release E-STOP / resume").is_disabled()
+
+
+def test_page_frame_rate_is_capped_and_markers_show(page, console, pair) -> None:
+    """Item 1 and 6: the page renders at most frame_cap.MAX_FPS frames a second (its frames
+    still run); both ZMP markers (measured and reference) are shown where the Diag puts them
+    (their labels are WebGL text, not page text); the table sits at the hands."""
+    from robots.kinematics import hand_transforms
+    from server.console.frame_cap import MAX_FPS
+    assert page.evaluate("() => window.__tandemMaxFps") == MAX_FPS
+    frames = page.evaluate("() => new Promise(done => { let n = 0; const f = () => { n += 1; "
+                           "if (n < 5) requestAnimationFrame(f); else done(n); }; "
+                           "requestAnimationFrame(f); })")
+    assert frames == 5
+    _updates(console, 3)
+    scene = console.scene
+    d = console.feed.snapshot().diag.msg
+    for rd in d.robots:
+        layer = scene.robots[rd.robot]
+        assert layer.zmp.visible and layer.zmp_ref.visible
+        assert abs(layer.zmp.position[0] - rd.zmp_measured_m[0]) < 0.01      # standing: fixed x
+        assert abs(layer.zmp_ref.position[0] - rd.zmp_ref_m[0]) < 0.01
+    hands = []
+    for r in (1, 2):
+        st = console.feed.snapshot().states[r].msg
+        left, right = hand_transforms(np.asarray(st.joint_pos_rad))
+        yaw = st.torso_rpy_rad[2]
+        mid = 0.5 * (left[:3, 3] + right[:3, 3])
+        hands.append(np.asarray(st.torso_xyz_m) + (math.cos(yaw) * mid[0] - math.sin(yaw) * mid[1],
+                                                   math.sin(yaw) * mid[0] + math.cos(yaw) * mid[1],
+                                                   mid[2]))
+    table = np.asarray(scene.table.position)
+    assert np.allclose(table[:2], 0.5 * (hands[0][:2] + hands[1][:2]), atol=0.01)
+    assert abs(table[2] - 0.5 * (hands[0][2] + hands[1][2])) < 0.02      # the hands hold it
 
 
 def test_forward_publishes_a_velocity_goal(page, console, pair) -> None:
@@ -281,8 +334,11 @@ def test_halted_slider_is_applied_not_reverted(page, console, pair) -> None:
     pair.wait_for("params", lambda m: m.values.get("m0_kg") == 0.7)
     page.get_by_text(re.compile("the pair is HALTED: the server applies it now")).wait_for(
         timeout=5000)
-    _updates(console, 10)                    # 2 s of the panel following an old Diag
+    _updates(console, 10)                    # 2 s of the panel following the halted Diag
     assert float(box.input_value()) == 0.7
+    assert console.panels[client_id(console)].tuning.awaiting == {}   # confirmed while halted
+    assert "did not apply" not in console.panels[client_id(console)].feedback.content, \
+        console.panels[client_id(console)].feedback.content
     resume = page.get_by_role("button", name="Release E-STOP / resume")
     page.wait_for_function("b => !b.disabled", arg=resume.element_handle(), timeout=5000)
     resume.click()
@@ -334,6 +390,51 @@ def test_second_browser_views_only(browser, page, console, pair) -> None:
         page.get_by_text(re.compile(r"took control from you")).wait_for(timeout=10000)
         page.get_by_role("button", name="Take control").click()
         other.get_by_text(re.compile("control held by")).wait_for(timeout=10000)
+    finally:
+        ctx.close()
+
+
+def test_take_over_tells_the_holder_who_took_it_by_name(browser, page, console, pair) -> None:
+    """Item 7: operators name themselves; a take-over notifies the holder with the taker's
+    name, every page shows who holds control, and the taker's commands carry its name."""
+    page.get_by_role("button", name="Take control").click()
+    page.get_by_text("In control").wait_for(timeout=15000)
+    mine = text_field(page, "Your name")
+    assert mine.input_value() == f"console-test.c{client_id(console)}"     # default: tab id
+    mine.fill("Alice")  # a readable name
+    mine.press("Enter")
+    page.get_by_text(re.compile(r"In control as Alice:console-test\.c\d+")).wait_for(
+        timeout=15000)
+    ctx = browser.new_context()
+    try:
+        other = ctx.new_page()
+        other.goto(console.url)
+        other.get_by_text(re.compile(r"control held by Alice:")).wait_for(timeout=30000)
+        name = text_field(other, "Your name")
+        name.fill("Bob")
+        name.press("Enter")
+        other.get_by_text(re.compile(r"Viewing as Bob:")).wait_for(timeout=15000)
+        other.get_by_role("button", name="Take control").click()
+        page.get_by_text(re.compile(r"Bob:console-test\.c\d+ took control from you")
+                         ).wait_for(timeout=15000)
+        page.get_by_text(re.compile(r"control held by Bob:")).wait_for(timeout=15000)
+        assert page.get_by_role("button", name="Forward").is_disabled()
+        forward = other.get_by_role("button", name="Forward")
+        other.wait_for_function("b => !b.disabled", arg=forward.element_handle(), timeout=15000)
+        forward.click()
+        other.get_by_text(re.compile(r"sent Bob:")).first.wait_for(timeout=15000)
+        goal = pair.wait_for("goal", lambda m: m.operator.startswith("Bob:"), timeout_s=15.0)
+        assert goal.operator == f"Bob:console-test.c{max(console.panels)}"
+        other.get_by_role("button", name="Stop", exact=True).click()
+        pair.wait_for("goal", lambda m: m.operator.startswith("Bob:") and m.velocity == (
+            0.0, 0.0, 0.0))
+        page.get_by_role("button", name="Take control").click()
+        other.get_by_text(re.compile(r"Alice:console-test\.c\d+ took control from "
+                                     "you")).wait_for(timeout=15000)
+        mine.fill("")                                  # back to the tab id
+        mine.press("Enter")
+        page.get_by_text(re.compile(r"In control as console-test\.c\d+$")).wait_for(
+            timeout=15000)
     finally:
         ctx.close()
 

@@ -29,3 +29,25 @@ def test_fast_pose_matches_viser_urdf_update_cfg():
             np.testing.assert_allclose(pos, ref_p, atol=1e-9)
     finally:
         server.stop()
+
+
+def test_update_sends_a_slow_turn_and_only_the_frames_that_moved():
+    """A joint turning by less than the tolerance per call is still sent once it has turned
+    more than the tolerance since it was last sent; the other frames are not re-sent."""
+    server = viser.ViserServer(port=0, verbose=False)
+    try:
+        fast = FastUrdfPose(ViserUrdf(server, URDF_PATH, root_node_name="/r"))
+        head = int(np.nonzero(fast.src == LOLA_JOINT_ORDER.index("HeadYaw"))[0][0])
+        q = np.zeros(len(LOLA_JOINT_ORDER))
+        fast.update(q, 1e-3)
+        others = {k: tuple(fast.frames[k].wxyz) for k in range(len(fast.frames)) if k != head}
+        for _ in range(10):                        # 10 × 0.4 mrad: each below the 1 mrad gate
+            q[LOLA_JOINT_ORDER.index("HeadYaw")] += 4e-4
+            fast.update(q, 1e-3)
+        wxyz, _ = fast.transforms(q)
+        assert np.abs(np.asarray(fast.frames[head].wxyz) - wxyz[head]).max() <= 0.5e-3
+        sent = np.asarray(fast.frames[head].wxyz)
+        assert np.abs(sent - fast.transforms(np.zeros_like(q))[0][head]).max() > 1e-3   # turned
+        assert all(tuple(fast.frames[k].wxyz) == v for k, v in others.items())
+    finally:
+        server.stop()

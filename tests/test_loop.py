@@ -167,3 +167,36 @@ def test_the_carried_mass_estimate_rebuilds_the_model_once_past_its_deadband() -
         for r in (1, 2))), 1, time.time(), 10.0, 0.0, loop.setup, loop.ctrl.stability, {},
         None, "", "")
     assert diag.mass_est_kg == pytest.approx(1.5, abs=0.02)
+
+
+def test_a_halted_server_publishes_what_it_applied_and_its_pole() -> None:
+    """Diag goes out while HALTED too (no robots): a halted console can confirm a change."""
+    from controller.stability import stability_report
+    node = WireNode()
+    loop = ServerLoop(node, Setup())
+    loop._publisher.start()
+    try:
+        loop._halt("HALTED", "robot 1: state stale (214 ms)")
+        loop.inbox.on_params(schemas.Params(seq=1, stamp_s=time.time(), operator="test",
+                                            values={"m0_kg": 0.7, "k1_n_per_m": 150.0,
+                                                    "fsm_eps3_m": 0.015}))
+        deadline = time.monotonic() + 30.0
+        while time.monotonic() < deadline and (loop._pending_setup is not None or
+                                               loop.setup.pair.load_mass_kg != 0.7):
+            loop.tick()
+            time.sleep(0.01)
+        for _ in range(30):                               # > IDLE_DIAG_PERIOD_S of ticks
+            loop.tick()
+            time.sleep(0.01)
+    finally:
+        loop._publisher.close()
+    assert loop.state == "HALTED"
+    assert loop.setup.sync.eps3_m == 0.015 and loop.setup.pair.robot1.stiffness_x_n_per_m == 150.0
+    diags = [m for k, m in node.sent if k == transport.diag_key(PAIR)]
+    assert diags, "no Diag while halted"
+    last = diags[-1]
+    assert last.robots == [] and last.params["m0_kg"] == 0.7 and last.params["fsm_eps3_m"] == 0.015
+    rep = stability_report(loop.setup.pair, loop.setup.mpc)
+    assert last.dominant_pole_abs == pytest.approx(rep.magnitude, abs=1e-12)
+    assert last.k_eq_n_per_m == pytest.approx(150.0 * 100.0 / 250.0)
+    assert last.last_command.startswith("params")

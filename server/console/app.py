@@ -19,7 +19,7 @@ from typing import Any
 import viser
 
 from server import transport
-from server.console import security
+from server.console import frame_cap, security
 from server.console.banner import Condition, banner_markdown, pair_condition
 from server.console.commands import Commander, ControlArbiter
 from server.console.controls import ClientPanel
@@ -44,13 +44,15 @@ class Console:
     ``host``/``port``: where the web server listens (``port=0``: any free port; see
     :attr:`port`). A non-loopback ``host`` needs ``allow_remote=True`` (the CLI's explicit
     ``--console-host``); ``extra_origins`` are public origins of an authenticating reverse
-    proxy whose pages may open the WebSocket. ``simulation`` shows the disturbance panel.
+    proxy whose pages may open the WebSocket. ``simulation`` shows the disturbance panel;
+    ``max_fps`` caps the pages' frame rate (:mod:`frame_cap`).
     """
 
     def __init__(self, node: transport.Node, pair: str, host: str = "127.0.0.1",
                  port: int = 8080, *, allow_remote: bool = False,
                  extra_origins: Sequence[str] = (), rate_hz: float = SCENE_RATE_HZ,
-                 simulation: bool = True, distance_m: float = 0.20) -> None:
+                 simulation: bool = True, distance_m: float = 0.20,
+                 max_fps: float = frame_cap.MAX_FPS) -> None:
         security.check_bind_host(host, allow_remote)
         if node.pair != pair:
             raise ValueError(f"node is for pair {node.pair!r}, not {pair!r}")
@@ -58,7 +60,8 @@ class Console:
         self.rate_hz = float(rate_hz)
         self.simulation = simulation
         self.distance_m = distance_m
-        self.policy = security.OriginPolicy(bind_host=host, extra_origins=tuple(extra_origins))
+        self.policy = security.OriginPolicy(bind_host=host, extra_origins=tuple(extra_origins),
+                                            page_head=frame_cap.script(max_fps))
         self.feed = Feed(node, pair)
         self.alive = node.liveliness()
         self.arbiter = ControlArbiter(self._holder_changed)
@@ -155,6 +158,7 @@ class Console:
         with self._panels_lock:
             self.panels.pop(client.client_id, None)
         self.arbiter.release(client.client_id)
+        self.commander.forget(client.client_id)
 
     def _gizmo_dropped(self, event: Any) -> None:
         """Dropping the goal gizmo sends it as the goal pose (holder only)."""

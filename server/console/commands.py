@@ -6,7 +6,9 @@ can take it over (everyone sees who holds it), and commands from the others are 
 the exception: every client may engage it.
 
 :class:`Commander` builds and publishes Goal / Params / EStop / SimControl messages with a
-per-console sequence number and the operator id ``<console role>.c<client id>``; it validates
+per-console sequence number and the operator id ``<console role>.c<client id>`` (the tab id), or
+``<name>:<tab id>`` once the operator has set a readable name (:meth:`Commander.set_name`); it
+validates
 first (:func:`server.schemas.encode` inside :meth:`transport.Node.publish`) and never raises
 into a GUI callback: it returns a :class:`Sent` saying what happened.
 """
@@ -23,12 +25,13 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 from server import schemas, transport
-from server.tuning import BY_NAME
+from server import tuning
 
 log = logging.getLogger("tandem.console")
 
 MAX_SPEED_M_S = 0.2
 MAX_TURN_RAD_S = 1.0
+MAX_NAME_CHARS = 32
 
 
 @dataclass(frozen=True)
@@ -74,6 +77,11 @@ class ControlArbiter:
     def may_command(self, client_id: int | None) -> bool:
         return client_id is not None and client_id == self.holder
 
+    def announce(self) -> None:
+        """Run ``on_change(holder, None)`` without a change (e.g. an operator renamed)."""
+        if self._on_change is not None:
+            self._on_change(self.holder, None)
+
 
 class Commander:
     """Publishes operator messages for pair ``node.pair``; keeps the last few for the page."""
@@ -85,10 +93,33 @@ class Commander:
         self._seq = itertools.count(1)
         self._lock = threading.Lock()
         self.log: collections.deque[Sent] = collections.deque(maxlen=8)
+        self._names: dict[int, str] = {}
+
+    def tab_id(self, client_id: int) -> str:
+        return f"{self.role}.c{client_id}"
 
     def operator(self, client_id: int | None) -> str:
-        """Operator id of a browser client (``None``: this process itself)."""
-        return self.role if client_id is None else f"{self.role}.c{client_id}"
+        """Operator id of a browser client (``None``: this process itself): its readable name
+        and tab id (``Alice:console-1a2b.c3``), or the tab id alone."""
+        if client_id is None:
+            return self.role
+        name = self._names.get(client_id)
+        return f"{name}:{self.tab_id(client_id)}" if name else self.tab_id(client_id)
+
+    def set_name(self, client_id: int, name: str) -> str:
+        """Give client ``client_id`` a readable name (what the wire's operator ids allow:
+        letters, digits, ``_ . -``, spaces become ``_``; at most MAX_NAME_CHARS; '' or its tab
+        id: none); returns its operator id."""
+        clean = "".join(c if c.isascii() and (c.isalnum() or c in "_.-") else "_"
+                        for c in str(name).strip())[:MAX_NAME_CHARS].strip("_")
+        if clean and clean != self.tab_id(client_id):
+            self._names[client_id] = clean
+        else:
+            self._names.pop(client_id, None)
+        return self.operator(client_id)
+
+    def forget(self, client_id: int) -> None:
+        self._names.pop(client_id, None)
 
     def _publish(self, client_id: int | None, key: str, build: Callable[..., object],
                  text: str, *, needs_control: bool = True) -> Sent:
@@ -153,15 +184,9 @@ class Commander:
 
 def validate_values(values: Mapping[str, float]) -> str:
     """'' if every name is a tunable and every value finite, in range and integral where it
-    must be; else the first problem."""
+    must be (:func:`server.tuning.problem`); else the first problem."""
     for name, value in values.items():
-        t = BY_NAME.get(name)
-        if t is None:
-            return f"unknown parameter {name!r}"
-        if not isinstance(value, (int, float)) or not math.isfinite(value):
-            return f"{name} is not a finite number"
-        if not t.lo <= value <= t.hi:
-            return f"{name}={value:g} outside [{t.lo:g}, {t.hi:g}]"
-        if t.integer and value != int(value):
-            return f"{name} must be an integer"
+        bad = tuning.problem(name, value)
+        if bad:
+            return bad
     return ""

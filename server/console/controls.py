@@ -63,6 +63,9 @@ class ClientPanel:
                                      disabled=True)
         self.resume.on_click(lambda ev: self._report(self.cmd.estop(ev.client_id, False)))
         self.control_md = gui.add_markdown("", order=1.0)
+        self.name = gui.add_text("Your name", commander.tab_id(self.cid), order=1.05,
+                                 hint="shown to the other operators (default: this tab's id)")
+        self.name.on_update(lambda ev: self._rename(ev.client_id))
         self.take = gui.add_button("Take control", order=1.1, color="blue")
         self.take.on_click(lambda ev: self.cmd.arbiter.take(self.cid))
         self.give = gui.add_button("Release control", order=1.2)
@@ -140,7 +143,7 @@ class ClientPanel:
                                        f"`{self.cmd.operator(holder)}`")
             if previous == self.cid:
                 self.client.add_notification(
-                    "Control taken", f"`{self.cmd.operator(holder)}` took control from you.",
+                    "Control taken", f"{self.cmd.operator(holder)} took control from you.",
                     color="orange", auto_close_seconds=10.0)
 
     def _enable_resume(self) -> None:
@@ -174,6 +177,11 @@ class ClientPanel:
         self.updates += 1
 
     # --- callbacks ---------------------------------------------------------------------------
+    def _rename(self, client_id: int | None) -> None:
+        if client_id != self.cid:
+            return                         # a programmatic set
+        self.cmd.set_name(self.cid, str(self.name.value))
+        self.cmd.arbiter.announce()        # every panel shows the holder's new name
     def _report(self, sent: Sent) -> None:
         mark = "sent" if sent.ok else "**NOT SENT**"
         self.feedback.content = f"{mark} `{sent.operator}`: {sent.text}"

@@ -7,7 +7,6 @@ for diagnostics, appends one row to :class:`History`), so the stream never waits
 
 from __future__ import annotations
 
-import collections
 import math
 import threading
 import time
@@ -73,28 +72,38 @@ def _row(d: schemas.Diag) -> tuple[float, ...]:
 
 
 class History:
-    """Thread-safe ring buffer of per-tick plot rows (columns :data:`COLUMNS`)."""
+    """Thread-safe ring buffer of per-tick plot rows (columns :data:`COLUMNS`), held in one
+    preallocated array (a window is a copy of a slice, not a list of tuples turned into one)."""
 
     def __init__(self, maxlen: int = HISTORY_ROWS) -> None:
         self._lock = threading.Lock()
-        self._rows: collections.deque[tuple[float, ...]] = collections.deque(maxlen=maxlen)
+        self._buf = np.full((maxlen, len(COLUMNS)), np.nan)
+        self._n = 0                  # rows held
+        self._next = 0               # where the next row goes
         self.version = 0
 
     def append(self, diag: schemas.Diag) -> None:
+        """One row per controller tick (a Diag without robots, from a server that is not
+        running, adds none: the traces stop where the controller stopped)."""
+        if not diag.robots:
+            return
         row = _row(diag)
+        size = len(self._buf)
         with self._lock:
-            if self._rows and row[0] < self._rows[-1][0]:
-                self._rows.clear()           # controller restarted: start a new trace
-            self._rows.append(row)
+            if self._n and row[0] < self._buf[(self._next - 1) % size, 0]:
+                self._n = 0                  # controller restarted: start a new trace
+            self._buf[self._next] = row
+            self._next = (self._next + 1) % size
+            self._n = min(self._n + 1, size)
             self.version += 1
 
     def window(self, seconds: float = HISTORY_S) -> dict[str, np.ndarray]:
         """Columns of the rows within ``seconds`` of the newest one (empty arrays if none)."""
         with self._lock:
-            rows = list(self._rows)
-        if not rows:
-            return {c: np.zeros(0) for c in COLUMNS}
-        arr = np.asarray(rows, dtype=float)
+            if not self._n:
+                return {c: np.zeros(0) for c in COLUMNS}
+            idx = (self._next - self._n + np.arange(self._n)) % len(self._buf)
+            arr = self._buf[idx]
         arr = arr[arr[:, 0] >= arr[-1, 0] - seconds]
         return {c: arr[:, i] for i, c in enumerate(COLUMNS)}
 

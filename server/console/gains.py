@@ -2,8 +2,8 @@
 
 :func:`assess` maps the tunables' values onto the parameter dataclasses of the plant the server
 runs (:func:`server_setup`, the :class:`~server.pair_controller.Setup` that ``tandem serve``
-starts with; :func:`server.tuning.apply_values` as in the server), checks the FSM thresholds
-with :class:`SyncParams`, and computes the closed-loop dominant pole with
+starts with; :func:`server.tuning.apply_values` as in the server, which also checks the FSM
+thresholds with :class:`SyncParams`), and computes the closed-loop dominant pole with
 :func:`controller.stability.stability_report` — the same call the server makes for
 ``Diag.dominant_pole_abs``, so the tuning panel and the status show one number.
 A setting that is not ``ok`` (unstable, or |λ| ≥ CRITICAL_BAND) must be confirmed before it is
@@ -16,8 +16,8 @@ import functools
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+from controller.params import k_eq
 from controller.stability import CRITICAL_BAND, StabilityReport, stability_report
-from controller.sync_fsm import SyncParams
 from server.pair_controller import Setup
 from server.tuning import apply_values, current_values
 
@@ -32,14 +32,7 @@ def server_setup() -> Setup:
 def default_values() -> dict[str, float]:
     """The tunables as a fresh server runs them."""
     s = server_setup()
-    return current_values(s.pair, s.mpc, {
-        "fsm_eps1_m": s.sync.eps1_m, "fsm_eps2_m": s.sync.eps2_m,
-        "fsm_eps3_m": s.sync.eps3_m, "fsm_eps4_m": s.sync.eps4_m})
-
-
-def k_eq(k1: float, k2: float) -> float:
-    """Springs in series, K_eq = K1 K2 / (K1 + K2) (eq. 6), N/m."""
-    return k1 * k2 / (k1 + k2)
+    return current_values(s.pair, s.mpc, s.sync)
 
 
 @dataclass(frozen=True)
@@ -97,12 +90,8 @@ def assess(values: Mapping[str, float]) -> Assessment:
     keq = k_eq(full["k1_n_per_m"], full["k2_n_per_m"])
     base = server_setup()
     try:
-        pair, mpc, rest = apply_values(base.pair, base.mpc, full)
-        SyncParams(eps1_m=rest["fsm_eps1_m"], eps2_m=rest["fsm_eps2_m"],
-                   eps3_m=rest["fsm_eps3_m"], eps4_m=rest["fsm_eps4_m"])
-        if full["rel_disp_min_m"] >= full["rel_disp_max_m"]:
-            raise ValueError("e⁻ must be below e⁺")
+        pair, mpc, _ = apply_values(base.pair, base.mpc, base.sync, full)
         report = stability_report(pair, mpc)
-    except (ValueError, KeyError) as exc:
+    except ValueError as exc:
         return Assessment(full, keq, None, str(exc))
     return Assessment(full, keq, report)

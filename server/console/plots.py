@@ -56,6 +56,8 @@ def solver_text(d: schemas.Diag) -> str:
     """What the MPC did this tick: OSQP's time, or that the closed form sufficed (OSQP is only
     called when a bound would bind, so 0 ms is then the true solver time)."""
     statuses = set(d.solver_status)
+    if not d.robots:
+        return "controller not running (the server is not RUNNING)"
     if d.controller == "lqr" or statuses == {"lqr"}:
         how = "LQR preview (no QP)"
     elif statuses <= {"closed-form"}:

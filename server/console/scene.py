@@ -32,21 +32,31 @@ FORCE_SCALE_M_PER_N = 0.02
 GROUND_Z_M = 0.002                           # markers sit just above the grid
 GEOMETRY_PERIOD_S = 0.2                      # polylines (polygon, footsteps, predictions)
 JOINT_TOL_RAD = 1e-3                         # a joint frame is re-sent when it moved more
+POSE_TOL = 2e-4                              # m, or quaternion units (~0.02°): below a pixel
+MARKER_TOL_M = 1e-3                          # ground markers (the measured ZMP carries noise)
 
 
-def set_if_changed(handle: Any, attr: str, value: Any, tol: float = 1e-5) -> None:
-    """Assign ``handle.attr = value`` only if it differs (each assignment is a message to every
-    browser; unchanged poses at 30 Hz would only load the clients)."""
+def moved(old: Any, new: Any, tol: float) -> bool:
+    """Whether ``new`` differs from ``old`` (scalars, short vectors or arrays) by more than
+    ``tol`` in any component (or in shape or type)."""
+    if isinstance(new, np.ndarray) or isinstance(old, np.ndarray):
+        a, b = np.asarray(old, dtype=float), np.asarray(new, dtype=float)
+        return a.shape != b.shape or bool(np.abs(a - b).max(initial=0.0) > tol)
+    if isinstance(new, (tuple, list)) and isinstance(old, (tuple, list)):   # a pose: ~1 µs
+        return len(old) != len(new) or any(abs(a - b) > tol for a, b in zip(old, new))
+    if isinstance(new, float) and isinstance(old, float):
+        return abs(old - new) > tol
+    return bool(old != new)          # text, colours, icons, flags
+
+
+def set_if_changed(handle: Any, attr: str, value: Any, tol: float = POSE_TOL) -> None:
+    """Assign ``handle.attr = value`` only if it moved more than ``tol`` from the value last
+    sent (each assignment is a message to every browser and a frame for its renderer)."""
     cache = handle.__dict__.setdefault("_tandem_last", {})
-    old = cache.get(attr)
-    if old is not None:
-        if isinstance(value, (bool, str)) or value is None:
-            if old == value:
-                return
-        else:
-            a, b = np.asarray(old, dtype=float), np.asarray(value, dtype=float)
-            if a.shape == b.shape and np.allclose(a, b, atol=tol, rtol=0.0):
-                return
+    if attr in cache and not moved(cache[attr], value, tol):
+        return
+    if isinstance(value, np.ndarray) and value.size <= 4:
+        value = tuple(float(v) for v in value)
     cache[attr] = value
     setattr(handle, attr, value)
 
@@ -137,6 +147,7 @@ class RobotLayer:
                                       shaft_radius=0.006, head_radius=0.014, head_length=0.03,
                                       visible=False)
         self._q: np.ndarray | None = None
+        self._hands_mid = np.array([0.1, 0.0, 0.0])      # torso frame, from the joint angles
         self.hand_xyz = np.array([0.1, 0.0, 0.2])
         self.yaw = 0.0
         self.xyz = np.zeros(3)
@@ -146,11 +157,12 @@ class RobotLayer:
         set_if_changed(self.base, "position", xyz)
         set_if_changed(self.base, "wxyz", rpy_to_wxyz(*rpy))
         q = np.asarray(state.joint_pos_rad, dtype=float)
-        if self._q is None or not np.allclose(q, self._q, atol=JOINT_TOL_RAD, rtol=0.0):
+        if self._q is None or moved(self._q, q, JOINT_TOL_RAD):
             self._q = q
             self._fast.update(q, JOINT_TOL_RAD)
-        left, right = hand_transforms(q)
-        mid = 0.5 * (left[:3, 3] + right[:3, 3])
+            left, right = hand_transforms(q)
+            self._hands_mid = 0.5 * (left[:3, 3] + right[:3, 3])
+        mid = self._hands_mid
         c, s = math.cos(rpy[2]), math.sin(rpy[2])
         self.xyz = np.asarray(xyz, dtype=float)
         self.yaw = rpy[2]
@@ -161,10 +173,11 @@ class RobotLayer:
         """Markers from one tick's diagnostics; ``geometry`` also redraws the polylines (costly
         for a browser: the console does it at :data:`GEOMETRY_PERIOD_S`)."""
         zmp = d.zmp_measured_m if d.zmp_measured_m is not None else d.zmp_model_m
-        set_if_changed(self.zmp, "position", (zmp[0], zmp[1], GROUND_Z_M))
-        set_if_changed(self.zmp_ref, "position", (d.zmp_ref_m[0], d.zmp_ref_m[1], GROUND_Z_M))
+        set_if_changed(self.zmp, "position", (zmp[0], zmp[1], GROUND_Z_M), MARKER_TOL_M)
+        set_if_changed(self.zmp_ref, "position", (d.zmp_ref_m[0], d.zmp_ref_m[1], GROUND_Z_M),
+                       MARKER_TOL_M)
         com = d.com_measured_m if d.com_measured_m is not None else d.com_ref_m
-        set_if_changed(self.com, "position", (com[0], com[1], GROUND_Z_M))
+        set_if_changed(self.com, "position", (com[0], com[1], GROUND_Z_M), MARKER_TOL_M)
         for h in (self.zmp, self.zmp_ref, self.com):
             set_if_changed(h, "visible", True)
         if geometry:

@@ -10,7 +10,8 @@ could drive the robots), and offers a public share tunnel. Here:
   (``websockets.asyncio.server.serve`` as seen from ``viser.infra._infra``) so that the server
   started inside the ``with`` block refuses, before the handshake, every WebSocket upgrade whose
   ``Origin`` is not the console's own origin (or whose ``Host`` is not the console's own host:
-  DNS rebinding) with HTTP 403; HTTP responses also get anti-framing headers.
+  DNS rebinding) with HTTP 403; HTTP responses also get anti-framing headers, and the page gets
+  :attr:`OriginPolicy.page_head` (the frame cap of :mod:`frame_cap`).
 * :func:`disable_share` hides the share button and makes a client's share request a no-op.
 """
 
@@ -26,6 +27,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 from urllib.parse import urlsplit
+
+from server.console import frame_cap
 
 log = logging.getLogger("tandem.console.security")
 
@@ -83,6 +86,7 @@ class OriginPolicy:
 
     bind_host: str = "127.0.0.1"
     extra_origins: tuple[str, ...] = ()
+    page_head: str = ""          # markup put at the start of the page's <head> (frame_cap)
     refused: int = 0
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
@@ -133,6 +137,12 @@ def _guarded_process_request(policy: OriginPolicy, inner: Callable[..., Any] | N
         if host is None or host.lower() not in policy.hosts(port):
             return connection.respond(http.HTTPStatus.FORBIDDEN, "unknown Host\n")
         response = inner(connection, request) if inner is not None else None
+        if response is not None and policy.page_head and response.status_code == 200 and \
+                response.headers.get("Content-Type", "").startswith("text/html"):
+            gz = response.headers.get("Content-Encoding") == "gzip"
+            response.body = frame_cap.inject(response.body, policy.page_head, gz)
+            del response.headers["Content-Length"]
+            response.headers["Content-Length"] = str(len(response.body))
         if response is not None:
             for key, value in SECURITY_HEADERS.items():
                 response.headers[key] = value

@@ -4,9 +4,8 @@ and what happens to a change.
 A change is judged first (:func:`gains.assess`, on the plant the server runs): one that is
 invalid is never sent, one that is unstable or near critical waits for *Confirm and apply*.
 Only the client holding control may change anything; a viewer's edit is put back at once with
-a message. A sent value is *awaiting* until the server's diagnostics show it: the widgets never
-jump back to an older server value meanwhile (e.g. while the pair is halted and publishes no
-diagnostics); if a fresh Diag still shows another value :data:`CONFIRM_S` after sending, the
+a message. A sent value is *awaiting* until the server's diagnostics show it (the server publishes
+them while halted too): the widgets never jump back to an older server value meanwhile; if a fresh Diag still shows another value :data:`CONFIRM_S` after sending, the
 server did not take it and the panel says so (with the server's own message).
 """
 
@@ -17,10 +16,10 @@ import time
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from controller.params import CONTROLLERS
+from controller.params import CONTROLLERS, k_eq
 from server import schemas
 from server.console.commands import Commander, Sent
-from server.console.gains import Assessment, assess, default_values, k_eq
+from server.console.gains import Assessment, assess, default_values
 from server.console.scene import set_if_changed
 from server.tuning import TUNABLES, Tunable
 
@@ -187,7 +186,7 @@ class TuningPanel:
         sent = self.cmd.params(client_id, self.pending)
         if sent.ok and self.server_state not in ("RUNNING", ""):
             sent = Sent(True, sent.operator, f"{sent.text} — the pair is {self.server_state}: "
-                        "the server applies it now; its diagnostics show it once the pair runs",
+                        "the server applies it now; its diagnostics confirm it",
                         sent.stamp_s)
         self._report(sent)
         if sent.ok:

@@ -83,11 +83,17 @@ class FastUrdfPose:
         return _quat_mul(self.origin_q, rot), self.origin_p
 
     def update(self, q_lola: np.ndarray, tol_rad: float = 1e-4) -> None:
+        """Send the joint frames that turned more than ``tol_rad`` since they were last sent
+        (a quaternion moves by half the angle: compared at ``tol_rad / 2``)."""
         wxyz, _ = self.transforms(q_lola)
         last = self._last
-        for k in np.nonzero(self.moving)[0]:
-            if last is None or np.abs(wxyz[k] - last[k]).max() > 0.5 * tol_rad:
-                self.frames[k].wxyz = wxyz[k]
-                if last is None:
-                    self.frames[k].position = self.origin_p[k]
-        self._last = wxyz
+        if last is None:
+            send = np.nonzero(self.moving)[0]
+            for k in send:
+                self.frames[k].position = self.origin_p[k]
+            self._last = last = wxyz.copy()
+        else:
+            send = np.nonzero(self.moving & (np.abs(wxyz - last).max(axis=1) > 0.5 * tol_rad))[0]
+        for k in send:
+            self.frames[k].wxyz = wxyz[k]
+        last[send] = wxyz[send]

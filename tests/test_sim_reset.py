@@ -1,0 +1,60 @@
+"""Reset simulation (issue 11, item 8): `tandem serve --headless` + `tandem sim` as processes on
+real Zenoh; the console's SimControl "reset", five times in a row, each time while walking. The
+robots' state comes back at the start pose and the pair resumes and walks again. The time from
+the reset to the first state back is printed (run with -s), not asserted."""
+
+from __future__ import annotations
+
+import time
+
+from procs import running_pair, wait_for
+from server import schemas, transport
+from test_server_e2e import goal, start
+
+RESETS = 5
+WALK = (0.05, 0.0, 0.0)
+
+
+def _x(w, robot: int = 1) -> float:
+    return w.last_state(robot).com_pos_m[0]
+
+
+def _fresh_state_near(w, t0: float, x: float, tol_m: float) -> float | None:
+    """Seconds from ``t0`` to the first state of robot 1 received after it within ``tol_m`` of
+    ``x`` (None: none yet)."""
+    with w.lock:
+        for t, m in w.states[1]:
+            if t > t0 and m.com_pos_m is not None and abs(m.com_pos_m[0] - x) < tol_m:
+                return t - t0
+    return None
+
+
+def test_reset_simulation_five_times_state_returns_and_pair_resumes(tmp_path) -> None:
+    with running_pair(tmp_path) as pair:
+        w = start(pair)
+        assert wait_for(lambda: all(w.last_state(r) is not None and w.last_state(r).com_pos_m
+                                    is not None for r in (1, 2)), 10.0)
+        x0 = _x(w)
+        seq = 10
+        backs = []
+        for i in range(RESETS):
+            seq += 1
+            goal(pair, seq, velocity=WALK)
+            assert wait_for(lambda: _x(w) > x0 + 0.02, 30.0), (
+                f"reset {i}: the pair did not walk (x {_x(w):.3f} from {x0:.3f}; "
+                f"{w.last_status().state}: {w.last_status().message})\n{pair.log('sim')}")
+            t0 = time.monotonic()
+            pair.node.publish(transport.simctl_key(pair.name), schemas.SimControl(
+                seq=seq, stamp_s=time.time(), operator="tester", action="reset"))
+            back = wait_for(lambda: _fresh_state_near(w, t0, x0, 0.01), 10.0)
+            assert back is not None, (f"reset {i}: no state back at the start pose (robot 1 "
+                                      f"x {_x(w):.3f}, start {x0:.3f})\n{pair.log('sim')}")
+            backs.append(back)
+            # the server may have halted on the jump: resume as an operator would
+            seq += 1
+            pair.node.publish(transport.estop_key(pair.name), schemas.EStop(
+                seq=seq, stamp_s=time.time(), operator="tester", engage=False))
+            assert wait_for(lambda: w.last_status().state == "RUNNING", 10.0), (
+                f"reset {i}: could not resume: {w.last_status().message}\n{pair.log('server')}")
+            assert all(w.last_state(r).safety in ("IDLE", "WALKING") for r in (1, 2))
+        print("reset -> state back at the start pose, s:", [round(b, 3) for b in backs])
