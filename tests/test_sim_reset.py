@@ -1,6 +1,7 @@
 """Reset simulation (issue 11, item 8): `tandem serve --headless` + `tandem sim` as processes on
-real Zenoh; the console's SimControl "reset", five times in a row, each time while walking. The
-robots' state comes back at the start pose and the pair resumes and walks again. The time from
+real Zenoh; the console's SimControl "reset", five times in a row, each time after walking and
+an E-STOP (a RUNNING server's CoM commands would move the robots straight back). The robots' state comes back at the start pose without the robot sides seeing a stalled simulator
+(a clock whose tick count restarted at 0), and the pair resumes and walks again. The time from
 the reset to the first state back is printed (run with -s), not asserted."""
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ def test_reset_simulation_five_times_state_returns_and_pair_resumes(tmp_path) ->
         w = start(pair)
         assert wait_for(lambda: all(w.last_state(r) is not None and w.last_state(r).com_pos_m
                                     is not None for r in (1, 2)), 10.0)
+        time.sleep(1.0)                  # the standing pose, not a first state before it
         x0 = _x(w)
         seq = 10
         backs = []
@@ -43,6 +45,11 @@ def test_reset_simulation_five_times_state_returns_and_pair_resumes(tmp_path) ->
             assert wait_for(lambda: _x(w) > x0 + 0.02, 30.0), (
                 f"reset {i}: the pair did not walk (x {_x(w):.3f} from {x0:.3f}; "
                 f"{w.last_status().state}: {w.last_status().message})\n{pair.log('sim')}")
+            seq += 1                     # stop the pair first: a running server's CoM
+            pair.node.publish(transport.estop_key(pair.name), schemas.EStop(  # commands
+                seq=seq, stamp_s=time.time(), operator="tester", engage=True))  # move it on
+            assert wait_for(lambda: w.last_status().state == "ESTOP" and all(
+                w.last_state(r).safety == "SAFE" for r in (1, 2)), 10.0)
             t0 = time.monotonic()
             pair.node.publish(transport.simctl_key(pair.name), schemas.SimControl(
                 seq=seq, stamp_s=time.time(), operator="tester", action="reset"))
@@ -50,7 +57,10 @@ def test_reset_simulation_five_times_state_returns_and_pair_resumes(tmp_path) ->
             assert back is not None, (f"reset {i}: no state back at the start pose (robot 1 "
                                       f"x {_x(w):.3f}, start {x0:.3f})\n{pair.log('sim')}")
             backs.append(back)
-            # the server may have halted on the jump: resume as an operator would
+            with w.lock:
+                stalls = [m.stop_reason for r in (1, 2) for t, m in w.states[r]
+                          if t > t0 and "stalled" in (m.stop_reason or "")]
+            assert not stalls, f"reset {i}: the robot sides saw a stalled simulator: {stalls[:2]}"
             seq += 1
             pair.node.publish(transport.estop_key(pair.name), schemas.EStop(
                 seq=seq, stamp_s=time.time(), operator="tester", engage=False))
