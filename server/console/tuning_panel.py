@@ -74,9 +74,9 @@ class TuningPanel:
     @staticmethod
     def _input(gui: Any, t: Tunable, value: float) -> Any:
         label = slider_label(t)
-        if t.name == "controller":
+        if t.kind == "choice":
             return gui.add_dropdown(label, CONTROLLERS, initial_value=CONTROLLERS[int(value)])
-        if t.integer and t.hi - t.lo == 1:
+        if t.kind == "bool":
             return gui.add_checkbox(label, bool(value))
         if t.name in LOG_SLIDERS:
             return gui.add_slider(label, math.log10(t.lo), math.log10(t.hi), 0.1,
@@ -122,9 +122,9 @@ class TuningPanel:
             if names is not None and t.name not in names:
                 continue
             handle, v = self._inputs[t.name], values[t.name]
-            if t.name == "controller":
+            if t.kind == "choice":
                 handle.value = CONTROLLERS[int(v)]
-            elif t.integer and t.hi - t.lo == 1:
+            elif t.kind == "bool":
                 handle.value = bool(v)
             elif t.name in LOG_SLIDERS:
                 handle.value = round(math.log10(v), 1)
@@ -135,7 +135,7 @@ class TuningPanel:
     # --- callbacks ---------------------------------------------------------------------------
     @staticmethod
     def _to_value(t: Tunable, shown: Any) -> float:
-        if t.name == "controller":
+        if t.kind == "choice":
             return float(CONTROLLERS.index(shown))
         if t.name in LOG_SLIDERS:
             return min(t.hi, max(t.lo, 10.0 ** float(shown)))
