@@ -311,14 +311,14 @@ class ServerLoop:
         ``out`` None (the controller is not running: HALTED, ESTOP, STARTING): the parameters,
         the stability and the last command only, with no robots."""
         mpc = setup.mpc
-        common = dict(
-            seq=seq, stamp_s=now, t_s=t_s, tick_s=tick_s, controller=mpc.controller,
-            k_eq_n_per_m=setup.pair.k_eq_n_per_m("x"),
-            dominant_pole_abs=min(rep.magnitude, 10.0), stable=rep.stable,
-            params={k: float(v) for k, v in values.items()},
-            goal_pose=goal.pose if goal else None,
-            goal_velocity=goal.velocity if goal else None,
-            last_operator=last_operator[:256], last_command=last_command[:256])
+        common = {
+            "seq": seq, "stamp_s": now, "t_s": t_s, "tick_s": tick_s,
+            "controller": mpc.controller, "k_eq_n_per_m": setup.pair.k_eq_n_per_m("x"),
+            "dominant_pole_abs": min(rep.magnitude, 10.0), "stable": rep.stable,
+            "params": {k: float(v) for k, v in values.items()},
+            "goal_pose": goal.pose if goal else None,
+            "goal_velocity": goal.velocity if goal else None,
+            "last_operator": last_operator[:256], "last_command": last_command[:256]}
         if out is None:
             return schemas.Diag(**common)
         res = out.result

@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 from controller.params import CONTROLLERS, MpcParams, PairParams
 from controller.sync_fsm import SyncParams

@@ -53,7 +53,7 @@ def test_reset_simulation_five_times_state_returns_and_pair_resumes(tmp_path) ->
             t0 = time.monotonic()
             pair.node.publish(transport.simctl_key(pair.name), schemas.SimControl(
                 seq=seq, stamp_s=time.time(), operator="tester", action="reset"))
-            back = wait_for(lambda: _fresh_state_near(w, t0, x0, 0.01), 10.0)
+            back = wait_for(lambda t0=t0: _fresh_state_near(w, t0, x0, 0.01), 10.0)
             assert back is not None, (f"reset {i}: no state back at the start pose (robot 1 "
                                       f"x {_x(w):.3f}, start {x0:.3f})\n{pair.log('sim')}")
             backs.append(back)
