@@ -16,7 +16,6 @@ import numpy as np
 
 from controller.footsteps import convex_hull, sole_corners
 
-
 Pose = tuple[float, float, float]          # x (m), y (m), yaw (rad) in the world
 
 

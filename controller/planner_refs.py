@@ -12,8 +12,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from controller.footsteps import (Footstep, ReferenceTrack, SupportPhase, WalkPlan,
-                                  interpolate_zmp, sample_plan, sole_center, soles_hull)
+from controller.footsteps import (
+    Footstep,
+    ReferenceTrack,
+    SupportPhase,
+    WalkPlan,
+    interpolate_zmp,
+    sample_plan,
+    sole_center,
+    soles_hull,
+)
 from controller.params import check_range
 from controller.planner import SIDES, LocalPlan, PlannerParams, swing_side
 

@@ -27,7 +27,7 @@ server's liveliness lost) lowers the foot over ``stop_lower_s`` from the stop, S
 The stop path cannot raise.
 
 ``clock`` (default ``time.monotonic``) is the time of deadlines, receipts and the walker; the
-physics passes its simulated time (``robots.physics.plant``, ``server.sim_node``), so the robot
+physics passes its simulated time (``robots.physics.plant``, ``server.app.sim_node``), so the robot
 side's motion stays consistent with the physics even when the computer falls behind.
 """
 
@@ -51,10 +51,9 @@ from robots.nao_joints import JOINT_LIMITS_RAD, JOINT_VEL_LIMITS_RAD_S
 from robots.nao_model import default_model
 from robots.safe_stop import ARM_JOINTS, StopRamp, compliant_arms
 from robots.safety import Safety, SafetyMachine
-from robots.wire import topics
+from robots.wire import schemas, topics
 from robots.wire.link import RobotLink
 from robots.wire.mailboxes import CommandQueue, RejectCounter
-from server import schemas
 
 log = logging.getLogger("tandem.bridge")
 

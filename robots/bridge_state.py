@@ -1,4 +1,4 @@
-"""The bridge's outgoing state: one :class:`~server.schemas.RobotState` per sensor frame.
+"""The bridge's outgoing state: one :class:`~robots.wire.schemas.RobotState` per sensor frame.
 
 Values are clipped to their physical ranges so a bad sensor value cannot make the message
 invalid. The hands' force is the backend's measurement when it has one (the physics); otherwise
@@ -17,7 +17,7 @@ import numpy as np
 from robots.backends.base import SensorFrame, cop_from_fsr
 from robots.force_observer import hand_force_xy_n, hand_force_z_n
 from robots.kinematics import default_kinematics
-from server import schemas
+from robots.wire import schemas
 
 
 def _tup(a: np.ndarray | None) -> Any:

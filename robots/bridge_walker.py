@@ -22,7 +22,7 @@ import numpy as np
 
 from robots.backends.base import SensorFrame
 from robots.com_walker import ComReference, ComWalker, WalkerParams
-from server import schemas
+from robots.wire import schemas
 
 log = logging.getLogger("tandem.bridge")
 

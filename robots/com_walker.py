@@ -56,7 +56,7 @@ from robots.ik import FREE_JOINTS, IKParams, IKResult, IKTarget, NaoIK
 from robots.kinematics import Forward, NaoKinematics, default_kinematics, rot_z
 from robots.nao_joints import JOINT_INDEX, JOINT_LIMITS_RAD, N_JOINTS
 from robots.swing import absolute_footsteps, sole_pose, swing_sole_pose
-from server.schemas import MAX_HAND_OFFSET_M, ComRef, RobotCommand
+from robots.wire.schemas import MAX_HAND_OFFSET_M, ComRef, RobotCommand
 
 SIDES = ("left", "right")
 LEG_JOINTS = np.arange(JOINT_INDEX["LHipYawPitch"], JOINT_INDEX["RAnkleRoll"] + 1)

@@ -3,7 +3,7 @@
 A command's deadline is ``receipt + (valid_until_s - stamp_s)`` on the bridge's monotonic
 clock (robust to clock offsets between machines), capped at ``max_validity_s``. A command whose
 seq is not newer than the last one taken is stale; one that arrives past its deadline is
-expired; both are refused (:class:`~server.schemas.MessageRejected`) before anything changes.
+expired; both are refused (:class:`~robots.wire.schemas.MessageRejected`) before anything changes.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from server import schemas
+from robots.wire import schemas
 
 
 class CommandIntake:

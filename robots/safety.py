@@ -18,7 +18,7 @@ import logging
 import threading
 from typing import Callable
 
-from server import schemas
+from robots.wire import schemas
 
 log = logging.getLogger("tandem.bridge")
 

@@ -17,9 +17,10 @@ import threading
 import time
 from typing import Any
 
-from server import schemas, transport
+from robots.wire import schemas
 from server.console.gains import default_values
-from server.tuning import RANGES
+from server.net import transport
+from server.pair.tuning import RANGES
 
 ZERO_JOINTS = [0.0] * schemas.N_JOINTS
 STIFF = [1.0] * schemas.N_JOINTS

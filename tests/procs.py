@@ -15,10 +15,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterator
 
-from server import transport
+from server.net import transport
 
 ROOT = Path(__file__).resolve().parents[1]
-TANDEM = [sys.executable, "-m", "server.cli"]
+TANDEM = [sys.executable, "-m", "server.app.cli"]
 
 
 def free_port() -> int:

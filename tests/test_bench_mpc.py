@@ -1,6 +1,6 @@
 """`tandem bench mpc`'s accuracy columns: a fast but wrong variant shows up as wrong."""
 
-from server.bench_mpc import Reference, _accuracy, _closed_loop, _spec, _variants
+from server.bench.mpc import Reference, _accuracy, _closed_loop, _spec, _variants
 
 
 def test_accuracy_separates_the_constrained_solve_from_the_unconstrained_gain():

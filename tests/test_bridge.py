@@ -22,8 +22,9 @@ from robots.backends.mock import STAND_POSE_RAD, MockBackend
 from robots.bridge import ARM_JOINTS, Bridge, BridgeConfig, Safety
 from robots.fakes import FakeLola, FakeNaoqi, free_port
 from robots.nao_joints import JOINT_LIMITS_RAD, LOLA_JOINTS
-from server import schemas, transport
-from server.transport import Node, default_config
+from robots.wire import schemas
+from server.net import transport
+from server.net.transport import Node, default_config
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -147,8 +148,8 @@ def test_estop_reaches_safe_and_latches_until_released() -> None:
 PUBLISHER = """
 import sys, time
 sys.path.insert(0, {root!r}); sys.path.insert(0, {here!r})
-from server import transport
-from server.transport import Node, default_config
+from server.net import transport
+from server.net.transport import Node, default_config
 from test_bridge import command
 with Node("k9", "server", default_config(connect="tcp/127.0.0.1:{port}")) as n:
     seq = 0
@@ -319,7 +320,7 @@ def test_tandem_bridge_command_publishes_state_and_exits() -> None:
         states = server.latest(transport.state_key("cli", 2), "state", expect_robot=2)
         live = server.liveliness()
         proc = subprocess.Popen(
-            [sys.executable, "-m", "server.cli", "bridge", "--robot", "2", "--backend", "mock",
+            [sys.executable, "-m", "server.app.cli", "bridge", "--robot", "2", "--backend", "mock",
              "--pair", "cli", "--connect", f"tcp/127.0.0.1:{port}", "--log-level", "WARNING"],
             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:

@@ -34,7 +34,7 @@ from robots.nao_joints import JOINT_LIMITS_RAD, LOLA_JOINTS
 from robots.nao_pair import nao_pair
 from robots.sim import SimPair, SimParams
 from robots.swing import sole_pose
-from server import schemas
+from robots.wire import schemas
 
 KIN = default_kinematics()
 LO, HI = np.array(JOINT_LIMITS_RAD).T

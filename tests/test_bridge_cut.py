@@ -7,15 +7,16 @@ from __future__ import annotations
 
 import time
 
-from robots.backends.mock import MockBackend
-from robots.bridge import Bridge, BridgeConfig, Safety
-from server import transport
-from server.bench_cut import Relay
-from server.transport import Node, default_config
+from procs import free_port
 from test_bridge import Streamer, all_finite
 from test_bridge_com import ForwardWalk
-from procs import free_port
 from test_transport import wait_until
+
+from robots.backends.mock import MockBackend
+from robots.bridge import Bridge, BridgeConfig, Safety
+from server.bench.cut import Relay
+from server.net import transport
+from server.net.transport import Node, default_config
 
 
 def test_a_cut_link_mid_walk_brings_both_robot_sides_to_safe() -> None:

@@ -13,7 +13,7 @@ from robots.com_walker import LEG_JOINTS, UPPER_JOINTS, ComReference, ComWalker,
 from robots.kinematics import default_kinematics
 from robots.nao_joints import JOINT_LIMITS_RAD
 from robots.swing import sole_pose
-from server import schemas
+from robots.wire import schemas
 
 KIN = default_kinematics()
 LO, HI = np.array(JOINT_LIMITS_RAD).T

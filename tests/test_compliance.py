@@ -8,9 +8,17 @@ import numpy as np
 import pytest
 
 from controller.compliance import (
-    FOREARM_HAND_LENGTH_M, UPPER_ARM_LENGTH_M, ArmComplianceInputs, ArmComplianceParams,
-    ArmComplianceState, ImpedanceParams, ImpedanceState, arm_compliance_step, hand_from_shoulder,
-    impedance_step)
+    FOREARM_HAND_LENGTH_M,
+    UPPER_ARM_LENGTH_M,
+    ArmComplianceInputs,
+    ArmComplianceParams,
+    ArmComplianceState,
+    ImpedanceParams,
+    ImpedanceState,
+    arm_compliance_step,
+    hand_from_shoulder,
+    impedance_step,
+)
 
 DT_S = 1.0 / 60.0
 

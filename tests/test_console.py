@@ -19,11 +19,11 @@ import pytest
 import viser
 from console_harness import FakePair
 
-from server import transport
 from server.console import Console
 from server.console.commands import Commander, ControlArbiter, validate_values
 from server.console.gains import assess
 from server.console.security import OriginPolicy, check_bind_host
+from server.net import transport
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM_ARGS = ["--no-sandbox", "--headless=new", "--disable-gpu",
@@ -69,7 +69,7 @@ def test_the_panel_judges_the_plant_the_server_runs() -> None:
     """One truth: the panel's pole for the server's defaults is what the server computes."""
     from controller.stability import stability_report
     from server.console.gains import default_values
-    from server.pair_controller import Setup
+    from server.pair.controller import Setup
     rep = stability_report(Setup().pair, Setup().mpc)       # what ServerLoop() starts with
     a = assess(default_values())
     assert a.report.magnitude == pytest.approx(rep.magnitude, abs=1e-12)
@@ -77,7 +77,7 @@ def test_the_panel_judges_the_plant_the_server_runs() -> None:
 
 
 def test_pair_condition_says_state_reason_and_next_action() -> None:
-    from server import schemas
+    from robots.wire import schemas
     from server.console.banner import pair_condition
     from server.console.feed import Received, Snapshot
 
@@ -124,7 +124,7 @@ def test_only_the_holder_commands() -> None:
 
 
 def test_operator_names_are_readable_and_fit_the_wire() -> None:
-    from server import schemas
+    from robots.wire import schemas
     cmd = Commander(None, "console-u", ControlArbiter())
     assert cmd.operator(3) == "console-u.c3"                              # default: the tab id
     assert cmd.set_name(3, "  Alice Smith ") == "Alice_Smith:console-u.c3"

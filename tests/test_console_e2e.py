@@ -14,14 +14,13 @@ import urllib.request
 from pathlib import Path
 
 import pytest
-
-from server import transport
-
 from console_harness import free_port
 from test_console import CHROMIUM_ARGS, field
 
+from server.net import transport
+
 ROOT = Path(__file__).resolve().parents[1]
-TANDEM = [sys.executable, "-m", "server.cli"]
+TANDEM = [sys.executable, "-m", "server.app.cli"]
 PAIR = "e2e"
 
 
@@ -196,7 +195,7 @@ def test_console_process_runs_below_the_loop(stack) -> None:
             stat = (d / "stat").read_text().rsplit(")", 1)[1].split()
         except OSError:
             continue
-        if b"server.cli" in cmd and PAIR.encode() in cmd and len(cmd) > 3:
-            nice[cmd[cmd.index(b"server.cli") + 1].decode()] = int(stat[16])
+        if b"server.app.cli" in cmd and PAIR.encode() in cmd and len(cmd) > 3:
+            nice[cmd[cmd.index(b"server.app.cli") + 1].decode()] = int(stat[16])
     assert nice.get("console", -99) >= 10, nice
     assert nice["console"] > nice["serve"], nice

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import sys
 import time
 from pathlib import Path
 
-from server.console.replay import ReplayConsole, ReplayFeed
 from test_console import CHROMIUM_ARGS
-from server.replay import Recording, ReplayPlayer
+
+from server.console.replay import ReplayConsole, ReplayFeed
+from server.record.replay import Recording, ReplayPlayer
 
 DEMO = Path(__file__).resolve().parents[1] / "assets" / "demos" / "slip.mcap"
 

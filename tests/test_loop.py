@@ -10,9 +10,10 @@ import pytest
 
 from controller.compliance import shoulder_from_hand
 from robots.nao_joints import L_SHOULDER_PITCH, R_SHOULDER_PITCH
-from server import schemas, transport
-from server.loop import ServerLoop
-from server.pair_controller import Setup
+from robots.wire import schemas
+from server.live.loop import ServerLoop
+from server.net import transport
+from server.pair.controller import Setup
 
 PAIR = "loop"
 
@@ -137,7 +138,7 @@ def test_the_carried_mass_estimate_rebuilds_the_model_once_past_its_deadband() -
     """Both robot sides report 7.36 N each on the hands (a 1.5 kg table, centred): eq. 29 moves
     the server's m0 from 1.0 kg to ≈ 1.5 kg by one rebuild off the tick; the same readings then
     rebuild nothing more (the 0.1 kg deadband), and Diag carries the estimate."""
-    from server.loop import MASS_REBUILD_KG
+    from server.live.loop import MASS_REBUILD_KG
     node = WireNode()
     loop = ServerLoop(node, Setup())
     assert loop.setup.pair.load_mass_kg == pytest.approx(1.0)

@@ -3,7 +3,7 @@
 import numpy as np
 
 from controller import planner as lp
-from server.pair_controller import PairController, Setup
+from server.pair.controller import PairController, Setup
 
 
 def walk(ctrl: PairController, ticks: int, command) -> list:

@@ -20,10 +20,10 @@ from test_schemas import examples
 from test_transport import node_pair, wait_until
 
 from robots.fakes import free_port
-from server import schemas
-from server import transport as T
-from server.recorder import Recorder, ZenohRecorder
-from server.replay import Recording, ReplayError
+from robots.wire import schemas
+from server.net import transport as T
+from server.record.recorder import Recorder, ZenohRecorder
+from server.record.replay import Recording, ReplayError
 
 ROOT = Path(__file__).resolve().parents[1]
 PAIR = "rec"
@@ -82,7 +82,7 @@ KILL_SCRIPT = textwrap.dedent("""
     import sys, time
     sys.path.insert(0, {root!r}); sys.path.insert(0, {tests!r})
     from test_schemas import examples
-    from server.recorder import Recorder
+    from server.record.recorder import Recorder
     msg = examples()["diag"]
     rec = Recorder({path!r}, "rec", flush_interval_s=0.5)
     t_end = time.time() + 30
@@ -158,7 +158,7 @@ def test_tandem_record_cli_sigterm_closes_file(tmp_path: Path) -> None:
     with T.Node(PAIR, "server", T.default_config(listen=f"tcp/127.0.0.1:{port}")) as node:
         live = node.liveliness()
         proc = subprocess.Popen(
-            [sys.executable, "-c", "import sys; from server.cmd_record import register; "
+            [sys.executable, "-c", "import sys; from server.app.cmd_record import register; "
              "import argparse; p = argparse.ArgumentParser(); register(p.add_subparsers()); "
              "a = p.parse_args(sys.argv[1:]); sys.exit(a.func(a))",
              "record", "--pair", PAIR, str(path), "--connect", f"tcp/127.0.0.1:{port}",

@@ -17,11 +17,11 @@ from test_record import PAIR, key_for
 from test_schemas import examples
 from test_transport import node_pair, wait_until
 
-from server import schemas
-from server import transport as T
-from server.cmd_demos import DEMO_DIR, MAX_DEMO_BYTES
-from server.recorder import Recorder
-from server.replay import Recording, ReplayError, ReplayPlayer
+from robots.wire import schemas
+from server.app.cmd_demos import DEMO_DIR, MAX_DEMO_BYTES
+from server.net import transport as T
+from server.record.recorder import Recorder
+from server.record.replay import Recording, ReplayError, ReplayPlayer
 
 ROOT = Path(__file__).resolve().parents[1]
 T0 = 1.7e9
@@ -172,8 +172,9 @@ def test_foreign_files_rejected_clearly(tmp_path: Path) -> None:
 
 REPLAY_SCRIPT = """
 import sys
-from server.replay import Recording, ReplayPlayer
-from server import replay_export, cmd_replay
+from server.record.replay import Recording, ReplayPlayer
+from server.record import replay_export
+from server.app import cmd_replay
 rec = Recording.open(sys.argv[1])
 p = ReplayPlayer(rec, speed=100.0)
 n = sum(len(s) for _, s in p.frames(fps=500.0))
@@ -207,7 +208,7 @@ def test_replay_publishes_nothing(tmp_path: Path) -> None:
 
 def test_demos_exist_small_and_plot(tmp_path: Path) -> None:
     from controller.scenarios import SCENARIOS
-    from server.cmd_replay import run_replay
+    from server.app.cmd_replay import run_replay
     for name in SCENARIOS:
         path = DEMO_DIR / f"{name}.mcap"
         assert path.stat().st_size <= MAX_DEMO_BYTES

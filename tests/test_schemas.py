@@ -10,8 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from server import schemas
-from server.schemas import MessageRejected, decode, encode
+from robots.wire import schemas
+from robots.wire.schemas import MessageRejected, decode, encode
 
 STAND = [0.0, 0.0, 1.4, 0.2, -1.4, -0.5, 0.0, 0.0, 0.0, -0.45, 0.9, -0.45, 0.0,
          0.0, -0.45, 0.9, -0.45, 0.0, 1.4, -0.2, 1.4, 0.5, 0.0, 0.3, 0.3]

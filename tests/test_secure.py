@@ -1,5 +1,5 @@
 """A secured deployment on 127.0.0.1: `tandem router --secure` (mutual TLS, Zenoh access control
-from server.acl), every process its client with a certificate made in the test."""
+from server.net.acl), every process its client with a certificate made in the test."""
 
 from __future__ import annotations
 
@@ -15,11 +15,12 @@ from typing import Iterator
 
 import pytest
 import zenoh
-
 from procs import ROOT, TANDEM, free_port, spawn, wait_for
-from server import acl, keys, schemas, transport
-from server.bench_cut import log_transitions
-from server.cmd_run import stop_processes
+
+from robots.wire import schemas
+from server.app.cmd_run import stop_processes
+from server.bench.cut import log_transitions
+from server.net import acl, keys, transport
 
 STARTUP_S = 40.0
 MID_JOINTS_RAD = [(lo + hi) / 2 for lo, hi in schemas.JOINT_LIMITS_RAD]

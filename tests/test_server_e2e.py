@@ -10,9 +10,10 @@ import time
 import msgspec
 import numpy as np
 import pytest
-
 from procs import running_pair, wait_for
-from server import schemas, transport
+
+from robots.wire import schemas
+from server.net import transport
 
 STARTUP_S = 40.0
 

@@ -11,7 +11,8 @@ import time
 from procs import running_pair, wait_for
 from test_server_e2e import goal, start
 
-from server import schemas, transport
+from robots.wire import schemas
+from server.net import transport
 
 RESETS = 5
 WALK = (0.05, 0.0, 0.0)

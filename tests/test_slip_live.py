@@ -10,10 +10,11 @@ import threading
 import time
 
 import pytest
-
 from procs import running_pair, wait_for
-from server import schemas, transport
 from test_server_e2e import goal, start
+
+from robots.wire import schemas
+from server.net import transport
 
 SETTLE_S = 6.0
 WATCH_S = 10.0          # after the slip

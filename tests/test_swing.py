@@ -10,7 +10,7 @@ import pytest
 from controller.footsteps import Footstep
 from robots.sim_body import BodyCommand, RobotBody
 from robots.swing import DEFAULT_SWING_S, absolute_footsteps, swing_sole_pose
-from server import schemas
+from robots.wire import schemas
 
 
 def test_swing_starts_and_ends_on_the_floor_and_peaks_at_mid_swing() -> None:

@@ -15,8 +15,9 @@ import msgspec
 import pytest
 
 from robots.fakes import free_port
-from server import schemas, transport
-from server.transport import Node, default_config
+from robots.wire import schemas
+from server.net import transport
+from server.net.transport import Node, default_config
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -177,7 +178,7 @@ def test_node_closes_its_session_on_exception() -> None:
 CHILD = """
 import sys, time
 sys.path.insert(0, {root!r})
-from server.transport import Node, default_config
+from server.net.transport import Node, default_config
 with Node("hung", "child", default_config(connect="tcp/127.0.0.1:{port}")) as n:
     n.subscribe("tandem/hung/x", "state", lambda m: None)
     print("ready", flush=True)

@@ -35,7 +35,7 @@ from robots.backends.sim import SimBackend, SimClock
 from robots.bridge import Bridge, BridgeConfig
 from robots.physics.model import PhysicsParams
 from robots.physics.pair import PhysicsPair
-from server import schemas
+from robots.wire import schemas
 
 ZMP_EDGE_M = 0.001
 RECEIPT_LEAD_S = 1e-6
@@ -144,7 +144,7 @@ class LockstepPlant:
 
     def truth(self) -> dict:
         """What only the simulation knows, now: :class:`Truth` as a dict, plus the keys of
-        ``server.pair_run``'s plants (``rel_disp_m``, ``zmp_margin_m``, ``min_zmp_margin_m``,
+        ``server.runs.pair_run``'s plants (``rel_disp_m``, ``zmp_margin_m``, ``min_zmp_margin_m``,
         ``would_have_fallen``, ``rel_pose_err_m``, …)."""
         tr = self._truth()
         out = tr.as_dict()
@@ -204,7 +204,7 @@ class MujocoPlant(LockstepPlant):
 
     @classmethod
     def for_setup(cls, setup, step_error_m: tuple[float, float] = (0.0, 0.0)) -> "MujocoPlant":
-        """``server.pair_run``'s plant constructor: the physics of ``setup.pair``. Landing
+        """``server.runs.pair_run``'s plant constructor: the physics of ``setup.pair``. Landing
         errors are the kinematic simulator's disturbance (ValueError unless zero)."""
         if any(step_error_m):
             raise ValueError("the physics has no imposed landing errors (its feet land where "

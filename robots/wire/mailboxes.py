@@ -15,7 +15,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from server.schemas import MessageRejected
+from robots.wire.schemas import MessageRejected
 
 log = logging.getLogger("tandem.transport")
 

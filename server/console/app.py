@@ -18,7 +18,6 @@ from typing import Any
 
 import viser
 
-from server import transport
 from server.console import frame_cap, security
 from server.console.banner import Condition, banner_markdown, pair_condition
 from server.console.commands import Commander, ControlArbiter
@@ -27,6 +26,7 @@ from server.console.extras import DemoMenu, RecordPanel
 from server.console.feed import Feed
 from server.console.plots import PlotPanel, add_status, status_markdown
 from server.console.scene import PairScene
+from server.net import transport
 
 log = logging.getLogger("tandem.console")
 

@@ -9,7 +9,7 @@ the exception: every client may engage it.
 per-console sequence number and the operator id ``<console role>.c<client id>`` (the tab id), or
 ``<name>:<tab id>`` once the operator has set a readable name (:meth:`Commander.set_name`); it
 validates
-first (:func:`server.schemas.encode` inside :meth:`transport.Node.publish`) and never raises
+first (:func:`robots.wire.schemas.encode` inside :meth:`transport.Node.publish`) and never raises
 into a GUI callback: it returns a :class:`Sent` saying what happened.
 """
 
@@ -24,7 +24,9 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
-from server import schemas, transport, tuning
+from robots.wire import schemas
+from server.net import transport
+from server.pair import tuning
 
 log = logging.getLogger("tandem.console")
 
@@ -183,7 +185,7 @@ class Commander:
 
 def validate_values(values: Mapping[str, float]) -> str:
     """'' if every name is a tunable and every value finite, in range and integral where it
-    must be (:func:`server.tuning.problem`); else the first problem."""
+    must be (:func:`server.pair.tuning.problem`); else the first problem."""
     for name, value in values.items():
         bad = tuning.problem(name, value)
         if bad:

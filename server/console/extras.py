@@ -11,7 +11,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from server import ASSETS_DIR, ROOT_DIR, transport
+from server import ASSETS_DIR, ROOT_DIR
+from server.net import transport
 
 log = logging.getLogger("tandem.console")
 
@@ -22,7 +23,7 @@ RECORD_DIR = Path("recordings")
 
 class RecordPanel:
     """A record button: every message on ``tandem/<pair>/**`` into ``recordings/<time>.mcap``
-    through a :class:`~server.recorder.ZenohRecorder` on the console's node (its writer thread
+    through a :class:`~server.record.recorder.ZenohRecorder` on the console's node (its writer thread
     is off every control path)."""
 
     def __init__(self, gui: Any, node: transport.Node, pair: str, folder: Path = RECORD_DIR):
@@ -36,7 +37,7 @@ class RecordPanel:
         self.button.on_click(lambda _: self.toggle())
 
     def toggle(self) -> Path | None:
-        from server.recorder import ZenohRecorder
+        from server.record.recorder import ZenohRecorder
         with self._lock:
             if self.recorder is None:
                 self.folder.mkdir(parents=True, exist_ok=True)
@@ -86,7 +87,7 @@ class DemoMenu:
             raise ValueError(f"unknown demo {name!r}")
         port = _free_port()
         self.procs.append(subprocess.Popen(
-            [sys.executable, "-m", "server.cli", "replay", str(self.demo_dir / f"{name}.mcap"),
+            [sys.executable, "-m", "server.app.cli", "replay", str(self.demo_dir / f"{name}.mcap"),
              "--port", str(port)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
             cwd=ROOT))
         url = f"http://127.0.0.1:{port}"

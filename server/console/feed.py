@@ -15,7 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from server import schemas, transport
+from robots.wire import schemas
+from server.net import transport
 
 HISTORY_S = 10.0                 # plotted window, s
 HISTORY_ROWS = 1200              # ring-buffer length (20 s at 60 Hz)

@@ -1,8 +1,8 @@
 """Client-side assessment of a slider setting before it is sent (no GUI, no I/O).
 
 :func:`assess` maps the tunables' values onto the parameter dataclasses of the plant the server
-runs (:func:`server_setup`, the :class:`~server.pair_controller.Setup` that ``tandem serve``
-starts with; :func:`server.tuning.apply_values` as in the server, which also checks the FSM
+runs (:func:`server_setup`, the :class:`~server.pair.controller.Setup` that ``tandem serve``
+starts with; :func:`server.pair.tuning.apply_values` as in the server, which also checks the FSM
 thresholds with :class:`SyncParams`), and computes the closed-loop dominant pole with
 :func:`controller.stability.stability_report` — the same call the server makes for
 ``Diag.dominant_pole_abs``, so the tuning panel and the status show one number.
@@ -18,8 +18,8 @@ from dataclasses import dataclass
 
 from controller.params import k_eq
 from controller.stability import CRITICAL_BAND, StabilityReport, stability_report
-from server.pair_controller import Setup
-from server.tuning import apply_values, current_values
+from server.pair.controller import Setup
+from server.pair.tuning import apply_values, current_values
 
 
 @functools.cache

@@ -17,7 +17,7 @@ import numpy as np
 import viser
 import viser.uplot as uplot
 
-from server import schemas
+from robots.wire import schemas
 from server.console.commands import Sent
 from server.console.feed import History, Snapshot
 

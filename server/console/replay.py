@@ -16,12 +16,12 @@ from typing import Any
 
 import viser
 
-from server import schemas
+from robots.wire import schemas
 from server.console import security
 from server.console.feed import History, Received, Snapshot
 from server.console.plots import FSM_NAMES, PlotPanel
 from server.console.scene import PairScene
-from server.replay import Recording, ReplayPlayer
+from server.record.replay import Recording, ReplayPlayer
 
 log = logging.getLogger("tandem.console.replay")
 

@@ -18,7 +18,7 @@ from viser.extras import ViserUrdf
 
 from robots.kinematics import hand_transforms
 from robots.nao_model import URDF_PATH
-from server import schemas
+from robots.wire import schemas
 from server.console.feed import Snapshot
 from server.console.urdf_pose import FastUrdfPose
 

@@ -1,4 +1,4 @@
-"""One client's tuning folder: sliders from :data:`server.tuning.TUNABLES`, the pole read-out
+"""One client's tuning folder: sliders from :data:`server.pair.tuning.TUNABLES`, the pole read-out
 and what happens to a change.
 
 A change is judged first (:func:`gains.assess`, on the plant the server runs): one that is
@@ -17,11 +17,11 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from controller.params import CONTROLLERS, k_eq
-from server import schemas
+from robots.wire import schemas
 from server.console.commands import Commander, Sent
 from server.console.gains import Assessment, assess, default_values
 from server.console.scene import set_if_changed
-from server.tuning import TUNABLES, Tunable
+from server.pair.tuning import TUNABLES, Tunable
 
 LOG_SLIDERS = ("q_e", "r")                     # shown as log10 sliders
 KEQ_LABEL = "K_eq [N/m] (sets K1 = K2 = 2 K_eq)"

@@ -1,0 +1,64 @@
+"""The ``tandem`` command line.
+
+Each sub-command lives in its own module exposing ``register(subparsers)``, which adds its
+parser and sets ``func`` (a callable taking the parsed args and returning an exit code).
+Modules are imported lazily by name so one command's heavy imports never slow another.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+
+# Single-threaded BLAS, set before any command imports numpy: the controller's products are
+# small (≤ 10⁵ entries), where OpenBLAS's worker threads only add wake-up latency and contend
+# with the other processes on a 2-core machine (`tandem bench mpc`, loaded machine: daqp p99
+# 2.5 ms → 0.47 ms, max 4.7 → 0.59 ms). An explicit OPENBLAS_NUM_THREADS still wins.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+# module path → registers one or more sub-commands
+COMMAND_MODULES = (
+    "server.app.cmd_analyze",
+    "server.app.cmd_scenario",
+    "server.app.cmd_bench",
+    "server.app.cmd_run",
+    "server.app.cmd_serve",
+    "server.app.cmd_bridge",
+    "server.app.cmd_console",
+    "server.app.cmd_sim",
+    "server.app.cmd_record",
+    "server.app.cmd_replay",
+    "server.app.cmd_demos",
+    "server.app.cmd_router",
+    "server.app.cmd_keys",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="tandem",
+        description="Two NAO humanoids carrying one object: controller, simulator, console.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    except ValueError as exc:          # bad parameters: a clear message, no traceback
+        print(f"tandem {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,123 @@
+"""``tandem scenario NAME``: the §8.1 simulations (Fig. 9–14), headless, with metrics and plot."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from tqdm import tqdm
+
+from controller import scenarios
+
+
+def parse_sets(items: list[str] | None) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--set expects key=value, got {item!r}")
+        out[key.strip()] = value.strip()
+    return out
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("scenario", help="run a §8.1 validation scenario headless")
+    from server.runs.pair_run import PAIR_SCENARIOS
+    p.add_argument("name", choices=scenarios.SCENARIOS + PAIR_SCENARIOS,
+                   help="a §8.1 scenario (the paper's runs, FSM off) or a recovery scenario "
+                        f"({', '.join(PAIR_SCENARIOS)}) through the server's own pair loop")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override a parameter (e.g. q_d=1e-3, load_mass_kg=2, "
+                        "constrain_rel_disp=true); repeatable")
+    p.add_argument("--plant", choices=("model", "sim", "mujoco"), default="model",
+                   help="what the controller drives: the ideal coupled model, the kinematic "
+                        "simulator of the two NAOs (robots/sim.py), or their rigid-body physics "
+                        "(MuJoCo, robots/physics; the recovery scenarios and symmetric)")
+    p.add_argument("--json", type=Path, help="write the metrics as JSON")
+    p.add_argument("--plot", type=Path, help="write the paper-style figure (PNG)")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=run_scenario)
+
+
+def run_scenario(args: argparse.Namespace) -> int:
+    from server.runs.pair_run import PAIR_SCENARIOS
+    if args.name in PAIR_SCENARIOS:
+        return run_pair(args)
+    if args.plant == "mujoco":
+        if args.name != "symmetric":
+            raise ValueError(f"--plant mujoco runs symmetric and {', '.join(PAIR_SCENARIOS)}; "
+                             f"the other §8.1 scenarios need the model or sim plant")
+        return run_pair(args)
+    spec = scenarios.apply_overrides(scenarios.scenario(args.name), parse_sets(args.set))
+    bar = tqdm(total=1, desc=args.name, unit="tick", disable=args.no_progress, leave=False)
+
+    def progress(done: int, total: int) -> None:
+        bar.total = total
+        bar.n = done
+        bar.refresh()
+
+    from server.runs.pair_run import run_paper_scenario
+    wall0 = time.perf_counter()
+    result = run_paper_scenario(spec, args.plant, clock=time.perf_counter, progress=progress)
+    wall = time.perf_counter() - wall0
+    bar.close()
+    m = dict(result.metrics)
+    m["scenario"] = args.name
+    m["plant"] = args.plant
+    m["controller"] = spec.mpc.controller
+    m["wall_s"] = wall   # includes building the controller and, for slips, the nominal run
+    print(f"{args.name}: max|Δ| = {m['max_rel_disp_m'] * 100:.2f} cm, final |Δ| = "
+          f"{m['final_rel_disp_m'] * 100:.2f} cm, ZMP error max = "
+          f"{m['robot1']['zmp_err_max_m'] * 1000:.1f} / {m['robot2']['zmp_err_max_m'] * 1000:.1f} mm,"
+          f" robot 2 backward = {m['robot2_backward_m'] * 1000:.1f} mm, solve median "
+          f"{m.get('solve_ms_median', float('nan')):.3f} ms, fallbacks {m['fallbacks']}, "
+          f"{m['realtime_factor']:.0f}× real time")
+    if args.json:
+        args.json.write_text(json.dumps(m, indent=1))
+        print(f"wrote {args.json}")
+    if args.plot:
+        from server.runs.figures import plot_scenario
+        bounds = (spec.mpc.rel_disp_min_m, spec.mpc.rel_disp_max_m) \
+            if spec.mpc.constrain_rel_disp else None
+        plot_scenario(result.t_s, result.com_m[:, :, 0], result.zmp_m[:, :, 0],
+                      result.zmp_ref_m[:, :, 0], result.rel_disp_m, args.name, args.plot,
+                      bounds, result.zmp_ref_planned_m[:, :, 0])
+        print(f"wrote {args.plot}")
+    return 0
+
+
+def run_pair(args: argparse.Namespace) -> int:
+    """A recovery scenario through the server's pair loop (server/pair_run.py)."""
+    from server.runs import pair_run
+    if args.set:
+        raise ValueError(f"--set is not supported for {args.name}")
+    bar = tqdm(total=1, desc=args.name, unit="tick", disable=args.no_progress, leave=False)
+
+    def progress(done: int, total: int) -> None:
+        bar.total, bar.n = total, done
+        bar.refresh()
+
+    spec = pair_run.PairScenario("symmetric") if args.name == "symmetric" \
+        else pair_run.pair_scenario(args.name)          # symmetric: the 10-step walk, undisturbed
+    res = pair_run.run_pair_scenario(spec, args.plant, progress=progress)
+    bar.close()
+    m = res.metrics
+    settle = "never" if m["settle_s"] is None else f"{m['settle_s']:.2f} s"
+    margin = m["min_zmp_margin_m"]
+    print(f"{args.name} ({args.plant}): settle {settle}, max|Δ| true "
+          f"{m['max_abs_rel_disp_true_m'] * 100:.2f} cm, arm-limit ticks {m['arm_limit_ticks']}, "
+          f"FSM transitions {m['fsm_transitions']}, slips detected {m['slips_detected']}, "
+          f"would have fallen {m['would_have_fallen']}, min ZMP margin "
+          f"{'n/a' if margin is None else f'{margin * 1000:.1f} mm'}, mass est "
+          f"{m['mass_est_kg']:.3f} kg, {m['realtime_factor']:.1f}× real time"
+          + (f", fell {m['fell']}, ZMP inside {m['zmp_inside_support_ratio']:.3f}"
+             if "fell" in m else ""))
+    if args.json:
+        args.json.write_text(json.dumps(m, indent=1))
+        print(f"wrote {args.json}")
+    if args.plot:
+        pair_run.plot_recovery(res, args.plot, f"{args.name} through the {args.plant} plant")
+        print(f"wrote {args.plot}")
+    return 0

@@ -1,0 +1,363 @@
+"""The 60 Hz server loop: Zenoh in, :class:`PairController` tick, one command per robot out.
+
+Server states: STARTING (waiting for both robots) → RUNNING; any robot missing (liveliness
+lost, state stale > 200 ms, robot side stopped) → HALTED and a stop command to both; an
+operator e-stop → ESTOP. Leaving HALTED or ESTOP takes an operator action (an EStop release).
+The loop never waits on the network or a UI: operator inputs are collected by callbacks and
+taken at a tick boundary; a parameter change is rebuilt on a worker thread and swapped in at a
+later tick; status and diagnostics are encoded and published by a publisher thread. A Diag goes
+out every tick while RUNNING and at 10 Hz otherwise (parameters and dominant pole only, no
+robots), so a halted console still sees what the server applied.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import gc
+import logging
+import queue
+import sys
+import threading
+import time
+from typing import Callable
+
+from controller import planner as lp
+from robots.wire import schemas
+from server.live.links import LinkMonitor
+from server.live.operator import OperatorInbox
+from server.live.rate import RateLimiter
+from server.net import transport
+from server.pair import tuning
+from server.pair.controller import PairController, Setup, make_command
+
+log = logging.getLogger("tandem.server")
+
+COMMAND_VALIDITY_S = 0.1
+MASS_REBUILD_KG = 0.1        # eq. 29's estimate rebuilds the model when it moves this far
+RATE_HZ = 60.0
+IDLE_DIAG_PERIOD_S = 0.1     # Diag while the controller is not running (parameters, |λ|)
+
+
+class _Publisher(threading.Thread):
+    """Builds (a message or a zero-argument callable making one), encodes and publishes
+    status/diag off the tick path."""
+
+    def __init__(self, node: transport.Node):
+        super().__init__(name="tandem-publisher", daemon=True)
+        self.node = node
+        self._q: queue.Queue = queue.Queue(maxsize=8)
+        self.dropped = 0
+
+    def put(self, key: str, msg) -> None:
+        try:
+            self._q.put_nowait((key, msg))
+        except queue.Full:
+            self.dropped += 1
+
+    def run(self) -> None:
+        while True:
+            item = self._q.get()
+            if item is None:
+                return
+            key, msg = item
+            try:
+                self.node.publish(key, msg() if callable(msg) else msg, reliable=False)
+            except Exception:      # noqa: BLE001 - a bad diagnostic must not stop the server
+                log.exception("publishing %s failed", key)
+
+    def close(self) -> None:
+        self._q.put(None)
+        self.join(timeout=1.0)
+
+
+class ServerLoop:
+    def __init__(self, node: transport.Node, setup: Setup | None = None,
+                 rate_hz: float = RATE_HZ, on_tick: Callable[[dict], None] | None = None):
+        self.node = node
+        self.pair = node.pair
+        self.setup = setup or Setup()
+        self.rate = RateLimiter(rate_hz)
+        self.links = LinkMonitor()
+        self.inbox = OperatorInbox()
+        self.on_tick = on_tick
+        self.state = "STARTING"
+        self.message = "waiting for both robots"
+        self.seq = 0
+        self.t0 = time.monotonic()
+        self.ctrl = PairController(self.setup, 0.0)
+        self.values = tuning.current_values(self.setup.pair, self.setup.mpc, self.setup.sync)
+        self.fallbacks: list[str] = []
+        self.last_operator = ""
+        self.last_command = ""
+        self.goal: schemas.Goal | None = None
+        self._rebuild: threading.Thread | None = None
+        self._built: tuple | None = None
+        self._pending_setup: Setup | None = None
+        self._idle_diag_s = -1e9
+        self._publisher = _Publisher(node)
+        self._wire()
+
+    # --- wiring ----------------------------------------------------------------------------------
+    def _wire(self) -> None:
+        p = self.pair
+        for robot in (1, 2):
+            self.node.subscribe(transport.state_key(p, robot), "state",
+                                lambda m: self.links.on_state(m, time.monotonic()),
+                                expect_robot=robot)
+        self.node.subscribe(transport.goal_key(p), "goal", self.inbox.on_goal)
+        self.node.subscribe(transport.params_key(p), "params", self.inbox.on_params,
+                            param_ranges=tuning.RANGES)
+        self.node.subscribe(transport.estop_key(p), "estop", self.inbox.on_estop)
+        self.node.liveliness(self.links.on_liveliness)
+
+    # --- operator inputs -------------------------------------------------------------------------
+    def _handle_operator(self, t_s: float) -> None:
+        goal, params, who, estops = self.inbox.take()
+        for e in estops:
+            self.last_operator, self.last_command = e.operator, \
+                "e-stop" if e.engage else "e-stop release"
+            if e.engage:
+                self._halt("ESTOP", f"e-stop by {e.operator}" + (f": {e.reason}" if e.reason else ""))
+            elif self.state in ("ESTOP", "HALTED"):
+                self._resume(t_s, e.operator)
+        if goal is not None:
+            self.goal = goal
+            self.last_operator = goal.operator
+            if goal.velocity is not None:
+                vx, vy, wz = goal.velocity
+                cmd = lp.StopCommand() if (vx, vy, wz) == (0.0, 0.0, 0.0) else \
+                    lp.VelocityCommand(vx, vy, wz)
+                self.last_command = "stop" if isinstance(cmd, lp.StopCommand) else \
+                    f"velocity ({vx:.3f}, {vy:.3f}, {wz:.3f})"
+            else:
+                cmd = lp.GoalCommand(*goal.pose)
+                self.last_command = "goal ({:.2f}, {:.2f}, {:.2f})".format(*goal.pose)
+            self.ctrl.set_command(cmd)
+        if params:
+            self._request_params(params, who)
+
+    def _request_params(self, values: dict[str, float], who: str) -> None:
+        try:
+            merged = {**self.values, **values}
+            pair, mpc, sync = tuning.apply_values(self.setup.pair, self.setup.mpc,
+                                                  self.setup.sync, merged)
+        except ValueError as exc:
+            self.message = f"parameters from {who} refused: {exc}"
+            log.warning(self.message)
+            return
+        self.last_operator, self.last_command = who, "params " + ", ".join(
+            f"{k}={v:g}" for k, v in values.items())
+        self.values = merged
+        setup = dataclasses.replace(self.setup, pair=pair, mpc=mpc, sync=sync)
+        self._pending_setup = setup
+        if self._rebuild is None or not self._rebuild.is_alive():
+            self._start_rebuild(setup)
+
+    def _reweigh(self, out) -> None:
+        """Rebuild the model (off the tick) when eq. 29's estimate of m0 moved more than
+        MASS_REBUILD_KG from the value in use: the deadband is the hysteresis, so a noisy
+        estimate near a value does not rebuild every tick."""
+        m0 = out.mass_est_kg
+        if m0 is None or not self.setup.mass_from_estimate:
+            return
+        hi = tuning.BY_NAME["m0_kg"].hi
+        m0 = min(max(m0, 0.0), hi)
+        pending = self._pending_setup or self.setup
+        if abs(m0 - pending.pair.load_mass_kg) <= MASS_REBUILD_KG:
+            return
+        pair = pending.pair.replace(load_mass_kg=m0,
+                                    load_share_robot1=float(out.load_share_est_robot1))
+        self.values = {**self.values, "m0_kg": m0}
+        self.message = f"carried mass estimated {m0:.2f} kg (eq. 29): model rebuilt"
+        log.info(self.message)
+        self._pending_setup = dataclasses.replace(pending, pair=pair)
+        if self._rebuild is None or not self._rebuild.is_alive():
+            self._start_rebuild(self._pending_setup)
+
+    def _start_rebuild(self, setup: Setup) -> None:
+        def work() -> None:
+            try:
+                self._built = (setup, PairController.build(setup.pair, setup.mpc))
+            except Exception as exc:   # noqa: BLE001 - ours raise ValueError, the solvers other types: report, keep the old model
+                self.message = f"rebuild failed: {exc}"
+                log.exception("rebuild failed")
+        self._built = None
+        self._rebuild = threading.Thread(target=work, name="tandem-rebuild", daemon=True)
+        self._rebuild.start()
+
+    def _maybe_swap(self) -> None:
+        if self._built is None:
+            return
+        setup, built = self._built
+        self._built = None
+        self.setup = setup
+        self.ctrl.swap(setup, built)
+        if self._pending_setup is not None and self._pending_setup is not setup:
+            self._start_rebuild(self._pending_setup)
+        else:
+            self._pending_setup = None
+
+    # --- state machine ---------------------------------------------------------------------------
+    def _halt(self, state: str, reason: str) -> None:
+        if self.state != state:
+            log.warning("%s: %s", state, reason)
+        self.state, self.message = state, reason
+        self.ctrl.set_command(lp.StopCommand())
+        self._send_all("stop")
+
+    def _resume(self, t_s: float, who: str) -> None:
+        problems = [v.problem() for v in self._views() if v.problem() and "SAFE" not in v.problem()]
+        if problems:
+            self.message = f"cannot resume: {problems[0]}"
+            return
+        self.ctrl.reset(t_s, self.ctrl.plan.start.pose)
+        self._send_all("hold")
+        self.state, self.message = "RESUMING", f"resumed by {who}"
+
+    def _views(self):
+        now = time.monotonic()
+        return [self.links.view(r, now) for r in (1, 2)]
+
+    # --- commands --------------------------------------------------------------------------------
+    def _command(self, robot: int, mode: str, out=None) -> schemas.RobotCommand:
+        self.seq += 1
+        return make_command(robot, self.seq, mode, out, validity_s=COMMAND_VALIDITY_S)
+
+    def _send_all(self, mode: str) -> None:
+        for robot in (1, 2):
+            try:
+                self.node.publish(transport.cmd_key(self.pair, robot), self._command(robot, mode))
+            except Exception:      # noqa: BLE001 - the stop path must not raise
+                log.exception("sending %s to robot %d failed", mode, robot)
+
+    # --- the tick --------------------------------------------------------------------------------
+    def tick(self) -> None:
+        self._tick_t0 = time.perf_counter()      # Diag.tick_s: this tick's compute time
+        now = time.monotonic()
+        t_s = now - self.t0
+        self._handle_operator(t_s)
+        self._maybe_swap()
+        views = self._views()
+        problems = [v.problem() for v in views if v.problem()]
+        states = tuple(v.state for v in views)
+        if self.state == "STARTING" and not problems:
+            self.ctrl.reset(t_s)
+            self._send_all("hold")
+            self.state, self.message = "RESUMING", "both robots present"
+        elif self.state == "RESUMING":
+            if all(v.state is not None and v.fresh and v.state.safety in ("IDLE", "WALKING")
+                   for v in views):
+                self.state, self.message = "RUNNING", "running"
+            elif not any(v.fresh for v in views):
+                self._halt("HALTED", problems[0] if problems else "robots silent")
+            elif self.seq % 20 == 0:            # re-arm a robot side still in SAFE
+                for v in views:
+                    if v.state is not None and v.state.safety == "SAFE":
+                        self.node.publish(transport.cmd_key(self.pair, v.robot),
+                                          self._command(v.robot, "hold"))
+        elif self.state == "RUNNING" and problems:
+            self._halt("HALTED", problems[0])
+        out = None
+        if self.state == "RUNNING":
+            out = self.ctrl.tick(t_s, self.rate.period_s, states)
+            if not out.ok:
+                self._halt("HALTED", f"controller error: {out.error}")
+            else:
+                for robot in (1, 2):
+                    try:
+                        self.node.publish(transport.cmd_key(self.pair, robot),
+                                          self._command(robot, "com", out.robots[robot - 1]))
+                    except schemas.MessageRejected as exc:
+                        self._halt("HALTED", f"command to robot {robot} invalid: {exc}")
+                        break
+                self._reweigh(out)
+                if out.result.fallback:
+                    self.fallbacks = ([f"t={t_s:.2f}s {p.fallback}" for p in out.result.axes.values()
+                                       if p.fallback] + self.fallbacks)[:8]
+        self._publish_status(views, out, t_s)
+
+    def _publish_status(self, views, out, t_s: float) -> None:
+        st = self.rate.stats()
+        self.seq += 1
+        now = time.time()
+        status = schemas.ServerStatus(
+            seq=self.seq, stamp_s=now,
+            state="RUNNING" if self.state == "RUNNING" else
+            ("STARTING" if self.state in ("STARTING", "RESUMING") else self.state),
+            period_s=st.period_s, jitter_s=st.jitter_s, overruns=st.overruns,
+            tick_p99_s=st.tick_p99_s,
+            links=[schemas.LinkInfo(robot=v.robot, alive=v.alive,
+                                    state_age_s=min(v.state_age_s, 1e6),
+                                    last_seq=v.state.seq if v.state else -1,
+                                    safety=v.state.safety if v.state else None) for v in views],
+            rejected=dict(list(self.node.rejects.by_code().items())[:64]),
+            fsm_state=out.fsm_state if out is not None and out.ok else 0,
+            fallbacks=self.fallbacks, message=self.message[:256])
+        self._publisher.put(transport.status_key(self.pair), status)
+        ok = out is not None and out.ok
+        if ok or t_s - self._idle_diag_s >= IDLE_DIAG_PERIOD_S:
+            if not ok:
+                self._idle_diag_s = t_s
+            self._publisher.put(transport.diag_key(self.pair), functools.partial(
+                self._diag, out if ok else None, self.seq, now, t_s,
+                time.perf_counter() - self._tick_t0, self.setup, self.ctrl.stability,
+                dict(self.values), self.goal, self.last_operator, self.last_command))
+        if self.on_tick is not None:
+            self.on_tick({"t_s": t_s, "state": self.state, "out": out})
+
+    @staticmethod
+    def _diag(out, seq, now, t_s, tick_s, setup, rep, values, goal, last_operator,
+              last_command) -> schemas.Diag:
+        """The Diag message of one tick (built on the publisher thread from captured values);
+        ``out`` None (the controller is not running: HALTED, ESTOP, STARTING): the parameters,
+        the stability and the last command only, with no robots."""
+        mpc = setup.mpc
+        common = {
+            "seq": seq, "stamp_s": now, "t_s": t_s, "tick_s": tick_s,
+            "controller": mpc.controller, "k_eq_n_per_m": setup.pair.k_eq_n_per_m("x"),
+            "dominant_pole_abs": min(rep.magnitude, 10.0), "stable": rep.stable,
+            "params": {k: float(v) for k, v in values.items()},
+            "goal_pose": goal.pose if goal else None,
+            "goal_velocity": goal.velocity if goal else None,
+            "last_operator": last_operator[:256], "last_command": last_command[:256]}
+        if out is None:
+            return schemas.Diag(**common)
+        res = out.result
+        return schemas.Diag(
+            **common, solver_status=[res.axes[a].status[:256] for a in ("x", "y")],
+            iterations=res.iterations, solver_time_s=res.solver_time_s,
+            fallbacks=[p.fallback[:256] for p in res.axes.values() if p.fallback],
+            rel_disp_m=out.rel_disp_m, rel_disp_measured_m=out.rel_disp_measured_m,
+            rel_disp_bounds_m=(mpc.rel_disp_min_m, mpc.rel_disp_max_m)
+            if mpc.constrain_rel_disp else None,
+            fsm_state=out.fsm_state, walking=out.planner_status in ("walking", "stopping"),
+            robots=out.diag_robots, mass_est_kg=out.mass_est_kg,
+            load_share_est_robot1=out.load_share_est_robot1, slips_detected=out.slips_detected,
+            stage_s={k: min(max(v, 0.0), 10.0) for k, v in out.stage_s.items()})
+
+    def run(self, stop: threading.Event, duration_s: float | None = None) -> None:
+        # The loop shares the interpreter with the rebuild, publisher and Zenoh threads: a
+        # 1 ms switch interval (default 5 ms) bounds how long it can wait for the GIL.
+        sys.setswitchinterval(0.001)
+        gc.collect()
+        gc.freeze()     # everything built so far is long-lived: a full pass over it takes ~50 ms
+        self._publisher.start()
+        end = None if duration_s is None else time.monotonic() + duration_s
+        try:
+            while not stop.is_set() and (end is None or time.monotonic() < end):
+                self.rate.tick_started()
+                try:
+                    self.tick()
+                except Exception as exc:   # noqa: BLE001 - halt, never die silently
+                    log.exception("tick failed")
+                    self._halt("HALTED", f"tick failed: {exc}")
+                self.rate.sleep()
+        finally:
+            for _ in range(3):
+                self._send_all("stop")
+            self._publisher.close()
+
+    @property
+    def stats(self):
+        return self.rate.stats()

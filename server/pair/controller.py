@@ -1,0 +1,390 @@
+"""One tick of the central modules of Fig. 2, without I/O: measured states in → relative-pose
+and mass estimation → local planner with the synchronization FSM → centralized MPC → arm
+compliance → one command per robot, plus the tick's diagnostics.
+
+The loop is closed on what a NAO measures (§7, §8.2):
+
+* the relative displacement Δ_meas comes from both robots' arm encoders and the object's
+  geometry (eq. 21–24, :class:`~robots.sim_estimation.RelativePoseEstimator`); the robots'
+  self-reported CoM is not used (``Setup.rel_source = "com"`` is for the ideal model plant,
+  which has no arms);
+* the MPC's state is corrected from Δ_meas by the frame observer
+  (:mod:`controller.frame_observer`): a slip re-anchors it, small errors are filtered in;
+* robot 2 is commanded in its own frame (CoM references and footsteps minus the observed
+  offset ô), so its next footsteps land where the pair's plan wants them: the footstep
+  correction is sized by the measured error itself, and cannot wind up. With
+  ``MpcParams.zmp_ref_offset_on_error`` (Fig. 14) the detected jump moves robot 2's ZMP
+  reference instead and its footsteps stay where the slip put them; a walk planned in advance
+  (§8.1, :class:`FixedWalk`) keeps its footsteps in each robot's frame as the paper did;
+* the synchronization FSM (Fig. 7) classifies Δ_meas with hysteresis; its step-length changes
+  (§7) apply only with ``SyncParams.step_gain`` > 0 (off by default: the frame correction does
+  their work exactly, and both together would count the error twice);
+* the carried mass and load share come from the robot sides' hand forces (eq. 29).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from controller import planner as lp
+from controller import planner_refs as refs
+from controller.compliance import (
+    ArmComplianceInputs,
+    ArmComplianceParams,
+    ArmComplianceState,
+    arm_compliance_step,
+)
+from controller.estimation import MassFilterParams, MassFilterState, mass_filter_step, split_load
+from controller.footsteps import ReferenceTrack, WalkPlan
+from controller.frame_observer import FrameObserverParams, FrameObserverState, observe
+from controller.model import AXES, coupled_zmp_model
+from controller.mpc import AxisReference, CentralizedController
+from controller.pair_frame import (
+    pair_frame,
+    planned_yaw,
+    references_to_frame,
+    result_to_world,
+    state_to_frame,
+)
+from controller.params import MpcParams, PairParams
+from controller.stability import StabilityReport, stability_report
+from controller.sync_fsm import NO_ADJUSTMENT, SyncParams, SyncState
+from controller.sync_fsm import update as fsm_update
+from robots.nao_joints import L_SHOULDER_PITCH, R_SHOULDER_PITCH
+from robots.nao_pair import nao_pair
+from robots.sim_estimation import RelativePoseEstimator
+from robots.wire import schemas
+from server.pair.outputs import COMMAND_STIFFNESS, RobotOutput, TickOutput, make_command, wire_footsteps
+
+__all__ = ["COMMAND_STIFFNESS", "FixedWalk", "PairController", "RobotOutput", "Setup",
+           "TickOutput", "make_command", "nao_pair"]
+
+REL_SOURCES = ("arms", "com")
+
+@dataclass(frozen=True)
+class Setup:
+    """Everything the central modules are configured with."""
+
+    pair: PairParams = field(default_factory=nao_pair)
+    mpc: MpcParams = field(default_factory=lambda: MpcParams(q_d=1e-4))
+    sync: SyncParams = field(default_factory=lambda: SyncParams(step_gain=0.0))
+    arm: ArmComplianceParams = field(default_factory=ArmComplianceParams)
+    start_pose: tuple[float, float, float] = (0.4, 0.0, 0.0)   # object centre (m, m, rad)
+    observer: FrameObserverParams = field(default_factory=FrameObserverParams)
+    mass_filter: MassFilterParams = field(default_factory=lambda: MassFilterParams(
+        time_constant_s=2.0, outlier_clip_n=20.0))
+    rel_source: str = "arms"       # Δ_meas from the arm encoders (eq. 21–24) or reported CoMs
+    mass_from_estimate: bool = True   # eq. 29's estimate of m0 rebuilds the model (server)
+
+    def __post_init__(self) -> None:
+        if self.rel_source not in REL_SOURCES:
+            raise ValueError(f"Setup.rel_source must be one of {REL_SOURCES}; "
+                             f"got {self.rel_source!r}")
+
+    def planner_params(self) -> lp.PlannerParams:
+        """The planner centres each robot's feet on its static ZMP, which the carried load
+        shifts toward the object (eq. 8–9 at rest): their spacing is less than L."""
+        zmp = coupled_zmp_model(self.pair, "x").zmp(np.array([0, 0, 0, self.pair.distance_m, 0, 0]))
+        return lp.PlannerParams(distance_m=float(zmp[1] - zmp[0]),
+                                object_along_m=self.pair.object_length_m,
+                                object_across_m=self.pair.object_width_m)
+
+
+@dataclass(frozen=True)
+class FixedWalk:
+    """A walk planned in advance (the §8.1 scenarios' pace walk, ``controller.scenarios``):
+    its footsteps and support phases, and its ZMP reference sampled from t = 0 on the
+    controller grid. It replaces the receding planner and the FSM's step changes (the paper
+    ran §8.1 without them); the footsteps go to each robot as planned, in its own frame."""
+
+    plan: WalkPlan
+    track: ReferenceTrack
+    start_state: dict[str, np.ndarray]      # the pair at t = 0 (eq. 12 state per axis)
+
+
+def _only_landed_steps_left(old: tuple, new: tuple) -> bool:
+    """Whether the plan keyed ``new`` is the one keyed ``old`` minus its first steps, those
+    the planner drops once landed (its start is then the last dropped step's outcome): both
+    give the same references from the new plan's time on."""
+    old_steps, new_steps = old[2], new[2]
+    j = len(old_steps) - len(new_steps)
+    return (j > 0 and old[3:] == new[3:] and new[0] is old_steps[j - 1].after
+            and old_steps[j:] == new_steps)
+
+
+def _turned(plan: lp.LocalPlan) -> bool:
+    """Whether the plan's heading is anything but 0 (then the tick runs in the pair frame)."""
+    return plan.start.pose[2] != 0.0 or any(st.after.pose[2] != 0.0 for st in plan.steps)
+
+
+class PairController:
+    """The central modules for one parameter set; :meth:`swap` installs a rebuilt controller.
+    ``walk``: follow a walk planned in advance instead of the receding planner."""
+
+    def __init__(self, setup: Setup, t_s: float = 0.0, walk: FixedWalk | None = None):
+        self.setup = setup
+        self.walk = walk
+        self.command: lp.Command = lp.StopCommand()
+        self.ctrl = CentralizedController(setup.pair, setup.mpc)
+        self.stability = stability_report(setup.pair, setup.mpc)
+        self._estimator: RelativePoseEstimator | None = None
+        self._k_eq = setup.pair.k_eq_n_per_m("x")
+        self._steps: tuple = ((), ())        # the plan's steps and their landings (footsteps)
+        self.reset(t_s)
+
+    @staticmethod
+    def build(pair: PairParams, mpc: MpcParams) -> tuple[CentralizedController, StabilityReport]:
+        """The expensive part of a parameter change (run it off the tick path)."""
+        return CentralizedController(pair, mpc), stability_report(pair, mpc)
+
+    def swap(self, setup: Setup, built: tuple[CentralizedController, StabilityReport]) -> None:
+        """Install a rebuilt controller at a tick boundary; the integrated state carries over."""
+        geometry = (self.setup.pair.object_length_m, self.setup.pair.object_width_m)
+        self.setup = setup
+        self.ctrl, self.stability = built
+        self._k_eq = setup.pair.k_eq_n_per_m("x")
+        self.pparams = setup.planner_params()
+        if (setup.pair.object_length_m, setup.pair.object_width_m) != geometry:
+            self._estimator = None
+
+    def reset(self, t_s: float, pose: tuple[float, float, float] | None = None) -> None:
+        """Stand still at ``pose`` (object centre): planner, MPC state, FSM, arms, observer."""
+        s = self.setup
+        pose = pose or s.start_pose
+        self.pparams = s.planner_params()
+        self.plan = lp.initial_plan(self.pparams, pose, t_s)
+        self.fsm = SyncState.NOMINAL
+        self.arms = [ArmComplianceState.initial(s.arm) for _ in (0, 1)]
+        c, sn = math.cos(pose[2]), math.sin(pose[2])
+        half = 0.5 * s.pair.distance_m
+        x1, y1 = pose[0] - half * c, pose[1] - half * sn
+        x2, y2 = pose[0] + half * c, pose[1] + half * sn
+        self.state = {"x": np.array([x1, 0, 0, x2, 0, 0.0]),
+                      "y": np.array([y1, 0, 0, y2, 0, 0.0])}
+        if self.walk is not None:
+            self.state = {ax: np.array(v, dtype=float) for ax, v in self.walk.start_state.items()}
+        self.observer = FrameObserverState()
+        self._t_s = t_s
+        self._yaw: tuple = (None, 0.0)
+        self.mass = [MassFilterState(), MassFilterState()]
+        self.ctrl.reset()
+
+    def set_command(self, command: lp.Command) -> None:
+        self.command = command
+
+    # --- measurements ------------------------------------------------------------------------
+    @property
+    def axis(self) -> np.ndarray:
+        """The pair's axis (robot 1 → robot 2) in the world now, (2,)."""
+        return np.array(self._axis_xy())
+
+    @property
+    def yaw_rad(self) -> float:
+        """The pair's heading now (rad): where the robots' torsos point, turning with the feet."""
+        if self.walk is not None or not _turned(self.plan):
+            return 0.0                  # the §8.1 walks and a pair that never turned: along x
+        key = (self._t_s, id(self.plan))
+        if self._yaw[0] != key:
+            self._yaw = (key, float(planned_yaw(self.plan, np.array([self._t_s]))[0]))
+        return self._yaw[1]
+
+    def _axis_xy(self) -> tuple[float, float]:
+        yaw = self.yaw_rad
+        return math.cos(yaw), math.sin(yaw)
+
+    def estimator(self) -> RelativePoseEstimator:
+        if self._estimator is None:
+            p = self.setup.pair
+            self._estimator = RelativePoseEstimator(p.object_length_m, p.object_width_m,
+                                                    p.object_length_m)
+        return self._estimator
+
+    def measured_rel_disp(self, states: tuple[schemas.RobotState | None, ...]) -> float | None:
+        """Measured Δ = x_c2 − x_c1 − L along the pair's axis (m), or None without both states.
+
+        ``rel_source = "arms"``: from both robots' arm encoders and the object's geometry
+        (eq. 21–22): robot 2's CoM in robot 1's torso frame, whose x axis is the pair's axis.
+        ``"com"``: from the robots' reported world CoMs (the ideal model plant)."""
+        if any(st is None for st in states):
+            return None
+        if self.setup.rel_source == "com":
+            if any(st.com_pos_m is None for st in states):
+                return None
+            (x1, y1), (x2, y2) = states[0].com_pos_m[:2], states[1].com_pos_m[:2]
+            ux, uy = self._axis_xy()
+            return (x2 - x1) * ux + (y2 - y1) * uy - self.setup.pair.distance_m
+        est = self.estimator().estimate(np.asarray(states[0].joint_pos_rad),
+                                        np.asarray(states[1].joint_pos_rad))
+        rel = float(est.com_offset_m[0]) - self.setup.pair.distance_m
+        return rel if math.isfinite(rel) else None
+
+    def predicted_rel_disp(self) -> float:
+        """The MPC state's Δ along the pair's axis (m)."""
+        x, y = self.state["x"], self.state["y"]
+        ux, uy = self._axis_xy()
+        return float((x[3] - x[0]) * ux + (y[3] - y[0]) * uy) - self.setup.pair.distance_m
+
+    def _observe(self, rel_meas: float, dt_s: float) -> None:
+        """Correct robot 2's state and the frame offset ô from Δ_meas (frame_observer)."""
+        self.observer, corr, _ = observe(self.observer, rel_meas, self.predicted_rel_disp(),
+                                         self.setup.observer, dt_s)
+        if corr:
+            ux, uy = self._axis_xy()
+            self.state = {ax: self.state[ax].copy() for ax in AXES}
+            self.state["x"][3] += corr * ux
+            self.state["y"][3] += corr * uy
+
+    def _weigh(self, states, dt_s: float) -> tuple[float | None, float | None]:
+        """Eq. 29 on the robot sides' filtered vertical hand forces: (m0 kg, robot 1's share),
+        None until both robot sides report a force."""
+        forces = [None if st is None else st.hand_force_z_n for st in states]
+        if any(f is None for f in forces):
+            return None, None
+        masses = []
+        for i in (0, 1):
+            self.mass[i], m = mass_filter_step(self.mass[i], float(forces[i]),
+                                               self.setup.mass_filter, dt_s)
+            masses.append(m)
+        load = split_load(*masses)
+        return load.total_kg, load.share_robot1
+
+    # --- references ----------------------------------------------------------------------------
+    REUSE_TICKS = 60     # a sampled reference serves this many ticks (> a step: 36) while unchanged
+
+    def _references(self, t_s: float, n: int):
+        """The sampled ZMP reference for the horizon, the sample index of ``t_s`` in it, and
+        the support phases (a zero-argument callable: only the diagnostics want the polygons
+        of an unconstrained ZMP). Re-planning every tick mostly reproduces the same steps: the
+        sampling is redone only when the planned steps change or the cached span runs out. A
+        step leaving the plan once landed (:func:`~controller.planner.replan`) changes nothing
+        from now on: the samples are kept."""
+        s, plan = self.setup, self.plan
+        period = s.pair.sample_period_s
+        key = (plan.start, plan.start_zmp_m.tobytes(), plan.steps, s.mpc.constrain_zmp, n)
+        cache = getattr(self, "_ref_cache", None)
+        if cache is not None and cache[0] != key and _only_landed_steps_left(cache[0], key):
+            cache = self._ref_cache = (key, *cache[1:])
+        if cache is not None and cache[0] == key:
+            k = int(round((t_s - cache[1]) / period))
+            if 0 <= k <= self.REUSE_TICKS:
+                return cache[2], cache[3], k
+        span = n + self.REUSE_TICKS
+        pparams, t_end = self.pparams, t_s + span * period
+        if s.mpc.constrain_zmp:
+            ph = refs.support_phases(plan, pparams, t_end)
+            track = refs.reference_track(plan, pparams, period, span, bounds=True, phases=ph)
+            phases = lambda: ph          # noqa: E731 - the polygons are made already
+        else:       # no polygons on the tick path (they are most of a re-sampling's cost)
+            track = refs.zmp_reference(plan, pparams, period, span)
+            phases = functools.cache(functools.partial(refs.support_phases, plan, pparams, t_end))
+        self._ref_cache = (key, t_s, phases, track)
+        return phases, track, 0
+
+    # --- the tick ------------------------------------------------------------------------------
+    def tick(self, t_s: float, dt_s: float,
+             states: tuple[schemas.RobotState | None, schemas.RobotState | None]) -> TickOutput:
+        s = self.setup
+        clock = time.perf_counter
+        t0 = clock()
+        self._t_s = t_s
+        rel_meas = self.measured_rel_disp(states)
+        adjust = NO_ADJUSTMENT
+        if rel_meas is not None:
+            self._observe(rel_meas, dt_s)
+            # the robot walking backward (ahead along the motion) leads: robot 2 for vx ≥ 0
+            back = isinstance(self.command, lp.VelocityCommand) and self.command.vx_m_s < 0
+            self.fsm, adjust = fsm_update(self.fsm, rel_meas, s.sync, 1 if back else 2)
+            if s.sync.step_gain == 0.0:
+                adjust = NO_ADJUSTMENT          # the frame correction re-places the feet
+        mass_kg, share = self._weigh(states, dt_s)
+        t1 = clock()
+        n = s.mpc.horizon_steps
+        if self.walk is None:
+            self.plan = lp.replan(self.plan, t_s, self.command, self.pparams, adjust)
+            phases, track, k = self._references(t_s, n)
+            steps, status = self._footsteps(), self.plan.status.value
+            # Fig. 14: the ZMP reference follows the slipped feet, so they stay where they are
+            step_frames = not s.mpc.zmp_ref_offset_on_error
+        else:
+            walk = self.walk
+            phases, track = (lambda: walk.plan.phases), walk.track
+            k = min(int(round(t_s / s.pair.sample_period_s)), track.n_samples - 1)
+            steps = self.walk.plan.footsteps
+            status = "walking" if t_s < self.walk.plan.duration_s else "standing"
+            step_frames = False     # the pre-planned steps, in each robot's own frame
+        window = track.window(k, n)
+        axis_refs = {ax: AxisReference(*window[ax]) if s.mpc.constrain_zmp
+                     else AxisReference(window[ax][0]) for ax in AXES}
+        state = self.state
+        frame = None
+        if self.walk is None and _turned(self.plan):   # the model holds with the pair along x
+            period = s.pair.sample_period_s
+            yaws = planned_yaw(self.plan, t_s + period * np.arange(0, n + 1))
+            if np.ptp(yaws) > 0.0 or yaws[0] != 0.0:     # (feet still turning to 0: too)
+                centre = 0.5 * np.array([state["x"][0] + state["x"][3], state["y"][0] + state["y"][3]])
+                frame = pair_frame(yaws[0], yaws[1:], s.pair.distance_m, period, centre)
+                state = state_to_frame(state, frame)
+                axis_refs = references_to_frame(axis_refs, frame)
+        t2 = clock()
+        result = self.ctrl.step(state, axis_refs)
+        if frame is not None:
+            result = result_to_world(result, frame)
+        t3 = clock()
+        stage = {"estimation": t1 - t0, "plan": t2 - t1, "mpc": t3 - t2}
+        extra = dict(mass_est_kg=mass_kg, load_share_est_robot1=share,
+                     slips_detected=self.observer.slips,
+                     stage_s=stage)
+        if not result.ok:
+            return TickOutput(False, result.error, None, result, int(self.fsm), 0.0,
+                              rel_meas, status, **extra)
+        self.state = {ax: result.axes[ax].next_state for ax in AXES}
+        delta = self.predicted_rel_disp()
+        px, py = self.state["x"], self.state["y"]
+        # robot 2 is commanded in its own frame: the pair's world minus its observed offset
+        ux, uy = self._axis_xy()
+        off = self.observer.offset_m
+        frames = ((0.0, 0.0), (float(off * ux), float(off * uy)))
+        outputs = []
+        for i in (0, 1):
+            hand = self._hand_displacement(i, states[i], dt_s)
+            j = 3 * i                          # robot i's block in the axis state
+            ox, oy = frames[i]
+            fsteps = wire_footsteps(steps, i, t_s, frames[i] if step_frames else (0.0, 0.0))
+            outputs.append(RobotOutput(
+                (float(px[j] - ox), float(py[j] - oy)), (float(px[j + 1]), float(py[j + 1])),
+                (float(px[j + 2]), float(py[j + 2])), fsteps, hand))
+        stage["compliance"] = clock() - t3          # the arms and the per-robot outputs
+        return TickOutput(True, None, (outputs[0], outputs[1]), result, int(self.fsm),
+                          delta, rel_meas, status, **extra,
+                          _diag_inputs=(t_s, states, outputs, frames, step_frames, result,
+                                        phases, track, window, delta, self._k_eq))
+
+    def _footsteps(self) -> tuple:
+        """The plan's landings (planner_refs.footsteps), remade only when its steps change."""
+        if self._steps[0] != self.plan.steps:
+            self._steps = (self.plan.steps, refs.footsteps(self.plan))
+        return self._steps[1]
+
+    def _hand_displacement(self, i: int, st: schemas.RobotState | None, dt_s: float) -> float:
+        """Fig. 15's hand displacement of robot ``i`` (0/1) from its shoulder and hand force."""
+        if st is None:
+            return 0.0
+        s = self.setup
+        q_sh = 0.5 * (st.joint_pos_rad[L_SHOULDER_PITCH] + st.joint_pos_rad[R_SHOULDER_PITCH])
+        if st.joint_target_rad is not None:
+            # Fig. 15's e is the shoulder motors' own error q_d − q: the robot's arm IK
+            # is not this loop's arm model, so read it off the robot's own target
+            q_d = 0.5 * (st.joint_target_rad[L_SHOULDER_PITCH] + st.joint_target_rad[R_SHOULDER_PITCH])
+            q_sh = self.arms[i].shoulder_cmd_rad - (q_d - q_sh)
+        f_x = st.hand_force_n[0] if st.hand_force_n is not None else 0.0
+        try:
+            self.arms[i], arm = arm_compliance_step(
+                self.arms[i], ArmComplianceInputs(q_sh, f_x), s.arm, dt_s)
+        except ValueError:
+            return 0.0
+        return arm.hand_disp_m

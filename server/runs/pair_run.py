@@ -1,0 +1,364 @@
+"""Scenarios through the server's own pair loop, in-process and faster than real time: the
+recovery scenarios (:func:`run_pair_scenario`) and the §8.1 walks (:func:`run_paper_scenario`).
+
+One loop: the :class:`~server.pair.controller.PairController` tick that `tandem serve` runs,
+over a small plant interface (:class:`Plant`): wire :class:`~robots.wire.schemas.RobotState` in,
+wire :class:`~robots.wire.schemas.RobotCommand` out, as over Zenoh. Plants:
+
+* ``sim``: the kinematic simulator of `tandem sim` (same :class:`~robots.sim.SimParams`)
+  behind two ordinary :class:`~robots.bridge.Bridge` objects (same safety state machine,
+  force observer and state messages as on a real NAO), stepped in lockstep;
+* ``model``: the ideal coupled model: each robot tracks its commands exactly in its own frame,
+  a slip or a landing error moves that frame in the world; Δ is measured from the reported
+  CoMs (there are no arms), the hand forces are the exact carried weights;
+* ``mujoco``: the rigid-body physics of the pair behind the same bridges
+  (:class:`robots.physics.plant.MujocoPlant`); Δ from the arm encoders, as for ``sim`` (its
+  arm compliance is in the arms' joints).
+
+The plants live in ``server.runs.plants``.
+
+`tandem serve` runs the same tick over the live robots (server/loop.py).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from controller import planner as lp
+from controller import scenarios
+from controller.model import AXES, coupled_zmp_model
+from controller.sync_fsm import SyncState
+from robots.nao_pair import nao_pair
+from server.pair.controller import FixedWalk, PairController, Setup, make_command
+from server.runs.plants import OFFLINE_VALIDITY_S, ModelPlant, Plant, SimPlant, make_plant
+
+PAIR_SCENARIOS = ("slip-recover", "slip-recover-r1", "step-error", "turn")
+SETTLE_BAND_M = 0.005
+
+
+@dataclass(frozen=True)
+class PairScenario:
+    """Standing for ``stand_s``, a walk of ``n_steps`` pair steps at ``speed_m_s``, then
+    standing for ``tail_s``; ``slip_time_s`` counts from the start of the walk (s).
+    ``slip_robot`` (1/2) is displaced ``slip_m`` along the pair's axis at ``slip_time_s``, as
+    the console's *Slip robot N* does (``SimControl`` slip); ``step_error_m`` is added to every
+    landing of each robot along its step (negative: short); ``turn_rad_s`` turns the pair
+    while it walks (the planner caps it per step, ``max_pair_turn_rad``)."""
+
+    name: str
+    n_steps: int = 10
+    stand_s: float = 1.0
+    speed_m_s: float = 0.03
+    slip_robot: int = 0
+    slip_m: float = 0.0
+    slip_time_s: float = 2.0
+    step_error_m: tuple[float, float] = (0.0, 0.0)
+    tail_s: float = 5.0
+    walk_s: float | None = None    # walking time (s); None: 1 s plus n_steps step periods
+    turn_rad_s: float = 0.0
+
+
+def pair_scenario(name: str) -> PairScenario:
+    if name == "slip-recover":
+        return PairScenario(name, slip_robot=2, slip_m=0.02)
+    if name == "slip-recover-r1":
+        return PairScenario(name, slip_robot=1, slip_m=-0.02)
+    if name == "step-error":
+        return PairScenario(name, step_error_m=(0.0, -0.005))
+    if name == "turn":            # a quarter turn while walking forward slowly
+        return PairScenario(name, n_steps=28, speed_m_s=0.01, turn_rad_s=0.15)
+    raise ValueError(f"unknown scenario {name!r}; choose one of {', '.join(PAIR_SCENARIOS)}")
+
+
+@dataclass(frozen=True)
+class PairRunResult:
+    t_s: np.ndarray                 # (K,)
+    rel_disp_true_m: np.ndarray     # (K,)
+    rel_disp_measured_m: np.ndarray  # (K,) nan when not measured
+    rel_disp_model_m: np.ndarray    # (K,)
+    fsm_state: np.ndarray           # (K,)
+    disturbance_s: float
+    metrics: dict[str, object]
+
+
+def scenario_setup(plant: str) -> Setup:
+    """The live server's setup. Δ from the arm encoders (eq. 21–24) for the kinematic
+    simulator and the physics (whose compliance is in the arms' joints, Fig. 15); the model
+    plant, which has no arms, from the reported CoMs."""
+    return Setup(pair=nao_pair(), rel_source="com" if plant == "model" else "arms")
+
+
+def run_pair_scenario(spec: PairScenario, plant: "str | Plant" = "sim",
+                      setup: Setup | None = None,
+                      clock: Callable[[], float] | None = None,
+                      progress: Callable[[int, int], None] | None = None,
+                      observe: Callable[[Plant, dict], bool] | None = None,
+                      duration_s: float | None = None) -> PairRunResult:
+    """Walk ``spec`` through ``plant`` (a name of :data:`PLANTS`, or a plant) with the server's
+    pair loop. ``observe(plant, truth)`` sees the plant and its ``truth()`` after every tick;
+    True ends the run (a fall).
+    ``duration_s`` cuts the run short."""
+    name = plant if isinstance(plant, str) else getattr(plant, "name", "plant")
+    setup = setup or scenario_setup(name)
+    p = make_plant(plant, setup, spec.step_error_m) if isinstance(plant, str) else plant
+    period = p.period_s
+    ctrl = PairController(setup)
+    step_s = setup.planner_params().gait.step_period_s
+    walking_s = 1.0 + spec.n_steps * step_s if spec.walk_s is None else spec.walk_s
+    walk_s = spec.stand_s + walking_s
+    total_s = walk_s + spec.tail_s if duration_s is None else duration_s
+    k_total = int(round(total_s / period))
+    t_dist = spec.stand_s + spec.slip_time_s if spec.slip_m else spec.stand_s
+    k_slip = int(round(t_dist / period)) if spec.slip_m else -1
+    seq = 0
+    rows = []
+    transitions = 0
+    last_fsm = int(SyncState.NOMINAL)
+    rel_err_max = 0.0
+    last_out = None
+    clock = clock or time.perf_counter
+    wall0 = clock()
+    for r in (1, 2):                               # arm the robot sides, as the server does
+        seq += 1
+        p.command(r, make_command(r, seq, "hold", validity_s=OFFLINE_VALIDITY_S))
+    p.step()
+    states = p.states()
+    for k in range(k_total):
+        t = k * period
+        if k == k_slip:
+            p.slip(spec.slip_robot, spec.slip_m)
+            states = p.states()        # what the robots report once slipped
+        if spec.stand_s <= t < walk_s:
+            ctrl.set_command(lp.VelocityCommand(spec.speed_m_s, 0.0, spec.turn_rad_s))
+        elif t >= walk_s:
+            ctrl.set_command(lp.StopCommand())
+        out = ctrl.tick(t, period, states)
+        if not out.ok:
+            raise RuntimeError(f"controller error at t = {t:.3f} s: {out.error}")
+        last_out = out
+        for r in (1, 2):
+            seq += 1
+            p.command(r, make_command(r, seq, "com", out.robots[r - 1],
+                                      validity_s=OFFLINE_VALIDITY_S))
+        p.step()
+        truth = p.truth()
+        if observe is not None and observe(p, truth):
+            break
+        states = p.states()
+        stopped = [st for st in states if st.safety not in ("IDLE", "WALKING")]
+        if stopped:
+            raise RuntimeError(f"robot {stopped[0].robot} side is {stopped[0].safety} at "
+                               f"t = {t:.3f} s: {stopped[0].stop_reason}")
+        transitions += int(out.fsm_state != last_fsm)
+        last_fsm = out.fsm_state
+        rel_err_max = max(rel_err_max, float(truth["rel_pose_err_m"]))
+        rows.append((t + period, truth["rel_disp_m"],
+                     np.nan if out.rel_disp_measured_m is None else out.rel_disp_measured_m,
+                     out.rel_disp_m, out.fsm_state))
+        if progress and (k % 30 == 0 or k == k_total - 1):
+            progress(k + 1, k_total)
+    wall = clock() - wall0
+    arr = np.array(rows, dtype=float)
+    t_arr, rel = arr[:, 0], arr[:, 1]
+    truth = p.truth()
+    m: dict[str, object] = {
+        "scenario": spec.name, "plant": name,
+        "settle_s": settle_time(t_arr, rel, t_dist, SETTLE_BAND_M),
+        "max_abs_rel_disp_true_m": float(np.max(np.abs(rel))),
+        "final_abs_rel_disp_true_m": float(abs(rel[-1])),
+        "arm_limit_ticks": int(truth["arm_limit_ticks"]),
+        "would_have_fallen": bool(truth["would_have_fallen"]),
+        "fsm_transitions": transitions,
+        "rel_pose_err_max_m": rel_err_max,
+        "mass_est_kg": None if last_out is None else last_out.mass_est_kg,
+        "load_mass_true_kg": float(truth["load_mass_kg"]),
+        "min_zmp_margin_m": _finite_or_none(truth["min_zmp_margin_m"]),
+        "slips_detected": 0 if last_out is None else last_out.slips_detected,
+        "heading_rad": ctrl.yaw_rad,
+        "duration_s": float(t_arr[-1]), "ticks": len(rows),
+        "sim_wall_s": wall, "realtime_factor": float(t_arr[-1] / wall) if wall > 0 else None,
+    }
+    if hasattr(p, "metrics"):                  # the physics: fell, ZMP inside the polygon, …
+        m.update({k: v for k, v in p.metrics().items()
+                  if k in ("fell", "zmp_inside_support_ratio")})
+        m["plant_realtime_factor"] = p.metrics()["realtime_factor"]
+    return PairRunResult(t_arr, rel, arr[:, 2], arr[:, 3], arr[:, 4].astype(int), t_dist, m)
+
+
+def settle_time(t_s: np.ndarray, rel_m: np.ndarray, t_from_s: float, band_m: float
+                ) -> float | None:
+    """Time (s) after ``t_from_s`` from which |rel| ≤ band for good; None if it never is."""
+    outside = np.nonzero((np.abs(rel_m) > band_m) & (t_s >= t_from_s))[0]
+    if len(outside) == 0:
+        return 0.0
+    last = outside[-1]
+    if last == len(t_s) - 1:
+        return None
+    return float(t_s[last + 1] - t_from_s)
+
+
+def _finite_or_none(v) -> float | None:
+    return float(v) if isinstance(v, (int, float)) and math.isfinite(v) else None
+
+
+def plot_recovery(res: PairRunResult, path, title: str) -> None:
+    """True and measured Δ and the FSM state against time (PNG)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5), sharex=True,
+                                 gridspec_kw={"height_ratios": [3, 1]})
+    a1.plot(res.t_s, res.rel_disp_true_m * 100, label="true Δ (simulator)")
+    a1.plot(res.t_s, res.rel_disp_measured_m * 100, "--", label="measured Δ (arms, eq. 21–24)")
+    a1.plot(res.t_s, res.rel_disp_model_m * 100, ":", label="MPC state Δ")
+    a1.axhspan(-SETTLE_BAND_M * 100, SETTLE_BAND_M * 100, color="g", alpha=0.1,
+               label="±5 mm settle band")
+    if res.disturbance_s:
+        a1.axvline(res.disturbance_s, color="r", lw=0.8)
+    a1.set_ylabel("Δ = x_c2 − x_c1 − L (cm)")
+    a1.legend(loc="upper right", fontsize=8)
+    a1.set_title(title)
+    a2.step(res.t_s, res.fsm_state, where="post")
+    a2.set_yticks([1, 2, 3, 4, 5])
+    a2.set_ylabel("FSM state")
+    a2.set_xlabel("t (s)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+
+# --- the §8.1 scenarios through the same loop ---------------------------------------------------
+def run_paper_scenario(spec: scenarios.ScenarioSpec, plant: str = "model",
+                       clock: Callable[[], float] | None = None,
+                       progress: Callable[[int, int], None] | None = None,
+                       on_tick: Callable[[int, object], None] | None = None,
+                       nominal: bool = True, ik_every_ticks: int = 1
+                       ) -> scenarios.ScenarioResult:
+    """A §8.1 scenario (Fig. 9–14) through the server's pair loop, FSM off (the walk planned in
+    advance, :class:`~server.pair.controller.FixedWalk`), as the paper ran it.
+
+    ``model``: the ideal coupled model (the same numbers as ``controller.scenarios.run``, its
+    pure reference). ``sim``: the kinematic simulator behind two bridges; the simulated robots
+    stand a table apart, so the model's L becomes the springs' rest spacing (the model's
+    dynamics depend on x_c2 − x_c1 − L only) and the results are reported in the paper's frame
+    (robot 2 moved back by the difference). ``on_tick(k, snapshot)``: the simulator after each
+    tick k ≥ 1. Metrics as ``controller.scenarios.metrics`` plus, for ``sim``, the monitors and
+    the estimates."""
+    if plant not in ("sim", "model"):
+        raise ValueError(f"plant must be 'sim' or 'model'; got {plant!r}")
+    period = spec.pair.sample_period_s
+    shift = 0.0
+    run_spec = spec
+    if plant == "sim":
+        from robots.sim import SimParams
+        rest = SimParams(pair=spec.pair).rest_distance_m
+        shift = rest - spec.pair.distance_m
+        run_spec = dataclasses.replace(spec, pair=spec.pair.replace(distance_m=rest))
+    plan, planned = scenarios.walk_plan(run_spec)
+    track = scenarios.disturbed_track(run_spec, planned)
+    start = scenarios.initial_state(run_spec.pair)
+    setup = Setup(pair=run_spec.pair, mpc=spec.mpc,
+                  rel_source="com" if plant == "model" else "arms")
+    walk = FixedWalk(plan, track, start)
+    ctrl = PairController(setup, walk=walk)
+    rate = 1.0 / period
+    if plant == "model":
+        p = ModelPlant(setup, rate_hz=rate, start_state=start)
+    else:
+        zmp0 = np.stack([coupled_zmp_model(run_spec.pair, ax).zmp(start[ax]) for ax in AXES],
+                        axis=1)
+        p = SimPlant(setup, rate_hz=rate, initial_zmp_m=zmp0,
+                     step_width_m=spec.gait.step_width_m, ik_every_ticks=ik_every_ticks)
+    k_total = planned.n_samples
+    k_slip = int(round(spec.slip_time_s / period)) if spec.slip_m else -1
+    com = np.empty((k_total, 2, 2))
+    zmp = np.empty((k_total, 2, 2))
+    zref = np.empty((k_total, 2, 2))
+    solve_s = np.full(k_total - 1, np.nan)
+    iterations = np.zeros(k_total - 1, dtype=int)
+    rel_err = np.zeros(k_total)
+    back = np.array([[0.0, 0.0], [shift, 0.0]])      # simulator frame → the paper's
+    fallbacks = 0
+    offset = {ax: np.zeros(2) for ax in AXES}
+    last_out = None
+
+    def record(k: int) -> None:
+        truth = p.truth()
+        com[k] = truth["com_m"] - back
+        zmp[k] = truth["zmp_m"] - back
+        rel_err[k] = truth["rel_pose_err_m"]
+        for a, ax in enumerate(AXES):
+            zref[k, :, a] = track.zmp_ref_m[k, :, a] + offset[ax] - back[:, a]
+
+    seq = 0
+    for r in (1, 2):
+        seq += 1
+        p.command(r, make_command(r, seq, "hold", validity_s=OFFLINE_VALIDITY_S))
+    if plant == "sim":
+        p.step()
+    record(0)
+    wall0 = clock() if clock else 0.0
+    for k in range(k_total - 1):
+        t = k * period
+        if k == k_slip:
+            p.slip(2, spec.slip_m)
+        t0 = clock() if clock else 0.0
+        out = ctrl.tick(t, period, p.states())
+        if clock:
+            solve_s[k] = clock() - t0
+        if not out.ok:
+            raise RuntimeError(f"controller error at t = {t:.3f} s: {out.error}")
+        last_out = out
+        fallbacks += int(out.result.fallback)
+        iterations[k] = out.result.iterations
+        offset = out.result.zmp_ref_offset_m
+        for r in (1, 2):
+            seq += 1
+            p.command(r, make_command(r, seq, "com", out.robots[r - 1],
+                                      validity_s=OFFLINE_VALIDITY_S))
+        p.step()
+        record(k + 1)
+        if on_tick is not None and plant == "sim":
+            on_tick(k + 1, p.clock.snapshot)
+        if progress and (k % 30 == 0 or k == k_total - 2):
+            progress(k + 1, k_total - 1)
+    wall = (clock() - wall0) if clock else float("nan")
+    t_arr = np.arange(k_total) * period
+    rel = com[:, 1, 0] - com[:, 0, 0] - spec.pair.distance_m
+    res = scenarios.ScenarioResult(spec, t_arr, com, zmp, zref, planned.zmp_ref_m - back[None],
+                                   rel, solve_s, iterations, fallbacks, {})
+    nominal_x2 = None
+    if spec.slip_m and nominal:
+        nominal_x2 = run_paper_scenario(dataclasses.replace(spec, slip_m=0.0), plant,
+                                        nominal=False, ik_every_ticks=ik_every_ticks
+                                        ).com_m[:, 1, 0]
+    m = scenarios.metrics(res, k_slip, nominal_x2)
+    m["sim_wall_s"] = wall
+    m["realtime_factor"] = m["duration_s"] / wall if wall > 0 else float("nan")
+    if plant == "sim":
+        truth = p.truth()
+        m0 = spec.pair.load_mass_kg
+        est = last_out.mass_est_kg if last_out is not None else None
+        m.update({
+            "rel_pose_err_max_m": float(rel_err.max()),
+            "rel_pose_err_median_m": float(np.median(rel_err)),
+            "mass_est_kg": est, "mass_err_kg": None if est is None else abs(est - m0),
+            "share_est_robot1": None if last_out is None else last_out.load_share_est_robot1,
+            "min_zmp_margin_m": truth["min_zmp_margin_m"],
+            "would_have_fallen": truth["would_have_fallen"],
+            "arm_limit_ticks": int(truth["arm_limit_ticks"]),
+            "ik_failures": int(truth["ik_failures"]),
+            "commands_dropped": int(truth["commands_dropped"]),
+            "ik_every_ticks": ik_every_ticks,
+            "slips_detected": 0 if last_out is None else last_out.slips_detected})
+        for i, (margin, fell) in enumerate(truth["robots"]):
+            m[f"robot{i + 1}"]["min_zmp_margin_m"] = margin
+            m[f"robot{i + 1}"]["would_have_fallen"] = fell
+    return dataclasses.replace(res, metrics=m)
