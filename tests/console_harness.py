@@ -17,7 +17,7 @@ import threading
 import time
 from typing import Any
 
-from robots.wire import schemas
+from robots.wire import schemas, topics
 from server.console.gains import default_values
 from server.net import transport
 from server.pair.tuning import RANGES
@@ -42,8 +42,8 @@ def free_port() -> int:
 class FakePair:
     """Publishes a plausible pair and records what operators send. Use as a context manager."""
 
-    KINDS = {"goal": transport.goal_key, "params": transport.params_key,
-             "estop": transport.estop_key, "simctl": transport.simctl_key}
+    KINDS = {"goal": topics.goal_key, "params": topics.params_key,
+             "estop": topics.estop_key, "simctl": topics.simctl_key}
 
     def __init__(self, pair: str = "t", rate_hz: float = 30.0) -> None:
         self.pair = pair
@@ -138,7 +138,7 @@ class FakePair:
         now = time.time()
         sway = 0.02 * math.sin(2 * math.pi * 0.8 * t)
         for rid in (1, 2):
-            self.node.publish(transport.state_key(self.pair, rid), schemas.RobotState(
+            self.node.publish(topics.state_key(self.pair, rid), schemas.RobotState(
                 robot=rid, seq=seq, stamp_s=now, joint_pos_rad=ARMS_FORWARD,
                 joint_stiffness=STIFF, safety="SAFE" if estop else "WALKING", backend="sim",
                 torso_xyz_m=(x[rid - 1], 0.0, 0.31),
@@ -146,14 +146,14 @@ class FakePair:
                 com_pos_m=(x[rid - 1], sway), estop=estop), reliable=False)
         links = [schemas.LinkInfo(robot=r, alive=True, state_age_s=0.01, last_seq=seq,
                                   safety="WALKING") for r in (1, 2)]
-        self.node.publish(transport.status_key(self.pair), schemas.ServerStatus(
+        self.node.publish(topics.status_key(self.pair), schemas.ServerStatus(
             seq=seq, stamp_s=now, state="ESTOP" if estop else "HALTED" if halted else "RUNNING",
             period_s=1 / 60, jitter_s=1e-4, overruns=0, tick_p99_s=0.002, links=links,
             fsm_state=1, message=halted or ("e-stop" if estop else "running")), reliable=False)
         keq = params["k1_n_per_m"] * params["k2_n_per_m"] / (params["k1_n_per_m"]
                                                             + params["k2_n_per_m"])
         if halted or estop:              # like the server: parameters only, no robots
-            self.node.publish(transport.diag_key(self.pair), schemas.Diag(
+            self.node.publish(topics.diag_key(self.pair), schemas.Diag(
                 seq=seq, stamp_s=now, t_s=t, tick_s=0.0, controller="mpc-terminal",
                 k_eq_n_per_m=keq, params=params, last_operator=last[0],
                 last_command=last[1]), reliable=False)
@@ -171,7 +171,7 @@ class FakePair:
                 support_polygon_m=poly, footsteps=[schemas.Footstep(
                     side="L", x_m=xi + side * 0.04, y_m=0.05, yaw_rad=0.0, t_s=0.4)],
                 interaction_force_n=3.0 * side * sway / 0.02))
-        self.node.publish(transport.diag_key(self.pair), schemas.Diag(
+        self.node.publish(topics.diag_key(self.pair), schemas.Diag(
             seq=seq, stamp_s=now, t_s=t, tick_s=0.001, controller="mpc-terminal",
             solver_status=["solved", "solved"], iterations=12,
             solver_time_s=0.0005 + 0.0002 * abs(sway) / 0.02, rel_disp_m=x[1] - x[0] - 0.2,

@@ -22,8 +22,7 @@ from robots.backends.mock import STAND_POSE_RAD, MockBackend
 from robots.bridge import ARM_JOINTS, Bridge, BridgeConfig, Safety
 from robots.fakes import FakeLola, FakeNaoqi, free_port
 from robots.nao_joints import JOINT_LIMITS_RAD, LOLA_JOINTS
-from robots.wire import schemas
-from server.net import transport
+from robots.wire import schemas, topics
 from server.net.transport import Node, default_config
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -86,11 +85,11 @@ def test_watchdog_safe_stop_within_250ms_of_the_deadline() -> None:
     with node_pair("wd", "server", "bridge1") as (server, bnode, _):
         mock = MockBackend()
         bridge = Bridge(mock, BridgeConfig(robot=1, pair="wd"), bnode)
-        states = server.latest(transport.state_key("wd", 1), "state", expect_robot=1)
+        states = server.latest(topics.state_key("wd", 1), "state", expect_robot=1)
         bridge.start()
         try:
             assert wait_until(lambda: bridge.state is Safety.IDLE)
-            with Streamer(lambda c: server.publish(transport.cmd_key("wd", 1), c),
+            with Streamer(lambda c: server.publish(topics.cmd_key("wd", 1), c),
                           mode="walk", walk_vel=(0.1, 0.0, 0.0), joint_pos_rad=TARGET) as s:
                 assert wait_until(lambda: bridge.state is Safety.WALKING)
                 time.sleep(0.3)
@@ -122,10 +121,10 @@ def test_estop_reaches_safe_and_latches_until_released() -> None:
         bridge = Bridge(MockBackend(), BridgeConfig(robot=2, pair="es"), bnode)
         bridge.start()
         try:
-            with Streamer(lambda c: server.publish(transport.cmd_key("es", 2), c), robot=2) as s:
+            with Streamer(lambda c: server.publish(topics.cmd_key("es", 2), c), robot=2) as s:
                 assert wait_until(lambda: bridge.state is Safety.WALKING)
                 t0 = time.monotonic()
-                server.publish(transport.estop_key("es"), schemas.EStop(
+                server.publish(topics.estop_key("es"), schemas.EStop(
                     seq=1, stamp_s=time.time(), operator="op", engage=True, reason="test"))
                 assert wait_until(lambda: bridge.state is Safety.SAFE, 2.0)
                 t_safe = time_entered(bridge, Safety.SAFE, t0)
@@ -133,13 +132,13 @@ def test_estop_reaches_safe_and_latches_until_released() -> None:
                 time.sleep(0.1)                     # commands keep coming: refused, still SAFE
                 assert bridge.state is Safety.SAFE
             assert bridge.rejects.by_code().get("not_armed", 0) >= 1
-            server.publish(transport.cmd_key("es", 2), command(s.seq + 1, robot=2, mode="hold"))
+            server.publish(topics.cmd_key("es", 2), command(s.seq + 1, robot=2, mode="hold"))
             assert wait_until(lambda: bridge.rejects.by_code().get("estop") == 1)
             assert bridge.state is Safety.SAFE
-            server.publish(transport.estop_key("es"), schemas.EStop(
+            server.publish(topics.estop_key("es"), schemas.EStop(
                 seq=2, stamp_s=time.time(), operator="op", engage=False))
             time.sleep(0.1)
-            server.publish(transport.cmd_key("es", 2), command(s.seq + 2, robot=2, mode="hold"))
+            server.publish(topics.cmd_key("es", 2), command(s.seq + 2, robot=2, mode="hold"))
             assert wait_until(lambda: bridge.state is Safety.IDLE)
         finally:
             bridge.stop()
@@ -148,14 +147,14 @@ def test_estop_reaches_safe_and_latches_until_released() -> None:
 PUBLISHER = """
 import sys, time
 sys.path.insert(0, {root!r}); sys.path.insert(0, {here!r})
-from server.net import transport
+from robots.wire import topics
 from server.net.transport import Node, default_config
 from test_bridge import command
 with Node("k9", "server", default_config(connect="tcp/127.0.0.1:{port}")) as n:
     seq = 0
     while True:
         seq += 1
-        n.publish(transport.cmd_key("k9", 1), command(seq))
+        n.publish(topics.cmd_key("k9", 1), command(seq))
         if seq == 5:
             print("streaming", flush=True)
         time.sleep(1 / 60)
@@ -198,7 +197,7 @@ def test_nonfinite_and_malformed_commands_change_nothing_and_never_reach_the_rob
         try:
             assert wait_until(lambda: bridge.state is Safety.IDLE)
             good = msgspec.to_builtins(command(1))
-            key = transport.cmd_key("nf", 1)
+            key = topics.cmd_key("nf", 1)
             for i, bad in enumerate([float("nan"), float("inf"), -float("inf")]):
                 q = list(TARGET)
                 q[i * 7] = bad
@@ -317,7 +316,7 @@ def test_naoqi_backend_against_a_qi_hosted_fake_robot() -> None:
 def test_tandem_bridge_command_publishes_state_and_exits() -> None:
     port = free_port()
     with Node("cli", "server", default_config(listen=f"tcp/127.0.0.1:{port}")) as server:
-        states = server.latest(transport.state_key("cli", 2), "state", expect_robot=2)
+        states = server.latest(topics.state_key("cli", 2), "state", expect_robot=2)
         live = server.liveliness()
         proc = subprocess.Popen(
             [sys.executable, "-m", "server.app.cli", "bridge", "--robot", "2", "--backend", "mock",

@@ -14,8 +14,8 @@ from test_transport import wait_until
 
 from robots.backends.mock import MockBackend
 from robots.bridge import Bridge, BridgeConfig, Safety
+from robots.wire import topics
 from server.bench.cut import Relay
-from server.net import transport
 from server.net.transport import Node, default_config
 
 
@@ -39,7 +39,7 @@ def test_a_cut_link_mid_walk_brings_both_robot_sides_to_safe() -> None:
                     walks = {1: ForwardWalk(1, com0=(0.1, 0.02)),
                              2: ForwardWalk(2, com0=(0.8, 0.0))}
                     streams = [Streamer(lambda c, r=r: server.publish(
-                        transport.cmd_key("cut", r), c), make=walks[r].command) for r in (1, 2)]
+                        topics.cmd_key("cut", r), c), make=walks[r].command) for r in (1, 2)]
                     for s in streams:
                         s.__enter__()
                     try:

@@ -17,6 +17,7 @@ import pytest
 from console_harness import free_port
 from test_console import CHROMIUM_ARGS, field
 
+from robots.wire import mailboxes, topics
 from server.net import transport
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -24,7 +25,7 @@ TANDEM = [sys.executable, "-m", "server.app.cli"]
 PAIR = "e2e"
 
 
-def _position(box: transport.Latest) -> tuple[float, float] | None:
+def _position(box: mailboxes.Latest) -> tuple[float, float] | None:
     item = box.get()
     if item is None:
         return None
@@ -87,10 +88,10 @@ def stack(chromium):
             cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         with transport.Node(PAIR, "probe", transport.default_config(connect=endpoint)) as node:
             boxes = {
-                "state1": node.latest(transport.state_key(PAIR, 1), "state", expect_robot=1),
-                "state2": node.latest(transport.state_key(PAIR, 2), "state", expect_robot=2),
-                "status": node.latest(transport.status_key(PAIR), "status"),
-                "diag": node.latest(transport.diag_key(PAIR), "diag"),
+                "state1": node.latest(topics.state_key(PAIR, 1), "state", expect_robot=1),
+                "state2": node.latest(topics.state_key(PAIR, 2), "state", expect_robot=2),
+                "status": node.latest(topics.status_key(PAIR), "status"),
+                "diag": node.latest(topics.diag_key(PAIR), "diag"),
             }
             _wait(lambda: all(b.get() for b in boxes.values())
                   and boxes["status"].get()[0].state == "RUNNING", 30.0, "a running pair")

@@ -10,9 +10,8 @@ import pytest
 
 from controller.compliance import shoulder_from_hand
 from robots.nao_joints import L_SHOULDER_PITCH, R_SHOULDER_PITCH
-from robots.wire import schemas
+from robots.wire import mailboxes, schemas, topics
 from server.live.loop import ServerLoop
-from server.net import transport
 from server.pair.controller import Setup
 
 PAIR = "loop"
@@ -24,7 +23,7 @@ class WireNode:
 
     def __init__(self) -> None:
         self.pair = PAIR
-        self.rejects = transport.RejectCounter()
+        self.rejects = mailboxes.RejectCounter()
         self.sent: list[tuple[str, object]] = []
 
     def subscribe(self, *args, **kw) -> None:
@@ -73,7 +72,7 @@ def test_com_commands_carry_the_compliant_hand_offset_in_each_robots_own_frame()
             if m.mode == "com":
                 sent_x[m.robot] = m.hand_offset_m[0]
     assert loop.state == "RUNNING", loop.message
-    com = {r: [m for key, m in node.sent if key == transport.cmd_key(PAIR, r) and m.mode == "com"]
+    com = {r: [m for key, m in node.sent if key == topics.cmd_key(PAIR, r) and m.mode == "com"]
            for r in (1, 2)}
     assert all(len(c) >= 20 for c in com.values())
     assert any(m.footsteps for m in com[1])                         # walking
@@ -101,7 +100,7 @@ def _walk_offsets(states_for) -> dict[int, list[float]]:
         loop.tick()
     assert loop.state == "RUNNING", loop.message
     return {r: [m.hand_offset_m[0] for key, m in node.sent
-                if key == transport.cmd_key(PAIR, r) and m.mode == "com"] for r in (1, 2)}
+                if key == topics.cmd_key(PAIR, r) and m.mode == "com"] for r in (1, 2)}
 
 
 def test_no_force_and_motors_on_target_keep_the_hands_still() -> None:
@@ -194,7 +193,7 @@ def test_a_halted_server_publishes_what_it_applied_and_its_pole() -> None:
         loop._publisher.close()
     assert loop.state == "HALTED"
     assert loop.setup.sync.eps3_m == 0.015 and loop.setup.pair.robot1.stiffness_x_n_per_m == 150.0
-    diags = [m for k, m in node.sent if k == transport.diag_key(PAIR)]
+    diags = [m for k, m in node.sent if k == topics.diag_key(PAIR)]
     assert diags, "no Diag while halted"
     last = diags[-1]
     assert last.robots == [] and last.params["m0_kg"] == 0.7 and last.params["fsm_eps3_m"] == 0.015

@@ -17,7 +17,7 @@ import pytest
 import zenoh
 from procs import ROOT, TANDEM, free_port, spawn, wait_for
 
-from robots.wire import schemas
+from robots.wire import schemas, topics
 from server.app.cmd_run import stop_processes
 from server.bench.cut import log_transitions
 from server.net import acl, keys, transport
@@ -113,11 +113,11 @@ def test_pair_runs_over_the_tls_router_and_estop_works(lab) -> None:
         status: list[schemas.ServerStatus] = []
         states: dict[int, list[schemas.RobotState]] = {1: [], 2: []}
         cmds: list[bytes] = []
-        node.subscribe(transport.status_key(p), "status", status.append)
+        node.subscribe(topics.status_key(p), "status", status.append)
         for r in (1, 2):
-            node.subscribe(transport.state_key(p, r), "state", states[r].append, expect_robot=r)
+            node.subscribe(topics.state_key(p, r), "state", states[r].append, expect_robot=r)
         # a console may not read the commands: the router never forwards them to it
-        node.session.declare_subscriber(transport.cmd_key(p, 1),
+        node.session.declare_subscriber(topics.cmd_key(p, 1),
                                         lambda s: cmds.append(s.payload.to_bytes()))
         alive = node.liveliness()
         ok = wait_for(lambda: status and status[-1].state == "RUNNING", STARTUP_S, 0.05)
@@ -125,17 +125,17 @@ def test_pair_runs_over_the_tls_router_and_estop_works(lab) -> None:
         assert wait_for(lambda: any(r.startswith("console-") and r != "console-tester"
                                     for r in alive.alive()), STARTUP_S, 0.1), log(lab, "console")
         assert {"server", "sim"} <= alive.alive()
-        node.publish(transport.goal_key(p), schemas.Goal(
+        node.publish(topics.goal_key(p), schemas.Goal(
             seq=1, stamp_s=time.time(), operator="tester", velocity=(0.03, 0.0, 0.0)))
         assert wait_for(lambda: states[1] and states[1][-1].walking, 10.0, 0.05), status[-1]
         t_estop = len(status)
-        node.publish(transport.estop_key(p), schemas.EStop(
+        node.publish(topics.estop_key(p), schemas.EStop(
             seq=1, stamp_s=time.time(), operator="tester", engage=True, reason="test"))
         assert wait_for(lambda: any(s.state == "ESTOP" for s in status[t_estop:]), 5.0, 0.02)
         for r in (1, 2):
             assert wait_for(lambda r=r: states[r][-1].safety == "SAFE", 5.0, 0.02)
         n_release = {r: len(states[r]) for r in (1, 2)}, len(status)
-        node.publish(transport.estop_key(p), schemas.EStop(
+        node.publish(topics.estop_key(p), schemas.EStop(
             seq=2, stamp_s=time.time(), operator="tester", engage=False))
         # the release re-arms both robot sides and the server runs again. Seen in the history,
         # not in the latest status alone: under load a late command can halt the pair again
@@ -147,9 +147,9 @@ def test_pair_runs_over_the_tls_router_and_estop_works(lab) -> None:
         assert cmds == [] and node.rejects.total == 0
     from mcap.reader import make_reader
     with (lab["tmp"] / "run.mcap").open("rb") as f:   # the recorder's identity reads it all
-        topics = {c.topic for c in make_reader(f).get_summary().channels.values()}
-    assert {transport.cmd_key(p, 1), transport.cmd_key(p, 2), transport.estop_key(p),
-            transport.goal_key(p), transport.state_key(p, 1), transport.status_key(p)} <= topics
+        recorded = {c.topic for c in make_reader(f).get_summary().channels.values()}
+    assert {topics.cmd_key(p, 1), topics.cmd_key(p, 2), topics.estop_key(p),
+            topics.goal_key(p), topics.state_key(p, 1), topics.status_key(p)} <= recorded
 
 
 def _refused(lab: dict, identity: keys.Identity | None, tls: dict | None = None) -> bool:
@@ -193,12 +193,12 @@ def test_rogue_console_putting_robot_cmd_reaches_no_bridge(lab) -> None:
             client(lab, "console", "console-rogue") as rogue, \
             client(lab, "console", "console-spy") as spy:
         states: list[schemas.RobotState] = []
-        rogue.subscribe(transport.state_key(p, 1), "state", states.append, expect_robot=1)
+        rogue.subscribe(topics.state_key(p, 1), "state", states.append, expect_robot=1)
         spied: list[str] = []         # wider than a console's grant: refused whole
         spy.session.declare_subscriber("tandem/**", lambda s: spied.append(str(s.key_expr)))
         assert wait_for(lambda: states and states[-1].safety == "IDLE", STARTUP_S, 0.05), \
             log(lab, "bridge")
-        key = transport.cmd_key(p, 1)
+        key = topics.cmd_key(p, 1)
         for seq in range(100, 160):           # stops, holds and joints, all fresh and valid
             t = time.time()
             mode = ("stop", "hold", "joints")[seq % 3]
@@ -245,7 +245,7 @@ def test_router_print_acl_and_keys_cli(tmp_path: Path) -> None:
 
 def _hold(node: transport.Node, pair: str, seq: int) -> None:
     t = time.time()
-    node.publish(transport.cmd_key(pair, 1), schemas.RobotCommand(
+    node.publish(topics.cmd_key(pair, 1), schemas.RobotCommand(
         robot=1, seq=seq, stamp_s=t, valid_until_s=t + 0.1, mode="hold"))
 
 
@@ -260,7 +260,7 @@ def test_two_pairs_share_the_router_and_each_server_commands_only_its_own(lab) -
             client({**lab, "pair": b}, "console", "console-b") as watch_b:
         states: dict[str, list[schemas.RobotState]] = {a: [], b: []}
         for pair, node in ((a, watch_a), (b, watch_b)):
-            node.subscribe(transport.state_key(pair, 1), "state", states[pair].append,
+            node.subscribe(topics.state_key(pair, 1), "state", states[pair].append,
                            expect_robot=1)
         for pair in (a, b):
             assert wait_for(lambda pair=pair: states[pair] and states[pair][-1].safety == "IDLE",
@@ -287,12 +287,12 @@ def test_killing_the_router_halts_the_pair_safely_and_a_restart_lets_the_operato
             client(lab, "console", "console-tester") as node:
         status: list[schemas.ServerStatus] = []
         states: dict[int, list[schemas.RobotState]] = {1: [], 2: []}
-        node.subscribe(transport.status_key(p), "status", status.append)
+        node.subscribe(topics.status_key(p), "status", status.append)
         for r in (1, 2):
-            node.subscribe(transport.state_key(p, r), "state", states[r].append, expect_robot=r)
+            node.subscribe(topics.state_key(p, r), "state", states[r].append, expect_robot=r)
         assert wait_for(lambda: status and status[-1].state == "RUNNING", STARTUP_S, 0.05), \
             f"{log(lab, 'server')}\n{log(lab, 'sim')}"
-        node.publish(transport.goal_key(p), schemas.Goal(
+        node.publish(topics.goal_key(p), schemas.Goal(
             seq=1, stamp_s=time.time(), operator="tester", velocity=(0.03, 0.0, 0.0)))
         assert wait_for(lambda: all(states[r][-1].safety == "WALKING" for r in (1, 2)), 10.0,
                         0.02)
@@ -312,7 +312,7 @@ def test_killing_the_router_halts_the_pair_safely_and_a_restart_lets_the_operato
             assert (r, "SAFE") in seen, log(lab, "sim")
             assert seen[(r, "SAFE")] - t_kill <= 0.25, (r, seen[(r, "SAFE")] - t_kill)
         assert wait_for(lambda: status[-1].state == "HALTED", 10.0, 0.05), status[-1]
-        node.publish(transport.estop_key(p), schemas.EStop(
+        node.publish(topics.estop_key(p), schemas.EStop(
             seq=1, stamp_s=time.time(), operator="tester", engage=False))   # the operator resumes
         assert wait_for(lambda: status[-1].state == "RUNNING", 10.0, 0.05), status[-1].message
         assert wait_for(lambda: all(states[r][-1].safety in ("IDLE", "WALKING") for r in (1, 2)),
@@ -328,13 +328,13 @@ def test_plain_router_joins_clients_of_several_pairs(tmp_path: Path) -> None:
             return transport.Node(pair, role, transport.default_config(connect=ep, mode="client"))
         with node("pa", "server") as a, node("pa", "sim") as b, node("pb", "sim") as c:
             got: dict[str, list[schemas.RobotState]] = {"pa": [], "pb": []}
-            a.subscribe(transport.state_key("pa", 1), "state", got["pa"].append)
-            a.subscribe(transport.state_key("pb", 1), "state", got["pb"].append)
+            a.subscribe(topics.state_key("pa", 1), "state", got["pa"].append)
+            a.subscribe(topics.state_key("pb", 1), "state", got["pb"].append)
             alive = a.liveliness()
             assert wait_for(lambda: "sim" in alive.alive(), STARTUP_S, 0.05), log_path.read_text()
             time.sleep(0.3)
             for sender, pair in ((b, "pa"), (c, "pb")):
-                sender.publish(transport.state_key(pair, 1), schemas.RobotState(
+                sender.publish(topics.state_key(pair, 1), schemas.RobotState(
                     robot=1, seq=1, stamp_s=time.time(), joint_pos_rad=MID_JOINTS_RAD,
                     joint_stiffness=[0.5] * 25, safety="IDLE"))
             assert wait_for(lambda: len(got["pa"]) == 1 and len(got["pb"]) == 1, 5.0, 0.01), got

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from procs import running_pair, wait_for
 
-from robots.wire import schemas
+from robots.wire import schemas, topics
 from server.net import transport
 
 STARTUP_S = 40.0
@@ -26,11 +26,11 @@ class Watch:
         self.status: list[tuple[float, schemas.ServerStatus]] = []
         self.states: dict[int, list[tuple[float, schemas.RobotState]]] = {1: [], 2: []}
         self.cmd_raw: list[bytes] = []
-        node.subscribe(transport.status_key(pair), "status", self._on_status)
+        node.subscribe(topics.status_key(pair), "status", self._on_status)
         for r in (1, 2):
-            node.subscribe(transport.state_key(pair, r), "state",
+            node.subscribe(topics.state_key(pair, r), "state",
                            lambda m, r=r: self._on_state(r, m), expect_robot=r)
-            node.session.declare_subscriber(transport.cmd_key(pair, r), self._on_cmd)
+            node.session.declare_subscriber(topics.cmd_key(pair, r), self._on_cmd)
 
     def _on_status(self, m):
         with self.lock:
@@ -75,7 +75,7 @@ def start(pair) -> Watch:
 
 
 def goal(pair, seq: int, **kw) -> None:
-    pair.node.publish(transport.goal_key(pair.name),
+    pair.node.publish(topics.goal_key(pair.name),
                       schemas.Goal(seq=seq, stamp_s=time.time(), operator="tester", **kw))
 
 
@@ -167,13 +167,13 @@ def test_malformed_inputs_rejected_counted_and_loop_keeps_rate(tmp_path):
         p = pair.name
         t = time.time()
         goods = {
-            transport.goal_key(p): msgspec.to_builtins(schemas.Goal(
+            topics.goal_key(p): msgspec.to_builtins(schemas.Goal(
                 seq=5, stamp_s=t, operator="fuzz", velocity=(0.0, 0.0, 0.0))),
-            transport.params_key(p): msgspec.to_builtins(schemas.Params(
+            topics.params_key(p): msgspec.to_builtins(schemas.Params(
                 seq=5, stamp_s=t, operator="fuzz", values={"q_d": 1e-4})),
-            transport.estop_key(p): msgspec.to_builtins(schemas.EStop(
+            topics.estop_key(p): msgspec.to_builtins(schemas.EStop(
                 seq=5, stamp_s=t, operator="fuzz", engage=False)),
-            transport.state_key(p, 1): msgspec.to_builtins(w.last_state(2)),   # robot 2 on 1
+            topics.state_key(p, 1): msgspec.to_builtins(w.last_state(2)),   # robot 2 on 1
         }
         rng = np.random.default_rng(4)
         sent = 0
@@ -183,10 +183,10 @@ def test_malformed_inputs_rejected_counted_and_loop_keeps_rate(tmp_path):
                 pair.node.put_raw(key, payload)
                 sent += 1
                 time.sleep(0.002)
-        pair.node.put_raw(transport.params_key(p), msgspec.msgpack.encode(
-            {**goods[transport.params_key(p)], "values": {"k1_n_per_m": -5.0}}))
-        pair.node.put_raw(transport.params_key(p), msgspec.msgpack.encode(
-            {**goods[transport.params_key(p)], "values": {"no_such_param": 1.0}}))
+        pair.node.put_raw(topics.params_key(p), msgspec.msgpack.encode(
+            {**goods[topics.params_key(p)], "values": {"k1_n_per_m": -5.0}}))
+        pair.node.put_raw(topics.params_key(p), msgspec.msgpack.encode(
+            {**goods[topics.params_key(p)], "values": {"no_such_param": 1.0}}))
         time.sleep(1.0)
         status = w.last_status()
         assert status.state == "RUNNING", status.message
@@ -206,12 +206,12 @@ def test_estop_halts_and_release_resumes(tmp_path, engage_first):
         goal(pair, 1, velocity=(0.03, 0.0, 0.0))
         time.sleep(0.5)
         t0 = time.monotonic()
-        pair.node.publish(transport.estop_key(pair.name), schemas.EStop(
+        pair.node.publish(topics.estop_key(pair.name), schemas.EStop(
             seq=1, stamp_s=time.time(), operator="tester", engage=True, reason="test"))
         dt = wait_for(lambda: w.first_status_after(t0, ("ESTOP",)), 2.0)
         assert dt is not None and dt <= 1.0
         for r in (1, 2):
             assert wait_for(lambda r=r: w.first_state_after(r, t0, "SAFE"), 2.0) is not None
-        pair.node.publish(transport.estop_key(pair.name), schemas.EStop(
+        pair.node.publish(topics.estop_key(pair.name), schemas.EStop(
             seq=2, stamp_s=time.time(), operator="tester", engage=False))
         assert wait_for(lambda: w.last_status().state == "RUNNING", 5.0), w.last_status().message

@@ -11,8 +11,7 @@ import time
 from procs import running_pair, wait_for
 from test_server_e2e import goal, start
 
-from robots.wire import schemas
-from server.net import transport
+from robots.wire import schemas, topics
 
 RESETS = 5
 WALK = (0.05, 0.0, 0.0)
@@ -48,12 +47,12 @@ def test_reset_simulation_five_times_state_returns_and_pair_resumes(tmp_path) ->
                 f"reset {i}: the pair did not walk (x {_x(w):.3f} from {x0:.3f}; "
                 f"{w.last_status().state}: {w.last_status().message})\n{pair.log('sim')}")
             seq += 1                     # stop the pair first: a running server's CoM
-            pair.node.publish(transport.estop_key(pair.name), schemas.EStop(  # commands
+            pair.node.publish(topics.estop_key(pair.name), schemas.EStop(  # commands
                 seq=seq, stamp_s=time.time(), operator="tester", engage=True))  # move it on
             assert wait_for(lambda: w.last_status().state == "ESTOP" and all(
                 w.last_state(r).safety == "SAFE" for r in (1, 2)), 10.0)
             t0 = time.monotonic()
-            pair.node.publish(transport.simctl_key(pair.name), schemas.SimControl(
+            pair.node.publish(topics.simctl_key(pair.name), schemas.SimControl(
                 seq=seq, stamp_s=time.time(), operator="tester", action="reset"))
             back = wait_for(lambda t0=t0: _fresh_state_near(w, t0, x0, 0.01), 10.0)
             assert back is not None, (f"reset {i}: no state back at the start pose (robot 1 "
@@ -64,7 +63,7 @@ def test_reset_simulation_five_times_state_returns_and_pair_resumes(tmp_path) ->
                           if t > t0 and "stalled" in (m.stop_reason or "")]
             assert not stalls, f"reset {i}: the robot sides saw a stalled simulator: {stalls[:2]}"
             seq += 1
-            pair.node.publish(transport.estop_key(pair.name), schemas.EStop(
+            pair.node.publish(topics.estop_key(pair.name), schemas.EStop(
                 seq=seq, stamp_s=time.time(), operator="tester", engage=False))
             assert wait_for(lambda: w.last_status().state == "RUNNING", 10.0), (
                 f"reset {i}: could not resume: {w.last_status().message}\n{pair.log('server')}")

@@ -13,8 +13,7 @@ import pytest
 from procs import running_pair, wait_for
 from test_server_e2e import goal, start
 
-from robots.wire import schemas
-from server.net import transport
+from robots.wire import schemas, topics
 
 SETTLE_S = 6.0
 WATCH_S = 10.0          # after the slip
@@ -30,12 +29,12 @@ def test_slip_recovers_live(tmp_path, robot, value):
         def on_diag(m):
             with lock:
                 diags.append((time.monotonic(), m))
-        pair.node.subscribe(transport.diag_key(pair.name), "diag", on_diag)
+        pair.node.subscribe(topics.diag_key(pair.name), "diag", on_diag)
         goal(pair, 1, velocity=(0.03, 0.0, 0.0))
         assert wait_for(lambda: diags and diags[-1][1].walking, 10.0), pair.log("server")
         time.sleep(2.0)
         t_slip = time.monotonic()
-        pair.node.publish(transport.simctl_key(pair.name), schemas.SimControl(
+        pair.node.publish(topics.simctl_key(pair.name), schemas.SimControl(
             seq=1, stamp_s=time.time(), operator="tester", action="slip", robot=robot,
             value=value))
         time.sleep(WATCH_S)

@@ -15,8 +15,7 @@ import msgspec
 import pytest
 
 from robots.fakes import free_port
-from robots.wire import schemas
-from server.net import transport
+from robots.wire import schemas, topics
 from server.net.transport import Node, default_config
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -73,15 +72,15 @@ def test_config_file_with_overrides(tmp_path) -> None:
 
 
 def test_key_expressions() -> None:
-    assert transport.state_key("p1", 1) == "tandem/p1/robot/1/state"
-    assert transport.cmd_key("p1", 2) == "tandem/p1/robot/2/cmd"
-    assert transport.status_key("p1") == "tandem/p1/server/status"
-    assert transport.params_key("p1").endswith("/params")
-    assert transport.goal_key("p1").endswith("/goal")
-    assert transport.estop_key("p1").endswith("/estop")
-    assert transport.alive_key("p1", "bridge1") == "tandem/p1/alive/bridge1"
-    for bad in (lambda: transport.state_key("p1", 3), lambda: transport.cmd_key("a/b", 1),
-                lambda: transport.goal_key("*"), lambda: transport.alive_key("p", "x/y")):
+    assert topics.state_key("p1", 1) == "tandem/p1/robot/1/state"
+    assert topics.cmd_key("p1", 2) == "tandem/p1/robot/2/cmd"
+    assert topics.status_key("p1") == "tandem/p1/server/status"
+    assert topics.params_key("p1").endswith("/params")
+    assert topics.goal_key("p1").endswith("/goal")
+    assert topics.estop_key("p1").endswith("/estop")
+    assert topics.alive_key("p1", "bridge1") == "tandem/p1/alive/bridge1"
+    for bad in (lambda: topics.state_key("p1", 3), lambda: topics.cmd_key("a/b", 1),
+                lambda: topics.goal_key("*"), lambda: topics.alive_key("p", "x/y")):
         with pytest.raises(ValueError):
             bad()
 
@@ -99,25 +98,25 @@ def _cmd(seq: int, robot: int = 1) -> schemas.RobotCommand:
 
 def test_state_is_latest_wins_and_commands_are_fifo_and_counted() -> None:
     with node_pair("tl") as (a, b, _):
-        box = a.latest(transport.state_key("tl", 1), "state", expect_robot=1)
-        queue = b.command_queue(transport.cmd_key("tl", 1), maxsize=16, expect_robot=1)
-        assert wait_subscribed(b, transport.state_key("tl", 1))
-        assert wait_subscribed(a, transport.cmd_key("tl", 1))
+        box = a.latest(topics.state_key("tl", 1), "state", expect_robot=1)
+        queue = b.command_queue(topics.cmd_key("tl", 1), maxsize=16, expect_robot=1)
+        assert wait_subscribed(b, topics.state_key("tl", 1))
+        assert wait_subscribed(a, topics.cmd_key("tl", 1))
         for i in range(1, 51):       # reliable: the test must not depend on a best-effort one
-            b.publish(transport.state_key("tl", 1), _state(i))
+            b.publish(topics.state_key("tl", 1), _state(i))
         assert wait_until(lambda: box.received == 50)
         assert box.get()[0].seq == 50                            # only the newest is kept
         for i in range(1, 101):
-            a.publish(transport.cmd_key("tl", 1), _cmd(i))
+            a.publish(topics.cmd_key("tl", 1), _cmd(i))
         assert wait_until(lambda: queue.received == 100)
         assert len(queue) == 16 and queue.overflow == 84         # nothing dropped silently
         assert [m.seq for m, _ in queue.drain()] == list(range(85, 101))
         assert a.rejects.total == 0 and b.rejects.total == 0
 
 
-INPUTS = [("state", lambda p: transport.state_key(p, 1)), ("cmd", lambda p: transport.cmd_key(p, 1)),
-          ("params", transport.params_key), ("goal", transport.goal_key),
-          ("estop", transport.estop_key)]
+INPUTS = [("state", lambda p: topics.state_key(p, 1)), ("cmd", lambda p: topics.cmd_key(p, 1)),
+          ("params", topics.params_key), ("goal", topics.goal_key),
+          ("estop", topics.estop_key)]
 
 
 def _bad_payloads(kind: str, good: msgspec.Struct) -> dict[str, bytes]:

@@ -18,7 +18,7 @@ from robots.backends.sim import SimBackend, SimClock
 from robots.bridge import Bridge, BridgeConfig
 from robots.nao_pair import nao_pair
 from robots.sim import DisturbanceParams, SimPair, SimParams
-from robots.wire import schemas
+from robots.wire import schemas, topics
 from server.net import transport
 
 log = logging.getLogger("tandem.sim")
@@ -39,7 +39,7 @@ class SimNode:
         self.rate_hz = rate_hz
         self.physics = physics
         self._build()
-        node.subscribe(transport.simctl_key(node.pair), "simctl", self.on_control)
+        node.subscribe(topics.simctl_key(node.pair), "simctl", self.on_control)
 
     def _build(self) -> None:
         if self.physics == "mujoco":

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from robots.wire import schemas
+from robots.wire import schemas, topics
 from server.net import transport
 
 CHROMIUM_ARGS = ["--no-sandbox", "--headless=new", "--disable-gpu",
@@ -129,10 +129,10 @@ class Observer:
         self._lock = threading.Lock()
         self.state = ""
         self.reset()
-        node.subscribe(transport.status_key(pair), "status", self._status)
+        node.subscribe(topics.status_key(pair), "status", self._status)
         for r in (1, 2):
-            node.subscribe(transport.state_key(pair, r), "state", self._state, expect_robot=r)
-        node.subscribe(transport.diag_key(pair), "diag", self._diag)
+            node.subscribe(topics.state_key(pair, r), "state", self._state, expect_robot=r)
+        node.subscribe(topics.diag_key(pair), "diag", self._diag)
         self._seq = 10
 
     def reset(self) -> None:
@@ -173,7 +173,7 @@ class Observer:
                                         **kw))
 
     def walk(self) -> None:
-        self._publish(transport.goal_key(self.pair), schemas.Goal, velocity=WALK_VELOCITY)
+        self._publish(topics.goal_key(self.pair), schemas.Goal, velocity=WALK_VELOCITY)
 
     def run(self, seconds: float, sleep=time.sleep) -> None:
         """Keep the pair walking for ``seconds``: a halted pair is resumed and walks on.
@@ -186,7 +186,7 @@ class Observer:
                 state = self.state
             now = time.monotonic()
             if state in ("HALTED", "ESTOP") and now - resumed_at > 1.0:
-                self._publish(transport.estop_key(self.pair), schemas.EStop, engage=False)
+                self._publish(topics.estop_key(self.pair), schemas.EStop, engage=False)
                 resumed_at = now
             elif state == "RUNNING" and 0 < now - resumed_at < 3.0:
                 self.walk()

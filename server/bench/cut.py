@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from robots.wire import schemas
+from robots.wire import schemas, topics
 from server.app.cmd_run import stop_processes
 from server.bench.transport import _free_port
 from server.net import keys, transport
@@ -224,16 +224,16 @@ def _trial(tmp: Path, walk_s: float, method: str, physics: str) -> dict[str, flo
             cmd_t: list[float] = []
             states: dict[int, list[schemas.RobotState]] = {1: [], 2: []}
             for r in (1, 2):
-                rec.session.declare_subscriber(transport.cmd_key(PAIR, r),
+                rec.session.declare_subscriber(topics.cmd_key(PAIR, r),
                                                lambda s: cmd_t.append(time.time()))
-                rec.subscribe(transport.state_key(PAIR, r), "state", states[r].append)
+                rec.subscribe(topics.state_key(PAIR, r), "state", states[r].append)
             status: list[schemas.ServerStatus] = []
-            console.subscribe(transport.status_key(PAIR), "status", status.append)
+            console.subscribe(topics.status_key(PAIR), "status", status.append)
             if not _wait(lambda: status and status[-1].state == "RUNNING" and all(
                     states[r] and states[r][-1].safety in ("IDLE", "WALKING") for r in (1, 2)),
                     120.0):
                 raise RuntimeError(f"the pair never came up:\n{sim_log.read_text()[-2000:]}")
-            console.publish(transport.goal_key(PAIR), schemas.Goal(
+            console.publish(topics.goal_key(PAIR), schemas.Goal(
                 seq=1, stamp_s=time.time(), operator="bench", velocity=(0.03, 0.0, 0.0)))
             if not _wait(lambda: all(states[r][-1].safety == "WALKING"
                                      and states[r][-1].walking for r in (1, 2)), 30.0):

@@ -34,7 +34,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from robots.wire import schemas
+from robots.wire import schemas, topics
 from server.net import transport
 
 
@@ -85,7 +85,7 @@ def _receiver(args: argparse.Namespace) -> dict:
                 with lock:
                     lat[path].append(now - msg.stamp_s)
                     seqs[path].add(msg.seq)
-            node.subscribe(transport.cmd_key(args.pair, 1), "cmd", on_cmd, expect_robot=1)
+            node.subscribe(topics.cmd_key(args.pair, 1), "cmd", on_cmd, expect_robot=1)
         print("ready", flush=True)
         conn, _ = srv.accept()
         conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
@@ -175,7 +175,7 @@ def run_bench_transport(args: argparse.Namespace) -> dict:
         ctrl = PairController(Setup())
         ctrl.set_command(lp.VelocityCommand(0.03))
         rate = RateLimiter(args.rate)
-        key = transport.cmd_key(args.pair, 1)
+        key = topics.cmd_key(args.pair, 1)
         # as ServerLoop.run does: a 1 ms GIL switch interval, and what is built so far frozen
         # out of the collector's way (a full pass over it takes ~50 ms)
         sys.setswitchinterval(0.001)

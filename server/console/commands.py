@@ -24,7 +24,7 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
-from robots.wire import schemas
+from robots.wire import schemas, topics
 from server.net import transport
 from server.pair import tuning
 
@@ -148,13 +148,13 @@ class Commander:
         vx = max(-MAX_SPEED_M_S, min(MAX_SPEED_M_S, vx))
         vy = max(-MAX_SPEED_M_S, min(MAX_SPEED_M_S, vy))
         wz = max(-MAX_TURN_RAD_S, min(MAX_TURN_RAD_S, wz))
-        return self._publish(client_id, transport.goal_key(self.node.pair),
+        return self._publish(client_id, topics.goal_key(self.node.pair),
                              lambda **kw: schemas.Goal(velocity=(vx, vy, wz), **kw),
                              f"velocity ({vx:+.3f} m/s, {vy:+.3f} m/s, {wz:+.2f} rad/s)")
 
     def pose(self, client_id: int | None, x: float, y: float, yaw: float) -> Sent:
         yaw = math.remainder(yaw, 2 * math.pi)
-        return self._publish(client_id, transport.goal_key(self.node.pair),
+        return self._publish(client_id, topics.goal_key(self.node.pair),
                              lambda **kw: schemas.Goal(pose=(x, y, yaw), **kw),
                              f"goal pose ({x:+.2f} m, {y:+.2f} m, {math.degrees(yaw):+.0f}°)")
 
@@ -166,18 +166,18 @@ class Commander:
             return sent
         vals = {k: float(v) for k, v in values.items()}
         text = "params " + ", ".join(f"{k}={v:g}" for k, v in sorted(vals.items()))
-        return self._publish(client_id, transport.params_key(self.node.pair),
+        return self._publish(client_id, topics.params_key(self.node.pair),
                              lambda **kw: schemas.Params(values=vals, **kw), text)
 
     def estop(self, client_id: int | None, engage: bool) -> Sent:
         """Engage is allowed for every client; release needs control."""
-        return self._publish(client_id, transport.estop_key(self.node.pair),
+        return self._publish(client_id, topics.estop_key(self.node.pair),
                              lambda **kw: schemas.EStop(engage=engage, reason="console", **kw),
                              "E-STOP engage" if engage else "E-STOP release",
                              needs_control=not engage)
 
     def sim(self, client_id: int | None, action: str, robot: int = 0, value: float = 0.0) -> Sent:
-        return self._publish(client_id, transport.simctl_key(self.node.pair),
+        return self._publish(client_id, topics.simctl_key(self.node.pair),
                              lambda **kw: schemas.SimControl(action=action, robot=robot,
                                                              value=value, **kw),
                              f"sim {action} robot {robot} value {value:g}")

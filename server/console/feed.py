@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from robots.wire import schemas
+from robots.wire import mailboxes, schemas, topics
 from server.net import transport
 
 HISTORY_S = 10.0                 # plotted window, s
@@ -115,19 +115,19 @@ class Feed:
     def __init__(self, node: transport.Node, pair: str) -> None:
         self.node = node
         self.pair = pair
-        self.states = {r: node.latest(transport.state_key(pair, r), "state", expect_robot=r)
+        self.states = {r: node.latest(topics.state_key(pair, r), "state", expect_robot=r)
                        for r in (1, 2)}
-        self.status = node.latest(transport.status_key(pair), "status")
-        self.diag = transport.Latest()
+        self.status = node.latest(topics.status_key(pair), "status")
+        self.diag = mailboxes.Latest()
         self.history = History()
-        node.subscribe(transport.diag_key(pair), "diag", self._on_diag)
+        node.subscribe(topics.diag_key(pair), "diag", self._on_diag)
 
     def _on_diag(self, msg: schemas.Diag) -> None:
         self.diag.put(msg)
         self.history.append(msg)
 
     @staticmethod
-    def _received(box: transport.Latest, now: float) -> Received | None:
+    def _received(box: mailboxes.Latest, now: float) -> Received | None:
         item = box.get()
         return None if item is None else Received(item[0], now - item[1])
 

@@ -23,7 +23,7 @@ import time
 from typing import Callable
 
 from controller import planner as lp
-from robots.wire import schemas
+from robots.wire import schemas, topics
 from server.live.links import LinkMonitor
 from server.live.operator import OperatorInbox
 from server.live.rate import RateLimiter
@@ -102,13 +102,13 @@ class ServerLoop:
     def _wire(self) -> None:
         p = self.pair
         for robot in (1, 2):
-            self.node.subscribe(transport.state_key(p, robot), "state",
+            self.node.subscribe(topics.state_key(p, robot), "state",
                                 lambda m: self.links.on_state(m, time.monotonic()),
                                 expect_robot=robot)
-        self.node.subscribe(transport.goal_key(p), "goal", self.inbox.on_goal)
-        self.node.subscribe(transport.params_key(p), "params", self.inbox.on_params,
+        self.node.subscribe(topics.goal_key(p), "goal", self.inbox.on_goal)
+        self.node.subscribe(topics.params_key(p), "params", self.inbox.on_params,
                             param_ranges=tuning.RANGES)
-        self.node.subscribe(transport.estop_key(p), "estop", self.inbox.on_estop)
+        self.node.subscribe(topics.estop_key(p), "estop", self.inbox.on_estop)
         self.node.liveliness(self.links.on_liveliness)
 
     # --- operator inputs -------------------------------------------------------------------------
@@ -227,7 +227,7 @@ class ServerLoop:
     def _send_all(self, mode: str) -> None:
         for robot in (1, 2):
             try:
-                self.node.publish(transport.cmd_key(self.pair, robot), self._command(robot, mode))
+                self.node.publish(topics.cmd_key(self.pair, robot), self._command(robot, mode))
             except Exception:      # noqa: BLE001 - the stop path must not raise
                 log.exception("sending %s to robot %d failed", mode, robot)
 
@@ -254,7 +254,7 @@ class ServerLoop:
             elif self.seq % 20 == 0:            # re-arm a robot side still in SAFE
                 for v in views:
                     if v.state is not None and v.state.safety == "SAFE":
-                        self.node.publish(transport.cmd_key(self.pair, v.robot),
+                        self.node.publish(topics.cmd_key(self.pair, v.robot),
                                           self._command(v.robot, "hold"))
         elif self.state == "RUNNING" and problems:
             self._halt("HALTED", problems[0])
@@ -266,7 +266,7 @@ class ServerLoop:
             else:
                 for robot in (1, 2):
                     try:
-                        self.node.publish(transport.cmd_key(self.pair, robot),
+                        self.node.publish(topics.cmd_key(self.pair, robot),
                                           self._command(robot, "com", out.robots[robot - 1]))
                     except schemas.MessageRejected as exc:
                         self._halt("HALTED", f"command to robot {robot} invalid: {exc}")
@@ -294,12 +294,12 @@ class ServerLoop:
             rejected=dict(list(self.node.rejects.by_code().items())[:64]),
             fsm_state=out.fsm_state if out is not None and out.ok else 0,
             fallbacks=self.fallbacks, message=self.message[:256])
-        self._publisher.put(transport.status_key(self.pair), status)
+        self._publisher.put(topics.status_key(self.pair), status)
         ok = out is not None and out.ok
         if ok or t_s - self._idle_diag_s >= IDLE_DIAG_PERIOD_S:
             if not ok:
                 self._idle_diag_s = t_s
-            self._publisher.put(transport.diag_key(self.pair), functools.partial(
+            self._publisher.put(topics.diag_key(self.pair), functools.partial(
                 self._diag, out if ok else None, self.seq, now, t_s,
                 time.perf_counter() - self._tick_t0, self.setup, self.ctrl.stability,
                 dict(self.values), self.goal, self.last_operator, self.last_command))

@@ -27,19 +27,8 @@ from typing import TYPE_CHECKING, Any
 import zenoh
 
 from robots.wire import schemas
-from robots.wire.mailboxes import CommandQueue, Latest, RejectCounter  # noqa: F401 - its boxes
-from robots.wire.topics import (  # noqa: F401 - re-exported for callers not yet moved to topics
-    alive_key,
-    check_pair,
-    cmd_key,
-    diag_key,
-    estop_key,
-    goal_key,
-    params_key,
-    simctl_key,
-    state_key,
-    status_key,
-)
+from robots.wire.mailboxes import CommandQueue, Latest, RejectCounter
+from robots.wire.topics import alive_key, check_pair
 
 if TYPE_CHECKING:
     from server.net.keys import Identity
