@@ -20,7 +20,7 @@ from test_schemas import examples
 from test_transport import node_pair, wait_until
 
 from robots.fakes import free_port
-from robots.wire import schemas
+from robots.wire import schemas, topics
 from server.net import transport as T
 from server.record.recorder import Recorder, ZenohRecorder
 from server.record.replay import Recording, ReplayError
@@ -32,10 +32,10 @@ PAIR = "rec"
 def key_for(kind: str, msg: msgspec.Struct) -> str:
     """The pair's topic a message of ``kind`` travels on."""
     robot = getattr(msg, "robot", 1) or 1
-    return {"state": T.state_key(PAIR, robot), "cmd": T.cmd_key(PAIR, robot),
-            "params": T.params_key(PAIR), "goal": T.goal_key(PAIR), "estop": T.estop_key(PAIR),
-            "status": T.status_key(PAIR), "diag": T.diag_key(PAIR),
-            "simctl": T.simctl_key(PAIR)}[kind]
+    return {"state": topics.state_key(PAIR, robot), "cmd": topics.cmd_key(PAIR, robot),
+            "params": topics.params_key(PAIR), "goal": topics.goal_key(PAIR), "estop": topics.estop_key(PAIR),
+            "status": topics.status_key(PAIR), "diag": topics.diag_key(PAIR),
+            "simctl": topics.simctl_key(PAIR)}[kind]
 
 
 def test_channels_carry_json_schemas_readable_by_mcap(tmp_path: Path) -> None:
@@ -68,9 +68,9 @@ def test_channels_carry_json_schemas_readable_by_mcap(tmp_path: Path) -> None:
 def test_record_refuses_wrong_kind_and_counts_drops(tmp_path: Path) -> None:
     ex = examples()
     with Recorder(tmp_path / "q.mcap", PAIR, queue_size=4) as rec:
-        assert not rec.record(T.diag_key(PAIR), "diag", ex["state"])     # not a Diag
+        assert not rec.record(topics.diag_key(PAIR), "diag", ex["state"])     # not a Diag
         t0 = time.perf_counter()
-        ok = sum(rec.record(T.diag_key(PAIR), "diag", ex["diag"]) for _ in range(5000))
+        ok = sum(rec.record(topics.diag_key(PAIR), "diag", ex["diag"]) for _ in range(5000))
         per_call = (time.perf_counter() - t0) / 5000
     st = rec.stats()
     assert st["invalid"] == 1
@@ -138,14 +138,14 @@ def test_zenoh_recorder_records_a_real_node(tmp_path: Path) -> None:
             for kind, msg in ex.items():
                 b.publish(key_for(kind, msg), msg)
                 sent.append((key_for(kind, msg), msg))
-            b.put_raw(T.state_key(PAIR, 1), b"\x00garbage")           # malformed
-            b.put_raw(T.state_key(PAIR, 2), schemas.encode(ex["state"]))  # robot 1 on 2's topic
+            b.put_raw(topics.state_key(PAIR, 1), b"\x00garbage")           # malformed
+            b.put_raw(topics.state_key(PAIR, 2), schemas.encode(ex["state"]))  # robot 1 on 2's topic
             b.put_raw(f"tandem/{PAIR}/other/thing", b"x")               # not one of ours
             assert wait_until(lambda: zrec.stats()["written"] == len(ex)
                               and sum(zrec.stats()["malformed"].values()) == 2
                               and zrec.stats()["unknown"], 5.0), zrec.stats()
         st = zrec.stats()
-    assert st["malformed"] == {T.state_key(PAIR, 1): 1, T.state_key(PAIR, 2): 1}
+    assert st["malformed"] == {topics.state_key(PAIR, 1): 1, topics.state_key(PAIR, 2): 1}
     rec = Recording.open(path)
     got = {(m.topic, schemas.kind_of(m.msg)): m.msg for m in rec.messages()}
     assert got == {(k, schemas.kind_of(m)): m for k, m in sent}
@@ -167,7 +167,7 @@ def test_tandem_record_cli_sigterm_closes_file(tmp_path: Path) -> None:
             assert wait_until(lambda: any(r.startswith("recorder-") for r in live.alive()), 10)
             time.sleep(0.3)
             for k in range(30):
-                node.publish(T.status_key(PAIR), msgspec.structs.replace(ex["status"], seq=k))
+                node.publish(topics.status_key(PAIR), msgspec.structs.replace(ex["status"], seq=k))
                 time.sleep(0.005)
             time.sleep(0.3)
         finally:

@@ -18,8 +18,8 @@ from test_schemas import examples
 from test_transport import node_pair, wait_until
 
 from robots.wire import schemas
+from robots.wire import topics as T
 from server.app.cmd_demos import DEMO_DIR, MAX_DEMO_BYTES
-from server.net import transport as T
 from server.record.recorder import Recorder
 from server.record.replay import Recording, ReplayError, ReplayPlayer
 

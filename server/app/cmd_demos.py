@@ -39,7 +39,7 @@ def demo_messages(name: str, plant: str = "sim") -> Iterator[tuple[str, str, Any
     a standing joint pose). Positions are in the simulator's world frame for both.
     """
     from robots.backends.mock import STAND_POSE_RAD
-    from server.net import transport as T
+    from robots.wire import topics as T
     if plant not in ("sim", "model"):
         raise ValueError(f"unknown plant {plant!r} (sim or model)")
     spec = scenarios.scenario(name)
