@@ -51,10 +51,6 @@ class PairFrame:
     next_rest_vel_m_s: np.ndarray
     next_rest_acc_m_s2: np.ndarray
 
-    @property
-    def identity(self) -> bool:
-        """True when the frame is the world's (heading 0, no turn over the horizon)."""
-        return self.yaw_rad == 0.0 and not self.rest_m.any() and not self.rest_vel_m_s.any()
 
 
 def _circular_mean(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -113,9 +109,8 @@ def pair_frame(yaw_now_rad: float, horizon_yaw_rad: np.ndarray, distance_m: floa
 
 def _rotate_blocks(state: dict[str, np.ndarray], yaw: float) -> dict[str, np.ndarray]:
     """Each (pos, vel, acc) component of both robots rotated by ``yaw`` (x, y axes)."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    x, y = np.asarray(state["x"], dtype=float), np.asarray(state["y"], dtype=float)
-    return {"x": c * x - s * y, "y": s * x + c * y}
+    x, y = _rotate_xy(np.asarray(state["x"], dtype=float), np.asarray(state["y"], dtype=float), yaw)
+    return {"x": x, "y": y}
 
 
 def _shift_positions(state: dict[str, np.ndarray], by: np.ndarray) -> dict[str, np.ndarray]:
