@@ -74,7 +74,7 @@ def _wait(pred, timeout_s: float, what: str):
 
 
 @pytest.fixture(scope="module")
-def stack(chromium):
+def stack(nice_chromium):
     zport, cport = free_port(), free_port()
     endpoint = f"tcp/127.0.0.1:{zport}"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
@@ -110,11 +110,11 @@ def stack(chromium):
 
 
 @pytest.fixture(scope="module")
-def page(stack, chromium):
+def page(stack, nice_chromium):
     from playwright.sync_api import sync_playwright
     url, _ = stack
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
+        browser = p.chromium.launch(executable_path=nice_chromium, args=CHROMIUM_ARGS)
         try:
             pg = browser.new_page(viewport={"width": 1100, "height": 700})
             pg.goto(url)
