@@ -3,8 +3,10 @@ drawing must never delay the control loop, and an operator's browser must not ha
 
 Starts `tandem serve` (console as its own process) and `tandem sim` on loopback and walks the
 pair; phase 1 has no browser, phase 2 has ``--pages`` headless Chromium pages open on the
-console. Each phase reports (``--json``): halts (server entering HALTED/ESTOP, with reasons —
-the bench then resumes and walks on, as an operator would), robot-side safe-stops, the server's
+console (``--pages 0``: phase 1 only); ``--physics mujoco`` runs the simulator on the
+rigid-body physics (`tandem sim --physics mujoco`). Each phase reports (``--json``): halts
+(server entering HALTED/ESTOP, with reasons — the bench then resumes and walks on, as an
+operator would), robot-side safe-stops, the server's
 tick p50 / p99 (its own rolling statistics), console scene updates per second (WebSocket
 messages each page received), CPU per process (server, simulator, console, browser: % of one
 core and CPU seconds, from /proc) and the load averages at the phase's start and end.
@@ -41,7 +43,10 @@ CLK_TCK = os.sysconf("SC_CLK_TCK")
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seconds", type=float, default=20.0, help="per phase")
-    p.add_argument("--pages", type=int, default=2, help="browser pages in phase 2")
+    p.add_argument("--pages", type=int, default=2,
+                   help="browser pages in phase 2 (0: phase 1 only, no browser)")
+    p.add_argument("--physics", choices=("kinematic", "mujoco"), default="kinematic",
+                   help="the simulator's plant (`tandem sim --physics`)")
     p.add_argument("--chromium", default="/usr/bin/chromium",
                    help="browser binary (the tests use tests/nice_chromium.sh)")
 
@@ -231,7 +236,6 @@ def _phase(obs: Observer, cpu: CpuMeter, seconds: float, pages: list | None = No
 
 
 def run_bench_console(args: argparse.Namespace) -> dict:
-    from playwright.sync_api import sync_playwright
     pair, zport, wport = f"bench{os.getpid()}", _port(), _port()
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     endpoint = f"tcp/127.0.0.1:{zport}"
@@ -241,8 +245,10 @@ def run_bench_console(args: argparse.Namespace) -> dict:
                 start_new_session=True),
              "simulator": subprocess.Popen(
                 [sys.executable, "-m", "server.app.cli", "sim", "--pair", pair, "--connect",
-                 endpoint, "--log-level", "WARNING"], env=env, start_new_session=True)}
-    report: dict = {"seconds_per_phase": args.seconds, "pages": args.pages}
+                 endpoint, "--physics", args.physics, "--log-level", "WARNING"], env=env,
+                start_new_session=True)}
+    report: dict = {"seconds_per_phase": args.seconds, "pages": args.pages,
+                    "physics": args.physics}
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))     # stop the children too
     try:
         with transport.Node(pair, "bench", transport.default_config(connect=[endpoint])) as node:
@@ -257,25 +263,8 @@ def run_bench_console(args: argparse.Namespace) -> dict:
             if console is not None:
                 roots["console"] = console
             report["no_browser"] = _phase(obs, CpuMeter(roots), args.seconds)
-            with sync_playwright() as p:
-                browser = p.chromium.launch(executable_path=args.chromium, args=CHROMIUM_ARGS)
-                pages = [browser.new_page() for _ in range(args.pages)]
-                frames = [0] * args.pages
-                browser_pid = _browser_pid(procs)
-                if browser_pid is not None:
-                    roots["browser"] = browser_pid
-
-                def opening() -> None:
-                    for i, page in enumerate(pages):
-                        page.on("websocket", lambda ws, i=i: ws.on(
-                            "framereceived",
-                            lambda _f, i=i: frames.__setitem__(i, frames[i] + 1)))
-                        page.goto(f"http://127.0.0.1:{wport}")
-                    for page in pages:
-                        page.get_by_role("button", name="Take control").wait_for(timeout=60000)
-                report["with_pages"] = _phase(obs, CpuMeter(roots), args.seconds, pages, frames,
-                                              opening)
-                browser.close()
+            if args.pages > 0:
+                _browser_phase(args, obs, roots, procs, wport, report)
     finally:
         for proc in procs.values():
             os.killpg(proc.pid, signal.SIGTERM)
@@ -283,6 +272,31 @@ def run_bench_console(args: argparse.Namespace) -> dict:
             proc.wait(timeout=10)
     _print(report)
     return report
+
+
+def _browser_phase(args: argparse.Namespace, obs: Observer, roots: dict[str, int],
+                   procs: dict[str, subprocess.Popen], wport: int, report: dict) -> None:
+    """Phase 2: ``--pages`` Chromium pages open on the console."""
+    from playwright.sync_api import sync_playwright
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=args.chromium, args=CHROMIUM_ARGS)
+        pages = [browser.new_page() for _ in range(args.pages)]
+        frames = [0] * args.pages
+        browser_pid = _browser_pid(procs)
+        if browser_pid is not None:
+            roots["browser"] = browser_pid
+
+        def opening() -> None:
+            for i, page in enumerate(pages):
+                page.on("websocket", lambda ws, i=i: ws.on(
+                    "framereceived",
+                    lambda _f, i=i: frames.__setitem__(i, frames[i] + 1)))
+                page.goto(f"http://127.0.0.1:{wport}")
+            for page in pages:
+                page.get_by_role("button", name="Take control").wait_for(timeout=60000)
+        report["with_pages"] = _phase(obs, CpuMeter(roots), args.seconds, pages, frames,
+                                      opening)
+        browser.close()
 
 
 def _browser_pid(procs: dict[str, subprocess.Popen]) -> int | None:
