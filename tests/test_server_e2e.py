@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
 import signal
 import threading
 import time
+from pathlib import Path
 
 import msgspec
 import numpy as np
 import pytest
-from procs import running_pair, wait_for
+from procs import free_port, running_pair, wait_for
 
 from robots.wire import schemas, topics
 from server.net import transport
@@ -219,3 +222,38 @@ def test_estop_halts_and_release_resumes(tmp_path, engage_first):
         pair.node.publish(topics.estop_key(pair.name), schemas.EStop(
             seq=2, stamp_s=time.time(), operator="tester", engage=False))
         assert wait_for(lambda: w.last_status().state == "RUNNING", 5.0), w.last_status().message
+
+
+def _cpus_allowed(pid: int) -> set[str]:
+    """Each thread's ``Cpus_allowed_list`` of process ``pid``."""
+    out = set()
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        with contextlib.suppress(OSError):
+            for line in (task / "status").read_text().splitlines():
+                if line.startswith("Cpus_allowed_list:"):
+                    out.add(line.split(":", 1)[1].strip())
+    return out
+
+
+def _console_child(server_pid: int) -> int | None:
+    for d in Path("/proc").iterdir():
+        with contextlib.suppress(OSError):
+            if d.name.isdigit() and int((d / "stat").read_text().rsplit(")", 1)[1].split()[1]) \
+                    == server_pid and b"console" in (d / "cmdline").read_bytes():
+                return int(d.name)
+    return None
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs two CPUs")
+def test_cpus_pins_every_thread_of_server_and_sim_but_not_the_console(tmp_path):
+    """``--cpus 0``: the server's and the simulator's threads (Zenoh's too) run on CPU 0, the
+    pair runs, and the server's console child is back on every CPU."""
+    every = _cpus_allowed(os.getpid())               # this test's CPUs: all of them
+    args = ("--cpus", "0", "--console-port", str(free_port()))
+    with running_pair(tmp_path, server_args=args, sim_args=("--cpus", "0")) as pair:
+        start(pair)
+        for which in ("server", "sim"):
+            assert _cpus_allowed(pair.procs[which].pid) == {"0"}, which
+        console = wait_for(lambda: _console_child(pair.procs["server"].pid), 20.0, 0.2)
+        assert console is not None, pair.log("server")
+        assert _cpus_allowed(console) == every

@@ -19,8 +19,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--backend", choices=("lola", "naoqi", "mock"), default="mock")
     p.add_argument("--lola-socket", default="/tmp/robocup", help="LoLA UNIX socket path")
     p.add_argument("--naoqi-url", default="tcp://127.0.0.1:9559", help="NAOqi address")
-    from server.app.process import add_zenoh_arguments
+    from server.app.process import add_cpus_argument, add_zenoh_arguments
     add_zenoh_arguments(p, None)     # connects to the server, tcp/127.0.0.1:7447 by default
+    add_cpus_argument(p)
     p.add_argument("--duration-s", type=float, default=None, help="stop after this many s")
     p.add_argument("--log-level", default="INFO")
     p.set_defaults(func=run)
@@ -31,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
     from robots.backends import make_backend
     from robots.bridge import Bridge, BridgeConfig
     from server.app.process import start_process, zenoh_config
-    stop = start_process(args.log_level, "tandem.bridge")
+    stop = start_process(args.log_level, "tandem.bridge", args.cpus)
     options = {"lola": {"socket_path": args.lola_socket},
                "naoqi": {"url": args.naoqi_url}, "mock": {}}[args.backend]
     backend = make_backend(args.backend, **options)

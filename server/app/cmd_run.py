@@ -28,12 +28,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--secure", default=None, metavar="DIR",
                    help="also start a secured `tandem router` on 127.0.0.1:--port; every process "
                         "its client with DIR's certificates (mutual TLS, access control)")
+    p.add_argument("--cpus", default=None, metavar="LIST",
+                   help="the server loop and the simulated pair on these CPUs only (e.g. 0; the "
+                        "console and your browser keep every CPU): see `tandem serve --help`")
     p.add_argument("--log-level", default="WARNING")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from server.app import cmd_serve
+    from server.app.process import parse_cpus
+    cpus = ["--cpus", args.cpus] if args.cpus is not None else []
+    if args.cpus is not None:
+        parse_cpus(args.cpus)          # a bad list stops here, before anything starts
     endpoint = f"{'tls' if args.secure else 'tcp'}/127.0.0.1:{args.port}"
     secure = ["--secure", args.secure] if args.secure else []
     helpers = []
@@ -41,14 +48,14 @@ def run(args: argparse.Namespace) -> int:
         helpers.append(_start(["router", "--listen", endpoint, "--pair", args.pair, *secure,
                                "--log-level", args.log_level], "secured router"))
     helpers.append(_start(["sim", "--pair", args.pair, "--connect", endpoint, *secure,
-                           "--log-level", args.log_level, "--physics", args.physics],
+                           "--log-level", args.log_level, "--physics", args.physics, *cpus],
                           f"simulated pair ({args.physics})"))
     serve_args = argparse.Namespace(
         pair=args.pair, zenoh_config=None, listen=None if args.secure else [endpoint],
         connect=[endpoint] if args.secure else None, allow_remote=False, mode=None,
         secure=args.secure, headless=False, console_host=None, console_origin=[],
         console_port=args.console_port, record=args.record, duration=args.duration,
-        log_level=args.log_level, rel_source="arms")
+        log_level=args.log_level, rel_source="arms", cpus=args.cpus)
     try:
         return cmd_serve.run(serve_args)
     finally:

@@ -14,7 +14,15 @@ import subprocess
 import sys
 
 from server.app.cmd_console import add_console_args
-from server.app.process import add_zenoh_arguments, describe_links, start_process, zenoh_config, zenoh_mode
+from server.app.process import (
+    ALL_CPUS,
+    add_cpus_argument,
+    add_zenoh_arguments,
+    describe_links,
+    start_process,
+    zenoh_config,
+    zenoh_mode,
+)
 from server.net import transport
 
 
@@ -22,6 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("serve", help="the 60 Hz server (and the console unless --headless)")
     add_zenoh_arguments(p, f"tcp/127.0.0.1:{transport.DEFAULT_PORT}")
     p.add_argument("--headless", action="store_true", help="no console")
+    add_cpus_argument(p)
     add_console_args(p)
     p.add_argument("--record", default=None, metavar="FILE.mcap",
                    help="record every message of the pair to this MCAP file")
@@ -36,7 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from server.live.loop import ServerLoop
-    stop = start_process(args.log_level, "tandem.server")
+    stop = start_process(args.log_level, "tandem.server", getattr(args, "cpus", None))
     cfg = zenoh_config(args, f"tcp/127.0.0.1:{transport.DEFAULT_PORT}", "server")
     with transport.Node(args.pair, "server", cfg) as node:
         extras = start_extras(node, args)
@@ -83,7 +92,9 @@ def start_extras(node: transport.Node, args: argparse.Namespace) -> list:
             cmd += ["--console-host", args.console_host]
         for origin in args.console_origin:
             cmd += ["--console-origin", origin]
-        proc = subprocess.Popen(cmd, preexec_fn=lambda: os.nice(10))
+        # best effort, on every CPU: a pinned server (--cpus) does not pin its console
+        proc = subprocess.Popen(cmd, preexec_fn=lambda: (os.nice(10),
+                                                          os.sched_setaffinity(0, ALL_CPUS)))
 
         def stop_console() -> None:
             proc.terminate()

@@ -29,8 +29,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="scenario parameter override, as for `tandem scenario`")
     p.add_argument("--json", type=Path, help="write the summary as JSON")
     p.add_argument("--no-progress", action="store_true")
-    from server.app.process import add_zenoh_arguments
+    from server.app.process import add_cpus_argument, add_zenoh_arguments
     add_zenoh_arguments(p, None)
+    add_cpus_argument(p)
     p.add_argument("--rate", type=float, default=None,
                    help="simulation rate in real time (Hz; default 60, physics 180)")
     p.add_argument("--physics", choices=("kinematic", "mujoco"), default="kinematic",
@@ -45,7 +46,7 @@ def run_sim_node(args: argparse.Namespace) -> int:
     from server.app.process import describe_links, start_process, zenoh_config
     from server.app.sim_node import SimNode
     from server.net import transport
-    stop = start_process(args.log_level, "tandem.sim")       # the robot side
+    stop = start_process(args.log_level, "tandem.sim", args.cpus)       # the robot side
     cfg = zenoh_config(args, None, "sim", robot_side=True)
     with transport.Node(args.pair, "sim", cfg) as node:
         from server.app.sim_node import PHYSICS_RATE_HZ

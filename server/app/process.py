@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import signal
 import threading
 
@@ -71,6 +72,55 @@ def describe_links(args: argparse.Namespace, listen_default: str | None = None) 
     return ", ".join(parts) or "on an ephemeral port"
 
 
+# The CPUs this process may use as started, before any ``--cpus``: what a child that should not
+# inherit a pinned parent's affinity (the console of `tandem serve`) gets back.
+ALL_CPUS = frozenset(os.sched_getaffinity(0))
+
+
+def add_cpus_argument(p: argparse.ArgumentParser) -> None:
+    """``--cpus LIST`` for a real-time process (server loop, simulator, bridge)."""
+    p.add_argument("--cpus", default=None, metavar="LIST",
+                   help="run on these CPUs only, e.g. 0 or 0-2,4 (Linux affinity; default all). "
+                        "On a small VM keep the real-time processes off the CPU a browser uses: "
+                        "a browser's fresh-memory page faults stall its whole virtual CPU")
+
+
+def parse_cpus(spec: str) -> frozenset[int]:
+    """The CPU set of a ``--cpus`` list ("0", "0-2,4"); ValueError naming what is wrong, and
+    which CPUs there are, for a malformed list or a CPU this process may not use."""
+    cpus: set[int] = set()
+    try:
+        for part in spec.split(","):
+            lo, _, hi = part.strip().partition("-")
+            first, last = int(lo), int(hi) if hi else int(lo)
+            if first < 0 or last < first:
+                raise ValueError
+            cpus.update(range(first, last + 1))
+    except ValueError:
+        raise ValueError(f"--cpus {spec!r}: expected CPU numbers and ranges such as 0 or "
+                         f"0-2,4") from None
+    missing = cpus - ALL_CPUS
+    if missing:
+        raise ValueError(f"--cpus {spec!r}: no CPU {sorted(missing)} here (available: "
+                         f"{_ranges(ALL_CPUS)})")
+    return frozenset(cpus)
+
+
+def _ranges(cpus) -> str:
+    return ",".join(str(c) for c in sorted(cpus))
+
+
+def pin_cpus(cpus: frozenset[int]) -> str:
+    """Every thread of this process (and the threads and children it makes later) on
+    ``cpus``; returns what happened, for the log."""
+    for tid in (int(t) for t in os.listdir("/proc/self/task")):
+        try:
+            os.sched_setaffinity(tid, cpus)
+        except ProcessLookupError:         # a thread that ended meanwhile
+            pass
+    return f"running on CPU {_ranges(cpus)}"
+
+
 def install_stop_handlers(stop: threading.Event) -> None:
     def handler(signum, frame):  # noqa: ARG001
         stop.set()
@@ -78,13 +128,19 @@ def install_stop_handlers(stop: threading.Event) -> None:
     signal.signal(signal.SIGTERM, handler)
 
 
-def start_process(log_level: str, logger: str) -> threading.Event:
+def start_process(log_level: str, logger: str, cpus: str | None = None) -> threading.Event:
     """What every long-running tandem process does first: logging at ``log_level``, an event
-    set by SIGINT/SIGTERM (returned), and a raised priority (reported on ``logger``)."""
+    set by SIGINT/SIGTERM (returned), a raised priority and, with ``cpus`` (a ``--cpus``
+    list, checked first: a bad one raises ValueError and changes nothing), the CPUs it runs on
+    (both reported on ``logger``)."""
     from server.live.rate import raise_priority
+    pinned = parse_cpus(cpus) if cpus is not None else None
     logging.basicConfig(level=log_level.upper(),
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")
     stop = threading.Event()
     install_stop_handlers(stop)
-    logging.getLogger(logger).info(raise_priority())
+    log = logging.getLogger(logger)
+    log.info(raise_priority())
+    if pinned is not None:
+        log.info(pin_cpus(pinned))
     return stop

@@ -47,6 +47,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="browser pages in phase 2 (0: phase 1 only, no browser)")
     p.add_argument("--physics", choices=("kinematic", "mujoco"), default="kinematic",
                    help="the simulator's plant (`tandem sim --physics`)")
+    p.add_argument("--cpus", default=None, metavar="LIST",
+                   help="`--cpus` of the server and the simulator (e.g. 0, off the browser's "
+                        "CPU: tests/nice_chromium.sh runs it on the last one)")
     p.add_argument("--chromium", default="/usr/bin/chromium",
                    help="browser binary (the tests use tests/nice_chromium.sh)")
 
@@ -239,16 +242,17 @@ def run_bench_console(args: argparse.Namespace) -> dict:
     pair, zport, wport = f"bench{os.getpid()}", _port(), _port()
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     endpoint = f"tcp/127.0.0.1:{zport}"
+    cpus = ["--cpus", args.cpus] if args.cpus is not None else []
     procs = {"server": subprocess.Popen(
                 [sys.executable, "-m", "server.app.cli", "serve", "--pair", pair, "--listen",
-                 endpoint, "--console-port", str(wport), "--log-level", "WARNING"], env=env,
+                 endpoint, "--console-port", str(wport), "--log-level", "WARNING", *cpus], env=env,
                 start_new_session=True),
              "simulator": subprocess.Popen(
                 [sys.executable, "-m", "server.app.cli", "sim", "--pair", pair, "--connect",
-                 endpoint, "--physics", args.physics, "--log-level", "WARNING"], env=env,
+                 endpoint, "--physics", args.physics, "--log-level", "WARNING", *cpus], env=env,
                 start_new_session=True)}
     report: dict = {"seconds_per_phase": args.seconds, "pages": args.pages,
-                    "physics": args.physics}
+                    "physics": args.physics, "cpus": args.cpus}
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))     # stop the children too
     try:
         with transport.Node(pair, "bench", transport.default_config(connect=[endpoint])) as node:
