@@ -72,6 +72,11 @@ def _wait(pred, timeout_s: float, what: str):
         time.sleep(0.02)
     raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
 
+# The server and the simulator off the last CPU, where tests/nice_chromium.sh runs the browser:
+# a page's fresh-memory faults stall the virtual CPU they happen on (README, `--cpus`).
+_N_CPUS = len(os.sched_getaffinity(0))
+REAL_TIME_CPUS = ["--cpus", f"0-{_N_CPUS - 2}"] if _N_CPUS >= 2 else []
+
 
 @pytest.fixture(scope="module")
 def stack(nice_chromium):
@@ -81,10 +86,11 @@ def stack(nice_chromium):
     procs = []
     try:
         procs.append(subprocess.Popen(
-            TANDEM + ["serve", "--pair", PAIR, "--listen", endpoint, "--console-port", str(cport)],
+            TANDEM + ["serve", "--pair", PAIR, "--listen", endpoint, "--console-port", str(cport),
+                      *REAL_TIME_CPUS],
             cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         procs.append(subprocess.Popen(
-            TANDEM + ["sim", "--pair", PAIR, "--connect", endpoint],
+            TANDEM + ["sim", "--pair", PAIR, "--connect", endpoint, *REAL_TIME_CPUS],
             cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         with transport.Node(PAIR, "probe", transport.default_config(connect=endpoint)) as node:
             boxes = {
