@@ -146,6 +146,13 @@ class _Blend:
     com_offset_m: np.ndarray    # (3,) held CoM target minus the reference's, at the release
 
 
+def _fade(t_s: float, t0_s: float, duration_s: float) -> float:
+    """1 → 0 along a smoothstep from ``t0_s`` over ``duration_s`` (0 from then on; a zero
+    duration is a step): a lowered foot's height fraction, a released brace's fading dip."""
+    s = 1.0 if duration_s <= 0.0 else min(1.0, max(0.0, (t_s - t0_s) / duration_s))
+    return 1.0 - s * s * (3.0 - 2.0 * s)
+
+
 def anchor_feet(fk: Forward, com_xy_m: np.ndarray, heading_rad: float
                 ) -> tuple[dict[str, np.ndarray], float]:
     """The feet (x, y, yaw) in the odometry frame and the CoM height (m) of the posture
@@ -340,10 +347,7 @@ class ComWalker:
     def _blend_weight(self) -> float:
         """1 → 0 along a smoothstep over the blend after a release (0 without one)."""
         bl = self._blend
-        if bl is None:
-            return 0.0
-        s = 1.0 if bl.duration_s <= 0.0 else min(1.0, max(0.0, (self._t - bl.t_s) / bl.duration_s))
-        return 1.0 - s * s * (3.0 - 2.0 * s)
+        return 0.0 if bl is None else _fade(self._t, bl.t_s, bl.duration_s)
 
     # --- the plan ---------------------------------------------------------------------------
     def _advance(self, t_s: float) -> None:
@@ -395,17 +399,15 @@ class ComWalker:
                                     (low[2] - sw.lift_s) / (sw.step.land_s - sw.lift_s),
                                     self.params.step_height_m)
                 _, z0, t0, duration = low
-                s = 1.0 if duration <= 0.0 else min(1.0, max(0.0, (self._t - t0) / duration))
                 T = T.copy()
-                T[2, 3] = z0 * (1.0 - s * s * (3.0 - 2.0 * s))
+                T[2, 3] = z0 * _fade(self._t, t0, duration)
                 return T
         if sw is None or sw.step.side != side:
             x, y, yaw = self.feet[side]
             z = 0.0
             if low is not None and low[0] == side:          # stopped: coming straight down
                 _, z0, t0, duration = low
-                s = 1.0 if duration <= 0.0 else min(1.0, max(0.0, (self._t - t0) / duration))
-                z = z0 * (1.0 - s * s * (3.0 - 2.0 * s))
+                z = z0 * _fade(self._t, t0, duration)
             return sole_pose(x, y, z, yaw)
         end = (sw.step.x_m, sw.step.y_m, sw.step.yaw_rad)
         s = (self._t - sw.lift_s) / (sw.step.land_s - sw.lift_s)
