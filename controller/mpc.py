@@ -121,7 +121,7 @@ class AxisController:
         if not self._constrained:
             self.qp = None
         elif self.params.solver == "daqp":
-            self.qp = DaqpAxisQp(self.model, self.params, self.cond, rel)
+            self.qp = DaqpAxisQp(self.model, self.params, self.cond, rel, self._u_star)
         else:
             self.qp = AxisQp(self.model, self.params, self.cond.terminal, rel)
 
@@ -149,6 +149,7 @@ class AxisController:
         xs_c = cond.su @ u_c
         com = (NX * np.arange(n)[:, None] + np.array([0, 3])).reshape(-1)
         big_c = np.kron(np.eye(n), m.c)
+        self._u_star = (np.ascontiguousarray(u_z), u_c)     # U* = u_z z + u_c
         self._next = np.ascontiguousarray(np.vstack([u_z[:NU], xs_z[:NX]]))
         self._next0 = np.concatenate([u_c[:NU], xs_c[:NX]])
         self._pred = np.ascontiguousarray(np.vstack([xs_z[com], big_c @ xs_z]))
@@ -217,6 +218,8 @@ class AxisController:
             u = -self.k_fb @ state + self.k_preview @ yref
             return self._plan_from_lqr(state, u, yref)
         qp = self.qp
+        if isinstance(qp, DaqpAxisQp):
+            return self._step_daqp(state, ref, qp)
         # The closed form is the QP's exact optimum whenever it violates no bound (all KKT
         # multipliers zero), so the solver only runs when a bound would bind. While a bound
         # binds (the last solve had active constraints) it runs directly from its warm start.
@@ -244,6 +247,32 @@ class AxisController:
         n = self.n
         return pred[:2 * n].reshape(n, 2), pred[2 * n:].reshape(n, 2)
 
+    def _step_daqp(self, state: np.ndarray, ref: AxisReference, qp: DaqpAxisQp) -> AxisPlan:
+        """A tick with DAQP: its bounds centred on the closed form, which is the QP's exact
+        optimum when it meets them all (no solve); otherwise DAQP finds the correction, from its
+        last working set while a bound binds."""
+        z = np.concatenate((state, ref.zmp_ref_m.reshape(-1)))
+        if qp.centre(z, ref) and not self.params.osqp_every_tick:
+            qp.reset()               # next warm start from the closed form, not a stale plan
+            return self._closed_form_plan(z)
+        sol = qp.solve(z)
+        if sol.u is not None:
+            return self._plan(state, sol.u, None, sol.status, sol.iterations, sol.solver_time_s,
+                              None, sol.active_zmp, sol.active_rel_disp)
+        yref = self._stacked_ref(ref.zmp_ref_m)
+        u_free = self._closed_form(state, yref, self._steady_state(yref[-NY:]))
+        return self._plan(state, u_free, None, sol.status, sol.iterations, sol.solver_time_s,
+                          f"daqp {sol.status}: unconstrained closed form applied", 0, 0)
+
+    def _closed_form_plan(self, z: np.ndarray) -> AxisPlan:
+        """The closed form's plan for z = [X_k, zmp_ref], its trajectories made on first use."""
+        out = self._next @ z
+        out += self._next0
+        return AxisPlan(jerk_m_s3=out[:NU], next_state=out[NU:], status="closed-form",
+                        iterations=0, solver_time_s=0.0, fallback=None, active_zmp_bounds=0,
+                        active_rel_disp_bounds=0,
+                        trajectories=functools.partial(self._free_trajectories, z))
+
     def _solve(self, state: np.ndarray, ref: AxisReference, free: bool) -> AxisPlan:
         """A tick the QP solves (``free``: the closed form, passed as the warm start, violates
         a bound), or the closed form with the reason when the solver gives no answer."""
@@ -255,24 +284,40 @@ class AxisController:
             xs = self.cond.rollout(state, u_free)
         sol = self.qp.solve(state, yref, x_ss, ref, self.model.offset, self._dist, u_free, xs)
         if sol.u is not None:
-            return self._plan(sol.u, sol.states, sol.status, sol.iterations, sol.solver_time_s,
-                              None, sol.active_zmp, sol.active_rel_disp)
+            return self._plan(state, sol.u, sol.states, sol.status, sol.iterations,
+                              sol.solver_time_s, None, sol.active_zmp, sol.active_rel_disp)
         if u_free is None:
             u_free = self._closed_form(state, yref, x_ss)
         fallback = f"{self.params.solver} {sol.status}: unconstrained closed form applied"
-        return self._plan(u_free, self.cond.rollout(state, u_free), sol.status, sol.iterations,
-                          sol.solver_time_s, fallback, 0, 0)
+        return self._plan(state, u_free, None, sol.status, sol.iterations, sol.solver_time_s,
+                          fallback, 0, 0)
 
     def _closed_form(self, state: np.ndarray, yref: np.ndarray, x_ss: np.ndarray) -> np.ndarray:
         """U* = −H⁻¹ g, the unconstrained optimum (precomputed gains)."""
         return -(self.k_x @ state + self.k_r @ yref + self.k_s @ x_ss)
 
-    def _plan(self, u_all, xs, status, iters, t_s, fallback, act_zmp, act_rel) -> AxisPlan:
+    def _plan(self, state, u_all, xs, status, iters, t_s, fallback, act_zmp, act_rel) -> AxisPlan:
+        """A tick's plan from the stacked jerks and, if the solver gave them, the predicted
+        states (N, 6); without them X_{k+1} = A X_k + B u_0 and the horizon is rolled out on
+        first use."""
+        if xs is None:
+            next_state = self.model.a @ state
+            next_state += self.model.b @ u_all[:NU]
+            trajectories = functools.partial(self._rollout_trajectories, state.copy(), u_all)
+        else:
+            next_state = xs[0].copy()
+            trajectories = _given(self._trajectories(xs))
         return AxisPlan(
-            jerk_m_s3=u_all[:NU].copy(), next_state=xs[0].copy(),
+            jerk_m_s3=u_all[:NU].copy(), next_state=next_state,
             status=status, iterations=iters, solver_time_s=t_s, fallback=fallback,
-            active_zmp_bounds=act_zmp, active_rel_disp_bounds=act_rel,
-            trajectories=_given((xs[:, [0, 3]].copy(), xs @ self.model.c.T + self.model.offset)))
+            active_zmp_bounds=act_zmp, active_rel_disp_bounds=act_rel, trajectories=trajectories)
+
+    def _rollout_trajectories(self, state, u_all) -> tuple[np.ndarray, np.ndarray]:
+        return self._trajectories(self.cond.rollout(state, u_all))
+
+    def _trajectories(self, xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Predicted CoMs and physical ZMPs (N, 2) of predicted states xs (N, 6)."""
+        return xs[:, [0, 3]].copy(), xs @ self.model.c.T + self.model.offset
 
     def _plan_from_lqr(self, state, u, yref) -> AxisPlan:
         xs = (self._phi_x @ state + self._phi_r @ yref).reshape(self.n, NX)

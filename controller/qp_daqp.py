@@ -1,5 +1,6 @@
 """The constrained MPC of one axis as a DAQP problem: the condensed QP of eq. 18, built once,
-updated per tick, its working set warm-started (``MpcParams.solver = "daqp"``, the default).
+its bounds updated per tick, its working set warm-started (``MpcParams.solver = "daqp"``, the
+default).
 
 DAQP (Arnström, Bemporad & Axehill 2022) is a dual active-set method for dense QPs: it solves
 ½ Uᵀ H U + gᵀ U subject to lo ≤ A U ≤ hi exactly on its working set, so its answer is the
@@ -10,10 +11,17 @@ Condensed form. The decision is the stacked jerks U (2N) of eq. 17; H and g = F_
 F_r Y^ref + F_s X_ss are :func:`controller.prediction.condense`'s. The constraint rows are the
 condensed output map: the predicted shifted ZMPs p̃_{k+j} = Y_x X_k + Y_u U inside the support
 polygon minus the offset (eq. 10), and Δx_c + L = c2 − c1 inside [L + e⁻, L + e⁺] (eq. 20,
-x axis only, softened: below). A (≤ (3N + 2) × (2N + 2)) and H are fixed per parameter set; a tick
-changes g and the bounds.
+x axis only, softened: below). A (≤ (3N + 2) × (2N + 2)) and H are fixed per parameter set.
 
-Diagonal scaling, as in the OSQP form (:mod:`controller.qp`): the solver's variable is ũ = T u
+Centred on the closed form. The unconstrained optimum U* = −H⁻¹ g (the closed form the
+controller has anyway) is affine in z = [X_k, zmp_ref] (eq. 10, 16), and so are its bounded
+outputs y* = Y_x X_k + Y_u U*. The solver's variable is the correction δ = U − U*: the cost is
+½ δᵀ H δ (+ a constant) and the bounds are the bounds minus y*. So a tick changes only the
+bounds, one product on z makes them, and DAQP, set up with no linear term, updates them without
+its O(N²) transform of g (3 instead of ~45 µs at N = 72). The same lo ≤ 0 ≤ hi test says
+whether the closed form is feasible, i.e. the QP's exact optimum (all multipliers zero).
+
+Diagonal scaling, as in the OSQP form (:mod:`controller.qp`): the solver's variable is δ̃ = T δ
 (m/s², the acceleration change per step) and the cost is normalised to a unit largest Hessian
 diagonal, so H̃ has entries of order one instead of 1e-6 … 1e-3 and DAQP's dual tolerances mean
 the same thing for every weight set. Rows stay in metres: ``daqp_primal_tol_m`` is then a
@@ -23,18 +31,22 @@ Eq. 20 as an exact-penalty soft constraint. A hard eq. 20 can leave the QP infea
 ticks that applied the closed form (an over-budget solve), Δx_c may be where no jerk keeps it
 inside the bound at k+1 while the ZMPs stay in their polygons, and every later tick falls back.
 So the eq. 20 rows carry two slacks σ⁺, σ⁻ ≥ 0 (m), one per side for the whole horizon:
-e⁻ − σ⁻ ≤ Δx_c ≤ e⁺ + σ⁺, priced ``REL_DISP_PENALTY`` (ρ) per metre in the cost (plus ½σ²,
-which keeps the Hessian positive definite). ρ is far above any multiplier of the hard bound
-(≤ 0.013 on the bench walk, in the normalised cost), so whenever the bound can be kept the
-slacks are zero and the answer is the hard QP's (the exact-penalty property); when it cannot,
-the plan brings Δx_c back as fast as the ZMP bounds allow instead of giving up.
+e⁻ − σ⁻ ≤ Δx_c ≤ e⁺ + σ⁺, priced ``REL_DISP_PENALTY`` (ρ) per metre in the cost, plus ½ρσ²
+(which keeps the Hessian positive definite, and changes nothing at σ = 0). ρ is far above any
+multiplier of the hard bound (≤ 0.013 on the bench walk, in the normalised cost), so whenever
+the bound can be kept the slacks are zero and the answer is the hard QP's (the exact-penalty
+property); when it cannot, the plan brings Δx_c back as fast as the ZMP bounds allow instead of
+giving up. Centred like U, the slacks' variables are σ + 1 m (their unconstrained optimum is
+−ρ/ρ = −1 m), bounded below by 1 m: of order one, so the eq. 20 rows, which add σ⁻ − σ⁺, lose
+nothing to round-off (with a unit quadratic weight the centre would be −ρ, and Δx_c would be
+kept only to ~ρ·1e-16 m).
 
-Warm start. DAQP keeps its working set when only g and the bounds are updated. On the bench walk
+Warm start. DAQP keeps its working set when only the bounds are updated. On the bench walk
 (N = 72, ±3 cm eq. 20 bound, x axis) that takes a median of 1 iteration per constrained tick,
 against 18 with the working set shifted by one step and 29 from an empty one: the binding rows
 sit at fixed horizon positions (the steps where Δx_c rests on its bound, and the last step),
 not at fixed times. After a tick the closed form solved (no bound binds), or a failed solve, the
-next solve starts from the empty working set.
+next solve starts from a working set of only the slacks' bounds.
 """
 
 from __future__ import annotations
@@ -52,54 +64,65 @@ from controller.qp import BoundedAxisQp, QpSolution
 
 _INF = 1e30            # DAQP's infinity (DAQP_INF): such a bound is never activated
 REL_DISP_PENALTY = 1e4  # ρ of the eq. 20 slacks, per metre of the normalised cost
+_SLACK_CENTRE_M = 1.0   # −(the slacks' unconstrained optimum): ρ / ρ
+_ACTIVE_LOWER = 3       # DAQP sense bits ACTIVE | LOWER: start with the row on its lower bound
+_FEASIBLE_TOL_M = 1e-9  # the closed form is the optimum when it violates no bound by more
 _STATUS = {1: "solved", 2: "solved", -1: "infeasible", -2: "cycling", -3: "unbounded",
            -4: "iteration limit", -5: "nonconvex", -6: "overdetermined initial working set",
            -7: "time limit"}
 
 
 class DaqpAxisQp(BoundedAxisQp):
-    """The condensed QP of one axis in a DAQP workspace (built once per parameter set)."""
+    """The condensed QP of one axis in a DAQP workspace (built once per parameter set), centred
+    on the closed form ``u_star`` = (U_z, U_c): U* = U_z z + U_c for z = [X_k, zmp_ref (2N)]."""
 
     def __init__(self, model: AxisModel, params: MpcParams, cond: Condensed,
-                 constrain_rel_disp: bool):
+                 constrain_rel_disp: bool, u_star: tuple[np.ndarray, np.ndarray]):
         super().__init__(model, params, constrain_rel_disp)
         n = self.n
         self.cond = cond
-        self.u_scale = 1.0 / model.a[0, 1]             # u = u_scale · ũ (1/T)
+        self.u_scale = s = 1.0 / model.a[0, 1]          # u = u_scale · ũ (1/T)
         zmp_rows = [j * NY + i for j in range(n) for i in range(2)] if self._zmp else []
         rel_rows = [j * NY + 2 for j in range(n)] if self._rel else []
         rows = np.array(zmp_rows + rel_rows, dtype=int)
         self._nz = nz = len(zmp_rows)
-        self._nr = nr = len(rel_rows)
-        self._ns = ns = 2 if nr else 0                              # σ⁺, σ⁻ (m)
-        self.m = nz + nr + ns
+        self._nb = nb = nz + len(rel_rows)                     # rows with a bound of their own
+        ns = 2 if rel_rows else 0                              # σ⁺, σ⁻ (m)
+        self.m = m = nb + ns
         nu = NU * n
-        h = cond.h * self.u_scale ** 2
-        self.cost_scale = 1.0 / float(np.max(np.diag(h)))
-        self.h = np.eye(nu + ns)
-        self.h[:nu, :nu] = h * self.cost_scale
-        # rows on [ũ, σ⁺, σ⁻]: the ZMPs, Δx_c + L − σ⁺ + σ⁻ (eq. 20), σ⁺ ≥ 0, σ⁻ ≥ 0
-        self.a = np.zeros((self.m, nu + ns))
-        self.a[:nz + nr, :nu] = cond.yu[rows] * self.u_scale
+        h = cond.h * s ** 2
+        self.h = np.eye(nu + ns) * REL_DISP_PENALTY                # the slacks' ½ρσ²
+        self.h[:nu, :nu] = h / float(np.max(np.diag(h)))
+        # rows on [δ̃, σ⁺ + 1, σ⁻ + 1] (m): the ZMPs, Δx_c + L − σ⁺ + σ⁻ (eq. 20), σ⁺ ≥ 0, σ⁻ ≥ 0
+        self.a = np.zeros((m, nu + ns))
+        self.a[:nb, :nu] = cond.yu[rows] * s
         if ns:
-            self.a[nz:nz + nr, nu] = -1.0
-            self.a[nz:nz + nr, nu + 1] = 1.0
-            self.a[nz + nr:, nu:] = np.eye(ns)
-        self._yx = np.zeros((self.m, cond.yx.shape[1]))           # free response rows
-        self._yx[:nz + nr] = cond.yx[rows]
-        # g̃ = c·T⁻¹·(F_x X + F_r Y^ref + F_s X_ss), one product on [X, Y^ref, X_ss].
-        self._g = np.ascontiguousarray(
-            np.hstack([cond.f_x, cond.f_r, cond.f_s]) * (self.u_scale * self.cost_scale))
-        self._f = np.full(nu + ns, REL_DISP_PENALTY)
-        # Constant parts of the bounds: eq. 20 on c2 − c1 (Δx_c + L) and the ZMP placeholders.
-        self._lo0 = np.full(self.m, -_INF)
-        self._hi0 = np.full(self.m, _INF)
-        self._lo0[nz:nz + nr] = params.rel_disp_min_m + model.distance_m
-        self._hi0[nz:nz + nr] = params.rel_disp_max_m + model.distance_m
-        self._lo0[nz + nr:] = 0.0
+            self.a[nz:nb, nu] = -1.0
+            self.a[nz:nb, nu + 1] = 1.0
+            self.a[nb:, nu:] = np.eye(ns)
+        # The closed form's bounded outputs y* = Y_x X_k + Y_u U* = y_z z + y_c.
+        u_z, u_c = u_star
+        self._u_z, self._u_c = u_z, u_c
+        y_z = cond.yu[rows] @ u_z
+        y_z[:, :cond.yx.shape[1]] += cond.yx[rows]
+        self._y_z = np.ascontiguousarray(y_z)
+        y_c = cond.yu[rows] @ u_c
+        # The bounds minus y*, less the ZMP limits a tick adds: margin and offset (eq. 10) on
+        # the ZMP rows, eq. 20 on c2 − c1 (Δx_c + L).
+        margin = params.zmp_margin_m
+        offset = np.tile(model.offset, n)[:nz]
+        self._lo_c = np.concatenate([margin - offset, np.full(nb - nz, params.rel_disp_min_m
+                                                               + model.distance_m)]) - y_c
+        self._hi_c = np.concatenate([-(margin + offset), np.full(nb - nz, params.rel_disp_max_m
+                                                                  + model.distance_m)]) - y_c
+        self._lo = np.full(m, _SLACK_CENTRE_M)       # the slacks' rows keep theirs: σ + 1 ≥ 1
+        self._hi = np.full(m, _INF)
+        self._y = np.empty(nb)
+        self._sense_cold = np.zeros(m, dtype=np.intc)
+        self._sense_cold[nb:] = _ACTIVE_LOWER         # σ = 0 unless eq. 20 cannot be kept
         self.solver = daqp.Model()
-        flag, _ = self.solver.setup(self.h, self._f.copy(), self.a, self._hi0.copy(),
-                                    self._lo0.copy())
+        flag, _ = self.solver.setup(self.h, None, self.a, self._hi, self._lo,
+                                    self._sense_cold.copy())
         if flag < 0:
             raise ValueError(f"DAQP setup failed (exit flag {flag}): the condensed Hessian is "
                              f"not positive definite for these weights")
@@ -109,7 +132,7 @@ class DaqpAxisQp(BoundedAxisQp):
         self._active = False
 
     def reset(self) -> None:
-        """Start the next solve from the empty working set."""
+        """Start the next solve from the cold working set (the slacks' bounds only)."""
         self._cold = True
         self._active = False
 
@@ -118,37 +141,39 @@ class DaqpAxisQp(BoundedAxisQp):
         """Whether the last solution had a binding bound (its working set is kept)."""
         return self._active
 
-    def bounds(self, state: np.ndarray, ref, offset: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """lo, hi of A ũ this tick: the bounds minus the free response Y_x X_k."""
-        lo, hi = self._lo0.copy(), self._hi0.copy()
-        if self._nz:
-            margin = self.params.zmp_margin_m
-            if ref.zmp_min_m is not None:
-                lo[:self._nz] = (ref.zmp_min_m + (margin - offset)).reshape(-1)
-            if ref.zmp_max_m is not None:
-                hi[:self._nz] = (ref.zmp_max_m - (margin + offset)).reshape(-1)
-        free = self._yx @ state
-        lo -= free
-        hi -= free
-        return lo, hi
+    def closed_form(self, z: np.ndarray) -> np.ndarray:
+        """U* (2N) for z = [X_k, zmp_ref]."""
+        u = self._u_z @ z
+        u += self._u_c
+        return u
 
-    def linear_term(self, state: np.ndarray, yref: np.ndarray, x_ss: np.ndarray) -> np.ndarray:
-        """g̃ of this tick in the solver's scaled variables (and ρ on the slacks)."""
-        f = self._f.copy()
-        f[:self._g.shape[0]] = self._g @ np.concatenate([state, yref, x_ss])
-        return f
+    def centre(self, z: np.ndarray, ref) -> bool:
+        """Set this tick's bounds minus the closed form's outputs (z = [X_k, zmp_ref]); return
+        whether the closed form meets them all (then it is the QP's exact optimum)."""
+        y, nz, nb = self._y, self._nz, self._nb
+        np.dot(self._y_z, z, out=y)
+        lo, hi = self._lo[:nb], self._hi[:nb]
+        np.subtract(self._lo_c, y, out=lo)
+        np.subtract(self._hi_c, y, out=hi)
+        if nz:
+            if ref.zmp_min_m is None:
+                lo[:nz] = -_INF
+            else:
+                lo[:nz] += ref.zmp_min_m.reshape(-1)
+            if ref.zmp_max_m is None:
+                hi[:nz] = _INF
+            else:
+                hi[:nz] += ref.zmp_max_m.reshape(-1)
+        return bool(lo.max() <= _FEASIBLE_TOL_M and hi.min() >= -_FEASIBLE_TOL_M)
 
-    def solve(self, state, yref, x_ss, ref, offset, dist, warm_u=None, warm_x=None) -> QpSolution:
-        """One tick (``dist`` and the warm primal guesses are not needed: the eq. 20 rows are
-        built in and DAQP warm-starts from its working set)."""
+    def solve(self, z: np.ndarray) -> QpSolution:
+        """One tick on the bounds :meth:`centre` set for z; the stacked jerks U* + δ."""
         t0 = time.perf_counter()
-        lo, hi = self.bounds(state, ref, offset)
-        f = self.linear_term(state, yref, x_ss)
         if self._cold:
-            self.solver.update(f=f, bupper=hi, blower=lo, sense=np.zeros(self.m, dtype=np.intc))
+            self.solver.update(bupper=self._hi, blower=self._lo, sense=self._sense_cold.copy())
             self._cold = False
         else:
-            self.solver.update(f=f, bupper=hi, blower=lo)
+            self.solver.update(bupper=self._hi, blower=self._lo)
         x, _, flag, info = self.solver.solve()
         elapsed = time.perf_counter() - t0
         iters = int(info["iterations"])
@@ -156,9 +181,10 @@ class DaqpAxisQp(BoundedAxisQp):
         if flag not in (1, 2) or not math.isfinite(float(x.sum())):
             self.reset()
             return QpSolution(None, None, status, iters, elapsed, 0, 0)
-        active = np.flatnonzero(info["lam"][:self._nz + self._nr])   # the slacks' rows aside
-        n_zmp = int(np.count_nonzero(active < self._nz))
-        self._active = len(active) > 0
-        u = x[:NU * self.n] * self.u_scale
-        return QpSolution(u, self.cond.rollout(state, u), status, iters, elapsed,
-                          n_zmp, len(active) - n_zmp)
+        lam = info["lam"]
+        n_zmp = int(np.count_nonzero(lam[:self._nz]))
+        n_rel = int(np.count_nonzero(lam[self._nz:self._nb]))   # the slacks' rows aside
+        self._active = n_zmp + n_rel > 0
+        u = self.closed_form(z)
+        u += self.u_scale * x[:u.shape[0]]
+        return QpSolution(u, None, status, iters, elapsed, n_zmp, n_rel)
