@@ -61,6 +61,7 @@ from controller.model import NU, AxisModel
 from controller.params import MpcParams
 from controller.prediction import NY, Condensed
 from controller.qp import BoundedAxisQp, QpSolution
+from controller.qp_kernels import centre_bounds
 
 _INF = 1e30            # DAQP's infinity (DAQP_INF): such a bound is never activated
 REL_DISP_PENALTY = 1e4  # ρ of the eq. 20 slacks, per metre of the normalised cost
@@ -105,7 +106,7 @@ class DaqpAxisQp(BoundedAxisQp):
         self._u_z, self._u_c = u_z, u_c
         y_z = cond.yu[rows] @ u_z
         y_z[:, :cond.yx.shape[1]] += cond.yx[rows]
-        self._y_z = np.ascontiguousarray(y_z)
+        self._y_zt = np.ascontiguousarray(y_z.T)                # (len z, rows): see the kernel
         y_c = cond.yu[rows] @ u_c
         # The bounds minus y*, less the ZMP limits a tick adds: margin and offset (eq. 10) on
         # the ZMP rows, eq. 20 on c2 − c1 (Δx_c + L).
@@ -118,6 +119,10 @@ class DaqpAxisQp(BoundedAxisQp):
         self._lo = np.full(m, _SLACK_CENTRE_M)       # the slacks' rows keep theirs: σ + 1 ≥ 1
         self._hi = np.full(m, _INF)
         self._y = np.empty(nb)
+        self._lo_rows, self._hi_rows = self._lo[:nb], self._hi[:nb]   # views the kernel fills
+        # no ZMP bound this tick (or none enabled): rows the kernel leaves at ∓1e30 (none)
+        self._no_min = np.full((nz // 2, 2), -_INF)
+        self._no_max = np.full((nz // 2, 2), _INF)
         self._sense_cold = np.zeros(m, dtype=np.intc)
         self._sense_cold[nb:] = _ACTIVE_LOWER         # σ = 0 unless eq. 20 cannot be kept
         self.solver = daqp.Model()
@@ -150,21 +155,12 @@ class DaqpAxisQp(BoundedAxisQp):
     def centre(self, z: np.ndarray, ref) -> bool:
         """Set this tick's bounds minus the closed form's outputs (z = [X_k, zmp_ref]); return
         whether the closed form meets them all (then it is the QP's exact optimum)."""
-        y, nz, nb = self._y, self._nz, self._nb
-        np.dot(self._y_z, z, out=y)
-        lo, hi = self._lo[:nb], self._hi[:nb]
-        np.subtract(self._lo_c, y, out=lo)
-        np.subtract(self._hi_c, y, out=hi)
-        if nz:
-            if ref.zmp_min_m is None:
-                lo[:nz] = -_INF
-            else:
-                lo[:nz] += ref.zmp_min_m.reshape(-1)
-            if ref.zmp_max_m is None:
-                hi[:nz] = _INF
-            else:
-                hi[:nz] += ref.zmp_max_m.reshape(-1)
-        return bool(lo.max() <= _FEASIBLE_TOL_M and hi.min() >= -_FEASIBLE_TOL_M)
+        nb = self._nb
+        zmin = self._no_min if ref.zmp_min_m is None or not self._nz else ref.zmp_min_m
+        zmax = self._no_max if ref.zmp_max_m is None or not self._nz else ref.zmp_max_m
+        worst = centre_bounds(self._y_zt, z, self._lo_c, self._hi_c, zmin, zmax, self._y,
+                              self._lo_rows, self._hi_rows)
+        return worst <= _FEASIBLE_TOL_M
 
     def solve(self, z: np.ndarray) -> QpSolution:
         """One tick on the bounds :meth:`centre` set for z; the stacked jerks U* + δ."""
