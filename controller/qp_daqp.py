@@ -51,7 +51,6 @@ next solve starts from a working set of only the slacks' bounds.
 
 from __future__ import annotations
 
-import math
 import time
 
 import daqp
@@ -61,7 +60,7 @@ from controller.model import NU, AxisModel
 from controller.params import MpcParams
 from controller.prediction import NY, Condensed
 from controller.qp import BoundedAxisQp, QpSolution
-from controller.qp_kernels import centre_bounds
+from controller.qp_kernels import centre_bounds, corrected_jerks
 
 _INF = 1e30            # DAQP's infinity (DAQP_INF): such a bound is never activated
 REL_DISP_PENALTY = 1e4  # ρ of the eq. 20 slacks, per metre of the normalised cost
@@ -103,7 +102,7 @@ class DaqpAxisQp(BoundedAxisQp):
             self.a[nb:, nu:] = np.eye(ns)
         # The closed form's bounded outputs y* = Y_x X_k + Y_u U* = y_z z + y_c.
         u_z, u_c = u_star
-        self._u_z, self._u_c = u_z, u_c
+        self._u_zt, self._u_c = np.ascontiguousarray(u_z.T), np.ascontiguousarray(u_c)
         y_z = cond.yu[rows] @ u_z
         y_z[:, :cond.yx.shape[1]] += cond.yx[rows]
         self._y_zt = np.ascontiguousarray(y_z.T)                # (len z, rows): see the kernel
@@ -146,16 +145,9 @@ class DaqpAxisQp(BoundedAxisQp):
         """Whether the last solution had a binding bound (its working set is kept)."""
         return self._active
 
-    def closed_form(self, z: np.ndarray) -> np.ndarray:
-        """U* (2N) for z = [X_k, zmp_ref]."""
-        u = self._u_z @ z
-        u += self._u_c
-        return u
-
     def centre(self, z: np.ndarray, ref) -> bool:
         """Set this tick's bounds minus the closed form's outputs (z = [X_k, zmp_ref]); return
         whether the closed form meets them all (then it is the QP's exact optimum)."""
-        nb = self._nb
         zmin = self._no_min if ref.zmp_min_m is None or not self._nz else ref.zmp_min_m
         zmax = self._no_max if ref.zmp_max_m is None or not self._nz else ref.zmp_max_m
         worst = centre_bounds(self._y_zt, z, self._lo_c, self._hi_c, zmin, zmax, self._y,
@@ -174,13 +166,14 @@ class DaqpAxisQp(BoundedAxisQp):
         elapsed = time.perf_counter() - t0
         iters = int(info["iterations"])
         status = _STATUS.get(flag, f"exit flag {flag}")
-        if flag not in (1, 2) or not math.isfinite(float(x.sum())):
+        if flag not in (1, 2):
             self.reset()
             return QpSolution(None, None, status, iters, elapsed, 0, 0)
-        lam = info["lam"]
-        n_zmp = int(np.count_nonzero(lam[:self._nz]))
-        n_rel = int(np.count_nonzero(lam[self._nz:self._nb]))   # the slacks' rows aside
+        u = np.empty(self._u_c.shape[0])
+        n_zmp, n_rel, finite = corrected_jerks(self._u_zt, z, self._u_c, x, self.u_scale,
+                                               info["lam"], self._nz, self._nb, u)
+        if not finite:
+            self.reset()
+            return QpSolution(None, None, status, iters, elapsed, 0, 0)
         self._active = n_zmp + n_rel > 0
-        u = self.closed_form(z)
-        u += self.u_scale * x[:u.shape[0]]
         return QpSolution(u, None, status, iters, elapsed, n_zmp, n_rel)

@@ -1,11 +1,14 @@
-"""Compiled (numba) kernel of the DAQP tick (:mod:`controller.qp_daqp`): the bounds centred on
-the closed form, in one pass instead of a dozen small numpy calls (~20 → ~6 µs at N = 72).
+"""Compiled (numba) kernels of the DAQP tick (:mod:`controller.qp_daqp`): the bounds centred on
+the closed form before the solve, and the jerks from DAQP's answer after it, each one pass
+instead of a dozen small numpy calls (~21 → ~8 µs per axis for the bounds at N = 72).
 
 Nothing here checks its inputs: :class:`controller.qp_daqp.DaqpAxisQp` builds and owns them.
-Compiled once at import for its one signature (cached on disk).
+Each is compiled once at import for its one signature (cached on disk).
 """
 
 from __future__ import annotations
+
+import math
 
 import numba as nb
 
@@ -39,3 +42,36 @@ def centre_bounds(y_zt, z, lo_c, hi_c, zmp_min, zmp_max, y, lo, hi):
         hi[i] = hi_i
         worst = max(worst, lo_i, -hi_i)
     return worst
+
+
+_SIG_JERKS = nb.types.Tuple((nb.int64, nb.int64, nb.boolean))(
+    nb.float64[:, ::1], nb.float64[::1], nb.float64[::1], nb.float64[::1], nb.float64,
+    nb.float64[::1], nb.int64, nb.int64, nb.float64[::1])
+
+
+@nb.njit(_SIG_JERKS, cache=True, nogil=True)
+def corrected_jerks(u_zt, z, u_c, x, u_scale, lam, nz, nb_rows, u):
+    """DAQP's answer as the tick's stacked jerks, in place: u = U* + u_scale · δ̃ with
+    U* = u_ztᵀ z + u_c (the closed form; ``u_zt`` is its map transposed) and δ̃ the first
+    len(u) entries of ``x``. Returns (binding ZMP rows, binding eq. 20 rows — the rows in
+    ``lam`` below ``nz``, then up to ``nb_rows`` — and whether every jerk is finite)."""
+    nu = u.shape[0]
+    for i in range(nu):
+        u[i] = u_c[i] + u_scale * x[i]
+    for j in range(z.shape[0]):
+        zj = z[j]
+        for i in range(nu):
+            u[i] += u_zt[j, i] * zj
+    finite = True
+    for i in range(nu):
+        if not math.isfinite(u[i]):
+            finite = False
+    n_zmp = 0
+    n_rel = 0
+    for i in range(nb_rows):
+        if lam[i] != 0.0:
+            if i < nz:
+                n_zmp += 1
+            else:
+                n_rel += 1
+    return n_zmp, n_rel, finite

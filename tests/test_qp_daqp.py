@@ -10,7 +10,10 @@ import pytest
 from test_mpc import bench_spec, constrained_ticks
 
 from controller.model import AXES
+from controller.qp import bound_violation_m
 from controller.qp_daqp import DaqpAxisQp
+from controller.qp_kernels import corrected_jerks
+from controller.qp_reference import ReferenceSolver
 
 
 @pytest.mark.parametrize("drop", [None, "zmp_min_m", "zmp_max_m"])
@@ -53,6 +56,7 @@ def test_centred_bounds_are_the_bounds_minus_the_closed_forms_outputs(drop):
 def test_a_solved_tick_is_the_rollout_of_its_jerks():
     spec = bench_spec()
     ctrl, ticks = constrained_ticks(spec, every=11)
+    reference = ReferenceSolver(ctrl.axes["x"])
     solved = 0
     for state, refs, res in ticks:
         plan = res.axes["x"]
@@ -72,4 +76,23 @@ def test_a_solved_tick_is_the_rollout_of_its_jerks():
         np.testing.assert_allclose(again.predicted_com_m, xs[:, [0, 3]], rtol=0, atol=1e-12)
         np.testing.assert_allclose(again.predicted_zmp_m, xs @ c.model.c.T + c.model.offset,
                                    rtol=0, atol=1e-12)
+        rel = again.predicted_com_m[:, 1] - again.predicted_com_m[:, 0] - c._dist
+        assert bound_violation_m(again.predicted_zmp_m, rel, refs["x"], spec.mpc) <= 1e-8
+        np.testing.assert_allclose(sol.u[:2], reference.u0(state["x"], refs["x"]), rtol=0,
+                                   atol=1e-3)
     assert solved >= 10
+
+
+def test_corrected_jerks_kernel_equals_numpy(rng):
+    nz, nb, nu, nzv = 6, 9, 8, 5
+    u_z, z, u_c = rng.normal(size=(nu, nzv)), rng.normal(size=nzv), rng.normal(size=nu)
+    x = rng.normal(size=nu + 2)
+    lam = np.zeros(nb + 2)
+    lam[[1, 4, 7, 10]] = [0.3, -1e-12, 2.0, 5.0]          # two ZMP rows, one eq. 20, one slack
+    u = np.empty(nu)
+    n_zmp, n_rel, finite = corrected_jerks(np.ascontiguousarray(u_z.T), z, u_c, x, 60.0, lam,
+                                           nz, nb, u)
+    np.testing.assert_allclose(u, u_z @ z + u_c + 60.0 * x[:nu], rtol=1e-12, atol=1e-12)
+    assert (n_zmp, n_rel, finite) == (2, 1, True)
+    x[3] = np.nan
+    assert not corrected_jerks(np.ascontiguousarray(u_z.T), z, u_c, x, 60.0, lam, nz, nb, u)[2]
