@@ -41,6 +41,12 @@ giving up. Centred like U, the slacks' variables are σ + 1 m (their unconstrain
 nothing to round-off (with a unit quadratic weight the centre would be −ρ, and Δx_c would be
 kept only to ~ρ·1e-16 m).
 
+The relaxation first. With both kinds of bound on (x axis), a tick first solves the QP without
+the ZMP rows (a third of the rows DAQP checks each iteration: 18 iterations took ~95 instead of
+~200 µs) and keeps that answer when it meets the ZMP bounds too, to ``daqp_primal_tol_m``: a
+relaxation's optimum that is feasible is the full QP's optimum. Otherwise, and on the ticks
+after one where a ZMP row bound, the full QP is solved (within what is left of the budget).
+
 Warm start. DAQP keeps its working set when only the bounds are updated. On the bench walk
 (N = 72, ±3 cm eq. 20 bound, x axis) that takes a median of 1 iteration per constrained tick,
 against 18 with the working set shifted by one step and 29 from an empty one: the binding rows
@@ -60,7 +66,7 @@ from controller.model import NU, AxisModel
 from controller.params import MpcParams
 from controller.prediction import NY, Condensed
 from controller.qp import BoundedAxisQp, QpSolution
-from controller.qp_kernels import centre_bounds, corrected_jerks
+from controller.qp_kernels import centre_bounds, corrected_jerks, rows_within
 
 _INF = 1e30            # DAQP's infinity (DAQP_INF): such a bound is never activated
 REL_DISP_PENALTY = 1e4  # ρ of the eq. 20 slacks, per metre of the normalised cost
@@ -122,23 +128,27 @@ class DaqpAxisQp(BoundedAxisQp):
         # no ZMP bound this tick (or none enabled): rows the kernel leaves at ∓1e30 (none)
         self._no_min = np.full((nz // 2, 2), -_INF)
         self._no_max = np.full((nz // 2, 2), _INF)
-        self._sense_cold = np.zeros(m, dtype=np.intc)
-        self._sense_cold[nb:] = _ACTIVE_LOWER         # σ = 0 unless eq. 20 cannot be kept
-        self.solver = daqp.Model()
-        flag, _ = self.solver.setup(self.h, None, self.a, self._hi, self._lo,
-                                    self._sense_cold.copy())
-        if flag < 0:
-            raise ValueError(f"DAQP setup failed (exit flag {flag}): the condensed Hessian is "
-                             f"not positive definite for these weights")
-        self.solver.settings = {"iter_limit": params.max_iter, "time_limit": params.time_limit_s,
-                                "primal_tol": params.daqp_primal_tol_m}
-        self._cold = True
-        self._active = False
+        sense = np.zeros(m, dtype=np.intc)
+        sense[nb:] = _ACTIVE_LOWER                    # σ = 0 unless eq. 20 cannot be kept
+        self._full = _Workspace(self.h, self.a, self._lo, self._hi, sense, params)
+        # The relaxation without the ZMP rows (x axis, both kinds of bound on): solved first;
+        # when its answer keeps the ZMP bounds too it is the full QP's optimum (a relaxation's
+        # optimum that is feasible), at a third of the rows for DAQP to check per iteration.
+        self._relaxed = None
+        if nz and nb > nz:
+            self._relaxed = _Workspace(self.h, self.a[nz:], self._lo[nz:], self._hi[nz:],
+                                       sense[nz:], params)
+            self._a_zmp_t = np.ascontiguousarray(self.a[:nz, :nu].T)    # see rows_within
+        self._primal_tol_m = params.daqp_primal_tol_m
+        self._time_limit_s = params.time_limit_s
+        self._active = self._zmp_binding = False
 
     def reset(self) -> None:
         """Start the next solve from the cold working set (the slacks' bounds only)."""
-        self._cold = True
-        self._active = False
+        self._full.cold = True
+        if self._relaxed is not None:
+            self._relaxed.cold = True
+        self._active = self._zmp_binding = False
 
     @property
     def was_active(self) -> bool:
@@ -157,23 +167,62 @@ class DaqpAxisQp(BoundedAxisQp):
     def solve(self, z: np.ndarray) -> QpSolution:
         """One tick on the bounds :meth:`centre` set for z; the stacked jerks U* + δ."""
         t0 = time.perf_counter()
-        if self._cold:
-            self.solver.update(bupper=self._hi, blower=self._lo, sense=self._sense_cold.copy())
-            self._cold = False
-        else:
-            self.solver.update(bupper=self._hi, blower=self._lo)
-        x, _, flag, info = self.solver.solve()
+        nz, iters = self._nz, 0
+        if self._relaxed is not None and not self._zmp_binding:
+            x, flag, lam, iters = self._relaxed.solve()
+            if flag in (1, 2) and self._zmp_rows_hold(x):
+                return self._solution(z, x, flag, lam, 0, self._nb - nz, iters, t0)
+            self._full.solver.settings = {      # what is left of the tick's budget
+                "time_limit": max(self._time_limit_s - (time.perf_counter() - t0), 1e-6)}
+        x, flag, lam, more = self._full.solve()
+        return self._solution(z, x, flag, lam, nz, self._nb, iters + more, t0)
+
+    def _zmp_rows_hold(self, x: np.ndarray) -> bool:
+        """Whether the relaxation's answer keeps the ZMP bounds (to DAQP's own tolerance)."""
+        nz = self._nz
+        return rows_within(self._a_zmp_t, x, self._lo[:nz], self._hi[:nz], self._primal_tol_m,
+                           self._y[:nz])
+
+    def _solution(self, z, x, flag, lam, nz, nb, iters, t0) -> QpSolution:
+        """U* + δ from DAQP's answer, or no jerks (and a cold start next) when it failed."""
         elapsed = time.perf_counter() - t0
-        iters = int(info["iterations"])
-        status = _STATUS.get(flag, f"exit flag {flag}")
-        if flag not in (1, 2):
-            self.reset()
-            return QpSolution(None, None, status, iters, elapsed, 0, 0)
+        status = _STATUS.get(flag) or f"exit flag {flag}"
         u = np.empty(self._u_c.shape[0])
-        n_zmp, n_rel, finite = corrected_jerks(self._u_zt, z, self._u_c, x, self.u_scale,
-                                               info["lam"], self._nz, self._nb, u)
+        n_zmp = n_rel = 0
+        finite = flag in (1, 2)
+        if finite:
+            n_zmp, n_rel, finite = corrected_jerks(self._u_zt, z, self._u_c, x, self.u_scale,
+                                                   lam, nz, nb, u)
         if not finite:
             self.reset()
             return QpSolution(None, None, status, iters, elapsed, 0, 0)
         self._active = n_zmp + n_rel > 0
+        self._zmp_binding = n_zmp > 0         # then the next tick goes to the full QP directly
         return QpSolution(u, None, status, iters, elapsed, n_zmp, n_rel)
+
+
+class _Workspace:
+    """One DAQP model of the centred QP (rows ``a`` with bounds ``lo``, ``hi``: views that
+    :meth:`DaqpAxisQp.centre` fills), and whether its next solve starts cold (``sense``)."""
+
+    def __init__(self, h, a, lo, hi, sense, params: MpcParams):
+        self.lo, self.hi, self.sense = lo, hi, sense
+        self.solver = daqp.Model()
+        flag, _ = self.solver.setup(h, None, np.ascontiguousarray(a), hi, lo, sense.copy())
+        if flag < 0:
+            raise ValueError(f"DAQP setup failed (exit flag {flag}): the condensed Hessian is "
+                             f"not positive definite for these weights")
+        self.settings = {"iter_limit": params.max_iter, "time_limit": params.time_limit_s,
+                         "primal_tol": params.daqp_primal_tol_m}
+        self.solver.settings = self.settings
+        self.cold = True
+
+    def solve(self) -> tuple[np.ndarray, int, np.ndarray, int]:
+        """(x, exit flag, multipliers, iterations) on the current bounds."""
+        if self.cold:
+            self.solver.update(bupper=self.hi, blower=self.lo, sense=self.sense.copy())
+            self.cold = False
+        else:
+            self.solver.update(bupper=self.hi, blower=self.lo)
+        x, _, flag, info = self.solver.solve()
+        return x, flag, info["lam"], int(info["iterations"])

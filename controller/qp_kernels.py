@@ -1,6 +1,7 @@
 """Compiled (numba) kernels of the DAQP tick (:mod:`controller.qp_daqp`): the bounds centred on
-the closed form before the solve, and the jerks from DAQP's answer after it, each one pass
-instead of a dozen small numpy calls (~21 → ~8 µs per axis for the bounds at N = 72).
+the closed form before the solve, the ZMP rows checked on the relaxation's answer, and the jerks
+from DAQP's answer after it, each one pass instead of a handful to a dozen small numpy calls
+(~21 → ~8 µs per axis for the bounds at N = 72).
 
 Nothing here checks its inputs: :class:`controller.qp_daqp.DaqpAxisQp` builds and owns them.
 Each is compiled once at import for its one signature (cached on disk).
@@ -75,3 +76,24 @@ def corrected_jerks(u_zt, z, u_c, x, u_scale, lam, nz, nb_rows, u):
             else:
                 n_rel += 1
     return n_zmp, n_rel, finite
+
+
+_SIG_ROWS = nb.boolean(nb.float64[:, ::1], nb.float64[::1], nb.float64[::1], nb.float64[::1],
+                       nb.float64, nb.float64[::1])
+
+
+@nb.njit(_SIG_ROWS, cache=True, nogil=True)
+def rows_within(a_t, x, lo, hi, tol, r):
+    """Whether lo − tol ≤ A x ≤ hi + tol for A = ``a_t``ᵀ (rows, len ≤ len x): the ZMP rows
+    checked on a relaxation's answer. ``r`` (rows) is scratch."""
+    rows = lo.shape[0]
+    for i in range(rows):
+        r[i] = 0.0
+    for j in range(a_t.shape[0]):      # column by column, as centre_bounds
+        xj = x[j]
+        for i in range(rows):
+            r[i] += a_t[j, i] * xj
+    for i in range(rows):
+        if r[i] < lo[i] - tol or r[i] > hi[i] + tol:
+            return False
+    return True

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from test_mpc import bench_spec, constrained_ticks
 
+from controller import scenarios
 from controller.model import AXES
 from controller.qp import bound_violation_m
 from controller.qp_daqp import DaqpAxisQp
@@ -96,3 +97,43 @@ def test_corrected_jerks_kernel_equals_numpy(rng):
     assert (n_zmp, n_rel, finite) == (2, 1, True)
     x[3] = np.nan
     assert not corrected_jerks(np.ascontiguousarray(u_z.T), z, u_c, x, 60.0, lam, nz, nb, u)[2]
+
+
+def test_the_relaxation_without_zmp_rows_is_the_full_qps_optimum():
+    """x axis: DAQP first solves without the ZMP rows and keeps that answer only when it meets
+    them too. On the bench walk it always does, and equals the full QP's answer; after a 10 cm
+    slip with both bounds on it does not, the full QP is solved, and the ZMPs stay inside."""
+    spec = bench_spec()
+    ctrl, ticks = constrained_ticks(spec, every=13)
+    qp = ctrl.axes["x"].qp
+    assert qp._relaxed is not None
+    for state, refs, res in ticks:
+        z = np.concatenate((state["x"], refs["x"].zmp_ref_m.reshape(-1)))
+        qp.centre(z, refs["x"])
+        relaxed = qp.solve(z)
+        qp._zmp_binding = True                 # the full QP, as after a tick a ZMP row bound
+        full = qp.solve(z)
+        np.testing.assert_allclose(relaxed.u, full.u, rtol=0, atol=1e-6)
+        assert relaxed.active_zmp == full.active_zmp == 0
+
+    slip = scenarios.apply_overrides(scenarios.scenario("slip"), {
+        "constrain_zmp": "true", "constrain_rel_disp": "true", "rel_disp_min_m": "-0.03",
+        "rel_disp_max_m": "0.03", "slip_m": "0.1", "time_limit_s": "1.0"})
+    full_solves = []
+    original = DaqpAxisQp._zmp_rows_hold
+
+    def counted(self, x):
+        held = original(self, x)
+        full_solves.append(not held)
+        return held
+
+    DaqpAxisQp._zmp_rows_hold = counted
+    try:
+        res = scenarios.run(slip)
+    finally:
+        DaqpAxisQp._zmp_rows_hold = original
+    assert any(full_solves)                    # the relaxation broke a ZMP bound at least once
+    assert res.metrics["fallbacks"] == 0
+    track = scenarios.reference_track(slip).shifted(1, slip.slip_m, int(2.0 * 60) + 72)
+    z = res.zmp_m[1:]
+    assert np.all(z >= track.zmp_min_m[1:] - 1e-4) and np.all(z <= track.zmp_max_m[1:] + 1e-4)
