@@ -167,13 +167,13 @@ class DaqpAxisQp(BoundedAxisQp):
     def solve(self, z: np.ndarray) -> QpSolution:
         """One tick on the bounds :meth:`centre` set for z; the stacked jerks U* + δ."""
         t0 = time.perf_counter()
-        nz, iters = self._nz, 0
+        nz, iters, budget = self._nz, 0, self._time_limit_s
         if self._relaxed is not None and not self._zmp_binding:
             x, flag, lam, iters = self._relaxed.solve()
             if flag in (1, 2) and self._zmp_rows_hold(x):
                 return self._solution(z, x, flag, lam, 0, self._nb - nz, iters, t0)
-            self._full.solver.settings = {      # what is left of the tick's budget
-                "time_limit": max(self._time_limit_s - (time.perf_counter() - t0), 1e-6)}
+            budget = max(budget - (time.perf_counter() - t0), 1e-6)   # what is left of it
+        self._full.time_limit(budget)
         x, flag, lam, more = self._full.solve()
         return self._solution(z, x, flag, lam, nz, self._nb, iters + more, t0)
 
@@ -212,10 +212,16 @@ class _Workspace:
         if flag < 0:
             raise ValueError(f"DAQP setup failed (exit flag {flag}): the condensed Hessian is "
                              f"not positive definite for these weights")
-        self.settings = {"iter_limit": params.max_iter, "time_limit": params.time_limit_s,
-                         "primal_tol": params.daqp_primal_tol_m}
-        self.solver.settings = self.settings
+        self.solver.settings = {"iter_limit": params.max_iter, "time_limit": params.time_limit_s,
+                                "primal_tol": params.daqp_primal_tol_m}
+        self._limit_s = params.time_limit_s
         self.cold = True
+
+    def time_limit(self, seconds: float) -> None:
+        """The next solves' time budget (s)."""
+        if seconds != self._limit_s:
+            self.solver.settings = {"time_limit": seconds}
+            self._limit_s = seconds
 
     def solve(self) -> tuple[np.ndarray, int, np.ndarray, int]:
         """(x, exit flag, multipliers, iterations) on the current bounds."""
