@@ -46,6 +46,9 @@ the ZMP rows (a third of the rows DAQP checks each iteration: 18 iterations took
 ~200 µs) and keeps that answer when it meets the ZMP bounds too, to ``daqp_primal_tol_m``: a
 relaxation's optimum that is feasible is the full QP's optimum. Otherwise, and on the ticks
 after one where a ZMP row bound, the full QP is solved (within what is left of the budget).
+Having no linear term, the relaxation is solved in the span of its rows (3N/2 + 2 variables
+instead of 2N + 2), since DAQP's work per solve grows with the number of variables (measured
+on the bench walk: a 1-iteration solve ~39 → ~27 µs, an 11–16-iteration one ~65 → ~43 µs).
 
 Warm start. DAQP keeps its working set when only the bounds are updated. On the bench walk
 (N = 72, ±3 cm eq. 20 bound, x axis) that takes a median of 1 iteration per constrained tick,
@@ -61,6 +64,7 @@ import time
 
 import daqp
 import numpy as np
+import scipy.linalg
 
 from controller.model import NU, AxisModel
 from controller.params import MpcParams
@@ -134,11 +138,17 @@ class DaqpAxisQp(BoundedAxisQp):
         # The relaxation without the ZMP rows (x axis, both kinds of bound on): solved first;
         # when its answer keeps the ZMP bounds too it is the full QP's optimum (a relaxation's
         # optimum that is feasible), at a third of the rows for DAQP to check per iteration.
+        # It has no linear term, so in w with x = R⁻¹ Q w (H = RᵀR, (A_r R⁻¹)ᵀ = Q L, Q
+        # orthonormal) it is ½‖w‖² subject to lo ≤ Lᵀ w ≤ hi: the same rows and multipliers
+        # on 3N/2 + 2 variables instead of 2N + 2 (the optimum's R x lies in the rows' span).
         self._relaxed = None
         if nz and nb > nz:
-            self._relaxed = _Workspace(self.h, self.a[nz:], self._lo[nz:], self._hi[nz:],
-                                       sense[nz:], params)
-            self._a_zmp_t = np.ascontiguousarray(self.a[:nz, :nu].T)    # see rows_within
+            r = np.linalg.cholesky(self.h).T
+            q, l_up = np.linalg.qr(scipy.linalg.solve_triangular(r, self.a[nz:].T, trans="T"))
+            self._lift = np.ascontiguousarray(scipy.linalg.solve_triangular(r, q))  # x = lift w
+            self._relaxed = _Workspace(np.eye(q.shape[1]), l_up.T, self._lo[nz:],
+                                       self._hi[nz:], sense[nz:], params)
+            self._a_zmp_t = np.ascontiguousarray((self.a[:nz] @ self._lift).T)  # rows_within
         self._primal_tol_m = params.daqp_primal_tol_m
         self._time_limit_s = params.time_limit_s
         self._active = self._zmp_binding = False
@@ -169,18 +179,18 @@ class DaqpAxisQp(BoundedAxisQp):
         t0 = time.perf_counter()
         nz, iters, budget = self._nz, 0, self._time_limit_s
         if self._relaxed is not None and not self._zmp_binding:
-            x, flag, lam, iters = self._relaxed.solve()
-            if flag in (1, 2) and self._zmp_rows_hold(x):
-                return self._solution(z, x, flag, lam, 0, self._nb - nz, iters, t0)
+            w, flag, lam, iters = self._relaxed.solve()
+            if flag in (1, 2) and self._zmp_rows_hold(w):
+                return self._solution(z, self._lift @ w, flag, lam, 0, self._nb - nz, iters, t0)
             budget = max(budget - (time.perf_counter() - t0), 1e-6)   # what is left of it
         self._full.time_limit(budget)
         x, flag, lam, more = self._full.solve()
         return self._solution(z, x, flag, lam, nz, self._nb, iters + more, t0)
 
-    def _zmp_rows_hold(self, x: np.ndarray) -> bool:
-        """Whether the relaxation's answer keeps the ZMP bounds (to DAQP's own tolerance)."""
+    def _zmp_rows_hold(self, w: np.ndarray) -> bool:
+        """Whether the relaxation's answer w keeps the ZMP bounds (to DAQP's tolerance)."""
         nz = self._nz
-        return rows_within(self._a_zmp_t, x, self._lo[:nz], self._hi[:nz], self._primal_tol_m,
+        return rows_within(self._a_zmp_t, w, self._lo[:nz], self._hi[:nz], self._primal_tol_m,
                            self._y[:nz])
 
     def _solution(self, z, x, flag, lam, nz, nb, iters, t0) -> QpSolution:
