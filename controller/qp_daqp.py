@@ -46,7 +46,7 @@ the ZMP rows (a third of the rows DAQP checks each iteration: 18 iterations took
 ~200 µs) and keeps that answer when it meets the ZMP bounds too, to ``daqp_primal_tol_m``: a
 relaxation's optimum that is feasible is the full QP's optimum. Otherwise, and on the ticks
 after one where a ZMP row bound, the full QP is solved (within what is left of the budget).
-Having no linear term, the relaxation is solved in the span of its rows (3N/2 + 2 variables
+Having no linear term, the relaxation is solved in the span of its rows (N + 2 variables
 instead of 2N + 2), since DAQP's work per solve grows with the number of variables (measured
 on the bench walk: a 1-iteration solve ~39 → ~27 µs, an 11–16-iteration one ~65 → ~43 µs).
 
@@ -140,7 +140,7 @@ class DaqpAxisQp(BoundedAxisQp):
         # optimum that is feasible), at a third of the rows for DAQP to check per iteration.
         # It has no linear term, so in w with x = R⁻¹ Q w (H = RᵀR, (A_r R⁻¹)ᵀ = Q L, Q
         # orthonormal) it is ½‖w‖² subject to lo ≤ Lᵀ w ≤ hi: the same rows and multipliers
-        # on 3N/2 + 2 variables instead of 2N + 2 (the optimum's R x lies in the rows' span).
+        # on N + 2 variables instead of 2N + 2 (the optimum's R x lies in the rows' span).
         self._relaxed = None
         if nz and nb > nz:
             r = np.linalg.cholesky(self.h).T
