@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controller.model import AXES, NU, NX, AxisModel, coupled_zmp_model
+from controller.mpc_kernels import INPUTS_NON_FINITE, X_NON_FINITE, closed_form_pair
 from controller.params import MpcParams, PairParams
 from controller.prediction import NY, augmented_output, condense, output_weights, stage_state_cost
 from controller.qp import AxisQp
@@ -319,6 +320,9 @@ class CentralizedController:
         self.axes = {ax: AxisController(self.models[ax], params) for ax in AXES}
         self._expected: dict[str, np.ndarray] | None = None
         self._offset = {ax: np.zeros(2) for ax in AXES}
+        # both axes apply the closed form and no Fig. 14 offset ever moves the reference
+        self._closed_form_only = (params.controller != "lqr" and not params.zmp_ref_offset_on_error
+                                  and all(c.qp is None for c in self.axes.values()))
 
     @property
     def horizon_steps(self) -> int:
@@ -333,6 +337,10 @@ class CentralizedController:
 
     def step(self, state: dict[str, np.ndarray], ref: dict[str, AxisReference]) -> ControlResult:
         """One tick: ``state[axis]`` (6,) and ``ref[axis]`` for axis in 'x', 'y'."""
+        if self._closed_form_only and _plain_inputs(state, ref, self.params.horizon_steps):
+            result = self._closed_form_step(state, ref)
+            if result is not None:
+                return result
         err = _inputs_error(state, ref, self.params.horizon_steps)
         if err is not None:
             return ControlResult(ok=False, error=err)
@@ -357,6 +365,46 @@ class CentralizedController:
         self._expected = {ax: p.next_state for ax, p in plans.items()}
         # the offsets are replaced, never changed in place: the result can share them
         return ControlResult(ok=True, axes=plans, zmp_ref_offset_m=dict(self._offset))
+
+
+    def _closed_form_step(self, state: dict, ref: dict) -> ControlResult | None:
+        """The tick of :meth:`step` when both axes apply the closed form, in one compiled
+        call that also checks that every input and output is finite (None: the inputs' sum
+        overflows although each array is finite; the general path decides)."""
+        cx, cy = self.axes["x"], self.axes["y"]
+        out, z, status = closed_form_pair(cx._next, cx._next0, cy._next, cy._next0,
+                                          state["x"], ref["x"].zmp_ref_m,
+                                          state["y"], ref["y"].zmp_ref_m)
+        if status == INPUTS_NON_FINITE:
+            err = _first_error(state, ref, self.params.horizon_steps)
+            return None if err is None else ControlResult(ok=False, error=err)
+        if status:
+            ax = "x" if status == X_NON_FINITE else "y"
+            return ControlResult(ok=False, error=f"axis {ax}: solver produced non-finite values")
+        plans = {ax: AxisPlan(jerk_m_s3=out[a, :NU], next_state=out[a, NU:],
+                              status="closed-form", iterations=0, solver_time_s=0.0,
+                              fallback=None, active_zmp_bounds=0, active_rel_disp_bounds=0,
+                              trajectories=functools.partial(c._free_trajectories, z[a]))
+                 for a, (ax, c) in enumerate(((("x", cx), ("y", cy))))}
+        self._expected = {ax: p.next_state for ax, p in plans.items()}
+        return ControlResult(ok=True, axes=plans, zmp_ref_offset_m=dict(self._offset))
+
+
+def _plain_inputs(state: dict, ref: dict, n: int) -> bool:
+    """Whether both axes have a float (6,) state and a float (n, 2) ZMP reference without
+    bounds: what the compiled closed form takes (anything else goes the general way)."""
+    if not (isinstance(state, dict) and isinstance(ref, dict)):
+        return False
+    for ax in AXES:
+        st, r = state.get(ax), ref.get(ax)
+        if (not isinstance(st, np.ndarray) or st.shape != (NX,) or st.dtype != np.float64
+                or not isinstance(r, AxisReference) or r.zmp_min_m is not None
+                or r.zmp_max_m is not None):
+            return False
+        zr = r.zmp_ref_m
+        if not isinstance(zr, np.ndarray) or zr.shape != (n, 2) or zr.dtype != np.float64:
+            return False
+    return True
 
 
 def _inputs_error(state: dict, ref: dict, n: int) -> str | None:

@@ -181,6 +181,8 @@ class LocalPlan:
     status: PlannerStatus
     refusals: tuple[Refusal, ...] = ()
     next_index: int = 0
+    # (command, params, obstacles) of the replan that made a steady walk (see _same_plan)
+    made_by: tuple | None = field(default=None, repr=False, compare=False)
 
 
 # --- geometry ---------------------------------------------------------------------------------
@@ -322,6 +324,9 @@ def replan(plan: LocalPlan, t_s: float, command: Command, params: PlannerParams,
     if not isinstance(command, (GoalCommand, VelocityCommand, StopCommand)):
         raise ValueError(f"unknown command {command!r}")
     t_ds = params.gait.double_support_s
+    if _same_plan(plan, t_s, command, params, adjustment, obstacles, t_ds):
+        return LocalPlan(t_s, plan.start, plan.start_zmp_m, plan.t_ready_s, plan.steps,
+                         plan.status, (), plan.next_index, plan.made_by)
     kept = [s for s in plan.steps if s.t_start_s <= t_s]
     start, start_zmp, t_ready = plan.start, plan.start_zmp_m, plan.t_ready_s
     while kept and kept[0].land_s + t_ds <= t_s and (kept[0].closing or len(kept) > 1):
@@ -381,4 +386,29 @@ def replan(plan: LocalPlan, t_s: float, command: Command, params: PlannerParams,
         status = PlannerStatus.STOPPING
     else:
         status = PlannerStatus.WALKING
-    return LocalPlan(t_s, start, start_zmp, t_ready, steps, status, tuple(refusals), index)
+    steady = (status is PlannerStatus.WALKING and adjustment.is_null and not refusals
+              and not any(s.closing for s in steps))
+    return LocalPlan(t_s, start, start_zmp, t_ready, steps, status, tuple(refusals), index,
+                     (command, params, obstacles) if steady else None)
+
+
+def _same_plan(plan: LocalPlan, t_s: float, command: Command, params: PlannerParams,
+               adjustment: StepAdjustment, obstacles: ObstacleMap, t_ds: float) -> bool:
+    """Whether :func:`replan` at ``t_s`` gives ``plan`` again (but for its time): a steady
+    walk (``plan.made_by``: walking, no closing step, made with no FSM adjustment or
+    refusal), re-planned with the same command, parameters and obstacle map and again no
+    adjustment, where no kept step lands for good (none is dropped) and the last planned
+    step still reaches past the preview. Then every step kept or regenerated is the one the
+    plan holds (the regeneration from a kept step's outcome is the same pure
+    :func:`_make_step` call) and so are the status and the next index: most ticks of a walk
+    skip the regeneration."""
+    made = plan.made_by
+    if made is None or made[0] is not command or made[1] is not params \
+            or made[2] is not obstacles or not adjustment.is_null:
+        return False
+    steps = plan.steps
+    if steps[0].t_start_s > t_s or steps[-1].t_start_s <= t_s:
+        return False                    # nothing kept (the start would be t_s), or all kept
+    if len(steps) > 1 and steps[1].t_start_s <= t_s and steps[0].land_s + t_ds <= t_s:
+        return False                              # the first step leaves the plan
+    return steps[-1].land_s >= t_s + params.preview_s + t_ds

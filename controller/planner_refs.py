@@ -23,6 +23,7 @@ from controller.footsteps import (
     soles_hull,
 )
 from controller.params import check_range
+from controller.ref_kernels import sample_knots
 from controller.planner import SIDES, LocalPlan, PlannerParams, swing_side
 
 
@@ -86,18 +87,14 @@ def zmp_reference(plan: LocalPlan, params: PlannerParams, period_s: float,
     polygons: the ZMP references and support phases a tick needs when the ZMP is not
     constrained (the bounds are ∓inf)."""
     check_range("zmp_reference", "period_s", period_s, 1e-4, 1.0)
-    n = horizon_steps + 1
-    t = plan.t_s + np.arange(n) * period_s
-    ref = np.empty((n, 2, 2))
-    ds = np.empty((n, 2), dtype=bool)
-    for i in (0, 1):
-        knots = _phase_knots(plan, params, plan.t_s + horizon_steps * period_s, i)
-        t0, t1, dbl, _, z0, z1 = zip(*knots)
-        ref[:, i], idx = interpolate_zmp(np.array(t0), np.array(t1), np.array(z0),
-                                         np.array(z1), t, params.gait.zmp_style)
-        ds[:, i] = np.array(dbl)[idx]
-    return ReferenceTrack(period_s, ref, np.full((n, 2, 2), -np.inf),
-                          np.full((n, 2, 2), np.inf), ds)
+    t_end = plan.t_s + horizon_steps * period_s
+    knots = _phase_knots(plan, params, t_end, 0)
+    split = len(knots)
+    knots += _phase_knots(plan, params, t_end, 1)
+    rows = [(t0, t1, dbl, *z0, *z1) for t0, t1, dbl, _, z0, z1 in knots]
+    ref, lo, hi, ds = sample_knots(np.array(rows, dtype=float), split, plan.t_s, period_s,
+                                   horizon_steps + 1, params.gait.zmp_style == "staircase")
+    return ReferenceTrack(period_s, ref, lo, hi, ds)
 
 
 def reference_track(plan: LocalPlan, params: PlannerParams, period_s: float,

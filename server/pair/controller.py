@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from controller import mpc_kernels, ref_kernels
 from controller import planner as lp
 from controller import planner_refs as refs
 from controller.compliance import (
@@ -117,6 +118,11 @@ def _only_landed_steps_left(old: tuple, new: tuple) -> bool:
             and old_steps[j:] == new_steps)
 
 
+def _same_objects(a: tuple, b: tuple) -> bool:
+    """Whether the tuples hold the very same objects, item by item (no array comparison)."""
+    return all(x is y for x, y in zip(a, b))
+
+
 def _turned(plan: lp.LocalPlan) -> bool:
     """Whether the plan's heading is anything but 0 (then the tick runs in the pair frame)."""
     return plan.start.pose[2] != 0.0 or any(st.after.pose[2] != 0.0 for st in plan.steps)
@@ -136,6 +142,8 @@ class PairController:
         self._k_eq = setup.pair.k_eq_n_per_m("x")
         self._steps: tuple = ((), ())        # the plan's steps and their landings (footsteps)
         self.reset(t_s)
+        ref_kernels.warm_up()                 # compiled before the first tick, not in it
+        mpc_kernels.warm_up(setup.mpc.horizon_steps)
 
     @staticmethod
     def build(pair: PairParams, mpc: MpcParams) -> tuple[CentralizedController, StabilityReport]:
@@ -265,10 +273,14 @@ class PairController:
         from now on: the samples are kept."""
         s, plan = self.setup, self.plan
         period = s.pair.sample_period_s
-        key = (plan.start, plan.start_zmp_m.tobytes(), plan.steps, s.mpc.constrain_zmp, n)
         cache = getattr(self, "_ref_cache", None)
+        made_of = (plan.start, plan.start_zmp_m, plan.steps, s.mpc.constrain_zmp, n)
+        if cache is not None and _same_objects(cache[4], made_of):
+            key = cache[0]      # the same objects (a replan that kept the plan): the same key
+        else:
+            key = (plan.start, plan.start_zmp_m.tobytes(), plan.steps, s.mpc.constrain_zmp, n)
         if cache is not None and cache[0] != key and _only_landed_steps_left(cache[0], key):
-            cache = self._ref_cache = (key, *cache[1:])
+            cache = self._ref_cache = (key, *cache[1:4], made_of)
         if cache is not None and cache[0] == key:
             k = int(round((t_s - cache[1]) / period))
             if 0 <= k <= self.REUSE_TICKS:
@@ -282,7 +294,7 @@ class PairController:
         else:       # no polygons on the tick path (they are most of a re-sampling's cost)
             track = refs.zmp_reference(plan, pparams, period, span)
             phases = functools.cache(functools.partial(refs.support_phases, plan, pparams, t_end))
-        self._ref_cache = (key, t_s, phases, track)
+        self._ref_cache = (key, t_s, phases, track, made_of)
         return phases, track, 0
 
     # --- the tick ------------------------------------------------------------------------------
