@@ -324,10 +324,13 @@ def replan(plan: LocalPlan, t_s: float, command: Command, params: PlannerParams,
     if not isinstance(command, (GoalCommand, VelocityCommand, StopCommand)):
         raise ValueError(f"unknown command {command!r}")
     t_ds = params.gait.double_support_s
-    if _same_plan(plan, t_s, command, params, adjustment, obstacles, t_ds):
+    steady = _steady(plan, t_s, command, params, adjustment, obstacles)
+    if steady and _same_plan(plan, t_s, params, t_ds):
         return LocalPlan(t_s, plan.start, plan.start_zmp_m, plan.t_ready_s, plan.steps,
                          plan.status, (), plan.next_index, plan.made_by)
     kept = [s for s in plan.steps if s.t_start_s <= t_s]
+    # a steady walk's planned steps are what their regeneration gives: only add to them
+    future: list[PairStep] = list(plan.steps[len(kept):]) if steady else []
     start, start_zmp, t_ready = plan.start, plan.start_zmp_m, plan.t_ready_s
     while kept and kept[0].land_s + t_ds <= t_s and (kept[0].closing or len(kept) > 1):
         s = kept.pop(0)
@@ -338,13 +341,13 @@ def replan(plan: LocalPlan, t_s: float, command: Command, params: PlannerParams,
             start_zmp = np.array([sole_center(*s.before.feet[i][1 - k], SIDES[1 - k])
                                   for i in (0, 1)
                                   for k in [SIDES.index(swing_side(i, s.side))]])
-    cfg = kept[-1].after if kept else start
-    index = kept[-1].index + 1 if kept else plan.next_index
+    last = future or kept
+    cfg = last[-1].after if last else start
+    index = last[-1].index + 1 if last else plan.next_index
     if cfg.standing:
         t0 = max(t_s, kept[-1].land_s + t_ds if kept else t_ready)
     else:
-        t0 = kept[-1].land_s if kept else t_s
-    future: list[PairStep] = []
+        t0 = last[-1].land_s if last else t_s
     refusals: list[Refusal] = []
     blocked = False
     horizon_end = t_s + params.preview_s + t_ds
@@ -392,23 +395,26 @@ def replan(plan: LocalPlan, t_s: float, command: Command, params: PlannerParams,
                      (command, params, obstacles) if steady else None)
 
 
-def _same_plan(plan: LocalPlan, t_s: float, command: Command, params: PlannerParams,
-               adjustment: StepAdjustment, obstacles: ObstacleMap, t_ds: float) -> bool:
-    """Whether :func:`replan` at ``t_s`` gives ``plan`` again (but for its time): a steady
-    walk (``plan.made_by``: walking, no closing step, made with no FSM adjustment or
-    refusal), re-planned with the same command, parameters and obstacle map and again no
-    adjustment, where no kept step lands for good (none is dropped) and the last planned
-    step still reaches past the preview. Then every step kept or regenerated is the one the
-    plan holds (the regeneration from a kept step's outcome is the same pure
-    :func:`_make_step` call) and so are the status and the next index: most ticks of a walk
-    skip the regeneration."""
+def _steady(plan: LocalPlan, t_s: float, command: Command, params: PlannerParams,
+            adjustment: StepAdjustment, obstacles: ObstacleMap) -> bool:
+    """Whether ``plan`` is a steady walk (``plan.made_by``: walking, no closing step, made
+    with no FSM adjustment or refusal) re-planned at ``t_s`` with the same command, parameters
+    and obstacle map, again with no adjustment, and with its first step begun. Then its
+    planned steps are exactly what :func:`replan` would regenerate (from a kept step's
+    outcome, the same pure :func:`_make_step` calls; no step stands, so no start time moves
+    with ``t_s``): they are kept as they are, and only steps past the last one are made."""
     made = plan.made_by
-    if made is None or made[0] is not command or made[1] is not params \
-            or made[2] is not obstacles or not adjustment.is_null:
-        return False
+    return (made is not None and made[0] is command and made[1] is params
+            and made[2] is obstacles and adjustment.is_null and plan.steps[0].t_start_s <= t_s)
+
+
+def _same_plan(plan: LocalPlan, t_s: float, params: PlannerParams, t_ds: float) -> bool:
+    """Whether a :func:`_steady` plan is its own replan at ``t_s`` (but for its time): no step
+    leaves it (landed for good) and its last step still reaches past the preview; then so are
+    the status and the next index. Most ticks of a walk re-plan nothing."""
     steps = plan.steps
-    if steps[0].t_start_s > t_s or steps[-1].t_start_s <= t_s:
-        return False                    # nothing kept (the start would be t_s), or all kept
+    if steps[-1].t_start_s <= t_s:
+        return False                              # all begun: a step must be added
     if len(steps) > 1 and steps[1].t_start_s <= t_s and steps[0].land_s + t_ds <= t_s:
         return False                              # the first step leaves the plan
     return steps[-1].land_s >= t_s + params.preview_s + t_ds

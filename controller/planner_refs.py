@@ -10,6 +10,9 @@ planned step the feet are taken to close (a safe assumption past the receding ho
 
 from __future__ import annotations
 
+import functools
+import math
+
 import numpy as np
 
 from controller.footsteps import (
@@ -23,8 +26,15 @@ from controller.footsteps import (
     soles_hull,
 )
 from controller.params import check_range
-from controller.ref_kernels import sample_knots
-from controller.planner import SIDES, LocalPlan, PlannerParams, swing_side
+from controller.planner import (
+    SIDES,
+    LocalPlan,
+    PairStep,
+    PlannerParams,
+    PlannerStatus,
+    swing_side,
+)
+from controller.ref_kernels import resample_from, sample_knots
 
 
 def footsteps(plan: LocalPlan) -> tuple[Footstep, ...]:
@@ -40,34 +50,41 @@ def footsteps(plan: LocalPlan) -> tuple[Footstep, ...]:
 
 def _phase_knots(plan: LocalPlan, params: PlannerParams, t_end_s: float, i: int) -> list:
     """Robot ``i``'s support phases from ``plan.t_s`` to at least ``t_end_s`` as tuples
-    (t_start, t_end, double support, soles, zmp_start, zmp_end), ``soles`` the ((ankle x, y,
-    yaw), side) of the touching soles: :func:`support_phases` without making the polygons."""
+    (t_start, t_end, double support, zmp_start x, y, zmp_end x, y, soles), ``soles`` the
+    ((ankle x, y, yaw), side) of the touching soles: :func:`support_phases` without making the
+    polygons. Plain floats (the same ones as :func:`sole_center`'s arrays): a re-sampling
+    tick makes these for every planned step."""
     t_ds = params.gait.double_support_s
-    feet = {s: plan.start.feet[i][k] for k, s in enumerate(SIDES)}
-
-    def both() -> tuple:
-        return (feet["left"], "left"), (feet["right"], "right")
-
-    def mid() -> np.ndarray:
-        return 0.5 * (sole_center(*feet["left"], "left") + sole_center(*feet["right"], "right"))
-
-    zmp, t, knots = plan.start_zmp_m[i], plan.t_s, []
+    left, right = plan.start.feet[i]
+    zx, zy = plan.start_zmp_m[i].tolist()
+    t, knots = plan.t_s, []
     for s in plan.steps:
+        both = ((left, "left"), (right, "right"))
         if s.t_start_s > t:
-            knots.append((t, s.t_start_s, True, both(), zmp, zmp))
+            knots.append((t, s.t_start_s, True, zx, zy, zx, zy, both))
         swing = swing_side(i, s.side)
-        stance = SIDES[1 - SIDES.index(swing)]
-        target = sole_center(*feet[stance], stance)
-        knots.append((s.t_start_s, s.lift_s, True, both(), zmp, target))
-        knots.append((s.lift_s, s.land_s, False, ((feet[stance], stance),), target, target))
-        feet[swing] = s.after.feet[i][SIDES.index(swing)]
-        zmp, t = target, s.land_s
+        stance, sole = (right, "right") if swing == "left" else (left, "left")
+        tx, ty = _center_xy(*stance, sole)
+        knots.append((s.t_start_s, s.lift_s, True, zx, zy, tx, ty, both))
+        knots.append((s.lift_s, s.land_s, False, tx, ty, tx, ty, ((stance, sole),)))
+        if swing == "left":
+            left = s.after.feet[i][0]
+        else:
+            right = s.after.feet[i][1]
+        zx, zy, t = tx, ty, s.land_s
         if s.closing or s is plan.steps[-1]:   # beyond the last planned step: feet together
-            together = mid()
-            knots.append((t, t + t_ds, True, both(), zmp, together))
-            zmp, t = together, t + t_ds
-    knots.append((t, max(t, t_end_s), True, both(), zmp, zmp))
+            (lx, ly), (rx, ry) = _center_xy(*left, "left"), _center_xy(*right, "right")
+            mx, my = 0.5 * (lx + rx), 0.5 * (ly + ry)
+            knots.append((t, t + t_ds, True, zx, zy, mx, my, ((left, "left"), (right, "right"))))
+            zx, zy, t = mx, my, t + t_ds
+    knots.append((t, max(t, t_end_s), True, zx, zy, zx, zy, ((left, "left"), (right, "right"))))
     return knots
+
+
+@functools.lru_cache(maxsize=4096)
+def _center_xy(x_m: float, y_m: float, yaw_rad: float, side: str) -> tuple[float, float]:
+    """:func:`sole_center` as two floats (cached: the same feet come back every re-sampling)."""
+    return tuple(sole_center(x_m, y_m, yaw_rad, side).tolist())
 
 
 def support_phases(plan: LocalPlan, params: PlannerParams,
@@ -76,9 +93,13 @@ def support_phases(plan: LocalPlan, params: PlannerParams,
     def hull(soles) -> np.ndarray:
         return soles_hull(*((*map(float, pose), side) for pose, side in soles))
 
-    return tuple(tuple(SupportPhase(t0, t1, ds, hull(soles), z0, z1)
-                       for t0, t1, ds, soles, z0, z1 in _phase_knots(plan, params, t_end_s, i))
-                 for i in (0, 1))
+    out = []
+    for i in (0, 1):
+        knots = _phase_knots(plan, params, t_end_s, i)
+        zmp = np.array([k[3:7] for k in knots])
+        out.append(tuple(SupportPhase(k[0], k[1], k[2], hull(k[7]), z[:2], z[2:])
+                         for k, z in zip(knots, zmp)))
+    return tuple(out)
 
 
 def zmp_reference(plan: LocalPlan, params: PlannerParams, period_s: float,
@@ -91,10 +112,42 @@ def zmp_reference(plan: LocalPlan, params: PlannerParams, period_s: float,
     knots = _phase_knots(plan, params, t_end, 0)
     split = len(knots)
     knots += _phase_knots(plan, params, t_end, 1)
-    rows = [(t0, t1, dbl, *z0, *z1) for t0, t1, dbl, _, z0, z1 in knots]
-    ref, lo, hi, ds = sample_knots(np.array(rows, dtype=float), split, plan.t_s, period_s,
+    rows = np.array([k[:7] for k in knots], dtype=float)
+    ref, lo, hi, ds = sample_knots(rows, split, plan.t_s, period_s,
                                    horizon_steps + 1, params.gait.zmp_style == "staircase")
     return ReferenceTrack(period_s, ref, lo, hi, ds)
+
+
+def extend_zmp_reference(track: ReferenceTrack, t0_s: float, last: PairStep,
+                         added: tuple[PairStep, ...], params: PlannerParams) -> ReferenceTrack:
+    """``track`` (:func:`zmp_reference` of a plan, sampled at t0_s + k·period) once ``added``
+    steps are planned past the plan's last step ``last`` (not a closing one): the samples from
+    ``last`` landing on are re-made from the added steps' knots, the earlier ones are the same
+    (the plans agree up to that landing). What a receding walk's new step costs, instead of
+    the whole horizon."""
+    period, n = track.period_s, track.n_samples
+    t_land = last.land_s
+    k0 = max(0, math.ceil((t_land - t0_s) / period))
+    while k0 > 0 and t0_s + (k0 - 1) * period >= t_land:
+        k0 -= 1
+    while k0 < n and t0_s + k0 * period < t_land:
+        k0 += 1
+    if k0 >= n:
+        return track
+    feet = last.after.feet
+    zmp = np.empty((2, 2))
+    for i in (0, 1):             # the ZMP at the landing: the last step's stance sole centre
+        stance = 1 - SIDES.index(swing_side(i, last.side))
+        zmp[i] = _center_xy(*feet[i][stance], SIDES[stance])
+    tail = LocalPlan(t_land, last.after, zmp, t_land, added, PlannerStatus.WALKING)
+    t_end = t0_s + (n - 1) * period
+    knots = _phase_knots(tail, params, t_end, 0)
+    split = len(knots)
+    knots += _phase_knots(tail, params, t_end, 1)
+    rows = np.array([k[:7] for k in knots], dtype=float)
+    ref, ds = resample_from(rows, split, t0_s, period, params.gait.zmp_style == "staircase", k0,
+                            track.zmp_ref_m, track.double_support)
+    return ReferenceTrack(period, ref, track.zmp_min_m, track.zmp_max_m, ds)
 
 
 def reference_track(plan: LocalPlan, params: PlannerParams, period_s: float,

@@ -16,21 +16,13 @@ import numpy as np
 
 
 @nb.njit(cache=True, nogil=True)
-def sample_knots(rows: np.ndarray, split: int, t0_s: float, period_s: float, n: int,
-                 staircase: bool):
-    """Both robots' ZMP references at t0_s + k·period_s, k = 0 … n−1, from knot ``rows``
-    (m, 7) = (t_start, t_end, double support, z0 x, z0 y, z1 x, z1 y), robot 1's the first
-    ``split`` rows and robot 2's the rest, each robot's in time order. Returns (zmp_ref (n, 2,
-    2), zmp_min (n, 2, 2) = −inf, zmp_max = +inf, double_support (n, 2) bool)."""
-    ref = np.empty((n, 2, 2))
-    lo = np.full((n, 2, 2), -np.inf)
-    hi = np.full((n, 2, 2), np.inf)
-    ds = np.empty((n, 2), dtype=np.bool_)
+def _fill(rows, split, t0_s, period_s, staircase, k0, ref, ds):
+    """Samples k0 … len(ref)−1 (at t0_s + k·period_s) of both robots into ``ref``, ``ds``."""
     for i in range(2):
         first = 0 if i == 0 else split
         last = (split if i == 0 else rows.shape[0]) - 1
         j = first
-        for k in range(n):
+        for k in range(k0, ref.shape[0]):
             t = t0_s + k * period_s
             while j <= last and rows[j, 1] <= t:      # searchsorted(ends, t, side="right")
                 j += 1
@@ -44,9 +36,33 @@ def sample_knots(rows: np.ndarray, split: int, t0_s: float, period_s: float, n: 
             ref[k, i, 0] = (1.0 - s) * rows[p, 3] + s * rows[p, 5]
             ref[k, i, 1] = (1.0 - s) * rows[p, 4] + s * rows[p, 6]
             ds[k, i] = rows[p, 2] != 0.0
-    return ref, lo, hi, ds
+
+
+@nb.njit(cache=True, nogil=True)
+def sample_knots(rows: np.ndarray, split: int, t0_s: float, period_s: float, n: int,
+                 staircase: bool):
+    """Both robots' ZMP references at t0_s + k·period_s, k = 0 … n−1, from knot ``rows``
+    (m, 7) = (t_start, t_end, double support, z0 x, z0 y, z1 x, z1 y), robot 1's the first
+    ``split`` rows and robot 2's the rest, each robot's in time order. Returns (zmp_ref (n, 2,
+    2), zmp_min (n, 2, 2) = −inf, zmp_max = +inf, double_support (n, 2) bool)."""
+    ref = np.empty((n, 2, 2))
+    ds = np.empty((n, 2), dtype=np.bool_)
+    _fill(rows, split, t0_s, period_s, staircase, 0, ref, ds)
+    return ref, np.full((n, 2, 2), -np.inf), np.full((n, 2, 2), np.inf), ds
+
+
+@nb.njit(cache=True, nogil=True)
+def resample_from(rows: np.ndarray, split: int, t0_s: float, period_s: float, staircase: bool,
+                  k0: int, old_ref: np.ndarray, old_ds: np.ndarray):
+    """``old_ref``, ``old_ds`` (sampled at t0_s + k·period_s) with samples k0 on re-made from
+    knot ``rows`` (as :func:`sample_knots`); copies, the old arrays are left as they are."""
+    ref = old_ref.copy()
+    ds = old_ds.copy()
+    _fill(rows, split, t0_s, period_s, staircase, k0, ref, ds)
+    return ref, ds
 
 
 def warm_up() -> None:
-    """Compile (or load from numba's disk cache) the kernel off the tick path."""
-    sample_knots(np.zeros((2, 7)), 1, 0.0, 0.01, 3, False)
+    """Compile (or load from numba's disk cache) the kernels off the tick path."""
+    ref, _, _, ds = sample_knots(np.zeros((2, 7)), 1, 0.0, 0.01, 3, False)
+    resample_from(np.zeros((2, 7)), 1, 0.0, 0.01, False, 1, ref, ds)

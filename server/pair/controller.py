@@ -118,9 +118,29 @@ def _only_landed_steps_left(old: tuple, new: tuple) -> bool:
             and old_steps[j:] == new_steps)
 
 
+def _steps_added(old: tuple, new: tuple) -> int:
+    """How many steps the unconstrained plan keyed ``new`` plans past the last step of the
+    one keyed ``old`` (not a closing step), once the first steps that landed are dropped
+    (as :func:`_only_landed_steps_left`); 0 when ``new`` is not such an extension. The
+    references agree up to the old last step's landing."""
+    old_steps, new_steps = old[2], new[2]
+    if old[3] or old[3:] != new[3:] or not old_steps or old_steps[-1].closing:
+        return 0
+    last = old_steps[-1]
+    j = next((j for j in range(len(new_steps) - 2, -1, -1) if new_steps[j] is last), None)
+    if j is None:
+        return 0
+    dropped = len(old_steps) - (j + 1)
+    if dropped < 0 or old_steps[dropped:] != new_steps[:j + 1]:
+        return 0
+    same_start = (new[0] is old[0] and new[1] == old[1]) if dropped == 0 \
+        else new[0] is old_steps[dropped - 1].after
+    return len(new_steps) - (j + 1) if same_start else 0
+
+
 def _same_objects(a: tuple, b: tuple) -> bool:
-    """Whether the tuples hold the very same objects, item by item (no array comparison)."""
-    return all(x is y for x, y in zip(a, b))
+    """Whether the 5-tuples hold the very same objects, item by item (no array comparison)."""
+    return a[0] is b[0] and a[1] is b[1] and a[2] is b[2] and a[3] is b[3] and a[4] == b[4]
 
 
 def _turned(plan: lp.LocalPlan) -> bool:
@@ -141,6 +161,8 @@ class PairController:
         self._estimator: RelativePoseEstimator | None = None
         self._k_eq = setup.pair.k_eq_n_per_m("x")
         self._steps: tuple = ((), ())        # the plan's steps and their landings (footsteps)
+        self._turned_cache: tuple = (None, None, False)
+        self._deferred: tuple | None = None   # a plan whose new steps are sampled next tick
         self.reset(t_s)
         ref_kernels.warm_up()                 # compiled before the first tick, not in it
         mpc_kernels.warm_up(setup.mpc.horizon_steps)
@@ -194,12 +216,19 @@ class PairController:
     @property
     def yaw_rad(self) -> float:
         """The pair's heading now (rad): where the robots' torsos point, turning with the feet."""
-        if self.walk is not None or not _turned(self.plan):
+        if self.walk is not None or not self._turned():
             return 0.0                  # the §8.1 walks and a pair that never turned: along x
         key = (self._t_s, id(self.plan))
         if self._yaw[0] != key:
             self._yaw = (key, float(planned_yaw(self.plan, np.array([self._t_s]))[0]))
         return self._yaw[1]
+
+    def _turned(self) -> bool:
+        """:func:`_turned` of the plan, once per plan start and steps (a tick asks thrice)."""
+        plan, cache = self.plan, self._turned_cache
+        if cache[0] is not plan.start or cache[1] is not plan.steps:
+            cache = self._turned_cache = (plan.start, plan.steps, _turned(plan))
+        return cache[2]
 
     def _axis_xy(self) -> tuple[float, float]:
         yaw = self.yaw_rad
@@ -262,7 +291,7 @@ class PairController:
         return load.total_kg, load.share_robot1
 
     # --- references ----------------------------------------------------------------------------
-    REUSE_TICKS = 60     # a sampled reference serves this many ticks (> a step: 36) while unchanged
+    REUSE_TICKS = 240    # a sampled reference serves this many ticks (steps: 36) while it holds
 
     def _references(self, t_s: float, n: int):
         """The sampled ZMP reference for the horizon, the sample index of ``t_s`` in it, and
@@ -279,8 +308,23 @@ class PairController:
             key = cache[0]      # the same objects (a replan that kept the plan): the same key
         else:
             key = (plan.start, plan.start_zmp_m.tobytes(), plan.steps, s.mpc.constrain_zmp, n)
-        if cache is not None and cache[0] != key and _only_landed_steps_left(cache[0], key):
-            cache = self._ref_cache = (key, *cache[1:4], made_of)
+        if cache is not None and cache[0] != key:
+            if _only_landed_steps_left(cache[0], key):
+                cache = self._ref_cache = (key, *cache[1:4], made_of)
+            elif added := _steps_added(cache[0], key):       # a receding walk's new steps
+                k = int(round((t_s - cache[1]) / period))
+                if self._deferred != key and 0 <= k <= self.REUSE_TICKS \
+                        and cache[1] + (k + n) * period < plan.steps[-added - 1].land_s:
+                    # the horizon ends before the landing the new steps follow: the samples
+                    # it reads are the same, and this tick has made the step; extend next tick
+                    self._deferred = key
+                    return cache[2], cache[3], k
+                t_end = cache[1] + (cache[3].n_samples - 1) * period
+                track = refs.extend_zmp_reference(cache[3], cache[1], plan.steps[-added - 1],
+                                                  plan.steps[-added:], self.pparams)
+                phases = functools.cache(functools.partial(refs.support_phases, plan,
+                                                           self.pparams, t_end))
+                cache = self._ref_cache = (key, cache[1], phases, track, made_of)
         if cache is not None and cache[0] == key:
             k = int(round((t_s - cache[1]) / period))
             if 0 <= k <= self.REUSE_TICKS:
@@ -334,7 +378,7 @@ class PairController:
                      else AxisReference(window[ax][0]) for ax in AXES}
         state = self.state
         frame = None
-        if self.walk is None and _turned(self.plan):   # the model holds with the pair along x
+        if self.walk is None and self._turned():   # the model holds with the pair along x
             period = s.pair.sample_period_s
             yaws = planned_yaw(self.plan, t_s + period * np.arange(0, n + 1))
             if np.ptp(yaws) > 0.0 or yaws[0] != 0.0:     # (feet still turning to 0: too)

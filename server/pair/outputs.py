@@ -127,8 +127,9 @@ def make_command(robot: int, seq: int, mode: str, out=None,
     com = hand = None
     steps: list = []
     if out is not None:     # com mode: references, steps and the compliant hands (Fig. 15)
+        ax, ay = out.com_acc_m_s2
         com = schemas.ComRef(pos_m=out.com_pos_m, vel_m_s=out.com_vel_m_s,
-                             acc_m_s2=tuple(max(-100.0, min(100.0, a)) for a in out.com_acc_m_s2))
+                             acc_m_s2=(max(-100.0, min(100.0, ax)), max(-100.0, min(100.0, ay))))
         steps = out.footsteps
         hand = out.hand_offset_in_torso_m     # the robot's own torso frame, see RobotOutput
     return schemas.RobotCommand(robot=robot, seq=seq, stamp_s=now, valid_until_s=now + validity_s,
