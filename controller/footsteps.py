@@ -295,14 +295,19 @@ class ReferenceTrack:
     def n_samples(self) -> int:
         return self.zmp_ref_m.shape[0]
 
-    def window(self, k: int, horizon: int) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    def window(self, k: int, horizon: int, bounds: bool = True
+               ) -> dict[str, tuple[np.ndarray, np.ndarray | None, np.ndarray | None]]:
         """Reference, min and max at steps k+1 … k+horizon per axis, holding the last sample
-        (views of the track when the window lies inside it)."""
-        if 0 <= k and k + 1 + horizon <= self.n_samples:
+        (views of the track when the window lies inside it); min and max are None without
+        ``bounds`` (an unconstrained ZMP)."""
+        if 0 <= k and k + 1 + horizon <= self.zmp_ref_m.shape[0]:
             idx = slice(k + 1, k + 1 + horizon)
         else:
             idx = np.minimum(np.arange(k + 1, k + 1 + horizon), self.n_samples - 1)
-        return {ax: (self.zmp_ref_m[idx, :, a], self.zmp_min_m[idx, :, a],
+        ref = self.zmp_ref_m
+        if not bounds:
+            return {"x": (ref[idx, :, 0], None, None), "y": (ref[idx, :, 1], None, None)}
+        return {ax: (ref[idx, :, a], self.zmp_min_m[idx, :, a],
                      self.zmp_max_m[idx, :, a]) for a, ax in enumerate(("x", "y"))}
 
     def shifted(self, robot: int, dx_m: float, from_k: int) -> "ReferenceTrack":

@@ -373,9 +373,8 @@ class PairController:
             steps = self.walk.plan.footsteps
             status = "walking" if t_s < self.walk.plan.duration_s else "standing"
             step_frames = False     # the pre-planned steps, in each robot's own frame
-        window = track.window(k, n)
-        axis_refs = {ax: AxisReference(*window[ax]) if s.mpc.constrain_zmp
-                     else AxisReference(window[ax][0]) for ax in AXES}
+        window = track.window(k, n, bounds=s.mpc.constrain_zmp)
+        axis_refs = {ax: AxisReference(*window[ax]) for ax in AXES}
         state = self.state
         frame = None
         if self.walk is None and self._turned():   # the model holds with the pair along x
@@ -400,7 +399,7 @@ class PairController:
                               rel_meas, status, **extra)
         self.state = {ax: result.axes[ax].next_state for ax in AXES}
         delta = self.predicted_rel_disp()
-        px, py = self.state["x"], self.state["y"]
+        px, py = self.state["x"].tolist(), self.state["y"].tolist()     # floats, in one call
         # robot 2 is commanded in its own frame: the pair's world minus its observed offset
         ux, uy = self._axis_xy()
         off = self.observer.offset_m
@@ -412,8 +411,8 @@ class PairController:
             ox, oy = frames[i]
             fsteps = wire_footsteps(steps, i, t_s, frames[i] if step_frames else (0.0, 0.0))
             outputs.append(RobotOutput(
-                (float(px[j] - ox), float(py[j] - oy)), (float(px[j + 1]), float(py[j + 1])),
-                (float(px[j + 2]), float(py[j + 2])), fsteps, hand))
+                (px[j] - ox, py[j] - oy), (px[j + 1], py[j + 1]), (px[j + 2], py[j + 2]),
+                fsteps, hand))
         stage["compliance"] = clock() - t3          # the arms and the per-robot outputs
         return TickOutput(True, None, (outputs[0], outputs[1]), result, int(self.fsm),
                           delta, rel_meas, status, **extra,
