@@ -31,7 +31,6 @@ from controller.planner import (
     LocalPlan,
     PairStep,
     PlannerParams,
-    PlannerStatus,
     swing_side,
 )
 from controller.ref_kernels import resample_from, sample_knots
@@ -54,11 +53,18 @@ def _phase_knots(plan: LocalPlan, params: PlannerParams, t_end_s: float, i: int)
     ((ankle x, y, yaw), side) of the touching soles: :func:`support_phases` without making the
     polygons. Plain floats (the same ones as :func:`sole_center`'s arrays): a re-sampling
     tick makes these for every planned step."""
-    t_ds = params.gait.double_support_s
-    left, right = plan.start.feet[i]
-    zx, zy = plan.start_zmp_m[i].tolist()
-    t, knots = plan.t_s, []
-    for s in plan.steps:
+    return _knots(plan.t_s, plan.start.feet[i], plan.start_zmp_m[i].tolist(), plan.steps,
+                  params.gait.double_support_s, t_end_s, i)
+
+
+def _knots(t: float, feet: tuple, zmp: tuple[float, float], steps: tuple[PairStep, ...],
+           t_ds: float, t_end_s: float, i: int) -> list:
+    """:func:`_phase_knots` from time ``t``, robot ``i``'s (left, right) ankle poses ``feet``
+    and ZMP ``zmp`` then, and the ``steps`` planned from there."""
+    left, right = feet
+    zx, zy = zmp
+    knots = []
+    for s in steps:
         both = ((left, "left"), (right, "right"))
         if s.t_start_s > t:
             knots.append((t, s.t_start_s, True, zx, zy, zx, zy, both))
@@ -72,7 +78,7 @@ def _phase_knots(plan: LocalPlan, params: PlannerParams, t_end_s: float, i: int)
         else:
             right = s.after.feet[i][1]
         zx, zy, t = tx, ty, s.land_s
-        if s.closing or s is plan.steps[-1]:   # beyond the last planned step: feet together
+        if s.closing or s is steps[-1]:   # beyond the last planned step: feet together
             (lx, ly), (rx, ry) = _center_xy(*left, "left"), _center_xy(*right, "right")
             mx, my = 0.5 * (lx + rx), 0.5 * (ly + ry)
             knots.append((t, t + t_ds, True, zx, zy, mx, my, ((left, "left"), (right, "right"))))
@@ -134,16 +140,15 @@ def extend_zmp_reference(track: ReferenceTrack, t0_s: float, last: PairStep,
         k0 += 1
     if k0 >= n:
         return track
-    feet = last.after.feet
-    zmp = np.empty((2, 2))
+    feet, t_ds, t_end = last.after.feet, params.gait.double_support_s, t0_s + (n - 1) * period
+    knots: list = []
+    split = 0
     for i in (0, 1):             # the ZMP at the landing: the last step's stance sole centre
         stance = 1 - SIDES.index(swing_side(i, last.side))
-        zmp[i] = _center_xy(*feet[i][stance], SIDES[stance])
-    tail = LocalPlan(t_land, last.after, zmp, t_land, added, PlannerStatus.WALKING)
-    t_end = t0_s + (n - 1) * period
-    knots = _phase_knots(tail, params, t_end, 0)
-    split = len(knots)
-    knots += _phase_knots(tail, params, t_end, 1)
+        zmp = _center_xy(*feet[i][stance], SIDES[stance])
+        knots += _knots(t_land, feet[i], zmp, added, t_ds, t_end, i)
+        if i == 0:
+            split = len(knots)
     rows = np.array([k[:7] for k in knots], dtype=float)
     ref, ds = resample_from(rows, split, t0_s, period, params.gait.zmp_style == "staircase", k0,
                             track.zmp_ref_m, track.double_support)
