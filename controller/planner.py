@@ -241,7 +241,7 @@ def _make_step(cfg: PairConfig, index: int, t0: float, side: int, advance: Pose,
     future steps every tick)."""
     g = p.gait
     pose = compose_pose(cfg.pose, advance)
-    u = np.array([math.cos(pose[2]), math.sin(pose[2])])
+    ux, uy = math.cos(pose[2]), math.sin(pose[2])       # the pair's axis
     offsets = [cfg.offsets_m[0] + along_m[0], cfg.offsets_m[1] + along_m[1]]
     feet = [list(cfg.feet[0]), list(cfg.feet[1])]
     for i in (0, 1):
@@ -249,7 +249,7 @@ def _make_step(cfg: PairConfig, index: int, t0: float, side: int, advance: Pose,
         k = SIDES.index(name)
         wanted = _ankle(torso_target(pose, offsets[i], i, p.distance_m), name, g.step_width_m)
         landing = _clip_landing(cfg.feet[i][1 - k], wanted, name, p)
-        offsets[i] += float(u @ (np.array(landing[:2]) - np.array(wanted[:2])))
+        offsets[i] += ux * (landing[0] - wanted[0]) + uy * (landing[1] - wanted[1])
         feet[i][k] = landing
     after = PairConfig(pose, tuple(offsets), (tuple(feet[0]), tuple(feet[1])), side, closing)
     lift = t0 + g.double_support_s
