@@ -181,6 +181,8 @@ class LocalPlan:
     status: PlannerStatus
     refusals: tuple[Refusal, ...] = ()
     next_index: int = 0
+    # (command, params, obstacles) of the replan that made a steady walk (see _same_plan)
+    made_by: tuple | None = field(default=None, repr=False, compare=False)
 
 
 # --- geometry ---------------------------------------------------------------------------------
@@ -239,7 +241,7 @@ def _make_step(cfg: PairConfig, index: int, t0: float, side: int, advance: Pose,
     future steps every tick)."""
     g = p.gait
     pose = compose_pose(cfg.pose, advance)
-    u = np.array([math.cos(pose[2]), math.sin(pose[2])])
+    ux, uy = math.cos(pose[2]), math.sin(pose[2])       # the pair's axis
     offsets = [cfg.offsets_m[0] + along_m[0], cfg.offsets_m[1] + along_m[1]]
     feet = [list(cfg.feet[0]), list(cfg.feet[1])]
     for i in (0, 1):
@@ -247,7 +249,7 @@ def _make_step(cfg: PairConfig, index: int, t0: float, side: int, advance: Pose,
         k = SIDES.index(name)
         wanted = _ankle(torso_target(pose, offsets[i], i, p.distance_m), name, g.step_width_m)
         landing = _clip_landing(cfg.feet[i][1 - k], wanted, name, p)
-        offsets[i] += float(u @ (np.array(landing[:2]) - np.array(wanted[:2])))
+        offsets[i] += ux * (landing[0] - wanted[0]) + uy * (landing[1] - wanted[1])
         feet[i][k] = landing
     after = PairConfig(pose, tuple(offsets), (tuple(feet[0]), tuple(feet[1])), side, closing)
     lift = t0 + g.double_support_s
@@ -322,7 +324,13 @@ def replan(plan: LocalPlan, t_s: float, command: Command, params: PlannerParams,
     if not isinstance(command, (GoalCommand, VelocityCommand, StopCommand)):
         raise ValueError(f"unknown command {command!r}")
     t_ds = params.gait.double_support_s
+    steady = _steady(plan, t_s, command, params, adjustment, obstacles)
+    if steady and _same_plan(plan, t_s, params, t_ds):
+        return LocalPlan(t_s, plan.start, plan.start_zmp_m, plan.t_ready_s, plan.steps,
+                         plan.status, (), plan.next_index, plan.made_by)
     kept = [s for s in plan.steps if s.t_start_s <= t_s]
+    # a steady walk's planned steps are what their regeneration gives: only add to them
+    future: list[PairStep] = list(plan.steps[len(kept):]) if steady else []
     start, start_zmp, t_ready = plan.start, plan.start_zmp_m, plan.t_ready_s
     while kept and kept[0].land_s + t_ds <= t_s and (kept[0].closing or len(kept) > 1):
         s = kept.pop(0)
@@ -333,13 +341,13 @@ def replan(plan: LocalPlan, t_s: float, command: Command, params: PlannerParams,
             start_zmp = np.array([sole_center(*s.before.feet[i][1 - k], SIDES[1 - k])
                                   for i in (0, 1)
                                   for k in [SIDES.index(swing_side(i, s.side))]])
-    cfg = kept[-1].after if kept else start
-    index = kept[-1].index + 1 if kept else plan.next_index
+    last = future or kept
+    cfg = last[-1].after if last else start
+    index = last[-1].index + 1 if last else plan.next_index
     if cfg.standing:
         t0 = max(t_s, kept[-1].land_s + t_ds if kept else t_ready)
     else:
-        t0 = kept[-1].land_s if kept else t_s
-    future: list[PairStep] = []
+        t0 = last[-1].land_s if last else t_s
     refusals: list[Refusal] = []
     blocked = False
     horizon_end = t_s + params.preview_s + t_ds
@@ -381,4 +389,32 @@ def replan(plan: LocalPlan, t_s: float, command: Command, params: PlannerParams,
         status = PlannerStatus.STOPPING
     else:
         status = PlannerStatus.WALKING
-    return LocalPlan(t_s, start, start_zmp, t_ready, steps, status, tuple(refusals), index)
+    steady = (status is PlannerStatus.WALKING and adjustment.is_null and not refusals
+              and not any(s.closing for s in steps))
+    return LocalPlan(t_s, start, start_zmp, t_ready, steps, status, tuple(refusals), index,
+                     (command, params, obstacles) if steady else None)
+
+
+def _steady(plan: LocalPlan, t_s: float, command: Command, params: PlannerParams,
+            adjustment: StepAdjustment, obstacles: ObstacleMap) -> bool:
+    """Whether ``plan`` is a steady walk (``plan.made_by``: walking, no closing step, made
+    with no FSM adjustment or refusal) re-planned at ``t_s`` with the same command, parameters
+    and obstacle map, again with no adjustment, and with its first step begun. Then its
+    planned steps are exactly what :func:`replan` would regenerate (from a kept step's
+    outcome, the same pure :func:`_make_step` calls; no step stands, so no start time moves
+    with ``t_s``): they are kept as they are, and only steps past the last one are made."""
+    made = plan.made_by
+    return (made is not None and made[0] is command and made[1] is params
+            and made[2] is obstacles and adjustment.is_null and plan.steps[0].t_start_s <= t_s)
+
+
+def _same_plan(plan: LocalPlan, t_s: float, params: PlannerParams, t_ds: float) -> bool:
+    """Whether a :func:`_steady` plan is its own replan at ``t_s`` (but for its time): no step
+    leaves it (landed for good) and its last step still reaches past the preview; then so are
+    the status and the next index. Most ticks of a walk re-plan nothing."""
+    steps = plan.steps
+    if steps[-1].t_start_s <= t_s:
+        return False                              # all begun: a step must be added
+    if len(steps) > 1 and steps[1].t_start_s <= t_s and steps[0].land_s + t_ds <= t_s:
+        return False                              # the first step leaves the plan
+    return steps[-1].land_s >= t_s + params.preview_s + t_ds
