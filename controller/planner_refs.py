@@ -20,7 +20,6 @@ from controller.footsteps import (
     ReferenceTrack,
     SupportPhase,
     WalkPlan,
-    interpolate_zmp,
     sample_plan,
     sole_center,
     soles_hull,

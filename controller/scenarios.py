@@ -187,7 +187,6 @@ class ControlLog:
 def run(spec: ScenarioSpec, clock: Callable[[], float] | None = None,
         progress: Callable[[int, int], None] | None = None) -> ScenarioResult:
     planned = reference_track(spec)
-    n = spec.mpc.horizon_steps
     ctrl = CentralizedController(spec.pair, spec.mpc)
     period = spec.pair.sample_period_s
     k_total = planned.n_samples

@@ -1,9 +1,11 @@
-"""Compile (or load from numba's on-disk cache) every numba kernel of ``robots`` once.
+"""Compile (or load from numba's on-disk cache) every numba kernel of ``robots`` and
+``controller`` once.
 
 ``python -m robots.warm_up`` runs it; ``make run`` / ``make test`` do so after installing, and
 ``tests/conftest.py`` before any test, so that no process compiles inside a deadline or a test's
 timeout. It sits above the kernels it warms (``robots.ik_kernels``, the simulator's polygon
-distance), so the kernels import nothing of the modules that use them.
+distance; the controller's closed-form, reference and DAQP kernels), so the kernels import
+nothing of the modules that use them.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ import time
 
 import numpy as np
 
+from controller import mpc_kernels, qp_kernels, ref_kernels
 from robots.ik import NaoIK, sample_walking_target
 from robots.sim_physics import signed_distance
 
@@ -24,8 +27,11 @@ def warm_up() -> float:
     ik.solve(target, warm_start=ik.solve(target))
     ik.kin.forward(np.zeros(25))
     signed_distance(np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]), np.zeros(2))
+    mpc_kernels.warm_up()
+    ref_kernels.warm_up()
+    assert qp_kernels.centre_bounds.signatures      # compiled at import, for its one signature
     return time.perf_counter() - t0
 
 
 if __name__ == "__main__":
-    print(f"robots.warm_up: kinematics kernels ready in {warm_up():.1f} s (compiled once, then cached)")
+    print(f"robots.warm_up: kinematics and controller kernels ready in {warm_up():.1f} s (compiled once, then cached)")
