@@ -265,10 +265,12 @@ class AxisController:
         return self._plan(state, u_free, None, sol.status, sol.iterations, sol.solver_time_s,
                           f"daqp {sol.status}: unconstrained closed form applied", 0, 0)
 
-    def _closed_form_plan(self, z: np.ndarray) -> AxisPlan:
-        """The closed form's plan for z = [X_k, zmp_ref], its trajectories made on first use."""
-        out = self._next @ z
-        out += self._next0
+    def _closed_form_plan(self, z: np.ndarray, out: np.ndarray | None = None) -> AxisPlan:
+        """The closed form's plan for z = [X_k, zmp_ref] (``out``: its u_0 and X_{k+1}, when
+        the compiled tick made them already), its trajectories made on first use."""
+        if out is None:
+            out = self._next @ z
+            out += self._next0
         return AxisPlan(jerk_m_s3=out[:NU], next_state=out[NU:], status="closed-form",
                         iterations=0, solver_time_s=0.0, fallback=None, active_zmp_bounds=0,
                         active_rel_disp_bounds=0,
@@ -426,11 +428,8 @@ class CentralizedController:
         if status:
             ax = "x" if status == X_NON_FINITE else "y"
             return ControlResult(ok=False, error=f"axis {ax}: solver produced non-finite values")
-        plans = {ax: AxisPlan(jerk_m_s3=out[a, :NU], next_state=out[a, NU:],
-                              status="closed-form", iterations=0, solver_time_s=0.0,
-                              fallback=None, active_zmp_bounds=0, active_rel_disp_bounds=0,
-                              trajectories=functools.partial(c._free_trajectories, z[a]))
-                 for a, (ax, c) in enumerate(((("x", cx), ("y", cy))))}
+        plans = {ax: c._closed_form_plan(z[a], out[a])
+                 for a, (ax, c) in enumerate((("x", cx), ("y", cy)))}
         self._expected = {ax: p.next_state for ax, p in plans.items()}
         return ControlResult(ok=True, axes=plans, zmp_ref_offset_m=dict(self._offset))
 
