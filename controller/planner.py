@@ -389,10 +389,10 @@ def replan(plan: LocalPlan, t_s: float, command: Command, params: PlannerParams,
         status = PlannerStatus.STOPPING
     else:
         status = PlannerStatus.WALKING
-    steady = (status is PlannerStatus.WALKING and adjustment.is_null and not refusals
-              and not any(s.closing for s in steps))
+    made_steady = (status is PlannerStatus.WALKING and adjustment.is_null and not refusals
+                   and not any(s.closing for s in steps))
     return LocalPlan(t_s, start, start_zmp, t_ready, steps, status, tuple(refusals), index,
-                     (command, params, obstacles) if steady else None)
+                     (command, params, obstacles) if made_steady else None)
 
 
 def _steady(plan: LocalPlan, t_s: float, command: Command, params: PlannerParams,

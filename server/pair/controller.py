@@ -24,6 +24,7 @@ The loop is closed on what a NAO measures (§7, §8.2):
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass, field
@@ -135,18 +136,6 @@ def _steps_added(old: tuple, new: tuple) -> int:
     same_start = (new[0] is old[0] and new[1] == old[1]) if dropped == 0 \
         else new[0] is old_steps[dropped - 1].after
     return len(new_steps) - (j + 1) if same_start else 0
-
-
-def _lazy(f, *args):
-    """A zero-argument callable returning ``f(*args)``, made on the first call (the support
-    polygons, which only the diagnostics of an unconstrained ZMP want, off the tick path)."""
-    made: list = []
-
-    def value():
-        if not made:
-            made.append(f(*args))
-        return made[0]
-    return value
 
 
 def _same_objects(a: tuple, b: tuple) -> bool:
@@ -333,7 +322,8 @@ class PairController:
                 t_end = cache[1] + (cache[3].n_samples - 1) * period
                 track = refs.extend_zmp_reference(cache[3], cache[1], plan.steps[-added - 1],
                                                   plan.steps[-added:], self.pparams)
-                phases = _lazy(refs.support_phases, plan, self.pparams, t_end)
+                phases = functools.cache(functools.partial(refs.support_phases, plan, self.pparams,
+                                                                t_end))
                 cache = self._ref_cache = (key, cache[1], phases, track, made_of)
         if cache is not None and cache[0] == key:
             k = int(round((t_s - cache[1]) / period))
@@ -347,7 +337,7 @@ class PairController:
             phases = lambda: ph          # noqa: E731 - the polygons are made already
         else:       # no polygons on the tick path (they are most of a re-sampling's cost)
             track = refs.zmp_reference(plan, pparams, period, span)
-            phases = _lazy(refs.support_phases, plan, pparams, t_end)
+            phases = functools.cache(functools.partial(refs.support_phases, plan, pparams, t_end))
         self._ref_cache = (key, t_s, phases, track, made_of)
         return phases, track, 0
 
