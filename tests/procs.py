@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterator
 
+from robots.wire import mailboxes, schemas
 from server.net import transport
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -94,3 +95,24 @@ def running_pair(tmp: Path, server_args: tuple[str, ...] = ("--headless",),
                 except subprocess.TimeoutExpired:
                     p.kill()
                     p.wait(timeout=5)
+
+
+class WireNode:
+    """A :class:`transport.Node` without Zenoh, for the server loop in process: each publish
+    goes through the wire's encode and decode (what a robot side would receive, and what it
+    refuses) into :attr:`sent`; nothing arrives."""
+
+    def __init__(self, pair: str) -> None:
+        self.pair = pair
+        self.rejects = mailboxes.RejectCounter()
+        self.sent: list[tuple[str, object]] = []
+
+    def subscribe(self, *args, **kw) -> None:
+        pass
+
+    def liveliness(self, on_change=None) -> None:
+        pass
+
+    def publish(self, key: str, msg, *, reliable: bool = True) -> None:
+        kind = schemas.kind_of(msg)
+        self.sent.append((key, schemas.decode(kind, schemas.encode(msg))))

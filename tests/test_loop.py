@@ -7,34 +7,15 @@ import time
 
 import msgspec
 import pytest
+from procs import WireNode
 
 from controller.compliance import shoulder_from_hand
 from robots.nao_joints import L_SHOULDER_PITCH, R_SHOULDER_PITCH
-from robots.wire import mailboxes, schemas, topics
+from robots.wire import schemas, topics
 from server.live.loop import ServerLoop
 from server.pair.controller import Setup
 
 PAIR = "loop"
-
-
-class WireNode:
-    """A :class:`transport.Node` without Zenoh: each publish goes through the wire's encode
-    and decode (what a robot side would receive) into :attr:`sent`; nothing arrives."""
-
-    def __init__(self) -> None:
-        self.pair = PAIR
-        self.rejects = mailboxes.RejectCounter()
-        self.sent: list[tuple[str, object]] = []
-
-    def subscribe(self, *args, **kw) -> None:
-        pass
-
-    def liveliness(self, on_change=None) -> None:
-        pass
-
-    def publish(self, key: str, msg, *, reliable: bool = True) -> None:
-        kind = schemas.kind_of(msg)
-        self.sent.append((key, schemas.decode(kind, schemas.encode(msg))))
 
 
 def robot_state(robot: int, seq: int, force_n: float, shoulder_rad: float) -> schemas.RobotState:
@@ -54,7 +35,7 @@ def test_com_commands_carry_the_compliant_hand_offset_in_each_robots_own_frame()
     The robots' arms follow the offsets they were sent (their shoulder pitch is the level-hand
     arm's for it), so the shoulder-error loop sees no error and the offset stays K_p2 F."""
     setup = Setup()
-    node = WireNode()
+    node = WireNode(PAIR)
     loop = ServerLoop(node, setup)
     loop.links.on_liveliness("sim", True)
     heading = {1: 0.0, 2: math.pi}
@@ -68,7 +49,9 @@ def test_com_commands_carry_the_compliant_hand_offset_in_each_robots_own_frame()
             shoulder = shoulder_from_hand(setup.arm.nominal_hand_x_m + sent_x[r])
             loop.links.on_state(robot_state(r, k, own[r], shoulder), time.monotonic())
         loop.tick()
-        for key, m in node.sent[-2:]:
+        assert loop.outbox.flush()
+        commands = [m for key, m in node.sent if key.endswith("/cmd")]
+        for m in commands[-2:]:
             if m.mode == "com":
                 sent_x[m.robot] = m.hand_offset_m[0]
     assert loop.state == "RUNNING", loop.message
@@ -82,14 +65,14 @@ def test_com_commands_carry_the_compliant_hand_offset_in_each_robots_own_frame()
             assert math.isfinite(x) and x != 0.0 and y == 0.0 and z == 0.0
             assert x == pytest.approx(setup.arm.kp2_m_per_n * own[r])   # own frame: ±24 mm
             assert x * math.cos(heading[r]) > 0.0                        # world: along the push
-    holds = [m for key, m in node.sent if m.mode == "hold"]
+    holds = [m for key, m in node.sent if key.endswith("/cmd") and m.mode == "hold"]
     assert holds and all(m.hand_offset_m is None for m in holds)
 
 
 def _walk_offsets(states_for) -> dict[int, list[float]]:
     """Run the loop walking for 60 ticks with ``states_for(robot, tick)`` as the robots'
     states; the hand offsets each robot's com commands carried."""
-    node = WireNode()
+    node = WireNode(PAIR)
     loop = ServerLoop(node, Setup())
     loop.links.on_liveliness("sim", True)
     loop.inbox.on_goal(schemas.Goal(seq=1, stamp_s=time.time(), operator="test",
@@ -98,6 +81,7 @@ def _walk_offsets(states_for) -> dict[int, list[float]]:
         for r in (1, 2):
             loop.links.on_state(states_for(r, k), time.monotonic())
         loop.tick()
+        assert loop.outbox.flush()      # as at 60 Hz: each tick's commands go out (latest wins)
     assert loop.state == "RUNNING", loop.message
     return {r: [m.hand_offset_m[0] for key, m in node.sent
                 if key == topics.cmd_key(PAIR, r) and m.mode == "com"] for r in (1, 2)}
@@ -138,7 +122,7 @@ def test_the_carried_mass_estimate_rebuilds_the_model_once_past_its_deadband() -
     the server's m0 from 1.0 kg to ≈ 1.5 kg by one rebuild off the tick; the same readings then
     rebuild nothing more (the 0.1 kg deadband), and Diag carries the estimate."""
     from server.live.loop import MASS_REBUILD_KG
-    node = WireNode()
+    node = WireNode(PAIR)
     loop = ServerLoop(node, Setup())
     assert loop.setup.pair.load_mass_kg == pytest.approx(1.0)
     loop.links.on_liveliness("sim", True)
@@ -173,24 +157,21 @@ def test_the_carried_mass_estimate_rebuilds_the_model_once_past_its_deadband() -
 def test_a_halted_server_publishes_what_it_applied_and_its_pole() -> None:
     """Diag goes out while HALTED too (no robots): a halted console can confirm a change."""
     from controller.stability import stability_report
-    node = WireNode()
+    node = WireNode(PAIR)
     loop = ServerLoop(node, Setup())
-    loop._publisher.start()
-    try:
-        loop._halt("HALTED", "robot 1: state stale (214 ms)")
-        loop.inbox.on_params(schemas.Params(seq=1, stamp_s=time.time(), operator="test",
-                                            values={"m0_kg": 0.7, "k1_n_per_m": 150.0,
-                                                    "fsm_eps3_m": 0.015}))
-        deadline = time.monotonic() + 30.0
-        while time.monotonic() < deadline and (loop._pending_setup is not None or
-                                               loop.setup.pair.load_mass_kg != 0.7):
-            loop.tick()
-            time.sleep(0.01)
-        for _ in range(30):                               # > IDLE_DIAG_PERIOD_S of ticks
-            loop.tick()
-            time.sleep(0.01)
-    finally:
-        loop._publisher.close()
+    loop._halt("HALTED", "robot 1: state stale (214 ms)")
+    loop.inbox.on_params(schemas.Params(seq=1, stamp_s=time.time(), operator="test",
+                                        values={"m0_kg": 0.7, "k1_n_per_m": 150.0,
+                                                "fsm_eps3_m": 0.015}))
+    deadline = time.monotonic() + 30.0
+    while time.monotonic() < deadline and (loop._pending_setup is not None or
+                                           loop.setup.pair.load_mass_kg != 0.7):
+        loop.tick()
+        time.sleep(0.01)
+    for _ in range(30):                               # > IDLE_DIAG_PERIOD_S of ticks
+        loop.tick()
+        time.sleep(0.01)
+    assert loop.outbox.flush()
     assert loop.state == "HALTED"
     assert loop.setup.sync.eps3_m == 0.015 and loop.setup.pair.robot1.stiffness_x_n_per_m == 150.0
     diags = [m for k, m in node.sent if k == topics.diag_key(PAIR)]

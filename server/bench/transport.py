@@ -2,13 +2,16 @@
 against a raw loopback TCP socket measured in the same run, plus the server tick time.
 
 The bench process runs the server's real per-tick work (:class:`PairController` walking the
-pair, then one :class:`RobotCommand` per robot encoded and published) at 60 Hz. A receiver
-subprocess, standing in for the robot side, decodes and validates each command on arrival and
-records ``arrival − stamp`` (both processes read the same system clock). Every tick the same
-bytes also go over a plain TCP connection to the same receiver: the reference. The server tick
-is reported as wall time, as its thread's CPU time (what the OS gave other processes left out)
+pair, then one :class:`RobotCommand` per robot handed to the server's outbox thread,
+:class:`~server.live.outbox.Outbox`, which validates, encodes and publishes them) at 60 Hz. A
+receiver subprocess, standing in for the robot side, decodes and validates each command on
+arrival and records ``arrival − stamp`` (both processes read the same system clock). Every tick
+the same bytes also go, from the same outbox thread and in alternating order with the Zenoh
+put, over a plain TCP connection to the same receiver: the reference. The server tick is
+reported as wall time, as its thread's CPU time (what the OS gave other processes left out)
 and per stage (``Diag.stage_s``'s estimation, plan, MPC and compliance, and ``commands``: the
-two commands built and robot 1's published).
+two commands built and handed over). The latency is from the command's stamp (made on the
+tick) to its arrival, so it includes the hand-over to the outbox thread, on both paths.
 
 ``--secure`` adds a third path in the same run: the same command from a client with the
 server's certificate, over mutual TLS through a secured ``tandem router`` (keys made for the
@@ -126,6 +129,29 @@ def _secured_router(pair: str) -> Iterator[tuple[str, str]]:
             proc.wait(timeout=10)
 
 
+class _WithRawTcp:
+    """The bench's Zenoh node as the outbox sees it: robot 1's command, encoded once, goes both
+    as a Zenoh put and over the raw TCP reference, in alternating order (neither path always
+    waits for the other)."""
+
+    def __init__(self, node: transport.Node, sock: socket.socket, key: str):
+        self.node, self.sock, self.key = node, sock, key
+        self.count = 0
+
+    def publish(self, key: str, msg, *, reliable: bool = True) -> None:
+        data = schemas.encode(msg)
+        if key != self.key:
+            self.node.publish_encoded(key, data, reliable=reliable)
+            return
+        self.count += 1
+        framed = struct.pack("!I", len(data)) + data
+        if self.count % 2:
+            self.sock.sendall(framed)
+        self.node.publish_encoded(key, data, reliable=reliable)
+        if not self.count % 2:
+            self.sock.sendall(framed)
+
+
 def _stats_ms(x: list[float]) -> dict[str, float]:
     a = np.array(x) * 1e3
     return {"p50_ms": float(np.median(a)), "p99_ms": float(np.percentile(a, 99)),
@@ -146,6 +172,7 @@ def run_bench_transport(args: argparse.Namespace) -> dict:
         return {}
     from controller import planner as lp
     from server.live.loop import COMMAND_VALIDITY_S
+    from server.live.outbox import Outbox
     from server.live.rate import RateLimiter
     from server.pair.controller import PairController, Setup, make_command
     zport, tport = _free_port(), _free_port()
@@ -176,6 +203,8 @@ def run_bench_transport(args: argparse.Namespace) -> dict:
         ctrl.set_command(lp.VelocityCommand(0.03))
         rate = RateLimiter(args.rate)
         key = topics.cmd_key(args.pair, 1)
+        outbox = Outbox(_WithRawTcp(node, sock, key), args.pair)     # as ServerLoop's
+        outbox.start()
         # as ServerLoop.run does: a 1 ms GIL switch interval, and what is built so far frozen
         # out of the collector's way (a full pass over it takes ~50 ms)
         sys.setswitchinterval(0.001)
@@ -194,19 +223,22 @@ def run_bench_transport(args: argparse.Namespace) -> dict:
             extra = extra_cpu = 0.0     # the TLS path's publish, not part of a server tick
             if secure_node is not None and k % 2:       # alternate which path goes first
                 extra, extra_cpu = _timed_publish(secure_node, key, cmd1)
-            node.publish(key, cmd1)
+            outbox.send(1, cmd1)
             if secure_node is not None and not k % 2:
                 extra, extra_cpu = _timed_publish(secure_node, key, cmd1)
-            make_command(2, seq, "com", out.robots[1], validity_s=COMMAND_VALIDITY_S)  # robot 2's too
+            outbox.send(2, make_command(2, seq, "com", out.robots[1],
+                                        validity_s=COMMAND_VALIDITY_S))
             ticks.append(time.perf_counter() - start - extra)
             cpu.append(time.thread_time() - c_start - extra_cpu)
             for name, v in (*out.stage_s.items(),
                             ("commands", ticks[-1] - sum(out.stage_s.values()))):
                 stages.setdefault(name, []).append(v)
-            sock.sendall(struct.pack("!I", len(b := schemas.encode(cmd1))) + b)
             rate.sleep()
             if k % 600 == 0:
                 print(f"  {k}/{args.messages} commands", file=sys.stderr, flush=True)
+        outbox.flush()
+        outbox.close()
+        superseded = outbox.superseded
         sock.close()
         if recorder is not None:
             recorder.close()
@@ -217,6 +249,7 @@ def run_bench_transport(args: argparse.Namespace) -> dict:
     report = {
         "messages": args.messages, "rate_hz": args.rate, "recording": bool(args.record),
         "zenoh": z, "raw_tcp": t, "lost": args.messages - res["zenoh_seqs"],
+        "superseded": superseded,
         "server_tick": tick, "server_tick_cpu": tick_cpu,
         "server_tick_stages": {name: _stats_ms(v) for name, v in stages.items()},
         "ratio_p99_zenoh_over_tcp": z["p99_ms"] / t["p99_ms"],
@@ -233,7 +266,7 @@ def run_bench_transport(args: argparse.Namespace) -> dict:
         report["targets"]["tls_p99_within_1.5x_plain"] = s_["p99_ms"] <= 1.5 * z["p99_ms"]
         report["targets"]["tls_lost==0"] = report["lost_tls"] == 0
     print(f"zenoh   p50 {z['p50_ms']:.3f} ms  p99 {z['p99_ms']:.3f} ms  max {z['max_ms']:.3f} ms"
-          f"  ({z['count']} received, {report['lost']} lost)")
+          f"  ({z['count']} received, {report['lost']} lost, {superseded} superseded)")
     print(f"raw tcp p50 {t['p50_ms']:.3f} ms  p99 {t['p99_ms']:.3f} ms  max {t['max_ms']:.3f} ms")
     print(f"server tick p50 {tick['p50_ms']:.3f} ms  p99 {tick['p99_ms']:.3f} ms  "
           f"max {tick['max_ms']:.3f} ms; p99 ratio zenoh/tcp {report['ratio_p99_zenoh_over_tcp']:.2f}")

@@ -5,7 +5,8 @@ lost, state stale > 200 ms, robot side stopped) → HALTED and a stop command to
 operator e-stop → ESTOP. Leaving HALTED or ESTOP takes an operator action (an EStop release).
 The loop never waits on the network or a UI: operator inputs are collected by callbacks and
 taken at a tick boundary; a parameter change is rebuilt on a worker thread and swapped in at a
-later tick; status and diagnostics are encoded and published by a publisher thread. A Diag goes
+later tick; the robot commands (latest wins per robot), then status and diagnostics, are
+encoded and published by one outbox thread (:mod:`server.live.outbox`). A Diag goes
 out every tick while RUNNING and at 10 Hz otherwise (parameters and dominant pole only, no
 robots), so a halted console still sees what the server applied.
 """
@@ -16,7 +17,6 @@ import dataclasses
 import functools
 import gc
 import logging
-import queue
 import sys
 import threading
 import time
@@ -26,6 +26,7 @@ from controller import planner as lp
 from robots.wire import schemas, topics
 from server.live.links import LinkMonitor
 from server.live.operator import OperatorInbox
+from server.live.outbox import Outbox
 from server.live.rate import RateLimiter
 from server.net import transport
 from server.pair import tuning
@@ -37,38 +38,6 @@ COMMAND_VALIDITY_S = 0.1
 MASS_REBUILD_KG = 0.1        # eq. 29's estimate rebuilds the model when it moves this far
 RATE_HZ = 60.0
 IDLE_DIAG_PERIOD_S = 0.1     # Diag while the controller is not running (parameters, |λ|)
-
-
-class _Publisher(threading.Thread):
-    """Builds (a message or a zero-argument callable making one), encodes and publishes
-    status/diag off the tick path."""
-
-    def __init__(self, node: transport.Node):
-        super().__init__(name="tandem-publisher", daemon=True)
-        self.node = node
-        self._q: queue.Queue = queue.Queue(maxsize=8)
-        self.dropped = 0
-
-    def put(self, key: str, msg) -> None:
-        try:
-            self._q.put_nowait((key, msg))
-        except queue.Full:
-            self.dropped += 1
-
-    def run(self) -> None:
-        while True:
-            item = self._q.get()
-            if item is None:
-                return
-            key, msg = item
-            try:
-                self.node.publish(key, msg() if callable(msg) else msg, reliable=False)
-            except Exception:      # noqa: BLE001 - a bad diagnostic must not stop the server
-                log.exception("publishing %s failed", key)
-
-    def close(self) -> None:
-        self._q.put(None)
-        self.join(timeout=1.0)
 
 
 class ServerLoop:
@@ -95,7 +64,8 @@ class ServerLoop:
         self._built: tuple | None = None
         self._pending_setup: Setup | None = None
         self._idle_diag_s = -1e9
-        self._publisher = _Publisher(node)
+        self.outbox = Outbox(node, self.pair)
+        self.outbox.start()
         self._wire()
 
     # --- wiring ----------------------------------------------------------------------------------
@@ -226,16 +196,15 @@ class ServerLoop:
 
     def _send_all(self, mode: str) -> None:
         for robot in (1, 2):
-            try:
-                self.node.publish(topics.cmd_key(self.pair, robot), self._command(robot, mode))
-            except Exception:      # noqa: BLE001 - the stop path must not raise
-                log.exception("sending %s to robot %d failed", mode, robot)
+            self.outbox.send(robot, self._command(robot, mode))
 
     # --- the tick --------------------------------------------------------------------------------
     def tick(self) -> None:
         self._tick_t0 = time.perf_counter()      # Diag.tick_s: this tick's compute time
         now = time.monotonic()
         t_s = now - self.t0
+        for robot, exc in self.outbox.take_rejected():
+            self._halt("HALTED", f"command to robot {robot} invalid: {exc}")
         self._handle_operator(t_s)
         self._maybe_swap()
         views = self._views()
@@ -254,8 +223,7 @@ class ServerLoop:
             elif self.seq % 20 == 0:            # re-arm a robot side still in SAFE
                 for v in views:
                     if v.state is not None and v.state.safety == "SAFE":
-                        self.node.publish(topics.cmd_key(self.pair, v.robot),
-                                          self._command(v.robot, "hold"))
+                        self.outbox.send(v.robot, self._command(v.robot, "hold"))
         elif self.state == "RUNNING" and problems:
             self._halt("HALTED", problems[0])
         out = None
@@ -265,12 +233,7 @@ class ServerLoop:
                 self._halt("HALTED", f"controller error: {out.error}")
             else:
                 for robot in (1, 2):
-                    try:
-                        self.node.publish(topics.cmd_key(self.pair, robot),
-                                          self._command(robot, "com", out.robots[robot - 1]))
-                    except schemas.MessageRejected as exc:
-                        self._halt("HALTED", f"command to robot {robot} invalid: {exc}")
-                        break
+                    self.outbox.send(robot, self._command(robot, "com", out.robots[robot - 1]))
                 self._reweigh(out)
                 if out.result.fallback:
                     self.fallbacks = ([f"t={t_s:.2f}s {p.fallback}" for p in out.result.axes.values()
@@ -294,12 +257,12 @@ class ServerLoop:
             rejected=dict(list(self.node.rejects.by_code().items())[:64]),
             fsm_state=out.fsm_state if out is not None and out.ok else 0,
             fallbacks=self.fallbacks, message=self.message[:256])
-        self._publisher.put(topics.status_key(self.pair), status)
+        self.outbox.post(topics.status_key(self.pair), status)
         ok = out is not None and out.ok
         if ok or t_s - self._idle_diag_s >= IDLE_DIAG_PERIOD_S:
             if not ok:
                 self._idle_diag_s = t_s
-            self._publisher.put(topics.diag_key(self.pair), functools.partial(
+            self.outbox.post(topics.diag_key(self.pair), functools.partial(
                 self._diag, out if ok else None, self.seq, now, t_s,
                 time.perf_counter() - self._tick_t0, self.setup, self.ctrl.stability,
                 dict(self.values), self.goal, self.last_operator, self.last_command))
@@ -342,7 +305,6 @@ class ServerLoop:
         sys.setswitchinterval(0.001)
         gc.collect()
         gc.freeze()     # everything built so far is long-lived: a full pass over it takes ~50 ms
-        self._publisher.start()
         end = None if duration_s is None else time.monotonic() + duration_s
         try:
             while not stop.is_set() and (end is None or time.monotonic() < end):
@@ -354,9 +316,14 @@ class ServerLoop:
                     self._halt("HALTED", f"tick failed: {exc}")
                 self.rate.sleep()
         finally:
+            self.outbox.close()         # what is pending goes first, then the stops directly
             for _ in range(3):
-                self._send_all("stop")
-            self._publisher.close()
+                for robot in (1, 2):
+                    try:
+                        self.node.publish(topics.cmd_key(self.pair, robot),
+                                          self._command(robot, "stop"))
+                    except Exception:      # noqa: BLE001 - the stop path must not raise
+                        log.exception("sending stop to robot %d failed", robot)
 
     @property
     def stats(self):

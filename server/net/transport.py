@@ -209,6 +209,10 @@ class Node:
     def publish(self, key: str, msg: Any, *, reliable: bool = True) -> None:
         """Validate-encode ``msg`` (:func:`schemas.encode`, raises MessageRejected) and put it on
         ``key``. Reliable publishers block rather than drop under congestion (commands)."""
+        self.publish_encoded(key, schemas.encode(msg), reliable=reliable)
+
+    def publish_encoded(self, key: str, data: bytes, *, reliable: bool = True) -> None:
+        """Put bytes :func:`schemas.encode` made on ``key`` (as :meth:`publish`)."""
         pub = self._publishers.get(key)
         if pub is None:
             cc = zenoh.CongestionControl.BLOCK if reliable else zenoh.CongestionControl.DROP
@@ -217,7 +221,7 @@ class Node:
                 reliability=zenoh.Reliability.RELIABLE if reliable else
                 zenoh.Reliability.BEST_EFFORT)
             self._publishers[key] = pub
-        pub.put(schemas.encode(msg))
+        pub.put(data)
 
     def put_raw(self, key: str, payload: bytes) -> None:
         """Put raw bytes (tests and fuzzing: lets a caller send what ``publish`` would refuse)."""
