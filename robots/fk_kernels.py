@@ -110,4 +110,39 @@ def forward(q, kin_i, rod, origin_p, mass_mc, T):
     return com
 
 
+@nb.njit(**_JIT)
+def _object_pose(q, kin_i, rod, origin_p, mass_mc, T, i_l, i_r, grasp_rot, grasp_l, grasp_r):
+    """The object's position in the torso (eq. 21 with level hands: the grasp's rotation, the
+    mean of the two hands' predictions) and the robot's CoM, from joint angles ``q``."""
+    com = forward(q, kin_i, rod, origin_p, mass_mc, T)
+    p = np.empty(3)
+    for r in range(3):
+        p[r] = 0.5 * (T[i_l, r, 3] + grasp_l[r] + T[i_r, r, 3] + grasp_r[r])
+    return p, com
+
+
+@nb.njit(**_JIT)
+def relative_com_offset(q1, q2, kin_i, rod, origin_p, mass_mc, T, i_l, i_r,
+                        rot1, grasp1_l, grasp1_r, rot2, grasp2_l, grasp2_r, t12):
+    """Eq. 21–22 for two robots (``robots.sim_estimation.RelativePoseEstimator``): robot 2's
+    torso in robot 1's into ``t12`` (4, 4), and CoM_2 − CoM_1 in robot 1's torso (m), returned.
+    ``rot*`` (3, 3): each robot's grasp rotation; ``grasp*_l/r`` (3,): its grasp translations;
+    ``T`` (n, 4, 4): scratch for the link poses."""
+    p1, com1 = _object_pose(q1, kin_i, rod, origin_p, mass_mc, T, i_l, i_r, rot1, grasp1_l,
+                            grasp1_r)
+    p2, com2 = _object_pose(q2, kin_i, rod, origin_p, mass_mc, T, i_l, i_r, rot2, grasp2_l,
+                            grasp2_r)
+    for r in range(3):              # R12 = R1 R2^T
+        for c in range(3):
+            t12[r, c] = rot1[r, 0] * rot2[c, 0] + rot1[r, 1] * rot2[c, 1] + rot1[r, 2] * rot2[c, 2]
+    for r in range(3):              # p12 = p1 − R12 p2
+        t12[r, 3] = p1[r] - (t12[r, 0] * p2[0] + t12[r, 1] * p2[1] + t12[r, 2] * p2[2])
+    t12[3, 0], t12[3, 1], t12[3, 2], t12[3, 3] = 0.0, 0.0, 0.0, 1.0
+    out = np.empty(3)
+    for r in range(3):              # R12 com2 + p12 − com1
+        out[r] = (t12[r, 0] * com2[0] + t12[r, 1] * com2[1] + t12[r, 2] * com2[2] + t12[r, 3]
+                  - com1[r])
+    return out
+
+
 # ----------------------------------------------------------------------------- legs

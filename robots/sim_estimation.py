@@ -23,7 +23,9 @@ from controller.estimation import (
     split_load,
     tare,
 )
+from robots import fk_kernels
 from robots.kinematics import NaoKinematics, default_kinematics
+from robots.nao_model import as_joint_vector
 
 
 @dataclass(frozen=True)
@@ -44,6 +46,11 @@ class RelativePoseEstimator:
         self.grasps = [grasp_transforms(object_length_m, object_width_m, robot=r,
                                         handle_inset_m=inset) for r in (1, 2)]
         self.kin = kinematics or default_kinematics()
+        links = self.kin.link_index     # the compiled call's constants and scratch (one thread)
+        self._compiled = (*self.kin.packed, np.empty((len(links), 4, 4)),
+                          links["l_hand"], links["r_hand"],
+                          *(np.ascontiguousarray(a) for (gl, gr) in self.grasps
+                            for a in (gl[:3, :3], gl[:3, 3], gr[:3, 3])))
 
     def object_in_torso(self, robot: int, q_meas_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(T_ri_ob, CoM in torso i) from robot ``robot``'s (0/1) measured joints, with
@@ -57,31 +64,19 @@ class RelativePoseEstimator:
         t_hl_ob, t_hr_ob = self.grasps[robot]
         return object_in_torso(hands[0], hands[1], t_hl_ob, t_hr_ob), fk.com_in_torso_m
 
-    def _object_fast(self, robot: int, q_meas_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Eq. 21 specialised to level hands: both products share the rotation of the grasp,
-        so the midpoint is that rotation and the mean translation (same result, no checks)."""
-        fk = self.kin.forward(q_meas_rad)
-        i_l, i_r = fk.link_index["l_hand"], fk.link_index["r_hand"]
-        t_hl_ob, t_hr_ob = self.grasps[robot]
-        out = np.eye(4)
-        out[:3, :3] = t_hl_ob[:3, :3]
-        out[:3, 3] = 0.5 * (fk.transforms[i_l, :3, 3] + t_hl_ob[:3, 3]
-                            + fk.transforms[i_r, :3, 3] + t_hr_ob[:3, 3])
-        return out, fk.com_in_torso_m
-
     def estimate(self, q1_meas_rad: np.ndarray, q2_meas_rad: np.ndarray,
                  checked: bool = False) -> RelativeEstimate:
-        """Eq. 21–22; ``checked`` uses the validated ``controller.estimation`` functions."""
-        f = self.object_in_torso if checked else self._object_fast
-        t1_ob, com1 = f(0, q1_meas_rad)
-        t2_ob, com2 = f(1, q2_meas_rad)
-        if checked:
-            t12 = relative_pose(t1_ob, t2_ob)
-        else:
-            r2t = t2_ob[:3, :3].T
-            t12 = np.eye(4)
-            t12[:3, :3] = t1_ob[:3, :3] @ r2t
-            t12[:3, 3] = t1_ob[:3, 3] - t12[:3, :3] @ t2_ob[:3, 3]
+        """Eq. 21–22; ``checked`` uses the validated ``controller.estimation`` functions, else
+        one compiled call (``fk_kernels.relative_com_offset``: level hands, no checks; the
+        same result, tested)."""
+        if not checked:
+            t12 = np.empty((4, 4))
+            off = fk_kernels.relative_com_offset(
+                as_joint_vector(q1_meas_rad), as_joint_vector(q2_meas_rad), *self._compiled, t12)
+            return RelativeEstimate(t12, off)
+        t1_ob, com1 = self.object_in_torso(0, q1_meas_rad)
+        t2_ob, com2 = self.object_in_torso(1, q2_meas_rad)
+        t12 = relative_pose(t1_ob, t2_ob)
         com2_in_1 = t12[:3, :3] @ com2 + t12[:3, 3]
         return RelativeEstimate(t12, com2_in_1 - com1)
 

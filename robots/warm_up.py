@@ -16,6 +16,7 @@ import numpy as np
 
 from controller import mpc_kernels, qp_kernels, ref_kernels
 from robots.ik import NaoIK, sample_walking_target
+from robots.sim_estimation import RelativePoseEstimator
 from robots.sim_physics import signed_distance
 
 
@@ -26,6 +27,7 @@ def warm_up() -> float:
     target = sample_walking_target(np.random.default_rng(0))
     ik.solve(target, warm_start=ik.solve(target))
     ik.kin.forward(np.zeros(25))
+    RelativePoseEstimator(0.6, 0.4, 0.6, ik.kin).estimate(np.zeros(25), np.zeros(25))
     signed_distance(np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]), np.zeros(2))
     mpc_kernels.warm_up()
     ref_kernels.warm_up()

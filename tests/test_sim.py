@@ -102,6 +102,23 @@ def test_slip_moves_robot_and_estimator_sees_it(params: SimParams) -> None:
     np.testing.assert_allclose(checked.com_offset_m, after, atol=1e-12)
 
 
+def test_the_compiled_estimate_is_the_checked_one_over_random_arm_postures(params: SimParams) -> None:
+    """The tick's one compiled call (fk_kernels.relative_com_offset) gives what the validated
+    eq. 21–22 functions give, pose and CoM offset, over 50 random postures of both robots."""
+    sim = SimPair(params)
+    est = RelativePoseEstimator(params.pair.object_length_m, params.pair.object_width_m,
+                                params.grip_span_m)
+    rng = np.random.default_rng(7)
+    q0 = [sim.measured_joints(0), sim.measured_joints(1)]
+    for _ in range(50):
+        q1, q2 = (q + rng.uniform(-0.05, 0.05, q.shape) for q in q0)
+        fast, checked = est.estimate(q1, q2), est.estimate(q1, q2, checked=True)
+        np.testing.assert_allclose(fast.com_offset_m, checked.com_offset_m, atol=1e-12)
+        np.testing.assert_allclose(fast.t_r1_r2, checked.t_r1_r2, atol=1e-12)
+    with pytest.raises(ValueError, match="25 joint angles"):
+        est.estimate(q0[0][:24], q0[1])
+
+
 def test_landing_error_accumulates_as_staircase(params: SimParams) -> None:
     gait = GaitParams(single_support_s=0.2, initial_hold_s=0.1, final_hold_s=0.1)
     sim = SimPair(params.replace(disturbances=DisturbanceParams(step_error_m=(0.0, 0.004))))
