@@ -11,6 +11,11 @@ multipliers of the right sign, stationarity to 1e-9 of ‖g‖). Otherwise
 quadprog (Goldfarb–Idnani, direct linear algebra, no tolerances, but ~30 ms at N = 72) solves
 it. The QP is strictly convex, so a point that passes the KKT check is the unique optimum,
 whichever solver proposed it. A QP DAQP finds infeasible is reported infeasible.
+
+H and the rows are fixed per parameter set, so the proposing DAQP workspace is set up once per
+:class:`ReferenceSolver` (its factorisation of H and A R⁻¹: ~20 ms at N = 144, ~120 ms at N =
+288, which ``daqp.solve`` redid every call) and each solve only updates g and the bounds and
+starts from an empty working set, as a fresh ``daqp.solve`` does.
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ from controller.mpc import AxisController, AxisReference
 _CERT_PRIMAL_TOL_M = 1e-10
 _CERT_STATIONARITY = 1e-9
 _DAQP_INFEASIBLE = -1
+_DAQP_PRIMAL_TOL = 1e-9
 
 
 class InfeasibleQp(ValueError):
@@ -68,6 +74,7 @@ class ReferenceSolver:
             rows.append(su[:, 3] - su[:, 0])
         self.a = np.vstack(rows) if rows else np.zeros((0, NU * n))
         self.m = scipy.linalg.solve_triangular(self.r, self.a.T, trans="T").T  # A R⁻¹
+        self._daqp: daqp.Model | None = None        # set up on the first solve (H, A fixed)
 
     def qp(self, state: np.ndarray, ref: AxisReference) -> ReferenceQp:
         """The tick's QP from ``state`` (6,) and ``ref``."""
@@ -100,7 +107,7 @@ class ReferenceSolver:
         if len(qp.a):
             lo = np.where(np.isfinite(qp.lo), qp.lo, -1e30)
             hi = np.where(np.isfinite(qp.hi), qp.hi, 1e30)
-            _, _, flag, info = daqp.solve(qp.h, qp.g, qp.a, hi, lo, primal_tol=1e-9)
+            _, _, flag, info = self._propose(qp, lo, hi)
             if flag == _DAQP_INFEASIBLE:
                 # DAQP's dual ray; at N = 72 quadprog agreed on every such tick of the bench
                 # (264 of 264), and at N = 288 it takes seconds to say so
@@ -110,6 +117,22 @@ class ReferenceSolver:
             lam = np.zeros(0)
         sol = self._on_working_set(qp, lam)
         return sol if sol is not None else quadprog_solve(qp)
+
+    def _propose(self, qp: ReferenceQp, lo: np.ndarray, hi: np.ndarray):
+        """A cold DAQP solve of ``qp`` (bounds with ±1e30 for none): in this solver's workspace
+        when ``qp`` has its H and rows (only g and the bounds change), else a fresh one."""
+        if qp.h is not self.h or qp.a is not self.a:
+            return daqp.solve(qp.h, qp.g, qp.a, hi, lo, primal_tol=_DAQP_PRIMAL_TOL)
+        cold = np.zeros(len(lo), dtype=np.intc)          # empty working set, every solve
+        if self._daqp is None:
+            self._daqp = daqp.Model()
+            flag, _ = self._daqp.setup(self.h, qp.g, self.a, hi, lo, cold)
+            if flag < 0:
+                raise ValueError(f"DAQP setup failed (exit flag {flag})")
+            self._daqp.settings = {"primal_tol": _DAQP_PRIMAL_TOL}
+        else:
+            self._daqp.update(f=qp.g, bupper=hi, blower=lo, sense=cold)
+        return self._daqp.solve()
 
     def u0(self, state: np.ndarray, ref: AxisReference) -> np.ndarray | None:
         """u0* (2,) of the tick, or None when its QP has no solution."""

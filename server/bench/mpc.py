@@ -138,9 +138,9 @@ class Reference:
 
 
 def _accuracy(reference: Reference, ticks: list[Tick]) -> dict[str, float]:
-    """Against the reference: largest u0 error (m/s³) and bound violation (m); a tick whose
-    state leaves the constrained QP infeasible (only an unconstrained variant gets there) has
-    no u0* and is counted instead."""
+    """Against the reference: largest u0 error (m/s³) and bound violation (m) over every tick
+    (``accuracy_ticks`` of them); a tick whose state leaves the constrained QP infeasible (only
+    an unconstrained variant gets there) has no u0* and is counted instead."""
     err = viol = 0.0
     infeasible = 0
     for state, refs, res in ticks:
@@ -154,7 +154,7 @@ def _accuracy(reference: Reference, ticks: list[Tick]) -> dict[str, float]:
                 continue
             err = max(err, float(np.max(np.abs(plan.jerk_m_s3 - u0))))
     return {"max_bound_violation_m": viol, "max_u0_err": err,
-            "reference_infeasible_axis_ticks": infeasible}
+            "reference_infeasible_axis_ticks": infeasible, "accuracy_ticks": len(ticks)}
 
 
 def _controller_extra(ticks: list[Tick], distance_m: float) -> dict:
@@ -218,21 +218,33 @@ def _time_naive(spec: scenarios.ScenarioSpec, ticks: int, reference: Reference) 
             break
         res = ctrl.step(state, refs)
         state = {ax: res.axes[ax].next_state for ax in AXES}
-    return {**_stats(np.array(out)), "max_bound_violation_m": max(viol, 0.0), "max_u0_err": err}
+    return {**_stats(np.array(out)), "max_bound_violation_m": max(viol, 0.0), "max_u0_err": err,
+            "accuracy_ticks": len(out)}
 
 
-def _run_horizon(bound: float, n: int, naive_ticks: int) -> dict[str, dict]:
-    """Every variant at horizon N (``naive`` only when ``naive_ticks`` > 0)."""
+def _run_horizon(bound: float, n: int, naive_ticks: int) -> tuple[dict[str, dict], dict]:
+    """Every variant at horizon N (``naive`` only when ``naive_ticks`` > 0), and the bench's
+    own wall time (s) by phase: the reference's build, the walks (warm-up and timed, each
+    building its controller), the accuracy scoring, the naive variant."""
+    t0 = time.perf_counter()
     reference = Reference(_spec(bound, horizon_steps=n))
+    wall = {"reference_build_s": time.perf_counter() - t0, "walks_s": 0.0, "accuracy_s": 0.0}
     out: dict[str, dict] = {}
     for name, spec in _variants(bound, n).items():
+        t0 = time.perf_counter()
         ms, cpu, ticks = _timed(spec)
+        t1 = time.perf_counter()
+        accuracy = _accuracy(reference, ticks)
+        wall["walks_s"] += t1 - t0
+        wall["accuracy_s"] += time.perf_counter() - t1
         cpu_stats = {f"cpu_{k}": x for k, x in _stats(cpu).items() if k != "ticks"}
-        out[name] = {**_stats(ms), **cpu_stats, **_accuracy(reference, ticks),
+        out[name] = {**_stats(ms), **cpu_stats, **accuracy,
                      **_controller_extra(ticks, spec.pair.distance_m)}
     if naive_ticks > 0:
+        t0 = time.perf_counter()
         out["naive"] = _time_naive(_spec(bound, horizon_steps=n), naive_ticks, reference)
-    return out
+        wall["naive_s"] = time.perf_counter() - t0
+    return out, wall
 
 
 def _ratios(v: dict[str, dict]) -> dict[str, float]:
@@ -258,13 +270,14 @@ def _targets(v: dict[str, dict], ratios: dict[str, float]) -> dict[str, bool]:
 
 def _print_horizon(n: int, v: dict[str, dict]) -> None:
     print(f"N = {n}: {'variant':16s} {'median':>8s} {'p99':>8s} {'max':>8s}  {'cpu p99':>8s} "
-          f"{'cpu max':>8s}  {'bound viol m':>12s} {'|u0-u0*|':>9s}  fallbacks  (ms, m, m/s³)")
+          f"{'cpu max':>8s}  {'bound viol m':>12s} {'|u0-u0*|':>9s} {'scored':>6s}  fallbacks  "
+          "(ms, m, m/s³; scored: ticks re-solved by the reference)")
     for name, s in v.items():
         cpu = (f"{s['cpu_p99_ms']:8.3f} {s['cpu_max_ms']:8.3f}" if "cpu_p99_ms" in s
                else f"{'-':>8s} {'-':>8s}")
         print(f"{'':7s}{name:16s} {s['median_ms']:8.3f} {s['p99_ms']:8.3f} {s['max_ms']:8.3f}  "
-              f"{cpu}  {s['max_bound_violation_m']:12.2e} {s['max_u0_err']:9.2e}  "
-              f"{s.get('fallbacks', '-')}")
+              f"{cpu}  {s['max_bound_violation_m']:12.2e} {s['max_u0_err']:9.2e} "
+              f"{s['accuracy_ticks']:6d}  {s.get('fallbacks', '-')}")
 
 
 def run_bench_mpc(args: argparse.Namespace) -> dict:
@@ -286,9 +299,11 @@ def run_bench_mpc(args: argparse.Namespace) -> dict:
     main = 72 if 72 in horizons else horizons[0]
     for n in horizons:
         # naive rebuilds the O(N³) condensed QP every tick: timed at the main horizon only
-        v = _run_horizon(args.rel_bound_m, n, args.naive_ticks if n == main else 0)
-        report["horizons"][str(n)] = {"variants": v, "ratios": _ratios(v)}
+        v, wall = _run_horizon(args.rel_bound_m, n, args.naive_ticks if n == main else 0)
+        report["horizons"][str(n)] = {"variants": v, "ratios": _ratios(v), "bench_wall_s": wall}
         _print_horizon(n, v)
+        print(f"       (bench wall {sum(wall.values()):.1f} s: "
+              + ", ".join(f"{k[:-2].replace('_', ' ')} {x:.1f}" for k, x in wall.items()) + ")")
     main = str(main)
     report["horizon_steps"] = int(main)
     report["variants"] = report["horizons"][main]["variants"]
