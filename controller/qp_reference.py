@@ -13,9 +13,9 @@ it. The QP is strictly convex, so a point that passes the KKT check is the uniqu
 whichever solver proposed it. A QP DAQP finds infeasible is reported infeasible.
 
 H and the rows are fixed per parameter set, so the proposing DAQP workspace is set up once per
-:class:`ReferenceSolver` (its factorisation of H and A R⁻¹: ~20 ms at N = 144, ~120 ms at N =
-288, which ``daqp.solve`` redid every call) and each solve only updates g and the bounds and
-starts from an empty working set, as a fresh ``daqp.solve`` does.
+:class:`ReferenceSolver` and each solve only updates g and the bounds and starts from an empty
+working set, as a fresh ``daqp.solve`` does (same working sets; ``daqp.solve`` redid the setup
+every call: 12.5 against 1.4 ms a solve at N = 144, 128 against 12 ms at N = 288).
 """
 
 from __future__ import annotations
