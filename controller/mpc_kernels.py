@@ -15,9 +15,7 @@ import numpy as np
 INPUTS_NON_FINITE, X_NON_FINITE, Y_NON_FINITE = 1, 2, 3
 
 
-# The tick's kernels keep the GIL (no nogil): a short call that released it would then wait, up
-# to the switch interval, for whichever thread took it meanwhile (Zenoh callbacks, the outbox).
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def closed_form_pair(next_x, next0_x, next_y, next0_y, state_x, ref_x, state_y, ref_y):
     """(out (2, 8): per axis (x, y) u_0 (2) then X_{k+1} (6); z (2, 6 + 2N): each axis's
     [X_k, zmp_ref.ravel()]; status: 0, or INPUTS_NON_FINITE when the sum of all inputs is not

@@ -15,9 +15,7 @@ import numba as nb
 import numpy as np
 
 
-# The tick's kernels keep the GIL (no nogil): a short call that released it would then wait, up
-# to the switch interval, for whichever thread took it meanwhile (Zenoh callbacks, the outbox).
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _fill(rows, split, t0_s, period_s, staircase, k0, ref, ds):
     """Samples k0 … len(ref)−1 (at t0_s + k·period_s) of both robots into ``ref``, ``ds``."""
     for i in range(2):
@@ -40,7 +38,7 @@ def _fill(rows, split, t0_s, period_s, staircase, k0, ref, ds):
             ds[k, i] = rows[p, 2] != 0.0
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def sample_knots(rows: np.ndarray, split: int, t0_s: float, period_s: float, n: int,
                  staircase: bool):
     """Both robots' ZMP references at t0_s + k·period_s, k = 0 … n−1, from knot ``rows``
@@ -53,7 +51,7 @@ def sample_knots(rows: np.ndarray, split: int, t0_s: float, period_s: float, n: 
     return ref, np.full((n, 2, 2), -np.inf), np.full((n, 2, 2), np.inf), ds
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def resample_from(rows: np.ndarray, split: int, t0_s: float, period_s: float, staircase: bool,
                   k0: int, old_ref: np.ndarray, old_ds: np.ndarray):
     """``old_ref``, ``old_ds`` (sampled at t0_s + k·period_s) with samples k0 on re-made from

@@ -17,9 +17,6 @@ import numba as nb
 import numpy as np
 
 _JIT = dict(cache=True, nogil=True)
-# the server tick's kernels keep the GIL: a short call that releases it must then wait, up to
-# the switch interval, for any other thread that took it meanwhile (Zenoh callbacks, the outbox)
-_TICK = dict(cache=True)
 
 
 @nb.njit(**_JIT)
@@ -113,7 +110,7 @@ def forward(q, kin_i, rod, origin_p, mass_mc, T):
     return com
 
 
-@nb.njit(**_TICK)
+@nb.njit(**_JIT)
 def _object_pose(q, kin_i, rod, origin_p, mass_mc, T, i_l, i_r, grasp_rot, grasp_l, grasp_r):
     """The object's position in the torso (eq. 21 with level hands: the grasp's rotation, the
     mean of the two hands' predictions) and the robot's CoM, from joint angles ``q``."""
@@ -124,7 +121,7 @@ def _object_pose(q, kin_i, rod, origin_p, mass_mc, T, i_l, i_r, grasp_rot, grasp
     return p, com
 
 
-@nb.njit(**_TICK)
+@nb.njit(**_JIT)
 def relative_com_offset(q1, q2, kin_i, rod, origin_p, mass_mc, T, i_l, i_r,
                         rot1, grasp1_l, grasp1_r, rot2, grasp2_l, grasp2_r, t12):
     """Eq. 21–22 for two robots (``robots.sim_estimation.RelativePoseEstimator``): robot 2's
