@@ -24,8 +24,10 @@ The loop is closed on what a NAO measures (§7, §8.2):
 
 from __future__ import annotations
 
+import concurrent.futures
 import functools
 import math
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -162,7 +164,9 @@ class PairController:
         self._k_eq = setup.pair.k_eq_n_per_m("x")
         self._steps: tuple = ((), ())        # the plan's steps and their landings (footsteps)
         self._turned_cache: tuple = (None, None, False)
-        self._deferred: tuple | None = None   # a plan whose new steps are sampled next tick
+        self._extension: tuple | None = None  # (key, track, Future): new steps being sampled
+        self._pool: concurrent.futures.ThreadPoolExecutor | None = None
+        self._ticking = threading.Lock()
         self.reset(t_s)
         ref_kernels.warm_up()                 # compiled before the first tick, not in it
         mpc_kernels.warm_up(setup.mpc.horizon_steps)
@@ -179,6 +183,7 @@ class PairController:
         self.ctrl, self.stability = built
         self._k_eq = setup.pair.k_eq_n_per_m("x")
         self.pparams = setup.planner_params()
+        self._extension = None
         if (setup.pair.object_length_m, setup.pair.object_width_m) != geometry:
             self._estimator = None
 
@@ -188,6 +193,7 @@ class PairController:
         pose = pose or s.start_pose
         self.pparams = s.planner_params()
         self.plan = lp.initial_plan(self.pparams, pose, t_s)
+        self._extension = None
         self.fsm = SyncState.NOMINAL
         self.arms = [ArmComplianceState.initial(s.arm) for _ in (0, 1)]
         c, sn = math.cos(pose[2]), math.sin(pose[2])
@@ -299,7 +305,11 @@ class PairController:
         of an unconstrained ZMP). Re-planning every tick mostly reproduces the same steps: the
         sampling is redone only when the planned steps change or the cached span runs out. A
         step leaving the plan once landed (:func:`~controller.planner.replan`) changes nothing
-        from now on: the samples are kept."""
+        from now on: the samples are kept. New steps of a receding walk are sampled from the
+        landing they follow (:func:`~controller.planner_refs.extend_zmp_reference`) on a worker
+        thread, between ticks (it waits for the tick to end); until the horizon reaches that
+        landing the old samples are the same, and a tick that needs the new ones before the
+        worker made them makes them itself: the outputs do not depend on the worker's timing."""
         s, plan = self.setup, self.plan
         period = s.pair.sample_period_s
         cache = getattr(self, "_ref_cache", None)
@@ -313,17 +323,23 @@ class PairController:
                 cache = self._ref_cache = (key, *cache[1:4], made_of)
             elif added := _steps_added(cache[0], key):       # a receding walk's new steps
                 k = int(round((t_s - cache[1]) / period))
-                if self._deferred != key and 0 <= k <= self.REUSE_TICKS \
-                        and cache[1] + (k + n) * period < plan.steps[-added - 1].land_s:
+                last = plan.steps[-added - 1]
+                job = self._extension
+                args = (cache[3], cache[1], last, plan.steps[-added:], self.pparams)
+                if job is None or job[0] != key or job[1] is not cache[3]:
+                    job = self._extension = (key, cache[3],
+                                             self._worker().submit(self._between_ticks, *args))
+                if not job[2].done() and 0 <= k <= self.REUSE_TICKS \
+                        and cache[1] + (k + n) * period < last.land_s:
                     # the horizon ends before the landing the new steps follow: the samples
-                    # it reads are the same, and this tick has made the step; extend next tick
-                    self._deferred = key
+                    # it reads are the same; the extension is made after this tick
                     return cache[2], cache[3], k
+                # ready, or needed now (then made here: the worker waits for this tick to end)
+                track = job[2].result() if job[2].done() else refs.extend_zmp_reference(*args)
+                self._extension = None
                 t_end = cache[1] + (cache[3].n_samples - 1) * period
-                track = refs.extend_zmp_reference(cache[3], cache[1], plan.steps[-added - 1],
-                                                  plan.steps[-added:], self.pparams)
                 phases = functools.cache(functools.partial(refs.support_phases, plan, self.pparams,
-                                                                t_end))
+                                                           t_end))
                 cache = self._ref_cache = (key, cache[1], phases, track, made_of)
         if cache is not None and cache[0] == key:
             k = int(round((t_s - cache[1]) / period))
@@ -344,6 +360,11 @@ class PairController:
     # --- the tick ------------------------------------------------------------------------------
     def tick(self, t_s: float, dt_s: float,
              states: tuple[schemas.RobotState | None, schemas.RobotState | None]) -> TickOutput:
+        with self._ticking:         # the worker samples new steps only between ticks
+            return self._tick(t_s, dt_s, states)
+
+    def _tick(self, t_s: float, dt_s: float,
+              states: tuple[schemas.RobotState | None, schemas.RobotState | None]) -> TickOutput:
         s = self.setup
         clock = time.perf_counter
         t0 = clock()
@@ -418,6 +439,18 @@ class PairController:
                           delta, rel_meas, status, **extra,
                           _diag_inputs=(t_s, states, outputs, frames, step_frames, result,
                                         phases, track, window, delta, self._k_eq))
+
+    def _between_ticks(self, *args) -> ReferenceTrack:
+        """:func:`~controller.planner_refs.extend_zmp_reference` on the worker, once no tick runs."""
+        with self._ticking:
+            return refs.extend_zmp_reference(*args)
+
+    def _worker(self) -> concurrent.futures.ThreadPoolExecutor:
+        """The thread that samples a receding walk's new steps between ticks (made on first use)."""
+        if self._pool is None:
+            self._pool = concurrent.futures.ThreadPoolExecutor(
+                max_workers=1, thread_name_prefix="tandem-refs")
+        return self._pool
 
     def _footsteps(self) -> tuple:
         """The plan's landings (planner_refs.footsteps), remade only when its steps change."""
