@@ -18,7 +18,7 @@ def walk(ctrl: PairController, ticks: int, command) -> list:
 
 def test_reused_references_equal_fresh_sampling():
     cached, fresh = PairController(Setup()), PairController(Setup())
-    fresh.REUSE_TICKS = 0                                    # resample every tick
+    fresh.references.reuse_ticks = 0                         # resample every tick
     a = walk(cached, 400, lp.VelocityCommand(0.03))
     b = walk(fresh, 400, lp.VelocityCommand(0.03))
     for oa, ob in zip(a, b):

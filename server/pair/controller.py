@@ -24,8 +24,6 @@ The loop is closed on what a NAO measures (§7, §8.2):
 
 from __future__ import annotations
 
-import concurrent.futures
-import functools
 import math
 import threading
 import time
@@ -63,6 +61,7 @@ from robots.nao_pair import nao_pair
 from robots.sim_estimation import RelativePoseEstimator
 from robots.wire import schemas
 from server.pair.outputs import COMMAND_STIFFNESS, RobotOutput, TickOutput, make_command, wire_footsteps
+from server.pair.references import ReferenceCache
 
 __all__ = ["COMMAND_STIFFNESS", "FixedWalk", "PairController", "RobotOutput", "Setup",
            "TickOutput", "make_command", "nao_pair"]
@@ -110,41 +109,6 @@ class FixedWalk:
     start_state: dict[str, np.ndarray]      # the pair at t = 0 (eq. 12 state per axis)
 
 
-def _only_landed_steps_left(old: tuple, new: tuple) -> bool:
-    """Whether the plan keyed ``new`` is the one keyed ``old`` minus its first steps, those
-    the planner drops once landed (its start is then the last dropped step's outcome): both
-    give the same references from the new plan's time on."""
-    old_steps, new_steps = old[2], new[2]
-    j = len(old_steps) - len(new_steps)
-    return (j > 0 and old[3:] == new[3:] and new[0] is old_steps[j - 1].after
-            and old_steps[j:] == new_steps)
-
-
-def _steps_added(old: tuple, new: tuple) -> int:
-    """How many steps the unconstrained plan keyed ``new`` plans past the last step of the
-    one keyed ``old`` (not a closing step), once the first steps that landed are dropped
-    (as :func:`_only_landed_steps_left`); 0 when ``new`` is not such an extension. The
-    references agree up to the old last step's landing."""
-    old_steps, new_steps = old[2], new[2]
-    if old[3] or old[3:] != new[3:] or not old_steps or old_steps[-1].closing:
-        return 0
-    last = old_steps[-1]
-    j = next((j for j in range(len(new_steps) - 2, -1, -1) if new_steps[j] is last), None)
-    if j is None:
-        return 0
-    dropped = len(old_steps) - (j + 1)
-    if dropped < 0 or old_steps[dropped:] != new_steps[:j + 1]:
-        return 0
-    same_start = (new[0] is old[0] and new[1] == old[1]) if dropped == 0 \
-        else new[0] is old_steps[dropped - 1].after
-    return len(new_steps) - (j + 1) if same_start else 0
-
-
-def _same_objects(a: tuple, b: tuple) -> bool:
-    """Whether the 5-tuples hold the very same objects, item by item (no array comparison)."""
-    return a[0] is b[0] and a[1] is b[1] and a[2] is b[2] and a[3] is b[3] and a[4] == b[4]
-
-
 def _turned(plan: lp.LocalPlan) -> bool:
     """Whether the plan's heading is anything but 0 (then the tick runs in the pair frame)."""
     return plan.start.pose[2] != 0.0 or any(st.after.pose[2] != 0.0 for st in plan.steps)
@@ -164,9 +128,8 @@ class PairController:
         self._k_eq = setup.pair.k_eq_n_per_m("x")
         self._steps: tuple = ((), ())        # the plan's steps and their landings (footsteps)
         self._turned_cache: tuple = (None, None, False)
-        self._extension: tuple | None = None  # (key, track, Future): new steps being sampled
-        self._pool: concurrent.futures.ThreadPoolExecutor | None = None
-        self._ticking = threading.Lock()
+        self._ticking = threading.Lock()      # held by each tick (the references' worker waits)
+        self.references = ReferenceCache(self._ticking)
         self.reset(t_s)
         ref_kernels.warm_up()                 # compiled before the first tick, not in it
         mpc_kernels.warm_up(setup.mpc.horizon_steps)
@@ -183,7 +146,7 @@ class PairController:
         self.ctrl, self.stability = built
         self._k_eq = setup.pair.k_eq_n_per_m("x")
         self.pparams = setup.planner_params()
-        self._extension = None
+        self.references.reset()
         if (setup.pair.object_length_m, setup.pair.object_width_m) != geometry:
             self._estimator = None
 
@@ -193,7 +156,7 @@ class PairController:
         pose = pose or s.start_pose
         self.pparams = s.planner_params()
         self.plan = lp.initial_plan(self.pparams, pose, t_s)
-        self._extension = None
+        self.references.reset()
         self.fsm = SyncState.NOMINAL
         self.arms = [ArmComplianceState.initial(s.arm) for _ in (0, 1)]
         c, sn = math.cos(pose[2]), math.sin(pose[2])
@@ -296,67 +259,6 @@ class PairController:
         load = split_load(*masses)
         return load.total_kg, load.share_robot1
 
-    # --- references ----------------------------------------------------------------------------
-    REUSE_TICKS = 240    # a sampled reference serves this many ticks (steps: 36) while it holds
-
-    def _references(self, t_s: float, n: int):
-        """The sampled ZMP reference for the horizon, the sample index of ``t_s`` in it, and
-        the support phases (a zero-argument callable: only the diagnostics want the polygons
-        of an unconstrained ZMP). Re-planning every tick mostly reproduces the same steps: the
-        sampling is redone only when the planned steps change or the cached span runs out. A
-        step leaving the plan once landed (:func:`~controller.planner.replan`) changes nothing
-        from now on: the samples are kept. New steps of a receding walk are sampled from the
-        landing they follow (:func:`~controller.planner_refs.extend_zmp_reference`) on a worker
-        thread, between ticks (it waits for the tick to end); until the horizon reaches that
-        landing the old samples are the same, and a tick that needs the new ones before the
-        worker made them makes them itself: the outputs do not depend on the worker's timing."""
-        s, plan = self.setup, self.plan
-        period = s.pair.sample_period_s
-        cache = getattr(self, "_ref_cache", None)
-        made_of = (plan.start, plan.start_zmp_m, plan.steps, s.mpc.constrain_zmp, n)
-        if cache is not None and _same_objects(cache[4], made_of):
-            key = cache[0]      # the same objects (a replan that kept the plan): the same key
-        else:
-            key = (plan.start, plan.start_zmp_m.tobytes(), plan.steps, s.mpc.constrain_zmp, n)
-        if cache is not None and cache[0] != key:
-            if _only_landed_steps_left(cache[0], key):
-                cache = self._ref_cache = (key, *cache[1:4], made_of)
-            elif added := _steps_added(cache[0], key):       # a receding walk's new steps
-                k = int(round((t_s - cache[1]) / period))
-                last = plan.steps[-added - 1]
-                job = self._extension
-                args = (cache[3], cache[1], last, plan.steps[-added:], self.pparams)
-                if job is None or job[0] != key or job[1] is not cache[3]:
-                    job = self._extension = (key, cache[3],
-                                             self._worker().submit(self._between_ticks, *args))
-                if not job[2].done() and 0 <= k <= self.REUSE_TICKS \
-                        and cache[1] + (k + n) * period < last.land_s:
-                    # the horizon ends before the landing the new steps follow: the samples
-                    # it reads are the same; the extension is made after this tick
-                    return cache[2], cache[3], k
-                # ready, or needed now (then made here: the worker waits for this tick to end)
-                track = job[2].result() if job[2].done() else refs.extend_zmp_reference(*args)
-                self._extension = None
-                t_end = cache[1] + (cache[3].n_samples - 1) * period
-                phases = functools.cache(functools.partial(refs.support_phases, plan, self.pparams,
-                                                           t_end))
-                cache = self._ref_cache = (key, cache[1], phases, track, made_of)
-        if cache is not None and cache[0] == key:
-            k = int(round((t_s - cache[1]) / period))
-            if 0 <= k <= self.REUSE_TICKS:
-                return cache[2], cache[3], k
-        span = n + self.REUSE_TICKS
-        pparams, t_end = self.pparams, t_s + span * period
-        if s.mpc.constrain_zmp:
-            ph = refs.support_phases(plan, pparams, t_end)
-            track = refs.reference_track(plan, pparams, period, span, bounds=True, phases=ph)
-            phases = lambda: ph          # noqa: E731 - the polygons are made already
-        else:       # no polygons on the tick path (they are most of a re-sampling's cost)
-            track = refs.zmp_reference(plan, pparams, period, span)
-            phases = functools.cache(functools.partial(refs.support_phases, plan, pparams, t_end))
-        self._ref_cache = (key, t_s, phases, track, made_of)
-        return phases, track, 0
-
     # --- the tick ------------------------------------------------------------------------------
     def tick(self, t_s: float, dt_s: float,
              states: tuple[schemas.RobotState | None, schemas.RobotState | None]) -> TickOutput:
@@ -383,7 +285,8 @@ class PairController:
         n = s.mpc.horizon_steps
         if self.walk is None:
             self.plan = lp.replan(self.plan, t_s, self.command, self.pparams, adjust)
-            phases, track, k = self._references(t_s, n)
+            phases, track, k = self.references.sample(
+                self.plan, self.pparams, s.pair.sample_period_s, s.mpc.constrain_zmp, n, t_s)
             steps, status = self._footsteps(), self.plan.status.value
             # Fig. 14: the ZMP reference follows the slipped feet, so they stay where they are
             step_frames = not s.mpc.zmp_ref_offset_on_error
@@ -439,18 +342,6 @@ class PairController:
                           delta, rel_meas, status, **extra,
                           _diag_inputs=(t_s, states, outputs, frames, step_frames, result,
                                         phases, track, window, delta, self._k_eq))
-
-    def _between_ticks(self, *args) -> ReferenceTrack:
-        """:func:`~controller.planner_refs.extend_zmp_reference` on the worker, once no tick runs."""
-        with self._ticking:
-            return refs.extend_zmp_reference(*args)
-
-    def _worker(self) -> concurrent.futures.ThreadPoolExecutor:
-        """The thread that samples a receding walk's new steps between ticks (made on first use)."""
-        if self._pool is None:
-            self._pool = concurrent.futures.ThreadPoolExecutor(
-                max_workers=1, thread_name_prefix="tandem-refs")
-        return self._pool
 
     def _footsteps(self) -> tuple:
         """The plan's landings (planner_refs.footsteps), remade only when its steps change."""
