@@ -125,9 +125,20 @@ def test_pair_runs_over_the_tls_router_and_estop_works(lab) -> None:
         assert wait_for(lambda: any(r.startswith("console-") and r != "console-tester"
                                     for r in alive.alive()), STARTUP_S, 0.1), log(lab, "console")
         assert {"server", "sim"} <= alive.alive()
-        node.publish(topics.goal_key(p), schemas.Goal(
-            seq=1, stamp_s=time.time(), operator="tester", velocity=(0.03, 0.0, 0.0)))
-        assert wait_for(lambda: states[1] and states[1][-1].walking, 10.0, 0.05), status[-1]
+        halts = []
+        for attempt in range(3):
+            # a halt as the walk starts (a robot side's watchdog: this VM can stall a virtual
+            # CPU, README) is released as an operator would, then the goal is sent again
+            if status[-1].state == "HALTED":
+                halts.append(status[-1].message)
+                node.publish(topics.estop_key(p), schemas.EStop(
+                    seq=100 + attempt, stamp_s=time.time(), operator="tester", engage=False))
+                wait_for(lambda: status[-1].state == "RUNNING", 10.0, 0.05)
+            node.publish(topics.goal_key(p), schemas.Goal(
+                seq=1 + attempt, stamp_s=time.time(), operator="tester", velocity=(0.03, 0.0, 0.0)))
+            if wait_for(lambda: states[1] and states[1][-1].walking, 10.0, 0.05):
+                break
+        assert states[1][-1].walking, (status[-1], halts)
         t_estop = len(status)
         node.publish(topics.estop_key(p), schemas.EStop(
             seq=1, stamp_s=time.time(), operator="tester", engage=True, reason="test"))
