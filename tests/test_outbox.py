@@ -43,26 +43,26 @@ def _nan_command(robot: int, seq: int) -> schemas.RobotCommand:
 
 def test_a_blocked_link_delays_nothing_and_only_the_newest_command_goes_after_it() -> None:
     node = GatedNode()
-    sender = Outbox(node, PAIR)
-    sender.start()
+    outbox = Outbox(node, PAIR)
+    outbox.start()
     try:
         node.gate.clear()
-        sender.send(1, make_command(1, 1, "hold"))
-        assert node.entered.wait(2.0)            # the sender is stuck in the first publish
-        start = time.perf_counter()
+        outbox.send(1, make_command(1, 1, "hold"))
+        assert node.entered.wait(2.0)            # the outbox is stuck in the first publish
         for seq in range(2, 12):
-            sender.send(1, make_command(1, seq, "hold"))
-        sender.send(2, make_command(2, 12, "hold"))
-        handed_over_s = time.perf_counter() - start
-        sender.send(1, make_command(1, 13, "stop"))
+            outbox.send(1, make_command(1, seq, "hold"))
+        outbox.send(2, make_command(2, 12, "hold"))
+        outbox.send(1, make_command(1, 13, "stop"))
+        # the hand-overs returned while the first publish is still stuck (had they waited for
+        # it, its 5 s gate would have timed out and published by now)
+        assert node.sent == []
         node.gate.set()
-        assert sender.flush(5.0)
+        assert outbox.flush(5.0)
     finally:
-        sender.close()
+        outbox.close()
     seqs = [(m.robot, m.seq, m.mode) for _, m in node.sent]
     assert seqs == [(1, 1, "hold"), (1, 13, "stop"), (2, 12, "hold")]
-    assert sender.superseded == 10
-    assert handed_over_s < 1.0       # did not wait for the 5 s gate (not a timing target)
+    assert outbox.superseded == 10
     assert [k for k, _ in node.sent] == [topics.cmd_key(PAIR, 1)] * 2 + [topics.cmd_key(PAIR, 2)]
 
 
@@ -106,7 +106,7 @@ def test_a_refused_command_is_not_sent_and_halts_the_loop_at_its_next_tick() -> 
     assert loop.outbox.take_rejected() == []   # taken once
 
 
-def test_every_robot_gets_its_newest_command_over_zenoh_and_a_closed_sender_refuses() -> None:
+def test_every_robot_gets_its_newest_command_over_zenoh_and_a_closed_outbox_refuses() -> None:
     port = free_port()
     got: dict[int, list[int]] = {1: [], 2: []}
     lock = threading.Lock()
@@ -120,17 +120,17 @@ def test_every_robot_gets_its_newest_command_over_zenoh_and_a_closed_sender_refu
                     got[r].append(m.seq)
             robots.subscribe(topics.cmd_key(PAIR, r), "cmd", on_cmd, expect_robot=r)
         time.sleep(1.0)                          # subscription propagation
-        sender = Outbox(server, PAIR)
-        sender.start()
+        outbox = Outbox(server, PAIR)
+        outbox.start()
         seq = 0
         for _ in range(30):
             for r in (1, 2):
                 seq += 1
-                sender.send(r, make_command(r, seq, "hold"))
+                outbox.send(r, make_command(r, seq, "hold"))
             time.sleep(1 / 60)
-        sender.close()
+        outbox.close()
         try:
-            sender.send(1, make_command(1, seq + 1, "hold"))
+            outbox.send(1, make_command(1, seq + 1, "hold"))
             raise AssertionError("a closed outbox took a command")
         except RuntimeError as exc:
             assert "closed" in str(exc)
@@ -142,4 +142,4 @@ def test_every_robot_gets_its_newest_command_over_zenoh_and_a_closed_sender_refu
         assert got[1][-1] == seq - 1 and got[2][-1] == seq     # the newest of each
         for r in (1, 2):
             assert got[r] == sorted(got[r]) and len(set(got[r])) == len(got[r])
-        assert len(got[1]) + len(got[2]) + sender.superseded == seq
+        assert len(got[1]) + len(got[2]) + outbox.superseded == seq
