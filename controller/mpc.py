@@ -11,86 +11,20 @@ gives an error result with no command at all.
 from __future__ import annotations
 
 import functools
-import math
-from collections.abc import Callable
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from controller.model import AXES, NU, NX, AxisModel, coupled_zmp_model
+from controller.mpc_inputs import finite_sum, first_error, inputs_error, plain_inputs
 from controller.mpc_kernels import INPUTS_NON_FINITE, X_NON_FINITE, closed_form_pair
+from controller.mpc_types import AxisPlan, AxisReference, ControlResult
 from controller.params import MpcParams, PairParams
 from controller.prediction import NY, augmented_output, condense, output_weights, stage_state_cost
 from controller.qp import AxisQp
 from controller.qp_daqp import DaqpAxisQp
 from controller.riccati import dare, lqr_gain
 
-
-@dataclass(frozen=True)
-class AxisReference:
-    """What the planner wants over the horizon on one axis, at steps k+1 … k+N.
-
-    zmp_ref_m: (N, 2) physical ZMP reference of robots 1 and 2 (m).
-    zmp_min_m / zmp_max_m: (N, 2) support-polygon bounds of each ZMP (m), or None.
-    """
-
-    zmp_ref_m: np.ndarray
-    zmp_min_m: np.ndarray | None = None
-    zmp_max_m: np.ndarray | None = None
-
-
-@dataclass(frozen=True)
-class AxisPlan:
-    """One axis of a tick's result. ``trajectories()`` gives the predicted CoMs and physical
-    ZMPs (N, 2) of the horizon; they are made on first use (``predicted_com_m``,
-    ``predicted_zmp_m``): a tick that applies the closed form needs only u_0 and X_{k+1}."""
-
-    jerk_m_s3: np.ndarray        # (2,) u applied this tick
-    next_state: np.ndarray            # (6,) integrated CoM pos/vel/acc references at k+1
-    status: str
-    iterations: int
-    solver_time_s: float
-    fallback: str | None              # why the closed form was used instead of the QP
-    active_zmp_bounds: int
-    active_rel_disp_bounds: int
-    trajectories: Callable[[], tuple[np.ndarray, np.ndarray]] = field(repr=False,
-                                                                       compare=False)
-
-    @functools.cached_property
-    def _predicted(self) -> tuple[np.ndarray, np.ndarray]:
-        return self.trajectories()
-
-    @property
-    def predicted_com_m(self) -> np.ndarray:
-        """(N, 2) CoM positions of both robots at k+1 … k+N."""
-        return self._predicted[0]
-
-    @property
-    def predicted_zmp_m(self) -> np.ndarray:
-        """(N, 2) physical ZMPs of both robots at k+1 … k+N."""
-        return self._predicted[1]
-
-
-@dataclass(frozen=True)
-class ControlResult:
-    """A tick's outcome: a command for both robots, or an error and no command."""
-
-    ok: bool
-    error: str | None = None
-    axes: dict[str, AxisPlan] = field(default_factory=dict)
-    zmp_ref_offset_m: dict[str, np.ndarray] = field(default_factory=dict)
-
-    @property
-    def fallback(self) -> bool:
-        return any(p.fallback is not None for p in self.axes.values())
-
-    @property
-    def solver_time_s(self) -> float:
-        return sum(p.solver_time_s for p in self.axes.values())
-
-    @property
-    def iterations(self) -> int:
-        return sum(p.iterations for p in self.axes.values())
+__all__ = ["AxisController", "AxisPlan", "AxisReference", "CentralizedController", "ControlResult"]
 
 
 class AxisController:
@@ -335,23 +269,6 @@ def _given(value):
     return lambda: value
 
 
-def _check(name: str, arr: np.ndarray | None, shape: tuple[int, ...]) -> str | None:
-    """Why ``arr`` is not a finite array of ``shape`` (None when it is, or is absent)."""
-    if arr is None:
-        return None
-    if not isinstance(arr, np.ndarray) or arr.shape != shape:
-        return f"{name} must be an array of shape {shape}, got {np.shape(arr)}"
-    if not _finite_sum(arr):
-        return f"{name} contains non-finite values"
-    return None
-
-
-def _finite_sum(arr: np.ndarray) -> bool:
-    """All finite, in one reduction: a NaN or an infinity (or an overflow) makes the sum
-    non-finite. A tick checks a dozen arrays, and starts with cold caches."""
-    return math.isfinite(float(arr.sum()))
-
-
 class CentralizedController:
     """Both axes of the centralized controller for one (pair, weights) parameter set.
 
@@ -384,11 +301,11 @@ class CentralizedController:
 
     def step(self, state: dict[str, np.ndarray], ref: dict[str, AxisReference]) -> ControlResult:
         """One tick: ``state[axis]`` (6,) and ``ref[axis]`` for axis in 'x', 'y'."""
-        if self._closed_form_only and _plain_inputs(state, ref, self.params.horizon_steps):
+        if self._closed_form_only and plain_inputs(state, ref, self.params.horizon_steps):
             result = self._closed_form_step(state, ref)
             if result is not None:
                 return result
-        err = _inputs_error(state, ref, self.params.horizon_steps)
+        err = inputs_error(state, ref, self.params.horizon_steps)
         if err is not None:
             return ControlResult(ok=False, error=err)
         states = {ax: np.asarray(state[ax], dtype=float) for ax in AXES}
@@ -407,7 +324,7 @@ class CentralizedController:
                                   None if r.zmp_max_m is None else r.zmp_max_m + off)
             plans[ax] = self.axes[ax].step(states[ax], r)
         for ax, plan in plans.items():
-            if not (_finite_sum(plan.jerk_m_s3) and _finite_sum(plan.next_state)):
+            if not (finite_sum(plan.jerk_m_s3) and finite_sum(plan.next_state)):
                 return ControlResult(ok=False, error=f"axis {ax}: solver produced non-finite values")
         self._expected = {ax: p.next_state for ax, p in plans.items()}
         # the offsets are replaced, never changed in place: the result can share them
@@ -423,7 +340,7 @@ class CentralizedController:
                                           state["x"], ref["x"].zmp_ref_m,
                                           state["y"], ref["y"].zmp_ref_m)
         if status == INPUTS_NON_FINITE:
-            err = _first_error(state, ref, self.params.horizon_steps)
+            err = first_error(state, ref, self.params.horizon_steps)
             return None if err is None else ControlResult(ok=False, error=err)
         if status:
             ax = "x" if status == X_NON_FINITE else "y"
@@ -432,51 +349,3 @@ class CentralizedController:
                  for a, (ax, c) in enumerate((("x", cx), ("y", cy)))}
         self._expected = {ax: p.next_state for ax, p in plans.items()}
         return ControlResult(ok=True, axes=plans, zmp_ref_offset_m=dict(self._offset))
-
-
-def _plain_inputs(state: dict, ref: dict, n: int) -> bool:
-    """Whether both axes have a float (6,) state and a float (n, 2) ZMP reference without
-    bounds: what the compiled closed form takes (anything else goes the general way)."""
-    if not (isinstance(state, dict) and isinstance(ref, dict)):
-        return False
-    for ax in AXES:
-        st, r = state.get(ax), ref.get(ax)
-        if (not isinstance(st, np.ndarray) or st.shape != (NX,) or st.dtype != np.float64
-                or not isinstance(r, AxisReference) or r.zmp_min_m is not None
-                or r.zmp_max_m is not None):
-            return False
-        zr = r.zmp_ref_m
-        if not isinstance(zr, np.ndarray) or zr.shape != (n, 2) or zr.dtype != np.float64:
-            return False
-    return True
-
-
-def _inputs_error(state: dict, ref: dict, n: int) -> str | None:
-    """Why the tick's states and references are unusable (None when they are fine): one
-    finiteness reduction over all of them, the array-by-array check only when it fails."""
-    total = 0.0
-    for ax in AXES:
-        if ax not in state or ax not in ref:
-            return f"missing state or reference for axis {ax}"
-        r = ref[ax]
-        for arr, shape in ((state[ax], (NX,)), (r.zmp_ref_m, (n, 2)), (r.zmp_min_m, (n, 2)),
-                           (r.zmp_max_m, (n, 2))):
-            if arr is None:
-                continue
-            if not isinstance(arr, np.ndarray) or arr.shape != shape:
-                return _first_error(state, ref, n)
-            total += float(arr.sum())
-    return None if math.isfinite(total) else _first_error(state, ref, n)
-
-
-def _first_error(state: dict, ref: dict, n: int) -> str | None:
-    for ax in AXES:
-        r = ref[ax]
-        for name, arr, shape in ((f"state[{ax}]", state[ax], (NX,)),
-                                 (f"ref[{ax}].zmp_ref_m", r.zmp_ref_m, (n, 2)),
-                                 (f"ref[{ax}].zmp_min_m", r.zmp_min_m, (n, 2)),
-                                 (f"ref[{ax}].zmp_max_m", r.zmp_max_m, (n, 2))):
-            err = _check(name, arr, shape)
-            if err is not None:
-                return err
-    return None
