@@ -109,9 +109,9 @@ class ReferenceCache:
                 cache = self._sampled = _Sampled(key, cache.t0_s, cache.phases, cache.track,
                                                  made_of)
             elif added := _steps_added(cache.key, key):       # a receding walk's new steps
-                found = self._extend(cache, key, plan, pparams, added, period_s, n, t_s)
+                k = int(round((t_s - cache.t0_s) / period_s))
+                found = self._extend(cache, key, plan, pparams, added, period_s, n, k)
                 if found is None:
-                    k = int(round((t_s - cache.t0_s) / period_s))
                     return cache.phases, cache.track, k
                 cache = self._sampled = _Sampled(key, cache.t0_s, found[0], found[1], made_of)
         if cache is not None and cache.key == key:
@@ -131,16 +131,16 @@ class ReferenceCache:
         return phases, track, 0
 
     def _extend(self, cache: _Sampled, key: tuple, plan: lp.LocalPlan,
-                pparams: lp.PlannerParams, added: int, period_s: float, n: int, t_s: float):
+                pparams: lp.PlannerParams, added: int, period_s: float, n: int, k: int):
         """(phases, track) with ``plan``'s ``added`` last steps sampled, or None while the
-        horizon does not reach the landing they follow and the worker has not made them."""
+        horizon (from ``cache``'s sample ``k``, now) does not reach the landing they follow and
+        the worker has not made them."""
         last = plan.steps[-added - 1]
         args = (cache.track, cache.t0_s, last, plan.steps[-added:], pparams)
         job = self._extension
         if job is None or job[0] != key or job[1] is not cache.track:
             job = self._extension = (key, cache.track, self._worker().submit(self._between_ticks,
                                                                              *args))
-        k = int(round((t_s - cache.t0_s) / period_s))
         if not job[2].done() and 0 <= k <= self.reuse_ticks \
                 and cache.t0_s + (k + n) * period_s < last.land_s:
             return None         # the samples the horizon reads are the same: made after the tick
