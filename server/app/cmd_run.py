@@ -38,9 +38,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from server.app import cmd_serve
     from server.app.process import parse_cpus
-    cpus = ["--cpus", args.cpus] if args.cpus is not None else []
+    cpus = []
     if args.cpus is not None:
         parse_cpus(args.cpus)          # a bad list stops here, before anything starts
+        cpus = ["--cpus", args.cpus]
     endpoint = f"{'tls' if args.secure else 'tcp'}/127.0.0.1:{args.port}"
     secure = ["--secure", args.secure] if args.secure else []
     helpers = []

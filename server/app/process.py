@@ -102,11 +102,11 @@ def parse_cpus(spec: str) -> frozenset[int]:
     missing = cpus - ALL_CPUS
     if missing:
         raise ValueError(f"--cpus {spec!r}: no CPU {sorted(missing)} here (available: "
-                         f"{_ranges(ALL_CPUS)})")
+                         f"{_cpu_list(ALL_CPUS)})")
     return frozenset(cpus)
 
 
-def _ranges(cpus) -> str:
+def _cpu_list(cpus) -> str:
     return ",".join(str(c) for c in sorted(cpus))
 
 
@@ -118,7 +118,7 @@ def pin_cpus(cpus: frozenset[int]) -> str:
             os.sched_setaffinity(tid, cpus)
         except ProcessLookupError:         # a thread that ended meanwhile
             pass
-    return f"running on CPU {_ranges(cpus)}"
+    return f"running on CPU {_cpu_list(cpus)}"
 
 
 def install_stop_handlers(stop: threading.Event) -> None:
