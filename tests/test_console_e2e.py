@@ -188,6 +188,35 @@ def test_estop_halts_the_pair(page, stack) -> None:
     page.get_by_text(re.compile(r"Next:.*Release E-STOP / resume")).wait_for(timeout=5000)
 
 
+def test_release_after_estop_leaves_the_pair_standing(page, stack) -> None:
+    """Walking, E-STOP: the motion buttons grey out and a motion hotkey is refused on the page;
+    *Release E-STOP / resume* brings the pair back RUNNING and standing; it walks again only
+    on a Forward pressed after the release."""
+    _, boxes = stack
+    _ensure_running(page, boxes)
+    forward = page.get_by_role("button", name="Forward")
+    forward.click()
+    _wait(lambda: boxes["diag"].get()[0].walking, 10.0, "walking")
+    page.get_by_role("button", name="E-STOP", exact=True).click()
+    _wait(lambda: boxes["status"].get()[0].state in ("ESTOP", "HALTED"), 5.0, "ESTOP")
+    _wait(forward.is_disabled, 5.0, "Forward greyed while latched")
+    assert page.get_by_role("button", name="Start walking to goal").is_disabled()
+    page.keyboard.press("ArrowUp")                  # Forward's hotkey: refused, with the reason
+    page.get_by_text(re.compile(r"NOT SENT.*refused.*release it")).wait_for(timeout=5000)
+    page.get_by_role("button", name="Release E-STOP / resume").click()
+    _wait(lambda: boxes["status"].get()[0].state == "RUNNING", 10.0, "RUNNING after release")
+    start = [_position(boxes["state1"]), _position(boxes["state2"])]
+    time.sleep(2.0)
+    now = [_position(boxes["state1"]), _position(boxes["state2"])]
+    assert all(abs(n[0] - s0[0]) < 0.01 for n, s0 in zip(now, start)), (start, now)
+    assert not boxes["diag"].get()[0].walking, _debug(page, boxes)
+    _wait(forward.is_enabled, 5.0, "Forward enabled after the release")
+    forward.click()
+    _wait(lambda: _position(boxes["state1"])[0] - now[0][0] > 0.03, 15.0,
+          f"a walk on Forward after the release ({_debug(page, boxes)})")
+    page.get_by_role("button", name="Stop", exact=True).click()
+
+
 def test_console_process_runs_below_the_loop(stack) -> None:
     """`tandem serve` raises its own priority; the console it starts must be niced (≥ 10,
     absolute), not back at 0 next to the loop and the simulator."""

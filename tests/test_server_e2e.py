@@ -206,8 +206,9 @@ def test_malformed_inputs_rejected_counted_and_loop_keeps_running(tmp_path):
             schemas.decode("cmd", payload)
 
 
-@pytest.mark.parametrize("engage_first", [True])
-def test_estop_halts_and_release_resumes(tmp_path, engage_first):
+def test_estop_halts_and_release_resumes_standing(tmp_path):
+    """E-stop, a velocity goal sent while latched, release: the server refuses the goal, the
+    pair resumes standing (no step in the next 3 s), and walks on a goal given after."""
     with running_pair(tmp_path) as pair:
         w = start(pair)
         goal(pair, 1, velocity=(0.03, 0.0, 0.0))
@@ -219,9 +220,21 @@ def test_estop_halts_and_release_resumes(tmp_path, engage_first):
         assert dt is not None and dt <= 1.0
         for r in (1, 2):
             assert wait_for(lambda r=r: w.first_state_after(r, t0, "SAFE"), 2.0) is not None
+        diag = pair.node.latest(topics.diag_key(pair.name), "diag")
+        goal(pair, 2, velocity=(0.05, 0.0, 0.0))         # while latched: refused
+        assert wait_for(lambda: (d := diag.get()) is not None
+                        and d[0].last_command.startswith("refused velocity"), 2.0), diag.get()
         pair.node.publish(topics.estop_key(pair.name), schemas.EStop(
             seq=2, stamp_s=time.time(), operator="tester", engage=False))
         assert wait_for(lambda: w.last_status().state == "RUNNING", 5.0), w.last_status().message
+        x0 = [w.last_state(r).com_pos_m[0] for r in (1, 2)]
+        time.sleep(3.0)
+        moved = [abs(w.last_state(r).com_pos_m[0] - x0[r - 1]) for r in (1, 2)]
+        assert max(moved) < 0.01, (moved, pair.log("server"))
+        assert not any(w.last_state(r).walking for r in (1, 2))
+        goal(pair, 3, velocity=(0.05, 0.0, 0.0))         # after the release: walks
+        assert wait_for(lambda: all(w.last_state(r).com_pos_m[0] - x0[r - 1] > 0.03
+                                    for r in (1, 2)), 10.0, 0.1), pair.log("server")
 
 
 def _cpus_allowed(pid: int) -> set[str]:

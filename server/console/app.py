@@ -19,7 +19,7 @@ from typing import Any
 import viser
 
 from server.console import frame_cap, security
-from server.console.banner import Condition, banner_markdown, pair_condition
+from server.console.banner import Condition, banner_markdown, motion_refusal, pair_condition
 from server.console.commands import Commander, ControlArbiter
 from server.console.controls import ClientPanel
 from server.console.extras import DemoMenu, RecordPanel
@@ -220,6 +220,7 @@ class Console:
                     snap, self.alive.alive(), list(self.commander.log), self.policy.refused)
         if status:
             cond = pair_condition(snap, self.alive.alive())
+            self.commander.motion_refused = motion_refusal(cond)
             with self._panels_lock:
                 panels = list(self.panels.values())
             for panel in panels:

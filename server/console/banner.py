@@ -66,6 +66,15 @@ def pair_condition(snap: Snapshot, alive: set[str], server_role: str = "server")
                      state=s.state)
 
 
+def motion_refusal(c: Condition) -> str:
+    """Why no goal may be sent in condition ``c`` ('' when one may): while anything is
+    stopped, releasing it must not restart motion, so the pair takes motion only after."""
+    if not c.stopped:
+        return ""
+    what = "an e-stop is latched" if c.latched else "the pair is halted"
+    return f"{what}; release it (Release E-STOP / resume), then command again"
+
+
 def banner_markdown(c: Condition, hint: str = "") -> str:
     """The banner's markdown (rendered HTML: a coloured box); ``hint`` replaces the action of a
     running pair (e.g. "press Forward" after a resume)."""

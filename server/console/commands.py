@@ -95,6 +95,9 @@ class Commander:
         self._lock = threading.Lock()
         self.log: collections.deque[Sent] = collections.deque(maxlen=8)
         self._names: dict[int, str] = {}
+        # why the pair takes no motion now ('' when it does), set by the console from the
+        # banner's condition: a goal is refused here with that reason (and by the server)
+        self.motion_refused = ""
 
     def tab_id(self, client_id: int) -> str:
         return f"{self.role}.c{client_id}"
@@ -123,11 +126,13 @@ class Commander:
         self._names.pop(client_id, None)
 
     def _publish(self, client_id: int | None, key: str, build: Callable[..., object],
-                 text: str, *, needs_control: bool = True) -> Sent:
+                 text: str, *, needs_control: bool = True, motion: bool = False) -> Sent:
         op = self.operator(client_id)
         now = time.time()
         if needs_control and not self.arbiter.may_command(client_id):
             sent = Sent(False, op, f"refused ({text}): {op} does not hold control", now)
+        elif motion and self.motion_refused:
+            sent = Sent(False, op, f"refused ({text}): {self.motion_refused}", now)
         else:
             try:
                 with self._lock:
@@ -150,13 +155,15 @@ class Commander:
         wz = max(-MAX_TURN_RAD_S, min(MAX_TURN_RAD_S, wz))
         return self._publish(client_id, topics.goal_key(self.node.pair),
                              lambda **kw: schemas.Goal(velocity=(vx, vy, wz), **kw),
-                             f"velocity ({vx:+.3f} m/s, {vy:+.3f} m/s, {wz:+.2f} rad/s)")
+                             f"velocity ({vx:+.3f} m/s, {vy:+.3f} m/s, {wz:+.2f} rad/s)",
+                             motion=True)
 
     def pose(self, client_id: int | None, x: float, y: float, yaw: float) -> Sent:
         yaw = math.remainder(yaw, 2 * math.pi)
         return self._publish(client_id, topics.goal_key(self.node.pair),
                              lambda **kw: schemas.Goal(pose=(x, y, yaw), **kw),
-                             f"goal pose ({x:+.2f} m, {y:+.2f} m, {math.degrees(yaw):+.0f}°)")
+                             f"goal pose ({x:+.2f} m, {y:+.2f} m, {math.degrees(yaw):+.0f}°)",
+                             motion=True)
 
     def params(self, client_id: int | None, values: Mapping[str, float]) -> Sent:
         bad = validate_values(values)

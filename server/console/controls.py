@@ -47,6 +47,7 @@ class ClientPanel:
         self.cmd = commander
         self._goal_pose = goal_pose
         self._commands: list[Any] = []          # disabled unless this client holds control
+        self._motion: list[Any] = []            # ... and also while the pair is stopped
         self.mine = False
         self.condition: Condition | None = None
         self._hint_until = 0.0
@@ -91,19 +92,25 @@ class ClientPanel:
     def _button(self, gui: Any, label: str, **kw: Any) -> Any:
         return self._register(gui.add_button(label, **kw))
 
+    def _motion_button(self, gui: Any, label: str, **kw: Any) -> Any:
+        """A button that makes the pair walk: greyed while an e-stop or a halt is latched."""
+        handle = gui.add_button(label, **kw)
+        self._motion.append(handle)
+        return handle
+
     def _teleop(self, gui: Any) -> None:
         with gui.add_folder("Teleoperation", order=3.0):
             self.speed = gui.add_slider("Speed [m/s]", 0.01, MAX_SPEED_M_S, 0.01, 0.05)
             self.turn = gui.add_slider("Turn rate [rad/s]", 0.05, MAX_TURN_RAD_S, 0.05, 0.3)
             for label, (mult, key) in TELEOP.items():
-                self._button(gui, label, hint=f"key: {key}").on_click(
+                self._motion_button(gui, label, hint=f"key: {key}").on_click(
                     lambda ev, m=mult: self._velocity(ev.client_id, m))
                 gui.add_command(f"Teleop: {label}", hotkey=key).on_trigger(
                     lambda ev, m=mult: self._velocity(self.cid, m))
-            self._button(gui, "Start walking to goal", color="teal",
+            self._motion_button(gui, "Start walking to goal", color="teal",
                          hint="send the gizmo's pose as the goal").on_click(
                 lambda ev: self._report(self.cmd.pose(ev.client_id, *self._goal_pose())))
-            self._button(gui, "Stop walking").on_click(
+            self._motion_button(gui, "Stop walking").on_click(
                 lambda ev: self._velocity(ev.client_id, (0, 0, 0)))
             gui.add_markdown("Keys: ↑/↓ forward/back, A/D left/right, ←/→ turn, space stop. "
                              "Drag the gizmo to set the goal pose.")
@@ -131,7 +138,7 @@ class ClientPanel:
         self.mine = mine = holder == self.cid
         for handle in self._commands:
             handle.disabled = not mine
-        self._enable_resume()
+        self._enable_stopped()
         me = self.cmd.operator(self.cid)
         if mine:
             self.control_md.content = f"**In control** as `{me}`"
@@ -145,9 +152,13 @@ class ClientPanel:
                     "Control taken", f"{self.cmd.operator(holder)} took control from you.",
                     color="orange", auto_close_seconds=10.0)
 
-    def _enable_resume(self) -> None:
+    def _enable_stopped(self) -> None:
+        """*Release E-STOP / resume* only when something is stopped; the motion buttons only
+        when nothing is (the server refuses motion then: a release must not restart it)."""
         stopped = self.condition is not None and self.condition.stopped
         self.resume.disabled = not (self.mine and stopped)
+        for handle in self._motion:
+            handle.disabled = not self.mine or stopped
 
     def update(self, cond: Condition, snap: Snapshot, now: float) -> None:
         """Show ``cond`` (banner, E-STOP look, resume) and the server's parameters; follow the
@@ -166,7 +177,7 @@ class ClientPanel:
                        viser.Icon.LOCK if cond.latched else viser.Icon.HAND_STOP)
         set_if_changed(self.estop, "color", "dark" if cond.latched else "red")
         if before is None or before.stopped != cond.stopped:
-            self._enable_resume()
+            self._enable_stopped()
         self.tuning.server_state = cond.state
         if snap.diag is not None:
             status = snap.status.msg.message if snap.status is not None else ""

@@ -2,7 +2,9 @@
 
 Server states: STARTING (waiting for both robots) → RUNNING; any robot missing (liveliness
 lost, state stale > 200 ms, robot side stopped) → HALTED and a stop command to both; an
-operator e-stop → ESTOP. Leaving HALTED or ESTOP takes an operator action (an EStop release).
+operator e-stop → ESTOP. Leaving HALTED or ESTOP takes an operator action (an EStop release),
+and never restarts motion by itself (ISO 13850): a goal received while stopped is refused
+(``Diag.last_command`` says why) and the release resumes with the pair standing.
 The loop never waits on the network or a UI: operator inputs are collected by callbacks and
 taken at a tick boundary; a parameter change is rebuilt on a worker thread and swapped in at a
 later tick; the robot commands (latest wins per robot), then status and diagnostics, are
@@ -38,6 +40,13 @@ COMMAND_VALIDITY_S = 0.1
 MASS_REBUILD_KG = 0.1        # eq. 29's estimate rebuilds the model when it moves this far
 RATE_HZ = 60.0
 IDLE_DIAG_PERIOD_S = 0.1     # Diag while the controller is not running (parameters, |λ|)
+STOPPED_STATES = ("ESTOP", "HALTED")    # left only by an operator's release; motion refused
+
+
+def refusal(state: str) -> str:
+    """Why a goal is refused in ``state`` (one of STOPPED_STATES) and what to do instead."""
+    what = "the e-stop is latched" if state == "ESTOP" else "the pair is halted"
+    return f"{what}; release it (Release E-STOP / resume), then command again"
 
 
 class ServerLoop:
@@ -83,29 +92,42 @@ class ServerLoop:
 
     # --- operator inputs -------------------------------------------------------------------------
     def _handle_operator(self, t_s: float) -> None:
-        goal, params, who, estops = self.inbox.take()
-        for e in estops:
-            self.last_operator, self.last_command = e.operator, \
-                "e-stop" if e.engage else "e-stop release"
-            if e.engage:
-                self._halt("ESTOP", f"e-stop by {e.operator}" + (f": {e.reason}" if e.reason else ""))
-            elif self.state in ("ESTOP", "HALTED"):
-                self._resume(t_s, e.operator)
-        if goal is not None:
-            self.goal = goal
-            self.last_operator = goal.operator
-            if goal.velocity is not None:
-                vx, vy, wz = goal.velocity
-                cmd = lp.StopCommand() if (vx, vy, wz) == (0.0, 0.0, 0.0) else \
-                    lp.VelocityCommand(vx, vy, wz)
-                self.last_command = "stop" if isinstance(cmd, lp.StopCommand) else \
-                    f"velocity ({vx:.3f}, {vy:.3f}, {wz:.3f})"
+        events, params, who = self.inbox.take()
+        for event in events:
+            if isinstance(event, schemas.EStop):
+                self._handle_estop(event, t_s)
             else:
-                cmd = lp.GoalCommand(*goal.pose)
-                self.last_command = "goal ({:.2f}, {:.2f}, {:.2f})".format(*goal.pose)
-            self.ctrl.set_command(cmd)
+                self._handle_goal(event)
         if params:
             self._request_params(params, who)
+
+    def _handle_estop(self, e: schemas.EStop, t_s: float) -> None:
+        self.last_operator, self.last_command = e.operator, \
+            "e-stop" if e.engage else "e-stop release"
+        if e.engage:
+            self._halt("ESTOP", f"e-stop by {e.operator}" + (f": {e.reason}" if e.reason else ""))
+        elif self.state in STOPPED_STATES:
+            self._resume(t_s, e.operator)
+
+    def _handle_goal(self, goal: schemas.Goal) -> None:
+        """Take an operator goal, or refuse it while the pair is stopped: a goal sent while
+        the e-stop is latched (or the pair halted) is discarded, never kept for the resume."""
+        self.last_operator = goal.operator
+        if goal.velocity is not None:
+            vx, vy, wz = goal.velocity
+            cmd = lp.StopCommand() if (vx, vy, wz) == (0.0, 0.0, 0.0) else \
+                lp.VelocityCommand(vx, vy, wz)
+            text = "stop" if isinstance(cmd, lp.StopCommand) else \
+                f"velocity ({vx:.3f}, {vy:.3f}, {wz:.3f})"
+        else:
+            cmd = lp.GoalCommand(*goal.pose)
+            text = "goal ({:.2f}, {:.2f}, {:.2f})".format(*goal.pose)
+        if self.state in STOPPED_STATES:
+            self.last_command = f"refused {text}: {refusal(self.state)}"
+            log.warning("%s from %s", self.last_command, goal.operator)
+            return
+        self.goal, self.last_command = goal, text
+        self.ctrl.set_command(cmd)
 
     def _request_params(self, values: dict[str, float], who: str) -> None:
         try:
@@ -182,6 +204,8 @@ class ServerLoop:
             self.message = f"cannot resume: {problems[0]}"
             return
         self.ctrl.reset(t_s, self.ctrl.plan.start.pose)
+        self.ctrl.set_command(lp.StopCommand())   # standing: it walks on a new command only
+        self.goal = None
         self._send_all("hold")
         self.state, self.message = "RESUMING", f"resumed by {who}"
 
