@@ -6,10 +6,13 @@ import argparse
 import json
 import time
 from pathlib import Path
+from typing import Callable
 
 from tqdm import tqdm
 
 from controller import scenarios
+
+SUITES = ("goals", "walk")
 
 
 def parse_sets(items: list[str] | None) -> dict[str, str]:
@@ -25,12 +28,19 @@ def parse_sets(items: list[str] | None) -> dict[str, str]:
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("scenario", help="run a §8.1 validation scenario headless")
     from server.runs.pair_run import PAIR_SCENARIOS
-    p.add_argument("name", choices=scenarios.SCENARIOS + PAIR_SCENARIOS,
-                   help="a §8.1 scenario (the paper's runs, FSM off) or a recovery scenario "
-                        f"({', '.join(PAIR_SCENARIOS)}) through the server's own pair loop")
+    p.add_argument("name", choices=scenarios.SCENARIOS + PAIR_SCENARIOS + SUITES,
+                   help="a §8.1 scenario (the paper's runs, FSM off), a recovery scenario "
+                        f"({', '.join(PAIR_SCENARIOS)}), the goal suite (goals) or a velocity "
+                        "walk (walk) through the server's own pair loop")
     p.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a parameter (e.g. q_d=1e-3, load_mass_kg=2, "
-                        "constrain_rel_disp=true); repeatable")
+                        "constrain_rel_disp=true); for walk: vx, vy (m/s), wz (rad/s), "
+                        "duration_s, tail_s; for goals: budget_s (every goal's time); "
+                        "repeatable")
+    p.add_argument("--goals", metavar="NAME[,NAME]",
+                   help="goals: run these goals only (default: all)")
+    p.add_argument("--check", action="store_true",
+                   help="goals, walk: exit 1 when a target is missed")
     p.add_argument("--plant", choices=("model", "sim", "mujoco"), default="model",
                    help="what the controller drives: the ideal coupled model, the kinematic "
                         "simulator of the two NAOs (robots/sim.py), or their rigid-body physics "
@@ -38,11 +48,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", type=Path, help="write the metrics as JSON")
     p.add_argument("--plot", type=Path, help="write the paper-style figure (PNG)")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--compare", type=Path, metavar="JSON",
+                   help="goals: with --plot, another plant's goals JSON drawn beside this run")
     p.set_defaults(func=run_scenario)
 
 
 def run_scenario(args: argparse.Namespace) -> int:
     from server.runs.pair_run import PAIR_SCENARIOS
+    if args.name in SUITES:
+        return run_goals(args) if args.name == "goals" else run_walk(args)
+    if args.goals or args.check or args.compare:
+        raise ValueError("--goals, --check and --compare are for the goals and walk runs")
     if args.name in PAIR_SCENARIOS:
         return run_pair(args)
     if args.plant == "mujoco":
@@ -121,3 +137,59 @@ def run_pair(args: argparse.Namespace) -> int:
         pair_run.plot_recovery(res, args.plot, f"{args.name} through the {args.plant} plant")
         print(f"wrote {args.plot}")
     return 0
+
+
+def _tick_bar(bar: tqdm) -> "Callable[[int, int], None]":
+    def progress(done: int, total: int) -> None:
+        bar.total, bar.n = total, done
+        bar.refresh()
+    return progress
+
+
+def run_goals(args: argparse.Namespace) -> int:
+    """``tandem scenario goals``: the goal suite through the server's pair loop."""
+    from server.runs import goal_report, goal_suite
+    goals = goal_suite.with_sets(goal_suite.select_goals(args.goals), parse_sets(args.set))
+    results = []
+    outer = tqdm(goals, desc=f"goals ({args.plant})", unit="goal", disable=args.no_progress)
+    inner = tqdm(total=1, desc="ticks", unit="tick", disable=args.no_progress, leave=False)
+    wall0 = time.perf_counter()
+    for g in outer:
+        outer.set_postfix_str(g.name)
+        inner.reset()
+        r = goal_suite.run_goal(g, args.plant, progress=_tick_bar(inner))
+        results.append(r)
+        outer.write(goal_report.goal_line(r))
+    inner.close()
+    wall = time.perf_counter() - wall0
+    report = goal_report.suite_report(results, args.plant, wall)
+    print(goal_report.goal_table(results))
+    print(goal_report.summary_text(report["summary"]))
+    return _write(args, report, goal_report.figure_runs(report, args.compare), "goals")
+
+
+def run_walk(args: argparse.Namespace) -> int:
+    """``tandem scenario walk --set vx=… --set vy=… --set wz=… --set duration_s=…``."""
+    from server.runs import goal_report, goal_suite
+    walk = goal_suite.Walk.from_sets(parse_sets(args.set))
+    bar = tqdm(total=1, desc=walk.name, unit="tick", disable=args.no_progress, leave=False)
+    wall0 = time.perf_counter()
+    r = goal_suite.run_walk(walk, args.plant, progress=_tick_bar(bar))
+    bar.close()
+    report = goal_report.walk_report(r, args.plant, time.perf_counter() - wall0)
+    print(goal_report.walk_text(r, report["summary"]))
+    return _write(args, report, None, "walk")
+
+
+def _write(args: argparse.Namespace, report: dict, compare: dict | None, kind: str) -> int:
+    if args.json:
+        args.json.write_text(json.dumps(report, indent=1))
+        print(f"wrote {args.json}")
+    if args.plot:
+        from server.runs.figures import plot_goal_suite, plot_walk
+        if kind == "goals":
+            plot_goal_suite(report, args.plot, compare)
+        else:
+            plot_walk(report, args.plot)
+        print(f"wrote {args.plot}")
+    return 1 if args.check and not report["summary"]["all_met"] else 0

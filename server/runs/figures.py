@@ -1,8 +1,9 @@
-"""Paper-style figures (matplotlib, headless): scenario time series (Fig. 9–14) and the
-closed-loop pole map (Fig. 5)."""
+"""Paper-style figures (matplotlib, headless): scenario time series (Fig. 9–14), the
+closed-loop pole map (Fig. 5), and the goal suite's paths, footsteps and ZMP margins."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import matplotlib
@@ -82,4 +83,109 @@ def plot_poles(sweeps: dict[str, dict[float, tuple[np.ndarray, np.ndarray]]], pa
         ax_m.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _draw_goal_path(ax, run: dict) -> None:
+    """One goal's object-centre path (true, planned), its feet and its goal pose, top view."""
+    from controller.footsteps import sole_corners
+    tr = run["trace"]
+    seen = set()
+    for step in tr["footsteps"]:
+        for i, robot in enumerate(step):
+            for side, pose in zip(("left", "right"), robot):
+                key = (i, side, *(round(v, 4) for v in pose))
+                if key in seen:
+                    continue
+                seen.add(key)
+                c = sole_corners(*pose, side)
+                ax.fill(c[:, 0], c[:, 1], fc=ROBOT_COLOURS[i], ec=ROBOT_COLOURS[i],
+                        alpha=0.12, lw=0.4)
+    path = np.asarray(tr["path"]).reshape(-1, 4)
+    planned = np.asarray(tr["planned_path"]).reshape(-1, 4)
+    ax.plot(planned[:, 1], planned[:, 2], "--", color="0.5", lw=1.0, label="planned centre")
+    ax.plot(path[:, 1], path[:, 2], color="k", lw=1.4, label="true centre")
+    for leg in run["legs"]:
+        x, y, yaw = leg[1:]
+        ax.annotate("", (x + 0.12 * math.cos(yaw), y + 0.12 * math.sin(yaw)), (x, y),
+                    arrowprops={"arrowstyle": "->", "color": "tab:green", "lw": 1.4})
+    if len(path):
+        x, y, yaw = path[-1, 1:]
+        ax.annotate("", (x + 0.1 * math.cos(yaw), y + 0.1 * math.sin(yaw)), (x, y),
+                    arrowprops={"arrowstyle": "->", "color": "k", "lw": 1.0})
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(alpha=0.3)
+    ax.tick_params(labelsize=7)
+    verdict = "reached" if run["reached"] else f"NOT reached ({run['ended_by']})"
+    ax.set_title(f"{run['goal']} ({run['plant']}): {verdict}, "
+                 f"err {run['centre_err_m'] * 1000:.0f} mm / {run['yaw_err_rad'] * 1000:.0f} mrad"
+                 + (", FELL" if run["fell"] else ""), fontsize=8)
+
+
+def _draw_margins(ax, run: dict, target_m: float | None) -> None:
+    """One goal's ZMP margin to the support polygon against time (mm; > 0 inside)."""
+    m = np.asarray(run["trace"]["zmp_margin"], dtype=float).reshape(-1, 2)
+    ax.plot(m[:, 0], m[:, 1] * 1000.0, color="tab:purple", lw=0.8)
+    ax.axhline(0.0, color="tab:red", lw=0.8)
+    if target_m is not None:
+        ax.axhline(target_m * 1000.0, color="tab:red", ls=":", lw=0.8)
+    lo = np.nanmin(m[:, 1]) * 1000.0 if len(m) and np.isfinite(m[:, 1]).any() else -10.0
+    ax.set_ylim(max(min(lo * 1.1, -5.0), -60.0), 40.0)
+    ax.set_ylabel("ZMP margin (mm)", fontsize=7)
+    ax.set_xlabel("t (s)", fontsize=7)
+    ax.tick_params(labelsize=7)
+    ax.grid(alpha=0.3)
+
+
+def plot_goal_suite(report: dict, path: Path, compare: dict | None = None) -> None:
+    """Per goal, the object-centre path with the footsteps (top view) and the ZMP margins
+    against time; with ``compare`` (another plant's report), its goals beside these.
+
+    Args:
+        report: a goals report (``server.runs.goal_report.suite_report``).
+        path: the PNG to write.
+        compare: another goals report, or None.
+    """
+    reports = [report] + ([compare] if compare is not None else [])
+    names = [g["goal"] for g in report["goals"]]
+    by_name = [{g["goal"]: g for g in r["goals"]} for r in reports]
+    cols = 2 * len(reports)
+    fig, axes = plt.subplots(len(names), cols, figsize=(4.2 * cols, 2.9 * len(names)),
+                             squeeze=False,
+                             gridspec_kw={"width_ratios": [1.3, 1.0] * len(reports)})
+    for row, name in enumerate(names):
+        for j, (r, runs) in enumerate(zip(reports, by_name)):
+            a_path, a_margin = axes[row, 2 * j], axes[row, 2 * j + 1]
+            run = runs.get(name)
+            if run is None:
+                a_path.set_visible(False)
+                a_margin.set_visible(False)
+                continue
+            _draw_goal_path(a_path, run)
+            _draw_margins(a_margin, run, 0.005 if r["plant"] == "sim" else None)
+    fig.suptitle(" | ".join(f"{r['plant']}: {r['date_utc']}" for r in reports), fontsize=9)
+    fig.tight_layout(rect=(0.0, 0.0, 1.0, 1.0 - 0.35 / fig.get_figheight()))
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
+def plot_walk(report: dict, path: Path) -> None:
+    """A velocity walk: the object-centre path with the footsteps, the ZMP margins.
+
+    Args:
+        report: a walk report (``server.runs.goal_report.walk_report``).
+        path: the PNG to write.
+    """
+    run = dict(report, goal=report["walk"], legs=[], reached=True,
+               centre_err_m=0.0, yaw_err_rad=0.0)
+    fig, (a_path, a_margin) = plt.subplots(1, 2, figsize=(11, 4.2),
+                                           gridspec_kw={"width_ratios": [1.3, 1.0]})
+    _draw_goal_path(a_path, run)
+    v = report["achieved"]
+    a_path.set_title(f"{report['walk']} ({report['plant']}): achieved "
+                     f"({v[0]:.3f}, {v[1]:.3f}, {v[2]:.3f})" + (", FELL" if report["fell"] else ""),
+                     fontsize=8)
+    _draw_margins(a_margin, run, 0.005 if report["plant"] == "sim" else None)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
     plt.close(fig)

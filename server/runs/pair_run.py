@@ -94,6 +94,162 @@ def scenario_setup(plant: str) -> Setup:
     return Setup(pair=nao_pair(), rel_source="com" if plant == "model" else "arms")
 
 
+Schedule = Callable[[float, PairController], "lp.Command | None"]
+
+
+@dataclass(frozen=True)
+class LoopRun:
+    """What :func:`drive_pair` saw: per-tick traces (K,) and how the run ended.
+
+    Attributes:
+        t_s: time after each tick (s).
+        rel_disp_true_m: the plant's true Δ (m).
+        rel_disp_measured_m: the server's Δ_meas (m; nan when not measured).
+        rel_disp_model_m: the MPC state's Δ (m).
+        fsm_state: the synchronization FSM's state.
+        fsm_transitions: how many ticks changed it.
+        rel_pose_err_max_m: max error of the arm-kinematics relative pose (m).
+        last_out: the last successful tick's output (None before one).
+        wall_s: wall time of the loop (s, ``clock``).
+        ended_by: ``"duration"``, ``"observe"`` (``observe`` returned True),
+            ``"controller"`` (a tick failed) or ``"robot"`` (a robot side stopped).
+        error: the controller's or the robot side's message (None otherwise).
+    """
+
+    t_s: np.ndarray
+    rel_disp_true_m: np.ndarray
+    rel_disp_measured_m: np.ndarray
+    rel_disp_model_m: np.ndarray
+    fsm_state: np.ndarray
+    fsm_transitions: int
+    rel_pose_err_max_m: float
+    last_out: object
+    wall_s: float
+    ended_by: str
+    error: str | None
+
+
+def drive_pair(p: Plant, ctrl: PairController, k_total: int, schedule: Schedule,
+               observe: Callable[[Plant, dict], bool] | None = None,
+               progress: Callable[[int, int], None] | None = None,
+               clock: Callable[[], float] | None = None,
+               slip: tuple[int, int, float] | None = None) -> LoopRun:
+    """The server's pair loop over ``p``: arm both robot sides, then ``k_total`` ticks of
+    schedule → :meth:`PairController.tick` → commands → ``p.step()``.
+
+    Args:
+        p: the plant (wire states in, wire commands out).
+        ctrl: the central modules, standing where the plant's pair stands.
+        k_total: ticks to run at most (each ``p.period_s``).
+        schedule: ``schedule(t_s, ctrl)`` before each tick: a command to set (as the server
+            does on a Goal message) or None to keep the current one.
+        observe: ``observe(p, truth)`` after each step; True ends the run.
+        progress: ``progress(done, total)`` every 30 ticks.
+        clock: the wall clock of ``wall_s`` (default ``time.perf_counter``).
+        slip: ``(k, robot, dx_m)``: robot 1|2 slips ``dx_m`` along x before tick k.
+
+    Returns:
+        The traces and how the run ended (:class:`LoopRun`); a controller error or a robot
+        side leaving IDLE/WALKING ends the run (``ended_by``), it does not raise.
+    """
+    period = p.period_s
+    k_slip, slip_robot, slip_m = slip if slip is not None else (-1, 0, 0.0)
+    seq = 0
+    rows = []
+    transitions = 0
+    last_fsm = int(SyncState.NOMINAL)
+    rel_err_max = 0.0
+    last_out = None
+    ended_by, error = "duration", None
+    clock = clock or time.perf_counter
+    wall0 = clock()
+    for r in (1, 2):                               # arm the robot sides, as the server does
+        seq += 1
+        p.command(r, make_command(r, seq, "hold", validity_s=OFFLINE_VALIDITY_S))
+    p.step()
+    states = p.states()
+    for k in range(k_total):
+        t = k * period
+        if k == k_slip:
+            p.slip(slip_robot, slip_m)
+            states = p.states()        # what the robots report once slipped
+        command = schedule(t, ctrl)
+        if command is not None:
+            ctrl.set_command(command)
+        out = ctrl.tick(t, period, states)
+        if not out.ok:
+            ended_by, error = "controller", f"controller error at t = {t:.3f} s: {out.error}"
+            break
+        last_out = out
+        for r in (1, 2):
+            seq += 1
+            p.command(r, make_command(r, seq, "com", out.robots[r - 1],
+                                      validity_s=OFFLINE_VALIDITY_S))
+        p.step()
+        truth = p.truth()
+        transitions += int(out.fsm_state != last_fsm)
+        last_fsm = out.fsm_state
+        rel_err_max = max(rel_err_max, float(truth["rel_pose_err_m"]))
+        rows.append((t + period, truth["rel_disp_m"],
+                     np.nan if out.rel_disp_measured_m is None else out.rel_disp_measured_m,
+                     out.rel_disp_m, out.fsm_state))
+        if observe is not None and observe(p, truth):
+            ended_by = "observe"
+            break
+        states = p.states()
+        stopped = [st for st in states if st.safety not in ("IDLE", "WALKING")]
+        if stopped:
+            ended_by, error = "robot", (f"robot {stopped[0].robot} side is {stopped[0].safety} "
+                                        f"at t = {t:.3f} s: {stopped[0].stop_reason}")
+            break
+        if progress and (k % 30 == 0 or k == k_total - 1):
+            progress(k + 1, k_total)
+    wall = clock() - wall0
+    arr = np.array(rows, dtype=float).reshape(-1, 5)
+    return LoopRun(arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3], arr[:, 4].astype(int),
+                   transitions, rel_err_max, last_out, wall, ended_by, error)
+
+
+def safety_metrics(p: Plant, run: LoopRun) -> dict[str, object]:
+    """The safety figures every pair run reports, from the plant's truth after ``run``.
+
+    Args:
+        p: the plant the run drove.
+        run: what :func:`drive_pair` returned.
+
+    Returns:
+        ``max_abs_rel_disp_true_m``, ``arm_limit_ticks``, ``would_have_fallen``,
+        ``min_zmp_margin_m`` (None if not known), ``ik_failures`` and, for a plant with
+        ``metrics()`` (the physics), ``fell`` and ``zmp_inside_support_ratio``.
+    """
+    truth = p.truth()
+    rel = run.rel_disp_true_m
+    m: dict[str, object] = {
+        "max_abs_rel_disp_true_m": float(np.max(np.abs(rel))) if len(rel) else None,
+        "arm_limit_ticks": int(truth["arm_limit_ticks"]),
+        "would_have_fallen": bool(truth["would_have_fallen"]),
+        "min_zmp_margin_m": _finite_or_none(truth["min_zmp_margin_m"]),
+        "ik_failures": int(truth["ik_failures"]),
+    }
+    if hasattr(p, "metrics"):                  # the physics: fell, ZMP inside the polygon, …
+        m.update({k: v for k, v in p.metrics().items()
+                  if k in ("fell", "zmp_inside_support_ratio")})
+    return m
+
+
+def scenario_schedule(spec: PairScenario, walk_s: float) -> Schedule:
+    """``spec``'s commands: standing until ``spec.stand_s``, its velocity until ``walk_s``,
+    then stop (one command object each, as the server keeps a Goal message's)."""
+    walk = lp.VelocityCommand(spec.speed_m_s, 0.0, spec.turn_rad_s)
+    stop = lp.StopCommand()
+
+    def schedule(t_s: float, ctrl: PairController) -> lp.Command | None:
+        if spec.stand_s <= t_s < walk_s:
+            return walk
+        return stop if t_s >= walk_s else None
+    return schedule
+
+
 def run_pair_scenario(spec: PairScenario, plant: "str | Plant" = "sim",
                       setup: Setup | None = None,
                       clock: Callable[[], float] | None = None,
@@ -101,9 +257,10 @@ def run_pair_scenario(spec: PairScenario, plant: "str | Plant" = "sim",
                       observe: Callable[[Plant, dict], bool] | None = None,
                       duration_s: float | None = None) -> PairRunResult:
     """Walk ``spec`` through ``plant`` (a name of :data:`PLANTS`, or a plant) with the server's
-    pair loop. ``observe(plant, truth)`` sees the plant and its ``truth()`` after every tick;
-    True ends the run (a fall).
-    ``duration_s`` cuts the run short."""
+    pair loop (:func:`drive_pair`). ``observe(plant, truth)`` sees the plant and its
+    ``truth()`` after every tick; True ends the run (a fall).
+    ``duration_s`` cuts the run short. RuntimeError if the controller fails or a robot side
+    stops."""
     name = plant if isinstance(plant, str) else getattr(plant, "name", "plant")
     setup = setup or scenario_setup(name)
     p = make_plant(plant, setup, spec.step_error_m) if isinstance(plant, str) else plant
@@ -115,80 +272,36 @@ def run_pair_scenario(spec: PairScenario, plant: "str | Plant" = "sim",
     total_s = walk_s + spec.tail_s if duration_s is None else duration_s
     k_total = int(round(total_s / period))
     t_dist = spec.stand_s + spec.slip_time_s if spec.slip_m else spec.stand_s
-    k_slip = int(round(t_dist / period)) if spec.slip_m else -1
-    seq = 0
-    rows = []
-    transitions = 0
-    last_fsm = int(SyncState.NOMINAL)
-    rel_err_max = 0.0
-    last_out = None
-    clock = clock or time.perf_counter
-    wall0 = clock()
-    for r in (1, 2):                               # arm the robot sides, as the server does
-        seq += 1
-        p.command(r, make_command(r, seq, "hold", validity_s=OFFLINE_VALIDITY_S))
-    p.step()
-    states = p.states()
-    for k in range(k_total):
-        t = k * period
-        if k == k_slip:
-            p.slip(spec.slip_robot, spec.slip_m)
-            states = p.states()        # what the robots report once slipped
-        if spec.stand_s <= t < walk_s:
-            ctrl.set_command(lp.VelocityCommand(spec.speed_m_s, 0.0, spec.turn_rad_s))
-        elif t >= walk_s:
-            ctrl.set_command(lp.StopCommand())
-        out = ctrl.tick(t, period, states)
-        if not out.ok:
-            raise RuntimeError(f"controller error at t = {t:.3f} s: {out.error}")
-        last_out = out
-        for r in (1, 2):
-            seq += 1
-            p.command(r, make_command(r, seq, "com", out.robots[r - 1],
-                                      validity_s=OFFLINE_VALIDITY_S))
-        p.step()
-        truth = p.truth()
-        if observe is not None and observe(p, truth):
-            break
-        states = p.states()
-        stopped = [st for st in states if st.safety not in ("IDLE", "WALKING")]
-        if stopped:
-            raise RuntimeError(f"robot {stopped[0].robot} side is {stopped[0].safety} at "
-                               f"t = {t:.3f} s: {stopped[0].stop_reason}")
-        transitions += int(out.fsm_state != last_fsm)
-        last_fsm = out.fsm_state
-        rel_err_max = max(rel_err_max, float(truth["rel_pose_err_m"]))
-        rows.append((t + period, truth["rel_disp_m"],
-                     np.nan if out.rel_disp_measured_m is None else out.rel_disp_measured_m,
-                     out.rel_disp_m, out.fsm_state))
-        if progress and (k % 30 == 0 or k == k_total - 1):
-            progress(k + 1, k_total)
-    wall = clock() - wall0
-    arr = np.array(rows, dtype=float)
-    t_arr, rel = arr[:, 0], arr[:, 1]
+    slip = (int(round(t_dist / period)), spec.slip_robot, spec.slip_m) if spec.slip_m else None
+    run = drive_pair(p, ctrl, k_total, scenario_schedule(spec, walk_s), observe, progress,
+                     clock, slip)
+    if run.error is not None:
+        raise RuntimeError(run.error)
+    t_arr, rel, last_out, wall = run.t_s, run.rel_disp_true_m, run.last_out, run.wall_s
     truth = p.truth()
+    safety = safety_metrics(p, run)
     m: dict[str, object] = {
         "scenario": spec.name, "plant": name,
         "settle_s": settle_time(t_arr, rel, t_dist, SETTLE_BAND_M),
-        "max_abs_rel_disp_true_m": float(np.max(np.abs(rel))),
+        "max_abs_rel_disp_true_m": safety["max_abs_rel_disp_true_m"],
         "final_abs_rel_disp_true_m": float(abs(rel[-1])),
-        "arm_limit_ticks": int(truth["arm_limit_ticks"]),
-        "would_have_fallen": bool(truth["would_have_fallen"]),
-        "fsm_transitions": transitions,
-        "rel_pose_err_max_m": rel_err_max,
+        "arm_limit_ticks": safety["arm_limit_ticks"],
+        "would_have_fallen": safety["would_have_fallen"],
+        "fsm_transitions": run.fsm_transitions,
+        "rel_pose_err_max_m": run.rel_pose_err_max_m,
         "mass_est_kg": None if last_out is None else last_out.mass_est_kg,
         "load_mass_true_kg": float(truth["load_mass_kg"]),
-        "min_zmp_margin_m": _finite_or_none(truth["min_zmp_margin_m"]),
+        "min_zmp_margin_m": safety["min_zmp_margin_m"],
         "slips_detected": 0 if last_out is None else last_out.slips_detected,
         "heading_rad": ctrl.yaw_rad,
-        "duration_s": float(t_arr[-1]), "ticks": len(rows),
+        "duration_s": float(t_arr[-1]), "ticks": len(t_arr),
         "sim_wall_s": wall, "realtime_factor": float(t_arr[-1] / wall) if wall > 0 else None,
     }
     if hasattr(p, "metrics"):                  # the physics: fell, ZMP inside the polygon, …
-        m.update({k: v for k, v in p.metrics().items()
-                  if k in ("fell", "zmp_inside_support_ratio")})
+        m.update({k: safety[k] for k in ("fell", "zmp_inside_support_ratio")})
         m["plant_realtime_factor"] = p.metrics()["realtime_factor"]
-    return PairRunResult(t_arr, rel, arr[:, 2], arr[:, 3], arr[:, 4].astype(int), t_dist, m)
+    return PairRunResult(t_arr, rel, run.rel_disp_measured_m, run.rel_disp_model_m,
+                         run.fsm_state, t_dist, m)
 
 
 def settle_time(t_s: np.ndarray, rel_m: np.ndarray, t_from_s: float, band_m: float

@@ -89,8 +89,13 @@ class SimPlant:
                 "arm_limit_ticks": sum(r.monitor.arm_limit_ticks for r in snap.robots),
                 "would_have_fallen": bool(snap.would_have_fallen),
                 "load_mass_kg": float(snap.load_mass_kg),
-                "ik_failures": sum(r.ik_failures for r in snap.robots),
+                "zmp_margins_m": [float(r.monitor.zmp_margin_m) for r in snap.robots],
+                # the simulator's own IK moves the joints (own_motion); the bridges' walker
+                # IK counts too, should a backend without own motion stand in
+                "ik_failures": sum(r.ik_failures for r in snap.robots)
+                + sum(b.ik_failures for b in self.bridges),
                 "commands_dropped": sum(r.commands_dropped for r in snap.robots),
+                "object_in_world": snap.object_in_world,
                 "com_m": np.array([r.com_pos_m[:2] for r in snap.robots]),
                 "zmp_m": np.array([r.zmp_true_m for r in snap.robots]),
                 "robots": [(r.monitor.min_zmp_margin_m, r.monitor.would_have_fallen)

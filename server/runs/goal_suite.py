@@ -1,0 +1,458 @@
+"""The goal suite and the velocity walks of ``tandem scenario goals|walk``: goal poses of the
+object's centre (and timed sequences of them) and velocity commands, each from standing,
+through the server's own pair loop (:func:`server.runs.pair_run.drive_pair`) over a plant,
+with the same safety figures as the recovery scenarios and the targets they are held to.
+
+A goal is set on the :class:`~server.pair.controller.PairController` as the server does on a
+Goal message (``controller.planner.GoalCommand``). A goal run ends ``SETTLE_S`` after the
+planner reports the goal reached, when its time budget (:func:`budget_s`) runs out, when a
+robot fell (physics) or when the controller or a robot side stops.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from controller import planner as lp
+from controller.obstacles import Pose, relative_pose, wrap_angle
+from server.pair.controller import PairController, Setup
+from server.runs.pair_run import LoopRun, drive_pair, safety_metrics, scenario_setup
+from server.runs.plants import Plant, make_plant
+
+STAND_S = 1.0            # standing before the first command (s)
+SETTLE_S = 1.0           # standing after the planner reports the goal reached (s)
+BUDGET_SLACK_S = 5.0     # time budget beyond the planner's own step count (s)
+PATH_EVERY_TICKS = 3     # the object's path is recorded every few ticks (plot)
+ZMP_EDGE_M = 0.001       # "inside": at least this far inside the support polygon (physics')
+
+
+@dataclass(frozen=True)
+class Goal:
+    """One goal run from standing: ``legs`` are (send time s after ``STAND_S``, goal pose
+    (dx m, dy m, dyaw rad) from the start pose, world axes); a later leg replaces the goal
+    while the pair walks to the earlier one. ``budget_s``: the time allowed after the first
+    leg (None: :func:`budget_s`)."""
+
+    name: str
+    legs: tuple[tuple[float, Pose], ...]
+    budget_s: float | None = None
+
+    def poses(self, start: Pose) -> list[Pose]:
+        """The legs' goal poses in the world (m, m, rad)."""
+        return [(start[0] + d[0], start[1] + d[1], wrap_angle(start[2] + d[2]))
+                for _, d in self.legs]
+
+
+def _goal(name: str, dx: float, dy: float, dyaw: float) -> Goal:
+    return Goal(name, ((0.0, (dx, dy, dyaw)),))
+
+
+HALF_PI = 0.5 * math.pi
+GOALS: tuple[Goal, ...] = (
+    _goal("turn-left-90", 0.0, 0.0, HALF_PI),
+    _goal("turn-right-90", 0.0, 0.0, -HALF_PI),
+    _goal("turn-180", 0.0, 0.0, math.pi),
+    _goal("turn-left-45", 0.0, 0.0, 0.25 * math.pi),
+    _goal("side-left-0.3", 0.0, 0.3, 0.0),
+    _goal("side-right-0.3", 0.0, -0.3, 0.0),
+    _goal("forward-0.3", 0.3, 0.0, 0.0),        # robot 2 walks backward
+    _goal("backward-0.3", -0.3, 0.0, 0.0),      # robot 1 walks backward
+    _goal("diag-0.5-0.3-turn-0.8", 0.5, 0.3, 0.8),
+    _goal("diag-1-1-turn-180", 1.0, 1.0, math.pi),
+    _goal("diag-back-left-turn-right-90", -0.4, 0.3, -HALF_PI),
+    _goal("diag-fwd-right-turn-left-45", 0.3, -0.3, 0.25 * math.pi),
+    Goal("sequence", ((0.0, (0.3, 0.0, 0.0)),               # each replaced before arrival
+                      (3.0, (0.3, 0.3, HALF_PI)),
+                      (8.0, (0.0, 0.3, math.pi)))),
+)
+GOAL_NAMES = tuple(g.name for g in GOALS)
+
+
+@dataclass(frozen=True)
+class Target:
+    """A metric's target: ``op`` "true"/"false"/"<="/">=" against ``value``; ``plants``: the
+    plants it applies to (empty: all)."""
+
+    metric: str
+    op: str
+    value: float | bool
+    plants: tuple[str, ...] = ()
+
+    def applies(self, plant: str) -> bool:
+        return not self.plants or plant in self.plants
+
+    def met(self, v: object) -> bool:
+        """Whether the value ``v`` meets the target (None, not measured, does not)."""
+        if v is None:
+            return False
+        if self.op == "==":
+            return v == self.value
+        if isinstance(v, float) and not math.isfinite(v):
+            return False
+        return v <= self.value if self.op == "<=" else v >= self.value
+
+    def label(self) -> str:
+        return f"{self.metric} {self.op} {self.value}".replace("== True", "true").replace(
+            "== False", "false")
+
+
+TARGETS: tuple[Target, ...] = (
+    Target("reached", "==", True),
+    Target("centre_err_m", "<=", 0.02),
+    Target("yaw_err_rad", "<=", 0.05),
+    Target("fell", "==", False),
+    Target("ik_failures", "<=", 0),
+    Target("arm_limit_ticks", "<=", 0, ("model", "sim")),     # the physics has no arm monitor
+    Target("max_abs_rel_disp_true_m", "<=", 0.015),
+    Target("min_zmp_margin_m", ">=", 0.005, ("sim",)),
+    Target("zmp_inside_support_ratio", ">=", 0.99, ("mujoco",)),
+)
+WALK_TARGETS = tuple(t for t in TARGETS if t.metric not in
+                     ("reached", "centre_err_m", "yaw_err_rad"))
+
+
+def budget_s(start: Pose, goal: Goal, params: lp.PlannerParams) -> float:
+    """The time a goal run is allowed after its first leg is sent (s): each leg's steps at
+    the planner's per-step limits (translation at the rotation-invariant bound of its advance
+    and its lateral step every other step, plus the turn), two closing steps, and
+    :data:`BUDGET_SLACK_S`; a leg sent later counts from its send time and from the farthest
+    of the start and the earlier legs' goals (the pair is somewhere on the way).
+
+    Args:
+        start: the object's pose when standing (m, m, rad).
+        goal: the goal run.
+        params: the planner's parameters (limits, step period).
+
+    Returns:
+        The budget (s), or ``goal.budget_s`` when given.
+    """
+    if goal.budget_s is not None:
+        return goal.budget_s
+    step_s = params.gait.step_period_s
+    per_m = math.hypot(1.0 / params.max_advance_m, 2.0 / params.max_lateral_m)
+    turn = lp.max_pair_turn_rad(params)
+    end_s, before = 0.0, [start]
+    for (t_send, _), target in zip(goal.legs, goal.poses(start)):
+        steps = 0.0                     # from wherever the pair is: the start or a goal so far
+        for pose in before:
+            dx, dy, dth = relative_pose(pose, target)
+            steps = max(steps, math.hypot(dx, dy) * per_m + abs(dth) / turn + 2.0)
+        end_s = t_send + steps * step_s
+        before.append(target)
+    return end_s + BUDGET_SLACK_S
+
+
+def object_pose(p: Plant, truth: dict) -> Pose:
+    """The carried object's true pose in the world (m, m, rad): the table where the plant
+    has one (simulators), else the midpoint of the robots' CoMs and their axis."""
+    t = truth.get("object_in_world")
+    if t is None and hasattr(getattr(p, "pair", None), "state"):      # the physics' table
+        t = p.pair.state().table_in_world
+    if t is not None:
+        t = np.asarray(t)
+        return float(t[0, 3]), float(t[1, 3]), math.atan2(float(t[1, 0]), float(t[0, 0]))
+    c = np.asarray(truth["com_m"])
+    d = c[1] - c[0]
+    return float(0.5 * (c[0, 0] + c[1, 0])), float(0.5 * (c[0, 1] + c[1, 1])), \
+        math.atan2(float(d[1]), float(d[0]))
+
+
+@dataclass
+class _Trace:
+    """Per-tick records of a run (for the metrics not kept by the plant, and the plot)."""
+
+    path: list = field(default_factory=list)        # (t s, x, y, yaw) true object pose
+    planned: list = field(default_factory=list)     # (t s, x, y, yaw) planner's object pose
+    margin: list = field(default_factory=list)      # (t s, min ZMP margin m)
+    inside: int = 0
+    counted: int = 0
+    steps: dict = field(default_factory=dict)       # step index → landed ankle poses
+    ticks: int = 0
+    fell: bool = False
+
+    def record(self, p: Plant, truth: dict, ctrl: PairController, t_s: float) -> None:
+        self.ticks += 1
+        margins = truth.get("zmp_margins_m")
+        if margins is not None:
+            self.counted += len(margins)
+            self.inside += sum(1 for m in margins if m >= ZMP_EDGE_M)
+        mg = truth.get("zmp_margin_m", math.nan)
+        self.margin.append((t_s, float(mg) if isinstance(mg, (int, float)) else math.nan))
+        self.fell = self.fell or bool(truth.get("fell", False))
+        if self.ticks % PATH_EVERY_TICKS == 1:
+            self.path.append((t_s, *object_pose(p, truth)))
+            self.planned.append((t_s, *ctrl.plan.start.pose))
+        for st in ctrl.plan.steps:
+            if st.t_start_s <= t_s and st.index not in self.steps:
+                self.steps[st.index] = [[list(f) for f in robot] for robot in st.after.feet]
+
+    def as_dict(self) -> dict:
+        return {"path": self.path, "planned_path": self.planned, "zmp_margin": self.margin,
+                "footsteps": [self.steps[k] for k in sorted(self.steps)]}
+
+
+def _run_metrics(p: Plant, run: LoopRun, trace: _Trace, plant: str) -> dict:
+    """The safety figures of a run: the plant's (:func:`safety_metrics`) and, where the plant
+    keeps none, the trace's; ``fell`` is the physics' fall or the kinematic monitors'
+    ``would_have_fallen``; ``arm_limit_ticks`` is None where the plant has no arm monitor."""
+    m = safety_metrics(p, run)
+    if "zmp_inside_support_ratio" not in m:
+        m["zmp_inside_support_ratio"] = trace.inside / trace.counted if trace.counted else None
+    if "fell" not in m:
+        m["fell"] = bool(m["would_have_fallen"])
+    m["fell"] = bool(m["fell"]) or trace.fell
+    if hasattr(p, "metrics"):
+        m["arm_limit_ticks"] = None          # the physics' compliance is in its arm joints
+    zr = m["zmp_inside_support_ratio"]
+    if zr is not None and not math.isfinite(zr):
+        m["zmp_inside_support_ratio"] = None
+    return m
+
+
+def _ends_on_fall(p: Plant) -> bool:
+    """Whether a fall ends the run: the physics (robots on the floor); the kinematic
+    simulator's monitor only says a fall would have happened, and the run goes on."""
+    return hasattr(p, "metrics")
+
+
+def run_goal(goal: Goal, plant: "str | Plant" = "sim", setup: Setup | None = None,
+             progress: Callable[[int, int], None] | None = None) -> dict:
+    """Run one goal through ``plant`` with the server's pair loop.
+
+    Args:
+        goal: the goal run (legs, budget).
+        plant: a plant's name (``model``, ``sim``, ``mujoco``) or a plant.
+        setup: the central modules' setup (default: the live server's for the plant).
+        progress: ``progress(done, total)`` ticks.
+
+    Returns:
+        The goal's metrics: ``reached``, ``centre_err_m``, ``yaw_err_rad``, ``time_s``,
+        ``fell``, ``min_zmp_margin_m``, ``zmp_inside_support_ratio``,
+        ``max_abs_rel_disp_true_m``, ``arm_limit_ticks``, ``ik_failures`` and more, with the
+        run's ``trace`` (path, planned path, ZMP margins, footsteps).
+    """
+    name = plant if isinstance(plant, str) else getattr(plant, "name", "plant")
+    setup = setup or scenario_setup(name)
+    p = make_plant(plant, setup, (0.0, 0.0)) if isinstance(plant, str) else plant
+    ctrl = PairController(setup)
+    start = tuple(setup.start_pose)
+    targets = goal.poses(start)
+    final = targets[-1]
+    budget = budget_s(start, goal, ctrl.pparams)
+    period = p.period_s
+    k_total = int(math.ceil((STAND_S + budget + SETTLE_S) / period))
+    sends = [(STAND_S + t, lp.GoalCommand(*pose)) for (t, _), pose in zip(goal.legs, targets)]
+    trace = _Trace()
+    state = {"leg": 0, "reached_s": None, "t": 0.0}
+    stop_on_fall = _ends_on_fall(p)
+
+    def schedule(t_s: float, c: PairController):
+        state["t"] = t_s
+        leg = state["leg"]
+        if leg < len(sends) and t_s >= sends[leg][0]:
+            state["leg"] = leg + 1
+            return sends[leg][1]
+        return None
+
+    def observe(pl: Plant, truth: dict) -> bool:
+        t_s = state["t"] + period
+        trace.record(pl, truth, ctrl, t_s)
+        if stop_on_fall and trace.fell:
+            return True
+        if state["leg"] == len(sends) and state["reached_s"] is None \
+                and ctrl.plan.status is lp.PlannerStatus.GOAL_REACHED:
+            state["reached_s"] = t_s
+        if state["reached_s"] is not None:
+            return t_s >= state["reached_s"] + SETTLE_S
+        return t_s >= STAND_S + budget                     # out of time
+
+    run = drive_pair(p, ctrl, k_total, schedule, observe, progress)
+    pose = object_pose(p, p.truth())
+    m = _run_metrics(p, run, trace, name)
+    reached_s = state["reached_s"] if run.error is None else None
+    if run.ended_by != "observe":
+        ended = run.ended_by                # duration (the last tick), controller, robot
+    elif reached_s is not None:
+        ended = "reached"
+    else:
+        ended = "fell" if stop_on_fall and trace.fell else "timeout"
+    return {
+        "goal": goal.name, "plant": name,
+        "reached": reached_s is not None,
+        "centre_err_m": math.hypot(pose[0] - final[0], pose[1] - final[1]),
+        "yaw_err_rad": abs(relative_pose(final, pose)[2]),
+        "time_s": None if reached_s is None else reached_s - STAND_S,
+        **m,
+        "goal_pose": list(final),
+        "legs": [[STAND_S + t, *q] for (t, _), q in zip(goal.legs, targets)],
+        "final_pose": list(pose), "planned_pose": list(ctrl.plan.start.pose),
+        "planner_status": ctrl.plan.status.value, "budget_s": budget, "ended_by": ended,
+        "error": run.error,
+        "duration_s": float(run.t_s[-1]) if len(run.t_s) else 0.0,
+        "sim_wall_s": run.wall_s,
+        "trace": trace.as_dict(),
+    }
+
+
+def check(results: list[dict], plant: str, targets: tuple[Target, ...] = TARGETS,
+          key: str = "goal") -> dict:
+    """Which runs meet each target that applies to ``plant``.
+
+    Args:
+        results: per-run metrics (:func:`run_goal` or :func:`run_walk`).
+        plant: the plant's name (some targets hold for one plant only).
+        targets: the targets to check.
+        key: the runs' name key.
+
+    Returns:
+        ``{"targets": {label: {"metric", "op", "value", "pass": [...], "fail": [...]}},
+        "all_met": bool}``.
+    """
+    out = {}
+    ok = True
+    for tg in targets:
+        if not tg.applies(plant):
+            continue
+        passed = [r[key] for r in results if tg.met(r.get(tg.metric))]
+        failed = [r[key] for r in results if not tg.met(r.get(tg.metric))]
+        ok = ok and not failed
+        out[tg.label()] = {"metric": tg.metric, "op": tg.op, "value": tg.value,
+                           "pass": passed, "fail": failed}
+    return {"targets": out, "all_met": ok}
+
+
+def select_goals(names: str | None) -> tuple[Goal, ...]:
+    """The goals named in ``names`` (comma-separated; None: all). ValueError on unknown."""
+    if not names:
+        return GOALS
+    wanted = [n.strip() for n in names.split(",") if n.strip()]
+    unknown = [n for n in wanted if n not in GOAL_NAMES]
+    if unknown:
+        raise ValueError(f"unknown goal(s) {', '.join(unknown)}; choose from "
+                         f"{', '.join(GOAL_NAMES)}")
+    return tuple(g for g in GOALS if g.name in wanted)
+
+
+def with_sets(goals: tuple[Goal, ...], sets: dict[str, str]) -> tuple[Goal, ...]:
+    """``goals`` with ``--set`` values: ``budget_s`` (every goal's time budget, s)."""
+    unknown = [k for k in sets if k != "budget_s"]
+    if unknown:
+        raise ValueError(f"goals: unknown --set key(s) {', '.join(unknown)}; choose from "
+                         f"budget_s")
+    if "budget_s" not in sets:
+        return goals
+    budget = float(sets["budget_s"])
+    if not (math.isfinite(budget) and budget > 0.0):
+        raise ValueError(f"goals: budget_s must be a positive number of seconds; got {budget}")
+    return tuple(dataclasses.replace(g, budget_s=budget) for g in goals)
+
+
+# --- velocity walks -------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Walk:
+    """A velocity walk: standing ``STAND_S``, the command (pair frame: m/s, m/s, rad/s) for
+    ``duration_s``, then a stop and ``tail_s`` standing; the achieved speed is measured from
+    ``skip_s`` into the walk to its end."""
+
+    vx_m_s: float = 0.05
+    vy_m_s: float = 0.0
+    wz_rad_s: float = 0.0
+    duration_s: float = 60.0
+    tail_s: float = 3.0
+    skip_s: float = 2.0
+
+    @classmethod
+    def from_sets(cls, sets: dict[str, str]) -> "Walk":
+        """From ``--set`` values: ``vx``, ``vy``, ``wz``, ``duration_s``, ``tail_s``."""
+        names = {"vx": "vx_m_s", "vy": "vy_m_s", "wz": "wz_rad_s", "duration_s": "duration_s",
+                 "tail_s": "tail_s"}
+        unknown = [k for k in sets if k not in names]
+        if unknown:
+            raise ValueError(f"walk: unknown --set key(s) {', '.join(unknown)}; choose from "
+                             f"{', '.join(names)}")
+        w = cls(**{names[k]: float(v) for k, v in sets.items()})
+        if not (w.duration_s > w.skip_s and w.tail_s >= 0.0):
+            raise ValueError(f"walk: duration_s must exceed {w.skip_s} s and tail_s be ≥ 0")
+        return w
+
+    @property
+    def name(self) -> str:
+        return f"walk vx={self.vx_m_s:g} vy={self.vy_m_s:g} wz={self.wz_rad_s:g}"
+
+
+def mean_speed(path: np.ndarray, t_from_s: float, t_to_s: float) -> tuple[float, float, float]:
+    """The mean velocity (m/s, m/s, rad/s) of a pose path ``(t, x, y, yaw)`` rows between two
+    times, in the pair frame of each interval (x along robot 1 → robot 2): nan if fewer than
+    two samples lie between them."""
+    sel = path[(path[:, 0] >= t_from_s) & (path[:, 0] <= t_to_s)]
+    if len(sel) < 2:
+        return math.nan, math.nan, math.nan
+    d = np.diff(sel, axis=0)
+    yaw = sel[:-1, 3] + 0.5 * np.array([wrap_angle(a) for a in d[:, 3]])
+    c, s = np.cos(yaw), np.sin(yaw)
+    along = np.sum(c * d[:, 1] + s * d[:, 2])
+    across = np.sum(-s * d[:, 1] + c * d[:, 2])
+    turn = float(sum(wrap_angle(a) for a in d[:, 3]))
+    span = float(sel[-1, 0] - sel[0, 0])
+    return float(along / span), float(across / span), turn / span
+
+
+def run_walk(walk: Walk, plant: "str | Plant" = "sim", setup: Setup | None = None,
+             progress: Callable[[int, int], None] | None = None) -> dict:
+    """A velocity walk through ``plant`` with the server's pair loop.
+
+    Args:
+        walk: the command and its timing.
+        plant: a plant's name or a plant.
+        setup: the central modules' setup (default: the live server's for the plant).
+        progress: ``progress(done, total)`` ticks.
+
+    Returns:
+        The safety figures of :func:`run_goal` (but the goal's), the command
+        (``commanded``), the mean speed of the true object centre (``achieved``) and of the
+        planner's object pose (``planned``), each ``[vx m/s, vy m/s, wz rad/s]`` in the pair
+        frame, and the run's ``trace``.
+    """
+    name = plant if isinstance(plant, str) else getattr(plant, "name", "plant")
+    setup = setup or scenario_setup(name)
+    p = make_plant(plant, setup, (0.0, 0.0)) if isinstance(plant, str) else plant
+    ctrl = PairController(setup)
+    period = p.period_s
+    walk_end_s = STAND_S + walk.duration_s
+    k_total = int(math.ceil((walk_end_s + walk.tail_s) / period))
+    go = lp.VelocityCommand(walk.vx_m_s, walk.vy_m_s, walk.wz_rad_s)
+    stop = lp.StopCommand()
+    trace = _Trace()
+    clock = {"t": 0.0}
+    stop_on_fall = _ends_on_fall(p)
+
+    def schedule(t_s: float, c: PairController):
+        clock["t"] = t_s
+        return go if STAND_S <= t_s < walk_end_s else (stop if t_s >= walk_end_s else None)
+
+    def observe(pl: Plant, truth: dict) -> bool:
+        trace.record(pl, truth, ctrl, clock["t"] + period)
+        return stop_on_fall and trace.fell
+
+    run = drive_pair(p, ctrl, k_total, schedule, observe, progress)
+    m = _run_metrics(p, run, trace, name)
+    t_from = STAND_S + walk.skip_s
+    path = np.array(trace.path).reshape(-1, 4)
+    planned = np.array(trace.planned).reshape(-1, 4)
+    return {
+        "walk": walk.name, "plant": name, **m,
+        "commanded": [walk.vx_m_s, walk.vy_m_s, walk.wz_rad_s],
+        "achieved": list(mean_speed(path, t_from, walk_end_s)),
+        "planned": list(mean_speed(planned, t_from, walk_end_s)),
+        "speed_window_s": [t_from, walk_end_s],
+        "ended_by": "fell" if run.ended_by == "observe" else run.ended_by,
+        "error": run.error,
+        "duration_s": float(run.t_s[-1]) if len(run.t_s) else 0.0,
+        "sim_wall_s": run.wall_s,
+        "trace": trace.as_dict(),
+    }
