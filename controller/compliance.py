@@ -38,7 +38,7 @@ import numpy as np
 
 from controller.params import check_range, check_ranges
 
-UPPER_ARM_LENGTH_M = 0.105                # nao-facts: UpperArmLength
+UPPER_ARM_LENGTH_M = 0.105                # docs/nao-facts.md: UpperArmLength
 FOREARM_HAND_LENGTH_M = 0.05595 + 0.05775  # LowerArmLength + HandOffsetX
 ELBOW_BEND_LIMITS_RAD = (0.03491, 1.54462)  # |ElbowRoll| range (L: negative, R: positive)
 

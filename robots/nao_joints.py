@@ -3,7 +3,7 @@
 Every 25-vector of joint angles in the project (rad; the hands' 0..1 open fraction) is in this
 order. The URDF generator (``robots.nao_urdf``), the model (``robots.nao_model``), the wire
 messages (``robots.wire.schemas``), the backends and the bridge all read this table. Values are
-the published ones in ``shared/reference/nao-facts.md``. ``RHipYawPitch`` is not a motor of its
+the published ones in ``docs/nao-facts.md``. ``RHipYawPitch`` is not a motor of its
 own: it mimics ``LHipYawPitch`` (:data:`COUPLED_JOINT`).
 """
 

@@ -1,7 +1,7 @@
 """Write Tandem's own NAO H25 URDF and simple visual meshes from the published facts.
 
 Run ``python -m robots.nao_urdf [--accent R G B A] [--out DIR]``. Numbers come from
-``shared/reference/nao-facts.md`` (link offsets in m, masses in kg, CoMs in m in the
+``docs/nao-facts.md`` (link offsets in m, masses in kg, CoMs in m in the
 link's joint frame); joint limits come from ``robots.nao_joints``. Geometry is our own (trimesh boxes,
 capsules, spheres), each mesh expressed in its link frame. Left side is given; the right
 side mirrors y. ``RHipYawPitch`` is a URDF mimic of ``LHipYawPitch`` (one motor).
@@ -20,7 +20,7 @@ from robots.nao_joints import JOINT_BY_NAME, MIMICKED_JOINT
 
 ASSET_DIR = Path(__file__).resolve().parents[1] / "assets" / "nao"
 
-# Link offsets (m), nao-facts.md.
+# Link offsets (m), docs/nao-facts.md.
 NECK_OFFSET_Z = 0.1265
 SHOULDER_OFFSET_Y = 0.098
 SHOULDER_OFFSET_Z = 0.100

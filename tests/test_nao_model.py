@@ -1,4 +1,4 @@
-"""The NAO URDF against the published facts (shared/reference/nao-facts.md)."""
+"""The NAO URDF against the published facts (docs/nao-facts.md)."""
 
 from __future__ import annotations
 

@@ -10,7 +10,7 @@ becomes MuJoCo's joint equality (one motor). Added here:
   through tendons, below) with NAO-like gains and torque limits, and the motors' reflected
   rotor inertia as joint armature (:data:`MOTORS`);
 - foot–floor contact: a sole box per foot, x ∈ [−0.047, 0.110], y ∈ [−0.038, 0.050] in the
-  ankle frame (nao-facts.md), Coulomb friction ``friction``; a torso box touches the floor
+  ankle frame (docs/nao-facts.md), Coulomb friction ``friction``; a torso box touches the floor
   only when a robot has fallen; nothing else collides;
 - the table: a free body of mass m0 (its CoM ``load_x_on_table_m`` from the centre towards
   robot 2, which sets the load shares by the lever rule), ``object_length_m`` ×
@@ -23,11 +23,11 @@ becomes MuJoCo's joint equality (one motor). Added here:
   the wrists free, so four hands do not over-constrain the table's rotation). The encoders see
   the hands yield, so eq. 21–24 measure Δ from them as on the NAO.
 
-Motor figures (:data:`MOTORS`) are ESTIMATES, not sourced: nao-facts.md (our reference) has
+Motor figures (:data:`MOTORS`) are ESTIMATES, not sourced: docs/nao-facts.md has
 no motor or torque data. Legs: a stall torque of 68 mN m and an 8300 rpm no-load speed for the
 H25 leg motor with reductions 201.3 (hip yaw-pitch, hip roll, ankle roll) and 130.85 (hip,
 knee, ankle pitch) are recalled from Aldebaran's motor table, not checked against it; they are
-consistent with nao-facts' 4.16 and 6.40 rad/s velocity limits (8300 rpm / 201.3 = 4.3 rad/s,
+consistent with docs/nao-facts.md's 4.16 and 6.40 rad/s velocity limits (8300 rpm / 201.3 = 4.3 rad/s,
 / 130.85 = 6.6 rad/s), and give peak joint torques of 13.7 and 8.9 N m. Arms and head: 1.5 N m
 (wrists, hands 0.4 N m), our guess for the smaller motors. Armature: an assumed 1.3 g cm² rotor
 times the reduction squared. Gains (also estimates: the motor boards' position-loop gains are
