@@ -262,6 +262,35 @@ def test_forward_publishes_a_velocity_goal(page, console, pair) -> None:
     page.get_by_text(re.compile(r"velocity \(\+0\.050 m/s")).first.wait_for(timeout=5000)
 
 
+def test_a_typed_goal_is_previewed_and_sent_only_on_start(page, console, pair) -> None:
+    """Type a world goal, preview it: its footsteps are drawn and the gizmo moves there, but
+    nothing is sent; *Start walking to goal* sends it (the draft is done, the gizmo goes back
+    to the pair); *Cancel goal* sends a stop."""
+    goals_before = len(pair.messages("goal"))
+    for label, value in (("x [m]", "1.2"), ("y [m]", "0.3"), ("yaw [deg]", "90")):
+        box = text_field(page, label)
+        box.fill(value)
+        box.press("Enter")
+    text_field(page, "frame").click()
+    page.get_by_role("option", name="world").click()
+    page.get_by_role("button", name="Preview typed goal").click()
+    page.get_by_text(re.compile(r"goal \(\+1\.20 m, \+0\.30 m, \+90°\): \d+ steps")).wait_for(
+        timeout=10000)
+    assert console.goal.pose == pytest.approx((1.2, 0.3, math.pi / 2))
+    assert console.goal.preview is not None and console.goal.preview.reached
+    assert console.scene.preview.visible
+    assert tuple(console.scene.gizmo.position[:2]) == pytest.approx((1.2, 0.3))
+    time.sleep(0.5)
+    assert len(pair.messages("goal")) == goals_before            # a preview sends nothing
+    page.get_by_role("button", name="Start walking to goal").click()
+    goal = pair.wait_for("goal", lambda m: m.pose is not None)
+    assert goal.pose == pytest.approx((1.2, 0.3, math.pi / 2))
+    page.get_by_text("no goal composed").wait_for(timeout=5000)
+    assert console.goal.pose is None and not console.scene.preview.visible
+    page.get_by_role("button", name="Cancel goal").click()
+    pair.wait_for("goal", lambda m: m.velocity == (0.0, 0.0, 0.0))
+
+
 def test_keq_slider_publishes_params(page, pair) -> None:
     box = field(page, "K_eq [N/m] (sets K1 = K2 = 2 K_eq)")
     box.fill("60")

@@ -24,9 +24,11 @@ from server.console.commands import Commander, ControlArbiter
 from server.console.controls import ClientPanel
 from server.console.extras import DemoMenu, RecordPanel
 from server.console.feed import Feed
+from server.console.goal import GoalDraft, describe, pair_pose
 from server.console.plots import PlotPanel, add_status, status_markdown
 from server.console.scene import PairScene
 from server.net import transport
+from server.pair.controller import Setup
 
 log = logging.getLogger("tandem.console")
 
@@ -66,6 +68,7 @@ class Console:
         self.alive = node.liveliness()
         self.arbiter = ControlArbiter(self._holder_changed)
         self.commander = Commander(node, node.role, self.arbiter)
+        self.goal = GoalDraft(Setup().planner_params(), self._goal_changed)
         self.server: viser.ViserServer | None = None
         self.scene: PairScene | None = None
         self.panels: dict[int, ClientPanel] = {}
@@ -109,7 +112,7 @@ class Console:
             self.plots = PlotPanel(server.gui)
             self.recording = RecordPanel(server.gui, self.node, self.pair)
             self.demos = DemoMenu(server.gui)
-            self.scene.gizmo.on_update(self._gizmo_dropped)
+            self.scene.gizmo.on_update(self._gizmo_moved)
             server.on_client_connect(self._client_connected)
             server.on_client_disconnect(self._client_disconnected)
             self._thread = threading.Thread(target=self._draw_loop, name="console-draw",
@@ -150,7 +153,7 @@ class Console:
     def _client_connected(self, client: viser.ClientHandle) -> None:
         assert self.scene is not None
         panel = ClientPanel(client, self.commander, simulation=self.simulation,
-                            goal_pose=self.scene.gizmo_pose)
+                            goal=self.goal, pair_pose=lambda: pair_pose(self.feed.snapshot()))
         with self._panels_lock:
             self.panels[client.client_id] = panel
 
@@ -160,16 +163,39 @@ class Console:
         self.arbiter.release(client.client_id)
         self.commander.forget(client.client_id)
 
-    def _gizmo_dropped(self, event: Any) -> None:
-        """Dropping the goal gizmo sends it as the goal pose (holder only)."""
-        if getattr(event, "phase", "end") != "end" or event.client_id is None:
+    def _gizmo_moved(self, event: Any) -> None:
+        """A drag of the goal gizmo: dropping it composes a goal and previews it (holder
+        only; a viewer's drag is put back); the walk waits for *Start walking to goal*."""
+        phase = getattr(event, "phase", "end")
+        self.goal.dragging = phase != "end"
+        if phase != "end" or event.client_id is None:
             return
         assert self.scene is not None
-        sent = self.commander.pose(event.client_id, *self.scene.gizmo_pose())
+        if not self.arbiter.may_command(event.client_id):
+            self.goal.clear()
+            with self._panels_lock:
+                panel = self.panels.get(event.client_id)
+            if panel is not None:
+                panel.show_goal("**not composed**: you do not hold control")
+            return
+        self.goal.propose(self.scene.gizmo_pose(), pair_pose(self.feed.snapshot()))
+
+    def _goal_changed(self, preview, pose) -> None:
+        """Show the goal being composed on every page: the gizmo there, its footsteps and
+        what the walk takes (nothing composed: the gizmo goes back to the pair)."""
+        if self.scene is None:
+            return
+        self.scene.show_preview(None if preview is None else preview.landings)
+        if pose is not None:
+            self.scene.place_gizmo(pose)
+        text = "_no goal composed_" if pose is None else describe(preview, pose)
         with self._panels_lock:
-            panel = self.panels.get(event.client_id)
-        if panel is not None:
-            panel._report(sent)
+            panels = list(self.panels.values())
+        for panel in panels:
+            try:
+                panel.show_goal(text)
+            except Exception:      # noqa: BLE001 - a closing client must not break the others
+                log.debug("could not update a panel", exc_info=True)
 
     def _holder_changed(self, holder: int | None, previous: int | None) -> None:
         with self._panels_lock:
@@ -219,6 +245,12 @@ class Console:
                 self.status_md.content = status_markdown(
                     snap, self.alive.alive(), list(self.commander.log), self.policy.refused)
         if status:
+            pose = pair_pose(snap)
+            if pose is not None:
+                with server.atomic():
+                    scene.follow_ground(pose[:2])
+                    if self.goal.pose is None and not self.goal.dragging:
+                        scene.place_gizmo(pose)         # nothing composed: back to the pair
             cond = pair_condition(snap, self.alive.alive())
             self.commander.motion_refused = motion_refusal(cond)
             with self._panels_lock:

@@ -14,11 +14,6 @@ START_OFFSET_M = np.array([-0.45, -1.6, 0.8])       # camera - look-at, as the c
 LOOK_AT_HEIGHT_M = 0.15
 
 
-def pair_centre(xy1: Any, xy2: Any) -> np.ndarray:
-    """The pair's centre on the ground (x, y, 0) from both torsos' positions."""
-    return np.array([(xy1[0] + xy2[0]) / 2, (xy1[1] + xy2[1]) / 2, 0.0])
-
-
 class CameraFollow:
     """Follows ``centre`` for one client's ``camera`` while ``enabled``."""
 

@@ -18,9 +18,10 @@ import numpy as np
 import viser
 
 from server.console.banner import Condition, banner_markdown
-from server.console.camera import CameraFollow, pair_centre
+from server.console.camera import CameraFollow
 from server.console.commands import MAX_SPEED_M_S, MAX_TURN_RAD_S, Commander, Sent
 from server.console.feed import Snapshot
+from server.console.goal import FRAMES, GoalDraft, pair_pose, typed_goal
 from server.console.scene import set_if_changed
 from server.console.tuning_panel import KEQ_LABEL, TuningPanel
 
@@ -38,14 +39,17 @@ RESUME_HINT = ("the robots stand still after a resume: press <i>Forward</i> (↑
 
 
 class ClientPanel:
-    """The widgets of one client and what they publish; ``goal_pose()`` reads the gizmo."""
+    """The widgets of one client and what they publish; ``goal`` is the goal being composed
+    (shared by every page), ``pair_pose()`` the pair's pose now (None: not known)."""
 
     def __init__(self, client: viser.ClientHandle, commander: Commander, *, simulation: bool,
-                 goal_pose: Callable[[], tuple[float, float, float]]) -> None:
+                 goal: GoalDraft, pair_pose: Callable[[], tuple[float, float, float] | None]
+                 ) -> None:
         self.client = client
         self.cid = client.client_id
         self.cmd = commander
-        self._goal_pose = goal_pose
+        self.goal = goal
+        self._pair_pose = pair_pose
         self._commands: list[Any] = []          # disabled unless this client holds control
         self._motion: list[Any] = []            # ... and also while the pair is stopped
         self.mine = False
@@ -107,13 +111,27 @@ class ClientPanel:
                     lambda ev, m=mult: self._velocity(ev.client_id, m))
                 gui.add_command(f"Teleop: {label}", hotkey=key).on_trigger(
                     lambda ev, m=mult: self._velocity(self.cid, m))
-            self._motion_button(gui, "Start walking to goal", color="teal",
-                         hint="send the gizmo's pose as the goal").on_click(
-                lambda ev: self._report(self.cmd.pose(ev.client_id, *self._goal_pose())))
             self._motion_button(gui, "Stop walking").on_click(
                 lambda ev: self._velocity(ev.client_id, (0, 0, 0)))
-            gui.add_markdown("Keys: ↑/↓ forward/back, A/D left/right, ←/→ turn, space stop. "
-                             "Drag the gizmo to set the goal pose.")
+            gui.add_markdown("Keys: ↑/↓ forward/back, A/D left/right, ←/→ turn, space stop.")
+        self._goal_folder(gui)
+
+    def _goal_folder(self, gui: Any) -> None:
+        with gui.add_folder("Goal", order=3.5):
+            gui.add_markdown("Drag the gizmo, or type a pose and preview it; the pair walks "
+                             "only on *Start walking to goal*.")
+            self.goal_x = self._register(gui.add_number("x [m]", 0.3, step=0.05))
+            self.goal_y = self._register(gui.add_number("y [m]", 0.0, step=0.05))
+            self.goal_yaw = self._register(gui.add_number("yaw [deg]", 0.0, step=5.0))
+            self.goal_frame = self._register(gui.add_dropdown("frame", FRAMES, initial_value=FRAMES[1]))
+            self._button(gui, "Preview typed goal").on_click(
+                lambda ev: self._preview_typed(ev.client_id))
+            self.goal_md = gui.add_markdown("_no goal composed_")
+            self._motion_button(gui, "Start walking to goal", color="teal",
+                                hint="send the previewed goal").on_click(
+                lambda ev: self._start_goal(ev.client_id))
+            self._button(gui, "Cancel goal", hint="stop at the next step").on_click(
+                lambda ev: self._cancel_goal(ev.client_id))
 
     def _simulation(self, gui: Any) -> None:
         with gui.add_folder("Simulation", order=5.0):
@@ -182,7 +200,8 @@ class ClientPanel:
         if snap.diag is not None:
             status = snap.status.msg.message if snap.status is not None else ""
             self.tuning.sync(snap.diag.msg, snap.diag.age_s, status)
-        self._centre = _centre(snap)
+        pose = pair_pose(snap)
+        self._centre = None if pose is None else np.array([pose[0], pose[1], 0.0])
         self.camera.update(self._centre)
         self.updates += 1
 
@@ -196,19 +215,39 @@ class ClientPanel:
         mark = "sent" if sent.ok else "**NOT SENT**"
         self.feedback.content = f"{mark} `{sent.operator}`: {sent.text}"
 
+    def show_goal(self, text: str) -> None:
+        """Show what the goal being composed would do (from the app, on any change)."""
+        set_if_changed(self.goal_md, "content", text)
+
+    def _preview_typed(self, client_id: int | None) -> None:
+        if not self.cmd.arbiter.may_command(client_id):
+            return
+        values = (float(self.goal_x.value), float(self.goal_y.value), float(self.goal_yaw.value))
+        try:
+            pose = typed_goal(values, str(self.goal_frame.value), self._pair_pose())
+        except ValueError as exc:
+            self.show_goal(f"**not previewed**: {exc}")
+            return
+        self.goal.propose(pose, self._pair_pose())
+
+    def _start_goal(self, client_id: int | None) -> None:
+        pose = self.goal.pose
+        if pose is None:
+            self._report(Sent(False, self.cmd.operator(client_id), "no goal composed: drag the "
+                              "gizmo or type one and preview it", 0.0))
+            return
+        sent = self.cmd.pose(client_id, *pose)
+        self._report(sent)
+        if sent.ok:
+            self.goal.clear()
+
+    def _cancel_goal(self, client_id: int | None) -> None:
+        """Drop the goal being composed and stop the walk at the next step (a zero velocity:
+        the planner's closing step)."""
+        if self.cmd.arbiter.may_command(client_id):
+            self.goal.clear()
+        self._velocity(client_id, (0, 0, 0))
+
     def _velocity(self, client_id: int | None, mult: tuple[float, float, float]) -> None:
         v, w = float(self.speed.value), float(self.turn.value)
         self._report(self.cmd.velocity(client_id, mult[0] * v, mult[1] * v, mult[2] * w))
-
-
-def _centre(snap: Snapshot) -> np.ndarray | None:
-    """The pair's centre from both robots' reported torso (or CoM) positions."""
-    xy = []
-    for rid in (1, 2):
-        rec = snap.states.get(rid)
-        p = None if rec is None else (rec.msg.torso_xyz_m if rec.msg.torso_xyz_m is not None
-                                      else rec.msg.com_pos_m)
-        if p is None:
-            return None
-        xy.append(p)
-    return pair_centre(*xy)

@@ -31,6 +31,9 @@ DEFAULT_TORSO_Z_M = 0.33
 FORCE_SCALE_M_PER_N = 0.02
 GROUND_Z_M = 0.002                           # markers sit just above the grid
 GEOMETRY_PERIOD_S = 0.2                      # polylines (polygon, footsteps, predictions)
+GROUND_SIZE_M = 12.0                         # the floor grid, kept under the pair
+GIZMO_SCALE = 0.5                            # the goal gizmo's handles (m)
+PREVIEW_RGB = (40, 160, 80)                  # a goal's previewed footsteps
 JOINT_TOL_RAD = 1e-3                         # a joint frame is re-sent when it moved more
 POSE_TOL = 2e-4                              # m, or quaternion units (~0.02°): below a pixel
 MARKER_TOL_M = 1e-3                          # ground markers (the measured ZMP carries noise)
@@ -219,7 +222,8 @@ class PairScene:
         scene.configure_default_lights(enabled=True, cast_shadow=False)
         scene.configure_environment_map(None)
         scene.add_light_hemisphere("/light", intensity=1.5)
-        scene.add_grid("/ground", width=6.0, height=6.0, cell_size=0.1, section_size=1.0)
+        self.ground = scene.add_grid("/ground", width=GROUND_SIZE_M, height=GROUND_SIZE_M,
+                                     cell_size=0.1, section_size=1.0)
         self.robots = {r: RobotLayer(scene, server, r) for r in (1, 2)}
         self.table = scene.add_box("/table", (150, 110, 70), TABLE_SIZE_M,
                                    position=(distance_m / 2, 0.0, 0.2))
@@ -228,9 +232,13 @@ class PairScene:
         self.goal_marker = scene.add_frame("/goal", axes_length=0.12, axes_radius=0.006,
                                            visible=False)
         self.goal_label = scene.add_label("/goal/label", "goal", anchor="bottom-center")
-        self.gizmo = scene.add_transform_controls("/goal_gizmo", scale=0.25,
-                                                  position=(0.5, 0.0, 0.0), depth_test=False)
+        # in the ground plane only (x, y and yaw), with handles big enough to grab
+        self.gizmo = scene.add_transform_controls(
+            "/goal_gizmo", scale=GIZMO_SCALE, line_width=5.0, active_axes=(True, True, False),
+            position=(distance_m / 2, 0.0, 0.0), depth_test=False)
         scene.add_label("/goal_gizmo/label", "drag: goal pose", anchor="bottom-center")
+        self.preview = scene.add_line_segments("/goal_preview", np.zeros((0, 2, 3), np.float32),
+                                               PREVIEW_RGB, thickness=0.003, visible=False)
         self._seen: dict[str, int] = {}
         self._geometry_t = -1e9
 
@@ -238,6 +246,25 @@ class PairScene:
         """Goal (x m, y m, yaw rad) of the draggable gizmo."""
         p = self.gizmo.position
         return float(p[0]), float(p[1]), wxyz_to_yaw(self.gizmo.wxyz)
+
+    def place_gizmo(self, pose: tuple[float, float, float]) -> None:
+        """Put the gizmo at ``pose`` (x m, y m, yaw rad): a typed goal, or the pair itself."""
+        position, wxyz = (pose[0], pose[1], 0.0), rpy_to_wxyz(0.0, 0.0, pose[2])
+        # against the handle's own pose, which a drag changes too (not set_if_changed's cache)
+        if moved(tuple(self.gizmo.position), position, POSE_TOL):
+            self.gizmo.position = position
+        if moved(tuple(self.gizmo.wxyz), wxyz, POSE_TOL):
+            self.gizmo.wxyz = wxyz
+
+    def show_preview(self, landings: tuple | None) -> None:
+        """Draw a goal's previewed landings (``controller.footsteps.Footstep``; None: none)."""
+        if landings:
+            set_if_changed(self.preview, "points", footstep_segments(list(landings)), tol=1e-4)
+        set_if_changed(self.preview, "visible", bool(landings))
+
+    def follow_ground(self, centre: tuple[float, float]) -> None:
+        """Keep the floor grid under the pair (moved by whole metres, so its lines stay put)."""
+        set_if_changed(self.ground, "position", (round(centre[0]), round(centre[1]), 0.0))
 
     def _new(self, key: str, seq: int) -> bool:
         if self._seen.get(key) == seq:
