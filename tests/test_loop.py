@@ -12,7 +12,7 @@ from procs import WireNode
 from controller.compliance import shoulder_from_hand
 from robots.nao_joints import L_SHOULDER_PITCH, R_SHOULDER_PITCH
 from robots.wire import schemas, topics
-from server.live.loop import ServerLoop
+from server.live.loop import ServerLoop, ServerState
 from server.pair.controller import Setup
 
 PAIR = "loop"
@@ -159,7 +159,7 @@ def test_a_halted_server_publishes_what_it_applied_and_its_pole() -> None:
     from controller.stability import stability_report
     node = WireNode(PAIR)
     loop = ServerLoop(node, Setup())
-    loop._halt("HALTED", "robot 1: state stale (214 ms)")
+    loop._halt(ServerState.HALTED, "robot 1: state stale (214 ms)")
     loop.inbox.on_params(schemas.Params(seq=1, stamp_s=time.time(), operator="test",
                                         values={"m0_kg": 0.7, "k1_n_per_m": 150.0,
                                                 "fsm_eps3_m": 0.015}))

@@ -16,6 +16,7 @@ robots), so a halted console still sees what the server applied.
 from __future__ import annotations
 
 import dataclasses
+import enum
 import functools
 import gc
 import logging
@@ -40,12 +41,29 @@ COMMAND_VALIDITY_S = 0.1
 MASS_REBUILD_KG = 0.1        # eq. 29's estimate rebuilds the model when it moves this far
 RATE_HZ = 60.0
 IDLE_DIAG_PERIOD_S = 0.1     # Diag while the controller is not running (parameters, |λ|)
-STOPPED_STATES = ("ESTOP", "HALTED")    # left only by an operator's release; motion refused
 
 
-def refusal(state: str) -> str:
+class ServerState(enum.StrEnum):
+    """The loop's states (module docstring); RESUMING is published as STARTING."""
+
+    STARTING = "STARTING"
+    RESUMING = "RESUMING"
+    RUNNING = "RUNNING"
+    HALTED = "HALTED"
+    ESTOP = "ESTOP"
+
+    @property
+    def published(self) -> str:
+        """The state as ``ServerStatus.state`` names it."""
+        return ServerState.STARTING.value if self is ServerState.RESUMING else self.value
+
+
+STOPPED_STATES = (ServerState.ESTOP, ServerState.HALTED)   # left by an operator's release only
+
+
+def refusal(state: ServerState) -> str:
     """Why a goal is refused in ``state`` (one of STOPPED_STATES) and what to do instead."""
-    what = "the e-stop is latched" if state == "ESTOP" else "the pair is halted"
+    what = "the e-stop is latched" if state is ServerState.ESTOP else "the pair is halted"
     return f"{what}; release it (Release E-STOP / resume), then command again"
 
 
@@ -59,7 +77,7 @@ class ServerLoop:
         self.links = LinkMonitor()
         self.inbox = OperatorInbox()
         self.on_tick = on_tick
-        self.state = "STARTING"
+        self.state = ServerState.STARTING
         self.message = "waiting for both robots"
         self.seq = 0
         self.t0 = time.monotonic()
@@ -105,7 +123,8 @@ class ServerLoop:
         self.last_operator, self.last_command = e.operator, \
             "e-stop" if e.engage else "e-stop release"
         if e.engage:
-            self._halt("ESTOP", f"e-stop by {e.operator}" + (f": {e.reason}" if e.reason else ""))
+            self._halt(ServerState.ESTOP,
+                       f"e-stop by {e.operator}" + (f": {e.reason}" if e.reason else ""))
         elif self.state in STOPPED_STATES:
             self._resume(t_s, e.operator)
 
@@ -191,7 +210,7 @@ class ServerLoop:
             self._pending_setup = None
 
     # --- state machine ---------------------------------------------------------------------------
-    def _halt(self, state: str, reason: str) -> None:
+    def _halt(self, state: ServerState, reason: str) -> None:
         if self.state != state:
             log.warning("%s: %s", state, reason)
         self.state, self.message = state, reason
@@ -207,7 +226,7 @@ class ServerLoop:
         self.ctrl.set_command(lp.StopCommand())   # standing: it walks on a new command only
         self.goal = None
         self._send_all("hold")
-        self.state, self.message = "RESUMING", f"resumed by {who}"
+        self.state, self.message = ServerState.RESUMING, f"resumed by {who}"
 
     def _views(self):
         now = time.monotonic()
@@ -228,33 +247,33 @@ class ServerLoop:
         now = time.monotonic()
         t_s = now - self.t0
         for robot, exc in self.outbox.take_rejected():
-            self._halt("HALTED", f"command to robot {robot} invalid: {exc}")
+            self._halt(ServerState.HALTED, f"command to robot {robot} invalid: {exc}")
         self._handle_operator(t_s)
         self._maybe_swap()
         views = self._views()
         problems = [v.problem() for v in views if v.problem()]
         states = tuple(v.state for v in views)
-        if self.state == "STARTING" and not problems:
+        if self.state is ServerState.STARTING and not problems:
             self.ctrl.reset(t_s)
             self._send_all("hold")
-            self.state, self.message = "RESUMING", "both robots present"
-        elif self.state == "RESUMING":
+            self.state, self.message = ServerState.RESUMING, "both robots present"
+        elif self.state is ServerState.RESUMING:
             if all(v.state is not None and v.fresh and v.state.safety in ("IDLE", "WALKING")
                    for v in views):
-                self.state, self.message = "RUNNING", "running"
+                self.state, self.message = ServerState.RUNNING, "running"
             elif not any(v.fresh for v in views):
-                self._halt("HALTED", problems[0] if problems else "robots silent")
+                self._halt(ServerState.HALTED, problems[0] if problems else "robots silent")
             elif self.seq % 20 == 0:            # re-arm a robot side still in SAFE
                 for v in views:
                     if v.state is not None and v.state.safety == "SAFE":
                         self.outbox.send(v.robot, self._command(v.robot, "hold"))
-        elif self.state == "RUNNING" and problems:
-            self._halt("HALTED", problems[0])
+        elif self.state is ServerState.RUNNING and problems:
+            self._halt(ServerState.HALTED, problems[0])
         out = None
-        if self.state == "RUNNING":
+        if self.state is ServerState.RUNNING:
             out = self.ctrl.tick(t_s, self.rate.period_s, states)
             if not out.ok:
-                self._halt("HALTED", f"controller error: {out.error}")
+                self._halt(ServerState.HALTED, f"controller error: {out.error}")
             else:
                 for robot in (1, 2):
                     self.outbox.send(robot, self._command(robot, "com", out.robots[robot - 1]))
@@ -270,8 +289,7 @@ class ServerLoop:
         now = time.time()
         status = schemas.ServerStatus(
             seq=self.seq, stamp_s=now,
-            state="RUNNING" if self.state == "RUNNING" else
-            ("STARTING" if self.state in ("STARTING", "RESUMING") else self.state),
+            state=self.state.published,
             period_s=st.period_s, jitter_s=st.jitter_s, overruns=st.overruns,
             tick_p99_s=st.tick_p99_s,
             links=[schemas.LinkInfo(robot=v.robot, alive=v.alive,
@@ -337,7 +355,7 @@ class ServerLoop:
                     self.tick()
                 except Exception as exc:   # noqa: BLE001 - halt, never die silently
                     log.exception("tick failed")
-                    self._halt("HALTED", f"tick failed: {exc}")
+                    self._halt(ServerState.HALTED, f"tick failed: {exc}")
                 self.rate.sleep()
         finally:
             self.outbox.close()         # what is pending goes first, then the stops directly
