@@ -54,13 +54,17 @@ def test_a_goal_out_of_time_is_not_reached_and_stops_at_its_budget():
     assert summary["targets"]["centre_err_m <= 0.02"]["fail"] == ["short"]
 
 
-def test_later_legs_get_the_time_from_wherever_the_pair_may_be():
+def test_the_budget_is_the_planners_own_time_and_a_later_leg_counts_from_its_send_time():
     params = scenario_setup("model").planner_params()
-    start = (0.4, 0.0, 0.0)
-    one = gs.budget_s(start, gs.Goal("a", ((0.0, (0.0, 0.0, math.pi)),)), params)
-    two = gs.budget_s(start, gs.Goal("b", ((0.0, (0.3, 0.0, 0.0)), (3.0, (0.0, 0.0, math.pi)))),
-                      params)
-    assert two >= one + 3.0 - 1e-9          # the last leg from the start, sent 3 s later
+    start, dt = (0.4, 0.0, 0.0), 1 / 60
+    turn = gs.Goal("a", ((0.0, (0.0, 0.0, math.pi)),))
+    later = gs.Goal("b", ((0.0, (0.3, 0.0, 0.0)), (3.0, (0.0, 0.0, math.pi))))
+    t_turn = gs.planned_time_s(start, turn, params, dt)
+    fastest_s = math.pi / lp.max_pair_turn_rad(params) * params.gait.step_period_s
+    assert fastest_s <= t_turn <= fastest_s + 4 * params.gait.step_period_s
+    assert gs.planned_time_s(start, later, params, dt) > 3.0 + 0.9 * t_turn
+    assert gs.budget_s(start, turn, params, dt) >= t_turn + gs.BUDGET_SLACK_S
+    assert gs.planned_time_s(start, turn, params, dt, cap_s=1.0) is None
 
 
 def test_a_side_step_in_the_kinematic_simulator_reports_its_measured_safety_figures():

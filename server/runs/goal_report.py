@@ -15,7 +15,7 @@ COLUMNS = (            # (JSON key, header, format): the table's columns
     ("reached", "reached", "b"), ("centre_err_m", "centre mm", "mm"),
     ("yaw_err_rad", "yaw mrad", "mm"), ("time_s", "time s", ".1f"), ("fell", "fell", "b"),
     ("min_zmp_margin_m", "ZMP min mm", "mm"), ("zmp_inside_support_ratio", "ZMP in", ".3f"),
-    ("max_abs_rel_disp_true_m", "|Δ| mm", "mm"), ("arm_limit_ticks", "arm lim", "d"),
+    ("max_abs_rel_disp_true_m", "max Δ mm", "mm"), ("arm_limit_ticks", "arm lim", "d"),
     ("ik_failures", "IK fail", "d"), ("ended_by", "ended", "s"))
 
 

@@ -26,7 +26,9 @@ from server.runs.plants import Plant, make_plant
 
 STAND_S = 1.0            # standing before the first command (s)
 SETTLE_S = 1.0           # standing after the planner reports the goal reached (s)
-BUDGET_SLACK_S = 5.0     # time budget beyond the planner's own step count (s)
+BUDGET_SLACK_S = 5.0     # time budget beyond the planner's own time (s), at least …
+BUDGET_SLACK_RATIO = 0.25   # … or this fraction of it
+MAX_PLAN_S = 300.0       # the longest goal run (s)
 PATH_EVERY_TICKS = 3     # the object's path is recorded every few ticks (plot)
 ZMP_EDGE_M = 0.001       # "inside": at least this far inside the support polygon (physics')
 
@@ -116,35 +118,56 @@ WALK_TARGETS = tuple(t for t in TARGETS if t.metric not in
                      ("reached", "centre_err_m", "yaw_err_rad"))
 
 
-def budget_s(start: Pose, goal: Goal, params: lp.PlannerParams) -> float:
-    """The time a goal run is allowed after its first leg is sent (s): each leg's steps at
-    the planner's per-step limits (translation at the rotation-invariant bound of its advance
-    and its lateral step every other step, plus the turn), two closing steps, and
-    :data:`BUDGET_SLACK_S`; a leg sent later counts from its send time and from the farthest
-    of the start and the earlier legs' goals (the pair is somewhere on the way).
+def planned_time_s(start: Pose, goal: Goal, params: lp.PlannerParams, dt_s: float,
+                   cap_s: float = MAX_PLAN_S) -> float | None:
+    """When the planner alone, re-planning every ``dt_s`` with no FSM adjustment (what the
+    closed loop does with ``step_gain`` 0), reports the goal reached: its own step count at
+    its own limits (s after the first leg).
+
+    Args:
+        start: the object's pose when standing (m, m, rad).
+        goal: the goal run (legs at their send times).
+        params: the planner's parameters.
+        dt_s: the re-planning period (the controller's tick, s).
+        cap_s: give up after this long (s).
+
+    Returns:
+        The time (s), or None if not reached within ``cap_s``.
+    """
+    plan = lp.initial_plan(params, start, 0.0)
+    legs = [(t, lp.GoalCommand(*pose)) for (t, _), pose in zip(goal.legs, goal.poses(start))]
+    command: lp.Command = lp.StopCommand()
+    k, sent = 0, 0
+    while (t := k * dt_s) <= cap_s:
+        while sent < len(legs) and legs[sent][0] <= t:
+            command, sent = legs[sent][1], sent + 1
+        plan = lp.replan(plan, t, command, params)
+        if sent == len(legs) and plan.status is lp.PlannerStatus.GOAL_REACHED:
+            return t
+        k += 1
+    return None
+
+
+def budget_s(start: Pose, goal: Goal, params: lp.PlannerParams, dt_s: float) -> float:
+    """The time a goal run is allowed after its first leg is sent (s): the planner's own time
+    (:func:`planned_time_s`) plus :data:`BUDGET_SLACK_S` or a quarter of it, whichever is more.
 
     Args:
         start: the object's pose when standing (m, m, rad).
         goal: the goal run.
         params: the planner's parameters (limits, step period).
+        dt_s: the controller's tick (s).
 
     Returns:
-        The budget (s), or ``goal.budget_s`` when given.
+        The budget (s): ``goal.budget_s`` when given; :data:`MAX_PLAN_S` if the planner alone
+        does not reach the goal within it.
     """
     if goal.budget_s is not None:
         return goal.budget_s
-    step_s = params.gait.step_period_s
-    per_m = math.hypot(1.0 / params.max_advance_m, 2.0 / params.max_lateral_m)
-    turn = lp.max_pair_turn_rad(params)
-    end_s, before = 0.0, [start]
-    for (t_send, _), target in zip(goal.legs, goal.poses(start)):
-        steps = 0.0                     # from wherever the pair is: the start or a goal so far
-        for pose in before:
-            dx, dy, dth = relative_pose(pose, target)
-            steps = max(steps, math.hypot(dx, dy) * per_m + abs(dth) / turn + 2.0)
-        end_s = t_send + steps * step_s
-        before.append(target)
-    return end_s + BUDGET_SLACK_S
+    planned = planned_time_s(start, goal, params, dt_s)
+    if planned is None:
+        return MAX_PLAN_S
+    return planned + max(BUDGET_SLACK_S, BUDGET_SLACK_RATIO * planned)
 
 
 def object_pose(p: Plant, truth: dict) -> Pose:
@@ -243,8 +266,8 @@ def run_goal(goal: Goal, plant: "str | Plant" = "sim", setup: Setup | None = Non
     start = tuple(setup.start_pose)
     targets = goal.poses(start)
     final = targets[-1]
-    budget = budget_s(start, goal, ctrl.pparams)
     period = p.period_s
+    budget = budget_s(start, goal, ctrl.pparams, period)
     k_total = int(math.ceil((STAND_S + budget + SETTLE_S) / period))
     sends = [(STAND_S + t, lp.GoalCommand(*pose)) for (t, _), pose in zip(goal.legs, targets)]
     trace = _Trace()

@@ -1,9 +1,11 @@
 """Scenarios through the server's own pair loop, in-process and faster than real time: the
 recovery scenarios (:func:`run_pair_scenario`) and the §8.1 walks (:func:`run_paper_scenario`).
 
-One loop: the :class:`~server.pair.controller.PairController` tick that `tandem serve` runs,
-over a small plant interface (:class:`Plant`): wire :class:`~robots.wire.schemas.RobotState` in,
-wire :class:`~robots.wire.schemas.RobotCommand` out, as over Zenoh. Plants:
+One loop (:func:`drive_pair`, with a pluggable command schedule; the goal suite of
+``server.runs.goal_suite`` runs it too): the :class:`~server.pair.controller.PairController`
+tick that `tandem serve` runs, over a small plant interface (:class:`Plant`): wire
+:class:`~robots.wire.schemas.RobotState` in, wire :class:`~robots.wire.schemas.RobotCommand`
+out, as over Zenoh. Plants:
 
 * ``sim``: the kinematic simulator of `tandem sim` (same :class:`~robots.sim.SimParams`)
   behind two ordinary :class:`~robots.bridge.Bridge` objects (same safety state machine,
