@@ -27,6 +27,20 @@ SOLE_X_M = (-0.047, 0.110)
 SOLE_Y_LEFT_M = (-0.038, 0.050)
 
 
+def swing_fraction(s: float | np.ndarray) -> float | np.ndarray:
+    """How far a swinging foot has gone at swing phase ``s`` (clamped to [0, 1]): the
+    smoothstep h = s²(3 − 2s), zero velocity at lift-off and touch-down. Its x, y and yaw follow
+    it (robots.swing), and so does the torso's heading, the mean of the soles' yaws.
+
+    Args:
+        s: phase (lift-off 0, landing 1), a float or an array.
+    Returns:
+        h in [0, 1], of the same shape.
+    """
+    s = np.clip(s, 0.0, 1.0)
+    return s * s * (3.0 - 2.0 * s)
+
+
 @dataclass(frozen=True)
 class StepLimits:
     """ALMotion's clip on one step, in its stance foot's frame (nao-facts.md): forward

@@ -13,6 +13,11 @@ the *pair frame*:
   heading change δ = θ − θ₀ the plan makes by then (zero now, growing over the horizon), so
   that the model's coupling K(p₂ − p₁ − L·eₓ) is the true K(p₂ − p₁ − L·u(θ)) at every sample.
   Robot 2's velocity and acceleration lose ȯ and ö, the offset's own motion at the heading rate.
+- with the ZMP references less what the offset adds to each robot's ZMP (eq. 8–9): o to robot
+  2's through its position, and C_i,ö·ö to robot i's through robot 2's acceleration (the ZMP's
+  −z/g·ẍ term, and the carried mass's share of it in robot 1's). Without the latter the model
+  would mistake the ZMP of a turning pair by (z/g)·L·θ̈, centimetres while a step turns the
+  torsos.
 
 The transform is exact for an isotropic arm stiffness (the paper's K_x = K_y); with different
 K_x, K_y the gains are those of the frame at θ₀. The remaining approximation, the fictitious
@@ -30,6 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controller.footsteps import swing_fraction
 from controller.mpc import AxisReference, ControlResult
 from controller.planner import LocalPlan
 
@@ -40,7 +46,8 @@ class PairFrame:
 
     ``rest_m`` (N + 1, 2): o at now and at each horizon sample k = 1 … N (o[0] = 0);
     ``rest_vel_m_s``, ``rest_acc_m_s2`` (2,): ȯ and ö now; ``next_*``: o, ȯ, ö at k = 1, where the
-    tick's integrated state lands."""
+    tick's integrated state lands; ``zmp_shift_m`` (N + 1, 2 robots, 2 axes): what the offset
+    adds to each robot's ZMP at each sample."""
 
     yaw_rad: float
     origin_m: np.ndarray          # (2,) the frame's origin in the world (the pair's centre)
@@ -50,6 +57,7 @@ class PairFrame:
     next_rest_m: np.ndarray
     next_rest_vel_m_s: np.ndarray
     next_rest_acc_m_s2: np.ndarray
+    zmp_shift_m: np.ndarray | None = None
 
 
 
@@ -64,8 +72,9 @@ def _feet_yaw(feet) -> np.ndarray:
 
 def planned_yaw(plan: LocalPlan, times_s: np.ndarray) -> np.ndarray:
     """The pair's heading (rad, unwrapped) the plan makes at ``times_s``: where its robots'
-    torsos point, each the mean of its soles' yaws (a swinging sole turning linearly from lift
-    to landing), robot 2's less π; the pair's, their circular mean. That is where a NAO's torso
+    torsos point, each the mean of its soles' yaws (a swinging sole turning from lift to landing
+    along ``swing_fraction``, as the robots' soles do), robot 2's less π; the pair's, their
+    circular mean. That is where a NAO's torso
     points and so where the object is carried, half a step behind the planner's object pose."""
     times = np.asarray(times_s, dtype=float)
     yaws = np.broadcast_to(_feet_yaw(plan.start.feet)[..., None], (2, 2, len(times))).copy()
@@ -73,7 +82,7 @@ def planned_yaw(plan: LocalPlan, times_s: np.ndarray) -> np.ndarray:
         y0, y1 = _feet_yaw(step.before.feet), _feet_yaw(step.after.feet)
         y1 = y0 + np.remainder(y1 - y0 + np.pi, 2.0 * np.pi) - np.pi
         span = max(step.land_s - step.lift_s, 1e-9)
-        w = np.clip((times - step.lift_s) / span, 0.0, 1.0)
+        w = swing_fraction((times - step.lift_s) / span)
         live = times >= step.lift_s
         yaws[..., live] = (y0[..., None] + w[None, None, :] * (y1 - y0)[..., None])[..., live]
     torso = _circular_mean(yaws[:, 0], yaws[:, 1])                  # (2 robots, T)
@@ -91,20 +100,34 @@ def _offset(distance_m: float, delta: np.ndarray, rate: float, accel: float):
 
 
 def pair_frame(yaw_now_rad: float, horizon_yaw_rad: np.ndarray, distance_m: float,
-               sample_period_s: float, origin_m: np.ndarray) -> PairFrame:
+               sample_period_s: float, origin_m: np.ndarray,
+               zmp_acc_gain_s2: np.ndarray | None = None) -> PairFrame:
     """The frame of a tick from the plan's heading now and at the N horizon samples (rad),
-    about ``origin_m`` (2,) in the world.
+    about ``origin_m`` (2,) in the world (eq. 8–9 in rest coordinates).
 
     The heading rate and its change come from the samples' differences (ω at now from the
-    first sample, ω̇ from the first two)."""
+    first sample, ω̇ from the first two).
+
+    Args:
+        zmp_acc_gain_s2: (2 axes, 2 robots) robot 2's acceleration's coefficient in each
+            robot's ZMP, the model's C[:, 5] per axis (s²; ``MpcParams``' models); None: 0
+            (the offset's acceleration left out of the ZMP).
+    Returns:
+        The :class:`PairFrame`.
+    """
     yaws = np.unwrap(np.concatenate([[yaw_now_rad], np.asarray(horizon_yaw_rad, dtype=float)]))
     delta = yaws - yaws[0]
     rate = np.gradient(delta, sample_period_s) if len(delta) > 1 else np.zeros(1)
     accel = np.gradient(rate, sample_period_s) if len(delta) > 2 else np.zeros_like(rate)
     pos, vel, acc = _offset(distance_m, delta, rate, accel)
+    shift = np.zeros((len(pos), 2, 2))
+    shift[:, 1, :] = pos
+    if zmp_acc_gain_s2 is not None:
+        gain = np.asarray(zmp_acc_gain_s2, dtype=float)        # (axis, robot)
+        shift += acc[:, None, :] * gain.T[None, :, :]
     return PairFrame(float(yaws[0]), np.asarray(origin_m, dtype=float).copy(), pos, vel[0], acc[0],
                      pos[min(1, len(pos) - 1)], vel[min(1, len(vel) - 1)],
-                     acc[min(1, len(acc) - 1)])
+                     acc[min(1, len(acc) - 1)], shift)
 
 
 def _rotate_blocks(state: dict[str, np.ndarray], yaw: float) -> dict[str, np.ndarray]:
@@ -152,10 +175,8 @@ def references_to_frame(refs: dict[str, AxisReference], frame: PairFrame) -> dic
     ox, oy = frame.origin_m
     rx, ry = _rotate_xy(refs["x"].zmp_ref_m - ox, refs["y"].zmp_ref_m - oy, -frame.yaw_rad)
     n = rx.shape[0]
-    rest = frame.rest_m[1:n + 1]
-    rx, ry = rx.copy(), ry.copy()
-    rx[:, 1] -= rest[:, 0]
-    ry[:, 1] -= rest[:, 1]
+    shift = _zmp_shift(frame)[1:n + 1]                       # (n, robot, axis)
+    rx, ry = rx - shift[:, :, 0], ry - shift[:, :, 1]
     lo_x, lo_y, hi_x, hi_y = (refs["x"].zmp_min_m, refs["y"].zmp_min_m,
                               refs["x"].zmp_max_m, refs["y"].zmp_max_m)
     if lo_x is None or lo_y is None or hi_x is None or hi_y is None:
@@ -167,11 +188,19 @@ def references_to_frame(refs: dict[str, AxisReference], frame: PairFrame) -> dic
     lo = [bx.min(axis=0), by.min(axis=0)]
     hi = [bx.max(axis=0), by.max(axis=0)]
     for a in (0, 1):
-        lo[a] = lo[a].copy()
-        hi[a] = hi[a].copy()
-        lo[a][:, 1] -= rest[:, a]
-        hi[a][:, 1] -= rest[:, a]
+        lo[a] = lo[a] - shift[:, :, a]
+        hi[a] = hi[a] - shift[:, :, a]
     return {"x": AxisReference(rx, lo[0], hi[0]), "y": AxisReference(ry, lo[1], hi[1])}
+
+
+def _zmp_shift(frame: PairFrame) -> np.ndarray:
+    """(N + 1, robot, axis): what the rest offset adds to each robot's ZMP (o to robot 2's
+    without a frame's own shift)."""
+    if frame.zmp_shift_m is not None:
+        return frame.zmp_shift_m
+    shift = np.zeros((len(frame.rest_m), 2, 2))
+    shift[:, 1, :] = frame.rest_m
+    return shift
 
 
 def result_to_world(result: ControlResult, frame: PairFrame) -> ControlResult:
@@ -184,14 +213,13 @@ def result_to_world(result: ControlResult, frame: PairFrame) -> ControlResult:
     @functools.cache
     def world() -> tuple[np.ndarray, ...]:
         n = px.predicted_com_m.shape[0]
-        rest = frame.rest_m[1:n + 1]
+        rest = np.zeros((n, 2, 2))
+        rest[:, 1, :] = frame.rest_m[1:n + 1]
         out = []
-        for ax_arr, ay_arr in ((px.predicted_com_m, py.predicted_com_m),
-                               (px.predicted_zmp_m, py.predicted_zmp_m)):
-            x, y = ax_arr.copy(), ay_arr.copy()
-            x[:, 1] += rest[:, 0]
-            y[:, 1] += rest[:, 1]
-            x, y = _rotate_xy(x, y, frame.yaw_rad)
+        for (ax_arr, ay_arr), add in (((px.predicted_com_m, py.predicted_com_m), rest),
+                                      ((px.predicted_zmp_m, py.predicted_zmp_m),
+                                       _zmp_shift(frame)[1:n + 1])):
+            x, y = _rotate_xy(ax_arr + add[:, :, 0], ay_arr + add[:, :, 1], frame.yaw_rad)
             out += [x + frame.origin_m[0], y + frame.origin_m[1]]
         return tuple(out)           # com x, com y, zmp x, zmp y
 

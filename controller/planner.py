@@ -7,14 +7,21 @@ robot 2 facing yaw + π, so the robots face each other across the object and a t
 pair about the object's centre. ``o_i`` is robot i's accumulated FSM offset along the axis (0
 unless the FSM lengthened or shortened its steps). Each foot lands relative to its robot's
 torso target. Pace gait: the feet on the pair's +y side (robot 1 left, robot 2 right) swing
-together, then the −y feet. Lateral motion happens on the steps whose swinging side faces the
-motion (the other step brings the trailing foot back to nominal width).
+together, then the −y feet. Every step moves the pair by the same advance (dx, dy, dθ): a
+robot's torso moves sideways on every step, so its feet alternate between the nominal width
+plus and minus that, both steps within the feet's lateral range. A turn in place about the
+object's centre moves each robot sideways by (L/2)·dθ (both to their own right for dθ > 0), so
+the advance is scaled as one until every robot's sideways motion |dy| + (L/2)|dθ| fits
+``max_lateral_m`` (:func:`limit_advance`); a velocity command so scaled is reported as clipped
+with the velocity actually planned (``LocalPlan.planned_velocity``).
 
 Each :func:`replan` call (every control tick, time given by the caller) keeps the steps whose
 double support has begun (``t_start_s <= t``) and regenerates the later ones, a few steps
 ahead to cover the MPC preview; the FSM adjustment applies to the first not-yet-started
 step(s) only. Every step is clipped to ALMotion's per-step limits relative to the stance foot
-(x ∈ [−0.04, 0.08] m, |y| ≤ 0.16 m, |θ| ≤ 0.5 rad, nao-facts.md) and checked against the
+(x ∈ [−0.04, 0.08] m, |y| ≤ 0.16 m, |θ| ≤ 0.5 rad, nao-facts.md), to the feet's lateral range
+our NAO's legs reach (``max_foot_separation_m``) and to a sole clearance from the stance sole
+at their relative yaw (``foot_clearance_m``), and checked against the
 obstacle map: a colliding adjusted step is refused (the original is kept), a colliding original
 step stops the pair with a closing step; both are reported. The MPC's references (ZMP and
 support bounds on the control grid) come from controller.planner_refs.
@@ -29,7 +36,15 @@ from enum import Enum
 
 import numpy as np
 
-from controller.footsteps import SOLE_X_M, GaitParams, StepLimits, sole_center
+from controller.footsteps import (
+    SOLE_X_M,
+    GaitParams,
+    StepLimits,
+    chord,
+    convex_hull,
+    sole_center,
+    sole_corners,
+)
 from controller.obstacles import EMPTY_MAP, Collision, ObstacleMap, Pose, compose_pose, relative_pose
 from controller.params import check_range
 from controller.sync_fsm import NO_ADJUSTMENT, StepAdjustment
@@ -79,21 +94,36 @@ Command = GoalCommand | VelocityCommand | StopCommand
 
 @dataclass(frozen=True)
 class PlannerParams:
-    """Planner geometry and limits. ``max_advance_m`` (pair advance per step) defaults below
-    ALMotion's 4 cm backward limit so robot 2, walking backward, has room for the FSM's
-    bigger steps; ``adjusted_steps`` is how many upcoming steps an FSM adjustment changes."""
+    """Planner geometry and limits (m, rad, s).
+
+    ``max_advance_m`` (pair advance per step) is ALMotion's 4 cm backward limit: the robot
+    walking backward takes that step (the FSM's bigger steps are clipped to it too).
+    ``max_lateral_m`` bounds each robot's sideways torso motion per step, its own |dy| plus
+    (L/2)|dθ| of the pair's turn: at most half the feet's lateral range (each foot moves that
+    range every other step; the leading foot's clip leaves a constant few millimetres' lag),
+    from ``min_foot_separation_m``
+    (soles side by side, 4 mm apart) to ``max_foot_separation_m`` (what the whole-body IK
+    reaches with the swinging leg level and the CoM over the stance sole; ALMotion's own walk
+    allows 0.16 m, our legs at the CoM height 0.26 m reach less). ``foot_clearance_m``: the
+    least gap between a landing sole and the stance sole at their relative yaw.
+    ``start_double_support_s``: the double support of a step from standing, long enough for the
+    ZMP's first shift onto a stance sole, which no preview saw coming. ``adjusted_steps`` is
+    how many upcoming steps an FSM adjustment changes."""
 
     gait: GaitParams = field(default_factory=GaitParams)
     distance_m: float = 0.20
     preview_s: float = 1.2
-    max_advance_m: float = 0.03
-    max_lateral_m: float = 0.04
+    max_advance_m: float = 0.04
+    max_lateral_m: float = 0.015
     max_turn_rad: float = 0.15
     goal_tolerance_m: float = 0.002
     goal_tolerance_rad: float = 0.01
+    start_double_support_s: float = 0.6
     adjusted_steps: int = 1
     step_limits: StepLimits = field(default_factory=StepLimits)
     min_foot_separation_m: float = 0.08
+    max_foot_separation_m: float = 0.11
+    foot_clearance_m: float = 0.004
     object_along_m: float = 0.10
     object_across_m: float = 0.60
     check_object: bool = True
@@ -109,9 +139,13 @@ class PlannerParams:
                 ("distance_m", 1e-3, 10.0), ("preview_s", 0.0, 10.0),
                 ("max_advance_m", 0.0, min(-lim.x_min_m, lim.x_max_m)),
                 ("min_foot_separation_m", 0.0, self.gait.step_width_m),
-                ("max_lateral_m", 0.0, lim.y_max_m - self.gait.step_width_m),
+                ("max_foot_separation_m", self.gait.step_width_m, lim.y_max_m),
+                ("foot_clearance_m", 0.0, 0.05),
+                ("max_lateral_m", 0.0,
+                 0.5 * (self.max_foot_separation_m - self.min_foot_separation_m)),
                 ("max_turn_rad", 0.0, lim.yaw_max_rad),
                 ("goal_tolerance_m", 1e-6, 1.0), ("goal_tolerance_rad", 1e-6, 1.0),
+                ("start_double_support_s", 0.0, 5.0),
                 ("object_along_m", 0.0, 10.0), ("object_across_m", 0.0, 10.0)):
             check_range(o, name, getattr(self, name), lo, hi)
         if isinstance(self.adjusted_steps, bool) or not isinstance(self.adjusted_steps, int) \
@@ -171,7 +205,10 @@ class Refusal:
 class LocalPlan:
     """Planner state at ``t_s``: the configuration before ``steps[0]`` (``start``, whose ZMP
     targets are ``start_zmp_m``; a standing start may walk from ``t_ready_s``), the kept and
-    regenerated steps, status and refusals of the last replan."""
+    regenerated steps, status and refusals of the last replan; ``planned_velocity`` (m/s, m/s,
+    rad/s in the pair frame): the advance of the newest planned step over the step period, what
+    the pair walks at; ``command_clipped``: a velocity command was more than the limits allow
+    (:func:`limit_advance`), so ``planned_velocity`` is less than it."""
 
     t_s: float
     start: PairConfig
@@ -183,6 +220,10 @@ class LocalPlan:
     next_index: int = 0
     # (command, params, obstacles) of the replan that made a steady walk (see _same_plan)
     made_by: tuple | None = field(default=None, repr=False, compare=False)
+    # the pair velocity its newest step makes (vx m/s, vy m/s, wz rad/s, pair frame), and
+    # whether the limits cut a velocity command down to it
+    planned_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    command_clipped: bool = False
 
 
 # --- geometry ---------------------------------------------------------------------------------
@@ -225,12 +266,45 @@ def _clamp(v: float, lo: float, hi: float) -> float:
 
 
 def _clip_landing(stance: Pose, landing: Pose, side: str, p: PlannerParams) -> Pose:
+    """``landing`` (of the ``side`` foot) clipped in its stance foot's frame: x and θ to
+    ALMotion's limits, y to the feet's lateral range, no nearer than the clearance allows at
+    the relative yaw (:func:`min_separation_m`)."""
     dx, dy, dth = relative_pose(stance, landing)
     lim = p.step_limits
-    y_lo, y_hi = (p.min_foot_separation_m, lim.y_max_m)
+    dx = _clamp(dx, lim.x_min_m, lim.x_max_m)
+    dth = _clamp(dth, -lim.yaw_max_rad, lim.yaw_max_rad)
+    y_hi = min(lim.y_max_m, p.max_foot_separation_m)
+    y_lo = min(y_hi, max(p.min_foot_separation_m,
+                         min_separation_m(dx, dth, side, p.foot_clearance_m)))
     dy = _clamp(dy, y_lo, y_hi) if side == "left" else _clamp(dy, -y_hi, -y_lo)
-    return compose_pose(stance, (_clamp(dx, lim.x_min_m, lim.x_max_m), dy,
-                                 _clamp(dth, -lim.yaw_max_rad, lim.yaw_max_rad)))
+    return compose_pose(stance, (dx, dy, dth))
+
+
+@functools.lru_cache(maxsize=4096)
+def min_separation_m(dx_m: float, dth_rad: float, side: str, clearance_m: float) -> float:
+    """The least lateral distance (m, ≥ 0) of a landing ``side`` sole from its stance sole,
+    at ``dx_m`` ahead and turned ``dth_rad`` in the stance foot's frame, that leaves
+    ``clearance_m`` between the two soles (rectangles of nao-facts.md, the stance one grown by
+    the clearance): the landing sole slid along y meets the stance one while the origin lies in
+    their Minkowski difference, so the answer is that polygon's extent along y at x = 0.
+
+    Args:
+        dx_m: the landing ankle's x in the stance ankle's frame (m).
+        dth_rad: its yaw relative to the stance foot (rad).
+        side: the landing foot, 'left' (it lands at +y) or 'right'.
+        clearance_m: the gap to keep (m).
+    Returns:
+        |y| of the landing ankle below which the soles come closer than the clearance.
+    """
+    stance = sole_corners(0.0, 0.0, 0.0, "right" if side == "left" else "left")
+    lo, hi = stance.min(axis=0) - clearance_m, stance.max(axis=0) + clearance_m
+    grown = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
+    landing = sole_corners(dx_m, 0.0, dth_rad, side)
+    diff = convex_hull((grown[:, None, :] - landing[None, :, :]).reshape(-1, 2))
+    y_lo, y_hi = chord(diff, np.zeros((1, 2)), 1)
+    if not np.isfinite(y_lo[0]):
+        return 0.0                      # apart along x at any y
+    return max(0.0, float(y_hi[0]) if side == "left" else -float(y_lo[0]))
 
 
 # --- one step ---------------------------------------------------------------------------------
@@ -238,7 +312,8 @@ def _clip_landing(stance: Pose, landing: Pose, side: str, p: PlannerParams) -> P
 def _make_step(cfg: PairConfig, index: int, t0: float, side: int, advance: Pose, closing: bool,
                along_m: tuple[float, float], p: PlannerParams) -> PairStep:
     """One pair step from ``cfg`` (pure: cached, as a receding planner re-makes the same
-    future steps every tick)."""
+    future steps every tick). A step from standing has the longer double support
+    ``start_double_support_s``: the ZMP's first shift onto a stance sole was not previewed."""
     g = p.gait
     pose = compose_pose(cfg.pose, advance)
     ux, uy = math.cos(pose[2]), math.sin(pose[2])       # the pair's axis
@@ -248,11 +323,16 @@ def _make_step(cfg: PairConfig, index: int, t0: float, side: int, advance: Pose,
         name = swing_side(i, side)
         k = SIDES.index(name)
         wanted = _ankle(torso_target(pose, offsets[i], i, p.distance_m), name, g.step_width_m)
-        landing = _clip_landing(cfg.feet[i][1 - k], wanted, name, p)
-        offsets[i] += ux * (landing[0] - wanted[0]) + uy * (landing[1] - wanted[1])
+        stance = cfg.feet[i][1 - k]
+        landing = _clip_landing(stance, wanted, name, p)
+        # a forward clip (the FSM's steps) moves the robot along the axis; a sideways one is
+        # a lag of this foot that the next steps take up
+        clip_x = relative_pose(stance, landing)[0] - relative_pose(stance, wanted)[0]
+        offsets[i] += clip_x * (ux * math.cos(stance[2]) + uy * math.sin(stance[2]))
         feet[i][k] = landing
     after = PairConfig(pose, tuple(offsets), (tuple(feet[0]), tuple(feet[1])), side, closing)
-    lift = t0 + g.double_support_s
+    lift = t0 + (max(g.double_support_s, p.start_double_support_s) if cfg.standing
+                 else g.double_support_s)
     return PairStep(index, t0, lift, lift + g.single_support_s, side, closing, cfg, after,
                     any(along_m))
 
@@ -286,23 +366,68 @@ def _wanted(command: Command, cfg: PairConfig, p: PlannerParams) -> Pose | None:
         return None if _at_goal(cfg, command, p) else \
             relative_pose(cfg.pose, (command.x_m, command.y_m, command.yaw_rad))
     t = p.gait.step_period_s
-    v = (command.vx_m_s * t, 2.0 * command.vy_m_s * t, command.wz_rad_s * t)
+    v = (command.vx_m_s * t, command.vy_m_s * t, command.wz_rad_s * t)
     return None if v == (0.0, 0.0, 0.0) else v
 
 
 def max_pair_turn_rad(p: PlannerParams) -> float:
-    """The pair's turn per step (rad): ``max_turn_rad``, and no more than moves each robot,
-    L/2 from the object's centre, sideways by half the lateral step budget (a turn of dθ moves
-    them (L/2)·dθ each way, beyond what one step's clip keeps in formation)."""
-    return min(p.max_turn_rad, p.max_lateral_m / p.distance_m)
+    """The pair's turn per step in place (rad): ``max_turn_rad``, and no more than moves each
+    robot, L/2 from the object's centre, sideways by its lateral budget ((L/2)·dθ each,
+    :func:`lateral_budget_m`)."""
+    return limit_advance((0.0, 0.0, p.max_turn_rad), p)[2]
+
+
+def limit_advance(wanted: Pose, p: PlannerParams) -> Pose:
+    """The pair's advance per step (dx, dy, dθ in the pair frame): ``wanted`` scaled as one
+    (its direction kept) until |dx| ≤ ``max_advance_m``, |dθ| ≤ ``max_turn_rad`` and each
+    robot's sideways motion |dy| + (L/2)|dθ| ≤ ``max_lateral_m`` (robot 1's is dy − (L/2)dθ,
+    robot 2's −dy − (L/2)dθ, each in its own frame).
+
+    Args:
+        wanted: the advance asked for (m, m, rad).
+        p: the planner's limits.
+    Returns:
+        The advance planned (m, m, rad).
+    """
+    return _limit_advance(tuple(map(float, wanted)), p)
+
+
+@functools.lru_cache(maxsize=1024)
+def _limit_advance(wanted: Pose, p: PlannerParams) -> Pose:
+    dx, dy, dth = wanted
+    scale = 1.0
+    for value, bound in ((abs(dx), p.max_advance_m), (abs(dth), p.max_turn_rad)):
+        if value > bound:
+            scale = min(scale, bound / value)
+    lateral = abs(dy) + 0.5 * p.distance_m * abs(dth)
+
+    def fits(s: float) -> bool:
+        return lateral * s <= lateral_budget_m(s * abs(dth), p) + 1e-12
+
+    if not fits(scale):       # the budget narrows as the feet turn more: bisect the scale
+        lo, hi = 0.0, scale
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if fits(mid) else (lo, mid)
+        scale = lo
+    return (dx * scale, dy * scale, dth * scale)
+
+
+def lateral_budget_m(turn_rad: float, p: PlannerParams) -> float:
+    """How far (m) a robot's torso may move sideways per step while its feet turn by
+    ``turn_rad`` per step: ``max_lateral_m``, and half the feet's lateral range at that relative
+    yaw (each foot covers the range every other step, so the feet keep up with the torso)."""
+    turn = math.ceil(abs(turn_rad) * 1e4) / 1e4      # on a 0.1 mrad grid, rounded up: cached
+    near = max(p.min_foot_separation_m,
+               *(min_separation_m(0.0, s * turn, side, p.foot_clearance_m)
+                 for s in (-1.0, 1.0) for side in SIDES))
+    far = min(p.max_foot_separation_m, p.step_limits.y_max_m)
+    return max(0.0, min(p.max_lateral_m, 0.5 * (far - near)))
 
 
 def _advance(wanted: Pose, side: int, p: PlannerParams) -> Pose:
-    """Per-step advance clipped to the planner's limits; lateral only toward ``side``."""
-    dy = _clamp(wanted[1], -p.max_lateral_m, p.max_lateral_m) if wanted[1] * side > 0 else 0.0
-    turn = max_pair_turn_rad(p)
-    return (_clamp(wanted[0], -p.max_advance_m, p.max_advance_m), dy,
-            _clamp(wanted[2], -turn, turn))
+    """Per-step advance clipped to the planner's limits (:func:`limit_advance`)."""
+    return limit_advance(wanted, p)
 
 
 # --- planning ---------------------------------------------------------------------------------
@@ -327,7 +452,8 @@ def replan(plan: LocalPlan, t_s: float, command: Command, params: PlannerParams,
     steady = _steady(plan, t_s, command, params, adjustment, obstacles)
     if steady and _same_plan(plan, t_s, params, t_ds):
         return LocalPlan(t_s, plan.start, plan.start_zmp_m, plan.t_ready_s, plan.steps,
-                         plan.status, (), plan.next_index, plan.made_by)
+                         plan.status, (), plan.next_index, plan.made_by, plan.planned_velocity,
+                         plan.command_clipped)
     kept = [s for s in plan.steps if s.t_start_s <= t_s]
     # a steady walk's planned steps are what their regeneration gives: only add to them
     future: list[PairStep] = list(plan.steps[len(kept):]) if steady else []
@@ -351,6 +477,8 @@ def replan(plan: LocalPlan, t_s: float, command: Command, params: PlannerParams,
     refusals: list[Refusal] = []
     blocked = False
     horizon_end = t_s + params.preview_s + t_ds
+    planned, clipped = (plan.planned_velocity, plan.command_clipped) if steady else \
+        ((0.0, 0.0, 0.0), False)
     while not (future and (future[-1].closing or future[-1].land_s >= horizon_end)):
         wanted = _wanted(command, cfg, params)
         if wanted is None and cfg.standing:
@@ -358,6 +486,11 @@ def replan(plan: LocalPlan, t_s: float, command: Command, params: PlannerParams,
         side = -cfg.side if not cfg.standing else (-1 if wanted[1] < 0 else 1)
         closing = wanted is None
         adv = (0.0, 0.0, 0.0) if closing else _advance(wanted, side, params)
+        if not closing:
+            period = params.gait.step_period_s
+            planned = (adv[0] / period, adv[1] / period, adv[2] / period)
+            clipped = isinstance(command, VelocityCommand) and any(
+                abs(a - w) > 1e-12 for a, w in zip(adv, wanted))
         step = _make_step(cfg, index, t0, side, adv, closing, (0.0, 0.0), params)
         if not closing and not adjustment.is_null and len(future) < params.adjusted_steps:
             along = tuple(-adv[0] if adjustment.stops(i) else adjustment.delta_m(i)
@@ -391,8 +524,10 @@ def replan(plan: LocalPlan, t_s: float, command: Command, params: PlannerParams,
         status = PlannerStatus.WALKING
     made_steady = (status is PlannerStatus.WALKING and adjustment.is_null and not refusals
                    and not any(s.closing for s in steps))
+    if status in (PlannerStatus.STANDING, PlannerStatus.GOAL_REACHED):
+        planned, clipped = (0.0, 0.0, 0.0), False
     return LocalPlan(t_s, start, start_zmp, t_ready, steps, status, tuple(refusals), index,
-                     (command, params, obstacles) if made_steady else None)
+                     (command, params, obstacles) if made_steady else None, planned, clipped)
 
 
 def _steady(plan: LocalPlan, t_s: float, command: Command, params: PlannerParams,

@@ -15,7 +15,7 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
-from controller.footsteps import Footstep
+from controller.footsteps import Footstep, swing_fraction
 
 DEFAULT_SWING_S = 0.4          # lift-off this long before landing when a footstep has no lift time
 SIDE_NAMES = {"L": "left", "R": "right"}
@@ -33,7 +33,7 @@ def swing_sole_pose(start_xyyaw: Sequence[float], end_xyyaw: Sequence[float], s:
     """(4, 4) sole pose at swing phase ``s`` (clamped to [0, 1]) between the stance poses
     ``start_xyyaw`` and ``end_xyyaw`` (ankle x m, y m, yaw rad) with apex ``step_height_m``."""
     s = min(max(float(s), 0.0), 1.0)
-    h = s * s * (3.0 - 2.0 * s)
+    h = float(swing_fraction(s))
     x0, y0, yaw0 = (float(v) for v in start_xyyaw)
     x1, y1, yaw1 = (float(v) for v in end_xyyaw)
     turn = math.remainder(yaw1 - yaw0, 2.0 * math.pi)

@@ -92,7 +92,7 @@ def test_planned_heading_turns_with_the_feet() -> None:
     yaw = planned_yaw(plan, t)
     assert yaw[0] == pytest.approx(0.0)
     assert np.all(np.diff(yaw) >= -1e-12)               # turning one way, never back
-    assert yaw[-1] > 0.05
+    assert yaw[-1] > 0.04        # the first step starts after a longer double support
     last = plan.steps[-1].after
     torso = [math.atan2(sum(math.sin(f[2]) for f in last.feet[r]),
                         sum(math.cos(f[2]) for f in last.feet[r])) for r in (0, 1)]
@@ -104,7 +104,10 @@ def test_planned_heading_turns_with_the_feet() -> None:
 def test_the_pair_turns_no_faster_than_its_steps_can_follow() -> None:
     params = lp.PlannerParams(distance_m=0.8)
     cap = lp.max_pair_turn_rad(params)
-    assert cap == pytest.approx(min(params.max_turn_rad, params.max_lateral_m / 0.8))
+    # each robot, L/2 from the centre, moves (L/2)·dθ sideways: at most its lateral budget
+    # per step, which the soles' clearance at that relative yaw narrows
+    assert cap <= min(params.max_turn_rad, params.max_lateral_m / 0.4)
+    assert 0.4 * cap == pytest.approx(lp.lateral_budget_m(cap, params), rel=1e-6)
     plan = lp.replan(lp.initial_plan(params, (0.0, 0.0, 0.0)), 0.0,
                      lp.VelocityCommand(0.0, 0.0, 5.0), params)
     turns = [abs(math.remainder(st.after.pose[2] - st.before.pose[2], 2 * math.pi))

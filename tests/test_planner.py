@@ -78,7 +78,9 @@ def test_velocity_command_walks_at_that_speed_on_average():
     plan, steps = walk(VelocityCommand(vx, vy), 12.0)
     assert plan.status is PlannerStatus.WALKING
     steps = steps[: len(steps) // 2 * 2]                          # whole pairs of steps
-    elapsed = steps[-1].land_s - steps[0].t_start_s
+    # from standing, the first step's double support is longer (start_double_support_s): the
+    # walk's time is its steps' periods
+    elapsed = steps[-1].land_s - (steps[0].lift_s - P.gait.double_support_s)
     x, y, _ = steps[-1].after.pose
     assert (x - START[0]) / elapsed == pytest.approx(vx, rel=1e-9)
     assert (y - START[1]) / elapsed == pytest.approx(vy, rel=1e-9)
@@ -95,9 +97,9 @@ def test_stop_command_closes_and_stands():
 
 
 def test_turn_keeps_robots_facing_each_other_across_the_object():
-    wz = 0.2
+    wz = 0.1                   # within the turn the feet's lateral budget allows (not clipped)
     plan, steps = walk(VelocityCommand(0.0, 0.0, wz), 8.0)
-    assert len(steps) > 8
+    assert len(steps) > 8 and not plan.command_clipped
     for s in steps:
         (x1, y1, th1), (x2, y2, th2) = targets(s.after)
         assert math.hypot(x2 - x1, y2 - y1) == pytest.approx(L)
@@ -134,7 +136,8 @@ def _next_future(plan, t, **kw):
 
 
 def test_adjusted_step_hitting_an_obstacle_is_refused_and_reported():
-    plan, _ = walk(VelocityCommand(0.04), 1.5)
+    # 1.5 s into the walk, after the standing start's longer double support
+    plan, _ = walk(VelocityCommand(0.04), 1.5 + P.start_double_support_s - P.gait.double_support_s)
     t = plan.t_s + DT
     adj = StepAdjustment(robot2_delta_m=0.01)
     _, nominal = _next_future(plan, t)
@@ -181,8 +184,8 @@ def test_invalid_inputs_raise(bad):
 
 
 def test_reference_track_matches_plan_pace_walk_for_a_straight_walk():
-    gait = GaitParams(initial_hold_s=0.0)
-    params = PlannerParams(gait=gait)
+    gait = GaitParams(initial_hold_s=0.0)        # plan_pace_walk's first step: no longer start
+    params = PlannerParams(gait=gait, start_double_support_s=0.0)
     plan, _ = walk(VelocityCommand(0.03 / gait.step_period_s), 0.0, params=params)
     reference = sample_plan(plan_pace_walk(gait, ((0.0, 0.0), (L, 0.0)), ([0.03] * 6,) * 2),
                             DT, gait.zmp_style)
@@ -248,7 +251,8 @@ def test_fsm_stop_makes_the_robot_step_in_place_along_the_axis():
     new, step = _next_future(plan, t, adjustment=adj)
     (b1, b2), (a1, a2) = targets(step.before), targets(step.after)
     assert a1[0] == pytest.approx(b1[0])                         # robot 1 waits
-    assert a2[0] - b2[0] > P.max_advance_m - 1e-12               # robot 2 keeps going, farther
+    # robot 2 keeps going, farther than the pair's advance per step (0.04 m/s × the period)
+    assert a2[0] - b2[0] > 0.04 * P.gait.step_period_s + 1e-3
 
 
 def test_polygon_intersection_and_clearance():
