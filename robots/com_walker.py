@@ -4,8 +4,10 @@ Pure (no clock, no I/O): the bridge passes the time. One :class:`ComWalker` keep
 footstep plan and feet and, at any time t, solves the whole-body IK (:class:`robots.ik.NaoIK`)
 for the CoM extrapolated from the latest reference, c(t) = c + ċ (t − t_recv) (at most
 ``max_extrapolation_s``), the stance soles flat on the floor, the swinging sole on the shared
-step-height profile (:func:`robots.swing.swing_sole_pose`), an upright torso turned to the mean
-yaw of the two soles, and the hands where they were. The IK places the torso so that the
+step-height profile (:func:`robots.swing.swing_sole_pose`), an upright torso turned about the
+mean yaw of the two soles to where both legs' HipYawPitch agree (one motor drives both: the
+soles' relative yaw is split between the legs, ``IKTarget.balance_hip_yaw``), and the hands
+where they were. The IK places the torso so that the
 whole-body CoM — not the torso — is at c(t).
 
 Frames. Everything is in the robot's odometry frame: the frame the server gives ``com_ref`` and
@@ -204,6 +206,7 @@ class ComWalker:
         self._swing: _Swing | None = None
         self._pending: list[Footstep] = []
         self._result: IKResult | None = None
+        self._yaw_offset = 0.0                   # torso yaw less the soles' mean, last solve
         self._upper: np.ndarray | None = None
         self._set_upper(q)
         self._ref = ref
@@ -441,7 +444,8 @@ class ComWalker:
         yaw = math.atan2(left[1, 0] + right[1, 0], left[0, 0] + right[0, 0])
         target = IKTarget(left, right, *self.hand_targets(),
                           com_in_world_m=self.com_target(self._t),
-                          torso_rot_in_world=rot_z(yaw), other_joints_rad=self._free)
+                          torso_rot_in_world=rot_z(yaw + self._yaw_offset),
+                          other_joints_rad=self._free, balance_hip_yaw=True)
         try:
             res = self._ik.solve(target, warm_start=self._result)
         except ValueError as exc:
@@ -456,6 +460,8 @@ class ComWalker:
                                   f"{max(res.hand_pos_err_m):.4f} m, CoM {res.com_err_m:.4f} m")
             self.inexact += 1
         self._result = res
+        T = res.torso_in_world
+        self._yaw_offset = math.remainder(math.atan2(T[1, 0], T[0, 0]) - yaw, 2.0 * math.pi)
         self.q = res.q.copy()
         return self.q.copy()
 

@@ -47,6 +47,7 @@ class IKParams:
     com_max_iter: int = 12
     reach_tol_m: float = 1e-4
     reach_tol_rad: float = 1e-3
+    hip_yaw_balance_iter: int = 4   # torso-yaw steps of a ``balance_hip_yaw`` target
 
 
 @dataclass(frozen=True)
@@ -54,7 +55,10 @@ class IKTarget:
     """Targets: soles as 4x4 poses in the world, hand points (m) in the torso frame — or, with
     ``hands_in_world_m`` (2, 3: left, right) and the torso-frame points None, in the world, solved
     together with the CoM — and either the torso pose in the world or a CoM position in the world
-    (with the torso orientation)."""
+    (with the torso orientation). With ``balance_hip_yaw`` (CoM targets only) the torso's yaw
+    is free: ``torso_rot_in_world`` is the first guess, turned about z until both legs' own
+    HipYawPitch agree, so the one motor reaches both feet's yaws (the relative yaw of the soles
+    split between the legs as the coupling allows)."""
 
     l_sole_in_world: np.ndarray
     r_sole_in_world: np.ndarray
@@ -65,6 +69,7 @@ class IKTarget:
     torso_rot_in_world: np.ndarray = field(default_factory=lambda: np.eye(3))
     other_joints_rad: Mapping[str, float] = field(default_factory=dict)  # HeadYaw, HeadPitch, LHand, RHand
     hands_in_world_m: np.ndarray | None = None
+    balance_hip_yaw: bool = False   # the torso's yaw is where both legs' HipYawPitch agree
 
 
 @dataclass(frozen=True)
@@ -193,7 +198,29 @@ class NaoIK:
         R = _finite("torso_rot_in_world", target.torso_rot_in_world, (3, 3))
         if not is_rotation(R, 1e-6):
             raise ValueError("IK target torso_rot_in_world is not a rotation matrix")
-        return self._kernel(soles, hands, com_target, R, None, world, warm_start, q_free)
+        res = self._kernel(soles, hands, com_target, R, None, world, warm_start, q_free)
+        if target.balance_hip_yaw:
+            res = self._balance_hip_yaw(res, soles, hands, com_target, R, world, q_free)
+        return res
+
+    def _balance_hip_yaw(self, res: IKResult, soles, hands, com_target, R, world, q_free) -> IKResult:
+        """Turn the torso about z until the soles' mean yaw error is within the tolerance
+        (secant steps from a unit slope: a torso turned by φ turns both achieved soles by ≈ φ)."""
+        phi, err = 0.0, _mean_yaw_error(res, soles)
+        prev: tuple[float, float] | None = None
+        for _ in range(self.params.hip_yaw_balance_iter):
+            if abs(err) <= 0.5 * self.params.reach_tol_rad:
+                break
+            slope = 1.0
+            if prev is not None and abs(phi - prev[0]) > 1e-9:
+                slope = (err - prev[1]) / (phi - prev[0])
+                if not 0.2 <= slope <= 5.0:
+                    slope = 1.0
+            prev = (phi, err)
+            phi -= err / slope
+            trial = self._kernel(soles, hands, com_target, _rz(phi) @ R, None, world, res, q_free)
+            res, err = trial, _mean_yaw_error(trial, soles)
+        return res
 
     def _kernel(self, soles, hands, com_target, R, T0, world, warm, q_free) -> IKResult:
         kin = self.kin
@@ -231,6 +258,17 @@ class NaoIK:
                         foot_pos_err_m=(e[0], e[1]), foot_rot_err_rad=(e[2], e[3]),
                         hand_pos_err_m=(e[4], e[5]), com_err_m=com_err, com_iterations=int(iters),
                         fk=fk, com_gain=gain, hands_in_torso_m=hands_t)
+
+
+def _mean_yaw_error(res: IKResult, soles: np.ndarray) -> float:
+    """The mean over both feet of the achieved sole's yaw less its target's (rad, wrapped)."""
+    T = res.torso_in_world
+    errs = []
+    for name, target in (("l_sole", soles[0]), ("r_sole", soles[1])):
+        A = T[:3, :3] @ res.fk.pose(name)[:3, :3]
+        d = target[:3, :3].T @ A                   # target → achieved
+        errs.append(np.arctan2(d[1, 0] - d[0, 1], d[0, 0] + d[1, 1]))
+    return float(0.5 * (errs[0] + errs[1]))
 
 
 _I4 = np.eye(4)

@@ -4,7 +4,11 @@ The robot tracks its commands in its own odometry frame; ``offset_m`` maps odome
 world and accumulates what the robot does not know about (slips, landing errors). The CoM state
 (position, velocity, acceleration per axis) follows the commanded one through a first-order lag
 x⁺ = x + α (x_cmd − x), α = 1 − exp(−dt/τ); being linear and time-invariant the lag commutes
-with differentiation, so the three filtered components stay consistent derivatives.
+with differentiation, so the three filtered components stay consistent derivatives as long as
+the commanded ones are. A robot side passes a NAO's CoM interface, position and velocity only:
+a command without an acceleration gets the commanded velocity's change since the previous
+command over the time between them (the mean acceleration of the MPC's tick), so the true ZMP
+x − (z/g) ẍ (eq. 2) is the ZMP of the motion the robot makes, not its CoM.
 A foot swings from where it stands to its footstep target (+ offset) between the footstep's
 lift and land times: horizontal smoothstep, height h (1 − cos 2πs)/2.
 """
@@ -17,13 +21,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controller.footsteps import Footstep, convex_hull, sole_corners
+from controller.footsteps import Footstep, convex_hull, sole_corners, swing_fraction
+from robots.com_walker import WalkerParams
 from robots.ik import FREE_JOINTS, IKResult, IKTarget, NaoIK
 from robots.nao_joints import JOINT_INDEX
 from robots.nao_model import default_model
 from robots.swing import sole_pose, swing_sole_pose
 
 SIDES = ("left", "right")
+_ACCEPT = WalkerParams()            # the tolerances of an inexact solution the robot uses
 
 
 @dataclass(frozen=True)
@@ -124,14 +130,24 @@ class RobotBody:
         self.ik_result: IKResult | None = None
         self.q = np.zeros(len(JOINT_INDEX))
         self.ik_failures = 0
+        self.ik_inexact = 0                       # used, within the walker's tolerances
         self.ik_last_error: str | None = None
+        self._ik_heading = self.yaw_rad           # the heading of the last IK solve
         self._t = 0.0
+        self._vel_cmd_s: float | None = None       # when the last commanded velocity came
         self._contact: tuple[list[np.ndarray | None], np.ndarray] | None = None
 
     # --- commands and disturbances ------------------------------------------------------
     def apply(self, cmd: BodyCommand) -> None:
         """Take a validated command (see :func:`validate_command`)."""
-        for row, v in enumerate((cmd.com_pos_m, cmd.com_vel_m_s, cmd.com_acc_m_s2)):
+        acc = cmd.com_acc_m_s2
+        if acc is None and cmd.com_vel_m_s is not None and self._vel_cmd_s is not None \
+                and self._t > self._vel_cmd_s:
+            acc = (cmd.com_vel_m_s - self.cmd[1]) / (self._t - self._vel_cmd_s)
+        if cmd.com_vel_m_s is not None and (acc is not None or self._vel_cmd_s is None
+                                            or self._t > self._vel_cmd_s):
+            self._vel_cmd_s = self._t
+        for row, v in enumerate((cmd.com_pos_m, cmd.com_vel_m_s, acc)):
             if v is not None:
                 self.cmd[row] = v
         if cmd.footsteps is not None:    # steps already lifted are not re-triggered; one due
@@ -186,15 +202,16 @@ class RobotBody:
 
     def heading_rad(self) -> float:
         """The torso's heading (rad): the circular mean of both soles' yaws now (a swinging
-        sole's yaw turning with its swing), so the torso turns as the feet do."""
+        sole's yaw turning with its swing, along ``swing_fraction`` as the sole itself), so the
+        torso turns as the feet do."""
         yaws = []
         for side in SIDES:
             sw = self.swing[side]
             if sw is None:
                 yaws.append(float(self.feet[side][2]))
                 continue
-            s = min(1.0, max(0.0, (self._t - sw.step.lift_s) / (sw.step.land_s - sw.step.lift_s)))
-            yaws.append(float(sw.start[2]) + s * math.remainder(sw.step.yaw_rad - sw.start[2],
+            h = float(swing_fraction((self._t - sw.step.lift_s) / (sw.step.land_s - sw.step.lift_s)))
+            yaws.append(float(sw.start[2]) + h * math.remainder(sw.step.yaw_rad - sw.start[2],
                                                                 2.0 * math.pi))
         return math.atan2(sum(math.sin(y) for y in yaws), sum(math.cos(y) for y in yaws))
 
@@ -234,15 +251,23 @@ class RobotBody:
 
     def solve_ik(self, hands_world_m: np.ndarray) -> IKResult:
         """Joint angles realising the CoM, feet and the hands at ``hands_world_m`` (2, 3:
-        left, right). Failures keep the last finite joints and are counted."""
+        left, right), the torso turned about the heading to where both legs' HipYawPitch agree
+        (``IKTarget.balance_hip_yaw``). Failures keep the last finite joints and are counted; a
+        solution off its targets by no more than a robot side's walker accepts
+        (``WalkerParams.max_err_m``, ``max_rot_err_rad``) is used and counted as inexact."""
         yaw = self.yaw_rad
+        if self.ik_result is not None:           # last solve's torso yaw less the heading
+            T = self.ik_result.torso_in_world
+            yaw += math.remainder(math.atan2(T[1, 0], T[0, 0]) - self._ik_heading, 2.0 * math.pi)
+        self._ik_heading = self.yaw_rad
         c, s = math.cos(yaw), math.sin(yaw)
         rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         com = np.array([*self.com_world[0], self.com_height_m])
         res = self.ik_result
         target = IKTarget(self.foot_pose("left"), self.foot_pose("right"), None, None,
                           com_in_world_m=com, torso_rot_in_world=rot,
-                          other_joints_rad=self.free_joints, hands_in_world_m=hands_world_m)
+                          other_joints_rad=self.free_joints, hands_in_world_m=hands_world_m,
+                          balance_hip_yaw=True)
         try:
             res = self.ik.solve(target, warm_start=res)
         except ValueError as exc:
@@ -254,7 +279,11 @@ class RobotBody:
             self.ik_last_error = "non-finite IK solution discarded"
             return self.ik_result
         if not res.reachable:
-            self.ik_failures += 1
+            err = max(*res.foot_pos_err_m, *res.hand_pos_err_m, res.com_err_m)
+            if err > _ACCEPT.max_err_m or max(res.foot_rot_err_rad) > _ACCEPT.max_rot_err_rad:
+                self.ik_failures += 1
+            else:                  # within what a robot side's walker uses (ComWalker)
+                self.ik_inexact += 1
             self.ik_last_error = (f"unreachable: foot {max(res.foot_pos_err_m):.4f} m, hand "
                                   f"{max(res.hand_pos_err_m):.4f} m, CoM {res.com_err_m:.4f} m"
                                   f", clamped {res.clamped}")
