@@ -75,7 +75,18 @@ def test_a_side_step_in_the_kinematic_simulator_reports_its_measured_safety_figu
     inside = r["zmp_inside_support_ratio"]
     assert 0.0 < inside <= 1.0 and (inside == 1.0) == bool(margins.min() >= gs.ZMP_EDGE_M), r
     assert isinstance(r["ik_failures"], int) and r["ik_failures"] >= 0
+    assert r["final_feet_err_m"] < 0.005 and r["final_feet_yaw_err_rad"] < 0.01, r
     assert r["max_abs_rel_disp_true_m"] < 0.05 and not r["fell"], r
+
+
+def test_a_walk_along_the_object_in_physics_reports_the_contact_zmp_and_the_feet():
+    r = gs.run_goal(_goal("forward-0.3"), "mujoco")
+    assert r["reached"] and not r["fell"] and r["fell_at_s"] is None, r
+    assert r["centre_err_m"] <= 0.02 and r["yaw_err_rad"] <= 0.05, r
+    assert 0.0 < r["zmp_inside_support_ratio"] <= 1.0 and r["arm_limit_ticks"] is None, r
+    margins = np.asarray(r["trace"]["zmp_margin"])[:, 1]
+    assert r["min_zmp_margin_m"] == pytest.approx(margins.min(), abs=1e-9), r
+    assert 0.0 <= r["final_feet_err_m"] < 0.03 and r["final_feet_yaw_err_rad"] < 0.05, r
 
 
 def test_a_velocity_walk_reports_the_speed_the_planner_gives(tmp_path):

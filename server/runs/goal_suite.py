@@ -185,6 +185,26 @@ def object_pose(p: Plant, truth: dict) -> Pose:
         math.atan2(float(d[1]), float(d[0]))
 
 
+def true_feet(p: Plant, truth: dict) -> list | None:
+    """Each robot's ankles in the world now, ``[robot][left, right] = (x m, y m, yaw rad)``:
+    the simulators' feet; None where the plant has none (the model)."""
+    feet = truth.get("feet_m_rad")
+    if feet is None and hasattr(getattr(p, "pair", None), "state"):   # the physics' soles
+        feet = [[tuple(map(float, s)) for s in r.sole_pose] for r in p.pair.state().robots]
+    return feet
+
+
+def feet_error(planned: list, true: list) -> tuple[float, float]:
+    """The largest position (m) and yaw (rad) error of the true ankles against the planned
+    ones (both ``[robot][left, right] = (x, y, yaw)``)."""
+    pos, yaw = 0.0, 0.0
+    for pr, tr in zip(planned, true):
+        for a, b in zip(pr, tr):
+            pos = max(pos, math.hypot(b[0] - a[0], b[1] - a[1]))
+            yaw = max(yaw, abs(wrap_angle(b[2] - a[2])))
+    return pos, yaw
+
+
 @dataclass
 class _Trace:
     """Per-tick records of a run (for the metrics not kept by the plant, and the plot)."""
@@ -197,6 +217,7 @@ class _Trace:
     steps: dict = field(default_factory=dict)       # step index → landed ankle poses
     ticks: int = 0
     fell: bool = False
+    fell_at_s: float | None = None
 
     def record(self, p: Plant, truth: dict, ctrl: PairController, t_s: float) -> None:
         self.ticks += 1
@@ -206,7 +227,9 @@ class _Trace:
             self.inside += sum(1 for m in margins if m >= ZMP_EDGE_M)
         mg = truth.get("zmp_margin_m", math.nan)
         self.margin.append((t_s, float(mg) if isinstance(mg, (int, float)) else math.nan))
-        self.fell = self.fell or bool(truth.get("fell", False))
+        self.fell = self.fell or bool(truth.get("fell", truth.get("would_have_fallen", False)))
+        if self.fell and self.fell_at_s is None:
+            self.fell_at_s = t_s
         if self.ticks % PATH_EVERY_TICKS == 1:
             self.path.append((t_s, *object_pose(p, truth)))
             self.planned.append((t_s, *ctrl.plan.start.pose))
@@ -295,9 +318,12 @@ def run_goal(goal: Goal, plant: "str | Plant" = "sim", setup: Setup | None = Non
         return t_s >= STAND_S + budget                     # out of time
 
     run = drive_pair(p, ctrl, k_total, schedule, observe, progress)
-    pose = object_pose(p, p.truth())
+    truth = p.truth()
+    pose = object_pose(p, truth)
     m = _run_metrics(p, run, trace, name)
     reached_s = state["reached_s"] if run.error is None else None
+    feet = true_feet(p, truth) if reached_s is not None else None      # standing at the goal
+    feet_err = feet_error(ctrl.plan.start.feet, feet) if feet is not None else (None, None)
     if run.ended_by != "observe":
         ended = run.ended_by                # duration (the last tick), controller, robot
     elif reached_s is not None:
@@ -313,7 +339,9 @@ def run_goal(goal: Goal, plant: "str | Plant" = "sim", setup: Setup | None = Non
         **m,
         "goal_pose": list(final),
         "legs": [[STAND_S + t, *q] for (t, _), q in zip(goal.legs, targets)],
+        "fell_at_s": trace.fell_at_s,
         "final_pose": list(pose), "planned_pose": list(ctrl.plan.start.pose),
+        "final_feet_err_m": feet_err[0], "final_feet_yaw_err_rad": feet_err[1],
         "planner_status": ctrl.plan.status.value, "budget_s": budget, "ended_by": ended,
         "error": run.error,
         "duration_s": float(run.t_s[-1]) if len(run.t_s) else 0.0,
@@ -474,6 +502,7 @@ def run_walk(walk: Walk, plant: "str | Plant" = "sim", setup: Setup | None = Non
         "planned": list(mean_speed(planned, t_from, walk_end_s)),
         "speed_window_s": [t_from, walk_end_s],
         "ended_by": "fell" if run.ended_by == "observe" else run.ended_by,
+        "fell_at_s": trace.fell_at_s,
         "error": run.error,
         "duration_s": float(run.t_s[-1]) if len(run.t_s) else 0.0,
         "sim_wall_s": run.wall_s,

@@ -6,6 +6,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Protocol
 
@@ -96,6 +97,8 @@ class SimPlant:
                 + sum(b.ik_failures for b in self.bridges),
                 "commands_dropped": sum(r.commands_dropped for r in snap.robots),
                 "object_in_world": snap.object_in_world,
+                "feet_m_rad": [[(float(f[0, 3]), float(f[1, 3]), math.atan2(f[1, 0], f[0, 0]))
+                                for f in r.feet_in_world] for r in snap.robots],
                 "com_m": np.array([r.com_pos_m[:2] for r in snap.robots]),
                 "zmp_m": np.array([r.zmp_true_m for r in snap.robots]),
                 "robots": [(r.monitor.min_zmp_margin_m, r.monitor.would_have_fallen)
