@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+import re
 import subprocess
 import sys
 import uuid
@@ -50,3 +52,66 @@ def test_03_zenoh_peer_without_a_server_says_so():
     assert r.returncode == 2, (r.returncode, r.stdout, r.stderr)
     assert f"no tandem serve answered on tandem/{pair}/server/status" in r.stderr
     assert "sent Goal" not in r.stdout
+
+
+# --- the documentation the examples belong to: README.md, CHANGELOG.md and docs/ ---------------
+
+DOCS = [ROOT / "README.md", ROOT / "CHANGELOG.md", *sorted((ROOT / "docs").glob("*.md"))]
+
+
+def _slug(heading: str) -> str:
+    """GitHub's anchor for a Markdown heading."""
+    return re.sub(r"[^\w\- ]", "", heading.replace("`", "").strip().lower()).replace(" ", "-")
+
+
+def _anchors(path: Path) -> set[str]:
+    text = re.sub(r"```.*?```", "", path.read_text(), flags=re.S)
+    return {_slug(m) for m in re.findall(r"^#+\s+(.*)$", text, flags=re.M)}
+
+
+def test_docs_relative_links_resolve():
+    bad = []
+    for doc in DOCS:
+        text = re.sub(r"```.*?```", "", doc.read_text(), flags=re.S)
+        for link in re.findall(r"\]\(([^)\s]+)\)", text):
+            if re.match(r"^[a-z]+://", link):
+                continue
+            path, _, frag = link.partition("#")
+            target = (doc.parent / path).resolve() if path else doc
+            if not target.exists() or (frag and frag not in _anchors(target)):
+                bad.append(f"{doc.relative_to(ROOT)}: {link}")
+    assert not bad, bad
+
+
+def _subparsers(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return action.choices
+    return {}
+
+
+def test_docs_commands_name_real_subcommands_and_flags():
+    """Every `tandem …` command the docs show (code blocks and inline) names a subcommand that
+    exists and only flags that subcommand takes."""
+    from server.app.cli import build_parser
+    parser = build_parser()
+    bad, seen = [], 0
+    for doc in DOCS[:1] + DOCS[2:]:                 # the CHANGELOG quotes history
+        text = doc.read_text()
+        lines = [ln for blk in re.findall(r"```[a-z]*\n(.*?)```", text, flags=re.S)
+                 for ln in blk.split("\n") if not ln.lstrip().startswith("#")]
+        lines += re.findall(r"`([^`\n]*tandem [^`\n]*)`", re.sub(r"```.*?```", "", text, flags=re.S))
+        for line in lines:
+            m = re.search(r"(?:^|\s|/)tandem\s+(.*)", line.split(" # ")[0])
+            if not m:
+                continue
+            words, p, path = m.group(1).split(), parser, []
+            while words and words[0] in _subparsers(p):
+                p = _subparsers(p)[words[0]]
+                path.append(words.pop(0))
+            seen += 1
+            opts = {o for a in p._actions for o in a.option_strings}
+            flags = re.findall(r"(?<![\w-])(--[a-z][a-z0-9-]*)", " ".join(words))
+            if not path or set(flags) - opts:
+                bad.append(f"{doc.name}: {line.strip()}")
+    assert seen > 50 and not bad, bad
