@@ -22,7 +22,7 @@ import numpy as np
 
 from controller.params import check_range
 
-# NAO sole in the ankle frame of the left foot (nao-facts.md); mirror y for the right foot.
+# NAO sole in the ankle frame of the left foot (docs/nao-facts.md); mirror y for the right foot.
 SOLE_X_M = (-0.047, 0.110)
 SOLE_Y_LEFT_M = (-0.038, 0.050)
 
@@ -43,7 +43,7 @@ def swing_fraction(s: float | np.ndarray) -> float | np.ndarray:
 
 @dataclass(frozen=True)
 class StepLimits:
-    """ALMotion's clip on one step, in its stance foot's frame (nao-facts.md): forward
+    """ALMotion's clip on one step, in its stance foot's frame (docs/nao-facts.md): forward
     x ∈ [``x_min_m``, ``x_max_m``] m, lateral |y| ≤ ``y_max_m`` m, turn |θ| ≤ ``yaw_max_rad``.
     The planner and the sync FSM both clip to these."""
 

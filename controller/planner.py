@@ -19,7 +19,7 @@ Each :func:`replan` call (every control tick, time given by the caller) keeps th
 double support has begun (``t_start_s <= t``) and regenerates the later ones, a few steps
 ahead to cover the MPC preview; the FSM adjustment applies to the first not-yet-started
 step(s) only. Every step is clipped to ALMotion's per-step limits relative to the stance foot
-(x ∈ [−0.04, 0.08] m, |y| ≤ 0.16 m, |θ| ≤ 0.5 rad, nao-facts.md), to the feet's lateral range
+(x ∈ [−0.04, 0.08] m, |y| ≤ 0.16 m, |θ| ≤ 0.5 rad, docs/nao-facts.md), to the feet's lateral range
 our NAO's legs reach (``max_foot_separation_m``) and to a sole clearance from the stance sole
 at their relative yaw (``foot_clearance_m``), and checked against the
 obstacle map: a colliding adjusted step is refused (the original is kept), a colliding original
@@ -284,7 +284,7 @@ def _clip_landing(stance: Pose, landing: Pose, side: str, p: PlannerParams) -> P
 def min_separation_m(dx_m: float, dth_rad: float, side: str, clearance_m: float) -> float:
     """The least lateral distance (m, ≥ 0) of a landing ``side`` sole from its stance sole,
     at ``dx_m`` ahead and turned ``dth_rad`` in the stance foot's frame, that leaves
-    ``clearance_m`` between the two soles (rectangles of nao-facts.md, the stance one grown by
+    ``clearance_m`` between the two soles (rectangles of docs/nao-facts.md, the stance one grown by
     the clearance): the landing sole slid along y meets the stance one while the origin lies in
     their Minkowski difference, so the answer is that polygon's extent along y at x = 0.
 
