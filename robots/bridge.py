@@ -34,6 +34,7 @@ side's motion stays consistent with the physics even when the computer falls beh
 from __future__ import annotations
 
 import dataclasses
+import gc
 import logging
 import math
 import threading
@@ -42,6 +43,7 @@ from typing import Callable
 
 import numpy as np
 
+from robots import fall_detector
 from robots.backends.base import Backend, SensorFrame
 from robots.bridge_state import robot_state
 from robots.bridge_walker import WalkerDrive
@@ -61,6 +63,7 @@ __all__ = ["ARM_JOINTS", "Bridge", "BridgeConfig", "Safety"]
 _LO = np.array([lo for lo, _ in JOINT_LIMITS_RAD])
 _HI = np.array([hi for _, hi in JOINT_LIMITS_RAD])
 _VMAX = np.array(JOINT_VEL_LIMITS_RAD_S)
+GRAVITY_M_S2 = 9.81
 
 
 @dataclasses.dataclass(frozen=True)
@@ -78,6 +81,7 @@ class BridgeConfig:
     reconnect_period_s: float = 0.5
     heading_rad: float | None = None     # com mode: odometry heading (None: robot 1 0, robot 2 π)
     walker: WalkerParams = WalkerParams()
+    fall: fall_detector.FallParams = fall_detector.FallParams()
 
     @property
     def heading(self) -> float:
@@ -116,6 +120,8 @@ class Bridge:
         self.sensor_nonfinite = 0
         self._frame: SensorFrame | None = None
         self._robot_mass_kg = default_model().total_mass      # the force observer's tare
+        self._weight_n = self._robot_mass_kg * GRAVITY_M_S2   # the fall detector's FSR unit
+        self.fall = fall_detector.FallState()
         self._reconnect_at = 0.0
         self._stop_event = threading.Event()
         self._thread: threading.Thread | None = None
@@ -155,6 +161,11 @@ class Bridge:
     @property
     def _walker(self) -> ComWalker | None:
         return self.drive.walker
+
+    @property
+    def fallen(self) -> bool:
+        """A fall is latched (:mod:`robots.fall_detector`): 'hold' cannot re-arm the robot."""
+        return self.fall.fallen
 
     @property
     def ik_failures(self) -> int:
@@ -198,6 +209,24 @@ class Bridge:
             log.exception("safe stop bookkeeping failed")
             sm.state = Safety.STOPPING
 
+    def _watch_fall(self, now: float, frame: SensorFrame) -> None:
+        """Update the fall latch from ``frame``; a new fall stops the robot and becomes the
+        stop's reason (also when it was already stopped). Cannot raise."""
+        try:
+            was = self.fall.fallen
+            sample = fall_detector.sample_of(now, frame.imu_angles_rad, frame.gyro_rad_s,
+                                             frame.fsr_n, frame.torso_xyz_m)
+            self.fall = fall_detector.update(self.fall, sample, self.cfg.fall, self._weight_n)
+            if self.fall.fallen and not was:
+                log.warning("robot %d fell: %s", self.cfg.robot, self.fall.reason)
+                self.safe_stop(self.fall.reason)
+                if self.safety.state is not Safety.DISCONNECTED:
+                    self.safety.stop_reason = self.fall.reason
+            elif was and not self.fall.fallen:
+                log.info("robot %d is up again: fall cleared, 'hold' re-arms it", self.cfg.robot)
+        except Exception:                # noqa: BLE001 - a bad frame must not stop the cycle
+            log.exception("fall detection failed")
+
     def _stop_done(self, now: float) -> bool:
         return self.stop_ramp.done(now, self.cfg.stop_ramp_s, self.drive.down_at_s())
 
@@ -223,6 +252,10 @@ class Bridge:
         if cmd.mode == "hold":
             if sm.estop_latched:
                 raise schemas.MessageRejected("estop", "e-stop latched: release it first")
+            if self.fall.fallen:
+                raise schemas.MessageRejected(
+                    "fallen", f"{self.fall.reason}: stand the robot up (or reset the "
+                    "simulation); it re-arms once upright on its feet")
             if sm.state is Safety.STOPPING:
                 raise schemas.MessageRejected("not_armed", "still stopping")
             self.intake.take_seq(cmd)
@@ -327,7 +360,7 @@ class Bridge:
             targets=None if self.caps.own_motion else self._out_q, standing=not walker_walks,
             mass_kg=self._robot_mass_kg, last_cmd_seq=self.intake.last_seq,
             cmd_rejected=self.rejects.total, cmd_overflow=self.commands.overflow,
-            stop_reason=self.safety.stop_reason)
+            stop_reason=self.safety.stop_reason, fallen=self.fall.fallen)
 
     # --- the cycle -----------------------------------------------------------------------------
     def step(self) -> None:
@@ -353,6 +386,7 @@ class Bridge:
             if was_connected:                # a reconnect: keep holding, stay safe
                 self.stop_ramp = StopRamp(now, frame.joint_stiffness.copy())
             sm.to(Safety.SAFE if was_connected else Safety.IDLE, "sensors")
+        self._watch_fall(now, frame)
         self._handle_estop()
         self._process_commands(now)
         if sm.take_server_lost() and sm.state is Safety.WALKING:
@@ -395,7 +429,13 @@ class Bridge:
             pass
 
     def run(self, stop: threading.Event | None = None, duration_s: float | None = None) -> None:
-        """Cycle until ``stop`` is set or ``duration_s`` passed, then :meth:`shutdown`."""
+        """Cycle until ``stop`` is set or ``duration_s`` passed, then :meth:`shutdown`.
+
+        Everything the interpreter holds when the cycle starts is frozen out of the garbage
+        collector's full passes (``gc.freeze``; `tandem bridge` collects first): one full pass
+        over a host process's models and modules can stall every thread for longer than a
+        command's deadline (docs/fall-detection.md)."""
+        gc.freeze()
         stop = stop or self._stop_event
         end = None if duration_s is None else self.clock() + duration_s
         try:

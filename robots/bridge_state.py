@@ -27,8 +27,9 @@ def _tup(a: np.ndarray | None) -> Any:
 def robot_state(frame: SensorFrame, *, robot: int, seq: int, backend: str, safety: str,
                 estop: bool, targets: np.ndarray | None, standing: bool, mass_kg: float,
                 last_cmd_seq: int, cmd_rejected: int, cmd_overflow: int,
-                stop_reason: str) -> schemas.RobotState:
-    """The state of ``frame``; ``targets``: the joint targets last sent (None: not reported)."""
+                stop_reason: str, fallen: bool = False) -> schemas.RobotState:
+    """The state of ``frame``; ``targets``: the joint targets last sent (None: not reported);
+    ``fallen``: a fall is latched (:mod:`robots.fall_detector`)."""
     cop_l, cop_r, f_l, f_r = cop_from_fsr(frame.fsr_n)
     hand = None if frame.hand_force_n is None else np.clip(frame.hand_force_n, -1e3, 1e3)
     hand_xy = _tup(hand[:2]) if hand is not None else None
@@ -49,4 +50,5 @@ def robot_state(frame: SensorFrame, *, robot: int, seq: int, backend: str, safet
         hand_force_z_n=hand_force_z_n(frame.fsr_n, mass_kg) if hand is None
         else -float(hand[2]),
         hand_force_n=hand_xy, battery=frame.battery, last_cmd_seq=last_cmd_seq,
-        cmd_rejected=cmd_rejected, cmd_overflow=cmd_overflow, stop_reason=stop_reason[:256])
+        cmd_rejected=cmd_rejected, cmd_overflow=cmd_overflow, stop_reason=stop_reason[:256],
+        fallen=fallen)

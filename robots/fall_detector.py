@@ -92,11 +92,11 @@ def tilt_rad(imu_angles_rad: tuple[float, float]) -> float:
 
 
 def _check(s: FallSample, weight_n: float) -> None:
-    values = [s.t_s, *s.imu_angles_rad, *s.gyro_rad_s, s.fsr_total_n, weight_n]
     if len(s.imu_angles_rad) != 2 or len(s.gyro_rad_s) != 3:
         raise ValueError("a FallSample needs 2 IMU angles and 3 gyro rates")
-    if not all(math.isfinite(v) for v in values) or (
-            s.torso_height_m is not None and not math.isfinite(s.torso_height_m)):
+    total = s.t_s + sum(s.imu_angles_rad) + sum(s.gyro_rad_s) + s.fsr_total_n + weight_n + (
+        0.0 if s.torso_height_m is None else s.torso_height_m)
+    if not math.isfinite(total):          # a nan or inf anywhere makes the sum one
         raise ValueError(f"a FallSample must be finite; got {s!r}")
     if not weight_n > 0.0:
         raise ValueError(f"weight_n must be > 0; got {weight_n!r}")
@@ -154,7 +154,7 @@ def update(state: FallState, s: FallSample, p: FallParams, weight_n: float) -> F
     if not state.fallen:
         why = fall_condition(s, p, weight_n)
         if not why:
-            return FallState()
+            return state if state.pending_s is None else FallState()
         since = s.t_s if state.pending_s is None else state.pending_s
         if s.t_s - since + 1e-9 < p.confirm_s:
             return FallState(pending_s=since)

@@ -4,11 +4,14 @@
 
     DISCONNECTED --first sensor frame--> IDLE --active command--> WALKING
     WALKING --deadline missed | 'stop' | server lost | e-stop--> STOPPING --stop done--> SAFE
-    SAFE --'hold' command (re-arm, refused while e-stop is latched)--> IDLE
+    IDLE | WALKING --fall detected--> STOPPING (the fall is latched, and is the stop's reason)
+    SAFE --'hold' command (re-arm, refused while e-stop or a fall is latched)--> IDLE
     any --backend lost--> DISCONNECTED --reconnected--> SAFE
 
 The e-stop and the server's liveliness arrive on Zenoh threads; they are latched here and taken
-by the robot cycle (:class:`~robots.bridge.Bridge`), which alone changes the state.
+by the robot cycle (:class:`~robots.bridge.Bridge`), which alone changes the state. The fall
+latch is the robot cycle's own (:mod:`robots.fall_detector`, from each sensor frame): it clears
+only once the robot is upright on its feet again (stood up, or a simulation reset).
 """
 
 from __future__ import annotations

@@ -120,6 +120,9 @@ class RobotState(_Msg, **_OPTS):
     cmd_rejected: Count = 0
     cmd_overflow: Count = 0
     stop_reason: Text = ""
+    # a fall is latched on this robot side (robots.fall_detector): it is stopped (STOPPING, SAFE
+    # or DISCONNECTED, never IDLE or WALKING) and 'hold' cannot re-arm it until it is up again
+    fallen: bool = False
 
 
 class RobotCommand(_Msg, **_OPTS):
@@ -315,6 +318,8 @@ def _check_rules(msg: Any, expect_robot: int | None) -> None:
     robot = getattr(msg, "robot", None)
     if expect_robot is not None and robot is not None and robot not in (0, expect_robot):
         raise MessageRejected("robot", f"robot {robot} on robot {expect_robot}'s topic")
+    if isinstance(msg, RobotState) and msg.fallen and msg.safety in ("IDLE", "WALKING"):
+        raise MessageRejected("invalid", f"a fallen robot side cannot be {msg.safety}")
     if isinstance(msg, RobotCommand):
         if msg.valid_until_s <= msg.stamp_s:
             raise MessageRejected("invalid", "valid_until_s must be after stamp_s")

@@ -30,7 +30,8 @@ class Condition:
 
 
 def pair_condition(snap: Snapshot, alive: set[str], server_role: str = "server") -> Condition:
-    """The pair's condition now: lost server, e-stop, halt, starting, or running."""
+    """The pair's condition now: lost server, e-stop, a robot down, halt, starting, or
+    running."""
     st = snap.status
     robots = [r.msg for r in snap.states.values() if r is not None]
     robot_latched = any(m.estop for m in robots)
@@ -50,6 +51,17 @@ def pair_condition(snap: Snapshot, alive: set[str], server_role: str = "server")
         return Condition("stop", "E-STOP LATCHED", s.message,
                          "make the robots safe, then <i>Release E-STOP / resume</i> (needs control)"
                          ", then press <i>Forward</i>", stopped=True, latched=True, state=s.state)
+    fallen = [m for m in sorted(robots, key=lambda m: m.robot) if m.fallen]
+    if fallen:
+        who = " AND ".join(f"ROBOT {m.robot}" for m in fallen)
+        reason = s.message if s.state == "HALTED" else "; ".join(
+            f"robot {m.robot} fell" + (f" ({m.stop_reason})" if m.stop_reason else "")
+            for m in fallen)
+        return Condition("stop", ("HALTED: " if s.state == "HALTED" else "") + f"{who} FELL",
+                         reason, "stand it up (simulator: <i>Reset simulation</i>); its robot "
+                         "side re-arms once it is upright on its feet for a second; then "
+                         "<i>Release E-STOP / resume</i> (needs control), then press "
+                         "<i>Forward</i>", stopped=True, latched=robot_latched, state=s.state)
     if s.state == "HALTED":
         return Condition("stop", "HALTED", s.message,
                          "fix the cause, then <i>Release E-STOP / resume</i> (needs control), "

@@ -20,8 +20,12 @@ class LinkView:
     fresh: bool
 
     def problem(self) -> str | None:
+        """What stops the pair on this link (None: nothing); a fall first, as "robot N fell"."""
         if self.state is None:
             return f"robot {self.robot}: no state received"
+        if self.state.fallen:
+            return f"robot {self.robot} fell" + (
+                f" ({self.state.stop_reason})" if self.state.stop_reason else "")
         if not self.alive:
             return f"robot {self.robot}: liveliness lost"
         if not self.fresh:
