@@ -295,7 +295,9 @@ def test_keq_slider_publishes_params(page, pair) -> None:
     box = field(page, "K_eq [N/m] (sets K1 = K2 = 2 K_eq)")
     box.fill("60")
     box.press("Enter")
-    msg = pair.wait_for("params", lambda m: m.values.get("k1_n_per_m") == 120.0)
+    page.get_by_text(re.compile(r"Predicted Δ \(sim, 1 cm slip while walking\): worst")).first \
+        .wait_for(timeout=20000)                  # predicted first, then sent
+    msg = pair.wait_for("params", lambda m: m.values.get("k1_n_per_m") == 120.0, timeout_s=20.0)
     assert msg.values["k2_n_per_m"] == 120.0
     page.get_by_text(re.compile(r"K_eq = 60\.0 N/m")).first.wait_for(timeout=5000)
 
@@ -315,7 +317,7 @@ def test_near_critical_keq_needs_confirmation(page, pair) -> None:
     page.get_by_text(re.compile("needs confirmation")).wait_for(state="detached", timeout=5000)
     box.fill("50")                           # back to the server's default (stable)
     box.press("Enter")
-    pair.wait_for("params", lambda m: m.values.get("k1_n_per_m") == 100.0)
+    pair.wait_for("params", lambda m: m.values.get("k1_n_per_m") == 100.0, timeout_s=20.0)
 
 
 def _updates(console, n: int, timeout_s: float = 15.0) -> None:
@@ -360,7 +362,7 @@ def test_halted_slider_is_applied_not_reverted(page, console, pair) -> None:
     box = field(page, "carried mass m0 [kg]")
     box.fill("0.7")
     box.press("Enter")
-    pair.wait_for("params", lambda m: m.values.get("m0_kg") == 0.7)
+    pair.wait_for("params", lambda m: m.values.get("m0_kg") == 0.7, timeout_s=20.0)
     page.get_by_text(re.compile("the pair is HALTED: the server applies it now")).wait_for(
         timeout=5000)
     _updates(console, 10)                    # 2 s of the panel following the halted Diag

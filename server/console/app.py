@@ -159,7 +159,9 @@ class Console:
 
     def _client_disconnected(self, client: viser.ClientHandle) -> None:
         with self._panels_lock:
-            self.panels.pop(client.client_id, None)
+            panel = self.panels.pop(client.client_id, None)
+        if panel is not None:
+            panel.tuning.close()
         self.arbiter.release(client.client_id)
         self.commander.forget(client.client_id)
 

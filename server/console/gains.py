@@ -70,8 +70,10 @@ class Assessment:
             return "  \n".join(lines)
         r = self.report
         assert r is not None
-        crit = f"{r.k_eq_critical_n_per_m:.1f} N/m" if r.k_eq_critical_n_per_m else "none"
-        lines.append(f"dominant pole |λ| = **{r.magnitude:.5f}** (critical K_eq* = {crit})")
+        crit = (f"K_eq* = {r.k_eq_critical_n_per_m:.1f} N/m puts a pole at 1 with Q_d = 0"
+                if r.k_eq_critical_n_per_m else "no K_eq* for this pair")
+        lines.append(f"dominant pole |λ| = **{r.magnitude:.5f}** with these weights "
+                     f"(Q_d = {self.values.get('q_d', 0.0):g}; {crit})")
         if r.ok:
             lines.append("stable")
         elif applied:

@@ -12,6 +12,7 @@ server did not take it and the panel says so (with the server's own message).
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections.abc import Callable, Mapping
 from typing import Any
@@ -20,6 +21,7 @@ from controller.params import CONTROLLERS, k_eq
 from robots.wire import schemas
 from server.console.commands import Commander, Sent
 from server.console.gains import Assessment, assess, default_values
+from server.console.prediction import DeltaPrediction, Predictor
 from server.console.scene import set_if_changed
 from server.pair.tuning import TUNABLES, Tunable
 
@@ -54,10 +56,16 @@ class TuningPanel:
         self.assessment: Assessment = assess(self.applied)
         self._inputs: dict[str, Any] = {}
         self.server_state = ""                  # the server's state, set by the client panel
+        self.prediction: DeltaPrediction | None = None
+        self._predictor: Predictor | None = None    # started on the first change
+        self._lock = threading.RLock()              # GUI callbacks vs. the prediction thread
+        self._sender: int | None = None             # who asked for the change being predicted
         gui.add_html(VIEWER_CSS)
         with gui.add_folder("Tuning", order=4.0):
             self.server_md = gui.add_markdown("_server: no diagnostics yet_")
             self.pole_md = gui.add_markdown(self.assessment.markdown(applied=True))
+            self.predict_md = gui.add_markdown("_a change is predicted (Δ against the arms' "
+                                               "range) before it is applied_")
             self.confirm = register(gui.add_button("Confirm and apply", color="orange",
                                                    visible=False))
             self.confirm.on_click(lambda ev: self._confirm(ev.client_id))
@@ -166,19 +174,44 @@ class TuningPanel:
         self._evaluate(client_id)
 
     def _evaluate(self, client_id: int) -> None:
-        self.assessment = a = assess({**self.applied, **self.pending})
-        if not a.valid:
-            self.confirm.visible = False
+        """Judge the pending change: invalid → never sent; otherwise predicted first (on the
+        prediction thread, :meth:`_predicted`), sent when both the pole and the prediction
+        are fine, else held for *Confirm and apply*."""
+        with self._lock:
+            self.assessment = a = assess({**self.applied, **self.pending})
             self.pole_md.content = a.markdown()
-            self._report(Sent(False, self.cmd.operator(client_id), f"not sent: {a.error}", 0.0))
-        elif a.ok:
-            self.confirm.visible = False
-            self._send(client_id)
-        else:
-            self.confirm.visible = True
-            self.pole_md.content = a.markdown()
-            self._report(Sent(False, self.cmd.operator(client_id),
-                              f"not sent: {a.verdict} setting needs confirmation", 0.0))
+            if not a.valid:
+                self.confirm.visible = False
+                self._report(Sent(False, self.cmd.operator(client_id), f"not sent: {a.error}",
+                                  0.0))
+                return
+            self.confirm.visible = not a.ok
+            if not a.ok:
+                self._report(Sent(False, self.cmd.operator(client_id),
+                                  f"not sent: {a.verdict} setting needs confirmation", 0.0))
+            self._sender = client_id
+            self.predict_md.content = "_predicting Δ for this change …_"
+            if self._predictor is None:
+                self._predictor = Predictor(self._predicted)
+            self._predictor.request(a.values)
+
+    def _predicted(self, values: dict[str, float], prediction: DeltaPrediction) -> None:
+        with self._lock:
+            if not self.pending or values != self.assessment.values:
+                return                 # sent, reverted or changed again meanwhile
+            self.prediction = prediction
+            self.predict_md.content = prediction.markdown()
+            if self.assessment.ok and not prediction.near_limit:
+                self._send(self._sender)
+            elif self.assessment.ok:
+                self.confirm.visible = True
+                self._report(Sent(False, self.cmd.operator(self._sender), "not sent: the "
+                                  "predicted Δ nears the arms' limit; needs confirmation", 0.0))
+
+    def close(self) -> None:
+        """Stop the prediction thread (the page closed)."""
+        if self._predictor is not None:
+            self._predictor.close()
 
     def _send(self, client_id: int | None) -> None:
         if not self.pending:
@@ -196,15 +229,17 @@ class TuningPanel:
             self.pole_md.content = self.assessment.markdown(applied=True)
 
     def _confirm(self, client_id: int | None) -> None:
-        a = assess({**self.applied, **self.pending})
-        if a.valid:
-            self.assessment = a
-            self.confirm.visible = False
-            self._send(client_id)
+        with self._lock:
+            a = assess({**self.applied, **self.pending})
+            if a.valid:
+                self.assessment = a
+                self.confirm.visible = False
+                self._send(client_id)
 
     def _revert(self) -> None:
-        self.pending.clear()
-        self.confirm.visible = False
-        self._show(self.applied)
-        self.assessment = assess(self.applied)
-        self.pole_md.content = self.assessment.markdown(applied=True)
+        with self._lock:
+            self.pending.clear()
+            self.confirm.visible = False
+            self._show(self.applied)
+            self.assessment = assess(self.applied)
+            self.pole_md.content = self.assessment.markdown(applied=True)
