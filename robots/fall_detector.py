@@ -13,8 +13,10 @@ one of these holds for ``confirm_s`` without a break:
 
 The latch clears only once the robot is up again: tilt within ``upright_tilt_rad``, the FSRs
 carrying at least ``upright_fsr_fraction`` of its weight and the height (if known) back above
-the limit, all for ``clear_after_s`` — a robot stood up, or a simulation reset. The thresholds'
-reasons and the margins measured against them are in docs/fall-detection.md.
+the limit, all for ``clear_after_s`` — a robot stood up, or a simulation reset. The NAO's
+sensors behind these (the IMU's angles and gyro, the FSRs, the sole-to-torso height) are in
+docs/nao-facts.md; the thresholds' reasons and the margins measured against them in
+docs/fall-detection.md.
 """
 
 from __future__ import annotations

@@ -67,6 +67,11 @@ def test_a_wrong_leg_gain_topples_the_pair_and_the_server_halts_within_half_a_se
             time.sleep(max(0.0, wall0 + plant.t_s - time.monotonic()))   # real time
         onset_s = plant.fell_at_s
         assert ran and onset_s is not None and halted_s is not None, (loop.state, loop.message)
+        print(f"\nwrong leg gain: physics fall at {onset_s:.3f} s, robot sides' falls at "
+              f"{[b.fall.fell_at_s for b in plant.bridges]} s, halt at {halted_s:.3f} s "
+              f"(+{halted_s - onset_s:.3f} s): {loop.message}; torso heights "
+              f"{[round(float(r.torso_in_world[2, 3]), 3) for r in plant.pair.state().robots]} m, FSR "
+              f"totals {[round(sum(st.foot_force_n), 1) for st in states]} N")
         assert halted_s - onset_s <= HALT_BUDGET_S, (onset_s, halted_s)
         assert loop.message.startswith(("robot 1 fell (fall: ", "robot 2 fell (fall: ")), \
             loop.message
@@ -128,6 +133,8 @@ def test_a_fallen_robot_side_stops_and_stays_down_until_it_is_up_again():
     s1 = wire(plant.states()[0])
     assert plant.fell_at_s is not None and b1.fall.fell_at_s is not None
     assert b1.fall.fell_at_s - plant.fell_at_s <= 0.05, (plant.fell_at_s, b1.fall)
+    print(f"\nshove: physics fall at {plant.fell_at_s:.3f} s, robot side's at "
+          f"{b1.fall.fell_at_s:.3f} s: {b1.fall.reason}")
     assert s1.fallen and s1.safety == "SAFE" and s1.stop_reason.startswith("fall: tilt ")
     assert [s for _, s, _ in b1.transitions][-2:] == ["STOPPING", "SAFE"]
     assert not b2.fallen and str(b2.state) == "IDLE" and not plant.states()[1].fallen
@@ -210,6 +217,9 @@ def test_standing_walking_turning_and_slipping_never_trigger_it():
         acc: dict = {}
         res = run_pair_scenario(spec, plant, observe=margins(acc), duration_s=duration_s)
         assert not res.metrics.get("fell", False), (plant, spec.name, res.metrics)
+        print(f"\n{plant} {spec.name} ({res.metrics['duration_s']:.1f} s): max tilt "
+              f"{acc['tilt']:.3f} rad, max tilt rate {acc['rate']:.2f} rad/s, min FSR total "
+              f"{acc['fsr']:.2f} weights, min torso height {acc['z']:.3f} m")
         assert not acc["pending"] and not acc["fallen"], (plant, spec.name, acc)
         assert acc["tilt"] < p.falling_tilt_rad and acc["z"] > p.min_torso_height_m + 0.05, acc
         assert acc["fsr"] > p.fsr_loss_fraction, (plant, spec.name, acc)

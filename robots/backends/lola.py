@@ -3,7 +3,8 @@
 Every 12 ms LoLA sends one sensor map (``Position``[25], ``Stiffness``[25], ``FSR``[8],
 ``Angles``[2], ``Gyroscope``[3], ``Accelerometer``[3], ``Battery``[4], …); the client answers
 with a map of ``Position``[25] and ``Stiffness``[25] in LoLA joint order (floats as float32).
-LoLA has no walk engine: walking is joint targets computed by the server.
+LoLA has no walk engine: walking is joint targets computed by the server. Nor a fall manager:
+on a fall the bridge's safe stop is all there is (docs/fall-detection.md).
 """
 
 from __future__ import annotations

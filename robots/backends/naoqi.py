@@ -4,6 +4,9 @@
 ``setStiffnesses``, ``getAngles(names, useSensors)``, ``move``, ``stopWalk``, ``setFootSteps``,
 ``getCOM``, ``getRobotPosition``; ALMemory ``getListData`` for FSRs, IMU and battery. Every call
 has a timeout. While ALMotion walks, only head and arm targets are sent (the engine owns legs).
+ALMotion's fall manager is left on (``setFallManagerEnabled`` is never called): on a fall it
+takes the protective posture itself, while the bridge's own detection stops and reports it
+(docs/nao-facts.md, docs/fall-detection.md).
 """
 
 from __future__ import annotations
