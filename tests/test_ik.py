@@ -195,3 +195,83 @@ def test_warm_start_agrees_with_cold_start(kin: NaoKinematics, solver: NaoIK) ->
     assert warm.com_iterations <= cold.com_iterations
     np.testing.assert_allclose(warm.torso_in_world, cold.torso_in_world, atol=2e-4)
     np.testing.assert_allclose(warm.q, cold.q, atol=5e-3)
+
+
+def _turned_feet(rel_yaw_rad: float, swing_height_m: float) -> IKTarget:
+    """Left sole on the floor, right sole ``rel_yaw_rad`` turned and lifted, CoM between."""
+    left, right = np.eye(4), np.eye(4)
+    left[1, 3], right[1, 3] = 0.05, -0.05
+    c, s = np.cos(rel_yaw_rad), np.sin(rel_yaw_rad)
+    right[:2, :2] = [[c, -s], [s, c]]
+    right[2, 3] = swing_height_m
+    hands = np.array([[0.11, 0.10, -0.056], [0.11, -0.10, -0.056]])
+    half = np.array([[np.cos(rel_yaw_rad / 2), -np.sin(rel_yaw_rad / 2), 0.0],
+                     [np.sin(rel_yaw_rad / 2), np.cos(rel_yaw_rad / 2), 0.0], [0.0, 0.0, 1.0]])
+    return IKTarget(left, right, hands[0], hands[1], com_in_world_m=np.array([0.02, 0.03, 0.26]),
+                    torso_rot_in_world=half)
+
+
+@pytest.mark.parametrize("rel_yaw_rad", [-0.5, -0.2, 0.1, 0.3, 0.5])
+def test_one_hip_yaw_pitch_motor_reaches_turned_feet_when_the_torso_yaw_is_free(
+        kin: NaoKinematics, solver: NaoIK, rel_yaw_rad: float) -> None:
+    """LHipYawPitch = RHipYawPitch: with the torso at the soles' mean yaw the two legs want
+    different values and the mean misses both feet's yaws; turned to where they agree
+    (balance_hip_yaw), the soles up to ALMotion's 0.5 rad apart are reached exactly."""
+    target = _turned_feet(rel_yaw_rad, 0.02)
+    fixed = solver.solve(target)
+    assert max(fixed.foot_rot_err_rad) > 0.005                  # the coupling, at the mean
+    free = solver.solve(dataclasses.replace(target, balance_hip_yaw=True))
+    assert free.reachable, (free.foot_rot_err_rad, free.foot_pos_err_m, free.clamped)
+    res = _residuals(kin, target, free)
+    assert max(res["l_sole_rot"], res["r_sole_rot"]) <= 1e-3     # one LHipYawPitch (LoLA)
+
+
+def test_every_step_the_planner_makes_while_turning_is_reachable(solver: NaoIK) -> None:
+    """The planner's steps for turns in place, side steps and a turned diagonal goal, each
+    swung from its stance foot (the swing profile of robots.swing at a quarter, half and
+    three quarters of the swing) with the CoM over the stance sole's inner half at the pair's
+    CoM height: every one within what the walker uses (WalkerParams), most exactly."""
+    import math
+
+    from controller import planner as lp
+    from robots.com_walker import WalkerParams
+    from robots.swing import swing_sole_pose
+    params = lp.PlannerParams(distance_m=0.78)
+    hands = np.array([[0.11, 0.10, -0.056], [0.11, -0.10, -0.056]])
+    tol = WalkerParams()
+    seen = set()
+    exact = total = 0
+    for goal in (lp.GoalCommand(0.39, 0.0, math.pi / 2), lp.GoalCommand(0.39, -0.25, 0.0),
+                 lp.GoalCommand(0.89, 0.3, 0.8)):
+        plan = lp.initial_plan(params, (0.39, 0.0, 0.0))
+        for t in np.arange(0.0, 30.0, 0.3):
+            plan = lp.replan(plan, t, goal, params)
+            for s in plan.steps:
+                for i in (0, 1):
+                    key = (round(s.t_start_s, 3), i, s.before.feet[i], s.after.feet[i])
+                    if key in seen or s.closing:
+                        continue
+                    seen.add(key)
+                    k = lp.SIDES.index(lp.swing_side(i, s.side))
+                    stance, start, end = s.before.feet[i][1 - k], s.before.feet[i][k], s.after.feet[i][k]
+                    for phase in (0.25, 0.5, 0.75):
+                        swing = swing_sole_pose(start, end, phase, tol.step_height_m)
+                        st = np.eye(4)
+                        c, sn = math.cos(stance[2]), math.sin(stance[2])
+                        st[:2, :2] = [[c, -sn], [sn, c]]
+                        st[:2, 3] = stance[:2]
+                        inward = swing[:2, 3] - st[:2, 3]
+                        com = st[:2, 3] + 0.015 * inward / np.linalg.norm(inward) \
+                            + 0.02 * np.array([c, sn])
+                        yaw = math.atan2(swing[1, 0] + st[1, 0], swing[0, 0] + st[0, 0])
+                        soles = (swing, st) if k == 0 else (st, swing)
+                        rot = np.array([[math.cos(yaw), -math.sin(yaw), 0], [math.sin(yaw), math.cos(yaw), 0], [0, 0, 1.0]])
+                        res = solver.solve(IKTarget(*soles, hands[0], hands[1],
+                                                    com_in_world_m=np.array([*com, 0.26]),
+                                                    torso_rot_in_world=rot, balance_hip_yaw=True))
+                        total += 1
+                        exact += res.reachable
+                        err = max(*res.foot_pos_err_m, res.com_err_m)
+                        assert err <= tol.max_err_m and max(res.foot_rot_err_rad) <= tol.max_rot_err_rad, \
+                            (goal, s.index, i, phase, res.foot_pos_err_m, res.clamped)
+    assert total > 300 and exact / total > 0.95, (exact, total)

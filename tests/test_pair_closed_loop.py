@@ -204,10 +204,14 @@ def test_the_same_loop_drives_the_physics_through_a_slip():
 
 def test_the_pair_turns_a_quarter_together() -> None:
     """The `turn` scenario on the kinematic simulator: walking and turning at the planner's
-    cap, the pair turns by ~90° and stays within a centimetre of its rest distance (a tick that
-    held the model in the world's axes pulled the robots apart by metres)."""
-    m = pair_run.run_pair_scenario(pair_run.pair_scenario("turn"), "sim").metrics
-    assert m["heading_rad"] > 1.4
+    cap, the pair turns as far as its 28 steps allow (each robot's sideways motion, L/2 per
+    radian, bounds the turn per step: lp.max_pair_turn_rad) and stays within a centimetre of
+    its rest distance (a tick that held the model in the world's axes pulled the robots apart
+    by metres)."""
+    spec = pair_run.pair_scenario("turn")
+    m = pair_run.run_pair_scenario(spec, "sim").metrics
+    cap = lp.max_pair_turn_rad(pair_run.scenario_setup("sim").planner_params())
+    assert m["heading_rad"] > 0.95 * spec.n_steps * cap
     assert m["max_abs_rel_disp_true_m"] < 0.01
     assert m["arm_limit_ticks"] == 0
     assert not m["would_have_fallen"]

@@ -113,3 +113,57 @@ def test_the_pair_turns_no_faster_than_its_steps_can_follow() -> None:
     turns = [abs(math.remainder(st.after.pose[2] - st.before.pose[2], 2 * math.pi))
              for st in plan.steps]
     assert max(turns) <= cap + 1e-12
+
+
+def test_the_rest_offsets_acceleration_enters_both_robots_zmp_references() -> None:
+    """eq. 8–9 in rest coordinates: robot 2's ZMP moves by o + C₂,ö·ö, robot 1's by C₁,ö·ö
+    (its share of robot 2's acceleration through the object); the references lose exactly
+    that, sample by sample."""
+    from controller.footsteps import swing_fraction
+    from controller.model import coupled_zmp_model
+    pair = scenarios.scenario("symmetric").pair
+    L, T, n = pair.distance_m, pair.sample_period_s, 72
+    t = np.arange(n + 1) * T
+    delta = 0.1 * swing_fraction(t / (n * T))                  # a step's turn over the horizon
+    gain = np.array([coupled_zmp_model(pair, ax).c[:, 5] for ax in AXES])
+    frame = pair_frame(0.3, 0.3 + delta[1:], L, T, np.zeros(2), gain)
+    s = t / (n * T)
+    d1 = 0.1 * 6 * s * (1 - s) / (n * T)                       # δ̇, δ̈ of the smoothstep
+    d2 = 0.1 * 6 * (1 - 2 * s) / (n * T) ** 2
+    acc = L * np.stack([-np.sin(delta) * d2 - np.cos(delta) * d1**2,
+                        np.cos(delta) * d2 - np.sin(delta) * d1**2], axis=1)
+    inner = slice(2, n - 1)                                     # central differences there
+    for a in (0, 1):
+        np.testing.assert_allclose(frame.zmp_shift_m[inner, 0, a], gain[a, 0] * acc[inner, a],
+                                   atol=2e-6)
+        np.testing.assert_allclose(frame.zmp_shift_m[inner, 1, a] - frame.rest_m[inner, a],
+                                   gain[a, 1] * acc[inner, a], atol=2e-6)
+    refs = {ax: AxisReference(np.zeros((n, 2)), np.full((n, 2), -1.0), np.full((n, 2), 1.0))
+            for ax in AXES}
+    moved = references_to_frame(refs, frame)
+    back = np.stack([_rot(moved["x"].zmp_ref_m, moved["y"].zmp_ref_m, 0.3)[a] for a in (0, 1)])
+    shift = np.stack([_rot(frame.zmp_shift_m[1:, :, 0], frame.zmp_shift_m[1:, :, 1], 0.3)[a]
+                      for a in (0, 1)])
+    np.testing.assert_allclose(back, -shift, atol=1e-12)
+
+
+def test_the_planned_heading_is_where_the_walkers_torso_points() -> None:
+    """planned_yaw turns a swinging sole as robots.swing does (footsteps.swing_fraction), so
+    the pair frame's heading is the mean yaw of the soles the robot side puts down."""
+    from robots.swing import swing_sole_pose
+    params = lp.PlannerParams(distance_m=0.78)
+    plan = lp.replan(lp.initial_plan(params, (0.39, 0.0, 0.0)), 0.0,
+                     lp.VelocityCommand(0.0, 0.0, 0.3), params)
+    step = plan.steps[1]
+    for phase in (0.2, 0.5, 0.8):
+        when = step.lift_s + phase * (step.land_s - step.lift_s)
+        torso = []
+        for i in (0, 1):
+            k = lp.SIDES.index(lp.swing_side(i, step.side))
+            T = swing_sole_pose(step.before.feet[i][k], step.after.feet[i][k], phase, 0.02)
+            yaws = [math.atan2(T[1, 0], T[0, 0]), step.before.feet[i][1 - k][2]]
+            torso.append(math.atan2(sum(map(math.sin, yaws)), sum(map(math.cos, yaws))))
+        want = math.atan2(math.sin(torso[0]) + math.sin(torso[1] - math.pi),
+                          math.cos(torso[0]) + math.cos(torso[1] - math.pi))
+        got = planned_yaw(plan, np.array([when]))[0]
+        assert math.remainder(got - want, 2 * math.pi) == pytest.approx(0.0, abs=1e-9)

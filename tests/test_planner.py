@@ -17,6 +17,9 @@ from controller.planner import (
     StopCommand,
     VelocityCommand,
     initial_plan,
+    limit_advance,
+    max_pair_turn_rad,
+    min_separation_m,
     relative_step,
     replan,
     swing_side,
@@ -238,8 +241,11 @@ def test_every_generated_step_respects_the_per_step_limits(script):
             for i in (0, 1):
                 dx, dy, dth = relative_step(s, i)
                 assert P.step_limits.x_min_m - 1e-9 <= dx <= P.step_limits.x_max_m + 1e-9
-                assert P.min_foot_separation_m - 1e-9 <= abs(dy) <= P.step_limits.y_max_m + 1e-9
+                assert P.min_foot_separation_m - 1e-9 <= abs(dy) <= P.max_foot_separation_m + 1e-9
                 assert abs(dth) <= P.step_limits.yaw_max_rad + 1e-9
+                side = swing_side(i, s.side)             # the soles keep their clearance
+                near = min_separation_m(dx, dth, side, P.foot_clearance_m)
+                assert abs(dy) >= min(near, P.max_foot_separation_m) - 1e-9
         track = reference_track(plan, P, DT, 30)
         assert np.all(np.isfinite(track.zmp_ref_m))
 
@@ -274,3 +280,85 @@ def test_polygon_intersection_and_clearance():
 def test_invalid_obstacles_raise(bad):
     with pytest.raises(ValueError):
         bad()
+
+
+NAO = PlannerParams(distance_m=0.78)        # the NAO pair's ZMP spacing (Setup.planner_params)
+OMNI_COMMANDS = [GoalCommand(0.39, 0.0, math.pi / 2), GoalCommand(0.39, 0.0, -math.pi / 2),
+                 GoalCommand(0.39, 0.25, 0.0), GoalCommand(0.89, 0.3, 0.8),
+                 GoalCommand(0.09, -0.1, -0.6), VelocityCommand(0.10, 0.05, 0.3),
+                 VelocityCommand(-0.10, -0.05, -0.3), VelocityCommand(0.0, 0.0, 0.3)]
+
+
+def _nao_steps(command, t_end_s=32.0):
+    plan = initial_plan(NAO, (0.39, 0.0, 0.0))
+    plan, steps = walk(command, t_end_s, params=NAO, plan=plan, dt=0.1)
+    return plan, steps
+
+
+@pytest.mark.parametrize("command", OMNI_COMMANDS)
+def test_turning_and_sideways_steps_stay_within_each_robots_limits(command):
+    """A pair turning in place moves each robot (L/2)·dθ sideways per step while its feet
+    turn: every step of either robot stays within ALMotion's x and θ limits and the feet's
+    lateral range, its soles apart by the clearance at their relative yaw, and the feet keep
+    up with their torso targets (a clipped leading foot's lag, not a drift)."""
+    plan, steps = _nao_steps(command)
+    assert len(steps) > 4
+    lim = NAO.step_limits
+    for s in steps:
+        for i in (0, 1):
+            dx, dy, dth = relative_step(s, i)
+            assert lim.x_min_m - 1e-9 <= dx <= lim.x_max_m + 1e-9
+            assert abs(dth) <= lim.yaw_max_rad + 1e-9
+            near = min_separation_m(dx, dth, swing_side(i, s.side), NAO.foot_clearance_m)
+            assert max(near, NAO.min_foot_separation_m) - 1e-9 <= abs(dy)
+            assert abs(dy) <= NAO.max_foot_separation_m + 1e-9
+            feet = s.after.feet[i]
+            torso = torso_target(s.after.pose, s.after.offsets_m[i], i, NAO.distance_m)
+            mid = np.mean([f[:2] for f in feet], axis=0)
+            behind = np.array([math.cos(torso[2]), math.sin(torso[2])]) * 0.0315
+            assert np.linalg.norm(mid + behind - np.array(torso[:2])) < 0.02
+    if isinstance(command, GoalCommand):         # the closing step puts the feet under it
+        assert plan.status is PlannerStatus.GOAL_REACHED
+        for i in (0, 1):
+            t1 = targets(plan.start, NAO)[i]
+            mid = np.mean([f[:2] for f in plan.start.feet[i]], axis=0)
+            u = np.array([math.cos(t1[2]), math.sin(t1[2])])
+            assert np.linalg.norm(mid + 0.0315 * u - np.array(t1[:2])) < 1e-9
+
+
+def test_the_advance_is_scaled_as_one_and_a_clipped_command_says_so():
+    """A velocity command beyond the limits keeps its direction and is reported clipped with
+    the speed planned; one within them is planned as it is."""
+    t = NAO.gait.step_period_s
+    slow, _ = _nao_steps(VelocityCommand(0.03, 0.01, 0.02), 3.0)
+    assert not slow.command_clipped
+    assert slow.planned_velocity == pytest.approx((0.03, 0.01, 0.02))
+    fast, _ = _nao_steps(VelocityCommand(0.10, 0.05, 0.3), 3.0)
+    assert fast.command_clipped
+    vx, vy, wz = fast.planned_velocity
+    assert vx / 0.10 == pytest.approx(vy / 0.05) == pytest.approx(wz / 0.3)
+    dx, dy, dth = vx * t, vy * t, wz * t
+    assert abs(dy) + 0.5 * NAO.distance_m * abs(dth) <= NAO.max_lateral_m + 1e-12
+    assert limit_advance((0.0, 0.0, 1.0), NAO)[2] == pytest.approx(max_pair_turn_rad(NAO))
+    ahead, _ = _nao_steps(VelocityCommand(0.10), 3.0)
+    assert ahead.command_clipped and ahead.planned_velocity[0] == pytest.approx(NAO.max_advance_m / t)
+
+
+def test_a_turning_plans_zmp_reference_lies_inside_the_rotated_soles():
+    """The reference sits on the stance sole's centre in single support and moves between
+    the soles in double support, for soles turned with the pair: inside the support polygon
+    by at least 2 cm in single support (the sole's half-width is 4.4 cm) and inside it always."""
+    from robots.sim_physics import signed_distance
+    from controller.planner_refs import support_phases
+    plan = initial_plan(NAO, (0.39, 0.0, 0.0))
+    for t in np.arange(0.0, 12.0, 0.6):
+        plan = replan(plan, t, GoalCommand(0.39, 0.1, 1.2), NAO)
+        phases = support_phases(plan, NAO, plan.t_s + 1.2)
+        for robot in phases:
+            for ph in robot:
+                if ph.t_end_s - ph.t_start_s <= 0:
+                    continue
+                for w in (0.0, 0.5, 1.0):
+                    z = (1 - w) * ph.zmp_start + w * ph.zmp_end
+                    margin = signed_distance(ph.polygon, z)
+                    assert margin >= (0.02 if not ph.double_support else 0.015), (t, ph)

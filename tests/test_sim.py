@@ -246,3 +246,26 @@ def test_out_of_limits_and_out_of_reach_are_clamped_and_reported(params: SimPara
     assert np.all(np.isfinite(s.robots[1].joint_angles_rad))
     assert s.robots[1].ik_failures > 0 and not s.robots[1].ik_reachable
     assert "unreachable" in s.robots[1].ik_message
+
+
+def test_a_command_without_acceleration_moves_the_true_zmp_by_the_commanded_acceleration(
+        params: SimParams) -> None:
+    """A robot side passes a NAO's CoM interface, position and velocity: the body takes the
+    commanded velocity's change over the time between commands as its acceleration, so the
+    true ZMP (eq. 2) is the moving robot's, not its CoM's."""
+    p = params.replace(lag_s=0.0)
+    sim = SimPair(p)
+    dt, w, amp = sim.period_s, 2 * math.pi * 1.5, 0.02
+    x2 = sim.state().robots[1].com_pos_m[0]
+    for k in range(1, 31):
+        t = k * dt
+        sim.apply_command(0, BodyCommand(com_pos_m=np.array([amp * math.sin(w * t), 0.0]),
+                                         com_vel_m_s=np.array([amp * w * math.cos(w * t), 0.0])))
+        sim.step()
+    acc = amp * w * (math.cos(w * t) - math.cos(w * (t - dt))) / dt
+    assert abs(acc) > 1.0             # (z/g)·ẍ: centimetres of ZMP
+    x1 = amp * math.sin(w * t)                      # Δ from the springs' rest spacing
+    x2_model = x1 + p.pair.distance_m + (x2 - x1 - p.rest_distance_m)
+    state = np.array([x1, amp * w * math.cos(w * t), acc, x2_model, 0.0, 0.0])
+    zmp = coupled_zmp_model(p.pair, "x").zmp(state)[0]
+    assert sim.state().robots[0].zmp_true_m[0] == pytest.approx(zmp, abs=1e-9)
