@@ -43,6 +43,7 @@ from typing import Callable
 
 import numpy as np
 
+from controller.params import GRAVITY_M_S2
 from robots import fall_detector
 from robots.backends.base import Backend, SensorFrame
 from robots.bridge_state import robot_state
@@ -63,7 +64,6 @@ __all__ = ["ARM_JOINTS", "Bridge", "BridgeConfig", "Safety"]
 _LO = np.array([lo for lo, _ in JOINT_LIMITS_RAD])
 _HI = np.array([hi for _, hi in JOINT_LIMITS_RAD])
 _VMAX = np.array(JOINT_VEL_LIMITS_RAD_S)
-GRAVITY_M_S2 = 9.81
 
 
 @dataclasses.dataclass(frozen=True)
