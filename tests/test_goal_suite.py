@@ -76,6 +76,8 @@ def test_a_side_step_in_the_kinematic_simulator_reports_its_measured_safety_figu
     assert 0.0 < inside <= 1.0 and (inside == 1.0) == bool(margins.min() >= gs.ZMP_EDGE_M), r
     assert isinstance(r["ik_failures"], int) and r["ik_failures"] >= 0
     assert r["final_feet_err_m"] < 0.005 and r["final_feet_yaw_err_rad"] < 0.01, r
+    assert r["max_feet_err_m"] < 0.005 and r["max_feet_yaw_err_rad"] < 0.01, r
+    assert len(r["trace"]["footsteps_true"]) >= len(r["trace"]["footsteps"]) - 2
     assert r["max_abs_rel_disp_true_m"] < 0.05 and not r["fell"], r
 
 

@@ -87,7 +87,8 @@ def plot_poles(sweeps: dict[str, dict[float, tuple[np.ndarray, np.ndarray]]], pa
 
 
 def _draw_goal_path(ax, run: dict) -> None:
-    """One goal's object-centre path (true, planned), its feet and its goal pose, top view."""
+    """One goal's object-centre path (true, planned), its feet (planned: filled; true, once
+    down: outlined) and its goal poses, top view."""
     from controller.footsteps import sole_corners
     tr = run["trace"]
     seen = set()
@@ -101,6 +102,16 @@ def _draw_goal_path(ax, run: dict) -> None:
                 c = sole_corners(*pose, side)
                 ax.fill(c[:, 0], c[:, 1], fc=ROBOT_COLOURS[i], ec=ROBOT_COLOURS[i],
                         alpha=0.12, lw=0.4)
+    seen.clear()
+    for step in tr.get("footsteps_true", []):         # where the feet really are, once down
+        for i, robot in enumerate(step):
+            for side, pose in zip(("left", "right"), robot):
+                key = (i, side, *(round(v, 3) for v in pose))
+                if key in seen:
+                    continue
+                seen.add(key)
+                c = sole_corners(*pose, side)
+                ax.fill(c[:, 0], c[:, 1], fc="none", ec=ROBOT_COLOURS[i], alpha=0.5, lw=0.4)
     path = np.asarray(tr["path"]).reshape(-1, 4)
     planned = np.asarray(tr["planned_path"]).reshape(-1, 4)
     ax.plot(planned[:, 1], planned[:, 2], "--", color="0.5", lw=1.0, label="planned centre")

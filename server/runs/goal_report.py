@@ -16,7 +16,7 @@ COLUMNS = (            # (JSON key, header, format): the table's columns
     ("yaw_err_rad", "yaw mrad", "mm"), ("time_s", "time s", ".1f"), ("fell", "fell", "b"),
     ("min_zmp_margin_m", "ZMP min mm", "mm"), ("zmp_inside_support_ratio", "ZMP in", ".3f"),
     ("max_abs_rel_disp_true_m", "max Δ mm", "mm"), ("arm_limit_ticks", "arm lim", "d"),
-    ("ik_failures", "IK fail", "d"), ("final_feet_err_m", "feet mm", "mm"),
+    ("ik_failures", "IK fail", "d"), ("max_feet_err_m", "feet mm", "mm"),
     ("ended_by", "ended", "s"))
 
 
@@ -89,7 +89,7 @@ def walk_text(r: dict, summary: dict) -> str:
     def speed(v: list) -> str:
         return "(" + ", ".join("–" if not math.isfinite(x) else f"{x:.3f}" for x in v) + ")"
     cells = [f"{h} {_cell(r.get(k), f)}" for k, h, f in COLUMNS
-             if k not in ("reached", "centre_err_m", "yaw_err_rad", "time_s", "final_feet_err_m")]
+             if k not in ("reached", "centre_err_m", "yaw_err_rad", "time_s")]
     return (f"{r['walk']} ({r['plant']}): " + ", ".join(cells) + "\n"
             f"  speed (vx m/s, vy m/s, wz rad/s): commanded {speed(r['commanded'])}, planned "
             f"{speed(r['planned'])}, achieved {speed(r['achieved'])}\n" + summary_text(summary))

@@ -214,7 +214,10 @@ class _Trace:
     margin: list = field(default_factory=list)      # (t s, min ZMP margin m)
     inside: int = 0
     counted: int = 0
-    steps: dict = field(default_factory=dict)       # step index → landed ankle poses
+    steps: dict = field(default_factory=dict)       # step index → planned ankle poses
+    landed: dict = field(default_factory=dict)      # step index → true ankle poses, once down
+    feet_err_m: float = 0.0                         # max true − planned ankles, once down
+    feet_yaw_err_rad: float = 0.0
     ticks: int = 0
     fell: bool = False
     fell_at_s: float | None = None
@@ -233,13 +236,23 @@ class _Trace:
         if self.ticks % PATH_EVERY_TICKS == 1:
             self.path.append((t_s, *object_pose(p, truth)))
             self.planned.append((t_s, *ctrl.plan.start.pose))
+        down_s = 0.5 * ctrl.pparams.gait.double_support_s     # the swing feet are down
         for st in ctrl.plan.steps:
             if st.t_start_s <= t_s and st.index not in self.steps:
                 self.steps[st.index] = [[list(f) for f in robot] for robot in st.after.feet]
+            if st.land_s + down_s <= t_s and st.index not in self.landed:
+                feet = true_feet(p, truth)
+                if feet is None:
+                    continue
+                self.landed[st.index] = [[list(f) for f in robot] for robot in feet]
+                pos, yaw = feet_error(st.after.feet, feet)
+                self.feet_err_m = max(self.feet_err_m, pos)
+                self.feet_yaw_err_rad = max(self.feet_yaw_err_rad, yaw)
 
     def as_dict(self) -> dict:
         return {"path": self.path, "planned_path": self.planned, "zmp_margin": self.margin,
-                "footsteps": [self.steps[k] for k in sorted(self.steps)]}
+                "footsteps": [self.steps[k] for k in sorted(self.steps)],
+                "footsteps_true": [self.landed[k] for k in sorted(self.landed)]}
 
 
 def _run_metrics(p: Plant, run: LoopRun, trace: _Trace, plant: str) -> dict:
@@ -252,6 +265,8 @@ def _run_metrics(p: Plant, run: LoopRun, trace: _Trace, plant: str) -> dict:
     if "fell" not in m:
         m["fell"] = bool(m["would_have_fallen"])
     m["fell"] = bool(m["fell"]) or trace.fell
+    m["max_feet_err_m"] = trace.feet_err_m if trace.landed else None
+    m["max_feet_yaw_err_rad"] = trace.feet_yaw_err_rad if trace.landed else None
     if hasattr(p, "metrics"):
         m["arm_limit_ticks"] = None          # the physics' compliance is in its arm joints
     zr = m["zmp_inside_support_ratio"]
@@ -324,6 +339,9 @@ def run_goal(goal: Goal, plant: "str | Plant" = "sim", setup: Setup | None = Non
     reached_s = state["reached_s"] if run.error is None else None
     feet = true_feet(p, truth) if reached_s is not None else None      # standing at the goal
     feet_err = feet_error(ctrl.plan.start.feet, feet) if feet is not None else (None, None)
+    if feet_err[0] is not None and m["max_feet_err_m"] is not None:     # the end counts too
+        m["max_feet_err_m"] = max(m["max_feet_err_m"], feet_err[0])
+        m["max_feet_yaw_err_rad"] = max(m["max_feet_yaw_err_rad"], feet_err[1])
     if run.ended_by != "observe":
         ended = run.ended_by                # duration (the last tick), controller, robot
     elif reached_s is not None:
