@@ -86,24 +86,11 @@ def plot_poles(sweeps: dict[str, dict[float, tuple[np.ndarray, np.ndarray]]], pa
     plt.close(fig)
 
 
-def _draw_goal_path(ax, run: dict) -> None:
-    """One goal's object-centre path (true, planned), its feet (planned: filled; true, once
-    down: outlined) and its goal poses, top view."""
+def _draw_soles(ax, steps: list, filled: bool) -> None:
+    """Each distinct sole of ``steps`` (``[step][robot][left, right] = (x, y, yaw)``)."""
     from controller.footsteps import sole_corners
-    tr = run["trace"]
     seen = set()
-    for step in tr["footsteps"]:
-        for i, robot in enumerate(step):
-            for side, pose in zip(("left", "right"), robot):
-                key = (i, side, *(round(v, 4) for v in pose))
-                if key in seen:
-                    continue
-                seen.add(key)
-                c = sole_corners(*pose, side)
-                ax.fill(c[:, 0], c[:, 1], fc=ROBOT_COLOURS[i], ec=ROBOT_COLOURS[i],
-                        alpha=0.12, lw=0.4)
-    seen.clear()
-    for step in tr.get("footsteps_true", []):         # where the feet really are, once down
+    for step in steps:
         for i, robot in enumerate(step):
             for side, pose in zip(("left", "right"), robot):
                 key = (i, side, *(round(v, 3) for v in pose))
@@ -111,7 +98,17 @@ def _draw_goal_path(ax, run: dict) -> None:
                     continue
                 seen.add(key)
                 c = sole_corners(*pose, side)
-                ax.fill(c[:, 0], c[:, 1], fc="none", ec=ROBOT_COLOURS[i], alpha=0.5, lw=0.4)
+                colour = ROBOT_COLOURS[i]
+                ax.fill(c[:, 0], c[:, 1], fc=colour if filled else "none", ec=colour,
+                        alpha=0.12 if filled else 0.5, lw=0.4)
+
+
+def _draw_goal_path(ax, run: dict) -> None:
+    """One goal's object-centre path (true, planned), its feet (planned: filled; true, once
+    down: outlined) and its goal poses, top view."""
+    tr = run["trace"]
+    _draw_soles(ax, tr["footsteps"], True)
+    _draw_soles(ax, tr.get("footsteps_true", []), False)
     path = np.asarray(tr["path"]).reshape(-1, 4)
     planned = np.asarray(tr["planned_path"]).reshape(-1, 4)
     ax.plot(planned[:, 1], planned[:, 2], "--", color="0.5", lw=1.0, label="planned centre")
