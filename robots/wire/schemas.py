@@ -203,6 +203,8 @@ class ServerStatus(_Msg, **_OPTS):
     fsm_state: Annotated[int, msgspec.Meta(ge=0, le=5)] = 0      # §7 sync FSM state 1..5, 0 none
     fallbacks: Annotated[list[Text], msgspec.Meta(max_length=32)] = []
     message: Text = ""
+    # a setting the server refused or a rebuild that failed, for NOTICE_S after it happened
+    warning: Text = ""
 
 
 class SimControl(_Msg, **_OPTS):

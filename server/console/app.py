@@ -27,6 +27,7 @@ from server.console.feed import Feed
 from server.console.goal import GoalDraft, describe, pair_pose
 from server.console.plots import PlotPanel, add_status, status_markdown
 from server.console.scene import PairScene
+from server.console.watch import PairWatch
 from server.net import transport
 from server.pair.controller import Setup
 
@@ -69,6 +70,7 @@ class Console:
         self.arbiter = ControlArbiter(self._holder_changed)
         self.commander = Commander(node, node.role, self.arbiter)
         self.goal = GoalDraft(Setup().planner_params(), self._goal_changed)
+        self.watch = PairWatch()
         self.server: viser.ViserServer | None = None
         self.scene: PairScene | None = None
         self.panels: dict[int, ClientPanel] = {}
@@ -253,7 +255,8 @@ class Console:
                     scene.follow_ground(pose[:2])
                     if self.goal.pose is None and not self.goal.dragging:
                         scene.place_gizmo(pose)         # nothing composed: back to the pair
-            cond = pair_condition(snap, self.alive.alive())
+            cond = pair_condition(snap, self.alive.alive(),
+                                  concerns=self.watch.concerns(snap, now))
             self.commander.motion_refused = motion_refusal(cond)
             with self._panels_lock:
                 panels = list(self.panels.values())

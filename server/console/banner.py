@@ -7,9 +7,11 @@ the operator's next action. No GUI, no I/O: the panels only render it.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from server.console.feed import Snapshot
+from server.console.watch import Concern
 
 STATUS_LOST_S = 1.0      # no server status for this long: the server (or its link) is lost
 LEVEL_COLOURS = {"ok": "#2b8a3e", "info": "#1864ab", "warn": "#e67700", "stop": "#c92a2a"}
@@ -29,9 +31,10 @@ class Condition:
     state: str = ""             # the server's state name ("" when unknown)
 
 
-def pair_condition(snap: Snapshot, alive: set[str], server_role: str = "server") -> Condition:
-    """The pair's condition now: lost server, e-stop, a robot down, halt, starting, or
-    running."""
+def pair_condition(snap: Snapshot, alive: set[str], server_role: str = "server",
+                   concerns: Sequence[Concern] = ()) -> Condition:
+    """The pair's condition now: lost server, e-stop, a robot down, halt, starting, running
+    with ``concerns`` (:class:`~server.console.watch.PairWatch`: amber), or running fine."""
     st = snap.status
     robots = [r.msg for r in snap.states.values() if r is not None]
     robot_latched = any(m.estop for m in robots)
@@ -74,6 +77,10 @@ def pair_condition(snap: Snapshot, alive: set[str], server_role: str = "server")
     if s.state == "STARTING":
         return Condition("info", "STARTING", s.message, "wait for both robots to stand",
                          state=s.state)
+    if concerns:
+        return Condition("warn", "RUNNING — CHECK THE PAIR",
+                         "; ".join(c.reason for c in concerns),
+                         "; ".join(dict.fromkeys(c.action for c in concerns)), state=s.state)
     return Condition("ok", "RUNNING", "" if s.message == "running" else s.message,
                      state=s.state)
 

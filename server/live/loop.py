@@ -20,6 +20,7 @@ import enum
 import functools
 import gc
 import logging
+import math
 import sys
 import threading
 import time
@@ -41,6 +42,7 @@ COMMAND_VALIDITY_S = 0.1
 MASS_REBUILD_KG = 0.1        # eq. 29's estimate rebuilds the model when it moves this far
 RATE_HZ = 60.0
 IDLE_DIAG_PERIOD_S = 0.1     # Diag while the controller is not running (parameters, |λ|)
+NOTICE_S = 10.0              # how long an event (a refused setting, a rebuild) is published
 
 
 class ServerState(enum.StrEnum):
@@ -79,6 +81,7 @@ class ServerLoop:
         self.on_tick = on_tick
         self.state = ServerState.STARTING
         self.message = "waiting for both robots"
+        self._notice: tuple[str, bool, float] = ("", False, -math.inf)   # text, warning, s
         self.seq = 0
         self.t0 = time.monotonic()
         self.ctrl = PairController(self.setup, 0.0)
@@ -154,8 +157,7 @@ class ServerLoop:
             pair, mpc, sync = tuning.apply_values(self.setup.pair, self.setup.mpc,
                                                   self.setup.sync, merged)
         except ValueError as exc:
-            self.message = f"parameters from {who} refused: {exc}"
-            log.warning(self.message)
+            self._notify(f"parameters from {who} refused: {exc}", warning=True)
             return
         self.last_operator, self.last_command = who, "params " + ", ".join(
             f"{k}={v:g}" for k, v in values.items())
@@ -180,8 +182,7 @@ class ServerLoop:
         pair = pending.pair.replace(load_mass_kg=m0,
                                     load_share_robot1=float(out.load_share_est_robot1))
         self.values = {**self.values, "m0_kg": m0}
-        self.message = f"carried mass estimated {m0:.2f} kg (eq. 29): model rebuilt"
-        log.info(self.message)
+        self._notify(f"carried mass estimated {m0:.2f} kg (eq. 29): model rebuilt")
         self._pending_setup = dataclasses.replace(pending, pair=pair)
         if self._rebuild is None or not self._rebuild.is_alive():
             self._start_rebuild(self._pending_setup)
@@ -191,8 +192,8 @@ class ServerLoop:
             try:
                 self._built = (setup, PairController.build(setup.pair, setup.mpc))
             except Exception as exc:   # noqa: BLE001 - ours raise ValueError, the solvers other types: report, keep the old model
-                self.message = f"rebuild failed: {exc}"
                 log.exception("rebuild failed")
+                self._notify(f"rebuild failed: {exc}", warning=True)
         self._built = None
         self._rebuild = threading.Thread(target=work, name="tandem-rebuild", daemon=True)
         self._rebuild.start()
@@ -283,6 +284,20 @@ class ServerLoop:
                                        if p.fallback] + self.fallbacks)[:8]
         self._publish_status(views, out, t_s)
 
+    def _notify(self, text: str, warning: bool = False) -> None:
+        """An event the operator should see for NOTICE_S (the state's own message stays)."""
+        (log.warning if warning else log.info)(text)
+        self._notice = (text, warning, time.monotonic())
+
+    def _messages(self) -> dict[str, str]:
+        """ServerStatus' message (the state's reason, or a fresh event while RUNNING) and
+        warning (a fresh refused setting or failed rebuild)."""
+        text, warning, at = self._notice
+        fresh = time.monotonic() - at <= NOTICE_S
+        running_event = fresh and self.state is ServerState.RUNNING
+        return {"message": (text if running_event else self.message)[:256],
+                "warning": text[:256] if fresh and warning else ""}
+
     def _publish_status(self, views, out, t_s: float) -> None:
         st = self.rate.stats()
         self.seq += 1
@@ -298,7 +313,7 @@ class ServerLoop:
                                     safety=v.state.safety if v.state else None) for v in views],
             rejected=dict(list(self.node.rejects.by_code().items())[:64]),
             fsm_state=out.fsm_state if out is not None and out.ok else 0,
-            fallbacks=self.fallbacks, message=self.message[:256])
+            fallbacks=self.fallbacks, **self._messages())
         self.outbox.post(topics.status_key(self.pair), status)
         ok = out is not None and out.ok
         if ok or t_s - self._idle_diag_s >= IDLE_DIAG_PERIOD_S:
