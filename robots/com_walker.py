@@ -57,6 +57,7 @@ from controller.footsteps import Footstep
 from robots.ik import FREE_JOINTS, IKParams, IKResult, IKTarget, NaoIK
 from robots.kinematics import Forward, NaoKinematics, default_kinematics, rot_z
 from robots.nao_joints import JOINT_INDEX, JOINT_LIMITS_RAD, N_JOINTS
+from robots.nao_pair import NAO_WALK_COM_HEIGHT_M
 from robots.swing import absolute_footsteps, sole_pose, swing_sole_pose
 from robots.wire.schemas import MAX_HAND_OFFSET_M, ComRef, RobotCommand
 
@@ -72,7 +73,7 @@ MAX_ANCHOR_SOLE_TILT_RAD = 0.15    # … and level with each other
 @dataclass(frozen=True)
 class WalkerParams:
     """Walker settings (m, s, rad)."""
-    com_height_m: float = 0.26           # CoM above the floor (the pair's z_c, nao_pair())
+    com_height_m: float = NAO_WALK_COM_HEIGHT_M   # CoM above the floor (the pair's z_c)
     height_ramp_s: float = 1.0           # measured → com_height_m, linearly, from the anchor
     step_height_m: float = 0.02          # swing apex (the simulator's default)
     max_extrapolation_s: float = 0.1     # a reference is extrapolated at most this long

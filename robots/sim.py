@@ -22,6 +22,7 @@ import numpy as np
 from controller.footsteps import sole_center
 from controller.params import PairParams, check_ranges
 from robots.ik import NaoIK
+from robots.nao_pair import NAO_WALK_COM_HEIGHT_M
 from robots.sim_body import SIDES, BodyCommand, RobotBody, validate_command
 from robots.sim_monitors import MonitorParams, MonitorState, update_monitor
 from robots.sim_physics import load_share_robot1, series_springs, signed_distance, true_zmp
@@ -68,7 +69,7 @@ class SimParams:
     span_m: float | None = None
     period_s: float | None = None
     lag_s: float = 0.03
-    ik_com_height_m: float = 0.26
+    ik_com_height_m: float = NAO_WALK_COM_HEIGHT_M
     hand_height_rel_com_m: float = -0.01
     step_height_m: float = 0.02
     step_width_m: float = 0.10

@@ -26,6 +26,7 @@ from robots.com_walker import WalkerParams
 from robots.ik import FREE_JOINTS, IKResult, IKTarget, NaoIK
 from robots.nao_joints import JOINT_INDEX
 from robots.nao_model import default_model
+from robots.nao_pair import NAO_WALK_COM_HEIGHT_M
 from robots.swing import sole_pose, swing_sole_pose
 
 SIDES = ("left", "right")
@@ -113,7 +114,7 @@ class RobotBody:
     com_xy_m: np.ndarray                 # initial CoM (2,) in the world
     feet_xy_m: dict[str, np.ndarray]     # initial ankle (x, y) per side
     lag_s: float = 0.03
-    com_height_m: float = 0.26
+    com_height_m: float = NAO_WALK_COM_HEIGHT_M
     step_height_m: float = 0.02
     ik: NaoIK = field(default_factory=NaoIK)
 
