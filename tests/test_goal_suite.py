@@ -104,6 +104,9 @@ def test_a_velocity_walk_reports_the_speed_the_planner_gives(tmp_path):
     assert r["commanded"] == [0.10, 0.0, 0.0]
     assert 0.7 * cap <= r["achieved"][0] <= 1.05 * cap, r["achieved"]
     assert abs(r["achieved"][1]) < 0.005 and abs(r["planned"][0] - r["achieved"][0]) < 0.01
+    if r["planner_velocity"] is not None:        # what the console shows: the speed it gets
+        assert r["planner_velocity"][0] == pytest.approx(r["achieved"][0], abs=0.005)
+        assert r["planner_clipped"] is True
     assert "max_abs_rel_disp_true_m" in r and r["summary"]["targets"]
 
 

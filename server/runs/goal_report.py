@@ -92,7 +92,11 @@ def walk_text(r: dict, summary: dict) -> str:
              if k not in ("reached", "centre_err_m", "yaw_err_rad", "time_s")]
     return (f"{r['walk']} ({r['plant']}): " + ", ".join(cells) + "\n"
             f"  speed (vx m/s, vy m/s, wz rad/s): commanded {speed(r['commanded'])}, planned "
-            f"{speed(r['planned'])}, achieved {speed(r['achieved'])}\n" + summary_text(summary))
+            f"{speed(r['planned'])}, achieved {speed(r['achieved'])}"
+            + ("" if r.get("planner_velocity") is None else
+               f", the planner says {speed(r['planner_velocity'])}"
+               f"{' (clipped)' if r.get('planner_clipped') else ''}")
+            + "\n" + summary_text(summary))
 
 
 def figure_runs(report: dict, compare: Path | None) -> dict | None:

@@ -485,7 +485,9 @@ def run_walk(walk: Walk, plant: "str | Plant" = "sim", setup: Setup | None = Non
         The safety figures of :func:`run_goal` (but the goal's), the command
         (``commanded``), the mean speed of the true object centre (``achieved``) and of the
         planner's object pose (``planned``), each ``[vx m/s, vy m/s, wz rad/s]`` in the pair
-        frame, and the run's ``trace``.
+        frame; what the planner itself reports 1 s before the walk ends
+        (``planner_velocity``, ``planner_clipped``; None if it reports none); the run's
+        ``trace``.
     """
     name = plant if isinstance(plant, str) else getattr(plant, "name", "plant")
     setup = setup or scenario_setup(name)
@@ -504,13 +506,19 @@ def run_walk(walk: Walk, plant: "str | Plant" = "sim", setup: Setup | None = Non
         clock["t"] = t_s
         return go if STAND_S <= t_s < walk_end_s else (stop if t_s >= walk_end_s else None)
 
+    said: dict = {}                  # what the planner says it plans, late in the walk
+
     def observe(pl: Plant, truth: dict) -> bool:
         trace.record(pl, truth, ctrl, clock["t"] + period)
+        if clock["t"] < walk_end_s - 1.0:
+            said["velocity"] = getattr(ctrl.plan, "planned_velocity", None)
+            said["clipped"] = getattr(ctrl.plan, "command_clipped", None)
         return stop_on_fall and trace.fell
 
     run = drive_pair(p, ctrl, k_total, schedule, observe, progress)
     m = _run_metrics(p, run, trace, name)
     t_from = STAND_S + walk.skip_s
+    velocity = said.get("velocity")
     path = np.array(trace.path).reshape(-1, 4)
     planned = np.array(trace.planned).reshape(-1, 4)
     return {
@@ -519,6 +527,8 @@ def run_walk(walk: Walk, plant: "str | Plant" = "sim", setup: Setup | None = Non
         "achieved": list(mean_speed(path, t_from, walk_end_s)),
         "planned": list(mean_speed(planned, t_from, walk_end_s)),
         "speed_window_s": [t_from, walk_end_s],
+        "planner_velocity": None if velocity is None else [float(v) for v in velocity],
+        "planner_clipped": said.get("clipped"),
         "ended_by": "fell" if run.ended_by == "observe" else run.ended_by,
         "fell_at_s": trace.fell_at_s,
         "error": run.error,
