@@ -140,12 +140,12 @@ def test_zenoh_recorder_records_a_real_node(tmp_path: Path) -> None:
                 sent.append((key_for(kind, msg), msg))
             b.put_raw(topics.state_key(PAIR, 1), b"\x00garbage")           # malformed
             b.put_raw(topics.state_key(PAIR, 2), schemas.encode(ex["state"]))  # robot 1 on 2's topic
-            b.put_raw(f"tandem/{PAIR}/other/thing", b"x")               # not one of ours
+            b.put_raw(f"tandem/{PAIR}/other/thing", b"x")    # not in the table: not subscribed
             assert wait_until(lambda: zrec.stats()["written"] == len(ex)
-                              and sum(zrec.stats()["malformed"].values()) == 2
-                              and zrec.stats()["unknown"], 5.0), zrec.stats()
+                              and sum(zrec.stats()["malformed"].values()) == 2, 5.0), zrec.stats()
         st = zrec.stats()
     assert st["malformed"] == {topics.state_key(PAIR, 1): 1, topics.state_key(PAIR, 2): 1}
+    assert f"tandem/{PAIR}/other/thing" not in st["received"]
     rec = Recording.open(path)
     got = {(m.topic, schemas.kind_of(m.msg)): m.msg for m in rec.messages()}
     assert got == {(k, schemas.kind_of(m)): m for k, m in sent}

@@ -3,6 +3,10 @@
 Ctrl-C, SIGTERM or ``--duration`` end the recording and finish the file (summary and index);
 ``kill -9`` leaves a file readable up to the last flush (≤ 0.5 s before; ``tandem replay
 --recover``).
+
+It subscribes to each key of the pair's topic table by name. A topic a running pair publishes
+every tick (both states, both commands, status, diag) that has had no message
+:data:`SILENT_AFTER_S` after start is named in a warning, and again in the summary.
 """
 
 from __future__ import annotations
@@ -14,6 +18,8 @@ import threading
 import time
 from pathlib import Path
 from types import FrameType
+
+SILENT_AFTER_S = 2.0
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -55,11 +61,15 @@ def run_record(args: argparse.Namespace) -> int:
                 ZenohRecorder(node, args.pair, args.file,
                               flush_interval_s=args.flush_interval) as rec:
             print(f"recording pair {args.pair!r} to {args.file} (Ctrl-C to stop)", flush=True)
-            next_report = time.monotonic() + 5.0
+            started = time.monotonic()
+            next_report = started + 5.0
+            warned: set[str] = set()
             while not stop.is_set():
                 now = time.monotonic()
                 if deadline is not None and now >= deadline:
                     break
+                if now - started >= SILENT_AFTER_S:
+                    warned = _warn_silent(rec.silent(), warned, now - started)
                 if not args.quiet and now >= next_report:
                     st = rec.stats()
                     print(f"  {st['written']} messages, {st['bytes'] / 1e3:.0f} kB, "
@@ -73,5 +83,20 @@ def run_record(args: argparse.Namespace) -> int:
             signal.signal(s, h)
     print(f"wrote {args.file}: {st['written']} messages on {len(st['topics'])} topics, "
           f"{st['bytes'] / 1e3:.0f} kB, {st['dropped']} dropped, "
-          f"{sum(st['malformed'].values())} malformed, {sum(st['unknown'].values())} unknown")
+          f"{sum(st['malformed'].values())} malformed", flush=True)
+    if st["silent"]:
+        print(f"no message on {len(st['silent'])} expected topics: {', '.join(st['silent'])}",
+              flush=True)
     return 0
+
+
+def _warn_silent(silent: list[str], warned: set[str], after_s: float) -> set[str]:
+    """Warn once about the keys newly silent, note those that have spoken since; returns the
+    keys now warned about."""
+    new = [k for k in silent if k not in warned]
+    if new:
+        print(f"warning: no message after {after_s:.0f} s on {', '.join(new)}", flush=True)
+    spoke = sorted(warned - set(silent))
+    if spoke:
+        print(f"  now receiving {', '.join(spoke)}", flush=True)
+    return set(silent)

@@ -12,7 +12,8 @@ server         robot/1|2/cmd, server/status, server/diag            robot states
 bridge-i       robot/i/state                                        robot/i/cmd, estop
 sim            robot/1|2/state                                      robot cmds, estop, sim/ctl
 console        server/goal, server/params, server/estop, sim/ctl    robot states
-recorder       (nothing)                                            everything of its pair
+recorder       (nothing)                                            every key of its pair's
+                                                                    topic table, each by name
 =============  ===================================================  ========================
 
 Every identity known to the router may subscribe to every pair's status and diag, and watch
@@ -22,6 +23,14 @@ The router applies the rules on both flows of each client's link: a put *ingress
 sender's link, its delivery *egress* to each subscriber's link; a subscription declared ingress,
 and passed egress to the publishers (so they know where to send). Each grant is therefore two
 rules, one per flow, never one rule for both (which would let a publisher read or a reader put).
+
+Every subscription grant is an exact key, never a wildcard, and so must every subscriber's key
+expression be. Zenoh's access control allows a message when one of the subject's rule keys
+*includes* the message's key expression. A subscription to ``tandem/P/**`` passes the
+recorder's ingress rule if that rule grants ``**``, but no publisher's egress rule (which names
+its exact keys) includes it, so no publisher hears of it, and a Zenoh client's publisher sends
+only to subscribers it has heard of. The recorder then records only what another, exact
+subscriber pulled through the router. :func:`access_control` refuses a wildcard grant.
 """
 
 from __future__ import annotations
@@ -30,7 +39,7 @@ import dataclasses
 from collections.abc import Sequence
 from typing import Any
 
-from robots.wire.topics import check_pair, relative
+from robots.wire.topics import ROBOT_KINDS, ROBOTS, TOPICS, check_pair, relative
 from server.net.keys import ROLES, common_name
 
 
@@ -45,6 +54,8 @@ class Grant:
 _STATES = (relative("state", 1), relative("state", 2))
 _CMDS = (relative("cmd", 1), relative("cmd", 2))
 _OPERATOR = (relative("goal"), relative("params"), relative("estop"), relative("simctl"))
+_EVERY_TOPIC = tuple(relative(kind, robot) for kind in TOPICS
+                     for robot in (ROBOTS if kind in ROBOT_KINDS else (None,)))
 POLICY: dict[str, Grant] = {
     "server": Grant(put=(*_CMDS, relative("status"), relative("diag")),
                     subscribe=(*_STATES, *_OPERATOR[:3]), alive="alive/server"),
@@ -54,7 +65,7 @@ POLICY: dict[str, Grant] = {
     "sim": Grant(put=_STATES, subscribe=(*_CMDS, relative("estop"), relative("simctl")),
                  alive="alive/sim"),
     "console": Grant(put=_OPERATOR, subscribe=_STATES, alive="alive/console-$*"),
-    "recorder": Grant(subscribe=("**",), alive="alive/recorder-$*"),
+    "recorder": Grant(subscribe=_EVERY_TOPIC, alive="alive/recorder-$*"),
 }
 EVERYONE_SUBSCRIBE = (relative("status"), relative("diag"))
 assert set(POLICY) == set(ROLES)
@@ -95,6 +106,12 @@ def access_control(pairs: Sequence[str], policy: dict[str, Grant] | None = None)
         raise ValueError("the access control needs at least one pair (--pair)")
     if len(set(pairs)) != len(pairs):
         raise ValueError(f"pairs repeated: {list(pairs)}")
+    for role, grant in policy.items():
+        wild = [k for k in grant.subscribe if "*" in k]
+        if wild:
+            raise ValueError(f"role {role!r}: subscription grant {wild} has a wildcard; name "
+                             "each key (a wildcard subscription reaches no publisher through "
+                             "the router)")
     rules: list[dict] = []
     subjects: list[dict] = []
     policies: list[dict] = []

@@ -11,7 +11,13 @@ encodes JSON, writes zstd chunks and flushes them at least every ``flush_interva
 kill. Messages that do not fit in the queue are dropped and counted (:attr:`Recorder.dropped`).
 Do not mutate a message after recording it (the server builds fresh messages every tick).
 
-:class:`ZenohRecorder` feeds a Recorder from a subscription to ``tandem/<pair>/**``.
+:class:`ZenohRecorder` feeds a Recorder from one exact subscription per key of the pair's topic
+table (:data:`robots.wire.topics.TOPICS`), never a wildcard: a secured router's access control
+passes a subscription on to a publisher only when one of the publisher's granted keys *includes*
+the subscription's key expression, so a ``tandem/<pair>/**`` subscription reaches no publisher
+and hears only what some other, exact subscriber happened to pull through the router
+(docs/deployment-security.md). :func:`expected_keys` are the topics a running pair publishes
+every tick; :meth:`ZenohRecorder.silent` names those that have had no message.
 """
 
 from __future__ import annotations
@@ -29,8 +35,7 @@ from typing import TYPE_CHECKING, Any
 import msgspec
 from mcap.writer import CompressionType, Writer
 
-from robots.wire import schemas
-from robots.wire.topics import parse as parse_key
+from robots.wire import schemas, topics
 from server.record.mcap_io import MESSAGE_ENCODING, METADATA_NAME, PROFILE, SCHEMA_ENCODING, STATS_NAME
 
 if TYPE_CHECKING:                      # only annotations: recording offline needs no Zenoh
@@ -43,6 +48,24 @@ log = logging.getLogger("tandem.recorder")
 FLUSH_INTERVAL_S = 0.5
 QUEUE_SIZE = 20_000                    # ≈ 2 min of the server's topics at 60 Hz
 _STOP = object()
+# published every tick by a running pair (server and both robot sides); the others (goal,
+# params, estop, sim/ctl) only when an operator acts
+EXPECTED_KINDS = ("state", "cmd", "status", "diag")
+
+
+def pair_keys(pair: str) -> dict[str, tuple[str, int | None]]:
+    """Every key of ``pair``'s topic table → its ``(kind, robot)`` (robot None for pair-wide
+    kinds)."""
+    out: dict[str, tuple[str, int | None]] = {}
+    for kind in topics.TOPICS:
+        for robot in (topics.ROBOTS if kind in topics.ROBOT_KINDS else (None,)):
+            out[topics.key(pair, kind, robot)] = (kind, robot)
+    return out
+
+
+def expected_keys(pair: str) -> list[str]:
+    """The keys of ``pair`` a running pair publishes every tick (:data:`EXPECTED_KINDS`)."""
+    return [k for k, (kind, _) in pair_keys(pair).items() if kind in EXPECTED_KINDS]
 
 
 def _ns(seconds: float) -> int:
@@ -211,37 +234,36 @@ class Recorder:
 
 
 class ZenohRecorder:
-    """Record every message on ``tandem/<pair>/**`` seen by ``node`` into ``path``.
+    """Record every message of ``pair``'s topic table seen by ``node`` into ``path``.
 
-    The kind comes from the key (``robot/N/state`` → state, ``robot/N/cmd`` → cmd,
-    ``server/{status,diag,params,goal,estop}``, ``sim/ctl`` → simctl). Payloads that fail
-    validation are counted in :attr:`malformed` (and ``node.rejects``), keys that are none of
-    these in :attr:`unknown`; neither is recorded. A context manager; ``close`` stops the
-    subscription then finishes the file.
+    One exact subscription per key (:func:`pair_keys`); the kind comes from the key
+    (``robot/N/state`` → state, ``robot/N/cmd`` → cmd, ``server/{status,diag,params,goal,estop}``,
+    ``sim/ctl`` → simctl). Payloads that fail validation are counted in :attr:`malformed` (and
+    ``node.rejects``) and not recorded; :attr:`received` counts every sample per key. A context
+    manager; ``close`` stops the subscriptions then finishes the file.
     """
 
     def __init__(self, node: Node, pair: str, path: str | Path, **recorder_kw: Any) -> None:
         self.node = node
         self.pair = pair
         self.malformed: Counter[str] = Counter()
-        self.unknown: Counter[str] = Counter()
+        self.received: Counter[str] = Counter()
         self._lock = threading.Lock()
+        self._subs: list[Any] = []
         self.recorder = Recorder(path, pair, **recorder_kw)
         try:
-            self._sub: Any = node.session.declare_subscriber(f"tandem/{pair}/**", self._on_sample)
+            for key, (kind, robot) in pair_keys(pair).items():
+                self._subs.append(node.session.declare_subscriber(
+                    key, lambda s, key=key, kind=kind, robot=robot:
+                    self._on_sample(s, key, kind, robot)))
         except BaseException:
-            self.recorder.close()
+            self.close()
             raise
 
-    def _on_sample(self, sample: zenoh.Sample) -> None:
+    def _on_sample(self, sample: zenoh.Sample, key: str, kind: str, robot: int | None) -> None:
         recv_s = time.time()
-        key = str(sample.key_expr)
-        what = parse_key(self.pair, key)
-        if what is None:
-            with self._lock:
-                self.unknown[key] += 1
-            return
-        kind, robot = what
+        with self._lock:
+            self.received[key] += 1
         try:
             msg = schemas.decode(kind, sample.payload.to_bytes(), expect_robot=robot)
         except schemas.MessageRejected as exc:
@@ -251,22 +273,30 @@ class ZenohRecorder:
             return
         self.recorder.record(key, kind, msg, recv_s)
 
+    def silent(self, keys: list[str] | None = None) -> list[str]:
+        """Those of ``keys`` (default :func:`expected_keys`) with no sample received yet."""
+        keys = expected_keys(self.pair) if keys is None else keys
+        with self._lock:
+            return [k for k in keys if not self.received[k]]
+
     def stats(self) -> dict[str, Any]:
-        """The recorder's :meth:`Recorder.stats` plus malformed and unknown counts per key."""
+        """The recorder's :meth:`Recorder.stats` plus per key: samples received, malformed ones,
+        and the expected keys still silent."""
         out = self.recorder.stats()
         with self._lock:
+            out["received"] = dict(self.received)
             out["malformed"] = dict(self.malformed)
-            out["unknown"] = dict(self.unknown)
+        out["silent"] = self.silent()
         return out
 
     def close(self) -> dict[str, Any]:
-        """Undeclare the subscriber, finish the file; returns :meth:`stats`. Idempotent."""
-        if self._sub is not None:
+        """Undeclare the subscribers, finish the file; returns :meth:`stats`. Idempotent."""
+        for sub in self._subs:
             try:
-                self._sub.undeclare()
+                sub.undeclare()
             except Exception:      # noqa: BLE001 - closing must finish
                 log.debug("undeclare failed", exc_info=True)
-            self._sub = None
+        self._subs.clear()
         self.recorder.close()
         return self.stats()
 
