@@ -85,6 +85,17 @@ def pair_condition(snap: Snapshot, alive: set[str], server_role: str = "server",
                      state=s.state)
 
 
+def startup_condition(waiting: Sequence[str], cause: str = "") -> Condition:
+    """The banner while the console's Zenoh node still waits at start-up: ``waiting`` is
+    what it has not heard from ("the router", "the server", "robot 1 state", …) and ``cause``
+    the likely reason, both from its :class:`~server.app.process.StartupWatch`
+    (``waiting()``, ``last_cause``)."""
+    return Condition("warn", f"WAITING FOR {', '.join(waiting).upper()}",
+                     cause or "nothing heard yet",
+                     "fix the cause named here; the console connects by itself once it hears "
+                     "from them" if cause else "wait, or start what is missing")
+
+
 def motion_refusal(c: Condition) -> str:
     """Why no goal may be sent in condition ``c`` ('' when one may): while anything is
     stopped, releasing it must not restart motion, so the pair takes motion only after."""
