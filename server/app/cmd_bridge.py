@@ -31,13 +31,14 @@ def run(args: argparse.Namespace) -> int:
     """Run the bridge until SIGINT/SIGTERM (or ``--duration-s``); returns an exit code."""
     from robots.backends import make_backend
     from robots.bridge import Bridge, BridgeConfig
-    from server.app.process import start_process, zenoh_config
+    from server.app.process import SERVER, open_node, start_process, zenoh_config
     stop = start_process(args.log_level, "tandem.bridge", args.cpus)
     options = {"lola": {"socket_path": args.lola_socket},
                "naoqi": {"url": args.naoqi_url}, "mock": {}}[args.backend]
     backend = make_backend(args.backend, **options)
     config = zenoh_config(args, None, f"bridge-{args.robot}", robot_side=True)
-    with transport.Node(args.pair, f"bridge{args.robot}", config) as node:
+    with open_node(args, f"bridge{args.robot}", config, (SERVER,),
+                   role=f"bridge-{args.robot}") as node:
         bridge = Bridge(backend, BridgeConfig(robot=args.robot, pair=args.pair), node)
         gc.collect()
         gc.freeze()     # no long full-heap collections in the robot-side cycle

@@ -80,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
     host, remote = console_host(args)
-    from server.app.process import identity_of, zenoh_mode
+    from server.app.process import ROBOT_STATES, SERVER, identity_of, open_node, zenoh_mode
     mode = zenoh_mode(args)
     connect = args.connect or (None if mode == "client" else
                                f"tcp/127.0.0.1:{transport.DEFAULT_PORT}")
@@ -90,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
     role = f"console-{secrets.token_hex(3)}"
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    with transport.Node(args.pair, role, cfg) as node:
+    with open_node(args, role, cfg, (SERVER, *ROBOT_STATES), role="console") as node:
         with Console(node, args.pair, host, args.console_port, allow_remote=remote,
                      extra_origins=args.console_origin,
                      simulation=not args.no_sim_controls,

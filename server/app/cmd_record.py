@@ -12,6 +12,7 @@ every tick (both states, both commands, status, diag) that has had no message
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import signal
 import threading
@@ -42,7 +43,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run_record(args: argparse.Namespace) -> int:
-    from server.net.transport import Node, default_config
+    from server.app.process import ROBOT_STATES, SERVER, open_node
+    from server.net.transport import default_config
     from server.record.recorder import ZenohRecorder
 
     stop = threading.Event()
@@ -50,6 +52,8 @@ def run_record(args: argparse.Namespace) -> int:
     def on_signal(signum: int, frame: FrameType | None) -> None:
         stop.set()
 
+    logging.basicConfig(level=logging.INFO,
+                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     deadline = time.monotonic() + args.duration if args.duration else None
     try:
@@ -57,7 +61,8 @@ def run_record(args: argparse.Namespace) -> int:
         cfg = default_config(listen=args.listen, connect=args.connect, mode=zenoh_mode(args),
                              identity=identity_of(args, "recorder"),
                              allow_remote=args.allow_remote)
-        with Node(args.pair, f"recorder-{os.getpid()}", cfg) as node, \
+        with open_node(args, f"recorder-{os.getpid()}", cfg, (SERVER, *ROBOT_STATES),
+                       role="recorder") as node, \
                 ZenohRecorder(node, args.pair, args.file,
                               flush_interval_s=args.flush_interval) as rec:
             print(f"recording pair {args.pair!r} to {args.file} (Ctrl-C to stop)", flush=True)

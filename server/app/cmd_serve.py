@@ -16,9 +16,11 @@ import sys
 from server.app.cmd_console import add_console_args
 from server.app.process import (
     ALL_CPUS,
+    ROBOT_STATES,
     add_cpus_argument,
     add_zenoh_arguments,
     describe_links,
+    open_node,
     start_process,
     zenoh_config,
     zenoh_mode,
@@ -47,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
     from server.live.loop import ServerLoop
     stop = start_process(args.log_level, "tandem.server", getattr(args, "cpus", None))
     cfg = zenoh_config(args, f"tcp/127.0.0.1:{transport.DEFAULT_PORT}", "server")
-    with transport.Node(args.pair, "server", cfg) as node:
+    with open_node(args, "server", cfg, ROBOT_STATES) as node:
         extras = start_extras(node, args)
         try:
             from server.pair.controller import Setup

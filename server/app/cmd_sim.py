@@ -43,12 +43,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run_sim_node(args: argparse.Namespace) -> int:
     """The simulated pair on Zenoh, standing in for the two bridges, in real time."""
-    from server.app.process import describe_links, start_process, zenoh_config
+    from server.app.process import SERVER, describe_links, open_node, start_process, zenoh_config
     from server.app.sim_node import SimNode
     from server.net import transport
     stop = start_process(args.log_level, "tandem.sim", args.cpus)       # the robot side
     cfg = zenoh_config(args, None, "sim", robot_side=True)
-    with transport.Node(args.pair, "sim", cfg) as node:
+    with open_node(args, "sim", cfg, (SERVER,)) as node:
         from server.app.sim_node import PHYSICS_RATE_HZ
         rate = args.rate or (PHYSICS_RATE_HZ if args.physics == "mujoco" else 60.0)
         sim = SimNode(node, rate_hz=rate, physics=args.physics)

@@ -48,10 +48,19 @@ class Identity:
 
     @classmethod
     def of(cls, keys_dir: str | Path, pair: str, role: str) -> Identity:
-        """``role``'s identity in ``pair`` under ``keys_dir``; ValueError if a file is missing."""
+        """``role``'s identity in ``pair`` under ``keys_dir``; ValueError if a file is missing
+        or the certificate is another identity's (another pair's, say: the router's access
+        control would refuse everything it does, without a word)."""
         d = Path(keys_dir)
-        common_name(pair, role)
-        return cls(d / CA_CERT, d / pair / f"{role}.crt", d / pair / f"{role}.key").checked()
+        wanted = common_name(pair, role)
+        ident = cls(d / CA_CERT, d / pair / f"{role}.crt", d / pair / f"{role}.key").checked()
+        cn = subject_of(ident.cert)
+        if cn != wanted:
+            other = "another pair" if cn.split("/")[-1] == role else "another identity"
+            raise ValueError(f"{ident.cert} is the certificate of {cn!r}, not {wanted!r}: a "
+                             f"certificate for {other} (issue this one with `tandem keys init "
+                             f"{d} --pair {pair}`)")
+        return ident
 
     @classmethod
     def router(cls, keys_dir: str | Path) -> Identity:
@@ -180,6 +189,17 @@ def init_keys(keys_dir: str | Path, pairs: Sequence[str] = ("default",), *,
         if renew or not path.with_suffix(".crt").exists():
             written.append(issue(d, path, cn, hosts=h, days=days))
     return written
+
+
+def subject_of(cert_path: str | Path) -> str:
+    """The common name of the certificate at ``cert_path``; ValueError if it is not one."""
+    from cryptography import x509
+    from cryptography.x509.oid import NameOID
+    try:
+        c = x509.load_pem_x509_certificate(Path(cert_path).read_bytes())
+        return str(c.subject.get_attributes_for_oid(NameOID.COMMON_NAME)[0].value)
+    except (ValueError, IndexError) as exc:
+        raise ValueError(f"{cert_path} is not a PEM certificate with a common name") from exc
 
 
 def describe(cert_path: str | Path) -> str:

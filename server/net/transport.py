@@ -168,6 +168,7 @@ class Node:
         self._session: zenoh.Session | None = None
         self._entities: list[Any] = []
         self._publishers: dict[str, zenoh.Publisher] = {}
+        self.startup: Any = None       # what its process waits for (server.app.process)
         alive_key(pair, role)          # validate the role early
 
     def __enter__(self) -> Node:
@@ -259,6 +260,18 @@ class Node:
         queue = CommandQueue(maxsize, clock)
         self.subscribe(key, "cmd", queue.put, **kw)
         return queue
+
+    def router_knows_me(self, timeout_s: float = 1.0) -> bool:
+        """Whether the router holds this node's liveliness token: a client's way to learn that
+        the router's access control admitted it (a refused client's token and queries are
+        dropped without a word). A second, short session with the same config asks the router
+        for the token: this node's own session would answer from what it knows locally."""
+        probe = zenoh.open(self._config)
+        try:
+            replies = probe.liveliness().get(alive_key(self.pair, self.role), timeout=timeout_s)
+            return any(r.ok is not None for r in replies)
+        finally:
+            probe.close()
 
     def liveliness(self, on_change: Callable[[str, bool], None] | None = None) -> Liveliness:
         """Watch ``tandem/<pair>/alive/*``; tokens already present are reported at once."""
