@@ -359,7 +359,7 @@ def _at_goal(cfg: PairConfig, goal: GoalCommand, p: PlannerParams) -> bool:
 
 
 def _wanted(command: Command, cfg: PairConfig, p: PlannerParams) -> Pose | None:
-    """Desired (dx, dy, dθ) per step in the pair frame before the side rule; None: stop."""
+    """Desired (dx, dy, dθ) per step in the pair frame, before the limits; None: stop."""
     if isinstance(command, StopCommand):
         return None
     if isinstance(command, GoalCommand):
@@ -425,11 +425,6 @@ def lateral_budget_m(turn_rad: float, p: PlannerParams) -> float:
     return max(0.0, min(p.max_lateral_m, 0.5 * (far - near)))
 
 
-def _advance(wanted: Pose, side: int, p: PlannerParams) -> Pose:
-    """Per-step advance clipped to the planner's limits (:func:`limit_advance`)."""
-    return limit_advance(wanted, p)
-
-
 # --- planning ---------------------------------------------------------------------------------
 def initial_plan(params: PlannerParams, pose: Pose, t_s: float = 0.0) -> LocalPlan:
     """The pair standing with its object at ``pose`` (feet side by side)."""
@@ -485,7 +480,7 @@ def replan(plan: LocalPlan, t_s: float, command: Command, params: PlannerParams,
             break
         side = -cfg.side if not cfg.standing else (-1 if wanted[1] < 0 else 1)
         closing = wanted is None
-        adv = (0.0, 0.0, 0.0) if closing else _advance(wanted, side, params)
+        adv = (0.0, 0.0, 0.0) if closing else limit_advance(wanted, params)
         if not closing:
             period = params.gait.step_period_s
             planned = (adv[0] / period, adv[1] / period, adv[2] / period)
