@@ -20,6 +20,7 @@ import numpy as np
 
 from controller import planner as lp
 from controller.obstacles import Pose, relative_pose, wrap_angle
+from robots.physics.plant import ZMP_EDGE_M   # "inside": this far inside the polygon
 from server.pair.controller import PairController, Setup
 from server.runs.pair_run import LoopRun, drive_pair, safety_metrics, scenario_setup
 from server.runs.plants import Plant, make_plant
@@ -30,7 +31,6 @@ BUDGET_SLACK_S = 5.0     # time budget beyond the planner's own time (s), at lea
 BUDGET_SLACK_RATIO = 0.25   # … or this fraction of it
 MAX_PLAN_S = 300.0       # the longest goal run (s)
 PATH_EVERY_TICKS = 3     # the object's path is recorded every few ticks (plot)
-ZMP_EDGE_M = 0.001       # "inside": at least this far inside the support polygon (physics')
 
 
 @dataclass(frozen=True)
@@ -255,7 +255,7 @@ class _Trace:
                 "footsteps_true": [self.landed[k] for k in sorted(self.landed)]}
 
 
-def _run_metrics(p: Plant, run: LoopRun, trace: _Trace, plant: str) -> dict:
+def _run_metrics(p: Plant, run: LoopRun, trace: _Trace) -> dict:
     """The safety figures of a run: the plant's (:func:`safety_metrics`) and, where the plant
     keeps none, the trace's; ``fell`` is the physics' fall or the kinematic monitors'
     ``would_have_fallen``; ``arm_limit_ticks`` is None where the plant has no arm monitor."""
@@ -335,7 +335,7 @@ def run_goal(goal: Goal, plant: "str | Plant" = "sim", setup: Setup | None = Non
     run = drive_pair(p, ctrl, k_total, schedule, observe, progress)
     truth = p.truth()
     pose = object_pose(p, truth)
-    m = _run_metrics(p, run, trace, name)
+    m = _run_metrics(p, run, trace)
     reached_s = state["reached_s"] if run.error is None else None
     feet = true_feet(p, truth) if reached_s is not None else None      # standing at the goal
     feet_err = feet_error(ctrl.plan.start.feet, feet) if feet is not None else (None, None)
@@ -516,7 +516,7 @@ def run_walk(walk: Walk, plant: "str | Plant" = "sim", setup: Setup | None = Non
         return stop_on_fall and trace.fell
 
     run = drive_pair(p, ctrl, k_total, schedule, observe, progress)
-    m = _run_metrics(p, run, trace, name)
+    m = _run_metrics(p, run, trace)
     t_from = STAND_S + walk.skip_s
     velocity = said.get("velocity")
     path = np.array(trace.path).reshape(-1, 4)
