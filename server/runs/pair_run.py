@@ -112,6 +112,7 @@ class LoopRun:
         fsm_transitions: how many ticks changed it.
         rel_pose_err_max_m: max error of the arm-kinematics relative pose (m).
         last_out: the last successful tick's output (None before one).
+        tick_wall_s: wall time of each :meth:`PairController.tick` (s, ``clock``).
         wall_s: wall time of the loop (s, ``clock``).
         ended_by: ``"duration"``, ``"observe"`` (``observe`` returned True),
             ``"controller"`` (a tick failed) or ``"robot"`` (a robot side stopped).
@@ -126,18 +127,38 @@ class LoopRun:
     fsm_transitions: int
     rel_pose_err_max_m: float
     last_out: object
+    tick_wall_s: np.ndarray
     wall_s: float
     ended_by: str
     error: str | None
+
+
+def arm_pair(p: Plant, step: bool = True) -> int:
+    """Arm both robot sides with a 'hold' command, as the server does.
+
+    Args:
+        p: the plant.
+        step: then run one plant period (the robot sides take the command).
+
+    Returns:
+        The last command sequence number used.
+    """
+    for r in (1, 2):
+        p.command(r, make_command(r, r, "hold", validity_s=OFFLINE_VALIDITY_S))
+    if step:
+        p.step()
+    return 2
 
 
 def drive_pair(p: Plant, ctrl: PairController, k_total: int, schedule: Schedule,
                observe: Callable[[Plant, dict], bool] | None = None,
                progress: Callable[[int, int], None] | None = None,
                clock: Callable[[], float] | None = None,
-               slip: tuple[int, int, float] | None = None) -> LoopRun:
-    """The server's pair loop over ``p``: arm both robot sides, then ``k_total`` ticks of
-    schedule → :meth:`PairController.tick` → commands → ``p.step()``.
+               slip: tuple[int, int, float] | None = None,
+               on_output: Callable[[int, object], None] | None = None,
+               armed_seq: int | None = None) -> LoopRun:
+    """The server's pair loop over ``p``: arm both robot sides (:func:`arm_pair`), then
+    ``k_total`` ticks of schedule → :meth:`PairController.tick` → commands → ``p.step()``.
 
     Args:
         p: the plant (wire states in, wire commands out).
@@ -149,6 +170,8 @@ def drive_pair(p: Plant, ctrl: PairController, k_total: int, schedule: Schedule,
         progress: ``progress(done, total)`` every 30 ticks.
         clock: the wall clock of ``wall_s`` (default ``time.perf_counter``).
         slip: ``(k, robot, dx_m)``: robot 1|2 slips ``dx_m`` along x before tick k.
+        on_output: ``on_output(k, out)`` after each successful tick k (its ``TickOutput``).
+        armed_seq: the plant is armed already (:func:`arm_pair` returned this); None: arm it.
 
     Returns:
         The traces and how the run ended (:class:`LoopRun`); a controller error or a robot
@@ -156,8 +179,8 @@ def drive_pair(p: Plant, ctrl: PairController, k_total: int, schedule: Schedule,
     """
     period = p.period_s
     k_slip, slip_robot, slip_m = slip if slip is not None else (-1, 0, 0.0)
-    seq = 0
     rows = []
+    tick_s = []
     transitions = 0
     last_fsm = int(SyncState.NOMINAL)
     rel_err_max = 0.0
@@ -165,10 +188,7 @@ def drive_pair(p: Plant, ctrl: PairController, k_total: int, schedule: Schedule,
     ended_by, error = "duration", None
     clock = clock or time.perf_counter
     wall0 = clock()
-    for r in (1, 2):                               # arm the robot sides, as the server does
-        seq += 1
-        p.command(r, make_command(r, seq, "hold", validity_s=OFFLINE_VALIDITY_S))
-    p.step()
+    seq = arm_pair(p) if armed_seq is None else armed_seq
     states = p.states()
     for k in range(k_total):
         t = k * period
@@ -178,11 +198,15 @@ def drive_pair(p: Plant, ctrl: PairController, k_total: int, schedule: Schedule,
         command = schedule(t, ctrl)
         if command is not None:
             ctrl.set_command(command)
+        t0 = clock()
         out = ctrl.tick(t, period, states)
+        tick_s.append(clock() - t0)
         if not out.ok:
             ended_by, error = "controller", f"controller error at t = {t:.3f} s: {out.error}"
             break
         last_out = out
+        if on_output is not None:
+            on_output(k, out)
         for r in (1, 2):
             seq += 1
             p.command(r, make_command(r, seq, "com", out.robots[r - 1],
@@ -209,7 +233,7 @@ def drive_pair(p: Plant, ctrl: PairController, k_total: int, schedule: Schedule,
     wall = clock() - wall0
     arr = np.array(rows, dtype=float).reshape(-1, 5)
     return LoopRun(arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3], arr[:, 4].astype(int),
-                   transitions, rel_err_max, last_out, wall, ended_by, error)
+                   transitions, rel_err_max, last_out, np.array(tick_s), wall, ended_by, error)
 
 
 def safety_metrics(p: Plant, run: LoopRun) -> dict[str, object]:
@@ -402,49 +426,39 @@ def run_paper_scenario(spec: scenarios.ScenarioSpec, plant: str = "model",
     back = np.array([[0.0, 0.0], [shift, 0.0]])      # simulator frame → the paper's
     fallbacks = 0
     offset = {ax: np.zeros(2) for ax in AXES}
-    last_out = None
 
-    def record(k: int) -> None:
-        truth = p.truth()
+    def record(k: int, truth: dict) -> None:
         com[k] = truth["com_m"] - back
         zmp[k] = truth["zmp_m"] - back
         rel_err[k] = truth["rel_pose_err_m"]
         for a, ax in enumerate(AXES):
             zref[k, :, a] = track.zmp_ref_m[k, :, a] + offset[ax] - back[:, a]
 
-    seq = 0
-    for r in (1, 2):
-        seq += 1
-        p.command(r, make_command(r, seq, "hold", validity_s=OFFLINE_VALIDITY_S))
-    if plant == "sim":
-        p.step()
-    record(0)
-    wall0 = clock() if clock else 0.0
-    for k in range(k_total - 1):
-        t = k * period
-        if k == k_slip:
-            p.slip(2, spec.slip_m)
-        t0 = clock() if clock else 0.0
-        out = ctrl.tick(t, period, p.states())
-        if clock:
-            solve_s[k] = clock() - t0
-        if not out.ok:
-            raise RuntimeError(f"controller error at t = {t:.3f} s: {out.error}")
-        last_out = out
+    def on_output(k: int, out) -> None:
+        nonlocal fallbacks, offset, ticked
         fallbacks += int(out.result.fallback)
         iterations[k] = out.result.iterations
         offset = out.result.zmp_ref_offset_m
-        for r in (1, 2):
-            seq += 1
-            p.command(r, make_command(r, seq, "com", out.robots[r - 1],
-                                      validity_s=OFFLINE_VALIDITY_S))
-        p.step()
-        record(k + 1)
+        ticked = k + 1
+
+    def observe(pl: Plant, truth: dict) -> bool:
+        record(ticked, truth)
         if on_tick is not None and plant == "sim":
-            on_tick(k + 1, p.clock.snapshot)
-        if progress and (k % 30 == 0 or k == k_total - 2):
-            progress(k + 1, k_total - 1)
-    wall = (clock() - wall0) if clock else float("nan")
+            on_tick(ticked, p.clock.snapshot)
+        return False
+
+    ticked = 0
+    seq = arm_pair(p, step=plant == "sim")     # the model plant is exact from its start state
+    record(0, p.truth())
+    slip = (k_slip, 2, spec.slip_m) if spec.slip_m else None
+    run = drive_pair(p, ctrl, k_total - 1, lambda t_s, c: None, observe, progress,
+                     clock, slip, on_output, seq)
+    if run.error is not None:
+        raise RuntimeError(run.error)
+    last_out = run.last_out
+    if clock:
+        solve_s[:len(run.tick_wall_s)] = run.tick_wall_s
+    wall = run.wall_s if clock else float("nan")
     t_arr = np.arange(k_total) * period
     rel = com[:, 1, 0] - com[:, 0, 0] - spec.pair.distance_m
     res = scenarios.ScenarioResult(spec, t_arr, com, zmp, zref, planned.zmp_ref_m - back[None],
