@@ -1,8 +1,8 @@
 """Scenarios through the server's own pair loop, in-process and faster than real time: the
 recovery scenarios (:func:`run_pair_scenario`) and the §8.1 walks (:func:`run_paper_scenario`).
 
-One loop (:func:`drive_pair`, with a pluggable command schedule; the goal suite of
-``server.runs.goal_suite`` runs it too): the :class:`~server.pair.controller.PairController`
+One loop (:func:`drive_pair`, with a pluggable command schedule; the recovery scenarios, the
+§8.1 runs and the goal suite of ``server.runs.goal_suite`` all run it): the :class:`~server.pair.controller.PairController`
 tick that `tandem serve` runs, over a small plant interface (:class:`Plant`): wire
 :class:`~robots.wire.schemas.RobotState` in, wire :class:`~robots.wire.schemas.RobotCommand`
 out, as over Zenoh. Plants:
