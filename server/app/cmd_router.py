@@ -2,8 +2,11 @@
 
 Plain: ``tandem router [--listen tcp/127.0.0.1:7447]``, the others connect with ``--connect``.
 Secured: ``tandem router --secure DIR --pair P [--pair Q …] --listen tls/HOST:7447``: mutual TLS
-with DIR's router certificate, client certificates required, and the access control of
-:mod:`server.net.acl` for the listed pairs (default deny).
+with DIR's router certificate, client certificates required (those DIR issued and did not
+revoke: :func:`server.net.keys.router_trust`), and the access control of
+:mod:`server.net.acl` for the listed pairs (default deny). SIGHUP reloads DIR: the router
+closes its session (every link drops; clients reconnect within about a second, a revoked one
+is refused) and opens it again.
 """
 
 from __future__ import annotations
@@ -11,6 +14,8 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import signal
+import threading
 import time
 
 from server.net import transport
@@ -60,6 +65,9 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(access, indent=1))
         return 0
     stop = start_process(args.log_level, "tandem.router")
+    log = logging.getLogger("tandem.router")
+    reload = threading.Event()
+    signal.signal(signal.SIGHUP, lambda *_: reload.set())
     import zenoh
     session = zenoh.open(cfg)
     try:
@@ -70,7 +78,33 @@ def run(args: argparse.Namespace) -> int:
         while not stop.wait(0.2):
             if end is not None and time.monotonic() >= end:
                 break
+            if reload.is_set():
+                reload.clear()
+                session = _reload(args, session, log)
     finally:
         session.close()
-        logging.getLogger("tandem.router").info("router closed")
+        log.info("router closed")
     return 0
+
+
+def _reload(args: argparse.Namespace, session, log: logging.Logger):
+    """Close ``session`` and open it again from DIR as it is now (SIGHUP); on a bad DIR keep
+    the old session's config (it is reopened) and say why."""
+    import zenoh
+    try:
+        cfg = router_config(args)[0]
+    except ValueError as exc:
+        log.error("reload refused, keeping the running configuration: %s", exc)
+        return session
+    session.close()
+    for attempt in range(50):                 # the listening port is freed asynchronously
+        try:
+            session = zenoh.open(cfg)
+            break
+        except zenoh.ZError:
+            if attempt == 49:
+                raise
+            time.sleep(0.1)
+    print(f"tandem router: reloaded {args.secure or 'the plain configuration'} "
+          f"({session.zid()})", flush=True)
+    return session

@@ -21,9 +21,10 @@ if TYPE_CHECKING:
 _ALERTS = {
     "CERTIFICATE_REVOKED": "the router refused our certificate: it is revoked",
     "CERTIFICATE_EXPIRED": "the router refused our certificate: it has expired",
-    "UNKNOWN_CA": "the router does not trust our certificate (signed by another CA)",
+    # a revoked certificate's issuer is no longer among the router's roots (server.net.keys)
+    "UNKNOWN_CA": "the router does not trust our certificate (revoked, or another CA's)",
     # rustls's answer to a certificate whose issuer has our CA's name but not its key
-    "DECRYPT_ERROR": "the router does not trust our certificate (signed by another CA)",
+    "DECRYPT_ERROR": "the router does not trust our certificate (another CA's)",
     "CERTIFICATE_REQUIRED": "the router requires a client certificate",
     "BAD_CERTIFICATE": "the router refused our certificate",
     "UNSUPPORTED_CERTIFICATE": "the router refused our certificate (unsupported)",
@@ -84,6 +85,8 @@ def _tls(sock: socket.socket, host: str, endpoint: str, identity: Identity,
         reason = str(exc.reason or exc)
         for alert, why in _ALERTS.items():
             if alert in reason:
+                if alert == "UNKNOWN_CA" and _revoked_here(identity):
+                    why = "the router refused our certificate: it is revoked"
                 return f"TLS handshake refused: {why}"
         if "WRONG_VERSION_NUMBER" in reason or "RECORD_LAYER" in reason:
             return f"TLS handshake refused: {endpoint} does not speak TLS (a plain router?)"
@@ -94,3 +97,12 @@ def _tls(sock: socket.socket, host: str, endpoint: str, identity: Identity,
         return (f"TLS handshake with {endpoint} timed out (a plain `tandem router`, without "
                 "--secure?)")
     return ""
+
+
+def _revoked_here(identity: Identity) -> bool:
+    """Whether the keys directory ``identity`` came from lists its certificate as revoked."""
+    from server.net import keys
+    try:
+        return keys.serial_of(identity.cert) in keys.revoked(identity.cert.parent.parent)
+    except (OSError, ValueError):
+        return False
