@@ -123,6 +123,11 @@ def test_the_command_writes_the_json_and_check_fails_on_a_missed_target(tmp_path
         assert key in r, key
     assert (tmp_path / "g.png").stat().st_size > 10_000
     assert main(argv + ["--check"]) == (0 if rep["summary"]["all_met"] else 1)
+    # the figure again from the JSON, beside itself as the other plant: no run
+    both = tmp_path / "both.png"
+    assert main(["scenario", "goals", "--from", str(out), "--compare", str(out),
+                 "--plot", str(both)]) == 0
+    assert both.stat().st_size > (tmp_path / "g.png").stat().st_size
     # out of time: not reached, a missed target, and --check says so
     short = ["scenario", "goals", "--plant", "model", "--goals", "side-left-0.3", "--set",
              "budget_s=1.5", "--no-progress", "--json", str(out)]

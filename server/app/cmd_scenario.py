@@ -50,6 +50,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--compare", type=Path, metavar="JSON",
                    help="goals: with --plot, another plant's goals JSON drawn beside this run")
+    p.add_argument("--from", dest="from_json", type=Path, metavar="JSON",
+                   help="goals: report (table, --check, --plot) a goals JSON written before "
+                        "instead of running")
     p.set_defaults(func=run_scenario)
 
 
@@ -57,8 +60,9 @@ def run_scenario(args: argparse.Namespace) -> int:
     from server.runs.pair_run import PAIR_SCENARIOS
     if args.name in SUITES:
         return run_goals(args) if args.name == "goals" else run_walk(args)
-    if args.goals or args.check or args.compare:
-        raise ValueError("--goals, --check and --compare are for the goals and walk runs")
+    if args.goals or args.check or args.compare or args.from_json:
+        raise ValueError("--goals, --check, --compare and --from are for the goals and walk "
+                         "runs")
     if args.name in PAIR_SCENARIOS:
         return run_pair(args)
     if args.plant == "mujoco":
@@ -149,6 +153,14 @@ def _tick_bar(bar: tqdm) -> "Callable[[int, int], None]":
 def run_goals(args: argparse.Namespace) -> int:
     """``tandem scenario goals``: the goal suite through the server's pair loop."""
     from server.runs import goal_report, goal_suite
+    if args.from_json:
+        report = json.loads(args.from_json.read_text())
+        if "goals" not in report:
+            raise ValueError(f"{args.from_json} is not a goals report (no 'goals' key)")
+        print(goal_report.goal_table(report["goals"]))
+        print(goal_report.summary_text(report["summary"]))
+        again = argparse.Namespace(**{**vars(args), "json": None})     # it is written
+        return _write(again, report, goal_report.figure_runs(report, args.compare), "goals")
     goals = goal_suite.with_sets(goal_suite.select_goals(args.goals), parse_sets(args.set))
     results = []
     outer = tqdm(goals, desc=f"goals ({args.plant})", unit="goal", disable=args.no_progress)
