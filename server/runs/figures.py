@@ -171,8 +171,10 @@ def plot_goal_suite(report: dict, path: Path, compare: dict | None = None) -> No
                 continue
             _draw_goal_path(a_path, run)
             _draw_margins(a_margin, run, 0.005 if r["plant"] == "sim" else None)
-    fig.suptitle(" | ".join(f"{r['plant']}: {r['date_utc']}" for r in reports), fontsize=9)
-    fig.tight_layout(rect=(0.0, 0.0, 1.0, 1.0 - 0.35 / fig.get_figheight()))
+    top_in = 0.45 / fig.get_figheight()            # the suptitle's strip, in figure heights
+    fig.suptitle(" | ".join(f"{r['plant']}: {r['date_utc']}" for r in reports), fontsize=9,
+                 y=1.0 - 0.4 * top_in, va="top")
+    fig.tight_layout(rect=(0.0, 0.0, 1.0, 1.0 - top_in))
     fig.savefig(path, dpi=80)
     plt.close(fig)
 
