@@ -103,7 +103,7 @@ def test_docs_commands_name_real_subcommands_and_flags():
         lines += re.findall(r"`([^`\n]*tandem [^`\n]*)`", re.sub(r"```.*?```", "", text, flags=re.S))
         for line in lines:
             m = re.search(r"(?:^|\s|/)tandem\s+(.*)", line.split(" # ")[0])
-            if not m:
+            if not m or re.match(r"[\w-]+:", m.group(1)):      # none, or a program's output line
                 continue
             words, p, path = m.group(1).split(), parser, []
             while words and words[0] in _subparsers(p):
