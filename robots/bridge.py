@@ -123,6 +123,7 @@ class Bridge:
         self._weight_n = self._robot_mass_kg * GRAVITY_M_S2   # the fall detector's FSR unit
         self.fall = fall_detector.FallState()
         self._reconnect_at = 0.0
+        self._world_epoch = 0                # SensorFrame.world_epoch last seen
         self._stop_event = threading.Event()
         self._thread: threading.Thread | None = None
         if not self.caps.own_motion:
@@ -386,6 +387,11 @@ class Bridge:
             if was_connected:                # a reconnect: keep holding, stay safe
                 self.stop_ramp = StopRamp(now, frame.joint_stiffness.copy())
             sm.to(Safety.SAFE if was_connected else Safety.IDLE, "sensors")
+        if frame.world_epoch != self._world_epoch:
+            self._world_epoch = frame.world_epoch
+            if not first:            # the world was reset: hold the posture it restarts in
+                self._out_q = self._out_k = None
+                self.safe_stop("simulation reset")
         self._watch_fall(now, frame)
         self._handle_estop()
         self._process_commands(now)

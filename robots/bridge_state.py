@@ -51,4 +51,4 @@ def robot_state(frame: SensorFrame, *, robot: int, seq: int, backend: str, safet
         else -float(hand[2]),
         hand_force_n=hand_xy, battery=frame.battery, last_cmd_seq=last_cmd_seq,
         cmd_rejected=cmd_rejected, cmd_overflow=cmd_overflow, stop_reason=stop_reason[:256],
-        fallen=fallen)
+        fallen=fallen, world_epoch=frame.world_epoch)

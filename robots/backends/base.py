@@ -46,6 +46,8 @@ class SensorFrame:
     walking: bool = False
     hand_force_n: np.ndarray | None = None  # (3,) the object's force on the hands, own torso
     #                                         frame (x forward, z up), if the backend measures it
+    world_epoch: int = 0                   # how often the robot's world was reset (a simulator's
+    #                                         Reset simulation; 0 on a real robot)
 
 
 def cop_from_fsr(fsr_n: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None, float, float]:

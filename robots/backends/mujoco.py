@@ -62,9 +62,13 @@ class MujocoBackend(ClockedBackend):
 
     def read(self, timeout_s: float) -> SensorFrame:
         snap = self._next_snapshot(timeout_s)
-        return robot_frame(snap, self.i, self._stiffness, time.monotonic())
+        frame = robot_frame(snap, self.i, self._stiffness, time.monotonic())
+        frame.world_epoch = self._epoch
+        return frame
 
     def _write(self, positions: list[float], stiffness: list[float]) -> None:
+        if self._stale():
+            return                   # targets for the world before a reset: never applied
         with self.clock.lock:
             self.clock.sim.set_targets(self.i, np.asarray(positions), np.asarray(stiffness),
                                        self._now())

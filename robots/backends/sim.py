@@ -46,6 +46,7 @@ class SimClock:
         self._thread = threading.Thread(target=self._run, name="sim-clock", daemon=True)
         self.overruns = 0
         self.step_s_max = 0.0
+        self.epoch = 0          # resets of the pair (Reset simulation), under the lock
 
     def start(self) -> None:
         self._thread.start()
@@ -83,10 +84,23 @@ class SimClock:
             self.cond.notify_all()
 
     def wait_tick(self, after: int, timeout_s: float) -> SimSnapshot:
+        return self.wait_tick_epoch(after, timeout_s)[0]
+
+    def wait_tick_epoch(self, after: int, timeout_s: float) -> tuple[SimSnapshot, int]:
+        """The first snapshot after tick ``after`` and the reset epoch it belongs to (taken
+        together, so a snapshot from before a reset never carries the new epoch)."""
         with self.cond:
             self.cond.wait_for(lambda: self.snapshot.tick > after or self._stop.is_set(),
                                timeout=timeout_s)
-            return self.snapshot
+            return self.snapshot, self.epoch
+
+    def publish_reset(self) -> None:
+        """After the pair was reset in place (under :attr:`lock`): count the reset and wake the
+        readers with the reset pair's snapshot as the next tick."""
+        self.epoch += 1
+        self.sim.tick += 1
+        self.snapshot = self.sim.state()
+        self.cond.notify_all()
 
     def apply(self, robot: int, cmd: BodyCommand) -> None:
         with self.lock:
@@ -128,6 +142,7 @@ class ClockedBackend(Backend):
         self.i = robot - 1
         self.rate_hz = 1.0 / clock.period_s
         self._tick = -1
+        self._epoch = clock.epoch
         self.is_open = False
 
     def open(self) -> None:
@@ -140,11 +155,16 @@ class ClockedBackend(Backend):
         """The clock's snapshot after the last one read (BackendError if none comes)."""
         if not self.is_open:
             raise BackendError(f"{self.name} backend closed")
-        snap = self.clock.wait_tick(self._tick, timeout_s)
+        snap, epoch = self.clock.wait_tick_epoch(self._tick, timeout_s)
         if snap.tick <= self._tick:
             raise BackendError(f"{self.name} stalled")
-        self._tick = snap.tick
+        self._tick, self._epoch = snap.tick, epoch
         return snap
+
+    def _stale(self) -> bool:
+        """Whether the pair was reset since the last read: a command made for the world
+        before the reset is dropped (the robot side has not seen the reset yet)."""
+        return self.clock.epoch != self._epoch
 
 
 class SimBackend(ClockedBackend):
@@ -186,13 +206,15 @@ class SimBackend(ClockedBackend):
             com_vel_m_s=np.asarray(r.com_vel_m_s, dtype=float),
             torso_xyz_m=torso[:3, 3].copy(),
             torso_rpy_rad=np.array([0.0, 0.0, yaw]),
-            walking=bool(np.linalg.norm(r.com_vel_m_s) > 1e-3))
+            walking=bool(np.linalg.norm(r.com_vel_m_s) > 1e-3), world_epoch=self._epoch)
 
     def _write(self, positions: list[float], stiffness: list[float]) -> None:
         self.last_written = (positions, stiffness)   # the simulated joints follow its own IK
 
     def stop_walk(self) -> None:
         """Stop in place: cancel the steps not yet lifted and hold the CoM where it is."""
+        if self._stale():
+            return
         with self.clock.lock:
             r = self.clock.snapshot.robots[self.i]
             self.clock.sim.apply_command(self.i, BodyCommand(
@@ -200,10 +222,14 @@ class SimBackend(ClockedBackend):
                 com_acc_m_s2=np.zeros(2), footsteps=()))
 
     def footsteps(self, steps: Sequence[object]) -> None:
+        if self._stale():
+            return
         with self.clock.lock:
             out = absolute_footsteps(steps, self.i, self.clock.sim.t_s)
             self.clock.sim.apply_command(self.i, BodyCommand(footsteps=tuple(out)))
 
     def set_com_ref(self, pos_m: Sequence[float], vel_m_s: Sequence[float]) -> None:
+        if self._stale():
+            return
         self.clock.apply(self.i, BodyCommand(com_pos_m=np.asarray(pos_m, dtype=float),
                                             com_vel_m_s=np.asarray(vel_m_s, dtype=float)))

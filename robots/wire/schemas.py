@@ -115,6 +115,9 @@ class RobotState(_Msg, **_OPTS):
     hand_force_z_n: Force | None = None
     walking: bool = False
     estop: bool = False                                # e-stop latched on this robot side
+    # how often this robot's world was reset (the simulator's Reset simulation; 0 on a NAO):
+    # a change tells the server the pair restarted at its start pose
+    world_epoch: Count = 0
     battery: Unit = 1.0
     last_cmd_seq: int = -1
     cmd_rejected: Count = 0

@@ -95,6 +95,7 @@ class SimNode:
             else:
                 self.sim.__dict__.update(fresh.__dict__)
             _continue_clock(self.sim, t_s, tick)
+            self.clock.publish_reset()  # the robot sides stop, the server restarts the pair
         log.info("simulation reset in %.0f ms (clock at tick %d)",
                  (time.perf_counter() - t0) * 1e3, tick)
 

@@ -82,6 +82,7 @@ class ServerLoop:
         self.state = ServerState.STARTING
         self.message = "waiting for both robots"
         self._notice: tuple[str, bool, float] = ("", False, -math.inf)   # text, warning, s
+        self._epochs: tuple[int | None, int | None] = (None, None)   # RobotState.world_epoch
         self.seq = 0
         self.t0 = time.monotonic()
         self.ctrl = PairController(self.setup, 0.0)
@@ -229,6 +230,26 @@ class ServerLoop:
         self._send_all("hold")
         self.state, self.message = ServerState.RESUMING, f"resumed by {who}"
 
+    def _watch_world(self, views, t_s: float) -> None:
+        """Restart the pair when a robot's world was reset (the simulator's Reset simulation,
+        ``RobotState.world_epoch``): planner pose, MPC state, FSM, arms, frame observer and
+        mass filter back to the start pose together, standing; the robot sides stop on the
+        reset and are re-armed (RESUMING), except under a latched e-stop."""
+        epochs = tuple(None if v.state is None else v.state.world_epoch for v in views)
+        reset = any(e is not None and p is not None and e != p
+                    for e, p in zip(epochs, self._epochs))
+        self._epochs = tuple(p if e is None else e for e, p in zip(epochs, self._epochs))
+        if not reset:
+            return
+        self.ctrl.reset(t_s)
+        self.ctrl.set_command(lp.StopCommand())
+        self.goal = None
+        self.last_command = "simulation reset"
+        log.info("a robot's world was reset: the pair restarts at its start pose")
+        if self.state in (ServerState.RUNNING, ServerState.RESUMING, ServerState.HALTED):
+            self.state = ServerState.RESUMING
+            self.message = "simulation reset: the pair restarts standing at its start pose"
+
     def _views(self):
         now = time.monotonic()
         return [self.links.view(r, now) for r in (1, 2)]
@@ -252,6 +273,7 @@ class ServerLoop:
         self._handle_operator(t_s)
         self._maybe_swap()
         views = self._views()
+        self._watch_world(views, t_s)
         problems = [v.problem() for v in views if v.problem()]
         states = tuple(v.state for v in views)
         if self.state is ServerState.STARTING and not problems:
@@ -259,8 +281,10 @@ class ServerLoop:
             self._send_all("hold")
             self.state, self.message = ServerState.RESUMING, "both robots present"
         elif self.state is ServerState.RESUMING:
+            newest = max(e for e in self._epochs if e is not None) if any(
+                e is not None for e in self._epochs) else 0
             if all(v.state is not None and v.fresh and v.state.safety in ("IDLE", "WALKING")
-                   for v in views):
+                   and v.state.world_epoch == newest for v in views):   # both after a reset
                 self.state, self.message = ServerState.RUNNING, "running"
             elif not any(v.fresh for v in views):
                 self._halt(ServerState.HALTED, problems[0] if problems else "robots silent")
