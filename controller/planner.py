@@ -416,7 +416,14 @@ def _limit_advance(wanted: Pose, p: PlannerParams) -> Pose:
 def lateral_budget_m(turn_rad: float, p: PlannerParams) -> float:
     """How far (m) a robot's torso may move sideways per step while its feet turn by
     ``turn_rad`` per step: ``max_lateral_m``, and half the feet's lateral range at that relative
-    yaw (each foot covers the range every other step, so the feet keep up with the torso)."""
+    yaw (each foot covers the range every other step, so the feet keep up with the torso).
+
+    Args:
+        turn_rad: the soles' relative yaw per step (rad; its size counts).
+        p: the planner's limits (the feet's range, the clearance).
+    Returns:
+        The budget (m, ≥ 0).
+    """
     turn = math.ceil(abs(turn_rad) * 1e4) / 1e4      # on a 0.1 mrad grid, rounded up: cached
     near = max(p.min_foot_separation_m,
                *(min_separation_m(0.0, s * turn, side, p.foot_clearance_m)
