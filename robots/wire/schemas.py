@@ -267,6 +267,10 @@ class Diag(_Msg, **_OPTS):
                       msgspec.Meta(max_length=MAX_PARAMS)] = {}
     goal_pose: tuple[Meters, Meters, Angle] | None = None
     goal_velocity: tuple[Speed, Speed, Speed] | None = None
+    # the velocity the planner plans (vx m/s, vy m/s, wz rad/s, pair frame) and whether the
+    # command asked for more than its step limits allow (then it was scaled down)
+    planned_velocity: tuple[Speed, Speed, Speed] | None = None
+    command_clipped: bool = False
     walking: bool = False
     last_operator: Text = ""
     last_command: Text = ""

@@ -24,13 +24,14 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
+from controller import planner as lp
 from robots.wire import schemas, topics
 from server.net import transport
 from server.pair import tuning
 
 log = logging.getLogger("tandem.console")
 
-MAX_SPEED_M_S = 0.2
+MAX_SPEED_M_S = 0.2          # sanity bounds of a velocity command (the planner clips below)
 MAX_TURN_RAD_S = 1.0
 MAX_NAME_CHARS = 32
 
@@ -188,6 +189,20 @@ class Commander:
                              lambda **kw: schemas.SimControl(action=action, robot=robot,
                                                              value=value, **kw),
                              f"sim {action} robot {robot} value {value:g}")
+
+
+def planner_speed_limits(params: lp.PlannerParams) -> tuple[float, float, float]:
+    """The fastest velocity the planner plans, each axis alone (vx m/s, vy m/s, wz rad/s): what
+    it reports planning (``LocalPlan.planned_velocity``) for a command beyond its step limits;
+    faster commands are clipped to it (``Diag.command_clipped``), combined ones scaled."""
+    out = []
+    for axis, far in enumerate((MAX_SPEED_M_S, MAX_SPEED_M_S, MAX_TURN_RAD_S)):
+        v = [0.0, 0.0, 0.0]
+        v[axis] = far
+        plan = lp.replan(lp.initial_plan(params, (0.0, 0.0, 0.0)), 0.0,
+                         lp.VelocityCommand(*v), params)
+        out.append(abs(float(plan.planned_velocity[axis])))
+    return out[0], out[1], out[2]
 
 
 def validate_values(values: Mapping[str, float]) -> str:

@@ -19,7 +19,7 @@ import viser
 
 from server.console.banner import Condition, banner_markdown
 from server.console.camera import CameraFollow
-from server.console.commands import MAX_SPEED_M_S, MAX_TURN_RAD_S, Commander, Sent
+from server.console.commands import Commander, Sent, planner_speed_limits
 from server.console.feed import Snapshot
 from server.console.goal import FRAMES, GoalDraft, pair_pose, typed_goal
 from server.console.scene import set_if_changed
@@ -104,8 +104,15 @@ class ClientPanel:
 
     def _teleop(self, gui: Any) -> None:
         with gui.add_folder("Teleoperation", order=3.0):
-            self.speed = gui.add_slider("Speed [m/s]", 0.01, MAX_SPEED_M_S, 0.01, 0.05)
-            self.turn = gui.add_slider("Turn rate [rad/s]", 0.05, MAX_TURN_RAD_S, 0.05, 0.3)
+            # what the planner plans at most (forward; sideways and turning as it says)
+            vx, vy, wz = planner_speed_limits(self.goal.params)
+            self.speed = gui.add_slider("Speed [m/s]", 0.005, round(vx, 3), 0.005,
+                                        min(0.05, round(vx, 3)))
+            self.turn = gui.add_slider("Turn rate [rad/s]", 0.005, round(wz, 3), 0.005,
+                                       round(wz, 3))
+            gui.add_markdown(f"The planner plans at most {vx:.3f} m/s forward or back, "
+                             f"{vy:.3f} m/s sideways and {wz:.3f} rad/s turning (each alone).")
+            self.planned_md = gui.add_markdown("")
             for label, (mult, key) in TELEOP.items():
                 self._motion_button(gui, label, hint=f"key: {key}").on_click(
                     lambda ev, m=mult: self._velocity(ev.client_id, m))
@@ -196,6 +203,7 @@ class ClientPanel:
         set_if_changed(self.estop, "color", "dark" if cond.latched else "red")
         if before is None or before.stopped != cond.stopped:
             self._enable_stopped()
+        set_if_changed(self.planned_md, "content", planned_markdown(diag))
         self.tuning.server_state = cond.state
         if snap.diag is not None:
             status = snap.status.msg.message if snap.status is not None else ""
@@ -251,3 +259,16 @@ class ClientPanel:
     def _velocity(self, client_id: int | None, mult: tuple[float, float, float]) -> None:
         v, w = float(self.speed.value), float(self.turn.value)
         self._report(self.cmd.velocity(client_id, mult[0] * v, mult[1] * v, mult[2] * w))
+
+
+def planned_markdown(diag) -> str:
+    """What the planner plans now and whether it clipped the command ('' when standing)."""
+    if diag is None or diag.planned_velocity is None or not any(diag.planned_velocity):
+        return ""
+    vx, vy, wz = diag.planned_velocity
+    text = f"Planned: {vx:+.3f} m/s, {vy:+.3f} m/s, {wz:+.3f} rad/s"
+    if diag.command_clipped and diag.goal_velocity is not None:
+        cx, cy, cw = diag.goal_velocity
+        text += (f" — **clipped** from {cx:+.3f}, {cy:+.3f}, {cw:+.3f} "
+                 "(the planner's step limits)")
+    return text
