@@ -1,4 +1,4 @@
-"""``tandem bench mpc|sim|transport|console|cut|physics --json F``: benchmarks that print
+"""``tandem bench mpc|sim|transport|console|cut|physics|soak --json F``: benchmarks that print
 numbers (no assertions)."""
 
 from __future__ import annotations
@@ -11,7 +11,8 @@ from pathlib import Path
 # bench name → module exposing add_arguments(parser) and run_bench_<name>(args) -> dict
 BENCHES = {"mpc": "server.bench.mpc", "sim": "server.bench.sim",
            "transport": "server.bench.transport", "console": "server.bench.console",
-           "cut": "server.bench.cut", "physics": "server.bench.physics"}
+           "cut": "server.bench.cut", "physics": "server.bench.physics",
+           "soak": "server.bench.soak"}
 
 
 def register(sub: argparse._SubParsersAction) -> None:
