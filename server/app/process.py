@@ -277,12 +277,13 @@ class StartupWatch:
         self._undeclare()
 
     def _undeclare(self) -> None:
-        for sub in self._subs:
+        with self._lock:
+            subs, self._subs = self._subs, []
+        for sub in subs:
             try:
                 sub.undeclare()
             except Exception:  # noqa: BLE001 - the session may be closing
                 pass
-        self._subs.clear()
 
     def close(self) -> None:
         self._stop.set()
