@@ -58,9 +58,9 @@ def test_each_process_says_what_it_waits_for_and_the_likely_cause(keydirs, tmp_p
                                  logs["nothing"])
         procs["serve"] = spawn(["serve", "--headless", "--pair", "a", "--connect", ep,
                                 "--secure", k], logs["serve"])
-        other = subprocess.run([*TANDEM, "record", str(tmp_path / "x.mcap"), "--pair", "b",
-                                "--connect", ep, "--secure", x], capture_output=True, text=True,
-                               cwd=ROOT, timeout=STARTUP_S)
+        other = subprocess.Popen([*TANDEM, "record", str(tmp_path / "x.mcap"), "--pair", "b",
+                                  "--connect", ep, "--secure", x], stdout=subprocess.PIPE,
+                                 stderr=subprocess.PIPE, text=True, cwd=ROOT)
         wanted = {"not-admitted": ("the server", "pair 'b' not admitted by the router's access "
                                                  "control (start the router with --pair b)"),
                   "tls": ("the router, the server, robot 1 state, robot 2 state",
@@ -70,16 +70,19 @@ def test_each_process_says_what_it_waits_for_and_the_likely_cause(keydirs, tmp_p
         # a second report, 5 s after the first, from each
         assert wait_for(lambda: all(len(_reports(logs[n].read_text())) >= 2 for n in wanted),
                         STARTUP_S, 0.2), {n: logs[n].read_text()[-800:] for n in wanted}
+        _, other_err = other.communicate(timeout=STARTUP_S)
     finally:
+        for name in ("tls", "nothing"):     # blocked in Zenoh's open: SIGTERM waits for it
+            if name in procs:
+                procs[name].kill()
         stop_processes(procs.values())
     for name, (what, cause) in wanted.items():
         (t1, first), (t2, second) = _reports(logs[name].read_text())[:2]
         assert t1 <= 5 and 4 <= t2 - t1 <= 6, (name, t1, t2)
         assert first.startswith(f"{what}: {cause}"), (name, first)
         assert second == first, (name, second)
-    assert other.returncode == 2, other.stdout + other.stderr
-    assert "certificate for another pair" in other.stderr and "'a/recorder'" in other.stderr, \
-        other.stderr
+    assert other.returncode == 2, other_err
+    assert "certificate for another pair" in other_err and "'a/recorder'" in other_err, other_err
 
 
 def test_probe_names_what_refused_the_link(keydirs) -> None:
