@@ -325,8 +325,7 @@ def run_goal(goal: Goal, plant: "str | Plant" = "sim", setup: Setup | None = Non
         trace.record(pl, truth, ctrl, t_s)
         if stop_on_fall and trace.fell:
             return True
-        if state["leg"] == len(sends) and state["reached_s"] is None \
-                and ctrl.plan.status is lp.PlannerStatus.GOAL_REACHED:
+        if state["leg"] == len(sends) and state["reached_s"] is None and ctrl.goal_reached:
             state["reached_s"] = t_s
         if state["reached_s"] is not None:
             return t_s >= state["reached_s"] + SETTLE_S
@@ -360,7 +359,8 @@ def run_goal(goal: Goal, plant: "str | Plant" = "sim", setup: Setup | None = Non
         "fell_at_s": trace.fell_at_s,
         "final_pose": list(pose), "planned_pose": list(ctrl.plan.start.pose),
         "final_feet_err_m": feet_err[0], "final_feet_yaw_err_rad": feet_err[1],
-        "planner_status": ctrl.plan.status.value, "budget_s": budget, "ended_by": ended,
+        "planner_status": ctrl.plan.status.value, "goal_corrections": ctrl.goal_corrections,
+        "budget_s": budget, "ended_by": ended,
         "error": run.error,
         "duration_s": float(run.t_s[-1]) if len(run.t_s) else 0.0,
         "sim_wall_s": run.wall_s,
