@@ -18,10 +18,10 @@ from __future__ import annotations
 import argparse
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
+import urllib.request
 from pathlib import Path
 
 from robots.wire import schemas, topics
@@ -134,8 +134,8 @@ def run_bench_soak(args: argparse.Namespace) -> dict:
 def _wait_for_console(port: int, timeout_s: float) -> None:
     end = time.monotonic() + timeout_s
     while True:
-        try:
-            socket.create_connection(("127.0.0.1", port), timeout=1.0).close()
+        try:                   # an HTTP request: a bare connect makes its server log a traceback
+            urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=2.0).close()
             return
         except OSError:
             if time.monotonic() > end:
