@@ -19,15 +19,17 @@ from controller.params import check_ranges
 @dataclass(frozen=True)
 class GoalClosureParams:
     """When a reached goal is corrected: a measured error beyond ``tolerance_m`` (m) or
-    ``tolerance_rad`` (rad), at most ``max_corrections`` times per goal."""
+    ``tolerance_rad`` (rad), measured ``settle_s`` (s) after the plan stood at it (the CoM's
+    sway of the last steps has died out), at most ``max_corrections`` times per goal."""
 
     tolerance_m: float = 0.005
     tolerance_rad: float = 0.01
+    settle_s: float = 1.0
     max_corrections: int = 3
 
     def __post_init__(self) -> None:
         check_ranges(self, {"tolerance_m": (1e-4, 1.0, False),
-                            "tolerance_rad": (1e-4, 1.0, False)})
+                            "tolerance_rad": (1e-4, 1.0, False), "settle_s": (0.0, 10.0, False)})
         if isinstance(self.max_corrections, bool) or not isinstance(self.max_corrections, int) \
                 or not 0 <= self.max_corrections <= 20:
             raise ValueError(f"GoalClosureParams.max_corrections must be an integer in "

@@ -19,7 +19,13 @@ from typing import Any
 import viser
 
 from server.console import frame_cap, security
-from server.console.banner import Condition, banner_markdown, motion_refusal, pair_condition
+from server.console.banner import (
+    Condition,
+    banner_markdown,
+    motion_refusal,
+    pair_condition,
+    startup_condition,
+)
 from server.console.commands import Commander, ControlArbiter
 from server.console.controls import ClientPanel
 from server.console.extras import DemoMenu, RecordPanel
@@ -257,6 +263,9 @@ class Console:
                         scene.place_gizmo(pose)         # nothing composed: back to the pair
             cond = pair_condition(snap, self.alive.alive(),
                                   concerns=self.watch.concerns(snap, now))
+            startup = self.node.startup
+            if snap.status is None and startup is not None and startup.waiting():
+                cond = startup_condition(startup.waiting(), startup.last_cause)
             self.commander.motion_refused = motion_refusal(cond)
             with self._panels_lock:
                 panels = list(self.panels.values())

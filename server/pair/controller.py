@@ -183,6 +183,7 @@ class PairController:
         self._goal = command if isinstance(command, lp.GoalCommand) else None
         self._corrections = 0
         self._closed = self._goal is None
+        self._reached_at: float | None = None     # when the plan last stood at the goal (s)
 
     @property
     def goal_reached(self) -> bool:
@@ -194,14 +195,19 @@ class PairController:
         """How many times the current goal was re-aimed from the measured pose."""
         return self._corrections
 
-    def _close_goal(self, states) -> None:
+    def _close_goal(self, states, t_s: float) -> None:
         """Standing at the goal by the plan, re-aim at it from the object's measured pose
         (:meth:`measured_object_pose`, ``controller.goal_closure``), at most
         ``max_corrections`` times; without a measured pose (the model plant) the plan's word is
         taken."""
         params = self.setup.goal_closure
         if self._closed or self.plan.status is not lp.PlannerStatus.GOAL_REACHED:
+            self._reached_at = None
             return
+        if self._reached_at is None:
+            self._reached_at = t_s
+        if t_s - self._reached_at < params.settle_s:
+            return                               # the last steps' sway is still dying out
         measured = self.measured_object_pose(states)
         if measured is None or self._corrections >= params.max_corrections:
             self._closed = True
@@ -212,6 +218,7 @@ class PairController:
             return
         cfg = self.plan.steps[-1].after if self.plan.steps else self.plan.start
         self._corrections += 1
+        self._reached_at = None
         self.command = lp.GoalCommand(*goal_in_plan_frame(goal, cfg.pose, measured))
 
     def measured_object_pose(self, states) -> tuple[float, float, float] | None:
@@ -343,7 +350,7 @@ class PairController:
         t1 = clock()
         n = s.mpc.horizon_steps
         if self.walk is None:
-            self._close_goal(states)
+            self._close_goal(states, t_s)
             self.plan = lp.replan(self.plan, t_s, self.command, self.pparams, adjust)
             phases, track, k = self.references.sample(
                 self.plan, self.pparams, s.pair.sample_period_s, s.mpc.constrain_zmp, n, t_s)
