@@ -16,8 +16,7 @@ from robots.wire import topics
 
 START = (0.4, 0.0, 0.0)
 TRUE_YAW_TOL_RAD = 0.05          # issue 20's yaw_err_rad target
-CENTRE_TOL_M = 0.05              # the torsos' midpoint, 34–37 mm to one side after a turn
-#                                  (measured); the table's own centre: the goal suite's 0.02
+CENTRE_TOL_M = 0.02              # issue 20's centre_err_m target (here: the torsos' midpoint)
 
 
 def _pair_pose(w) -> tuple[float, float, float]:
@@ -36,9 +35,9 @@ def test_quarter_and_half_turn_in_place_in_physics(tmp_path):
             goal(pair, seq, pose=(START[0], START[1], yaw))
             assert wait_for(lambda: (d := diag.get()) is not None and d[0].walking, 10.0, 0.05)
 
-            def arrived() -> bool:
+            def arrived() -> bool:              # closed on the measured pose too
                 d = diag.get()[0]
-                return not d.walking or w.last_status().state != "RUNNING"
+                return d.goal_reached or w.last_status().state != "RUNNING"
             assert wait_for(arrived, 240.0, 0.1), pair.log("server")
             status = w.last_status()
             assert status.state == "RUNNING", f"{status.message}\n{pair.log('server')}"

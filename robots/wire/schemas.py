@@ -271,6 +271,9 @@ class Diag(_Msg, **_OPTS):
     # command asked for more than its step limits allow (then it was scaled down)
     planned_velocity: tuple[Speed, Speed, Speed] | None = None
     command_clipped: bool = False
+    # the goal pose is reached: the plan stands at it and the measured pose needs no more
+    # correction (PairController.goal_reached)
+    goal_reached: bool = False
     walking: bool = False
     last_operator: Text = ""
     last_command: Text = ""

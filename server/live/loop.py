@@ -347,13 +347,15 @@ class ServerLoop:
                 self._diag, out if ok else None, self.seq, now, t_s,
                 time.perf_counter() - self._tick_t0, self.setup, self.ctrl.stability,
                 dict(self.values), self.goal, self.last_operator, self.last_command,
-                self.ctrl.plan.planned_velocity, self.ctrl.plan.command_clipped))
+                self.ctrl.plan.planned_velocity, self.ctrl.plan.command_clipped,
+                self.ctrl.goal_reached))
         if self.on_tick is not None:
             self.on_tick({"t_s": t_s, "state": self.state, "out": out})
 
     @staticmethod
     def _diag(out, seq, now, t_s, tick_s, setup, rep, values, goal, last_operator,
-              last_command, planned_velocity=None, command_clipped=False) -> schemas.Diag:
+              last_command, planned_velocity=None, command_clipped=False,
+              goal_reached=False) -> schemas.Diag:
         """The Diag message of one tick (built on the publisher thread from captured values);
         ``out`` None (the controller is not running: HALTED, ESTOP, STARTING): the parameters,
         the stability and the last command only, with no robots."""
@@ -367,7 +369,8 @@ class ServerLoop:
             "goal_velocity": goal.velocity if goal else None,
             "last_operator": last_operator[:256], "last_command": last_command[:256],
             "planned_velocity": None if planned_velocity is None else
-            tuple(float(v) for v in planned_velocity), "command_clipped": bool(command_clipped)}
+            tuple(float(v) for v in planned_velocity), "command_clipped": bool(command_clipped),
+            "goal_reached": bool(goal_reached) and goal is not None and goal.pose is not None}
         if out is None:
             return schemas.Diag(**common)
         res = out.result
