@@ -337,7 +337,7 @@ def test_the_advance_is_scaled_as_one_and_a_clipped_command_says_so():
     assert fast.command_clipped
     vx, vy, wz = fast.planned_velocity
     assert vx / 0.10 == pytest.approx(vy / 0.05) == pytest.approx(wz / 0.3)
-    dx, dy, dth = vx * t, vy * t, wz * t
+    dy, dth = vy * t, wz * t
     assert abs(dy) + 0.5 * NAO.distance_m * abs(dth) <= NAO.max_lateral_m + 1e-12
     assert limit_advance((0.0, 0.0, 1.0), NAO)[2] == pytest.approx(max_pair_turn_rad(NAO))
     ahead, _ = _nao_steps(VelocityCommand(0.10), 3.0)
@@ -348,8 +348,8 @@ def test_a_turning_plans_zmp_reference_lies_inside_the_rotated_soles():
     """The reference sits on the stance sole's centre in single support and moves between
     the soles in double support, for soles turned with the pair: inside the support polygon
     by at least 2 cm in single support (the sole's half-width is 4.4 cm) and inside it always."""
-    from robots.sim_physics import signed_distance
     from controller.planner_refs import support_phases
+    from robots.sim_physics import signed_distance
     plan = initial_plan(NAO, (0.39, 0.0, 0.0))
     for t in np.arange(0.0, 12.0, 0.6):
         plan = replan(plan, t, GoalCommand(0.39, 0.1, 1.2), NAO)

@@ -6,8 +6,6 @@ import argparse
 import gc
 import time
 
-from server.net import transport
-
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``bridge`` sub-command."""

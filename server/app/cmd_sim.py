@@ -45,7 +45,6 @@ def run_sim_node(args: argparse.Namespace) -> int:
     """The simulated pair on Zenoh, standing in for the two bridges, in real time."""
     from server.app.process import SERVER, describe_links, open_node, start_process, zenoh_config
     from server.app.sim_node import SimNode
-    from server.net import transport
     stop = start_process(args.log_level, "tandem.sim", args.cpus)       # the robot side
     cfg = zenoh_config(args, None, "sim", robot_side=True)
     with open_node(args, "sim", cfg, (SERVER,)) as node:

@@ -43,8 +43,7 @@ from controller.compliance import (
 from controller.estimation import MassFilterParams, MassFilterState, mass_filter_step, split_load
 from controller.footsteps import ReferenceTrack, WalkPlan
 from controller.frame_observer import FrameObserverParams, FrameObserverState, observe
-from controller.goal_closure import GoalClosureParams, goal_in_plan_frame, needs_correction
-from controller.obstacles import compose_pose
+from controller.goal_closure import GoalClosureParams
 from controller.model import AXES, coupled_zmp_model
 from controller.mpc import AxisReference, CentralizedController
 from controller.pair_frame import (
@@ -62,6 +61,7 @@ from robots.nao_joints import L_SHOULDER_PITCH, R_SHOULDER_PITCH
 from robots.nao_pair import nao_pair
 from robots.sim_estimation import RelativePoseEstimator
 from robots.wire import schemas
+from server.pair.goal_closing import GoalCloser
 from server.pair.outputs import COMMAND_STIFFNESS, RobotOutput, TickOutput, make_command, wire_footsteps
 from server.pair.references import ReferenceCache
 
@@ -178,69 +178,20 @@ class PairController:
 
     def set_command(self, command: lp.Command) -> None:
         """The operator's command; a goal is closed on the measured pose once the plan
-        reaches it (:meth:`_close_goal`)."""
+        reaches it (:mod:`server.pair.goal_closing`)."""
         self.command = command
-        self._goal = command if isinstance(command, lp.GoalCommand) else None
-        self._corrections = 0
-        self._closed = self._goal is None
-        self._reached_at: float | None = None     # when the plan last stood at the goal (s)
+        self.closer = GoalCloser(command if isinstance(command, lp.GoalCommand) else None,
+                                 self.setup.goal_closure)
 
     @property
     def goal_reached(self) -> bool:
         """The plan stands at its goal and the measured pose needs no more correction."""
-        return self.plan.status is lp.PlannerStatus.GOAL_REACHED and self._closed
+        return self.plan.status is lp.PlannerStatus.GOAL_REACHED and self.closer.closed
 
     @property
     def goal_corrections(self) -> int:
         """How many times the current goal was re-aimed from the measured pose."""
-        return self._corrections
-
-    def _close_goal(self, states, t_s: float) -> None:
-        """Standing at the goal by the plan, re-aim at it from the object's measured pose
-        (:meth:`measured_object_pose`, ``controller.goal_closure``), at most
-        ``max_corrections`` times; without a measured pose (the model plant) the plan's word is
-        taken."""
-        params = self.setup.goal_closure
-        if self._closed or self.plan.status is not lp.PlannerStatus.GOAL_REACHED:
-            self._reached_at = None
-            return
-        if self._reached_at is None:
-            self._reached_at = t_s
-        if t_s - self._reached_at < params.settle_s:
-            return                               # the last steps' sway is still dying out
-        measured = self.measured_object_pose(states)
-        if measured is None or self._corrections >= params.max_corrections:
-            self._closed = True
-            return
-        goal = (self._goal.x_m, self._goal.y_m, self._goal.yaw_rad)
-        if not needs_correction(goal, measured, params):
-            self._closed = True
-            return
-        cfg = self.plan.steps[-1].after if self.plan.steps else self.plan.start
-        self._corrections += 1
-        self._reached_at = None
-        self.command = lp.GoalCommand(*goal_in_plan_frame(goal, cfg.pose, measured))
-
-    def measured_object_pose(self, states) -> tuple[float, float, float] | None:
-        """The object's pose in the world (m, m, rad): its centre where each robot sees it (its
-        torso's reported pose composed with the object in its torso from its arm encoders, eq.
-        21), averaged over both; its heading the axis from robot 1's torso to robot 2's (the
-        arms' estimate of the object's yaw carries their compliance); None without both torso
-        poses."""
-        if any(st is None or st.torso_xyz_m is None or st.torso_rpy_rad is None
-               for st in states):
-            return None
-        est = self.estimator()
-        poses = []
-        for i, st in enumerate(states):
-            t_ob, _ = est.object_in_torso(i, np.asarray(st.joint_pos_rad))
-            in_torso = (float(t_ob[0, 3]), float(t_ob[1, 3]),
-                        math.atan2(float(t_ob[1, 0]), float(t_ob[0, 0])))
-            torso = (st.torso_xyz_m[0], st.torso_xyz_m[1], st.torso_rpy_rad[2])
-            poses.append(compose_pose(torso, in_torso))
-        (x1, y1, _), (x2, y2, _) = poses
-        (t1x, t1y, _), (t2x, t2y, _) = (st.torso_xyz_m for st in states)
-        return 0.5 * (x1 + x2), 0.5 * (y1 + y2), math.atan2(t2y - t1y, t2x - t1x)
+        return self.closer.corrections
 
     # --- measurements ------------------------------------------------------------------------
     @property
@@ -350,7 +301,9 @@ class PairController:
         t1 = clock()
         n = s.mpc.horizon_steps
         if self.walk is None:
-            self._close_goal(states, t_s)
+            aim = self.closer.command(self.plan, states, t_s, self.estimator())
+            if aim is not None:
+                self.command = aim
             self.plan = lp.replan(self.plan, t_s, self.command, self.pparams, adjust)
             phases, track, k = self.references.sample(
                 self.plan, self.pparams, s.pair.sample_period_s, s.mpc.constrain_zmp, n, t_s)

@@ -20,7 +20,7 @@ import numpy as np
 
 from controller import planner as lp
 from controller.obstacles import Pose, relative_pose, wrap_angle
-from robots.physics.plant import ZMP_EDGE_M   # "inside": this far inside the polygon
+from robots.physics.plant import ZMP_EDGE_M  # "inside": this far inside the polygon
 from server.pair.controller import PairController, Setup
 from server.runs.pair_run import LoopRun, drive_pair, safety_metrics, scenario_setup
 from server.runs.plants import Plant, make_plant
