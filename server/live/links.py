@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from robots.wire import schemas
 
 STALE_AFTER_S = 0.2
+STOPPED_SAFETY = ("SAFE", "STOPPING", "DISCONNECTED")     # robot sides that do not walk
 
 
 @dataclass(frozen=True)
@@ -30,10 +31,19 @@ class LinkView:
             return f"robot {self.robot}: liveliness lost"
         if not self.fresh:
             return f"robot {self.robot}: state stale ({self.state_age_s * 1000:.0f} ms)"
-        if self.state.safety in ("SAFE", "STOPPING", "DISCONNECTED"):
+        if self.state.safety in STOPPED_SAFETY:
             return f"robot {self.robot}: robot side is {self.state.safety}" + (
                 f" ({self.state.stop_reason})" if self.state.stop_reason else "")
         return None
+
+    def resume_problem(self) -> str | None:
+        """What keeps the pair from resuming on this link (None: nothing). A robot side that is
+        SAFE, alive, fresh and upright is no obstacle: the resume re-arms it."""
+        problem = self.problem()
+        if problem is not None and self.state is not None and self.alive and self.fresh \
+                and self.state.safety == "SAFE" and not self.state.fallen:
+            return None
+        return problem
 
 
 class LinkMonitor:

@@ -220,7 +220,7 @@ class ServerLoop:
         self._send_all("stop")
 
     def _resume(self, t_s: float, who: str) -> None:
-        problems = [v.problem() for v in self._views() if v.problem() and "SAFE" not in v.problem()]
+        problems = [p for v in self._views() if (p := v.resume_problem())]
         if problems:
             self.message = f"cannot resume: {problems[0]}"
             return
