@@ -12,6 +12,7 @@ from procs import WireNode
 from controller.compliance import shoulder_from_hand
 from robots.nao_joints import L_SHOULDER_PITCH, R_SHOULDER_PITCH
 from robots.wire import schemas, topics
+from server.live.diagnostics import DiagInputs, build_diag
 from server.live.loop import ServerLoop, ServerState
 from server.pair.controller import Setup
 
@@ -147,10 +148,10 @@ def test_the_carried_mass_estimate_rebuilds_the_model_once_past_its_deadband() -
     rebuilt = loop.setup
     run(100)
     assert loop.setup is rebuilt                       # inside the deadband: no more rebuilds
-    diag = loop._diag(loop.ctrl.tick(10.0, 1 / 60, tuple(
+    diag = build_diag(loop.ctrl.tick(10.0, 1 / 60, tuple(
         msgspec.structs.replace(robot_state(r, 9999, 0.0, 1.25), hand_force_z_n=force)
-        for r in (1, 2))), 1, time.time(), 10.0, 0.0, loop.setup, loop.ctrl.stability, {},
-        None, "", "")
+        for r in (1, 2))), DiagInputs(1, time.time(), 10.0, 0.0, loop.setup,
+                                      loop.ctrl.stability, {}))
     assert diag.mass_est_kg == pytest.approx(1.5, abs=0.02)
 
 

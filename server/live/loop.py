@@ -28,6 +28,7 @@ from typing import Callable
 
 from controller import planner as lp
 from robots.wire import schemas, topics
+from server.live.diagnostics import DiagInputs, build_diag
 from server.live.links import LinkMonitor
 from server.live.operator import OperatorInbox
 from server.live.outbox import Outbox
@@ -343,48 +344,15 @@ class ServerLoop:
         if ok or t_s - self._idle_diag_s >= IDLE_DIAG_PERIOD_S:
             if not ok:
                 self._idle_diag_s = t_s
+            plan = self.ctrl.plan
             self.outbox.post(topics.diag_key(self.pair), functools.partial(
-                self._diag, out if ok else None, self.seq, now, t_s,
-                time.perf_counter() - self._tick_t0, self.setup, self.ctrl.stability,
-                dict(self.values), self.goal, self.last_operator, self.last_command,
-                self.ctrl.plan.planned_velocity, self.ctrl.plan.command_clipped,
-                self.ctrl.goal_reached))
+                build_diag, out if ok else None, DiagInputs(
+                    self.seq, now, t_s, time.perf_counter() - self._tick_t0, self.setup,
+                    self.ctrl.stability, dict(self.values), self.goal, self.last_operator,
+                    self.last_command, plan.planned_velocity, plan.command_clipped,
+                    self.ctrl.goal_reached)))
         if self.on_tick is not None:
             self.on_tick({"t_s": t_s, "state": self.state, "out": out})
-
-    @staticmethod
-    def _diag(out, seq, now, t_s, tick_s, setup, rep, values, goal, last_operator,
-              last_command, planned_velocity=None, command_clipped=False,
-              goal_reached=False) -> schemas.Diag:
-        """The Diag message of one tick (built on the publisher thread from captured values);
-        ``out`` None (the controller is not running: HALTED, ESTOP, STARTING): the parameters,
-        the stability and the last command only, with no robots."""
-        mpc = setup.mpc
-        common = {
-            "seq": seq, "stamp_s": now, "t_s": t_s, "tick_s": tick_s,
-            "controller": mpc.controller, "k_eq_n_per_m": setup.pair.k_eq_n_per_m("x"),
-            "dominant_pole_abs": min(rep.magnitude, 10.0), "stable": rep.stable,
-            "params": {k: float(v) for k, v in values.items()},
-            "goal_pose": goal.pose if goal else None,
-            "goal_velocity": goal.velocity if goal else None,
-            "last_operator": last_operator[:256], "last_command": last_command[:256],
-            "planned_velocity": None if planned_velocity is None else
-            tuple(float(v) for v in planned_velocity), "command_clipped": bool(command_clipped),
-            "goal_reached": bool(goal_reached) and goal is not None and goal.pose is not None}
-        if out is None:
-            return schemas.Diag(**common)
-        res = out.result
-        return schemas.Diag(
-            **common, solver_status=[res.axes[a].status[:256] for a in ("x", "y")],
-            iterations=res.iterations, solver_time_s=res.solver_time_s,
-            fallbacks=[p.fallback[:256] for p in res.axes.values() if p.fallback],
-            rel_disp_m=out.rel_disp_m, rel_disp_measured_m=out.rel_disp_measured_m,
-            rel_disp_bounds_m=(mpc.rel_disp_min_m, mpc.rel_disp_max_m)
-            if mpc.constrain_rel_disp else None,
-            fsm_state=out.fsm_state, walking=out.planner_status in ("walking", "stopping"),
-            robots=out.diag_robots, mass_est_kg=out.mass_est_kg,
-            load_share_est_robot1=out.load_share_est_robot1, slips_detected=out.slips_detected,
-            stage_s={k: min(max(v, 0.0), 10.0) for k, v in out.stage_s.items()})
 
     def run(self, stop: threading.Event, duration_s: float | None = None) -> None:
         # The loop shares the interpreter with the rebuild, publisher and Zenoh threads: a
