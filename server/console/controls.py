@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 import viser
 
+from robots.wire import schemas
 from server.console.banner import Condition, banner_markdown
 from server.console.camera import CameraFollow
 from server.console.commands import Commander, Sent, planner_speed_limits
@@ -261,7 +262,7 @@ class ClientPanel:
         self._report(self.cmd.velocity(client_id, mult[0] * v, mult[1] * v, mult[2] * w))
 
 
-def planned_markdown(diag) -> str:
+def planned_markdown(diag: schemas.Diag | None) -> str:
     """What the planner plans now and whether it clipped the command ('' when standing)."""
     if diag is None or diag.planned_velocity is None or not any(diag.planned_velocity):
         return ""
