@@ -73,7 +73,7 @@ def _wait(pred, timeout_s: float, what: str):
     raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
 
 # The server and the simulator off the last CPU, where tests/nice_chromium.sh runs the browser:
-# a page's fresh-memory faults stall the virtual CPU they happen on (README, `--cpus`).
+# a page's fresh-memory faults stall the virtual CPU they happen on (docs/console.md, `--cpus`).
 _N_CPUS = len(os.sched_getaffinity(0))
 REAL_TIME_CPUS = ["--cpus", f"0-{_N_CPUS - 2}"] if _N_CPUS >= 2 else []
 

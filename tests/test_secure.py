@@ -128,7 +128,7 @@ def test_pair_runs_over_the_tls_router_and_estop_works(lab) -> None:
         halts = []
         for attempt in range(3):
             # a halt as the walk starts (a robot side's watchdog: this VM can stall a virtual
-            # CPU, README) is released as an operator would, then the goal is sent again
+            # CPU, docs/console.md) is released as an operator would, then the goal is sent again
             if status[-1].state == "HALTED":
                 halts.append(status[-1].message)
                 node.publish(topics.estop_key(p), schemas.EStop(

@@ -37,7 +37,7 @@ the peak torque; we take full torque at 1/30 rad (1.9°) of error in the legs (`
 head. (The legs' gain sets how far the stance leg yields under the body's weight, which
 changes between double and single support: at 15 τ_max each CoM sways ±2.5 mm about its
 reference at the step frequency and the pair's Δ with it, and a slip takes 1.8 s to settle
-within 5 mm, 2.5× the kinematic simulator's; at 30 τ_max 1.2 s; README, *Rigid-body
+within 5 mm, 2.5× the kinematic simulator's; at 30 τ_max 1.2 s; docs/physics.md, *Rigid-body
 physics*.) Damping on the velocity error, k_v (q̇* − q̇), the target's velocity q̇* taken from
 consecutive targets (an actuator per joint adds k_v q̇* to the position actuator's
 kp (q* − q) − k_v q̇), k_v at MuJoCo's ``dampratio`` 1.5 of the joint's inertia in the

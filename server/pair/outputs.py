@@ -122,7 +122,7 @@ COMMAND_STIFFNESS = [ARM_STIFFNESS if i in (2, 3, 4, 5, 6, 18, 19, 20, 21, 22, 2
 def make_command(robot: int, seq: int, mode: str, out=None,
                  stiffness: list[float] | None = COMMAND_STIFFNESS,
                  validity_s: float = 0.1) -> schemas.RobotCommand:
-    """The wire command of one robot for one tick (the server's, see server/loop.py)."""
+    """The wire command of one robot for one tick (the server's, see server/live/loop.py)."""
     now = time.time()
     com = hand = None
     steps: list = []

@@ -19,7 +19,7 @@ out, as over Zenoh. Plants:
 
 The plants live in ``server.runs.plants``.
 
-`tandem serve` runs the same tick over the live robots (server/loop.py).
+`tandem serve` runs the same tick over the live robots (server/live/loop.py).
 """
 
 from __future__ import annotations
