@@ -7,24 +7,11 @@ mode: the walker that makes the joints, its brace) and :mod:`robots.safe_stop` (
 arm compliance). The backend says what it can do (:class:`~robots.backends.base.
 BackendCapabilities`); nothing here looks at its name.
 
-Timing of a stop (issue 12: SAFE ≤ 200 ms after the last valid command, the 100 ms command
-deadline and the foot's descent speed unchanged). With a cycle period P ≤ 1/60 s, the worst case
-is a foot at the top of its swing:
-
-* brace: commands late by ``brace_after_s`` (50 ms, three missed 60 Hz commands, half the
-  deadline) — the walker stops lifting feet, holds the CoM target and starts lowering the swing
-  foot on the stop's own smoothstep over ``stop_lower_s`` (90 ms, the same peak speed as
-  before). Reversible: a fresh valid command before the deadline resumes the swing from where it
-  paused, the dip fading over ``stop_lower_s`` (a false alarm costs a slower step, not a stop);
-* deadline (100 ms, seen within P): STOPPING — the brace becomes the stop (the descent under way
-  goes on, nothing restarts) and the arms' stiffness ramps over ``stop_ramp_s`` (60 ms), run
-  concurrently with the rest of the foot's descent, which was begun up to 50 ms earlier;
-* SAFE at the first cycle when the ramp is over and the foot is down: at most
-  max(50 + P + 90, 100 + P + 60) + P ≈ 193 ms after the last valid command for P = 1/60 s.
-
-A foot already down needs no descent; a stop with no brace before it (an e-stop, 'stop', the
-server's liveliness lost) lowers the foot over ``stop_lower_s`` from the stop, SAFE after 90 ms.
-The stop path cannot raise.
+A stop: commands late by ``brace_after_s`` brace the walker (no lift-off, CoM held, the swing
+foot starting down over ``stop_lower_s``; a fresh command releases it); the command deadline
+turns the brace into the stop (STOPPING: the arms' stiffness ramps over ``stop_ramp_s``); SAFE
+once the ramp is over and the foot is down. The stop path cannot raise. The timing budget and
+its derivation: docs/safety.md.
 
 ``clock`` (default ``time.monotonic``) is the time of deadlines, receipts and the walker; the
 physics passes its simulated time (``robots.physics.plant``, ``server.app.sim_node``), so the robot

@@ -14,8 +14,8 @@ import sys
 
 # Single-threaded BLAS, set before any command imports numpy: the controller's products are
 # small (≤ 10⁵ entries), where OpenBLAS's worker threads only add wake-up latency and contend
-# with the other processes on a 2-core machine (`tandem bench mpc`, loaded machine: daqp p99
-# 2.5 ms → 0.47 ms, max 4.7 → 0.59 ms). An explicit OPENBLAS_NUM_THREADS still wins.
+# with the other processes on a 2-core machine (`tandem bench mpc`; figures in
+# docs/benchmarks.md). An explicit OPENBLAS_NUM_THREADS still wins.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 # module path → registers one or more sub-commands

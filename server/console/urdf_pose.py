@@ -1,7 +1,7 @@
-"""Pose a :class:`viser.extras.ViserUrdf` from joint angles in ~0.1 ms instead of ~10 ms.
+"""Pose a :class:`viser.extras.ViserUrdf` from joint angles without its scene-graph update.
 
 ``ViserUrdf.update_cfg`` runs yourdfpy's scene-graph forward kinematics for every link on each
-call (measured 9.6 ms for our NAO): two robots at 30 Hz cost the console more than half a core.
+call, too slow for two robots at 30 Hz (docs/benchmarks.md).
 Each joint frame of ViserUrdf holds the parent→child transform ``origin · Rot(axis, q)``, so we
 compute exactly that for all joints at once with quaternions and set the frames.
 """
