@@ -89,11 +89,6 @@ class IKResult:
     com_gain: np.ndarray = field(default_factory=lambda: np.eye(3) / 0.75)  # d(torso)/d(CoM), last loop's
     hands_in_torso_m: np.ndarray | None = None  # (2, 3) the hand points solved for, torso frame
 
-    @property
-    def com_offset_in_torso_m(self) -> np.ndarray:
-        """CoM minus torso origin, torso frame (m): the warm start of the next CoM solve."""
-        return self.fk.com_in_torso_m
-
 
 def _finite(name: str, value: object, shape: tuple[int, ...]) -> np.ndarray:
     arr = np.asarray(value, dtype=float)

@@ -14,14 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from controller.estimation import (
-    MassFilterParams,
-    MassFilterState,
     grasp_transforms,
-    mass_filter_step,
     object_in_torso,
     relative_pose,
-    split_load,
-    tare,
 )
 from robots import fk_kernels
 from robots.kinematics import NaoKinematics, default_kinematics
@@ -79,44 +74,3 @@ class RelativePoseEstimator:
         t12 = relative_pose(t1_ob, t2_ob)
         com2_in_1 = t12[:3, :3] @ com2 + t12[:3, 3]
         return RelativeEstimate(t12, com2_in_1 - com1)
-
-
-@dataclass(frozen=True)
-class LoadWeighing:
-    """Per-robot tare (N) and mass (kg) from eq. 29, the total m0 and robot 1's share."""
-
-    tare_n: tuple[float, float]
-    mass_kg: tuple[float, float]
-    total_kg: float
-    share_robot1: float
-
-
-def weigh_load(sim_factory, mass_kg: float, x_on_table_m: float, tare_s: float = 0.5,
-               weigh_s: float = 1.0) -> LoadWeighing:
-    """§8.2.2 before the walk: the pair stands holding the empty table (the observer's bias is
-    tared), the load is put on, and each robot's F_z is averaged into eq. 29.
-    ``sim_factory()`` builds a standing ``SimPair``."""
-    sim = sim_factory()
-    sim.set_load(0.0, x_on_table_m)
-    n_tare = max(1, int(round(tare_s / sim.period_s)))
-    samples = [[], []]
-    for _ in range(n_tare):
-        sim.step()
-        for i in (0, 1):
-            samples[i].append(sim.force_estimate(i)[2])
-    tares = [tare(np.array(s)) for s in samples]
-    sim.set_load(mass_kg, x_on_table_m)
-    masses = []
-    for i in (0, 1):
-        masses.append(MassFilterParams(mode="mean", bias_n=tares[i],
-                                       gravity_m_s2=sim.params.pair.gravity_m_s2))
-    states = [MassFilterState(), MassFilterState()]
-    est = [0.0, 0.0]
-    for _ in range(max(1, int(round(weigh_s / sim.period_s)))):
-        sim.step()
-        for i in (0, 1):
-            states[i], est[i] = mass_filter_step(states[i], float(sim.force_estimate(i)[2]),
-                                                 masses[i], sim.period_s)
-    load = split_load(est[0], est[1])
-    return LoadWeighing((tares[0], tares[1]), (load.mass_robot1_kg, load.mass_robot2_kg),
-                        load.total_kg, load.share_robot1)

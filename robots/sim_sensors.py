@@ -46,11 +46,6 @@ class SensorParams:
     def replace(self, **changes: object) -> "SensorParams":
         return dataclasses.replace(self, **changes)
 
-    def noiseless(self) -> "SensorParams":
-        return self.replace(encoder_noise_counts=0.0, fsr_noise_m=0.0, imu_noise_rad=0.0,
-                            imu_bias_rad=(0.0, 0.0), force_noise_n=0.0,
-                            force_bias_n=(0.0, 0.0, 0.0))
-
 
 def quantize_encoder(q_rad: np.ndarray) -> np.ndarray:
     """Round joint angles to whole 12-bit encoder counts (rad)."""

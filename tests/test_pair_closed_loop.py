@@ -62,7 +62,7 @@ def test_force_observer_behind_the_lola_backend_gives_the_known_load():
             deadline = time.monotonic() + 5.0
             while bridge.state is not Safety.IDLE and time.monotonic() < deadline:
                 time.sleep(0.01)
-            state = bridge.make_state(bridge._frame)
+            state = bridge.make_state(bridge.last_frame)
         finally:
             bridge.stop()
     assert state.hand_force_z_n == pytest.approx(load_kg * G, rel=0.15)

@@ -79,12 +79,6 @@ class PhysicsSnapshot:
     fell_at_s: float | None
 
 
-def rpy_from_matrix(r: np.ndarray) -> np.ndarray:
-    """Roll, pitch, yaw (rad) of R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    return np.array([math.atan2(r[2, 1], r[2, 2]), math.asin(max(-1.0, min(1.0, -r[2, 0]))),
-                     math.atan2(r[1, 0], r[0, 0])])
-
-
 class PhysicsPair:
     """Two NAOs and the table in MuJoCo, stepped by the caller."""
 
