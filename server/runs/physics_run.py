@@ -4,7 +4,8 @@
 the physics' acceptance figures and traces. Scenarios (:data:`PHYSICS_SCENARIOS`): ``stand`` (hold still),
 ``symmetric`` (walk forward 10 steps at the planner's longest advance and stop),
 ``slip-recover`` (the same walk; robot 2 slips 2 cm along x at :data:`SLIP_TIME_S`;
-``settle_s`` is the time from the slip until |Δ| stays within :data:`SETTLE_BAND_M`).
+``settle_s`` is the time from the slip until |Δ| stays within
+:data:`server.runs.pair_run.SETTLE_BAND_M`).
 """
 
 from __future__ import annotations
@@ -22,7 +23,6 @@ from server.pair.controller import Setup
 from server.runs.pair_run import PairScenario, run_pair_scenario
 
 PHYSICS_SCENARIOS = ("stand", "symmetric", "slip-recover")
-SETTLE_BAND_M = 0.005        # a quarter of the slip
 SLIP_M = 0.02
 SLIP_TIME_S = 2.5
 PLANTS = ("mujoco", "sim")
