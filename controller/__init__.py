@@ -9,8 +9,10 @@ Public modules (others may import any of their public names):
   ``ControlResult``; ``riccati`` and ``stability``: §6.2.1 and §6.4;
 - ``pair_frame``: the frame in which the model holds for a turning pair;
 - ``compliance`` (eq. 1, Fig. 15), ``estimation`` (eq. 29), ``frame_observer``;
-- ``footsteps``, ``planner``, ``planner_refs``, ``sync_fsm``, ``obstacles``: the local planner
-  and the §7 FSM; ``scenarios``: the §8.1 runs; ``se3``: rigid-body helpers.
+- ``footsteps``, ``planner`` (its values in ``planner_types``), ``planner_refs``, ``sync_fsm``,
+  ``obstacles``: the local planner and the §7 FSM; ``goal_preview`` (a goal's footsteps before
+  it is sent) and ``goal_closure`` (a goal re-aimed from the measured pose);
+  ``scenarios``: the §8.1 runs; ``se3``: rigid-body helpers.
 
 ``prediction``, ``qp``, ``qp_daqp`` and ``qp_reference`` are the MPC's internals (the bench uses
 ``qp_reference``).
