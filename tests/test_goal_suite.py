@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from controller import planner as lp
+from robots.physics.plant import ZMP_EDGE_M
 from server.app.cli import main
 from server.runs import goal_suite as gs
 from server.runs.pair_run import scenario_setup
@@ -73,7 +74,7 @@ def test_a_side_step_in_the_kinematic_simulator_reports_its_measured_safety_figu
     margins = np.asarray(r["trace"]["zmp_margin"])[:, 1]
     assert r["min_zmp_margin_m"] == pytest.approx(margins.min(), abs=1e-9), r
     inside = r["zmp_inside_support_ratio"]
-    assert 0.0 < inside <= 1.0 and (inside == 1.0) == bool(margins.min() >= gs.ZMP_EDGE_M), r
+    assert 0.0 < inside <= 1.0 and (inside == 1.0) == bool(margins.min() >= ZMP_EDGE_M), r
     assert isinstance(r["ik_failures"], int) and r["ik_failures"] >= 0
     assert r["final_feet_err_m"] < 0.005 and r["final_feet_yaw_err_rad"] < 0.01, r
     assert r["max_feet_err_m"] < 0.005 and r["max_feet_yaw_err_rad"] < 0.01, r

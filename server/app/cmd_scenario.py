@@ -182,11 +182,11 @@ def run_goals(args: argparse.Namespace) -> int:
 
 def run_walk(args: argparse.Namespace) -> int:
     """``tandem scenario walk --set vx=… --set vy=… --set wz=… --set duration_s=…``."""
-    from server.runs import goal_report, goal_suite
-    walk = goal_suite.Walk.from_sets(parse_sets(args.set))
+    from server.runs import goal_report, walk_run
+    walk = walk_run.Walk.from_sets(parse_sets(args.set))
     bar = tqdm(total=1, desc=walk.name, unit="tick", disable=args.no_progress, leave=False)
     wall0 = time.perf_counter()
-    r = goal_suite.run_walk(walk, args.plant, progress=_tick_bar(bar))
+    r = walk_run.run_walk(walk, args.plant, progress=_tick_bar(bar))
     bar.close()
     report = goal_report.walk_report(r, args.plant, time.perf_counter() - wall0)
     print(goal_report.walk_text(r, report["summary"]))

@@ -1,5 +1,5 @@
-"""The goal suite and the velocity walks of ``tandem scenario goals|walk``: goal poses of the
-object's centre (and timed sequences of them) and velocity commands, each from standing,
+"""The goal suite of ``tandem scenario goals``: goal poses of the object's centre (and timed
+sequences of them), each from standing,
 through the server's own pair loop (:func:`server.runs.pair_run.drive_pair`) over a plant,
 with the same safety figures as the recovery scenarios and the targets they are held to.
 
@@ -13,24 +13,21 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable
-
-import numpy as np
 
 from controller import planner as lp
 from controller.obstacles import Pose, relative_pose, wrap_angle
-from robots.physics.plant import ZMP_EDGE_M  # "inside": this far inside the polygon
 from server.pair.controller import PairController, Setup
-from server.runs.pair_run import LoopRun, drive_pair, safety_metrics, scenario_setup
+from server.runs.pair_run import drive_pair, scenario_setup
 from server.runs.plants import Plant, make_plant
+from server.runs.run_trace import RunTrace, ends_on_fall, feet_error, object_pose, run_metrics, true_feet
 
 STAND_S = 1.0            # standing before the first command (s)
 SETTLE_S = 1.0           # standing after the planner reports the goal reached (s)
 BUDGET_SLACK_S = 5.0     # time budget beyond the planner's own time (s), at least …
 BUDGET_SLACK_RATIO = 0.25   # … or this fraction of it
 MAX_PLAN_S = 300.0       # the longest goal run (s)
-PATH_EVERY_TICKS = 3     # the object's path is recorded every few ticks (plot)
 
 
 @dataclass(frozen=True)
@@ -170,117 +167,6 @@ def budget_s(start: Pose, goal: Goal, params: lp.PlannerParams, dt_s: float) -> 
     return planned + max(BUDGET_SLACK_S, BUDGET_SLACK_RATIO * planned)
 
 
-def object_pose(p: Plant, truth: dict) -> Pose:
-    """The carried object's true pose in the world (m, m, rad): the table where the plant
-    has one (simulators), else the midpoint of the robots' CoMs and their axis."""
-    t = truth.get("object_in_world")
-    if t is None and hasattr(getattr(p, "pair", None), "state"):      # the physics' table
-        t = p.pair.state().table_in_world
-    if t is not None:
-        t = np.asarray(t)
-        return float(t[0, 3]), float(t[1, 3]), math.atan2(float(t[1, 0]), float(t[0, 0]))
-    c = np.asarray(truth["com_m"])
-    d = c[1] - c[0]
-    return float(0.5 * (c[0, 0] + c[1, 0])), float(0.5 * (c[0, 1] + c[1, 1])), \
-        math.atan2(float(d[1]), float(d[0]))
-
-
-def true_feet(p: Plant, truth: dict) -> list | None:
-    """Each robot's ankles in the world now, ``[robot][left, right] = (x m, y m, yaw rad)``:
-    the simulators' feet; None where the plant has none (the model)."""
-    feet = truth.get("feet_m_rad")
-    if feet is None and hasattr(getattr(p, "pair", None), "state"):   # the physics' soles
-        feet = [[tuple(map(float, s)) for s in r.sole_pose] for r in p.pair.state().robots]
-    return feet
-
-
-def feet_error(planned: list, true: list) -> tuple[float, float]:
-    """The largest position (m) and yaw (rad) error of the true ankles against the planned
-    ones (both ``[robot][left, right] = (x, y, yaw)``)."""
-    pos, yaw = 0.0, 0.0
-    for pr, tr in zip(planned, true):
-        for a, b in zip(pr, tr):
-            pos = max(pos, math.hypot(b[0] - a[0], b[1] - a[1]))
-            yaw = max(yaw, abs(wrap_angle(b[2] - a[2])))
-    return pos, yaw
-
-
-@dataclass
-class _Trace:
-    """Per-tick records of a run (for the metrics not kept by the plant, and the plot)."""
-
-    path: list = field(default_factory=list)        # (t s, x, y, yaw) true object pose
-    planned: list = field(default_factory=list)     # (t s, x, y, yaw) planner's object pose
-    margin: list = field(default_factory=list)      # (t s, min ZMP margin m)
-    inside: int = 0
-    counted: int = 0
-    steps: dict = field(default_factory=dict)       # step index → planned ankle poses
-    landed: dict = field(default_factory=dict)      # step index → true ankle poses, once down
-    feet_err_m: float = 0.0                         # max true − planned ankles, once down
-    feet_yaw_err_rad: float = 0.0
-    ticks: int = 0
-    fell: bool = False
-    fell_at_s: float | None = None
-
-    def record(self, p: Plant, truth: dict, ctrl: PairController, t_s: float) -> None:
-        self.ticks += 1
-        margins = truth.get("zmp_margins_m")
-        if margins is not None:
-            self.counted += len(margins)
-            self.inside += sum(1 for m in margins if m >= ZMP_EDGE_M)
-        mg = truth.get("zmp_margin_m", math.nan)
-        self.margin.append((t_s, float(mg) if isinstance(mg, (int, float)) else math.nan))
-        self.fell = self.fell or bool(truth.get("fell", truth.get("would_have_fallen", False)))
-        if self.fell and self.fell_at_s is None:
-            self.fell_at_s = t_s
-        if self.ticks % PATH_EVERY_TICKS == 1:
-            self.path.append((t_s, *object_pose(p, truth)))
-            self.planned.append((t_s, *ctrl.plan.start.pose))
-        down_s = 0.5 * ctrl.pparams.gait.double_support_s     # the swing feet are down
-        for st in ctrl.plan.steps:
-            if st.t_start_s <= t_s and st.index not in self.steps:
-                self.steps[st.index] = [[list(f) for f in robot] for robot in st.after.feet]
-            if st.land_s + down_s <= t_s and st.index not in self.landed:
-                feet = true_feet(p, truth)
-                if feet is None:
-                    continue
-                self.landed[st.index] = [[list(f) for f in robot] for robot in feet]
-                pos, yaw = feet_error(st.after.feet, feet)
-                self.feet_err_m = max(self.feet_err_m, pos)
-                self.feet_yaw_err_rad = max(self.feet_yaw_err_rad, yaw)
-
-    def as_dict(self) -> dict:
-        return {"path": self.path, "planned_path": self.planned, "zmp_margin": self.margin,
-                "footsteps": [self.steps[k] for k in sorted(self.steps)],
-                "footsteps_true": [self.landed[k] for k in sorted(self.landed)]}
-
-
-def _run_metrics(p: Plant, run: LoopRun, trace: _Trace) -> dict:
-    """The safety figures of a run: the plant's (:func:`safety_metrics`) and, where the plant
-    keeps none, the trace's; ``fell`` is the physics' fall or the kinematic monitors'
-    ``would_have_fallen``; ``arm_limit_ticks`` is None where the plant has no arm monitor."""
-    m = safety_metrics(p, run)
-    if "zmp_inside_support_ratio" not in m:
-        m["zmp_inside_support_ratio"] = trace.inside / trace.counted if trace.counted else None
-    if "fell" not in m:
-        m["fell"] = bool(m["would_have_fallen"])
-    m["fell"] = bool(m["fell"]) or trace.fell
-    m["max_feet_err_m"] = trace.feet_err_m if trace.landed else None
-    m["max_feet_yaw_err_rad"] = trace.feet_yaw_err_rad if trace.landed else None
-    if hasattr(p, "metrics"):
-        m["arm_limit_ticks"] = None          # the physics' compliance is in its arm joints
-    zr = m["zmp_inside_support_ratio"]
-    if zr is not None and not math.isfinite(zr):
-        m["zmp_inside_support_ratio"] = None
-    return m
-
-
-def _ends_on_fall(p: Plant) -> bool:
-    """Whether a fall ends the run: the physics (robots on the floor); the kinematic
-    simulator's monitor only says a fall would have happened, and the run goes on."""
-    return hasattr(p, "metrics")
-
-
 def run_goal(goal: Goal, plant: "str | Plant" = "sim", setup: Setup | None = None,
              progress: Callable[[int, int], None] | None = None) -> dict:
     """Run one goal through ``plant`` with the server's pair loop.
@@ -308,9 +194,9 @@ def run_goal(goal: Goal, plant: "str | Plant" = "sim", setup: Setup | None = Non
     budget = budget_s(start, goal, ctrl.pparams, period)
     k_total = int(math.ceil((STAND_S + budget + SETTLE_S) / period))
     sends = [(STAND_S + t, lp.GoalCommand(*pose)) for (t, _), pose in zip(goal.legs, targets)]
-    trace = _Trace()
+    trace = RunTrace()
     state = {"leg": 0, "reached_s": None, "t": 0.0}
-    stop_on_fall = _ends_on_fall(p)
+    stop_on_fall = ends_on_fall(p)
 
     def schedule(t_s: float, c: PairController):
         state["t"] = t_s
@@ -334,7 +220,7 @@ def run_goal(goal: Goal, plant: "str | Plant" = "sim", setup: Setup | None = Non
     run = drive_pair(p, ctrl, k_total, schedule, observe, progress)
     truth = p.truth()
     pose = object_pose(p, truth)
-    m = _run_metrics(p, run, trace)
+    m = run_metrics(p, run, trace)
     reached_s = state["reached_s"] if run.error is None else None
     feet = true_feet(p, truth) if reached_s is not None else None      # standing at the goal
     feet_err = feet_error(ctrl.plan.start.feet, feet) if feet is not None else (None, None)
@@ -373,7 +259,7 @@ def check(results: list[dict], plant: str, targets: tuple[Target, ...] = TARGETS
     """Which runs meet each target that applies to ``plant``.
 
     Args:
-        results: per-run metrics (:func:`run_goal` or :func:`run_walk`).
+        results: per-run metrics (:func:`run_goal` or :func:`server.runs.walk_run.run_walk`).
         plant: the plant's name (some targets hold for one plant only).
         targets: the targets to check.
         key: the runs' name key.
@@ -422,117 +308,3 @@ def with_sets(goals: tuple[Goal, ...], sets: dict[str, str]) -> tuple[Goal, ...]
 
 
 # --- velocity walks -------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Walk:
-    """A velocity walk: standing ``STAND_S``, the command (pair frame: m/s, m/s, rad/s) for
-    ``duration_s``, then a stop and ``tail_s`` standing; the achieved speed is measured from
-    ``skip_s`` into the walk to its end."""
-
-    vx_m_s: float = 0.05
-    vy_m_s: float = 0.0
-    wz_rad_s: float = 0.0
-    duration_s: float = 60.0
-    tail_s: float = 3.0
-    skip_s: float = 2.0
-
-    @classmethod
-    def from_sets(cls, sets: dict[str, str]) -> "Walk":
-        """From ``--set`` values: ``vx``, ``vy``, ``wz``, ``duration_s``, ``tail_s``."""
-        names = {"vx": "vx_m_s", "vy": "vy_m_s", "wz": "wz_rad_s", "duration_s": "duration_s",
-                 "tail_s": "tail_s"}
-        unknown = [k for k in sets if k not in names]
-        if unknown:
-            raise ValueError(f"walk: unknown --set key(s) {', '.join(unknown)}; choose from "
-                             f"{', '.join(names)}")
-        w = cls(**{names[k]: float(v) for k, v in sets.items()})
-        if not (w.duration_s > w.skip_s and w.tail_s >= 0.0):
-            raise ValueError(f"walk: duration_s must exceed {w.skip_s} s and tail_s be ≥ 0")
-        return w
-
-    @property
-    def name(self) -> str:
-        return f"walk vx={self.vx_m_s:g} vy={self.vy_m_s:g} wz={self.wz_rad_s:g}"
-
-
-def mean_speed(path: np.ndarray, t_from_s: float, t_to_s: float) -> tuple[float, float, float]:
-    """The mean velocity (m/s, m/s, rad/s) of a pose path ``(t, x, y, yaw)`` rows between two
-    times, in the pair frame of each interval (x along robot 1 → robot 2): nan if fewer than
-    two samples lie between them."""
-    sel = path[(path[:, 0] >= t_from_s) & (path[:, 0] <= t_to_s)]
-    if len(sel) < 2:
-        return math.nan, math.nan, math.nan
-    d = np.diff(sel, axis=0)
-    yaw = sel[:-1, 3] + 0.5 * np.array([wrap_angle(a) for a in d[:, 3]])
-    c, s = np.cos(yaw), np.sin(yaw)
-    along = np.sum(c * d[:, 1] + s * d[:, 2])
-    across = np.sum(-s * d[:, 1] + c * d[:, 2])
-    turn = float(sum(wrap_angle(a) for a in d[:, 3]))
-    span = float(sel[-1, 0] - sel[0, 0])
-    return float(along / span), float(across / span), turn / span
-
-
-def run_walk(walk: Walk, plant: "str | Plant" = "sim", setup: Setup | None = None,
-             progress: Callable[[int, int], None] | None = None) -> dict:
-    """A velocity walk through ``plant`` with the server's pair loop.
-
-    Args:
-        walk: the command and its timing.
-        plant: a plant's name or a plant.
-        setup: the central modules' setup (default: the live server's for the plant).
-        progress: ``progress(done, total)`` ticks.
-
-    Returns:
-        The safety figures of :func:`run_goal` (but the goal's), the command
-        (``commanded``), the mean speed of the true object centre (``achieved``) and of the
-        planner's object pose (``planned``), each ``[vx m/s, vy m/s, wz rad/s]`` in the pair
-        frame; what the planner itself reports 1 s before the walk ends
-        (``planner_velocity``, ``planner_clipped``; None if it reports none); the run's
-        ``trace``.
-    """
-    name = plant if isinstance(plant, str) else getattr(plant, "name", "plant")
-    setup = setup or scenario_setup(name)
-    p = make_plant(plant, setup, (0.0, 0.0)) if isinstance(plant, str) else plant
-    ctrl = PairController(setup)
-    period = p.period_s
-    walk_end_s = STAND_S + walk.duration_s
-    k_total = int(math.ceil((walk_end_s + walk.tail_s) / period))
-    go = lp.VelocityCommand(walk.vx_m_s, walk.vy_m_s, walk.wz_rad_s)
-    stop = lp.StopCommand()
-    trace = _Trace()
-    clock = {"t": 0.0}
-    stop_on_fall = _ends_on_fall(p)
-
-    def schedule(t_s: float, c: PairController):
-        clock["t"] = t_s
-        return go if STAND_S <= t_s < walk_end_s else (stop if t_s >= walk_end_s else None)
-
-    said: dict = {}                  # what the planner says it plans, late in the walk
-
-    def observe(pl: Plant, truth: dict) -> bool:
-        trace.record(pl, truth, ctrl, clock["t"] + period)
-        if clock["t"] < walk_end_s - 1.0:
-            said["velocity"] = getattr(ctrl.plan, "planned_velocity", None)
-            said["clipped"] = getattr(ctrl.plan, "command_clipped", None)
-        return stop_on_fall and trace.fell
-
-    run = drive_pair(p, ctrl, k_total, schedule, observe, progress)
-    m = _run_metrics(p, run, trace)
-    t_from = STAND_S + walk.skip_s
-    velocity = said.get("velocity")
-    path = np.array(trace.path).reshape(-1, 4)
-    planned = np.array(trace.planned).reshape(-1, 4)
-    return {
-        "walk": walk.name, "plant": name, **m,
-        "commanded": [walk.vx_m_s, walk.vy_m_s, walk.wz_rad_s],
-        "achieved": list(mean_speed(path, t_from, walk_end_s)),
-        "planned": list(mean_speed(planned, t_from, walk_end_s)),
-        "speed_window_s": [t_from, walk_end_s],
-        "planner_velocity": None if velocity is None else [float(v) for v in velocity],
-        "planner_clipped": said.get("clipped"),
-        "ended_by": "fell" if run.ended_by == "observe" else run.ended_by,
-        "fell_at_s": trace.fell_at_s,
-        "error": run.error,
-        "duration_s": float(run.t_s[-1]) if len(run.t_s) else 0.0,
-        "sim_wall_s": run.wall_s,
-        "trace": trace.as_dict(),
-    }
