@@ -20,7 +20,7 @@ from robots.force_observer import hand_force_z_n
 from robots.nao_model import default_model
 from robots.nao_pair import nao_pair
 from server.pair.controller import PairController, Setup, make_command
-from server.runs import pair_run
+from server.runs import pair_run, plants
 
 G = 9.81
 
@@ -70,7 +70,7 @@ def test_force_observer_behind_the_lola_backend_gives_the_known_load():
 
 def test_simulated_pair_weighs_its_load_within_15_percent():
     setup = Setup(pair=nao_pair().replace(load_mass_kg=1.6, load_share_robot1=0.5))
-    plant = pair_run.SimPlant(setup)
+    plant = plants.SimPlant(setup)
     for _ in range(30):
         plant.step()
     forces = [st.hand_force_z_n for st in plant.states()]
@@ -104,7 +104,7 @@ def test_persistent_short_landings_stay_within_15mm():
 
 def test_the_loop_needs_no_reported_com():
     """Δ comes from the arms: a plant whose robots report no CoM recovers the same way."""
-    class NoCom(pair_run.SimPlant):
+    class NoCom(plants.SimPlant):
         def states(self):
             return tuple(msgspec.structs.replace(s, com_pos_m=None, com_vel_m_s=None)
                          for s in super().states())
@@ -136,7 +136,7 @@ def test_force_observer_reads_the_spring_off_the_centre_of_pressure():
     observer (CoP against eq. 2, FK of the encoders) reads the change within 0.35 N over a bias
     under 0.5 N (the simulator's eq. 2 uses the model's 5.1 kg robot, the FSRs the URDF's
     5.3 kg); walking it reports nothing."""
-    plant = pair_run.SimPlant(Setup(pair=nao_pair()))
+    plant = plants.SimPlant(Setup(pair=nao_pair()))
 
     def mean_force(ticks: int = 60) -> list[float]:
         """Each robot's observed F_x averaged over ``ticks`` (the readings are noisy)."""
@@ -174,7 +174,7 @@ def test_fig14_offset_fires_in_the_live_tick_on_a_detected_slip():
     from controller.params import MpcParams
     setup = Setup(pair=nao_pair(), rel_source="com",
                   mpc=MpcParams(q_d=1e-4, zmp_ref_offset_on_error=True))
-    plant = pair_run.ModelPlant(setup)
+    plant = plants.ModelPlant(setup)
     ctrl = PairController(setup)
     ctrl.set_command(lp.VelocityCommand(0.03))
     offsets = []

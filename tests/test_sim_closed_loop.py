@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from controller import scenarios
-from server.runs.pair_run import run_paper_scenario
+from server.runs.paper_run import run_paper_scenario
 
 
 def run_closed_loop(spec, nominal=True):

@@ -46,7 +46,7 @@ def demo_messages(name: str, plant: str = "sim") -> Iterator[tuple[str, str, Any
     snaps: dict[int, Any] = {}
     if plant == "sim":
         from robots.sim import SimParams
-        from server.runs.pair_run import run_paper_scenario
+        from server.runs.paper_run import run_paper_scenario
         res = run_paper_scenario(spec, "sim", on_tick=lambda k, snap: snaps.__setitem__(k, snap))
         off = np.array([SimParams(pair=spec.pair).rest_distance_m - spec.pair.distance_m, 0.0])
     else:

@@ -78,7 +78,7 @@ def run_scenario(args: argparse.Namespace) -> int:
         bar.n = done
         bar.refresh()
 
-    from server.runs.pair_run import run_paper_scenario
+    from server.runs.paper_run import run_paper_scenario
     wall0 = time.perf_counter()
     result = run_paper_scenario(spec, args.plant, clock=time.perf_counter, progress=progress)
     wall = time.perf_counter() - wall0

@@ -74,7 +74,7 @@ def run_sim(args: argparse.Namespace) -> int:
     if args.physics != "kinematic":
         raise ValueError("--headless runs the kinematic simulator; for physics use "
                          "`tandem bench physics`")
-    from server.runs.pair_run import run_paper_scenario
+    from server.runs.paper_run import run_paper_scenario
     spec = headless_spec(10.0 if args.duration is None else args.duration, parse_sets(args.set))
     bar = tqdm(total=1, desc="sim", unit="tick", disable=args.no_progress, leave=False)
 

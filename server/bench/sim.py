@@ -53,7 +53,7 @@ def _walking_sim():
 def run_bench_sim(args: argparse.Namespace) -> dict:
     from robots.sim_body import BodyCommand
     from server.app.cmd_sim import headless_spec
-    from server.runs.pair_run import run_paper_scenario
+    from server.runs.paper_run import run_paper_scenario
     ticks = int(getattr(args, "sim_ticks", 600))
     sim, model, off = _walking_sim()
     step_t, ik_t = [], []
