@@ -91,3 +91,15 @@ def test_a_stopped_pair_is_red_whatever_the_concerns(state):
         seq=1, stamp_s=1.0, state=state, period_s=1 / 60, jitter_s=0.0, overruns=0,
         message="x"), 0.05), s.diag)
     assert pair_condition(stopped, ALIVE, concerns=PairWatch().concerns(s, 0.0)).level == "stop"
+
+
+def test_a_walk_planned_in_advance_reads_fsm_off_not_controller_not_running():
+    """The demos replay §8.1 walks, which run without the FSM: their Diag says FSM 0 with
+    robots in it, which the console shows as the FSM off (issue 24 item 7)."""
+    from server.console.plots import fsm_text
+    d = snap(fsm=0).diag.msg
+    assert fsm_text(d).startswith("off")
+    idle = schemas.Diag(seq=1, stamp_s=1.0, t_s=1.0, tick_s=0.0, controller="mpc-terminal",
+                        k_eq_n_per_m=50.0)
+    assert fsm_text(idle) == "0 (controller not running)"
+    assert fsm_text(snap(fsm=3).diag.msg) == "3 arms at limit (close)"

@@ -29,6 +29,15 @@ FSM_NAMES = {0: "0 (controller not running)", 1: "1 nominal", 2: "2 too close",
              3: "3 arms at limit (close)",
              4: "4 too far", 5: "5 arms at limit (far)"}
 
+
+def fsm_text(d: schemas.Diag) -> str:
+    """The synchronization FSM as a Diag reports it; 0 with robots in it is a controller that
+    runs without the FSM (a §8.1 walk planned in advance, as the demos replay)."""
+    if d.fsm_state == 0 and d.robots:
+        return "off (a walk planned in advance, §8.1)"
+    return FSM_NAMES.get(d.fsm_state, str(d.fsm_state))
+
+
 # chart title -> (y label, [(column, legend, colour, dashed)])
 CHARTS: dict[str, tuple[str, list[tuple[str, str, str, bool]]]] = {
     "ZMP − CoM ref, robot 1 [cm]": ("cm", [
@@ -159,7 +168,7 @@ def status_markdown(snap: Snapshot, alive: set[str], sent: Iterable[Sent], refus
         lines.append(f"**Controller:** {d.controller}, K_eq {d.k_eq_n_per_m:.1f} N/m, |λ| "
                      f"{d.dominant_pole_abs:.4f}{'' if d.stable else ' **UNSTABLE**'}, "
                      f"Δ {d.rel_disp_m * 100:+.2f} cm, "
-                     f"FSM {FSM_NAMES.get(d.fsm_state, d.fsm_state)}")
+                     f"FSM {fsm_text(d)}")
         lines.append(f"**MPC:** {solver_text(d)}")
         lines.append(estimates_text(d))
         if d.last_command:

@@ -19,7 +19,7 @@ import viser
 from robots.wire import schemas
 from server.console import security
 from server.console.feed import History, Received, Snapshot
-from server.console.plots import FSM_NAMES, PlotPanel
+from server.console.plots import PlotPanel, fsm_text
 from server.console.scene import PairScene
 from server.record.replay import Recording, ReplayPlayer
 
@@ -74,7 +74,7 @@ def replay_markdown(rec: Recording, player: ReplayPlayer, snap: Snapshot) -> str
     if snap.diag is not None:
         d: schemas.Diag = snap.diag.msg
         lines += ["", f"controller `{d.controller}` · "
-                      f"FSM {FSM_NAMES.get(d.fsm_state, d.fsm_state)} · "
+                      f"FSM {fsm_text(d)} · "
                       f"Δ = {d.rel_disp_m * 100:.2f} cm · K_eq {d.k_eq_n_per_m:.0f} N/m",
                   "parameters: " + ", ".join(f"`{k}={v:g}`" for k, v in sorted(d.params.items())),
                   f"last command: {d.last_command or '—'}" +

@@ -11,12 +11,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from server.console.feed import Snapshot
+from server.console.plots import FSM_NAMES
 
 FSM_AWAY_S = 2.0              # an FSM state other than nominal for longer than this
 SLIPS_RECENT_S = 5.0          # slips detected within this window are "rising"
 ARMS_AT_LIMIT = {3: "close", 5: "far"}          # FSM states 3 and 5 (§7)
-FSM_NAMES = {2: "too close", 3: "arms at limit (close)", 4: "too far",
-             5: "arms at limit (far)"}
 DEFAULT_ARM_RANGE_M = (-0.02, 0.02)             # SyncParams' ε2, ε4 when the Diag has none
 
 
@@ -53,11 +52,11 @@ class PairWatch:
         elif self._away_since is None:
             self._away_since = now_s
         if fsm in ARMS_AT_LIMIT:
-            out.append(Concern(f"FSM {fsm} {FSM_NAMES[fsm]}: the arms are at their limit",
+            out.append(Concern(f"FSM {FSM_NAMES[fsm]}: the arms are at their limit",
                                "press <i>Stop</i> and let the FSM bring Δ back; if it stays, "
                                "<i>E-STOP</i>"))
         elif self._away_since is not None and now_s - self._away_since > FSM_AWAY_S:
-            out.append(Concern(f"FSM {fsm} {FSM_NAMES.get(fsm, '')} for "
+            out.append(Concern(f"FSM {FSM_NAMES.get(fsm, fsm)} for "
                                f"{now_s - self._away_since:.0f} s",
                                "press <i>Stop</i> and let the pair settle"))
         if self._slips is not None and d.slips_detected > self._slips:
