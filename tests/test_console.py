@@ -495,6 +495,11 @@ def test_plots_and_screenshot(page, console, pair) -> None:
     assert np.allclose(compute.data[1 + cols.index("tick_ms")], 1.0)      # Diag.tick_s 1 ms
     zmp, cols = console.plots.handles["ZMP − CoM ref, robot 1 [cm]"]
     assert np.allclose(zmp.data[1 + cols.index("zmp1_x")], 0.4)           # 4 mm ahead, in cm
+    force, cols = console.plots.handles["Interaction force [N]"]          # ±1 N at least,
+    lo, hi = force.scales["y"]["range"]                                    # and all the data
+    assert lo <= -1.0 and hi >= 1.0
+    assert lo <= min(force.data[1:][i].min() for i in range(2)) and \
+        hi >= max(force.data[1:][i].max() for i in range(2))
     page.get_by_text(re.compile(r"slips detected 2")).wait_for(timeout=5000)
     page.get_by_text(re.compile(r"m0 est 0\.75 kg")).wait_for(timeout=5000)
     page.get_by_text(re.compile(r"QP 0\.\d\d ms")).wait_for(timeout=5000)

@@ -10,6 +10,7 @@ fallbacks, rejected messages and who sent the last commands. Both are shared by 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from typing import Any
 
@@ -24,6 +25,11 @@ from server.console.feed import History, Snapshot
 BLUE, RED, GREY = "rgb(60,120,230)", "rgb(220,70,60)", "rgb(120,120,120)"
 LIGHT_BLUE, LIGHT_RED = "rgba(60,120,230,0.45)", "rgba(220,70,60,0.45)"
 MAX_POINTS = 300            # per series and update (10 s at 60 Hz decimated to 30 Hz)
+# charts whose y axis spans at least ± this (their unit): at standstill the interaction force
+# (K_eq·Δ of the model) moves by ~0.01 N with the arm encoders' quantization, which an
+# auto-scaled axis would blow up into a swing (docs/console.md)
+MIN_HALF_SPAN = {"Interaction force [N]": 1.0}
+Y_RANGE_STEP = 0.5          # the fixed y range moves in these steps (its unit)
 REL_DISP_CHART = "CoM distance x_c2 − x_c1 − L [cm]"
 FSM_NAMES = {0: "0 (controller not running)", 1: "1 nominal", 2: "2 too close",
              3: "3 arms at limit (close)",
@@ -93,6 +99,7 @@ class PlotPanel:
     def __init__(self, gui: Any) -> None:
         self.handles: dict[str, tuple[Any, list[str]]] = {}
         self._version = -1
+        self._ranges: dict[str, tuple[float, float]] = {}
         self.panel = gui.add_panel()
         with self.panel.add_tab("Plots"):
             for title, (ylabel, series) in CHARTS.items():
@@ -110,6 +117,20 @@ class PlotPanel:
                     legend=uplot.Legend(show=True))
                 self.handles[title] = (handle, cols)
         self.panel.dock_left()
+
+    def _floor_range(self, name: str, handle: Any, series: list[np.ndarray]) -> None:
+        """Give chart ``name`` a y range of at least ±MIN_HALF_SPAN, widened (in steps of
+        Y_RANGE_STEP) to hold its data; sent only when it changes."""
+        half = MIN_HALF_SPAN[name]
+        values = np.concatenate([s[np.isfinite(s)] for s in series] or [np.zeros(0)])
+        lo = min(-half, float(values.min()) if values.size else 0.0)
+        hi = max(half, float(values.max()) if values.size else 0.0)
+        rng = (math.floor(lo / Y_RANGE_STEP) * Y_RANGE_STEP,
+               math.ceil(hi / Y_RANGE_STEP) * Y_RANGE_STEP)
+        if self._ranges.get(name) != rng:
+            self._ranges[name] = rng
+            handle.scales = {"x": uplot.Scale(time=False, auto=True),
+                             "y": uplot.Scale(auto=False, range=rng)}
 
     def update(self, history: History) -> None:
         """Push the newest window of history to every chart (if anything arrived)."""
@@ -129,6 +150,8 @@ class PlotPanel:
                                   " (Δ measured: not reported)")
         for name, (handle, cols) in self.handles.items():
             handle.data = (t,) + tuple(np.nan_to_num(win[c], nan=0.0) for c in cols)
+            if name in MIN_HALF_SPAN:
+                self._floor_range(name, handle, [win[c] for c in cols])
             if name == REL_DISP_CHART and handle.title != title:
                 handle.title = title
 
