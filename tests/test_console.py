@@ -502,6 +502,8 @@ def test_plots_and_screenshot(page, console, pair) -> None:
         hi >= max(force.data[1:][i].max() for i in range(2))
     page.get_by_text(re.compile(r"slips detected 2")).wait_for(timeout=5000)
     page.get_by_text(re.compile(r"m0 est 0\.75 kg")).wait_for(timeout=5000)
+    page.get_by_text(re.compile(r"m0:.*set 0\.70 kg · estimated \(eq\. 29\) 0\.75 kg · the model "
+                                r"uses the estimate")).wait_for(timeout=5000)
     page.get_by_text(re.compile(r"QP 0\.\d\d ms")).wait_for(timeout=5000)
     close = page.locator("button.mantine-Notification-closeButton")
     if close.count():

@@ -121,7 +121,9 @@ def test_a_lagging_shoulder_motor_moves_the_hands() -> None:
 def test_the_carried_mass_estimate_rebuilds_the_model_once_past_its_deadband() -> None:
     """Both robot sides report 7.36 N each on the hands (a 1.5 kg table, centred): eq. 29 moves
     the server's m0 from 1.0 kg to ≈ 1.5 kg by one rebuild off the tick; the same readings then
-    rebuild nothing more (the 0.1 kg deadband), and Diag carries the estimate."""
+    rebuild nothing more (the 0.1 kg deadband), and Diag carries the estimate. The operator's
+    set m0 stays beside it; ``m0_from_estimate`` 0 gives the model the set m0 back, 1 the
+    estimate again."""
     from server.live.loop import MASS_REBUILD_KG
     node = WireNode(PAIR)
     loop = ServerLoop(node, Setup())
@@ -144,10 +146,33 @@ def test_the_carried_mass_estimate_rebuilds_the_model_once_past_its_deadband() -
     assert loop.state == "RUNNING", loop.message
     assert loop.setup.pair.load_mass_kg == pytest.approx(1.5, abs=MASS_REBUILD_KG)
     assert loop.setup.pair.load_share_robot1 == pytest.approx(0.5, abs=0.01)
-    assert loop.values["m0_kg"] == loop.setup.pair.load_mass_kg
+    assert loop.values["m0_kg"] == 1.0                 # the operator's set m0 is kept beside it
+    assert loop.values["m0_from_estimate"] == 1.0
     rebuilt = loop.setup
     run(100)
     assert loop.setup is rebuilt                       # inside the deadband: no more rebuilds
+
+    def settle_rebuild() -> None:
+        for _ in range(300):
+            run(1)
+            if loop._pending_setup is None and loop._built is None:
+                return
+            time.sleep(0.01)
+    # the operator takes m0 back: the model uses the set 1.0 kg and the estimate rebuilds nothing
+    loop.inbox.on_params(schemas.Params(seq=1, stamp_s=time.time(), operator="test",
+                                        values={"m0_from_estimate": 0.0}))
+    settle_rebuild()
+    assert not loop.setup.mass_from_estimate
+    assert loop.setup.pair.load_mass_kg == pytest.approx(1.0)
+    run(100)
+    assert loop.setup.pair.load_mass_kg == pytest.approx(1.0)
+    # and hands it to the estimate again: the model is the estimate at once, the set m0 stays
+    loop.inbox.on_params(schemas.Params(seq=2, stamp_s=time.time(), operator="test",
+                                        values={"m0_from_estimate": 1.0}))
+    settle_rebuild()
+    assert loop.setup.mass_from_estimate
+    assert loop.setup.pair.load_mass_kg == pytest.approx(1.5, abs=MASS_REBUILD_KG)
+    assert loop.values["m0_kg"] == 1.0
     diag = build_diag(loop.ctrl.tick(10.0, 1 / 60, tuple(
         msgspec.structs.replace(robot_state(r, 9999, 0.0, 1.25), hand_force_z_n=force)
         for r in (1, 2))), DiagInputs(1, time.time(), 10.0, 0.0, loop.setup,

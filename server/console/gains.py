@@ -32,7 +32,7 @@ def server_setup() -> Setup:
 def default_values() -> dict[str, float]:
     """The tunables as a fresh server runs them."""
     s = server_setup()
-    return current_values(s.pair, s.mpc, s.sync)
+    return current_values(s.pair, s.mpc, s.sync, s)
 
 
 @dataclass(frozen=True)

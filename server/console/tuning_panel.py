@@ -100,7 +100,8 @@ class TuningPanel:
             f"**Server runs:** K_eq {diag.k_eq_n_per_m:.1f} N/m, |λ| "
             f"**{diag.dominant_pole_abs:.5f}** "
             f"({'stable' if diag.stable else '**UNSTABLE**'}), controller `{diag.controller}`"
-            + ("" if age_s <= FRESH_DIAG_S else f" — _as of {age_s:.0f} s ago_")))
+            + ("" if age_s <= FRESH_DIAG_S else f" — _as of {age_s:.0f} s ago_")
+            + "  \n" + mass_markdown(diag)))
         if age_s > FRESH_DIAG_S or not diag.params:
             return      # an old Diag is not what the server runs now: keep what is shown
         server = {k: float(v) for k, v in diag.params.items() if k in self._inputs}
@@ -243,3 +244,12 @@ class TuningPanel:
             self._show(self.applied)
             self.assessment = assess(self.applied)
             self.pole_md.content = self.assessment.markdown(applied=True)
+
+
+def mass_markdown(diag: schemas.Diag) -> str:
+    """The carried mass m0, set and estimated side by side, and which one the model uses."""
+    set_kg = diag.params.get("m0_kg")
+    est = "—" if diag.mass_est_kg is None else f"{diag.mass_est_kg:.2f} kg"
+    uses = "the estimate" if diag.params.get("m0_from_estimate", 1.0) else "the set m0"
+    set_text = "—" if set_kg is None else f"{set_kg:.2f} kg"
+    return f"**m0:** set {set_text} · estimated (eq. 29) {est} · the model uses **{uses}**"

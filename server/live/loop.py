@@ -84,10 +84,12 @@ class ServerLoop:
         self.message = "waiting for both robots"
         self._notice: tuple[str, bool, float] = ("", False, -math.inf)   # text, warning, s
         self._epochs: tuple[int | None, int | None] = (None, None)   # RobotState.world_epoch
+        self._mass_est: tuple[float, float] | None = None   # eq. 29: (m0 kg, robot 1's share)
         self.seq = 0
         self.t0 = time.monotonic()
         self.ctrl = PairController(self.setup, 0.0)
-        self.values = tuning.current_values(self.setup.pair, self.setup.mpc, self.setup.sync)
+        self.values = tuning.current_values(self.setup.pair, self.setup.mpc, self.setup.sync,
+                                            self.setup)
         self.fallbacks: list[str] = []
         self.last_operator = ""
         self.last_command = ""
@@ -164,26 +166,31 @@ class ServerLoop:
         self.last_operator, self.last_command = who, "params " + ", ".join(
             f"{k}={v:g}" for k, v in values.items())
         self.values = merged
-        setup = dataclasses.replace(self.setup, pair=pair, mpc=mpc, sync=sync)
+        setup = dataclasses.replace(self.setup, pair=pair, mpc=mpc, sync=sync,
+                                    **tuning.setup_values(merged))
+        if setup.mass_from_estimate and self._mass_est is not None:   # the estimate rules m0
+            setup = dataclasses.replace(setup, pair=setup.pair.replace(
+                load_mass_kg=self._mass_est[0], load_share_robot1=self._mass_est[1]))
         self._pending_setup = setup
         if self._rebuild is None or not self._rebuild.is_alive():
             self._start_rebuild(setup)
 
     def _reweigh(self, out) -> None:
         """Rebuild the model (off the tick) when eq. 29's estimate of m0 moved more than
-        MASS_REBUILD_KG from the value in use: the deadband is the hysteresis, so a noisy
-        estimate near a value does not rebuild every tick."""
+        MASS_REBUILD_KG from the value in use, while the model takes m0 from the estimate
+        (``m0_from_estimate``; the operator's set m0 stays in the tunables): the deadband is the
+        hysteresis, so a noisy estimate near a value does not rebuild every tick."""
         m0 = out.mass_est_kg
-        if m0 is None or not self.setup.mass_from_estimate:
+        if m0 is None:
             return
         hi = tuning.BY_NAME["m0_kg"].hi
         m0 = min(max(m0, 0.0), hi)
+        self._mass_est = (m0, float(out.load_share_est_robot1))
         pending = self._pending_setup or self.setup
-        if abs(m0 - pending.pair.load_mass_kg) <= MASS_REBUILD_KG:
+        if not pending.mass_from_estimate or abs(m0 - pending.pair.load_mass_kg) <= MASS_REBUILD_KG:
             return
         pair = pending.pair.replace(load_mass_kg=m0,
                                     load_share_robot1=float(out.load_share_est_robot1))
-        self.values = {**self.values, "m0_kg": m0}
         self._notify(f"carried mass estimated {m0:.2f} kg (eq. 29): model rebuilt")
         self._pending_setup = dataclasses.replace(pending, pair=pair)
         if self._rebuild is None or not self._rebuild.is_alive():

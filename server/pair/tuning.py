@@ -18,7 +18,7 @@ from typing import Any
 from controller.params import CONTROLLERS, MpcParams, PairParams
 from controller.sync_fsm import SyncParams
 
-PARTS = ("pair", "mpc", "sync")          # the parameter sets a target field lives in
+PARTS = ("pair", "mpc", "sync", "setup")   # where a target field lives (setup: the Setup itself)
 KINDS = ("float", "int", "bool", "choice")
 
 
@@ -98,6 +98,8 @@ TUNABLES: tuple[Tunable, ...] = (
     Tunable("fsm_eps2_m", "sync.eps2_m", -0.2, -0.002, 0.001, "m", "ε2 arms at limit (close)"),
     Tunable("fsm_eps3_m", "sync.eps3_m", 0.001, 0.1, 0.001, "m", "ε3 too far"),
     Tunable("fsm_eps4_m", "sync.eps4_m", 0.002, 0.2, 0.001, "m", "ε4 arms at limit (far)"),
+    Tunable("m0_from_estimate", "setup.mass_from_estimate", 0, 1, 1, "",
+            "model m0 from eq. 29's estimate (off: the set m0)", kind="bool"),
 )
 BY_NAME = {t.name: t for t in TUNABLES}
 RANGES: dict[str, tuple[float, float]] = {t.name: (float(t.lo), float(t.hi)) for t in TUNABLES}
@@ -115,16 +117,31 @@ def _get(obj: object, path: list[str]) -> object:
     return obj
 
 
-def current_values(pair: PairParams, mpc: MpcParams, sync: SyncParams) -> dict[str, float]:
-    """Every tunable's current value in these parameter sets."""
-    parts = {"pair": pair, "mpc": mpc, "sync": sync}
+def current_values(pair: PairParams, mpc: MpcParams, sync: SyncParams,
+                   setup: object | None = None) -> dict[str, float]:
+    """Every tunable's current value in these parameter sets (the ``setup`` ones only when a
+    ``server.pair.controller.Setup`` is given)."""
+    parts = {"pair": pair, "mpc": mpc, "sync": sync, "setup": setup}
     return {t.name: t.from_field(_get(parts[t.target.split(".")[0]], t.target.split(".")[1:]))
-            for t in TUNABLES}
+            for t in TUNABLES if parts[t.target.split(".")[0]] is not None}
+
+
+def setup_values(values: Mapping[str, float]) -> dict[str, object]:
+    """The ``Setup`` fields that ``values`` set (its ``setup.`` tunables), validated."""
+    out: dict[str, object] = {}
+    for name, value in values.items():
+        t = BY_NAME.get(name)
+        if t is not None and t.target.startswith("setup."):
+            bad = t.problem(value)
+            if bad:
+                raise ValueError(bad)
+            out[t.target.split(".", 1)[1]] = t.to_field(value)
+    return out
 
 
 def apply_values(pair: PairParams, mpc: MpcParams, sync: SyncParams,
                  values: Mapping[str, float]) -> tuple[PairParams, MpcParams, SyncParams]:
-    """New (pair, mpc, sync) with ``values`` applied.
+    """New (pair, mpc, sync) with ``values`` applied (``setup.`` tunables: :func:`setup_values`).
 
     Raises ValueError (naming the parameter) on an unknown name, an out-of-range value or a
     combination the dataclasses reject (e.g. ε2 < ε1 < 0 < ε3 < ε4); nothing is changed then.
@@ -137,8 +154,11 @@ def apply_values(pair: PairParams, mpc: MpcParams, sync: SyncParams,
             raise ValueError(bad)
         t = BY_NAME[name]
         part, *path = t.target.split(".")
-        changes[part][tuple(path)] = t.to_field(value)
+        if part != "setup":
+            changes[part][tuple(path)] = t.to_field(value)
     for part, fields in changes.items():
+        if part == "setup":
+            continue
         nested: dict[str, dict[str, object]] = {}
         flat: dict[str, object] = {}
         for path, v in fields.items():
