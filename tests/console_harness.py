@@ -60,6 +60,7 @@ class FakePair:
         self.velocity = (0.0, 0.0, 0.0)
         self.estop = False
         self.halted = ""                 # the reason while halted
+        self.fsm = 1                     # the §7 FSM state the Diag reports
         self.last_operator = ""
         self.last_command = ""
 
@@ -176,7 +177,7 @@ class FakePair:
             solver_status=["solved", "solved"], iterations=12,
             solver_time_s=0.0005 + 0.0002 * abs(sway) / 0.02, rel_disp_m=x[1] - x[0] - 0.2,
             rel_disp_bounds_m=(params["rel_disp_min_m"], params["rel_disp_max_m"]),
-            fsm_state=1, k_eq_n_per_m=keq, params=params,
+            fsm_state=self.fsm, k_eq_n_per_m=keq, params=params,
             last_operator=last[0], last_command=last[1], robots=robots, walking=walking,
             rel_disp_measured_m=x[1] - x[0] - 0.2 + 0.001, mass_est_kg=params["m0_kg"] + 0.05,
             load_share_est_robot1=0.5, slips_detected=2), reliable=False)

@@ -291,6 +291,19 @@ def test_a_typed_goal_is_previewed_and_sent_only_on_start(page, console, pair) -
     pair.wait_for("goal", lambda m: m.velocity == (0.0, 0.0, 0.0))
 
 
+def test_the_banner_turns_amber_while_the_arms_are_at_their_limit(page, pair) -> None:
+    """Issue 24 item 3 in the page: the Diag says FSM 5 (arms at their limit, far): the banner
+    turns amber with the reason and the next action; back to nominal, it is green again."""
+    pair.fsm = 5
+    page.get_by_text("RUNNING — CHECK THE PAIR").wait_for(timeout=10000)
+    page.get_by_text(re.compile(r"FSM 5 arms at limit \(far\): the arms are at their limit"))\
+        .wait_for(timeout=5000)
+    page.get_by_text(re.compile(r"Next:.*Stop")).first.wait_for(timeout=5000)
+    pair.fsm = 1
+    page.get_by_text("RUNNING — CHECK THE PAIR").wait_for(state="detached", timeout=10000)
+    page.get_by_text("RUNNING", exact=True).wait_for(timeout=5000)
+
+
 def test_keq_slider_publishes_params(page, pair) -> None:
     box = field(page, "K_eq [N/m] (sets K1 = K2 = 2 K_eq)")
     box.fill("60")
