@@ -30,10 +30,8 @@ def measured_object_pose(states: tuple[schemas.RobotState | None, ...],
     centres = []
     for i, st in enumerate(states):
         t_ob, _ = estimator.object_in_torso(i, np.asarray(st.joint_pos_rad))
-        in_torso = (float(t_ob[0, 3]), float(t_ob[1, 3]),
-                    math.atan2(float(t_ob[1, 0]), float(t_ob[0, 0])))
         torso = (st.torso_xyz_m[0], st.torso_xyz_m[1], st.torso_rpy_rad[2])
-        centres.append(compose_pose(torso, in_torso)[:2])
+        centres.append(compose_pose(torso, (float(t_ob[0, 3]), float(t_ob[1, 3]), 0.0))[:2])
     (x1, y1), (x2, y2) = centres
     (t1x, t1y, _), (t2x, t2y, _) = (st.torso_xyz_m for st in states)
     return 0.5 * (x1 + x2), 0.5 * (y1 + y2), math.atan2(t2y - t1y, t2x - t1x)
