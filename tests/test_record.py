@@ -32,6 +32,8 @@ PAIR = "rec"
 def key_for(kind: str, msg: msgspec.Struct) -> str:
     """The pair's topic a message of ``kind`` travels on."""
     robot = getattr(msg, "robot", 1) or 1
+    if kind in ("world", "world_edit", "path"):
+        return topics.key(PAIR, kind)
     return {"state": topics.state_key(PAIR, robot), "cmd": topics.cmd_key(PAIR, robot),
             "params": topics.params_key(PAIR), "goal": topics.goal_key(PAIR), "estop": topics.estop_key(PAIR),
             "status": topics.status_key(PAIR), "diag": topics.diag_key(PAIR),

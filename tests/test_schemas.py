@@ -45,6 +45,15 @@ def examples() -> dict[str, msgspec.Struct]:
                 robot=1, com_ref_m=(0.0, 0.0), zmp_ref_m=(0.03, 0.05), zmp_model_m=(0.03, 0.04),
                 predicted_zmp_m=[(0.03, 0.05)] * 72, support_polygon_m=[(0, 0), (0.1, 0), (0, 0.1)],
                 footsteps=[schemas.Footstep(side="L", x_m=0.04, y_m=0.05, yaw_rad=0.0, t_s=0.4)])]),
+        "world": schemas.World(seq=1, stamp_s=t, operator="server", bounds=((-1.0, -2.0), (4.0, 2.0)),
+                               obstacles=[schemas.ObstacleShape(
+                                   name="bench", polygon=[(1.0, 0.5), (1.5, 0.5), (1.5, 0.9)])]),
+        "world_edit": schemas.WorldEdit(seq=2, stamp_s=t, operator="op1",
+                                        bounds=((-1.0, -2.0), (4.0, 2.0)), revision=1),
+        "path": schemas.PathInfo(seq=3, stamp_s=t, state="following", goal_pose=(2.0, 1.0, 0.5),
+                                 found=True, poses=[(0.4, 0.0, 0.0), (2.0, 1.0, 0.5)],
+                                 length_m=1.9, turn_rad=0.5, plan_time_s=0.05,
+                                 min_clearance_m=0.08, waypoint=1),
     }
 
 

@@ -22,6 +22,9 @@ TOPICS: dict[str, str] = {
     "goal": "server/goal",              # operator → server
     "estop": "server/estop",            # anyone → server and both robot sides
     "simctl": "sim/ctl",                # disturbance injection and reset, simulator only
+    "world": "server/world",            # server → console, simulator: the world in use
+    "world_edit": "server/world_edit",  # console (control holder) → server: an edited world
+    "path": "server/path",              # server → console: the global path followed
 }
 ROBOT_KINDS = frozenset(k for k, t in TOPICS.items() if "{robot}" in t)
 _BY_TEMPLATE = {t: k for k, t in TOPICS.items()}
@@ -103,3 +106,15 @@ def goal_key(pair: str) -> str:
 
 def estop_key(pair: str) -> str:
     return key(pair, "estop")
+
+
+def world_key(pair: str) -> str:
+    return key(pair, "world")
+
+
+def world_edit_key(pair: str) -> str:
+    return key(pair, "world_edit")
+
+
+def path_key(pair: str) -> str:
+    return key(pair, "path")

@@ -7,11 +7,14 @@ Identities are certificate common names ``<pair>/<role>`` (:mod:`server.net.keys
 =============  ===================================================  ========================
 role           may put                                              may subscribe to
 =============  ===================================================  ========================
-server         robot/1|2/cmd, server/status, server/diag            robot states, goal,
-                                                                    params, estop
+server         robot/1|2/cmd, server/status, server/diag,           robot states, goal,
+               server/world, server/path                            params, estop,
+                                                                    world_edit
 bridge-i       robot/i/state                                        robot/i/cmd, estop
-sim            robot/1|2/state                                      robot cmds, estop, sim/ctl
-console        server/goal, server/params, server/estop, sim/ctl    robot states
+sim            robot/1|2/state                                      robot cmds, estop, sim/ctl,
+                                                                    world
+console        server/goal, server/params, server/estop, sim/ctl,   robot states, world, path
+               server/world_edit
 recorder       (nothing)                                            every key of its pair's
                                                                     topic table, each by name
 =============  ===================================================  ========================
@@ -53,18 +56,22 @@ class Grant:
 
 _STATES = (relative("state", 1), relative("state", 2))
 _CMDS = (relative("cmd", 1), relative("cmd", 2))
-_OPERATOR = (relative("goal"), relative("params"), relative("estop"), relative("simctl"))
+_OPERATOR = (relative("goal"), relative("params"), relative("estop"), relative("simctl"),
+             relative("world_edit"))
 _EVERY_TOPIC = tuple(relative(kind, robot) for kind in TOPICS
                      for robot in (ROBOTS if kind in ROBOT_KINDS else (None,)))
 POLICY: dict[str, Grant] = {
-    "server": Grant(put=(*_CMDS, relative("status"), relative("diag")),
-                    subscribe=(*_STATES, *_OPERATOR[:3]), alive="alive/server"),
+    "server": Grant(put=(*_CMDS, relative("status"), relative("diag"), relative("world"),
+                         relative("path")),
+                    subscribe=(*_STATES, *_OPERATOR[:3], relative("world_edit")),
+                    alive="alive/server"),
     **{f"bridge-{i}": Grant(put=(relative("state", i),),
                             subscribe=(relative("cmd", i), relative("estop")), alive=f"alive/bridge{i}")
        for i in (1, 2)},
-    "sim": Grant(put=_STATES, subscribe=(*_CMDS, relative("estop"), relative("simctl")),
-                 alive="alive/sim"),
-    "console": Grant(put=_OPERATOR, subscribe=_STATES, alive="alive/console-$*"),
+    "sim": Grant(put=_STATES, subscribe=(*_CMDS, relative("estop"), relative("simctl"),
+                                         relative("world")), alive="alive/sim"),
+    "console": Grant(put=_OPERATOR, subscribe=(*_STATES, relative("world"), relative("path")),
+                     alive="alive/console-$*"),
     "recorder": Grant(subscribe=_EVERY_TOPIC, alive="alive/recorder-$*"),
 }
 EVERYONE_SUBSCRIBE = (relative("status"), relative("diag"))
