@@ -33,6 +33,7 @@ COMMAND_MODULES = (
     "server.app.cmd_demos",
     "server.app.cmd_router",
     "server.app.cmd_keys",
+    "server.app.cmd_plan",
 )
 
 

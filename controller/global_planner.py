@@ -1,0 +1,316 @@
+"""The global planner (Fig. 3): a path of the pair's footprint (both robots and the object,
+§2) through a world, as waypoints of the object's centre that the local planner walks with
+goal commands one after another (§3.2).
+
+Anytime: a first path from a weighted hybrid A* over motion primitives sized from the step
+limits (:mod:`controller.global_planner_search`), then shortened while time allows by shortcuts —
+one goal command in place of several — each kept only when its walk keeps the clearance and
+takes less time. Every pose the pair walks through, interpolated within each step, is checked
+(:mod:`controller.global_planner_check`); a pose is accepted with ``clearance_m`` plus half the
+sampling distance, so the poses between two samples keep ``clearance_m`` too (the start and
+the goal may be nearer: the path keeps what they have). docs/global-planner.md.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from controller.footprint import FootprintParams
+from controller.global_planner_check import FootprintChecker
+from controller.global_planner_search import CostToGo, Primitive, hybrid_astar, make_primitives
+from controller.global_planner_walk import interpolate, length_and_turn, path_walk, segment_steps
+from controller.obstacles import Pose, relative_pose
+from controller.params import check_range
+from controller.planner import max_pair_turn_rad
+from controller.planner_types import PlannerParams
+from controller.world import World
+
+GOAL_IN_COLLISION = "goal in collision"
+GOAL_OUTSIDE = "goal outside the bounds"
+START_IN_COLLISION = "start in collision"
+START_OUTSIDE = "start outside the bounds"
+NO_WAY = "no way through"
+REPORT_MOVE_M = 0.005          # sampling of the reported min_clearance_m (m of motion)
+
+
+@dataclass(frozen=True)
+class GlobalPlannerParams:
+    """The global planner's settings. ``planner``: the local planner's formation and step
+    limits (the server's: ``Setup.planner_params()``); ``clearance_m``: kept between the
+    footprint and every obstacle and wall; ``sample_move_m``: the most any footprint point
+    moves between two checked poses; ``resolution_m`` and ``heading_bins``: the search's
+    cells; primitives of ``forward_steps`` steps at ``max_advance_m`` along the axis,
+    ``sideways_steps`` at ``max_lateral_m`` sideways, turns of one heading bin; ``weight``:
+    the first search's A* weight; ``time_budget_s``: the anytime improvement's whole budget
+    (s, from the call); ``first_path_limit_s``: the most the first search may take before
+    "no way through"; ``segment_cost_steps``: the cost of one more waypoint (steps)."""
+
+    planner: PlannerParams
+    clearance_m: float = 0.05
+    sample_move_m: float = 0.02
+    resolution_m: float = 0.05
+    heading_bins: int = 32
+    forward_steps: int = 3
+    sideways_steps: int = 4
+    weight: float = 2.5
+    time_budget_s: float = 0.5
+    first_path_limit_s: float = 5.0
+    segment_cost_steps: float = 1.0
+    footprint: FootprintParams | None = field(default=None)
+
+    def __post_init__(self) -> None:
+        o = "GlobalPlannerParams"
+        if not isinstance(self.planner, PlannerParams):
+            raise ValueError(f"{o}.planner must be a PlannerParams")
+        if self.footprint is None:
+            object.__setattr__(self, "footprint", FootprintParams.from_planner(self.planner))
+        elif not isinstance(self.footprint, FootprintParams):
+            raise ValueError(f"{o}.footprint must be a FootprintParams or None")
+        for name, lo, hi in (("clearance_m", 0.0, 1.0), ("sample_move_m", 1e-3, 0.2),
+                             ("resolution_m", 0.01, 1.0), ("weight", 1.0, 10.0),
+                             ("time_budget_s", 0.0, 60.0), ("first_path_limit_s", 0.01, 600.0),
+                             ("segment_cost_steps", 0.0, 100.0)):
+            check_range(o, name, getattr(self, name), lo, hi)
+        for name, lo, hi in (("heading_bins", 4, 256), ("forward_steps", 1, 50),
+                             ("sideways_steps", 1, 50)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+                raise ValueError(f"{o}.{name} must be an integer in [{lo}, {hi}]; got {v!r}")
+
+    @property
+    def margin_m(self) -> float:
+        """Added to the clearance at each checked pose: half the sampling distance (m)."""
+        return 0.5 * self.sample_move_m
+
+    @property
+    def step_period_s(self) -> float:
+        return self.planner.gait.step_period_s
+
+
+@dataclass(frozen=True)
+class GlobalPlan:
+    """A global path: ``path`` the waypoints (start first, goal last; object centre, m, m,
+    rad), its length (m) and total turn (rad) as walked, the planning time (s), the least
+    clearance (m) over every walked pose, ``reason`` when none was found ("goal in collision
+    (bench)", "goal outside the bounds", "start in collision (wall)", "no way through");
+    ``first_path_s`` when the first path was found (s), ``walk_time_s`` the walking time."""
+
+    found: bool
+    path: tuple[Pose, ...]
+    length_m: float
+    turn_rad: float
+    plan_time_s: float
+    min_clearance_m: float
+    reason: str = ""
+    first_path_s: float = math.nan
+    walk_time_s: float = math.nan
+    expansions: int = 0
+
+
+def plan_to_json(plan: GlobalPlan) -> dict:
+    """The plan as JSON (``path`` as [x, y, yaw] lists, NaN as null)."""
+    def num(v: float) -> float | None:
+        return float(v) if math.isfinite(v) else None
+    return {"found": plan.found, "path": [[float(v) for v in p] for p in plan.path],
+            "length_m": num(plan.length_m), "turn_rad": num(plan.turn_rad),
+            "plan_time_s": num(plan.plan_time_s), "min_clearance_m": num(plan.min_clearance_m),
+            "reason": plan.reason, "first_path_s": num(plan.first_path_s),
+            "walk_time_s": num(plan.walk_time_s), "expansions": plan.expansions}
+
+
+def _pose(p: object, what: str) -> Pose:
+    try:
+        x, y, yaw = (float(v) for v in p)             # type: ignore[union-attr]
+    except (TypeError, ValueError):
+        raise ValueError(f"plan_path: {what} must be (x m, y m, yaw rad); got {p!r}") from None
+    if not all(map(math.isfinite, (x, y, yaw))):
+        raise ValueError(f"plan_path: {what} must be finite; got {p!r}")
+    return (x, y, yaw)
+
+
+class _Planning:
+    """One planning call's state: the checker, the thresholds and the walk of a segment."""
+
+    def __init__(self, world: World, start: Pose, goal: Pose, params: GlobalPlannerParams):
+        self.p = params
+        self.start, self.goal = start, goal
+        self.checker = FootprintChecker(world, params.footprint, params.clearance_m
+                                        + params.margin_m)
+        self.required = params.clearance_m + params.margin_m
+        self.reach = params.footprint.radius_m
+        self.start_clear = self.checker.clearance(start)
+        self.goal_clear = self.checker.clearance(goal)
+
+    def segment_ok(self, a: Pose, b: Pose) -> tuple[bool, int]:
+        """Whether the walk a → b keeps the clearance, and its steps."""
+        try:
+            steps = segment_steps(a, b, self.p.planner)
+        except ValueError:
+            return False, 0
+        samples = interpolate(steps, self.p.sample_move_m, self.reach)[1:]
+        ok = self.checker.valid(samples)
+        if not ok.all():
+            need = self.required        # the start's and goal's own clearance, if less
+            if a == self.start:
+                need = min(need, self.start_clear)
+            if b == self.goal:
+                need = min(need, self.goal_clear)
+            if need >= self.required or (self.checker.clearances(samples[~ok]) < need).any():
+                return False, 0
+        return True, len(steps) - 1
+
+    def cost(self, steps: int) -> float:
+        return (steps + self.p.segment_cost_steps) * self.p.step_period_s
+
+    def connect(self, pose: Pose) -> list[Pose] | None:
+        """Waypoints after ``pose`` to the goal: one goal command, or turn – walk – turn."""
+        ok, _ = self.segment_ok(pose, self.goal)
+        if ok:
+            return [self.goal]
+        dx, dy = self.goal[0] - pose[0], self.goal[1] - pose[1]
+        if math.hypot(dx, dy) < 2.0 * self.p.resolution_m:
+            return None
+        heading = math.atan2(dy, dx)
+        best = None
+        for yaw in (heading, heading + math.pi):
+            rel = relative_pose(pose, (pose[0], pose[1], yaw))
+            yaw = pose[2] + rel[2]
+            a = (pose[0], pose[1], yaw)
+            b = (self.goal[0], self.goal[1], yaw)
+            legs = [a, b, self.goal]
+            total, good = 0.0, True
+            for u, v in zip([pose] + legs[:-1], legs):
+                ok, n = self.segment_ok(u, v)
+                if not ok:
+                    good = False
+                    break
+                total += self.cost(n)
+            if good and (best is None or total < best[0]):
+                best = (total, legs)
+        return None if best is None else best[1]
+
+
+def _path_cost(run: _Planning, path: list[Pose]) -> float:
+    return sum(run.cost(len(segment_steps(a, b, run.p.planner)) - 1)
+               for a, b in zip(path[:-1], path[1:]))
+
+
+def _shortcut(run: _Planning, path: list[Pose], deadline: float,
+              rng: np.random.Generator, patience: int = 60) -> list[Pose]:
+    """Replace runs of waypoints by one goal command while it keeps the clearance and saves
+    walking time; random pairs until ``deadline`` or ``patience`` tries in a row fail."""
+    costs = [run.cost(len(segment_steps(a, b, run.p.planner)) - 1)
+             for a, b in zip(path[:-1], path[1:])]
+    misses = 0
+    while len(path) > 2 and misses < patience and time.perf_counter() < deadline:
+        i = int(rng.integers(0, len(path) - 2))
+        j = int(rng.integers(i + 2, len(path)))
+        ok, n = run.segment_ok(path[i], path[j])
+        if ok and run.cost(n) < sum(costs[i:j]) - 1e-9:
+            path = path[:i + 1] + path[j:]
+            costs = costs[:i] + [run.cost(n)] + costs[j:]
+            misses = 0
+        else:
+            misses += 1
+    return path
+
+
+def _merge_runs(path: list[Pose]) -> list[Pose]:
+    """Drop waypoints between moves in one straight line or one turn in place (the walk of
+    the merged goal command is the same)."""
+    out = [path[0]]
+    for k in range(1, len(path) - 1):
+        a, b, c = out[-1], path[k], path[k + 1]
+        r1, r2 = relative_pose(a, b), relative_pose(b, c)
+        straight = abs(r1[2]) < 1e-9 and abs(r2[2]) < 1e-9 and \
+            abs(r1[0] * r2[1] - r1[1] * r2[0]) < 1e-9 and r1[0] * r2[0] + r1[1] * r2[1] > 0
+        turn = math.hypot(r1[0], r1[1]) < 1e-9 and math.hypot(r2[0], r2[1]) < 1e-9 and \
+            r1[2] * r2[2] > 0 and abs(r1[2] + r2[2]) < math.pi
+        if not (straight or turn):
+            out.append(b)
+    out.append(path[-1])
+    return out
+
+
+def _refused(reason: str, t0: float, clearance: float) -> GlobalPlan:
+    return GlobalPlan(False, (), math.nan, math.nan, time.perf_counter() - t0, clearance,
+                      reason)
+
+
+def plan_path(world: World, start: Pose, goal: Pose, params: GlobalPlannerParams, *,
+              time_budget_s: float | None = None) -> GlobalPlan:
+    """Plan the pair's path from ``start`` to ``goal`` (object centre poses, m, m, rad).
+
+    Args:
+        world: the room.
+        start: where the pair is.
+        goal: where the object should go.
+        params: the planner's settings.
+        time_budget_s: the anytime budget (s); None: ``params.time_budget_s``. The first path
+            is returned whatever the budget; the rest improves it.
+    Returns:
+        The :class:`GlobalPlan`; ``found`` false with ``reason`` when there is no path.
+    Raises:
+        ValueError: a pose is not three finite numbers, or the budget is not in [0, 60] s.
+    """
+    t0 = time.perf_counter()
+    start, goal = _pose(start, "start"), _pose(goal, "goal")
+    budget = params.time_budget_s if time_budget_s is None else time_budget_s
+    check_range("plan_path", "time_budget_s", budget, 0.0, 60.0)
+    run = _Planning(world, start, goal, params)
+    ck = run.checker
+    if not ck.in_bounds(goal):
+        return _refused(GOAL_OUTSIDE, t0, run.goal_clear)
+    if run.goal_clear < params.clearance_m:
+        return _refused(f"{GOAL_IN_COLLISION} ({ck.blame(goal, params.clearance_m)})", t0,
+                        run.goal_clear)
+    if not ck.in_bounds(start):
+        return _refused(START_OUTSIDE, t0, run.start_clear)
+    if run.start_clear < 0.0:
+        return _refused(f"{START_IN_COLLISION} ({ck.blame(start, 0.0)})", t0, run.start_clear)
+    p = params
+    primitives = _primitives(p)
+    turn_step = max_pair_turn_rad(p.planner)
+    fastest = math.hypot(p.planner.max_advance_m, p.planner.max_lateral_m) / p.step_period_s
+    disc = 0.5 * min(p.footprint.object_along_m, p.footprint.object_across_m) + p.clearance_m
+    ctg = CostToGo(ck, goal, p.resolution_m, disc, fastest)
+    if not math.isfinite(ctg.seconds(start[0], start[1])):
+        return _refused(f"{NO_WAY} (no passage wide enough for the object's centre)", t0,
+                        math.nan)
+    found = hybrid_astar(ck, start, goal, primitives, ctg, run.connect, weight=p.weight,
+                         resolution_m=p.resolution_m, heading_bins=p.heading_bins,
+                         step_period_s=p.step_period_s,
+                         turn_rate_rad_s=turn_step / p.step_period_s,
+                         deadline=t0 + p.first_path_limit_s)
+    if found.path is None:
+        why = "every reachable pose searched" if found.exhausted else \
+            f"none found in {p.first_path_limit_s:g} s"
+        return _refused(f"{NO_WAY} ({why})", t0, math.nan)
+    first_s = time.perf_counter() - t0
+    path = _merge_runs(found.path)
+    path = _shortcut(run, path, t0 + budget, np.random.default_rng(0))
+    return _report(run, path, t0, first_s, found.expansions)
+
+
+@functools.lru_cache(maxsize=16)
+def _primitives(p: GlobalPlannerParams) -> tuple[Primitive, ...]:
+    return make_primitives(p.planner, p.forward_steps * p.planner.max_advance_m,
+                           p.sideways_steps * p.planner.max_lateral_m,
+                           2.0 * math.pi / p.heading_bins, p.sample_move_m,
+                           p.footprint.radius_m)
+
+
+def _report(run: _Planning, path: list[Pose], t0: float, first_s: float,
+            expansions: int) -> GlobalPlan:
+    walk = path_walk(path, run.p.planner)
+    dense = interpolate(walk, REPORT_MOVE_M, run.reach)
+    length, turn = length_and_turn(walk)
+    clearance = float(run.checker.clearances(dense).min())
+    return GlobalPlan(True, tuple(tuple(map(float, q)) for q in path), length, turn,
+                      time.perf_counter() - t0, clearance, "", first_s,
+                      (len(walk) - 1) * run.p.step_period_s, expansions)
