@@ -126,7 +126,7 @@ def test_reset_from_any_state_restarts_the_pair_standing(tmp_path) -> None:
             assert wait_for(lambda: abs(_x(w) - x0) > 0.01 or kind == "turn", 20.0), (
                 f"reset {i} ({kind}): the pair did not walk from the start pose "
                 f"({w.last_status().state}: {w.last_status().message})")
-            time.sleep(1.0)
+            time.sleep(0.5)                  # mid-walk (or mid-turn): a step or two under way
             if kind == "slip":
                 send(topics.simctl_key(pair.name), schemas.SimControl, action="slip",
                      robot=2, value=0.02)
