@@ -3,6 +3,7 @@ within 1 s when a robot disappears or its state is stale beyond 200 ms)."""
 
 from __future__ import annotations
 
+import enum
 import threading
 from dataclasses import dataclass
 
@@ -10,6 +11,24 @@ from robots.wire import schemas
 
 STALE_AFTER_S = 0.2
 STOPPED_SAFETY = ("SAFE", "STOPPING", "DISCONNECTED")     # robot sides that do not walk
+
+
+class LinkCode(enum.Enum):
+    """Why a link stops the pair, in the order :meth:`LinkView.fault` checks them."""
+
+    NO_STATE = "no state"
+    FELL = "fell"
+    LIVELINESS_LOST = "liveliness lost"
+    STALE = "state stale"
+    STOPPED = "robot side stopped"        # safety SAFE, STOPPING or DISCONNECTED
+
+
+@dataclass(frozen=True)
+class LinkFault:
+    """A link's fault: its code (what the server decides by) and the operator's message."""
+
+    code: LinkCode
+    message: str
 
 
 @dataclass(frozen=True)
@@ -20,30 +39,36 @@ class LinkView:
     state_age_s: float       # inf when no state has arrived
     fresh: bool
 
-    def problem(self) -> str | None:
+    def fault(self) -> LinkFault | None:
         """What stops the pair on this link (None: nothing); a fall first, as "robot N fell"."""
-        if self.state is None:
-            return f"robot {self.robot}: no state received"
-        if self.state.fallen:
-            return f"robot {self.robot} fell" + (
-                f" ({self.state.stop_reason})" if self.state.stop_reason else "")
+        r, st = self.robot, self.state
+        if st is None:
+            return LinkFault(LinkCode.NO_STATE, f"robot {r}: no state received")
+        why = f" ({st.stop_reason})" if st.stop_reason else ""
+        if st.fallen:
+            return LinkFault(LinkCode.FELL, f"robot {r} fell{why}")
         if not self.alive:
-            return f"robot {self.robot}: liveliness lost"
+            return LinkFault(LinkCode.LIVELINESS_LOST, f"robot {r}: liveliness lost")
         if not self.fresh:
-            return f"robot {self.robot}: state stale ({self.state_age_s * 1000:.0f} ms)"
-        if self.state.safety in STOPPED_SAFETY:
-            return f"robot {self.robot}: robot side is {self.state.safety}" + (
-                f" ({self.state.stop_reason})" if self.state.stop_reason else "")
+            return LinkFault(LinkCode.STALE,
+                             f"robot {r}: state stale ({self.state_age_s * 1000:.0f} ms)")
+        if st.safety in STOPPED_SAFETY:
+            return LinkFault(LinkCode.STOPPED, f"robot {r}: robot side is {st.safety}{why}")
         return None
+
+    def problem(self) -> str | None:
+        """The message of :meth:`fault` (None: nothing stops the pair on this link)."""
+        fault = self.fault()
+        return None if fault is None else fault.message
 
     def resume_problem(self) -> str | None:
         """What keeps the pair from resuming on this link (None: nothing). A robot side that is
-        SAFE, alive, fresh and upright is no obstacle: the resume re-arms it."""
-        problem = self.problem()
-        if problem is not None and self.state is not None and self.alive and self.fresh \
-                and self.state.safety == "SAFE" and not self.state.fallen:
+        SAFE (alive, fresh and upright, or its fault would be another) is no obstacle: the
+        resume re-arms it."""
+        fault = self.fault()
+        if fault is None or (fault.code is LinkCode.STOPPED and self.state.safety == "SAFE"):
             return None
-        return problem
+        return fault.message
 
 
 class LinkMonitor:
