@@ -72,14 +72,22 @@ REL_SOURCES = ("arms", "com")
 
 @dataclass(frozen=True)
 class Setup:
-    """Everything the central modules are configured with."""
+    """Everything the central modules are configured with: the one place where an entry point
+    (the server, the scenarios, the console's prediction) departs from a library default, each
+    departure with its reason beside it."""
 
-    pair: PairParams = field(default_factory=nao_pair)
+    pair: PairParams = field(default_factory=nao_pair)       # our NAOs and table, not §8.1's
+    # Q_d 1e-4 (library 0, the paper's): removes the pole at z = 1 that every controller keeps
+    # near K_eq* (docs/controller.md)
     mpc: MpcParams = field(default_factory=lambda: MpcParams(q_d=1e-4))
+    # no FSM step-length changes (library 0.5): the frame correction already moves the feet by
+    # the measured error, both would count it twice (docs/closed-loop.md)
     sync: SyncParams = field(default_factory=lambda: SyncParams(step_gain=0.0))
     arm: ArmComplianceParams = field(default_factory=ArmComplianceParams)
     start_pose: tuple[float, float, float] = (0.4, 0.0, 0.0)   # object centre (m, m, rad)
     observer: FrameObserverParams = field(default_factory=FrameObserverParams)
+    # τ 2 s and a 20 N innovation clip (library 1 s, none): the live FSR-minus-weight samples
+    # jump at every step's touch-down (docs/closed-loop.md)
     mass_filter: MassFilterParams = field(default_factory=lambda: MassFilterParams(
         time_constant_s=2.0, outlier_clip_n=20.0))
     rel_source: str = "arms"       # Δ_meas from the arm encoders (eq. 21–24) or reported CoMs
