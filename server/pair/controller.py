@@ -86,8 +86,9 @@ class Setup:
     arm: ArmComplianceParams = field(default_factory=ArmComplianceParams)
     start_pose: tuple[float, float, float] = (0.4, 0.0, 0.0)   # object centre (m, m, rad)
     observer: FrameObserverParams = field(default_factory=FrameObserverParams)
-    # τ 2 s and a 20 N innovation clip (library 1 s, none): the live FSR-minus-weight samples
-    # jump at every step's touch-down (docs/closed-loop.md)
+    # τ 2 s and a 20 N innovation clip (library 1 s, none): the live samples (FSR total minus
+    # the robot's weight) swing with every step's impact; one step must not move m0
+    # (docs/closed-loop.md)
     mass_filter: MassFilterParams = field(default_factory=lambda: MassFilterParams(
         time_constant_s=2.0, outlier_clip_n=20.0))
     rel_source: str = "arms"       # Δ_meas from the arm encoders (eq. 21–24) or reported CoMs
