@@ -22,7 +22,14 @@ import numpy as np
 
 from controller.footprint import FootprintParams
 from controller.global_planner_check import FootprintChecker
-from controller.global_planner_search import CostToGo, Primitive, hybrid_astar, make_primitives
+from controller.global_planner_guide import guided_path, straighten
+from controller.global_planner_search import (
+    CostToGo,
+    Primitive,
+    SearchResult,
+    hybrid_astar,
+    make_primitives,
+)
 from controller.global_planner_walk import interpolate, length_and_turn, path_walk, segment_steps
 from controller.obstacles import Pose, relative_pose
 from controller.params import check_range
@@ -143,6 +150,7 @@ class _Planning:
                                         + params.margin_m)
         self.required = params.clearance_m + params.margin_m
         self.reach = params.footprint.radius_m
+        self.turn_step = max_pair_turn_rad(params.planner)
         self.start_clear = self.checker.clearance(start)
         self.goal_clear = self.checker.clearance(goal)
 
@@ -167,56 +175,71 @@ class _Planning:
     def cost(self, steps: int) -> float:
         return (steps + self.p.segment_cost_steps) * self.p.step_period_s
 
-    def connect(self, pose: Pose) -> list[Pose] | None:
-        """Waypoints after ``pose`` to the goal: one goal command, or turn – walk – turn."""
-        ok, _ = self.segment_ok(pose, self.goal)
-        if ok:
-            return [self.goal]
-        dx, dy = self.goal[0] - pose[0], self.goal[1] - pose[1]
-        if math.hypot(dx, dy) < 2.0 * self.p.resolution_m:
-            return None
-        heading = math.atan2(dy, dx)
-        best = None
+    def legs(self, a: Pose, b: Pose) -> list[list[Pose]]:
+        """Ways from ``a`` to ``b`` made of pure moves (a translation at a constant heading, a
+        turn in place), as the waypoints after ``a``: one move when a → b is one, else turn
+        then walk, walk then turn, and turn to walk along the object's axis, walk, turn."""
+        rel = relative_pose(a, b)
+        if abs(rel[2]) < 1e-9 or math.hypot(rel[0], rel[1]) < 1e-9:
+            return [[b]]
+        out = [[(a[0], a[1], b[2]), b], [(b[0], b[1], a[2]), b]]
+        heading = math.atan2(b[1] - a[1], b[0] - a[0])
         for yaw in (heading, heading + math.pi):
-            rel = relative_pose(pose, (pose[0], pose[1], yaw))
-            yaw = pose[2] + rel[2]
-            a = (pose[0], pose[1], yaw)
-            b = (self.goal[0], self.goal[1], yaw)
-            legs = [a, b, self.goal]
-            total, good = 0.0, True
-            for u, v in zip([pose] + legs[:-1], legs):
-                ok, n = self.segment_ok(u, v)
-                if not ok:
-                    good = False
-                    break
-                total += self.cost(n)
-            if good and (best is None or total < best[0]):
-                best = (total, legs)
-        return None if best is None else best[1]
+            yaw = a[2] + relative_pose(a, (a[0], a[1], yaw))[2]
+            out.append([(a[0], a[1], yaw), (b[0], b[1], yaw), b])
+        return out
 
+    def walk_ok(self, a: Pose, legs: list[Pose]) -> tuple[bool, float]:
+        """Whether walking ``legs`` from ``a`` keeps the clearance, and its cost (s)."""
+        total = 0.0
+        for u, v in zip([a] + legs[:-1], legs):
+            ok, n = self.segment_ok(u, v)
+            if not ok:
+                return False, math.inf
+            total += self.cost(n)
+        return True, total
 
-def _path_cost(run: _Planning, path: list[Pose]) -> float:
-    return sum(run.cost(len(segment_steps(a, b, run.p.planner)) - 1)
-               for a, b in zip(path[:-1], path[1:]))
+    def connect(self, pose: Pose) -> list[Pose] | None:
+        """Waypoints after ``pose`` to the goal (:meth:`legs`), the cheapest that keeps the
+        clearance, or None."""
+        options = sorted(self.legs(pose, self.goal), key=lambda legs: self.estimate(pose, legs))
+        for legs in options:                # the cheapest first: the first that keeps it
+            if self.walk_ok(pose, legs)[0]:
+                return legs
+        return None
+
+    def estimate(self, a: Pose, legs: list[Pose]) -> float:
+        """A quick estimate of the walking time of pure-move ``legs`` from ``a`` (s)."""
+        p = self.p.planner
+        steps = 0.0
+        for u, v in zip([a] + legs[:-1], legs):
+            dx, dy, dth = relative_pose(u, v)
+            steps += max(abs(dx) / p.max_advance_m, abs(dy) / p.max_lateral_m,
+                         abs(dth) / self.turn_step) + self.p.segment_cost_steps
+        return steps * self.p.step_period_s
 
 
 def _shortcut(run: _Planning, path: list[Pose], deadline: float,
               rng: np.random.Generator, patience: int = 60) -> list[Pose]:
-    """Replace runs of waypoints by one goal command while it keeps the clearance and saves
-    walking time; random pairs until ``deadline`` or ``patience`` tries in a row fail."""
-    costs = [run.cost(len(segment_steps(a, b, run.p.planner)) - 1)
-             for a, b in zip(path[:-1], path[1:])]
+    """Replace the waypoints between two of them by pure moves (:meth:`_Planning.legs`) while
+    they keep the clearance and save walking time; random pairs until ``deadline`` or
+    ``patience`` tries in a row fail."""
+    costs = [run.walk_ok(a, [b])[1] for a, b in zip(path[:-1], path[1:])]
     misses = 0
     while len(path) > 2 and misses < patience and time.perf_counter() < deadline:
         i = int(rng.integers(0, len(path) - 2))
         j = int(rng.integers(i + 2, len(path)))
-        ok, n = run.segment_ok(path[i], path[j])
-        if ok and run.cost(n) < sum(costs[i:j]) - 1e-9:
-            path = path[:i + 1] + path[j:]
-            costs = costs[:i] + [run.cost(n)] + costs[j:]
-            misses = 0
-        else:
-            misses += 1
+        before = sum(costs[i:j])
+        improved = False
+        for legs in run.legs(path[i], path[j]):
+            ok, cost = run.walk_ok(path[i], legs)
+            if ok and cost < before - 1e-9:
+                leg_costs = [run.walk_ok(u, [v])[1] for u, v in zip([path[i]] + legs[:-1], legs)]
+                path = path[:i + 1] + legs + path[j + 1:]
+                costs = costs[:i] + leg_costs + costs[j:]
+                improved = True
+                break
+        misses = 0 if improved else misses + 1
     return path
 
 
@@ -282,11 +305,25 @@ def plan_path(world: World, start: Pose, goal: Pose, params: GlobalPlannerParams
     if not math.isfinite(ctg.seconds(start[0], start[1])):
         return _refused(f"{NO_WAY} (no passage wide enough for the object's centre)", t0,
                         math.nan)
-    found = hybrid_astar(ck, start, goal, primitives, ctg, run.connect, weight=p.weight,
-                         resolution_m=p.resolution_m, heading_bins=p.heading_bins,
-                         step_period_s=p.step_period_s,
-                         turn_rate_rad_s=turn_step / p.step_period_s,
-                         deadline=t0 + p.first_path_limit_s)
+    guide = ctg.guide(start[0], start[1])
+    first = None
+    if guide is not None:
+        guide[0], guide[-1] = start[:2], goal[:2]
+        turn_radius = run.reach + run.required
+
+        def can_turn(pts: np.ndarray) -> np.ndarray:
+            return ck.disc_free(pts[:, 0], pts[:, 1], turn_radius)
+        guide, turnable = straighten(guide, can_turn(guide), ctg.room_at, can_turn,
+                                     p.resolution_m, run.reach)
+        first = guided_path(run, start, guide, turnable)
+    if first is not None:
+        found = SearchResult(first, 0, time.perf_counter() - t0, False)
+    else:
+        found = hybrid_astar(ck, start, goal, primitives, ctg, run.connect, weight=p.weight,
+                             resolution_m=p.resolution_m, heading_bins=p.heading_bins,
+                             step_period_s=p.step_period_s,
+                             turn_rate_rad_s=turn_step / p.step_period_s,
+                             deadline=t0 + p.first_path_limit_s)
     if found.path is None:
         why = "every reachable pose searched" if found.exhausted else \
             f"none found in {p.first_path_limit_s:g} s"

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.sparse import coo_matrix
+from scipy.ndimage import distance_transform_edt
 from scipy.sparse.csgraph import dijkstra
 
 from controller.global_planner_check import FootprintChecker
@@ -94,12 +95,48 @@ class CostToGo:
             cols.append(b[m])
             w.append(np.full(int(m.sum()), math.hypot(di, dj) * resolution_m))
         n = int(free.sum())
-        graph = coo_matrix((np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))),
-                           shape=(n, n)).tocsr()
+        rows, cols, w = np.concatenate(rows), np.concatenate(cols), np.concatenate(w)
+        graph = coo_matrix((w, (rows, cols)), shape=(n, n)).tocsr()
         dist = dijkstra(graph, directed=False, indices=int(idx[gi, gj]))
         self.dist_m = np.full((nx, ny), np.inf)
         self.dist_m[free] = dist
         self.speed = fastest_m_per_s
+        self._free, self._idx, self._goal_node = free, idx, int(idx[gi, gj])
+        self._edges = (rows, cols, w)
+        self._cells = np.column_stack([xs[free], ys[free]])
+        self._guide: np.ndarray | None = None
+        # how far each cell is from the nearest cell the disc does not fit in (m)
+        self.room_m = distance_transform_edt(free) * resolution_m
+
+    def room_at(self, points: np.ndarray) -> np.ndarray:
+        """``room_m`` at each point (k, 2) (m; the nearest cell's)."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        i = np.clip(np.rint((pts[:, 0] - self.x0) / self.res).astype(int), 0, self.nx - 1)
+        j = np.clip(np.rint((pts[:, 1] - self.y0) / self.res).astype(int), 0, self.ny - 1)
+        return self.room_m[i, j]
+
+    def guide(self, x: float, y: float, keep_off_m: float = 0.6,
+              penalty: float = 3.0) -> np.ndarray | None:
+        """A 2-D path (k, 2) of cell centres (m) from (x, y) to the goal that keeps to the
+        middle of passages: shortest under a length weighted up to ``1 + penalty`` within
+        ``keep_off_m`` of the nearest obstacle or wall. None when there is no way."""
+        if not math.isfinite(self.seconds(x, y)):
+            return None
+        if self._guide is None:
+            c = self.room_m[self._free]
+            rows, cols, w = self._edges
+            near = 0.5 * (c[rows] + c[cols])
+            weight = w * (1.0 + penalty * np.clip(1.0 - near / keep_off_m, 0.0, 1.0))
+            n = len(c)
+            graph = coo_matrix((weight, (rows, cols)), shape=(n, n)).tocsr()
+            _, self._guide = dijkstra(graph, directed=False, indices=self._goal_node,
+                                      return_predecessors=True)
+        node = int(self._idx[self.cell(x, y)])
+        out = []
+        while node >= 0 and len(out) <= len(self._cells):
+            out.append(self._cells[node])
+            node = int(self._guide[node])
+        return np.array(out)
 
     def cell(self, x: float, y: float) -> tuple[int, int]:
         """The grid cell nearest (x, y)."""
@@ -127,11 +164,11 @@ def hybrid_astar(checker: FootprintChecker, start: Pose, goal: Pose,
                  primitives: tuple[Primitive, ...], cost_to_go: CostToGo,
                  connect: Callable[[Pose], list[Pose] | None], *, weight: float, resolution_m: float,
                  heading_bins: int, step_period_s: float, turn_rate_rad_s: float,
-                 deadline: float, connect_every: int = 8,
-                 connect_radius_m: float = 1.5) -> SearchResult:
+                 deadline: float, connect_every: int = 40) -> SearchResult:
     """Weighted A* from ``start``: expand nodes by the primitives (each checked along its
-    samples); try ``connect(pose)`` (the waypoints after ``pose`` to the goal, or None) every
-    ``connect_every`` expansions within ``connect_radius_m`` of it (and from the start).
+    samples); try ``connect(pose)`` (the waypoints after ``pose`` to the goal, or None) from
+    the start, from a node whose cost-to-go is 30 % below the last tried, and at least every
+    ``connect_every`` expansions.
 
     Returns:
         The :class:`SearchResult`; ``exhausted`` when every reachable cell was expanded.
@@ -156,6 +193,7 @@ def hybrid_astar(checker: FootprintChecker, start: Pose, goal: Pose,
     closed: set[tuple[int, int, int]] = set()
     heap = [(weight * h(poses[0]), 0, 0)]
     expansions = 0
+    tried_h, tried_at = math.inf, 0         # the direct connection: last tried at
 
     def done(node: int, tail: list[Pose]) -> SearchResult:
         chain = []
@@ -174,8 +212,9 @@ def hybrid_astar(checker: FootprintChecker, start: Pose, goal: Pose,
         if k in closed:
             continue
         closed.add(k)
-        near = math.hypot(goal[0] - p[0], goal[1] - p[1]) <= connect_radius_m
-        if node == 0 or (near and expansions % connect_every == 0) or key(goal) == k:
+        hp = h(p)
+        if node == 0 or hp < 0.7 * tried_h or expansions - tried_at >= connect_every:
+            tried_h, tried_at = min(tried_h, hp), expansions
             tail = connect(p)
             if tail is not None:
                 return done(node, tail)

@@ -3,20 +3,105 @@ command to the next one moves the object's centre each step by the relative goal
 as one to the step limits (:func:`controller.planner.limit_advance`), until it is reached.
 
 The global planner checks, costs and reports exactly these poses (plus their interpolation
-within each step), so the path it returns is the one the pair walks.
+within each step), so the path it returns is the one the pair walks. :class:`StepLimit` is
+``limit_advance`` with the lateral budget tabulated once on the planner's own 0.1 mrad grid
+(the same numbers, ~40 times faster; tests/test_global_planner.py holds them equal).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 
 from controller.obstacles import Pose, compose_pose, relative_pose
-from controller.planner import limit_advance
+from controller.planner import lateral_budget_m
 from controller.planner_types import PlannerParams
 
 MAX_SEGMENT_STEPS = 2000       # a segment longer than this many steps is refused as a whole
+_GRID = 1e4                    # lateral_budget_m's turn grid (per rad)
+
+
+class StepLimit:
+    """The pair's advance per step for a wanted one: :func:`controller.planner.limit_advance`
+    for ``planner``, its lateral budget remembered over the turn grid."""
+
+    def __init__(self, planner: PlannerParams) -> None:
+        self.p = planner
+        self._budget: dict[int, float] = {}     # turn grid index q → budget at q / 1e4
+
+    def lateral_budget(self, turn_rad: float) -> float:
+        """``lateral_budget_m(turn_rad, planner)`` (m), each grid value computed once (an
+        argument just below q / 1e4 rounds up to q, as ``turn_rad`` does)."""
+        return self._at(math.ceil(abs(turn_rad) * _GRID))
+
+    def _at(self, q: int) -> float:
+        b = self._budget.get(q)
+        if b is None:
+            b = self._budget[q] = lateral_budget_m(0.0 if q == 0 else (q - 0.5) / _GRID, self.p)
+        return b
+
+    def advance(self, wanted: Pose) -> Pose:
+        """The advance planned (m, m, rad, pair frame) for ``wanted``."""
+        p = self.p
+        dx, dy, dth = wanted
+        scale = 1.0
+        for value, bound in ((abs(dx), p.max_advance_m), (abs(dth), p.max_turn_rad)):
+            if value > bound:
+                scale = min(scale, bound / value)
+        lateral = abs(dy) + 0.5 * p.distance_m * abs(dth)
+        a = abs(dth)
+        if not lateral * scale <= self.lateral_budget(scale * a) + 1e-12:
+            scale = self._fitting_scale(lateral, a, scale)
+        return (dx * scale, dy * scale, dth * scale)
+
+    def _fitting_scale(self, lateral: float, a: float, scale: float) -> float:
+        """The largest s ≤ ``scale`` with lateral·s ≤ budget(s·a) (+1e-12): what the
+        planner's bisection converges to. The budget does not grow with the turn, so the
+        fixed point of s ↦ budget(s·a) / lateral is reached from below, then the grid cells
+        between are searched."""
+        def fit(s: float) -> float:
+            return (self.lateral_budget(s * a) + 1e-12) / lateral
+        lo = min(scale, fit(scale))             # fits: fit(lo) ≥ fit(scale) ≥ lo
+        for _ in range(60):
+            hi = min(scale, fit(lo))
+            if hi <= lo:
+                return lo
+            if hi <= fit(hi):
+                lo = hi
+                continue
+            # the largest fitting s lies in (lo, hi): on each grid cell between them the budget
+            # is constant; the cells with a fitting s come first (the budget does not grow),
+            # so the last of them is found by bisection over the cells
+            if a == 0.0:
+                return lo
+            g = a * _GRID
+
+            def best_in(q: int) -> float:
+                return min(hi, q / g, (self._at(q) + 1e-12) / lateral)
+
+            q_lo, q_hi = math.ceil(lo * g), math.ceil(hi * g)
+            while q_hi - q_lo > 1:
+                mid = (q_lo + q_hi) // 2
+                if best_in(mid) > (mid - 1) / g:
+                    q_lo = mid
+                else:
+                    q_hi = mid
+            best = lo
+            for q in (q_lo, q_hi):
+                s = best_in(q)
+                while s > best and not lateral * s <= self.lateral_budget(s * a) + 1e-12:
+                    s = math.nextafter(s, 0.0)      # the cell's edge, rounded inside it
+                best = max(best, s)
+            return best
+        return lo
+
+
+@functools.lru_cache(maxsize=8)
+def step_limit(planner: PlannerParams) -> StepLimit:
+    """The :class:`StepLimit` of ``planner`` (built once)."""
+    return StepLimit(planner)
 
 
 def segment_steps(start: Pose, goal: Pose, planner: PlannerParams) -> np.ndarray:
@@ -35,13 +120,14 @@ def segment_steps(start: Pose, goal: Pose, planner: PlannerParams) -> np.ndarray
     out = [tuple(map(float, start))]
     pose = out[0]
     tol_m, tol_rad = planner.goal_tolerance_m, planner.goal_tolerance_rad
+    limit = step_limit(planner)
     for _ in range(MAX_SEGMENT_STEPS):
         rel = relative_pose(pose, goal)
         if math.hypot(rel[0], rel[1]) <= tol_m and abs(rel[2]) <= tol_rad:
             if len(out) > 1:
                 out[-1] = tuple(map(float, goal))
             return np.array(out)
-        pose = compose_pose(pose, limit_advance(rel, planner))
+        pose = compose_pose(pose, limit.advance(rel))
         out.append(pose)
     raise ValueError(f"segment from {start} to {goal} needs more than {MAX_SEGMENT_STEPS} steps")
 
@@ -64,18 +150,22 @@ def interpolate(poses: np.ndarray, max_move_m: float, reach_m: float) -> np.ndar
         (k, 3) poses, the given ones included, in order.
     """
     poses = np.asarray(poses, dtype=float)
-    out = [poses[:1]]
-    for a, b in zip(poses[:-1], poses[1:]):
-        dx, dy, dth = relative_pose(tuple(a), tuple(b))
-        move = math.hypot(dx, dy) + reach_m * abs(dth)
-        n = max(1, math.ceil(move / max_move_m))
-        s = np.arange(1, n + 1)[:, None] / n
-        local = s * np.array([dx, dy, dth])
-        c, si = math.cos(a[2]), math.sin(a[2])
-        out.append(np.column_stack([a[0] + c * local[:, 0] - si * local[:, 1],
-                                    a[1] + si * local[:, 0] + c * local[:, 1],
-                                    a[2] + local[:, 2]]))
-    return np.concatenate(out)
+    if len(poses) < 2:
+        return poses.reshape(-1, 3)
+    a, b = poses[:-1], poses[1:]
+    c, si = np.cos(a[:, 2]), np.sin(a[:, 2])
+    ddx, ddy = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
+    rel = np.column_stack([c * ddx + si * ddy, -si * ddx + c * ddy,
+                           np.arctan2(np.sin(b[:, 2] - a[:, 2]), np.cos(b[:, 2] - a[:, 2]))])
+    move = np.hypot(rel[:, 0], rel[:, 1]) + reach_m * np.abs(rel[:, 2])
+    n = np.maximum(1, np.ceil(move / max_move_m).astype(int))
+    seg = np.repeat(np.arange(len(n)), n)                   # which step each sample is in
+    frac = (np.arange(len(seg)) - np.repeat(np.cumsum(n) - n, n) + 1) / np.repeat(n, n)
+    local = frac[:, None] * rel[seg]
+    out = np.column_stack([a[seg, 0] + c[seg] * local[:, 0] - si[seg] * local[:, 1],
+                           a[seg, 1] + si[seg] * local[:, 0] + c[seg] * local[:, 1],
+                           a[seg, 2] + local[:, 2]])
+    return np.concatenate([poses[:1], out])
 
 
 def path_walk(path: tuple[Pose, ...] | np.ndarray, planner: PlannerParams) -> np.ndarray:

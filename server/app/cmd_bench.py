@@ -1,4 +1,4 @@
-"""``tandem bench mpc|sim|transport|console|cut|physics|soak --json F``: benchmarks that print
+"""``tandem bench mpc|sim|transport|console|cut|physics|soak|plan --json F``: benchmarks that print
 numbers (no assertions)."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from pathlib import Path
 BENCHES = {"mpc": "server.bench.mpc", "sim": "server.bench.sim",
            "transport": "server.bench.transport", "console": "server.bench.console",
            "cut": "server.bench.cut", "physics": "server.bench.physics",
-           "soak": "server.bench.soak"}
+           "soak": "server.bench.soak", "plan": "server.bench.plan"}
 
 
 def register(sub: argparse._SubParsersAction) -> None:
