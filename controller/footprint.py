@@ -140,10 +140,13 @@ def wall_clearance(world: World, points: np.ndarray) -> float:
 
 def penetration_m(a: shapely.Geometry, b: shapely.Geometry) -> float:
     """How deep two intersecting shapes reach into each other (m, ≥ 0): the farthest a vertex
-    of their intersection lies from the boundary it crossed."""
+    of their intersection lies from the boundary it crossed, or the intersection's width
+    (twice its largest inscribed circle's radius) where it is more — as when one crosses the
+    other through."""
     inter = shapely.intersection(a, b)
-    if inter.is_empty:
+    if inter.is_empty or inter.area <= 0.0:
         return 0.0
     pts = shapely.points(shapely.get_coordinates(inter))
     depth = np.maximum(shapely.distance(pts, a.boundary), shapely.distance(pts, b.boundary))
-    return float(depth.max()) if len(depth) else 0.0
+    width = 2.0 * shapely.maximum_inscribed_circle(inter, 1e-4).length
+    return float(max(depth.max() if len(depth) else 0.0, width))

@@ -29,6 +29,7 @@ from controller.global_planner_search import (
     SearchResult,
     hybrid_astar,
     make_primitives,
+    torsos_connected,
 )
 from controller.global_planner_walk import interpolate, length_and_turn, path_walk, segment_steps
 from controller.obstacles import Pose, relative_pose
@@ -105,7 +106,9 @@ class GlobalPlan:
     rad), its length (m) and total turn (rad) as walked, the planning time (s), the least
     clearance (m) over every walked pose, ``reason`` when none was found ("goal in collision
     (bench)", "goal outside the bounds", "start in collision (wall)", "no way through");
-    ``first_path_s`` when the first path was found (s), ``walk_time_s`` the walking time."""
+    ``first_path_s`` when the first path was found (s), ``walk_time_s`` the walking time (s),
+    ``expansions`` the hybrid A*'s (0: the guided try found it), ``first_walk_time_s`` the
+    first path's walking time (s; the anytime improvement's gain is the difference)."""
 
     found: bool
     path: tuple[Pose, ...]
@@ -117,6 +120,7 @@ class GlobalPlan:
     first_path_s: float = math.nan
     walk_time_s: float = math.nan
     expansions: int = 0
+    first_walk_time_s: float = math.nan
 
 
 def plan_to_json(plan: GlobalPlan) -> dict:
@@ -127,7 +131,8 @@ def plan_to_json(plan: GlobalPlan) -> dict:
             "length_m": num(plan.length_m), "turn_rad": num(plan.turn_rad),
             "plan_time_s": num(plan.plan_time_s), "min_clearance_m": num(plan.min_clearance_m),
             "reason": plan.reason, "first_path_s": num(plan.first_path_s),
-            "walk_time_s": num(plan.walk_time_s), "expansions": plan.expansions}
+            "walk_time_s": num(plan.walk_time_s), "expansions": plan.expansions,
+            "first_walk_time_s": num(plan.first_walk_time_s)}
 
 
 def _pose(p: object, what: str) -> Pose:
@@ -301,6 +306,10 @@ def plan_path(world: World, start: Pose, goal: Pose, params: GlobalPlannerParams
     turn_step = max_pair_turn_rad(p.planner)
     fastest = math.hypot(p.planner.max_advance_m, p.planner.max_lateral_m) / p.step_period_s
     disc = 0.5 * min(p.footprint.object_along_m, p.footprint.object_across_m) + p.clearance_m
+    body = 0.5 * min(p.footprint.body_width_m, p.footprint.body_depth_m) + run.required
+    if not torsos_connected(ck, start, goal, p.footprint.distance_m, body,
+                            0.5 * p.resolution_m):
+        return _refused(f"{NO_WAY} (no passage wide enough for a robot)", t0, math.nan)
     ctg = CostToGo(ck, goal, p.resolution_m, disc, fastest)
     if not math.isfinite(ctg.seconds(start[0], start[1])):
         return _refused(f"{NO_WAY} (no passage wide enough for the object's centre)", t0,
@@ -330,8 +339,9 @@ def plan_path(world: World, start: Pose, goal: Pose, params: GlobalPlannerParams
         return _refused(f"{NO_WAY} ({why})", t0, math.nan)
     first_s = time.perf_counter() - t0
     path = _merge_runs(found.path)
+    first_walk_s = (len(path_walk(path, p.planner)) - 1) * p.step_period_s
     path = _shortcut(run, path, t0 + budget, np.random.default_rng(0))
-    return _report(run, path, t0, first_s, found.expansions)
+    return _report(run, path, t0, first_s, found.expansions, first_walk_s)
 
 
 @functools.lru_cache(maxsize=16)
@@ -343,11 +353,11 @@ def _primitives(p: GlobalPlannerParams) -> tuple[Primitive, ...]:
 
 
 def _report(run: _Planning, path: list[Pose], t0: float, first_s: float,
-            expansions: int) -> GlobalPlan:
+            expansions: int, first_walk_s: float) -> GlobalPlan:
     walk = path_walk(path, run.p.planner)
     dense = interpolate(walk, REPORT_MOVE_M, run.reach)
     length, turn = length_and_turn(walk)
     clearance = float(run.checker.clearances(dense).min())
     return GlobalPlan(True, tuple(tuple(map(float, q)) for q in path), length, turn,
                       time.perf_counter() - t0, clearance, "", first_s,
-                      (len(walk) - 1) * run.p.step_period_s, expansions)
+                      (len(walk) - 1) * run.p.step_period_s, expansions, first_walk_s)

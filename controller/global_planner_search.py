@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.sparse import coo_matrix
-from scipy.ndimage import distance_transform_edt
+from scipy.ndimage import distance_transform_edt, label
 from scipy.sparse.csgraph import dijkstra
 
 from controller.global_planner_check import FootprintChecker
@@ -147,6 +147,32 @@ class CostToGo:
     def seconds(self, x: float, y: float) -> float:
         """The lower bound of the walking time (s) from (x, y) to the goal; inf: no way."""
         return float(self.dist_m[self.cell(x, y)]) / self.speed
+
+
+def torsos_connected(checker: FootprintChecker, start: Pose, goal: Pose, distance_m: float,
+                     radius_m: float, resolution_m: float) -> bool:
+    """A necessary condition for a path: each robot's torso, ``distance_m`` / 2 from the
+    object's centre along its axis, finds its goal in the same connected free region for a disc
+    of ``radius_m`` (m; the body's half-width and the clearance) — a passage narrower than the
+    body is closed (the disc is shrunk by the cells' half-diagonal: never too strict).
+    """
+    (x0, y0), (x1, y1) = checker.world.bounds
+    nx = max(2, int(math.ceil((x1 - x0) / resolution_m)) + 1)
+    ny = max(2, int(math.ceil((y1 - y0) / resolution_m)) + 1)
+    xs, ys = np.meshgrid(x0 + resolution_m * np.arange(nx), y0 + resolution_m * np.arange(ny),
+                         indexing="ij")
+    free = checker.disc_free(xs.ravel(), ys.ravel(),
+                             max(0.0, radius_m - 0.71 * resolution_m)).reshape(nx, ny)
+    labels, _ = label(free, structure=np.ones((3, 3), dtype=int))
+
+    def region(p: Pose, sign: float) -> int:
+        x = p[0] + sign * 0.5 * distance_m * math.cos(p[2])
+        y = p[1] + sign * 0.5 * distance_m * math.sin(p[2])
+        i = min(max(int(round((x - x0) / resolution_m)), 0), nx - 1)
+        j = min(max(int(round((y - y0) / resolution_m)), 0), ny - 1)
+        return int(labels[i, j])
+
+    return all(region(start, s) == region(goal, s) != 0 for s in (-1.0, 1.0))
 
 
 @dataclass

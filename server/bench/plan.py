@@ -4,7 +4,7 @@ in the default demo room and a cluttered room, and replanning after a moved obst
 Starts and goals are drawn uniformly (x, y in the bounds, any heading) until the pair's
 footprint keeps the planner's clearance there. Per room: the first path's time, the final
 time (anytime budget spent or nothing left to improve), the found ratio, the walking time of
-the paths. Replanning: from the pose a third of the way along each path found in the demo
+the paths and the share of it the anytime improvement saved over the first path. Replanning: from the pose a third of the way along each path found in the demo
 room, with the bench moved by a random offset (up to ±0.4 m, the pose still clear of it), to
 the same goal. Numbers only (median, p95, max); issue 21 item 5's targets: first path median
 ≤ 0.2 s, replanning median ≤ 0.1 s.
@@ -68,7 +68,7 @@ def bench_room(world: World, params: GlobalPlannerParams, pairs: int, rng: np.ra
                budget: float | None) -> tuple[dict, list[tuple]]:
     """Plan ``pairs`` random start/goal pairs; the summary and the (start, goal, plan) runs."""
     checker = FootprintChecker(world, params.footprint, params.clearance_m + params.margin_m)
-    runs, first, final, walk = [], [], [], []
+    runs, first, final, walk, gain = [], [], [], [], []
     for _ in range(pairs):
         start, goal = random_pose(world, checker, rng), random_pose(world, checker, rng)
         plan = plan_path(world, start, goal, params, time_budget_s=budget)
@@ -76,11 +76,13 @@ def bench_room(world: World, params: GlobalPlannerParams, pairs: int, rng: np.ra
         if plan.found:
             first.append(plan.first_path_s)
             walk.append(plan.walk_time_s)
+            gain.append(1.0 - plan.walk_time_s / plan.first_walk_time_s)
         final.append(plan.plan_time_s)
     found = sum(1 for *_, p in runs if p.found)
     reasons = sorted({p.reason for *_, p in runs if not p.found})
     return ({"found_ratio": found / max(1, pairs), "first_path_s": _stats(first),
-             "final_s": _stats(final), "walk_time_s": _stats(walk), "no_path_reasons": reasons},
+             "final_s": _stats(final), "walk_time_s": _stats(walk),
+             "walk_time_saved_ratio": _stats(gain), "no_path_reasons": reasons},
             runs)
 
 
@@ -135,7 +137,7 @@ def run_bench_plan(args: argparse.Namespace) -> dict:
         print(f"{name}: found {summary['found_ratio']:.0%}"
               + (f" (no path: {'; '.join(summary['no_path_reasons'])})"
                  if summary["no_path_reasons"] else ""))
-        for key in ("first_path_s", "final_s", "walk_time_s"):
+        for key in ("first_path_s", "final_s", "walk_time_s", "walk_time_saved_ratio"):
             print(_line(key, summary[key]))
     rep = bench_replan(demo, params, demo_runs, args.moved, rng, args.budget)
     report["replan_moved_obstacle"] = rep
