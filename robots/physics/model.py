@@ -59,6 +59,7 @@ from controller.params import PairParams, check_ranges
 from robots.nao_joints import JOINT_VEL_LIMITS_RAD_S, LOLA_JOINTS
 from robots.nao_model import URDF_PATH
 from robots.physics.arms import ArmServo, arm_indices, arm_servo, servo_map
+from robots.physics.world_bodies import add_obstacles
 
 ROBOTS = ("r1_", "r2_")
 SIDES = ("l", "r")
@@ -106,6 +107,8 @@ class PhysicsParams:
     torque_scale: float = 1.0
     damp_ratio: float = 1.5
     load_x_on_table_m: float = 0.0
+    # static obstacles on the floor: convex polygons ((x, y), …) in m (robots.physics.world_bodies)
+    obstacles: tuple[tuple[tuple[float, float], ...], ...] = ()
 
     def __post_init__(self) -> None:
         check_ranges(self, {"timestep_s": (1e-4, 0.01, False), "friction": (0.05, 5.0, False),
@@ -301,6 +304,7 @@ def build(params: PhysicsParams = PhysicsParams()) -> PairModel:
     """Compile the pair and place it on the start posture (``qpos0`` is that posture)."""
     pose = start_pose(params.pair)
     spec = build_spec(params, pose)
+    add_obstacles(spec, params.obstacles)
     model = spec.compile()
     # the shared hip yaw-pitch motor: a stiff coupling (MuJoCo's default 20 ms is a spring)
     joint_eq = model.eq_type == mujoco.mjtEq.mjEQ_JOINT

@@ -334,7 +334,7 @@ class PathInfo(_Msg, **_OPTS):
     min_clearance_m: Meters | None = None
     waypoint: Count = 0
     reason: Text = ""
-    world_revision: Count = 0
+    world_revision: Count = 0          # the world revision the path was planned in
 
 
 KINDS: dict[str, type[msgspec.Struct]] = {

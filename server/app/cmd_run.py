@@ -31,6 +31,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--cpus", default=None, metavar="LIST",
                    help="the server loop and the simulated pair on these CPUs only (e.g. 0; the "
                         "console and your browser keep every CPU): see `tandem serve --help`")
+    from server.app.cmd_serve import add_world_argument
+    add_world_argument(p)
     p.add_argument("--log-level", default="WARNING")
     p.set_defaults(func=run)
 
@@ -38,6 +40,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from server.app import cmd_serve
     from server.app.process import parse_cpus
+    cmd_serve.world_or_exit(args, "run")     # a bad file stops here, before anything starts
+    world = (["--world", args.world] if args.world else []) + \
+        (["--world-start", args.world_start] if args.world and args.world_start else [])
     cpus = []
     if args.cpus is not None:
         parse_cpus(args.cpus)          # a bad list stops here, before anything starts
@@ -49,14 +54,16 @@ def run(args: argparse.Namespace) -> int:
         helpers.append(_start(["router", "--listen", endpoint, "--pair", args.pair, *secure,
                                "--log-level", args.log_level], "secured router"))
     helpers.append(_start(["sim", "--pair", args.pair, "--connect", endpoint, *secure,
-                           "--log-level", args.log_level, "--physics", args.physics, *cpus],
+                           "--log-level", args.log_level, "--physics", args.physics, *cpus,
+                           *world],
                           f"simulated pair ({args.physics})"))
     serve_args = argparse.Namespace(
         pair=args.pair, zenoh_config=None, listen=None if args.secure else [endpoint],
         connect=[endpoint] if args.secure else None, allow_remote=False, mode=None,
         secure=args.secure, headless=False, console_host=None, console_origin=[],
         console_port=args.console_port, record=args.record, duration=args.duration,
-        log_level=args.log_level, rel_source="arms", cpus=args.cpus)
+        log_level=args.log_level, rel_source="arms", cpus=args.cpus, world=args.world,
+        world_start=args.world_start)
     try:
         return cmd_serve.run(serve_args)
     finally:

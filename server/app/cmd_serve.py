@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import os
 import subprocess
 import sys
@@ -41,19 +42,58 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="Δ measured from the arm encoders (eq. 21–24: real robots, the "
                         "kinematic simulator, the MuJoCo physics) or from the reported CoMs "
                         "(what only a simulator knows)")
+    add_world_argument(p)
     p.add_argument("--log-level", default="INFO")
     p.set_defaults(func=run)
 
 
+def add_world_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--world", default=None, metavar="FILE.json",
+                   help="the room (bounds and obstacles, assets/worlds/): pose goals are "
+                        "planned around its obstacles and followed (docs/global-planner.md)")
+    p.add_argument("--world-start", default=None, metavar="X,Y",
+                   help="where the pair starts in the world file's frame (object centre, m): "
+                        "the room is moved so that this point is the pair's start (default: "
+                        "the file's frame is the pair's)")
+
+
+def world_or_exit(args: argparse.Namespace, command: str):
+    """The world of ``--world`` placed by ``--world-start`` (None without one); a bad file
+    is printed with the field it names and the command exits with status 2 before anything
+    starts."""
+    path = getattr(args, "world", None)
+    if path is None:
+        return None
+    from controller.world import WorldError
+    from server.app.world_file import load_world
+    from server.live.world_link import placed
+    from server.pair.controller import Setup
+    try:
+        world = load_world(path)
+        start = getattr(args, "world_start", None)
+        if start:
+            xy = [float(v) for v in start.split(",")]
+            if len(xy) != 2 or not all(math.isfinite(v) for v in xy):
+                raise ValueError(f"--world-start must be X,Y (two finite numbers, m); "
+                                 f"got {start!r}")
+            world = placed(world, (xy[0], xy[1]), Setup().start_pose[:2])
+        return world
+    except (WorldError, OSError, ValueError) as exc:
+        print(f"tandem {command}: --world {path}: {exc}", file=sys.stderr, flush=True)
+        raise SystemExit(2) from None
+
+
 def run(args: argparse.Namespace) -> int:
     from server.live.loop import ServerLoop
+    world = world_or_exit(args, "serve")
     stop = start_process(args.log_level, "tandem.server", getattr(args, "cpus", None))
     cfg = zenoh_config(args, f"tcp/127.0.0.1:{transport.DEFAULT_PORT}", "server")
     with open_node(args, "server", cfg, ROBOT_STATES) as node:
         extras = start_extras(node, args)
         try:
             from server.pair.controller import Setup
-            loop = ServerLoop(node, Setup(rel_source=getattr(args, "rel_source", "arms")))
+            loop = ServerLoop(node, Setup(rel_source=getattr(args, "rel_source", "arms")),
+                              world=world)
             print(f"tandem serve: pair {args.pair!r}, Zenoh "
                   f"{describe_links(args, f'tcp/127.0.0.1:{transport.DEFAULT_PORT}')}", flush=True)
             loop.run(stop, args.duration)

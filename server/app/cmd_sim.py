@@ -37,6 +37,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--physics", choices=("kinematic", "mujoco"), default="kinematic",
                    help="the kinematic simulator (robots/sim.py) or rigid-body physics in "
                         "MuJoCo (robots/physics/), both behind the same bridges")
+    from server.app.cmd_serve import add_world_argument
+    add_world_argument(p)     # the obstacles as bodies; later worlds come from the server
     p.add_argument("--log-level", default="INFO")
     p.set_defaults(func=run_sim)
 
@@ -44,13 +46,15 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run_sim_node(args: argparse.Namespace) -> int:
     """The simulated pair on Zenoh, standing in for the two bridges, in real time."""
     from server.app.process import SERVER, describe_links, open_node, start_process, zenoh_config
+    from server.app.cmd_serve import world_or_exit
     from server.app.sim_node import SimNode
+    world = world_or_exit(args, "sim")
     stop = start_process(args.log_level, "tandem.sim", args.cpus)       # the robot side
     cfg = zenoh_config(args, None, "sim", robot_side=True)
     with open_node(args, "sim", cfg, (SERVER,)) as node:
         from server.app.sim_node import PHYSICS_RATE_HZ
         rate = args.rate or (PHYSICS_RATE_HZ if args.physics == "mujoco" else 60.0)
-        sim = SimNode(node, rate_hz=rate, physics=args.physics)
+        sim = SimNode(node, rate_hz=rate, physics=args.physics, world=world)
         print(f"tandem sim: pair {args.pair!r} ({args.physics}, {rate:g} Hz), Zenoh "
               f"{describe_links(args)}", flush=True)
         sim.run(stop, args.duration)

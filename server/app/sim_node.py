@@ -18,6 +18,7 @@ from robots.backends.sim import SimBackend, SimClock
 from robots.bridge import Bridge, BridgeConfig
 from robots.nao_pair import nao_pair
 from robots.sim import DisturbanceParams, SimPair, SimParams
+from robots.sim_obstacles import SimObstacles
 from robots.wire import schemas, topics
 from server.net import transport
 
@@ -30,7 +31,7 @@ class SimNode:
     """Owns the SimPair, its clock and the two bridges on one Zenoh node (role ``sim``)."""
 
     def __init__(self, node: transport.Node, params: SimParams | None = None,
-                 rate_hz: float = 60.0, physics: str = "kinematic"):
+                 rate_hz: float = 60.0, physics: str = "kinematic", world=None):
         if physics not in PHYSICS:
             raise ValueError(f"physics must be one of {', '.join(PHYSICS)}; got {physics!r}")
         self.node = node
@@ -38,15 +39,21 @@ class SimNode:
         self.params = params or SimParams(pair=nao_pair(), ik_every_ticks=2)
         self.rate_hz = rate_hz
         self.physics = physics
+        self.world = world          # controller.world.World: the obstacles as bodies
+        self.obstacles = SimObstacles(_convex_parts(world), (self.params.pair.object_length_m,
+                                                             self.params.pair.object_width_m))
+        self._contact: str | None = None
         self._build()
         node.subscribe(topics.simctl_key(node.pair), "simctl", self.on_control)
+        node.subscribe(topics.world_key(node.pair), "world", self.on_world)
 
     def _build(self) -> None:
         if self.physics == "mujoco":
             from robots.backends.mujoco import MujocoBackend
             from robots.physics.model import PhysicsParams
             from robots.physics.pair import PhysicsPair
-            self.sim = PhysicsPair(PhysicsParams(pair=self.params.pair))
+            self.sim = PhysicsPair(PhysicsParams(pair=self.params.pair, obstacles=tuple(
+                tuple(map(tuple, p.tolist())) for p in self.obstacles.map.polygons)))
             self.clock = SimClock(self.sim, self.rate_hz)
             # the robot side runs on the physics' time: late steps delay the robots' motion
             # instead of making it faster than the physics can follow
@@ -83,6 +90,35 @@ class SimNode:
         except ValueError as exc:
             log.warning("sim control refused: %s", exc)
 
+    def on_world(self, msg: schemas.World) -> None:
+        """The server's world: the kinematic simulator's obstacles follow it; the physics'
+        are static geoms compiled at start (``--world``), so a change is only logged."""
+        from server.live.world_link import world_from_message
+        try:
+            world = world_from_message(msg)
+        except ValueError as exc:
+            log.warning("world from the server refused: %s", exc)
+            return
+        if world == self.world:
+            return
+        self.world = world
+        if self.physics == "mujoco":
+            log.warning("world revision %d: the physics keeps the obstacles it started with "
+                        "(restart `tandem sim --world FILE` to move them)", msg.revision)
+            return
+        self.obstacles = SimObstacles(_convex_parts(world), self.obstacles.object_size_m)
+        log.info("world revision %d: %d obstacles placed", msg.revision, len(world.obstacles))
+
+    def _check_contact(self) -> None:
+        """Log when the pair starts touching an obstacle (the kinematic simulator has no
+        contact forces: the obstacle is a body it reports being run into)."""
+        if self.physics == "mujoco":
+            return
+        contact = self.obstacles.contact(self.clock.snapshot)
+        if contact and contact != self._contact:
+            log.warning("obstacle contact: %s", contact)
+        self._contact = contact
+
     def _reset(self) -> None:
         """Back to the start posture; the clock goes on (:func:`_continue_clock`). The fresh
         kinematic pair is built outside the clock's lock, so the clock never waits on it."""
@@ -115,6 +151,7 @@ class SimNode:
                 if self._reset_requested:
                     self._reset_requested = False
                     self._reset()
+                self._check_contact()
                 stop.wait(0.05)
         finally:
             stop.set()
@@ -128,6 +165,11 @@ def _continue_clock(sim, t_s: float, tick: int) -> None:
     tick they read (a tick counter back at 0 looks like a stalled simulator until it passes
     the old count), and the physics' robot sides run on its time."""
     sim.t_s, sim.tick = t_s, tick
+
+
+def _convex_parts(world) -> tuple:
+    """A world's obstacles as convex polygons (none without a world)."""
+    return () if world is None else world.obstacle_map().polygons
 
 
 def _noise_fields(sensors) -> dict[str, float]:

@@ -1,4 +1,4 @@
-"""Operator inputs (goal, parameters, e-stop) collected from Zenoh callbacks and handed to the
+"""Operator inputs (goal, parameters, e-stop, a world edit) collected from Zenoh callbacks and handed to the
 60 Hz loop at a tick boundary. Callbacks only validate and enqueue; they never touch the
 controller, so the loop never waits on the network or on a browser.
 
@@ -26,6 +26,18 @@ class OperatorInbox:
     _events: list[Motion] = field(default_factory=list)
     _params: dict[str, float] = field(default_factory=dict)
     _params_from: str = ""
+    _world: schemas.WorldEdit | None = None
+
+    def on_world(self, msg: schemas.WorldEdit) -> None:
+        """A console's edited world (latest wins; the loop validates it like a world file)."""
+        with self._lock:
+            self._world = msg
+
+    def take_world(self) -> schemas.WorldEdit | None:
+        """The newest world edit since the last call, or None."""
+        with self._lock:
+            msg, self._world = self._world, None
+            return msg
 
     def on_goal(self, msg: schemas.Goal) -> None:
         with self._lock:

@@ -45,6 +45,7 @@ from controller.footsteps import ReferenceTrack, WalkPlan
 from controller.frame_observer import FrameObserverParams, FrameObserverState, observe
 from controller.goal_closure import GoalClosureParams
 from controller.model import AXES, coupled_zmp_model
+from controller.obstacles import EMPTY_MAP, ObstacleMap
 from controller.mpc import AxisReference, CentralizedController
 from controller.pair_frame import (
     pair_frame,
@@ -133,6 +134,7 @@ class PairController:
     def __init__(self, setup: Setup, t_s: float = 0.0, walk: FixedWalk | None = None):
         self.setup = setup
         self.walk = walk
+        self.obstacles: ObstacleMap = EMPTY_MAP   # the world's, checked by every replan (§7)
         self.set_command(lp.StopCommand())
         self.ctrl = CentralizedController(setup.pair, setup.mpc)
         self.stability = stability_report(setup.pair, setup.mpc)
@@ -313,7 +315,8 @@ class PairController:
             aim = self.closer.command(self.plan, states, t_s, self.estimator())
             if aim is not None:
                 self.command = aim
-            self.plan = lp.replan(self.plan, t_s, self.command, self.pparams, adjust)
+            self.plan = lp.replan(self.plan, t_s, self.command, self.pparams, adjust,
+                                  self.obstacles)
             phases, track, k = self.references.sample(
                 self.plan, self.pparams, s.pair.sample_period_s, s.mpc.constrain_zmp, n, t_s)
             steps, status = self._footsteps(), self.plan.status.value
