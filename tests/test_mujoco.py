@@ -150,6 +150,39 @@ def test_kinematic_plant_runs_the_same_loop():
     assert run.torso_z_m.min() > 0.28
 
 
+def test_timed_targets_move_on_along_their_velocity_within_the_limits():
+    """A lockstep robot side's targets (``timed_targets``): between two targets each servo's
+    position target moves on along the targets' velocity, second order (three targets on a
+    parabola give its slope at the last), and stops at the joint limit; a wall-clock robot
+    side's target holds."""
+    h = PhysicsParams().timestep_s
+    n, j, acc = 9, 3, 2.0                  # 9 MuJoCo steps per target; leg joint 3; rad/s²
+    dt = n * h
+
+    def last_ctrl(timed: bool, q_at) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        pair = PhysicsPair(PhysicsParams(), timed_targets=timed)
+        q0 = pair.pm.pose.joints_rad
+        for k in range(3):
+            q = q0[0].copy()
+            q[j] = q_at(q0[0, j], k)
+            pair.set_targets(0, q, np.full(25, 0.9), t_s=k * dt)
+            pair.set_targets(1, q0[1], np.full(25, 0.9), t_s=k * dt)
+            pair.step(dt)
+        return pair.data.ctrl[pair.pm.act[0]], q, pair.pm.servo_map[0]
+
+    parabola = lambda q0, k: q0 + 0.5 * acc * (k * dt) ** 2          # noqa: E731
+    ctrl, q, a = last_ctrl(True, parabola)
+    moved = q.copy()
+    moved[j] += acc * 2 * dt * (n - 1) * h            # its slope at the last target, n − 1 steps on
+    assert np.allclose(ctrl, a @ moved, atol=1e-9)
+    ctrl, q, a = last_ctrl(False, parabola)
+    assert np.allclose(ctrl, a @ q, atol=1e-12)       # held
+    pair = PhysicsPair(PhysicsParams())
+    hi = pair.pm.jnt_range[0, j, 1]
+    ctrl, q, a = last_ctrl(True, lambda q0, k: hi - 0.02 + 0.01 * k)   # at the limit, moving
+    assert np.allclose(ctrl, a @ q, atol=1e-12)       # held there, not beyond
+
+
 def test_bad_targets_are_refused_and_change_nothing():
     pair = PhysicsPair(PhysicsParams())
     clock = SimClock(pair, 240.0)

@@ -82,8 +82,14 @@ class PhysicsSnapshot:
 class PhysicsPair:
     """Two NAOs and the table in MuJoCo, stepped by the caller."""
 
-    def __init__(self, params: PhysicsParams = PhysicsParams(), pm: PairModel | None = None):
+    def __init__(self, params: PhysicsParams = PhysicsParams(), pm: PairModel | None = None,
+                 timed_targets: bool = False):
+        """``timed_targets``: the targets come at known instants on the physics' own time (a
+        lockstep robot side) and each servo moves its position target on between them
+        (:meth:`step`); False (a robot side on the wall clock, whose instants jitter): a target
+        holds until the next."""
         self.params = params
+        self.timed_targets = bool(timed_targets)
         self.pm = pm or build(params)
         self.model = self.pm.model
         self.data = mujoco.MjData(self.model)
@@ -123,7 +129,13 @@ class PhysicsPair:
             m.eq_data[eq, 3:6] = d.xmat[table].reshape(3, 3).T @ (d.xpos[hand] - d.xpos[table])
         m.jnt_actfrcrange[:] = self._tau_rest
         self._stiffness = [np.full(25, np.nan), np.full(25, np.nan)]   # none set yet
-        self._last_target: list = [(None, 0.0), (None, 0.0)]    # per robot: (q*, t)
+        # per robot: the last target q*, its time, the slope from the one before, their gap
+        self._last_target: list = [(None, 0.0, np.zeros(25), 0.0)] * 2
+        # the servos' position targets move on between targets (step): q*(t) = q*_k + v_k
+        # (t − t_k), from the physics time t_k they were set at, v_k their velocity there
+        self._ramp_q = np.clip(pm.pose.joints_rad, self._q_lo, self._q_hi)    # (2, 25) rad
+        self._ramp_v = np.zeros((2, 25))                                      # rad/s
+        self._ramp_t = np.zeros(2)                                            # s
         mujoco.mj_forward(m, d)
         for i in (0, 1):                               # the arms hold their own weight
             d.ctrl[pm.ff_act[i]] = pm.servo_map[i] @ self._hold(i)
@@ -138,8 +150,11 @@ class PhysicsPair:
         """Joint position targets (rad, LoLA order; clamped to the limits) and stiffnesses 0..1
         (each motor's torque limit is stiffness × its peak torque); the servos' velocity
         target is the change since the previous targets over ``t_s`` (the robot side's clock,
-        s; default the physics' time), within the joints' velocity limits. ValueError if not
-        finite."""
+        s; default the physics' time), within the joints' velocity limits. With
+        ``timed_targets``, until the next targets each position target moves on along the
+        targets' velocity at ``t_s`` (that slope carried forward by its change since the one
+        before: second order, no lag on a steady acceleration; :meth:`step`). ValueError if
+        not finite."""
         if robot not in (0, 1):
             raise ValueError(f"robot must be 0 or 1; got {robot!r}")
         q = np.asarray(q_rad, dtype=float)
@@ -150,12 +165,19 @@ class PhysicsPair:
         pm = self.pm
         q = np.minimum(np.maximum(q, self._q_lo[robot]), self._q_hi[robot])
         t = self.t_s if t_s is None else float(t_s)
-        prev_q, prev_t = self._last_target[robot]
+        prev_q, prev_t, prev_v, prev_dt = self._last_target[robot]
         dt = t - prev_t
-        velocity = np.zeros(25)
+        slope, ahead = np.zeros(25), np.zeros(25)
         if prev_q is not None and dt > 1e-6:
-            velocity = np.minimum(np.maximum((q - prev_q) / dt, -pm.vel_max), pm.vel_max)
-        self._last_target[robot] = (q, t)
+            slope = ahead = (q - prev_q) / dt         # the targets' velocity mid-way back …
+            if prev_dt > 1e-6:                        # … and at t (second order)
+                ahead = slope + (slope - prev_v) * (dt / (dt + prev_dt))
+        self._last_target[robot] = (q, t, slope, dt)
+        v_max = pm.vel_max
+        velocity = np.minimum(np.maximum(slope, -v_max), v_max)
+        self._ramp_q[robot], self._ramp_t[robot] = q, self.t_s
+        if self.timed_targets:
+            self._ramp_v[robot] = np.minimum(np.maximum(ahead, -v_max), v_max)
         a = pm.servo_map[robot]
         self.data.ctrl[pm.act[robot]] = a @ q
         self.data.ctrl[pm.ff_act[robot]] = self._kv[robot] * (a @ velocity) + a @ self._hold(robot)
@@ -193,12 +215,27 @@ class PhysicsPair:
 
     # --- stepping -----------------------------------------------------------------------
     def step(self, dt_s: float) -> None:
-        """Advance by ``dt_s`` (whole MuJoCo steps, at least one)."""
+        """Advance by ``dt_s`` (whole MuJoCo steps, at least one). With ``timed_targets``
+        each servo's position target moves on between two targets along their velocity,
+        q*(t) = q*_k + v_k (t − t_k) within the limits, updated at every MuJoCo step (as the
+        NAO's DCM interpolates timed commands; the robot side's cycle may then be many MuJoCo
+        steps long)."""
         if not (math.isfinite(dt_s) and 0.0 < dt_s <= 1.0):
             raise ValueError(f"dt_s must be in (0, 1] s; got {dt_s!r}")
-        n = max(1, int(round(dt_s / self.model.opt.timestep)))
-        mujoco.mj_step(self.model, self.data, nstep=n)
-        self.t_s += n * self.model.opt.timestep
+        m, d, h = self.model, self.data, self.model.opt.timestep
+        n = max(1, int(round(dt_s / h)))
+        if not self._ramp_v.any():
+            mujoco.mj_step(m, d, nstep=n)
+        else:
+            pm = self.pm
+            tau = self.t_s + h * np.arange(n)[:, None] - self._ramp_t          # (n, 2) s
+            q = np.clip(self._ramp_q + self._ramp_v * tau[..., None], self._q_lo, self._q_hi)
+            ctrl = np.einsum("rij,nrj->nri", pm.servo_map, q).reshape(n, -1)
+            act = pm.act.ravel()
+            for j in range(n):
+                d.ctrl[act] = ctrl[j]
+                mujoco.mj_step(m, d)
+        self.t_s += n * h
         self.tick += 1
         self._snap = self._measure()
 

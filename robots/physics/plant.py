@@ -8,7 +8,11 @@ dx_m)``, ``truth()`` and ``metrics()``. Each ``step`` runs ``robot_cycles`` robo
 pair advances by one cycle, then each bridge runs one cycle on the plant's own clock
 (simulated seconds: a command's deadline, the walker's swing timing), so a run is as fast as
 the computer allows and repeatable. The bridges are the robots' real ones: safety state
-machine, watchdog, the ComWalker's whole-body IK (physics) or the simulator's own IK.
+machine, watchdog, the ComWalker's whole-body IK (physics) or the simulator's own IK. The
+physics' bridges cycle once per period (:data:`ROBOT_CYCLES`, 60 Hz) on timed targets: each
+servo's target moves on between two cycles along the targets' velocity
+(``PhysicsPair(timed_targets=True)``), within stated tolerances of 180 Hz bridges
+(docs/performance.md) at a third of their cost.
 
 Acceptance figures (:meth:`LockstepPlant.metrics`): ``fell`` (physics: a torso below 0.20 m
 or tilted by more than 0.5 rad; kinematic: its monitors' ``would_have_fallen``; latched),
@@ -39,7 +43,7 @@ from robots.wire import schemas
 
 ZMP_EDGE_M = 0.001
 RECEIPT_LEAD_S = 1e-6
-ROBOT_CYCLES = 3          # bridge cycles per plant period: 180 Hz under a 60 Hz server
+ROBOT_CYCLES = 1          # physics: bridge cycles per plant period (60 Hz under a 60 Hz server)
 
 
 @dataclass(frozen=True)
@@ -67,7 +71,7 @@ class LockstepPlant:
                  period_s: float = 1.0 / 60.0, robot_cycles: int = ROBOT_CYCLES):
         """``backend(clock, robot, now)``: one robot's backend (``now``: the plant's clock);
         ``period_s``: the plant's (the server's) period; the bridges cycle ``robot_cycles``
-        times per period (a robot's own loop runs faster than the server's, as LoLA's)."""
+        times per period."""
         if not (math.isfinite(period_s) and 0.001 <= period_s <= 0.1):
             raise ValueError(f"period_s must be in [0.001, 0.1] s; got {period_s!r}")
         if not (isinstance(robot_cycles, int) and 1 <= robot_cycles <= 20):
@@ -196,7 +200,8 @@ class MujocoPlant(LockstepPlant):
                  robot_cycles: int = ROBOT_CYCLES):
         self.params = params or PhysicsParams()
         self._load_mass_kg = self.params.pair.load_mass_kg
-        super().__init__(PhysicsPair(self.params), MujocoBackend, period_s, robot_cycles)
+        super().__init__(PhysicsPair(self.params, timed_targets=True), MujocoBackend, period_s,
+                         robot_cycles)
         from robots.sim_estimation import RelativePoseEstimator
         pair = self.params.pair
         self._estimator = RelativePoseEstimator(pair.object_length_m, pair.object_width_m,
