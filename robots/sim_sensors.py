@@ -11,6 +11,7 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
+import msgspec
 import numpy as np
 
 from controller.params import check_ranges
@@ -127,3 +128,53 @@ class SensorModel:
         if self.params.force_noise_n > 0.0:
             out = out + self.rng.normal(0.0, self.params.force_noise_n, 3)
         return out
+
+    def reseed(self, seed: int) -> None:
+        """Restart the generator from ``seed`` (a sweep's run seed; the robot index is kept)."""
+        self.rng = np.random.default_rng([int(seed), self.robot])
+
+
+@dataclass(frozen=True)
+class StateNoise:
+    """Extra noise and latency on what a robot side reports (any plant, on the wire state):
+    ``encoder_noise_counts`` Gaussian counts (1σ) on every joint before re-quantisation to
+    12 bits, ``force_noise_n`` (1σ, N) on the downward hand force (eq. 29's F_z) and
+    ``latency_s``, how much older (s) the state the server receives is than the robot's."""
+
+    encoder_noise_counts: float = 0.0
+    force_noise_n: float = 0.0
+    latency_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        check_ranges(self, {"encoder_noise_counts": (0.0, 100.0, False),
+                         "force_noise_n": (0.0, 100.0, False),
+                         "latency_s": (0.0, 1.0, False)})
+
+    @property
+    def noisy(self) -> bool:
+        return self.encoder_noise_counts > 0.0 or self.force_noise_n > 0.0
+
+
+def noisy_state(state, noise: StateNoise, rng: np.random.Generator):
+    """``state`` (a ``robots.wire.schemas.RobotState``) with ``noise``'s encoder and force noise
+    drawn from ``rng``; the same object when ``noise`` adds none.
+
+    Args:
+        state: what the robot side reported (joints in rad, forces in N).
+        noise: the levels (counts, N).
+        rng: the run's generator.
+
+    Returns:
+        A new RobotState (joints quantised to whole counts; fields the noise does not touch,
+        and a None hand force, unchanged).
+    """
+    if not noise.noisy:
+        return state
+    changes: dict[str, object] = {}
+    if noise.encoder_noise_counts > 0.0:
+        q = np.asarray(state.joint_pos_rad, dtype=float)
+        q = q + rng.normal(0.0, noise.encoder_noise_counts * ENCODER_COUNT_RAD, q.shape)
+        changes["joint_pos_rad"] = quantize_encoder(q).tolist()
+    if noise.force_noise_n > 0.0 and state.hand_force_z_n is not None:
+        changes["hand_force_z_n"] = float(state.hand_force_z_n + rng.normal(0.0, noise.force_noise_n))
+    return msgspec.structs.replace(state, **changes)

@@ -22,6 +22,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 COMMAND_MODULES = (
     "server.app.cmd_analyze",
     "server.app.cmd_scenario",
+    "server.app.cmd_sweep",
     "server.app.cmd_bench",
     "server.app.cmd_run",
     "server.app.cmd_serve",

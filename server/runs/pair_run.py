@@ -278,12 +278,14 @@ def run_pair_scenario(spec: PairScenario, plant: "str | Plant" = "sim",
                       clock: Callable[[], float] | None = None,
                       progress: Callable[[int, int], None] | None = None,
                       observe: Callable[[Plant, dict], bool] | None = None,
-                      duration_s: float | None = None) -> PairRunResult:
+                      duration_s: float | None = None,
+                      raise_on_error: bool = True) -> PairRunResult:
     """Walk ``spec`` through ``plant`` (a name of :data:`PLANTS`, or a plant) with the server's
     pair loop (:func:`drive_pair`). ``observe(plant, truth)`` sees the plant and its
     ``truth()`` after every tick; True ends the run (a fall).
     ``duration_s`` cuts the run short. RuntimeError if the controller fails or a robot side
-    stops."""
+    stops, unless ``raise_on_error`` is False: then the metrics so far, with ``ended_by`` and
+    ``error`` (:class:`LoopRun`'s)."""
     name = plant if isinstance(plant, str) else getattr(plant, "name", "plant")
     setup = setup or scenario_setup(name)
     p = make_plant(plant, setup, spec.step_error_m) if isinstance(plant, str) else plant
@@ -298,7 +300,7 @@ def run_pair_scenario(spec: PairScenario, plant: "str | Plant" = "sim",
     slip = (int(round(t_dist / period)), spec.slip_robot, spec.slip_m) if spec.slip_m else None
     run = drive_pair(p, ctrl, k_total, scenario_schedule(spec, walk_s), observe, progress,
                      clock, slip)
-    if run.error is not None:
+    if run.error is not None and (raise_on_error or not len(run.t_s)):
         raise RuntimeError(run.error)
     t_arr, rel, last_out, wall = run.t_s, run.rel_disp_true_m, run.last_out, run.wall_s
     truth = p.truth()
@@ -319,6 +321,7 @@ def run_pair_scenario(spec: PairScenario, plant: "str | Plant" = "sim",
         "heading_rad": ctrl.yaw_rad,
         "duration_s": float(t_arr[-1]), "ticks": len(t_arr),
         "sim_wall_s": wall, "realtime_factor": float(t_arr[-1] / wall) if wall > 0 else None,
+        "ended_by": run.ended_by, "error": run.error,
     }
     if hasattr(p, "metrics"):                  # the physics: fell, ZMP inside the polygon, …
         m.update({k: safety[k] for k in ("fell", "zmp_inside_support_ratio")})
