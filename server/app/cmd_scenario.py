@@ -12,7 +12,7 @@ from tqdm import tqdm
 
 from controller import scenarios
 
-SUITES = ("goals", "walk")
+SUITES = ("goals", "walk", "door")
 
 
 def parse_sets(items: list[str] | None) -> dict[str, str]:
@@ -30,8 +30,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     from server.runs.pair_run import PAIR_SCENARIOS
     p.add_argument("name", choices=scenarios.SCENARIOS + PAIR_SCENARIOS + SUITES,
                    help="a §8.1 scenario (the paper's runs, FSM off), a recovery scenario "
-                        f"({', '.join(PAIR_SCENARIOS)}), the goal suite (goals) or a velocity "
-                        "walk (walk) through the server's own pair loop")
+                        f"({', '.join(PAIR_SCENARIOS)}), the goal suite (goals), a velocity "
+                        "walk (walk) or the demo room's door and bench (door) through the "
+                        "server's own pair loop")
     p.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a parameter (e.g. q_d=1e-3, load_mass_kg=2, "
                         "constrain_rel_disp=true); for walk: vx, vy (m/s), wz (rad/s), "
@@ -58,6 +59,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run_scenario(args: argparse.Namespace) -> int:
     from server.runs.pair_run import PAIR_SCENARIOS
+    if args.name == "door":
+        return run_door(args)
     if args.name in SUITES:
         return run_goals(args) if args.name == "goals" else run_walk(args)
     if args.goals or args.check or args.compare or args.from_json:
@@ -191,6 +194,31 @@ def run_walk(args: argparse.Namespace) -> int:
     report = goal_report.walk_report(r, args.plant, time.perf_counter() - wall0)
     print(goal_report.walk_text(r, report["summary"]))
     return _write(args, report, None, "walk")
+
+
+def run_door(args: argparse.Namespace) -> int:
+    """``tandem scenario door --plant sim|mujoco``: through the demo room's door and around
+    its bench, the path planned and followed as live (server/runs/door_run.py)."""
+    from server.runs.door_run import TARGETS, run_door as door
+    if args.set or args.goals or args.compare or args.from_json or args.plot:
+        raise ValueError("door takes --plant, --json and --check only")
+    bar = tqdm(total=1, desc=f"door ({args.plant})", unit="tick", disable=args.no_progress,
+               leave=False)
+    r = door(args.plant, progress=_tick_bar(bar))
+    bar.close()
+    path = (f"path {r['path_length_m']:.2f} m, {r['path_turn_rad']:.2f} rad, {r['waypoints']} "
+            f"waypoints, planned in {r['plan_time_s']:.3f} s, clearance "
+            f"{r['path_min_clearance_m']:.3f} m" if r["path_found"] else
+            f"no path: {r['path_reason']}")
+    print(f"door ({args.plant}): reached {r['reached']} (centre {r['centre_err_m'] * 100:.2f} cm, "
+          f"yaw {r['yaw_err_rad']:.3f} rad), fell {r['fell']}, min true clearance "
+          f"{r['min_true_clearance_m']:.3f} m (target ≥ {TARGETS['min_true_clearance_m']}), "
+          f"{r['duration_s']:.1f} s; {path}; replans {r['replans']}; targets met "
+          f"{r['targets_met']}")
+    if args.json:
+        args.json.write_text(json.dumps(r, indent=1))
+        print(f"wrote {args.json}")
+    return 1 if args.check and not r["targets_met"] else 0
 
 
 def _write(args: argparse.Namespace, report: dict, compare: dict | None, kind: str) -> int:

@@ -27,12 +27,14 @@ import time
 from typing import Callable
 
 from controller import planner as lp
+from controller.world import World
 from robots.wire import schemas, topics
 from server.live.diagnostics import DiagInputs, build_diag
 from server.live.links import LinkMonitor
 from server.live.operator import OperatorInbox
 from server.live.outbox import Outbox
 from server.live.rate import RateLimiter
+from server.live.world_link import WorldLink
 from server.net import transport
 from server.pair import tuning
 from server.pair.controller import PairController, Setup, make_command
@@ -72,7 +74,8 @@ def refusal(state: ServerState) -> str:
 
 class ServerLoop:
     def __init__(self, node: transport.Node, setup: Setup | None = None,
-                 rate_hz: float = RATE_HZ, on_tick: Callable[[dict], None] | None = None):
+                 rate_hz: float = RATE_HZ, on_tick: Callable[[dict], None] | None = None,
+                 world: World | None = None):
         self.node = node
         self.pair = node.pair
         self.setup = setup or Setup()
@@ -100,6 +103,9 @@ class ServerLoop:
         self._idle_diag_s = -1e9
         self.outbox = Outbox(node, self.pair)
         self.outbox.start()
+        # the world planned in, the global path followed (server.pair.path_following)
+        self.world = WorldLink(world, self.setup, self.outbox.post, self.pair)
+        self.ctrl.obstacles = self.world.obstacles
         self._wire()
 
     # --- wiring ----------------------------------------------------------------------------------
@@ -113,6 +119,7 @@ class ServerLoop:
         self.node.subscribe(topics.params_key(p), "params", self.inbox.on_params,
                             param_ranges=tuning.RANGES)
         self.node.subscribe(topics.estop_key(p), "estop", self.inbox.on_estop)
+        self.node.subscribe(topics.world_edit_key(p), "world_edit", self.inbox.on_world)
         self.node.liveliness(self.links.on_liveliness)
 
     # --- operator inputs -------------------------------------------------------------------------
@@ -122,9 +129,17 @@ class ServerLoop:
             if isinstance(event, schemas.EStop):
                 self._handle_estop(event, t_s)
             else:
-                self._handle_goal(event)
+                self._handle_goal(event, t_s)
         if params:
             self._request_params(params, who)
+        edit = self.inbox.take_world()
+        if edit is not None:
+            refused = self.world.edit(edit, self.ctrl.plan, t_s)
+            if refused:
+                self._notify(refused, warning=True)
+            else:
+                self.last_operator, self.last_command = edit.operator, "world edited"
+                self.ctrl.obstacles = self.world.obstacles
 
     def _handle_estop(self, e: schemas.EStop, t_s: float) -> None:
         self.last_operator, self.last_command = e.operator, \
@@ -135,7 +150,7 @@ class ServerLoop:
         elif self.state in STOPPED_STATES:
             self._resume(t_s, e.operator)
 
-    def _handle_goal(self, goal: schemas.Goal) -> None:
+    def _handle_goal(self, goal: schemas.Goal, t_s: float = 0.0) -> None:
         """Take an operator goal, or refuse it while the pair is stopped: a goal sent while
         the e-stop is latched (or the pair halted) is discarded, never kept for the resume."""
         self.last_operator = goal.operator
@@ -153,6 +168,9 @@ class ServerLoop:
             log.warning("%s from %s", self.last_command, goal.operator)
             return
         self.goal, self.last_command = goal, text
+        if self.world.goal(goal, self.ctrl.plan, t_s):    # planned through the world first
+            self.last_command = f"{text} through the world: planning"
+            cmd = lp.StopCommand()
         self.ctrl.set_command(cmd)
 
     def _request_params(self, values: dict[str, float], who: str) -> None:
@@ -225,6 +243,7 @@ class ServerLoop:
             log.warning("%s: %s", state, reason)
         self.state, self.message = state, reason
         self.ctrl.set_command(lp.StopCommand())
+        self.world.cancel()
         self._send_all("stop")
 
     def _resume(self, t_s: float, who: str) -> None:
@@ -234,6 +253,7 @@ class ServerLoop:
             return
         self.ctrl.reset(t_s, self.ctrl.plan.start.pose)
         self.ctrl.set_command(lp.StopCommand())   # standing: it walks on a new command only
+        self.world.cancel()
         self.goal = None
         self._send_all("hold")
         self.state, self.message = ServerState.RESUMING, f"resumed by {who}"
@@ -251,6 +271,7 @@ class ServerLoop:
             return
         self.ctrl.reset(t_s)
         self.ctrl.set_command(lp.StopCommand())
+        self.world.cancel()
         self.goal = None
         self.last_command = "simulation reset"
         log.info("a robot's world was reset: the pair restarts at its start pose")
@@ -304,6 +325,11 @@ class ServerLoop:
             self._halt(ServerState.HALTED, problems[0])
         out = None
         if self.state is ServerState.RUNNING:
+            path_cmd = self.world.follower.command(self.ctrl.plan, t_s)
+            if path_cmd is not None:
+                self.ctrl.set_command(path_cmd)
+            for text in self.world.follower.take_events():
+                self._notify(text, warning=True)
             out = self.ctrl.tick(t_s, self.rate.period_s, states)
             if not out.ok:
                 self._halt(ServerState.HALTED, f"controller error: {out.error}")
@@ -315,6 +341,7 @@ class ServerLoop:
                     self.fallbacks = ([f"t={t_s:.2f}s {p.fallback}" for p in out.result.axes.values()
                                        if p.fallback] + self.fallbacks)[:8]
         self._publish_status(views, out, t_s)
+        self.world.publish(now)
 
     def _notify(self, text: str, warning: bool = False) -> None:
         """An event the operator should see for NOTICE_S (the state's own message stays)."""
@@ -378,6 +405,7 @@ class ServerLoop:
                     self._halt(ServerState.HALTED, f"tick failed: {exc}")
                 self.rate.sleep()
         finally:
+            self.world.close()
             self.outbox.close()         # what is pending goes first, then the stops directly
             for _ in range(3):
                 for robot in (1, 2):

@@ -1,0 +1,105 @@
+"""The world served live (issue 21): `tandem serve --world` and `tandem sim --world` as separate
+processes over real Zenoh on 127.0.0.1; a bad world file stops the server before it starts."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import threading
+import time
+
+import pytest
+from procs import ROOT, TANDEM, running_pair, wait_for
+from test_server_e2e import goal, start
+
+from controller.world import Obstacle, World, world_to_json
+from robots.wire import schemas, topics
+from server.live.world_link import world_message
+
+ROOM = World(((-1.0, -1.5), (3.0, 1.5)))
+# beside the straight way to the goal: robot 2's body would pass 4 cm from it, under the
+# planned clearance, while the goal itself keeps it
+POST = Obstacle("post", ((1.15, 0.18), (1.3, 0.18), (1.3, 0.35), (1.15, 0.35)))
+GOAL = (1.2, 0.0, 0.0)
+STEP_S = 0.6                   # one step period (GaitParams)
+
+
+class PathWatch:
+    """Every PathInfo and Diag the tester hears (controller time for the Diag)."""
+
+    def __init__(self, node, pair: str) -> None:
+        self.lock = threading.Lock()
+        self.paths: list[schemas.PathInfo] = []
+        self.diags: list[schemas.Diag] = []
+        node.subscribe(topics.path_key(pair), "path", self._on(self.paths))
+        node.subscribe(topics.diag_key(pair), "diag", self._on(self.diags))
+
+    def _on(self, box: list):
+        def put(m) -> None:
+            with self.lock:
+                box.append(m)
+        return put
+
+    def last_path(self) -> schemas.PathInfo | None:
+        with self.lock:
+            return self.paths[-1] if self.paths else None
+
+
+@pytest.mark.parametrize("command", ["serve", "run"])
+def test_a_bad_world_file_refuses_to_start(tmp_path, command):
+    bad = tmp_path / "room.json"
+    data = world_to_json(ROOM)
+    data["obstacles"] = [{"name": "bench", "polygon": [[0, 0], [1, 1], [1, 0], [0, 1]]}]
+    bad.write_text(json.dumps(data))
+    proc = subprocess.run([*TANDEM, command, "--world", str(bad), "--headless" if
+                           command == "serve" else "--duration=1"], cwd=ROOT,
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert "obstacles[0].polygon" in proc.stderr and "not simple" in proc.stderr
+    assert "started" not in proc.stdout          # nothing started (tandem run prints each)
+
+
+def test_the_live_loop_replans_around_a_new_obstacle(tmp_path):
+    room = tmp_path / "room.json"
+    room.write_text(json.dumps(world_to_json(ROOM)))
+    world = ["--world", str(room)]
+    with running_pair(tmp_path, ("--headless", *world), sim_args=tuple(world)) as pair:
+        w = start(pair)
+        watch = PathWatch(pair.node, pair.name)
+        goal(pair, 1, pose=GOAL)
+        first = wait_for(lambda: (p := watch.last_path()) and p.state == "following" and p, 10.0)
+        assert first and first.found and first.world_revision == 1, watch.last_path()
+        assert wait_for(lambda: watch.diags and watch.diags[-1].walking, 5.0), pair.log("server")
+        edit = world_message(ROOM.with_obstacle(POST), 1, "tester", 0, schemas.WorldEdit)
+        pair.node.publish(topics.world_edit_key(pair.name), edit)
+        t_edit = time.monotonic()
+
+        def replanned():
+            p = watch.last_path()
+            return p and p.world_revision == 2 and p.state == "following" and p
+        new = wait_for(replanned, 10.0)
+        assert new, f"{watch.last_path()}\n{pair.log('server')}"
+        assert new.poses != first.poses and new.min_clearance_m >= 0.05, new
+        with watch.lock:
+            t_replan = watch.diags[-1].t_s
+        assert wait_for(lambda: watch.last_path().state == "reached" and watch.diags[-1].goal_reached,
+                        60.0, 0.1), f"{watch.last_path()}\n{pair.log('server')}"
+        with watch.lock:
+            diags = [d for d in watch.diags if d.robots and d.t_s >= t_replan - 1.0]
+        # between the edit and the arrival the pair keeps walking: no standing longer than a
+        # step (controller time), and the robots never touched the post (the simulator says)
+        end = max(d.t_s for d in diags if d.walking)
+        standing = [d.t_s for d in diags if not d.walking and d.t_s < end]
+        longest = 0.0
+        if standing:
+            runs, run0, prev = [], standing[0], standing[0]
+            for t in standing[1:]:
+                if t - prev > 0.05:
+                    runs.append(prev - run0)
+                    run0 = t
+                prev = t
+            longest = max(runs + [prev - run0])
+        assert longest <= STEP_S, (longest, standing[:5])
+        assert "obstacle contact" not in pair.log("sim")
+        assert watch.diags[-1].goal_pose == pytest.approx(GOAL)
+        assert w.last_status().state == "RUNNING"
