@@ -44,6 +44,7 @@ START_IN_COLLISION = "start in collision"
 START_OUTSIDE = "start outside the bounds"
 NO_WAY = "no way through"
 REPORT_MOVE_M = 0.005          # sampling of the reported min_clearance_m (m of motion)
+DIRECT_CONNECT_M = 1.5         # the goal is tried by one turning walk from this near (m)
 
 
 @dataclass(frozen=True)
@@ -180,14 +181,16 @@ class _Planning:
     def cost(self, steps: int) -> float:
         return (steps + self.p.segment_cost_steps) * self.p.step_period_s
 
-    def legs(self, a: Pose, b: Pose) -> list[list[Pose]]:
-        """Ways from ``a`` to ``b`` made of pure moves (a translation at a constant heading, a
-        turn in place), as the waypoints after ``a``: one move when a → b is one, else turn
-        then walk, walk then turn, and turn to walk along the object's axis, walk, turn."""
+    def legs(self, a: Pose, b: Pose, direct: bool = True) -> list[list[Pose]]:
+        """Ways from ``a`` to ``b``, as the waypoints after ``a``: one goal command (a pure move
+        when a → b is one: a translation at a constant heading, a turn in place), turn then
+        walk, walk then turn, and turn to walk along the object's axis, walk, turn (without the
+        one goal command that turns while it walks unless ``direct``)."""
         rel = relative_pose(a, b)
         if abs(rel[2]) < 1e-9 or math.hypot(rel[0], rel[1]) < 1e-9:
             return [[b]]
-        out = [[(a[0], a[1], b[2]), b], [(b[0], b[1], a[2]), b]]
+        out = [[b]] if direct else []
+        out += [[(a[0], a[1], b[2]), b], [(b[0], b[1], a[2]), b]]
         heading = math.atan2(b[1] - a[1], b[0] - a[0])
         for yaw in (heading, heading + math.pi):
             yaw = a[2] + relative_pose(a, (a[0], a[1], yaw))[2]
@@ -205,9 +208,11 @@ class _Planning:
         return True, total
 
     def connect(self, pose: Pose) -> list[Pose] | None:
-        """Waypoints after ``pose`` to the goal (:meth:`legs`), the cheapest that keeps the
-        clearance, or None."""
-        options = sorted(self.legs(pose, self.goal), key=lambda legs: self.estimate(pose, legs))
+        """Waypoints after ``pose`` to the goal (:meth:`legs`; turning while walking only within
+        DIRECT_CONNECT_M of it), the cheapest by estimate that keeps the clearance, or None."""
+        near = math.dist(pose[:2], self.goal[:2]) <= DIRECT_CONNECT_M
+        options = sorted(self.legs(pose, self.goal, direct=near),
+                         key=lambda legs: self.estimate(pose, legs))
         for legs in options:                # the cheapest first: the first that keeps it
             if self.walk_ok(pose, legs)[0]:
                 return legs
@@ -224,27 +229,36 @@ class _Planning:
         return steps * self.p.step_period_s
 
 
-def _shortcut(run: _Planning, path: list[Pose], deadline: float,
-              rng: np.random.Generator, patience: int = 60) -> list[Pose]:
-    """Replace the waypoints between two of them by pure moves (:meth:`_Planning.legs`) while
-    they keep the clearance and save walking time; random pairs until ``deadline`` or
-    ``patience`` tries in a row fail."""
+def _shortcut(run: _Planning, path: list[Pose], deadline: float, span: int = 4) -> list[Pose]:
+    """Replace the waypoints between two of them, at most ``span`` apart, by other legs
+    (:meth:`_Planning.legs`: one goal command turning while it walks, or pure moves) where they
+    keep the clearance and save walking time; sweeps along the path until one saves nothing
+    or the ``deadline`` (s, perf_counter) passes."""
     costs = [run.walk_ok(a, [b])[1] for a, b in zip(path[:-1], path[1:])]
-    misses = 0
-    while len(path) > 2 and misses < patience and time.perf_counter() < deadline:
-        i = int(rng.integers(0, len(path) - 2))
-        j = int(rng.integers(i + 2, len(path)))
-        before = sum(costs[i:j])
+    improved = True
+    while improved and time.perf_counter() < deadline:
         improved = False
-        for legs in run.legs(path[i], path[j]):
-            ok, cost = run.walk_ok(path[i], legs)
-            if ok and cost < before - 1e-9:
-                leg_costs = [run.walk_ok(u, [v])[1] for u, v in zip([path[i]] + legs[:-1], legs)]
-                path = path[:i + 1] + legs + path[j + 1:]
-                costs = costs[:i] + leg_costs + costs[j:]
-                improved = True
+        i = 0
+        while i < len(path) - 2 and time.perf_counter() < deadline:
+            for j in range(min(len(path) - 1, i + span), i + 1, -1):
+                before = sum(costs[i:j])
+                options = sorted(run.legs(path[i], path[j]),
+                                 key=lambda legs: run.estimate(path[i], legs))
+                for legs in options:
+                    if run.estimate(path[i], legs) >= before:
+                        break                   # the rest are estimated no better
+                    ok, cost = run.walk_ok(path[i], legs)
+                    if ok and cost < before - 1e-9:
+                        leg_costs = [run.walk_ok(u, [v])[1]
+                                     for u, v in zip([path[i]] + legs[:-1], legs)]
+                        path = path[:i + 1] + legs + path[j + 1:]
+                        costs = costs[:i] + leg_costs + costs[j:]
+                        improved = True
+                        break
+                else:
+                    continue
                 break
-        misses = 0 if improved else misses + 1
+            i += 1
     return path
 
 
@@ -340,7 +354,7 @@ def plan_path(world: World, start: Pose, goal: Pose, params: GlobalPlannerParams
     first_s = time.perf_counter() - t0
     path = _merge_runs(found.path)
     first_walk_s = (len(path_walk(path, p.planner)) - 1) * p.step_period_s
-    path = _shortcut(run, path, t0 + budget, np.random.default_rng(0))
+    path = _shortcut(run, path, t0 + budget)
     return _report(run, path, t0, first_s, found.expansions, first_walk_s)
 
 

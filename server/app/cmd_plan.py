@@ -73,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
     return 0 if plan.found else 1
 
 
-def plot_plan(world, plan, params, path: Path, every_s: float = 6.0) -> None:
+def plot_plan(world, plan, params, path: Path, every_s: float = 9.0) -> None:
     """Draw the room (bounds, obstacles by name), the object centre's walked path, its
     waypoints and the footprint (robots and object) every ``every_s`` of walking (PNG)."""
     import matplotlib
@@ -91,15 +91,24 @@ def plot_plan(world, plan, params, path: Path, every_s: float = 6.0) -> None:
         pts = np.array(ob.polygon)
         ax.fill(pts[:, 0], pts[:, 1], color="0.55", zorder=2)
         c = pts.mean(axis=0)
-        ax.text(c[0], c[1], ob.name, ha="center", va="center", fontsize=7, color="w", zorder=3)
+        ax.text(c[0], c[1], ob.name, ha="center", va="center", fontsize=7, zorder=7,
+                bbox={"boxstyle": "round,pad=0.15", "fc": "w", "ec": "none", "alpha": 0.8})
     if plan.found:
         walk = path_walk(plan.path, params.planner)
+        colours = ("tab:blue", "tab:orange", "tab:green")
         every = max(1, int(round(every_s / params.step_period_s)))
-        for k in list(range(0, len(walk), every)) + [len(walk) - 1]:
+        for k in range(0, len(walk), every):          # along the walk: outlines
             for n, poly in enumerate(pair_footprint(tuple(walk[k]), params.footprint)):
                 closed = np.vstack([poly, poly[:1]])
-                ax.plot(closed[:, 0], closed[:, 1], lw=0.8, zorder=4,
-                        color=("tab:blue", "tab:orange", "tab:green")[n], alpha=0.7)
+                ax.plot(closed[:, 0], closed[:, 1], lw=0.5, zorder=4, color=colours[n],
+                        alpha=0.6)
+        for pose in plan.path:                         # at the waypoints: filled
+            for n, poly in enumerate(pair_footprint(tuple(pose), params.footprint)):
+                ax.fill(poly[:, 0], poly[:, 1], zorder=4, alpha=0.45, fc=colours[n],
+                        ec=colours[n])
+        for n, what in enumerate(("robot 1", "robot 2", "object")):
+            ax.fill([], [], alpha=0.45, fc=colours[n],
+                    label=f"{what} (filled at the waypoints, outlined every {every_s:g} s)")
         ax.plot(walk[:, 0], walk[:, 1], "-", color="tab:red", lw=1.5, zorder=5,
                 label="object centre (as walked)")
         way = np.array(plan.path)
