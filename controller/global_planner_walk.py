@@ -10,6 +10,7 @@ within each step), so the path it returns is the one the pair walks. :class:`Ste
 
 from __future__ import annotations
 
+import bisect
 import functools
 import math
 
@@ -30,6 +31,7 @@ class StepLimit:
     def __init__(self, planner: PlannerParams) -> None:
         self.p = planner
         self._budget: dict[int, float] = {}     # turn grid index q → budget at q / 1e4
+        self._known: list[int] = []             # its keys, sorted
 
     def lateral_budget(self, turn_rad: float) -> float:
         """``lateral_budget_m(turn_rad, planner)`` (m), each grid value computed once (an
@@ -40,7 +42,34 @@ class StepLimit:
         b = self._budget.get(q)
         if b is None:
             b = self._budget[q] = lateral_budget_m(0.0 if q == 0 else (q - 0.5) / _GRID, self.p)
+            bisect.insort(self._known, q)
         return b
+
+    def _fits(self, q: int, need_m: float) -> bool:
+        """need_m ≤ budget at grid index q (+1e-12), decided by the budgets already known
+        when they tell (the budget does not grow with the turn), else computed."""
+        b = self._budget.get(q)
+        if b is None:
+            i = bisect.bisect_left(self._known, q)
+            if i < len(self._known) and need_m <= self._budget[self._known[i]] + 1e-12:
+                return True                 # a larger turn's budget already suffices
+            if i > 0 and not need_m <= self._budget[self._known[i - 1]] + 1e-12:
+                return False                # a smaller turn's budget is already too little
+            b = self._at(q)
+        return need_m <= b + 1e-12
+
+    def _bound(self, q: int, below: bool) -> float:
+        """The budget at grid index q, or a known bound of it: from below the budget of the
+        nearest known larger turn, from above that of the nearest known smaller one."""
+        b = self._budget.get(q)
+        if b is not None:
+            return b
+        i = bisect.bisect_left(self._known, q)
+        if below and i < len(self._known):
+            return self._budget[self._known[i]]
+        if not below and i > 0:
+            return self._budget[self._known[i - 1]]
+        return self._at(q)
 
     def advance(self, wanted: Pose) -> Pose:
         """The advance planned (m, m, rad, pair frame) for ``wanted``."""
@@ -52,7 +81,7 @@ class StepLimit:
                 scale = min(scale, bound / value)
         lateral = abs(dy) + 0.5 * p.distance_m * abs(dth)
         a = abs(dth)
-        if not lateral * scale <= self.lateral_budget(scale * a) + 1e-12:
+        if not self._fits(math.ceil(scale * a * _GRID), lateral * scale):
             scale = self._fitting_scale(lateral, a, scale)
         return (dx * scale, dy * scale, dth * scale)
 
@@ -61,14 +90,19 @@ class StepLimit:
         planner's bisection converges to. The budget does not grow with the turn, so the
         fixed point of s ↦ budget(s·a) / lateral is reached from below, then the grid cells
         between are searched."""
-        def fit(s: float) -> float:
-            return (self.lateral_budget(s * a) + 1e-12) / lateral
-        lo = min(scale, fit(scale))             # fits: fit(lo) ≥ fit(scale) ≥ lo
+        def fits(s: float) -> bool:
+            return self._fits(math.ceil(s * a * _GRID), lateral * s)
+
+        def q_of(s: float) -> int:
+            return math.ceil(s * a * _GRID)
+        # lo fits (budget(lo·a) ≥ budget(scale·a) ≥ its lower bound); no s above
+        # budget(lo·a) / lateral fits, so an upper bound of it bounds the answer
+        lo = min(scale, (self._bound(q_of(scale), below=True) + 1e-12) / lateral)
         for _ in range(60):
-            hi = min(scale, fit(lo))
+            hi = min(scale, (self._bound(q_of(lo), below=False) + 1e-12) / lateral)
             if hi <= lo:
                 return lo
-            if hi <= fit(hi):
+            if fits(hi):
                 lo = hi
                 continue
             # the largest fitting s lies in (lo, hi): on each grid cell between them the budget
@@ -77,21 +111,19 @@ class StepLimit:
             if a == 0.0:
                 return lo
             g = a * _GRID
-
-            def best_in(q: int) -> float:
-                return min(hi, q / g, (self._at(q) + 1e-12) / lateral)
-
             q_lo, q_hi = math.ceil(lo * g), math.ceil(hi * g)
             while q_hi - q_lo > 1:
                 mid = (q_lo + q_hi) // 2
-                if best_in(mid) > (mid - 1) / g:
-                    q_lo = mid
-                else:
+                if not self._fits(mid, lateral * (mid - 1) / g):     # no fitting s in it
                     q_hi = mid
+                else:
+                    q_lo = mid
             best = lo
             for q in (q_lo, q_hi):
-                s = best_in(q)
-                while s > best and not lateral * s <= self.lateral_budget(s * a) + 1e-12:
+                s = min(hi, q / g)
+                if not self._fits(q, lateral * s):
+                    s = (self._at(q) + 1e-12) / lateral
+                while s > best and not fits(s):
                     s = math.nextafter(s, 0.0)      # the cell's edge, rounded inside it
                 best = max(best, s)
             return best
