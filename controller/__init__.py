@@ -1,4 +1,4 @@
-"""Pure computation of the paper's control framework: numpy, DAQP and OSQP only, no I/O.
+"""Pure computation of the paper's control framework: numpy, scipy, DAQP, OSQP and shapely, no I/O.
 
 Public modules (others may import any of their public names):
 
@@ -12,7 +12,10 @@ Public modules (others may import any of their public names):
 - ``footsteps``, ``planner`` (its values in ``planner_types``), ``planner_refs``, ``sync_fsm``,
   ``obstacles``: the local planner and the §7 FSM; ``goal_preview`` (a goal's footsteps before
   it is sent) and ``goal_closure`` (a goal re-aimed from the measured pose);
-  ``scenarios``: the §8.1 runs; ``se3``: rigid-body helpers.
+  ``scenarios``: the §8.1 runs; ``se3``: rigid-body helpers;
+- ``world`` (a room: bounds and named obstacles), ``footprint`` (both robots and the object)
+  and ``global_planner`` (its walk, check, guide and search in ``global_planner_*``): Fig. 3's
+  global planner.
 
 ``prediction``, ``qp``, ``qp_daqp`` and ``qp_reference`` are the MPC's internals (the bench uses
 ``qp_reference``).

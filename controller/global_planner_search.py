@@ -17,8 +17,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import coo_matrix
 from scipy.ndimage import distance_transform_edt, label
+from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from controller.global_planner_check import FootprintChecker

@@ -4,9 +4,10 @@ in the default demo room and a cluttered room, and replanning after a moved obst
 Starts and goals are drawn uniformly (x, y in the bounds, any heading) until the pair's
 footprint keeps the planner's clearance there. Per room: the first path's time, the final
 time (anytime budget spent or nothing left to improve), the found ratio, the walking time of
-the paths and the share of it the anytime improvement saved over the first path. Replanning: from the pose a third of the way along each path found in the demo
-room, with the bench moved by a random offset (up to ±0.4 m, the pose still clear of it), to
-the same goal. Numbers only (median, p95, max); issue 21 item 5's targets: first path median
+the paths and the share of it the anytime improvement saved over the first path.
+Replanning: from the pose a third of the way along each path found in the demo room, with
+the bench moved by a random offset (up to ±0.4 m, the pose still clear of it), to the same
+goal. Numbers only (median, p95, max); issue 21 item 5's targets: first path median
 ≤ 0.2 s, replanning median ≤ 0.1 s.
 """
 
