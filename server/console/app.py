@@ -34,6 +34,7 @@ from server.console.goal import GoalDraft, describe, pair_pose
 from server.console.plots import PlotPanel, add_status, status_markdown
 from server.console.scene import PairScene
 from server.console.watch import PairWatch
+from server.console.world_view import WorldView
 from server.net import transport
 from server.pair.controller import Setup
 
@@ -77,6 +78,7 @@ class Console:
         self.commander = Commander(node, node.role, self.arbiter)
         self.goal = GoalDraft(Setup().planner_params(), self._goal_changed)
         self.watch = PairWatch()
+        self.world_view = WorldView(node, pair, self.arbiter)    # the room, paths, edits
         self.server: viser.ViserServer | None = None
         self.scene: PairScene | None = None
         self.panels: dict[int, ClientPanel] = {}
@@ -116,6 +118,7 @@ class Console:
             server.initial_camera.position = (mid - 0.1, -1.4 - self.distance_m, 0.95)
             server.initial_camera.look_at = (mid + 0.35, 0.0, 0.15)
             self.scene = PairScene(server, self.distance_m)
+            self.world_view.attach(server)
             self.status_md = add_status(server.gui)
             self.plots = PlotPanel(server.gui)
             self.recording = RecordPanel(server.gui, self.node, self.pair)
@@ -135,6 +138,7 @@ class Console:
     def close(self) -> None:
         """Stop drawing and the web server; never raises."""
         self._stop.set()
+        self.world_view.close()
         for extra in (getattr(self, "recording", None), getattr(self, "demos", None)):
             if extra is not None:
                 try:
@@ -164,6 +168,7 @@ class Console:
                             goal=self.goal, pair_pose=lambda: pair_pose(self.feed.snapshot()))
         with self._panels_lock:
             self.panels[client.client_id] = panel
+        self.world_view.panel(client, lambda: pair_pose(self.feed.snapshot()))
 
     def _client_disconnected(self, client: viser.ClientHandle) -> None:
         with self._panels_lock:
@@ -172,6 +177,7 @@ class Console:
             panel.tuning.close()
         self.arbiter.release(client.client_id)
         self.commander.forget(client.client_id)
+        self.world_view.forget(client.client_id)
 
     def _gizmo_moved(self, event: Any) -> None:
         """A drag of the goal gizmo: dropping it composes a goal and previews it (holder
@@ -196,6 +202,7 @@ class Console:
         if self.scene is None:
             return
         self.scene.show_preview(None if preview is None else preview.landings)
+        self.world_view.propose(pose, pair_pose(self.feed.snapshot()))   # its global path
         if pose is not None:
             self.scene.place_gizmo(pose)
         text = "_no goal composed_" if pose is None else describe(preview, pose)
@@ -256,6 +263,8 @@ class Console:
                     snap, self.alive.alive(), list(self.commander.log), self.policy.refused)
         if status:
             pose = pair_pose(snap)
+            with server.atomic():
+                self.world_view.update()
             if pose is not None:
                 with server.atomic():
                     scene.follow_ground(pose[:2])
