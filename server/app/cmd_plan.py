@@ -30,7 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--budget", type=float, default=None, metavar="S",
                    help="anytime improvement budget (s; default the planner's)")
     p.add_argument("--clearance", type=float, default=None, metavar="M",
-                   help="clearance kept to obstacles and walls (m; default the planner's)")
+                   help="clearance kept to obstacles and walls (m; default the server's)")
     p.set_defaults(func=run)
 
 
@@ -51,13 +51,14 @@ def parse_pose(text: str, flag: str) -> tuple[float, float, float]:
 def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from controller.global_planner import GlobalPlannerParams, plan_path, plan_to_json
+    from controller.global_planner import plan_path, plan_to_json
     from server.app.world_file import load_world
     from server.pair.controller import Setup
+    from server.pair.path_following import follow_params
 
     start, goal = parse_pose(args.start, "--from"), parse_pose(args.goal, "--to")
     world = load_world(args.world)
-    params = GlobalPlannerParams(Setup().planner_params())
+    params = follow_params(Setup())          # what `tandem serve --world` plans with
     if args.clearance is not None:
         params = replace(params, clearance_m=args.clearance)
     plan = plan_path(world, start, goal, params, time_budget_s=args.budget)

@@ -34,8 +34,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _params() -> GlobalPlannerParams:
+    """What the server plans with (server.pair.path_following.follow_params)."""
     from server.pair.controller import Setup
-    return GlobalPlannerParams(Setup().planner_params())
+    from server.pair.path_following import follow_params
+    return follow_params(Setup())
 
 
 def random_pose(world: World, checker: FootprintChecker, rng: np.random.Generator,
