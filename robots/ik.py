@@ -257,12 +257,10 @@ class NaoIK:
 
 def _mean_yaw_error(res: IKResult, soles: np.ndarray) -> float:
     """The mean over both feet of the achieved sole's yaw less its target's (rad, wrapped)."""
-    T = res.torso_in_world
-    errs = []
-    for name, target in (("l_sole", soles[0]), ("r_sole", soles[1])):
-        A = T[:3, :3] @ res.fk.pose(name)[:3, :3]
-        d = target[:3, :3].T @ A                   # target → achieved
-        errs.append(np.arctan2(d[1, 0] - d[0, 1], d[0, 0] + d[1, 1]))
+    li = res.fk.link_index
+    achieved = res.torso_in_world[:3, :3] @ res.fk.transforms[[li["l_sole"], li["r_sole"]], :3, :3]
+    d = soles[:, :3, :3].transpose(0, 2, 1) @ achieved          # (2, 3, 3) target → achieved
+    errs = np.arctan2(d[:, 1, 0] - d[:, 0, 1], d[:, 0, 0] + d[:, 1, 1])
     return float(0.5 * (errs[0] + errs[1]))
 
 

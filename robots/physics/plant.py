@@ -200,6 +200,7 @@ class MujocoPlant(LockstepPlant):
                  robot_cycles: int = ROBOT_CYCLES):
         self.params = params or PhysicsParams()
         self._load_mass_kg = self.params.pair.load_mass_kg
+        self._truth_of = None
         super().__init__(PhysicsPair(self.params, timed_targets=True), MujocoBackend, period_s,
                          robot_cycles)
         from robots.sim_estimation import RelativePoseEstimator
@@ -225,9 +226,12 @@ class MujocoPlant(LockstepPlant):
 
     def _truth(self) -> Truth:
         s = self.pair.state()
-        return Truth(s.t_s, np.array([r.com_m[:2] for r in s.robots]), s.rel_disp_m,
-                     np.array([r.zmp_m for r in s.robots]),
-                     np.array([r.zmp_margin_m for r in s.robots]), s.fell)
+        if self._truth_of is not s:                  # once per snapshot
+            self._truth_of, self._truth_now = s, Truth(
+                s.t_s, np.array([r.com_m[:2] for r in s.robots]), s.rel_disp_m,
+                np.array([r.zmp_m for r in s.robots]),
+                np.array([r.zmp_margin_m for r in s.robots]), s.fell)
+        return self._truth_now
 
     @property
     def fell_at_s(self) -> float | None:

@@ -1,6 +1,10 @@
-"""``tandem bench sim``: simulator step and per-robot IK timings (median, p99, ms), and a
-closed-loop §8.1 walk through the simulator with its real-time factor. Called by
-``server.app.cmd_bench`` through ``add_arguments`` and ``run_bench_sim``."""
+"""``tandem bench sim``: simulator step and per-robot IK timings (median, p99, ms), a
+closed-loop §8.1 walk through the simulator with its real-time factor, and both plants side by
+side: one scenario through the server's pair loop over the kinematic simulator and over the
+physics (real-time factors on the wall clock and on the thread's CPU time, the physics' plant
+alone, the acceptance figures) and each ``tandem scenario`` command's start-up (a fresh
+process's wall time less its loop's). Called by ``server.app.cmd_bench`` through
+``add_arguments`` and ``run_bench_sim``."""
 
 from __future__ import annotations
 
@@ -19,8 +23,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="simulated seconds of the closed-loop walk (default 60)")
     parser.add_argument("--ik-every", type=int, default=1, metavar="N",
                         help="closed loop: solve the IK every N ticks (default 1)")
+    parser.add_argument("--scenario", default="slip-recover", choices=PLANT_SCENARIOS,
+                        help="both plants: the pair-loop scenario (default slip-recover)")
+    parser.add_argument("--repeat", type=int, default=3, metavar="N",
+                        help="both plants: runs per plant, medians reported (default 3)")
     if not any(a.dest == "json" for a in parser._actions):
         parser.add_argument("--json", type=str, default=None, help="write the results as JSON")
+
+
+PLANT_SCENARIOS = ("slip-recover", "slip-recover-r1", "step-error", "turn", "symmetric")
+PLANT_NAMES = ("sim", "mujoco")
+FIGURES = ("settle_s", "max_abs_rel_disp_true_m", "min_zmp_margin_m", "zmp_inside_support_ratio",
+           "fell", "would_have_fallen", "mass_est_kg", "slips_detected")
 
 
 def _stats_ms(samples: list[float]) -> dict[str, float]:
@@ -91,11 +105,88 @@ def run_bench_sim(args: argparse.Namespace) -> dict:
             "would_have_fallen": m["would_have_fallen"],
         },
     }
-    path = getattr(args, "json", None)
-    if path:
-        with open(path, "w") as f:
-            json.dump(out, f, indent=1)
+    out["plants"] = both_plants(str(getattr(args, "scenario", "slip-recover")),
+                                int(getattr(args, "repeat", 3)))
+    _print(out)
     return out
+
+
+def _pair_spec(name: str):
+    from server.runs.pair_run import PairScenario, pair_scenario
+    return PairScenario("symmetric") if name == "symmetric" else pair_scenario(name)
+
+
+def plant_run(name: str, plant: str) -> dict:
+    """One ``name`` run through the pair loop over ``plant``: wall and CPU real-time factors
+    of the loop (the server's tick included), the plant's own, and the acceptance figures."""
+    from server.runs.pair_run import run_pair_scenario
+    c0 = time.thread_time()
+    m = run_pair_scenario(_pair_spec(name), plant).metrics
+    cpu = time.thread_time() - c0
+    row = {k: m.get(k) for k in FIGURES if k in m}
+    row.update(realtime_factor=m["realtime_factor"], cpu_realtime_factor=m["duration_s"] / cpu,
+               plant_realtime_factor=m.get("plant_realtime_factor"), duration_s=m["duration_s"])
+    return row
+
+
+def startup_s(name: str, plant: str) -> float:
+    """The start-up of ``tandem scenario NAME --plant PLANT`` (s): a fresh process's wall time
+    to its exit less its loop's (``sim_wall_s``), so imports, kernels and model builds."""
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+    with tempfile.TemporaryDirectory(prefix="tandem_bench_sim_") as tmp:
+        path = Path(tmp) / "m.json"
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "server.app.cli", "scenario", name, "--plant",
+                        plant, "--no-progress", "--json", str(path)], check=True,
+                       stdout=subprocess.DEVNULL)
+        wall = time.perf_counter() - t0
+        return wall - float(json.loads(path.read_text())["sim_wall_s"])
+
+
+def both_plants(name: str, repeat: int) -> dict:
+    """Both plants side by side on ``name``: per plant the medians of ``repeat`` runs (and
+    their spread) and the medians of ``repeat`` start-ups."""
+    if name not in PLANT_SCENARIOS:
+        raise ValueError(f"--scenario must be one of {', '.join(PLANT_SCENARIOS)}")
+    if not 1 <= repeat <= 20:
+        raise ValueError("--repeat must be in [1, 20]")
+    out: dict = {"scenario": name, "repeat": repeat}
+    for plant in PLANT_NAMES:
+        runs = [plant_run(name, plant) for _ in range(repeat)]
+        row = dict(runs[0])
+        for k in ("realtime_factor", "cpu_realtime_factor", "plant_realtime_factor"):
+            vals = [r[k] for r in runs if r.get(k) is not None]
+            if vals:
+                row[k] = float(np.median(vals))
+                row[k + "_runs"] = vals
+        starts = [startup_s(name, plant) for _ in range(repeat)]
+        row["startup_s"], row["startup_s_runs"] = float(np.median(starts)), starts
+        out[plant] = row
+    return out
+
+
+def _print(out: dict) -> None:
+    s, ik, cl = out["sim_step"], out["ik_per_robot"], out["closed_loop"]
+    print(f"simulator step {s['median_ms']:.3f} ms median ({s['p99_ms']:.3f} p99); IK per robot "
+          f"{ik['median_ms']:.3f} ms ({ik['p99_ms']:.3f}); {cl['scenario']} closed loop "
+          f"{cl['realtime_factor']:.1f}× real time")
+    pl = out["plants"]
+    print(f"{pl['scenario']} through the pair loop, medians of {pl['repeat']}:")
+    print(f"{'plant':8s} {'wall ×':>7s} {'CPU ×':>7s} {'plant ×':>8s} {'start-up s':>10s} "
+          f"{'settle s':>8s} {'max|Δ| mm':>9s} {'ZMP inside':>10s} fell")
+    for plant in PLANT_NAMES:
+        r = pl[plant]
+        plant_x, settle = r.get("plant_realtime_factor"), r.get("settle_s")
+        plant_x = "–" if plant_x is None else f"{plant_x:.1f}"
+        settle = "–" if settle is None else f"{settle:.2f}"
+        print(f"{plant:8s} {r['realtime_factor']:7.1f} {r['cpu_realtime_factor']:7.1f} "
+              f"{plant_x:>8s} {r['startup_s']:10.2f} {settle:>8s} "
+              f"{r['max_abs_rel_disp_true_m'] * 1e3:9.1f} "
+              f"{r.get('zmp_inside_support_ratio', float('nan')):10.3f} "
+              f"{r.get('fell', r.get('would_have_fallen'))}")
 
 
 if __name__ == "__main__":
