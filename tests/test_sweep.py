@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import distributed
+import numpy as np
 import pytest
 
 from server.app import cli
@@ -163,3 +164,28 @@ def test_the_same_sweep_on_a_two_worker_dask_cluster(resumed, tmp_path, capsys):
         assert r["seed"] == local[key]["seed"] and r["failed_by"] == local[key]["failed_by"]
         assert {f: r["metrics"][f] for f in FIGURES} == \
             {f: local[key]["metrics"][f] for f in FIGURES}
+
+
+def test_latency_delays_what_the_server_receives_and_noise_stays_on_the_encoder_grid():
+    from robots.sim_sensors import ENCODER_COUNT_RAD, StateNoise
+    from server.runs.pair_run import scenario_setup
+    from server.runs.plants import ModelPlant
+    from server.runs.sweep_plant import DisturbedPlant
+    setup = scenario_setup("model")
+    plain = DisturbedPlant(ModelPlant(setup), StateNoise(), 0, "model")
+    late = DisturbedPlant(ModelPlant(setup), StateNoise(latency_s=0.1), 0, "model")
+    assert late.delay_ticks == 6
+    seqs = [(plain.states()[0].seq, late.states()[0].seq) for _ in range(10)]
+    assert [a for a, _ in seqs] == list(range(1, 11))
+    assert [b for _, b in seqs] == [1, 1, 1, 1, 1, 1, 1, 2, 3, 4]     # 6 periods old
+    noisy = DisturbedPlant(ModelPlant(setup), StateNoise(encoder_noise_counts=3.0,
+                                                         force_noise_n=0.5), 7, "model")
+    clean = plain.plant.states()[0]
+    draws = [noisy.states()[0] for _ in range(200)]
+    q = np.array([d.joint_pos_rad for d in draws])
+    counts = q / ENCODER_COUNT_RAD
+    assert np.allclose(counts, np.round(counts)) and np.std(counts) > 1.0
+    f = np.array([d.hand_force_z_n for d in draws]) - clean.hand_force_z_n
+    assert abs(np.mean(f)) < 0.15 and 0.4 < np.std(f) < 0.6
+    with pytest.raises(ValueError, match="latency_s"):
+        StateNoise(latency_s=-0.1)

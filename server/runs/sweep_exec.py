@@ -129,7 +129,8 @@ def run_local(jobs: list[dict], workers: int) -> Iterator[dict]:
 
 def run_cluster(jobs: list[dict], address: str) -> Iterator[dict]:
     """Each job's record as its run ends, on the Dask cluster whose scheduler is ``address``."""
-    from distributed import Client, as_completed as dask_completed
+    from distributed import Client
+    from distributed import as_completed as dask_completed
     with Client(address) as client:
         futures = client.map(run_job, jobs, key=[f"tandem-sweep-{j['key']}" for j in jobs],
                              pure=False)

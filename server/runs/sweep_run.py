@@ -15,7 +15,13 @@ from dataclasses import dataclass, field
 from robots.sim_sensors import StateNoise
 from server.pair import tuning
 from server.pair.controller import Setup
-from server.runs.pair_run import PAIR_SCENARIOS, PairScenario, pair_scenario, scenario_setup
+from server.runs.pair_run import (
+    PAIR_SCENARIOS,
+    PairScenario,
+    pair_scenario,
+    run_pair_scenario,
+    scenario_setup,
+)
 from server.runs.sweep_plant import World, build_plant, check_world
 from server.runs.sweep_space import PARAMETERS, SETTLE_TARGET_S, parameter
 
@@ -84,14 +90,13 @@ class RunOverrides:
 
 
 def judge(metrics: dict, settle_target_s: float) -> list[str]:
-    """Which of :data:`CRITERIA` a run failed: it ended on an ``error``, a robot ``fell`` (the
-    physics' fall, the kinematic simulator's ``would_have_fallen``), ``arm_limit`` (an arm at the
-    end of its range for a tick, ``arm_limit_ticks`` > 0) or ``settle`` (``settle_s`` None or past
-    ``settle_target_s``)."""
+    """Which of :data:`CRITERIA` a run failed: it ended on an ``error``, a robot ``fell``,
+    ``arm_limit`` (an arm at the end of its range for a tick, ``arm_limit_ticks`` > 0) or
+    ``settle`` (``settle_s`` None or past ``settle_target_s``)."""
     failed = []
     if metrics.get("error"):
         failed.append("error")
-    if metrics.get("fell") or metrics.get("would_have_fallen"):
+    if metrics.get("fell"):
         failed.append("fell")
     if (metrics.get("arm_limit_ticks") or 0) > 0:
         failed.append("arm_limit")
@@ -116,8 +121,8 @@ def run_job(job: dict) -> dict:
     """One run: ``job`` = {``key``, ``index``, ``repeat``, ``seed``, ``scenario``, ``plant``,
     ``point``, ``settle_target_s``}; returns it with ``metrics``, ``failed_by``, ``success`` and
     ``wall_s`` (s). A controller error or a stopped robot side is a failed run, not an
-    exception."""
-    from server.runs.pair_run import run_pair_scenario
+    exception. ``metrics["fell"]``: a robot fell — the physics' fall, the kinematic monitors'
+    ``would_have_fallen`` or a robot side's fall detector (``RobotState.fallen``)."""
     wall0 = time.perf_counter()
     ov, setup, spec = prepare(job["scenario"], job["plant"], job["point"], job["seed"])
     plant = build_plant(job["plant"], setup, ov.world, spec.step_error_m, ov.noise, ov.seed)
@@ -129,6 +134,10 @@ def run_job(job: dict) -> dict:
         metrics = res.metrics
     except RuntimeError as exc:            # failed before its first tick
         metrics = {"error": str(exc), "ended_by": "controller"}
+    metrics["fell"] = bool(metrics.get("fell") or metrics.get("would_have_fallen")
+                           or any(st.fallen for st in plant.plant.states()))
+    if metrics["fell"] and metrics.get("ended_by") == "robot":
+        metrics["error"] = None            # the robot side stopped for its fall: not an error
     metrics = {k: _jsonable(v) for k, v in metrics.items()}
     failed = judge(metrics, job["settle_target_s"])
     return {**job, "metrics": metrics, "failed_by": failed, "success": not failed,
