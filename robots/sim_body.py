@@ -51,12 +51,12 @@ class BodyCommand:
 
 
 def _vec(name: str, value: object, n: int) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
+    arr = np.array(value, dtype=float)                 # a copy
     if arr.shape != (n,):
         raise ValueError(f"BodyCommand.{name} must have shape ({n},), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if not all(math.isfinite(v) for v in arr.tolist()):
         raise ValueError(f"BodyCommand.{name} contains NaN or inf: {arr.tolist()}")
-    return arr.copy()
+    return arr
 
 
 def validate_command(cmd: BodyCommand, robot: int) -> tuple[BodyCommand, tuple[str, ...]]:

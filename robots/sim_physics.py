@@ -63,7 +63,7 @@ def series_springs(delta_m: float, k1: float, k2: float, lim_m: float,
 def load_share_robot1(load_x_on_table_m: float, span_m: float) -> float:
     """Robot 1's share of m0 by the lever rule; ``load_x_on_table_m`` is the load's position
     from the table centre towards robot 2 (m). Clamped to [0, 1] (load beyond a grip)."""
-    return float(np.clip(0.5 - load_x_on_table_m / span_m, 0.0, 1.0))
+    return min(max(0.5 - float(load_x_on_table_m) / float(span_m), 0.0), 1.0)
 
 
 def true_zmp(com: np.ndarray, acc: np.ndarray, hand_rel_com: np.ndarray, spring_force_n: float,

@@ -12,6 +12,7 @@ reports its own), which no real NAO gives.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 
@@ -28,19 +29,20 @@ def robot_frame(snap: PhysicsSnapshot, i: int, stiffness: np.ndarray,
     r = snap.robots[i]
     fsr = np.zeros(8)
     for s, pos in enumerate((FSR_POS_LEFT_M, FSR_POS_RIGHT_M)):
-        if np.isfinite(r.foot_cop_m[s]).all():
-            x, y, yaw = r.sole_pose[s]
-            c, sn = np.cos(yaw), np.sin(yaw)
-            d = r.foot_cop_m[s] - (x, y)
-            local = np.array([c * d[0] + sn * d[1], -sn * d[0] + c * d[1]])
-            fsr[4 * s:4 * s + 4] = fsr_from_cop(local, float(r.foot_force_n[s]), pos)
+        cx, cy = r.foot_cop_m[s].tolist()
+        if math.isfinite(cx) and math.isfinite(cy):
+            x, y, yaw = r.sole_pose[s].tolist()
+            c, sn = math.cos(yaw), math.sin(yaw)
+            dx, dy = cx - x, cy - y
+            fsr[4 * s:4 * s + 4] = fsr_from_cop((c * dx + sn * dy, -sn * dx + c * dy),
+                                                float(r.foot_force_n[s]), pos)
     rot = r.torso_in_world[:3, :3]
     return SensorFrame(
         stamp_s=stamp_s, joint_pos_rad=r.encoders_rad.copy(), joint_stiffness=stiffness.copy(),
         fsr_n=fsr, imu_angles_rad=r.rpy_rad[:2].copy(), gyro_rad_s=r.gyro_rad_s.copy(),
         com_pos_m=r.com_m[:2].copy(), com_vel_m_s=r.com_vel_m_s[:2].copy(),
         torso_xyz_m=r.torso_in_world[:3, 3].copy(), torso_rpy_rad=r.rpy_rad.copy(),
-        walking=bool(np.linalg.norm(r.com_vel_m_s[:2]) > 1e-3),
+        walking=math.hypot(*r.com_vel_m_s[:2].tolist()) > 1e-3,
         hand_force_n=rot.T @ r.hand_force_n)
 
 

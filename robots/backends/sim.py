@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
 from collections.abc import Sequence
@@ -119,12 +120,13 @@ _SPLIT = {id(FSR_POS_LEFT_M): _split_matrix(FSR_POS_LEFT_M),
 def fsr_from_cop(cop: np.ndarray, force_n: float, pos: np.ndarray) -> np.ndarray:
     """Four FSR forces (N) on one foot whose weighted centre is ``cop`` (ankle frame, m): a
     least-squares split with the total ``force_n`` (0 for a foot in the air)."""
-    if force_n <= 0.0 or not np.all(np.isfinite(cop)):
+    x, y = float(cop[0]), float(cop[1])
+    if not force_n > 0.0 or not (math.isfinite(x) and math.isfinite(y)):
         return np.zeros(4)
     split = _SPLIT.get(id(pos))
     if split is None:
         split = _split_matrix(pos)
-    f = np.clip(split @ (np.array([cop[0], cop[1], 1.0]) * force_n), 0.0, None)
+    f = np.maximum(split @ (x * force_n, y * force_n, force_n), 0.0)
     total = float(f.sum())
     # the total is what a foot carries (the force observer reads it); the clip moves the centre
     return f * (force_n / total) if total > 0.0 else np.full(4, force_n / 4)
@@ -197,7 +199,7 @@ class SimBackend(ClockedBackend):
                 local = foot[:2, :2].T @ (cop_world - foot[:2, 3])
                 fsr[4 * k:4 * k + 4] = fsr_from_cop(local, share * total, pos)
         torso = r.torso_in_world
-        yaw = float(np.arctan2(torso[1, 0], torso[0, 0]))
+        yaw = math.atan2(torso[1, 0], torso[0, 0])
         return SensorFrame(
             stamp_s=time.monotonic(), joint_pos_rad=r.joint_angles_meas_rad.copy(),
             joint_stiffness=np.full(25, 0.8), fsr_n=fsr,
@@ -206,7 +208,7 @@ class SimBackend(ClockedBackend):
             com_vel_m_s=np.asarray(r.com_vel_m_s, dtype=float),
             torso_xyz_m=torso[:3, 3].copy(),
             torso_rpy_rad=np.array([0.0, 0.0, yaw]),
-            walking=bool(np.linalg.norm(r.com_vel_m_s) > 1e-3), world_epoch=self._epoch)
+            walking=math.hypot(*r.com_vel_m_s[:2]) > 1e-3, world_epoch=self._epoch)
 
     def _write(self, positions: list[float], stiffness: list[float]) -> None:
         self.last_written = (positions, stiffness)   # the simulated joints follow its own IK
