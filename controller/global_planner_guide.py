@@ -35,8 +35,8 @@ def straighten(guide: np.ndarray, turnable: np.ndarray, room: Callable[[np.ndarr
     """Where the footprint cannot turn (a door, a corridor), the pair walks straight through
     along the passage: each interior run of guide points that are not ``turnable`` is replaced
     by two corners on the passage's axis through its narrowest point, one each side, the
-    nearest where ``can_turn``. The axis is the direction of most room (``room``, m) around
-    the narrowest point.
+    nearest where ``can_turn``. The axis is the direction of most room (``room``, m) on both
+    sides of the narrowest point, summed out to ``reach_m``.
 
     Returns:
         The new guide points and their turnable flags.
@@ -54,9 +54,10 @@ def straighten(guide: np.ndarray, turnable: np.ndarray, room: Callable[[np.ndarr
             end += 1
         run = guide[k:end]
         mid = run[int(np.argmin(room(run)))]
-        angles = np.linspace(0.0, math.pi, 24, endpoint=False)
+        angles = np.linspace(0.0, math.pi, 48, endpoint=False)
         u = np.column_stack([np.cos(angles), np.sin(angles)])
-        probe = np.minimum(room(mid + reach_m * u), room(mid - reach_m * u))
+        probe = sum(np.minimum(room(mid + r * u), room(mid - r * u))
+                    for r in np.linspace(step_m, reach_m, 6))
         axis = u[int(np.argmax(probe))]
         if np.dot(guide[end] - guide[k - 1], axis) < 0:
             axis = -axis

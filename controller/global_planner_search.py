@@ -116,7 +116,7 @@ class CostToGo:
         return self.room_m[i, j]
 
     def guide(self, x: float, y: float, keep_off_m: float = 0.6,
-              penalty: float = 3.0) -> np.ndarray | None:
+              penalty: float = 10.0) -> np.ndarray | None:
         """A 2-D path (k, 2) of cell centres (m) from (x, y) to the goal that keeps to the
         middle of passages: shortest under a length weighted up to ``1 + penalty`` within
         ``keep_off_m`` of the nearest obstacle or wall. None when there is no way."""
