@@ -18,9 +18,11 @@ with the velocity actually planned (``LocalPlan.planned_velocity``).
 Each :func:`replan` call (every control tick, time given by the caller) keeps the steps whose
 double support has begun (``t_start_s <= t``) and regenerates the later ones, a few steps
 ahead to cover the MPC preview; the FSM adjustment applies to the first not-yet-started
-step(s) only. Every step is clipped to ALMotion's per-step limits relative to the stance foot
-(x ∈ [−0.04, 0.08] m, |y| ≤ 0.16 m, |θ| ≤ 0.5 rad, docs/nao-facts.md), to the feet's lateral range
-our NAO's legs reach (``max_foot_separation_m``) and to a sole clearance from the stance sole
+step(s) only; a standing pair asked for a realignment step (``StepAdjustment.realign_side``)
+steps in place, which re-places a slipped robot's feet in its own frame. Every step is
+clipped to ALMotion's per-step limits relative to the stance foot (x ∈ [−0.04, 0.08] m,
+|y| ≤ 0.16 m, |θ| ≤ 0.5 rad, docs/nao-facts.md), to the feet's lateral range our NAO's
+legs reach (``max_foot_separation_m``) and to a sole clearance from the stance sole
 at their relative yaw (``foot_clearance_m``), and checked against the
 obstacle map: a colliding adjusted step is refused (the original is kept), a colliding original
 step stops the pair with a closing step; both are reported. The MPC's references (ZMP and
@@ -324,9 +326,14 @@ def replan(plan: LocalPlan, t_s: float, command: Command, params: PlannerParams,
         ((0.0, 0.0, 0.0), False)
     while not (future and (future[-1].closing or future[-1].land_s >= horizon_end)):
         wanted = _wanted(command, cfg, params)
-        if wanted is None and cfg.standing:
+        realign = wanted is None and cfg.standing and adjustment.realign_side != 0 and not future
+        if wanted is None and cfg.standing and not realign:
             break
-        side = -cfg.side if not cfg.standing else (-1 if wanted[1] < 0 else 1)
+        if realign:                 # the FSM's realignment step: the pair steps in place
+            wanted = (0.0, 0.0, 0.0)
+            side = adjustment.realign_side
+        else:
+            side = -cfg.side if not cfg.standing else (-1 if wanted[1] < 0 else 1)
         closing = wanted is None
         adv = (0.0, 0.0, 0.0) if closing else limit_advance(wanted, params)
         if not closing:

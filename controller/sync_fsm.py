@@ -19,6 +19,12 @@ of the leading robot 2 is +δ and "smaller step" of the trailing robot 1 is −�
 walks the other way (robot 1 leading) the same signs still increase or decrease the distance.
 Entering a state happens at its threshold; leaving it toward state 1 needs the error to come
 back by ``hysteresis_m`` past the threshold, so noise at a threshold cannot chatter.
+
+Across the axis (and for a pair that stands, along it too) step lengths cannot help: a robot
+whose feet are more than ``realign_m`` from where the plan wants them, a slip of a standing
+robot, takes a realignment step (:func:`realignment`): the pair steps in place, which in the
+offset robot's own frame is a step back under the plan, the foot on the side it moves to
+first (the feet part before they close).
 """
 
 from __future__ import annotations
@@ -52,8 +58,10 @@ class SyncParams:
     """Thresholds (m, on RP_err), hysteresis and step changes of the FSM (§7).
 
     ``step_gain`` converts |RP_err| into a step-length change δ = gain·|RP_err| (m per m of
-    error), capped at ``max_step_change_m``. ``step_limits`` is ALMotion's clip on a step (its forward
-    length in the robot's own frame is what the FSM changes), the planner's too.
+    error), capped at ``max_step_change_m``. ``step_limits`` is ALMotion's clip on a step (its
+    forward length in the robot's own frame is what the FSM changes), the planner's too.
+    ``realign_m``: the feet's distance from where the plan wants them (m) beyond which a
+    standing pair takes a realignment step.
     """
 
     eps1_m: float = -0.01
@@ -64,6 +72,7 @@ class SyncParams:
     step_gain: float = 0.5
     max_step_change_m: float = 0.01
     step_limits: StepLimits = field(default_factory=StepLimits)
+    realign_m: float = 0.01
 
     def __post_init__(self) -> None:
         o = "SyncParams"
@@ -83,6 +92,7 @@ class SyncParams:
                              f"between thresholds ({gap:g} m); got {self.hysteresis_m}")
         check_range(o, "step_gain", self.step_gain, 0.0, 10.0)
         check_range(o, "max_step_change_m", self.max_step_change_m, 0.0, 0.1)
+        check_range(o, "realign_m", self.realign_m, 1e-3, 0.1)
         if not isinstance(self.step_limits, StepLimits):
             raise ValueError(f"{o}.step_limits must be a StepLimits")
 
@@ -91,12 +101,14 @@ class SyncParams:
 class StepAdjustment:
     """What the FSM asks of the next steps (§7): per robot a signed change of its step's
     displacement along the pair axis (m, + toward robot 2's side) and whether it stops
-    (steps in place along the axis)."""
+    (steps in place along the axis); ``realign_side``: a standing pair takes a realignment
+    step, its pair side ±1 first (0: none; :func:`realignment`)."""
 
     robot1_delta_m: float = 0.0
     robot2_delta_m: float = 0.0
     robot1_stop: bool = False
     robot2_stop: bool = False
+    realign_side: int = 0
 
     def delta_m(self, robot: int) -> float:
         """Change for robot 0 or 1 (indices as in footsteps.py)."""
@@ -108,7 +120,7 @@ class StepAdjustment:
     @property
     def is_null(self) -> bool:
         return not (self.robot1_delta_m or self.robot2_delta_m or self.robot1_stop
-                    or self.robot2_stop)
+                    or self.robot2_stop or self.realign_side)
 
     def step_along_axis_m(self, robot: int, nominal_m: float, params: SyncParams) -> float:
         """Robot's adjusted step along the pair axis, clipped to ALMotion's forward limits in
@@ -171,6 +183,28 @@ def adjustment(state: SyncState, rp_err_m: float, params: SyncParams,
     if leading_robot == 2:
         return StepAdjustment(walk_sign * trail, walk_sign * lead, trail_stop, lead_stop)
     return StepAdjustment(walk_sign * lead, walk_sign * trail, lead_stop, trail_stop)
+
+
+def realignment(feet_error_m: tuple[float, float], params: SyncParams) -> int:
+    """The realignment step a standing pair takes (0: none), from robot 2's feet error.
+
+    Args:
+        feet_error_m: where robot 2's feet are less where the plan wants them, along and
+            across the pair's axis (m; + toward robot 2 and to the axis's left).
+        params: ``realign_m``, the error beyond which the pair steps.
+    Returns:
+        The pair side (±1, +1 the +y feet: robot 1's left, robot 2's right) whose feet step
+        first: the side robot 2 moves to, so its feet part before they close; 0 if the error
+        is within ``realign_m``.
+    Raises:
+        ValueError: a non-finite error.
+    """
+    along, across = (float(v) for v in feet_error_m)
+    if not (math.isfinite(along) and math.isfinite(across)):
+        raise ValueError(f"feet_error_m must be finite; got {feet_error_m!r}")
+    if math.hypot(along, across) <= params.realign_m:
+        return 0
+    return 1 if across <= 0.0 else -1
 
 
 def update(state: SyncState, rp_err_m: float, params: SyncParams,

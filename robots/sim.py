@@ -227,7 +227,8 @@ class SimPair:
         self._drop_on_demand[robot] += int(count)
 
     def slip(self, robot: int, dx_m: float, dy_m: float = 0.0) -> None:
-        """Instantaneous position offset of one robot: CoM and feet (§8.1.2)."""
+        """Instantaneous position offset of one robot: CoM and feet (§8.1.2); in the pair's
+        frame with :func:`slip_in_world_m`."""
         d = np.array([dx_m, dy_m], dtype=float)
         if not np.all(np.isfinite(d)) or np.abs(d).max() > 1.0:
             raise ValueError(f"slip must be finite and under 1 m; got {d.tolist()}")
@@ -397,3 +398,20 @@ class SimPair:
             load_share_robot1=self.share(0), spring_force_n=self.spring_force.copy(),
             rel_disp_m=self.rel_disp.copy(),
             would_have_fallen=any(mo.would_have_fallen for mo in self.monitors))
+
+
+SLIP_DIRECTIONS = ("along", "across")
+
+
+def slip_in_world_m(value_m: float, direction: str, robot1_torso_in_world: np.ndarray
+                    ) -> tuple[float, float]:
+    """A slip of ``value_m`` (m) in the pair's frame as a world displacement (dx, dy), m:
+    ``along`` the pair's axis (robot 1's heading, toward robot 2) or ``across`` it (to the
+    left), robot 1's heading read off its torso pose (4, 4). ValueError on anything else."""
+    if direction not in SLIP_DIRECTIONS:
+        raise ValueError(f"slip direction must be one of {SLIP_DIRECTIONS}; got {direction!r}")
+    t = np.asarray(robot1_torso_in_world, dtype=float)
+    yaw = math.atan2(t[1, 0], t[0, 0]) + (0.5 * math.pi if direction == "across" else 0.0)
+    if not (math.isfinite(value_m) and math.isfinite(yaw)):
+        raise ValueError(f"slip must be finite; got {value_m!r} at heading {yaw!r}")
+    return value_m * math.cos(yaw), value_m * math.sin(yaw)

@@ -213,9 +213,10 @@ class ServerStatus(_Msg, **_OPTS):
 class SimControl(_Msg, **_OPTS):
     """Operator request to the kinematic simulator (never reaches a real robot).
 
-    ``slip``: instantaneous position offset of ``robot`` by ``value`` m along x;
-    ``step_error``: per-landing step-length error of ``value`` m; ``noise``: sensor-noise scale
-    ``value`` (1 = nominal); ``reset``: back to the initial pose.
+    ``slip``: instantaneous position offset of ``robot`` by ``value`` m in the pair's frame,
+    ``direction`` ``along`` its axis (+ from robot 1 toward robot 2) or ``across`` it (+ to
+    the axis's left); ``step_error``: per-landing step-length error of ``value`` m; ``noise``:
+    sensor-noise scale ``value`` (1 = nominal); ``reset``: back to the initial pose.
     """
     seq: Seq
     stamp_s: Stamp
@@ -223,6 +224,7 @@ class SimControl(_Msg, **_OPTS):
     action: Literal["slip", "step_error", "noise", "reset"]
     robot: Literal[0, 1, 2] = 0
     value: Annotated[float, msgspec.Meta(ge=-0.2, le=10.0)] = 0.0
+    direction: Literal["along", "across"] = "along"
 
 
 MAX_PREVIEW = 128                  # predicted trajectories are decimated to at most this many points

@@ -17,7 +17,7 @@ import time
 from robots.backends.sim import SimBackend, SimClock
 from robots.bridge import Bridge, BridgeConfig
 from robots.nao_pair import nao_pair
-from robots.sim import DisturbanceParams, SimPair, SimParams
+from robots.sim import DisturbanceParams, SimPair, SimParams, slip_in_world_m
 from robots.sim_obstacles import SimObstacles
 from robots.wire import schemas, topics
 from server.net import transport
@@ -72,9 +72,11 @@ class SimNode:
         robots = (0, 1) if msg.robot == 0 else (msg.robot - 1,)
         try:
             with self.clock.lock:
-                if msg.action == "slip":
+                if msg.action == "slip":        # in the pair's frame: robot 1's heading
+                    d = slip_in_world_m(msg.value, msg.direction,
+                                        self.clock.snapshot.robots[0].torso_in_world)
                     for i in robots:
-                        self.sim.slip(i, msg.value)
+                        self.sim.slip(i, *d)
                 elif self.physics == "mujoco" and msg.action in ("step_error", "noise"):
                     raise ValueError(f"{msg.action} is a kinematic-simulator disturbance")
                 elif msg.action == "step_error":

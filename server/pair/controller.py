@@ -4,14 +4,16 @@ compliance → one command per robot, plus the tick's diagnostics.
 
 The loop is closed on what a NAO measures (§7, §8.2):
 
-* the relative displacement Δ_meas comes from both robots' arm encoders and the object's
-  geometry (eq. 21–24, :class:`~robots.sim_estimation.RelativePoseEstimator`); the robots'
-  self-reported CoM is not used (``Setup.rel_source = "com"`` is for the ideal model plant,
-  which has no arms);
-* the MPC's state is corrected from Δ_meas by the frame observer
+* the relative pose comes from both robots' arm encoders and the object's geometry (eq. 21–24,
+  :class:`~robots.sim_estimation.RelativePoseEstimator`), in robot 1's torso frame: Δ_meas
+  along the pair's axis, the lateral offset ℓ_meas across it; the robots' self-reported CoM
+  is not used (``Setup.rel_source = "com"`` is for the ideal model plant, which has no arms);
+* the MPC's state is corrected from (Δ_meas, ℓ_meas) by the frame observer
   (:mod:`controller.frame_observer`): a slip re-anchors it, small errors are filtered in;
 * robot 2 is commanded in its own frame (CoM references and footsteps minus the observed
-  offset ô), so its next footsteps land where the pair's plan wants them: the footstep
+  offset ô, a world vector), so its next footsteps land where the pair's plan wants them; a
+  standing pair whose robot 2 stands off its planned feet takes the FSM's realignment step
+  (:func:`controller.sync_fsm.realignment`): the footstep
   correction is sized by the measured error itself, and cannot wind up. With
   ``MpcParams.zmp_ref_offset_on_error`` (Fig. 14) the detected jump moves robot 2's ZMP
   reference instead and its footsteps stay where the slip put them; a walk planned in advance
@@ -24,6 +26,7 @@ The loop is closed on what a NAO measures (§7, §8.2):
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import threading
 import time
@@ -42,7 +45,7 @@ from controller.compliance import (
 )
 from controller.estimation import MassFilterParams, MassFilterState, mass_filter_step, split_load
 from controller.footsteps import ReferenceTrack, WalkPlan
-from controller.frame_observer import FrameObserverParams, FrameObserverState, observe
+from controller.frame_observer import FrameObserverParams, FrameObserverState, observe_planar
 from controller.goal_closure import GoalClosureParams
 from controller.model import AXES, coupled_zmp_model
 from controller.obstacles import EMPTY_MAP, ObstacleMap
@@ -56,12 +59,13 @@ from controller.pair_frame import (
 )
 from controller.params import MpcParams, PairParams
 from controller.stability import StabilityReport, stability_report
-from controller.sync_fsm import NO_ADJUSTMENT, SyncParams, SyncState
+from controller.sync_fsm import NO_ADJUSTMENT, SyncParams, SyncState, realignment
 from controller.sync_fsm import update as fsm_update
 from robots.nao_joints import L_SHOULDER_PITCH, R_SHOULDER_PITCH
 from robots.nao_pair import nao_pair
 from robots.sim_estimation import RelativePoseEstimator
 from robots.wire import schemas
+from server.pair import rel_pose
 from server.pair.goal_closing import GoalCloser
 from server.pair.outputs import COMMAND_STIFFNESS, RobotOutput, TickOutput, make_command, wire_footsteps
 from server.pair.references import ReferenceCache
@@ -182,6 +186,7 @@ class PairController:
         if self.walk is not None:
             self.state = {ax: np.array(v, dtype=float) for ax, v in self.walk.start_state.items()}
         self.observer = FrameObserverState()
+        self._feet_offset = (0.0, 0.0)      # ô when robot 2's feet were last placed (world, m)
         self._t_s = t_s
         self._yaw: tuple = (None, 0.0)
         self.mass = [MassFilterState(), MassFilterState()]
@@ -238,40 +243,49 @@ class PairController:
                                                     p.object_length_m)
         return self._estimator
 
-    def measured_rel_disp(self, states: tuple[schemas.RobotState | None, ...]) -> float | None:
-        """Measured Δ = x_c2 − x_c1 − L along the pair's axis (m), or None without both states.
+    def measured_rel_pose(self, states: tuple[schemas.RobotState | None, ...]
+                          ) -> tuple[float, float] | None:
+        """Measured (Δ, ℓ) along and across the pair's axis (m; :func:`rel_pose.measured_rel_pose`
+        with ``Setup.rel_source``), or None without both states."""
+        return rel_pose.measured_rel_pose(states, self.setup.rel_source, self.estimator,
+                                          self._axis_xy(), self.setup.pair.distance_m)
 
-        ``rel_source = "arms"``: from both robots' arm encoders and the object's geometry
-        (eq. 21–22): robot 2's CoM in robot 1's torso frame, whose x axis is the pair's axis.
-        ``"com"``: from the robots' reported world CoMs (the ideal model plant)."""
-        if any(st is None for st in states):
-            return None
-        if self.setup.rel_source == "com":
-            if any(st.com_pos_m is None for st in states):
-                return None
-            (x1, y1), (x2, y2) = states[0].com_pos_m[:2], states[1].com_pos_m[:2]
-            ux, uy = self._axis_xy()
-            return (x2 - x1) * ux + (y2 - y1) * uy - self.setup.pair.distance_m
-        est = self.estimator().estimate(np.asarray(states[0].joint_pos_rad),
-                                        np.asarray(states[1].joint_pos_rad))
-        rel = float(est.com_offset_m[0]) - self.setup.pair.distance_m
-        return rel if math.isfinite(rel) else None
+    def measured_rel_disp(self, states: tuple[schemas.RobotState | None, ...]) -> float | None:
+        """Measured Δ along the pair's axis (m, :meth:`measured_rel_pose`), or None."""
+        rel = self.measured_rel_pose(states)
+        return None if rel is None else rel[0]
+
+    def predicted_rel_pose(self) -> tuple[float, float]:
+        """The MPC state's (Δ, ℓ) along and across the planned axis (m)."""
+        x, y = self.state["x"], self.state["y"]
+        along, across = rel_pose.in_pair_frame(float(x[3] - x[0]), float(y[3] - y[0]),
+                                               self._axis_xy())
+        return along - self.setup.pair.distance_m, across
 
     def predicted_rel_disp(self) -> float:
         """The MPC state's Δ along the pair's axis (m)."""
-        x, y = self.state["x"], self.state["y"]
-        ux, uy = self._axis_xy()
-        return float((x[3] - x[0]) * ux + (y[3] - y[0]) * uy) - self.setup.pair.distance_m
+        return self.predicted_rel_pose()[0]
 
-    def _observe(self, rel_meas: float, dt_s: float) -> None:
-        """Correct robot 2's state and the frame offset ô from Δ_meas (frame_observer)."""
-        self.observer, corr, _ = observe(self.observer, rel_meas, self.predicted_rel_disp(),
-                                         self.setup.observer, dt_s)
-        if corr:
-            ux, uy = self._axis_xy()
+    def _observe(self, rel_meas: tuple[float, float], dt_s: float) -> None:
+        """Correct robot 2's state and the frame offset ô from (Δ_meas, ℓ_meas) (frame_observer)."""
+        self.observer, corr, _ = observe_planar(self.observer, rel_meas, self.predicted_rel_pose(),
+                                                self._axis_xy(), self.setup.observer, dt_s)
+        if corr != (0.0, 0.0):
             self.state = {ax: self.state[ax].copy() for ax in AXES}
-            self.state["x"][3] += corr * ux
-            self.state["y"][3] += corr * uy
+            self.state["x"][3] += corr[0]
+            self.state["y"][3] += corr[1]
+
+    def _realign(self, t_s: float) -> int:
+        """The FSM's realignment step (:func:`~controller.sync_fsm.realignment`) of a standing
+        pair for robot 2's feet, placed with ô as it was at their last step (0 while the pair
+        steps): stepping in place in the plan, robot 2 steps back under it in its own frame."""
+        if any(st.t_start_s <= t_s for st in self.plan.steps):
+            self._feet_offset = self.observer.offset_xy_m       # the feet follow ô
+            return 0
+        (ox, oy), (fx, fy) = self.observer.offset_xy_m, self._feet_offset
+        # the feet less where the plan wants them: moved with ô since they were placed
+        return realignment(rel_pose.in_pair_frame(ox - fx, oy - fy, self._axis_xy()),
+                           self.setup.sync)
 
     def _weigh(self, states, dt_s: float) -> tuple[float | None, float | None]:
         """Eq. 29 on the robot sides' filtered vertical hand forces: (m0 kg, robot 1's share),
@@ -299,15 +313,19 @@ class PairController:
         clock = time.perf_counter
         t0 = clock()
         self._t_s = t_s
-        rel_meas = self.measured_rel_disp(states)
+        rel_pose = self.measured_rel_pose(states)
+        rel_meas = None if rel_pose is None else rel_pose[0]
         adjust = NO_ADJUSTMENT
-        if rel_meas is not None:
-            self._observe(rel_meas, dt_s)
+        if rel_pose is not None:
+            self._observe(rel_pose, dt_s)
             # the robot walking backward (ahead along the motion) leads: robot 2 for vx ≥ 0
             back = isinstance(self.command, lp.VelocityCommand) and self.command.vx_m_s < 0
             self.fsm, adjust = fsm_update(self.fsm, rel_meas, s.sync, 1 if back else 2)
             if s.sync.step_gain == 0.0:
                 adjust = NO_ADJUSTMENT          # the frame correction re-places the feet
+            side = self._realign(t_s) if self.walk is None else 0
+            if side:
+                adjust = dataclasses.replace(adjust, realign_side=side)
         mass_kg, share = self._weigh(states, dt_s)
         t1 = clock()
         n = s.mpc.horizon_steps
@@ -358,9 +376,8 @@ class PairController:
         delta = self.predicted_rel_disp()
         px, py = self.state["x"].tolist(), self.state["y"].tolist()     # floats, in one call
         # robot 2 is commanded in its own frame: the pair's world minus its observed offset
-        ux, uy = self._axis_xy()
-        off = self.observer.offset_m
-        frames = ((0.0, 0.0), (float(off * ux), float(off * uy)))
+        off = self.observer.offset_xy_m
+        frames = ((0.0, 0.0), (float(off[0]), float(off[1])))
         outputs = []
         for i in (0, 1):
             hand = self._hand_displacement(i, states[i], dt_s)

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
@@ -37,7 +37,8 @@ from robots.nao_pair import nao_pair
 from server.pair.controller import PairController, Setup, make_command
 from server.runs.plants import OFFLINE_VALIDITY_S, Plant, make_plant
 
-PAIR_SCENARIOS = ("slip-recover", "slip-recover-r1", "step-error", "turn")
+PAIR_SCENARIOS = ("slip-recover", "slip-recover-r1", "step-error", "turn", "slip-lateral",
+                  "slip-while-turning")
 SETTLE_BAND_M = 0.005
 
 
@@ -45,8 +46,9 @@ SETTLE_BAND_M = 0.005
 class PairScenario:
     """Standing for ``stand_s``, a walk of ``n_steps`` pair steps at ``speed_m_s``, then
     standing for ``tail_s``; ``slip_time_s`` counts from the start of the walk (s).
-    ``slip_robot`` (1/2) is displaced ``slip_m`` along the pair's axis at ``slip_time_s``, as
-    the console's *Slip robot N* does (``SimControl`` slip); ``step_error_m`` is added to every
+    ``slip_robot`` (1/2) is displaced ``slip_m`` at ``slip_time_s`` in the pair's frame,
+    ``slip_direction`` ``along`` its axis or ``across`` it, as the console's *Slip robot N*
+    does (``SimControl`` slip); ``step_error_m`` is added to every
     landing of each robot along its step (negative: short); ``turn_rad_s`` turns the pair
     while it walks (the planner caps it per step, ``max_pair_turn_rad``)."""
 
@@ -61,6 +63,7 @@ class PairScenario:
     tail_s: float = 5.0
     walk_s: float | None = None    # walking time (s); None: 1 s plus n_steps step periods
     turn_rad_s: float = 0.0
+    slip_direction: str = "along"
 
 
 def pair_scenario(name: str) -> PairScenario:
@@ -72,6 +75,11 @@ def pair_scenario(name: str) -> PairScenario:
         return PairScenario(name, step_error_m=(0.0, -0.005))
     if name == "turn":            # a quarter turn while walking forward slowly
         return PairScenario(name, n_steps=28, speed_m_s=0.01, turn_rad_s=0.15)
+    if name == "slip-lateral":    # robot 2 slips 2 cm to the axis's left while walking
+        return PairScenario(name, slip_robot=2, slip_m=0.02, slip_direction="across")
+    if name == "slip-while-turning":   # robot 1 slips 2 cm across the axis mid-turn
+        return PairScenario(name, n_steps=16, speed_m_s=0.01, turn_rad_s=0.15, slip_robot=1,
+                            slip_m=-0.02, slip_direction="across", slip_time_s=3.0)
     raise ValueError(f"unknown scenario {name!r}; choose one of {', '.join(PAIR_SCENARIOS)}")
 
 
@@ -105,6 +113,8 @@ class LoopRun:
         rel_disp_true_m: the plant's true Δ (m).
         rel_disp_measured_m: the server's Δ_meas (m; nan when not measured).
         rel_disp_model_m: the MPC state's Δ (m).
+        lateral_true_m: the plant's true lateral offset of robot 2 from the pair's axis (m, +
+            left; from the true CoMs across the planned heading).
         fsm_state: the synchronization FSM's state.
         fsm_transitions: how many ticks changed it.
         rel_pose_err_max_m: max error of the arm-kinematics relative pose (m).
@@ -128,6 +138,7 @@ class LoopRun:
     wall_s: float
     ended_by: str
     error: str | None
+    lateral_true_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 def arm_pair(p: Plant, step: bool = True) -> int:
@@ -166,7 +177,8 @@ def drive_pair(p: Plant, ctrl: PairController, k_total: int, schedule: Schedule,
         observe: ``observe(p, truth)`` after each step; True ends the run.
         progress: ``progress(done, total)`` every 30 ticks.
         clock: the wall clock of ``wall_s`` (default ``time.perf_counter``).
-        slip: ``(k, robot, dx_m)``: robot 1|2 slips ``dx_m`` along x before tick k.
+        slip: ``(k, robot, d_m[, direction])``: robot 1|2 slips ``d_m`` before tick k in the
+            pair's frame, ``along`` its axis (the default) or ``across`` it.
         on_output: ``on_output(k, out)`` after each successful tick k (its ``TickOutput``).
         armed_seq: the plant is armed already (:func:`arm_pair` returned this); None: arm it.
 
@@ -175,7 +187,8 @@ def drive_pair(p: Plant, ctrl: PairController, k_total: int, schedule: Schedule,
         side leaving IDLE/WALKING ends the run (``ended_by``), it does not raise.
     """
     period = p.period_s
-    k_slip, slip_robot, slip_m = slip if slip is not None else (-1, 0, 0.0)
+    k_slip, slip_robot, slip_m, slip_dir = (*slip, "along")[:4] if slip is not None \
+        else (-1, 0, 0.0, "along")
     rows = []
     tick_s = []
     transitions = 0
@@ -190,7 +203,8 @@ def drive_pair(p: Plant, ctrl: PairController, k_total: int, schedule: Schedule,
     for k in range(k_total):
         t = k * period
         if k == k_slip:
-            p.slip(slip_robot, slip_m)
+            ux, uy = ctrl.axis if slip_dir == "along" else (-ctrl.axis[1], ctrl.axis[0])
+            p.slip(slip_robot, slip_m * float(ux), slip_m * float(uy))
             states = p.states()        # what the robots report once slipped
         command = schedule(t, ctrl)
         if command is not None:
@@ -213,9 +227,11 @@ def drive_pair(p: Plant, ctrl: PairController, k_total: int, schedule: Schedule,
         transitions += int(out.fsm_state != last_fsm)
         last_fsm = out.fsm_state
         rel_err_max = max(rel_err_max, float(truth["rel_pose_err_m"]))
+        (x1, y1), (x2, y2) = np.asarray(truth["com_m"])[:2, :2]
+        ux, uy = _pair_heading(p.states(), ctrl)
         rows.append((t + period, truth["rel_disp_m"],
                      np.nan if out.rel_disp_measured_m is None else out.rel_disp_measured_m,
-                     out.rel_disp_m, out.fsm_state))
+                     out.rel_disp_m, out.fsm_state, -(x2 - x1) * uy + (y2 - y1) * ux))
         if observe is not None and observe(p, truth):
             ended_by = "observe"
             break
@@ -228,9 +244,20 @@ def drive_pair(p: Plant, ctrl: PairController, k_total: int, schedule: Schedule,
         if progress and (k % 30 == 0 or k == k_total - 1):
             progress(k + 1, k_total)
     wall = clock() - wall0
-    arr = np.array(rows, dtype=float).reshape(-1, 5)
+    arr = np.array(rows, dtype=float).reshape(-1, 6)
     return LoopRun(arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3], arr[:, 4].astype(int),
-                   transitions, rel_err_max, last_out, np.array(tick_s), wall, ended_by, error)
+                   transitions, rel_err_max, last_out, np.array(tick_s), wall, ended_by, error,
+                   arr[:, 5])
+
+
+def _pair_heading(states, ctrl: PairController) -> tuple[float, float]:
+    """Where the pair faces (unit vector): the mean of its robots' torso headings (robot 2's
+    less π), else the planned heading."""
+    rpy = [st.torso_rpy_rad for st in states]
+    if any(r is None for r in rpy):
+        return float(ctrl.axis[0]), float(ctrl.axis[1])
+    yaw = rpy[0][2] + 0.5 * math.remainder(rpy[1][2] - math.pi - rpy[0][2], math.tau)
+    return math.cos(yaw), math.sin(yaw)
 
 
 def safety_metrics(p: Plant, run: LoopRun) -> dict[str, object]:
@@ -297,19 +324,25 @@ def run_pair_scenario(spec: PairScenario, plant: "str | Plant" = "sim",
     total_s = walk_s + spec.tail_s if duration_s is None else duration_s
     k_total = int(round(total_s / period))
     t_dist = spec.stand_s + spec.slip_time_s if spec.slip_m else spec.stand_s
-    slip = (int(round(t_dist / period)), spec.slip_robot, spec.slip_m) if spec.slip_m else None
+    slip = (int(round(t_dist / period)), spec.slip_robot, spec.slip_m, spec.slip_direction) \
+        if spec.slip_m else None
     run = drive_pair(p, ctrl, k_total, scenario_schedule(spec, walk_s), observe, progress,
                      clock, slip)
     if run.error is not None and (raise_on_error or not len(run.t_s)):
         raise RuntimeError(run.error)
     t_arr, rel, last_out, wall = run.t_s, run.rel_disp_true_m, run.last_out, run.wall_s
+    lateral = _lateral_offset(spec, plant, setup, run) if spec.slip_direction == "across" \
+        and spec.slip_m and isinstance(plant, str) else None
     truth = p.truth()
     safety = safety_metrics(p, run)
     m: dict[str, object] = {
         "scenario": spec.name, "plant": name,
-        "settle_s": settle_time(t_arr, rel, t_dist, SETTLE_BAND_M),
+        "settle_s": settle_time(t_arr, rel if lateral is None else np.hypot(rel, lateral),
+                                t_dist, SETTLE_BAND_M),
         "max_abs_rel_disp_true_m": safety["max_abs_rel_disp_true_m"],
         "final_abs_rel_disp_true_m": float(abs(rel[-1])),
+        "max_abs_lateral_offset_m": None if lateral is None else float(np.max(np.abs(lateral))),
+        "final_abs_lateral_offset_m": None if lateral is None else float(abs(lateral[-1])),
         "arm_limit_ticks": safety["arm_limit_ticks"],
         "would_have_fallen": safety["would_have_fallen"],
         "fsm_transitions": run.fsm_transitions,
@@ -328,6 +361,20 @@ def run_pair_scenario(spec: PairScenario, plant: "str | Plant" = "sim",
         m["plant_realtime_factor"] = p.metrics()["realtime_factor"]
     return PairRunResult(t_arr, rel, run.rel_disp_measured_m, run.rel_disp_model_m,
                          run.fsm_state, t_dist, m)
+
+
+def _lateral_offset(spec: PairScenario, plant: str, setup: Setup, run: LoopRun) -> np.ndarray:
+    """The slip's lateral offset of robot 2 from the pair's axis (m, per tick): the run's less
+    the same walk's without the slip (a turn sways the robots off the axis by itself)."""
+    p = make_plant(plant, setup, spec.step_error_m)
+    ctrl = PairController(setup)
+    walk_s = spec.stand_s + (1.0 + spec.n_steps * setup.planner_params().gait.step_period_s
+                             if spec.walk_s is None else spec.walk_s)
+    nominal = drive_pair(p, ctrl, len(run.t_s), scenario_schedule(spec, walk_s))
+    n = min(len(nominal.lateral_true_m), len(run.lateral_true_m))
+    out = run.lateral_true_m.copy()
+    out[:n] -= nominal.lateral_true_m[:n]
+    return out
 
 
 def settle_time(t_s: np.ndarray, rel_m: np.ndarray, t_from_s: float, band_m: float

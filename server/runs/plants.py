@@ -28,7 +28,7 @@ class Plant(Protocol):
     def states(self) -> tuple[schemas.RobotState, schemas.RobotState]: ...
     def command(self, robot: int, cmd: schemas.RobotCommand) -> None: ...
     def step(self) -> None: ...
-    def slip(self, robot: int, dx_m: float) -> None: ...
+    def slip(self, robot: int, dx_m: float, dy_m: float = 0.0) -> None: ...
     def truth(self) -> dict[str, float | bool]: ...
 
 
@@ -75,8 +75,8 @@ class SimPlant:
             b.step()
         self._states = tuple(b.make_state(b._frame) for b in self.bridges)
 
-    def slip(self, robot: int, dx_m: float) -> None:
-        self.sim.slip(robot - 1, dx_m)
+    def slip(self, robot: int, dx_m: float, dy_m: float = 0.0) -> None:
+        self.sim.slip(robot - 1, dx_m, dy_m)
 
     def truth(self) -> dict[str, float | bool]:
         snap = self.clock.snapshot
@@ -167,8 +167,8 @@ class ModelPlant:
                 hand_force_z_n=m_i * self.pair.gravity_m_s2))
         return tuple(out)
 
-    def slip(self, robot: int, dx_m: float) -> None:
-        self.frame[robot - 1] = self.frame[robot - 1] + np.array([dx_m, 0.0])
+    def slip(self, robot: int, dx_m: float, dy_m: float = 0.0) -> None:
+        self.frame[robot - 1] = self.frame[robot - 1] + np.array([dx_m, dy_m])
 
     def true_state(self) -> dict[str, np.ndarray]:
         """The pair's eq. 12 state per axis in the world (commands plus the frames' offsets)."""

@@ -1,0 +1,63 @@
+"""The pair's relative pose as the frame observer sees it (§7, eq. 21–24): robot 2 relative to
+robot 1 along the pair's axis (the spring elongation Δ) and across it (the lateral offset ℓ),
+measured from the robot sides' states or predicted from the MPC's state."""
+
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+
+from robots.sim_estimation import RelativePoseEstimator
+from robots.wire import schemas
+
+Vec2 = tuple[float, float]
+States = tuple[schemas.RobotState | None, ...]
+
+
+def in_pair_frame(dx_m: float, dy_m: float, axis_xy: Vec2) -> Vec2:
+    """A world vector (m) along and across the pair's axis ``axis_xy`` (unit, robot 1 → 2)."""
+    ux, uy = axis_xy
+    return dx_m * ux + dy_m * uy, -dx_m * uy + dy_m * ux
+
+
+def torso_yaw_error(states: States) -> float:
+    """Robot 1's torso yaw less the pair's heading (rad), the pair's heading being the mean of
+    both torsos' (robot 2's less π, from ``torso_rpy_rad``); 0 if either is not reported."""
+    rpy = [None if st is None else st.torso_rpy_rad for st in states]
+    if any(r is None for r in rpy):
+        return 0.0
+    return 0.5 * math.remainder(rpy[0][2] - rpy[1][2] + math.pi, math.tau)
+
+
+def measured_rel_pose(states: States, rel_source: str, estimator: Callable[[], RelativePoseEstimator],
+                      axis_xy: Vec2, distance_m: float) -> Vec2 | None:
+    """Measured (Δ, ℓ) (m): Δ = x_c2 − x_c1 − L along the pair's axis, ℓ robot 2's offset
+    across it (+ left); None without both states or with a non-finite result.
+
+    Args:
+        states: both robot sides' latest states.
+        rel_source: ``"arms"``: robot 2's CoM in robot 1's torso frame from both robots' arm
+            encoders and the object's geometry (eq. 21–22), turned by robot 1's torso yaw
+            less the pair's heading (:func:`torso_yaw_error`); ``"com"``: from the robots'
+            reported world CoMs (the ideal model plant), along the planned axis.
+        estimator: the eq. 21–22 estimator (made on first use).
+        axis_xy: the planned axis in the world (unit vector).
+        distance_m: the reference distance L (m).
+    """
+    if any(st is None for st in states):
+        return None
+    if rel_source == "com":
+        if any(st.com_pos_m is None for st in states):
+            return None
+        (x1, y1), (x2, y2) = states[0].com_pos_m[:2], states[1].com_pos_m[:2]
+        along, across = in_pair_frame(x2 - x1, y2 - y1, axis_xy)
+        return along - distance_m, across
+    est = estimator().estimate(np.asarray(states[0].joint_pos_rad),
+                               np.asarray(states[1].joint_pos_rad))
+    x, y = float(est.com_offset_m[0]), float(est.com_offset_m[1])
+    err = torso_yaw_error(states)
+    c, s = math.cos(err), math.sin(err)
+    rel = (c * x - s * y - distance_m, s * x + c * y)
+    return rel if all(map(math.isfinite, rel)) else None
