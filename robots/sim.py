@@ -27,6 +27,7 @@ from robots.sim_body import SIDES, BodyCommand, RobotBody, validate_command
 from robots.sim_monitors import MonitorParams, MonitorState, update_monitor
 from robots.sim_physics import load_share_robot1, series_springs, signed_distance, true_zmp
 from robots.sim_sensors import SensorModel, SensorParams, foot_pressure
+from robots.wire import schemas
 
 
 @dataclass(frozen=True)
@@ -400,16 +401,14 @@ class SimPair:
             would_have_fallen=any(mo.would_have_fallen for mo in self.monitors))
 
 
-SLIP_DIRECTIONS = ("along", "across")
-
-
 def slip_in_world_m(value_m: float, direction: str, robot1_torso_in_world: np.ndarray
                     ) -> tuple[float, float]:
     """A slip of ``value_m`` (m) in the pair's frame as a world displacement (dx, dy), m:
     ``along`` the pair's axis (robot 1's heading, toward robot 2) or ``across`` it (to the
     left), robot 1's heading read off its torso pose (4, 4). ValueError on anything else."""
-    if direction not in SLIP_DIRECTIONS:
-        raise ValueError(f"slip direction must be one of {SLIP_DIRECTIONS}; got {direction!r}")
+    if direction not in schemas.SLIP_DIRECTIONS:
+        raise ValueError(f"slip direction must be one of {schemas.SLIP_DIRECTIONS}; "
+                         f"got {direction!r}")
     t = np.asarray(robot1_torso_in_world, dtype=float)
     yaw = math.atan2(t[1, 0], t[0, 0]) + (0.5 * math.pi if direction == "across" else 0.0)
     if not (math.isfinite(value_m) and math.isfinite(yaw)):

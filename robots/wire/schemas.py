@@ -210,6 +210,9 @@ class ServerStatus(_Msg, **_OPTS):
     warning: Text = ""
 
 
+SLIP_DIRECTIONS = ("along", "across")     # a slip in the pair's frame (SimControl.direction)
+
+
 class SimControl(_Msg, **_OPTS):
     """Operator request to the kinematic simulator (never reaches a real robot).
 

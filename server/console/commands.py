@@ -184,11 +184,16 @@ class Commander:
                              "E-STOP engage" if engage else "E-STOP release",
                              needs_control=not engage)
 
-    def sim(self, client_id: int | None, action: str, robot: int = 0, value: float = 0.0) -> Sent:
+    def sim(self, client_id: int | None, action: str, robot: int = 0, value: float = 0.0,
+            direction: str = "along") -> Sent:
+        """A :class:`~robots.wire.schemas.SimControl` (a slip ``direction``: along or across
+        the pair's axis)."""
         return self._publish(client_id, topics.simctl_key(self.node.pair),
                              lambda **kw: schemas.SimControl(action=action, robot=robot,
-                                                             value=value, **kw),
-                             f"sim {action} robot {robot} value {value:g}")
+                                                             value=value, direction=direction,
+                                                             **kw),
+                             f"sim {action} robot {robot} value {value:g}"
+                             + (f" {direction}" if action == "slip" else ""))
 
 
 def planner_speed_limits(params: lp.PlannerParams) -> tuple[float, float, float]:

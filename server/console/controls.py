@@ -144,10 +144,14 @@ class ClientPanel:
     def _simulation(self, gui: Any) -> None:
         with gui.add_folder("Simulation", order=5.0):
             self.slip_cm = gui.add_slider("Slip size [cm]", -5.0, 5.0, 0.5, 2.0)
+            # in the pair's frame: along its axis (+ toward robot 2) or across it (+ left)
+            self.slip_dir = gui.add_dropdown("Slip direction", schemas.SLIP_DIRECTIONS,
+                                             initial_value=schemas.SLIP_DIRECTIONS[0])
             for robot in (1, 2):
                 self._button(gui, f"Slip robot {robot}").on_click(
-                    lambda ev, r=robot: self._report(
-                        self.cmd.sim(ev.client_id, "slip", r, self.slip_cm.value / 100.0)))
+                    lambda ev, r=robot: self._report(self.cmd.sim(
+                        ev.client_id, "slip", r, self.slip_cm.value / 100.0,
+                        self.slip_dir.value)))
             self.step_err_cm = gui.add_slider("Step-length error [cm]", -2.0, 2.0, 0.1, 0.5)
             self._button(gui, "Apply step error").on_click(lambda ev: self._report(
                 self.cmd.sim(ev.client_id, "step_error", 0, self.step_err_cm.value / 100.0)))
