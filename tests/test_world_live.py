@@ -17,9 +17,9 @@ from robots.wire import schemas, topics
 from server.live.world_link import world_message
 
 ROOM = World(((-1.0, -1.5), (3.0, 1.5)))
-# beside the straight way to the goal: robot 2's body would pass 4 cm from it, under the
+# beside the straight way to the goal: robot 2's body would pass 5 cm from it, under the
 # planned clearance, while the goal itself keeps it
-POST = Obstacle("post", ((1.15, 0.18), (1.3, 0.18), (1.3, 0.35), (1.15, 0.35)))
+POST = Obstacle("post", ((1.1, 0.19), (1.2, 0.19), (1.2, 0.4), (1.1, 0.4)))
 GOAL = (1.2, 0.0, 0.0)
 STEP_S = 0.6                   # one step period (GaitParams)
 
@@ -31,8 +31,15 @@ class PathWatch:
         self.lock = threading.Lock()
         self.paths: list[schemas.PathInfo] = []
         self.diags: list[schemas.Diag] = []
-        node.subscribe(topics.path_key(pair), "path", self._on(self.paths))
+        self.reached_t: float | None = None       # controller time when the path was reached
+        node.subscribe(topics.path_key(pair), "path", self._on_path)
         node.subscribe(topics.diag_key(pair), "diag", self._on(self.diags))
+
+    def _on_path(self, m: schemas.PathInfo) -> None:
+        with self.lock:
+            self.paths.append(m)
+            if m.state == "reached" and self.reached_t is None and self.diags:
+                self.reached_t = self.diags[-1].t_s
 
     def _on(self, box: list):
         def put(m) -> None:
@@ -81,15 +88,14 @@ def test_the_live_loop_replans_around_a_new_obstacle(tmp_path):
         assert new, f"{watch.last_path()}\n{pair.log('server')}"
         assert new.poses != first.poses and new.min_clearance_m >= 0.05, new
         with watch.lock:
-            t_replan = watch.diags[-1].t_s
+            t_replan = watch.diags[-1].t_s         # the new path is being followed
         assert wait_for(lambda: watch.last_path().state == "reached" and watch.diags[-1].goal_reached,
                         60.0, 0.1), f"{watch.last_path()}\n{pair.log('server')}"
         with watch.lock:
-            diags = [d for d in watch.diags if d.robots and d.t_s >= t_replan - 1.0]
-        # between the edit and the arrival the pair keeps walking: no standing longer than a
+            diags = [d for d in watch.diags if d.robots and t_replan <= d.t_s <= watch.reached_t]
+        # from the replan to the arrival the pair keeps walking: no standing longer than a
         # step (controller time), and the robots never touched the post (the simulator says)
-        end = max(d.t_s for d in diags if d.walking)
-        standing = [d.t_s for d in diags if not d.walking and d.t_s < end]
+        standing = [d.t_s for d in diags if not d.walking]
         longest = 0.0
         if standing:
             runs, run0, prev = [], standing[0], standing[0]

@@ -38,6 +38,7 @@ from server.live.world_link import WorldLink
 from server.net import transport
 from server.pair import tuning
 from server.pair.controller import PairController, Setup, make_command
+from server.pair.goal_closing import measured_object_pose
 
 log = logging.getLogger("tandem.server")
 
@@ -271,7 +272,7 @@ class ServerLoop:
             return
         self.ctrl.reset(t_s)
         self.ctrl.set_command(lp.StopCommand())
-        self.world.cancel()
+        self.world.cancel(reset=True)
         self.goal = None
         self.last_command = "simulation reset"
         log.info("a robot's world was reset: the pair restarts at its start pose")
@@ -325,9 +326,12 @@ class ServerLoop:
             self._halt(ServerState.HALTED, problems[0])
         out = None
         if self.state is ServerState.RUNNING:
-            path_cmd = self.world.follower.command(self.ctrl.plan, t_s)
+            follower = self.world.follower
+            measured = measured_object_pose(states, self.ctrl.estimator()) \
+                if follower.active else None
+            path_cmd = follower.command(self.ctrl.plan, t_s, measured)
             if path_cmd is not None:
-                self.ctrl.set_command(path_cmd)
+                self.ctrl.set_command(path_cmd, follower.close_on)
             for text in self.world.follower.take_events():
                 self._notify(text, warning=True)
             out = self.ctrl.tick(t_s, self.rate.period_s, states)

@@ -117,8 +117,11 @@ class WorldLink:
         self.follower.set_goal(tuple(goal.pose), committed_pose(plan, t_s))
         return True
 
-    def cancel(self) -> None:
+    def cancel(self, reset: bool = False) -> None:
+        """Drop the path; ``reset``: the world restarted with the pair (its drift is gone)."""
         self.follower.cancel()
+        if reset:
+            self.follower.drift = (0.0, 0.0, 0.0)
 
     def publish(self, now_s: float) -> None:
         """The world and the path, when changed or due (never raises into the tick)."""

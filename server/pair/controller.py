@@ -192,11 +192,13 @@ class PairController:
         self.mass = [MassFilterState(), MassFilterState()]
         self.ctrl.reset()
 
-    def set_command(self, command: lp.Command) -> None:
+    def set_command(self, command: lp.Command, close_on: lp.GoalCommand | None = None) -> None:
         """The operator's command; a goal is closed on the measured pose once the plan
-        reaches it (:mod:`server.pair.goal_closing`)."""
+        reaches it (:mod:`server.pair.goal_closing`): ``close_on`` when given (a path's last
+        waypoint, commanded in the plan's frame), else the command itself."""
         self.command = command
-        self.closer = GoalCloser(command if isinstance(command, lp.GoalCommand) else None,
+        goal = close_on if close_on is not None else command
+        self.closer = GoalCloser(goal if isinstance(goal, lp.GoalCommand) else None,
                                  self.setup.goal_closure)
 
     @property

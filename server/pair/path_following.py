@@ -32,13 +32,15 @@ from typing import Any, Callable
 from controller import planner as lp
 from controller.footprint import FootprintParams
 from controller.global_planner import GlobalPlannerParams, plan_path
-from controller.obstacles import EMPTY_MAP, ObstacleMap, Pose, relative_pose
+from controller.obstacles import EMPTY_MAP, ObstacleMap, Pose, compose_pose, relative_pose
 from controller.world import World
 
 log = logging.getLogger("tandem.server")
 
 STATES = ("idle", "planning", "following", "blocked", "no_path", "reached")
 PLAN_BUDGET_S = 0.5          # the global planner's anytime budget per request (s)
+DRIFT_GAIN = 0.5             # how much of a fresh drift measurement is taken in per step
+REAIM_M, REAIM_RAD = 0.005, 0.005   # a waypoint is re-aimed when its aim moved more than this
 # the clearance planned for: the target 0.03 m plus the walking pair's sideways sway about its
 # planned poses (docs/global-planner.md, "Followed live")
 FOLLOW_CLEARANCE_M = 0.06
@@ -217,6 +219,10 @@ class PathFollower:
         self.reason = ""
         self.replans = 0
         self._current: lp.GoalCommand | None = None
+        # D = measured ∘ planned⁻¹: the plan's frame in the world, measured once per step
+        self.drift: Pose = (0.0, 0.0, 0.0)
+        self._drift_step = -1
+        self._last_aimed = False             # the path's last pose is commanded
         self._pending: PlanRequest | None = None
         self.events: list[str] = []          # what the operator should be told (taken by the loop)
         if world is not None:
@@ -235,14 +241,14 @@ class PathFollower:
         self.revision += 1
         self._worker.start()
         if self.goal is not None and at is not None and self.state not in ("idle", "reached"):
-            self._request(at, why)
+            self._request(self.to_world(at), why)
 
     def set_goal(self, goal: Pose, at: Pose) -> None:
-        """A new pose goal: plan from ``at`` (the pair's committed pose); the pair stands
-        until the path is there."""
+        """A new pose goal: plan from ``at`` (the pair's committed pose, plan frame); the
+        pair stands until the path is there."""
         self.goal = goal
         self.poses, self.index, self._current, self.result = [], 0, None, None
-        self._request(at, "new goal")
+        self._request(self.to_world(at), "new goal")
 
     def cancel(self) -> None:
         """No goal any more (a velocity command, a stop, an e-stop, a reset)."""
@@ -264,18 +270,22 @@ class PathFollower:
         self._worker.submit(self._pending)
 
     # --- the tick ----------------------------------------------------------------------------
-    def command(self, plan: lp.LocalPlan, t_s: float) -> lp.Command | None:
+    def command(self, plan: lp.LocalPlan, t_s: float,
+                measured: Pose | None = None) -> lp.Command | None:
         """The command to plan with this tick (None: keep the current one).
 
         Args:
             plan: the local plan of the last tick.
             t_s: now (s, the controller's clock).
+            measured: the object's measured pose now (world; None: not known, the plan's
+                odometry is taken for the world).
         Returns:
             A stop while the first path of a goal is being planned or when none exists, the
             waypoint's goal when it changes, else None.
         """
         if self.goal is None:
             return None
+        self._measure_drift(plan, t_s, measured)
         done = self._worker.take()
         if done is not None and self._pending is not None and done[0].seq == self._pending.seq:
             self._pending = None
@@ -290,7 +300,7 @@ class PathFollower:
             why = plan.refusals[0].reason if plan.refusals else "a step hits an obstacle"
             self.state, self.reason = "blocked", why
             self._tell(f"path blocked: {why}; replanning from where the pair stands")
-            self._request(committed_pose(plan, t_s), "blocked")
+            self._request(self.to_world(committed_pose(plan, t_s)), "blocked")
             return None
         if plan.status is lp.PlannerStatus.GOAL_REACHED and self.index == len(self.poses) - 1:
             self.state = "reached"
@@ -318,24 +328,66 @@ class PathFollower:
                      result.length_m)
         self.state, self.reason = "following", ""
         at = committed_pose(plan, t_s)
-        self.index = _nearest(self.poses, at)      # the path's start: the next step's end
+        self.index = _nearest(self.poses, self.to_world(at))   # the start: the next step's end
+        self._last_aimed = False
+        if self.index < len(self.poses) - 1 and at_waypoint(
+                at, self.to_plan(self.poses[self.index]), self.planner_params):
+            self.index += 1
         self._current = None
         return self._aim(at)
 
     def _aim(self, at: Pose) -> lp.Command | None:
-        """The waypoint's goal: the next path pose once the pair is committed to stand at
-        the current one (the step landing on it has begun), so each segment is walked from
-        its waypoint as the global planner checked it; None when it is already commanded."""
+        """The waypoint's goal in the plan's frame (:meth:`to_plan`): the next path pose once
+        the pair is committed to stand at the current one's aim (the step landing on it has
+        begun), so each segment is walked from its waypoint as the global planner checked
+        it; re-aimed when the measured drift moved it; None when it is already commanded."""
         last = len(self.poses) - 1
-        while self.index < last and at_waypoint(at, self.poses[self.index],
-                                                self.planner_params):
-            self.index += 1
-        target = self.poses[self.index]
         cur = self._current
-        if isinstance(cur, lp.GoalCommand) and (cur.x_m, cur.y_m, cur.yaw_rad) == target:
-            return None
+        if isinstance(cur, lp.GoalCommand) and self.index < last and at_waypoint(
+                at, (cur.x_m, cur.y_m, cur.yaw_rad), self.planner_params):
+            self.index += 1
+        target = self.to_plan(self.poses[self.index])
+        if isinstance(cur, lp.GoalCommand):
+            if self.index == last and self._last_aimed:
+                return None        # the goal's closing on the measured pose takes over
+            d = relative_pose((cur.x_m, cur.y_m, cur.yaw_rad), target)
+            if math.hypot(d[0], d[1]) <= REAIM_M and abs(d[2]) <= REAIM_RAD:
+                return None
         self._current = lp.GoalCommand(*target)
+        self._last_aimed = self.index == last
         return self._current
+
+    @property
+    def close_on(self) -> lp.GoalCommand | None:
+        """The goal the measured pose must reach once the plan stands at its aim: the path's
+        last pose (world) while it is walked to; None before."""
+        if self.poses and self.index == len(self.poses) - 1:
+            return lp.GoalCommand(*self.poses[-1])
+        return None
+
+    def to_plan(self, pose: Pose) -> Pose:
+        """A world pose in the plan's frame (``D⁻¹ ∘ pose``, :attr:`drift`)."""
+        return relative_pose(self.drift, pose)
+
+    def to_world(self, pose: Pose) -> Pose:
+        """A pose of the plan's frame in the world (``D ∘ pose``)."""
+        return compose_pose(self.drift, pose)
+
+    def _measure_drift(self, plan: lp.LocalPlan, t_s: float, measured: Pose | None) -> None:
+        """Once per step, half-way through its double support (the sway then crosses the
+        pair's line), the measured pose against the configuration the step starts from."""
+        if measured is None:
+            return
+        begun = [s for s in plan.steps if s.t_start_s <= t_s]
+        if not begun or begun[-1].index == self._drift_step:
+            return
+        step = begun[-1]
+        if t_s < 0.5 * (step.t_start_s + step.lift_s):
+            return
+        self._drift_step = step.index
+        fresh = compose_pose(measured, relative_pose(step.before.pose, (0.0, 0.0, 0.0)))
+        d = relative_pose(self.drift, fresh)
+        self.drift = compose_pose(self.drift, tuple(DRIFT_GAIN * v for v in d))
 
     def _tell(self, text: str) -> None:
         log.warning(text)
