@@ -6,6 +6,9 @@ BIN := $(VENV)/bin
 STAMP_RUN := $(VENV)/.installed-run
 STAMP_TEST := $(VENV)/.installed-test
 RUN_ARGS ?=
+# the demo room (docs/global-planner.md), the pair standing 1.5 m from its west wall;
+# `make run WORLD=` runs without a world
+WORLD ?= --world assets/worlds/demo_room.json --world-start 1.5,2.5
 PYTEST_ARGS ?=
 
 .PHONY: run test venv clean chromium
@@ -28,7 +31,7 @@ $(STAMP_TEST): pyproject.toml | $(BIN)/python
 venv: $(STAMP_RUN)
 
 run: $(STAMP_RUN)
-	$(BIN)/tandem run $(RUN_ARGS)
+	$(BIN)/tandem run $(WORLD) $(RUN_ARGS)
 
 # Debian's chromium for the browser tests: installed when missing and run as root (as CI is);
 # otherwise those tests skip with one line saying how to install it. A TANDEM_CHROMIUM binary

@@ -23,6 +23,7 @@ from __future__ import annotations
 import logging
 import math
 import multiprocessing
+import os
 import threading
 import time
 from concurrent.futures import Future, ProcessPoolExecutor
@@ -109,6 +110,18 @@ def _plan_job(plan: Callable[..., Any], job: PlanRequest, params: GlobalPlannerP
         return exc
 
 
+PLANNER_NICE = 10            # the planning process's priority (the server's loop runs at −10)
+
+
+def _lower_priority() -> None:
+    """The planning process yields the CPU to the 60 Hz loop (it inherits the server's raised
+    priority otherwise)."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, PLANNER_NICE)
+    except OSError:            # not permitted here: plan at the inherited priority
+        pass
+
+
 def _ready() -> bool:
     """The planning process's warm-up job (its imports done before the first goal)."""
     return True
@@ -134,7 +147,8 @@ class _Worker:
         with self._cond:
             if self._pool is None and not self._closed:
                 self._pool = ProcessPoolExecutor(
-                    max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+                    max_workers=1, mp_context=multiprocessing.get_context("spawn"),
+                    initializer=_lower_priority)
                 self._pool.submit(_ready)
 
     def submit(self, job: PlanRequest) -> None:
