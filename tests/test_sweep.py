@@ -80,9 +80,13 @@ def test_a_killed_sweep_resumes_with_the_missing_runs(resumed, capsys):
     assert s["resumed_runs"] == done and s["ran"] == 4 - done and s["complete"]
     assert cli.main(["sweep", *SHORT, *GRID, "--runs", str(runs_file)]) == 0
     assert "0 to run" in capsys.readouterr().err        # nothing left to run
+    with runs_file.open("a") as f:
+        f.write('{"key": "9')
+    kept = runs_file.read_text()
     other = ["sweep", *SHORT, "--grid", "slip_m=-0.02:0.02:2", "--runs", str(runs_file)]
     assert cli.main(other) == 2 and "another sweep" in capsys.readouterr().err
-    assert runs_file.read_text().splitlines() == after   # a different sweep changes nothing
+    assert runs_file.read_text() == kept                 # a different sweep changes nothing
+    runs_file.write_text("\n".join(after) + "\n")       # as the other tests read it
 
 
 def test_the_sweep_writes_runs_and_summary(resumed):

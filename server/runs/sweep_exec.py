@@ -9,6 +9,7 @@ same sweep), then one line per finished run (``server.runs.sweep_run.run_job``'s
 
 from __future__ import annotations
 
+import hashlib
 import json
 import multiprocessing
 import os
@@ -77,18 +78,17 @@ def read_runs(path: Path, header: dict) -> dict[str, dict]:
     if not path.exists() or path.stat().st_size == 0:
         return {}
     text = path.read_text()
+    try:
+        first = json.loads(text.split("\n", 1)[0])
+    except json.JSONDecodeError:
+        first = {}
+    if not isinstance(first, dict) or first.get("sweep") != header:
+        raise ValueError(f"{path} holds another sweep's runs (or is not a runs file); "
+                         f"remove it or choose another file")
     if not text.endswith("\n"):                     # killed while writing a line
         text = text[:text.rfind("\n") + 1]
         path.write_text(text)
-    lines = text.splitlines()
-    try:
-        first = json.loads(lines[0]) if lines else {}
-    except json.JSONDecodeError:
-        first = {}
-    if first.get("sweep") != header:
-        raise ValueError(f"{path} holds another sweep's runs (or is not a runs file); "
-                         f"remove it or choose another file")
-    return {rec["key"]: rec for rec in map(json.loads, lines[1:])}
+    return {rec["key"]: rec for rec in map(json.loads, text.splitlines()[1:])}
 
 
 def pending(jobs: list[dict], done: dict[str, dict]) -> list[dict]:
@@ -132,13 +132,19 @@ def run_cluster(jobs: list[dict], address: str) -> Iterator[dict]:
     from distributed import Client
     from distributed import as_completed as dask_completed
     with Client(address) as client:
-        futures = client.map(run_job, jobs, key=[f"tandem-sweep-{j['key']}" for j in jobs],
-                             pure=False)
+        futures = client.map(run_job, jobs, key=[_task_key(j) for j in jobs], pure=False)
         try:
             for fut in dask_completed(futures):
                 yield fut.result()
         finally:
             client.cancel(futures)
+
+
+def _task_key(job: dict) -> str:
+    """The job's Dask key: its whole content hashed (equal jobs, equal results), so that
+    sweeps sharing a cluster never mistake one another's runs."""
+    digest = hashlib.sha1(json.dumps(job, sort_keys=True).encode()).hexdigest()[:20]
+    return f"tandem-sweep-{job['key']}-{digest}"
 
 
 def execute(jobs: list[dict], path: Path, workers: int = 0, cluster: str | None = None,
