@@ -279,6 +279,23 @@ def _merge_runs(path: list[Pose]) -> list[Pose]:
     return out
 
 
+def _drop_stills(run: _Planning, path: list[Pose]) -> list[Pose]:
+    """Drop a waypoint the local planner would take no step to reach (within its goal
+    tolerance of the one before: a follower waiting for a step that lands on it would wait),
+    where the walk that then joins its neighbours keeps the clearance."""
+    k = 1
+    while k < len(path) and len(path) > 2:
+        if len(segment_steps(path[k - 1], path[k], run.p.planner)) > 1:
+            k += 1
+            continue
+        drop = k if k < len(path) - 1 else k - 1      # the start and the goal stay
+        if drop == 0 or not run.segment_ok(path[drop - 1], path[drop + 1])[0]:
+            k += 1
+            continue
+        path = path[:drop] + path[drop + 1:]
+    return path
+
+
 def _refused(reason: str, t0: float, clearance: float) -> GlobalPlan:
     return GlobalPlan(False, (), math.nan, math.nan, time.perf_counter() - t0, clearance,
                       reason)
@@ -354,7 +371,7 @@ def plan_path(world: World, start: Pose, goal: Pose, params: GlobalPlannerParams
     first_s = time.perf_counter() - t0
     path = _merge_runs(found.path)
     first_walk_s = (len(path_walk(path, p.planner)) - 1) * p.step_period_s
-    path = _shortcut(run, path, t0 + budget)
+    path = _drop_stills(run, _shortcut(run, path, t0 + budget))
     return _report(run, path, t0, first_s, found.expansions, first_walk_s)
 
 

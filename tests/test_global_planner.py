@@ -60,9 +60,11 @@ def test_a_path_through_the_demo_rooms_door_keeps_the_clearance_at_every_pose(de
     assert plan.min_clearance_m == pytest.approx(least, abs=2e-3)
     assert plan.length_m >= math.dist(WEST[:2], EAST[:2])
     assert plan.walk_time_s <= plan.first_walk_time_s + 1e-9      # anytime: never worse
-    # every segment ends where the local planner's goal command takes the pair
+    # every segment ends where the local planner's goal command takes the pair, in a step or
+    # more (a waypoint no step lands on would leave a follower waiting)
     for a, b in zip(plan.path[:-1], plan.path[1:]):
-        assert tuple(segment_steps(a, b, params.planner)[-1]) == pytest.approx(b)
+        steps = segment_steps(a, b, params.planner)
+        assert len(steps) > 1 and tuple(steps[-1]) == pytest.approx(b)
 
 
 def test_a_door_narrower_than_the_footprint_has_no_path(params):
