@@ -183,6 +183,18 @@ def test_timed_targets_move_on_along_their_velocity_within_the_limits():
     assert np.allclose(ctrl, a @ q, atol=1e-12)       # held there, not beyond
 
 
+def test_steps_that_are_not_whole_mujoco_steps_keep_the_physics_on_the_callers_time():
+    """1/120 s cycles at a 1/540 s step: 4 and 5 steps in turn, the physics' time within half
+    a step of the time asked for after every cycle (rounding each alone would lose 1/1080 s
+    a cycle)."""
+    pair = PhysicsPair(PhysicsParams())
+    h = pair.model.opt.timestep
+    for k in range(1, 25):
+        pair.step(1.0 / 120.0)
+        assert abs(pair.t_s - k / 120.0) <= 0.5 * h + 1e-12, k
+    assert pair.tick == 24
+
+
 def test_bad_targets_are_refused_and_change_nothing():
     pair = PhysicsPair(PhysicsParams())
     clock = SimClock(pair, 240.0)

@@ -140,6 +140,7 @@ class PhysicsPair:
         for i in (0, 1):                               # the arms hold their own weight
             d.ctrl[pm.ff_act[i]] = pm.servo_map[i] @ self._hold(i)
         self.t_s = 0.0
+        self._t_asked_s = 0.0          # the sum of the steps asked for (step's dt_s)
         self.tick = 0
         self.fell_at_s: float | None = None
         self._snap = self._measure()
@@ -215,7 +216,9 @@ class PhysicsPair:
 
     # --- stepping -----------------------------------------------------------------------
     def step(self, dt_s: float) -> None:
-        """Advance by ``dt_s`` (whole MuJoCo steps, at least one). With ``timed_targets``
+        """Advance by ``dt_s``: whole MuJoCo steps (at least one) up to the time asked for so
+        far, so a ``dt_s`` that is not a whole number of steps drifts by no more than half a
+        step (1/120 s at 1/540 s: 4 and 5 steps in turn). With ``timed_targets``
         each servo's position target moves on between two targets along their velocity,
         q*(t) = q*_k + v_k (t − t_k) within the limits, updated at every MuJoCo step (as the
         NAO's DCM interpolates timed commands; the robot side's cycle may then be many MuJoCo
@@ -223,7 +226,8 @@ class PhysicsPair:
         if not (math.isfinite(dt_s) and 0.0 < dt_s <= 1.0):
             raise ValueError(f"dt_s must be in (0, 1] s; got {dt_s!r}")
         m, d, h = self.model, self.data, self.model.opt.timestep
-        n = max(1, int(round(dt_s / h)))
+        self._t_asked_s += dt_s
+        n = max(1, int(round((self._t_asked_s - self.t_s) / h)))
         if not self._ramp_v.any():
             mujoco.mj_step(m, d, nstep=n)
         else:

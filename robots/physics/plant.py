@@ -9,10 +9,11 @@ pair advances by one cycle, then each bridge runs one cycle on the plant's own c
 (simulated seconds: a command's deadline, the walker's swing timing), so a run is as fast as
 the computer allows and repeatable. The bridges are the robots' real ones: safety state
 machine, watchdog, the ComWalker's whole-body IK (physics) or the simulator's own IK. The
-physics' bridges cycle once per period (:data:`ROBOT_CYCLES`, 60 Hz) on timed targets: each
-servo's target moves on between two cycles along the targets' velocity
-(``PhysicsPair(timed_targets=True)``), within stated tolerances of 180 Hz bridges
-(docs/performance.md) at a third of their cost.
+physics' bridges cycle twice per period (:data:`ROBOT_CYCLES`, 120 Hz) on timed targets:
+each servo's target moves on between two cycles along the targets' velocity
+(``PhysicsPair(timed_targets=True)``), within stated tolerances of 180 Hz bridges at two
+thirds of their cost (docs/performance.md; once per period, 60 Hz, the goal suite's in-place
+half turns need one more correction and miss their time budget).
 
 Acceptance figures (:meth:`LockstepPlant.metrics`): ``fell`` (physics: a torso below 0.20 m
 or tilted by more than 0.5 rad; kinematic: its monitors' ``would_have_fallen``; latched),
@@ -43,7 +44,7 @@ from robots.wire import schemas
 
 ZMP_EDGE_M = 0.001
 RECEIPT_LEAD_S = 1e-6
-ROBOT_CYCLES = 1          # physics: bridge cycles per plant period (60 Hz under a 60 Hz server)
+ROBOT_CYCLES = 2          # physics: bridge cycles per plant period (120 Hz under a 60 Hz server)
 
 
 @dataclass(frozen=True)
@@ -138,12 +139,12 @@ class LockstepPlant:
         out = [b.make_state(f) for b, f in zip(self.bridges, self._frames)]
         return out[0], out[1]
 
-    def slip(self, robot: int, dx_m: float, dy_m: float = 0.0) -> None:
-        """Robot ``robot`` (1 or 2) slips by (``dx_m``, ``dy_m``) in the world (§8.1.2)."""
+    def slip(self, robot: int, dx_m: float) -> None:
+        """Robot ``robot`` (1 or 2) slips by ``dx_m`` along x (§8.1.2)."""
         if robot not in (1, 2):
             raise ValueError(f"robot must be 1 or 2; got {robot!r}")
         with self.clock.lock:
-            self.pair.slip(robot - 1, dx_m, dy_m)
+            self.pair.slip(robot - 1, dx_m)
             self.clock.snapshot = self.pair.state()
 
     def truth(self) -> dict:
