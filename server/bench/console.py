@@ -10,6 +10,9 @@ operator would), robot-side safe-stops, the server's
 tick p50 / p99 (its own rolling statistics), console scene updates per second (WebSocket
 messages each page received), CPU per process (server, simulator, console, browser: % of one
 core and CPU seconds, from /proc) and the load averages at the phase's start and end.
+``--tuning``: meanwhile the bench moves the K_eq, Q_d and m0 sliders' values as a dragging
+operator would, a ``Params`` message every :data:`TUNING_PERIOD_S` (each one a model rebuild on
+the server), and reports how many it sent.
 """
 
 from __future__ import annotations
@@ -33,6 +36,11 @@ CHROMIUM_ARGS = ["--no-sandbox", "--headless=new", "--disable-gpu",
                  "--disable-background-networking", "--disable-component-update",
                  "--disable-sync", "--no-first-run"]
 WALK_VELOCITY = (0.03, 0.0, 0.0)
+TUNING_PERIOD_S = 0.2          # a slider dragged: a value every 0.2 s
+# the values a drag of the K_eq (K1 = K2), Q_d and m0 sliders passes through, around the defaults
+TUNING_STEPS = ({"k1_n_per_m": 110.0, "k2_n_per_m": 110.0}, {"q_d": 2e-4},
+                {"m0_kg": 1.1, "m0_from_estimate": 0.0}, {"k1_n_per_m": 100.0, "k2_n_per_m": 100.0},
+                {"q_d": 1e-4}, {"m0_kg": 1.0})
 # animation frames the page renders in 3 s (viser renders a frame per requestAnimationFrame)
 FRAME_RATE_JS = """() => new Promise(done => { let n = 0; const t0 = performance.now();
   const f = () => { n += 1; if (performance.now() - t0 < 3000) requestAnimationFrame(f);
@@ -52,6 +60,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "CPU: tests/nice_chromium.sh runs it on the last one)")
     p.add_argument("--chromium", default="/usr/bin/chromium",
                    help="browser binary (the tests use tests/nice_chromium.sh)")
+    p.add_argument("--tuning", action="store_true",
+                   help="move the K_eq, Q_d and m0 values at slider rate during each phase")
 
 
 def _port() -> int:
@@ -132,8 +142,9 @@ class Observer:
     """Counts halts and safe-stops and keeps the server's tick statistics; resumes a halted
     pair (EStop release, then the walking goal again) like an operator would."""
 
-    def __init__(self, node: transport.Node, pair: str) -> None:
-        self.node, self.pair = node, pair
+    def __init__(self, node: transport.Node, pair: str, tuning: bool = False) -> None:
+        self.node, self.pair, self.tuning = node, pair, tuning
+        self.params_sent = 0
         self._lock = threading.Lock()
         self.state = ""
         self.reset()
@@ -184,12 +195,17 @@ class Observer:
         self._publish(topics.goal_key(self.pair), schemas.Goal, velocity=WALK_VELOCITY)
 
     def run(self, seconds: float, sleep=time.sleep) -> None:
-        """Keep the pair walking for ``seconds``: a halted pair is resumed and walks on.
+        """Keep the pair walking for ``seconds``: a halted pair is resumed and walks on; with
+        ``tuning``, a slider value (:data:`TUNING_STEPS`) each :data:`TUNING_PERIOD_S`.
         ``sleep(s)`` waits between checks (a page's wait, so Playwright delivers its events)."""
         end = time.monotonic() + seconds
         resumed_at = 0.0
         while time.monotonic() < end:
-            sleep(0.2)
+            sleep(TUNING_PERIOD_S)
+            if self.tuning:
+                self._publish(topics.params_key(self.pair), schemas.Params,
+                              values=TUNING_STEPS[self.params_sent % len(TUNING_STEPS)])
+                self.params_sent += 1
             with self._lock:
                 state = self.state
             now = time.monotonic()
@@ -210,7 +226,7 @@ class Observer:
                     "tick_p50_ms": float(np.median(p50)), "tick_p99_ms": float(np.median(p99)),
                     "tick_p99_ms_max": float(np.max(p99)),
                     "overruns_added": int(self.overruns[-1] - self.overruns[0])
-                    if self.overruns else -1}
+                    if self.overruns else -1, "params_sent": self.params_sent}
 
 
 def _phase(obs: Observer, cpu: CpuMeter, seconds: float, pages: list | None = None,
@@ -219,6 +235,7 @@ def _phase(obs: Observer, cpu: CpuMeter, seconds: float, pages: list | None = No
     after it; ``frames[i]``: WebSocket messages page i received so far (viser sends one
     message per flushed batch of scene/GUI updates)."""
     obs.reset()
+    obs.params_sent = 0
     load0 = os.getloadavg()
     cpu.start()
     if opening is not None:
@@ -252,11 +269,11 @@ def run_bench_console(args: argparse.Namespace) -> dict:
                  endpoint, "--physics", args.physics, "--log-level", "WARNING", *cpus], env=env,
                 start_new_session=True)}
     report: dict = {"seconds_per_phase": args.seconds, "pages": args.pages,
-                    "physics": args.physics, "cpus": args.cpus}
+                    "physics": args.physics, "cpus": args.cpus, "tuning": args.tuning}
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))     # stop the children too
     try:
         with transport.Node(pair, "bench", transport.default_config(connect=[endpoint])) as node:
-            obs = Observer(node, pair)
+            obs = Observer(node, pair, args.tuning)
             end = time.monotonic() + 60
             while time.monotonic() < end and obs.state != "RUNNING":
                 time.sleep(0.2)
@@ -339,6 +356,7 @@ def _print(report: dict) -> None:
               f"time), safe-stops {r['safe_stops']}, server tick p50 "
               f"{r['tick_p50_ms']:.2f} ms p99 {r['tick_p99_ms']:.2f} ms (max "
               f"{r['tick_p99_ms_max']:.2f}), overruns +{r['overruns_added']}"
+              + (f", Params sent {r['params_sent']}" if r["params_sent"] else "")
               + (f", scene {r['scene_updates_per_s_per_page']:.1f} updates/s/page"
                  if "scene_updates_per_s_per_page" in r else ""))
         print(f"{'':11s} CPU % of a core: " + ", ".join(f"{k} {v:.0f}"

@@ -65,7 +65,7 @@ from robots.nao_joints import L_SHOULDER_PITCH, R_SHOULDER_PITCH
 from robots.nao_pair import nao_pair
 from robots.sim_estimation import RelativePoseEstimator
 from robots.wire import schemas
-from server.pair import rel_pose
+from server.pair import rebuild, rel_pose
 from server.pair.goal_closing import GoalCloser
 from server.pair.outputs import COMMAND_STIFFNESS, RobotOutput, TickOutput, make_command, wire_footsteps
 from server.pair.references import ReferenceCache
@@ -154,8 +154,9 @@ class PairController:
 
     @staticmethod
     def build(pair: PairParams, mpc: MpcParams) -> tuple[CentralizedController, StabilityReport]:
-        """The expensive part of a parameter change (run it off the tick path)."""
-        return CentralizedController(pair, mpc), stability_report(pair, mpc)
+        """The expensive part of a parameter change (run it off the tick path): in a worker
+        process (:mod:`server.pair.rebuild`)."""
+        return rebuild.build(pair, mpc)
 
     def swap(self, setup: Setup, built: tuple[CentralizedController, StabilityReport]) -> None:
         """Install a rebuilt controller at a tick boundary; the integrated state carries over."""
@@ -163,8 +164,10 @@ class PairController:
         self.setup = setup
         self.ctrl, self.stability = built
         self._k_eq = setup.pair.k_eq_n_per_m("x")
-        self.pparams = setup.planner_params()
-        self.references.reset()
+        pparams = setup.planner_params()
+        if pparams != self.pparams:      # the feet's spacing moved (m0, K): new references
+            self.pparams = pparams
+            self.references.reset()
         if (setup.pair.object_length_m, setup.pair.object_width_m) != geometry:
             self._estimator = None
 
