@@ -23,6 +23,7 @@ import numpy as np
 from controller.footprint import FootprintParams
 from controller.global_planner_check import FootprintChecker
 from controller.global_planner_guide import guided_path, straighten
+from controller.global_planner_improve import improve, merge_runs
 from controller.global_planner_search import (
     CostToGo,
     Primitive,
@@ -178,6 +179,11 @@ class _Planning:
                 return False, 0
         return True, len(steps) - 1
 
+    @property
+    def planner(self) -> PlannerParams:
+        """The local planner's parameters."""
+        return self.p.planner
+
     def cost(self, steps: int) -> float:
         return (steps + self.p.segment_cost_steps) * self.p.step_period_s
 
@@ -227,73 +233,6 @@ class _Planning:
             steps += max(abs(dx) / p.max_advance_m, abs(dy) / p.max_lateral_m,
                          abs(dth) / self.turn_step) + self.p.segment_cost_steps
         return steps * self.p.step_period_s
-
-
-def _shortcut(run: _Planning, path: list[Pose], deadline: float, span: int = 4) -> list[Pose]:
-    """Replace the waypoints between two of them, at most ``span`` apart, by other legs
-    (:meth:`_Planning.legs`: one goal command turning while it walks, or pure moves) where they
-    keep the clearance and save walking time; sweeps along the path until one saves nothing
-    or the ``deadline`` (s, perf_counter) passes."""
-    costs = [run.walk_ok(a, [b])[1] for a, b in zip(path[:-1], path[1:])]
-    improved = True
-    while improved and time.perf_counter() < deadline:
-        improved = False
-        i = 0
-        while i < len(path) - 2 and time.perf_counter() < deadline:
-            for j in range(min(len(path) - 1, i + span), i + 1, -1):
-                before = sum(costs[i:j])
-                options = sorted(run.legs(path[i], path[j]),
-                                 key=lambda legs: run.estimate(path[i], legs))
-                for legs in options:
-                    if run.estimate(path[i], legs) >= before:
-                        break                   # the rest are estimated no better
-                    ok, cost = run.walk_ok(path[i], legs)
-                    if ok and cost < before - 1e-9:
-                        leg_costs = [run.walk_ok(u, [v])[1]
-                                     for u, v in zip([path[i]] + legs[:-1], legs)]
-                        path = path[:i + 1] + legs + path[j + 1:]
-                        costs = costs[:i] + leg_costs + costs[j:]
-                        improved = True
-                        break
-                else:
-                    continue
-                break
-            i += 1
-    return path
-
-
-def _merge_runs(path: list[Pose]) -> list[Pose]:
-    """Drop waypoints between moves in one straight line or one turn in place (the walk of
-    the merged goal command is the same)."""
-    out = [path[0]]
-    for k in range(1, len(path) - 1):
-        a, b, c = out[-1], path[k], path[k + 1]
-        r1, r2 = relative_pose(a, b), relative_pose(b, c)
-        straight = abs(r1[2]) < 1e-9 and abs(r2[2]) < 1e-9 and \
-            abs(r1[0] * r2[1] - r1[1] * r2[0]) < 1e-9 and r1[0] * r2[0] + r1[1] * r2[1] > 0
-        turn = math.hypot(r1[0], r1[1]) < 1e-9 and math.hypot(r2[0], r2[1]) < 1e-9 and \
-            r1[2] * r2[2] > 0 and abs(r1[2] + r2[2]) < math.pi
-        if not (straight or turn):
-            out.append(b)
-    out.append(path[-1])
-    return out
-
-
-def _drop_stills(run: _Planning, path: list[Pose]) -> list[Pose]:
-    """Drop a waypoint the local planner would take no step to reach (within its goal
-    tolerance of the one before: a follower waiting for a step that lands on it would wait),
-    where the walk that then joins its neighbours keeps the clearance."""
-    k = 1
-    while k < len(path) and len(path) > 2:
-        if len(segment_steps(path[k - 1], path[k], run.p.planner)) > 1:
-            k += 1
-            continue
-        drop = k if k < len(path) - 1 else k - 1      # the start and the goal stay
-        if drop == 0 or not run.segment_ok(path[drop - 1], path[drop + 1])[0]:
-            k += 1
-            continue
-        path = path[:drop] + path[drop + 1:]
-    return path
 
 
 def _refused(reason: str, t0: float, clearance: float) -> GlobalPlan:
@@ -369,9 +308,9 @@ def plan_path(world: World, start: Pose, goal: Pose, params: GlobalPlannerParams
             f"none found in {p.first_path_limit_s:g} s"
         return _refused(f"{NO_WAY} ({why})", t0, math.nan)
     first_s = time.perf_counter() - t0
-    path = _merge_runs(found.path)
+    path = merge_runs(found.path)
     first_walk_s = (len(path_walk(path, p.planner)) - 1) * p.step_period_s
-    path = _drop_stills(run, _shortcut(run, path, t0 + budget))
+    path = improve(run, path, t0 + budget)
     return _report(run, path, t0, first_s, found.expansions, first_walk_s)
 
 
