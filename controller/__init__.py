@@ -14,8 +14,8 @@ Public modules (others may import any of their public names):
   it is sent) and ``goal_closure`` (a goal re-aimed from the measured pose);
   ``scenarios``: the §8.1 runs; ``se3``: rigid-body helpers;
 - ``world`` (a room: bounds and named obstacles), ``footprint`` (both robots and the object)
-  and ``global_planner`` (its walk, check, guide and search in ``global_planner_*``): Fig. 3's
-  global planner.
+  and ``global_planner`` (its walk, check, guide, search and improvement in
+  ``global_planner_*``): Fig. 3's global planner.
 
 ``prediction``, ``qp``, ``qp_daqp`` and ``qp_reference`` are the MPC's internals (the bench uses
 ``qp_reference``).

@@ -2,13 +2,16 @@
 §2) through a world, as waypoints of the object's centre that the local planner walks with
 goal commands one after another (§3.2).
 
-Anytime: a first path from a weighted hybrid A* over motion primitives sized from the step
-limits (:mod:`controller.global_planner_search`), then shortened while time allows by shortcuts —
-one goal command in place of several — each kept only when its walk keeps the clearance and
-takes less time. Every pose the pair walks through, interpolated within each step, is checked
-(:mod:`controller.global_planner_check`); a pose is accepted with ``clearance_m`` plus half the
-sampling distance, so the poses between two samples keep ``clearance_m`` too (the start and
-the goal may be nearer: the path keeps what they have). docs/global-planner.md.
+Anytime: a first path from a guided try — the pair's fastest motions along a 2-D path through
+the middle of the passages (:mod:`controller.global_planner_guide`) — or, when that fails, a
+weighted hybrid A* over motion primitives sized from the step limits
+(:mod:`controller.global_planner_search`); then made quicker to walk while time allows
+(:mod:`controller.global_planner_improve`), each change kept only when its walk keeps the
+clearance and takes less time. Every pose the pair walks through, interpolated within each
+step, is checked (:mod:`controller.global_planner_check`); a pose is accepted with
+``clearance_m`` plus half the sampling distance, so the poses between two samples keep
+``clearance_m`` too (the start and the goal may be nearer: the path keeps what they have).
+docs/global-planner.md.
 """
 
 from __future__ import annotations
