@@ -327,9 +327,8 @@ class ServerLoop:
         out = None
         if self.state is ServerState.RUNNING:
             follower = self.world.follower
-            measured = measured_object_pose(states, self.ctrl.estimator()) \
-                if follower.active else None
-            path_cmd = follower.command(self.ctrl.plan, t_s, measured)
+            path_cmd = follower.command(self.ctrl.plan, t_s, lambda: measured_object_pose(
+                states, self.ctrl.estimator()))
             if path_cmd is not None:
                 self.ctrl.set_command(path_cmd, follower.close_on)
             for text in self.world.follower.take_events():

@@ -113,11 +113,11 @@ def _plan_job(plan: Callable[..., Any], job: PlanRequest, params: GlobalPlannerP
 PLANNER_NICE = 10            # the planning process's priority (the server's loop runs at −10)
 
 
-def _lower_priority() -> None:
-    """The planning process yields the CPU to the 60 Hz loop (it inherits the server's raised
-    priority otherwise)."""
+def _lower_priority(pid: int = 0) -> None:
+    """The planning process (``pid``; 0: this one) yields the CPU to the 60 Hz loop (it
+    inherits the server's raised priority otherwise)."""
     try:
-        os.setpriority(os.PRIO_PROCESS, 0, PLANNER_NICE)
+        os.setpriority(os.PRIO_PROCESS, pid, PLANNER_NICE)
     except OSError:            # not permitted here: plan at the inherited priority
         pass
 
@@ -146,10 +146,14 @@ class _Worker:
         """Start the planning process now (its start-up is a second or two of imports)."""
         with self._cond:
             if self._pool is None and not self._closed:
+                before = {p.pid for p in multiprocessing.active_children()}
                 self._pool = ProcessPoolExecutor(
                     max_workers=1, mp_context=multiprocessing.get_context("spawn"),
                     initializer=_lower_priority)
-                self._pool.submit(_ready)
+                self._pool.submit(_ready)           # the process starts here …
+                for child in multiprocessing.active_children():
+                    if child.pid not in before:     # … and imports at nice 10 from the start
+                        _lower_priority(child.pid)
 
     def submit(self, job: PlanRequest) -> None:
         self.start()
@@ -285,21 +289,21 @@ class PathFollower:
 
     # --- the tick ----------------------------------------------------------------------------
     def command(self, plan: lp.LocalPlan, t_s: float,
-                measured: Pose | None = None) -> lp.Command | None:
+                measure: Callable[[], Pose | None] | None = None) -> lp.Command | None:
         """The command to plan with this tick (None: keep the current one).
 
         Args:
             plan: the local plan of the last tick.
             t_s: now (s, the controller's clock).
-            measured: the object's measured pose now (world; None: not known, the plan's
-                odometry is taken for the world).
+            measure: the object's measured pose now (world), called once per step (~2 ms);
+                None, or returning None: not known, the plan's odometry is the world.
         Returns:
             A stop while the first path of a goal is being planned or when none exists, the
             waypoint's goal when it changes, else None.
         """
         if self.goal is None:
             return None
-        self._measure_drift(plan, t_s, measured)
+        self._measure_drift(plan, t_s, measure)
         done = self._worker.take()
         if done is not None and self._pending is not None and done[0].seq == self._pending.seq:
             self._pending = None
@@ -387,10 +391,11 @@ class PathFollower:
         """A pose of the plan's frame in the world (``D ∘ pose``)."""
         return compose_pose(self.drift, pose)
 
-    def _measure_drift(self, plan: lp.LocalPlan, t_s: float, measured: Pose | None) -> None:
+    def _measure_drift(self, plan: lp.LocalPlan, t_s: float,
+                       measure: Callable[[], Pose | None] | None) -> None:
         """Once per step, half-way through its double support (the sway then crosses the
         pair's line), the measured pose against the configuration the step starts from."""
-        if measured is None:
+        if measure is None:
             return
         begun = [s for s in plan.steps if s.t_start_s <= t_s]
         if not begun or begun[-1].index == self._drift_step:
@@ -399,6 +404,9 @@ class PathFollower:
         if t_s < 0.5 * (step.t_start_s + step.lift_s):
             return
         self._drift_step = step.index
+        measured = measure()
+        if measured is None:
+            return
         fresh = compose_pose(measured, relative_pose(step.before.pose, (0.0, 0.0, 0.0)))
         d = relative_pose(self.drift, fresh)
         self.drift = compose_pose(self.drift, tuple(DRIFT_GAIN * v for v in d))

@@ -122,7 +122,8 @@ def run_door(plant: str = "sim", world_path: str | Path = DEMO_ROOM,
         if t_s < STAND_S:
             return None
         follower.wait_idle()        # in-process: a replan is there at once (live: ~0.1 s)
-        cmd = follower.command(c.plan, t_s, measured_object_pose(p.states(), c.estimator()))
+        cmd = follower.command(c.plan, t_s,
+                               lambda: measured_object_pose(p.states(), c.estimator()))
         if cmd is not None:
             c.set_command(cmd, follower.close_on)     # as the live loop does
         return None
