@@ -5,6 +5,7 @@ an independent session, never in the page alone.
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import subprocess
@@ -15,7 +16,7 @@ from pathlib import Path
 
 import pytest
 from console_harness import free_port
-from test_console import CHROMIUM_ARGS, field
+from test_console import CHROMIUM_ARGS, field, text_field
 
 from robots.wire import mailboxes, topics
 from server.net import transport
@@ -215,6 +216,44 @@ def test_release_after_estop_leaves_the_pair_standing(page, stack) -> None:
     _wait(lambda: _position(boxes["state1"])[0] - now[0][0] > 0.03, 15.0,
           f"a walk on Forward after the release ({_debug(page, boxes)})")
     page.get_by_role("button", name="Stop", exact=True).click()
+
+
+def _lateral_m(boxes) -> float:
+    """Robot 2's CoM across robot 1's heading from robot 1's (m, + left), as the robots report."""
+    s1, s2 = boxes["state1"].get()[0], boxes["state2"].get()[0]
+    (x1, y1), (x2, y2) = _position(boxes["state1"]), _position(boxes["state2"])
+    yaw = s1.torso_rpy_rad[2] if s1.torso_rpy_rad is not None else 0.0
+    return -(x2 - x1) * math.sin(yaw) + (y2 - y1) * math.cos(yaw)
+
+
+def test_slip_across_from_the_console_is_corrected(page, stack) -> None:
+    """Standing, *Slip direction* across, *Slip robot 2* (2 cm): the pair sees it (slips
+    detected rises, on the page too; the banner says so) and robot 2 comes back in line with
+    robot 1, within 5 mm of its heading, the FSM nominal (issue 24 items 6, 8)."""
+    _, boxes = stack
+    _ensure_running(page, boxes)
+    page.get_by_role("button", name="Stop", exact=True).click()
+    _wait(lambda: not boxes["diag"].get()[0].walking, 15.0, "standing")
+    time.sleep(1.0)
+    assert abs(_lateral_m(boxes)) <= 0.005, _lateral_m(boxes)
+    slips0 = boxes["diag"].get()[0].slips_detected
+    text_field(page, "Slip direction").click()
+    page.get_by_role("option", name="across").click()
+    page.get_by_role("button", name="Slip robot 2").click()
+    _wait(lambda: abs(_lateral_m(boxes)) >= 0.015, 3.0, "the slip across the axis")
+    _wait(lambda: boxes["diag"].get()[0].slips_detected > slips0, 3.0, "the slip detected")
+    page.get_by_text(f"slips detected {slips0 + 1}").first.wait_for(timeout=5000)
+    page.get_by_text(re.compile("slips detected rising")).first.wait_for(timeout=5000)
+
+    def in_line() -> bool:
+        d = boxes["diag"].get()[0]
+        return abs(_lateral_m(boxes)) <= 0.005 and d.fsm_state == 1 and not d.walking
+    _wait(in_line, 10.0, f"robot 2 back in line (lateral {_lateral_m(boxes) * 1e3:.1f} mm)")
+    end = time.monotonic() + 1.0
+    while time.monotonic() < end:            # and it stays there
+        assert abs(_lateral_m(boxes)) <= 0.005, _lateral_m(boxes)
+        time.sleep(0.05)
+    assert boxes["status"].get()[0].state == "RUNNING"
 
 
 def test_console_process_runs_below_the_loop(stack) -> None:
