@@ -40,6 +40,10 @@ both points shifted by the latest command's ``hand_offset_m`` — the server's c
 displacement (Fig. 15) in the torso frame (upright here: x forward, y left, z up), held until
 the next command replaces it (a command without one is no displacement). It ends with the
 walker: a 'hold' or the end of a safe stop drops the walker, the next starts without an offset.
+
+Its inputs — :class:`WalkerParams`, :class:`ComReference`, :func:`anchor_feet` — are in
+:mod:`robots.com_reference` (and importable from here).
+
 Failures — the IK raising, a non-finite solution, or a solution farther than ``max_err_m`` /
 ``max_rot_err_rad`` from its targets — keep the last finite joints and are counted in
 :attr:`ComWalker.failures` with :attr:`ComWalker.last_error`; the output is never non-finite.
@@ -49,82 +53,27 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from controller.footsteps import Footstep
+from robots.com_reference import (  # noqa: F401 - the walker's inputs, importable from here
+    MAX_ANCHOR_SOLE_DZ_M,
+    MAX_ANCHOR_SOLE_TILT_RAD,
+    SIDES,
+    ComReference,
+    WalkerParams,
+    anchor_feet,
+)
 from robots.ik import FREE_JOINTS, IKParams, IKResult, IKTarget, NaoIK
-from robots.kinematics import Forward, NaoKinematics, default_kinematics, rot_z
-from robots.nao_joints import JOINT_INDEX, JOINT_LIMITS_RAD, N_JOINTS
-from robots.nao_pair import NAO_WALK_COM_HEIGHT_M
-from robots.swing import absolute_footsteps, sole_pose, swing_sole_pose
-from robots.wire.schemas import MAX_HAND_OFFSET_M, ComRef, RobotCommand
+from robots.kinematics import NaoKinematics, default_kinematics, rot_z
+from robots.nao_joints import JOINT_INDEX, N_JOINTS
+from robots.swing import sole_pose, swing_sole_pose
+from robots.wire.schemas import ComRef, RobotCommand
 
-SIDES = ("left", "right")
 LEG_JOINTS = np.arange(JOINT_INDEX["LHipYawPitch"], JOINT_INDEX["RAnkleRoll"] + 1)
 UPPER_JOINTS = np.setdiff1d(np.arange(N_JOINTS), LEG_JOINTS)   # head, arms, hands
-_LO = np.array([lo for lo, _ in JOINT_LIMITS_RAD])
-_HI = np.array([hi for _, hi in JOINT_LIMITS_RAD])
-MAX_ANCHOR_SOLE_DZ_M = 0.01        # a posture to start from has both soles on one floor …
-MAX_ANCHOR_SOLE_TILT_RAD = 0.15    # … and level with each other
-
-
-@dataclass(frozen=True)
-class WalkerParams:
-    """Walker settings (m, s, rad)."""
-    com_height_m: float = NAO_WALK_COM_HEIGHT_M   # CoM above the floor (the pair's z_c)
-    height_ramp_s: float = 1.0           # measured → com_height_m, linearly, from the anchor
-    step_height_m: float = 0.02          # swing apex (the simulator's default)
-    max_extrapolation_s: float = 0.1     # a reference is extrapolated at most this long
-    max_err_m: float = 0.005             # an inexact IK solution within these is used …
-    max_rot_err_rad: float = 0.05        # … beyond them it is a failure
-
-
-@dataclass(frozen=True)
-class ComReference:
-    """One com-mode command, checked, on the walker's clock: CoM (x, y) and its velocity in
-    the odometry frame, footsteps with absolute times (sorted by lift-off), the upper-body
-    joint targets (LoLA order, clamped to the limits; None keeps the posture) and the hand
-    offset (3,) in the torso frame (m, added to both hand targets)."""
-    t_s: float
-    com_pos_m: np.ndarray
-    com_vel_m_s: np.ndarray
-    footsteps: tuple[Footstep, ...]
-    upper_joints_rad: np.ndarray | None = None
-    hand_offset_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
-
-    @classmethod
-    def from_command(cls, cmd: RobotCommand, t_s: float) -> ComReference:
-        """The reference of ``cmd`` received at ``t_s``; ValueError if anything is missing
-        or non-finite (a command built in-process has not been through ``schemas.decode``)."""
-        if cmd.com_ref is None:
-            raise ValueError("com mode needs com_ref")
-        pos = np.asarray(cmd.com_ref.pos_m, dtype=float)
-        vel = np.asarray(cmd.com_ref.vel_m_s, dtype=float)
-        if pos.shape != (2,) or vel.shape != (2,) or not (np.isfinite(pos).all()
-                                                          and np.isfinite(vel).all()):
-            raise ValueError(f"com_ref not two finite (x, y): {cmd.com_ref}")
-        steps = absolute_footsteps(cmd.footsteps, cmd.robot - 1, t_s)
-        for f in steps:
-            if not all(math.isfinite(v) for v in (f.x_m, f.y_m, f.yaw_rad, f.lift_s, f.land_s)) \
-                    or f.land_s <= f.lift_s:
-                raise ValueError(f"bad footstep {f}")
-        upper = None
-        if cmd.joint_pos_rad is not None:
-            upper = np.asarray(cmd.joint_pos_rad, dtype=float)
-            if upper.shape != (N_JOINTS,) or not np.isfinite(upper).all():
-                raise ValueError("joint_pos_rad not 25 finite angles")
-            upper = np.clip(upper, _LO, _HI)
-        hand = np.zeros(3)
-        if cmd.hand_offset_m is not None:
-            hand = np.asarray(cmd.hand_offset_m, dtype=float)
-            if hand.shape != (3,) or not np.isfinite(hand).all() \
-                    or np.abs(hand).max() > MAX_HAND_OFFSET_M:
-                raise ValueError(f"hand_offset_m not 3 finite values within "
-                                 f"±{MAX_HAND_OFFSET_M} m: {cmd.hand_offset_m}")
-        return cls(float(t_s), pos, vel, tuple(sorted(steps, key=lambda f: f.lift_s)), upper,
-                   hand)
 
 
 @dataclass(frozen=True)
@@ -154,36 +103,6 @@ def _fade(t_s: float, t0_s: float, duration_s: float) -> float:
     duration is a step): a lowered foot's height fraction, a released brace's fading dip."""
     s = 1.0 if duration_s <= 0.0 else min(1.0, max(0.0, (t_s - t0_s) / duration_s))
     return 1.0 - s * s * (3.0 - 2.0 * s)
-
-
-def anchor_feet(fk: Forward, com_xy_m: np.ndarray, heading_rad: float
-                ) -> tuple[dict[str, np.ndarray], float]:
-    """The feet (x, y, yaw) in the odometry frame and the CoM height (m) of the posture
-    ``fk`` placed on the floor with its CoM above ``com_xy_m``, its feet heading ``heading_rad``.
-    The floor is the soles' mean plane; ValueError if the soles are not on one level floor."""
-    soles = [fk.pose("l_sole"), fk.pose("r_sole")]
-    z = soles[0][:3, 2] + soles[1][:3, 2]
-    z /= np.linalg.norm(z)
-    x = soles[0][:3, 0] + soles[1][:3, 0]
-    x -= (x @ z) * z
-    x /= np.linalg.norm(x)
-    floor = np.column_stack([x, np.cross(z, x), z])            # floor axes in the torso frame
-    origin = 0.5 * (soles[0][:3, 3] + soles[1][:3, 3])
-    tilt = math.acos(min(1.0, float(soles[0][:3, 2] @ soles[1][:3, 2])))
-    dz = abs(float((soles[0][:3, 3] - soles[1][:3, 3]) @ z))
-    if dz > MAX_ANCHOR_SOLE_DZ_M or tilt > MAX_ANCHOR_SOLE_TILT_RAD:
-        raise ValueError(f"not standing on both feet: soles {dz * 1e3:.1f} mm apart in "
-                         f"height, {tilt:.2f} rad apart in tilt")
-    com = floor.T @ (fk.com_in_torso_m - origin)
-    rot = rot_z(heading_rad)[:2, :2]
-    feet = {}
-    for side, T in zip(SIDES, soles):
-        p, ax = floor.T @ (T[:3, 3] - origin), floor.T @ T[:3, 0]
-        xy = np.asarray(com_xy_m, dtype=float) + rot @ (p[:2] - com[:2])
-        feet[side] = np.array([xy[0], xy[1], heading_rad + math.atan2(ax[1], ax[0])])
-    if not all(np.isfinite(f).all() for f in feet.values()) or not math.isfinite(com[2]):
-        raise ValueError("the measured posture gives no floor frame")
-    return feet, float(com[2])
 
 
 class ComWalker:

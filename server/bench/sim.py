@@ -116,13 +116,28 @@ def _pair_spec(name: str):
     return PairScenario("symmetric") if name == "symmetric" else pair_scenario(name)
 
 
+class _LoopClocks:
+    """The loop's wall clock (``time.perf_counter``) that also notes the thread's CPU time at
+    its first and last reading: the loop's CPU time over the same span as its wall time."""
+
+    def __init__(self) -> None:
+        self.cpu_first_s: float | None = None
+        self.cpu_last_s = 0.0
+
+    def __call__(self) -> float:
+        self.cpu_last_s = time.thread_time()
+        if self.cpu_first_s is None:
+            self.cpu_first_s = self.cpu_last_s
+        return time.perf_counter()
+
+
 def plant_run(name: str, plant: str) -> dict:
     """One ``name`` run through the pair loop over ``plant``: wall and CPU real-time factors
     of the loop (the server's tick included), the plant's own, and the acceptance figures."""
     from server.runs.pair_run import run_pair_scenario
-    c0 = time.thread_time()
-    m = run_pair_scenario(_pair_spec(name), plant).metrics
-    cpu = time.thread_time() - c0
+    clocks = _LoopClocks()
+    m = run_pair_scenario(_pair_spec(name), plant, clock=clocks).metrics
+    cpu = clocks.cpu_last_s - (clocks.cpu_first_s or 0.0)
     row = {k: m.get(k) for k in FIGURES if k in m}
     row.update(realtime_factor=m["realtime_factor"], cpu_realtime_factor=m["duration_s"] / cpu,
                plant_realtime_factor=m.get("plant_realtime_factor"), duration_s=m["duration_s"])
