@@ -9,12 +9,16 @@ import threading
 import time
 
 import pytest
-from procs import ROOT, TANDEM, running_pair, wait_for
+from procs import ROOT, TANDEM, WireNode, running_pair, wait_for
+from test_estop import Rig, walking
 from test_server_e2e import goal, start
 
+from controller import planner as lp
 from controller.world import Obstacle, World, world_to_json
 from robots.wire import schemas, topics
+from server.live.loop import ServerLoop
 from server.live.world_link import world_message
+from server.pair.controller import Setup
 
 ROOM = World(((-1.0, -1.5), (3.0, 1.5)))
 # beside the straight way to the goal: robot 2's body would pass 5 cm from it, under the
@@ -22,6 +26,7 @@ ROOM = World(((-1.0, -1.5), (3.0, 1.5)))
 POST = Obstacle("post", ((1.1, 0.19), (1.2, 0.19), (1.2, 0.4), (1.1, 0.4)))
 GOAL = (1.2, 0.0, 0.0)
 STEP_S = 0.6                   # one step period (GaitParams)
+ESTOP_PAIR = "estop"          # test_estop's rig reads its keys
 
 
 class PathWatch:
@@ -109,3 +114,49 @@ def test_the_live_loop_replans_around_a_new_obstacle(tmp_path):
         assert "obstacle contact" not in pair.log("sim")
         assert watch.diags[-1].goal_pose == pytest.approx(GOAL)
         assert w.last_status().state == "RUNNING"
+
+
+class WorldRig(Rig):
+    """test_estop's rig, its server loop planning through ROOM."""
+
+    def __init__(self) -> None:
+        self.node = WireNode(ESTOP_PAIR)
+        self.loop = ServerLoop(self.node, Setup(), world=ROOM)
+        self.loop.links.on_liveliness("sim", True)
+        self.k = self.seq = 0
+
+    def pose_goal(self, pose) -> None:
+        self.loop.inbox.on_goal(schemas.Goal(pose=pose, **self._next()))
+
+
+def test_an_estop_drops_the_path_and_a_goal_sent_while_latched_is_not_planned():
+    """Issue 24's e-stop semantics with a world: the path being followed is dropped, a pose
+    goal sent while latched is refused (never planned), the release does not take it up."""
+    rig = WorldRig()
+    try:
+        rig.tick(30)
+        rig.pose_goal(GOAL)
+        assert wait_for(lambda: rig.tick() or rig.loop.world.follower.state == "following",
+                        20.0), rig.loop.world.follower.state
+        rig.tick(60)
+        assert walking(rig.com_since(0))
+        rig.estop(True)
+        rig.tick()
+        assert rig.loop.world.follower.state == "idle"
+        rig.pose_goal(GOAL)
+        rig.tick(12, pause_s=0.01)
+        assert rig.last_diag().last_command.startswith("refused goal"), rig.last_diag()
+        assert rig.loop.world.follower.state == "idle" and rig.loop.world.follower.goal is None
+        rig.estop(False)
+        mark = rig.mark()
+        rig.tick(240)
+        assert rig.loop.state == "RUNNING", rig.loop.message
+        # nothing walks it off again: the controller's command is a stop and no path is
+        # followed (whether the pair stands is test_estop's, over the same rig)
+        assert isinstance(rig.loop.ctrl.command, lp.StopCommand), rig.loop.ctrl.command
+        assert rig.loop.world.follower.state == "idle" and rig.mark() > mark
+        paths = [m for k, m in rig.node.sent if k == topics.path_key(ESTOP_PAIR)]
+        assert paths[-1].state == "idle" and not paths[-1].poses
+    finally:
+        rig.loop.world.close()
+        rig.loop.outbox.close()
