@@ -14,11 +14,14 @@ import time
 import urllib.request
 from pathlib import Path
 
+import numpy as np
 import pytest
 from console_harness import free_port
 from test_console import CHROMIUM_ARGS, field, text_field
 
+from robots.kinematics import hand_transforms
 from robots.wire import mailboxes, topics
+from server.console.scene import torso_pose
 from server.net import transport
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -254,6 +257,86 @@ def test_slip_across_from_the_console_is_corrected(page, stack) -> None:
         assert abs(_lateral_m(boxes)) <= 0.005, _lateral_m(boxes)
         time.sleep(0.05)
     assert boxes["status"].get()[0].state == "RUNNING"
+
+
+def _rendered_hands(boxes) -> list[np.ndarray]:
+    """Each robot's hands' midpoint in the world as the console draws it (its torso pose and
+    FK of its reported joints, server.console.scene.RobotLayer.pose), m."""
+    out = []
+    for r in (1, 2):
+        st = boxes[f"state{r}"].get()[0]
+        xyz, rpy = torso_pose(st, r, 0.0)
+        left, right = hand_transforms(np.asarray(st.joint_pos_rad, dtype=float))
+        mid = 0.5 * (left[:3, 3] + right[:3, 3])
+        c, s = math.cos(rpy[2]), math.sin(rpy[2])
+        out.append(np.asarray(xyz) + (c * mid[0] - s * mid[1], s * mid[0] + c * mid[1], mid[2]))
+    return out
+
+
+def _hands_at_the_table_ends(shot: bytes) -> tuple[int, int]:
+    """(table pixels, robot pixels touching its ends) in a screenshot: the table's brown and the
+    robots' meshes (robot 1 blue, robot 2 pink; server.console.scene's colours, shaded), the
+    robot pixels counted within 6 px of the table's outer sixths, one robot at each end (the
+    fewer of the two ends' counts)."""
+    from io import BytesIO
+
+    from matplotlib.image import imread
+    rgb = (imread(BytesIO(shot), format="png")[..., :3] * 255).astype(int)
+    r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
+    table = (g - b > 25) & (r - g > 15) & (r - g < 75) & (r > 60)
+    blue = (b - r > 40) & (g - r > 15) & (r > 60)
+    pink = (r - g > 70) & (abs(g - b) < 35) & (r > 150)
+    ys, xs = np.nonzero(table)
+    if len(xs) == 0:
+        return 0, 0
+    lo, hi = np.percentile(xs, 1), np.percentile(xs, 99)
+
+    def near(end: np.ndarray) -> np.ndarray:
+        grown = np.zeros_like(table)
+        for dy in range(-6, 7, 2):
+            for dx in range(-6, 7, 2):
+                grown[np.clip(ys[end] + dy, 0, table.shape[0] - 1),
+                      np.clip(xs[end] + dx, 0, table.shape[1] - 1)] = True
+        return grown
+    left, right = near(xs < lo + (hi - lo) / 6), near(xs > hi - (hi - lo) / 6)
+    count = lambda m, c: int((m & c).sum())           # noqa: E731
+    return int(table.sum()), max(min(count(left, blue), count(right, pink)),
+                                 min(count(left, pink), count(right, blue)))
+
+
+def test_reset_after_walking_keeps_the_hands_on_the_table(page, stack) -> None:
+    """Walk, then *Reset simulation* from the console: the robots' hands, as the console draws
+    them, are where they were at the start (holding the table's ends: the same distance apart,
+    the same height), and a screenshot of the scene shows the table with one robot's mesh at
+    each of its ends (issue 24 items 2, 8)."""
+    _, boxes = stack
+    _ensure_running(page, boxes)
+    page.get_by_role("button", name="Reset simulation").click()     # the start, as a reference
+    _ensure_running(page, boxes)
+    _wait(lambda: not boxes["diag"].get()[0].walking, 10.0, "standing")
+    time.sleep(2.0)
+    h0 = _rendered_hands(boxes)
+    page.get_by_role("button", name="Forward").click()
+    _wait(lambda: boxes["diag"].get()[0].walking, 10.0, "walking")
+    time.sleep(4.0)
+    page.get_by_role("button", name="Reset simulation").click()
+    time.sleep(1.0)
+    _ensure_running(page, boxes)
+    _wait(lambda: not boxes["diag"].get()[0].walking, 10.0, "standing after the reset")
+    time.sleep(2.0)
+    h = _rendered_hands(boxes)
+    span0, span = np.linalg.norm(h0[1] - h0[0]), np.linalg.norm(h[1] - h[0])
+    assert abs(span - span0) <= 0.01, (span0, span)            # still holding its ends
+    assert all(abs(a[2] - b[2]) <= 0.01 for a, b in zip(h, h0)), (h0, h)
+    page.set_viewport_size({"width": 1800, "height": 1000})   # the pair clear of the panels
+    try:
+        page.get_by_role("button", name="Recentre view").click()
+        page.wait_for_timeout(2000)
+        shot = page.screenshot(clip={"x": 600, "y": 250, "width": 600, "height": 500})
+    finally:
+        page.set_viewport_size({"width": 1100, "height": 700})
+    n_table, n_touching = _hands_at_the_table_ends(shot)
+    assert n_table > 200 and n_touching > 20, (n_table, n_touching)
 
 
 def test_console_process_runs_below_the_loop(stack) -> None:

@@ -24,7 +24,7 @@ from server.console.urdf_pose import FastUrdfPose
 
 COLORS = {1: (60, 120, 230), 2: (220, 70, 60)}                  # robot 1 blue, robot 2 red
 MESH_RGB = {1: (0.45, 0.6, 0.95), 2: (0.95, 0.5, 0.45)}
-TABLE_SIZE_M = (0.20, 0.60, 0.02)            # along the pair axis x, across y, thickness
+TABLE_SIZE_M = (0.60, 0.20, 0.02)            # along the pair axis x, across y, thickness
 LOAD_SIZE_M = 0.08
 FOOT_SIZE_M = (0.16, 0.088)
 DEFAULT_TORSO_Z_M = 0.33
