@@ -139,12 +139,12 @@ class LockstepPlant:
         out = [b.make_state(f) for b, f in zip(self.bridges, self._frames)]
         return out[0], out[1]
 
-    def slip(self, robot: int, dx_m: float) -> None:
-        """Robot ``robot`` (1 or 2) slips by ``dx_m`` along x (§8.1.2)."""
+    def slip(self, robot: int, dx_m: float, dy_m: float = 0.0) -> None:
+        """Robot ``robot`` (1 or 2) slips by (``dx_m``, ``dy_m``) in the world (§8.1.2)."""
         if robot not in (1, 2):
             raise ValueError(f"robot must be 1 or 2; got {robot!r}")
         with self.clock.lock:
-            self.pair.slip(robot - 1, dx_m)
+            self.pair.slip(robot - 1, dx_m, dy_m)
             self.clock.snapshot = self.pair.state()
 
     def truth(self) -> dict:
