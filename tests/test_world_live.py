@@ -21,9 +21,9 @@ from server.live.world_link import world_message
 from server.pair.controller import Setup
 
 ROOM = World(((-1.0, -1.5), (3.0, 1.5)))
-# beside the straight way to the goal: robot 2's body would pass 5 cm from it, under the
+# beside the straight way to the goal: robot 2's body would pass 8 cm from it, under the
 # planned clearance, while the goal itself keeps it
-POST = Obstacle("post", ((1.1, 0.19), (1.2, 0.19), (1.2, 0.4), (1.1, 0.4)))
+POST = Obstacle("post", ((1.1, 0.22), (1.2, 0.22), (1.2, 0.45), (1.1, 0.45)))
 GOAL = (1.2, 0.0, 0.0)
 STEP_S = 0.6                   # one step period (GaitParams)
 ESTOP_PAIR = "estop"          # test_estop's rig reads its keys

@@ -42,9 +42,9 @@ STATES = ("idle", "planning", "following", "blocked", "no_path", "reached")
 PLAN_BUDGET_S = 0.5          # the global planner's anytime budget per request (s)
 DRIFT_GAIN = 0.5             # how much of a fresh drift measurement is taken in per step
 REAIM_M, REAIM_RAD = 0.005, 0.005   # a waypoint is re-aimed when its aim moved more than this
-# the clearance planned for: the target 0.03 m plus the walking pair's sideways sway about its
-# planned poses (docs/global-planner.md, "Followed live")
-FOLLOW_CLEARANCE_M = 0.06
+# the clearance planned for: the target 0.03 m plus the walking pair's sway about its planned
+# poses, 5-7 cm (docs/global-planner.md, "Followed live")
+FOLLOW_CLEARANCE_M = 0.09
 
 
 def follow_params(setup) -> GlobalPlannerParams:
