@@ -81,6 +81,9 @@ def test_the_room_is_drawn_and_a_goal_previews_its_path(page, console, pair) -> 
     assert plan.found and plan.path[-1] == pytest.approx(GOAL)
     assert max(abs(p[1]) for p in plan.path) > 0.3             # around the bench, not through
     assert console.world_view.preview_line.visible
+    assert not console.scene.preview.visible       # the straight footsteps are not the walk
+    page.get_by_text(re.compile(r"planned around the room's obstacles")).first.wait_for(
+        timeout=5000)
     assert len(pair.messages("goal")) == goals_before
 
 

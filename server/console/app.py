@@ -201,11 +201,13 @@ class Console:
         what the walk takes (nothing composed: the gizmo goes back to the pair)."""
         if self.scene is None:
             return
-        self.scene.show_preview(None if preview is None else preview.landings)
-        self.world_view.propose(pose, pair_pose(self.feed.snapshot()))   # its global path
+        through_world = self.world_view.world is not None   # its global path, not footsteps
+        self.scene.show_preview(None if preview is None or through_world else preview.landings)
+        self.world_view.propose(pose, pair_pose(self.feed.snapshot()))
         if pose is not None:
             self.scene.place_gizmo(pose)
-        text = "_no goal composed_" if pose is None else describe(preview, pose)
+        text = "_no goal composed_" if pose is None else \
+            self.world_view.goal_text(pose) if through_world else describe(preview, pose)
         with self._panels_lock:
             panels = list(self.panels.values())
         for panel in panels:

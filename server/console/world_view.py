@@ -191,6 +191,13 @@ class WorldView:
             self._show()
         self._wake.set()
 
+    @staticmethod
+    def goal_text(goal: Pose) -> str:
+        """The goal panel's line for a goal planned through the world."""
+        return (f"goal ({goal[0]:+.2f} m, {goal[1]:+.2f} m, {math.degrees(goal[2]):+.0f}°): "
+                "planned around the room's obstacles, its path previewed in green (*World*) "
+                "— press *Start walking to goal*")
+
     def wait_preview(self, timeout_s: float = 10.0) -> Any:
         """The preview once planned (tests and scripts)."""
         end = time.monotonic() + timeout_s
