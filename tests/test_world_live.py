@@ -3,6 +3,7 @@ processes over real Zenoh on 127.0.0.1; a bad world file stops the server before
 
 from __future__ import annotations
 
+import contextlib
 import json
 import subprocess
 import threading
@@ -129,15 +130,25 @@ class WorldRig(Rig):
         self.loop.inbox.on_goal(schemas.Goal(pose=pose, **self._next()))
 
 
-def test_an_estop_drops_the_path_and_a_goal_sent_while_latched_is_not_planned():
-    """Issue 24's e-stop semantics with a world: the path being followed is dropped, a pose
-    goal sent while latched is refused (never planned), the release does not take it up."""
+@contextlib.contextmanager
+def following():
+    """A WorldRig running, following the path to GOAL."""
     rig = WorldRig()
     try:
         rig.tick(30)
         rig.pose_goal(GOAL)
         assert wait_for(lambda: rig.tick() or rig.loop.world.follower.state == "following",
                         20.0), rig.loop.world.follower.state
+        yield rig
+    finally:
+        rig.loop.world.close()
+        rig.loop.outbox.close()
+
+
+def test_an_estop_drops_the_path_and_a_goal_sent_while_latched_is_not_planned():
+    """Issue 24's e-stop semantics with a world: the path being followed is dropped, a pose
+    goal sent while latched is refused (never planned), the release does not take it up."""
+    with following() as rig:
         rig.tick(60)
         assert walking(rig.com_since(0))
         rig.estop(True)
@@ -157,6 +168,32 @@ def test_an_estop_drops_the_path_and_a_goal_sent_while_latched_is_not_planned():
         assert rig.loop.world.follower.state == "idle" and rig.mark() > mark
         paths = [m for k, m in rig.node.sent if k == topics.path_key(ESTOP_PAIR)]
         assert paths[-1].state == "idle" and not paths[-1].poses
-    finally:
-        rig.loop.world.close()
-        rig.loop.outbox.close()
+
+
+def status_warning(rig: WorldRig) -> str:
+    """The warning of the last ServerStatus the loop published."""
+    return [m for k, m in rig.node.sent if k == topics.status_key(ESTOP_PAIR)][-1].warning
+
+
+def test_an_obstacle_put_on_the_goal_stops_the_pair_with_the_reason():
+    """A world edit that leaves no path (a box on the goal): the pair is stopped, and the
+    server's warning and its path message say why; a bad edit changes nothing."""
+    with following() as rig:
+        bad = world_message(ROOM, 1, "peer", 0, schemas.WorldEdit)
+        bad.obstacles.append(schemas.ObstacleShape(name="x", polygon=[(0, 0), (1, 1), (1, 0),
+                                                                         (0, 1)]))
+        rig.loop.inbox.on_world(bad)
+        rig.tick()
+        assert "obstacles[0].polygon" in status_warning(rig)
+        assert rig.loop.world.follower.revision == 1                 # nothing changed
+        box = Obstacle("box", ((1.1, -0.1), (1.3, -0.1), (1.3, 0.1), (1.1, 0.1)))
+        rig.loop.inbox.on_world(world_message(ROOM.with_obstacle(box), 2, "peer", 0,
+                                              schemas.WorldEdit))
+        assert wait_for(lambda: rig.tick() or rig.loop.world.follower.state == "no_path",
+                        20.0), rig.loop.world.follower.state
+        rig.tick(3)
+        assert isinstance(rig.loop.ctrl.command, lp.StopCommand)
+        warning = status_warning(rig)
+        assert "no path" in warning and "goal in collision (box)" in warning, warning
+        paths = [m for k, m in rig.node.sent if k == topics.path_key(ESTOP_PAIR)]
+        assert paths[-1].state == "no_path" and "box" in paths[-1].reason
