@@ -22,13 +22,20 @@ def in_pair_frame(dx_m: float, dy_m: float, axis_xy: Vec2) -> Vec2:
     return dx_m * ux + dy_m * uy, -dx_m * uy + dy_m * ux
 
 
-def torso_yaw_error(states: States) -> float:
-    """Robot 1's torso yaw less the pair's heading (rad), the pair's heading being the mean of
-    both torsos' (robot 2's less π, from ``torso_rpy_rad``); 0 if either is not reported."""
+def pair_heading_rad(states: States) -> float | None:
+    """Where the pair faces (rad): the mean of both torsos' headings (robot 2's less π, from
+    ``torso_rpy_rad``); None if either is not reported."""
     rpy = [None if st is None else st.torso_rpy_rad for st in states]
     if any(r is None for r in rpy):
-        return 0.0
-    return 0.5 * math.remainder(rpy[0][2] - rpy[1][2] + math.pi, math.tau)
+        return None
+    return rpy[0][2] + 0.5 * math.remainder(rpy[1][2] - math.pi - rpy[0][2], math.tau)
+
+
+def torso_yaw_error(states: States) -> float:
+    """Robot 1's torso yaw less the pair's heading (:func:`pair_heading_rad`), rad; 0 if not
+    reported."""
+    heading = pair_heading_rad(states)
+    return 0.0 if heading is None else states[0].torso_rpy_rad[2] - heading
 
 
 def measured_rel_pose(states: States, rel_source: str, estimator: Callable[[], RelativePoseEstimator],

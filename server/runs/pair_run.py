@@ -34,6 +34,7 @@ import numpy as np
 from controller import planner as lp
 from controller.sync_fsm import SyncState
 from robots.nao_pair import nao_pair
+from server.pair import rel_pose
 from server.pair.controller import PairController, Setup, make_command
 from server.runs.plants import OFFLINE_VALIDITY_S, Plant, make_plant
 
@@ -251,12 +252,11 @@ def drive_pair(p: Plant, ctrl: PairController, k_total: int, schedule: Schedule,
 
 
 def _pair_heading(states, ctrl: PairController) -> tuple[float, float]:
-    """Where the pair faces (unit vector): the mean of its robots' torso headings (robot 2's
-    less π), else the planned heading."""
-    rpy = [st.torso_rpy_rad for st in states]
-    if any(r is None for r in rpy):
+    """Where the pair faces (unit vector, ``rel_pose.pair_heading_rad``), else the planned
+    heading."""
+    yaw = rel_pose.pair_heading_rad(states)
+    if yaw is None:
         return float(ctrl.axis[0]), float(ctrl.axis[1])
-    yaw = rpy[0][2] + 0.5 * math.remainder(rpy[1][2] - math.pi - rpy[0][2], math.tau)
     return math.cos(yaw), math.sin(yaw)
 
 
