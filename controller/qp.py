@@ -21,8 +21,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import osqp
-import scipy.sparse as sp
 
 from controller.model import NU, NX, AxisModel
 from controller.params import MpcParams
@@ -90,6 +88,9 @@ class AxisQp(BoundedAxisQp):
 
     def __init__(self, model: AxisModel, params: MpcParams, terminal: np.ndarray,
                  constrain_rel_disp: bool):
+        # imported here, not at the top: DAQP (the default solver) needs neither
+        import osqp
+        import scipy.sparse as sp
         super().__init__(model, params, constrain_rel_disp)
         n = self.n
         t = model.a[0, 1]

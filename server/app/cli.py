@@ -8,6 +8,7 @@ Modules are imported lazily by name so one command's heavy imports never slow an
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import os
 import sys
@@ -66,5 +67,15 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
 
+def entry() -> None:
+    """The ``tandem`` executable: :func:`main`, then exit without the interpreter's last
+    garbage collections over every object the command made (``gc.freeze``: a fifth to a third
+    of a short command's start-up and exit; docs/performance.md)."""
+    code = main()
+    sys.stdout.flush()
+    gc.freeze()
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()
