@@ -38,7 +38,6 @@ from server.live.world_link import WorldLink
 from server.net import transport
 from server.pair import tuning
 from server.pair.controller import PairController, Setup, make_command
-from server.pair.goal_closing import measured_object_pose
 
 log = logging.getLogger("tandem.server")
 
@@ -326,12 +325,7 @@ class ServerLoop:
             self._halt(ServerState.HALTED, problems[0])
         out = None
         if self.state is ServerState.RUNNING:
-            follower = self.world.follower
-            path_cmd = follower.command(self.ctrl.plan, t_s, lambda: measured_object_pose(
-                states, self.ctrl.estimator()))
-            if path_cmd is not None:
-                self.ctrl.set_command(path_cmd, follower.close_on)
-            for text in self.world.follower.take_events():
+            for text in self.world.follower.steer(self.ctrl, states, t_s):   # its waypoint
                 self._notify(text, warning=True)
             out = self.ctrl.tick(t_s, self.rate.period_s, states)
             if not out.ok:

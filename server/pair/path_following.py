@@ -1,8 +1,9 @@
 """A global path followed live (Fig. 3: "the local planner provides a high-level command to the
 humanoid robots to follow the desired global plan"): a pose goal in a world is planned by the
 global planner (:func:`controller.global_planner.plan_path`) off the tick, in a planning
-process of its own (the newest request wins), then walked waypoint by waypoint through the local planner, one
-:class:`~controller.planner.GoalCommand` per waypoint.
+process of its own (:mod:`server.pair.path_planning`; the newest request wins), then walked
+waypoint by waypoint through the local planner, one :class:`~controller.planner.GoalCommand`
+per waypoint, aimed in the plan's frame from the measured pose (:attr:`PathFollower.drift`).
 
 The waypoint walked to changes once the pair is committed to stand on it (the configuration
 after its last begun step is the waypoint): each segment is then walked from its waypoint, the
@@ -22,12 +23,6 @@ from __future__ import annotations
 
 import logging
 import math
-import multiprocessing
-import os
-import threading
-import time
-from concurrent.futures import Future, ProcessPoolExecutor
-from dataclasses import dataclass
 from typing import Any, Callable
 
 from controller import planner as lp
@@ -35,6 +30,8 @@ from controller.footprint import FootprintParams
 from controller.global_planner import GlobalPlannerParams, plan_path
 from controller.obstacles import EMPTY_MAP, ObstacleMap, Pose, compose_pose, relative_pose
 from controller.world import World
+from server.pair.goal_closing import measured_object_pose
+from server.pair.path_planning import PlanRequest, Worker
 
 log = logging.getLogger("tandem.server")
 
@@ -54,18 +51,6 @@ def follow_params(setup) -> GlobalPlannerParams:
     pp = setup.planner_params()
     fp = FootprintParams(setup.pair.distance_m, pp.object_along_m, pp.object_across_m)
     return GlobalPlannerParams(planner=pp, clearance_m=FOLLOW_CLEARANCE_M, footprint=fp)
-
-
-@dataclass(frozen=True)
-class PlanRequest:
-    """One planning job: from ``start`` to ``goal`` (object centre, m, m, rad) in ``world``."""
-
-    seq: int
-    world: World
-    start: Pose
-    goal: Pose
-    why: str
-    revision: int = 0              # which of the follower's worlds it is planned in
 
 
 def committed_pose(plan: lp.LocalPlan, t_s: float) -> Pose:
@@ -101,112 +86,6 @@ def _nearest(poses: list[Pose], at: Pose) -> int:
     return min(range(len(poses)), key=lambda i: cost(poses[i]))
 
 
-def _plan_job(plan: Callable[..., Any], job: PlanRequest, params: GlobalPlannerParams,
-              budget_s: float) -> Any:
-    """One planning job in the planning process; an exception comes back as the result."""
-    try:
-        return plan(job.world, job.start, job.goal, params, time_budget_s=budget_s)
-    except Exception as exc:   # noqa: BLE001 - a failed plan is a "no path", never a dead worker
-        return exc
-
-
-PLANNER_NICE = 10            # the planning process's priority (the server's loop runs at −10)
-
-
-def _lower_priority(pid: int = 0) -> None:
-    """The planning process (``pid``; 0: this one) yields the CPU to the 60 Hz loop (it
-    inherits the server's raised priority otherwise)."""
-    try:
-        os.setpriority(os.PRIO_PROCESS, pid, PLANNER_NICE)
-    except OSError:            # not permitted here: plan at the inherited priority
-        pass
-
-
-def _ready() -> bool:
-    """The planning process's warm-up job (its imports done before the first goal)."""
-    return True
-
-
-class _Worker:
-    """The planning process (one; the newest request waits for the running one and replaces
-    any other waiting): the search runs in its own interpreter, so it never holds the
-    tick's; results are picked up by the tick (:meth:`take`)."""
-
-    def __init__(self, plan: Callable[..., Any], budget_s: float,
-                 params: GlobalPlannerParams) -> None:
-        self.plan, self.budget_s, self.params = plan, budget_s, params
-        self._cond = threading.Condition()
-        self._pool: ProcessPoolExecutor | None = None
-        self._running: PlanRequest | None = None
-        self._queued: PlanRequest | None = None
-        self._result: tuple[PlanRequest, Any] | None = None
-        self._closed = False
-
-    def start(self) -> None:
-        """Start the planning process now (its start-up is a second or two of imports)."""
-        with self._cond:
-            if self._pool is None and not self._closed:
-                before = {p.pid for p in multiprocessing.active_children()}
-                self._pool = ProcessPoolExecutor(
-                    max_workers=1, mp_context=multiprocessing.get_context("spawn"),
-                    initializer=_lower_priority)
-                self._pool.submit(_ready)           # the process starts here …
-                for child in multiprocessing.active_children():
-                    if child.pid not in before:     # … and imports at nice 10 from the start
-                        _lower_priority(child.pid)
-
-    def submit(self, job: PlanRequest) -> None:
-        self.start()
-        with self._cond:
-            if self._running is None:
-                self._launch(job)
-            else:
-                self._queued = job
-
-    def _launch(self, job: PlanRequest) -> None:      # with the lock held
-        self._running = job
-        fut = self._pool.submit(_plan_job, self.plan, job, self.params, self.budget_s)
-        fut.add_done_callback(lambda f, job=job: self._done(job, f))
-
-    def _done(self, job: PlanRequest, fut: Future) -> None:
-        try:
-            result = fut.result()
-        except Exception as exc:   # noqa: BLE001 - the process died: report, as no path
-            log.exception("global planning failed")
-            result = exc
-        with self._cond:
-            self._result, self._running = (job, result), None
-            if self._queued is not None and not self._closed:
-                job, self._queued = self._queued, None
-                self._launch(job)
-            self._cond.notify_all()
-
-    def take(self) -> tuple[PlanRequest, Any] | None:
-        with self._cond:
-            out, self._result = self._result, None
-            return out
-
-    def peek(self) -> tuple[PlanRequest, Any] | None:
-        with self._cond:
-            return self._result
-
-    def wait_idle(self, timeout_s: float) -> bool:
-        """Wait until no job is queued or running (the in-process runs, not the live tick)."""
-        end = time.monotonic() + timeout_s
-        with self._cond:
-            while (self._running is not None or self._queued is not None) \
-                    and time.monotonic() < end:
-                self._cond.wait(timeout=max(0.0, end - time.monotonic()))
-            return self._running is None and self._queued is None
-
-    def close(self) -> None:
-        with self._cond:
-            self._closed = True
-            pool, self._pool = self._pool, None
-        if pool is not None:
-            pool.shutdown(wait=False, cancel_futures=True)
-
-
 class PathFollower:
     """The global path of the current pose goal in the current world, and its waypoint.
 
@@ -223,7 +102,7 @@ class PathFollower:
                  plan: Callable[..., Any] = plan_path) -> None:
         self.planner_params = planner_params
         self.params = params or GlobalPlannerParams(planner=planner_params)
-        self._worker = _Worker(plan, budget_s, self.params)
+        self._worker = Worker(plan, budget_s, self.params)
         self._seq = 0
         self.world: World | None = None
         self.obstacles: ObstacleMap = EMPTY_MAP
@@ -324,6 +203,24 @@ class PathFollower:
             self.state = "reached"
             return None
         return self._aim(committed_pose(plan, t_s))
+
+    def steer(self, ctrl, states, t_s: float) -> list[str]:
+        """One tick of following, as the live loop and the in-process runs do it: this tick's
+        command (:meth:`command`) set on ``ctrl`` when it changes, the last waypoint closed on
+        the measured pose (:attr:`close_on`).
+
+        Args:
+            ctrl: the pair's :class:`~server.pair.controller.PairController`.
+            states: both robots' latest states (the object's measured pose, once per step).
+            t_s: now (s, the controller's clock).
+        Returns:
+            What the operator should be told since the last tick (blocked, no path).
+        """
+        cmd = self.command(ctrl.plan, t_s,
+                           lambda: measured_object_pose(states, ctrl.estimator()))
+        if cmd is not None:
+            ctrl.set_command(cmd, self.close_on)
+        return self.take_events()
 
     def _stop(self) -> lp.StopCommand:
         self._current = lp.StopCommand()          # type: ignore[assignment]

@@ -26,7 +26,6 @@ from controller.world import World
 from server.app.world_file import DEMO_ROOM, load_world
 from server.live.world_link import placed
 from server.pair.controller import PairController, Setup
-from server.pair.goal_closing import measured_object_pose
 from server.pair.path_following import PathFollower, follow_params
 from server.runs.pair_run import drive_pair, scenario_setup
 from server.runs.plants import Plant, make_plant
@@ -122,10 +121,7 @@ def run_door(plant: str = "sim", world_path: str | Path = DEMO_ROOM,
         if t_s < STAND_S:
             return None
         follower.wait_idle()        # in-process: a replan is there at once (live: ~0.1 s)
-        cmd = follower.command(c.plan, t_s,
-                               lambda: measured_object_pose(p.states(), c.estimator()))
-        if cmd is not None:
-            c.set_command(cmd, follower.close_on)     # as the live loop does
+        follower.steer(c, p.states(), t_s)            # as the live loop does
         return None
 
     def observe(pl: Plant, truth: dict) -> bool:
