@@ -27,7 +27,7 @@ from server.pair.tuning import TUNABLES, Tunable
 
 LOG_SLIDERS = ("q_e", "r")                     # shown as log10 sliders
 KEQ_LABEL = "K_eq [N/m] (sets K1 = K2 = 2 K_eq)"
-CONFIRM_S = 3.0          # a sent value the server's fresh Diag does not show by then: refused
+CONFIRM_S = 1.5          # a sent value the server's fresh Diag does not show by then: refused
 FRESH_DIAG_S = 0.5       # only a Diag younger than this says what the server runs now
 # a viewer's number boxes look and act disabled (viser disables a slider's track only)
 VIEWER_CSS = ("<style>.mantine-Slider-root[data-disabled] ~ .mantine-NumberInput-root input"

@@ -65,7 +65,7 @@ from robots.nao_joints import L_SHOULDER_PITCH, R_SHOULDER_PITCH
 from robots.nao_pair import nao_pair
 from robots.sim_estimation import RelativePoseEstimator
 from robots.wire import schemas
-from server.pair import rebuild, rel_pose
+from server.pair import rel_pose
 from server.pair.goal_closing import GoalCloser
 from server.pair.outputs import COMMAND_STIFFNESS, RobotOutput, TickOutput, make_command, wire_footsteps
 from server.pair.references import ReferenceCache
@@ -154,9 +154,8 @@ class PairController:
 
     @staticmethod
     def build(pair: PairParams, mpc: MpcParams) -> tuple[CentralizedController, StabilityReport]:
-        """The expensive part of a parameter change (run it off the tick path): in a worker
-        process (:mod:`server.pair.rebuild`)."""
-        return rebuild.build(pair, mpc)
+        """The expensive part of a parameter change (run it off the tick path)."""
+        return CentralizedController(pair, mpc), stability_report(pair, mpc)
 
     def swap(self, setup: Setup, built: tuple[CentralizedController, StabilityReport]) -> None:
         """Install a rebuilt controller at a tick boundary; the integrated state carries over."""
