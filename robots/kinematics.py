@@ -1,6 +1,6 @@
 """Forward kinematics, CoM and Jacobians of the NAO (torso frame is the base).
 
-The kinematic tree is read from the URDF once (``NaoKinematics.__init__``); FK then runs as the
+The kinematic tree is built once from the model's URDF arrays (``NaoKinematics.__init__``); FK then runs as the
 compiled kernel ``robots.fk_kernels.forward`` (a few microseconds), Jacobians in numpy. Joint vectors are 25 angles (rad) in
 LoLA order; positions in m; poses as 4x4 homogeneous matrices. ``T_world_torso`` maps torso
 coordinates to world coordinates.
@@ -89,13 +89,15 @@ class NaoKinematics:
 
     def __init__(self, model: NaoModel | None = None) -> None:
         self.model = model or default_model()
-        robot = self.model.urdf.robot
-        joints_by_child = {j.child: j for j in robot.joints}
-        root = robot.links[0].name if robot.links[0].name == "torso" else "torso"
-        order = [root]
+        urdf = self.model.arrays
+        joint_names, parents, childs = (urdf.joint_name.tolist(), urdf.joint_parent.tolist(),
+                                        urdf.joint_child.tolist())
+        joint_of_child = {child: j for j, child in enumerate(childs)}
+        row_of_link = {name: k for k, name in enumerate(urdf.link_name.tolist())}
+        order = ["torso"]
         children: dict[str, list[str]] = {}
-        for j in robot.joints:
-            children.setdefault(j.parent, []).append(j.child)
+        for parent, child in zip(parents, childs):
+            children.setdefault(parent, []).append(child)
         for name in order:  # breadth-first: parents before children
             order.extend(children.get(name, []))
         n = len(order)
@@ -107,25 +109,24 @@ class NaoKinematics:
         self.origin_p = np.zeros((n, 3))
         self.axis = np.zeros((n, 3))
         self.q_index = np.full(n, -1, dtype=int)
-        links = {link.name: link for link in robot.links}
         self.mass = np.zeros(n)
         self.com_local = np.zeros((n, 3))
         for i, name in enumerate(order):
-            inertial = links[name].inertial
-            if inertial is not None:
-                self.mass[i] = inertial.mass
-                origin = inertial.origin if inertial.origin is not None else np.eye(4)
-                self.com_local[i] = origin[:3, 3]
+            k = row_of_link[name]
+            if urdf.link_has_inertial[k]:
+                self.mass[i] = urdf.link_mass_kg[k]
+                self.com_local[i] = urdf.link_com_m[k]
             if i == 0:
                 continue
-            j = joints_by_child[name]
-            self.parent[i] = self.link_index[j.parent]
+            j = joint_of_child[name]
+            self.parent[i] = self.link_index[parents[j]]
             self.depth[i] = self.depth[self.parent[i]] + 1
-            origin = j.origin if j.origin is not None else np.eye(4)
+            origin = urdf.joint_origin[j]
             self.origin_R[i], self.origin_p[i] = origin[:3, :3], origin[:3, 3]
-            if j.type in ("revolute", "continuous"):
-                self.axis[i] = np.asarray(j.axis, dtype=float) / np.linalg.norm(j.axis)
-                qname = "LHipYawPitch" if j.name == COUPLED_JOINT else j.name
+            if urdf.joint_type[j] in ("revolute", "continuous"):
+                axis = urdf.joint_axis[j]
+                self.axis[i] = axis / np.linalg.norm(axis)
+                qname = "LHipYawPitch" if joint_names[j] == COUPLED_JOINT else joint_names[j]
                 self.q_index[i] = JOINT_INDEX[qname]
         self.total_mass = float(self.mass.sum())
         self._K = np.array([_skew(a) for a in self.axis])

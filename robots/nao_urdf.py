@@ -12,11 +12,14 @@ from __future__ import annotations
 import argparse
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import trimesh
 
 from robots.nao_joints import JOINT_BY_NAME, MIMICKED_JOINT
+
+if TYPE_CHECKING:  # trimesh (0.3-1 s to import) is imported where meshes are made: the IK
+    import trimesh  # reads this module's link offsets at every start-up
 
 ASSET_DIR = Path(__file__).resolve().parents[1] / "assets" / "nao"
 
@@ -142,6 +145,7 @@ def link_inertial(link: str) -> tuple[float, np.ndarray, np.ndarray] | None:
 
 
 def _capsule(p0: tuple[float, float, float], p1: tuple[float, float, float], r: float) -> trimesh.Trimesh:
+    import trimesh
     a, b = np.asarray(p0, float), np.asarray(p1, float)
     length = float(np.linalg.norm(b - a))
     mesh = trimesh.creation.capsule(height=length, radius=r, count=[10, 10])
@@ -152,6 +156,7 @@ def _capsule(p0: tuple[float, float, float], p1: tuple[float, float, float], r: 
 
 
 def _box(lo: tuple[float, float, float], hi: tuple[float, float, float]) -> trimesh.Trimesh:
+    import trimesh
     lo_, hi_ = np.asarray(lo, float), np.asarray(hi, float)
     mesh = trimesh.creation.box(extents=hi_ - lo_)
     mesh.apply_translation((lo_ + hi_) / 2.0)
@@ -159,6 +164,7 @@ def _box(lo: tuple[float, float, float], hi: tuple[float, float, float]) -> trim
 
 
 def _sphere(center: tuple[float, float, float], r: float, scale=(1.0, 1.0, 1.0)) -> trimesh.Trimesh:
+    import trimesh
     mesh = trimesh.creation.icosphere(subdivisions=2, radius=r)
     mesh.apply_scale(scale)
     mesh.apply_translation(center)
@@ -167,6 +173,7 @@ def _sphere(center: tuple[float, float, float], r: float, scale=(1.0, 1.0, 1.0))
 
 def left_shapes() -> dict[str, tuple[trimesh.Trimesh, bool]]:
     """Visual mesh (in the link frame) and whether it takes the accent colour, per link key."""
+    import trimesh
     u, lf, t = UPPER_ARM_LENGTH, LOWER_ARM_LENGTH, THIGH_LENGTH
     torso = trimesh.util.concatenate([
         _box((-0.045, -0.07, -0.05), (0.05, 0.07, 0.11)),

@@ -1,5 +1,5 @@
 """Compile (or load from numba's on-disk cache) every numba kernel of ``robots`` and
-``controller`` once.
+``controller`` once, and fill the cache of the URDF's arrays (``robots.nao_model``) beside them.
 
 ``python -m robots.warm_up`` runs it; ``make run`` / ``make test`` do so after installing, and
 ``tests/conftest.py`` before any test, so that no process compiles inside a deadline or a test's
@@ -23,7 +23,7 @@ from robots.sim_physics import signed_distance
 def warm_up() -> float:
     """Run each kernel once; returns the seconds it took (~20 s cold, ~1 s from the cache)."""
     t0 = time.perf_counter()
-    ik = NaoIK()                       # its calibration runs the solve kernel
+    ik = NaoIK()                       # its model fills the URDF cache; its calibration runs the solve kernel
     target = sample_walking_target(np.random.default_rng(0))
     ik.solve(target, warm_start=ik.solve(target))
     ik.kin.forward(np.zeros(25))
