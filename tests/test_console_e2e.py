@@ -223,7 +223,7 @@ def test_release_after_estop_leaves_the_pair_standing(page, stack) -> None:
 
 def _lateral_m(boxes) -> float:
     """Robot 2's CoM across robot 1's heading from robot 1's (m, + left), as the robots report."""
-    s1, s2 = boxes["state1"].get()[0], boxes["state2"].get()[0]
+    s1 = boxes["state1"].get()[0]
     (x1, y1), (x2, y2) = _position(boxes["state1"]), _position(boxes["state2"])
     yaw = s1.torso_rpy_rad[2] if s1.torso_rpy_rad is not None else 0.0
     return -(x2 - x1) * math.sin(yaw) + (y2 - y1) * math.cos(yaw)
