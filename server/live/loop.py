@@ -251,8 +251,9 @@ class ServerLoop:
         if problems:
             self.message = f"cannot resume: {problems[0]}"
             return
-        self.ctrl.reset(t_s, self.ctrl.plan.start.pose)
-        self.ctrl.set_command(lp.StopCommand())   # standing: it walks on a new command only
+        # standing: it steps again on a new command only (not for the FSM's realignment)
+        self.ctrl.reset(t_s, self.ctrl.plan.start.pose, still=True)
+        self.ctrl.set_command(lp.StopCommand())
         self.world.cancel()
         self.goal = None
         self._send_all("hold")

@@ -170,9 +170,20 @@ class PairController:
         if (setup.pair.object_length_m, setup.pair.object_width_m) != geometry:
             self._estimator = None
 
-    def reset(self, t_s: float, pose: tuple[float, float, float] | None = None) -> None:
-        """Stand still at ``pose`` (object centre): planner, MPC state, FSM, arms, observer."""
+    def reset(self, t_s: float, pose: tuple[float, float, float] | None = None, *,
+              still: bool = False) -> None:
+        """Stand still at ``pose`` (object centre): planner, MPC state, FSM, arms, observer.
+
+        Args:
+            t_s: the time of the reset (s).
+            pose: the object centre's (x m, y m, yaw rad); default ``Setup.start_pose``.
+            still: take no step at all, not even the FSM's realignment, until a command
+                other than stop (:meth:`set_command`): the restart after an e-stop's
+                release or a halt's resume, which must not by itself set the pair walking
+                (ISO 13850), wherever the robots were left standing.
+        """
         s = self.setup
+        self.still = still
         pose = pose or s.start_pose
         self.pparams = s.planner_params()
         self.plan = lp.initial_plan(self.pparams, pose, t_s)
@@ -199,6 +210,8 @@ class PairController:
         reaches it (:mod:`server.pair.goal_closing`): ``close_on`` when given (a path's last
         waypoint, commanded in the plan's frame), else the command itself."""
         self.command = command
+        if not isinstance(command, lp.StopCommand):
+            self.still = False
         goal = close_on if close_on is not None else command
         self.closer = GoalCloser(goal if isinstance(goal, lp.GoalCommand) else None,
                                  self.setup.goal_closure)
@@ -327,7 +340,7 @@ class PairController:
             self.fsm, adjust = fsm_update(self.fsm, rel_meas, s.sync, 1 if back else 2)
             if s.sync.step_gain == 0.0:
                 adjust = NO_ADJUSTMENT          # the frame correction re-places the feet
-            side = self._realign(t_s) if self.walk is None else 0
+            side = self._realign(t_s) if self.walk is None and not self.still else 0
             if side:
                 adjust = dataclasses.replace(adjust, realign_side=side)
         mass_kg, share = self._weigh(states, dt_s)
