@@ -13,7 +13,7 @@ from controller import planner as lp
 from robots.physics.plant import ZMP_EDGE_M
 from server.app.cli import main
 from server.runs import goal_suite as gs
-from server.runs.pair_run import scenario_setup
+from server.runs.pair_loop import scenario_setup
 
 
 def _goal(name: str) -> gs.Goal:

@@ -118,7 +118,8 @@ def test_arm_encoders_measure_delta_in_physics():
     """The compliance is in the arms' joints (Fig. 15), so Δ from the arm encoders on the wire
     (eq. 21–24, the server's ``rel_source="arms"``) agrees with the true Δ within 2 mm while
     the pair walks, through robot 2's 2 cm slip and back (max error measured: 1.1 mm)."""
-    from server.runs.pair_run import pair_scenario, run_pair_scenario, scenario_setup
+    from server.runs.pair_loop import scenario_setup
+    from server.runs.pair_run import pair_scenario, run_pair_scenario
     setup = scenario_setup("mujoco")
     assert setup.rel_source == "arms"
     pair = setup.pair

@@ -172,7 +172,7 @@ def test_the_same_sweep_on_a_two_worker_dask_cluster(resumed, tmp_path, capsys):
 
 def test_latency_delays_what_the_server_receives_and_noise_stays_on_the_encoder_grid():
     from robots.sim_sensors import ENCODER_COUNT_RAD, StateNoise
-    from server.runs.pair_run import scenario_setup
+    from server.runs.pair_loop import scenario_setup
     from server.runs.plants import ModelPlant
     from server.runs.sweep_plant import DisturbedPlant
     setup = scenario_setup("model")

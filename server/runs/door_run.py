@@ -1,6 +1,6 @@
 """``tandem scenario door``: the table carried through the demo room's door and around its
 bench to a goal on the far side (issue 21), through the server's own pair loop
-(:func:`server.runs.pair_run.drive_pair`) over a plant, the path planned by the global planner
+(:func:`server.runs.pair_loop.drive_pair`) over a plant, the path planned by the global planner
 and followed waypoint by waypoint as the live server does (:class:`~server.pair.path_following.
 PathFollower`; the local planner's obstacle check on, the world's map).
 
@@ -27,7 +27,7 @@ from server.app.world_file import DEMO_ROOM, load_world
 from server.live.world_link import placed
 from server.pair.controller import PairController, Setup
 from server.pair.path_following import PathFollower, follow_params
-from server.runs.pair_run import drive_pair, scenario_setup
+from server.runs.pair_loop import drive_pair, scenario_setup
 from server.runs.plants import Plant, make_plant
 from server.runs.run_trace import RunTrace, ends_on_fall, object_pose, run_metrics
 

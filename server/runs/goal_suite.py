@@ -1,6 +1,6 @@
 """The goal suite of ``tandem scenario goals``: goal poses of the object's centre (and timed
 sequences of them), each from standing,
-through the server's own pair loop (:func:`server.runs.pair_run.drive_pair`) over a plant,
+through the server's own pair loop (:func:`server.runs.pair_loop.drive_pair`) over a plant,
 with the same safety figures as the recovery scenarios and the targets they are held to.
 
 A goal is set on the :class:`~server.pair.controller.PairController` as the server does on a
@@ -19,7 +19,7 @@ from typing import Callable
 from controller import planner as lp
 from controller.obstacles import Pose, relative_pose, wrap_angle
 from server.pair.controller import PairController, Setup
-from server.runs.pair_run import drive_pair, scenario_setup
+from server.runs.pair_loop import drive_pair, scenario_setup
 from server.runs.plants import Plant, make_plant
 from server.runs.run_trace import RunTrace, ends_on_fall, feet_error, object_pose, run_metrics, true_feet
 

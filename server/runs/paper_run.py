@@ -1,5 +1,5 @@
 """The §8.1 scenarios (Fig. 9–14) through the server's own pair loop
-(:func:`server.runs.pair_run.drive_pair`), FSM off, the walk planned in advance as the paper ran
+(:func:`server.runs.pair_loop.drive_pair`), FSM off, the walk planned in advance as the paper ran
 it, over the ideal model or the kinematic simulator (:func:`run_paper_scenario`)."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import numpy as np
 from controller import scenarios
 from controller.model import AXES, coupled_zmp_model
 from server.pair.controller import FixedWalk, PairController, Setup
-from server.runs.pair_run import arm_pair, drive_pair
+from server.runs.pair_loop import arm_pair, drive_pair
 from server.runs.plants import ModelPlant, Plant, SimPlant
 
 

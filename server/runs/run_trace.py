@@ -1,7 +1,7 @@
 """What a goal run or a walk records per tick and the safety figures made from it (the goal
 suite's and the walks' shared part): the object's true and planned path, the ZMP margins, the
 planned and true footsteps, a fall; :func:`run_metrics` adds them to the plant's own figures
-(:func:`server.runs.pair_run.safety_metrics`)."""
+(:func:`server.runs.pair_loop.safety_metrics`)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import numpy as np
 from controller.obstacles import Pose, wrap_angle
 from robots.physics.plant import ZMP_EDGE_M  # "inside": this far inside the polygon
 from server.pair.controller import PairController
-from server.runs.pair_run import LoopRun, safety_metrics
+from server.runs.pair_loop import LoopRun, safety_metrics
 from server.runs.plants import Plant
 
 PATH_EVERY_TICKS = 3     # the object's path is recorded every few ticks (plot)

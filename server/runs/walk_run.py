@@ -1,5 +1,5 @@
 """The velocity walks of ``tandem scenario walk``: a velocity command from standing through
-the server's own pair loop (:func:`server.runs.pair_run.drive_pair`) over a plant, with the goal
+the server's own pair loop (:func:`server.runs.pair_loop.drive_pair`) over a plant, with the goal
 suite's safety figures and targets (:data:`server.runs.goal_suite.WALK_TARGETS`) and what was
 commanded, planned and achieved."""
 
@@ -15,7 +15,7 @@ from controller import planner as lp
 from controller.obstacles import wrap_angle
 from server.pair.controller import PairController, Setup
 from server.runs.goal_suite import STAND_S
-from server.runs.pair_run import drive_pair, scenario_setup
+from server.runs.pair_loop import drive_pair, scenario_setup
 from server.runs.plants import Plant, make_plant
 from server.runs.run_trace import RunTrace, ends_on_fall, run_metrics
 
