@@ -124,9 +124,12 @@ class WorldLink:
             self.follower.drift = (0.0, 0.0, 0.0)
 
     def publish(self, now_s: float) -> None:
-        """The world and the path, when changed or due (never raises into the tick)."""
+        """The world and the path, when changed or due (never raises into the tick); nothing
+        without a world (there is no path to follow)."""
         f = self.follower
-        if self.world is not None and now_s - self._world_at >= WORLD_PERIOD_S:
+        if self.world is None:
+            return
+        if now_s - self._world_at >= WORLD_PERIOD_S:
             self._world_at = now_s
             self._seq += 1
             self._post(topics.world_key(self.pair),
