@@ -19,7 +19,8 @@ SETTLE_S = 6.0
 WATCH_S = 10.0          # after the slip
 
 
-@pytest.mark.parametrize("robot,value", [(2, 0.02), (1, -0.02), (2, -0.02)])
+# each robot, each sign once (the in-process slip scenarios run more, faster than real time)
+@pytest.mark.parametrize("robot,value", [(2, 0.02), (1, -0.02)])
 def test_slip_recovers_live(tmp_path, robot, value):
     with running_pair(tmp_path) as pair:
         w = start(pair)
