@@ -183,6 +183,32 @@ def test_a_typed_goal_is_previewed_and_sent_only_on_start(page, console, pair) -
     pair.wait_for("goal", lambda m: m.velocity == (0.0, 0.0, 0.0))
 
 
+def test_a_shift_click_on_the_floor_composes_a_goal_there(page, console, pair) -> None:
+    """Shift+click the floor in the middle of the view: a goal is composed where the page's
+    ray meets the floor (z = 0), at the pair's heading, previewed and not sent. A plain click
+    composes nothing (it is the camera's)."""
+    goals_before = len(pair.messages("goal"))
+    canvas = page.locator("canvas").first
+    box = canvas.bounding_box()
+    x, y = box["x"] + 0.45 * box["width"], box["y"] + 0.7 * box["height"]
+    page.mouse.click(x, y)
+    time.sleep(0.5)
+    assert console.goal.pose is None
+    page.keyboard.down("Shift")
+    page.mouse.click(x, y)
+    page.keyboard.up("Shift")
+    page.get_by_text(re.compile(r"goal \([+-]\d\.\d\d m, [+-]\d\.\d\d m, [+-]0°\): \d+ steps")
+                     ).wait_for(timeout=10000)
+    gx, gy, gyaw = console.goal.pose
+    assert gyaw == pytest.approx(0.0, abs=1e-6)     # the fake pair faces +x
+    assert -2.0 < gx < 3.0 and -2.0 < gy < 2.0, (gx, gy)   # on the floor in view, near the pair
+    assert tuple(console.scene.gizmo.position[:2]) == pytest.approx((gx, gy))
+    time.sleep(0.3)
+    assert len(pair.messages("goal")) == goals_before
+    page.get_by_role("button", name="Cancel goal").click()
+    pair.wait_for("goal", lambda m: m.velocity == (0.0, 0.0, 0.0))
+
+
 def test_the_banner_turns_amber_while_the_arms_are_at_their_limit(page, pair) -> None:
     """Issue 24 item 3 in the page: the Diag says FSM 5 (arms at their limit, far): the banner
     turns amber with the reason and the next action; back to nominal, it is green again."""

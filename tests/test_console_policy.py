@@ -52,7 +52,7 @@ def test_the_panel_judges_the_plant_the_server_runs() -> None:
     """One truth: the panel's pole for the server's defaults is what the server computes."""
     from controller.stability import stability_report
     from server.console.gains import default_values
-    from server.pair.controller import Setup
+    from server.pair.setup import Setup
     rep = stability_report(Setup().pair, Setup().mpc)       # what ServerLoop() starts with
     a = assess(default_values())
     assert a.report.magnitude == pytest.approx(rep.magnitude, abs=1e-12)
@@ -117,3 +117,15 @@ def test_operator_names_are_readable_and_fit_the_wire() -> None:
                                                            velocity=(0.0, 0.0, 0.0))))
     assert cmd.set_name(3, "") == "console-u.c3" and cmd.set_name(4, "console-u.c4") == \
         "console-u.c4"
+
+
+def test_a_floor_click_is_where_its_ray_meets_the_floor_at_the_pairs_heading() -> None:
+    from server.console.goal import floor_goal
+    assert floor_goal((1.0, -2.0, 2.0), (0.0, 1.0, -1.0), (0.4, 0.0, 0.7)) == \
+        pytest.approx((1.0, 0.0, 0.7))
+    assert floor_goal((0.0, 0.0, 1.0), (0.5, 0.0, -0.5), None) == pytest.approx((1.0, 0.0, 0.0))
+    for origin, direction in (((0, 0, 1.0), (1.0, 0.0, 0.2)),        # the sky
+                              ((0, 0, -0.1), (0.0, 0.0, -1.0)),      # under the floor
+                              ((0, 0, 1.0), (math.nan, 0.0, -1.0))):
+        with pytest.raises(ValueError):
+            floor_goal(origin, direction, None)

@@ -30,13 +30,13 @@ from server.console.commands import Commander, ControlArbiter
 from server.console.controls import ClientPanel
 from server.console.extras import DemoMenu, RecordPanel
 from server.console.feed import Feed
-from server.console.goal import GoalDraft, describe, pair_pose
+from server.console.goal import GoalDraft, describe, floor_goal, pair_pose
 from server.console.plots import PlotPanel, add_status, status_markdown
 from server.console.scene import PairScene
 from server.console.watch import PairWatch
 from server.console.world_view import WorldView
 from server.net import transport
-from server.pair.controller import Setup
+from server.pair.setup import Setup
 
 log = logging.getLogger("tandem.console")
 
@@ -124,6 +124,7 @@ class Console:
             self.recording = RecordPanel(server.gui, self.node, self.pair)
             self.demos = DemoMenu(server.gui)
             self.scene.gizmo.on_update(self._gizmo_moved)
+            server.scene.on_click(modifier="shift")(self._floor_clicked)
             server.on_client_connect(self._client_connected)
             server.on_client_disconnect(self._client_disconnected)
             self._thread = threading.Thread(target=self._draw_loop, name="console-draw",
@@ -195,6 +196,24 @@ class Console:
                 panel.show_goal("**not composed**: you do not hold control")
             return
         self.goal.propose(self.scene.gizmo_pose(), pair_pose(self.feed.snapshot()))
+
+    def _floor_clicked(self, event: Any) -> None:
+        """A Shift+click on the floor composes a goal there at the pair's heading and previews
+        it, as a dropped gizmo does (holder only); the gizmo then turns it."""
+        with self._panels_lock:
+            panel = self.panels.get(event.client_id)
+        if not self.arbiter.may_command(event.client_id):
+            if panel is not None:
+                panel.show_goal("**not composed**: you do not hold control")
+            return
+        pair = pair_pose(self.feed.snapshot())
+        try:
+            goal = floor_goal(event.ray_origin, event.ray_direction, pair)
+        except ValueError as exc:
+            if panel is not None:
+                panel.show_goal(f"**not composed**: {exc}")
+            return
+        self.goal.propose(goal, pair)
 
     def _goal_changed(self, preview, pose) -> None:
         """Show the goal being composed on every page: the gizmo there, its footsteps and

@@ -126,8 +126,8 @@ class ClientPanel:
 
     def _goal_folder(self, gui: Any) -> None:
         with gui.add_folder("Goal", order=3.5):
-            gui.add_markdown("Drag the gizmo, or type a pose and preview it; the pair walks "
-                             "only on *Start walking to goal*.")
+            gui.add_markdown("Drag the gizmo, Shift+click the floor, or type a pose and "
+                             "preview it; the pair walks only on *Start walking to goal*.")
             self.goal_x = self._register(gui.add_number("x [m]", 0.3, step=0.05))
             self.goal_y = self._register(gui.add_number("y [m]", 0.0, step=0.05))
             self.goal_yaw = self._register(gui.add_number("yaw [deg]", 0.0, step=5.0))

@@ -57,6 +57,29 @@ def typed_goal(values: tuple[float, float, float], frame: str, pair: Pose | None
             math.remainder(pair[2] + yaw, 2 * math.pi))
 
 
+def floor_goal(ray_origin: tuple[float, float, float], ray_direction: tuple[float, float, float],
+               pair: Pose | None) -> Pose:
+    """The goal of a click on the floor: where the click's ray meets the floor (z = 0, m), at
+    the pair's heading (rad; 0 before the pair's pose is known).
+
+    Args:
+        ray_origin: the ray's origin in the world (m), from the page's camera.
+        ray_direction: its direction (any length).
+        pair: the pair's pose (:func:`pair_pose`).
+
+    Raises:
+        ValueError: the ray is not finite or does not go down to the floor (the click was on
+            the sky).
+    """
+    (ox, oy, oz), (dx, dy, dz) = ray_origin, ray_direction
+    if not all(math.isfinite(v) for v in (ox, oy, oz, dx, dy, dz)):
+        raise ValueError("the click's ray is not finite")
+    if dz >= -1e-9 or oz <= 0.0:
+        raise ValueError("the click did not point at the floor")
+    t = -oz / dz
+    return ox + t * dx, oy + t * dy, 0.0 if pair is None else pair[2]
+
+
 class GoalDraft:
     """The goal being composed and its preview; ``on_change(preview, pose)`` runs after each
     change (both None: nothing composed, the gizmo may snap back to the pair)."""
