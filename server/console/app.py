@@ -18,6 +18,7 @@ from typing import Any
 
 import viser
 
+from robots.nao_pair import nao_pair
 from server.console import frame_cap, security
 from server.console.banner import (
     Condition,
@@ -61,7 +62,7 @@ class Console:
     def __init__(self, node: transport.Node, pair: str, host: str = "127.0.0.1",
                  port: int = 8080, *, allow_remote: bool = False,
                  extra_origins: Sequence[str] = (), rate_hz: float = SCENE_RATE_HZ,
-                 simulation: bool = True, distance_m: float = 0.20,
+                 simulation: bool = True, distance_m: float | None = None,
                  max_fps: float = frame_cap.MAX_FPS) -> None:
         security.check_bind_host(host, allow_remote)
         if node.pair != pair:
@@ -69,7 +70,8 @@ class Console:
         self.node, self.pair, self.host, self.requested_port = node, pair, host, port
         self.rate_hz = float(rate_hz)
         self.simulation = simulation
-        self.distance_m = distance_m
+        # where robot 2 stands from robot 1 (m): the pair's own (robots.nao_pair) unless given
+        self.distance_m = nao_pair().distance_m if distance_m is None else distance_m
         self.policy = security.OriginPolicy(bind_host=host, extra_origins=tuple(extra_origins),
                                             page_head=frame_cap.script(max_fps))
         self.feed = Feed(node, pair)

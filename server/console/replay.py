@@ -16,6 +16,7 @@ from typing import Any
 
 import viser
 
+from robots.nao_pair import nao_pair
 from robots.wire import schemas
 from server.console import security
 from server.console.feed import History, Received, Snapshot
@@ -86,13 +87,13 @@ class ReplayConsole:
     """A viser app that replays ``recording``; ``start()`` / ``close()`` like the live one."""
 
     def __init__(self, recording: Recording, host: str = "127.0.0.1", port: int = 8080,
-                 speed: float = 1.0, rate_hz: float = 30.0, distance_m: float = 0.8):
+                 speed: float = 1.0, rate_hz: float = 30.0, distance_m: float | None = None):
         security.check_bind_host(host, False)
         self.recording = recording
         self.player = ReplayPlayer(recording, speed=speed)
         self.feed = ReplayFeed(recording, self.player)
         self.host, self.requested_port, self.rate_hz = host, port, rate_hz
-        self.distance_m = distance_m
+        self.distance_m = nao_pair().distance_m if distance_m is None else distance_m
         self.policy = security.OriginPolicy(bind_host=host, extra_origins=())
         self.server: viser.ViserServer | None = None
         self._stop = threading.Event()

@@ -214,7 +214,7 @@ class RobotLayer:
 class PairScene:
     """Everything in the shared 3D scene and its per-frame update."""
 
-    def __init__(self, server: viser.ViserServer, distance_m: float = 0.20) -> None:
+    def __init__(self, server: viser.ViserServer, distance_m: float) -> None:
         scene = server.scene
         self.distance_m = distance_m
         scene.set_up_direction("+z")
