@@ -1,11 +1,14 @@
 """The thin robot-side process: commands in, joint targets to a backend, state out — and safety.
 
-One :class:`Bridge` per robot composes four concerns, each its own module:
+One :class:`Bridge` per robot runs the cycle (read, inputs, watchdog, send, publish) and
+composes the concerns, each its own module: :mod:`robots.bridge_config` (its settings),
 :mod:`robots.safety` (the state machine DISCONNECTED → IDLE → WALKING → STOPPING → SAFE, the
-e-stop latch), :mod:`robots.command_intake` (seq, deadlines), :mod:`robots.bridge_walker` (com
-mode: the walker that makes the joints, its brace) and :mod:`robots.safe_stop` (the stop's
-arm compliance). The backend says what it can do (:class:`~robots.backends.base.
-BackendCapabilities`); nothing here looks at its name.
+e-stop latch), :mod:`robots.command_intake` (seq, deadlines), :mod:`robots.bridge_commands`
+(what each command mode does), :mod:`robots.bridge_walker` (com mode: the walker that makes
+the joints, its brace), :mod:`robots.bridge_targets` (the targets sent, their ramp and limits),
+:mod:`robots.safe_stop` (the stop's arm compliance) and :mod:`robots.bridge_state` (the frame
+made finite, the state message). The backend says what it can do
+(:class:`~robots.backends.base.BackendCapabilities`); nothing here looks at its name.
 
 A stop: commands late by ``brace_after_s`` brace the walker (no lift-off, CoM held, the swing
 foot starting down over ``stop_lower_s``; a fresh command releases it); the command deadline
@@ -20,10 +23,8 @@ side's motion stays consistent with the physics even when the computer falls beh
 
 from __future__ import annotations
 
-import dataclasses
 import gc
 import logging
-import math
 import threading
 import time
 from typing import Callable
@@ -33,11 +34,13 @@ import numpy as np
 from controller.params import GRAVITY_M_S2
 from robots import fall_detector
 from robots.backends.base import Backend, SensorFrame
-from robots.bridge_state import robot_state
+from robots.bridge_commands import CommandModes
+from robots.bridge_config import BridgeConfig
+from robots.bridge_state import make_finite, robot_state
+from robots.bridge_targets import JointTargets
 from robots.bridge_walker import WalkerDrive
-from robots.com_walker import ComWalker, WalkerParams, warm_up
+from robots.com_walker import ComWalker, warm_up
 from robots.command_intake import CommandIntake
-from robots.nao_joints import JOINT_LIMITS_RAD, JOINT_VEL_LIMITS_RAD_S
 from robots.nao_model import default_model
 from robots.safe_stop import ARM_JOINTS, StopRamp, compliant_arms
 from robots.safety import Safety, SafetyMachine
@@ -47,35 +50,7 @@ from robots.wire.mailboxes import CommandQueue, RejectCounter
 
 log = logging.getLogger("tandem.bridge")
 
-__all__ = ["ARM_JOINTS", "Bridge", "BridgeConfig", "Safety"]
-_LO = np.array([lo for lo, _ in JOINT_LIMITS_RAD])
-_HI = np.array([hi for _, hi in JOINT_LIMITS_RAD])
-_VMAX = np.array(JOINT_VEL_LIMITS_RAD_S)
-
-
-@dataclasses.dataclass(frozen=True)
-class BridgeConfig:
-    """Bridge settings; times in s, stiffness 0..1."""
-    robot: int
-    pair: str = "default"
-    max_validity_s: float = 0.5          # a command is never trusted longer than this
-    stop_ramp_s: float = 0.06            # the arms' stiffness ramp from STOPPING
-    stop_lower_s: float = 0.09           # com mode: a foot in the air is lowered over this
-    brace_after_s: float = 0.05          # com mode: commands this late brace the walker
-    arm_safe_stiffness: float = 0.1
-    server_role: str = "server"          # its liveliness leaving triggers a safe stop
-    read_timeout_s: float = 0.1
-    reconnect_period_s: float = 0.5
-    heading_rad: float | None = None     # com mode: odometry heading (None: robot 1 0, robot 2 π)
-    walker: WalkerParams = WalkerParams()
-    fall: fall_detector.FallParams = fall_detector.FallParams()
-
-    @property
-    def heading(self) -> float:
-        if self.heading_rad is not None:
-            return self.heading_rad
-        return 0.0 if self.robot == 1 else math.pi
-
+__all__ = ["ARM_JOINTS", "Bridge", "BridgeConfig", "Safety"]   # importers' names stay here
 
 
 class Bridge:
@@ -97,12 +72,10 @@ class Bridge:
         self.intake = CommandIntake(config.max_validity_s)
         self.drive = WalkerDrive(config.robot, config.heading, config.walker, config.stop_lower_s)
         self.stop_ramp = StopRamp()
+        self.out = JointTargets()
+        self.modes = CommandModes(backend, self.safety, self.intake, self.drive, self.out,
+                                  self.safe_stop)
         self._seq = 0
-        self._cmd: schemas.RobotCommand | None = None
-        self._interp: tuple[np.ndarray, np.ndarray, float, float] | None = None
-        self._out_q: np.ndarray | None = None
-        self._out_k: np.ndarray | None = None
-        self._out_t = 0.0
         self.send_refused = 0
         self.sensor_nonfinite = 0
         self._frame: SensorFrame | None = None
@@ -184,9 +157,9 @@ class Bridge:
                 return
             sm.stop_reason = reason
             now = self.clock()
-            self.stop_ramp = StopRamp(now, None if self._out_k is None else self._out_k.copy())
-            self._cmd = None
-            self._interp = None
+            self.stop_ramp = StopRamp(now, None if self.out.k is None else self.out.k.copy())
+            self.modes.active = None
+            self.out.ramp = None
             self.drive.stop(now)
             sm.to(Safety.STOPPING, reason)
             try:
@@ -228,64 +201,10 @@ class Bridge:
         else:
             log.info("robot %d: e-stop released by %s", self.cfg.robot, msg.operator)
 
-    def _accept(self, cmd: schemas.RobotCommand, recv_s: float, now: float) -> None:
-        sm = self.safety
-        deadline = self.intake.deadline_of(cmd, recv_s, now)
-        if cmd.mode == "walk" and cmd.walk_vel is not None and not self.caps.walk_engine:
-            raise schemas.MessageRejected("unsupported", f"{self.backend.name} cannot walk")
-        if cmd.mode == "stop":
-            self.intake.take_seq(cmd)
-            self.safe_stop("stop command")
-            return
-        if cmd.mode == "hold":
-            if sm.estop_latched:
-                raise schemas.MessageRejected("estop", "e-stop latched: release it first")
-            if self.fall.fallen:
-                raise schemas.MessageRejected(
-                    "fallen", f"{self.fall.reason}: stand the robot up (or reset the "
-                    "simulation); it re-arms once upright on its feet")
-            if sm.state is Safety.STOPPING:
-                raise schemas.MessageRejected("not_armed", "still stopping")
-            self.intake.take_seq(cmd)
-            if sm.state is Safety.WALKING:
-                self.backend.stop_walk()
-            if sm.state in (Safety.SAFE, Safety.WALKING):
-                self._interp = None
-                self.drive.end()
-                self._cmd = None
-                sm.stop_reason = ""
-                sm.to(Safety.IDLE, "hold command")
-            return
-        if sm.state not in (Safety.IDLE, Safety.WALKING):
-            raise schemas.MessageRejected("not_armed", f"{sm.state}: send 'hold' to re-arm")
-        walks = cmd.mode == "com" and not self.caps.own_motion    # the walker makes the joints
-        ref, walker = (self.drive.reference(cmd, recv_s, self._frame, self.caps.compliant_grasp)
-                       if walks else (None, None))
-        self.intake.take(cmd, recv_s, deadline)
-        if walker is not None and self._cmd is not None and self._cmd.mode == "walk":
-            self.backend.stop_walk()             # com mode starts: the walker takes the legs
-        if ref is not None and (walker is not None or self.drive.walker is not None):
-            self.drive.take(ref, walker)
-            self._interp = None
-        else:
-            self.drive.end()
-        self._cmd = cmd
-        if ref is None and cmd.joint_pos_rad is not None and self._out_q is not None:
-            target = np.clip(np.array(cmd.joint_pos_rad), _LO, _HI)
-            start = self._interp[1] if self._interp is not None else self._out_q.copy()
-            self._interp = (start, target, recv_s, self.intake.period_s)   # previous → new
-        if cmd.walk_vel is not None and self.caps.walk_engine:
-            self.backend.walk(*cmd.walk_vel)
-        if ref is None and (cmd.footsteps or (cmd.mode == "com" and self.caps.own_motion)):
-            self.backend.footsteps(cmd.footsteps)     # com mode: the list replaces the plan
-        if cmd.com_ref is not None:
-            self.backend.set_com_ref(cmd.com_ref.pos_m, cmd.com_ref.vel_m_s)
-        sm.to(Safety.WALKING, f"command {cmd.seq} ({cmd.mode})")
-
     def _process_commands(self, now: float) -> None:
         for cmd, recv_s in self.commands.drain():
             try:
-                self._accept(cmd, recv_s, now)
+                self.modes.accept(cmd, recv_s, now, self._frame, self.fall)
             except schemas.MessageRejected as exc:
                 self.rejects.count(topics.cmd_key(self.cfg.pair, self.cfg.robot), exc)
             except Exception as exc:     # noqa: BLE001 - a backend refusing a command → stop
@@ -294,19 +213,16 @@ class Bridge:
 
     # --- outputs -------------------------------------------------------------------------------
     def _targets(self, now: float, frame: SensorFrame) -> tuple[np.ndarray, np.ndarray]:
-        if self._out_q is None or self._out_k is None:          # first frame: hold what is
-            self._out_q, self._out_k = frame.joint_pos_rad.copy(), frame.joint_stiffness.copy()
-            self._out_t = now
-        q, k = self._out_q.copy(), self._out_k.copy()
+        q, k = self.out.held(frame, now)                        # first frame: what is
         state = self.safety.state
-        if state is Safety.WALKING and self._cmd is not None:
+        cmd = self.modes.active
+        if state is Safety.WALKING and cmd is not None:
             if self.drive.walker is not None:
                 q = self.drive.joints(now)
-            elif self._interp is not None:
-                q0, q1, t0, period = self._interp
-                q = q0 + (q1 - q0) * min(1.0, (now - t0) / period)
-            if self._cmd.stiffness is not None:
-                k = np.array(self._cmd.stiffness)
+            elif self.out.ramp is not None:
+                q = self.out.ramp.at(now)
+            if cmd.stiffness is not None:
+                k = np.array(cmd.stiffness)
         elif state in (Safety.STOPPING, Safety.SAFE):
             if self.drive.walker is not None and state is Safety.STOPPING:
                 q = self.drive.lowering_joints(now, q)              # a foot comes down
@@ -314,10 +230,7 @@ class Bridge:
             q, k = compliant_arms(q, k, frame.joint_pos_rad, ramp.k0 if ramp.k0 is not None
                                   else k, ramp.fraction(now, self.cfg.stop_ramp_s),
                                   self.cfg.arm_safe_stiffness)
-        dt = float(np.clip(now - self._out_t, 1e-3, 0.05))
-        step = _VMAX * dt
-        q = np.clip(np.clip(q, self._out_q - step, self._out_q + step), _LO, _HI)
-        return q, np.clip(k, 0.0, 1.0)
+        return self.out.limited(q, k, now)
 
     def _send(self, q: np.ndarray, k: np.ndarray, now: float) -> None:
         if not (np.isfinite(q).all() and np.isfinite(k).all()):   # never send non-finite
@@ -325,18 +238,7 @@ class Bridge:
             self.safe_stop("non-finite joint target refused")
             return
         self.backend.send(q, k)
-        self._out_q, self._out_k, self._out_t = q, k, now
-
-    def _sanitize(self, frame: SensorFrame) -> SensorFrame:
-        for f in dataclasses.fields(frame):
-            value = getattr(frame, f.name)
-            if isinstance(value, np.ndarray) and not np.isfinite(value).all():
-                self.sensor_nonfinite += 1
-                prev = None if self._frame is None else getattr(self._frame, f.name)
-                fallback = prev if prev is not None and prev.shape == value.shape else None
-                setattr(frame, f.name, fallback if fallback is not None else
-                        np.nan_to_num(value, nan=0.0, posinf=0.0, neginf=0.0))
-        return frame
+        self.out.sent(q, k, now)
 
     def make_state(self, frame: SensorFrame) -> schemas.RobotState:
         """The RobotState message for one sensor frame."""
@@ -345,7 +247,7 @@ class Bridge:
         return robot_state(
             frame, robot=self.cfg.robot, seq=self._seq, backend=self.backend.name,
             safety=str(self.safety.state), estop=self.safety.estop_latched,
-            targets=None if self.caps.own_motion else self._out_q, standing=not walker_walks,
+            targets=None if self.caps.own_motion else self.out.q_rad, standing=not walker_walks,
             mass_kg=self._robot_mass_kg, last_cmd_seq=self.intake.last_seq,
             cmd_rejected=self.rejects.total, cmd_overflow=self.commands.overflow,
             stop_reason=self.safety.stop_reason, fallen=self.fall.fallen)
@@ -361,7 +263,8 @@ class Bridge:
         try:
             if sm.state is Safety.DISCONNECTED and self._frame is None:
                 self.backend.open()
-            frame = self._sanitize(self.backend.read(self.cfg.read_timeout_s))
+            frame = self.backend.read(self.cfg.read_timeout_s)
+            self.sensor_nonfinite += make_finite(frame, self._frame)
         except Exception as exc:         # noqa: BLE001 - any backend failure: disconnected
             self._lost(exc)
             return
@@ -369,7 +272,7 @@ class Bridge:
         first = self._frame is None
         self._frame = frame
         if first:
-            self._out_q = self._out_k = None
+            self.out.forget()
             was_connected = sm.was_connected
             if was_connected:                # a reconnect: keep holding, stay safe
                 self.stop_ramp = StopRamp(now, frame.joint_stiffness.copy())
@@ -377,7 +280,7 @@ class Bridge:
         if frame.world_epoch != self._world_epoch:
             self._world_epoch = frame.world_epoch
             if not first:            # the world was reset: hold the posture it restarts in
-                self._out_q = self._out_k = None
+                self.out.forget()
                 self.safe_stop("simulation reset")
         self._watch_fall(now, frame)
         self._handle_estop()
@@ -453,7 +356,7 @@ class Bridge:
         try:
             self.safe_stop("shutdown")
             for _ in range(cycles):
-                if self._frame is None or self._out_q is None:
+                if self._frame is None or self.out.q_rad is None:
                     break
                 frame = self._frame
                 try:

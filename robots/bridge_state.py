@@ -1,6 +1,8 @@
-"""The bridge's outgoing state: one :class:`~robots.wire.schemas.RobotState` per sensor frame.
+"""The bridge's state in and out: each sensor frame made finite, a RobotState made of it.
 
-Values are clipped to their physical ranges so a bad sensor value cannot make the message
+A non-finite sensor value is replaced by the previous frame's (zeros if it has none of that
+shape), so nothing non-finite reaches the walker, the fall detector or the message. The
+message's values are clipped to their physical ranges so a bad sensor value cannot make it
 invalid. The hands' force is the backend's measurement when it has one (the physics); otherwise
 the force observer's estimate from the FSRs (§8.2.1): vertically always, horizontally only while
 ``standing`` (walking, the CoM's acceleration and the swing foot's contact make the CoP
@@ -9,6 +11,7 @@ unreliable).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from typing import Any
 
@@ -22,6 +25,25 @@ from robots.wire import schemas
 
 def _tup(a: np.ndarray | None) -> Any:
     return None if a is None else tuple(float(x) for x in a)
+
+
+def make_finite(frame: SensorFrame, previous: SensorFrame | None) -> int:
+    """Replace, in place, each of ``frame``'s arrays holding a non-finite value by
+    ``previous``'s (if it has one of the same shape) or by the array with zeros for them.
+
+    Returns:
+        The number of arrays replaced.
+    """
+    replaced = 0
+    for f in dataclasses.fields(frame):
+        value = getattr(frame, f.name)
+        if isinstance(value, np.ndarray) and not np.isfinite(value).all():
+            replaced += 1
+            prev = None if previous is None else getattr(previous, f.name)
+            fallback = prev if prev is not None and prev.shape == value.shape else None
+            setattr(frame, f.name, fallback if fallback is not None else
+                    np.nan_to_num(value, nan=0.0, posinf=0.0, neginf=0.0))
+    return replaced
 
 
 def robot_state(frame: SensorFrame, *, robot: int, seq: int, backend: str, safety: str,

@@ -1,0 +1,90 @@
+"""The bridge's command modes: what each accepted command does to the robot's safety state.
+
+``stop`` begins a safe stop. ``hold`` re-arms a SAFE robot (IDLE), and stops a walking one
+there; it is refused while the e-stop or a fall is latched, or the stop is not over. The active
+modes need an armed robot (IDLE or WALKING) and make it WALKING: ``walk`` (the backend's walk
+engine, if it has one), ``joints`` (a ramp to them, :mod:`robots.bridge_targets`) and
+``com`` — the bridge's walker makes the joints (:mod:`robots.bridge_walker`) unless the backend
+does its own motion, which then gets the footsteps and the CoM reference. A refused command
+raises :class:`~robots.wire.schemas.MessageRejected` before anything changed.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+from robots.backends.base import Backend, SensorFrame
+from robots.bridge_targets import JointTargets
+from robots.bridge_walker import WalkerDrive
+from robots.command_intake import CommandIntake
+from robots.fall_detector import FallState
+from robots.safety import Safety, SafetyMachine
+from robots.wire import schemas
+
+
+class CommandModes:
+    """One robot's commands applied to its ``safety`` machine, ``drive``, joint targets
+    ``out`` and ``backend``; ``stop(reason)`` is the bridge's safe stop."""
+
+    def __init__(self, backend: Backend, safety: SafetyMachine, intake: CommandIntake,
+                 drive: WalkerDrive, out: JointTargets, stop: Callable[[str], None]) -> None:
+        self.backend, self.caps = backend, backend.capabilities
+        self.safety, self.intake, self.drive, self.out, self.stop = \
+            safety, intake, drive, out, stop
+        self.active: schemas.RobotCommand | None = None   # the active command (None: none)
+
+    def accept(self, cmd: schemas.RobotCommand, recv_s: float, now_s: float,
+               frame: SensorFrame | None, fall: FallState) -> None:
+        """Apply ``cmd``, received at ``recv_s`` (the bridge's clock, s), at ``now_s``;
+        ``frame``: the last sensor frame (a com walk starts from its posture), ``fall``: the
+        fall latch. Raises MessageRejected (nothing changed) if the state refuses it."""
+        sm = self.safety
+        deadline = self.intake.deadline_of(cmd, recv_s, now_s)
+        if cmd.mode == "walk" and cmd.walk_vel is not None and not self.caps.walk_engine:
+            raise schemas.MessageRejected("unsupported", f"{self.backend.name} cannot walk")
+        if cmd.mode == "stop":
+            self.intake.take_seq(cmd)
+            self.stop("stop command")
+            return
+        if cmd.mode == "hold":
+            if sm.estop_latched:
+                raise schemas.MessageRejected("estop", "e-stop latched: release it first")
+            if fall.fallen:
+                raise schemas.MessageRejected(
+                    "fallen", f"{fall.reason}: stand the robot up (or reset the "
+                    "simulation); it re-arms once upright on its feet")
+            if sm.state is Safety.STOPPING:
+                raise schemas.MessageRejected("not_armed", "still stopping")
+            self.intake.take_seq(cmd)
+            if sm.state is Safety.WALKING:
+                self.backend.stop_walk()
+            if sm.state in (Safety.SAFE, Safety.WALKING):
+                self.out.ramp = None
+                self.drive.end()
+                self.active = None
+                sm.stop_reason = ""
+                sm.to(Safety.IDLE, "hold command")
+            return
+        if sm.state not in (Safety.IDLE, Safety.WALKING):
+            raise schemas.MessageRejected("not_armed", f"{sm.state}: send 'hold' to re-arm")
+        walks = cmd.mode == "com" and not self.caps.own_motion    # the walker makes the joints
+        ref, walker = (self.drive.reference(cmd, recv_s, frame, self.caps.compliant_grasp)
+                       if walks else (None, None))
+        self.intake.take(cmd, recv_s, deadline)
+        if walker is not None and self.active is not None and self.active.mode == "walk":
+            self.backend.stop_walk()             # com mode starts: the walker takes the legs
+        if ref is not None and (walker is not None or self.drive.walker is not None):
+            self.drive.take(ref, walker)
+            self.out.ramp = None
+        else:
+            self.drive.end()
+        self.active = cmd
+        if ref is None and cmd.joint_pos_rad is not None:
+            self.out.aim(cmd.joint_pos_rad, recv_s, self.intake.period_s)   # previous → new
+        if cmd.walk_vel is not None and self.caps.walk_engine:
+            self.backend.walk(*cmd.walk_vel)
+        if ref is None and (cmd.footsteps or (cmd.mode == "com" and self.caps.own_motion)):
+            self.backend.footsteps(cmd.footsteps)     # com mode: the list replaces the plan
+        if cmd.com_ref is not None:
+            self.backend.set_com_ref(cmd.com_ref.pos_m, cmd.com_ref.vel_m_s)
+        sm.to(Safety.WALKING, f"command {cmd.seq} ({cmd.mode})")
