@@ -12,7 +12,7 @@ from test_loop import robot_state
 
 from robots.wire import schemas, topics
 from server.live.loop import ServerLoop
-from server.pair.controller import Setup
+from server.pair.setup import Setup
 
 PAIR = "estop"
 WALK = (0.05, 0.0, 0.0)

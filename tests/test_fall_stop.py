@@ -21,7 +21,8 @@ from server.console.banner import pair_condition
 from server.console.feed import Received, Snapshot
 from server.live.links import LinkMonitor
 from server.live.loop import ServerLoop
-from server.pair.controller import Setup, make_command
+from server.pair.controller import make_command
+from server.pair.setup import Setup
 from server.runs.pair_run import pair_scenario, run_pair_scenario
 from server.runs.physics_run import physics_scenario
 

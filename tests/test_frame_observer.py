@@ -14,7 +14,7 @@ from controller.frame_observer import FrameObserverParams, FrameObserverState, o
 from controller.sync_fsm import StepAdjustment, SyncParams, realignment
 from robots.sim import slip_in_world_m
 from robots.wire import schemas
-from server.pair.controller import Setup
+from server.pair.setup import Setup
 
 DT = 1 / 60
 P = FrameObserverParams()

@@ -17,7 +17,7 @@ from controller.planner import limit_advance
 from controller.world import Obstacle, World, parse_world
 from server.app.cli import main
 from server.app.world_file import DEMO_ROOM, load_world
-from server.pair.controller import Setup
+from server.pair.setup import Setup
 
 WEST = (1.5, 2.5, 0.3)          # the demo room: west of the wall, east behind the bench
 EAST = (6.9, 2.6, -1.2)

@@ -11,7 +11,7 @@ from controller.goal_preview import preview_goal
 from controller.obstacles import relative_pose
 from controller.planner_refs import footsteps
 from server.console.goal import FRAMES, typed_goal
-from server.pair.controller import Setup
+from server.pair.setup import Setup
 
 PARAMS = Setup().planner_params()
 START = (0.4, 0.0, 0.0)

@@ -14,7 +14,7 @@ from robots.nao_joints import L_SHOULDER_PITCH, R_SHOULDER_PITCH
 from robots.wire import schemas, topics
 from server.live.diagnostics import DiagInputs, build_diag
 from server.live.loop import ServerLoop, ServerState
-from server.pair.controller import Setup
+from server.pair.setup import Setup
 
 PAIR = "loop"
 

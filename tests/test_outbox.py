@@ -15,7 +15,8 @@ from robots.wire import schemas, topics
 from server.live.loop import ServerLoop
 from server.live.outbox import Outbox
 from server.net import transport
-from server.pair.controller import Setup, make_command
+from server.pair.controller import make_command
+from server.pair.setup import Setup
 
 PAIR = "outbox"
 

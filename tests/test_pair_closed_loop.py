@@ -19,7 +19,8 @@ from robots.fakes.lola_server import FakeLola
 from robots.force_observer import hand_force_z_n
 from robots.nao_model import default_model
 from robots.nao_pair import nao_pair
-from server.pair.controller import PairController, Setup, make_command
+from server.pair.controller import PairController, make_command
+from server.pair.setup import Setup
 from server.runs import pair_run, plants
 
 G = 9.81

@@ -3,7 +3,8 @@
 import numpy as np
 
 from controller import planner as lp
-from server.pair.controller import PairController, Setup
+from server.pair.controller import PairController
+from server.pair.setup import Setup
 
 
 def walk(ctrl: PairController, ticks: int, command) -> list:

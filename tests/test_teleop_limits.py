@@ -8,7 +8,7 @@ from test_estop import Rig
 from controller import planner as lp
 from server.console.commands import planner_speed_limits
 from server.console.controls import planned_markdown
-from server.pair.controller import Setup
+from server.pair.setup import Setup
 
 PARAMS = Setup().planner_params()
 

@@ -13,7 +13,7 @@ from server.console.banner import pair_condition
 from server.console.feed import Received, Snapshot
 from server.console.watch import FSM_AWAY_S, SLIPS_RECENT_S, PairWatch
 from server.live.loop import ServerLoop
-from server.pair.controller import Setup
+from server.pair.setup import Setup
 
 ALIVE = {"server", "console-x"}
 

@@ -14,7 +14,7 @@ from controller.footprint import FootprintParams, footprint_clearance, pair_foot
 from controller.world import Obstacle, World, WorldError, parse_world, world_to_json
 from server.app.cli import main
 from server.app.world_file import CLUTTERED_ROOM, DEMO_ROOM, load_world
-from server.pair.controller import Setup
+from server.pair.setup import Setup
 
 SQUARE = [[1.0, 1.0], [2.0, 1.0], [2.0, 2.0], [1.0, 2.0]]
 

@@ -19,7 +19,7 @@ from controller.world import Obstacle, World, world_to_json
 from robots.wire import schemas, topics
 from server.live.loop import ServerLoop
 from server.live.world_link import world_message
-from server.pair.controller import Setup
+from server.pair.setup import Setup
 
 ROOM = World(((-1.0, -1.5), (3.0, 1.5)))
 # beside the straight way to the goal: robot 2's body would pass 8 cm from it, under the

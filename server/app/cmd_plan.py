@@ -53,8 +53,8 @@ def run(args: argparse.Namespace) -> int:
 
     from controller.global_planner import plan_path, plan_to_json
     from server.app.world_file import load_world
-    from server.pair.controller import Setup
     from server.pair.path_following import follow_params
+    from server.pair.setup import Setup
 
     start, goal = parse_pose(args.start, "--from"), parse_pose(args.goal, "--to")
     world = load_world(args.world)

@@ -67,7 +67,7 @@ def world_or_exit(args: argparse.Namespace, command: str):
     from controller.world import WorldError
     from server.app.world_file import load_world
     from server.live.world_link import placed
-    from server.pair.controller import Setup
+    from server.pair.setup import Setup
     try:
         world = load_world(path)
         start = getattr(args, "world_start", None)
@@ -91,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
     with open_node(args, "server", cfg, ROBOT_STATES) as node:
         extras = start_extras(node, args)
         try:
-            from server.pair.controller import Setup
+            from server.pair.setup import Setup
             loop = ServerLoop(node, Setup(rel_source=getattr(args, "rel_source", "arms")),
                               world=world)
             print(f"tandem serve: pair {args.pair!r}, Zenoh "

@@ -35,8 +35,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def _params() -> GlobalPlannerParams:
     """What the server plans with (server.pair.path_following.follow_params)."""
-    from server.pair.controller import Setup
     from server.pair.path_following import follow_params
+    from server.pair.setup import Setup
     return follow_params(Setup())
 
 

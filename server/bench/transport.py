@@ -174,7 +174,8 @@ def run_bench_transport(args: argparse.Namespace) -> dict:
     from server.live.loop import COMMAND_VALIDITY_S
     from server.live.outbox import Outbox
     from server.live.rate import RateLimiter
-    from server.pair.controller import PairController, Setup, make_command
+    from server.pair.controller import PairController, make_command
+    from server.pair.setup import Setup
     zport, tport = _free_port(), _free_port()
     cfg = transport.default_config(listen=[f"tcp/127.0.0.1:{zport}"])
     with contextlib.ExitStack() as stack:

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 from controller.params import k_eq
 from controller.stability import CRITICAL_BAND, StabilityReport, stability_report
-from server.pair.controller import Setup
+from server.pair.setup import Setup
 from server.pair.tuning import apply_values, current_values
 
 

@@ -29,8 +29,8 @@ from server.console.commands import ControlArbiter
 from server.console.scene import GROUND_Z_M, polyline_segments, set_if_changed
 from server.live.world_link import world_from_message, world_message
 from server.net import transport
-from server.pair.controller import Setup
 from server.pair.path_following import follow_params
+from server.pair.setup import Setup
 
 log = logging.getLogger("tandem.console")
 

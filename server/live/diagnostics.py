@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 from controller.stability import StabilityReport
 from robots.wire import schemas
-from server.pair.controller import Setup
 from server.pair.outputs import TickOutput
+from server.pair.setup import Setup
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,6 @@ robots), so a halted console still sees what the server applied.
 from __future__ import annotations
 
 import dataclasses
-import enum
 import functools
 import gc
 import logging
@@ -34,10 +33,13 @@ from server.live.links import LinkMonitor
 from server.live.operator import OperatorInbox
 from server.live.outbox import Outbox
 from server.live.rate import RateLimiter
+from server.live.states import STOPPED_STATES, ServerState, refusal
+from server.live.status import server_status
 from server.live.world_link import WorldLink
 from server.net import transport
 from server.pair import tuning
-from server.pair.controller import PairController, Setup, make_command
+from server.pair.controller import PairController, make_command
+from server.pair.setup import Setup
 
 log = logging.getLogger("tandem.server")
 
@@ -48,31 +50,9 @@ IDLE_DIAG_PERIOD_S = 0.1     # Diag while the controller is not running (paramet
 NOTICE_S = 10.0              # how long an event (a refused setting, a rebuild) is published
 
 
-class ServerState(enum.StrEnum):
-    """The loop's states (module docstring); RESUMING is published as STARTING."""
-
-    STARTING = "STARTING"
-    RESUMING = "RESUMING"
-    RUNNING = "RUNNING"
-    HALTED = "HALTED"
-    ESTOP = "ESTOP"
-
-    @property
-    def published(self) -> str:
-        """The state as ``ServerStatus.state`` names it."""
-        return ServerState.STARTING.value if self is ServerState.RESUMING else self.value
-
-
-STOPPED_STATES = (ServerState.ESTOP, ServerState.HALTED)   # left by an operator's release only
-
-
-def refusal(state: ServerState) -> str:
-    """Why a goal is refused in ``state`` (one of STOPPED_STATES) and what to do instead."""
-    what = "the e-stop is latched" if state is ServerState.ESTOP else "the pair is halted"
-    return f"{what}; release it (Release E-STOP / resume), then command again"
-
-
 class ServerLoop:
+    """The pair's live loop over one Zenoh node (module docstring): :meth:`run` ticks it."""
+
     def __init__(self, node: transport.Node, setup: Setup | None = None,
                  rate_hz: float = RATE_HZ, on_tick: Callable[[dict], None] | None = None,
                  world: World | None = None):
@@ -359,18 +339,9 @@ class ServerLoop:
         st = self.rate.stats()
         self.seq += 1
         now = time.time()
-        status = schemas.ServerStatus(
-            seq=self.seq, stamp_s=now,
-            state=self.state.published,
-            period_s=st.period_s, jitter_s=st.jitter_s, overruns=st.overruns,
-            tick_p99_s=st.tick_p99_s,
-            links=[schemas.LinkInfo(robot=v.robot, alive=v.alive,
-                                    state_age_s=min(v.state_age_s, 1e6),
-                                    last_seq=v.state.seq if v.state else -1,
-                                    safety=v.state.safety if v.state else None) for v in views],
-            rejected=dict(list(self.node.rejects.by_code().items())[:64]),
-            fsm_state=out.fsm_state if out is not None and out.ok else 0,
-            fallbacks=self.fallbacks, **self._messages())
+        status = server_status(self.seq, now, self.state, st, views, self.node.rejects.by_code(),
+                               out.fsm_state if out is not None and out.ok else 0,
+                               self.fallbacks, **self._messages())
         self.outbox.post(topics.status_key(self.pair), status)
         ok = out is not None and out.ok
         if ok or t_s - self._idle_diag_s >= IDLE_DIAG_PERIOD_S:

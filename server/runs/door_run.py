@@ -25,8 +25,9 @@ from controller.obstacles import Pose, rectangle, relative_pose, wrap_angle
 from controller.world import World
 from server.app.world_file import DEMO_ROOM, load_world
 from server.live.world_link import placed
-from server.pair.controller import PairController, Setup
+from server.pair.controller import PairController
 from server.pair.path_following import PathFollower, follow_params
+from server.pair.setup import Setup
 from server.runs.pair_loop import drive_pair, scenario_setup
 from server.runs.plants import Plant, make_plant
 from server.runs.run_trace import RunTrace, ends_on_fall, object_pose, run_metrics

@@ -18,7 +18,8 @@ from typing import Callable
 
 from controller import planner as lp
 from controller.obstacles import Pose, relative_pose, wrap_angle
-from server.pair.controller import PairController, Setup
+from server.pair.controller import PairController
+from server.pair.setup import Setup
 from server.runs.pair_loop import drive_pair, scenario_setup
 from server.runs.plants import Plant, make_plant
 from server.runs.run_trace import RunTrace, ends_on_fall, feet_error, object_pose, run_metrics, true_feet

@@ -21,7 +21,8 @@ from controller import planner as lp
 from controller.sync_fsm import SyncState
 from robots.nao_pair import nao_pair
 from server.pair import rel_pose
-from server.pair.controller import PairController, Setup, make_command
+from server.pair.controller import PairController, make_command
+from server.pair.setup import Setup
 from server.runs.plants import OFFLINE_VALIDITY_S, Plant
 
 

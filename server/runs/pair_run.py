@@ -23,7 +23,8 @@ from typing import Callable
 import numpy as np
 
 from controller import planner as lp
-from server.pair.controller import PairController, Setup
+from server.pair.controller import PairController
+from server.pair.setup import Setup
 from server.runs.pair_loop import (
     LoopRun,
     Schedule,

@@ -11,7 +11,8 @@ import numpy as np
 
 from controller import scenarios
 from controller.model import AXES, coupled_zmp_model
-from server.pair.controller import FixedWalk, PairController, Setup
+from server.pair.controller import PairController
+from server.pair.setup import FixedWalk, Setup
 from server.runs.pair_loop import arm_pair, drive_pair
 from server.runs.plants import ModelPlant, Plant, SimPlant
 

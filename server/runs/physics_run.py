@@ -19,7 +19,7 @@ import numpy as np
 from controller import planner as lp
 from robots.physics.model import PhysicsParams
 from robots.physics.plant import ROBOT_CYCLES, KinematicPlant, LockstepPlant, MujocoPlant
-from server.pair.controller import Setup
+from server.pair.setup import Setup
 from server.runs.pair_run import PairScenario, run_pair_scenario
 
 PHYSICS_SCENARIOS = ("stand", "symmetric", "slip-recover")

@@ -14,7 +14,8 @@ import numpy as np
 
 from controller.model import AXES, coupled_zmp_model
 from robots.wire import schemas
-from server.pair.controller import PairController, Setup
+from server.pair.controller import PairController
+from server.pair.setup import Setup
 
 OFFLINE_VALIDITY_S = 30.0     # command validity in-process (the loop is not in real time)
 PLANTS = ("model", "sim", "mujoco")

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from robots.sim_sensors import StateNoise, noisy_state
-from server.pair.controller import Setup
+from server.pair.setup import Setup
 from server.runs.plants import Plant, make_plant
 
 

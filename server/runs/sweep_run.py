@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 from robots.sim_sensors import StateNoise
 from server.pair import tuning
-from server.pair.controller import Setup
+from server.pair.setup import Setup
 from server.runs.pair_loop import scenario_setup
 from server.runs.pair_run import PAIR_SCENARIOS, PairScenario, pair_scenario, run_pair_scenario
 from server.runs.sweep_plant import World, build_plant, check_world

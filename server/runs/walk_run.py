@@ -13,7 +13,8 @@ import numpy as np
 
 from controller import planner as lp
 from controller.obstacles import wrap_angle
-from server.pair.controller import PairController, Setup
+from server.pair.controller import PairController
+from server.pair.setup import Setup
 from server.runs.goal_suite import STAND_S
 from server.runs.pair_loop import drive_pair, scenario_setup
 from server.runs.plants import Plant, make_plant
