@@ -38,9 +38,9 @@ def test_wrong_gain_or_motor_falls_and_is_reported(wrong):
     stand(good, 2.0)
     stand(bad, 2.0)
     assert not good.metrics()["fell"]
-    assert not good.truth()["fell"]
+    assert not good.truth().fell
     m = bad.metrics()
-    assert m["fell"] and bad.truth()["fell"], m
+    assert m["fell"] and bad.truth().fell, m
     assert bad.fell_at_s is not None and 0.0 < bad.fell_at_s <= 2.0
     z = [s.torso_xyz_m[2] for s in bad.states()]
     assert min(z) < 0.25, z                    # the wire state shows the collapse too
@@ -129,8 +129,8 @@ def test_arm_encoders_measure_delta_in_physics():
     def observe(plant, truth):
         states = plant.states()
         e = est.estimate(np.asarray(states[0].joint_pos_rad), np.asarray(states[1].joint_pos_rad))
-        err.append(float(e.com_offset_m[0]) - pair.distance_m - truth["rel_disp_m"])
-        true.append(truth["rel_disp_m"])
+        err.append(float(e.com_offset_m[0]) - pair.distance_m - truth.rel_disp_m)
+        true.append(truth.rel_disp_m)
         return False
     res = run_pair_scenario(pair_scenario("slip-recover"), "mujoco", setup, observe=observe,
                             duration_s=4.0)

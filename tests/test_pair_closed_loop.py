@@ -71,7 +71,7 @@ def test_force_observer_behind_the_lola_backend_gives_the_known_load():
 
 def test_simulated_pair_weighs_its_load_within_15_percent():
     setup = Setup(pair=nao_pair().replace(load_mass_kg=1.6, load_share_robot1=0.5))
-    plant = plants.SimPlant(setup)
+    plant = plants.SimPlant(setup.pair)
     for _ in range(30):
         plant.step()
     forces = [st.hand_force_z_n for st in plant.states()]
@@ -112,7 +112,7 @@ def test_the_loop_needs_no_reported_com():
     spec = pair_run.pair_scenario("slip-recover")
     setup = pair_run.scenario_setup("sim")
     with_com = pair_run.run_pair_scenario(spec, "sim", setup=setup)
-    without = pair_run.run_pair_scenario(spec, NoCom(setup), setup=setup)
+    without = pair_run.run_pair_scenario(spec, NoCom(setup.pair), setup=setup)
     np.testing.assert_allclose(without.rel_disp_true_m, with_com.rel_disp_true_m, atol=1e-9)
     assert without.metrics["settle_s"] is not None and without.metrics["settle_s"] <= 4.0
 
@@ -137,7 +137,7 @@ def test_force_observer_reads_the_spring_off_the_centre_of_pressure():
     observer (CoP against eq. 2, FK of the encoders) reads the change within 0.35 N over a bias
     under 0.5 N (the simulator's eq. 2 uses the model's 5.1 kg robot, the FSRs the URDF's
     5.3 kg); walking it reports nothing."""
-    plant = plants.SimPlant(Setup(pair=nao_pair()))
+    plant = plants.SimPlant(nao_pair())
 
     def mean_force(ticks: int = 60) -> list[float]:
         """Each robot's observed F_x averaged over ``ticks`` (the readings are noisy)."""

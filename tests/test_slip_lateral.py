@@ -43,10 +43,11 @@ STANDING = pair_run.PairScenario("stand-slip", n_steps=0, walk_s=0.0, stand_s=0.
 def test_a_standing_pair_steps_back_in_line(plant, slip_m):
     """No command after the slip: the CoM alone cannot take 3 cm up; the FSM's realignment step
     does (the pair steps in place, robot 2 sideways in its own frame)."""
-    last: dict = {}
+    last: list = []
     res = pair_run.run_pair_scenario(dataclasses.replace(STANDING, slip_m=slip_m), plant,
-                                     observe=lambda p, truth: bool(last.update(truth)))
+                                     observe=lambda p, truth: bool(last.append(truth)))
     _check(res.metrics)
-    if "feet_m_rad" in last:             # the simulator: robot 2's feet back in line too
-        (l1, r1), (l2, r2) = last["feet_m_rad"]
-        assert abs(0.5 * (l2[1] + r2[1]) - 0.5 * (l1[1] + r1[1])) <= BAND_M, last["feet_m_rad"]
+    feet = last[-1].feet_m_rad
+    if plant == "sim":                   # the simulator: robot 2's feet back in line too
+        (l1, r1), (l2, r2) = feet
+        assert abs(0.5 * (l2[1] + r2[1]) - 0.5 * (l1[1] + r1[1])) <= BAND_M, feet

@@ -1,45 +1,39 @@
-"""A simulated pair as a lockstep plant: two ordinary bridges (no transport) over a clocked
-pair, wire commands in, wire states out — :class:`MujocoPlant` (the physics) and
-:class:`KinematicPlant` (``robots.sim``), the same loop around either.
+"""The plants a scenario drives, wire states in, wire commands out: the :class:`Plant` protocol
+and its typed :class:`Truth`, and the simulated pairs behind two ordinary bridges (no
+transport) in lockstep — :class:`MujocoPlant` (the physics) and :class:`SimPlant` (the
+kinematic simulator of `tandem sim`, ``robots.sim``), the same loop around either
+(:class:`LockstepPlant`). The ideal coupled model is ``server.runs.plants.ModelPlant``.
 
-The interface of the unified scenario loop: ``period_s``, ``command(robot 1|2,
-RobotCommand)``, ``step()``, ``states() -> (RobotState, RobotState)``, ``slip(robot 1|2,
-dx_m)``, ``truth()`` and ``metrics()``. Each ``step`` runs ``robot_cycles`` robot cycles: the
-pair advances by one cycle, then each bridge runs one cycle on the plant's own clock
-(simulated seconds: a command's deadline, the walker's swing timing), so a run is as fast as
-the computer allows and repeatable. The bridges are the robots' real ones: safety state
-machine, watchdog, the ComWalker's whole-body IK (physics) or the simulator's own IK. The
-physics' bridges cycle twice per period (:data:`ROBOT_CYCLES`, 120 Hz) on timed targets:
-each servo's target moves on between two cycles along the targets' velocity
-(``PhysicsPair(timed_targets=True)``), within stated tolerances of 180 Hz bridges at two
-thirds of their cost (docs/performance.md; once per period, 60 Hz, the goal suite's in-place
-half turns need one more correction and miss their time budget).
+Each ``step`` runs ``robot_cycles`` robot cycles: the pair advances by one cycle, then each
+bridge runs one cycle on the plant's own clock (simulated seconds: a command's deadline, the
+walker's swing timing), so a run is as fast as the computer allows and repeatable. The bridges
+are the robots' real ones: safety state machine, watchdog, the ComWalker's whole-body IK
+(physics) or the simulator's own IK. The physics' bridges cycle twice per period
+(:data:`ROBOT_CYCLES`, 120 Hz) on timed targets (``PhysicsPair(timed_targets=True)``;
+docs/physics.md).
 
 Acceptance figures (:meth:`LockstepPlant.metrics`): ``fell`` (physics: a torso below 0.20 m
 or tilted by more than 0.5 rad; kinematic: its monitors' ``would_have_fallen``; latched),
 ``zmp_inside_support_ratio`` (the fraction of robot-ticks whose ZMP is at least
-:data:`ZMP_EDGE_M` inside the support polygon — physics: the contact ZMP, which cannot leave
-the polygon, so on its edge means the sole is rotating about it; kinematic: eq. 2's ZMP),
-``max_abs_rel_disp_true_m`` (max |x_c2 − x_c1 − L| of the true CoMs) and ``realtime_factor``
-(simulated / wall time of the steps; ``cpu_realtime_factor``: / the thread's CPU time, what a
-machine shared with other jobs would give alone).
+:data:`ZMP_EDGE_M` inside the support polygon — physics: the contact ZMP; kinematic: eq. 2's
+ZMP), ``max_abs_rel_disp_true_m`` (max |Δ| of the truth) and ``realtime_factor`` (simulated /
+wall time of the steps; ``cpu_realtime_factor``: / the thread's CPU time).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
 from robots.backends.base import Backend
-from robots.backends.mujoco import MujocoBackend
 from robots.backends.sim import SimBackend, SimClock
 from robots.bridge import Bridge, BridgeConfig
-from robots.physics.model import PhysicsParams
-from robots.physics.pair import PhysicsPair
 from robots.wire import schemas
 
 ZMP_EDGE_M = 0.001
@@ -49,24 +43,77 @@ ROBOT_CYCLES = 2          # physics: bridge cycles per plant period (120 Hz unde
 
 @dataclass(frozen=True)
 class Truth:
-    """What only the simulation knows, at one instant (world frame, SI units)."""
-    t_s: float
-    com_m: np.ndarray            # (2, 2) robots' CoM x, y
-    rel_disp_m: float            # Δ = x_c2 − x_c1 − L
-    zmp_m: np.ndarray            # (2, 2)
-    zmp_margin_m: np.ndarray     # (2,) signed distance to the support polygon (> 0 inside)
-    fell: bool
+    """What only the plant knows, at one instant (world frame, SI units).
 
-    def as_dict(self) -> dict:
-        return {"t_s": self.t_s, "com_m": self.com_m.tolist(),
-                "rel_disp_true_m": self.rel_disp_m, "zmp_m": self.zmp_m.tolist(),
-                "zmp_margin_m": self.zmp_margin_m.tolist(), "fell": self.fell}
+    Attributes:
+        t_s: the plant's time (s).
+        com_m: (2, 2) each robot's CoM x, y (m).
+        rel_disp_m: Δ = x_c2 − x_c1 − L (eq. 9, m).
+        zmp_m: (2, 2) each robot's ZMP x, y (eq. 2, m).
+        zmp_margins_m: (2,) each robot's signed ZMP distance to its support polygon (> 0
+            inside, m); None where the plant has no feet (the model).
+        min_zmp_margins_m: (2,) each robot's smallest margin so far (m; nan: not known).
+        robots_fell: each robot's fall so far (latched).
+        fell: either robot fell (the physics) or would have (the kinematic monitors).
+        rel_pose_err_m: eq. 21–22's relative pose from the encoders against the true
+            torsos (m; 0 for the model, nan where not known).
+        arm_limit_ticks: ticks with an arm at its range (the kinematic plants' monitor).
+        load_mass_kg: the object's true mass (kg).
+        ik_failures: whole-body IK failures so far.
+        commands_dropped: commands the robots dropped so far.
+        object_in_world: (4, 4) the table's pose, None where there is none (the model).
+        feet_m_rad: ``[robot][left, right] = (x m, y m, yaw rad)`` ankles, or None.
+        torsos_in_world: (2, 4, 4) each robot's torso pose, or None.
+    """
+    t_s: float
+    com_m: np.ndarray
+    rel_disp_m: float
+    zmp_m: np.ndarray
+    zmp_margins_m: np.ndarray | None
+    min_zmp_margins_m: np.ndarray
+    robots_fell: tuple[bool, bool]
+    fell: bool
+    rel_pose_err_m: float
+    arm_limit_ticks: int
+    load_mass_kg: float
+    ik_failures: int
+    commands_dropped: int
+    object_in_world: np.ndarray | None = None
+    feet_m_rad: list | None = None
+    torsos_in_world: np.ndarray | None = None
+
+    @property
+    def zmp_margin_m(self) -> float:
+        """The smaller robot's ZMP margin now (m; nan where not known)."""
+        return math.nan if self.zmp_margins_m is None else float(np.min(self.zmp_margins_m))
+
+    @property
+    def min_zmp_margin_m(self) -> float:
+        """The smallest ZMP margin of either robot so far (m; nan where not known)."""
+        return float(np.min(self.min_zmp_margins_m))
+
+
+class Plant(Protocol):
+    """What the pair loop drives: wire states in, wire commands out, one tick per ``step``.
+
+    ``physics``: whether the plant is rigid-body physics (a fall ends a run; its arm
+    compliance is in the arms' joints; it has :meth:`LockstepPlant.metrics`)."""
+
+    period_s: float
+    physics: bool
+
+    def states(self) -> tuple[schemas.RobotState, schemas.RobotState]: ...
+    def command(self, robot: int, cmd: schemas.RobotCommand) -> None: ...
+    def step(self) -> None: ...
+    def slip(self, robot: int, dx_m: float, dy_m: float = 0.0) -> None: ...
+    def truth(self) -> Truth: ...
 
 
 class LockstepPlant:
     """Two bridges over ``pair`` (stepped by a :class:`SimClock`), in lockstep."""
 
     name = "lockstep"
+    physics = False
 
     def __init__(self, pair, backend: Callable[[SimClock, int, Callable[[], float]], Backend],
                  period_s: float = 1.0 / 60.0, robot_cycles: int = ROBOT_CYCLES):
@@ -93,7 +140,7 @@ class LockstepPlant:
         self._inside = 0
         self._counted = 0
         self._max_rel = 0.0
-        self._min_margin = math.inf
+        self._min_margins = np.full(2, math.inf)
         self._wall_s = 0.0
         self._cpu_s = 0.0
         self._cycle_bridges()             # first frame: DISCONNECTED → IDLE
@@ -147,21 +194,12 @@ class LockstepPlant:
             self.pair.slip(robot - 1, dx_m, dy_m)
             self.clock.snapshot = self.pair.state()
 
-    def truth(self) -> dict:
-        """What only the simulation knows, now: :class:`Truth` as a dict, plus the keys of
-        ``server.runs.pair_run``'s plants (``rel_disp_m``, ``zmp_margin_m``, ``min_zmp_margin_m``,
-        ``would_have_fallen``, ``rel_pose_err_m``, …)."""
+    def truth(self) -> Truth:
+        """What only the simulation knows, now (:class:`Truth`)."""
         tr = self._truth()
-        out = tr.as_dict()
-        out.update({
-            "rel_disp_m": tr.rel_disp_m, "rel_pose_err_m": self._rel_pose_err(),
-            "zmp_margin_m": float(tr.zmp_margin_m.min()),
-            "min_zmp_margin_m": self._min_margin, "arm_limit_ticks": 0,
-            "would_have_fallen": tr.fell, "load_mass_kg": self._load_mass_kg,
-            "ik_failures": sum(b.ik_failures for b in self.bridges), "commands_dropped": 0,
-            "com_m": tr.com_m, "zmp_m": tr.zmp_m,
-            "robots": [(float(m), tr.fell) for m in tr.zmp_margin_m]})
-        return out
+        return dataclasses.replace(
+            tr, rel_pose_err_m=self._rel_pose_err(),
+            ik_failures=tr.ik_failures + sum(b.ik_failures for b in self.bridges))
 
     def _rel_pose_err(self) -> float:
         """Eq. 21–22 from the encoders against the true torsos (m; nan if not known)."""
@@ -174,7 +212,7 @@ class LockstepPlant:
                 "zmp_inside_support_ratio": self._inside / self._counted if self._counted
                 else float("nan"),
                 "max_abs_rel_disp_true_m": self._max_rel,
-                "min_zmp_margin_m": self._min_margin,
+                "min_zmp_margin_m": float(self._min_margins.min()),
                 "realtime_factor": sim_s / self._wall_s if self._wall_s > 0 else float("nan"),
                 "cpu_realtime_factor": sim_s / self._cpu_s if self._cpu_s > 0 else float("nan"),
                 "sim_s": sim_s, "wall_s": self._wall_s, "cpu_s": self._cpu_s,
@@ -182,41 +220,38 @@ class LockstepPlant:
                 "safety": [str(b.state) for b in self.bridges]}
 
     def _truth(self) -> Truth:
+        """The truth without what the bridges and the encoders add (:meth:`truth`)."""
         raise NotImplementedError
 
     def _account(self, truth: Truth) -> None:
         self._ticks += 1
         self._max_rel = max(self._max_rel, abs(truth.rel_disp_m))
         self._counted += 2
-        self._inside += int(np.sum(truth.zmp_margin_m >= ZMP_EDGE_M))
-        self._min_margin = min(self._min_margin, float(truth.zmp_margin_m.min()))
+        self._inside += int(np.sum(truth.zmp_margins_m >= ZMP_EDGE_M))
+        self._min_margins = np.minimum(self._min_margins, truth.zmp_margins_m)
 
 
 class MujocoPlant(LockstepPlant):
     """Two NAOs and the table in MuJoCo (``robots.physics``) behind two bridges."""
 
     name = "mujoco"
+    physics = True
 
-    def __init__(self, params: PhysicsParams | None = None, period_s: float = 1.0 / 60.0,
+    def __init__(self, params=None, period_s: float = 1.0 / 60.0,
                  robot_cycles: int = ROBOT_CYCLES):
+        """``params``: the :class:`~robots.physics.model.PhysicsParams` (default: the NAO
+        pair's); ``period_s``, ``robot_cycles``: as :class:`LockstepPlant`'s."""
+        from robots.backends.mujoco import MujocoBackend
+        from robots.physics.model import PhysicsParams
+        from robots.physics.pair import PhysicsPair
+        from robots.sim_estimation import RelativePoseEstimator
         self.params = params or PhysicsParams()
-        self._load_mass_kg = self.params.pair.load_mass_kg
         self._truth_of = None
         super().__init__(PhysicsPair(self.params, timed_targets=True), MujocoBackend, period_s,
                          robot_cycles)
-        from robots.sim_estimation import RelativePoseEstimator
         pair = self.params.pair
         self._estimator = RelativePoseEstimator(pair.object_length_m, pair.object_width_m,
                                                 pair.object_length_m)
-
-    @classmethod
-    def for_setup(cls, setup, step_error_m: tuple[float, float] = (0.0, 0.0)) -> "MujocoPlant":
-        """``server.runs.pair_run``'s plant constructor: the physics of ``setup.pair``. Landing
-        errors are the kinematic simulator's disturbance (ValueError unless zero)."""
-        if any(step_error_m):
-            raise ValueError("the physics has no imposed landing errors (its feet land where "
-                             "they land)")
-        return cls(PhysicsParams(pair=setup.pair), period_s=setup.pair.sample_period_s)
 
     def _rel_pose_err(self) -> float:
         s = self.pair.state()
@@ -225,13 +260,23 @@ class MujocoPlant(LockstepPlant):
         true_12 = t1[:3, :3].T @ (t2[:3, 3] - t1[:3, 3])
         return float(np.linalg.norm(est.t_r1_r2[:3, 3] - true_12))
 
+    def truth(self) -> Truth:
+        """What only the simulation knows, now; the margins' minima are the run's so far."""
+        return dataclasses.replace(super().truth(), min_zmp_margins_m=self._min_margins.copy())
+
     def _truth(self) -> Truth:
         s = self.pair.state()
         if self._truth_of is not s:                  # once per snapshot
             self._truth_of, self._truth_now = s, Truth(
-                s.t_s, np.array([r.com_m[:2] for r in s.robots]), s.rel_disp_m,
-                np.array([r.zmp_m for r in s.robots]),
-                np.array([r.zmp_margin_m for r in s.robots]), s.fell)
+                t_s=s.t_s, com_m=np.array([r.com_m[:2] for r in s.robots]),
+                rel_disp_m=s.rel_disp_m, zmp_m=np.array([r.zmp_m for r in s.robots]),
+                zmp_margins_m=np.array([r.zmp_margin_m for r in s.robots]),
+                min_zmp_margins_m=self._min_margins.copy(), robots_fell=(s.fell, s.fell),
+                fell=s.fell, rel_pose_err_m=math.nan, arm_limit_ticks=0,
+                load_mass_kg=self.params.pair.load_mass_kg, ik_failures=0,
+                commands_dropped=0, object_in_world=s.table_in_world,
+                feet_m_rad=[[tuple(map(float, p)) for p in r.sole_pose] for r in s.robots],
+                torsos_in_world=np.array([r.torso_in_world for r in s.robots]))
         return self._truth_now
 
     @property
@@ -239,25 +284,65 @@ class MujocoPlant(LockstepPlant):
         return self.pair.state().fell_at_s
 
 
-class KinematicPlant(LockstepPlant):
-    """The kinematic simulator (``robots.sim.SimPair``) behind two bridges."""
+class SimPlant(LockstepPlant):
+    """The kinematic simulator of `tandem sim` (``robots.sim.SimPair``) behind two bridges."""
 
     name = "sim"
 
-    def __init__(self, pair_params=None, period_s: float = 1.0 / 60.0,
-                 robot_cycles: int = 1):
-        from robots.nao_pair import nao_pair
-        from robots.sim import SimPair, SimParams
-        super().__init__(SimPair(SimParams(pair=pair_params or nao_pair())),
-                         lambda clock, robot, now: SimBackend(clock, robot), period_s,
-                         robot_cycles)
-        self._distance_m = self.pair.params.rest_distance_m
-        self._load_mass_kg = self.pair.load_mass_kg
+    def __init__(self, pair_params, step_error_m: tuple[float, float] = (0.0, 0.0),
+                 period_s: float = 1.0 / 60.0, initial_zmp_m: np.ndarray | None = None,
+                 step_width_m: float | None = None, ik_every_ticks: int = 2):
+        """Args:
+            pair_params: the pair (``controller.model.PairParams``: masses, sizes, stiffness).
+            step_error_m: each robot's landing error along its step (m).
+            period_s: the plant's (the server's) period (s).
+            initial_zmp_m: each robot's ZMP at the start ((2, 2) m; None: standing).
+            step_width_m: the feet's lateral distance (m; None: the simulator's).
+            ik_every_ticks: the simulator's whole-body IK runs every this many ticks.
+        """
+        from robots.sim import DisturbanceParams, SimPair, SimParams
+        from robots.sim_estimation import RelativePoseEstimator
+        params = SimParams(pair=pair_params, ik_every_ticks=ik_every_ticks, period_s=period_s,
+                           disturbances=DisturbanceParams(step_error_m=step_error_m))
+        if step_width_m is not None:
+            params = params.replace(step_width_m=step_width_m)
+        self.params = params
+        self.sim = SimPair(params, initial_zmp_m=initial_zmp_m)
+        super().__init__(self.sim, lambda clock, robot, now: SimBackend(clock, robot),
+                         period_s, robot_cycles=1)
+        self._estimator = RelativePoseEstimator(pair_params.object_length_m,
+                                                pair_params.object_width_m, params.grip_span_m)
+        self.step()                       # the simulator's first tick, as `tandem sim`'s
+
+    def _rel_pose_err(self) -> float:
+        t1, t2 = self.sim.true_torso(0), self.sim.true_torso(1)
+        est = self._estimator.estimate(self.sim.measured_joints(0), self.sim.measured_joints(1))
+        true_12 = t1[:3, :3].T @ (t2[:3, 3] - t1[:3, 3])
+        return float(np.linalg.norm(est.t_r1_r2[:3, 3] - true_12))
 
     def _truth(self) -> Truth:
-        s = self.pair.state()
-        com = np.array([r.com_pos_m[:2] for r in s.robots])
-        return Truth(s.t_s, com, float(com[1, 0] - com[0, 0] - self._distance_m),
-                     np.array([r.zmp_true_m for r in s.robots]),
-                     np.array([r.monitor.zmp_margin_m for r in s.robots]),
-                     bool(s.would_have_fallen))
+        snap = self.clock.snapshot
+        rs = snap.robots
+        return Truth(
+            t_s=snap.t_s, com_m=np.array([r.com_pos_m[:2] for r in rs]),
+            rel_disp_m=float(snap.rel_disp_m[0]), zmp_m=np.array([r.zmp_true_m for r in rs]),
+            zmp_margins_m=np.array([float(r.monitor.zmp_margin_m) for r in rs]),
+            min_zmp_margins_m=np.array([r.monitor.min_zmp_margin_m for r in rs]),
+            robots_fell=tuple(bool(r.monitor.would_have_fallen) for r in rs),
+            fell=bool(snap.would_have_fallen), rel_pose_err_m=math.nan,
+            arm_limit_ticks=sum(r.monitor.arm_limit_ticks for r in rs),
+            load_mass_kg=float(snap.load_mass_kg),
+            # the simulator's own IK moves the joints; the bridges' walker IK counts too
+            ik_failures=sum(r.ik_failures for r in rs),
+            commands_dropped=sum(r.commands_dropped for r in rs),
+            object_in_world=snap.object_in_world)
+
+    def truth(self) -> Truth:
+        """What only the simulation knows, now, with the feet and the torsos (kept out of
+        each step's accounting)."""
+        rs = self.clock.snapshot.robots
+        return dataclasses.replace(
+            super().truth(),
+            feet_m_rad=[[(float(f[0, 3]), float(f[1, 3]), math.atan2(f[1, 0], f[0, 0]))
+                         for f in r.feet_in_world] for r in rs],
+            torsos_in_world=np.array([self.sim.true_torso(i) for i in (0, 1)]))

@@ -28,6 +28,7 @@ def parse_sets(items: list[str] | None) -> dict[str, str]:
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("scenario", help="run a §8.1 validation scenario headless")
     from server.runs.pair_run import PAIR_SCENARIOS
+    from server.runs.plants import PLANTS
     p.add_argument("name", choices=scenarios.SCENARIOS + PAIR_SCENARIOS + SUITES,
                    help="a §8.1 scenario (the paper's runs, FSM off), a recovery scenario "
                         f"({', '.join(PAIR_SCENARIOS)}), the goal suite (goals), a velocity "
@@ -42,7 +43,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="goals: run these goals only (default: all)")
     p.add_argument("--check", action="store_true",
                    help="goals, walk: exit 1 when a target is missed")
-    p.add_argument("--plant", choices=("model", "sim", "mujoco"), default="model",
+    p.add_argument("--plant", choices=PLANTS, default="model",
                    help="what the controller drives: the ideal coupled model, the kinematic "
                         "simulator of the two NAOs (robots/sim.py), or their rigid-body physics "
                         "(MuJoCo, robots/physics; the recovery scenarios and symmetric)")

@@ -13,6 +13,7 @@ from tqdm import tqdm
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from server.runs.plants import PLANTS
     from server.runs.sweep_space import PARAMETERS, SETTLE_TARGET_S
     p = sub.add_parser(
         "sweep", help="run a recovery scenario over a grid or a sample of parameters",
@@ -21,7 +22,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "the runs missing there.")
     p.add_argument("scenario", help="a recovery scenario of `tandem scenario` (slip-recover, "
                    "slip-recover-r1, step-error, turn, …) or symmetric (the walk undisturbed)")
-    p.add_argument("--plant", choices=("model", "sim", "mujoco"), default="sim")
+    p.add_argument("--plant", choices=PLANTS, default="sim")
     p.add_argument("--grid", action="append", default=[], metavar="NAME=LO:HI:N",
                    help="vary NAME over N evenly spaced values (repeatable: every combination)")
     p.add_argument("--sample", action="append", default=[], metavar="NAME=LO:HI",

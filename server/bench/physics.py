@@ -12,7 +12,8 @@ import time
 
 import numpy as np
 
-from server.runs.physics_run import PHYSICS_SCENARIOS, PLANTS, run_physics
+from server.runs.physics_run import PHYSICS_SCENARIOS, run_physics
+from server.runs.plants import LOCKSTEP_PLANTS
 
 KEYS = ("fell", "zmp_inside_support_ratio", "max_abs_rel_disp_true_m", "min_zmp_margin_m",
         "final_abs_rel_disp_true_m", "settle_s", "realtime_factor", "loop_realtime_factor",
@@ -22,7 +23,7 @@ KEYS = ("fell", "zmp_inside_support_ratio", "max_abs_rel_disp_true_m", "min_zmp_
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenario", action="append", choices=PHYSICS_SCENARIOS,
                         help="repeatable (default: symmetric and slip-recover)")
-    parser.add_argument("--plant", action="append", choices=PLANTS,
+    parser.add_argument("--plant", action="append", choices=LOCKSTEP_PLANTS,
                         help="repeatable (default: both)")
     parser.add_argument("--repeat", type=int, default=1, help="runs per case (medians)")
 
@@ -47,7 +48,7 @@ def physics_step_cost(seconds: float = 2.0) -> dict:
 
 def run_bench_physics(args: argparse.Namespace) -> dict:
     scenarios = args.scenario or ["symmetric", "slip-recover"]
-    plants = args.plant or list(PLANTS)
+    plants = args.plant or list(LOCKSTEP_PLANTS)
     if not 1 <= args.repeat <= 20:
         raise ValueError("--repeat must be in [1, 20]")
     report: dict = {"physics_step": physics_step_cost()}

@@ -32,7 +32,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 PLANT_SCENARIOS = ("slip-recover", "slip-recover-r1", "step-error", "turn", "symmetric")
-PLANT_NAMES = ("sim", "mujoco")
 FIGURES = ("settle_s", "max_abs_rel_disp_true_m", "min_zmp_margin_m", "zmp_inside_support_ratio",
            "fell", "would_have_fallen", "mass_est_kg", "slips_detected")
 
@@ -164,12 +163,13 @@ def startup_s(name: str, plant: str) -> float:
 def both_plants(name: str, repeat: int) -> dict:
     """Both plants side by side on ``name``: per plant the medians of ``repeat`` runs (and
     their spread) and the medians of ``repeat`` start-ups."""
+    from server.runs.plants import LOCKSTEP_PLANTS
     if name not in PLANT_SCENARIOS:
         raise ValueError(f"--scenario must be one of {', '.join(PLANT_SCENARIOS)}")
     if not 1 <= repeat <= 20:
         raise ValueError("--repeat must be in [1, 20]")
     out: dict = {"scenario": name, "repeat": repeat}
-    for plant in PLANT_NAMES:
+    for plant in LOCKSTEP_PLANTS:
         runs = [plant_run(name, plant) for _ in range(repeat)]
         row = dict(runs[0])
         for k in ("realtime_factor", "cpu_realtime_factor", "plant_realtime_factor"):
@@ -188,11 +188,12 @@ def _print(out: dict) -> None:
     print(f"simulator step {s['median_ms']:.3f} ms median ({s['p99_ms']:.3f} p99); IK per robot "
           f"{ik['median_ms']:.3f} ms ({ik['p99_ms']:.3f}); {cl['scenario']} closed loop "
           f"{cl['realtime_factor']:.1f}× real time")
+    from server.runs.plants import LOCKSTEP_PLANTS
     pl = out["plants"]
     print(f"{pl['scenario']} through the pair loop, medians of {pl['repeat']}:")
     print(f"{'plant':8s} {'wall ×':>7s} {'CPU ×':>7s} {'plant ×':>8s} {'start-up s':>10s} "
           f"{'settle s':>8s} {'max|Δ| mm':>9s} {'ZMP inside':>10s} fell")
-    for plant in PLANT_NAMES:
+    for plant in LOCKSTEP_PLANTS:
         r = pl[plant]
         plant_x, settle = r.get("plant_realtime_factor"), r.get("settle_s")
         plant_x = "–" if plant_x is None else f"{plant_x:.1f}"

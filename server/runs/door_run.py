@@ -29,7 +29,7 @@ from server.pair.controller import PairController
 from server.pair.path_following import PathFollower, follow_params
 from server.pair.setup import Setup
 from server.runs.pair_loop import drive_pair, scenario_setup
-from server.runs.plants import Plant, make_plant
+from server.runs.plants import Plant, Truth, make_plant
 from server.runs.run_trace import RunTrace, ends_on_fall, object_pose, run_metrics
 
 START_IN_ROOM = (1.5, 2.5)            # the object's centre at the start, room frame (m)
@@ -41,16 +41,13 @@ BUDGET_MIN_S = 30.0                   # … and at least this long after the sta
 TARGETS = {"centre_err_m": 0.02, "yaw_err_rad": 0.05, "min_true_clearance_m": 0.03}
 
 
-def true_footprint(p: Plant, truth: dict, fp: FootprintParams) -> tuple[np.ndarray, ...]:
+def true_footprint(truth: Truth, fp: FootprintParams) -> tuple[np.ndarray, ...]:
     """The pair's true footprint now: each robot's body (``fp``'s depth × width) at its true
     torso pose, the table at its true pose ((4, 2) world points each, m)."""
-    if hasattr(p, "sim"):                                # the kinematic simulator
-        torsos = [p.sim.true_torso(i) for i in (0, 1)]
-    else:                                                # the physics
-        torsos = [r.torso_in_world for r in p.pair.state().robots]
+    torsos = truth.torsos_in_world
     polys = [rectangle(float(t[0, 3]), float(t[1, 3]), math.atan2(t[1, 0], t[0, 0]),
                        fp.body_depth_m, fp.body_width_m) for t in torsos]
-    x, y, yaw = object_pose(p, truth)
+    x, y, yaw = object_pose(truth)
     polys.append(rectangle(x, y, yaw, fp.object_along_m, fp.object_across_m))
     return tuple(polys)
 
@@ -67,14 +64,12 @@ def clearance_m(world: World, polys: tuple[np.ndarray, ...]) -> float:
 
 
 def make_door_plant(plant: str, setup: Setup, world: World) -> Plant:
-    """The plant, the physics with the world's obstacles as static geoms."""
+    """The plant (:func:`make_plant`), the physics with the world's obstacles as static geoms."""
     if plant != "mujoco":
-        return make_plant(plant, setup, (0.0, 0.0))
+        return make_plant(plant, setup)
     from robots.physics.model import PhysicsParams
-    from robots.physics.plant import MujocoPlant
     obstacles = tuple(tuple(map(tuple, poly.tolist())) for poly in world.obstacle_map().polygons)
-    return MujocoPlant(PhysicsParams(pair=setup.pair, obstacles=obstacles),
-                       period_s=setup.pair.sample_period_s)
+    return make_plant(plant, setup, params=PhysicsParams(pair=setup.pair, obstacles=obstacles))
 
 
 def run_door(plant: str = "sim", world_path: str | Path = DEMO_ROOM,
@@ -125,10 +120,10 @@ def run_door(plant: str = "sim", world_path: str | Path = DEMO_ROOM,
         follower.steer(c, p.states(), t_s)            # as the live loop does
         return None
 
-    def observe(pl: Plant, truth: dict) -> bool:
+    def observe(pl: Plant, truth: Truth) -> bool:
         t_s = state["t"] + period
-        trace.record(pl, truth, ctrl, t_s)
-        cl = clearance_m(world, true_footprint(pl, truth, fp))
+        trace.record(truth, ctrl, t_s)
+        cl = clearance_m(world, true_footprint(truth, fp))
         if cl < state["clear"]:
             state["clear"], state["clear_at"] = cl, t_s
         if stop_on_fall and trace.fell:
@@ -142,7 +137,7 @@ def run_door(plant: str = "sim", world_path: str | Path = DEMO_ROOM,
     run = drive_pair(p, ctrl, k_total, schedule, observe, progress)
     follower.close()
     truth = p.truth()
-    pose = object_pose(p, truth)
+    pose = object_pose(truth)
     centre_err = math.hypot(pose[0] - goal[0], pose[1] - goal[1])
     yaw_err = abs(relative_pose(goal, pose)[2])
     m = run_metrics(p, run, trace)

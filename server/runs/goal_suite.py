@@ -21,7 +21,7 @@ from controller.obstacles import Pose, relative_pose, wrap_angle
 from server.pair.controller import PairController
 from server.pair.setup import Setup
 from server.runs.pair_loop import drive_pair, scenario_setup
-from server.runs.plants import Plant, make_plant
+from server.runs.plants import Plant, Truth, make_plant
 from server.runs.run_trace import RunTrace, ends_on_fall, feet_error, object_pose, run_metrics, true_feet
 
 STAND_S = 1.0            # standing before the first command (s)
@@ -207,9 +207,9 @@ def run_goal(goal: Goal, plant: "str | Plant" = "sim", setup: Setup | None = Non
             return sends[leg][1]
         return None
 
-    def observe(pl: Plant, truth: dict) -> bool:
+    def observe(pl: Plant, truth: Truth) -> bool:
         t_s = state["t"] + period
-        trace.record(pl, truth, ctrl, t_s)
+        trace.record(truth, ctrl, t_s)
         if stop_on_fall and trace.fell:
             return True
         if state["leg"] == len(sends) and state["reached_s"] is None and ctrl.goal_reached:
@@ -220,10 +220,10 @@ def run_goal(goal: Goal, plant: "str | Plant" = "sim", setup: Setup | None = Non
 
     run = drive_pair(p, ctrl, k_total, schedule, observe, progress)
     truth = p.truth()
-    pose = object_pose(p, truth)
+    pose = object_pose(truth)
     m = run_metrics(p, run, trace)
     reached_s = state["reached_s"] if run.error is None else None
-    feet = true_feet(p, truth) if reached_s is not None else None      # standing at the goal
+    feet = true_feet(truth) if reached_s is not None else None      # standing at the goal
     feet_err = feet_error(ctrl.plan.start.feet, feet) if feet is not None else (None, None)
     if feet_err[0] is not None and m["max_feet_err_m"] is not None:     # the end counts too
         m["max_feet_err_m"] = max(m["max_feet_err_m"], feet_err[0])

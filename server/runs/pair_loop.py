@@ -158,10 +158,10 @@ def drive_pair(p: Plant, ctrl: PairController, k_total: int, schedule: Schedule,
         truth = p.truth()
         transitions += int(out.fsm_state != last_fsm)
         last_fsm = out.fsm_state
-        rel_err_max = max(rel_err_max, float(truth["rel_pose_err_m"]))
-        (x1, y1), (x2, y2) = np.asarray(truth["com_m"])[:2, :2]
+        rel_err_max = max(rel_err_max, float(truth.rel_pose_err_m))
+        (x1, y1), (x2, y2) = truth.com_m[:2, :2]
         ux, uy = _pair_heading(p.states(), ctrl)
-        rows.append((t + period, truth["rel_disp_m"],
+        rows.append((t + period, truth.rel_disp_m,
                      np.nan if out.rel_disp_measured_m is None else out.rel_disp_measured_m,
                      out.rel_disp_m, out.fsm_state, -(x2 - x1) * uy + (y2 - y1) * ux))
         if observe is not None and observe(p, truth):
@@ -207,12 +207,12 @@ def safety_metrics(p: Plant, run: LoopRun) -> dict[str, object]:
     rel = run.rel_disp_true_m
     m: dict[str, object] = {
         "max_abs_rel_disp_true_m": float(np.max(np.abs(rel))) if len(rel) else None,
-        "arm_limit_ticks": int(truth["arm_limit_ticks"]),
-        "would_have_fallen": bool(truth["would_have_fallen"]),
-        "min_zmp_margin_m": finite_or_none(truth["min_zmp_margin_m"]),
-        "ik_failures": int(truth["ik_failures"]),
+        "arm_limit_ticks": int(truth.arm_limit_ticks),
+        "would_have_fallen": bool(truth.fell),
+        "min_zmp_margin_m": finite_or_none(truth.min_zmp_margin_m),
+        "ik_failures": int(truth.ik_failures),
     }
-    if hasattr(p, "metrics"):                  # the physics: fell, ZMP inside the polygon, …
+    if p.physics:                              # the physics: fell, ZMP inside the polygon, …
         m.update({k: v for k, v in p.metrics().items()
                   if k in ("fell", "zmp_inside_support_ratio")})
     return m

@@ -152,7 +152,7 @@ def run_pair_scenario(spec: PairScenario, plant: "str | Plant" = "sim",
         "fsm_transitions": run.fsm_transitions,
         "rel_pose_err_max_m": run.rel_pose_err_max_m,
         "mass_est_kg": None if last_out is None else last_out.mass_est_kg,
-        "load_mass_true_kg": float(truth["load_mass_kg"]),
+        "load_mass_true_kg": float(truth.load_mass_kg),
         "min_zmp_margin_m": safety["min_zmp_margin_m"],
         "slips_detected": 0 if last_out is None else last_out.slips_detected,
         "heading_rad": ctrl.yaw_rad,
@@ -160,7 +160,7 @@ def run_pair_scenario(spec: PairScenario, plant: "str | Plant" = "sim",
         "sim_wall_s": wall, "realtime_factor": float(t_arr[-1] / wall) if wall > 0 else None,
         "ended_by": run.ended_by, "error": run.error,
     }
-    if hasattr(p, "metrics"):                  # the physics: fell, ZMP inside the polygon, …
+    if p.physics:                              # the physics: fell, ZMP inside the polygon, …
         m.update({k: safety[k] for k in ("fell", "zmp_inside_support_ratio")})
         m["plant_realtime_factor"] = p.metrics()["realtime_factor"]
     return PairRunResult(t_arr, rel, run.rel_disp_measured_m, run.rel_disp_model_m,

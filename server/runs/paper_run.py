@@ -14,7 +14,7 @@ from controller.model import AXES, coupled_zmp_model
 from server.pair.controller import PairController
 from server.pair.setup import FixedWalk, Setup
 from server.runs.pair_loop import arm_pair, drive_pair
-from server.runs.plants import ModelPlant, Plant, SimPlant
+from server.runs.plants import ModelPlant, Plant, SimPlant, Truth
 
 
 def run_paper_scenario(spec: scenarios.ScenarioSpec, plant: str = "model",
@@ -56,7 +56,7 @@ def run_paper_scenario(spec: scenarios.ScenarioSpec, plant: str = "model",
     else:
         zmp0 = np.stack([coupled_zmp_model(run_spec.pair, ax).zmp(start[ax]) for ax in AXES],
                         axis=1)
-        p = SimPlant(setup, rate_hz=rate, initial_zmp_m=zmp0,
+        p = SimPlant(setup.pair, period_s=1.0 / rate, initial_zmp_m=zmp0,
                      step_width_m=spec.gait.step_width_m, ik_every_ticks=ik_every_ticks)
     k_total = planned.n_samples
     k_slip = int(round(spec.slip_time_s / period)) if spec.slip_m else -1
@@ -70,10 +70,10 @@ def run_paper_scenario(spec: scenarios.ScenarioSpec, plant: str = "model",
     fallbacks = 0
     offset = {ax: np.zeros(2) for ax in AXES}
 
-    def record(k: int, truth: dict) -> None:
-        com[k] = truth["com_m"] - back
-        zmp[k] = truth["zmp_m"] - back
-        rel_err[k] = truth["rel_pose_err_m"]
+    def record(k: int, truth: Truth) -> None:
+        com[k] = truth.com_m - back
+        zmp[k] = truth.zmp_m - back
+        rel_err[k] = truth.rel_pose_err_m
         for a, ax in enumerate(AXES):
             zref[k, :, a] = track.zmp_ref_m[k, :, a] + offset[ax] - back[:, a]
 
@@ -84,7 +84,7 @@ def run_paper_scenario(spec: scenarios.ScenarioSpec, plant: str = "model",
         offset = out.result.zmp_ref_offset_m
         ticked = k + 1
 
-    def observe(pl: Plant, truth: dict) -> bool:
+    def observe(pl: Plant, truth: Truth) -> bool:
         record(ticked, truth)
         if on_tick is not None and plant == "sim":
             on_tick(ticked, p.clock.snapshot)
@@ -123,14 +123,14 @@ def run_paper_scenario(spec: scenarios.ScenarioSpec, plant: str = "model",
             "rel_pose_err_median_m": float(np.median(rel_err)),
             "mass_est_kg": est, "mass_err_kg": None if est is None else abs(est - m0),
             "share_est_robot1": None if last_out is None else last_out.load_share_est_robot1,
-            "min_zmp_margin_m": truth["min_zmp_margin_m"],
-            "would_have_fallen": truth["would_have_fallen"],
-            "arm_limit_ticks": int(truth["arm_limit_ticks"]),
-            "ik_failures": int(truth["ik_failures"]),
-            "commands_dropped": int(truth["commands_dropped"]),
+            "min_zmp_margin_m": truth.min_zmp_margin_m,
+            "would_have_fallen": truth.fell,
+            "arm_limit_ticks": int(truth.arm_limit_ticks),
+            "ik_failures": int(truth.ik_failures),
+            "commands_dropped": int(truth.commands_dropped),
             "ik_every_ticks": ik_every_ticks,
             "slips_detected": 0 if last_out is None else last_out.slips_detected})
-        for i, (margin, fell) in enumerate(truth["robots"]):
+        for i, (margin, fell) in enumerate(zip(truth.min_zmp_margins_m, truth.robots_fell)):
             m[f"robot{i + 1}"]["min_zmp_margin_m"] = margin
             m[f"robot{i + 1}"]["would_have_fallen"] = fell
     return dataclasses.replace(res, metrics=m)

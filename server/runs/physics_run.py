@@ -1,6 +1,7 @@
 """The physics scenarios of ``tandem bench physics``: the server's pair loop
-(:func:`server.runs.pair_run.run_pair_scenario`) over a lockstep plant (``robots.physics.plant``:
-``mujoco`` the physics, ``sim`` the kinematic simulator, both behind the same bridges), with
+(:func:`server.runs.pair_run.run_pair_scenario`) over a lockstep plant of
+:func:`server.runs.plants.make_plant` (``mujoco`` the physics, ``sim`` the kinematic simulator,
+both behind the same bridges; :data:`LOCKSTEP_PLANTS`), with
 the physics' acceptance figures and traces. Scenarios (:data:`PHYSICS_SCENARIOS`): ``stand`` (hold still),
 ``symmetric`` (walk forward 10 steps at the planner's longest advance and stop),
 ``slip-recover`` (the same walk; robot 2 slips 2 cm along x at :data:`SLIP_TIME_S`;
@@ -18,14 +19,14 @@ import numpy as np
 
 from controller import planner as lp
 from robots.physics.model import PhysicsParams
-from robots.physics.plant import ROBOT_CYCLES, KinematicPlant, LockstepPlant, MujocoPlant
+from robots.physics.plant import ROBOT_CYCLES, LockstepPlant, Truth
 from server.pair.setup import Setup
 from server.runs.pair_run import PairScenario, run_pair_scenario
+from server.runs.plants import LOCKSTEP_PLANTS, make_plant
 
 PHYSICS_SCENARIOS = ("stand", "symmetric", "slip-recover")
 SLIP_M = 0.02
 SLIP_TIME_S = 2.5
-PLANTS = ("mujoco", "sim")
 
 
 @dataclass(frozen=True)
@@ -34,18 +35,8 @@ class PhysicsRun:
     metrics: dict
     t_s: np.ndarray            # (K,)
     rel_disp_m: np.ndarray     # (K,) true Δ
-    zmp_margin_m: np.ndarray   # (K, 2)
+    zmp_margin_m: np.ndarray   # (K,) the smaller robot's
     torso_z_m: np.ndarray      # (K, 2)
-
-
-def make_plant(plant: str, setup: Setup, params: PhysicsParams | None = None,
-               robot_cycles: int = ROBOT_CYCLES) -> LockstepPlant:
-    """The ``mujoco`` (physics, ``params``) or ``sim`` (kinematic) plant of ``setup.pair``."""
-    if plant == "mujoco":
-        return MujocoPlant(params or PhysicsParams(pair=setup.pair), robot_cycles=robot_cycles)
-    if plant == "sim":
-        return KinematicPlant(setup.pair)
-    raise ValueError(f"unknown plant {plant!r}; choose one of {', '.join(PLANTS)}")
 
 
 def physics_scenario(name: str, setup: Setup) -> PairScenario:
@@ -72,14 +63,16 @@ def run_physics(name: str, params: PhysicsParams | None = None,
     ``setup`` measures Δ as the server does: from the arm encoders (eq. 21–24), for both
     plants (the physics' arm compliance is in the arms' joints, which the encoders see)."""
     setup = setup or Setup(rel_source="arms")
-    lock = make_plant(plant, setup, params, robot_cycles)
+    if plant not in LOCKSTEP_PLANTS:
+        raise ValueError(f"unknown plant {plant!r}; choose one of {', '.join(LOCKSTEP_PLANTS)}")
+    lock = make_plant(plant, setup, params=params, robot_cycles=robot_cycles)
     spec = physics_scenario(name, setup)
     margins, torso_z = [], []
 
-    def observe(p: LockstepPlant, tr: dict) -> bool:
-        margins.append(tr["zmp_margin_m"])
-        torso_z.append([r.torso_in_world[2, 3] for r in p.pair.state().robots])
-        return bool(tr["fell"])
+    def observe(p: LockstepPlant, tr: Truth) -> bool:
+        margins.append(tr.zmp_margin_m)
+        torso_z.append(tr.torsos_in_world[:, 2, 3])
+        return tr.fell
     cpu0 = time.thread_time()
     res = run_pair_scenario(spec, lock, setup, observe=observe, duration_s=duration_s)
     cpu = time.thread_time() - cpu0

@@ -1,114 +1,33 @@
-"""The plants the pair loop (``server.runs.pair_run``) drives, wire states in, wire commands out:
-:class:`SimPlant` (the kinematic simulator of `tandem sim` behind two ordinary bridges),
-:class:`ModelPlant` (the ideal coupled model) and, by name, ``mujoco``
-(:class:`robots.physics.plant.MujocoPlant`, the rigid-body physics behind the same bridges);
-:func:`make_plant` builds one by name (:data:`PLANTS`)."""
+"""The plants every scenario drives, by name (:data:`PLANTS`, :func:`make_plant`): ``model``
+(:class:`ModelPlant`, the ideal coupled model), ``sim`` (:class:`robots.physics.plant.SimPlant`,
+the kinematic simulator of `tandem sim` behind two ordinary bridges) and ``mujoco``
+(:class:`robots.physics.plant.MujocoPlant`, the rigid-body physics behind the same bridges).
+All three are a :class:`robots.physics.plant.Plant`, whose ``truth()`` is a
+:class:`robots.physics.plant.Truth`."""
 
 from __future__ import annotations
 
 import math
 import time
-from typing import Protocol
 
 import numpy as np
 
 from controller.model import AXES, coupled_zmp_model
+from robots.physics.plant import ROBOT_CYCLES, MujocoPlant, Plant, SimPlant, Truth
 from robots.wire import schemas
 from server.pair.controller import PairController
 from server.pair.setup import Setup
 
 OFFLINE_VALIDITY_S = 30.0     # command validity in-process (the loop is not in real time)
-PLANTS = ("model", "sim", "mujoco")
-
-
-class Plant(Protocol):
-    """What the pair loop drives: wire states in, wire commands out, one tick per ``step``."""
-
-    period_s: float
-
-    def states(self) -> tuple[schemas.RobotState, schemas.RobotState]: ...
-    def command(self, robot: int, cmd: schemas.RobotCommand) -> None: ...
-    def step(self) -> None: ...
-    def slip(self, robot: int, dx_m: float, dy_m: float = 0.0) -> None: ...
-    def truth(self) -> dict[str, float | bool]: ...
-
-
-class SimPlant:
-    """`tandem sim` in-process: a SimPair behind two Bridges (node None), in lockstep."""
-
-    def __init__(self, setup: Setup, step_error_m: tuple[float, float] = (0.0, 0.0),
-                 rate_hz: float = 60.0, initial_zmp_m: np.ndarray | None = None,
-                 step_width_m: float | None = None, ik_every_ticks: int = 2):
-        from robots.backends.sim import SimBackend, SimClock
-        from robots.bridge import Bridge, BridgeConfig
-        from robots.sim import DisturbanceParams, SimPair, SimParams
-        from robots.sim_estimation import RelativePoseEstimator
-        self.period_s = 1.0 / rate_hz
-        params = SimParams(pair=setup.pair, ik_every_ticks=ik_every_ticks, period_s=self.period_s,
-                           disturbances=DisturbanceParams(step_error_m=step_error_m))
-        if step_width_m is not None:
-            params = params.replace(step_width_m=step_width_m)
-        self.params = params
-        self.sim = SimPair(params, initial_zmp_m=initial_zmp_m)
-        self.clock = SimClock(self.sim, rate_hz)
-        # faster than real time: the robot sides' watchdog (wall clock) must not fire
-        self.bridges = [Bridge(SimBackend(self.clock, r),
-                               BridgeConfig(robot=r, max_validity_s=OFFLINE_VALIDITY_S))
-                        for r in (1, 2)]
-        for b in self.bridges:
-            b.backend.open()
-        self._estimator = RelativePoseEstimator(setup.pair.object_length_m,
-                                                setup.pair.object_width_m, params.grip_span_m)
-        self._states: tuple | None = None
-        self.step()
-
-    def states(self):
-        return self._states
-
-    def command(self, robot: int, cmd: schemas.RobotCommand) -> None:
-        self.bridges[robot - 1].submit(cmd)
-
-    def step(self) -> None:
-        with self.clock.cond:
-            self.sim.step(self.period_s)
-            self.clock.snapshot = self.sim.state()
-        for b in self.bridges:
-            b.step()
-        self._states = tuple(b.make_state(b._frame) for b in self.bridges)
-
-    def slip(self, robot: int, dx_m: float, dy_m: float = 0.0) -> None:
-        self.sim.slip(robot - 1, dx_m, dy_m)
-
-    def truth(self) -> dict[str, float | bool]:
-        snap = self.clock.snapshot
-        t1, t2 = self.sim.true_torso(0), self.sim.true_torso(1)
-        est = self._estimator.estimate(self.sim.measured_joints(0), self.sim.measured_joints(1))
-        true_12 = t1[:3, :3].T @ (t2[:3, 3] - t1[:3, 3])
-        return {"rel_disp_m": float(snap.rel_disp_m[0]),
-                "rel_pose_err_m": float(np.linalg.norm(est.t_r1_r2[:3, 3] - true_12)),
-                "zmp_margin_m": min(r.monitor.zmp_margin_m for r in snap.robots),
-                "min_zmp_margin_m": min(r.monitor.min_zmp_margin_m for r in snap.robots),
-                "arm_limit_ticks": sum(r.monitor.arm_limit_ticks for r in snap.robots),
-                "would_have_fallen": bool(snap.would_have_fallen),
-                "load_mass_kg": float(snap.load_mass_kg),
-                "zmp_margins_m": [float(r.monitor.zmp_margin_m) for r in snap.robots],
-                # the simulator's own IK moves the joints (own_motion); the bridges' walker
-                # IK counts too, should a backend without own motion stand in
-                "ik_failures": sum(r.ik_failures for r in snap.robots)
-                + sum(b.ik_failures for b in self.bridges),
-                "commands_dropped": sum(r.commands_dropped for r in snap.robots),
-                "object_in_world": snap.object_in_world,
-                "feet_m_rad": [[(float(f[0, 3]), float(f[1, 3]), math.atan2(f[1, 0], f[0, 0]))
-                                for f in r.feet_in_world] for r in snap.robots],
-                "com_m": np.array([r.com_pos_m[:2] for r in snap.robots]),
-                "zmp_m": np.array([r.zmp_true_m for r in snap.robots]),
-                "robots": [(r.monitor.min_zmp_margin_m, r.monitor.would_have_fallen)
-                           for r in snap.robots]}
+PLANTS = ("model", "sim", "mujoco")   # every command's --plant choices
+LOCKSTEP_PLANTS = tuple(p for p in PLANTS if p != "model")   # behind bridges, with metrics()
 
 
 class ModelPlant:
     """The ideal coupled model as a plant: each robot is exactly where its last command puts
     it in its own frame; slips and landing errors move the frame in the world."""
+
+    physics = False
 
     def __init__(self, setup: Setup, step_error_m: tuple[float, float] = (0.0, 0.0),
                  rate_hz: float = 60.0, start_state: dict[str, np.ndarray] | None = None):
@@ -179,7 +98,7 @@ class ModelPlant:
             out[ax][3] += self.frame[1][a]
         return out
 
-    def truth(self) -> dict[str, float | bool]:
+    def truth(self) -> Truth:
         x = self.true_state()
         c = [self._com_world(i) for i in (0, 1)]
         rel = float(np.linalg.norm(c[1] - c[0])) - self.pair.distance_m   # at any heading
@@ -187,21 +106,42 @@ class ModelPlant:
         if self._counted_s != self.t_s:
             self._counted_s = self.t_s
             self.arm_limit_ticks += int(abs(rel) >= arm_range)
-        return {"rel_disp_m": rel, "rel_pose_err_m": 0.0, "zmp_margin_m": float("nan"),
-                "min_zmp_margin_m": float("nan"),
-                "arm_limit_ticks": self.arm_limit_ticks,
-                "would_have_fallen": False, "load_mass_kg": self.pair.load_mass_kg,
-                "ik_failures": 0, "commands_dropped": 0, "com_m": np.array(c),
-                "zmp_m": np.stack([self.models[ax].zmp(x[ax]) for ax in AXES], axis=1),
-                "robots": [(float("nan"), False)] * 2}
+        return Truth(
+            t_s=self.t_s, com_m=np.array(c), rel_disp_m=rel,
+            zmp_m=np.stack([self.models[ax].zmp(x[ax]) for ax in AXES], axis=1),
+            zmp_margins_m=None, min_zmp_margins_m=np.full(2, math.nan),
+            robots_fell=(False, False), fell=False, rel_pose_err_m=0.0,
+            arm_limit_ticks=self.arm_limit_ticks, load_mass_kg=self.pair.load_mass_kg,
+            ik_failures=0, commands_dropped=0)
 
 
-def make_plant(plant: str, setup: Setup, step_error_m: tuple[float, float]) -> Plant:
+def make_plant(plant: str, setup: Setup, step_error_m: tuple[float, float] = (0.0, 0.0),
+               params=None, robot_cycles: int = ROBOT_CYCLES) -> Plant:
+    """The plant named ``plant`` (one of :data:`PLANTS`) of ``setup.pair``.
+
+    Args:
+        plant: ``model``, ``sim`` or ``mujoco``.
+        setup: the controller's setup (its pair: masses, stiffness, sizes, period).
+        step_error_m: each robot's landing error (m; ``model`` and ``sim`` only).
+        params: ``mujoco``: the :class:`~robots.physics.model.PhysicsParams` (None: of
+            ``setup.pair``).
+        robot_cycles: ``mujoco``: the bridges' cycles per period.
+
+    Returns:
+        The plant, at rest.
+
+    Raises:
+        ValueError: an unknown name, or landing errors for the physics.
+    """
     if plant == "sim":
-        return SimPlant(setup, step_error_m)
+        return SimPlant(setup.pair, step_error_m, period_s=setup.pair.sample_period_s)
     if plant == "model":
         return ModelPlant(setup, step_error_m)
     if plant == "mujoco":
-        from robots.physics.plant import MujocoPlant
-        return MujocoPlant.for_setup(setup, step_error_m)
+        if any(step_error_m):
+            raise ValueError("the physics has no imposed landing errors (its feet land where "
+                             "they land)")
+        from robots.physics.model import PhysicsParams
+        return MujocoPlant(params or PhysicsParams(pair=setup.pair),
+                           period_s=setup.pair.sample_period_s, robot_cycles=robot_cycles)
     raise ValueError(f"plant must be one of {', '.join(PLANTS)}; got {plant!r}")

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controller.obstacles import Pose, wrap_angle
-from robots.physics.plant import ZMP_EDGE_M  # "inside": this far inside the polygon
+from robots.physics.plant import ZMP_EDGE_M, Truth  # ZMP_EDGE_M: "inside", this far in
 from server.pair.controller import PairController
 from server.runs.pair_loop import LoopRun, safety_metrics
 from server.runs.plants import Plant
@@ -19,28 +19,23 @@ from server.runs.plants import Plant
 PATH_EVERY_TICKS = 3     # the object's path is recorded every few ticks (plot)
 
 
-def object_pose(p: Plant, truth: dict) -> Pose:
+def object_pose(truth: Truth) -> Pose:
     """The carried object's true pose in the world (m, m, rad): the table where the plant
     has one (simulators), else the midpoint of the robots' CoMs and their axis."""
-    t = truth.get("object_in_world")
-    if t is None and hasattr(getattr(p, "pair", None), "state"):      # the physics' table
-        t = p.pair.state().table_in_world
+    t = truth.object_in_world
     if t is not None:
         t = np.asarray(t)
         return float(t[0, 3]), float(t[1, 3]), math.atan2(float(t[1, 0]), float(t[0, 0]))
-    c = np.asarray(truth["com_m"])
+    c = truth.com_m
     d = c[1] - c[0]
     return float(0.5 * (c[0, 0] + c[1, 0])), float(0.5 * (c[0, 1] + c[1, 1])), \
         math.atan2(float(d[1]), float(d[0]))
 
 
-def true_feet(p: Plant, truth: dict) -> list | None:
+def true_feet(truth: Truth) -> list | None:
     """Each robot's ankles in the world now, ``[robot][left, right] = (x m, y m, yaw rad)``:
     the simulators' feet; None where the plant has none (the model)."""
-    feet = truth.get("feet_m_rad")
-    if feet is None and hasattr(getattr(p, "pair", None), "state"):   # the physics' soles
-        feet = [[tuple(map(float, s)) for s in r.sole_pose] for r in p.pair.state().robots]
-    return feet
+    return truth.feet_m_rad
 
 
 def feet_error(planned: list, true: list) -> tuple[float, float]:
@@ -71,26 +66,25 @@ class RunTrace:
     fell: bool = False
     fell_at_s: float | None = None
 
-    def record(self, p: Plant, truth: dict, ctrl: PairController, t_s: float) -> None:
+    def record(self, truth: Truth, ctrl: PairController, t_s: float) -> None:
         self.ticks += 1
-        margins = truth.get("zmp_margins_m")
+        margins = truth.zmp_margins_m
         if margins is not None:
             self.counted += len(margins)
             self.inside += sum(1 for m in margins if m >= ZMP_EDGE_M)
-        mg = truth.get("zmp_margin_m", math.nan)
-        self.margin.append((t_s, float(mg) if isinstance(mg, (int, float)) else math.nan))
-        self.fell = self.fell or bool(truth.get("fell", truth.get("would_have_fallen", False)))
+        self.margin.append((t_s, truth.zmp_margin_m))
+        self.fell = self.fell or truth.fell
         if self.fell and self.fell_at_s is None:
             self.fell_at_s = t_s
         if self.ticks % PATH_EVERY_TICKS == 1:
-            self.path.append((t_s, *object_pose(p, truth)))
+            self.path.append((t_s, *object_pose(truth)))
             self.planned.append((t_s, *ctrl.plan.start.pose))
         down_s = 0.5 * ctrl.pparams.gait.double_support_s     # the swing feet are down
         for st in ctrl.plan.steps:
             if st.t_start_s <= t_s and st.index not in self.steps:
                 self.steps[st.index] = [[list(f) for f in robot] for robot in st.after.feet]
             if st.land_s + down_s <= t_s and st.index not in self.landed:
-                feet = true_feet(p, truth)
+                feet = true_feet(truth)
                 if feet is None:
                     continue
                 self.landed[st.index] = [[list(f) for f in robot] for robot in feet]
@@ -116,7 +110,7 @@ def run_metrics(p: Plant, run: LoopRun, trace: RunTrace) -> dict:
     m["fell"] = bool(m["fell"]) or trace.fell
     m["max_feet_err_m"] = trace.feet_err_m if trace.landed else None
     m["max_feet_yaw_err_rad"] = trace.feet_yaw_err_rad if trace.landed else None
-    if hasattr(p, "metrics"):
+    if p.physics:
         m["arm_limit_ticks"] = None          # the physics' compliance is in its arm joints
     zr = m["zmp_inside_support_ratio"]
     if zr is not None and not math.isfinite(zr):
@@ -127,4 +121,4 @@ def run_metrics(p: Plant, run: LoopRun, trace: RunTrace) -> dict:
 def ends_on_fall(p: Plant) -> bool:
     """Whether a fall ends the run: the physics (robots on the floor); the kinematic
     simulator's monitor only says a fall would have happened, and the run goes on."""
-    return hasattr(p, "metrics")
+    return p.physics

@@ -1,4 +1,4 @@
-"""A sweep's plant: the named plant built for the world a run disturbs (the object's true mass
+"""A sweep's plant: the named plant built for the :class:`Disturbances` of a run (the object's true mass
 and its position on the table, the physics' friction), behind :class:`DisturbedPlant`, which adds
 the sensors' extra noise and latency (``robots.sim_sensors.StateNoise``) to what the robot
 sides report."""
@@ -12,11 +12,11 @@ import numpy as np
 
 from robots.sim_sensors import StateNoise, noisy_state
 from server.pair.setup import Setup
-from server.runs.plants import Plant, make_plant
+from server.runs.plants import Plant, Truth, make_plant
 
 
 @dataclass(frozen=True)
-class World:
+class Disturbances:
     """What the plant is, where the controller may think otherwise: the object's true mass
     ``load_mass_kg`` (None: the setup's m0), its CoM ``load_x_m`` from the table's centre towards
     robot 2 (m), the foot–floor ``friction`` (physics; None: the physics' own)."""
@@ -59,11 +59,11 @@ class DisturbedPlant:
     def slip(self, robot: int, *d_m: float) -> None:
         self.plant.slip(robot, *d_m)
 
-    def truth(self) -> dict:
+    def truth(self) -> Truth:
         return self.plant.truth()
 
 
-def check_world(plant: str, world: World, step_error_m: tuple[float, float]) -> None:
+def check_world(plant: str, world: Disturbances, step_error_m: tuple[float, float]) -> None:
     """ValueError unless plant ``plant`` can have ``world`` and the landing errors."""
     if world.friction is not None and plant != "mujoco":
         raise ValueError("friction is the physics' (--plant mujoco)")
@@ -74,7 +74,7 @@ def check_world(plant: str, world: World, step_error_m: tuple[float, float]) -> 
                          "step_error_r2_m need --plant sim or model)")
 
 
-def build_plant(plant: str, setup: Setup, world: World, step_error_m: tuple[float, float],
+def build_plant(plant: str, setup: Setup, world: Disturbances, step_error_m: tuple[float, float],
                 noise: StateNoise, seed: int) -> DisturbedPlant:
     """Plant ``plant`` (``model``, ``sim`` or ``mujoco``) of ``setup.pair`` in ``world``, behind
     the noise and latency; the kinematic simulator's own sensors are seeded ``seed`` too.
@@ -94,16 +94,14 @@ def build_plant(plant: str, setup: Setup, world: World, step_error_m: tuple[floa
     pair = setup.pair if world.load_mass_kg is None \
         else setup.pair.replace(load_mass_kg=world.load_mass_kg)
     plant_setup = Setup(pair=pair, rel_source=setup.rel_source)
+    params = None
     if plant == "mujoco":
         from robots.physics.model import PhysicsParams
-        from robots.physics.plant import MujocoPlant
         extra = {} if world.friction is None else {"friction": world.friction}
-        p = MujocoPlant(PhysicsParams(pair=pair, load_x_on_table_m=world.load_x_m, **extra),
-                        period_s=pair.sample_period_s)
-    else:
-        p = make_plant(plant, plant_setup, step_error_m)
-        if plant == "sim":
-            p.sim.set_load(pair.load_mass_kg, world.load_x_m)
-            for s in p.sim.sensors:
-                s.reseed(seed)
+        params = PhysicsParams(pair=pair, load_x_on_table_m=world.load_x_m, **extra)
+    p = make_plant(plant, plant_setup, step_error_m, params)
+    if plant == "sim":
+        p.sim.set_load(pair.load_mass_kg, world.load_x_m)
+        for s in p.sim.sensors:
+            s.reseed(seed)
     return DisturbedPlant(p, noise, seed, plant)

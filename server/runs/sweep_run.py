@@ -12,12 +12,13 @@ import math
 import time
 from dataclasses import dataclass, field
 
+from robots.physics.plant import Truth
 from robots.sim_sensors import StateNoise
 from server.pair import tuning
 from server.pair.setup import Setup
 from server.runs.pair_loop import scenario_setup
 from server.runs.pair_run import PAIR_SCENARIOS, PairScenario, pair_scenario, run_pair_scenario
-from server.runs.sweep_plant import World, build_plant, check_world
+from server.runs.sweep_plant import Disturbances, build_plant, check_world
 from server.runs.sweep_space import PARAMETERS, SETTLE_TARGET_S, parameter
 
 SCENARIOS = PAIR_SCENARIOS + ("symmetric",)
@@ -35,7 +36,7 @@ class RunOverrides:
     tunables: tuple[tuple[str, float], ...] = ()
     k_eq_n_per_m: float | None = None
     scenario: tuple[tuple[str, object], ...] = ()
-    world: World = field(default_factory=World)
+    world: Disturbances = field(default_factory=Disturbances)
     noise: StateNoise = field(default_factory=StateNoise)
     seed: int = 0
 
@@ -62,7 +63,7 @@ class RunOverrides:
                 noise[name] = float(value)
         if any(err):
             scen["step_error_m"] = tuple(err)
-        return cls(tuple(tun), k_eq, tuple(scen.items()), World(**world), StateNoise(**noise),
+        return cls(tuple(tun), k_eq, tuple(scen.items()), Disturbances(**world), StateNoise(**noise),
                    seed)
 
     def setup(self, plant: str) -> Setup:
@@ -122,8 +123,8 @@ def run_job(job: dict) -> dict:
     ov, setup, spec = prepare(job["scenario"], job["plant"], job["point"], job["seed"])
     plant = build_plant(job["plant"], setup, ov.world, spec.step_error_m, ov.noise, ov.seed)
 
-    def fallen(p, truth: dict) -> bool:
-        return bool(truth.get("fell") or truth.get("would_have_fallen"))
+    def fallen(p, truth: Truth) -> bool:
+        return truth.fell
     try:
         res = run_pair_scenario(spec, plant, setup, observe=fallen, raise_on_error=False)
         metrics = res.metrics

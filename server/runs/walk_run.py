@@ -17,7 +17,7 @@ from server.pair.controller import PairController
 from server.pair.setup import Setup
 from server.runs.goal_suite import STAND_S
 from server.runs.pair_loop import drive_pair, scenario_setup
-from server.runs.plants import Plant, make_plant
+from server.runs.plants import Plant, Truth, make_plant
 from server.runs.run_trace import RunTrace, ends_on_fall, run_metrics
 
 
@@ -107,8 +107,8 @@ def run_walk(walk: Walk, plant: "str | Plant" = "sim", setup: Setup | None = Non
 
     said: dict = {}                  # what the planner says it plans, late in the walk
 
-    def observe(pl: Plant, truth: dict) -> bool:
-        trace.record(pl, truth, ctrl, clock["t"] + period)
+    def observe(pl: Plant, truth: Truth) -> bool:
+        trace.record(truth, ctrl, clock["t"] + period)
         if clock["t"] < walk_end_s - 1.0:
             said["velocity"] = getattr(ctrl.plan, "planned_velocity", None)
             said["clipped"] = getattr(ctrl.plan, "command_clipped", None)
