@@ -24,7 +24,6 @@ import numpy as np
 from controller import scenarios
 from controller.model import AXES, coupled_zmp_model
 from controller.mpc import AxisReference, CentralizedController
-from controller.params import MpcParams
 
 
 def main() -> None:

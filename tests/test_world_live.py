@@ -85,7 +85,6 @@ def test_the_live_loop_replans_around_a_new_obstacle(tmp_path):
         assert wait_for(lambda: watch.diags and watch.diags[-1].walking, 5.0), pair.log("server")
         edit = world_message(ROOM.with_obstacle(POST), 1, "tester", 0, schemas.WorldEdit)
         pair.node.publish(topics.world_edit_key(pair.name), edit)
-        t_edit = time.monotonic()
 
         def replanned():
             p = watch.last_path()
