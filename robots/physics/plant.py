@@ -144,6 +144,7 @@ class LockstepPlant:
         self._wall_s = 0.0
         self._cpu_s = 0.0
         self._cycle_bridges()             # first frame: DISCONNECTED → IDLE
+        self._states = self._make_states()
 
     def _now(self) -> float:
         """The robot side's clock. A command is received :data:`RECEIPT_LEAD_S` before the
@@ -180,11 +181,16 @@ class LockstepPlant:
         self._wall_s += time.perf_counter() - w0
         self._cpu_s += time.thread_time() - c0
         self._account(self._truth())
+        self._states = self._make_states()
 
-    def states(self) -> tuple[schemas.RobotState, schemas.RobotState]:
-        """Each robot's RobotState as its bridge would publish it now."""
+    def _make_states(self) -> tuple[schemas.RobotState, schemas.RobotState]:
         out = [b.make_state(f) for b, f in zip(self.bridges, self._frames)]
         return out[0], out[1]
+
+    def states(self) -> tuple[schemas.RobotState, schemas.RobotState]:
+        """Each robot's RobotState as its bridge published it at the end of the last step
+        (one state per robot cycle published, as on the wire)."""
+        return self._states
 
     def slip(self, robot: int, dx_m: float, dy_m: float = 0.0) -> None:
         """Robot ``robot`` (1 or 2) slips by (``dx_m``, ``dy_m``) in the world (§8.1.2)."""
