@@ -22,17 +22,11 @@ Feet. A command's footsteps replace the plan of steps not yet lifted; a swing on
 the robot's own (its re-sent copy is dropped). A foot lifts only from double support.
 
 Stopping in place (:meth:`ComWalker.stop_in_place`, the bridge's safe stop): no further steps,
-the CoM target frozen where it is (velocity zero), a foot in the air lowered straight down —
-its x, y, yaw kept, its height to 0 along the smoothstep over the stop's duration — and then
-both soles flat, held. A stopped walker ignores later references.
-
-Bracing (:meth:`ComWalker.brace`, the bridge's reaction to a late command stream) is the same
-stop made reversible: no lift-offs, the CoM target held, a foot in the air lowered straight
-down on the same smoothstep at the same speed. :meth:`ComWalker.release` (fresh commands before
-the deadline) resumes the walk: the swing's times shift by the braced time (it goes on from the
-phase where it paused) and the braced dip of the foot and of the CoM target fade out along a
-smoothstep over ``blend_s``. :meth:`ComWalker.stop_in_place` while braced keeps the descent that
-is under way (its start, height and duration), so a stop after a brace lowers no faster.
+the CoM target frozen, a foot in the air lowered straight down (x, y, yaw kept, its height to 0
+on a smoothstep), then both soles flat and held; later references are ignored. Bracing
+(:meth:`ComWalker.brace`, a late command stream) is the same stop made reversible:
+:meth:`ComWalker.release` resumes the swing from the phase where it paused and fades the braced
+dips out over ``blend_s``; a stop while braced keeps the descent under way (docs/safety.md).
 
 Hands: the hand points (torso frame) and ElbowYaw/WristYaw of the arm posture measured at the
 anchor, or of the command's ``joint_pos_rad`` when it has one (which also sets head and hands),
