@@ -18,72 +18,15 @@ import numpy as np
 import pytest
 import viser
 from console_harness import FakePair
-
-from server.console import Console
-from server.net import transport
+from console_page import browser, console, field, page, text_field  # noqa: F401 - fixtures
 
 ROOT = Path(__file__).resolve().parents[1]
-CHROMIUM_ARGS = ["--no-sandbox", "--headless=new", "--disable-gpu",
-                 "--disable-background-networking", "--disable-component-update",
-                 "--disable-sync", "--no-first-run"]
-
-
 # --- the live console -----------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
 def pair():
     with FakePair("tc") as fp:
         yield fp
-
-
-@pytest.fixture(scope="module")
-def console(pair):
-    with transport.Node("tc", "console-test", transport.default_config(
-            connect=pair.endpoint)) as node:
-        c = Console(node, "tc", port=0)
-        try:
-            c.start()
-            yield c
-        finally:
-            c.close()
-
-
-@pytest.fixture(scope="module")
-def browser(chromium):
-    from playwright.sync_api import sync_playwright
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
-        try:
-            yield b
-        finally:
-            b.close()
-
-
-@pytest.fixture(scope="module")
-def page(browser, console):
-    context = browser.new_context(viewport={"width": 1400, "height": 900})
-    try:
-        pg = context.new_page()
-        pg.goto(console.url)
-        pg.get_by_role("button", name="Take control").wait_for(timeout=30000)
-        yield pg
-    finally:
-        context.close()
-
-
-def field(page, label: str):
-    """The text input of the slider/number row labelled ``label`` (exact text)."""
-    lab = page.locator("label").filter(has_text=re.compile(f"^{re.escape(label)}$")).first
-    fid = lab.get_attribute("for")
-    return page.locator(f"xpath=//label[@for='{fid}']/ancestor::div[3]").locator(
-        "input[type=text]").first
-
-
-def text_field(page, label: str):
-    """The text input labelled ``label`` (exact text)."""
-    lab = page.locator("label").filter(has_text=re.compile(f"^{re.escape(label)}$")).first
-    fid = lab.get_attribute("for")
-    return page.locator(f"xpath=//label[@for='{fid}']/ancestor::div[3]").locator("input").first
 
 
 def client_id(console) -> int:

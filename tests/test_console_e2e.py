@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from console_harness import free_port
-from test_console import CHROMIUM_ARGS, field, text_field
+from console_page import CHROMIUM_ARGS, field, text_field
 
 from robots.kinematics import hand_transforms
 from robots.wire import mailboxes, topics

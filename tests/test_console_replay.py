@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from test_console import CHROMIUM_ARGS
+from console_page import CHROMIUM_ARGS
 
 from server.console.replay import ReplayConsole, ReplayFeed
 from server.record.replay import Recording, ReplayPlayer

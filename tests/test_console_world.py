@@ -11,7 +11,7 @@ import time
 
 import pytest
 from console_harness import FakePair
-from test_console import browser, console, page, text_field  # noqa: F401 - the shared fixtures
+from console_page import browser, console, page, text_field  # noqa: F401 - the shared fixtures
 
 from controller.world import Obstacle, World
 from robots.wire import schemas, topics
@@ -20,7 +20,7 @@ from server.live.world_link import world_message
 BENCH = Obstacle("bench", ((1.2, -0.5), (1.5, -0.5), (1.5, 0.5), (1.2, 0.5)))
 ROOM = World(((-1.5, -2.0), (4.0, 2.0)), (BENCH,))
 GOAL = (2.6, 0.0, 0.0)                 # behind the bench: the straight way is blocked
-PAIR = "tc"                            # the pair test_console's console fixture serves
+PAIR = "tc"                            # the pair console_page's console fixture serves
 
 
 def wait(cond, timeout_s: float = 5.0) -> bool:
