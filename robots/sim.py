@@ -105,6 +105,18 @@ class SimPair:
         self._z_c = np.array([r.com_height_m for r in robots])
         self._k = [(r.stiffness_x_n_per_m, r.stiffness_y_n_per_m) for r in robots]
         self._h_ref = [(r.hand_ref_x_m, r.hand_ref_y_m) for r in robots]
+        self.last_clamped = False            # the last command was clamped to its limits
+        # the truth (world, SI), made by _update_truth now and after every step
+        self.object_pos = np.zeros(3)
+        self.object_yaw_rad = 0.0
+        self.spring_force = np.zeros(2)      # N, per axis of the object's frame
+        self.rel_disp = np.zeros(2)          # m, Δ per axis
+        self.hand_disp = np.zeros((2, 2))    # m, each robot's hand displacement per axis
+        self.zmp_true = np.zeros((2, 2))     # m, each robot's eq. 2 ZMP
+        self.carried = np.zeros(2)           # kg, each robot's share of the load
+        self.acc_object = 0.0                # m/s², the object's x acceleration (its frame)
+        self._hands: list[np.ndarray] = []   # each robot's two hand points (2, 3)
+        self._meas: list = []                # the sensors' last measurements, per robot
         self._update_truth(0.0)
 
     # --- construction -------------------------------------------------------------------
