@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from controller.obstacles import Pose, compose_pose, relative_pose
-from controller.planner import lateral_budget_m
+from controller.pair_advance import bound_scale, lateral_budget_m
 from controller.planner_types import PlannerParams
 
 MAX_SEGMENT_STEPS = 2000       # a segment longer than this many steps is refused as a whole
@@ -73,13 +73,8 @@ class StepLimit:
 
     def advance(self, wanted: Pose) -> Pose:
         """The advance planned (m, m, rad, pair frame) for ``wanted``."""
-        p = self.p
         dx, dy, dth = wanted
-        scale = 1.0
-        for value, bound in ((abs(dx), p.max_advance_m), (abs(dth), p.max_turn_rad)):
-            if value > bound:
-                scale = min(scale, bound / value)
-        lateral = abs(dy) + 0.5 * p.distance_m * abs(dth)
+        scale, lateral = bound_scale(wanted, self.p)
         a = abs(dth)
         if not self._fits(math.ceil(scale * a * _GRID), lateral * scale):
             scale = self._fitting_scale(lateral, a, scale)

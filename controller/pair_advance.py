@@ -68,14 +68,21 @@ def limit_advance(wanted: Pose, p: PlannerParams) -> Pose:
     return _limit_advance(tuple(map(float, wanted)), p)
 
 
-@functools.lru_cache(maxsize=1024)
-def _limit_advance(wanted: Pose, p: PlannerParams) -> Pose:
+def bound_scale(wanted: Pose, p: PlannerParams) -> tuple[float, float]:
+    """The scale (≤ 1) that brings ``wanted`` (m, m, rad) within ``max_advance_m`` and
+    ``max_turn_rad``, and each robot's sideways motion |dy| + (L/2)|dθ| at scale 1 (m)."""
     dx, dy, dth = wanted
     scale = 1.0
     for value, bound in ((abs(dx), p.max_advance_m), (abs(dth), p.max_turn_rad)):
         if value > bound:
             scale = min(scale, bound / value)
-    lateral = abs(dy) + 0.5 * p.distance_m * abs(dth)
+    return scale, abs(dy) + 0.5 * p.distance_m * abs(dth)
+
+
+@functools.lru_cache(maxsize=1024)
+def _limit_advance(wanted: Pose, p: PlannerParams) -> Pose:
+    dx, dy, dth = wanted
+    scale, lateral = bound_scale(wanted, p)
 
     def fits(s: float) -> bool:
         return lateral * s <= lateral_budget_m(s * abs(dth), p) + 1e-12
