@@ -1,12 +1,10 @@
 """Turns in place, live: `tandem serve --headless` + `tandem sim --physics mujoco` on loopback
-Zenoh, a goal pose an eighth of a turn about the object's centre (issue 20 item 5: a
-turn in place had dropped a robot in physics within seconds). The pair gets
+Zenoh, a goal pose a quarter turn about the object's centre (issue 20 item 5). The pair gets
 there with no fall and no halt, upright all along, and where the goal says: the soles creep
 while the feet turn (docs/omnidirectional.md), so the plan alone ends short of the goal; the
 server closes the goal on the measured pose (``controller.goal_closure``). The half turn and
 the other turning goals are walked in both plants by ``tandem scenario goals``
-(docs/goal-suite.md): one live turn of 45° (some twenty steps at 0.056 rad/s) is what the live
-processes add to them."""
+(docs/goal-suite.md): one live quarter turn is what the live processes add to them."""
 
 from __future__ import annotations
 
@@ -28,14 +26,14 @@ def _pair_pose(w) -> tuple[float, float, float]:
     return 0.5 * (x1 + x2), 0.5 * (y1 + y2), math.atan2(y2 - y1, x2 - x1)
 
 
-def test_a_turn_in_place_in_physics(tmp_path):
+def test_quarter_turn_in_place_in_physics(tmp_path):
     with running_pair(tmp_path, server_args=("--headless",),
                       sim_args=("--physics", "mujoco")) as pair:
         w = start(pair)
         diag = pair.node.latest(topics.diag_key(pair.name), "diag")
         assert [w.last_state(r).backend for r in (1, 2)] == ["mujoco", "mujoco"]
         t0 = time.monotonic()
-        for seq, yaw in ((1, math.pi / 4),):
+        for seq, yaw in ((1, math.pi / 2),):
             goal(pair, seq, pose=(START[0], START[1], yaw))
             assert wait_for(lambda: (d := diag.get()) is not None and d[0].walking, 10.0, 0.05)
 
