@@ -242,8 +242,11 @@ def test_slip_across_from_the_console_is_corrected(page, stack) -> None:
     slips0 = boxes["diag"].get()[0].slips_detected
     text_field(page, "Slip direction").click()
     page.get_by_role("option", name="across").click()
+    _wait(lambda: text_field(page, "Slip direction").input_value() == "across", 5.0,
+          "the dropdown showing across")
+    time.sleep(0.3)                     # the choice reaches the console before the click
     page.get_by_role("button", name="Slip robot 2").click()
-    _wait(lambda: abs(_lateral_m(boxes)) >= 0.015, 3.0, "the slip across the axis")
+    _wait(lambda: abs(_lateral_m(boxes)) >= 0.015, 5.0, "the slip across the axis")
     _wait(lambda: boxes["diag"].get()[0].slips_detected > slips0, 3.0, "the slip detected")
     page.get_by_text(f"slips detected {slips0 + 1}").first.wait_for(timeout=5000)
     page.get_by_text(re.compile("slips detected rising")).first.wait_for(timeout=5000)
