@@ -2,12 +2,13 @@
 
 One :class:`Bridge` per robot runs the cycle (read, inputs, watchdog, send, publish) and
 composes the concerns, each its own module: :mod:`robots.bridge_config` (its settings),
-:mod:`robots.safety` (the state machine DISCONNECTED → IDLE → WALKING → STOPPING → SAFE, the
-e-stop latch), :mod:`robots.command_intake` (seq, deadlines), :mod:`robots.bridge_commands`
-(what each command mode does), :mod:`robots.bridge_walker` (com mode: the walker that makes
-the joints, its brace), :mod:`robots.bridge_targets` (the targets sent, their ramp and limits),
-:mod:`robots.safe_stop` (the stop's arm compliance) and :mod:`robots.bridge_state` (the frame
-made finite, the state message). The backend says what it can do
+:mod:`robots.safety` (the state machine DISCONNECTED → IDLE → STANDING ⇄ WALKING → STOPPING →
+SAFE, the e-stop latch), :mod:`robots.command_intake` (seq, deadlines),
+:mod:`robots.bridge_commands` (what each command mode does, whether it walks or stands),
+:mod:`robots.bridge_walker` (com mode: the walker that makes the joints, its brace),
+:mod:`robots.bridge_targets` (the targets sent, their ramp and limits), :mod:`robots.safe_stop`
+(the stop's arm compliance) and :mod:`robots.bridge_state` (the frame made finite, the state
+message). The backend says what it can do
 (:class:`~robots.backends.base.BackendCapabilities`); nothing here looks at its name.
 
 A stop: commands late by ``brace_after_s`` brace the walker (no lift-off, CoM held, the swing
@@ -43,7 +44,7 @@ from robots.com_walker import ComWalker, warm_up
 from robots.command_intake import CommandIntake
 from robots.nao_model import default_model
 from robots.safe_stop import ARM_JOINTS, StopRamp, compliant_arms
-from robots.safety import Safety, SafetyMachine
+from robots.safety import COMMANDED, Safety, SafetyMachine
 from robots.wire import schemas, topics
 from robots.wire.link import RobotLink
 from robots.wire.mailboxes import CommandQueue, RejectCounter
@@ -158,7 +159,7 @@ class Bridge:
             sm.stop_reason = reason
             now = self.clock()
             self.stop_ramp = StopRamp(now, None if self.out.k is None else self.out.k.copy())
-            self.modes.active = None
+            self.modes.end_motion()
             self.out.ramp = None
             self.drive.stop(now)
             sm.to(Safety.STOPPING, reason)
@@ -216,7 +217,7 @@ class Bridge:
         q, k = self.out.held(frame, now)                        # first frame: what is
         state = self.safety.state
         cmd = self.modes.active
-        if state is Safety.WALKING and cmd is not None:
+        if state in COMMANDED and cmd is not None:
             if self.drive.walker is not None:
                 q = self.drive.joints(now)
             elif self.out.ramp is not None:
@@ -243,7 +244,7 @@ class Bridge:
     def make_state(self, frame: SensorFrame) -> schemas.RobotState:
         """The RobotState message for one sensor frame."""
         self._seq += 1
-        walker_walks = self.safety.state is Safety.WALKING and self.drive.walker is not None
+        walker_walks = self.safety.state in COMMANDED and self.drive.walker is not None
         return robot_state(
             frame, robot=self.cfg.robot, seq=self._seq, backend=self.backend.name,
             safety=str(self.safety.state), estop=self.safety.estop_latched,
@@ -285,11 +286,11 @@ class Bridge:
         self._watch_fall(now, frame)
         self._handle_estop()
         self._process_commands(now)
-        if sm.take_server_lost() and sm.state is Safety.WALKING:
+        if sm.take_server_lost() and sm.state in COMMANDED:     # STANDING as WALKING
             self.safe_stop("server liveliness lost")
-        if sm.state is Safety.WALKING and self.intake.expired(now):
+        if sm.state in COMMANDED and self.intake.expired(now):
             self.safe_stop("watchdog: no valid command within its deadline")
-        elif sm.state is Safety.WALKING and self.intake.late_s(now) >= self.cfg.brace_after_s:
+        elif sm.state in COMMANDED and self.intake.late_s(now) >= self.cfg.brace_after_s:
             self.drive.brace(now)           # late: brace, reversibly, for the stop to come
         try:
             q, k = self._targets(now, frame)
@@ -297,6 +298,7 @@ class Bridge:
         except Exception as exc:         # noqa: BLE001
             log.exception("sending targets failed")
             self.safe_stop(f"send failed: {exc}")
+        sm.settle(self.modes.walking(now))      # STANDING ⇄ WALKING: the walker is at ``now``
         if sm.state is Safety.STOPPING and self._stop_done(now):
             sm.to(Safety.SAFE, sm.stop_reason)
             self.drive.end()

@@ -1,12 +1,18 @@
 """The bridge's command modes: what each accepted command does to the robot's safety state.
 
-``stop`` begins a safe stop. ``hold`` re-arms a SAFE robot (IDLE), and stops a walking one
-there; it is refused while the e-stop or a fall is latched, or the stop is not over. The active
-modes need an armed robot (IDLE or WALKING) and make it WALKING: ``walk`` (the backend's walk
-engine, if it has one), ``joints`` (a ramp to them, :mod:`robots.bridge_targets`) and
-``com`` — the bridge's walker makes the joints (:mod:`robots.bridge_walker`) unless the backend
-does its own motion, which then gets the footsteps and the CoM reference. A refused command
-raises :class:`~robots.wire.schemas.MessageRejected` before anything changed.
+``stop`` begins a safe stop. ``hold`` re-arms a SAFE robot (IDLE), and stops a commanded one
+(STANDING or WALKING) there; it is refused while the e-stop or a fall is latched, or the stop is
+not over. The active modes need an armed robot (IDLE, STANDING or WALKING; an IDLE one becomes
+STANDING): ``walk`` (the backend's walk engine, if it has one), ``joints`` (a ramp to them,
+:mod:`robots.bridge_targets`) and ``com`` — the bridge's walker makes the joints
+(:mod:`robots.bridge_walker`) unless the backend does its own motion, which then gets the
+footsteps and the CoM reference. A refused command raises
+:class:`~robots.wire.schemas.MessageRejected` before anything changed.
+
+Whether a commanded robot walks or stands is :meth:`CommandModes.walking`, asked once per robot
+cycle (:meth:`robots.safety.SafetyMachine.settle`): the walker's foot in the air or its steps
+pending, a non-zero walk-engine velocity, or footsteps given to the backend that have not landed
+by their commanded times. Joint mode alone never walks (robots/safety.py).
 """
 
 from __future__ import annotations
@@ -18,7 +24,8 @@ from robots.bridge_targets import JointTargets
 from robots.bridge_walker import WalkerDrive
 from robots.command_intake import CommandIntake
 from robots.fall_detector import FallState
-from robots.safety import Safety, SafetyMachine
+from robots.safety import ARMED, COMMANDED, Safety, SafetyMachine
+from robots.swing import absolute_footsteps
 from robots.wire import schemas
 
 
@@ -32,6 +39,40 @@ class CommandModes:
         self.safety, self.intake, self.drive, self.out, self.stop = \
             safety, intake, drive, out, stop
         self.active: schemas.RobotCommand | None = None   # the active command (None: none)
+        self.walk_vel: tuple[float, float, float] | None = None   # the walk engine's, last given
+        self._steps: list[tuple[float, float]] = []   # (lift s, land s) of footsteps given to
+        #                                               the backend, on the bridge's clock
+
+    def end_motion(self) -> None:
+        """Forget the active command and the motion it gave (a stop, a 'hold'). Cannot raise."""
+        self.active = None
+        self.walk_vel = None
+        self._steps = []
+
+    def walking(self, now_s: float) -> str | None:
+        """Why the robot walks at ``now_s``, or None: its feet are planted, no step pending —
+        the walker's (com mode), the walk engine's velocity, the backend's footsteps by their
+        commanded landings. Joint targets never count (they are a posture)."""
+        walker = self.drive.walker
+        if walker is not None and not walker.stopped:
+            if walker.swinging is not None:
+                return f"the {walker.swinging} foot lifts"
+            if walker.pending:
+                return f"{len(walker.pending)} steps pending"
+        if self.walk_vel is not None and any(v != 0.0 for v in self.walk_vel):
+            return f"walk velocity {self.walk_vel}"
+        self._steps = [s for s in self._steps if s[1] > now_s]
+        if self._steps:
+            return f"{len(self._steps)} footsteps given, the last landing at " \
+                f"{max(land for _, land in self._steps):.2f} s"
+        return None
+
+    def _given(self, steps: list[schemas.Footstep], recv_s: float, now_s: float) -> None:
+        """The backend was given ``steps`` (times from ``recv_s``, as the walker reads them):
+        they replace the steps not lifted by ``now_s``; one lifted is the robot's own until it
+        lands."""
+        kept = [s for s in self._steps if s[0] <= now_s < s[1]]
+        self._steps = kept + [(f.lift_s, f.land_s) for f in absolute_footsteps(steps, 0, recv_s)]
 
     def accept(self, cmd: schemas.RobotCommand, recv_s: float, now_s: float,
                frame: SensorFrame | None, fall: FallState) -> None:
@@ -56,16 +97,16 @@ class CommandModes:
             if sm.state is Safety.STOPPING:
                 raise schemas.MessageRejected("not_armed", "still stopping")
             self.intake.take_seq(cmd)
-            if sm.state is Safety.WALKING:
+            if sm.state in COMMANDED:
                 self.backend.stop_walk()
-            if sm.state in (Safety.SAFE, Safety.WALKING):
+            if sm.state is Safety.SAFE or sm.state in COMMANDED:
                 self.out.ramp = None
                 self.drive.end()
-                self.active = None
+                self.end_motion()
                 sm.stop_reason = ""
                 sm.to(Safety.IDLE, "hold command")
             return
-        if sm.state not in (Safety.IDLE, Safety.WALKING):
+        if sm.state not in ARMED:
             raise schemas.MessageRejected("not_armed", f"{sm.state}: send 'hold' to re-arm")
         walks = cmd.mode == "com" and not self.caps.own_motion    # the walker makes the joints
         ref, walker = (self.drive.reference(cmd, recv_s, frame, self.caps.compliant_grasp)
@@ -73,6 +114,7 @@ class CommandModes:
         self.intake.take(cmd, recv_s, deadline)
         if walker is not None and self.active is not None and self.active.mode == "walk":
             self.backend.stop_walk()             # com mode starts: the walker takes the legs
+            self.walk_vel, self._steps = None, []
         if ref is not None and (walker is not None or self.drive.walker is not None):
             self.drive.take(ref, walker)
             self.out.ramp = None
@@ -83,8 +125,11 @@ class CommandModes:
             self.out.aim(cmd.joint_pos_rad, recv_s, self.intake.period_s)   # previous → new
         if cmd.walk_vel is not None and self.caps.walk_engine:
             self.backend.walk(*cmd.walk_vel)
+            self.walk_vel = tuple(cmd.walk_vel)
         if ref is None and (cmd.footsteps or (cmd.mode == "com" and self.caps.own_motion)):
             self.backend.footsteps(cmd.footsteps)     # com mode: the list replaces the plan
+            self._given(cmd.footsteps, recv_s, now_s)
         if cmd.com_ref is not None:
             self.backend.set_com_ref(cmd.com_ref.pos_m, cmd.com_ref.vel_m_s)
-        sm.to(Safety.WALKING, f"command {cmd.seq} ({cmd.mode})")
+        if sm.state is Safety.IDLE:                   # armed and commanded: the cycle settles
+            sm.to(Safety.STANDING, f"command {cmd.seq} ({cmd.mode})")   # whether it walks

@@ -2,11 +2,24 @@
 
 ::
 
-    DISCONNECTED --first sensor frame--> IDLE --active command--> WALKING
-    WALKING --deadline missed | 'stop' | server lost | e-stop--> STOPPING --stop done--> SAFE
-    IDLE | WALKING --fall detected--> STOPPING (the fall is latched, and is the stop's reason)
+    DISCONNECTED --first sensor frame--> IDLE --active command--> STANDING
+    STANDING --a step lifts or is pending | walk velocity ≠ 0 | footsteps commanded--> WALKING
+    WALKING --the last step has landed, none pending, walk velocity 0--> STANDING
+    STANDING | WALKING --deadline missed | 'stop' | server lost | e-stop--> STOPPING
+    STOPPING --stop done--> SAFE
+    IDLE | STANDING | WALKING --fall detected--> STOPPING (the fall is latched: the stop's reason)
+    STANDING | WALKING --'hold' command--> IDLE
     SAFE --'hold' command (re-arm, refused while e-stop or a fall is latched)--> IDLE
     any --backend lost--> DISCONNECTED --reconnected--> SAFE
+
+STANDING is armed and commanded with the feet planted: no step in progress or pending. WALKING
+is the same with a step under way or to come: com mode's walker (:mod:`robots.com_walker`) has a
+foot in the air or steps pending; a walk engine has a non-zero velocity; a backend given
+footsteps (its walk engine, or its own motion in com mode) has one not landed yet, by the
+commanded landing times. Joint mode never walks: its targets are a posture, however they ramp
+(the bridge cannot tell a step in them), so a joints command leaves the robot STANDING. Both are
+under the command deadline alike (:data:`COMMANDED`): the watchdog, a lost server and the brace
+treat them the same. :meth:`SafetyMachine.settle` moves between the two, once per robot cycle.
 
 The e-stop and the server's liveliness arrive on Zenoh threads; they are latched here and taken
 by the robot cycle (:class:`~robots.bridge.Bridge`), which alone changes the state. The fall
@@ -22,6 +35,7 @@ import threading
 from typing import Callable
 
 from robots.wire import schemas
+from robots.wire.fields import ARMED_SAFETY
 
 log = logging.getLogger("tandem.bridge")
 
@@ -29,9 +43,14 @@ log = logging.getLogger("tandem.bridge")
 class Safety(enum.StrEnum):
     DISCONNECTED = "DISCONNECTED"
     IDLE = "IDLE"
+    STANDING = "STANDING"
     WALKING = "WALKING"
     STOPPING = "STOPPING"
     SAFE = "SAFE"
+
+
+ARMED = frozenset(Safety(s) for s in ARMED_SAFETY)          # takes active commands (IDLE too)
+COMMANDED = frozenset({Safety.STANDING, Safety.WALKING})   # under a command and its deadline
 
 
 class SafetyMachine:
@@ -54,6 +73,14 @@ class SafetyMachine:
             self.state = new
             self.transitions.append((self.clock(), new, reason))
             log.info("robot %d: %s (%s)", self.robot, new, reason)
+
+    def settle(self, walking: str | None) -> None:
+        """STANDING ⇄ WALKING by the motion commanded now: ``walking`` says why it walks (None:
+        the feet are planted, nothing pending). A no-op in any other state."""
+        if self.state is Safety.STANDING and walking is not None:
+            self.to(Safety.WALKING, walking)
+        elif self.state is Safety.WALKING and walking is None:
+            self.to(Safety.STANDING, "feet planted: the last step has landed, none pending")
 
     @property
     def was_connected(self) -> bool:

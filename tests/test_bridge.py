@@ -122,7 +122,7 @@ def test_estop_reaches_safe_and_latches_until_released() -> None:
         bridge.start()
         try:
             with Streamer(lambda c: server.publish(topics.cmd_key("es", 2), c), robot=2) as s:
-                assert wait_until(lambda: bridge.state is Safety.WALKING)
+                assert wait_until(lambda: bridge.state is Safety.STANDING)   # joints: a posture
                 t0 = time.monotonic()
                 server.publish(topics.estop_key("es"), schemas.EStop(
                     seq=1, stamp_s=time.time(), operator="op", engage=True, reason="test"))
@@ -172,7 +172,7 @@ def test_kill9_of_the_command_publisher_reaches_safe_within_250ms() -> None:
             stdout=subprocess.PIPE, text=True)
         try:
             assert child.stdout is not None and child.stdout.readline().strip() == "streaming"
-            assert wait_until(lambda: bridge.state is Safety.WALKING)
+            assert wait_until(lambda: bridge.state is Safety.STANDING)    # joints: a posture
             time.sleep(0.2)
             t_kill = time.monotonic()
             child.send_signal(signal.SIGKILL)
@@ -209,7 +209,7 @@ def test_nonfinite_and_malformed_commands_change_nothing_and_never_reach_the_rob
             assert bridge.state is Safety.IDLE and bridge.cmd_deadline == 0.0
             # a fault upstream of the send producing NaN: refused, then a safe stop
             server.publish(key, command(2))
-            assert wait_until(lambda: bridge.state is Safety.WALKING)
+            assert wait_until(lambda: bridge.state is Safety.STANDING)    # joints: a posture
             n_before = len(mock.writes)
             bridge._targets = lambda now, frame: (np.full(25, np.nan), np.full(25, 0.5))
             assert wait_until(lambda: bridge.state is Safety.SAFE)

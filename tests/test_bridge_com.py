@@ -275,7 +275,7 @@ def test_the_simulator_does_not_apply_the_hand_offset() -> None:
             robot=1, seq=1, stamp_s=t, valid_until_s=t + VALID_FOR_S, mode="com",
             com_ref=schemas.ComRef(pos_m=(float(com[0]), float(com[1]))),
             hand_offset_m=(0.05, 0.03, -0.02)))
-        assert wait_until(lambda: bridge.state is Safety.WALKING)
+        assert wait_until(lambda: bridge.state is Safety.STANDING)    # no footsteps: standing
         time.sleep(0.1)
         with clock.lock:
             assert np.allclose(sim.hand_targets(0), hands, atol=1e-6)

@@ -124,7 +124,8 @@ def test_a_brace_that_fresh_commands_release_resumes_the_walk_without_a_jump() -
         with Streamer(bridge.submit, make=make):
             assert wait_until(lambda: bridge.state is Safety.WALKING)
             time.sleep(END_S - (time.monotonic() - walk.t0))
-            assert bridge.transitions[-1][1] is Safety.WALKING, bridge.transitions
+            # the walk is over (its last step landed at 2.7 s): standing, never stopped
+            assert bridge.transitions[-1][1] is Safety.STANDING, bridge.transitions
         received = list(fake.received)
         assert wait_until(lambda: bridge.state is Safety.SAFE, 2.0)
         assert Safety.STOPPING not in [s for _, s, _ in bridge.transitions[:-2]]

@@ -57,8 +57,8 @@ def test_a_cut_link_mid_walk_brings_both_robot_sides_to_safe() -> None:
                             s.stop()
                     for r, b in bridges.items():
                         seq = [s for _, s, _ in b.transitions]
-                        assert seq == [Safety.IDLE, Safety.WALKING, Safety.STOPPING,
-                                       Safety.SAFE], (r, b.transitions)
+                        assert seq == [Safety.IDLE, Safety.STANDING, Safety.WALKING,
+                                       Safety.STOPPING, Safety.SAFE], (r, b.transitions)
                         assert "watchdog" in b.stop_reason, b.stop_reason
                         assert b.ik_failures == 0
                     assert bridges[1].drive.braces >= 1   # it braced, then stopped

@@ -164,13 +164,13 @@ def test_a_fallen_robot_side_stops_and_stays_down_until_it_is_up_again():
 
 def test_a_fallen_state_is_one_the_server_halts_on_and_the_wire_checks():
     """``fallen`` on the wire: an older message without it decodes as not fallen; a fallen
-    robot side that says IDLE or WALKING is refused; the server's link view names the fall
-    before anything else (even a stale link)."""
+    robot side that says IDLE, STANDING or WALKING is refused; the server's link view names
+    the fall before anything else (even a stale link)."""
     base = dict(robot=2, seq=3, stamp_s=1.0, joint_pos_rad=[0.0] * 25,
                 joint_stiffness=[0.5] * 25)
     old = schemas.RobotState(**base, safety="WALKING")
     assert not wire(old).fallen
-    for safety in ("IDLE", "WALKING"):
+    for safety in ("IDLE", "STANDING", "WALKING"):
         try:
             schemas.encode(schemas.RobotState(**base, safety=safety, fallen=True))
         except schemas.MessageRejected as exc:

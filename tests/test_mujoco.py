@@ -236,12 +236,12 @@ def test_live_physics_pair_walks_to_a_goal(tmp_path):
 
         def stopped() -> bool:
             s = [w.last_state(r) for r in (1, 2)]
-            halted = any(st.safety not in ("IDLE", "WALKING") for st in s)
+            halted = any(st.safety not in ("IDLE", "STANDING", "WALKING") for st in s)
             return halted or (moved(0.5) and not any(st.walking for st in s))
         assert wait_for(stopped, 300.0, 0.1), \
             f"{[w.last_state(r).com_pos_m for r in (1, 2)]}\n{pair.log('sim')}"
         s = [w.last_state(r) for r in (1, 2)]
-        assert all(st.safety in ("IDLE", "WALKING") for st in s), \
+        assert all(st.safety in ("IDLE", "STANDING", "WALKING") for st in s), \
             f"{[st.safety for st in s]}\n{pair.log('server')}\n{pair.log('sim')}"
         assert all(abs(s[i].com_pos_m[0] - x0[i] - 0.09) < 0.02 for i in (0, 1)), \
             [st.com_pos_m for st in s]

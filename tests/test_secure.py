@@ -154,7 +154,8 @@ def test_pair_runs_over_the_tls_router_and_estop_works(lab) -> None:
         assert wait_for(lambda: any(s.state == "RUNNING" for s in status[n_release[1]:]),
                         10.0, 0.05), [s.message for s in status[n_release[1]:]][-5:]
         for r in (1, 2):
-            assert any(s.safety in ("IDLE", "WALKING") for s in states[r][n_release[0][r]:]), r
+            assert any(s.safety in ("IDLE", "STANDING", "WALKING")
+                       for s in states[r][n_release[0][r]:]), r
         assert cmds == [] and node.rejects.total == 0
     from mcap.reader import make_reader
     with (lab["tmp"] / "run.mcap").open("rb") as f:   # the recorder's identity reads it all
@@ -326,7 +327,8 @@ def test_killing_the_router_halts_the_pair_safely_and_a_restart_lets_the_operato
         node.publish(topics.estop_key(p), schemas.EStop(
             seq=1, stamp_s=time.time(), operator="tester", engage=False))   # the operator resumes
         assert wait_for(lambda: status[-1].state == "RUNNING", 10.0, 0.05), status[-1].message
-        assert wait_for(lambda: all(states[r][-1].safety in ("IDLE", "WALKING") for r in (1, 2)),
+        assert wait_for(lambda: all(states[r][-1].safety in ("IDLE", "STANDING", "WALKING")
+                                    for r in (1, 2)),
                         10.0, 0.05)
 
 

@@ -69,7 +69,7 @@ def test_reset_simulation_five_times_state_returns_and_pair_resumes(tmp_path) ->
                 seq=seq, stamp_s=time.time(), operator="tester", engage=False))
             assert wait_for(lambda: w.last_status().state == "RUNNING", 10.0), (
                 f"reset {i}: could not resume: {w.last_status().message}\n{pair.log('server')}")
-            assert all(w.last_state(r).safety in ("IDLE", "WALKING") for r in (1, 2))
+            assert all(w.last_state(r).safety in ("IDLE", "STANDING", "WALKING") for r in (1, 2))
         assert "stalled" not in pair.log("sim"), pair.log("sim")   # the clock never paused
         print("reset -> state back at the start pose, s:", [round(b, 3) for b in backs])
 

@@ -35,7 +35,11 @@ Text = Annotated[str, msgspec.Meta(max_length=256)]
 RobotId = Literal[1, 2]
 Joints = Annotated[list[Angle], msgspec.Meta(min_length=N_JOINTS, max_length=N_JOINTS)]
 Stiffness = Annotated[list[Unit], msgspec.Meta(min_length=N_JOINTS, max_length=N_JOINTS)]
-SafetyName = Literal["DISCONNECTED", "IDLE", "WALKING", "STOPPING", "SAFE"]
+SafetyName = Literal["DISCONNECTED", "IDLE", "STANDING", "WALKING", "STOPPING", "SAFE"]
+# a robot side that is armed (it takes active commands): not stopped, lost or fallen. IDLE before
+# any command, STANDING under commands with its feet planted, WALKING with a step under way or to
+# come (robots.safety, docs/safety.md); the one set every check of "armed" uses
+ARMED_SAFETY: frozenset[str] = frozenset({"IDLE", "STANDING", "WALKING"})
 XY = tuple[Meters, Meters]
 ParamValues = Annotated[dict[Name, Annotated[float, msgspec.Meta(ge=-1e9, le=1e9)]],
                         msgspec.Meta(max_length=MAX_PARAMS)]     # named float parameters

@@ -9,6 +9,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from robots.nao_joints import JOINT_LIMITS_RAD, LOLA_JOINTS
+from robots.wire.fields import ARMED_SAFETY
 from robots.wire.operator_messages import Goal, Params
 from robots.wire.robot_messages import RobotCommand, RobotState
 from robots.wire.world_messages import World
@@ -52,7 +53,7 @@ def check_rules(msg: Any, expect_robot: int | None) -> None:
     robot = getattr(msg, "robot", None)
     if expect_robot is not None and robot is not None and robot not in (0, expect_robot):
         raise MessageRejected("robot", f"robot {robot} on robot {expect_robot}'s topic")
-    if isinstance(msg, RobotState) and msg.fallen and msg.safety in ("IDLE", "WALKING"):
+    if isinstance(msg, RobotState) and msg.fallen and msg.safety in ARMED_SAFETY:
         raise MessageRejected("invalid", f"a fallen robot side cannot be {msg.safety}")
     if isinstance(msg, RobotCommand):
         if msg.valid_until_s <= msg.stamp_s:

@@ -79,7 +79,7 @@ def demo_messages(name: str, plant: str = "sim") -> Iterator[tuple[str, str, Any
                          "torso_rpy_rad": (0.0, 0.0, float(np.arctan2(torso[1, 0], torso[0, 0])))}
             yield state_keys[i], "state", schemas.RobotState(
                 robot=i + 1, seq=k, stamp_s=stamp, joint_pos_rad=q, joint_stiffness=stiffness,
-                safety="WALKING" if moving[k] else "IDLE", backend=plant,
+                safety="WALKING" if moving[k] else "STANDING", backend=plant,
                 com_pos_m=_xy(res.com_m[k, i] + shift[i]), com_vel_m_s=_xy(vel[k, i]),
                 walking=bool(moving[k]), **extra), stamp + 0.0005
         force = k_eq * float(res.rel_disp_m[k])

@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from robots.wire import schemas, topics
+from robots.wire.fields import ARMED_SAFETY
 from server.app.cmd_run import stop_processes
 from server.bench.transport import _free_port
 from server.net import keys, transport
@@ -230,7 +231,7 @@ def _trial(tmp: Path, walk_s: float, method: str, physics: str) -> dict[str, flo
             status: list[schemas.ServerStatus] = []
             console.subscribe(topics.status_key(PAIR), "status", status.append)
             if not _wait(lambda: status and status[-1].state == "RUNNING" and all(
-                    states[r] and states[r][-1].safety in ("IDLE", "WALKING") for r in (1, 2)),
+                    states[r] and states[r][-1].safety in ARMED_SAFETY for r in (1, 2)),
                     120.0):
                 raise RuntimeError(f"the pair never came up:\n{sim_log.read_text()[-2000:]}")
             console.publish(topics.goal_key(PAIR), schemas.Goal(

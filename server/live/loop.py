@@ -28,6 +28,7 @@ from typing import Callable
 from controller import planner as lp
 from controller.world import World
 from robots.wire import schemas, topics
+from robots.wire.fields import ARMED_SAFETY
 from server.live.diagnostics import DiagInputs, build_diag
 from server.live.links import LinkMonitor
 from server.live.operator import OperatorInbox
@@ -293,7 +294,7 @@ class ServerLoop:
         elif self.state is ServerState.RESUMING:
             newest = max(e for e in self._epochs if e is not None) if any(
                 e is not None for e in self._epochs) else 0
-            if all(v.state is not None and v.fresh and v.state.safety in ("IDLE", "WALKING")
+            if all(v.state is not None and v.fresh and v.state.safety in ARMED_SAFETY
                    and v.state.world_epoch == newest for v in views):   # both after a reset
                 self.state, self.message = ServerState.RUNNING, "running"
             elif not any(v.fresh for v in views):

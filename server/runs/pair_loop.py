@@ -20,6 +20,7 @@ import numpy as np
 from controller import planner as lp
 from controller.sync_fsm import SyncState
 from robots.nao_pair import nao_pair
+from robots.wire.fields import ARMED_SAFETY
 from server.pair import rel_pose
 from server.pair.controller import PairController, make_command
 from server.pair.setup import Setup
@@ -116,7 +117,8 @@ def drive_pair(p: Plant, ctrl: PairController, k_total: int, schedule: Schedule,
 
     Returns:
         The traces and how the run ended (:class:`LoopRun`); a controller error or a robot
-        side leaving IDLE/WALKING ends the run (``ended_by``), it does not raise.
+        side no longer armed (IDLE, STANDING or WALKING) ends the run (``ended_by``), it does
+        not raise.
     """
     period = p.period_s
     k_slip, slip_robot, slip_m, slip_dir = (*slip, "along")[:4] if slip is not None \
@@ -168,7 +170,7 @@ def drive_pair(p: Plant, ctrl: PairController, k_total: int, schedule: Schedule,
             ended_by = "observe"
             break
         states = p.states()
-        stopped = [st for st in states if st.safety not in ("IDLE", "WALKING")]
+        stopped = [st for st in states if st.safety not in ARMED_SAFETY]
         if stopped:
             ended_by, error = "robot", (f"robot {stopped[0].robot} side is {stopped[0].safety} "
                                         f"at t = {t:.3f} s: {stopped[0].stop_reason}")

@@ -82,7 +82,8 @@ class ModelPlant:
             m_i = self.pair.carried_mass_kg(i)
             out.append(schemas.RobotState(
                 robot=i + 1, seq=self.seq, stamp_s=time.time(), joint_pos_rad=[0.0] * 25,
-                joint_stiffness=[0.8] * 25, safety="WALKING", backend="model",
+                joint_stiffness=[0.8] * 25, backend="model",
+                safety="WALKING" if self._landings[i] else "STANDING",   # a landing to come
                 com_pos_m=(float(c[0]), float(c[1])),
                 hand_force_z_n=m_i * self.pair.gravity_m_s2))
         return tuple(out)
