@@ -37,7 +37,10 @@ def swing_fraction(s: float | np.ndarray) -> float | np.ndarray:
     Returns:
         h in [0, 1], of the same shape.
     """
-    s = np.clip(s, 0.0, 1.0)
+    if isinstance(s, float):            # a scalar: as numpy's, without its dispatch
+        s = min(max(s, 0.0), 1.0)
+    else:
+        s = np.clip(s, 0.0, 1.0)
     return s * s * (3.0 - 2.0 * s)
 
 
@@ -128,8 +131,9 @@ def _sole_center(x_m: float, y_m: float, yaw_rad: float, side: str) -> np.ndarra
 
 
 def convex_hull(points: np.ndarray) -> np.ndarray:
-    """Counter-clockwise convex hull (Andrew's monotone chain) of (n, 2) points."""
-    pts = sorted(map(tuple, np.round(points, 12)))
+    """Counter-clockwise convex hull (Andrew's monotone chain) of (n, 2) points (the chain on
+    Python floats: numpy's scalars cost more than the arithmetic)."""
+    pts = sorted(map(tuple, np.round(points, 12).tolist()))
     if len(pts) <= 2:
         return np.array(pts)
 

@@ -12,6 +12,8 @@ unreliable).
 from __future__ import annotations
 
 import dataclasses
+import functools
+import math
 import time
 from typing import Any
 
@@ -24,7 +26,32 @@ from robots.wire import schemas
 
 
 def _tup(a: np.ndarray | None) -> Any:
-    return None if a is None else tuple(float(x) for x in a)
+    return None if a is None else tuple(np.asarray(a, dtype=float).tolist())
+
+
+def _clipped(a: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """``a`` (float) clipped to [``lo``, ``hi``], as ``np.clip`` (without its wrappers)."""
+    return np.minimum(np.maximum(np.asarray(a, dtype=float), lo), hi)
+
+
+def _floats(a: np.ndarray, lo: float, hi: float) -> list[float]:
+    """``a`` clipped to [``lo``, ``hi``] as a list of Python floats."""
+    return _clipped(a, lo, hi).tolist()
+
+
+@functools.lru_cache(maxsize=8)
+def _field_names(cls: type) -> tuple[str, ...]:
+    """The names of a dataclass's fields, in order."""
+    return tuple(f.name for f in dataclasses.fields(cls))
+
+
+def _all_finite(value: np.ndarray) -> bool:
+    """Whether every element of ``value`` is finite. A vector's dot product with itself is
+    finite when all its elements are (and not when one is NaN or ±inf); one that overflows
+    is checked element by element."""
+    if value.ndim == 1 and value.dtype == np.float64 and math.isfinite(value @ value):
+        return True
+    return bool(np.isfinite(value).all())
 
 
 def make_finite(frame: SensorFrame, previous: SensorFrame | None) -> int:
@@ -35,13 +62,13 @@ def make_finite(frame: SensorFrame, previous: SensorFrame | None) -> int:
         The number of arrays replaced.
     """
     replaced = 0
-    for f in dataclasses.fields(frame):
-        value = getattr(frame, f.name)
-        if isinstance(value, np.ndarray) and not np.isfinite(value).all():
+    for name in _field_names(type(frame)):
+        value = getattr(frame, name)
+        if isinstance(value, np.ndarray) and not _all_finite(value):
             replaced += 1
-            prev = None if previous is None else getattr(previous, f.name)
+            prev = None if previous is None else getattr(previous, name)
             fallback = prev if prev is not None and prev.shape == value.shape else None
-            setattr(frame, f.name, fallback if fallback is not None else
+            setattr(frame, name, fallback if fallback is not None else
                     np.nan_to_num(value, nan=0.0, posinf=0.0, neginf=0.0))
     return replaced
 
@@ -53,17 +80,16 @@ def robot_state(frame: SensorFrame, *, robot: int, seq: int, backend: str, safet
     """The state of ``frame``; ``targets``: the joint targets last sent (None: not reported);
     ``fallen``: a fall is latched (:mod:`robots.fall_detector`)."""
     cop_l, cop_r, f_l, f_r = cop_from_fsr(frame.fsr_n)
-    hand = None if frame.hand_force_n is None else np.clip(frame.hand_force_n, -1e3, 1e3)
+    hand = None if frame.hand_force_n is None else _clipped(frame.hand_force_n, -1e3, 1e3)
     hand_xy = _tup(hand[:2]) if hand is not None else None
     if hand is None and standing and not frame.walking:
         fk = default_kinematics().forward(frame.joint_pos_rad)
         hand_xy = hand_force_xy_n(frame.fsr_n, fk, mass_kg)
     return schemas.RobotState(
         robot=robot, seq=seq, stamp_s=time.time(),
-        joint_pos_rad=[float(x) for x in np.clip(frame.joint_pos_rad, -6.28, 6.28)],
-        joint_stiffness=[float(x) for x in np.clip(frame.joint_stiffness, 0.0, 1.0)],
-        joint_target_rad=None if targets is None else
-        [float(x) for x in np.clip(targets, -6.28, 6.28)],
+        joint_pos_rad=_floats(frame.joint_pos_rad, -6.28, 6.28),
+        joint_stiffness=_floats(frame.joint_stiffness, 0.0, 1.0),
+        joint_target_rad=None if targets is None else _floats(targets, -6.28, 6.28),
         safety=safety, backend=backend, com_pos_m=_tup(frame.com_pos_m),
         com_vel_m_s=_tup(frame.com_vel_m_s), torso_xyz_m=_tup(frame.torso_xyz_m),
         torso_rpy_rad=_tup(frame.torso_rpy_rad), imu_angles_rad=_tup(frame.imu_angles_rad),

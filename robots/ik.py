@@ -123,6 +123,8 @@ class NaoIK:
         self._par = np.array([params.elbow_yaw_left_rad, params.wrist_yaw_left_rad,
                               params.hip_yaw_pitch_left_weight, params.com_tol_m, params.com_max_iter])
         self._bounds = (np.ascontiguousarray(self.lower, dtype=float), np.ascontiguousarray(self.upper, dtype=float))
+        self._free_key: tuple | None = None       # _free_joints' last joints and vector
+        self._free_q = np.zeros(len(self.lower))
         self._sens = np.zeros((4, 3, 3))
         self._sens[2] = self._sens[3] = np.eye(3) / 0.75   # used only by the calibration below
         w_foot, w_hand = self._com_sensitivities()
@@ -159,7 +161,11 @@ class NaoIK:
         return w_foot, w_hand
 
     def _free_joints(self, target: IKTarget) -> np.ndarray:
-        """The joint vector with the caller's head and hand joints set, the rest 0."""
+        """The joint vector (read-only) with the caller's head and hand joints set, the rest 0;
+        the last one is kept and given again while the joints are the same."""
+        key = tuple(target.other_joints_rad.items())
+        if key == self._free_key:
+            return self._free_q
         q = np.zeros(len(self.lower))
         for name, value in target.other_joints_rad.items():
             if name not in JOINT_INDEX:
@@ -169,21 +175,23 @@ class NaoIK:
             if not np.isfinite(value):
                 raise ValueError(f"IK target other_joints_rad[{name!r}] is not finite: {value}")
             q[JOINT_INDEX[name]] = float(value)
+        q.flags.writeable = False
+        self._free_key, self._free_q = key, q
         return q
 
     def solve(self, target: IKTarget, warm_start: IKResult | None = None) -> IKResult:
         """Joint angles for ``target``; ``warm_start`` (the previous result) speeds the CoM loop.
         Raises ValueError for non-finite or malformed targets and unknown joint names."""
-        soles = np.stack([_pose("l_sole_in_world", target.l_sole_in_world),
-                          _pose("r_sole_in_world", target.r_sole_in_world)])
+        soles = np.array((_pose("l_sole_in_world", target.l_sole_in_world),
+                          _pose("r_sole_in_world", target.r_sole_in_world)))
         q_free = self._free_joints(target)
         if target.hands_in_world_m is not None:
             if target.l_hand_in_torso_m is not None or target.r_hand_in_torso_m is not None:
                 raise ValueError("IK target: give the hands in the torso frame or in the world, not both")
             hands, world = _finite("hands_in_world_m", target.hands_in_world_m, (2, 3)), True
         else:
-            hands, world = np.stack([_finite("l_hand_in_torso_m", target.l_hand_in_torso_m, (3,)),
-                                     _finite("r_hand_in_torso_m", target.r_hand_in_torso_m, (3,))]), False
+            hands, world = np.array((_finite("l_hand_in_torso_m", target.l_hand_in_torso_m, (3,)),
+                                     _finite("r_hand_in_torso_m", target.r_hand_in_torso_m, (3,)))), False
         if target.torso_in_world is not None:
             T0 = _pose("torso_in_world", target.torso_in_world)
             return self._kernel(soles, hands, None, None, T0, world, None, q_free)
@@ -248,7 +256,7 @@ class NaoIK:
         com_err = e[6]
         reachable = (max(e[0], e[1], e[4], e[5]) <= p.reach_tol_m and max(e[2], e[3]) <= p.reach_tol_rad
                      and com_err <= max(p.reach_tol_m, p.com_tol_m))
-        names = tuple(LOLA_JOINTS[j] for j in np.flatnonzero(clamped)) if clamped.any() else ()
+        names = tuple(LOLA_JOINTS[j] for j in clamped.nonzero()[0].tolist())
         return IKResult(q=q, torso_in_world=T, reachable=bool(reachable), clamped=names,
                         foot_pos_err_m=(e[0], e[1]), foot_rot_err_rad=(e[2], e[3]),
                         hand_pos_err_m=(e[4], e[5]), com_err_m=com_err, com_iterations=int(iters),
@@ -258,7 +266,8 @@ class NaoIK:
 def _mean_yaw_error(res: IKResult, soles: np.ndarray) -> float:
     """The mean over both feet of the achieved sole's yaw less its target's (rad, wrapped)."""
     li = res.fk.link_index
-    achieved = res.torso_in_world[:3, :3] @ res.fk.transforms[[li["l_sole"], li["r_sole"]], :3, :3]
+    soles_at = (li["l_sole"], li["r_sole"])
+    achieved = res.torso_in_world[:3, :3] @ res.fk.transforms[soles_at, :3, :3]
     d = soles[:, :3, :3].transpose(0, 2, 1) @ achieved          # (2, 3, 3) target → achieved
     errs = np.arctan2(d[:, 1, 0] - d[:, 0, 1], d[:, 0, 0] + d[:, 1, 1])
     return float(0.5 * (errs[0] + errs[1]))

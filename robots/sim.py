@@ -311,7 +311,7 @@ class SimPair:
                 torso_in_world=res.torso_in_world.copy() if res is not None else np.eye(4),
                 com_pos_m=np.array([*cw[0], b.com_height_m]), com_vel_m_s=cw[1].copy(),
                 com_acc_m_s2=cw[2].copy(),
-                feet_in_world=np.stack([b.foot_pose(s) for s in SIDES]),
+                feet_in_world=np.array([b.foot_pose(s) for s in SIDES]),
                 feet_contact=(b.in_contact("left"), b.in_contact("right")),
                 zmp_true_m=self.zmp_true[i].copy(), zmp_meas_m=m["zmp"].copy(),
                 fsr_cop_m=m["cop"].copy(), imu_rpy_rad=m["imu"].copy(),

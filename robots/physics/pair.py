@@ -32,6 +32,7 @@ SIDE_NAMES = ("left", "right")
 MIN_FOOT_FORCE_N = 1.0          # a sole carrying less is not part of the support polygon
 FALL_HEIGHT_M = 0.20            # standing, the torso origin is ≈ 0.31 m above the floor
 FALL_TILT_RAD = 0.5
+_EYE4 = np.eye(4)
 
 
 @dataclass(frozen=True)
@@ -182,7 +183,7 @@ class PhysicsPair:
         a = pm.servo_map[robot]
         self.data.ctrl[pm.act[robot]] = a @ q
         self.data.ctrl[pm.ff_act[robot]] = self._kv[robot] * (a @ velocity) + a @ self._hold(robot)
-        if not np.array_equal(k, self._stiffness[robot]):      # the torque limits: on change
+        if not (k == self._stiffness[robot]).all():       # the torque limits: on change
             self._stiffness[robot] = k.copy()
             tau = np.minimum(np.maximum(k, 0.0), 1.0) * pm.tau_max
             self.model.jnt_actfrcrange[pm.jnt[robot]] = np.column_stack([-tau, tau])
@@ -233,7 +234,8 @@ class PhysicsPair:
         else:
             pm = self.pm
             tau = self.t_s + h * np.arange(n)[:, None] - self._ramp_t          # (n, 2) s
-            q = np.clip(self._ramp_q + self._ramp_v * tau[..., None], self._q_lo, self._q_hi)
+            q = np.minimum(np.maximum(self._ramp_q + self._ramp_v * tau[..., None], self._q_lo),
+                           self._q_hi)
             ctrl = np.einsum("rij,nrj->nri", pm.servo_map, q).reshape(n, -1)
             act = pm.act.ravel()
             for j in range(n):
@@ -259,8 +261,8 @@ class PhysicsPair:
         p = d.subtree_com[self._ankle_roots]
         tau, f = w[:, :3], w[:, 3:]
         fz = np.maximum(f[:, 2], 0.0)
-        moment = np.column_stack([p[:, 0] * f[:, 2] - tau[:, 1] - p[:, 2] * f[:, 0],
-                                  p[:, 1] * f[:, 2] + tau[:, 0] - p[:, 2] * f[:, 1]])
+        moment = np.stack((p[:, 0] * f[:, 2] - tau[:, 1] - p[:, 2] * f[:, 0],
+                           p[:, 1] * f[:, 2] + tau[:, 0] - p[:, 2] * f[:, 1]), axis=1)
         moment[fz <= 0.0] = 0.0
         return fz.reshape(2, 2), moment.reshape(2, 2, 2)
 
@@ -268,7 +270,7 @@ class PhysicsPair:
         """(2, 3): the table's force on each robot's hands (world; z < 0 pulls them down)."""
         d = self.data
         ids = d.efc_id[:d.ne]                          # equality rows come first in efc
-        if not np.array_equal(ids, self._eq_rows):     # (re)build the rows → robot sums
+        if ids.shape != self._eq_rows.shape or not (ids == self._eq_rows).all():   # (re)build
             self._eq_rows = ids.copy()
             robot = self._robot_of_eq[ids]
             self._eq_sum = np.stack([self._rows_of(robot, i) for i in (0, 1)])
@@ -302,16 +304,16 @@ class PhysicsPair:
         total = force.sum(axis=1)
         zmp = np.where((total > 0.0)[:, None],
                        moment.sum(axis=1) / np.where(total > 0.0, total, 1.0)[:, None], np.nan)
-        tilt = np.arccos(np.clip(rot[:, 2, 2], -1.0, 1.0))
+        tilt = np.arccos(np.minimum(np.maximum(rot[:, 2, 2], -1.0), 1.0))
         fallen = (pos[:, 2] < FALL_HEIGHT_M) | (tilt > FALL_TILT_RAD)
         roll = np.arctan2(rot[:, 2, 1], rot[:, 2, 2])
-        pitch = np.arcsin(np.clip(-rot[:, 2, 0], -1.0, 1.0))
+        pitch = np.arcsin(np.minimum(np.maximum(-rot[:, 2, 0], -1.0), 1.0))
         yaw = np.arctan2(rot[:, 1, 0], rot[:, 0, 0])
         gyro = (rot.transpose(0, 2, 1) @ d.cvel[b][:, :3, None])[..., 0]
         com, com_vel = d.subtree_com[b], d.subtree_linvel[b]
         robots = []
         for i in (0, 1):
-            torso = np.eye(4)
+            torso = _EYE4.copy()
             torso[:3, :3], torso[:3, 3] = rot[i], pos[i]
             robots.append(RobotPhysics(
                 joint_pos_rad=q[i], encoders_rad=enc[i], torso_in_world=torso,
@@ -322,7 +324,7 @@ class PhysicsPair:
         if self.fell_at_s is None and any(r.fallen for r in robots):
             self.fell_at_s = self.t_s
         tb = pm.table_body
-        table = np.eye(4)
+        table = _EYE4.copy()
         table[:3, :3], table[:3, 3] = d.xmat[tb].reshape(3, 3), d.xpos[tb]
         rel = float(np.hypot(*(robots[1].com_m[:2] - robots[0].com_m[:2]))) - self.distance_m  # any heading
         return PhysicsSnapshot(self.t_s, self.tick, (robots[0], robots[1]), table, rel,

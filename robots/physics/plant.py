@@ -281,7 +281,7 @@ class MujocoPlant(LockstepPlant):
                 fell=s.fell, rel_pose_err_m=math.nan, arm_limit_ticks=0,
                 load_mass_kg=self.params.pair.load_mass_kg, ik_failures=0,
                 commands_dropped=0, object_in_world=s.table_in_world,
-                feet_m_rad=[[tuple(map(float, p)) for p in r.sole_pose] for r in s.robots],
+                feet_m_rad=[[tuple(p) for p in r.sole_pose.tolist()] for r in s.robots],
                 torsos_in_world=np.array([r.torso_in_world for r in s.robots]))
         return self._truth_now
 
