@@ -18,14 +18,11 @@ GRAVITY_M_S2 = 9.81
 def check_range(owner: str, name: str, value: float, lo: float, hi: float,
                 lo_open: bool = False) -> None:
     """Raise ``ValueError`` unless ``value`` is a finite number in [lo, hi] (or (lo, hi])."""
-    bracket = "(" if lo_open else "["
-    text = f"{owner}.{name} must be a finite number in {bracket}{lo:g}, {hi:g}]"
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"{text}; got {value!r}")
-    if not math.isfinite(value):
-        raise ValueError(f"{text}; got {value!r}")
-    if value < lo or value > hi or (lo_open and value == lo):
-        raise ValueError(f"{text}; got {value!r}")
+    if isinstance(value, bool) or not isinstance(value, (int, float)) \
+            or not math.isfinite(value) or value < lo or value > hi or (lo_open and value == lo):
+        bracket = "(" if lo_open else "["
+        raise ValueError(f"{owner}.{name} must be a finite number in {bracket}{lo:g}, {hi:g}]; "
+                         f"got {value!r}")
 
 
 def k_eq(k1_n_per_m: float, k2_n_per_m: float) -> float:

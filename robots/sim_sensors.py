@@ -111,9 +111,8 @@ class SensorModel:
         noise = self.rng.normal(0.0, self.params.fsr_noise_m, (2, 2)) \
             if self.params.fsr_noise_m > 0.0 else np.zeros((2, 2))
         cop = pressure.cop_m + noise
-        w = np.asarray(pressure.weight)
-        on = w > 0.0
-        zmp = (w[on, None] * cop[on]).sum(axis=0) if on.any() else np.full(2, np.nan)
+        rows = [w * cop[i] for i, w in enumerate(pressure.weight) if w > 0.0]
+        zmp = rows[0] + rows[1] if len(rows) == 2 else rows[0] if rows else np.full(2, np.nan)
         return cop, zmp
 
     def imu(self, roll_pitch_yaw_rad: np.ndarray) -> np.ndarray:
