@@ -271,7 +271,7 @@ class SimPair:
         self._meas = []
         for i, b in enumerate(self.bodies):
             s = self.sensors[i]
-            fp = foot_pressure(self.zmp_true[i], b.contact_geometry()[0])
+            fp = foot_pressure(self.zmp_true[i], b.contact_geometry()[0], b.contact_centres())
             cop, zmp_meas = s.fsr(fp)
             sign = 1.0 if i == 0 else -1.0
             f_true = np.array([-self.carried[i] * self.acc_object + sign * self.spring_force[0],

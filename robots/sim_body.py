@@ -27,6 +27,7 @@ from robots.ik import FREE_JOINTS, IKResult, IKTarget, NaoIK
 from robots.nao_joints import JOINT_INDEX
 from robots.nao_model import default_model
 from robots.nao_pair import NAO_WALK_COM_HEIGHT_M
+from robots.sim_sensors import sole_centres
 from robots.swing import sole_pose, swing_sole_pose
 
 SIDES = ("left", "right")
@@ -137,6 +138,8 @@ class RobotBody:
         self._t = 0.0
         self._vel_cmd_s: float | None = None       # when the last commanded velocity came
         self._contact: tuple[list[np.ndarray | None], np.ndarray] | None = None
+        self._centres_of: list | None = None       # the soles contact_centres was made of
+        self._centres: dict[int, list[float]] = {}
 
     # --- commands and disturbances ------------------------------------------------------
     def apply(self, cmd: BodyCommand) -> None:
@@ -242,6 +245,14 @@ class RobotBody:
 
     def support_polygon(self) -> np.ndarray:
         return self.contact_geometry()[1]
+
+    def contact_centres(self) -> dict[int, list[float]]:
+        """The soles in contact's centres (``sim_sensors.sole_centres``), cached with
+        :meth:`contact_geometry`."""
+        soles = self.contact_geometry()[0]
+        if self._centres_of is not soles:
+            self._centres_of, self._centres = soles, sole_centres(soles)
+        return self._centres
 
     @property
     def com_world(self) -> np.ndarray:

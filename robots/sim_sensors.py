@@ -63,13 +63,21 @@ class FootPressure:
     total_m: np.ndarray
 
 
-def foot_pressure(zmp: np.ndarray, soles: list[np.ndarray | None]) -> FootPressure:
+def sole_centres(soles: list[np.ndarray | None]) -> dict[int, list[float]]:
+    """The centre [x, y] (m) of each sole in contact (its corners' mean), by its index."""
+    return {i: soles[i].mean(axis=0).tolist() for i in (0, 1) if soles[i] is not None}
+
+
+def foot_pressure(zmp: np.ndarray, soles: list[np.ndarray | None],
+                  centres: dict[int, list[float]] | None = None) -> FootPressure:
     """Split the ZMP over the soles in contact (lever rule between the sole centres) and clip
-    each foot's CoP to its sole: a CoP cannot leave the foot, the ZMP can (tipping)."""
+    each foot's CoP to its sole: a CoP cannot leave the foot, the ZMP can (tipping).
+    ``centres``: :func:`sole_centres` of ``soles`` if the caller keeps them."""
     cop = np.full((2, 2), np.nan)
     zx, zy = float(zmp[0]), float(zmp[1])
     on = [i for i in (0, 1) if soles[i] is not None]
-    centres = {i: soles[i].mean(axis=0).tolist() for i in on}
+    if centres is None:
+        centres = sole_centres(soles)
     w = [0.0, 0.0]
     if len(on) == 1:
         w[on[0]] = 1.0
