@@ -314,20 +314,36 @@ class SimPlant(LockstepPlant):
             params = params.replace(step_width_m=step_width_m)
         self.params = params
         self.sim = SimPair(params, initial_zmp_m=initial_zmp_m)
+        self._truth_of = None             # the snapshot _truth_now is of (_truth)
         super().__init__(self.sim, lambda clock, robot, now: SimBackend(clock, robot),
                          period_s, robot_cycles=1)
         self._estimator = RelativePoseEstimator(pair_params.object_length_m,
                                                 pair_params.object_width_m, params.grip_span_m)
+        self._rel_err_key: tuple[bytes, ...] | None = None   # _rel_pose_err's inputs, last
+        self._rel_err_m = math.nan
         self.step()                       # the simulator's first tick, as `tandem sim`'s
 
     def _rel_pose_err(self) -> float:
+        """Eq. 21–22 from the encoders against the true torsos (m), computed again only when
+        the encoders or the torsos changed (the simulator's IK runs every ``ik_every_ticks``)."""
         t1, t2 = self.sim.true_torso(0), self.sim.true_torso(1)
-        est = self._estimator.estimate(self.sim.measured_joints(0), self.sim.measured_joints(1))
-        true_12 = t1[:3, :3].T @ (t2[:3, 3] - t1[:3, 3])
-        return float(np.linalg.norm(est.t_r1_r2[:3, 3] - true_12))
+        q1, q2 = self.sim.measured_joints(0), self.sim.measured_joints(1)
+        key = (q1.tobytes(), q2.tobytes(), t1.tobytes(), t2.tobytes())
+        if key != self._rel_err_key:
+            est = self._estimator.estimate(q1, q2)
+            true_12 = t1[:3, :3].T @ (t2[:3, 3] - t1[:3, 3])
+            self._rel_err_key = key
+            self._rel_err_m = float(np.linalg.norm(est.t_r1_r2[:3, 3] - true_12))
+        return self._rel_err_m
 
     def _truth(self) -> Truth:
         snap = self.clock.snapshot
+        if self._truth_of is not snap:               # once per snapshot
+            self._truth_of, self._truth_now = snap, self._truth_of_snapshot(snap)
+        return self._truth_now
+
+    def _truth_of_snapshot(self, snap) -> Truth:
+        """:meth:`_truth` of the simulator's snapshot ``snap`` (``robots.sim.SimSnapshot``)."""
         rs = snap.robots
         return Truth(
             t_s=snap.t_s, com_m=np.array([r.com_pos_m[:2] for r in rs]),
