@@ -131,18 +131,23 @@ def test_the_carried_mass_estimate_rebuilds_the_model_once_past_its_deadband() -
     loop.links.on_liveliness("sim", True)
     force = 0.75 * 9.81
 
+    sent = [0]                         # the robot sides' state seq, rising
+
     def run(ticks: int) -> None:
-        for k in range(ticks):
+        for _ in range(ticks):
+            sent[0] += 1
             for r in (1, 2):
-                st = msgspec.structs.replace(robot_state(r, loop.seq + k, 0.0, 1.25),
+                st = msgspec.structs.replace(robot_state(r, sent[0], 0.0, 1.25),
                                              hand_force_z_n=force)
                 loop.links.on_state(st, time.monotonic())
             loop.tick()
             time.sleep(0.002)
     run(300)
-    while loop._rebuild is not None and loop._rebuild.is_alive():
+    for _ in range(1000):              # the rebuild's process starts, builds, hands it back
+        if not loop.rebuilding:
+            break
+        run(1)
         time.sleep(0.01)
-    run(2)
     assert loop.state == "RUNNING", loop.message
     assert loop.setup.pair.load_mass_kg == pytest.approx(1.5, abs=MASS_REBUILD_KG)
     assert loop.setup.pair.load_share_robot1 == pytest.approx(0.5, abs=0.01)
@@ -155,7 +160,7 @@ def test_the_carried_mass_estimate_rebuilds_the_model_once_past_its_deadband() -
     def settle_rebuild() -> None:
         for _ in range(300):
             run(1)
-            if loop._pending_setup is None and loop._built is None:
+            if not loop.rebuilding:
                 return
             time.sleep(0.01)
     # the operator takes m0 back: the model uses the set 1.0 kg and the estimate rebuilds nothing

@@ -34,6 +34,7 @@ from server.live.links import LinkMonitor
 from server.live.operator import OperatorInbox
 from server.live.outbox import Outbox
 from server.live.rate import RateLimiter
+from server.live.rebuild import Rebuilder
 from server.live.states import STOPPED_STATES, ServerState, refusal
 from server.live.status import server_status
 from server.live.world_link import WorldLink
@@ -78,8 +79,8 @@ class ServerLoop:
         self.last_operator = ""
         self.last_command = ""
         self.goal: schemas.Goal | None = None
-        self._rebuild: threading.Thread | None = None
-        self._built: tuple | None = None
+        self._rebuild = Rebuilder()              # off the tick, in its own process
+        self._building: Setup | None = None       # the set-up being built
         self._pending_setup: Setup | None = None
         self._idle_diag_s = -1e9
         self.outbox = Outbox(node, self.pair)
@@ -171,7 +172,7 @@ class ServerLoop:
             setup = dataclasses.replace(setup, pair=setup.pair.replace(
                 load_mass_kg=self._mass_est[0], load_share_robot1=self._mass_est[1]))
         self._pending_setup = setup
-        if self._rebuild is None or not self._rebuild.is_alive():
+        if not self._rebuild.busy:
             self._start_rebuild(setup)
 
     def _reweigh(self, out) -> None:
@@ -192,31 +193,40 @@ class ServerLoop:
                                     load_share_robot1=float(out.load_share_est_robot1))
         self._notify(f"carried mass estimated {m0:.2f} kg (eq. 29): model rebuilt")
         self._pending_setup = dataclasses.replace(pending, pair=pair)
-        if self._rebuild is None or not self._rebuild.is_alive():
+        if not self._rebuild.busy:
             self._start_rebuild(self._pending_setup)
+
+    @property
+    def rebuilding(self) -> bool:
+        """A parameter change is being built, or waits to be (the old model runs meanwhile)."""
+        return self._building is not None or self._pending_setup is not None
 
     def _start_rebuild(self, setup: Setup) -> None:
-        def work() -> None:
-            try:
-                self._built = (setup, PairController.build(setup.pair, setup.mpc))
-            except Exception as exc:   # noqa: BLE001 - ours raise ValueError, the solvers other types: report, keep the old model
-                log.exception("rebuild failed")
-                self._notify(f"rebuild failed: {exc}", warning=True)
-        self._built = None
-        self._rebuild = threading.Thread(target=work, name="tandem-rebuild", daemon=True)
-        self._rebuild.start()
+        self._building = setup
+        self._rebuild.start(setup)
 
     def _maybe_swap(self) -> None:
-        if self._built is None:
-            return
-        setup, built = self._built
-        self._built = None
-        self.setup = setup
-        self.ctrl.swap(setup, built)
-        if self._pending_setup is not None and self._pending_setup is not setup:
-            self._start_rebuild(self._pending_setup)
-        else:
-            self._pending_setup = None
+        """Install a finished rebuild (at a tick boundary), then build what came meanwhile."""
+        building = self._building
+        try:
+            done = self._rebuild.take()
+        except Exception as exc:   # noqa: BLE001 - ours raise ValueError, the solvers other types: report, keep the old model
+            log.exception("rebuild failed")
+            self._notify(f"rebuild failed: {exc}", warning=True)
+            done = None
+            self._building = None
+            if self._pending_setup is building:
+                self._pending_setup = None
+        if done is not None:
+            setup, built = done
+            self.setup = setup
+            self.ctrl.swap(setup, built)
+            self._building = None
+        if self._building is None and self._pending_setup is not None:
+            if self._pending_setup is building and done is not None:
+                self._pending_setup = None
+            else:
+                self._start_rebuild(self._pending_setup)
 
     # --- state machine ---------------------------------------------------------------------------
     def _halt(self, state: ServerState, reason: str) -> None:
@@ -364,6 +374,7 @@ class ServerLoop:
         sys.setswitchinterval(0.001)
         gc.collect()
         gc.freeze()     # everything built so far is long-lived: a full pass over it takes ~50 ms
+        self._rebuild.prepare()
         end = None if duration_s is None else time.monotonic() + duration_s
         try:
             while not stop.is_set() and (end is None or time.monotonic() < end):
@@ -376,6 +387,7 @@ class ServerLoop:
                 self.rate.sleep()
         finally:
             self.world.close()
+            self._rebuild.close()
             self.outbox.close()         # what is pending goes first, then the stops directly
             for _ in range(3):
                 for robot in (1, 2):
