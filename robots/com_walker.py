@@ -344,8 +344,9 @@ class ComWalker:
         p, ref = self.params, self._ref
         dt = min(max(t_s - ref.t_s, 0.0), p.max_extrapolation_s)
         a = 1.0 if p.height_ramp_s <= 0.0 else min(1.0, max(0.0, t_s - self._t0) / p.height_ramp_s)
-        c = np.array([*(ref.com_pos_m + ref.com_vel_m_s * dt),
-                      self._z0 + a * (p.com_height_m - self._z0)])
+        c = np.empty(3)
+        c[:2] = ref.com_pos_m + ref.com_vel_m_s * dt
+        c[2] = self._z0 + a * (p.com_height_m - self._z0)
         if blend and self._blend is not None:
             c = c + self._blend.com_offset_m * self._blend_weight()
         return c

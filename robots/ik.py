@@ -120,6 +120,7 @@ class NaoIK:
         self._idx = np.array(arm_idx + leg_idx + [JOINT_INDEX["LHipYawPitch"], li["l_sole"], li["r_sole"],
                                                   li["l_hand"], li["r_hand"]], dtype=np.int64)
         assert len(self._idx) == K.N_IDX
+        self._sole_links = self._idx[K.I_SOLE:K.I_SOLE + 2].copy()
         self._par = np.array([params.elbow_yaw_left_rad, params.wrist_yaw_left_rad,
                               params.hip_yaw_pitch_left_weight, params.com_tol_m, params.com_max_iter])
         self._bounds = (np.ascontiguousarray(self.lower, dtype=float), np.ascontiguousarray(self.upper, dtype=float))
@@ -234,7 +235,7 @@ class NaoIK:
         if com_target is not None and warm is not None:
             flags[K.F_WARM] = 1
             warm_T, warm_c = warm.torso_in_world, warm.fk.com_in_torso_m
-            warm_soles = warm.fk.transforms[self._idx[K.I_SOLE:K.I_SOLE + 2], :3, 3]
+            warm_soles = warm.fk.transforms[self._sole_links, :3, 3]
             if warm.hands_in_torso_m is not None:
                 flags[K.F_WARM_HANDS] = 1
                 warm_hands = warm.hands_in_torso_m

@@ -49,8 +49,9 @@ class SensorParams:
 
 
 def quantize_encoder(q_rad: np.ndarray) -> np.ndarray:
-    """Round joint angles to whole 12-bit encoder counts (rad)."""
-    return np.round(np.asarray(q_rad, dtype=float) / ENCODER_COUNT_RAD) * ENCODER_COUNT_RAD
+    """Round joint angles to whole 12-bit encoder counts (rad; half counts to even, as
+    ``np.round``)."""
+    return np.rint(np.asarray(q_rad, dtype=float) / ENCODER_COUNT_RAD) * ENCODER_COUNT_RAD
 
 
 @dataclass(frozen=True)
