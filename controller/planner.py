@@ -190,10 +190,25 @@ def _wanted(command: Command, cfg: PairConfig, p: PlannerParams) -> Pose | None:
 
 
 # --- planning ---------------------------------------------------------------------------------
-def initial_plan(params: PlannerParams, pose: Pose, t_s: float = 0.0) -> LocalPlan:
-    """The pair standing with its object at ``pose`` (feet side by side)."""
+def initial_plan(params: PlannerParams, pose: Pose, t_s: float = 0.0,
+                 feet: tuple[tuple[Pose, Pose], tuple[Pose, Pose]] | None = None) -> LocalPlan:
+    """The pair standing with its object at ``pose``.
+
+    Args:
+        params: the planner's parameters.
+        pose: the object centre (x m, y m, yaw rad).
+        t_s: the plan's time (s).
+        feet: the ankles ``feet[robot][0 left | 1 right]`` (x m, y m, yaw rad) where the robots
+            stand (a stop mid-step leaves a foot where it came down); default side by side.
+    """
     _finite("initial_plan", x_m=pose[0], y_m=pose[1], yaw_rad=pose[2], t_s=t_s)
-    feet = _stand_feet(pose, (0.0, 0.0), params)
+    if feet is None:
+        feet = _stand_feet(pose, (0.0, 0.0), params)
+    else:
+        feet = tuple(tuple(tuple(map(float, f)) for f in robot) for robot in feet)
+        if len(feet) != 2 or any(len(r) != 2 or any(len(f) != 3 or not all(map(math.isfinite, f))
+                                                     for f in r) for r in feet):
+            raise ValueError(f"initial_plan: feet must be 2 × 2 finite (x, y, yaw); got {feet!r}")
     cfg = PairConfig(tuple(map(float, pose)), (0.0, 0.0), feet, 0, True)
     return LocalPlan(t_s, cfg, _midpoint_zmp(feet), t_s, (), PlannerStatus.STANDING)
 

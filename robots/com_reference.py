@@ -36,6 +36,16 @@ class WalkerParams:
     max_extrapolation_s: float = 0.1     # a reference is extrapolated at most this long
     max_err_m: float = 0.005             # an inexact IK solution within these is used …
     max_rot_err_rad: float = 0.05        # … beyond them it is a failure
+    # a hand short of its target (an arm at its limit: the arm compliance and the FSM's
+    # business) is used up to this far: the legs must not freeze for it
+    max_hand_err_m: float = 0.03
+
+    def accepts(self, res) -> bool:
+        """An inexact IK result (``robots.ik.IKResult``) is used: its feet and CoM within
+        ``max_err_m`` / ``max_rot_err_rad``, its hands within ``max_hand_err_m``."""
+        return (max(*res.foot_pos_err_m, res.com_err_m) <= self.max_err_m
+                and max(res.hand_pos_err_m) <= self.max_hand_err_m
+                and max(res.foot_rot_err_rad) <= self.max_rot_err_rad)
 
 
 @dataclass(frozen=True)

@@ -38,8 +38,9 @@ walker: a 'hold' or the end of a safe stop drops the walker, the next starts wit
 Its inputs — :class:`WalkerParams`, :class:`ComReference`, :func:`anchor_feet` — are in
 :mod:`robots.com_reference` (and importable from here).
 
-Failures — the IK raising, a non-finite solution, or a solution farther than ``max_err_m`` /
-``max_rot_err_rad`` from its targets — keep the last finite joints and are counted in
+Failures — the IK raising, a non-finite solution, or a solution farther from its targets than
+:meth:`WalkerParams.accepts` takes (feet and CoM ``max_err_m`` / ``max_rot_err_rad``, hands
+``max_hand_err_m``) — keep the last finite joints and are counted in
 :attr:`ComWalker.failures` with :attr:`ComWalker.last_error`; the output is never non-finite.
 """
 
@@ -368,10 +369,9 @@ class ComWalker:
         if not np.isfinite(res.q).all():
             return self._fail("non-finite IK solution")
         if not res.reachable:
-            p = self.params
-            err = max(*res.foot_pos_err_m, *res.hand_pos_err_m, res.com_err_m)
-            if err > p.max_err_m or max(res.foot_rot_err_rad) > p.max_rot_err_rad:
-                return self._fail(f"unreachable: foot {max(res.foot_pos_err_m):.4f} m, hand "
+            if not self.params.accepts(res):
+                return self._fail(f"unreachable: foot {max(res.foot_pos_err_m):.4f} m "
+                                  f"{max(res.foot_rot_err_rad):.3f} rad, hand "
                                   f"{max(res.hand_pos_err_m):.4f} m, CoM {res.com_err_m:.4f} m")
             self.inexact += 1
         self._result = res

@@ -266,7 +266,7 @@ class RobotBody:
         left, right), the torso turned about the heading to where both legs' HipYawPitch agree
         (``IKTarget.balance_hip_yaw``). Failures keep the last finite joints and are counted; a
         solution off its targets by no more than a robot side's walker accepts
-        (``WalkerParams.max_err_m``, ``max_rot_err_rad``) is used and counted as inexact."""
+        (:meth:`WalkerParams.accepts`) is used and counted as inexact."""
         yaw = self.yaw_rad
         if self.ik_result is not None:           # last solve's torso yaw less the heading
             T = self.ik_result.torso_in_world
@@ -291,8 +291,7 @@ class RobotBody:
             self.ik_last_error = "non-finite IK solution discarded"
             return self.ik_result
         if not res.reachable:
-            err = max(*res.foot_pos_err_m, *res.hand_pos_err_m, res.com_err_m)
-            if err > _ACCEPT.max_err_m or max(res.foot_rot_err_rad) > _ACCEPT.max_rot_err_rad:
+            if not _ACCEPT.accepts(res):
                 self.ik_failures += 1
             else:                  # within what a robot side's walker uses (ComWalker)
                 self.ik_inexact += 1

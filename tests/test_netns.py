@@ -127,6 +127,12 @@ def _walk(node, p, status, states, seq0: int) -> tuple[bool, list[str]]:
     return False, halts
 
 
+def _last(states) -> dict[int, str]:
+    """Each robot side's last reported safety, stop reason and command seq (a failure's why)."""
+    return {r: (f"{s[-1].safety} stop={s[-1].stop_reason!r} last_cmd={s[-1].last_cmd_seq} "
+                f"rejected={s[-1].cmd_rejected}" if s else "none") for r, s in states.items()}
+
+
 def test_pair_across_namespaces_walks_halts_on_a_cut_link_and_walks_again(tmp_path) -> None:
     p = "n" + uuid.uuid4().hex[:8]
     with topology() as net:
@@ -187,6 +193,7 @@ def test_pair_across_namespaces_walks_halts_on_a_cut_link_and_walks_again(tmp_pa
                     logs["bridge1"].read_text()[-1500:]      # robot 1's side is back
                 assert states[1][-1].safety == "SAFE"
                 walked, halts = _walk(node, p, status, states, 10)
-                assert walked, (status[-1], halts)
+                assert walked, (status[-1], halts, _last(states), logs["server"].read_text()[-2000:],
+                                logs["bridge1"].read_text()[-2500:])
         finally:
             stop_processes(procs.values())

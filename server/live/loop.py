@@ -42,6 +42,7 @@ from server.net import transport
 from server.pair import tuning
 from server.pair.controller import PairController, make_command
 from server.pair.setup import Setup
+from server.pair.stance import measured_feet, measured_pose
 
 log = logging.getLogger("tandem.server")
 
@@ -242,8 +243,12 @@ class ServerLoop:
         if problems:
             self.message = f"cannot resume: {problems[0]}"
             return
-        # standing: it steps again on a new command only (not for the FSM's realignment)
-        self.ctrl.reset(t_s, self.ctrl.plan.start.pose, still=True)
+        # standing where the feet came down: it steps again on a new command only (not for
+        # the FSM's realignment)
+        states = tuple(v.state for v in self._views())
+        pose = measured_pose(states, self.ctrl.plan.start.pose)
+        feet = measured_feet(states, pose, self.setup.pair.distance_m)
+        self.ctrl.reset(t_s, pose, still=True, feet=feet)
         self.ctrl.set_command(lp.StopCommand())
         self.world.cancel()
         self.goal = None

@@ -111,7 +111,7 @@ class PairController:
             self._estimator = None
 
     def reset(self, t_s: float, pose: tuple[float, float, float] | None = None, *,
-              still: bool = False) -> None:
+              still: bool = False, feet=None) -> None:
         """Stand still at ``pose`` (object centre): planner, MPC state, FSM, arms, observer.
 
         Args:
@@ -121,12 +121,14 @@ class PairController:
                 other than stop (:meth:`set_command`): the restart after an e-stop's
                 release or a halt's resume, which must not by itself set the pair walking
                 (ISO 13850), wherever the robots were left standing.
+            feet: the ankles where the robots stand (:func:`server.pair.stance.measured_feet`;
+                ``feet[robot][0 left | 1 right]``, x m, y m, yaw rad); default side by side.
         """
         s = self.setup
         self.still = still
         pose = pose or s.start_pose
         self.pparams = s.planner_params()
-        self.plan = lp.initial_plan(self.pparams, pose, t_s)
+        self.plan = lp.initial_plan(self.pparams, pose, t_s, feet)
         self.references.reset()
         self.fsm = SyncState.NOMINAL
         self.arms = [ArmComplianceState.initial(s.arm) for _ in (0, 1)]

@@ -1,0 +1,70 @@
+"""The pair restarts where it stands (server.pair.stance): the object centre between the
+measured CoMs, each robot's feet where its measured legs put them; the planner steps on from
+those feet, and refuses malformed ones."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+from controller import planner as lp
+from robots.backends.mock import STAND_POSE_RAD
+from robots.wire import schemas
+from server.pair.setup import Setup
+from server.pair.stance import measured_feet, measured_pose
+
+# LoLA order: the left leg's HipPitch, KneePitch, AnklePitch (8–11 with HipYawPitch at 7 ...)
+L_HIP_PITCH, L_KNEE, L_ANKLE = 9, 10, 11
+
+
+def _state(robot: int, q, com=None) -> schemas.RobotState:
+    return schemas.RobotState(robot=robot, seq=1, stamp_s=time.time(), joint_pos_rad=list(q),
+                              joint_stiffness=[0.8] * 25, safety="SAFE", com_pos_m=com)
+
+
+def test_the_restart_pose_is_between_the_measured_coms_or_the_fallback() -> None:
+    q = STAND_POSE_RAD
+    pose = measured_pose((_state(1, q, (1.0, 2.0)), _state(2, q, (1.0, 2.6))), (9.0, 9.0, 0.0))
+    assert pose == pytest.approx((1.0, 2.3, math.pi / 2))
+    fallback = (0.1, 0.2, 0.3)
+    assert measured_pose((_state(1, q, (1.0, 2.0)), _state(2, q)), fallback) == fallback
+    assert measured_pose((_state(1, q, (1.0, 2.0)), None), fallback) == fallback
+    assert measured_pose((_state(1, q, (1.0, 2.0)), _state(2, q, (1.0, 2.0))), fallback) \
+        == fallback
+
+
+def test_a_foot_left_forward_is_where_the_plan_steps_on_from() -> None:
+    """Robot 1's left leg reaching forward (hip flexed, knee and ankle to keep the sole flat)
+    puts its measured left ankle ahead of the right one; the plan restarted from the measured
+    feet keeps them, and its first step leaves from them."""
+    setup = Setup()
+    params = setup.planner_params()
+    pose = (0.5, -0.2, 0.0)
+    q1 = np.array(STAND_POSE_RAD, dtype=float)
+    q1[L_HIP_PITCH] -= 0.25
+    q1[L_ANKLE] += 0.25                          # the sole stays parallel to the floor
+    states = (_state(1, q1), _state(2, STAND_POSE_RAD))
+    feet = measured_feet(states, pose, setup.pair.distance_m)
+    assert feet is not None
+    (l1, r1), (l2, r2) = feet
+    assert l1[0] - r1[0] > 0.02                  # robot 1 faces +x: its left foot is ahead
+    assert abs(l2[0] - r2[0]) < 0.005            # robot 2 stands side by side
+    assert l1[1] > r1[1] and l2[1] < r2[1]       # left is +y for robot 1, −y for robot 2
+    plan = lp.initial_plan(params, pose, 0.0, feet)
+    assert np.allclose(plan.start.feet, feet)
+    plan = lp.replan(plan, 0.0, lp.VelocityCommand(0.05), params)
+    assert plan.steps and np.allclose(plan.steps[0].before.feet, feet)
+    assert measured_feet((states[0], None), pose, setup.pair.distance_m) is None
+
+
+def test_malformed_feet_are_refused() -> None:
+    params = Setup().planner_params()
+    good = lp.initial_plan(params, (0.0, 0.0, 0.0)).start.feet
+    bad = ((good[0][0], (math.nan, 0.0, 0.0)), good[1])
+    with pytest.raises(ValueError, match="finite"):
+        lp.initial_plan(params, (0.0, 0.0, 0.0), 0.0, bad)
+    with pytest.raises(ValueError, match="2 × 2"):
+        lp.initial_plan(params, (0.0, 0.0, 0.0), 0.0, (good[0],))
