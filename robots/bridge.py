@@ -298,6 +298,10 @@ class Bridge:
         except Exception as exc:         # noqa: BLE001
             log.exception("sending targets failed")
             self.safe_stop(f"send failed: {exc}")
+        if sm.state in COMMANDED and self.drive.stuck_s(now) >= self.cfg.ik_stuck_s:
+            # the joints have been held this long: the robot no longer follows its commands
+            self.safe_stop(f"com-mode IK unreachable for {self.cfg.ik_stuck_s:g} s: "
+                           f"{self.drive.last_error}")
         sm.settle(self.modes.walking(now))      # STANDING ⇄ WALKING: the walker is at ``now``
         if sm.state is Safety.STOPPING and self._stop_done(now):
             sm.to(Safety.SAFE, sm.stop_reason)

@@ -39,6 +39,7 @@ class WalkerDrive:
         self.brace_times_s: list[float] = []   # when each began (the bridge's clock)
         self.releases = 0                # braces undone by fresh commands
         self._failures_done = 0
+        self.failing_since_s: float | None = None   # the first of the failing solves in a row
 
     @property
     def ik_failures(self) -> int:
@@ -77,6 +78,7 @@ class WalkerDrive:
 
     def end(self) -> None:
         walker, self.walker = self.walker, None
+        self.failing_since_s = None
         if walker is not None:
             self._failures_done += walker.failures
 
@@ -141,7 +143,23 @@ class WalkerDrive:
         assert walker is not None
         before = walker.failures
         q = walker.joints(t_s)
-        if walker.failures > before and walker.failures % 100 == 1:
-            log.warning("robot %d: com-mode IK failed %d times, holding the last joints: %s",
-                        self.robot, walker.failures, walker.last_error)
+        if walker.failures > before:
+            if self.failing_since_s is None:
+                self.failing_since_s = t_s
+            if walker.failures % 100 == 1:
+                log.warning("robot %d: com-mode IK failed %d times, holding the last joints: %s",
+                            self.robot, walker.failures, walker.last_error)
+        else:
+            self.failing_since_s = None
         return q
+
+    def stuck_s(self, t_s: float) -> float:
+        """How long (s) every IK solve has failed, the joints held (0 while they succeed)."""
+        if self.walker is None or self.failing_since_s is None:
+            return 0.0
+        return max(0.0, t_s - self.failing_since_s)
+
+    @property
+    def last_error(self) -> str:
+        """Why the last IK solve failed ('' without a walker)."""
+        return "" if self.walker is None else self.walker.last_error

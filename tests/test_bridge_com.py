@@ -228,6 +228,24 @@ def test_com_mode_refuses_non_finite_and_holds_through_unreachable_references() 
         assert np.isfinite(final).all() and np.allclose(final, held, atol=0.01)
 
 
+def test_references_unreachable_for_half_a_second_stop_the_robot_and_say_why() -> None:
+    """A robot side whose every IK solve fails holds its joints: it no longer follows its
+    commands. Past ``ik_stuck_s`` (0.5 s) it stops safely, the reason in its state."""
+    with lola_bridge() as (fake, bridge):
+        walk = ForwardWalk(1)
+        walk.t0 += 100.0                           # stand: the walk is 100 s away
+        with Streamer(bridge.submit, make=walk.command):
+            assert wait_until(lambda: bridge.state in (Safety.STANDING, Safety.WALKING))
+            time.sleep(bridge.cfg.walker.height_ramp_s + 0.1)
+            walk.override = "far"
+            t_far = time.monotonic()
+            assert wait_until(lambda: bridge.state is Safety.SAFE, 3.0), bridge.state
+            stopped_after_s = time.monotonic() - t_far
+        assert "IK unreachable" in bridge.stop_reason, bridge.stop_reason
+        assert bridge.cfg.ik_stuck_s <= stopped_after_s <= bridge.cfg.ik_stuck_s + 1.0
+        assert np.isfinite(np.array(fake.received[-1]["Position"])).all()
+
+
 def lola_walk(hand=None, bad_hand_every: int = 0) -> tuple[ForwardWalk, list, Bridge]:
     """Robot 1 walks forward on the LoLA fake until its commands stop: the walk, the samples
     [(u s after t0, 25 joint targets the fake had received)] and the bridge."""

@@ -88,7 +88,7 @@ class RobotState(Message, **STRUCT_OPTS):
     cmd_overflow: Count = 0
     stop_reason: Text = ""
     # a fall is latched on this robot side (robots.fall_detector): it is stopped (STOPPING, SAFE
-    # or DISCONNECTED, never IDLE or WALKING) and 'hold' cannot re-arm it until it is up again
+    # or DISCONNECTED, never IDLE, STANDING or WALKING) and 'hold' cannot re-arm it until it is up
     fallen: bool = False
 
 
