@@ -210,10 +210,17 @@ def test_release_after_estop_leaves_the_pair_standing(page, stack) -> None:
     page.get_by_role("button", name="Release E-STOP / resume").click()
     _wait(lambda: boxes["status"].get()[0].state == "RUNNING", 10.0, "RUNNING after release")
     start = [_position(boxes["state1"]), _position(boxes["state2"])]
-    time.sleep(2.0)
+    safety = set()
+    end = time.monotonic() + 2.0
+    while time.monotonic() < end:             # no step: neither robot side ever WALKING
+        safety |= {boxes[f"state{r}"].get()[0].safety for r in (1, 2)}
+        assert not boxes["diag"].get()[0].walking, _debug(page, boxes)
+        time.sleep(0.02)
     now = [_position(boxes["state1"]), _position(boxes["state2"])]
-    assert all(abs(n[0] - s0[0]) < 0.01 for n, s0 in zip(now, start)), (start, now)
-    assert not boxes["diag"].get()[0].walking, _debug(page, boxes)
+    assert safety <= {"IDLE", "STANDING"}, safety
+    # standing where the stop left the feet (one came down mid-step), the CoMs may move over
+    # the middle of both feet, a few centimetres at most, but no robot walks off
+    assert all(math.dist(n, s0) < 0.04 for n, s0 in zip(now, start)), (start, now)
     _wait(forward.is_enabled, 5.0, "Forward enabled after the release")
     forward.click()
     _wait(lambda: _position(boxes["state1"])[0] - now[0][0] > 0.03, 15.0,

@@ -1,5 +1,5 @@
 """The pair restarts where it stands (server.pair.stance): the object centre between the
-measured CoMs, each robot's feet where its measured legs put them; the planner steps on from
+commanded CoMs, each robot's feet where its measured legs put them; the planner steps on from
 those feet, and refuses malformed ones."""
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from controller import planner as lp
 from robots.backends.mock import STAND_POSE_RAD
 from robots.wire import schemas
 from server.pair.setup import Setup
-from server.pair.stance import measured_feet, measured_pose
+from server.pair.stance import com_pose, measured_feet
 
 # LoLA order: the left leg's HipPitch, KneePitch, AnklePitch (8–11 with HipYawPitch at 7 ...)
 L_HIP_PITCH, L_KNEE, L_ANKLE = 9, 10, 11
@@ -25,15 +25,8 @@ def _state(robot: int, q, com=None) -> schemas.RobotState:
                               joint_stiffness=[0.8] * 25, safety="SAFE", com_pos_m=com)
 
 
-def test_the_restart_pose_is_between_the_measured_coms_or_the_fallback() -> None:
-    q = STAND_POSE_RAD
-    pose = measured_pose((_state(1, q, (1.0, 2.0)), _state(2, q, (1.0, 2.6))), (9.0, 9.0, 0.0))
-    assert pose == pytest.approx((1.0, 2.3, math.pi / 2))
-    fallback = (0.1, 0.2, 0.3)
-    assert measured_pose((_state(1, q, (1.0, 2.0)), _state(2, q)), fallback) == fallback
-    assert measured_pose((_state(1, q, (1.0, 2.0)), None), fallback) == fallback
-    assert measured_pose((_state(1, q, (1.0, 2.0)), _state(2, q, (1.0, 2.0))), fallback) \
-        == fallback
+def test_the_restart_pose_is_between_the_coms() -> None:
+    assert com_pose((1.0, 2.0), (1.0, 2.6), 0.3) == pytest.approx((1.0, 2.3, 0.3))
 
 
 def test_a_foot_left_forward_is_where_the_plan_steps_on_from() -> None:

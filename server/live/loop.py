@@ -42,7 +42,7 @@ from server.net import transport
 from server.pair import tuning
 from server.pair.controller import PairController, make_command
 from server.pair.setup import Setup
-from server.pair.stance import measured_feet, measured_pose
+from server.pair.stance import com_pose, measured_feet
 
 log = logging.getLogger("tandem.server")
 
@@ -246,7 +246,8 @@ class ServerLoop:
         # standing where the feet came down: it steps again on a new command only (not for
         # the FSM's realignment)
         states = tuple(v.state for v in self._views())
-        pose = measured_pose(states, self.ctrl.plan.start.pose)
+        x, y = self.ctrl.state["x"], self.ctrl.state["y"]
+        pose = com_pose((x[0], y[0]), (x[3], y[3]), self.ctrl.plan.start.pose[2])
         feet = measured_feet(states, pose, self.setup.pair.distance_m)
         self.ctrl.reset(t_s, pose, still=True, feet=feet)
         self.ctrl.set_command(lp.StopCommand())

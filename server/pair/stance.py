@@ -1,6 +1,6 @@
 """Where the pair stands when it restarts standing: the object centre between the robots'
-measured centres of mass, and each robot's feet from its measured joints, placed as its walker
-places them (:func:`robots.com_reference.anchor_feet`).
+centres of mass as last commanded, and each robot's feet from its measured joints, placed as
+its walker places them (:func:`robots.com_reference.anchor_feet`).
 
 A stop mid-step (a halt, an e-stop, a lost link) lowers the swing foot where it is. A plan
 restarted with the feet side by side would then ask a robot for a centre of mass over a foot
@@ -9,8 +9,6 @@ the measured stance steps on from where the feet came down.
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 
@@ -53,15 +51,10 @@ def measured_feet(states: tuple[schemas.RobotState | None, schemas.RobotState | 
     return tuple(feet)
 
 
-def measured_pose(states: tuple[schemas.RobotState | None, schemas.RobotState | None],
-                  fallback: Pose) -> Pose:
-    """The object centre (x m, y m, yaw rad) between the robots' measured CoMs, robot 1 on its
-    −x side: where a restart puts the pair, not where its last plan began (a robot side that
-    reports its CoM tracks it from there at once). ``fallback`` when a robot side cannot
-    tell its CoM (``com_pos_m`` None) or both report the same point."""
-    if any(st is None or st.com_pos_m is None for st in states):
-        return fallback
-    (x1, y1), (x2, y2) = states[0].com_pos_m, states[1].com_pos_m
-    if math.hypot(x2 - x1, y2 - y1) < 1e-6:
-        return fallback
-    return (0.5 * (x1 + x2), 0.5 * (y1 + y2), math.atan2(y2 - y1, x2 - x1))
+def com_pose(com1_m: tuple[float, float], com2_m: tuple[float, float],
+             yaw_rad: float) -> Pose:
+    """The object centre (x m, y m) between the two robots' CoMs, heading ``yaw_rad``: where a
+    restart puts the pair. The CoMs are the server's own (its MPC state: where it last commanded
+    them, in its planning frame, which the robots' walkers anchor on), not a simulator's truth
+    in another frame."""
+    return (0.5 * (com1_m[0] + com2_m[0]), 0.5 * (com1_m[1] + com2_m[1]), float(yaw_rad))
