@@ -21,7 +21,7 @@ class BridgeConfig:
     stop_ramp_s: float = 0.06            # the arms' stiffness ramp from STOPPING
     stop_lower_s: float = 0.09           # com mode: a foot in the air is lowered over this
     brace_after_s: float = 0.05          # com mode: commands this late brace the walker
-    ik_stuck_s: float = 0.5              # com mode: every IK solve failing this long stops it
+    ik_stuck_s: float = 2.0              # com mode: every IK solve failing this long stops it
     arm_safe_stiffness: float = 0.1
     server_role: str = "server"          # its liveliness leaving triggers a safe stop
     read_timeout_s: float = 0.1

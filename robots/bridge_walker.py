@@ -149,7 +149,10 @@ class WalkerDrive:
             if walker.failures % 100 == 1:
                 log.warning("robot %d: com-mode IK failed %d times, holding the last joints: %s",
                             self.robot, walker.failures, walker.last_error)
-        else:
+        elif self.failing_since_s is not None:
+            if t_s - self.failing_since_s >= 0.1:
+                log.info("robot %d: com-mode IK solves again after %.2f s of failures",
+                         self.robot, t_s - self.failing_since_s)
             self.failing_since_s = None
         return q
 

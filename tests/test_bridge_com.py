@@ -228,9 +228,9 @@ def test_com_mode_refuses_non_finite_and_holds_through_unreachable_references() 
         assert np.isfinite(final).all() and np.allclose(final, held, atol=0.01)
 
 
-def test_references_unreachable_for_half_a_second_stop_the_robot_and_say_why() -> None:
+def test_references_unreachable_for_two_seconds_stop_the_robot_and_say_why() -> None:
     """A robot side whose every IK solve fails holds its joints: it no longer follows its
-    commands. Past ``ik_stuck_s`` (0.5 s) it stops safely, the reason in its state."""
+    commands. Past ``ik_stuck_s`` (2 s) it stops safely, the reason in its state."""
     with lola_bridge() as (fake, bridge):
         walk = ForwardWalk(1)
         walk.t0 += 100.0                           # stand: the walk is 100 s away
@@ -239,7 +239,8 @@ def test_references_unreachable_for_half_a_second_stop_the_robot_and_say_why() -
             time.sleep(bridge.cfg.walker.height_ramp_s + 0.1)
             walk.override = "far"
             t_far = time.monotonic()
-            assert wait_until(lambda: bridge.state is Safety.SAFE, 3.0), bridge.state
+            assert wait_until(lambda: bridge.state is Safety.SAFE,
+                              bridge.cfg.ik_stuck_s + 2.0), bridge.state
             stopped_after_s = time.monotonic() - t_far
         assert "IK unreachable" in bridge.stop_reason, bridge.stop_reason
         assert bridge.cfg.ik_stuck_s <= stopped_after_s <= bridge.cfg.ik_stuck_s + 1.0
