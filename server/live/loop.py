@@ -42,7 +42,6 @@ from server.net import transport
 from server.pair import tuning
 from server.pair.controller import PairController, make_command
 from server.pair.setup import Setup
-from server.pair.stance import com_pose, measured_feet
 
 log = logging.getLogger("tandem.server")
 
@@ -81,7 +80,6 @@ class ServerLoop:
         self.last_command = ""
         self.goal: schemas.Goal | None = None
         self._rebuild = Rebuilder()              # off the tick, in its own process
-        self._building: Setup | None = None       # the set-up being built
         self._pending_setup: Setup | None = None
         self._idle_diag_s = -1e9
         self.outbox = Outbox(node, self.pair)
@@ -174,7 +172,7 @@ class ServerLoop:
                 load_mass_kg=self._mass_est[0], load_share_robot1=self._mass_est[1]))
         self._pending_setup = setup
         if not self._rebuild.busy:
-            self._start_rebuild(setup)
+            self._rebuild.start(setup)
 
     def _reweigh(self, out) -> None:
         """Rebuild the model (off the tick) when eq. 29's estimate of m0 moved more than
@@ -195,39 +193,31 @@ class ServerLoop:
         self._notify(f"carried mass estimated {m0:.2f} kg (eq. 29): model rebuilt")
         self._pending_setup = dataclasses.replace(pending, pair=pair)
         if not self._rebuild.busy:
-            self._start_rebuild(self._pending_setup)
+            self._rebuild.start(self._pending_setup)
 
     @property
     def rebuilding(self) -> bool:
         """A parameter change is being built, or waits to be (the old model runs meanwhile)."""
-        return self._building is not None or self._pending_setup is not None
-
-    def _start_rebuild(self, setup: Setup) -> None:
-        self._building = setup
-        self._rebuild.start(setup)
+        return self._rebuild.building is not None or self._pending_setup is not None
 
     def _maybe_swap(self) -> None:
         """Install a finished rebuild (at a tick boundary), then build what came meanwhile."""
-        building = self._building
+        building = self._rebuild.building
         try:
             done = self._rebuild.take()
         except Exception as exc:   # noqa: BLE001 - ours raise ValueError, the solvers other types: report, keep the old model
             log.exception("rebuild failed")
             self._notify(f"rebuild failed: {exc}", warning=True)
             done = None
-            self._building = None
             if self._pending_setup is building:
                 self._pending_setup = None
         if done is not None:
-            setup, built = done
-            self.setup = setup
-            self.ctrl.swap(setup, built)
-            self._building = None
-        if self._building is None and self._pending_setup is not None:
-            if self._pending_setup is building and done is not None:
+            self.setup, built = done
+            self.ctrl.swap(self.setup, built)
+            if self._pending_setup is building:
                 self._pending_setup = None
-            else:
-                self._start_rebuild(self._pending_setup)
+        if self._rebuild.building is None and self._pending_setup is not None:
+            self._rebuild.start(self._pending_setup)
 
     # --- state machine ---------------------------------------------------------------------------
     def _halt(self, state: ServerState, reason: str) -> None:
@@ -245,11 +235,7 @@ class ServerLoop:
             return
         # standing where the feet came down: it steps again on a new command only (not for
         # the FSM's realignment)
-        states = tuple(v.state for v in self._views())
-        x, y = self.ctrl.state["x"], self.ctrl.state["y"]
-        pose = com_pose((x[0], y[0]), (x[3], y[3]), self.ctrl.plan.start.pose[2])
-        feet = measured_feet(states, pose, self.setup.pair.distance_m)
-        self.ctrl.reset(t_s, pose, still=True, feet=feet)
+        self.ctrl.restart_standing(t_s, tuple(v.state for v in self._views()))
         self.ctrl.set_command(lp.StopCommand())
         self.world.cancel()
         self.goal = None

@@ -41,6 +41,7 @@ class Rebuilder:
         self._future: concurrent.futures.Future | None = None
         self._jobs: queue.SimpleQueue = queue.SimpleQueue()
         self._worker: threading.Thread | None = None
+        self.building: Any = None          # the set-up being built (None: none)
 
     @property
     def busy(self) -> bool:
@@ -62,6 +63,7 @@ class Rebuilder:
         if self.busy:
             raise RuntimeError("a rebuild is already running")
         self.prepare()
+        self.building = setup
         self._future = concurrent.futures.Future()
         self._jobs.put((setup, self._future))
 
@@ -73,7 +75,7 @@ class Rebuilder:
         """
         if self._future is None or not self._future.done():
             return None
-        future, self._future = self._future, None
+        future, self._future, self.building = self._future, None, None
         return future.result()
 
     def close(self) -> None:
@@ -83,7 +85,7 @@ class Rebuilder:
             self._worker.join(timeout=2.0)
             self._worker = None
         self._end_child()
-        self._future = None
+        self._future = self.building = None
 
     # --- the thread and the child ----------------------------------------------------------------
     @staticmethod

@@ -61,6 +61,7 @@ from server.pair.goal_closing import GoalCloser
 from server.pair.outputs import COMMAND_STIFFNESS, RobotOutput, TickOutput, make_command, wire_footsteps
 from server.pair.references import ReferenceCache
 from server.pair.setup import FixedWalk, Setup
+from server.pair.stance import com_pose, measured_feet
 
 __all__ = ["COMMAND_STIFFNESS", "FixedWalk", "PairController", "RobotOutput", "Setup",
            "TickOutput", "make_command"]
@@ -109,6 +110,15 @@ class PairController:
             self.references.reset()
         if (setup.pair.object_length_m, setup.pair.object_width_m) != geometry:
             self._estimator = None
+
+    def restart_standing(self, t_s: float, states) -> None:
+        """:meth:`reset` ``still`` where the pair stands: the object centre between the CoMs
+        last commanded, the feet where each robot's measured legs (``states``, the robot sides'
+        last RobotState) put them (:mod:`server.pair.stance`)."""
+        x, y = self.state["x"], self.state["y"]
+        pose = com_pose((x[0], y[0]), (x[3], y[3]), self.plan.start.pose[2])
+        self.reset(t_s, pose, still=True,
+                   feet=measured_feet(states, pose, self.setup.pair.distance_m))
 
     def reset(self, t_s: float, pose: tuple[float, float, float] | None = None, *,
               still: bool = False, feet=None) -> None:
