@@ -10,6 +10,10 @@ RUN_ARGS ?=
 # `make run WORLD=` runs without a world
 WORLD ?= --world assets/worlds/demo_room.json --world-start 1.5,2.5
 PYTEST_ARGS ?=
+# two pytest-xdist workers (this machine's two cores); tests/conftest.py keeps each module on
+# one worker and the browser tests on one worker, one at a time; then the live-physics tests
+# (marker solo) alone (`|| [ $$? -eq 5 ]`: PYTEST_ARGS may select none of them)
+PYTEST_WORKERS ?= 2
 
 .PHONY: run test venv clean chromium
 
@@ -45,7 +49,8 @@ chromium:
 	fi
 
 test: $(STAMP_TEST) chromium
-	$(BIN)/python -m pytest $(PYTEST_ARGS)
+	$(BIN)/python -m pytest -n $(PYTEST_WORKERS) --dist loadgroup -m "not solo" $(PYTEST_ARGS)
+	$(BIN)/python -m pytest -m solo $(PYTEST_ARGS) || [ $$? -eq 5 ]
 
 clean:
 	rm -rf $(VENV) build *.egg-info
