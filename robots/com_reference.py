@@ -38,7 +38,7 @@ class WalkerParams:
     max_rot_err_rad: float = 0.05        # … beyond them it is a failure
     # a hand short of its target (an arm at its limit: the arm compliance and the FSM's
     # business) is used up to this far: the legs must not freeze for it
-    max_hand_err_m: float = 0.03
+    max_hand_err_m: float = 0.01
 
     def accepts(self, res) -> bool:
         """An inexact IK result (``robots.ik.IKResult``) is used: its feet and CoM within
