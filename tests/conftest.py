@@ -56,7 +56,7 @@ def pytest_configure(config):
 # rest (`make test`'s second pytest, ``-m solo``), with the machine to themselves
 SOLO_TESTS = {"test_live_physics_pair_walks_to_a_goal", "test_quarter_turn_in_place_in_physics"}
 # the walker's steps sampled at its cycle times, in-process: never beside a browser
-REALTIME_MODULES = {"test_bridge_com"}
+REALTIME_MODULES = {"test_bridge_com", "test_bridge_com_stop"}
 
 
 def pytest_collection_modifyitems(config, items):
