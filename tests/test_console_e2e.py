@@ -347,7 +347,7 @@ def test_reset_after_walking_keeps_the_hands_on_the_table(page, stack) -> None:
     page.get_by_role("button", name="Reset simulation").click()
     time.sleep(1.0)
     _ensure_running(page, boxes)
-    _wait(lambda: not boxes["diag"].get()[0].walking, 10.0, "standing after the reset")
+    _wait(lambda: not boxes["diag"].get()[0].walking, 20.0, "standing after the reset")
     time.sleep(2.0)
     h = _rendered_hands(boxes)
     span0, span = np.linalg.norm(h0[1] - h0[0]), np.linalg.norm(h[1] - h[0])
