@@ -39,8 +39,10 @@ def test_quarter_turn_in_place_in_physics(tmp_path):
 
             def arrived() -> bool:              # closed on the measured pose too
                 d = diag.get()[0]
-                return d.goal_reached or w.last_status().state != "RUNNING"
+                return d.goal_reached or d.goal_missed_by is not None \
+                    or w.last_status().state != "RUNNING"
             assert wait_for(arrived, 240.0, 0.1), pair.log("server")
+            print(f"closure: missed by {diag.get()[0].goal_missed_by} (m, rad; None: reached)")
             status = w.last_status()
             assert status.state == "RUNNING", f"{status.message}\n{pair.log('server')}"
             x, y, heading = _pair_pose(w)

@@ -18,7 +18,8 @@ from server.pair.setup import Setup
 ALIVE = {"server", "console-x"}
 
 
-def snap(fsm: int = 1, rel_m: float = 0.0, slips: int = 0, warning: str = "") -> Snapshot:
+def snap(fsm: int = 1, rel_m: float = 0.0, slips: int = 0, warning: str = "",
+         missed: tuple[float, float] | None = None) -> Snapshot:
     status = schemas.ServerStatus(seq=1, stamp_s=1.0, state="RUNNING", period_s=1 / 60,
                                   jitter_s=0.0, overruns=0, message="running", warning=warning)
     robots = [schemas.RobotDiag(robot=r, com_ref_m=(0.0, 0.0), zmp_ref_m=(0.0, 0.0),
@@ -26,6 +27,7 @@ def snap(fsm: int = 1, rel_m: float = 0.0, slips: int = 0, warning: str = "") ->
     diag = schemas.Diag(seq=1, stamp_s=1.0, t_s=1.0, tick_s=0.001, controller="mpc-terminal",
                         k_eq_n_per_m=50.0, fsm_state=fsm, rel_disp_m=rel_m,
                         rel_disp_measured_m=rel_m, slips_detected=slips, robots=robots,
+                        goal_missed_by=missed,
                         params={"fsm_eps2_m": -0.02, "fsm_eps4_m": 0.02})
     return Snapshot(states={1: None, 2: None}, status=Received(status, 0.05),
                     diag=Received(diag, 0.05))
@@ -54,6 +56,13 @@ def test_fsm_away_from_nominal_for_two_seconds_and_arms_at_limit_at_once():
     assert level(w, snap(fsm=1), FSM_AWAY_S + 0.2)[0] == "ok"
     lvl, why = level(w, snap(fsm=5, rel_m=0.021), FSM_AWAY_S + 0.3)
     assert lvl == "warn" and "arms are at their limit" in why
+
+
+def test_a_missed_goal_is_amber_with_its_error_until_the_next_command():
+    w = PairWatch()
+    lvl, why = level(w, snap(missed=(0.012, 0.049)), 0.0)
+    assert lvl == "warn" and "goal missed by 12 mm, 49 mrad" in why
+    assert level(w, snap(), 0.1) == ("ok", "")        # a new command: the Diag has none
 
 
 def test_slips_rising_then_quiet():

@@ -106,6 +106,9 @@ class Diag(Message, **STRUCT_OPTS):
     # the goal pose is reached: the plan stands at it and the measured pose needs no more
     # correction (PairController.goal_reached)
     goal_reached: bool = False
+    # the goal was closed out of corrections still off by (m, rad), measured; None otherwise
+    # (PairController.goal_missed_by)
+    goal_missed_by: tuple[Meters, Angle] | None = None
     walking: bool = False
     last_operator: Text = ""
     last_command: Text = ""

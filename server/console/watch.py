@@ -66,6 +66,11 @@ class PairWatch:
             out.append(Concern(f"slips detected rising ({d.slips_detected})",
                                "check the feet and the floor; a slip the observer could not "
                                "absorb shows as Δ"))
+        if d.goal_missed_by is not None:
+            err_m, err_rad = d.goal_missed_by
+            out.append(Concern(f"goal missed by {1e3 * err_m:.0f} mm, {1e3 * err_rad:.0f} mrad "
+                               "after its corrections",
+                               "give the goal again (or a relative one) to walk the rest"))
         rel = d.rel_disp_measured_m if d.rel_disp_measured_m is not None else d.rel_disp_m
         lo, hi = (d.params.get("fsm_eps2_m", DEFAULT_ARM_RANGE_M[0]),
                   d.params.get("fsm_eps4_m", DEFAULT_ARM_RANGE_M[1]))

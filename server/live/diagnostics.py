@@ -31,6 +31,7 @@ class DiagInputs:
     planned_velocity: tuple[float, float, float] | None = None
     command_clipped: bool = False
     goal_reached: bool = False
+    goal_missed_by: tuple[float, float] | None = None
 
 
 def build_diag(out: TickOutput | None, d: DiagInputs) -> schemas.Diag:
@@ -49,7 +50,9 @@ def build_diag(out: TickOutput | None, d: DiagInputs) -> schemas.Diag:
         "planned_velocity": None if d.planned_velocity is None else
         tuple(float(v) for v in d.planned_velocity),
         "command_clipped": bool(d.command_clipped),
-        "goal_reached": bool(d.goal_reached) and goal is not None and goal.pose is not None}
+        "goal_reached": bool(d.goal_reached) and goal is not None and goal.pose is not None,
+        "goal_missed_by": None if d.goal_missed_by is None or goal is None or goal.pose is None
+        else tuple(float(v) for v in d.goal_missed_by)}
     if out is None:
         return schemas.Diag(**common)
     res = out.result

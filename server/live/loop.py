@@ -356,7 +356,7 @@ class ServerLoop:
                     self.seq, now, t_s, time.perf_counter() - self._tick_t0, self.setup,
                     self.ctrl.stability, dict(self.values), self.goal, self.last_operator,
                     self.last_command, plan.planned_velocity, plan.command_clipped,
-                    self.ctrl.goal_reached)))
+                    self.ctrl.goal_reached, self.ctrl.goal_missed_by)))
         if self.on_tick is not None:
             self.on_tick({"t_s": t_s, "state": self.state, "out": out})
 

@@ -170,8 +170,18 @@ class PairController:
 
     @property
     def goal_reached(self) -> bool:
-        """The plan stands at its goal and the measured pose needs no more correction."""
-        return self.plan.status is lp.PlannerStatus.GOAL_REACHED and self.closer.closed
+        """The plan stands at its goal and the measured pose is within the closure's
+        tolerances."""
+        return (self.plan.status is lp.PlannerStatus.GOAL_REACHED and self.closer.closed
+                and self.closer.missed_by is None)
+
+    @property
+    def goal_missed_by(self) -> tuple[float, float] | None:
+        """How far (m, rad) the measured pose stayed from the goal after its last correction;
+        None while the goal is open or when it was reached."""
+        if self.plan.status is not lp.PlannerStatus.GOAL_REACHED or not self.closer.closed:
+            return None
+        return self.closer.missed_by
 
     @property
     def goal_corrections(self) -> int:

@@ -14,7 +14,7 @@ import numpy as np
 
 from controller import planner as lp
 from controller.goal_closure import GoalClosureParams, goal_in_plan_frame, needs_correction
-from controller.obstacles import Pose, compose_pose
+from controller.obstacles import Pose, compose_pose, relative_pose
 from robots.sim_estimation import RelativePoseEstimator
 from robots.wire import schemas
 
@@ -38,13 +38,18 @@ def measured_object_pose(states: tuple[schemas.RobotState | None, ...],
 
 
 class GoalCloser:
-    """The closing of the current operator goal (None: a velocity command or a stop)."""
+    """The closing of the current operator goal (None: a velocity command or a stop).
+
+    ``closed`` once the goal needs nothing more; ``missed_by`` then holds the measured error
+    (m, rad) if the last correction still left the pair outside the tolerances, else None.
+    """
 
     def __init__(self, goal: lp.GoalCommand | None, params: GoalClosureParams) -> None:
         self.goal = goal
         self.params = params
         self.corrections = 0
         self.closed = goal is None
+        self.missed_by: tuple[float, float] | None = None
         self._reached_at: float | None = None      # when the plan last stood at the goal (s)
 
     def command(self, plan: lp.LocalPlan, states, t_s: float,
@@ -65,12 +70,17 @@ class GoalCloser:
         if t_s - self._reached_at < self.params.settle_s:
             return None                            # the last steps' sway is still dying out
         measured = measured_object_pose(states, estimator)
-        if measured is None or self.corrections >= self.params.max_corrections:
+        if measured is None:
             self.closed = True                     # no measured pose (the model): the plan's word
             return None
         goal = (self.goal.x_m, self.goal.y_m, self.goal.yaw_rad)
         if not needs_correction(goal, measured, self.params):
             self.closed = True
+            return None
+        if self.corrections >= self.params.max_corrections:
+            self.closed = True                     # out of corrections: say by how much
+            ex, ey, eth = relative_pose(measured, goal)
+            self.missed_by = (math.hypot(ex, ey), abs(eth))
             return None
         cfg = plan.steps[-1].after if plan.steps else plan.start
         self.corrections += 1

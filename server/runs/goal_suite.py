@@ -216,6 +216,8 @@ def run_goal(goal: Goal, plant: "str | Plant" = "sim", setup: Setup | None = Non
             state["reached_s"] = t_s
         if state["reached_s"] is not None:
             return t_s >= state["reached_s"] + SETTLE_S
+        if state["leg"] == len(sends) and ctrl.goal_missed_by is not None:
+            return True                                    # closed, out of corrections
         return t_s >= STAND_S + budget                     # out of time
 
     run = drive_pair(p, ctrl, k_total, schedule, observe, progress)
@@ -232,6 +234,8 @@ def run_goal(goal: Goal, plant: "str | Plant" = "sim", setup: Setup | None = Non
         ended = run.ended_by                # duration (the last tick), controller, robot
     elif reached_s is not None:
         ended = "reached"
+    elif ctrl.goal_missed_by is not None:
+        ended = "missed"
     else:
         ended = "fell" if stop_on_fall and trace.fell else "timeout"
     return {
@@ -247,6 +251,7 @@ def run_goal(goal: Goal, plant: "str | Plant" = "sim", setup: Setup | None = Non
         "final_pose": list(pose), "planned_pose": list(ctrl.plan.start.pose),
         "final_feet_err_m": feet_err[0], "final_feet_yaw_err_rad": feet_err[1],
         "planner_status": ctrl.plan.status.value, "goal_corrections": ctrl.goal_corrections,
+        "goal_missed_by": None if ctrl.goal_missed_by is None else list(ctrl.goal_missed_by),
         "budget_s": budget, "ended_by": ended,
         "error": run.error,
         "duration_s": float(run.t_s[-1]) if len(run.t_s) else 0.0,
