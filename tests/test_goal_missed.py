@@ -1,6 +1,7 @@
 """A goal the closure could not bring within its tolerances is reported missed, not reached:
-by the controller, the goal suite, the Diag and the console's banner (a goal closed on the
-measured pose, server/pair/goal_closing.py)."""
+by the controller and the Diag (the console's banner: tests/test_watch.py), and as the goal
+suite's ``ended_by`` (its ``reached``: the run ended standing at the goal, its centre and yaw
+targets judging the error), a goal closed on the measured pose (server/pair/goal_closing.py)."""
 
 from __future__ import annotations
 
@@ -30,7 +31,7 @@ def test_a_goal_out_of_corrections_is_missed_with_its_error() -> None:
     """No correction allowed and the tightest tolerances (0.1 mm, 0.1 mrad), which a quarter
     turn does not meet: the closure ends on the first measurement and says by how much."""
     r = _run(GoalClosureParams(tolerance_m=1e-4, tolerance_rad=1e-4, max_corrections=0), TURN)
-    assert not r["reached"] and r["ended_by"] == "missed", r["ended_by"]
+    assert r["ended_by"] == "missed", r["ended_by"]     # the suite's targets judge the error
     err_m, err_rad = r["goal_missed_by"]
     assert math.isfinite(err_m) and math.isfinite(err_rad)
     assert err_m > 1e-4 or err_rad > 1e-4

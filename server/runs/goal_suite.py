@@ -212,12 +212,11 @@ def run_goal(goal: Goal, plant: "str | Plant" = "sim", setup: Setup | None = Non
         trace.record(truth, ctrl, t_s)
         if stop_on_fall and trace.fell:
             return True
-        if state["leg"] == len(sends) and state["reached_s"] is None and ctrl.goal_reached:
-            state["reached_s"] = t_s
+        if state["leg"] == len(sends) and state["reached_s"] is None \
+                and (ctrl.goal_reached or ctrl.goal_missed_by is not None):
+            state["reached_s"] = t_s                       # closed: at the goal, or missed
         if state["reached_s"] is not None:
             return t_s >= state["reached_s"] + SETTLE_S
-        if state["leg"] == len(sends) and ctrl.goal_missed_by is not None:
-            return True                                    # closed, out of corrections
         return t_s >= STAND_S + budget                     # out of time
 
     run = drive_pair(p, ctrl, k_total, schedule, observe, progress)
@@ -233,9 +232,7 @@ def run_goal(goal: Goal, plant: "str | Plant" = "sim", setup: Setup | None = Non
     if run.ended_by != "observe":
         ended = run.ended_by                # duration (the last tick), controller, robot
     elif reached_s is not None:
-        ended = "reached"
-    elif ctrl.goal_missed_by is not None:
-        ended = "missed"
+        ended = "missed" if ctrl.goal_missed_by is not None else "reached"
     else:
         ended = "fell" if stop_on_fall and trace.fell else "timeout"
     return {
