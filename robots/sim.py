@@ -23,7 +23,7 @@ from robots.ik import NaoIK
 from robots.sim_body import SIDES, BodyCommand, RobotBody, validate_command
 from robots.sim_monitors import MonitorState, update_monitor
 from robots.sim_params import DisturbanceParams, SimParams
-from robots.sim_physics import load_share_robot1, series_springs, signed_distance, true_zmp
+from robots.sim_physics import load_share_robot1, series_springs, signed_distance, true_zmp_pair
 from robots.sim_sensors import SensorModel, SensorParams, foot_pressure
 from robots.wire import schemas
 
@@ -101,8 +101,8 @@ class SimPair:
         self.bodies = [self._make_body(i, None if zmp0 is None else zmp0[i]) for i in (0, 1)]
         self.monitors = [MonitorState(), MonitorState()]
         robots = pair.robots                 # the truth's per-robot constants (the pair is fixed)
-        self._masses = np.array([r.mass_kg for r in robots])
-        self._z_c = np.array([r.com_height_m for r in robots])
+        self._masses = tuple(float(r.mass_kg) for r in robots)
+        self._z_c = tuple(float(r.com_height_m) for r in robots)
         self._k = [(r.stiffness_x_n_per_m, r.stiffness_y_n_per_m) for r in robots]
         self._h_ref = [(r.hand_ref_x_m, r.hand_ref_y_m) for r in robots]
         self.last_clamped = False            # the last command was clamped to its limits
@@ -218,39 +218,40 @@ class SimPair:
         c_o, s_o = math.cos(yaw_o), math.sin(yaw_o)
         rot = np.array([[c_o, -s_o], [s_o, c_o]])              # object frame → world
         self.object_yaw_rad = yaw_o
-        cw = [b.com_world @ rot for b in self.bodies]          # (3, 2) each, object frame
-        h = [[h_ref[i][a] + float(self.bodies[i].hand_offset_m[a]) for a in (0, 1)] for i in (0, 1)]
-        carried = self.load_mass_kg * np.array([self.share(0), self.share(1)])
-        self.spring_force = np.zeros(2)
-        self.rel_disp = np.zeros(2)
-        self.hand_disp = np.zeros((2, 2))
-        zmp = np.zeros((2, 2))
+        cw = [(b.com_world @ rot).tolist() for b in self.bodies]   # (3, 2) each, object frame
+        h = [[h_ref[i][a] + off for a, off in enumerate(b.hand_offset_m.tolist()[:2])]
+             for i, b in enumerate(self.bodies)]
+        carried = [self.load_mass_kg * self.share(0), self.load_mass_kg * self.share(1)]
+        spring, rel, d = [0.0, 0.0], [0.0, 0.0], [[0.0, 0.0], [0.0, 0.0]]
+        zmp = [[0.0, 0.0], [0.0, 0.0]]                         # [robot][axis]
         for a in (0, 1):
-            x1, x2 = float(cw[0][0, a]), float(cw[1][0, a])
-            a1, a2 = float(cw[0][2, a]), float(cw[1][2, a])
+            x1, x2 = cw[0][0][a], cw[1][0][a]
+            a1, a2 = cw[0][2][a], cw[1][2][a]
             delta = x2 - x1 - (rest[a] + h[0][a] - h[1][a])
             spr = series_springs(delta, k[0][a], k[1][a], lim, p.rigid_stiffness_n_per_m)
-            self.spring_force[a], self.rel_disp[a] = spr.force_n, delta
-            self.hand_disp[:, a] = spr.disp_m
+            spring[a], rel[a] = spr.force_n, delta
+            d[0][a], d[1][a] = spr.disp_m
             acc0 = a1 + spr.weight1 * (a2 - a1)
-            hand_rel = np.array([h[0][a] + spr.disp_m[0], h[1][a] + spr.disp_m[1]])
-            zmp[:, a] = true_zmp(np.array([x1, x2]), np.array([a1, a2]), hand_rel,
-                                 spr.force_n, acc0, masses, carried, z_c, g)
+            zmp[0][a], zmp[1][a] = true_zmp_pair(
+                (x1, x2), (a1, a2), (h[0][a] + spr.disp_m[0], h[1][a] + spr.disp_m[1]),
+                spr.force_n, acc0, masses, carried, z_c, g)
             if a == 0:
                 self.acc_object = acc0
-        self.zmp_true = zmp @ rot.T                             # back in the world
-        self.carried = carried
+        self.spring_force, self.rel_disp = np.array(spring), np.array(rel)
+        self.hand_disp = np.array(d)
+        self.zmp_true = np.array(zmp) @ rot.T                  # back in the world
+        self.carried = np.array(carried)
         z_hand = p.ik_com_height_m + p.hand_height_rel_com_m
         half = 0.5 * pair.object_width_m
-        d = self.hand_disp.tolist()
-        c1 = cw[0][0].tolist()
+        c1 = cw[0][0]
         obj = rot @ np.array([c1[0] + h[0][0] + d[0][0] + 0.5 * p.grip_span_m,
                               c1[1] + h[0][1] + d[0][1]])
         self.object_pos = np.array([obj[0], obj[1], z_hand])
         self._hands = []
         for i, b in enumerate(self.bodies):
-            ci = cw[i][0].tolist()
-            cx, cy = rot @ np.array([ci[0] + h[i][0] + d[i][0], ci[1] + h[i][1] + d[i][1]])
+            ci = cw[i][0]
+            cx, cy = (rot @ np.array([ci[0] + h[i][0] + d[i][0], ci[1] + h[i][1] + d[i][1]])
+                      ).tolist()
             cz = z_hand + float(b.hand_offset_m[2])
             lx, ly = -math.sin(b.yaw_rad) * half, math.cos(b.yaw_rad) * half
             self._hands.append(np.array([[cx + lx, cy + ly, cz], [cx - lx, cy - ly, cz]]))
@@ -269,16 +270,16 @@ class SimPair:
     def _measure(self) -> None:
         g = self.params.pair.gravity_m_s2
         self._meas = []
+        (f_x, f_y), carried = self.spring_force.tolist(), self.carried.tolist()
         for i, b in enumerate(self.bodies):
             s = self.sensors[i]
             fp = foot_pressure(self.zmp_true[i], b.contact_geometry()[0], b.contact_centres())
             cop, zmp_meas = s.fsr(fp)
             sign = 1.0 if i == 0 else -1.0
-            f_true = np.array([-self.carried[i] * self.acc_object + sign * self.spring_force[0],
-                               sign * self.spring_force[1], self.carried[i] * g])
-            rpy = np.array([0.0, 0.0, b.yaw_rad])
+            f_true = np.array([-carried[i] * self.acc_object + sign * f_x, sign * f_y,
+                               carried[i] * g])
             self._meas.append(dict(q=s.encoders(b.q), cop=cop, zmp=zmp_meas,
-                                   imu=s.imu(rpy), f_true=f_true,
+                                   imu=s.imu(np.array([0.0, 0.0, b.yaw_rad])), f_true=f_true,
                                    f_est=s.force_observer(f_true)))
 
     # --- output -------------------------------------------------------------------------
@@ -302,21 +303,21 @@ class SimPair:
         return self._meas[robot]["f_est"].copy()
 
     def state(self) -> SimSnapshot:
-        """A snapshot (copies) of everything the simulator knows, true and measured."""
+        """A snapshot of everything the simulator knows, true and measured: copies of the
+        bodies' state; the tick's measurements and truth arrays, made anew every tick and never
+        changed in place, are shared (treat them as read-only)."""
         robots = []
         for i, b in enumerate(self.bodies):
             m, cw, res = self._meas[i], b.com_world, b.ik_result
             robots.append(RobotSnapshot(
-                joint_angles_rad=b.q.copy(), joint_angles_meas_rad=m["q"].copy(),
+                joint_angles_rad=b.q.copy(), joint_angles_meas_rad=m["q"],
                 torso_in_world=res.torso_in_world.copy() if res is not None else np.eye(4),
-                com_pos_m=np.array([*cw[0], b.com_height_m]), com_vel_m_s=cw[1].copy(),
-                com_acc_m_s2=cw[2].copy(),
-                feet_in_world=np.array([b.foot_pose(s) for s in SIDES]),
+                com_pos_m=np.array([*cw[0].tolist(), b.com_height_m]), com_vel_m_s=cw[1],
+                com_acc_m_s2=cw[2], feet_in_world=b.feet_in_world(),
                 feet_contact=(b.in_contact("left"), b.in_contact("right")),
-                zmp_true_m=self.zmp_true[i].copy(), zmp_meas_m=m["zmp"].copy(),
-                fsr_cop_m=m["cop"].copy(), imu_rpy_rad=m["imu"].copy(),
-                hand_force_true_n=m["f_true"].copy(), hand_force_est_n=m["f_est"].copy(),
-                hand_disp_m=self.hand_disp[i].copy(), carried_mass_kg=float(self.carried[i]),
+                zmp_true_m=self.zmp_true[i], zmp_meas_m=m["zmp"], fsr_cop_m=m["cop"],
+                imu_rpy_rad=m["imu"], hand_force_true_n=m["f_true"], hand_force_est_n=m["f_est"],
+                hand_disp_m=self.hand_disp[i], carried_mass_kg=float(self.carried[i]),
                 support_polygon_m=b.support_polygon(), monitor=self.monitors[i],
                 ik_reachable=bool(res.reachable) if res is not None else False,
                 ik_failures=b.ik_failures, ik_message=b.ik_last_error,

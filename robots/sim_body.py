@@ -140,6 +140,8 @@ class RobotBody:
         self._contact: tuple[list[np.ndarray | None], np.ndarray] | None = None
         self._centres_of: list | None = None       # the soles contact_centres was made of
         self._centres: dict[int, list[float]] = {}
+        self._stance_of: tuple | None = None        # the contact geometry _stance was made with
+        self._stance: dict[str, np.ndarray] = {}    # standing soles' poses (feet_in_world)
 
     # --- commands and disturbances ------------------------------------------------------
     def apply(self, cmd: BodyCommand) -> None:
@@ -223,11 +225,24 @@ class RobotBody:
         """(4, 4) sole pose in the world now (swinging feet in the air)."""
         sw = self.swing[side]
         if sw is None:
-            x, y, yaw = self.feet[side]
-            return sole_pose(x, y, 0.0, yaw)
+            return self._standing_poses()[side].copy()
         s = (self._t - sw.step.lift_s) / (sw.step.land_s - sw.step.lift_s)
         end = (sw.step.x_m + self.offset_m[0], sw.step.y_m + self.offset_m[1], sw.step.yaw_rad)
         return swing_sole_pose(sw.start, end, s, self.step_height_m)
+
+    def _standing_poses(self) -> dict[str, np.ndarray]:
+        """The standing soles' poses, kept with :meth:`contact_geometry` until the feet move."""
+        soles = self.contact_geometry()
+        if self._stance_of is not soles:
+            self._stance_of = soles
+            self._stance = {s: sole_pose(self.feet[s][0], self.feet[s][1], 0.0, self.feet[s][2])
+                            for s in SIDES if self.swing[s] is None}
+        return self._stance
+
+    def feet_in_world(self) -> np.ndarray:
+        """(2, 4, 4) both soles' :meth:`foot_pose` (left, right)."""
+        stance = self._standing_poses()
+        return np.array([stance[s] if s in stance else self.foot_pose(s) for s in SIDES])
 
     def in_contact(self, side: str) -> bool:
         return self.swing[side] is None

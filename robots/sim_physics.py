@@ -78,6 +78,21 @@ def true_zmp(com: np.ndarray, acc: np.ndarray, hand_rel_com: np.ndarray, spring_
     return com + robot_mass_kg * com_height_m / f_n * acc - com_height_m / f_n * f_ext - tau / f_n
 
 
+def true_zmp_pair(com: tuple[float, float], acc: tuple[float, float],
+                  hand_rel_com: tuple[float, float], spring_force_n: float, acc_object: float,
+                  robot_mass_kg: tuple[float, float], carried_kg: tuple[float, float],
+                  com_height_m: tuple[float, float], gravity: float) -> tuple[float, float]:
+    """:func:`true_zmp` on Python floats (each robot's its operations, in its order)."""
+    out = []
+    for i, f in ((0, spring_force_n), (1, -spring_force_n)):
+        m, z = robot_mass_kg[i], com_height_m[i]
+        f_n = -(m + carried_kg[i]) * gravity
+        f_ext = -carried_kg[i] * acc_object + f
+        tau = carried_kg[i] * gravity * hand_rel_com[i]
+        out.append(com[i] + m * z / f_n * acc[i] - z / f_n * f_ext - tau / f_n)
+    return out[0], out[1]
+
+
 # ---------------------------------------------------------------- support polygon
 
 
@@ -109,6 +124,52 @@ def _nearest(poly: np.ndarray, px: float, py: float) -> tuple[float, float, floa
     if inside:
         return d_in, px, py
     return -d_out, nx, ny
+
+
+@nb.njit(cache=True, nogil=True)
+def _cross(o: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+
+@nb.njit(cache=True, nogil=True)
+def _monotone_chain(points: np.ndarray) -> np.ndarray:
+    """``controller.footsteps.convex_hull`` of (n ≥ 3, 2) points already rounded to 12
+    decimals: the same sort (x, then y, stable) and the same chain, on the same floats."""
+    n = points.shape[0]
+    pts = points.copy()
+    for i in range(1, n):                                      # insertion sort: stable
+        x, y = pts[i, 0], pts[i, 1]
+        j = i - 1
+        while j >= 0 and (pts[j, 0] > x or (pts[j, 0] == x and pts[j, 1] > y)):
+            pts[j + 1] = pts[j]
+            j -= 1
+        pts[j + 1, 0], pts[j + 1, 1] = x, y
+    hull = np.empty((2 * n, 2))
+    k = 0
+    for i in range(n):                                         # lower chain
+        while k >= 2 and _cross(hull[k - 2], hull[k - 1], pts[i]) <= 0:
+            k -= 1
+        hull[k] = pts[i]
+        k += 1
+    lower = k                                                  # the upper chain after it
+    for i in range(n - 1, -1, -1):
+        while k - lower >= 2 and _cross(hull[k - 2], hull[k - 1], pts[i]) <= 0:
+            k -= 1
+        hull[k] = pts[i]
+        k += 1
+    out = np.empty((k - 2, 2))
+    out[:lower - 1] = hull[:lower - 1]
+    out[lower - 1:] = hull[lower:k - 1]
+    return out
+
+
+def convex_hull(points: np.ndarray) -> np.ndarray:
+    """Counter-clockwise convex hull of (n, 2) points, as ``controller.footsteps.convex_hull``
+    (the same vertices, to the bit), compiled."""
+    pts = np.round(np.asarray(points, dtype=float), 12)
+    if len(pts) <= 2:
+        return np.array(sorted(map(tuple, pts.tolist())))
+    return _monotone_chain(pts)
 
 
 def signed_distance(polygon: np.ndarray, point: np.ndarray) -> float:

@@ -22,17 +22,24 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from controller.footsteps import convex_hull, sole_corners
+from controller.footsteps import SOLE_X_M, SOLE_Y_LEFT_M
 from robots.physics.arms import yield_arm
 from robots.physics.model import PairModel, PhysicsParams, build
-from robots.sim_physics import signed_distance
+from robots.sim_physics import convex_hull, signed_distance
 from robots.sim_sensors import quantize_encoder
 
 SIDE_NAMES = ("left", "right")
 MIN_FOOT_FORCE_N = 1.0          # a sole carrying less is not part of the support polygon
 FALL_HEIGHT_M = 0.20            # standing, the torso origin is ≈ 0.31 m above the floor
 FALL_TILT_RAD = 0.5
-_EYE4 = np.eye(4)
+# each sole's corners in its ankle frame (left, right), as ``sole_corners``'
+_SOLE_LOCAL = np.array([[[SOLE_X_M[0], lo], [SOLE_X_M[1], lo], [SOLE_X_M[1], hi], [SOLE_X_M[0], hi]]
+                        for lo, hi in (SOLE_Y_LEFT_M, (-SOLE_Y_LEFT_M[1], -SOLE_Y_LEFT_M[0]))])
+# the angles of one arctan2 on (torsos, soles) rotation rows (6, 9): the torsos' roll and
+# yaw (rows 0, 1), the soles' yaws (rows 2–5: robot 1 left, right, robot 2 left, right)
+_ATAN_ROW = np.array([0, 1, 0, 1, 2, 3, 4, 5])
+_ATAN_Y = np.array([7, 7, 3, 3, 3, 3, 3, 3])
+_ATAN_X = np.array([8, 8, 0, 0, 0, 0, 0, 0])
 
 
 @dataclass(frozen=True)
@@ -55,16 +62,23 @@ class RobotPhysics:
 
     @functools.cached_property
     def support_polygon_m(self) -> np.ndarray:
-        """(k, 2) CCW hull of the soles carrying ≥ MIN_FOOT_FORCE_N (computed when asked)."""
-        corners = [sole_corners(*self.sole_pose[s], SIDE_NAMES[s]) for s in (0, 1)
-                   if self.foot_force_n[s] >= MIN_FOOT_FORCE_N]
-        return convex_hull(np.vstack(corners)) if corners else np.empty((0, 2))
+        """(k, 2) CCW hull of the soles carrying ≥ MIN_FOOT_FORCE_N (computed when asked; the
+        corners as ``controller.footsteps.sole_corners``', in one product)."""
+        on = [s for s, f in enumerate(self.foot_force_n.tolist()) if f >= MIN_FOOT_FORCE_N]
+        if not on:
+            return np.empty((0, 2))
+        poses = self.sole_pose.tolist()
+        rot = np.array([[[c, sn], [-sn, c]] for c, sn in
+                        ((math.cos(poses[s][2]), math.sin(poses[s][2])) for s in on)])
+        at = np.array([poses[s][:2] for s in on])[:, None, :]
+        return convex_hull((_SOLE_LOCAL[on] @ rot + at).reshape(-1, 2))
 
     @functools.cached_property
     def zmp_margin_m(self) -> float:
         """Signed distance ZMP → support polygon (> 0 inside; -inf without one)."""
         poly = self.support_polygon_m
-        if len(poly) < 3 or not np.isfinite(self.zmp_m).all():
+        zx, zy = self.zmp_m.tolist()
+        if len(poly) < 3 or not (math.isfinite(zx) and math.isfinite(zy)):
             return -math.inf
         return signed_distance(poly, self.zmp_m)
 
@@ -109,7 +123,8 @@ class PhysicsPair:
         self._ankle_roots = m.body_rootid[self._ankles]
         self._robot_of_eq = np.full(m.neq, -1)               # equality → robot of its grasp
         self._robot_of_eq[self._eq.ravel()] = np.repeat([0, 1], 2)
-        self._eq_rows = np.empty(0, dtype=int)
+        self._eq_key = b""                   # the equality rows _eq_sum was made for
+        self._sole_sites = pm.sole_site.ravel()
         self.distance_m = params.pair.distance_m
         self.reset()
 
@@ -251,27 +266,29 @@ class PhysicsPair:
     state = snapshot          # the name ``robots.backends.sim.SimClock`` steps pairs by
 
     # --- measurements -------------------------------------------------------------------
-    def _contacts(self) -> tuple[np.ndarray, np.ndarray]:
-        """Per robot and sole: normal force (2, 2) and Σ p f_z (2, 2, 2), from the floor's
-        wrench on each foot (``cfrc_ext``: torque and force at the robot's CoM) moved to the
-        floor plane z = 0 — the centre of pressure of its contacts."""
+    def _contacts(self) -> tuple[list[float], list[list[float]]]:
+        """Per robot and sole (robot 1 left, right, robot 2 left, right): normal force (4,) and
+        Σ p f_z (4 × [x, y]), from the floor's wrench on each foot (``cfrc_ext``: torque and
+        force at the robot's CoM) moved to the floor plane z = 0 — the centre of pressure of
+        its contacts. On Python floats (numpy's per-call cost is most of the arithmetic)."""
         m, d = self.model, self.data
         mujoco.mj_rnePostConstraint(m, d)
-        w = d.cfrc_ext[self._ankles]
-        p = d.subtree_com[self._ankle_roots]
-        tau, f = w[:, :3], w[:, 3:]
-        fz = np.maximum(f[:, 2], 0.0)
-        moment = np.stack((p[:, 0] * f[:, 2] - tau[:, 1] - p[:, 2] * f[:, 0],
-                           p[:, 1] * f[:, 2] + tau[:, 0] - p[:, 2] * f[:, 1]), axis=1)
-        moment[fz <= 0.0] = 0.0
-        return fz.reshape(2, 2), moment.reshape(2, 2, 2)
+        force, moment = [], []
+        for (t0, t1, _, f0, f1, f2), (p0, p1, p2) in zip(d.cfrc_ext[self._ankles].tolist(),
+                                                         d.subtree_com[self._ankle_roots].tolist()):
+            fz = f2 if f2 > 0.0 or f2 != f2 else 0.0          # as np.maximum(f_z, 0), NaN kept
+            force.append(fz)
+            moment.append([p0 * f2 - t1 - p2 * f0, p1 * f2 + t0 - p2 * f1] if not fz <= 0.0
+                          else [0.0, 0.0])
+        return force, moment
 
     def _hand_forces(self) -> np.ndarray:
         """(2, 3): the table's force on each robot's hands (world; z < 0 pulls them down)."""
         d = self.data
         ids = d.efc_id[:d.ne]                          # equality rows come first in efc
-        if ids.shape != self._eq_rows.shape or not (ids == self._eq_rows).all():   # (re)build
-            self._eq_rows = ids.copy()
+        key = ids.tobytes()
+        if key != self._eq_key:                        # (re)build
+            self._eq_key = key
             robot = self._robot_of_eq[ids]
             self._eq_sum = np.stack([self._rows_of(robot, i) for i in (0, 1)])
         return self._eq_sum @ d.efc_force[:d.ne]
@@ -285,47 +302,56 @@ class PhysicsPair:
         return out
 
     def _measure(self) -> PhysicsSnapshot:
-        """Both robots at once (one array operation per quantity, not one per robot)."""
+        """Both robots at once: the transcendental functions and products on arrays (numpy's,
+        to the last bit), the rest on Python floats."""
         m, d, pm = self.model, self.data, self.pm
         mujoco.mj_subtreeVel(m, d)
         force, moment = self._contacts()
         hands = self._hand_forces()
         b = pm.root_body
-        rot = d.xmat[b].reshape(2, 3, 3)
-        pos = d.xpos[b]
+        rot9 = d.xmat[b]                                              # (2, 9)
+        rot = rot9.reshape(2, 3, 3)
         q = d.qpos[pm.qpos_adr]                                       # (2, 25)
         enc = quantize_encoder(q)
-        site_rot = d.site_xmat[pm.sole_site]                          # (2, 2, 9)
-        sole = np.concatenate([d.site_xpos[pm.sole_site][..., :2],
-                               np.arctan2(site_rot[..., 3], site_rot[..., 0])[..., None]], axis=2)
-        loaded = force >= MIN_FOOT_FORCE_N
-        cop = np.where(loaded[..., None], moment / np.where(loaded, force, 1.0)[..., None],
-                       np.nan)
-        total = force.sum(axis=1)
-        zmp = np.where((total > 0.0)[:, None],
-                       moment.sum(axis=1) / np.where(total > 0.0, total, 1.0)[:, None], np.nan)
-        tilt = np.arccos(np.minimum(np.maximum(rot[:, 2, 2], -1.0), 1.0))
-        fallen = (pos[:, 2] < FALL_HEIGHT_M) | (tilt > FALL_TILT_RAD)
-        roll = np.arctan2(rot[:, 2, 1], rot[:, 2, 2])
-        pitch = np.arcsin(np.minimum(np.maximum(-rot[:, 2, 0], -1.0), 1.0))
-        yaw = np.arctan2(rot[:, 1, 0], rot[:, 0, 0])
+        mats = np.concatenate((rot9, d.site_xmat[self._sole_sites]))  # (6, 9): torsos, soles
+        angle = np.arctan2(mats[_ATAN_ROW, _ATAN_Y], mats[_ATAN_ROW, _ATAN_X]).tolist()
+        r22, r20 = rot9[:, 8].tolist(), rot9[:, 6].tolist()
+        tilt = np.arccos([min(max(c, -1.0), 1.0) for c in r22]).tolist()
+        pitch = np.arcsin([min(max(-s, -1.0), 1.0) for s in r20]).tolist()
         gyro = (rot.transpose(0, 2, 1) @ d.cvel[b][:, :3, None])[..., 0]
-        com, com_vel = d.subtree_com[b], d.subtree_linvel[b]
-        robots = []
+        pos = d.xpos[b].tolist()
+        sole_xy = d.site_xpos[self._sole_sites][:, :2].tolist()      # (4, 2)
+        rows = []                       # per robot: force 2, CoP 4, ZMP 2, rpy 3, soles 6
+        fallen = []
         for i in (0, 1):
-            torso = _EYE4.copy()
-            torso[:3, :3], torso[:3, 3] = rot[i], pos[i]
-            robots.append(RobotPhysics(
-                joint_pos_rad=q[i], encoders_rad=enc[i], torso_in_world=torso,
-                rpy_rad=np.array([roll[i], pitch[i], yaw[i]]), gyro_rad_s=gyro[i],
-                com_m=com[i], com_vel_m_s=com_vel[i], foot_force_n=force[i],
-                foot_cop_m=cop[i], sole_pose=sole[i], zmp_m=zmp[i], hand_force_n=hands[i],
-                fallen=bool(fallen[i])))
-        if self.fell_at_s is None and any(r.fallen for r in robots):
-            self.fell_at_s = self.t_s
+            fl, fr = force[2 * i], force[2 * i + 1]
+            ml, mr = moment[2 * i], moment[2 * i + 1]
+            cop = [c for f, mo in ((fl, ml), (fr, mr)) for c in
+                   ((mo[0] / f, mo[1] / f) if f >= MIN_FOOT_FORCE_N else (math.nan, math.nan))]
+            total = fl + fr
+            zmp = [(ml[0] + mr[0]) / total, (ml[1] + mr[1]) / total] if total > 0.0 \
+                else [math.nan, math.nan]
+            sl, sr = sole_xy[2 * i], sole_xy[2 * i + 1]
+            rows.append([fl, fr, *cop, *zmp, angle[i], pitch[i], angle[2 + i],
+                         sl[0], sl[1], angle[4 + 2 * i], sr[0], sr[1], angle[5 + 2 * i]])
+            fallen.append(pos[i][2] < FALL_HEIGHT_M or tilt[i] > FALL_TILT_RAD)
+        vals = np.array(rows)                                         # (2, 17)
+        frames = np.zeros((3, 4, 4))                                  # the torsos, the table
+        frames[:2, :3, :3] = rot
+        frames[:2, :3, 3] = pos
         tb = pm.table_body
-        table = _EYE4.copy()
-        table[:3, :3], table[:3, 3] = d.xmat[tb].reshape(3, 3), d.xpos[tb]
-        rel = float(np.hypot(*(robots[1].com_m[:2] - robots[0].com_m[:2]))) - self.distance_m  # any heading
-        return PhysicsSnapshot(self.t_s, self.tick, (robots[0], robots[1]), table, rel,
+        frames[2, :3, :3], frames[2, :3, 3] = d.xmat[tb].reshape(3, 3), d.xpos[tb]
+        frames[:, 3, 3] = 1.0
+        com, com_vel = d.subtree_com[b], d.subtree_linvel[b]
+        robots = tuple(RobotPhysics(
+            joint_pos_rad=q[i], encoders_rad=enc[i], torso_in_world=frames[i],
+            rpy_rad=vals[i, 8:11], gyro_rad_s=gyro[i], com_m=com[i], com_vel_m_s=com_vel[i],
+            foot_force_n=vals[i, 0:2], foot_cop_m=vals[i, 2:6].reshape(2, 2),
+            sole_pose=vals[i, 11:17].reshape(2, 3), zmp_m=vals[i, 6:8], hand_force_n=hands[i],
+            fallen=fallen[i]) for i in (0, 1))
+        if self.fell_at_s is None and (fallen[0] or fallen[1]):
+            self.fell_at_s = self.t_s
+        (c0x, c0y, _), (c1x, c1y, _) = com.tolist()
+        rel = float(np.hypot(c1x - c0x, c1y - c0y)) - self.distance_m   # any heading
+        return PhysicsSnapshot(self.t_s, self.tick, robots, frames[2], rel,
                                self.fell_at_s is not None, self.fell_at_s)
