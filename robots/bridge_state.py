@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import threading
 import time
 from typing import Any
 
@@ -23,6 +24,29 @@ from robots.backends.base import SensorFrame, cop_from_fsr
 from robots.force_observer import hand_force_xy_n, hand_force_z_n
 from robots.kinematics import default_kinematics
 from robots.wire import schemas
+
+
+_FK_KEPT = 4                 # the last joint vectors' FK kept (a robot's joints often repeat)
+_fk_kept: dict[bytes, Any] = {}
+_fk_lock = threading.Lock()
+
+
+def _forward(q: np.ndarray) -> Any:
+    """``default_kinematics().forward(q)``, the same object again for the same joints (the
+    encoders' counts stay put while a robot stands; only read, never changed)."""
+    q = np.asarray(q)
+    if q.dtype != np.float64 or q.shape != (25,):
+        return default_kinematics().forward(q)
+    key = q.tobytes()
+    with _fk_lock:                     # the bridges of a live pair cycle on their own threads
+        fk = _fk_kept.get(key)
+    if fk is None:
+        fk = default_kinematics().forward(q)
+        with _fk_lock:
+            if len(_fk_kept) >= _FK_KEPT:
+                del _fk_kept[next(iter(_fk_kept))]
+            _fk_kept[key] = fk
+    return fk
 
 
 def _tup(a: np.ndarray | None) -> Any:
@@ -80,11 +104,11 @@ def robot_state(frame: SensorFrame, *, robot: int, seq: int, backend: str, safet
     """The state of ``frame``; ``targets``: the joint targets last sent (None: not reported);
     ``fallen``: a fall is latched (:mod:`robots.fall_detector`)."""
     cop_l, cop_r, f_l, f_r = cop_from_fsr(frame.fsr_n)
-    hand = None if frame.hand_force_n is None else _clipped(frame.hand_force_n, -1e3, 1e3)
-    hand_xy = _tup(hand[:2]) if hand is not None else None
+    hand = None if frame.hand_force_n is None else \
+        [min(max(v, -1e3), 1e3) for v in np.asarray(frame.hand_force_n, dtype=float).tolist()]
+    hand_xy = (hand[0], hand[1]) if hand is not None else None
     if hand is None and standing and not frame.walking:
-        fk = default_kinematics().forward(frame.joint_pos_rad)
-        hand_xy = hand_force_xy_n(frame.fsr_n, fk, mass_kg)
+        hand_xy = hand_force_xy_n(frame.fsr_n, _forward(frame.joint_pos_rad), mass_kg)
     return schemas.RobotState(
         robot=robot, seq=seq, stamp_s=time.time(),
         joint_pos_rad=_floats(frame.joint_pos_rad, -6.28, 6.28),
@@ -95,8 +119,7 @@ def robot_state(frame: SensorFrame, *, robot: int, seq: int, backend: str, safet
         torso_rpy_rad=_tup(frame.torso_rpy_rad), imu_angles_rad=_tup(frame.imu_angles_rad),
         gyro_rad_s=_tup(frame.gyro_rad_s), cop_left_m=_tup(cop_l), cop_right_m=_tup(cop_r),
         foot_force_n=(f_l, f_r), walking=frame.walking, estop=estop,
-        hand_force_z_n=hand_force_z_n(frame.fsr_n, mass_kg) if hand is None
-        else -float(hand[2]),
+        hand_force_z_n=hand_force_z_n(frame.fsr_n, mass_kg) if hand is None else -hand[2],
         hand_force_n=hand_xy, battery=frame.battery, last_cmd_seq=last_cmd_seq,
         cmd_rejected=cmd_rejected, cmd_overflow=cmd_overflow, stop_reason=stop_reason[:256],
         fallen=fallen, world_epoch=frame.world_epoch)

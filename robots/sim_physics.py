@@ -183,7 +183,7 @@ def contains(polygon: np.ndarray, point: np.ndarray) -> bool:
     return signed_distance(polygon, point) >= 0.0
 
 
-def clip_to_polygon(polygon: np.ndarray, point: np.ndarray) -> np.ndarray:
-    """The nearest point of a convex polygon to ``point`` (the point itself when inside)."""
-    _, x, y = _nearest(np.ascontiguousarray(polygon, dtype=float), float(point[0]), float(point[1]))
-    return np.array([x, y])
+def nearest_in_polygon(polygon: np.ndarray, x: float, y: float) -> tuple[float, float]:
+    """The nearest point of a convex polygon to (``x``, ``y``) (the point itself when inside)."""
+    _, nx, ny = _nearest(np.ascontiguousarray(polygon, dtype=float), float(x), float(y))
+    return nx, ny

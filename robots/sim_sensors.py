@@ -15,7 +15,7 @@ import msgspec
 import numpy as np
 
 from controller.params import check_ranges
-from robots.sim_physics import clip_to_polygon
+from robots.sim_physics import nearest_in_polygon
 
 ENCODER_COUNT_RAD = 2.0 * math.pi / 4096.0
 
@@ -74,7 +74,6 @@ def foot_pressure(zmp: np.ndarray, soles: list[np.ndarray | None],
     """Split the ZMP over the soles in contact (lever rule between the sole centres) and clip
     each foot's CoP to its sole: a CoP cannot leave the foot, the ZMP can (tipping).
     ``centres``: :func:`sole_centres` of ``soles`` if the caller keeps them."""
-    cop = np.full((2, 2), np.nan)
     zx, zy = float(zmp[0]), float(zmp[1])
     on = [i for i in (0, 1) if soles[i] is not None]
     if centres is None:
@@ -89,13 +88,18 @@ def foot_pressure(zmp: np.ndarray, soles: list[np.ndarray | None],
         t = min(max(t, 0.0), 1.0)
         w = [1.0 - t, t]
     if not on:
-        return FootPressure((0.0, 0.0), cop, np.full(2, np.nan))
+        return FootPressure((0.0, 0.0), np.full((2, 2), np.nan), np.full(2, np.nan))
     mx = sum(w[i] * centres[i][0] for i in on)
     my = sum(w[i] * centres[i][1] for i in on)
+    cop = [[math.nan, math.nan], [math.nan, math.nan]]
     for i in on:
-        cop[i] = clip_to_polygon(soles[i], (centres[i][0] + zx - mx, centres[i][1] + zy - my))
-    total = w[on[0]] * cop[on[0]] if len(on) == 1 else w[0] * cop[0] + w[1] * cop[1]
-    return FootPressure((w[0], w[1]), cop, total)
+        cop[i] = list(nearest_in_polygon(soles[i], centres[i][0] + zx - mx,
+                                         centres[i][1] + zy - my))
+    if len(on) == 1:
+        total = [w[on[0]] * cop[on[0]][0], w[on[0]] * cop[on[0]][1]]
+    else:
+        total = [w[0] * cop[0][0] + w[1] * cop[1][0], w[0] * cop[0][1] + w[1] * cop[1][1]]
+    return FootPressure((w[0], w[1]), np.array(cop), np.array(total))
 
 
 @dataclass

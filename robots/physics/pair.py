@@ -32,6 +32,16 @@ SIDE_NAMES = ("left", "right")
 MIN_FOOT_FORCE_N = 1.0          # a sole carrying less is not part of the support polygon
 FALL_HEIGHT_M = 0.20            # standing, the torso origin is ≈ 0.31 m above the floor
 FALL_TILT_RAD = 0.5
+_ZEROS25 = np.zeros(25)
+_ZEROS25.flags.writeable = False
+
+
+def _all_finite(v: np.ndarray) -> bool:
+    """Whether every element of the float vector ``v`` is finite (its dot product with itself
+    is finite when they all are; one that overflows is checked element by element)."""
+    return math.isfinite(v @ v) or bool(np.isfinite(v).all())
+
+
 # each sole's corners in its ankle frame (left, right), as ``sole_corners``'
 _SOLE_LOCAL = np.array([[[SOLE_X_M[0], lo], [SOLE_X_M[1], lo], [SOLE_X_M[1], hi], [SOLE_X_M[0], hi]]
                         for lo, hi in (SOLE_Y_LEFT_M, (-SOLE_Y_LEFT_M[1], -SOLE_Y_LEFT_M[0]))])
@@ -123,6 +133,9 @@ class PhysicsPair:
         self._ankle_roots = m.body_rootid[self._ankles]
         self._robot_of_eq = np.full(m.neq, -1)               # equality → robot of its grasp
         self._robot_of_eq[self._eq.ravel()] = np.repeat([0, 1], 2)
+        self._neg_vel_max = -pm.vel_max
+        self._act = pm.act.ravel()
+        self._step_offsets: dict[int, np.ndarray] = {}        # n MuJoCo steps' h·(0 … n−1)
         self._eq_key = b""                   # the equality rows _eq_sum was made for
         self._sole_sites = pm.sole_site.ravel()
         self.distance_m = params.pair.distance_m
@@ -176,28 +189,28 @@ class PhysicsPair:
             raise ValueError(f"robot must be 0 or 1; got {robot!r}")
         q = np.asarray(q_rad, dtype=float)
         k = np.asarray(stiffness, dtype=float)
-        if q.shape != (25,) or k.shape != (25,) or not (np.isfinite(q).all() and
-                                                        np.isfinite(k).all()):
+        if q.shape != (25,) or k.shape != (25,) or not (_all_finite(q) and _all_finite(k)):
             raise ValueError("need 25 finite joint targets and stiffnesses")
         pm = self.pm
         q = np.minimum(np.maximum(q, self._q_lo[robot]), self._q_hi[robot])
         t = self.t_s if t_s is None else float(t_s)
         prev_q, prev_t, prev_v, prev_dt = self._last_target[robot]
         dt = t - prev_t
-        slope, ahead = np.zeros(25), np.zeros(25)
+        slope = ahead = _ZEROS25                      # read only
         if prev_q is not None and dt > 1e-6:
             slope = ahead = (q - prev_q) / dt         # the targets' velocity mid-way back …
             if prev_dt > 1e-6:                        # … and at t (second order)
                 ahead = slope + (slope - prev_v) * (dt / (dt + prev_dt))
         self._last_target[robot] = (q, t, slope, dt)
         v_max = pm.vel_max
-        velocity = np.minimum(np.maximum(slope, -v_max), v_max)
+        velocity = np.minimum(np.maximum(slope, self._neg_vel_max), v_max)
         self._ramp_q[robot], self._ramp_t[robot] = q, self.t_s
         if self.timed_targets:
-            self._ramp_v[robot] = np.minimum(np.maximum(ahead, -v_max), v_max)
+            self._ramp_v[robot] = np.minimum(np.maximum(ahead, self._neg_vel_max), v_max)
         a = pm.servo_map[robot]
-        self.data.ctrl[pm.act[robot]] = a @ q
-        self.data.ctrl[pm.ff_act[robot]] = self._kv[robot] * (a @ velocity) + a @ self._hold(robot)
+        ctrl = self.data.ctrl
+        ctrl[pm.act[robot]] = a @ q
+        ctrl[pm.ff_act[robot]] = self._kv[robot] * (a @ velocity) + a @ self._hold(robot)
         if not (k == self._stiffness[robot]).all():       # the torque limits: on change
             self._stiffness[robot] = k.copy()
             tau = np.minimum(np.maximum(k, 0.0), 1.0) * pm.tau_max
@@ -247,15 +260,17 @@ class PhysicsPair:
         if not self._ramp_v.any():
             mujoco.mj_step(m, d, nstep=n)
         else:
-            pm = self.pm
-            tau = self.t_s + h * np.arange(n)[:, None] - self._ramp_t          # (n, 2) s
+            offsets = self._step_offsets.get(n)
+            if offsets is None:
+                offsets = self._step_offsets[n] = h * np.arange(n)[:, None]
+            tau = self.t_s + offsets - self._ramp_t                            # (n, 2) s
             q = np.minimum(np.maximum(self._ramp_q + self._ramp_v * tau[..., None], self._q_lo),
                            self._q_hi)
-            ctrl = np.einsum("rij,nrj->nri", pm.servo_map, q).reshape(n, -1)
-            act = pm.act.ravel()
+            ctrl = np.einsum("rij,nrj->nri", self.pm.servo_map, q).reshape(n, -1)
+            act, step = self._act, mujoco.mj_step
             for j in range(n):
                 d.ctrl[act] = ctrl[j]
-                mujoco.mj_step(m, d)
+                step(m, d)
         self.t_s += n * h
         self.tick += 1
         self._snap = self._measure()

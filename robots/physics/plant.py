@@ -205,7 +205,13 @@ class LockstepPlant:
         tr = self._truth()
         return dataclasses.replace(
             tr, rel_pose_err_m=self._rel_pose_err(),
-            ik_failures=tr.ik_failures + sum(b.ik_failures for b in self.bridges))
+            ik_failures=tr.ik_failures + sum(b.ik_failures for b in self.bridges),
+            **self._truth_extra())
+
+    def _truth_extra(self) -> dict:
+        """The fields :meth:`truth` adds to :meth:`_truth`'s besides the relative pose error
+        and the bridges' IK failures (one copy of the truth made, not one per plant class)."""
+        return {}
 
     def _rel_pose_err(self) -> float:
         """Eq. 21–22 from the encoders against the true torsos (m; nan if not known)."""
@@ -266,9 +272,9 @@ class MujocoPlant(LockstepPlant):
         true_12 = t1[:3, :3].T @ (t2[:3, 3] - t1[:3, 3])
         return float(np.linalg.norm(est.t_r1_r2[:3, 3] - true_12))
 
-    def truth(self) -> Truth:
-        """What only the simulation knows, now; the margins' minima are the run's so far."""
-        return dataclasses.replace(super().truth(), min_zmp_margins_m=self._min_margins.copy())
+    def _truth_extra(self) -> dict:
+        """The margins' minima: the run's so far."""
+        return {"min_zmp_margins_m": self._min_margins.copy()}
 
     def _truth(self) -> Truth:
         s = self.pair.state()
@@ -359,12 +365,9 @@ class SimPlant(LockstepPlant):
             commands_dropped=sum(r.commands_dropped for r in rs),
             object_in_world=snap.object_in_world)
 
-    def truth(self) -> Truth:
-        """What only the simulation knows, now, with the feet and the torsos (kept out of
-        each step's accounting)."""
+    def _truth_extra(self) -> dict:
+        """The feet and the torsos (kept out of each step's accounting)."""
         rs = self.clock.snapshot.robots
-        return dataclasses.replace(
-            super().truth(),
-            feet_m_rad=[[(float(f[0, 3]), float(f[1, 3]), math.atan2(f[1, 0], f[0, 0]))
-                         for f in r.feet_in_world] for r in rs],
-            torsos_in_world=np.array([self.sim.true_torso(i) for i in (0, 1)]))
+        return {"feet_m_rad": [[(x, y, math.atan2(s, c)) for (c, _, _, x), (s, _, _, y), _, _
+                                in r.feet_in_world.tolist()] for r in rs],
+                "torsos_in_world": np.array([self.sim.true_torso(i) for i in (0, 1)])}
