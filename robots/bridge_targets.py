@@ -69,11 +69,13 @@ class JointTargets:
     def limited(self, q: np.ndarray, k: np.ndarray, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         """``q`` (rad) within the velocity limits from the last targets and the joints' range,
         ``k`` within 0..1, for a send at ``t_s``."""
-        dt_s = float(np.clip(t_s - self.t_s, 1e-3, 0.05))
+        dt_s = min(max(float(t_s - self.t_s), 1e-3), 0.05)
         step = JOINT_VEL_MAX_RAD_S * dt_s
         assert self.q_rad is not None
-        q = np.clip(np.clip(q, self.q_rad - step, self.q_rad + step), JOINT_LO_RAD, JOINT_HI_RAD)
-        return q, np.clip(k, 0.0, 1.0)
+        # np.clip's arithmetic (min of max) without its Python wrappers
+        q = np.minimum(np.maximum(q, self.q_rad - step), self.q_rad + step)
+        return np.minimum(np.maximum(q, JOINT_LO_RAD), JOINT_HI_RAD), \
+            np.minimum(np.maximum(k, 0.0), 1.0)
 
     def sent(self, q: np.ndarray, k: np.ndarray, t_s: float) -> None:
         """``q`` (rad) and ``k`` were sent at ``t_s``."""

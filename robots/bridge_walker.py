@@ -14,7 +14,6 @@ method the stop path calls cannot raise: a failing walker is dropped, the last t
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 
@@ -51,11 +50,9 @@ class WalkerDrive:
         """A com command's checked reference and, if com mode starts with it, a new walker
         anchored on ``frame``'s posture. MessageRejected before anything changed."""
         try:
-            ref = ComReference.from_command(cmd, recv_s)
+            ref = ComReference.from_command(cmd, recv_s, hand_offset=not compliant_grasp)
         except ValueError as exc:
             raise schemas.MessageRejected("invalid", str(exc)) from None
-        if compliant_grasp:
-            ref = dataclasses.replace(ref, hand_offset_m=np.zeros(3))
         if self.walker is not None or frame is None:
             return ref, None
         try:

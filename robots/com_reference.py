@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controller.footsteps import Footstep
+from robots.backends.base import all_finite
 from robots.kinematics import Forward, rot_z
 from robots.nao_joints import JOINT_LIMITS_RAD, N_JOINTS
 from robots.nao_pair import NAO_WALK_COM_HEIGHT_M
@@ -62,36 +63,40 @@ class ComReference:
     hand_offset_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     @classmethod
-    def from_command(cls, cmd: RobotCommand, t_s: float) -> ComReference:
+    def from_command(cls, cmd: RobotCommand, t_s: float,
+                     hand_offset: bool = True) -> ComReference:
         """The reference of ``cmd`` received at ``t_s``; ValueError if anything is missing
-        or non-finite (a command built in-process has not been through ``schemas.decode``)."""
+        or non-finite (a command built in-process has not been through ``schemas.decode``).
+        ``hand_offset`` False: the command's hand offset is checked but not applied (zeros)."""
         if cmd.com_ref is None:
             raise ValueError("com mode needs com_ref")
         pos = np.asarray(cmd.com_ref.pos_m, dtype=float)
         vel = np.asarray(cmd.com_ref.vel_m_s, dtype=float)
-        if pos.shape != (2,) or vel.shape != (2,) or not (np.isfinite(pos).all()
-                                                          and np.isfinite(vel).all()):
+        if pos.shape != (2,) or vel.shape != (2,) or not all_finite(pos.tolist() + vel.tolist()):
             raise ValueError(f"com_ref not two finite (x, y): {cmd.com_ref}")
         steps = absolute_footsteps(cmd.footsteps, cmd.robot - 1, t_s)
         for f in steps:
-            if not all(math.isfinite(v) for v in (f.x_m, f.y_m, f.yaw_rad, f.lift_s, f.land_s)) \
+            if not all_finite([f.x_m, f.y_m, f.yaw_rad, f.lift_s, f.land_s]) \
                     or f.land_s <= f.lift_s:
                 raise ValueError(f"bad footstep {f}")
         upper = None
         if cmd.joint_pos_rad is not None:
             upper = np.asarray(cmd.joint_pos_rad, dtype=float)
-            if upper.shape != (N_JOINTS,) or not np.isfinite(upper).all():
+            if upper.shape != (N_JOINTS,) or not all_finite(upper.tolist()):
                 raise ValueError("joint_pos_rad not 25 finite angles")
-            upper = np.clip(upper, _LO, _HI)
+            upper = np.minimum(np.maximum(upper, _LO), _HI)        # np.clip, unwrapped
         hand = np.zeros(3)
         if cmd.hand_offset_m is not None:
-            hand = np.asarray(cmd.hand_offset_m, dtype=float)
-            if hand.shape != (3,) or not np.isfinite(hand).all() \
-                    or np.abs(hand).max() > MAX_HAND_OFFSET_M:
+            given = np.asarray(cmd.hand_offset_m, dtype=float)
+            values = given.tolist() if given.shape == (3,) else []
+            if not values or not all_finite(values) \
+                    or max(map(abs, values)) > MAX_HAND_OFFSET_M:
                 raise ValueError(f"hand_offset_m not 3 finite values within "
                                  f"±{MAX_HAND_OFFSET_M} m: {cmd.hand_offset_m}")
-        return cls(float(t_s), pos, vel, tuple(sorted(steps, key=lambda f: f.lift_s)), upper,
-                   hand)
+            if hand_offset:
+                hand = given
+        steps.sort(key=lambda f: f.lift_s)
+        return cls(float(t_s), pos, vel, tuple(steps), upper, hand)
 
 
 def anchor_feet(fk: Forward, com_xy_m: np.ndarray, heading_rad: float

@@ -53,6 +53,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controller.footsteps import Footstep
+from robots.backends.base import all_finite
 from robots.com_reference import (  # noqa: F401 - the walker's inputs, importable from here
     MAX_ANCHOR_SOLE_DZ_M,
     MAX_ANCHOR_SOLE_TILT_RAD,
@@ -321,7 +322,7 @@ class ComWalker:
                 T[2, 3] = z0 * _fade(self._t, t0, duration)
                 return T
         if sw is None or sw.step.side != side:
-            x, y, yaw = self.feet[side]
+            x, y, yaw = self.feet[side].tolist()
             z = 0.0
             if low is not None and low[0] == side:          # stopped: coming straight down
                 _, z0, t0, duration = low
@@ -345,9 +346,8 @@ class ComWalker:
         p, ref = self.params, self._ref
         dt = min(max(t_s - ref.t_s, 0.0), p.max_extrapolation_s)
         a = 1.0 if p.height_ramp_s <= 0.0 else min(1.0, max(0.0, t_s - self._t0) / p.height_ramp_s)
-        c = np.empty(3)
-        c[:2] = ref.com_pos_m + ref.com_vel_m_s * dt
-        c[2] = self._z0 + a * (p.com_height_m - self._z0)
+        (x, y), (vx, vy) = ref.com_pos_m.tolist(), ref.com_vel_m_s.tolist()
+        c = np.array((x + vx * dt, y + vy * dt, self._z0 + a * (p.com_height_m - self._z0)))
         if blend and self._blend is not None:
             c = c + self._blend.com_offset_m * self._blend_weight()
         return c
@@ -366,7 +366,7 @@ class ComWalker:
             res = self._ik.solve(target, warm_start=self._result)
         except ValueError as exc:
             return self._fail(str(exc))
-        if not np.isfinite(res.q).all():
+        if not all_finite(res.q.tolist()):
             return self._fail("non-finite IK solution")
         if not res.reachable:
             if not self.params.accepts(res):

@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from robots.wire import schemas
 
 
@@ -42,8 +40,8 @@ class CommandIntake:
         """An active command was taken: its seq, deadline and receipt (the stream's period)."""
         self.last_seq = cmd.seq
         if self.last_recv_s is not None:
-            self.period_s = float(np.clip(0.8 * self.period_s + 0.2 * (recv_s - self.last_recv_s),
-                                          0.005, 0.05))
+            period_s = 0.8 * self.period_s + 0.2 * (recv_s - self.last_recv_s)
+            self.period_s = min(max(float(period_s), 0.005), 0.05)
         self.last_recv_s = recv_s
         self.deadline_s = deadline_s
 

@@ -173,8 +173,9 @@ def sample_of(t_s: float, imu_angles_rad: np.ndarray, gyro_rad_s: np.ndarray,
               fsr_n: np.ndarray, torso_xyz_m: np.ndarray | None) -> FallSample:
     """A :class:`FallSample` from a sensor frame's arrays (rad, rad/s, the 8 FSRs in N, the
     torso's world position in m or None)."""
+    imu = np.asarray(imu_angles_rad, dtype=float).tolist()
+    gyro = np.asarray(gyro_rad_s, dtype=float).tolist()
     return FallSample(
-        t_s=float(t_s), imu_angles_rad=(float(imu_angles_rad[0]), float(imu_angles_rad[1])),
-        gyro_rad_s=(float(gyro_rad_s[0]), float(gyro_rad_s[1]), float(gyro_rad_s[2])),
-        fsr_total_n=float(np.clip(fsr_n, 0.0, None).sum()),
+        t_s=float(t_s), imu_angles_rad=(imu[0], imu[1]), gyro_rad_s=(gyro[0], gyro[1], gyro[2]),
+        fsr_total_n=float(np.add.reduce(np.maximum(fsr_n, 0.0))),    # np.clip's sum, unwrapped
         torso_height_m=None if torso_xyz_m is None else float(torso_xyz_m[2]))

@@ -29,13 +29,13 @@ def hand_force_z_n(fsr_n: np.ndarray, robot_mass_kg: float,
     """F_z (N, + down) on the hands from the 8 FSR forces (N), or None when the feet carry less
     than :data:`MIN_WEIGHT_SHARE` of the robot's weight or a reading is not finite."""
     f = np.asarray(fsr_n, dtype=float)
-    if f.shape != (8,) or not np.all(np.isfinite(f)):
+    if f.shape != (8,) or not np.isfinite(f).all():
         return None
-    total = float(np.clip(f, 0.0, None).sum())
+    total = float(np.add.reduce(np.maximum(f, 0.0)))      # np.clip(f, 0, None).sum()
     weight = robot_mass_kg * gravity_m_s2
     if not math.isfinite(total) or total < MIN_WEIGHT_SHARE * weight:
         return None
-    return float(np.clip(total - weight, -MAX_HAND_FORCE_N, MAX_HAND_FORCE_N))
+    return min(max(total - weight, -MAX_HAND_FORCE_N), MAX_HAND_FORCE_N)
 
 
 def hand_force_xy_n(fsr_n: np.ndarray, fk, robot_mass_kg: float,
@@ -53,7 +53,7 @@ def hand_force_xy_n(fsr_n: np.ndarray, fk, robot_mass_kg: float,
     acceleration is neglected: the value is only trusted standing (the bridge reports it only
     while its robot is not walking)."""
     f = np.asarray(fsr_n, dtype=float)
-    if f.shape != (8,) or not np.all(np.isfinite(f)):
+    if f.shape != (8,) or not np.isfinite(f).all():
         return None
     cop_l, cop_r, f_l, f_r = cop_from_fsr(f)
     total = f_l + f_r
@@ -75,5 +75,6 @@ def hand_force_xy_n(fsr_n: np.ndarray, fk, robot_mass_kg: float,
     force = (total * (p[:2] - c[:2]) - carried_n * hands[:2]) / z
     if not np.all(np.isfinite(force)):
         return None
-    fx, fy = np.clip(force, -MAX_HAND_FORCE_N, MAX_HAND_FORCE_N)
-    return float(fx), float(fy)
+    fx, fy = force.tolist()
+    return (min(max(fx, -MAX_HAND_FORCE_N), MAX_HAND_FORCE_N),
+            min(max(fy, -MAX_HAND_FORCE_N), MAX_HAND_FORCE_N))

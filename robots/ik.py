@@ -15,6 +15,7 @@ Units: m, rad. Joint vectors are 25 angles in LoLA order.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from math import cos, pi, sin
@@ -106,6 +107,38 @@ def _pose(name: str, value: object) -> np.ndarray:
     return T
 
 
+def _is_c_array(value: object, shape: tuple[int, ...]) -> bool:
+    """Whether ``value`` is a C-contiguous float64 array of ``shape``."""
+    return (type(value) is np.ndarray and value.shape == shape and value.dtype == np.float64
+            and value.flags.c_contiguous)
+
+
+def _com_target_packed(t: IKTarget) -> tuple[np.ndarray, np.ndarray, bool] | None:
+    """A CoM target's soles (2, 4, 4) and hands (2, 3) packed and whether the hands are in the
+    world, when all its arrays are C-contiguous float64 ones of their shapes, finite, and its
+    rotations proper; None otherwise (:meth:`NaoIK.solve`'s checks one by one then say why)."""
+    if t.torso_in_world is not None or not (
+            _is_c_array(t.l_sole_in_world, (4, 4)) and _is_c_array(t.r_sole_in_world, (4, 4))
+            and _is_c_array(t.com_in_world_m, (3,))
+            and _is_c_array(t.torso_rot_in_world, (3, 3))):
+        return None
+    world = t.hands_in_world_m is not None
+    if world:
+        if not (t.l_hand_in_torso_m is None and t.r_hand_in_torso_m is None
+                and _is_c_array(t.hands_in_world_m, (2, 3))):
+            return None
+        hands = t.hands_in_world_m
+    elif _is_c_array(t.l_hand_in_torso_m, (3,)) and _is_c_array(t.r_hand_in_torso_m, (3,)):
+        hands = np.empty((2, 3))
+        hands[0], hands[1] = t.l_hand_in_torso_m, t.r_hand_in_torso_m
+    else:
+        return None
+    soles = np.empty((2, 4, 4))
+    soles[0], soles[1] = t.l_sole_in_world, t.r_sole_in_world
+    ok = K.targets_ok(soles, hands, t.com_in_world_m, t.torso_rot_in_world, 1e-6)
+    return (soles, hands, world) if ok else None
+
+
 class NaoIK:
     """Whole-body IK; stateless apart from the precomputed kinematics. The solve itself is the
     compiled ``robots.ik_kernels.solve``; this class validates targets and packs results."""
@@ -183,6 +216,15 @@ class NaoIK:
     def solve(self, target: IKTarget, warm_start: IKResult | None = None) -> IKResult:
         """Joint angles for ``target``; ``warm_start`` (the previous result) speeds the CoM loop.
         Raises ValueError for non-finite or malformed targets and unknown joint names."""
+        packed = _com_target_packed(target)
+        if packed is not None:               # a CoM target, checked in one call
+            soles, hands, world = packed
+            q_free = self._free_joints(target)
+            com_target, R = target.com_in_world_m, target.torso_rot_in_world
+            res = self._kernel(soles, hands, com_target, R, None, world, warm_start, q_free)
+            if target.balance_hip_yaw:
+                res = self._balance_hip_yaw(res, soles, hands, com_target, R, world, q_free)
+            return res
         soles = np.array((_pose("l_sole_in_world", target.l_sole_in_world),
                           _pose("r_sole_in_world", target.r_sole_in_world)))
         q_free = self._free_joints(target)
@@ -228,17 +270,15 @@ class NaoIK:
 
     def _kernel(self, soles, hands, com_target, R, T0, world, warm, q_free) -> IKResult:
         kin = self.kin
-        flags = np.zeros(4, dtype=np.int64)
-        flags[K.F_HANDS_WORLD] = world
-        flags[K.F_COM] = com_target is not None
         warm_T, warm_c, warm_soles, warm_hands = _NO_WARM
-        if com_target is not None and warm is not None:
-            flags[K.F_WARM] = 1
+        warmed = com_target is not None and warm is not None
+        if warmed:
             warm_T, warm_c = warm.torso_in_world, warm.fk.com_in_torso_m
             warm_soles = warm.fk.transforms[self._sole_links, :3, 3]
             if warm.hands_in_torso_m is not None:
-                flags[K.F_WARM_HANDS] = 1
                 warm_hands = warm.hands_in_torso_m
+        flags = _flags(bool(world), com_target is not None, warmed,
+                       warmed and warm.hands_in_torso_m is not None)
         q = np.empty(len(self.lower))
         T = np.empty((4, 4))
         transforms = np.empty((len(kin.link_names), 4, 4))
@@ -272,6 +312,15 @@ def _mean_yaw_error(res: IKResult, soles: np.ndarray) -> float:
     d = soles[:, :3, :3].transpose(0, 2, 1) @ achieved          # (2, 3, 3) target → achieved
     errs = np.arctan2(d[:, 1, 0] - d[:, 0, 1], d[:, 0, 0] + d[:, 1, 1])
     return float(0.5 * (errs[0] + errs[1]))
+
+
+@functools.lru_cache(maxsize=16)
+def _flags(hands_world: bool, com: bool, warm: bool, warm_hands: bool) -> np.ndarray:
+    """The kernel's flags (``K.F_*``), one array per combination (the kernel only reads it)."""
+    flags = np.zeros(4, dtype=np.int64)
+    flags[K.F_HANDS_WORLD], flags[K.F_COM] = hands_world, com
+    flags[K.F_WARM], flags[K.F_WARM_HANDS] = warm, warm_hands
+    return flags
 
 
 _I4 = np.eye(4)

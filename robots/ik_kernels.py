@@ -21,7 +21,7 @@ import numba as nb
 import numpy as np
 
 from robots import nao_urdf as geo
-from robots.fk_kernels import dot3, forward, mm, mtv, mv
+from robots.fk_kernels import all_finite, dot3, forward, is_rotation, mm, mtv, mv
 from robots.nao_joints import JOINT_BY_NAME
 
 _JIT = dict(cache=True, nogil=True)
@@ -225,6 +225,16 @@ def arms(q, hands_t, idx, lower, upper, ey_left, wy_left):
 
 
 # ----------------------------------------------------------------------------- whole body
+
+
+@nb.njit(**_JIT)
+def targets_ok(soles, hands, com_target, R, tol):
+    """True when a CoM target's arrays are finite and its poses' rotations proper (within
+    ``tol``): ``soles`` (2, 4, 4), ``hands`` (2, 3), ``com_target`` (3,), ``R`` (3, 3)."""
+    for k in range(2):
+        if not (all_finite(soles[k]) and is_rotation(soles[k], tol)):
+            return False
+    return all_finite(hands) and all_finite(com_target) and all_finite(R) and is_rotation(R, tol)
 
 
 @nb.njit(**_JIT)

@@ -21,11 +21,17 @@ DEFAULT_SWING_S = 0.4          # lift-off this long before landing when a footst
 SIDE_NAMES = {"L": "left", "R": "right"}
 
 
+_I4 = np.eye(4)
+
+
 def sole_pose(x_m: float, y_m: float, z_m: float, yaw_rad: float) -> np.ndarray:
     """(4, 4) pose of a level sole at (x, y, z) turned by ``yaw_rad`` about z."""
     c, s = math.cos(yaw_rad), math.sin(yaw_rad)
-    return np.array([[c, -s, 0.0, x_m], [s, c, 0.0, y_m], [0.0, 0.0, 1.0, z_m],
-                     [0.0, 0.0, 0.0, 1.0]])
+    T = _I4.copy()                  # filled in place: a nested list's array costs three times
+    T[0, 0], T[0, 1], T[0, 3] = c, -s, x_m
+    T[1, 0], T[1, 1], T[1, 3] = s, c, y_m
+    T[2, 3] = z_m
+    return T
 
 
 def swing_sole_pose(start_xyyaw: Sequence[float], end_xyyaw: Sequence[float], s: float,
@@ -34,8 +40,8 @@ def swing_sole_pose(start_xyyaw: Sequence[float], end_xyyaw: Sequence[float], s:
     ``start_xyyaw`` and ``end_xyyaw`` (ankle x m, y m, yaw rad) with apex ``step_height_m``."""
     s = min(max(float(s), 0.0), 1.0)
     h = float(swing_fraction(s))
-    x0, y0, yaw0 = (float(v) for v in start_xyyaw)
-    x1, y1, yaw1 = (float(v) for v in end_xyyaw)
+    x0, y0, yaw0 = map(float, start_xyyaw)
+    x1, y1, yaw1 = map(float, end_xyyaw)
     turn = math.remainder(yaw1 - yaw0, 2.0 * math.pi)
     z = step_height_m * 0.5 * (1.0 - math.cos(2.0 * math.pi * s))
     return sole_pose(x0 + h * (x1 - x0), y0 + h * (y1 - y0), z, yaw0 + h * turn)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import abc
 import dataclasses
+import math
 import time
 from collections.abc import Sequence
 
@@ -22,6 +23,12 @@ FSR_POS_LEFT_M = np.array([[0.07025, 0.0299], [0.07025, -0.0231],
 FSR_POS_RIGHT_M = np.array([[0.07025, 0.0231], [0.07025, -0.0299],
                             [-0.03025, 0.0191], [-0.02965, -0.0299]])
 MIN_FOOT_FORCE_N = 1.0       # below this total a foot's CoP is undefined
+
+
+def all_finite(values: list[float]) -> bool:
+    """Whether every one of ``values`` is finite: their sum is when they all are (a sum that
+    overflows, or holds a NaN or inf, is checked element by element)."""
+    return math.isfinite(sum(values)) or all(map(math.isfinite, values))
 
 
 class BackendError(Exception):
@@ -56,12 +63,15 @@ def cop_from_fsr(fsr_n: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | Non
     Returns ``(cop_left, cop_right, force_left_n, force_right_n)``; a CoP is None when its foot
     carries less than :data:`MIN_FOOT_FORCE_N`.
     """
-    fl, fr = np.clip(fsr_n[:4], 0.0, None), np.clip(fsr_n[4:8], 0.0, None)
     out: list[np.ndarray | None] = []
-    for f, pos in ((fl, FSR_POS_LEFT_M), (fr, FSR_POS_RIGHT_M)):
-        total = float(f.sum())
+    totals: list[float] = []
+    for f, pos in ((np.maximum(fsr_n[:4], 0.0), FSR_POS_LEFT_M),     # np.clip(…, 0, None)
+                   (np.maximum(fsr_n[4:8], 0.0), FSR_POS_RIGHT_M)):
+        a, b, c, d = f.tolist()
+        total = a + b + c + d                # f.sum(): four elements are summed in order
         out.append(f @ pos / total if total >= MIN_FOOT_FORCE_N else None)
-    return out[0], out[1], float(fl.sum()), float(fr.sum())
+        totals.append(total)
+    return out[0], out[1], totals[0], totals[1]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,11 +114,13 @@ class CyclePacer:
 
 
 class Backend(abc.ABC):
-    """A robot end. Subclasses set ``name``, ``rate_hz`` and ``capabilities``."""
+    """A robot end. Subclasses set ``name``, ``rate_hz`` and ``capabilities``; one whose
+    ``_write`` takes the checked float64 arrays rather than lists sets ``writes_arrays``."""
 
     name: str = "base"
     rate_hz: float = 83.3
     capabilities: BackendCapabilities = BackendCapabilities()
+    writes_arrays: bool = False
 
     @abc.abstractmethod
     def open(self) -> None:
@@ -124,7 +136,8 @@ class Backend(abc.ABC):
 
     @abc.abstractmethod
     def _write(self, positions: list[float], stiffness: list[float]) -> None:
-        """Send checked joint targets (rad) and stiffnesses (0..1), LoLA order."""
+        """Send checked joint targets (rad) and stiffnesses (0..1), LoLA order (lists, or the
+        float64 arrays with ``writes_arrays``)."""
 
     def send(self, positions: Sequence[float] | np.ndarray,
              stiffness: Sequence[float] | np.ndarray) -> None:
@@ -134,11 +147,15 @@ class Backend(abc.ABC):
         stiff = np.asarray(stiffness, dtype=float)
         if pos.shape != (N_JOINTS,) or stiff.shape != (N_JOINTS,):
             raise BackendError(f"need {N_JOINTS} positions and stiffnesses")
-        if not (np.isfinite(pos).all() and np.isfinite(stiff).all()):
+        pos_l, stiff_l = pos.tolist(), stiff.tolist()
+        if not (all_finite(pos_l) and all_finite(stiff_l)):
             raise BackendError("refusing to send a non-finite value")
-        if (stiff < 0.0).any() or (stiff > 1.0).any():
+        if min(stiff_l) < 0.0 or max(stiff_l) > 1.0:
             raise BackendError("stiffness outside 0..1")
-        self._write(pos.tolist(), stiff.tolist())
+        if self.writes_arrays:
+            self._write(pos, stiff)
+        else:
+            self._write(pos_l, stiff_l)
 
     def walk(self, vx_m_s: float, vy_m_s: float, wz_rad_s: float) -> None:
         """Walk at a velocity with the robot's own engine (only with ``walk_engine``)."""

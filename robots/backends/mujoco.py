@@ -28,14 +28,15 @@ def robot_frame(snap: PhysicsSnapshot, i: int, stiffness: np.ndarray,
     """Robot ``i``'s (0 or 1) sensor frame from a physics snapshot."""
     r = snap.robots[i]
     fsr = np.zeros(8)
+    cops, soles, forces = r.foot_cop_m.tolist(), r.sole_pose.tolist(), r.foot_force_n.tolist()
     for s, pos in enumerate((FSR_POS_LEFT_M, FSR_POS_RIGHT_M)):
-        cx, cy = r.foot_cop_m[s].tolist()
+        cx, cy = cops[s]
         if math.isfinite(cx) and math.isfinite(cy):
-            x, y, yaw = r.sole_pose[s].tolist()
+            x, y, yaw = soles[s]
             c, sn = math.cos(yaw), math.sin(yaw)
             dx, dy = cx - x, cy - y
             fsr[4 * s:4 * s + 4] = fsr_from_cop((c * dx + sn * dy, -sn * dx + c * dy),
-                                                float(r.foot_force_n[s]), pos)
+                                                float(forces[s]), pos)
     rot = r.torso_in_world[:3, :3]
     return SensorFrame(
         stamp_s=stamp_s, joint_pos_rad=r.encoders_rad.copy(), joint_stiffness=stiffness.copy(),
@@ -51,6 +52,7 @@ class MujocoBackend(ClockedBackend):
 
     name = "mujoco"
     capabilities = BackendCapabilities(compliant_grasp=True)   # its arm joints are the K_i (Fig. 15)
+    writes_arrays = True                 # the physics takes arrays: no list in between
 
     def __init__(self, clock: SimClock, robot: int,
                  now: Callable[[], float] = time.monotonic):
@@ -68,10 +70,10 @@ class MujocoBackend(ClockedBackend):
         frame.world_epoch = self._epoch
         return frame
 
-    def _write(self, positions: list[float], stiffness: list[float]) -> None:
+    def _write(self, positions: np.ndarray, stiffness: np.ndarray) -> None:
         if self._stale():
             return                   # targets for the world before a reset: never applied
         with self.clock.lock:
             self.clock.sim.set_targets(self.i, np.asarray(positions), np.asarray(stiffness),
                                        self._now())
-        self._stiffness = np.asarray(stiffness, dtype=float)
+        self._stiffness = np.array(stiffness, dtype=float)

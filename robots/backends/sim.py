@@ -91,8 +91,9 @@ class SimClock:
         """The first snapshot after tick ``after`` and the reset epoch it belongs to (taken
         together, so a snapshot from before a reset never carries the new epoch)."""
         with self.cond:
-            self.cond.wait_for(lambda: self.snapshot.tick > after or self._stop.is_set(),
-                               timeout=timeout_s)
+            if self.snapshot.tick <= after:          # a lockstep caller's is there already
+                self.cond.wait_for(lambda: self.snapshot.tick > after or self._stop.is_set(),
+                                   timeout=timeout_s)
             return self.snapshot, self.epoch
 
     def publish_reset(self) -> None:
@@ -127,7 +128,8 @@ def fsr_from_cop(cop: np.ndarray, force_n: float, pos: np.ndarray) -> np.ndarray
     if split is None:
         split = _split_matrix(pos)
     f = np.maximum(split @ (x * force_n, y * force_n, force_n), 0.0)
-    total = float(f.sum())
+    a, b, c, d = f.tolist()
+    total = a + b + c + d                    # f.sum(): four elements are summed in order
     # the total is what a foot carries (the force observer reads it); the clip moves the centre
     return f * (force_n / total) if total > 0.0 else np.full(4, force_n / 4)
 
@@ -208,7 +210,7 @@ class SimBackend(ClockedBackend):
             com_vel_m_s=np.asarray(r.com_vel_m_s, dtype=float),
             torso_xyz_m=torso[:3, 3].copy(),
             torso_rpy_rad=np.array([0.0, 0.0, yaw]),
-            walking=math.hypot(*r.com_vel_m_s[:2]) > 1e-3, world_epoch=self._epoch)
+            walking=math.hypot(*r.com_vel_m_s[:2].tolist()) > 1e-3, world_epoch=self._epoch)
 
     def _write(self, positions: list[float], stiffness: list[float]) -> None:
         self.last_written = (positions, stiffness)   # the simulated joints follow its own IK

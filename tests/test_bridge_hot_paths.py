@@ -1,0 +1,138 @@
+"""The robot side's per-cycle shortcuts give what the general code gives, to the bit.
+
+A bridge cycle's checks and small sums run on Python floats or in one compiled call where the
+general path makes several numpy calls: the IK's one-call target check against its checks one by
+one, the FSR totals and clips against ``np.clip``, a sole's pose against its nested-list
+array, the send's finiteness and range checks.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from robots.backends.base import Backend, BackendError, SensorFrame, all_finite, cop_from_fsr
+from robots.bridge_targets import JOINT_HI_RAD, JOINT_LO_RAD, JOINT_VEL_MAX_RAD_S, JointTargets
+from robots.fall_detector import sample_of
+from robots.force_observer import hand_force_z_n
+from robots.ik import NaoIK, sample_walking_target
+from robots.swing import sole_pose
+
+
+def test_all_finite_matches_numpy() -> None:
+    rng = np.random.default_rng(0)
+    for values in ([], [1.0, 2.0], [1e308, 1e308], [math.inf], [-math.inf, math.inf],
+                   [math.nan, 0.0], rng.normal(size=25).tolist()):
+        assert all_finite(values) == bool(np.isfinite(np.array(values, dtype=float)).all())
+
+
+def test_sums_and_clips_are_numpys() -> None:
+    rng = np.random.default_rng(1)
+    for _ in range(2000):
+        fsr = rng.normal(size=8) * rng.uniform(0.0, 80.0)
+        cop_l, cop_r, f_l, f_r = cop_from_fsr(fsr)
+        assert f_l == float(np.clip(fsr[:4], 0.0, None).sum())
+        assert f_r == float(np.clip(fsr[4:], 0.0, None).sum())
+        s = sample_of(0.5, fsr[:2], fsr[:3], fsr, None)
+        assert s.fsr_total_n == float(np.clip(fsr, 0.0, None).sum())
+        force = hand_force_z_n(np.abs(fsr) + 10.0, 1.0)
+        total = float(np.clip(np.abs(fsr) + 10.0, 0.0, None).sum())
+        assert force == float(np.clip(total - 9.81, -1e3, 1e3))
+
+
+def test_sole_pose_is_the_nested_array() -> None:
+    for x, y, z, yaw in ((0.1, -0.05, 0.02, 0.3), (0.0, 0.0, 0.0, 0.0), (1.0, 2.0, 0.0, -2.9)):
+        c, s = math.cos(yaw), math.sin(yaw)
+        ref = np.array([[c, -s, 0.0, x], [s, c, 0.0, y], [0.0, 0.0, 1.0, z],
+                        [0.0, 0.0, 0.0, 1.0]])
+        assert sole_pose(x, y, z, yaw).tobytes() == ref.tobytes()
+
+
+def test_limited_is_clipped() -> None:
+    rng = np.random.default_rng(2)
+    out = JointTargets()
+    out.q_rad, out.k, out.t_s = rng.uniform(-1.0, 1.0, 25), np.full(25, 0.5), 1.0
+    for dt in (0.0, 0.004, 0.02, 1.0):
+        q, k = rng.uniform(-3.0, 3.0, 25), rng.uniform(-0.5, 1.5, 25)
+        got_q, got_k = out.limited(q, k, 1.0 + dt)
+        step = JOINT_VEL_MAX_RAD_S * float(np.clip((1.0 + dt) - 1.0, 1e-3, 0.05))
+        want = np.clip(np.clip(q, out.q_rad - step, out.q_rad + step), JOINT_LO_RAD, JOINT_HI_RAD)
+        assert got_q.tobytes() == want.tobytes()
+        assert got_k.tobytes() == np.clip(k, 0.0, 1.0).tobytes()
+
+
+@pytest.mark.parametrize("world", [False, True])
+def test_ik_one_call_check_solves_as_the_long_way(world: bool) -> None:
+    """The same target as C-contiguous float64 arrays (the one-call check) and as lists (the
+    checks one by one) gives the same solution, to the bit."""
+    ik, rng = NaoIK(), np.random.default_rng(3)
+    for _ in range(5):
+        t = sample_walking_target(rng)
+        if world:
+            hands = np.array([t.l_hand_in_torso_m, t.r_hand_in_torso_m]) + [0.0, 0.0, 0.3]
+            t = type(t)(t.l_sole_in_world, t.r_sole_in_world, None, None,
+                        com_in_world_m=t.com_in_world_m, torso_rot_in_world=t.torso_rot_in_world,
+                        hands_in_world_m=hands, balance_hip_yaw=True)
+        listed = type(t)(*(None if v is None else (np.asarray(v).tolist()
+                                                   if isinstance(v, np.ndarray) else v)
+                           for v in (getattr(t, f) for f in t.__dataclass_fields__)))
+        a, b = ik.solve(t), ik.solve(listed)
+        assert a.q.tobytes() == b.q.tobytes()
+        assert a.torso_in_world.tobytes() == b.torso_in_world.tobytes()
+        assert a.com_err_m == b.com_err_m
+
+
+def test_ik_one_call_check_refuses_as_the_long_way() -> None:
+    ik, rng = NaoIK(), np.random.default_rng(4)
+    t = sample_walking_target(rng)
+    bad = t.l_sole_in_world.copy()
+    bad[0, 3] = math.nan
+    with pytest.raises(ValueError, match="l_sole_in_world contains NaN"):
+        ik.solve(type(t)(bad, t.r_sole_in_world, t.l_hand_in_torso_m, t.r_hand_in_torso_m,
+                         com_in_world_m=t.com_in_world_m))
+    tilted = t.r_sole_in_world.copy()
+    tilted[:3, :3] *= 1.1
+    with pytest.raises(ValueError, match="r_sole_in_world: the 3x3 block is not a rotation"):
+        ik.solve(type(t)(t.l_sole_in_world, tilted, t.l_hand_in_torso_m, t.r_hand_in_torso_m,
+                         com_in_world_m=t.com_in_world_m))
+    with pytest.raises(ValueError, match="com_in_world_m contains NaN"):
+        ik.solve(type(t)(t.l_sole_in_world, t.r_sole_in_world, t.l_hand_in_torso_m,
+                         t.r_hand_in_torso_m, com_in_world_m=np.array([0.0, math.inf, 0.2])))
+
+
+class _Recorder(Backend):
+    name = "recorder"
+
+    def __init__(self, arrays: bool) -> None:
+        self.writes_arrays = arrays
+        self.written: list[tuple[object, object]] = []
+
+    def open(self) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+    def read(self, timeout_s: float) -> SensorFrame:
+        raise BackendError("no frames")
+
+    def _write(self, positions, stiffness) -> None:
+        self.written.append((positions, stiffness))
+
+
+@pytest.mark.parametrize("arrays", [False, True])
+def test_send_checks_then_writes_lists_or_arrays(arrays: bool) -> None:
+    b = _Recorder(arrays)
+    q, k = np.linspace(-1.0, 1.0, 25), np.full(25, 0.7)
+    b.send(q, k)
+    pos, stiff = b.written[-1]
+    assert isinstance(pos, np.ndarray if arrays else list)
+    assert np.asarray(pos).tobytes() == q.tobytes() and np.asarray(stiff).tobytes() == k.tobytes()
+    for bad_q, bad_k in ((np.full(25, math.nan), k), (q, np.full(25, math.inf)),
+                         (np.full(25, 1e308), np.full(25, 1.5)), (q, np.full(25, -0.1))):
+        with pytest.raises(BackendError):
+            b.send(bad_q, bad_k)
+    b.send(np.full(25, 1e308), k)          # finite, though its sum overflows
+    assert len(b.written) == 2
