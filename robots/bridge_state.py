@@ -85,6 +85,12 @@ def make_finite(frame: SensorFrame, previous: SensorFrame | None) -> int:
     Returns:
         The number of arrays replaced.
     """
+    arrays = [v for v in map(frame.__getattribute__, _field_names(type(frame)))
+              if isinstance(v, np.ndarray)]
+    if all(a.ndim == 1 and a.dtype == np.float64 for a in arrays):   # all finite: one check
+        flat = np.concatenate(arrays) if arrays else np.zeros(0)
+        if math.isfinite(flat @ flat):
+            return 0
     replaced = 0
     for name in _field_names(type(frame)):
         value = getattr(frame, name)
