@@ -56,7 +56,8 @@ class WalkerDrive:
         if self.walker is not None or frame is None:
             return ref, None
         try:
-            return ref, ComWalker(frame.joint_pos_rad, ref, self.heading_rad, self.params)
+            heading = self.heading_rad if ref.heading_rad is None else ref.heading_rad
+            return ref, ComWalker(frame.joint_pos_rad, ref, heading, self.params)
         except ValueError as exc:
             raise schemas.MessageRejected("not_standing", str(exc)) from None
 

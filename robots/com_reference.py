@@ -61,6 +61,7 @@ class ComReference:
     footsteps: tuple[Footstep, ...]
     upper_joints_rad: np.ndarray | None = None
     hand_offset_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    heading_rad: float | None = None     # where a walker starting on it anchors (None: its own)
 
     @classmethod
     def from_command(cls, cmd: RobotCommand, t_s: float,
@@ -95,8 +96,12 @@ class ComReference:
                                  f"±{MAX_HAND_OFFSET_M} m: {cmd.hand_offset_m}")
             if hand_offset:
                 hand = given
+        heading = cmd.com_ref.heading_rad
+        if heading is not None and not math.isfinite(heading):
+            raise ValueError(f"com_ref.heading_rad not finite: {heading!r}")
         steps.sort(key=lambda f: f.lift_s)
-        return cls(float(t_s), pos, vel, tuple(steps), upper, hand)
+        return cls(float(t_s), pos, vel, tuple(steps), upper, hand,
+                   None if heading is None else float(heading))
 
 
 def anchor_feet(fk: Forward, com_xy_m: np.ndarray, heading_rad: float

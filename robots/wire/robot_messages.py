@@ -46,10 +46,13 @@ class Footstep(msgspec.Struct, **STRUCT_OPTS):
 
 
 class ComRef(msgspec.Struct, **STRUCT_OPTS):
-    """CoM reference in the world frame: position m, velocity m/s, acceleration m/s² (x, y)."""
+    """CoM reference in the world frame: position m, velocity m/s, acceleration m/s² (x, y);
+    ``heading_rad``: the robot's heading in that frame where the plan stands it (rad), on which
+    a walker that starts with this command anchors its feet (None: its configured heading)."""
     pos_m: tuple[Meters, Meters]
     vel_m_s: tuple[Speed, Speed] = (0.0, 0.0)
     acc_m_s2: tuple[Accel, Accel] = (0.0, 0.0)
+    heading_rad: Angle | None = None
 
 
 class RobotState(Message, **STRUCT_OPTS):

@@ -36,6 +36,7 @@ class RobotOutput:
     com_acc_m_s2: tuple[float, float]
     footsteps: list[schemas.Footstep]
     hand_disp_m: float
+    heading_rad: float | None = None     # the plan's heading of the robot (ComRef.heading_rad)
 
     @property
     def hand_offset_in_torso_m(self) -> tuple[float, float, float]:
@@ -129,7 +130,8 @@ def make_command(robot: int, seq: int, mode: str, out=None,
     if out is not None:     # com mode: references, steps and the compliant hands (Fig. 15)
         ax, ay = out.com_acc_m_s2
         com = schemas.ComRef(pos_m=out.com_pos_m, vel_m_s=out.com_vel_m_s,
-                             acc_m_s2=(max(-100.0, min(100.0, ax)), max(-100.0, min(100.0, ay))))
+                             acc_m_s2=(max(-100.0, min(100.0, ax)), max(-100.0, min(100.0, ay))),
+                             heading_rad=out.heading_rad)
         steps = out.footsteps
         hand = out.hand_offset_in_torso_m     # the robot's own torso frame, see RobotOutput
     return schemas.RobotCommand(robot=robot, seq=seq, stamp_s=now, valid_until_s=now + validity_s,
