@@ -10,6 +10,7 @@ import os
 import re
 import subprocess
 import sys
+import threading
 import time
 import urllib.request
 from pathlib import Path
@@ -40,12 +41,24 @@ def _position(box: mailboxes.Latest) -> tuple[float, float] | None:
     return None if m.torso_xyz_m is None else m.torso_xyz_m[:2]
 
 
+LOGS: dict[str, Path] = {}           # the stack's processes' logs (serve, sim), for failures
+
+
+def _log_tail(name: str, lines: int = 12) -> str:
+    path = LOGS.get(name)
+    if path is None or not path.exists():
+        return ""
+    return "\n".join(path.read_text(errors="replace").splitlines()[-lines:])
+
+
 def _debug(page, boxes) -> str:
     d, st = boxes["diag"].get()[0], boxes["status"].get()[0]
     return (f"diag: last {d.last_operator!r} {d.last_command!r} walking={d.walking} "
             f"goal_v={d.goal_velocity} k1={d.params.get('k1_n_per_m')}; status {st.state} "
             f"{st.message!r} rejected={st.rejected}; page: "
-            f"{page.get_by_text(re.compile('^(sent|.*NOT SENT)')).all_inner_texts()}")
+            f"{page.get_by_text(re.compile('^(sent|.*NOT SENT)')).all_inner_texts()}\n"
+            f"--- tandem sim's log, last lines:\n{_log_tail('sim')}\n"
+            f"--- tandem serve's log, last lines:\n{_log_tail('serve')}")
 
 
 def _http_ok(url: str) -> bool:
@@ -84,8 +97,11 @@ REAL_TIME_CPUS = ["--cpus", f"0-{_N_CPUS - 2}"] if _N_CPUS >= 2 else []
 
 
 @pytest.fixture(scope="module")
-def stack(nice_chromium):
+def stack(nice_chromium, tmp_path_factory):
     zport, cport = free_port(), free_port()
+    log_dir = tmp_path_factory.mktemp("e2e_logs")
+    LOGS.update(serve=log_dir / "serve.log", sim=log_dir / "sim.log")
+    logs = {name: path.open("w") for name, path in LOGS.items()}
     endpoint = f"tcp/127.0.0.1:{zport}"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     procs = []
@@ -93,10 +109,10 @@ def stack(nice_chromium):
         procs.append(subprocess.Popen(
             TANDEM + ["serve", "--pair", PAIR, "--listen", endpoint, "--console-port", str(cport),
                       *REAL_TIME_CPUS],
-            cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+            cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=logs["serve"]))
         procs.append(subprocess.Popen(
             TANDEM + ["sim", "--pair", PAIR, "--connect", endpoint, *REAL_TIME_CPUS],
-            cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+            cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=logs["sim"]))
         with transport.Node(PAIR, "probe", transport.default_config(connect=endpoint)) as node:
             boxes = {
                 "state1": node.latest(topics.state_key(PAIR, 1), "state", expect_robot=1),
@@ -107,7 +123,11 @@ def stack(nice_chromium):
             _wait(lambda: all(b.get() for b in boxes.values())
                   and boxes["status"].get()[0].state == "RUNNING", 30.0, "a running pair")
             url = f"http://127.0.0.1:{cport}"
-            _wait(lambda: _http_ok(url), 20.0, "the console's web server")
+            try:    # the console is a niced child of the server: slow to start beside other jobs
+                _wait(lambda: _http_ok(url), 60.0, "the console's web server")
+            except AssertionError as exc:
+                raise AssertionError(f"{exc}\n--- tandem serve's log:\n{_log_tail('serve', 40)}") \
+                    from None
             yield url, boxes
     finally:
         for p in procs:
@@ -118,6 +138,8 @@ def stack(nice_chromium):
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait()
+        for f in logs.values():
+            f.close()
 
 
 @pytest.fixture(scope="module")
@@ -168,9 +190,11 @@ def test_keq_slider_changes_the_server_parameter(page, stack) -> None:
     box = field(page, "K_eq [N/m] (sets K1 = K2 = 2 K_eq)")
     box.fill("60")
     box.press("Enter")
+    # sent once the console's prediction walk (server/console/prediction.py, a few seconds of
+    # the kinematic pair in the console's niced process) has run: slow beside other jobs
     try:
         _wait(lambda: boxes["diag"].get()[0].params.get("k1_n_per_m") == 120.0
-              and abs(boxes["diag"].get()[0].k_eq_n_per_m - 60.0) < 1e-6, 10.0,
+              and abs(boxes["diag"].get()[0].k_eq_n_per_m - 60.0) < 1e-6, 30.0,
               "Diag.params k1 = 120 N/m and K_eq = 60 N/m")
     except AssertionError as exc:
         raise AssertionError(f"{exc}; {_debug(page, boxes)}") from None
@@ -239,10 +263,29 @@ def _lateral_m(boxes) -> float:
     return -(x2 - x1) * math.sin(yaw) + (y2 - y1) * math.cos(yaw)
 
 
-@pytest.mark.xfail(strict=False, reason="known flake, not explained: in about one run of three "
-                   "the console reports 'sim slip robot 2 value 0.02 across' sent, twice, and the "
-                   "robots' reported lateral offset does not move (the correction itself is "
-                   "tested in tests/test_slip_lateral.py, both plants)")
+class _PeakLateral:
+    """The largest |lateral offset| (m) the robots report while it runs, sampled every 5 ms on
+    its own thread: the standing pair's realignment step takes a 2 cm slip back under 1.5 cm
+    within ~0.3 s, sooner than a click returns on a loaded machine."""
+
+    def __init__(self, boxes) -> None:
+        self.peak_m = 0.0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, args=(boxes,), daemon=True)
+
+    def _run(self, boxes) -> None:
+        while not self._stop.wait(0.005):
+            self.peak_m = max(self.peak_m, abs(_lateral_m(boxes)))
+
+    def __enter__(self) -> "_PeakLateral":
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join(timeout=1.0)
+
+
 def test_slip_across_from_the_console_is_corrected(page, stack) -> None:
     """Standing, *Slip direction* across, *Slip robot 2* (2 cm): the pair sees it (slips
     detected rises, on the page too; the banner says so) and robot 2 comes back in line with
@@ -259,16 +302,13 @@ def test_slip_across_from_the_console_is_corrected(page, stack) -> None:
     _wait(lambda: text_field(page, "Slip direction").input_value() == "across", 5.0,
           "the dropdown showing across")
     time.sleep(1.0)                     # the choice reaches the console before the click
-    page.get_by_role("button", name="Slip robot 2").click()
-    try:
-        _wait(lambda: abs(_lateral_m(boxes)) >= 0.015, 5.0, "the slip across the axis")
-    except AssertionError as exc:
-        # seen about once in five runs: the console reports the slip sent across, the pair's
-        # lateral offset does not move (a finding, not explained); one more click, said aloud
-        print(f"the first slip across did not show: {exc}; {_debug(page, boxes)}")
-        slips0 = boxes["diag"].get()[0].slips_detected
+    with _PeakLateral(boxes) as peak:
         page.get_by_role("button", name="Slip robot 2").click()
-        _wait(lambda: abs(_lateral_m(boxes)) >= 0.015, 5.0, "the second slip across the axis")
+        try:
+            _wait(lambda: peak.peak_m >= 0.015, 5.0, "the slip across the axis")
+        except AssertionError as exc:
+            raise AssertionError(f"{exc} (peak {peak.peak_m * 1e3:.1f} mm); "
+                                 f"{_debug(page, boxes)}") from None
     _wait(lambda: boxes["diag"].get()[0].slips_detected > slips0, 3.0, "the slip detected")
     page.get_by_text(f"slips detected {slips0 + 1}").first.wait_for(timeout=5000)
     page.get_by_text(re.compile("slips detected rising")).first.wait_for(timeout=5000)
