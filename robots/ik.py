@@ -18,7 +18,7 @@ from __future__ import annotations
 import functools
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from math import cos, pi, sin
+from math import cos, nan, pi, sin
 
 import numpy as np
 
@@ -89,6 +89,8 @@ class IKResult:
     fk: Forward
     com_gain: np.ndarray = field(default_factory=lambda: np.eye(3) / 0.75)  # d(torso)/d(CoM), last loop's
     hands_in_torso_m: np.ndarray | None = None  # (2, 3) the hand points solved for, torso frame
+    sole_yaw_err_rad: float = nan  # the soles' mean yaw error (achieved less target; FK's
+    #                                     arithmetic, not numpy's: within 1e-12 of _mean_yaw_error)
 
 
 def _finite(name: str, value: object, shape: tuple[int, ...]) -> np.ndarray:
@@ -251,11 +253,16 @@ class NaoIK:
 
     def _balance_hip_yaw(self, res: IKResult, soles, hands, com_target, R, world, q_free) -> IKResult:
         """Turn the torso about z until the soles' mean yaw error is within the tolerance
-        (secant steps from a unit slope: a torso turned by φ turns both achieved soles by ≈ φ)."""
+        (secant steps from a unit slope: a torso turned by φ turns both achieved soles by ≈ φ).
+        A result whose kernel-side error is within it by far more than the two computations
+        can differ is kept without numpy's (whose value the steps use)."""
+        tol = 0.5 * self.params.reach_tol_rad
+        if abs(res.sole_yaw_err_rad) <= tol - _YAW_ERR_MARGIN_RAD:
+            return res
         phi, err = 0.0, _mean_yaw_error(res, soles)
         prev: tuple[float, float] | None = None
         for _ in range(self.params.hip_yaw_balance_iter):
-            if abs(err) <= 0.5 * self.params.reach_tol_rad:
+            if abs(err) <= tol:
                 break
             slope = 1.0
             if prev is not None and abs(phi - prev[0]) > 1e-9:
@@ -264,8 +271,10 @@ class NaoIK:
                     slope = 1.0
             prev = (phi, err)
             phi -= err / slope
-            trial = self._kernel(soles, hands, com_target, _rz(phi) @ R, None, world, res, q_free)
-            res, err = trial, _mean_yaw_error(trial, soles)
+            res = self._kernel(soles, hands, com_target, _rz(phi) @ R, None, world, res, q_free)
+            if abs(res.sole_yaw_err_rad) <= tol - _YAW_ERR_MARGIN_RAD:
+                break                            # the next check's break
+            err = _mean_yaw_error(res, soles)
         return res
 
     def _kernel(self, soles, hands, com_target, R, T0, world, warm, q_free) -> IKResult:
@@ -301,7 +310,7 @@ class NaoIK:
         return IKResult(q=q, torso_in_world=T, reachable=bool(reachable), clamped=names,
                         foot_pos_err_m=(e[0], e[1]), foot_rot_err_rad=(e[2], e[3]),
                         hand_pos_err_m=(e[4], e[5]), com_err_m=com_err, com_iterations=int(iters),
-                        fk=fk, com_gain=gain, hands_in_torso_m=hands_t)
+                        fk=fk, com_gain=gain, hands_in_torso_m=hands_t, sole_yaw_err_rad=e[7])
 
 
 def _mean_yaw_error(res: IKResult, soles: np.ndarray) -> float:
@@ -321,6 +330,9 @@ def _flags(hands_world: bool, com: bool, warm: bool, warm_hands: bool) -> np.nda
     flags[K.F_HANDS_WORLD], flags[K.F_COM] = hands_world, com
     flags[K.F_WARM], flags[K.F_WARM_HANDS] = warm, warm_hands
     return flags
+
+
+_YAW_ERR_MARGIN_RAD = 1e-9     # ≫ how far the kernel's and numpy's yaw errors can differ
 
 
 _I4 = np.eye(4)

@@ -40,8 +40,9 @@ ELBOW_YAW_STEPS = np.array([1.0, 0.85, 0.7, 0.55, 0.4, 0.25, 0.1, 0.0, 1.15, 1.3
 I_ARM, I_LEG, I_HYP, I_SOLE, I_HAND, N_IDX = 0, 10, 20, 21, 23, 25
 # flags of ``solve``
 F_HANDS_WORLD, F_COM, F_WARM, F_WARM_HANDS = 0, 1, 2, 3
-# errs of ``solve``: foot position l, r; foot rotation l, r; hand l, r; CoM
-N_ERRS = 7
+# errs of ``solve``: foot position l, r; foot rotation l, r; hand l, r; CoM; the soles' mean
+# yaw error (achieved less target, rad)
+N_ERRS = 8
 
 
 @nb.njit(**_JIT)
@@ -337,6 +338,7 @@ def solve(soles, hands, com_target, R, T0, flags, warm_T, warm_c, warm_soles_t, 
             T[:3, 3] = project_reach(T[:3, 3] + mv(gain, err), R, soles)
         gain_out[:, :] = gain
     # residuals, recomputed from FK of the clamped angles
+    yaw_err = 0.0
     for k in range(2):
         s = idx[I_SOLE + k]
         Tw = mm(T, transforms[s, :3, :])
@@ -349,6 +351,11 @@ def solve(soles, hands, com_target, R, T0, flags, warm_T, warm_c, warm_soles_t, 
                 tr += Tw[r, c] * soles[k, r, c]
         errs[k] = sqrt(dp)
         errs[2 + k] = acos(min(1.0, max(-1.0, (tr - 1.0) / 2.0)))
+        d00 = soles[k, 0, 0] * Tw[0, 0] + soles[k, 1, 0] * Tw[1, 0] + soles[k, 2, 0] * Tw[2, 0]
+        d01 = soles[k, 0, 0] * Tw[0, 1] + soles[k, 1, 0] * Tw[1, 1] + soles[k, 2, 0] * Tw[2, 1]
+        d10 = soles[k, 0, 1] * Tw[0, 0] + soles[k, 1, 1] * Tw[1, 0] + soles[k, 2, 1] * Tw[2, 0]
+        d11 = soles[k, 0, 1] * Tw[0, 1] + soles[k, 1, 1] * Tw[1, 1] + soles[k, 2, 1] * Tw[2, 1]
+        yaw_err += 0.5 * atan2(d10 - d01, d00 + d11)   # target → achieved about z
         h = idx[I_HAND + k]
         dh2 = 0.0
         for r in range(3):
@@ -356,4 +363,5 @@ def solve(soles, hands, com_target, R, T0, flags, warm_T, warm_c, warm_soles_t, 
             dh2 += d * d
         errs[4 + k] = sqrt(dh2)
     errs[6] = com_err
+    errs[7] = yaw_err
     return iters

@@ -17,7 +17,7 @@ from robots.backends.base import Backend, BackendError, SensorFrame, all_finite,
 from robots.bridge_targets import JOINT_HI_RAD, JOINT_LO_RAD, JOINT_VEL_MAX_RAD_S, JointTargets
 from robots.fall_detector import sample_of
 from robots.force_observer import hand_force_z_n
-from robots.ik import NaoIK, sample_walking_target
+from robots.ik import NaoIK, _mean_yaw_error, sample_walking_target
 from robots.swing import sole_pose
 
 
@@ -82,6 +82,19 @@ def test_ik_one_call_check_solves_as_the_long_way(world: bool) -> None:
         assert a.q.tobytes() == b.q.tobytes()
         assert a.torso_in_world.tobytes() == b.torso_in_world.tobytes()
         assert a.com_err_m == b.com_err_m
+
+
+def test_kernel_yaw_error_is_numpys() -> None:
+    """The kernel's mean sole yaw error is within 1e-12 rad of numpy's (the balancing keeps a
+    result on the kernel's only when it is within the tolerance by 1e-9 rad more)."""
+    ik, rng = NaoIK(), np.random.default_rng(5)
+    diffs = []
+    for _ in range(300):
+        t = sample_walking_target(rng, foot_yaw_spread_rad=0.3, torso_pitch_max_rad=0.2)
+        res = ik.solve(t)
+        soles = np.array((t.l_sole_in_world, t.r_sole_in_world))
+        diffs.append(res.sole_yaw_err_rad - _mean_yaw_error(res, soles))
+    assert np.isfinite(diffs).all() and np.abs(diffs).max() < 1e-12
 
 
 def test_ik_one_call_check_refuses_as_the_long_way() -> None:
