@@ -278,8 +278,9 @@ def test_com_mode_hand_offset_moves_both_hands_by_it_in_the_torso_frame() -> Non
     assert np.ptp(h0[(u0 > 0.2) & (u0 < END_S)], axis=0).max() < 1e-3       # plain: hands held
 
 
-def test_the_simulator_does_not_apply_the_hand_offset() -> None:
-    """Its arm springs are the compliant arms already: the offset would count twice."""
+@contextlib.contextmanager
+def sim_bridge() -> Iterator[tuple[SimPair, SimClock, Bridge]]:
+    """Robot 1's bridge on the kinematic simulator's backend (its clock running), IDLE."""
     sim = SimPair(SimParams(pair=nao_pair()))
     clock = SimClock(sim)
     clock.start()
@@ -287,6 +288,15 @@ def test_the_simulator_does_not_apply_the_hand_offset() -> None:
     bridge.start()
     try:
         assert wait_until(lambda: bridge.state is Safety.IDLE)
+        yield sim, clock, bridge
+    finally:
+        bridge.stop()
+        clock.stop()
+
+
+def test_the_simulator_does_not_apply_the_hand_offset() -> None:
+    """Its arm springs are the compliant arms already: the offset would count twice."""
+    with sim_bridge() as (sim, clock, bridge):
         with clock.lock:
             com, hands = sim.odometry_com(0)[0].copy(), sim.hand_targets(0)
         t = time.time()
@@ -299,9 +309,6 @@ def test_the_simulator_does_not_apply_the_hand_offset() -> None:
         with clock.lock:
             assert np.allclose(sim.hand_targets(0), hands, atol=1e-6)
             assert not sim.bodies[0].hand_offset_m.any()
-    finally:
-        bridge.stop()
-        clock.stop()
 
 
 def naoqi_com_scenario() -> None:

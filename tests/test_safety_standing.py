@@ -14,15 +14,12 @@ import time
 import typing
 
 from test_bridge import SAFE_BUDGET_S, VALID_FOR_S, Streamer, time_entered
-from test_bridge_com import ForwardWalk
+from test_bridge_com import ForwardWalk, sim_bridge
 from test_transport import wait_until
 
 from robots.backends.mock import MockBackend
-from robots.backends.sim import SimBackend, SimClock
 from robots.bridge import Bridge, BridgeConfig, Safety
-from robots.nao_pair import nao_pair
 from robots.safety import ARMED, COMMANDED
-from robots.sim import SimPair, SimParams
 from robots.wire import schemas
 from robots.wire.fields import ARMED_SAFETY
 
@@ -180,13 +177,7 @@ def test_walk_engine_velocity_and_footsteps_walk_a_zero_velocity_stands() -> Non
 def test_the_simulator_given_footsteps_walks_until_their_landing() -> None:
     """A backend of its own motion (the kinematic simulator): the server's standing stream
     (com mode, no footsteps) is STANDING; a step given is WALKING until its commanded landing."""
-    sim = SimPair(SimParams(pair=nao_pair()))
-    clock = SimClock(sim)
-    clock.start()
-    bridge = Bridge(SimBackend(clock, 1), BridgeConfig(robot=1))
-    bridge.start()
-    try:
-        assert wait_until(lambda: bridge.state is Safety.IDLE)
+    with sim_bridge() as (sim, clock, bridge):
         with clock.lock:
             com = sim.odometry_com(0)[0].copy()
             foot = sim.state().robots[0].feet_in_world[0].copy()     # the left sole
@@ -214,6 +205,3 @@ def test_the_simulator_given_footsteps_walks_until_their_landing() -> None:
             assert t0 + LAND_IN_S - 0.05 <= t_stand <= t0 + LAND_IN_S + 0.2, t_stand - t0
         assert wait_until(lambda: bridge.state is Safety.SAFE, 2.0)
         assert "watchdog" in bridge.stop_reason
-    finally:
-        bridge.stop()
-        clock.stop()
