@@ -26,6 +26,7 @@ from robots.kinematics import default_kinematics
 from robots.wire import schemas
 
 
+_NO_VALUES = np.zeros(0)
 _FK_KEPT = 4                 # the last joint vectors' FK kept (a robot's joints often repeat)
 _fk_kept: dict[bytes, Any] = {}
 _fk_lock = threading.Lock()
@@ -87,10 +88,13 @@ def make_finite(frame: SensorFrame, previous: SensorFrame | None) -> int:
     """
     arrays = [v for v in map(frame.__getattribute__, _field_names(type(frame)))
               if isinstance(v, np.ndarray)]
-    if all(a.ndim == 1 and a.dtype == np.float64 for a in arrays):   # all finite: one check
-        flat = np.concatenate(arrays) if arrays else np.zeros(0)
-        if math.isfinite(flat @ flat):
-            return 0
+    try:                                   # vectors of floats, all finite: one check
+        flat = np.concatenate(arrays) if arrays else _NO_VALUES
+    except ValueError:                     # not all vectors
+        flat = None
+    if flat is not None and flat.ndim == 1 and flat.dtype == np.float64 \
+            and math.isfinite(flat @ flat):
+        return 0
     replaced = 0
     for name in _field_names(type(frame)):
         value = getattr(frame, name)

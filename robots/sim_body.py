@@ -55,7 +55,7 @@ def _vec(name: str, value: object, n: int) -> np.ndarray:
     arr = np.array(value, dtype=float)                 # a copy
     if arr.shape != (n,):
         raise ValueError(f"BodyCommand.{name} must have shape ({n},), got {arr.shape}")
-    if not all(math.isfinite(v) for v in arr.tolist()):
+    if not all(map(math.isfinite, arr.tolist())):
         raise ValueError(f"BodyCommand.{name} contains NaN or inf: {arr.tolist()}")
     return arr
 
@@ -71,9 +71,10 @@ def validate_command(cmd: BodyCommand, robot: int) -> tuple[BodyCommand, tuple[s
     steps = None
     if cmd.footsteps is not None:
         steps = []
+        finite = math.isfinite
         for fs in cmd.footsteps:
-            vals = (fs.x_m, fs.y_m, fs.yaw_rad, fs.lift_s, fs.land_s)
-            if not all(math.isfinite(v) for v in vals) or fs.land_s <= fs.lift_s \
+            if not (finite(fs.x_m) and finite(fs.y_m) and finite(fs.yaw_rad)
+                    and finite(fs.lift_s) and finite(fs.land_s)) or fs.land_s <= fs.lift_s \
                     or fs.side not in SIDES:
                 raise ValueError(f"bad footstep {fs}")
             if fs.robot == robot:

@@ -124,13 +124,16 @@ class SensorModel:
         noise = self.rng.normal(0.0, self.params.fsr_noise_m, (2, 2)) \
             if self.params.fsr_noise_m > 0.0 else np.zeros((2, 2))
         cop = pressure.cop_m + noise
-        rows = [w * cop[i] for i, w in enumerate(pressure.weight) if w > 0.0]
-        zmp = rows[0] + rows[1] if len(rows) == 2 else rows[0] if rows else np.full(2, np.nan)
+        c = cop.tolist()
+        rows = [(w * c[i][0], w * c[i][1]) for i, w in enumerate(pressure.weight) if w > 0.0]
+        zmp = np.array([rows[0][0] + rows[1][0], rows[0][1] + rows[1][1]] if len(rows) == 2
+                       else rows[0]) if rows else np.full(2, np.nan)
         return cop, zmp
 
     def imu(self, roll_pitch_yaw_rad: np.ndarray) -> np.ndarray:
-        out = np.asarray(roll_pitch_yaw_rad, dtype=float).copy()
-        out[:2] += np.asarray(self.params.imu_bias_rad)
+        (roll, pitch, yaw), (b_roll, b_pitch) = (np.asarray(roll_pitch_yaw_rad, dtype=float)
+                                                 .tolist(), self.params.imu_bias_rad)
+        out = np.array([roll + b_roll, pitch + b_pitch, yaw])
         if self.params.imu_noise_rad > 0.0:
             out += self.rng.normal(0.0, self.params.imu_noise_rad, 3)
         return out

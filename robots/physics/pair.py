@@ -127,7 +127,7 @@ class PhysicsPair:
         arm = np.zeros(25, dtype=bool)
         arm[np.concatenate([sv.joints for sv in pm.arms[0]])] = True
         self._arm_dof = pm.dof_adr[:, arm]                           # (2, 10)
-        self._arm = arm
+        self._arm_joints = np.flatnonzero(arm)
         self._q_lo, self._q_hi = pm.jnt_range[..., 0], pm.jnt_range[..., 1]
         self._ankles = m.geom_bodyid[pm.sole_geom.ravel()]     # robot 1 l, r, robot 2 l, r
         self._ankle_roots = m.body_rootid[self._ankles]
@@ -222,7 +222,7 @@ class PhysicsPair:
         Fig. 15 loop regulates the shoulder's position error about a reference q_e^ref — the
         error the arm's own weight makes — so only forces at the hands move them."""
         tau = np.zeros(25)
-        tau[self._arm] = self.data.qfrc_bias[self._arm_dof[robot]]
+        tau[self._arm_joints] = self.data.qfrc_bias[self._arm_dof[robot]]
         return tau
 
     def slip(self, robot: int, dx_m: float, dy_m: float = 0.0) -> None:

@@ -41,6 +41,11 @@ RECEIPT_LEAD_S = 1e-6
 ROBOT_CYCLES = 2          # physics: bridge cycles per plant period (120 Hz under a 60 Hz server)
 
 
+def _norm(v: np.ndarray) -> float:
+    """``np.linalg.norm`` of a float vector: the square root of its dot product with itself."""
+    return math.sqrt(v @ v)
+
+
 @dataclass(frozen=True)
 class Truth:
     """What only the plant knows, at one instant (world frame, SI units).
@@ -270,7 +275,7 @@ class MujocoPlant(LockstepPlant):
         est = self._estimator.estimate(s.robots[0].encoders_rad, s.robots[1].encoders_rad)
         t1, t2 = (r.torso_in_world for r in s.robots)
         true_12 = t1[:3, :3].T @ (t2[:3, 3] - t1[:3, 3])
-        return float(np.linalg.norm(est.t_r1_r2[:3, 3] - true_12))
+        return _norm(est.t_r1_r2[:3, 3] - true_12)
 
     def _truth_extra(self) -> dict:
         """The margins' minima: the run's so far."""
@@ -339,7 +344,7 @@ class SimPlant(LockstepPlant):
             est = self._estimator.estimate(q1, q2)
             true_12 = t1[:3, :3].T @ (t2[:3, 3] - t1[:3, 3])
             self._rel_err_key = key
-            self._rel_err_m = float(np.linalg.norm(est.t_r1_r2[:3, 3] - true_12))
+            self._rel_err_m = _norm(est.t_r1_r2[:3, 3] - true_12)
         return self._rel_err_m
 
     def _truth(self) -> Truth:
