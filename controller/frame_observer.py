@@ -22,8 +22,9 @@ The controller works in robot 1's frame and attributes the whole relative offset
   many ticks;
 * otherwise ô and the state take the share 1 − exp(−dt/τ) of it (a first-order observer with
   time constant ``time_constant_s`` along the axis, ``lateral_time_constant_s`` across it:
-  encoder noise is filtered, a landing error is absorbed within a step; across, the gait's
-  sway, which the two robots' bodies follow less alike than the model, over a few steps).
+  encoder noise is filtered, a landing error is absorbed within a step; across, slowly (tens
+  of seconds): the innovation there is mostly the robots' tracking lag in a turn, which passes,
+  and an ô that took it in would push robot 2 aside once it has passed).
 
 ô is kept in the world (robot 2's odometry is translated by its slips, whichever way the pair
 turns afterwards). Commands to robot 2 are sent in its own frame, its references minus ô: the
@@ -49,7 +50,9 @@ class FrameObserverParams:
 
     jump_threshold_m: float = 0.005
     time_constant_s: float = 0.3
-    lateral_time_constant_s: float = 1.5
+    # across: slow, so that a turn's lateral tracking lag (transient, tens of mm in physics)
+    # is not integrated into ô as if it were an offset of robot 2's odometry
+    lateral_time_constant_s: float = 30.0
 
     def __post_init__(self) -> None:
         check_ranges(self, {"jump_threshold_m": (1e-4, 0.5, False),

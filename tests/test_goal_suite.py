@@ -92,6 +92,16 @@ def test_a_walk_along_the_object_in_physics_reports_the_contact_zmp_and_the_feet
     assert 0.0 <= r["final_feet_err_m"] < 0.03 and r["final_feet_yaw_err_rad"] < 0.05, r
 
 
+def test_a_walk_and_turn_in_physics_reaches_its_goal_within_the_budget():
+    """The combined move (0.5 m, 0.3 m, 0.8 rad) in MuJoCo, closed on the measured pose: within
+    its time budget and the suite's targets. It ran out of time (7.6 cm, 72 mrad off, still
+    correcting) while the frame observer took a turn's lateral lag into ô (τ 1.5 s across)."""
+    r = gs.run_goal(_goal("diag-0.5-0.3-turn-0.8"), "mujoco")
+    assert r["reached"] and r["ended_by"] == "reached" and not r["fell"], r["ended_by"]
+    assert r["centre_err_m"] <= 0.02 and r["yaw_err_rad"] <= 0.05, r
+    assert r["time_s"] <= r["budget_s"], (r["time_s"], r["budget_s"])
+
+
 def test_a_velocity_walk_reports_the_speed_the_planner_gives(tmp_path):
     """Commanded 0.10 m/s; the planner clips each step to ``max_advance_m``, and the object's
     centre moves at that speed, not the commanded one."""
