@@ -60,21 +60,24 @@ def hand_force_xy_n(fsr_n: np.ndarray, fk, robot_mass_kg: float,
     weight = robot_mass_kg * gravity_m_s2
     if total < MIN_WEIGHT_SHARE * weight:
         return None
-    p = np.zeros(3)
+    px = py = pz = 0.0                   # the CoP, torso frame (numpy's arithmetic on floats)
     for cop, force, sole in ((cop_l, f_l, "l_sole"), (cop_r, f_r, "r_sole")):
         if cop is None:
             continue
         t = fk.pose(sole)
-        p += force / total * (t[:3, :3] @ np.array([cop[0], cop[1], 0.0]) + t[:3, 3])
-    c = fk.com_in_torso_m
-    hands = 0.5 * (fk.pose("l_hand")[:3, 3] + fk.pose("r_hand")[:3, 3]) - c
-    z = float(c[2] - p[2])
+        (ax, ay, az), (tx, ty, tz) = (t[:3, :3] @ np.array([*cop.tolist(), 0.0])).tolist(), \
+            t[:3, 3].tolist()
+        share = force / total
+        px, py, pz = px + share * (ax + tx), py + share * (ay + ty), pz + share * (az + tz)
+    cx, cy, cz = fk.com_in_torso_m.tolist()
+    (lx, ly, _), (rx, ry, _) = fk.pose("l_hand")[:3, 3].tolist(), fk.pose("r_hand")[:3, 3].tolist()
+    z = cz - pz
     if not z > 0.05:
         return None
     carried_n = max(0.0, total - weight)
-    force = (total * (p[:2] - c[:2]) - carried_n * hands[:2]) / z
-    if not np.all(np.isfinite(force)):
+    fx = (total * (px - cx) - carried_n * (0.5 * (lx + rx) - cx)) / z
+    fy = (total * (py - cy) - carried_n * (0.5 * (ly + ry) - cy)) / z
+    if not (math.isfinite(fx) and math.isfinite(fy)):
         return None
-    fx, fy = force.tolist()
     return (min(max(fx, -MAX_HAND_FORCE_N), MAX_HAND_FORCE_N),
             min(max(fy, -MAX_HAND_FORCE_N), MAX_HAND_FORCE_N))
