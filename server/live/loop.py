@@ -25,6 +25,8 @@ import threading
 import time
 from typing import Callable
 
+import numpy as np
+
 from controller import planner as lp
 from controller.world import World
 from robots.wire import schemas, topics
@@ -367,6 +369,8 @@ class ServerLoop:
         gc.collect()
         gc.freeze()     # everything built so far is long-lived: a full pass over it takes ~50 ms
         self._rebuild.prepare()
+        # the first tick's one-time cost, now: eq. 21–22's estimator loads its compiled kernels
+        self.ctrl.estimator().estimate(*[np.zeros(schemas.N_JOINTS)] * 2)     # (15–50 ms)
         end = None if duration_s is None else time.monotonic() + duration_s
         try:
             while not stop.is_set() and (end is None or time.monotonic() < end):
