@@ -179,13 +179,22 @@ def test_latency_delays_what_the_server_receives_and_noise_stays_on_the_encoder_
     plain = DisturbedPlant(ModelPlant(setup), StateNoise(), 0, "model")
     late = DisturbedPlant(ModelPlant(setup), StateNoise(latency_s=0.1), 0, "model")
     assert late.delay_ticks == 6
-    seqs = [(plain.states()[0].seq, late.states()[0].seq) for _ in range(10)]
-    assert [a for a, _ in seqs] == list(range(1, 11))
-    assert [b for _, b in seqs] == [1, 1, 1, 1, 1, 1, 1, 2, 3, 4]     # 6 periods old
+    seqs = []
+    for _ in range(10):                       # the loop reads twice a period, as drive_pair
+        assert late.states() is late.states() and plain.states() is plain.states()
+        seqs.append((plain.states()[0].seq, late.states()[0].seq))
+        plain.step()
+        late.step()
+    now = [a for a, _ in seqs]
+    assert len(set(now)) == 10                               # a fresh state every period …
+    assert [b for _, b in seqs] == [now[max(0, k - 6)] for k in range(10)]   # … 6 periods old
     noisy = DisturbedPlant(ModelPlant(setup), StateNoise(encoder_noise_counts=3.0,
                                                          force_noise_n=0.5), 7, "model")
     clean = plain.plant.states()[0]
-    draws = [noisy.states()[0] for _ in range(200)]
+    draws = []
+    for _ in range(200):
+        draws.append(noisy.states()[0])
+        noisy.step()                          # a new period: new noise
     q = np.array([d.joint_pos_rad for d in draws])
     counts = q / ENCODER_COUNT_RAD
     assert np.allclose(counts, np.round(counts)) and np.std(counts) > 1.0

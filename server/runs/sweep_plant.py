@@ -28,8 +28,9 @@ class Disturbances:
 
 class DisturbedPlant:
     """``plant`` with ``noise`` on every state it reports (drawn from a generator seeded
-    ``seed``) and each state delayed by ``round(noise.latency_s / period_s)`` periods; every
-    other attribute is the plant's."""
+    ``seed``, once per period) and each state delayed by ``round(noise.latency_s / period_s)``
+    periods; every other attribute is the plant's. The delay line moves on :meth:`step`: a
+    loop may read :meth:`states` as often as it likes within a period."""
 
     def __init__(self, plant: Plant, noise: StateNoise, seed: int, name: str):
         self.plant = plant
@@ -43,11 +44,14 @@ class DisturbedPlant:
     def __getattr__(self, attr: str):
         return getattr(self.plant, attr)
 
+    def _read(self) -> tuple:
+        return tuple(noisy_state(s, self.noise, self.rng) for s in self.plant.states())
+
     def states(self):
-        """What the server receives now: the robot sides' states of ``delay_ticks`` ago (the
-        oldest there is, at the start), with the noise."""
-        now = tuple(noisy_state(s, self.noise, self.rng) for s in self.plant.states())
-        self._queue.append(now)
+        """What the server receives now: the robot sides' states of ``delay_ticks`` periods
+        ago (the oldest there is, at the start), with the noise."""
+        if not self._queue:
+            self._queue.append(self._read())
         return self._queue[0]
 
     def command(self, robot: int, cmd) -> None:
@@ -55,9 +59,12 @@ class DisturbedPlant:
 
     def step(self) -> None:
         self.plant.step()
+        self._queue.append(self._read())
 
     def slip(self, robot: int, *d_m: float) -> None:
         self.plant.slip(robot, *d_m)
+        if self._queue:                  # this period's reading is of the slipped robot
+            self._queue[-1] = self._read()
 
     def truth(self) -> Truth:
         return self.plant.truth()
