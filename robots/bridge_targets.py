@@ -72,10 +72,11 @@ class JointTargets:
         dt_s = min(max(float(t_s - self.t_s), 1e-3), 0.05)
         step = JOINT_VEL_MAX_RAD_S * dt_s
         assert self.q_rad is not None
-        # np.clip's arithmetic (min of max) without its Python wrappers
+        # np.clip's min of max without its Python wrappers (a scalar bound first, so that a
+        # -0.0 stays one, as np.clip keeps it)
         q = np.minimum(np.maximum(q, self.q_rad - step), self.q_rad + step)
         return np.minimum(np.maximum(q, JOINT_LO_RAD), JOINT_HI_RAD), \
-            np.minimum(np.maximum(k, 0.0), 1.0)
+            np.minimum(np.maximum(0.0, k), 1.0)
 
     def sent(self, q: np.ndarray, k: np.ndarray, t_s: float) -> None:
         """``q`` (rad) and ``k`` were sent at ``t_s``."""

@@ -56,6 +56,7 @@ def test_limited_is_clipped() -> None:
     out.q_rad, out.k, out.t_s = rng.uniform(-1.0, 1.0, 25), np.full(25, 0.5), 1.0
     for dt in (0.0, 0.004, 0.02, 1.0):
         q, k = rng.uniform(-3.0, 3.0, 25), rng.uniform(-0.5, 1.5, 25)
+        k[:4] = -0.0, 0.0, 1.0, math.nan          # np.clip keeps a -0.0 and a NaN
         got_q, got_k = out.limited(q, k, 1.0 + dt)
         step = JOINT_VEL_MAX_RAD_S * float(np.clip((1.0 + dt) - 1.0, 1e-3, 0.05))
         want = np.clip(np.clip(q, out.q_rad - step, out.q_rad + step), JOINT_LO_RAD, JOINT_HI_RAD)
