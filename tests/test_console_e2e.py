@@ -305,7 +305,9 @@ def test_slip_across_from_the_console_is_corrected(page, stack) -> None:
     with _PeakLateral(boxes) as peak:
         page.get_by_role("button", name="Slip robot 2").click()
         try:
-            _wait(lambda: peak.peak_m >= 0.015, 5.0, "the slip across the axis")
+            # 15 s: in one suite run beside the other worker the simulator had logged nothing
+            # of the slip 5 s after the console sent it (its log is in the message)
+            _wait(lambda: peak.peak_m >= 0.015, 15.0, "the slip across the axis")
         except AssertionError as exc:
             raise AssertionError(f"{exc} (peak {peak.peak_m * 1e3:.1f} mm); "
                                  f"{_debug(page, boxes)}") from None
