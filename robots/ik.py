@@ -109,9 +109,13 @@ def _pose(name: str, value: object) -> np.ndarray:
     return T
 
 
+_F64 = np.dtype(np.float64)
+
+
 def _is_c_array(value: object, shape: tuple[int, ...]) -> bool:
-    """Whether ``value`` is a C-contiguous float64 array of ``shape``."""
-    return (type(value) is np.ndarray and value.shape == shape and value.dtype == np.float64
+    """Whether ``value`` is a C-contiguous float64 array of ``shape`` (numpy's own float64
+    descriptor: any other takes the checks one by one)."""
+    return (type(value) is np.ndarray and value.shape == shape and value.dtype is _F64
             and value.flags.c_contiguous)
 
 
