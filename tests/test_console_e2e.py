@@ -10,7 +10,6 @@ import os
 import re
 import subprocess
 import sys
-import threading
 import time
 import urllib.request
 from pathlib import Path
@@ -19,26 +18,15 @@ import numpy as np
 import pytest
 from console_harness import free_port
 from console_page import CHROMIUM_ARGS, field, text_field
+from e2e_probe import PeakLateral, lateral_m, position, rendered_hands
 
-from robots.kinematics import hand_transforms
-from robots.wire import mailboxes, topics
-from server.console.scene import torso_pose
+from robots.wire import topics
 from server.net import transport
 from server.pair.setup import Setup
 
 ROOT = Path(__file__).resolve().parents[1]
 TANDEM = [sys.executable, "-m", "server.app.cli"]
 PAIR = "e2e"
-
-
-def _position(box: mailboxes.Latest) -> tuple[float, float] | None:
-    item = box.get()
-    if item is None:
-        return None
-    m = item[0]
-    if m.com_pos_m is not None:
-        return m.com_pos_m
-    return None if m.torso_xyz_m is None else m.torso_xyz_m[:2]
 
 
 LOGS: dict[str, Path] = {}           # the stack's processes' logs (serve, sim), for failures
@@ -164,12 +152,12 @@ def test_forward_moves_both_robots_together(page, stack) -> None:
     failures = []
     for _attempt in range(3):
         _ensure_running(page, boxes)
-        start = [_position(boxes["state1"]), _position(boxes["state2"])]
+        start = [position(boxes["state1"]), position(boxes["state2"])]
         assert None not in start
         page.get_by_role("button", name="Forward").click()
         try:
-            _wait(lambda: _position(boxes["state1"])[0] - start[0][0] > 0.03
-                  and _position(boxes["state2"])[0] - start[1][0] > 0.03, 15.0,
+            _wait(lambda: position(boxes["state1"])[0] - start[0][0] > 0.03
+                  and position(boxes["state2"])[0] - start[1][0] > 0.03, 15.0,
                   "both robots to advance 3 cm")
             break
         except AssertionError as exc:
@@ -178,7 +166,7 @@ def test_forward_moves_both_robots_together(page, stack) -> None:
                 raise AssertionError(failures[-1]) from None
     else:
         raise AssertionError(" | ".join(failures))
-    now = [_position(boxes["state1"]), _position(boxes["state2"])]
+    now = [position(boxes["state1"]), position(boxes["state2"])]
     d1, d2 = now[0][0] - start[0][0], now[1][0] - start[1][0]
     assert abs(d1 - d2) < 0.03, (d1, d2)
     page.get_by_role("button", name="Stop", exact=True).click()
@@ -234,14 +222,14 @@ def test_release_after_estop_leaves_the_pair_standing(page, stack) -> None:
     page.get_by_text(re.compile(r"NOT SENT.*refused.*release it")).wait_for(timeout=5000)
     page.get_by_role("button", name="Release E-STOP / resume").click()
     _wait(lambda: boxes["status"].get()[0].state == "RUNNING", 10.0, "RUNNING after release")
-    start = [_position(boxes["state1"]), _position(boxes["state2"])]
+    start = [position(boxes["state1"]), position(boxes["state2"])]
     safety = set()
     end = time.monotonic() + 2.0
     while time.monotonic() < end:             # no step: neither robot side ever WALKING
         safety |= {boxes[f"state{r}"].get()[0].safety for r in (1, 2)}
         assert not boxes["diag"].get()[0].walking, _debug(page, boxes)
         time.sleep(0.02)
-    now = [_position(boxes["state1"]), _position(boxes["state2"])]
+    now = [position(boxes["state1"]), position(boxes["state2"])]
     assert safety <= {"IDLE", "STANDING"}, safety
     # standing where the stop left the feet (one came down mid-step), the CoMs may move over
     # the middle of both feet (half a step across and along, at most), but no robot walks off
@@ -250,40 +238,9 @@ def test_release_after_estop_leaves_the_pair_standing(page, stack) -> None:
     assert all(math.dist(n, s0) < reach for n, s0 in zip(now, start)), (start, now, reach)
     _wait(forward.is_enabled, 5.0, "Forward enabled after the release")
     forward.click()
-    _wait(lambda: _position(boxes["state1"])[0] - now[0][0] > 0.03, 15.0,
+    _wait(lambda: position(boxes["state1"])[0] - now[0][0] > 0.03, 15.0,
           f"a walk on Forward after the release ({_debug(page, boxes)})")
     page.get_by_role("button", name="Stop", exact=True).click()
-
-
-def _lateral_m(boxes) -> float:
-    """Robot 2's CoM across robot 1's heading from robot 1's (m, + left), as the robots report."""
-    s1 = boxes["state1"].get()[0]
-    (x1, y1), (x2, y2) = _position(boxes["state1"]), _position(boxes["state2"])
-    yaw = s1.torso_rpy_rad[2] if s1.torso_rpy_rad is not None else 0.0
-    return -(x2 - x1) * math.sin(yaw) + (y2 - y1) * math.cos(yaw)
-
-
-class _PeakLateral:
-    """The largest |lateral offset| (m) the robots report while it runs, sampled every 5 ms on
-    its own thread: the standing pair's realignment step takes a 2 cm slip back under 1.5 cm
-    within ~0.3 s, sooner than a click returns on a loaded machine."""
-
-    def __init__(self, boxes) -> None:
-        self.peak_m = 0.0
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, args=(boxes,), daemon=True)
-
-    def _run(self, boxes) -> None:
-        while not self._stop.wait(0.005):
-            self.peak_m = max(self.peak_m, abs(_lateral_m(boxes)))
-
-    def __enter__(self) -> "_PeakLateral":
-        self._thread.start()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self._stop.set()
-        self._thread.join(timeout=1.0)
 
 
 def test_slip_across_from_the_console_is_corrected(page, stack) -> None:
@@ -295,14 +252,14 @@ def test_slip_across_from_the_console_is_corrected(page, stack) -> None:
     page.get_by_role("button", name="Stop", exact=True).click()
     _wait(lambda: not boxes["diag"].get()[0].walking, 15.0, "standing")
     time.sleep(1.0)
-    assert abs(_lateral_m(boxes)) <= 0.005, _lateral_m(boxes)
+    assert abs(lateral_m(boxes)) <= 0.005, lateral_m(boxes)
     slips0 = boxes["diag"].get()[0].slips_detected
     text_field(page, "Slip direction").click()
     page.get_by_role("option", name="across").click()
     _wait(lambda: text_field(page, "Slip direction").input_value() == "across", 5.0,
           "the dropdown showing across")
     time.sleep(1.0)                     # the choice reaches the console before the click
-    with _PeakLateral(boxes) as peak:
+    with PeakLateral(boxes) as peak:
         page.get_by_role("button", name="Slip robot 2").click()
         try:
             # 15 s: in one suite run beside the other worker the simulator had logged nothing
@@ -317,27 +274,13 @@ def test_slip_across_from_the_console_is_corrected(page, stack) -> None:
 
     def in_line() -> bool:
         d = boxes["diag"].get()[0]
-        return abs(_lateral_m(boxes)) <= 0.005 and d.fsm_state == 1 and not d.walking
-    _wait(in_line, 10.0, f"robot 2 back in line (lateral {_lateral_m(boxes) * 1e3:.1f} mm)")
+        return abs(lateral_m(boxes)) <= 0.005 and d.fsm_state == 1 and not d.walking
+    _wait(in_line, 10.0, f"robot 2 back in line (lateral {lateral_m(boxes) * 1e3:.1f} mm)")
     end = time.monotonic() + 1.0
     while time.monotonic() < end:            # and it stays there
-        assert abs(_lateral_m(boxes)) <= 0.005, _lateral_m(boxes)
+        assert abs(lateral_m(boxes)) <= 0.005, lateral_m(boxes)
         time.sleep(0.05)
     assert boxes["status"].get()[0].state == "RUNNING"
-
-
-def _rendered_hands(boxes) -> list[np.ndarray]:
-    """Each robot's hands' midpoint in the world as the console draws it (its torso pose and
-    FK of its reported joints, server.console.scene.RobotLayer.pose), m."""
-    out = []
-    for r in (1, 2):
-        st = boxes[f"state{r}"].get()[0]
-        xyz, rpy = torso_pose(st, r, 0.0)
-        left, right = hand_transforms(np.asarray(st.joint_pos_rad, dtype=float))
-        mid = 0.5 * (left[:3, 3] + right[:3, 3])
-        c, s = math.cos(rpy[2]), math.sin(rpy[2])
-        out.append(np.asarray(xyz) + (c * mid[0] - s * mid[1], s * mid[0] + c * mid[1], mid[2]))
-    return out
 
 
 def _hands_at_the_table_ends(shot: bytes) -> tuple[int, int]:
@@ -382,7 +325,7 @@ def test_reset_after_walking_keeps_the_hands_on_the_table(page, stack) -> None:
     _ensure_running(page, boxes)
     _wait(lambda: not boxes["diag"].get()[0].walking, 10.0, "standing")
     time.sleep(2.0)
-    h0 = _rendered_hands(boxes)
+    h0 = rendered_hands(boxes)
     page.get_by_role("button", name="Forward").click()
     _wait(lambda: boxes["diag"].get()[0].walking, 10.0, "walking")
     time.sleep(4.0)
@@ -391,7 +334,7 @@ def test_reset_after_walking_keeps_the_hands_on_the_table(page, stack) -> None:
     _ensure_running(page, boxes)
     _wait(lambda: not boxes["diag"].get()[0].walking, 20.0, "standing after the reset")
     time.sleep(2.0)
-    h = _rendered_hands(boxes)
+    h = rendered_hands(boxes)
     span0, span = np.linalg.norm(h0[1] - h0[0]), np.linalg.norm(h[1] - h[0])
     assert abs(span - span0) <= 0.01, (span0, span)            # still holding its ends
     assert all(abs(a[2] - b[2]) <= 0.01 for a, b in zip(h, h0)), (h0, h)
