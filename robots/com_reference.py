@@ -36,7 +36,10 @@ class WalkerParams:
     step_height_m: float = 0.02          # swing apex (the simulator's default)
     max_extrapolation_s: float = 0.1     # a reference is extrapolated at most this long
     max_err_m: float = 0.005             # an inexact IK solution within these is used …
-    max_rot_err_rad: float = 0.05        # … beyond them it is a failure
+    # … beyond them it is a failure. A turning step's sole can miss its yaw by ~0.05 rad where
+    # the shared HipYawPitch runs out (seen live); a failure holds the legs while the references
+    # move on, and the robot fell within 1.4 s in 3 of 3 live turns that began so
+    max_rot_err_rad: float = 0.1
     # a hand short of its target (an arm at its limit: the arm compliance and the FSM's
     # business) is used up to this far: the legs must not freeze for it
     max_hand_err_m: float = 0.01
