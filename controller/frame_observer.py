@@ -35,7 +35,7 @@ never the command itself, and robot 2's next footsteps land where the pair's pla
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from controller.params import check_ranges
 
@@ -46,18 +46,25 @@ Vec2 = tuple[float, float]
 class FrameObserverParams:
     """``jump_threshold_m``: a larger jump of the innovation from one tick to the next is a slip
     (m); ``time_constant_s``: the observer's filter along the axis (s);
-    ``lateral_time_constant_s``: across it (s)."""
+    ``lateral_time_constant_s``: across it (s); ``max_innovation_m``: an innovation longer than
+    this is no measurement of the pair (m; below)."""
 
     jump_threshold_m: float = 0.005
     time_constant_s: float = 0.3
     # across: slow, so that a turn's lateral tracking lag (transient, tens of mm in physics)
     # is not integrated into ô as if it were an offset of robot 2's odometry
     lateral_time_constant_s: float = 30.0
+    # the arms measure the relative pose only while both hands hold the object, within their
+    # compliant travel (±2.5 cm an arm): an innovation of 15 cm is a measurement of arms gone
+    # compliant or off the object (after a stop), not a slip, and moving robot 2 by it would
+    # send it metres from where it stands
+    max_innovation_m: float = 0.15
 
     def __post_init__(self) -> None:
         check_ranges(self, {"jump_threshold_m": (1e-4, 0.5, False),
                          "time_constant_s": (1e-3, 100.0, False),
-                         "lateral_time_constant_s": (1e-3, 100.0, False)})
+                         "lateral_time_constant_s": (1e-3, 100.0, False),
+                         "max_innovation_m": (0.01, 10.0, False)})
 
 
 @dataclass(frozen=True)
@@ -69,6 +76,7 @@ class FrameObserverState:
     offset_xy_m: Vec2 = (0.0, 0.0)
     slips: int = 0
     residual_m: Vec2 = (0.0, 0.0)
+    refused: int = 0                 # updates refused: innovation beyond ``max_innovation_m``
 
     @property
     def offset_m(self) -> float:
@@ -105,7 +113,8 @@ def observe_planar(state: FrameObserverState, measured_m: Vec2, predicted_m: Vec
         dt_s: the tick (s, > 0).
     Returns:
         The new state, the correction applied to ô and to robot 2's state (world x, y, m),
-        and whether a slip was detected.
+        and whether a slip was detected. An innovation longer than ``max_innovation_m``
+        changes nothing but the count of refused updates.
     Raises:
         ValueError: a non-finite input or a non-positive ``dt_s`` (nothing changes).
     """
@@ -115,6 +124,8 @@ def observe_planar(state: FrameObserverState, measured_m: Vec2, predicted_m: Vec
     if dt_s <= 0.0:
         raise ValueError(f"observe: dt_s must be positive; got {dt_s!r}")
     nu_a, nu_c = m_a - p_a, m_c - p_c
+    if math.hypot(nu_a, nu_c) > params.max_innovation_m:     # no measurement of the pair
+        return replace(state, refused=state.refused + 1), (0.0, 0.0), False
     slip = math.hypot(nu_a - state.residual_m[0], nu_c - state.residual_m[1]) \
         > params.jump_threshold_m
     c_a, c_c = (nu_a, nu_c) if slip else \
@@ -123,7 +134,7 @@ def observe_planar(state: FrameObserverState, measured_m: Vec2, predicted_m: Vec
     corr = (c_a * ux - c_c * uy, c_a * uy + c_c * ux)
     off = state.offset_xy_m
     return (FrameObserverState((off[0] + corr[0], off[1] + corr[1]), state.slips + int(slip),
-                               (nu_a - c_a, nu_c - c_c)), corr, slip)
+                               (nu_a - c_a, nu_c - c_c), state.refused), corr, slip)
 
 
 def observe(state: FrameObserverState, measured_rel_disp_m: float, predicted_rel_disp_m: float,

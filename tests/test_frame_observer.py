@@ -31,6 +31,19 @@ def test_a_lateral_jump_is_taken_whole_in_the_world():
     np.testing.assert_allclose(s.in_pair_frame(TURNED), (0.0, 0.02), atol=1e-12)
 
 
+def test_an_innovation_beyond_what_the_arms_can_measure_changes_nothing():
+    """Arms gone compliant or off the object (after a stop) measure nothing of the pair: half a
+    metre is refused, counted, and neither a slip nor a correction; 8 cm still is a slip."""
+    s0 = FrameObserverState((0.01, 0.0), 2, (0.001, 0.0))
+    s, corr, slip = observe_planar(s0, (0.5, 0.0), (0.0, 0.0), (1.0, 0.0), P, DT)
+    assert not slip and corr == (0.0, 0.0)
+    assert (s.offset_xy_m, s.slips, s.residual_m, s.refused) == ((0.01, 0.0), 2, (0.001, 0.0), 1)
+    s, corr, slip = observe_planar(s0, (0.08, 0.0), (0.0, 0.0), (1.0, 0.0), P, DT)
+    assert slip and s.slips == 3 and corr[0] == pytest.approx(0.08)
+    with pytest.raises(ValueError, match="max_innovation_m"):
+        FrameObserverParams(max_innovation_m=0.0)
+
+
 def test_small_errors_are_filtered_with_each_axis_time_constant():
     s, corr, slip = observe_planar(FrameObserverState(), (0.002, 0.002), (0.0, 0.0), (1.0, 0.0),
                                    P, DT)
