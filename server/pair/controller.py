@@ -365,7 +365,7 @@ class PairController:
             fsteps = wire_footsteps(steps, i, t_s, frames[i] if step_frames else (0.0, 0.0))
             outputs.append(RobotOutput(
                 (px[j] - ox, py[j] - oy), (px[j + 1], py[j + 1]), (px[j + 2], py[j + 2]),
-                fsteps, hand, math.remainder(self.plan.start.pose[2] + i * math.pi, 2 * math.pi)))
+                fsteps, hand, lp.torso_target(self.plan.start.pose, 0.0, i, s.pair.distance_m)[2]))
         stage["compliance"] = clock() - t3          # the arms and the per-robot outputs
         return TickOutput(True, None, (outputs[0], outputs[1]), result, int(self.fsm),
                           delta, rel_meas, status, **extra,
