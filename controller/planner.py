@@ -144,10 +144,12 @@ def _make_step(cfg: PairConfig, index: int, t0: float, side: int, advance: Pose,
         wanted = _ankle(torso_target(pose, offsets[i], i, p.distance_m), name, g.step_width_m)
         stance = cfg.feet[i][1 - k]
         landing = _clip_landing(stance, wanted, name, p)
-        # a forward clip (the FSM's steps) moves the robot along the axis; a sideways one is
-        # a lag of this foot that the next steps take up
-        clip_x = relative_pose(stance, landing)[0] - relative_pose(stance, wanted)[0]
-        offsets[i] += clip_x * (ux * math.cos(stance[2]) + uy * math.sin(stance[2]))
+        # a forward clip of the FSM's step moves the robot along the axis; any other clip (a
+        # stance left uneven by a stop mid-step, a turn) is a lag of this foot that the next
+        # steps take up, so the pair keeps its distance
+        if along_m[i]:
+            clip_x = relative_pose(stance, landing)[0] - relative_pose(stance, wanted)[0]
+            offsets[i] += clip_x * (ux * math.cos(stance[2]) + uy * math.sin(stance[2]))
         feet[i][k] = landing
     after = PairConfig(pose, tuple(offsets), (tuple(feet[0]), tuple(feet[1])), side, closing)
     lift = t0 + (max(g.double_support_s, p.start_double_support_s) if cfg.standing

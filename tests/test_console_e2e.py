@@ -272,10 +272,18 @@ def test_slip_across_from_the_console_is_corrected(page, stack) -> None:
     page.get_by_text(f"slips detected {slips0 + 1}").first.wait_for(timeout=5000)
     page.get_by_text(re.compile("slips detected rising")).first.wait_for(timeout=5000)
 
+    seen: list[tuple[float, int, bool]] = []        # (lateral m, FSM state, walking) per poll
+
     def in_line() -> bool:
         d = boxes["diag"].get()[0]
-        return abs(lateral_m(boxes)) <= 0.005 and d.fsm_state == 1 and not d.walking
-    _wait(in_line, 10.0, f"robot 2 back in line (lateral {lateral_m(boxes) * 1e3:.1f} mm)")
+        seen.append((lateral_m(boxes), d.fsm_state, d.walking))
+        return abs(seen[-1][0]) <= 0.005 and d.fsm_state == 1 and not d.walking
+    try:
+        _wait(in_line, 10.0, "robot 2 back in line")
+    except AssertionError as exc:
+        trace = sorted({(round(la * 1e3, 1), s, w) for la, s, w in seen[-200:]})
+        raise AssertionError(f"{exc}: last (lateral mm, FSM, walking) {seen[-1]}, lately seen "
+                             f"{trace[:20]}; {_debug(page, boxes)}") from None
     end = time.monotonic() + 1.0
     while time.monotonic() < end:            # and it stays there
         assert abs(lateral_m(boxes)) <= 0.005, lateral_m(boxes)
