@@ -54,8 +54,8 @@ class WalkerParams:
 
 @dataclass(frozen=True)
 class ComReference:
-    """One com-mode command, checked, on the walker's clock: CoM (x, y) and its velocity in
-    the odometry frame, footsteps with absolute times (sorted by lift-off), the upper-body
+    """One com-mode command, checked, on the walker's clock: CoM (x, y), its velocity and its
+    acceleration in the odometry frame, footsteps with absolute times (sorted by lift-off), the upper-body
     joint targets (LoLA order, clamped to the limits; None keeps the posture) and the hand
     offset (3,) in the torso frame (m, added to both hand targets)."""
     t_s: float
@@ -65,6 +65,7 @@ class ComReference:
     upper_joints_rad: np.ndarray | None = None
     hand_offset_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
     heading_rad: float | None = None     # where a walker starting on it anchors (None: its own)
+    com_acc_m_s2: np.ndarray = field(default_factory=lambda: np.zeros(2))
 
     @classmethod
     def from_command(cls, cmd: RobotCommand, t_s: float,
@@ -76,7 +77,9 @@ class ComReference:
             raise ValueError("com mode needs com_ref")
         pos = np.asarray(cmd.com_ref.pos_m, dtype=float)
         vel = np.asarray(cmd.com_ref.vel_m_s, dtype=float)
-        if pos.shape != (2,) or vel.shape != (2,) or not all_finite(pos.tolist() + vel.tolist()):
+        acc = np.asarray(cmd.com_ref.acc_m_s2, dtype=float)
+        if pos.shape != (2,) or vel.shape != (2,) or acc.shape != (2,) \
+                or not all_finite(pos.tolist() + vel.tolist() + acc.tolist()):
             raise ValueError(f"com_ref not two finite (x, y): {cmd.com_ref}")
         steps = absolute_footsteps(cmd.footsteps, cmd.robot - 1, t_s)
         for f in steps:
@@ -104,7 +107,7 @@ class ComReference:
             raise ValueError(f"com_ref.heading_rad not finite: {heading!r}")
         steps.sort(key=lambda f: f.lift_s)
         return cls(float(t_s), pos, vel, tuple(steps), upper, hand,
-                   None if heading is None else float(heading))
+                   None if heading is None else float(heading), acc)
 
 
 def anchor_feet(fk: Forward, com_xy_m: np.ndarray, heading_rad: float

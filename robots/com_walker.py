@@ -2,8 +2,9 @@
 
 Pure (no clock, no I/O): the bridge passes the time. One :class:`ComWalker` keeps one robot's
 footstep plan and feet and, at any time t, solves the whole-body IK (:class:`robots.ik.NaoIK`)
-for the CoM extrapolated from the latest reference, c(t) = c + ċ (t − t_recv) (at most
-``max_extrapolation_s``), the stance soles flat on the floor, the swinging sole on the shared
+for the CoM extrapolated from the latest reference, c(t) = c + ċ τ + c̈ τ²/2 with
+τ = t − t_recv (at most ``max_extrapolation_s``: a command late by a tick or two on a loaded
+link continues the MPC's motion instead of freezing its acceleration), the stance soles flat on the floor, the swinging sole on the shared
 step-height profile (:func:`robots.swing.swing_sole_pose`), an upright torso turned about the
 mean yaw of the two soles to where both legs' HipYawPitch agree (one motor drives both: the
 soles' relative yaw is split between the legs, ``IKTarget.balance_hip_yaw``), and the hands
@@ -347,7 +348,9 @@ class ComWalker:
         dt = min(max(t_s - ref.t_s, 0.0), p.max_extrapolation_s)
         a = 1.0 if p.height_ramp_s <= 0.0 else min(1.0, max(0.0, t_s - self._t0) / p.height_ramp_s)
         (x, y), (vx, vy) = ref.com_pos_m.tolist(), ref.com_vel_m_s.tolist()
-        c = np.array((x + vx * dt, y + vy * dt, self._z0 + a * (p.com_height_m - self._z0)))
+        (ax, ay), h = ref.com_acc_m_s2.tolist(), 0.5 * dt * dt
+        c = np.array((x + vx * dt + ax * h, y + vy * dt + ay * h,
+                      self._z0 + a * (p.com_height_m - self._z0)))
         if blend and self._blend is not None:
             c = c + self._blend.com_offset_m * self._blend_weight()
         return c
