@@ -130,6 +130,8 @@ class CommandModes:
             self.backend.footsteps(cmd.footsteps)     # com mode: the list replaces the plan
             self._given(cmd.footsteps, recv_s, now_s)
         if cmd.com_ref is not None:
+            if cmd.mode == "com" and self.caps.own_motion and sm.state is Safety.IDLE:
+                self.backend.anchor_com(cmd.com_ref.pos_m)    # a com walk starts on it
             self.backend.set_com_ref(cmd.com_ref.pos_m, cmd.com_ref.vel_m_s)
         if sm.state is Safety.IDLE:                   # armed and commanded: the cycle settles
             sm.to(Safety.STANDING, f"command {cmd.seq} ({cmd.mode})")   # whether it walks

@@ -160,6 +160,17 @@ class SimPair:
         """Drop the next ``count`` commands to ``robot`` (on demand)."""
         self._drop_on_demand[robot] += int(count)
 
+    def anchor_odometry(self, robot: int, com_xy_m) -> None:
+        """Robot ``robot`` (0 or 1) re-anchors its odometry on a com walk's first CoM
+        reference (x, y, m; :meth:`RobotBody.anchor`): the robot side's own act, so no latency
+        or drop. ValueError (nothing changes) on a non-finite one or one over 1 m away."""
+        c = np.asarray(com_xy_m, dtype=float)
+        body = self.bodies[robot]
+        if c.shape != (2,) or not np.all(np.isfinite(c)) or np.abs(c - body.com[0]).max() > 1.0:
+            raise ValueError(f"anchor must be a finite (x, y) within 1 m; got {com_xy_m!r}")
+        body.anchor(c)
+        self._update_truth(0.0, advance=False)
+
     def slip(self, robot: int, dx_m: float, dy_m: float = 0.0) -> None:
         """Instantaneous position offset of one robot: CoM and feet (§8.1.2); in the pair's
         frame with :func:`slip_in_world_m`."""

@@ -166,6 +166,15 @@ class RobotBody:
         if cmd.joint_targets_rad is not None:
             self.free_joints.update(cmd.joint_targets_rad)
 
+    def anchor(self, com_xy_m: np.ndarray) -> None:
+        """Re-anchor the odometry with the CoM at ``com_xy_m`` (odometry x, y, m) where it is in
+        the world: the robot does not move, its frame does (a com walk starts, as
+        :func:`robots.com_reference.anchor_feet` anchors a walker on its first command)."""
+        d = self.com[0] - np.asarray(com_xy_m, dtype=float)
+        self.offset_m = self.offset_m + d
+        self.com[0] = self.com[0] - d
+        self.cmd[0] = self.cmd[0] - d
+
     def shift(self, d_xy_m: np.ndarray, feet: bool = True) -> None:
         """Move the robot in the world by ``d_xy_m`` without it knowing (a slip)."""
         self.offset_m = self.offset_m + d_xy_m

@@ -168,5 +168,10 @@ class Backend(abc.ABC):
         """Hand planned footsteps to the robot's walk engine (default: not supported)."""
         raise BackendError(f"backend {self.name} does not take footsteps")
 
+    def anchor_com(self, pos_m: Sequence[float]) -> None:
+        """A com walk starts on this CoM reference (x, y, m; ``own_motion`` backends): the
+        robot's odometry is re-anchored on it where the robot stands, as a walker anchors on
+        its first command (default: nothing to do)."""
+
     def set_com_ref(self, pos_m: Sequence[float], vel_m_s: Sequence[float]) -> None:
         """A CoM reference (world x, y); only the mock uses it (it tracks it perfectly)."""

@@ -216,13 +216,14 @@ class SimBackend(ClockedBackend):
         self.last_written = (positions, stiffness)   # the simulated joints follow its own IK
 
     def stop_walk(self) -> None:
-        """Stop in place: cancel the steps not yet lifted and hold the CoM where it is."""
+        """Stop in place: cancel the steps not yet lifted and hold the CoM where it is (in the
+        robot's odometry, which its commands are in: the world less its slips)."""
         if self._stale():
             return
         with self.clock.lock:
             r = self.clock.snapshot.robots[self.i]
             self.clock.sim.apply_command(self.i, BodyCommand(
-                com_pos_m=np.asarray(r.com_pos_m[:2]), com_vel_m_s=np.zeros(2),
+                com_pos_m=np.asarray(r.com_pos_m[:2]) - r.world_offset_m, com_vel_m_s=np.zeros(2),
                 com_acc_m_s2=np.zeros(2), footsteps=()))
 
     def footsteps(self, steps: Sequence[object]) -> None:
@@ -231,6 +232,13 @@ class SimBackend(ClockedBackend):
         with self.clock.lock:
             out = absolute_footsteps(steps, self.i, self.clock.sim.t_s)
             self.clock.sim.apply_command(self.i, BodyCommand(footsteps=tuple(out)))
+
+    def anchor_com(self, pos_m: Sequence[float]) -> None:
+        if self._stale():
+            return
+        with self.clock.lock:
+            self.clock.sim.anchor_odometry(self.i, np.asarray(pos_m, dtype=float))
+            self.clock.snapshot = self.clock.sim.state()
 
     def set_com_ref(self, pos_m: Sequence[float], vel_m_s: Sequence[float]) -> None:
         if self._stale():

@@ -1,0 +1,64 @@
+"""An e-stop stops the simulated robots where they stand, and a restart does not move them:
+the kinematic robot side holds its CoM in its own odometry (the world less its slips, the
+frame its commands are in) and re-anchors that odometry on the first CoM reference of a com
+walk, as the robot side's walker does on a real NAO (``robots.com_reference.anchor_feet``).
+Before, a stop held the odometry CoM at the world's value: after a slip the e-stop moved the
+robot by the slip (2 cm across), the restart's frame observer took that back as a slip, and
+after five rounds of walk, slip, e-stop and release robot 2 stood 40 cm aside and fell."""
+
+from __future__ import annotations
+
+import math
+import time
+
+from test_restart_distance import STOP, _walk_then_stop
+from test_restart_heading import WALK
+
+from robots.wire import schemas
+from server.pair.controller import PairController
+from server.pair.outputs import make_command
+from server.runs.pair_loop import OFFLINE_VALIDITY_S, drive_pair, scenario_setup
+from server.runs.plants import make_plant
+
+ROUNDS = 6
+
+
+def _estop_release(p, ctrl: PairController, base_seq: int) -> int:
+    """E-stop both robot sides until SAFE, release, restart the controller standing and re-arm
+    (as the live server's release does); returns the last command seq."""
+    for engage, cycles in ((True, 120), (False, 6)):
+        for b in p.bridges:
+            b.estop(schemas.EStop(seq=base_seq + int(not engage), stamp_s=time.time(),
+                                  operator="test", engage=engage, reason="test"))
+        for _ in range(cycles):
+            p.step()
+    ctrl.restart_standing(0.0, p.states())
+    ctrl.set_command(STOP)
+    for r in (1, 2):
+        p.command(r, make_command(r, base_seq + 10 + r, "hold", validity_s=OFFLINE_VALIDITY_S))
+    p.step()
+    return base_seq + 12
+
+
+def test_rounds_of_slip_estop_release_leave_the_pair_standing_in_line():
+    plant = "sim"
+    setup = scenario_setup(plant)
+    p = make_plant(plant, setup, (0.0, 0.0))
+    ctrl = PairController(setup)
+    seq = None
+    for k in range(ROUNDS):
+        # stand, walk 3 s, stop, robot 2 slips 2 cm across at 7 s, stand; walk again at 17 s
+        # and e-stop mid-walk (0.3-1.4 s into it)
+        walk_s = 0.3 + (0.37 * k) % 1.1
+        events = _walk_then_stop(2.0, 5.0)
+        run = drive_pair(p, ctrl, int((17.0 + walk_s) / p.period_s),
+                         lambda t, c: WALK if 17.0 <= t < 17.0 + p.period_s else events(t, c),
+                         armed_seq=seq, slip=(int(7.0 / p.period_s), 2, 0.02, "across"))
+        assert run.ended_by == "duration", (k, run.ended_by, run.error)
+        assert not p.truth().fell, k
+        standing = (run.t_s > 12.0) & (run.t_s < 17.0)
+        assert max(abs(v) for v in run.lateral_true_m[standing]) <= 0.002, k   # back in line
+        before = p.truth().com_m[:, :2].copy()
+        seq = _estop_release(p, ctrl, 10**6 * (k + 1))
+        moved = [math.dist(a, b) for a, b in zip(before, p.truth().com_m[:, :2])]
+        assert max(moved) <= 0.005, (k, moved)             # the stop and restart: in place
