@@ -126,10 +126,13 @@ class CommandModes:
         if cmd.walk_vel is not None and self.caps.walk_engine:
             self.backend.walk(*cmd.walk_vel)
             self.walk_vel = tuple(cmd.walk_vel)
-        if ref is None and (cmd.footsteps or (cmd.mode == "com" and self.caps.own_motion)):
-            self.backend.footsteps(cmd.footsteps)     # com mode: the list replaces the plan
+        give = ref is None and (cmd.footsteps or (cmd.mode == "com" and self.caps.own_motion))
+        com = cmd.com_ref
+        if give or com is not None:   # com mode: the footsteps replace the plan
+            self.backend.motion(cmd.footsteps if give else None,
+                                None if com is None else com.pos_m,
+                                None if com is None else com.vel_m_s)
+        if give:
             self._given(cmd.footsteps, recv_s, now_s)
-        if cmd.com_ref is not None:
-            self.backend.set_com_ref(cmd.com_ref.pos_m, cmd.com_ref.vel_m_s)
         if sm.state is Safety.IDLE:                   # armed and commanded: the cycle settles
             sm.to(Safety.STANDING, f"command {cmd.seq} ({cmd.mode})")   # whether it walks

@@ -25,7 +25,6 @@ from robots.force_observer import hand_force_xy_n, hand_force_z_n
 from robots.kinematics import default_kinematics
 from robots.wire import schemas
 
-
 _NO_VALUES = np.zeros(0)
 _FK_KEPT = 4                 # the last joint vectors' FK kept (a robot's joints often repeat)
 _fk_kept: dict[bytes, Any] = {}
@@ -113,12 +112,14 @@ def robot_state(frame: SensorFrame, *, robot: int, seq: int, backend: str, safet
                 stop_reason: str, fallen: bool = False) -> schemas.RobotState:
     """The state of ``frame``; ``targets``: the joint targets last sent (None: not reported);
     ``fallen``: a fall is latched (:mod:`robots.fall_detector`)."""
-    cop_l, cop_r, f_l, f_r = cop_from_fsr(frame.fsr_n)
+    cops = cop_from_fsr(frame.fsr_n)
+    cop_l, cop_r, f_l, f_r = cops
     hand = None if frame.hand_force_n is None else \
         [min(max(v, -1e3), 1e3) for v in np.asarray(frame.hand_force_n, dtype=float).tolist()]
     hand_xy = (hand[0], hand[1]) if hand is not None else None
     if hand is None and standing and not frame.walking:
-        hand_xy = hand_force_xy_n(frame.fsr_n, _forward(frame.joint_pos_rad), mass_kg)
+        hand_xy = hand_force_xy_n(frame.fsr_n, _forward(frame.joint_pos_rad), mass_kg,
+                                  cops=cops)
     return schemas.RobotState(
         robot=robot, seq=seq, stamp_s=time.time(),
         joint_pos_rad=_floats(frame.joint_pos_rad, -6.28, 6.28),

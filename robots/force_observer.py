@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from controller.params import GRAVITY_M_S2
-from robots.backends.base import cop_from_fsr
+from robots.backends.base import all_finite, cop_from_fsr
 
 # below this share of its own weight on the FSRs, a robot is not standing on them
 MIN_WEIGHT_SHARE = 0.5
@@ -29,7 +29,7 @@ def hand_force_z_n(fsr_n: np.ndarray, robot_mass_kg: float,
     """F_z (N, + down) on the hands from the 8 FSR forces (N), or None when the feet carry less
     than :data:`MIN_WEIGHT_SHARE` of the robot's weight or a reading is not finite."""
     f = np.asarray(fsr_n, dtype=float)
-    if f.shape != (8,) or not np.isfinite(f).all():
+    if not _finite8(f):
         return None
     total = float(np.add.reduce(np.maximum(f, 0.0)))      # np.clip(f, 0, None).sum()
     weight = robot_mass_kg * gravity_m_s2
@@ -38,8 +38,14 @@ def hand_force_z_n(fsr_n: np.ndarray, robot_mass_kg: float,
     return min(max(total - weight, -MAX_HAND_FORCE_N), MAX_HAND_FORCE_N)
 
 
+def _finite8(f: np.ndarray) -> bool:
+    """Whether ``f`` is 8 finite values (the FSRs')."""
+    return f.shape == (8,) and all_finite(f.tolist())
+
+
 def hand_force_xy_n(fsr_n: np.ndarray, fk, robot_mass_kg: float,
-                    gravity_m_s2: float = GRAVITY_M_S2) -> tuple[float, float] | None:
+                    gravity_m_s2: float = GRAVITY_M_S2, cops: tuple | None = None
+                    ) -> tuple[float, float] | None:
     """The object's horizontal force on the hands (N, own torso x forward, y left) from the
     feet's centre of pressure, inverting eq. 2 quasi-statically (§8.2.1):
 
@@ -51,11 +57,11 @@ def hand_force_xy_n(fsr_n: np.ndarray, fk, robot_mass_kg: float,
     of the measured joints. None when a foot reading is missing, the feet carry less than
     :data:`MIN_WEIGHT_SHARE` of the robot's weight, or the geometry is degenerate. The CoM's
     acceleration is neglected: the value is only trusted standing (the bridge reports it only
-    while its robot is not walking)."""
+    while its robot is not walking). ``cops``: ``cop_from_fsr(fsr_n)`` if the caller has it."""
     f = np.asarray(fsr_n, dtype=float)
-    if f.shape != (8,) or not np.isfinite(f).all():
+    if not _finite8(f):
         return None
-    cop_l, cop_r, f_l, f_r = cop_from_fsr(f)
+    cop_l, cop_r, f_l, f_r = cops if cops is not None else cop_from_fsr(f)
     total = f_l + f_r
     weight = robot_mass_kg * gravity_m_s2
     if total < MIN_WEIGHT_SHARE * weight:

@@ -221,7 +221,8 @@ class SimPair:
         cw = [(b.com_world @ rot).tolist() for b in self.bodies]   # (3, 2) each, object frame
         h = [[h_ref[i][a] + off for a, off in enumerate(b.hand_offset_m.tolist()[:2])]
              for i, b in enumerate(self.bodies)]
-        carried = [self.load_mass_kg * self.share(0), self.load_mass_kg * self.share(1)]
+        s1 = self.share(0)                                     # share(1) is 1 − s1
+        carried = [self.load_mass_kg * s1, self.load_mass_kg * (1.0 - s1)]
         spring, rel, d = [0.0, 0.0], [0.0, 0.0], [[0.0, 0.0], [0.0, 0.0]]
         zmp = [[0.0, 0.0], [0.0, 0.0]]                         # [robot][axis]
         for a in (0, 1):
@@ -269,7 +270,7 @@ class SimPair:
 
     def _measure(self) -> None:
         g = self.params.pair.gravity_m_s2
-        self._meas = []
+        last, self._meas = self._meas, []
         (f_x, f_y), carried = self.spring_force.tolist(), self.carried.tolist()
         for i, b in enumerate(self.bodies):
             s = self.sensors[i]
@@ -278,9 +279,17 @@ class SimPair:
             sign = 1.0 if i == 0 else -1.0
             f_true = np.array([-carried[i] * self.acc_object + sign * f_x, sign * f_y,
                                carried[i] * g])
-            self._meas.append(dict(q=s.encoders(b.q), cop=cop, zmp=zmp_meas,
-                                   imu=s.imu(np.array([0.0, 0.0, b.yaw_rad])), f_true=f_true,
+            self._meas.append(dict(q=self._encoders(i, last), q_of=b.q, cop=cop, zmp=zmp_meas,
+                                   imu=s.imu((0.0, 0.0, b.yaw_rad)), f_true=f_true,
                                    f_est=s.force_observer(f_true)))
+
+    def _encoders(self, i: int, last: list) -> np.ndarray:
+        """Robot ``i``'s encoders (rad): the last ones again while its joints are the same
+        array (the IK runs every ``ik_every_ticks``) and the encoders draw no noise."""
+        b, s = self.bodies[i], self.sensors[i]
+        if last and last[i]["q_of"] is b.q and s.params.encoder_noise_counts == 0.0:
+            return last[i]["q"]
+        return s.encoders(b.q)
 
     # --- output -------------------------------------------------------------------------
     def hand_targets(self, robot: int) -> np.ndarray:
@@ -308,12 +317,13 @@ class SimPair:
         changed in place, are shared (treat them as read-only)."""
         robots = []
         for i, b in enumerate(self.bodies):
-            m, cw, res = self._meas[i], b.com_world, b.ik_result
-            robots.append(RobotSnapshot(
-                joint_angles_rad=b.q.copy(), joint_angles_meas_rad=m["q"],
+            m, res = self._meas[i], b.ik_result
+            (x, y), vel, acc = (b.com[0] + b.offset_m).tolist(), b.com[1].copy(), b.com[2].copy()
+            robots.append(frozen(
+                RobotSnapshot, joint_angles_rad=b.q.copy(), joint_angles_meas_rad=m["q"],
                 torso_in_world=res.torso_in_world.copy() if res is not None else np.eye(4),
-                com_pos_m=np.array([*cw[0].tolist(), b.com_height_m]), com_vel_m_s=cw[1],
-                com_acc_m_s2=cw[2], feet_in_world=b.feet_in_world(),
+                com_pos_m=np.array([x, y, b.com_height_m]), com_vel_m_s=vel, com_acc_m_s2=acc,
+                feet_in_world=b.feet_in_world(),
                 feet_contact=(b.in_contact("left"), b.in_contact("right")),
                 zmp_true_m=self.zmp_true[i], zmp_meas_m=m["zmp"], fsr_cop_m=m["cop"],
                 imu_rpy_rad=m["imu"], hand_force_true_n=m["f_true"], hand_force_est_n=m["f_est"],
@@ -322,17 +332,27 @@ class SimPair:
                 ik_reachable=bool(res.reachable) if res is not None else False,
                 ik_failures=b.ik_failures, ik_message=b.ik_last_error,
                 world_offset_m=b.offset_m.copy(), commands_dropped=self.dropped[i]))
-        obj = np.eye(4)
         c, s = math.cos(self.object_yaw_rad), math.sin(self.object_yaw_rad)
-        obj[:2, :2] = [[c, -s], [s, c]]
-        obj[:3, 3] = self.object_pos
-        load = self.object_pos + self.load_x_on_table_m * np.array([c, s, 0.0])
-        return SimSnapshot(
-            t_s=self.t_s, tick=self.tick, robots=(robots[0], robots[1]), object_in_world=obj,
-            load_position_m=load, load_mass_kg=self.load_mass_kg,
+        ox, oy, oz = self.object_pos.tolist()
+        obj = np.array([[c, -s, 0.0, ox], [s, c, 0.0, oy], [0.0, 0.0, 1.0, oz],
+                        [0.0, 0.0, 0.0, 1.0]])
+        lx = self.load_x_on_table_m                # the load along the table, as numpy adds it
+        load = np.array([ox + lx * c, oy + lx * s, oz + lx * 0.0])
+        return frozen(
+            SimSnapshot, t_s=self.t_s, tick=self.tick, robots=(robots[0], robots[1]),
+            object_in_world=obj, load_position_m=load, load_mass_kg=self.load_mass_kg,
             load_share_robot1=self.share(0), spring_force_n=self.spring_force.copy(),
             rel_disp_m=self.rel_disp.copy(),
-            would_have_fallen=any(mo.would_have_fallen for mo in self.monitors))
+            would_have_fallen=any(mo.would_have_fallen for mo in self.monitors),
+            falls_simulated=False)
+
+
+def frozen(cls: type, **values: object):
+    """An instance of the frozen dataclass ``cls`` holding ``values`` (every one of its fields,
+    none derived): what its ``__init__`` makes, without one ``object.__setattr__`` a field."""
+    obj = object.__new__(cls)
+    obj.__dict__.update(values)
+    return obj
 
 
 def slip_in_world_m(value_m: float, direction: str, robot1_torso_in_world: np.ndarray

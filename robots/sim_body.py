@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controller.footsteps import Footstep, convex_hull, sole_corners, swing_fraction
+from robots.backends.base import all_finite
 from robots.com_walker import WalkerParams
 from robots.ik import FREE_JOINTS, IKResult, IKTarget, NaoIK
 from robots.nao_joints import JOINT_INDEX
@@ -143,6 +144,7 @@ class RobotBody:
         self._centres: dict[int, list[float]] = {}
         self._stance_of: tuple | None = None        # the contact geometry _stance was made with
         self._stance: dict[str, np.ndarray] = {}    # standing soles' poses (feet_in_world)
+        self._stance_both: np.ndarray | None = None  # both of them (2, 4, 4), if both stand
 
     # --- commands and disturbances ------------------------------------------------------
     def apply(self, cmd: BodyCommand) -> None:
@@ -238,11 +240,15 @@ class RobotBody:
             self._stance_of = soles
             self._stance = {s: sole_pose(self.feet[s][0], self.feet[s][1], 0.0, self.feet[s][2])
                             for s in SIDES if self.swing[s] is None}
+            self._stance_both = np.array([self._stance[s] for s in SIDES]) \
+                if len(self._stance) == 2 else None
         return self._stance
 
     def feet_in_world(self) -> np.ndarray:
         """(2, 4, 4) both soles' :meth:`foot_pose` (left, right)."""
         stance = self._standing_poses()
+        if self._stance_both is not None:          # both standing: kept with the stance
+            return self._stance_both.copy()
         return np.array([stance[s] if s in stance else self.foot_pose(s) for s in SIDES])
 
     def in_contact(self, side: str) -> bool:
@@ -290,7 +296,8 @@ class RobotBody:
         self._ik_heading = self.yaw_rad
         c, s = math.cos(yaw), math.sin(yaw)
         rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-        com = np.array([*self.com_world[0], self.com_height_m])
+        x, y = (self.com[0] + self.offset_m).tolist()       # com_world's position
+        com = np.array([x, y, self.com_height_m])
         res = self.ik_result
         target = IKTarget(self.foot_pose("left"), self.foot_pose("right"), None, None,
                           com_in_world_m=com, torso_rot_in_world=rot,
@@ -302,7 +309,7 @@ class RobotBody:
             self.ik_failures += 1
             self.ik_last_error = str(exc)
             return self.ik_result
-        if not np.all(np.isfinite(res.q)):
+        if not all_finite(res.q.tolist()):
             self.ik_failures += 1
             self.ik_last_error = "non-finite IK solution discarded"
             return self.ik_result

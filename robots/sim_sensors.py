@@ -130,9 +130,12 @@ class SensorModel:
                        else rows[0]) if rows else np.full(2, np.nan)
         return cop, zmp
 
-    def imu(self, roll_pitch_yaw_rad: np.ndarray) -> np.ndarray:
-        (roll, pitch, yaw), (b_roll, b_pitch) = (np.asarray(roll_pitch_yaw_rad, dtype=float)
-                                                 .tolist(), self.params.imu_bias_rad)
+    def imu(self, roll_pitch_yaw_rad: np.ndarray | tuple[float, float, float]) -> np.ndarray:
+        """The IMU's angles (3,) rad for the true ones (roll, pitch, yaw), biased and noisy."""
+        rpy = roll_pitch_yaw_rad
+        (roll, pitch, yaw), (b_roll, b_pitch) = (
+            map(float, rpy) if type(rpy) is tuple else np.asarray(rpy, dtype=float).tolist(),
+            self.params.imu_bias_rad)
         out = np.array([roll + b_roll, pitch + b_pitch, yaw])
         if self.params.imu_noise_rad > 0.0:
             out += self.rng.normal(0.0, self.params.imu_noise_rad, 3)

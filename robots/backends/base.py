@@ -170,3 +170,14 @@ class Backend(abc.ABC):
 
     def set_com_ref(self, pos_m: Sequence[float], vel_m_s: Sequence[float]) -> None:
         """A CoM reference (world x, y); only the mock uses it (it tracks it perfectly)."""
+
+    def motion(self, steps: Sequence[object] | None, pos_m: Sequence[float] | None,
+               vel_m_s: Sequence[float] | None) -> None:
+        """One com command's motion: its footsteps (``steps``, None: none given), then its CoM
+        reference (world x, y, m and m/s; None: none). A backend that takes both at once (the
+        simulator: one command) overrides it; this one calls :meth:`footsteps` and
+        :meth:`set_com_ref` in turn."""
+        if steps is not None:
+            self.footsteps(steps)
+        if pos_m is not None and vel_m_s is not None:
+            self.set_com_ref(pos_m, vel_m_s)

@@ -134,6 +134,9 @@ def fsr_from_cop(cop: np.ndarray, force_n: float, pos: np.ndarray) -> np.ndarray
     return f * (force_n / total) if total > 0.0 else np.full(4, force_n / 4)
 
 
+_STIFFNESS = np.full(25, 0.8)        # what the simulated joints report, copied into each frame
+
+
 class ClockedBackend(Backend):
     """Robot ``robot`` (1 or 2) of a pair stepped by a :class:`SimClock`: each read waits for
     the clock's next tick."""
@@ -201,16 +204,18 @@ class SimBackend(ClockedBackend):
                 local = foot[:2, :2].T @ (cop_world - foot[:2, 3])
                 fsr[4 * k:4 * k + 4] = fsr_from_cop(local, share * total, pos)
         torso = r.torso_in_world
-        yaw = math.atan2(torso[1, 0], torso[0, 0])
+        (t00, _, _, tx), (t10, _, _, ty), (_, _, _, tz) = torso[:3].tolist()
+        vx, vy = r.com_vel_m_s.tolist()
         return SensorFrame(
             stamp_s=time.monotonic(), joint_pos_rad=r.joint_angles_meas_rad.copy(),
-            joint_stiffness=np.full(25, 0.8), fsr_n=fsr,
+            joint_stiffness=_STIFFNESS.copy(), fsr_n=fsr,
             imu_angles_rad=np.asarray(r.imu_rpy_rad[:2], dtype=float),
             com_pos_m=np.asarray(r.com_pos_m[:2], dtype=float),
             com_vel_m_s=np.asarray(r.com_vel_m_s, dtype=float),
-            torso_xyz_m=torso[:3, 3].copy(),
-            torso_rpy_rad=np.array([0.0, 0.0, yaw]),
-            walking=math.hypot(*r.com_vel_m_s[:2].tolist()) > 1e-3, world_epoch=self._epoch)
+            gyro_rad_s=np.zeros(3), accel_m_s2=np.zeros(3),
+            torso_xyz_m=np.array([tx, ty, tz]),
+            torso_rpy_rad=np.array([0.0, 0.0, math.atan2(t10, t00)]),
+            walking=math.hypot(vx, vy) > 1e-3, world_epoch=self._epoch)
 
     def _write(self, positions: list[float], stiffness: list[float]) -> None:
         self.last_written = (positions, stiffness)   # the simulated joints follow its own IK
@@ -226,14 +231,21 @@ class SimBackend(ClockedBackend):
                 com_acc_m_s2=np.zeros(2), footsteps=()))
 
     def footsteps(self, steps: Sequence[object]) -> None:
-        if self._stale():
-            return
-        with self.clock.lock:
-            out = absolute_footsteps(steps, self.i, self.clock.sim.t_s)
-            self.clock.sim.apply_command(self.i, BodyCommand(footsteps=tuple(out)))
+        self.motion(steps, None, None)
 
     def set_com_ref(self, pos_m: Sequence[float], vel_m_s: Sequence[float]) -> None:
+        self.motion(None, pos_m, vel_m_s)
+
+    def motion(self, steps: Sequence[object] | None, pos_m: Sequence[float] | None,
+               vel_m_s: Sequence[float] | None) -> None:
+        """The footsteps and the CoM reference of one com command as one simulator command
+        (what the robot does with them is the same as with two, one after the other)."""
         if self._stale():
             return
-        self.clock.apply(self.i, BodyCommand(com_pos_m=np.asarray(pos_m, dtype=float),
-                                            com_vel_m_s=np.asarray(vel_m_s, dtype=float)))
+        com = pos_m is not None and vel_m_s is not None
+        with self.clock.lock:
+            out = None if steps is None else \
+                tuple(absolute_footsteps(steps, self.i, self.clock.sim.t_s))
+            self.clock.sim.apply_command(self.i, BodyCommand(
+                com_pos_m=np.asarray(pos_m, dtype=float) if com else None,
+                com_vel_m_s=np.asarray(vel_m_s, dtype=float) if com else None, footsteps=out))
