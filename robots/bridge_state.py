@@ -49,8 +49,15 @@ def _forward(q: np.ndarray) -> Any:
     return fk
 
 
+_F64 = np.dtype(np.float64)
+
+
 def _tup(a: np.ndarray | None) -> Any:
-    return None if a is None else tuple(np.asarray(a, dtype=float).tolist())
+    """``a`` as a tuple of Python floats (None for None)."""
+    if a is None:
+        return None
+    return tuple((a if type(a) is np.ndarray and a.dtype is _F64
+                  else np.asarray(a, dtype=float)).tolist())
 
 
 def _clipped(a: np.ndarray, lo: float, hi: float) -> np.ndarray:

@@ -112,6 +112,15 @@ def _pose(name: str, value: object) -> np.ndarray:
 _F64 = np.dtype(np.float64)
 
 
+def frozen(cls: type, **values: object):
+    """An instance of the frozen dataclass ``cls`` holding ``values`` (every one of its fields;
+    it has no ``__post_init__``): what its ``__init__`` makes, without one
+    ``object.__setattr__`` a field."""
+    obj = object.__new__(cls)
+    obj.__dict__.update(values)
+    return obj
+
+
 def _is_c_array(value: object, shape: tuple[int, ...]) -> bool:
     """Whether ``value`` is a C-contiguous float64 array of ``shape`` (numpy's own float64
     descriptor: any other takes the checks one by one)."""
@@ -305,13 +314,13 @@ class NaoIK:
                         self._idx, *self._bounds, self._par, self._sens, *kin.packed,
                         q, T, transforms, clamped, errs, hands_t, gain, com_t)
         e = errs.tolist()
-        fk = Forward(transforms=transforms, link_index=kin.link_index, com_in_torso_m=com_t)
+        fk = frozen(Forward, transforms=transforms, link_index=kin.link_index, com_in_torso_m=com_t)
         p = self.params
         com_err = e[6]
         reachable = (max(e[0], e[1], e[4], e[5]) <= p.reach_tol_m and max(e[2], e[3]) <= p.reach_tol_rad
                      and com_err <= max(p.reach_tol_m, p.com_tol_m))
         names = tuple(LOLA_JOINTS[j] for j in clamped.nonzero()[0].tolist())
-        return IKResult(q=q, torso_in_world=T, reachable=bool(reachable), clamped=names,
+        return frozen(IKResult, q=q, torso_in_world=T, reachable=bool(reachable), clamped=names,
                         foot_pos_err_m=(e[0], e[1]), foot_rot_err_rad=(e[2], e[3]),
                         hand_pos_err_m=(e[4], e[5]), com_err_m=com_err, com_iterations=int(iters),
                         fk=fk, com_gain=gain, hands_in_torso_m=hands_t, sole_yaw_err_rad=e[7])

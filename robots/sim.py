@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controller.footsteps import sole_center
-from robots.ik import NaoIK
+from robots.ik import NaoIK, frozen
 from robots.sim_body import SIDES, BodyCommand, RobotBody, validate_command
 from robots.sim_monitors import MonitorState, update_monitor
 from robots.sim_params import DisturbanceParams, SimParams
@@ -345,14 +345,6 @@ class SimPair:
             rel_disp_m=self.rel_disp.copy(),
             would_have_fallen=any(mo.would_have_fallen for mo in self.monitors),
             falls_simulated=False)
-
-
-def frozen(cls: type, **values: object):
-    """An instance of the frozen dataclass ``cls`` holding ``values`` (every one of its fields,
-    none derived): what its ``__init__`` makes, without one ``object.__setattr__`` a field."""
-    obj = object.__new__(cls)
-    obj.__dict__.update(values)
-    return obj
 
 
 def slip_in_world_m(value_m: float, direction: str, robot1_torso_in_world: np.ndarray

@@ -24,7 +24,7 @@ import numpy as np
 from controller.footsteps import Footstep, convex_hull, sole_corners, swing_fraction
 from robots.backends.base import all_finite
 from robots.com_walker import WalkerParams
-from robots.ik import FREE_JOINTS, IKResult, IKTarget, NaoIK
+from robots.ik import FREE_JOINTS, IKResult, IKTarget, NaoIK, frozen
 from robots.nao_joints import JOINT_INDEX
 from robots.nao_model import default_model
 from robots.nao_pair import NAO_WALK_COM_HEIGHT_M
@@ -99,7 +99,7 @@ def validate_command(cmd: BodyCommand, robot: int) -> tuple[BodyCommand, tuple[s
             if v != float(value):
                 clamped.append(name)
             joints[name] = v
-    return BodyCommand(footsteps=steps, joint_targets_rad=joints, **out), tuple(clamped)
+    return frozen(BodyCommand, footsteps=steps, joint_targets_rad=joints, **out), tuple(clamped)
 
 
 @dataclass

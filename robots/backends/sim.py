@@ -122,16 +122,26 @@ def fsr_from_cop(cop: np.ndarray, force_n: float, pos: np.ndarray) -> np.ndarray
     """Four FSR forces (N) on one foot whose weighted centre is ``cop`` (ankle frame, m): a
     least-squares split with the total ``force_n`` (0 for a foot in the air)."""
     x, y = float(cop[0]), float(cop[1])
+    return np.array(_fsr_split(x, y, force_n, pos))
+
+
+def _fsr_split(x: float, y: float, force_n: float, pos: np.ndarray) -> list[float]:
+    """:func:`fsr_from_cop` of the centre (``x``, ``y``) as a list (N), numpy's arithmetic on
+    floats: its clip at 0 as ``np.maximum(f, 0.0)`` (a NaN kept, −0.0 made 0.0) and its
+    scaling element by element."""
     if not force_n > 0.0 or not (math.isfinite(x) and math.isfinite(y)):
-        return np.zeros(4)
+        return [0.0, 0.0, 0.0, 0.0]
     split = _SPLIT.get(id(pos))
     if split is None:
         split = _split_matrix(pos)
-    f = np.maximum(split @ (x * force_n, y * force_n, force_n), 0.0)
-    a, b, c, d = f.tolist()
+    a, b, c, d = (v if v > 0.0 or v != v else 0.0
+                  for v in (split @ (x * force_n, y * force_n, force_n)).tolist())
     total = a + b + c + d                    # f.sum(): four elements are summed in order
     # the total is what a foot carries (the force observer reads it); the clip moves the centre
-    return f * (force_n / total) if total > 0.0 else np.full(4, force_n / 4)
+    if not total > 0.0:
+        return [force_n / 4] * 4
+    scale = force_n / total
+    return [a * scale, b * scale, c * scale, d * scale]
 
 
 _STIFFNESS = np.full(25, 0.8)        # what the simulated joints report, copied into each frame
@@ -195,14 +205,16 @@ class SimBackend(ClockedBackend):
         snap = self._next_snapshot(timeout_s)
         r = snap.robots[self.i]
         total = float(r.carried_mass_kg + NAO_MASS_KG) * 9.81
-        fsr = np.zeros(8)
+        share = 1.0 if sum(r.feet_contact) == 1 else 0.5
+        forces: list[float] = []
         for k, pos in enumerate((FSR_POS_LEFT_M, FSR_POS_RIGHT_M)):
-            if r.feet_contact[k]:
-                share = 1.0 if sum(r.feet_contact) == 1 else 0.5
-                cop_world = r.fsr_cop_m[k]
-                foot = r.feet_in_world[k]
-                local = foot[:2, :2].T @ (cop_world - foot[:2, 3])
-                fsr[4 * k:4 * k + 4] = fsr_from_cop(local, share * total, pos)
+            if not r.feet_contact[k]:
+                forces += (0.0, 0.0, 0.0, 0.0)
+                continue
+            foot = r.feet_in_world[k]
+            x, y = (foot[:2, :2].T @ (r.fsr_cop_m[k] - foot[:2, 3])).tolist()
+            forces += _fsr_split(x, y, share * total, pos)
+        fsr = np.array(forces)
         torso = r.torso_in_world
         (t00, _, _, tx), (t10, _, _, ty), (_, _, _, tz) = torso[:3].tolist()
         vx, vy = r.com_vel_m_s.tolist()

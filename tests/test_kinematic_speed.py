@@ -1,0 +1,145 @@
+"""The kinematic plant's and the bridge's shortcuts give what the long way gives, to the bit."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from robots.backends.base import FSR_POS_LEFT_M, FSR_POS_RIGHT_M, Backend
+from robots.backends.sim import _SPLIT, SimBackend, SimClock, fsr_from_cop
+from robots.ik import IKResult
+from robots.sim import RobotSnapshot, SimPair, SimSnapshot
+from robots.sim_body import BodyCommand, validate_command
+from robots.wire import schemas
+
+
+def _reference_fsr(cop: np.ndarray, force_n: float, pos: np.ndarray) -> np.ndarray:
+    """fsr_from_cop as numpy wrote it (np.maximum, f.sum(), f * scale)."""
+    x, y = float(cop[0]), float(cop[1])
+    if not force_n > 0.0 or not (math.isfinite(x) and math.isfinite(y)):
+        return np.zeros(4)
+    f = np.maximum(_SPLIT[id(pos)] @ (x * force_n, y * force_n, force_n), 0.0)
+    total = f.sum()
+    return f * (force_n / total) if total > 0.0 else np.full(4, force_n / 4)
+
+
+def test_the_fsr_split_is_numpys_to_the_bit() -> None:
+    rng = np.random.default_rng(11)
+    for _ in range(20000):
+        cop = rng.normal(0.0, 0.08, 2)
+        force = float(rng.choice([0.0, -1.0, float(rng.uniform(0.0, 60.0))]))
+        for pos in (FSR_POS_LEFT_M, FSR_POS_RIGHT_M):
+            new, ref = fsr_from_cop(cop, force, pos), _reference_fsr(cop, force, pos)
+            assert new.tobytes() == ref.tobytes()
+    assert fsr_from_cop(np.array([math.nan, 0.0]), 10.0, FSR_POS_LEFT_M).tolist() == [0.0] * 4
+
+
+def _fields(obj: object) -> set[str]:
+    return {f.name for f in dataclasses.fields(obj)}
+
+
+def test_frozen_results_hold_every_field() -> None:
+    sim = SimPair()
+    sim.step()
+    snap = sim.state()
+    assert set(vars(snap)) == _fields(SimSnapshot)
+    assert all(set(vars(r)) == _fields(RobotSnapshot) for r in snap.robots)
+    res = sim.bodies[0].ik_result
+    assert isinstance(res, IKResult) and set(vars(res)) == _fields(IKResult)
+    assert set(vars(res.fk)) == _fields(res.fk)
+    checked, _ = validate_command(BodyCommand(com_pos_m=np.zeros(2)), 0)
+    assert set(vars(checked)) == _fields(BodyCommand)
+    assert dataclasses.replace(checked, com_vel_m_s=np.ones(2)).com_vel_m_s.tolist() == [1, 1]
+
+
+def test_the_snapshot_is_made_of_the_bodies_state() -> None:
+    sim = SimPair()
+    for _ in range(30):
+        sim.step()
+    snap = sim.state()
+    for b, r in zip(sim.bodies, snap.robots):
+        cw = b.com_world
+        assert r.com_pos_m.tolist() == [*cw[0].tolist(), b.com_height_m]
+        assert r.com_vel_m_s.tobytes() == cw[1].tobytes()
+        assert r.com_acc_m_s2.tobytes() == cw[2].tobytes()
+        assert r.feet_in_world.tobytes() == np.array([b.foot_pose(s) for s in
+                                                      ("left", "right")]).tobytes()
+        r.feet_in_world[:] = 0.0                     # a copy: the body's are untouched
+        assert b.feet_in_world().any()
+    c, s = math.cos(sim.object_yaw_rad), math.sin(sim.object_yaw_rad)
+    obj = np.eye(4)
+    obj[:2, :2] = [[c, -s], [s, c]]
+    obj[:3, 3] = sim.object_pos
+    assert snap.object_in_world.tobytes() == obj.tobytes()
+    load = sim.object_pos + sim.load_x_on_table_m * np.array([c, s, 0.0])
+    assert snap.load_position_m.tobytes() == load.tobytes()
+
+
+def test_the_encoders_are_read_again_when_the_joints_change() -> None:
+    sim = SimPair()
+    for _ in range(6):
+        sim.step()
+        for i, b in enumerate(sim.bodies):
+            ref = sim.sensors[i].encoders(b.q)
+            assert sim.measured_joints(i).tobytes() == ref.tobytes()
+
+
+class _Recorder(Backend):
+    """A backend that records its footsteps and CoM references (the default motion)."""
+
+    name = "recorder"
+
+    def __init__(self) -> None:
+        self.calls: list[tuple] = []
+
+    def open(self) -> None: ...
+    def close(self) -> None: ...
+    def read(self, timeout_s: float): ...
+    def _write(self, positions, stiffness) -> None: ...
+
+    def footsteps(self, steps) -> None:
+        self.calls.append(("footsteps", list(steps)))
+
+    def set_com_ref(self, pos_m, vel_m_s) -> None:
+        self.calls.append(("com", tuple(pos_m), tuple(vel_m_s)))
+
+
+def test_the_default_motion_is_footsteps_then_the_com_reference() -> None:
+    b = _Recorder()
+    b.motion([], (1.0, 2.0), (0.1, 0.2))
+    b.motion(None, (3.0, 4.0), (0.0, 0.0))
+    b.motion([], None, None)
+    assert b.calls == [("footsteps", []), ("com", (1.0, 2.0), (0.1, 0.2)),
+                       ("com", (3.0, 4.0), (0.0, 0.0)), ("footsteps", [])]
+
+
+def test_one_simulator_command_moves_the_robot_as_two() -> None:
+    def steps(k: int) -> list[schemas.Footstep]:
+        """One left step lifting 0.2 s after tick 3, landing 0.4 s later (times from now)."""
+        ago = (k - 3) / 60.0
+        return [] if k < 3 or ago >= 0.6 else [schemas.Footstep(
+            side="L", x_m=0.05, y_m=0.05, yaw_rad=0.0, t_s=0.6 - ago,
+            lift_t_s=max(0.0, 0.2 - ago))]
+    pairs = []
+    for merged in (True, False):
+        sim = SimPair()
+        clock = SimClock(sim)
+        backend = SimBackend(clock, 1)
+        for k in range(60):
+            pos, vel = (0.001 * k, 0.0), (0.06, 0.0)
+            if merged:
+                backend.motion(steps(k), pos, vel)
+            else:
+                backend.footsteps(steps(k))
+                backend.set_com_ref(pos, vel)
+            clock.step_once()
+            if k == 20:
+                assert sim.bodies[0].swing["left"] is not None
+        pairs.append(sim)
+    a, b = pairs
+    assert a.bodies[0].com.tobytes() == b.bodies[0].com.tobytes()
+    assert a.bodies[0].feet_in_world().tobytes() == b.bodies[0].feet_in_world().tobytes()
+    assert a.state().robots[0].joint_angles_rad.tobytes() == \
+        b.state().robots[0].joint_angles_rad.tobytes()
