@@ -92,8 +92,7 @@ def make_finite(frame: SensorFrame, previous: SensorFrame | None) -> int:
     Returns:
         The number of arrays replaced.
     """
-    arrays = [v for v in map(frame.__getattribute__, _field_names(type(frame)))
-              if isinstance(v, np.ndarray)]
+    arrays = [v for v in vars(frame).values() if isinstance(v, np.ndarray)]   # the fields
     try:                                   # vectors of floats, all finite: one check
         flat = np.concatenate(arrays) if arrays else _NO_VALUES
     except ValueError:                     # not all vectors

@@ -62,7 +62,7 @@ from robots.com_reference import (  # noqa: F401 - the walker's inputs, importab
     WalkerParams,
     anchor_feet,
 )
-from robots.ik import FREE_JOINTS, IKParams, IKResult, IKTarget, NaoIK
+from robots.ik import FREE_JOINTS, IKParams, IKResult, NaoIK
 from robots.kinematics import NaoKinematics, default_kinematics, rot_z
 from robots.nao_joints import JOINT_INDEX, N_JOINTS
 from robots.swing import sole_pose, swing_sole_pose
@@ -358,12 +358,14 @@ class ComWalker:
         self._advance(t_s)
         left, right = self.sole_pose("left"), self.sole_pose("right")
         yaw = math.atan2(left[1, 0] + right[1, 0], left[0, 0] + right[0, 0])
-        target = IKTarget(left, right, *self.hand_targets(),
-                          com_in_world_m=self.com_target(self._t),
-                          torso_rot_in_world=rot_z(yaw + self._yaw_offset),
-                          other_joints_rad=self._free, balance_hip_yaw=True)
+        soles = np.empty((2, 4, 4))
+        soles[0], soles[1] = left, right
+        hands = np.empty((2, 3))
+        hands[0], hands[1] = self.hand_targets()
         try:
-            res = self._ik.solve(target, warm_start=self._result)
+            res = self._ik.solve_com(soles, hands, False, self.com_target(self._t),
+                                     rot_z(yaw + self._yaw_offset), self._free,
+                                     warm_start=self._result)
         except ValueError as exc:
             return self._fail(str(exc))
         if not all_finite(res.q.tolist()):

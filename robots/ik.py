@@ -209,14 +209,14 @@ class NaoIK:
                 w_hand[:, axis] += (com(0 * d, d) - com(0 * d, -d)) / (4 * h)
         return w_foot, w_hand
 
-    def _free_joints(self, target: IKTarget) -> np.ndarray:
-        """The joint vector (read-only) with the caller's head and hand joints set, the rest 0;
-        the last one is kept and given again while the joints are the same."""
-        key = tuple(target.other_joints_rad.items())
+    def _free_joints(self, joints: Mapping[str, float]) -> np.ndarray:
+        """The joint vector (read-only) with the caller's head and hand ``joints`` set, the
+        rest 0; the last one is kept and given again while the joints are the same."""
+        key = tuple(joints.items())
         if key == self._free_key:
             return self._free_q
         q = np.zeros(len(self.lower))
-        for name, value in target.other_joints_rad.items():
+        for name, value in joints.items():
             if name not in JOINT_INDEX:
                 raise ValueError(f"unknown NAO joint name {name!r}")
             if name in _SOLVED:
@@ -234,15 +234,13 @@ class NaoIK:
         packed = _com_target_packed(target)
         if packed is not None:               # a CoM target, checked in one call
             soles, hands, world = packed
-            q_free = self._free_joints(target)
-            com_target, R = target.com_in_world_m, target.torso_rot_in_world
-            res = self._kernel(soles, hands, com_target, R, None, world, warm_start, q_free)
-            if target.balance_hip_yaw:
-                res = self._balance_hip_yaw(res, soles, hands, com_target, R, world, q_free)
-            return res
+            return self._solve_com(soles, hands, world, target.com_in_world_m,
+                                   target.torso_rot_in_world,
+                                   self._free_joints(target.other_joints_rad), warm_start,
+                                   target.balance_hip_yaw)
         soles = np.array((_pose("l_sole_in_world", target.l_sole_in_world),
                           _pose("r_sole_in_world", target.r_sole_in_world)))
-        q_free = self._free_joints(target)
+        q_free = self._free_joints(target.other_joints_rad)
         if target.hands_in_world_m is not None:
             if target.l_hand_in_torso_m is not None or target.r_hand_in_torso_m is not None:
                 raise ValueError("IK target: give the hands in the torso frame or in the world, not both")
@@ -261,6 +259,36 @@ class NaoIK:
             raise ValueError("IK target torso_rot_in_world is not a rotation matrix")
         res = self._kernel(soles, hands, com_target, R, None, world, warm_start, q_free)
         if target.balance_hip_yaw:
+            res = self._balance_hip_yaw(res, soles, hands, com_target, R, world, q_free)
+        return res
+
+    def solve_com(self, soles: np.ndarray, hands: np.ndarray, hands_in_world: bool,
+                  com_in_world_m: np.ndarray, torso_rot_in_world: np.ndarray,
+                  other_joints_rad: Mapping[str, float],
+                  warm_start: IKResult | None = None) -> IKResult:
+        """:meth:`solve` of a CoM target with ``balance_hip_yaw``, given as arrays: ``soles``
+        (2, 4, 4: left, right in the world), ``hands`` (2, 3: left, right; the world's points
+        with ``hands_in_world``, else the torso frame's), the CoM (3,) m and the torso's first
+        rotation (3, 3). The same result without an :class:`IKTarget`; arrays that are not
+        C-contiguous float64, not finite or not proper rotations take :meth:`solve`'s checks."""
+        com, R = com_in_world_m, torso_rot_in_world
+        if not (_is_c_array(soles, (2, 4, 4)) and _is_c_array(hands, (2, 3))
+                and _is_c_array(com, (3,)) and _is_c_array(R, (3, 3))
+                and K.targets_ok(soles, hands, com, R, 1e-6)):
+            torso = (None, None) if hands_in_world else (hands[0], hands[1])
+            return self.solve(IKTarget(
+                soles[0], soles[1], *torso, com_in_world_m=com, torso_rot_in_world=R,
+                other_joints_rad=other_joints_rad,
+                hands_in_world_m=hands if hands_in_world else None, balance_hip_yaw=True),
+                warm_start)
+        return self._solve_com(soles, hands, hands_in_world, com, R,
+                               self._free_joints(other_joints_rad), warm_start, True)
+
+    def _solve_com(self, soles, hands, world, com_target, R, q_free, warm_start,
+                   balance: bool) -> IKResult:
+        """A checked CoM target's solve (balanced with ``balance``)."""
+        res = self._kernel(soles, hands, com_target, R, None, world, warm_start, q_free)
+        if balance:
             res = self._balance_hip_yaw(res, soles, hands, com_target, R, world, q_free)
         return res
 

@@ -24,7 +24,7 @@ import numpy as np
 from controller.footsteps import Footstep, convex_hull, sole_corners, swing_fraction
 from robots.backends.base import all_finite
 from robots.com_walker import WalkerParams
-from robots.ik import FREE_JOINTS, IKResult, IKTarget, NaoIK, frozen
+from robots.ik import FREE_JOINTS, IKResult, NaoIK, frozen
 from robots.nao_joints import JOINT_INDEX
 from robots.nao_model import default_model
 from robots.nao_pair import NAO_WALK_COM_HEIGHT_M
@@ -299,12 +299,12 @@ class RobotBody:
         x, y = (self.com[0] + self.offset_m).tolist()       # com_world's position
         com = np.array([x, y, self.com_height_m])
         res = self.ik_result
-        target = IKTarget(self.foot_pose("left"), self.foot_pose("right"), None, None,
-                          com_in_world_m=com, torso_rot_in_world=rot,
-                          other_joints_rad=self.free_joints, hands_in_world_m=hands_world_m,
-                          balance_hip_yaw=True)
+        self._standing_poses()                   # both soles standing: their poses, kept
+        soles = self._stance_both if self._stance_both is not None else \
+            np.array([self.foot_pose("left"), self.foot_pose("right")])
         try:
-            res = self.ik.solve(target, warm_start=res)
+            res = self.ik.solve_com(soles, np.asarray(hands_world_m), True, com, rot,
+                                    self.free_joints, warm_start=res)
         except ValueError as exc:
             self.ik_failures += 1
             self.ik_last_error = str(exc)

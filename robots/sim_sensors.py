@@ -111,6 +111,8 @@ class SensorModel:
 
     def __post_init__(self) -> None:
         self.rng = np.random.default_rng([self.params.seed, self.robot])
+        self._bias_of: SensorParams | None = None     # the params _bias was made of
+        self._bias = np.zeros(3)
 
     def encoders(self, q_rad: np.ndarray) -> np.ndarray:
         q = np.asarray(q_rad, dtype=float)
@@ -142,7 +144,10 @@ class SensorModel:
         return out
 
     def force_observer(self, hand_force_n: np.ndarray) -> np.ndarray:
-        out = np.asarray(hand_force_n, dtype=float) + np.asarray(self.params.force_bias_n)
+        """The force observer's estimate (3,) N of the true hand force: biased and noisy."""
+        if self._bias_of is not self.params:          # the bias as an array, per params
+            self._bias_of, self._bias = self.params, np.asarray(self.params.force_bias_n)
+        out = np.asarray(hand_force_n, dtype=float) + self._bias
         if self.params.force_noise_n > 0.0:
             out = out + self.rng.normal(0.0, self.params.force_noise_n, 3)
         return out

@@ -6,10 +6,11 @@ import dataclasses
 import math
 
 import numpy as np
+import pytest
 
 from robots.backends.base import FSR_POS_LEFT_M, FSR_POS_RIGHT_M, Backend
 from robots.backends.sim import _SPLIT, SimBackend, SimClock, fsr_from_cop
-from robots.ik import IKResult
+from robots.ik import IKResult, IKTarget, NaoIK, sample_walking_target
 from robots.sim import RobotSnapshot, SimPair, SimSnapshot
 from robots.sim_body import BodyCommand, validate_command
 from robots.wire import schemas
@@ -143,3 +144,35 @@ def test_one_simulator_command_moves_the_robot_as_two() -> None:
     assert a.bodies[0].feet_in_world().tobytes() == b.bodies[0].feet_in_world().tobytes()
     assert a.state().robots[0].joint_angles_rad.tobytes() == \
         b.state().robots[0].joint_angles_rad.tobytes()
+
+
+@pytest.mark.parametrize("world", [False, True])
+def test_the_array_entry_solves_as_solve(world: bool) -> None:
+    """``NaoIK.solve_com`` of a target's arrays is ``solve`` of the target, to the bit, warm
+    started or not; a bad array takes solve's checks and their message."""
+    ik, rng = NaoIK(), np.random.default_rng(9)
+    warm = None
+    for _ in range(8):
+        t = sample_walking_target(rng)
+        hands = np.array([t.l_hand_in_torso_m, t.r_hand_in_torso_m])
+        if world:
+            hands = hands + [0.0, 0.0, 0.3]
+        target = IKTarget(t.l_sole_in_world, t.r_sole_in_world,
+                          None if world else hands[0], None if world else hands[1],
+                          com_in_world_m=t.com_in_world_m,
+                          torso_rot_in_world=t.torso_rot_in_world,
+                          other_joints_rad={"HeadYaw": 0.2},
+                          hands_in_world_m=hands if world else None, balance_hip_yaw=True)
+        a = ik.solve(target, warm_start=warm)
+        b = ik.solve_com(np.array([t.l_sole_in_world, t.r_sole_in_world]), hands, world,
+                         t.com_in_world_m, t.torso_rot_in_world, {"HeadYaw": 0.2},
+                         warm_start=warm)
+        for name in ("q", "torso_in_world", "hands_in_torso_m", "com_gain"):
+            assert getattr(a, name).tobytes() == getattr(b, name).tobytes()
+        assert (a.reachable, a.clamped, a.com_err_m, a.sole_yaw_err_rad) == \
+            (b.reachable, b.clamped, b.com_err_m, b.sole_yaw_err_rad)
+        warm = a
+    bad = np.array([t.l_sole_in_world, t.r_sole_in_world])
+    bad[0, 0, 3] = math.nan
+    with pytest.raises(ValueError, match="l_sole_in_world contains NaN"):
+        ik.solve_com(bad, hands, world, t.com_in_world_m, t.torso_rot_in_world, {})
