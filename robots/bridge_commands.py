@@ -25,7 +25,7 @@ from robots.bridge_walker import WalkerDrive
 from robots.command_intake import CommandIntake
 from robots.fall_detector import FallState
 from robots.safety import ARMED, COMMANDED, Safety, SafetyMachine
-from robots.swing import absolute_footsteps
+from robots.swing import footstep_times
 from robots.wire import schemas
 
 
@@ -72,7 +72,7 @@ class CommandModes:
         they replace the steps not lifted by ``now_s``; one lifted is the robot's own until it
         lands."""
         kept = [s for s in self._steps if s[0] <= now_s < s[1]]
-        self._steps = kept + [(f.lift_s, f.land_s) for f in absolute_footsteps(steps, 0, recv_s)]
+        self._steps = kept + footstep_times(steps, recv_s)
 
     def accept(self, cmd: schemas.RobotCommand, recv_s: float, now_s: float,
                frame: SensorFrame | None, fall: FallState) -> None:

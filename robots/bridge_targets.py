@@ -45,17 +45,23 @@ class JointTargets:
         self.k: np.ndarray | None = None
         self.t_s = 0.0
         self.ramp: JointRamp | None = None
+        self._limited = False            # q_rad and k are what limited() gave (its fixed point)
+        self._held: tuple[np.ndarray, np.ndarray] | None = None    # held()'s last copies
+        self._out: tuple[np.ndarray, np.ndarray] | None = None     # limited()'s last output
 
     def forget(self) -> None:
         """Hold the measured posture of the next frame (a reconnect, a world reset)."""
         self.q_rad = self.k = None
+        self._limited = False
 
     def held(self, frame: SensorFrame, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         """Copies of the last targets (rad, 0..1); the measured ones if there are none."""
         if self.q_rad is None or self.k is None:
             self.q_rad, self.k = frame.joint_pos_rad.copy(), frame.joint_stiffness.copy()
             self.t_s = t_s
-        return self.q_rad.copy(), self.k.copy()
+            self._limited = False
+        self._held = (self.q_rad.copy(), self.k.copy())
+        return self._held
 
     def aim(self, joint_pos_rad: list[float], recv_s: float, period_s: float) -> None:
         """Ramp to ``joint_pos_rad`` (clipped to the joints' range) over ``period_s`` from
@@ -69,15 +75,28 @@ class JointTargets:
     def limited(self, q: np.ndarray, k: np.ndarray, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         """``q`` (rad) within the velocity limits from the last targets and the joints' range,
         ``k`` within 0..1, for a send at ``t_s``."""
+        if self._unchanged(q, k):        # the last targets held: what limiting them gives
+            self._out = (q, k)
+            return self._out
         dt_s = min(max(float(t_s - self.t_s), 1e-3), 0.05)
         step = JOINT_VEL_MAX_RAD_S * dt_s
         assert self.q_rad is not None
         # np.clip's min of max without its Python wrappers (a scalar bound first, so that a
         # -0.0 stays one, as np.clip keeps it)
         q = np.minimum(np.maximum(q, self.q_rad - step), self.q_rad + step)
-        return np.minimum(np.maximum(q, JOINT_LO_RAD), JOINT_HI_RAD), \
-            np.minimum(np.maximum(0.0, k), 1.0)
+        self._out = (np.minimum(np.maximum(q, JOINT_LO_RAD), JOINT_HI_RAD),
+                     np.minimum(np.maximum(0.0, k), 1.0))
+        return self._out
+
+    def _unchanged(self, q: np.ndarray, k: np.ndarray) -> bool:
+        """Whether ``q`` and ``k`` are :meth:`held`'s copies, to the bit, of targets that
+        :meth:`limited` gave: limiting them again gives them (within the range, no step)."""
+        held = self._held
+        return (self._limited and held is not None and q is held[0] and k is held[1]
+                and q.tobytes() == self.q_rad.tobytes() and k.tobytes() == self.k.tobytes())
 
     def sent(self, q: np.ndarray, k: np.ndarray, t_s: float) -> None:
         """``q`` (rad) and ``k`` were sent at ``t_s``."""
+        out = self._out
+        self._limited = out is not None and q is out[0] and k is out[1]
         self.q_rad, self.k, self.t_s = q, k, t_s

@@ -54,7 +54,18 @@ def absolute_footsteps(steps: Iterable[object], robot: int, t_s: float) -> list[
     time is :data:`DEFAULT_SWING_S` before the landing (not before ``t_s``)."""
     out = []
     for s in steps:
-        lift = s.lift_t_s if s.lift_t_s is not None else max(0.0, s.t_s - DEFAULT_SWING_S)
         out.append(Footstep(robot, SIDE_NAMES[s.side], float(s.x_m), float(s.y_m),
-                            float(s.yaw_rad), t_s + lift, t_s + s.t_s))
+                            float(s.yaw_rad), t_s + _lift_t_s(s), t_s + s.t_s))
     return out
+
+
+def footstep_times(steps: Iterable[object], t_s: float) -> list[tuple[float, float]]:
+    """The (lift-off, landing) times (s) of :func:`absolute_footsteps` of ``steps`` on a clock
+    that reads ``t_s`` at the command's receipt, without making the footsteps."""
+    return [(t_s + _lift_t_s(s), t_s + s.t_s) for s in steps]
+
+
+def _lift_t_s(step: object) -> float:
+    """A wire footstep's lift-off time from the command (s): its own, or
+    :data:`DEFAULT_SWING_S` before its landing."""
+    return step.lift_t_s if step.lift_t_s is not None else max(0.0, step.t_s - DEFAULT_SWING_S)

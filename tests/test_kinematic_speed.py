@@ -8,8 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from robots.backends.base import FSR_POS_LEFT_M, FSR_POS_RIGHT_M, Backend
+from robots.backends.base import FSR_POS_LEFT_M, FSR_POS_RIGHT_M, Backend, SensorFrame
 from robots.backends.sim import _SPLIT, SimBackend, SimClock, fsr_from_cop
+from robots.bridge_targets import JOINT_HI_RAD, JOINT_LO_RAD, JOINT_VEL_MAX_RAD_S, JointTargets
 from robots.ik import IKResult, IKTarget, NaoIK, sample_walking_target
 from robots.sim import RobotSnapshot, SimPair, SimSnapshot
 from robots.sim_body import BodyCommand, validate_command
@@ -176,3 +177,36 @@ def test_the_array_entry_solves_as_solve(world: bool) -> None:
     bad[0, 0, 3] = math.nan
     with pytest.raises(ValueError, match="l_sole_in_world contains NaN"):
         ik.solve_com(bad, hands, world, t.com_in_world_m, t.torso_rot_in_world, {})
+
+
+def _reference_limited(q_rad: np.ndarray, t_last: float, q: np.ndarray, k: np.ndarray,
+                       t_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """JointTargets.limited as np.clip writes it."""
+    step = JOINT_VEL_MAX_RAD_S * float(np.clip(t_s - t_last, 1e-3, 0.05))
+    return (np.clip(np.clip(q, q_rad - step, q_rad + step), JOINT_LO_RAD, JOINT_HI_RAD),
+            np.clip(k, 0.0, 1.0))
+
+
+def test_held_targets_are_limited_as_any() -> None:
+    """Held targets (limited once already) come back as limiting them gives, to the bit,
+    with new targets, a copy changed in place, signed zeros and bounds among them."""
+    rng = np.random.default_rng(13)
+    q0 = rng.uniform(JOINT_LO_RAD - 0.3, JOINT_HI_RAD + 0.3)
+    q0[:3] = (-0.0, JOINT_LO_RAD[3], 0.0)
+    frame = SensorFrame(stamp_s=0.0, joint_pos_rad=q0, joint_stiffness=np.full(25, 1.2))
+    out, t = JointTargets(), 0.0
+    for i in range(300):
+        q, k = out.held(frame, t)
+        before, t_last = out.q_rad.copy(), out.t_s
+        kind = i % 5
+        if kind == 1:
+            q = q + rng.normal(0.0, 0.05, 25)
+        elif kind == 2:
+            q[4] += 0.3                       # the held copy changed in place
+        elif kind == 3:
+            k = np.where(rng.random(25) < 0.5, -0.0, k)
+        t += float(rng.choice([0.0, 0.01, 1 / 60]))
+        got = out.limited(q, k, t)
+        want = _reference_limited(before, t_last, q, k, t)
+        assert got[0].tobytes() == want[0].tobytes() and got[1].tobytes() == want[1].tobytes()
+        out.sent(*got, t)
