@@ -56,7 +56,7 @@ def _vec(name: str, value: object, n: int) -> np.ndarray:
     arr = np.array(value, dtype=float)                 # a copy
     if arr.shape != (n,):
         raise ValueError(f"BodyCommand.{name} must have shape ({n},), got {arr.shape}")
-    if not all(map(math.isfinite, arr.tolist())):
+    if not all_finite(arr.tolist()):
         raise ValueError(f"BodyCommand.{name} contains NaN or inf: {arr.tolist()}")
     return arr
 
@@ -64,11 +64,9 @@ def _vec(name: str, value: object, n: int) -> np.ndarray:
 def validate_command(cmd: BodyCommand, robot: int) -> tuple[BodyCommand, tuple[str, ...]]:
     """A checked copy of ``cmd`` with free-joint targets clamped to the limits, and the names
     clamped. ValueError for non-finite values, bad shapes, unknown or IK-owned joints."""
-    out = {}
-    for name, n in (("com_pos_m", 2), ("com_vel_m_s", 2), ("com_acc_m_s2", 2),
-                    ("hand_offset_m", 3)):
-        v = getattr(cmd, name)
-        out[name] = None if v is None else _vec(name, v, n)
+    out = {name: None if v is None else _vec(name, v, n) for name, v, n in (
+        ("com_pos_m", cmd.com_pos_m, 2), ("com_vel_m_s", cmd.com_vel_m_s, 2),
+        ("com_acc_m_s2", cmd.com_acc_m_s2, 2), ("hand_offset_m", cmd.hand_offset_m, 3))}
     steps = None
     if cmd.footsteps is not None:
         steps = []

@@ -134,8 +134,8 @@ def _fsr_split(x: float, y: float, force_n: float, pos: np.ndarray) -> list[floa
     split = _SPLIT.get(id(pos))
     if split is None:
         split = _split_matrix(pos)
-    a, b, c, d = (v if v > 0.0 or v != v else 0.0
-                  for v in (split @ (x * force_n, y * force_n, force_n)).tolist())
+    a, b, c, d = [v if v > 0.0 or v != v else 0.0
+                  for v in (split @ (x * force_n, y * force_n, force_n)).tolist()]
     total = a + b + c + d                    # f.sum(): four elements are summed in order
     # the total is what a foot carries (the force observer reads it); the clip moves the centre
     if not total > 0.0:
