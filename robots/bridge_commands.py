@@ -25,7 +25,7 @@ from robots.bridge_walker import WalkerDrive
 from robots.command_intake import CommandIntake
 from robots.fall_detector import FallState
 from robots.safety import ARMED, COMMANDED, Safety, SafetyMachine
-from robots.swing import absolute_footsteps
+from robots.swing import footstep_times
 from robots.wire import schemas
 
 
@@ -72,7 +72,7 @@ class CommandModes:
         they replace the steps not lifted by ``now_s``; one lifted is the robot's own until it
         lands."""
         kept = [s for s in self._steps if s[0] <= now_s < s[1]]
-        self._steps = kept + [(f.lift_s, f.land_s) for f in absolute_footsteps(steps, 0, recv_s)]
+        self._steps = kept + footstep_times(steps, recv_s)
 
     def accept(self, cmd: schemas.RobotCommand, recv_s: float, now_s: float,
                frame: SensorFrame | None, fall: FallState) -> None:
@@ -126,12 +126,16 @@ class CommandModes:
         if cmd.walk_vel is not None and self.caps.walk_engine:
             self.backend.walk(*cmd.walk_vel)
             self.walk_vel = tuple(cmd.walk_vel)
-        if ref is None and (cmd.footsteps or (cmd.mode == "com" and self.caps.own_motion)):
-            self.backend.footsteps(cmd.footsteps)     # com mode: the list replaces the plan
+        give = ref is None and (cmd.footsteps or (cmd.mode == "com" and self.caps.own_motion))
+        com = cmd.com_ref
+        if com is not None and cmd.mode == "com" and self.caps.own_motion \
+                and sm.state is Safety.IDLE:
+            self.backend.anchor_com(com.pos_m)        # a com walk starts on it
+        if give or com is not None:   # com mode: the footsteps replace the plan
+            self.backend.motion(cmd.footsteps if give else None,
+                                None if com is None else com.pos_m,
+                                None if com is None else com.vel_m_s)
+        if give:
             self._given(cmd.footsteps, recv_s, now_s)
-        if cmd.com_ref is not None:
-            if cmd.mode == "com" and self.caps.own_motion and sm.state is Safety.IDLE:
-                self.backend.anchor_com(cmd.com_ref.pos_m)    # a com walk starts on it
-            self.backend.set_com_ref(cmd.com_ref.pos_m, cmd.com_ref.vel_m_s)
         if sm.state is Safety.IDLE:                   # armed and commanded: the cycle settles
             sm.to(Safety.STANDING, f"command {cmd.seq} ({cmd.mode})")   # whether it walks

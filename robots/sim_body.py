@@ -22,8 +22,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controller.footsteps import Footstep, convex_hull, sole_corners, swing_fraction
+from robots.backends.base import all_finite
 from robots.com_walker import WalkerParams
-from robots.ik import FREE_JOINTS, IKResult, IKTarget, NaoIK
+from robots.ik import FREE_JOINTS, IKResult, NaoIK, frozen
 from robots.nao_joints import JOINT_INDEX
 from robots.nao_model import default_model
 from robots.nao_pair import NAO_WALK_COM_HEIGHT_M
@@ -55,7 +56,7 @@ def _vec(name: str, value: object, n: int) -> np.ndarray:
     arr = np.array(value, dtype=float)                 # a copy
     if arr.shape != (n,):
         raise ValueError(f"BodyCommand.{name} must have shape ({n},), got {arr.shape}")
-    if not all(map(math.isfinite, arr.tolist())):
+    if not all_finite(arr.tolist()):
         raise ValueError(f"BodyCommand.{name} contains NaN or inf: {arr.tolist()}")
     return arr
 
@@ -63,11 +64,9 @@ def _vec(name: str, value: object, n: int) -> np.ndarray:
 def validate_command(cmd: BodyCommand, robot: int) -> tuple[BodyCommand, tuple[str, ...]]:
     """A checked copy of ``cmd`` with free-joint targets clamped to the limits, and the names
     clamped. ValueError for non-finite values, bad shapes, unknown or IK-owned joints."""
-    out = {}
-    for name, n in (("com_pos_m", 2), ("com_vel_m_s", 2), ("com_acc_m_s2", 2),
-                    ("hand_offset_m", 3)):
-        v = getattr(cmd, name)
-        out[name] = None if v is None else _vec(name, v, n)
+    out = {name: None if v is None else _vec(name, v, n) for name, v, n in (
+        ("com_pos_m", cmd.com_pos_m, 2), ("com_vel_m_s", cmd.com_vel_m_s, 2),
+        ("com_acc_m_s2", cmd.com_acc_m_s2, 2), ("hand_offset_m", cmd.hand_offset_m, 3))}
     steps = None
     if cmd.footsteps is not None:
         steps = []
@@ -98,7 +97,7 @@ def validate_command(cmd: BodyCommand, robot: int) -> tuple[BodyCommand, tuple[s
             if v != float(value):
                 clamped.append(name)
             joints[name] = v
-    return BodyCommand(footsteps=steps, joint_targets_rad=joints, **out), tuple(clamped)
+    return frozen(BodyCommand, footsteps=steps, joint_targets_rad=joints, **out), tuple(clamped)
 
 
 @dataclass
@@ -143,6 +142,7 @@ class RobotBody:
         self._centres: dict[int, list[float]] = {}
         self._stance_of: tuple | None = None        # the contact geometry _stance was made with
         self._stance: dict[str, np.ndarray] = {}    # standing soles' poses (feet_in_world)
+        self._stance_both: np.ndarray | None = None  # both of them (2, 4, 4), if both stand
 
     # --- commands and disturbances ------------------------------------------------------
     def apply(self, cmd: BodyCommand) -> None:
@@ -247,11 +247,15 @@ class RobotBody:
             self._stance_of = soles
             self._stance = {s: sole_pose(self.feet[s][0], self.feet[s][1], 0.0, self.feet[s][2])
                             for s in SIDES if self.swing[s] is None}
+            self._stance_both = np.array([self._stance[s] for s in SIDES]) \
+                if len(self._stance) == 2 else None
         return self._stance
 
     def feet_in_world(self) -> np.ndarray:
         """(2, 4, 4) both soles' :meth:`foot_pose` (left, right)."""
         stance = self._standing_poses()
+        if self._stance_both is not None:          # both standing: kept with the stance
+            return self._stance_both.copy()
         return np.array([stance[s] if s in stance else self.foot_pose(s) for s in SIDES])
 
     def in_contact(self, side: str) -> bool:
@@ -299,19 +303,20 @@ class RobotBody:
         self._ik_heading = self.yaw_rad
         c, s = math.cos(yaw), math.sin(yaw)
         rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-        com = np.array([*self.com_world[0], self.com_height_m])
+        x, y = (self.com[0] + self.offset_m).tolist()       # com_world's position
+        com = np.array([x, y, self.com_height_m])
         res = self.ik_result
-        target = IKTarget(self.foot_pose("left"), self.foot_pose("right"), None, None,
-                          com_in_world_m=com, torso_rot_in_world=rot,
-                          other_joints_rad=self.free_joints, hands_in_world_m=hands_world_m,
-                          balance_hip_yaw=True)
+        self._standing_poses()                   # both soles standing: their poses, kept
+        soles = self._stance_both if self._stance_both is not None else \
+            np.array([self.foot_pose("left"), self.foot_pose("right")])
         try:
-            res = self.ik.solve(target, warm_start=res)
+            res = self.ik.solve_com(soles, np.asarray(hands_world_m), True, com, rot,
+                                    self.free_joints, warm_start=res)
         except ValueError as exc:
             self.ik_failures += 1
             self.ik_last_error = str(exc)
             return self.ik_result
-        if not np.all(np.isfinite(res.q)):
+        if not all_finite(res.q.tolist()):
             self.ik_failures += 1
             self.ik_last_error = "non-finite IK solution discarded"
             return self.ik_result

@@ -122,16 +122,29 @@ def fsr_from_cop(cop: np.ndarray, force_n: float, pos: np.ndarray) -> np.ndarray
     """Four FSR forces (N) on one foot whose weighted centre is ``cop`` (ankle frame, m): a
     least-squares split with the total ``force_n`` (0 for a foot in the air)."""
     x, y = float(cop[0]), float(cop[1])
+    return np.array(_fsr_split(x, y, force_n, pos))
+
+
+def _fsr_split(x: float, y: float, force_n: float, pos: np.ndarray) -> list[float]:
+    """:func:`fsr_from_cop` of the centre (``x``, ``y``) as a list (N), numpy's arithmetic on
+    floats: its clip at 0 as ``np.maximum(f, 0.0)`` (a NaN kept, −0.0 made 0.0) and its
+    scaling element by element."""
     if not force_n > 0.0 or not (math.isfinite(x) and math.isfinite(y)):
-        return np.zeros(4)
+        return [0.0, 0.0, 0.0, 0.0]
     split = _SPLIT.get(id(pos))
     if split is None:
         split = _split_matrix(pos)
-    f = np.maximum(split @ (x * force_n, y * force_n, force_n), 0.0)
-    a, b, c, d = f.tolist()
+    a, b, c, d = [v if v > 0.0 or v != v else 0.0
+                  for v in (split @ (x * force_n, y * force_n, force_n)).tolist()]
     total = a + b + c + d                    # f.sum(): four elements are summed in order
     # the total is what a foot carries (the force observer reads it); the clip moves the centre
-    return f * (force_n / total) if total > 0.0 else np.full(4, force_n / 4)
+    if not total > 0.0:
+        return [force_n / 4] * 4
+    scale = force_n / total
+    return [a * scale, b * scale, c * scale, d * scale]
+
+
+_STIFFNESS = np.full(25, 0.8)        # what the simulated joints report, copied into each frame
 
 
 class ClockedBackend(Backend):
@@ -192,25 +205,29 @@ class SimBackend(ClockedBackend):
         snap = self._next_snapshot(timeout_s)
         r = snap.robots[self.i]
         total = float(r.carried_mass_kg + NAO_MASS_KG) * 9.81
-        fsr = np.zeros(8)
+        share = 1.0 if sum(r.feet_contact) == 1 else 0.5
+        forces: list[float] = []
         for k, pos in enumerate((FSR_POS_LEFT_M, FSR_POS_RIGHT_M)):
-            if r.feet_contact[k]:
-                share = 1.0 if sum(r.feet_contact) == 1 else 0.5
-                cop_world = r.fsr_cop_m[k]
-                foot = r.feet_in_world[k]
-                local = foot[:2, :2].T @ (cop_world - foot[:2, 3])
-                fsr[4 * k:4 * k + 4] = fsr_from_cop(local, share * total, pos)
+            if not r.feet_contact[k]:
+                forces += (0.0, 0.0, 0.0, 0.0)
+                continue
+            foot = r.feet_in_world[k]
+            x, y = (foot[:2, :2].T @ (r.fsr_cop_m[k] - foot[:2, 3])).tolist()
+            forces += _fsr_split(x, y, share * total, pos)
+        fsr = np.array(forces)
         torso = r.torso_in_world
-        yaw = math.atan2(torso[1, 0], torso[0, 0])
+        (t00, _, _, tx), (t10, _, _, ty), (_, _, _, tz) = torso[:3].tolist()
+        vx, vy = r.com_vel_m_s.tolist()
         return SensorFrame(
             stamp_s=time.monotonic(), joint_pos_rad=r.joint_angles_meas_rad.copy(),
-            joint_stiffness=np.full(25, 0.8), fsr_n=fsr,
+            joint_stiffness=_STIFFNESS.copy(), fsr_n=fsr,
             imu_angles_rad=np.asarray(r.imu_rpy_rad[:2], dtype=float),
             com_pos_m=np.asarray(r.com_pos_m[:2], dtype=float),
             com_vel_m_s=np.asarray(r.com_vel_m_s, dtype=float),
-            torso_xyz_m=torso[:3, 3].copy(),
-            torso_rpy_rad=np.array([0.0, 0.0, yaw]),
-            walking=math.hypot(*r.com_vel_m_s[:2].tolist()) > 1e-3, world_epoch=self._epoch)
+            gyro_rad_s=np.zeros(3), accel_m_s2=np.zeros(3),
+            torso_xyz_m=np.array([tx, ty, tz]),
+            torso_rpy_rad=np.array([0.0, 0.0, math.atan2(t10, t00)]),
+            walking=math.hypot(vx, vy) > 1e-3, world_epoch=self._epoch)
 
     def _write(self, positions: list[float], stiffness: list[float]) -> None:
         self.last_written = (positions, stiffness)   # the simulated joints follow its own IK
@@ -227,11 +244,7 @@ class SimBackend(ClockedBackend):
                 com_acc_m_s2=np.zeros(2), footsteps=()))
 
     def footsteps(self, steps: Sequence[object]) -> None:
-        if self._stale():
-            return
-        with self.clock.lock:
-            out = absolute_footsteps(steps, self.i, self.clock.sim.t_s)
-            self.clock.sim.apply_command(self.i, BodyCommand(footsteps=tuple(out)))
+        self.motion(steps, None, None)
 
     def anchor_com(self, pos_m: Sequence[float]) -> None:
         if self._stale():
@@ -241,7 +254,18 @@ class SimBackend(ClockedBackend):
             self.clock.snapshot = self.clock.sim.state()
 
     def set_com_ref(self, pos_m: Sequence[float], vel_m_s: Sequence[float]) -> None:
+        self.motion(None, pos_m, vel_m_s)
+
+    def motion(self, steps: Sequence[object] | None, pos_m: Sequence[float] | None,
+               vel_m_s: Sequence[float] | None) -> None:
+        """The footsteps and the CoM reference of one com command as one simulator command
+        (what the robot does with them is the same as with two, one after the other)."""
         if self._stale():
             return
-        self.clock.apply(self.i, BodyCommand(com_pos_m=np.asarray(pos_m, dtype=float),
-                                            com_vel_m_s=np.asarray(vel_m_s, dtype=float)))
+        com = pos_m is not None and vel_m_s is not None
+        with self.clock.lock:
+            out = None if steps is None else \
+                tuple(absolute_footsteps(steps, self.i, self.clock.sim.t_s))
+            self.clock.sim.apply_command(self.i, BodyCommand(
+                com_pos_m=np.asarray(pos_m, dtype=float) if com else None,
+                com_vel_m_s=np.asarray(vel_m_s, dtype=float) if com else None, footsteps=out))
