@@ -16,6 +16,7 @@ import numpy as np
 
 from controller import mpc_kernels, qp_kernels, ref_kernels
 from robots.ik import NaoIK, sample_walking_target
+from robots.physics import pair as physics_pair
 from robots.sim_estimation import RelativePoseEstimator
 from robots.sim_physics import signed_distance
 
@@ -29,6 +30,7 @@ def warm_up() -> float:
     ik.kin.forward(np.zeros(25))
     RelativePoseEstimator(0.6, 0.4, 0.6, ik.kin).estimate(np.zeros(25), np.zeros(25))
     signed_distance(np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]), np.zeros(2))
+    physics_pair.warm_up()
     mpc_kernels.warm_up()
     ref_kernels.warm_up()
     assert qp_kernels.centre_bounds.signatures      # compiled at import, for its one signature

@@ -15,18 +15,20 @@ beyond ``fall_tilt_rad``).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass
 
 import mujoco
+import numba as nb
 import numpy as np
 
 from controller.footsteps import SOLE_X_M, SOLE_Y_LEFT_M
 from robots.physics.arms import yield_arm
 from robots.physics.model import PairModel, PhysicsParams, build
 from robots.sim_physics import convex_hull, signed_distance
-from robots.sim_sensors import quantize_encoder
+from robots.sim_sensors import ENCODER_COUNT_RAD
 
 SIDE_NAMES = ("left", "right")
 MIN_FOOT_FORCE_N = 1.0          # a sole carrying less is not part of the support polygon
@@ -45,13 +47,6 @@ def _all_finite(v: np.ndarray) -> bool:
 # each sole's corners in its ankle frame (left, right), as ``sole_corners``'
 _SOLE_LOCAL = np.array([[[SOLE_X_M[0], lo], [SOLE_X_M[1], lo], [SOLE_X_M[1], hi], [SOLE_X_M[0], hi]]
                         for lo, hi in (SOLE_Y_LEFT_M, (-SOLE_Y_LEFT_M[1], -SOLE_Y_LEFT_M[0]))])
-# the angles of one arctan2 on (torsos, soles) rotation rows (6, 9): the torsos' roll and
-# yaw (rows 0, 1), the soles' yaws (rows 2–5: robot 1 left, right, robot 2 left, right)
-_ATAN_ROW = np.array([0, 1, 0, 1, 2, 3, 4, 5])
-_ATAN_Y = np.array([7, 7, 3, 3, 3, 3, 3, 3])
-_ATAN_X = np.array([8, 8, 0, 0, 0, 0, 0, 0])
-
-
 @dataclass(frozen=True)
 class RobotPhysics:
     """One robot at one instant (world frame, SI units; joints in LoLA order)."""
@@ -128,16 +123,25 @@ class PhysicsPair:
         arm[np.concatenate([sv.joints for sv in pm.arms[0]])] = True
         self._arm_dof = pm.dof_adr[:, arm]                           # (2, 10)
         self._arm_joints = np.flatnonzero(arm)
-        self._q_lo, self._q_hi = pm.jnt_range[..., 0], pm.jnt_range[..., 1]
+        self._q_lo, self._q_hi = (np.ascontiguousarray(pm.jnt_range[..., k]) for k in (0, 1))
         self._ankles = m.geom_bodyid[pm.sole_geom.ravel()]     # robot 1 l, r, robot 2 l, r
         self._ankle_roots = m.body_rootid[self._ankles]
         self._robot_of_eq = np.full(m.neq, -1)               # equality → robot of its grasp
         self._robot_of_eq[self._eq.ravel()] = np.repeat([0, 1], 2)
         self._neg_vel_max = -pm.vel_max
         self._act = pm.act.ravel()
-        self._step_offsets: dict[int, np.ndarray] = {}        # n MuJoCo steps' h·(0 … n−1)
         self._eq_key = b""                   # the equality rows _eq_sum was made for
         self._sole_sites = pm.sole_site.ravel()
+        self._measure_idx = np.concatenate((self._ankles, self._ankle_roots, pm.root_body,
+                                            self._sole_sites, [pm.table_body],
+                                            pm.qpos_adr.ravel())).astype(np.int64)
+        # per robot: the limits, −v_max, v_max, k_v (5, 25); the actuators, feedforwards, arm
+        # joints and their dofs (25 + 25 + 10 + 10)
+        self._servo_rows = np.stack([np.stack([self._q_lo[i], self._q_hi[i], self._neg_vel_max,
+                                               pm.vel_max, self._kv[i]]) for i in (0, 1)])
+        self._servo_idx = np.stack([np.concatenate((pm.act[i], pm.ff_act[i], self._arm_joints,
+                                                    self._arm_dof[i])) for i in (0, 1)]
+                                   ).astype(np.int64)
         self.distance_m = params.pair.distance_m
         self.reset()
 
@@ -191,30 +195,26 @@ class PhysicsPair:
         k = np.asarray(stiffness, dtype=float)
         if q.shape != (25,) or k.shape != (25,) or not (_all_finite(q) and _all_finite(k)):
             raise ValueError("need 25 finite joint targets and stiffnesses")
-        pm = self.pm
-        q = np.minimum(np.maximum(q, self._q_lo[robot]), self._q_hi[robot])
         t = self.t_s if t_s is None else float(t_s)
         prev_q, prev_t, prev_v, prev_dt = self._last_target[robot]
         dt = t - prev_t
-        slope = ahead = _ZEROS25                      # read only
-        if prev_q is not None and dt > 1e-6:
-            slope = ahead = (q - prev_q) / dt         # the targets' velocity mid-way back …
-            if prev_dt > 1e-6:                        # … and at t (second order)
-                ahead = slope + (slope - prev_v) * (dt / (dt + prev_dt))
+        slope_from = 0 if prev_q is None or not dt > 1e-6 else 1 if not prev_dt > 1e-6 else 2
+        q, slope = _targets_pass(q, self._prev_or_q(prev_q, q), prev_v, dt, prev_dt, slope_from,
+                                 self.timed_targets, self._servo_rows[robot],
+                                 self.pm.servo_map[robot], self.data.qfrc_bias, self.data.ctrl,
+                                 self._servo_idx[robot], self._ramp_q[robot],
+                                 self._ramp_v[robot])
         self._last_target[robot] = (q, t, slope, dt)
-        v_max = pm.vel_max
-        velocity = np.minimum(np.maximum(slope, self._neg_vel_max), v_max)
-        self._ramp_q[robot], self._ramp_t[robot] = q, self.t_s
-        if self.timed_targets:
-            self._ramp_v[robot] = np.minimum(np.maximum(ahead, self._neg_vel_max), v_max)
-        a = pm.servo_map[robot]
-        ctrl = self.data.ctrl
-        ctrl[pm.act[robot]] = a @ q
-        ctrl[pm.ff_act[robot]] = self._kv[robot] * (a @ velocity) + a @ self._hold(robot)
+        self._ramp_t[robot] = self.t_s
         if not (k == self._stiffness[robot]).all():       # the torque limits: on change
             self._stiffness[robot] = k.copy()
-            tau = np.minimum(np.maximum(k, 0.0), 1.0) * pm.tau_max
-            self.model.jnt_actfrcrange[pm.jnt[robot]] = np.column_stack([-tau, tau])
+            tau = np.minimum(np.maximum(k, 0.0), 1.0) * self.pm.tau_max
+            self.model.jnt_actfrcrange[self.pm.jnt[robot]] = np.column_stack([-tau, tau])
+
+    @staticmethod
+    def _prev_or_q(prev_q: np.ndarray | None, q: np.ndarray) -> np.ndarray:
+        """The previous targets, or ``q`` where there are none (then not read)."""
+        return q if prev_q is None else prev_q
 
     def _hold(self, robot: int) -> np.ndarray:
         """(25,) joint torques holding the arms' own weight at the present posture (gravity
@@ -260,12 +260,8 @@ class PhysicsPair:
         if not self._ramp_v.any():
             mujoco.mj_step(m, d, nstep=n)
         else:
-            offsets = self._step_offsets.get(n)
-            if offsets is None:
-                offsets = self._step_offsets[n] = h * np.arange(n)[:, None]
-            tau = self.t_s + offsets - self._ramp_t                            # (n, 2) s
-            q = np.minimum(np.maximum(self._ramp_q + self._ramp_v * tau[..., None], self._q_lo),
-                           self._q_hi)
+            q = _ramp_pass(self.t_s, h, n, self._ramp_q, self._ramp_v, self._ramp_t,
+                           self._q_lo, self._q_hi)
             ctrl = np.einsum("rij,nrj->nri", self.pm.servo_map, q).reshape(n, -1)
             act, step = self._act, mujoco.mj_step
             for j in range(n):
@@ -317,56 +313,215 @@ class PhysicsPair:
         return out
 
     def _measure(self) -> PhysicsSnapshot:
-        """Both robots at once: the transcendental functions and products on arrays (numpy's,
-        to the last bit), the rest on Python floats."""
-        m, d, pm = self.model, self.data, self.pm
+        """Both robots at once: one compiled pass over MuJoCo's arrays (:func:`_measure_pass`:
+        the arithmetic, and the products by BLAS as numpy's), the transcendental functions on
+        arrays (numpy's, to the last bit)."""
+        m, d = self.model, self.data
         mujoco.mj_subtreeVel(m, d)
-        force, moment = self._contacts()
+        mujoco.mj_rnePostConstraint(m, d)
         hands = self._hand_forces()
-        b = pm.root_body
-        rot9 = d.xmat[b]                                              # (2, 9)
-        rot = rot9.reshape(2, 3, 3)
-        q = d.qpos[pm.qpos_adr]                                       # (2, 25)
-        enc = quantize_encoder(q)
-        mats = np.concatenate((rot9, d.site_xmat[self._sole_sites]))  # (6, 9): torsos, soles
-        angle = np.arctan2(mats[_ATAN_ROW, _ATAN_Y], mats[_ATAN_ROW, _ATAN_X]).tolist()
-        r22, r20 = rot9[:, 8].tolist(), rot9[:, 6].tolist()
-        tilt = np.arccos([min(max(c, -1.0), 1.0) for c in r22]).tolist()
-        pitch = np.arcsin([min(max(-s, -1.0), 1.0) for s in r20]).tolist()
-        gyro = (rot.transpose(0, 2, 1) @ d.cvel[b][:, :3, None])[..., 0]
-        pos = d.xpos[b].tolist()
-        sole_xy = d.site_xpos[self._sole_sites][:, :2].tolist()      # (4, 2)
-        rows = []                       # per robot: force 2, CoP 4, ZMP 2, rpy 3, soles 6
-        fallen = []
-        for i in (0, 1):
-            fl, fr = force[2 * i], force[2 * i + 1]
-            ml, mr = moment[2 * i], moment[2 * i + 1]
-            cop = [c for f, mo in ((fl, ml), (fr, mr)) for c in
-                   ((mo[0] / f, mo[1] / f) if f >= MIN_FOOT_FORCE_N else (math.nan, math.nan))]
-            total = fl + fr
-            zmp = [(ml[0] + mr[0]) / total, (ml[1] + mr[1]) / total] if total > 0.0 \
-                else [math.nan, math.nan]
-            sl, sr = sole_xy[2 * i], sole_xy[2 * i + 1]
-            rows.append([fl, fr, *cop, *zmp, angle[i], pitch[i], angle[2 + i],
-                         sl[0], sl[1], angle[4 + 2 * i], sr[0], sr[1], angle[5 + 2 * i]])
-            fallen.append(pos[i][2] < FALL_HEIGHT_M or tilt[i] > FALL_TILT_RAD)
-        vals = np.array(rows)                                         # (2, 17)
-        frames = np.zeros((3, 4, 4))                                  # the torsos, the table
-        frames[:2, :3, :3] = rot
-        frames[:2, :3, 3] = pos
-        tb = pm.table_body
-        frames[2, :3, :3], frames[2, :3, 3] = d.xmat[tb].reshape(3, 3), d.xpos[tb]
-        frames[:, 3, 3] = 1.0
-        com, com_vel = d.subtree_com[b], d.subtree_linvel[b]
-        robots = tuple(RobotPhysics(
-            joint_pos_rad=q[i], encoders_rad=enc[i], torso_in_world=frames[i],
-            rpy_rad=vals[i, 8:11], gyro_rad_s=gyro[i], com_m=com[i], com_vel_m_s=com_vel[i],
-            foot_force_n=vals[i, 0:2], foot_cop_m=vals[i, 2:6].reshape(2, 2),
-            sole_pose=vals[i, 11:17].reshape(2, 3), zmp_m=vals[i, 6:8], hand_force_n=hands[i],
-            fallen=fallen[i]) for i in (0, 1))
+        buf = _measure_pass(d.cfrc_ext, d.subtree_com, d.subtree_linvel, d.xpos, d.xmat, d.cvel,
+                            d.site_xpos, d.site_xmat, d.qpos, self._measure_idx)
+        buf[_ANGLE_SLOTS] = np.concatenate((np.arctan2(buf[_ATAN_Y_AT], buf[_ATAN_X_AT]),
+                                            np.arcsin(buf[_ASIN_AT])))
+        tilt = np.arccos(buf[_ACOS_AT]).tolist()
+        vals, frames = buf[:_FRAMES_AT].reshape(2, 17), buf[_FRAMES_AT:_ENC_AT].reshape(3, 4, 4)
+        enc, q = buf[_ENC_AT:_Q_AT].reshape(2, 25), buf[_Q_AT:_GYRO_AT].reshape(2, 25)
+        gyro, com = buf[_GYRO_AT:_COM_AT].reshape(2, 3), buf[_COM_AT:_VEL_AT].reshape(2, 3)
+        com_vel = buf[_VEL_AT:_ATAN_AT].reshape(2, 3)
+        z = (frames[0, 2, 3], frames[1, 2, 3])
+        fallen = [z[i] < FALL_HEIGHT_M or tilt[i] > FALL_TILT_RAD for i in (0, 1)]
+        robots = tuple(_robot_physics(
+            q[i], enc[i], frames[i], vals[i, 8:11], gyro[i], com[i], com_vel[i], vals[i, 0:2],
+            vals[i, 2:6].reshape(2, 2), vals[i, 11:17].reshape(2, 3), vals[i, 6:8], hands[i],
+            fallen[i]) for i in (0, 1))
         if self.fell_at_s is None and (fallen[0] or fallen[1]):
             self.fell_at_s = self.t_s
-        (c0x, c0y, _), (c1x, c1y, _) = com.tolist()
-        rel = float(np.hypot(c1x - c0x, c1y - c0y)) - self.distance_m   # any heading
+        dx, dy = buf[_HYPOT_AT:].tolist()
+        rel = float(np.hypot(dx, dy)) - self.distance_m                   # any heading
         return PhysicsSnapshot(self.t_s, self.tick, robots, frames[2], rel,
                                self.fell_at_s is not None, self.fell_at_s)
+
+
+def _robot_physics(*fields) -> RobotPhysics:
+    """A :class:`RobotPhysics` of its fields in order, without the frozen dataclass's per-field
+    ``object.__setattr__`` (the same object)."""
+    r = object.__new__(RobotPhysics)
+    r.__dict__.update(zip(_ROBOT_FIELDS, fields))
+    return r
+
+
+_ROBOT_FIELDS = tuple(f.name for f in dataclasses.fields(RobotPhysics))
+# _measure_pass's buffer: per robot 17 values (force 2, CoP 4, ZMP 2, rpy 3, soles 3 × 2), the
+# frames (torsos, table; 3 × 16), encoders and joints (2 × 25 each), gyro, CoM, CoM velocity
+# (2 × 3 each), the arctan2 arguments (8 + 8: torso roll, yaw, the soles' yaws), arcsin's and
+# arccos's (2 each: pitch, tilt) and the CoMs' x, y difference (Δ's hypot)
+_FRAMES_AT, _ENC_AT, _Q_AT, _GYRO_AT = 34, 82, 132, 182
+_COM_AT, _VEL_AT, _ATAN_AT = 188, 194, 200
+_ATAN_Y_AT, _ATAN_X_AT = slice(200, 208), slice(208, 216)
+_ASIN_AT, _ACOS_AT, _HYPOT_AT = slice(216, 218), slice(218, 220), 220
+_MEASURE_LEN = 222
+# where the angles go: arctan2's (roll 1, roll 2, yaw 1, yaw 2, the soles' yaws: robot 1 left,
+# right, robot 2 left, right), then arcsin's (pitch 1, 2)
+_ANGLE_SLOTS = np.array([8, 25, 10, 27, 13, 16, 30, 33, 9, 26])
+
+
+@nb.njit(cache=True, nogil=True)
+def _measure_pass(cfrc_ext: np.ndarray, subtree_com: np.ndarray, subtree_linvel: np.ndarray,
+                  xpos: np.ndarray, xmat: np.ndarray, cvel: np.ndarray, site_xpos: np.ndarray,
+                  site_xmat: np.ndarray, qpos: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """(222,) :meth:`PhysicsPair._measure`'s figures but the angles (their arguments instead;
+    layout at :data:`_FRAMES_AT` …). ``idx``: the ankles (4), their roots (4), the torsos (2),
+    the sole sites (4), the table (1) and the joints' qpos addresses (2 × 25). The soles' CoPs
+    from the floor's wrench on each foot (``cfrc_ext``: torque and force at the robot's CoM)
+    moved to the floor plane z = 0; m, s, rad, N."""
+    out = np.zeros(_MEASURE_LEN)
+    force = np.empty(4)
+    moment = np.empty((4, 2))
+    for s in range(4):
+        t0, t1, f0, f1, f2 = (cfrc_ext[idx[s], 0], cfrc_ext[idx[s], 1], cfrc_ext[idx[s], 3],
+                              cfrc_ext[idx[s], 4], cfrc_ext[idx[s], 5])
+        root = idx[4 + s]
+        p0, p1, p2 = subtree_com[root, 0], subtree_com[root, 1], subtree_com[root, 2]
+        fz = f2 if f2 > 0.0 or f2 != f2 else 0.0          # as np.maximum(f_z, 0), NaN kept
+        force[s] = fz
+        if not fz <= 0.0:
+            moment[s, 0], moment[s, 1] = p0 * f2 - t1 - p2 * f0, p1 * f2 + t0 - p2 * f1
+        else:
+            moment[s, 0], moment[s, 1] = 0.0, 0.0
+    for i in range(2):
+        _robot_pass(out, i, force, moment, xpos, xmat, cvel, site_xpos, site_xmat, subtree_com,
+                    subtree_linvel, idx)
+    table = idx[14]
+    for r in range(3):
+        for c in range(3):
+            out[_FRAMES_AT + 32 + 4 * r + c] = xmat[table, 3 * r + c]
+        out[_FRAMES_AT + 32 + 4 * r + 3] = xpos[table, r]
+    out[_FRAMES_AT + 47] = 1.0
+    for i in range(2):
+        for j in range(25):
+            q = qpos[idx[15 + 25 * i + j]]
+            out[_Q_AT + 25 * i + j] = q
+            out[_ENC_AT + 25 * i + j] = np.rint(q / ENCODER_COUNT_RAD) * ENCODER_COUNT_RAD
+    out[_HYPOT_AT] = out[_COM_AT + 3] - out[_COM_AT]
+    out[_HYPOT_AT + 1] = out[_COM_AT + 4] - out[_COM_AT + 1]
+    return out
+
+
+@nb.njit(cache=True, nogil=True)
+def _robot_pass(out: np.ndarray, i: int, force: np.ndarray, moment: np.ndarray,
+                xpos: np.ndarray, xmat: np.ndarray, cvel: np.ndarray, site_xpos: np.ndarray,
+                site_xmat: np.ndarray, subtree_com: np.ndarray, subtree_linvel: np.ndarray,
+                idx: np.ndarray) -> None:
+    """Robot ``i``'s part of :func:`_measure_pass`: its 17 values, torso frame, gyro (the
+    torso's angular velocity in its frame, rad/s, by BLAS as numpy's product), CoM and the
+    angles' arguments."""
+    v = 17 * i
+    fl, fr = force[2 * i], force[2 * i + 1]
+    out[v], out[v + 1] = fl, fr
+    for k, f in enumerate((fl, fr)):
+        if f >= MIN_FOOT_FORCE_N:
+            out[v + 2 + 2 * k] = moment[2 * i + k, 0] / f
+            out[v + 3 + 2 * k] = moment[2 * i + k, 1] / f
+        else:
+            out[v + 2 + 2 * k] = out[v + 3 + 2 * k] = np.nan
+    total = fl + fr
+    if total > 0.0:
+        out[v + 6] = (moment[2 * i, 0] + moment[2 * i + 1, 0]) / total
+        out[v + 7] = (moment[2 * i, 1] + moment[2 * i + 1, 1]) / total
+    else:
+        out[v + 6] = out[v + 7] = np.nan
+    for k in range(2):
+        site = idx[10 + 2 * i + k]
+        out[v + 11 + 3 * k], out[v + 12 + 3 * k] = site_xpos[site, 0], site_xpos[site, 1]
+        out[_ATAN_AT + 4 + 2 * i + k] = site_xmat[site, 3]
+        out[_ATAN_AT + 12 + 2 * i + k] = site_xmat[site, 0]
+    b = idx[8 + i]
+    rot = xmat[b].reshape(3, 3)
+    f = _FRAMES_AT + 16 * i
+    for r in range(3):
+        for c in range(3):
+            out[f + 4 * r + c] = rot[r, c]
+        out[f + 4 * r + 3] = xpos[b, r]
+        out[_COM_AT + 3 * i + r] = subtree_com[b, r]
+        out[_VEL_AT + 3 * i + r] = subtree_linvel[b, r]
+    out[f + 15] = 1.0
+    out[_GYRO_AT + 3 * i:_GYRO_AT + 3 * i + 3] = np.dot(rot.T, cvel[b, :3])
+    out[_ATAN_AT + i], out[_ATAN_AT + 8 + i] = rot[2, 1], rot[2, 2]            # roll
+    out[_ATAN_AT + 2 + i], out[_ATAN_AT + 10 + i] = rot[1, 0], rot[0, 0]       # yaw
+    out[_ATAN_AT + 16 + i] = min(max(-rot[2, 0], -1.0), 1.0)                   # pitch
+    out[_ATAN_AT + 18 + i] = min(max(rot[2, 2], -1.0), 1.0)                    # tilt
+
+
+@nb.njit(cache=True, nogil=True)
+def _targets_pass(q: np.ndarray, prev_q: np.ndarray, prev_v: np.ndarray, dt: float,
+                  prev_dt: float, slope_from: int, timed: bool, rows: np.ndarray, a: np.ndarray,
+                  qfrc_bias: np.ndarray, ctrl: np.ndarray, idx: np.ndarray, ramp_q: np.ndarray,
+                  ramp_v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:meth:`PhysicsPair.set_targets` for one robot: the targets ``q`` (25,) clamped to the
+    limits (rad), their slope since ``prev_q`` over ``dt`` (``slope_from`` 0: none, 1: first
+    order, 2: and carried forward by its change since ``prev_v`` over ``prev_dt``; rad/s), the
+    servos' position and feedforward actuators written into ``ctrl`` (the products by BLAS as
+    numpy's), the ramp's start ``ramp_q`` and velocity ``ramp_v`` (``timed``) in place.
+    ``rows``: the limits, −v_max, v_max, k_v; ``idx``: the actuators, feedforwards, arm joints
+    and dofs. Returns the clamped targets and the slope."""
+    qc = np.empty(25)
+    slope = np.zeros(25)
+    ahead = np.zeros(25)
+    velocity = np.empty(25)
+    w = dt / (dt + prev_dt) if slope_from == 2 else 0.0
+    for j in range(25):
+        x = q[j]
+        x = rows[0, j] if x < rows[0, j] else x
+        qc[j] = rows[1, j] if x > rows[1, j] else x
+        if slope_from > 0:
+            slope[j] = ahead[j] = (qc[j] - prev_q[j]) / dt
+            if slope_from == 2:
+                ahead[j] = slope[j] + (slope[j] - prev_v[j]) * w
+        velocity[j] = _clamp(slope[j], rows[2, j], rows[3, j])
+        ramp_q[j] = qc[j]
+        if timed:
+            ramp_v[j] = _clamp(ahead[j], rows[2, j], rows[3, j])
+    hold = np.zeros(25)
+    for k in range(10):
+        hold[idx[50 + k]] = qfrc_bias[idx[60 + k]]
+    pos, vel, grav = np.dot(a, qc), np.dot(a, velocity), np.dot(a, hold)
+    for j in range(25):
+        ctrl[idx[j]] = pos[j]
+        ctrl[idx[25 + j]] = rows[4, j] * vel[j] + grav[j]
+    return qc, slope
+
+
+@nb.njit(cache=True, nogil=True)
+def _clamp(x: float, lo: float, hi: float) -> float:
+    """``np.minimum(np.maximum(x, lo), hi)`` of finite floats."""
+    x = lo if x < lo else x
+    return hi if x > hi else x
+
+
+@nb.njit(cache=True, nogil=True)
+def _ramp_pass(t_s: float, h: float, n: int, ramp_q: np.ndarray, ramp_v: np.ndarray,
+               ramp_t: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """(n, 2, 25) the servos' position targets at the next ``n`` MuJoCo steps of ``h`` s from
+    ``t_s``: q*_k + v_k (t − t_k) within the limits (rad; each robot's from its ``ramp_t``)."""
+    q = np.empty((n, 2, 25))
+    for j in range(n):
+        offset = h * j
+        for r in range(2):
+            tau = t_s + offset - ramp_t[r]
+            for i in range(25):
+                q[j, r, i] = _clamp(ramp_q[r, i] + ramp_v[r, i] * tau, lo[r, i], hi[r, i])
+    return q
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the pair's kernels for the arrays MuJoCo and the
+    robot sides pass them (float64, C order; ``robots.warm_up``)."""
+    z = np.zeros
+    idx = np.zeros(65, dtype=np.int64)
+    _measure_pass(z((1, 6)), z((1, 3)), z((1, 3)), z((1, 3)), z((1, 9)), z((1, 6)), z((1, 3)),
+                  z((1, 9)), z(1), idx)
+    rows, a = z((5, 25)), np.eye(25)
+    _targets_pass(z(25), z(25), z(25), 1.0, 1.0, 2, True, rows, a, z(70), z(100),
+                  np.zeros(70, dtype=np.int64), z(25), z(25))
+    _ramp_pass(0.0, 0.001, 2, z((2, 25)), z((2, 25)), z(2), z((2, 25)), z((2, 25)))
