@@ -163,6 +163,17 @@ def _monotone_chain(points: np.ndarray) -> np.ndarray:
     return out
 
 
+@nb.njit(cache=True, nogil=True)
+def hull_margin(points: np.ndarray, px: float, py: float) -> tuple[np.ndarray, float]:
+    """:func:`convex_hull` of (n ≥ 3, 2) points and :func:`signed_distance` of (``px``, ``py``)
+    to it (m; −inf when the hull has fewer than three vertices or the point is not finite),
+    compiled in one."""
+    poly = _monotone_chain(np.round(points, 12))
+    if poly.shape[0] < 3 or not (np.isfinite(px) and np.isfinite(py)):
+        return poly, -np.inf
+    return poly, _nearest(poly, px, py)[0]
+
+
 def convex_hull(points: np.ndarray) -> np.ndarray:
     """Counter-clockwise convex hull of (n, 2) points, as ``controller.footsteps.convex_hull``
     (the same vertices, to the bit), compiled."""

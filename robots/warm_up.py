@@ -15,6 +15,7 @@ import time
 import numpy as np
 
 from controller import mpc_kernels, qp_kernels, ref_kernels
+from robots.backends import mujoco as mujoco_backend
 from robots.ik import NaoIK, sample_walking_target
 from robots.physics import pair as physics_pair
 from robots.sim_estimation import RelativePoseEstimator
@@ -31,6 +32,7 @@ def warm_up() -> float:
     RelativePoseEstimator(0.6, 0.4, 0.6, ik.kin).estimate(np.zeros(25), np.zeros(25))
     signed_distance(np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]), np.zeros(2))
     physics_pair.warm_up()
+    mujoco_backend.warm_up()
     mpc_kernels.warm_up()
     ref_kernels.warm_up()
     assert qp_kernels.centre_bounds.signatures      # compiled at import, for its one signature

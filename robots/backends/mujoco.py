@@ -16,10 +16,11 @@ import math
 import time
 from collections.abc import Callable
 
+import numba as nb
 import numpy as np
 
 from robots.backends.base import FSR_POS_LEFT_M, FSR_POS_RIGHT_M, BackendCapabilities, SensorFrame
-from robots.backends.sim import ClockedBackend, SimClock, fsr_from_cop
+from robots.backends.sim import ClockedBackend, SimClock, _split_matrix
 from robots.physics.pair import PhysicsPair, PhysicsSnapshot
 
 
@@ -27,24 +28,57 @@ def robot_frame(snap: PhysicsSnapshot, i: int, stiffness: np.ndarray,
                 stamp_s: float) -> SensorFrame:
     """Robot ``i``'s (0 or 1) sensor frame from a physics snapshot."""
     r = snap.robots[i]
-    fsr = np.zeros(8)
-    cops, soles, forces = r.foot_cop_m.tolist(), r.sole_pose.tolist(), r.foot_force_n.tolist()
-    for s, pos in enumerate((FSR_POS_LEFT_M, FSR_POS_RIGHT_M)):
-        cx, cy = cops[s]
-        if math.isfinite(cx) and math.isfinite(cy):
-            x, y, yaw = soles[s]
-            c, sn = math.cos(yaw), math.sin(yaw)
-            dx, dy = cx - x, cy - y
-            fsr[4 * s:4 * s + 4] = fsr_from_cop((c * dx + sn * dy, -sn * dx + c * dy),
-                                                float(forces[s]), pos)
-    rot = r.torso_in_world[:3, :3]
+    fsr, hand = _frame_pass(r.foot_cop_m, r.sole_pose, r.foot_force_n, r.torso_in_world,
+                            r.hand_force_n, _SPLITS)
     return SensorFrame(
         stamp_s=stamp_s, joint_pos_rad=r.encoders_rad.copy(), joint_stiffness=stiffness.copy(),
         fsr_n=fsr, imu_angles_rad=r.rpy_rad[:2].copy(), gyro_rad_s=r.gyro_rad_s.copy(),
         com_pos_m=r.com_m[:2].copy(), com_vel_m_s=r.com_vel_m_s[:2].copy(),
         torso_xyz_m=r.torso_in_world[:3, 3].copy(), torso_rpy_rad=r.rpy_rad.copy(),
-        walking=math.hypot(*r.com_vel_m_s[:2].tolist()) > 1e-3,
-        hand_force_n=rot.T @ r.hand_force_n)
+        walking=math.hypot(*r.com_vel_m_s[:2].tolist()) > 1e-3, hand_force_n=hand)
+
+
+# each sole's least-squares FSR split (left, right), robots.backends.sim.fsr_from_cop's
+_SPLITS = np.stack([_split_matrix(FSR_POS_LEFT_M), _split_matrix(FSR_POS_RIGHT_M)])
+
+
+@nb.njit(cache=True, nogil=True)
+def _frame_pass(cops: np.ndarray, soles: np.ndarray, forces: np.ndarray, torso: np.ndarray,
+                hand_world: np.ndarray, splits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The eight FSR forces (N) of a robot's soles' CoPs ``cops`` (2, 2; world, m, nan when
+    unloaded), poses ``soles`` (2, 3: x, y m, yaw rad) and forces (2,) N — each sole's
+    ``fsr_from_cop`` of its CoP in the ankle frame — and the hands' force ``hand_world`` (3,)
+    in the torso frame of ``torso`` (4, 4) (N; the products by BLAS as numpy's)."""
+    fsr = np.zeros(8)
+    for s in range(2):
+        cx, cy = cops[s, 0], cops[s, 1]
+        if np.isfinite(cx) and np.isfinite(cy):
+            c, sn = math.cos(soles[s, 2]), math.sin(soles[s, 2])
+            dx, dy = cx - soles[s, 0], cy - soles[s, 1]
+            _split_into(fsr[4 * s:4 * s + 4], c * dx + sn * dy, -sn * dx + c * dy, forces[s],
+                        splits[s])
+    rot = np.ascontiguousarray(torso[:3, :3])
+    return fsr, np.dot(rot.T, hand_world)
+
+
+@nb.njit(cache=True, nogil=True)
+def _split_into(out: np.ndarray, x: float, y: float, force_n: float, split: np.ndarray) -> None:
+    """``robots.backends.sim.fsr_from_cop((x, y), force_n, …)`` with its split matrix
+    ``split`` (4, 3), written into ``out`` (4,) N."""
+    if not force_n > 0.0 or not (np.isfinite(x) and np.isfinite(y)):
+        return
+    f = np.dot(split, np.array([x * force_n, y * force_n, force_n]))
+    for k in range(4):
+        f[k] = f[k] if f[k] > 0.0 else 0.0                     # np.maximum(f, 0.0)
+    total = f[0] + f[1] + f[2] + f[3]
+    for k in range(4):
+        out[k] = f[k] * (force_n / total) if total > 0.0 else force_n / 4
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) :func:`_frame_pass` (``robots.warm_up``)."""
+    _frame_pass(np.full((2, 2), 0.01), np.zeros((2, 3)), np.full(2, 50.0), np.eye(4),
+                np.zeros(3), _SPLITS)
 
 
 class MujocoBackend(ClockedBackend):

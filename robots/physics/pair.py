@@ -27,7 +27,7 @@ import numpy as np
 from controller.footsteps import SOLE_X_M, SOLE_Y_LEFT_M
 from robots.physics.arms import yield_arm
 from robots.physics.model import PairModel, PhysicsParams, build
-from robots.sim_physics import convex_hull, signed_distance
+from robots.sim_physics import hull_margin
 from robots.sim_sensors import ENCODER_COUNT_RAD
 
 SIDE_NAMES = ("left", "right")
@@ -68,24 +68,19 @@ class RobotPhysics:
     @functools.cached_property
     def support_polygon_m(self) -> np.ndarray:
         """(k, 2) CCW hull of the soles carrying ≥ MIN_FOOT_FORCE_N (computed when asked; the
-        corners as ``controller.footsteps.sole_corners``', in one product)."""
-        on = [s for s, f in enumerate(self.foot_force_n.tolist()) if f >= MIN_FOOT_FORCE_N]
-        if not on:
-            return np.empty((0, 2))
-        poses = self.sole_pose.tolist()
-        rot = np.array([[[c, sn], [-sn, c]] for c, sn in
-                        ((math.cos(poses[s][2]), math.sin(poses[s][2])) for s in on)])
-        at = np.array([poses[s][:2] for s in on])[:, None, :]
-        return convex_hull((_SOLE_LOCAL[on] @ rot + at).reshape(-1, 2))
+        corners as ``controller.footsteps.sole_corners``')."""
+        return self._support()[0]
 
     @functools.cached_property
     def zmp_margin_m(self) -> float:
         """Signed distance ZMP → support polygon (> 0 inside; -inf without one)."""
-        poly = self.support_polygon_m
-        zx, zy = self.zmp_m.tolist()
-        if len(poly) < 3 or not (math.isfinite(zx) and math.isfinite(zy)):
-            return -math.inf
-        return signed_distance(poly, self.zmp_m)
+        return self._support()[1]
+
+    def _support(self) -> tuple[np.ndarray, float]:
+        """The support polygon and the ZMP's margin, both cached (one compiled pass)."""
+        poly, margin = _support_pass(self.foot_force_n, self.sole_pose, self.zmp_m)
+        self.__dict__.update(support_polygon_m=poly, zmp_margin_m=margin)
+        return poly, margin
 
 
 @dataclass(frozen=True)
@@ -263,9 +258,9 @@ class PhysicsPair:
             q = _ramp_pass(self.t_s, h, n, self._ramp_q, self._ramp_v, self._ramp_t,
                            self._q_lo, self._q_hi)
             ctrl = np.einsum("rij,nrj->nri", self.pm.servo_map, q).reshape(n, -1)
-            act, step = self._act, mujoco.mj_step
+            act, step, target = self._act, mujoco.mj_step, d.ctrl
             for j in range(n):
-                d.ctrl[act] = ctrl[j]
+                target[act] = ctrl[j]
                 step(m, d)
         self.t_s += n * h
         self.tick += 1
@@ -525,3 +520,21 @@ def warm_up() -> None:
     _targets_pass(z(25), z(25), z(25), 1.0, 1.0, 2, True, rows, a, z(70), z(100),
                   np.zeros(70, dtype=np.int64), z(25), z(25))
     _ramp_pass(0.0, 0.001, 2, z((2, 25)), z((2, 25)), z(2), z((2, 25)), z((2, 25)))
+    _support_pass(np.full(2, 2.0 * MIN_FOOT_FORCE_N), z((2, 3)), z(2))
+
+
+@nb.njit(cache=True, nogil=True)
+def _support_pass(force: np.ndarray, sole_pose: np.ndarray,
+                  zmp: np.ndarray) -> tuple[np.ndarray, float]:
+    """:attr:`RobotPhysics.support_polygon_m` ((k, 2) m, CCW) of the soles' normal forces
+    ``force`` (2,) N and poses (2, 3: x, y m, yaw rad), and the margin of ``zmp`` (2,) in it
+    (m, > 0 inside; −inf without a polygon); each sole's corners by BLAS as numpy's product."""
+    on = [s for s in range(2) if force[s] >= MIN_FOOT_FORCE_N]
+    if len(on) == 0:
+        return np.empty((0, 2)), -np.inf
+    corners = np.empty((4 * len(on), 2))
+    for k, s in enumerate(on):
+        c, sn = math.cos(sole_pose[s, 2]), math.sin(sole_pose[s, 2])
+        rot = np.array([[c, sn], [-sn, c]])
+        corners[4 * k:4 * k + 4] = np.dot(_SOLE_LOCAL[s], rot) + sole_pose[s, :2]
+    return hull_margin(corners, zmp[0], zmp[1])

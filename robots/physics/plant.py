@@ -22,7 +22,6 @@ wall time of the steps; ``cpu_realtime_factor``: / the thread's CPU time).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from collections.abc import Callable
@@ -39,6 +38,19 @@ from robots.wire import schemas
 ZMP_EDGE_M = 0.001
 RECEIPT_LEAD_S = 1e-6
 ROBOT_CYCLES = 2          # physics: bridge cycles per plant period (120 Hz under a 60 Hz server)
+
+
+def _replaced(truth: "Truth", **changes) -> "Truth":
+    """``dataclasses.replace(truth, **changes)`` without the frozen dataclass's per-field
+    ``object.__setattr__`` (a :class:`Truth` has no ``__post_init__``; the same object)."""
+    return _new_truth(**{**truth.__dict__, **changes})
+
+
+def _new_truth(**fields) -> "Truth":
+    """``Truth(**fields)`` of every field, without the per-field ``object.__setattr__``."""
+    out = object.__new__(Truth)
+    out.__dict__.update(fields)
+    return out
 
 
 def _norm(v: np.ndarray) -> float:
@@ -208,10 +220,9 @@ class LockstepPlant:
     def truth(self) -> Truth:
         """What only the simulation knows, now (:class:`Truth`)."""
         tr = self._truth()
-        return dataclasses.replace(
-            tr, rel_pose_err_m=self._rel_pose_err(),
-            ik_failures=tr.ik_failures + sum(b.ik_failures for b in self.bridges),
-            **self._truth_extra())
+        return _replaced(tr, rel_pose_err_m=self._rel_pose_err(),
+                         ik_failures=tr.ik_failures + sum(b.ik_failures for b in self.bridges),
+                         **self._truth_extra())
 
     def _truth_extra(self) -> dict:
         """The fields :meth:`truth` adds to :meth:`_truth`'s besides the relative pose error
@@ -264,6 +275,8 @@ class MujocoPlant(LockstepPlant):
         from robots.sim_estimation import RelativePoseEstimator
         self.params = params or PhysicsParams()
         self._truth_of = None
+        self._rel_est_key = b""                  # the encoders _rel_est_m is of
+        self._rel_est_m = np.zeros(3)
         super().__init__(PhysicsPair(self.params, timed_targets=True), MujocoBackend, period_s,
                          robot_cycles)
         pair = self.params.pair
@@ -271,11 +284,17 @@ class MujocoPlant(LockstepPlant):
                                                 pair.object_length_m)
 
     def _rel_pose_err(self) -> float:
+        """Eq. 21–22 from the encoders against the true torsos (m); the estimate made again only
+        when the encoders changed."""
         s = self.pair.state()
-        est = self._estimator.estimate(s.robots[0].encoders_rad, s.robots[1].encoders_rad)
+        e1, e2 = s.robots[0].encoders_rad, s.robots[1].encoders_rad
+        key = e1.tobytes() + e2.tobytes()
+        if key != self._rel_est_key:
+            self._rel_est_key = key
+            self._rel_est_m = self._estimator.estimate(e1, e2).t_r1_r2[:3, 3]
         t1, t2 = (r.torso_in_world for r in s.robots)
         true_12 = t1[:3, :3].T @ (t2[:3, 3] - t1[:3, 3])
-        return _norm(est.t_r1_r2[:3, 3] - true_12)
+        return _norm(self._rel_est_m - true_12)
 
     def _truth_extra(self) -> dict:
         """The margins' minima: the run's so far."""
@@ -284,7 +303,7 @@ class MujocoPlant(LockstepPlant):
     def _truth(self) -> Truth:
         s = self.pair.state()
         if self._truth_of is not s:                  # once per snapshot
-            self._truth_of, self._truth_now = s, Truth(
+            self._truth_of, self._truth_now = s, _new_truth(
                 t_s=s.t_s, com_m=np.array([r.com_m[:2] for r in s.robots]),
                 rel_disp_m=s.rel_disp_m, zmp_m=np.array([r.zmp_m for r in s.robots]),
                 zmp_margins_m=np.array([r.zmp_margin_m for r in s.robots]),
