@@ -38,15 +38,11 @@ _ZEROS25 = np.zeros(25)
 _ZEROS25.flags.writeable = False
 
 
-def _all_finite(v: np.ndarray) -> bool:
-    """Whether every element of the float vector ``v`` is finite (its dot product with itself
-    is finite when they all are; one that overflows is checked element by element)."""
-    return math.isfinite(v @ v) or bool(np.isfinite(v).all())
-
-
 # each sole's corners in its ankle frame (left, right), as ``sole_corners``'
 _SOLE_LOCAL = np.array([[[SOLE_X_M[0], lo], [SOLE_X_M[1], lo], [SOLE_X_M[1], hi], [SOLE_X_M[0], hi]]
                         for lo, hi in (SOLE_Y_LEFT_M, (-SOLE_Y_LEFT_M[1], -SOLE_Y_LEFT_M[0]))])
+
+
 @dataclass(frozen=True)
 class RobotPhysics:
     """One robot at one instant (world frame, SI units; joints in LoLA order)."""
@@ -188,20 +184,22 @@ class PhysicsPair:
             raise ValueError(f"robot must be 0 or 1; got {robot!r}")
         q = np.asarray(q_rad, dtype=float)
         k = np.asarray(stiffness, dtype=float)
-        if q.shape != (25,) or k.shape != (25,) or not (_all_finite(q) and _all_finite(k)):
+        if q.shape != (25,) or k.shape != (25,):
             raise ValueError("need 25 finite joint targets and stiffnesses")
         t = self.t_s if t_s is None else float(t_s)
         prev_q, prev_t, prev_v, prev_dt = self._last_target[robot]
         dt = t - prev_t
         slope_from = 0 if prev_q is None or not dt > 1e-6 else 1 if not prev_dt > 1e-6 else 2
-        q, slope = _targets_pass(q, self._prev_or_q(prev_q, q), prev_v, dt, prev_dt, slope_from,
-                                 self.timed_targets, self._servo_rows[robot],
-                                 self.pm.servo_map[robot], self.data.qfrc_bias, self.data.ctrl,
-                                 self._servo_idx[robot], self._ramp_q[robot],
-                                 self._ramp_v[robot])
+        q, slope, status = _targets_pass(
+            q, k, self._stiffness[robot], self._prev_or_q(prev_q, q), prev_v, dt, prev_dt,
+            slope_from, self.timed_targets, self._servo_rows[robot], self.pm.servo_map[robot],
+            self.data.qfrc_bias, self.data.ctrl, self._servo_idx[robot], self._ramp_q[robot],
+            self._ramp_v[robot])
+        if status < 0:
+            raise ValueError("need 25 finite joint targets and stiffnesses")
         self._last_target[robot] = (q, t, slope, dt)
         self._ramp_t[robot] = self.t_s
-        if not (k == self._stiffness[robot]).all():       # the torque limits: on change
+        if status:                                       # the torque limits: on change
             self._stiffness[robot] = k.copy()
             tau = np.minimum(np.maximum(k, 0.0), 1.0) * self.pm.tau_max
             self.model.jnt_actfrcrange[self.pm.jnt[robot]] = np.column_stack([-tau, tau])
@@ -449,17 +447,25 @@ def _robot_pass(out: np.ndarray, i: int, force: np.ndarray, moment: np.ndarray,
 
 
 @nb.njit(cache=True, nogil=True)
-def _targets_pass(q: np.ndarray, prev_q: np.ndarray, prev_v: np.ndarray, dt: float,
-                  prev_dt: float, slope_from: int, timed: bool, rows: np.ndarray, a: np.ndarray,
-                  qfrc_bias: np.ndarray, ctrl: np.ndarray, idx: np.ndarray, ramp_q: np.ndarray,
-                  ramp_v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _targets_pass(q: np.ndarray, k: np.ndarray, k_set: np.ndarray, prev_q: np.ndarray,
+                  prev_v: np.ndarray, dt: float, prev_dt: float, slope_from: int, timed: bool,
+                  rows: np.ndarray, a: np.ndarray, qfrc_bias: np.ndarray, ctrl: np.ndarray,
+                  idx: np.ndarray, ramp_q: np.ndarray,
+                  ramp_v: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
     """:meth:`PhysicsPair.set_targets` for one robot: the targets ``q`` (25,) clamped to the
     limits (rad), their slope since ``prev_q`` over ``dt`` (``slope_from`` 0: none, 1: first
     order, 2: and carried forward by its change since ``prev_v`` over ``prev_dt``; rad/s), the
     servos' position and feedforward actuators written into ``ctrl`` (the products by BLAS as
     numpy's), the ramp's start ``ramp_q`` and velocity ``ramp_v`` (``timed``) in place.
     ``rows``: the limits, −v_max, v_max, k_v; ``idx``: the actuators, feedforwards, arm joints
-    and dofs. Returns the clamped targets and the slope."""
+    and dofs. Returns the clamped targets, the slope and −1 (nothing written) if ``q`` or the
+    stiffnesses ``k`` are not all finite, else 1 if ``k`` differs from ``k_set``, 0 if not."""
+    status = 0
+    for j in range(25):
+        if not (np.isfinite(q[j]) and np.isfinite(k[j])):
+            return q, q, -1
+        if k[j] != k_set[j]:
+            status = 1
     qc = np.empty(25)
     slope = np.zeros(25)
     ahead = np.zeros(25)
@@ -484,7 +490,7 @@ def _targets_pass(q: np.ndarray, prev_q: np.ndarray, prev_v: np.ndarray, dt: flo
     for j in range(25):
         ctrl[idx[j]] = pos[j]
         ctrl[idx[25 + j]] = rows[4, j] * vel[j] + grav[j]
-    return qc, slope
+    return qc, slope, status
 
 
 @nb.njit(cache=True, nogil=True)
@@ -517,7 +523,7 @@ def warm_up() -> None:
     _measure_pass(z((1, 6)), z((1, 3)), z((1, 3)), z((1, 3)), z((1, 9)), z((1, 6)), z((1, 3)),
                   z((1, 9)), z(1), idx)
     rows, a = z((5, 25)), np.eye(25)
-    _targets_pass(z(25), z(25), z(25), 1.0, 1.0, 2, True, rows, a, z(70), z(100),
+    _targets_pass(z(25), z(25), z(25), z(25), z(25), 1.0, 1.0, 2, True, rows, a, z(70), z(100),
                   np.zeros(70, dtype=np.int64), z(25), z(25))
     _ramp_pass(0.0, 0.001, 2, z((2, 25)), z((2, 25)), z(2), z((2, 25)), z((2, 25)))
     _support_pass(np.full(2, 2.0 * MIN_FOOT_FORCE_N), z((2, 3)), z(2))
