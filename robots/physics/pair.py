@@ -122,6 +122,8 @@ class PhysicsPair:
         self._neg_vel_max = -pm.vel_max
         self._act = pm.act.ravel()
         self._eq_key = b""                   # the equality rows _eq_sum was made for
+        self._eq_ids = np.zeros(0, dtype=np.int32)        # … as an array (_measure_pass's)
+        self._eq_sum = np.zeros((2, 3, 0))
         self._sole_sites = pm.sole_site.ravel()
         self._measure_idx = np.concatenate((self._ankles, self._ankle_roots, pm.root_body,
                                             self._sole_sites, [pm.table_body],
@@ -292,7 +294,7 @@ class PhysicsPair:
         ids = d.efc_id[:d.ne]                          # equality rows come first in efc
         key = ids.tobytes()
         if key != self._eq_key:                        # (re)build
-            self._eq_key = key
+            self._eq_key, self._eq_ids = key, ids.copy()
             robot = self._robot_of_eq[ids]
             self._eq_sum = np.stack([self._rows_of(robot, i) for i in (0, 1)])
         return self._eq_sum @ d.efc_force[:d.ne]
@@ -312,9 +314,12 @@ class PhysicsPair:
         m, d = self.model, self.data
         mujoco.mj_subtreeVel(m, d)
         mujoco.mj_rnePostConstraint(m, d)
-        hands = self._hand_forces()
         buf = _measure_pass(d.cfrc_ext, d.subtree_com, d.subtree_linvel, d.xpos, d.xmat, d.cvel,
-                            d.site_xpos, d.site_xmat, d.qpos, self._measure_idx)
+                            d.site_xpos, d.site_xmat, d.qpos, self._measure_idx, d.efc_id,
+                            d.efc_force, d.ne, self._eq_ids, self._eq_sum)
+        if not buf[_HANDS_OK_AT]:                     # the equality rows changed
+            buf[_HANDS_AT:_HANDS_OK_AT] = self._hand_forces().ravel()
+        hands = buf[_HANDS_AT:_HANDS_OK_AT].reshape(2, 3)
         buf[_ANGLE_SLOTS] = np.concatenate((np.arctan2(buf[_ATAN_Y_AT], buf[_ATAN_X_AT]),
                                             np.arcsin(buf[_ASIN_AT])))
         tilt = np.arccos(buf[_ACOS_AT]).tolist()
@@ -324,36 +329,38 @@ class PhysicsPair:
         com_vel = buf[_VEL_AT:_ATAN_AT].reshape(2, 3)
         z = (frames[0, 2, 3], frames[1, 2, 3])
         fallen = [z[i] < FALL_HEIGHT_M or tilt[i] > FALL_TILT_RAD for i in (0, 1)]
-        robots = tuple(_robot_physics(
-            q[i], enc[i], frames[i], vals[i, 8:11], gyro[i], com[i], com_vel[i], vals[i, 0:2],
+        robots = tuple(_frozen(
+            RobotPhysics, q[i], enc[i], frames[i], vals[i, 8:11], gyro[i], com[i], com_vel[i], vals[i, 0:2],
             vals[i, 2:6].reshape(2, 2), vals[i, 11:17].reshape(2, 3), vals[i, 6:8], hands[i],
             fallen[i]) for i in (0, 1))
         if self.fell_at_s is None and (fallen[0] or fallen[1]):
             self.fell_at_s = self.t_s
-        dx, dy = buf[_HYPOT_AT:].tolist()
+        dx, dy = buf[_HYPOT_AT:_HANDS_AT].tolist()
         rel = float(np.hypot(dx, dy)) - self.distance_m                   # any heading
-        return PhysicsSnapshot(self.t_s, self.tick, robots, frames[2], rel,
-                               self.fell_at_s is not None, self.fell_at_s)
+        return _frozen(PhysicsSnapshot, self.t_s, self.tick, robots, frames[2], rel,
+                       self.fell_at_s is not None, self.fell_at_s)
 
 
-def _robot_physics(*fields) -> RobotPhysics:
-    """A :class:`RobotPhysics` of its fields in order, without the frozen dataclass's per-field
-    ``object.__setattr__`` (the same object)."""
-    r = object.__new__(RobotPhysics)
-    r.__dict__.update(zip(_ROBOT_FIELDS, fields))
+def _frozen(cls: type, *fields):
+    """``cls(*fields)`` of a frozen dataclass without ``__post_init__`` given every field in
+    order, without its per-field ``object.__setattr__`` (the same object)."""
+    r = object.__new__(cls)
+    r.__dict__.update(zip(_FIELDS[cls], fields))
     return r
 
 
-_ROBOT_FIELDS = tuple(f.name for f in dataclasses.fields(RobotPhysics))
+_FIELDS = {cls: tuple(f.name for f in dataclasses.fields(cls))
+           for cls in (RobotPhysics, PhysicsSnapshot)}
 # _measure_pass's buffer: per robot 17 values (force 2, CoP 4, ZMP 2, rpy 3, soles 3 × 2), the
 # frames (torsos, table; 3 × 16), encoders and joints (2 × 25 each), gyro, CoM, CoM velocity
 # (2 × 3 each), the arctan2 arguments (8 + 8: torso roll, yaw, the soles' yaws), arcsin's and
-# arccos's (2 each: pitch, tilt) and the CoMs' x, y difference (Δ's hypot)
+# arccos's (2 each: pitch, tilt), the CoMs' x, y difference (Δ's hypot), the hands' forces
+# (2 × 3) and whether they were made (1: the equality rows were those of ``eq_ids``)
 _FRAMES_AT, _ENC_AT, _Q_AT, _GYRO_AT = 34, 82, 132, 182
 _COM_AT, _VEL_AT, _ATAN_AT = 188, 194, 200
 _ATAN_Y_AT, _ATAN_X_AT = slice(200, 208), slice(208, 216)
 _ASIN_AT, _ACOS_AT, _HYPOT_AT = slice(216, 218), slice(218, 220), 220
-_MEASURE_LEN = 222
+_HANDS_AT, _HANDS_OK_AT, _MEASURE_LEN = 222, 228, 229
 # where the angles go: arctan2's (roll 1, roll 2, yaw 1, yaw 2, the soles' yaws: robot 1 left,
 # right, robot 2 left, right), then arcsin's (pitch 1, 2)
 _ANGLE_SLOTS = np.array([8, 25, 10, 27, 13, 16, 30, 33, 9, 26])
@@ -362,13 +369,21 @@ _ANGLE_SLOTS = np.array([8, 25, 10, 27, 13, 16, 30, 33, 9, 26])
 @nb.njit(cache=True, nogil=True)
 def _measure_pass(cfrc_ext: np.ndarray, subtree_com: np.ndarray, subtree_linvel: np.ndarray,
                   xpos: np.ndarray, xmat: np.ndarray, cvel: np.ndarray, site_xpos: np.ndarray,
-                  site_xmat: np.ndarray, qpos: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    """(222,) :meth:`PhysicsPair._measure`'s figures but the angles (their arguments instead;
+                  site_xmat: np.ndarray, qpos: np.ndarray, idx: np.ndarray, efc_id: np.ndarray,
+                  efc_force: np.ndarray, ne: int, eq_ids: np.ndarray,
+                  eq_sum: np.ndarray) -> np.ndarray:
+    """(229,) :meth:`PhysicsPair._measure`'s figures but the angles (their arguments instead;
     layout at :data:`_FRAMES_AT` …). ``idx``: the ankles (4), their roots (4), the torsos (2),
     the sole sites (4), the table (1) and the joints' qpos addresses (2 × 25). The soles' CoPs
     from the floor's wrench on each foot (``cfrc_ext``: torque and force at the robot's CoM)
-    moved to the floor plane z = 0; m, s, rad, N."""
+    moved to the floor plane z = 0; the hands' forces by ``eq_sum`` (2, 3, ``ne``) of the
+    equality rows' forces if their ids are ``eq_ids`` (by BLAS as numpy's product); m, s,
+    rad, N."""
     out = np.zeros(_MEASURE_LEN)
+    if ne == eq_ids.shape[0] and (efc_id[:ne] == eq_ids).all():
+        for i in range(2):
+            out[_HANDS_AT + 3 * i:_HANDS_AT + 3 * i + 3] = np.dot(eq_sum[i], efc_force[:ne])
+        out[_HANDS_OK_AT] = 1.0
     force = np.empty(4)
     moment = np.empty((4, 2))
     for s in range(4):
@@ -520,8 +535,9 @@ def warm_up() -> None:
     robot sides pass them (float64, C order; ``robots.warm_up``)."""
     z = np.zeros
     idx = np.zeros(65, dtype=np.int64)
+    ids = np.zeros(1, dtype=np.int32)
     _measure_pass(z((1, 6)), z((1, 3)), z((1, 3)), z((1, 3)), z((1, 9)), z((1, 6)), z((1, 3)),
-                  z((1, 9)), z(1), idx)
+                  z((1, 9)), z(1), idx, ids, z(1), 1, ids, z((2, 3, 1)))
     rows, a = z((5, 25)), np.eye(25)
     _targets_pass(z(25), z(25), z(25), z(25), z(25), 1.0, 1.0, 2, True, rows, a, z(70), z(100),
                   np.zeros(70, dtype=np.int64), z(25), z(25))
