@@ -12,6 +12,7 @@ from robots.backends.base import FSR_POS_LEFT_M, FSR_POS_RIGHT_M
 from robots.backends.mujoco import _SPLITS, _frame_pass
 from robots.backends.sim import fsr_from_cop
 from robots.physics import pair as P
+from robots.physics import pair_kernels as K
 from robots.physics.model import PhysicsParams
 from robots.sim_physics import convex_hull, signed_distance
 from robots.sim_sensors import quantize_encoder
@@ -52,14 +53,14 @@ def test_the_support_pass_is_the_numpy_hull_and_margin_to_the_bit() -> None:
         force = rng.choice([0.0, 0.5, 30.0], 2)
         pose = rng.normal(size=(2, 3)) * (0.1, 0.1, 1.0)
         zmp = rng.normal(size=2) * 0.08
-        poly, margin = P._support_pass(force, pose, zmp)
-        on = [s for s in (0, 1) if force[s] >= P.MIN_FOOT_FORCE_N]
+        poly, margin = K.support_pass(force, pose, zmp)
+        on = [s for s in (0, 1) if force[s] >= K.MIN_FOOT_FORCE_N]
         if not on:
             assert poly.shape == (0, 2) and margin == -math.inf
             continue
         rot = np.array([[[math.cos(pose[s, 2]), math.sin(pose[s, 2])],
                          [-math.sin(pose[s, 2]), math.cos(pose[s, 2])]] for s in on])
-        ref = convex_hull((P._SOLE_LOCAL[on] @ rot + pose[on, None, :2]).reshape(-1, 2))
+        ref = convex_hull((K.SOLE_LOCAL[on] @ rot + pose[on, None, :2]).reshape(-1, 2))
         assert _same(poly, ref)
         assert margin == signed_distance(ref, zmp)
 
@@ -79,7 +80,7 @@ def test_the_targets_and_ramp_passes_are_the_numpy_formulas_to_the_bit() -> None
         ramp_q, ramp_v = np.zeros(25), np.zeros(25)
         k, k_set = np.full(25, 0.9), np.full(25, 0.9)
         k_set[slope_from] = 0.8 if slope_from else 0.9
-        qc, slope, status = P._targets_pass(q, k, k_set, prev_q, prev_v, dt, prev_dt, slope_from,
+        qc, slope, status = K.targets_pass(q, k, k_set, prev_q, prev_v, dt, prev_dt, slope_from,
                                             True, rows, a, bias, ctrl, idx, ramp_q, ramp_v)
         assert status == (1 if slope_from else 0)
         ref_q = np.minimum(np.maximum(q, lo), hi)
@@ -97,11 +98,11 @@ def test_the_targets_and_ramp_passes_are_the_numpy_formulas_to_the_bit() -> None
         assert _same(ctrl[25:50], kv * (a @ velocity) + a @ hold)
     bad = np.full(25, 0.9)
     bad[3] = math.nan
-    assert P._targets_pass(q, bad, k_set, prev_q, prev_v, dt, prev_dt, 2, True, rows, a, bias,
+    assert K.targets_pass(q, bad, k_set, prev_q, prev_v, dt, prev_dt, 2, True, rows, a, bias,
                            ctrl, idx, ramp_q, ramp_v)[2] == -1
     q0, v0 = rng.normal(size=(2, 2, 25))
     t0 = np.array([0.01, 0.004])
-    q = P._ramp_pass(0.02, 1 / 540, 5, q0, v0, t0, np.stack([lo, lo]), np.stack([hi, hi]))
+    q = K.ramp_pass(0.02, 1 / 540, 5, q0, v0, t0, np.stack([lo, lo]), np.stack([hi, hi]))
     tau = 0.02 + (1 / 540) * np.arange(5)[:, None] - t0
     assert _same(q, np.minimum(np.maximum(q0 + v0 * tau[..., None], lo), hi))
 

@@ -21,26 +21,37 @@ import math
 from dataclasses import dataclass
 
 import mujoco
-import numba as nb
 import numpy as np
 
-from controller.footsteps import SOLE_X_M, SOLE_Y_LEFT_M
 from robots.physics.arms import yield_arm
 from robots.physics.model import PairModel, PhysicsParams, build
-from robots.sim_physics import hull_margin
-from robots.sim_sensors import ENCODER_COUNT_RAD
+from robots.physics.pair_kernels import (
+    ACOS_AT,
+    ANGLE_SLOTS,
+    ASIN_AT,
+    ATAN_AT,
+    ATAN_X_AT,
+    ATAN_Y_AT,
+    COM_AT,
+    ENC_AT,
+    FRAMES_AT,
+    GYRO_AT,
+    HANDS_AT,
+    HANDS_OK_AT,
+    HYPOT_AT,
+    Q_AT,
+    VEL_AT,
+    measure_pass,
+    ramp_pass,
+    support_pass,
+    targets_pass,
+)
 
 SIDE_NAMES = ("left", "right")
-MIN_FOOT_FORCE_N = 1.0          # a sole carrying less is not part of the support polygon
 FALL_HEIGHT_M = 0.20            # standing, the torso origin is ≈ 0.31 m above the floor
 FALL_TILT_RAD = 0.5
 _ZEROS25 = np.zeros(25)
 _ZEROS25.flags.writeable = False
-
-
-# each sole's corners in its ankle frame (left, right), as ``sole_corners``'
-_SOLE_LOCAL = np.array([[[SOLE_X_M[0], lo], [SOLE_X_M[1], lo], [SOLE_X_M[1], hi], [SOLE_X_M[0], hi]]
-                        for lo, hi in (SOLE_Y_LEFT_M, (-SOLE_Y_LEFT_M[1], -SOLE_Y_LEFT_M[0]))])
 
 
 @dataclass(frozen=True)
@@ -74,7 +85,7 @@ class RobotPhysics:
 
     def _support(self) -> tuple[np.ndarray, float]:
         """The support polygon and the ZMP's margin, both cached (one compiled pass)."""
-        poly, margin = _support_pass(self.foot_force_n, self.sole_pose, self.zmp_m)
+        poly, margin = support_pass(self.foot_force_n, self.sole_pose, self.zmp_m)
         self.__dict__.update(support_polygon_m=poly, zmp_margin_m=margin)
         return poly, margin
 
@@ -122,7 +133,7 @@ class PhysicsPair:
         self._neg_vel_max = -pm.vel_max
         self._act = pm.act.ravel()
         self._eq_key = b""                   # the equality rows _eq_sum was made for
-        self._eq_ids = np.zeros(0, dtype=np.int32)        # … as an array (_measure_pass's)
+        self._eq_ids = np.zeros(0, dtype=np.int32)        # … as an array (measure_pass's)
         self._eq_sum = np.zeros((2, 3, 0))
         self._sole_sites = pm.sole_site.ravel()
         self._measure_idx = np.concatenate((self._ankles, self._ankle_roots, pm.root_body,
@@ -192,7 +203,7 @@ class PhysicsPair:
         prev_q, prev_t, prev_v, prev_dt = self._last_target[robot]
         dt = t - prev_t
         slope_from = 0 if prev_q is None or not dt > 1e-6 else 1 if not prev_dt > 1e-6 else 2
-        q, slope, status = _targets_pass(
+        q, slope, status = targets_pass(
             q, k, self._stiffness[robot], self._prev_or_q(prev_q, q), prev_v, dt, prev_dt,
             slope_from, self.timed_targets, self._servo_rows[robot], self.pm.servo_map[robot],
             self.data.qfrc_bias, self.data.ctrl, self._servo_idx[robot], self._ramp_q[robot],
@@ -255,7 +266,7 @@ class PhysicsPair:
         if not self._ramp_v.any():
             mujoco.mj_step(m, d, nstep=n)
         else:
-            q = _ramp_pass(self.t_s, h, n, self._ramp_q, self._ramp_v, self._ramp_t,
+            q = ramp_pass(self.t_s, h, n, self._ramp_q, self._ramp_v, self._ramp_t,
                            self._q_lo, self._q_hi)
             ctrl = np.einsum("rij,nrj->nri", self.pm.servo_map, q).reshape(n, -1)
             act, step, target = self._act, mujoco.mj_step, d.ctrl
@@ -308,25 +319,25 @@ class PhysicsPair:
         return out
 
     def _measure(self) -> PhysicsSnapshot:
-        """Both robots at once: one compiled pass over MuJoCo's arrays (:func:`_measure_pass`:
+        """Both robots at once: one compiled pass over MuJoCo's arrays (:func:`measure_pass`:
         the arithmetic, and the products by BLAS as numpy's), the transcendental functions on
         arrays (numpy's, to the last bit)."""
         m, d = self.model, self.data
         mujoco.mj_subtreeVel(m, d)
         mujoco.mj_rnePostConstraint(m, d)
-        buf = _measure_pass(d.cfrc_ext, d.subtree_com, d.subtree_linvel, d.xpos, d.xmat, d.cvel,
+        buf = measure_pass(d.cfrc_ext, d.subtree_com, d.subtree_linvel, d.xpos, d.xmat, d.cvel,
                             d.site_xpos, d.site_xmat, d.qpos, self._measure_idx, d.efc_id,
                             d.efc_force, d.ne, self._eq_ids, self._eq_sum)
-        if not buf[_HANDS_OK_AT]:                     # the equality rows changed
-            buf[_HANDS_AT:_HANDS_OK_AT] = self._hand_forces().ravel()
-        hands = buf[_HANDS_AT:_HANDS_OK_AT].reshape(2, 3)
-        buf[_ANGLE_SLOTS] = np.concatenate((np.arctan2(buf[_ATAN_Y_AT], buf[_ATAN_X_AT]),
-                                            np.arcsin(buf[_ASIN_AT])))
-        tilt = np.arccos(buf[_ACOS_AT]).tolist()
-        vals, frames = buf[:_FRAMES_AT].reshape(2, 17), buf[_FRAMES_AT:_ENC_AT].reshape(3, 4, 4)
-        enc, q = buf[_ENC_AT:_Q_AT].reshape(2, 25), buf[_Q_AT:_GYRO_AT].reshape(2, 25)
-        gyro, com = buf[_GYRO_AT:_COM_AT].reshape(2, 3), buf[_COM_AT:_VEL_AT].reshape(2, 3)
-        com_vel = buf[_VEL_AT:_ATAN_AT].reshape(2, 3)
+        if not buf[HANDS_OK_AT]:                     # the equality rows changed
+            buf[HANDS_AT:HANDS_OK_AT] = self._hand_forces().ravel()
+        hands = buf[HANDS_AT:HANDS_OK_AT].reshape(2, 3)
+        buf[ANGLE_SLOTS] = np.concatenate((np.arctan2(buf[ATAN_Y_AT], buf[ATAN_X_AT]),
+                                            np.arcsin(buf[ASIN_AT])))
+        tilt = np.arccos(buf[ACOS_AT]).tolist()
+        vals, frames = buf[:FRAMES_AT].reshape(2, 17), buf[FRAMES_AT:ENC_AT].reshape(3, 4, 4)
+        enc, q = buf[ENC_AT:Q_AT].reshape(2, 25), buf[Q_AT:GYRO_AT].reshape(2, 25)
+        gyro, com = buf[GYRO_AT:COM_AT].reshape(2, 3), buf[COM_AT:VEL_AT].reshape(2, 3)
+        com_vel = buf[VEL_AT:ATAN_AT].reshape(2, 3)
         z = (frames[0, 2, 3], frames[1, 2, 3])
         fallen = [z[i] < FALL_HEIGHT_M or tilt[i] > FALL_TILT_RAD for i in (0, 1)]
         robots = tuple(_frozen(
@@ -335,7 +346,7 @@ class PhysicsPair:
             fallen[i]) for i in (0, 1))
         if self.fell_at_s is None and (fallen[0] or fallen[1]):
             self.fell_at_s = self.t_s
-        dx, dy = buf[_HYPOT_AT:_HANDS_AT].tolist()
+        dx, dy = buf[HYPOT_AT:HANDS_AT].tolist()
         rel = float(np.hypot(dx, dy)) - self.distance_m                   # any heading
         return _frozen(PhysicsSnapshot, self.t_s, self.tick, robots, frames[2], rel,
                        self.fell_at_s is not None, self.fell_at_s)
@@ -351,212 +362,3 @@ def _frozen(cls: type, *fields):
 
 _FIELDS = {cls: tuple(f.name for f in dataclasses.fields(cls))
            for cls in (RobotPhysics, PhysicsSnapshot)}
-# _measure_pass's buffer: per robot 17 values (force 2, CoP 4, ZMP 2, rpy 3, soles 3 × 2), the
-# frames (torsos, table; 3 × 16), encoders and joints (2 × 25 each), gyro, CoM, CoM velocity
-# (2 × 3 each), the arctan2 arguments (8 + 8: torso roll, yaw, the soles' yaws), arcsin's and
-# arccos's (2 each: pitch, tilt), the CoMs' x, y difference (Δ's hypot), the hands' forces
-# (2 × 3) and whether they were made (1: the equality rows were those of ``eq_ids``)
-_FRAMES_AT, _ENC_AT, _Q_AT, _GYRO_AT = 34, 82, 132, 182
-_COM_AT, _VEL_AT, _ATAN_AT = 188, 194, 200
-_ATAN_Y_AT, _ATAN_X_AT = slice(200, 208), slice(208, 216)
-_ASIN_AT, _ACOS_AT, _HYPOT_AT = slice(216, 218), slice(218, 220), 220
-_HANDS_AT, _HANDS_OK_AT, _MEASURE_LEN = 222, 228, 229
-# where the angles go: arctan2's (roll 1, roll 2, yaw 1, yaw 2, the soles' yaws: robot 1 left,
-# right, robot 2 left, right), then arcsin's (pitch 1, 2)
-_ANGLE_SLOTS = np.array([8, 25, 10, 27, 13, 16, 30, 33, 9, 26])
-
-
-@nb.njit(cache=True, nogil=True)
-def _measure_pass(cfrc_ext: np.ndarray, subtree_com: np.ndarray, subtree_linvel: np.ndarray,
-                  xpos: np.ndarray, xmat: np.ndarray, cvel: np.ndarray, site_xpos: np.ndarray,
-                  site_xmat: np.ndarray, qpos: np.ndarray, idx: np.ndarray, efc_id: np.ndarray,
-                  efc_force: np.ndarray, ne: int, eq_ids: np.ndarray,
-                  eq_sum: np.ndarray) -> np.ndarray:
-    """(229,) :meth:`PhysicsPair._measure`'s figures but the angles (their arguments instead;
-    layout at :data:`_FRAMES_AT` …). ``idx``: the ankles (4), their roots (4), the torsos (2),
-    the sole sites (4), the table (1) and the joints' qpos addresses (2 × 25). The soles' CoPs
-    from the floor's wrench on each foot (``cfrc_ext``: torque and force at the robot's CoM)
-    moved to the floor plane z = 0; the hands' forces by ``eq_sum`` (2, 3, ``ne``) of the
-    equality rows' forces if their ids are ``eq_ids`` (by BLAS as numpy's product); m, s,
-    rad, N."""
-    out = np.zeros(_MEASURE_LEN)
-    if ne == eq_ids.shape[0] and (efc_id[:ne] == eq_ids).all():
-        for i in range(2):
-            out[_HANDS_AT + 3 * i:_HANDS_AT + 3 * i + 3] = np.dot(eq_sum[i], efc_force[:ne])
-        out[_HANDS_OK_AT] = 1.0
-    force = np.empty(4)
-    moment = np.empty((4, 2))
-    for s in range(4):
-        t0, t1, f0, f1, f2 = (cfrc_ext[idx[s], 0], cfrc_ext[idx[s], 1], cfrc_ext[idx[s], 3],
-                              cfrc_ext[idx[s], 4], cfrc_ext[idx[s], 5])
-        root = idx[4 + s]
-        p0, p1, p2 = subtree_com[root, 0], subtree_com[root, 1], subtree_com[root, 2]
-        fz = f2 if f2 > 0.0 or f2 != f2 else 0.0          # as np.maximum(f_z, 0), NaN kept
-        force[s] = fz
-        if not fz <= 0.0:
-            moment[s, 0], moment[s, 1] = p0 * f2 - t1 - p2 * f0, p1 * f2 + t0 - p2 * f1
-        else:
-            moment[s, 0], moment[s, 1] = 0.0, 0.0
-    for i in range(2):
-        _robot_pass(out, i, force, moment, xpos, xmat, cvel, site_xpos, site_xmat, subtree_com,
-                    subtree_linvel, idx)
-    table = idx[14]
-    for r in range(3):
-        for c in range(3):
-            out[_FRAMES_AT + 32 + 4 * r + c] = xmat[table, 3 * r + c]
-        out[_FRAMES_AT + 32 + 4 * r + 3] = xpos[table, r]
-    out[_FRAMES_AT + 47] = 1.0
-    for i in range(2):
-        for j in range(25):
-            q = qpos[idx[15 + 25 * i + j]]
-            out[_Q_AT + 25 * i + j] = q
-            out[_ENC_AT + 25 * i + j] = np.rint(q / ENCODER_COUNT_RAD) * ENCODER_COUNT_RAD
-    out[_HYPOT_AT] = out[_COM_AT + 3] - out[_COM_AT]
-    out[_HYPOT_AT + 1] = out[_COM_AT + 4] - out[_COM_AT + 1]
-    return out
-
-
-@nb.njit(cache=True, nogil=True)
-def _robot_pass(out: np.ndarray, i: int, force: np.ndarray, moment: np.ndarray,
-                xpos: np.ndarray, xmat: np.ndarray, cvel: np.ndarray, site_xpos: np.ndarray,
-                site_xmat: np.ndarray, subtree_com: np.ndarray, subtree_linvel: np.ndarray,
-                idx: np.ndarray) -> None:
-    """Robot ``i``'s part of :func:`_measure_pass`: its 17 values, torso frame, gyro (the
-    torso's angular velocity in its frame, rad/s, by BLAS as numpy's product), CoM and the
-    angles' arguments."""
-    v = 17 * i
-    fl, fr = force[2 * i], force[2 * i + 1]
-    out[v], out[v + 1] = fl, fr
-    for k, f in enumerate((fl, fr)):
-        if f >= MIN_FOOT_FORCE_N:
-            out[v + 2 + 2 * k] = moment[2 * i + k, 0] / f
-            out[v + 3 + 2 * k] = moment[2 * i + k, 1] / f
-        else:
-            out[v + 2 + 2 * k] = out[v + 3 + 2 * k] = np.nan
-    total = fl + fr
-    if total > 0.0:
-        out[v + 6] = (moment[2 * i, 0] + moment[2 * i + 1, 0]) / total
-        out[v + 7] = (moment[2 * i, 1] + moment[2 * i + 1, 1]) / total
-    else:
-        out[v + 6] = out[v + 7] = np.nan
-    for k in range(2):
-        site = idx[10 + 2 * i + k]
-        out[v + 11 + 3 * k], out[v + 12 + 3 * k] = site_xpos[site, 0], site_xpos[site, 1]
-        out[_ATAN_AT + 4 + 2 * i + k] = site_xmat[site, 3]
-        out[_ATAN_AT + 12 + 2 * i + k] = site_xmat[site, 0]
-    b = idx[8 + i]
-    rot = xmat[b].reshape(3, 3)
-    f = _FRAMES_AT + 16 * i
-    for r in range(3):
-        for c in range(3):
-            out[f + 4 * r + c] = rot[r, c]
-        out[f + 4 * r + 3] = xpos[b, r]
-        out[_COM_AT + 3 * i + r] = subtree_com[b, r]
-        out[_VEL_AT + 3 * i + r] = subtree_linvel[b, r]
-    out[f + 15] = 1.0
-    out[_GYRO_AT + 3 * i:_GYRO_AT + 3 * i + 3] = np.dot(rot.T, cvel[b, :3])
-    out[_ATAN_AT + i], out[_ATAN_AT + 8 + i] = rot[2, 1], rot[2, 2]            # roll
-    out[_ATAN_AT + 2 + i], out[_ATAN_AT + 10 + i] = rot[1, 0], rot[0, 0]       # yaw
-    out[_ATAN_AT + 16 + i] = min(max(-rot[2, 0], -1.0), 1.0)                   # pitch
-    out[_ATAN_AT + 18 + i] = min(max(rot[2, 2], -1.0), 1.0)                    # tilt
-
-
-@nb.njit(cache=True, nogil=True)
-def _targets_pass(q: np.ndarray, k: np.ndarray, k_set: np.ndarray, prev_q: np.ndarray,
-                  prev_v: np.ndarray, dt: float, prev_dt: float, slope_from: int, timed: bool,
-                  rows: np.ndarray, a: np.ndarray, qfrc_bias: np.ndarray, ctrl: np.ndarray,
-                  idx: np.ndarray, ramp_q: np.ndarray,
-                  ramp_v: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
-    """:meth:`PhysicsPair.set_targets` for one robot: the targets ``q`` (25,) clamped to the
-    limits (rad), their slope since ``prev_q`` over ``dt`` (``slope_from`` 0: none, 1: first
-    order, 2: and carried forward by its change since ``prev_v`` over ``prev_dt``; rad/s), the
-    servos' position and feedforward actuators written into ``ctrl`` (the products by BLAS as
-    numpy's), the ramp's start ``ramp_q`` and velocity ``ramp_v`` (``timed``) in place.
-    ``rows``: the limits, −v_max, v_max, k_v; ``idx``: the actuators, feedforwards, arm joints
-    and dofs. Returns the clamped targets, the slope and −1 (nothing written) if ``q`` or the
-    stiffnesses ``k`` are not all finite, else 1 if ``k`` differs from ``k_set``, 0 if not."""
-    status = 0
-    for j in range(25):
-        if not (np.isfinite(q[j]) and np.isfinite(k[j])):
-            return q, q, -1
-        if k[j] != k_set[j]:
-            status = 1
-    qc = np.empty(25)
-    slope = np.zeros(25)
-    ahead = np.zeros(25)
-    velocity = np.empty(25)
-    w = dt / (dt + prev_dt) if slope_from == 2 else 0.0
-    for j in range(25):
-        x = q[j]
-        x = rows[0, j] if x < rows[0, j] else x
-        qc[j] = rows[1, j] if x > rows[1, j] else x
-        if slope_from > 0:
-            slope[j] = ahead[j] = (qc[j] - prev_q[j]) / dt
-            if slope_from == 2:
-                ahead[j] = slope[j] + (slope[j] - prev_v[j]) * w
-        velocity[j] = _clamp(slope[j], rows[2, j], rows[3, j])
-        ramp_q[j] = qc[j]
-        if timed:
-            ramp_v[j] = _clamp(ahead[j], rows[2, j], rows[3, j])
-    hold = np.zeros(25)
-    for k in range(10):
-        hold[idx[50 + k]] = qfrc_bias[idx[60 + k]]
-    pos, vel, grav = np.dot(a, qc), np.dot(a, velocity), np.dot(a, hold)
-    for j in range(25):
-        ctrl[idx[j]] = pos[j]
-        ctrl[idx[25 + j]] = rows[4, j] * vel[j] + grav[j]
-    return qc, slope, status
-
-
-@nb.njit(cache=True, nogil=True)
-def _clamp(x: float, lo: float, hi: float) -> float:
-    """``np.minimum(np.maximum(x, lo), hi)`` of finite floats."""
-    x = lo if x < lo else x
-    return hi if x > hi else x
-
-
-@nb.njit(cache=True, nogil=True)
-def _ramp_pass(t_s: float, h: float, n: int, ramp_q: np.ndarray, ramp_v: np.ndarray,
-               ramp_t: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """(n, 2, 25) the servos' position targets at the next ``n`` MuJoCo steps of ``h`` s from
-    ``t_s``: q*_k + v_k (t − t_k) within the limits (rad; each robot's from its ``ramp_t``)."""
-    q = np.empty((n, 2, 25))
-    for j in range(n):
-        offset = h * j
-        for r in range(2):
-            tau = t_s + offset - ramp_t[r]
-            for i in range(25):
-                q[j, r, i] = _clamp(ramp_q[r, i] + ramp_v[r, i] * tau, lo[r, i], hi[r, i])
-    return q
-
-
-def warm_up() -> None:
-    """Compile (or load from numba's cache) the pair's kernels for the arrays MuJoCo and the
-    robot sides pass them (float64, C order; ``robots.warm_up``)."""
-    z = np.zeros
-    idx = np.zeros(65, dtype=np.int64)
-    ids = np.zeros(1, dtype=np.int32)
-    _measure_pass(z((1, 6)), z((1, 3)), z((1, 3)), z((1, 3)), z((1, 9)), z((1, 6)), z((1, 3)),
-                  z((1, 9)), z(1), idx, ids, z(1), 1, ids, z((2, 3, 1)))
-    rows, a = z((5, 25)), np.eye(25)
-    _targets_pass(z(25), z(25), z(25), z(25), z(25), 1.0, 1.0, 2, True, rows, a, z(70), z(100),
-                  np.zeros(70, dtype=np.int64), z(25), z(25))
-    _ramp_pass(0.0, 0.001, 2, z((2, 25)), z((2, 25)), z(2), z((2, 25)), z((2, 25)))
-    _support_pass(np.full(2, 2.0 * MIN_FOOT_FORCE_N), z((2, 3)), z(2))
-
-
-@nb.njit(cache=True, nogil=True)
-def _support_pass(force: np.ndarray, sole_pose: np.ndarray,
-                  zmp: np.ndarray) -> tuple[np.ndarray, float]:
-    """:attr:`RobotPhysics.support_polygon_m` ((k, 2) m, CCW) of the soles' normal forces
-    ``force`` (2,) N and poses (2, 3: x, y m, yaw rad), and the margin of ``zmp`` (2,) in it
-    (m, > 0 inside; −inf without a polygon); each sole's corners by BLAS as numpy's product."""
-    on = [s for s in range(2) if force[s] >= MIN_FOOT_FORCE_N]
-    if len(on) == 0:
-        return np.empty((0, 2)), -np.inf
-    corners = np.empty((4 * len(on), 2))
-    for k, s in enumerate(on):
-        c, sn = math.cos(sole_pose[s, 2]), math.sin(sole_pose[s, 2])
-        rot = np.array([[c, sn], [-sn, c]])
-        corners[4 * k:4 * k + 4] = np.dot(_SOLE_LOCAL[s], rot) + sole_pose[s, :2]
-    return hull_margin(corners, zmp[0], zmp[1])
