@@ -4,12 +4,12 @@ Pure (no clock, no I/O): the bridge passes the time. One :class:`ComWalker` keep
 footstep plan and feet and, at any time t, solves the whole-body IK (:class:`robots.ik.NaoIK`)
 for the CoM extrapolated from the latest reference, c(t) = c + ċ τ + c̈ τ²/2 with
 τ = t − t_recv (at most ``max_extrapolation_s``: a command late by a tick or two on a loaded
-link continues the MPC's motion instead of freezing its acceleration), the stance soles flat on the floor, the swinging sole on the shared
-step-height profile (:func:`robots.swing.swing_sole_pose`), an upright torso turned about the
-mean yaw of the two soles to where both legs' HipYawPitch agree (one motor drives both: the
-soles' relative yaw is split between the legs, ``IKTarget.balance_hip_yaw``), and the hands
-where they were. The IK places the torso so that the
-whole-body CoM — not the torso — is at c(t).
+link continues the MPC's motion instead of freezing its acceleration), the stance soles flat
+on the floor, the swinging sole on the shared step-height profile
+(:func:`robots.swing.swing_sole_pose`), an upright torso turned about the mean yaw of the two
+soles to where both legs' HipYawPitch agree (one motor drives both: the soles' relative yaw is
+split between the legs, ``IKTarget.balance_hip_yaw``), and the hands where they were. The IK
+places the torso so that the whole-body CoM — not the torso — is at c(t).
 
 Frames. Everything is in the robot's odometry frame: the frame the server gives ``com_ref`` and
 ``footsteps`` in (the pair's world as this robot believes it, like the simulator's
@@ -361,10 +361,7 @@ class ComWalker:
         self._advance(t_s)
         left, right = self.sole_pose("left"), self.sole_pose("right")
         yaw = math.atan2(left[1, 0] + right[1, 0], left[0, 0] + right[0, 0])
-        soles = np.empty((2, 4, 4))
-        soles[0], soles[1] = left, right
-        hands = np.empty((2, 3))
-        hands[0], hands[1] = self.hand_targets()
+        soles, hands = np.stack((left, right)), np.stack(self.hand_targets())
         try:
             res = self._ik.solve_com(soles, hands, False, self.com_target(self._t),
                                      rot_z(yaw + self._yaw_offset), self._free,

@@ -16,7 +16,8 @@ import numpy as np
 
 from controller import mpc_kernels, qp_kernels, ref_kernels
 from robots.backends import mujoco as mujoco_backend
-from robots.ik import NaoIK, sample_walking_target
+from robots.ik import NaoIK
+from robots.ik_samples import sample_walking_target
 from robots.physics import pair_kernels as physics_pair
 from robots.sim_estimation import RelativePoseEstimator
 from robots.sim_physics import signed_distance

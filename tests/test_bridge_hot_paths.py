@@ -17,7 +17,8 @@ from robots.backends.base import Backend, BackendError, SensorFrame, all_finite,
 from robots.bridge_targets import JOINT_HI_RAD, JOINT_LO_RAD, JOINT_VEL_MAX_RAD_S, JointTargets
 from robots.fall_detector import sample_of
 from robots.force_observer import hand_force_z_n
-from robots.ik import NaoIK, _mean_yaw_error, sample_walking_target
+from robots.ik import NaoIK, _mean_yaw_error
+from robots.ik_samples import sample_walking_target
 from robots.swing import sole_pose
 
 

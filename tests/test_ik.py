@@ -7,7 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from robots.ik import IKParams, IKResult, IKTarget, NaoIK, sample_walking_target
+from robots.ik import IKParams, IKResult, IKTarget, NaoIK
+from robots.ik_samples import sample_walking_target
 from robots.kinematics import NaoKinematics, default_kinematics
 from robots.nao_joints import JOINT_INDEX
 

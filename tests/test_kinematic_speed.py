@@ -11,7 +11,8 @@ import pytest
 from robots.backends.base import FSR_POS_LEFT_M, FSR_POS_RIGHT_M, Backend, SensorFrame
 from robots.backends.sim import _SPLIT, SimBackend, SimClock, fsr_from_cop
 from robots.bridge_targets import JOINT_HI_RAD, JOINT_LO_RAD, JOINT_VEL_MAX_RAD_S, JointTargets
-from robots.ik import IKResult, IKTarget, NaoIK, sample_walking_target
+from robots.ik import IKResult, IKTarget, NaoIK
+from robots.ik_samples import sample_walking_target
 from robots.sim import RobotSnapshot, SimPair, SimSnapshot
 from robots.sim_body import BodyCommand, validate_command
 from robots.wire import schemas
