@@ -275,16 +275,22 @@ def arm_compliance_step(state: ArmComplianceState, inputs: ArmComplianceInputs,
     e = deadband((q_d - q) - q_e_ref, params.shoulder_error_deadband_rad)
     lo, hi = ELBOW_BEND_LIMITS_RAD  # the level-hand pose has elbow bend = shoulder pitch
     q_moved = min(max(q_d - params.kp1_per_s * e * dt, lo), hi)
-    fb += hand_from_shoulder(q_moved)[0] - hand_from_shoulder(q_d)[0]   # IK: Δq → Δx^h
+    step = hand_from_shoulder(q_moved)[0] - hand_from_shoulder(q_d)[0]   # IK: Δq → Δx^h
     ff = params.kp2_m_per_n * deadband(f_x, params.force_deadband_n)    # Δx_2^h
 
     x_nom = params.nominal_hand_x_m
     lim = params.max_displacement_m
+    # no wind-up, by clamping: the integrator moves the sum at most to ± lim and never away from
+    # where it was against the step (a feedforward transient past the limit leaves it as it was)
+    if step > 0.0:
+        fb = min(fb + step, max(fb, lim - ff))
+    elif step < 0.0:
+        fb = max(fb + step, min(fb, -lim - ff))
+    fb = min(max(fb, -lim), lim)
     disp = fb + ff
     at_limit = abs(disp) >= lim
-    if at_limit:  # saturate and back-calculate the integrator (no wind-up)
+    if at_limit:
         disp = math.copysign(lim, disp)
-        fb = disp - ff
     hand_x = x_nom + disp
     theta = shoulder_from_hand(hand_x)
     hand_z = hand_from_shoulder(theta)[1]

@@ -179,6 +179,21 @@ def test_limit_flagged_without_windup():
     assert not out.at_limit and out.hand_disp_m > -params.max_displacement_m
 
 
+def test_a_feedforward_spike_past_the_limit_leaves_the_integrator_where_it_was():
+    """A force spike whose feedforward alone passes the limit saturates the hands there; once it
+    is gone the hands are back where the integrator had them, not at the other limit."""
+    params = ArmComplianceParams()
+    state = ArmComplianceState.initial(params)
+    spike_n = params.force_deadband_n + 3.0 * params.max_displacement_m / params.kp2_m_per_n
+    for _ in range(6):
+        state, out = arm_compliance_step(
+            state, ArmComplianceInputs(state.shoulder_cmd_rad, spike_n), params, DT_S)
+        assert out.at_limit and out.hand_disp_m == pytest.approx(params.max_displacement_m)
+    state, out = arm_compliance_step(
+        state, ArmComplianceInputs(state.shoulder_cmd_rad, 0.0), params, DT_S)
+    assert not out.at_limit and abs(out.hand_disp_m) < 1e-9
+
+
 @pytest.mark.parametrize("field", ["shoulder_pitch_meas_rad", "force_x_n",
                                    "shoulder_error_ref_rad"])
 def test_non_finite_inputs_rejected(field):
