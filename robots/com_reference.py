@@ -55,9 +55,9 @@ class WalkerParams:
 @dataclass(frozen=True)
 class ComReference:
     """One com-mode command, checked, on the walker's clock: CoM (x, y), its velocity and its
-    acceleration in the odometry frame, footsteps with absolute times (sorted by lift-off), the upper-body
-    joint targets (LoLA order, clamped to the limits; None keeps the posture) and the hand
-    offset (3,) in the torso frame (m, added to both hand targets)."""
+    acceleration in the odometry frame, footsteps with absolute times (sorted by lift-off), the
+    upper-body joint targets (LoLA order, clamped to the limits; None keeps the posture) and the
+    hand offset (3,) in the torso frame (m, added to both hand targets)."""
     t_s: float
     com_pos_m: np.ndarray
     com_vel_m_s: np.ndarray

@@ -50,8 +50,6 @@ from robots.physics.pair_kernels import (
 SIDE_NAMES = ("left", "right")
 FALL_HEIGHT_M = 0.20            # standing, the torso origin is ≈ 0.31 m above the floor
 FALL_TILT_RAD = 0.5
-_ZEROS25 = np.zeros(25)
-_ZEROS25.flags.writeable = False
 
 
 @dataclass(frozen=True)
@@ -341,9 +339,9 @@ class PhysicsPair:
         z = (frames[0, 2, 3], frames[1, 2, 3])
         fallen = [z[i] < FALL_HEIGHT_M or tilt[i] > FALL_TILT_RAD for i in (0, 1)]
         robots = tuple(_frozen(
-            RobotPhysics, q[i], enc[i], frames[i], vals[i, 8:11], gyro[i], com[i], com_vel[i], vals[i, 0:2],
-            vals[i, 2:6].reshape(2, 2), vals[i, 11:17].reshape(2, 3), vals[i, 6:8], hands[i],
-            fallen[i]) for i in (0, 1))
+            RobotPhysics, q[i], enc[i], frames[i], vals[i, 8:11], gyro[i], com[i], com_vel[i],
+            vals[i, 0:2], vals[i, 2:6].reshape(2, 2), vals[i, 11:17].reshape(2, 3), vals[i, 6:8],
+            hands[i], fallen[i]) for i in (0, 1))
         if self.fell_at_s is None and (fallen[0] or fallen[1]):
             self.fell_at_s = self.t_s
         dx, dy = buf[HYPOT_AT:HANDS_AT].tolist()
