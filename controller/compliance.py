@@ -31,11 +31,13 @@ arm's ElbowRoll is −φ, the right arm's +φ.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from controller.frozen import frozen
 from controller.params import check_range, check_ranges
 
 UPPER_ARM_LENGTH_M = 0.105                # docs/nao-facts.md: UpperArmLength
@@ -159,8 +161,17 @@ def impedance_step(state: ImpedanceState, force_n: object, params: ImpedancePara
 
 def hand_from_shoulder(shoulder_pitch_rad: float) -> tuple[float, float]:
     """Planar FK with the hand kept level (elbow bend = shoulder pitch): (x^h, z^h) in m."""
-    return (UPPER_ARM_LENGTH_M * math.cos(shoulder_pitch_rad) + FOREARM_HAND_LENGTH_M,
-            -UPPER_ARM_LENGTH_M * math.sin(shoulder_pitch_rad))
+    return _hand_x(shoulder_pitch_rad), _hand_z(shoulder_pitch_rad)
+
+
+def _hand_x(shoulder_pitch_rad: float) -> float:
+    """x^h of :func:`hand_from_shoulder` (m)."""
+    return UPPER_ARM_LENGTH_M * math.cos(shoulder_pitch_rad) + FOREARM_HAND_LENGTH_M
+
+
+def _hand_z(shoulder_pitch_rad: float) -> float:
+    """z^h of :func:`hand_from_shoulder` (m)."""
+    return -UPPER_ARM_LENGTH_M * math.sin(shoulder_pitch_rad)
 
 
 def shoulder_from_hand(hand_x_m: float) -> float:
@@ -210,9 +221,10 @@ class ArmComplianceParams:
                 f"{self.max_displacement_m:g} m must stay in the joint-limited range "
                 f"[{lo:.4f}, {hi:.4f}] m")
 
-    @property
+    @functools.cached_property
     def nominal_hand_x_m(self) -> float:
-        return hand_from_shoulder(self.nominal_shoulder_pitch_rad)[0]
+        """x^h of the natural pose (m)."""
+        return _hand_x(self.nominal_shoulder_pitch_rad)
 
     def replace(self, **changes: float) -> "ArmComplianceParams":
         return dataclasses.replace(self, **changes)
@@ -275,7 +287,7 @@ def arm_compliance_step(state: ArmComplianceState, inputs: ArmComplianceInputs,
     e = deadband((q_d - q) - q_e_ref, params.shoulder_error_deadband_rad)
     lo, hi = ELBOW_BEND_LIMITS_RAD  # the level-hand pose has elbow bend = shoulder pitch
     q_moved = min(max(q_d - params.kp1_per_s * e * dt, lo), hi)
-    step = hand_from_shoulder(q_moved)[0] - hand_from_shoulder(q_d)[0]   # IK: Δq → Δx^h
+    step = _hand_x(q_moved) - _hand_x(q_d)                              # IK: Δq → Δx^h
     ff = params.kp2_m_per_n * deadband(f_x, params.force_deadband_n)    # Δx_2^h
 
     x_nom = params.nominal_hand_x_m
@@ -293,9 +305,7 @@ def arm_compliance_step(state: ArmComplianceState, inputs: ArmComplianceInputs,
         disp = math.copysign(lim, disp)
     hand_x = x_nom + disp
     theta = shoulder_from_hand(hand_x)
-    hand_z = hand_from_shoulder(theta)[1]
-    out = ArmComplianceOutput(hand_x_m=hand_x, hand_z_m=hand_z, hand_disp_m=disp,
-                              shoulder_pitch_rad=theta, elbow_roll_left_rad=-theta,
-                              elbow_roll_right_rad=theta, error_rad=e, feedforward_disp_m=ff,
-                              at_limit=at_limit)
-    return ArmComplianceState(feedback_disp_m=fb, shoulder_cmd_rad=theta), out
+    out = frozen(ArmComplianceOutput, hand_x_m=hand_x, hand_z_m=_hand_z(theta), hand_disp_m=disp,
+                 shoulder_pitch_rad=theta, elbow_roll_left_rad=-theta, elbow_roll_right_rad=theta,
+                 error_rad=e, feedforward_disp_m=ff, at_limit=at_limit)
+    return frozen(ArmComplianceState, feedback_disp_m=fb, shoulder_cmd_rad=theta), out

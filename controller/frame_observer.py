@@ -37,6 +37,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+from controller.frozen import frozen
 from controller.params import check_ranges
 
 Vec2 = tuple[float, float]
@@ -119,8 +120,9 @@ def observe_planar(state: FrameObserverState, measured_m: Vec2, predicted_m: Vec
         ValueError: a non-finite input or a non-positive ``dt_s`` (nothing changes).
     """
     (m_a, m_c), (p_a, p_c), (ux, uy) = measured_m, predicted_m, axis_xy
-    _finite(measured_along_m=m_a, measured_across_m=m_c, predicted_along_m=p_a,
-            predicted_across_m=p_c, axis_x=ux, axis_y=uy, dt_s=dt_s)
+    if not math.isfinite(m_a + m_c + p_a + p_c + ux + uy + dt_s):    # (or an overflow)
+        _finite(measured_along_m=m_a, measured_across_m=m_c, predicted_along_m=p_a,
+                predicted_across_m=p_c, axis_x=ux, axis_y=uy, dt_s=dt_s)
     if dt_s <= 0.0:
         raise ValueError(f"observe: dt_s must be positive; got {dt_s!r}")
     nu_a, nu_c = m_a - p_a, m_c - p_c
@@ -133,8 +135,9 @@ def observe_planar(state: FrameObserverState, measured_m: Vec2, predicted_m: Vec
          nu_c * (1.0 - math.exp(-dt_s / params.lateral_time_constant_s)))
     corr = (c_a * ux - c_c * uy, c_a * uy + c_c * ux)
     off = state.offset_xy_m
-    return (FrameObserverState((off[0] + corr[0], off[1] + corr[1]), state.slips + int(slip),
-                               (nu_a - c_a, nu_c - c_c), state.refused), corr, slip)
+    return (frozen(FrameObserverState, offset_xy_m=(off[0] + corr[0], off[1] + corr[1]),
+                   slips=state.slips + int(slip), residual_m=(nu_a - c_a, nu_c - c_c),
+                   refused=state.refused), corr, slip)
 
 
 def observe(state: FrameObserverState, measured_rel_disp_m: float, predicted_rel_disp_m: float,

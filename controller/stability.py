@@ -44,11 +44,16 @@ class StabilityReport:
         return self.stable and not self.near_critical
 
 
-def closed_loop_poles(pair: PairParams, params: MpcParams, axis: str = "x") -> np.ndarray:
-    model = coupled_zmp_model(pair, axis)
-    k = AxisController(model, params.replace(constrain_zmp=False,
-                                             constrain_rel_disp=False)).feedback_gain()
-    return np.linalg.eigvals(model.a - model.b @ k)
+def closed_loop_poles(pair: PairParams, params: MpcParams, axis: str = "x",
+                      controller: AxisController | None = None) -> np.ndarray:
+    """eig(A − B K) of ``axis``; ``controller``: that axis's controller for (``pair``,
+    ``params``) when one is built already (K does not depend on the bounds), else one is built
+    without them."""
+    if controller is None:
+        controller = AxisController(coupled_zmp_model(pair, axis),
+                                    params.replace(constrain_zmp=False, constrain_rel_disp=False))
+    model = controller.model
+    return np.linalg.eigvals(model.a - model.b @ controller.feedback_gain())
 
 
 def critical_k_eq(pair: PairParams, axis: str = "x") -> float | None:
@@ -65,8 +70,11 @@ def critical_k_eq(pair: PairParams, axis: str = "x") -> float | None:
     return value if value > 0 else None
 
 
-def stability_report(pair: PairParams, params: MpcParams) -> StabilityReport:
-    poles = closed_loop_poles(pair, params, "x")
+def stability_report(pair: PairParams, params: MpcParams,
+                     controller: AxisController | None = None) -> StabilityReport:
+    """The dominant pole of the x axis (``controller``: its controller, see
+    :func:`closed_loop_poles`)."""
+    poles = closed_loop_poles(pair, params, "x", controller)
     i = int(np.argmax(np.abs(poles)))
     mag = float(abs(poles[i]))
     return StabilityReport(

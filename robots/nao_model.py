@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import io
+import math
 import os
 import tempfile
 import zipfile
@@ -297,9 +298,10 @@ def as_joint_vector(q: np.ndarray) -> np.ndarray:
     arr = np.asarray(q, dtype=float)
     if arr.shape != (N_JOINTS,):
         raise ValueError(f"expected {N_JOINTS} joint angles in LoLA order, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if not math.isfinite(arr.sum()):    # one reduction: a NaN, an infinity or an overflow
         bad = [LOLA_JOINTS[i] for i in np.flatnonzero(~np.isfinite(arr))]
-        raise ValueError(f"non-finite joint angles for {bad}")
+        if bad:
+            raise ValueError(f"non-finite joint angles for {bad}")
     return arr
 
 

@@ -18,6 +18,7 @@ from controller.estimation import (
     object_in_torso,
     relative_pose,
 )
+from controller.frozen import frozen
 from robots import fk_kernels
 from robots.kinematics import NaoKinematics, default_kinematics
 from robots.nao_model import as_joint_vector
@@ -68,7 +69,7 @@ class RelativePoseEstimator:
             t12 = np.empty((4, 4))
             off = fk_kernels.relative_com_offset(
                 as_joint_vector(q1_meas_rad), as_joint_vector(q2_meas_rad), *self._compiled, t12)
-            return RelativeEstimate(t12, off)
+            return frozen(RelativeEstimate, t_r1_r2=t12, com_offset_m=off)
         t1_ob, com1 = self.object_in_torso(0, q1_meas_rad)
         t2_ob, com2 = self.object_in_torso(1, q2_meas_rad)
         t12 = relative_pose(t1_ob, t2_ob)

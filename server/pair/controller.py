@@ -39,6 +39,7 @@ from controller import planner_refs as refs
 from controller.compliance import ArmComplianceInputs, ArmComplianceState, arm_compliance_step
 from controller.estimation import MassFilterState, mass_filter_step, split_load
 from controller.frame_observer import FrameObserverState, observe_planar
+from controller.frozen import frozen
 from controller.model import AXES
 from controller.mpc import AxisReference, CentralizedController
 from controller.obstacles import EMPTY_MAP, ObstacleMap
@@ -51,8 +52,7 @@ from controller.pair_frame import (
 )
 from controller.params import MpcParams, PairParams
 from controller.stability import StabilityReport, stability_report
-from controller.sync_fsm import NO_ADJUSTMENT, SyncState, realignment
-from controller.sync_fsm import update as fsm_update
+from controller.sync_fsm import NO_ADJUSTMENT, SyncState, adjustment, next_state, realignment
 from robots.nao_joints import L_SHOULDER_PITCH, R_SHOULDER_PITCH
 from robots.sim_estimation import RelativePoseEstimator
 from robots.wire import schemas
@@ -82,7 +82,7 @@ class PairController:
         self.obstacles: ObstacleMap = EMPTY_MAP   # the world's, checked by every replan (§7)
         self.set_command(lp.StopCommand())
         self.ctrl = CentralizedController(setup.pair, setup.mpc)
-        self.stability = stability_report(setup.pair, setup.mpc)
+        self.stability = stability_report(setup.pair, setup.mpc, self.ctrl.axes["x"])
         self._estimator: RelativePoseEstimator | None = None
         self._k_eq = setup.pair.k_eq_n_per_m("x")
         self._steps: tuple = ((), ())        # the plan's steps and their landings (footsteps)
@@ -96,7 +96,8 @@ class PairController:
     @staticmethod
     def build(pair: PairParams, mpc: MpcParams) -> tuple[CentralizedController, StabilityReport]:
         """The expensive part of a parameter change (run it off the tick path)."""
-        return CentralizedController(pair, mpc), stability_report(pair, mpc)
+        ctrl = CentralizedController(pair, mpc)
+        return ctrl, stability_report(pair, mpc, ctrl.axes["x"])
 
     def swap(self, setup: Setup, built: tuple[CentralizedController, StabilityReport]) -> None:
         """Install a rebuilt controller at a tick boundary; the integrated state carries over."""
@@ -297,11 +298,11 @@ class PairController:
         adjust = NO_ADJUSTMENT
         if rel_pose is not None:
             self._observe(rel_pose, dt_s)
-            # the robot walking backward (ahead along the motion) leads: robot 2 for vx ≥ 0
-            back = isinstance(self.command, lp.VelocityCommand) and self.command.vx_m_s < 0
-            self.fsm, adjust = fsm_update(self.fsm, rel_meas, s.sync, 1 if back else 2)
-            if s.sync.step_gain == 0.0:
-                adjust = NO_ADJUSTMENT          # the frame correction re-places the feet
+            self.fsm = next_state(self.fsm, rel_meas, s.sync)
+            if s.sync.step_gain != 0.0:         # else the frame correction re-places the feet
+                # the robot walking backward (ahead along the motion) leads: robot 2 for vx ≥ 0
+                back = isinstance(self.command, lp.VelocityCommand) and self.command.vx_m_s < 0
+                adjust = adjustment(self.fsm, rel_meas, s.sync, 1 if back else 2)
             side = self._realign(t_s) if self.walk is None and not self.still else 0
             if side:
                 adjust = dataclasses.replace(adjust, realign_side=side)
@@ -327,7 +328,8 @@ class PairController:
             status = "walking" if t_s < self.walk.plan.duration_s else "standing"
             step_frames = False     # the pre-planned steps, in each robot's own frame
         window = track.window(k, n, bounds=s.mpc.constrain_zmp)
-        axis_refs = {ax: AxisReference(*window[ax]) for ax in AXES}
+        axis_refs = {ax: frozen(AxisReference, zmp_ref_m=ref, zmp_min_m=lo, zmp_max_m=hi)
+                     for ax, (ref, lo, hi) in window.items()}
         state = self.state
         frame = None
         if self.walk is None and self._turned():   # the model holds with the pair along x
@@ -363,14 +365,16 @@ class PairController:
             j = 3 * i                          # robot i's block in the axis state
             ox, oy = frames[i]
             fsteps = wire_footsteps(steps, i, t_s, frames[i] if step_frames else (0.0, 0.0))
-            outputs.append(RobotOutput(
-                (px[j] - ox, py[j] - oy), (px[j + 1], py[j + 1]), (px[j + 2], py[j + 2]),
-                fsteps, hand, lp.torso_target(self.plan.start.pose, 0.0, i, s.pair.distance_m)[2]))
+            outputs.append(frozen(
+                RobotOutput, com_pos_m=(px[j] - ox, py[j] - oy), com_vel_m_s=(px[j + 1], py[j + 1]),
+                com_acc_m_s2=(px[j + 2], py[j + 2]), footsteps=fsteps, hand_disp_m=hand,
+                heading_rad=lp.torso_target(self.plan.start.pose, 0.0, i, s.pair.distance_m)[2]))
         stage["compliance"] = clock() - t3          # the arms and the per-robot outputs
-        return TickOutput(True, None, (outputs[0], outputs[1]), result, int(self.fsm),
-                          delta, rel_meas, status, **extra,
-                          _diag_inputs=(t_s, states, outputs, frames, step_frames, result,
-                                        phases, track, window, delta, self._k_eq))
+        return frozen(TickOutput, ok=True, error=None, robots=(outputs[0], outputs[1]),
+                      result=result, fsm_state=int(self.fsm), rel_disp_m=delta,
+                      rel_disp_measured_m=rel_meas, planner_status=status, **extra,
+                      _diag_inputs=(t_s, states, outputs, frames, step_frames, result,
+                                    phases, track, window, delta, self._k_eq))
 
     def _footsteps(self) -> tuple:
         """The plan's landings (planner_refs.footsteps), remade only when its steps change."""

@@ -1,0 +1,67 @@
+"""The server tick's shortcuts give what the long way gives, to the bit."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from controller import planner as lp
+from controller.frame_observer import FrameObserverParams, FrameObserverState, observe_planar
+from controller.mpc import CentralizedController
+from controller.params import MpcParams
+from controller.stability import stability_report
+from robots.nao_model import as_joint_vector
+from server.pair.controller import PairController
+from server.pair.setup import Setup
+from server.runs.pair_loop import drive_pair, scenario_setup
+from server.runs.plants import make_plant
+
+
+def test_the_stability_report_of_a_built_controller_is_the_one_built_alone() -> None:
+    pair = Setup().pair
+    for mpc in (MpcParams(), MpcParams(constrain_zmp=True, constrain_rel_disp=True),
+                MpcParams(controller="lqr"), MpcParams(controller="mpc-terminal")):
+        built = CentralizedController(pair, mpc).axes["x"]
+        assert stability_report(pair, mpc, built) == stability_report(pair, mpc)
+
+
+def _fields(obj: object) -> set[str]:
+    return {f.name for f in dataclasses.fields(obj)}
+
+
+def test_the_ticks_frozen_results_hold_every_field() -> None:
+    """``controller.frozen.frozen`` is given every field where a tick builds its results."""
+    setup = scenario_setup("sim")
+    ctrl, outs = PairController(setup), []
+    plant = make_plant("sim", setup)
+    drive_pair(plant, ctrl, 40, lambda t, c: lp.VelocityCommand(0.03) if t > 0.2 else None,
+               on_output=lambda k, out: outs.append(out))
+    out = outs[-1]
+    objs = [out, *out.robots, out.result, *out.result.axes.values(), *ctrl.arms, *ctrl.mass,
+            ctrl.observer, ctrl.plan, ctrl.estimator().estimate(np.zeros(25), np.zeros(25))]
+    for obj in objs:
+        assert _fields(obj) <= set(vars(obj)), type(obj).__name__
+    assert out == dataclasses.replace(out) and out.diag_robots
+
+
+def test_the_one_sum_finiteness_checks_decide_as_the_elementwise_ones() -> None:
+    with np.errstate(over="ignore"):
+        assert as_joint_vector(np.full(25, 1e308)) is not None    # finite; the sum overflows
+    for bad in (math.nan, math.inf, -math.inf):
+        q = np.zeros(25)
+        q[7] = bad
+        with pytest.raises(ValueError, match="non-finite joint angles"):
+            as_joint_vector(q)
+    params = FrameObserverParams(max_innovation_m=10.0)
+    state, corr, slip = observe_planar(FrameObserverState(), (1e308, 0.0), (1e308, 0.0),
+                                       (1.0, 0.0), params, 1e308)
+    assert corr == (0.0, 0.0) and not slip
+    for i in range(7):
+        args = [0.0] * 7
+        args[i] = math.nan
+        with pytest.raises(ValueError, match="must be finite"):
+            observe_planar(FrameObserverState(), tuple(args[0:2]), tuple(args[2:4]),
+                           tuple(args[4:6]), params, args[6])
