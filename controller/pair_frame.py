@@ -78,7 +78,10 @@ def planned_yaw(plan: LocalPlan, times_s: np.ndarray) -> np.ndarray:
     points and so where the object is carried, half a step behind the planner's object pose."""
     times = np.asarray(times_s, dtype=float)
     yaws = np.broadcast_to(_feet_yaw(plan.start.feet)[..., None], (2, 2, len(times))).copy()
+    last = times.max() if len(times) else -math.inf
     for step in plan.steps:
+        if step.lift_s > last:          # lifted after the last time: it moves no sample
+            continue
         y0, y1 = _feet_yaw(step.before.feet), _feet_yaw(step.after.feet)
         y1 = y0 + np.remainder(y1 - y0 + np.pi, 2.0 * np.pi) - np.pi
         span = max(step.land_s - step.lift_s, 1e-9)

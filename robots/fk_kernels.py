@@ -125,9 +125,14 @@ def _object_pose(q, kin_i, rod, origin_p, mass_mc, T, i_l, i_r, grasp_rot, grasp
 def relative_com_offset(q1, q2, kin_i, rod, origin_p, mass_mc, T, i_l, i_r,
                         rot1, grasp1_l, grasp1_r, rot2, grasp2_l, grasp2_r, t12):
     """Eq. 21–22 for two robots (``robots.sim_estimation.RelativePoseEstimator``): robot 2's
-    torso in robot 1's into ``t12`` (4, 4), and CoM_2 − CoM_1 in robot 1's torso (m), returned.
+    torso in robot 1's into ``t12`` (4, 4), and (CoM_2 − CoM_1 in robot 1's torso (m), True),
+    returned; (unset, False) and nothing computed when a joint angle is not finite.
     ``rot*`` (3, 3): each robot's grasp rotation; ``grasp*_l/r`` (3,): its grasp translations;
     ``T`` (n, 4, 4): scratch for the link poses."""
+    out = np.empty(3)
+    for j in range(q1.shape[0]):
+        if not (isfinite(q1[j]) and isfinite(q2[j])):
+            return out, False
     p1, com1 = _object_pose(q1, kin_i, rod, origin_p, mass_mc, T, i_l, i_r, rot1, grasp1_l,
                             grasp1_r)
     p2, com2 = _object_pose(q2, kin_i, rod, origin_p, mass_mc, T, i_l, i_r, rot2, grasp2_l,
@@ -138,11 +143,10 @@ def relative_com_offset(q1, q2, kin_i, rod, origin_p, mass_mc, T, i_l, i_r,
     for r in range(3):              # p12 = p1 − R12 p2
         t12[r, 3] = p1[r] - (t12[r, 0] * p2[0] + t12[r, 1] * p2[1] + t12[r, 2] * p2[2])
     t12[3, 0], t12[3, 1], t12[3, 2], t12[3, 3] = 0.0, 0.0, 0.0, 1.0
-    out = np.empty(3)
     for r in range(3):              # R12 com2 + p12 − com1
         out[r] = (t12[r, 0] * com2[0] + t12[r, 1] * com2[1] + t12[r, 2] * com2[2] + t12[r, 3]
                   - com1[r])
-    return out
+    return out, True
 
 
 # ----------------------------------------------------------------------------- legs

@@ -293,12 +293,13 @@ def couple_hip_yaw_pitch(angles: Mapping[str, float]) -> dict[str, float]:
     return out
 
 
-def as_joint_vector(q: np.ndarray) -> np.ndarray:
-    """Validate a LoLA-order 25-vector (rad): shape and finiteness; ValueError otherwise."""
+def as_joint_vector(q: np.ndarray, finite: bool = True) -> np.ndarray:
+    """Validate a LoLA-order 25-vector (rad): shape and, with ``finite`` (else the caller's
+    compiled pass does), finiteness; ValueError otherwise."""
     arr = np.asarray(q, dtype=float)
     if arr.shape != (N_JOINTS,):
         raise ValueError(f"expected {N_JOINTS} joint angles in LoLA order, got shape {arr.shape}")
-    if not math.isfinite(arr.sum()):    # one reduction: a NaN, an infinity or an overflow
+    if finite and not math.isfinite(arr.sum()):  # one reduction: a NaN, an inf or an overflow
         bad = [LOLA_JOINTS[i] for i in np.flatnonzero(~np.isfinite(arr))]
         if bad:
             raise ValueError(f"non-finite joint angles for {bad}")

@@ -63,12 +63,16 @@ class RelativePoseEstimator:
     def estimate(self, q1_meas_rad: np.ndarray, q2_meas_rad: np.ndarray,
                  checked: bool = False) -> RelativeEstimate:
         """Eq. 21–22; ``checked`` uses the validated ``controller.estimation`` functions, else
-        one compiled call (``fk_kernels.relative_com_offset``: level hands, no checks; the
-        same result, tested)."""
+        one compiled call (``fk_kernels.relative_com_offset``: level hands, the joints'
+        finiteness checked in it; the same result, tested)."""
         if not checked:
+            q1 = as_joint_vector(q1_meas_rad, finite=False)
+            q2 = as_joint_vector(q2_meas_rad, finite=False)
             t12 = np.empty((4, 4))
-            off = fk_kernels.relative_com_offset(
-                as_joint_vector(q1_meas_rad), as_joint_vector(q2_meas_rad), *self._compiled, t12)
+            off, finite = fk_kernels.relative_com_offset(q1, q2, *self._compiled, t12)
+            if not finite:                  # a joint angle is not: raise, naming it
+                as_joint_vector(q1)
+                as_joint_vector(q2)
             return frozen(RelativeEstimate, t_r1_r2=t12, com_offset_m=off)
         t1_ob, com1 = self.object_in_torso(0, q1_meas_rad)
         t2_ob, com2 = self.object_in_torso(1, q2_meas_rad)

@@ -11,6 +11,7 @@ import pytest
 from controller import planner as lp
 from controller.frame_observer import FrameObserverParams, FrameObserverState, observe_planar
 from controller.mpc import CentralizedController
+from controller.pair_frame import planned_yaw
 from controller.params import MpcParams
 from controller.stability import stability_report
 from robots.nao_model import as_joint_vector
@@ -65,3 +66,30 @@ def test_the_one_sum_finiteness_checks_decide_as_the_elementwise_ones() -> None:
         with pytest.raises(ValueError, match="must be finite"):
             observe_planar(FrameObserverState(), tuple(args[0:2]), tuple(args[2:4]),
                            tuple(args[4:6]), params, args[6])
+
+
+def test_the_compiled_estimate_refuses_a_non_finite_joint_as_the_checked_one() -> None:
+    est = PairController(scenario_setup("sim")).estimator()
+    for robot in (0, 1):
+        for bad in (math.nan, math.inf):
+            q = [np.zeros(25), np.zeros(25)]
+            q[robot][11] = bad
+            for checked in (False, True):
+                with pytest.raises(ValueError, match="non-finite joint angles"):
+                    est.estimate(*q, checked=checked)
+
+
+def test_the_planned_yaw_skips_only_steps_that_move_no_sample() -> None:
+    """planned_yaw leaves out the steps lifted after its last time; a far time, which every
+    step moves, makes it take them all: the samples before it are the same to the bit."""
+    ctrl = PairController(Setup())
+    ctrl.set_command(lp.VelocityCommand(0.03, 0.0, 0.1))
+    seen = 0
+    for k in range(240):
+        assert ctrl.tick(k / 60, 1 / 60, (None, None)).ok
+        t = k / 60 + np.array([0.0]) if k % 2 else k / 60 + np.arange(0, 73) / 60
+        skipped = planned_yaw(ctrl.plan, t)
+        every = planned_yaw(ctrl.plan, np.append(t, 1e6))[:-1]
+        assert skipped.tobytes() == every.tobytes()
+        seen += any(st.lift_s > t[-1] for st in ctrl.plan.steps)
+    assert seen > 100

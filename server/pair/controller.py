@@ -36,7 +36,7 @@ import numpy as np
 from controller import mpc_kernels, ref_kernels
 from controller import planner as lp
 from controller import planner_refs as refs
-from controller.compliance import ArmComplianceInputs, ArmComplianceState, arm_compliance_step
+from controller.compliance import ArmComplianceState
 from controller.estimation import MassFilterState, mass_filter_step, split_load
 from controller.frame_observer import FrameObserverState, observe_planar
 from controller.frozen import frozen
@@ -53,10 +53,10 @@ from controller.pair_frame import (
 from controller.params import MpcParams, PairParams
 from controller.stability import StabilityReport, stability_report
 from controller.sync_fsm import NO_ADJUSTMENT, SyncState, adjustment, next_state, realignment
-from robots.nao_joints import L_SHOULDER_PITCH, R_SHOULDER_PITCH
 from robots.sim_estimation import RelativePoseEstimator
 from robots.wire import schemas
 from server.pair import rel_pose
+from server.pair.arms import hand_displacement
 from server.pair.goal_closing import GoalCloser
 from server.pair.outputs import COMMAND_STIFFNESS, RobotOutput, TickOutput, make_command, wire_footsteps
 from server.pair.references import ReferenceCache
@@ -87,6 +87,7 @@ class PairController:
         self._k_eq = setup.pair.k_eq_n_per_m("x")
         self._steps: tuple = ((), ())        # the plan's steps and their landings (footsteps)
         self._turned_cache: tuple = (None, None, False)
+        self._headings: tuple = (None, (0.0, 0.0))     # the plan's start, its torso headings
         self._ticking = threading.Lock()      # held by each tick (the references' worker waits)
         self.references = ReferenceCache(self._ticking)
         self.reset(t_s)
@@ -154,7 +155,7 @@ class PairController:
         self.observer = FrameObserverState()
         self._feet_offset = (0.0, 0.0)      # ô when robot 2's feet were last placed (world, m)
         self._t_s = t_s
-        self._yaw: tuple = (None, 0.0)
+        self._yaw: tuple = (None, None, None, 0.0)    # t_s, the plan's start and steps, yaw
         self.mass = [MassFilterState(), MassFilterState()]
         self.ctrl.reset()
 
@@ -200,10 +201,12 @@ class PairController:
         """The pair's heading now (rad): where the robots' torsos point, turning with the feet."""
         if self.walk is not None or not self._turned():
             return 0.0                  # the §8.1 walks and a pair that never turned: along x
-        key = (self._t_s, id(self.plan))
-        if self._yaw[0] != key:
-            self._yaw = (key, float(planned_yaw(self.plan, np.array([self._t_s]))[0]))
-        return self._yaw[1]
+        plan, (t_s, start, steps, yaw) = self.plan, self._yaw
+        # all planned_yaw reads of a plan: a steady replan's new plan keeps both
+        if t_s != self._t_s or start is not plan.start or steps is not plan.steps:
+            yaw = float(planned_yaw(plan, np.array([self._t_s]))[0])
+            self._yaw = (self._t_s, plan.start, plan.steps, yaw)
+        return yaw
 
     def _turned(self) -> bool:
         """:func:`_turned` of the plan, once per plan start and steps (a tick asks thrice)."""
@@ -360,15 +363,16 @@ class PairController:
         off = self.observer.offset_xy_m
         frames = ((0.0, 0.0), (float(off[0]), float(off[1])))
         outputs = []
+        headings = self._torso_headings()
         for i in (0, 1):
-            hand = self._hand_displacement(i, states[i], dt_s)
+            self.arms[i], hand = hand_displacement(self.arms[i], states[i], s.arm, dt_s)
             j = 3 * i                          # robot i's block in the axis state
             ox, oy = frames[i]
             fsteps = wire_footsteps(steps, i, t_s, frames[i] if step_frames else (0.0, 0.0))
             outputs.append(frozen(
                 RobotOutput, com_pos_m=(px[j] - ox, py[j] - oy), com_vel_m_s=(px[j + 1], py[j + 1]),
                 com_acc_m_s2=(px[j + 2], py[j + 2]), footsteps=fsteps, hand_disp_m=hand,
-                heading_rad=lp.torso_target(self.plan.start.pose, 0.0, i, s.pair.distance_m)[2]))
+                heading_rad=headings[i]))
         stage["compliance"] = clock() - t3          # the arms and the per-robot outputs
         return frozen(TickOutput, ok=True, error=None, robots=(outputs[0], outputs[1]),
                       result=result, fsm_state=int(self.fsm), rel_disp_m=delta,
@@ -376,27 +380,18 @@ class PairController:
                       _diag_inputs=(t_s, states, outputs, frames, step_frames, result,
                                     phases, track, window, delta, self._k_eq))
 
+    def _torso_headings(self) -> tuple[float, float]:
+        """Both robots' torso headings at the plan's start (rad, ``planner.torso_target``),
+        remade only when the start changes."""
+        start = self.plan.start
+        if self._headings[0] is not start:
+            d = self.setup.pair.distance_m
+            self._headings = (start, tuple(lp.torso_target(start.pose, 0.0, i, d)[2]
+                                           for i in (0, 1)))
+        return self._headings[1]
+
     def _footsteps(self) -> tuple:
         """The plan's landings (planner_refs.footsteps), remade only when its steps change."""
         if self._steps[0] != self.plan.steps:
             self._steps = (self.plan.steps, refs.footsteps(self.plan))
         return self._steps[1]
-
-    def _hand_displacement(self, i: int, st: schemas.RobotState | None, dt_s: float) -> float:
-        """Fig. 15's hand displacement of robot ``i`` (0/1) from its shoulder and hand force."""
-        if st is None:
-            return 0.0
-        s = self.setup
-        q_sh = 0.5 * (st.joint_pos_rad[L_SHOULDER_PITCH] + st.joint_pos_rad[R_SHOULDER_PITCH])
-        if st.joint_target_rad is not None:
-            # Fig. 15's e is the shoulder motors' own error q_d − q: the robot's arm IK
-            # is not this loop's arm model, so read it off the robot's own target
-            q_d = 0.5 * (st.joint_target_rad[L_SHOULDER_PITCH] + st.joint_target_rad[R_SHOULDER_PITCH])
-            q_sh = self.arms[i].shoulder_cmd_rad - (q_d - q_sh)
-        f_x = st.hand_force_n[0] if st.hand_force_n is not None else 0.0
-        try:
-            self.arms[i], arm = arm_compliance_step(
-                self.arms[i], ArmComplianceInputs(q_sh, f_x), s.arm, dt_s)
-        except ValueError:
-            return 0.0
-        return arm.hand_disp_m
