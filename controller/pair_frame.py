@@ -65,11 +65,6 @@ def _circular_mean(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.arctan2(np.sin(a) + np.sin(b), np.cos(a) + np.cos(b))
 
 
-def _feet_yaw(feet) -> np.ndarray:
-    """(2 robots, 2 sides) sole yaws of a configuration's ``feet``."""
-    return np.array([[float(feet[r][k][2]) for k in (0, 1)] for r in (0, 1)])
-
-
 def planned_yaw(plan: LocalPlan, times_s: np.ndarray) -> np.ndarray:
     """The pair's heading (rad, unwrapped) the plan makes at ``times_s``: where its robots'
     torsos point, each the mean of its soles' yaws (a swinging sole turning from lift to landing
@@ -77,17 +72,16 @@ def planned_yaw(plan: LocalPlan, times_s: np.ndarray) -> np.ndarray:
     circular mean. That is where a NAO's torso
     points and so where the object is carried, half a step behind the planner's object pose."""
     times = np.asarray(times_s, dtype=float)
-    yaws = np.broadcast_to(_feet_yaw(plan.start.feet)[..., None], (2, 2, len(times))).copy()
+    yaws = np.broadcast_to(plan.start.sole_yaws_rad[..., None], (2, 2, len(times))).copy()
     last = times.max() if len(times) else -math.inf
     for step in plan.steps:
         if step.lift_s > last:          # lifted after the last time: it moves no sample
             continue
-        y0, y1 = _feet_yaw(step.before.feet), _feet_yaw(step.after.feet)
-        y1 = y0 + np.remainder(y1 - y0 + np.pi, 2.0 * np.pi) - np.pi
+        y0, turn = step.sole_turn_rad
         span = max(step.land_s - step.lift_s, 1e-9)
         w = swing_fraction((times - step.lift_s) / span)
         live = times >= step.lift_s
-        yaws[..., live] = (y0[..., None] + w[None, None, :] * (y1 - y0)[..., None])[..., live]
+        yaws[..., live] = (y0 + w[None, None, :] * turn)[..., live]
     torso = _circular_mean(yaws[:, 0], yaws[:, 1])                  # (2 robots, T)
     return np.unwrap(_circular_mean(torso[0], torso[1] - np.pi))
 

@@ -5,6 +5,7 @@ also re-exports all of these."""
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from enum import Enum
@@ -138,6 +139,13 @@ class PairConfig:
     side: int
     standing: bool
 
+    @functools.cached_property
+    def sole_yaws_rad(self) -> np.ndarray:
+        """(2 robots, 2 sides) the soles' yaws (rad; read-only)."""
+        yaws = np.array([[float(self.feet[r][k][2]) for k in (0, 1)] for r in (0, 1)])
+        yaws.flags.writeable = False
+        return yaws
+
 
 @dataclass(frozen=True)
 class PairStep:
@@ -153,6 +161,17 @@ class PairStep:
     before: PairConfig
     after: PairConfig
     adjusted: bool = False
+
+    @functools.cached_property
+    def sole_turn_rad(self) -> tuple[np.ndarray, np.ndarray]:
+        """(2 robots, 2 sides, 1) each sole's yaw before the step and its turn by the landing,
+        the shorter way (rad; read-only)."""
+        y0, y1 = self.before.sole_yaws_rad, self.after.sole_yaws_rad
+        y1 = y0 + np.remainder(y1 - y0 + np.pi, 2.0 * np.pi) - np.pi
+        out = y0[..., None], (y1 - y0)[..., None]
+        for a in out:
+            a.flags.writeable = False
+        return out
 
 
 @dataclass(frozen=True)

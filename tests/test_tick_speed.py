@@ -93,3 +93,5 @@ def test_the_planned_yaw_skips_only_steps_that_move_no_sample() -> None:
         assert skipped.tobytes() == every.tobytes()
         seen += any(st.lift_s > t[-1] for st in ctrl.plan.steps)
     assert seen > 100
+    step = ctrl.plan.steps[0]                # the cached sole yaws are shared: read-only
+    assert not any(a.flags.writeable for a in (*step.sole_turn_rad, step.before.sole_yaws_rad))
