@@ -38,6 +38,7 @@ import numpy as np
 from controller.footsteps import swing_fraction
 from controller.mpc import AxisReference, ControlResult
 from controller.planner import LocalPlan
+from controller.series import gradient, unwrap
 
 
 @dataclass(frozen=True)
@@ -83,7 +84,7 @@ def planned_yaw(plan: LocalPlan, times_s: np.ndarray) -> np.ndarray:
         live = times >= step.lift_s
         yaws[..., live] = (y0 + w[None, None, :] * turn)[..., live]
     torso = _circular_mean(yaws[:, 0], yaws[:, 1])                  # (2 robots, T)
-    return np.unwrap(_circular_mean(torso[0], torso[1] - np.pi))
+    return unwrap(_circular_mean(torso[0], torso[1] - np.pi))
 
 
 def _offset(distance_m: float, delta: np.ndarray, rate: float, accel: float):
@@ -112,10 +113,10 @@ def pair_frame(yaw_now_rad: float, horizon_yaw_rad: np.ndarray, distance_m: floa
     Returns:
         The :class:`PairFrame`.
     """
-    yaws = np.unwrap(np.concatenate([[yaw_now_rad], np.asarray(horizon_yaw_rad, dtype=float)]))
+    yaws = unwrap(np.concatenate([[yaw_now_rad], np.asarray(horizon_yaw_rad, dtype=float)]))
     delta = yaws - yaws[0]
-    rate = np.gradient(delta, sample_period_s) if len(delta) > 1 else np.zeros(1)
-    accel = np.gradient(rate, sample_period_s) if len(delta) > 2 else np.zeros_like(rate)
+    rate = gradient(delta, sample_period_s) if len(delta) > 1 else np.zeros(1)
+    accel = gradient(rate, sample_period_s) if len(delta) > 2 else np.zeros_like(rate)
     pos, vel, acc = _offset(distance_m, delta, rate, accel)
     shift = np.zeros((len(pos), 2, 2))
     shift[:, 1, :] = pos

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from controller import planner as lp
+from controller import series
 from controller.frame_observer import FrameObserverParams, FrameObserverState, observe_planar
 from controller.mpc import CentralizedController
 from controller.pair_frame import planned_yaw
@@ -95,3 +96,20 @@ def test_the_planned_yaw_skips_only_steps_that_move_no_sample() -> None:
     assert seen > 100
     step = ctrl.plan.steps[0]                # the cached sole yaws are shared: read-only
     assert not any(a.flags.writeable for a in (*step.sole_turn_rad, step.before.sole_yaws_rad))
+
+
+def test_the_series_unwrap_and_gradient_are_numpys_to_the_bit() -> None:
+    rng = np.random.default_rng(25)
+    for trial in range(3000):
+        n = int(rng.integers(1, 80))
+        p = np.cumsum(rng.normal(0.0, 2.0, n))
+        if trial % 3 == 0:                  # a jump of exactly ±π (np.unwrap's boundary case)
+            p[rng.integers(0, n)] = p[0] + math.pi * rng.choice([-1.0, 1.0])
+        if trial % 7 == 0:                  # on a grid of π/2: many exact boundaries
+            p = np.round(p * 2.0 / math.pi) * (math.pi / 2.0)
+        if trial % 11 == 0:
+            p[rng.integers(0, n)] = math.nan
+        assert series.unwrap(p).tobytes() == np.unwrap(p).tobytes()
+        if n > 1:
+            h = float(rng.uniform(1e-3, 1.0))
+            assert series.gradient(p, h).tobytes() == np.gradient(p, h).tobytes()
