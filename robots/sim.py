@@ -1,10 +1,10 @@
 """Kinematic simulator of two NAOs carrying a rigid object (§5, §8): pure, deterministic, lockstep.
 
 ``SimPair.step(dt)`` advances both robots: CoM lag tracking and swing feet (``sim_body``), the
-arms' springs and each robot's true ZMP from eq. 2 (``sim_physics``), whole-body IK to 25 joint
-angles, the NAO's sensors (``sim_sensors``) and the monitors (``sim_monitors``). No clock, no
-I/O, no transport: a real-time or networked front end calls ``apply_command`` and ``step`` and
-reads ``state()``. World frame: robot 1 at the origin facing +x, robot 2 facing it (yaw π) at
+arms' springs and each robot's true ZMP from eq. 2 (``sim_physics``, in one compiled pass:
+``sim_truth``), whole-body IK to 25 joint angles, the NAO's sensors (``sim_sensors``) and the
+monitors (``sim_monitors``). No clock, no I/O, no transport: a real-time or networked front end
+calls ``apply_command`` and ``step`` and reads ``state()``. World frame: robot 1 at the origin facing +x, robot 2 facing it (yaw π) at
 x = span + h_1 − h_2 (the grip lines ``span_m`` apart, the hands h_i ahead of each CoM). The
 simulator cannot fall; ``SimSnapshot.falls_simulated`` is False and the monitors report
 ``would_have_fallen`` instead.
@@ -23,8 +23,9 @@ from robots.ik import NaoIK, frozen
 from robots.sim_body import SIDES, BodyCommand, RobotBody, validate_command
 from robots.sim_monitors import MonitorState, update_monitor
 from robots.sim_params import DisturbanceParams, SimParams
-from robots.sim_physics import load_share_robot1, series_springs, signed_distance, true_zmp_pair
+from robots.sim_physics import load_share_robot1, signed_distance
 from robots.sim_sensors import SensorModel, SensorParams, foot_pressure
+from robots.sim_truth import truth_pass
 from robots.wire import schemas
 
 
@@ -101,10 +102,11 @@ class SimPair:
         self.bodies = [self._make_body(i, None if zmp0 is None else zmp0[i]) for i in (0, 1)]
         self.monitors = [MonitorState(), MonitorState()]
         robots = pair.robots                 # the truth's per-robot constants (the pair is fixed)
-        self._masses = tuple(float(r.mass_kg) for r in robots)
-        self._z_c = tuple(float(r.com_height_m) for r in robots)
-        self._k = [(r.stiffness_x_n_per_m, r.stiffness_y_n_per_m) for r in robots]
-        self._h_ref = [(r.hand_ref_x_m, r.hand_ref_y_m) for r in robots]
+        self._masses = np.array([r.mass_kg for r in robots], dtype=float)
+        self._z_c = np.array([r.com_height_m for r in robots], dtype=float)
+        self._k = np.array([(r.stiffness_x_n_per_m, r.stiffness_y_n_per_m) for r in robots],
+                           dtype=float)
+        self._h_ref = np.array([(r.hand_ref_x_m, r.hand_ref_y_m) for r in robots], dtype=float)
         self.last_clamped = False            # the last command was clamped to its limits
         # the truth (world, SI), made by _update_truth now and after every step
         self.object_pos = np.zeros(3)
@@ -219,57 +221,22 @@ class SimPair:
 
     def _update_truth(self, dt: float, advance: bool = True) -> None:
         p, pair = self.params, self.params.pair
-        g = pair.gravity_m_s2
-        lim = p.monitors.arm_limit_m
-        masses, z_c, k, h_ref = self._masses, self._z_c, self._k, self._h_ref
-        rest = (p.grip_span_m, pair.distance_y_m)
-        # the springs act along the object: work in its frame (x along robot 1 → robot 2)
-        y1, y2 = self.bodies[0].yaw_rad, self.bodies[1].yaw_rad - math.pi
-        yaw_o = math.atan2(math.sin(y1) + math.sin(y2), math.cos(y1) + math.cos(y2))
-        c_o, s_o = math.cos(yaw_o), math.sin(yaw_o)
-        rot = np.array([[c_o, -s_o], [s_o, c_o]])              # object frame → world
-        self.object_yaw_rad = yaw_o
-        cw = [(b.com_world @ rot).tolist() for b in self.bodies]   # (3, 2) each, object frame
-        h = [[h_ref[i][a] + off for a, off in enumerate(b.hand_offset_m.tolist()[:2])]
-             for i, b in enumerate(self.bodies)]
+        b1, b2 = self.bodies
         s1 = self.share(0)                                     # share(1) is 1 − s1
-        carried = [self.load_mass_kg * s1, self.load_mass_kg * (1.0 - s1)]
-        spring, rel, d = [0.0, 0.0], [0.0, 0.0], [[0.0, 0.0], [0.0, 0.0]]
-        zmp = [[0.0, 0.0], [0.0, 0.0]]                         # [robot][axis]
-        for a in (0, 1):
-            x1, x2 = cw[0][0][a], cw[1][0][a]
-            a1, a2 = cw[0][2][a], cw[1][2][a]
-            delta = x2 - x1 - (rest[a] + h[0][a] - h[1][a])
-            spr = series_springs(delta, k[0][a], k[1][a], lim, p.rigid_stiffness_n_per_m)
-            spring[a], rel[a] = spr.force_n, delta
-            d[0][a], d[1][a] = spr.disp_m
-            acc0 = a1 + spr.weight1 * (a2 - a1)
-            zmp[0][a], zmp[1][a] = true_zmp_pair(
-                (x1, x2), (a1, a2), (h[0][a] + spr.disp_m[0], h[1][a] + spr.disp_m[1]),
-                spr.force_n, acc0, masses, carried, z_c, g)
-            if a == 0:
-                self.acc_object = acc0
-        self.spring_force, self.rel_disp = np.array(spring), np.array(rel)
-        self.hand_disp = np.array(d)
-        self.zmp_true = np.array(zmp) @ rot.T                  # back in the world
-        self.carried = np.array(carried)
-        z_hand = p.ik_com_height_m + p.hand_height_rel_com_m
-        half = 0.5 * pair.object_width_m
-        c1 = cw[0][0]
-        obj = rot @ np.array([c1[0] + h[0][0] + d[0][0] + 0.5 * p.grip_span_m,
-                              c1[1] + h[0][1] + d[0][1]])
-        self.object_pos = np.array([obj[0], obj[1], z_hand])
-        self._hands = []
-        for i, b in enumerate(self.bodies):
-            ci = cw[i][0]
-            cx, cy = (rot @ np.array([ci[0] + h[i][0] + d[i][0], ci[1] + h[i][1] + d[i][1]])
-                      ).tolist()
-            cz = z_hand + float(b.hand_offset_m[2])
-            lx, ly = -math.sin(b.yaw_rad) * half, math.cos(b.yaw_rad) * half
-            self._hands.append(np.array([[cx + lx, cy + ly, cz], [cx - lx, cy - ly, cz]]))
+        self.carried = np.array([self.load_mass_kg * s1, self.load_mass_kg * (1.0 - s1)])
+        (self.object_yaw_rad, self.spring_force, self.rel_disp, self.hand_disp, self.zmp_true,
+         self.acc_object, self.object_pos, hands) = truth_pass(
+            np.array([b1.com, b2.com]), np.array([b1.offset_m, b2.offset_m]),
+            np.array([b1.yaw_rad, b2.yaw_rad]), np.array([b1.hand_offset_m, b2.hand_offset_m]),
+            self._h_ref, self._k, self._masses, self._z_c, self.carried,
+            np.array([p.grip_span_m, pair.distance_y_m]), p.monitors.arm_limit_m,
+            p.rigid_stiffness_n_per_m, pair.gravity_m_s2,
+            p.ik_com_height_m + p.hand_height_rel_com_m, 0.5 * pair.object_width_m)
+        self._hands = [hands[0], hands[1]]
         if not advance:
             return
         solve = (self.tick - 1) % p.ik_every_ticks == 0 or self.tick == 0
+        d = self.hand_disp.tolist()
         for i, b in enumerate(self.bodies):
             if solve:
                 b.solve_ik(self._hands[i])

@@ -78,21 +78,6 @@ def true_zmp(com: np.ndarray, acc: np.ndarray, hand_rel_com: np.ndarray, spring_
     return com + robot_mass_kg * com_height_m / f_n * acc - com_height_m / f_n * f_ext - tau / f_n
 
 
-def true_zmp_pair(com: tuple[float, float], acc: tuple[float, float],
-                  hand_rel_com: tuple[float, float], spring_force_n: float, acc_object: float,
-                  robot_mass_kg: tuple[float, float], carried_kg: tuple[float, float],
-                  com_height_m: tuple[float, float], gravity: float) -> tuple[float, float]:
-    """:func:`true_zmp` on Python floats (each robot's its operations, in its order)."""
-    out = []
-    for i, f in ((0, spring_force_n), (1, -spring_force_n)):
-        m, z = robot_mass_kg[i], com_height_m[i]
-        f_n = -(m + carried_kg[i]) * gravity
-        f_ext = -carried_kg[i] * acc_object + f
-        tau = carried_kg[i] * gravity * hand_rel_com[i]
-        out.append(com[i] + m * z / f_n * acc[i] - z / f_n * f_ext - tau / f_n)
-    return out[0], out[1]
-
-
 # ---------------------------------------------------------------- support polygon
 
 

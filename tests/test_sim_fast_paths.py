@@ -9,7 +9,7 @@ import numpy as np
 from controller.footsteps import convex_hull as reference_hull
 from controller.footsteps import sole_corners
 from robots.physics.pair import PhysicsPair
-from robots.sim_physics import convex_hull, true_zmp, true_zmp_pair
+from robots.sim_physics import convex_hull
 
 
 def _same(a: np.ndarray, b: np.ndarray) -> bool:
@@ -28,19 +28,6 @@ def test_the_compiled_hull_is_the_reference_hull_to_the_bit() -> None:
         for pts in (rng.normal(size=(k, 2)), np.round(rng.normal(size=(k, 2)), 1),
                     rng.integers(-2, 3, size=(k, 2)).astype(float), feet, feet[:4]):
             assert _same(convex_hull(pts), reference_hull(pts))
-
-
-def test_the_scalar_true_zmp_is_the_array_one_to_the_bit() -> None:
-    rng = np.random.default_rng(3)
-    for _ in range(500):
-        com, acc, hand = rng.normal(size=(3, 2))
-        f, acc0 = rng.normal(size=2) * (5.0, 0.5)
-        masses, carried, z = rng.uniform(0.5, 6.0, 2), rng.uniform(0.0, 2.0, 2), rng.uniform(0.2, 0.3, 2)
-        ref = true_zmp(com, acc, hand, float(f), float(acc0), masses, carried, z, 9.81)
-        new = true_zmp_pair(tuple(com.tolist()), tuple(acc.tolist()), tuple(hand.tolist()),
-                            float(f), float(acc0), tuple(masses.tolist()),
-                            tuple(carried.tolist()), tuple(z.tolist()), 9.81)
-        assert _same(np.array(new), ref)
 
 
 def test_the_support_polygon_is_the_soles_hull() -> None:
