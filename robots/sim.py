@@ -24,7 +24,7 @@ from robots.sim_body import SIDES, BodyCommand, RobotBody, validate_command
 from robots.sim_monitors import MonitorState, update_monitor
 from robots.sim_params import DisturbanceParams, SimParams
 from robots.sim_physics import load_share_robot1, signed_distance
-from robots.sim_sensors import SensorModel, SensorParams, foot_pressure
+from robots.sim_sensors import SensorModel, SensorParams
 from robots.sim_truth import truth_pass
 from robots.wire import schemas
 
@@ -252,8 +252,7 @@ class SimPair:
         (f_x, f_y), carried = self.spring_force.tolist(), self.carried.tolist()
         for i, b in enumerate(self.bodies):
             s = self.sensors[i]
-            fp = foot_pressure(self.zmp_true[i], b.contact_geometry()[0], b.contact_centres())
-            cop, zmp_meas = s.fsr(fp)
+            cop, zmp_meas = s.fsr(self.zmp_true[i], *b.contact_soles())
             sign = 1.0 if i == 0 else -1.0
             f_true = np.array([-carried[i] * self.acc_object + sign * f_x, sign * f_y,
                                carried[i] * g])

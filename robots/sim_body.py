@@ -138,8 +138,8 @@ class RobotBody:
         self._t = 0.0
         self._vel_cmd_s: float | None = None       # when the last commanded velocity came
         self._contact: tuple[list[np.ndarray | None], np.ndarray] | None = None
-        self._centres_of: list | None = None       # the soles contact_centres was made of
-        self._centres: dict[int, list[float]] = {}
+        self._centres_of: list | None = None       # the soles contact_soles was made of
+        self._centres: tuple[np.ndarray, np.ndarray] | None = None
         self._stance_of: tuple | None = None        # the contact geometry _stance was made with
         self._stance: dict[str, np.ndarray] = {}    # standing soles' poses (feet_in_world)
         self._stance_both: np.ndarray | None = None  # both of them (2, 4, 4), if both stand
@@ -275,12 +275,14 @@ class RobotBody:
     def support_polygon(self) -> np.ndarray:
         return self.contact_geometry()[1]
 
-    def contact_centres(self) -> dict[int, list[float]]:
-        """The soles in contact's centres (``sim_sensors.sole_centres``), cached with
-        :meth:`contact_geometry`."""
+    def contact_soles(self) -> tuple[np.ndarray, np.ndarray]:
+        """Both soles' corners (2, 4, 2; zeros in the air) and centres (2, 2;
+        ``sim_sensors.sole_centres``, nan in the air), cached with :meth:`contact_geometry`."""
         soles = self.contact_geometry()[0]
         if self._centres_of is not soles:
-            self._centres_of, self._centres = soles, sole_centres(soles)
+            self._centres_of = soles
+            self._centres = (np.array([np.zeros((4, 2)) if c is None else c for c in soles]),
+                             sole_centres(soles))
         return self._centres
 
     @property

@@ -82,7 +82,8 @@ def true_zmp(com: np.ndarray, acc: np.ndarray, hand_rel_com: np.ndarray, spring_
 
 
 @nb.njit(cache=True, nogil=True)
-def _nearest(poly: np.ndarray, px: float, py: float) -> tuple[float, float, float]:
+def polygon_distance(poly: np.ndarray, px: float, py: float
+                     ) -> tuple[float, float, float]:
     """Signed distance of (px, py) to a convex CCW polygon (k, 2) — positive inside: to the
     nearest edge line; negative outside: to the polygon — and the polygon's nearest point
     (the point itself when inside)."""
@@ -156,7 +157,7 @@ def hull_margin(points: np.ndarray, px: float, py: float) -> tuple[np.ndarray, f
     poly = _monotone_chain(np.round(points, 12))
     if poly.shape[0] < 3 or not (np.isfinite(px) and np.isfinite(py)):
         return poly, -np.inf
-    return poly, _nearest(poly, px, py)[0]
+    return poly, polygon_distance(poly, px, py)[0]
 
 
 def convex_hull(points: np.ndarray) -> np.ndarray:
@@ -171,15 +172,9 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
 def signed_distance(polygon: np.ndarray, point: np.ndarray) -> float:
     """Signed distance (m) from ``point`` (2,) to a convex CCW ``polygon`` (k, 2): positive
     inside (distance to the nearest edge), negative outside (distance to the polygon)."""
-    return float(_nearest(np.ascontiguousarray(polygon, dtype=float), float(point[0]),
-                          float(point[1]))[0])
+    return float(polygon_distance(np.ascontiguousarray(polygon, dtype=float),
+                                  float(point[0]), float(point[1]))[0])
 
 
 def contains(polygon: np.ndarray, point: np.ndarray) -> bool:
     return signed_distance(polygon, point) >= 0.0
-
-
-def nearest_in_polygon(polygon: np.ndarray, x: float, y: float) -> tuple[float, float]:
-    """The nearest point of a convex polygon to (``x``, ``y``) (the point itself when inside)."""
-    _, nx, ny = _nearest(np.ascontiguousarray(polygon, dtype=float), float(x), float(y))
-    return nx, ny

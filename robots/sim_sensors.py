@@ -12,10 +12,11 @@ import math
 from dataclasses import dataclass, field
 
 import msgspec
+import numba as nb
 import numpy as np
 
 from controller.params import check_ranges
-from robots.sim_physics import nearest_in_polygon
+from robots.sim_physics import polygon_distance
 
 ENCODER_COUNT_RAD = 2.0 * math.pi / 4096.0
 
@@ -54,52 +55,56 @@ def quantize_encoder(q_rad: np.ndarray) -> np.ndarray:
     return np.rint(np.asarray(q_rad, dtype=float) / ENCODER_COUNT_RAD) * ENCODER_COUNT_RAD
 
 
-@dataclass(frozen=True)
-class FootPressure:
-    """Per-foot weight fractions (left, right: the robot's own sides), CoPs (2, 2) in the world
-    (nan for a foot off the ground) and the total CoP (2,)."""
-
-    weight: tuple[float, float]
-    cop_m: np.ndarray
-    total_m: np.ndarray
-
-
-def sole_centres(soles: list[np.ndarray | None]) -> dict[int, list[float]]:
-    """The centre [x, y] (m) of each sole in contact (its corners' mean), by its index."""
-    return {i: soles[i].mean(axis=0).tolist() for i in (0, 1) if soles[i] is not None}
+def sole_centres(soles: list[np.ndarray | None]) -> np.ndarray:
+    """The centre x, y (m) of each sole (left, right): its corners' mean, nan in the air."""
+    out = np.full((2, 2), np.nan)
+    for i in (0, 1):
+        if soles[i] is not None:
+            out[i] = soles[i].mean(axis=0)
+    return out
 
 
-def foot_pressure(zmp: np.ndarray, soles: list[np.ndarray | None],
-                  centres: dict[int, list[float]] | None = None) -> FootPressure:
-    """Split the ZMP over the soles in contact (lever rule between the sole centres) and clip
-    each foot's CoP to its sole: a CoP cannot leave the foot, the ZMP can (tipping).
-    ``centres``: :func:`sole_centres` of ``soles`` if the caller keeps them."""
-    zx, zy = float(zmp[0]), float(zmp[1])
-    on = [i for i in (0, 1) if soles[i] is not None]
-    if centres is None:
-        centres = sole_centres(soles)
-    w = [0.0, 0.0]
-    if len(on) == 1:
-        w[on[0]] = 1.0
-    elif len(on) == 2:
-        (ax, ay), (bx, by) = centres[0], centres[1]
+@nb.njit(cache=True, nogil=True)
+def fsr_pass(zmp: np.ndarray, soles: np.ndarray, centres: np.ndarray,
+             noise: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The FSRs' per-foot CoPs (2, 2) and the ZMP (2,) they imply (m, world) for the true ZMP.
+
+    The ZMP is split over the soles in contact (lever rule between their ``centres``, (2, 2),
+    nan for a sole in the air) and each foot's CoP clipped to its sole (``soles`` (2, 4, 2)
+    corners): a CoP cannot leave the foot, the ZMP can (tipping). ``noise`` (2, 2) is added to
+    the CoPs (nan in the air); the measured ZMP is their weighted sum, nan with no foot down.
+    """
+    zx, zy = zmp[0], zmp[1]
+    on = (not np.isnan(centres[0, 0]), not np.isnan(centres[1, 0]))
+    w = np.zeros(2)
+    if on[0] and on[1]:
+        ax, ay, bx, by = centres[0, 0], centres[0, 1], centres[1, 0], centres[1, 1]
         ex, ey = bx - ax, by - ay
         t = ((zx - ax) * ex + (zy - ay) * ey) / max(ex * ex + ey * ey, 1e-12)
         t = min(max(t, 0.0), 1.0)
-        w = [1.0 - t, t]
-    if not on:
-        return FootPressure((0.0, 0.0), np.full((2, 2), np.nan), np.full(2, np.nan))
-    mx = sum(w[i] * centres[i][0] for i in on)
-    my = sum(w[i] * centres[i][1] for i in on)
-    cop = [[math.nan, math.nan], [math.nan, math.nan]]
-    for i in on:
-        cop[i] = list(nearest_in_polygon(soles[i], centres[i][0] + zx - mx,
-                                         centres[i][1] + zy - my))
-    if len(on) == 1:
-        total = [w[on[0]] * cop[on[0]][0], w[on[0]] * cop[on[0]][1]]
-    else:
-        total = [w[0] * cop[0][0] + w[1] * cop[1][0], w[0] * cop[0][1] + w[1] * cop[1][1]]
-    return FootPressure((w[0], w[1]), np.array(cop), np.array(total))
+        w[0], w[1] = 1.0 - t, t
+    elif on[0] or on[1]:
+        w[0 if on[0] else 1] = 1.0
+    cop = np.full((2, 2), np.nan)
+    if not (on[0] or on[1]):
+        return cop + noise, np.full(2, np.nan)
+    mx, my = 0.0, 0.0
+    for i in range(2):
+        if on[i]:
+            mx += w[i] * centres[i, 0]
+            my += w[i] * centres[i, 1]
+    for i in range(2):
+        if on[i]:
+            _, cop[i, 0], cop[i, 1] = polygon_distance(soles[i], centres[i, 0] + zx - mx,
+                                                       centres[i, 1] + zy - my)
+    cop = cop + noise
+    n, sx, sy = 0, 0.0, 0.0
+    for i in range(2):
+        if w[i] > 0.0:
+            px, py = w[i] * cop[i, 0], w[i] * cop[i, 1]
+            sx, sy = (px, py) if n == 0 else (sx + px, sy + py)
+            n += 1
+    return cop, np.array([sx, sy])
 
 
 @dataclass
@@ -121,16 +126,13 @@ class SensorModel:
                                     q.shape)
         return quantize_encoder(q)
 
-    def fsr(self, pressure: FootPressure) -> tuple[np.ndarray, np.ndarray]:
-        """Measured per-foot CoPs (2, 2) and the measured ZMP (2,) they imply."""
+    def fsr(self, zmp: np.ndarray, soles: np.ndarray, centres: np.ndarray
+            ) -> tuple[np.ndarray, np.ndarray]:
+        """Measured per-foot CoPs (2, 2) and the measured ZMP (2,) they imply for the true
+        ``zmp`` (:func:`fsr_pass` of the soles and their centres)."""
         noise = self.rng.normal(0.0, self.params.fsr_noise_m, (2, 2)) \
             if self.params.fsr_noise_m > 0.0 else np.zeros((2, 2))
-        cop = pressure.cop_m + noise
-        c = cop.tolist()
-        rows = [(w * c[i][0], w * c[i][1]) for i, w in enumerate(pressure.weight) if w > 0.0]
-        zmp = np.array([rows[0][0] + rows[1][0], rows[0][1] + rows[1][1]] if len(rows) == 2
-                       else rows[0]) if rows else np.full(2, np.nan)
-        return cop, zmp
+        return fsr_pass(zmp, soles, centres, noise)
 
     def imu(self, roll_pitch_yaw_rad: np.ndarray | tuple[float, float, float]) -> np.ndarray:
         """The IMU's angles (3,) rad for the true ones (roll, pitch, yaw), biased and noisy."""

@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
 from controller.footsteps import convex_hull as reference_hull
 from controller.footsteps import sole_corners
 from robots.physics.pair import PhysicsPair
-from robots.sim_physics import convex_hull
+from robots.sim_physics import convex_hull, polygon_distance
+from robots.sim_sensors import SensorModel, SensorParams, sole_centres
 
 
 def _same(a: np.ndarray, b: np.ndarray) -> bool:
@@ -40,3 +42,49 @@ def test_the_support_polygon_is_the_soles_hull() -> None:
     assert _same(r.support_polygon_m, reference_hull(corners))
     lifted = dataclasses.replace(r, foot_force_n=np.array([50.0, 0.0]))
     assert _same(lifted.support_polygon_m, reference_hull(corners[:4]))
+
+
+def _reference_fsr(zmp, soles, noise):
+    """The FSRs' CoPs and ZMP as the simulator's foot_pressure and fsr made them on floats."""
+    zx, zy = float(zmp[0]), float(zmp[1])
+    on = [i for i in (0, 1) if soles[i] is not None]
+    centres = {i: soles[i].mean(axis=0).tolist() for i in on}
+    w = [0.0, 0.0]
+    if len(on) == 1:
+        w[on[0]] = 1.0
+    elif len(on) == 2:
+        (ax, ay), (bx, by) = centres[0], centres[1]
+        ex, ey = bx - ax, by - ay
+        t = min(max(((zx - ax) * ex + (zy - ay) * ey) / max(ex * ex + ey * ey, 1e-12), 0.0), 1.0)
+        w = [1.0 - t, t]
+    if not on:
+        return np.full((2, 2), np.nan) + noise, np.full(2, np.nan)
+    mx = sum(w[i] * centres[i][0] for i in on)
+    my = sum(w[i] * centres[i][1] for i in on)
+    cop = [[math.nan, math.nan], [math.nan, math.nan]]
+    for i in on:
+        cop[i] = list(polygon_distance(soles[i], centres[i][0] + zx - mx,
+                                       centres[i][1] + zy - my)[1:])
+    c = (np.array(cop) + noise).tolist()
+    rows = [(wi * c[i][0], wi * c[i][1]) for i, wi in enumerate(w) if wi > 0.0]
+    zmp_meas = np.array([rows[0][0] + rows[1][0], rows[0][1] + rows[1][1]] if len(rows) == 2
+                        else rows[0])
+    return np.array(c), zmp_meas
+
+
+def test_the_fsr_pass_is_the_lever_rule_on_floats_to_the_bit() -> None:
+    rng = np.random.default_rng(23)
+    for n in range(3000):
+        x, y, yaw = rng.normal(size=3) * (0.1, 0.1, 1.0)
+        feet = [sole_corners(x, y + 0.05, yaw, "left"),
+                sole_corners(x + rng.normal() * 0.05, y - 0.05, yaw + rng.normal() * 0.2, "right")]
+        soles = [None if rng.random() < 0.25 else f for f in feet]
+        zmp = np.array([x, y]) + rng.normal(size=2) * rng.choice([0.01, 0.1])
+        params = SensorParams(fsr_noise_m=float(rng.choice([0.0, 0.003])), seed=n)
+        model, twin = SensorModel(params, n % 2), SensorModel(params, n % 2)
+        noise = twin.rng.normal(0.0, params.fsr_noise_m, (2, 2)) \
+            if params.fsr_noise_m > 0.0 else np.zeros((2, 2))
+        arrays = np.array([np.zeros((4, 2)) if c is None else c for c in soles])
+        for new, ref in zip(model.fsr(zmp, arrays, sole_centres(soles)),
+                            _reference_fsr(zmp, soles, noise)):
+            assert _same(new, ref)
