@@ -9,12 +9,13 @@ import numpy as np
 import pytest
 
 from robots.backends.base import FSR_POS_LEFT_M, FSR_POS_RIGHT_M, Backend, SensorFrame
-from robots.backends.sim import _SPLIT, SimBackend, SimClock, fsr_from_cop
+from robots.backends.sim import _SPLIT, _SPLITS, SimBackend, SimClock, feet_fsr, fsr_from_cop
 from robots.bridge_targets import JOINT_HI_RAD, JOINT_LO_RAD, JOINT_VEL_MAX_RAD_S, JointTargets
 from robots.ik import IKResult, IKTarget, NaoIK
 from robots.ik_samples import sample_walking_target
 from robots.sim import RobotSnapshot, SimPair, SimSnapshot
 from robots.sim_body import BodyCommand, validate_command
+from robots.swing import sole_pose
 from robots.wire import schemas
 
 
@@ -37,6 +38,26 @@ def test_the_fsr_split_is_numpys_to_the_bit() -> None:
             new, ref = fsr_from_cop(cop, force, pos), _reference_fsr(cop, force, pos)
             assert new.tobytes() == ref.tobytes()
     assert fsr_from_cop(np.array([math.nan, 0.0]), 10.0, FSR_POS_LEFT_M).tolist() == [0.0] * 4
+
+
+def test_the_feet_pass_is_fsr_from_cop_in_the_ankle_frames_to_the_bit() -> None:
+    rng = np.random.default_rng(13)
+    for n in range(5000):
+        feet = np.tile(np.eye(4), (2, 1, 1))
+        for k in (0, 1):
+            feet[k, :3, :3] = np.linalg.qr(rng.normal(size=(3, 3)))[0] if n % 2 else \
+                sole_pose(0.0, 0.0, 0.0, float(rng.normal()))[:3, :3]
+            feet[k, :3, 3] = rng.normal(size=3) * 0.2
+        contact = (bool(rng.random() < 0.8), bool(rng.random() < 0.8))
+        cops = feet[:, :2, 3] + rng.normal(size=(2, 2)) * 0.05
+        cops[rng.random(2) < 0.1] = math.nan
+        force = float(rng.choice([0.0, -1.0, float(rng.uniform(0.0, 60.0))]))
+        ref = np.zeros(8)
+        for k, pos in enumerate((FSR_POS_LEFT_M, FSR_POS_RIGHT_M)):
+            if contact[k]:
+                local = feet[k, :2, :2].T @ (cops[k] - feet[k, :2, 3])
+                ref[4 * k:4 * k + 4] = fsr_from_cop(local, force, pos)
+        assert feet_fsr(feet, contact, cops, force, _SPLITS).tobytes() == ref.tobytes()
 
 
 def _fields(obj: object) -> set[str]:

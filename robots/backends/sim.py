@@ -12,6 +12,7 @@ import threading
 import time
 from collections.abc import Sequence
 
+import numba as nb
 import numpy as np
 
 from robots.backends.base import (
@@ -116,21 +117,17 @@ def _split_matrix(pos: np.ndarray) -> np.ndarray:
 
 _SPLIT = {id(FSR_POS_LEFT_M): _split_matrix(FSR_POS_LEFT_M),
           id(FSR_POS_RIGHT_M): _split_matrix(FSR_POS_RIGHT_M)}
+_SPLITS = np.stack([_SPLIT[id(FSR_POS_LEFT_M)], _SPLIT[id(FSR_POS_RIGHT_M)]])   # left, right
 
 
 def fsr_from_cop(cop: np.ndarray, force_n: float, pos: np.ndarray) -> np.ndarray:
     """Four FSR forces (N) on one foot whose weighted centre is ``cop`` (ankle frame, m): a
-    least-squares split with the total ``force_n`` (0 for a foot in the air)."""
+    least-squares split with the total ``force_n`` (0 for a foot in the air), numpy's
+    arithmetic on floats: its clip at 0 as ``np.maximum(f, 0.0)`` (a NaN kept, −0.0 made 0.0)
+    and its scaling element by element."""
     x, y = float(cop[0]), float(cop[1])
-    return np.array(_fsr_split(x, y, force_n, pos))
-
-
-def _fsr_split(x: float, y: float, force_n: float, pos: np.ndarray) -> list[float]:
-    """:func:`fsr_from_cop` of the centre (``x``, ``y``) as a list (N), numpy's arithmetic on
-    floats: its clip at 0 as ``np.maximum(f, 0.0)`` (a NaN kept, −0.0 made 0.0) and its
-    scaling element by element."""
     if not force_n > 0.0 or not (math.isfinite(x) and math.isfinite(y)):
-        return [0.0, 0.0, 0.0, 0.0]
+        return np.zeros(4)
     split = _SPLIT.get(id(pos))
     if split is None:
         split = _split_matrix(pos)
@@ -139,9 +136,33 @@ def _fsr_split(x: float, y: float, force_n: float, pos: np.ndarray) -> list[floa
     total = a + b + c + d                    # f.sum(): four elements are summed in order
     # the total is what a foot carries (the force observer reads it); the clip moves the centre
     if not total > 0.0:
-        return [force_n / 4] * 4
+        return np.full(4, force_n / 4)
     scale = force_n / total
-    return [a * scale, b * scale, c * scale, d * scale]
+    return np.array([a * scale, b * scale, c * scale, d * scale])
+
+
+@nb.njit(cache=True, nogil=True)
+def feet_fsr(feet: np.ndarray, contact: tuple[bool, bool], cops: np.ndarray, force_n: float,
+             splits: np.ndarray) -> np.ndarray:
+    """The eight FSR forces (N; left, right) of the soles ``feet`` (2, 4, 4; world) in
+    ``contact`` with their CoPs ``cops`` (2, 2; world, m), each carrying ``force_n``: each
+    one's :func:`fsr_from_cop` of its CoP in its ankle frame (``splits`` (2, 4, 3); the
+    products BLAS's, as numpy's)."""
+    out = np.zeros(8)
+    for k in range(2):
+        if not contact[k]:
+            continue
+        rot = np.ascontiguousarray(feet[k, :2, :2])
+        local = np.dot(rot.T, cops[k] - feet[k, :2, 3])
+        if not force_n > 0.0 or not (np.isfinite(local[0]) and np.isfinite(local[1])):
+            continue
+        f = np.dot(splits[k], np.array([local[0] * force_n, local[1] * force_n, force_n]))
+        for j in range(4):
+            f[j] = f[j] if f[j] > 0.0 or f[j] != f[j] else 0.0
+        total = f[0] + f[1] + f[2] + f[3]
+        for j in range(4):
+            out[4 * k + j] = f[j] * (force_n / total) if total > 0.0 else force_n / 4
+    return out
 
 
 _STIFFNESS = np.full(25, 0.8)        # what the simulated joints report, copied into each frame
@@ -206,15 +227,7 @@ class SimBackend(ClockedBackend):
         r = snap.robots[self.i]
         total = float(r.carried_mass_kg + NAO_MASS_KG) * 9.81
         share = 1.0 if sum(r.feet_contact) == 1 else 0.5
-        forces: list[float] = []
-        for k, pos in enumerate((FSR_POS_LEFT_M, FSR_POS_RIGHT_M)):
-            if not r.feet_contact[k]:
-                forces += (0.0, 0.0, 0.0, 0.0)
-                continue
-            foot = r.feet_in_world[k]
-            x, y = (foot[:2, :2].T @ (r.fsr_cop_m[k] - foot[:2, 3])).tolist()
-            forces += _fsr_split(x, y, share * total, pos)
-        fsr = np.array(forces)
+        fsr = feet_fsr(r.feet_in_world, r.feet_contact, r.fsr_cop_m, share * total, _SPLITS)
         torso = r.torso_in_world
         (t00, _, _, tx), (t10, _, _, ty), (_, _, _, tz) = torso[:3].tolist()
         vx, vy = r.com_vel_m_s.tolist()
