@@ -356,8 +356,9 @@ class SimPlant(LockstepPlant):
     def _rel_pose_err(self) -> float:
         """Eq. 21–22 from the encoders against the true torsos (m), computed again only when
         the encoders or the torsos changed (the simulator's IK runs every ``ik_every_ticks``)."""
-        t1, t2 = self.sim.true_torso(0), self.sim.true_torso(1)
-        q1, q2 = self.sim.measured_joints(0), self.sim.measured_joints(1)
+        r1, r2 = self.clock.snapshot.robots
+        q1, q2, t1, t2 = (r1.joint_angles_meas_rad, r2.joint_angles_meas_rad, r1.torso_in_world,
+                          r2.torso_in_world)
         key = (q1.tobytes(), q2.tobytes(), t1.tobytes(), t2.tobytes())
         if key != self._rel_err_key:
             est = self._estimator.estimate(q1, q2)
@@ -374,24 +375,25 @@ class SimPlant(LockstepPlant):
 
     def _truth_of_snapshot(self, snap) -> Truth:
         """:meth:`_truth` of the simulator's snapshot ``snap`` (``robots.sim.SimSnapshot``)."""
-        rs = snap.robots
-        return Truth(
-            t_s=snap.t_s, com_m=np.array([r.com_pos_m[:2] for r in rs]),
-            rel_disp_m=float(snap.rel_disp_m[0]), zmp_m=np.array([r.zmp_true_m for r in rs]),
-            zmp_margins_m=np.array([float(r.monitor.zmp_margin_m) for r in rs]),
-            min_zmp_margins_m=np.array([r.monitor.min_zmp_margin_m for r in rs]),
-            robots_fell=tuple(bool(r.monitor.would_have_fallen) for r in rs),
+        r1, r2 = snap.robots
+        m1, m2 = r1.monitor, r2.monitor
+        return _new_truth(
+            t_s=snap.t_s, com_m=np.array([r1.com_pos_m[:2], r2.com_pos_m[:2]]),
+            rel_disp_m=float(snap.rel_disp_m[0]), zmp_m=np.array([r1.zmp_true_m, r2.zmp_true_m]),
+            zmp_margins_m=np.array([float(m1.zmp_margin_m), float(m2.zmp_margin_m)]),
+            min_zmp_margins_m=np.array([m1.min_zmp_margin_m, m2.min_zmp_margin_m]),
+            robots_fell=(bool(m1.would_have_fallen), bool(m2.would_have_fallen)),
             fell=bool(snap.would_have_fallen), rel_pose_err_m=math.nan,
-            arm_limit_ticks=sum(r.monitor.arm_limit_ticks for r in rs),
+            arm_limit_ticks=m1.arm_limit_ticks + m2.arm_limit_ticks,
             load_mass_kg=float(snap.load_mass_kg),
             # the simulator's own IK moves the joints; the bridges' walker IK counts too
-            ik_failures=sum(r.ik_failures for r in rs),
-            commands_dropped=sum(r.commands_dropped for r in rs),
-            object_in_world=snap.object_in_world)
+            ik_failures=r1.ik_failures + r2.ik_failures,
+            commands_dropped=r1.commands_dropped + r2.commands_dropped,
+            object_in_world=snap.object_in_world, feet_m_rad=None, torsos_in_world=None)
 
     def _truth_extra(self) -> dict:
         """The feet and the torsos (kept out of each step's accounting)."""
         rs = self.clock.snapshot.robots
         return {"feet_m_rad": [[(x, y, math.atan2(s, c)) for (c, _, _, x), (s, _, _, y), _, _
                                 in r.feet_in_world.tolist()] for r in rs],
-                "torsos_in_world": np.array([self.sim.true_torso(i) for i in (0, 1)])}
+                "torsos_in_world": np.array([r.torso_in_world for r in rs])}
