@@ -143,6 +143,7 @@ class RobotBody:
         self._stance_of: tuple | None = None        # the contact geometry _stance was made with
         self._stance: dict[str, np.ndarray] = {}    # standing soles' poses (feet_in_world)
         self._stance_both: np.ndarray | None = None  # both of them (2, 4, 4), if both stand
+        self._swing_poses: dict[str, tuple] = {}     # per side: (swing, t, offset, its pose)
 
     # --- commands and disturbances ------------------------------------------------------
     def apply(self, cmd: BodyCommand) -> None:
@@ -232,13 +233,20 @@ class RobotBody:
         return math.atan2(sum(math.sin(y) for y in yaws), sum(math.cos(y) for y in yaws))
 
     def foot_pose(self, side: str) -> np.ndarray:
-        """(4, 4) sole pose in the world now (swinging feet in the air)."""
+        """(4, 4) sole pose in the world now (swinging feet in the air); a swinging one's kept
+        while its swing, the time and the offset (replaced, never changed in place) are."""
         sw = self.swing[side]
         if sw is None:
             return self._standing_poses()[side].copy()
-        s = (self._t - sw.step.lift_s) / (sw.step.land_s - sw.step.lift_s)
-        end = (sw.step.x_m + self.offset_m[0], sw.step.y_m + self.offset_m[1], sw.step.yaw_rad)
-        return swing_sole_pose(sw.start, end, s, self.step_height_m)
+        kept = self._swing_poses.get(side)
+        if kept is None or kept[0] is not sw or kept[1] != self._t or kept[2] is not self.offset_m:
+            s = (self._t - sw.step.lift_s) / (sw.step.land_s - sw.step.lift_s)
+            end = (sw.step.x_m + self.offset_m[0], sw.step.y_m + self.offset_m[1],
+                   sw.step.yaw_rad)
+            kept = (sw, self._t, self.offset_m,
+                    swing_sole_pose(sw.start, end, s, self.step_height_m))
+            self._swing_poses[side] = kept
+        return kept[3].copy()
 
     def _standing_poses(self) -> dict[str, np.ndarray]:
         """The standing soles' poses, kept with :meth:`contact_geometry` until the feet move."""

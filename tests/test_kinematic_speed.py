@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from controller.footsteps import Footstep
 from robots.backends.base import FSR_POS_LEFT_M, FSR_POS_RIGHT_M, Backend, SensorFrame
 from robots.backends.sim import _SPLIT, _SPLITS, SimBackend, SimClock, feet_fsr, fsr_from_cop
 from robots.bridge_targets import JOINT_HI_RAD, JOINT_LO_RAD, JOINT_VEL_MAX_RAD_S, JointTargets
@@ -15,7 +16,7 @@ from robots.ik import IKResult, IKTarget, NaoIK
 from robots.ik_samples import sample_walking_target
 from robots.sim import RobotSnapshot, SimPair, SimSnapshot
 from robots.sim_body import BodyCommand, validate_command
-from robots.swing import sole_pose
+from robots.swing import sole_pose, swing_sole_pose
 from robots.wire import schemas
 
 
@@ -108,6 +109,31 @@ def test_the_encoders_are_read_again_when_the_joints_change() -> None:
         for i, b in enumerate(sim.bodies):
             ref = sim.sensors[i].encoders(b.q)
             assert sim.measured_joints(i).tobytes() == ref.tobytes()
+
+
+def test_a_kept_swing_pose_is_the_pose_made_again() -> None:
+    sim = SimPair()
+    body = sim.bodies[0]
+    x, y, yaw = body.feet["left"].tolist()
+    body.apply(BodyCommand(footsteps=(Footstep(0, "left", x + 0.04, y, yaw + 0.1, 0.05, 0.45),)))
+
+    def made() -> np.ndarray:
+        sw = body.swing["left"]
+        end = (sw.step.x_m + body.offset_m[0], sw.step.y_m + body.offset_m[1], sw.step.yaw_rad)
+        s = (body._t - sw.step.lift_s) / (sw.step.land_s - sw.step.lift_s)
+        return swing_sole_pose(sw.start, end, s, body.step_height_m)
+
+    swung = 0
+    for k in range(20):
+        sim.step()
+        if k == 8:
+            sim.slip(0, 0.01, -0.02)
+        if body.swing["left"] is not None:
+            swung += 1
+            for _ in range(2):                         # made, then kept
+                assert body.foot_pose("left").tobytes() == made().tobytes()
+            assert body.feet_in_world()[0].tobytes() == made().tobytes()
+    assert swung > 10
 
 
 class _Recorder(Backend):
