@@ -251,22 +251,14 @@ class SimPair:
         last, self._meas = self._meas, []
         (f_x, f_y), carried = self.spring_force.tolist(), self.carried.tolist()
         for i, b in enumerate(self.bodies):
-            s = self.sensors[i]
-            cop, zmp_meas = s.fsr(self.zmp_true[i], *b.contact_soles())
             sign = 1.0 if i == 0 else -1.0
             f_true = np.array([-carried[i] * self.acc_object + sign * f_x, sign * f_y,
                                carried[i] * g])
-            self._meas.append(dict(q=self._encoders(i, last), q_of=b.q, cop=cop, zmp=zmp_meas,
-                                   imu=s.imu((0.0, 0.0, b.yaw_rad)), f_true=f_true,
-                                   f_est=s.force_observer(f_true)))
-
-    def _encoders(self, i: int, last: list) -> np.ndarray:
-        """Robot ``i``'s encoders (rad): the last ones again while its joints are the same
-        array (the IK runs every ``ik_every_ticks``) and the encoders draw no noise."""
-        b, s = self.bodies[i], self.sensors[i]
-        if last and last[i]["q_of"] is b.q and s.params.encoder_noise_counts == 0.0:
-            return last[i]["q"]
-        return s.encoders(b.q)
+            kept = last[i]["q"] if last and last[i]["q_of"] is b.q else None   # the same joints
+            cop, zmp_meas, q, imu, f_est = self.sensors[i].measure(
+                self.zmp_true[i], *b.contact_soles(), b.q, kept, b.yaw_rad, f_true)
+            self._meas.append(dict(q=q, q_of=b.q, cop=cop, zmp=zmp_meas, imu=imu, f_true=f_true,
+                                   f_est=f_est))
 
     # --- output -------------------------------------------------------------------------
     def hand_targets(self, robot: int) -> np.ndarray:

@@ -19,6 +19,7 @@ from controller.params import check_ranges
 from robots.sim_physics import polygon_distance
 
 ENCODER_COUNT_RAD = 2.0 * math.pi / 4096.0
+_NO_DRAWS = np.empty(0)
 
 
 @dataclass(frozen=True)
@@ -107,6 +108,53 @@ def fsr_pass(zmp: np.ndarray, soles: np.ndarray, centres: np.ndarray,
     return cop, np.array([sx, sy])
 
 
+@nb.njit(cache=True, nogil=True)
+def measure_pass(zmp: np.ndarray, soles: np.ndarray, centres: np.ndarray, z: np.ndarray,
+                 noise: np.ndarray, q: np.ndarray, encode: bool, yaw: float,
+                 imu_bias: np.ndarray, force_true: np.ndarray, force_bias: np.ndarray):
+    """One robot's measurements of one tick from standard normal draws ``z``, taken in turn
+    (numpy's ``normal(0, σ)`` is 0 + σ z) by the FSRs (4), the encoders (25), the IMU (3) and
+    the force observer (3) whose 1σ in ``noise`` (m, rad, rad, N) is positive.
+
+    Args:
+        zmp, soles, centres: as :func:`fsr_pass`'s.
+        q: the joints (rad); ``encode``: quantise them even without encoder noise.
+        yaw: the torso's heading (rad; roll and pitch are 0); ``imu_bias`` (2,) rad.
+        force_true, force_bias: the true hand force and the observer's bias (3,) N.
+
+    Returns:
+        The CoPs (2, 2) and the ZMP (2,) m, the encoders (25,) rad (``q`` itself when neither
+        noisy nor ``encode``), the IMU's angles (3,) rad and the force estimate (3,) N.
+    """
+    k = 0
+    cop_noise = np.zeros((2, 2))
+    if noise[0] > 0.0:
+        for i in range(4):
+            cop_noise[i // 2, i % 2] = 0.0 + noise[0] * z[k]
+            k += 1
+    cop, zmp_meas = fsr_pass(zmp, soles, centres, cop_noise)
+    q_meas = q
+    if noise[1] > 0.0:
+        q_noisy = np.empty(q.shape[0])
+        for j in range(q.shape[0]):
+            q_noisy[j] = q[j] + (0.0 + noise[1] * z[k])
+            k += 1
+        q_meas = np.rint(q_noisy / ENCODER_COUNT_RAD) * ENCODER_COUNT_RAD
+    elif encode:
+        q_meas = np.rint(q / ENCODER_COUNT_RAD) * ENCODER_COUNT_RAD
+    imu = np.array([0.0 + imu_bias[0], 0.0 + imu_bias[1], yaw])
+    if noise[2] > 0.0:
+        for j in range(3):
+            imu[j] += 0.0 + noise[2] * z[k]
+            k += 1
+    force = force_true + force_bias
+    if noise[3] > 0.0:
+        for j in range(3):
+            force[j] += 0.0 + noise[3] * z[k]
+            k += 1
+    return cop, zmp_meas, q_meas, imu, force
+
+
 @dataclass
 class SensorModel:
     """Draws every measurement from one seeded generator per robot (reproducible runs)."""
@@ -116,43 +164,30 @@ class SensorModel:
 
     def __post_init__(self) -> None:
         self.rng = np.random.default_rng([self.params.seed, self.robot])
-        self._bias_of: SensorParams | None = None     # the params _bias was made of
-        self._bias = np.zeros(3)
+        self._consts_of: SensorParams | None = None   # the params _consts were made of
+        self._consts: tuple = ()
 
-    def encoders(self, q_rad: np.ndarray) -> np.ndarray:
-        q = np.asarray(q_rad, dtype=float)
-        if self.params.encoder_noise_counts > 0.0:
-            q = q + self.rng.normal(0.0, self.params.encoder_noise_counts * ENCODER_COUNT_RAD,
-                                    q.shape)
-        return quantize_encoder(q)
-
-    def fsr(self, zmp: np.ndarray, soles: np.ndarray, centres: np.ndarray
-            ) -> tuple[np.ndarray, np.ndarray]:
-        """Measured per-foot CoPs (2, 2) and the measured ZMP (2,) they imply for the true
-        ``zmp`` (:func:`fsr_pass` of the soles and their centres)."""
-        noise = self.rng.normal(0.0, self.params.fsr_noise_m, (2, 2)) \
-            if self.params.fsr_noise_m > 0.0 else np.zeros((2, 2))
-        return fsr_pass(zmp, soles, centres, noise)
-
-    def imu(self, roll_pitch_yaw_rad: np.ndarray | tuple[float, float, float]) -> np.ndarray:
-        """The IMU's angles (3,) rad for the true ones (roll, pitch, yaw), biased and noisy."""
-        rpy = roll_pitch_yaw_rad
-        (roll, pitch, yaw), (b_roll, b_pitch) = (
-            map(float, rpy) if type(rpy) is tuple else np.asarray(rpy, dtype=float).tolist(),
-            self.params.imu_bias_rad)
-        out = np.array([roll + b_roll, pitch + b_pitch, yaw])
-        if self.params.imu_noise_rad > 0.0:
-            out += self.rng.normal(0.0, self.params.imu_noise_rad, 3)
-        return out
-
-    def force_observer(self, hand_force_n: np.ndarray) -> np.ndarray:
-        """The force observer's estimate (3,) N of the true hand force: biased and noisy."""
-        if self._bias_of is not self.params:          # the bias as an array, per params
-            self._bias_of, self._bias = self.params, np.asarray(self.params.force_bias_n)
-        out = np.asarray(hand_force_n, dtype=float) + self._bias
-        if self.params.force_noise_n > 0.0:
-            out = out + self.rng.normal(0.0, self.params.force_noise_n, 3)
-        return out
+    def measure(self, zmp: np.ndarray, soles: np.ndarray, centres: np.ndarray, q: np.ndarray,
+                q_kept: np.ndarray | None, yaw: float, force_true: np.ndarray
+                ) -> tuple[np.ndarray, ...]:
+        """:func:`measure_pass` with this model's noise, biases and generator (one draw for
+        the tick's noise, the FSRs', the encoders', the IMU's and the force observer's in turn,
+        as four draws of ``normal`` would). ``q_kept``: the encoders of these very joints, if
+        the caller kept them: they are given again while the encoders draw no noise."""
+        p = self.params
+        if self._consts_of is not p:
+            sigma = (p.fsr_noise_m, p.encoder_noise_counts * ENCODER_COUNT_RAD, p.imu_noise_rad,
+                     p.force_noise_n)
+            self._consts_of, self._consts = p, (
+                np.array(sigma), np.asarray(p.imu_bias_rad, dtype=float),
+                np.asarray(p.force_bias_n, dtype=float),
+                sum(n for n, v in zip((4, len(q), 3, 3), sigma) if v > 0.0))
+        noise, imu_bias, force_bias, draws = self._consts
+        z = self.rng.standard_normal(draws) if draws else _NO_DRAWS
+        keep = q_kept is not None and not p.encoder_noise_counts > 0.0
+        cop, zmp_meas, q_meas, imu, force = measure_pass(
+            zmp, soles, centres, z, noise, q, not keep, yaw, imu_bias, force_true, force_bias)
+        return cop, zmp_meas, q_kept if keep else q_meas, imu, force
 
     def reseed(self, seed: int) -> None:
         """Restart the generator from ``seed`` (a sweep's run seed; the robot index is kept)."""

@@ -16,6 +16,7 @@ from robots.ik import IKResult, IKTarget, NaoIK
 from robots.ik_samples import sample_walking_target
 from robots.sim import RobotSnapshot, SimPair, SimSnapshot
 from robots.sim_body import BodyCommand, validate_command
+from robots.sim_sensors import quantize_encoder
 from robots.swing import sole_pose, swing_sole_pose
 from robots.wire import schemas
 
@@ -107,7 +108,7 @@ def test_the_encoders_are_read_again_when_the_joints_change() -> None:
     for _ in range(6):
         sim.step()
         for i, b in enumerate(sim.bodies):
-            ref = sim.sensors[i].encoders(b.q)
+            ref = quantize_encoder(b.q)
             assert sim.measured_joints(i).tobytes() == ref.tobytes()
 
 

@@ -11,7 +11,14 @@ from controller.footsteps import convex_hull as reference_hull
 from controller.footsteps import sole_corners
 from robots.physics.pair import PhysicsPair
 from robots.sim_physics import convex_hull, polygon_distance
-from robots.sim_sensors import SensorModel, SensorParams, sole_centres
+from robots.sim_sensors import (
+    ENCODER_COUNT_RAD,
+    SensorModel,
+    SensorParams,
+    fsr_pass,
+    quantize_encoder,
+    sole_centres,
+)
 
 
 def _same(a: np.ndarray, b: np.ndarray) -> bool:
@@ -80,11 +87,52 @@ def test_the_fsr_pass_is_the_lever_rule_on_floats_to_the_bit() -> None:
                 sole_corners(x + rng.normal() * 0.05, y - 0.05, yaw + rng.normal() * 0.2, "right")]
         soles = [None if rng.random() < 0.25 else f for f in feet]
         zmp = np.array([x, y]) + rng.normal(size=2) * rng.choice([0.01, 0.1])
-        params = SensorParams(fsr_noise_m=float(rng.choice([0.0, 0.003])), seed=n)
-        model, twin = SensorModel(params, n % 2), SensorModel(params, n % 2)
-        noise = twin.rng.normal(0.0, params.fsr_noise_m, (2, 2)) \
-            if params.fsr_noise_m > 0.0 else np.zeros((2, 2))
+        noise = rng.normal(0.0, 0.003, (2, 2)) if n % 2 else np.zeros((2, 2))
         arrays = np.array([np.zeros((4, 2)) if c is None else c for c in soles])
-        for new, ref in zip(model.fsr(zmp, arrays, sole_centres(soles)),
+        for new, ref in zip(fsr_pass(zmp, arrays, sole_centres(soles), noise),
                             _reference_fsr(zmp, soles, noise)):
             assert _same(new, ref)
+
+
+def _reference_measure(params, rng, zmp, soles, q, q_kept, yaw, force_true):
+    """One robot's measurements as the simulator's four sensor methods drew them in turn."""
+    noise = rng.normal(0.0, params.fsr_noise_m, (2, 2)) if params.fsr_noise_m > 0.0 \
+        else np.zeros((2, 2))
+    cop, zmp_meas = _reference_fsr(zmp, soles, noise)
+    if q_kept is not None and params.encoder_noise_counts == 0.0:
+        q_meas = q_kept
+    else:
+        if params.encoder_noise_counts > 0.0:
+            q = q + rng.normal(0.0, params.encoder_noise_counts * ENCODER_COUNT_RAD, q.shape)
+        q_meas = quantize_encoder(q)
+    imu = np.array([0.0 + params.imu_bias_rad[0], 0.0 + params.imu_bias_rad[1], yaw])
+    if params.imu_noise_rad > 0.0:
+        imu += rng.normal(0.0, params.imu_noise_rad, 3)
+    force = force_true + np.asarray(params.force_bias_n)
+    if params.force_noise_n > 0.0:
+        force = force + rng.normal(0.0, params.force_noise_n, 3)
+    return cop, zmp_meas, q_meas, imu, force
+
+
+def test_one_draw_measures_as_the_four_sensors_in_turn_to_the_bit() -> None:
+    rng = np.random.default_rng(29)
+    for n in range(1500):
+        x, y, yaw = rng.normal(size=3) * (0.1, 0.1, 1.0)
+        feet = [sole_corners(x, y + 0.05, yaw, "left"), sole_corners(x, y - 0.05, yaw, "right")]
+        soles = [None if rng.random() < 0.2 else f for f in feet]
+        zmp = np.array([x, y]) + rng.normal(size=2) * 0.05
+        on = rng.random(4) < 0.6
+        params = SensorParams(fsr_noise_m=0.003 * on[0], encoder_noise_counts=1.5 * on[1],
+                              imu_noise_rad=0.005 * on[2], force_noise_n=0.3 * on[3],
+                              imu_bias_rad=(0.01, -0.02), seed=n)
+        q, force_true = rng.normal(size=25), rng.normal(size=3) * 5.0
+        q_kept = quantize_encoder(q) if rng.random() < 0.5 else None
+        model, twin = SensorModel(params, n % 2), SensorModel(params, n % 2)
+        arrays = np.array([np.zeros((4, 2)) if c is None else c for c in soles])
+        for _ in range(2):                         # the second with the generators moved on
+            new = model.measure(zmp, arrays, sole_centres(soles), q, q_kept, float(yaw),
+                                force_true)
+            ref = _reference_measure(params, twin.rng, zmp, soles, q, q_kept, float(yaw),
+                                     force_true)
+            for a, b in zip(new, ref):
+                assert _same(a, b)
