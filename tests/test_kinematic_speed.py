@@ -16,6 +16,7 @@ from robots.ik import IKResult, IKTarget, NaoIK
 from robots.ik_samples import sample_walking_target
 from robots.sim import RobotSnapshot, SimPair, SimSnapshot
 from robots.sim_body import BodyCommand, validate_command
+from robots.sim_monitors import MonitorState
 from robots.sim_sensors import quantize_encoder
 from robots.swing import sole_pose, swing_sole_pose
 from robots.wire import schemas
@@ -78,6 +79,15 @@ def test_frozen_results_hold_every_field() -> None:
     checked, _ = validate_command(BodyCommand(com_pos_m=np.zeros(2)), 0)
     assert set(vars(checked)) == _fields(BodyCommand)
     assert dataclasses.replace(checked, com_vel_m_s=np.ones(2)).com_vel_m_s.tolist() == [1, 1]
+    assert all(set(vars(m)) == _fields(MonitorState) for m in sim.monitors)
+    clock = SimClock(sim)
+    backend = SimBackend(clock, 1)
+    backend.open()
+    sent: list[BodyCommand] = []
+    sim.apply_command = lambda robot, cmd: sent.append(cmd)
+    backend.motion(None, [0.0, 0.0], [0.1, 0.0])
+    assert set(vars(sent[0])) == _fields(BodyCommand)
+    assert sent[0].com_vel_m_s.tolist() == [0.1, 0.0] and sent[0].footsteps is None
 
 
 def test_the_snapshot_is_made_of_the_bodies_state() -> None:

@@ -23,6 +23,7 @@ from robots.backends.base import (
     BackendError,
     SensorFrame,
 )
+from robots.ik import frozen
 from robots.nao_model import default_model
 from robots.sim import SimPair, SimSnapshot
 from robots.sim_body import BodyCommand
@@ -279,6 +280,7 @@ class SimBackend(ClockedBackend):
         with self.clock.lock:
             out = None if steps is None else \
                 tuple(absolute_footsteps(steps, self.i, self.clock.sim.t_s))
-            self.clock.sim.apply_command(self.i, BodyCommand(
-                com_pos_m=np.asarray(pos_m, dtype=float) if com else None,
-                com_vel_m_s=np.asarray(vel_m_s, dtype=float) if com else None, footsteps=out))
+            self.clock.sim.apply_command(self.i, frozen(
+                BodyCommand, com_pos_m=np.asarray(pos_m, dtype=float) if com else None,
+                com_vel_m_s=np.asarray(vel_m_s, dtype=float) if com else None,
+                com_acc_m_s2=None, footsteps=out, hand_offset_m=None, joint_targets_rad=None))
