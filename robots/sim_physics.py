@@ -78,26 +78,12 @@ def true_zmp(com: np.ndarray, acc: np.ndarray, hand_rel_com: np.ndarray, spring_
     return com + robot_mass_kg * com_height_m / f_n * acc - com_height_m / f_n * f_ext - tau / f_n
 
 
-def true_zmp_pair(com: tuple[float, float], acc: tuple[float, float],
-                  hand_rel_com: tuple[float, float], spring_force_n: float, acc_object: float,
-                  robot_mass_kg: tuple[float, float], carried_kg: tuple[float, float],
-                  com_height_m: tuple[float, float], gravity: float) -> tuple[float, float]:
-    """:func:`true_zmp` on Python floats (each robot's its operations, in its order)."""
-    out = []
-    for i, f in ((0, spring_force_n), (1, -spring_force_n)):
-        m, z = robot_mass_kg[i], com_height_m[i]
-        f_n = -(m + carried_kg[i]) * gravity
-        f_ext = -carried_kg[i] * acc_object + f
-        tau = carried_kg[i] * gravity * hand_rel_com[i]
-        out.append(com[i] + m * z / f_n * acc[i] - z / f_n * f_ext - tau / f_n)
-    return out[0], out[1]
-
-
 # ---------------------------------------------------------------- support polygon
 
 
 @nb.njit(cache=True, nogil=True)
-def _nearest(poly: np.ndarray, px: float, py: float) -> tuple[float, float, float]:
+def polygon_distance(poly: np.ndarray, px: float, py: float
+                     ) -> tuple[float, float, float]:
     """Signed distance of (px, py) to a convex CCW polygon (k, 2) — positive inside: to the
     nearest edge line; negative outside: to the polygon — and the polygon's nearest point
     (the point itself when inside)."""
@@ -171,7 +157,7 @@ def hull_margin(points: np.ndarray, px: float, py: float) -> tuple[np.ndarray, f
     poly = _monotone_chain(np.round(points, 12))
     if poly.shape[0] < 3 or not (np.isfinite(px) and np.isfinite(py)):
         return poly, -np.inf
-    return poly, _nearest(poly, px, py)[0]
+    return poly, polygon_distance(poly, px, py)[0]
 
 
 def convex_hull(points: np.ndarray) -> np.ndarray:
@@ -186,15 +172,9 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
 def signed_distance(polygon: np.ndarray, point: np.ndarray) -> float:
     """Signed distance (m) from ``point`` (2,) to a convex CCW ``polygon`` (k, 2): positive
     inside (distance to the nearest edge), negative outside (distance to the polygon)."""
-    return float(_nearest(np.ascontiguousarray(polygon, dtype=float), float(point[0]),
-                          float(point[1]))[0])
+    return float(polygon_distance(np.ascontiguousarray(polygon, dtype=float),
+                                  float(point[0]), float(point[1]))[0])
 
 
 def contains(polygon: np.ndarray, point: np.ndarray) -> bool:
     return signed_distance(polygon, point) >= 0.0
-
-
-def nearest_in_polygon(polygon: np.ndarray, x: float, y: float) -> tuple[float, float]:
-    """The nearest point of a convex polygon to (``x``, ``y``) (the point itself when inside)."""
-    _, nx, ny = _nearest(np.ascontiguousarray(polygon, dtype=float), float(x), float(y))
-    return nx, ny

@@ -8,13 +8,17 @@ import math
 import numpy as np
 import pytest
 
+from controller.footsteps import Footstep
 from robots.backends.base import FSR_POS_LEFT_M, FSR_POS_RIGHT_M, Backend, SensorFrame
-from robots.backends.sim import _SPLIT, SimBackend, SimClock, fsr_from_cop
+from robots.backends.sim import _SPLIT, _SPLITS, SimBackend, SimClock, feet_fsr, fsr_from_cop
 from robots.bridge_targets import JOINT_HI_RAD, JOINT_LO_RAD, JOINT_VEL_MAX_RAD_S, JointTargets
 from robots.ik import IKResult, IKTarget, NaoIK
 from robots.ik_samples import sample_walking_target
 from robots.sim import RobotSnapshot, SimPair, SimSnapshot
 from robots.sim_body import BodyCommand, validate_command
+from robots.sim_monitors import MonitorState
+from robots.sim_sensors import quantize_encoder
+from robots.swing import sole_pose, swing_sole_pose
 from robots.wire import schemas
 
 
@@ -39,6 +43,26 @@ def test_the_fsr_split_is_numpys_to_the_bit() -> None:
     assert fsr_from_cop(np.array([math.nan, 0.0]), 10.0, FSR_POS_LEFT_M).tolist() == [0.0] * 4
 
 
+def test_the_feet_pass_is_fsr_from_cop_in_the_ankle_frames_to_the_bit() -> None:
+    rng = np.random.default_rng(13)
+    for n in range(5000):
+        feet = np.tile(np.eye(4), (2, 1, 1))
+        for k in (0, 1):
+            feet[k, :3, :3] = np.linalg.qr(rng.normal(size=(3, 3)))[0] if n % 2 else \
+                sole_pose(0.0, 0.0, 0.0, float(rng.normal()))[:3, :3]
+            feet[k, :3, 3] = rng.normal(size=3) * 0.2
+        contact = (bool(rng.random() < 0.8), bool(rng.random() < 0.8))
+        cops = feet[:, :2, 3] + rng.normal(size=(2, 2)) * 0.05
+        cops[rng.random(2) < 0.1] = math.nan
+        force = float(rng.choice([0.0, -1.0, float(rng.uniform(0.0, 60.0))]))
+        ref = np.zeros(8)
+        for k, pos in enumerate((FSR_POS_LEFT_M, FSR_POS_RIGHT_M)):
+            if contact[k]:
+                local = feet[k, :2, :2].T @ (cops[k] - feet[k, :2, 3])
+                ref[4 * k:4 * k + 4] = fsr_from_cop(local, force, pos)
+        assert feet_fsr(feet, contact, cops, force, _SPLITS).tobytes() == ref.tobytes()
+
+
 def _fields(obj: object) -> set[str]:
     return {f.name for f in dataclasses.fields(obj)}
 
@@ -55,6 +79,15 @@ def test_frozen_results_hold_every_field() -> None:
     checked, _ = validate_command(BodyCommand(com_pos_m=np.zeros(2)), 0)
     assert set(vars(checked)) == _fields(BodyCommand)
     assert dataclasses.replace(checked, com_vel_m_s=np.ones(2)).com_vel_m_s.tolist() == [1, 1]
+    assert all(set(vars(m)) == _fields(MonitorState) for m in sim.monitors)
+    clock = SimClock(sim)
+    backend = SimBackend(clock, 1)
+    backend.open()
+    sent: list[BodyCommand] = []
+    sim.apply_command = lambda robot, cmd: sent.append(cmd)
+    backend.motion(None, [0.0, 0.0], [0.1, 0.0])
+    assert set(vars(sent[0])) == _fields(BodyCommand)
+    assert sent[0].com_vel_m_s.tolist() == [0.1, 0.0] and sent[0].footsteps is None
 
 
 def test_the_snapshot_is_made_of_the_bodies_state() -> None:
@@ -85,8 +118,33 @@ def test_the_encoders_are_read_again_when_the_joints_change() -> None:
     for _ in range(6):
         sim.step()
         for i, b in enumerate(sim.bodies):
-            ref = sim.sensors[i].encoders(b.q)
+            ref = quantize_encoder(b.q)
             assert sim.measured_joints(i).tobytes() == ref.tobytes()
+
+
+def test_a_kept_swing_pose_is_the_pose_made_again() -> None:
+    sim = SimPair()
+    body = sim.bodies[0]
+    x, y, yaw = body.feet["left"].tolist()
+    body.apply(BodyCommand(footsteps=(Footstep(0, "left", x + 0.04, y, yaw + 0.1, 0.05, 0.45),)))
+
+    def made() -> np.ndarray:
+        sw = body.swing["left"]
+        end = (sw.step.x_m + body.offset_m[0], sw.step.y_m + body.offset_m[1], sw.step.yaw_rad)
+        s = (body._t - sw.step.lift_s) / (sw.step.land_s - sw.step.lift_s)
+        return swing_sole_pose(sw.start, end, s, body.step_height_m)
+
+    swung = 0
+    for k in range(20):
+        sim.step()
+        if k == 8:
+            sim.slip(0, 0.01, -0.02)
+        if body.swing["left"] is not None:
+            swung += 1
+            for _ in range(2):                         # made, then kept
+                assert body.foot_pose("left").tobytes() == made().tobytes()
+            assert body.feet_in_world()[0].tobytes() == made().tobytes()
+    assert swung > 10
 
 
 class _Recorder(Backend):
