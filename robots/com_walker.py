@@ -152,7 +152,7 @@ class ComWalker:
             return
         self._upper = q.copy()
         fk = self._kin.forward(q)
-        self._hands = (fk.pose("l_hand")[:3, 3].copy(), fk.pose("r_hand")[:3, 3].copy())
+        self._hands = np.array((fk.pose("l_hand")[:3, 3], fk.pose("r_hand")[:3, 3]))   # (2, 3)
         self._free = {name: float(q[JOINT_INDEX[name]]) for name in FREE_JOINTS}
         ey = 0.5 * (q[JOINT_INDEX["LElbowYaw"]] - q[JOINT_INDEX["RElbowYaw"]])   # right mirrors
         wy = 0.5 * (q[JOINT_INDEX["LWristYaw"]] - q[JOINT_INDEX["RWristYaw"]])
@@ -361,7 +361,7 @@ class ComWalker:
         self._advance(t_s)
         left, right = self.sole_pose("left"), self.sole_pose("right")
         yaw = math.atan2(left[1, 0] + right[1, 0], left[0, 0] + right[0, 0])
-        soles, hands = np.stack((left, right)), np.stack(self.hand_targets())
+        soles, hands = np.array((left, right)), self._hands + self._ref.hand_offset_m
         try:
             res = self._ik.solve_com(soles, hands, False, self.com_target(self._t),
                                      rot_z(yaw + self._yaw_offset), self._free,
