@@ -167,7 +167,6 @@ class NaoIK:
         self._idx = np.array(arm_idx + leg_idx + [JOINT_INDEX["LHipYawPitch"], li["l_sole"], li["r_sole"],
                                                   li["l_hand"], li["r_hand"]], dtype=np.int64)
         assert len(self._idx) == K.N_IDX
-        self._sole_links = self._idx[K.I_SOLE:K.I_SOLE + 2].copy()
         self._par = np.array([params.elbow_yaw_left_rad, params.wrist_yaw_left_rad,
                               params.hip_yaw_pitch_left_weight, params.com_tol_m, params.com_max_iter])
         self._bounds = (np.ascontiguousarray(self.lower, dtype=float), np.ascontiguousarray(self.upper, dtype=float))
@@ -319,11 +318,10 @@ class NaoIK:
 
     def _kernel(self, soles, hands, com_target, R, T0, world, warm, q_free) -> IKResult:
         kin = self.kin
-        warm_T, warm_c, warm_soles, warm_hands = _NO_WARM
+        warm_T, warm_c, warm_tr, warm_hands = _NO_WARM
         warmed = com_target is not None and warm is not None
         if warmed:
-            warm_T, warm_c = warm.torso_in_world, warm.fk.com_in_torso_m
-            warm_soles = warm.fk.transforms[self._sole_links, :3, 3]
+            warm_T, warm_c, warm_tr = warm.torso_in_world, warm.fk.com_in_torso_m, warm.fk.transforms
             if warm.hands_in_torso_m is not None:
                 warm_hands = warm.hands_in_torso_m
         flags = _flags(bool(world), com_target is not None, warmed,
@@ -331,26 +329,26 @@ class NaoIK:
         q = np.empty(len(self.lower))
         T = np.empty((4, 4))
         transforms = np.empty((len(kin.link_names), 4, 4))
-        clamped = np.zeros(len(self.lower), dtype=np.bool_)
         errs = np.empty(K.N_ERRS)
         hands_t = np.empty((2, 3))
         gain = np.empty((3, 3))
         com_t = np.empty(3)
-        iters = K.solve(soles, hands, _I3[0] if com_target is None else com_target, _I3 if R is None else R,
-                        _I4 if T0 is None else T0, flags, warm_T, warm_c, warm_soles, warm_hands, q_free,
-                        self._idx, *self._bounds, self._par, self._sens, *kin.packed,
-                        q, T, transforms, clamped, errs, hands_t, gain, com_t)
+        iters, clamped = K.solve(
+            soles, hands, _I3[0] if com_target is None else com_target, _I3 if R is None else R,
+            _I4 if T0 is None else T0, flags, warm_T, warm_c, warm_tr, warm_hands, q_free,
+            self._idx, *self._bounds, self._par, self._sens, *kin.packed,
+            q, T, transforms, errs, hands_t, gain, com_t)
         e = errs.tolist()
         fk = frozen(Forward, transforms=transforms, link_index=kin.link_index, com_in_torso_m=com_t)
         p = self.params
         com_err = e[6]
         reachable = (max(e[0], e[1], e[4], e[5]) <= p.reach_tol_m and max(e[2], e[3]) <= p.reach_tol_rad
                      and com_err <= max(p.reach_tol_m, p.com_tol_m))
-        names = tuple(LOLA_JOINTS[j] for j in clamped.nonzero()[0].tolist())
-        return frozen(IKResult, q=q, torso_in_world=T, reachable=bool(reachable), clamped=names,
-                        foot_pos_err_m=(e[0], e[1]), foot_rot_err_rad=(e[2], e[3]),
-                        hand_pos_err_m=(e[4], e[5]), com_err_m=com_err, com_iterations=int(iters),
-                        fk=fk, com_gain=gain, hands_in_torso_m=hands_t, sole_yaw_err_rad=e[7])
+        return frozen(IKResult, q=q, torso_in_world=T, reachable=bool(reachable),
+                      clamped=_clamped_names(clamped), foot_pos_err_m=(e[0], e[1]),
+                      foot_rot_err_rad=(e[2], e[3]), hand_pos_err_m=(e[4], e[5]),
+                      com_err_m=com_err, com_iterations=iters, fk=fk, com_gain=gain,
+                      hands_in_torso_m=hands_t, sole_yaw_err_rad=e[7])
 
 
 def _mean_yaw_error(res: IKResult, soles: np.ndarray) -> float:
@@ -361,6 +359,12 @@ def _mean_yaw_error(res: IKResult, soles: np.ndarray) -> float:
     d = soles[:, :3, :3].transpose(0, 2, 1) @ achieved          # (2, 3, 3) target → achieved
     errs = np.arctan2(d[:, 1, 0] - d[:, 0, 1], d[:, 0, 0] + d[:, 1, 1])
     return float(0.5 * (errs[0] + errs[1]))
+
+
+@functools.lru_cache(maxsize=64)
+def _clamped_names(mask: int) -> tuple[str, ...]:
+    """The names of the joints whose bits are set in ``mask`` (bit j: joint j, LoLA order)."""
+    return tuple(name for j, name in enumerate(LOLA_JOINTS) if mask >> j & 1)
 
 
 @functools.lru_cache(maxsize=16)
@@ -376,4 +380,4 @@ _YAW_ERR_MARGIN_RAD = 1e-9     # ≫ how far the kernel's and numpy's yaw errors
 
 
 _I4 = np.eye(4)
-_NO_WARM = (np.eye(4), np.zeros(3), np.zeros((2, 3)), np.zeros((2, 3)))
+_NO_WARM = (np.eye(4), np.zeros(3), np.zeros((1, 4, 4)), np.zeros((2, 3)))   # read only when warm

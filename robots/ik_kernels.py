@@ -263,24 +263,26 @@ def _finish(q, T, soles, idx, lower, upper, w_left, kin_i, rod, origin_p, mass_m
 
 
 @nb.njit(**_JIT)
-def solve(soles, hands, com_target, R, T0, flags, warm_T, warm_c, warm_soles_t, warm_hands_t,
+def solve(soles, hands, com_target, R, T0, flags, warm_T, warm_c, warm_transforms, warm_hands_t,
           q_free, idx, lower, upper, par, sens, kin_i, rod, origin_p, mass_mc,
-          q, T, transforms, clamped, errs, hands_t, gain_out, com_t):
+          q, T, transforms, errs, hands_t, gain_out, com_t):
     """Whole-body IK (see ``robots.ik``). Inputs: ``soles`` (2, 4, 4 world), ``hands`` (2, 3:
     torso frame, or world with ``flags[F_HANDS_WORLD]``), ``com_target`` (3,) and torso
     rotation ``R`` with ``flags[F_COM]`` else the torso pose ``T0``; the warm start (previous
-    torso pose, its CoM and soles (2, 3) and hands (2, 3) in its torso frame) with
+    torso pose, its CoM and links' transforms (n, 4, 4) and hands (2, 3) in its torso frame) with
     ``flags[F_WARM]``; ``q_free`` the head/hand joints; ``par`` = (elbow yaw, wrist yaw of the
     left arm, hip yaw-pitch left weight, CoM tolerance m, max iterations); ``sens`` (4, 3, 3):
     W_foot, W_hand, G_torso_hands, G_world_hands (torso axes). Outputs into ``q``, ``T``,
-    ``transforms``, ``clamped``, ``errs`` (N_ERRS), ``hands_t``, ``gain_out``, ``com_t`` (the CoM
-    in the torso frame); returns the CoM iterations."""
+    ``transforms``, ``errs`` (N_ERRS), ``hands_t``, ``gain_out``, ``com_t`` (the CoM in the torso
+    frame); returns the CoM iterations and the joints clamped to their limits (bit j: joint
+    j)."""
     hands_world = flags[F_HANDS_WORLD] != 0
     ey, wy, w_left, tol, max_iter = par[0], par[1], par[2], par[3], int(par[4])
     w_foot, w_hand = sens[0], sens[1]
     G = sens[3] if hands_world else sens[2]
     T[:, :] = T0
     com_err, iters = 0.0, 0
+    clamped = np.empty(q.shape[0], dtype=np.bool_)
     if flags[F_COM] == 0:
         q[:] = q_free
         if hands_world:
@@ -303,7 +305,8 @@ def solve(soles, hands, com_target, R, T0, flags, warm_T, warm_c, warm_soles_t, 
             p_prev = warm_T[:3, 3]
             Rt = np.ascontiguousarray(R.T)
             M = mm(Rt, warm_T[:3, :3])
-            df = mv(Rt, soles[0, :3, 3] + soles[1, :3, 3] - 2.0 * p_prev) - mv(M, warm_soles_t[0] + warm_soles_t[1])
+            warm_soles = warm_transforms[idx[I_SOLE], :3, 3] + warm_transforms[idx[I_SOLE + 1], :3, 3]
+            df = mv(Rt, soles[0, :3, 3] + soles[1, :3, 3] - 2.0 * p_prev) - mv(M, warm_soles)
             rhs = mv(Rt, com_target - p_prev) - warm_c - mv(w_foot, df)
             if hands_world and flags[F_WARM_HANDS] != 0:
                 dh = mv(Rt, hands[0] + hands[1] - 2.0 * p_prev) - mv(M, warm_hands_t[0] + warm_hands_t[1])
@@ -364,4 +367,8 @@ def solve(soles, hands, com_target, R, T0, flags, warm_T, warm_c, warm_soles_t, 
         errs[4 + k] = sqrt(dh2)
     errs[6] = com_err
     errs[7] = yaw_err
-    return iters
+    mask = 0
+    for j in range(q.shape[0]):
+        if clamped[j]:
+            mask |= 1 << j
+    return iters, mask

@@ -10,7 +10,7 @@ import pytest
 from robots.ik import IKParams, IKResult, IKTarget, NaoIK
 from robots.ik_samples import sample_walking_target
 from robots.kinematics import NaoKinematics, default_kinematics
-from robots.nao_joints import JOINT_INDEX
+from robots.nao_joints import JOINT_INDEX, LOLA_JOINTS
 
 POS_TOL_M, ROT_TOL_RAD = 1e-3, 0.01
 
@@ -158,6 +158,19 @@ def test_unreachable_hand_and_low_com(kin: NaoKinematics, solver: NaoIK) -> None
     result = solver.solve(low)
     assert not result.reachable and kin.model.within_limits(result.q) and np.all(np.isfinite(result.q))
     assert result.com_err_m > 0.01
+
+
+def test_clamped_names_the_joints_the_limits_moved(kin: NaoKinematics, solver: NaoIK) -> None:
+    """The kernel's clamped bits name joints in LoLA order, each one at a limit."""
+    target = _nominal(kin)
+    for height, n_clamped in ((0.2, 4), (0.5, 7), (1.5, 0)):
+        low = dataclasses.replace(target, com_in_world_m=target.com_in_world_m * [1, 1, height])
+        result = solver.solve(low)
+        assert len(result.clamped) == n_clamped
+        assert list(result.clamped) == sorted(result.clamped, key=LOLA_JOINTS.index)
+        for name in result.clamped:
+            j = JOINT_INDEX[name]
+            assert result.q[j] in (solver.lower[j], solver.upper[j])
 
 
 @pytest.mark.parametrize("field", ["l_sole_in_world", "r_sole_in_world", "l_hand_in_torso_m",
