@@ -27,6 +27,7 @@ import math
 import numpy as np
 
 from controller.params import check_ranges
+from robots.backends.base import fsr_total_n
 
 
 @dataclasses.dataclass(frozen=True)
@@ -177,5 +178,5 @@ def sample_of(t_s: float, imu_angles_rad: np.ndarray, gyro_rad_s: np.ndarray,
     gyro = np.asarray(gyro_rad_s, dtype=float).tolist()
     return FallSample(
         t_s=float(t_s), imu_angles_rad=(imu[0], imu[1]), gyro_rad_s=(gyro[0], gyro[1], gyro[2]),
-        fsr_total_n=float(np.add.reduce(np.maximum(fsr_n, 0.0))),    # np.clip's sum, unwrapped
+        fsr_total_n=fsr_total_n(fsr_n),
         torso_height_m=None if torso_xyz_m is None else float(torso_xyz_m[2]))

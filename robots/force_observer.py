@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from controller.params import GRAVITY_M_S2
-from robots.backends.base import all_finite, cop_from_fsr
+from robots.backends.base import all_finite, cop_from_fsr, fsr_total_n
 
 # below this share of its own weight on the FSRs, a robot is not standing on them
 MIN_WEIGHT_SHARE = 0.5
@@ -31,7 +31,7 @@ def hand_force_z_n(fsr_n: np.ndarray, robot_mass_kg: float,
     f = np.asarray(fsr_n, dtype=float)
     if not _finite8(f):
         return None
-    total = float(np.add.reduce(np.maximum(f, 0.0)))      # np.clip(f, 0, None).sum()
+    total = fsr_total_n(f)
     weight = robot_mass_kg * gravity_m_s2
     if not math.isfinite(total) or total < MIN_WEIGHT_SHARE * weight:
         return None

@@ -2,8 +2,8 @@
 
 A bridge cycle's checks and small sums run on Python floats or in one compiled call where the
 general path makes several numpy calls: the IK's one-call target check against its checks one by
-one, the FSR totals and clips against ``np.clip``, a sole's pose against its nested-list
-array, the send's finiteness and range checks.
+one, the FSR totals, clips and CoPs against ``np.clip`` and numpy's sums, a sole's pose against
+its nested-list array, the send's finiteness and range checks.
 """
 
 from __future__ import annotations
@@ -13,7 +13,16 @@ import math
 import numpy as np
 import pytest
 
-from robots.backends.base import Backend, BackendError, SensorFrame, all_finite, cop_from_fsr
+from robots.backends.base import (
+    FSR_POS_LEFT_M,
+    FSR_POS_RIGHT_M,
+    Backend,
+    BackendError,
+    SensorFrame,
+    all_finite,
+    cop_from_fsr,
+    fsr_total_n,
+)
 from robots.bridge_targets import JOINT_HI_RAD, JOINT_LO_RAD, JOINT_VEL_MAX_RAD_S, JointTargets
 from robots.fall_detector import sample_of
 from robots.force_observer import hand_force_z_n
@@ -41,6 +50,25 @@ def test_sums_and_clips_are_numpys() -> None:
         force = hand_force_z_n(np.abs(fsr) + 10.0, 1.0)
         total = float(np.clip(np.abs(fsr) + 10.0, 0.0, None).sum())
         assert force == float(np.clip(total - 9.81, -1e3, 1e3))
+
+
+def test_fsr_totals_and_cops_are_numpys() -> None:
+    """The FSR total's pairwise float sum and the CoPs of one clip are numpy's, to the bit."""
+    rng = np.random.default_rng(4)
+    for k in range(20000):
+        fsr = rng.normal(size=8) * 10.0 ** rng.uniform(-3.0, 3.0, size=8)
+        if k % 5 == 0:
+            fsr[rng.integers(0, 8, size=3)] = rng.choice([0.0, -0.0, 1.0])
+        clipped = np.clip(fsr, 0.0, None)
+        assert fsr_total_n(fsr) == float(clipped.sum())
+        cop_l, cop_r, f_l, f_r = cop_from_fsr(fsr)
+        for cop, part, pos in ((cop_l, clipped[:4], FSR_POS_LEFT_M),
+                               (cop_r, clipped[4:], FSR_POS_RIGHT_M)):
+            if cop is None:
+                assert part.sum() < 1.0
+            else:
+                assert cop.tobytes() == (np.clip(part, 0.0, None) @ pos / part.sum()).tobytes()
+    assert fsr_total_n(np.arange(5.0) - 1.0) == 6.0          # not eight: numpy's sum
 
 
 def test_sole_pose_is_the_nested_array() -> None:

@@ -63,15 +63,25 @@ def cop_from_fsr(fsr_n: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | Non
     Returns ``(cop_left, cop_right, force_left_n, force_right_n)``; a CoP is None when its foot
     carries less than :data:`MIN_FOOT_FORCE_N`.
     """
-    out: list[np.ndarray | None] = []
-    totals: list[float] = []
-    for f, pos in ((np.maximum(fsr_n[:4], 0.0), FSR_POS_LEFT_M),     # np.clip(…, 0, None)
-                   (np.maximum(fsr_n[4:8], 0.0), FSR_POS_RIGHT_M)):
-        a, b, c, d = f.tolist()
-        total = a + b + c + d                # f.sum(): four elements are summed in order
-        out.append(f @ pos / total if total >= MIN_FOOT_FORCE_N else None)
-        totals.append(total)
-    return out[0], out[1], totals[0], totals[1]
+    f = np.maximum(fsr_n[:8], 0.0)                       # np.clip(…, 0, None), both feet
+    a, b, c, d, e, g, h, i = f.tolist()
+    left, right = a + b + c + d, e + g + h + i           # f.sum(): four elements in order
+    return (f[:4] @ FSR_POS_LEFT_M / left if left >= MIN_FOOT_FORCE_N else None,
+            f[4:] @ FSR_POS_RIGHT_M / right if right >= MIN_FOOT_FORCE_N else None, left, right)
+
+
+_F64 = np.dtype(np.float64)
+
+
+def fsr_total_n(fsr_n: np.ndarray) -> float:
+    """The FSRs' total force (N), negative readings as 0: ``np.clip(fsr_n, 0, None).sum()``.
+    Eight float64 readings are summed on floats in numpy's pairwise order (its unrolled
+    block of eight), without the reduction's call."""
+    f = np.maximum(fsr_n, 0.0)
+    if f.shape != (8,) or f.dtype != _F64:
+        return float(np.add.reduce(f))
+    a, b, c, d, e, g, h, i = f.tolist()
+    return ((a + b) + (c + d)) + ((e + g) + (h + i))
 
 
 @dataclasses.dataclass(frozen=True)
