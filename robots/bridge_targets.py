@@ -89,11 +89,13 @@ class JointTargets:
         return self._out
 
     def _unchanged(self, q: np.ndarray, k: np.ndarray) -> bool:
-        """Whether ``q`` and ``k`` are :meth:`held`'s copies, to the bit, of targets that
-        :meth:`limited` gave: limiting them again gives them (within the range, no step)."""
+        """Whether ``q`` is :meth:`held`'s copy and ``q`` and ``k`` are, to the bit, targets
+        that :meth:`limited` gave (``k`` held, or a command's same stiffness again): limiting
+        them again gives them (within the range, no step)."""
         held = self._held
-        return (self._limited and held is not None and q is held[0] and k is held[1]
-                and q.tobytes() == self.q_rad.tobytes() and k.tobytes() == self.k.tobytes())
+        return (self._limited and held is not None and q is held[0]
+                and q.tobytes() == self.q_rad.tobytes() and k.dtype == self.k.dtype
+                and k.tobytes() == self.k.tobytes())
 
     def sent(self, q: np.ndarray, k: np.ndarray, t_s: float) -> None:
         """``q`` (rad) and ``k`` were sent at ``t_s``."""

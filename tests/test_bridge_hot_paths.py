@@ -93,6 +93,26 @@ def test_limited_is_clipped() -> None:
         assert got_k.tobytes() == np.clip(k, 0.0, 1.0).tobytes()
 
 
+def test_held_targets_with_a_commands_same_stiffness_limit_as_the_long_way() -> None:
+    """The held joints with a fresh stiffness array equal to the last one sent take the
+    shortcut and give what limiting them gives (signed zeros and the bounds among them)."""
+    rng = np.random.default_rng(5)
+    frame = SensorFrame(0.0, rng.uniform(-1.0, 1.0, 25), rng.uniform(-0.5, 1.5, 25))
+    frame.joint_stiffness[:4] = -0.0, 0.0, 1.0, 1.5
+    out = JointTargets()
+    for cycle in range(4):
+        q, k = out.held(frame, 0.01 * cycle)
+        stiffness = np.array(frame.joint_stiffness.tolist() if cycle == 0 else out.k.tolist())
+        shortcut = out._unchanged(q, stiffness)
+        got_q, got_k = out.limited(q, stiffness, 0.01 * cycle + 0.004)
+        assert shortcut == (cycle > 0)
+        step = JOINT_VEL_MAX_RAD_S * 0.01
+        want = np.clip(np.clip(q, out.q_rad - step, out.q_rad + step), JOINT_LO_RAD, JOINT_HI_RAD)
+        assert got_q.tobytes() == want.tobytes()
+        assert got_k.tobytes() == np.clip(stiffness, 0.0, 1.0).tobytes()
+        out.sent(got_q, got_k, 0.01 * cycle + 0.004)
+
+
 @pytest.mark.parametrize("world", [False, True])
 def test_ik_one_call_check_solves_as_the_long_way(world: bool) -> None:
     """The same target as C-contiguous float64 arrays (the one-call check) and as lists (the
