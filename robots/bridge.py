@@ -34,7 +34,7 @@ import numpy as np
 
 from controller.params import GRAVITY_M_S2
 from robots import fall_detector
-from robots.backends.base import Backend, SensorFrame, all_finite
+from robots.backends.base import Backend, NonFiniteTarget, SensorFrame
 from robots.bridge_commands import CommandModes
 from robots.bridge_config import BridgeConfig
 from robots.bridge_state import make_finite, robot_state
@@ -234,11 +234,12 @@ class Bridge:
         return self.out.limited(q, k, now)
 
     def _send(self, q: np.ndarray, k: np.ndarray, now: float) -> None:
-        if not (all_finite(q.tolist()) and all_finite(k.tolist())):   # never send non-finite
+        try:
+            self.backend.send(q, k)              # never sends a non-finite value
+        except NonFiniteTarget:
             self.send_refused += 1
             self.safe_stop("non-finite joint target refused")
             return
-        self.backend.send(q, k)
         self.out.sent(q, k, now)
 
     def make_state(self, frame: SensorFrame) -> schemas.RobotState:

@@ -35,6 +35,10 @@ class BackendError(Exception):
     """The robot end failed (connection lost, timeout, bad frame, refused value)."""
 
 
+class NonFiniteTarget(BackendError):
+    """A joint target or stiffness to send was not finite: nothing was sent."""
+
+
 @dataclasses.dataclass
 class SensorFrame:
     """One robot cycle of sensors. Arrays are float64 numpy; joints in LoLA order."""
@@ -152,14 +156,14 @@ class Backend(abc.ABC):
     def send(self, positions: Sequence[float] | np.ndarray,
              stiffness: Sequence[float] | np.ndarray) -> None:
         """Check sizes and finiteness, then send. Raises BackendError and sends nothing if a
-        value is non-finite or a stiffness is outside 0..1."""
+        value is non-finite (:class:`NonFiniteTarget`) or a stiffness is outside 0..1."""
         pos = np.asarray(positions, dtype=float)
         stiff = np.asarray(stiffness, dtype=float)
         if pos.shape != (N_JOINTS,) or stiff.shape != (N_JOINTS,):
             raise BackendError(f"need {N_JOINTS} positions and stiffnesses")
         pos_l, stiff_l = pos.tolist(), stiff.tolist()
         if not (all_finite(pos_l) and all_finite(stiff_l)):
-            raise BackendError("refusing to send a non-finite value")
+            raise NonFiniteTarget("refusing to send a non-finite value")
         if min(stiff_l) < 0.0 or max(stiff_l) > 1.0:
             raise BackendError("stiffness outside 0..1")
         if self.writes_arrays:
