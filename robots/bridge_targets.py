@@ -14,11 +14,20 @@ import dataclasses
 import numpy as np
 
 from robots.backends.base import SensorFrame
+from robots.bridge_kernels import limit_targets
 from robots.nao_joints import JOINT_LIMITS_RAD, JOINT_VEL_LIMITS_RAD_S
 
 JOINT_LO_RAD = np.array([lo for lo, _ in JOINT_LIMITS_RAD])
 JOINT_HI_RAD = np.array([hi for _, hi in JOINT_LIMITS_RAD])
 JOINT_VEL_MAX_RAD_S = np.array(JOINT_VEL_LIMITS_RAD_S)
+_F64 = np.dtype(np.float64)
+
+
+def _floats(a: np.ndarray) -> np.ndarray:
+    """``a`` as a C-contiguous float64 array (itself when it is one: the compiled pass's type)."""
+    if type(a) is np.ndarray and a.dtype is _F64 and a.flags.c_contiguous:
+        return a
+    return np.ascontiguousarray(a, dtype=float)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -79,13 +88,14 @@ class JointTargets:
             self._out = (q, k)
             return self._out
         dt_s = min(max(float(t_s - self.t_s), 1e-3), 0.05)
-        step = JOINT_VEL_MAX_RAD_S * dt_s
         assert self.q_rad is not None
-        # np.clip's min of max without its Python wrappers (a scalar bound first, so that a
-        # -0.0 stays one, as np.clip keeps it)
-        q = np.minimum(np.maximum(q, self.q_rad - step), self.q_rad + step)
-        self._out = (np.minimum(np.maximum(q, JOINT_LO_RAD), JOINT_HI_RAD),
-                     np.minimum(np.maximum(0.0, k), 1.0))
+        q, k = _floats(q), _floats(k)
+        if q.shape != self.q_rad.shape or k.ndim != 1:
+            raise ValueError(f"joint targets of shape {q.shape} and {k.shape}: need "
+                             f"{self.q_rad.shape} and a vector")
+        self._out = (np.empty(len(q)), np.empty(len(k)))
+        limit_targets(q, k, _floats(self.q_rad), dt_s, JOINT_VEL_MAX_RAD_S, JOINT_LO_RAD,
+                      JOINT_HI_RAD, *self._out)
         return self._out
 
     def _unchanged(self, q: np.ndarray, k: np.ndarray) -> bool:

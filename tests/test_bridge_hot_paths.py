@@ -80,17 +80,29 @@ def test_sole_pose_is_the_nested_array() -> None:
 
 
 def test_limited_is_clipped() -> None:
+    """The compiled limits are np.clip's, to the bit: signed zeros meeting each other (a hand's
+    0.0 bound, a last target one step away), NaNs and bounds in every position."""
     rng = np.random.default_rng(2)
     out = JointTargets()
-    out.q_rad, out.k, out.t_s = rng.uniform(-1.0, 1.0, 25), np.full(25, 0.5), 1.0
-    for dt in (0.0, 0.004, 0.02, 1.0):
+    for trial in range(400):
+        dt = (0.0, 0.004, 0.02, 1.0)[trial % 4]
+        out.q_rad, out.k, out.t_s = rng.uniform(-1.0, 1.0, 25), np.full(25, 0.5), 1.0
         q, k = rng.uniform(-3.0, 3.0, 25), rng.uniform(-0.5, 1.5, 25)
-        k[:4] = -0.0, 0.0, 1.0, math.nan          # np.clip keeps a -0.0 and a NaN
-        got_q, got_k = out.limited(q, k, 1.0 + dt)
         step = JOINT_VEL_MAX_RAD_S * float(np.clip((1.0 + dt) - 1.0, 1e-3, 0.05))
+        at = rng.integers(0, 25, size=6)
+        q[at[:3]] = rng.choice([-0.0, 0.0, math.nan], size=3)
+        out.q_rad[at[3]] = step[at[3]]                 # its lower step bound is 0.0
+        q[at[3]] = rng.choice([-0.0, 0.0])
+        q[at[4]], q[at[5]] = JOINT_LO_RAD[at[4]], JOINT_HI_RAD[at[5]]
+        k[at[:4]] = rng.choice([-0.0, 0.0, 1.0, math.nan], size=4)
+        got_q, got_k = out.limited(q, k, 1.0 + dt)
         want = np.clip(np.clip(q, out.q_rad - step, out.q_rad + step), JOINT_LO_RAD, JOINT_HI_RAD)
         assert got_q.tobytes() == want.tobytes()
         assert got_k.tobytes() == np.clip(k, 0.0, 1.0).tobytes()
+    ints = np.ones(25, dtype=np.int64)                 # not float64: converted, then limited
+    assert out.limited(out.q_rad, ints, 2.0)[1].tobytes() == np.ones(25).tobytes()
+    with pytest.raises(ValueError):
+        out.limited(np.zeros(24), np.zeros(25), 2.0)
 
 
 def test_held_targets_with_a_commands_same_stiffness_limit_as_the_long_way() -> None:

@@ -1,0 +1,42 @@
+"""Compiled (numba) pass of the bridge's joint targets: the velocity and range limits of one send.
+
+One call does what ``np.clip`` does twice to the joints and once to the stiffness (see
+:meth:`robots.bridge_targets.JointTargets.limited`), element by element with numpy's own
+``maximum`` / ``minimum`` semantics: a NaN operand is the result (the first one if both are), and
+of two equal values (0.0 and -0.0) the second. Compiled at import for its one signature (loaded
+from the disk cache after the first time), so no robot cycle compiles it.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+
+_JIT = dict(cache=True, nogil=True)
+
+
+@nb.njit("f8(f8, f8, b1)", **_JIT)
+def numpy_extreme(a, b, a_wins):
+    """What ``np.maximum(a, b)`` (``a_wins``: a > b) or ``np.minimum(a, b)`` (a < b) gives for
+    two floats: a NaN operand (the first if both are), else ``a`` if it wins, else ``b``."""
+    if a != a:
+        return a
+    if b != b:
+        return b
+    return a if a_wins else b
+
+
+@nb.njit("void(f8[::1], f8[::1], f8[::1], f8, f8[::1], f8[::1], f8[::1], f8[::1], f8[::1])",
+         **_JIT)
+def limit_targets(q, k, q_last, dt_s, vel_max, lo, hi, q_out, k_out):
+    """``q`` (rad) within ``vel_max`` (rad/s) x ``dt_s`` (s) of ``q_last`` and within [``lo``,
+    ``hi``] into ``q_out``; ``k`` within 0..1 into ``k_out``."""
+    for j in range(q.shape[0]):
+        step = vel_max[j] * dt_s
+        low, high = q_last[j] - step, q_last[j] + step
+        x = numpy_extreme(q[j], low, q[j] > low)
+        x = numpy_extreme(x, high, x < high)
+        x = numpy_extreme(x, lo[j], x > lo[j])
+        q_out[j] = numpy_extreme(x, hi[j], x < hi[j])
+    for j in range(k.shape[0]):
+        x = numpy_extreme(0.0, k[j], 0.0 > k[j])
+        k_out[j] = numpy_extreme(x, 1.0, x < 1.0)
