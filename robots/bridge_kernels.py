@@ -1,10 +1,11 @@
-"""Compiled (numba) pass of the bridge's joint targets: the velocity and range limits of one send.
+"""Compiled (numba) clips of the bridge: the velocity and range limits of one send, a state's ranges.
 
 One call does what ``np.clip`` does twice to the joints and once to the stiffness (see
-:meth:`robots.bridge_targets.JointTargets.limited`), element by element with numpy's own
-``maximum`` / ``minimum`` semantics: a NaN operand is the result (the first one if both are), and
-of two equal values (0.0 and -0.0) the second. Compiled at import for its one signature (loaded
-from the disk cache after the first time), so no robot cycle compiles it.
+:meth:`robots.bridge_targets.JointTargets.limited`), or once to a vector of the state message
+(:mod:`robots.bridge_state`), element by element with numpy's own ``maximum`` / ``minimum``
+semantics: a NaN operand is the result (the first one if both are), and of two equal values (0.0
+and -0.0) the second. Compiled at import for their one signature each (loaded from the disk cache
+after the first time), so no robot cycle compiles them.
 """
 
 from __future__ import annotations
@@ -40,3 +41,11 @@ def limit_targets(q, k, q_last, dt_s, vel_max, lo, hi, q_out, k_out):
     for j in range(k.shape[0]):
         x = numpy_extreme(0.0, k[j], 0.0 > k[j])
         k_out[j] = numpy_extreme(x, 1.0, x < 1.0)
+
+
+@nb.njit("void(f8[::1], f8, f8, f8[::1])", **_JIT)
+def clip_into(a, lo, hi, out):
+    """``np.minimum(np.maximum(a, lo), hi)`` into ``out``."""
+    for j in range(a.shape[0]):
+        x = numpy_extreme(a[j], lo, a[j] > lo)
+        out[j] = numpy_extreme(x, hi, x < hi)

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from robots.backends.base import SensorFrame, cop_from_fsr
+from robots.bridge_kernels import clip_into
 from robots.force_observer import hand_force_xy_n, hand_force_z_n
 from robots.kinematics import default_kinematics
 from robots.wire import schemas
@@ -60,14 +61,13 @@ def _tup(a: np.ndarray | None) -> Any:
                   else np.asarray(a, dtype=float)).tolist())
 
 
-def _clipped(a: np.ndarray, lo: float, hi: float) -> np.ndarray:
-    """``a`` (float) clipped to [``lo``, ``hi``], as ``np.clip`` (without its wrappers)."""
-    return np.minimum(np.maximum(np.asarray(a, dtype=float), lo), hi)
-
-
 def _floats(a: np.ndarray, lo: float, hi: float) -> list[float]:
-    """``a`` clipped to [``lo``, ``hi``] as a list of Python floats."""
-    return _clipped(a, lo, hi).tolist()
+    """``a`` (a vector) clipped to [``lo``, ``hi``] as a list of Python floats:
+    ``np.minimum(np.maximum(a, lo), hi)`` in one compiled pass."""
+    a = np.ascontiguousarray(a, dtype=float)
+    out = np.empty(len(a))
+    clip_into(a, lo, hi, out)
+    return out.tolist()
 
 
 @functools.lru_cache(maxsize=8)

@@ -13,6 +13,7 @@ import math
 import numpy as np
 import pytest
 
+from robots import bridge_state
 from robots.backends.base import (
     FSR_POS_LEFT_M,
     FSR_POS_RIGHT_M,
@@ -103,6 +104,19 @@ def test_limited_is_clipped() -> None:
     assert out.limited(out.q_rad, ints, 2.0)[1].tobytes() == np.ones(25).tobytes()
     with pytest.raises(ValueError):
         out.limited(np.zeros(24), np.zeros(25), 2.0)
+
+
+def test_state_vectors_are_clipped_as_np_clip() -> None:
+    """The state message's compiled clip is numpy's minimum of maximum, to the bit (signed
+    zeros on a 0.0 bound, NaNs, values on the bounds), and takes lists and other dtypes."""
+    rng = np.random.default_rng(6)
+    for _ in range(2000):
+        a = rng.uniform(-8.0, 8.0, 25)
+        a[rng.integers(0, 25, size=5)] = rng.choice([-0.0, 0.0, math.nan, 1.0, 6.28], size=5)
+        for lo, hi in ((-6.28, 6.28), (0.0, 1.0)):
+            got = np.array(bridge_state._floats(a, lo, hi))
+            assert got.tobytes() == np.minimum(np.maximum(a, lo), hi).tobytes()
+    assert bridge_state._floats([2, -1], 0.0, 1.0) == [1.0, 0.0]
 
 
 def test_held_targets_with_a_commands_same_stiffness_limit_as_the_long_way() -> None:
