@@ -2,8 +2,8 @@
 
 A bridge cycle's checks and small sums run on Python floats or in one compiled call where the
 general path makes several numpy calls: the IK's one-call target check against its checks one by
-one, the FSR totals and clips against ``np.clip``, a sole's pose against its nested-list
-array, the send's finiteness and range checks.
+one, the FSR totals, clips and CoPs against ``np.clip`` and numpy's sums, a sole's pose against
+its nested-list array, the send's finiteness and range checks.
 """
 
 from __future__ import annotations
@@ -13,7 +13,17 @@ import math
 import numpy as np
 import pytest
 
-from robots.backends.base import Backend, BackendError, SensorFrame, all_finite, cop_from_fsr
+from robots import bridge_state
+from robots.backends.base import (
+    FSR_POS_LEFT_M,
+    FSR_POS_RIGHT_M,
+    Backend,
+    BackendError,
+    SensorFrame,
+    all_finite,
+    cop_from_fsr,
+    fsr_total_n,
+)
 from robots.bridge_targets import JOINT_HI_RAD, JOINT_LO_RAD, JOINT_VEL_MAX_RAD_S, JointTargets
 from robots.fall_detector import sample_of
 from robots.force_observer import hand_force_z_n
@@ -43,6 +53,25 @@ def test_sums_and_clips_are_numpys() -> None:
         assert force == float(np.clip(total - 9.81, -1e3, 1e3))
 
 
+def test_fsr_totals_and_cops_are_numpys() -> None:
+    """The FSR total's pairwise float sum and the CoPs of one clip are numpy's, to the bit."""
+    rng = np.random.default_rng(4)
+    for k in range(20000):
+        fsr = rng.normal(size=8) * 10.0 ** rng.uniform(-3.0, 3.0, size=8)
+        if k % 5 == 0:
+            fsr[rng.integers(0, 8, size=3)] = rng.choice([0.0, -0.0, 1.0])
+        clipped = np.clip(fsr, 0.0, None)
+        assert fsr_total_n(fsr) == float(clipped.sum())
+        cop_l, cop_r, f_l, f_r = cop_from_fsr(fsr)
+        for cop, part, pos in ((cop_l, clipped[:4], FSR_POS_LEFT_M),
+                               (cop_r, clipped[4:], FSR_POS_RIGHT_M)):
+            if cop is None:
+                assert part.sum() < 1.0
+            else:
+                assert cop.tobytes() == (np.clip(part, 0.0, None) @ pos / part.sum()).tobytes()
+    assert fsr_total_n(np.arange(5.0) - 1.0) == 6.0          # not eight: numpy's sum
+
+
 def test_sole_pose_is_the_nested_array() -> None:
     for x, y, z, yaw in ((0.1, -0.05, 0.02, 0.3), (0.0, 0.0, 0.0, 0.0), (1.0, 2.0, 0.0, -2.9)):
         c, s = math.cos(yaw), math.sin(yaw)
@@ -52,17 +81,62 @@ def test_sole_pose_is_the_nested_array() -> None:
 
 
 def test_limited_is_clipped() -> None:
+    """The compiled limits are np.clip's, to the bit: signed zeros meeting each other (a hand's
+    0.0 bound, a last target one step away), NaNs and bounds in every position."""
     rng = np.random.default_rng(2)
     out = JointTargets()
-    out.q_rad, out.k, out.t_s = rng.uniform(-1.0, 1.0, 25), np.full(25, 0.5), 1.0
-    for dt in (0.0, 0.004, 0.02, 1.0):
+    for trial in range(400):
+        dt = (0.0, 0.004, 0.02, 1.0)[trial % 4]
+        out.q_rad, out.k, out.t_s = rng.uniform(-1.0, 1.0, 25), np.full(25, 0.5), 1.0
         q, k = rng.uniform(-3.0, 3.0, 25), rng.uniform(-0.5, 1.5, 25)
-        k[:4] = -0.0, 0.0, 1.0, math.nan          # np.clip keeps a -0.0 and a NaN
-        got_q, got_k = out.limited(q, k, 1.0 + dt)
         step = JOINT_VEL_MAX_RAD_S * float(np.clip((1.0 + dt) - 1.0, 1e-3, 0.05))
+        at = rng.integers(0, 25, size=6)
+        q[at[:3]] = rng.choice([-0.0, 0.0, math.nan], size=3)
+        out.q_rad[at[3]] = step[at[3]]                 # its lower step bound is 0.0
+        q[at[3]] = rng.choice([-0.0, 0.0])
+        q[at[4]], q[at[5]] = JOINT_LO_RAD[at[4]], JOINT_HI_RAD[at[5]]
+        k[at[:4]] = rng.choice([-0.0, 0.0, 1.0, math.nan], size=4)
+        got_q, got_k = out.limited(q, k, 1.0 + dt)
         want = np.clip(np.clip(q, out.q_rad - step, out.q_rad + step), JOINT_LO_RAD, JOINT_HI_RAD)
         assert got_q.tobytes() == want.tobytes()
         assert got_k.tobytes() == np.clip(k, 0.0, 1.0).tobytes()
+    ints = np.ones(25, dtype=np.int64)                 # not float64: converted, then limited
+    assert out.limited(out.q_rad, ints, 2.0)[1].tobytes() == np.ones(25).tobytes()
+    with pytest.raises(ValueError):
+        out.limited(np.zeros(24), np.zeros(25), 2.0)
+
+
+def test_state_vectors_are_clipped_as_np_clip() -> None:
+    """The state message's compiled clip is numpy's minimum of maximum, to the bit (signed
+    zeros on a 0.0 bound, NaNs, values on the bounds), and takes lists and other dtypes."""
+    rng = np.random.default_rng(6)
+    for _ in range(2000):
+        a = rng.uniform(-8.0, 8.0, 25)
+        a[rng.integers(0, 25, size=5)] = rng.choice([-0.0, 0.0, math.nan, 1.0, 6.28], size=5)
+        for lo, hi in ((-6.28, 6.28), (0.0, 1.0)):
+            got = np.array(bridge_state._floats(a, lo, hi))
+            assert got.tobytes() == np.minimum(np.maximum(a, lo), hi).tobytes()
+    assert bridge_state._floats([2, -1], 0.0, 1.0) == [1.0, 0.0]
+
+
+def test_held_targets_with_a_commands_same_stiffness_limit_as_the_long_way() -> None:
+    """The held joints with a fresh stiffness array equal to the last one sent take the
+    shortcut and give what limiting them gives (signed zeros and the bounds among them)."""
+    rng = np.random.default_rng(5)
+    frame = SensorFrame(0.0, rng.uniform(-1.0, 1.0, 25), rng.uniform(-0.5, 1.5, 25))
+    frame.joint_stiffness[:4] = -0.0, 0.0, 1.0, 1.5
+    out = JointTargets()
+    for cycle in range(4):
+        q, k = out.held(frame, 0.01 * cycle)
+        stiffness = np.array(frame.joint_stiffness.tolist() if cycle == 0 else out.k.tolist())
+        shortcut = out._unchanged(q, stiffness)
+        got_q, got_k = out.limited(q, stiffness, 0.01 * cycle + 0.004)
+        assert shortcut == (cycle > 0)
+        step = JOINT_VEL_MAX_RAD_S * 0.01
+        want = np.clip(np.clip(q, out.q_rad - step, out.q_rad + step), JOINT_LO_RAD, JOINT_HI_RAD)
+        assert got_q.tobytes() == want.tobytes()
+        assert got_k.tobytes() == np.clip(stiffness, 0.0, 1.0).tobytes()
+        out.sent(got_q, got_k, 0.01 * cycle + 0.004)
 
 
 @pytest.mark.parametrize("world", [False, True])
