@@ -15,10 +15,12 @@ import time
 import numpy as np
 
 from controller import mpc_kernels, qp_kernels, ref_kernels
+from controller.model import PairParams
 from robots.backends import mujoco as mujoco_backend
 from robots.ik import NaoIK
 from robots.ik_samples import sample_walking_target
 from robots.physics import pair_kernels as physics_pair
+from robots.physics.plant import SimPlant
 from robots.sim_estimation import RelativePoseEstimator
 from robots.sim_physics import signed_distance
 
@@ -33,6 +35,9 @@ def warm_up() -> float:
     RelativePoseEstimator(0.6, 0.4, 0.6, ik.kin).estimate(np.zeros(25), np.zeros(25))
     signed_distance(np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]), np.zeros(2))
     physics_pair.warm_up()
+    plant = SimPlant(PairParams())      # the simulator's truth, sensor and FSR passes
+    for _ in range(2):
+        plant.step()
     mujoco_backend.warm_up()
     mpc_kernels.warm_up()
     ref_kernels.warm_up()
