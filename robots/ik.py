@@ -22,6 +22,7 @@ from math import nan, pi
 
 import numpy as np
 
+from controller.frozen import frozen
 from robots import ik_kernels as K
 from robots import nao_urdf as geo
 from robots.fk_kernels import all_finite, is_rotation
@@ -109,15 +110,6 @@ def _pose(name: str, value: object) -> np.ndarray:
 
 
 _F64 = np.dtype(np.float64)
-
-
-def frozen(cls: type, **values: object):
-    """An instance of the frozen dataclass ``cls`` holding ``values`` (every one of its fields;
-    it has no ``__post_init__``): what its ``__init__`` makes, without one
-    ``object.__setattr__`` a field."""
-    obj = object.__new__(cls)
-    obj.__dict__.update(values)
-    return obj
 
 
 def _is_c_array(value: object, shape: tuple[int, ...]) -> bool:

@@ -19,7 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from controller.footsteps import sole_center
-from robots.ik import NaoIK, frozen
+from controller.frozen import frozen
+from robots.ik import NaoIK
 from robots.sim_body import SIDES, BodyCommand, RobotBody, validate_command
 from robots.sim_monitors import MonitorState, update_monitor
 from robots.sim_params import DisturbanceParams, SimParams

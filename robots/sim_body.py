@@ -22,9 +22,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controller.footsteps import Footstep, convex_hull, sole_corners, swing_fraction
+from controller.frozen import frozen
 from robots.backends.base import all_finite
 from robots.com_walker import WalkerParams
-from robots.ik import FREE_JOINTS, IKResult, NaoIK, frozen
+from robots.ik import FREE_JOINTS, IKResult, NaoIK
 from robots.nao_joints import JOINT_INDEX
 from robots.nao_model import default_model
 from robots.nao_pair import NAO_WALK_COM_HEIGHT_M

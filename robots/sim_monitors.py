@@ -11,8 +11,8 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+from controller.frozen import frozen
 from controller.params import check_ranges
-from robots.ik import frozen
 
 
 @dataclass(frozen=True)

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 import numba as nb
 import numpy as np
 
+from controller.frozen import frozen
 from robots.backends.base import (
     FSR_POS_LEFT_M,
     FSR_POS_RIGHT_M,
@@ -23,7 +24,6 @@ from robots.backends.base import (
     BackendError,
     SensorFrame,
 )
-from robots.ik import frozen
 from robots.nao_model import default_model
 from robots.sim import SimPair, SimSnapshot
 from robots.sim_body import BodyCommand

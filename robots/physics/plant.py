@@ -30,6 +30,7 @@ from typing import Protocol
 
 import numpy as np
 
+from controller.frozen import frozen
 from robots.backends.base import Backend
 from robots.backends.sim import SimBackend, SimClock
 from robots.bridge import Bridge, BridgeConfig
@@ -43,14 +44,7 @@ ROBOT_CYCLES = 2          # physics: bridge cycles per plant period (120 Hz unde
 def _replaced(truth: "Truth", **changes) -> "Truth":
     """``dataclasses.replace(truth, **changes)`` without the frozen dataclass's per-field
     ``object.__setattr__`` (a :class:`Truth` has no ``__post_init__``; the same object)."""
-    return _new_truth(**{**truth.__dict__, **changes})
-
-
-def _new_truth(**fields) -> "Truth":
-    """``Truth(**fields)`` of every field, without the per-field ``object.__setattr__``."""
-    out = object.__new__(Truth)
-    out.__dict__.update(fields)
-    return out
+    return frozen(Truth, **{**truth.__dict__, **changes})
 
 
 def _norm(v: np.ndarray) -> float:
@@ -303,7 +297,7 @@ class MujocoPlant(LockstepPlant):
     def _truth(self) -> Truth:
         s = self.pair.state()
         if self._truth_of is not s:                  # once per snapshot
-            self._truth_of, self._truth_now = s, _new_truth(
+            self._truth_of, self._truth_now = s, frozen(Truth,
                 t_s=s.t_s, com_m=np.array([r.com_m[:2] for r in s.robots]),
                 rel_disp_m=s.rel_disp_m, zmp_m=np.array([r.zmp_m for r in s.robots]),
                 zmp_margins_m=np.array([r.zmp_margin_m for r in s.robots]),
@@ -377,7 +371,7 @@ class SimPlant(LockstepPlant):
         """:meth:`_truth` of the simulator's snapshot ``snap`` (``robots.sim.SimSnapshot``)."""
         r1, r2 = snap.robots
         m1, m2 = r1.monitor, r2.monitor
-        return _new_truth(
+        return frozen(Truth,
             t_s=snap.t_s, com_m=np.array([r1.com_pos_m[:2], r2.com_pos_m[:2]]),
             rel_disp_m=float(snap.rel_disp_m[0]), zmp_m=np.array([r1.zmp_true_m, r2.zmp_true_m]),
             zmp_margins_m=np.array([float(m1.zmp_margin_m), float(m2.zmp_margin_m)]),
