@@ -5,7 +5,6 @@ and only a robot side that stopped in SAFE — alive, fresh, upright — lets th
 from __future__ import annotations
 
 import msgspec
-
 from test_loop import robot_state
 
 from server.live.links import LinkCode, LinkMonitor, LinkView

@@ -7,7 +7,6 @@ import contextlib
 import json
 import subprocess
 import threading
-import time
 
 import pytest
 from procs import ROOT, TANDEM, WireNode, running_pair, wait_for

@@ -200,7 +200,8 @@ def run_walk(args: argparse.Namespace) -> int:
 def run_door(args: argparse.Namespace) -> int:
     """``tandem scenario door --plant sim|mujoco``: through the demo room's door and around
     its bench, the path planned and followed as live (server/runs/door_run.py)."""
-    from server.runs.door_run import TARGETS, run_door as door
+    from server.runs.door_run import TARGETS
+    from server.runs.door_run import run_door as door
     if args.set or args.goals or args.compare or args.from_json or args.plot:
         raise ValueError("door takes --plant, --json and --check only")
     bar = tqdm(total=1, desc=f"door ({args.plant})", unit="tick", disable=args.no_progress,

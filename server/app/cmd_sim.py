@@ -45,8 +45,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run_sim_node(args: argparse.Namespace) -> int:
     """The simulated pair on Zenoh, standing in for the two bridges, in real time."""
-    from server.app.process import SERVER, describe_links, open_node, start_process, zenoh_config
     from server.app.cmd_serve import world_or_exit
+    from server.app.process import SERVER, describe_links, open_node, start_process, zenoh_config
     from server.app.sim_node import SimNode
     world = world_or_exit(args, "sim")
     stop = start_process(args.log_level, "tandem.sim", args.cpus)       # the robot side
