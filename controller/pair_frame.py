@@ -129,37 +129,49 @@ def pair_frame(yaw_now_rad: float, horizon_yaw_rad: np.ndarray, distance_m: floa
                      acc[min(1, len(acc) - 1)], shift)
 
 
-def _rotate_blocks(state: dict[str, np.ndarray], yaw: float) -> dict[str, np.ndarray]:
-    """Each (pos, vel, acc) component of both robots rotated by ``yaw`` (x, y axes)."""
-    x, y = _rotate_xy(np.asarray(state["x"], dtype=float), np.asarray(state["y"], dtype=float), yaw)
-    return {"x": x, "y": y}
+def _rotated(x: list[float], y: list[float], yaw: float) -> tuple[list[float], list[float]]:
+    """:func:`_rotate_xy` in floats: the x and y components (float lists, e.g. eq. 12's two
+    axis states) rotated by ``yaw``."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return [c * a - s * b for a, b in zip(x, y)], [s * a + c * b for a, b in zip(x, y)]
 
 
-def _shift_positions(state: dict[str, np.ndarray], by: np.ndarray) -> dict[str, np.ndarray]:
-    out = {ax: np.array(v, dtype=float) for ax, v in state.items()}
-    for a, ax in enumerate(("x", "y")):
-        out[ax][[0, 3]] += by[a]
-    return out
+def _rotated_vectors(x: np.ndarray, y: np.ndarray, yaw: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_rotate_xy` of two short 1-D float vectors, in floats."""
+    rx, ry = _rotated(np.asarray(x, dtype=float).tolist(), np.asarray(y, dtype=float).tolist(), yaw)
+    return np.array(rx), np.array(ry)
 
 
 def state_to_frame(state: dict[str, np.ndarray], frame: PairFrame) -> dict[str, np.ndarray]:
     """A world state (eq. 12 per axis) in ``frame``: about its origin, rotated by −θ₀, robot 2
     at rest."""
-    out = _rotate_blocks(_shift_positions(state, -frame.origin_m), -frame.yaw_rad)
-    for a, ax in enumerate(("x", "y")):
-        out[ax][4] -= frame.rest_vel_m_s[a]
-        out[ax][5] -= frame.rest_acc_m_s2[a]
-    return out
+    x, y = state["x"].tolist(), state["y"].tolist()
+    ox, oy = frame.origin_m.tolist()
+    for i in (0, 3):
+        x[i] += -ox
+        y[i] += -oy
+    x, y = _rotated(x, y, -frame.yaw_rad)
+    for i, rest in ((4, frame.rest_vel_m_s), (5, frame.rest_acc_m_s2)):
+        rx, ry = rest.tolist()
+        x[i] -= rx
+        y[i] -= ry
+    return {"x": np.array(x), "y": np.array(y)}
 
 
 def next_state_to_world(state: dict[str, np.ndarray], frame: PairFrame) -> dict[str, np.ndarray]:
     """The tick's integrated state (at k = 1, in ``frame``) back in the world."""
-    out = {ax: np.array(v, dtype=float) for ax, v in state.items()}
-    for a, ax in enumerate(("x", "y")):
-        out[ax][3] += frame.next_rest_m[a]
-        out[ax][4] += frame.next_rest_vel_m_s[a]
-        out[ax][5] += frame.next_rest_acc_m_s2[a]
-    return _shift_positions(_rotate_blocks(out, frame.yaw_rad), frame.origin_m)
+    x, y = state["x"].tolist(), state["y"].tolist()
+    for i, rest in ((3, frame.next_rest_m), (4, frame.next_rest_vel_m_s),
+                    (5, frame.next_rest_acc_m_s2)):
+        rx, ry = rest.tolist()
+        x[i] += rx
+        y[i] += ry
+    x, y = _rotated(x, y, frame.yaw_rad)
+    ox, oy = frame.origin_m.tolist()
+    for i in (0, 3):
+        x[i] += ox
+        y[i] += oy
+    return {"x": np.array(x), "y": np.array(y)}
 
 
 def _rotate_xy(x: np.ndarray, y: np.ndarray, yaw: float) -> tuple[np.ndarray, np.ndarray]:
@@ -222,7 +234,7 @@ def result_to_world(result: ControlResult, frame: PairFrame) -> ControlResult:
             out += [x + frame.origin_m[0], y + frame.origin_m[1]]
         return tuple(out)           # com x, com y, zmp x, zmp y
 
-    jerk_x, jerk_y = _rotate_xy(px.jerk_m_s3, py.jerk_m_s3, frame.yaw_rad)
+    jerk_x, jerk_y = _rotated_vectors(px.jerk_m_s3, py.jerk_m_s3, frame.yaw_rad)
     nxt = next_state_to_world({"x": px.next_state, "y": py.next_state}, frame)
     axes = {
         "x": dataclasses.replace(px, jerk_m_s3=jerk_x, next_state=nxt["x"],
@@ -232,7 +244,6 @@ def result_to_world(result: ControlResult, frame: PairFrame) -> ControlResult:
     }
     offsets = result.zmp_ref_offset_m
     if offsets:
-        ox, oy = _rotate_xy(np.asarray(offsets["x"], dtype=float),
-                            np.asarray(offsets["y"], dtype=float), frame.yaw_rad)
+        ox, oy = _rotated_vectors(offsets["x"], offsets["y"], frame.yaw_rad)
         offsets = {"x": ox, "y": oy}
     return dataclasses.replace(result, axes=axes, zmp_ref_offset_m=offsets)

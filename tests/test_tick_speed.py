@@ -131,3 +131,45 @@ def test_the_series_unwrap_and_gradient_are_numpys_to_the_bit() -> None:
             h = float(rng.uniform(1e-3, 1.0))
             assert series.gradient(p, h).tobytes() == np.gradient(p, h).tobytes()
 
+
+def _state_to_frame_the_long_way(state, frame):
+    """pair_frame.state_to_frame with array operations: shift, rotate, less the rest rates."""
+    x, y = state["x"].copy(), state["y"].copy()
+    x[[0, 3]] += -frame.origin_m[0]
+    y[[0, 3]] += -frame.origin_m[1]
+    c, s = math.cos(-frame.yaw_rad), math.sin(-frame.yaw_rad)
+    out = {"x": c * x - s * y, "y": s * x + c * y}
+    for a, ax in enumerate(("x", "y")):
+        out[ax][4] -= frame.rest_vel_m_s[a]
+        out[ax][5] -= frame.rest_acc_m_s2[a]
+    return out
+
+
+def _next_state_to_world_the_long_way(state, frame):
+    """pair_frame.next_state_to_world with array operations: the rest, rotate, shift."""
+    x, y = state["x"].copy(), state["y"].copy()
+    for a, v in enumerate((x, y)):
+        v[3:] += (frame.next_rest_m[a], frame.next_rest_vel_m_s[a], frame.next_rest_acc_m_s2[a])
+    c, s = math.cos(frame.yaw_rad), math.sin(frame.yaw_rad)
+    out = {"x": c * x - s * y, "y": s * x + c * y}
+    out["x"][[0, 3]] += frame.origin_m[0]
+    out["y"][[0, 3]] += frame.origin_m[1]
+    return out
+
+
+def test_the_pair_frames_float_state_conversions_are_the_array_ones_to_the_bit() -> None:
+    """state_to_frame, next_state_to_world and the short vectors' rotation in floats give the
+    array operations' values."""
+    rng = np.random.default_rng(25)
+    for _ in range(300):
+        yaws = np.cumsum(rng.normal(0.0, 0.02, 8)) + rng.uniform(-math.pi, math.pi)
+        frame = pair_frame.pair_frame(yaws[0], yaws[1:], 0.6, 1 / 60, rng.normal(0.0, 2.0, 2),
+                                      rng.normal(0.0, 0.01, (2, 2)))
+        state = {ax: rng.normal(0.0, 1.0, 6) for ax in ("x", "y")}
+        for fast, slow in ((pair_frame.state_to_frame, _state_to_frame_the_long_way),
+                           (pair_frame.next_state_to_world, _next_state_to_world_the_long_way)):
+            got, want = fast(state, frame), slow(state, frame)
+            assert all(got[ax].tobytes() == want[ax].tobytes() for ax in ("x", "y"))
+        x, y = rng.normal(0.0, 1.0, (2, 2))
+        got, want = pair_frame._rotated_vectors(x, y, yaws[0]), pair_frame._rotate_xy(x, y, yaws[0])
+        assert all(g.tobytes() == w.tobytes() for g, w in zip(got, want))
