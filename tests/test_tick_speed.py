@@ -173,3 +173,17 @@ def test_the_pair_frames_float_state_conversions_are_the_array_ones_to_the_bit()
         x, y = rng.normal(0.0, 1.0, (2, 2))
         got, want = pair_frame._rotated_vectors(x, y, yaws[0]), pair_frame._rotate_xy(x, y, yaws[0])
         assert all(g.tobytes() == w.tobytes() for g, w in zip(got, want))
+
+
+def test_the_heading_read_from_the_ticks_horizon_is_the_one_time_planned_yaw() -> None:
+    """PairController.yaw_rad reads the first of the horizon's planned yaws, which the tick's
+    frame reads too: the planned_yaw of the one time now, to the bit."""
+    ctrl = PairController(Setup())
+    ctrl.set_command(lp.VelocityCommand(0.03, 0.0, 0.1))
+    turned = 0
+    for k in range(240):
+        assert ctrl.tick(k / 60, 1 / 60, (None, None)).ok
+        one = float(planned_yaw(ctrl.plan, np.array([k / 60]))[0])
+        assert ctrl.yaw_rad.hex() == one.hex() or not ctrl._turned()
+        turned += ctrl._turned() and one != 0.0
+    assert turned > 100

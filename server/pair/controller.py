@@ -155,7 +155,7 @@ class PairController:
         self.observer = FrameObserverState()
         self._feet_offset = (0.0, 0.0)      # ô when robot 2's feet were last placed (world, m)
         self._t_s = t_s
-        self._yaw: tuple = (None, None, None, 0.0)    # t_s, the plan's start and steps, yaw
+        self._yaw: tuple = (None, None, None, None)   # t_s, the plan's start, steps, yaws
         self.mass = [MassFilterState(), MassFilterState()]
         self.ctrl.reset()
 
@@ -201,12 +201,16 @@ class PairController:
         """The pair's heading now (rad): where the robots' torsos point, turning with the feet."""
         if self.walk is not None or not self._turned():
             return 0.0                  # the §8.1 walks and a pair that never turned: along x
-        plan, (t_s, start, steps, yaw) = self.plan, self._yaw
-        # all planned_yaw reads of a plan: a steady replan's new plan keeps both
+        return float(self._horizon_yaws()[0])
+
+    def _horizon_yaws(self) -> np.ndarray:
+        """planned_yaw now and at the N horizon samples (rad), once per tick time, plan start and steps."""
+        plan, (t_s, start, steps, yaws) = self.plan, self._yaw
         if t_s != self._t_s or start is not plan.start or steps is not plan.steps:
-            yaw = float(planned_yaw(plan, np.array([self._t_s]))[0])
-            self._yaw = (self._t_s, plan.start, plan.steps, yaw)
-        return yaw
+            yaws = planned_yaw(plan, self._t_s + self.setup.pair.sample_period_s
+                               * np.arange(0, self.setup.mpc.horizon_steps + 1))
+            self._yaw = (self._t_s, plan.start, plan.steps, yaws)
+        return yaws
 
     def _turned(self) -> bool:
         """:func:`_turned` of the plan, once per plan start and steps (a tick asks thrice)."""
@@ -336,12 +340,11 @@ class PairController:
         state = self.state
         frame = None
         if self.walk is None and self._turned():   # the model holds with the pair along x
-            period = s.pair.sample_period_s
-            yaws = planned_yaw(self.plan, t_s + period * np.arange(0, n + 1))
+            yaws = self._horizon_yaws()
             if np.ptp(yaws) > 0.0 or yaws[0] != 0.0:     # (feet still turning to 0: too)
                 centre = 0.5 * np.array([state["x"][0] + state["x"][3], state["y"][0] + state["y"][3]])
                 gain = np.array([self.ctrl.models[ax].c[:, 5] for ax in AXES])
-                frame = pair_frame(yaws[0], yaws[1:], s.pair.distance_m, period, centre, gain)
+                frame = pair_frame(yaws[0], yaws[1:], s.pair.distance_m, s.pair.sample_period_s, centre, gain)
                 state = state_to_frame(state, frame)
                 axis_refs = references_to_frame(axis_refs, frame)
         t2 = clock()
