@@ -74,16 +74,15 @@ def planned_yaw(plan: LocalPlan, times_s: np.ndarray) -> np.ndarray:
     points and so where the object is carried, half a step behind the planner's object pose."""
     times = np.asarray(times_s, dtype=float)
     yaws = np.broadcast_to(plan.start.sole_yaws_rad[..., None], (2, 2, len(times))).copy()
-    steps = plan.steps
-    if steps:                           # a step sets all four soles: a sample takes the last
-        lifted = times[None, :] >= np.array([step.lift_s for step in steps])[:, None]
-        last = len(steps) - 1 - np.argmax(lifted[::-1], axis=0)     # lifted by then, in order
-        last[~lifted.any(axis=0)] = -1
-        for i in np.unique(last[last >= 0]).tolist():
-            step, at = steps[i], last == i
-            y0, turn = step.sole_turn_rad
-            span = max(step.land_s - step.lift_s, 1e-9)
-            yaws[..., at] = y0 + swing_fraction((times[at] - step.lift_s) / span) * turn
+    last = times.max() if len(times) else -math.inf
+    for step in plan.steps:
+        if step.lift_s > last:          # lifted after the last time: it moves no sample
+            continue
+        y0, turn = step.sole_turn_rad
+        span = max(step.land_s - step.lift_s, 1e-9)
+        w = swing_fraction((times - step.lift_s) / span)
+        live = times >= step.lift_s
+        yaws[..., live] = (y0 + w[None, None, :] * turn)[..., live]
     torso = _circular_mean(yaws[:, 0], yaws[:, 1])                  # (2 robots, T)
     return unwrap(_circular_mean(torso[0], torso[1] - np.pi))
 

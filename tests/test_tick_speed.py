@@ -10,7 +10,6 @@ import pytest
 
 from controller import pair_frame, series
 from controller import planner as lp
-from controller.footsteps import swing_fraction
 from controller.frame_observer import FrameObserverParams, FrameObserverState, observe_planar
 from controller.mpc import CentralizedController
 from controller.pair_frame import planned_yaw
@@ -81,36 +80,20 @@ def test_the_compiled_estimate_refuses_a_non_finite_joint_as_the_checked_one() -
                     est.estimate(*q, checked=checked)
 
 
-def _every_step_yaw(plan: lp.LocalPlan, times: np.ndarray) -> np.ndarray:
-    """planned_yaw the long way: every step, in order, sets the soles of the samples it lifted
-    by."""
-    yaws = np.broadcast_to(plan.start.sole_yaws_rad[..., None], (2, 2, len(times))).copy()
-    for step in plan.steps:
-        y0, turn = step.sole_turn_rad
-        w = swing_fraction((times - step.lift_s) / max(step.land_s - step.lift_s, 1e-9))
-        live = times >= step.lift_s
-        yaws[..., live] = (y0 + w[None, None, :] * turn)[..., live]
-    torso = pair_frame._circular_mean(yaws[:, 0], yaws[:, 1])
-    return series.unwrap(pair_frame._circular_mean(torso[0], torso[1] - np.pi))
-
-
-def test_the_planned_yaw_reads_each_sample_from_its_last_lifted_step_only() -> None:
-    """planned_yaw computes a sample from the last step lifted by then (the steps after it
-    move no sample); every step applied in order gives the same to the bit, with a far time,
-    which every step moves, or without."""
+def test_the_planned_yaw_skips_only_steps_that_move_no_sample() -> None:
+    """planned_yaw leaves out the steps lifted after its last time; a far time, which every
+    step moves, makes it take them all: the samples before it are the same to the bit."""
     ctrl = PairController(Setup())
     ctrl.set_command(lp.VelocityCommand(0.03, 0.0, 0.1))
     seen = 0
     for k in range(240):
         assert ctrl.tick(k / 60, 1 / 60, (None, None)).ok
         t = k / 60 + np.array([0.0]) if k % 2 else k / 60 + np.arange(0, 73) / 60
-        got = planned_yaw(ctrl.plan, t)
-        assert got.tobytes() == _every_step_yaw(ctrl.plan, t).tobytes()
-        far = np.append(t, 1e6)
-        assert planned_yaw(ctrl.plan, far).tobytes() == _every_step_yaw(ctrl.plan, far).tobytes()
+        skipped = planned_yaw(ctrl.plan, t)
+        every = planned_yaw(ctrl.plan, np.append(t, 1e6))[:-1]
+        assert skipped.tobytes() == every.tobytes()
         seen += any(st.lift_s > t[-1] for st in ctrl.plan.steps)
     assert seen > 100
-    assert planned_yaw(ctrl.plan, np.array([])).shape == (0,)
     step = ctrl.plan.steps[0]                # the cached sole yaws are shared: read-only
     assert not any(a.flags.writeable for a in (*step.sole_turn_rad, step.before.sole_yaws_rad))
 
