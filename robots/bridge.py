@@ -303,7 +303,8 @@ class Bridge:
             # the joints have been held this long: the robot no longer follows its commands
             self.safe_stop(f"com-mode IK unreachable for {self.cfg.ik_stuck_s:g} s: "
                            f"{self.drive.last_error}")
-        sm.settle(self.modes.walking(now))      # STANDING ⇄ WALKING: the walker is at ``now``
+        # STANDING ⇄ WALKING: the walker is at ``now``; WALKING only asks whether
+        sm.settle(self.modes.walking(now, why=sm.state is not Safety.WALKING))
         if sm.state is Safety.STOPPING and self._stop_done(now):
             sm.to(Safety.SAFE, sm.stop_reason)
             self.drive.end()

@@ -28,6 +28,8 @@ from robots.safety import ARMED, COMMANDED, Safety, SafetyMachine
 from robots.swing import footstep_times
 from robots.wire import schemas
 
+WALKS = "walking"     # CommandModes.walking's reason when it is not asked why
+
 
 class CommandModes:
     """One robot's commands applied to its ``safety`` machine, ``drive``, joint targets
@@ -49,20 +51,23 @@ class CommandModes:
         self.walk_vel = None
         self._steps = []
 
-    def walking(self, now_s: float) -> str | None:
+    def walking(self, now_s: float, why: bool = True) -> str | None:
         """Why the robot walks at ``now_s``, or None: its feet are planted, no step pending —
         the walker's (com mode), the walk engine's velocity, the backend's footsteps by their
-        commanded landings. Joint targets never count (they are a posture)."""
+        commanded landings. Joint targets never count (they are a posture). Without ``why``
+        the reason is the constant :data:`WALKS` (a transition that is not taken needs none)."""
         walker = self.drive.walker
         if walker is not None and not walker.stopped:
             if walker.swinging is not None:
-                return f"the {walker.swinging} foot lifts"
+                return f"the {walker.swinging} foot lifts" if why else WALKS
             if walker.pending:
-                return f"{len(walker.pending)} steps pending"
+                return f"{len(walker.pending)} steps pending" if why else WALKS
         if self.walk_vel is not None and any(v != 0.0 for v in self.walk_vel):
-            return f"walk velocity {self.walk_vel}"
+            return f"walk velocity {self.walk_vel}" if why else WALKS
         self._steps = [s for s in self._steps if s[1] > now_s]
         if self._steps:
+            if not why:
+                return WALKS
             return f"{len(self._steps)} footsteps given, the last landing at " \
                 f"{max(land for _, land in self._steps):.2f} s"
         return None

@@ -40,11 +40,16 @@ def swing_sole_pose(start_xyyaw: Sequence[float], end_xyyaw: Sequence[float], s:
     ``start_xyyaw`` and ``end_xyyaw`` (ankle x m, y m, yaw rad) with apex ``step_height_m``."""
     s = min(max(float(s), 0.0), 1.0)
     h = float(swing_fraction(s))
-    x0, y0, yaw0 = map(float, start_xyyaw)
-    x1, y1, yaw1 = map(float, end_xyyaw)
+    x0, y0, yaw0 = _floats(start_xyyaw)
+    x1, y1, yaw1 = _floats(end_xyyaw)
     turn = math.remainder(yaw1 - yaw0, 2.0 * math.pi)
     z = step_height_m * 0.5 * (1.0 - math.cos(2.0 * math.pi * s))
     return sole_pose(x0 + h * (x1 - x0), y0 + h * (y1 - y0), z, yaw0 + h * turn)
+
+
+def _floats(xyyaw: Sequence[float] | np.ndarray) -> list[float] | map:
+    """A stance pose's (x, y, yaw) as Python floats (an array's by one ``tolist``)."""
+    return xyyaw.tolist() if type(xyyaw) is np.ndarray else map(float, xyyaw)
 
 
 def absolute_footsteps(steps: Iterable[object], robot: int, t_s: float) -> list[Footstep]:

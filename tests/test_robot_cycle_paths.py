@@ -1,0 +1,47 @@
+"""The robot cycle's shortcuts give what the general code gives: a swing pose from an array
+stance to the bit, and the walking test without its reason the same answer."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+
+from robots.bridge_commands import WALKS, CommandModes
+from robots.swing import swing_sole_pose
+
+
+def test_an_array_stance_swings_as_a_tuple() -> None:
+    """``swing_sole_pose`` of a (3,) array start is that of its floats, to the bit."""
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        start, end = rng.uniform(-3.5, 3.5, 3), rng.uniform(-3.5, 3.5, 3)
+        s, height = float(rng.uniform(-0.2, 1.2)), float(rng.uniform(0.0, 0.04))
+        a = swing_sole_pose(start, end, s, height)
+        b = swing_sole_pose(tuple(float(v) for v in start), tuple(end.tolist()), s, height)
+        assert a.tobytes() == b.tobytes()
+
+
+def _modes(walker: object, walk_vel: tuple[float, float, float] | None,
+           steps: list[tuple[float, float]]) -> CommandModes:
+    modes = CommandModes(SimpleNamespace(capabilities=None), None, None,
+                         SimpleNamespace(walker=walker), None, lambda reason: None)
+    modes.walk_vel, modes._steps = walk_vel, list(steps)
+    return modes
+
+
+def test_walking_without_why_answers_the_same() -> None:
+    """``walking(why=False)`` is None exactly when ``walking()`` is, else :data:`WALKS`; the
+    footsteps that have landed are dropped either way."""
+    walkers = [None, SimpleNamespace(stopped=True, swinging="left", pending=(1,)),
+               SimpleNamespace(stopped=False, swinging="left", pending=()),
+               SimpleNamespace(stopped=False, swinging=None, pending=(1, 2)),
+               SimpleNamespace(stopped=False, swinging=None, pending=())]
+    for walker in walkers:
+        for walk_vel in (None, (0.0, 0.0, 0.0), (0.1, 0.0, 0.0)):
+            for steps in ([], [(0.5, 1.0)], [(0.2, 0.4), (0.9, 1.5)]):
+                a, b = _modes(walker, walk_vel, steps), _modes(walker, walk_vel, steps)
+                why, answer = a.walking(0.8), b.walking(0.8, why=False)
+                assert (why is None) == (answer is None)
+                assert answer in (None, WALKS)
+                assert a._steps == b._steps
