@@ -1,5 +1,6 @@
 """The robot cycle's shortcuts give what the general code gives: a swing pose from an array
-stance to the bit, and the walking test without its reason the same answer."""
+stance to the bit, and the walking test without its reason the same answer, a fall sample as its
+dataclass builds it."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from robots.bridge_commands import WALKS, CommandModes
+from robots.fall_detector import FallSample, sample_of
 from robots.swing import swing_sole_pose
 
 
@@ -45,3 +47,14 @@ def test_walking_without_why_answers_the_same() -> None:
                 assert (why is None) == (answer is None)
                 assert answer in (None, WALKS)
                 assert a._steps == b._steps
+
+
+def test_a_frame_samples_as_the_dataclass_builds() -> None:
+    """``sample_of`` gives the :class:`FallSample` its constructor gives, with and without a
+    torso position."""
+    imu, gyro, fsr = np.array([0.01, -0.02]), np.array([0.1, 0.2, -0.3]), np.full(8, 4.0)
+    for torso in (None, np.array([0.1, 0.2, 0.31])):
+        got = sample_of(0.5, imu, gyro, fsr, torso)
+        want = FallSample(t_s=0.5, imu_angles_rad=(0.01, -0.02), gyro_rad_s=(0.1, 0.2, -0.3),
+                          fsr_total_n=32.0, torso_height_m=None if torso is None else 0.31)
+        assert got == want and vars(got) == vars(want)
