@@ -1,4 +1,5 @@
-"""Compiled (numba) clips of the bridge: the velocity and range limits of one send, a state's ranges.
+"""Compiled (numba) clips of the bridge: the velocity and range limits of one send, a state's
+ranges, and the checks a backend makes of a send.
 
 One call does what ``np.clip`` does twice to the joints and once to the stiffness (see
 :meth:`robots.bridge_targets.JointTargets.limited`), or once to a vector of the state message
@@ -9,6 +10,8 @@ after the first time), so no robot cycle compiles them.
 """
 
 from __future__ import annotations
+
+from math import isfinite
 
 import numba as nb
 
@@ -49,3 +52,22 @@ def clip_into(a, lo, hi, out):
     for j in range(a.shape[0]):
         x = numpy_extreme(a[j], lo, a[j] > lo)
         out[j] = numpy_extreme(x, hi, x < hi)
+
+
+SEND_OK, SEND_NON_FINITE, SEND_STIFFNESS = 0, 1, 2   # send_fault's answers
+
+
+@nb.njit("i8(f8[::1], f8[::1])", **_JIT)
+def send_fault(q, k):
+    """What a send of joint targets ``q`` and stiffnesses ``k`` breaks: SEND_NON_FINITE (a
+    value of either is not finite), else SEND_STIFFNESS (one outside 0..1), else SEND_OK."""
+    for j in range(q.shape[0]):
+        if not isfinite(q[j]):
+            return SEND_NON_FINITE
+    for j in range(k.shape[0]):
+        if not isfinite(k[j]):
+            return SEND_NON_FINITE
+    for j in range(k.shape[0]):
+        if k[j] < 0.0 or k[j] > 1.0:
+            return SEND_STIFFNESS
+    return SEND_OK

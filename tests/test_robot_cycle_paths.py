@@ -1,15 +1,19 @@
 """The robot cycle's shortcuts give what the general code gives: a swing pose from an array
 stance to the bit, and the walking test without its reason the same answer, a fall sample as its
-dataclass builds it."""
+dataclass builds it, a send's compiled checks as the lists' checks."""
 
 from __future__ import annotations
 
+import math
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
+from robots.backends.base import Backend, BackendError, NonFiniteTarget, SensorFrame
 from robots.bridge_commands import WALKS, CommandModes
 from robots.fall_detector import FallSample, sample_of
+from robots.nao_joints import N_JOINTS
 from robots.swing import swing_sole_pose
 
 
@@ -58,3 +62,49 @@ def test_a_frame_samples_as_the_dataclass_builds() -> None:
         want = FallSample(t_s=0.5, imu_angles_rad=(0.01, -0.02), gyro_rad_s=(0.1, 0.2, -0.3),
                           fsr_total_n=32.0, torso_height_m=None if torso is None else 0.31)
         assert got == want and vars(got) == vars(want)
+
+
+class _Recorder(Backend):
+    """A backend that keeps what it was given to write."""
+
+    def __init__(self, writes_arrays: bool) -> None:
+        self.writes_arrays, self.written = writes_arrays, []
+
+    def open(self) -> None: ...
+    def close(self) -> None: ...
+    def read(self, timeout_s: float) -> SensorFrame: ...
+
+    def _write(self, positions: list[float], stiffness: list[float]) -> None:
+        self.written.append((positions, stiffness))
+
+
+def _reference_fault(q: list[float], k: list[float]) -> type[Exception] | None:
+    """What send refuses, as lists' checks say it."""
+    if not all(math.isfinite(v) for v in q + k):
+        return NonFiniteTarget
+    return BackendError if min(k) < 0.0 or max(k) > 1.0 else None
+
+
+def test_a_send_is_checked_as_lists_check_it() -> None:
+    """``Backend.send`` refuses what the lists' checks refuse, with the same exception, and
+    writes the same values otherwise (lists, or arrays with ``writes_arrays``), strided
+    inputs included."""
+    rng = np.random.default_rng(3)
+    specials = (math.nan, math.inf, -math.inf, -0.0, 1.0, 0.0, -1e-300, 1.0 + 1e-16, 1.5)
+    for i in range(400):
+        q, k = rng.uniform(-2.0, 2.0, 50)[::2], rng.uniform(0.0, 1.0, N_JOINTS)
+        if i % 2:
+            (q if i % 4 == 1 else k)[rng.integers(N_JOINTS)] = specials[i // 4 % len(specials)]
+        want = _reference_fault(q.tolist(), k.tolist())
+        for arrays in (False, True):
+            backend = _Recorder(arrays)
+            if want is None:
+                backend.send(q, k)
+                (pos, stiff), = backend.written
+                assert type(pos) is (np.ndarray if arrays else list)
+                assert np.asarray(pos).tobytes() == q.tobytes()
+                assert np.asarray(stiff).tobytes() == k.tobytes()
+            else:
+                with pytest.raises(BackendError) as err:
+                    backend.send(q, k.tolist())
+                assert type(err.value) is want and not backend.written

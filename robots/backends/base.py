@@ -15,6 +15,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from robots.bridge_kernels import SEND_NON_FINITE, SEND_STIFFNESS, send_fault
 from robots.nao_joints import N_JOINTS
 
 # FSR positions (x, y) in m in each ankle frame, order FrontLeft, FrontRight, RearLeft, RearRight
@@ -157,19 +158,19 @@ class Backend(abc.ABC):
              stiffness: Sequence[float] | np.ndarray) -> None:
         """Check sizes and finiteness, then send. Raises BackendError and sends nothing if a
         value is non-finite (:class:`NonFiniteTarget`) or a stiffness is outside 0..1."""
-        pos = np.asarray(positions, dtype=float)
-        stiff = np.asarray(stiffness, dtype=float)
+        pos = np.ascontiguousarray(positions, dtype=float)
+        stiff = np.ascontiguousarray(stiffness, dtype=float)
         if pos.shape != (N_JOINTS,) or stiff.shape != (N_JOINTS,):
             raise BackendError(f"need {N_JOINTS} positions and stiffnesses")
-        pos_l, stiff_l = pos.tolist(), stiff.tolist()
-        if not (all_finite(pos_l) and all_finite(stiff_l)):
+        fault = send_fault(pos, stiff)
+        if fault == SEND_NON_FINITE:
             raise NonFiniteTarget("refusing to send a non-finite value")
-        if min(stiff_l) < 0.0 or max(stiff_l) > 1.0:
+        if fault == SEND_STIFFNESS:
             raise BackendError("stiffness outside 0..1")
         if self.writes_arrays:
             self._write(pos, stiff)
         else:
-            self._write(pos_l, stiff_l)
+            self._write(pos.tolist(), stiff.tolist())
 
     def walk(self, vx_m_s: float, vy_m_s: float, wz_rad_s: float) -> None:
         """Walk at a velocity with the robot's own engine (only with ``walk_engine``)."""
