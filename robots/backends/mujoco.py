@@ -20,7 +20,7 @@ import numba as nb
 import numpy as np
 
 from robots.backends.base import FSR_POS_LEFT_M, FSR_POS_RIGHT_M, BackendCapabilities, SensorFrame
-from robots.backends.sim import ClockedBackend, SimClock, _split_matrix
+from robots.backends.sim import ClockedBackend, SimClock, _split_matrix, split_into
 from robots.physics.pair import PhysicsPair, PhysicsSnapshot
 
 
@@ -55,24 +55,10 @@ def _frame_pass(cops: np.ndarray, soles: np.ndarray, forces: np.ndarray, torso: 
         if np.isfinite(cx) and np.isfinite(cy):
             c, sn = math.cos(soles[s, 2]), math.sin(soles[s, 2])
             dx, dy = cx - soles[s, 0], cy - soles[s, 1]
-            _split_into(fsr[4 * s:4 * s + 4], c * dx + sn * dy, -sn * dx + c * dy, forces[s],
+            split_into(fsr[4 * s:4 * s + 4], c * dx + sn * dy, -sn * dx + c * dy, forces[s],
                         splits[s])
     rot = np.ascontiguousarray(torso[:3, :3])
     return fsr, np.dot(rot.T, hand_world)
-
-
-@nb.njit(cache=True, nogil=True)
-def _split_into(out: np.ndarray, x: float, y: float, force_n: float, split: np.ndarray) -> None:
-    """``robots.backends.sim.fsr_from_cop((x, y), force_n, …)`` with its split matrix
-    ``split`` (4, 3), written into ``out`` (4,) N."""
-    if not force_n > 0.0 or not (np.isfinite(x) and np.isfinite(y)):
-        return
-    f = np.dot(split, np.array([x * force_n, y * force_n, force_n]))
-    for k in range(4):
-        f[k] = f[k] if f[k] > 0.0 else 0.0                     # np.maximum(f, 0.0)
-    total = f[0] + f[1] + f[2] + f[3]
-    for k in range(4):
-        out[k] = f[k] * (force_n / total) if total > 0.0 else force_n / 4
 
 
 def warm_up() -> None:

@@ -143,26 +143,33 @@ def fsr_from_cop(cop: np.ndarray, force_n: float, pos: np.ndarray) -> np.ndarray
 
 
 @nb.njit(cache=True, nogil=True)
+def split_into(out: np.ndarray, x: float, y: float, force_n: float, split: np.ndarray) -> None:
+    """:func:`fsr_from_cop` of the CoP (``x``, ``y``; ankle frame, m) carrying ``force_n`` with
+    its split matrix ``split`` (4, 3), written into ``out`` (4,) N; ``out`` is left as it is
+    for a foot in the air (the product BLAS's, as numpy's)."""
+    if not force_n > 0.0 or not (np.isfinite(x) and np.isfinite(y)):
+        return
+    f = np.dot(split, np.array([x * force_n, y * force_n, force_n]))
+    for j in range(4):
+        f[j] = f[j] if f[j] > 0.0 or f[j] != f[j] else 0.0         # np.maximum(f, 0.0)
+    total = f[0] + f[1] + f[2] + f[3]
+    for j in range(4):
+        out[j] = f[j] * (force_n / total) if total > 0.0 else force_n / 4
+
+
+@nb.njit(cache=True, nogil=True)
 def feet_fsr(feet: np.ndarray, contact: tuple[bool, bool], cops: np.ndarray, force_n: float,
              splits: np.ndarray) -> np.ndarray:
     """The eight FSR forces (N; left, right) of the soles ``feet`` (2, 4, 4; world) in
     ``contact`` with their CoPs ``cops`` (2, 2; world, m), each carrying ``force_n``: each
-    one's :func:`fsr_from_cop` of its CoP in its ankle frame (``splits`` (2, 4, 3); the
+    one's :func:`split_into` of its CoP in its ankle frame (``splits`` (2, 4, 3); the
     products BLAS's, as numpy's)."""
     out = np.zeros(8)
     for k in range(2):
-        if not contact[k]:
-            continue
-        rot = np.ascontiguousarray(feet[k, :2, :2])
-        local = np.dot(rot.T, cops[k] - feet[k, :2, 3])
-        if not force_n > 0.0 or not (np.isfinite(local[0]) and np.isfinite(local[1])):
-            continue
-        f = np.dot(splits[k], np.array([local[0] * force_n, local[1] * force_n, force_n]))
-        for j in range(4):
-            f[j] = f[j] if f[j] > 0.0 or f[j] != f[j] else 0.0
-        total = f[0] + f[1] + f[2] + f[3]
-        for j in range(4):
-            out[4 * k + j] = f[j] * (force_n / total) if total > 0.0 else force_n / 4
+        if contact[k]:
+            rot = np.ascontiguousarray(feet[k, :2, :2])
+            local = np.dot(rot.T, cops[k] - feet[k, :2, 3])
+            split_into(out[4 * k:4 * k + 4], local[0], local[1], force_n, splits[k])
     return out
 
 
