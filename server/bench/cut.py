@@ -55,6 +55,7 @@ class Relay:
         self.port = self._listener.getsockname()[1]
         self._peer: dict[socket.socket, socket.socket] = {}
         self._cut = threading.Event()
+        self._moving = threading.Lock()       # held while one batch of bytes is forwarded
         self._stop = threading.Event()
         self.forwarded = 0                    # bytes
         self.cut_s: float | None = None       # time.time() of the cut
@@ -62,8 +63,10 @@ class Relay:
         self._thread.start()
 
     def cut(self) -> None:
-        self.cut_s = time.time()
-        self._cut.set()
+        """Stop forwarding: once this returns, no byte crosses (a batch under way ends first)."""
+        with self._moving:
+            self.cut_s = time.time()
+            self._cut.set()
 
     def close(self) -> None:
         self._stop.set()
@@ -96,14 +99,17 @@ class Relay:
                     continue
                 if s not in self._peer:
                     continue
-                try:
-                    data = s.recv(65536)
-                    if data:
-                        self._peer[s].sendall(data)
-                        self.forwarded += len(data)
-                        continue
-                except OSError:
-                    pass
+                with self._moving:
+                    if self._cut.is_set():
+                        break                 # cut since the check above: nothing moves
+                    try:
+                        data = s.recv(65536)
+                        if data:
+                            self._peer[s].sendall(data)
+                            self.forwarded += len(data)
+                            continue
+                    except OSError:
+                        pass
                 self._drop(s)
 
 
