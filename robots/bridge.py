@@ -228,9 +228,8 @@ class Bridge:
             if self.drive.walker is not None and state is Safety.STOPPING:
                 q = self.drive.lowering_joints(now, q)              # a foot comes down
             ramp = self.stop_ramp
-            q, k = compliant_arms(q, k, frame.joint_pos_rad, ramp.k0 if ramp.k0 is not None
-                                  else k, ramp.fraction(now, self.cfg.stop_ramp_s),
-                                  self.cfg.arm_safe_stiffness)
+            k = compliant_arms(k, ramp.k0 if ramp.k0 is not None else k,
+                               ramp.fraction(now, self.cfg.stop_ramp_s), self.cfg.arm_safe_stiffness)
         return self.out.limited(q, k, now)
 
     def _send(self, q: np.ndarray, k: np.ndarray, now: float) -> None:

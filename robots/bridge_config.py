@@ -22,7 +22,7 @@ class BridgeConfig:
     stop_lower_s: float = 0.09           # com mode: a foot in the air is lowered over this
     brace_after_s: float = 0.05          # com mode: commands this late brace the walker
     ik_stuck_s: float = 2.0              # com mode: every IK solve failing this long stops it
-    arm_safe_stiffness: float = 0.1
+    arm_safe_stiffness: float = 0.45     # a stop's arm torque cap (× peak): holds a 1 kg object
     server_role: str = "server"          # its liveliness leaving triggers a safe stop
     read_timeout_s: float = 0.1
     reconnect_period_s: float = 0.5

@@ -1,9 +1,12 @@
 """The bridge's safe stop: stop walking in place, hold the posture, make the arms compliant.
 
-Legs and head keep their last targets and stiffness (in com mode a foot in the air is put down
-first: :mod:`robots.bridge_walker`); the arms' targets follow their measured angles and their
-stiffness ramps linearly from its value at the stop to at most ``arm_safe_stiffness`` over
-``ramp_s``. The stop is done (SAFE) when the ramp is over and no foot is still coming down.
+Every joint keeps its last target (in com mode a foot in the air is put down first:
+:mod:`robots.bridge_walker`); legs and head keep their stiffness, and the arms' ramps linearly
+from its value at the stop to at most ``arm_safe_stiffness`` over ``ramp_s``. The arms are
+compliant by their torque (stiffness × peak torque): they hold the object where it is and yield
+to anything pushing harder. Targets that followed the measured angles would let the object's
+weight pull the arms down, and the two robots towards each other (docs/safety.md). The stop is
+done (SAFE) when the ramp is over and no foot is still coming down.
 """
 
 from __future__ import annotations
@@ -32,12 +35,11 @@ class StopRamp:
         return now_s - self.t0_s >= ramp_s and now_s >= foot_down_s
 
 
-def compliant_arms(q: np.ndarray, k: np.ndarray, measured_q: np.ndarray, k0: np.ndarray,
-                   a: float, arm_safe_stiffness: float) -> tuple[np.ndarray, np.ndarray]:
-    """Targets ``q`` and stiffness ``k`` with the arms following ``measured_q`` and their
-    stiffness a fraction ``a`` of the way from ``k0`` to at most ``arm_safe_stiffness``."""
-    q, k = q.copy(), k.copy()
-    q[ARM_JOINTS] = measured_q[ARM_JOINTS]
+def compliant_arms(k: np.ndarray, k0: np.ndarray, a: float,
+                   arm_safe_stiffness: float) -> np.ndarray:
+    """Stiffnesses ``k`` (0..1, LoLA order) with the arms' a fraction ``a`` (0..1) of the way
+    from ``k0``, theirs at the stop, to at most ``arm_safe_stiffness``."""
+    k = k.copy()
     k0a = k0[ARM_JOINTS]
     k[ARM_JOINTS] = k0a + a * (np.minimum(k0a, arm_safe_stiffness) - k0a)
-    return q, k
+    return k

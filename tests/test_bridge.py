@@ -310,7 +310,7 @@ def test_naoqi_backend_against_a_qi_hosted_fake_robot() -> None:
     assert out["safe_after_deadline_s"] is not None, out
     assert out["safe_after_deadline_s"] <= SAFE_BUDGET_S, out
     # the NAOqi backend re-sends stiffness only on changes above 1e-3 (it rarely changes)
-    assert out["nonfinite"] == 0 and out["arm_stiffness"] <= 0.1 + 1e-3, out
+    assert out["nonfinite"] == 0 and out["arm_stiffness"] <= BridgeConfig(1).arm_safe_stiffness + 1e-3, out
 
 
 def test_tandem_bridge_command_publishes_state_and_exits() -> None:

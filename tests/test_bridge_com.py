@@ -352,4 +352,4 @@ def test_com_mode_walks_the_naoqi_robot_with_joint_targets_not_its_walk_engine()
     assert out["ik_failures"] == 0 and out["nonfinite"] == 0, out
     assert out["safe_after_deadline_s"] is not None, out
     assert out["safe_after_deadline_s"] <= SAFE_BUDGET_S, out
-    assert out["arm_stiffness"] <= 0.1 + 1e-3, out
+    assert out["arm_stiffness"] <= BridgeConfig(1).arm_safe_stiffness + 1e-3, out

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import time
 
+import numpy as np
 from test_restart_distance import STOP, _walk_then_stop
 from test_restart_heading import WALK
 
@@ -62,3 +63,35 @@ def test_rounds_of_slip_estop_release_leave_the_pair_standing_in_line():
         seq = _estop_release(p, ctrl, 10**6 * (k + 1))
         moved = [math.dist(a, b) for a, b in zip(before, p.truth().com_m[:, :2])]
         assert max(moved) <= 0.005, (k, moved)             # the stop and restart: in place
+
+
+def _hold_pose(p) -> tuple[np.ndarray, float, float]:
+    """What a stop must hold: both CoMs' x, y, the table's height and Δ (eq. 9; m)."""
+    tr = p.truth()
+    return tr.com_m[:, :2].copy(), float(tr.object_in_world[2, 3]), tr.rel_disp_m
+
+
+def test_an_estop_mid_walk_in_physics_holds_the_table_and_the_pair_where_they_are():
+    """In the physics the arms carry the table's weight: a stop whose arms let it sink (targets
+    following their measured angles) dropped it 30 mm and pulled the robots 10 mm towards each
+    other, and the pair fell in the second or third walk after a release."""
+    plant = "mujoco"
+    setup = scenario_setup(plant)
+    p = make_plant(plant, setup, (0.0, 0.0))
+    ctrl = PairController(setup)
+    seq = None
+    for k, walk_s in enumerate((1.6, 2.3, 1.9)):
+        run = drive_pair(p, ctrl, int(walk_s / p.period_s), _walk_then_stop(0.5, math.inf),
+                         armed_seq=seq)
+        assert run.ended_by == "duration", (k, run.ended_by, run.error)
+        com, table_z, delta = _hold_pose(p)
+        seq = _estop_release(p, ctrl, 10**6 * (k + 1))
+        com_after, table_z_after, delta_after = _hold_pose(p)
+        assert table_z_after >= table_z - 0.003, (k, table_z, table_z_after)   # not sunk
+        moved = np.linalg.norm(com_after - com, axis=1)    # the walk's momentum, the sway
+        assert moved.max() <= 0.005, (k, moved)
+        assert abs(delta_after - delta) <= 0.004, (k, delta, delta_after)
+    run = drive_pair(p, ctrl, int(8.0 / p.period_s), _walk_then_stop(0.5, 3.0), armed_seq=seq)
+    assert run.ended_by == "duration" and not p.truth().fell, (run.ended_by, run.error)
+    assert max(abs(v) for v in run.rel_disp_true_m) <= 0.01
+    assert abs(run.rel_disp_true_m[-1]) <= 0.003, run.rel_disp_true_m[-1]
