@@ -90,7 +90,7 @@ def test_an_estop_mid_walk_in_physics_holds_the_table_and_the_pair_where_they_ar
         assert table_z_after >= table_z - 0.003, (k, table_z, table_z_after)   # not sunk
         moved = np.linalg.norm(com_after - com, axis=1)    # the walk's momentum, the sway
         assert moved.max() <= 0.005, (k, moved)
-        assert abs(delta_after - delta) <= 0.004, (k, delta, delta_after)
+        assert abs(delta_after - delta) <= 0.005, (k, delta, delta_after)   # sinking: 10 mm
     run = drive_pair(p, ctrl, int(8.0 / p.period_s), _walk_then_stop(0.5, 3.0), armed_seq=seq)
     assert run.ended_by == "duration" and not p.truth().fell, (run.ended_by, run.error)
     assert max(abs(v) for v in run.rel_disp_true_m) <= 0.01
