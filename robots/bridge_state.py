@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from robots.backends.base import SensorFrame, cop_from_fsr
+from robots.backends.base import SensorFrame, cop_arrays, cop_floats
 from robots.bridge_kernels import clip_into
 from robots.force_observer import hand_force_xy_n, hand_force_z_n
 from robots.kinematics import default_kinematics
@@ -118,14 +118,14 @@ def robot_state(frame: SensorFrame, *, robot: int, seq: int, backend: str, safet
                 stop_reason: str, fallen: bool = False) -> schemas.RobotState:
     """The state of ``frame``; ``targets``: the joint targets last sent (None: not reported);
     ``fallen``: a fall is latched (:mod:`robots.fall_detector`)."""
-    cops = cop_from_fsr(frame.fsr_n)
+    cops = cop_floats(frame.fsr_n)
     cop_l, cop_r, f_l, f_r = cops
     hand = None if frame.hand_force_n is None else \
         [min(max(v, -1e3), 1e3) for v in np.asarray(frame.hand_force_n, dtype=float).tolist()]
     hand_xy = (hand[0], hand[1]) if hand is not None else None
     if hand is None and standing and not frame.walking:
         hand_xy = hand_force_xy_n(frame.fsr_n, _forward(frame.joint_pos_rad), mass_kg,
-                                  cops=cops)
+                                  cops=cop_arrays(cops))
     return schemas.RobotState(
         robot=robot, seq=seq, stamp_s=time.time(),
         joint_pos_rad=_floats(frame.joint_pos_rad, -6.28, 6.28),
@@ -134,7 +134,7 @@ def robot_state(frame: SensorFrame, *, robot: int, seq: int, backend: str, safet
         safety=safety, backend=backend, com_pos_m=_tup(frame.com_pos_m),
         com_vel_m_s=_tup(frame.com_vel_m_s), torso_xyz_m=_tup(frame.torso_xyz_m),
         torso_rpy_rad=_tup(frame.torso_rpy_rad), imu_angles_rad=_tup(frame.imu_angles_rad),
-        gyro_rad_s=_tup(frame.gyro_rad_s), cop_left_m=_tup(cop_l), cop_right_m=_tup(cop_r),
+        gyro_rad_s=_tup(frame.gyro_rad_s), cop_left_m=cop_l, cop_right_m=cop_r,
         foot_force_n=(f_l, f_r), walking=frame.walking, estop=estop,
         hand_force_z_n=hand_force_z_n(frame.fsr_n, mass_kg) if hand is None else -hand[2],
         hand_force_n=hand_xy, battery=frame.battery, last_cmd_seq=last_cmd_seq,

@@ -66,13 +66,42 @@ def cop_from_fsr(fsr_n: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | Non
     """Centre of pressure of each foot in its ankle frame (m) from the 8 FSR forces (N).
 
     Returns ``(cop_left, cop_right, force_left_n, force_right_n)``; a CoP is None when its foot
-    carries less than :data:`MIN_FOOT_FORCE_N`.
+    carries less than :data:`MIN_FOOT_FORCE_N` (:func:`cop_floats`' as arrays).
     """
-    f = np.maximum(fsr_n[:8], 0.0)                       # np.clip(…, 0, None), both feet
-    a, b, c, d, e, g, h, i = f.tolist()
+    return cop_arrays(cop_floats(fsr_n))
+
+
+def cop_arrays(cops: tuple) -> tuple[np.ndarray | None, np.ndarray | None, float, float]:
+    """:func:`cop_floats`' answer with its CoPs as arrays (:func:`cop_from_fsr`'s)."""
+    cop_l, cop_r, left, right = cops
+    return (None if cop_l is None else np.array(cop_l), None if cop_r is None else np.array(cop_r),
+            left, right)
+
+
+_POS_LEFT = FSR_POS_LEFT_M.tolist()
+_POS_RIGHT = FSR_POS_RIGHT_M.tolist()
+
+
+def cop_floats(fsr_n: np.ndarray) -> tuple[tuple[float, float] | None,
+                                           tuple[float, float] | None, float, float]:
+    """:func:`cop_from_fsr` on Python floats, each CoP an (x, y) tuple: numpy's arithmetic, its
+    clip at 0 as ``np.maximum(f, 0.0)`` (a NaN kept, −0.0 made 0.0), each foot's sum of four
+    in order and its product by the FSR positions summed pairwise as numpy's ``f @ pos``."""
+    a, b, c, d, e, g, h, i = [v if v > 0.0 or v != v else 0.0
+                              for v in np.asarray(fsr_n, dtype=float)[:8].tolist()]
     left, right = a + b + c + d, e + g + h + i           # f.sum(): four elements in order
-    return (f[:4] @ FSR_POS_LEFT_M / left if left >= MIN_FOOT_FORCE_N else None,
-            f[4:] @ FSR_POS_RIGHT_M / right if right >= MIN_FOOT_FORCE_N else None, left, right)
+    return (_cop(a, b, c, d, left, _POS_LEFT) if left >= MIN_FOOT_FORCE_N else None,
+            _cop(e, g, h, i, right, _POS_RIGHT) if right >= MIN_FOOT_FORCE_N else None,
+            left, right)
+
+
+def _cop(a: float, b: float, c: float, d: float, total: float,
+         pos: list[list[float]]) -> tuple[float, float]:
+    """``np.array([a, b, c, d]) @ pos / total`` of one foot's four forces (N) and their FSR
+    positions ``pos`` (4 × [x, y], m): numpy's pairwise sums of the products."""
+    (x0, y0), (x1, y1), (x2, y2), (x3, y3) = pos
+    return (((a * x0 + b * x1) + (c * x2 + d * x3)) / total,
+            ((a * y0 + b * y1) + (c * y2 + d * y3)) / total)
 
 
 _F64 = np.dtype(np.float64)
