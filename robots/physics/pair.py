@@ -171,6 +171,10 @@ class PhysicsPair:
         self._ramp_q = np.clip(pm.pose.joints_rad, self._q_lo, self._q_hi)    # (2, 25) rad
         self._ramp_v = np.zeros((2, 25))                                      # rad/s
         self._ramp_t = np.zeros(2)                                            # s
+        # per robot: the arrays targets_pass takes after the targets' own (the limits, the
+        # servo map, MuJoCo's bias forces and controls, the indices, the ramp)
+        self._servo_args = [(self._servo_rows[i], pm.servo_map[i], d.qfrc_bias, d.ctrl,
+                             self._servo_idx[i], self._ramp_q[i], self._ramp_v[i]) for i in (0, 1)]
         mujoco.mj_forward(m, d)
         for i in (0, 1):                               # the arms hold their own weight
             d.ctrl[pm.ff_act[i]] = pm.servo_map[i] @ self._hold(i)
@@ -203,9 +207,7 @@ class PhysicsPair:
         slope_from = 0 if prev_q is None or not dt > 1e-6 else 1 if not prev_dt > 1e-6 else 2
         q, slope, status = targets_pass(
             q, k, self._stiffness[robot], self._prev_or_q(prev_q, q), prev_v, dt, prev_dt,
-            slope_from, self.timed_targets, self._servo_rows[robot], self.pm.servo_map[robot],
-            self.data.qfrc_bias, self.data.ctrl, self._servo_idx[robot], self._ramp_q[robot],
-            self._ramp_v[robot])
+            slope_from, self.timed_targets, *self._servo_args[robot])
         if status < 0:
             raise ValueError("need 25 finite joint targets and stiffnesses")
         self._last_target[robot] = (q, t, slope, dt)
@@ -261,7 +263,7 @@ class PhysicsPair:
         m, d, h = self.model, self.data, self.model.opt.timestep
         self._t_asked_s += dt_s
         n = max(1, int(round((self._t_asked_s - self.t_s) / h)))
-        if not self._ramp_v.any():
+        if not np.count_nonzero(self._ramp_v):          # ramp_v.any(), in one C call
             mujoco.mj_step(m, d, nstep=n)
         else:
             q = ramp_pass(self.t_s, h, n, self._ramp_q, self._ramp_v, self._ramp_t,
@@ -281,22 +283,6 @@ class PhysicsPair:
     state = snapshot          # the name ``robots.backends.sim.SimClock`` steps pairs by
 
     # --- measurements -------------------------------------------------------------------
-    def _contacts(self) -> tuple[list[float], list[list[float]]]:
-        """Per robot and sole (robot 1 left, right, robot 2 left, right): normal force (4,) and
-        Σ p f_z (4 × [x, y]), from the floor's wrench on each foot (``cfrc_ext``: torque and
-        force at the robot's CoM) moved to the floor plane z = 0 — the centre of pressure of
-        its contacts. On Python floats (numpy's per-call cost is most of the arithmetic)."""
-        m, d = self.model, self.data
-        mujoco.mj_rnePostConstraint(m, d)
-        force, moment = [], []
-        for (t0, t1, _, f0, f1, f2), (p0, p1, p2) in zip(d.cfrc_ext[self._ankles].tolist(),
-                                                         d.subtree_com[self._ankle_roots].tolist()):
-            fz = f2 if f2 > 0.0 or f2 != f2 else 0.0          # as np.maximum(f_z, 0), NaN kept
-            force.append(fz)
-            moment.append([p0 * f2 - t1 - p2 * f0, p1 * f2 + t0 - p2 * f1] if not fz <= 0.0
-                          else [0.0, 0.0])
-        return force, moment
-
     def _hand_forces(self) -> np.ndarray:
         """(2, 3): the table's force on each robot's hands (world; z < 0 pulls them down)."""
         d = self.data
