@@ -87,8 +87,7 @@ def cop_floats(fsr_n: np.ndarray) -> tuple[tuple[float, float] | None,
     """:func:`cop_from_fsr` on Python floats, each CoP an (x, y) tuple: numpy's arithmetic, its
     clip at 0 as ``np.maximum(f, 0.0)`` (a NaN kept, −0.0 made 0.0), each foot's sum of four
     in order and its product by the FSR positions summed pairwise as numpy's ``f @ pos``."""
-    a, b, c, d, e, g, h, i = [v if v > 0.0 or v != v else 0.0
-                              for v in np.asarray(fsr_n, dtype=float)[:8].tolist()]
+    a, b, c, d, e, g, h, i = _at_least_zero(np.asarray(fsr_n, dtype=float)[:8].tolist())
     left, right = a + b + c + d, e + g + h + i           # f.sum(): four elements in order
     return (_cop(a, b, c, d, left, _POS_LEFT) if left >= MIN_FOOT_FORCE_N else None,
             _cop(e, g, h, i, right, _POS_RIGHT) if right >= MIN_FOOT_FORCE_N else None,
@@ -111,11 +110,15 @@ def fsr_total_n(fsr_n: np.ndarray) -> float:
     """The FSRs' total force (N), negative readings as 0: ``np.clip(fsr_n, 0, None).sum()``.
     Eight float64 readings are summed on floats in numpy's pairwise order (its unrolled
     block of eight), without the reduction's call."""
-    f = np.maximum(fsr_n, 0.0)
-    if f.shape != (8,) or f.dtype != _F64:
-        return float(np.add.reduce(f))
-    a, b, c, d, e, g, h, i = f.tolist()
+    if type(fsr_n) is not np.ndarray or fsr_n.shape != (8,) or fsr_n.dtype != _F64:
+        return float(np.add.reduce(np.maximum(fsr_n, 0.0)))
+    a, b, c, d, e, g, h, i = _at_least_zero(fsr_n.tolist())
     return ((a + b) + (c + d)) + ((e + g) + (h + i))
+
+
+def _at_least_zero(values: list[float]) -> list[float]:
+    """``np.maximum(values, 0.0)`` on floats: a NaN kept, −0.0 made 0.0."""
+    return [v if v > 0.0 or v != v else 0.0 for v in values]
 
 
 @dataclasses.dataclass(frozen=True)
