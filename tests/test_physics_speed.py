@@ -1,5 +1,5 @@
-"""The physics plant's compiled passes give the very floats of the numpy code they replace
-(robots/physics/pair.py, robots/backends/mujoco.py)."""
+"""The physics plant's compiled passes and float shortcuts give the very floats of the numpy code
+they replace (robots/physics/pair.py, robots/backends/mujoco.py, robots/physics/plant.py)."""
 
 from __future__ import annotations
 
@@ -14,6 +14,7 @@ from robots.backends.sim import fsr_from_cop
 from robots.physics import pair as P
 from robots.physics import pair_kernels as K
 from robots.physics.model import PhysicsParams
+from robots.physics.plant import rel_pose_err_m
 from robots.sim_physics import convex_hull, signed_distance
 from robots.sim_sensors import quantize_encoder
 
@@ -165,3 +166,15 @@ def test_the_measure_does_not_move_the_physics() -> None:
     before = pair.data.qpos.copy(), pair.data.qvel.copy()
     pair._measure()
     assert _same(pair.data.qpos, before[0]) and _same(pair.data.qvel, before[1])
+
+
+def test_the_relative_pose_error_on_floats_is_numpy_s_norm_to_the_bit() -> None:
+    """The truth's relative pose error is numpy's product and norm of the torsos, to the bit."""
+    rng = np.random.default_rng(8)
+    for _ in range(5000):
+        t1, t2 = np.eye(4), np.eye(4)
+        t1[:3, :3], t2[:3, :3] = (np.linalg.qr(rng.normal(size=(3, 3)))[0] for _ in range(2))
+        t1[:3, 3], t2[:3, 3] = rng.normal(size=3) * 0.3, rng.normal(size=3) * 0.3 + (0.6, 0, 0)
+        est = t1[:3, :3].T @ (t2[:3, 3] - t1[:3, 3]) + rng.normal(size=3) * 10.0 ** rng.uniform(-6, 0)
+        v = est - t1[:3, :3].T @ (t2[:3, 3] - t1[:3, 3])
+        assert rel_pose_err_m(est.tolist(), t1, t2) == math.sqrt(v @ v)

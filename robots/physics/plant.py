@@ -47,9 +47,18 @@ def _replaced(truth: "Truth", **changes) -> "Truth":
     return frozen(Truth, **{**truth.__dict__, **changes})
 
 
-def _norm(v: np.ndarray) -> float:
-    """``np.linalg.norm`` of a float vector: the square root of its dot product with itself."""
-    return math.sqrt(v @ v)
+def rel_pose_err_m(est_m: list[float], t1: np.ndarray, t2: np.ndarray) -> float:
+    """|est − R₁ᵀ (p₂ − p₁)| (m): an estimate ``est_m`` (x, y, z) of robot 2's torso position in
+    robot 1's against the true torsos ``t1``, ``t2`` (4 × 4, world). On floats as numpy's
+    ``np.linalg.norm(est - t1[:3, :3].T @ (t2[:3, 3] - t1[:3, 3]))``: its product's and its
+    norm's sums of three in order."""
+    (r00, r01, r02, x1), (r10, r11, r12, y1), (r20, r21, r22, z1), _ = t1.tolist()
+    x2, y2, z2 = t2[:3, 3].tolist()
+    dx, dy, dz = x2 - x1, y2 - y1, z2 - z1
+    ex = est_m[0] - ((r00 * dx + r10 * dy) + r20 * dz)
+    ey = est_m[1] - ((r01 * dx + r11 * dy) + r21 * dz)
+    ez = est_m[2] - ((r02 * dx + r12 * dy) + r22 * dz)
+    return math.sqrt((ex * ex + ey * ey) + ez * ez)
 
 
 @dataclass(frozen=True)
@@ -270,7 +279,7 @@ class MujocoPlant(LockstepPlant):
         self.params = params or PhysicsParams()
         self._truth_of = None
         self._rel_est_key = b""                  # the encoders _rel_est_m is of
-        self._rel_est_m = np.zeros(3)
+        self._rel_est_m = [0.0, 0.0, 0.0]
         super().__init__(PhysicsPair(self.params, timed_targets=True), MujocoBackend, period_s,
                          robot_cycles)
         pair = self.params.pair
@@ -285,10 +294,9 @@ class MujocoPlant(LockstepPlant):
         key = e1.tobytes() + e2.tobytes()
         if key != self._rel_est_key:
             self._rel_est_key = key
-            self._rel_est_m = self._estimator.estimate(e1, e2).t_r1_r2[:3, 3]
-        t1, t2 = (r.torso_in_world for r in s.robots)
-        true_12 = t1[:3, :3].T @ (t2[:3, 3] - t1[:3, 3])
-        return _norm(self._rel_est_m - true_12)
+            self._rel_est_m = self._estimator.estimate(e1, e2).t_r1_r2[:3, 3].tolist()
+        return rel_pose_err_m(self._rel_est_m, s.robots[0].torso_in_world,
+                              s.robots[1].torso_in_world)
 
     def _truth_extra(self) -> dict:
         """The margins' minima: the run's so far."""
@@ -356,9 +364,8 @@ class SimPlant(LockstepPlant):
         key = (q1.tobytes(), q2.tobytes(), t1.tobytes(), t2.tobytes())
         if key != self._rel_err_key:
             est = self._estimator.estimate(q1, q2)
-            true_12 = t1[:3, :3].T @ (t2[:3, 3] - t1[:3, 3])
             self._rel_err_key = key
-            self._rel_err_m = _norm(est.t_r1_r2[:3, 3] - true_12)
+            self._rel_err_m = rel_pose_err_m(est.t_r1_r2[:3, 3].tolist(), t1, t2)
         return self._rel_err_m
 
     def _truth(self) -> Truth:
