@@ -134,9 +134,12 @@ class PhysicsPair:
         self._eq_ids = np.zeros(0, dtype=np.int32)        # … as an array (measure_pass's)
         self._eq_sum = np.zeros((2, 3, 0))
         self._sole_sites = pm.sole_site.ravel()
-        self._measure_idx = np.concatenate((self._ankles, self._ankle_roots, pm.root_body,
-                                            self._sole_sites, [pm.table_body],
-                                            pm.qpos_adr.ravel())).astype(np.int64)
+        measure_idx = np.concatenate((self._ankles, self._ankle_roots, pm.root_body,
+                                      self._sole_sites, [pm.table_body],
+                                      pm.qpos_adr.ravel())).astype(np.int64)
+        d = self.data                  # measure_pass's arrays of fixed size (MjData's own memory)
+        self._measured = (d.cfrc_ext, d.subtree_com, d.subtree_linvel, d.xpos, d.xmat, d.cvel,
+                          d.site_xpos, d.site_xmat, d.qpos, measure_idx)
         # per robot: the limits, −v_max, v_max, k_v (5, 25); the actuators, feedforwards, arm
         # joints and their dofs (25 + 25 + 10 + 10)
         self._servo_rows = np.stack([np.stack([self._q_lo[i], self._q_hi[i], self._neg_vel_max,
@@ -309,9 +312,8 @@ class PhysicsPair:
         m, d = self.model, self.data
         mujoco.mj_subtreeVel(m, d)
         mujoco.mj_rnePostConstraint(m, d)
-        buf = measure_pass(d.cfrc_ext, d.subtree_com, d.subtree_linvel, d.xpos, d.xmat, d.cvel,
-                            d.site_xpos, d.site_xmat, d.qpos, self._measure_idx, d.efc_id,
-                            d.efc_force, d.ne, self._eq_ids, self._eq_sum)
+        buf = measure_pass(*self._measured, d.efc_id, d.efc_force, d.ne, self._eq_ids,
+                           self._eq_sum)
         if not buf[HANDS_OK_AT]:                     # the equality rows changed
             buf[HANDS_AT:HANDS_OK_AT] = self._hand_forces().ravel()
         hands = buf[HANDS_AT:HANDS_OK_AT].reshape(2, 3)
