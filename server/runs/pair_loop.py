@@ -161,7 +161,7 @@ def drive_pair(p: Plant, ctrl: PairController, k_total: int, schedule: Schedule,
         transitions += int(out.fsm_state != last_fsm)
         last_fsm = out.fsm_state
         rel_err_max = max(rel_err_max, float(truth.rel_pose_err_m))
-        (x1, y1), (x2, y2) = truth.com_m[:2, :2]
+        (x1, y1), (x2, y2) = truth.com_m[:2, :2].tolist()     # floats: no numpy scalars
         ux, uy = _pair_heading(p.states(), ctrl)
         rows.append((t + period, truth.rel_disp_m,
                      np.nan if out.rel_disp_measured_m is None else out.rel_disp_measured_m,
