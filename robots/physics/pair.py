@@ -29,18 +29,14 @@ from robots.physics.pair_kernels import (
     ACOS_AT,
     ANGLE_SLOTS,
     ASIN_AT,
-    ATAN_AT,
     ATAN_X_AT,
     ATAN_Y_AT,
-    COM_AT,
-    ENC_AT,
-    FRAMES_AT,
-    GYRO_AT,
     HANDS_AT,
     HANDS_OK_AT,
     HYPOT_AT,
-    Q_AT,
-    VEL_AT,
+    ROBOT_FIELDS,
+    TABLE_AT,
+    TORSO_Z_AT,
     measure_pass,
     ramp_pass,
     support_pass,
@@ -134,6 +130,8 @@ class PhysicsPair:
         self._eq_ids = np.zeros(0, dtype=np.int32)        # … as an array (measure_pass's)
         self._eq_sum = np.zeros((2, 3, 0))
         self._sole_sites = pm.sole_site.ravel()
+        self._angles = np.empty(10)              # _measure's arctan2 (8) and arcsin (2) results
+        self._atan_out, self._asin_out = self._angles[:8], self._angles[8:]
         measure_idx = np.concatenate((self._ankles, self._ankle_roots, pm.root_body,
                                       self._sole_sites, [pm.table_body],
                                       pm.qpos_adr.ravel())).astype(np.int64)
@@ -316,26 +314,27 @@ class PhysicsPair:
                            self._eq_sum)
         if not buf[HANDS_OK_AT]:                     # the equality rows changed
             buf[HANDS_AT:HANDS_OK_AT] = self._hand_forces().ravel()
-        hands = buf[HANDS_AT:HANDS_OK_AT].reshape(2, 3)
-        buf[ANGLE_SLOTS] = np.concatenate((np.arctan2(buf[ATAN_Y_AT], buf[ATAN_X_AT]),
-                                            np.arcsin(buf[ASIN_AT])))
+        np.arctan2(buf[ATAN_Y_AT], buf[ATAN_X_AT], out=self._atan_out)
+        np.arcsin(buf[ASIN_AT], out=self._asin_out)
+        buf[ANGLE_SLOTS] = self._angles
         tilt = np.arccos(buf[ACOS_AT]).tolist()
-        vals, frames = buf[:FRAMES_AT].reshape(2, 17), buf[FRAMES_AT:ENC_AT].reshape(3, 4, 4)
-        enc, q = buf[ENC_AT:Q_AT].reshape(2, 25), buf[Q_AT:GYRO_AT].reshape(2, 25)
-        gyro, com = buf[GYRO_AT:COM_AT].reshape(2, 3), buf[COM_AT:VEL_AT].reshape(2, 3)
-        com_vel = buf[VEL_AT:ATAN_AT].reshape(2, 3)
-        z = (frames[0, 2, 3], frames[1, 2, 3])
-        fallen = [z[i] < FALL_HEIGHT_M or tilt[i] > FALL_TILT_RAD for i in (0, 1)]
-        robots = tuple(_frozen(
-            RobotPhysics, q[i], enc[i], frames[i], vals[i, 8:11], gyro[i], com[i], com_vel[i],
-            vals[i, 0:2], vals[i, 2:6].reshape(2, 2), vals[i, 11:17].reshape(2, 3), vals[i, 6:8],
-            hands[i], fallen[i]) for i in (0, 1))
+        fallen = [buf[TORSO_Z_AT[i]] < FALL_HEIGHT_M or tilt[i] > FALL_TILT_RAD for i in (0, 1)]
+        robots = (_robot(buf, ROBOT_FIELDS[0], fallen[0]), _robot(buf, ROBOT_FIELDS[1], fallen[1]))
         if self.fell_at_s is None and (fallen[0] or fallen[1]):
             self.fell_at_s = self.t_s
         dx, dy = buf[HYPOT_AT:HANDS_AT].tolist()
         rel = float(np.hypot(dx, dy)) - self.distance_m                   # any heading
-        return _frozen(PhysicsSnapshot, self.t_s, self.tick, robots, frames[2], rel,
-                       self.fell_at_s is not None, self.fell_at_s)
+        return _frozen(PhysicsSnapshot, self.t_s, self.tick, robots, buf[TABLE_AT].reshape(4, 4),
+                       rel, self.fell_at_s is not None, self.fell_at_s)
+
+
+def _robot(buf: np.ndarray, fields: tuple[slice, ...], fallen: bool) -> RobotPhysics:
+    """A robot's :class:`RobotPhysics` of :func:`measure_pass`'s buffer: views of its
+    ``fields`` (``pair_kernels.ROBOT_FIELDS``), the frame and the soles' CoPs and poses
+    reshaped."""
+    q, enc, torso, rpy, gyro, com, com_vel, force, cop, sole, zmp, hand = [buf[s] for s in fields]
+    return _frozen(RobotPhysics, q, enc, torso.reshape(4, 4), rpy, gyro, com, com_vel, force,
+                   cop.reshape(2, 2), sole.reshape(2, 3), zmp, hand, fallen)
 
 
 def _frozen(cls: type, *fields):

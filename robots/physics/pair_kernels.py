@@ -35,6 +35,22 @@ HANDS_AT, HANDS_OK_AT, MEASURE_LEN = 222, 228, 229
 # where the angles go: arctan2's (roll 1, roll 2, yaw 1, yaw 2, the soles' yaws: robot 1 left,
 # right, robot 2 left, right), then arcsin's (pitch 1, 2)
 ANGLE_SLOTS = np.array([8, 25, 10, 27, 13, 16, 30, 33, 9, 26])
+TORSO_Z_AT = (FRAMES_AT + 11, FRAMES_AT + 27)       # each torso frame's z (its row 2, column 3)
+TABLE_AT = slice(FRAMES_AT + 32, FRAMES_AT + 48)    # the table's frame
+
+
+def _robot_fields(i: int) -> tuple[slice, ...]:
+    """Where robot ``i``'s arrays are in :func:`measure_pass`'s buffer, flat, in the order of
+    ``robots.physics.pair.RobotPhysics``' fields: joints, encoders, torso frame, roll-pitch-yaw,
+    gyro, CoM, its velocity, the soles' forces, CoPs and poses, the ZMP, the hands' force."""
+    v = 17 * i
+    return tuple(slice(at, at + n) for at, n in (
+        (Q_AT + 25 * i, 25), (ENC_AT + 25 * i, 25), (FRAMES_AT + 16 * i, 16), (v + 8, 3),
+        (GYRO_AT + 3 * i, 3), (COM_AT + 3 * i, 3), (VEL_AT + 3 * i, 3), (v, 2), (v + 2, 4),
+        (v + 11, 6), (v + 6, 2), (HANDS_AT + 3 * i, 3)))
+
+
+ROBOT_FIELDS = (_robot_fields(0), _robot_fields(1))
 
 
 @nb.njit(cache=True, nogil=True)
