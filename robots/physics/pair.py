@@ -29,18 +29,14 @@ from robots.physics.pair_kernels import (
     ACOS_AT,
     ANGLE_SLOTS,
     ASIN_AT,
-    ATAN_AT,
     ATAN_X_AT,
     ATAN_Y_AT,
-    COM_AT,
-    ENC_AT,
-    FRAMES_AT,
-    GYRO_AT,
     HANDS_AT,
     HANDS_OK_AT,
     HYPOT_AT,
-    Q_AT,
-    VEL_AT,
+    ROBOT_FIELDS,
+    TABLE_AT,
+    TORSO_Z_AT,
     measure_pass,
     ramp_pass,
     support_pass,
@@ -134,9 +130,14 @@ class PhysicsPair:
         self._eq_ids = np.zeros(0, dtype=np.int32)        # … as an array (measure_pass's)
         self._eq_sum = np.zeros((2, 3, 0))
         self._sole_sites = pm.sole_site.ravel()
-        self._measure_idx = np.concatenate((self._ankles, self._ankle_roots, pm.root_body,
-                                            self._sole_sites, [pm.table_body],
-                                            pm.qpos_adr.ravel())).astype(np.int64)
+        self._angles = np.empty(10)              # _measure's arctan2 (8) and arcsin (2) results
+        self._atan_out, self._asin_out = self._angles[:8], self._angles[8:]
+        measure_idx = np.concatenate((self._ankles, self._ankle_roots, pm.root_body,
+                                      self._sole_sites, [pm.table_body],
+                                      pm.qpos_adr.ravel())).astype(np.int64)
+        d = self.data                  # measure_pass's arrays of fixed size (MjData's own memory)
+        self._measured = (d.cfrc_ext, d.subtree_com, d.subtree_linvel, d.xpos, d.xmat, d.cvel,
+                          d.site_xpos, d.site_xmat, d.qpos, measure_idx)
         # per robot: the limits, −v_max, v_max, k_v (5, 25); the actuators, feedforwards, arm
         # joints and their dofs (25 + 25 + 10 + 10)
         self._servo_rows = np.stack([np.stack([self._q_lo[i], self._q_hi[i], self._neg_vel_max,
@@ -171,6 +172,10 @@ class PhysicsPair:
         self._ramp_q = np.clip(pm.pose.joints_rad, self._q_lo, self._q_hi)    # (2, 25) rad
         self._ramp_v = np.zeros((2, 25))                                      # rad/s
         self._ramp_t = np.zeros(2)                                            # s
+        # per robot: the arrays targets_pass takes after the targets' own (the limits, the
+        # servo map, MuJoCo's bias forces and controls, the indices, the ramp)
+        self._servo_args = [(self._servo_rows[i], pm.servo_map[i], d.qfrc_bias, d.ctrl,
+                             self._servo_idx[i], self._ramp_q[i], self._ramp_v[i]) for i in (0, 1)]
         mujoco.mj_forward(m, d)
         for i in (0, 1):                               # the arms hold their own weight
             d.ctrl[pm.ff_act[i]] = pm.servo_map[i] @ self._hold(i)
@@ -203,9 +208,7 @@ class PhysicsPair:
         slope_from = 0 if prev_q is None or not dt > 1e-6 else 1 if not prev_dt > 1e-6 else 2
         q, slope, status = targets_pass(
             q, k, self._stiffness[robot], self._prev_or_q(prev_q, q), prev_v, dt, prev_dt,
-            slope_from, self.timed_targets, self._servo_rows[robot], self.pm.servo_map[robot],
-            self.data.qfrc_bias, self.data.ctrl, self._servo_idx[robot], self._ramp_q[robot],
-            self._ramp_v[robot])
+            slope_from, self.timed_targets, *self._servo_args[robot])
         if status < 0:
             raise ValueError("need 25 finite joint targets and stiffnesses")
         self._last_target[robot] = (q, t, slope, dt)
@@ -261,7 +264,7 @@ class PhysicsPair:
         m, d, h = self.model, self.data, self.model.opt.timestep
         self._t_asked_s += dt_s
         n = max(1, int(round((self._t_asked_s - self.t_s) / h)))
-        if not self._ramp_v.any():
+        if not np.count_nonzero(self._ramp_v):          # ramp_v.any(), in one C call
             mujoco.mj_step(m, d, nstep=n)
         else:
             q = ramp_pass(self.t_s, h, n, self._ramp_q, self._ramp_v, self._ramp_t,
@@ -281,22 +284,6 @@ class PhysicsPair:
     state = snapshot          # the name ``robots.backends.sim.SimClock`` steps pairs by
 
     # --- measurements -------------------------------------------------------------------
-    def _contacts(self) -> tuple[list[float], list[list[float]]]:
-        """Per robot and sole (robot 1 left, right, robot 2 left, right): normal force (4,) and
-        Σ p f_z (4 × [x, y]), from the floor's wrench on each foot (``cfrc_ext``: torque and
-        force at the robot's CoM) moved to the floor plane z = 0 — the centre of pressure of
-        its contacts. On Python floats (numpy's per-call cost is most of the arithmetic)."""
-        m, d = self.model, self.data
-        mujoco.mj_rnePostConstraint(m, d)
-        force, moment = [], []
-        for (t0, t1, _, f0, f1, f2), (p0, p1, p2) in zip(d.cfrc_ext[self._ankles].tolist(),
-                                                         d.subtree_com[self._ankle_roots].tolist()):
-            fz = f2 if f2 > 0.0 or f2 != f2 else 0.0          # as np.maximum(f_z, 0), NaN kept
-            force.append(fz)
-            moment.append([p0 * f2 - t1 - p2 * f0, p1 * f2 + t0 - p2 * f1] if not fz <= 0.0
-                          else [0.0, 0.0])
-        return force, moment
-
     def _hand_forces(self) -> np.ndarray:
         """(2, 3): the table's force on each robot's hands (world; z < 0 pulls them down)."""
         d = self.data
@@ -323,31 +310,31 @@ class PhysicsPair:
         m, d = self.model, self.data
         mujoco.mj_subtreeVel(m, d)
         mujoco.mj_rnePostConstraint(m, d)
-        buf = measure_pass(d.cfrc_ext, d.subtree_com, d.subtree_linvel, d.xpos, d.xmat, d.cvel,
-                            d.site_xpos, d.site_xmat, d.qpos, self._measure_idx, d.efc_id,
-                            d.efc_force, d.ne, self._eq_ids, self._eq_sum)
+        buf = measure_pass(*self._measured, d.efc_id, d.efc_force, d.ne, self._eq_ids,
+                           self._eq_sum)
         if not buf[HANDS_OK_AT]:                     # the equality rows changed
             buf[HANDS_AT:HANDS_OK_AT] = self._hand_forces().ravel()
-        hands = buf[HANDS_AT:HANDS_OK_AT].reshape(2, 3)
-        buf[ANGLE_SLOTS] = np.concatenate((np.arctan2(buf[ATAN_Y_AT], buf[ATAN_X_AT]),
-                                            np.arcsin(buf[ASIN_AT])))
+        np.arctan2(buf[ATAN_Y_AT], buf[ATAN_X_AT], out=self._atan_out)
+        np.arcsin(buf[ASIN_AT], out=self._asin_out)
+        buf[ANGLE_SLOTS] = self._angles
         tilt = np.arccos(buf[ACOS_AT]).tolist()
-        vals, frames = buf[:FRAMES_AT].reshape(2, 17), buf[FRAMES_AT:ENC_AT].reshape(3, 4, 4)
-        enc, q = buf[ENC_AT:Q_AT].reshape(2, 25), buf[Q_AT:GYRO_AT].reshape(2, 25)
-        gyro, com = buf[GYRO_AT:COM_AT].reshape(2, 3), buf[COM_AT:VEL_AT].reshape(2, 3)
-        com_vel = buf[VEL_AT:ATAN_AT].reshape(2, 3)
-        z = (frames[0, 2, 3], frames[1, 2, 3])
-        fallen = [z[i] < FALL_HEIGHT_M or tilt[i] > FALL_TILT_RAD for i in (0, 1)]
-        robots = tuple(_frozen(
-            RobotPhysics, q[i], enc[i], frames[i], vals[i, 8:11], gyro[i], com[i], com_vel[i],
-            vals[i, 0:2], vals[i, 2:6].reshape(2, 2), vals[i, 11:17].reshape(2, 3), vals[i, 6:8],
-            hands[i], fallen[i]) for i in (0, 1))
+        fallen = [buf[TORSO_Z_AT[i]] < FALL_HEIGHT_M or tilt[i] > FALL_TILT_RAD for i in (0, 1)]
+        robots = (_robot(buf, ROBOT_FIELDS[0], fallen[0]), _robot(buf, ROBOT_FIELDS[1], fallen[1]))
         if self.fell_at_s is None and (fallen[0] or fallen[1]):
             self.fell_at_s = self.t_s
         dx, dy = buf[HYPOT_AT:HANDS_AT].tolist()
         rel = float(np.hypot(dx, dy)) - self.distance_m                   # any heading
-        return _frozen(PhysicsSnapshot, self.t_s, self.tick, robots, frames[2], rel,
-                       self.fell_at_s is not None, self.fell_at_s)
+        return _frozen(PhysicsSnapshot, self.t_s, self.tick, robots, buf[TABLE_AT].reshape(4, 4),
+                       rel, self.fell_at_s is not None, self.fell_at_s)
+
+
+def _robot(buf: np.ndarray, fields: tuple[slice, ...], fallen: bool) -> RobotPhysics:
+    """A robot's :class:`RobotPhysics` of :func:`measure_pass`'s buffer: views of its
+    ``fields`` (``pair_kernels.ROBOT_FIELDS``), the frame and the soles' CoPs and poses
+    reshaped."""
+    q, enc, torso, rpy, gyro, com, com_vel, force, cop, sole, zmp, hand = [buf[s] for s in fields]
+    return _frozen(RobotPhysics, q, enc, torso.reshape(4, 4), rpy, gyro, com, com_vel, force,
+                   cop.reshape(2, 2), sole.reshape(2, 3), zmp, hand, fallen)
 
 
 def _frozen(cls: type, *fields):
