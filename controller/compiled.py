@@ -1,0 +1,136 @@
+"""The one decorator of the project's compiled kernels, :func:`kernel`: the ahead-of-time build's
+function when the build is current, else numba's JIT.
+
+The install step (``python -m robots.warm_up``, :mod:`robots.kernel_build`) compiles every kernel
+with a signature into one extension module (``numba.pycc``, the same numba compiler on the same
+Python source, for this CPU) under ``build/``, beside a manifest naming the source files it was
+built from and their digest. A process whose manifest digest matches the sources calls the
+extension's functions and never imports numba; otherwise (no build, a stale one, or
+``TANDEM_KERNELS=jit``, which the build itself runs under so that pycc compiles the calls between
+kernels) every kernel is ``numba.njit(signature, cache=True, nogil=True)`` as before.
+
+A kernel without a signature is a helper called from kernels; in the ahead-of-time mode one
+called from Python (a test) is compiled by numba on its first call, its callees as well.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import sys
+from collections.abc import Callable
+from functools import cache
+from importlib.util import module_from_spec, spec_from_file_location
+from pathlib import Path
+from types import FunctionType, ModuleType
+from typing import Any, TypeVar
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+ROOT = Path(__file__).resolve().parents[1]
+BUILD_DIR = ROOT / "build"
+MANIFEST = BUILD_DIR / "kernels.json"
+MODE_ENV = "TANDEM_KERNELS"
+JIT_OPTIONS = dict(cache=True, nogil=True)
+
+
+class Kernel:
+    """One decorated function: its Python source function, signature and exported name."""
+
+    def __init__(self, py_func: FunctionType, signature: str | None) -> None:
+        self.py_func = py_func
+        self.signature = signature
+        self.export_name = f"{py_func.__module__}.{py_func.__name__}".replace(".", "__")
+        self._jitted: Callable[..., Any] | None = None
+
+    def jitted(self) -> Callable[..., Any]:
+        """numba's JIT dispatcher of this kernel, its kernel callees swapped for theirs."""
+        if self._jitted is None:
+            import numba
+
+            f = self.py_func
+            glob = dict(f.__globals__)
+            for name in f.__code__.co_names:     # the kernels it calls
+                callee = _KERNEL_OF.get(id(glob.get(name)))
+                if callee is not None and callee is not self:
+                    glob[name] = callee.jitted()
+            copy = FunctionType(f.__code__, glob, f.__name__, f.__defaults__, f.__closure__)
+            copy.__qualname__, copy.__module__, copy.__doc__ = f.__qualname__, f.__module__, f.__doc__
+            self._jitted = _njit(numba, copy, self.signature)
+        return self._jitted
+
+
+class _Lazy:
+    """A kernel absent from the ahead-of-time build, compiled by numba on its first call."""
+
+    def __init__(self, k: Kernel) -> None:
+        self._kernel = k
+        self.__doc__ = k.py_func.__doc__
+
+    def __call__(self, *args: Any) -> Any:
+        return self._kernel.jitted()(*args)
+
+
+KERNELS: list[Kernel] = []                   # every decorated function, in import order
+_KERNEL_OF: dict[int, Kernel] = {}           # id of what the decorator returned -> its kernel
+
+
+def source_digest(sources: list[str]) -> str:
+    """SHA-256 of the Python tag and the named files (paths relative to the repository root)."""
+    h = hashlib.sha256(sys.implementation.cache_tag.encode())
+    for rel in sources:
+        h.update(rel.encode() + b"\0" + (ROOT / rel).read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def current_manifest() -> dict[str, Any] | None:
+    """The build's manifest when its digest matches the sources it names, else None."""
+    try:
+        manifest = json.loads(MANIFEST.read_text())
+        return manifest if manifest["digest"] == source_digest(manifest["sources"]) else None
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+@cache
+def build() -> ModuleType | None:
+    """The ahead-of-time extension this process uses (decided once, at the first kernel), or
+    None: numba's JIT."""
+    manifest = None if os.environ.get(MODE_ENV) == "jit" else current_manifest()
+    if manifest is None:
+        return None
+    try:
+        spec = spec_from_file_location(manifest["module"], BUILD_DIR / manifest["file"])
+        module = module_from_spec(spec)
+        spec.loader.exec_module(module)
+    except (ImportError, OSError):
+        return None
+    return module
+
+
+def _njit(numba: ModuleType, py_func: FunctionType, signature: str | None) -> Callable[..., Any]:
+    if signature is None:
+        return numba.njit(**JIT_OPTIONS)(py_func)
+    return numba.njit(signature, **JIT_OPTIONS)(py_func)
+
+
+def kernel(signature: str | None = None) -> Callable[[F], F]:
+    """Compile the decorated function: ``signature`` (numba's string form, e.g.
+    ``"f8(f8[::1], i8)"``) for an entry point called from Python, none for a helper."""
+
+    def decorate(py_func: F) -> F:
+        k, ext = Kernel(py_func, signature), build()
+        if ext is None:
+            import numba
+
+            bound = k._jitted = _njit(numba, py_func, signature)
+        elif signature is not None and hasattr(ext, k.export_name):
+            bound = getattr(ext, k.export_name)
+        else:
+            bound = _Lazy(k)
+        KERNELS.append(k)
+        _KERNEL_OF[id(bound)] = k
+        return bound
+
+    return decorate
