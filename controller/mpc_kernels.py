@@ -9,13 +9,15 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
+
+from controller.compiled import kernel
 
 INPUTS_NON_FINITE, X_NON_FINITE, Y_NON_FINITE = 1, 2, 3
 
 
-@nb.njit(cache=True, nogil=True)
+@kernel("Tuple((f8[:, ::1], f8[:, ::1], i8))(f8[:, ::1], f8[::1], f8[:, ::1], f8[::1], f8[::1], f8[:, :], "
+        "f8[::1], f8[:, :])")
 def closed_form_pair(next_x, next0_x, next_y, next0_y, state_x, ref_x, state_y, ref_y):
     """(out (2, 8): per axis (x, y) u_0 (2) then X_{k+1} (6); z (2, 6 + 2N): each axis's
     [X_k, zmp_ref.ravel()]; status: 0, or INPUTS_NON_FINITE when the sum of all inputs is not

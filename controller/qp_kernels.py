@@ -11,14 +11,10 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
-
-_SIG = nb.float64(nb.float64[:, ::1], nb.float64[::1], nb.float64[::1], nb.float64[::1],
-                  nb.float64[:, :], nb.float64[:, :], nb.float64[::1], nb.float64[::1],
-                  nb.float64[::1])
+from controller.compiled import kernel
 
 
-@nb.njit(_SIG, cache=True, nogil=True)
+@kernel("f8(f8[:, ::1], f8[::1], f8[::1], f8[::1], f8[:, :], f8[:, :], f8[::1], f8[::1], f8[::1])")
 def centre_bounds(y_zt, z, lo_c, hi_c, zmp_min, zmp_max, y, lo, hi):
     """The bounds of the centred QP, in place: y = y_ztᵀ z (the closed form's bounded outputs,
     ``y_zt`` (len z, rows) is the map transposed), lo = lo_c − y and hi = hi_c − y, plus
@@ -45,12 +41,7 @@ def centre_bounds(y_zt, z, lo_c, hi_c, zmp_min, zmp_max, y, lo, hi):
     return worst
 
 
-_SIG_JERKS = nb.types.Tuple((nb.int64, nb.int64, nb.boolean))(
-    nb.float64[:, ::1], nb.float64[::1], nb.float64[::1], nb.float64[::1], nb.float64,
-    nb.float64[::1], nb.int64, nb.int64, nb.float64[::1])
-
-
-@nb.njit(_SIG_JERKS, cache=True, nogil=True)
+@kernel("Tuple((i8, i8, b1))(f8[:, ::1], f8[::1], f8[::1], f8[::1], f8, f8[::1], i8, i8, f8[::1])")
 def corrected_jerks(u_zt, z, u_c, x, u_scale, lam, nz, nb_rows, u):
     """DAQP's answer as the tick's stacked jerks, in place: u = U* + u_scale · δ̃ with
     U* = u_ztᵀ z + u_c (the closed form; ``u_zt`` is its map transposed) and δ̃ the first
@@ -78,11 +69,7 @@ def corrected_jerks(u_zt, z, u_c, x, u_scale, lam, nz, nb_rows, u):
     return n_zmp, n_rel, finite
 
 
-_SIG_ROWS = nb.boolean(nb.float64[:, ::1], nb.float64[::1], nb.float64[::1], nb.float64[::1],
-                       nb.float64, nb.float64[::1])
-
-
-@nb.njit(_SIG_ROWS, cache=True, nogil=True)
+@kernel("b1(f8[:, ::1], f8[::1], f8[::1], f8[::1], f8, f8[::1])")
 def rows_within(a_t, x, lo, hi, tol, r):
     """Whether lo − tol ≤ A x ≤ hi + tol for A = ``a_t``ᵀ (rows, len ≤ len x): the ZMP rows
     checked on a relaxation's answer. ``r`` (rows) is scratch."""

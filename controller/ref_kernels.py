@@ -11,11 +11,12 @@ dozen numpy operations on cold caches. Nothing here checks its inputs (the calle
 
 from __future__ import annotations
 
-import numba as nb
 import numpy as np
 
+from controller.compiled import kernel
 
-@nb.njit(cache=True, nogil=True)
+
+@kernel()
 def _fill(rows, split, t0_s, period_s, staircase, k0, ref, ds):
     """Samples k0 … len(ref)−1 (at t0_s + k·period_s) of both robots into ``ref``, ``ds``."""
     for i in range(2):
@@ -38,7 +39,7 @@ def _fill(rows, split, t0_s, period_s, staircase, k0, ref, ds):
             ds[k, i] = rows[p, 2] != 0.0
 
 
-@nb.njit(cache=True, nogil=True)
+@kernel("Tuple((f8[:, :, ::1], f8[:, :, ::1], f8[:, :, ::1], b1[:, ::1]))(f8[:, ::1], i8, f8, f8, i8, b1)")
 def sample_knots(rows: np.ndarray, split: int, t0_s: float, period_s: float, n: int,
                  staircase: bool):
     """Both robots' ZMP references at t0_s + k·period_s, k = 0 … n−1, from knot ``rows``
@@ -51,7 +52,7 @@ def sample_knots(rows: np.ndarray, split: int, t0_s: float, period_s: float, n: 
     return ref, np.full((n, 2, 2), -np.inf), np.full((n, 2, 2), np.inf), ds
 
 
-@nb.njit(cache=True, nogil=True)
+@kernel("Tuple((f8[:, :, ::1], b1[:, ::1]))(f8[:, ::1], i8, f8, f8, b1, i8, f8[:, :, ::1], b1[:, ::1])")
 def resample_from(rows: np.ndarray, split: int, t0_s: float, period_s: float, staircase: bool,
                   k0: int, old_ref: np.ndarray, old_ds: np.ndarray):
     """``old_ref``, ``old_ds`` (sampled at t0_s + k·period_s) with samples k0 on re-made from

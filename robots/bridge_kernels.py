@@ -13,12 +13,10 @@ from __future__ import annotations
 
 from math import isfinite
 
-import numba as nb
-
-_JIT = dict(cache=True, nogil=True)
+from controller.compiled import kernel
 
 
-@nb.njit("f8(f8, f8, b1)", **_JIT)
+@kernel("f8(f8, f8, b1)")
 def numpy_extreme(a, b, a_wins):
     """What ``np.maximum(a, b)`` (``a_wins``: a > b) or ``np.minimum(a, b)`` (a < b) gives for
     two floats: a NaN operand (the first if both are), else ``a`` if it wins, else ``b``."""
@@ -29,8 +27,7 @@ def numpy_extreme(a, b, a_wins):
     return a if a_wins else b
 
 
-@nb.njit("void(f8[::1], f8[::1], f8[::1], f8, f8[::1], f8[::1], f8[::1], f8[::1], f8[::1])",
-         **_JIT)
+@kernel("void(f8[::1], f8[::1], f8[::1], f8, f8[::1], f8[::1], f8[::1], f8[::1], f8[::1])")
 def limit_targets(q, k, q_last, dt_s, vel_max, lo, hi, q_out, k_out):
     """``q`` (rad) within ``vel_max`` (rad/s) x ``dt_s`` (s) of ``q_last`` and within [``lo``,
     ``hi``] into ``q_out``; ``k`` within 0..1 into ``k_out``."""
@@ -46,7 +43,7 @@ def limit_targets(q, k, q_last, dt_s, vel_max, lo, hi, q_out, k_out):
         k_out[j] = numpy_extreme(x, 1.0, x < 1.0)
 
 
-@nb.njit("void(f8[::1], f8, f8, f8[::1])", **_JIT)
+@kernel("void(f8[::1], f8, f8, f8[::1])")
 def clip_into(a, lo, hi, out):
     """``np.minimum(np.maximum(a, lo), hi)`` into ``out``."""
     for j in range(a.shape[0]):
@@ -57,7 +54,7 @@ def clip_into(a, lo, hi, out):
 SEND_OK, SEND_NON_FINITE, SEND_STIFFNESS = 0, 1, 2   # send_fault's answers
 
 
-@nb.njit("i8(f8[::1], f8[::1])", **_JIT)
+@kernel("i8(f8[::1], f8[::1])")
 def send_fault(q, k):
     """What a send of joint targets ``q`` and stiffnesses ``k`` breaks: SEND_NON_FINITE (a
     value of either is not finite), else SEND_STIFFNESS (one outside 0..1), else SEND_OK."""

@@ -13,13 +13,12 @@ from __future__ import annotations
 
 from math import cos, isfinite, sin
 
-import numba as nb
 import numpy as np
 
-_JIT = dict(cache=True, nogil=True)
+from controller.compiled import kernel
 
 
-@nb.njit(**_JIT)
+@kernel()
 def mv(A, x):
     """A x for a 3x3 (or 3xk leading block) A and a 3-vector x."""
     out = np.empty(3)
@@ -28,7 +27,7 @@ def mv(A, x):
     return out
 
 
-@nb.njit(**_JIT)
+@kernel()
 def mtv(A, x):
     """A^T x for a 3x3 A."""
     out = np.empty(3)
@@ -37,7 +36,7 @@ def mtv(A, x):
     return out
 
 
-@nb.njit(**_JIT)
+@kernel()
 def mm(A, B):
     """A B for a 3x3 A and a 3xk B."""
     out = np.empty((3, B.shape[1]))
@@ -47,20 +46,21 @@ def mm(A, B):
     return out
 
 
-@nb.njit(**_JIT)
+@kernel()
 def dot3(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-@nb.njit(**_JIT)
+@kernel("b1(Array(f8, 1, 'C', readonly=True))")
 def all_finite(a):
+    """True when no element of ``a`` is NaN or infinite."""
     for x in a.flat:
         if not isfinite(x):
             return False
     return True
 
 
-@nb.njit(**_JIT)
+@kernel("b1(Array(f8, 2, 'A', readonly=True), f8)")
 def is_rotation(T, tol):
     """True when the leading 3x3 block of ``T`` is orthonormal (within ``tol``) and proper."""
     for r in range(3):
@@ -73,7 +73,7 @@ def is_rotation(T, tol):
     return det > 0.0
 
 
-@nb.njit(**_JIT)
+@kernel("f8[::1](f8[::1], i8[:, ::1], f8[:, :, :, ::1], f8[:, ::1], f8[:, ::1], f8[:, :, ::1])")
 def forward(q, kin_i, rod, origin_p, mass_mc, T):
     """Link poses (n, 4, 4) into ``T`` (torso frame, parents before children) and the CoM."""
     n = kin_i.shape[0]
@@ -110,7 +110,7 @@ def forward(q, kin_i, rod, origin_p, mass_mc, T):
     return com
 
 
-@nb.njit(**_JIT)
+@kernel()
 def _object_pose(q, kin_i, rod, origin_p, mass_mc, T, i_l, i_r, grasp_rot, grasp_l, grasp_r):
     """The object's position in the torso (eq. 21 with level hands: the grasp's rotation, the
     mean of the two hands' predictions) and the robot's CoM, from joint angles ``q``."""
@@ -121,7 +121,8 @@ def _object_pose(q, kin_i, rod, origin_p, mass_mc, T, i_l, i_r, grasp_rot, grasp
     return p, com
 
 
-@nb.njit(**_JIT)
+@kernel("Tuple((f8[::1], b1))(f8[::1], f8[::1], i8[:, ::1], f8[:, :, :, ::1], f8[:, ::1], f8[:, ::1], "
+        "f8[:, :, ::1], i8, i8, f8[:, ::1], f8[::1], f8[::1], f8[:, ::1], f8[::1], f8[::1], f8[:, ::1])")
 def relative_com_offset(q1, q2, kin_i, rod, origin_p, mass_mc, T, i_l, i_r,
                         rot1, grasp1_l, grasp1_r, rot2, grasp2_l, grasp2_r, t12):
     """Eq. 21–22 for two robots (``robots.sim_estimation.RelativePoseEstimator``): robot 2's

@@ -97,7 +97,7 @@ def _finite(name: str, value: object, shape: tuple[int, ...]) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
     if arr.shape != shape:
         raise ValueError(f"IK target {name}: expected shape {shape}, got {arr.shape}")
-    if not all_finite(arr):
+    if not all_finite(arr.ravel()):
         raise ValueError(f"IK target {name} contains NaN or inf: {arr.tolist()}")
     return arr
 

@@ -17,14 +17,12 @@ from __future__ import annotations
 
 from math import acos, atan2, cos, hypot, isfinite, pi, sin, sqrt
 
-import numba as nb
 import numpy as np
 
+from controller.compiled import kernel
 from robots import nao_urdf as geo
 from robots.fk_kernels import all_finite, dot3, forward, is_rotation, mm, mtv, mv
 from robots.nao_joints import JOINT_BY_NAME
-
-_JIT = dict(cache=True, nogil=True)
 
 C45 = sqrt(0.5)
 L1, L2 = geo.THIGH_LENGTH, geo.TIBIA_LENGTH
@@ -45,7 +43,7 @@ F_HANDS_WORLD, F_COM, F_WARM, F_WARM_HANDS = 0, 1, 2, 3
 N_ERRS = 8
 
 
-@nb.njit(**_JIT)
+@kernel()
 def leg_frame(Tts, side):
     """Ankle rotation and position relative to the hip in the 45 deg-rotated hip frame, from
     the sole pose in the torso frame ``Tts``; ``side`` +1 left, -1 right."""
@@ -62,7 +60,7 @@ def leg_frame(Tts, side):
     return Rq, aq
 
 
-@nb.njit(**_JIT)
+@kernel()
 def leg_yaw(Rq, aq):
     """Rotated-frame hip yaw psi of the exact 6-DoF solution (ankle-first). M = Rq Rx(-roll)
     Ry(-(knee + pitch)) = Rz(psi) Rx(.) Ry(hip pitch); its column 1, Rq Rx(-roll) e_y, does
@@ -74,7 +72,7 @@ def leg_yaw(Rq, aq):
     return atan2(-(Rq[0, 1] * cr - Rq[0, 2] * sr), Rq[1, 1] * cr - Rq[1, 2] * sr)
 
 
-@nb.njit(**_JIT)
+@kernel()
 def leg_given_yaw(Rq, aq, psi):
     """Hip roll' (rotated), hip pitch, knee, ankle pitch, ankle roll for a fixed yaw psi."""
     c, s = cos(psi), sin(psi)  # Rz(-psi) applied to the ankle position and the sole normal
@@ -91,7 +89,7 @@ def leg_given_yaw(Rq, aq, psi):
     return roll, pitch, knee, atan2(z0, z2), atan2(-z1, hypot(z0, z2))
 
 
-@nb.njit(**_JIT)
+@kernel()
 def torso_to(T_wt, T_ws):
     """T_wt^-1 T_ws for rigid transforms."""
     out = np.zeros((4, 4))
@@ -105,7 +103,7 @@ def torso_to(T_wt, T_ws):
     return out
 
 
-@nb.njit(**_JIT)
+@kernel()
 def legs(q, T_wt, soles, idx, hyp_lo, hyp_hi, w_left):
     """Both legs of ``q`` (in place) for the soles (2, 4, 4, world) and the torso pose."""
     Rl, al = leg_frame(torso_to(T_wt, soles[0]), 1.0)
@@ -126,7 +124,7 @@ def legs(q, T_wt, soles, idx, hyp_lo, hyp_hi, w_left):
         q[idx[b + 4]] = ankle_roll
 
 
-@nb.njit(**_JIT)
+@kernel()
 def project_reach(p, R, soles):
     """Nearest torso position (m) keeping both hip-ankle distances within leg length."""
     reach = L1 + L2 - 1e-6
@@ -155,12 +153,12 @@ def project_reach(p, R, soles):
 # ----------------------------------------------------------------------------- arms
 
 
-@nb.njit(**_JIT)
+@kernel()
 def wrap(a):
     return (a + pi) % (2 * pi) - pi
 
 
-@nb.njit(**_JIT)
+@kernel()
 def pick(c1, c2, lo, hi):
     """The candidate angle (wrapped) with the smallest limit violation, then smallest |angle|."""
     a, b = wrap(c1), wrap(c2)
@@ -170,7 +168,7 @@ def pick(c1, c2, lo, hi):
     return b
 
 
-@nb.njit(**_JIT)
+@kernel()
 def arm_fixed_yaw(t, side, ey, wy, lo, hi, out):
     """ShoulderPitch, ShoulderRoll, ElbowYaw, ElbowRoll, WristYaw (into ``out``) placing the
     hand point at ``t`` (torso frame); nearest direction when out of reach. Returns the
@@ -201,7 +199,7 @@ def arm_fixed_yaw(t, side, ey, wy, lo, hi, out):
     return v
 
 
-@nb.njit(**_JIT)
+@kernel()
 def arms(q, hands_t, idx, lower, upper, ey_left, wy_left):
     """Both arms of ``q`` (in place) for the hand points (2, 3, torso frame): ElbowYaw ``ey``
     (WristYaw ``wy``) when within limits, else the first ElbowYaw towards 0 (WristYaw keeping
@@ -228,17 +226,18 @@ def arms(q, hands_t, idx, lower, upper, ey_left, wy_left):
 # ----------------------------------------------------------------------------- whole body
 
 
-@nb.njit(**_JIT)
+@kernel("b1(f8[:, :, ::1], f8[:, ::1], f8[::1], f8[:, ::1], f8)")
 def targets_ok(soles, hands, com_target, R, tol):
     """True when a CoM target's arrays are finite and its poses' rotations proper (within
     ``tol``): ``soles`` (2, 4, 4), ``hands`` (2, 3), ``com_target`` (3,), ``R`` (3, 3)."""
     for k in range(2):
-        if not (all_finite(soles[k]) and is_rotation(soles[k], tol)):
+        if not (all_finite(soles[k].ravel()) and is_rotation(soles[k], tol)):
             return False
-    return all_finite(hands) and all_finite(com_target) and all_finite(R) and is_rotation(R, tol)
+    return (all_finite(hands.ravel()) and all_finite(com_target) and all_finite(R.ravel())
+            and is_rotation(R, tol))
 
 
-@nb.njit(**_JIT)
+@kernel()
 def _hands_in_torso(hands_w, T, out):
     for k in range(2):
         for r in range(3):
@@ -246,7 +245,7 @@ def _hands_in_torso(hands_w, T, out):
                          + (hands_w[k, 2] - T[2, 3]) * T[2, r])
 
 
-@nb.njit(**_JIT)
+@kernel()
 def _finish(q, T, soles, idx, lower, upper, w_left, kin_i, rod, origin_p, mass_mc, transforms, clamped,
             com_t):
     """Legs for the torso pose, clamp to the limits (flags in ``clamped``), FK; the CoM in the
@@ -262,7 +261,13 @@ def _finish(q, T, soles, idx, lower, upper, w_left, kin_i, rod, origin_p, mass_m
     return mv(T, com_t) + T[:3, 3]
 
 
-@nb.njit(**_JIT)
+_READ_ONLY = "Array(f8, 1, 'C', readonly=True)"    # the joint limits and a free q may be read-only views
+
+
+@kernel(f"UniTuple(i8, 2)(f8[:, :, ::1], f8[:, ::1], f8[::1], f8[:, ::1], f8[:, ::1], i8[::1], f8[:, ::1], "
+        f"f8[::1], f8[:, :, ::1], f8[:, ::1], {_READ_ONLY}, i8[::1], {_READ_ONLY}, {_READ_ONLY}, f8[::1], "
+        f"f8[:, :, ::1], i8[:, ::1], f8[:, :, :, ::1], f8[:, ::1], f8[:, ::1], f8[::1], f8[:, ::1], "
+        "f8[:, :, ::1], f8[::1], f8[:, ::1], f8[:, ::1], f8[::1])")
 def solve(soles, hands, com_target, R, T0, flags, warm_T, warm_c, warm_transforms, warm_hands_t,
           q_free, idx, lower, upper, par, sens, kin_i, rod, origin_p, mass_mc,
           q, T, transforms, errs, hands_t, gain_out, com_t):

@@ -16,8 +16,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba as nb
 import numpy as np
+
+from controller.compiled import kernel
 
 
 @dataclass(frozen=True)
@@ -81,7 +82,7 @@ def true_zmp(com: np.ndarray, acc: np.ndarray, hand_rel_com: np.ndarray, spring_
 # ---------------------------------------------------------------- support polygon
 
 
-@nb.njit(cache=True, nogil=True)
+@kernel("UniTuple(f8, 3)(f8[:, ::1], f8, f8)")
 def polygon_distance(poly: np.ndarray, px: float, py: float
                      ) -> tuple[float, float, float]:
     """Signed distance of (px, py) to a convex CCW polygon (k, 2) — positive inside: to the
@@ -112,12 +113,12 @@ def polygon_distance(poly: np.ndarray, px: float, py: float
     return -d_out, nx, ny
 
 
-@nb.njit(cache=True, nogil=True)
+@kernel()
 def _cross(o: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
     return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
 
 
-@nb.njit(cache=True, nogil=True)
+@kernel()
 def _monotone_chain(points: np.ndarray) -> np.ndarray:
     """``controller.footsteps.convex_hull`` of (n ≥ 3, 2) points already rounded to 12
     decimals: the same sort (x, then y, stable) and the same chain, on the same floats."""
@@ -149,7 +150,7 @@ def _monotone_chain(points: np.ndarray) -> np.ndarray:
     return out
 
 
-@nb.njit(cache=True, nogil=True)
+@kernel()
 def hull_margin(points: np.ndarray, px: float, py: float) -> tuple[np.ndarray, float]:
     """:func:`convex_hull` of (n ≥ 3, 2) points and :func:`signed_distance` of (``px``, ``py``)
     to it (m; −inf when the hull has fewer than three vertices or the point is not finite),

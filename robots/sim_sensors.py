@@ -12,9 +12,9 @@ import math
 from dataclasses import dataclass, field
 
 import msgspec
-import numba as nb
 import numpy as np
 
+from controller.compiled import kernel
 from controller.params import check_ranges
 from robots.sim_physics import polygon_distance
 
@@ -65,7 +65,7 @@ def sole_centres(soles: list[np.ndarray | None]) -> np.ndarray:
     return out
 
 
-@nb.njit(cache=True, nogil=True)
+@kernel()
 def fsr_pass(zmp: np.ndarray, soles: np.ndarray, centres: np.ndarray,
              noise: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The FSRs' per-foot CoPs (2, 2) and the ZMP (2,) they imply (m, world) for the true ZMP.
@@ -108,7 +108,8 @@ def fsr_pass(zmp: np.ndarray, soles: np.ndarray, centres: np.ndarray,
     return cop, np.array([sx, sy])
 
 
-@nb.njit(cache=True, nogil=True)
+@kernel("Tuple((f8[:, ::1], f8[::1], f8[::1], f8[::1], f8[::1]))(f8[::1], f8[:, :, ::1], f8[:, ::1], "
+        "f8[::1], f8[::1], f8[::1], b1, f8, f8[::1], f8[::1], f8[::1])")
 def measure_pass(zmp: np.ndarray, soles: np.ndarray, centres: np.ndarray, z: np.ndarray,
                  noise: np.ndarray, q: np.ndarray, encode: bool, yaw: float,
                  imu_bias: np.ndarray, force_true: np.ndarray, force_bias: np.ndarray):

@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
 
+from controller.compiled import kernel
 
-@nb.njit(cache=True, nogil=True)
+
+@kernel()
 def _compliance(force_n: float, k: float, lim_m: float, k_rigid: float) -> tuple[float, float]:
     """``sim_physics._compliance``: an arm's displacement (m) and its derivative (m/N)."""
     f_lim = k * lim_m
@@ -24,7 +25,7 @@ def _compliance(force_n: float, k: float, lim_m: float, k_rigid: float) -> tuple
     return np.sign(force_n) * (lim_m + (abs(force_n) - f_lim) / k_rigid), 1.0 / k_rigid
 
 
-@nb.njit(cache=True, nogil=True)
+@kernel()
 def _segment(lo_n: float, target_m: float, k1: float, k2: float, lim_m: float,
              k_rigid: float) -> float:
     """The force (N) at which both arms' compliance reaches ``target_m`` on its linear piece
@@ -35,7 +36,7 @@ def _segment(lo_n: float, target_m: float, k1: float, k2: float, lim_m: float,
     return lo_n + (target_m - c_lo) / slope
 
 
-@nb.njit(cache=True, nogil=True)
+@kernel()
 def _springs(delta_m: float, k1: float, k2: float, lim_m: float,
              k_rigid: float) -> tuple[float, float, float, float]:
     """``sim_physics.series_springs``: the force (N), both hands' displacements (m) and the
@@ -52,7 +53,9 @@ def _springs(delta_m: float, k1: float, k2: float, lim_m: float,
     return force, d1, -d2, c1 / (c1 + c2)
 
 
-@nb.njit(cache=True, nogil=True)
+@kernel("Tuple((f8, f8[::1], f8[::1], f8[:, ::1], f8[:, ::1], f8, f8[::1], f8[:, :, ::1]))(f8[:, :, ::1], "
+        "f8[:, ::1], f8[::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[::1], f8[::1], f8[::1], f8[::1], f8, "
+        "f8, f8, f8, f8)")
 def truth_pass(com: np.ndarray, offset: np.ndarray, yaw: np.ndarray, hand_offset: np.ndarray,
                hand_ref: np.ndarray, k: np.ndarray, masses: np.ndarray, com_height: np.ndarray,
                carried: np.ndarray, rest: np.ndarray, lim_m: float, k_rigid: float,

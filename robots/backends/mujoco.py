@@ -16,9 +16,9 @@ import math
 import time
 from collections.abc import Callable
 
-import numba as nb
 import numpy as np
 
+from controller.compiled import kernel
 from robots.backends.base import FSR_POS_LEFT_M, FSR_POS_RIGHT_M, BackendCapabilities, SensorFrame
 from robots.backends.sim import ClockedBackend, SimClock, _split_matrix, split_into
 from robots.physics.pair import PhysicsPair, PhysicsSnapshot
@@ -42,7 +42,7 @@ def robot_frame(snap: PhysicsSnapshot, i: int, stiffness: np.ndarray,
 _SPLITS = np.stack([_split_matrix(FSR_POS_LEFT_M), _split_matrix(FSR_POS_RIGHT_M)])
 
 
-@nb.njit(cache=True, nogil=True)
+@kernel("UniTuple(f8[::1], 2)(f8[:, ::1], f8[:, ::1], f8[::1], f8[:, ::1], f8[::1], f8[:, :, ::1])")
 def _frame_pass(cops: np.ndarray, soles: np.ndarray, forces: np.ndarray, torso: np.ndarray,
                 hand_world: np.ndarray, splits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The eight FSR forces (N) of a robot's soles' CoPs ``cops`` (2, 2; world, m, nan when

@@ -12,9 +12,9 @@ import threading
 import time
 from collections.abc import Sequence
 
-import numba as nb
 import numpy as np
 
+from controller.compiled import kernel
 from controller.frozen import frozen
 from robots.backends.base import (
     FSR_POS_LEFT_M,
@@ -142,7 +142,7 @@ def fsr_from_cop(cop: np.ndarray, force_n: float, pos: np.ndarray) -> np.ndarray
     return np.array([a * scale, b * scale, c * scale, d * scale])
 
 
-@nb.njit(cache=True, nogil=True)
+@kernel()
 def split_into(out: np.ndarray, x: float, y: float, force_n: float, split: np.ndarray) -> None:
     """:func:`fsr_from_cop` of the CoP (``x``, ``y``; ankle frame, m) carrying ``force_n`` with
     its split matrix ``split`` (4, 3), written into ``out`` (4,) N; ``out`` is left as it is
@@ -157,7 +157,7 @@ def split_into(out: np.ndarray, x: float, y: float, force_n: float, split: np.nd
         out[j] = f[j] * (force_n / total) if total > 0.0 else force_n / 4
 
 
-@nb.njit(cache=True, nogil=True)
+@kernel("f8[::1](f8[:, :, ::1], UniTuple(b1, 2), f8[:, ::1], f8, f8[:, :, ::1])")
 def feet_fsr(feet: np.ndarray, contact: tuple[bool, bool], cops: np.ndarray, force_n: float,
              splits: np.ndarray) -> np.ndarray:
     """The eight FSR forces (N; left, right) of the soles ``feet`` (2, 4, 4; world) in

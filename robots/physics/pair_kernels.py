@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
 
+from controller.compiled import kernel
 from controller.footsteps import SOLE_X_M, SOLE_Y_LEFT_M
 from robots.sim_physics import hull_margin
 from robots.sim_sensors import ENCODER_COUNT_RAD
@@ -37,7 +37,53 @@ HANDS_AT, HANDS_OK_AT, MEASURE_LEN = 222, 228, 229
 ANGLE_SLOTS = np.array([8, 25, 10, 27, 13, 16, 30, 33, 9, 26])
 
 
-@nb.njit(cache=True, nogil=True)
+@kernel()
+def robot_pass(out: np.ndarray, i: int, force: np.ndarray, moment: np.ndarray,
+                xpos: np.ndarray, xmat: np.ndarray, cvel: np.ndarray, site_xpos: np.ndarray,
+                site_xmat: np.ndarray, subtree_com: np.ndarray, subtree_linvel: np.ndarray,
+                idx: np.ndarray) -> None:
+    """Robot ``i``'s part of :func:`measure_pass`: its 17 values, torso frame, gyro (the
+    torso's angular velocity in its frame, rad/s, by BLAS as numpy's product), CoM and the
+    angles' arguments."""
+    v = 17 * i
+    fl, fr = force[2 * i], force[2 * i + 1]
+    out[v], out[v + 1] = fl, fr
+    for k, f in enumerate((fl, fr)):
+        if f >= MIN_FOOT_FORCE_N:
+            out[v + 2 + 2 * k] = moment[2 * i + k, 0] / f
+            out[v + 3 + 2 * k] = moment[2 * i + k, 1] / f
+        else:
+            out[v + 2 + 2 * k] = out[v + 3 + 2 * k] = np.nan
+    total = fl + fr
+    if total > 0.0:
+        out[v + 6] = (moment[2 * i, 0] + moment[2 * i + 1, 0]) / total
+        out[v + 7] = (moment[2 * i, 1] + moment[2 * i + 1, 1]) / total
+    else:
+        out[v + 6] = out[v + 7] = np.nan
+    for k in range(2):
+        site = idx[10 + 2 * i + k]
+        out[v + 11 + 3 * k], out[v + 12 + 3 * k] = site_xpos[site, 0], site_xpos[site, 1]
+        out[ATAN_AT + 4 + 2 * i + k] = site_xmat[site, 3]
+        out[ATAN_AT + 12 + 2 * i + k] = site_xmat[site, 0]
+    b = idx[8 + i]
+    rot = xmat[b].reshape(3, 3)
+    f = FRAMES_AT + 16 * i
+    for r in range(3):
+        for c in range(3):
+            out[f + 4 * r + c] = rot[r, c]
+        out[f + 4 * r + 3] = xpos[b, r]
+        out[COM_AT + 3 * i + r] = subtree_com[b, r]
+        out[VEL_AT + 3 * i + r] = subtree_linvel[b, r]
+    out[f + 15] = 1.0
+    out[GYRO_AT + 3 * i:GYRO_AT + 3 * i + 3] = np.dot(rot.T, cvel[b, :3])
+    out[ATAN_AT + i], out[ATAN_AT + 8 + i] = rot[2, 1], rot[2, 2]            # roll
+    out[ATAN_AT + 2 + i], out[ATAN_AT + 10 + i] = rot[1, 0], rot[0, 0]       # yaw
+    out[ATAN_AT + 16 + i] = min(max(-rot[2, 0], -1.0), 1.0)                   # pitch
+    out[ATAN_AT + 18 + i] = min(max(rot[2, 2], -1.0), 1.0)                    # tilt
+
+
+@kernel("f8[::1](f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, "
+        "::1], f8[::1], i8[::1], i4[::1], f8[::1], i8, i4[::1], f8[:, :, ::1])")
 def measure_pass(cfrc_ext: np.ndarray, subtree_com: np.ndarray, subtree_linvel: np.ndarray,
                   xpos: np.ndarray, xmat: np.ndarray, cvel: np.ndarray, site_xpos: np.ndarray,
                   site_xmat: np.ndarray, qpos: np.ndarray, idx: np.ndarray, efc_id: np.ndarray,
@@ -87,52 +133,15 @@ def measure_pass(cfrc_ext: np.ndarray, subtree_com: np.ndarray, subtree_linvel: 
     return out
 
 
-@nb.njit(cache=True, nogil=True)
-def robot_pass(out: np.ndarray, i: int, force: np.ndarray, moment: np.ndarray,
-                xpos: np.ndarray, xmat: np.ndarray, cvel: np.ndarray, site_xpos: np.ndarray,
-                site_xmat: np.ndarray, subtree_com: np.ndarray, subtree_linvel: np.ndarray,
-                idx: np.ndarray) -> None:
-    """Robot ``i``'s part of :func:`measure_pass`: its 17 values, torso frame, gyro (the
-    torso's angular velocity in its frame, rad/s, by BLAS as numpy's product), CoM and the
-    angles' arguments."""
-    v = 17 * i
-    fl, fr = force[2 * i], force[2 * i + 1]
-    out[v], out[v + 1] = fl, fr
-    for k, f in enumerate((fl, fr)):
-        if f >= MIN_FOOT_FORCE_N:
-            out[v + 2 + 2 * k] = moment[2 * i + k, 0] / f
-            out[v + 3 + 2 * k] = moment[2 * i + k, 1] / f
-        else:
-            out[v + 2 + 2 * k] = out[v + 3 + 2 * k] = np.nan
-    total = fl + fr
-    if total > 0.0:
-        out[v + 6] = (moment[2 * i, 0] + moment[2 * i + 1, 0]) / total
-        out[v + 7] = (moment[2 * i, 1] + moment[2 * i + 1, 1]) / total
-    else:
-        out[v + 6] = out[v + 7] = np.nan
-    for k in range(2):
-        site = idx[10 + 2 * i + k]
-        out[v + 11 + 3 * k], out[v + 12 + 3 * k] = site_xpos[site, 0], site_xpos[site, 1]
-        out[ATAN_AT + 4 + 2 * i + k] = site_xmat[site, 3]
-        out[ATAN_AT + 12 + 2 * i + k] = site_xmat[site, 0]
-    b = idx[8 + i]
-    rot = xmat[b].reshape(3, 3)
-    f = FRAMES_AT + 16 * i
-    for r in range(3):
-        for c in range(3):
-            out[f + 4 * r + c] = rot[r, c]
-        out[f + 4 * r + 3] = xpos[b, r]
-        out[COM_AT + 3 * i + r] = subtree_com[b, r]
-        out[VEL_AT + 3 * i + r] = subtree_linvel[b, r]
-    out[f + 15] = 1.0
-    out[GYRO_AT + 3 * i:GYRO_AT + 3 * i + 3] = np.dot(rot.T, cvel[b, :3])
-    out[ATAN_AT + i], out[ATAN_AT + 8 + i] = rot[2, 1], rot[2, 2]            # roll
-    out[ATAN_AT + 2 + i], out[ATAN_AT + 10 + i] = rot[1, 0], rot[0, 0]       # yaw
-    out[ATAN_AT + 16 + i] = min(max(-rot[2, 0], -1.0), 1.0)                   # pitch
-    out[ATAN_AT + 18 + i] = min(max(rot[2, 2], -1.0), 1.0)                    # tilt
+@kernel()
+def clamp(x: float, lo: float, hi: float) -> float:
+    """``np.minimum(np.maximum(x, lo), hi)`` of finite floats."""
+    x = lo if x < lo else x
+    return hi if x > hi else x
 
 
-@nb.njit(cache=True, nogil=True)
+@kernel("Tuple((f8[::1], f8[::1], i8))(f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8, f8, i8, b1, f8[:, "
+        "::1], f8[:, ::1], f8[::1], f8[::1], i8[::1], f8[::1], f8[::1])")
 def targets_pass(q: np.ndarray, k: np.ndarray, k_set: np.ndarray, prev_q: np.ndarray,
                   prev_v: np.ndarray, dt: float, prev_dt: float, slope_from: int, timed: bool,
                   rows: np.ndarray, a: np.ndarray, qfrc_bias: np.ndarray, ctrl: np.ndarray,
@@ -179,14 +188,7 @@ def targets_pass(q: np.ndarray, k: np.ndarray, k_set: np.ndarray, prev_q: np.nda
     return qc, slope, status
 
 
-@nb.njit(cache=True, nogil=True)
-def clamp(x: float, lo: float, hi: float) -> float:
-    """``np.minimum(np.maximum(x, lo), hi)`` of finite floats."""
-    x = lo if x < lo else x
-    return hi if x > hi else x
-
-
-@nb.njit(cache=True, nogil=True)
+@kernel("f8[:, :, ::1](f8, f8, i8, f8[:, ::1], f8[:, ::1], f8[::1], f8[:, ::1], f8[:, ::1])")
 def ramp_pass(t_s: float, h: float, n: int, ramp_q: np.ndarray, ramp_v: np.ndarray,
                ramp_t: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """(n, 2, 25) the servos' position targets at the next ``n`` MuJoCo steps of ``h`` s from
@@ -216,7 +218,7 @@ def warm_up() -> None:
     support_pass(np.full(2, 2.0 * MIN_FOOT_FORCE_N), z((2, 3)), z(2))
 
 
-@nb.njit(cache=True, nogil=True)
+@kernel("Tuple((f8[:, ::1], f8))(f8[::1], f8[:, ::1], f8[::1])")
 def support_pass(force: np.ndarray, sole_pose: np.ndarray,
                   zmp: np.ndarray) -> tuple[np.ndarray, float]:
     """:attr:`RobotPhysics.support_polygon_m` ((k, 2) m, CCW) of the soles' normal forces
