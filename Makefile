@@ -21,7 +21,8 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
-# after installing, compile the numba kinematics kernels once (cached on disk, ~20 s)
+# after installing, build the compiled kernels ahead of time into build/ and warm numba's
+# cache of them (robots.warm_up: ~40 s once, ~1 s when current)
 $(STAMP_RUN): pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e .
 	$(BIN)/python -m robots.warm_up

@@ -6,6 +6,6 @@ Public modules: ``nao_joints`` (the joint table), ``nao_model`` (the URDF model)
 ``sim_monitors``, ``sim_estimation`` are its parts), ``bridge`` (the robot-side safety and
 command path), ``backends`` (mock, LoLA, NAOqi, the simulator, MuJoCo), ``physics`` (MuJoCo),
 ``fakes`` (the robot ends for tests), ``wire`` (messages and keys shared with the server) and
-``warm_up``. ``fk_kernels`` and ``ik_kernels`` are compiled internals of ``kinematics`` and
-``ik``. Nothing here imports the server.
+``warm_up`` (with ``kernel_build``, the kernels' ahead-of-time build). ``fk_kernels`` and
+``ik_kernels`` are compiled internals of ``kinematics`` and ``ik``. Nothing here imports the server.
 """

@@ -1,33 +1,39 @@
-"""Compile (or load from numba's on-disk cache) every numba kernel of ``robots`` and
-``controller`` once, and fill the cache of the URDF's arrays (``robots.nao_model``) beside them.
+"""Build the compiled kernels of ``robots`` and ``controller`` ahead of time, warm numba's
+on-disk cache of them, and fill the cache of the URDF's arrays (``robots.nao_model``).
 
 ``python -m robots.warm_up`` runs it; ``make run`` / ``make test`` do so after installing, and
 ``tests/conftest.py`` before any test, so that no process compiles inside a deadline or a test's
-timeout. It sits above the kernels it warms (``robots.ik_kernels``, the simulator's polygon
-distance; the controller's closed-form, reference and DAQP kernels), so the kernels import
-nothing of the modules that use them.
+timeout. When the ahead-of-time build (:mod:`robots.kernel_build`) is not current, a child
+process on numba's JIT (``TANDEM_KERNELS=jit``) runs each kernel once (numba's cache: the
+fallback's and the build's) and builds it; this process then runs each kernel once on what
+:mod:`controller.compiled` chose. Where the build fails (no C compiler), it says so and every
+kernel runs on numba's JIT, as without a build.
 """
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import time
 
 import numpy as np
 
-from controller import mpc_kernels, qp_kernels, ref_kernels
-from controller.model import PairParams
-from robots.backends import mujoco as mujoco_backend
-from robots.ik import NaoIK
-from robots.ik_samples import sample_walking_target
-from robots.physics import pair_kernels as physics_pair
-from robots.physics.plant import SimPlant
-from robots.sim_estimation import RelativePoseEstimator
-from robots.sim_physics import signed_distance
+from controller import compiled
 
 
-def warm_up() -> float:
-    """Run each kernel once; returns the seconds it took (~20 s cold, ~1 s from the cache)."""
-    t0 = time.perf_counter()
+def exercise() -> None:
+    """Run each kernel once (compiling it, or loading it from numba's cache, on the JIT)."""
+    from controller import mpc_kernels, ref_kernels
+    from controller.model import PairParams
+    from robots.backends import mujoco as mujoco_backend
+    from robots.ik import NaoIK
+    from robots.ik_samples import sample_walking_target
+    from robots.physics import pair_kernels as physics_pair
+    from robots.physics.plant import SimPlant
+    from robots.sim_estimation import RelativePoseEstimator
+    from robots.sim_physics import signed_distance
+
     ik = NaoIK()                       # its model fills the URDF cache; its calibration runs the solve kernel
     target = sample_walking_target(np.random.default_rng(0))
     ik.solve(target, warm_start=ik.solve(target))
@@ -41,9 +47,34 @@ def warm_up() -> float:
     mujoco_backend.warm_up()
     mpc_kernels.warm_up()
     ref_kernels.warm_up()
-    assert qp_kernels.centre_bounds.signatures      # compiled at import, for its one signature
+
+
+def warm_up() -> float:
+    """Build the kernels when the build is not current, then run each once; returns the seconds
+    it took (~1 s when current; ~50 s to compile and build; the JIT alone: ~20 s cold)."""
+    t0 = time.perf_counter()
+    if os.environ.get(compiled.MODE_ENV) != "jit" and compiled.current_manifest() is None:
+        env = dict(os.environ, **{compiled.MODE_ENV: "jit"})
+        done = subprocess.run([sys.executable, "-m", "robots.warm_up", "--build"], env=env, check=False)
+        if done.returncode != 0:
+            print("robots.warm_up: the ahead-of-time build of the kernels failed (see above); "
+                  "they run on numba's JIT", file=sys.stderr)
+    exercise()
     return time.perf_counter() - t0
 
 
+def _build() -> None:
+    """The child of :func:`warm_up`, on numba's JIT: warm numba's cache, then build."""
+    from robots import kernel_build
+
+    exercise()
+    kernel_build.build_if_stale()
+
+
 if __name__ == "__main__":
-    print(f"robots.warm_up: kinematics and controller kernels ready in {warm_up():.1f} s (compiled once, then cached)")
+    if sys.argv[1:] == ["--build"]:
+        _build()
+    else:
+        seconds = warm_up()
+        mode = "ahead-of-time build" if compiled.build() is not None else "numba's JIT"
+        print(f"robots.warm_up: kinematics and controller kernels ready in {seconds:.1f} s ({mode})")
