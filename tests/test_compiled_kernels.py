@@ -1,0 +1,98 @@
+"""The kernels' ahead-of-time build (controller.compiled, robots.kernel_build): current after
+the install step, used by a fresh process without numba, detected stale, and the same bits as
+numba's JIT on a scenario."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from controller import compiled
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIO = "slip-recover-r1"            # the shortest recovery (~1 s of ticks in the sim plant)
+TIMING_KEYS = {"sim_wall_s", "realtime_factor", "solve_ms_median", "solve_ms_p99", "solve_ms_max"}
+
+# a scenario through the kinematic plant, then a MuJoCo plant's first steps; prints what was used
+_RUN = """
+import json, sys
+from controller import compiled
+from server.app.cli import main
+from server.runs import pair_run
+from server.runs.plants import make_plant
+main(["scenario", sys.argv[1], "--plant", "sim", "--no-progress", "--json", sys.argv[2]])
+plant = make_plant("mujoco", pair_run.scenario_setup("mujoco"), (0.0, 0.0))
+for _ in range(2):
+    plant.step()
+ext = compiled.build()
+print(json.dumps(dict(built=ext is not None, numba="numba" in sys.modules, missing=[
+    k.export_name for k in compiled.KERNELS if k.signature and not hasattr(ext, k.export_name)])))
+"""
+
+
+def _run(tmp: Path, mode: str | None) -> tuple[dict, dict]:
+    """(what the process used, the scenario's metrics) of a fresh process in ``mode``."""
+    env = {k: v for k, v in os.environ.items() if k != compiled.MODE_ENV}
+    env |= {compiled.MODE_ENV: mode} if mode else {}
+    env["PYTHONPATH"] = str(ROOT)
+    out = tmp / f"{mode or 'default'}.json"
+    done = subprocess.run([sys.executable, "-c", _RUN, SCENARIO, str(out)], env=env, cwd=tmp,
+                          capture_output=True, text=True, timeout=240, check=True)
+    used = json.loads(done.stdout.strip().splitlines()[-1])
+    metrics = json.loads(out.read_text())
+    return used, {k: v for k, v in metrics.items() if k not in TIMING_KEYS}
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[dict, dict]]:
+    tmp = tmp_path_factory.mktemp("compiled")
+    return {"default": _run(tmp, None), "jit": _run(tmp, "jit")}
+
+
+def test_the_install_build_is_current_and_a_scenario_runs_without_numba(runs) -> None:
+    if compiled.current_manifest() is None and shutil.which("cc") is None:
+        pytest.skip("no C compiler: the kernels run on numba's JIT (robots.warm_up says so)")
+    used, _ = runs["default"]
+    assert used == dict(built=True, numba=False, missing=[])
+
+
+def test_the_build_and_the_jit_give_the_same_bits(runs) -> None:
+    (aot, aot_metrics), (jit, jit_metrics) = runs["default"], runs["jit"]
+    assert aot["built"] and not jit["built"] and jit["numba"]
+    assert json.dumps(aot_metrics) == json.dumps(jit_metrics)
+
+
+def test_a_changed_source_makes_the_build_stale(tmp_path, monkeypatch) -> None:
+    monkeypatch.setattr(compiled, "ROOT", tmp_path)
+    monkeypatch.setattr(compiled, "MANIFEST", tmp_path / "kernels.json")
+    (tmp_path / "k.py").write_text("x = 1\n")
+    manifest = dict(module="m", file="m.so", digest=compiled.source_digest(["k.py"]), sources=["k.py"])
+    compiled.MANIFEST.write_text(json.dumps(manifest))
+    assert compiled.current_manifest() == manifest
+    (tmp_path / "k.py").write_text("x = 2\n")
+    assert compiled.current_manifest() is None
+    (tmp_path / "k.py").unlink()
+    assert compiled.current_manifest() is None
+    compiled.MANIFEST.write_text("{")
+    assert compiled.current_manifest() is None
+
+
+def test_a_stale_build_falls_back_to_the_jit(tmp_path) -> None:
+    if compiled.current_manifest() is None:
+        pytest.skip("no build (robots.warm_up could not compile it)")
+    stale = dict(json.loads(compiled.MANIFEST.read_text()), digest="0" * 64)
+    (tmp_path / "kernels.json").write_text(json.dumps(stale))
+    code = ("import sys; from pathlib import Path; from controller import compiled; "
+            f"compiled.MANIFEST = Path({str(tmp_path / 'kernels.json')!r}); "
+            "from robots import bridge_kernels as k; "
+            "print(compiled.build() is None, 'numba' in sys.modules, type(k.clip_into).__name__)")
+    env = {k: v for k, v in os.environ.items() if k != compiled.MODE_ENV} | {"PYTHONPATH": str(ROOT)}
+    done = subprocess.run([sys.executable, "-c", code], env=env, cwd=tmp_path, capture_output=True,
+                          text=True, timeout=120, check=True)
+    assert done.stdout.split() == ["True", "True", "CPUDispatcher"]
