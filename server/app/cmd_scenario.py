@@ -6,13 +6,46 @@ import argparse
 import json
 import time
 from pathlib import Path
-from typing import Callable
-
-from tqdm import tqdm
+from typing import Any, Callable, Iterable
 
 from controller import scenarios
 
 SUITES = ("goals", "walk", "door")
+
+
+class _NoBar:
+    """What a tqdm bar does under ``--no-progress``: nothing (and tqdm is not imported)."""
+
+    total = n = 0
+
+    def __init__(self, iterable: Iterable[Any] = ()) -> None:
+        self._iterable = iterable
+
+    def __iter__(self):
+        return iter(self._iterable)
+
+    def refresh(self) -> None:
+        pass
+
+    def reset(self) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+    def set_postfix_str(self, s: str) -> None:
+        pass
+
+    def write(self, s: str) -> None:
+        print(s)
+
+
+def _bar(args: argparse.Namespace, iterable: Iterable[Any] = (), **kwargs: Any) -> Any:
+    """A tqdm progress bar over ``iterable`` (tqdm's arguments), or :class:`_NoBar`."""
+    if args.no_progress:
+        return _NoBar(iterable)
+    from tqdm import tqdm
+    return tqdm(iterable or None, **kwargs)
 
 
 def parse_sets(items: list[str] | None) -> dict[str, str]:
@@ -75,7 +108,7 @@ def run_scenario(args: argparse.Namespace) -> int:
                              f"the other §8.1 scenarios need the model or sim plant")
         return run_pair(args)
     spec = scenarios.apply_overrides(scenarios.scenario(args.name), parse_sets(args.set))
-    bar = tqdm(total=1, desc=args.name, unit="tick", disable=args.no_progress, leave=False)
+    bar = _bar(args, total=1, desc=args.name, unit="tick", leave=False)
 
     def progress(done: int, total: int) -> None:
         bar.total = total
@@ -117,7 +150,7 @@ def run_pair(args: argparse.Namespace) -> int:
     from server.runs import pair_run
     if args.set:
         raise ValueError(f"--set is not supported for {args.name}")
-    bar = tqdm(total=1, desc=args.name, unit="tick", disable=args.no_progress, leave=False)
+    bar = _bar(args, total=1, desc=args.name, unit="tick", leave=False)
 
     def progress(done: int, total: int) -> None:
         bar.total, bar.n = total, done
@@ -147,7 +180,7 @@ def run_pair(args: argparse.Namespace) -> int:
     return 0
 
 
-def _tick_bar(bar: tqdm) -> "Callable[[int, int], None]":
+def _tick_bar(bar: Any) -> "Callable[[int, int], None]":
     def progress(done: int, total: int) -> None:
         bar.total, bar.n = total, done
         bar.refresh()
@@ -167,8 +200,8 @@ def run_goals(args: argparse.Namespace) -> int:
         return _write(again, report, goal_report.figure_runs(report, args.compare), "goals")
     goals = goal_suite.with_sets(goal_suite.select_goals(args.goals), parse_sets(args.set))
     results = []
-    outer = tqdm(goals, desc=f"goals ({args.plant})", unit="goal", disable=args.no_progress)
-    inner = tqdm(total=1, desc="ticks", unit="tick", disable=args.no_progress, leave=False)
+    outer = _bar(args, goals, desc=f"goals ({args.plant})", unit="goal")
+    inner = _bar(args, total=1, desc="ticks", unit="tick", leave=False)
     wall0 = time.perf_counter()
     for g in outer:
         outer.set_postfix_str(g.name)
@@ -188,7 +221,7 @@ def run_walk(args: argparse.Namespace) -> int:
     """``tandem scenario walk --set vx=… --set vy=… --set wz=… --set duration_s=…``."""
     from server.runs import goal_report, walk_run
     walk = walk_run.Walk.from_sets(parse_sets(args.set))
-    bar = tqdm(total=1, desc=walk.name, unit="tick", disable=args.no_progress, leave=False)
+    bar = _bar(args, total=1, desc=walk.name, unit="tick", leave=False)
     wall0 = time.perf_counter()
     r = walk_run.run_walk(walk, args.plant, progress=_tick_bar(bar))
     bar.close()
@@ -204,8 +237,7 @@ def run_door(args: argparse.Namespace) -> int:
     from server.runs.door_run import run_door as door
     if args.set or args.goals or args.compare or args.from_json or args.plot:
         raise ValueError("door takes --plant, --json and --check only")
-    bar = tqdm(total=1, desc=f"door ({args.plant})", unit="tick", disable=args.no_progress,
-               leave=False)
+    bar = _bar(args, total=1, desc=f"door ({args.plant})", unit="tick", leave=False)
     r = door(args.plant, progress=_tick_bar(bar))
     bar.close()
     path = (f"path {r['path_length_m']:.2f} m, {r['path_turn_rad']:.2f} rad, {r['waypoints']} "
