@@ -25,6 +25,7 @@ from controller import compiled
 from controller.compiled import BUILD_DIR, MANIFEST, ROOT
 
 PACKAGES = ("controller", "robots")
+BUILD_SOURCES = (Path(__file__), Path(__file__).with_name("kernel_unpickle.c"))   # the build's own
 
 
 def kernel_modules() -> list[str]:
@@ -67,10 +68,19 @@ def build() -> Path:
         importlib.import_module(name)
     if compiled.build() is not None:
         raise RuntimeError(f"the build runs on numba's JIT ({compiled.MODE_ENV}=jit)")
-    sources = _sources(modules)
+    sources = sorted({*_sources(modules), *(str(p.relative_to(ROOT)) for p in BUILD_SOURCES)})
     digest = compiled.source_digest(sources)
     module = f"kernels_{digest[:16]}"
-    cc = CC(module)
+    class MemoCC(CC):
+        """pycc with numba's unpickling of constants memoised (``kernel_unpickle.c``), as the
+        JIT's is: the boxing of an array returned unpickles its type."""
+
+        _mixin_sources = [*CC._mixin_sources, str(BUILD_SOURCES[1])]
+
+        def _get_mixin_defines(self) -> list[tuple[str, object]]:
+            return [*super()._get_mixin_defines(), ("numba_unpickle", "numba_unpickle_uncached")]
+
+    cc = MemoCC(module)
     cc.target_cpu = "host"            # the JIT's code: this CPU's instructions
     for k in compiled.KERNELS:
         if k.signature is not None:
