@@ -118,7 +118,7 @@ def _cross(o: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
     return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
 
 
-@kernel()
+@kernel("f8[:, ::1](f8[:, ::1])")
 def _monotone_chain(points: np.ndarray) -> np.ndarray:
     """``controller.footsteps.convex_hull`` of (n ≥ 3, 2) points already rounded to 12
     decimals: the same sort (x, then y, stable) and the same chain, on the same floats."""
