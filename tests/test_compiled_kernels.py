@@ -49,6 +49,13 @@ def _run(tmp: Path, mode: str | None) -> tuple[dict, dict]:
     return used, {k: v for k, v in metrics.items() if k not in TIMING_KEYS}
 
 
+def _skip_without_build() -> None:
+    """Skip where robots.warm_up built nothing by design: no C compiler, or the JIT forced."""
+    if compiled.current_manifest() is None and (shutil.which("cc") is None
+                                                or os.environ.get(compiled.MODE_ENV) == "jit"):
+        pytest.skip("no ahead-of-time build (no C compiler, or TANDEM_KERNELS=jit): the JIT runs")
+
+
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[dict, dict]]:
     tmp = tmp_path_factory.mktemp("compiled")
@@ -56,13 +63,13 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[dict, dict
 
 
 def test_the_install_build_is_current_and_a_scenario_runs_without_numba(runs) -> None:
-    if compiled.current_manifest() is None and shutil.which("cc") is None:
-        pytest.skip("no C compiler: the kernels run on numba's JIT (robots.warm_up says so)")
+    _skip_without_build()
     used, _ = runs["default"]
     assert used == dict(built=True, numba=False, missing=[])
 
 
 def test_the_build_and_the_jit_give_the_same_bits(runs) -> None:
+    _skip_without_build()
     (aot, aot_metrics), (jit, jit_metrics) = runs["default"], runs["jit"]
     assert aot["built"] and not jit["built"] and jit["numba"]
     assert json.dumps(aot_metrics) == json.dumps(jit_metrics)
@@ -84,8 +91,7 @@ def test_a_changed_source_makes_the_build_stale(tmp_path, monkeypatch) -> None:
 
 
 def test_a_stale_build_falls_back_to_the_jit(tmp_path) -> None:
-    if compiled.current_manifest() is None:
-        pytest.skip("no build (robots.warm_up could not compile it)")
+    _skip_without_build()
     stale = dict(json.loads(compiled.MANIFEST.read_text()), digest="0" * 64)
     (tmp_path / "kernels.json").write_text(json.dumps(stale))
     code = ("import sys; from pathlib import Path; from controller import compiled; "
