@@ -28,14 +28,18 @@ PACKAGES = ("controller", "robots")
 BUILD_SOURCES = (Path(__file__), Path(__file__).with_name("kernel_unpickle.c"))   # the build's own
 
 
-def kernel_modules() -> list[str]:
+def kernel_files() -> list[Path]:
     """The project's modules that define kernels (they import :func:`controller.compiled.kernel`)."""
-    out = []
-    for pkg in PACKAGES:
-        for path in sorted((ROOT / pkg).rglob("*.py")):
-            if re.search(r"^from controller\.compiled import kernel$", path.read_text(), re.M):
-                out.append(".".join(path.relative_to(ROOT).with_suffix("").parts))
-    return out
+    return [path for pkg in PACKAGES for path in sorted((ROOT / pkg).rglob("*.py"))
+            if re.search(r"^from controller\.compiled import kernel$", path.read_text(), re.M)]
+
+
+def current() -> bool:
+    """Whether the build is current: its manifest's digest matches and it covers every kernel
+    module (one added since the build is not in the manifest's sources)."""
+    manifest = compiled.current_manifest()
+    return manifest is not None and {str(p.relative_to(ROOT)) for p in kernel_files()} <= set(
+        manifest["sources"])
 
 
 def _sources(modules: list[str]) -> list[str]:
@@ -63,7 +67,7 @@ def build() -> Path:
     import numba.pycc.compiler
     from numba.pycc import CC
 
-    modules = kernel_modules()
+    modules = [".".join(p.relative_to(ROOT).with_suffix("").parts) for p in kernel_files()]
     for name in modules:
         importlib.import_module(name)
     if compiled.build() is not None:
@@ -115,7 +119,7 @@ def build_if_stale() -> bool:
     BUILD_DIR.mkdir(exist_ok=True)
     with open(BUILD_DIR / "kernels.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
-        if compiled.current_manifest() is not None:
+        if current():
             return False
         build()
         return True

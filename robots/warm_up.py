@@ -20,6 +20,7 @@ import time
 import numpy as np
 
 from controller import compiled
+from robots import kernel_build
 
 
 def exercise() -> None:
@@ -53,7 +54,7 @@ def warm_up() -> float:
     """Build the kernels when the build is not current, then run each once; returns the seconds
     it took (~1 s when current; ~50 s to compile and build; the JIT alone: ~20 s cold)."""
     t0 = time.perf_counter()
-    if os.environ.get(compiled.MODE_ENV) != "jit" and compiled.current_manifest() is None:
+    if os.environ.get(compiled.MODE_ENV) != "jit" and not kernel_build.current():
         env = dict(os.environ, **{compiled.MODE_ENV: "jit"})
         done = subprocess.run([sys.executable, "-m", "robots.warm_up", "--build"], env=env, check=False)
         if done.returncode != 0:
@@ -65,8 +66,6 @@ def warm_up() -> float:
 
 def _build() -> None:
     """The child of :func:`warm_up`, on numba's JIT: warm numba's cache, then build."""
-    from robots import kernel_build
-
     exercise()
     kernel_build.build_if_stale()
 
