@@ -24,8 +24,8 @@ _F64 = np.dtype(np.float64)
 
 
 def _floats(a: np.ndarray) -> np.ndarray:
-    """``a`` as a C-contiguous float64 array (itself when it is one: the compiled pass's type)."""
-    if type(a) is np.ndarray and a.dtype is _F64 and a.flags.c_contiguous:
+    """``a`` as a C-contiguous float64 array (itself when it is one, a compiled kernel's too)."""
+    if type(a) is np.ndarray and a.dtype == _F64 and a.flags.c_contiguous:
         return a
     return np.ascontiguousarray(a, dtype=float)
 

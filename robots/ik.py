@@ -113,9 +113,10 @@ _F64 = np.dtype(np.float64)
 
 
 def _is_c_array(value: object, shape: tuple[int, ...]) -> bool:
-    """Whether ``value`` is a C-contiguous float64 array of ``shape`` (numpy's own float64
-    descriptor: any other takes the checks one by one)."""
-    return (type(value) is np.ndarray and value.shape == shape and value.dtype is _F64
+    """Whether ``value`` is a C-contiguous native float64 array of ``shape`` (a descriptor
+    equal to numpy's, as a compiled kernel's returned arrays carry: any other takes the checks
+    one by one)."""
+    return (type(value) is np.ndarray and value.shape == shape and value.dtype == _F64
             and value.flags.c_contiguous)
 
 

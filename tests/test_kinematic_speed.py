@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import pickle
 
 import numpy as np
 import pytest
@@ -236,6 +237,28 @@ def test_the_array_entry_solves_as_solve(world: bool) -> None:
     bad[0, 0, 3] = math.nan
     with pytest.raises(ValueError, match="l_sole_in_world contains NaN"):
         ik.solve_com(bad, hands, world, t.com_in_world_m, t.torso_rot_in_world, {})
+
+
+def test_a_compiled_kernels_arrays_take_the_array_entry(monkeypatch) -> None:
+    """Arrays whose float64 descriptor equals numpy's but is another object (as a compiled
+    kernel returns them) are solved without :meth:`NaoIK.solve`'s checks; a byte-swapped one
+    is not."""
+    ik, t = NaoIK(), sample_walking_target(np.random.default_rng(4))
+    same = pickle.loads(pickle.dumps(np.dtype(np.float64)))
+    hands = np.array([t.l_hand_in_torso_m, t.r_hand_in_torso_m], dtype=same)
+    assert hands.dtype is not np.dtype(np.float64)
+    soles = np.array([t.l_sole_in_world, t.r_sole_in_world])
+    expected = ik.solve_com(soles, hands.astype(float), False, t.com_in_world_m,
+                            t.torso_rot_in_world, {})
+
+    def checks(*args, **kwargs):
+        raise AssertionError("took solve's checks")
+    monkeypatch.setattr(NaoIK, "solve", checks)
+    got = ik.solve_com(soles, hands, False, t.com_in_world_m, t.torso_rot_in_world, {})
+    assert got.q.tobytes() == expected.q.tobytes()
+    with pytest.raises(AssertionError, match="checks"):
+        ik.solve_com(soles, hands.astype(">f8"), False, t.com_in_world_m,
+                     t.torso_rot_in_world, {})
 
 
 def _reference_limited(q_rad: np.ndarray, t_last: float, q: np.ndarray, k: np.ndarray,
