@@ -47,6 +47,7 @@ class RelativePoseEstimator:
                           links["l_hand"], links["r_hand"],
                           *(np.ascontiguousarray(a) for (gl, gr) in self.grasps
                             for a in (gl[:3, :3], gl[:3, 3], gr[:3, 3])))
+        self._last: tuple[bytes, RelativeEstimate] | None = None   # the compiled call's last
 
     def object_in_torso(self, robot: int, q_meas_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(T_ri_ob, CoM in torso i) from robot ``robot``'s (0/1) measured joints, with
@@ -64,16 +65,22 @@ class RelativePoseEstimator:
                  checked: bool = False) -> RelativeEstimate:
         """Eq. 21–22; ``checked`` uses the validated ``controller.estimation`` functions, else
         one compiled call (``fk_kernels.relative_com_offset``: level hands, the joints'
-        finiteness checked in it; the same result, tested)."""
+        finiteness checked in it; the same result, tested), whose last estimate is given again
+        (read-only) for the very same joints' bytes (encoders that held still)."""
         if not checked:
             q1 = as_joint_vector(q1_meas_rad, finite=False)
             q2 = as_joint_vector(q2_meas_rad, finite=False)
+            key = q1.tobytes() + q2.tobytes()
+            if self._last is not None and self._last[0] == key:
+                return self._last[1]
             t12 = np.empty((4, 4))
             off, finite = fk_kernels.relative_com_offset(q1, q2, *self._compiled, t12)
             if not finite:                  # a joint angle is not: raise, naming it
                 as_joint_vector(q1)
                 as_joint_vector(q2)
-            return frozen(RelativeEstimate, t_r1_r2=t12, com_offset_m=off)
+            est = frozen(RelativeEstimate, t_r1_r2=t12, com_offset_m=off)
+            self._last = (key, est)
+            return est
         t1_ob, com1 = self.object_in_torso(0, q1_meas_rad)
         t2_ob, com2 = self.object_in_torso(1, q2_meas_rad)
         t12 = relative_pose(t1_ob, t2_ob)

@@ -136,3 +136,20 @@ def test_one_draw_measures_as_the_four_sensors_in_turn_to_the_bit() -> None:
                                      force_true)
             for a, b in zip(new, ref):
                 assert _same(a, b)
+
+
+def test_an_estimate_given_again_is_the_estimate_made_again() -> None:
+    """The eq. 21–22 estimator's kept estimate (the same joints' bytes) is a new estimator's,
+    to the bit; other joints, a signed zero among them, are estimated anew."""
+    from robots.sim_estimation import RelativePoseEstimator
+
+    rng = np.random.default_rng(3)
+    est = RelativePoseEstimator(0.6, 0.4, 0.5)
+    q1, q2 = rng.uniform(-0.3, 0.3, 25), rng.uniform(-0.3, 0.3, 25)
+    q1[4] = 0.0
+    signed = q1.copy()
+    signed[4] = -0.0
+    for a, b in ((q1, q2), (q1.tolist(), q2.tolist()), (signed, q2), (q2, q1), (q2, q1)):
+        got, fresh = est.estimate(a, b), RelativePoseEstimator(0.6, 0.4, 0.5).estimate(a, b)
+        assert _same(got.t_r1_r2, fresh.t_r1_r2) and _same(got.com_offset_m, fresh.com_offset_m)
+    assert est.estimate(q2, q1) is est.estimate(q2.copy(), q1.copy())
