@@ -81,8 +81,7 @@ def planned_yaw(plan: LocalPlan, times_s: np.ndarray) -> np.ndarray:
         y0, turn = step.sole_turn_rad
         span = max(step.land_s - step.lift_s, 1e-9)
         w = swing_fraction((times - step.lift_s) / span)
-        live = times >= step.lift_s
-        yaws[..., live] = (y0 + w[None, None, :] * turn)[..., live]
+        np.copyto(yaws, y0 + w * turn, where=times >= step.lift_s)
     torso = _circular_mean(yaws[:, 0], yaws[:, 1])                  # (2 robots, T)
     return unwrap(_circular_mean(torso[0], torso[1] - np.pi))
 
