@@ -86,13 +86,22 @@ def planned_yaw(plan: LocalPlan, times_s: np.ndarray) -> np.ndarray:
     return unwrap(_circular_mean(torso[0], torso[1] - np.pi))
 
 
-def _offset(distance_m: float, delta: np.ndarray, rate: float, accel: float):
-    """o, ȯ, ö of the rest offset L·(u(δ) − eₓ) for heading changes δ, at rate ω and ω̇."""
+def _columns(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(n, 2): the 1-D series ``a`` and ``b`` side by side (``np.stack([a, b], axis=-1)``)."""
+    out = np.empty((len(a), 2))
+    out[:, 0], out[:, 1] = a, b
+    return out
+
+
+def _offset(distance_m: float, delta: np.ndarray, rate: np.ndarray, accel: np.ndarray):
+    """o, ȯ, ö (n, 2) of the rest offset L·(u(δ) − eₓ) for the heading changes δ (n,), at the
+    rates ω and ω̇ (n,)."""
     c, s = np.cos(delta), np.sin(delta)
-    rate, accel = np.asarray(rate)[..., None], np.asarray(accel)[..., None]
-    pos = distance_m * np.stack([c - 1.0, s], axis=-1)
-    vel = distance_m * rate * np.stack([-s, c], axis=-1)
-    acc = distance_m * (accel * np.stack([-s, c], axis=-1) - rate**2 * np.stack([c, s], axis=-1))
+    rate, accel = rate[:, None], accel[:, None]
+    normal = _columns(-s, c)                      # d u(δ)/dδ
+    pos = distance_m * _columns(c - 1.0, s)
+    vel = distance_m * rate * normal
+    acc = distance_m * (accel * normal - rate**2 * _columns(c, s))
     return pos, vel, acc
 
 
