@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller.footsteps import swing_fraction
+from controller.heading_kernels import turned_soles
 from controller.mpc import AxisReference, ControlResult
 from controller.planner import LocalPlan
 from controller.series import gradient, unwrap
@@ -73,17 +73,24 @@ def planned_yaw(plan: LocalPlan, times_s: np.ndarray) -> np.ndarray:
     circular mean. That is where a NAO's torso
     points and so where the object is carried, half a step behind the planner's object pose."""
     times = np.asarray(times_s, dtype=float)
-    yaws = np.broadcast_to(plan.start.sole_yaws_rad[..., None], (2, 2, len(times))).copy()
+    yaws = plan.start.sole_yaws_rad
     last = times.max() if len(times) else -math.inf
-    for step in plan.steps:
-        if step.lift_s > last:          # lifted after the last time: it moves no sample
-            continue
-        y0, turn = step.sole_turn_rad
-        span = max(step.land_s - step.lift_s, 1e-9)
-        w = swing_fraction((times - step.lift_s) / span)
-        np.copyto(yaws, y0 + w * turn, where=times >= step.lift_s)
+    steps = [step for step in plan.steps if step.lift_s <= last]   # the others move no sample
+    yaws = _turned_soles(steps, times, yaws) if steps else \
+        np.broadcast_to(yaws[..., None], (2, 2, len(times))).copy()
     torso = _circular_mean(yaws[:, 0], yaws[:, 1])                  # (2 robots, T)
     return unwrap(_circular_mean(torso[0], torso[1] - np.pi))
+
+
+def _turned_soles(steps: list, times: np.ndarray, start: np.ndarray) -> np.ndarray:
+    """(2 robots, 2 sides, T) the soles' yaws at ``times``: ``start``'s until a step lifts, then
+    the last lifted step's (in the plan's order), y0 + swing_fraction · turn (its
+    ``sole_turn_rad``; ``heading_kernels.turned_soles``)."""
+    lifts = np.array([step.lift_s for step in steps])
+    spans = np.array([max(step.land_s - step.lift_s, 1e-9) for step in steps])
+    y0 = np.concatenate([step.sole_turn_rad[0] for step in steps], axis=-1)    # (2, 2, steps)
+    turn = np.concatenate([step.sole_turn_rad[1] for step in steps], axis=-1)
+    return turned_soles(times, lifts, spans, y0, turn, start)
 
 
 def _columns(a: np.ndarray, b: np.ndarray) -> np.ndarray:

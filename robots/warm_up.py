@@ -4,7 +4,7 @@
 ``python -m robots.warm_up`` runs it; ``make run`` / ``make test`` do so after installing, and
 ``tests/conftest.py`` before any test, so that no process compiles inside a deadline or a test's
 timeout. It sits above the kernels it warms (``robots.ik_kernels``, the simulator's polygon
-distance; the controller's closed-form, reference and DAQP kernels), so the kernels import
+distance; the controller's closed-form, reference, heading and DAQP kernels), so the kernels import
 nothing of the modules that use them.
 """
 
@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-from controller import mpc_kernels, qp_kernels, ref_kernels
+from controller import heading_kernels, mpc_kernels, qp_kernels, ref_kernels
 from controller.model import PairParams
 from robots.backends import mujoco as mujoco_backend
 from robots.ik import NaoIK
@@ -41,6 +41,7 @@ def warm_up() -> float:
     mujoco_backend.warm_up()
     mpc_kernels.warm_up()
     ref_kernels.warm_up()
+    heading_kernels.warm_up()
     assert qp_kernels.centre_bounds.signatures      # compiled at import, for its one signature
     return time.perf_counter() - t0
 

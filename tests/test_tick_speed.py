@@ -170,3 +170,57 @@ def test_the_heading_read_from_the_ticks_horizon_is_the_one_time_planned_yaw() -
         assert ctrl.yaw_rad.hex() == one.hex() or not ctrl._turned()
         turned += ctrl._turned() and one != 0.0
     assert turned > 100
+
+
+def _filled_soles(times, lifts, spans, y0, turn, start) -> np.ndarray:
+    """The soles' yaws as a step-by-step numpy fill writes them (each step over the times it
+    has lifted by, in order)."""
+    yaws = np.broadcast_to(start[..., None], (2, 2, len(times))).copy()
+    for k in range(len(lifts)):
+        w = np.clip((times - lifts[k]) / spans[k], 0.0, 1.0)
+        w = w * w * (3.0 - 2.0 * w)
+        live = times >= lifts[k]
+        yaws[..., live] = (y0[..., k:k + 1] + w[None, None, :] * turn[..., k:k + 1])[..., live]
+    return yaws
+
+
+def test_the_compiled_sole_yaws_are_the_step_by_step_fill_to_the_bit() -> None:
+    """heading_kernels.turned_soles is the numpy fill, steps out of order, times on a lift,
+    before every step and after, a signed zero and a NaN time among them."""
+    from controller.heading_kernels import turned_soles
+
+    rng = np.random.default_rng(21)
+    for n in range(1, 300):
+        m = 1 + n % 4
+        lifts = rng.uniform(0.0, 1.0, m)
+        spans = np.maximum(rng.uniform(-0.1, 0.4, m), 1e-9)
+        times = rng.uniform(-0.2, 1.6, 1 + n % 80)
+        times[0] = lifts[n % m]
+        if n % 5 == 0:
+            times[-1] = math.nan
+        y0, turn = rng.uniform(-4.0, 4.0, (2, 2, m)), rng.uniform(-0.3, 0.3, (2, 2, m))
+        turn[0, 0, 0] = -0.0
+        start = rng.uniform(-4.0, 4.0, (2, 2))
+        got = turned_soles(times, lifts, spans, y0, turn, start)
+        assert got.tobytes() == _filled_soles(times, lifts, spans, y0, turn, start).tobytes()
+
+
+def test_the_planned_yaw_is_the_step_by_step_fills_to_the_bit() -> None:
+    """planned_yaw of a turning pair's plans, tick after tick, is the headings of the numpy
+    fill of its steps' sole yaws."""
+    ctrl = PairController(Setup())
+    ctrl.set_command(lp.VelocityCommand(0.03, 0.0, 0.15))
+    for k in range(200):
+        assert ctrl.tick(k / 60, 1 / 60, (None, None)).ok
+        t = k / 60 + np.arange(0, 73) / 60
+        steps = ctrl.plan.steps
+        yaws = _filled_soles(t, np.array([st.lift_s for st in steps]),
+                             np.array([max(st.land_s - st.lift_s, 1e-9) for st in steps]),
+                             np.concatenate([st.sole_turn_rad[0] for st in steps] or
+                                            [np.zeros((2, 2, 0))], axis=-1),
+                             np.concatenate([st.sole_turn_rad[1] for st in steps] or
+                                            [np.zeros((2, 2, 0))], axis=-1),
+                             ctrl.plan.start.sole_yaws_rad)
+        torso = pair_frame._circular_mean(yaws[:, 0], yaws[:, 1])
+        expected = series.unwrap(pair_frame._circular_mean(torso[0], torso[1] - np.pi))
+        assert planned_yaw(ctrl.plan, t).tobytes() == expected.tobytes()

@@ -33,7 +33,7 @@ import time
 
 import numpy as np
 
-from controller import mpc_kernels, ref_kernels
+from controller import heading_kernels, mpc_kernels, ref_kernels
 from controller import planner as lp
 from controller import planner_refs as refs
 from controller.compliance import ArmComplianceState
@@ -92,6 +92,7 @@ class PairController:
         self.references = ReferenceCache(self._ticking)
         self.reset(t_s)
         ref_kernels.warm_up()                 # compiled before the first tick, not in it
+        heading_kernels.warm_up()
         mpc_kernels.warm_up(setup.mpc.horizon_steps)
 
     @staticmethod
@@ -119,8 +120,7 @@ class PairController:
         last RobotState) put them (:mod:`server.pair.stance`)."""
         x, y = self.state["x"], self.state["y"]
         pose = com_pose((x[0], y[0]), (x[3], y[3]), self.plan.start.pose[2])
-        self.reset(t_s, pose, still=True,
-                   feet=measured_feet(states, pose, self.setup.pair.distance_m))
+        self.reset(t_s, pose, still=True, feet=measured_feet(states, pose, self.setup.pair.distance_m))
 
     def reset(self, t_s: float, pose: tuple[float, float, float] | None = None, *,
               still: bool = False, feet=None) -> None:
