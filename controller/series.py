@@ -15,8 +15,12 @@ _LOW = -_HIGH
 
 def unwrap(p: np.ndarray) -> np.ndarray:
     """``np.unwrap(p)`` of a 1-D float64 series ``p`` (rad): jumps beyond π made their 2π
-    complement."""
+    complement (a series without any: ``p`` plus its corrections, all +0.0)."""
     dd = p[1:] - p[:-1]
+    if np.abs(dd).max(initial=0.0) < _HIGH:        # no jump (a NaN fails the test)
+        out = p.copy()
+        out[1:] += 0.0
+        return out
     ddmod = np.mod(dd - _LOW, _PERIOD) + _LOW
     np.copyto(ddmod, _HIGH, where=(ddmod == _LOW) & (dd > 0))
     correct = ddmod - dd

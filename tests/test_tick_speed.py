@@ -109,6 +109,9 @@ def test_the_series_unwrap_and_gradient_are_numpys_to_the_bit() -> None:
             p = np.round(p * 2.0 / math.pi) * (math.pi / 2.0)
         if trial % 11 == 0:
             p[rng.integers(0, n)] = math.nan
+        if trial % 2 == 1:                  # no jump: a heading's horizon, signed zeros in it
+            p = np.cumsum(rng.normal(0.0, 0.05, n))
+            p[rng.integers(0, n, 3)] = -0.0
         assert series.unwrap(p).tobytes() == np.unwrap(p).tobytes()
         if n > 1:
             h = float(rng.uniform(1e-3, 1.0))
