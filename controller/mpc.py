@@ -293,6 +293,14 @@ class CentralizedController:
     def horizon_steps(self) -> int:
         return self.params.horizon_steps
 
+    @functools.cached_property
+    def zmp_acc_gain_s2(self) -> np.ndarray:
+        """(2 axes, 2 robots) robot 2's acceleration's coefficient in each robot's ZMP, the
+        models' C[:, 5] per axis (s²; read-only)."""
+        gain = np.array([self.models[ax].c[:, 5] for ax in AXES])
+        gain.flags.writeable = False
+        return gain
+
     def reset(self) -> None:
         self._expected = None
         self._offset = {ax: np.zeros(2) for ax in AXES}

@@ -32,13 +32,17 @@ import dataclasses
 import functools
 import math
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 
+from controller.frozen import frozen
 from controller.heading_kernels import turned_soles
 from controller.mpc import AxisReference, ControlResult
 from controller.planner import LocalPlan
 from controller.series import gradient, unwrap
+
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -138,9 +142,10 @@ def pair_frame(yaw_now_rad: float, horizon_yaw_rad: np.ndarray, distance_m: floa
     if zmp_acc_gain_s2 is not None:
         gain = np.asarray(zmp_acc_gain_s2, dtype=float)        # (axis, robot)
         shift += acc[:, None, :] * gain.T[None, :, :]
-    return PairFrame(float(yaws[0]), np.asarray(origin_m, dtype=float).copy(), pos, vel[0], acc[0],
-                     pos[min(1, len(pos) - 1)], vel[min(1, len(vel) - 1)],
-                     acc[min(1, len(acc) - 1)], shift)
+    nxt = min(1, len(pos) - 1)
+    return frozen(PairFrame, yaw_rad=float(yaws[0]), origin_m=np.asarray(origin_m, dtype=float).copy(),
+                  rest_m=pos, rest_vel_m_s=vel[0], rest_acc_m_s2=acc[0], next_rest_m=pos[nxt],
+                  next_rest_vel_m_s=vel[nxt], next_rest_acc_m_s2=acc[nxt], zmp_shift_m=shift)
 
 
 def _rotated(x: list[float], y: list[float], yaw: float) -> tuple[list[float], list[float]]:
@@ -198,7 +203,9 @@ def references_to_frame(refs: dict[str, AxisReference], frame: PairFrame) -> dic
     offset at each sample. Support-polygon bounds become the bounding box of each rotated box
     (exact at θ₀ = 0 and for feet aligned with the pair, looser in between)."""
     ox, oy = frame.origin_m
-    rx, ry = _rotate_xy(refs["x"].zmp_ref_m - ox, refs["y"].zmp_ref_m - oy, -frame.yaw_rad)
+    c, s = math.cos(-frame.yaw_rad), math.sin(-frame.yaw_rad)          # as _rotate_xy's
+    x, y = refs["x"].zmp_ref_m - ox, refs["y"].zmp_ref_m - oy
+    rx, ry = c * x - s * y, s * x + c * y
     n = rx.shape[0]
     shift = _zmp_shift(frame)[1:n + 1]                       # (n, robot, axis)
     rx, ry = rx - shift[:, :, 0], ry - shift[:, :, 1]
@@ -206,10 +213,10 @@ def references_to_frame(refs: dict[str, AxisReference], frame: PairFrame) -> dic
                               refs["x"].zmp_max_m, refs["y"].zmp_max_m)
     if lo_x is None or lo_y is None or hi_x is None or hi_y is None:
         return {"x": AxisReference(rx), "y": AxisReference(ry)}
-    corners = [_rotate_xy(cx - ox, cy - oy, -frame.yaw_rad)
-               for cx in (lo_x, hi_x) for cy in (lo_y, hi_y)]
-    bx = np.stack([c[0] for c in corners])
-    by = np.stack([c[1] for c in corners])
+    xs, ys = (lo_x - ox, hi_x - ox), (lo_y - oy, hi_y - oy)        # each corner's products once
+    cx, sx, cy, sy = ([k * v for v in vs] for k, vs in ((c, xs), (s, xs), (c, ys), (s, ys)))
+    bx = np.stack([cx[i] - sy[j] for i in (0, 1) for j in (0, 1)])
+    by = np.stack([sx[i] + cy[j] for i in (0, 1) for j in (0, 1)])
     lo = [bx.min(axis=0), by.min(axis=0)]
     hi = [bx.max(axis=0), by.max(axis=0)]
     for a in (0, 1):
@@ -251,13 +258,24 @@ def result_to_world(result: ControlResult, frame: PairFrame) -> ControlResult:
     jerk_x, jerk_y = _rotated_vectors(px.jerk_m_s3, py.jerk_m_s3, frame.yaw_rad)
     nxt = next_state_to_world({"x": px.next_state, "y": py.next_state}, frame)
     axes = {
-        "x": dataclasses.replace(px, jerk_m_s3=jerk_x, next_state=nxt["x"],
-                                 trajectories=lambda: (world()[0], world()[2])),
-        "y": dataclasses.replace(py, jerk_m_s3=jerk_y, next_state=nxt["y"],
-                                 trajectories=lambda: (world()[1], world()[3])),
+        "x": _replaced(px, jerk_m_s3=jerk_x, next_state=nxt["x"],
+                       trajectories=lambda: (world()[0], world()[2])),
+        "y": _replaced(py, jerk_m_s3=jerk_y, next_state=nxt["y"],
+                       trajectories=lambda: (world()[1], world()[3])),
     }
     offsets = result.zmp_ref_offset_m
     if offsets:
         ox, oy = _rotated_vectors(offsets["x"], offsets["y"], frame.yaw_rad)
         offsets = {"x": ox, "y": oy}
-    return dataclasses.replace(result, axes=axes, zmp_ref_offset_m=offsets)
+    return _replaced(result, axes=axes, zmp_ref_offset_m=offsets)
+
+
+@functools.cache
+def _field_names(cls: type) -> tuple[str, ...]:
+    return tuple(f.name for f in dataclasses.fields(cls))
+
+
+def _replaced(obj: T, **changes: object) -> T:
+    """``dataclasses.replace(obj, **changes)`` of a frozen dataclass without ``__post_init__``
+    (an AxisPlan, a ControlResult) in one step: its fields' values (not a cached property's)."""
+    return frozen(type(obj), **{**{f: getattr(obj, f) for f in _field_names(type(obj))}, **changes})

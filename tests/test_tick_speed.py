@@ -227,3 +227,50 @@ def test_the_planned_yaw_is_the_step_by_step_fills_to_the_bit() -> None:
         torso = pair_frame._circular_mean(yaws[:, 0], yaws[:, 1])
         expected = series.unwrap(pair_frame._circular_mean(torso[0], torso[1] - np.pi))
         assert planned_yaw(ctrl.plan, t).tobytes() == expected.tobytes()
+
+
+def test_the_frames_references_are_each_corners_rotation_to_the_bit() -> None:
+    """references_to_frame's products, made once per corner coordinate, are the rotation of
+    each reference and each bound box corner about the frame's origin (``_rotate_xy``)."""
+    from controller.mpc_types import AxisReference
+
+    rng = np.random.default_rng(8)
+    for _ in range(200):
+        n = int(rng.integers(2, 40))
+        frame = pair_frame.pair_frame(float(rng.uniform(-3, 3)), rng.uniform(-3, 3, n), 0.6,
+                                      1 / 60, rng.uniform(-2, 2, 2), rng.uniform(-1, 1, (2, 2)))
+        lo = {ax: rng.uniform(-2, 0, (n, 2)) for ax in "xy"}
+        refs = {ax: AxisReference(rng.uniform(-2, 2, (n, 2)), lo[ax], lo[ax] + 0.2) for ax in "xy"}
+        got = pair_frame.references_to_frame(refs, frame)
+        ox, oy = frame.origin_m
+        shift = pair_frame._zmp_shift(frame)[1:n + 1]
+        rx, ry = pair_frame._rotate_xy(refs["x"].zmp_ref_m - ox, refs["y"].zmp_ref_m - oy,
+                                       -frame.yaw_rad)
+        corners = [pair_frame._rotate_xy(cx - ox, cy - oy, -frame.yaw_rad)
+                   for cx in (refs["x"].zmp_min_m, refs["x"].zmp_max_m)
+                   for cy in (refs["y"].zmp_min_m, refs["y"].zmp_max_m)]
+        for a, ref in ((0, rx), (1, ry)):
+            b = np.stack([c[a] for c in corners])
+            ax = got["xy"[a]]
+            assert ax.zmp_ref_m.tobytes() == (ref - shift[:, :, a]).tobytes()
+            assert ax.zmp_min_m.tobytes() == (b.min(axis=0) - shift[:, :, a]).tobytes()
+            assert ax.zmp_max_m.tobytes() == (b.max(axis=0) - shift[:, :, a]).tobytes()
+
+
+def test_a_replaced_result_is_dataclasses_replace() -> None:
+    """pair_frame._replaced gives dataclasses.replace's fields, a cached prediction left
+    behind."""
+    from controller.mpc_types import AxisPlan, ControlResult
+
+    plan = AxisPlan(np.zeros(2), np.ones(6), "ok", 3, 1e-4, None, 1, 0,
+                    trajectories=lambda: (np.zeros((2, 2)), np.zeros((2, 2))))
+    assert plan.predicted_com_m.shape == (2, 2)        # cached on the old plan
+    new = lambda: (np.ones((3, 2)), np.ones((3, 2)))   # noqa: E731
+    got = pair_frame._replaced(plan, jerk_m_s3=np.ones(2), trajectories=new)
+    want = dataclasses.replace(plan, jerk_m_s3=np.ones(2), trajectories=new)
+    for f in dataclasses.fields(AxisPlan):
+        a, b = getattr(got, f.name), getattr(want, f.name)
+        assert (a.tobytes() == b.tobytes()) if isinstance(a, np.ndarray) else a == b
+    assert got.predicted_com_m.shape == (3, 2)
+    result = ControlResult(True, None, {"x": plan}, {"x": np.zeros(2)})
+    assert pair_frame._replaced(result, axes={}) == dataclasses.replace(result, axes={})
