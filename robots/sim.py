@@ -120,6 +120,8 @@ class SimPair:
         self.acc_object = 0.0                # m/s², the object's x acceleration (its frame)
         self._hands: list[np.ndarray] = []   # each robot's two hand points (2, 3)
         self._meas: list = []                # the sensors' last measurements, per robot
+        self._load_of: tuple | None = None   # what _load's share and masses were made of
+        self._stacked_of: tuple | None = None   # what _stacked's arrays were made of
         self._update_truth(0.0)
 
     # --- construction -------------------------------------------------------------------
@@ -220,18 +222,41 @@ class SimPair:
         self.tick += 1
         self._update_truth(dt)
 
+    def _load(self) -> tuple[float, np.ndarray]:
+        """Robot 1's share of the load and both robots' carried masses (2,) kg, made again only
+        when the load or the parameters are other objects (the array is never changed)."""
+        key = (self.load_mass_kg, self.load_x_on_table_m, self.params)
+        kept = self._load_of
+        if kept is None or any(a is not b for a, b in zip(kept[0], key)):
+            s1 = self.share(0)                                 # share(1) is 1 − s1
+            kept = self._load_of = (key, s1, np.array([self.load_mass_kg * s1,
+                                                       self.load_mass_kg * (1.0 - s1)]))
+        return kept[1], kept[2]
+
+    def _stacked(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Both bodies' world offsets (2, 2) and hand offsets (2, 3), and the grip lines' rest
+        distances (2,), made again only when a body's array (replaced, never changed in place)
+        or the parameters are other objects."""
+        b1, b2 = self.bodies
+        key = (b1.offset_m, b2.offset_m, b1.hand_offset_m, b2.hand_offset_m, self.params)
+        kept = self._stacked_of
+        if kept is None or any(a is not b for a, b in zip(kept[0], key)):
+            p = self.params
+            kept = self._stacked_of = (key, np.array([b1.offset_m, b2.offset_m]),
+                                       np.array([b1.hand_offset_m, b2.hand_offset_m]),
+                                       np.array([p.grip_span_m, p.pair.distance_y_m]))
+        return kept[1], kept[2], kept[3]
+
     def _update_truth(self, dt: float, advance: bool = True) -> None:
         p, pair = self.params, self.params.pair
         b1, b2 = self.bodies
-        s1 = self.share(0)                                     # share(1) is 1 − s1
-        self.carried = np.array([self.load_mass_kg * s1, self.load_mass_kg * (1.0 - s1)])
+        _, self.carried = self._load()
+        offsets, hand_offsets, rest = self._stacked()
         (self.object_yaw_rad, self.spring_force, self.rel_disp, self.hand_disp, self.zmp_true,
          self.acc_object, self.object_pos, hands) = truth_pass(
-            np.array([b1.com, b2.com]), np.array([b1.offset_m, b2.offset_m]),
-            np.array([b1.yaw_rad, b2.yaw_rad]), np.array([b1.hand_offset_m, b2.hand_offset_m]),
-            self._h_ref, self._k, self._masses, self._z_c, self.carried,
-            np.array([p.grip_span_m, pair.distance_y_m]), p.monitors.arm_limit_m,
-            p.rigid_stiffness_n_per_m, pair.gravity_m_s2,
+            np.array([b1.com, b2.com]), offsets, np.array([b1.yaw_rad, b2.yaw_rad]),
+            hand_offsets, self._h_ref, self._k, self._masses, self._z_c, self.carried, rest,
+            p.monitors.arm_limit_m, p.rigid_stiffness_n_per_m, pair.gravity_m_s2,
             p.ik_com_height_m + p.hand_height_rel_com_m, 0.5 * pair.object_width_m)
         self._hands = [hands[0], hands[1]]
         if not advance:
@@ -311,7 +336,7 @@ class SimPair:
         return frozen(
             SimSnapshot, t_s=self.t_s, tick=self.tick, robots=(robots[0], robots[1]),
             object_in_world=obj, load_position_m=load, load_mass_kg=self.load_mass_kg,
-            load_share_robot1=self.share(0), spring_force_n=self.spring_force.copy(),
+            load_share_robot1=self._load()[0], spring_force_n=self.spring_force.copy(),
             rel_disp_m=self.rel_disp.copy(),
             would_have_fallen=any(mo.would_have_fallen for mo in self.monitors),
             falls_simulated=False)

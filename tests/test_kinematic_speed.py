@@ -18,6 +18,7 @@ from robots.ik_samples import sample_walking_target
 from robots.sim import RobotSnapshot, SimPair, SimSnapshot
 from robots.sim_body import BodyCommand, validate_command
 from robots.sim_monitors import MonitorState
+from robots.sim_params import DisturbanceParams, SimParams
 from robots.sim_sensors import quantize_encoder
 from robots.swing import sole_pose, swing_sole_pose
 from robots.wire import schemas
@@ -112,6 +113,27 @@ def test_the_snapshot_is_made_of_the_bodies_state() -> None:
     assert snap.object_in_world.tobytes() == obj.tobytes()
     load = sim.object_pos + sim.load_x_on_table_m * np.array([c, s, 0.0])
     assert snap.load_position_m.tobytes() == load.tobytes()
+
+
+def test_the_kept_truth_inputs_are_the_ones_made_again() -> None:
+    """The load's share and masses and the bodies' stacked offsets the truth pass is given
+    are, tick after tick, what they would be made again: through a slip, a landing error, a
+    new load and new disturbance parameters."""
+    sim = SimPair(SimParams(disturbances=DisturbanceParams(step_error_m=(0.01, 0.0))))
+    sim.apply_command(0, BodyCommand(footsteps=(Footstep(0, "left", 0.05, 0.05, 0.0, 0.1, 0.4),)))
+    for k in range(60):
+        if k == 10:
+            sim.slip(1, 0.02, -0.01)
+        if k == 20:
+            sim.set_load(2.5, 0.05)
+        if k == 30:
+            sim.set_disturbances(DisturbanceParams(latency_ticks=1))
+        sim.step()
+        kept = (*sim._load(), *sim._stacked())
+        sim._load_of = sim._stacked_of = None
+        made = (*sim._load(), *sim._stacked())
+        assert [np.asarray(a).tobytes() for a in kept] == [np.asarray(a).tobytes() for a in made]
+    assert sim.bodies[0].offset_m.any() and sim.bodies[1].offset_m.any()
 
 
 def test_the_encoders_are_read_again_when_the_joints_change() -> None:
