@@ -20,6 +20,7 @@ from robots.sim_physics import polygon_distance
 
 ENCODER_COUNT_RAD = 2.0 * math.pi / 4096.0
 _NO_DRAWS = np.empty(0)
+_AHEAD = 64               # measurements' worth of draws a SensorModel takes from its generator at once
 
 
 @dataclass(frozen=True)
@@ -166,6 +167,19 @@ class SensorModel:
         self.rng = np.random.default_rng([self.params.seed, self.robot])
         self._consts_of: SensorParams | None = None   # the params _consts were made of
         self._consts: tuple = ()
+        self._ahead, self._next = _NO_DRAWS, 0        # draws taken ahead, the next one's index
+
+    def _normals(self, n: int) -> np.ndarray:
+        """The generator's next ``n`` standard normal draws (a read-only view): taken
+        :data:`_AHEAD` measurements' worth at a time, the stream ``standard_normal(n)`` gives
+        call after call."""
+        i = self._next
+        if i + n > len(self._ahead):
+            self._ahead = np.concatenate([self._ahead[i:], self.rng.standard_normal(_AHEAD * n)])
+            self._ahead.flags.writeable = False
+            i = 0
+        self._next = i + n
+        return self._ahead[i:i + n]
 
     def measure(self, zmp: np.ndarray, soles: np.ndarray, centres: np.ndarray, q: np.ndarray,
                 q_kept: np.ndarray | None, yaw: float, force_true: np.ndarray
@@ -183,7 +197,7 @@ class SensorModel:
                 np.asarray(p.force_bias_n, dtype=float),
                 sum(n for n, v in zip((4, len(q), 3, 3), sigma) if v > 0.0))
         noise, imu_bias, force_bias, draws = self._consts
-        z = self.rng.standard_normal(draws) if draws else _NO_DRAWS
+        z = self._normals(draws) if draws else _NO_DRAWS
         keep = q_kept is not None and not p.encoder_noise_counts > 0.0
         cop, zmp_meas, q_meas, imu, force = measure_pass(
             zmp, soles, centres, z, noise, q, not keep, yaw, imu_bias, force_true, force_bias)
@@ -192,6 +206,7 @@ class SensorModel:
     def reseed(self, seed: int) -> None:
         """Restart the generator from ``seed`` (a sweep's run seed; the robot index is kept)."""
         self.rng = np.random.default_rng([int(seed), self.robot])
+        self._ahead, self._next = _NO_DRAWS, 0
 
 
 @dataclass(frozen=True)

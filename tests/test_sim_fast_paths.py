@@ -153,3 +153,16 @@ def test_an_estimate_given_again_is_the_estimate_made_again() -> None:
         got, fresh = est.estimate(a, b), RelativePoseEstimator(0.6, 0.4, 0.5).estimate(a, b)
         assert _same(got.t_r1_r2, fresh.t_r1_r2) and _same(got.com_offset_m, fresh.com_offset_m)
     assert est.estimate(q2, q1) is est.estimate(q2.copy(), q1.copy())
+
+
+def test_the_draws_taken_ahead_are_the_generators_stream_to_the_bit() -> None:
+    """A sensor model's draws taken ahead are, call after call, its generator's
+    ``standard_normal(n)``: across refills, with the count changing, and after a reseed."""
+    model, twin = SensorModel(SensorParams(), 1), np.random.default_rng([0, 1])
+    rng = np.random.default_rng(5)
+    for k in range(600):
+        if k == 400:
+            model.reseed(7)
+            twin = np.random.default_rng([7, 1])
+        n = int(rng.choice([1, 4, 10, 35]))
+        assert _same(model._normals(n), twin.standard_normal(n))
