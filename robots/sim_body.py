@@ -231,14 +231,19 @@ class RobotBody:
             h = float(swing_fraction((self._t - sw.step.lift_s) / (sw.step.land_s - sw.step.lift_s)))
             yaws.append(float(sw.start[2]) + h * math.remainder(sw.step.yaw_rad - sw.start[2],
                                                                 2.0 * math.pi))
-        return math.atan2(sum(math.sin(y) for y in yaws), sum(math.cos(y) for y in yaws))
+        (a, b) = yaws                   # the sums as sum() adds them: from 0, left to right
+        return math.atan2(0.0 + math.sin(a) + math.sin(b), 0.0 + math.cos(a) + math.cos(b))
 
     def foot_pose(self, side: str) -> np.ndarray:
         """(4, 4) sole pose in the world now (swinging feet in the air); a swinging one's kept
         while its swing, the time and the offset (replaced, never changed in place) are."""
+        return self._foot_pose(side).copy()
+
+    def _foot_pose(self, side: str) -> np.ndarray:
+        """:meth:`foot_pose`'s kept array itself (read-only: callers that copy it anyway)."""
         sw = self.swing[side]
         if sw is None:
-            return self._standing_poses()[side].copy()
+            return self._standing_poses()[side]
         kept = self._swing_poses.get(side)
         if kept is None or kept[0] is not sw or kept[1] != self._t or kept[2] is not self.offset_m:
             s = (self._t - sw.step.lift_s) / (sw.step.land_s - sw.step.lift_s)
@@ -247,7 +252,7 @@ class RobotBody:
             kept = (sw, self._t, self.offset_m,
                     swing_sole_pose(sw.start, end, s, self.step_height_m))
             self._swing_poses[side] = kept
-        return kept[3].copy()
+        return kept[3]
 
     def _standing_poses(self) -> dict[str, np.ndarray]:
         """The standing soles' poses, kept with :meth:`contact_geometry` until the feet move."""
@@ -265,7 +270,7 @@ class RobotBody:
         stance = self._standing_poses()
         if self._stance_both is not None:          # both standing: kept with the stance
             return self._stance_both.copy()
-        return np.array([stance[s] if s in stance else self.foot_pose(s) for s in SIDES])
+        return np.array([stance[s] if s in stance else self._foot_pose(s) for s in SIDES])
 
     def in_contact(self, side: str) -> bool:
         return self.swing[side] is None
@@ -319,7 +324,7 @@ class RobotBody:
         res = self.ik_result
         self._standing_poses()                   # both soles standing: their poses, kept
         soles = self._stance_both if self._stance_both is not None else \
-            np.array([self.foot_pose("left"), self.foot_pose("right")])
+            np.array([self._foot_pose("left"), self._foot_pose("right")])
         try:
             res = self.ik.solve_com(soles, np.asarray(hands_world_m), True, com, rot,
                                     self.free_joints, warm_start=res)

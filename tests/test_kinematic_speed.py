@@ -16,7 +16,7 @@ from robots.bridge_targets import JOINT_HI_RAD, JOINT_LO_RAD, JOINT_VEL_MAX_RAD_
 from robots.ik import IKResult, IKTarget, NaoIK
 from robots.ik_samples import sample_walking_target
 from robots.sim import RobotSnapshot, SimPair, SimSnapshot
-from robots.sim_body import BodyCommand, validate_command
+from robots.sim_body import BodyCommand, RobotBody, validate_command
 from robots.sim_monitors import MonitorState
 from robots.sim_params import DisturbanceParams, SimParams
 from robots.sim_sensors import quantize_encoder
@@ -134,6 +134,20 @@ def test_the_kept_truth_inputs_are_the_ones_made_again() -> None:
         made = (*sim._load(), *sim._stacked())
         assert [np.asarray(a).tobytes() for a in kept] == [np.asarray(a).tobytes() for a in made]
     assert sim.bodies[0].offset_m.any() and sim.bodies[1].offset_m.any()
+
+
+def test_the_heading_is_the_circular_mean_as_sum_adds_it() -> None:
+    """RobotBody.heading_rad's sums are sum()'s, from 0 left to right, to the bit: signed
+    zeros and opposite yaws among the soles'."""
+    rng = np.random.default_rng(6)
+    body = RobotBody(0, 0.0, np.zeros(2), {"left": np.zeros(2), "right": np.zeros(2)})
+    for k in range(3000):
+        yaws = rng.uniform(-4.0, 4.0, 2) if k % 4 else rng.choice([0.0, -0.0, math.pi, -math.pi], 2)
+        for side, yaw in zip(("left", "right"), yaws.tolist()):
+            body.feet[side][2] = yaw
+        expected = math.atan2(sum(math.sin(y) for y in yaws.tolist()),
+                              sum(math.cos(y) for y in yaws.tolist()))
+        assert np.array(body.heading_rad()).tobytes() == np.array(expected).tobytes()
 
 
 def test_the_encoders_are_read_again_when_the_joints_change() -> None:
