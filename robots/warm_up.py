@@ -25,7 +25,7 @@ from robots import kernel_build
 
 def exercise() -> None:
     """Run each kernel once (compiling it, or loading it from numba's cache, on the JIT)."""
-    from controller import mpc_kernels, ref_kernels
+    from controller import heading_kernels, mpc_kernels, ref_kernels
     from controller.model import PairParams
     from robots.backends import mujoco as mujoco_backend
     from robots.ik import NaoIK
@@ -46,6 +46,7 @@ def exercise() -> None:
     for _ in range(2):
         plant.step()
     mujoco_backend.warm_up()
+    heading_kernels.warm_up()
     mpc_kernels.warm_up()
     ref_kernels.warm_up()
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import pickle
 
 import numpy as np
 import pytest
@@ -15,8 +16,9 @@ from robots.bridge_targets import JOINT_HI_RAD, JOINT_LO_RAD, JOINT_VEL_MAX_RAD_
 from robots.ik import IKResult, IKTarget, NaoIK
 from robots.ik_samples import sample_walking_target
 from robots.sim import RobotSnapshot, SimPair, SimSnapshot
-from robots.sim_body import BodyCommand, validate_command
+from robots.sim_body import BodyCommand, RobotBody, validate_command
 from robots.sim_monitors import MonitorState
+from robots.sim_params import DisturbanceParams, SimParams
 from robots.sim_sensors import quantize_encoder
 from robots.swing import sole_pose, swing_sole_pose
 from robots.wire import schemas
@@ -111,6 +113,41 @@ def test_the_snapshot_is_made_of_the_bodies_state() -> None:
     assert snap.object_in_world.tobytes() == obj.tobytes()
     load = sim.object_pos + sim.load_x_on_table_m * np.array([c, s, 0.0])
     assert snap.load_position_m.tobytes() == load.tobytes()
+
+
+def test_the_kept_truth_inputs_are_the_ones_made_again() -> None:
+    """The load's share and masses and the bodies' stacked offsets the truth pass is given
+    are, tick after tick, what they would be made again: through a slip, a landing error, a
+    new load and new disturbance parameters."""
+    sim = SimPair(SimParams(disturbances=DisturbanceParams(step_error_m=(0.01, 0.0))))
+    sim.apply_command(0, BodyCommand(footsteps=(Footstep(0, "left", 0.05, 0.05, 0.0, 0.1, 0.4),)))
+    for k in range(60):
+        if k == 10:
+            sim.slip(1, 0.02, -0.01)
+        if k == 20:
+            sim.set_load(2.5, 0.05)
+        if k == 30:
+            sim.set_disturbances(DisturbanceParams(latency_ticks=1))
+        sim.step()
+        kept = (*sim._load(), *sim._stacked())
+        sim._load_of = sim._stacked_of = None
+        made = (*sim._load(), *sim._stacked())
+        assert [np.asarray(a).tobytes() for a in kept] == [np.asarray(a).tobytes() for a in made]
+    assert sim.bodies[0].offset_m.any() and sim.bodies[1].offset_m.any()
+
+
+def test_the_heading_is_the_circular_mean_as_sum_adds_it() -> None:
+    """RobotBody.heading_rad's sums are sum()'s, from 0 left to right, to the bit: signed
+    zeros and opposite yaws among the soles'."""
+    rng = np.random.default_rng(6)
+    body = RobotBody(0, 0.0, np.zeros(2), {"left": np.zeros(2), "right": np.zeros(2)})
+    for k in range(3000):
+        yaws = rng.uniform(-4.0, 4.0, 2) if k % 4 else rng.choice([0.0, -0.0, math.pi, -math.pi], 2)
+        for side, yaw in zip(("left", "right"), yaws.tolist()):
+            body.feet[side][2] = yaw
+        expected = math.atan2(sum(math.sin(y) for y in yaws.tolist()),
+                              sum(math.cos(y) for y in yaws.tolist()))
+        assert np.array(body.heading_rad()).tobytes() == np.array(expected).tobytes()
 
 
 def test_the_encoders_are_read_again_when_the_joints_change() -> None:
@@ -236,6 +273,28 @@ def test_the_array_entry_solves_as_solve(world: bool) -> None:
     bad[0, 0, 3] = math.nan
     with pytest.raises(ValueError, match="l_sole_in_world contains NaN"):
         ik.solve_com(bad, hands, world, t.com_in_world_m, t.torso_rot_in_world, {})
+
+
+def test_a_compiled_kernels_arrays_take_the_array_entry(monkeypatch) -> None:
+    """Arrays whose float64 descriptor equals numpy's but is another object (as a compiled
+    kernel returns them) are solved without :meth:`NaoIK.solve`'s checks; a byte-swapped one
+    is not."""
+    ik, t = NaoIK(), sample_walking_target(np.random.default_rng(4))
+    same = pickle.loads(pickle.dumps(np.dtype(np.float64)))
+    hands = np.array([t.l_hand_in_torso_m, t.r_hand_in_torso_m], dtype=same)
+    assert hands.dtype is not np.dtype(np.float64)
+    soles = np.array([t.l_sole_in_world, t.r_sole_in_world])
+    expected = ik.solve_com(soles, hands.astype(float), False, t.com_in_world_m,
+                            t.torso_rot_in_world, {})
+
+    def checks(*args, **kwargs):
+        raise AssertionError("took solve's checks")
+    monkeypatch.setattr(NaoIK, "solve", checks)
+    got = ik.solve_com(soles, hands, False, t.com_in_world_m, t.torso_rot_in_world, {})
+    assert got.q.tobytes() == expected.q.tobytes()
+    with pytest.raises(AssertionError, match="checks"):
+        ik.solve_com(soles, hands.astype(">f8"), False, t.com_in_world_m,
+                     t.torso_rot_in_world, {})
 
 
 def _reference_limited(q_rad: np.ndarray, t_last: float, q: np.ndarray, k: np.ndarray,

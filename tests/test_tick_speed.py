@@ -109,6 +109,9 @@ def test_the_series_unwrap_and_gradient_are_numpys_to_the_bit() -> None:
             p = np.round(p * 2.0 / math.pi) * (math.pi / 2.0)
         if trial % 11 == 0:
             p[rng.integers(0, n)] = math.nan
+        if trial % 2 == 1:                  # no jump: a heading's horizon, signed zeros in it
+            p = np.cumsum(rng.normal(0.0, 0.05, n))
+            p[rng.integers(0, n, 3)] = -0.0
         assert series.unwrap(p).tobytes() == np.unwrap(p).tobytes()
         if n > 1:
             h = float(rng.uniform(1e-3, 1.0))
@@ -170,3 +173,104 @@ def test_the_heading_read_from_the_ticks_horizon_is_the_one_time_planned_yaw() -
         assert ctrl.yaw_rad.hex() == one.hex() or not ctrl._turned()
         turned += ctrl._turned() and one != 0.0
     assert turned > 100
+
+
+def _filled_soles(times, lifts, spans, y0, turn, start) -> np.ndarray:
+    """The soles' yaws as a step-by-step numpy fill writes them (each step over the times it
+    has lifted by, in order)."""
+    yaws = np.broadcast_to(start[..., None], (2, 2, len(times))).copy()
+    for k in range(len(lifts)):
+        w = np.clip((times - lifts[k]) / spans[k], 0.0, 1.0)
+        w = w * w * (3.0 - 2.0 * w)
+        live = times >= lifts[k]
+        yaws[..., live] = (y0[..., k:k + 1] + w[None, None, :] * turn[..., k:k + 1])[..., live]
+    return yaws
+
+
+def test_the_compiled_sole_yaws_are_the_step_by_step_fill_to_the_bit() -> None:
+    """heading_kernels.turned_soles is the numpy fill, steps out of order, times on a lift,
+    before every step and after, a signed zero and a NaN time among them."""
+    from controller.heading_kernels import turned_soles
+
+    rng = np.random.default_rng(21)
+    for n in range(1, 300):
+        m = 1 + n % 4
+        lifts = rng.uniform(0.0, 1.0, m)
+        spans = np.maximum(rng.uniform(-0.1, 0.4, m), 1e-9)
+        times = rng.uniform(-0.2, 1.6, 1 + n % 80)
+        times[0] = lifts[n % m]
+        if n % 5 == 0:
+            times[-1] = math.nan
+        y0, turn = rng.uniform(-4.0, 4.0, (2, 2, m)), rng.uniform(-0.3, 0.3, (2, 2, m))
+        turn[0, 0, 0] = -0.0
+        start = rng.uniform(-4.0, 4.0, (2, 2))
+        got = turned_soles(times, lifts, spans, y0, turn, start)
+        assert got.tobytes() == _filled_soles(times, lifts, spans, y0, turn, start).tobytes()
+
+
+def test_the_planned_yaw_is_the_step_by_step_fills_to_the_bit() -> None:
+    """planned_yaw of a turning pair's plans, tick after tick, is the headings of the numpy
+    fill of its steps' sole yaws."""
+    ctrl = PairController(Setup())
+    ctrl.set_command(lp.VelocityCommand(0.03, 0.0, 0.15))
+    for k in range(200):
+        assert ctrl.tick(k / 60, 1 / 60, (None, None)).ok
+        t = k / 60 + np.arange(0, 73) / 60
+        steps = ctrl.plan.steps
+        yaws = _filled_soles(t, np.array([st.lift_s for st in steps]),
+                             np.array([max(st.land_s - st.lift_s, 1e-9) for st in steps]),
+                             np.concatenate([st.sole_turn_rad[0] for st in steps] or
+                                            [np.zeros((2, 2, 0))], axis=-1),
+                             np.concatenate([st.sole_turn_rad[1] for st in steps] or
+                                            [np.zeros((2, 2, 0))], axis=-1),
+                             ctrl.plan.start.sole_yaws_rad)
+        torso = pair_frame._circular_mean(yaws[:, 0], yaws[:, 1])
+        expected = series.unwrap(pair_frame._circular_mean(torso[0], torso[1] - np.pi))
+        assert planned_yaw(ctrl.plan, t).tobytes() == expected.tobytes()
+
+
+def test_the_frames_references_are_each_corners_rotation_to_the_bit() -> None:
+    """references_to_frame's products, made once per corner coordinate, are the rotation of
+    each reference and each bound box corner about the frame's origin (``_rotate_xy``)."""
+    from controller.mpc_types import AxisReference
+
+    rng = np.random.default_rng(8)
+    for _ in range(200):
+        n = int(rng.integers(2, 40))
+        frame = pair_frame.pair_frame(float(rng.uniform(-3, 3)), rng.uniform(-3, 3, n), 0.6,
+                                      1 / 60, rng.uniform(-2, 2, 2), rng.uniform(-1, 1, (2, 2)))
+        lo = {ax: rng.uniform(-2, 0, (n, 2)) for ax in "xy"}
+        refs = {ax: AxisReference(rng.uniform(-2, 2, (n, 2)), lo[ax], lo[ax] + 0.2) for ax in "xy"}
+        got = pair_frame.references_to_frame(refs, frame)
+        ox, oy = frame.origin_m
+        shift = pair_frame._zmp_shift(frame)[1:n + 1]
+        rx, ry = pair_frame._rotate_xy(refs["x"].zmp_ref_m - ox, refs["y"].zmp_ref_m - oy,
+                                       -frame.yaw_rad)
+        corners = [pair_frame._rotate_xy(cx - ox, cy - oy, -frame.yaw_rad)
+                   for cx in (refs["x"].zmp_min_m, refs["x"].zmp_max_m)
+                   for cy in (refs["y"].zmp_min_m, refs["y"].zmp_max_m)]
+        for a, ref in ((0, rx), (1, ry)):
+            b = np.stack([c[a] for c in corners])
+            ax = got["xy"[a]]
+            assert ax.zmp_ref_m.tobytes() == (ref - shift[:, :, a]).tobytes()
+            assert ax.zmp_min_m.tobytes() == (b.min(axis=0) - shift[:, :, a]).tobytes()
+            assert ax.zmp_max_m.tobytes() == (b.max(axis=0) - shift[:, :, a]).tobytes()
+
+
+def test_a_replaced_result_is_dataclasses_replace() -> None:
+    """pair_frame._replaced gives dataclasses.replace's fields, a cached prediction left
+    behind."""
+    from controller.mpc_types import AxisPlan, ControlResult
+
+    plan = AxisPlan(np.zeros(2), np.ones(6), "ok", 3, 1e-4, None, 1, 0,
+                    trajectories=lambda: (np.zeros((2, 2)), np.zeros((2, 2))))
+    assert plan.predicted_com_m.shape == (2, 2)        # cached on the old plan
+    new = lambda: (np.ones((3, 2)), np.ones((3, 2)))   # noqa: E731
+    got = pair_frame._replaced(plan, jerk_m_s3=np.ones(2), trajectories=new)
+    want = dataclasses.replace(plan, jerk_m_s3=np.ones(2), trajectories=new)
+    for f in dataclasses.fields(AxisPlan):
+        a, b = getattr(got, f.name), getattr(want, f.name)
+        assert (a.tobytes() == b.tobytes()) if isinstance(a, np.ndarray) else a == b
+    assert got.predicted_com_m.shape == (3, 2)
+    result = ControlResult(True, None, {"x": plan}, {"x": np.zeros(2)})
+    assert pair_frame._replaced(result, axes={}) == dataclasses.replace(result, axes={})
