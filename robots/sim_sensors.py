@@ -110,7 +110,7 @@ def fsr_pass(zmp: np.ndarray, soles: np.ndarray, centres: np.ndarray,
 
 
 @kernel("Tuple((f8[:, ::1], f8[::1], f8[::1], f8[::1], f8[::1]))(f8[::1], f8[:, :, ::1], f8[:, ::1], "
-        "f8[::1], f8[::1], f8[::1], b1, f8, f8[::1], f8[::1], f8[::1])")
+        "Array(f8, 1, 'C', readonly=True), f8[::1], f8[::1], b1, f8, f8[::1], f8[::1], f8[::1])")
 def measure_pass(zmp: np.ndarray, soles: np.ndarray, centres: np.ndarray, z: np.ndarray,
                  noise: np.ndarray, q: np.ndarray, encode: bool, yaw: float,
                  imu_bias: np.ndarray, force_true: np.ndarray, force_bias: np.ndarray):
