@@ -4,10 +4,11 @@ function when the build is current, else numba's JIT.
 The install step (``python -m robots.warm_up``, :mod:`robots.kernel_build`) compiles every kernel
 with a signature into one extension module (``numba.pycc``, the same numba compiler on the same
 Python source, for this CPU) under ``build/``, beside a manifest naming the source files it was
-built from and their digest. A process whose manifest digest matches the sources calls the
-extension's functions and never imports numba; otherwise (no build, a stale one, or
-``TANDEM_KERNELS=jit``, which the build itself runs under so that pycc compiles the calls between
-kernels) every kernel is ``numba.njit(signature, cache=True, nogil=True)`` as before.
+built from and their digest with this CPU's identity (another CPU sees a stale build). A process
+whose manifest digest matches the sources calls the extension's functions and never imports
+numba; otherwise (no build, a stale one, or ``TANDEM_KERNELS=jit``, which the build itself runs
+under so that pycc compiles the calls between kernels) every kernel is
+``numba.njit(signature, cache=True, nogil=True)`` as before.
 
 A kernel without a signature is a helper called from kernels; in the ahead-of-time mode one
 called from Python (a test) is compiled by numba on its first call, its callees as well.
@@ -76,9 +77,27 @@ KERNELS: list[Kernel] = []                   # every decorated function, in impo
 _KERNEL_OF: dict[int, Kernel] = {}           # id of what the decorator returned -> its kernel
 
 
+CPU_FIELDS = ("vendor_id", "cpu family", "model", "model name", "flags",          # x86's
+              "CPU implementer", "CPU architecture", "CPU variant", "CPU part", "Features")  # ARM's
+
+
+def cpu_identity() -> bytes:
+    """This CPU's model and instruction-set extensions, which the build's code is for
+    (``target_cpu='host'``): :data:`CPU_FIELDS` of ``/proc/cpuinfo``'s first processor, else
+    the machine's architecture."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            first = f.read(1 << 16).split("\n\n", 1)[0]
+    except OSError:
+        return os.uname().machine.encode()
+    return "\n".join(line for line in first.splitlines()
+                     if line.split(":")[0].strip() in CPU_FIELDS).encode()
+
+
 def source_digest(sources: list[str]) -> str:
-    """SHA-256 of the Python tag and the named files (paths relative to the repository root)."""
-    h = hashlib.sha256(sys.implementation.cache_tag.encode())
+    """SHA-256 of the Python tag, this CPU (:func:`cpu_identity`) and the named files (paths
+    relative to the repository root)."""
+    h = hashlib.sha256(sys.implementation.cache_tag.encode() + b"\0" + cpu_identity() + b"\0")
     for rel in sources:
         h.update(rel.encode() + b"\0" + (ROOT / rel).read_bytes() + b"\0")
     return h.hexdigest()

@@ -1,6 +1,6 @@
 """The kernels' ahead-of-time build (controller.compiled, robots.kernel_build): current after
 the install step, used by a fresh process without numba, detected stale, and the same bits as
-numba's JIT on a scenario."""
+numba's JIT on a scenario, and built for this CPU."""
 
 from __future__ import annotations
 
@@ -75,13 +75,19 @@ def test_the_build_and_the_jit_give_the_same_bits(runs) -> None:
     assert json.dumps(aot_metrics) == json.dumps(jit_metrics)
 
 
-def test_a_changed_source_makes_the_build_stale(tmp_path, monkeypatch) -> None:
+@pytest.fixture
+def manifest(tmp_path, monkeypatch) -> dict:
+    """A current manifest of a build from ``tmp_path / "k.py"``, in place of the install's."""
     monkeypatch.setattr(compiled, "ROOT", tmp_path)
     monkeypatch.setattr(compiled, "MANIFEST", tmp_path / "kernels.json")
     (tmp_path / "k.py").write_text("x = 1\n")
-    manifest = dict(module="m", file="m.so", digest=compiled.source_digest(["k.py"]), sources=["k.py"])
-    compiled.MANIFEST.write_text(json.dumps(manifest))
-    assert compiled.current_manifest() == manifest
+    written = dict(module="m", file="m.so", digest=compiled.source_digest(["k.py"]), sources=["k.py"])
+    compiled.MANIFEST.write_text(json.dumps(written))
+    assert compiled.current_manifest() == written
+    return written
+
+
+def test_a_changed_source_makes_the_build_stale(tmp_path, manifest) -> None:
     (tmp_path / "k.py").write_text("x = 2\n")
     assert compiled.current_manifest() is None
     (tmp_path / "k.py").unlink()
@@ -102,3 +108,11 @@ def test_a_stale_build_falls_back_to_the_jit(tmp_path) -> None:
     done = subprocess.run([sys.executable, "-c", code], env=env, cwd=tmp_path, capture_output=True,
                           text=True, timeout=120, check=True)
     assert done.stdout.split() == ["True", "True", "CPUDispatcher"]
+
+
+def test_a_build_for_another_cpu_is_stale(manifest, monkeypatch) -> None:
+    assert compiled.cpu_identity()
+    other = compiled.cpu_identity() + b" avx512f"        # the same model with one more extension
+    monkeypatch.setattr(compiled, "cpu_identity", lambda: other)
+    assert compiled.current_manifest() is None
+
