@@ -9,6 +9,8 @@ whose manifest digest matches the sources calls the extension's functions and ne
 numba; otherwise (no build, a stale one, or ``TANDEM_KERNELS=jit``, which the build itself runs
 under so that pycc compiles the calls between kernels) every kernel is
 ``numba.njit(signature, cache=True, nogil=True)`` as before.
+``TANDEM_KERNELS=checked`` (the test suite's) calls the build's functions behind a check of
+their arguments against their signatures (:mod:`controller.compiled_check`), the JIT's refusal.
 
 A kernel without a signature is a helper called from kernels; in the ahead-of-time mode one
 called from Python (a test) is compiled by numba on its first call, its callees as well.
@@ -33,6 +35,7 @@ ROOT = Path(__file__).resolve().parents[1]
 BUILD_DIR = ROOT / "build"
 MANIFEST = BUILD_DIR / "kernels.json"
 MODE_ENV = "TANDEM_KERNELS"
+JIT, CHECKED = "jit", "checked"             # its values besides the default (unset)
 JIT_OPTIONS = dict(cache=True, nogil=True)
 
 
@@ -116,7 +119,7 @@ def current_manifest() -> dict[str, Any] | None:
 def build() -> ModuleType | None:
     """The ahead-of-time extension this process uses (decided once, at the first kernel), or
     None: numba's JIT."""
-    manifest = None if os.environ.get(MODE_ENV) == "jit" else current_manifest()
+    manifest = None if os.environ.get(MODE_ENV) == JIT else current_manifest()
     if manifest is None:
         return None
     try:
@@ -146,6 +149,10 @@ def kernel(signature: str | None = None) -> Callable[[F], F]:
             bound = k._jitted = _njit(numba, py_func, signature)
         elif signature is not None and hasattr(ext, k.export_name):
             bound = getattr(ext, k.export_name)
+            if os.environ.get(MODE_ENV) == CHECKED:
+                from controller.compiled_check import Checked
+
+                bound = Checked(f"{py_func.__module__}.{py_func.__qualname__}", signature, bound)
         else:
             bound = _Lazy(k)
         KERNELS.append(k)

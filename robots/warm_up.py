@@ -54,8 +54,8 @@ def warm_up() -> float:
     """Build the kernels when the build is not current, then run each once; returns the seconds
     it took (~1 s when current; ~50 s to compile and build; the JIT alone: ~20 s cold)."""
     t0 = time.perf_counter()
-    if os.environ.get(compiled.MODE_ENV) != "jit" and not kernel_build.current():
-        env = dict(os.environ, **{compiled.MODE_ENV: "jit"})
+    if os.environ.get(compiled.MODE_ENV) != compiled.JIT and not kernel_build.current():
+        env = dict(os.environ, **{compiled.MODE_ENV: compiled.JIT})
         done = subprocess.run([sys.executable, "-m", "robots.warm_up", "--build"], env=env, check=False)
         if done.returncode != 0:
             print("robots.warm_up: the ahead-of-time build of the kernels failed (see above); "

@@ -4,6 +4,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+# every kernel call of the suite, and of the processes it spawns (they inherit the environment),
+# checked against the kernel's signature (controller.compiled_check); production runs unchecked
+os.environ.setdefault("TANDEM_KERNELS", "checked")
+
 # Debian's chromium for the browser tests (`make test` installs it when missing and run as
 # root); TANDEM_CHROMIUM names another binary. tests/nice_chromium.sh runs it niced.
 CHROMIUM_BIN = os.environ.get("TANDEM_CHROMIUM", "/usr/bin/chromium")

@@ -1,16 +1,19 @@
 """The kernels' ahead-of-time build (controller.compiled, robots.kernel_build): current after
 the install step, used by a fresh process without numba, detected stale, and the same bits as
-numba's JIT on a scenario, and built for this CPU."""
+numba's JIT on a scenario, built for this CPU, and the suite's checked mode refusing the arguments
+the JIT refuses."""
 
 from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from controller import compiled
@@ -52,7 +55,7 @@ def _run(tmp: Path, mode: str | None) -> tuple[dict, dict]:
 def _skip_without_build() -> None:
     """Skip where robots.warm_up built nothing by design: no C compiler, or the JIT forced."""
     if compiled.current_manifest() is None and (shutil.which("cc") is None
-                                                or os.environ.get(compiled.MODE_ENV) == "jit"):
+                                                or os.environ.get(compiled.MODE_ENV) == compiled.JIT):
         pytest.skip("no ahead-of-time build (no C compiler, or TANDEM_KERNELS=jit): the JIT runs")
 
 
@@ -116,3 +119,33 @@ def test_a_build_for_another_cpu_is_stale(manifest, monkeypatch) -> None:
     monkeypatch.setattr(compiled, "cpu_identity", lambda: other)
     assert compiled.current_manifest() is None
 
+
+def test_the_checked_mode_refuses_what_the_jit_refuses() -> None:
+    """A wrong dtype, layout, writability or scalar kind raises TypeError naming the kernel and
+    the argument, on the checked build as on numba's JIT; the right types run."""
+    _skip_without_build()
+    from controller.compiled_check import Checked
+    from robots import bridge_kernels as k
+
+    checked = Checked("robots.bridge_kernels.clip_into", "void(f8[::1], f8, f8, f8[::1])",
+                      getattr(compiled.build(), "robots__bridge_kernels__clip_into"))
+    jitted = compiled._KERNEL_OF[id(k.clip_into)].jitted()
+    a, out = np.linspace(-2.0, 2.0, 8), np.zeros(8)
+    readonly = np.zeros(8)
+    readonly.flags.writeable = False
+    wrong = {0: ((a.astype(np.float32), 0.0, 1.0, out), "argument 0 is array(float32"),
+             1: ((np.zeros((8, 2))[:, 0], 0.0, 1.0, out), "argument 0 is array(float64, 1d, A)"),
+             2: ((a, 0.0, 1.0, readonly), "argument 3 is readonly array"),
+             3: ((a, "0", 1.0, out), "argument 1 is unicode_type"),
+             4: ((a, 0.0, 1.0), "3 arguments")}
+    for args, message in wrong.values():
+        with pytest.raises(TypeError, match=f"robots.bridge_kernels.clip_into: {re.escape(message)}"):
+            checked(*args)
+        with pytest.raises(TypeError):
+            jitted(*args)
+    for f in (checked, jitted):
+        out[:] = 0.0
+        f(a, 0.0, 1.0, out)
+        assert np.array_equal(out, np.clip(a, 0.0, 1.0))
+    if os.environ.get(compiled.MODE_ENV) == compiled.CHECKED:
+        assert type(k.clip_into) is Checked         # the suite's own kernels are checked
