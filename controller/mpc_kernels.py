@@ -53,11 +53,3 @@ def closed_form_pair(next_x, next0_x, next_y, next0_y, state_x, ref_x, state_y, 
         if not math.isfinite(check):
             return out, z, X_NON_FINITE if a == 0 else Y_NON_FINITE
     return out, z, 0
-
-
-def warm_up(n: int = 72) -> None:
-    """Compile (or load from numba's disk cache) the kernel for the layouts a tick passes: C
-    states, and references that are strided views of a sampled track."""
-    track = np.zeros((n + 1, 2, 2))
-    nxt, nxt0, state = np.zeros((8, 6 + 2 * n)), np.zeros(8), np.zeros(6)
-    closed_form_pair(nxt, nxt0, nxt, nxt0, state, track[1:, :, 0], state, track[1:, :, 1])

@@ -61,9 +61,3 @@ def resample_from(rows: np.ndarray, split: int, t0_s: float, period_s: float, st
     ds = old_ds.copy()
     _fill(rows, split, t0_s, period_s, staircase, k0, ref, ds)
     return ref, ds
-
-
-def warm_up() -> None:
-    """Compile (or load from numba's disk cache) the kernels off the tick path."""
-    ref, _, _, ds = sample_knots(np.zeros((2, 7)), 1, 0.0, 0.01, 3, False)
-    resample_from(np.zeros((2, 7)), 1, 0.0, 0.01, False, 1, ref, ds)

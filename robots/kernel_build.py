@@ -34,6 +34,11 @@ def kernel_files() -> list[Path]:
             if re.search(r"^from controller\.compiled import kernel$", path.read_text(), re.M)]
 
 
+def kernel_modules() -> list[str]:
+    """The dotted names of :func:`kernel_files`."""
+    return [".".join(p.relative_to(ROOT).with_suffix("").parts) for p in kernel_files()]
+
+
 def current() -> bool:
     """Whether the build is current: its manifest's digest matches and it covers every kernel
     module (one added since the build is not in the manifest's sources)."""
@@ -67,7 +72,7 @@ def build() -> Path:
     import numba.pycc.compiler
     from numba.pycc import CC
 
-    modules = [".".join(p.relative_to(ROOT).with_suffix("").parts) for p in kernel_files()]
+    modules = kernel_modules()
     for name in modules:
         importlib.import_module(name)
     if compiled.build() is not None:

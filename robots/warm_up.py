@@ -4,14 +4,15 @@ on-disk cache of them, and fill the cache of the URDF's arrays (``robots.nao_mod
 ``python -m robots.warm_up`` runs it; ``make run`` / ``make test`` do so after installing, and
 ``tests/conftest.py`` before any test, so that no process compiles inside a deadline or a test's
 timeout. When the ahead-of-time build (:mod:`robots.kernel_build`) is not current, a child
-process on numba's JIT (``TANDEM_KERNELS=jit``) runs each kernel once (numba's cache: the
-fallback's and the build's) and builds it; this process then runs each kernel once on what
-:mod:`controller.compiled` chose. Where the build fails (no C compiler), it says so and every
+process on numba's JIT (``TANDEM_KERNELS=jit``) compiles each kernel (numba's cache: the
+fallback's and the build's) and builds them; this process then loads them as
+:mod:`controller.compiled` chose (:func:`exercise`). Where the build fails (no C compiler), it says so and every
 kernel runs on numba's JIT, as without a build.
 """
 
 from __future__ import annotations
 
+import importlib
 import os
 import subprocess
 import sys
@@ -24,13 +25,14 @@ from robots import kernel_build
 
 
 def exercise() -> None:
-    """Run each kernel once (compiling it, or loading it from numba's cache, on the JIT)."""
-    from controller import mpc_kernels, ref_kernels
+    """Import every kernel module (each kernel with a signature is compiled, or loaded from
+    numba's cache, as it is decorated, on the JIT) and run the kinematics and the simulator
+    once (their helpers called from Python, the URDF cache)."""
+    for name in kernel_build.kernel_modules():
+        importlib.import_module(name)
     from controller.model import PairParams
-    from robots.backends import mujoco as mujoco_backend
     from robots.ik import NaoIK
     from robots.ik_samples import sample_walking_target
-    from robots.physics import pair_kernels as physics_pair
     from robots.physics.plant import SimPlant
     from robots.sim_estimation import RelativePoseEstimator
     from robots.sim_physics import signed_distance
@@ -41,13 +43,9 @@ def exercise() -> None:
     ik.kin.forward(np.zeros(25))
     RelativePoseEstimator(0.6, 0.4, 0.6, ik.kin).estimate(np.zeros(25), np.zeros(25))
     signed_distance(np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]), np.zeros(2))
-    physics_pair.warm_up()
     plant = SimPlant(PairParams())      # the simulator's truth, sensor and FSR passes
     for _ in range(2):
         plant.step()
-    mujoco_backend.warm_up()
-    mpc_kernels.warm_up()
-    ref_kernels.warm_up()
 
 
 def warm_up() -> float:

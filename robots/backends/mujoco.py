@@ -61,12 +61,6 @@ def _frame_pass(cops: np.ndarray, soles: np.ndarray, forces: np.ndarray, torso: 
     return fsr, np.dot(rot.T, hand_world)
 
 
-def warm_up() -> None:
-    """Compile (or load from numba's cache) :func:`_frame_pass` (``robots.warm_up``)."""
-    _frame_pass(np.full((2, 2), 0.01), np.zeros((2, 3)), np.full(2, 50.0), np.eye(4),
-                np.zeros(3), _SPLITS)
-
-
 class MujocoBackend(ClockedBackend):
     """Robot ``robot`` (1 or 2) of a clocked :class:`PhysicsPair`."""
 

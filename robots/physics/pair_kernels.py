@@ -219,21 +219,6 @@ def ramp_pass(t_s: float, h: float, n: int, ramp_q: np.ndarray, ramp_v: np.ndarr
     return q
 
 
-def warm_up() -> None:
-    """Compile (or load from numba's cache) the pair's kernels for the arrays MuJoCo and the
-    robot sides pass them (float64, C order; ``robots.warm_up``)."""
-    z = np.zeros
-    idx = np.zeros(65, dtype=np.int64)
-    ids = np.zeros(1, dtype=np.int32)
-    measure_pass(z((1, 6)), z((1, 3)), z((1, 3)), z((1, 3)), z((1, 9)), z((1, 6)), z((1, 3)),
-                  z((1, 9)), z(1), idx, ids, z(1), 1, ids, z((2, 3, 1)))
-    rows, a = z((5, 25)), np.eye(25)
-    targets_pass(z(25), z(25), z(25), z(25), z(25), 1.0, 1.0, 2, True, rows, a, z(70), z(100),
-                  np.zeros(70, dtype=np.int64), z(25), z(25))
-    ramp_pass(0.0, 0.001, 2, z((2, 25)), z((2, 25)), z(2), z((2, 25)), z((2, 25)))
-    support_pass(np.full(2, 2.0 * MIN_FOOT_FORCE_N), z((2, 3)), z(2))
-
-
 @kernel("Tuple((f8[:, ::1], f8))(f8[::1], f8[:, ::1], f8[::1])")
 def support_pass(force: np.ndarray, sole_pose: np.ndarray,
                   zmp: np.ndarray) -> tuple[np.ndarray, float]:

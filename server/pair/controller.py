@@ -33,7 +33,6 @@ import time
 
 import numpy as np
 
-from controller import mpc_kernels, ref_kernels
 from controller import planner as lp
 from controller import planner_refs as refs
 from controller.compliance import ArmComplianceState
@@ -91,8 +90,6 @@ class PairController:
         self._ticking = threading.Lock()      # held by each tick (the references' worker waits)
         self.references = ReferenceCache(self._ticking)
         self.reset(t_s)
-        ref_kernels.warm_up()                 # compiled before the first tick, not in it
-        mpc_kernels.warm_up(setup.mpc.horizon_steps)
 
     @staticmethod
     def build(pair: PairParams, mpc: MpcParams) -> tuple[CentralizedController, StabilityReport]:
