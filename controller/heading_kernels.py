@@ -47,9 +47,3 @@ def turned_soles(times: np.ndarray, lifts: np.ndarray, spans: np.ndarray, y0: np
             for side in range(2):
                 out[r, side, j] = y0[r, side, k] + h * turn[r, side, k]
     return out
-
-
-def warm_up() -> None:
-    """Compile (or load from numba's disk cache) the kernel off the tick path."""
-    turned_soles(np.zeros(1), np.zeros(1), np.ones(1), np.zeros((2, 2, 1)), np.zeros((2, 2, 1)),
-                 np.zeros((2, 2)))

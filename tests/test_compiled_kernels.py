@@ -1,16 +1,19 @@
 """The kernels' ahead-of-time build (controller.compiled, robots.kernel_build): current after
 the install step, used by a fresh process without numba, detected stale, and the same bits as
-numba's JIT on a scenario."""
+numba's JIT on a scenario, built for this CPU, and the suite's checked mode refusing the arguments
+the JIT refuses."""
 
 from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from controller import compiled
@@ -52,7 +55,7 @@ def _run(tmp: Path, mode: str | None) -> tuple[dict, dict]:
 def _skip_without_build() -> None:
     """Skip where robots.warm_up built nothing by design: no C compiler, or the JIT forced."""
     if compiled.current_manifest() is None and (shutil.which("cc") is None
-                                                or os.environ.get(compiled.MODE_ENV) == "jit"):
+                                                or os.environ.get(compiled.MODE_ENV) == compiled.JIT):
         pytest.skip("no ahead-of-time build (no C compiler, or TANDEM_KERNELS=jit): the JIT runs")
 
 
@@ -75,13 +78,19 @@ def test_the_build_and_the_jit_give_the_same_bits(runs) -> None:
     assert json.dumps(aot_metrics) == json.dumps(jit_metrics)
 
 
-def test_a_changed_source_makes_the_build_stale(tmp_path, monkeypatch) -> None:
+@pytest.fixture
+def manifest(tmp_path, monkeypatch) -> dict:
+    """A current manifest of a build from ``tmp_path / "k.py"``, in place of the install's."""
     monkeypatch.setattr(compiled, "ROOT", tmp_path)
     monkeypatch.setattr(compiled, "MANIFEST", tmp_path / "kernels.json")
     (tmp_path / "k.py").write_text("x = 1\n")
-    manifest = dict(module="m", file="m.so", digest=compiled.source_digest(["k.py"]), sources=["k.py"])
-    compiled.MANIFEST.write_text(json.dumps(manifest))
-    assert compiled.current_manifest() == manifest
+    written = dict(module="m", file="m.so", digest=compiled.source_digest(["k.py"]), sources=["k.py"])
+    compiled.MANIFEST.write_text(json.dumps(written))
+    assert compiled.current_manifest() == written
+    return written
+
+
+def test_a_changed_source_makes_the_build_stale(tmp_path, manifest) -> None:
     (tmp_path / "k.py").write_text("x = 2\n")
     assert compiled.current_manifest() is None
     (tmp_path / "k.py").unlink()
@@ -102,3 +111,41 @@ def test_a_stale_build_falls_back_to_the_jit(tmp_path) -> None:
     done = subprocess.run([sys.executable, "-c", code], env=env, cwd=tmp_path, capture_output=True,
                           text=True, timeout=120, check=True)
     assert done.stdout.split() == ["True", "True", "CPUDispatcher"]
+
+
+def test_a_build_for_another_cpu_is_stale(manifest, monkeypatch) -> None:
+    assert compiled.cpu_identity()
+    other = compiled.cpu_identity() + b" avx512f"        # the same model with one more extension
+    monkeypatch.setattr(compiled, "cpu_identity", lambda: other)
+    assert compiled.current_manifest() is None
+
+
+def test_the_checked_mode_refuses_what_the_jit_refuses() -> None:
+    """A wrong dtype, layout, writability or scalar kind raises TypeError naming the kernel and
+    the argument, on the checked build as on numba's JIT; the right types run."""
+    _skip_without_build()
+    from controller.compiled_check import Checked
+    from robots import bridge_kernels as k
+
+    checked = Checked("robots.bridge_kernels.clip_into", "void(f8[::1], f8, f8, f8[::1])",
+                      getattr(compiled.build(), "robots__bridge_kernels__clip_into"))
+    jitted = compiled._KERNEL_OF[id(k.clip_into)].jitted()
+    a, out = np.linspace(-2.0, 2.0, 8), np.zeros(8)
+    readonly = np.zeros(8)
+    readonly.flags.writeable = False
+    wrong = {0: ((a.astype(np.float32), 0.0, 1.0, out), "argument 0 is array(float32"),
+             1: ((np.zeros((8, 2))[:, 0], 0.0, 1.0, out), "argument 0 is array(float64, 1d, A)"),
+             2: ((a, 0.0, 1.0, readonly), "argument 3 is readonly array"),
+             3: ((a, "0", 1.0, out), "argument 1 is unicode_type"),
+             4: ((a, 0.0, 1.0), "3 arguments")}
+    for args, message in wrong.values():
+        with pytest.raises(TypeError, match=f"robots.bridge_kernels.clip_into: {re.escape(message)}"):
+            checked(*args)
+        with pytest.raises(TypeError):
+            jitted(*args)
+    for f in (checked, jitted):
+        out[:] = 0.0
+        f(a, 0.0, 1.0, out)
+        assert np.array_equal(out, np.clip(a, 0.0, 1.0))
+    if os.environ.get(compiled.MODE_ENV) == compiled.CHECKED:
+        assert type(k.clip_into) is Checked         # the suite's own kernels are checked
