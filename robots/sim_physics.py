@@ -82,7 +82,7 @@ def true_zmp(com: np.ndarray, acc: np.ndarray, hand_rel_com: np.ndarray, spring_
 # ---------------------------------------------------------------- support polygon
 
 
-@kernel("UniTuple(f8, 3)(f8[:, ::1], f8, f8)")
+@kernel("UniTuple(f8, 3)(Array(f8, 2, 'C', readonly=True), f8, f8)")   # a plan's polygons are read-only
 def polygon_distance(poly: np.ndarray, px: float, py: float
                      ) -> tuple[float, float, float]:
     """Signed distance of (px, py) to a convex CCW polygon (k, 2) — positive inside: to the
