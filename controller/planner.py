@@ -66,7 +66,7 @@ from controller.sync_fsm import NO_ADJUSTMENT, StepAdjustment
 
 __all__ = [   # the planner's values (controller.planner_types) and the planning
     "Command", "GoalCommand", "LocalPlan", "PairConfig", "PairStep", "PlannerParams",
-    "PlannerStatus", "Refusal", "SIDES", "StopCommand", "VelocityCommand", "initial_plan",
+    "PlannerStatus", "Refusal", "SIDES", "StopCommand", "VelocityCommand", "feet_pose", "initial_plan",
     "lateral_budget_m", "limit_advance", "max_pair_turn_rad", "min_separation_m", "relative_step",
     "replan", "swing_side", "torso_target"]
 
@@ -193,6 +193,26 @@ def _wanted(command: Command, cfg: PairConfig, p: PlannerParams) -> Pose | None:
 
 
 # --- planning ---------------------------------------------------------------------------------
+def feet_pose(feet: tuple[tuple[Pose, Pose], tuple[Pose, Pose]], yaw_rad: float) -> Pose:
+    """The object centre a pair standing on ``feet`` stands for, heading ``yaw_rad``: midway
+    between the two torsos over the middle of each robot's ankles (for feet side by side, the
+    inverse of :func:`initial_plan`'s default feet).
+
+    Args:
+        feet: the ankles ``feet[robot][0 left | 1 right]`` (x m, y m, yaw rad).
+        yaw_rad: the pair's heading (rad; robot 2 faces the other way).
+
+    Returns:
+        (x m, y m, yaw rad).
+    """
+    torsos = []
+    for robot, (left, right) in enumerate(feet):
+        middle = (0.5 * (left[0] + right[0]), 0.5 * (left[1] + right[1]),
+                  yaw_rad + (0.0 if robot == 0 else math.pi))
+        torsos.append(compose_pose(middle, (_ANKLE_BEHIND_CENTRE_M, 0.0, 0.0)))
+    return (0.5 * (torsos[0][0] + torsos[1][0]), 0.5 * (torsos[0][1] + torsos[1][1]), float(yaw_rad))
+
+
 def initial_plan(params: PlannerParams, pose: Pose, t_s: float = 0.0,
                  feet: tuple[tuple[Pose, Pose], tuple[Pose, Pose]] | None = None) -> LocalPlan:
     """The pair standing with its object at ``pose``.

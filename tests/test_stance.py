@@ -1,6 +1,6 @@
-"""The pair restarts where it stands (server.pair.stance): the object centre between the
-commanded CoMs, each robot's feet where its measured legs put them; the planner steps on from
-those feet, and refuses malformed ones."""
+"""The pair restarts where it stands (server.pair.stance): each robot's feet where its measured
+legs put them around its commanded CoM, the object centre the feet stand for; the planner steps
+on from those feet, and refuses malformed ones."""
 
 from __future__ import annotations
 
@@ -36,11 +36,12 @@ def test_a_foot_left_forward_is_where_the_plan_steps_on_from() -> None:
     setup = Setup()
     params = setup.planner_params()
     pose = (0.5, -0.2, 0.0)
+    coms = tuple(lp.torso_target(pose, 0.0, i, setup.pair.distance_m)[:2] for i in (0, 1))
     q1 = np.array(STAND_POSE_RAD, dtype=float)
     q1[L_HIP_PITCH] -= 0.25
     q1[L_ANKLE] += 0.25                          # the sole stays parallel to the floor
     states = (_state(1, q1), _state(2, STAND_POSE_RAD))
-    feet = measured_feet(states, pose, setup.pair.distance_m)
+    feet = measured_feet(states, coms, pose[2])
     assert feet is not None
     (l1, r1), (l2, r2) = feet
     assert l1[0] - r1[0] > 0.02                  # robot 1 faces +x: its left foot is ahead
@@ -50,7 +51,7 @@ def test_a_foot_left_forward_is_where_the_plan_steps_on_from() -> None:
     assert np.allclose(plan.start.feet, feet)
     plan = lp.replan(plan, 0.0, lp.VelocityCommand(0.05), params)
     assert plan.steps and np.allclose(plan.steps[0].before.feet, feet)
-    assert measured_feet((states[0], None), pose, setup.pair.distance_m) is None
+    assert measured_feet((states[0], None), coms, pose[2]) is None
 
 
 def test_malformed_feet_are_refused() -> None:
@@ -61,3 +62,17 @@ def test_malformed_feet_are_refused() -> None:
         lp.initial_plan(params, (0.0, 0.0, 0.0), 0.0, bad)
     with pytest.raises(ValueError, match="2 × 2"):
         lp.initial_plan(params, (0.0, 0.0, 0.0), 0.0, (good[0],))
+
+
+def test_the_pose_the_feet_stand_for_inverts_the_plans_stand() -> None:
+    """A restart's object centre comes from the feet (the CoMs may have swayed over one foot
+    when the stop came): for feet side by side it is the pose that placed them."""
+    setup = Setup()
+    params = setup.planner_params()
+    for pose in ((0.5, -0.2, 0.0), (1.0, 2.0, 2.5), (-0.3, 0.1, -1.2)):
+        feet = lp.initial_plan(params, pose).start.feet
+        assert lp.feet_pose(feet, pose[2]) == pytest.approx(pose, abs=1e-12)
+        moved = tuple(tuple((f[0] + 0.01, f[1] - 0.02, f[2]) for f in robot) for robot in feet)
+        assert lp.feet_pose(moved, pose[2]) == pytest.approx((pose[0] + 0.01, pose[1] - 0.02,
+                                                               pose[2]), abs=1e-12)
+

@@ -61,7 +61,7 @@ from server.pair.goal_closing import GoalCloser
 from server.pair.outputs import COMMAND_STIFFNESS, RobotOutput, TickOutput, make_command, wire_footsteps
 from server.pair.references import ReferenceCache
 from server.pair.setup import FixedWalk, Setup
-from server.pair.stance import com_pose, measured_feet
+from server.pair.stance import restart_stance
 
 __all__ = ["COMMAND_STIFFNESS", "FixedWalk", "PairController", "RobotOutput", "Setup",
            "TickOutput", "make_command"]
@@ -114,13 +114,15 @@ class PairController:
             self._estimator = None
 
     def restart_standing(self, t_s: float, states) -> None:
-        """:meth:`reset` ``still`` where the pair stands: the object centre between the CoMs
-        last commanded, the feet where each robot's measured legs (``states``, the robot sides'
-        last RobotState) put them (:mod:`server.pair.stance`)."""
-        x, y = self.state["x"], self.state["y"]
-        pose = com_pose((x[0], y[0]), (x[3], y[3]), self.plan.start.pose[2])
-        self.reset(t_s, pose, still=True,
-                   feet=measured_feet(states, pose, self.setup.pair.distance_m))
+        """:meth:`reset` ``still`` at :func:`~server.pair.stance.restart_stance` (its CoMs kept)."""
+        x, y = self.state["x"][[0, 3]], self.state["y"][[0, 3]]
+        pose, feet = restart_stance(states, tuple(zip(x, y)), self.plan.start.pose[2])
+        self.reset(t_s, pose, still=True, feet=feet)
+        if feet is not None:
+            self.state["x"][[0, 3]], self.state["y"][[0, 3]] = x, y
+            rel, pred = self.measured_rel_pose(states), self.predicted_rel_pose()
+            if rel is not None:         # where the pair stands, no slip
+                self.observer = FrameObserverState(residual_m=(rel[0] - pred[0], rel[1] - pred[1]))
 
     def reset(self, t_s: float, pose: tuple[float, float, float] | None = None, *,
               still: bool = False, feet=None) -> None:
@@ -129,12 +131,10 @@ class PairController:
         Args:
             t_s: the time of the reset (s).
             pose: the object centre's (x m, y m, yaw rad); default ``Setup.start_pose``.
-            still: take no step at all, not even the FSM's realignment, until a command
-                other than stop (:meth:`set_command`): the restart after an e-stop's
-                release or a halt's resume, which must not by itself set the pair walking
-                (ISO 13850), wherever the robots were left standing.
-            feet: the ankles where the robots stand (:func:`server.pair.stance.measured_feet`;
-                ``feet[robot][0 left | 1 right]``, x m, y m, yaw rad); default side by side.
+            still: take no step at all, not even the FSM's realignment, until a command other
+                than stop (:meth:`set_command`): the restart after an e-stop's release or a halt's
+                resume, which must not by itself set the pair walking (ISO 13850), wherever it stands.
+            feet: the robots' ankles ``[robot][0 left | 1 right]`` (x m, y m, yaw rad); default side by side.
         """
         s = self.setup
         self.still = still
