@@ -71,6 +71,9 @@ __all__ = [   # the planner's values (controller.planner_types) and the planning
     "replan", "swing_side", "torso_target"]
 
 _ANKLE_BEHIND_CENTRE_M = 0.5 * (SOLE_X_M[0] + SOLE_X_M[1])
+# a first step's landings uneven along the axis by less than this are the turning gait's (the
+# feet side by side), not a stance left mid-step's
+_UNEVEN_M = 1e-3
 
 
 # --- geometry ---------------------------------------------------------------------------------
@@ -192,6 +195,37 @@ def _wanted(command: Command, cfg: PairConfig, p: PlannerParams) -> Pose | None:
     return None if v == (0.0, 0.0, 0.0) else v
 
 
+def _uneven_m(step: PairStep, p: PlannerParams) -> float:
+    """How far one robot's landing in ``step`` falls short of the pair's plan along its axis
+    more than the other's (m): the spring elongation Δ the step asks of the pair until the
+    next step takes the shortfall up (0 if the step limits clip neither landing, or both
+    alike)."""
+    ux, uy = math.cos(step.after.pose[2]), math.sin(step.after.pose[2])
+    short = []
+    for i in (0, 1):
+        name = swing_side(i, step.side)
+        wanted = _ankle(torso_target(step.after.pose, step.after.offsets_m[i], i, p.distance_m),
+                        name, p.gait.step_width_m)
+        landing = step.after.feet[i][SIDES.index(name)]
+        short.append((wanted[0] - landing[0]) * ux + (wanted[1] - landing[1]) * uy)
+    return abs(short[0] - short[1])
+
+
+def _first_side(cfg: PairConfig, index: int, t0: float, wanted: Pose, adv: Pose,
+                p: PlannerParams) -> int:
+    """The pair side that steps first from standing: the side of the lateral advance, unless
+    the step limits clip its landings unevenly along the axis and the other side's less (a
+    stop mid-step leaves one side's feet ahead, and stepping them further ahead asks the
+    robot walking backward for more than its backward limit: it lags the other, and the
+    pair's Δ with it, until its next step)."""
+    side = -1 if wanted[1] < 0 else 1
+    uneven = _uneven_m(_make_step(cfg, index, t0, side, adv, False, (0.0, 0.0), p), p)
+    if uneven > _UNEVEN_M and \
+            _uneven_m(_make_step(cfg, index, t0, -side, adv, False, (0.0, 0.0), p), p) < uneven:
+        return -side
+    return side
+
+
 # --- planning ---------------------------------------------------------------------------------
 def feet_pose(feet: tuple[tuple[Pose, Pose], tuple[Pose, Pose]], yaw_rad: float) -> Pose:
     """The object centre a pair standing on ``feet`` stands for, heading ``yaw_rad``: midway
@@ -285,11 +319,14 @@ def replan(plan: LocalPlan, t_s: float, command: Command, params: PlannerParams,
             break
         if realign:                 # the FSM's realignment step: the pair steps in place
             wanted = (0.0, 0.0, 0.0)
-            side = adjustment.realign_side
-        else:
-            side = -cfg.side if not cfg.standing else (-1 if wanted[1] < 0 else 1)
         closing = wanted is None
         adv = (0.0, 0.0, 0.0) if closing else limit_advance(wanted, params)
+        if realign:
+            side = adjustment.realign_side
+        elif not cfg.standing:
+            side = -cfg.side
+        else:
+            side = _first_side(cfg, index, t0, wanted, adv, params)
         if not closing:
             period = params.gait.step_period_s
             planned = (adv[0] / period, adv[1] / period, adv[2] / period)

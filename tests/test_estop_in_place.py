@@ -74,7 +74,8 @@ def _hold_pose(p) -> tuple[np.ndarray, float, float]:
 def test_an_estop_mid_walk_in_physics_holds_the_table_and_the_pair_where_they_are():
     """In the physics the arms carry the table's weight: a stop whose arms let it sink (targets
     following their measured angles) dropped it 30 mm and pulled the robots 10 mm towards each
-    other, and the pair fell in the second or third walk after a release."""
+    other, and the pair fell in the second or third walk after a release. Each walk restarted
+    from a stance left mid-step is as even as one from standing."""
     plant = "mujoco"
     setup = scenario_setup(plant)
     p = make_plant(plant, setup, (0.0, 0.0))
@@ -84,6 +85,10 @@ def test_an_estop_mid_walk_in_physics_holds_the_table_and_the_pair_where_they_ar
         run = drive_pair(p, ctrl, int(walk_s / p.period_s), _walk_then_stop(0.5, math.inf),
                          armed_seq=seq)
         assert run.ended_by == "duration", (k, run.ended_by, run.error)
+        # as even as a walk from standing (2.5 mm): a restart from a stance left mid-step
+        # took 8-10 mm
+        walked = max(abs(v) for v in run.rel_disp_true_m)
+        assert walked <= 0.005, (k, walked)
         com, table_z, delta = _hold_pose(p)
         seq = _estop_release(p, ctrl, 10**6 * (k + 1))
         com_after, table_z_after, delta_after = _hold_pose(p)

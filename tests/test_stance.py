@@ -76,3 +76,18 @@ def test_the_pose_the_feet_stand_for_inverts_the_plans_stand() -> None:
         assert lp.feet_pose(moved, pose[2]) == pytest.approx((pose[0] + 0.01, pose[1] - 0.02,
                                                                pose[2]), abs=1e-12)
 
+
+def test_a_stance_left_mid_step_steps_off_with_its_trailing_feet() -> None:
+    """A stop mid-step left the pair's +y feet 3 cm ahead: a walk forward steps the -y feet
+    first. The +y feet first would ask robot 2 (walking backward) for a step back past its
+    4 cm limit, and it would lag robot 1 by the clip (7 mm of Δ) until its next step."""
+    params = Setup().planner_params()
+    pi = math.pi
+    feet = (((0.0052, 0.0463, 0.0), (-0.0251, -0.0538, 0.0)),
+            ((0.8206, -0.0543, pi), (0.8520, 0.0461, pi)))
+    for stance, first in ((feet, -1), (None, 1)):      # side by side: the default side
+        plan = lp.initial_plan(params, (0.4152, -0.0009, 0.0), 0.0, stance)
+        step = lp.replan(plan, 0.0, lp.VelocityCommand(0.05), params).steps[0]
+        assert step.side == first
+        back = lp.relative_step(step, 1)[0]             # robot 2's step, in its own frame
+        assert back > params.step_limits.x_min_m + 0.005, back
