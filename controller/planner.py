@@ -66,11 +66,14 @@ from controller.sync_fsm import NO_ADJUSTMENT, StepAdjustment
 
 __all__ = [   # the planner's values (controller.planner_types) and the planning
     "Command", "GoalCommand", "LocalPlan", "PairConfig", "PairStep", "PlannerParams",
-    "PlannerStatus", "Refusal", "SIDES", "StopCommand", "VelocityCommand", "initial_plan",
+    "PlannerStatus", "Refusal", "SIDES", "StopCommand", "VelocityCommand", "feet_pose", "initial_plan",
     "lateral_budget_m", "limit_advance", "max_pair_turn_rad", "min_separation_m", "relative_step",
     "replan", "swing_side", "torso_target"]
 
 _ANKLE_BEHIND_CENTRE_M = 0.5 * (SOLE_X_M[0] + SOLE_X_M[1])
+# a first step's landings uneven along the axis by less than this are the turning gait's (the
+# feet side by side), not a stance left mid-step's
+_UNEVEN_M = 1e-3
 
 
 # --- geometry ---------------------------------------------------------------------------------
@@ -192,7 +195,58 @@ def _wanted(command: Command, cfg: PairConfig, p: PlannerParams) -> Pose | None:
     return None if v == (0.0, 0.0, 0.0) else v
 
 
+def _uneven_m(step: PairStep, p: PlannerParams) -> float:
+    """How far one robot's landing in ``step`` falls short of the pair's plan along its axis
+    more than the other's (m): the spring elongation Δ the step asks of the pair until the
+    next step takes the shortfall up (0 if the step limits clip neither landing, or both
+    alike)."""
+    ux, uy = math.cos(step.after.pose[2]), math.sin(step.after.pose[2])
+    short = []
+    for i in (0, 1):
+        name = swing_side(i, step.side)
+        wanted = _ankle(torso_target(step.after.pose, step.after.offsets_m[i], i, p.distance_m),
+                        name, p.gait.step_width_m)
+        landing = step.after.feet[i][SIDES.index(name)]
+        short.append((wanted[0] - landing[0]) * ux + (wanted[1] - landing[1]) * uy)
+    return abs(short[0] - short[1])
+
+
+def _first_side(cfg: PairConfig, index: int, t0: float, wanted: Pose, adv: Pose,
+                p: PlannerParams) -> int:
+    """The pair side that steps first from standing: the side of the lateral advance, unless
+    the step limits clip its landings unevenly along the axis and the other side's less (a
+    stop mid-step leaves one side's feet ahead, and stepping them further ahead asks the
+    robot walking backward for more than its backward limit: it lags the other, and the
+    pair's Δ with it, until its next step)."""
+    side = -1 if wanted[1] < 0 else 1
+    uneven = _uneven_m(_make_step(cfg, index, t0, side, adv, False, (0.0, 0.0), p), p)
+    if uneven > _UNEVEN_M and \
+            _uneven_m(_make_step(cfg, index, t0, -side, adv, False, (0.0, 0.0), p), p) < uneven:
+        return -side
+    return side
+
+
 # --- planning ---------------------------------------------------------------------------------
+def feet_pose(feet: tuple[tuple[Pose, Pose], tuple[Pose, Pose]], yaw_rad: float) -> Pose:
+    """The object centre a pair standing on ``feet`` stands for, heading ``yaw_rad``: midway
+    between the two torsos over the middle of each robot's ankles (for feet side by side, the
+    inverse of :func:`initial_plan`'s default feet).
+
+    Args:
+        feet: the ankles ``feet[robot][0 left | 1 right]`` (x m, y m, yaw rad).
+        yaw_rad: the pair's heading (rad; robot 2 faces the other way).
+
+    Returns:
+        (x m, y m, yaw rad).
+    """
+    torsos = []
+    for robot, (left, right) in enumerate(feet):
+        middle = (0.5 * (left[0] + right[0]), 0.5 * (left[1] + right[1]),
+                  yaw_rad + (0.0 if robot == 0 else math.pi))
+        torsos.append(compose_pose(middle, (_ANKLE_BEHIND_CENTRE_M, 0.0, 0.0)))
+    return (0.5 * (torsos[0][0] + torsos[1][0]), 0.5 * (torsos[0][1] + torsos[1][1]), float(yaw_rad))
+
+
 def initial_plan(params: PlannerParams, pose: Pose, t_s: float = 0.0,
                  feet: tuple[tuple[Pose, Pose], tuple[Pose, Pose]] | None = None) -> LocalPlan:
     """The pair standing with its object at ``pose``.
@@ -265,11 +319,14 @@ def replan(plan: LocalPlan, t_s: float, command: Command, params: PlannerParams,
             break
         if realign:                 # the FSM's realignment step: the pair steps in place
             wanted = (0.0, 0.0, 0.0)
-            side = adjustment.realign_side
-        else:
-            side = -cfg.side if not cfg.standing else (-1 if wanted[1] < 0 else 1)
         closing = wanted is None
         adv = (0.0, 0.0, 0.0) if closing else limit_advance(wanted, params)
+        if realign:
+            side = adjustment.realign_side
+        elif not cfg.standing:
+            side = -cfg.side
+        else:
+            side = _first_side(cfg, index, t0, wanted, adv, params)
         if not closing:
             period = params.gait.step_period_s
             planned = (adv[0] / period, adv[1] / period, adv[2] / period)
