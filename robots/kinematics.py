@@ -34,10 +34,16 @@ def rot_y(a: float) -> np.ndarray:
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
+_I3 = np.eye(3)
+
+
 def rot_z(a: float) -> np.ndarray:
     """3x3 rotation about z by ``a`` rad."""
     c, s = cos(a), sin(a)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    R = _I3.copy()                  # filled in place: a nested list's array costs twice as much
+    R[0, 0], R[0, 1] = c, -s
+    R[1, 0], R[1, 1] = s, c
+    return R
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
