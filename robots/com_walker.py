@@ -146,6 +146,7 @@ class ComWalker:
         self._pending = [f for f in ref.footsteps if f.lift_s >= self._t and not (
             sw is not None and f.side == sw.step.side and f.lift_s < sw.step.land_s)]
         self._ref = ref
+        self._hand_points = self._hands + ref.hand_offset_m   # (2, 3) the IK's, until the next
 
     def _set_upper(self, q: np.ndarray) -> None:
         if self._upper is not None and np.array_equal(q[UPPER_JOINTS], self._upper[UPPER_JOINTS]):
@@ -306,8 +307,7 @@ class ComWalker:
 
     def hand_targets(self) -> tuple[np.ndarray, np.ndarray]:
         """The left and right hand points (torso frame, m) the IK is given now."""
-        off = self._ref.hand_offset_m
-        return self._hands[0] + off, self._hands[1] + off
+        return self._hand_points[0].copy(), self._hand_points[1].copy()
 
     def sole_pose(self, side: str) -> np.ndarray:
         """(4, 4) target pose of a sole now (odometry frame)."""
@@ -361,7 +361,7 @@ class ComWalker:
         self._advance(t_s)
         left, right = self.sole_pose("left"), self.sole_pose("right")
         yaw = math.atan2(left[1, 0] + right[1, 0], left[0, 0] + right[0, 0])
-        soles, hands = np.array((left, right)), self._hands + self._ref.hand_offset_m
+        soles, hands = np.array((left, right)), self._hand_points
         try:
             res = self._ik.solve_com(soles, hands, False, self.com_target(self._t),
                                      rot_z(yaw + self._yaw_offset), self._free,

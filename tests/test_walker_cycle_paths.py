@@ -1,0 +1,80 @@
+"""The com-mode walker's per-cycle shortcuts give what the general code gives, to the bit.
+
+A torso rotation about z filled in place against its nested-list array; a reference made in
+one step against its dataclass constructor; the hand points kept per reference against the sum
+each cycle made, through new offsets, new upper-body joints and a stop.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from robots.backends.mock import STAND_POSE_RAD
+from robots.com_walker import ComReference, ComWalker
+from robots.kinematics import rot_z
+from robots.nao_joints import JOINT_INDEX
+from robots.wire import schemas
+
+
+def _command(pos, hand=None, joints=None, steps=(), heading=None) -> schemas.RobotCommand:
+    return schemas.RobotCommand(
+        robot=1, seq=1, stamp_s=1.0, valid_until_s=1.1, mode="com",
+        com_ref=schemas.ComRef(pos_m=tuple(pos), vel_m_s=(0.01, -0.02), acc_m_s2=(0.1, 0.0),
+                               heading_rad=heading),
+        footsteps=list(steps), joint_pos_rad=None if joints is None else list(joints),
+        hand_offset_m=None if hand is None else tuple(hand))
+
+
+def test_rot_z_is_the_nested_array() -> None:
+    rng = np.random.default_rng(3)
+    for a in [0.0, -0.0, math.pi, -math.pi, 1e-300, math.nan, *rng.normal(0, 4, 200)]:
+        c, s = math.cos(a), math.sin(a)
+        ref = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        assert rot_z(a).tobytes() == ref.tobytes()
+    assert rot_z(0.3) is not rot_z(0.3)                     # a new array each call
+
+
+def test_reference_is_the_constructors() -> None:
+    step = schemas.Footstep(side="L", x_m=0.05, y_m=0.05, yaw_rad=0.1, t_s=0.6, lift_t_s=0.2)
+    q = np.array(STAND_POSE_RAD)
+    for cmd, offset in ((_command((0.3, -0.1)), True),
+                        (_command((0.3, -0.1), hand=(0.01, 0.0, -0.02), steps=[step]), True),
+                        (_command((0.3, -0.1), hand=(0.01, 0.0, -0.02)), False),
+                        (_command((0.0, 0.0), joints=q, heading=math.pi), True)):
+        got = ComReference.from_command(cmd, 2.5, hand_offset=offset)
+        made = ComReference(**{f.name: getattr(got, f.name) for f in dataclasses.fields(got)})
+        assert type(got) is ComReference
+        for f in dataclasses.fields(ComReference):
+            a, b = getattr(got, f.name), getattr(made, f.name)
+            assert type(a) is type(b) and (a.tobytes() == b.tobytes() and a.dtype == b.dtype
+                                           if isinstance(a, np.ndarray) else a == b)
+        assert vars(got).keys() == vars(made).keys()        # the same fields, in order
+        assert list(vars(got)) == [f.name for f in dataclasses.fields(ComReference)]
+
+
+def test_kept_hand_points_are_each_cycles_sum() -> None:
+    q = np.array(STAND_POSE_RAD)
+    w = ComWalker(q, ComReference.from_command(_command((0.3, -0.1)), 0.0), 0.0)
+    raised = q.copy()
+    raised[JOINT_INDEX["LShoulderPitch"]] -= 0.2
+    cmds = [_command((0.3, -0.1), hand=(0.02, -0.01, 0.0)), _command((0.3, -0.1)),
+            _command((0.3, -0.1), hand=(-0.0, 0.0, 0.03), joints=raised),
+            _command((0.3, -0.1), hand=(0.01, 0.01, 0.01))]
+    for i, cmd in enumerate(cmds):
+        w.update(ComReference.from_command(cmd, 0.1 * (i + 1)))
+        w.joints(0.1 * (i + 1) + 0.05)
+        made = w._hands + w._ref.hand_offset_m
+        assert w._hand_points.tobytes() == made.tobytes()
+        left, right = w.hand_targets()
+        assert left.tobytes() == (w._hands[0] + w._ref.hand_offset_m).tobytes()
+        assert right.tobytes() == (w._hands[1] + w._ref.hand_offset_m).tobytes()
+        left += 1.0                                          # the caller's copies
+        assert w._hand_points.tobytes() == made.tobytes()
+    w.stop_in_place(1.0, 0.2)                                # stopped: references ignored
+    kept = w._hand_points.copy()
+    w.update(ComReference.from_command(_command((0.3, -0.1), hand=(0.04, 0.0, 0.0)), 1.1))
+    assert w._hand_points.tobytes() == kept.tobytes()
+    assert w._hand_points.tobytes() == (w._hands + w._ref.hand_offset_m).tobytes()
