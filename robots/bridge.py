@@ -223,7 +223,7 @@ class Bridge:
             elif self.out.ramp is not None:
                 q = self.out.ramp.at(now)
             if cmd.stiffness is not None:
-                k = np.array(cmd.stiffness)
+                k = self.modes.stiffness()
         elif state in (Safety.STOPPING, Safety.SAFE):
             if self.drive.walker is not None and state is Safety.STOPPING:
                 q = self.drive.lowering_joints(now, q)              # a foot comes down

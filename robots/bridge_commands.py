@@ -19,6 +19,8 @@ from __future__ import annotations
 
 from typing import Callable
 
+import numpy as np
+
 from robots.backends.base import Backend, SensorFrame
 from robots.bridge_targets import JointTargets
 from robots.bridge_walker import WalkerDrive
@@ -44,12 +46,26 @@ class CommandModes:
         self.walk_vel: tuple[float, float, float] | None = None   # the walk engine's, last given
         self._steps: list[tuple[float, float]] = []   # (lift s, land s) of footsteps given to
         #                                               the backend, on the bridge's clock
+        self._stiffness: tuple[schemas.RobotCommand | None, np.ndarray | None] = (None, None)
 
     def end_motion(self) -> None:
         """Forget the active command and the motion it gave (a stop, a 'hold'). Cannot raise."""
         self.active = None
         self.walk_vel = None
         self._steps = []
+
+    def stiffness(self) -> np.ndarray | None:
+        """The active command's stiffness (0..1, LoLA order) as an array, made once per command
+        (a robot cycles more often than commands come) and not to be changed in place; None
+        without an active command or its stiffness."""
+        cmd = self.active
+        if cmd is None or cmd.stiffness is None:
+            return None
+        of, k = self._stiffness
+        if of is not cmd:
+            k = np.array(cmd.stiffness)
+            self._stiffness = (cmd, k)
+        return k
 
     def walking(self, now_s: float, why: bool = True) -> str | None:
         """Why the robot walks at ``now_s``, or None: its feet are planted, no step pending —

@@ -3,7 +3,8 @@
 A bridge cycle's checks and small sums run on Python floats or in one compiled call where the
 general path makes several numpy calls: the IK's one-call target check against its checks one by
 one, the FSR totals, clips and CoPs against ``np.clip`` and numpy's sums, a sole's pose against
-its nested-list array, the send's finiteness and range checks.
+its nested-list array, the send's finiteness and range checks, a command's stiffness
+array made once per command against one made each cycle.
 """
 
 from __future__ import annotations
@@ -24,12 +25,15 @@ from robots.backends.base import (
     cop_from_fsr,
     fsr_total_n,
 )
+from robots.backends.mock import MockBackend
+from robots.bridge import Bridge, BridgeConfig
 from robots.bridge_targets import JOINT_HI_RAD, JOINT_LO_RAD, JOINT_VEL_MAX_RAD_S, JointTargets
 from robots.fall_detector import sample_of
 from robots.force_observer import hand_force_z_n
 from robots.ik import NaoIK, _mean_yaw_error
 from robots.ik_samples import sample_walking_target
 from robots.swing import sole_pose
+from robots.wire import schemas
 
 
 def test_all_finite_matches_numpy() -> None:
@@ -225,3 +229,29 @@ def test_send_checks_then_writes_lists_or_arrays(arrays: bool) -> None:
             b.send(bad_q, bad_k)
     b.send(np.full(25, 1e308), k)          # finite, though its sum overflows
     assert len(b.written) == 2
+
+
+def test_a_commands_stiffness_is_its_array_made_once() -> None:
+    """The active command's stiffness is ``np.array(cmd.stiffness)`` to the bit, made once for
+    the command, anew for the next one (equal values or not), None without one."""
+    modes = Bridge(MockBackend(), BridgeConfig(1)).modes
+    assert modes.stiffness() is None
+
+    def joints(seq: int, stiffness: list[float] | None) -> schemas.RobotCommand:
+        return schemas.RobotCommand(robot=1, seq=seq, stamp_s=1.0, valid_until_s=1.1,
+                                    mode="joints", joint_pos_rad=[0.0] * 25, stiffness=stiffness)
+
+    values = [0.9] * 24 + [-0.0]
+    modes.active = first = joints(1, values)
+    k = modes.stiffness()
+    assert k.dtype == np.float64 and k.tobytes() == np.array(first.stiffness).tobytes()
+    assert modes.stiffness() is k
+    modes.active = joints(2, list(values))
+    again = modes.stiffness()
+    assert again is not k and again.tobytes() == k.tobytes()
+    modes.active = joints(3, None)
+    assert modes.stiffness() is None
+    modes.active = first
+    assert modes.stiffness().tobytes() == k.tobytes()
+    modes.end_motion()
+    assert modes.stiffness() is None
