@@ -39,8 +39,8 @@ from robots.bridge_commands import CommandModes
 from robots.bridge_config import BridgeConfig
 from robots.bridge_state import make_finite, robot_state
 from robots.bridge_targets import JointTargets
-from robots.bridge_walker import WalkerDrive
-from robots.com_walker import ComWalker, warm_up
+from robots.bridge_walker import WalkerDrive, warm_up
+from robots.com_walker import ComWalker
 from robots.command_intake import CommandIntake
 from robots.nao_model import default_model
 from robots.safe_stop import ARM_JOINTS, StopRamp, compliant_arms

@@ -21,6 +21,7 @@ import numpy as np
 
 from robots.backends.base import SensorFrame
 from robots.com_walker import ComReference, ComWalker, WalkerParams
+from robots.nao_joints import JOINT_INDEX, N_JOINTS
 from robots.wire import schemas
 
 log = logging.getLogger("tandem.bridge")
@@ -164,3 +165,14 @@ class WalkerDrive:
     def last_error(self) -> str:
         """Why the last IK solve failed ('' without a walker)."""
         return "" if self.walker is None else self.walker.last_error
+
+
+def warm_up() -> None:
+    """Run the walker's code once (a compiling IK costs its first call far more than a robot
+    cycle): call it before a robot loop starts."""
+    q = np.zeros(N_JOINTS)
+    q[[JOINT_INDEX[n] for n in ("LKneePitch", "RKneePitch")]] = 0.9
+    q[[JOINT_INDEX[n] for n in ("LHipPitch", "RHipPitch", "LAnklePitch", "RAnklePitch")]] = -0.45
+    cmd = schemas.RobotCommand(robot=1, seq=0, stamp_s=1.0, valid_until_s=2.0, mode="com",
+                               com_ref=schemas.ComRef(pos_m=(0.0, 0.0)))
+    ComWalker(q, ComReference.from_command(cmd, 0.0), 0.0).joints(0.0)

@@ -67,7 +67,6 @@ from robots.ik import FREE_JOINTS, IKParams, IKResult, NaoIK
 from robots.kinematics import NaoKinematics, default_kinematics, rot_z
 from robots.nao_joints import JOINT_INDEX, N_JOINTS
 from robots.swing import sole_pose, swing_sole_pose
-from robots.wire.schemas import ComRef, RobotCommand
 
 LEG_JOINTS = np.arange(JOINT_INDEX["LHipYawPitch"], JOINT_INDEX["RAnkleRoll"] + 1)
 UPPER_JOINTS = np.setdiff1d(np.arange(N_JOINTS), LEG_JOINTS)   # head, arms, hands
@@ -131,6 +130,7 @@ class ComWalker:
         self._lowering: tuple[str, float, float, float] | None = None   # side, z0, t0, duration
         self._brace: _Brace | None = None
         self._blend: _Blend | None = None
+        self._standing: dict[str, tuple[bytes, np.ndarray]] = {}   # side: foot bytes, sole pose
         self.update(ref)
 
     # --- inputs ---------------------------------------------------------------------------
@@ -310,7 +310,7 @@ class ComWalker:
         return self._hand_points[0].copy(), self._hand_points[1].copy()
 
     def sole_pose(self, side: str) -> np.ndarray:
-        """(4, 4) target pose of a sole now (odometry frame)."""
+        """(4, 4) target pose of a sole now (odometry frame; not to be changed in place)."""
         sw, low = self._swing, self._lowering
         if self._brace is not None and self._brace.lowering is not None:
             low = self._brace.lowering if self._brace.lowering[0] == side else None
@@ -323,12 +323,11 @@ class ComWalker:
                 T[2, 3] = z0 * _fade(self._t, t0, duration)
                 return T
         if sw is None or sw.step.side != side:
-            x, y, yaw = self.feet[side].tolist()
-            z = 0.0
             if low is not None and low[0] == side:          # stopped: coming straight down
+                x, y, yaw = self.feet[side].tolist()
                 _, z0, t0, duration = low
-                z = z0 * _fade(self._t, t0, duration)
-            return sole_pose(x, y, z, yaw)
+                return sole_pose(x, y, z0 * _fade(self._t, t0, duration), yaw)
+            return self._standing_sole(side)
         end = (sw.step.x_m, sw.step.y_m, sw.step.yaw_rad)
         s = (self._t - sw.lift_s) / (sw.step.land_s - sw.lift_s)
         T = swing_sole_pose(sw.start, end, s, self.params.step_height_m)
@@ -336,6 +335,16 @@ class ComWalker:
             T = T.copy()
             T[2, 3] = max(0.0, T[2, 3] + self._blend.dip_m * self._blend_weight())
         return T
+
+    def _standing_sole(self, side: str) -> np.ndarray:
+        """(4, 4) a sole's pose on the floor at its foot (read only), kept while its bytes are."""
+        foot = self.feet[side]
+        key, kept = foot.tobytes(), self._standing.get(side)
+        if kept is None or kept[0] != key:
+            x, y, yaw = foot.tolist()
+            kept = self._standing[side] = (key, sole_pose(x, y, 0.0, yaw))
+            kept[1].flags.writeable = False
+        return kept[1]
 
     def com_target(self, t_s: float, blend: bool = True) -> np.ndarray:
         """(3,) the CoM target at ``t_s``: the reference extrapolated, at the ramped height
@@ -387,13 +396,3 @@ class ComWalker:
         self.last_error = reason
         return self.q.copy()
 
-
-def warm_up() -> None:
-    """Run the walker's code once (a compiling IK costs its first call far more than a robot
-    cycle): call it before a robot loop starts."""
-    q = np.zeros(N_JOINTS)
-    q[[JOINT_INDEX[n] for n in ("LKneePitch", "RKneePitch")]] = 0.9
-    q[[JOINT_INDEX[n] for n in ("LHipPitch", "RHipPitch", "LAnklePitch", "RAnklePitch")]] = -0.45
-    cmd = RobotCommand(robot=1, seq=0, stamp_s=1.0, valid_until_s=2.0, mode="com",
-                       com_ref=ComRef(pos_m=(0.0, 0.0)))
-    ComWalker(q, ComReference.from_command(cmd, 0.0), 0.0).joints(0.0)

@@ -2,7 +2,8 @@
 
 A torso rotation about z filled in place against its nested-list array; a reference made in
 one step against its dataclass constructor; the hand points kept per reference against the sum
-each cycle made, through new offsets, new upper-body joints and a stop.
+each cycle made, through new offsets, new upper-body joints and a stop; a standing foot's sole
+pose kept while the foot's bytes are against the pose made each cycle.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from robots.backends.mock import STAND_POSE_RAD
 from robots.com_walker import ComReference, ComWalker
 from robots.kinematics import rot_z
 from robots.nao_joints import JOINT_INDEX
+from robots.swing import sole_pose
 from robots.wire import schemas
 
 
@@ -78,3 +80,34 @@ def test_kept_hand_points_are_each_cycles_sum() -> None:
     w.update(ComReference.from_command(_command((0.3, -0.1), hand=(0.04, 0.0, 0.0)), 1.1))
     assert w._hand_points.tobytes() == kept.tobytes()
     assert w._hand_points.tobytes() == (w._hands + w._ref.hand_offset_m).tobytes()
+
+
+def test_kept_standing_soles_are_each_cycles_pose() -> None:
+    """A standing foot's kept sole pose is ``sole_pose`` of the foot now, to the bit: through a
+    step's lift-off and landing, a foot changed in place (its sign of zero too), read only."""
+    q = np.array(STAND_POSE_RAD)
+    w = ComWalker(q, ComReference.from_command(_command((0.3, -0.1)), 0.0), 0.0)
+    x, y, yaw = w.feet["left"].tolist()
+    step = schemas.Footstep(side="L", x_m=x + 0.04, y_m=y, yaw_rad=yaw + 0.05, t_s=0.5,
+                            lift_t_s=0.1)
+    w.update(ComReference.from_command(_command((0.3, -0.1), steps=[step]), 0.0))
+
+    def check() -> None:
+        for side in ("left", "right"):
+            if w.swinging == side:
+                continue
+            fx, fy, fyaw = w.feet[side].tolist()
+            got = w.sole_pose(side)
+            assert got.tobytes() == sole_pose(fx, fy, 0.0, fyaw).tobytes()
+            assert not got.flags.writeable
+
+    seen = set()
+    for t in np.arange(0.0, 0.8, 0.05):
+        w.joints(float(t))
+        seen.add(w.swinging)
+        check()
+    assert seen == {None, "left"} and w.feet["left"][0] == x + 0.04      # lifted and landed
+    w.feet["right"][1] = -0.0                                # changed in place
+    check()
+    w.feet["right"][1] = 0.0
+    check()
