@@ -51,6 +51,8 @@ def deadband(value: float, threshold: float) -> float:
 
 
 def _finite(name: str, value: float) -> float:
+    if type(value) is float and math.isfinite(value):
+        return value                # float(value) of a float is the float itself
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise ValueError(f"{name} must be a finite number; got {value!r}")
     return float(value)

@@ -18,6 +18,8 @@ GRAVITY_M_S2 = 9.81
 def check_range(owner: str, name: str, value: float, lo: float, hi: float,
                 lo_open: bool = False) -> None:
     """Raise ``ValueError`` unless ``value`` is a finite number in [lo, hi] (or (lo, hi])."""
+    if type(value) is float and lo <= value <= hi and (value != lo or not lo_open):
+        return                      # a float in range (NaN is in none): the common case, at once
     if isinstance(value, bool) or not isinstance(value, (int, float)) \
             or not math.isfinite(value) or value < lo or value > hi or (lo_open and value == lo):
         bracket = "(" if lo_open else "["
