@@ -274,3 +274,19 @@ def test_a_replaced_result_is_dataclasses_replace() -> None:
     assert got.predicted_com_m.shape == (3, 2)
     result = ControlResult(True, None, {"x": plan}, {"x": np.zeros(2)})
     assert pair_frame._replaced(result, axes={}) == dataclasses.replace(result, axes={})
+
+
+def test_the_kept_zmp_gain_is_the_models_and_the_heading_test_is_ptps() -> None:
+    """The turning tick's ZMP gain (CentralizedController.zmp_acc_gain_s2) is the models' C[:, 5]
+    per axis to the bit, read-only; its 'is the heading moving' test (max > min) is np.ptp > 0."""
+    ctrl = CentralizedController(Setup().pair, MpcParams())
+    rebuilt = np.array([ctrl.models[ax].c[:, 5] for ax in ("x", "y")])
+    assert ctrl.zmp_acc_gain_s2.tobytes() == rebuilt.tobytes()
+    assert ctrl.zmp_acc_gain_s2.shape == rebuilt.shape and not ctrl.zmp_acc_gain_s2.flags.writeable
+    rng = np.random.default_rng(3)
+    series_ = [np.zeros(5), np.full(5, -0.0), np.array([0.0, -0.0]), np.array([1.0]),
+               np.array([0.1, np.nan]), np.array([np.inf, np.inf]), np.array([-np.inf, np.inf]),
+               np.cumsum(rng.normal(size=73) * 1e-3)]
+    with np.errstate(invalid="ignore"):
+        for y in series_:
+            assert (y.max() > y.min()) == (np.ptp(y) > 0.0), y

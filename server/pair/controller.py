@@ -338,10 +338,10 @@ class PairController:
         frame = None
         if self.walk is None and self._turned():   # the model holds with the pair along x
             yaws = self._horizon_yaws()
-            if np.ptp(yaws) > 0.0 or yaws[0] != 0.0:     # (feet still turning to 0: too)
+            if yaws.max() > yaws.min() or yaws[0] != 0.0:     # (feet still turning to 0: too)
                 centre = 0.5 * np.array([state["x"][0] + state["x"][3], state["y"][0] + state["y"][3]])
-                gain = np.array([self.ctrl.models[ax].c[:, 5] for ax in AXES])
-                frame = pair_frame(yaws[0], yaws[1:], s.pair.distance_m, s.pair.sample_period_s, centre, gain)
+                frame = pair_frame(yaws[0], yaws[1:], s.pair.distance_m, s.pair.sample_period_s, centre,
+                                   self.ctrl.zmp_acc_gain_s2)
                 state = state_to_frame(state, frame)
                 axis_refs = references_to_frame(axis_refs, frame)
         t2 = clock()
