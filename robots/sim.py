@@ -329,8 +329,8 @@ class SimPair:
                 world_offset_m=b.offset_m.copy(), commands_dropped=self.dropped[i]))
         c, s = math.cos(self.object_yaw_rad), math.sin(self.object_yaw_rad)
         ox, oy, oz = self.object_pos.tolist()
-        obj = np.array([[c, -s, 0.0, ox], [s, c, 0.0, oy], [0.0, 0.0, 1.0, oz],
-                        [0.0, 0.0, 0.0, 1.0]])
+        obj = np.array((c, -s, 0.0, ox, s, c, 0.0, oy, 0.0, 0.0, 1.0, oz,
+                        0.0, 0.0, 0.0, 1.0)).reshape(4, 4)
         lx = self.load_x_on_table_m                # the load along the table, as numpy adds it
         load = np.array([ox + lx * c, oy + lx * s, oz + lx * 0.0])
         return frozen(
@@ -338,7 +338,7 @@ class SimPair:
             object_in_world=obj, load_position_m=load, load_mass_kg=self.load_mass_kg,
             load_share_robot1=self._load()[0], spring_force_n=self.spring_force.copy(),
             rel_disp_m=self.rel_disp.copy(),
-            would_have_fallen=any(mo.would_have_fallen for mo in self.monitors),
+            would_have_fallen=self.monitors[0].would_have_fallen or self.monitors[1].would_have_fallen,
             falls_simulated=False)
 
 

@@ -270,7 +270,10 @@ class RobotBody:
         stance = self._standing_poses()
         if self._stance_both is not None:          # both standing: kept with the stance
             return self._stance_both.copy()
-        return np.array([stance[s] if s in stance else self._foot_pose(s) for s in SIDES])
+        out = np.empty((2, 4, 4))
+        for k, s in enumerate(SIDES):
+            out[k] = stance[s] if s in stance else self._foot_pose(s)
+        return out
 
     def in_contact(self, side: str) -> bool:
         return self.swing[side] is None

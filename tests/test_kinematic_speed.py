@@ -111,6 +111,8 @@ def test_the_snapshot_is_made_of_the_bodies_state() -> None:
     obj[:2, :2] = [[c, -s], [s, c]]
     obj[:3, 3] = sim.object_pos
     assert snap.object_in_world.tobytes() == obj.tobytes()
+    assert snap.object_in_world.flags.c_contiguous and snap.object_in_world.flags.writeable
+    assert snap.would_have_fallen is any(mo.would_have_fallen for mo in sim.monitors)
     load = sim.object_pos + sim.load_x_on_table_m * np.array([c, s, 0.0])
     assert snap.load_position_m.tobytes() == load.tobytes()
 
@@ -181,6 +183,8 @@ def test_a_kept_swing_pose_is_the_pose_made_again() -> None:
             for _ in range(2):                         # made, then kept
                 assert body.foot_pose("left").tobytes() == made().tobytes()
             assert body.feet_in_world()[0].tobytes() == made().tobytes()
+            assert body.feet_in_world().tobytes() == np.array(
+                [body.foot_pose(s) for s in ("left", "right")]).tobytes()
     assert swung > 10
 
 
