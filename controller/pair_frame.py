@@ -36,6 +36,7 @@ from typing import TypeVar
 
 import numpy as np
 
+from controller.frame_kernels import rest_headings, rest_offsets
 from controller.frozen import frozen
 from controller.heading_kernels import turned_soles
 from controller.mpc import AxisReference, ControlResult
@@ -132,7 +133,23 @@ def pair_frame(yaw_now_rad: float, horizon_yaw_rad: np.ndarray, distance_m: floa
     Returns:
         The :class:`PairFrame`.
     """
-    yaws = unwrap(np.concatenate([[yaw_now_rad], np.asarray(horizon_yaw_rad, dtype=float)]))
+    horizon = np.asarray(horizon_yaw_rad, dtype=float)
+    gain = None if zmp_acc_gain_s2 is None else np.asarray(zmp_acc_gain_s2, dtype=float)
+    if gain is not None and gain.shape == (2, 2) and horizon.ndim == 1 and len(horizon) >= 2:
+        yaws, delta, jump_free = rest_headings(float(yaw_now_rad), horizon)
+        if jump_free:       # the compiled pass (the same floats; numpy's cos and sin)
+            offsets = rest_offsets(delta, np.cos(delta), np.sin(delta), float(sample_period_s),
+                                   float(distance_m), gain)
+            return _frame(yaws, origin_m, *offsets)
+    return _numpy_frame(yaw_now_rad, horizon, distance_m, sample_period_s, origin_m,
+                        zmp_acc_gain_s2)
+
+
+def _numpy_frame(yaw_now_rad: float, horizon: np.ndarray, distance_m: float,
+                 sample_period_s: float, origin_m: np.ndarray,
+                 zmp_acc_gain_s2: np.ndarray | None) -> PairFrame:
+    """:func:`pair_frame` in numpy (any horizon, jumps and NaNs too)."""
+    yaws = unwrap(np.concatenate([[yaw_now_rad], horizon]))
     delta = yaws - yaws[0]
     rate = gradient(delta, sample_period_s) if len(delta) > 1 else np.zeros(1)
     accel = gradient(rate, sample_period_s) if len(delta) > 2 else np.zeros_like(rate)
@@ -142,6 +159,13 @@ def pair_frame(yaw_now_rad: float, horizon_yaw_rad: np.ndarray, distance_m: floa
     if zmp_acc_gain_s2 is not None:
         gain = np.asarray(zmp_acc_gain_s2, dtype=float)        # (axis, robot)
         shift += acc[:, None, :] * gain.T[None, :, :]
+    return _frame(yaws, origin_m, pos, vel, acc, shift)
+
+
+def _frame(yaws: np.ndarray, origin_m: np.ndarray, pos: np.ndarray, vel: np.ndarray,
+           acc: np.ndarray, shift: np.ndarray) -> PairFrame:
+    """The :class:`PairFrame` of the unwrapped headings and the rest offsets' o, ȯ, ö and ZMP
+    shifts over the samples."""
     nxt = min(1, len(pos) - 1)
     return frozen(PairFrame, yaw_rad=float(yaws[0]), origin_m=np.asarray(origin_m, dtype=float).copy(),
                   rest_m=pos, rest_vel_m_s=vel[0], rest_acc_m_s2=acc[0], next_rest_m=pos[nxt],

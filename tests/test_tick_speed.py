@@ -290,3 +290,30 @@ def test_the_kept_zmp_gain_is_the_models_and_the_heading_test_is_ptps() -> None:
     with np.errstate(invalid="ignore"):
         for y in series_:
             assert (y.max() > y.min()) == (np.ptp(y) > 0.0), y
+
+
+def test_the_compiled_pair_frame_is_numpys_to_the_bit() -> None:
+    """pair_frame's compiled pass (controller.frame_kernels) gives the numpy frame's fields to
+    the bit on jump-free horizons (signed zeros, still and turning ones, short ones), and a
+    horizon with a jump or a NaN goes the numpy way."""
+    rng = np.random.default_rng(11)
+    compiled = 0
+    for trial in range(600):
+        n = int(rng.integers(2, 80))
+        scale = (1e-4, 1e-2, 0.3, 1.0)[trial % 4]
+        horizon = np.cumsum(rng.normal(size=n) * scale) + rng.normal() * 3.0
+        now = float(horizon[0] - rng.normal() * scale)
+        if trial % 7 == 0:
+            horizon[rng.integers(0, n)] = -0.0
+        if trial % 11 == 0:
+            now, horizon[:] = -0.0, 0.0
+        if trial % 13 == 0:
+            horizon[rng.integers(0, n)] = np.nan
+        args = (now, horizon, (0.5, 0.62, 1.0)[trial % 3], (1 / 60, 0.02)[trial % 2],
+                rng.normal(size=2), rng.normal(size=(2, 2)) * 0.03)
+        compiled += bool(pair_frame.rest_headings(now, horizon)[2])
+        got, ref = pair_frame.pair_frame(*args), pair_frame._numpy_frame(*args)
+        for f in dataclasses.fields(ref):
+            a, b = np.asarray(getattr(got, f.name)), np.asarray(getattr(ref, f.name))
+            assert a.shape == b.shape and a.tobytes() == b.tobytes(), (trial, f.name)
+    assert compiled > 400
