@@ -274,3 +274,46 @@ def test_a_replaced_result_is_dataclasses_replace() -> None:
     assert got.predicted_com_m.shape == (3, 2)
     result = ControlResult(True, None, {"x": plan}, {"x": np.zeros(2)})
     assert pair_frame._replaced(result, axes={}) == dataclasses.replace(result, axes={})
+
+
+def test_the_kept_zmp_gain_is_the_models_and_the_heading_test_is_ptps() -> None:
+    """The turning tick's ZMP gain (CentralizedController.zmp_acc_gain_s2) is the models' C[:, 5]
+    per axis to the bit, read-only; its 'is the heading moving' test (max > min) is np.ptp > 0."""
+    ctrl = CentralizedController(Setup().pair, MpcParams())
+    rebuilt = np.array([ctrl.models[ax].c[:, 5] for ax in ("x", "y")])
+    assert ctrl.zmp_acc_gain_s2.tobytes() == rebuilt.tobytes()
+    assert ctrl.zmp_acc_gain_s2.shape == rebuilt.shape and not ctrl.zmp_acc_gain_s2.flags.writeable
+    rng = np.random.default_rng(3)
+    series_ = [np.zeros(5), np.full(5, -0.0), np.array([0.0, -0.0]), np.array([1.0]),
+               np.array([0.1, np.nan]), np.array([np.inf, np.inf]), np.array([-np.inf, np.inf]),
+               np.cumsum(rng.normal(size=73) * 1e-3)]
+    with np.errstate(invalid="ignore"):
+        for y in series_:
+            assert (y.max() > y.min()) == (np.ptp(y) > 0.0), y
+
+
+def test_the_compiled_pair_frame_is_numpys_to_the_bit() -> None:
+    """pair_frame's compiled pass (controller.frame_kernels) gives the numpy frame's fields to
+    the bit on jump-free horizons (signed zeros, still and turning ones, short ones), and a
+    horizon with a jump or a NaN goes the numpy way."""
+    rng = np.random.default_rng(11)
+    compiled = 0
+    for trial in range(600):
+        n = int(rng.integers(2, 80))
+        scale = (1e-4, 1e-2, 0.3, 1.0)[trial % 4]
+        horizon = np.cumsum(rng.normal(size=n) * scale) + rng.normal() * 3.0
+        now = float(horizon[0] - rng.normal() * scale)
+        if trial % 7 == 0:
+            horizon[rng.integers(0, n)] = -0.0
+        if trial % 11 == 0:
+            now, horizon[:] = -0.0, 0.0
+        if trial % 13 == 0:
+            horizon[rng.integers(0, n)] = np.nan
+        args = (now, horizon, (0.5, 0.62, 1.0)[trial % 3], (1 / 60, 0.02)[trial % 2],
+                rng.normal(size=2), rng.normal(size=(2, 2)) * 0.03)
+        compiled += bool(pair_frame.rest_headings(now, horizon)[2])
+        got, ref = pair_frame.pair_frame(*args), pair_frame._numpy_frame(*args)
+        for f in dataclasses.fields(ref):
+            a, b = np.asarray(getattr(got, f.name)), np.asarray(getattr(ref, f.name))
+            assert a.shape == b.shape and a.tobytes() == b.tobytes(), (trial, f.name)
+    assert compiled > 400
