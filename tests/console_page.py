@@ -26,6 +26,13 @@ def field(page, label: str):
         "input[type=text]").first
 
 
+def in_control(page) -> None:
+    """``page`` holds control: taken if it does not (a test run alone, no earlier one took it)."""
+    if not page.get_by_text("In control").is_visible():
+        page.get_by_role("button", name="Take control").click()
+    page.get_by_text("In control").wait_for(timeout=5000)
+
+
 def text_field(page, label: str):
     """The text input labelled ``label`` (exact text)."""
     lab = page.locator("label").filter(has_text=re.compile(f"^{re.escape(label)}$")).first

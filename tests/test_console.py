@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 import viser
 from console_harness import FakePair
-from console_page import browser, console, field, page, text_field  # noqa: F401 - fixtures
+from console_page import browser, console, field, in_control, page, text_field  # noqa: F401 - fixtures
 
 ROOT = Path(__file__).resolve().parents[1]
 # --- the live console -----------------------------------------------------------------------
@@ -276,15 +276,8 @@ def test_camera_follows_the_pair(page, console, pair) -> None:
         time.sleep(0.05)
 
 
-def _in_control(page) -> None:
-    """``page`` holds control (taking it if it does not: run alone, no earlier test has)."""
-    if not page.get_by_text("In control").is_visible():
-        page.get_by_role("button", name="Take control").click()
-    page.get_by_text("In control").wait_for(timeout=5000)
-
-
 def test_second_browser_views_only(browser, page, console, pair) -> None:
-    _in_control(page)
+    in_control(page)
     ctx = browser.new_context()
     try:
         other = ctx.new_page()
@@ -297,8 +290,7 @@ def test_second_browser_views_only(browser, page, console, pair) -> None:
         box.fill("2.5")
         box.press("Enter")
         other.get_by_text(re.compile("view only: take control")).wait_for(timeout=5000)
-        other.wait_for_function("([e, v]) => parseFloat(e.value) === v",
-                                arg=[box.element_handle(), before], timeout=5000)
+        other.wait_for_function("([e, v]) => +e.value === v", arg=[box.element_handle(), before])
         assert not [m for m in pair.messages("params") if m.values.get("m0_kg") == 2.5]
         other.get_by_role("button", name="Take control").click()        # handover is told
         page.get_by_text(re.compile(r"took control from you")).wait_for(timeout=10000)
