@@ -1,5 +1,5 @@
-"""Compiled (numba) clips of the bridge: the velocity and range limits of one send, a state's
-ranges, and the checks a backend makes of a send.
+"""Compiled (numba) clips and checks of the bridge: the velocity and range limits of one send, a
+state's ranges, a sensor frame's finiteness and the checks a backend makes of a send.
 
 One call does what ``np.clip`` does twice to the joints and once to the stiffness (see
 :meth:`robots.bridge_targets.JointTargets.limited`), or once to a vector of the state message
@@ -49,6 +49,15 @@ def clip_into(a, lo, hi, out):
     for j in range(a.shape[0]):
         x = numpy_extreme(a[j], lo, a[j] > lo)
         out[j] = numpy_extreme(x, hi, x < hi)
+
+
+@kernel("b1(f8[::1])")
+def all_finite(a):
+    """Whether every element of ``a`` is finite (no NaN, no ±inf)."""
+    for j in range(a.shape[0]):
+        if not isfinite(a[j]):
+            return False
+    return True
 
 
 SEND_OK, SEND_NON_FINITE, SEND_STIFFNESS = 0, 1, 2   # send_fault's answers

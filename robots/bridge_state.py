@@ -13,41 +13,41 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import math
 import threading
 import time
 from typing import Any
 
 import numpy as np
 
-from robots.backends.base import SensorFrame, cop_arrays, cop_floats
-from robots.bridge_kernels import clip_into
-from robots.force_observer import hand_force_xy_n, hand_force_z_n
+from robots.backends.base import SensorFrame, cop_floats
+from robots.bridge_kernels import all_finite, clip_into
+from robots.force_observer import StanceGeometry, hand_force_xy_n, hand_force_z_n, stance_geometry
 from robots.kinematics import default_kinematics
 from robots.wire import schemas
 
 _NO_VALUES = np.zeros(0)
-_FK_KEPT = 4                 # the last joint vectors' FK kept (a robot's joints often repeat)
-_fk_kept: dict[bytes, Any] = {}
-_fk_lock = threading.Lock()
+_STANCES_KEPT = 4            # the last joint vectors' stance kept (a robot's joints often repeat)
+_stances: dict[bytes, StanceGeometry] = {}
+_stances_lock = threading.Lock()
 
 
-def _forward(q: np.ndarray) -> Any:
-    """``default_kinematics().forward(q)``, the same object again for the same joints (the
-    encoders' counts stay put while a robot stands; only read, never changed)."""
+def _stance(q: np.ndarray) -> StanceGeometry:
+    """:func:`~robots.force_observer.stance_geometry` of ``default_kinematics().forward(q)``,
+    the same object again for the same joints (the encoders' counts stay put while a robot
+    stands; only read, never changed)."""
     q = np.asarray(q)
     if q.dtype != np.float64 or q.shape != (25,):
-        return default_kinematics().forward(q)
+        return stance_geometry(default_kinematics().forward(q))
     key = q.tobytes()
-    with _fk_lock:                     # the bridges of a live pair cycle on their own threads
-        fk = _fk_kept.get(key)
-    if fk is None:
-        fk = default_kinematics().forward(q)
-        with _fk_lock:
-            if len(_fk_kept) >= _FK_KEPT:
-                del _fk_kept[next(iter(_fk_kept))]
-            _fk_kept[key] = fk
-    return fk
+    with _stances_lock:                     # the bridges of a live pair cycle on their own threads
+        stance = _stances.get(key)
+    if stance is None:
+        stance = stance_geometry(default_kinematics().forward(q))
+        with _stances_lock:
+            if len(_stances) >= _STANCES_KEPT:
+                del _stances[next(iter(_stances))]
+            _stances[key] = stance
+    return stance
 
 
 _F64 = np.dtype(np.float64)
@@ -77,11 +77,9 @@ def _field_names(cls: type) -> tuple[str, ...]:
 
 
 def _all_finite(value: np.ndarray) -> bool:
-    """Whether every element of ``value`` is finite. A vector's dot product with itself is
-    finite when all its elements are (and not when one is NaN or ±inf); one that overflows
-    is checked element by element."""
-    if value.ndim == 1 and value.dtype == np.float64 and math.isfinite(value @ value):
-        return True
+    """Whether every element of ``value`` is finite (a float64 vector: one compiled pass)."""
+    if value.ndim == 1 and value.dtype == _F64:
+        return all_finite(np.ascontiguousarray(value))
     return bool(np.isfinite(value).all())
 
 
@@ -97,8 +95,7 @@ def make_finite(frame: SensorFrame, previous: SensorFrame | None) -> int:
         flat = np.concatenate(arrays) if arrays else _NO_VALUES
     except ValueError:                     # not all vectors
         flat = None
-    if flat is not None and flat.ndim == 1 and flat.dtype == np.float64 \
-            and math.isfinite(flat @ flat):
+    if flat is not None and flat.ndim == 1 and flat.dtype == _F64 and all_finite(flat):
         return 0
     replaced = 0
     for name in _field_names(type(frame)):
@@ -124,8 +121,8 @@ def robot_state(frame: SensorFrame, *, robot: int, seq: int, backend: str, safet
         [min(max(v, -1e3), 1e3) for v in np.asarray(frame.hand_force_n, dtype=float).tolist()]
     hand_xy = (hand[0], hand[1]) if hand is not None else None
     if hand is None and standing and not frame.walking:
-        hand_xy = hand_force_xy_n(frame.fsr_n, _forward(frame.joint_pos_rad), mass_kg,
-                                  cops=cop_arrays(cops))
+        hand_xy = hand_force_xy_n(frame.fsr_n, _stance(frame.joint_pos_rad), mass_kg,
+                                  cops=cops)
     return schemas.RobotState(
         robot=robot, seq=seq, stamp_s=time.time(),
         joint_pos_rad=_floats(frame.joint_pos_rad, -6.28, 6.28),

@@ -12,12 +12,14 @@ walking; the server's eq. 29 filter (``controller.estimation.mass_filter_step``)
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 
 from controller.params import GRAVITY_M_S2
-from robots.backends.base import all_finite, cop_from_fsr, fsr_total_n
+from robots.backends.base import all_finite, cop_floats, fsr_reading
+from robots.kinematics import Forward
 
 # below this share of its own weight on the FSRs, a robot is not standing on them
 MIN_WEIGHT_SHARE = 0.5
@@ -29,11 +31,12 @@ def hand_force_z_n(fsr_n: np.ndarray, robot_mass_kg: float,
     """F_z (N, + down) on the hands from the 8 FSR forces (N), or None when the feet carry less
     than :data:`MIN_WEIGHT_SHARE` of the robot's weight or a reading is not finite."""
     f = np.asarray(fsr_n, dtype=float)
-    if not _finite8(f):
+    if f.shape != (8,):
         return None
-    total = fsr_total_n(f)
+    reading = fsr_reading(f)
+    total, finite = reading[0], reading[7]
     weight = robot_mass_kg * gravity_m_s2
-    if not math.isfinite(total) or total < MIN_WEIGHT_SHARE * weight:
+    if not finite or not math.isfinite(total) or total < MIN_WEIGHT_SHARE * weight:
         return None
     return min(max(total - weight, -MAX_HAND_FORCE_N), MAX_HAND_FORCE_N)
 
@@ -43,7 +46,30 @@ def _finite8(f: np.ndarray) -> bool:
     return f.shape == (8,) and all_finite(f.tolist())
 
 
-def hand_force_xy_n(fsr_n: np.ndarray, fk, robot_mass_kg: float,
+@dataclasses.dataclass(frozen=True)
+class StanceGeometry:
+    """What :func:`hand_force_xy_n` needs of one posture's FK (torso frame, m): each sole's
+    rotation (3, 3; left, right, not to be changed in place) and origin, the CoM, and the
+    hands' mean x, y."""
+
+    sole_rotations: tuple[np.ndarray, np.ndarray]
+    sole_origins_m: tuple[tuple[float, float, float], tuple[float, float, float]]
+    com_m: tuple[float, float, float]
+    hands_xy_m: tuple[float, float]
+
+
+def stance_geometry(fk: Forward) -> StanceGeometry:
+    """The :class:`StanceGeometry` of ``fk``, the encoders' FK of the measured joints."""
+    left, right = fk.pose("l_sole"), fk.pose("r_sole")
+    (lx, ly, _), (rx, ry, _) = fk.pose("l_hand")[:3, 3].tolist(), fk.pose("r_hand")[:3, 3].tolist()
+    cx, cy, cz = fk.com_in_torso_m.tolist()
+    (l0, l1, l2), (r0, r1, r2) = left[:3, 3].tolist(), right[:3, 3].tolist()
+    return StanceGeometry(sole_rotations=(left[:3, :3], right[:3, :3]),
+                          sole_origins_m=((l0, l1, l2), (r0, r1, r2)), com_m=(cx, cy, cz),
+                          hands_xy_m=(0.5 * (lx + rx), 0.5 * (ly + ry)))
+
+
+def hand_force_xy_n(fsr_n: np.ndarray, stance: StanceGeometry, robot_mass_kg: float,
                     gravity_m_s2: float = GRAVITY_M_S2, cops: tuple | None = None
                     ) -> tuple[float, float] | None:
     """The object's horizontal force on the hands (N, own torso x forward, y left) from the
@@ -53,36 +79,35 @@ def hand_force_xy_n(fsr_n: np.ndarray, fk, robot_mass_kg: float,
 
     with p the CoP of both feet and c the CoM (both from the encoders' FK, torso frame), h the
     hands' mean position relative to the CoM, z the CoM's height above the soles, M̂ g the FSR
-    total and m g = M̂ g − M g the carried weight. ``fk``: :class:`robots.kinematics.Forward`
-    of the measured joints. None when a foot reading is missing, the feet carry less than
+    total and m g = M̂ g − M g the carried weight. ``stance``: :func:`stance_geometry` of the
+    measured joints' FK. None when a foot reading is missing, the feet carry less than
     :data:`MIN_WEIGHT_SHARE` of the robot's weight, or the geometry is degenerate. The CoM's
     acceleration is neglected: the value is only trusted standing (the bridge reports it only
-    while its robot is not walking). ``cops``: ``cop_from_fsr(fsr_n)`` if the caller has it."""
+    while its robot is not walking). ``cops``: ``cop_floats(fsr_n)`` if the caller has it."""
     f = np.asarray(fsr_n, dtype=float)
     if not _finite8(f):
         return None
-    cop_l, cop_r, f_l, f_r = cops if cops is not None else cop_from_fsr(f)
+    cop_l, cop_r, f_l, f_r = cops if cops is not None else cop_floats(f)
     total = f_l + f_r
     weight = robot_mass_kg * gravity_m_s2
     if total < MIN_WEIGHT_SHARE * weight:
         return None
     px = py = pz = 0.0                   # the CoP, torso frame (numpy's arithmetic on floats)
-    for cop, force, sole in ((cop_l, f_l, "l_sole"), (cop_r, f_r, "r_sole")):
+    for cop, force, rot, (tx, ty, tz) in zip((cop_l, cop_r), (f_l, f_r), stance.sole_rotations,
+                                             stance.sole_origins_m):
         if cop is None:
             continue
-        t = fk.pose(sole)
-        (ax, ay, az), (tx, ty, tz) = (t[:3, :3] @ np.array([*cop.tolist(), 0.0])).tolist(), \
-            t[:3, 3].tolist()
+        ax, ay, az = (rot @ np.array([cop[0], cop[1], 0.0])).tolist()
         share = force / total
         px, py, pz = px + share * (ax + tx), py + share * (ay + ty), pz + share * (az + tz)
-    cx, cy, cz = fk.com_in_torso_m.tolist()
-    (lx, ly, _), (rx, ry, _) = fk.pose("l_hand")[:3, 3].tolist(), fk.pose("r_hand")[:3, 3].tolist()
+    cx, cy, cz = stance.com_m
+    hx, hy = stance.hands_xy_m
     z = cz - pz
     if not z > 0.05:
         return None
     carried_n = max(0.0, total - weight)
-    fx = (total * (px - cx) - carried_n * (0.5 * (lx + rx) - cx)) / z
-    fy = (total * (py - cy) - carried_n * (0.5 * (ly + ry) - cy)) / z
+    fx = (total * (px - cx) - carried_n * (hx - cx)) / z
+    fy = (total * (py - cy) - carried_n * (hy - cy)) / z
     if not (math.isfinite(fx) and math.isfinite(fy)):
         return None
     return (min(max(fx, -MAX_HAND_FORCE_N), MAX_HAND_FORCE_N),

@@ -22,6 +22,7 @@ from robots.backends.base import (
     BackendError,
     SensorFrame,
     all_finite,
+    cop_floats,
     cop_from_fsr,
     fsr_total_n,
 )
@@ -29,9 +30,10 @@ from robots.backends.mock import MockBackend
 from robots.bridge import Bridge, BridgeConfig
 from robots.bridge_targets import JOINT_HI_RAD, JOINT_LO_RAD, JOINT_VEL_MAX_RAD_S, JointTargets
 from robots.fall_detector import sample_of
-from robots.force_observer import hand_force_z_n
+from robots.force_observer import hand_force_xy_n, hand_force_z_n, stance_geometry
 from robots.ik import NaoIK, _mean_yaw_error
 from robots.ik_samples import sample_walking_target
+from robots.kinematics import default_kinematics
 from robots.swing import sole_pose
 from robots.wire import schemas
 
@@ -74,6 +76,11 @@ def test_fsr_totals_and_cops_are_numpys() -> None:
             else:
                 assert cop.tobytes() == (np.clip(part, 0.0, None) @ pos / part.sum()).tobytes()
     assert fsr_total_n(np.arange(5.0) - 1.0) == 6.0          # not eight: numpy's sum
+    strided = np.arange(16.0)[::2] - 3.0                      # eight, not contiguous
+    assert fsr_total_n(strided) == float(np.clip(strided, 0.0, None).sum())
+    assert cop_floats(strided.tolist() + [9.0]) == cop_floats(strided.copy())   # its first eight
+    with pytest.raises(ValueError):
+        cop_floats(np.ones(7))
 
 
 def test_sole_pose_is_the_nested_array() -> None:
@@ -255,3 +262,31 @@ def test_a_commands_stiffness_is_its_array_made_once() -> None:
     assert modes.stiffness().tobytes() == k.tobytes()
     modes.end_motion()
     assert modes.stiffness() is None
+
+
+def test_horizontal_hand_force_from_a_stance_is_the_fk_poses_arithmetic() -> None:
+    """The force observer's F_h from a posture's stance geometry (its FK's poses read once) is
+    eq. 2 inverted on the FK's poses and the FSRs' CoPs as arrays, to the bit."""
+    rng = np.random.default_rng(8)
+    kin = default_kinematics()
+    for _ in range(300):
+        fk = kin.forward(rng.uniform(-0.3, 0.3, 25))
+        fsr = rng.uniform(0.0, 40.0, 8)
+        fsr[rng.integers(0, 8, size=4) if rng.random() < 0.3 else []] = 0.0
+        mass = rng.uniform(3.0, 6.0)
+        cop_l, cop_r, f_l, f_r = cop_from_fsr(fsr)
+        total, weight = f_l + f_r, mass * 9.81
+        p = np.zeros(3)
+        for cop, force, sole in ((cop_l, f_l, "l_sole"), (cop_r, f_r, "r_sole")):
+            if cop is not None:
+                t = fk.pose(sole)
+                p = p + (force / total) * (t[:3, :3] @ np.array([*cop, 0.0]) + t[:3, 3])
+        c = fk.com_in_torso_m
+        h = 0.5 * (fk.pose("l_hand")[:3, 3] + fk.pose("r_hand")[:3, 3])
+        carried = max(0.0, total - weight)
+        want = (total * (p[:2] - c[:2]) - carried * (h[:2] - c[:2])) / (c[2] - p[2])
+        got = hand_force_xy_n(fsr, stance_geometry(fk), mass, 9.81)
+        if total < 0.5 * weight or not c[2] - p[2] > 0.05:
+            assert got is None
+        else:
+            assert got == tuple(np.clip(want, -1e3, 1e3).tolist())

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from controller.compiled import kernel
 from robots.bridge_kernels import SEND_NON_FINITE, SEND_STIFFNESS, send_fault
 from robots.nao_joints import N_JOINTS
 
@@ -78,47 +79,82 @@ def cop_arrays(cops: tuple) -> tuple[np.ndarray | None, np.ndarray | None, float
             left, right)
 
 
-_POS_LEFT = FSR_POS_LEFT_M.tolist()
-_POS_RIGHT = FSR_POS_RIGHT_M.tolist()
-
-
 def cop_floats(fsr_n: np.ndarray) -> tuple[tuple[float, float] | None,
                                            tuple[float, float] | None, float, float]:
-    """:func:`cop_from_fsr` on Python floats, each CoP an (x, y) tuple: numpy's arithmetic, its
-    clip at 0 as ``np.maximum(f, 0.0)`` (a NaN kept, −0.0 made 0.0), each foot's sum of four
-    in order and its product by the FSR positions summed pairwise as numpy's ``f @ pos``."""
-    a, b, c, d, e, g, h, i = _at_least_zero(np.asarray(fsr_n, dtype=float)[:8].tolist())
-    left, right = a + b + c + d, e + g + h + i           # f.sum(): four elements in order
-    return (_cop(a, b, c, d, left, _POS_LEFT) if left >= MIN_FOOT_FORCE_N else None,
-            _cop(e, g, h, i, right, _POS_RIGHT) if right >= MIN_FOOT_FORCE_N else None,
-            left, right)
-
-
-def _cop(a: float, b: float, c: float, d: float, total: float,
-         pos: list[list[float]]) -> tuple[float, float]:
-    """``np.array([a, b, c, d]) @ pos / total`` of one foot's four forces (N) and their FSR
-    positions ``pos`` (4 × [x, y], m): numpy's pairwise sums of the products."""
-    (x0, y0), (x1, y1), (x2, y2), (x3, y3) = pos
-    return (((a * x0 + b * x1) + (c * x2 + d * x3)) / total,
-            ((a * y0 + b * y1) + (c * y2 + d * y3)) / total)
+    """:func:`cop_from_fsr` on Python floats, each CoP an (x, y) tuple (:func:`fsr_reading`'s)."""
+    _, left, right, lx, ly, rx, ry, _ = fsr_reading(fsr_n)
+    return ((lx, ly) if left >= MIN_FOOT_FORCE_N else None,
+            (rx, ry) if right >= MIN_FOOT_FORCE_N else None, left, right)
 
 
 _F64 = np.dtype(np.float64)
 
 
+def _eight_floats(a: object) -> bool:
+    """Whether ``a`` is an array of 8 contiguous float64 values (:func:`fsr_sums`' argument)."""
+    return type(a) is np.ndarray and a.shape == (8,) and a.dtype == _F64 and a.flags.c_contiguous
+
+
+def fsr_reading(fsr_n: np.ndarray) -> tuple[float, float, float, float, float, float, float,
+                                            bool]:
+    """:func:`fsr_sums` of the first eight of ``fsr_n`` (N; ValueError if there are fewer)."""
+    if _eight_floats(fsr_n):
+        return fsr_sums(fsr_n)
+    f = np.ascontiguousarray(np.asarray(fsr_n, dtype=float)[:8])
+    if f.shape != (8,):
+        raise ValueError(f"need the 8 FSR forces; got shape {f.shape}")
+    return fsr_sums(f)
+
+
+@kernel()
+def _at_least_zero(v: float) -> float:
+    """``np.maximum(v, 0.0)``: a NaN kept, −0.0 made 0.0."""
+    return v if v > 0.0 or v != v else 0.0
+
+
+@kernel()
+def _cop_axis(a: float, b: float, c: float, d: float, total: float, pos: np.ndarray,
+              axis: int) -> float:
+    """``np.array([a, b, c, d]) @ pos[:, axis] / total`` of one foot's four forces (N) and
+    their FSR positions ``pos`` (4 × [x, y], m): numpy's pairwise sums of the products."""
+    return ((a * pos[0, axis] + b * pos[1, axis]) + (c * pos[2, axis] + d * pos[3, axis])) / total
+
+
+@kernel("Tuple((f8, f8, f8, f8, f8, f8, f8, b1))(f8[::1])")
+def fsr_sums(f: np.ndarray) -> tuple[float, float, float, float, float, float, float, bool]:
+    """The eight FSR forces ``f`` (N; left FL FR RL RR, right …) clipped at 0 as
+    ``np.maximum(f, 0.0)``, summed as numpy sums them.
+
+    Returns:
+        Their total (numpy's pairwise order: its unrolled block of eight), the left and right
+        foot's (four in order, as ``f[:4].sum()``), each foot's CoP x, y in its ankle frame
+        (m; :func:`cop_from_fsr`'s, 0.0 when the foot carries less than
+        :data:`MIN_FOOT_FORCE_N`), and whether all eight readings are finite.
+    """
+    a, b, c, d = (_at_least_zero(f[0]), _at_least_zero(f[1]), _at_least_zero(f[2]),
+                  _at_least_zero(f[3]))
+    e, g, h, i = (_at_least_zero(f[4]), _at_least_zero(f[5]), _at_least_zero(f[6]),
+                  _at_least_zero(f[7]))
+    finite = True
+    for j in range(8):
+        finite = finite and math.isfinite(f[j])
+    left, right = a + b + c + d, e + g + h + i
+    lx = ly = rx = ry = 0.0
+    if left >= MIN_FOOT_FORCE_N:
+        lx, ly = (_cop_axis(a, b, c, d, left, FSR_POS_LEFT_M, 0),
+                  _cop_axis(a, b, c, d, left, FSR_POS_LEFT_M, 1))
+    if right >= MIN_FOOT_FORCE_N:
+        rx, ry = (_cop_axis(e, g, h, i, right, FSR_POS_RIGHT_M, 0),
+                  _cop_axis(e, g, h, i, right, FSR_POS_RIGHT_M, 1))
+    return ((a + b) + (c + d)) + ((e + g) + (h + i)), left, right, lx, ly, rx, ry, finite
+
+
 def fsr_total_n(fsr_n: np.ndarray) -> float:
-    """The FSRs' total force (N), negative readings as 0: ``np.clip(fsr_n, 0, None).sum()``.
-    Eight float64 readings are summed on floats in numpy's pairwise order (its unrolled
-    block of eight), without the reduction's call."""
-    if type(fsr_n) is not np.ndarray or fsr_n.shape != (8,) or fsr_n.dtype != _F64:
-        return float(np.add.reduce(np.maximum(fsr_n, 0.0)))
-    a, b, c, d, e, g, h, i = _at_least_zero(fsr_n.tolist())
-    return ((a + b) + (c + d)) + ((e + g) + (h + i))
-
-
-def _at_least_zero(values: list[float]) -> list[float]:
-    """``np.maximum(values, 0.0)`` on floats: a NaN kept, −0.0 made 0.0."""
-    return [v if v > 0.0 or v != v else 0.0 for v in values]
+    """The FSRs' total force (N), negative readings as 0: ``np.clip(fsr_n, 0, None).sum()``
+    (eight contiguous float64 readings: :func:`fsr_sums`' total)."""
+    if _eight_floats(fsr_n):
+        return fsr_sums(fsr_n)[0]
+    return float(np.add.reduce(np.maximum(fsr_n, 0.0)))
 
 
 @dataclasses.dataclass(frozen=True)

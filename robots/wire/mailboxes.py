@@ -27,12 +27,14 @@ class RejectCounter:
     def __init__(self) -> None:
         self._lock = threading.Lock()
         self._counts: collections.Counter[tuple[str, str]] = collections.Counter()
+        self._total = 0                     # the counts' sum (read once per robot cycle)
         self.last_reason: str = ""
 
     def count(self, topic: str, exc: MessageRejected) -> None:
         """Record one rejection of a message on ``topic``."""
         with self._lock:
             self._counts[(topic, exc.code)] += 1
+            self._total += 1
             n = self._counts[(topic, exc.code)]
             self.last_reason = exc.reason
         if n == 1 or n % 100 == 0:
@@ -40,8 +42,7 @@ class RejectCounter:
 
     @property
     def total(self) -> int:
-        with self._lock:
-            return sum(self._counts.values())
+        return self._total
 
     def by_code(self) -> dict[str, int]:
         """Counts per reason code, summed over topics."""
