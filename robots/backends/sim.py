@@ -225,10 +225,11 @@ class SimBackend(ClockedBackend):
 
     name = "sim"
     capabilities = BackendCapabilities(own_motion=True)    # its own IK moves the joints
+    writes_arrays = True                 # the targets are only kept: no lists made of them
 
     def __init__(self, clock: SimClock, robot: int):
         super().__init__(clock, robot)
-        self.last_written: tuple[list[float], list[float]] | None = None
+        self.last_written: tuple[np.ndarray, np.ndarray] | None = None
 
     def read(self, timeout_s: float) -> SensorFrame:
         snap = self._next_snapshot(timeout_s)
@@ -242,15 +243,14 @@ class SimBackend(ClockedBackend):
         return SensorFrame(
             stamp_s=time.monotonic(), joint_pos_rad=r.joint_angles_meas_rad.copy(),
             joint_stiffness=_STIFFNESS.copy(), fsr_n=fsr,
-            imu_angles_rad=np.asarray(r.imu_rpy_rad[:2], dtype=float),
-            com_pos_m=np.asarray(r.com_pos_m[:2], dtype=float),
-            com_vel_m_s=np.asarray(r.com_vel_m_s, dtype=float),
+            imu_angles_rad=r.imu_rpy_rad[:2], com_pos_m=r.com_pos_m[:2],
+            com_vel_m_s=r.com_vel_m_s,             # the snapshot's float64 arrays (views)
             gyro_rad_s=np.zeros(3), accel_m_s2=np.zeros(3),
             torso_xyz_m=np.array([tx, ty, tz]),
             torso_rpy_rad=np.array([0.0, 0.0, math.atan2(t10, t00)]),
             walking=math.hypot(vx, vy) > 1e-3, world_epoch=self._epoch)
 
-    def _write(self, positions: list[float], stiffness: list[float]) -> None:
+    def _write(self, positions: np.ndarray, stiffness: np.ndarray) -> None:
         self.last_written = (positions, stiffness)   # the simulated joints follow its own IK
 
     def stop_walk(self) -> None:
