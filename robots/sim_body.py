@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from operator import attrgetter
 
 import numpy as np
 
@@ -33,6 +34,7 @@ from robots.sim_sensors import sole_centres
 from robots.swing import sole_pose, swing_sole_pose
 
 SIDES = ("left", "right")
+_LIFT_S = attrgetter("lift_s")
 _ACCEPT = WalkerParams()            # the tolerances of an inexact solution the robot uses
 
 
@@ -53,7 +55,10 @@ class BodyCommand:
     joint_targets_rad: Mapping[str, float] | None = None
 
 
-def _vec(name: str, value: object, n: int) -> np.ndarray:
+def _vec(name: str, value: object, n: int) -> np.ndarray | None:
+    """A copy of the command's ``name`` as a finite (n,) array, None for None."""
+    if value is None:
+        return None
     arr = np.array(value, dtype=float)                 # a copy
     if arr.shape != (n,):
         raise ValueError(f"BodyCommand.{name} must have shape ({n},), got {arr.shape}")
@@ -62,43 +67,52 @@ def _vec(name: str, value: object, n: int) -> np.ndarray:
     return arr
 
 
+def _footsteps(steps: tuple[Footstep, ...], robot: int) -> tuple[Footstep, ...]:
+    """``robot``'s footsteps of ``steps`` in the order of their lift-offs; ValueError for a
+    non-finite one, one that lands before it lifts or an unknown side."""
+    out = []
+    finite = math.isfinite
+    for fs in steps:
+        if not (finite(fs.x_m) and finite(fs.y_m) and finite(fs.yaw_rad)
+                and finite(fs.lift_s) and finite(fs.land_s)) or fs.land_s <= fs.lift_s \
+                or fs.side not in SIDES:
+            raise ValueError(f"bad footstep {fs}")
+        if fs.robot == robot:
+            out.append(fs)
+    return tuple(sorted(out, key=_LIFT_S))
+
+
+def _joint_targets(targets: Mapping[str, float]) -> tuple[dict[str, float], tuple[str, ...]]:
+    """The free joints' ``targets`` clamped to their limits, and the names clamped;
+    ValueError for unknown, IK-owned or non-finite ones."""
+    model = default_model()
+    joints, clamped = {}, []
+    for name, value in targets.items():
+        if name not in JOINT_INDEX:
+            raise ValueError(f"unknown NAO joint name {name!r}")
+        if name not in FREE_JOINTS:
+            raise ValueError(f"joint {name!r} is set by the IK from the CoM/feet/hand "
+                             f"targets; only {FREE_JOINTS} take joint targets")
+        if not math.isfinite(float(value)):
+            raise ValueError(f"joint target {name!r} is not finite: {value!r}")
+        i = JOINT_INDEX[name]
+        v = min(max(float(value), model.limits.lower[i]), model.limits.upper[i])
+        if v != float(value):
+            clamped.append(name)
+        joints[name] = v
+    return joints, tuple(clamped)
+
+
 def validate_command(cmd: BodyCommand, robot: int) -> tuple[BodyCommand, tuple[str, ...]]:
     """A checked copy of ``cmd`` with free-joint targets clamped to the limits, and the names
     clamped. ValueError for non-finite values, bad shapes, unknown or IK-owned joints."""
-    out = {name: None if v is None else _vec(name, v, n) for name, v, n in (
-        ("com_pos_m", cmd.com_pos_m, 2), ("com_vel_m_s", cmd.com_vel_m_s, 2),
-        ("com_acc_m_s2", cmd.com_acc_m_s2, 2), ("hand_offset_m", cmd.hand_offset_m, 3))}
-    steps = None
-    if cmd.footsteps is not None:
-        steps = []
-        finite = math.isfinite
-        for fs in cmd.footsteps:
-            if not (finite(fs.x_m) and finite(fs.y_m) and finite(fs.yaw_rad)
-                    and finite(fs.lift_s) and finite(fs.land_s)) or fs.land_s <= fs.lift_s \
-                    or fs.side not in SIDES:
-                raise ValueError(f"bad footstep {fs}")
-            if fs.robot == robot:
-                steps.append(fs)
-        steps = tuple(sorted(steps, key=lambda f: f.lift_s))
-    clamped: list[str] = []
-    joints = None
-    if cmd.joint_targets_rad is not None:
-        model = default_model()
-        joints = {}
-        for name, value in cmd.joint_targets_rad.items():
-            if name not in JOINT_INDEX:
-                raise ValueError(f"unknown NAO joint name {name!r}")
-            if name not in FREE_JOINTS:
-                raise ValueError(f"joint {name!r} is set by the IK from the CoM/feet/hand "
-                                 f"targets; only {FREE_JOINTS} take joint targets")
-            if not math.isfinite(float(value)):
-                raise ValueError(f"joint target {name!r} is not finite: {value!r}")
-            i = JOINT_INDEX[name]
-            v = min(max(float(value), model.limits.lower[i]), model.limits.upper[i])
-            if v != float(value):
-                clamped.append(name)
-            joints[name] = v
-    return frozen(BodyCommand, footsteps=steps, joint_targets_rad=joints, **out), tuple(clamped)
+    pos, vel = _vec("com_pos_m", cmd.com_pos_m, 2), _vec("com_vel_m_s", cmd.com_vel_m_s, 2)
+    acc, hand = _vec("com_acc_m_s2", cmd.com_acc_m_s2, 2), _vec("hand_offset_m", cmd.hand_offset_m, 3)
+    steps = None if cmd.footsteps is None else _footsteps(cmd.footsteps, robot)
+    joints, clamped = (None, ()) if cmd.joint_targets_rad is None else \
+        _joint_targets(cmd.joint_targets_rad)
+    return frozen(BodyCommand, com_pos_m=pos, com_vel_m_s=vel, com_acc_m_s2=acc, footsteps=steps,
+                  hand_offset_m=hand, joint_targets_rad=joints), clamped
 
 
 @dataclass
@@ -145,6 +159,7 @@ class RobotBody:
         self._stance: dict[str, np.ndarray] = {}    # standing soles' poses (feet_in_world)
         self._stance_both: np.ndarray | None = None  # both of them (2, 4, 4), if both stand
         self._swing_poses: dict[str, tuple] = {}     # per side: (swing, t, offset, its pose)
+        self._soles_of: tuple | None = None          # what _soles' array was made of
 
     # --- commands and disturbances ------------------------------------------------------
     def apply(self, cmd: BodyCommand) -> None:
@@ -160,9 +175,9 @@ class RobotBody:
             if v is not None:
                 self.cmd[row] = v
         if cmd.footsteps is not None:    # steps already lifted are not re-triggered; one due
-            # now (a late robot side) lifts, a re-sent copy of a swing in the air is dropped
-            self.pending = sorted((f for f in cmd.footsteps if f.lift_s >= self._t),
-                                  key=lambda f: f.lift_s)
+            # now (a late robot side) lifts, a re-sent copy of a swing in the air is dropped;
+            # validated, they are in the order of their lift-offs
+            self.pending = [f for f in cmd.footsteps if f.lift_s >= self._t]
         if cmd.hand_offset_m is not None:
             self.hand_offset_m = cmd.hand_offset_m.copy()
         if cmd.joint_targets_rad is not None:
@@ -267,13 +282,20 @@ class RobotBody:
 
     def feet_in_world(self) -> np.ndarray:
         """(2, 4, 4) both soles' :meth:`foot_pose` (left, right)."""
-        stance = self._standing_poses()
-        if self._stance_both is not None:          # both standing: kept with the stance
-            return self._stance_both.copy()
-        out = np.empty((2, 4, 4))
-        for k, s in enumerate(SIDES):
-            out[k] = stance[s] if s in stance else self._foot_pose(s)
-        return out
+        return self._soles().copy()
+
+    def _soles(self) -> np.ndarray:
+        """:meth:`feet_in_world`'s kept array itself (read-only), kept while the contacts
+        (:meth:`contact_geometry`'s, made again when a foot lifts, lands or slips), the time
+        and the offset (replaced, never changed in place) are."""
+        kept = self._soles_of
+        if kept is None or kept[0] is not self._contact or kept[1] != self._t \
+                or kept[2] is not self.offset_m:
+            stance = self._standing_poses()
+            soles = self._stance_both if self._stance_both is not None else np.array(
+                [stance[s] if s in stance else self._foot_pose(s) for s in SIDES])
+            kept = self._soles_of = (self._contact, self._t, self.offset_m, soles)
+        return kept[3]
 
     def in_contact(self, side: str) -> bool:
         return self.swing[side] is None
@@ -321,15 +343,12 @@ class RobotBody:
             yaw += math.remainder(math.atan2(T[1, 0], T[0, 0]) - self._ik_heading, 2.0 * math.pi)
         self._ik_heading = self.yaw_rad
         c, s = math.cos(yaw), math.sin(yaw)
-        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        rot = np.array((c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)).reshape(3, 3)
         x, y = (self.com[0] + self.offset_m).tolist()       # com_world's position
         com = np.array([x, y, self.com_height_m])
         res = self.ik_result
-        self._standing_poses()                   # both soles standing: their poses, kept
-        soles = self._stance_both if self._stance_both is not None else \
-            np.array([self._foot_pose("left"), self._foot_pose("right")])
         try:
-            res = self.ik.solve_com(soles, np.asarray(hands_world_m), True, com, rot,
+            res = self.ik.solve_com(self._soles(), np.asarray(hands_world_m), True, com, rot,
                                     self.free_joints, warm_start=res)
         except ValueError as exc:
             self.ik_failures += 1
