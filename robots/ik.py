@@ -163,6 +163,8 @@ class NaoIK:
         self._par = np.array([params.elbow_yaw_left_rad, params.wrist_yaw_left_rad,
                               params.hip_yaw_pitch_left_weight, params.com_tol_m, params.com_max_iter])
         self._bounds = (np.ascontiguousarray(self.lower, dtype=float), np.ascontiguousarray(self.upper, dtype=float))
+        self._reach_tols = (params.reach_tol_m, params.reach_tol_rad,    # reachable: within them
+                            max(params.reach_tol_m, params.com_tol_m))
         self._free_key: tuple | None = None       # _free_joints' last joints and vector
         self._free_q = np.zeros(len(self.lower))
         self._sens = np.zeros((4, 3, 3))
@@ -331,17 +333,16 @@ class NaoIK:
             _I4 if T0 is None else T0, flags, warm_T, warm_c, warm_tr, warm_hands, q_free,
             self._idx, *self._bounds, self._par, self._sens, *kin.packed,
             q, T, transforms, errs, hands_t, gain, com_t)
-        e = errs.tolist()
+        foot_l, foot_r, rot_l, rot_r, hand_l, hand_r, com_err, yaw_err = errs.tolist()
         fk = frozen(Forward, transforms=transforms, link_index=kin.link_index, com_in_torso_m=com_t)
-        p = self.params
-        com_err = e[6]
-        reachable = (max(e[0], e[1], e[4], e[5]) <= p.reach_tol_m and max(e[2], e[3]) <= p.reach_tol_rad
-                     and com_err <= max(p.reach_tol_m, p.com_tol_m))
-        return frozen(IKResult, q=q, torso_in_world=T, reachable=bool(reachable),
-                      clamped=_clamped_names(clamped), foot_pos_err_m=(e[0], e[1]),
-                      foot_rot_err_rad=(e[2], e[3]), hand_pos_err_m=(e[4], e[5]),
+        pos_tol, rot_tol, com_tol = self._reach_tols
+        reachable = (max(foot_l, foot_r, hand_l, hand_r) <= pos_tol and max(rot_l, rot_r) <= rot_tol
+                     and com_err <= com_tol)
+        return frozen(IKResult, q=q, torso_in_world=T, reachable=reachable,
+                      clamped=_clamped_names(clamped), foot_pos_err_m=(foot_l, foot_r),
+                      foot_rot_err_rad=(rot_l, rot_r), hand_pos_err_m=(hand_l, hand_r),
                       com_err_m=com_err, com_iterations=iters, fk=fk, com_gain=gain,
-                      hands_in_torso_m=hands_t, sole_yaw_err_rad=e[7])
+                      hands_in_torso_m=hands_t, sole_yaw_err_rad=yaw_err)
 
 
 def _mean_yaw_error(res: IKResult, soles: np.ndarray) -> float:

@@ -24,7 +24,7 @@ from robots.ik import NaoIK
 from robots.sim_body import SIDES, BodyCommand, RobotBody, validate_command
 from robots.sim_monitors import MonitorState, update_monitor
 from robots.sim_params import DisturbanceParams, SimParams
-from robots.sim_physics import load_share_robot1, signed_distance
+from robots.sim_physics import load_share_robot1, polygon_distance
 from robots.sim_sensors import SensorModel, SensorParams
 from robots.sim_truth import truth_pass
 from robots.wire import schemas
@@ -225,27 +225,30 @@ class SimPair:
     def _load(self) -> tuple[float, np.ndarray]:
         """Robot 1's share of the load and both robots' carried masses (2,) kg, made again only
         when the load or the parameters are other objects (the array is never changed)."""
-        key = (self.load_mass_kg, self.load_x_on_table_m, self.params)
         kept = self._load_of
-        if kept is None or any(a is not b for a, b in zip(kept[0], key)):
+        if kept is None or kept[0] is not self.load_mass_kg \
+                or kept[1] is not self.load_x_on_table_m or kept[2] is not self.params:
             s1 = self.share(0)                                 # share(1) is 1 − s1
-            kept = self._load_of = (key, s1, np.array([self.load_mass_kg * s1,
-                                                       self.load_mass_kg * (1.0 - s1)]))
-        return kept[1], kept[2]
+            kept = self._load_of = (self.load_mass_kg, self.load_x_on_table_m, self.params, s1,
+                                    np.array([self.load_mass_kg * s1,
+                                              self.load_mass_kg * (1.0 - s1)]))
+        return kept[3], kept[4]
 
     def _stacked(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Both bodies' world offsets (2, 2) and hand offsets (2, 3), and the grip lines' rest
         distances (2,), made again only when a body's array (replaced, never changed in place)
         or the parameters are other objects."""
         b1, b2 = self.bodies
-        key = (b1.offset_m, b2.offset_m, b1.hand_offset_m, b2.hand_offset_m, self.params)
         kept = self._stacked_of
-        if kept is None or any(a is not b for a, b in zip(kept[0], key)):
+        if kept is None or kept[0] is not b1.offset_m or kept[1] is not b2.offset_m \
+                or kept[2] is not b1.hand_offset_m or kept[3] is not b2.hand_offset_m \
+                or kept[4] is not self.params:
             p = self.params
-            kept = self._stacked_of = (key, np.array([b1.offset_m, b2.offset_m]),
+            kept = self._stacked_of = (b1.offset_m, b2.offset_m, b1.hand_offset_m,
+                                       b2.hand_offset_m, p, np.array([b1.offset_m, b2.offset_m]),
                                        np.array([b1.hand_offset_m, b2.hand_offset_m]),
                                        np.array([p.grip_span_m, p.pair.distance_y_m]))
-        return kept[1], kept[2], kept[3]
+        return kept[5], kept[6], kept[7]
 
     def _update_truth(self, dt: float, advance: bool = True) -> None:
         p, pair = self.params, self.params.pair
@@ -262,12 +265,12 @@ class SimPair:
         if not advance:
             return
         solve = (self.tick - 1) % p.ik_every_ticks == 0 or self.tick == 0
-        d = self.hand_disp.tolist()
+        d, zmp = self.hand_disp.tolist(), self.zmp_true.tolist()
         for i, b in enumerate(self.bodies):
             if solve:
                 b.solve_ik(self._hands[i])
-            poly = b.support_polygon()
-            margin = signed_distance(poly, self.zmp_true[i]) if len(poly) >= 3 else -float("inf")
+            poly = b.support_polygon()          # convex_hull's: C-contiguous floats
+            margin = polygon_distance(poly, *zmp[i])[0] if len(poly) >= 3 else -float("inf")
             self.monitors[i] = update_monitor(self.monitors[i], p.monitors, margin,
                                               max(abs(d[i][0]), abs(d[i][1])), self.t_s, dt)
         self._measure()
@@ -283,8 +286,8 @@ class SimPair:
             kept = last[i]["q"] if last and last[i]["q_of"] is b.q else None   # the same joints
             cop, zmp_meas, q, imu, f_est = self.sensors[i].measure(
                 self.zmp_true[i], *b.contact_soles(), b.q, kept, b.yaw_rad, f_true)
-            self._meas.append(dict(q=q, q_of=b.q, cop=cop, zmp=zmp_meas, imu=imu, f_true=f_true,
-                                   f_est=f_est))
+            self._meas.append({"q": q, "q_of": b.q, "cop": cop, "zmp": zmp_meas, "imu": imu,
+                               "f_true": f_true, "f_est": f_est})
 
     # --- output -------------------------------------------------------------------------
     def hand_targets(self, robot: int) -> np.ndarray:
@@ -313,11 +316,13 @@ class SimPair:
         robots = []
         for i, b in enumerate(self.bodies):
             m, res = self._meas[i], b.ik_result
-            (x, y), vel, acc = (b.com[0] + b.offset_m).tolist(), b.com[1].copy(), b.com[2].copy()
+            (x, y), vel, acc = b.com.tolist()
+            ox, oy = b.offset_m.tolist()            # com_world's position, as numpy adds it
             robots.append(frozen(
                 RobotSnapshot, joint_angles_rad=b.q.copy(), joint_angles_meas_rad=m["q"],
                 torso_in_world=res.torso_in_world.copy() if res is not None else np.eye(4),
-                com_pos_m=np.array([x, y, b.com_height_m]), com_vel_m_s=vel, com_acc_m_s2=acc,
+                com_pos_m=np.array([x + ox, y + oy, b.com_height_m]),
+                com_vel_m_s=np.array(vel), com_acc_m_s2=np.array(acc),
                 feet_in_world=b.feet_in_world(),
                 feet_contact=(b.in_contact("left"), b.in_contact("right")),
                 zmp_true_m=self.zmp_true[i], zmp_meas_m=m["zmp"], fsr_cop_m=m["cop"],

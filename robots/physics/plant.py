@@ -258,7 +258,8 @@ class LockstepPlant:
         self._ticks += 1
         self._max_rel = max(self._max_rel, abs(truth.rel_disp_m))
         self._counted += 2
-        self._inside += sum(m >= ZMP_EDGE_M for m in truth.zmp_margins_m.tolist())
+        m1, m2 = truth.zmp_margins_m.tolist()
+        self._inside += (m1 >= ZMP_EDGE_M) + (m2 >= ZMP_EDGE_M)
         self._min_margins = np.minimum(self._min_margins, truth.zmp_margins_m)
 
 
