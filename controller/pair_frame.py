@@ -36,11 +36,18 @@ from typing import TypeVar
 
 import numpy as np
 
+from controller.frame_conversion_kernels import (
+    references_in_frame,
+    rotated,
+    state_in_frame,
+    state_in_world,
+)
 from controller.frame_kernels import rest_headings, rest_offsets
 from controller.frozen import frozen
-from controller.heading_kernels import turned_soles
-from controller.mpc import AxisReference, ControlResult
-from controller.planner import LocalPlan
+from controller.heading_kernels import pair_sums, spread_headings, turned_soles
+from controller.model import NX
+from controller.mpc import AxisPlan, AxisReference, ControlResult
+from controller.planner import LocalPlan, PairStep
 from controller.series import gradient, unwrap
 
 T = TypeVar("T")
@@ -67,35 +74,43 @@ class PairFrame:
 
 
 
-def _circular_mean(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.arctan2(np.sin(a) + np.sin(b), np.cos(a) + np.cos(b))
+SoleTurns = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 
-def planned_yaw(plan: LocalPlan, times_s: np.ndarray) -> np.ndarray:
+def sole_turns(steps: tuple[PairStep, ...]) -> SoleTurns:
+    """A plan's steps as :func:`planned_yaw` reads them: their lift times (steps,), swing
+    spans (steps,) s, and their soles' yaws before them and turns (2 robots, 2 sides, steps)
+    rad (each step's ``sole_turn_rad``)."""
+    if not steps:
+        return np.zeros(0), np.zeros(0), np.zeros((2, 2, 0)), np.zeros((2, 2, 0))
+    lifts = np.array([step.lift_s for step in steps])
+    spans = np.array([max(step.land_s - step.lift_s, 1e-9) for step in steps])
+    y0 = np.concatenate([step.sole_turn_rad[0] for step in steps], axis=-1)
+    turn = np.concatenate([step.sole_turn_rad[1] for step in steps], axis=-1)
+    return lifts, spans, y0, turn
+
+
+def planned_yaw(plan: LocalPlan, times_s: np.ndarray, turns: SoleTurns | None = None
+                ) -> np.ndarray:
     """The pair's heading (rad, unwrapped) the plan makes at ``times_s``: where its robots'
     torsos point, each the mean of its soles' yaws (a swinging sole turning from lift to landing
     along ``swing_fraction``, as the robots' soles do), robot 2's less π; the pair's, their
     circular mean. That is where a NAO's torso
-    points and so where the object is carried, half a step behind the planner's object pose."""
+    points and so where the object is carried, half a step behind the planner's object pose.
+    ``turns``: :func:`sole_turns` of the plan's steps, when the caller keeps them.
+
+    Each distinct soles' yaw is turned into a heading once (``heading_kernels.turned_soles``)."""
     times = np.asarray(times_s, dtype=float)
-    yaws = plan.start.sole_yaws_rad
-    last = times.max() if len(times) else -math.inf
-    steps = [step for step in plan.steps if step.lift_s <= last]   # the others move no sample
-    yaws = _turned_soles(steps, times, yaws) if steps else \
-        np.broadcast_to(yaws[..., None], (2, 2, len(times))).copy()
-    torso = _circular_mean(yaws[:, 0], yaws[:, 1])                  # (2 robots, T)
-    return unwrap(_circular_mean(torso[0], torso[1] - np.pi))
-
-
-def _turned_soles(steps: list, times: np.ndarray, start: np.ndarray) -> np.ndarray:
-    """(2 robots, 2 sides, T) the soles' yaws at ``times``: ``start``'s until a step lifts, then
-    the last lifted step's (in the plan's order), y0 + swing_fraction · turn (its
-    ``sole_turn_rad``; ``heading_kernels.turned_soles``)."""
-    lifts = np.array([step.lift_s for step in steps])
-    spans = np.array([max(step.land_s - step.lift_s, 1e-9) for step in steps])
-    y0 = np.concatenate([step.sole_turn_rad[0] for step in steps], axis=-1)    # (2, 2, steps)
-    turn = np.concatenate([step.sole_turn_rad[1] for step in steps], axis=-1)
-    return turned_soles(times, lifts, spans, y0, turn, start)
+    soles, index = turned_soles(times, *(sole_turns(plan.steps) if turns is None else turns),
+                                plan.start.sole_yaws_rad)                 # (M, robot, side)
+    sin, cos = np.sin(soles), np.cos(soles)
+    m = len(soles)
+    torso = np.arctan2(*pair_sums(sin.reshape(2 * m, 2), cos.reshape(2 * m, 2)))
+    torso = torso.reshape(m, 2)
+    torso[:, 1] -= np.pi                                                   # robot 2 faces back
+    heading = np.arctan2(*pair_sums(np.sin(torso), np.cos(torso)))
+    yaws, jump_free = spread_headings(heading, index)
+    return yaws if jump_free else unwrap(heading[index])
 
 
 def _columns(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -172,49 +187,36 @@ def _frame(yaws: np.ndarray, origin_m: np.ndarray, pos: np.ndarray, vel: np.ndar
                   next_rest_vel_m_s=vel[nxt], next_rest_acc_m_s2=acc[nxt], zmp_shift_m=shift)
 
 
-def _rotated(x: list[float], y: list[float], yaw: float) -> tuple[list[float], list[float]]:
-    """:func:`_rotate_xy` in floats: the x and y components (float lists, e.g. eq. 12's two
-    axis states) rotated by ``yaw``."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    return [c * a - s * b for a, b in zip(x, y)], [s * a + c * b for a, b in zip(x, y)]
-
-
 def _rotated_vectors(x: np.ndarray, y: np.ndarray, yaw: float) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`_rotate_xy` of two short 1-D float vectors, in floats."""
-    rx, ry = _rotated(np.asarray(x, dtype=float).tolist(), np.asarray(y, dtype=float).tolist(), yaw)
-    return np.array(rx), np.array(ry)
+    """:func:`_rotate_xy` of two short 1-D float vectors (compiled, ``math``'s cosine and
+    sine)."""
+    return rotated(np.asarray(x, dtype=float), np.asarray(y, dtype=float), math.cos(yaw),
+                   math.sin(yaw))
+
+
+def _axes(state: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """A state's x and y axes as float (6,) arrays (eq. 12); ValueError for another shape."""
+    x, y = np.asarray(state["x"], dtype=float), np.asarray(state["y"], dtype=float)
+    if x.shape != (NX,) or y.shape != (NX,):
+        raise ValueError(f"a state's axes must be of shape ({NX},); got {x.shape}, {y.shape}")
+    return x, y
 
 
 def state_to_frame(state: dict[str, np.ndarray], frame: PairFrame) -> dict[str, np.ndarray]:
     """A world state (eq. 12 per axis) in ``frame``: about its origin, rotated by −θ₀, robot 2
     at rest."""
-    x, y = state["x"].tolist(), state["y"].tolist()
     ox, oy = frame.origin_m.tolist()
-    for i in (0, 3):
-        x[i] += -ox
-        y[i] += -oy
-    x, y = _rotated(x, y, -frame.yaw_rad)
-    for i, rest in ((4, frame.rest_vel_m_s), (5, frame.rest_acc_m_s2)):
-        rx, ry = rest.tolist()
-        x[i] -= rx
-        y[i] -= ry
-    return {"x": np.array(x), "y": np.array(y)}
+    x, y = state_in_frame(*_axes(state), ox, oy, math.cos(-frame.yaw_rad),
+                          math.sin(-frame.yaw_rad), frame.rest_vel_m_s, frame.rest_acc_m_s2)
+    return {"x": x, "y": y}
 
 
 def next_state_to_world(state: dict[str, np.ndarray], frame: PairFrame) -> dict[str, np.ndarray]:
     """The tick's integrated state (at k = 1, in ``frame``) back in the world."""
-    x, y = state["x"].tolist(), state["y"].tolist()
-    for i, rest in ((3, frame.next_rest_m), (4, frame.next_rest_vel_m_s),
-                    (5, frame.next_rest_acc_m_s2)):
-        rx, ry = rest.tolist()
-        x[i] += rx
-        y[i] += ry
-    x, y = _rotated(x, y, frame.yaw_rad)
     ox, oy = frame.origin_m.tolist()
-    for i in (0, 3):
-        x[i] += ox
-        y[i] += oy
-    return {"x": np.array(x), "y": np.array(y)}
+    x, y = state_in_world(*_axes(state), ox, oy, math.cos(frame.yaw_rad), math.sin(frame.yaw_rad),
+                          frame.next_rest_m, frame.next_rest_vel_m_s, frame.next_rest_acc_m_s2)
+    return {"x": x, "y": y}
 
 
 def _rotate_xy(x: np.ndarray, y: np.ndarray, yaw: float) -> tuple[np.ndarray, np.ndarray]:
@@ -226,13 +228,16 @@ def references_to_frame(refs: dict[str, AxisReference], frame: PairFrame) -> dic
     """The horizon's ZMP references in ``frame``: rotated by −θ₀, robot 2's less its rest
     offset at each sample. Support-polygon bounds become the bounding box of each rotated box
     (exact at θ₀ = 0 and for feet aligned with the pair, looser in between)."""
-    ox, oy = frame.origin_m
+    ox, oy = frame.origin_m.tolist()
     c, s = math.cos(-frame.yaw_rad), math.sin(-frame.yaw_rad)          # as _rotate_xy's
-    x, y = refs["x"].zmp_ref_m - ox, refs["y"].zmp_ref_m - oy
-    rx, ry = c * x - s * y, s * x + c * y
-    n = rx.shape[0]
-    shift = _zmp_shift(frame)[1:n + 1]                       # (n, robot, axis)
-    rx, ry = rx - shift[:, :, 0], ry - shift[:, :, 1]
+    ref_x, ref_y = (np.asarray(refs[ax].zmp_ref_m, dtype=float) for ax in ("x", "y"))
+    full = _zmp_shift(frame)
+    n = len(ref_x) if ref_x.ndim else 0
+    if ref_x.ndim != 2 or ref_x.shape != ref_y.shape or ref_x.shape[1] != 2 or len(full) < n + 1:
+        raise ValueError(f"references_to_frame: the ZMP references must be (n, 2) each, n < "
+                         f"{len(full)}; got {ref_x.shape}, {ref_y.shape}")
+    rx, ry = references_in_frame(ref_x, ref_y, ox, oy, c, s, full)
+    shift = full[1:n + 1]                                    # (n, robot, axis)
     lo_x, lo_y, hi_x, hi_y = (refs["x"].zmp_min_m, refs["y"].zmp_min_m,
                               refs["x"].zmp_max_m, refs["y"].zmp_max_m)
     if lo_x is None or lo_y is None or hi_x is None or hi_y is None:
@@ -265,19 +270,12 @@ def result_to_world(result: ControlResult, frame: PairFrame) -> ControlResult:
     if not result.ok or not result.axes:
         return result
     px, py = result.axes["x"], result.axes["y"]
+    made: list[tuple[np.ndarray, ...]] = []
 
-    @functools.cache
     def world() -> tuple[np.ndarray, ...]:
-        n = px.predicted_com_m.shape[0]
-        rest = np.zeros((n, 2, 2))
-        rest[:, 1, :] = frame.rest_m[1:n + 1]
-        out = []
-        for (ax_arr, ay_arr), add in (((px.predicted_com_m, py.predicted_com_m), rest),
-                                      ((px.predicted_zmp_m, py.predicted_zmp_m),
-                                       _zmp_shift(frame)[1:n + 1])):
-            x, y = _rotate_xy(ax_arr + add[:, :, 0], ay_arr + add[:, :, 1], frame.yaw_rad)
-            out += [x + frame.origin_m[0], y + frame.origin_m[1]]
-        return tuple(out)           # com x, com y, zmp x, zmp y
+        if not made:
+            made.append(_world_trajectories(px, py, frame))
+        return made[0]
 
     jerk_x, jerk_y = _rotated_vectors(px.jerk_m_s3, py.jerk_m_s3, frame.yaw_rad)
     nxt = next_state_to_world({"x": px.next_state, "y": py.next_state}, frame)
@@ -294,6 +292,21 @@ def result_to_world(result: ControlResult, frame: PairFrame) -> ControlResult:
     return _replaced(result, axes=axes, zmp_ref_offset_m=offsets)
 
 
+def _world_trajectories(px: AxisPlan, py: AxisPlan, frame: PairFrame) -> tuple[np.ndarray, ...]:
+    """The frame plans' predicted CoMs and ZMPs (N, 2) in the world: com x, com y, zmp x,
+    zmp y."""
+    n = px.predicted_com_m.shape[0]
+    rest = np.zeros((n, 2, 2))
+    rest[:, 1, :] = frame.rest_m[1:n + 1]
+    out = []
+    for (ax_arr, ay_arr), add in (((px.predicted_com_m, py.predicted_com_m), rest),
+                                  ((px.predicted_zmp_m, py.predicted_zmp_m),
+                                   _zmp_shift(frame)[1:n + 1])):
+        x, y = _rotate_xy(ax_arr + add[:, :, 0], ay_arr + add[:, :, 1], frame.yaw_rad)
+        out += [x + frame.origin_m[0], y + frame.origin_m[1]]
+    return tuple(out)
+
+
 @functools.cache
 def _field_names(cls: type) -> tuple[str, ...]:
     return tuple(f.name for f in dataclasses.fields(cls))
@@ -302,4 +315,5 @@ def _field_names(cls: type) -> tuple[str, ...]:
 def _replaced(obj: T, **changes: object) -> T:
     """``dataclasses.replace(obj, **changes)`` of a frozen dataclass without ``__post_init__``
     (an AxisPlan, a ControlResult) in one step: its fields' values (not a cached property's)."""
-    return frozen(type(obj), **{**{f: getattr(obj, f) for f in _field_names(type(obj))}, **changes})
+    held = obj.__dict__
+    return frozen(type(obj), **{**{f: held[f] for f in _field_names(type(obj))}, **changes})

@@ -188,12 +188,14 @@ def _filled_soles(times, lifts, spans, y0, turn, start) -> np.ndarray:
 
 
 def test_the_compiled_sole_yaws_are_the_step_by_step_fill_to_the_bit() -> None:
-    """heading_kernels.turned_soles is the numpy fill, steps out of order, times on a lift,
-    before every step and after, a signed zero and a NaN time among them."""
+    """heading_kernels.turned_soles, its shared yaws spread over the times, is the numpy fill,
+    steps out of order, times on a lift, before every step and after, sorted and not, a signed
+    zero and a NaN time among them; sorted times share the yaws of a phase."""
     from controller.heading_kernels import turned_soles
 
     rng = np.random.default_rng(21)
-    for n in range(1, 300):
+    shared = 0
+    for n in range(1, 600):
         m = 1 + n % 4
         lifts = rng.uniform(0.0, 1.0, m)
         spans = np.maximum(rng.uniform(-0.1, 0.4, m), 1e-9)
@@ -204,8 +206,39 @@ def test_the_compiled_sole_yaws_are_the_step_by_step_fill_to_the_bit() -> None:
         y0, turn = rng.uniform(-4.0, 4.0, (2, 2, m)), rng.uniform(-0.3, 0.3, (2, 2, m))
         turn[0, 0, 0] = -0.0
         start = rng.uniform(-4.0, 4.0, (2, 2))
-        got = turned_soles(times, lifts, spans, y0, turn, start)
+        if n % 2:
+            times[1:] = np.sort(times[1:])
+        soles, index = turned_soles(times, lifts, spans, y0, turn, start)
+        got = np.ascontiguousarray(np.moveaxis(soles[index], 0, -1))
         assert got.tobytes() == _filled_soles(times, lifts, spans, y0, turn, start).tobytes()
+        shared += len(soles) < len(times)
+    assert shared > 200
+
+
+def test_the_spread_headings_are_the_unwrapped_ones_to_the_bit() -> None:
+    """heading_kernels.spread_headings spreads the distinct headings over the times and unwraps
+    them as series.unwrap does, or says it cannot (a jump of π or more, a NaN)."""
+    from controller.heading_kernels import spread_headings
+
+    rng = np.random.default_rng(4)
+    refused = 0
+    for trial in range(2000):
+        m = int(rng.integers(1, 50))
+        headings = np.cumsum(rng.normal(0.0, (0.01, 0.5, 2.0)[trial % 3], m)) % (2 * math.pi) - math.pi
+        if trial % 5 == 0:
+            headings[rng.integers(0, m)] = (-0.0, math.nan)[trial % 2]
+        index = np.sort(rng.integers(0, m, int(rng.integers(0, 80))))
+        got, jump_free = spread_headings(headings, index)
+        refused += not jump_free
+        if jump_free:
+            assert got.tobytes() == series.unwrap(headings[index]).tobytes()
+        else:
+            assert not np.abs(np.diff(headings[index])).max() < math.pi
+    assert 100 < refused < 1900
+
+
+def _circular_mean(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.arctan2(np.sin(a) + np.sin(b), np.cos(a) + np.cos(b))
 
 
 def test_the_planned_yaw_is_the_step_by_step_fills_to_the_bit() -> None:
@@ -224,8 +257,8 @@ def test_the_planned_yaw_is_the_step_by_step_fills_to_the_bit() -> None:
                              np.concatenate([st.sole_turn_rad[1] for st in steps] or
                                             [np.zeros((2, 2, 0))], axis=-1),
                              ctrl.plan.start.sole_yaws_rad)
-        torso = pair_frame._circular_mean(yaws[:, 0], yaws[:, 1])
-        expected = series.unwrap(pair_frame._circular_mean(torso[0], torso[1] - np.pi))
+        torso = _circular_mean(yaws[:, 0], yaws[:, 1])
+        expected = series.unwrap(_circular_mean(torso[0], torso[1] - np.pi))
         assert planned_yaw(ctrl.plan, t).tobytes() == expected.tobytes()
 
 

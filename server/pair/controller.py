@@ -47,6 +47,7 @@ from controller.pair_frame import (
     planned_yaw,
     references_to_frame,
     result_to_world,
+    sole_turns,
     state_to_frame,
 )
 from controller.params import MpcParams, PairParams
@@ -86,6 +87,7 @@ class PairController:
         self._k_eq = setup.pair.k_eq_n_per_m("x")
         self._steps: tuple = ((), ())        # the plan's steps and their landings (footsteps)
         self._turned_cache: tuple = (None, None, False)
+        self._sole_turns: tuple = (None, None)          # the plan's steps, their sole_turns
         self._headings: tuple = (None, (0.0, 0.0))     # the plan's start, its torso headings
         self._ticking = threading.Lock()      # held by each tick (the references' worker waits)
         self.references = ReferenceCache(self._ticking)
@@ -204,8 +206,11 @@ class PairController:
         """planned_yaw now and at the N horizon samples (rad), once per tick time, plan start and steps."""
         plan, (t_s, start, steps, yaws) = self.plan, self._yaw
         if t_s != self._t_s or start is not plan.start or steps is not plan.steps:
+            if self._sole_turns[0] is not plan.steps:
+                self._sole_turns = (plan.steps, sole_turns(plan.steps))
             yaws = planned_yaw(plan, self._t_s + self.setup.pair.sample_period_s
-                               * np.arange(0, self.setup.mpc.horizon_steps + 1))
+                               * np.arange(0, self.setup.mpc.horizon_steps + 1),
+                               self._sole_turns[1])
             self._yaw = (self._t_s, plan.start, plan.steps, yaws)
         return yaws
 
