@@ -354,8 +354,7 @@ class CentralizedController:
         if status:
             ax = "x" if status == X_NON_FINITE else "y"
             return ControlResult(ok=False, error=f"axis {ax}: solver produced non-finite values")
-        plans = {ax: c._closed_form_plan(z[a], out[a])
-                 for a, (ax, c) in enumerate((("x", cx), ("y", cy)))}
-        self._expected = {ax: p.next_state for ax, p in plans.items()}
+        plans = {"x": cx._closed_form_plan(z[0], out[0]), "y": cy._closed_form_plan(z[1], out[1])}
+        # no _expected: without zmp_ref_offset_on_error nothing reads it
         return frozen(ControlResult, ok=True, error=None, axes=plans,
                       zmp_ref_offset_m=dict(self._offset))

@@ -308,12 +308,19 @@ def _world_trajectories(px: AxisPlan, py: AxisPlan, frame: PairFrame) -> tuple[n
 
 
 @functools.cache
-def _field_names(cls: type) -> tuple[str, ...]:
-    return tuple(f.name for f in dataclasses.fields(cls))
+def _field_names(cls: type) -> frozenset[str]:
+    return frozenset(f.name for f in dataclasses.fields(cls))
 
 
 def _replaced(obj: T, **changes: object) -> T:
     """``dataclasses.replace(obj, **changes)`` of a frozen dataclass without ``__post_init__``
-    (an AxisPlan, a ControlResult) in one step: its fields' values (not a cached property's)."""
+    (an AxisPlan, a ControlResult) in one step, its ``__dict__`` filled as
+    :func:`controller.frozen.frozen` fills one: its fields' values (not a cached property's)."""
     held = obj.__dict__
-    return frozen(type(obj), **{**{f: held[f] for f in _field_names(type(obj))}, **changes})
+    new = object.__new__(type(obj))
+    values = new.__dict__
+    values.update(held)
+    for name in held.keys() - _field_names(type(obj)):       # a cached property's value
+        del values[name]
+    values.update(changes)
+    return new
