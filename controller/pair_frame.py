@@ -182,7 +182,7 @@ def _frame(yaws: np.ndarray, origin_m: np.ndarray, pos: np.ndarray, vel: np.ndar
     """The :class:`PairFrame` of the unwrapped headings and the rest offsets' o, ȯ, ö and ZMP
     shifts over the samples."""
     nxt = min(1, len(pos) - 1)
-    return frozen(PairFrame, yaw_rad=float(yaws[0]), origin_m=np.asarray(origin_m, dtype=float).copy(),
+    return frozen(PairFrame, yaw_rad=float(yaws[0]), origin_m=np.array(origin_m, dtype=float),
                   rest_m=pos, rest_vel_m_s=vel[0], rest_acc_m_s2=acc[0], next_rest_m=pos[nxt],
                   next_rest_vel_m_s=vel[nxt], next_rest_acc_m_s2=acc[nxt], zmp_shift_m=shift)
 
@@ -230,18 +230,20 @@ def references_to_frame(refs: dict[str, AxisReference], frame: PairFrame) -> dic
     (exact at θ₀ = 0 and for feet aligned with the pair, looser in between)."""
     ox, oy = frame.origin_m.tolist()
     c, s = math.cos(-frame.yaw_rad), math.sin(-frame.yaw_rad)          # as _rotate_xy's
-    ref_x, ref_y = (np.asarray(refs[ax].zmp_ref_m, dtype=float) for ax in ("x", "y"))
+    ref_x = np.asarray(refs["x"].zmp_ref_m, dtype=float)
+    ref_y = np.asarray(refs["y"].zmp_ref_m, dtype=float)
     full = _zmp_shift(frame)
     n = len(ref_x) if ref_x.ndim else 0
     if ref_x.ndim != 2 or ref_x.shape != ref_y.shape or ref_x.shape[1] != 2 or len(full) < n + 1:
         raise ValueError(f"references_to_frame: the ZMP references must be (n, 2) each, n < "
                          f"{len(full)}; got {ref_x.shape}, {ref_y.shape}")
     rx, ry = references_in_frame(ref_x, ref_y, ox, oy, c, s, full)
-    shift = full[1:n + 1]                                    # (n, robot, axis)
     lo_x, lo_y, hi_x, hi_y = (refs["x"].zmp_min_m, refs["y"].zmp_min_m,
                               refs["x"].zmp_max_m, refs["y"].zmp_max_m)
     if lo_x is None or lo_y is None or hi_x is None or hi_y is None:
-        return {"x": AxisReference(rx), "y": AxisReference(ry)}
+        return {"x": frozen(AxisReference, zmp_ref_m=rx, zmp_min_m=None, zmp_max_m=None),
+                "y": frozen(AxisReference, zmp_ref_m=ry, zmp_min_m=None, zmp_max_m=None)}
+    shift = full[1:n + 1]                                    # (n, robot, axis)
     xs, ys = (lo_x - ox, hi_x - ox), (lo_y - oy, hi_y - oy)        # each corner's products once
     cx, sx, cy, sy = ([k * v for v in vs] for k, vs in ((c, xs), (s, xs), (c, ys), (s, ys)))
     bx = np.stack([cx[i] - sy[j] for i in (0, 1) for j in (0, 1)])

@@ -44,10 +44,8 @@ from controller.mpc import AxisReference, CentralizedController
 from controller.obstacles import EMPTY_MAP, ObstacleMap
 from controller.pair_frame import (
     pair_frame,
-    planned_yaw,
     references_to_frame,
     result_to_world,
-    sole_turns,
     state_to_frame,
 )
 from controller.params import MpcParams, PairParams
@@ -58,6 +56,7 @@ from robots.wire import schemas
 from server.pair import rel_pose
 from server.pair.arms import hand_displacement
 from server.pair.goal_closing import GoalCloser
+from server.pair.heading import PlannedHeading
 from server.pair.outputs import COMMAND_STIFFNESS, RobotOutput, TickOutput, make_command, wire_footsteps
 from server.pair.references import ReferenceCache
 from server.pair.setup import FixedWalk, Setup
@@ -65,11 +64,6 @@ from server.pair.stance import restart_stance
 
 __all__ = ["COMMAND_STIFFNESS", "FixedWalk", "PairController", "RobotOutput", "Setup",
            "TickOutput", "make_command"]
-
-
-def _turned(plan: lp.LocalPlan) -> bool:
-    """Whether the plan's heading is anything but 0 (then the tick runs in the pair frame)."""
-    return plan.start.pose[2] != 0.0 or any(st.after.pose[2] != 0.0 for st in plan.steps)
 
 
 class PairController:
@@ -86,8 +80,7 @@ class PairController:
         self._estimator: RelativePoseEstimator | None = None
         self._k_eq = setup.pair.k_eq_n_per_m("x")
         self._steps: tuple = ((), ())        # the plan's steps and their landings (footsteps)
-        self._turned_cache: tuple = (None, None, False)
-        self._sole_turns: tuple = (None, None)          # the plan's steps, their sole_turns
+        self._heading = PlannedHeading()
         self._headings: tuple = (None, (0.0, 0.0))     # the plan's start, its torso headings
         self._ticking = threading.Lock()      # held by each tick (the references' worker waits)
         self.references = ReferenceCache(self._ticking)
@@ -154,7 +147,6 @@ class PairController:
         self.observer = FrameObserverState()
         self._feet_offset = (0.0, 0.0)      # ô when robot 2's feet were last placed (world, m)
         self._t_s = t_s
-        self._yaw: tuple = (None, None, None, None)   # t_s, the plan's start, steps, yaws
         self.mass = [MassFilterState(), MassFilterState()]
         self.ctrl.reset()
 
@@ -203,23 +195,13 @@ class PairController:
         return float(self._horizon_yaws()[0])
 
     def _horizon_yaws(self) -> np.ndarray:
-        """planned_yaw now and at the N horizon samples (rad), once per tick time, plan start and steps."""
-        plan, (t_s, start, steps, yaws) = self.plan, self._yaw
-        if t_s != self._t_s or start is not plan.start or steps is not plan.steps:
-            if self._sole_turns[0] is not plan.steps:
-                self._sole_turns = (plan.steps, sole_turns(plan.steps))
-            yaws = planned_yaw(plan, self._t_s + self.setup.pair.sample_period_s
-                               * np.arange(0, self.setup.mpc.horizon_steps + 1),
-                               self._sole_turns[1])
-            self._yaw = (self._t_s, plan.start, plan.steps, yaws)
-        return yaws
+        """planned_yaw now and at the N horizon samples (rad; :class:`PlannedHeading`)."""
+        return self._heading.horizon(self.plan, self._t_s, self.setup.pair.sample_period_s,
+                                     self.setup.mpc.horizon_steps)
 
     def _turned(self) -> bool:
-        """:func:`_turned` of the plan, once per plan start and steps (a tick asks thrice)."""
-        plan, cache = self.plan, self._turned_cache
-        if cache[0] is not plan.start or cache[1] is not plan.steps:
-            cache = self._turned_cache = (plan.start, plan.steps, _turned(plan))
-        return cache[2]
+        """Whether the plan turns (:func:`server.pair.heading.turned`)."""
+        return self._heading.turned(self.plan)
 
     def _axis_xy(self) -> tuple[float, float]:
         yaw = self.yaw_rad
@@ -344,7 +326,8 @@ class PairController:
         if self.walk is None and self._turned():   # the model holds with the pair along x
             yaws = self._horizon_yaws()
             if yaws.max() > yaws.min() or yaws[0] != 0.0:     # (feet still turning to 0: too)
-                centre = 0.5 * np.array([state["x"][0] + state["x"][3], state["y"][0] + state["y"][3]])
+                sx, sy = state["x"].tolist(), state["y"].tolist()
+                centre = (0.5 * (sx[0] + sx[3]), 0.5 * (sy[0] + sy[3]))    # the pair's (m)
                 frame = pair_frame(yaws[0], yaws[1:], s.pair.distance_m, s.pair.sample_period_s, centre,
                                    self.ctrl.zmp_acc_gain_s2)
                 state = state_to_frame(state, frame)
