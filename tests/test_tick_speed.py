@@ -163,7 +163,8 @@ def test_the_pair_frames_float_state_conversions_are_the_array_ones_to_the_bit()
 
 def test_the_heading_read_from_the_ticks_horizon_is_the_one_time_planned_yaw() -> None:
     """PairController.yaw_rad reads the first of the horizon's planned yaws, which the tick's
-    frame reads too: the planned_yaw of the one time now, to the bit."""
+    frame reads too: the planned_yaw of the one time now, to the bit; the pair's axis is its
+    cosine and sine."""
     ctrl = PairController(Setup())
     ctrl.set_command(lp.VelocityCommand(0.03, 0.0, 0.1))
     turned = 0
@@ -171,6 +172,8 @@ def test_the_heading_read_from_the_ticks_horizon_is_the_one_time_planned_yaw() -
         assert ctrl.tick(k / 60, 1 / 60, (None, None)).ok
         one = float(planned_yaw(ctrl.plan, np.array([k / 60]))[0])
         assert ctrl.yaw_rad.hex() == one.hex() or not ctrl._turned()
+        axis = (math.cos(ctrl.yaw_rad), math.sin(ctrl.yaw_rad))     # the kept axis is its own
+        assert [v.hex() for v in ctrl._axis_xy()] == [v.hex() for v in axis]
         turned += ctrl._turned() and one != 0.0
     assert turned > 100
 

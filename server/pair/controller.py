@@ -204,8 +204,11 @@ class PairController:
         return self._heading.turned(self.plan)
 
     def _axis_xy(self) -> tuple[float, float]:
-        yaw = self.yaw_rad
-        return math.cos(yaw), math.sin(yaw)
+        """(cos, sin) of :attr:`yaw_rad`."""
+        if self.walk is not None or not self._turned():
+            return 1.0, 0.0             # cos 0, sin 0
+        return self._heading.axis(self.plan, self._t_s, self.setup.pair.sample_period_s,
+                                  self.setup.mpc.horizon_steps)
 
     def estimator(self) -> RelativePoseEstimator:
         if self._estimator is None:

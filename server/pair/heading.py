@@ -4,6 +4,8 @@ for the plan (its start and steps) and the tick's time."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from controller import planner as lp
@@ -23,7 +25,7 @@ class PlannedHeading:
         self._turned: tuple = (None, None, False)       # the plan's start, steps, turned()
         self._turns: tuple = (None, None)               # the plan's steps, their sole_turns
         self._samples: tuple = (None, None)     # (T, N), the horizon samples' times from now (s)
-        self._yaws: tuple = (None, None, None, None)    # t_s, the plan's start, steps, yaws
+        self._yaws: tuple = (None,) * 5       # _made's: t_s, the plan's start, steps, yaws, axis
 
     def turned(self, plan: lp.LocalPlan) -> bool:
         """:func:`turned` of ``plan``."""
@@ -36,13 +38,25 @@ class PlannedHeading:
                 horizon_steps: int) -> np.ndarray:
         """planned_yaw of ``plan`` at ``t_s`` and at the N = ``horizon_steps`` samples after it
         (rad, (N + 1,); read it, do not change it)."""
-        t, start, steps, yaws = self._yaws
-        if t != t_s or start is not plan.start or steps is not plan.steps:
+        return self._made(plan, t_s, sample_period_s, horizon_steps)[3]
+
+    def axis(self, plan: lp.LocalPlan, t_s: float, sample_period_s: float,
+             horizon_steps: int) -> tuple[float, float]:
+        """The unit vector (cos, sin) of the heading at ``t_s`` (the horizon's first)."""
+        return self._made(plan, t_s, sample_period_s, horizon_steps)[4]
+
+    def _made(self, plan: lp.LocalPlan, t_s: float, sample_period_s: float,
+              horizon_steps: int) -> tuple:
+        """(t_s, the plan's start, its steps, the horizon's yaws, the axis now), remade when
+        the time, the start or the steps are not those it was made for."""
+        made = self._yaws
+        if made[0] != t_s or made[1] is not plan.start or made[2] is not plan.steps:
             if self._turns[0] is not plan.steps:
                 self._turns = (plan.steps, sole_turns(plan.steps))
             grid = (sample_period_s, horizon_steps)
             if self._samples[0] != grid:
                 self._samples = (grid, sample_period_s * np.arange(0, horizon_steps + 1))
             yaws = planned_yaw(plan, t_s + self._samples[1], self._turns[1])
-            self._yaws = (t_s, plan.start, plan.steps, yaws)
-        return yaws
+            now = float(yaws[0])
+            made = self._yaws = (t_s, plan.start, plan.steps, yaws, (math.cos(now), math.sin(now)))
+        return made
