@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 
+from controller.compiled import kernel
 from controller.params import GRAVITY_M_S2
 from robots.backends.base import all_finite, cop_floats, fsr_reading
 from robots.kinematics import Forward
@@ -48,25 +49,42 @@ def _finite8(f: np.ndarray) -> bool:
 
 @dataclasses.dataclass(frozen=True)
 class StanceGeometry:
-    """What :func:`hand_force_xy_n` needs of one posture's FK (torso frame, m): each sole's
-    rotation (3, 3; left, right, not to be changed in place) and origin, the CoM, and the
-    hands' mean x, y."""
+    """What :func:`hand_force_xy_n` needs of one posture's FK (torso frame, m): the soles'
+    poses (2, 4, 4; left, right, not to be changed in place), the CoM, and the hands' mean
+    x, y."""
 
-    sole_rotations: tuple[np.ndarray, np.ndarray]
-    sole_origins_m: tuple[tuple[float, float, float], tuple[float, float, float]]
+    soles: np.ndarray
     com_m: tuple[float, float, float]
     hands_xy_m: tuple[float, float]
 
 
 def stance_geometry(fk: Forward) -> StanceGeometry:
     """The :class:`StanceGeometry` of ``fk``, the encoders' FK of the measured joints."""
-    left, right = fk.pose("l_sole"), fk.pose("r_sole")
     (lx, ly, _), (rx, ry, _) = fk.pose("l_hand")[:3, 3].tolist(), fk.pose("r_hand")[:3, 3].tolist()
     cx, cy, cz = fk.com_in_torso_m.tolist()
-    (l0, l1, l2), (r0, r1, r2) = left[:3, 3].tolist(), right[:3, 3].tolist()
-    return StanceGeometry(sole_rotations=(left[:3, :3], right[:3, :3]),
-                          sole_origins_m=((l0, l1, l2), (r0, r1, r2)), com_m=(cx, cy, cz),
-                          hands_xy_m=(0.5 * (lx + rx), 0.5 * (ly + ry)))
+    return StanceGeometry(soles=np.stack([fk.pose("l_sole"), fk.pose("r_sole")]),
+                          com_m=(cx, cy, cz), hands_xy_m=(0.5 * (lx + rx), 0.5 * (ly + ry)))
+
+
+@kernel("UniTuple(f8, 3)(f8[:, :, ::1], f8, f8, f8, f8, f8, f8, b1, b1)")
+def feet_cop_in_torso(soles: np.ndarray, lx: float, ly: float, rx: float, ry: float,
+                      f_l: float, f_r: float, left: bool, right: bool) -> tuple[float, float, float]:
+    """The CoP of both feet in the torso frame (m): each foot's (``lx``, ``ly`` / ``rx``, ``ry``
+    in its ankle frame, m) through its sole's pose ``soles`` (2, 4, 4), weighted by its force
+    (``f_l``, ``f_r``, N); a foot without a CoP (``left``, ``right`` False) counts nothing
+    (the rotations' products BLAS's, as numpy's)."""
+    px = py = pz = 0.0
+    total = f_l + f_r
+    for k in range(2):
+        if not (left if k == 0 else right):
+            continue
+        t = soles[k]
+        a = np.dot(np.ascontiguousarray(t[:3, :3]),
+                   np.array([lx if k == 0 else rx, ly if k == 0 else ry, 0.0]))
+        share = (f_l if k == 0 else f_r) / total
+        px, py, pz = (px + share * (a[0] + t[0, 3]), py + share * (a[1] + t[1, 3]),
+                      pz + share * (a[2] + t[2, 3]))
+    return px, py, pz
 
 
 def hand_force_xy_n(fsr_n: np.ndarray, stance: StanceGeometry, robot_mass_kg: float,
@@ -92,14 +110,10 @@ def hand_force_xy_n(fsr_n: np.ndarray, stance: StanceGeometry, robot_mass_kg: fl
     weight = robot_mass_kg * gravity_m_s2
     if total < MIN_WEIGHT_SHARE * weight:
         return None
-    px = py = pz = 0.0                   # the CoP, torso frame (numpy's arithmetic on floats)
-    for cop, force, rot, (tx, ty, tz) in zip((cop_l, cop_r), (f_l, f_r), stance.sole_rotations,
-                                             stance.sole_origins_m):
-        if cop is None:
-            continue
-        ax, ay, az = (rot @ np.array([cop[0], cop[1], 0.0])).tolist()
-        share = force / total
-        px, py, pz = px + share * (ax + tx), py + share * (ay + ty), pz + share * (az + tz)
+    lx, ly = cop_l if cop_l is not None else (0.0, 0.0)
+    rx, ry = cop_r if cop_r is not None else (0.0, 0.0)
+    px, py, pz = feet_cop_in_torso(stance.soles, lx, ly, rx, ry, f_l, f_r, cop_l is not None,
+                                   cop_r is not None)
     cx, cy, cz = stance.com_m
     hx, hy = stance.hands_xy_m
     z = cz - pz

@@ -265,11 +265,12 @@ def test_a_commands_stiffness_is_its_array_made_once() -> None:
 
 
 def test_horizontal_hand_force_from_a_stance_is_the_fk_poses_arithmetic() -> None:
-    """The force observer's F_h from a posture's stance geometry (its FK's poses read once) is
-    eq. 2 inverted on the FK's poses and the FSRs' CoPs as arrays, to the bit."""
+    """The force observer's F_h from a posture's stance geometry (its FK's poses read once, the
+    feet's CoP in one compiled pass) is eq. 2 inverted on the FK's poses and the FSRs' CoPs
+    as arrays with numpy, to the bit."""
     rng = np.random.default_rng(8)
     kin = default_kinematics()
-    for _ in range(300):
+    for _ in range(1000):
         fk = kin.forward(rng.uniform(-0.3, 0.3, 25))
         fsr = rng.uniform(0.0, 40.0, 8)
         fsr[rng.integers(0, 8, size=4) if rng.random() < 0.3 else []] = 0.0
