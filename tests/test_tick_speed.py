@@ -81,8 +81,8 @@ def test_the_compiled_estimate_refuses_a_non_finite_joint_as_the_checked_one() -
 
 
 def test_the_planned_yaw_skips_only_steps_that_move_no_sample() -> None:
-    """planned_yaw leaves out the steps lifted after its last time; a far time, which every
-    step moves, makes it take them all: the samples before it are the same to the bit."""
+    """The steps lifted after planned_yaw's last time move none of its samples: with a far
+    time added, which every step moves, the samples before it are the same to the bit."""
     ctrl = PairController(Setup())
     ctrl.set_command(lp.VelocityCommand(0.03, 0.0, 0.1))
     seen = 0
