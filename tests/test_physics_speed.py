@@ -101,11 +101,20 @@ def test_the_targets_and_ramp_passes_are_the_numpy_formulas_to_the_bit() -> None
     bad[3] = math.nan
     assert K.targets_pass(q, bad, k_set, prev_q, prev_v, dt, prev_dt, 2, True, rows, a, bias,
                            ctrl, idx, ramp_q, ramp_v)[2] == -1
-    q0, v0 = rng.normal(size=(2, 2, 25))
-    t0 = np.array([0.01, 0.004])
-    q = K.ramp_pass(0.02, 1 / 540, 5, q0, v0, t0, np.stack([lo, lo]), np.stack([hi, hi]))
-    tau = 0.02 + (1 / 540) * np.arange(5)[:, None] - t0
-    assert _same(q, np.minimum(np.maximum(q0 + v0 * tau[..., None], lo), hi))
+    for trial in range(40):                    # the products in einsum's order, dense to sparse
+        n = (1, 4, 5, 9)[trial % 4]
+        q0, v0 = rng.normal(size=(2, 2, 25))
+        t0 = np.array([0.01, 0.004])
+        servo_map = rng.normal(size=(2, 25, 25))
+        servo_map[rng.random((2, 25, 25)) < (0.0, 0.5, 0.95)[trial % 3]] = 0.0
+        ctrl, act = rng.normal(size=100), rng.permutation(100)[:50]
+        rows = K.ramp_pass(0.02, 1 / 540, n, q0, v0, t0, np.stack([lo, lo]), np.stack([hi, hi]),
+                           servo_map, K.einsum_terms(servo_map), ctrl, act)
+        tau = 0.02 + (1 / 540) * np.arange(n)[:, None] - t0
+        q = np.minimum(np.maximum(q0 + v0 * tau[..., None], lo), hi)
+        ref = np.tile(ctrl, (n, 1))
+        ref[:, act] = np.einsum("rij,nrj->nri", servo_map, q).reshape(n, -1)
+        assert _same(rows, ref)
 
 
 def _numpy_measure(pair: P.PhysicsPair) -> dict[str, np.ndarray]:

@@ -15,14 +15,15 @@ beyond ``fall_tilt_rad``).
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import math
+import operator
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
+from controller.frozen import frozen
 from robots.physics.arms import yield_arm
 from robots.physics.model import PairModel, PhysicsParams, build
 from robots.physics.pair_kernels import (
@@ -37,6 +38,7 @@ from robots.physics.pair_kernels import (
     ROBOT_FIELDS,
     TABLE_AT,
     TORSO_Z_AT,
+    einsum_terms,
     measure_pass,
     ramp_pass,
     support_pass,
@@ -126,6 +128,7 @@ class PhysicsPair:
         self._robot_of_eq[self._eq.ravel()] = np.repeat([0, 1], 2)
         self._neg_vel_max = -pm.vel_max
         self._act = pm.act.ravel()
+        self._servo_terms = einsum_terms(pm.servo_map)        # ramp_pass's order of products
         self._eq_key = b""                   # the equality rows _eq_sum was made for
         self._eq_ids = np.zeros(0, dtype=np.int32)        # … as an array (measure_pass's)
         self._eq_sum = np.zeros((2, 3, 0))
@@ -267,12 +270,11 @@ class PhysicsPair:
         if not np.count_nonzero(self._ramp_v):          # ramp_v.any(), in one C call
             mujoco.mj_step(m, d, nstep=n)
         else:
-            q = ramp_pass(self.t_s, h, n, self._ramp_q, self._ramp_v, self._ramp_t,
-                           self._q_lo, self._q_hi)
-            ctrl = np.einsum("rij,nrj->nri", self.pm.servo_map, q).reshape(n, -1)
-            act, step, target = self._act, mujoco.mj_step, d.ctrl
-            for j in range(n):
-                target[act] = ctrl[j]
+            step, target = mujoco.mj_step, d.ctrl
+            for row in ramp_pass(self.t_s, h, n, self._ramp_q, self._ramp_v, self._ramp_t,
+                                 self._q_lo, self._q_hi, self.pm.servo_map, self._servo_terms,
+                                 target, self._act):
+                target[:] = row
                 step(m, d)
         self.t_s += n * h
         self.tick += 1
@@ -319,31 +321,25 @@ class PhysicsPair:
         buf[ANGLE_SLOTS] = self._angles
         tilt = np.arccos(buf[ACOS_AT]).tolist()
         fallen = [buf[TORSO_Z_AT[i]] < FALL_HEIGHT_M or tilt[i] > FALL_TILT_RAD for i in (0, 1)]
-        robots = (_robot(buf, ROBOT_FIELDS[0], fallen[0]), _robot(buf, ROBOT_FIELDS[1], fallen[1]))
+        robots = (_robot(buf, _ROBOT_VIEWS[0], fallen[0]), _robot(buf, _ROBOT_VIEWS[1], fallen[1]))
         if self.fell_at_s is None and (fallen[0] or fallen[1]):
             self.fell_at_s = self.t_s
         dx, dy = buf[HYPOT_AT:HANDS_AT].tolist()
         rel = float(np.hypot(dx, dy)) - self.distance_m                   # any heading
-        return _frozen(PhysicsSnapshot, self.t_s, self.tick, robots, buf[TABLE_AT].reshape(4, 4),
-                       rel, self.fell_at_s is not None, self.fell_at_s)
+        return frozen(PhysicsSnapshot, t_s=self.t_s, tick=self.tick, robots=robots,
+                      table_in_world=buf[TABLE_AT].reshape(4, 4), rel_disp_m=rel,
+                      fell=self.fell_at_s is not None, fell_at_s=self.fell_at_s)
 
 
-def _robot(buf: np.ndarray, fields: tuple[slice, ...], fallen: bool) -> RobotPhysics:
+def _robot(buf: np.ndarray, fields: operator.itemgetter, fallen: bool) -> RobotPhysics:
     """A robot's :class:`RobotPhysics` of :func:`measure_pass`'s buffer: views of its
-    ``fields`` (``pair_kernels.ROBOT_FIELDS``), the frame and the soles' CoPs and poses
-    reshaped."""
-    q, enc, torso, rpy, gyro, com, com_vel, force, cop, sole, zmp, hand = [buf[s] for s in fields]
-    return _frozen(RobotPhysics, q, enc, torso.reshape(4, 4), rpy, gyro, com, com_vel, force,
-                   cop.reshape(2, 2), sole.reshape(2, 3), zmp, hand, fallen)
+    ``fields`` (an itemgetter of ``pair_kernels.ROBOT_FIELDS``), the frame and the soles' CoPs
+    and poses reshaped."""
+    q, enc, torso, rpy, gyro, com, com_vel, force, cop, sole, zmp, hand = fields(buf)
+    return frozen(RobotPhysics, joint_pos_rad=q, encoders_rad=enc,
+                  torso_in_world=torso.reshape(4, 4), rpy_rad=rpy, gyro_rad_s=gyro, com_m=com,
+                  com_vel_m_s=com_vel, foot_force_n=force, foot_cop_m=cop.reshape(2, 2),
+                  sole_pose=sole.reshape(2, 3), zmp_m=zmp, hand_force_n=hand, fallen=fallen)
 
 
-def _frozen(cls: type, *fields):
-    """``cls(*fields)`` of a frozen dataclass without ``__post_init__`` given every field in
-    order, without its per-field ``object.__setattr__`` (the same object)."""
-    r = object.__new__(cls)
-    r.__dict__.update(zip(_FIELDS[cls], fields))
-    return r
-
-
-_FIELDS = {cls: tuple(f.name for f in dataclasses.fields(cls))
-           for cls in (RobotPhysics, PhysicsSnapshot)}
+_ROBOT_VIEWS = tuple(operator.itemgetter(*fields) for fields in ROBOT_FIELDS)

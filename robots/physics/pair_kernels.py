@@ -204,19 +204,64 @@ def targets_pass(q: np.ndarray, k: np.ndarray, k_set: np.ndarray, prev_q: np.nda
     return qc, slope, status
 
 
-@kernel("f8[:, :, ::1](f8, f8, i8, f8[:, ::1], f8[:, ::1], f8[::1], f8[:, ::1], f8[:, ::1])")
+def einsum_terms(a: np.ndarray) -> np.ndarray:
+    """(..., 2, n) for the rows of ``a`` (..., n): the columns of each row's nonzero entries in
+    the order ``np.einsum``'s contiguous loop adds their products, per lane (-1 after the
+    last). That loop (numpy's baseline SIMD, x86-64-v2: two lanes, no fused multiply-add) adds
+    the even columns on one lane and the odd ones on the other, blocks of eight last pair
+    first, then the rest in order, and the lanes at the end; a zero entry's product (±0 of a
+    finite factor) leaves a lane's sum as it is (which is never −0), so it is left out."""
+    n = a.shape[-1]
+    order: list[list[int]] = [[], []]
+    k = 0
+    while n - k >= 8:
+        for lane in (0, 1):
+            order[lane] += [k + 6 + lane, k + 4 + lane, k + 2 + lane, k + lane]
+        k += 8
+    for c in range(k, n):
+        order[c % 2].append(c)
+    rows = a.reshape(-1, n)
+    out = np.full((len(rows), 2, n), -1, dtype=np.int64)
+    for r, row in enumerate(rows):
+        for lane in (0, 1):
+            cols = [c for c in order[lane] if row[c] != 0.0]
+            out[r, lane, :len(cols)] = cols
+    return out.reshape(a.shape[:-1] + (2, n))
+
+
+@kernel("f8[:, ::1](f8, f8, i8, f8[:, ::1], f8[:, ::1], f8[::1], f8[:, ::1], f8[:, ::1], "
+        "f8[:, :, ::1], i8[:, :, :, ::1], f8[::1], i8[::1])")
 def ramp_pass(t_s: float, h: float, n: int, ramp_q: np.ndarray, ramp_v: np.ndarray,
-               ramp_t: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """(n, 2, 25) the servos' position targets at the next ``n`` MuJoCo steps of ``h`` s from
-    ``t_s``: q*_k + v_k (t − t_k) within the limits (rad; each robot's from its ``ramp_t``)."""
-    q = np.empty((n, 2, 25))
+               ramp_t: np.ndarray, lo: np.ndarray, hi: np.ndarray, servo_map: np.ndarray,
+               terms: np.ndarray, ctrl: np.ndarray, act: np.ndarray) -> np.ndarray:
+    """(n, nu) the controls ``ctrl`` with the servos' position actuators ``act`` (2 × 25) set
+    for each of the next ``n`` MuJoCo steps of ``h`` s from ``t_s``: ``servo_map`` (2, 25, 25)
+    times the position targets q*_k + v_k (t − t_k) within the limits (rad; each robot's from
+    its ``ramp_t``), the products summed as ``np.einsum("rij,nrj->nri")`` sums them
+    (``terms``: :func:`einsum_terms` of ``servo_map``)."""
+    rows = np.empty((n, ctrl.shape[0]))
+    q = np.empty(25)
     for j in range(n):
+        rows[j] = ctrl
         offset = h * j
         for r in range(2):
             tau = t_s + offset - ramp_t[r]
             for i in range(25):
-                q[j, r, i] = clamp(ramp_q[r, i] + ramp_v[r, i] * tau, lo[r, i], hi[r, i])
-    return q
+                q[i] = clamp(ramp_q[r, i] + ramp_v[r, i] * tau, lo[r, i], hi[r, i])
+            for i in range(25):
+                acc0 = acc1 = 0.0
+                for t in range(25):
+                    c = terms[r, i, 0, t]
+                    if c < 0:
+                        break
+                    acc0 = servo_map[r, i, c] * q[c] + acc0
+                for t in range(25):
+                    c = terms[r, i, 1, t]
+                    if c < 0:
+                        break
+                    acc1 = servo_map[r, i, c] * q[c] + acc1
+                rows[j, act[25 * r + i]] = (acc0 + acc1) + 0.0
+    return rows
 
 
 @kernel("Tuple((f8[:, ::1], f8))(f8[::1], f8[:, ::1], f8[::1])")
