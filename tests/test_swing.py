@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -60,3 +61,5 @@ def test_wire_footsteps_become_absolute_swing_intervals() -> None:
     assert out[0] == Footstep(1, "left", 0.1, 0.2, 0.3, 10.2, 10.9)
     assert out[1].side == "right" and out[1].lift_s == pytest.approx(10.7 - DEFAULT_SWING_S)
     assert out[2].lift_s == 10.0 and out[2].land_s == pytest.approx(10.1)   # lift not before now
+    fields = {f.name for f in dataclasses.fields(Footstep)}
+    assert all(set(vars(f)) == fields for f in out)                # made in one step, every field
