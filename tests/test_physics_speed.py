@@ -3,6 +3,7 @@ they replace (robots/physics/pair.py, robots/backends/mujoco.py, robots/physics/
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import mujoco
@@ -165,6 +166,10 @@ def test_the_measure_pass_gives_numpy_s_snapshot() -> None:
                          .reshape(3, 3))
         c = snap.robots[1].com_m - snap.robots[0].com_m
         assert snap.rel_disp_m == float(np.hypot(c[0], c[1])) - pair.distance_m
+    fields = {cls: {f.name for f in dataclasses.fields(cls)}
+              for cls in (P.PhysicsSnapshot, P.RobotPhysics)}
+    assert set(vars(snap)) == fields[P.PhysicsSnapshot]          # made in one step, every field
+    assert all(set(vars(r)) == fields[P.RobotPhysics] for r in snap.robots)
 
 
 def test_the_measure_does_not_move_the_physics() -> None:
