@@ -307,8 +307,8 @@ class PhysicsPair:
 
     def _measure(self) -> PhysicsSnapshot:
         """Both robots at once: one compiled pass over MuJoCo's arrays (:func:`measure_pass`:
-        the arithmetic, and the products by BLAS as numpy's), the transcendental functions on
-        arrays (numpy's, to the last bit)."""
+        the arithmetic, the products by BLAS as numpy's and Δ's hypot by libm's, as numpy's),
+        the other transcendental functions on arrays (numpy's, to the last bit)."""
         m, d = self.model, self.data
         mujoco.mj_subtreeVel(m, d)
         mujoco.mj_rnePostConstraint(m, d)
@@ -324,8 +324,7 @@ class PhysicsPair:
         robots = (_robot(buf, _ROBOT_VIEWS[0], fallen[0]), _robot(buf, _ROBOT_VIEWS[1], fallen[1]))
         if self.fell_at_s is None and (fallen[0] or fallen[1]):
             self.fell_at_s = self.t_s
-        dx, dy = buf[HYPOT_AT:HANDS_AT].tolist()
-        rel = float(np.hypot(dx, dy)) - self.distance_m                   # any heading
+        rel = float(buf[HYPOT_AT]) - self.distance_m                      # any heading
         return frozen(PhysicsSnapshot, t_s=self.t_s, tick=self.tick, robots=robots,
                       table_in_world=buf[TABLE_AT].reshape(4, 4), rel_disp_m=rel,
                       fell=self.fell_at_s is not None, fell_at_s=self.fell_at_s)

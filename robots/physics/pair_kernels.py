@@ -25,13 +25,13 @@ SOLE_LOCAL = np.array([[[SOLE_X_M[0], lo], [SOLE_X_M[1], lo], [SOLE_X_M[1], hi],
 # measure_pass's buffer: per robot 17 values (force 2, CoP 4, ZMP 2, rpy 3, soles 3 × 2), the
 # frames (torsos, table; 3 × 16), encoders and joints (2 × 25 each), gyro, CoM, CoM velocity
 # (2 × 3 each), the arctan2 arguments (8 + 8: torso roll, yaw, the soles' yaws), arcsin's and
-# arccos's (2 each: pitch, tilt), the CoMs' x, y difference (Δ's hypot), the hands' forces
-# (2 × 3) and whether they were made (1: the equality rows were those of ``eq_ids``)
+# arccos's (2 each: pitch, tilt), the CoMs' distance in x, y (1: Δ's |c2 − c1|), the hands'
+# forces (2 × 3) and whether they were made (1: the equality rows were those of ``eq_ids``)
 FRAMES_AT, ENC_AT, Q_AT, GYRO_AT = 34, 82, 132, 182
 COM_AT, VEL_AT, ATAN_AT = 188, 194, 200
 ATAN_Y_AT, ATAN_X_AT = slice(200, 208), slice(208, 216)
 ASIN_AT, ACOS_AT, HYPOT_AT = slice(216, 218), slice(218, 220), 220
-HANDS_AT, HANDS_OK_AT, MEASURE_LEN = 222, 228, 229
+HANDS_AT, HANDS_OK_AT, MEASURE_LEN = 221, 227, 228
 # where the angles go: arctan2's (roll 1, roll 2, yaw 1, yaw 2, the soles' yaws: robot 1 left,
 # right, robot 2 left, right), then arcsin's (pitch 1, 2)
 ANGLE_SLOTS = np.array([8, 25, 10, 27, 13, 16, 30, 33, 9, 26])
@@ -105,13 +105,13 @@ def measure_pass(cfrc_ext: np.ndarray, subtree_com: np.ndarray, subtree_linvel: 
                   site_xmat: np.ndarray, qpos: np.ndarray, idx: np.ndarray, efc_id: np.ndarray,
                   efc_force: np.ndarray, ne: int, eq_ids: np.ndarray,
                   eq_sum: np.ndarray) -> np.ndarray:
-    """(229,) :meth:`PhysicsPair._measure`'s figures but the angles (their arguments instead;
+    """(228,) :meth:`PhysicsPair._measure`'s figures but the angles (their arguments instead;
     layout at :data:`FRAMES_AT` …). ``idx``: the ankles (4), their roots (4), the torsos (2),
     the sole sites (4), the table (1) and the joints' qpos addresses (2 × 25). The soles' CoPs
     from the floor's wrench on each foot (``cfrc_ext``: torque and force at the robot's CoM)
     moved to the floor plane z = 0; the hands' forces by ``eq_sum`` (2, 3, ``ne``) of the
-    equality rows' forces if their ids are ``eq_ids`` (by BLAS as numpy's product); m, s,
-    rad, N."""
+    equality rows' forces if their ids are ``eq_ids`` (by BLAS as numpy's product), the CoMs'
+    x, y distance by libm's hypot (numpy's); m, s, rad, N."""
     out = np.zeros(MEASURE_LEN)
     if ne == eq_ids.shape[0] and (efc_id[:ne] == eq_ids).all():
         for i in range(2):
@@ -144,8 +144,7 @@ def measure_pass(cfrc_ext: np.ndarray, subtree_com: np.ndarray, subtree_linvel: 
             q = qpos[idx[15 + 25 * i + j]]
             out[Q_AT + 25 * i + j] = q
             out[ENC_AT + 25 * i + j] = np.rint(q / ENCODER_COUNT_RAD) * ENCODER_COUNT_RAD
-    out[HYPOT_AT] = out[COM_AT + 3] - out[COM_AT]
-    out[HYPOT_AT + 1] = out[COM_AT + 4] - out[COM_AT + 1]
+    out[HYPOT_AT] = math.hypot(out[COM_AT + 3] - out[COM_AT], out[COM_AT + 4] - out[COM_AT + 1])
     return out
 
 
