@@ -25,13 +25,13 @@ SOLE_LOCAL = np.array([[[SOLE_X_M[0], lo], [SOLE_X_M[1], lo], [SOLE_X_M[1], hi],
 # measure_pass's buffer: per robot 17 values (force 2, CoP 4, ZMP 2, rpy 3, soles 3 × 2), the
 # frames (torsos, table; 3 × 16), encoders and joints (2 × 25 each), gyro, CoM, CoM velocity
 # (2 × 3 each), the arctan2 arguments (8 + 8: torso roll, yaw, the soles' yaws), arcsin's and
-# arccos's (2 each: pitch, tilt), the CoMs' x, y difference (Δ's hypot), the hands' forces
-# (2 × 3) and whether they were made (1: the equality rows were those of ``eq_ids``)
+# arccos's (2 each: pitch, tilt), the CoMs' distance in x, y (1: Δ's |c2 − c1|), the hands'
+# forces (2 × 3) and whether they were made (1: the equality rows were those of ``eq_ids``)
 FRAMES_AT, ENC_AT, Q_AT, GYRO_AT = 34, 82, 132, 182
 COM_AT, VEL_AT, ATAN_AT = 188, 194, 200
 ATAN_Y_AT, ATAN_X_AT = slice(200, 208), slice(208, 216)
 ASIN_AT, ACOS_AT, HYPOT_AT = slice(216, 218), slice(218, 220), 220
-HANDS_AT, HANDS_OK_AT, MEASURE_LEN = 222, 228, 229
+HANDS_AT, HANDS_OK_AT, MEASURE_LEN = 221, 227, 228
 # where the angles go: arctan2's (roll 1, roll 2, yaw 1, yaw 2, the soles' yaws: robot 1 left,
 # right, robot 2 left, right), then arcsin's (pitch 1, 2)
 ANGLE_SLOTS = np.array([8, 25, 10, 27, 13, 16, 30, 33, 9, 26])
@@ -105,13 +105,13 @@ def measure_pass(cfrc_ext: np.ndarray, subtree_com: np.ndarray, subtree_linvel: 
                   site_xmat: np.ndarray, qpos: np.ndarray, idx: np.ndarray, efc_id: np.ndarray,
                   efc_force: np.ndarray, ne: int, eq_ids: np.ndarray,
                   eq_sum: np.ndarray) -> np.ndarray:
-    """(229,) :meth:`PhysicsPair._measure`'s figures but the angles (their arguments instead;
+    """(228,) :meth:`PhysicsPair._measure`'s figures but the angles (their arguments instead;
     layout at :data:`FRAMES_AT` …). ``idx``: the ankles (4), their roots (4), the torsos (2),
     the sole sites (4), the table (1) and the joints' qpos addresses (2 × 25). The soles' CoPs
     from the floor's wrench on each foot (``cfrc_ext``: torque and force at the robot's CoM)
     moved to the floor plane z = 0; the hands' forces by ``eq_sum`` (2, 3, ``ne``) of the
-    equality rows' forces if their ids are ``eq_ids`` (by BLAS as numpy's product); m, s,
-    rad, N."""
+    equality rows' forces if their ids are ``eq_ids`` (by BLAS as numpy's product), the CoMs'
+    x, y distance by libm's hypot (numpy's); m, s, rad, N."""
     out = np.zeros(MEASURE_LEN)
     if ne == eq_ids.shape[0] and (efc_id[:ne] == eq_ids).all():
         for i in range(2):
@@ -144,8 +144,7 @@ def measure_pass(cfrc_ext: np.ndarray, subtree_com: np.ndarray, subtree_linvel: 
             q = qpos[idx[15 + 25 * i + j]]
             out[Q_AT + 25 * i + j] = q
             out[ENC_AT + 25 * i + j] = np.rint(q / ENCODER_COUNT_RAD) * ENCODER_COUNT_RAD
-    out[HYPOT_AT] = out[COM_AT + 3] - out[COM_AT]
-    out[HYPOT_AT + 1] = out[COM_AT + 4] - out[COM_AT + 1]
+    out[HYPOT_AT] = math.hypot(out[COM_AT + 3] - out[COM_AT], out[COM_AT + 4] - out[COM_AT + 1])
     return out
 
 
@@ -204,19 +203,64 @@ def targets_pass(q: np.ndarray, k: np.ndarray, k_set: np.ndarray, prev_q: np.nda
     return qc, slope, status
 
 
-@kernel("f8[:, :, ::1](f8, f8, i8, f8[:, ::1], f8[:, ::1], f8[::1], f8[:, ::1], f8[:, ::1])")
+def einsum_terms(a: np.ndarray) -> np.ndarray:
+    """(..., 2, n) for the rows of ``a`` (..., n): the columns of each row's nonzero entries in
+    the order ``np.einsum``'s contiguous loop adds their products, per lane (-1 after the
+    last). That loop (numpy's baseline SIMD, x86-64-v2: two lanes, no fused multiply-add) adds
+    the even columns on one lane and the odd ones on the other, blocks of eight last pair
+    first, then the rest in order, and the lanes at the end; a zero entry's product (±0 of a
+    finite factor) leaves a lane's sum as it is (which is never −0), so it is left out."""
+    n = a.shape[-1]
+    order: list[list[int]] = [[], []]
+    k = 0
+    while n - k >= 8:
+        for lane in (0, 1):
+            order[lane] += [k + 6 + lane, k + 4 + lane, k + 2 + lane, k + lane]
+        k += 8
+    for c in range(k, n):
+        order[c % 2].append(c)
+    rows = a.reshape(-1, n)
+    out = np.full((len(rows), 2, n), -1, dtype=np.int64)
+    for r, row in enumerate(rows):
+        for lane in (0, 1):
+            cols = [c for c in order[lane] if row[c] != 0.0]
+            out[r, lane, :len(cols)] = cols
+    return out.reshape(a.shape[:-1] + (2, n))
+
+
+@kernel("f8[:, ::1](f8, f8, i8, f8[:, ::1], f8[:, ::1], f8[::1], f8[:, ::1], f8[:, ::1], "
+        "f8[:, :, ::1], i8[:, :, :, ::1], f8[::1], i8[::1])")
 def ramp_pass(t_s: float, h: float, n: int, ramp_q: np.ndarray, ramp_v: np.ndarray,
-               ramp_t: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """(n, 2, 25) the servos' position targets at the next ``n`` MuJoCo steps of ``h`` s from
-    ``t_s``: q*_k + v_k (t − t_k) within the limits (rad; each robot's from its ``ramp_t``)."""
-    q = np.empty((n, 2, 25))
+               ramp_t: np.ndarray, lo: np.ndarray, hi: np.ndarray, servo_map: np.ndarray,
+               terms: np.ndarray, ctrl: np.ndarray, act: np.ndarray) -> np.ndarray:
+    """(n, nu) the controls ``ctrl`` with the servos' position actuators ``act`` (2 × 25) set
+    for each of the next ``n`` MuJoCo steps of ``h`` s from ``t_s``: ``servo_map`` (2, 25, 25)
+    times the position targets q*_k + v_k (t − t_k) within the limits (rad; each robot's from
+    its ``ramp_t``), the products summed as ``np.einsum("rij,nrj->nri")`` sums them
+    (``terms``: :func:`einsum_terms` of ``servo_map``)."""
+    rows = np.empty((n, ctrl.shape[0]))
+    q = np.empty(25)
     for j in range(n):
+        rows[j] = ctrl
         offset = h * j
         for r in range(2):
             tau = t_s + offset - ramp_t[r]
             for i in range(25):
-                q[j, r, i] = clamp(ramp_q[r, i] + ramp_v[r, i] * tau, lo[r, i], hi[r, i])
-    return q
+                q[i] = clamp(ramp_q[r, i] + ramp_v[r, i] * tau, lo[r, i], hi[r, i])
+            for i in range(25):
+                acc0 = acc1 = 0.0
+                for t in range(25):
+                    c = terms[r, i, 0, t]
+                    if c < 0:
+                        break
+                    acc0 = servo_map[r, i, c] * q[c] + acc0
+                for t in range(25):
+                    c = terms[r, i, 1, t]
+                    if c < 0:
+                        break
+                    acc1 = servo_map[r, i, c] * q[c] + acc1
+                rows[j, act[25 * r + i]] = (acc0 + acc1) + 0.0
+    return rows
 
 
 @kernel("Tuple((f8[:, ::1], f8))(f8[::1], f8[:, ::1], f8[::1])")
