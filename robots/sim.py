@@ -118,7 +118,7 @@ class SimPair:
         self.zmp_true = np.zeros((2, 2))     # m, each robot's eq. 2 ZMP
         self.carried = np.zeros(2)           # kg, each robot's share of the load
         self.acc_object = 0.0                # m/s², the object's x acceleration (its frame)
-        self._hands: list[np.ndarray] = []   # each robot's two hand points (2, 3)
+        self._hands = np.zeros((2, 2, 3))    # each robot's two hand points (robot, 2, 3)
         self._meas: list = []                # the sensors' last measurements, per robot
         self._load_of: tuple | None = None   # what _load's share and masses were made of
         self._stacked_of: tuple | None = None   # what _stacked's arrays were made of
@@ -256,12 +256,11 @@ class SimPair:
         _, self.carried = self._load()
         offsets, hand_offsets, rest = self._stacked()
         (self.object_yaw_rad, self.spring_force, self.rel_disp, self.hand_disp, self.zmp_true,
-         self.acc_object, self.object_pos, hands) = truth_pass(
+         self.acc_object, self.object_pos, self._hands) = truth_pass(
             np.array([b1.com, b2.com]), offsets, np.array([b1.yaw_rad, b2.yaw_rad]),
             hand_offsets, self._h_ref, self._k, self._masses, self._z_c, self.carried, rest,
             p.monitors.arm_limit_m, p.rigid_stiffness_n_per_m, pair.gravity_m_s2,
             p.ik_com_height_m + p.hand_height_rel_com_m, 0.5 * pair.object_width_m)
-        self._hands = [hands[0], hands[1]]
         if not advance:
             return
         solve = (self.tick - 1) % p.ik_every_ticks == 0 or self.tick == 0

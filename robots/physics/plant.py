@@ -157,8 +157,7 @@ class LockstepPlant:
         self._frames: list = [None, None]
         self._cycles = 0
         self._ticks = 0
-        self._inside = 0
-        self._counted = 0
+        self._inside = self._counted = 0     # robot-ticks with the ZMP inside, and all
         self._max_rel = 0.0
         self._min_margins = np.full(2, math.inf)
         self._wall_s = 0.0
