@@ -14,3 +14,11 @@ def frozen(cls: type[T], **values: object) -> T:
     obj = object.__new__(cls)
     obj.__dict__.update(values)
     return obj
+
+
+def frozen_from(cls: type[T], values: dict[str, object]) -> T:
+    """:func:`frozen` of every field given as one dict made for it (a literal: the keywords'
+    dict is not made, nor copied), which becomes the object's ``__dict__``."""
+    obj = object.__new__(cls)
+    object.__setattr__(obj, "__dict__", values)
+    return obj

@@ -22,7 +22,7 @@ from math import nan, pi
 
 import numpy as np
 
-from controller.frozen import frozen
+from controller.frozen import frozen_from
 from robots import ik_kernels as K
 from robots import nao_urdf as geo
 from robots.fk_kernels import all_finite, is_rotation
@@ -334,15 +334,16 @@ class NaoIK:
             self._idx, *self._bounds, self._par, self._sens, *kin.packed,
             q, T, transforms, errs, hands_t, gain, com_t)
         foot_l, foot_r, rot_l, rot_r, hand_l, hand_r, com_err, yaw_err = errs.tolist()
-        fk = frozen(Forward, transforms=transforms, link_index=kin.link_index, com_in_torso_m=com_t)
+        fk = frozen_from(Forward, {"transforms": transforms, "link_index": kin.link_index,
+                                   "com_in_torso_m": com_t})
         pos_tol, rot_tol, com_tol = self._reach_tols
         reachable = (max(foot_l, foot_r, hand_l, hand_r) <= pos_tol and max(rot_l, rot_r) <= rot_tol
                      and com_err <= com_tol)
-        return frozen(IKResult, q=q, torso_in_world=T, reachable=reachable,
-                      clamped=_clamped_names(clamped), foot_pos_err_m=(foot_l, foot_r),
-                      foot_rot_err_rad=(rot_l, rot_r), hand_pos_err_m=(hand_l, hand_r),
-                      com_err_m=com_err, com_iterations=iters, fk=fk, com_gain=gain,
-                      hands_in_torso_m=hands_t, sole_yaw_err_rad=yaw_err)
+        return frozen_from(IKResult, {
+            "q": q, "torso_in_world": T, "reachable": reachable, "clamped": _clamped_names(clamped),
+            "foot_pos_err_m": (foot_l, foot_r), "foot_rot_err_rad": (rot_l, rot_r),
+            "hand_pos_err_m": (hand_l, hand_r), "com_err_m": com_err, "com_iterations": iters,
+            "fk": fk, "com_gain": gain, "hands_in_torso_m": hands_t, "sole_yaw_err_rad": yaw_err})
 
 
 def _mean_yaw_error(res: IKResult, soles: np.ndarray) -> float:

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controller.footsteps import sole_center
-from controller.frozen import frozen
+from controller.frozen import frozen_from
 from robots.ik import NaoIK
 from robots.sim_body import SIDES, BodyCommand, RobotBody, validate_command
 from robots.sim_monitors import MonitorState, update_monitor
@@ -317,33 +317,34 @@ class SimPair:
             m, res = self._meas[i], b.ik_result
             (x, y), vel, acc = b.com.tolist()
             ox, oy = b.offset_m.tolist()            # com_world's position, as numpy adds it
-            robots.append(frozen(
-                RobotSnapshot, joint_angles_rad=b.q.copy(), joint_angles_meas_rad=m["q"],
-                torso_in_world=res.torso_in_world.copy() if res is not None else np.eye(4),
-                com_pos_m=np.array([x + ox, y + oy, b.com_height_m]),
-                com_vel_m_s=np.array(vel), com_acc_m_s2=np.array(acc),
-                feet_in_world=b.feet_in_world(),
-                feet_contact=(b.in_contact("left"), b.in_contact("right")),
-                zmp_true_m=self.zmp_true[i], zmp_meas_m=m["zmp"], fsr_cop_m=m["cop"],
-                imu_rpy_rad=m["imu"], hand_force_true_n=m["f_true"], hand_force_est_n=m["f_est"],
-                hand_disp_m=self.hand_disp[i], carried_mass_kg=float(self.carried[i]),
-                support_polygon_m=b.support_polygon(), monitor=self.monitors[i],
-                ik_reachable=bool(res.reachable) if res is not None else False,
-                ik_failures=b.ik_failures, ik_message=b.ik_last_error,
-                world_offset_m=b.offset_m.copy(), commands_dropped=self.dropped[i]))
+            robots.append(frozen_from(RobotSnapshot, {
+                "joint_angles_rad": b.q.copy(), "joint_angles_meas_rad": m["q"],
+                "torso_in_world": res.torso_in_world.copy() if res is not None else np.eye(4),
+                "com_pos_m": np.array([x + ox, y + oy, b.com_height_m]),
+                "com_vel_m_s": np.array(vel), "com_acc_m_s2": np.array(acc),
+                "feet_in_world": b.feet_in_world(),
+                "feet_contact": (b.in_contact("left"), b.in_contact("right")),
+                "zmp_true_m": self.zmp_true[i], "zmp_meas_m": m["zmp"], "fsr_cop_m": m["cop"],
+                "imu_rpy_rad": m["imu"], "hand_force_true_n": m["f_true"],
+                "hand_force_est_n": m["f_est"], "hand_disp_m": self.hand_disp[i],
+                "carried_mass_kg": float(self.carried[i]),
+                "support_polygon_m": b.support_polygon(), "monitor": self.monitors[i],
+                "ik_reachable": bool(res.reachable) if res is not None else False,
+                "ik_failures": b.ik_failures, "ik_message": b.ik_last_error,
+                "world_offset_m": b.offset_m.copy(), "commands_dropped": self.dropped[i]}))
         c, s = math.cos(self.object_yaw_rad), math.sin(self.object_yaw_rad)
         ox, oy, oz = self.object_pos.tolist()
         obj = np.array((c, -s, 0.0, ox, s, c, 0.0, oy, 0.0, 0.0, 1.0, oz,
                         0.0, 0.0, 0.0, 1.0)).reshape(4, 4)
         lx = self.load_x_on_table_m                # the load along the table, as numpy adds it
         load = np.array([ox + lx * c, oy + lx * s, oz + lx * 0.0])
-        return frozen(
-            SimSnapshot, t_s=self.t_s, tick=self.tick, robots=(robots[0], robots[1]),
-            object_in_world=obj, load_position_m=load, load_mass_kg=self.load_mass_kg,
-            load_share_robot1=self._load()[0], spring_force_n=self.spring_force.copy(),
-            rel_disp_m=self.rel_disp.copy(),
-            would_have_fallen=self.monitors[0].would_have_fallen or self.monitors[1].would_have_fallen,
-            falls_simulated=False)
+        return frozen_from(SimSnapshot, {
+            "t_s": self.t_s, "tick": self.tick, "robots": (robots[0], robots[1]),
+            "object_in_world": obj, "load_position_m": load, "load_mass_kg": self.load_mass_kg,
+            "load_share_robot1": self._load()[0], "spring_force_n": self.spring_force.copy(),
+            "rel_disp_m": self.rel_disp.copy(),
+            "would_have_fallen": self.monitors[0].would_have_fallen
+            or self.monitors[1].would_have_fallen, "falls_simulated": False})
 
 
 def slip_in_world_m(value_m: float, direction: str, robot1_torso_in_world: np.ndarray

@@ -23,7 +23,7 @@ from operator import attrgetter
 import numpy as np
 
 from controller.footsteps import Footstep, convex_hull, sole_corners, swing_fraction
-from controller.frozen import frozen
+from controller.frozen import frozen_from
 from robots.backends.base import all_finite
 from robots.com_walker import WalkerParams
 from robots.ik import FREE_JOINTS, IKResult, NaoIK
@@ -111,8 +111,9 @@ def validate_command(cmd: BodyCommand, robot: int) -> tuple[BodyCommand, tuple[s
     steps = None if cmd.footsteps is None else _footsteps(cmd.footsteps, robot)
     joints, clamped = (None, ()) if cmd.joint_targets_rad is None else \
         _joint_targets(cmd.joint_targets_rad)
-    return frozen(BodyCommand, com_pos_m=pos, com_vel_m_s=vel, com_acc_m_s2=acc, footsteps=steps,
-                  hand_offset_m=hand, joint_targets_rad=joints), clamped
+    return frozen_from(BodyCommand, {
+        "com_pos_m": pos, "com_vel_m_s": vel, "com_acc_m_s2": acc, "footsteps": steps,
+        "hand_offset_m": hand, "joint_targets_rad": joints}), clamped
 
 
 @dataclass

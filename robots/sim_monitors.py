@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from controller.frozen import frozen
+from controller.frozen import frozen_from
 from controller.params import check_ranges
 
 
@@ -50,7 +50,7 @@ def update_monitor(state: MonitorState, params: MonitorParams, margin_m: float,
     fallen = state.would_have_fallen or outside > params.fall_time_s + 1e-12
     fell_at = state.fell_at_s if state.would_have_fallen else (t_s if fallen else None)
     at_limit = abs(hand_disp_m) >= params.arm_limit_m - 1e-12
-    return frozen(MonitorState, zmp_margin_m=margin_m,
-                  min_zmp_margin_m=min(state.min_zmp_margin_m, margin_m),
-                  outside_s=outside, would_have_fallen=fallen, fell_at_s=fell_at,
-                  arm_at_limit=at_limit, arm_limit_ticks=state.arm_limit_ticks + int(at_limit))
+    return frozen_from(MonitorState, {
+        "zmp_margin_m": margin_m, "min_zmp_margin_m": min(state.min_zmp_margin_m, margin_m),
+        "outside_s": outside, "would_have_fallen": fallen, "fell_at_s": fell_at,
+        "arm_at_limit": at_limit, "arm_limit_ticks": state.arm_limit_ticks + int(at_limit)})

@@ -16,7 +16,7 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 
 from controller.footsteps import Footstep, swing_fraction
-from controller.frozen import frozen
+from controller.frozen import frozen_from
 
 DEFAULT_SWING_S = 0.4          # lift-off this long before landing when a footstep has no lift time
 SIDE_NAMES = {"L": "left", "R": "right"}
@@ -58,9 +58,10 @@ def absolute_footsteps(steps: Iterable[object], robot: int, t_s: float) -> list[
     ``lift_t_s`` relative to the command) as absolute :class:`Footstep` s of robot index
     ``robot`` (0 or 1) on a clock that reads ``t_s`` at the command's receipt. A missing lift
     time is :data:`DEFAULT_SWING_S` before the landing (not before ``t_s``)."""
-    return [frozen(Footstep, robot=robot, side=SIDE_NAMES[s.side], x_m=float(s.x_m),
-                   y_m=float(s.y_m), yaw_rad=float(s.yaw_rad), lift_s=t_s + _lift_t_s(s),
-                   land_s=t_s + s.t_s) for s in steps]
+    return [frozen_from(Footstep, {
+        "robot": robot, "side": SIDE_NAMES[s.side], "x_m": float(s.x_m), "y_m": float(s.y_m),
+        "yaw_rad": float(s.yaw_rad), "lift_s": t_s + _lift_t_s(s), "land_s": t_s + s.t_s})
+        for s in steps]
 
 
 def footstep_times(steps: Iterable[object], t_s: float) -> list[tuple[float, float]]:

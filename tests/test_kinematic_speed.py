@@ -20,7 +20,7 @@ from robots.sim_body import BodyCommand, RobotBody, validate_command
 from robots.sim_monitors import MonitorState
 from robots.sim_params import DisturbanceParams, SimParams
 from robots.sim_sensors import quantize_encoder
-from robots.swing import sole_pose, swing_sole_pose
+from robots.swing import absolute_footsteps, sole_pose, swing_sole_pose
 from robots.wire import schemas
 
 
@@ -82,6 +82,10 @@ def test_frozen_results_hold_every_field() -> None:
     assert set(vars(checked)) == _fields(BodyCommand)
     assert dataclasses.replace(checked, com_vel_m_s=np.ones(2)).com_vel_m_s.tolist() == [1, 1]
     assert all(set(vars(m)) == _fields(MonitorState) for m in sim.monitors)
+    wire = schemas.Footstep(side="L", x_m=0.1, y_m=0.2, yaw_rad=0.3, t_s=0.9)
+    (step,) = absolute_footsteps([wire], 0, 1.0)
+    assert set(vars(step)) == _fields(Footstep) and step == Footstep(0, "left", 0.1, 0.2, 0.3,
+                                                                     1.5, 1.9)
     clock = SimClock(sim)
     backend = SimBackend(clock, 1)
     backend.open()

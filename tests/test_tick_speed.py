@@ -44,7 +44,7 @@ def test_the_ticks_frozen_results_hold_every_field() -> None:
     out = outs[-1]
     objs = [out, *out.robots, out.result, *out.result.axes.values(), *ctrl.arms, *ctrl.mass,
             ctrl.observer, ctrl.plan, ctrl.estimator().estimate(np.zeros(25), np.zeros(25))]
-    for obj in objs:
+    for obj in [*objs, plant.truth(), plant._truth()]:
         assert _fields(obj) <= set(vars(obj)), type(obj).__name__
     assert out == dataclasses.replace(out) and out.diag_robots
 

@@ -30,7 +30,7 @@ from typing import Protocol
 
 import numpy as np
 
-from controller.frozen import frozen
+from controller.frozen import frozen, frozen_from
 from robots.backends.base import Backend
 from robots.backends.sim import SimBackend, SimClock
 from robots.bridge import Bridge, BridgeConfig
@@ -44,7 +44,7 @@ ROBOT_CYCLES = 2          # physics: bridge cycles per plant period (120 Hz unde
 def _replaced(truth: "Truth", **changes) -> "Truth":
     """``dataclasses.replace(truth, **changes)`` without the frozen dataclass's per-field
     ``object.__setattr__`` (a :class:`Truth` has no ``__post_init__``; the same object)."""
-    return frozen(Truth, **{**truth.__dict__, **changes})
+    return frozen_from(Truth, {**truth.__dict__, **changes})
 
 
 def rel_pose_err_m(est_m: list[float], t1: np.ndarray, t2: np.ndarray) -> float:
@@ -378,19 +378,19 @@ class SimPlant(LockstepPlant):
         """:meth:`_truth` of the simulator's snapshot ``snap`` (``robots.sim.SimSnapshot``)."""
         r1, r2 = snap.robots
         m1, m2 = r1.monitor, r2.monitor
-        return frozen(Truth,
-            t_s=snap.t_s, com_m=np.array([r1.com_pos_m[:2], r2.com_pos_m[:2]]),
-            rel_disp_m=float(snap.rel_disp_m[0]), zmp_m=np.array([r1.zmp_true_m, r2.zmp_true_m]),
-            zmp_margins_m=np.array([float(m1.zmp_margin_m), float(m2.zmp_margin_m)]),
-            min_zmp_margins_m=np.array([m1.min_zmp_margin_m, m2.min_zmp_margin_m]),
-            robots_fell=(bool(m1.would_have_fallen), bool(m2.would_have_fallen)),
-            fell=bool(snap.would_have_fallen), rel_pose_err_m=math.nan,
-            arm_limit_ticks=m1.arm_limit_ticks + m2.arm_limit_ticks,
-            load_mass_kg=float(snap.load_mass_kg),
+        return frozen_from(Truth, {
+            "t_s": snap.t_s, "com_m": np.array([r1.com_pos_m[:2], r2.com_pos_m[:2]]),
+            "rel_disp_m": float(snap.rel_disp_m[0]), "zmp_m": np.array([r1.zmp_true_m, r2.zmp_true_m]),
+            "zmp_margins_m": np.array([float(m1.zmp_margin_m), float(m2.zmp_margin_m)]),
+            "min_zmp_margins_m": np.array([m1.min_zmp_margin_m, m2.min_zmp_margin_m]),
+            "robots_fell": (bool(m1.would_have_fallen), bool(m2.would_have_fallen)),
+            "fell": bool(snap.would_have_fallen), "rel_pose_err_m": math.nan,
+            "arm_limit_ticks": m1.arm_limit_ticks + m2.arm_limit_ticks,
+            "load_mass_kg": float(snap.load_mass_kg),
             # the simulator's own IK moves the joints; the bridges' walker IK counts too
-            ik_failures=r1.ik_failures + r2.ik_failures,
-            commands_dropped=r1.commands_dropped + r2.commands_dropped,
-            object_in_world=snap.object_in_world, feet_m_rad=None, torsos_in_world=None)
+            "ik_failures": r1.ik_failures + r2.ik_failures,
+            "commands_dropped": r1.commands_dropped + r2.commands_dropped,
+            "object_in_world": snap.object_in_world, "feet_m_rad": None, "torsos_in_world": None})
 
     def _truth_extra(self) -> dict:
         """The feet and the torsos (kept out of each step's accounting)."""
