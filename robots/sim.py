@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controller.footsteps import sole_center
-from controller.frozen import frozen
+from controller.frozen import frozen_from
 from robots.ik import NaoIK
 from robots.sim_body import SIDES, BodyCommand, RobotBody, validate_command
 from robots.sim_monitors import MonitorState, update_monitor
@@ -118,7 +118,7 @@ class SimPair:
         self.zmp_true = np.zeros((2, 2))     # m, each robot's eq. 2 ZMP
         self.carried = np.zeros(2)           # kg, each robot's share of the load
         self.acc_object = 0.0                # m/s², the object's x acceleration (its frame)
-        self._hands: list[np.ndarray] = []   # each robot's two hand points (2, 3)
+        self._hands = np.zeros((2, 2, 3))    # each robot's two hand points (robot, 2, 3)
         self._meas: list = []                # the sensors' last measurements, per robot
         self._load_of: tuple | None = None   # what _load's share and masses were made of
         self._stacked_of: tuple | None = None   # what _stacked's arrays were made of
@@ -256,12 +256,11 @@ class SimPair:
         _, self.carried = self._load()
         offsets, hand_offsets, rest = self._stacked()
         (self.object_yaw_rad, self.spring_force, self.rel_disp, self.hand_disp, self.zmp_true,
-         self.acc_object, self.object_pos, hands) = truth_pass(
+         self.acc_object, self.object_pos, self._hands) = truth_pass(
             np.array([b1.com, b2.com]), offsets, np.array([b1.yaw_rad, b2.yaw_rad]),
             hand_offsets, self._h_ref, self._k, self._masses, self._z_c, self.carried, rest,
             p.monitors.arm_limit_m, p.rigid_stiffness_n_per_m, pair.gravity_m_s2,
             p.ik_com_height_m + p.hand_height_rel_com_m, 0.5 * pair.object_width_m)
-        self._hands = [hands[0], hands[1]]
         if not advance:
             return
         solve = (self.tick - 1) % p.ik_every_ticks == 0 or self.tick == 0
@@ -318,33 +317,34 @@ class SimPair:
             m, res = self._meas[i], b.ik_result
             (x, y), vel, acc = b.com.tolist()
             ox, oy = b.offset_m.tolist()            # com_world's position, as numpy adds it
-            robots.append(frozen(
-                RobotSnapshot, joint_angles_rad=b.q.copy(), joint_angles_meas_rad=m["q"],
-                torso_in_world=res.torso_in_world.copy() if res is not None else np.eye(4),
-                com_pos_m=np.array([x + ox, y + oy, b.com_height_m]),
-                com_vel_m_s=np.array(vel), com_acc_m_s2=np.array(acc),
-                feet_in_world=b.feet_in_world(),
-                feet_contact=(b.in_contact("left"), b.in_contact("right")),
-                zmp_true_m=self.zmp_true[i], zmp_meas_m=m["zmp"], fsr_cop_m=m["cop"],
-                imu_rpy_rad=m["imu"], hand_force_true_n=m["f_true"], hand_force_est_n=m["f_est"],
-                hand_disp_m=self.hand_disp[i], carried_mass_kg=float(self.carried[i]),
-                support_polygon_m=b.support_polygon(), monitor=self.monitors[i],
-                ik_reachable=bool(res.reachable) if res is not None else False,
-                ik_failures=b.ik_failures, ik_message=b.ik_last_error,
-                world_offset_m=b.offset_m.copy(), commands_dropped=self.dropped[i]))
+            robots.append(frozen_from(RobotSnapshot, {
+                "joint_angles_rad": b.q.copy(), "joint_angles_meas_rad": m["q"],
+                "torso_in_world": res.torso_in_world.copy() if res is not None else np.eye(4),
+                "com_pos_m": np.array([x + ox, y + oy, b.com_height_m]),
+                "com_vel_m_s": np.array(vel), "com_acc_m_s2": np.array(acc),
+                "feet_in_world": b.feet_in_world(),
+                "feet_contact": (b.in_contact("left"), b.in_contact("right")),
+                "zmp_true_m": self.zmp_true[i], "zmp_meas_m": m["zmp"], "fsr_cop_m": m["cop"],
+                "imu_rpy_rad": m["imu"], "hand_force_true_n": m["f_true"],
+                "hand_force_est_n": m["f_est"], "hand_disp_m": self.hand_disp[i],
+                "carried_mass_kg": float(self.carried[i]),
+                "support_polygon_m": b.support_polygon(), "monitor": self.monitors[i],
+                "ik_reachable": bool(res.reachable) if res is not None else False,
+                "ik_failures": b.ik_failures, "ik_message": b.ik_last_error,
+                "world_offset_m": b.offset_m.copy(), "commands_dropped": self.dropped[i]}))
         c, s = math.cos(self.object_yaw_rad), math.sin(self.object_yaw_rad)
         ox, oy, oz = self.object_pos.tolist()
         obj = np.array((c, -s, 0.0, ox, s, c, 0.0, oy, 0.0, 0.0, 1.0, oz,
                         0.0, 0.0, 0.0, 1.0)).reshape(4, 4)
         lx = self.load_x_on_table_m                # the load along the table, as numpy adds it
         load = np.array([ox + lx * c, oy + lx * s, oz + lx * 0.0])
-        return frozen(
-            SimSnapshot, t_s=self.t_s, tick=self.tick, robots=(robots[0], robots[1]),
-            object_in_world=obj, load_position_m=load, load_mass_kg=self.load_mass_kg,
-            load_share_robot1=self._load()[0], spring_force_n=self.spring_force.copy(),
-            rel_disp_m=self.rel_disp.copy(),
-            would_have_fallen=self.monitors[0].would_have_fallen or self.monitors[1].would_have_fallen,
-            falls_simulated=False)
+        return frozen_from(SimSnapshot, {
+            "t_s": self.t_s, "tick": self.tick, "robots": (robots[0], robots[1]),
+            "object_in_world": obj, "load_position_m": load, "load_mass_kg": self.load_mass_kg,
+            "load_share_robot1": self._load()[0], "spring_force_n": self.spring_force.copy(),
+            "rel_disp_m": self.rel_disp.copy(),
+            "would_have_fallen": self.monitors[0].would_have_fallen
+            or self.monitors[1].would_have_fallen, "falls_simulated": False})
 
 
 def slip_in_world_m(value_m: float, direction: str, robot1_torso_in_world: np.ndarray
