@@ -1,6 +1,9 @@
 # The two set-up commands of README: `make run` and `make test`.
 # Both create .venv/ in the repo root when missing and install what they need.
-PYTHON ?= python3
+# the interpreter .venv/ is made with: the fastest CPython >= 3.11 here that can make it
+# (server/bench/interpreter.py: CPython builds differ up to 2x on plain Python, and a scenario's
+# loop is mostly Python; docs/performance.md); `make PYTHON=...` names another
+PYTHON ?= $(shell python3 server/bench/interpreter.py 2>/dev/null || echo python3)
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP_RUN := $(VENV)/.installed-run
@@ -18,7 +21,7 @@ PYTEST_WORKERS ?= 2
 .PHONY: run test venv clean chromium
 
 $(BIN)/python:
-	$(PYTHON) -m venv $(VENV)
+	@py="$(PYTHON)"; echo "creating $(VENV)/ with $$py"; "$$py" -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
 # after installing, build the compiled kernels ahead of time into build/ and warm numba's
