@@ -11,6 +11,9 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
+import platform
+import sys
 import time
 
 import numpy as np
@@ -106,6 +109,9 @@ def run_bench_sim(args: argparse.Namespace) -> dict:
     }
     out["plants"] = both_plants(str(getattr(args, "scenario", "slip-recover")),
                                 int(getattr(args, "repeat", 3)))
+    # the figures depend on the interpreter's build (server/bench/interpreter.py)
+    out["python"] = {"version": platform.python_version(),
+                     "executable": os.path.realpath(sys.executable)}
     _print(out)
     return out
 
@@ -147,7 +153,6 @@ def startup_s(name: str, plant: str) -> float:
     """The start-up of ``tandem scenario NAME --plant PLANT`` (s): a fresh process's wall time
     to its exit less its loop's (``sim_wall_s``), so imports, kernels and model builds."""
     import subprocess
-    import sys
     import tempfile
     from pathlib import Path
     with tempfile.TemporaryDirectory(prefix="tandem_bench_sim_") as tmp:
@@ -190,7 +195,8 @@ def _print(out: dict) -> None:
           f"{cl['realtime_factor']:.1f}× real time")
     from server.runs.plants import LOCKSTEP_PLANTS
     pl = out["plants"]
-    print(f"{pl['scenario']} through the pair loop, medians of {pl['repeat']}:")
+    print(f"{pl['scenario']} through the pair loop, medians of {pl['repeat']} "
+          f"(Python {out['python']['version']}, {out['python']['executable']}):")
     print(f"{'plant':8s} {'wall ×':>7s} {'CPU ×':>7s} {'plant ×':>8s} {'start-up s':>10s} "
           f"{'settle s':>8s} {'max|Δ| mm':>9s} {'ZMP inside':>10s} fell")
     for plant in LOCKSTEP_PLANTS:
