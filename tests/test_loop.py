@@ -178,9 +178,10 @@ def test_the_carried_mass_estimate_rebuilds_the_model_once_past_its_deadband() -
     assert loop.setup.mass_from_estimate
     assert loop.setup.pair.load_mass_kg == pytest.approx(1.5, abs=MASS_REBUILD_KG)
     assert loop.values["m0_kg"] == 1.0
-    diag = build_diag(loop.ctrl.tick(10.0, 1 / 60, tuple(
+    t_next = loop.ctrl.plan.t_s + 1 / 60       # the next tick's time (the loop runs on wall time)
+    diag = build_diag(loop.ctrl.tick(t_next, 1 / 60, tuple(
         msgspec.structs.replace(robot_state(r, 9999, 0.0, 1.25), hand_force_z_n=force)
-        for r in (1, 2))), DiagInputs(1, time.time(), 10.0, 0.0, loop.setup,
+        for r in (1, 2))), DiagInputs(1, time.time(), t_next, 0.0, loop.setup,
                                       loop.ctrl.stability, {}))
     assert diag.mass_est_kg == pytest.approx(1.5, abs=0.02)
 
