@@ -257,8 +257,8 @@ class SimPair:
         offsets, hand_offsets, rest = self._stacked()
         (self.object_yaw_rad, self.spring_force, self.rel_disp, self.hand_disp, self.zmp_true,
          self.acc_object, self.object_pos, self._hands) = truth_pass(
-            np.array([b1.com, b2.com]), offsets, np.array([b1.yaw_rad, b2.yaw_rad]),
-            hand_offsets, self._h_ref, self._k, self._masses, self._z_c, self.carried, rest,
+            b1.com, b2.com, offsets, b1.yaw_rad, b2.yaw_rad, hand_offsets, self._h_ref, self._k,
+            self._masses, self._z_c, self.carried, rest,
             p.monitors.arm_limit_m, p.rigid_stiffness_n_per_m, pair.gravity_m_s2,
             p.ik_com_height_m + p.hand_height_rel_com_m, 0.5 * pair.object_width_m)
         if not advance:

@@ -53,19 +53,20 @@ def _springs(delta_m: float, k1: float, k2: float, lim_m: float,
     return force, d1, -d2, c1 / (c1 + c2)
 
 
-@kernel("Tuple((f8, f8[::1], f8[::1], f8[:, ::1], f8[:, ::1], f8, f8[::1], f8[:, :, ::1]))(f8[:, :, ::1], "
-        "f8[:, ::1], f8[::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[::1], f8[::1], f8[::1], f8[::1], f8, "
-        "f8, f8, f8, f8)")
-def truth_pass(com: np.ndarray, offset: np.ndarray, yaw: np.ndarray, hand_offset: np.ndarray,
-               hand_ref: np.ndarray, k: np.ndarray, masses: np.ndarray, com_height: np.ndarray,
-               carried: np.ndarray, rest: np.ndarray, lim_m: float, k_rigid: float,
-               gravity: float, z_hand: float, half_width: float):
+@kernel("Tuple((f8, f8[::1], f8[::1], f8[:, ::1], f8[:, ::1], f8, f8[::1], f8[:, :, ::1]))(f8[:, ::1], "
+        "f8[:, ::1], f8[:, ::1], f8, f8, f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[::1], f8[::1], f8[::1], "
+        "f8[::1], f8, f8, f8, f8, f8)")
+def truth_pass(com1: np.ndarray, com2: np.ndarray, offset: np.ndarray, yaw1: float, yaw2: float,
+               hand_offset: np.ndarray, hand_ref: np.ndarray, k: np.ndarray, masses: np.ndarray,
+               com_height: np.ndarray, carried: np.ndarray, rest: np.ndarray, lim_m: float,
+               k_rigid: float, gravity: float, z_hand: float, half_width: float):
     """Both robots' truth from their CoM states and hands.
 
     Args:
-        com: (2, 3, 2) each robot's CoM position, velocity, acceleration per axis (odometry).
+        com1, com2: (3, 2) each robot's CoM position, velocity, acceleration per axis
+            (odometry; only read).
         offset: (2, 2) each robot's odometry-to-world offset (m).
-        yaw: (2,) headings (rad; robot 2 faces robot 1 at π).
+        yaw1, yaw2: the headings (rad; robot 2 faces robot 1 at π).
         hand_offset: (2, 3) each robot's shift of its hands' reference (m).
         hand_ref: (2, 2) hand references w.r.t. the CoMs h_i (m); k: (2, 2) arm stiffness
             (N/m); masses (kg), com_height (m), carried (kg): (2,) each robot's.
@@ -80,7 +81,8 @@ def truth_pass(com: np.ndarray, offset: np.ndarray, yaw: np.ndarray, hand_offset
         object's x acceleration (m/s², its frame), its centre (3,) m and each robot's hands
         (2, 2, 3) m (left, right).
     """
-    y1, y2 = yaw[0], yaw[1] - math.pi
+    com, yaw = (com1, com2), (yaw1, yaw2)
+    y1, y2 = yaw1, yaw2 - math.pi
     yaw_o = math.atan2(math.sin(y1) + math.sin(y2), math.cos(y1) + math.cos(y2))
     c_o, s_o = math.cos(yaw_o), math.sin(yaw_o)
     rot = np.empty((2, 2))                                   # object frame → world

@@ -70,6 +70,7 @@ def test_the_truth_pass_is_the_general_code_to_the_bit() -> None:
         rest = np.array([0.3, 0.0]) + rng.normal(size=2) * 0.1
         args = (com, offset, yaw, hand_offset, hand_ref, k, masses, com_height, carried, rest,
                 lim, k_rigid, g, 0.25, 0.15)
-        for new, ref in zip(truth_pass(*args), _reference(*args)):
+        new_args = (com[0], com[1], offset, float(yaw[0]), float(yaw[1]), *args[3:])
+        for new, ref in zip(truth_pass(*new_args), _reference(*args)):
             assert _same(new, ref)
 
