@@ -16,7 +16,7 @@ lift and land times: horizontal smoothstep, height h (1 − cos 2πs)/2.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from operator import attrgetter
 
@@ -47,9 +47,9 @@ class BodyCommand:
     reference w.r.t. the CoM (moves the springs' rest point); joint_targets_rad: the joints
     the IK leaves free (HeadYaw, HeadPitch, LHand, RHand)."""
 
-    com_pos_m: np.ndarray | None = None
-    com_vel_m_s: np.ndarray | None = None
-    com_acc_m_s2: np.ndarray | None = None
+    com_pos_m: np.ndarray | Sequence[float] | None = None   # validate_command makes arrays
+    com_vel_m_s: np.ndarray | Sequence[float] | None = None
+    com_acc_m_s2: np.ndarray | Sequence[float] | None = None
     footsteps: tuple[Footstep, ...] | None = None
     hand_offset_m: np.ndarray | None = None
     joint_targets_rad: Mapping[str, float] | None = None

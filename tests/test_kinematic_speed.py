@@ -93,7 +93,8 @@ def test_frozen_results_hold_every_field() -> None:
     sim.apply_command = lambda robot, cmd: sent.append(cmd)
     backend.motion(None, [0.0, 0.0], [0.1, 0.0])
     assert set(vars(sent[0])) == _fields(BodyCommand)
-    assert sent[0].com_vel_m_s.tolist() == [0.1, 0.0] and sent[0].footsteps is None
+    checked, _ = validate_command(sent[0], 0)        # the wire's values, made arrays here
+    assert checked.com_vel_m_s.tolist() == [0.1, 0.0] and sent[0].footsteps is None
 
 
 def test_the_snapshot_is_made_of_the_bodies_state() -> None:

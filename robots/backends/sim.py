@@ -15,7 +15,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from controller.compiled import kernel
-from controller.frozen import frozen
+from controller.frozen import frozen_from
 from robots.backends.base import (
     FSR_POS_LEFT_M,
     FSR_POS_RIGHT_M,
@@ -287,7 +287,7 @@ class SimBackend(ClockedBackend):
         with self.clock.lock:
             out = None if steps is None else \
                 tuple(absolute_footsteps(steps, self.i, self.clock.sim.t_s))
-            self.clock.sim.apply_command(self.i, frozen(
-                BodyCommand, com_pos_m=np.asarray(pos_m, dtype=float) if com else None,
-                com_vel_m_s=np.asarray(vel_m_s, dtype=float) if com else None,
-                com_acc_m_s2=None, footsteps=out, hand_offset_m=None, joint_targets_rad=None))
+            self.clock.sim.apply_command(self.i, frozen_from(BodyCommand, {   # it makes the arrays
+                "com_pos_m": pos_m if com else None, "com_vel_m_s": vel_m_s if com else None,
+                "com_acc_m_s2": None, "footsteps": out, "hand_offset_m": None,
+                "joint_targets_rad": None}))
