@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from robots.backends.base import SensorFrame, cop_floats
+from robots.backends.base import SensorFrame, cop_floats, fsr_reading
 from robots.bridge_kernels import all_finite, clip_into
 from robots.force_observer import StanceGeometry, hand_force_xy_n, hand_force_z_n, stance_geometry
 from robots.kinematics import default_kinematics
@@ -51,6 +51,7 @@ def _stance(q: np.ndarray) -> StanceGeometry:
 
 
 _F64 = np.dtype(np.float64)
+_SCALARS = frozenset({float, int, bool, str, type(None)})   # a sensor frame's other fields' types
 
 
 def _tup(a: np.ndarray | None) -> Any:
@@ -90,10 +91,10 @@ def make_finite(frame: SensorFrame, previous: SensorFrame | None) -> int:
     Returns:
         The number of arrays replaced.
     """
-    arrays = [v for v in vars(frame).values() if isinstance(v, np.ndarray)]   # the fields
+    arrays = [v for v in vars(frame).values() if type(v) not in _SCALARS]    # the arrays
     try:                                   # vectors of floats, all finite: one check
         flat = np.concatenate(arrays) if arrays else _NO_VALUES
-    except ValueError:                     # not all vectors
+    except (ValueError, TypeError):        # not all vectors (or not all arrays)
         flat = None
     if flat is not None and flat.ndim == 1 and flat.dtype == _F64 and all_finite(flat):
         return 0
@@ -115,7 +116,8 @@ def robot_state(frame: SensorFrame, *, robot: int, seq: int, backend: str, safet
                 stop_reason: str, fallen: bool = False) -> schemas.RobotState:
     """The state of ``frame``; ``targets``: the joint targets last sent (None: not reported);
     ``fallen``: a fall is latched (:mod:`robots.fall_detector`)."""
-    cops = cop_floats(frame.fsr_n)
+    reading = fsr_reading(frame.fsr_n)
+    cops = cop_floats(frame.fsr_n, reading)
     cop_l, cop_r, f_l, f_r = cops
     hand = None if frame.hand_force_n is None else \
         [min(max(v, -1e3), 1e3) for v in np.asarray(frame.hand_force_n, dtype=float).tolist()]
@@ -133,7 +135,8 @@ def robot_state(frame: SensorFrame, *, robot: int, seq: int, backend: str, safet
         torso_rpy_rad=_tup(frame.torso_rpy_rad), imu_angles_rad=_tup(frame.imu_angles_rad),
         gyro_rad_s=_tup(frame.gyro_rad_s), cop_left_m=cop_l, cop_right_m=cop_r,
         foot_force_n=(f_l, f_r), walking=frame.walking, estop=estop,
-        hand_force_z_n=hand_force_z_n(frame.fsr_n, mass_kg) if hand is None else -hand[2],
+        hand_force_z_n=(hand_force_z_n(frame.fsr_n, mass_kg, reading=reading) if hand is None
+                        else -hand[2]),
         hand_force_n=hand_xy, battery=frame.battery, last_cmd_seq=last_cmd_seq,
         cmd_rejected=cmd_rejected, cmd_overflow=cmd_overflow, stop_reason=stop_reason[:256],
         fallen=fallen, world_epoch=frame.world_epoch)

@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from controller.frozen import frozen
+from controller.frozen import frozen_from
 from controller.params import check_ranges
 from robots.backends.base import fsr_total_n
 
@@ -177,7 +177,7 @@ def sample_of(t_s: float, imu_angles_rad: np.ndarray, gyro_rad_s: np.ndarray,
     torso's world position in m or None)."""
     imu = np.asarray(imu_angles_rad, dtype=float).tolist()
     gyro = np.asarray(gyro_rad_s, dtype=float).tolist()
-    return frozen(
-        FallSample, t_s=float(t_s), imu_angles_rad=(imu[0], imu[1]),
-        gyro_rad_s=(gyro[0], gyro[1], gyro[2]), fsr_total_n=fsr_total_n(fsr_n),
-        torso_height_m=None if torso_xyz_m is None else float(torso_xyz_m[2]))
+    return frozen_from(FallSample, {
+        "t_s": float(t_s), "imu_angles_rad": (imu[0], imu[1]),
+        "gyro_rad_s": (gyro[0], gyro[1], gyro[2]), "fsr_total_n": fsr_total_n(fsr_n),
+        "torso_height_m": None if torso_xyz_m is None else float(torso_xyz_m[2])})

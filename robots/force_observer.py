@@ -28,13 +28,16 @@ MAX_HAND_FORCE_N = 1e3
 
 
 def hand_force_z_n(fsr_n: np.ndarray, robot_mass_kg: float,
-                   gravity_m_s2: float = GRAVITY_M_S2) -> float | None:
+                   gravity_m_s2: float = GRAVITY_M_S2, reading: tuple | None = None
+                   ) -> float | None:
     """F_z (N, + down) on the hands from the 8 FSR forces (N), or None when the feet carry less
-    than :data:`MIN_WEIGHT_SHARE` of the robot's weight or a reading is not finite."""
+    than :data:`MIN_WEIGHT_SHARE` of the robot's weight or a reading is not finite.
+    ``reading``: ``fsr_reading(fsr_n)`` if the caller has it."""
     f = np.asarray(fsr_n, dtype=float)
     if f.shape != (8,):
         return None
-    reading = fsr_reading(f)
+    if reading is None:
+        reading = fsr_reading(f)
     total, finite = reading[0], reading[7]
     weight = robot_mass_kg * gravity_m_s2
     if not finite or not math.isfinite(total) or total < MIN_WEIGHT_SHARE * weight:

@@ -79,10 +79,11 @@ def cop_arrays(cops: tuple) -> tuple[np.ndarray | None, np.ndarray | None, float
             left, right)
 
 
-def cop_floats(fsr_n: np.ndarray) -> tuple[tuple[float, float] | None,
-                                           tuple[float, float] | None, float, float]:
-    """:func:`cop_from_fsr` on Python floats, each CoP an (x, y) tuple (:func:`fsr_reading`'s)."""
-    _, left, right, lx, ly, rx, ry, _ = fsr_reading(fsr_n)
+def cop_floats(fsr_n: np.ndarray, reading: tuple | None = None
+               ) -> tuple[tuple[float, float] | None, tuple[float, float] | None, float, float]:
+    """:func:`cop_from_fsr` on Python floats, each CoP an (x, y) tuple (:func:`fsr_reading`'s;
+    ``reading``: ``fsr_reading(fsr_n)`` if the caller has it)."""
+    _, left, right, lx, ly, rx, ry, _ = fsr_reading(fsr_n) if reading is None else reading
     return ((lx, ly) if left >= MIN_FOOT_FORCE_N else None,
             (rx, ry) if right >= MIN_FOOT_FORCE_N else None, left, right)
 
