@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller.frozen import frozen
+from controller.frozen import frozen_from
 from controller.params import check_range, check_ranges
 
 UPPER_ARM_LENGTH_M = 0.105                # docs/nao-facts.md: UpperArmLength
@@ -307,7 +307,8 @@ def arm_compliance_step(state: ArmComplianceState, inputs: ArmComplianceInputs,
         disp = math.copysign(lim, disp)
     hand_x = x_nom + disp
     theta = shoulder_from_hand(hand_x)
-    out = frozen(ArmComplianceOutput, hand_x_m=hand_x, hand_z_m=_hand_z(theta), hand_disp_m=disp,
-                 shoulder_pitch_rad=theta, elbow_roll_left_rad=-theta, elbow_roll_right_rad=theta,
-                 error_rad=e, feedforward_disp_m=ff, at_limit=at_limit)
-    return frozen(ArmComplianceState, feedback_disp_m=fb, shoulder_cmd_rad=theta), out
+    out = frozen_from(ArmComplianceOutput, {
+        "hand_x_m": hand_x, "hand_z_m": _hand_z(theta), "hand_disp_m": disp,
+        "shoulder_pitch_rad": theta, "elbow_roll_left_rad": -theta, "elbow_roll_right_rad": theta,
+        "error_rad": e, "feedforward_disp_m": ff, "at_limit": at_limit})
+    return frozen_from(ArmComplianceState, {"feedback_disp_m": fb, "shoulder_cmd_rad": theta}), out

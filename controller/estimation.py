@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller.frozen import frozen
+from controller.frozen import frozen_from
 from controller.params import GRAVITY_M_S2, check_range, check_ranges
 from controller.se3 import check_transform, inverse, make_transform, midpoint, rot_z
 
@@ -90,7 +90,7 @@ def mass_filter_step(state: MassFilterState, force_z_n: float, params: MassFilte
     check_range("mass_filter_step", "dt_s", dt_s, 0.0, 1.0, lo_open=True)
     sample = float(force_z_n) - params.bias_n
     if state.samples == 0:
-        new = frozen(MassFilterState, force_z_n=sample, samples=1)
+        new = frozen_from(MassFilterState, {"force_z_n": sample, "samples": 1})
     else:
         innovation = sample - state.force_z_n
         if params.outlier_clip_n > 0.0:
@@ -99,8 +99,8 @@ def mass_filter_step(state: MassFilterState, force_z_n: float, params: MassFilte
             gain = 1.0 / (state.samples + 1)
         else:
             gain = 1.0 - math.exp(-dt_s / params.time_constant_s)
-        new = frozen(MassFilterState, force_z_n=state.force_z_n + gain * innovation,
-                     samples=state.samples + 1)
+        new = frozen_from(MassFilterState, {"force_z_n": state.force_z_n + gain * innovation,
+                                            "samples": state.samples + 1})
     return new, new.mass_kg(params)
 
 
@@ -131,8 +131,9 @@ def split_load(mass_robot1_kg: float, mass_robot2_kg: float) -> LoadEstimate:
     check_range("split_load", "mass_robot2_kg", mass_robot2_kg, -1e3, 1e3)
     m1, m2 = max(0.0, float(mass_robot1_kg)), max(0.0, float(mass_robot2_kg))
     total = m1 + m2
-    return frozen(LoadEstimate, mass_robot1_kg=m1, mass_robot2_kg=m2, total_kg=total,
-                  share_robot1=m1 / total if total > 0.0 else 0.5)
+    return frozen_from(LoadEstimate, {"mass_robot1_kg": m1, "mass_robot2_kg": m2,
+                                      "total_kg": total,
+                                      "share_robot1": m1 / total if total > 0.0 else 0.5})
 
 
 # ---------------------------------------------------------------- relative pose, eq. 21–24

@@ -14,7 +14,7 @@ import functools
 
 import numpy as np
 
-from controller.frozen import frozen
+from controller.frozen import frozen_from
 from controller.model import AXES, NU, NX, AxisModel, coupled_zmp_model
 from controller.mpc_inputs import finite_sum, first_error, inputs_error, plain_inputs
 from controller.mpc_kernels import INPUTS_NON_FINITE, X_NON_FINITE, closed_form_pair
@@ -206,10 +206,11 @@ class AxisController:
         if out is None:
             out = self._next @ z
             out += self._next0
-        return frozen(AxisPlan, jerk_m_s3=out[:NU], next_state=out[NU:], status="closed-form",
-                      iterations=0, solver_time_s=0.0, fallback=None, active_zmp_bounds=0,
-                      active_rel_disp_bounds=0,
-                      trajectories=functools.partial(self._free_trajectories, z))
+        return frozen_from(AxisPlan, {
+            "jerk_m_s3": out[:NU], "next_state": out[NU:], "status": "closed-form",
+            "iterations": 0, "solver_time_s": 0.0, "fallback": None, "active_zmp_bounds": 0,
+            "active_rel_disp_bounds": 0,
+            "trajectories": functools.partial(self._free_trajectories, z)})
 
     def _solve(self, state: np.ndarray, ref: AxisReference, free: bool) -> AxisPlan:
         """A tick the QP solves (``free``: the closed form, passed as the warm start, violates
@@ -356,5 +357,5 @@ class CentralizedController:
             return ControlResult(ok=False, error=f"axis {ax}: solver produced non-finite values")
         plans = {"x": cx._closed_form_plan(z[0], out[0]), "y": cy._closed_form_plan(z[1], out[1])}
         # no _expected: without zmp_ref_offset_on_error nothing reads it
-        return frozen(ControlResult, ok=True, error=None, axes=plans,
-                      zmp_ref_offset_m=dict(self._offset))
+        return frozen_from(ControlResult, {"ok": True, "error": None, "axes": plans,
+                                           "zmp_ref_offset_m": dict(self._offset)})

@@ -9,7 +9,7 @@ from controller.compliance import (
     ArmComplianceState,
     arm_compliance_step,
 )
-from controller.frozen import frozen
+from controller.frozen import frozen_from
 from robots.nao_joints import L_SHOULDER_PITCH, R_SHOULDER_PITCH
 from robots.wire import schemas
 
@@ -28,8 +28,8 @@ def hand_displacement(arm: ArmComplianceState, st: schemas.RobotState | None,
         q_d = 0.5 * (st.joint_target_rad[L_SHOULDER_PITCH] + st.joint_target_rad[R_SHOULDER_PITCH])
         q_sh = arm.shoulder_cmd_rad - (q_d - q_sh)
     f_x = st.hand_force_n[0] if st.hand_force_n is not None else 0.0
-    inputs = frozen(ArmComplianceInputs, shoulder_pitch_meas_rad=q_sh, force_x_n=f_x,
-                    shoulder_error_ref_rad=0.0)
+    inputs = frozen_from(ArmComplianceInputs, {"shoulder_pitch_meas_rad": q_sh, "force_x_n": f_x,
+                                               "shoulder_error_ref_rad": 0.0})
     try:
         new, out = arm_compliance_step(arm, inputs, params, dt_s)
     except ValueError:

@@ -38,7 +38,7 @@ from controller import planner_refs as refs
 from controller.compliance import ArmComplianceState
 from controller.estimation import MassFilterState, mass_filter_step, split_load
 from controller.frame_observer import FrameObserverState, observe_planar
-from controller.frozen import frozen
+from controller.frozen import frozen_from
 from controller.model import AXES
 from controller.mpc import AxisReference, CentralizedController
 from controller.obstacles import EMPTY_MAP, ObstacleMap
@@ -264,15 +264,13 @@ class PairController:
     def _weigh(self, states, dt_s: float) -> tuple[float | None, float | None]:
         """Eq. 29 on the robot sides' filtered vertical hand forces: (m0 kg, robot 1's share),
         None until both robot sides report a force."""
-        forces = [None if st is None else st.hand_force_z_n for st in states]
-        if any(f is None for f in forces):
+        st1, st2 = states
+        if st1 is None or st2 is None or st1.hand_force_z_n is None or st2.hand_force_z_n is None:
             return None, None
-        masses = []
-        for i in (0, 1):
-            self.mass[i], m = mass_filter_step(self.mass[i], float(forces[i]),
-                                               self.setup.mass_filter, dt_s)
-            masses.append(m)
-        load = split_load(*masses)
+        params, mass = self.setup.mass_filter, self.mass
+        mass[0], m1 = mass_filter_step(mass[0], float(st1.hand_force_z_n), params, dt_s)
+        mass[1], m2 = mass_filter_step(mass[1], float(st2.hand_force_z_n), params, dt_s)
+        load = split_load(m1, m2)
         return load.total_kg, load.share_robot1
 
     # --- the tick ------------------------------------------------------------------------------
@@ -322,7 +320,8 @@ class PairController:
             status = "walking" if t_s < self.walk.plan.duration_s else "standing"
             step_frames = False     # the pre-planned steps, in each robot's own frame
         window = track.window(k, n, bounds=s.mpc.constrain_zmp)
-        axis_refs = {ax: frozen(AxisReference, zmp_ref_m=ref, zmp_min_m=lo, zmp_max_m=hi)
+        axis_refs = {ax: frozen_from(AxisReference, {"zmp_ref_m": ref, "zmp_min_m": lo,
+                                                     "zmp_max_m": hi})
                      for ax, (ref, lo, hi) in window.items()}
         state = self.state
         frame = None
@@ -341,12 +340,10 @@ class PairController:
             result = result_to_world(result, frame)
         t3 = clock()
         stage = {"estimation": t1 - t0, "plan": t2 - t1, "mpc": t3 - t2}
-        extra = dict(mass_est_kg=mass_kg, load_share_est_robot1=share,
-                     slips_detected=self.observer.slips,
-                     stage_s=stage)
         if not result.ok:
             return TickOutput(False, result.error, None, result, int(self.fsm), 0.0,
-                              rel_meas, status, **extra)
+                              rel_meas, status, mass_est_kg=mass_kg, load_share_est_robot1=share,
+                              slips_detected=self.observer.slips, stage_s=stage)
         self.state = {ax: result.axes[ax].next_state for ax in AXES}
         delta = self.predicted_rel_disp()
         px, py = self.state["x"].tolist(), self.state["y"].tolist()     # floats, in one call
@@ -360,16 +357,18 @@ class PairController:
             j = 3 * i                          # robot i's block in the axis state
             ox, oy = frames[i]
             fsteps = wire_footsteps(steps, i, t_s, frames[i] if step_frames else (0.0, 0.0))
-            outputs.append(frozen(
-                RobotOutput, com_pos_m=(px[j] - ox, py[j] - oy), com_vel_m_s=(px[j + 1], py[j + 1]),
-                com_acc_m_s2=(px[j + 2], py[j + 2]), footsteps=fsteps, hand_disp_m=hand,
-                heading_rad=headings[i]))
+            outputs.append(frozen_from(RobotOutput, {
+                "com_pos_m": (px[j] - ox, py[j] - oy), "com_vel_m_s": (px[j + 1], py[j + 1]),
+                "com_acc_m_s2": (px[j + 2], py[j + 2]), "footsteps": fsteps, "hand_disp_m": hand,
+                "heading_rad": headings[i]}))
         stage["compliance"] = clock() - t3          # the arms and the per-robot outputs
-        return frozen(TickOutput, ok=True, error=None, robots=(outputs[0], outputs[1]),
-                      result=result, fsm_state=int(self.fsm), rel_disp_m=delta,
-                      rel_disp_measured_m=rel_meas, planner_status=status, **extra,
-                      _diag_inputs=(t_s, states, outputs, frames, step_frames, result,
-                                    phases, track, window, delta, self._k_eq))
+        return frozen_from(TickOutput, {
+            "ok": True, "error": None, "robots": (outputs[0], outputs[1]), "result": result,
+            "fsm_state": int(self.fsm), "rel_disp_m": delta, "rel_disp_measured_m": rel_meas,
+            "planner_status": status, "mass_est_kg": mass_kg, "load_share_est_robot1": share,
+            "slips_detected": self.observer.slips, "stage_s": stage,
+            "_diag_inputs": (t_s, states, outputs, frames, step_frames, result,
+                             phases, track, window, delta, self._k_eq)})
 
     def _torso_headings(self) -> tuple[float, float]:
         """Both robots' torso headings at the plan's start (rad, ``planner.torso_target``),

@@ -7,8 +7,6 @@ from __future__ import annotations
 import math
 from typing import Callable
 
-import numpy as np
-
 from robots.sim_estimation import RelativePoseEstimator
 from robots.wire import schemas
 
@@ -25,10 +23,11 @@ def in_pair_frame(dx_m: float, dy_m: float, axis_xy: Vec2) -> Vec2:
 def pair_heading_rad(states: States) -> float | None:
     """Where the pair faces (rad): the mean of both torsos' headings (robot 2's less π, from
     ``torso_rpy_rad``); None if either is not reported."""
-    rpy = [None if st is None else st.torso_rpy_rad for st in states]
-    if any(r is None for r in rpy):
+    st1, st2 = states
+    if st1 is None or st2 is None or st1.torso_rpy_rad is None or st2.torso_rpy_rad is None:
         return None
-    return rpy[0][2] + 0.5 * math.remainder(rpy[1][2] - math.pi - rpy[0][2], math.tau)
+    yaw1 = st1.torso_rpy_rad[2]
+    return yaw1 + 0.5 * math.remainder(st2.torso_rpy_rad[2] - math.pi - yaw1, math.tau)
 
 
 def torso_yaw_error(states: States) -> float:
@@ -53,7 +52,8 @@ def measured_rel_pose(states: States, rel_source: str, estimator: Callable[[], R
         axis_xy: the planned axis in the world (unit vector).
         distance_m: the reference distance L (m).
     """
-    if any(st is None for st in states):
+    st1, st2 = states
+    if st1 is None or st2 is None:
         return None
     if rel_source == "com":
         if any(st.com_pos_m is None for st in states):
@@ -61,10 +61,9 @@ def measured_rel_pose(states: States, rel_source: str, estimator: Callable[[], R
         (x1, y1), (x2, y2) = states[0].com_pos_m[:2], states[1].com_pos_m[:2]
         along, across = in_pair_frame(x2 - x1, y2 - y1, axis_xy)
         return along - distance_m, across
-    est = estimator().estimate(np.asarray(states[0].joint_pos_rad),
-                               np.asarray(states[1].joint_pos_rad))
-    x, y = float(est.com_offset_m[0]), float(est.com_offset_m[1])
+    est = estimator().estimate(st1.joint_pos_rad, st2.joint_pos_rad)
+    x, y, _ = est.com_offset_m.tolist()
     err = torso_yaw_error(states)
     c, s = math.cos(err), math.sin(err)
-    rel = (c * x - s * y - distance_m, s * x + c * y)
-    return rel if all(map(math.isfinite, rel)) else None
+    along, across = c * x - s * y - distance_m, s * x + c * y
+    return (along, across) if math.isfinite(along) and math.isfinite(across) else None
