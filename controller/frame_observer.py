@@ -37,7 +37,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from controller.frozen import frozen
+from controller.frozen import frozen_from
 from controller.params import check_ranges
 
 Vec2 = tuple[float, float]
@@ -135,9 +135,9 @@ def observe_planar(state: FrameObserverState, measured_m: Vec2, predicted_m: Vec
          nu_c * (1.0 - math.exp(-dt_s / params.lateral_time_constant_s)))
     corr = (c_a * ux - c_c * uy, c_a * uy + c_c * ux)
     off = state.offset_xy_m
-    return (frozen(FrameObserverState, offset_xy_m=(off[0] + corr[0], off[1] + corr[1]),
-                   slips=state.slips + int(slip), residual_m=(nu_a - c_a, nu_c - c_c),
-                   refused=state.refused), corr, slip)
+    return (frozen_from(FrameObserverState, {
+        "offset_xy_m": (off[0] + corr[0], off[1] + corr[1]), "slips": state.slips + int(slip),
+        "residual_m": (nu_a - c_a, nu_c - c_c), "refused": state.refused}), corr, slip)
 
 
 def observe(state: FrameObserverState, measured_rel_disp_m: float, predicted_rel_disp_m: float,

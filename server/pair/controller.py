@@ -232,7 +232,7 @@ class PairController:
     def predicted_rel_pose(self) -> tuple[float, float]:
         """The MPC state's (Δ, ℓ) along and across the planned axis (m)."""
         x, y = self.state["x"], self.state["y"]
-        along, across = rel_pose.in_pair_frame(float(x[3] - x[0]), float(y[3] - y[0]),
+        along, across = rel_pose.in_pair_frame(x.item(3) - x.item(0), y.item(3) - y.item(0),
                                                self._axis_xy())
         return along - self.setup.pair.distance_m, across
 

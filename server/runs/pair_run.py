@@ -93,14 +93,16 @@ class PairRunResult:
 
 def scenario_schedule(spec: PairScenario, walk_s: float) -> Schedule:
     """``spec``'s commands: standing until ``spec.stand_s``, its velocity until ``walk_s``,
-    then stop (one command object each, as the server keeps a Goal message's)."""
+    then stop (one command object each, as the server keeps a Goal message's), each given
+    once, when it is not the controller's command yet."""
     walk = lp.VelocityCommand(spec.speed_m_s, 0.0, spec.turn_rad_s)
     stop = lp.StopCommand()
 
     def schedule(t_s: float, ctrl: PairController) -> lp.Command | None:
-        if spec.stand_s <= t_s < walk_s:
-            return walk
-        return stop if t_s >= walk_s else None
+        if t_s < spec.stand_s:
+            return None
+        command = walk if t_s < walk_s else stop
+        return None if ctrl.command is command else command
     return schedule
 
 
