@@ -40,7 +40,7 @@ from controller.footsteps import (
     SOLE_X_M,
     sole_center,
 )
-from controller.frozen import frozen
+from controller.frozen import frozen_from
 from controller.obstacles import EMPTY_MAP, Collision, ObstacleMap, Pose, compose_pose, relative_pose
 from controller.pair_advance import (
     SIDES,
@@ -282,11 +282,11 @@ def replan(plan: LocalPlan, t_s: float, command: Command, params: PlannerParams,
     t_ds = params.gait.double_support_s
     steady = _steady(plan, t_s, command, params, adjustment, obstacles)
     if steady and _same_plan(plan, t_s, params, t_ds):
-        return frozen(LocalPlan, t_s=t_s, start=plan.start, start_zmp_m=plan.start_zmp_m,
-                      t_ready_s=plan.t_ready_s, steps=plan.steps, status=plan.status,
-                      refusals=(), next_index=plan.next_index, made_by=plan.made_by,
-                      planned_velocity=plan.planned_velocity,
-                      command_clipped=plan.command_clipped)
+        return frozen_from(LocalPlan, {
+            "t_s": t_s, "start": plan.start, "start_zmp_m": plan.start_zmp_m,
+            "t_ready_s": plan.t_ready_s, "steps": plan.steps, "status": plan.status,
+            "refusals": (), "next_index": plan.next_index, "made_by": plan.made_by,
+            "planned_velocity": plan.planned_velocity, "command_clipped": plan.command_clipped})
     kept = [s for s in plan.steps if s.t_start_s <= t_s]
     # a steady walk's planned steps are what their regeneration gives: only add to them
     future: list[PairStep] = list(plan.steps[len(kept):]) if steady else []
