@@ -244,10 +244,11 @@ class PairController:
         """Correct robot 2's state and the frame offset ô from (Δ_meas, ℓ_meas) (frame_observer)."""
         self.observer, corr, _ = observe_planar(self.observer, rel_meas, self.predicted_rel_pose(),
                                                 self._axis_xy(), self.setup.observer, dt_s)
-        if corr != (0.0, 0.0):
-            self.state = {ax: self.state[ax].copy() for ax in AXES}
-            self.state["x"][3] += corr[0]
-            self.state["y"][3] += corr[1]
+        if corr != (0.0, 0.0):      # new arrays: the last tick's output holds the old ones
+            x, y = self.state["x"].copy(), self.state["y"].copy()
+            x[3] += corr[0]
+            y[3] += corr[1]
+            self.state = {"x": x, "y": y}
 
     def _realign(self, t_s: float) -> int:
         """The FSM's realignment step (:func:`~controller.sync_fsm.realignment`) of a standing
