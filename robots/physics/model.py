@@ -245,6 +245,7 @@ def build_spec(params: PhysicsParams, pose: StartPose) -> mujoco.MjSpec:
     world.modelname = "tandem_pair"
     world.option.timestep = params.timestep_s
     world.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    world.option.jacobian = mujoco.mjtJacobian.mjJAC_DENSE     # 70 DoF: cheaper than sparse here
     world.compiler.autolimits = True
     world.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05],
                              contype=1, conaffinity=2, friction=[params.friction, 0.005, 0.0001],
