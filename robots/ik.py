@@ -16,6 +16,7 @@ Units: m, rad. Joint vectors are 25 angles in LoLA order.
 from __future__ import annotations
 
 import functools
+import itertools
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from math import nan, pi
@@ -165,10 +166,12 @@ class NaoIK:
         self._bounds = (np.ascontiguousarray(self.lower, dtype=float), np.ascontiguousarray(self.upper, dtype=float))
         self._reach_tols = (params.reach_tol_m, params.reach_tol_rad,    # reachable: within them
                             max(params.reach_tol_m, params.com_tol_m))
+        self._n_joints, self._transforms_shape = len(self.lower), (len(self.kin.link_names), 4, 4)
         self._free_key: tuple | None = None       # _free_joints' last joints and vector
         self._free_q = np.zeros(len(self.lower))
         self._sens = np.zeros((4, 3, 3))
         self._sens[2] = self._sens[3] = np.eye(3) / 0.75   # used only by the calibration below
+        self._constants = (self._idx, *self._bounds, self._par, self._sens, *self.kin.packed)
         w_foot, w_hand = self._com_sensitivities()
         self._sens[0], self._sens[1] = w_foot, w_hand
         # the torso moving with feet (and world-fixed hands) in place moves the CoM by
@@ -313,31 +316,31 @@ class NaoIK:
 
     def _kernel(self, soles, hands, com_target, R, T0, world, warm, q_free) -> IKResult:
         kin = self.kin
-        warm_T, warm_c, warm_tr, warm_hands = _NO_WARM
-        warmed = com_target is not None and warm is not None
-        if warmed:
-            warm_T, warm_c, warm_tr = warm.torso_in_world, warm.fk.com_in_torso_m, warm.fk.transforms
-            if warm.hands_in_torso_m is not None:
-                warm_hands = warm.hands_in_torso_m
-        flags = _flags(bool(world), com_target is not None, warmed,
-                       warmed and warm.hands_in_torso_m is not None)
-        q = np.empty(len(self.lower))
+        com = com_target is not None
+        if com and warm is not None:
+            warm_fk, warm_hands = warm.fk, warm.hands_in_torso_m
+            flags = _FLAGS[bool(world), True, True, warm_hands is not None]
+            warm_args = (warm.torso_in_world, warm_fk.com_in_torso_m, warm_fk.transforms,
+                         _NO_WARM[3] if warm_hands is None else warm_hands)
+        else:
+            flags, warm_args = _FLAGS[bool(world), com, False, False], _NO_WARM
+        q = np.empty(self._n_joints)
         T = np.empty((4, 4))
-        transforms = np.empty((len(kin.link_names), 4, 4))
+        transforms = np.empty(self._transforms_shape)
         errs = np.empty(K.N_ERRS)
         hands_t = np.empty((2, 3))
         gain = np.empty((3, 3))
         com_t = np.empty(3)
         iters, clamped = K.solve(
-            soles, hands, _I3[0] if com_target is None else com_target, _I3 if R is None else R,
-            _I4 if T0 is None else T0, flags, warm_T, warm_c, warm_tr, warm_hands, q_free,
-            self._idx, *self._bounds, self._par, self._sens, *kin.packed,
+            soles, hands, com_target if com else _I3[0], _I3 if R is None else R,
+            _I4 if T0 is None else T0, flags, *warm_args, q_free, *self._constants,
             q, T, transforms, errs, hands_t, gain, com_t)
         foot_l, foot_r, rot_l, rot_r, hand_l, hand_r, com_err, yaw_err = errs.tolist()
         fk = frozen_from(Forward, {"transforms": transforms, "link_index": kin.link_index,
                                    "com_in_torso_m": com_t})
         pos_tol, rot_tol, com_tol = self._reach_tols
-        reachable = (max(foot_l, foot_r, hand_l, hand_r) <= pos_tol and max(rot_l, rot_r) <= rot_tol
+        reachable = (foot_l <= pos_tol and foot_r <= pos_tol and hand_l <= pos_tol
+                     and hand_r <= pos_tol and rot_l <= rot_tol and rot_r <= rot_tol
                      and com_err <= com_tol)
         return frozen_from(IKResult, {
             "q": q, "torso_in_world": T, "reachable": reachable, "clamped": _clamped_names(clamped),
@@ -362,13 +365,15 @@ def _clamped_names(mask: int) -> tuple[str, ...]:
     return tuple(name for j, name in enumerate(LOLA_JOINTS) if mask >> j & 1)
 
 
-@functools.lru_cache(maxsize=16)
 def _flags(hands_world: bool, com: bool, warm: bool, warm_hands: bool) -> np.ndarray:
-    """The kernel's flags (``K.F_*``), one array per combination (the kernel only reads it)."""
+    """The kernel's flags (``K.F_*``) of one combination (shared: the kernel only reads it)."""
     flags = np.zeros(4, dtype=np.int64)
     flags[K.F_HANDS_WORLD], flags[K.F_COM] = hands_world, com
     flags[K.F_WARM], flags[K.F_WARM_HANDS] = warm, warm_hands
     return flags
+
+
+_FLAGS = {key: _flags(*key) for key in itertools.product((False, True), repeat=4)}
 
 
 _YAW_ERR_MARGIN_RAD = 1e-9     # ≫ how far the kernel's and numpy's yaw errors can differ
