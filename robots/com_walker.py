@@ -131,6 +131,7 @@ class ComWalker:
         self._brace: _Brace | None = None
         self._blend: _Blend | None = None
         self._standing: dict[str, tuple[bytes, np.ndarray]] = {}   # side: foot bytes, sole pose
+        self._soles = np.empty((2, 4, 4))        # joints' IK soles (left, right), filled each call
         self.update(ref)
 
     # --- inputs ---------------------------------------------------------------------------
@@ -146,6 +147,8 @@ class ComWalker:
         self._pending = [f for f in ref.footsteps if f.lift_s >= self._t and not (
             sw is not None and f.side == sw.step.side and f.lift_s < sw.step.land_s)]
         self._ref = ref
+        self._ref_floats = (ref.t_s, *ref.com_pos_m.tolist(), *ref.com_vel_m_s.tolist(),
+                            *ref.com_acc_m_s2.tolist())    # com_target's, until the next
         self._hand_points = self._hands + ref.hand_offset_m   # (2, 3) the IK's, until the next
 
     def _set_upper(self, q: np.ndarray) -> None:
@@ -353,11 +356,11 @@ class ComWalker:
             return self._com_hold.copy()
         if self._brace is not None:
             return self._brace.com_m.copy()
-        p, ref = self.params, self._ref
-        dt = min(max(t_s - ref.t_s, 0.0), p.max_extrapolation_s)
+        p = self.params
+        t_ref, x, y, vx, vy, ax, ay = self._ref_floats
+        dt = min(max(t_s - t_ref, 0.0), p.max_extrapolation_s)
         a = 1.0 if p.height_ramp_s <= 0.0 else min(1.0, max(0.0, t_s - self._t0) / p.height_ramp_s)
-        (x, y), (vx, vy) = ref.com_pos_m.tolist(), ref.com_vel_m_s.tolist()
-        (ax, ay), h = ref.com_acc_m_s2.tolist(), 0.5 * dt * dt
+        h = 0.5 * dt * dt
         c = np.array((x + vx * dt + ax * h, y + vy * dt + ay * h,
                       self._z0 + a * (p.com_height_m - self._z0)))
         if blend and self._blend is not None:
@@ -370,9 +373,10 @@ class ComWalker:
         self._advance(t_s)
         left, right = self.sole_pose("left"), self.sole_pose("right")
         yaw = math.atan2(left[1, 0] + right[1, 0], left[0, 0] + right[0, 0])
-        soles, hands = np.array((left, right)), self._hand_points
+        soles = self._soles                      # the IK keeps no reference to it
+        soles[0], soles[1] = left, right
         try:
-            res = self._ik.solve_com(soles, hands, False, self.com_target(self._t),
+            res = self._ik.solve_com(soles, self._hand_points, False, self.com_target(self._t),
                                      rot_z(yaw + self._yaw_offset), self._free,
                                      warm_start=self._result)
         except ValueError as exc:
