@@ -166,6 +166,7 @@ class NaoIK:
         self._bounds = (np.ascontiguousarray(self.lower, dtype=float), np.ascontiguousarray(self.upper, dtype=float))
         self._reach_tols = (params.reach_tol_m, params.reach_tol_rad,    # reachable: within them
                             max(params.reach_tol_m, params.com_tol_m))
+        self._yaw_kept_rad = 0.5 * params.reach_tol_rad - _YAW_ERR_MARGIN_RAD   # see _balance_hip_yaw
         self._n_joints, self._transforms_shape = len(self.lower), (len(self.kin.link_names), 4, 4)
         self._free_key: tuple | None = None       # _free_joints' last joints and vector
         self._free_q = np.zeros(len(self.lower))
@@ -253,10 +254,8 @@ class NaoIK:
         R = _finite("torso_rot_in_world", target.torso_rot_in_world, (3, 3))
         if not is_rotation(R, 1e-6):
             raise ValueError("IK target torso_rot_in_world is not a rotation matrix")
-        res = self._kernel(soles, hands, com_target, R, None, world, warm_start, q_free)
-        if target.balance_hip_yaw:
-            res = self._balance_hip_yaw(res, soles, hands, com_target, R, world, q_free)
-        return res
+        return self._solve_com(soles, hands, world, com_target, R, q_free, warm_start,
+                               target.balance_hip_yaw)
 
     def solve_com(self, soles: np.ndarray, hands: np.ndarray, hands_in_world: bool,
                   com_in_world_m: np.ndarray, torso_rot_in_world: np.ndarray,
@@ -284,7 +283,7 @@ class NaoIK:
                    balance: bool) -> IKResult:
         """A checked CoM target's solve (balanced with ``balance``)."""
         res = self._kernel(soles, hands, com_target, R, None, world, warm_start, q_free)
-        if balance:
+        if balance and not abs(res.sole_yaw_err_rad) <= self._yaw_kept_rad:
             res = self._balance_hip_yaw(res, soles, hands, com_target, R, world, q_free)
         return res
 
@@ -292,10 +291,9 @@ class NaoIK:
         """Turn the torso about z until the soles' mean yaw error is within the tolerance
         (secant steps from a unit slope: a torso turned by φ turns both achieved soles by ≈ φ).
         A result whose kernel-side error is within it by far more than the two computations
-        can differ is kept without numpy's (whose value the steps use)."""
+        can differ (``_yaw_kept_rad``) is kept without numpy's (whose value the steps use): the
+        caller does not call this for one."""
         tol = 0.5 * self.params.reach_tol_rad
-        if abs(res.sole_yaw_err_rad) <= tol - _YAW_ERR_MARGIN_RAD:
-            return res
         phi, err = 0.0, _mean_yaw_error(res, soles)
         prev: tuple[float, float] | None = None
         for _ in range(self.params.hip_yaw_balance_iter):
@@ -309,7 +307,7 @@ class NaoIK:
             prev = (phi, err)
             phi -= err / slope
             res = self._kernel(soles, hands, com_target, _rz(phi) @ R, None, world, res, q_free)
-            if abs(res.sole_yaw_err_rad) <= tol - _YAW_ERR_MARGIN_RAD:
+            if abs(res.sole_yaw_err_rad) <= self._yaw_kept_rad:
                 break                            # the next check's break
             err = _mean_yaw_error(res, soles)
         return res
