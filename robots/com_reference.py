@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controller.footsteps import Footstep
-from controller.frozen import frozen
+from controller.frozen import frozen_from
 from robots.backends.base import all_finite
 from robots.kinematics import Forward, rot_z
 from robots.nao_joints import JOINT_LIMITS_RAD, N_JOINTS
@@ -107,9 +107,10 @@ class ComReference:
         if heading is not None and not math.isfinite(heading):
             raise ValueError(f"com_ref.heading_rad not finite: {heading!r}")
         steps.sort(key=lambda f: f.lift_s)
-        return frozen(cls, t_s=float(t_s), com_pos_m=pos, com_vel_m_s=vel, footsteps=tuple(steps),
-                      upper_joints_rad=upper, hand_offset_m=hand,
-                      heading_rad=None if heading is None else float(heading), com_acc_m_s2=acc)
+        return frozen_from(cls, {
+            "t_s": float(t_s), "com_pos_m": pos, "com_vel_m_s": vel, "footsteps": tuple(steps),
+            "upper_joints_rad": upper, "hand_offset_m": hand,
+            "heading_rad": None if heading is None else float(heading), "com_acc_m_s2": acc})
 
 
 def anchor_feet(fk: Forward, com_xy_m: np.ndarray, heading_rad: float
