@@ -35,7 +35,11 @@ def test_the_frame_pass_is_fsr_from_cop_and_the_hand_product_to_the_bit() -> Non
         torso = np.eye(4)
         torso[:3, :3] = np.linalg.qr(rng.normal(size=(3, 3)))[0]
         hand = rng.normal(size=3) * 10.0
-        fsr, hand_torso = _frame_pass(cops, soles, forces, torso, hand, _SPLITS)
+        enc, stiff, rpy, gyro, com, vel = (rng.normal(size=n) for n in (25, 25, 3, 3, 3, 3))
+        fsr, hand_torso, values = _frame_pass(cops, soles, forces, torso, hand, _SPLITS, enc,
+                                              stiff, rpy, gyro, com, vel)
+        assert _same(values, np.concatenate((enc, stiff, rpy[:2], gyro, com[:2], vel[:2],
+                                             torso[:3, 3], rpy)))
         ref = np.zeros(8)
         for s, pos in enumerate((FSR_POS_LEFT_M, FSR_POS_RIGHT_M)):
             cx, cy = cops[s]

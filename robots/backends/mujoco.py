@@ -26,29 +26,36 @@ from robots.physics.pair import PhysicsPair, PhysicsSnapshot
 
 def robot_frame(snap: PhysicsSnapshot, i: int, stiffness: np.ndarray,
                 stamp_s: float) -> SensorFrame:
-    """Robot ``i``'s (0 or 1) sensor frame from a physics snapshot."""
+    """Robot ``i``'s (0 or 1) sensor frame from a physics snapshot (its arrays views of one
+    buffer of its own: nothing shared with the snapshot or another frame)."""
     r = snap.robots[i]
-    fsr, hand = _frame_pass(r.foot_cop_m, r.sole_pose, r.foot_force_n, r.torso_in_world,
-                            r.hand_force_n, _SPLITS)
+    fsr, hand, v = _frame_pass(r.foot_cop_m, r.sole_pose, r.foot_force_n, r.torso_in_world,
+                               r.hand_force_n, _SPLITS, r.encoders_rad, stiffness, r.rpy_rad,
+                               r.gyro_rad_s, r.com_m, r.com_vel_m_s)
     return SensorFrame(
-        stamp_s=stamp_s, joint_pos_rad=r.encoders_rad.copy(), joint_stiffness=stiffness.copy(),
-        fsr_n=fsr, imu_angles_rad=r.rpy_rad[:2].copy(), gyro_rad_s=r.gyro_rad_s.copy(),
-        com_pos_m=r.com_m[:2].copy(), com_vel_m_s=r.com_vel_m_s[:2].copy(),
-        torso_xyz_m=r.torso_in_world[:3, 3].copy(), torso_rpy_rad=r.rpy_rad.copy(),
-        walking=math.hypot(*r.com_vel_m_s[:2].tolist()) > 1e-3, hand_force_n=hand)
+        stamp_s=stamp_s, joint_pos_rad=v[:25], joint_stiffness=v[25:50], fsr_n=fsr,
+        imu_angles_rad=v[50:52], gyro_rad_s=v[52:55], com_pos_m=v[55:57],
+        com_vel_m_s=v[57:59], torso_xyz_m=v[59:62], torso_rpy_rad=v[62:65],
+        walking=math.hypot(v[57], v[58]) > 1e-3, hand_force_n=hand)
 
 
 # each sole's least-squares FSR split (left, right), robots.backends.sim.fsr_from_cop's
 _SPLITS = np.stack([_split_matrix(FSR_POS_LEFT_M), _split_matrix(FSR_POS_RIGHT_M)])
 
 
-@kernel("UniTuple(f8[::1], 2)(f8[:, ::1], f8[:, ::1], f8[::1], f8[:, ::1], f8[::1], f8[:, :, ::1])")
+@kernel("UniTuple(f8[::1], 3)(f8[:, ::1], f8[:, ::1], f8[::1], f8[:, ::1], f8[::1], f8[:, :, ::1], "
+        "f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1])")
 def _frame_pass(cops: np.ndarray, soles: np.ndarray, forces: np.ndarray, torso: np.ndarray,
-                hand_world: np.ndarray, splits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                hand_world: np.ndarray, splits: np.ndarray, encoders: np.ndarray,
+                stiffness: np.ndarray, rpy: np.ndarray, gyro: np.ndarray, com: np.ndarray,
+                com_vel: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The eight FSR forces (N) of a robot's soles' CoPs ``cops`` (2, 2; world, m, nan when
     unloaded), poses ``soles`` (2, 3: x, y m, yaw rad) and forces (2,) N — each sole's
-    ``fsr_from_cop`` of its CoP in the ankle frame — and the hands' force ``hand_world`` (3,)
-    in the torso frame of ``torso`` (4, 4) (N; the products by BLAS as numpy's)."""
+    ``fsr_from_cop`` of its CoP in the ankle frame — the hands' force ``hand_world`` (3,)
+    in the torso frame of ``torso`` (4, 4) (N; the products by BLAS as numpy's), and the
+    frame's other values copied into one new (65,) array: the 25 ``encoders``, the 25
+    ``stiffness`` values, roll and pitch of ``rpy``, ``gyro`` (3,), x, y of ``com`` and of
+    ``com_vel``, the torso's position and ``rpy`` (3,)."""
     fsr = np.zeros(8)
     for s in range(2):
         cx, cy = cops[s, 0], cops[s, 1]
@@ -58,7 +65,12 @@ def _frame_pass(cops: np.ndarray, soles: np.ndarray, forces: np.ndarray, torso: 
             split_into(fsr[4 * s:4 * s + 4], c * dx + sn * dy, -sn * dx + c * dy, forces[s],
                         splits[s])
     rot = np.ascontiguousarray(torso[:3, :3])
-    return fsr, np.dot(rot.T, hand_world)
+    values = np.empty(65)
+    values[:25], values[25:50] = encoders, stiffness
+    values[50:52], values[52:55] = rpy[:2], gyro
+    values[55:57], values[57:59] = com[:2], com_vel[:2]
+    values[59:62], values[62:65] = torso[:3, 3], rpy
+    return fsr, np.dot(rot.T, hand_world), values
 
 
 class MujocoBackend(ClockedBackend):
