@@ -356,8 +356,7 @@ class ComWalker:
             return self._com_hold.copy()
         if self._brace is not None:
             return self._brace.com_m.copy()
-        p = self.params
-        t_ref, x, y, vx, vy, ax, ay = self._ref_floats
+        p, (t_ref, x, y, vx, vy, ax, ay) = self.params, self._ref_floats
         dt = min(max(t_s - t_ref, 0.0), p.max_extrapolation_s)
         a = 1.0 if p.height_ramp_s <= 0.0 else min(1.0, max(0.0, t_s - self._t0) / p.height_ramp_s)
         h = 0.5 * dt * dt
@@ -373,10 +372,9 @@ class ComWalker:
         self._advance(t_s)
         left, right = self.sole_pose("left"), self.sole_pose("right")
         yaw = math.atan2(left[1, 0] + right[1, 0], left[0, 0] + right[0, 0])
-        soles = self._soles                      # the IK keeps no reference to it
-        soles[0], soles[1] = left, right
+        self._soles[0], self._soles[1] = left, right     # the IK keeps no reference to it
         try:
-            res = self._ik.solve_com(soles, self._hand_points, False, self.com_target(self._t),
+            res = self._ik.solve_com(self._soles, self._hand_points, False, self.com_target(self._t),
                                      rot_z(yaw + self._yaw_offset), self._free,
                                      warm_start=self._result)
         except ValueError as exc:
