@@ -269,8 +269,11 @@ def test_slip_across_from_the_console_is_corrected(page, stack) -> None:
             raise AssertionError(f"{exc} (peak {peak.peak_m * 1e3:.1f} mm); "
                                  f"{_debug(page, boxes)}") from None
     _wait(lambda: boxes["diag"].get()[0].slips_detected > slips0, 3.0, "the slip detected")
-    page.get_by_text(f"slips detected {slips0 + 1}").first.wait_for(timeout=5000)
-    page.get_by_text(re.compile("slips detected rising")).first.wait_for(timeout=5000)
+    # the banner first (it shows for SLIPS_RECENT_S), then the count (it stays); 15 s: with the
+    # other worker's tests beside it the page took more than 5 s to show the count the server
+    # had (two suite runs of 2026-12-25)
+    page.get_by_text(re.compile("slips detected rising")).first.wait_for(timeout=15000)
+    page.get_by_text(f"slips detected {slips0 + 1}").first.wait_for(timeout=15000)
 
     seen: list[tuple[float, int, bool]] = []        # (lateral m, FSM state, walking) per poll
 
