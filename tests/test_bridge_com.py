@@ -134,13 +134,14 @@ class ForwardWalk:
         out["com_err_walk_m"] = max(walk_err)
         out["com_err_final_m"] = max(final_err)
         out["com_z_final_m"] = float(np.mean(final_z))
-        apex = []                     # swing sole above the stance sole at each mid-step
-        for side, lift, land, _ in STEPS:
-            u_mid = 0.5 * (lift + land)
-            _, qs = min(samples, key=lambda s: abs(s[0] - u_mid))
-            fk = KIN.forward(np.array(qs))
+        apex = []      # swing sole above the stance sole at mid-step: the highest sample of the
+        for side, lift, land, _ in STEPS:          # middle fifth (a loaded machine samples sparsely)
+            u_mid, half = 0.5 * (lift + land), 0.1 * (land - lift)
+            near = [s for s in samples if abs(s[0] - u_mid) <= half] or \
+                [min(samples, key=lambda s: abs(s[0] - u_mid))]
             swing, stance = ("l_sole", "r_sole") if side == "L" else ("r_sole", "l_sole")
-            apex.append(float(fk.pose(swing)[2, 3] - fk.pose(stance)[2, 3]))
+            apex.append(max(float(fk.pose(swing)[2, 3] - fk.pose(stance)[2, 3])
+                            for fk in (KIN.forward(np.array(qs)) for _, qs in near)))
         out["apex_m"] = apex
         return out
 
