@@ -10,10 +10,8 @@ T = TypeVar("T")
 
 def frozen(cls: type[T], **values: object) -> T:
     """``cls(**values)`` of a frozen dataclass without ``__post_init__``, given every field:
-    the same object, its fields set in one ``__dict__`` update."""
-    obj = object.__new__(cls)
-    obj.__dict__.update(values)
-    return obj
+    the same object, the keywords' dict its ``__dict__`` (:func:`frozen_from`)."""
+    return frozen_from(cls, values)
 
 
 def frozen_from(cls: type[T], values: dict[str, object]) -> T:
