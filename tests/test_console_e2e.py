@@ -269,11 +269,18 @@ def test_slip_across_from_the_console_is_corrected(page, stack) -> None:
             raise AssertionError(f"{exc} (peak {peak.peak_m * 1e3:.1f} mm); "
                                  f"{_debug(page, boxes)}") from None
     _wait(lambda: boxes["diag"].get()[0].slips_detected > slips0, 3.0, "the slip detected")
-    # the banner first (it shows for SLIPS_RECENT_S), then the count (it stays); 15 s: with the
-    # other worker's tests beside it the page took more than 5 s to show the count the server
-    # had (two suite runs of 2026-12-25)
+    # the banner first (it shows for SLIPS_RECENT_S), then the count (it stays) past the one
+    # before; 15 s: with the other worker's tests beside it the page took more than 5 s to show
+    # the count the server had (two suite runs of 2026-12-25)
     page.get_by_text(re.compile("slips detected rising")).first.wait_for(timeout=15000)
-    page.get_by_text(f"slips detected {slips0 + 1}").first.wait_for(timeout=15000)
+
+    def shown() -> list[int]:
+        return [int(n) for n in re.findall(r"slips detected (\d+)", page.inner_text("body"))]
+    try:
+        _wait(lambda: any(n > slips0 for n in shown()), 15.0, "the page's count")
+    except AssertionError as exc:
+        raise AssertionError(f"{exc}: the page shows {shown()}, the server "
+                             f"{boxes['diag'].get()[0].slips_detected}, before {slips0}") from None
 
     seen: list[tuple[float, int, bool]] = []        # (lateral m, FSM state, walking) per poll
 

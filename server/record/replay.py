@@ -350,7 +350,8 @@ class ReplayPlayer:
         self.play()
         while True:
             pos = self.position_s
+            playing = self._playing          # as of ``pos``: the end's frame is yielded too
             yield pos, self.recording.snapshot_at(self.recording.start_s + pos)
-            if not self.playing:
+            if not playing:
                 return
             sleep(period)
