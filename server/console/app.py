@@ -32,6 +32,7 @@ from server.console.controls import ClientPanel
 from server.console.extras import DemoMenu, RecordPanel
 from server.console.feed import Feed
 from server.console.goal import GoalDraft, describe, floor_goal, pair_pose
+from server.console.pacing import run_frames
 from server.console.plots import PlotPanel, add_status, status_markdown
 from server.console.scene import PairScene
 from server.console.watch import PairWatch
@@ -249,28 +250,25 @@ class Console:
 
     # --- drawing -----------------------------------------------------------------------------
     def _draw_loop(self) -> None:
-        period = 1.0 / self.rate_hz
-        next_t = time.monotonic()
         last = {"plot": 0.0, "status": 0.0, "text": 0.0}
         periods = {"plot": PLOT_PERIOD_S, "status": STATUS_PERIOD_S, "text": STATUS_TEXT_PERIOD_S}
-        while not self._stop.is_set():
-            now = time.monotonic()
+
+        def frame(now: float) -> None:
             due = {k: now - last[k] >= p for k, p in periods.items()}
             try:
                 self._draw(now, due["plot"], due["status"], due["text"])
-            except Exception:      # noqa: BLE001 - drawing must go on
-                log.exception("console draw failed")
-            last.update({k: now for k, d in due.items() if d})
-            took = time.monotonic() - now
-            self.draw_times_s.append(took)
-            self.draw_s_max = max(self.draw_s_max, took)
-            self.frames += 1
-            next_t += period
-            delay = next_t - time.monotonic()
-            if delay < 0:                   # late: do not try to catch up
-                next_t = time.monotonic()
-                delay = 0.0
-            self._stop.wait(delay)
+            finally:
+                last.update({k: now for k, d in due.items() if d})
+                took = time.monotonic() - now
+                self.draw_times_s.append(took)
+                self.draw_s_max = max(self.draw_s_max, took)
+                self.frames += 1
+
+        run_frames(frame, self._flush, self.rate_hz, self._stop)
+
+    def _flush(self) -> None:
+        if self.server is not None:
+            self.server.flush()
 
     def _draw(self, now: float, plots: bool, status: bool, text: bool) -> None:
         server, scene = self.server, self.scene

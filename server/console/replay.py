@@ -20,6 +20,7 @@ from robots.nao_pair import nao_pair
 from robots.wire import schemas
 from server.console import security
 from server.console.feed import History, Received, Snapshot
+from server.console.pacing import run_frames
 from server.console.plots import PlotPanel, fsm_text
 from server.console.scene import PairScene
 from server.record.replay import Recording, ReplayPlayer
@@ -139,14 +140,11 @@ class ReplayConsole:
             self.player.seek(float(self.slider.value))
 
     def _loop(self) -> None:
-        period = 1.0 / self.rate_hz
-        while not self._stop.is_set():
-            t0 = time.monotonic()
-            try:
-                self.draw()
-            except Exception:       # noqa: BLE001 - drawing must go on
-                log.exception("replay draw failed")
-            self._stop.wait(max(0.0, period - (time.monotonic() - t0)))
+        run_frames(lambda _now: self.draw(), self._flush, self.rate_hz, self._stop, "replay")
+
+    def _flush(self) -> None:
+        if self.server is not None:
+            self.server.flush()
 
     def draw(self) -> None:
         assert self.server is not None
