@@ -24,7 +24,7 @@ import os
 import sys
 from collections.abc import Callable
 from functools import cache
-from importlib.util import module_from_spec, spec_from_file_location
+from importlib.util import find_spec, module_from_spec, spec_from_file_location
 from pathlib import Path
 from types import FunctionType, ModuleType
 from typing import Any, TypeVar
@@ -128,7 +128,36 @@ def build() -> ModuleType | None:
         spec.loader.exec_module(module)
     except (ImportError, OSError):
         return None
+    _load_blas_alone()
     return module
+
+
+def _load_blas_alone() -> None:
+    """The build's products reach BLAS and LAPACK as numba's code does, through
+    ``scipy.linalg.cython_blas`` and ``cython_lapack`` (numpy's BLAS: the same bits), imported
+    at their first product. Imported by name they first run all of ``scipy.linalg``'s
+    ``__init__`` (0.24–0.26 s of a scenario's start-up here); loaded on their own, under the
+    same names, 0.04 s. If that fails, the first product imports them as before."""
+    if "scipy.linalg" in sys.modules:
+        return
+    try:
+        scipy_spec = find_spec("scipy")
+        linalg = Path(scipy_spec.origin).parent / "linalg"
+        for name in ("cython_blas", "cython_lapack"):
+            full = f"scipy.linalg.{name}"
+            if full in sys.modules:
+                continue
+            path = next(linalg.glob(f"{name}.*.so"), None) or next(linalg.glob(f"{name}.*.pyd"))
+            spec = spec_from_file_location(full, path)
+            module = module_from_spec(spec)
+            sys.modules[full] = module
+            try:
+                spec.loader.exec_module(module)
+            except BaseException:
+                del sys.modules[full]
+                raise
+    except Exception:      # noqa: BLE001 - an unusual scipy: imported the usual way instead
+        return
 
 
 def _njit(numba: ModuleType, py_func: FunctionType, signature: str | None) -> Callable[..., Any]:

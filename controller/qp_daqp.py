@@ -64,7 +64,6 @@ import time
 
 import daqp
 import numpy as np
-import scipy.linalg
 
 from controller.model import NU, AxisModel
 from controller.params import MpcParams
@@ -143,6 +142,7 @@ class DaqpAxisQp(BoundedAxisQp):
         # on N + 2 variables instead of 2N + 2 (the optimum's R x lies in the rows' span).
         self._relaxed = None
         if nz and nb > nz:
+            import scipy.linalg  # here, not at import: scipy.linalg costs a start-up 0.25 s
             r = np.linalg.cholesky(self.h).T
             q, l_up = np.linalg.qr(scipy.linalg.solve_triangular(r, self.a[nz:].T, trans="T"))
             self._lift = np.ascontiguousarray(scipy.linalg.solve_triangular(r, q))  # x = lift w

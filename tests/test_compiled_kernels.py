@@ -34,7 +34,8 @@ plant = make_plant("mujoco", pair_run.scenario_setup("mujoco"), (0.0, 0.0))
 for _ in range(2):
     plant.step()
 ext = compiled.build()
-print(json.dumps(dict(built=ext is not None, numba="numba" in sys.modules, missing=[
+print(json.dumps(dict(built=ext is not None, numba="numba" in sys.modules,
+                      scipy_linalg="scipy.linalg" in sys.modules, missing=[
     k.export_name for k in compiled.KERNELS if k.signature and not hasattr(ext, k.export_name)])))
 """
 
@@ -66,9 +67,11 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[dict, dict
 
 
 def test_the_install_build_is_current_and_a_scenario_runs_without_numba(runs) -> None:
+    """… and without ``scipy.linalg``'s package (its BLAS and LAPACK modules loaded alone:
+    0.25 s less start-up); the JIT imports it, and the next test finds the same bits."""
     _skip_without_build()
     used, _ = runs["default"]
-    assert used == dict(built=True, numba=False, missing=[])
+    assert used == dict(built=True, numba=False, scipy_linalg=False, missing=[])
 
 
 def test_the_build_and_the_jit_give_the_same_bits(runs) -> None:
@@ -149,3 +152,19 @@ def test_the_checked_mode_refuses_what_the_jit_refuses() -> None:
         assert np.array_equal(out, np.clip(a, 0.0, 1.0))
     if os.environ.get(compiled.MODE_ENV) == compiled.CHECKED:
         assert type(k.clip_into) is Checked         # the suite's own kernels are checked
+
+
+def test_scipy_linalg_imported_after_the_build_is_whole() -> None:
+    """BLAS and LAPACK loaded alone first, ``scipy.linalg`` imported later (the DAQP QP's
+    set-up does) is the whole package, with those same modules."""
+    _skip_without_build()
+    code = ("import sys; from controller import compiled; compiled.build(); "
+            "alone = sys.modules.get('scipy.linalg.cython_blas'); "
+            "import numpy as np, scipy.linalg; from scipy.linalg import cython_blas; "
+            "x = scipy.linalg.solve_triangular(np.array([[2.0, 0.0], [1.0, 4.0]]), [2.0, 9.0], "
+            "lower=True); "
+            "print(alone is not None and cython_blas is alone, x.tolist())")
+    env = {k: v for k, v in os.environ.items() if k != compiled.MODE_ENV} | {"PYTHONPATH": str(ROOT)}
+    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                          timeout=60, check=True)
+    assert done.stdout.split() == ["True", "[1.0,", "2.0]"], done.stdout
