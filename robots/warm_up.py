@@ -1,5 +1,6 @@
 """Build the compiled kernels of ``robots`` and ``controller`` ahead of time, warm numba's
-on-disk cache of them, and fill the cache of the URDF's arrays (``robots.nao_model``).
+on-disk cache of them, fill the cache of the URDF's arrays (``robots.nao_model``), and
+byte-compile the project's packages (:func:`byte_compile`).
 
 ``python -m robots.warm_up`` runs it; ``make run`` / ``make test`` do so after installing, and
 ``tests/conftest.py`` before any test, so that no process compiles inside a deadline or a test's
@@ -12,6 +13,7 @@ kernel runs on numba's JIT, as without a build.
 
 from __future__ import annotations
 
+import compileall
 import importlib
 import os
 import subprocess
@@ -22,6 +24,8 @@ import numpy as np
 
 from controller import compiled
 from robots import kernel_build
+
+PACKAGES = ("controller", "robots", "server")
 
 
 def exercise() -> None:
@@ -48,6 +52,15 @@ def exercise() -> None:
         plant.step()
 
 
+def byte_compile() -> bool:
+    """Write the bytecode of :data:`PACKAGES` (``__pycache__``): an environment with
+    ``PYTHONDONTWRITEBYTECODE`` set (this machine's) otherwise compiles every module from source
+    in every process, 0.1 s of each command's start-up here. A ``.pyc`` older than its source
+    is not used (Python checks). Returns whether every file compiled."""
+    root = compiled.ROOT
+    return all([compileall.compile_dir(root / p, quiet=1) for p in PACKAGES])
+
+
 def warm_up() -> float:
     """Build the kernels when the build is not current, then run each once; returns the seconds
     it took (~1 s when current; ~50 s to compile and build; the JIT alone: ~20 s cold)."""
@@ -59,6 +72,8 @@ def warm_up() -> float:
             print("robots.warm_up: the ahead-of-time build of the kernels failed (see above); "
                   "they run on numba's JIT", file=sys.stderr)
     exercise()
+    if not byte_compile():
+        print("robots.warm_up: some modules did not byte-compile (see above)", file=sys.stderr)
     return time.perf_counter() - t0
 
 
