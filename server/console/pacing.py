@@ -23,7 +23,8 @@ MIN_IDLE_S = 0.01           # s outside any atomic block after each frame, even 
 
 def run_frames(frame: Callable[[float], None], flush: Callable[[], None], rate_hz: float,
                stop: threading.Event, what: str = "console") -> None:
-    """Call ``frame(now)`` at ``rate_hz`` until ``stop`` is set, then ``flush()``, then idle.
+    """Until ``stop`` is set: ``frame(now)``, ``flush()``, then idle to the next frame's time
+    at ``rate_hz`` (at least :data:`MIN_IDLE_S`).
 
     Args:
         frame: draws one frame; ``now`` is ``time.monotonic()`` at its start (s). An exception
