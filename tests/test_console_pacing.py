@@ -49,7 +49,7 @@ def test_a_late_draw_still_reaches_the_pages() -> None:
                 while time.monotonic() - now < 1.2 / RATE_HZ:   # late: busy, holding the GIL
                     pass
 
-        thread = threading.Thread(target=run_frames, args=(frame, server.flush, RATE_HZ, stop))
+        thread = threading.Thread(target=run_frames, args=(frame, lambda: server, RATE_HZ, stop))
         thread.start()
         try:
             n = _received(server, 3.0)

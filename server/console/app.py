@@ -264,11 +264,7 @@ class Console:
                 self.draw_s_max = max(self.draw_s_max, took)
                 self.frames += 1
 
-        run_frames(frame, self._flush, self.rate_hz, self._stop)
-
-    def _flush(self) -> None:
-        if self.server is not None:
-            self.server.flush()
+        run_frames(frame, lambda: self.server, self.rate_hz, self._stop)
 
     def _draw(self, now: float, plots: bool, status: bool, text: bool) -> None:
         server, scene = self.server, self.scene

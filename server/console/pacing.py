@@ -15,21 +15,23 @@ import logging
 import threading
 import time
 from collections.abc import Callable
+from typing import Any
 
 log = logging.getLogger("tandem.console")
 
 MIN_IDLE_S = 0.01           # s outside any atomic block after each frame, even when late
 
 
-def run_frames(frame: Callable[[float], None], flush: Callable[[], None], rate_hz: float,
+def run_frames(frame: Callable[[float], None], server_of: Callable[[], Any], rate_hz: float,
                stop: threading.Event, what: str = "console") -> None:
-    """Until ``stop`` is set: ``frame(now)``, ``flush()``, then idle to the next frame's time
-    at ``rate_hz`` (at least :data:`MIN_IDLE_S`).
+    """Until ``stop`` is set: ``frame(now)``, the server's ``flush()``, then idle to the next
+    frame's time at ``rate_hz`` (at least :data:`MIN_IDLE_S`).
 
     Args:
         frame: draws one frame; ``now`` is ``time.monotonic()`` at its start (s). An exception
             is logged and the loop goes on (drawing must go on).
-        flush: sends what the frame queued (``viser.ViserServer.flush``).
+        server_of: the ``viser.ViserServer`` whose queued messages are then sent (None:
+            none, e.g. once it is closed).
         rate_hz: the frame rate when drawing keeps up (Hz, > 0); a late frame does not make
             the next one catch up.
         stop: ends the loop.
@@ -45,7 +47,9 @@ def run_frames(frame: Callable[[float], None], flush: Callable[[], None], rate_h
         except Exception:      # noqa: BLE001 - drawing must go on
             log.exception("%s draw failed", what)
         try:
-            flush()
+            server = server_of()
+            if server is not None:
+                server.flush()
         except Exception:      # noqa: BLE001 - a stopping server must not end the loop
             log.debug("%s flush failed", what, exc_info=True)
         next_t = max(next_t + period, time.monotonic() + MIN_IDLE_S)

@@ -140,11 +140,8 @@ class ReplayConsole:
             self.player.seek(float(self.slider.value))
 
     def _loop(self) -> None:
-        run_frames(lambda _now: self.draw(), self._flush, self.rate_hz, self._stop, "replay")
-
-    def _flush(self) -> None:
-        if self.server is not None:
-            self.server.flush()
+        run_frames(lambda _now: self.draw(), lambda: self.server, self.rate_hz, self._stop,
+                   "replay")
 
     def draw(self) -> None:
         assert self.server is not None

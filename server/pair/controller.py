@@ -205,7 +205,7 @@ class PairController:
 
     def _axis_xy(self) -> tuple[float, float]:
         """(cos, sin) of :attr:`yaw_rad`."""
-        if self.walk is not None or not self._heading.turned(self.plan):
+        if self.walk is not None or not self._turned():
             return 1.0, 0.0             # cos 0, sin 0
         return self._heading.axis(self.plan, self._t_s, self.setup.pair.sample_period_s,
                                   self.setup.mpc.horizon_steps)
