@@ -151,16 +151,18 @@ def test_kinematic_plant_runs_the_same_loop():
     assert run.torso_z_m.min() > 0.28
 
 
-def test_timed_targets_move_on_along_their_velocity_within_the_limits():
+@pytest.mark.parametrize("j", [3, 10])           # LShoulderRoll (an arm tendon), LKneePitch
+def test_timed_targets_move_on_along_their_velocity_within_the_limits(j: int):
     """A lockstep robot side's targets (``timed_targets``): between two targets each servo's
-    position target moves on along the targets' velocity, second order (three targets on a
-    parabola give its slope at the last), and stops at the joint limit; a wall-clock robot
-    side's target holds."""
+    position target (its activation) moves on along the targets' velocity, second order
+    (three targets on a parabola give its slope at the last), and never past the joint limit:
+    one moving out at the limit holds there, one that would pass it by the next target's time
+    reaches it then; a wall-clock robot side's target holds."""
     h = PhysicsParams().timestep_s
-    n, j, acc = 9, 3, 2.0                  # 9 MuJoCo steps per target; leg joint 3; rad/s²
+    n, acc = 9, 2.0                        # 9 MuJoCo steps per target; rad/s²
     dt = n * h
 
-    def last_ctrl(timed: bool, q_at) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def last_target(timed: bool, q_at) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         pair = PhysicsPair(PhysicsParams(), timed_targets=timed)
         q0 = pair.pm.pose.joints_rad
         for k in range(3):
@@ -169,19 +171,21 @@ def test_timed_targets_move_on_along_their_velocity_within_the_limits():
             pair.set_targets(0, q, np.full(25, 0.9), t_s=k * dt)
             pair.set_targets(1, q0[1], np.full(25, 0.9), t_s=k * dt)
             pair.step(dt)
-        return pair.data.ctrl[pair.pm.act[0]], q, pair.pm.servo_map[0]
+        return pair.data.act[pair.pm.act_adr[0]], q, pair.pm.servo_map[0]
 
     parabola = lambda q0, k: q0 + 0.5 * acc * (k * dt) ** 2          # noqa: E731
-    ctrl, q, a = last_ctrl(True, parabola)
+    target, q, a = last_target(True, parabola)
     moved = q.copy()
-    moved[j] += acc * 2 * dt * (n - 1) * h            # its slope at the last target, n − 1 steps on
-    assert np.allclose(ctrl, a @ moved, atol=1e-9)
-    ctrl, q, a = last_ctrl(False, parabola)
-    assert np.allclose(ctrl, a @ q, atol=1e-12)       # held
-    pair = PhysicsPair(PhysicsParams())
-    hi = pair.pm.jnt_range[0, j, 1]
-    ctrl, q, a = last_ctrl(True, lambda q0, k: hi - 0.02 + 0.01 * k)   # at the limit, moving
-    assert np.allclose(ctrl, a @ q, atol=1e-12)       # held there, not beyond
+    moved[j] += acc * 2 * dt * n * h                  # its slope at the last target, n steps on
+    assert np.allclose(target, a @ moved, atol=1e-9)
+    target, q, a = last_target(False, parabola)
+    assert np.allclose(target, a @ q, atol=1e-12)     # held
+    hi = PhysicsPair(PhysicsParams()).pm.jnt_range[0, j, 1]
+    target, q, a = last_target(True, lambda q0, k: hi - 0.02 + 0.01 * k)   # at the limit
+    assert np.allclose(target, a @ q, atol=1e-12)     # held there, not beyond
+    target, q, a = last_target(True, lambda q0, k: hi - 0.04 + 0.015 * k)  # 0.01 rad short
+    q[j] = hi
+    assert np.allclose(target, a @ q, atol=1e-12)     # at the limit by the next target
 
 
 def test_steps_that_are_not_whole_mujoco_steps_keep_the_physics_on_the_callers_time():
@@ -200,7 +204,7 @@ def test_bad_targets_are_refused_and_change_nothing():
     pair = PhysicsPair(PhysicsParams())
     clock = SimClock(pair, 240.0)
     backend = MujocoBackend(clock, 1)
-    ctrl = pair.data.ctrl.copy()
+    ctrl, act = pair.data.ctrl.copy(), pair.data.act.copy()
     q = pair.pm.pose.joints_rad[0].copy()
     q[3] = np.nan
     with pytest.raises(BackendError):
@@ -209,7 +213,7 @@ def test_bad_targets_are_refused_and_change_nothing():
         pair.set_targets(0, np.full(25, np.inf), np.full(25, 0.9))
     with pytest.raises(ValueError):
         pair.slip(1, float("nan"))
-    assert np.array_equal(pair.data.ctrl, ctrl)
+    assert np.array_equal(pair.data.ctrl, ctrl) and np.array_equal(pair.data.act, act)
     with pytest.raises(ValueError):
         PhysicsParams(timestep_s=0.0)
     with pytest.raises(ValueError):

@@ -71,23 +71,24 @@ def test_the_support_pass_is_the_numpy_hull_and_margin_to_the_bit() -> None:
         assert margin == signed_distance(ref, zmp)
 
 
-def test_the_targets_and_ramp_passes_are_the_numpy_formulas_to_the_bit() -> None:
+def test_the_targets_pass_is_the_numpy_formulas_to_the_bit() -> None:
     rng = np.random.default_rng(2)
     lo, hi = -rng.uniform(0.5, 2.0, 25), rng.uniform(0.5, 2.0, 25)
     v_max, kv = rng.uniform(4.0, 7.0, 25), rng.uniform(0.1, 2.0, 25)
     rows = np.stack([lo, hi, -v_max, v_max, kv])
     a = np.eye(25)
     a[:5, :5] = np.linalg.qr(rng.normal(size=(5, 5)))[0]
-    idx = np.concatenate((np.arange(25), 25 + np.arange(25), np.arange(10), 3 + np.arange(10)))
-    for slope_from in (0, 1, 2):
+    act_at = rng.permutation(50)[:25]
+    idx = np.concatenate((np.arange(25), 25 + np.arange(25), np.arange(10), 3 + np.arange(10),
+                          act_at))
+    for slope_from, timed in ((0, True), (1, True), (2, True), (2, False)):
         q, prev_q, prev_v = rng.normal(size=(3, 25)) * np.array([[1.5], [1.5], [3.0]])
         dt, prev_dt = 0.008, 0.009
-        bias, ctrl = rng.normal(size=70), np.zeros(100)
-        ramp_q, ramp_v = np.zeros(25), np.zeros(25)
+        bias, ctrl, act = rng.normal(size=70), np.zeros(100), np.zeros(50)
         k, k_set = np.full(25, 0.9), np.full(25, 0.9)
         k_set[slope_from] = 0.8 if slope_from else 0.9
         qc, slope, status = K.targets_pass(q, k, k_set, prev_q, prev_v, dt, prev_dt, slope_from,
-                                            True, rows, a, bias, ctrl, idx, ramp_q, ramp_v)
+                                            timed, rows, a, bias, ctrl, idx, act)
         assert status == (1 if slope_from else 0)
         ref_q = np.minimum(np.maximum(q, lo), hi)
         ref_slope = ref_ahead = np.zeros(25)
@@ -98,28 +99,20 @@ def test_the_targets_and_ramp_passes_are_the_numpy_formulas_to_the_bit() -> None
         hold = np.zeros(25)
         hold[np.arange(10)] = bias[3 + np.arange(10)]
         velocity = np.minimum(np.maximum(ref_slope, -v_max), v_max)
-        assert _same(qc, ref_q) and _same(slope, ref_slope) and _same(ramp_q, ref_q)
-        assert _same(ramp_v, np.minimum(np.maximum(ref_ahead, -v_max), v_max))
-        assert _same(ctrl[:25], a @ ref_q)
+        rate = np.zeros(25)
+        if timed and slope_from:
+            rate = np.minimum(np.maximum(ref_ahead, -v_max), v_max)
+            rate = np.minimum(np.maximum(rate, (lo - ref_q) / dt), (hi - ref_q) / dt)
+        assert _same(qc, ref_q) and _same(slope, ref_slope)
+        assert _same(act[act_at], a @ ref_q)                  # the servos' position targets
+        assert _same(ctrl[:25], a @ rate)                     # … and their rates
         assert _same(ctrl[25:50], kv * (a @ velocity) + a @ hold)
     bad = np.full(25, 0.9)
     bad[3] = math.nan
+    before = ctrl.copy(), act.copy()
     assert K.targets_pass(q, bad, k_set, prev_q, prev_v, dt, prev_dt, 2, True, rows, a, bias,
-                           ctrl, idx, ramp_q, ramp_v)[2] == -1
-    for trial in range(40):                    # the products in einsum's order, dense to sparse
-        n = (1, 4, 5, 9)[trial % 4]
-        q0, v0 = rng.normal(size=(2, 2, 25))
-        t0 = np.array([0.01, 0.004])
-        servo_map = rng.normal(size=(2, 25, 25))
-        servo_map[rng.random((2, 25, 25)) < (0.0, 0.5, 0.95)[trial % 3]] = 0.0
-        ctrl, act = rng.normal(size=100), rng.permutation(100)[:50]
-        rows = K.ramp_pass(0.02, 1 / 540, n, q0, v0, t0, np.stack([lo, lo]), np.stack([hi, hi]),
-                           servo_map, K.einsum_terms(servo_map), ctrl, act)
-        tau = 0.02 + (1 / 540) * np.arange(n)[:, None] - t0
-        q = np.minimum(np.maximum(q0 + v0 * tau[..., None], lo), hi)
-        ref = np.tile(ctrl, (n, 1))
-        ref[:, act] = np.einsum("rij,nrj->nri", servo_map, q).reshape(n, -1)
-        assert _same(rows, ref)
+                           ctrl, idx, act)[2] == -1
+    assert _same(ctrl, before[0]) and _same(act, before[1])
 
 
 def _numpy_measure(pair: P.PhysicsPair) -> dict[str, np.ndarray]:

@@ -8,7 +8,9 @@ becomes MuJoCo's joint equality (one motor). Added here:
   (``robots.sim.SimPair``: CoM at z_c, hands on the table, both soles flat);
 - position servos (25 channels in LoLA order: one actuator per joint, the arms' ten joints
   through tendons, below) with NAO-like gains and torque limits, and the motors' reflected
-  rotor inertia as joint armature (:data:`MOTORS`);
+  rotor inertia as joint armature (:data:`MOTORS`); a servo's position target is its
+  activation, an integrator whose control is the target's rate (MuJoCo moves a timed target
+  on between two robot cycles; ``robots.physics.pair``);
 - foot–floor contact: a sole box per foot, x ∈ [−0.047, 0.110], y ∈ [−0.038, 0.050] in the
   ankle frame (docs/nao-facts.md), Coulomb friction ``friction``; a torso box touches the floor
   only when a robot has fallen; nothing else collides;
@@ -227,13 +229,16 @@ def arm_servos(params: PhysicsParams, robot: int, q0: np.ndarray) -> list[ArmSer
 
 
 def _add_servo(spec: mujoco.MjSpec, name: str, target: str, trn: mujoco.mjtTrn, kp: float,
-               damp_ratio: float, ctrlrange: tuple[float, float] | None) -> None:
-    """A position servo on ``target`` (a joint or a tendon) and its velocity feedforward."""
+               damp_ratio: float, actrange: tuple[float, float] | None) -> None:
+    """A position servo on ``target`` (a joint or a tendon) and its velocity feedforward. The
+    servo's position target is its activation, which moves at the rate its control sets (an
+    integrator, within ``actrange``): MuJoCo moves a target on between two robot cycles."""
     a = spec.add_actuator(name=name, target=target, trntype=trn)
     a.set_to_position(kp=kp, dampratio=damp_ratio)
-    if ctrlrange is not None:
-        a.ctrlrange = list(ctrlrange)
-        a.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    a.dyntype = mujoco.mjtDyn.mjDYN_INTEGRATOR
+    if actrange is not None:
+        a.actrange = list(actrange)
+        a.actlimited = mujoco.mjtLimited.mjLIMITED_TRUE
     ff = spec.add_actuator(name=name + "_ff", target=target, trntype=trn)
     ff.set_to_motor()                                 # k_v × the target's velocity
 
@@ -285,6 +290,7 @@ class PairModel:
     qpos_adr: np.ndarray        # (2, 25) qpos address of each LoLA joint
     dof_adr: np.ndarray         # (2, 25)
     act: np.ndarray             # (2, 25) actuator id of each channel (arms: the tendons)
+    act_adr: np.ndarray         # (2, 25) its activation's address (the position target)
     ff_act: np.ndarray          # (2, 25) the servos' velocity feedforward (torque actuators)
     servo_map: np.ndarray       # (2, 25, 25) channel targets = servo_map @ joint targets
     jnt_range: np.ndarray       # (2, 25, 2) joint limits, rad
@@ -319,10 +325,11 @@ def build(params: PhysicsParams = PhysicsParams()) -> PairModel:
     for side in SIDES:
         for k, j in enumerate(arm_indices(side)):
             channels[j] = f"{side}_arm{k}"
+    act = np.array([[name(A, p + c) for c in channels] for p in ROBOTS])
     pm = PairModel(
         model=model, pose=pose, qpos0=model.qpos0.copy(),
         qpos_adr=model.jnt_qposadr[jid], dof_adr=model.jnt_dofadr[jid],
-        act=np.array([[name(A, p + c) for c in channels] for p in ROBOTS]),
+        act=act, act_adr=model.actuator_actadr[act],
         ff_act=np.array([[name(A, p + c + "_ff") for c in channels] for p in ROBOTS]),
         servo_map=np.stack([servo_map(arms[i]) for i in (0, 1)]), arms=tuple(arms),
         jnt_range=model.jnt_range[jid].copy(),

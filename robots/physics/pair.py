@@ -38,9 +38,7 @@ from robots.physics.pair_kernels import (
     ROBOT_FIELDS,
     TABLE_AT,
     TORSO_Z_AT,
-    einsum_terms,
     measure_pass,
-    ramp_pass,
     support_pass,
     targets_pass,
 )
@@ -127,8 +125,6 @@ class PhysicsPair:
         self._robot_of_eq = np.full(m.neq, -1)               # equality → robot of its grasp
         self._robot_of_eq[self._eq.ravel()] = np.repeat([0, 1], 2)
         self._neg_vel_max = -pm.vel_max
-        self._act = pm.act.ravel()
-        self._servo_terms = einsum_terms(pm.servo_map)        # ramp_pass's order of products
         self._eq_key = b""                   # the equality rows _eq_sum was made for
         self._eq_ids = np.zeros(0, dtype=np.int32)        # … as an array (measure_pass's)
         self._eq_sum = np.zeros((2, 3, 0))
@@ -142,11 +138,12 @@ class PhysicsPair:
         self._measured = (d.cfrc_ext, d.subtree_com, d.subtree_linvel, d.xpos, d.xmat, d.cvel,
                           d.site_xpos, d.site_xmat, d.qpos, measure_idx)
         # per robot: the limits, −v_max, v_max, k_v (5, 25); the actuators, feedforwards, arm
-        # joints and their dofs (25 + 25 + 10 + 10)
+        # joints, their dofs and the servos' activations (25 + 25 + 10 + 10 + 25)
         self._servo_rows = np.stack([np.stack([self._q_lo[i], self._q_hi[i], self._neg_vel_max,
                                                pm.vel_max, self._kv[i]]) for i in (0, 1)])
         self._servo_idx = np.stack([np.concatenate((pm.act[i], pm.ff_act[i], self._arm_joints,
-                                                    self._arm_dof[i])) for i in (0, 1)]
+                                                    self._arm_dof[i], pm.act_adr[i]))
+                                    for i in (0, 1)]
                                    ).astype(np.int64)
         self.distance_m = params.pair.distance_m
         self.reset()
@@ -158,8 +155,8 @@ class PhysicsPair:
         mujoco.mj_resetData(m, d)
         for i in (0, 1):
             d.qpos[pm.qpos_adr[i]] = pm.pose.joints_rad[i]
-            d.ctrl[pm.act[i]] = pm.servo_map[i] @ np.clip(pm.pose.joints_rad[i],
-                                                          *pm.jnt_range[i].T)
+            d.act[pm.act_adr[i]] = pm.servo_map[i] @ np.clip(pm.pose.joints_rad[i],
+                                                             *pm.jnt_range[i].T)
         # RHipYawPitch follows LHipYawPitch (equality 0/1 are the mimics)
         mujoco.mj_kinematics(m, d)
         for eq, hand, table in zip(self._eq.ravel(), self._hand_body.ravel(),
@@ -170,15 +167,10 @@ class PhysicsPair:
         self._stiffness = [np.full(25, np.nan), np.full(25, np.nan)]   # none set yet
         # per robot: the last target q*, its time, the slope from the one before, their gap
         self._last_target: list = [(None, 0.0, np.zeros(25), 0.0)] * 2
-        # the servos' position targets move on between targets (step): q*(t) = q*_k + v_k
-        # (t − t_k), from the physics time t_k they were set at, v_k their velocity there
-        self._ramp_q = np.clip(pm.pose.joints_rad, self._q_lo, self._q_hi)    # (2, 25) rad
-        self._ramp_v = np.zeros((2, 25))                                      # rad/s
-        self._ramp_t = np.zeros(2)                                            # s
         # per robot: the arrays targets_pass takes after the targets' own (the limits, the
-        # servo map, MuJoCo's bias forces and controls, the indices, the ramp)
+        # servo map, MuJoCo's bias forces, controls, the indices and activations)
         self._servo_args = [(self._servo_rows[i], pm.servo_map[i], d.qfrc_bias, d.ctrl,
-                             self._servo_idx[i], self._ramp_q[i], self._ramp_v[i]) for i in (0, 1)]
+                             self._servo_idx[i], d.act) for i in (0, 1)]
         mujoco.mj_forward(m, d)
         for i in (0, 1):                               # the arms hold their own weight
             d.ctrl[pm.ff_act[i]] = pm.servo_map[i] @ self._hold(i)
@@ -215,7 +207,6 @@ class PhysicsPair:
         if status < 0:
             raise ValueError("need 25 finite joint targets and stiffnesses")
         self._last_target[robot] = (q, t, slope, dt)
-        self._ramp_t[robot] = self.t_s
         if status:                                       # the torque limits: on change
             self._stiffness[robot] = k.copy()
             tau = np.minimum(np.maximum(k, 0.0), 1.0) * self.pm.tau_max
@@ -257,25 +248,17 @@ class PhysicsPair:
     def step(self, dt_s: float) -> None:
         """Advance by ``dt_s``: whole MuJoCo steps (at least one) up to the time asked for so
         far, so a ``dt_s`` that is not a whole number of steps drifts by no more than half a
-        step (1/120 s at 1/540 s: 4 and 5 steps in turn). With ``timed_targets``
-        each servo's position target moves on between two targets along their velocity,
-        q*(t) = q*_k + v_k (t − t_k) within the limits, updated at every MuJoCo step (as the
-        NAO's DCM interpolates timed commands; the robot side's cycle may then be many MuJoCo
-        steps long)."""
+        step (1/120 s at 1/540 s: 4 and 5 steps in turn), in one call. With
+        ``timed_targets`` each servo's position target moves on between two targets along their
+        velocity, q*(t) = q*_k + v_k (t − t_k), in MuJoCo's own steps (the target is the servo's
+        activation, v_k its rate; a joint's within its limits), as the NAO's DCM interpolates
+        timed commands; the robot side's cycle may then be many MuJoCo steps long."""
         if not (math.isfinite(dt_s) and 0.0 < dt_s <= 1.0):
             raise ValueError(f"dt_s must be in (0, 1] s; got {dt_s!r}")
-        m, d, h = self.model, self.data, self.model.opt.timestep
+        h = self.model.opt.timestep
         self._t_asked_s += dt_s
         n = max(1, int(round((self._t_asked_s - self.t_s) / h)))
-        if not np.count_nonzero(self._ramp_v):          # ramp_v.any(), in one C call
-            mujoco.mj_step(m, d, nstep=n)
-        else:
-            step, target = mujoco.mj_step, d.ctrl
-            for row in ramp_pass(self.t_s, h, n, self._ramp_q, self._ramp_v, self._ramp_t,
-                                 self._q_lo, self._q_hi, self.pm.servo_map, self._servo_terms,
-                                 target, self._act):
-                target[:] = row
-                step(m, d)
+        mujoco.mj_step(self.model, self.data, nstep=n)
         self.t_s += n * h
         self.tick += 1
         self._snap = self._measure()

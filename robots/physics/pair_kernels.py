@@ -1,5 +1,5 @@
 """The physics pair's compiled passes (:mod:`robots.physics.pair`): the snapshot's arithmetic
-over MuJoCo's arrays, the servos' targets and their ramp, the support polygon and ZMP margin.
+over MuJoCo's arrays, the servos' targets, the support polygon and ZMP margin.
 
 Each pass is one numba kernel doing what numpy's small calls did, to the bit: the products stay
 BLAS's (numba's ``np.dot`` calls the same dgemv) and the transcendental functions numpy's (the
@@ -156,20 +156,23 @@ def clamp(x: float, lo: float, hi: float) -> float:
 
 
 @kernel("Tuple((f8[::1], f8[::1], i8))(f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8, f8, i8, b1, f8[:, "
-        "::1], f8[:, ::1], f8[::1], f8[::1], i8[::1], f8[::1], f8[::1])")
+        "::1], f8[:, ::1], f8[::1], f8[::1], i8[::1], f8[::1])")
 def targets_pass(q: np.ndarray, k: np.ndarray, k_set: np.ndarray, prev_q: np.ndarray,
                   prev_v: np.ndarray, dt: float, prev_dt: float, slope_from: int, timed: bool,
                   rows: np.ndarray, a: np.ndarray, qfrc_bias: np.ndarray, ctrl: np.ndarray,
-                  idx: np.ndarray, ramp_q: np.ndarray,
-                  ramp_v: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+                  idx: np.ndarray, act: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
     """:meth:`PhysicsPair.set_targets` for one robot: the targets ``q`` (25,) clamped to the
     limits (rad), their slope since ``prev_q`` over ``dt`` (``slope_from`` 0: none, 1: first
     order, 2: and carried forward by its change since ``prev_v`` over ``prev_dt``; rad/s), the
-    servos' position and feedforward actuators written into ``ctrl`` (the products by BLAS as
-    numpy's), the ramp's start ``ramp_q`` and velocity ``ramp_v`` (``timed``) in place.
-    ``rows``: the limits, −v_max, v_max, k_v; ``idx``: the actuators, feedforwards, arm joints
-    and dofs. Returns the clamped targets, the slope and −1 (nothing written) if ``q`` or the
-    stiffnesses ``k`` are not all finite, else 1 if ``k`` differs from ``k_set``, 0 if not."""
+    servos written into MuJoCo's arrays (the products by BLAS as numpy's): each position
+    servo's target into its activation ``act`` and its rate into ``ctrl`` — with ``timed``
+    the targets' velocity carried forward, within ±v_max and so that the target does not pass
+    a joint limit within ``dt`` (the next target's time), else 0 — and the feedforward
+    actuators into ``ctrl``.
+    ``rows``: the limits, −v_max, v_max, k_v; ``idx``: the actuators, feedforwards, arm joints,
+    their dofs and the servos' activations. Returns the clamped targets, the slope and −1
+    (nothing written) if ``q`` or the stiffnesses ``k`` are not all finite, else 1 if ``k``
+    differs from ``k_set``, 0 if not."""
     status = 0
     for j in range(25):
         if not (np.isfinite(q[j]) and np.isfinite(k[j])):
@@ -190,77 +193,20 @@ def targets_pass(q: np.ndarray, k: np.ndarray, k_set: np.ndarray, prev_q: np.nda
             if slope_from == 2:
                 ahead[j] = slope[j] + (slope[j] - prev_v[j]) * w
         velocity[j] = clamp(slope[j], rows[2, j], rows[3, j])
-        ramp_q[j] = qc[j]
-        if timed:
-            ramp_v[j] = clamp(ahead[j], rows[2, j], rows[3, j])
+        if timed and slope_from > 0:       # at most v_max, and not past a limit in dt
+            ahead[j] = clamp(clamp(ahead[j], rows[2, j], rows[3, j]),
+                             (rows[0, j] - qc[j]) / dt, (rows[1, j] - qc[j]) / dt)
+        else:
+            ahead[j] = 0.0
     hold = np.zeros(25)
     for k in range(10):
         hold[idx[50 + k]] = qfrc_bias[idx[60 + k]]
-    pos, vel, grav = np.dot(a, qc), np.dot(a, velocity), np.dot(a, hold)
+    pos, vel, grav, rate = np.dot(a, qc), np.dot(a, velocity), np.dot(a, hold), np.dot(a, ahead)
     for j in range(25):
-        ctrl[idx[j]] = pos[j]
+        act[idx[70 + j]] = pos[j]
+        ctrl[idx[j]] = rate[j]
         ctrl[idx[25 + j]] = rows[4, j] * vel[j] + grav[j]
     return qc, slope, status
-
-
-def einsum_terms(a: np.ndarray) -> np.ndarray:
-    """(..., 2, n) for the rows of ``a`` (..., n): the columns of each row's nonzero entries in
-    the order ``np.einsum``'s contiguous loop adds their products, per lane (-1 after the
-    last). That loop (numpy's baseline SIMD, x86-64-v2: two lanes, no fused multiply-add) adds
-    the even columns on one lane and the odd ones on the other, blocks of eight last pair
-    first, then the rest in order, and the lanes at the end; a zero entry's product (±0 of a
-    finite factor) leaves a lane's sum as it is (which is never −0), so it is left out."""
-    n = a.shape[-1]
-    order: list[list[int]] = [[], []]
-    k = 0
-    while n - k >= 8:
-        for lane in (0, 1):
-            order[lane] += [k + 6 + lane, k + 4 + lane, k + 2 + lane, k + lane]
-        k += 8
-    for c in range(k, n):
-        order[c % 2].append(c)
-    rows = a.reshape(-1, n)
-    out = np.full((len(rows), 2, n), -1, dtype=np.int64)
-    for r, row in enumerate(rows):
-        for lane in (0, 1):
-            cols = [c for c in order[lane] if row[c] != 0.0]
-            out[r, lane, :len(cols)] = cols
-    return out.reshape(a.shape[:-1] + (2, n))
-
-
-@kernel("f8[:, ::1](f8, f8, i8, f8[:, ::1], f8[:, ::1], f8[::1], f8[:, ::1], f8[:, ::1], "
-        "f8[:, :, ::1], i8[:, :, :, ::1], f8[::1], i8[::1])")
-def ramp_pass(t_s: float, h: float, n: int, ramp_q: np.ndarray, ramp_v: np.ndarray,
-               ramp_t: np.ndarray, lo: np.ndarray, hi: np.ndarray, servo_map: np.ndarray,
-               terms: np.ndarray, ctrl: np.ndarray, act: np.ndarray) -> np.ndarray:
-    """(n, nu) the controls ``ctrl`` with the servos' position actuators ``act`` (2 × 25) set
-    for each of the next ``n`` MuJoCo steps of ``h`` s from ``t_s``: ``servo_map`` (2, 25, 25)
-    times the position targets q*_k + v_k (t − t_k) within the limits (rad; each robot's from
-    its ``ramp_t``), the products summed as ``np.einsum("rij,nrj->nri")`` sums them
-    (``terms``: :func:`einsum_terms` of ``servo_map``)."""
-    rows = np.empty((n, ctrl.shape[0]))
-    q = np.empty(25)
-    for j in range(n):
-        rows[j] = ctrl
-        offset = h * j
-        for r in range(2):
-            tau = t_s + offset - ramp_t[r]
-            for i in range(25):
-                q[i] = clamp(ramp_q[r, i] + ramp_v[r, i] * tau, lo[r, i], hi[r, i])
-            for i in range(25):
-                acc0 = acc1 = 0.0
-                for t in range(25):
-                    c = terms[r, i, 0, t]
-                    if c < 0:
-                        break
-                    acc0 = servo_map[r, i, c] * q[c] + acc0
-                for t in range(25):
-                    c = terms[r, i, 1, t]
-                    if c < 0:
-                        break
-                    acc1 = servo_map[r, i, c] * q[c] + acc1
-                rows[j, act[25 * r + i]] = (acc0 + acc1) + 0.0
-    return rows
 
 
 @kernel("Tuple((f8[:, ::1], f8))(f8[::1], f8[:, ::1], f8[::1])")
