@@ -2,7 +2,7 @@
 state's ranges, a sensor frame's finiteness and the checks a backend makes of a send.
 
 One call does what ``np.clip`` does twice to the joints and once to the stiffness (see
-:meth:`robots.bridge_targets.JointTargets.limited`), or once to a vector of the state message
+:meth:`robots.bridge_targets.JointTargets.limited`), or once to each vector of the state message
 (:mod:`robots.bridge_state`), element by element with numpy's own ``maximum`` / ``minimum``
 semantics: a NaN operand is the result (the first one if both are), and of two equal values (0.0
 and -0.0) the second. Compiled at import for their one signature each (loaded from the disk cache
@@ -12,6 +12,8 @@ after the first time), so no robot cycle compiles them.
 from __future__ import annotations
 
 from math import isfinite
+
+import numpy as np
 
 from controller.compiled import kernel
 
@@ -49,6 +51,21 @@ def clip_into(a, lo, hi, out):
     for j in range(a.shape[0]):
         x = numpy_extreme(a[j], lo, a[j] > lo)
         out[j] = numpy_extreme(x, hi, x < hi)
+
+
+@kernel("f8[::1](f8[::1], f8[::1], f8[::1], f8[::1], f8, f8)")
+def state_ranges(joints, stiffness, targets, hand, angle_max, force_max):
+    """A state message's vectors within their ranges, concatenated in this order: ``joints``
+    and ``targets`` within ±``angle_max`` (rad), ``stiffness`` within 0..1, ``hand`` within
+    ±``force_max`` (N) — each :func:`clip_into` of its range."""
+    n0, n1, n2 = joints.shape[0], stiffness.shape[0], targets.shape[0]
+    a, b, c = n0, n0 + n1, n0 + n1 + n2
+    out = np.empty(c + hand.shape[0])
+    clip_into(joints, -angle_max, angle_max, out[:a])
+    clip_into(stiffness, 0.0, 1.0, out[a:b])
+    clip_into(targets, -angle_max, angle_max, out[b:c])
+    clip_into(hand, -force_max, force_max, out[c:])
+    return out
 
 
 @kernel("b1(f8[::1])")

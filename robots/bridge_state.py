@@ -20,12 +20,14 @@ from typing import Any
 import numpy as np
 
 from robots.backends.base import SensorFrame, cop_floats, fsr_reading
-from robots.bridge_kernels import all_finite, clip_into
+from robots.bridge_kernels import all_finite, state_ranges
 from robots.force_observer import StanceGeometry, hand_force_xy_n, hand_force_z_n, stance_geometry
 from robots.kinematics import default_kinematics
 from robots.wire import schemas
 
 _NO_VALUES = np.zeros(0)
+ANGLE_MAX_RAD = 6.28         # a state's joint angles and targets within ±this
+FORCE_MAX_N = 1e3            # its hands' force components within ±this
 _STANCES_KEPT = 4            # the last joint vectors' stance kept (a robot's joints often repeat)
 _stances: dict[bytes, StanceGeometry] = {}
 _stances_lock = threading.Lock()
@@ -62,13 +64,27 @@ def _tup(a: np.ndarray | None) -> Any:
                   else np.asarray(a, dtype=float)).tolist())
 
 
-def _floats(a: np.ndarray, lo: float, hi: float) -> list[float]:
-    """``a`` (a vector) clipped to [``lo``, ``hi``] as a list of Python floats:
-    ``np.minimum(np.maximum(a, lo), hi)`` in one compiled pass."""
-    a = np.ascontiguousarray(a, dtype=float)
-    out = np.empty(len(a))
-    clip_into(a, lo, hi, out)
-    return out.tolist()
+def _vector(a: np.ndarray | None) -> np.ndarray:
+    """``a`` as a C-contiguous float64 vector (itself when it is one; None: no values)."""
+    if a is None:
+        return _NO_VALUES
+    if type(a) is np.ndarray and a.dtype is _F64 and a.flags.c_contiguous:
+        return a
+    return np.ascontiguousarray(a, dtype=float)
+
+
+def _in_ranges(frame: SensorFrame, targets: np.ndarray | None
+               ) -> tuple[list[float], list[float], list[float] | None, list[float] | None]:
+    """``frame``'s joint angles, stiffness and hands' force and the ``targets`` within their
+    ranges (±:data:`ANGLE_MAX_RAD`, 0..1, ±:data:`FORCE_MAX_N`) as lists of Python floats
+    (None for None): ``np.minimum(np.maximum(a, lo), hi)`` of each in one compiled pass."""
+    joints, stiffness = _vector(frame.joint_pos_rad), _vector(frame.joint_stiffness)
+    values = state_ranges(joints, stiffness, _vector(targets), _vector(frame.hand_force_n),
+                          ANGLE_MAX_RAD, FORCE_MAX_N).tolist()
+    a, b = len(joints), len(joints) + len(stiffness)
+    c = len(values) if frame.hand_force_n is None else len(values) - len(frame.hand_force_n)
+    return (values[:a], values[a:b], None if targets is None else values[b:c],
+            None if frame.hand_force_n is None else values[c:])
 
 
 @functools.lru_cache(maxsize=8)
@@ -119,17 +135,14 @@ def robot_state(frame: SensorFrame, *, robot: int, seq: int, backend: str, safet
     reading = fsr_reading(frame.fsr_n)
     cops = cop_floats(frame.fsr_n, reading)
     cop_l, cop_r, f_l, f_r = cops
-    hand = None if frame.hand_force_n is None else \
-        [min(max(v, -1e3), 1e3) for v in np.asarray(frame.hand_force_n, dtype=float).tolist()]
+    joints, stiffness, targets_rad, hand = _in_ranges(frame, targets)
     hand_xy = (hand[0], hand[1]) if hand is not None else None
     if hand is None and standing and not frame.walking:
         hand_xy = hand_force_xy_n(frame.fsr_n, _stance(frame.joint_pos_rad), mass_kg,
                                   cops=cops)
     return schemas.RobotState(
         robot=robot, seq=seq, stamp_s=time.time(),
-        joint_pos_rad=_floats(frame.joint_pos_rad, -6.28, 6.28),
-        joint_stiffness=_floats(frame.joint_stiffness, 0.0, 1.0),
-        joint_target_rad=None if targets is None else _floats(targets, -6.28, 6.28),
+        joint_pos_rad=joints, joint_stiffness=stiffness, joint_target_rad=targets_rad,
         safety=safety, backend=backend, com_pos_m=_tup(frame.com_pos_m),
         com_vel_m_s=_tup(frame.com_vel_m_s), torso_xyz_m=_tup(frame.torso_xyz_m),
         torso_rpy_rad=_tup(frame.torso_rpy_rad), imu_angles_rad=_tup(frame.imu_angles_rad),

@@ -118,16 +118,28 @@ def test_limited_is_clipped() -> None:
 
 
 def test_state_vectors_are_clipped_as_np_clip() -> None:
-    """The state message's compiled clip is numpy's minimum of maximum, to the bit (signed
-    zeros on a 0.0 bound, NaNs, values on the bounds), and takes lists and other dtypes."""
+    """The state message's one compiled clip of its vectors is numpy's minimum of maximum of
+    each, to the bit (signed zeros on a 0.0 bound, NaNs, values on the bounds), and takes lists,
+    other dtypes and absent targets or hands' force."""
     rng = np.random.default_rng(6)
+    a_max, f_max = bridge_state.ANGLE_MAX_RAD, bridge_state.FORCE_MAX_N
+
+    def clip(a: np.ndarray, lo: float, hi: float) -> bytes:
+        return np.minimum(np.maximum(a, lo), hi).tobytes()
+
     for _ in range(2000):
-        a = rng.uniform(-8.0, 8.0, 25)
-        a[rng.integers(0, 25, size=5)] = rng.choice([-0.0, 0.0, math.nan, 1.0, 6.28], size=5)
-        for lo, hi in ((-6.28, 6.28), (0.0, 1.0)):
-            got = np.array(bridge_state._floats(a, lo, hi))
-            assert got.tobytes() == np.minimum(np.maximum(a, lo), hi).tobytes()
-    assert bridge_state._floats([2, -1], 0.0, 1.0) == [1.0, 0.0]
+        q, k, targets = rng.uniform(-8.0, 8.0, (3, 25))
+        hand = rng.uniform(-2e3, 2e3, 3)
+        for a in (q, k, targets):
+            a[rng.integers(0, 25, size=5)] = rng.choice([-0.0, 0.0, math.nan, 1.0, 6.28], size=5)
+        hand[rng.integers(0, 3)] = rng.choice([-0.0, math.nan, 1e3, -1e3])
+        frame = SensorFrame(0.0, q, k, hand_force_n=hand)
+        got = [np.array(v) for v in bridge_state._in_ranges(frame, targets)]
+        assert [g.tobytes() for g in got] == [
+            clip(q, -a_max, a_max), clip(k, 0.0, 1.0), clip(targets, -a_max, a_max),
+            clip(hand, -f_max, f_max)]
+    frame = SensorFrame(0.0, [2, -7], np.array([2, -1]))
+    assert bridge_state._in_ranges(frame, None) == ([2.0, -6.28], [1.0, 0.0], None, None)
 
 
 def test_held_targets_with_a_commands_same_stiffness_limit_as_the_long_way() -> None:
