@@ -80,7 +80,8 @@ class CommandModes:
                 return f"{len(walker.pending)} steps pending" if why else WALKS
         if self.walk_vel is not None and any(v != 0.0 for v in self.walk_vel):
             return f"walk velocity {self.walk_vel}" if why else WALKS
-        self._steps = [s for s in self._steps if s[1] > now_s]
+        if self._steps:
+            self._steps = [s for s in self._steps if s[1] > now_s]
         if self._steps:
             if not why:
                 return WALKS

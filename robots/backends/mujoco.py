@@ -100,6 +100,5 @@ class MujocoBackend(ClockedBackend):
         if self._stale():
             return                   # targets for the world before a reset: never applied
         with self.clock.lock:
-            self.clock.sim.set_targets(self.i, np.asarray(positions), np.asarray(stiffness),
-                                       self._now())
-        self._stiffness = np.array(stiffness, dtype=float)
+            self.clock.sim.set_targets(self.i, positions, stiffness, self._now())
+        self._stiffness = stiffness.copy()

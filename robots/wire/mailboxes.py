@@ -113,7 +113,10 @@ class CommandQueue:
             return self._items.popleft() if self._items else None
 
     def drain(self) -> list[tuple[Any, float]]:
-        """Pop everything queued, oldest first."""
+        """Pop everything queued, oldest first (none queued: no lock taken; a command put
+        meanwhile is the next drain's)."""
+        if not self._items:
+            return []
         with self._cond:
             items = list(self._items)
             self._items.clear()
