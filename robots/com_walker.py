@@ -39,9 +39,9 @@ walker: a 'hold' or the end of a safe stop drops the walker, the next starts wit
 Its inputs — :class:`WalkerParams`, :class:`ComReference`, :func:`anchor_feet` — are in
 :mod:`robots.com_reference` (and importable from here).
 
-Failures — the IK raising, a non-finite solution, or a solution farther from its targets than
-:meth:`WalkerParams.accepts` takes (feet and CoM ``max_err_m`` / ``max_rot_err_rad``, hands
-``max_hand_err_m``) — keep the last finite joints and are counted in
+Failures — the IK raising, or a solution (finite: the IK's joints are clamped to their limits)
+farther from its targets than :meth:`WalkerParams.accepts` takes (feet and CoM ``max_err_m`` /
+``max_rot_err_rad``, hands ``max_hand_err_m``) — keep the last finite joints and are counted in
 :attr:`ComWalker.failures` with :attr:`ComWalker.last_error`; the output is never non-finite.
 """
 
@@ -54,7 +54,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from controller.footsteps import Footstep
-from robots.backends.base import all_finite
 from robots.com_reference import (  # noqa: F401 - the walker's inputs, importable from here
     MAX_ANCHOR_SOLE_DZ_M,
     MAX_ANCHOR_SOLE_TILT_RAD,
@@ -379,8 +378,6 @@ class ComWalker:
                                      warm_start=self._result)
         except ValueError as exc:
             return self._fail(str(exc))
-        if not all_finite(res.q.tolist()):
-            return self._fail("non-finite IK solution")
         if not res.reachable:
             if not self.params.accepts(res):
                 return self._fail(f"unreachable: foot {max(res.foot_pos_err_m):.4f} m "
@@ -390,7 +387,7 @@ class ComWalker:
         self._result = res
         T = res.torso_in_world
         self._yaw_offset = math.remainder(math.atan2(T[1, 0], T[0, 0]) - yaw, 2.0 * math.pi)
-        self.q = res.q.copy()
+        self.q = res.q                                   # nobody changes it: kept as is
         return self.q.copy()
 
     def _fail(self, reason: str) -> np.ndarray:
