@@ -105,7 +105,7 @@ def _finite(name: str, value: object, shape: tuple[int, ...]) -> np.ndarray:
 
 def _pose(name: str, value: object) -> np.ndarray:
     T = _finite(name, value, (4, 4))
-    if not is_rotation(T, 1e-6):
+    if not is_rotation(T, K.TARGET_ROT_TOL):
         raise ValueError(f"IK target {name}: the 3x3 block is not a rotation matrix")
     return T
 
@@ -121,10 +121,14 @@ def _is_c_array(value: object, shape: tuple[int, ...]) -> bool:
             and value.flags.c_contiguous)
 
 
+class _Refused(ValueError):
+    """The compiled solve refused a target: not finite, or a rotation in it not proper."""
+
+
 def _com_target_packed(t: IKTarget) -> tuple[np.ndarray, np.ndarray, bool] | None:
     """A CoM target's soles (2, 4, 4) and hands (2, 3) packed and whether the hands are in the
-    world, when all its arrays are C-contiguous float64 ones of their shapes, finite, and its
-    rotations proper; None otherwise (:meth:`NaoIK.solve`'s checks one by one then say why)."""
+    world, when all its arrays are C-contiguous float64 ones of their shapes (the compiled solve
+    checks their values); None otherwise (:meth:`NaoIK.solve`'s checks one by one then say why)."""
     if t.torso_in_world is not None or not (
             _is_c_array(t.l_sole_in_world, (4, 4)) and _is_c_array(t.r_sole_in_world, (4, 4))
             and _is_c_array(t.com_in_world_m, (3,))
@@ -143,8 +147,7 @@ def _com_target_packed(t: IKTarget) -> tuple[np.ndarray, np.ndarray, bool] | Non
         return None
     soles = np.empty((2, 4, 4))
     soles[0], soles[1] = t.l_sole_in_world, t.r_sole_in_world
-    ok = K.targets_ok(soles, hands, t.com_in_world_m, t.torso_rot_in_world, 1e-6)
-    return (soles, hands, world) if ok else None
+    return soles, hands, world
 
 
 class NaoIK:
@@ -162,10 +165,10 @@ class NaoIK:
                                                   li["l_hand"], li["r_hand"]], dtype=np.int64)
         assert len(self._idx) == K.N_IDX
         self._par = np.array([params.elbow_yaw_left_rad, params.wrist_yaw_left_rad,
-                              params.hip_yaw_pitch_left_weight, params.com_tol_m, params.com_max_iter])
+                              params.hip_yaw_pitch_left_weight, params.com_tol_m, params.com_max_iter,
+                              params.reach_tol_m, params.reach_tol_rad,   # reachable: within them
+                              max(params.reach_tol_m, params.com_tol_m)])
         self._bounds = (np.ascontiguousarray(self.lower, dtype=float), np.ascontiguousarray(self.upper, dtype=float))
-        self._reach_tols = (params.reach_tol_m, params.reach_tol_rad,    # reachable: within them
-                            max(params.reach_tol_m, params.com_tol_m))
         self._yaw_kept_rad = 0.5 * params.reach_tol_rad - _YAW_ERR_MARGIN_RAD   # see _balance_hip_yaw
         self._n_joints, self._transforms_shape = len(self.lower), (len(self.kin.link_names), 4, 4)
         self._free_key: tuple | None = None       # _free_joints' last joints and vector
@@ -229,12 +232,15 @@ class NaoIK:
         """Joint angles for ``target``; ``warm_start`` (the previous result) speeds the CoM loop.
         Raises ValueError for non-finite or malformed targets and unknown joint names."""
         packed = _com_target_packed(target)
-        if packed is not None:               # a CoM target, checked in one call
+        if packed is not None:               # a CoM target, checked by the compiled solve
             soles, hands, world = packed
-            return self._solve_com(soles, hands, world, target.com_in_world_m,
-                                   target.torso_rot_in_world,
-                                   self._free_joints(target.other_joints_rad), warm_start,
-                                   target.balance_hip_yaw)
+            try:
+                return self._solve_com(soles, hands, world, target.com_in_world_m,
+                                       target.torso_rot_in_world,
+                                       self._free_joints(target.other_joints_rad), warm_start,
+                                       target.balance_hip_yaw)
+            except ValueError:
+                pass                         # the checks one by one say why, in their order
         soles = np.array((_pose("l_sole_in_world", target.l_sole_in_world),
                           _pose("r_sole_in_world", target.r_sole_in_world)))
         q_free = self._free_joints(target.other_joints_rad)
@@ -252,7 +258,7 @@ class NaoIK:
             raise ValueError("IK target needs torso_in_world or com_in_world_m")
         com_target = _finite("com_in_world_m", target.com_in_world_m, (3,))
         R = _finite("torso_rot_in_world", target.torso_rot_in_world, (3, 3))
-        if not is_rotation(R, 1e-6):
+        if not is_rotation(R, K.TARGET_ROT_TOL):
             raise ValueError("IK target torso_rot_in_world is not a rotation matrix")
         return self._solve_com(soles, hands, world, com_target, R, q_free, warm_start,
                                target.balance_hip_yaw)
@@ -267,17 +273,19 @@ class NaoIK:
         rotation (3, 3). The same result without an :class:`IKTarget`; arrays that are not
         C-contiguous float64, not finite or not proper rotations take :meth:`solve`'s checks."""
         com, R = com_in_world_m, torso_rot_in_world
-        if not (_is_c_array(soles, (2, 4, 4)) and _is_c_array(hands, (2, 3))
-                and _is_c_array(com, (3,)) and _is_c_array(R, (3, 3))
-                and K.targets_ok(soles, hands, com, R, 1e-6)):
-            torso = (None, None) if hands_in_world else (hands[0], hands[1])
-            return self.solve(IKTarget(
-                soles[0], soles[1], *torso, com_in_world_m=com, torso_rot_in_world=R,
-                other_joints_rad=other_joints_rad,
-                hands_in_world_m=hands if hands_in_world else None, balance_hip_yaw=True),
-                warm_start)
-        return self._solve_com(soles, hands, hands_in_world, com, R,
-                               self._free_joints(other_joints_rad), warm_start, True)
+        if (_is_c_array(soles, (2, 4, 4)) and _is_c_array(hands, (2, 3))
+                and _is_c_array(com, (3,)) and _is_c_array(R, (3, 3))):
+            try:                             # the compiled solve checks the values
+                return self._solve_com(soles, hands, hands_in_world, com, R,
+                                       self._free_joints(other_joints_rad), warm_start, True)
+            except ValueError:
+                pass                         # solve's checks one by one say why, in their order
+        torso = (None, None) if hands_in_world else (hands[0], hands[1])
+        return self.solve(IKTarget(
+            soles[0], soles[1], *torso, com_in_world_m=com, torso_rot_in_world=R,
+            other_joints_rad=other_joints_rad,
+            hands_in_world_m=hands if hands_in_world else None, balance_hip_yaw=True),
+            warm_start)
 
     def _solve_com(self, soles, hands, world, com_target, R, q_free, warm_start,
                    balance: bool) -> IKResult:
@@ -313,7 +321,6 @@ class NaoIK:
         return res
 
     def _kernel(self, soles, hands, com_target, R, T0, world, warm, q_free) -> IKResult:
-        kin = self.kin
         com = com_target is not None
         if com and warm is not None:
             warm_fk, warm_hands = warm.fk, warm.hands_in_torso_m
@@ -325,21 +332,18 @@ class NaoIK:
         q = np.empty(self._n_joints)
         T = np.empty((4, 4))
         transforms = np.empty(self._transforms_shape)
-        errs = np.empty(K.N_ERRS)
         hands_t = np.empty((2, 3))
         gain = np.empty((3, 3))
         com_t = np.empty(3)
-        iters, clamped = K.solve(
+        (iters, clamped, reachable, foot_l, foot_r, rot_l, rot_r, hand_l, hand_r, com_err,
+         yaw_err) = K.solve(
             soles, hands, com_target if com else _I3[0], _I3 if R is None else R,
             _I4 if T0 is None else T0, flags, *warm_args, q_free, *self._constants,
-            q, T, transforms, errs, hands_t, gain, com_t)
-        foot_l, foot_r, rot_l, rot_r, hand_l, hand_r, com_err, yaw_err = errs.tolist()
-        fk = frozen_from(Forward, {"transforms": transforms, "link_index": kin.link_index,
+            q, T, transforms, hands_t, gain, com_t)
+        if iters == K.REFUSED:
+            raise _Refused("IK target not finite, or a rotation in it not proper")
+        fk = frozen_from(Forward, {"transforms": transforms, "link_index": self.kin.link_index,
                                    "com_in_torso_m": com_t})
-        pos_tol, rot_tol, com_tol = self._reach_tols
-        reachable = (foot_l <= pos_tol and foot_r <= pos_tol and hand_l <= pos_tol
-                     and hand_r <= pos_tol and rot_l <= rot_tol and rot_r <= rot_tol
-                     and com_err <= com_tol)
         return frozen_from(IKResult, {
             "q": q, "torso_in_world": T, "reachable": reachable, "clamped": _clamped_names(clamped),
             "foot_pos_err_m": (foot_l, foot_r), "foot_rot_err_rad": (rot_l, rot_r),

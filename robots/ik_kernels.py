@@ -15,7 +15,7 @@ mass x local CoM.
 
 from __future__ import annotations
 
-from math import acos, atan2, cos, hypot, isfinite, pi, sin, sqrt
+from math import acos, atan2, cos, hypot, isfinite, nan, pi, sin, sqrt
 
 import numpy as np
 
@@ -38,9 +38,11 @@ ELBOW_YAW_STEPS = np.array([1.0, 0.85, 0.7, 0.55, 0.4, 0.25, 0.1, 0.0, 1.15, 1.3
 I_ARM, I_LEG, I_HYP, I_SOLE, I_HAND, N_IDX = 0, 10, 20, 21, 23, 25
 # flags of ``solve``
 F_HANDS_WORLD, F_COM, F_WARM, F_WARM_HANDS = 0, 1, 2, 3
-# errs of ``solve``: foot position l, r; foot rotation l, r; hand l, r; CoM; the soles' mean
-# yaw error (achieved less target, rad)
+# the errors ``solve`` returns: foot position l, r; foot rotation l, r; hand l, r; CoM; the
+# soles' mean yaw error (achieved less target, rad)
 N_ERRS = 8
+TARGET_ROT_TOL = 1e-6   # how far a target's rotation may be from orthonormal
+REFUSED = -1            # ``solve``'s iterations for a target ``targets_ok`` refuses
 
 
 @kernel()
@@ -226,7 +228,7 @@ def arms(q, hands_t, idx, lower, upper, ey_left, wy_left):
 # ----------------------------------------------------------------------------- whole body
 
 
-@kernel("b1(f8[:, :, ::1], f8[:, ::1], f8[::1], f8[:, ::1], f8)")
+@kernel()
 def targets_ok(soles, hands, com_target, R, tol):
     """True when a CoM target's arrays are finite and its poses' rotations proper (within
     ``tol``): ``soles`` (2, 4, 4), ``hands`` (2, 3), ``com_target`` (3,), ``R`` (3, 3)."""
@@ -264,23 +266,27 @@ def _finish(q, T, soles, idx, lower, upper, w_left, kin_i, rod, origin_p, mass_m
 _READ_ONLY = "Array(f8, 1, 'C', readonly=True)"    # the joint limits and a free q may be read-only views
 
 
-@kernel(f"UniTuple(i8, 2)(f8[:, :, ::1], f8[:, ::1], f8[::1], f8[:, ::1], f8[:, ::1], i8[::1], f8[:, ::1], "
+@kernel(f"Tuple((i8, i8, b1, {', '.join(['f8'] * N_ERRS)}))(f8[:, :, ::1], f8[:, ::1], f8[::1], f8[:, ::1], f8[:, ::1], i8[::1], f8[:, ::1], "
         f"f8[::1], f8[:, :, ::1], f8[:, ::1], {_READ_ONLY}, i8[::1], {_READ_ONLY}, {_READ_ONLY}, f8[::1], "
         f"f8[:, :, ::1], i8[:, ::1], f8[:, :, :, ::1], f8[:, ::1], f8[:, ::1], f8[::1], f8[:, ::1], "
-        "f8[:, :, ::1], f8[::1], f8[:, ::1], f8[:, ::1], f8[::1])")
+        "f8[:, :, ::1], f8[:, ::1], f8[:, ::1], f8[::1])")
 def solve(soles, hands, com_target, R, T0, flags, warm_T, warm_c, warm_transforms, warm_hands_t,
           q_free, idx, lower, upper, par, sens, kin_i, rod, origin_p, mass_mc,
-          q, T, transforms, errs, hands_t, gain_out, com_t):
+          q, T, transforms, hands_t, gain_out, com_t):
     """Whole-body IK (see ``robots.ik``). Inputs: ``soles`` (2, 4, 4 world), ``hands`` (2, 3:
     torso frame, or world with ``flags[F_HANDS_WORLD]``), ``com_target`` (3,) and torso
     rotation ``R`` with ``flags[F_COM]`` else the torso pose ``T0``; the warm start (previous
     torso pose, its CoM and links' transforms (n, 4, 4) and hands (2, 3) in its torso frame) with
     ``flags[F_WARM]``; ``q_free`` the head/hand joints; ``par`` = (elbow yaw, wrist yaw of the
-    left arm, hip yaw-pitch left weight, CoM tolerance m, max iterations); ``sens`` (4, 3, 3):
-    W_foot, W_hand, G_torso_hands, G_world_hands (torso axes). Outputs into ``q``, ``T``,
-    ``transforms``, ``errs`` (N_ERRS), ``hands_t``, ``gain_out``, ``com_t`` (the CoM in the torso
-    frame); returns the CoM iterations and the joints clamped to their limits (bit j: joint
-    j)."""
+    left arm, hip yaw-pitch left weight, CoM tolerance m, max iterations, and the tolerances of
+    a reachable result: position m, rotation rad, CoM m); ``sens`` (4, 3, 3): W_foot, W_hand,
+    G_torso_hands, G_world_hands (torso axes). Outputs into ``q``, ``T``, ``transforms``,
+    ``hands_t``, ``gain_out``, ``com_t`` (the CoM in the torso frame); returns the CoM
+    iterations, the joints clamped to their limits (bit j: joint j), whether every error is
+    within its tolerance and the N_ERRS errors — or (``REFUSED``, 0, False, NaN...), the outputs
+    untouched, for a target not finite or a rotation not proper (:func:`targets_ok`)."""
+    if not targets_ok(soles, hands, com_target, R, TARGET_ROT_TOL):
+        return REFUSED, 0, False, nan, nan, nan, nan, nan, nan, nan, nan
     hands_world = flags[F_HANDS_WORLD] != 0
     ey, wy, w_left, tol, max_iter = par[0], par[1], par[2], par[3], int(par[4])
     w_foot, w_hand = sens[0], sens[1]
@@ -346,6 +352,7 @@ def solve(soles, hands, com_target, R, T0, flags, warm_T, warm_c, warm_transform
             T[:3, 3] = project_reach(T[:3, 3] + mv(gain, err), R, soles)
         gain_out[:, :] = gain
     # residuals, recomputed from FK of the clamped angles
+    errs = np.empty(N_ERRS)
     yaw_err = 0.0
     for k in range(2):
         s = idx[I_SOLE + k]
@@ -376,4 +383,9 @@ def solve(soles, hands, com_target, R, T0, flags, warm_T, warm_c, warm_transform
     for j in range(q.shape[0]):
         if clamped[j]:
             mask |= 1 << j
-    return iters, mask
+    pos_tol, rot_tol = par[5], par[6]
+    reachable = (errs[0] <= pos_tol and errs[1] <= pos_tol and errs[4] <= pos_tol
+                 and errs[5] <= pos_tol and errs[2] <= rot_tol and errs[3] <= rot_tol
+                 and errs[6] <= par[7])
+    return (iters, mask, reachable, errs[0], errs[1], errs[2], errs[3], errs[4], errs[5], errs[6],
+            errs[7])

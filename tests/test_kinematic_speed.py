@@ -282,6 +282,16 @@ def test_the_array_entry_solves_as_solve(world: bool) -> None:
     bad[0, 0, 3] = math.nan
     with pytest.raises(ValueError, match="l_sole_in_world contains NaN"):
         ik.solve_com(bad, hands, world, t.com_in_world_m, t.torso_rot_in_world, {})
+    with pytest.raises(ValueError, match="l_sole_in_world contains NaN"):   # in solve's order
+        ik.solve_com(bad, hands, world, t.com_in_world_m, t.torso_rot_in_world, {"Neck": 0.1})
+    with pytest.raises(ValueError, match="unknown NAO joint"):
+        ik.solve_com(np.array([t.l_sole_in_world, t.r_sole_in_world]), hands, world,
+                     t.com_in_world_m, t.torso_rot_in_world, {"Neck": 0.1})
+    skew = t.torso_rot_in_world.copy()
+    skew[0, 0] += 1e-3
+    with pytest.raises(ValueError, match="torso_rot_in_world is not a rotation"):
+        ik.solve_com(np.array([t.l_sole_in_world, t.r_sole_in_world]), hands, world,
+                     t.com_in_world_m, skew, {})
 
 
 def test_a_compiled_kernels_arrays_take_the_array_entry(monkeypatch) -> None:
