@@ -130,7 +130,8 @@ class ComWalker:
         self._brace: _Brace | None = None
         self._blend: _Blend | None = None
         self._standing: dict[str, tuple[bytes, np.ndarray]] = {}   # side: foot bytes, sole pose
-        self._soles = np.empty((2, 4, 4))        # joints' IK soles (left, right), filled each call
+        self._soles = np.empty((2, 4, 4))        # joints' IK soles (left, right); the IK keeps
+        self._soles_of: tuple = (None, None, 0.0)   # no reference to it: the poses in it, their yaw
         self.update(ref)
 
     # --- inputs ---------------------------------------------------------------------------
@@ -370,8 +371,14 @@ class ComWalker:
         """The 25 joint targets (rad, LoLA order) at ``t_s``; never non-finite."""
         self._advance(t_s)
         left, right = self.sole_pose("left"), self.sole_pose("right")
-        yaw = math.atan2(left[1, 0] + right[1, 0], left[0, 0] + right[0, 0])
-        self._soles[0], self._soles[1] = left, right     # the IK keeps no reference to it
+        kept_left, kept_right, yaw = self._soles_of      # a pose is never changed in place:
+        if left is not kept_left or right is not kept_right:   # the same one, the same values
+            yaw = math.atan2(left[1, 0] + right[1, 0], left[0, 0] + right[0, 0])
+            if left is not kept_left:
+                self._soles[0] = left
+            if right is not kept_right:
+                self._soles[1] = right
+            self._soles_of = (left, right, yaw)
         try:
             res = self._ik.solve_com(self._soles, self._hand_points, False, self.com_target(self._t),
                                      rot_z(yaw + self._yaw_offset), self._free,

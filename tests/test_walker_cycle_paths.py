@@ -3,7 +3,8 @@
 A torso rotation about z filled in place against its nested-list array; a reference made in
 one step against its dataclass constructor; the hand points kept per reference against the sum
 each cycle made, through new offsets, new upper-body joints and a stop; a standing foot's sole
-pose kept while the foot's bytes are against the pose made each cycle.
+pose kept while the foot's bytes are against the pose made each cycle; the IK's soles and
+their mean yaw kept while the sole poses are the same against those each cycle made.
 """
 
 from __future__ import annotations
@@ -82,15 +83,22 @@ def test_kept_hand_points_are_each_cycles_sum() -> None:
     assert w._hand_points.tobytes() == (w._hands + w._ref.hand_offset_m).tobytes()
 
 
-def test_kept_standing_soles_are_each_cycles_pose() -> None:
-    """A standing foot's kept sole pose is ``sole_pose`` of the foot now, to the bit: through a
-    step's lift-off and landing, a foot changed in place (its sign of zero too), read only."""
+def _stepping_walker() -> tuple[ComWalker, float]:
+    """A standing walker whose left foot steps 4 cm forward (lift 0.1 s, land 0.5 s), and the
+    foot's x before it (m)."""
     q = np.array(STAND_POSE_RAD)
     w = ComWalker(q, ComReference.from_command(_command((0.3, -0.1)), 0.0), 0.0)
     x, y, yaw = w.feet["left"].tolist()
     step = schemas.Footstep(side="L", x_m=x + 0.04, y_m=y, yaw_rad=yaw + 0.05, t_s=0.5,
                             lift_t_s=0.1)
     w.update(ComReference.from_command(_command((0.3, -0.1), steps=[step]), 0.0))
+    return w, x
+
+
+def test_kept_standing_soles_are_each_cycles_pose() -> None:
+    """A standing foot's kept sole pose is ``sole_pose`` of the foot now, to the bit: through a
+    step's lift-off and landing, a foot changed in place (its sign of zero too), read only."""
+    w, x = _stepping_walker()
 
     def check() -> None:
         for side in ("left", "right"):
@@ -111,3 +119,24 @@ def test_kept_standing_soles_are_each_cycles_pose() -> None:
     check()
     w.feet["right"][1] = 0.0
     check()
+
+
+def test_kept_ik_soles_are_each_cycles() -> None:
+    """The IK's soles and their mean yaw, kept while the sole poses are the same arrays, are
+    the poses and the yaw of each cycle, to the bit: standing, through a step's lift-off, swing
+    and landing, a standing foot changed in place."""
+    w, _ = _stepping_walker()
+
+    def check(t: float) -> None:
+        w.joints(t)
+        left, right = w.sole_pose("left"), w.sole_pose("right")
+        assert w._soles.tobytes() == np.array([left, right]).tobytes()
+        assert w._soles_of[2] == math.atan2(left[1, 0] + right[1, 0], left[0, 0] + right[0, 0])
+
+    seen = set()
+    for t in np.arange(0.0, 0.8, 0.025):
+        check(float(t))
+        seen.add(w.swinging)
+    assert seen == {None, "left"}
+    w.feet["right"][1] += 0.01                               # changed in place
+    check(0.8)
