@@ -149,7 +149,10 @@ class ComWalker:
         self._ref = ref
         self._ref_floats = (ref.t_s, *ref.com_pos_m.tolist(), *ref.com_vel_m_s.tolist(),
                             *ref.com_acc_m_s2.tolist())    # com_target's, until the next
-        self._hand_points = self._hands + ref.hand_offset_m   # (2, 3) the IK's, until the next
+        offset = ref.hand_offset_m.tobytes()     # the IK's (2, 3) hand points, kept while the
+        if offset != self._hand_offset:          # hands' and the offset's bytes are
+            self._hand_points = self._hands + ref.hand_offset_m
+            self._hand_offset = offset
 
     def _set_upper(self, q: np.ndarray) -> None:
         if self._upper is not None and np.array_equal(q[UPPER_JOINTS], self._upper[UPPER_JOINTS]):
@@ -157,6 +160,7 @@ class ComWalker:
         self._upper = q.copy()
         fk = self._kin.forward(q)
         self._hands = np.array((fk.pose("l_hand")[:3, 3], fk.pose("r_hand")[:3, 3]))   # (2, 3)
+        self._hand_offset: bytes | None = None  # the offset in _hand_points (None: to be made)
         self._free = {name: float(q[JOINT_INDEX[name]]) for name in FREE_JOINTS}
         ey = 0.5 * (q[JOINT_INDEX["LElbowYaw"]] - q[JOINT_INDEX["RElbowYaw"]])   # right mirrors
         wy = 0.5 * (q[JOINT_INDEX["LWristYaw"]] - q[JOINT_INDEX["RWristYaw"]])

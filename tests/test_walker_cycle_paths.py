@@ -2,9 +2,10 @@
 
 A torso rotation about z filled in place against its nested-list array; a reference made in
 one step against its dataclass constructor; the hand points kept per reference against the sum
-each cycle made, through new offsets, new upper-body joints and a stop; a standing foot's sole
-pose kept while the foot's bytes are against the pose made each cycle; the IK's soles and
-their mean yaw kept while the sole poses are the same against those each cycle made.
+each cycle made, through new offsets, the same offset again, new upper-body joints and a stop;
+a standing foot's sole pose kept while the foot's bytes are against the pose made each cycle;
+the IK's soles and their mean yaw kept while the sole poses are the same against those each
+cycle made.
 """
 
 from __future__ import annotations
@@ -65,7 +66,10 @@ def test_kept_hand_points_are_each_cycles_sum() -> None:
     raised[JOINT_INDEX["LShoulderPitch"]] -= 0.2
     cmds = [_command((0.3, -0.1), hand=(0.02, -0.01, 0.0)), _command((0.3, -0.1)),
             _command((0.3, -0.1), hand=(-0.0, 0.0, 0.03), joints=raised),
-            _command((0.3, -0.1), hand=(0.01, 0.01, 0.01))]
+            _command((0.3, -0.1), hand=(0.01, 0.01, 0.01)),
+            _command((0.3, -0.1), hand=(0.01, 0.01, 0.01)),             # the same offset again
+            _command((0.3, -0.1), hand=(0.01, 0.01, 0.01), joints=q),   # new hands, same offset
+            _command((0.3, -0.1), hand=(0.01, 0.01, -0.0)), _command((0.3, -0.1), hand=(0.01, 0.01, 0.0))]
     for i, cmd in enumerate(cmds):
         w.update(ComReference.from_command(cmd, 0.1 * (i + 1)))
         w.joints(0.1 * (i + 1) + 0.05)
