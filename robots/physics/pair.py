@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from controller.frozen import frozen
+from controller.frozen import frozen_from
 from robots.physics.arms import yield_arm
 from robots.physics.model import PairModel, PhysicsParams, build
 from robots.physics.pair_kernels import (
@@ -302,15 +302,17 @@ class PhysicsPair:
         np.arctan2(buf[ATAN_Y_AT], buf[ATAN_X_AT], out=self._atan_out)
         np.arcsin(buf[ASIN_AT], out=self._asin_out)
         buf[ANGLE_SLOTS] = self._angles
-        tilt = np.arccos(buf[ACOS_AT]).tolist()
-        fallen = [buf[TORSO_Z_AT[i]] < FALL_HEIGHT_M or tilt[i] > FALL_TILT_RAD for i in (0, 1)]
-        robots = (_robot(buf, _ROBOT_VIEWS[0], fallen[0]), _robot(buf, _ROBOT_VIEWS[1], fallen[1]))
-        if self.fell_at_s is None and (fallen[0] or fallen[1]):
+        tilt1, tilt2 = np.arccos(buf[ACOS_AT]).tolist()
+        fell1 = buf.item(TORSO_Z_AT[0]) < FALL_HEIGHT_M or tilt1 > FALL_TILT_RAD
+        fell2 = buf.item(TORSO_Z_AT[1]) < FALL_HEIGHT_M or tilt2 > FALL_TILT_RAD
+        if self.fell_at_s is None and (fell1 or fell2):
             self.fell_at_s = self.t_s
-        rel = float(buf[HYPOT_AT]) - self.distance_m                      # any heading
-        return frozen(PhysicsSnapshot, t_s=self.t_s, tick=self.tick, robots=robots,
-                      table_in_world=buf[TABLE_AT].reshape(4, 4), rel_disp_m=rel,
-                      fell=self.fell_at_s is not None, fell_at_s=self.fell_at_s)
+        return frozen_from(PhysicsSnapshot, {
+            "t_s": self.t_s, "tick": self.tick,
+            "robots": (_robot(buf, _ROBOT_VIEWS[0], fell1), _robot(buf, _ROBOT_VIEWS[1], fell2)),
+            "table_in_world": buf[TABLE_AT].reshape(4, 4),
+            "rel_disp_m": buf.item(HYPOT_AT) - self.distance_m,              # any heading
+            "fell": self.fell_at_s is not None, "fell_at_s": self.fell_at_s})
 
 
 def _robot(buf: np.ndarray, fields: operator.itemgetter, fallen: bool) -> RobotPhysics:
@@ -318,10 +320,11 @@ def _robot(buf: np.ndarray, fields: operator.itemgetter, fallen: bool) -> RobotP
     ``fields`` (an itemgetter of ``pair_kernels.ROBOT_FIELDS``), the frame and the soles' CoPs
     and poses reshaped."""
     q, enc, torso, rpy, gyro, com, com_vel, force, cop, sole, zmp, hand = fields(buf)
-    return frozen(RobotPhysics, joint_pos_rad=q, encoders_rad=enc,
-                  torso_in_world=torso.reshape(4, 4), rpy_rad=rpy, gyro_rad_s=gyro, com_m=com,
-                  com_vel_m_s=com_vel, foot_force_n=force, foot_cop_m=cop.reshape(2, 2),
-                  sole_pose=sole.reshape(2, 3), zmp_m=zmp, hand_force_n=hand, fallen=fallen)
+    return frozen_from(RobotPhysics, {
+        "joint_pos_rad": q, "encoders_rad": enc, "torso_in_world": torso.reshape(4, 4),
+        "rpy_rad": rpy, "gyro_rad_s": gyro, "com_m": com, "com_vel_m_s": com_vel,
+        "foot_force_n": force, "foot_cop_m": cop.reshape(2, 2), "sole_pose": sole.reshape(2, 3),
+        "zmp_m": zmp, "hand_force_n": hand, "fallen": fallen})
 
 
 _ROBOT_VIEWS = tuple(operator.itemgetter(*fields) for fields in ROBOT_FIELDS)

@@ -30,7 +30,7 @@ from typing import Protocol
 
 import numpy as np
 
-from controller.frozen import frozen, frozen_from
+from controller.frozen import frozen_from
 from robots.backends.base import Backend
 from robots.backends.sim import SimBackend, SimClock
 from robots.bridge import Bridge, BridgeConfig
@@ -203,8 +203,8 @@ class LockstepPlant:
         self._states = self._make_states()
 
     def _make_states(self) -> tuple[schemas.RobotState, schemas.RobotState]:
-        out = [b.make_state(f) for b, f in zip(self.bridges, self._frames)]
-        return out[0], out[1]
+        (b1, b2), (f1, f2) = self.bridges, self._frames
+        return b1.make_state(f1), b2.make_state(f2)
 
     def states(self) -> tuple[schemas.RobotState, schemas.RobotState]:
         """Each robot's RobotState as its bridge published it at the end of the last step
@@ -222,8 +222,9 @@ class LockstepPlant:
     def truth(self) -> Truth:
         """What only the simulation knows, now (:class:`Truth`)."""
         tr = self._truth()
+        b1, b2 = self.bridges
         return _replaced(tr, rel_pose_err_m=self._rel_pose_err(),
-                         ik_failures=tr.ik_failures + sum(b.ik_failures for b in self.bridges),
+                         ik_failures=tr.ik_failures + b1.ik_failures + b2.ik_failures,
                          **self._truth_extra())
 
     def _truth_extra(self) -> dict:
@@ -303,18 +304,22 @@ class MujocoPlant(LockstepPlant):
         return {"min_zmp_margins_m": self._min_margins.copy()}
 
     def _truth(self) -> Truth:
+        """The snapshot's truth, made once per snapshot; its ``min_zmp_margins_m`` the margins'
+        minima before the snapshot's step was counted (:meth:`truth` gives the run's)."""
         s = self.pair.state()
-        if self._truth_of is not s:                  # once per snapshot
-            self._truth_of, self._truth_now = s, frozen(Truth,
-                t_s=s.t_s, com_m=np.array([r.com_m[:2] for r in s.robots]),
-                rel_disp_m=s.rel_disp_m, zmp_m=np.array([r.zmp_m for r in s.robots]),
-                zmp_margins_m=np.array([r.zmp_margin_m for r in s.robots]),
-                min_zmp_margins_m=self._min_margins.copy(), robots_fell=(s.fell, s.fell),
-                fell=s.fell, rel_pose_err_m=math.nan, arm_limit_ticks=0,
-                load_mass_kg=self.params.pair.load_mass_kg, ik_failures=0,
-                commands_dropped=0, object_in_world=s.table_in_world,
-                feet_m_rad=[[tuple(p) for p in r.sole_pose.tolist()] for r in s.robots],
-                torsos_in_world=np.array([r.torso_in_world for r in s.robots]))
+        if self._truth_of is not s:
+            r1, r2 = s.robots
+            self._truth_of, self._truth_now = s, frozen_from(Truth, {
+                "t_s": s.t_s, "com_m": np.array((r1.com_m[:2], r2.com_m[:2])),
+                "rel_disp_m": s.rel_disp_m, "zmp_m": np.array((r1.zmp_m, r2.zmp_m)),
+                "zmp_margins_m": np.array((r1.zmp_margin_m, r2.zmp_margin_m)),
+                "min_zmp_margins_m": self._min_margins,     # replaced, never changed in place
+                "robots_fell": (s.fell, s.fell), "fell": s.fell, "rel_pose_err_m": math.nan,
+                "arm_limit_ticks": 0, "load_mass_kg": self.params.pair.load_mass_kg,
+                "ik_failures": 0, "commands_dropped": 0, "object_in_world": s.table_in_world,
+                "feet_m_rad": [[tuple(p) for p in r1.sole_pose.tolist()],
+                               [tuple(p) for p in r2.sole_pose.tolist()]],
+                "torsos_in_world": np.array((r1.torso_in_world, r2.torso_in_world))})
         return self._truth_now
 
     @property
