@@ -6,6 +6,8 @@ from __future__ import annotations
 from typing import TypeVar
 
 T = TypeVar("T")
+_new = object.__new__              # bound once: two attribute reads fewer per object
+_set = object.__setattr__
 
 
 def frozen(cls: type[T], **values: object) -> T:
@@ -17,6 +19,6 @@ def frozen(cls: type[T], **values: object) -> T:
 def frozen_from(cls: type[T], values: dict[str, object]) -> T:
     """:func:`frozen` of every field given as one dict made for it (a literal: the keywords'
     dict is not made, nor copied), which becomes the object's ``__dict__``."""
-    obj = object.__new__(cls)
-    object.__setattr__(obj, "__dict__", values)
+    obj = _new(cls)
+    _set(obj, "__dict__", values)
     return obj
