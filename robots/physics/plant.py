@@ -384,10 +384,10 @@ class SimPlant(LockstepPlant):
         r1, r2 = snap.robots
         m1, m2 = r1.monitor, r2.monitor
         return frozen_from(Truth, {
-            "t_s": snap.t_s, "com_m": np.array([r1.com_pos_m[:2], r2.com_pos_m[:2]]),
-            "rel_disp_m": float(snap.rel_disp_m[0]), "zmp_m": np.array([r1.zmp_true_m, r2.zmp_true_m]),
-            "zmp_margins_m": np.array([float(m1.zmp_margin_m), float(m2.zmp_margin_m)]),
-            "min_zmp_margins_m": np.array([m1.min_zmp_margin_m, m2.min_zmp_margin_m]),
+            "t_s": snap.t_s, "com_m": np.array((r1.com_pos_m[:2], r2.com_pos_m[:2])),
+            "rel_disp_m": float(snap.rel_disp_m[0]), "zmp_m": np.array((r1.zmp_true_m, r2.zmp_true_m)),
+            "zmp_margins_m": np.array((float(m1.zmp_margin_m), float(m2.zmp_margin_m))),
+            "min_zmp_margins_m": np.array((m1.min_zmp_margin_m, m2.min_zmp_margin_m)),
             "robots_fell": (bool(m1.would_have_fallen), bool(m2.would_have_fallen)),
             "fell": bool(snap.would_have_fallen), "rel_pose_err_m": math.nan,
             "arm_limit_ticks": m1.arm_limit_ticks + m2.arm_limit_ticks,
@@ -402,4 +402,4 @@ class SimPlant(LockstepPlant):
         rs = self.clock.snapshot.robots
         return {"feet_m_rad": [[(x, y, math.atan2(s, c)) for (c, _, _, x), (s, _, _, y), _, _
                                 in r.feet_in_world.tolist()] for r in rs],
-                "torsos_in_world": np.array([r.torso_in_world for r in rs])}
+                "torsos_in_world": np.array((rs[0].torso_in_world, rs[1].torso_in_world))}
