@@ -9,7 +9,7 @@ import dataclasses
 import math
 
 from robots import fall_detector
-from robots.com_walker import WalkerParams
+from robots.com_reference import WalkerParams
 
 
 @dataclasses.dataclass(frozen=True)

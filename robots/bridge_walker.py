@@ -20,7 +20,8 @@ import math
 import numpy as np
 
 from robots.backends.base import SensorFrame
-from robots.com_walker import ComReference, ComWalker, WalkerParams
+from robots.com_reference import ComReference, WalkerParams
+from robots.com_walker import ComWalker
 from robots.nao_joints import JOINT_INDEX, N_JOINTS
 from robots.wire import schemas
 

@@ -36,8 +36,7 @@ displacement (Fig. 15) in the torso frame (upright here: x forward, y left, z up
 the next command replaces it (a command without one is no displacement). It ends with the
 walker: a 'hold' or the end of a safe stop drops the walker, the next starts without an offset.
 
-Its inputs — :class:`WalkerParams`, :class:`ComReference`, :func:`anchor_feet` — are in
-:mod:`robots.com_reference` (and importable from here).
+Its inputs (``WalkerParams``, ``ComReference``, ``anchor_feet``) are in :mod:`robots.com_reference`.
 
 Failures — the IK raising, or a solution (finite: the IK's joints are clamped to their limits)
 farther from its targets than :meth:`WalkerParams.accepts` takes (feet and CoM ``max_err_m`` /
@@ -54,14 +53,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controller.footsteps import Footstep
-from robots.com_reference import (  # noqa: F401 - the walker's inputs, importable from here
-    MAX_ANCHOR_SOLE_DZ_M,
-    MAX_ANCHOR_SOLE_TILT_RAD,
-    SIDES,
-    ComReference,
-    WalkerParams,
-    anchor_feet,
-)
+from robots.com_reference import ComReference, WalkerParams, anchor_feet
 from robots.ik import FREE_JOINTS, IKParams, IKResult, NaoIK
 from robots.kinematics import NaoKinematics, default_kinematics, rot_z
 from robots.nao_joints import JOINT_INDEX, N_JOINTS

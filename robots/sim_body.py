@@ -25,7 +25,7 @@ import numpy as np
 from controller.footsteps import Footstep, convex_hull, sole_corners, swing_fraction
 from controller.frozen import frozen_from
 from robots.backends.base import all_finite
-from robots.com_walker import WalkerParams
+from robots.com_reference import WalkerParams
 from robots.ik import FREE_JOINTS, IKResult, NaoIK
 from robots.nao_joints import JOINT_INDEX
 from robots.nao_model import default_model

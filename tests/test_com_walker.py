@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from robots.backends.mock import STAND_POSE_RAD
-from robots.com_walker import LEG_JOINTS, UPPER_JOINTS, ComReference, ComWalker, anchor_feet
+from robots.com_reference import ComReference, anchor_feet
+from robots.com_walker import LEG_JOINTS, UPPER_JOINTS, ComWalker
 from robots.kinematics import default_kinematics
 from robots.nao_joints import JOINT_LIMITS_RAD
 from robots.swing import sole_pose

@@ -248,7 +248,7 @@ def test_every_step_the_planner_makes_while_turning_is_reachable(solver: NaoIK) 
     import math
 
     from controller import planner as lp
-    from robots.com_walker import WalkerParams
+    from robots.com_reference import WalkerParams
     from robots.swing import swing_sole_pose
     params = lp.PlannerParams(distance_m=0.78)
     hands = np.array([[0.11, 0.10, -0.056], [0.11, -0.10, -0.056]])

@@ -15,7 +15,7 @@ from robots.backends.sim import fsr_from_cop
 from robots.physics import pair as P
 from robots.physics import pair_kernels as K
 from robots.physics.model import PhysicsParams
-from robots.physics.plant import rel_pose_err_m
+from robots.physics.truth import rel_pose_err_m
 from robots.sim_physics import convex_hull, signed_distance
 from robots.sim_sensors import quantize_encoder
 

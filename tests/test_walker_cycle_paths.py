@@ -16,7 +16,8 @@ import math
 import numpy as np
 
 from robots.backends.mock import STAND_POSE_RAD
-from robots.com_walker import ComReference, ComWalker
+from robots.com_reference import ComReference
+from robots.com_walker import ComWalker
 from robots.kinematics import rot_z
 from robots.nao_joints import JOINT_INDEX
 from robots.swing import sole_pose

@@ -168,7 +168,8 @@ def apex_stop_descent_m_s(brace_s: float = 0.05, lower_s: float = 0.09,
     ``brace_s`` later, sampled at ``rate_hz``. (Height at the brace m, peak descent m/s of the
     swing sole above the stance sole, by forward kinematics of the walker's joints.)"""
     from robots.backends.mock import STAND_POSE_RAD
-    from robots.com_walker import ComReference, ComWalker
+    from robots.com_reference import ComReference
+    from robots.com_walker import ComWalker
     from robots.kinematics import default_kinematics
     kin = default_kinematics()
 

@@ -19,7 +19,8 @@ import numpy as np
 
 from controller import planner as lp
 from robots.physics.model import PhysicsParams
-from robots.physics.plant import ROBOT_CYCLES, LockstepPlant, Truth
+from robots.physics.plant import ROBOT_CYCLES, LockstepPlant
+from robots.physics.truth import Truth
 from server.pair.setup import Setup
 from server.runs.pair_run import PairScenario, run_pair_scenario
 from server.runs.plants import LOCKSTEP_PLANTS, make_plant

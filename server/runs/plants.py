@@ -2,8 +2,8 @@
 (:class:`ModelPlant`, the ideal coupled model), ``sim`` (:class:`robots.physics.plant.SimPlant`,
 the kinematic simulator of `tandem sim` behind two ordinary bridges) and ``mujoco``
 (:class:`robots.physics.plant.MujocoPlant`, the rigid-body physics behind the same bridges).
-All three are a :class:`robots.physics.plant.Plant`, whose ``truth()`` is a
-:class:`robots.physics.plant.Truth`."""
+All three are a :class:`robots.physics.truth.Plant`, whose ``truth()`` is a
+:class:`robots.physics.truth.Truth`."""
 
 from __future__ import annotations
 
@@ -13,7 +13,8 @@ import time
 import numpy as np
 
 from controller.model import AXES, coupled_zmp_model
-from robots.physics.plant import ROBOT_CYCLES, MujocoPlant, Plant, SimPlant, Truth
+from robots.physics.plant import ROBOT_CYCLES, MujocoPlant, SimPlant
+from robots.physics.truth import Plant, Truth
 from robots.wire import schemas
 from server.pair.controller import PairController
 from server.pair.setup import Setup

@@ -11,7 +11,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controller.obstacles import Pose, wrap_angle
-from robots.physics.plant import ZMP_EDGE_M, Truth  # ZMP_EDGE_M: "inside", this far in
+from robots.physics.plant import ZMP_EDGE_M  # "inside": this far in
+from robots.physics.truth import Truth
 from server.pair.controller import PairController
 from server.runs.pair_loop import LoopRun, safety_metrics
 from server.runs.plants import Plant

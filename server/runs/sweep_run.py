@@ -12,7 +12,7 @@ import math
 import time
 from dataclasses import dataclass, field
 
-from robots.physics.plant import Truth
+from robots.physics.truth import Truth
 from robots.sim_sensors import StateNoise
 from server.pair import tuning
 from server.pair.setup import Setup
