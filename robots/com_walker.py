@@ -122,8 +122,8 @@ class ComWalker:
         self._brace: _Brace | None = None
         self._blend: _Blend | None = None
         self._standing: dict[str, tuple[bytes, np.ndarray]] = {}   # side: foot bytes, sole pose
-        self._soles = np.empty((2, 4, 4))        # joints' IK soles (left, right); the IK keeps
-        self._soles_of: tuple = (None, None, 0.0)   # no reference to it: the poses in it, their yaw
+        self._soles = np.empty((2, 4, 4))        # joints' IK soles (left, right; not kept by the IK)
+        self._soles_of: tuple = (None, None, 0.0)   # the sole poses copied in, and their mean yaw
         self.update(ref)
 
     # --- inputs ---------------------------------------------------------------------------
